@@ -1,0 +1,256 @@
+//! Input samples: element types and multi-channel layouts, borrowed without copying.
+use crate::error::{CoreError, Result};
+
+/// A sample type the detector accepts: raw ADC codes (`i16`, `u16`) or volts (`f32`, `f64`).
+pub trait Sample: Copy + Send + Sync + 'static {
+    /// `true` for floating-point types, whose values must be checked for NaN/inf.
+    const IS_FLOAT: bool;
+    /// The value as `f64` (exact for every supported type).
+    fn to_f64(self) -> f64;
+    /// `false` for NaN or infinity.
+    fn is_finite(self) -> bool;
+}
+
+macro_rules! int_sample {
+    ($($t:ty),*) => {$(
+        impl Sample for $t {
+            const IS_FLOAT: bool = false;
+            #[inline(always)]
+            fn to_f64(self) -> f64 { self as f64 }
+            #[inline(always)]
+            fn is_finite(self) -> bool { true }
+        }
+    )*};
+}
+int_sample!(i16, u16, i32, u32);
+
+impl Sample for f32 {
+    const IS_FLOAT: bool = true;
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+    #[inline(always)]
+    fn is_finite(self) -> bool {
+        f32::is_finite(self)
+    }
+}
+
+impl Sample for f64 {
+    const IS_FLOAT: bool = true;
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self
+    }
+    #[inline(always)]
+    fn is_finite(self) -> bool {
+        f64::is_finite(self)
+    }
+}
+
+/// One channel: element `i` is `data[i * stride]`.
+#[derive(Debug, Clone, Copy)]
+pub struct Channel<'a, S> {
+    /// Backing slice, starting at element 0 of the channel.
+    pub data: &'a [S],
+    /// Distance between consecutive samples, in elements (0 repeats one sample).
+    pub stride: usize,
+}
+
+/// How the channels of a block of frames are laid out in memory.
+#[derive(Debug, Clone, Copy)]
+enum Layout<'a, S> {
+    /// One buffer: element `(i, c)` is `data[i * frame_stride + c * channel_stride]`
+    /// (covers C-ordered `(n, C)` arrays, Fortran order and strided numpy views).
+    Strided { data: &'a [S], frame_stride: usize, channel_stride: usize },
+    /// One buffer per channel.
+    Planar(&'a [Channel<'a, S>]),
+}
+
+/// A block of `len` frames of `channels` samples each, borrowed from the caller.
+#[derive(Debug, Clone, Copy)]
+pub struct Frames<'a, S> {
+    layout: Layout<'a, S>,
+    len: usize,
+    channels: usize,
+}
+
+fn needed(len: usize, stride: usize) -> Option<usize> {
+    if len == 0 {
+        Some(0)
+    } else {
+        (len - 1).checked_mul(stride)?.checked_add(1)
+    }
+}
+
+impl<'a, S: Sample> Frames<'a, S> {
+    /// Frames stored row-major as `(len, channels)`, contiguous: `data.len() == len * channels`.
+    pub fn interleaved(data: &'a [S], channels: usize) -> Result<Self> {
+        if channels == 0 {
+            return Err(CoreError::range("channels", 0.0, "channels >= 1", 1.0, f64::INFINITY));
+        }
+        if data.len() % channels != 0 {
+            return Err(CoreError::Shape {
+                name: "x",
+                what: "elements (a multiple of channels)",
+                expected: (data.len() / channels + 1) * channels,
+                got: data.len(),
+            });
+        }
+        Ok(Frames {
+            layout: Layout::Strided { data, frame_stride: channels, channel_stride: 1 },
+            len: data.len() / channels,
+            channels,
+        })
+    }
+
+    /// Frames in one buffer with arbitrary non-negative strides (in elements).
+    pub fn strided(
+        data: &'a [S],
+        len: usize,
+        channels: usize,
+        frame_stride: usize,
+        channel_stride: usize,
+    ) -> Result<Self> {
+        if channels == 0 {
+            return Err(CoreError::range("channels", 0.0, "channels >= 1", 1.0, f64::INFINITY));
+        }
+        let last = if len == 0 {
+            Some(0)
+        } else {
+            (len - 1)
+                .checked_mul(frame_stride)
+                .and_then(|a| (channels - 1).checked_mul(channel_stride).and_then(|b| a.checked_add(b)))
+                .and_then(|a| a.checked_add(1))
+        };
+        match last {
+            Some(need) if need <= data.len() || len == 0 => Ok(Frames {
+                layout: Layout::Strided { data, frame_stride, channel_stride },
+                len,
+                channels,
+            }),
+            _ => Err(CoreError::Shape {
+                name: "x",
+                what: "elements for the given strides",
+                expected: last.unwrap_or(usize::MAX),
+                got: data.len(),
+            }),
+        }
+    }
+
+    /// One buffer per channel, each with its own stride; all hold at least `len` samples.
+    pub fn planar(channels: &'a [Channel<'a, S>], len: usize) -> Result<Self> {
+        if channels.is_empty() {
+            return Err(CoreError::range("channels", 0.0, "channels >= 1", 1.0, f64::INFINITY));
+        }
+        for ch in channels {
+            match needed(len, ch.stride) {
+                Some(need) if need <= ch.data.len() => {}
+                _ => {
+                    return Err(CoreError::Shape {
+                        name: "x",
+                        what: "samples in every channel",
+                        expected: len,
+                        got: ch.data.len() / ch.stride.max(1),
+                    })
+                }
+            }
+        }
+        Ok(Frames { layout: Layout::Planar(channels), len, channels: channels.len() })
+    }
+
+    /// Number of frames.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// `true` when there are no frames.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Number of channels.
+    pub fn channels(&self) -> usize {
+        self.channels
+    }
+
+    /// Channel `c` as a strided view starting at frame 0.
+    #[inline]
+    pub fn channel(&self, c: usize) -> Channel<'a, S> {
+        match self.layout {
+            Layout::Strided { data, frame_stride, channel_stride } => {
+                let off = c * channel_stride;
+                Channel { data: data.get(off..).unwrap_or(&[]), stride: frame_stride }
+            }
+            Layout::Planar(chs) => chs[c],
+        }
+    }
+
+    /// The whole block as one contiguous interleaved slice, when it is laid out that way.
+    #[inline]
+    pub fn as_interleaved(&self) -> Option<&'a [S]> {
+        match self.layout {
+            Layout::Strided { data, frame_stride, channel_stride }
+                if (frame_stride == self.channels && (channel_stride == 1 || self.channels == 1))
+                    || self.len <= 1 && channel_stride == 1 =>
+            {
+                data.get(..self.len * self.channels)
+            }
+            Layout::Planar(chs) if self.channels == 1 && chs[0].stride == 1 => chs[0].data.get(..self.len),
+            _ => None,
+        }
+    }
+
+    /// Index (flat, in frame-major order) of the first non-finite sample, if any.
+    pub fn first_non_finite(&self) -> Option<usize> {
+        if !S::IS_FLOAT {
+            return None;
+        }
+        if let Some(flat) = self.as_interleaved() {
+            return flat.iter().position(|v| !v.is_finite());
+        }
+        let mut first: Option<usize> = None;
+        for c in 0..self.channels {
+            let ch = self.channel(c);
+            if let Some(i) = (0..self.len).position(|i| !ch.data[i * ch.stride].is_finite()) {
+                let flat = i * self.channels + c;
+                first = Some(first.map_or(flat, |f| f.min(flat)));
+            }
+        }
+        first
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn interleaved_channel_views() {
+        let x = [1i16, 2, 3, 4, 5, 6];
+        let fr = Frames::interleaved(&x, 2).unwrap();
+        assert_eq!(fr.len(), 3);
+        let c1 = fr.channel(1);
+        assert_eq!((c1.data[0], c1.data[c1.stride], c1.data[2 * c1.stride]), (2, 4, 6));
+        assert!(fr.as_interleaved().is_some());
+        assert!(Frames::interleaved(&x[..5], 2).is_err());
+    }
+
+    #[test]
+    fn strided_bounds_are_checked() {
+        let x = [0.0f64; 10];
+        assert!(Frames::strided(&x, 5, 2, 1, 5).is_ok()); // Fortran order (5, 2)
+        assert!(Frames::strided(&x, 6, 2, 1, 5).is_err());
+        assert!(Frames::strided(&x, 0, 2, 1, 5).is_ok());
+    }
+
+    #[test]
+    fn non_finite_found_in_any_layout() {
+        let mut x = [0.0f64; 10];
+        x[7] = f64::NAN;
+        let fr = Frames::strided(&x, 5, 2, 1, 5).unwrap(); // element 7 = frame 2, channel 1
+        assert_eq!(fr.first_non_finite(), Some(2 * 2 + 1));
+        let fr = Frames::interleaved(&x, 2).unwrap();
+        assert_eq!(fr.first_non_finite(), Some(7));
+    }
+}

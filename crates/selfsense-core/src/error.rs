@@ -1,0 +1,79 @@
+//! The one error type of the crate.
+use core::fmt;
+
+/// Every error the core can report. Each variant names the offending parameter so that
+/// the Python binding can turn it into a message a user can act on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CoreError {
+    /// A scalar parameter is outside its allowed range.
+    OutOfRange {
+        /// Parameter name as the user spells it (e.g. `"f"`).
+        name: &'static str,
+        /// The value that was given.
+        value: f64,
+        /// The allowed range in words, e.g. `"0 < f < fs/2"`.
+        rule: &'static str,
+        /// Lower bound of the allowed range (numeric, for the message).
+        lo: f64,
+        /// Upper bound of the allowed range (numeric, for the message).
+        hi: f64,
+    },
+    /// An input array holds a NaN or an infinity where finite values are required.
+    NotFinite {
+        /// Parameter name.
+        name: &'static str,
+        /// Flat index of the first offending element.
+        index: usize,
+    },
+    /// An array has the wrong length or channel count.
+    Shape {
+        /// Parameter name.
+        name: &'static str,
+        /// What was expected, in words (e.g. `"channels"`).
+        what: &'static str,
+        /// Expected count.
+        expected: usize,
+        /// Count that was given.
+        got: usize,
+    },
+}
+
+impl CoreError {
+    /// The name of the parameter at fault.
+    pub fn parameter(&self) -> &'static str {
+        match *self {
+            CoreError::OutOfRange { name, .. }
+            | CoreError::NotFinite { name, .. }
+            | CoreError::Shape { name, .. } => name,
+        }
+    }
+
+    /// Shorthand used by validation code.
+    pub(crate) fn range(name: &'static str, value: f64, rule: &'static str, lo: f64, hi: f64) -> Self {
+        CoreError::OutOfRange { name, value, rule, lo, hi }
+    }
+}
+
+impl fmt::Display for CoreError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            CoreError::OutOfRange { name, value, rule, lo, hi } => write!(
+                f,
+                "{name} = {value} is out of range: requires {rule} (lower bound {lo}, upper bound {hi})"
+            ),
+            CoreError::NotFinite { name, index } => write!(
+                f,
+                "{name} must be finite: element {index} is NaN or infinite"
+            ),
+            CoreError::Shape { name, what, expected, got } => {
+                write!(f, "{name} has the wrong number of {what}: expected {expected}, got {got}")
+            }
+        }
+    }
+}
+
+#[cfg(feature = "std")]
+impl std::error::Error for CoreError {}
+
+/// Result alias of the crate.
+pub type Result<T> = core::result::Result<T, CoreError>;

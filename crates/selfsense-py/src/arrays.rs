@@ -1,0 +1,150 @@
+//! Borrowing numpy arrays as core [`Frames`] without copying where the layout allows.
+use numpy::prelude::*;
+use numpy::{Element, PyArrayDyn, PyReadonlyArrayDyn, PyUntypedArray};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyList, PyTuple};
+use selfsense_core::demod::{Channel, Sample};
+
+/// Inputs above this many samples are processed with the GIL released.
+pub const RELEASE_GIL_ABOVE: usize = 1 << 15;
+
+/// The supported sample dtypes, for messages.
+pub const DTYPES: &str = "int16, uint16, int32, uint32, float32, float64";
+
+/// A borrowed array: base slice covering every element, shape, strides in elements.
+pub struct View<'a, T> {
+    pub data: &'a [T],
+    pub shape: Vec<usize>,
+    pub strides: Vec<usize>,
+}
+
+/// Borrow `a` as a strided slice, or `None` when its layout cannot be expressed that way
+/// (negative or unaligned strides): the caller then makes a contiguous copy.
+pub fn view<'a, T: Element>(a: &'a PyReadonlyArrayDyn<'_, T>) -> Option<View<'a, T>> {
+    let arr: &Bound<'_, PyArrayDyn<T>> = a;
+    let isz = std::mem::size_of::<T>() as isize;
+    if !arr.is_aligned() {
+        return None;
+    }
+    let shape = arr.shape().to_vec();
+    let mut strides = Vec::with_capacity(shape.len());
+    for &s in arr.strides() {
+        if s < 0 || s % isz != 0 {
+            return None;
+        }
+        strides.push((s / isz) as usize);
+    }
+    let extent = if shape.iter().any(|&d| d == 0) {
+        0
+    } else {
+        1 + shape.iter().zip(&strides).map(|(&d, &s)| (d - 1) * s).sum::<usize>()
+    };
+    let data = if extent == 0 {
+        &[][..]
+    } else {
+        // SAFETY: numpy guarantees that every element addressed by shape and (non-negative)
+        // strides lies inside the array's buffer, so [data, data + extent) is readable; the
+        // read-only borrow `a` keeps the buffer alive and unaliased by writers from Rust for
+        // the lifetime 'a.
+        unsafe { std::slice::from_raw_parts(arr.data() as *const T, extent) }
+    };
+    Some(View { data, shape, strides })
+}
+
+/// One input in one of the supported dtypes.
+pub enum AnyArray<'py> {
+    I16(PyReadonlyArrayDyn<'py, i16>),
+    U16(PyReadonlyArrayDyn<'py, u16>),
+    I32(PyReadonlyArrayDyn<'py, i32>),
+    U32(PyReadonlyArrayDyn<'py, u32>),
+    F32(PyReadonlyArrayDyn<'py, f32>),
+    F64(PyReadonlyArrayDyn<'py, f64>),
+}
+
+fn dtype_error(name: &str, arr: &Bound<'_, PyUntypedArray>) -> PyErr {
+    let dt = arr.dtype();
+    let native = dt.is_native_byteorder().unwrap_or(true);
+    let s = dt.str().map(|s| s.to_string()).unwrap_or_else(|_| "?".into());
+    if !native {
+        PyTypeError::new_err(format!(
+            "{name}: dtype {s} has non-native byte order; convert with {name}.astype({name}.dtype.newbyteorder('='))"
+        ))
+    } else {
+        PyTypeError::new_err(format!("{name}: unsupported dtype {s}; supported: {DTYPES}"))
+    }
+}
+
+/// Borrow `obj` (a numpy array, or anything `numpy.asarray` accepts) in its own dtype;
+/// arrays whose layout needs it are made contiguous first.
+pub fn any_array<'py>(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<AnyArray<'py>> {
+    let py = obj.py();
+    let obj = if obj.cast::<PyUntypedArray>().is_ok() {
+        obj.clone()
+    } else {
+        py.import("numpy")?.call_method1("asarray", (obj,)).map_err(|e| {
+            PyTypeError::new_err(format!("{name}: cannot convert to a numpy array: {e}"))
+        })?
+    };
+    let untyped = obj.cast::<PyUntypedArray>()?;
+    macro_rules! try_dtype {
+        ($t:ty, $v:ident) => {
+            if let Ok(a) = obj.cast::<PyArrayDyn<$t>>() {
+                let ro = a.try_readonly().map_err(|e| PyValueError::new_err(format!("{name}: {e}")))?;
+                if view(&ro).is_some() {
+                    return Ok(AnyArray::$v(ro));
+                }
+                let c = py.import("numpy")?.call_method1("ascontiguousarray", (a,))?;
+                let c = c.cast_into::<PyArrayDyn<$t>>()?;
+                return Ok(AnyArray::$v(c.readonly()));
+            }
+        };
+    }
+    try_dtype!(i16, I16);
+    try_dtype!(u16, U16);
+    try_dtype!(i32, I32);
+    try_dtype!(u32, U32);
+    try_dtype!(f32, F32);
+    try_dtype!(f64, F64);
+    Err(dtype_error(name, untyped))
+}
+
+/// A list or tuple of 1-D arrays (one per channel), or `None` for a single array.
+pub fn as_sequence<'py>(obj: &Bound<'py, PyAny>) -> Option<Vec<Bound<'py, PyAny>>> {
+    if let Ok(t) = obj.cast::<PyTuple>() {
+        return Some(t.iter().collect());
+    }
+    if let Ok(l) = obj.cast::<PyList>() {
+        // A list of numbers is one channel; a list of arrays/lists is several.
+        let items: Vec<_> = l.iter().collect();
+        if items.iter().all(|i| i.cast::<PyUntypedArray>().is_ok() || i.cast::<PyList>().is_ok()) && !items.is_empty() {
+            return Some(items);
+        }
+    }
+    None
+}
+
+/// Per-channel strided views over a list of 1-D arrays of one dtype.
+pub fn planar<'a, T: Element + Sample>(
+    name: &str,
+    views: &'a [View<'a, T>],
+) -> PyResult<(Vec<Channel<'a, T>>, usize)> {
+    let mut chans = Vec::with_capacity(views.len());
+    let len = views.first().map(|v| v.shape.first().copied().unwrap_or(1)).unwrap_or(0);
+    for (i, v) in views.iter().enumerate() {
+        if v.shape.len() != 1 {
+            return Err(PyValueError::new_err(format!(
+                "{name}[{i}] must be 1-D (one channel), got {} dimensions",
+                v.shape.len()
+            )));
+        }
+        if v.shape[0] != len {
+            return Err(PyValueError::new_err(format!(
+                "{name}: every channel must hold the same number of samples: {name}[0] has {len}, {name}[{i}] has {}",
+                v.shape[0]
+            )));
+        }
+        chans.push(Channel { data: v.data, stride: v.strides[0] });
+    }
+    Ok((chans, len))
+}

@@ -1,0 +1,374 @@
+//! `PhaseDetector`: the streaming single-bin DFT demodulator.
+use crate::arrays::{any_array, as_sequence, planar, view, AnyArray, View, RELEASE_GIL_ABOVE};
+use crate::error::IntoPyResult;
+use numpy::{Complex64, Element, PyArray2, PyArrayMethods, PyReadonlyArrayDyn};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyString, PyTuple};
+use selfsense_core::demod::{Algorithm, DetectorConfig, Frames, PhaseDetector, Sample, WindowKind};
+
+/// Streaming single-bin DFT phase detector for ``channels`` channels in lockstep.
+///
+/// Window ``k`` covers absolute samples ``[k*hop, k*hop + window_length)`` of the stream
+/// (sample 0 is the first sample ever fed) and is emitted when its last sample arrives.
+/// Its phasor is ``X_k = (2 / sum(w)) * sum_n w[n] x[k*hop + n] exp(-2j*pi*f*(k*hop + n)/fs)``,
+/// so ``A*cos(2*pi*f*m/fs + phi)`` gives ``A*exp(1j*phi)`` in every window (exact for an
+/// integer number of cycles per window and a rectangular window; otherwise up to the
+/// leakage of the tone's negative-frequency image). Amplitudes are in input units (ADC
+/// codes or volts), phases in radians, referenced to sample 0 of the stream.
+///
+/// Parameters
+/// ----------
+/// f : float
+///     Sensing frequency, Hz, ``0 < f < fs/2`` (any value, not only integer bins).
+/// fs : float
+///     Sample rate, Hz, ``> 0``.
+/// window_length : int
+///     Window length ``N`` in samples, ``N >= 2``.
+/// hop : int, optional
+///     Samples between window starts ``H``, ``1 <= H <= N``; default ``N`` (back to back).
+/// channels : int, default 2
+///     Number of channels ``C`` demodulated in lockstep (the board has two: Vnet and Vm).
+/// algorithm : {"iq", "goertzel"}, default "iq"
+///     ``"iq"``: table-driven I/Q (vectorised; the fast path). ``"goertzel"``: Goertzel
+///     recursion with the exact phase finish (no table; what a microcontroller runs).
+/// window : str, tuple or array_like, default "rect"
+///     ``"rect"``, ``"hann"``, ``"hamming"``, ``"blackman"``, ``"blackmanharris"``,
+///     ``"flattop"``, ``("kaiser", beta)`` (periodic forms, as ``scipy.signal.get_window``),
+///     or an array of ``N`` non-negative weights.
+///
+/// Notes
+/// -----
+/// Output rate is ``fs / hop`` phasors per second per channel. Output ``k`` is available
+/// once sample ``k*hop + N - 1`` has been fed; for a symmetric window its group delay is
+/// ``(N - 1) / 2`` samples behind that last sample.
+#[pyclass(name = "PhaseDetector", module = "selfsense._core")]
+pub struct PyPhaseDetector {
+    inner: PhaseDetector,
+    window_name: String,
+}
+
+fn int_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<usize> {
+    if obj.is_instance_of::<pyo3::types::PyBool>() || obj.is_instance_of::<pyo3::types::PyFloat>() {
+        return Err(PyTypeError::new_err(format!("{name} must be an integer, got {}", obj.get_type().name()?)));
+    }
+    let v: i128 = obj
+        .call_method0("__index__")
+        .and_then(|i| i.extract())
+        .map_err(|_| PyTypeError::new_err(format!("{name} must be an integer, got {}", obj.get_type().name().map(|n| n.to_string()).unwrap_or_default())))?;
+    usize::try_from(v).map_err(|_| PyValueError::new_err(format!("{name} = {v} is out of range: must be a non-negative integer")))
+}
+
+fn float_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
+    obj.extract::<f64>()
+        .map_err(|_| PyTypeError::new_err(format!("{name} must be a real number, got {}", obj.get_type().name().map(|n| n.to_string()).unwrap_or_default())))
+}
+
+fn parse_algorithm(s: &str) -> PyResult<Algorithm> {
+    match s.to_ascii_lowercase().as_str() {
+        "iq" | "table" | "table_iq" => Ok(Algorithm::TableIq),
+        "goertzel" => Ok(Algorithm::Goertzel),
+        _ => Err(PyValueError::new_err(format!("algorithm must be 'iq' or 'goertzel', got {s:?}"))),
+    }
+}
+
+fn named_window(name: &str, beta: Option<f64>) -> PyResult<WindowKind> {
+    let k = match name.to_ascii_lowercase().as_str() {
+        "rect" | "rectangular" | "boxcar" => WindowKind::Rectangular,
+        "hann" | "hanning" => WindowKind::Hann,
+        "hamming" => WindowKind::Hamming,
+        "blackman" => WindowKind::Blackman,
+        "blackmanharris" | "blackman-harris" => WindowKind::BlackmanHarris,
+        "flattop" | "flat-top" => WindowKind::FlatTop,
+        "kaiser" => match beta {
+            Some(b) => WindowKind::Kaiser(b),
+            None => return Err(PyValueError::new_err("window 'kaiser' needs its beta: pass window=('kaiser', beta)")),
+        },
+        _ => {
+            return Err(PyValueError::new_err(format!(
+                "window must be one of 'rect', 'hann', 'hamming', 'blackman', 'blackmanharris', 'flattop', ('kaiser', beta) or an array of weights, got {name:?}"
+            )))
+        }
+    };
+    if beta.is_some() && !matches!(k, WindowKind::Kaiser(_)) {
+        return Err(PyValueError::new_err(format!("window {name:?} takes no parameter")));
+    }
+    Ok(k)
+}
+
+fn kind_name(k: WindowKind) -> String {
+    match k {
+        WindowKind::Rectangular => "rect".into(),
+        WindowKind::Hann => "hann".into(),
+        WindowKind::Hamming => "hamming".into(),
+        WindowKind::Blackman => "blackman".into(),
+        WindowKind::BlackmanHarris => "blackmanharris".into(),
+        WindowKind::FlatTop => "flattop".into(),
+        WindowKind::Kaiser(b) => format!("('kaiser', {b})"),
+    }
+}
+
+#[pymethods]
+impl PyPhaseDetector {
+    #[new]
+    #[pyo3(signature = (f, fs, window_length, hop=None, channels=None, algorithm="iq", window=None))]
+    fn new(
+        f: &Bound<'_, PyAny>,
+        fs: &Bound<'_, PyAny>,
+        window_length: &Bound<'_, PyAny>,
+        hop: Option<&Bound<'_, PyAny>>,
+        channels: Option<&Bound<'_, PyAny>>,
+        algorithm: &str,
+        window: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let window_len = int_arg(window_length, "window_length")?;
+        let cfg = DetectorConfig {
+            f: float_arg(f, "f")?,
+            fs: float_arg(fs, "fs")?,
+            window_len,
+            hop: match hop {
+                Some(h) if !h.is_none() => int_arg(h, "hop")?,
+                _ => window_len,
+            },
+            channels: match channels {
+                Some(c) if !c.is_none() => int_arg(c, "channels")?,
+                _ => 2,
+            },
+            algorithm: parse_algorithm(algorithm)?,
+            window: WindowKind::Rectangular,
+        };
+        let Some(w) = window.filter(|w| !w.is_none()) else {
+            return Ok(Self { inner: PhaseDetector::new(cfg).py()?, window_name: "rect".into() });
+        };
+        if let Ok(s) = w.cast::<PyString>() {
+            let kind = named_window(&s.to_str()?, None)?;
+            let inner = PhaseDetector::new(DetectorConfig { window: kind, ..cfg }).py()?;
+            return Ok(Self { inner, window_name: kind_name(kind) });
+        }
+        if let Ok(t) = w.cast::<PyTuple>() {
+            if t.len() == 2 {
+                if let Ok(s) = t.get_item(0)?.cast::<PyString>() {
+                    let beta = float_arg(&t.get_item(1)?, "beta")?;
+                    let kind = named_window(&s.to_str()?, Some(beta))?;
+                    let inner = PhaseDetector::new(DetectorConfig { window: kind, ..cfg }).py()?;
+                    return Ok(Self { inner, window_name: kind_name(kind) });
+                }
+            }
+        }
+        let weights: Vec<f64> = w
+            .py()
+            .import("numpy")?
+            .call_method1("asarray", (w, "float64"))
+            .and_then(|a| a.call_method0("ravel"))
+            .and_then(|a| a.extract())
+            .map_err(|_| PyTypeError::new_err("window must be a name, ('kaiser', beta) or a 1-D array of weights"))?;
+        let inner = PhaseDetector::with_weights(cfg, &weights).py()?;
+        Ok(Self { inner, window_name: "custom".into() })
+    }
+
+    /// Feed a block of samples and return the phasors of the windows it completes.
+    ///
+    /// Parameters
+    /// ----------
+    /// x : ndarray or sequence of ndarray
+    ///     Samples shaped ``(n, channels)`` (or ``(n,)`` for one channel), or a list/tuple
+    ///     of ``channels`` 1-D arrays of equal length. dtype int16, uint16, int32, uint32
+    ///     (raw ADC codes), float32 or float64 (volts); borrowed without a copy when the
+    ///     strides allow. Any ``n >= 0``.
+    ///
+    /// Returns
+    /// -------
+    /// ndarray of complex128, shape (m, channels)
+    ///     One phasor per completed window and channel, in input units and radians.
+    ///
+    /// Raises
+    /// ------
+    /// SelfsenseError (a ValueError)
+    ///     Wrong channel count, or NaN/inf in float input (the detector's state is then
+    ///     left unchanged).
+    /// TypeError
+    ///     Unsupported dtype.
+    fn process<'py>(&mut self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
+        if let Some(items) = as_sequence(x) {
+            let arrays = items.iter().map(|i| any_array("x", i)).collect::<PyResult<Vec<_>>>()?;
+            macro_rules! go {
+                ($v:ident) => {{
+                    let ros: Vec<_> = arrays
+                        .into_iter()
+                        .map(|a| match a {
+                            AnyArray::$v(r) => Ok(r),
+                            _ => Err(PyTypeError::new_err("x: every channel must have the same dtype")),
+                        })
+                        .collect::<PyResult<_>>()?;
+                    self.run_planar(py, &ros)
+                }};
+            }
+            return match arrays.first() {
+                None => Err(PyValueError::new_err("x: an empty sequence holds no channel")),
+                Some(AnyArray::I16(_)) => go!(I16),
+                Some(AnyArray::U16(_)) => go!(U16),
+                Some(AnyArray::I32(_)) => go!(I32),
+                Some(AnyArray::U32(_)) => go!(U32),
+                Some(AnyArray::F32(_)) => go!(F32),
+                Some(AnyArray::F64(_)) => go!(F64),
+            };
+        }
+        match any_array("x", x)? {
+            AnyArray::I16(a) => self.run(py, &a),
+            AnyArray::U16(a) => self.run(py, &a),
+            AnyArray::I32(a) => self.run(py, &a),
+            AnyArray::U32(a) => self.run(py, &a),
+            AnyArray::F32(a) => self.run(py, &a),
+            AnyArray::F64(a) => self.run(py, &a),
+        }
+    }
+
+    /// Number of windows that feeding ``n`` more samples would emit.
+    fn outputs_for(&self, n: &Bound<'_, PyAny>) -> PyResult<usize> {
+        Ok(self.inner.outputs_for(int_arg(n, "n")?))
+    }
+
+    /// First absolute sample index covered by window ``k`` (``k * hop``).
+    fn window_start(&self, k: &Bound<'_, PyAny>) -> PyResult<u64> {
+        Ok(self.inner.window_start(int_arg(k, "k")? as u64))
+    }
+
+    /// Forget the stream: the next sample fed is sample 0 again.
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+
+    /// Samples (per channel) fed so far.
+    #[getter]
+    fn samples_seen(&self) -> u64 {
+        self.inner.samples_seen()
+    }
+
+    /// Windows emitted so far.
+    #[getter]
+    fn windows_emitted(&self) -> u64 {
+        self.inner.windows_emitted()
+    }
+
+    /// Sensing frequency, Hz.
+    #[getter]
+    fn f(&self) -> f64 {
+        self.inner.config().f
+    }
+
+    /// Sample rate, Hz.
+    #[getter]
+    fn fs(&self) -> f64 {
+        self.inner.config().fs
+    }
+
+    /// Window length, samples.
+    #[getter]
+    fn window_length(&self) -> usize {
+        self.inner.config().window_len
+    }
+
+    /// Hop between window starts, samples.
+    #[getter]
+    fn hop(&self) -> usize {
+        self.inner.config().hop
+    }
+
+    /// Number of channels.
+    #[getter]
+    fn channels(&self) -> usize {
+        self.inner.config().channels
+    }
+
+    /// ``"iq"`` or ``"goertzel"``.
+    #[getter]
+    fn algorithm(&self) -> &'static str {
+        match self.inner.config().algorithm {
+            Algorithm::TableIq => "iq",
+            Algorithm::Goertzel => "goertzel",
+        }
+    }
+
+    /// The window's name (``"custom"`` for caller-given weights).
+    #[getter]
+    fn window(&self) -> String {
+        self.window_name.clone()
+    }
+
+    fn __repr__(&self) -> String {
+        let c = self.inner.config();
+        format!(
+            "PhaseDetector(f={}, fs={}, window_length={}, hop={}, channels={}, algorithm='{}', window={})",
+            c.f,
+            c.fs,
+            c.window_len,
+            c.hop,
+            c.channels,
+            self.algorithm(),
+            if self.window_name.starts_with('(') { self.window_name.clone() } else { format!("'{}'", self.window_name) }
+        )
+    }
+}
+
+impl PyPhaseDetector {
+    fn run<'py, T: Element + Sample>(
+        &mut self,
+        py: Python<'py>,
+        a: &PyReadonlyArrayDyn<'py, T>,
+    ) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
+        let v = view(a).ok_or_else(|| PyValueError::new_err("x: unsupported memory layout"))?;
+        let c = self.inner.config().channels;
+        let frames = match v.shape.len() {
+            1 => Frames::strided(v.data, v.shape[0], 1, v.strides[0], 0),
+            2 => Frames::strided(v.data, v.shape[0], v.shape[1], v.strides[0], v.strides[1]),
+            d => {
+                return Err(PyValueError::new_err(format!(
+                    "x must be shaped (n, channels) = (n, {c}) or (n,) for one channel, got {d} dimensions"
+                )))
+            }
+        }
+        .py()?;
+        self.feed(py, &frames)
+    }
+
+    fn run_planar<'py, T: Element + Sample>(
+        &mut self,
+        py: Python<'py>,
+        ros: &[PyReadonlyArrayDyn<'py, T>],
+    ) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
+        let views: Vec<View<'_, T>> =
+            ros.iter().map(|r| view(r).ok_or_else(|| PyValueError::new_err("x: unsupported memory layout"))).collect::<PyResult<_>>()?;
+        let (chans, len) = planar("x", &views)?;
+        let frames = Frames::planar(&chans, len).py()?;
+        self.feed(py, &frames)
+    }
+
+    fn feed<'py, T: Sample>(&mut self, py: Python<'py>, frames: &Frames<'_, T>) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
+        let c = self.inner.config().channels;
+        if frames.channels() != c {
+            return Err(crate::error::to_py(selfsense_core::CoreError::Shape {
+                name: "x",
+                what: "channels",
+                expected: c,
+                got: frames.channels(),
+            }));
+        }
+        let m = self.inner.outputs_for(frames.len());
+        let out = PyArray2::<Complex64>::zeros(py, [m, c], false);
+        {
+            let mut rw = out.readwrite();
+            let dst = rw.as_slice_mut().map_err(|e| PyValueError::new_err(e.to_string()))?;
+            let inner = &mut self.inner;
+            if frames.len() * c > RELEASE_GIL_ABOVE {
+                py.detach(|| inner.process(frames, dst)).py()?;
+            } else {
+                inner.process(frames, dst).py()?;
+            }
+        }
+        Ok(out)
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyPhaseDetector>()
+}

@@ -1,0 +1,17 @@
+//! Python bindings of `selfsense-core`: conversions only.
+//!
+//! Every function here borrows numpy arrays, releases the GIL for large inputs, calls the
+//! core and converts its error ([`error`]). No computation lives in this crate.
+use pyo3::prelude::*;
+
+mod arrays;
+mod demod;
+mod error;
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    error::register(m)?;
+    demod::register(m)?;
+    Ok(())
+}
