@@ -120,9 +120,11 @@ pub struct PhaseDetector {
     /// Goertzel finish: `e^{-jω(N-1)}` and `e^{-jω}`.
     fin_a: Complex64,
     fin_b: Complex64,
-    /// Table I/Q: `w[n]cos(ωn)`, `-w[n]sin(ωn)`.
+    /// Table I/Q: `w[n]cos(ωn)`, `-w[n]sin(ωn)`, each entry repeated `expand` times
+    /// (the channel count when it is small, see [`kernels::iq_interleaved`]).
     tre: Vec<f64>,
     tim: Vec<f64>,
+    expand: usize,
     /// Goertzel window weights (empty for rectangular).
     weights: Vec<f64>,
     /// `slots × channels` accumulators: `[re, im]` (I/Q) or `[s1, s2]` (Goertzel).
@@ -175,14 +177,17 @@ impl PhaseDetector {
         let r = cfg.f / cfg.fs;
         let (c1, s1) = unit_phasor(r, 1);
         let (cn, sn) = unit_phasor(r, (n - 1) as u64);
+        let expand = if cfg.channels <= MAX_EXPAND { cfg.channels } else { 1 };
         let (tre, tim, weights) = match cfg.algorithm {
             Algorithm::TableIq => {
-                let mut tre = Vec::with_capacity(n);
-                let mut tim = Vec::with_capacity(n);
+                let mut tre = Vec::with_capacity(n * expand);
+                let mut tim = Vec::with_capacity(n * expand);
                 for (i, wi) in w.iter().enumerate() {
                     let (c, s) = unit_phasor(r, i as u64);
-                    tre.push(wi * c);
-                    tim.push(-wi * s);
+                    for _ in 0..expand {
+                        tre.push(wi * c);
+                        tim.push(-wi * s);
+                    }
                 }
                 (tre, tim, Vec::new())
             }
@@ -198,6 +203,7 @@ impl PhaseDetector {
             fin_b: Complex64::new(c1, -s1),
             tre,
             tim,
+            expand,
             weights,
             state: vec![[0.0; 2]; slots * cfg.channels],
             slots,
@@ -283,8 +289,7 @@ impl PhaseDetector {
             accumulate(
                 self.cfg.algorithm,
                 self.coef,
-                &self.tre,
-                &self.tim,
+                (&self.tre, &self.tim, self.expand),
                 &self.weights,
                 x,
                 flat,
@@ -322,6 +327,12 @@ fn rotation(r: f64, scale: f64, start: u64) -> Complex64 {
     Complex64::new(scale * libm::cos(theta), -scale * libm::sin(theta))
 }
 
+/// Channel counts up to this use the expanded-table interleaved I/Q kernel.
+const MAX_EXPAND: usize = 4;
+
+/// The I/Q table: real part, imaginary part, channel expansion.
+type Table<'a> = (&'a [f64], &'a [f64], usize);
+
 /// Accumulate frames `[i0, i1)` of `x` into the window accumulators `acc` (one per
 /// channel), the first of them being sample `j0` of the window.
 #[allow(clippy::too_many_arguments)]
@@ -329,8 +340,7 @@ fn rotation(r: f64, scale: f64, start: u64) -> Complex64 {
 fn accumulate<S: Sample>(
     alg: Algorithm,
     coef: f64,
-    tre: &[f64],
-    tim: &[f64],
+    table: Table<'_>,
     weights: &[f64],
     x: &Frames<'_, S>,
     flat: Option<&[S]>,
@@ -342,51 +352,37 @@ fn accumulate<S: Sample>(
     let len = i1 - i0;
     let c = x.channels();
     let wsl = if weights.is_empty() { weights } else { &weights[j0..j0 + len] };
-    if let Some(flat) = flat {
-        let xs = &flat[i0 * c..i1 * c];
-        match alg {
-            Algorithm::TableIq => {
-                let (tr, ti) = (&tre[j0..j0 + len], &tim[j0..j0 + len]);
-                match c {
-                    1 => dispatch::iq::<S, 1>(tr, ti, xs, acc),
-                    2 => dispatch::iq::<S, 2>(tr, ti, xs, acc),
-                    3 => dispatch::iq::<S, 3>(tr, ti, xs, acc),
-                    4 => dispatch::iq::<S, 4>(tr, ti, xs, acc),
-                    _ => per_channel(alg, coef, tre, tim, wsl, x, i0, len, j0, acc),
-                }
+    let (tre, tim, e) = table;
+    match (flat, alg) {
+        (Some(flat), Algorithm::TableIq) if e == c => {
+            let xs = &flat[i0 * c..i1 * c];
+            let (tr, ti) = (&tre[j0 * c..(j0 + len) * c], &tim[j0 * c..(j0 + len) * c]);
+            match c {
+                1 => dispatch::iq::<S, 1, 16>(tr, ti, xs, acc),
+                2 => dispatch::iq::<S, 2, 16>(tr, ti, xs, acc),
+                3 => dispatch::iq::<S, 3, 12>(tr, ti, xs, acc),
+                _ => dispatch::iq::<S, 4, 16>(tr, ti, xs, acc),
             }
-            Algorithm::Goertzel => match c {
+        }
+        (Some(flat), Algorithm::Goertzel) if c <= MAX_EXPAND => {
+            let xs = &flat[i0 * c..i1 * c];
+            match c {
                 1 => kernels::goertzel_interleaved::<S, 1>(coef, wsl, xs, acc),
                 2 => kernels::goertzel_interleaved::<S, 2>(coef, wsl, xs, acc),
                 3 => kernels::goertzel_interleaved::<S, 3>(coef, wsl, xs, acc),
-                4 => kernels::goertzel_interleaved::<S, 4>(coef, wsl, xs, acc),
-                _ => per_channel(alg, coef, tre, tim, wsl, x, i0, len, j0, acc),
-            },
+                _ => kernels::goertzel_interleaved::<S, 4>(coef, wsl, xs, acc),
+            }
         }
-    } else {
-        per_channel(alg, coef, tre, tim, wsl, x, i0, len, j0, acc);
-    }
-}
-
-#[allow(clippy::too_many_arguments)]
-fn per_channel<S: Sample>(
-    alg: Algorithm,
-    coef: f64,
-    tre: &[f64],
-    tim: &[f64],
-    wsl: &[f64],
-    x: &Frames<'_, S>,
-    i0: usize,
-    len: usize,
-    j0: usize,
-    acc: &mut [[f64; 2]],
-) {
-    for (c, a) in acc.iter_mut().enumerate() {
-        let full = x.channel(c);
-        let ch = super::frames::Channel { data: &full.data[(i0 * full.stride).min(full.data.len())..], stride: full.stride };
-        match alg {
-            Algorithm::TableIq => kernels::iq_strided(&tre[j0..j0 + len], &tim[j0..j0 + len], ch, a),
-            Algorithm::Goertzel => kernels::goertzel_strided(coef, wsl, ch, len, a),
+        _ => {
+            for (ci, a) in acc.iter_mut().enumerate() {
+                let full = x.channel(ci);
+                let off = (i0 * full.stride).min(full.data.len());
+                let ch = super::frames::Channel { data: &full.data[off..], stride: full.stride };
+                match alg {
+                    Algorithm::TableIq => kernels::iq_strided(&tre[j0 * e..], &tim[j0 * e..], e, ch, len, a),
+                    Algorithm::Goertzel => kernels::goertzel_strided(coef, wsl, ch, len, a),
+                }
+            }
         }
     }
 }
@@ -398,21 +394,208 @@ mod dispatch {
     use super::kernels;
 
     #[inline]
-    pub(super) fn iq<S: Sample, const C: usize>(tre: &[f64], tim: &[f64], x: &[S], acc: &mut [[f64; 2]]) {
+    pub(super) fn iq<S: Sample, const C: usize, const L: usize>(tre: &[f64], tim: &[f64], x: &[S], acc: &mut [[f64; 2]]) {
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
         {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU supports AVX-512F, checked just above.
+                unsafe { iq_avx512::<S, C, L>(tre, tim, x, acc) };
+                return;
+            }
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU supports AVX2, checked just above.
-                unsafe { iq_avx2::<S, C>(tre, tim, x, acc) };
+                unsafe { iq_avx2::<S, C, L>(tre, tim, x, acc) };
                 return;
             }
         }
-        kernels::iq_interleaved::<S, C>(tre, tim, x, acc)
+        kernels::iq_interleaved::<S, C, L>(tre, tim, x, acc)
+    }
+
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx2")]
+    unsafe fn iq_avx512<S: Sample, const C: usize, const L: usize>(tre: &[f64], tim: &[f64], x: &[S], acc: &mut [[f64; 2]]) {
+        kernels::iq_interleaved::<S, C, L>(tre, tim, x, acc)
     }
 
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     #[target_feature(enable = "avx2")]
-    unsafe fn iq_avx2<S: Sample, const C: usize>(tre: &[f64], tim: &[f64], x: &[S], acc: &mut [[f64; 2]]) {
-        kernels::iq_interleaved::<S, C>(tre, tim, x, acc)
+    unsafe fn iq_avx2<S: Sample, const C: usize, const L: usize>(tre: &[f64], tim: &[f64], x: &[S], acc: &mut [[f64; 2]]) {
+        kernels::iq_interleaved::<S, C, L>(tre, tim, x, acc)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::demod::frames::Channel;
+
+    fn cfg(alg: Algorithm, n: usize, h: usize, c: usize, w: WindowKind) -> DetectorConfig {
+        DetectorConfig { f: 1_000.0, fs: 40_000.0, window_len: n, hop: h, channels: c, algorithm: alg, window: w }
+    }
+
+    /// `C` channels of tones `a_c cos(2π f m / fs + φ_c)`, interleaved.
+    fn tones(len: usize, c: usize, r: f64) -> Vec<f64> {
+        let mut x = Vec::with_capacity(len * c);
+        for m in 0..len {
+            for ch in 0..c {
+                let th = core::f64::consts::TAU * frac_cycles(r, m as u64) + 0.3 * ch as f64 - 1.0;
+                x.push((1.0 + ch as f64) * libm::cos(th) + 0.01 * (m % 7) as f64);
+            }
+        }
+        x
+    }
+
+    fn run(det: &mut PhaseDetector, x: &Frames<'_, f64>) -> Vec<Complex64> {
+        let mut out = vec![Complex64::new(0.0, 0.0); det.outputs_for(x.len()) * x.channels()];
+        let m = det.process(x, &mut out).unwrap();
+        assert_eq!(out.len(), m * x.channels());
+        out
+    }
+
+    #[test]
+    fn integer_cycle_tone_is_exact_for_every_window_and_algorithm() {
+        for alg in [Algorithm::TableIq, Algorithm::Goertzel] {
+            for w in [WindowKind::Rectangular, WindowKind::Hann, WindowKind::BlackmanHarris] {
+                let (n, h) = (400, 150); // 10 cycles per window; hop not a whole number of cycles
+                let mut x = Vec::new();
+                for m in 0..4000u64 {
+                    let th = core::f64::consts::TAU * frac_cycles(0.025, m) + 0.7;
+                    x.extend_from_slice(&[3.0 * libm::cos(th), 0.5 * libm::cos(th - 2.0)]);
+                }
+                let mut d = PhaseDetector::new(cfg(alg, n, h, 2, w)).unwrap();
+                let out = run(&mut d, &Frames::interleaved(&x, 2).unwrap());
+                assert_eq!(out.len() / 2, (4000 - n) / h + 1);
+                for z in out.chunks(2) {
+                    assert!((z[0] - Complex64::from_polar(3.0, 0.7)).norm() < 1e-11, "{alg:?} {w:?} {}", z[0]);
+                    assert!((z[1] - Complex64::from_polar(0.5, -1.3)).norm() < 1e-11, "{alg:?} {w:?} {}", z[1]);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn chunked_equals_whole_for_any_chunk_sizes() {
+        let r = 1_234.5 / 40_000.0;
+        let x = tones(3000, 2, r);
+        for alg in [Algorithm::TableIq, Algorithm::Goertzel] {
+            for (n, h) in [(2, 1), (333, 333), (333, 100), (500, 7)] {
+                let c = DetectorConfig { f: 1_234.5, ..cfg(alg, n, h, 2, WindowKind::Hann) };
+                let whole = run(&mut PhaseDetector::new(c).unwrap(), &Frames::interleaved(&x, 2).unwrap());
+                let mut d = PhaseDetector::new(c).unwrap();
+                let mut got = Vec::new();
+                let sizes = [0usize, 1, 0, 2, 17, 1, 400, 3, 999];
+                let (mut i, mut k) = (0, 0);
+                while i < 3000 {
+                    let s = sizes[k % sizes.len()].min(3000 - i);
+                    got.extend(run(&mut d, &Frames::interleaved(&x[2 * i..2 * (i + s)], 2).unwrap()));
+                    i += s;
+                    k += 1;
+                }
+                assert_eq!(got.len(), whole.len());
+                for (a, b) in got.iter().zip(&whole) {
+                    assert!((a - b).norm() <= 1e-12 * 2.0, "{alg:?} n={n} h={h}: {a} vs {b}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn goertzel_equals_table_iq() {
+        let x = tones(2000, 3, 0.0173);
+        for w in [WindowKind::Rectangular, WindowKind::Kaiser(8.0)] {
+            let c = DetectorConfig { f: 0.0173 * 40_000.0, ..cfg(Algorithm::TableIq, 256, 64, 3, w) };
+            let a = run(&mut PhaseDetector::new(c).unwrap(), &Frames::interleaved(&x, 3).unwrap());
+            let c = DetectorConfig { algorithm: Algorithm::Goertzel, ..c };
+            let b = run(&mut PhaseDetector::new(c).unwrap(), &Frames::interleaved(&x, 3).unwrap());
+            for (p, q) in a.iter().zip(&b) {
+                assert!((p - q).norm() < 1e-11, "{p} vs {q}");
+            }
+        }
+    }
+
+    #[test]
+    fn layouts_agree() {
+        let x = tones(1000, 5, 0.031);
+        let c = DetectorConfig { f: 0.031 * 40_000.0, ..cfg(Algorithm::TableIq, 100, 50, 5, WindowKind::Hann) };
+        let a = run(&mut PhaseDetector::new(c).unwrap(), &Frames::interleaved(&x, 5).unwrap());
+        // Fortran order: channel-major
+        let mut f = vec![0.0; 5000];
+        for m in 0..1000 {
+            for ch in 0..5 {
+                f[ch * 1000 + m] = x[m * 5 + ch];
+            }
+        }
+        let b = run(&mut PhaseDetector::new(c).unwrap(), &Frames::strided(&f, 1000, 5, 1, 1000).unwrap());
+        let chans: Vec<Channel<'_, f64>> = (0..5).map(|ch| Channel { data: &f[ch * 1000..], stride: 1 }).collect();
+        let p = run(&mut PhaseDetector::new(c).unwrap(), &Frames::planar(&chans, 1000).unwrap());
+        for ((u, v), w) in a.iter().zip(&b).zip(&p) {
+            assert!((u - v).norm() < 1e-13 && (u - w).norm() < 1e-13);
+        }
+        // the expanded-table path (C <= 4) agrees with the strided path
+        let c4 = DetectorConfig { channels: 4, ..c };
+        let x4: Vec<f64> = x.chunks(5).flat_map(|r| r[..4].to_vec()).collect();
+        let e = run(&mut PhaseDetector::new(c4).unwrap(), &Frames::interleaved(&x4, 4).unwrap());
+        for (row_e, row_a) in e.chunks(4).zip(a.chunks(5)) {
+            for ch in 0..4 {
+                assert!((row_e[ch] - row_a[ch]).norm() < 1e-13);
+            }
+        }
+    }
+
+    #[test]
+    fn rejected_block_leaves_state_unchanged() {
+        let x = tones(900, 2, 0.025);
+        let c = cfg(Algorithm::TableIq, 400, 400, 2, WindowKind::Rectangular);
+        let mut d = PhaseDetector::new(c).unwrap();
+        let first = run(&mut d, &Frames::interleaved(&x[..600], 2).unwrap());
+        let mut bad = x[600..1000].to_vec();
+        bad[13] = f64::NAN;
+        let mut out = vec![Complex64::new(0.0, 0.0); 4];
+        let e = d.process(&Frames::interleaved(&bad, 2).unwrap(), &mut out).unwrap_err();
+        assert_eq!(e, CoreError::NotFinite { name: "x", index: 13 });
+        assert_eq!(d.samples_seen(), 300);
+        let rest = run(&mut d, &Frames::interleaved(&x[600..], 2).unwrap());
+        let whole = run(&mut PhaseDetector::new(c).unwrap(), &Frames::interleaved(&x, 2).unwrap());
+        assert_eq!(first.len() + rest.len(), whole.len());
+        for (a, b) in first.iter().chain(&rest).zip(&whole) {
+            assert!((a - b).norm() < 1e-13);
+        }
+    }
+
+    #[test]
+    fn invalid_configuration_names_the_parameter() {
+        let ok = cfg(Algorithm::TableIq, 400, 400, 2, WindowKind::Rectangular);
+        let bad = |c: DetectorConfig| PhaseDetector::new(c).unwrap_err().parameter();
+        assert_eq!(bad(DetectorConfig { f: 20_000.0, ..ok }), "f");
+        assert_eq!(bad(DetectorConfig { f: -1.0, ..ok }), "f");
+        assert_eq!(bad(DetectorConfig { f: f64::NAN, ..ok }), "f");
+        assert_eq!(bad(DetectorConfig { fs: 0.0, ..ok }), "fs");
+        assert_eq!(bad(DetectorConfig { window_len: 1, ..ok }), "window_length");
+        assert_eq!(bad(DetectorConfig { hop: 0, ..ok }), "hop");
+        assert_eq!(bad(DetectorConfig { hop: 401, ..ok }), "hop");
+        assert_eq!(bad(DetectorConfig { channels: 0, ..ok }), "channels");
+        assert_eq!(bad(DetectorConfig { window: WindowKind::Kaiser(-2.0), ..ok }), "beta");
+        assert_eq!(PhaseDetector::with_weights(ok, &[1.0; 3]).unwrap_err().parameter(), "window");
+        assert_eq!(PhaseDetector::with_weights(ok, &[0.0; 400]).unwrap_err().parameter(), "window");
+        let mut d = PhaseDetector::new(ok).unwrap();
+        let x = [0.0f64; 9];
+        let mut out = [Complex64::new(0.0, 0.0); 0];
+        assert_eq!(d.process(&Frames::interleaved(&x, 3).unwrap(), &mut out).unwrap_err().parameter(), "x");
+        let x = [0.0f64; 800];
+        assert_eq!(d.process(&Frames::interleaved(&x, 2).unwrap(), &mut out).unwrap_err().parameter(), "out");
+    }
+
+    #[test]
+    fn outputs_for_counts_completed_windows() {
+        let mut d = PhaseDetector::new(cfg(Algorithm::TableIq, 10, 3, 1, WindowKind::Rectangular)).unwrap();
+        assert_eq!(d.outputs_for(9), 0);
+        assert_eq!(d.outputs_for(10), 1);
+        assert_eq!(d.outputs_for(13), 2);
+        let x = [1.0f64; 11];
+        let mut out = [Complex64::new(0.0, 0.0); 1];
+        assert_eq!(d.process(&Frames::interleaved(&x, 1).unwrap(), &mut out).unwrap(), 1);
+        assert_eq!(d.outputs_for(1), 0); // window 1 = [3, 13) needs samples 11, 12
+        assert_eq!(d.outputs_for(2), 1);
+        assert_eq!(d.window_start(5), 15);
     }
 }

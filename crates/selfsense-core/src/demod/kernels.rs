@@ -4,64 +4,74 @@
 //! carries its state in the caller's accumulator, so a window may be fed in any number of
 //! pieces. The arithmetic is plain `a * b + c` (no fused multiply-add), so the scalar and the
 //! AVX2-compiled copies of a kernel give bit-identical results.
+#![cfg_attr(not(feature = "alloc"), allow(dead_code))]
 use super::frames::{Channel, Sample};
 
-/// Independent partial sums per channel: enough to hide FP-add latency and let the compiler
-/// use full SIMD registers.
+/// Independent partial sums of the strided kernel: enough to hide FP-add latency.
 const LANES: usize = 8;
 
-/// Table-driven I/Q over `C` interleaved channels: `acc[c] += Σ_j (tre[j], tim[j]) · x[j·C + c]`.
+/// Table-driven I/Q over `C` interleaved channels, as one flat dot product.
+///
+/// `tre`/`tim` hold the table *expanded* by the channel count (`t[j·C + c] = t_j` for
+/// every channel `c`), so the interleaved samples multiply the table element by element
+/// with no shuffles: `L` lane accumulators (`L` a multiple of `C`) each belong to channel
+/// `lane % C`. Returns via `acc[c] += Σ_j (tre_j, tim_j) · x[j·C + c]`.
 #[inline(always)]
-pub(crate) fn iq_interleaved<S: Sample, const C: usize>(
+pub(crate) fn iq_interleaved<S: Sample, const C: usize, const L: usize>(
     tre: &[f64],
     tim: &[f64],
     x: &[S],
     acc: &mut [[f64; 2]],
 ) {
-    let n = tre.len().min(tim.len()).min(x.len() / C);
-    let full = n / LANES * LANES;
-    let mut ar = [[0.0f64; LANES]; C];
-    let mut ai = [[0.0f64; LANES]; C];
-    let (xh, xt) = x[..n * C].split_at(full * C);
-    for ((xs, tr), ti) in xh
-        .chunks_exact(LANES * C)
-        .zip(tre[..full].chunks_exact(LANES))
-        .zip(tim[..full].chunks_exact(LANES))
+    debug_assert!(L % C == 0);
+    let n = tre.len().min(tim.len()).min(x.len());
+    let full = n / L * L;
+    let mut ar = [0.0f64; L];
+    let mut ai = [0.0f64; L];
+    for ((xs, tr), ti) in x[..full]
+        .chunks_exact(L)
+        .zip(tre[..full].chunks_exact(L))
+        .zip(tim[..full].chunks_exact(L))
     {
-        for l in 0..LANES {
-            for c in 0..C {
-                let v = xs[l * C + c].to_f64();
-                ar[c][l] += tr[l] * v;
-                ai[c][l] += ti[l] * v;
-            }
+        for l in 0..L {
+            let v = xs[l].to_f64();
+            ar[l] += tr[l] * v;
+            ai[l] += ti[l] * v;
         }
     }
-    for (j, xs) in xt.chunks_exact(C).enumerate() {
-        for c in 0..C {
-            let v = xs[c].to_f64();
-            ar[c][j] += tre[full + j] * v;
-            ai[c][j] += tim[full + j] * v;
-        }
+    for l in 0..n - full {
+        let v = x[full + l].to_f64();
+        ar[l] += tre[full + l] * v;
+        ai[l] += tim[full + l] * v;
     }
     for c in 0..C {
-        acc[c][0] += reduce(&ar[c]);
-        acc[c][1] += reduce(&ai[c]);
+        let (mut sr, mut si) = (0.0, 0.0);
+        for l in (c..L).step_by(C) {
+            sr += ar[l];
+            si += ai[l];
+        }
+        acc[c][0] += sr;
+        acc[c][1] += si;
     }
 }
 
-/// Table-driven I/Q over one strided channel: `acc += Σ_j (tre[j], tim[j]) · x[j·stride]`.
+/// Table-driven I/Q over one strided channel: `acc += Σ_j (tre[j·ts], tim[j·ts]) · x[j·stride]`
+/// for `n` samples, `ts` being the table's own stride (its channel expansion).
 #[inline(always)]
-pub(crate) fn iq_strided<S: Sample>(tre: &[f64], tim: &[f64], ch: Channel<'_, S>, acc: &mut [f64; 2]) {
-    if ch.stride == 1 {
-        iq_interleaved::<S, 1>(tre, tim, ch.data, core::slice::from_mut(acc));
-        return;
-    }
+pub(crate) fn iq_strided<S: Sample>(
+    tre: &[f64],
+    tim: &[f64],
+    ts: usize,
+    ch: Channel<'_, S>,
+    n: usize,
+    acc: &mut [f64; 2],
+) {
     let mut ar = [0.0f64; LANES];
     let mut ai = [0.0f64; LANES];
-    for (j, (tr, ti)) in tre.iter().zip(tim).enumerate() {
+    for j in 0..n {
         let v = ch.data[j * ch.stride].to_f64();
-        ar[j % LANES] += tr * v;
-        ai[j % LANES] += ti * v;
+        ar[j % LANES] += tre[j * ts] * v;
+        ai[j % LANES] += tim[j * ts] * v;
     }
     acc[0] += reduce(&ar);
     acc[1] += reduce(&ai);

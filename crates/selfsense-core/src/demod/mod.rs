@@ -2,9 +2,11 @@
 //!
 //! * [`window`]: window functions (rectangular, Hann, Hamming, Blackman, Blackman-Harris,
 //!   flat-top, Kaiser), periodic forms.
+//! * [`bin`]: one window by Goertzel, no allocation (for targets without a heap).
 //! * [`frames`]: borrowed multi-channel input of any supported sample type and layout.
 //! * `kernels`: the inner loops (Goertzel recursion, table-driven I/Q).
 //! * [`detector`] (`alloc`): the streaming [`PhaseDetector`].
+pub mod bin;
 pub mod frames;
 pub(crate) mod kernels;
 pub mod window;
@@ -14,5 +16,6 @@ pub mod detector;
 
 #[cfg(feature = "alloc")]
 pub use detector::{Algorithm, DetectorConfig, PhaseDetector};
+pub use bin::goertzel_bin;
 pub use frames::{Channel, Frames, Sample};
 pub use window::WindowKind;

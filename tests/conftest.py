@@ -1,0 +1,29 @@
+"""Shared pytest configuration: hypothesis profiles.
+
+``fast`` (the default) keeps the whole suite well under a minute; ``thorough`` runs many
+more examples. Pick one with the environment variable ``SELFSENSE_HYPOTHESIS_PROFILE``::
+
+    SELFSENSE_HYPOTHESIS_PROFILE=thorough python -m pytest tests -q
+"""
+from __future__ import annotations
+
+import os
+
+from hypothesis import HealthCheck, settings
+
+# deadline=None: timings on a shared CI machine are noisy, and the reference is slow by design.
+settings.register_profile(
+    "fast",
+    max_examples=40,
+    deadline=None,
+    print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+settings.register_profile(
+    "thorough",
+    max_examples=1000,
+    deadline=None,
+    print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+settings.load_profile(os.environ.get("SELFSENSE_HYPOTHESIS_PROFILE", "fast"))
