@@ -302,9 +302,11 @@ def test_reference_rejects_bad_parameters_by_name() -> None:
         with pytest.raises(ValueError, match=rf"\b{name}\b"):
             ReferencePhaseDetector(**args)
     det = ReferencePhaseDetector(0.1, 1.0, 4, channels=2)
-    det.process([[1.0, 2.0]])
+    det.process(np.array([[1.0, 2.0]]))  # (n, C) array; a list of lists is C channels
     with pytest.raises(ValueError, match="finite"):
-        det.process([[1.0, 2.0], [math.nan, 0.0]])
+        det.process(np.array([[1.0, 2.0], [math.nan, 0.0]]))
     with pytest.raises(ValueError, match="channels"):
-        det.process([[1.0, 2.0, 3.0]])
+        det.process(np.zeros((1, 3)))
+    with pytest.raises(ValueError, match="channels"):
+        det.process([[1.0], [2.0], [3.0]])  # three channels of one sample
     assert det.samples_seen == 1  # rejected blocks change nothing
