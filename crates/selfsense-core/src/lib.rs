@@ -18,6 +18,7 @@
 #[cfg(feature = "alloc")]
 extern crate alloc;
 
+pub mod chain;
 pub mod demod;
 pub mod error;
 pub mod phase;

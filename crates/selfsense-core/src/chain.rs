@@ -1,0 +1,178 @@
+//! The measurement chain between the sensing network and the ADC, and its de-embedding.
+//!
+//! Seed board (§"Complete system design"): an instrumentation amplifier across Rm (gain
+//! `gain`), a 10:1 attenuator (`attenuation = 0.1`), a 2nd-order low-pass (corner
+//! `cutoff`, quality factor `q`; Butterworth `q = 1/√2`), a +1.25 V level shift (`offset`)
+//! and a 0-2.5 V ADC. At the sensing frequency the chain multiplies the phasor by
+//! [`Chain::response`]; a 10 kHz Butterworth shifts a 1 kHz tone by ≈ 8.1° and a 10 kHz
+//! tone by 90°, so it must be removed before any solve ([`Chain::input_phasor`]).
+use crate::error::{CoreError, Result};
+use num_complex::Complex64;
+
+/// An ADC: `bits` of resolution over `[v_min, v_max]` volts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Adc {
+    /// Resolution, bits (1-32).
+    pub bits: u32,
+    /// Voltage of code 0, V.
+    pub v_min: f64,
+    /// Full-scale voltage (code 2^bits), V.
+    pub v_max: f64,
+}
+
+impl Adc {
+    /// Check the fields, naming the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        if !(1..=32).contains(&self.bits) {
+            return Err(CoreError::range("bits", self.bits as f64, "1 <= bits <= 32", 1.0, 32.0));
+        }
+        if !self.v_min.is_finite() {
+            return Err(CoreError::range("v_min", self.v_min, "finite", f64::MIN, f64::MAX));
+        }
+        if !(self.v_max.is_finite() && self.v_max > self.v_min) {
+            return Err(CoreError::range("v_max", self.v_max, "v_min < v_max < inf", self.v_min, f64::INFINITY));
+        }
+        Ok(())
+    }
+
+    /// Volts per code (one LSB), V.
+    pub fn lsb(&self) -> f64 {
+        (self.v_max - self.v_min) / libm::ldexp(1.0, self.bits as i32)
+    }
+
+    /// Largest code, `2^bits - 1`.
+    pub fn max_code(&self) -> f64 {
+        libm::ldexp(1.0, self.bits as i32) - 1.0
+    }
+
+    /// The code an ideal ADC returns for input `v` (rounding to nearest, clipped to range).
+    #[inline]
+    pub fn quantize(&self, v: f64) -> f64 {
+        let c = libm::floor((v - self.v_min) / self.lsb() + 0.5);
+        c.clamp(0.0, self.max_code())
+    }
+
+    /// Volts at the ADC pin for `code`.
+    #[inline]
+    pub fn volts(&self, code: f64) -> f64 {
+        self.v_min + code * self.lsb()
+    }
+}
+
+/// Analogue signal conditioning in front of an ADC channel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Chain {
+    /// Amplifier gain, V/V (> 0).
+    pub gain: f64,
+    /// Attenuator ratio, V/V (> 0; 0.1 for 10:1).
+    pub attenuation: f64,
+    /// Low-pass corner frequency, Hz (> 0; `inf` for no filter).
+    pub cutoff: f64,
+    /// Low-pass quality factor (> 0; Butterworth 1/√2).
+    pub q: f64,
+    /// Level shift added before the ADC, V.
+    pub offset: f64,
+    /// The ADC.
+    pub adc: Adc,
+}
+
+impl Chain {
+    /// Check the fields, naming the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        let pos = |name, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(CoreError::range(name, v, "0 < value < inf", 0.0, f64::INFINITY))
+            }
+        };
+        pos("gain", self.gain)?;
+        pos("attenuation", self.attenuation)?;
+        if !(self.cutoff > 0.0) {
+            return Err(CoreError::range("cutoff", self.cutoff, "0 < cutoff <= inf", 0.0, f64::INFINITY));
+        }
+        pos("q", self.q)?;
+        if !self.offset.is_finite() {
+            return Err(CoreError::range("offset", self.offset, "finite", f64::MIN, f64::MAX));
+        }
+        self.adc.validate()
+    }
+
+    /// Low-pass transfer function at `f` Hz: `1 / (1 − (f/fc)² + j (f/fc)/q)`.
+    #[inline]
+    pub fn lowpass(&self, f: f64) -> Complex64 {
+        if self.cutoff.is_infinite() {
+            return Complex64::new(1.0, 0.0);
+        }
+        let u = f / self.cutoff;
+        Complex64::new(1.0, 0.0) / Complex64::new(1.0 - u * u, u / self.q)
+    }
+
+    /// Small-signal response at `f` Hz from chain input (volts) to ADC pin (volts).
+    #[inline]
+    pub fn response(&self, f: f64) -> Complex64 {
+        self.lowpass(f) * (self.gain * self.attenuation)
+    }
+
+    /// The chain-input phasor (volts) behind a phasor measured in ADC codes at `f` Hz.
+    #[inline]
+    pub fn input_phasor(&self, codes: Complex64, f: f64) -> Complex64 {
+        codes * self.adc.lsb() / self.response(f)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn seed() -> Chain {
+        Chain {
+            gain: 1.0,
+            attenuation: 0.1,
+            cutoff: 10e3,
+            q: core::f64::consts::FRAC_1_SQRT_2,
+            offset: 1.25,
+            adc: Adc { bits: 12, v_min: 0.0, v_max: 2.5 },
+        }
+    }
+
+    #[test]
+    fn butterworth_phase_matches_the_design_notes() {
+        let c = seed();
+        let deg = |f: f64| -c.response(f).arg().to_degrees();
+        assert!((deg(1e3) - 8.1).abs() < 0.05, "{}", deg(1e3));
+        assert!((deg(10e3) - 90.0).abs() < 1e-9);
+        assert!((c.response(10e3).norm() - 0.1 / 2f64.sqrt()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn input_phasor_inverts_the_response() {
+        let c = seed();
+        let vin = Complex64::from_polar(0.95, 0.6);
+        let codes = vin * c.response(2e3) / c.adc.lsb();
+        assert!((c.input_phasor(codes, 2e3) - vin).norm() < 1e-15);
+    }
+
+    #[test]
+    fn adc_quantises_and_clips() {
+        let a = seed().adc;
+        assert_eq!(a.lsb(), 2.5 / 4096.0);
+        assert_eq!(a.quantize(-1.0), 0.0);
+        assert_eq!(a.quantize(9.0), 4095.0);
+        assert_eq!(a.quantize(1.25), 2048.0);
+        assert_eq!(a.volts(2048.0), 1.25);
+    }
+
+    #[test]
+    fn validation_names_fields() {
+        let ok = seed();
+        assert_eq!(Chain { gain: 0.0, ..ok }.validate().unwrap_err().parameter(), "gain");
+        assert_eq!(Chain { cutoff: f64::NAN, ..ok }.validate().unwrap_err().parameter(), "cutoff");
+        assert!(Chain { cutoff: f64::INFINITY, ..ok }.validate().is_ok());
+        assert_eq!(Chain { q: -1.0, ..ok }.validate().unwrap_err().parameter(), "q");
+        let bad_adc = Adc { bits: 0, ..ok.adc };
+        assert_eq!(Chain { adc: bad_adc, ..ok }.validate().unwrap_err().parameter(), "bits");
+        let bad_adc = Adc { v_max: -1.0, ..ok.adc };
+        assert_eq!(Chain { adc: bad_adc, ..ok }.validate().unwrap_err().parameter(), "v_max");
+    }
+}
