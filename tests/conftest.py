@@ -14,14 +14,14 @@ from hypothesis import HealthCheck, settings
 # deadline=None: timings on a shared CI machine are noisy, and the reference is slow by design.
 settings.register_profile(
     "fast",
-    max_examples=40,
+    max_examples=100,
     deadline=None,
     print_blob=True,
     suppress_health_check=[HealthCheck.too_slow],
 )
 settings.register_profile(
     "thorough",
-    max_examples=1000,
+    max_examples=2000,
     deadline=None,
     print_blob=True,
     suppress_health_check=[HealthCheck.too_slow],
