@@ -5,6 +5,16 @@ the Python layer (reference implementations, simulation, calibration, command li
 All quantities are SI: hertz, seconds, volts, amperes, ohms, farads.
 """
 from selfsense._core import PhaseDetector, SelfsenseError, __version__
+from selfsense.controllers import Biquad, LowPass1, Pid, PidFlags
 from selfsense.demod import demodulate
 
-__all__ = ["PhaseDetector", "SelfsenseError", "demodulate", "__version__"]
+__all__ = [
+    "Biquad",
+    "LowPass1",
+    "PhaseDetector",
+    "Pid",
+    "PidFlags",
+    "SelfsenseError",
+    "demodulate",
+    "__version__",
+]

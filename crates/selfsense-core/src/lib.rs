@@ -19,6 +19,7 @@
 extern crate alloc;
 
 pub mod chain;
+pub mod control;
 pub mod demod;
 pub mod error;
 pub mod phase;

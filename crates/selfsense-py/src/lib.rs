@@ -5,6 +5,7 @@
 use pyo3::prelude::*;
 
 mod arrays;
+mod control;
 mod demod;
 mod error;
 
@@ -13,5 +14,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     error::register(m)?;
     demod::register(m)?;
+    control::register(m)?;
     Ok(())
 }

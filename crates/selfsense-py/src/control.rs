@@ -1,0 +1,419 @@
+//! `Pid`, `LowPass1`, `Biquad`: the loop's controllers, streaming and block-wise.
+use crate::error::IntoPyResult;
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use selfsense_core::control::{AntiWindup, Biquad, LowPass1, Pid, PidConfig};
+
+/// PID controller (parallel form, derivative on measurement, filtered derivative).
+///
+/// ``P = kp*(b*r - y)``, ``I = ki*integral(r - y)`` (limited to ``[int_min, int_max]``),
+/// ``D = kd*d/dt(c*r - y)/(1 + tf*s)``, ``u = clamp(P + I + D + ff, out_min, out_max)``
+/// then slew-limited to ``|du/dt| <= slew``. Integral by backward Euler, derivative filter
+/// by backward Euler; the first step after a reset primes the derivative (no kick).
+///
+/// Parameters
+/// ----------
+/// kp : float
+///     Proportional gain (command units per measurement unit).
+/// ki : float
+///     Integral gain, 1/s.
+/// kd : float
+///     Derivative gain, s.
+/// dt : float
+///     Nominal step, s (> 0); ``step(..., dt=...)`` may override it per step.
+/// tf : float, default 0
+///     Derivative filter time constant, s (0 = unfiltered).
+/// b : float, default 1
+///     Setpoint weight in the proportional term.
+/// c : float, default 0
+///     Setpoint weight in the derivative term (0: derivative on measurement).
+/// out_min, out_max : float, default -inf, inf
+///     Output limits.
+/// int_min, int_max : float, default -inf, inf
+///     Limits of the integral term (command units), separate from the output limits.
+/// slew : float, default inf
+///     Output slew-rate limit, command units per second.
+/// anti_windup : {"conditional", "back_calculation", "none"}, default "conditional"
+///     Integrator anti-windup scheme.
+/// tt : float, optional
+///     Back-calculation tracking time constant, s; default ``dt``.
+///
+/// Notes
+/// -----
+/// A non-finite setpoint, measurement, feed-forward or dt holds the last output, leaves the
+/// state unchanged and raises the ``NAN_HOLD`` flag (see :class:`selfsense.PidFlags`).
+#[pyclass(name = "Pid", module = "selfsense._core")]
+pub struct PyPid {
+    inner: Pid,
+}
+
+fn parse_aw(s: &str) -> PyResult<AntiWindup> {
+    match s.to_ascii_lowercase().replace('-', "_").as_str() {
+        "conditional" | "clamping" => Ok(AntiWindup::Conditional),
+        "back_calculation" | "backcalculation" => Ok(AntiWindup::BackCalculation),
+        "none" => Ok(AntiWindup::None),
+        _ => Err(PyValueError::new_err(format!(
+            "anti_windup must be 'conditional', 'back_calculation' or 'none', got {s:?}"
+        ))),
+    }
+}
+
+fn aw_name(a: AntiWindup) -> &'static str {
+    match a {
+        AntiWindup::Conditional => "conditional",
+        AntiWindup::BackCalculation => "back_calculation",
+        AntiWindup::None => "none",
+    }
+}
+
+/// A scalar or an array broadcast to `n` values.
+enum Series<'py> {
+    Scalar(f64),
+    Array(PyReadonlyArray1<'py, f64>),
+}
+
+impl Series<'_> {
+    fn get(&self, k: usize) -> f64 {
+        match self {
+            Series::Scalar(v) => *v,
+            Series::Array(a) => a.as_slice().map(|s| s[k]).unwrap_or(f64::NAN),
+        }
+    }
+}
+
+fn series<'py>(py: Python<'py>, name: &str, obj: Option<&Bound<'py, PyAny>>, default: f64) -> PyResult<(Series<'py>, Option<usize>)> {
+    let Some(obj) = obj.filter(|o| !o.is_none()) else {
+        return Ok((Series::Scalar(default), None));
+    };
+    if let Ok(v) = obj.extract::<f64>() {
+        return Ok((Series::Scalar(v), None));
+    }
+    let arr = py
+        .import("numpy")?
+        .call_method1("ascontiguousarray", (obj, "float64"))
+        .map_err(|e| PyValueError::new_err(format!("{name}: cannot convert to a float64 array: {e}")))?;
+    let arr = arr
+        .cast_into::<PyArray1<f64>>()
+        .map_err(|_| PyValueError::new_err(format!("{name} must be a scalar or a 1-D array")))?;
+    let n = arr.len()?;
+    Ok((Series::Array(arr.readonly()), Some(n)))
+}
+
+#[pymethods]
+impl PyPid {
+    #[new]
+    #[pyo3(signature = (kp, ki, kd, dt, *, tf=0.0, b=1.0, c=0.0, out_min=f64::NEG_INFINITY, out_max=f64::INFINITY,
+                        int_min=f64::NEG_INFINITY, int_max=f64::INFINITY, slew=f64::INFINITY, anti_windup="conditional", tt=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        kp: f64,
+        ki: f64,
+        kd: f64,
+        dt: f64,
+        tf: f64,
+        b: f64,
+        c: f64,
+        out_min: f64,
+        out_max: f64,
+        int_min: f64,
+        int_max: f64,
+        slew: f64,
+        anti_windup: &str,
+        tt: Option<f64>,
+    ) -> PyResult<Self> {
+        let cfg = PidConfig {
+            kp,
+            ki,
+            kd,
+            dt,
+            tf,
+            b,
+            c,
+            out_min,
+            out_max,
+            int_min,
+            int_max,
+            slew,
+            anti_windup: parse_aw(anti_windup)?,
+            tt: tt.unwrap_or(dt),
+        };
+        Ok(Self { inner: Pid::new(cfg).py()? })
+    }
+
+    /// One control step; returns the command ``u``.
+    ///
+    /// Parameters
+    /// ----------
+    /// setpoint : float
+    ///     Reference ``r`` (measurement units).
+    /// measurement : float
+    ///     Measured value ``y``.
+    /// feedforward : float, default 0
+    ///     Added to the command before the limits.
+    /// dt : float, optional
+    ///     Step length, s; default the nominal ``dt``.
+    ///
+    /// Returns
+    /// -------
+    /// float
+    ///     The command; its parts are in :attr:`terms`.
+    #[pyo3(signature = (setpoint, measurement, feedforward=0.0, dt=None))]
+    fn step(&mut self, setpoint: f64, measurement: f64, feedforward: f64, dt: Option<f64>) -> f64 {
+        match dt {
+            Some(dt) => self.inner.step_dt(setpoint, measurement, feedforward, dt).u,
+            None => self.inner.step(setpoint, measurement, feedforward).u,
+        }
+        
+    }
+
+    /// Run a block of steps (state carries over from and to streaming steps).
+    ///
+    /// Parameters
+    /// ----------
+    /// setpoint : float or array_like
+    ///     Reference per step (a scalar is held).
+    /// measurement : array_like
+    ///     Measurement per step; its length sets the number of steps.
+    /// feedforward : float or array_like, optional
+    ///     Feed-forward per step (default 0).
+    /// dt : float or array_like, optional
+    ///     Step lengths, s (default the nominal ``dt``).
+    ///
+    /// Returns
+    /// -------
+    /// dict of ndarray
+    ///     ``u``, ``p``, ``i``, ``d``, ``ff`` (float64) and ``flags`` (uint8), one per step.
+    #[pyo3(signature = (setpoint, measurement, feedforward=None, dt=None))]
+    fn run<'py>(
+        &mut self,
+        py: Python<'py>,
+        setpoint: &Bound<'py, PyAny>,
+        measurement: &Bound<'py, PyAny>,
+        feedforward: Option<&Bound<'py, PyAny>>,
+        dt: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let (y, ny) = series(py, "measurement", Some(measurement), f64::NAN)?;
+        let (r, nr) = series(py, "setpoint", Some(setpoint), f64::NAN)?;
+        let (ff, nf) = series(py, "feedforward", feedforward, 0.0)?;
+        let nominal = self.inner.config().dt;
+        let (dts, nd) = series(py, "dt", dt, nominal)?;
+        let n = ny.ok_or_else(|| PyValueError::new_err("measurement must be a 1-D array (one value per step)"))?;
+        for (name, len) in [("setpoint", nr), ("feedforward", nf), ("dt", nd)] {
+            if let Some(l) = len {
+                if l != n {
+                    return Err(PyValueError::new_err(format!(
+                        "{name} has {l} values but measurement has {n}: give one per step or a scalar"
+                    )));
+                }
+            }
+        }
+        let mut cols: [Vec<f64>; 5] = std::array::from_fn(|_| Vec::with_capacity(n));
+        let mut flags = Vec::with_capacity(n);
+        for k in 0..n {
+            let o = self.inner.step_dt(r.get(k), y.get(k), ff.get(k), dts.get(k));
+            for (col, v) in cols.iter_mut().zip([o.u, o.p, o.i, o.d, o.ff]) {
+                col.push(v);
+            }
+            flags.push(o.flags);
+        }
+        let out = PyDict::new(py);
+        for (name, col) in ["u", "p", "i", "d", "ff"].into_iter().zip(cols) {
+            out.set_item(name, PyArray1::from_vec(py, col))?;
+        }
+        out.set_item("flags", PyArray1::from_vec(py, flags))?;
+        Ok(out)
+    }
+
+    /// ``(u, p, i, d, ff, flags)`` of the last step.
+    #[getter]
+    fn terms(&self) -> (f64, f64, f64, f64, f64, u8) {
+        let o = self.inner.last();
+        (o.u, o.p, o.i, o.d, o.ff, o.flags)
+    }
+
+    /// Status bits of the last step (see :class:`selfsense.PidFlags`).
+    #[getter]
+    fn flags(&self) -> u8 {
+        self.inner.last().flags
+    }
+
+    /// The integral term (settable, clamped to the integral limits).
+    #[getter]
+    fn get_integral(&self) -> f64 {
+        self.inner.integral()
+    }
+
+    #[setter]
+    fn set_integral(&mut self, v: f64) {
+        self.inner.set_integral(v)
+    }
+
+    /// Switch to manual mode with output ``u`` (the integral tracks: bumpless return).
+    fn set_manual(&mut self, u: f64) -> PyResult<()> {
+        if !u.is_finite() {
+            return Err(PyValueError::new_err(format!("u must be finite, got {u}")));
+        }
+        self.inner.set_manual(u);
+        Ok(())
+    }
+
+    /// Switch to automatic mode (bumpless).
+    fn set_auto(&mut self) {
+        self.inner.set_auto()
+    }
+
+    /// ``True`` in manual mode.
+    #[getter]
+    fn manual(&self) -> bool {
+        self.inner.is_manual()
+    }
+
+    /// Forget the state (integral, derivative, last output).
+    fn reset(&mut self) {
+        self.inner.reset()
+    }
+
+    fn __repr__(&self) -> String {
+        let c = self.inner.config();
+        format!(
+            "Pid(kp={}, ki={}, kd={}, dt={}, tf={}, b={}, c={}, out_min={}, out_max={}, int_min={}, int_max={}, slew={}, anti_windup='{}', tt={})",
+            c.kp, c.ki, c.kd, c.dt, c.tf, c.b, c.c, c.out_min, c.out_max, c.int_min, c.int_max, c.slew, aw_name(c.anti_windup), c.tt
+        )
+    }
+}
+
+/// First-order low-pass ``1/(1 + s/(2*pi*cutoff))``, step-invariant discretisation.
+///
+/// Parameters
+/// ----------
+/// cutoff : float
+///     Corner frequency, Hz (> 0).
+/// dt : float
+///     Step, s (> 0).
+///
+/// Notes
+/// -----
+/// ``y[k] = y[k-1] + a*(x[k] - y[k-1])`` with ``a = 1 - exp(-2*pi*cutoff*dt)``; the first
+/// sample initialises the output; non-finite samples hold it.
+#[pyclass(name = "LowPass1", module = "selfsense._core")]
+pub struct PyLowPass1 {
+    inner: LowPass1,
+}
+
+#[pymethods]
+impl PyLowPass1 {
+    #[new]
+    fn new(cutoff: f64, dt: f64) -> PyResult<Self> {
+        Ok(Self { inner: LowPass1::new(cutoff, dt).py()? })
+    }
+
+    /// One sample; ``dt`` (s) overrides the nominal step.
+    #[pyo3(signature = (x, dt=None))]
+    fn step(&mut self, x: f64, dt: Option<f64>) -> f64 {
+        match dt {
+            Some(dt) => self.inner.step_dt(x, dt),
+            None => self.inner.step(x),
+        }
+    }
+
+    /// Filter a block (float64 array), continuing the state; returns a new array.
+    fn process<'py>(&mut self, py: Python<'py>, x: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let mut v = x.as_array().to_vec();
+        self.inner.process(&mut v);
+        Ok(PyArray1::from_vec(py, v))
+    }
+
+    /// Current output (settable: start from a value instead of the first sample).
+    #[getter]
+    fn get_value(&self) -> f64 {
+        self.inner.value()
+    }
+
+    #[setter]
+    fn set_value(&mut self, y: f64) {
+        self.inner.set_value(y)
+    }
+
+    /// Corner frequency, Hz.
+    #[getter]
+    fn cutoff(&self) -> f64 {
+        self.inner.cutoff()
+    }
+
+    /// Forget the state.
+    fn reset(&mut self) {
+        self.inner.reset()
+    }
+}
+
+/// Biquad (RBJ cookbook designs, transposed direct form II).
+///
+/// Build with :meth:`lowpass`, :meth:`highpass`, :meth:`bandpass`, :meth:`notch` or from
+/// normalised coefficients ``b = (b0, b1, b2)``, ``a = (a1, a2)`` (``a0 = 1``).
+#[pyclass(name = "Biquad", module = "selfsense._core")]
+pub struct PyBiquad {
+    inner: Biquad,
+}
+
+#[pymethods]
+impl PyBiquad {
+    #[new]
+    fn new(b: [f64; 3], a: [f64; 2]) -> PyResult<Self> {
+        Ok(Self { inner: Biquad::from_coefficients(b, a).py()? })
+    }
+
+    /// Low-pass at ``f0`` Hz, quality factor ``q`` (0.7071: Butterworth), sample rate ``fs`` Hz.
+    #[staticmethod]
+    fn lowpass(f0: f64, q: f64, fs: f64) -> PyResult<Self> {
+        Ok(Self { inner: Biquad::lowpass(f0, q, fs).py()? })
+    }
+
+    /// High-pass at ``f0`` Hz, quality factor ``q``, sample rate ``fs`` Hz.
+    #[staticmethod]
+    fn highpass(f0: f64, q: f64, fs: f64) -> PyResult<Self> {
+        Ok(Self { inner: Biquad::highpass(f0, q, fs).py()? })
+    }
+
+    /// Band-pass (0 dB peak) at ``f0`` Hz, quality factor ``q``, sample rate ``fs`` Hz.
+    #[staticmethod]
+    fn bandpass(f0: f64, q: f64, fs: f64) -> PyResult<Self> {
+        Ok(Self { inner: Biquad::bandpass(f0, q, fs).py()? })
+    }
+
+    /// Notch at ``f0`` Hz, quality factor ``q``, sample rate ``fs`` Hz.
+    #[staticmethod]
+    fn notch(f0: f64, q: f64, fs: f64) -> PyResult<Self> {
+        Ok(Self { inner: Biquad::notch(f0, q, fs).py()? })
+    }
+
+    /// ``(b, a)``: ``(b0, b1, b2)`` and ``(a1, a2)``.
+    #[getter]
+    fn coefficients(&self) -> ([f64; 3], [f64; 2]) {
+        self.inner.coefficients()
+    }
+
+    /// One sample.
+    fn step(&mut self, x: f64) -> f64 {
+        self.inner.step(x)
+    }
+
+    /// Filter a block (float64 array), continuing the state; returns a new array.
+    fn process<'py>(&mut self, py: Python<'py>, x: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let mut v = x.as_array().to_vec();
+        self.inner.process(&mut v);
+        Ok(PyArray1::from_vec(py, v))
+    }
+
+    /// Zero the state.
+    fn reset(&mut self) {
+        self.inner.reset()
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyPid>()?;
+    m.add_class::<PyLowPass1>()?;
+    m.add_class::<PyBiquad>()
+}
