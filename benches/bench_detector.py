@@ -132,6 +132,22 @@ def sh(cmd: str) -> str:
         return ""
 
 
+def cpu_busy(seconds: float = 1.0) -> float:
+    """Percent of all cores busy over ``seconds`` (/proc/stat), i.e. load from other processes."""
+    def snap() -> tuple[int, int]:
+        with open("/proc/stat") as fh:
+            v = [int(t) for t in fh.readline().split()[1:]]
+        idle = v[3] + (v[4] if len(v) > 4 else 0)
+        return sum(v), idle
+    try:
+        a = snap()
+        time.sleep(seconds)
+        b = snap()
+        return 100.0 * (1 - (b[1] - a[1]) / max(b[0] - a[0], 1))
+    except OSError:
+        return float("nan")
+
+
 def machine_info(selfsense: Any) -> dict[str, Any]:
     cpu = ""
     try:
@@ -166,6 +182,7 @@ def machine_info(selfsense: Any) -> dict[str, Any]:
         "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE", "(unset)"),
         "OPENBLAS_L2_SIZE": os.environ.get("OPENBLAS_L2_SIZE", "(unset)"),
         "load_before": sh("cat /proc/loadavg"),
+        "cpu_busy_before_pct": cpu_busy(),
         "top_before": sh("ps -eo pcpu,comm --sort=-pcpu --no-headers | head -5").replace("\n", "; "),
     }
 
@@ -556,22 +573,23 @@ def targets(results: dict[str, Any]) -> list[dict[str, Any]]:
         rows = {r["peer"]: r for r in buf["rows"]}
         ours = rows["selfsense iq int16"]
         out.append({"target": f"≥ 500 M sample-pairs/s, int16 2-ch, one core ({buf['label']})",
-                    "measured": f"{ours['mpairs_s']:.0f} M pairs/s", "met": ours["mpairs_s"] >= 500})
-        np1 = rows["numpy batched, 1 thread"]
-        sp = np1["ns_per_pair"] / ours["ns_per_pair"]
-        out.append({"target": f"≥ 2x numpy batched, single-threaded ({buf['label']})",
-                    "measured": f"{sp:.2f}x ({ours['mpairs_s']:.0f} vs {np1['mpairs_s']:.0f} M pairs/s)", "met": sp >= 2})
-        fg1 = rows["fastgoertzel sliding_batch_complex, threads=1"]
-        sp = fg1["ns_per_pair"] / ours["ns_per_pair"]
-        out.append({"target": f"≥ 2x fastgoertzel windowed batch, single-threaded ({buf['label']})",
-                    "measured": f"{sp:.2f}x ({ours['mpairs_s']:.0f} vs {fg1['mpairs_s']:.0f} M pairs/s)", "met": sp >= 2})
+                    "measured": f"{ours['mpairs_s']:.0f} M pairs/s (best-of: {1e3 / ours['ns_per_pair_best']:.0f})",
+                    "met": ours["mpairs_s"] >= 500})
+        for peer, what in (("numpy batched, 1 thread", "numpy batched"),
+                           ("fastgoertzel sliding_batch_complex, threads=1", "fastgoertzel windowed batch")):
+            p = rows[peer]
+            sp = p["ns_per_pair"] / ours["ns_per_pair"]
+            spb = p["ns_per_pair_best"] / ours["ns_per_pair_best"]
+            out.append({"target": f"≥ 2x {what}, single-threaded ({buf['label']})",
+                        "measured": f"{sp:.2f}x ({ours['mpairs_s']:.0f} vs {p['mpairs_s']:.0f} M pairs/s); best-of: {spb:.2f}x",
+                        "ratio": sp, "ratio_best": spb, "met": sp >= 2})
     srows = {r["peer"]: r for r in results["stream"]["rows"]}
     s = srows["selfsense iq int16 process()"]
     out.append({"target": "streaming: ≤ 3 µs per 1000-frame 2-ch chunk, from Python (iq, int16)",
-                "measured": f"{s['us_per_call']:.2f} µs", "met": s["us_per_call"] <= 3.0})
+                "measured": f"{s['us_per_call']:.2f} µs (best batch: {s['us_best']:.2f})", "met": s["us_per_call"] <= 3.0})
     s = srows["selfsense iq float64 process()"]
     out.append({"target": "streaming: ≤ 3 µs per 1000-frame 2-ch chunk, from Python (iq, float64)",
-                "measured": f"{s['us_per_call']:.2f} µs", "met": s["us_per_call"] <= 3.0})
+                "measured": f"{s['us_per_call']:.2f} µs (best batch: {s['us_best']:.2f})", "met": s["us_per_call"] <= 3.0})
     return out
 
 
@@ -581,7 +599,18 @@ def main() -> int:
     ap.add_argument("--json", metavar="FILE", help="write all figures and machine info as JSON")
     ap.add_argument("--criterion", metavar="DIR", help="also summarise a criterion output folder (target/criterion)")
     ap.add_argument("--skip-stream", action="store_true", help="skip the streaming case")
+    ap.add_argument("--cargo", action="store_true",
+                    help="first run `cargo bench -p selfsense-core --bench demod` (CARGO_TARGET_DIR from the "
+                         "environment, default <repo>/target; its output goes to stderr) and summarise it")
+    ap.add_argument("--soak", action="store_true", help="last, run benches/soak_detector.py (full 1e9 samples) and quote its verdict")
     args = ap.parse_args()
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    if args.cargo:
+        tdir = os.environ.get("CARGO_TARGET_DIR") or os.path.join(repo, "target")
+        print(f"# cargo bench (CARGO_TARGET_DIR={tdir}) ...", file=sys.stderr, flush=True)
+        subprocess.run(["cargo", "bench", "-p", "selfsense-core", "--bench", "demod"], cwd=repo,
+                       env={**os.environ, "CARGO_TARGET_DIR": tdir}, stdout=sys.stderr, check=True)
+        args.criterion = args.criterion or os.path.join(tdir, "criterion")
 
     selfsense = import_selfsense()
     ref_factory, ref_name = reference_detector_factory()
@@ -601,6 +630,7 @@ def main() -> int:
     if not args.skip_stream:
         results["stream"] = run_stream(selfsense, args.quick)
     info["load_after"] = sh("cat /proc/loadavg")
+    info["cpu_busy_after_pct"] = cpu_busy()
     info["top_after"] = sh("ps -eo pcpu,comm --sort=-pcpu --no-headers | head -5").replace("\n", "; ")
     results["elapsed_s"] = time.time() - t_start
 
@@ -614,7 +644,8 @@ def main() -> int:
         print(f"- threadpool: {tp['internal_api']} {tp['version']} arch={tp['architecture']} threads={tp['num_threads']}")
     print(f"- OPENBLAS_CORETYPE={info['OPENBLAS_CORETYPE']}, OPENBLAS_L2_SIZE={info['OPENBLAS_L2_SIZE']}")
     print(f"- reference peer: {ref_name}")
-    print(f"- load average before: {info['load_before']}; after: {info['load_after']}")
+    print(f"- load average before: {info['load_before']}; after: {info['load_after']}; "
+          f"CPU busy (all cores, other processes) over 1 s before: {info['cpu_busy_before_pct']:.0f} %, after: {info['cpu_busy_after_pct']:.0f} %")
     print(f"- busiest processes before: {info['top_before']}")
     for buf in results["buffers"]:
         print_buffer(buf)
@@ -622,6 +653,7 @@ def main() -> int:
         print_stream(results["stream"])
         results["targets"] = targets(results)
         print("\n### Issue-2 targets\n")
+        print("Judged on the medians; best-of figures (least disturbed by other load) alongside.\n")
         print("| target | measured | met? |")
         print("|---|---|---|")
         for t in results["targets"]:
@@ -629,6 +661,15 @@ def main() -> int:
     if args.criterion:
         results["criterion"] = criterion_summary(args.criterion)
         print_criterion(results["criterion"])
+    if args.soak:
+        print("\n### Drift soak (`python benches/soak_detector.py`)\n", flush=True)
+        soak = subprocess.run([sys.executable, os.path.join(repo, "benches", "soak_detector.py")],
+                              capture_output=True, text=True)
+        keep = [ln for ln in soak.stdout.splitlines() if ln.startswith(("==", "VERDICT")) or "PASS" in ln or "FAIL" in ln
+                or " ch " in ln or "calls," in ln or "predicted" in ln]
+        print("```\n" + "\n".join(keep) + "\n```")
+        results["soak"] = {"returncode": soak.returncode, "stdout": soak.stdout}
+    results["elapsed_s"] = time.time() - t_start
     print(f"\n({results['elapsed_s']:.0f} s)")
     if args.json:
         with open(args.json, "w") as fh:
