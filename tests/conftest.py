@@ -8,6 +8,7 @@ more examples. Pick one with the environment variable ``SELFSENSE_HYPOTHESIS_PRO
 from __future__ import annotations
 
 import os
+import warnings
 
 from hypothesis import HealthCheck, settings
 
@@ -27,3 +28,13 @@ settings.register_profile(
     suppress_health_check=[HealthCheck.too_slow],
 )
 settings.load_profile(os.environ.get("SELFSENSE_HYPOTHESIS_PROFILE", "fast"))
+
+# When a hypothesis test fails, its pytest plugin imports `hypothesis.extra._patching`
+# (and libcst), which emits a DeprecationWarning at import; with `filterwarnings = error`
+# that becomes an INTERNALERROR hiding the real failure. Import it once here, quietly.
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")
+    try:
+        import hypothesis.extra._patching  # noqa: F401
+    except Exception:  # pragma: no cover - optional dependency of hypothesis
+        pass

@@ -230,7 +230,7 @@ def test_chunked_equals_all_at_once(n, hop_frac, c, algorithm, window, seed, siz
 
 
 LAYOUT_CASES = ["C", "F", "strided", "list", "tuple-strided", "broadcast-frames", "broadcast-channels",
-                "reversed", "readonly", "transposed-view"]
+                "reversed", "readonly", "transposed-view", "overlapping", "list-broadcast"]
 
 
 @pytest.mark.parametrize("dtype", ["int16", "float64", "float32"])
@@ -251,6 +251,14 @@ def test_layouts_agree(layout: str, c: int, dtype: str) -> None:
     elif layout == "reversed":  # negative stride: copied by the binding
         x_ref = np.ascontiguousarray(base[::-1])
         x_in = base[::-1]
+    elif layout == "overlapping":  # frame stride of one element: frame i is flat[i : i + C]
+        flat = np.ascontiguousarray(base[:, 0])
+        x_in = np.lib.stride_tricks.as_strided(flat, shape=(n_frames - c + 1, c), strides=(flat.itemsize,) * 2,
+                                               writeable=False)
+        x_ref = np.ascontiguousarray(x_in)
+    elif layout == "list-broadcast":  # each channel a zero-stride 1-D array
+        x_ref = np.tile(base[:1], (n_frames, 1))
+        x_in = [np.broadcast_to(base[0, i], (n_frames,)) for i in range(c)]
     elif layout == "readonly":
         x_ref = base
         x_in = base.copy()
@@ -263,7 +271,7 @@ def test_layouts_agree(layout: str, c: int, dtype: str) -> None:
         x_in = as_layout(base, layout, c)
     want = selfsense.PhaseDetector(0.1, 1.0, n, h, c).process(np.ascontiguousarray(x_ref))
     got = selfsense.PhaseDetector(0.1, 1.0, n, h, c).process(x_in)
-    assert got.shape == want.shape == ((n_frames - n) // h + 1, c)
+    assert got.shape == want.shape == ((x_ref.shape[0] - n) // h + 1, c)
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * float(np.max(np.abs(base.astype(float)))))
 
 

@@ -298,16 +298,16 @@ def assert_no_panic(e: BaseException | None, what: str) -> None:
     assert isinstance(e, (ValueError, TypeError, OverflowError)), f"{what}: unexpected {type(e).__name__}: {e!r}"
 
 
-def too_big(f, fs, n, h, c, algorithm, window) -> bool:
-    """Parameter sets that are *valid* but would allocate gigabytes (a table or state of
-    2^30 values): not hostile, just slow; skipped by the sweep."""
+def too_big(n: Any) -> bool:
+    """A *valid* window length that would allocate gigabytes (2^16 < N <= 2^30): not
+    hostile, just slow, so the sweep skips it (none of the pool values is one today)."""
+    if isinstance(n, (bool, np.bool_)):
+        return False
     try:
-        n_i = int(n.__index__()) if not isinstance(n, (bool, np.bool_)) else 0
+        n_i = int(n.__index__())
     except BaseException:  # noqa: BLE001
         return False
-    if n_i > 2**16:
-        return not (algorithm in ("goertzel", "GOERTZEL") and window in (None, "rect"))
-    return False
+    return 2**16 < n_i <= 2**30
 
 
 @given(
@@ -320,7 +320,7 @@ def too_big(f, fs, n, h, c, algorithm, window) -> bool:
     window=st.sampled_from(HOSTILE_WINDOWS),
 )
 def test_hostile_constructor_arguments_never_panic(f, fs, n, h, c, algorithm, window) -> None:
-    if too_big(f, fs, n, h, c, algorithm, window):
+    if too_big(n):
         return
     e = call_guarded(lambda: PhaseDetector(f, fs, n, h, c, algorithm, window))
     assert_no_panic(e, f"PhaseDetector({f!r}, {fs!r}, {n!r}, {h!r}, {c!r}, {algorithm!r}, {window!r})")
@@ -374,6 +374,8 @@ def hostile_blocks() -> list[tuple[str, Any]]:
         ("an array-like that raises", type("Bad", (), {"__array__": lambda self, *a, **k: 1 / 0})()),
         ("a list subclass", type("L", (list,), {})([np.zeros(3), np.zeros(3)])),
         ("big-endian in list", [np.zeros(3, ">f8"), np.zeros(3, ">f8")]),
+        ("list of zero-stride channels", [np.broadcast_to(1.0, (100,)), np.broadcast_to(2.0, (100,))]),
+        ("overlapping frames", as_strided(np.zeros(100), shape=(99, 2), strides=(8, 8))),
         ("inf in int-converted list", [[math.inf, 0.0], [0.0, 0.0]]),
     ]
     return blocks
