@@ -101,9 +101,16 @@ def test_frac_cycles_is_exact(r: float) -> None:
     for s in [0, 1, 99, 100, 10**9, 3_600_000_000_000, 2**53 + 1, 2**64 - 1, 10**30]:
         want = ((p * s) % q) / q  # correctly rounded integer division
         assert frac_cycles(r, s) == want % 1.0, s
-    # the float product is useless at large indices: that is why the reference is exact
-    s = 3_600_000_000_017
-    assert abs((r * s) % 1.0 - frac_cycles(r, s)) > 0 or r == 1 / 64
+
+
+def test_float_product_phase_is_useless_at_large_indices() -> None:
+    """Why the phase must be reduced exactly: at s = 1e17 the float r*s has an ulp of 16,
+    so its fractional part is meaningless, while frac_cycles still equals the integer value."""
+    r, s = 0.1234567, 10**17 + 3
+    p, q = r.as_integer_ratio()
+    exact = ((p * s) % q) / q
+    assert frac_cycles(r, s) == exact
+    assert (r * s) % 1.0 == 0.0 != exact  # the naive product lost every fractional bit
 
 
 def test_reference_phasor_convention() -> None:
