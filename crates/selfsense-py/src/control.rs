@@ -68,27 +68,35 @@ fn aw_name(a: AntiWindup) -> &'static str {
     }
 }
 
-/// A scalar or an array broadcast to `n` values.
+/// A scalar, or an array with one value per step.
 enum Series<'py> {
     Scalar(f64),
     Array(PyReadonlyArray1<'py, f64>),
 }
 
 impl Series<'_> {
-    fn get(&self, k: usize) -> f64 {
+    fn len(&self) -> Option<usize> {
         match self {
-            Series::Scalar(v) => *v,
-            Series::Array(a) => a.as_slice().map(|s| s[k]).unwrap_or(f64::NAN),
+            Series::Scalar(_) => None,
+            Series::Array(a) => Some(a.as_array().len()),
+        }
+    }
+
+    /// The values as a slice view: `(slice, step)` with step 0 for a held scalar.
+    fn view(&self) -> (&[f64], usize) {
+        match self {
+            Series::Scalar(v) => (std::slice::from_ref(v), 0),
+            Series::Array(a) => (a.as_slice().unwrap_or(&[]), 1),
         }
     }
 }
 
-fn series<'py>(py: Python<'py>, name: &str, obj: Option<&Bound<'py, PyAny>>, default: f64) -> PyResult<(Series<'py>, Option<usize>)> {
+fn series<'py>(py: Python<'py>, name: &str, obj: Option<&Bound<'py, PyAny>>, default: f64) -> PyResult<Series<'py>> {
     let Some(obj) = obj.filter(|o| !o.is_none()) else {
-        return Ok((Series::Scalar(default), None));
+        return Ok(Series::Scalar(default));
     };
     if let Ok(v) = obj.extract::<f64>() {
-        return Ok((Series::Scalar(v), None));
+        return Ok(Series::Scalar(v));
     }
     let arr = py
         .import("numpy")?
@@ -97,8 +105,7 @@ fn series<'py>(py: Python<'py>, name: &str, obj: Option<&Bound<'py, PyAny>>, def
     let arr = arr
         .cast_into::<PyArray1<f64>>()
         .map_err(|_| PyValueError::new_err(format!("{name} must be a scalar or a 1-D array")))?;
-    let n = arr.len()?;
-    Ok((Series::Array(arr.readonly()), Some(n)))
+    Ok(Series::Array(arr.readonly()))
 }
 
 #[pymethods]
@@ -194,29 +201,26 @@ impl PyPid {
         feedforward: Option<&Bound<'py, PyAny>>,
         dt: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let (y, ny) = series(py, "measurement", Some(measurement), f64::NAN)?;
-        let (r, nr) = series(py, "setpoint", Some(setpoint), f64::NAN)?;
-        let (ff, nf) = series(py, "feedforward", feedforward, 0.0)?;
-        let nominal = self.inner.config().dt;
-        let (dts, nd) = series(py, "dt", dt, nominal)?;
-        let n = ny.ok_or_else(|| PyValueError::new_err("measurement must be a 1-D array (one value per step)"))?;
-        for (name, len) in [("setpoint", nr), ("feedforward", nf), ("dt", nd)] {
-            if let Some(l) = len {
-                if l != n {
-                    return Err(PyValueError::new_err(format!(
-                        "{name} has {l} values but measurement has {n}: give one per step or a scalar"
-                    )));
-                }
+        let y = series(py, "measurement", Some(measurement), f64::NAN)?;
+        let r = series(py, "setpoint", Some(setpoint), f64::NAN)?;
+        let ff = series(py, "feedforward", feedforward, 0.0)?;
+        let dts = series(py, "dt", dt, self.inner.config().dt)?;
+        let n = y.len().ok_or_else(|| PyValueError::new_err("measurement must be a 1-D array (one value per step)"))?;
+        for (name, s) in [("setpoint", &r), ("feedforward", &ff), ("dt", &dts)] {
+            if let Some(l) = s.len().filter(|&l| l != n) {
+                return Err(PyValueError::new_err(format!(
+                    "{name} has {l} values but measurement has {n}: give one per step or a scalar"
+                )));
             }
         }
-        let mut cols: [Vec<f64>; 5] = std::array::from_fn(|_| Vec::with_capacity(n));
-        let mut flags = Vec::with_capacity(n);
+        let (ys, _) = y.view();
+        let ((rs, rk), (fs, fk), (ds, dk)) = (r.view(), ff.view(), dts.view());
+        let mut cols: [Vec<f64>; 5] = std::array::from_fn(|_| vec![0.0; n]);
+        let mut flags = vec![0u8; n];
+        let [cu, cp, ci, cd, cf] = &mut cols;
         for k in 0..n {
-            let o = self.inner.step_dt(r.get(k), y.get(k), ff.get(k), dts.get(k));
-            for (col, v) in cols.iter_mut().zip([o.u, o.p, o.i, o.d, o.ff]) {
-                col.push(v);
-            }
-            flags.push(o.flags);
+            let o = self.inner.step_dt(rs[k * rk], ys[k], fs[k * fk], ds[k * dk]);
+            (cu[k], cp[k], ci[k], cd[k], cf[k], flags[k]) = (o.u, o.p, o.i, o.d, o.ff, o.flags);
         }
         let out = PyDict::new(py);
         for (name, col) in ["u", "p", "i", "d", "ff"].into_iter().zip(cols) {

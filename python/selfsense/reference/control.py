@@ -86,7 +86,8 @@ class ReferencePid:
         fl = mode
         ed = self.c * r - y
         prev_ed = self.prev_ed if self.primed else ed
-        d = (self.tf * self.deriv + self.kd * (ed - prev_ed)) / (self.tf + dt)
+        den = self.tf + dt
+        d = (self.tf / den) * self.deriv + (self.kd / den) * (ed - prev_ed)
         p = self.kp * (self.b * r - y)
         e = r - y
         if self.manual is not None:
@@ -95,7 +96,7 @@ class ReferencePid:
                 fl |= SATURATED
             i = _clamp(u - p - d - ff, self.int_min, self.int_max)
         else:
-            step = self.ki * dt * e
+            step = (self.ki * dt) * e
             i = self.integral + step
             if self.anti_windup == "conditional":
                 v = p + i + d + ff
@@ -116,7 +117,7 @@ class ReferencePid:
                     fl |= SLEW_LIMITED
                     u = us
             if self.anti_windup == "back_calculation":
-                i = _clamp(i + dt / self.tt * (u - v), self.int_min, self.int_max)
+                i = _clamp(i + (dt / self.tt) * (u - v), self.int_min, self.int_max)
         self.integral, self.deriv, self.prev_ed = i, d, ed
         self.primed = self.has_output = True
         self.last = PidOutput(u, p, i, d, ff, fl)

@@ -11,7 +11,7 @@
 //!
 //! Discretisation with step `dt`: the integral by backward Euler (`I += ki·dt·e`), the
 //! filtered derivative by backward Euler on the filter
-//! (`D = (tf·D₋₁ + kd·(ed − ed₋₁)) / (tf + dt)`). The first step after a reset primes the
+//! (`D = α·D₋₁ + β·(ed − ed₋₁)`, `α = tf/(tf + dt)`, `β = kd/(tf + dt)`). The first step after a reset primes the
 //! derivative (no kick). Anti-windup: conditional integration (the integral is frozen while
 //! the unlimited output is beyond a limit and the error drives it further) or
 //! back-calculation (`I += dt/tt · (u − v)`, `v` the unlimited output).
@@ -136,10 +136,33 @@ pub struct PidOutput {
     pub flags: u8,
 }
 
+/// Per-step coefficients that depend on `dt` only (cached for the nominal step).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct StepCoefficients {
+    dt: f64,
+    /// `tf / (tf + dt)`
+    alpha: f64,
+    /// `kd / (tf + dt)`
+    beta: f64,
+    /// `ki · dt`
+    ki_dt: f64,
+    /// `dt / tt`
+    track: f64,
+}
+
+impl StepCoefficients {
+    #[inline]
+    fn new(cfg: &PidConfig, dt: f64) -> Self {
+        let den = cfg.tf + dt;
+        StepCoefficients { dt, alpha: cfg.tf / den, beta: cfg.kd / den, ki_dt: cfg.ki * dt, track: dt / cfg.tt }
+    }
+}
+
 /// The controller: configuration and state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pid {
     cfg: PidConfig,
+    nominal: StepCoefficients,
     integral: f64,
     deriv: f64,
     prev_ed: f64,
@@ -155,6 +178,7 @@ impl Pid {
         cfg.validate()?;
         Ok(Pid {
             cfg,
+            nominal: StepCoefficients::new(&cfg, cfg.dt),
             integral: 0.0,
             deriv: 0.0,
             prev_ed: 0.0,
@@ -219,14 +243,22 @@ impl Pid {
     /// One step with the nominal `dt`.
     #[inline]
     pub fn step(&mut self, setpoint: f64, measurement: f64, feedforward: f64) -> PidOutput {
-        self.step_dt(setpoint, measurement, feedforward, self.cfg.dt)
+        let k = self.nominal;
+        self.advance(setpoint, measurement, feedforward, &k)
     }
 
     /// One step of length `dt` s. A non-finite input or a non-positive `dt` holds the last
     /// output, leaves the state unchanged and sets [`flags::NAN_HOLD`].
     #[inline]
     pub fn step_dt(&mut self, setpoint: f64, measurement: f64, feedforward: f64, dt: f64) -> PidOutput {
+        let k = if dt == self.nominal.dt { self.nominal } else { StepCoefficients::new(&self.cfg, dt) };
+        self.advance(setpoint, measurement, feedforward, &k)
+    }
+
+    #[inline]
+    fn advance(&mut self, setpoint: f64, measurement: f64, feedforward: f64, k: &StepCoefficients) -> PidOutput {
         let cfg = &self.cfg;
+        let dt = k.dt;
         let mode = if self.manual.is_some() { flags::MANUAL } else { 0 };
         if !(setpoint.is_finite() && measurement.is_finite() && feedforward.is_finite() && dt.is_finite() && dt > 0.0) {
             self.last.flags = flags::NAN_HOLD | mode;
@@ -235,7 +267,7 @@ impl Pid {
         let mut fl = mode;
         let ed = cfg.c * setpoint - measurement;
         let prev_ed = if self.primed { self.prev_ed } else { ed };
-        let d = (cfg.tf * self.deriv + cfg.kd * (ed - prev_ed)) / (cfg.tf + dt);
+        let d = k.alpha * self.deriv + k.beta * (ed - prev_ed);
         let p = cfg.kp * (cfg.b * setpoint - measurement);
         let e = setpoint - measurement;
         let (u, i) = if let Some(um) = self.manual {
@@ -246,7 +278,7 @@ impl Pid {
             let i = (u - p - d - feedforward).clamp(cfg.int_min, cfg.int_max);
             (u, i)
         } else {
-            let step = cfg.ki * dt * e;
+            let step = k.ki_dt * e;
             let mut i = self.integral + step;
             if cfg.anti_windup == AntiWindup::Conditional {
                 let v = p + i + d + feedforward;
@@ -273,7 +305,7 @@ impl Pid {
                 }
             }
             if cfg.anti_windup == AntiWindup::BackCalculation {
-                i = (i + dt / cfg.tt * (u - v)).clamp(cfg.int_min, cfg.int_max);
+                i = (i + k.track * (u - v)).clamp(cfg.int_min, cfg.int_max);
             }
             (u, i)
         };
