@@ -100,7 +100,7 @@ def test_python_runs_while_a_large_block_is_processed(algorithm: str) -> None:
 def test_two_threads_run_concurrently() -> None:
     """Wall time of two detectors in two threads versus one (the same work per thread):
     ideally 1x, 2x if the calls were serialised by the GIL. Other jobs share this machine,
-    so the two are measured alternately for up to ~10 s, and we pass as soon as one
+    so the two are measured alternately for up to ~6 s, and we pass as soon as one
     two-thread run is below 1.6x the best single-thread run, or used > 1.3 CPU-seconds per
     wall-second (impossible for one thread at a time). If never seen and the machine is
     saturated (load average >= cores), the measurement is meaningless: skip, saying so."""
@@ -130,7 +130,7 @@ def test_two_threads_run_concurrently() -> None:
 
     one(), two()  # warm up (page faults, thread start)
     best1, best_ratio, best_cpu = math.inf, math.inf, 0.0
-    deadline = time.monotonic() + 10.0
+    deadline = time.monotonic() + 6.0
     while time.monotonic() < deadline:
         best1 = min(best1, one())
         wall, cpu = two()
