@@ -96,6 +96,45 @@ def test_python_runs_while_a_large_block_is_processed(algorithm: str) -> None:
     assert inside > 100, f"main thread ran {inside} loop iterations in the middle half of a {t1 - t0:.3f} s call"
 
 
+def test_two_detectors_are_inside_process_at_the_same_time() -> None:
+    """Concurrency shown without timing: two threads each make one long ``process`` call
+    on their own detector, and a third (the main thread) samples which of them is inside
+    its call. If the GIL were held during the call, the main thread could only run between
+    calls (never while either is busy) and would never see both inside together; with the
+    GIL released it sees that for most of the overlap. Independent of load and core count."""
+    x = np.random.default_rng(9).integers(-32768, 32767, size=(20_000_000, 2), dtype=np.int16)
+    dets = [selfsense.PhaseDetector(10_000.0, 1e6, 1000, 1000, 2, "goertzel") for _ in range(2)]
+    inside = [False, False]
+    spans: list[list[float]] = [[0.0, 0.0], [0.0, 0.0]]
+    barrier = threading.Barrier(3)
+
+    def worker(i: int) -> None:
+        barrier.wait()
+        inside[i] = True
+        spans[i][0] = time.perf_counter()
+        dets[i].process(x)
+        spans[i][1] = time.perf_counter()
+        inside[i] = False
+
+    ths = [threading.Thread(target=worker, args=(i,)) for i in range(2)]
+    for th in ths:
+        th.start()
+    barrier.wait()
+    both: list[float] = []
+    while any(th.is_alive() for th in ths):
+        if inside[0] and inside[1]:
+            both.append(time.perf_counter())
+    for th in ths:
+        th.join()
+    shorter = min(b - a for a, b in spans)
+    assert shorter > 0.02, "the calls are too short to observe anything"
+    seen = (both[-1] - both[0]) if len(both) > 1 else 0.0
+    assert len(both) > 100 and seen > 0.25 * shorter, (
+        f"both threads seen inside process() {len(both)} times over {seen:.4f} s; "
+        f"calls took {spans[0][1] - spans[0][0]:.3f} s and {spans[1][1] - spans[1][0]:.3f} s"
+    )
+
+
 @pytest.mark.skipif(cpus() < 2, reason="needs two cores to show parallel speed-up")
 def test_two_threads_run_concurrently() -> None:
     """Wall time of two detectors in two threads versus one (the same work per thread):
