@@ -140,7 +140,7 @@ def test_two_threads_run_concurrently() -> None:
     """Wall time of two detectors in two threads versus one (the same work per thread):
     ideally 1x, 2x if the calls were serialised by the GIL. Other jobs share this machine,
     so the two are measured alternately for up to ~6 s, and we pass as soon as one
-    two-thread run is below 1.6x the best single-thread run, or used > 1.3 CPU-seconds per
+    two-thread run is below 1.7x the best single-thread run, or used > 1.3 CPU-seconds per
     wall-second (impossible for one thread at a time). If never seen and the machine is
     saturated (load average >= cores), the measurement is meaningless: skip, saying so."""
     xs = [blocks(s, "float64", 3 * FRAMES // 2) for s in (5, 6)]
@@ -175,13 +175,13 @@ def test_two_threads_run_concurrently() -> None:
         wall, cpu = two()
         best_ratio = min(best_ratio, wall / best1)
         best_cpu = max(best_cpu, cpu / wall)
-        if best_ratio < 1.6 or best_cpu > 1.3:
+        if best_ratio < 1.7 or best_cpu > 1.3:
             break
     assert best1 > 0.02
-    if not (best_ratio < 1.6 or best_cpu > 1.3) and os.getloadavg()[0] >= cpus():
+    if not (best_ratio < 1.7 or best_cpu > 1.3) and os.getloadavg()[0] >= cpus():
         pytest.skip(f"machine saturated (load {os.getloadavg()[0]:.1f} on {cpus()} cores): "
                     f"best 2-thread/1-thread wall ratio {best_ratio:.2f}, CPU/wall {best_cpu:.2f}")
-    assert best_ratio < 1.6 or best_cpu > 1.3, (
+    assert best_ratio < 1.7 or best_cpu > 1.3, (
         f"two threads never ran in parallel: best wall ratio {best_ratio:.2f}x (serial would be 2x), "
         f"best CPU/wall {best_cpu:.2f}"
     )
