@@ -14,8 +14,9 @@ of neighbouring pouches bear on each other) and the output is ``N (tau - tau0)``
 force follows from the same energy balance, ``F = (V²/2) dC/dalpha / (d out / d alpha)``
 along the constant-volume path, with ``C_zip = N * 2 * eps0 eps_f w_e x / (2 t)``; it is
 the blocking force at the unzipped state, falls as the lenses round up and drops to zero
-once the fronts reach the electrode's edges (for the seed's fill, before the lenses become
-circles). ``load`` is the compressive weight on the stack (N).
+as the fronts reach the electrode's edges (for the seed's fill, before the lenses become
+circles): smoothly with the default self-consistent capacitance (the open strip ahead of
+the front is then as thin as the zipped film), abruptly with ``unzipped_in_force=False``. ``load`` is the compressive weight on the stack (N).
 
 The 2-D idealisation ignores the square pouch's edges, the fold radius and the adhesive
 between pouches; it predicts a larger stroke than the seed's actuator shows (about 1 mm
@@ -72,6 +73,8 @@ class FoldedHaselParams:
         Fixed parallel capacitance (F).
     include_unzipped : bool
         Add the open electroded gaps' series capacitance to the sensed capacitance.
+    unzipped_in_force : bool
+        Use that whole capacitance in the energy balance too (self-consistent).
     max_step : float
         Longest internal mechanical step (s).
     """
@@ -85,13 +88,14 @@ class FoldedHaselParams:
     film_permittivity: float = 3.2
     liquid_permittivity: float = 3.1
     liquid_volume: float = 0.76e-6
-    damping_activation: float = 30.0
-    damping_relaxation: float = 150.0
+    damping_activation: float = 3.0
+    damping_relaxation: float = 20.0
     hydraulic_lag: float = 0.015
     retention_gain: float = 0.0
     retention_time: float = 60.0
     parasitic_capacitance: float = 0.0
     include_unzipped: bool = True
+    unzipped_in_force: bool = True
     max_step: float = 2e-4
 
     def __post_init__(self) -> None:

@@ -37,9 +37,12 @@ Sensed capacitance. The seed measures the whole capacitance, which also includes
 electroded part of the lens not yet zipped: films in series with a liquid gap
 ``d(u) = 2 R (cos(alpha - u/R) - cos alpha)`` at arc distance ``u`` from the front,
 ``C_open = eps0 w_e ∫ du / (2t/eps_f + d(u)/eps_l)``. It is the whole capacitance when
-unzipped (≈ 8.7 pF per seed pouch) and a few per cent of it when zipped; it is kept in
-the sensed capacitance (``include_unzipped``) and left out of the force (its derivative
-changes the force by < 1 % over the stroke; see ``docs/transducers.md``).
+unzipped (≈ 9.6 pF per seed pouch) and 1-6 % of it once zipping has started, so it is
+kept (``include_unzipped``). By default the energy balance uses the same whole
+capacitance (``unzipped_in_force``): zipping a length ``dx`` then also removes the
+far end of the open strip, so the force is ≈ 2 % below Kellaris's closed form mid-stroke
+(≈ 6-8 % for the folded HASEL) and falls smoothly to zero when the front reaches the
+electrode's end. ``unzipped_in_force=False`` reproduces the closed form exactly.
 
 Dynamics (phenomenological, documented in ``docs/transducers.md``): an overdamped
 force balance at the actuator's output, ``b dy/dt = F_es(alpha, V_eff) - F_load`` with a
@@ -153,6 +156,10 @@ class PeanoHaselParams:
         Fixed capacitance in parallel (leads, fringing) (F); 0 by default.
     include_unzipped : bool
         Add the open electroded gap's series capacitance to the sensed capacitance.
+    unzipped_in_force : bool
+        Use that whole capacitance in the energy balance too (self-consistent; ≈ 2 % less
+        force mid-stroke, and the force then vanishes smoothly at the electrode's end).
+        ``False`` (or ``include_unzipped=False``) gives Kellaris's closed form exactly.
     max_step : float
         Longest internal mechanical step (s).
     """
@@ -166,13 +173,14 @@ class PeanoHaselParams:
     film_permittivity: float = 3.2
     liquid_permittivity: float = 3.1
     liquid_volume: float = 1.85e-6
-    damping_activation: float = 40.0
-    damping_relaxation: float = 150.0
+    damping_activation: float = 3.0
+    damping_relaxation: float = 20.0
     hydraulic_lag: float = 0.015
     retention_gain: float = 0.0
     retention_time: float = 60.0
     parasitic_capacitance: float = 0.0
     include_unzipped: bool = True
+    unzipped_in_force: bool = True
     max_step: float = 2e-4
 
     def __post_init__(self) -> None:
@@ -233,28 +241,48 @@ class _ZippingHasel(Transducer):
         else:
             self.alpha_max = float(_alpha_for_area_factor(self._area / (self._ell0 - self._ue) ** 2))
             self.limit = "electrode end"
-        # tables for the scalar stepping loop
+        # tables on a uniform alpha grid (scalar stepping loop; self-consistent force)
+        self._full = False
         a = np.linspace(self.alpha0, self.alpha_max, _TABLE_N)
         ell, x, out, dout, phi = self._geometry(a)
+        c = self._sensed(a)
+        if p.include_unzipped and p.unzipped_in_force:
+            # energy method on the whole (sensed) capacitance: phi = (1/2) dC/dalpha / dout
+            phi = 0.5 * np.gradient(c - p.parasitic_capacitance, a, edge_order=2) / dout
+            phi[-1] = 0.0  # at alpha_max: pi/2, or the open strip has vanished (dC/dx -> 0)
+            phi = np.maximum(phi, 0.0)
+            self._full = True
         self._tab_alpha = a
+        self._tab_phi_arr = phi
         self._tab_da = (self.alpha_max - self.alpha0) / (_TABLE_N - 1)
         self._tab_out = out.tolist()
         self._tab_dout = dout.tolist()
         self._tab_phi = phi.tolist()
-        self._tab_c = self._sensed(a).tolist()
+        self._tab_c = c.tolist()
 
     # geometry on alpha (numpy or math) ---------------------------------------
+    _full = False
+
     def _geometry(self, alpha: Any, xp: Any = np) -> tuple[Any, Any, Any, Any, Any]:
-        """(film length l, zipped length x, output, d output/d alpha, force factor phi)."""
+        """(film length l, zipped length x, output, d output/d alpha, force factor phi).
+
+        ``phi = F / V²`` is the closed form of the zipped capacitance alone, or, with
+        ``unzipped_in_force``, interpolated from the table of the whole capacitance's
+        energy-method force.
+        """
         g = lens_area_factor(alpha, xp)
         dg = lens_area_factor_derivative(alpha, xp)
         ell = xp.sqrt(self._area / g)
         dell = -ell * dg / (2.0 * g)
         x = self._ell0 - ell
         out, dout = self._output(ell, dell, alpha, xp)
-        # phi = F / V² = (1/2) dC/dalpha / (d out / d alpha), with dC = kc dx = -kc dell
-        with np.errstate(divide="ignore", invalid="ignore"):
-            phi = 0.5 * self._kc * (-dell) / dout
+        out = np.maximum(out, 0.0)  # rounding at alpha0
+        if self._full:
+            phi = np.interp(alpha, self._tab_alpha, self._tab_phi_arr)
+        else:
+            # phi = F / V² = (1/2) dC/dalpha / (d out / d alpha), with dC = kc dx = -kc dell
+            with np.errstate(divide="ignore", invalid="ignore"):
+                phi = 0.5 * self._kc * (-dell) / dout
         return ell, x, out, dout, phi
 
     def _output(self, ell: Any, dell: Any, alpha: Any, xp: Any) -> tuple[Any, Any]:  # pragma: no cover
@@ -505,6 +533,8 @@ class PeanoHasel(_ZippingHasel):
         return EPSILON_0 * p.film_permittivity * p.electrode_width * va * va / (4.0 * p.film_thickness) * c / (1.0 - c)
 
     def _alpha_eq(self, v2: np.ndarray, load: np.ndarray) -> np.ndarray:
+        if self._full:
+            return super()._alpha_eq(v2, load)
         # closed form: cos(alpha) = k / (1 + k), k = 4 t F / (eps0 eps_f w_e V²)
         p = self.p
         pref = EPSILON_0 * p.film_permittivity * p.electrode_width / (4.0 * p.film_thickness) * v2

@@ -21,7 +21,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from selfsense.transducers.base import EPSILON_0, QuasiStatic, Transducer, _as_float_array, validate_params
+from selfsense.transducers.base import EPSILON_0, QuasiStatic, Response, Transducer, _as_float_array, validate_params
 
 __all__ = ["StretchSensor", "StretchSensorParams", "StretchState"]
 
@@ -106,8 +106,9 @@ class StretchSensor(Transducer):
             ``capacitance`` ``C0 lambda_y`` (F); ``displacement`` the extension (m);
             ``force`` the neo-Hookean pull (N).
         """
-        _as_float_array("v", v)
+        va = _as_float_array("v", v)
         lam = self.stretch(load)
+        lam = np.broadcast_to(lam, np.broadcast_shapes(va.shape, lam.shape)).astype(float)
         p = self.p
         f = p.shear_modulus * p.width * p.thickness * (lam - lam**-2)
         e = lam * p.length - p.prestretched_length
@@ -117,6 +118,36 @@ class StretchSensor(Transducer):
         """State at a held extension ``load`` (m)."""
         self.stretch(load)
         return StretchState(float(load))
+
+    def step(self, state: StretchState, v: Any, load: Any, dt: float) -> tuple[StretchState, Any, Any]:
+        """Advance over a block: the sensor is static, so each sample maps exactly.
+
+        Same signature and return values as :meth:`Transducer.step`; ``v`` is unused and
+        ``load`` is the extension (m) at the end of each sample period.
+        """
+        dt = float(dt)
+        if not (np.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be positive and finite, got {dt!r}")
+        va = _as_float_array("v", v)
+        la = _as_float_array("load", load)
+        shape = np.broadcast_shapes(va.shape, la.shape)
+        la = np.broadcast_to(la, shape)
+        if la.size == 0:
+            return state, np.empty(0), np.empty(0)
+        c = self.c0 * self.stretch(la)
+        last = float(la.ravel()[-1])
+        if la.ndim == 0:
+            return StretchState(last), float(c), float(la)
+        return StretchState(last), c.astype(float), la.astype(float)
+
+    def simulate(self, t: Any, v: Any = 0.0, load: Any = 0.0, state: Any = None) -> Response:
+        """Static map at every sample time (no dynamics; see :meth:`Transducer.simulate`)."""
+        ta = _as_float_array("t", t).ravel()
+        if np.any(np.diff(ta) <= 0):
+            raise ValueError("t must be strictly increasing")
+        va = np.broadcast_to(_as_float_array("v", v), ta.shape).astype(float)
+        la = np.broadcast_to(_as_float_array("load", load), ta.shape).astype(float)
+        return Response(ta, va, la, self.c0 * self.stretch(la), la.copy())
 
     def _advance(self, state: StretchState, v_mean: float, v2_mean: float, load: float, h: float) -> StretchState:
         return StretchState(load)
