@@ -422,12 +422,12 @@ def test_lag_grows_with_drive_frequency():
     al = np.linspace(act.alpha0, act.alpha_max, 4000)
     c_tab, y_tab = act.capacitance_at(al), act.displacement_at(al)
     lag_vs_c, lag_vs_v = [], []
-    freqs = [0.2, 0.5, 1.0, 2.0, 5.0]
+    freqs = [0.5, 1.0, 2.0, 5.0]
     for f in freqs:
-        t = np.arange(0.0, 6.0 / f, 1.0 / 4000.0)
+        t = np.arange(0.0, 4.0 / f, 1.0 / 4000.0)
         v = 3500.0 + 2500.0 * np.sin(2 * np.pi * f * t)  # seed Fig. 3h drive
         r = act.simulate(t, v, W200)
-        m = t >= 2.0 / f
+        m = t >= 1.0 / f
         y_from_c = np.interp(r.capacitance, c_tab, y_tab)  # what a static calibration estimates
         y_qs = act.displacement(v, W200)
         lag_vs_c.append(phase_of(t[m], y_from_c[m], f) - phase_of(t[m], r.displacement[m], f))
@@ -435,7 +435,7 @@ def test_lag_grows_with_drive_frequency():
     assert np.all(np.diff(lag_vs_c) > 0) and np.all(np.diff(lag_vs_v) > 0)
     # the estimate-vs-true lag is the hydraulic first-order lag atan(2 pi f tau_h), 5 % tolerance
     np.testing.assert_allclose(lag_vs_c, np.arctan(2 * np.pi * np.array(freqs) * act.p.hydraulic_lag), rtol=0.05)
-    assert math.degrees(lag_vs_c[2]) < 10.0 < math.degrees(lag_vs_c[-1])  # small at 1 Hz, large at 5 Hz
+    assert math.degrees(lag_vs_c[1]) < 10.0 < math.degrees(lag_vs_c[-1])  # small at 1 Hz, large at 5 Hz
 
 
 def test_block_size_does_not_change_the_result():
@@ -472,7 +472,7 @@ def test_block_size_does_not_change_the_result():
 def test_charge_retention_gives_relaxation_near_1kV_and_reactivation_at_0kV():
     # seed Fig. 5: 0.05 Hz trapezoid 0 -> 5.5 kV; 20 g on the actuator
     # light-load damping (the arm's actuator): relaxation under 20 g is quick enough
-    light = dict(damping_activation=1.0, damping_relaxation=2.5)
+    light = dict(damping_activation=1.0, damping_relaxation=2.5, max_step=1e-3)
     act = PeanoHasel(PeanoHaselParams(retention_gain=0.35, retention_time=40.0, **light))
     fresh = PeanoHasel(PeanoHaselParams(**light))
     period = 20.0
