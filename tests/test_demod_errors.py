@@ -50,7 +50,7 @@ RANGE_CASES = [
     (dict(fs=math.inf), "fs", "0 < fs"),
     (dict(window_length=1), "window_length", "2 <= window_length"),
     (dict(window_length=0), "window_length", "2 <= window_length"),
-    (dict(window_length=2**31), "window_length", "window_length <= 2^30"),
+    (dict(window_length=2**31), "window_length", "window_length <= 2^24"),
     (dict(hop=0), "hop", "1 <= hop <= window_length"),
     (dict(hop=11), "hop", "1 <= hop <= window_length"),
     (dict(channels=0), "channels", "1 <= channels"),
@@ -125,7 +125,7 @@ def test_bad_parameters_raise_and_name_the_parameter(kwargs, exc, param) -> None
     assert names(param).search(str(e.value)), str(e.value)
 
 
-@pytest.mark.parametrize("algorithm", [3, None, b"iq"])
+@pytest.mark.parametrize("algorithm", [3, 1.5, b"iq"])  # None means the default, "iq"
 def test_non_string_algorithm_is_a_type_error_naming_algorithm(algorithm) -> None:
     with pytest.raises(TypeError) as e:
         make(algorithm=algorithm)
@@ -148,7 +148,9 @@ def test_valid_edge_parameters_are_accepted() -> None:
     make(window=("kaiser", 0.0))
     make(window=("kaiser", 100.0))
     make(window=np.r_[0.0, np.ones(9)])
-    make(f=5e-324, fs=1.0)  # the smallest positive f
+    make(f=1e-12, fs=1.0)  # the smallest f/fs accepted (below it f/fs is DC for all purposes)
+    with pytest.raises(SelfsenseError, match=r"f >= 1e-12 \* fs"):
+        make(f=5e-324, fs=1.0)
 
 
 # ---------------------------------------------------------------------- process(x)
@@ -299,7 +301,7 @@ def assert_no_panic(e: BaseException | None, what: str) -> None:
 
 
 def too_big(n: Any) -> bool:
-    """A *valid* window length that would allocate gigabytes (2^16 < N <= 2^30): not
+    """A *valid* window length that would allocate a lot (2^16 < N <= 2^24): not
     hostile, just slow, so the sweep skips it (none of the pool values is one today)."""
     if isinstance(n, (bool, np.bool_)):
         return False
@@ -307,7 +309,7 @@ def too_big(n: Any) -> bool:
         n_i = int(n.__index__())
     except BaseException:  # noqa: BLE001
         return False
-    return 2**16 < n_i <= 2**30
+    return 2**16 < n_i <= 2**24
 
 
 @given(

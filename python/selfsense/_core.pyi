@@ -22,7 +22,7 @@ class PhaseDetector:
         window_length: int,
         hop: int | None = None,
         channels: int | None = None,
-        algorithm: Literal["iq", "goertzel"] = "iq",
+        algorithm: Literal["iq", "goertzel"] | None = None,
         window: _Window | None = None,
     ) -> None: ...
     def process(self, x: _Samples | Sequence[_Samples] | npt.ArrayLike) -> npt.NDArray[np.complex128]: ...

@@ -54,12 +54,29 @@ impl CoreError {
     }
 }
 
+/// A number as a person reads it: plain for ordinary magnitudes, scientific otherwise.
+struct Num(f64);
+
+impl fmt::Display for Num {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let a = self.0.abs();
+        if self.0 == 0.0 || !self.0.is_finite() || (1e-4..1e15).contains(&a) {
+            write!(f, "{}", self.0)
+        } else {
+            write!(f, "{:e}", self.0)
+        }
+    }
+}
+
 impl fmt::Display for CoreError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
             CoreError::OutOfRange { name, value, rule, lo, hi } => write!(
                 f,
-                "{name} = {value} is out of range: requires {rule} (lower bound {lo}, upper bound {hi})"
+                "{name} = {} is out of range: requires {rule} (lower bound {}, upper bound {})",
+                Num(value),
+                Num(lo),
+                Num(hi)
             ),
             CoreError::NotFinite { name, index } => write!(
                 f,

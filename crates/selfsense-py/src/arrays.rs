@@ -94,7 +94,11 @@ pub fn any_array<'py>(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<AnyArray<
                 if view(&ro).is_some() {
                     return Ok(AnyArray::$v(ro));
                 }
-                let c = py.import("numpy")?.call_method1("ascontiguousarray", (a,))?;
+                // A fresh C-ordered copy is always aligned with non-negative strides.
+                let kw = pyo3::types::PyDict::new(py);
+                kw.set_item("order", "C")?;
+                kw.set_item("copy", true)?;
+                let c = py.import("numpy")?.getattr("array")?.call((a,), Some(&kw))?;
                 let c = c.cast_into::<PyArrayDyn<$t>>()?;
                 return Ok(AnyArray::$v(c.readonly()));
             }

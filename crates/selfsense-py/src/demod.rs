@@ -29,8 +29,8 @@ use selfsense_core::demod::{Algorithm, DetectorConfig, Frames, PhaseDetector, Sa
 ///     Samples between window starts ``H``, ``1 <= H <= N``; default ``N`` (back to back).
 /// channels : int, default 2
 ///     Number of channels ``C`` demodulated in lockstep (the board has two: Vnet and Vm).
-/// algorithm : {"iq", "goertzel"}, default "iq"
-///     ``"iq"``: table-driven I/Q (vectorised; the fast path). ``"goertzel"``: Goertzel
+/// algorithm : {"iq", "goertzel"}, optional
+///     ``"iq"`` (default, also for None): table-driven I/Q (vectorised; the fast path). ``"goertzel"``: Goertzel
 ///     recursion with the exact phase finish (no table; what a microcontroller runs).
 /// window : str, tuple or array_like, default "rect"
 ///     ``"rect"``, ``"hann"``, ``"hamming"``, ``"blackman"``, ``"blackmanharris"``,
@@ -60,6 +60,9 @@ fn int_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<usize> {
 }
 
 fn float_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
+    if obj.is_instance_of::<pyo3::types::PyBool>() {
+        return Err(PyTypeError::new_err(format!("{name} must be a real number, got bool")));
+    }
     obj.extract::<f64>()
         .map_err(|_| PyTypeError::new_err(format!("{name} must be a real number, got {}", obj.get_type().name().map(|n| n.to_string()).unwrap_or_default())))
 }
@@ -111,16 +114,28 @@ fn kind_name(k: WindowKind) -> String {
 #[pymethods]
 impl PyPhaseDetector {
     #[new]
-    #[pyo3(signature = (f, fs, window_length, hop=None, channels=None, algorithm="iq", window=None))]
+    #[pyo3(signature = (f, fs, window_length, hop=None, channels=None, algorithm=None, window=None))]
     fn new(
         f: &Bound<'_, PyAny>,
         fs: &Bound<'_, PyAny>,
         window_length: &Bound<'_, PyAny>,
         hop: Option<&Bound<'_, PyAny>>,
         channels: Option<&Bound<'_, PyAny>>,
-        algorithm: &str,
+        algorithm: Option<&Bound<'_, PyAny>>,
         window: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let algorithm = match algorithm {
+            None => Algorithm::TableIq,
+            Some(a) => match a.cast::<PyString>() {
+                Ok(s) => parse_algorithm(&s.to_str()?)?,
+                Err(_) => {
+                    return Err(PyTypeError::new_err(format!(
+                        "algorithm must be a string, 'iq' or 'goertzel', got {}",
+                        a.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+                    )))
+                }
+            },
+        };
         let window_len = int_arg(window_length, "window_length")?;
         let cfg = DetectorConfig {
             f: float_arg(f, "f")?,
@@ -134,7 +149,7 @@ impl PyPhaseDetector {
                 Some(c) if !c.is_none() => int_arg(c, "channels")?,
                 _ => 2,
             },
-            algorithm: parse_algorithm(algorithm)?,
+            algorithm,
             window: WindowKind::Rectangular,
         };
         let Some(w) = window.filter(|w| !w.is_none()) else {
@@ -155,13 +170,18 @@ impl PyPhaseDetector {
                 }
             }
         }
-        let weights: Vec<f64> = w
+        let arr = w
             .py()
             .import("numpy")?
             .call_method1("asarray", (w, "float64"))
-            .and_then(|a| a.call_method0("ravel"))
-            .and_then(|a| a.extract())
             .map_err(|_| PyTypeError::new_err("window must be a name, ('kaiser', beta) or a 1-D array of weights"))?;
+        let ndim: usize = arr.getattr("ndim")?.extract()?;
+        if ndim != 1 {
+            return Err(PyValueError::new_err(format!(
+                "window must be a name, ('kaiser', beta) or a 1-D array of weights, got a {ndim}-D array"
+            )));
+        }
+        let weights: Vec<f64> = arr.extract()?;
         let inner = PhaseDetector::with_weights(cfg, &weights).py()?;
         Ok(Self { inner, window_name: "custom".into() })
     }
@@ -225,12 +245,19 @@ impl PyPhaseDetector {
 
     /// Number of windows that feeding ``n`` more samples would emit.
     fn outputs_for(&self, n: &Bound<'_, PyAny>) -> PyResult<usize> {
-        Ok(self.inner.outputs_for(int_arg(n, "n")?))
+        let n = int_arg(n, "n")?;
+        if self.inner.samples_seen().checked_add(n as u64).is_none() {
+            return Err(PyValueError::new_err(format!("n = {n} is out of range: samples_seen + n must be below 2^64")));
+        }
+        Ok(self.inner.outputs_for(n))
     }
 
     /// First absolute sample index covered by window ``k`` (``k * hop``).
     fn window_start(&self, k: &Bound<'_, PyAny>) -> PyResult<u64> {
-        Ok(self.inner.window_start(int_arg(k, "k")? as u64))
+        let k = int_arg(k, "k")?;
+        self.inner
+            .window_start(k as u64)
+            .ok_or_else(|| PyValueError::new_err(format!("k = {k} is out of range: k * hop must be below 2^64")))
     }
 
     /// Forget the stream: the next sample fed is sample 0 again.
@@ -298,7 +325,7 @@ impl PyPhaseDetector {
     fn __repr__(&self) -> String {
         let c = self.inner.config();
         format!(
-            "PhaseDetector(f={}, fs={}, window_length={}, hop={}, channels={}, algorithm='{}', window={})",
+            "PhaseDetector(f={:?}, fs={:?}, window_length={}, hop={}, channels={}, algorithm='{}', window={})",
             c.f,
             c.fs,
             c.window_len,

@@ -49,12 +49,16 @@ impl DetectorConfig {
         if !(self.f.is_finite() && self.f > 0.0 && self.f < nyq) {
             return Err(CoreError::range("f", self.f, "0 < f < fs/2", 0.0, nyq));
         }
-        const MAX_LEN: usize = 1 << 30;
+        // f/fs must be representable well away from DC (not underflowing to 0).
+        if !(self.f / self.fs >= 1e-12) {
+            return Err(CoreError::range("f", self.f, "f >= 1e-12 * fs", 1e-12 * self.fs, nyq));
+        }
+        const MAX_LEN: usize = 1 << 24;
         if !(2..=MAX_LEN).contains(&self.window_len) {
             return Err(CoreError::range(
                 "window_length",
                 self.window_len as f64,
-                "2 <= window_length <= 2^30",
+                "2 <= window_length <= 2^24",
                 2.0,
                 MAX_LEN as f64,
             ));
@@ -140,8 +144,13 @@ impl PhaseDetector {
     /// A detector with a named window.
     pub fn new(cfg: DetectorConfig) -> Result<Self> {
         cfg.validate()?;
-        let w: Vec<f64> = (0..cfg.window_len).map(|i| cfg.window.weight(i, cfg.window_len)).collect();
-        Self::build(cfg, w, cfg.window == WindowKind::Rectangular)
+        let rect = cfg.window == WindowKind::Rectangular;
+        let w: Vec<f64> = if rect && cfg.algorithm == Algorithm::Goertzel {
+            Vec::new() // needs no weights at all
+        } else {
+            (0..cfg.window_len).map(|i| cfg.window.weight(i, cfg.window_len)).collect()
+        };
+        Self::build(cfg, w, rect)
     }
 
     /// A detector with caller-given window weights (`weights.len() == window_len`, finite,
@@ -169,7 +178,7 @@ impl PhaseDetector {
     }
 
     fn build(cfg: DetectorConfig, w: Vec<f64>, rect: bool) -> Result<Self> {
-        let sum: f64 = w.iter().sum();
+        let sum: f64 = if w.is_empty() { cfg.window_len as f64 } else { w.iter().sum() };
         if !(sum > 0.0 && sum.is_finite()) {
             return Err(CoreError::range("window", sum, "sum of weights > 0", 0.0, f64::INFINITY));
         }
@@ -227,14 +236,15 @@ impl PhaseDetector {
         self.next
     }
 
-    /// First absolute sample index covered by window `k` (`k·H`).
-    pub fn window_start(&self, k: u64) -> u64 {
-        k * self.cfg.hop as u64
+    /// First absolute sample index covered by window `k` (`k·H`); `None` past 2^64.
+    pub fn window_start(&self, k: u64) -> Option<u64> {
+        k.checked_mul(self.cfg.hop as u64)
     }
 
-    /// Number of windows that feeding `n` more frames will emit.
+    /// Number of windows that feeding `n` more frames will emit (the stream's sample count
+    /// saturates at 2^64 − 1).
     pub fn outputs_for(&self, n: usize) -> usize {
-        let t1 = self.total + n as u64;
+        let t1 = self.total.saturating_add(n as u64);
         let nw = self.cfg.window_len as u64;
         if t1 < nw {
             return 0;
@@ -271,7 +281,9 @@ impl PhaseDetector {
         let n_win = self.cfg.window_len as u64;
         let hop = self.cfg.hop as u64;
         let t0 = self.total;
-        let t1 = t0 + x.len() as u64;
+        let Some(t1) = t0.checked_add(x.len() as u64) else {
+            return Err(CoreError::range("x", x.len() as f64, "samples_seen + len(x) < 2^64", 0.0, (u64::MAX - t0) as f64));
+        };
         let flat = x.as_interleaved();
         let mut emitted = 0usize;
         let mut k = self.next;
@@ -596,6 +608,7 @@ mod tests {
         assert_eq!(d.process(&Frames::interleaved(&x, 1).unwrap(), &mut out).unwrap(), 1);
         assert_eq!(d.outputs_for(1), 0); // window 1 = [3, 13) needs samples 11, 12
         assert_eq!(d.outputs_for(2), 1);
-        assert_eq!(d.window_start(5), 15);
+        assert_eq!(d.window_start(5), Some(15));
+        assert_eq!(d.window_start(u64::MAX), None);
     }
 }
