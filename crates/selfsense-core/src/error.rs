@@ -36,6 +36,14 @@ pub enum CoreError {
         /// Count that was given.
         got: usize,
     },
+    /// A measurement no passive network can produce (scalar solves; arrays report a
+    /// per-element status instead).
+    NonPhysical {
+        /// Parameter name (`"vnet"` or `"vm"`).
+        name: &'static str,
+        /// What is wrong, in words.
+        reason: &'static str,
+    },
 }
 
 impl CoreError {
@@ -44,7 +52,8 @@ impl CoreError {
         match *self {
             CoreError::OutOfRange { name, .. }
             | CoreError::NotFinite { name, .. }
-            | CoreError::Shape { name, .. } => name,
+            | CoreError::Shape { name, .. }
+            | CoreError::NonPhysical { name, .. } => name,
         }
     }
 
@@ -67,6 +76,9 @@ impl fmt::Display for CoreError {
             ),
             CoreError::Shape { name, what, expected, got } => {
                 write!(f, "{name} has the wrong number of {what}: expected {expected}, got {got}")
+            }
+            CoreError::NonPhysical { name, reason } => {
+                write!(f, "{name}: non-physical measurement: {reason}")
             }
         }
     }

@@ -18,9 +18,11 @@
 #[cfg(feature = "alloc")]
 extern crate alloc;
 
+pub mod circuit;
 pub mod demod;
 pub mod error;
 pub mod phase;
+pub mod solve;
 
 pub use error::CoreError;
 pub use num_complex::Complex64;

@@ -1,0 +1,200 @@
+//! The sensing network's parameters and impedances (design notes §1, seed Fig. S1).
+//!
+//! ```text
+//!  sine gen ──Rm──●(j)──── transducer: Rs ── (Ca ∥ Rp) ────●(o)── HV supply output
+//!    Vnet     Vm  │                                          │
+//!                 Ct                                         ├── Rpp ── gnd
+//!                 │                                          └── Rps ── Cf ── (HV source)
+//!                gnd
+//! ```
+//! [`Circuit`] holds the board and transducer resistances and capacitances, [`Supply`] the
+//! HV supply's small-signal model. Both are validated once, at construction; every solver
+//! and the forward model take them validated. SI units: ohms, farads, hertz.
+use crate::error::{CoreError, Result};
+use num_complex::Complex64;
+
+/// The measuring board and the transducer's electrical model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Circuit {
+    /// Measuring resistor Rm, Ω (`0 < rm < ∞`).
+    pub rm: f64,
+    /// Transient-suppression capacitor Ct from the junction to ground, F (`0 < ct < ∞`).
+    pub ct: f64,
+    /// Transducer electrode (series) resistance Rs, Ω (`0 <= rs < ∞`).
+    pub rs: f64,
+    /// Dielectric parallel resistance Rp, Ω (`0 < rp <= ∞`; `f64::INFINITY` is a lossless
+    /// dielectric).
+    pub rp: f64,
+}
+
+/// The HV supply as the sensing signal sees it: `Rpp ∥ (Rps + 1/(jωCf))` to ground.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Supply {
+    /// Series resistance Rps in front of the output filter capacitor, Ω (`0 <= rps < ∞`).
+    pub rps: f64,
+    /// Parallel (bleeder / feedback divider) resistance Rpp, Ω (`0 < rpp <= ∞`).
+    pub rpp: f64,
+    /// Output ripple-filter capacitor Cf, F (`0 < cf < ∞`).
+    pub cf: f64,
+}
+
+fn positive_finite(name: &'static str, v: f64) -> Result<()> {
+    if v > 0.0 && v.is_finite() {
+        Ok(())
+    } else {
+        Err(CoreError::range(name, v, "0 < value < inf", 0.0, f64::INFINITY))
+    }
+}
+
+fn non_negative_finite(name: &'static str, v: f64) -> Result<()> {
+    if v >= 0.0 && v.is_finite() {
+        Ok(())
+    } else {
+        Err(CoreError::range(name, v, "0 <= value < inf", 0.0, f64::INFINITY))
+    }
+}
+
+fn positive_or_infinite(name: &'static str, v: f64) -> Result<()> {
+    if v > 0.0 {
+        // NaN fails the comparison; +inf passes (an open circuit).
+        Ok(())
+    } else {
+        Err(CoreError::range(name, v, "0 < value <= inf", 0.0, f64::INFINITY))
+    }
+}
+
+/// `2π f` after checking `0 < f < ∞`.
+pub fn angular_frequency(f: f64) -> Result<f64> {
+    positive_finite("f", f)?;
+    Ok(core::f64::consts::TAU * f)
+}
+
+impl Circuit {
+    /// A validated circuit; `rp = f64::INFINITY` for a lossless dielectric.
+    ///
+    /// # Errors
+    /// [`CoreError::OutOfRange`] naming the first field that is NaN, infinite where it
+    /// must be finite, or non-positive (negative for `rs`).
+    pub fn new(rm: f64, ct: f64, rs: f64, rp: f64) -> Result<Self> {
+        let c = Circuit { rm, ct, rs, rp };
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Check every field (see [`Circuit::new`]).
+    pub fn validate(&self) -> Result<()> {
+        positive_finite("rm", self.rm)?;
+        positive_finite("ct", self.ct)?;
+        non_negative_finite("rs", self.rs)?;
+        positive_or_infinite("rp", self.rp)
+    }
+
+    /// Admittance of Ct, `jωCt`, S.
+    #[inline]
+    pub fn y_ct(&self, omega: f64) -> Complex64 {
+        Complex64::new(0.0, omega * self.ct)
+    }
+
+    /// Transducer impedance `Rs + 1/(jωCa + 1/Rp)`, Ω.
+    #[inline]
+    pub fn z_transducer(&self, ca: f64, omega: f64) -> Complex64 {
+        let y = Complex64::new(1.0 / self.rp, omega * ca);
+        Complex64::new(self.rs, 0.0) + y.inv()
+    }
+}
+
+impl Supply {
+    /// A validated supply; `rpp = f64::INFINITY` for a supply without a bleeder.
+    ///
+    /// # Errors
+    /// [`CoreError::OutOfRange`] naming the first offending field.
+    pub fn new(rps: f64, rpp: f64, cf: f64) -> Result<Self> {
+        let s = Supply { rps, rpp, cf };
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// Check every field (see [`Supply::new`]).
+    pub fn validate(&self) -> Result<()> {
+        non_negative_finite("rps", self.rps)?;
+        positive_or_infinite("rpp", self.rpp)?;
+        positive_finite("cf", self.cf)
+    }
+
+    /// Reactance magnitude of Cf, `1/(ωCf)`, Ω.
+    #[inline]
+    pub fn zc(&self, omega: f64) -> f64 {
+        1.0 / (omega * self.cf)
+    }
+
+    /// Exact supply impedance `Rpp ∥ (Rps + 1/(jωCf))`, Ω, evaluated in real arithmetic
+    /// in a form that stays finite for `rpp = ∞`:
+    /// `[Rps(1 + Rps/Rpp) + Zc²/Rpp − jZc] / [(1 + Rps/Rpp)² + (Zc/Rpp)²]`.
+    pub fn z(&self, omega: f64) -> Complex64 {
+        let zc = self.zc(omega);
+        let a = 1.0 + self.rps / self.rpp;
+        let b = zc / self.rpp;
+        let den = a * a + b * b;
+        Complex64::new((self.rps * a + zc * b) / den, -zc / den)
+    }
+
+    /// The supply impedance as eqs. A1-10 … A1-14 combine it: magnitude
+    /// `Rpp·|Zs| / (Rpp + |Zs|)` (A1-10, magnitudes in parallel) and the angle ρ of A1-14
+    /// by which the current leads the output voltage. Returns `(|Z|, ρ)` in Ω and rad;
+    /// `ρ` is NaN if A1-14's arcsine argument left `[-1, 1]` (it cannot for valid input).
+    pub fn a1_magnitude_angle(&self, omega: f64) -> (f64, f64) {
+        let zc = self.zc(omega);
+        let zs = libm::hypot(self.rps, zc);
+        let mag = zs / (1.0 + zs / self.rpp); // A1-10
+        let gamma = libm::atan(self.rps / zc); // A1-11
+        let om = core::f64::consts::FRAC_PI_2 - gamma; // A1-12
+        let s = (mag / self.rpp) * libm::sin(core::f64::consts::PI - om); // A1-13, A1-14
+        let rho = if libm::fabs(s) <= 1.0 { om - libm::asin(s) } else { f64::NAN };
+        (mag, rho)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn validation_names_the_field() {
+        assert_eq!(Circuit::new(0.0, 1e-10, 0.0, f64::INFINITY).unwrap_err().parameter(), "rm");
+        assert_eq!(Circuit::new(1e3, f64::NAN, 0.0, f64::INFINITY).unwrap_err().parameter(), "ct");
+        assert_eq!(Circuit::new(1e3, 1e-10, -1.0, f64::INFINITY).unwrap_err().parameter(), "rs");
+        assert_eq!(Circuit::new(1e3, 1e-10, 0.0, 0.0).unwrap_err().parameter(), "rp");
+        assert_eq!(Supply::new(f64::INFINITY, 1e9, 1e-9).unwrap_err().parameter(), "rps");
+        assert_eq!(Supply::new(1.0, -1.0, 1e-9).unwrap_err().parameter(), "rpp");
+        assert_eq!(Supply::new(1.0, 1e9, f64::INFINITY).unwrap_err().parameter(), "cf");
+        assert!(Circuit::new(1e3, 1e-10, 0.0, f64::INFINITY).is_ok());
+        assert!(Supply::new(0.0, f64::INFINITY, 1e-9).is_ok());
+        assert_eq!(angular_frequency(-1.0).unwrap_err().parameter(), "f");
+    }
+
+    #[test]
+    fn supply_impedance_is_the_parallel_combination() {
+        let s = Supply::new(70.7, 6.4e9, 3e-9).unwrap();
+        let w = core::f64::consts::TAU * 1e3;
+        let zs = Complex64::new(s.rps, -1.0 / (w * s.cf));
+        let want = zs * s.rpp / (zs + s.rpp);
+        let got = s.z(w);
+        assert!((got - want).norm() <= 1e-13 * want.norm(), "{got} vs {want}");
+        let open = Supply::new(70.7, f64::INFINITY, 3e-9).unwrap().z(w);
+        assert!((open - zs).norm() <= 1e-15 * zs.norm());
+    }
+
+    #[test]
+    fn a1_supply_matches_exact_when_rpp_dominates() {
+        // Rpp >> |Zs|: A1-10/14 are accurate; Rpp ~ |Zs|: they are not.
+        let w = core::f64::consts::TAU * 1e3;
+        let s = Supply::new(70.7, 6.4e9, 3e-9).unwrap();
+        let (m, rho) = s.a1_magnitude_angle(w);
+        let z = s.z(w);
+        assert!(libm::fabs(m - z.norm()) <= 1e-4 * z.norm());
+        assert!(libm::fabs(rho + libm::atan2(z.im, z.re)) <= 1e-4);
+        let s = Supply::new(70.7, 53e3, 3e-9).unwrap();
+        let (m, _) = s.a1_magnitude_angle(w);
+        assert!(libm::fabs(m - s.z(w).norm()) > 0.2 * s.z(w).norm());
+    }
+}

@@ -1,0 +1,141 @@
+//! The paper's Appendix-A1 chain (`docs/a1-derivation.md` §3-5).
+//!
+//! * [`Solver::a1_chain`] with `printed = true`: eqs. A1-1 … A1-19 exactly as printed
+//!   (A1-3 with cos θ, A1-7 with θ); with `printed = false`: A1-3 with sin θ and A1-7 with
+//!   ζ. Both keep A1-10/14 (supply magnitudes combined in parallel) and A1-18.
+//! * [`Solver::a1_exact`]: the same chain, step for step, corrected and exact: each
+//!   triangle is solved by projection (law of sines and of cosines in one stable form),
+//!   every angle is carried as a (cos, sin) pair (angle sums by the addition theorems), the
+//!   supply impedance is exact, and A1-18 is replaced by `Xca = (Va/Ia)·sin β`. Real
+//!   arithmetic only, and no trigonometric call: what a microcontroller without an FPU
+//!   library can afford.
+use super::{screen, Solution, Solver, Status};
+use core::f64::consts::FRAC_PI_2;
+use libm::{asin, atan2, cos, fabs, sin, sqrt, tan};
+use num_complex::Complex64;
+
+#[inline(always)]
+fn checked_asin(s: f64) -> Result<f64, Status> {
+    if fabs(s) <= 1.0 {
+        Ok(asin(s))
+    } else {
+        Err(Status::AsinDomain)
+    }
+}
+
+impl Solver {
+    /// The A1 chain as printed (`printed`) or with A1-3 and A1-7 corrected.
+    pub(crate) fn a1_chain(&self, vnet: Complex64, vm: Complex64, printed: bool) -> Solution {
+        match self.a1_chain_inner(vnet, vm, printed) {
+            Ok(ca) => Solution { ca, rs: self.rs, rp: f64::INFINITY, tan_delta: 0.0, status: Status::Ok },
+            Err(s) => Solution::failed(s),
+        }
+    }
+
+    fn a1_chain_inner(&self, vnet: Complex64, vm: Complex64, printed: bool) -> Result<f64, Status> {
+        match screen(vnet, vm) {
+            Status::Ok => {}
+            s => return Err(s),
+        }
+        let (vn, vmm) = (vnet.norm(), vm.norm());
+        let p = vm * vnet.conj();
+        let theta = atan2(p.im, p.re); // phase by which Vm leads Vnet
+        let vj2 = vn * vn + vmm * vmm - 2.0 * vn * vmm * cos(theta); // A1-1
+        if !(vj2 > 0.0) {
+            return Err(Status::SqrtDomain);
+        }
+        let vj = sqrt(vj2);
+        let psi = checked_asin((vn / vj) * if printed { cos(theta) } else { sin(theta) })?; // A1-3
+        let zeta = FRAC_PI_2 - psi; // A1-4
+        let im = vmm * self.inv_rm; // A1-5
+        let it = vj * self.wct; // A1-6
+        let ia2 = im * im + it * it - 2.0 * im * it * cos(if printed { theta } else { zeta }); // A1-7
+        if !(ia2 > 0.0) {
+            return Err(Status::ZeroCurrent);
+        }
+        let ia = sqrt(ia2);
+        let chi = checked_asin((it / ia) * sin(zeta))?; // A1-8
+        let alpha = FRAC_PI_2 - zeta - chi; // A1-9
+        let vo = ia * self.a1_mag; // A1-10 (A1-11 … A1-14 give a1_rho, a constant)
+        if self.a1_rho.is_nan() {
+            return Err(Status::AsinDomain);
+        }
+        let eta = self.a1_rho - alpha; // A1-15
+        let va2 = vj * vj + vo * vo - 2.0 * vj * vo * cos(eta); // A1-16
+        if !(va2 > 0.0) {
+            return Err(Status::SqrtDomain);
+        }
+        let va = sqrt(va2);
+        let beta = alpha - checked_asin((vo / va) * sin(eta))?; // A1-17
+        // A1-18; sin β (1/tan²β + 1) is written as printed, with its β → 0 limit.
+        let k = if beta == 0.0 {
+            f64::INFINITY
+        } else {
+            let t = tan(beta);
+            (va / ia) * sin(beta) * (1.0 / (t * t) + 1.0)
+        };
+        let rad = k * k - 4.0 * self.rs * self.rs;
+        if !(rad >= 0.0) {
+            return Err(Status::SqrtDomain);
+        }
+        let zca = k / 2.0 + sqrt(rad) / 2.0;
+        let ca = 1.0 / (self.omega * zca); // A1-19: 1/(2π f Zca)
+        if ca > 0.0 && ca.is_finite() {
+            Ok(ca)
+        } else {
+            Err(Status::NotCapacitive)
+        }
+    }
+
+    /// The exact A1 chain in real arithmetic: Ca and Rs.
+    #[inline(always)]
+    pub(crate) fn a1_exact(&self, vnet: Complex64, vm: Complex64) -> Solution {
+        match screen(vnet, vm) {
+            Status::Ok => {}
+            s => return Solution::failed(s),
+        }
+        // Inputs of the chain: |Vnet|, |Vm| and θ as (cos θ, sin θ), from the phasors.
+        let (vn, vmm) = (sqrt(vnet.norm_sqr()), sqrt(vm.norm_sqr()));
+        let k = 1.0 / (vn * vmm);
+        let (c_th, s_th) = ((vm.re * vnet.re + vm.im * vnet.im) * k, (vm.im * vnet.re - vm.re * vnet.im) * k);
+        self.a1_exact_polar(vn, vmm, c_th, s_th)
+    }
+
+    /// The exact A1 chain from magnitudes `vnet`, `vm` (V) and `(cos θ, sin θ)` of the
+    /// phase θ by which Vm leads Vnet. The input is assumed screened (finite,
+    /// `0 < vm < vnet`).
+    #[inline(always)]
+    pub fn a1_exact_polar(&self, vn: f64, vm: f64, c_th: f64, s_th: f64) -> Solution {
+        // A1-1, A1-3, A1-4: the triangle Vnet = Vm + Vj projected on Vm and its normal.
+        let (x, y) = (vn * s_th, vn * c_th - vm);
+        let vj = sqrt(x * x + y * y);
+        let (c_ze, s_ze) = (x / vj, y / vj); // ζ = π/2 − Ψ
+        let im = vm * self.inv_rm; // A1-5
+        let it = vj * self.wct; // A1-6
+        // A1-7, A1-8: the triangle Im = It + Ia.
+        let (pp, qq) = (im - it * c_ze, it * s_ze);
+        let ia = sqrt(pp * pp + qq * qq);
+        if ia == 0.0 {
+            return Solution::failed(Status::ZeroCurrent);
+        }
+        let (c_chi, s_chi) = (pp / ia, qq / ia);
+        // A1-9: α = π/2 − (ζ + χ).
+        let c_al = s_ze * c_chi + c_ze * s_chi;
+        let s_al = c_ze * c_chi - s_ze * s_chi;
+        // A1-10 … A1-14, exact: Vo = Ia·|Zsup|, Ia leads Vo by ρ = −arg Zsup.
+        let vo = ia * self.zsup_mag;
+        // A1-15: η = ρ − α.
+        let c_et = self.cos_rho * c_al + self.sin_rho * s_al;
+        let s_et = self.sin_rho * c_al - self.cos_rho * s_al;
+        // A1-16, A1-17: the triangle Vj = Vo + Va projected on Vj (|Va| = hypot(r, s)),
+        // β = α − arg Va: Va sin β = sin α·r − cos α·s, Va cos β = cos α·r + sin α·s.
+        let (r, s) = (vj - vo * c_et, vo * s_et);
+        let xca = (s_al * r - c_al * s) / ia; // replaces A1-18: Xca = (Va/Ia) sin β
+        let rs = (c_al * r + s_al * s) / ia; // Rs = (Va/Ia) cos β
+        let ca = 1.0 / (self.omega * xca); // A1-19
+        if !(ca > 0.0 && ca.is_finite()) {
+            return Solution::failed(Status::NotCapacitive);
+        }
+        Solution { ca, rs, rp: f64::INFINITY, tan_delta: 0.0, status: Status::Ok }
+    }
+}

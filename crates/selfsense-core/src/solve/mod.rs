@@ -1,0 +1,296 @@
+//! Capacitance solves: from the measured phasors `Vnet` (sine generator) and `Vm` (across
+//! Rm) to the transducer's `Ca` (and `Rs`, `Rp`, tan δ where the method yields them).
+//!
+//! * [`Method::Phasor`] ([`phasor`]): the complex inversion of the network; exact.
+//! * [`Method::A1Exact`] ([`a1`]): the paper's Appendix-A1 chain of triangles, corrected
+//!   and exact, in real arithmetic (no complex numbers, no trigonometric calls).
+//! * [`Method::A1`]: the chain with A1-3 and A1-7 corrected, A1-10/14 and A1-18 as printed
+//!   (what the authors ran).
+//! * [`Method::A1Printed`]: eqs. A1-1 … A1-19 exactly as printed.
+//!
+//! Array solves never fail mid-array: a measurement without a solution yields NaN and a
+//! [`Status`]. Nothing here allocates; the loops run over borrowed slices.
+pub mod a1;
+pub mod forward;
+pub mod phasor;
+mod status;
+
+pub use forward::{ForwardOutput, Network, Phasors};
+pub use status::Status;
+
+use crate::circuit::{angular_frequency, Circuit, Supply};
+use crate::error::{CoreError, Result};
+use num_complex::Complex64;
+
+/// Which unknown the phasor solve returns besides `Ca` (one frequency gives two real
+/// equations, so two real unknowns).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Unknown {
+    /// Lossless dielectric (`Rp = ∞`): return `Rs = Re Zt`.
+    Rs,
+    /// `Rs` known (the circuit's `rs`): return `Rp` and tan δ from `1/(Zt − Rs)`.
+    Rp,
+}
+
+/// The solver to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// Eqs. A1-1 … A1-19 exactly as printed.
+    A1Printed,
+    /// A1-3 and A1-7 corrected; A1-10/14 and A1-18 as printed.
+    A1,
+    /// The corrected A1 chain with the exact supply impedance, in real arithmetic.
+    A1Exact,
+    /// Complex inversion of the network.
+    Phasor(Unknown),
+}
+
+/// One solved element. Every field is NaN unless `status` is [`Status::Ok`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Solution {
+    /// Transducer capacitance, F.
+    pub ca: f64,
+    /// Electrode resistance, Ω: estimated by `Phasor(Rs)` and `A1Exact`, the circuit's
+    /// `rs` otherwise. May come out slightly negative from noisy data when Rs ≈ 0.
+    pub rs: f64,
+    /// Dielectric parallel resistance, Ω: estimated by `Phasor(Rp)` (negative values mean
+    /// noise around a lossless dielectric), `∞` otherwise.
+    pub rp: f64,
+    /// Loss tangent `1/(ω Ca Rp)`, 1 (0 for the lossless methods).
+    pub tan_delta: f64,
+    /// Outcome.
+    pub status: Status,
+}
+
+impl Solution {
+    #[inline(always)]
+    pub(crate) const fn failed(status: Status) -> Self {
+        Solution { ca: f64::NAN, rs: f64::NAN, rp: f64::NAN, tan_delta: f64::NAN, status }
+    }
+}
+
+/// Output slices of [`Solver::solve_full`], each as long as the broadcast input.
+pub struct FullOutput<'a> {
+    /// Ca, F.
+    pub ca: &'a mut [f64],
+    /// Rs, Ω.
+    pub rs: &'a mut [f64],
+    /// Rp, Ω.
+    pub rp: &'a mut [f64],
+    /// tan δ, 1.
+    pub tan_delta: &'a mut [f64],
+    /// [`Status`] codes.
+    pub status: &'a mut [u8],
+}
+
+/// A solver for one circuit, supply, frequency and method, with its constants computed once.
+#[derive(Debug, Clone, Copy)]
+pub struct Solver {
+    method: Method,
+    pub(crate) omega: f64,
+    pub(crate) inv_rm: f64,
+    /// ω·Ct, S.
+    pub(crate) wct: f64,
+    /// The circuit's Rs, Ω.
+    pub(crate) rs: f64,
+    /// Exact supply impedance, Ω.
+    pub(crate) zsup: Complex64,
+    /// |Zsup| and (cos ρ, sin ρ) with ρ = −arg Zsup (A1Exact).
+    pub(crate) zsup_mag: f64,
+    pub(crate) cos_rho: f64,
+    pub(crate) sin_rho: f64,
+    /// |Zsup| by A1-10 and ρ by A1-14 (A1, A1Printed).
+    pub(crate) a1_mag: f64,
+    pub(crate) a1_rho: f64,
+}
+
+/// Screen a measurement before any method runs.
+#[inline(always)]
+pub(crate) fn screen(vnet: Complex64, vm: Complex64) -> Status {
+    if !(vnet.re.is_finite() && vnet.im.is_finite() && vm.re.is_finite() && vm.im.is_finite()) {
+        return Status::NotFinite;
+    }
+    let n2 = vnet.norm_sqr();
+    if n2 == 0.0 {
+        return Status::NoSignal;
+    }
+    let m2 = vm.norm_sqr();
+    if m2 >= n2 {
+        return Status::VmNotBelowVnet;
+    }
+    if m2 == 0.0 {
+        return Status::ZeroCurrent;
+    }
+    Status::Ok
+}
+
+impl Solver {
+    /// A solver for `method` on `circuit` and `supply` at the sensing frequency `f` (Hz).
+    ///
+    /// The circuit's `rp` is not used by the solves (it is what `Phasor(Rp)` estimates);
+    /// its `rs` is used by `A1`, `A1Printed` (eq. A1-18) and `Phasor(Rp)`.
+    ///
+    /// # Errors
+    /// Invalid circuit or supply fields, or `f` not in `(0, ∞)`, naming the parameter.
+    pub fn new(circuit: &Circuit, supply: &Supply, f: f64, method: Method) -> Result<Self> {
+        circuit.validate()?;
+        supply.validate()?;
+        let omega = angular_frequency(f)?;
+        let zsup = supply.z(omega);
+        let zsup_mag = zsup.norm();
+        let (a1_mag, a1_rho) = supply.a1_magnitude_angle(omega);
+        Ok(Solver {
+            method,
+            omega,
+            inv_rm: 1.0 / circuit.rm,
+            wct: omega * circuit.ct,
+            rs: circuit.rs,
+            zsup,
+            zsup_mag,
+            cos_rho: zsup.re / zsup_mag,
+            sin_rho: -zsup.im / zsup_mag,
+            a1_mag,
+            a1_rho,
+        })
+    }
+
+    /// The method this solver runs.
+    pub fn method(&self) -> Method {
+        self.method
+    }
+
+    /// Angular sensing frequency ω = 2πf, rad/s.
+    pub fn omega(&self) -> f64 {
+        self.omega
+    }
+
+    /// Solve one measurement; never fails (see [`Solution::status`]).
+    #[inline]
+    pub fn solve_one(&self, vnet: Complex64, vm: Complex64) -> Solution {
+        match self.method {
+            Method::Phasor(Unknown::Rs) => self.phasor_rs(vnet, vm),
+            Method::Phasor(Unknown::Rp) => self.phasor_rp(vnet, vm),
+            Method::A1Exact => self.a1_exact(vnet, vm),
+            Method::A1 => self.a1_chain(vnet, vm, false),
+            Method::A1Printed => self.a1_chain(vnet, vm, true),
+        }
+    }
+
+    /// Solve one measurement, turning a failed status into an error naming `vnet` or `vm`.
+    ///
+    /// # Errors
+    /// [`CoreError::NotFinite`] for a NaN/infinite input, [`CoreError::NonPhysical`] for
+    /// a measurement without a solution.
+    pub fn solve_scalar(&self, vnet: Complex64, vm: Complex64) -> Result<Solution> {
+        for (name, v) in [("vnet", vnet), ("vm", vm)] {
+            if !(v.re.is_finite() && v.im.is_finite()) {
+                return Err(CoreError::NotFinite { name, index: 0 });
+            }
+        }
+        let s = self.solve_one(vnet, vm);
+        s.status.check()?;
+        Ok(s)
+    }
+
+    /// `Ca` (F) for every element into `ca` (NaN where there is no solution).
+    ///
+    /// `vnet` and `vm` each hold one element or `n = ca.len()` elements (a single one is
+    /// used for every element).
+    ///
+    /// # Errors
+    /// [`CoreError::Shape`] for lengths that do not broadcast to `ca.len()`.
+    pub fn solve_ca(&self, vnet: &[Complex64], vm: &[Complex64], ca: &mut [f64]) -> Result<()> {
+        let n = ca.len();
+        check_len(vnet, vm, n)?;
+        macro_rules! run {
+            ($kernel:expr) => {
+                for_each(vnet, vm, n, |i, a, b| ca[i] = $kernel(a, b).ca)
+            };
+        }
+        match self.method {
+            Method::Phasor(Unknown::Rs) => run!(|a, b| self.phasor_rs(a, b)),
+            Method::Phasor(Unknown::Rp) => run!(|a, b| self.phasor_rp(a, b)),
+            Method::A1Exact => run!(|a, b| self.a1_exact(a, b)),
+            Method::A1 => run!(|a, b| self.a1_chain(a, b, false)),
+            Method::A1Printed => run!(|a, b| self.a1_chain(a, b, true)),
+        }
+        Ok(())
+    }
+
+    /// Every output ([`Solution`]'s fields) for every element into `out`.
+    ///
+    /// # Errors
+    /// [`CoreError::Shape`] for lengths that do not broadcast to `out.ca.len()` or output
+    /// slices of unequal length.
+    pub fn solve_full(&self, vnet: &[Complex64], vm: &[Complex64], out: FullOutput<'_>) -> Result<()> {
+        let n = out.ca.len();
+        for (what, len) in [("rs", out.rs.len()), ("rp", out.rp.len()), ("tan_delta", out.tan_delta.len()), ("status", out.status.len())] {
+            if len != n {
+                return Err(CoreError::Shape { name: what, what: "elements", expected: n, got: len });
+            }
+        }
+        check_len(vnet, vm, n)?;
+        let FullOutput { ca, rs, rp, tan_delta, status } = out;
+        macro_rules! run {
+            ($kernel:expr) => {
+                for_each(vnet, vm, n, |i, a, b| {
+                    let s: Solution = $kernel(a, b);
+                    ca[i] = s.ca;
+                    rs[i] = s.rs;
+                    rp[i] = s.rp;
+                    tan_delta[i] = s.tan_delta;
+                    status[i] = s.status as u8;
+                })
+            };
+        }
+        match self.method {
+            Method::Phasor(Unknown::Rs) => run!(|a, b| self.phasor_rs(a, b)),
+            Method::Phasor(Unknown::Rp) => run!(|a, b| self.phasor_rp(a, b)),
+            Method::A1Exact => run!(|a, b| self.a1_exact(a, b)),
+            Method::A1 => run!(|a, b| self.a1_chain(a, b, false)),
+            Method::A1Printed => run!(|a, b| self.a1_chain(a, b, true)),
+        }
+        Ok(())
+    }
+}
+
+fn check_len(vnet: &[Complex64], vm: &[Complex64], n: usize) -> Result<()> {
+    for (name, len) in [("vnet", vnet.len()), ("vm", vm.len())] {
+        if len != 1 && len != n {
+            return Err(CoreError::Shape { name, what: "elements (1 or the output length)", expected: n, got: len });
+        }
+    }
+    Ok(())
+}
+
+/// Call `f(i, vnet_i, vm_i)` for `i < n`, broadcasting a length-1 input.
+#[inline(always)]
+fn for_each(vnet: &[Complex64], vm: &[Complex64], n: usize, mut f: impl FnMut(usize, Complex64, Complex64)) {
+    match (vnet.len() == 1 && n != 1, vm.len() == 1 && n != 1) {
+        (false, false) => {
+            for (i, (&a, &b)) in vnet[..n].iter().zip(&vm[..n]).enumerate() {
+                f(i, a, b);
+            }
+        }
+        (true, false) => {
+            let a = vnet[0];
+            for (i, &b) in vm[..n].iter().enumerate() {
+                f(i, a, b);
+            }
+        }
+        (false, true) => {
+            let b = vm[0];
+            for (i, &a) in vnet[..n].iter().enumerate() {
+                f(i, a, b);
+            }
+        }
+        (true, true) => {
+            for i in 0..n {
+                f(i, vnet[0], vm[0]);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;
