@@ -8,3 +8,19 @@ from selfsense._core import PhaseDetector, SelfsenseError, __version__
 from selfsense.demod import demodulate
 
 __all__ = ["PhaseDetector", "SelfsenseError", "demodulate", "__version__"]
+
+from selfsense.circuit import Circuit, Supply
+from selfsense.solve import (
+    METHODS,
+    ForwardResult,
+    Solution,
+    SolveStatus,
+    forward,
+    solve_capacitance,
+    solve_condition,
+)
+
+__all__ += [
+    "Circuit", "Supply", "METHODS", "ForwardResult", "Solution", "SolveStatus", "forward",
+    "solve_capacitance", "solve_condition",
+]

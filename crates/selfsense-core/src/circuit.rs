@@ -38,34 +38,34 @@ pub struct Supply {
     pub cf: f64,
 }
 
-fn positive_finite(name: &'static str, v: f64) -> Result<()> {
+fn positive_finite(name: &'static str, rule: &'static str, v: f64) -> Result<()> {
     if v > 0.0 && v.is_finite() {
         Ok(())
     } else {
-        Err(CoreError::range(name, v, "0 < value < inf", 0.0, f64::INFINITY))
+        Err(CoreError::range(name, v, rule, 0.0, f64::INFINITY))
     }
 }
 
-fn non_negative_finite(name: &'static str, v: f64) -> Result<()> {
+fn non_negative_finite(name: &'static str, rule: &'static str, v: f64) -> Result<()> {
     if v >= 0.0 && v.is_finite() {
         Ok(())
     } else {
-        Err(CoreError::range(name, v, "0 <= value < inf", 0.0, f64::INFINITY))
+        Err(CoreError::range(name, v, rule, 0.0, f64::INFINITY))
     }
 }
 
-fn positive_or_infinite(name: &'static str, v: f64) -> Result<()> {
+fn positive_or_infinite(name: &'static str, rule: &'static str, v: f64) -> Result<()> {
     if v > 0.0 {
         // NaN fails the comparison; +inf passes (an open circuit).
         Ok(())
     } else {
-        Err(CoreError::range(name, v, "0 < value <= inf", 0.0, f64::INFINITY))
+        Err(CoreError::range(name, v, rule, 0.0, f64::INFINITY))
     }
 }
 
 /// `2π f` after checking `0 < f < ∞`.
 pub fn angular_frequency(f: f64) -> Result<f64> {
-    positive_finite("f", f)?;
+    positive_finite("f", "0 < f < inf", f)?;
     Ok(core::f64::consts::TAU * f)
 }
 
@@ -83,10 +83,10 @@ impl Circuit {
 
     /// Check every field (see [`Circuit::new`]).
     pub fn validate(&self) -> Result<()> {
-        positive_finite("rm", self.rm)?;
-        positive_finite("ct", self.ct)?;
-        non_negative_finite("rs", self.rs)?;
-        positive_or_infinite("rp", self.rp)
+        positive_finite("rm", "0 < rm < inf", self.rm)?;
+        positive_finite("ct", "0 < ct < inf", self.ct)?;
+        non_negative_finite("rs", "0 <= rs < inf", self.rs)?;
+        positive_or_infinite("rp", "0 < rp <= inf", self.rp)
     }
 
     /// Admittance of Ct, `jωCt`, S.
@@ -116,9 +116,9 @@ impl Supply {
 
     /// Check every field (see [`Supply::new`]).
     pub fn validate(&self) -> Result<()> {
-        non_negative_finite("rps", self.rps)?;
-        positive_or_infinite("rpp", self.rpp)?;
-        positive_finite("cf", self.cf)
+        non_negative_finite("rps", "0 <= rps < inf", self.rps)?;
+        positive_or_infinite("rpp", "0 < rpp <= inf", self.rpp)?;
+        positive_finite("cf", "0 < cf < inf", self.cf)
     }
 
     /// Reactance magnitude of Cf, `1/(ωCf)`, Ω.

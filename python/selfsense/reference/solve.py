@@ -61,6 +61,18 @@ class Phasors(NamedTuple):
     vo: complex
 
 
+ASIN_ROUNDING = 1e-12  # |argument| - 1 up to this is rounding, not a domain error
+
+
+def _asin(s: float) -> float | None:
+    """asin, with arguments beyond +-1 by rounding only clamped; None outside the domain."""
+    if abs(s) <= 1.0:
+        return math.asin(s)
+    if abs(s) <= 1.0 + ASIN_ROUNDING:
+        return math.copysign(math.pi / 2.0, s)
+    return None
+
+
 def _bad(status: int) -> Solution:
     return Solution(NAN, NAN, NAN, NAN, status)
 
@@ -87,10 +99,10 @@ def supply_impedance_a1(rps: float, rpp: float, cf: float, f: float) -> complex:
     mag = zs / (1.0 + zs / rpp)  # A1-10: Rpp*|Zs|/(Rpp + |Zs|), written to allow Rpp = inf
     gamma = math.atan(rps / zc)  # A1-11
     om = math.pi / 2.0 - gamma  # A1-12
-    s = (mag / rpp) * math.sin(math.pi - om)  # A1-13 / A1-14: (Ipp/Ia) sin(pi - omega)
-    if abs(s) > 1.0:
+    a = _asin((mag / rpp) * math.sin(math.pi - om))  # A1-13 / A1-14: (Ipp/Ia) sin(pi - omega)
+    if a is None:
         return complex(NAN, NAN)
-    rho = om - math.asin(s)  # A1-14
+    rho = om - a  # A1-14
     return cmath.rect(mag, -rho)
 
 
@@ -181,9 +193,9 @@ def _a1_chain(vnet: complex, vm: complex, rm: float, ct: float, rs: float,
         return _bad(SQRT_DOMAIN)
     Vj = math.sqrt(vj2)
     s = (Vnet / Vj) * (math.cos(theta) if printed else math.sin(theta))  # A1-3 (printed: cos)
-    if abs(s) > 1.0:
+    psi = _asin(s)
+    if psi is None:
         return _bad(ASIN_DOMAIN)
-    psi = math.asin(s)
     zeta = math.pi / 2.0 - psi  # A1-4
     Im = Vm / rm  # A1-5
     It = Vj * (w * ct)  # A1-6
@@ -192,9 +204,9 @@ def _a1_chain(vnet: complex, vm: complex, rm: float, ct: float, rs: float,
         return _bad(ZERO_CURRENT)
     Ia = math.sqrt(ia2)
     s = (It / Ia) * math.sin(zeta)
-    if abs(s) > 1.0:
+    chi = _asin(s)  # A1-8
+    if chi is None:
         return _bad(ASIN_DOMAIN)
-    chi = math.asin(s)  # A1-8
     alpha = math.pi / 2.0 - zeta - chi  # A1-9
     zc = 1.0 / (w * cf)
     zs = math.hypot(rps, zc)
@@ -202,25 +214,25 @@ def _a1_chain(vnet: complex, vm: complex, rm: float, ct: float, rs: float,
     gamma = math.atan(rps / zc)  # A1-11
     om = math.pi / 2.0 - gamma  # A1-12
     Ipp = Vo / rpp  # A1-13
-    s = (Ipp / Ia) * math.sin(math.pi - om)
-    if abs(s) > 1.0:
+    a = _asin((Ipp / Ia) * math.sin(math.pi - om))
+    if a is None:
         return _bad(ASIN_DOMAIN)
-    rho = om - math.asin(s)  # A1-14
+    rho = om - a  # A1-14
     eta = rho - alpha  # A1-15
     va2 = Vj**2 + Vo**2 - 2.0 * Vj * Vo * math.cos(eta)  # A1-16
     if not va2 > 0.0:
         return _bad(SQRT_DOMAIN)
     Va = math.sqrt(va2)
-    s = (Vo / Va) * math.sin(eta)
-    if abs(s) > 1.0:
+    a = _asin((Vo / Va) * math.sin(eta))
+    if a is None:
         return _bad(ASIN_DOMAIN)
-    beta = alpha - math.asin(s)  # A1-17
+    beta = alpha - a  # A1-17
     k = (Va / Ia) * math.sin(beta) * (1.0 / math.tan(beta) ** 2 + 1.0) if beta != 0.0 else INF
     rad = k * k - 4.0 * rs * rs
     if not rad >= 0.0:
         return _bad(SQRT_DOMAIN)
     zca = k / 2.0 + math.sqrt(rad) / 2.0  # A1-18
-    ca = 1.0 / (2.0 * math.pi * f * zca)  # A1-19
+    ca = 1.0 / (2.0 * math.pi * f * zca) if zca != 0.0 else INF  # A1-19
     if not (ca > 0.0 and math.isfinite(ca)):
         return _bad(NOT_CAPACITIVE)
     return Solution(ca, rs, INF, 0.0, OK)

@@ -9,15 +9,22 @@
 //!   supply impedance is exact, and A1-18 is replaced by `Xca = (Va/Ia)·sin β`. Real
 //!   arithmetic only, and no trigonometric call: what a microcontroller without an FPU
 //!   library can afford.
+#![allow(clippy::neg_cmp_op_on_partial_ord)] // NaN must fail these checks: `!(x > 0.0)` is meant
 use super::{screen, Solution, Solver, Status};
 use core::f64::consts::FRAC_PI_2;
 use libm::{asin, atan2, cos, fabs, sin, sqrt, tan};
 use num_complex::Complex64;
 
+/// Arguments beyond ±1 by at most this much are rounding, not a domain error: a lossless
+/// network puts A1-3's argument exactly at 1, and rounding must not decide its fate.
+pub const ASIN_ROUNDING: f64 = 1e-12;
+
 #[inline(always)]
 fn checked_asin(s: f64) -> Result<f64, Status> {
     if fabs(s) <= 1.0 {
         Ok(asin(s))
+    } else if fabs(s) <= 1.0 + ASIN_ROUNDING {
+        Ok(if s > 0.0 { FRAC_PI_2 } else { -FRAC_PI_2 })
     } else {
         Err(Status::AsinDomain)
     }

@@ -1,4 +1,5 @@
 //! The exact forward model: steady-state phasors of the network for a given Ca.
+#![allow(clippy::neg_cmp_op_on_partial_ord)] // NaN must fail these checks: `!(x > 0.0)` is meant
 use crate::circuit::{angular_frequency, Circuit, Supply};
 use crate::error::{CoreError, Result};
 use num_complex::Complex64;

@@ -6,6 +6,7 @@
 //! lossless dielectric:  Rs = Re Zt,  Ca = −1/(ω Im Zt)
 //! Rs known:             1/(Zt − Rs) = jωCa + 1/Rp,  tan δ = Re/Im of that admittance
 //! ```
+#![allow(clippy::neg_cmp_op_on_partial_ord)] // NaN must fail these checks: `!(x > 0.0)` is meant
 use super::{screen, Solution, Solver, Status};
 use num_complex::Complex64;
 

@@ -1,0 +1,198 @@
+//! Circuit validation, the forward model and the capacitance solves.
+//!
+//! The Python layer (`selfsense.circuit`, `selfsense.solve`) hands plain floats and 1-D
+//! contiguous complex128 arrays (length 1 or n) here; this module borrows them, releases
+//! the GIL for large inputs, calls the core and converts its errors.
+use crate::error::IntoPyResult;
+use numpy::{Complex64, PyArray1, PyArrayMethods, PyReadonlyArray1};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use selfsense_core::circuit::{Circuit, Supply};
+use selfsense_core::solve::{ForwardOutput, FullOutput, Method, Network, Solver, Status, Unknown};
+
+/// Inputs above this many elements are processed with the GIL released.
+const RELEASE_GIL_ABOVE: usize = 4096;
+
+fn slice<'a, T: numpy::Element>(name: &str, a: &'a PyReadonlyArray1<'_, T>) -> PyResult<&'a [T]> {
+    a.as_slice().map_err(|e| PyValueError::new_err(format!("{name}: {e} (pass a contiguous 1-D array)")))
+}
+
+fn parse_method(method: &str, estimate: &str) -> PyResult<Method> {
+    let unknown = match estimate {
+        "rs" => Unknown::Rs,
+        "rp" => Unknown::Rp,
+        _ => return Err(PyValueError::new_err(format!("estimate must be 'rs' or 'rp', got {estimate:?}"))),
+    };
+    let m = match method {
+        "phasor" => Method::Phasor(unknown),
+        "a1_exact" => Method::A1Exact,
+        "a1" => Method::A1,
+        "a1_printed" => Method::A1Printed,
+        _ => {
+            return Err(PyValueError::new_err(format!(
+                "method must be 'phasor', 'a1_exact', 'a1' or 'a1_printed', got {method:?}"
+            )))
+        }
+    };
+    if unknown == Unknown::Rp && !matches!(m, Method::Phasor(_)) {
+        return Err(PyValueError::new_err(format!(
+            "estimate='rp' needs method='phasor' (method {method:?} assumes a lossless dielectric)"
+        )));
+    }
+    Ok(m)
+}
+
+/// Validate circuit fields (Ω, F; ``rp = inf`` for a lossless dielectric); raise
+/// ``SelfsenseError`` (a ValueError) naming the first bad field.
+#[pyfunction]
+fn validate_circuit(rm: f64, ct: f64, rs: f64, rp: f64) -> PyResult<()> {
+    Circuit::new(rm, ct, rs, rp).map(|_| ()).py()
+}
+
+/// Validate supply fields (Ω, F; ``rpp = inf`` for no bleeder); raise naming the bad field.
+#[pyfunction]
+fn validate_supply(rps: f64, rpp: f64, cf: f64) -> PyResult<()> {
+    Supply::new(rps, rpp, cf).map(|_| ()).py()
+}
+
+/// The names of the solve status codes, indexed by code.
+#[pyfunction]
+fn solve_status_names() -> Vec<&'static str> {
+    Status::ALL.iter().map(|s| s.name()).collect()
+}
+
+type Seven<'py> = [Bound<'py, PyArray1<Complex64>>; 7];
+
+/// Exact forward model: ``(vm, vj, im, it, ia, va, vo)`` phasors (V, A) for each ``ca`` (F);
+/// ``vnet`` is ``(re, im)`` of the sine generator's phasor, V.
+#[pyfunction]
+#[pyo3(signature = (ca, rm, ct, rs, rp, rps, rpp, cf, f, vnet))]
+#[allow(clippy::too_many_arguments)]
+fn forward<'py>(
+    py: Python<'py>,
+    ca: PyReadonlyArray1<'py, f64>,
+    rm: f64,
+    ct: f64,
+    rs: f64,
+    rp: f64,
+    rps: f64,
+    rpp: f64,
+    cf: f64,
+    f: f64,
+    vnet: (f64, f64),
+) -> PyResult<Seven<'py>> {
+    let vnet = Complex64::new(vnet.0, vnet.1);
+    let net = Network::new(&Circuit { rm, ct, rs, rp }, &Supply { rps, rpp, cf }, f, vnet).py()?;
+    let ca = slice("ca", &ca)?;
+    let n = ca.len();
+    let outs: Seven<'py> = core::array::from_fn(|_| PyArray1::<Complex64>::zeros(py, n, false));
+    let mut rws: Vec<_> = outs.iter().map(|a| a.readwrite()).collect();
+    let mut it = rws.iter_mut();
+    let mut next = || -> PyResult<&mut [Complex64]> {
+        it.next()
+            .ok_or_else(|| PyValueError::new_err("internal: output count"))?
+            .as_slice_mut()
+            .map_err(|e| PyValueError::new_err(e.to_string()))
+    };
+    let out = ForwardOutput { vm: next()?, vj: next()?, im: next()?, it: next()?, ia: next()?, va: next()?, vo: next()? };
+    if n > RELEASE_GIL_ABOVE {
+        py.detach(|| net.forward_into(ca, out)).py()?;
+    } else {
+        net.forward_into(ca, out).py()?;
+    }
+    drop(rws);
+    Ok(outs)
+}
+
+/// One measurement (``vnet``, ``vm`` as ``(re, im)``, V): ``(ca, rs, rp, tan_delta)``; raises ``SelfsenseError`` naming
+/// ``vnet`` or ``vm`` when it has no solution.
+#[pyfunction]
+#[pyo3(signature = (vnet, vm, rm, ct, rs, rps, rpp, cf, f, method, estimate))]
+#[allow(clippy::too_many_arguments)]
+fn solve_scalar(
+    vnet: (f64, f64),
+    vm: (f64, f64),
+    rm: f64,
+    ct: f64,
+    rs: f64,
+    rps: f64,
+    rpp: f64,
+    cf: f64,
+    f: f64,
+    method: &str,
+    estimate: &str,
+) -> PyResult<(f64, f64, f64, f64)> {
+    let m = parse_method(method, estimate)?;
+    let solver = Solver::new(&Circuit { rm, ct, rs, rp: f64::INFINITY }, &Supply { rps, rpp, cf }, f, m).py()?;
+    let s = solver.solve_scalar(Complex64::new(vnet.0, vnet.1), Complex64::new(vm.0, vm.1)).py()?;
+    Ok((s.ca, s.rs, s.rp, s.tan_delta))
+}
+
+/// Arrays: ``ca`` (``full=False``) or ``(ca, rs, rp, tan_delta, status)`` (``full=True``),
+/// each of length ``n = max(len(vnet), len(vm))``; ``vnet``/``vm`` have length 1 or n.
+#[pyfunction]
+#[pyo3(signature = (vnet, vm, rm, ct, rs, rps, rpp, cf, f, method, estimate, full))]
+#[allow(clippy::too_many_arguments)]
+fn solve_array<'py>(
+    py: Python<'py>,
+    vnet: PyReadonlyArray1<'py, Complex64>,
+    vm: PyReadonlyArray1<'py, Complex64>,
+    rm: f64,
+    ct: f64,
+    rs: f64,
+    rps: f64,
+    rpp: f64,
+    cf: f64,
+    f: f64,
+    method: &str,
+    estimate: &str,
+    full: bool,
+) -> PyResult<Bound<'py, PyAny>> {
+    let m = parse_method(method, estimate)?;
+    let solver = Solver::new(&Circuit { rm, ct, rs, rp: f64::INFINITY }, &Supply { rps, rpp, cf }, f, m).py()?;
+    let (a, b) = (slice("vnet", &vnet)?, slice("vm", &vm)?);
+    let n = if a.len() == 1 { b.len() } else { a.len() };
+    let detach = n > RELEASE_GIL_ABOVE;
+    let ca = PyArray1::<f64>::zeros(py, n, false);
+    if !full {
+        {
+            let mut w = ca.readwrite();
+            let dst = w.as_slice_mut().map_err(|e| PyValueError::new_err(e.to_string()))?;
+            if detach {
+                py.detach(|| solver.solve_ca(a, b, dst)).py()?;
+            } else {
+                solver.solve_ca(a, b, dst).py()?;
+            }
+        }
+        return Ok(ca.into_any());
+    }
+    let (rs_a, rp_a, td_a) = (PyArray1::<f64>::zeros(py, n, false), PyArray1::<f64>::zeros(py, n, false), PyArray1::<f64>::zeros(py, n, false));
+    let st = PyArray1::<u8>::zeros(py, n, false);
+    {
+        let (mut w0, mut w1, mut w2, mut w3, mut w4) = (ca.readwrite(), rs_a.readwrite(), rp_a.readwrite(), td_a.readwrite(), st.readwrite());
+        let e = |e: numpy::AsSliceError| PyValueError::new_err(e.to_string());
+        let out = FullOutput {
+            ca: w0.as_slice_mut().map_err(e)?,
+            rs: w1.as_slice_mut().map_err(e)?,
+            rp: w2.as_slice_mut().map_err(e)?,
+            tan_delta: w3.as_slice_mut().map_err(e)?,
+            status: w4.as_slice_mut().map_err(e)?,
+        };
+        if detach {
+            py.detach(|| solver.solve_full(a, b, out)).py()?;
+        } else {
+            solver.solve_full(a, b, out).py()?;
+        }
+    }
+    Ok((ca, rs_a, rp_a, td_a, st).into_pyobject(py)?.into_any())
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(validate_circuit, m)?)?;
+    m.add_function(wrap_pyfunction!(validate_supply, m)?)?;
+    m.add_function(wrap_pyfunction!(solve_status_names, m)?)?;
+    m.add_function(wrap_pyfunction!(forward, m)?)?;
+    m.add_function(wrap_pyfunction!(solve_scalar, m)?)?;
+    m.add_function(wrap_pyfunction!(solve_array, m)?)?;
+    Ok(())
+}

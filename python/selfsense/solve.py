@@ -1,0 +1,262 @@
+"""Capacitance solves and the exact forward model of the sensing network.
+
+* :func:`forward`: for given transducer capacitances, the steady-state phasors of every
+  branch (what the board would measure).
+* :func:`solve_capacitance`: from measured phasors ``vnet`` and ``vm`` back to ``Ca``,
+  by one of four methods (see ``docs/a1-derivation.md``):
+
+  ``"phasor"`` (default)
+      complex inversion of the network; exact.
+  ``"a1_exact"``
+      the paper's Appendix-A1 chain of triangles, corrected and exact, in real arithmetic.
+  ``"a1"``
+      A1 with eqs. A1-3 and A1-7 corrected; A1-10/14 (supply magnitudes in parallel) and
+      A1-18 as printed: the method the authors ran.
+  ``"a1_printed"``
+      eqs. A1-1 ... A1-19 exactly as printed (to reproduce the paper's error).
+
+* :func:`solve_condition`: how many digits a solve can keep for a given operating point.
+
+The kernels are in the Rust core; this module only shapes arrays. SI units throughout.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from selfsense import _core
+from selfsense.circuit import Circuit, Supply
+
+__all__ = [
+    "METHODS", "SolveStatus", "Solution", "ForwardResult", "forward", "solve_capacitance",
+    "solve_condition",
+]
+
+METHODS = ("phasor", "a1_exact", "a1", "a1_printed")
+
+SolveStatus = enum.IntEnum("SolveStatus", [(n, i) for i, n in enumerate(_core.solve_status_names())])
+SolveStatus.__doc__ = """Per-element outcome of :func:`solve_capacitance` (``full=True``).
+
+OK (0) solved; NOT_FINITE (1) ``vnet`` or ``vm`` is NaN/inf; NO_SIGNAL (2) ``vnet == 0``;
+VM_NOT_BELOW_VNET (3) ``|vm| >= |vnet|``; ZERO_CURRENT (4) ``vm == 0`` or the transducer
+current is zero; NOT_CAPACITIVE (5) the recovered transducer is not a positive capacitance;
+ASIN_DOMAIN (6) / SQRT_DOMAIN (7) an arcsine / square-root argument of the A1 chain is out
+of its domain. Every status but OK comes with NaN outputs.
+"""
+
+
+@dataclass(frozen=True)
+class Solution:
+    """Result of :func:`solve_capacitance` with ``full=True`` (arrays of the broadcast shape,
+    or floats in scalar mode).
+
+    Attributes
+    ----------
+    ca : ndarray of float64
+        Transducer capacitance Ca, F.
+    rs : ndarray of float64
+        Electrode resistance Rs, ohm: estimated by ``"phasor"`` (``estimate="rs"``) and
+        ``"a1_exact"``; the circuit's ``rs`` otherwise. Noise can make an estimate slightly
+        negative when Rs is near 0.
+    rp : ndarray of float64
+        Dielectric parallel resistance Rp, ohm: estimated by ``"phasor"`` with
+        ``estimate="rp"`` (negative values mean noise around a lossless dielectric);
+        ``inf`` otherwise.
+    tan_delta : ndarray of float64
+        Loss tangent ``1/(w Ca Rp)``, dimensionless (0 for the lossless methods).
+    status : ndarray of uint8
+        :class:`SolveStatus` codes; outputs are NaN wherever ``status != 0``.
+    """
+
+    ca: Any
+    rs: Any
+    rp: Any
+    tan_delta: Any
+    status: Any
+
+
+@dataclass(frozen=True)
+class ForwardResult:
+    """Steady-state phasors of the network (complex128 arrays shaped like ``ca``).
+
+    Attributes
+    ----------
+    vm : ndarray
+        Voltage across Rm, V (what the board measures with ``vnet``).
+    vj : ndarray
+        Junction voltage (across Ct), V.
+    im : ndarray
+        Current through Rm, A.
+    it : ndarray
+        Current through Ct, A.
+    ia : ndarray
+        Current through the transducer and the supply, A.
+    va : ndarray
+        Voltage across the transducer, V.
+    vo : ndarray
+        Sensing-frequency voltage at the supply output, V.
+    """
+
+    vm: np.ndarray
+    vj: np.ndarray
+    im: np.ndarray
+    it: np.ndarray
+    ia: np.ndarray
+    va: np.ndarray
+    vo: np.ndarray
+
+
+def forward(ca: Any, circuit: Circuit, supply: Supply, f: float, vnet: complex = 1.0) -> ForwardResult:
+    """Exact steady-state phasors of the network for each transducer capacitance.
+
+    Parameters
+    ----------
+    ca : array_like of float
+        Transducer capacitance(s) Ca, F, each ``> 0`` and finite.
+    circuit : Circuit
+        Board and transducer (Rm, Ct, Rs, Rp; a finite ``rp`` is included).
+    supply : Supply
+        HV supply small-signal model.
+    f : float
+        Sensing frequency, Hz.
+    vnet : complex, default 1.0
+        Sine-generator phasor (amplitude and phase), V.
+
+    Returns
+    -------
+    ForwardResult
+        Phasors (V, A) shaped like ``ca``.
+
+    Raises
+    ------
+    SelfsenseError
+        (a ValueError) naming ``ca``, ``f``, ``vnet`` or a circuit/supply field.
+
+    Examples
+    --------
+    >>> from selfsense import Circuit, Supply, forward
+    >>> r = forward([200e-12, 400e-12], Circuit.authors_board(), Supply.authors_firmware(), 1e3, 12.0)
+    >>> r.vm.shape
+    (2,)
+    """
+    a = np.asarray(ca, dtype=np.float64)
+    flat = np.ascontiguousarray(a.reshape(-1))
+    v = complex(vnet)
+    outs = _core.forward(flat, circuit.rm, circuit.ct, circuit.rs, circuit.rp_or_inf,
+                         supply.rps, supply.rpp, supply.cf, float(f), (v.real, v.imag))
+    return ForwardResult(*(o.reshape(a.shape) for o in outs))
+
+
+def solve_capacitance(vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: float,
+                      method: str = "phasor", full: bool = False, *,
+                      estimate: str = "rs") -> Any:
+    """Transducer capacitance from the measured sensing phasors.
+
+    Parameters
+    ----------
+    vnet : complex or array_like of complex
+        Sine-generator phasor(s) Vnet, V (after de-embedding the measurement chain).
+    vm : complex or array_like of complex
+        Phasor(s) of the voltage across Rm, V, on the same phase reference. ``vnet`` and
+        ``vm`` broadcast against each other (a scalar ``vnet`` is typical).
+    circuit : Circuit
+        Board and transducer; ``rs`` is used by ``"a1"``, ``"a1_printed"`` and by
+        ``"phasor"`` with ``estimate="rp"``.
+    supply : Supply
+        HV supply small-signal model.
+    f : float
+        Sensing frequency, Hz.
+    method : {"phasor", "a1_exact", "a1", "a1_printed"}, default "phasor"
+        Solver (see the module docstring and ``docs/solver-errors.md``).
+    full : bool, default False
+        Return a :class:`Solution` (Ca, Rs, Rp, tan delta, status) instead of Ca alone.
+    estimate : {"rs", "rp"}, default "rs"
+        With ``"phasor"``: ``"rs"`` assumes a lossless dielectric and estimates Rs;
+        ``"rp"`` takes ``circuit.rs`` as known and estimates Rp and tan delta.
+
+    Returns
+    -------
+    float, ndarray of float64, or Solution
+        Ca in F (the broadcast shape; a float in scalar mode). In array mode an element
+        without a solution is NaN (its reason is in ``Solution.status``).
+
+    Raises
+    ------
+    SelfsenseError
+        (a ValueError) for an invalid circuit, supply or ``f``; in scalar mode (both
+        ``vnet`` and ``vm`` scalars) also for a measurement without a solution (NaN,
+        ``vnet == 0``, ``|vm| >= |vnet|``, zero current, non-capacitive), naming ``vnet``
+        or ``vm``.
+    ValueError
+        Unknown ``method`` or ``estimate``, or ``estimate="rp"`` with an A1 method.
+
+    Examples
+    --------
+    >>> from selfsense import Circuit, Supply, forward, solve_capacitance
+    >>> c, s = Circuit.authors_board(), Supply.authors_firmware()
+    >>> vm = forward(470e-12, c, s, 1e3, 12.0).vm
+    >>> round(solve_capacitance(12.0, complex(vm), c, s, 1e3) * 1e12, 6)
+    470.0
+    """
+    args = (circuit.rm, circuit.ct, circuit.rs, supply.rps, supply.rpp, supply.cf, float(f),
+            str(method), str(estimate))
+    a = np.asarray(vnet, dtype=np.complex128)
+    b = np.asarray(vm, dtype=np.complex128)
+    if a.ndim == 0 and b.ndim == 0:
+        ca, rs, rp, td = _core.solve_scalar((a.real.item(), a.imag.item()), (b.real.item(), b.imag.item()), *args)
+        return Solution(ca, rs, rp, td, int(SolveStatus.OK)) if full else ca
+    shape = np.broadcast_shapes(a.shape, b.shape)
+    out = _core.solve_array(_flat(a, shape), _flat(b, shape), *args, bool(full))
+    if not full:
+        return out.reshape(shape)
+    return Solution(*(o.reshape(shape) for o in out))
+
+
+def _flat(x: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """1-D contiguous view of ``x``: length 1 if it has one element, else broadcast to ``shape``."""
+    if x.size == 1 and math.prod(shape) != 0:
+        return np.ascontiguousarray(x.reshape(1))
+    if x.shape != shape:
+        x = np.broadcast_to(x, shape)
+    return np.ascontiguousarray(x).reshape(-1)
+
+
+def solve_condition(ca: Any, circuit: Circuit, supply: Supply, f: float) -> np.ndarray:
+    """Error amplification of the exact solves at an operating point.
+
+    The relative error of Ca from ``"phasor"`` or ``"a1_exact"`` is about
+    ``kappa * 2.2e-16`` (float64 rounding of exact phasors), or ``kappa`` times the relative
+    error of the measured phasors. ``kappa`` is the product of the cancellations the
+    inversion cannot avoid::
+
+        kappa = |Vnet|/|Vj| * |Im|/|Ia| * |Vj|/|Va| * |Zt|/|Im Zt|
+
+    (Vj = Vnet - Vm, Ia = Im - It, Va = Vj - Vo, and Ca = -1/(w Im Zt)). It is large when
+    Rm dwarfs the load (|Vm| close to |Vnet|), when Ct carries nearly all of Im (Ca's
+    branch carries negligible current), when the supply takes most of the branch voltage
+    (Cf small against Ca), or when Rs dwarfs Ca's reactance.
+
+    Parameters
+    ----------
+    ca : array_like of float
+        Transducer capacitance(s), F.
+    circuit : Circuit
+        Board and transducer.
+    supply : Supply
+        HV supply model.
+    f : float
+        Sensing frequency, Hz.
+
+    Returns
+    -------
+    ndarray of float64
+        ``kappa`` (>= 1), shaped like ``ca``.
+    """
+    r = forward(ca, circuit, supply, f, 1.0)
+    zt = r.va / r.ia
+    return (1.0 / np.abs(r.vj)) * (np.abs(r.im) / np.abs(r.ia)) * (np.abs(r.vj) / np.abs(r.va)) \
+        * (np.abs(zt) / np.abs(zt.imag))
