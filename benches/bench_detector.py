@@ -599,6 +599,8 @@ def main() -> int:
     ap.add_argument("--json", metavar="FILE", help="write all figures and machine info as JSON")
     ap.add_argument("--criterion", metavar="DIR", help="also summarise a criterion output folder (target/criterion)")
     ap.add_argument("--skip-stream", action="store_true", help="skip the streaming case")
+    ap.add_argument("--ooc-frames", type=int, default=32_000_000,
+                    help="frames of the out-of-cache case (default 32e6: 128 MB int16, 512 MB float64)")
     ap.add_argument("--cargo", action="store_true",
                     help="first run `cargo bench -p selfsense-core --bench demod` (CARGO_TARGET_DIR from the "
                          "environment, default <repo>/target; its output goes to stderr) and summarise it")
@@ -618,7 +620,7 @@ def main() -> int:
     info["reference_peer"] = ref_name
     mode = "quick" if args.quick else "full"
     sizes = [("in cache", 64_000), ("large (quick: NOT out of cache)", 4_000_000)] if args.quick else \
-        [("in cache", 256_000), ("out of cache", 32_000_000)]
+        [("in cache", 256_000), ("out of cache", args.ooc_frames // N * N)]
 
     t_start = time.time()
     results: dict[str, Any] = {"mode": mode, "case": {"fs": FS, "f": F, "N": N, "H": H, "C": C, "window": "rect"},

@@ -162,7 +162,9 @@ def test_run_checks_lengths():
 @settings(max_examples=20)
 @given(st.floats(0.5, 50), st.floats(1e-3, 0.02))
 def test_lowpass1_gain_at_corner_matches_its_discrete_response(fc, dt):
-    """Measured gain at the corner of the step-invariant discretisation vs its exact response."""
+    """Measured gain at the corner of the step-invariant discretisation vs its exact response
+    (at >= 20 samples per cycle, so the sampled peak is within 1.3 % of the true one)."""
+    fc = min(fc, 0.05 / dt)
     lp = LowPass1(fc, dt)
     lp.value = 0.0
     n = int(20 / (fc * dt)) + 200

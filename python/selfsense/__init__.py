@@ -5,16 +5,35 @@ the Python layer (reference implementations, simulation, calibration, command li
 All quantities are SI: hertz, seconds, volts, amperes, ohms, farads.
 """
 from selfsense._core import PhaseDetector, SelfsenseError, __version__
+from selfsense.circuit import Circuit, Supply
 from selfsense.controllers import Biquad, LowPass1, Pid, PidFlags
 from selfsense.demod import demodulate
+from selfsense.solve import (
+    METHODS,
+    ForwardResult,
+    Solution,
+    SolveStatus,
+    forward,
+    solve_capacitance,
+    solve_condition,
+)
 
 __all__ = [
+    "METHODS",
     "Biquad",
+    "Circuit",
+    "ForwardResult",
     "LowPass1",
     "PhaseDetector",
     "Pid",
     "PidFlags",
     "SelfsenseError",
-    "demodulate",
+    "Solution",
+    "SolveStatus",
+    "Supply",
     "__version__",
+    "demodulate",
+    "forward",
+    "solve_capacitance",
+    "solve_condition",
 ]

@@ -19,10 +19,12 @@
 extern crate alloc;
 
 pub mod chain;
+pub mod circuit;
 pub mod control;
 pub mod demod;
 pub mod error;
 pub mod phase;
+pub mod solve;
 
 pub use error::CoreError;
 pub use num_complex::Complex64;

@@ -8,6 +8,7 @@ mod arrays;
 mod control;
 mod demod;
 mod error;
+mod solve;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -15,5 +16,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     error::register(m)?;
     demod::register(m)?;
     control::register(m)?;
+    solve::register(m)?;
     Ok(())
 }
