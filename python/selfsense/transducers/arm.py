@@ -18,9 +18,12 @@ feedback). Model:
 ``load`` is the weight of the payload in newtons (seed: 20 g, ``weight(0.02)``);
 ``displacement`` is the rise of the load ``y`` (m); ``capacitance`` is that of the
 actuators in parallel (F). With the defaults the seed's operating range of Fig. 7
-(3.25 kV ± 2.25 kV) maps to about 4-24 mm, the span of its closed-loop references, and the
-open-loop 10-90 % step times are about 50-80 ms rising and 120-250 ms falling, so a PID loop
-around it lands near the seed's closed-loop rise of 100-267 ms and fall of 120-340 ms.
+(3.25 kV ± 2.25 kV) maps to about 3-28 mm, covering the 4-24 mm span of its closed-loop
+references (4, 16 and 24 mm need 1.10, 2.39 and 3.95 kV). Open-loop voltage steps between
+those references rise (10-90 %) in 85-95 ms and fall in 300-340 ms; dropping to 0 V, the
+passive falls take 100-140 ms. A PID loop around it can therefore reach the seed's
+closed-loop rise of 100-267 ms and fall of 120-340 ms, and cannot fall faster than the
+passive plant.
 """
 from __future__ import annotations
 

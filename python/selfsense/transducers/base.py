@@ -23,7 +23,7 @@ Block stepping
 A circuit simulator runs at 40 kHz-1 MHz, while the mechanics of these transducers have a
 bandwidth below ~1 kHz. :meth:`Transducer.step` therefore takes a whole block of voltage
 samples ``v[k]`` (each held for one sample period ``dt``) and advances the mechanics on a
-coarse internal step of at most ``max_step`` seconds (the model's parameter, 0.1 ms for
+coarse internal step of at most ``max_step`` seconds (the model's parameter, 0.2 ms for
 the HASELs): samples are grouped into chunks of ``m = floor(max_step / dt)`` samples, the
 chunk's mean of v and of v² drive one mechanical sub-step (the electrostatic force depends
 on the mean of V², so ripple and the sensing sine are averaged correctly), and the
@@ -31,8 +31,11 @@ capacitance and displacement at every sample are linearly interpolated between t
 boundaries. When ``dt`` is longer than ``max_step`` (a 90 Hz control loop, say) each sample
 is subdivided instead. The cost is one pure-Python sub-step (a few µs) per chunk, whatever
 the block length: at 1 MHz and ``max_step = 1e-4`` s that is 10 000 sub-steps per simulated
-second. The state returned by :meth:`step` is at the end of the block, so blocks of any
-length can be chained.
+second (measured: ≈ 0.13 s of CPU per simulated second at 1 MHz in 1000-sample blocks,
+≈ 0.07 s in 100 000-sample blocks, for the Peano-HASEL). The state returned by
+:meth:`step` is at the end of the block, so blocks of any length can be chained; results
+do not depend on the block length beyond the chunk-boundary effect (< 0.5 % of the range,
+tested).
 """
 from __future__ import annotations
 
