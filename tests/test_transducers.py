@@ -529,3 +529,23 @@ def test_arm_step_times_are_realistic_and_asymmetric():
     assert 0.03 < rise_4_16 < 0.25 and 0.03 < rise_16_24 < 0.25
     assert fall_24_16 > 1.5 * rise_16_24 and fall_16_4 > 1.5 * rise_4_16
     assert fall_16_4 < 0.6
+
+
+@pytest.mark.parametrize(
+    "model,v,load",
+    [(CircularDea(), 3000.0, 0.0), (StretchSensor(), 0.0, 5e-3), (PeanoHasel(), 5000.0, W200), (FoldedHasel(), 5000.0, W150), (HaselArm(), 3000.0, W20)],
+)
+def test_state_force_matches_quasi_static_at_rest(model, v, load):
+    st = model.initial_state(v, load)
+    # tables (8193 points) vs exact quasi-static: 1e-5
+    assert model.state_force(st, v) == pytest.approx(float(model.force(v, load)), rel=1e-5)
+    c, x = model.observe(st)
+    assert c == pytest.approx(float(model.capacitance(v, load)), rel=1e-5)
+    assert x == pytest.approx(float(model.displacement(v, load)), rel=1e-5, abs=1e-12)
+
+
+@pytest.mark.parametrize("cls", PARAM_CLASSES + [HaselArmParams])
+def test_every_parameter_is_documented(cls):
+    doc = cls.__doc__ or ""
+    for f in dataclasses.fields(cls):
+        assert f"{f.name} :" in doc, f"{cls.__name__}.{f.name} is not documented"

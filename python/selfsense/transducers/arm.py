@@ -200,6 +200,10 @@ class HaselArm(Transducer):
     def _advance(self, state: HaselState, v_mean: float, v2_mean: float, load: float, h: float) -> HaselState:
         return self.actuator._advance(state, v_mean, v2_mean, load, h)
 
+    def state_force(self, state: HaselState, v: float) -> float:
+        """Total electrostatic tension (N) of the actuators in ``state`` at voltage ``v`` (V)."""
+        return self.p.n_actuators * self.actuator.state_force(state, v)
+
     def _observe(self, state: HaselState) -> tuple[float, float]:
         c = self.actuator._c_lookup(state.alpha)
         return self.p.n_actuators * c, self.p.load_arm * math.sin(state.displacement / self.p.actuator_arm)

@@ -213,6 +213,14 @@ class Transducer(ABC):
         """Capacitance (F) and displacement (m) of a state, without advancing it."""
         return self._observe(state)
 
+    def state_force(self, state: Any, v: float) -> float:
+        """Force (N) in a dynamic state at voltage ``v`` (V), without advancing it.
+
+        Same meaning as the ``force`` of :meth:`quasi_static` (per model); away from
+        equilibrium it differs from the load, which is what drives the motion.
+        """
+        raise NotImplementedError  # pragma: no cover
+
     def step(self, state: Any, v: Any, load: Any, dt: float) -> tuple[Any, Any, Any]:
         """Advance ``state`` over a block of samples.
 

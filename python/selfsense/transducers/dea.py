@@ -265,6 +265,11 @@ class CircularDea(Transducer):
         lam = lam_eq + (lam - lam_eq) * math.exp(-h / tau) if tau > 0 else lam_eq
         return DeaState(lam)
 
+    def state_force(self, state: DeaState, v: float) -> float:
+        """Electrostatic force (N) across the electrode perimeter in ``state`` at ``v`` (V)."""
+        lr = state.stretch / self.p.prestretch
+        return self._eps * float(v) ** 2 * 2.0 * math.pi * self.r0 * lr / (self.t0 / lr**2)
+
     def _observe(self, state: DeaState) -> tuple[float, float]:
         lr = state.stretch / self.p.prestretch
         return self.c0 * lr**4, self.r0 * (lr - 1.0)

@@ -480,6 +480,11 @@ class _ZippingHasel(Transducer):
     def _observe(self, state: HaselState) -> tuple[float, float]:
         return self._c_lookup(state.alpha), state.displacement
 
+    def state_force(self, state: HaselState, v: float) -> float:
+        """Electrostatic force (N) the actuator develops in ``state`` at voltage ``v`` (V)."""
+        veff = float(v) - state.v_retained
+        return self._lookup(state.alpha)[2] * veff * veff
+
 
 class PeanoHasel(_ZippingHasel):
     """Peano-HASEL actuator (linear contraction), seed Fig. 3a / Appendix A4.

@@ -152,6 +152,10 @@ class StretchSensor(Transducer):
     def _advance(self, state: StretchState, v_mean: float, v2_mean: float, load: float, h: float) -> StretchState:
         return StretchState(load)
 
+    def state_force(self, state: StretchState, v: float = 0.0) -> float:
+        """Neo-Hookean pull (N) at the state's extension; ``v`` unused."""
+        return float(self.quasi_static(0.0, state.extension).force)
+
     def _observe(self, state: StretchState) -> tuple[float, float]:
         lam = (self.p.prestretched_length + state.extension) / self.p.length
         return self.c0 * lam, state.extension
