@@ -31,8 +31,9 @@ capacitance and displacement at every sample are linearly interpolated between t
 boundaries. When ``dt`` is longer than ``max_step`` (a 90 Hz control loop, say) each sample
 is subdivided instead. The cost is one pure-Python sub-step (a few µs) per chunk, whatever
 the block length: at 1 MHz and ``max_step = 1e-4`` s that is 10 000 sub-steps per simulated
-second (measured: ≈ 0.13 s of CPU per simulated second at 1 MHz in 1000-sample blocks,
-≈ 0.07 s in 100 000-sample blocks, for the Peano-HASEL). The state returned by
+second (measured on the 2-core development machine under load, Peano-HASEL: 0.05-0.09 s
+of CPU per simulated second at 1 MHz in 1000-sample blocks, ≈ 0.026 s in blocks of
+10 000 samples or more, of which ≈ 0.015 s is the mechanics itself). The state returned by
 :meth:`step` is at the end of the block, so blocks of any length can be chained; results
 do not depend on the block length beyond the chunk-boundary effect (< 0.5 % of the range,
 tested).
@@ -152,9 +153,22 @@ def validate_params(obj: Any, *, allow_zero: tuple[str, ...] = ()) -> None:
             raise ValueError(f"{cls}.{f.name} must be positive and finite, got {val!r}")
 
 
+_RAMPS: dict[int, np.ndarray] = {}
+
+
+def _ramp(m: int) -> np.ndarray:
+    """``(k + 1) / m`` for k < m: interpolation weights of the samples in a chunk (cached)."""
+    r = _RAMPS.get(m)
+    if r is None:
+        if len(_RAMPS) > 256:
+            _RAMPS.clear()
+        r = _RAMPS[m] = np.arange(1, m + 1, dtype=float) / m
+    return r
+
+
 def _as_float_array(name: str, x: Any) -> np.ndarray:
     a = np.asarray(x, dtype=float)
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         raise ValueError(f"{name} must be finite")
     return a
 
@@ -255,11 +269,18 @@ class Transducer(ABC):
             raise ValueError(f"dt must be positive and finite, got {dt!r}")
         va = _as_float_array("v", v)
         scalar = va.ndim == 0
-        va = np.atleast_1d(va).ravel()
-        la = np.broadcast_to(_as_float_array("load", load), va.shape) if np.ndim(load) else np.full(va.shape, float(load))
+        va = va.reshape(-1)
         n = va.size
         if n == 0:
             return state, np.empty(0), np.empty(0)
+        const_load = np.ndim(load) == 0
+        if const_load:
+            l0 = float(load)
+            if not math.isfinite(l0):
+                raise ValueError("load must be finite")
+            la = None
+        else:
+            la = np.broadcast_to(_as_float_array("load", load), (n,)) if np.size(load) != 1 else np.full(n, float(np.ravel(load)[0]))
         hmax = self.max_step
         adv = self._advance
         obs = self._observe
@@ -269,7 +290,7 @@ class Transducer(ABC):
             c_out = np.empty(n)
             x_out = np.empty(n)
             vl = va.tolist()
-            ll = la.tolist()
+            ll = [l0] * n if la is None else la.tolist()
             for k in range(n):
                 vk = vl[k]
                 lk = ll[k]
@@ -280,34 +301,47 @@ class Transducer(ABC):
             m = max(1, int(hmax / dt + 1e-9))
             nfull = n // m
             rem = n - nfull * m
+            nodes = nfull + (1 if rem else 0)
+            inv_m = 1.0 / m
             vm_l: list[float] = []
             v2_l: list[float] = []
-            lm_l: list[float] = []
-            cnt: list[int] = []
             if nfull:
                 vb = va[: nfull * m].reshape(nfull, m)
-                lb = la[: nfull * m].reshape(nfull, m)
-                vm_l = vb.mean(axis=1).tolist()
-                v2_l = (np.einsum("ij,ij->i", vb, vb) / m).tolist()
-                lm_l = lb.mean(axis=1).tolist()
-                cnt = [m] * nfull
+                vm_l = (np.add.reduce(vb, axis=1) * inv_m).tolist()
+                v2_l = (np.einsum("ij,ij->i", vb, vb) * inv_m).tolist()
             if rem:
                 vr = va[nfull * m :]
-                vm_l.append(float(vr.mean()))
-                v2_l.append(float(np.dot(vr, vr) / rem))
-                lm_l.append(float(la[nfull * m :].mean()))
-                cnt.append(rem)
-            nodes = len(cnt)
-            c_nodes = np.empty(nodes + 1)
-            x_nodes = np.empty(nodes + 1)
+                vm_l.append(float(np.add.reduce(vr)) / rem)
+                v2_l.append(float(np.dot(vr, vr)) / rem)
+            if la is None:
+                lm_l = [l0] * nodes
+            else:
+                lm_l = (np.add.reduce(la[: nfull * m].reshape(nfull, m), axis=1) * inv_m).tolist() if nfull else []
+                if rem:
+                    lm_l.append(float(np.add.reduce(la[nfull * m :])) / rem)
+            c_nodes = [0.0] * (nodes + 1)
+            x_nodes = [0.0] * (nodes + 1)
             c_nodes[0], x_nodes[0] = obs(state)
-            for j in range(nodes):
-                state = adv(state, vm_l[j], v2_l[j], lm_l[j], cnt[j] * dt)
+            hm = m * dt
+            for j in range(nfull):
+                state = adv(state, vm_l[j], v2_l[j], lm_l[j], hm)
                 c_nodes[j + 1], x_nodes[j + 1] = obs(state)
-            t_nodes = np.concatenate(([0.0], np.cumsum(cnt, dtype=float)))
-            t_samp = np.arange(1, n + 1, dtype=float)
-            c_out = np.interp(t_samp, t_nodes, c_nodes)
-            x_out = np.interp(t_samp, t_nodes, x_nodes)
+            if rem:
+                state = adv(state, vm_l[nfull], v2_l[nfull], lm_l[nfull], rem * dt)
+                c_nodes[nodes], x_nodes[nodes] = obs(state)
+            # linear interpolation to every sample: full chunks as (nfull, m) ramps
+            cn = np.asarray(c_nodes)
+            xn = np.asarray(x_nodes)
+            c_out = np.empty(n)
+            x_out = np.empty(n)
+            if nfull:
+                ramp = _ramp(m)
+                c_out[: nfull * m] = (cn[:nfull, None] + np.diff(cn[: nfull + 1])[:, None] * ramp).reshape(-1)
+                x_out[: nfull * m] = (xn[:nfull, None] + np.diff(xn[: nfull + 1])[:, None] * ramp).reshape(-1)
+            if rem:
+                ramp = _ramp(rem)
+                c_out[nfull * m :] = cn[nfull] + (cn[nodes] - cn[nfull]) * ramp
+                x_out[nfull * m :] = xn[nfull] + (xn[nodes] - xn[nfull]) * ramp
         if scalar:
             return state, float(c_out[0]), float(x_out[0])
         return state, c_out, x_out
