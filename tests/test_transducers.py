@@ -549,3 +549,18 @@ def test_every_parameter_is_documented(cls):
     doc = cls.__doc__ or ""
     for f in dataclasses.fields(cls):
         assert f"{f.name} :" in doc, f"{cls.__name__}.{f.name} is not documented"
+
+
+def test_load_given_per_sample_equals_constant_load():
+    act = PeanoHasel()
+    v = 3500.0 + 2500.0 * np.sin(2 * np.pi * 2.0 * np.arange(4003) / 40_000.0)
+    st = act.initial_state(v[0], W200)
+    s1, c1, x1 = act.step(st, v, W200, 1 / 40_000.0)
+    s2, c2, x2 = act.step(st, v, np.full(v.size, W200), 1 / 40_000.0)
+    s3, c3, x3 = act.step(st, v, np.array([W200]), 1 / 40_000.0)
+    np.testing.assert_allclose(c2, c1, rtol=1e-12)
+    np.testing.assert_allclose(x2, x1, rtol=1e-12)
+    np.testing.assert_allclose(c3, c1, rtol=1e-12)
+    assert s1 == pytest.approx(s2) and s1 == pytest.approx(s3)
+    with pytest.raises(ValueError, match="load"):
+        act.step(st, v, math.nan, 1 / 40_000.0)
