@@ -62,10 +62,10 @@ class CircularDeaParams:
     thickness : float
         Undeformed film thickness (m): VHB 4910, 1 mm (0.207 mm after prestretch).
     shear_modulus : float
-        Gent shear modulus (Pa); 45 kPa is typical of published quasi-static fits for
-        VHB 4910 (reported fits range from ~20 to ~70 kPa).
+        Gent shear modulus (Pa); 45 kPa, an assumed value of the order used for VHB 4910
+        in the literature: the knob to fit measured stretch.
     gent_limit : float
-        Gent stiffening parameter ``Jm`` (typical fits 100-120).
+        Gent stiffening parameter ``Jm`` (assumed 120).
     viscous_time : float
         First-order viscoelastic lag of the stretch (s); 0 = quasi-static.
     max_step : float
