@@ -9,7 +9,7 @@ export CARGO_TERM_COLOR=never
 python -m pip install --quiet --disable-pip-version-check -e ".[test]"
 
 echo "== cargo test (selfsense-core)"
-cargo test -p selfsense-core --quiet
+cargo test -p selfsense-core --features parallel --quiet
 echo "== no_std build of selfsense-core (std and alloc off, then alloc only)"
 cargo build -p selfsense-core --no-default-features --quiet
 cargo build -p selfsense-core --no-default-features --features alloc --quiet

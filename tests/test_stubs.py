@@ -17,7 +17,9 @@ def _stub_members():
     for node in tree.body:
         if isinstance(node, ast.ClassDef):
             top.add(node.name)
-            classes[node.name] = {n.name for n in node.body if isinstance(n, (ast.FunctionDef, ast.AnnAssign))}
+            classes[node.name] = {n.name for n in node.body if isinstance(n, ast.FunctionDef)} | {
+                n.target.id for n in node.body if isinstance(n, ast.AnnAssign) and isinstance(n.target, ast.Name)
+            }
         elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
             top.add(node.target.id)
         elif isinstance(node, ast.FunctionDef):

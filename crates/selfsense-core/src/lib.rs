@@ -18,12 +18,15 @@
 #[cfg(feature = "alloc")]
 extern crate alloc;
 
+pub mod calibrate;
 pub mod chain;
 pub mod circuit;
 pub mod control;
 pub mod demod;
 pub mod error;
 pub mod phase;
+#[cfg(feature = "alloc")]
+pub mod pipeline;
 pub mod solve;
 
 pub use error::CoreError;

@@ -4,7 +4,8 @@ use numpy::{Element, PyArrayDyn, PyReadonlyArrayDyn, PyUntypedArray};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyList, PyTuple};
-use selfsense_core::demod::{Channel, Sample};
+use selfsense_core::demod::{Channel, Frames, Sample};
+use selfsense_core::CoreError;
 
 /// Inputs above this many samples are processed with the GIL released.
 pub const RELEASE_GIL_ABOVE: usize = 1 << 15;
@@ -151,4 +152,94 @@ pub fn planar<'a, T: Element + Sample>(
         chans.push(Channel { data: v.data, stride: v.strides[0] });
     }
     Ok((chans, len))
+}
+
+/// What to do with a borrowed block of frames, whatever its sample type.
+pub trait FramesSink {
+    /// What the sink returns.
+    type Out;
+    /// Consume one block.
+    fn feed<S: Sample>(&mut self, frames: &Frames<'_, S>) -> PyResult<Self::Out>;
+}
+
+/// Borrow `x` as frames of `channels` channels and hand them to `sink`.
+///
+/// `x` is one array shaped `(n, channels)` (or `(n,)` when `channels == 1`), or a list or
+/// tuple of `channels` 1-D arrays of one dtype and equal length; any supported dtype.
+pub fn with_frames<K: FramesSink>(x: &Bound<'_, PyAny>, channels: usize, sink: &mut K) -> PyResult<K::Out> {
+    if let Some(items) = as_sequence(x) {
+        let arrays = items.iter().map(|i| any_array("x", i)).collect::<PyResult<Vec<_>>>()?;
+        macro_rules! go {
+            ($v:ident) => {{
+                let ros: Vec<_> = arrays
+                    .into_iter()
+                    .map(|a| match a {
+                        AnyArray::$v(r) => Ok(r),
+                        _ => Err(PyTypeError::new_err("x: every channel must have the same dtype")),
+                    })
+                    .collect::<PyResult<_>>()?;
+                feed_planar(&ros, channels, sink)
+            }};
+        }
+        return match arrays.first() {
+            None => Err(PyValueError::new_err("x: an empty sequence holds no channel")),
+            Some(AnyArray::I16(_)) => go!(I16),
+            Some(AnyArray::U16(_)) => go!(U16),
+            Some(AnyArray::I32(_)) => go!(I32),
+            Some(AnyArray::U32(_)) => go!(U32),
+            Some(AnyArray::F32(_)) => go!(F32),
+            Some(AnyArray::F64(_)) => go!(F64),
+        };
+    }
+    match any_array("x", x)? {
+        AnyArray::I16(a) => feed_array(&a, channels, sink),
+        AnyArray::U16(a) => feed_array(&a, channels, sink),
+        AnyArray::I32(a) => feed_array(&a, channels, sink),
+        AnyArray::U32(a) => feed_array(&a, channels, sink),
+        AnyArray::F32(a) => feed_array(&a, channels, sink),
+        AnyArray::F64(a) => feed_array(&a, channels, sink),
+    }
+}
+
+fn channel_error(expected: usize, got: usize) -> PyErr {
+    crate::error::to_py(CoreError::Shape { name: "x", what: "channels", expected, got })
+}
+
+fn feed_array<T: Element + Sample, K: FramesSink>(
+    a: &PyReadonlyArrayDyn<'_, T>,
+    channels: usize,
+    sink: &mut K,
+) -> PyResult<K::Out> {
+    let v = view(a).ok_or_else(|| PyValueError::new_err("x: unsupported memory layout"))?;
+    let frames = match v.shape.len() {
+        1 => Frames::strided(v.data, v.shape[0], 1, v.strides[0], 0),
+        2 => Frames::strided(v.data, v.shape[0], v.shape[1], v.strides[0], v.strides[1]),
+        d => {
+            return Err(PyValueError::new_err(format!(
+                "x must be shaped (n, channels) = (n, {channels}) or (n,) for one channel, got {d} dimensions"
+            )))
+        }
+    }
+    .map_err(crate::error::to_py)?;
+    if frames.channels() != channels {
+        return Err(channel_error(channels, frames.channels()));
+    }
+    sink.feed(&frames)
+}
+
+fn feed_planar<T: Element + Sample, K: FramesSink>(
+    ros: &[PyReadonlyArrayDyn<'_, T>],
+    channels: usize,
+    sink: &mut K,
+) -> PyResult<K::Out> {
+    let views: Vec<View<'_, T>> = ros
+        .iter()
+        .map(|r| view(r).ok_or_else(|| PyValueError::new_err("x: unsupported memory layout")))
+        .collect::<PyResult<_>>()?;
+    let (chans, len) = planar("x", &views)?;
+    let frames = Frames::planar(&chans, len).map_err(crate::error::to_py)?;
+    if frames.channels() != channels {
+        return Err(channel_error(channels, frames.channels()));
+    }
+    sink.feed(&frames)
 }

@@ -1,7 +1,7 @@
 //! `PhaseDetector`: the streaming single-bin DFT demodulator.
-use crate::arrays::{any_array, as_sequence, planar, view, AnyArray, View, RELEASE_GIL_ABOVE};
+use crate::arrays::{with_frames, FramesSink, RELEASE_GIL_ABOVE};
 use crate::error::IntoPyResult;
-use numpy::{Complex64, Element, PyArray2, PyArrayMethods, PyReadonlyArrayDyn};
+use numpy::{Complex64, PyArray2, PyArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyString, PyTuple};
@@ -67,7 +67,7 @@ fn float_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
         .map_err(|_| PyTypeError::new_err(format!("{name} must be a real number, got {}", obj.get_type().name().map(|n| n.to_string()).unwrap_or_default())))
 }
 
-fn parse_algorithm(s: &str) -> PyResult<Algorithm> {
+pub(crate) fn parse_algorithm(s: &str) -> PyResult<Algorithm> {
     match s.to_ascii_lowercase().as_str() {
         "iq" | "table" | "table_iq" => Ok(Algorithm::TableIq),
         "goertzel" => Ok(Algorithm::Goertzel),
@@ -97,6 +97,23 @@ fn named_window(name: &str, beta: Option<f64>) -> PyResult<WindowKind> {
         return Err(PyValueError::new_err(format!("window {name:?} takes no parameter")));
     }
     Ok(k)
+}
+
+/// A window given by name (`"hann"`) or as `("kaiser", beta)`; `None` for anything else
+/// (an array of weights, handled by the caller).
+pub(crate) fn window_kind(w: &Bound<'_, PyAny>) -> PyResult<Option<WindowKind>> {
+    if let Ok(s) = w.cast::<PyString>() {
+        return named_window(&s.to_str()?, None).map(Some);
+    }
+    if let Ok(t) = w.cast::<PyTuple>() {
+        if t.len() == 2 {
+            if let Ok(s) = t.get_item(0)?.cast::<PyString>() {
+                let beta = float_arg(&t.get_item(1)?, "beta")?;
+                return named_window(&s.to_str()?, Some(beta)).map(Some);
+            }
+        }
+    }
+    Ok(None)
 }
 
 fn kind_name(k: WindowKind) -> String {
@@ -155,20 +172,9 @@ impl PyPhaseDetector {
         let Some(w) = window.filter(|w| !w.is_none()) else {
             return Ok(Self { inner: PhaseDetector::new(cfg).py()?, window_name: "rect".into() });
         };
-        if let Ok(s) = w.cast::<PyString>() {
-            let kind = named_window(&s.to_str()?, None)?;
+        if let Some(kind) = window_kind(w)? {
             let inner = PhaseDetector::new(DetectorConfig { window: kind, ..cfg }).py()?;
             return Ok(Self { inner, window_name: kind_name(kind) });
-        }
-        if let Ok(t) = w.cast::<PyTuple>() {
-            if t.len() == 2 {
-                if let Ok(s) = t.get_item(0)?.cast::<PyString>() {
-                    let beta = float_arg(&t.get_item(1)?, "beta")?;
-                    let kind = named_window(&s.to_str()?, Some(beta))?;
-                    let inner = PhaseDetector::new(DetectorConfig { window: kind, ..cfg }).py()?;
-                    return Ok(Self { inner, window_name: kind_name(kind) });
-                }
-            }
         }
         let arr = w
             .py()
@@ -209,38 +215,8 @@ impl PyPhaseDetector {
     /// TypeError
     ///     Unsupported dtype.
     fn process<'py>(&mut self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
-        if let Some(items) = as_sequence(x) {
-            let arrays = items.iter().map(|i| any_array("x", i)).collect::<PyResult<Vec<_>>>()?;
-            macro_rules! go {
-                ($v:ident) => {{
-                    let ros: Vec<_> = arrays
-                        .into_iter()
-                        .map(|a| match a {
-                            AnyArray::$v(r) => Ok(r),
-                            _ => Err(PyTypeError::new_err("x: every channel must have the same dtype")),
-                        })
-                        .collect::<PyResult<_>>()?;
-                    self.run_planar(py, &ros)
-                }};
-            }
-            return match arrays.first() {
-                None => Err(PyValueError::new_err("x: an empty sequence holds no channel")),
-                Some(AnyArray::I16(_)) => go!(I16),
-                Some(AnyArray::U16(_)) => go!(U16),
-                Some(AnyArray::I32(_)) => go!(I32),
-                Some(AnyArray::U32(_)) => go!(U32),
-                Some(AnyArray::F32(_)) => go!(F32),
-                Some(AnyArray::F64(_)) => go!(F64),
-            };
-        }
-        match any_array("x", x)? {
-            AnyArray::I16(a) => self.run(py, &a),
-            AnyArray::U16(a) => self.run(py, &a),
-            AnyArray::I32(a) => self.run(py, &a),
-            AnyArray::U32(a) => self.run(py, &a),
-            AnyArray::F32(a) => self.run(py, &a),
-            AnyArray::F64(a) => self.run(py, &a),
-        }
+        let channels = self.inner.config().channels;
+        with_frames(x, channels, &mut Feed { py, det: &mut self.inner })
     }
 
     /// Number of windows that feeding ``n`` more samples would emit.
@@ -337,59 +313,27 @@ impl PyPhaseDetector {
     }
 }
 
-impl PyPhaseDetector {
-    fn run<'py, T: Element + Sample>(
-        &mut self,
-        py: Python<'py>,
-        a: &PyReadonlyArrayDyn<'py, T>,
-    ) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
-        let v = view(a).ok_or_else(|| PyValueError::new_err("x: unsupported memory layout"))?;
-        let c = self.inner.config().channels;
-        let frames = match v.shape.len() {
-            1 => Frames::strided(v.data, v.shape[0], 1, v.strides[0], 0),
-            2 => Frames::strided(v.data, v.shape[0], v.shape[1], v.strides[0], v.strides[1]),
-            d => {
-                return Err(PyValueError::new_err(format!(
-                    "x must be shaped (n, channels) = (n, {c}) or (n,) for one channel, got {d} dimensions"
-                )))
-            }
-        }
-        .py()?;
-        self.feed(py, &frames)
-    }
+/// Feeds a detector and returns its phasors as a new `(m, C)` array.
+struct Feed<'a, 'py> {
+    py: Python<'py>,
+    det: &'a mut PhaseDetector,
+}
 
-    fn run_planar<'py, T: Element + Sample>(
-        &mut self,
-        py: Python<'py>,
-        ros: &[PyReadonlyArrayDyn<'py, T>],
-    ) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
-        let views: Vec<View<'_, T>> =
-            ros.iter().map(|r| view(r).ok_or_else(|| PyValueError::new_err("x: unsupported memory layout"))).collect::<PyResult<_>>()?;
-        let (chans, len) = planar("x", &views)?;
-        let frames = Frames::planar(&chans, len).py()?;
-        self.feed(py, &frames)
-    }
+impl<'py> FramesSink for Feed<'_, 'py> {
+    type Out = Bound<'py, PyArray2<Complex64>>;
 
-    fn feed<'py, T: Sample>(&mut self, py: Python<'py>, frames: &Frames<'_, T>) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
-        let c = self.inner.config().channels;
-        if frames.channels() != c {
-            return Err(crate::error::to_py(selfsense_core::CoreError::Shape {
-                name: "x",
-                what: "channels",
-                expected: c,
-                got: frames.channels(),
-            }));
-        }
-        let m = self.inner.outputs_for(frames.len());
-        let out = PyArray2::<Complex64>::zeros(py, [m, c], false);
+    fn feed<S: Sample>(&mut self, frames: &Frames<'_, S>) -> PyResult<Self::Out> {
+        let c = self.det.config().channels;
+        let m = self.det.outputs_for(frames.len());
+        let out = PyArray2::<Complex64>::zeros(self.py, [m, c], false);
         {
             let mut rw = out.readwrite();
             let dst = rw.as_slice_mut().map_err(|e| PyValueError::new_err(e.to_string()))?;
-            let inner = &mut self.inner;
+            let det = &mut *self.det;
             if frames.len() * c > RELEASE_GIL_ABOVE {
-                py.detach(|| inner.process(frames, dst)).py()?;
+                self.py.detach(|| det.process(frames, dst)).py()?;
             } else {
-                inner.process(frames, dst).py()?;
+                det.process(frames, dst).py()?;
             }
         }
         Ok(out)

@@ -5,9 +5,11 @@
 use pyo3::prelude::*;
 
 mod arrays;
+mod calibrate;
 mod control;
 mod demod;
 mod error;
+mod pipeline;
 mod solve;
 
 #[pymodule]
@@ -16,6 +18,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     error::register(m)?;
     demod::register(m)?;
     control::register(m)?;
+    calibrate::register(m)?;
+    pipeline::register(m)?;
     solve::register(m)?;
     Ok(())
 }

@@ -17,7 +17,7 @@ fn slice<'a, T: numpy::Element>(name: &str, a: &'a PyReadonlyArray1<'_, T>) -> P
     a.as_slice().map_err(|e| PyValueError::new_err(format!("{name}: {e} (pass a contiguous 1-D array)")))
 }
 
-fn parse_method(method: &str, estimate: &str) -> PyResult<Method> {
+pub(crate) fn parse_method(method: &str, estimate: &str) -> PyResult<Method> {
     let unknown = match estimate {
         "rs" => Unknown::Rs,
         "rp" => Unknown::Rp,

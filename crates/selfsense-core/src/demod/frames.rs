@@ -71,6 +71,8 @@ enum Layout<'a, S> {
 #[derive(Debug, Clone, Copy)]
 pub struct Frames<'a, S> {
     layout: Layout<'a, S>,
+    /// First frame of the view (so that sub-blocks are O(1) views of any layout).
+    start: usize,
     len: usize,
     channels: usize,
 }
@@ -99,6 +101,7 @@ impl<'a, S: Sample> Frames<'a, S> {
         }
         Ok(Frames {
             layout: Layout::Strided { data, frame_stride: channels, channel_stride: 1 },
+            start: 0,
             len: data.len() / channels,
             channels,
         })
@@ -126,6 +129,7 @@ impl<'a, S: Sample> Frames<'a, S> {
         match last {
             Some(need) if need <= data.len() || len == 0 => Ok(Frames {
                 layout: Layout::Strided { data, frame_stride, channel_stride },
+                start: 0,
                 len,
                 channels,
             }),
@@ -156,7 +160,7 @@ impl<'a, S: Sample> Frames<'a, S> {
                 }
             }
         }
-        Ok(Frames { layout: Layout::Planar(channels), len, channels: channels.len() })
+        Ok(Frames { layout: Layout::Planar(channels), start: 0, len, channels: channels.len() })
     }
 
     /// Number of frames.
@@ -174,29 +178,39 @@ impl<'a, S: Sample> Frames<'a, S> {
         self.channels
     }
 
-    /// Channel `c` as a strided view starting at frame 0.
+    /// Frames `[a, b)` of this block as a block of their own (O(1), no copy); `None` if the
+    /// range is not inside the block.
+    pub fn slice(&self, a: usize, b: usize) -> Option<Self> {
+        (a <= b && b <= self.len).then(|| Frames { start: self.start + a, len: b - a, ..*self })
+    }
+
+    /// Channel `c` as a strided view starting at frame 0 of the block.
     #[inline]
     pub fn channel(&self, c: usize) -> Channel<'a, S> {
         match self.layout {
             Layout::Strided { data, frame_stride, channel_stride } => {
-                let off = c * channel_stride;
+                let off = self.start * frame_stride + c * channel_stride;
                 Channel { data: data.get(off..).unwrap_or(&[]), stride: frame_stride }
             }
-            Layout::Planar(chs) => chs[c],
+            Layout::Planar(chs) => {
+                let ch = chs[c];
+                Channel { data: ch.data.get(self.start * ch.stride..).unwrap_or(&[]), stride: ch.stride }
+            }
         }
     }
 
     /// The whole block as one contiguous interleaved slice, when it is laid out that way.
     #[inline]
     pub fn as_interleaved(&self) -> Option<&'a [S]> {
+        let c = self.channels;
         match self.layout {
             Layout::Strided { data, frame_stride, channel_stride }
-                if (frame_stride == self.channels && (channel_stride == 1 || self.channels == 1))
-                    || self.len <= 1 && channel_stride == 1 =>
+                if (frame_stride == c && (channel_stride == 1 || c == 1)) || self.len <= 1 && channel_stride == 1 =>
             {
-                data.get(..self.len * self.channels)
+                let from = self.start * frame_stride;
+                data.get(from..from + self.len * c)
             }
-            Layout::Planar(chs) if self.channels == 1 && chs[0].stride == 1 => chs[0].data.get(..self.len),
+            Layout::Planar(chs) if c == 1 && chs[0].stride == 1 => chs[0].data.get(self.start..self.start + self.len),
             _ => None,
         }
     }
@@ -242,6 +256,24 @@ mod tests {
         assert!(Frames::strided(&x, 5, 2, 1, 5).is_ok()); // Fortran order (5, 2)
         assert!(Frames::strided(&x, 6, 2, 1, 5).is_err());
         assert!(Frames::strided(&x, 0, 2, 1, 5).is_ok());
+    }
+
+    #[test]
+    fn slices_are_views_of_every_layout() {
+        let x: [i16; 12] = core::array::from_fn(|i| i as i16);
+        let fr = Frames::interleaved(&x, 2).unwrap(); // 6 frames
+        let s = fr.slice(2, 5).unwrap();
+        assert_eq!(s.len(), 3);
+        assert_eq!(s.as_interleaved().unwrap(), &x[4..10]);
+        let c1 = s.channel(1);
+        assert_eq!((c1.data[0], c1.data[2 * c1.stride]), (5, 9));
+        let f = Frames::strided(&x, 6, 2, 1, 6).unwrap(); // Fortran order
+        let c1 = f.slice(1, 3).unwrap().channel(1);
+        assert_eq!((c1.data[0], c1.data[1]), (7, 8));
+        let chans = [Channel { data: &x[..6], stride: 1 }, Channel { data: &x[6..], stride: 1 }];
+        let p = Frames::planar(&chans, 6).unwrap().slice(4, 6).unwrap();
+        assert_eq!(p.channel(1).data[0], 10);
+        assert!(fr.slice(4, 7).is_none() && fr.slice(3, 2).is_none());
     }
 
     #[test]

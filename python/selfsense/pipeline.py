@@ -1,0 +1,134 @@
+"""The fused real-time pipeline, configured from the objects the rest of selfsense builds.
+
+:func:`build_pipeline` turns a :class:`~selfsense.Circuit`, a :class:`~selfsense.Supply`,
+measurement chains, a fitted calibration and PID gains into one
+:class:`selfsense._core.Pipeline`, validated once, that maps two-channel ADC codes to the
+HV command window by window (see ``crates/selfsense-core/src/pipeline.rs``).
+:class:`PipelineBatch` runs many of them (an array of actuators) in parallel.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from selfsense._core import Pipeline, PipelineBatch
+
+__all__ = ["FIELDS", "Pipeline", "PipelineBatch", "build_pipeline", "records"]
+
+#: Names of the columns of a pipeline record array.
+FIELDS: tuple[str, ...] = tuple(Pipeline.FIELDS)
+
+
+def _chain_tuple(chain: Any) -> tuple | None:
+    if chain is None:
+        return None
+    adc = chain.adc
+    return (float(chain.gain), float(chain.attenuation), float(chain.cutoff), float(chain.q), float(chain.offset),
+            int(adc.bits), float(adc.v_min), float(adc.v_max))
+
+
+def build_pipeline(
+    f: float,
+    fs: float,
+    window_length: int,
+    hop: int | None = None,
+    *,
+    circuit: Any,
+    supply: Any,
+    method: str = "phasor",
+    estimate: str = "rs",
+    chain_vnet: Any = None,
+    chain_vm: Any = None,
+    calibration: Any = None,
+    filter_cutoff: float | None = None,
+    pid: Mapping[str, Any] | None = None,
+    algorithm: str = "iq",
+    window: str | tuple[str, float] = "rect",
+) -> Pipeline:
+    """Build a validated real-time pipeline for one actuator.
+
+    Parameters
+    ----------
+    f : float
+        Sensing frequency, Hz.
+    fs : float
+        ADC sample rate, Hz.
+    window_length : int
+        Demodulation window, samples.
+    hop : int, optional
+        Samples per update (default ``window_length``); the loop runs at ``fs / hop`` Hz.
+    circuit : selfsense.Circuit
+        Rm, Ct, Rs, Rp (ohm, farad); ``rp=None`` is a lossless dielectric.
+    supply : selfsense.Supply
+        The HV supply's output network (ohm, ohm, farad).
+    method : {"phasor", "a1_exact", "a1", "a1_printed"}
+        Capacitance solver.
+    estimate : {"rs", "rp"}
+        Second unknown of the phasor solve.
+    chain_vnet, chain_vm : selfsense.chain.Chain, optional
+        Each channel's analogue chain and ADC, de-embedded before the solve (None: the
+        samples are volts at the network).
+    calibration : selfsense.calibration.Calibration or CalibrationMap, optional
+        Capacitance (F) → controlled variable (e.g. displacement, m).
+    filter_cutoff : float, optional
+        First-order low-pass on the controlled variable, Hz (the seed: 5 Hz).
+    pid : mapping, optional
+        ``kp``, ``ki``, ``kd`` and any other :class:`selfsense.Pid` keyword (``out_min``,
+        ``out_max``, ``tf``, ...); ``dt`` is the update period.
+    algorithm : {"iq", "goertzel"}
+        Demodulator.
+    window : str or tuple
+        Window name or ``("kaiser", beta)``.
+
+    Returns
+    -------
+    selfsense._core.Pipeline
+        Call ``process(codes)`` per block; set ``setpoint``; read ``command``.
+    """
+    rp = math.inf if getattr(circuit, "rp", None) is None else float(circuit.rp)
+    cal = calibration
+    if cal is not None and hasattr(cal, "core"):
+        cal = cal.core() if callable(cal.core) else cal.core
+    return Pipeline(
+        f, fs, window_length, hop,
+        circuit=(float(circuit.rm), float(circuit.ct), float(circuit.rs), rp),
+        supply=(float(supply.rps), float(supply.rpp), float(supply.cf)),
+        method=method, estimate=estimate,
+        chain_vnet=_chain_tuple(chain_vnet), chain_vm=_chain_tuple(chain_vm),
+        calibration=cal, filter_cutoff=filter_cutoff,
+        pid=dict(pid) if pid is not None else None,
+        algorithm=algorithm, window=window,
+    )
+
+
+def records(rec: np.ndarray) -> dict[str, np.ndarray]:
+    """Name the columns of a record array from ``Pipeline.process``.
+
+    Parameters
+    ----------
+    rec : ndarray, shape (m, 12) or (actuators, m, 12)
+        Records.
+
+    Returns
+    -------
+    dict of str to ndarray
+        ``vnet``, ``vm`` (complex phasors at the chain input, V), ``ca`` (F), ``rs``, ``rp``
+        (ohm), ``x``, ``x_filtered`` (calibrated variable), ``command``, ``setpoint``,
+        ``solve_status`` (uint8, :class:`selfsense.SolveStatus` codes) and ``pid_flags``
+        (uint8, :class:`selfsense.PidFlags`).
+    """
+    r = np.asarray(rec)
+    col = {name: r[..., i] for i, name in enumerate(FIELDS)}
+    status = col["status"].astype(np.uint16)
+    return {
+        "vnet": col["vnet_re"] + 1j * col["vnet_im"],
+        "vm": col["vm_re"] + 1j * col["vm_im"],
+        "ca": col["ca"], "rs": col["rs"], "rp": col["rp"],
+        "x": col["x"], "x_filtered": col["x_filtered"],
+        "command": col["command"], "setpoint": col["setpoint"],
+        "solve_status": (status & 0xFF).astype(np.uint8),
+        "pid_flags": (status >> 8).astype(np.uint8),
+    }

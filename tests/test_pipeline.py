@@ -1,0 +1,130 @@
+"""The fused pipeline gives the same numbers as composing the separate pieces."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from selfsense import Circuit, LowPass1, PhaseDetector, Pid, SelfsenseError, Supply, forward, solve_capacitance
+from selfsense._core import CalibrationMap
+from selfsense.pipeline import FIELDS, PipelineBatch, build_pipeline, records
+
+FS, F, N = 1e6, 1e4, 1000
+CIRCUIT = Circuit(rm=31.1e3, ct=220e-12, rs=1.0)
+SUPPLY = Supply(rps=70.7, rpp=6.4e9, cf=3000e-12)
+PID = dict(kp=0.045, ki=0.9, kd=0.001, out_min=0.0, out_max=1.2)
+CAL = CalibrationMap.polynomial([0.0, 1e8], 0.0, 1.0)  # 200 pF -> 20 mm
+
+
+def stream(ca_per_window, quantise=True):
+    """Two-channel samples whose Vm follows the exact forward model window by window."""
+    vm = forward(np.asarray(ca_per_window), CIRCUIT, SUPPLY, F, 12.0).vm
+    n = np.arange(len(ca_per_window) * N)
+    e = np.exp(2j * np.pi * F * n / FS)
+    x = np.stack([12.0 * e.real, (np.repeat(vm, N) * e).real], axis=1)
+    if quantise:
+        return np.round(x * 1000).astype(np.int16)  # 1 mV codes
+    return x
+
+
+def make(**kw):
+    args = dict(circuit=CIRCUIT, supply=SUPPLY, calibration=CAL, filter_cutoff=5.0, pid=PID)
+    args.update(kw)
+    return build_pipeline(F, FS, N, **args)
+
+
+def test_pipeline_equals_the_composed_pieces():
+    ca = 200e-12 + 60e-12 * np.sin(np.arange(40) / 4)
+    x = stream(ca)
+    p = make()
+    p.setpoint = 0.02
+    r = records(p.process(x))
+    # the same computation, piece by piece
+    ph = PhaseDetector(F, FS, N).process(x) / 1000.0  # codes -> volts
+    sol = solve_capacitance(ph[:, 0], ph[:, 1], CIRCUIT, SUPPLY, F)
+    xs = CAL(np.asarray(sol, dtype=float))
+    lp = LowPass1(5.0, N / FS)
+    pid = Pid(0.045, 0.9, 0.001, N / FS, out_min=0.0, out_max=1.2)
+    u = []
+    for v in xs:
+        u.append(pid.step(0.02, lp.step(v)))
+    # the pipeline works in codes (no chain given): Ca is scale-free, so it agrees exactly
+    np.testing.assert_allclose(r["ca"], sol, rtol=1e-12)
+    np.testing.assert_allclose(r["x"], xs, rtol=1e-12)
+    np.testing.assert_allclose(r["command"], u, rtol=1e-9, atol=1e-15)
+    assert np.all(r["solve_status"] == 0)
+    # and Ca itself is right to the quantisation of the 1 mV codes
+    np.testing.assert_allclose(r["ca"], ca, rtol=2e-4)
+
+
+@pytest.mark.parametrize("sizes", [[1000], [1, 999, 1000], [333], [7, 0, 1500, 1]])
+def test_any_chunking_gives_the_same_records(sizes):
+    x = stream(200e-12 + 30e-12 * np.cos(np.arange(12)))
+    whole = make().process(x)
+    p = make()
+    parts, i, k = [], 0, 0
+    while i < len(x):
+        s = sizes[k % len(sizes)]
+        parts.append(p.process(x[i : i + s]))
+        i += s
+        k += 1
+    got = np.concatenate(parts)
+    assert got.shape == whole.shape == (12, len(FIELDS))
+    # Chunk boundaries change only the summation order inside the detector (1e-16
+    # relative). Rs = Re(Zt) is ~1 ohm out of |Zt| ~ 1 Mohm, so it moves by ~1e-10 ohm.
+    # Phasor components are compared relative to the phasor's size (a component near 0
+    # has no relative accuracy of its own).
+    rs = FIELDS.index("rs")
+    phasor = [FIELDS.index(k) for k in ("vnet_re", "vnet_im", "vm_re", "vm_im")]
+    others = [i for i in range(len(FIELDS)) if i != rs and i not in phasor]
+    scale = np.abs(whole[:, phasor]).max()
+    np.testing.assert_allclose(got[:, phasor], whole[:, phasor], rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(got[:, others], whole[:, others], rtol=1e-12, atol=1e-300)
+    np.testing.assert_allclose(got[:, rs], whole[:, rs], rtol=0, atol=1e-6)
+
+
+def test_batch_equals_each_alone_and_uses_threads():
+    cas = np.linspace(100e-12, 400e-12, 8)
+    xs = np.stack([stream(np.full(6, c)) for c in cas])
+    pipes = [make() for _ in cas]
+    for p, c in zip(pipes, cas):
+        p.setpoint = float(CAL(c)) * 0.9
+    alone = np.stack([p.process(x) for p, x in zip([make() for _ in cas], xs)])
+    batch = PipelineBatch([make() for _ in cas], threads=2)
+    batch.set_setpoints([float(CAL(c)) * 0.9 for c in cas])
+    got = batch.process(xs)
+    assert got.shape == (8, 6, len(FIELDS)) and batch.threads == 2 and len(batch) == 8
+    rec = records(got)
+    np.testing.assert_allclose(rec["ca"][:, -1], cas, rtol=2e-4)
+    # same Ca as each pipeline alone (setpoints only change the command)
+    np.testing.assert_array_equal(records(alone)["ca"], rec["ca"])
+    ref = np.stack([p.process(x) for p, x in zip(pipes, xs)])
+    np.testing.assert_array_equal(ref, got)
+
+
+def test_failed_windows_hold_the_command():
+    p = make()
+    p.setpoint = 0.02
+    p.process(stream(np.full(3, 200e-12)))
+    held = p.command
+    r = records(p.process(np.zeros((2000, 2), np.int16)))
+    assert np.all(np.isnan(r["ca"])) and np.all(r["command"] == held)
+    assert np.all(r["solve_status"] == 2)  # NO_SIGNAL
+    assert np.all(r["pid_flags"] & 8)  # NAN_HOLD
+
+
+def test_configuration_errors_are_named():
+    with pytest.raises(SelfsenseError, match="cutoff"):
+        make(filter_cutoff=-1.0)
+    with pytest.raises(ValueError, match='pid needs "kp"'):
+        make(pid=dict(ki=1.0, kd=0.0))
+    with pytest.raises(ValueError, match='unknown parameter "kq"'):
+        make(pid=dict(kp=1.0, ki=1.0, kd=0.0, kq=2))
+    with pytest.raises(ValueError, match="method must be"):
+        make(method="magic")
+    with pytest.raises(SelfsenseError, match="f = 600000"):
+        build_pipeline(6e5, FS, N, circuit=CIRCUIT, supply=SUPPLY)
+    p = make()
+    with pytest.raises(SelfsenseError, match="channels"):
+        p.process(np.zeros((10, 3), np.int16))
+    with pytest.raises(ValueError, match="threads = 0"):
+        PipelineBatch([p], threads=0)
