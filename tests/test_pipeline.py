@@ -128,3 +128,17 @@ def test_configuration_errors_are_named():
         p.process(np.zeros((10, 3), np.int16))
     with pytest.raises(ValueError, match="threads = 0"):
         PipelineBatch([p], threads=0)
+
+
+def test_core_equals_the_pure_python_reference_pipeline():
+    from selfsense.reference.pipeline import ReferencePipeline
+
+    x = stream(200e-12 + 40e-12 * np.sin(np.arange(5)), quantise=False)
+    p = make()
+    p.setpoint = 0.02
+    r = records(p.process(x))
+    ref = ReferencePipeline(F, FS, N, (31.1e3, 220e-12, 1.0, np.inf), (70.7, 6.4e9, 3000e-12), [0.0, 1e8], 5.0, PID)
+    ref.setpoint = 0.02
+    got = ref.process(x)
+    np.testing.assert_allclose(r["ca"], [g[0] for g in got], rtol=1e-10)
+    np.testing.assert_allclose(r["command"], [g[1] for g in got], rtol=1e-8, atol=1e-15)
