@@ -1,0 +1,185 @@
+"""Estimate the transducer's capacitance (and Rs, the calibrated displacement) from a
+recording of the board's two ADC channels, or live from a board on a serial port.
+
+The input recording (``selfsense.io`` format, .npz or .csv) holds either a column
+``codes`` shaped (n, 2) (Vnet, Vm ADC codes) or two columns ``vnet`` and ``vm`` (volts),
+and metadata ``fs`` and ``f`` (Hz); optional metadata ``circuit`` / ``supply`` (dicts of
+SI values) and ``chain_vnet`` / ``chain_vm`` (dicts like ``selfsense.chain.Chain``) are
+used unless overridden by flags. The output recording has one row per window: ``t``
+(s, window centre), ``ca`` (F), ``rs`` (ohm), ``x`` (calibrated variable, when a
+calibration is given) and ``status`` (solver status code)."""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from selfsense.cli._output import emit, table
+
+HELP = "recording (or serial board) of ADC codes -> capacitance recording"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("input", nargs="?", help="input recording (.npz or .csv); omit with --serial")
+    p.add_argument("-o", "--output", help="output recording (.npz or .csv)")
+    p.add_argument("--serial", metavar="PORT", help="read frames live from a board on this serial port")
+    p.add_argument("--baud", type=int, default=2_000_000, help="serial line rate, bit/s (default 2e6)")
+    p.add_argument("--max-seconds", type=float, default=math.inf, help="stop a live run after this long, s")
+    p.add_argument("--fs", type=float, help="sample rate, Hz (default: the recording's meta)")
+    p.add_argument("--f", type=float, help="sensing frequency, Hz (default: the recording's meta)")
+    p.add_argument("--window-length", type=int, help="window, samples (default: 10 sensing cycles)")
+    p.add_argument("--hop", type=int, help="samples between estimates (default: the window)")
+    p.add_argument("--window", default="hann", help="window function (default hann)")
+    p.add_argument("--method", default="phasor", choices=["phasor", "a1_exact", "a1", "a1_printed"], help="solver")
+    p.add_argument("--circuit", default=None, help="'authors_board' or rm=...,ct=...,rs=...[,rp=...] (SI)")
+    p.add_argument("--supply", default=None, help="'authors_firmware', 'trek_50_12', 'emco_c80' or rps=...,rpp=...,cf=...")
+    p.add_argument("--calibration", metavar="JSON", help="calibration (selfsense.calibration JSON) to map Ca to displacement")
+
+
+def _parse_obj(spec: str | None, meta: dict | None, cls: Any, default: str) -> Any:
+    if spec is None and meta:
+        return cls(**meta)
+    spec = spec or default
+    if "=" not in spec:
+        factory = getattr(cls, spec, None)
+        if factory is None:
+            raise ValueError(f"unknown {cls.__name__.lower()} preset {spec!r}")
+        return factory()
+    kv = {}
+    for part in spec.split(","):
+        k, _, v = part.partition("=")
+        kv[k.strip()] = float(v)
+    return cls(**kv)
+
+
+def _chain(meta: dict | None) -> Any:
+    if not meta:
+        return None
+    return SimpleNamespace(**{**meta, "adc": SimpleNamespace(**meta["adc"])})
+
+
+def _pipeline(args, meta):
+    from selfsense import Circuit, Supply
+    from selfsense.pipeline import build_pipeline
+
+    fs = args.fs or meta.get("fs")
+    f = args.f or meta.get("f")
+    if not fs or not f:
+        raise ValueError("fs and f are needed: give --fs and --f or store them in the recording's meta")
+    n = args.window_length or int(round(10 * fs / f))
+    circuit = _parse_obj(args.circuit, meta.get("circuit"), Circuit, "authors_board")
+    supply = _parse_obj(args.supply, meta.get("supply"), Supply, "authors_firmware")
+    cal = None
+    if args.calibration:
+        from selfsense.calibration import Calibration
+
+        with open(args.calibration) as fh:
+            cal = Calibration.from_json(fh.read())
+    pipe = build_pipeline(
+        f, fs, n, args.hop, circuit=circuit, supply=supply, method=args.method,
+        chain_vnet=_chain(meta.get("chain_vnet")), chain_vm=_chain(meta.get("chain_vm")),
+        calibration=cal, window=args.window)
+    return pipe, fs, n, (args.hop or n), cal is not None
+
+
+def _columns(block: dict) -> np.ndarray:
+    if "codes" in block:
+        return block["codes"]
+    if "vnet" in block and "vm" in block:
+        return np.stack([block["vnet"], block["vm"]], axis=1)
+    raise KeyError("the recording needs a 'codes' column (n, 2) or 'vnet' and 'vm' columns")
+
+
+def run(args: argparse.Namespace) -> int:
+    from selfsense.io import RecordingWriter, iter_chunks, load
+    from selfsense.pipeline import records
+
+    if (args.input is None) == (args.serial is None):
+        raise ValueError("give an input recording or --serial PORT (one of them)")
+    if args.serial:
+        return _live(args)
+    from pathlib import Path
+
+    path = Path(args.input)
+    head = load(path) if path.suffix.lower() == ".csv" else None
+    meta = head.meta if head else _npz_meta(path)
+    pipe, fs, n, hop, calibrated = _pipeline(args, meta)
+    blocks = [head.columns] if head else iter_chunks(path)
+    out = {"t": [], "ca": [], "rs": [], "x": [], "status": []}
+    k = 0
+    for block in blocks:
+        r = records(pipe.process(_columns(block)))
+        m = len(r["ca"])
+        out["t"].append(((k + np.arange(m)) * hop + (n - 1) / 2) / fs)
+        k += m
+        for c in ("ca", "rs", "x"):
+            out[c].append(r[c])
+        out["status"].append(r["solve_status"])
+    cols = {c: np.concatenate(v) if v else np.zeros(0) for c, v in out.items()}
+    if not calibrated:
+        cols.pop("x")
+    units = {"t": "s", "ca": "F", "rs": "ohm", "x": "m", "status": "code"}
+    ok = cols["status"] == 0
+    if args.output:
+        spec = {c: (v.dtype, v.shape[1:], units[c]) for c, v in cols.items()}
+        with RecordingWriter(args.output, spec, meta={"source": str(path), "fs": fs, "window_length": n, "hop": hop}) as w:
+            w.write(cols)
+    ca = cols["ca"][ok]
+    summary = {"windows": int(len(ok)), "solved": int(ok.sum()),
+               "ca_mean_pF": float(ca.mean() * 1e12) if len(ca) else math.nan,
+               "ca_std_pF": float(ca.std() * 1e12) if len(ca) else math.nan}
+    emit(args, table(["windows", "solved", "mean Ca (pF)", "std Ca (pF)"],
+                     [[summary["windows"], summary["solved"], f"{summary['ca_mean_pF']:.3f}", f"{summary['ca_std_pF']:.4f}"]]),
+         summary)
+    return 0 if ok.any() else 1
+
+
+def _npz_meta(path) -> dict:
+    import json
+    import zipfile
+
+    from selfsense.io import RecordingError
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            return json.loads(z.read("meta.json"))["meta"]
+    except KeyError:
+        raise RecordingError(f"{path}: truncated recording: no meta.json (was the writer closed?)") from None
+
+
+def _live(args) -> int:
+    from selfsense.io.board import FrameReader, open_port
+    from selfsense.pipeline import records
+
+    meta: dict = {}
+    pipe, fs, n, hop, _ = _pipeline(args, meta)
+    port = open_port(args.serial, args.baud)
+    reader = FrameReader()
+    t0 = time.monotonic()
+    windows = 0
+    gaps_seen = 0
+    try:
+        while time.monotonic() - t0 < args.max_seconds:
+            chunk = port.read(4096)
+            if not chunk:
+                break
+            for frame in reader.feed(chunk):
+                if len(reader.stats.gaps) > gaps_seen:
+                    gaps_seen = len(reader.stats.gaps)
+                    pipe.reset()  # the phase reference is tied to the sample index
+                    print(f"gap: {reader.stats.gaps[-1].samples} samples lost, detector restarted", file=sys.stderr)
+                r = records(pipe.process(frame.data))
+                for ca, st in zip(r["ca"], r["solve_status"]):
+                    windows += 1
+                    if not args.quiet:
+                        print(f"{windows}\t{ca:.6e}\t{int(st)}", flush=True)
+    finally:
+        port.close()
+    emit(args, "", {"windows": windows, "frames": reader.stats.frames, "crc_errors": reader.stats.crc_errors,
+                    "frames_lost": reader.stats.frames_lost})
+    return 0 if windows else 1
