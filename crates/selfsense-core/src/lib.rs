@@ -21,6 +21,7 @@ extern crate alloc;
 pub mod chain;
 pub mod demod;
 pub mod error;
+pub mod identify;
 pub mod phase;
 
 pub use error::CoreError;
