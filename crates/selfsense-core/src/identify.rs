@@ -12,10 +12,9 @@
 //!   minimise  S(θ) = Σ_k w_k |r_k(θ)|²,   θ = (Rs, Ca, G)
 //! ```
 //!
-//! started from the exact linearisation `(Zt − Rs)(G + jωCa) = 1` (Levy's equation error,
-//! linear in `G, Ca, Rs·G, Rs·Ca`; exact for noise-free data) and refined by
-//! Levenberg-Marquardt on the 3×3 normal equations. Each system is 3×3 (4×4 for the
-//! start): solved here in closed form by an equilibrated Cholesky factorisation on the
+//! started from the best of three linear fits (Levy's equation error `Zt (G' + jωC') − jωβ = 1`,
+//! exact for noise-free data; the lossless fit; the shunt fit) and refined by
+//! Levenberg-Marquardt on the 3×3 normal equations. Each system is 3×3: solved here in closed form by an equilibrated Cholesky factorisation on the
 //! stack. A dense-algebra crate (faer) is not warranted for three unknowns: its own
 //! documentation says it is not meant for systems this small, and the call overhead would
 //! exceed the work.
@@ -242,6 +241,8 @@ impl<'f> Identifier<'f> {
             p[2] = p[2].max(0.0);
         }
         let mut cost = self.cost(zt, &w, &p);
+        let dof = (2 * k - 3) as f64;
+        let wzz: f64 = (0..k).map(|i| w(i) * zt[i].norm_sqr()).sum();
         let mut lambda = 1e-3;
         let mut converged = false;
         let mut iterations = 0;
@@ -268,6 +269,16 @@ impl<'f> Identifier<'f> {
                     let small = libm::fabs(q[0] - p[0]) <= self.opts.tol * (libm::fabs(p[0]) + zscale)
                         && libm::fabs(q[1] - p[1]) <= self.opts.tol * p[1]
                         && libm::fabs(q[2] - p[2]) <= self.opts.tol * (libm::fabs(p[2]) + wmax * p[1]);
+                    // Or: the step is far below one standard error (Mahalanobis length
+                    // δᵀNδ against s² = S/dof), or the fit is exact to working precision;
+                    // this stops the wandering along ill-determined directions.
+                    let mut dnd = 0.0;
+                    for a in 0..3 {
+                        for b in 0..3 {
+                            dnd += (q[a] - p[a]) * n[a][b] * (q[b] - p[b]);
+                        }
+                    }
+                    let small = small || (lambda < 1.0 && dnd <= 1e-12 * c / dof + 1e-26 * wzz);
                     p = q;
                     cost = c;
                     lambda = (lambda * 0.1).max(1e-15);
@@ -432,50 +443,72 @@ impl<'f> Identifier<'f> {
         None
     }
 
-    /// Start from the equation-error linearisation `(Zt − Rs)(G + jωCa) = 1`, linear in
-    /// `x = (G, Ca, Rs·G, Rs·Ca)`: per tone `G·Re Z − Ca·ω Im Z − x3 = 1` and
-    /// `G·Im Z + Ca·ω Re Z − x4·ω = 0`, weighted by `w |Zt|²` to approximate the output error.
-    /// Falls back to the lossless `G = 0` fit when the linear system is degenerate.
+    /// The best (lowest-cost) of three starts:
+    /// 1. the equation-error linearisation: `Zt = (1 + Rs·G + jωRs·Ca)/(G + jωCa)`, so with
+    ///    `α = 1 + Rs·G`, `G' = G/α`, `C' = Ca/α`, `β = Rs·Ca/α` it is linear,
+    ///    `Zt (G' + jωC') − jωβ = 1`: per tone `G'·Re Z − C'·ω Im Z = 1` and
+    ///    `G'·Im Z + C'·ω Re Z − β·ω = 0` (weighted by `w |Zt|²`); then `Rs = β/C'`,
+    ///    `G = G'/(1 − Rs·G')`, `Ca = C'/(1 − Rs·G')` (exact without noise, but
+    ///    it can be far off with noise when the loss is large);
+    /// 2. the lossless fit `G = 0`: `Im Zt = −(1/Ca)(1/ω)` (least squares in `1/Ca`),
+    ///    `Rs` the weighted mean of `Re Zt`;
+    /// 3. the shunt fit `Rs = 0`: `1/Zt = G + jωCa` (least squares, weights `w |Zt|⁴`).
     fn start(&self, zt: &[Complex64], w: &impl Fn(usize) -> f64) -> Option<[f64; 3]> {
-        let mut n = [[0.0; 4]; 4];
-        let mut b = [0.0; 4];
-        for (i, (&z, &om)) in zt.iter().zip(self.omega).enumerate() {
-            let wi = w(i) * z.norm_sqr();
-            let rows = [([z.re, -om * z.im, -1.0, 0.0], 1.0), ([z.im, om * z.re, 0.0, -om], 0.0)];
-            for (row, rhs) in rows {
-                for a in 0..4 {
-                    for c in 0..4 {
-                        n[a][c] += wi * row[a] * row[c];
-                    }
-                    b[a] += wi * row[a] * rhs;
-                }
+        let mut best: Option<([f64; 3], f64)> = None;
+        let mut consider = |p: [f64; 3]| {
+            if !(p[1] > 0.0 && p[1].is_finite() && p[0].is_finite() && p[2].is_finite()) {
+                return;
             }
-        }
-        if let Some(x) = solve_spd(&n, &b) {
-            let (g, ca) = (x[0], x[1]);
-            if ca > 0.0 && ca.is_finite() && g.is_finite() {
-                let rs = x[3] / ca;
-                if rs.is_finite() {
-                    return Some([rs, ca, g]);
-                }
+            let mut q = p;
+            if self.opts.nonnegative {
+                q[0] = q[0].max(0.0);
+                q[2] = q[2].max(0.0);
             }
-        }
-        // Lossless start: Im Zt = −(1/Ca)(1/ω) (least squares in 1/Ca), Rs = mean Re Zt.
+            let c = self.cost(zt, w, &q);
+            if c.is_finite() && best.is_none_or(|(_, b)| c < b) {
+                best = Some((q, c));
+            }
+        };
+        let mut n = [[0.0; 3]; 3];
+        let mut b = [0.0; 3];
         let (mut sxy, mut sxx, mut sr, mut sw) = (0.0, 0.0, 0.0, 0.0);
+        let (mut yg, mut yw, mut yc, mut yww) = (0.0, 0.0, 0.0, 0.0);
         for (i, (&z, &om)) in zt.iter().zip(self.omega).enumerate() {
             let wi = w(i);
+            let wz = wi * z.norm_sqr();
+            let rows = [([z.re, -om * z.im, 0.0], 1.0), ([z.im, om * z.re, -om], 0.0)];
+            for (row, rhs) in rows {
+                for a in 0..3 {
+                    for c in 0..3 {
+                        n[a][c] += wz * row[a] * row[c];
+                    }
+                    b[a] += wz * row[a] * rhs;
+                }
+            }
             let x = -1.0 / om;
             sxy += wi * x * z.im;
             sxx += wi * x * x;
             sr += wi * z.re;
             sw += wi;
+            let y = z.inv();
+            let wy = wz * z.norm_sqr();
+            yg += wy * y.re;
+            yw += wy;
+            yc += wy * om * y.im;
+            yww += wy * om * om;
         }
-        let inv_ca = sxy / sxx;
-        if inv_ca > 0.0 && inv_ca.is_finite() {
-            Some([sr / sw, 1.0 / inv_ca, 0.0])
-        } else {
-            None
+        if let Some(x) = solve_spd(&n, &b) {
+            if x[1] != 0.0 {
+                let rs = x[2] / x[1];
+                let den = 1.0 - rs * x[0];
+                if den != 0.0 {
+                    consider([rs, x[1] / den, x[0] / den]);
+                }
+            }
         }
+        consider([sr / sw, sxx / sxy, 0.0]);
+        consider([0.0, yc / yww, yg / yw]);
+        best.map(|(p, _)| p)
     }
 }
 

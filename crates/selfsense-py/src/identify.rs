@@ -1,0 +1,85 @@
+//! `identify_impedance`: the multi-tone fit of `Rs`, `Ca`, `G` (conversions only).
+use crate::error::IntoPyResult;
+use numpy::{Complex64, PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use selfsense_core::identify::{FitOptions, FitOutput, FitStatus, Identifier};
+
+/// Fit ``Zt = Rs + 1/(G + j*2*pi*f*Ca)`` to the impedances of every window.
+///
+/// Low-level entry of :func:`selfsense.identify.identify_impedance` (which validates and
+/// converts its arguments): ``f`` (K,) float64 Hz, ``zt`` (n, K) complex128 C-contiguous
+/// ohms, ``sigma`` None, (K,) or (n, K) float64 ohms. Returns a dict of arrays ``rs``,
+/// ``ca``, ``g`` (n,), ``cov`` (n, 3, 3), ``chi2`` (n,), ``iterations`` (n,) uint32,
+/// ``held`` (n,) uint8, ``status`` (n,) uint8.
+#[pyfunction]
+#[pyo3(signature = (f, zt, sigma=None, nonnegative=true, max_iter=50, tol=1e-10))]
+fn identify_impedance<'py>(
+    py: Python<'py>,
+    f: PyReadonlyArray1<'py, f64>,
+    zt: PyReadonlyArray2<'py, Complex64>,
+    sigma: Option<PyReadonlyArray2<'py, f64>>,
+    nonnegative: bool,
+    max_iter: u32,
+    tol: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let omega: Vec<f64> = f.as_slice()?.iter().map(|&x| x * core::f64::consts::TAU).collect();
+    let opts = FitOptions { nonnegative, max_iter, tol };
+    let id = Identifier::new(&omega, opts).py()?;
+    let shape = zt.shape();
+    let (n, k) = (shape[0], shape[1]);
+    if k != id.tones() {
+        return Err(PyValueError::new_err(format!("zt must be shaped (n, K) with K = {} tones, got {:?}", id.tones(), shape)));
+    }
+    let zs = zt.as_slice().map_err(|_| PyValueError::new_err("zt must be C-contiguous"))?;
+    let sig = match &sigma {
+        Some(s) => Some(s.as_slice().map_err(|_| PyValueError::new_err("sigma must be C-contiguous"))?),
+        None => None,
+    };
+    let mut rs = vec![0.0; n];
+    let mut ca = vec![0.0; n];
+    let mut g = vec![0.0; n];
+    let mut cov = vec![0.0; n * 9];
+    let mut chi2 = vec![0.0; n];
+    let mut iterations = vec![0u32; n];
+    let mut held = vec![0u8; n];
+    let mut status = vec![0u8; n];
+    let out = FitOutput {
+        rs: &mut rs,
+        ca: &mut ca,
+        g: &mut g,
+        cov: &mut cov,
+        chi2: &mut chi2,
+        iterations: &mut iterations,
+        held: &mut held,
+        status: &mut status,
+    };
+    if n * k > 4096 {
+        py.detach(|| id.fit_windows(zs, sig, out)).py()?;
+    } else {
+        id.fit_windows(zs, sig, out).py()?;
+    }
+    let d = PyDict::new(py);
+    d.set_item("rs", PyArray1::from_vec(py, rs))?;
+    d.set_item("ca", PyArray1::from_vec(py, ca))?;
+    d.set_item("g", PyArray1::from_vec(py, g))?;
+    d.set_item("cov", PyArray1::from_vec(py, cov).reshape([n, 3, 3])?)?;
+    d.set_item("chi2", PyArray1::from_vec(py, chi2))?;
+    d.set_item("iterations", PyArray1::from_vec(py, iterations))?;
+    d.set_item("held", PyArray1::from_vec(py, held))?;
+    d.set_item("status", PyArray1::from_vec(py, status))?;
+    Ok(d)
+}
+
+/// Names of the fit statuses in code order.
+#[pyfunction]
+fn fit_status_names() -> Vec<&'static str> {
+    FitStatus::ALL.iter().map(|s| s.name()).collect()
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(identify_impedance, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_status_names, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,247 @@
+"""Multi-tone identification of Rs, Ca, G = 1/Rp (selfsense.identify)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from scipy.optimize import least_squares
+
+from selfsense import SelfsenseError
+from selfsense._network import Circuit, Supply, forward
+from selfsense.identify import HELD_G, FitStatus, identify, identify_impedance
+from selfsense.reference.identify import fit_window
+
+TAU = 2 * math.pi
+BOARD = Circuit(rm=31.1e3, ct=220e-12)
+SUPPLY = Supply(rps=70.7, rpp=6.4e9, cf=3000e-12)
+
+
+def zt_model(f, rs, ca, g):
+    return rs + 1 / (g + 1j * TAU * np.asarray(f) * ca)
+
+
+def phasors(f, rs, ca, rp, vnet=12.0):
+    """Exact (vnet, vm) per tone for one transducer state, by the forward model."""
+    c = Circuit(rm=BOARD.rm, ct=BOARD.ct, rs=rs, rp=rp)
+    vm = np.array([complex(forward(ca, c, SUPPLY, fk, vnet).vm) for fk in f])
+    return np.full(len(f), vnet, dtype=complex), vm
+
+
+# ---------------------------------------------------------------- exact recovery
+
+
+@pytest.mark.parametrize("rs, ca, rp", [
+    (1.0, 200e-12, None),        # the seed's transducer: Rs tiny, lossless
+    (5e3, 1e-9, 1e7),            # lossy dielectric
+    (20e3, 470e-12, 1e6),        # degraded electrode, leaky dielectric
+    (100.0, 96e-12, 1e9),
+])
+@pytest.mark.parametrize("f", [[500.0, 2000.0], [1e3, 3e3, 9e3]])
+def test_identify_recovers_noise_free_parameters(rs, ca, rp, f):
+    vnet, vm = phasors(f, rs, ca, rp)
+    r = identify(vnet, vm, BOARD, SUPPLY, f)
+    assert r.status[0] == FitStatus.OK
+    assert r.ca[0] == pytest.approx(ca, rel=1e-8)
+    # Rs is seen against |Zt|: absolute tolerance relative to the impedance scale.
+    zscale = 1 / (TAU * f[0] * ca)
+    assert abs(r.rs[0] - rs) < 1e-7 * zscale
+    g = 0.0 if rp is None else 1 / rp
+    assert abs(r.g[0] - g) < 1e-8 * TAU * f[0] * ca
+
+
+def test_lossless_dielectric_is_g_zero_not_a_divergence():
+    f = [500.0, 2000.0]
+    zt = zt_model(f, 1e3, 470e-12, 0.0)
+    r = identify_impedance(f, zt)
+    assert r.status[0] == FitStatus.OK
+    assert r.g[0] == pytest.approx(0.0, abs=1e-12 * TAU * 500 * 470e-12)
+    assert np.isinf(r.rp[0]) or r.rp[0] > 1e12
+    # Re Zt rising with frequency is what a negative conductance would do (Re Zd = G/|Y|^2
+    # falls as 1/w^2 for G > 0): unbounded, G comes out < 0; bounded, it is held at 0.
+    zt_noisy = zt + np.array([-3e3, 3e3])
+    free = identify_impedance(f, zt_noisy, nonnegative=False)
+    assert free.g[0] < 0
+    held = identify_impedance(f, zt_noisy)
+    assert held.status[0] == FitStatus.OK
+    assert held.g[0] == 0.0 and held.held[0] & HELD_G
+    assert np.isinf(held.rp[0])
+
+
+# ---------------------------------------------------------------- core == reference
+
+
+@given(
+    rs=st.floats(0.0, 1e5),
+    log_ca=st.floats(math.log(10e-12), math.log(100e-9)),
+    log_tand=st.floats(math.log(1e-6), math.log(3.0)),
+    f0=st.floats(100.0, 1e4),
+    ratio=st.floats(1.5, 20.0),
+    k=st.integers(2, 4),
+    noise=st.floats(0.0, 0.02),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_core_matches_reference(rs, log_ca, log_tand, f0, ratio, k, noise, seed):
+    ca = math.exp(log_ca)
+    f = f0 * ratio ** np.linspace(0, 1, k)
+    g = math.exp(log_tand) * TAU * f0 * ca
+    z = zt_model(f, rs, ca, g)
+    rng = np.random.default_rng(seed)
+    z = z * (1 + noise * (rng.standard_normal(k) + 1j * rng.standard_normal(k)))
+    core = identify_impedance(f, z)
+    ref = fit_window(list(TAU * f), list(z))
+    assert core.status[0] == ref[7]
+    if ref[7] != FitStatus.OK:
+        return
+    sc = (abs(ref[0]) + np.abs(z).max(), ref[1], abs(ref[2]) + TAU * f.max() * ref[1])
+    for got, want, s in zip((core.rs[0], core.ca[0], core.g[0]), ref[:3], sc):
+        assert abs(got - want) <= 1e-7 * s
+    if noise > 1e-4:  # noise-free, the residual-scaled covariance is rounding noise
+        cov_ref = np.array(ref[3])
+        d = np.sqrt(np.diag(cov_ref))
+        assert np.allclose(np.diag(core.cov[0]), d ** 2, rtol=1e-5)
+        assert np.allclose(core.cov[0] / np.outer(d, d), cov_ref / np.outer(d, d), atol=1e-6)
+    # Held bits agree, except on the knife edge where the truth sits on the bound and the
+    # two differ only by rounding (then both values are within tolerance of 0).
+    for bit, got, s_ in ((1, core.rs[0], sc[0]), (2, core.g[0], sc[2])):
+        if (core.held[0] & bit) != (ref[6] & bit):
+            assert abs(got) <= 1e-7 * s_
+
+
+# ---------------------------------------------------------------- against scipy
+
+
+def test_weighted_fit_is_the_least_squares_optimum():
+    """scipy's trust-region solver on the same weighted residuals finds the same point."""
+    rng = np.random.default_rng(7)
+    f = np.array([700.0, 2100.0, 6300.0])
+    z0 = zt_model(f, 2e3, 330e-12, 1 / 5e6)
+    sigma = 0.01 * np.abs(z0)
+    z = z0 + sigma / math.sqrt(2) * (rng.standard_normal(3) + 1j * rng.standard_normal(3))
+    r = identify_impedance(f, z, sigma, nonnegative=False)
+
+    def res(x):
+        d = (z - zt_model(f, x[0] * 1e3, x[1] * 1e-10, x[2] * 1e-7)) * math.sqrt(2) / sigma
+        return np.concatenate([d.real, d.imag])
+
+    sp = least_squares(res, [1.0, 3.0, 1.0], xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    x = sp.x * [1e3, 1e-10, 1e-7]
+    for got, want, sd in zip((r.rs[0], r.ca[0], r.g[0]), x, (r.std_rs[0], r.std_ca[0], r.std_g[0])):
+        assert abs(got - want) < 1e-5 * sd
+    assert r.chi2[0] == pytest.approx(float(np.sum(res(sp.x) ** 2)), rel=1e-8)
+
+
+# ---------------------------------------------------------------- uncertainties
+
+
+def test_reported_covariance_matches_monte_carlo_spread():
+    """With known per-tone noise the reported std matches the empirical spread (to 8 %)."""
+    rng = np.random.default_rng(1)
+    f = np.array([500.0, 1500.0, 4500.0])
+    z0 = zt_model(f, 3e3, 470e-12, 1 / 2e7)
+    sigma = 2e-3 * np.abs(z0)
+    n = 4000
+    z = z0 + sigma / math.sqrt(2) * (rng.standard_normal((n, 3)) + 1j * rng.standard_normal((n, 3)))
+    r = identify_impedance(f, z, sigma, nonnegative=False)
+    assert np.all(r.status == FitStatus.OK)
+    for est, sd in ((r.rs, r.std_rs), (r.ca, r.std_ca), (r.g, r.std_g)):
+        ratio = est.std() / np.median(sd)
+        assert 0.92 < ratio < 1.08, ratio
+    # chi2 with dof = 2K - 3 = 3 degrees of freedom: mean 3.
+    assert r.chi2.mean() == pytest.approx(3.0, rel=0.08)
+    # Without sigma the residual-scaled std is right on average too.
+    r2 = identify_impedance(f, z, nonnegative=False)
+    assert np.mean(r2.std_ca ** 2) / r.ca.var() == pytest.approx(1.0, rel=0.1)
+
+
+def test_phasor_noise_propagates_to_the_fit():
+    """Given phasor noise, identify's std_ca matches the spread of noisy-phasor fits (10 %)."""
+    rng = np.random.default_rng(3)
+    f = np.array([1e3, 3e3])
+    vnet, vm = phasors(f, 500.0, 300e-12, 5e7)
+    sn, sm = 1e-4, 1e-4
+    n = 3000
+    noise = lambda: (rng.standard_normal((n, 2)) + 1j * rng.standard_normal((n, 2))) / math.sqrt(2)  # noqa: E731
+    r = identify(vnet + sn * noise(), vm + sm * noise(), BOARD, SUPPLY, f, sigma_vnet=sn, sigma_vm=sm,
+                 nonnegative=False)
+    assert np.all(r.status == FitStatus.OK)
+    assert r.ca.std() / np.median(r.std_ca) == pytest.approx(1.0, abs=0.1)
+    assert abs(r.ca.mean() - 300e-12) < 4 * r.ca.std() / math.sqrt(n) + 1e-3 * r.ca.std()
+
+
+# ---------------------------------------------------------------- degradation and breakdown
+
+
+def test_time_series_detects_electrode_degradation_and_dielectric_breakdown():
+    """Rs ramps 10 ohm -> 8 kohm over 20 s; at t = 14 s the dielectric breaks down (Rp: inf
+    -> 2 Mohm over 2 s). The fit tracks Rs and Ca within 4 sigma throughout and flags the
+    breakdown (G > 5 sigma_G) only after it happened."""
+    rng = np.random.default_rng(11)
+    f = np.array([1e3, 2.5e3, 6e3])
+    t = np.linspace(0, 20, 201)
+    rs = 10 + (8e3 - 10) * t / 20
+    g = np.where(t < 14, 0.0, np.clip((t - 14) / 2, 0, 1) / 2e6)
+    ca = 200e-12 * (1 + 0.2 * np.sin(TAU * 0.25 * t))
+    vnet = np.full((t.size, 3), 12.0 + 0j)
+    vm = np.empty((t.size, 3), complex)
+    for i in range(t.size):
+        c = Circuit(rm=BOARD.rm, ct=BOARD.ct, rs=rs[i], rp=None if g[i] == 0 else 1 / g[i])
+        for k, fk in enumerate(f):
+            vm[i, k] = complex(forward(ca[i], c, SUPPLY, fk, 12.0).vm)
+    s = 2e-4  # phasor noise, V
+    noisy = lambda: s * (rng.standard_normal(vm.shape) + 1j * rng.standard_normal(vm.shape)) / math.sqrt(2)  # noqa: E731
+    r = identify(vnet + noisy(), vm + noisy(), BOARD, SUPPLY, f, sigma_vnet=s, sigma_vm=s)
+    assert np.all(r.status == FitStatus.OK)
+    assert np.all(np.abs(r.rs - rs) < 4 * r.std_rs + 1e-9)
+    assert np.all(np.abs(r.ca - ca) < 4 * r.std_ca)
+    z_g = r.g / r.std_g
+    assert np.all(z_g[t < 14] < 4), z_g[t < 14].max()
+    assert np.all(z_g[t >= 15] > 5), z_g[t >= 15].min()
+    # Electrode degradation: the Rs trend is visible (slope within 5 % of the truth).
+    slope = np.polyfit(t, r.rs, 1)[0]
+    assert slope == pytest.approx((8e3 - 10) / 20, rel=0.05)
+    # A single-tone lossless solve would misread the breakdown as a capacitance change:
+    # the multi-tone Ca stays on the truth after it.
+    assert np.all(np.abs(r.ca[t >= 16] / ca[t >= 16] - 1) < 0.02)
+
+
+# ---------------------------------------------------------------- ill-posed input
+
+
+def test_bad_configuration_raises_naming_f():
+    z = zt_model([1e3, 2e3], 1e3, 1e-9, 0.0)
+    with pytest.raises(SelfsenseError, match="f"):
+        identify_impedance([1e3], z[:1])
+    with pytest.raises(SelfsenseError, match="distinct"):
+        identify_impedance([1e3, 1e3], z)
+    with pytest.raises(SelfsenseError, match="f"):
+        identify_impedance([1e3, -2e3], z)
+    with pytest.raises(ValueError, match="sigma"):
+        identify_impedance([1e3, 2e3], z, sigma=[1.0, 1.0, 1.0])
+    with pytest.raises(ValueError, match="both"):
+        identify(12.0 * np.ones(2), np.ones(2), BOARD, SUPPLY, [1e3, 2e3], sigma_vm=1e-3)
+
+
+def test_bad_windows_get_a_status_not_an_exception():
+    f = [1e3, 2e3]
+    good = zt_model(f, 1e3, 1e-9, 1e-8)
+    z = np.array([good, [np.nan, good[1]], good, [1 + 5j, 1 + 10j], good])
+    sig = np.array([[1.0, 1.0], [1.0, 1.0], [1.0, 0.0], [1.0, 1.0], [1.0, 1.0]])
+    r = identify_impedance(f, z, sig)
+    assert list(r.status) == [FitStatus.OK, FitStatus.NOT_FINITE, FitStatus.BAD_SIGMA,
+                              FitStatus.NOT_CAPACITIVE, FitStatus.OK]
+    assert np.isnan(r.ca[[1, 2, 3]]).all() and np.isfinite(r.ca[[0, 4]]).all()
+    # A failed tone solve (|vm| >= |vnet|) becomes NaN Zt, then NOT_FINITE for that window.
+    r2 = identify(np.array([12.0, 12.0]), np.array([13.0, 1.0]), BOARD, SUPPLY, f)
+    assert r2.status[0] == FitStatus.NOT_FINITE
+
+
+def test_resistive_limit_is_singular_or_says_it_cannot_separate():
+    """G >> w Ca: Zt ~ Rs + Rp; Rs and Rp cannot be told apart: no fit, or a huge std."""
+    f = [1e3, 2e3]
+    z = zt_model(f, 1e3, 1e-15, 1e-3)
+    r = identify_impedance(f, z, nonnegative=False)
+    assert r.status[0] in (FitStatus.SINGULAR, FitStatus.NO_CONVERGENCE) or r.std_rs[0] > 1e3 * 1e3
+    assert r.status[0] != FitStatus.OK or np.isfinite(r.std_rs[0])
