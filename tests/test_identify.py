@@ -10,7 +10,8 @@ from hypothesis import strategies as st
 from scipy.optimize import least_squares
 
 from selfsense import SelfsenseError
-from selfsense._network import Circuit, Supply, forward
+from selfsense.circuit import Circuit, Supply
+from selfsense.solve import forward
 from selfsense.identify import HELD_G, FitStatus, identify, identify_impedance
 from selfsense.reference.identify import fit_window
 

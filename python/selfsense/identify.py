@@ -25,7 +25,8 @@ from typing import Any
 import numpy as np
 
 from selfsense import _core
-from selfsense._network import Circuit, Supply, solve_capacitance
+from selfsense.circuit import Circuit, Supply
+from selfsense.solve import solve_capacitance
 
 __all__ = [
     "HELD_G",

@@ -19,10 +19,12 @@
 extern crate alloc;
 
 pub mod chain;
+pub mod circuit;
 pub mod demod;
 pub mod error;
 pub mod identify;
 pub mod phase;
+pub mod solve;
 
 pub use error::CoreError;
 pub use num_complex::Complex64;
