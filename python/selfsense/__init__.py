@@ -24,3 +24,8 @@ __all__ += [
     "Circuit", "Supply", "METHODS", "ForwardResult", "Solution", "SolveStatus", "forward",
     "solve_capacitance", "solve_condition",
 ]
+
+from selfsense.chain import Adc, Chain
+from selfsense.identify import FitStatus, Identification, identify, identify_impedance
+
+__all__ += ["Adc", "Chain", "FitStatus", "Identification", "identify", "identify_impedance"]

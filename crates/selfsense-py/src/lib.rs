@@ -5,6 +5,7 @@
 use pyo3::prelude::*;
 
 mod arrays;
+mod chain;
 mod demod;
 mod error;
 mod identify;
@@ -15,6 +16,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     error::register(m)?;
     demod::register(m)?;
+    chain::register(m)?;
     identify::register(m)?;
     solve::register(m)?;
     Ok(())

@@ -1,0 +1,90 @@
+//! The measurement chain: validation, response, de-embedding, ADC conversions (conversions only).
+use crate::error::IntoPyResult;
+use numpy::{Complex64, PyArray1, PyReadonlyArray1};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use selfsense_core::chain::{Adc, Chain};
+
+/// The chain fields in the order the Python dataclass passes them.
+type ChainArgs = (f64, f64, f64, f64, f64, u32, f64, f64);
+
+fn chain(a: ChainArgs) -> PyResult<Chain> {
+    let (gain, attenuation, cutoff, q, offset, bits, v_min, v_max) = a;
+    let c = Chain { gain, attenuation, cutoff, q, offset, adc: Adc { bits, v_min, v_max } };
+    c.validate().py()?;
+    Ok(c)
+}
+
+fn slice<'a, T: numpy::Element>(name: &str, a: &'a PyReadonlyArray1<'_, T>) -> PyResult<&'a [T]> {
+    a.as_slice().map_err(|e| PyValueError::new_err(format!("{name}: {e} (pass a contiguous 1-D array)")))
+}
+
+fn check_f(f: f64) -> PyResult<()> {
+    if f > 0.0 && f.is_finite() {
+        Ok(())
+    } else {
+        Err(crate::error::to_py(selfsense_core::CoreError::OutOfRange {
+            name: "f",
+            value: f,
+            rule: "0 < f < inf",
+            lo: 0.0,
+            hi: f64::INFINITY,
+        }))
+    }
+}
+
+/// Validate the chain fields; raise ``SelfsenseError`` naming the first bad one.
+#[pyfunction]
+fn validate_chain(c: ChainArgs) -> PyResult<()> {
+    chain(c).map(|_| ())
+}
+
+/// Chain response (chain input to ADC pin, V/V) at each frequency of ``f`` (Hz).
+#[pyfunction]
+fn chain_response<'py>(py: Python<'py>, c: ChainArgs, f: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<Complex64>>> {
+    let c = chain(c)?;
+    let f = slice("f", &f)?;
+    for &x in f {
+        check_f(x)?;
+    }
+    Ok(PyArray1::from_iter(py, f.iter().map(|&x| c.response(x))))
+}
+
+/// Chain-input phasors (V) behind phasors measured in ADC codes at ``f`` (Hz).
+#[pyfunction]
+fn chain_deembed<'py>(
+    py: Python<'py>,
+    c: ChainArgs,
+    codes: PyReadonlyArray1<'py, Complex64>,
+    f: f64,
+) -> PyResult<Bound<'py, PyArray1<Complex64>>> {
+    let c = chain(c)?;
+    check_f(f)?;
+    let codes = slice("phasor_codes", &codes)?;
+    Ok(PyArray1::from_iter(py, codes.iter().map(|&z| c.input_phasor(z, f))))
+}
+
+/// ADC-pin volts of each code.
+#[pyfunction]
+fn adc_volts<'py>(py: Python<'py>, c: ChainArgs, codes: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let c = chain(c)?;
+    let codes = slice("codes", &codes)?;
+    Ok(PyArray1::from_iter(py, codes.iter().map(|&x| c.adc.volts(x))))
+}
+
+/// Ideal ADC codes (rounded, clipped) of ADC-pin voltages.
+#[pyfunction]
+fn adc_quantize<'py>(py: Python<'py>, c: ChainArgs, v: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let c = chain(c)?;
+    let v = slice("v", &v)?;
+    Ok(PyArray1::from_iter(py, v.iter().map(|&x| c.adc.quantize(x))))
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(validate_chain, m)?)?;
+    m.add_function(wrap_pyfunction!(chain_response, m)?)?;
+    m.add_function(wrap_pyfunction!(chain_deembed, m)?)?;
+    m.add_function(wrap_pyfunction!(adc_volts, m)?)?;
+    m.add_function(wrap_pyfunction!(adc_quantize, m)?)?;
+    Ok(())
+}
