@@ -29,3 +29,7 @@ from selfsense.chain import Adc, Chain
 from selfsense.identify import FitStatus, Identification, identify, identify_impedance
 
 __all__ += ["Adc", "Chain", "FitStatus", "Identification", "identify", "identify_impedance"]
+
+from selfsense.design import Design, NoiseBound, design, noise_bound, sensitivity
+
+__all__ += ["Design", "NoiseBound", "design", "noise_bound", "sensitivity"]
