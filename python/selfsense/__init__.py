@@ -33,3 +33,7 @@ __all__ += ["Adc", "Chain", "FitStatus", "Identification", "identify", "identify
 from selfsense.design import Design, NoiseBound, design, noise_bound, sensitivity
 
 __all__ += ["Design", "NoiseBound", "design", "noise_bound", "sensitivity"]
+
+from selfsense.fixture import FixtureCalibration, fit_fixture
+
+__all__ += ["FixtureCalibration", "fit_fixture"]

@@ -1,0 +1,282 @@
+"""Fixture calibration: fit the board's parasitics from known reference capacitors.
+
+Like an LCR meter's open/short/load compensation: measure a few known capacitors (the
+seed's authors used 96-1259 pF), fit what the nominal model gets wrong, and correct later
+readings with it. The unknowns, by nonlinear least squares (``scipy.optimize.least_squares``;
+this is offline):
+
+``ct``
+    effective transient-suppression capacitance (Ct plus board and Zener capacitance), F;
+``cf``, ``rps``
+    the supply's effective output filter capacitance and series resistance (the
+    constants vary by orders of magnitude across the authors' firmware versions), F, ohm;
+``gain``, ``phase``
+    the residual complex gain of the Vm channel relative to the Vnet channel after the
+    nominal de-embedding (INA gain tolerance, filter component tolerance), V/V and rad.
+
+Optionally some parameters (by default ``gain`` and ``phase``) are fitted per HV level
+and interpolated linearly in between, the others shared: this compensates the
+HV-dependent gain error the authors measured (the reading falling 8.5-28 % as the EMCO C80
+output rose). A :class:`FixtureCalibration` serialises to JSON and corrects readings
+(:meth:`FixtureCalibration.solve`). SI units throughout.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from selfsense.circuit import Circuit, Supply
+from selfsense.solve import forward, solve_capacitance
+
+__all__ = ["PARAMETERS", "FixtureCalibration", "fit_fixture"]
+
+#: Fittable parameters, in storage order.
+PARAMETERS = ("ct", "cf", "rps", "gain", "phase")
+_LOG = {"ct", "cf", "rps", "gain"}  # positive: fitted as logarithms
+
+
+def _to_x(name: str, v: float) -> float:
+    return math.log(v) if name in _LOG else float(v)
+
+
+def _from_x(name: str, x: Any) -> Any:
+    return np.exp(x) if name in _LOG else x
+
+
+@dataclass
+class FixtureCalibration:
+    """Fitted parasitics of a board, optionally per HV level, with their use.
+
+    Attributes
+    ----------
+    rm : float
+        Measuring resistor, ohm (known, not fitted).
+    rpp : float
+        Supply parallel resistance, ohm (held at its nominal value).
+    f : float
+        Sensing frequency of the calibration, Hz.
+    shared : dict of str to float
+        Parameters common to all HV levels (SI units; ``phase`` in rad).
+    hv : list of float
+        HV levels of the per-level parameters (empty without HV dependence), in the
+        caller's unit (kV, or the converter's control volts).
+    per_level : dict of str to list of float
+        Per-level parameters, one value per ``hv`` entry.
+    rms_residual : float
+        RMS relative residual of the fit (``|model - measured| / |measured|`` of ``vm/vnet``).
+    std : dict of str to float or list
+        Standard errors of the fitted parameters (from the Jacobian and the residual).
+    """
+
+    rm: float
+    rpp: float
+    f: float
+    shared: dict = field(default_factory=dict)
+    hv: list = field(default_factory=list)
+    per_level: dict = field(default_factory=dict)
+    rms_residual: float = math.nan
+    std: dict = field(default_factory=dict)
+
+    # ------------------------------------------------------------------ evaluation
+
+    def parameters(self, hv: float | None = None) -> dict:
+        """All five parameters at HV level ``hv`` (linear interpolation between the
+        calibrated levels, held constant beyond them; ``hv`` is required when any
+        parameter depends on it)."""
+        out = dict(self.shared)
+        if self.per_level:
+            if hv is None:
+                raise ValueError("this calibration depends on the HV level: pass hv=")
+            for name, vals in self.per_level.items():
+                xs = [_to_x(name, v) for v in vals]
+                out[name] = float(_from_x(name, np.interp(float(hv), self.hv, xs)))
+        return out
+
+    def circuit(self, hv: float | None = None, rs: float = 0.0) -> Circuit:
+        """The board with the fitted effective Ct."""
+        return Circuit(rm=self.rm, ct=self.parameters(hv)["ct"], rs=rs)
+
+    def supply(self, hv: float | None = None) -> Supply:
+        """The supply with the fitted effective Cf and Rps."""
+        p = self.parameters(hv)
+        return Supply(rps=p["rps"], rpp=self.rpp, cf=p["cf"])
+
+    def chain_gain(self, hv: float | None = None) -> complex:
+        """Residual complex gain of the Vm channel, ``gain * exp(j phase)``."""
+        p = self.parameters(hv)
+        return p["gain"] * complex(math.cos(p["phase"]), math.sin(p["phase"]))
+
+    def correct_vm(self, vm: Any, hv: float | None = None) -> Any:
+        """Remove the residual chain gain from de-embedded ``vm`` phasors (V)."""
+        return np.asarray(vm) / self.chain_gain(hv)
+
+    def solve(self, vnet: Any, vm: Any, hv: float | None = None, method: str = "phasor") -> Any:
+        """Corrected capacitance (F) of readings taken at HV level ``hv``.
+
+        Parameters
+        ----------
+        vnet, vm : complex or array_like of complex
+            De-embedded phasors (nominal chain), V.
+        hv : float, optional
+            HV level of the readings (required for an HV-dependent calibration).
+        method : str
+            Solver (see :func:`selfsense.solve_capacitance`).
+        """
+        return solve_capacitance(vnet, self.correct_vm(vm, hv), self.circuit(hv), self.supply(hv), self.f,
+                                 method=method)
+
+    # ------------------------------------------------------------------ serialisation
+
+    def to_json(self) -> str:
+        """JSON text of the calibration (all values SI, ``phase`` in rad)."""
+        d = {"format": "selfsense.FixtureCalibration/1", "rm": self.rm, "rpp": self.rpp, "f": self.f,
+             "shared": self.shared, "hv": self.hv, "per_level": self.per_level,
+             "rms_residual": self.rms_residual, "std": self.std}
+        return json.dumps(d, indent=2, allow_nan=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> "FixtureCalibration":
+        """Inverse of :meth:`to_json`."""
+        d = json.loads(text)
+        if d.get("format") != "selfsense.FixtureCalibration/1":
+            raise ValueError(f"not a selfsense fixture calibration (format = {d.get('format')!r})")
+        return cls(rm=d["rm"], rpp=d["rpp"], f=d["f"], shared=d["shared"], hv=d["hv"], per_level=d["per_level"],
+                   rms_residual=d["rms_residual"], std=d["std"])
+
+    def save(self, path: str | Path) -> None:
+        """Write :meth:`to_json` to ``path``."""
+        Path(path).write_text(self.to_json())
+
+    @classmethod
+    def load(cls, path: str | Path) -> "FixtureCalibration":
+        """Read a calibration written by :meth:`save`."""
+        return cls.from_json(Path(path).read_text())
+
+
+def fit_fixture(c_ref: Any, vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: float, *,
+                hv: Any = None, fit: tuple = PARAMETERS, per_level: tuple = ("gain", "phase"),
+                rs_ref: float = 0.0) -> FixtureCalibration:
+    """Fit the fixture's parasitics from readings of known reference capacitors.
+
+    Model of reading ``i``: ``vm_i / vnet_i = K(hv_i) * H(c_ref_i; ct, cf, rps)`` with
+    ``H`` the exact network's ``Vm/Vnet`` (:func:`selfsense.forward`, Rm and Rpp known) and
+    ``K = gain * exp(j phase)`` the residual chain error. Least squares on the relative
+    complex residuals (real and imaginary parts), positive parameters as logarithms.
+
+    Parameters
+    ----------
+    c_ref : array_like of float, shape (n,)
+        Reference capacitances, F (e.g. 96-1259 pF); lossless, with series resistance
+        ``rs_ref``.
+    vnet, vm : array_like of complex, shape (n,)
+        Their readings: de-embedded (nominal chain) phasors, V.
+    circuit : Circuit
+        Nominal board (``rm`` is taken as known; ``ct`` is the starting value).
+    supply : Supply
+        Nominal supply (``rpp`` is held; ``cf``, ``rps`` are starting values).
+    f : float
+        Sensing frequency, Hz.
+    hv : array_like of float, shape (n,), optional
+        HV level of each reading (any unit); readings at equal levels share per-level
+        parameters.
+    fit : tuple of str
+        Parameters to fit (others held at nominal: ``gain = 1``, ``phase = 0``).
+    per_level : tuple of str
+        With ``hv``: which fitted parameters are per HV level (the rest are shared).
+    rs_ref : float
+        Series resistance of the references, ohm.
+
+    Returns
+    -------
+    FixtureCalibration
+
+    Raises
+    ------
+    ValueError
+        Unknown parameter names, mismatched lengths, or fewer real equations than unknowns.
+    """
+    from scipy.optimize import least_squares  # offline dependency
+
+    c = np.asarray(c_ref, dtype=np.float64).reshape(-1)
+    h_meas = np.asarray(vm, dtype=np.complex128).reshape(-1) / np.asarray(vnet, dtype=np.complex128).reshape(-1)
+    if h_meas.shape != c.shape:
+        raise ValueError(f"c_ref, vnet and vm must have the same length, got {c.size} and {h_meas.size}")
+    for name in tuple(fit) + tuple(per_level):
+        if name not in PARAMETERS:
+            raise ValueError(f"unknown parameter {name!r}: choose from {PARAMETERS}")
+    nominal = {"ct": circuit.ct, "cf": supply.cf, "rps": max(supply.rps, 1e-3), "gain": 1.0, "phase": 0.0}
+    if hv is None:
+        levels = np.zeros(0)
+        idx = np.zeros(c.size, dtype=int)
+        per = ()
+    else:
+        hv_arr = np.asarray(hv, dtype=np.float64).reshape(-1)
+        if hv_arr.shape != c.shape:
+            raise ValueError(f"hv must have one level per reading ({c.size}), got {hv_arr.size}")
+        levels, idx = np.unique(hv_arr, return_inverse=True)
+        per = tuple(p for p in fit if p in per_level)
+    shared = tuple(p for p in fit if p not in per)
+    nl = max(len(levels), 1)
+    n_unknown = len(shared) + nl * len(per)
+    if 2 * c.size < n_unknown:
+        raise ValueError(f"{c.size} readings give {2 * c.size} real equations for {n_unknown} unknowns: "
+                         "measure more reference capacitors")
+
+    def unpack(x):
+        vals = {k: np.full(c.size, nominal[k], dtype=np.float64) for k in PARAMETERS}
+        for j, name in enumerate(shared):
+            vals[name] = np.full(c.size, _from_x(name, x[j]))
+        off = len(shared)
+        for j, name in enumerate(per):
+            lv = _from_x(name, x[off + j * nl: off + (j + 1) * nl])
+            vals[name] = lv[idx]
+        return vals
+
+    def model(x):
+        v = unpack(x)
+        out = np.empty(c.size, dtype=np.complex128)
+        for i in range(c.size):
+            circ = Circuit(rm=circuit.rm, ct=float(v["ct"][i]), rs=rs_ref)
+            sup = Supply(rps=float(v["rps"][i]), rpp=supply.rpp, cf=float(v["cf"][i]))
+            out[i] = complex(forward(c[i], circ, sup, f, 1.0).vm)
+        k = v["gain"] * np.exp(1j * v["phase"])
+        return k * out
+
+    def residual(x):
+        r = (model(x) - h_meas) / np.abs(h_meas)
+        return np.concatenate([r.real, r.imag])
+
+    x0 = [_to_x(n, nominal[n]) for n in shared] + [_to_x(n, nominal[n]) for n in per for _ in range(nl)]
+    sol = least_squares(residual, np.asarray(x0, dtype=np.float64), method="lm", xtol=1e-15, ftol=1e-15,
+                        gtol=1e-15, max_nfev=20000)
+    x = sol.x
+    dof = max(2 * c.size - n_unknown, 1)
+    s2 = float(np.sum(sol.fun ** 2)) / dof
+    try:
+        cov_x = np.linalg.inv(sol.jac.T @ sol.jac) * s2
+        sx = np.sqrt(np.abs(np.diag(cov_x)))
+    except np.linalg.LinAlgError:
+        sx = np.full(x.size, math.inf)
+    cal = FixtureCalibration(rm=circuit.rm, rpp=supply.rpp, f=float(f),
+                             rms_residual=float(np.sqrt(np.mean(sol.fun ** 2) * 2)))
+    for name in PARAMETERS:
+        if name not in fit:
+            cal.shared[name] = float(nominal[name]) if name != "rps" else float(supply.rps)
+    for j, name in enumerate(shared):
+        val = float(_from_x(name, x[j]))
+        cal.shared[name] = val
+        cal.std[name] = float(sx[j] * (val if name in _LOG else 1.0))
+    off = len(shared)
+    if per:
+        cal.hv = [float(v) for v in levels]
+        for j, name in enumerate(per):
+            xs = x[off + j * nl: off + (j + 1) * nl]
+            vals = [float(_from_x(name, v)) for v in xs]
+            cal.per_level[name] = vals
+            cal.std[name] = [float(sx[off + j * nl + i] * (vals[i] if name in _LOG else 1.0)) for i in range(nl)]
+    return cal
