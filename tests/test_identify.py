@@ -246,3 +246,43 @@ def test_resistive_limit_is_singular_or_says_it_cannot_separate():
     r = identify_impedance(f, z, nonnegative=False)
     assert r.status[0] in (FitStatus.SINGULAR, FitStatus.NO_CONVERGENCE) or r.std_rs[0] > 1e3 * 1e3
     assert r.status[0] != FitStatus.OK or np.isfinite(r.std_rs[0])
+
+
+# ---------------------------------------------------------------- end to end
+
+
+def test_three_simultaneous_tones_through_chain_detectors_and_fit():
+    """Three tones (1, 2.5, 6 kHz; 4 V each) summed on the generator, both channels through
+    the seed chain with 1 mV rms white noise at the ADC pin, one PhaseDetector per tone
+    (integer cycles in 400 samples: the tones are orthogonal), de-embedded per tone,
+    then identified. Truth recovered within 4 sigma on average over 400 windows, and the
+    std the fit reports (from phasor_sigma) matches the spread to 15 %."""
+    from selfsense import Chain, PhaseDetector
+    from selfsense.design import phasor_sigma
+
+    chain = Chain.seed_board()
+    fs, n, m = 40e3, 400, 400
+    f = np.array([1e3, 2.5e3, 6e3])
+    rs, ca, rp = 2e3, 470e-12, 20e6
+    vnet_k, vm_k = phasors(f, rs, ca, rp, vnet=4.0)
+    t = np.arange(n * m)
+    rng = np.random.default_rng(8)
+    noise = 1e-3
+    chans = []
+    for v in (vnet_k, vm_k):
+        pin = chain.offset + sum(np.real(chain.codes_phasor(v[k], f[k]) * chain.adc.lsb
+                                         * np.exp(2j * math.pi * f[k] * t / fs)) for k in range(3))
+        pin = pin + noise * rng.standard_normal(t.size)
+        chans.append((pin - chain.adc.v_min) / chain.adc.lsb)
+    vnet = np.empty((m, 3), complex)
+    vm = np.empty((m, 3), complex)
+    for k, fk in enumerate(f):
+        x = PhaseDetector(fk, fs, n, channels=2).process(chans)
+        vnet[:, k] = chain.deembed(x[:, 0], fk)
+        vm[:, k] = chain.deembed(x[:, 1], fk)
+    sig = np.array([phasor_sigma(noise, n) / abs(chain.response(fk)) for fk in f])
+    r = identify(vnet, vm, BOARD, SUPPLY, f, sigma_vnet=sig, sigma_vm=sig, nonnegative=False)
+    assert np.all(r.status == FitStatus.OK)
+    for est, sd, truth in ((r.rs, r.std_rs, rs), (r.ca, r.std_ca, ca), (r.g, r.std_g, 1 / rp)):
+        assert abs(est.mean() - truth) < 4 * est.std() / math.sqrt(m)
+        assert est.std() / np.median(sd) == pytest.approx(1.0, abs=0.15)
