@@ -187,10 +187,23 @@ def test_a1_error_is_what_its_approximations_predict(p):
     pred = a1_predicted(p, c, s)
     if pred is None:
         assert sol.status[0] in (5, 6, 7)  # NOT_CAPACITIVE, ASIN_DOMAIN or SQRT_DOMAIN
+    elif sol.status[0] == 6:
+        # The chain's arcsines sit at +-1 for a (nearly) lossless network, where rounding
+        # of the law-of-cosines steps can push them out: allowed only that close to 1.
+        assert a1_asin_margin(c, s, p) < 1e-6
     else:
         assert sol.status[0] == 0
         # The asin chain itself loses digits near 90 degrees: 1e-6 covers it.
         assert abs(sol.ca[0] - pred) <= 1e-6 * pred
+
+
+def a1_asin_margin(c, s, p):
+    """min(1 - |sin|) over the arcsine arguments of A1-3, A1-8 and A1-17, from exact phasors."""
+    r = forward(p["ca"], c, s, p["f"], 1.0)
+    psi = cmath.phase(complex(r.im / r.vj))  # A1-3: Im leads Vj by psi
+    chi = cmath.phase(complex(r.im / r.ia))  # A1-8: Im leads Ia by chi
+    arg_va = cmath.phase(complex(r.va / r.vj))  # A1-17: the angle of Va against Vj
+    return min(1 - abs(math.sin(a)) for a in (psi, chi, arg_va))
 
 
 def test_a1_is_accurate_where_rpp_dominates_and_wrong_where_comparable():

@@ -188,7 +188,7 @@ def _a1_chain(vnet: complex, vm: complex, rm: float, ct: float, rs: float,
         return _bad(st)
     Vnet, Vm, theta = _polar(vnet, vm)
     w = 2.0 * math.pi * f
-    vj2 = Vnet**2 + Vm**2 - 2.0 * Vnet * Vm * math.cos(theta)  # A1-1
+    vj2 = Vnet * Vnet + Vm * Vm - 2.0 * Vnet * Vm * math.cos(theta)  # A1-1
     if not vj2 > 0.0:
         return _bad(SQRT_DOMAIN)
     Vj = math.sqrt(vj2)
@@ -199,7 +199,7 @@ def _a1_chain(vnet: complex, vm: complex, rm: float, ct: float, rs: float,
     zeta = math.pi / 2.0 - psi  # A1-4
     Im = Vm / rm  # A1-5
     It = Vj * (w * ct)  # A1-6
-    ia2 = Im**2 + It**2 - 2.0 * Im * It * math.cos(theta if printed else zeta)  # A1-7
+    ia2 = Im * Im + It * It - 2.0 * Im * It * math.cos(theta if printed else zeta)  # A1-7
     if not ia2 > 0.0:
         return _bad(ZERO_CURRENT)
     Ia = math.sqrt(ia2)
@@ -219,7 +219,7 @@ def _a1_chain(vnet: complex, vm: complex, rm: float, ct: float, rs: float,
         return _bad(ASIN_DOMAIN)
     rho = om - a  # A1-14
     eta = rho - alpha  # A1-15
-    va2 = Vj**2 + Vo**2 - 2.0 * Vj * Vo * math.cos(eta)  # A1-16
+    va2 = Vj * Vj + Vo * Vo - 2.0 * Vj * Vo * math.cos(eta)  # A1-16
     if not va2 > 0.0:
         return _bad(SQRT_DOMAIN)
     Va = math.sqrt(va2)
@@ -227,7 +227,7 @@ def _a1_chain(vnet: complex, vm: complex, rm: float, ct: float, rs: float,
     if a is None:
         return _bad(ASIN_DOMAIN)
     beta = alpha - a  # A1-17
-    k = (Va / Ia) * math.sin(beta) * (1.0 / math.tan(beta) ** 2 + 1.0) if beta != 0.0 else INF
+    k = (Va / Ia) * math.sin(beta) * (1.0 / (math.tan(beta) * math.tan(beta)) + 1.0) if beta != 0.0 else INF
     rad = k * k - 4.0 * rs * rs
     if not rad >= 0.0:
         return _bad(SQRT_DOMAIN)

@@ -101,22 +101,30 @@ impl Solver {
             Status::Ok => {}
             s => return Solution::failed(s),
         }
-        // Inputs of the chain: |Vnet|, |Vm| and θ as (cos θ, sin θ), from the phasors.
-        let (vn, vmm) = (sqrt(vnet.norm_sqr()), sqrt(vm.norm_sqr()));
-        let k = 1.0 / (vn * vmm);
-        let (c_th, s_th) = ((vm.re * vnet.re + vm.im * vnet.im) * k, (vm.im * vnet.re - vm.re * vnet.im) * k);
-        self.a1_exact_polar(vn, vmm, c_th, s_th)
+        // The chain's inputs |Vnet|, |Vm|, θ enter only as Vnet·sin θ and Vnet·cos θ (the
+        // projections of Vnet on Vm's normal and on Vm): Im, Re of Vm·conj(Vnet) / |Vm|.
+        let vmm = sqrt(vm.norm_sqr());
+        let inv = 1.0 / vmm;
+        let (vn_s, vn_c) = ((vm.im * vnet.re - vm.re * vnet.im) * inv, (vm.re * vnet.re + vm.im * vnet.im) * inv);
+        self.a1_exact_chain(vn_s, vn_c, vmm)
     }
 
-    /// The exact A1 chain from magnitudes `vnet`, `vm` (V) and `(cos θ, sin θ)` of the
-    /// phase θ by which Vm leads Vnet. The input is assumed screened (finite,
-    /// `0 < vm < vnet`).
-    #[inline(always)]
+    /// The exact A1 chain from magnitudes `vn = |Vnet|`, `vm = |Vm|` (V) and
+    /// `(cos θ, sin θ)` of the phase θ by which Vm leads Vnet (what a microcontroller's DFT
+    /// gives). The input is assumed screened (finite, `0 < vm < vn`).
+    #[inline]
     pub fn a1_exact_polar(&self, vn: f64, vm: f64, c_th: f64, s_th: f64) -> Solution {
-        // A1-1, A1-3, A1-4: the triangle Vnet = Vm + Vj projected on Vm and its normal.
-        let (x, y) = (vn * s_th, vn * c_th - vm);
+        self.a1_exact_chain(vn * s_th, vn * c_th, vm)
+    }
+
+    #[inline(always)]
+    fn a1_exact_chain(&self, vn_s: f64, vn_c: f64, vm: f64) -> Solution {
+        // A1-1, A1-3, A1-4: the triangle Vnet = Vm + Vj projected on Vm and its normal:
+        // Vj sin Ψ = Vnet sin θ, Vj cos Ψ = Vnet cos θ − Vm (law of sines and of cosines).
+        let (x, y) = (vn_s, vn_c - vm);
         let vj = sqrt(x * x + y * y);
-        let (c_ze, s_ze) = (x / vj, y / vj); // ζ = π/2 − Ψ
+        let inv_vj = 1.0 / vj;
+        let (c_ze, s_ze) = (x * inv_vj, y * inv_vj); // ζ = π/2 − Ψ
         let im = vm * self.inv_rm; // A1-5
         let it = vj * self.wct; // A1-6
         // A1-7, A1-8: the triangle Im = It + Ia.
@@ -125,7 +133,8 @@ impl Solver {
         if ia == 0.0 {
             return Solution::failed(Status::ZeroCurrent);
         }
-        let (c_chi, s_chi) = (pp / ia, qq / ia);
+        let inv_ia = 1.0 / ia;
+        let (c_chi, s_chi) = (pp * inv_ia, qq * inv_ia);
         // A1-9: α = π/2 − (ζ + χ).
         let c_al = s_ze * c_chi + c_ze * s_chi;
         let s_al = c_ze * c_chi - s_ze * s_chi;
@@ -137,12 +146,12 @@ impl Solver {
         // A1-16, A1-17: the triangle Vj = Vo + Va projected on Vj (|Va| = hypot(r, s)),
         // β = α − arg Va: Va sin β = sin α·r − cos α·s, Va cos β = cos α·r + sin α·s.
         let (r, s) = (vj - vo * c_et, vo * s_et);
-        let xca = (s_al * r - c_al * s) / ia; // replaces A1-18: Xca = (Va/Ia) sin β
-        let rs = (c_al * r + s_al * s) / ia; // Rs = (Va/Ia) cos β
-        let ca = 1.0 / (self.omega * xca); // A1-19
+        let va_sin_beta = s_al * r - c_al * s;
+        let ca = ia / (self.omega * va_sin_beta); // A1-18 replaced, A1-19: 1/(ω (Va/Ia) sin β)
         if !(ca > 0.0 && ca.is_finite()) {
             return Solution::failed(Status::NotCapacitive);
         }
+        let rs = (c_al * r + s_al * s) * inv_ia; // Rs = (Va/Ia) cos β
         Solution { ca, rs, rp: f64::INFINITY, tan_delta: 0.0, status: Status::Ok }
     }
 }

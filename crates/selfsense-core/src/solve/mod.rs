@@ -110,15 +110,21 @@ pub(crate) fn screen(vnet: Complex64, vm: Complex64) -> Status {
     if !(vnet.re.is_finite() && vnet.im.is_finite() && vm.re.is_finite() && vm.im.is_finite()) {
         return Status::NotFinite;
     }
-    let n2 = vnet.norm_sqr();
-    if n2 == 0.0 {
+    if vnet.re == 0.0 && vnet.im == 0.0 {
         return Status::NoSignal;
     }
-    let m2 = vm.norm_sqr();
-    if m2 >= n2 {
+    let (n2, m2) = (vnet.norm_sqr(), vm.norm_sqr());
+    // Squares are exact enough and fast; far from 1 they under/overflow: compare hypot then.
+    const SAFE: core::ops::RangeInclusive<f64> = 1e-290..=1e290;
+    let vm_below = if SAFE.contains(&n2) && (SAFE.contains(&m2) || m2 == 0.0) {
+        m2 < n2
+    } else {
+        libm::hypot(vm.re, vm.im) < libm::hypot(vnet.re, vnet.im)
+    };
+    if !vm_below {
         return Status::VmNotBelowVnet;
     }
-    if m2 == 0.0 {
+    if vm.re == 0.0 && vm.im == 0.0 {
         return Status::ZeroCurrent;
     }
     Status::Ok
