@@ -59,12 +59,18 @@ def numpy_a1_exact(vnet, vm, c, s, f):
 
 
 def best(fn, repeat):
-    t = []
+    """Best wall time and best CPU time (this thread) over ``repeat`` calls, and the output.
+
+    On a machine shared with other processes the wall time includes time the thread was
+    descheduled; the CPU time does not (it is the one-core figure under time-slicing).
+    """
+    wall, cpu = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        c0, t0 = time.thread_time(), time.perf_counter()
         out = fn()
-        t.append(time.perf_counter() - t0)
-    return min(t), out
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.thread_time() - c0)
+    return min(wall), min(cpu), out
 
 
 def machine():
@@ -94,26 +100,27 @@ def main() -> None:
     print(f"machine: {machine()}")
     print(f"load average before: {os.getloadavg()}")
     print(f"n = {args.n} elements, best of {args.repeat}; scalar vnet for Rust (broadcast), array vnet for numpy\n")
-    print("| method | implementation | M solves/s | ns/solve | max rel. error vs true Ca |")
-    print("| --- | --- | ---: | ---: | ---: |")
+    print("| method | implementation | M solves/s (wall) | M solves/s (CPU time) | ns/solve (wall) | max rel. error vs true Ca |")
+    print("| --- | --- | ---: | ---: | ---: | ---: |")
     for method, np_fn in (("phasor", numpy_phasor), ("a1_exact", numpy_a1_exact)):
         rows = [
             ("Rust core (selfsense)", lambda m=method: solve_capacitance(vnet, vm, c, s, f, method=m)),
             ("numpy, same formula", lambda g=np_fn: g(vnet_arr, vm, c, s, f)),
         ]
         for label, fn in rows:
-            t, out = best(fn, args.repeat)
+            t, tc, out = best(fn, args.repeat)
             err = float(np.nanmax(np.abs(out / ca_true - 1)))
-            print(f"| {method} | {label} | {args.n / t / 1e6:.1f} | {t / args.n * 1e9:.2f} | {err:.1e} |")
+            print(f"| {method} | {label} | {args.n / t / 1e6:.1f} | {args.n / tc / 1e6:.1f} | {t / args.n * 1e9:.2f} | {err:.1e} |")
     for method in ("a1", "a1_printed"):
-        t, out = best(lambda m=method: solve_capacitance(vnet, vm, c, s, f, method=m), args.repeat)
-        err = float(np.nanmax(np.abs(out / ca_true - 1))) if np.isfinite(out).any() else float("nan")
-        print(f"| {method} | Rust core (selfsense) | {args.n / t / 1e6:.1f} | {t / args.n * 1e9:.2f} | {err:.1e} |")
+        t, tc, out = best(lambda m=method: solve_capacitance(vnet, vm, c, s, f, method=m), max(1, args.repeat // 3))
+        ok = np.isfinite(out)
+        err = f"{float(np.max(np.abs(out[ok] / ca_true[ok] - 1))):.1e}" if ok.any() else "no solution (NaN)"
+        print(f"| {method} | Rust core (selfsense) | {args.n / t / 1e6:.1f} | {args.n / tc / 1e6:.1f} | {t / args.n * 1e9:.2f} | {err} |")
     k = 2000
     t0 = time.perf_counter()
     ref.solve([12.0] * k, list(vm[:k]), c.rm, c.ct, c.rs, s.rps, s.rpp, s.cf, f, method="phasor")
     t = time.perf_counter() - t0
-    print(f"| phasor | pure-Python reference ({k} elements) | {k / t / 1e6:.3f} | {t / k * 1e9:.0f} | - |")
+    print(f"| phasor | pure-Python reference ({k} elements) | {k / t / 1e6:.3f} | - | {t / k * 1e9:.0f} | - |")
     print(f"\nload average after: {os.getloadavg()}")
 
 
