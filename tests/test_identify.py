@@ -286,3 +286,34 @@ def test_three_simultaneous_tones_through_chain_detectors_and_fit():
     for est, sd, truth in ((r.rs, r.std_rs, rs), (r.ca, r.std_ca, ca), (r.g, r.std_g, 1 / rp)):
         assert abs(est.mean() - truth) < 4 * est.std() / math.sqrt(m)
         assert est.std() / np.median(sd) == pytest.approx(1.0, abs=0.15)
+
+
+finite_or_not = st.floats(allow_nan=True, allow_infinity=True, width=64)
+
+
+@given(zr=st.lists(finite_or_not, min_size=3, max_size=3), zi=st.lists(finite_or_not, min_size=3, max_size=3),
+       s=st.lists(finite_or_not, min_size=3, max_size=3), use_sigma=st.booleans(), nonneg=st.booleans())
+def test_arbitrary_input_gives_a_status_never_an_exception(zr, zi, s, use_sigma, nonneg):
+    z = np.array(zr, dtype=complex)
+    z.imag = zi
+    r = identify_impedance([1e3, 2e3, 4e3], z, np.array(s) if use_sigma else None, nonnegative=nonneg)
+    assert r.status[0] in set(FitStatus)
+    if r.status[0] == FitStatus.OK:
+        assert r.ca[0] > 0 and np.isfinite([r.rs[0], r.ca[0], r.g[0]]).all()
+    else:
+        assert np.isnan([r.rs[0], r.ca[0], r.g[0]]).all()
+
+
+def test_low_level_binding_rejects_bad_arrays_with_value_errors():
+    from selfsense import _core
+
+    f = np.array([1e3, 2e3])
+    z = np.ones((4, 3), complex)
+    with pytest.raises(ValueError, match="K = 2"):
+        _core.identify_impedance(f, z)
+    with pytest.raises(ValueError, match="contiguous"):
+        _core.identify_impedance(f, np.ones((4, 4), complex)[:, ::2])
+    with pytest.raises(SelfsenseError, match="sigma"):
+        _core.identify_impedance(f, np.ones((4, 2), complex), np.ones((1, 3)))
+    with pytest.raises(TypeError):
+        _core.identify_impedance(f, np.ones((4, 2), np.float32))

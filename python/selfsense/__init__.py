@@ -26,13 +26,15 @@ __all__ += [
 ]
 
 from selfsense.chain import Adc, Chain
-from selfsense.identify import FitStatus, Identification, identify, identify_impedance
+from selfsense.identify import FitStatus, Identification, identify_impedance
 
-__all__ += ["Adc", "Chain", "FitStatus", "Identification", "identify", "identify_impedance"]
+# The functions ``identify.identify`` and ``design.design`` are deliberately not re-exported
+# here: the names would shadow their modules (``selfsense.design.noise_bound`` must work).
+__all__ += ["Adc", "Chain", "FitStatus", "Identification", "identify_impedance"]
 
-from selfsense.design import Design, NoiseBound, design, noise_bound, sensitivity
+from selfsense.design import Design, NoiseBound, noise_bound, sensitivity
 
-__all__ += ["Design", "NoiseBound", "design", "noise_bound", "sensitivity"]
+__all__ += ["Design", "NoiseBound", "noise_bound", "sensitivity"]
 
 from selfsense.fixture import FixtureCalibration, fit_fixture
 

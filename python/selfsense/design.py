@@ -99,6 +99,19 @@ def ca_gradient(vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: float,
     Central finite differences of :func:`selfsense.solve_capacitance` (step
     ``rel_step * |V|``; truncation error ``~rel_step^2``).
 
+    Parameters
+    ----------
+    vnet, vm : complex or array_like of complex
+        Operating-point phasors, V (broadcast).
+    circuit, supply : Circuit, Supply
+        Network.
+    f : float
+        Sensing frequency, Hz.
+    method : str, default "phasor"
+        Solver to differentiate.
+    rel_step : float, default 1e-6
+        Relative finite-difference step.
+
     Returns
     -------
     ndarray of float64, shape (..., 4)

@@ -98,21 +98,22 @@ class FixtureCalibration:
         return out
 
     def circuit(self, hv: float | None = None, rs: float = 0.0) -> Circuit:
-        """The board with the fitted effective Ct."""
+        """The board with the fitted effective Ct at HV level ``hv`` and electrode
+        resistance ``rs`` (ohm)."""
         return Circuit(rm=self.rm, ct=self.parameters(hv)["ct"], rs=rs)
 
     def supply(self, hv: float | None = None) -> Supply:
-        """The supply with the fitted effective Cf and Rps."""
+        """The supply with the fitted effective Cf and Rps at HV level ``hv``."""
         p = self.parameters(hv)
         return Supply(rps=p["rps"], rpp=self.rpp, cf=p["cf"])
 
     def chain_gain(self, hv: float | None = None) -> complex:
-        """Residual complex gain of the Vm channel, ``gain * exp(j phase)``."""
+        """Residual complex gain of the Vm channel at HV level ``hv``, ``gain * exp(j phase)``."""
         p = self.parameters(hv)
         return p["gain"] * complex(math.cos(p["phase"]), math.sin(p["phase"]))
 
     def correct_vm(self, vm: Any, hv: float | None = None) -> Any:
-        """Remove the residual chain gain from de-embedded ``vm`` phasors (V)."""
+        """Remove the residual chain gain at HV level ``hv`` from de-embedded ``vm`` phasors (V)."""
         return np.asarray(vm) / self.chain_gain(hv)
 
     def solve(self, vnet: Any, vm: Any, hv: float | None = None, method: str = "phasor") -> Any:

@@ -664,4 +664,42 @@ mod tests {
         let o = FitOptions { tol: 0.0, ..FitOptions::default() };
         assert_eq!(Identifier::new(&OM, o).unwrap_err().parameter(), "tol");
     }
+
+    #[test]
+    fn never_panics_and_never_returns_garbage() {
+        let vals = [0.0, -0.0, 1e-300, -1e-300, 1e-12, 1.0, -1.0, 1e6, -1e6, 1e300, -1e300, f64::INFINITY, f64::NAN];
+        let sig = [1e-300, 1.0, 1e300, 0.0, -1.0, f64::NAN];
+        let id = Identifier::new(&OM[..2], FitOptions::default()).unwrap();
+        let free = Identifier::new(&OM[..2], FitOptions { nonnegative: false, ..FitOptions::default() }).unwrap();
+        for &a in &vals {
+            for &b in &vals {
+                for &c in &vals {
+                    let z = [Complex64::new(a, b), Complex64::new(c, -b)];
+                    for s in sig {
+                        for f in [id.fit(&z, None), id.fit(&z, Some(&[1.0, s])), free.fit(&z, Some(&[s, 1.0]))] {
+                            if f.status == FitStatus::Ok {
+                                assert!(f.ca > 0.0 && f.ca.is_finite() && f.rs.is_finite() && f.g.is_finite(), "{z:?} {f:?}");
+                            } else {
+                                assert!(f.ca.is_nan() && f.rs.is_nan() && f.g.is_nan());
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn fit_windows_checks_shapes() {
+        let id = Identifier::new(&OM[..2], FitOptions::default()).unwrap();
+        let z = [Complex64::new(1.0, -1.0); 5];
+        let mut v = [0.0; 2];
+        let mut cov = [0.0; 18];
+        let (mut it, mut held, mut st) = ([0u32; 2], [0u8; 2], [0u8; 2]);
+        let (mut a, mut b, mut c, mut d) = ([0.0; 2], [0.0; 2], [0.0; 2], [0.0; 2]);
+        let out = FitOutput { rs: &mut a, ca: &mut b, g: &mut c, cov: &mut cov, chi2: &mut d, iterations: &mut it, held: &mut held, status: &mut st };
+        assert_eq!(id.fit_windows(&z, None, out).unwrap_err().parameter(), "zt");
+        let out = FitOutput { rs: &mut v, ca: &mut b, g: &mut c, cov: &mut cov, chi2: &mut d, iterations: &mut it, held: &mut held, status: &mut st };
+        assert_eq!(id.fit_windows(&z[..4], Some(&[1.0; 3]), out).unwrap_err().parameter(), "sigma");
+    }
 }
