@@ -10,11 +10,11 @@ from hypothesis import strategies as st
 from scipy import signal
 
 from selfsense import Adc, Chain, PhaseDetector, SelfsenseError
+from selfsense.reference import chain as ref
 
 
 def closed_form_response(c: Chain, f):
-    u = np.asarray(f) / c.cutoff
-    return c.gain * c.attenuation / (1 - u ** 2 + 1j * u / c.q)
+    return ref.response(f, c.gain, c.attenuation, c.cutoff, c.q)
 
 
 def test_seed_preset_phase_and_magnitude():
@@ -40,6 +40,15 @@ def test_deembed_matches_closed_form_and_inverts(f, gain, cutoff, q, re, im):
     assert abs(got - want) <= 1e-13 * abs(want) + 1e-300
     assert abs(c.codes_phasor(got, f) - z) <= 1e-12 * abs(z) + 1e-300
     assert c.response(np.array([f, f])).shape == (2,)
+
+
+@given(bits=st.integers(1, 24), v=st.floats(-1.0, 4.0), lo=st.floats(-1.0, 0.5), span=st.floats(0.1, 5.0))
+def test_adc_matches_reference(bits, v, lo, span):
+    c = Chain(gain=1.0, attenuation=0.1, cutoff=math.inf, q=0.7, offset=0.0, adc=Adc(bits, lo, lo + span))
+    assert c.quantize(v) == ref.quantize(v, bits, lo, lo + span)
+    code = ref.quantize(v, bits, lo, lo + span)
+    assert c.volts(code) == pytest.approx(ref.volts(code, bits, lo, lo + span), rel=1e-15, abs=1e-15)
+    assert c.response(1e3) == ref.response(1e3, 1.0, 0.1, math.inf, 0.7)
 
 
 def test_end_to_end_with_a_time_domain_filter():
