@@ -114,3 +114,45 @@ def test_bad_input():
         fit_fixture(C_REF[:2], vnet, vm, NOMINAL_C, NOMINAL_S, F, fit=("ct", "zsup"))
     with pytest.raises(ValueError, match="length"):
         fit_fixture(C_REF, vnet, vm, NOMINAL_C, NOMINAL_S, F)
+
+
+# ---------------------------------------------------------------- bilinear (model-free)
+
+from selfsense.fixture import BilinearCalibration, fit_bilinear  # noqa: E402
+
+
+def test_bilinear_compensation_is_exact_for_any_linear_parasitics():
+    """Wrong Ct, Cf, Rps, chain gain and phase, plus a 15 pF stray across the transducer
+    (which the physical five-parameter model cannot represent exactly): the bilinear map
+    fitted on the eight references reads fresh capacitors to 1e-9."""
+    k = 0.93 * np.exp(1j * math.radians(1.5))
+    stray = 15e-12
+    vnet, vm = readings(C_REF + stray, k)
+    bil = fit_bilinear(C_REF, vnet, vm, NOMINAL_C, NOMINAL_S, F)
+    assert bil.rms_residual < 1e-12
+    c_new = np.array([120e-12, 800e-12, 1.1e-9])
+    vn2, vm2 = readings(c_new + stray, k)
+    assert np.abs(bil.solve(vn2, vm2) / c_new - 1).max() < 1e-9
+    phys = fit_fixture(C_REF, vnet, vm, NOMINAL_C, NOMINAL_S, F)
+    assert phys.rms_residual > 1e-7  # only approximately representable by (ct, cf, rps, K)
+    # JSON round trip
+    back = BilinearCalibration.from_json(bil.to_json())
+    assert back == bil and np.array_equal(back.solve(vn2, vm2), bil.solve(vn2, vm2))
+
+
+def test_bilinear_per_hv_level():
+    levels = np.array([0.8, 2.0, 3.2, 4.5])
+    c_cal = np.tile(C_REF, levels.size)
+    hv = np.repeat(levels, C_REF.size)
+    vnet = np.full(c_cal.size, 12.0 + 0j)
+    vm = np.empty(c_cal.size, complex)
+    for lv in levels:
+        sel = hv == lv
+        vnet[sel], vm[sel] = readings(c_cal[sel], hv_gain(lv))
+    bil = fit_bilinear(c_cal, vnet, vm, NOMINAL_C, NOMINAL_S, F, hv=hv)
+    for lv in (0.8, 4.5, 1.4, 3.85):
+        vn2, vm2 = readings(C_REF, hv_gain(lv))
+        e = np.abs(bil.solve(vn2, vm2, hv=lv) / C_REF - 1).max()
+        assert e < (1e-9 if lv in levels else 2e-3), (lv, e)
+    with pytest.raises(ValueError, match="at least 3"):
+        fit_bilinear(C_REF[:2], vnet[:2], vm[:2], NOMINAL_C, NOMINAL_S, F)

@@ -36,6 +36,6 @@ from selfsense.design import Design, NoiseBound, noise_bound, sensitivity
 
 __all__ += ["Design", "NoiseBound", "noise_bound", "sensitivity"]
 
-from selfsense.fixture import FixtureCalibration, fit_fixture
+from selfsense.fixture import BilinearCalibration, FixtureCalibration, fit_bilinear, fit_fixture
 
-__all__ += ["FixtureCalibration", "fit_fixture"]
+__all__ += ["BilinearCalibration", "FixtureCalibration", "fit_bilinear", "fit_fixture"]

@@ -18,7 +18,15 @@ Optionally some parameters (by default ``gain`` and ``phase``) are fitted per HV
 and interpolated linearly in between, the others shared: this compensates the
 HV-dependent gain error the authors measured (the reading falling 8.5-28 % as the EMCO C80
 output rose). A :class:`FixtureCalibration` serialises to JSON and corrects readings
-(:meth:`FixtureCalibration.solve`). SI units throughout.
+(:meth:`FixtureCalibration.solve`).
+
+:func:`fit_bilinear` is the model-free alternative, exactly an LCR meter's compensation:
+for fixed linear parasitics of any topology the impedance the nominal solve reports, ``Zm``,
+and the true transducer impedance are related by a bilinear (Moebius) map
+``Zt = (a Zm + b) / (c Zm + 1)`` (``docs/identification.md`` section 6), whose three complex
+coefficients follow by linear least squares from three or more known references. It
+corrects what the physical model cannot represent (e.g. a stray capacitance across the
+transducer) but says nothing about which parasitic is wrong. SI units throughout.
 """
 from __future__ import annotations
 
@@ -31,9 +39,10 @@ from typing import Any
 import numpy as np
 
 from selfsense.circuit import Circuit, Supply
+from selfsense.identify import transducer_impedance
 from selfsense.solve import forward, solve_capacitance
 
-__all__ = ["PARAMETERS", "FixtureCalibration", "fit_fixture"]
+__all__ = ["PARAMETERS", "BilinearCalibration", "FixtureCalibration", "fit_bilinear", "fit_fixture"]
 
 #: Fittable parameters, in storage order.
 PARAMETERS = ("ct", "cf", "rps", "gain", "phase")
@@ -281,3 +290,140 @@ def fit_fixture(c_ref: Any, vnet: Any, vm: Any, circuit: Circuit, supply: Supply
             cal.per_level[name] = vals
             cal.std[name] = [float(sx[off + j * nl + i] * (vals[i] if name in _LOG else 1.0)) for i in range(nl)]
     return cal
+
+
+@dataclass
+class BilinearCalibration:
+    """Model-free compensation ``Zt = (a Zm + b) / (c Zm + 1)`` of the nominal solve's ``Zm``.
+
+    Attributes
+    ----------
+    circuit : dict
+        The nominal circuit's fields (``rm``, ``ct``), used to compute ``Zm``.
+    supply : dict
+        The nominal supply's fields (``rps``, ``rpp``, ``cf``).
+    f : float
+        Sensing frequency, Hz.
+    hv : list of float
+        HV levels (empty without HV dependence).
+    coef : list of list of float
+        Per level (one entry without HV dependence): ``[a.re, a.im, b.re, b.im, c.re, c.im]``
+        (``a`` dimensionless, ``b`` ohm, ``c`` 1/ohm).
+    rms_residual : float
+        RMS relative residual ``|Zt_fit - Zt_ref| / |Zt_ref|`` of the references.
+    """
+
+    circuit: dict
+    supply: dict
+    f: float
+    hv: list = field(default_factory=list)
+    coef: list = field(default_factory=list)
+    rms_residual: float = math.nan
+
+    def coefficients(self, hv: float | None = None) -> tuple[complex, complex, complex]:
+        """``(a, b, c)`` at HV level ``hv`` (linear interpolation between levels)."""
+        if self.hv:
+            if hv is None:
+                raise ValueError("this calibration depends on the HV level: pass hv=")
+            v = [float(np.interp(float(hv), self.hv, [row[i] for row in self.coef])) for i in range(6)]
+        else:
+            v = self.coef[0]
+        return complex(v[0], v[1]), complex(v[2], v[3]), complex(v[4], v[5])
+
+    def correct_impedance(self, zm: Any, hv: float | None = None) -> Any:
+        """True transducer impedance (ohm) behind nominal-solve impedances ``zm`` at HV level ``hv``."""
+        a, b, c = self.coefficients(hv)
+        zm = np.asarray(zm, dtype=np.complex128)
+        return (a * zm + b) / (c * zm + 1)
+
+    def solve(self, vnet: Any, vm: Any, hv: float | None = None) -> Any:
+        """Corrected capacitance (F) of de-embedded readings ``vnet``, ``vm`` (V) at HV level ``hv``
+        (lossless reading: ``Ca = -1/(w Im Zt)``)."""
+        zm = transducer_impedance(vnet, vm, Circuit(**self.circuit), Supply(**self.supply), self.f)
+        zt = self.correct_impedance(zm, hv)
+        return -1.0 / (2 * math.pi * self.f * zt.imag)
+
+    def to_json(self) -> str:
+        """JSON text of the calibration."""
+        return json.dumps({"format": "selfsense.BilinearCalibration/1", "circuit": self.circuit,
+                           "supply": self.supply, "f": self.f, "hv": self.hv, "coef": self.coef,
+                           "rms_residual": self.rms_residual}, indent=2)
+
+    @classmethod
+    def from_json(cls, text: str) -> "BilinearCalibration":
+        """Inverse of :meth:`to_json`."""
+        d = json.loads(text)
+        if d.get("format") != "selfsense.BilinearCalibration/1":
+            raise ValueError(f"not a selfsense bilinear calibration (format = {d.get('format')!r})")
+        return cls(circuit=d["circuit"], supply=d["supply"], f=d["f"], hv=d["hv"], coef=d["coef"],
+                   rms_residual=d["rms_residual"])
+
+
+def fit_bilinear(c_ref: Any, vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: float, *,
+                 hv: Any = None, rs_ref: float = 0.0) -> BilinearCalibration:
+    """Fit the bilinear compensation from readings of known references (three or more per level).
+
+    ``Zm`` is the nominal solve's transducer impedance of each reading; the references'
+    true impedance is ``Zt = rs_ref - j/(w c_ref)``. The model ``Zt (c Zm + 1) = a Zm + b``
+    is linear in ``(a, b, c)``: solved by complex least squares (columns equilibrated),
+    per HV level when ``hv`` is given.
+
+    Parameters
+    ----------
+    c_ref : array_like of float
+        Reference capacitances, F.
+    vnet, vm : array_like of complex
+        Their readings (de-embedded with the nominal chain), V.
+    circuit, supply : Circuit, Supply
+        Nominal network.
+    f : float
+        Sensing frequency, Hz.
+    hv : array_like of float, optional
+        HV level of each reading.
+    rs_ref : float
+        Series resistance of the references, ohm.
+
+    Returns
+    -------
+    BilinearCalibration
+
+    Raises
+    ------
+    ValueError
+        Fewer than three readings at a level, or mismatched lengths.
+    """
+    c = np.asarray(c_ref, dtype=np.float64).reshape(-1)
+    a_v = np.asarray(vnet, dtype=np.complex128).reshape(-1)
+    b_v = np.asarray(vm, dtype=np.complex128).reshape(-1)
+    if not (a_v.size == b_v.size == c.size):
+        raise ValueError(f"c_ref, vnet and vm must have the same length, got {c.size}, {a_v.size}, {b_v.size}")
+    zm = transducer_impedance(a_v, b_v, circuit, supply, f)
+    zt = rs_ref - 1j / (2 * math.pi * f * c)
+    if hv is None:
+        groups = [np.arange(c.size)]
+        levels: list = []
+    else:
+        h = np.asarray(hv, dtype=np.float64).reshape(-1)
+        if h.size != c.size:
+            raise ValueError(f"hv must have one level per reading ({c.size}), got {h.size}")
+        lv = np.unique(h)
+        groups = [np.flatnonzero(h == v) for v in lv]
+        levels = [float(v) for v in lv]
+    coef = []
+    res = []
+    for g in groups:
+        if g.size < 3:
+            raise ValueError(f"{g.size} readings at a level: the bilinear compensation needs at least 3")
+        m = np.stack([zm[g], np.ones(g.size), -zm[g] * zt[g]], axis=1)
+        w = 1 / np.abs(zt[g])  # relative residuals
+        m = m * w[:, None]
+        scale = np.linalg.norm(m, axis=0)
+        x, *_ = np.linalg.lstsq(m / scale, zt[g] * w, rcond=None)
+        x = x / scale
+        coef.append([x[0].real, x[0].imag, x[1].real, x[1].imag, x[2].real, x[2].imag])
+        fit = (x[0] * zm[g] + x[1]) / (x[2] * zm[g] + 1)
+        res.append(np.abs(fit - zt[g]) / np.abs(zt[g]))
+    return BilinearCalibration(circuit={"rm": circuit.rm, "ct": circuit.ct},
+                               supply={"rps": supply.rps, "rpp": supply.rpp, "cf": supply.cf}, f=float(f),
+                               hv=levels, coef=[[float(v) for v in row] for row in coef],
+                               rms_residual=float(np.sqrt(np.mean(np.concatenate(res) ** 2))))
