@@ -97,16 +97,19 @@ impl Solver {
     /// The exact A1 chain in real arithmetic: Ca and Rs.
     #[inline(always)]
     pub(crate) fn a1_exact(&self, vnet: Complex64, vm: Complex64) -> Solution {
-        match screen(vnet, vm) {
-            Status::Ok => {}
-            s => return Solution::failed(s),
-        }
+        // Branch-free like the phasor kernel: a failed screen's values are discarded.
+        let st = screen(vnet, vm);
         // The chain's inputs |Vnet|, |Vm|, θ enter only as Vnet·sin θ and Vnet·cos θ (the
         // projections of Vnet on Vm's normal and on Vm): Im, Re of Vm·conj(Vnet) / |Vm|.
         let vmm = sqrt(vm.norm_sqr());
         let inv = 1.0 / vmm;
         let (vn_s, vn_c) = ((vm.im * vnet.re - vm.re * vnet.im) * inv, (vm.re * vnet.re + vm.im * vnet.im) * inv);
-        self.a1_exact_chain(vn_s, vn_c, vmm)
+        let sol = self.a1_exact_chain(vn_s, vn_c, vmm);
+        if st == Status::Ok {
+            sol
+        } else {
+            Solution::failed(st)
+        }
     }
 
     /// The exact A1 chain from magnitudes `vn = |Vnet|`, `vm = |Vm|` (V) and
@@ -130,9 +133,6 @@ impl Solver {
         // A1-7, A1-8: the triangle Im = It + Ia.
         let (pp, qq) = (im - it * c_ze, it * s_ze);
         let ia = sqrt(pp * pp + qq * qq);
-        if ia == 0.0 {
-            return Solution::failed(Status::ZeroCurrent);
-        }
         let inv_ia = 1.0 / ia;
         let (c_chi, s_chi) = (pp * inv_ia, qq * inv_ia);
         // A1-9: α = π/2 − (ζ + χ).
@@ -148,10 +148,14 @@ impl Solver {
         let (r, s) = (vj - vo * c_et, vo * s_et);
         let va_sin_beta = s_al * r - c_al * s;
         let ca = ia / (self.omega * va_sin_beta); // A1-18 replaced, A1-19: 1/(ω (Va/Ia) sin β)
-        if !(ca > 0.0 && ca.is_finite()) {
-            return Solution::failed(Status::NotCapacitive);
-        }
         let rs = (c_al * r + s_al * s) * inv_ia; // Rs = (Va/Ia) cos β
-        Solution { ca, rs, rp: f64::INFINITY, tan_delta: 0.0, status: Status::Ok }
+        let st = if ia == 0.0 {
+            Status::ZeroCurrent
+        } else if !(ca > 0.0 && ca.is_finite()) {
+            Status::NotCapacitive
+        } else {
+            Status::Ok
+        };
+        Solution::checked(st, ca, rs, f64::INFINITY, 0.0)
     }
 }

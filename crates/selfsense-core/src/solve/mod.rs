@@ -67,6 +67,15 @@ impl Solution {
     pub(crate) const fn failed(status: Status) -> Self {
         Solution { ca: f64::NAN, rs: f64::NAN, rp: f64::NAN, tan_delta: f64::NAN, status }
     }
+
+    /// The solution if `status` is OK, NaN everywhere otherwise; written with selects so
+    /// that the loops over it vectorise.
+    #[inline(always)]
+    pub(crate) fn checked(status: Status, ca: f64, rs: f64, rp: f64, tan_delta: f64) -> Self {
+        let ok = status == Status::Ok;
+        let pick = |v: f64| if ok { v } else { f64::NAN };
+        Solution { ca: pick(ca), rs: pick(rs), rp: pick(rp), tan_delta: pick(tan_delta), status }
+    }
 }
 
 /// Output slices of [`Solver::solve_full`], each as long as the broadcast input.
@@ -105,29 +114,34 @@ pub struct Solver {
 }
 
 /// Screen a measurement before any method runs.
+///
+/// Branch-free (every test is evaluated and combined with selects) so that the array loops
+/// vectorise. |vm| < |vnet| is decided on the squared moduli after scaling both phasors by
+/// a power of two near 1/max(|vnet.re|, |vnet.im|), so nothing under- or overflows.
 #[inline(always)]
 pub(crate) fn screen(vnet: Complex64, vm: Complex64) -> Status {
-    if !(vnet.re.is_finite() && vnet.im.is_finite() && vm.re.is_finite() && vm.im.is_finite()) {
-        return Status::NotFinite;
-    }
-    if vnet.re == 0.0 && vnet.im == 0.0 {
-        return Status::NoSignal;
-    }
-    let (n2, m2) = (vnet.norm_sqr(), vm.norm_sqr());
-    // Squares are exact enough and fast; far from 1 they under/overflow: compare hypot then.
-    const SAFE: core::ops::RangeInclusive<f64> = 1e-290..=1e290;
-    let vm_below = if SAFE.contains(&n2) && (SAFE.contains(&m2) || m2 == 0.0) {
-        m2 < n2
+    let finite = vnet.re.is_finite() & vnet.im.is_finite() & vm.re.is_finite() & vm.im.is_finite();
+    let vnet_zero = (vnet.re == 0.0) & (vnet.im == 0.0);
+    let vm_zero = (vm.re == 0.0) & (vm.im == 0.0);
+    let big = libm::fmax(libm::fabs(vnet.re), libm::fabs(vnet.im));
+    // scale = 2^(1022 − e) for big = 1.m × 2^(e − 1023) (biased exponent e), so that
+    // big × scale ∈ [0.5, 1); e is clamped to 2044 so the scale stays a normal number.
+    let e = (big.to_bits() >> 52) & 0x7ff;
+    let e = if e > 2044 { 2044 } else { e };
+    let scale = f64::from_bits((2045 - e) << 52);
+    let (n2, m2) = ((vnet * scale).norm_sqr(), (vm * scale).norm_sqr());
+    let below = m2 < n2;
+    if !finite {
+        Status::NotFinite
+    } else if vnet_zero {
+        Status::NoSignal
+    } else if !below {
+        Status::VmNotBelowVnet
+    } else if vm_zero {
+        Status::ZeroCurrent
     } else {
-        libm::hypot(vm.re, vm.im) < libm::hypot(vnet.re, vnet.im)
-    };
-    if !vm_below {
-        return Status::VmNotBelowVnet;
+        Status::Ok
     }
-    if vm.re == 0.0 && vm.im == 0.0 {
-        return Status::ZeroCurrent;
-    }
-    Status::Ok
 }
 
 impl Solver {
@@ -206,11 +220,17 @@ impl Solver {
     /// # Errors
     /// [`CoreError::Shape`] for lengths that do not broadcast to `ca.len()`.
     pub fn solve_ca(&self, vnet: &[Complex64], vm: &[Complex64], ca: &mut [f64]) -> Result<()> {
-        let n = ca.len();
-        check_len(vnet, vm, n)?;
+        check_len(vnet, vm, ca.len())?;
+        dispatch::solve_ca(self, vnet, vm, ca);
+        Ok(())
+    }
+
+    /// The loop of [`Solver::solve_ca`], one monomorphised copy per method.
+    #[inline(always)]
+    fn solve_ca_loop(&self, vnet: &[Complex64], vm: &[Complex64], ca: &mut [f64]) {
         macro_rules! run {
             ($kernel:expr) => {
-                for_each(vnet, vm, n, |i, a, b| ca[i] = $kernel(a, b).ca)
+                map_into(vnet, vm, ca, |a, b| $kernel(a, b).ca)
             };
         }
         match self.method {
@@ -220,7 +240,6 @@ impl Solver {
             Method::A1 => run!(|a, b| self.a1_chain(a, b, false)),
             Method::A1Printed => run!(|a, b| self.a1_chain(a, b, true)),
         }
-        Ok(())
     }
 
     /// Every output ([`Solution`]'s fields) for every element into `out`.
@@ -237,16 +256,16 @@ impl Solver {
         }
         check_len(vnet, vm, n)?;
         let FullOutput { ca, rs, rp, tan_delta, status } = out;
+        let mut put = |i: usize, s: Solution| {
+            ca[i] = s.ca;
+            rs[i] = s.rs;
+            rp[i] = s.rp;
+            tan_delta[i] = s.tan_delta;
+            status[i] = s.status as u8;
+        };
         macro_rules! run {
             ($kernel:expr) => {
-                for_each(vnet, vm, n, |i, a, b| {
-                    let s: Solution = $kernel(a, b);
-                    ca[i] = s.ca;
-                    rs[i] = s.rs;
-                    rp[i] = s.rp;
-                    tan_delta[i] = s.tan_delta;
-                    status[i] = s.status as u8;
-                })
+                for_each(vnet, vm, n, |i, a, b| put(i, $kernel(a, b)))
             };
         }
         match self.method {
@@ -257,6 +276,57 @@ impl Solver {
             Method::A1Printed => run!(|a, b| self.a1_chain(a, b, true)),
         }
         Ok(())
+    }
+}
+
+/// Runtime selection of an AVX2-compiled copy of the `solve_ca` loop (same arithmetic,
+/// wider registers). Without `std` (no CPU-feature detection) the portable copy runs.
+mod dispatch {
+    use super::{Complex64, Solver};
+
+    #[inline]
+    pub(super) fn solve_ca(s: &Solver, vnet: &[Complex64], vm: &[Complex64], ca: &mut [f64]) {
+        #[cfg(all(feature = "std", target_arch = "x86_64"))]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2, checked just above.
+                unsafe { solve_ca_avx2(s, vnet, vm, ca) };
+                return;
+            }
+        }
+        s.solve_ca_loop(vnet, vm, ca)
+    }
+
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    #[target_feature(enable = "avx2")]
+    unsafe fn solve_ca_avx2(s: &Solver, vnet: &[Complex64], vm: &[Complex64], ca: &mut [f64]) {
+        s.solve_ca_loop(vnet, vm, ca)
+    }
+}
+
+/// `out[i] = f(vnet_i, vm_i)`, broadcasting a length-1 input; lengths already checked.
+#[inline(always)]
+fn map_into(vnet: &[Complex64], vm: &[Complex64], out: &mut [f64], f: impl Fn(Complex64, Complex64) -> f64) {
+    let n = out.len();
+    if vnet.len() == n && vm.len() == n {
+        for ((o, &a), &b) in out.iter_mut().zip(vnet).zip(vm) {
+            *o = f(a, b);
+        }
+    } else if vm.len() == n {
+        let a = vnet[0];
+        for (o, &b) in out.iter_mut().zip(vm) {
+            *o = f(a, b);
+        }
+    } else if vnet.len() == n {
+        let b = vm[0];
+        for (o, &a) in out.iter_mut().zip(vnet) {
+            *o = f(a, b);
+        }
+    } else {
+        let (a, b) = (vnet[0], vm[0]);
+        for o in out.iter_mut() {
+            *o = f(a, b);
+        }
     }
 }
 

@@ -11,57 +11,40 @@ use super::{screen, Solution, Solver, Status};
 use num_complex::Complex64;
 
 impl Solver {
-    /// `Zt·|Ia|²` as `Va·conj(Ia)` and `|Ia|²`, or the status that stops the solve.
+    /// `Va·conj(Ia)` (= `Zt·|Ia|²`), `|Ia|²` and the status so far. Branch-free: a failed
+    /// screen still computes (NaN or garbage) values, which the caller discards.
     #[inline(always)]
-    fn transducer(&self, vnet: Complex64, vm: Complex64) -> Result<(Complex64, f64), Status> {
-        match screen(vnet, vm) {
-            Status::Ok => {}
-            s => return Err(s),
-        }
+    fn transducer(&self, vnet: Complex64, vm: Complex64) -> (Complex64, f64, Status) {
+        let st = screen(vnet, vm);
         let im = vm * self.inv_rm;
         let vj = vnet - vm;
         let it = Complex64::new(-self.wct * vj.im, self.wct * vj.re);
         let ia = im - it;
         let d = ia.norm_sqr();
-        if d == 0.0 {
-            return Err(Status::ZeroCurrent);
-        }
         let va = vj - ia * self.zsup;
-        Ok((va * ia.conj(), d))
+        let st = if st == Status::Ok && d == 0.0 { Status::ZeroCurrent } else { st };
+        (va * ia.conj(), d, st)
     }
 
     /// Lossless dielectric: Ca and Rs.
     #[inline(always)]
     pub(crate) fn phasor_rs(&self, vnet: Complex64, vm: Complex64) -> Solution {
-        let (p, d) = match self.transducer(vnet, vm) {
-            Ok(v) => v,
-            Err(s) => return Solution::failed(s),
-        };
+        let (p, d, st) = self.transducer(vnet, vm);
         // Zt = p/d; Ca = −1/(ω Im Zt) = d / (−ω Im p).
         let ca = d / (-self.omega * p.im);
-        if !(ca > 0.0 && ca.is_finite()) {
-            return Solution::failed(Status::NotCapacitive);
-        }
-        Solution { ca, rs: p.re / d, rp: f64::INFINITY, tan_delta: 0.0, status: Status::Ok }
+        let st = if st == Status::Ok && !(ca > 0.0 && ca.is_finite()) { Status::NotCapacitive } else { st };
+        Solution::checked(st, ca, p.re / d, f64::INFINITY, 0.0)
     }
 
     /// Rs known: Ca, Rp and tan δ.
     #[inline(always)]
     pub(crate) fn phasor_rp(&self, vnet: Complex64, vm: Complex64) -> Solution {
-        let (p, d) = match self.transducer(vnet, vm) {
-            Ok(v) => v,
-            Err(s) => return Solution::failed(s),
-        };
+        let (p, d, st) = self.transducer(vnet, vm);
         let zd = p / d - self.rs; // impedance of Ca ∥ Rp
-        if zd.norm_sqr() == 0.0 {
-            return Solution::failed(Status::NotCapacitive);
-        }
-        let y = zd.inv(); // jωCa + 1/Rp
+        let y = zd.inv(); // jωCa + 1/Rp (NaN if zd = 0, flagged below)
         let ca = y.im / self.omega;
-        if !(ca > 0.0 && ca.is_finite()) {
-            return Solution::failed(Status::NotCapacitive);
-        }
+        let st = if st == Status::Ok && !(ca > 0.0 && ca.is_finite()) { Status::NotCapacitive } else { st };
         let rp = if y.re == 0.0 { f64::INFINITY } else { 1.0 / y.re };
-        Solution { ca, rs: self.rs, rp, tan_delta: y.re / y.im, status: Status::Ok }
+        Solution::checked(st, ca, self.rs, rp, y.re / y.im)
     }
 }

@@ -172,3 +172,18 @@ fn a1_exact_equals_phasor_over_a_pseudo_random_grid() {
     }
     assert!(checked > 5000, "only {checked} well-conditioned draws");
 }
+
+#[test]
+fn screening_is_scale_free() {
+    // |vm| < |vnet| decided correctly from 1e-320 to 1e308 (no under/overflow of squares).
+    for k in [1e-320, 1e-300, 1e-160, 1.0, 1e160, 1e300, 1.5e308] {
+        let vnet = c(k, 0.0);
+        assert_ne!(screen(vnet, c(0.0, 0.9 * k)), Status::VmNotBelowVnet, "{k}");
+        assert_eq!(screen(vnet, c(0.0, 1.1 * k)), Status::VmNotBelowVnet, "{k}");
+        if k > 1e-300 {
+            // (0.6k, 0.8k) has the modulus of k up to rounding, which goes upwards here.
+            assert_eq!(screen(c(0.0, k), c(0.6 * k, 0.8 * k)), Status::VmNotBelowVnet, "{k} equal moduli");
+        }
+    }
+    assert_eq!(screen(c(f64::MAX, 0.0), c(f64::INFINITY, 0.0)), Status::NotFinite);
+}
