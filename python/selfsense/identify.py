@@ -283,6 +283,14 @@ def identify(vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: Any, *,
         (a ValueError) invalid circuit, supply or frequencies.
     ValueError
         Shapes that do not match, or only one of ``sigma_vnet``/``sigma_vm``.
+
+    Notes
+    -----
+    ``Zt`` of each tone comes from :func:`selfsense.solve_capacitance` (``"phasor"``) on the
+    given network: after a fixture calibration (:mod:`selfsense.fixture`, one per tone
+    frequency) pass the calibrated ``circuit``/``supply`` and the corrected ``vm``.
+    Choose tones with an integer number of cycles per detector window so that they do not
+    leak into each other's bins.
     """
     fa = np.asarray(f, dtype=np.float64).reshape(-1)
     a = np.asarray(vnet, dtype=np.complex128)
