@@ -11,7 +11,7 @@ from scipy.optimize import least_squares
 
 from selfsense import SelfsenseError
 from selfsense.circuit import Circuit, Supply
-from selfsense.solve import forward
+from selfsense.solve import forward, solve_capacitance
 from selfsense.identify import HELD_G, FitStatus, identify, identify_impedance
 from selfsense.reference.identify import fit_window
 
@@ -209,8 +209,11 @@ def test_time_series_detects_electrode_degradation_and_dielectric_breakdown():
     # Electrode degradation: the Rs trend is visible (slope within 5 % of the truth).
     slope = np.polyfit(t, r.rs, 1)[0]
     assert slope == pytest.approx((8e3 - 10) / 20, rel=0.05)
-    # A single-tone lossless solve would misread the breakdown as a capacitance change:
-    # the multi-tone Ca stays on the truth after it.
+    # A single-tone lossless solve misreads the breakdown as a capacitance change
+    # (Ca (1 + tan^2 delta), +16 % at 1 kHz); the multi-tone Ca stays on the truth.
+    single = solve_capacitance(vnet[:, 0], vm[:, 0], BOARD, SUPPLY, f[0])
+    assert np.all(single[t >= 16] / ca[t >= 16] - 1 > 0.1)
+    assert np.all(np.abs(single[t < 14] / ca[t < 14] - 1) < 1e-6)
     assert np.all(np.abs(r.ca[t >= 16] / ca[t >= 16] - 1) < 0.02)
 
 
