@@ -37,3 +37,18 @@ __all__ = [
     "solve_capacitance",
     "solve_condition",
 ]
+
+from selfsense.chain import Adc, Chain
+from selfsense.identify import FitStatus, Identification, identify_impedance
+
+# The functions ``identify.identify`` and ``design.design`` are deliberately not re-exported
+# here: the names would shadow their modules (``selfsense.design.noise_bound`` must work).
+__all__ += ["Adc", "Chain", "FitStatus", "Identification", "identify_impedance"]
+
+from selfsense.design import Design, NoiseBound, noise_bound, sensitivity
+
+__all__ += ["Design", "NoiseBound", "noise_bound", "sensitivity"]
+
+from selfsense.fixture import BilinearCalibration, FixtureCalibration, fit_bilinear, fit_fixture
+
+__all__ += ["BilinearCalibration", "FixtureCalibration", "fit_bilinear", "fit_fixture"]

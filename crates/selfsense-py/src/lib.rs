@@ -6,9 +6,11 @@ use pyo3::prelude::*;
 
 mod arrays;
 mod calibrate;
+mod chain;
 mod control;
 mod demod;
 mod error;
+mod identify;
 mod pipeline;
 mod solve;
 
@@ -20,6 +22,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     control::register(m)?;
     calibrate::register(m)?;
     pipeline::register(m)?;
+    chain::register(m)?;
+    identify::register(m)?;
     solve::register(m)?;
     Ok(())
 }
