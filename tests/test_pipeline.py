@@ -142,3 +142,24 @@ def test_core_equals_the_pure_python_reference_pipeline():
     got = ref.process(x)
     np.testing.assert_allclose(r["ca"], [g[0] for g in got], rtol=1e-10)
     np.testing.assert_allclose(r["command"], [g[1] for g in got], rtol=1e-8, atol=1e-15)
+
+
+def test_chains_are_de_embedded_before_the_solve():
+    import dataclasses
+
+    from selfsense.chain import Chain
+
+    chain_vm = Chain.seed_board()  # INA, 10:1, 10 kHz Butterworth (8 degrees at 1 kHz), ADC
+    chain_vnet = dataclasses.replace(chain_vm, cutoff=np.inf)  # same scale, no low-pass
+    fs, f, n = 40e3, 1e3, 400
+    ca = np.full(8, 250e-12)
+    vm = forward(ca, CIRCUIT, SUPPLY, f, 12.0).vm
+    z_vnet, z_vm = chain_vnet.codes_phasor(12.0, f), chain_vm.codes_phasor(vm, f)
+    t = np.arange(len(ca) * n)
+    e = np.exp(2j * np.pi * f * t / fs)
+    x = np.stack([(z_vnet * e).real, (np.repeat(z_vm, n) * e).real], axis=1)
+    with_chain = build_pipeline(f, fs, n, circuit=CIRCUIT, supply=SUPPLY, chain_vnet=chain_vnet, chain_vm=chain_vm)
+    np.testing.assert_allclose(records(with_chain.process(x))["ca"], ca, rtol=1e-9)
+    # the same codes without de-embedding: the low-pass's 8 degrees and 1 % bias Ca
+    bare = build_pipeline(f, fs, n, circuit=CIRCUIT, supply=SUPPLY)
+    assert np.all(np.abs(records(bare.process(x))["ca"] / ca - 1) > 0.05)

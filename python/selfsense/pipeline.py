@@ -22,12 +22,8 @@ __all__ = ["FIELDS", "Pipeline", "PipelineBatch", "build_pipeline", "records"]
 FIELDS: tuple[str, ...] = tuple(Pipeline.FIELDS)
 
 
-def _chain_tuple(chain: Any) -> tuple | None:
-    if chain is None:
-        return None
-    adc = chain.adc
-    return (float(chain.gain), float(chain.attenuation), float(chain.cutoff), float(chain.q), float(chain.offset),
-            int(adc.bits), float(adc.v_min), float(adc.v_max))
+def _chain_args(chain: Any) -> tuple | None:
+    return None if chain is None else chain._args()
 
 
 def build_pipeline(
@@ -97,7 +93,7 @@ def build_pipeline(
         circuit=(float(circuit.rm), float(circuit.ct), float(circuit.rs), rp),
         supply=(float(supply.rps), float(supply.rpp), float(supply.cf)),
         method=method, estimate=estimate,
-        chain_vnet=_chain_tuple(chain_vnet), chain_vm=_chain_tuple(chain_vm),
+        chain_vnet=_chain_args(chain_vnet), chain_vm=_chain_args(chain_vm),
         calibration=cal, filter_cutoff=filter_cutoff,
         pid=dict(pid) if pid is not None else None,
         algorithm=algorithm, window=window,

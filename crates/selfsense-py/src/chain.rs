@@ -6,9 +6,9 @@ use pyo3::prelude::*;
 use selfsense_core::chain::{Adc, Chain};
 
 /// The chain fields in the order the Python dataclass passes them.
-type ChainArgs = (f64, f64, f64, f64, f64, u32, f64, f64);
+pub(crate) type ChainArgs = (f64, f64, f64, f64, f64, u32, f64, f64);
 
-fn chain(a: ChainArgs) -> PyResult<Chain> {
+pub(crate) fn chain(a: ChainArgs) -> PyResult<Chain> {
     let (gain, attenuation, cutoff, q, offset, bits, v_min, v_max) = a;
     let c = Chain { gain, attenuation, cutoff, q, offset, adc: Adc { bits, v_min, v_max } };
     c.validate().py()?;

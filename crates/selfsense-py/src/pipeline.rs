@@ -1,6 +1,7 @@
 //! `Pipeline` and `PipelineBatch`: the fused real-time path, for one actuator or many.
 use crate::arrays::{with_frames, FramesSink, RELEASE_GIL_ABOVE};
 use crate::calibrate::PyCalibrationMap;
+use crate::chain::{chain, ChainArgs};
 use crate::demod::{parse_algorithm, window_kind};
 use crate::error::IntoPyResult;
 use crate::solve::parse_method;
@@ -8,24 +9,12 @@ use numpy::{PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray3};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use selfsense_core::chain::{Adc, Chain};
 use selfsense_core::circuit::{Circuit, Supply};
 use selfsense_core::control::{AntiWindup, PidConfig};
 use selfsense_core::demod::{DetectorConfig, Frames, Sample, WindowKind};
 use selfsense_core::pipeline::{process_batch, Pipeline, PipelineConfig, WindowRecord};
 
 const NREC: usize = WindowRecord::FIELDS.len();
-
-fn chain_arg(t: Option<(f64, f64, f64, f64, f64, u32, f64, f64)>) -> Option<Chain> {
-    t.map(|(gain, attenuation, cutoff, q, offset, bits, v_min, v_max)| Chain {
-        gain,
-        attenuation,
-        cutoff,
-        q,
-        offset,
-        adc: Adc { bits, v_min, v_max },
-    })
-}
 
 fn pid_arg(d: Option<&Bound<'_, PyDict>>, dt: f64) -> PyResult<Option<PidConfig>> {
     let Some(d) = d else { return Ok(None) };
@@ -128,8 +117,8 @@ impl PyPipeline {
         supply: (f64, f64, f64),
         method: &str,
         estimate: &str,
-        chain_vnet: Option<(f64, f64, f64, f64, f64, u32, f64, f64)>,
-        chain_vm: Option<(f64, f64, f64, f64, f64, u32, f64, f64)>,
+        chain_vnet: Option<ChainArgs>,
+        chain_vm: Option<ChainArgs>,
         calibration: Option<PyRef<'_, PyCalibrationMap>>,
         filter_cutoff: Option<f64>,
         pid: Option<&Bound<'_, PyDict>>,
@@ -146,8 +135,8 @@ impl PyPipeline {
         let (rps, rpp, cf) = supply;
         let cfg = PipelineConfig {
             detector,
-            chain_vnet: chain_arg(chain_vnet),
-            chain_vm: chain_arg(chain_vm),
+            chain_vnet: chain_vnet.map(chain).transpose()?,
+            chain_vm: chain_vm.map(chain).transpose()?,
             circuit: Circuit { rm, ct, rs, rp },
             supply: Supply { rps, rpp, cf },
             method: parse_method(method, estimate)?,

@@ -14,7 +14,6 @@ import argparse
 import math
 import sys
 import time
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -58,9 +57,11 @@ def _parse_obj(spec: str | None, meta: dict | None, cls: Any, default: str) -> A
 
 
 def _chain(meta: dict | None) -> Any:
+    from selfsense.chain import Adc, Chain
+
     if not meta:
         return None
-    return SimpleNamespace(**{**meta, "adc": SimpleNamespace(**meta["adc"])})
+    return Chain(**{**meta, "adc": Adc(**meta["adc"])})
 
 
 def _pipeline(args, meta):
