@@ -5,6 +5,7 @@
 use pyo3::prelude::*;
 
 mod arrays;
+mod calibrate;
 mod control;
 mod demod;
 mod error;
@@ -15,5 +16,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     error::register(m)?;
     demod::register(m)?;
     control::register(m)?;
+    calibrate::register(m)?;
     Ok(())
 }

@@ -1,0 +1,145 @@
+//! `CalibrationMap`: the core's calibration maps (polynomial, exponential, monotone cubic).
+use crate::arrays::RELEASE_GIL_ABOVE;
+use crate::error::IntoPyResult;
+use numpy::{PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use selfsense_core::calibrate::{CalibrationMap, Exponential, MonotoneCubic, Polynomial, MAX_KNOTS, MAX_ORDER};
+
+/// A calibration map evaluated in the Rust core (real-time path).
+///
+/// Build with :meth:`polynomial`, :meth:`exponential` or :meth:`monotone`; call it on a
+/// float or an array. :class:`selfsense.calibration.Calibration` fits one and wraps it.
+///
+/// Forms (``u = (x - centre) / scale``):
+///
+/// * polynomial: ``y = sum_k coeffs[k] * u**k`` (Horner), order <= ``MAX_ORDER`` (8);
+/// * exponential: ``y = a + b * exp(c * u)``;
+/// * monotone: piecewise cubic Hermite through up to ``MAX_KNOTS`` (32) knots, PCHIP
+///   (Fritsch-Carlson) slopes unless given, linear extrapolation with the end slopes.
+///
+/// NaN in gives NaN out.
+#[pyclass(name = "CalibrationMap", module = "selfsense._core", frozen)]
+pub struct PyCalibrationMap {
+    inner: CalibrationMap,
+}
+
+fn vec_of(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+    let np = obj.py().import("numpy")?;
+    let arr = np
+        .call_method1("ascontiguousarray", (obj, "float64"))
+        .map_err(|e| PyValueError::new_err(format!("{name}: cannot convert to a float64 array: {e}")))?;
+    let arr = arr
+        .call_method0("ravel")?
+        .cast_into::<PyArrayDyn<f64>>()
+        .map_err(|_| PyValueError::new_err(format!("{name} must be a 1-D sequence of floats")))?;
+    Ok(arr.readonly().as_slice().map_err(|e| PyValueError::new_err(e.to_string()))?.to_vec())
+}
+
+#[pymethods]
+impl PyCalibrationMap {
+    /// Highest polynomial order stored.
+    #[classattr]
+    const MAX_ORDER: usize = MAX_ORDER;
+    /// Most knots of the monotone form.
+    #[classattr]
+    const MAX_KNOTS: usize = MAX_KNOTS;
+
+    /// Polynomial ``sum_k coeffs[k] * ((x - centre) / scale)**k`` (increasing powers).
+    #[staticmethod]
+    #[pyo3(signature = (coeffs, centre=0.0, scale=1.0))]
+    fn polynomial(coeffs: &Bound<'_, PyAny>, centre: f64, scale: f64) -> PyResult<Self> {
+        let c = vec_of("coeffs", coeffs)?;
+        Ok(Self { inner: Polynomial::new(&c, centre, scale).py()?.into() })
+    }
+
+    /// Exponential ``a + b * exp(c * (x - centre) / scale)``.
+    #[staticmethod]
+    #[pyo3(signature = (a, b, c, centre=0.0, scale=1.0))]
+    fn exponential(a: f64, b: f64, c: f64, centre: f64, scale: f64) -> PyResult<Self> {
+        Ok(Self { inner: Exponential::new(a, b, c, centre, scale).py()?.into() })
+    }
+
+    /// Monotone cubic through knots ``(x, y)``; PCHIP slopes unless ``slopes`` is given.
+    #[staticmethod]
+    #[pyo3(signature = (x, y, slopes=None))]
+    fn monotone(x: &Bound<'_, PyAny>, y: &Bound<'_, PyAny>, slopes: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let (x, y) = (vec_of("x", x)?, vec_of("y", y)?);
+        let m = match slopes {
+            Some(s) if !s.is_none() => MonotoneCubic::new(&x, &y, &vec_of("slopes", s)?),
+            _ => MonotoneCubic::from_points(&x, &y),
+        };
+        Ok(Self { inner: m.py()?.into() })
+    }
+
+    /// Evaluate at ``x`` (float, or array of any shape: returns a float64 array of that shape).
+    fn __call__<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        if let Ok(v) = x.extract::<f64>() {
+            if !x.hasattr("shape")? || x.getattr("shape")?.len()? == 0 {
+                return Ok(self.inner.eval(v).into_pyobject(py)?.into_any());
+            }
+        }
+        let arr = py
+            .import("numpy")?
+            .call_method1("array", (x, "float64"))
+            .map_err(|e| PyValueError::new_err(format!("x: cannot convert to a float64 array: {e}")))?
+            .cast_into::<PyArrayDyn<f64>>()
+            .map_err(|_| PyValueError::new_err("x must be a float or an array of floats"))?;
+        {
+            let mut rw = arr.readwrite();
+            let n = rw.len();
+            let s = rw.as_slice_mut().map_err(|e| PyValueError::new_err(e.to_string()))?;
+            let inner = &self.inner;
+            if n > RELEASE_GIL_ABOVE {
+                py.detach(|| inner.eval_in_place(s));
+            } else {
+                inner.eval_in_place(s);
+            }
+        }
+        Ok(arr.into_any())
+    }
+
+    /// ``"polynomial"``, ``"exponential"`` or ``"monotone"``.
+    #[getter]
+    fn kind(&self) -> &'static str {
+        match self.inner {
+            CalibrationMap::Polynomial(_) => "polynomial",
+            CalibrationMap::Exponential(_) => "exponential",
+            CalibrationMap::Monotone(_) => "monotone",
+        }
+    }
+
+    /// The parameters as a dict (the arguments of the constructor that made this map;
+    /// the monotone form also gives its ``slopes``).
+    #[getter]
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        match &self.inner {
+            CalibrationMap::Polynomial(p) => {
+                d.set_item("coeffs", p.coeffs().to_vec())?;
+                d.set_item("centre", p.centre())?;
+                d.set_item("scale", p.scale())?;
+            }
+            CalibrationMap::Exponential(e) => {
+                for (k, v) in [("a", e.a), ("b", e.b), ("c", e.c), ("centre", e.centre), ("scale", e.scale)] {
+                    d.set_item(k, v)?;
+                }
+            }
+            CalibrationMap::Monotone(m) => {
+                d.set_item("x", m.x().to_vec())?;
+                d.set_item("y", m.y().to_vec())?;
+                d.set_item("slopes", m.slopes().to_vec())?;
+            }
+        }
+        Ok(d)
+    }
+
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        Ok(format!("CalibrationMap.{}(**{})", self.kind(), self.params(py)?.repr()?))
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyCalibrationMap>()
+}
