@@ -1,0 +1,551 @@
+"""Aligning two recordings made by independent instruments (e.g. board and laser).
+
+The capacitance stream from the self-sensing board and the displacement from a laser
+sensor have their own clocks (offset by seconds to tens of seconds), irregular sample
+times, their own offsets and, for the laser, a sign that depends on how it was mounted.
+The drive is usually periodic, so a plain cross-correlation has several near-equal peaks.
+:func:`align` finds the lag without guessing:
+
+1. both streams are resampled onto uniform grids at a common rate (linear interpolation;
+   default the slower stream's median rate; gaps longer than ``max_gap`` are masked);
+2. each is detrended (linear, or offset only) and scaled to unit variance;
+3. the normalised (Pearson) correlation over the overlap is computed for every lag in a
+   bounded window, by FFT, with masked samples left out of each overlap;
+4. candidates are the extreme of each lobe of the correlation (positive lobes: same sign,
+   negative lobes: the second stream inverted); the best is refined to sub-sample
+   precision by a parabola through the peak and its neighbours;
+5. it is accepted on correlation alone if it beats every other lobe by ``min_ratio``;
+   otherwise the **start of actuation** decides: the first crossing, in the actuation
+   direction, of the mid-level of each stream (which must start at rest) gives a lag per
+   sign hypothesis, and exactly one candidate must agree with it (within
+   ``onset_tolerance``), or beat the other agreeing ones by ``min_ratio``;
+6. if neither settles it, :class:`AlignmentError` is raised (or, with
+   ``on_ambiguous="flag"``, the result comes back with ``ambiguous=True``).
+
+Convention: ``lag`` is such that ``t_ref = t_other + lag``; an event at time ``t`` on the
+second instrument's clock happened at ``t + lag`` on the reference's clock. ``sign`` is
+``+1`` if the second stream rises with the reference, ``-1`` if it is inverted.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from selfsense._core import SelfsenseError
+from selfsense.io_csv import Recording
+
+__all__ = ["Alignment", "AlignmentError", "PairedSeries", "align", "onset_time", "pair", "resample"]
+
+
+class AlignmentError(SelfsenseError):
+    """The lag between two recordings cannot be determined unambiguously.
+
+    ``alignment`` holds the (flagged) result for inspection.
+    """
+
+    def __init__(self, message: str, alignment: Alignment | None = None):
+        super().__init__(message)
+        self.alignment = alignment
+
+
+def _as_recording(r: Recording | tuple, name: str) -> Recording:
+    if isinstance(r, Recording):
+        return r
+    t, x = r
+    return Recording(t, x, name=name)
+
+
+def resample(
+    t: npt.ArrayLike,
+    x: npt.ArrayLike,
+    rate: float,
+    *,
+    t0: float | None = None,
+    t1: float | None = None,
+    max_gap: float | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Linear interpolation of an irregularly sampled stream onto a uniform grid.
+
+    Parameters
+    ----------
+    t, x : array_like
+        Sample times (s, increasing) and values; non-finite values are gaps.
+    rate : float
+        Grid rate, Hz.
+    t0, t1 : float, optional
+        Grid span, s (default the first and last sample time).
+    max_gap : float, optional
+        Grid points inside an interval between samples longer than this (s) are NaN;
+        default 5 median intervals.
+
+    Returns
+    -------
+    grid, values : ndarray
+        ``grid = t0 + k / rate``; NaN outside the samples and inside long gaps.
+    """
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    ok = np.isfinite(x) & np.isfinite(t)
+    t, x = t[ok], x[ok]
+    if t.size < 2:
+        raise SelfsenseError("resample needs at least 2 finite samples")
+    if not (rate > 0 and math.isfinite(rate)):
+        raise SelfsenseError(f"rate = {rate} must be finite and > 0 (Hz)")
+    t0 = t[0] if t0 is None else t0
+    t1 = t[-1] if t1 is None else t1
+    n = int(math.floor((t1 - t0) * rate + 1e-9)) + 1
+    grid = t0 + np.arange(max(n, 0)) / rate
+    v = np.interp(grid, t, x, left=np.nan, right=np.nan)
+    dt = np.diff(t)
+    gap = 5.0 * float(np.median(dt)) if max_gap is None else max_gap
+    j = np.searchsorted(t, grid, side="right") - 1
+    inside = (j >= 0) & (j < t.size - 1)
+    long_gap = np.zeros(grid.size, bool)
+    long_gap[inside] = dt[j[inside]] > gap
+    v[long_gap] = np.nan
+    return grid, v
+
+
+def _prepare(v: np.ndarray, detrend: str | None) -> np.ndarray:
+    ok = np.isfinite(v)
+    out = np.zeros_like(v)
+    if ok.sum() < 4:
+        raise SelfsenseError("too few valid samples after resampling")
+    k = np.flatnonzero(ok)
+    y = v[ok]
+    if detrend == "linear":
+        p = np.polyfit(k.astype(float), y, 1)
+        y = y - np.polyval(p, k.astype(float))
+    elif detrend in ("constant", "mean", "offset"):
+        y = y - y.mean()
+    elif detrend is not None:
+        raise SelfsenseError(f"detrend must be 'linear', 'constant' or None, got {detrend!r}")
+    s = float(np.std(y))
+    if not s > 0:
+        raise SelfsenseError("a recording is constant: nothing to align")
+    out[ok] = y / s
+    return out
+
+
+def _masked_ncc(x: np.ndarray, mx: np.ndarray, y: np.ndarray, my: np.ndarray, kmin: int, kmax: int):
+    """Pearson correlation of ``x[i]`` with ``y[i - k]`` over the valid overlap, k in [kmin, kmax]."""
+    n = x.size + y.size - 1
+    nfft = 1 << int(np.ceil(np.log2(max(n, 2))))
+    fx = {}
+
+    def F(a, key):
+        if key not in fx:
+            fx[key] = np.fft.rfft(a, nfft)
+        return fx[key]
+
+    def xc(ka, a, kb, b):
+        c = np.fft.irfft(F(a, ka) * np.conj(F(b, kb)), nfft)
+        ks = np.arange(kmin, kmax + 1)
+        return c[ks % nfft]
+
+    xm, ym = x * mx, y * my
+    cnt = np.round(xc("mx", mx, "my", my))
+    sx = xc("xm", xm, "my", my)
+    sy = xc("mx", mx, "ym", ym)
+    sxx = xc("xx", xm * x, "my", my)
+    syy = xc("mx", mx, "yy", ym * y)
+    sxy = xc("xm", xm, "ym", ym)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cov = sxy - sx * sy / cnt
+        vx = sxx - sx * sx / cnt
+        vy = syy - sy * sy / cnt
+        r = cov / np.sqrt(np.maximum(vx, 0) * np.maximum(vy, 0))
+    r[~np.isfinite(r)] = np.nan
+    return np.clip(r, -1.0, 1.0), cnt
+
+
+def onset_time(
+    t: npt.ArrayLike,
+    x: npt.ArrayLike,
+    *,
+    direction: int = 1,
+    level: float = 0.5,
+    hysteresis: float = 0.15,
+    settle: float = 0.25,
+) -> float | None:
+    """Time of the first actuation: the first crossing of the mid-level in ``direction``.
+
+    Parameters
+    ----------
+    t, x : array_like
+        Uniformly or irregularly sampled stream (NaN samples ignored).
+    direction : {1, -1}, default 1
+        ``1``: actuation raises ``x``; ``-1``: it lowers it.
+    level : float, default 0.5
+        Crossing level as a fraction of the robust range (2nd to 98th percentile).
+    hysteresis : float, default 0.15
+        The stream must first be below ``level - hysteresis`` (fraction of the range) so a
+        record that starts mid-stroke does not count as an onset.
+    settle : float, default 0.25
+        The record must start at rest: the time it spends above the mid-level before it
+        first drops below the arming level (a start-up transient) must not exceed
+        ``settle`` times the time from arming to the crossing. Otherwise the record started
+        actuated (in this direction) and there is no onset.
+
+    Returns
+    -------
+    float or None
+        Crossing time, s (linear interpolation between the two samples that straddle it),
+        or ``None`` if there is no such crossing or the record does not start at rest.
+    """
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float) * direction
+    ok = np.isfinite(x) & np.isfinite(t)
+    t, x = t[ok], x[ok]
+    if x.size < 3:
+        return None
+    lo, hi = np.percentile(x, [2, 98])
+    if not hi > lo:
+        return None
+    mid = lo + level * (hi - lo)
+    arm = mid - hysteresis * (hi - lo)
+    below = np.flatnonzero(x < arm)
+    if below.size == 0:
+        return None
+    above = np.flatnonzero((x >= mid) & (np.arange(x.size) > below[0]))
+    if above.size == 0:
+        return None
+    j = int(above[0])
+    x0, x1 = x[j - 1], x[j]
+    frac = (mid - x0) / (x1 - x0) if x1 != x0 else 0.0
+    tc = float(t[j - 1] + frac * (t[j] - t[j - 1]))
+    i = int(below[0])
+    if i > 0:
+        dt = np.diff(t[: i + 1])
+        pre_above = float(np.sum(dt[x[:i] >= mid]))
+        if pre_above > settle * (tc - t[i]):
+            return None
+    return tc
+
+
+@dataclass
+class Alignment:
+    """Result of :func:`align`.
+
+    Attributes
+    ----------
+    lag : float
+        ``t_ref = t_other + lag``, s (sub-sample).
+    sign : int
+        ``+1``: the second stream rises with the reference; ``-1``: it is inverted.
+    correlation : float
+        Normalised (Pearson) correlation of the reference and ``sign * other`` at the lag.
+    peak_ratio : float
+        Correlation of the chosen peak over that of the best other lobe (``inf`` if none).
+    second_lag, second_sign, second_correlation : float, int, float
+        The best competing lobe.
+    method : str
+        ``"correlation"`` (the peak stood out) or ``"correlation+onset"`` (the start of
+        actuation picked among near-equal peaks).
+    ambiguous : bool
+        ``True`` when neither settled it (only returned with ``on_ambiguous="flag"``).
+    reason : str
+        Why it is ambiguous (empty otherwise).
+    onset_lag : float
+        Lag from the start of actuation for the chosen sign (NaN if not found).
+    onset_agreement : float
+        ``|lag - onset_lag|``, s (NaN if no onset).
+    rate : float
+        Rate of the common time base, Hz.
+    window : tuple of float
+        Lag search window, s.
+    overlap : float
+        Duration both streams cover at the lag, s.
+    candidates : list of tuple
+        ``(lag, sign, correlation)`` of every lobe, best first.
+    """
+
+    lag: float
+    sign: int
+    correlation: float
+    peak_ratio: float
+    second_lag: float
+    second_sign: int
+    second_correlation: float
+    method: str
+    ambiguous: bool
+    reason: str
+    onset_lag: float
+    onset_agreement: float
+    rate: float
+    window: tuple[float, float]
+    overlap: float
+    candidates: list = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        """Plain dict (candidates truncated to the best ten)."""
+        d = asdict(self)
+        d["candidates"] = [list(c) for c in self.candidates[:10]]
+        d["window"] = list(self.window)
+        return d
+
+    def __str__(self) -> str:
+        s = (f"lag {self.lag:+.4f} s, sign {self.sign:+d}, r = {self.correlation:.4f}, peak ratio {self.peak_ratio:.3f} "
+             f"(next: {self.second_lag:+.2f} s, r = {self.second_correlation:.3f}), {self.method}")
+        if math.isfinite(self.onset_lag):
+            s += f", onset lag {self.onset_lag:+.3f} s"
+        if self.ambiguous:
+            s += f" [AMBIGUOUS: {self.reason}]"
+        return s
+
+
+def align(
+    ref: Recording | tuple,
+    other: Recording | tuple,
+    *,
+    max_lag: float | None = None,
+    window: tuple[float, float] | None = None,
+    rate: float | None = None,
+    detrend: str | None = "linear",
+    sign: int | str = "auto",
+    min_ratio: float = 1.1,
+    min_correlation: float = 0.5,
+    min_overlap: float = 0.5,
+    onset: str | None = "rising",
+    onset_tolerance: float | None = None,
+    on_ambiguous: str = "raise",
+    max_gap: float | None = None,
+) -> Alignment:
+    """Find the clock offset (and sign) between two recordings of the same motion.
+
+    Parameters
+    ----------
+    ref : Recording or (t, x)
+        Reference stream (e.g. the board's capacitance), times in s on its clock.
+    other : Recording or (t, y)
+        The other stream (e.g. laser displacement) on its own clock.
+    max_lag : float, optional
+        Search ``|lag| <= max_lag`` s; default half the shorter duration.
+    window : (float, float), optional
+        Search ``window[0] <= lag <= window[1]`` s instead (e.g. a known offset +- slack).
+    rate : float, optional
+        Rate of the common time base, Hz; default the slower stream's median rate.
+    detrend : {"linear", "constant", None}, default "linear"
+        What is removed from each stream before correlating (the correlation is Pearson
+        over each overlap, so offsets never matter; a linear drift does).
+    sign : {"auto", 1, -1}, default "auto"
+        Sign of ``other`` relative to ``ref``; ``"auto"`` detects it.
+    min_ratio : float, default 1.1
+        The best lobe must beat every other by this factor to be accepted on correlation
+        alone.
+    min_correlation : float, default 0.5
+        Below this peak correlation the streams are not considered to match.
+    min_overlap : float, default 0.5
+        Lags whose overlap is shorter than this fraction of the shorter stream are ignored.
+    onset : {"rising", "falling", None}, default "rising"
+        Direction in which actuation moves ``ref`` (a HASEL's capacitance rises); used to
+        pick among near-equal peaks. ``None``: never use it (refuse instead).
+    onset_tolerance : float, optional
+        Largest disagreement, s, between a peak and the onset lag; default a quarter of the
+        median spacing of the candidate peaks (a quarter period for a periodic drive).
+    on_ambiguous : {"raise", "flag"}, default "raise"
+        ``"raise"``: :class:`AlignmentError`; ``"flag"``: return with ``ambiguous=True``.
+    max_gap : float, optional
+        Gaps between samples longer than this (s) are masked (default 5 median intervals).
+
+    Returns
+    -------
+    Alignment
+
+    Raises
+    ------
+    AlignmentError
+        When the lag is ambiguous (``on_ambiguous="raise"``), carrying the result.
+    SelfsenseError
+        Bad input (too short, constant, empty window).
+    """
+    a = _as_recording(ref, "ref")
+    b = _as_recording(other, "other")
+    if on_ambiguous not in ("raise", "flag"):
+        raise SelfsenseError(f"on_ambiguous must be 'raise' or 'flag', got {on_ambiguous!r}")
+    if sign not in ("auto", 1, -1):
+        raise SelfsenseError(f"sign must be 'auto', 1 or -1, got {sign!r}")
+    if onset not in ("rising", "falling", None):
+        raise SelfsenseError(f"onset must be 'rising', 'falling' or None, got {onset!r}")
+    fs = float(rate) if rate is not None else min(a.median_rate, b.median_rate)
+    if not (fs > 0 and math.isfinite(fs)):
+        raise SelfsenseError(f"rate = {fs} must be finite and > 0 (Hz)")
+    ga, va = resample(a.t, a.x, fs, max_gap=max_gap)
+    gb, vb = resample(b.t, b.x, fs, max_gap=max_gap)
+    if ga.size < 8 or gb.size < 8:
+        raise SelfsenseError("recordings too short for the chosen rate (fewer than 8 grid points)")
+    ma, mb = np.isfinite(va).astype(float), np.isfinite(vb).astype(float)
+    xa, xb = _prepare(va, detrend), _prepare(vb, detrend)
+    # lag L = ga[0] - gb[0] + k / fs  (pairing xa[i] with xb[i - k])
+    base = ga[0] - gb[0]
+    if window is None:
+        m = 0.5 * min(a.duration, b.duration) if max_lag is None else float(max_lag)
+        window = (-m, m)
+    lo, hi = float(window[0]), float(window[1])
+    if not hi > lo:
+        raise SelfsenseError(f"empty lag window ({lo}, {hi})")
+    kmin = max(int(math.ceil((lo - base) * fs)), -(xb.size - 1))
+    kmax = min(int(math.floor((hi - base) * fs)), xa.size - 1)
+    if kmax - kmin < 2:
+        raise SelfsenseError(f"lag window ({lo}, {hi}) s does not overlap the recordings")
+    r, cnt = _masked_ncc(xa, ma, xb, mb, kmin, kmax)
+    need = min_overlap * min(ma.sum(), mb.sum())
+    r[cnt < need] = np.nan
+    lags = base + np.arange(kmin, kmax + 1) / fs
+    signs = (1, -1) if sign == "auto" else (int(sign),)
+
+    # candidates: the extreme of each lobe of r (positive lobes: sign +1; negative: -1)
+    cands = []  # (lag, sign, value, index, at_edge)
+    valid = np.isfinite(r)
+    if not valid.any():
+        raise SelfsenseError("no lag in the window gives enough overlap (lower min_overlap or widen the window)")
+    rv = np.where(valid, r, 0.0)
+    s = np.sign(rv)
+    bounds = np.flatnonzero(np.diff(s) != 0) + 1
+    for seg in np.split(np.arange(r.size), bounds):
+        sg = int(s[seg[0]])
+        if sg == 0 or sg not in signs:
+            continue
+        vals = sg * rv[seg]
+        i = int(seg[np.argmax(vals)])
+        edge = (i == 0 or i == r.size - 1 or not valid[i - 1] or not valid[i + 1])
+        cands.append((float(lags[i]), sg, float(sg * rv[i]), i, edge))
+    if not cands:
+        raise SelfsenseError("the streams do not correlate at any lag in the window")
+    cands.sort(key=lambda c: -c[2])
+    best = cands[0]
+    second = cands[1] if len(cands) > 1 else (math.nan, 0, 0.0, -1, False)
+    ratio = best[2] / second[2] if second[2] > 0 else math.inf
+
+    # spacing of the candidate peaks (a period, for a periodic drive) for the onset tolerance
+    strong = sorted(c[0] for c in cands if c[2] >= 0.5 * best[2] and c[1] == best[1])
+    spacing = float(np.median(np.diff(strong))) if len(strong) > 1 else (hi - lo)
+    tol = 0.25 * spacing if onset_tolerance is None else float(onset_tolerance)
+
+    def onset_lag_for(sg: int) -> float:
+        if onset is None:
+            return math.nan
+        d = 1 if onset == "rising" else -1
+        ta = onset_time(a.t, a.x, direction=d)
+        tb = onset_time(b.t, b.x, direction=d * sg)
+        return math.nan if ta is None or tb is None else ta - tb
+
+    onset_lags = {sg: onset_lag_for(sg) for sg in signs}
+    chosen, method, reason = None, "correlation", ""
+    if best[2] < min_correlation:
+        reason = f"best correlation {best[2]:.3f} < min_correlation {min_correlation}"
+    elif best[4]:
+        reason = f"best peak at the edge of the search window ({best[0]:+.3f} s): widen it"
+    elif ratio >= min_ratio:
+        chosen = best
+    else:
+        pool = [c for c in cands if c[2] >= min_correlation and not c[4]]
+        match = [c for c in pool if math.isfinite(onset_lags[c[1]]) and abs(c[0] - onset_lags[c[1]]) <= tol]
+        if onset is None:
+            reason = f"peak ratio {ratio:.3f} < min_ratio {min_ratio} and onset disambiguation is off"
+        elif not any(math.isfinite(v) for v in onset_lags.values()):
+            reason = f"peak ratio {ratio:.3f} < min_ratio {min_ratio} and no start of actuation was found"
+        elif len(match) == 1 or (len(match) > 1 and match[0][2] >= min_ratio * match[1][2]):
+            chosen, method = match[0], "correlation+onset"
+        elif not match:
+            reason = (f"peak ratio {ratio:.3f} < min_ratio {min_ratio} and no peak lies within {tol:.3g} s of the "
+                      f"onset lag(s) {', '.join(f'{v:+.3f}' for v in onset_lags.values())}")
+        else:
+            reason = (f"peak ratio {ratio:.3f} < min_ratio {min_ratio} and {len(match)} peaks agree with the onset "
+                      f"within {tol:.3g} s (r = {match[0][2]:.3f} and {match[1][2]:.3f})")
+    pick = chosen if chosen is not None else best
+    i = pick[3]
+    val = pick[1] * rv
+    off = 0.0
+    if 0 < i < r.size - 1 and valid[i - 1] and valid[i + 1]:
+        ym1, y0, yp1 = val[i - 1], val[i], val[i + 1]
+        den = ym1 - 2 * y0 + yp1
+        if den < 0:
+            off = float(np.clip(0.5 * (ym1 - yp1) / den, -0.5, 0.5))
+    lag = float(lags[i] + off / fs)
+    comp = [c for c in cands if c is not pick]
+    sec = comp[0] if comp else (math.nan, 0, 0.0, -1, False)
+    ol = onset_lags.get(pick[1], math.nan)
+    result = Alignment(
+        lag=lag,
+        sign=int(pick[1]),
+        correlation=float(pick[2]),
+        peak_ratio=float(pick[2] / sec[2]) if sec[2] > 0 else math.inf,
+        second_lag=float(sec[0]),
+        second_sign=int(sec[1]),
+        second_correlation=float(sec[2]),
+        method=method,
+        ambiguous=chosen is None,
+        reason=reason,
+        onset_lag=float(ol),
+        onset_agreement=abs(lag - ol) if math.isfinite(ol) else math.nan,
+        rate=fs,
+        window=(lo, hi),
+        overlap=float(cnt[i] / fs),
+        candidates=[(c[0], c[1], c[2]) for c in cands],
+    )
+    if result.ambiguous and on_ambiguous == "raise":
+        raise AlignmentError(f"ambiguous alignment: {reason} (best {best[0]:+.3f} s r={best[2]:.3f}, "
+                             f"next {second[0]:+.3f} s r={second[2]:.3f})", result)
+    return result
+
+
+@dataclass
+class PairedSeries:
+    """Two aligned streams on the reference's sample times.
+
+    Attributes
+    ----------
+    t : ndarray
+        Reference sample times, s (reference clock), within the overlap.
+    x : ndarray
+        Reference values at ``t``.
+    y : ndarray
+        The other stream interpolated (linearly) at ``t - lag``; multiplied by ``sign`` if
+        requested.
+    n_dropped : int
+        Reference samples left out (outside the overlap, in a gap, or non-finite).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    n_dropped: int
+
+
+def pair(ref: Recording | tuple, other: Recording | tuple, alignment: Alignment, *, apply_sign: bool = False,
+         max_gap: float | None = None) -> PairedSeries:
+    """Put ``other`` on the reference's sample times using an :class:`Alignment`.
+
+    Parameters
+    ----------
+    ref, other : Recording or (t, x)
+        The two streams given to :func:`align`.
+    alignment : Alignment
+        Its result.
+    apply_sign : bool, default False
+        Multiply ``other`` by ``alignment.sign`` (so it rises with the reference).
+    max_gap : float, optional
+        Reference times falling in a gap of ``other`` longer than this (s) are dropped
+        (default 5 median intervals of ``other``).
+
+    Returns
+    -------
+    PairedSeries
+    """
+    a = _as_recording(ref, "ref")
+    b = _as_recording(other, "other")
+    tb = b.t + alignment.lag
+    okb = np.isfinite(b.x)
+    tbo, xbo = tb[okb], b.x[okb]
+    y = np.interp(a.t, tbo, xbo, left=np.nan, right=np.nan)
+    gap = 5.0 * float(np.median(np.diff(tbo))) if max_gap is None else max_gap
+    j = np.clip(np.searchsorted(tbo, a.t, side="right") - 1, 0, tbo.size - 2)
+    y[(tbo[j + 1] - tbo[j]) > gap] = np.nan
+    if apply_sign:
+        y = alignment.sign * y
+    ok = np.isfinite(y) & np.isfinite(a.x)
+    return PairedSeries(t=a.t[ok], x=a.x[ok], y=y[ok], n_dropped=int(a.t.size - ok.sum()))
