@@ -18,3 +18,20 @@ __all__ = [
     "demodulate",
     "__version__",
 ]
+
+from selfsense._core import CalibrationMap  # noqa: E402
+from selfsense.align import Alignment, AlignmentError, align  # noqa: E402
+from selfsense.calibration import Calibration, fit, select_model  # noqa: E402
+from selfsense.io_csv import Recording, load_emco_c80  # noqa: E402
+
+__all__ += [
+    "Alignment",
+    "AlignmentError",
+    "Calibration",
+    "CalibrationMap",
+    "Recording",
+    "align",
+    "fit",
+    "load_emco_c80",
+    "select_model",
+]

@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from selfsense._core import CalibrationMap, SelfsenseError
+from selfsense._core import CALIBRATION_MAX_KNOTS, CALIBRATION_MAX_ORDER, CalibrationMap, SelfsenseError
 
 __all__ = [
     "Calibration",
@@ -60,8 +60,8 @@ __all__ = [
     "select_model",
 ]
 
-MAX_ORDER = CalibrationMap.MAX_ORDER
-MAX_KNOTS = CalibrationMap.MAX_KNOTS
+MAX_ORDER = CALIBRATION_MAX_ORDER
+MAX_KNOTS = CALIBRATION_MAX_KNOTS
 FORMS = ("polynomial", "exponential", "monotone")
 _ROBUST = (None, "huber", "soft_l1", "bisquare")
 _OUTLIER_Z = 3.5  # residuals beyond this many robust sigmas are counted as outliers

@@ -39,13 +39,6 @@ fn vec_of(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
 
 #[pymethods]
 impl PyCalibrationMap {
-    /// Highest polynomial order stored.
-    #[classattr]
-    const MAX_ORDER: usize = MAX_ORDER;
-    /// Most knots of the monotone form.
-    #[classattr]
-    const MAX_KNOTS: usize = MAX_KNOTS;
-
     /// Polynomial ``sum_k coeffs[k] * ((x - centre) / scale)**k`` (increasing powers).
     #[staticmethod]
     #[pyo3(signature = (coeffs, centre=0.0, scale=1.0))]
@@ -141,5 +134,7 @@ impl PyCalibrationMap {
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("CALIBRATION_MAX_ORDER", MAX_ORDER)?;
+    m.add("CALIBRATION_MAX_KNOTS", MAX_KNOTS)?;
     m.add_class::<PyCalibrationMap>()
 }
