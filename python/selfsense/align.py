@@ -170,6 +170,7 @@ def onset_time(
     level: float = 0.5,
     hysteresis: float = 0.15,
     settle: float = 0.25,
+    min_rest: float = 0.0,
 ) -> float | None:
     """Time of the first actuation: the first crossing of the mid-level in ``direction``.
 
@@ -189,6 +190,10 @@ def onset_time(
         first drops below the arming level (a start-up transient) must not exceed
         ``settle`` times the time from arming to the crossing. Otherwise the record started
         actuated (in this direction) and there is no onset.
+    min_rest : float, default 0
+        The record must be at rest (below the arming level) for at least this long, s,
+        before the crossing; a record that begins just before a pulse, perhaps between two
+        pulses of a drive that had already started, gives no onset.
 
     Returns
     -------
@@ -218,6 +223,8 @@ def onset_time(
     frac = (mid - x0) / (x1 - x0) if x1 != x0 else 0.0
     tc = float(t[j - 1] + frac * (t[j] - t[j - 1]))
     i = int(below[0])
+    if tc - t[i] < min_rest:
+        return None
     if i > 0:
         dt = np.diff(t[: i + 1])
         pre_above = float(np.sum(dt[x[:i] >= mid]))
@@ -311,6 +318,7 @@ def align(
     min_overlap: float = 0.5,
     onset: str | None = "rising",
     onset_tolerance: float | None = None,
+    min_rest: float | None = None,
     on_ambiguous: str = "raise",
     max_gap: float | None = None,
 ) -> Alignment:
@@ -346,6 +354,10 @@ def align(
     onset_tolerance : float, optional
         Largest disagreement, s, between a peak and the onset lag; default a quarter of the
         median spacing of the candidate peaks (a quarter period for a periodic drive).
+    min_rest : float, optional
+        Rest, s, each stream must show before its onset for the onset to count (see
+        :func:`onset_time`); default a quarter of the same spacing. The onset feature
+        assumes both instruments were recording before the drive started.
     on_ambiguous : {"raise", "flag"}, default "raise"
         ``"raise"``: :class:`AlignmentError`; ``"flag"``: return with ``ambiguous=True``.
     max_gap : float, optional
@@ -424,13 +436,14 @@ def align(
     strong = sorted(c[0] for c in cands if c[2] >= 0.5 * best[2] and c[1] == best[1])
     spacing = float(np.median(np.diff(strong))) if len(strong) > 1 else (hi - lo)
     tol = 0.25 * spacing if onset_tolerance is None else float(onset_tolerance)
+    rest = 0.25 * spacing if min_rest is None else float(min_rest)
 
     def onset_lag_for(sg: int) -> float:
         if onset is None:
             return math.nan
         d = 1 if onset == "rising" else -1
-        ta = onset_time(a.t, a.x, direction=d)
-        tb = onset_time(b.t, b.x, direction=d * sg)
+        ta = onset_time(a.t, a.x, direction=d, min_rest=rest)
+        tb = onset_time(b.t, b.x, direction=d * sg, min_rest=rest)
         return math.nan if ta is None or tb is None else ta - tb
 
     onset_lags = {sg: onset_lag_for(sg) for sg in signs}

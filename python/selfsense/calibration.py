@@ -331,8 +331,11 @@ def _check_robust(robust: str | None) -> str | None:
     return robust
 
 
-def _irls(solve, y: np.ndarray, robust: str | None, max_iter: int = 100, tol: float = 1e-10):
-    """Iteratively reweighted least squares. ``solve(w) -> (params, yhat)`` does a weighted fit."""
+def _irls(solve, y: np.ndarray, robust: str | None, max_iter: int = 100, tol: float = 1e-9):
+    """Iteratively reweighted least squares. ``solve(w) -> (params, yhat)`` does a weighted fit.
+
+    Stops when no fitted value moves by more than ``tol`` times the range of ``y``.
+    """
     w = np.ones_like(y)
     params, yhat = solve(w)
     if robust is None:
@@ -344,10 +347,10 @@ def _irls(solve, y: np.ndarray, robust: str | None, max_iter: int = 100, tol: fl
         w = _weights(y - yhat, s, robust)
         if robust == "bisquare" and np.count_nonzero(w) < 0.5 * w.size:
             w = _weights(y - yhat, s, "huber")  # a descending loss needs a sane start
-        new, yhat = solve(w)
-        step = np.max(np.abs(np.asarray(new) - np.asarray(params)))
-        params = new
-        if step <= tol * (1.0 + np.max(np.abs(np.asarray(params)))):
+        params, new_yhat = solve(w)
+        step = float(np.max(np.abs(new_yhat - yhat)))
+        yhat = new_yhat
+        if step <= tol * max(float(np.ptp(y)), 1e-300):
             break
     return params, yhat, w, it
 
@@ -469,26 +472,30 @@ def fit_exponential(
     u = (xs - centre) / scale
 
     def linear(c, w):
-        a = np.column_stack([np.ones_like(u), np.exp(c * u)])
-        sw = np.sqrt(w)
-        ab, *_ = np.linalg.lstsq(a * sw[:, None], ys * sw, rcond=None)
-        yhat = a @ ab
-        return ab, yhat, float(np.sum(w * (ys - yhat) ** 2))
+        # columns 1 and exp(c*(u - u_max)) (or u_min for c < 0): both bounded by 1, so the
+        # 2x2 normal equations stay well conditioned for any |c| <= rate_bound
+        ref_u = 1.0 if c > 0 else -1.0
+        e = np.exp(c * (u - ref_u))
+        s0, s1, s2 = np.sum(w), np.dot(w, e), np.dot(w, e * e)
+        t0, t1 = np.dot(w, ys), np.dot(w, e * ys)
+        det = s0 * s2 - s1 * s1
+        if not det > 1e-14 * s0 * s2:
+            return np.array([t0 / s0, 0.0]), np.full_like(ys, t0 / s0), math.inf
+        a0 = (s2 * t0 - s1 * t1) / det
+        b0 = (s0 * t1 - s1 * t0) / det
+        yhat = a0 + b0 * e
+        r = ys - yhat
+        return np.array([a0, b0 * math.exp(-c * ref_u)]), yhat, float(np.dot(w, r * r))
 
     grid = np.concatenate([-np.geomspace(rate_bound, 1e-2, 60), np.geomspace(1e-2, rate_bound, 60)])
+    state = {"c": None}
 
-    def solve(w):
-        cost = np.array([linear(c, w)[2] for c in grid])
-        i = int(np.argmin(cost))
-        lo = grid[max(i - 1, 0)]
-        hi = grid[min(i + 1, grid.size - 1)]
-        if lo < 0 < hi:  # do not bracket the degenerate c = 0 (collinear columns)
-            lo, hi = (lo, -1e-3) if grid[i] < 0 else (1e-3, hi)
+    def golden(lo, hi, w):
         g = (math.sqrt(5) - 1) / 2
         a_, b_ = lo, hi
         c1, c2 = b_ - g * (b_ - a_), a_ + g * (b_ - a_)
         f1, f2 = linear(c1, w)[2], linear(c2, w)[2]
-        for _ in range(80):
+        for _ in range(100):
             if f1 < f2:
                 b_, c2, f2 = c2, c1, f1
                 c1 = b_ - g * (b_ - a_)
@@ -497,9 +504,28 @@ def fit_exponential(
                 a_, c1, f1 = c1, c2, f2
                 c2 = a_ + g * (b_ - a_)
                 f2 = linear(c2, w)[2]
-            if abs(b_ - a_) < 1e-12 * (1 + abs(a_)):
+            if abs(b_ - a_) < 1e-9 * (1 + abs(a_)):
                 break
-        c = 0.5 * (a_ + b_)
+        return 0.5 * (a_ + b_)
+
+    def solve(w):
+        c = None
+        prev = state["c"]
+        if prev is not None:  # warm start: a narrow bracket around the last rate
+            d = max(0.2 * abs(prev), 0.05)
+            lo, hi = (max(prev - d, 1e-3), prev + d) if prev > 0 else (prev - d, min(prev + d, -1e-3))
+            c = golden(lo, hi, w)
+            if min(abs(c - lo), abs(c - hi)) < 1e-3 * d:
+                c = None  # hit the bracket: search the whole grid again
+        if c is None:
+            cost = np.array([linear(c_, w)[2] for c_ in grid])
+            i = int(np.argmin(cost))
+            lo = grid[max(i - 1, 0)]
+            hi = grid[min(i + 1, grid.size - 1)]
+            if lo < 0 < hi:  # do not bracket the degenerate c = 0 (collinear columns)
+                lo, hi = (lo, -1e-3) if grid[i] < 0 else (1e-3, hi)
+            c = golden(lo, hi, w)
+        state["c"] = c
         ab, yhat, _ = linear(c, w)
         return np.array([ab[0], ab[1], c]), yhat
 
