@@ -22,9 +22,11 @@ Peers
 * ``selfsense``: ``PhaseDetector(..., algorithm="iq"|"goertzel").process(x)`` with x the
   (n, 2) int16 array, or its (n, 2) float64 copy. One thread.
 
-Sizes: in cache (256 000 frames: 1 MB of int16, 4 MB of float64) and out of cache
-(32 000 000 frames: 128 MB of int16, 512 MB of float64). ``--quick``: 64 000 and 4 000 000
-frames (the large one is then *not* out of cache), fewer repetitions.
+Sizes: in L2 (64 000 frames: 256 KB of int16, 1 MB of float64, so that numpy's float64
+copy fits the 2 MB L2 too), in cache (256 000 frames: 1 MB of int16, 4 MB of float64) and
+out of cache (32 000 000 frames: 128 MB of int16, 512 MB of float64; ``--ooc-frames``).
+``--quick``: 64 000 and 4 000 000 frames (the large one is then *not* out of cache), fewer
+repetitions.
 
 Streaming: the per-call cost of ``process`` on a 1000-frame 2-channel chunk (state carried
 across calls), median over many calls, against fastgoertzel's ``GoertzelFilter``
@@ -620,7 +622,7 @@ def main() -> int:
     info["reference_peer"] = ref_name
     mode = "quick" if args.quick else "full"
     sizes = [("in cache", 64_000), ("large (quick: NOT out of cache)", 4_000_000)] if args.quick else \
-        [("in cache", 256_000), ("out of cache", args.ooc_frames // N * N)]
+        [("in L2", 64_000), ("in cache", 256_000), ("out of cache", args.ooc_frames // N * N)]
 
     t_start = time.time()
     results: dict[str, Any] = {"mode": mode, "case": {"fs": FS, "f": F, "N": N, "H": H, "C": C, "window": "rect"},
