@@ -610,7 +610,7 @@ def main() -> int:
     args = ap.parse_args()
     repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     if args.cargo:
-        tdir = os.environ.get("CARGO_TARGET_DIR") or os.path.join(repo, "target")
+        tdir = os.path.abspath(os.environ.get("CARGO_TARGET_DIR") or os.path.join(repo, "target"))
         print(f"# cargo bench (CARGO_TARGET_DIR={tdir}) ...", file=sys.stderr, flush=True)
         subprocess.run(["cargo", "bench", "-p", "selfsense-core", "--bench", "demod"], cwd=repo,
                        env={**os.environ, "CARGO_TARGET_DIR": tdir}, stdout=sys.stderr, check=True)
