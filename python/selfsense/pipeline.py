@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from selfsense._core import Pipeline, PipelineBatch
+from selfsense._core import CalibrationMap, Pipeline, PipelineBatch
 
 __all__ = ["FIELDS", "Pipeline", "PipelineBatch", "build_pipeline", "records"]
 
@@ -86,8 +86,8 @@ def build_pipeline(
     """
     rp = math.inf if getattr(circuit, "rp", None) is None else float(circuit.rp)
     cal = calibration
-    if cal is not None and hasattr(cal, "core"):
-        cal = cal.core() if callable(cal.core) else cal.core
+    if cal is not None and not isinstance(cal, CalibrationMap):
+        cal = cal.core  # a selfsense.calibration.Calibration
     return Pipeline(
         f, fs, window_length, hop,
         circuit=(float(circuit.rm), float(circuit.ct), float(circuit.rs), rp),

@@ -174,6 +174,20 @@ impl PyPipeline {
         self.inner.set_setpoint(r)
     }
 
+    /// The controller's integral term (command units); set it to start bumplessly from a
+    /// known operating point (NaN without a controller).
+    #[getter]
+    fn get_integral(&mut self) -> f64 {
+        self.inner.pid_mut().map_or(f64::NAN, |p| p.integral())
+    }
+
+    #[setter]
+    fn set_integral(&mut self, v: f64) {
+        if let Some(p) = self.inner.pid_mut() {
+            p.set_integral(v);
+        }
+    }
+
     /// The last window's command (NaN before the first window or without a controller).
     #[getter]
     fn command(&self) -> f64 {

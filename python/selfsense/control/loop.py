@@ -1,0 +1,450 @@
+"""The closed-loop harness of seed Fig. 1c / 7: a two-Peano-HASEL arm lifting 20 g, a
+Trek-like amplifier, and a PID loop closed through the self-sensing path.
+
+Every loop period (``hop`` ADC samples) the harness
+
+1. holds the PID's HV command on the amplifier (command/5000 on the DAC, ×5000 in the
+   amplifier, its bandwidth and current limit),
+2. steps the arm (``selfsense.transducers.HaselArm``) under that HV, sample by sample,
+3. turns the actuator's capacitance into the board's two ADC channels (a
+   :class:`SensingSource`),
+4. feeds the codes to the fused :class:`~selfsense.pipeline.Pipeline` (detector →
+   de-embedding → phasor solve → calibration → 5 Hz low-pass → PID), whose command
+   closes the loop.
+
+The plant's true displacement is recorded but never fed back.
+
+Units: SI. The seed's gains ``KP = 0.045``, ``KI = 0.9``, ``KD = 0.001`` act on a
+displacement error in micrometres and give the HV value in volts (the command is then
+scaled by 1/5000 for the DAC): 12 mm of error gives 540 V of proportional action and
+10.8 kV/s of integral rate, which matches the seed's 100-270 ms rises; in SI the gains
+are ``kp = 4.5e4 V/m``, ``ki = 9e5 V/(m s)``, ``kd = 1e3 V s/m``.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from selfsense.chain import Chain
+from selfsense.circuit import Circuit, Supply
+from selfsense.solve import forward
+from selfsense.transducers import HaselArm, weight
+
+SEED_GAINS = dict(kp=4.5e4, ki=9e5, kd=1e3)  # the seed's 0.045 / 0.9 / 0.001 in SI (see above)
+
+
+@dataclass
+class Amplifier:
+    """A Trek 50/12-like HV amplifier driven from a DAC (quasi-static loop model).
+
+    Attributes
+    ----------
+    gain : float
+        V/V from DAC to HV (5000).
+    v_max : float
+        Output limit, V.
+    bandwidth : float
+        Small-signal -3 dB bandwidth, Hz (first order).
+    current_limit : float
+        Output current limit, A: limits dV/dt to ``current_limit / C`` into the load.
+    """
+
+    gain: float = 5000.0
+    v_max: float = 10_000.0
+    bandwidth: float = 20e3
+    current_limit: float = 12e-3
+
+    def block(self, v0: float, dac: float, n: int, dt: float, load_c: float) -> np.ndarray:
+        """HV over ``n`` samples after the DAC steps to ``dac`` volts from HV ``v0``.
+
+        Parameters
+        ----------
+        v0 : float
+            HV at the start, V.
+        dac : float
+            DAC voltage held over the block, V.
+        n : int
+            Samples.
+        dt : float
+            Sample period, s.
+        load_c : float
+            Capacitance the amplifier drives, F (for the current limit).
+
+        Returns
+        -------
+        ndarray
+            HV at each sample, V.
+        """
+        target = min(max(dac * self.gain, 0.0), self.v_max)
+        t = (np.arange(n) + 1) * dt
+        v = target + (v0 - target) * np.exp(-2 * np.pi * self.bandwidth * t)
+        slew = self.current_limit / max(load_c, 1e-15)
+        limited = v0 + np.clip(v - v0, -slew * t, slew * t)
+        return limited
+
+
+@dataclass
+class SensingSource:
+    """The board's two ADC channels for a transducer capacitance trace (quasi-static).
+
+    At each sample the sensing network is taken at its steady state for that sample's
+    capacitance (exact forward model of ``selfsense.solve``), which is exact for a
+    capacitance that changes slowly against the sensing period; the HV-coupled current
+    ``v·dC/dt`` and supply ripple are not in this model (the circuit simulator of
+    ``selfsense.sim`` adds them). Then each channel goes through its chain and ADC, with
+    white ADC noise.
+
+    Attributes
+    ----------
+    circuit, supply : Circuit, Supply
+        The network.
+    f, fs : float
+        Sensing frequency and sample rate, Hz.
+    amplitude : float
+        Sensing sine amplitude at Vnet, V.
+    chain_vnet, chain_vm : Chain
+        Each channel's chain and ADC.
+    noise_codes : float
+        ADC noise, codes rms.
+    seed : int
+        Noise seed.
+    """
+
+    circuit: Circuit
+    supply: Supply
+    f: float
+    fs: float
+    amplitude: float = 12.0
+    chain_vnet: Chain = field(default_factory=Chain.seed_board)
+    chain_vm: Chain = field(default_factory=Chain.seed_board)
+    noise_codes: float = 0.5
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        self._rng = np.random.default_rng(self.seed)
+        self._n = 0
+        self._zvnet = complex(self.chain_vnet.codes_phasor(self.amplitude, self.f))
+        self._mid_vnet = self.chain_vnet.offset / self.chain_vnet.adc.lsb
+        self._mid_vm = self.chain_vm.offset / self.chain_vm.adc.lsb
+        self._max = (self.chain_vnet.adc.max_code, self.chain_vm.adc.max_code)
+
+    def block(self, ca: np.ndarray) -> np.ndarray:
+        """uint16 codes ``(len(ca), 2)`` for consecutive samples of capacitance ``ca`` (F)."""
+        n = len(ca)
+        k = self._n + np.arange(n)
+        self._n += n
+        e = np.exp(2j * np.pi * ((self.f / self.fs * k) % 1.0))
+        vm = forward(ca, self.circuit, self.supply, self.f, self.amplitude).vm
+        zvm = self.chain_vm.codes_phasor(vm, self.f)
+        out = np.empty((n, 2))
+        out[:, 0] = self._mid_vnet + (self._zvnet * e).real
+        out[:, 1] = self._mid_vm + (zvm * e).real
+        if self.noise_codes:
+            out += self._rng.normal(0.0, self.noise_codes, out.shape)
+        np.round(out, out=out)
+        np.clip(out, 0, [self._max[0], self._max[1]], out=out)
+        return out.astype(np.uint16)
+
+
+@dataclass
+class LoopConfig:
+    """Rates, sensing and controller settings of the loop (SI units).
+
+    The defaults are the seed's: 40 kHz ADC, 1 kHz sensing sine, a 90 Hz loop (444-sample
+    hop) on 480-sample windows (12 cycles), a 5 Hz first-order low-pass on the sensed
+    displacement, the seed's gains, 20 g on the arm.
+    """
+
+    fs: float = 40e3
+    f: float = 1e3
+    window_length: int = 480
+    hop: int = 444
+    window: str = "hann"
+    filter_cutoff: float = 5.0
+    gains: dict[str, float] = field(default_factory=lambda: dict(SEED_GAINS))
+    hv_max: float = 6000.0
+    load: float = field(default_factory=lambda: weight(0.02))
+    noise_codes: float = 0.5
+
+    @classmethod
+    def upgrade(cls) -> LoopConfig:
+        """The seed's proposed upgrade: 1 MHz ADC, 10 kHz sine, 1 kHz loop and updates, with
+        the sensed displacement low-passed at 50 Hz instead of 5 Hz (the faster updates
+        carry less noise per unit bandwidth, so the filter can open up)."""
+        return cls(fs=1e6, f=10e3, window_length=1000, hop=1000, window="rect", filter_cutoff=50.0)
+
+    @property
+    def dt(self) -> float:
+        """Loop period, s."""
+        return self.hop / self.fs
+
+
+@dataclass
+class LoopResult:
+    """Logged signals of a closed-loop run, one value per loop period.
+
+    Attributes
+    ----------
+    t : ndarray
+        Time, s.
+    reference : ndarray
+        Setpoint, m.
+    displacement : ndarray
+        The plant's true displacement, m (never fed back).
+    estimate : ndarray
+        Self-sensed, filtered displacement the PID saw, m.
+    hv : ndarray
+        HV at the end of each period, V.
+    ca : ndarray
+        Self-sensed capacitance, F.
+    ca_true : ndarray
+        True capacitance at the end of the period, F.
+    wall_time : float
+        Seconds the simulation took.
+    """
+
+    t: np.ndarray
+    reference: np.ndarray
+    displacement: np.ndarray
+    estimate: np.ndarray
+    hv: np.ndarray
+    ca: np.ndarray
+    ca_true: np.ndarray
+    wall_time: float = math.nan
+
+
+class ClosedLoop:
+    """The arm, amplifier and sensing path, closed by a :class:`~selfsense.pipeline.Pipeline`.
+
+    Parameters
+    ----------
+    config : LoopConfig
+        Rates and controller.
+    arm : HaselArm, optional
+        The plant (default: the seed's two-Peano-HASEL arm).
+    circuit, supply : Circuit, Supply, optional
+        Sensing network (default: the authors' board and a Trek 50/12 estimate).
+    calibration : Calibration, optional
+        Ca → displacement map; fitted with :meth:`calibrate` when not given.
+    amplifier : Amplifier, optional
+        HV amplifier model.
+    """
+
+    def __init__(self, config: LoopConfig | None = None, arm: HaselArm | None = None, circuit: Circuit | None = None,
+                 supply: Supply | None = None, calibration: Any = None, amplifier: Amplifier | None = None):
+        self.config = config or LoopConfig()
+        self.arm = arm or HaselArm()
+        self.circuit = circuit or Circuit.authors_board()
+        self.supply = supply or Supply.trek_50_12()
+        self.amplifier = amplifier or Amplifier()
+        self.calibration = calibration
+
+    def _source(self, seed: int = 0) -> SensingSource:
+        c = self.config
+        return SensingSource(self.circuit, self.supply, c.f, c.fs, noise_codes=c.noise_codes, seed=seed,
+                             chain_vnet=Chain.seed_board() if c.fs <= 100e3 else Chain.upgrade_1mhz(),
+                             chain_vm=Chain.seed_board() if c.fs <= 100e3 else Chain.upgrade_1mhz())
+
+    def _pipeline(self, source: SensingSource, with_pid: bool):
+        from selfsense.pipeline import build_pipeline
+
+        c = self.config
+        pid = None
+        if with_pid:
+            pid = dict(c.gains, out_min=0.0, out_max=c.hv_max, int_min=0.0, int_max=c.hv_max)
+        return build_pipeline(c.f, c.fs, c.window_length, c.hop, circuit=self.circuit, supply=self.supply,
+                              chain_vnet=source.chain_vnet, chain_vm=source.chain_vm,
+                              calibration=self.calibration if with_pid else None,
+                              filter_cutoff=c.filter_cutoff if with_pid else None, pid=pid, window=c.window)
+
+    def calibrate(self, duration: float = 40.0, form: str = "poly2", seed: int = 1):
+        """Open-loop characterisation (seed Fig. 7a-c): a slow HV sine 0 → hv_max → 0 with
+        rising amplitude, self-sensed Ca against the true displacement, fitted by
+        :func:`selfsense.calibration.fit`.
+
+        Parameters
+        ----------
+        duration : float
+            Length of the characterisation run, s.
+        form : str
+            Calibration form (``"poly2"`` as in the seed).
+        seed : int
+            Noise seed.
+
+        Returns
+        -------
+        Calibration
+            Also stored as ``self.calibration``.
+        """
+        from selfsense.calibration import fit
+        from selfsense.pipeline import records
+
+        c = self.config
+        src = self._source(seed)
+        pipe = self._pipeline(src, with_pid=False)
+        periods = int(duration / c.dt)
+        t = np.arange(periods) * c.dt
+        hv_cmd = c.hv_max * 0.5 * (1 - np.cos(2 * np.pi * 0.1 * t)) * np.minimum(1.0, 0.3 + t / duration)
+        state = self.arm.initial_state(0.0, c.load)
+        hv = 0.0
+        ca_hat, x_true = [], []
+        for k in range(periods):
+            hvs = self.amplifier.block(hv, hv_cmd[k] / self.amplifier.gain, c.hop, 1 / c.fs,
+                                       float(self.arm.observe(state)[0]))
+            hv = float(hvs[-1])
+            state, cap, x = self.arm.step(state, hvs, c.load, 1 / c.fs)
+            r = records(pipe.process(src.block(np.asarray(cap))))
+            if len(r["ca"]):
+                ca_hat.append(r["ca"][-1])
+                x_true.append(float(np.asarray(x)[-1]))
+        ca_hat, x_true = np.asarray(ca_hat), np.asarray(x_true)
+        self.calibration = fit(ca_hat, x_true, form)
+        return self.calibration
+
+    def relay_tune(self, level: float = 0.014, amplitude: float = 400.0, duration: float = 8.0, seed: int = 5,
+                   rule: str = "tyreus-luyben", hysteresis: float = 2e-4) -> dict[str, float]:
+        """Relay auto-tuning (Åström-Hägglund) through the self-sensing path.
+
+        The PID is replaced by a relay around the operating point's voltage: the HV steps
+        ``±amplitude`` whenever the self-sensed, filtered displacement leaves
+        ``level ± hysteresis`` (the band keeps sensing noise from chattering the relay).
+        The loop settles into a limit cycle whose amplitude ``a`` and period ``Tu`` give
+        the ultimate gain ``Ku = 4·amplitude / (π·sqrt(a² − hysteresis²))``; the gains
+        follow from ``rule``.
+
+        Parameters
+        ----------
+        level : float
+            Operating point, m.
+        amplitude : float
+            Relay amplitude, V.
+        duration : float
+            Length of the relay experiment, s (the last half is analysed).
+        seed : int
+            Noise seed.
+        rule : {"tyreus-luyben", "ziegler-nichols"}
+            Tuning rule.
+        hysteresis : float
+            Relay band half-width, m.
+
+        Returns
+        -------
+        dict
+            ``kp`` (V/m), ``ki`` (V/(m s)), ``kd`` (V s/m), and ``ku``, ``tu`` (s).
+        """
+        from selfsense.pipeline import records
+
+        if self.calibration is None:
+            self.calibrate()
+        c = self.config
+        from selfsense.pipeline import build_pipeline
+
+        src = self._source(seed)
+        # sensing, calibration and the loop's filter; the relay replaces the PID
+        pipe = build_pipeline(c.f, c.fs, c.window_length, c.hop, circuit=self.circuit, supply=self.supply,
+                              chain_vnet=src.chain_vnet, chain_vm=src.chain_vm, calibration=self.calibration,
+                              filter_cutoff=c.filter_cutoff, window=c.window)
+        vb = float(self.arm.voltage_for_displacement(level, c.load))
+        state = self.arm.initial_state(vb, c.load)
+        hv, est, high = vb, level, True
+        periods = int(duration / c.dt)
+        y = np.full(periods, np.nan)
+        for k in range(periods):
+            if est < level - hysteresis:
+                high = True
+            elif est > level + hysteresis:
+                high = False
+            cmd = vb + amplitude if high else vb - amplitude
+            cap0 = float(self.arm.observe(state)[0])
+            hvs = self.amplifier.block(hv, cmd / self.amplifier.gain, c.hop, 1 / c.fs, cap0)
+            hv = float(hvs[-1])
+            state, cap, _ = self.arm.step(state, hvs, c.load, 1 / c.fs)
+            r = records(pipe.process(src.block(np.asarray(cap))))
+            if len(r["x_filtered"]) and math.isfinite(r["x_filtered"][-1]):
+                est = float(r["x_filtered"][-1])
+            y[k] = est
+        tail = y[periods // 2:]
+        tail = tail[np.isfinite(tail)]
+        s = np.sign(tail - np.mean(tail))
+        ups = np.flatnonzero((s[1:] > 0) & (s[:-1] <= 0))
+        if len(ups) < 3:
+            raise RuntimeError("relay_tune: no sustained oscillation; raise amplitude or duration")
+        tu = float(np.mean(np.diff(ups))) * c.dt
+        a = float(np.ptp(tail)) / 2
+        if a <= hysteresis:
+            raise RuntimeError("relay_tune: oscillation within the hysteresis band; lower hysteresis")
+        ku = 4 * amplitude / (math.pi * math.sqrt(a * a - hysteresis * hysteresis))
+        if rule == "tyreus-luyben":
+            kp, ti, td = ku / 2.2, 2.2 * tu, tu / 6.3
+        elif rule == "ziegler-nichols":
+            kp, ti, td = 0.6 * ku, tu / 2, tu / 8
+        else:
+            raise ValueError(f"rule must be 'tyreus-luyben' or 'ziegler-nichols', got {rule!r}")
+        return dict(kp=kp, ki=kp / ti, kd=kp * td, ku=ku, tu=tu)
+
+    def run(self, reference: Callable[[np.ndarray], np.ndarray] | np.ndarray, duration: float | None = None,
+            seed: int = 2) -> LoopResult:
+        """Close the loop on ``reference`` and log every period.
+
+        Parameters
+        ----------
+        reference : callable or ndarray
+            ``r(t)`` in m for t in s, or one value per loop period.
+        duration : float, optional
+            Seconds (needed for a callable).
+        seed : int
+            Noise seed.
+
+        Returns
+        -------
+        LoopResult
+        """
+        from selfsense.pipeline import records
+
+        if self.calibration is None:
+            self.calibrate()
+        c = self.config
+        if callable(reference):
+            if duration is None:
+                raise ValueError("duration is needed with a callable reference")
+            periods = int(round(duration / c.dt))
+            r = np.asarray(reference(np.arange(periods) * c.dt), float)
+        else:
+            r = np.asarray(reference, float)
+            periods = len(r)
+        src = self._source(seed)
+        pipe = self._pipeline(src, with_pid=True)
+        x0 = float(r[0])
+        v0 = float(self.arm.voltage_for_displacement(x0, c.load))
+        state = self.arm.initial_state(v0, c.load)
+        hv = v0
+        pid = pipe  # the pipeline owns the PID
+        log = {k: np.full(periods, np.nan) for k in ("disp", "est", "hv", "ca", "ca_true")}
+        # start in steady state: prime the detector and the filter at the starting point and
+        # hand the operating point's voltage to the integrator (bumpless start)
+        pipe.setpoint = x0
+        pipe.integral = v0
+        cap0 = float(self.arm.observe(state)[0])
+        pipe.process(src.block(np.full(c.window_length, cap0)))
+        t0 = time.perf_counter()
+        for k in range(periods):
+            pid.setpoint = float(r[k])
+            cmd = pipe.command if math.isfinite(pipe.command) else v0
+            hvs = self.amplifier.block(hv, cmd / self.amplifier.gain, c.hop, 1 / c.fs, cap0)
+            hv = float(hvs[-1])
+            state, cap, x = self.arm.step(state, hvs, c.load, 1 / c.fs)
+            cap = np.asarray(cap)
+            cap0 = float(cap[-1])
+            rec = records(pipe.process(src.block(cap)))
+            log["disp"][k] = float(np.asarray(x)[-1])
+            log["hv"][k] = hv
+            log["ca_true"][k] = cap0
+            if len(rec["ca"]):
+                log["est"][k] = rec["x_filtered"][-1]
+                log["ca"][k] = rec["ca"][-1]
+        wall = time.perf_counter() - t0
+        return LoopResult(np.arange(periods) * c.dt, r, log["disp"], log["est"], log["hv"], log["ca"], log["ca_true"], wall)
