@@ -9,7 +9,9 @@ fn readings(n: usize) -> (Circuit, Supply, Vec<Complex64>) {
     let c = Circuit::new(31.1e3, 220e-12, 1.0, f64::INFINITY).unwrap();
     let s = Supply::new(70.7, 6.4e9, 3000e-12).unwrap();
     let net = Network::new(&c, &s, 1e3, Complex64::new(12.0, 0.0)).unwrap();
-    let vm = (0..n).map(|i| net.phasors(100e-12 + 1e-9 * (i % 1000) as f64 / 1000.0).vm).collect();
+    let vm = (0..n)
+        .map(|i| net.phasors(100e-12 + 1e-9 * (i % 1000) as f64 / 1000.0).vm)
+        .collect();
     (c, s, vm)
 }
 
@@ -29,7 +31,11 @@ fn bench(cr: &mut Criterion) {
         ] {
             let solver = Solver::new(&c, &s, 1e3, m).unwrap();
             g.bench_with_input(BenchmarkId::new(name, n), &n, |b, _| {
-                b.iter(|| solver.solve_ca(black_box(&vnet), black_box(&vm), &mut ca).unwrap())
+                b.iter(|| {
+                    solver
+                        .solve_ca(black_box(&vnet), black_box(&vm), &mut ca)
+                        .unwrap()
+                })
             });
         }
     }

@@ -149,7 +149,11 @@ impl Supply {
         let gamma = libm::atan(self.rps / zc); // A1-11
         let om = core::f64::consts::FRAC_PI_2 - gamma; // A1-12
         let s = (mag / self.rpp) * libm::sin(core::f64::consts::PI - om); // A1-13, A1-14
-        let rho = if libm::fabs(s) <= 1.0 { om - libm::asin(s) } else { f64::NAN };
+        let rho = if libm::fabs(s) <= 1.0 {
+            om - libm::asin(s)
+        } else {
+            f64::NAN
+        };
         (mag, rho)
     }
 }
@@ -160,13 +164,41 @@ mod tests {
 
     #[test]
     fn validation_names_the_field() {
-        assert_eq!(Circuit::new(0.0, 1e-10, 0.0, f64::INFINITY).unwrap_err().parameter(), "rm");
-        assert_eq!(Circuit::new(1e3, f64::NAN, 0.0, f64::INFINITY).unwrap_err().parameter(), "ct");
-        assert_eq!(Circuit::new(1e3, 1e-10, -1.0, f64::INFINITY).unwrap_err().parameter(), "rs");
-        assert_eq!(Circuit::new(1e3, 1e-10, 0.0, 0.0).unwrap_err().parameter(), "rp");
-        assert_eq!(Supply::new(f64::INFINITY, 1e9, 1e-9).unwrap_err().parameter(), "rps");
+        assert_eq!(
+            Circuit::new(0.0, 1e-10, 0.0, f64::INFINITY)
+                .unwrap_err()
+                .parameter(),
+            "rm"
+        );
+        assert_eq!(
+            Circuit::new(1e3, f64::NAN, 0.0, f64::INFINITY)
+                .unwrap_err()
+                .parameter(),
+            "ct"
+        );
+        assert_eq!(
+            Circuit::new(1e3, 1e-10, -1.0, f64::INFINITY)
+                .unwrap_err()
+                .parameter(),
+            "rs"
+        );
+        assert_eq!(
+            Circuit::new(1e3, 1e-10, 0.0, 0.0).unwrap_err().parameter(),
+            "rp"
+        );
+        assert_eq!(
+            Supply::new(f64::INFINITY, 1e9, 1e-9)
+                .unwrap_err()
+                .parameter(),
+            "rps"
+        );
         assert_eq!(Supply::new(1.0, -1.0, 1e-9).unwrap_err().parameter(), "rpp");
-        assert_eq!(Supply::new(1.0, 1e9, f64::INFINITY).unwrap_err().parameter(), "cf");
+        assert_eq!(
+            Supply::new(1.0, 1e9, f64::INFINITY)
+                .unwrap_err()
+                .parameter(),
+            "cf"
+        );
         assert!(Circuit::new(1e3, 1e-10, 0.0, f64::INFINITY).is_ok());
         assert!(Supply::new(0.0, f64::INFINITY, 1e-9).is_ok());
         assert_eq!(angular_frequency(-1.0).unwrap_err().parameter(), "f");
@@ -179,7 +211,10 @@ mod tests {
         let zs = Complex64::new(s.rps, -1.0 / (w * s.cf));
         let want = zs * s.rpp / (zs + s.rpp);
         let got = s.z(w);
-        assert!((got - want).norm() <= 1e-13 * want.norm(), "{got} vs {want}");
+        assert!(
+            (got - want).norm() <= 1e-13 * want.norm(),
+            "{got} vs {want}"
+        );
         let open = Supply::new(70.7, f64::INFINITY, 3e-9).unwrap().z(w);
         assert!((open - zs).norm() <= 1e-15 * zs.norm());
     }

@@ -14,14 +14,19 @@ use selfsense_core::solve::{ForwardOutput, FullOutput, Method, Network, Solver, 
 const RELEASE_GIL_ABOVE: usize = 4096;
 
 fn slice<'a, T: numpy::Element>(name: &str, a: &'a PyReadonlyArray1<'_, T>) -> PyResult<&'a [T]> {
-    a.as_slice().map_err(|e| PyValueError::new_err(format!("{name}: {e} (pass a contiguous 1-D array)")))
+    a.as_slice()
+        .map_err(|e| PyValueError::new_err(format!("{name}: {e} (pass a contiguous 1-D array)")))
 }
 
 fn parse_method(method: &str, estimate: &str) -> PyResult<Method> {
     let unknown = match estimate {
         "rs" => Unknown::Rs,
         "rp" => Unknown::Rp,
-        _ => return Err(PyValueError::new_err(format!("estimate must be 'rs' or 'rp', got {estimate:?}"))),
+        _ => {
+            return Err(PyValueError::new_err(format!(
+                "estimate must be 'rs' or 'rp', got {estimate:?}"
+            )))
+        }
     };
     let m = match method {
         "phasor" => Method::Phasor(unknown),
@@ -82,7 +87,13 @@ fn forward<'py>(
     vnet: (f64, f64),
 ) -> PyResult<Seven<'py>> {
     let vnet = Complex64::new(vnet.0, vnet.1);
-    let net = Network::new(&Circuit { rm, ct, rs, rp }, &Supply { rps, rpp, cf }, f, vnet).py()?;
+    let net = Network::new(
+        &Circuit { rm, ct, rs, rp },
+        &Supply { rps, rpp, cf },
+        f,
+        vnet,
+    )
+    .py()?;
     let ca = slice("ca", &ca)?;
     let n = ca.len();
     let outs: Seven<'py> = core::array::from_fn(|_| PyArray1::<Complex64>::zeros(py, n, false));
@@ -94,7 +105,15 @@ fn forward<'py>(
             .as_slice_mut()
             .map_err(|e| PyValueError::new_err(e.to_string()))
     };
-    let out = ForwardOutput { vm: next()?, vj: next()?, im: next()?, it: next()?, ia: next()?, va: next()?, vo: next()? };
+    let out = ForwardOutput {
+        vm: next()?,
+        vj: next()?,
+        im: next()?,
+        it: next()?,
+        ia: next()?,
+        va: next()?,
+        vo: next()?,
+    };
     if n > RELEASE_GIL_ABOVE {
         py.detach(|| net.forward_into(ca, out)).py()?;
     } else {
@@ -123,8 +142,21 @@ fn solve_scalar(
     estimate: &str,
 ) -> PyResult<(f64, f64, f64, f64)> {
     let m = parse_method(method, estimate)?;
-    let solver = Solver::new(&Circuit { rm, ct, rs, rp: f64::INFINITY }, &Supply { rps, rpp, cf }, f, m).py()?;
-    let s = solver.solve_scalar(Complex64::new(vnet.0, vnet.1), Complex64::new(vm.0, vm.1)).py()?;
+    let solver = Solver::new(
+        &Circuit {
+            rm,
+            ct,
+            rs,
+            rp: f64::INFINITY,
+        },
+        &Supply { rps, rpp, cf },
+        f,
+        m,
+    )
+    .py()?;
+    let s = solver
+        .solve_scalar(Complex64::new(vnet.0, vnet.1), Complex64::new(vm.0, vm.1))
+        .py()?;
     Ok((s.ca, s.rs, s.rp, s.tan_delta))
 }
 
@@ -149,7 +181,18 @@ fn solve_array<'py>(
     full: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
     let m = parse_method(method, estimate)?;
-    let solver = Solver::new(&Circuit { rm, ct, rs, rp: f64::INFINITY }, &Supply { rps, rpp, cf }, f, m).py()?;
+    let solver = Solver::new(
+        &Circuit {
+            rm,
+            ct,
+            rs,
+            rp: f64::INFINITY,
+        },
+        &Supply { rps, rpp, cf },
+        f,
+        m,
+    )
+    .py()?;
     let (a, b) = (slice("vnet", &vnet)?, slice("vm", &vm)?);
     let n = if a.len() == 1 { b.len() } else { a.len() };
     let detach = n > RELEASE_GIL_ABOVE;
@@ -157,7 +200,9 @@ fn solve_array<'py>(
     if !full {
         {
             let mut w = ca.readwrite();
-            let dst = w.as_slice_mut().map_err(|e| PyValueError::new_err(e.to_string()))?;
+            let dst = w
+                .as_slice_mut()
+                .map_err(|e| PyValueError::new_err(e.to_string()))?;
             if detach {
                 py.detach(|| solver.solve_ca(a, b, dst)).py()?;
             } else {
@@ -166,10 +211,20 @@ fn solve_array<'py>(
         }
         return Ok(ca.into_any());
     }
-    let (rs_a, rp_a, td_a) = (PyArray1::<f64>::zeros(py, n, false), PyArray1::<f64>::zeros(py, n, false), PyArray1::<f64>::zeros(py, n, false));
+    let (rs_a, rp_a, td_a) = (
+        PyArray1::<f64>::zeros(py, n, false),
+        PyArray1::<f64>::zeros(py, n, false),
+        PyArray1::<f64>::zeros(py, n, false),
+    );
     let st = PyArray1::<u8>::zeros(py, n, false);
     {
-        let (mut w0, mut w1, mut w2, mut w3, mut w4) = (ca.readwrite(), rs_a.readwrite(), rp_a.readwrite(), td_a.readwrite(), st.readwrite());
+        let (mut w0, mut w1, mut w2, mut w3, mut w4) = (
+            ca.readwrite(),
+            rs_a.readwrite(),
+            rp_a.readwrite(),
+            td_a.readwrite(),
+            st.readwrite(),
+        );
         let e = |e: numpy::AsSliceError| PyValueError::new_err(e.to_string());
         let out = FullOutput {
             ca: w0.as_slice_mut().map_err(e)?,

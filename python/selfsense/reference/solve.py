@@ -133,7 +133,8 @@ def _screen(vnet: complex, vm: complex) -> int:
         return NOT_FINITE
     if vnet == 0:
         return NO_SIGNAL
-    if abs(vm) >= abs(vnet):
+    s = max(abs(vnet.real), abs(vnet.imag))  # scale first: |vnet| may overflow a float
+    if math.hypot(vm.real / s, vm.imag / s) >= math.hypot(vnet.real / s, vnet.imag / s):
         return VM_NOT_BELOW_VNET
     if vm == 0:
         return ZERO_CURRENT

@@ -34,7 +34,13 @@ impl Solver {
     /// The A1 chain as printed (`printed`) or with A1-3 and A1-7 corrected.
     pub(crate) fn a1_chain(&self, vnet: Complex64, vm: Complex64, printed: bool) -> Solution {
         match self.a1_chain_inner(vnet, vm, printed) {
-            Ok(ca) => Solution { ca, rs: self.rs, rp: f64::INFINITY, tan_delta: 0.0, status: Status::Ok },
+            Ok(ca) => Solution {
+                ca,
+                rs: self.rs,
+                rp: f64::INFINITY,
+                tan_delta: 0.0,
+                status: Status::Ok,
+            },
             Err(s) => Solution::failed(s),
         }
     }
@@ -74,7 +80,7 @@ impl Solver {
         }
         let va = sqrt(va2);
         let beta = alpha - checked_asin((vo / va) * sin(eta))?; // A1-17
-        // A1-18; sin β (1/tan²β + 1) is written as printed, with its β → 0 limit.
+                                                                // A1-18; sin β (1/tan²β + 1) is written as printed, with its β → 0 limit.
         let k = if beta == 0.0 {
             f64::INFINITY
         } else {
@@ -103,7 +109,10 @@ impl Solver {
         // projections of Vnet on Vm's normal and on Vm): Im, Re of Vm·conj(Vnet) / |Vm|.
         let vmm = sqrt(vm.norm_sqr());
         let inv = 1.0 / vmm;
-        let (vn_s, vn_c) = ((vm.im * vnet.re - vm.re * vnet.im) * inv, (vm.re * vnet.re + vm.im * vnet.im) * inv);
+        let (vn_s, vn_c) = (
+            (vm.im * vnet.re - vm.re * vnet.im) * inv,
+            (vm.re * vnet.re + vm.im * vnet.im) * inv,
+        );
         let sol = self.a1_exact_chain(vn_s, vn_c, vmm);
         if st == Status::Ok {
             sol
@@ -130,7 +139,7 @@ impl Solver {
         let (c_ze, s_ze) = (x * inv_vj, y * inv_vj); // ζ = π/2 − Ψ
         let im = vm * self.inv_rm; // A1-5
         let it = vj * self.wct; // A1-6
-        // A1-7, A1-8: the triangle Im = It + Ia.
+                                // A1-7, A1-8: the triangle Im = It + Ia.
         let (pp, qq) = (im - it * c_ze, it * s_ze);
         let ia = sqrt(pp * pp + qq * qq);
         let inv_ia = 1.0 / ia;

@@ -60,9 +60,17 @@ impl Network {
         supply.validate()?;
         let omega = angular_frequency(f)?;
         if !(vnet.re.is_finite() && vnet.im.is_finite()) {
-            return Err(CoreError::NotFinite { name: "vnet", index: 0 });
+            return Err(CoreError::NotFinite {
+                name: "vnet",
+                index: 0,
+            });
         }
-        Ok(Network { circuit: *circuit, omega, zsup: supply.z(omega), vnet })
+        Ok(Network {
+            circuit: *circuit,
+            omega,
+            zsup: supply.z(omega),
+            vnet,
+        })
     }
 
     /// Phasors for one transducer capacitance `ca` (F, any positive value).
@@ -78,7 +86,15 @@ impl Network {
         let vj = self.vnet / d;
         let vm = self.vnet * rmy / d; // not vnet − vj: no cancellation when Rm is small
         let ia = vj / zb;
-        Phasors { vm, vj, im: vm / c.rm, it: yct * vj, ia, va: ia * za, vo: ia * self.zsup }
+        Phasors {
+            vm,
+            vj,
+            im: vm / c.rm,
+            it: yct * vj,
+            ia,
+            va: ia * za,
+            vo: ia * self.zsup,
+        }
     }
 
     /// Phasors for every element of `ca` (F), written into `out`.
@@ -99,15 +115,29 @@ impl Network {
             ("vo", out.vo.len()),
         ] {
             if len != n {
-                return Err(CoreError::Shape { name: what, what: "elements", expected: n, got: len });
+                return Err(CoreError::Shape {
+                    name: what,
+                    what: "elements",
+                    expected: n,
+                    got: len,
+                });
             }
         }
         for (i, &c) in ca.iter().enumerate() {
             if !c.is_finite() {
-                return Err(CoreError::NotFinite { name: "ca", index: i });
+                return Err(CoreError::NotFinite {
+                    name: "ca",
+                    index: i,
+                });
             }
             if !(c > 0.0) {
-                return Err(CoreError::range("ca", c, "0 < ca < inf", 0.0, f64::INFINITY));
+                return Err(CoreError::range(
+                    "ca",
+                    c,
+                    "0 < ca < inf",
+                    0.0,
+                    f64::INFINITY,
+                ));
             }
         }
         for (i, &c) in ca.iter().enumerate() {
@@ -159,7 +189,20 @@ mod tests {
         let (it, r) = r.split_at_mut(2);
         let (ia, r) = r.split_at_mut(2);
         let (va, vo) = r.split_at_mut(2);
-        let e = net.forward_into(&[1e-9, -1e-9], ForwardOutput { vm, vj, im, it, ia, va, vo }).unwrap_err();
+        let e = net
+            .forward_into(
+                &[1e-9, -1e-9],
+                ForwardOutput {
+                    vm,
+                    vj,
+                    im,
+                    it,
+                    ia,
+                    va,
+                    vo,
+                },
+            )
+            .unwrap_err();
         assert_eq!(e.parameter(), "ca");
         assert!(Network::new(&c, &s, 0.0, Complex64::new(12.0, 0.0)).is_err());
     }

@@ -65,7 +65,13 @@ pub struct Solution {
 impl Solution {
     #[inline(always)]
     pub(crate) const fn failed(status: Status) -> Self {
-        Solution { ca: f64::NAN, rs: f64::NAN, rp: f64::NAN, tan_delta: f64::NAN, status }
+        Solution {
+            ca: f64::NAN,
+            rs: f64::NAN,
+            rp: f64::NAN,
+            tan_delta: f64::NAN,
+            status,
+        }
     }
 
     /// The solution if `status` is OK, NaN everywhere otherwise; written with selects so
@@ -74,7 +80,13 @@ impl Solution {
     pub(crate) fn checked(status: Status, ca: f64, rs: f64, rp: f64, tan_delta: f64) -> Self {
         let ok = status == Status::Ok;
         let pick = |v: f64| if ok { v } else { f64::NAN };
-        Solution { ca: pick(ca), rs: pick(rs), rp: pick(rp), tan_delta: pick(tan_delta), status }
+        Solution {
+            ca: pick(ca),
+            rs: pick(rs),
+            rp: pick(rp),
+            tan_delta: pick(tan_delta),
+            status,
+        }
     }
 }
 
@@ -247,15 +259,36 @@ impl Solver {
     /// # Errors
     /// [`CoreError::Shape`] for lengths that do not broadcast to `out.ca.len()` or output
     /// slices of unequal length.
-    pub fn solve_full(&self, vnet: &[Complex64], vm: &[Complex64], out: FullOutput<'_>) -> Result<()> {
+    pub fn solve_full(
+        &self,
+        vnet: &[Complex64],
+        vm: &[Complex64],
+        out: FullOutput<'_>,
+    ) -> Result<()> {
         let n = out.ca.len();
-        for (what, len) in [("rs", out.rs.len()), ("rp", out.rp.len()), ("tan_delta", out.tan_delta.len()), ("status", out.status.len())] {
+        for (what, len) in [
+            ("rs", out.rs.len()),
+            ("rp", out.rp.len()),
+            ("tan_delta", out.tan_delta.len()),
+            ("status", out.status.len()),
+        ] {
             if len != n {
-                return Err(CoreError::Shape { name: what, what: "elements", expected: n, got: len });
+                return Err(CoreError::Shape {
+                    name: what,
+                    what: "elements",
+                    expected: n,
+                    got: len,
+                });
             }
         }
         check_len(vnet, vm, n)?;
-        let FullOutput { ca, rs, rp, tan_delta, status } = out;
+        let FullOutput {
+            ca,
+            rs,
+            rp,
+            tan_delta,
+            status,
+        } = out;
         let mut put = |i: usize, s: Solution| {
             ca[i] = s.ca;
             rs[i] = s.rs;
@@ -306,7 +339,12 @@ mod dispatch {
 
 /// `out[i] = f(vnet_i, vm_i)`, broadcasting a length-1 input; lengths already checked.
 #[inline(always)]
-fn map_into(vnet: &[Complex64], vm: &[Complex64], out: &mut [f64], f: impl Fn(Complex64, Complex64) -> f64) {
+fn map_into(
+    vnet: &[Complex64],
+    vm: &[Complex64],
+    out: &mut [f64],
+    f: impl Fn(Complex64, Complex64) -> f64,
+) {
     let n = out.len();
     if vnet.len() == n && vm.len() == n {
         for ((o, &a), &b) in out.iter_mut().zip(vnet).zip(vm) {
@@ -333,7 +371,12 @@ fn map_into(vnet: &[Complex64], vm: &[Complex64], out: &mut [f64], f: impl Fn(Co
 fn check_len(vnet: &[Complex64], vm: &[Complex64], n: usize) -> Result<()> {
     for (name, len) in [("vnet", vnet.len()), ("vm", vm.len())] {
         if len != 1 && len != n {
-            return Err(CoreError::Shape { name, what: "elements (1 or the output length)", expected: n, got: len });
+            return Err(CoreError::Shape {
+                name,
+                what: "elements (1 or the output length)",
+                expected: n,
+                got: len,
+            });
         }
     }
     Ok(())
@@ -341,7 +384,12 @@ fn check_len(vnet: &[Complex64], vm: &[Complex64], n: usize) -> Result<()> {
 
 /// Call `f(i, vnet_i, vm_i)` for `i < n`, broadcasting a length-1 input.
 #[inline(always)]
-fn for_each(vnet: &[Complex64], vm: &[Complex64], n: usize, mut f: impl FnMut(usize, Complex64, Complex64)) {
+fn for_each(
+    vnet: &[Complex64],
+    vm: &[Complex64],
+    n: usize,
+    mut f: impl FnMut(usize, Complex64, Complex64),
+) {
     match (vnet.len() == 1 && n != 1, vm.len() == 1 && n != 1) {
         (false, false) => {
             for (i, (&a, &b)) in vnet[..n].iter().zip(&vm[..n]).enumerate() {

@@ -22,7 +22,11 @@ impl Solver {
         let ia = im - it;
         let d = ia.norm_sqr();
         let va = vj - ia * self.zsup;
-        let st = if st == Status::Ok && d == 0.0 { Status::ZeroCurrent } else { st };
+        let st = if st == Status::Ok && d == 0.0 {
+            Status::ZeroCurrent
+        } else {
+            st
+        };
         (va * ia.conj(), d, st)
     }
 
@@ -32,7 +36,11 @@ impl Solver {
         let (p, d, st) = self.transducer(vnet, vm);
         // Zt = p/d; Ca = −1/(ω Im Zt) = d / (−ω Im p).
         let ca = d / (-self.omega * p.im);
-        let st = if st == Status::Ok && !(ca > 0.0 && ca.is_finite()) { Status::NotCapacitive } else { st };
+        let st = if st == Status::Ok && !(ca > 0.0 && ca.is_finite()) {
+            Status::NotCapacitive
+        } else {
+            st
+        };
         Solution::checked(st, ca, p.re / d, f64::INFINITY, 0.0)
     }
 
@@ -43,8 +51,16 @@ impl Solver {
         let zd = p / d - self.rs; // impedance of Ca ∥ Rp
         let y = zd.inv(); // jωCa + 1/Rp (NaN if zd = 0, flagged below)
         let ca = y.im / self.omega;
-        let st = if st == Status::Ok && !(ca > 0.0 && ca.is_finite()) { Status::NotCapacitive } else { st };
-        let rp = if y.re == 0.0 { f64::INFINITY } else { 1.0 / y.re };
+        let st = if st == Status::Ok && !(ca > 0.0 && ca.is_finite()) {
+            Status::NotCapacitive
+        } else {
+            st
+        };
+        let rp = if y.re == 0.0 {
+            f64::INFINITY
+        } else {
+            1.0 / y.re
+        };
         Solution::checked(st, ca, self.rs, rp, y.re / y.im)
     }
 }

@@ -10,10 +10,30 @@ fn c(re: f64, im: f64) -> Complex64 {
 /// (circuit, supply, f, Ca) cases: the notes' −35 % example, the authors' values, Rs > Xca.
 fn cases() -> [(Circuit, Supply, f64, f64); 4] {
     [
-        (Circuit::new(100e3, 220e-12, 10e3, INF).unwrap(), Supply::new(1e3, 1e9, 10e-9).unwrap(), 1e3, 1e-9),
-        (Circuit::new(31.1e3, 220e-12, 1.0, INF).unwrap(), Supply::new(70.7, 6.4e9, 3000e-12).unwrap(), 1e3, 500e-12),
-        (Circuit::new(31.1e3, 220e-12, 10e3, INF).unwrap(), Supply::new(70.7, 6.4e9, 1e-6).unwrap(), 1e3, 100e-9),
-        (Circuit::new(1e6, 1e-9, 0.0, INF).unwrap(), Supply::new(0.0, 1e6, 1e-7).unwrap(), 10e3, 50e-12),
+        (
+            Circuit::new(100e3, 220e-12, 10e3, INF).unwrap(),
+            Supply::new(1e3, 1e9, 10e-9).unwrap(),
+            1e3,
+            1e-9,
+        ),
+        (
+            Circuit::new(31.1e3, 220e-12, 1.0, INF).unwrap(),
+            Supply::new(70.7, 6.4e9, 3000e-12).unwrap(),
+            1e3,
+            500e-12,
+        ),
+        (
+            Circuit::new(31.1e3, 220e-12, 10e3, INF).unwrap(),
+            Supply::new(70.7, 6.4e9, 1e-6).unwrap(),
+            1e3,
+            100e-9,
+        ),
+        (
+            Circuit::new(1e6, 1e-9, 0.0, INF).unwrap(),
+            Supply::new(0.0, 1e6, 1e-7).unwrap(),
+            10e3,
+            50e-12,
+        ),
     ]
 }
 
@@ -35,7 +55,11 @@ fn exact_methods_round_trip() {
             let sol = Solver::new(&ci, &s, f, m).unwrap().solve_one(vnet, vm);
             assert_eq!(sol.status, Status::Ok, "{m:?}");
             assert!(rel(sol.ca, ca) < 1e-11, "{m:?}: {} vs {ca}", sol.ca);
-            assert!((sol.rs - ci.rs).abs() < 1e-6 * (ci.rs + 1.0), "{m:?}: rs {}", sol.rs);
+            assert!(
+                (sol.rs - ci.rs).abs() < 1e-6 * (ci.rs + 1.0),
+                "{m:?}: rs {}",
+                sol.rs
+            );
         }
     }
 }
@@ -45,7 +69,9 @@ fn phasor_recovers_rp_and_tan_delta_when_rs_is_known() {
     let ci = Circuit::new(31.1e3, 220e-12, 50.0, 20e6).unwrap();
     let s = Supply::new(70.7, 6.4e9, 3000e-12).unwrap();
     let (vnet, vm) = measure(&ci, &s, 1e3, 400e-12);
-    let sol = Solver::new(&ci, &s, 1e3, Method::Phasor(Unknown::Rp)).unwrap().solve_one(vnet, vm);
+    let sol = Solver::new(&ci, &s, 1e3, Method::Phasor(Unknown::Rp))
+        .unwrap()
+        .solve_one(vnet, vm);
     assert_eq!(sol.status, Status::Ok);
     assert!(rel(sol.ca, 400e-12) < 1e-10);
     assert!(rel(sol.rp, 20e6) < 1e-9);
@@ -57,12 +83,16 @@ fn phasor_recovers_rp_and_tan_delta_when_rs_is_known() {
 fn printed_a1_reproduces_the_notes_minus_35_percent() {
     let (ci, s, f, ca) = cases()[0];
     let (vnet, vm) = measure(&ci, &s, f, ca);
-    let printed = Solver::new(&ci, &s, f, Method::A1Printed).unwrap().solve_one(vnet, vm);
+    let printed = Solver::new(&ci, &s, f, Method::A1Printed)
+        .unwrap()
+        .solve_one(vnet, vm);
     assert_eq!(printed.status, Status::Ok);
     let e = printed.ca / ca - 1.0;
     assert!((e + 0.3507).abs() < 5e-4, "printed error {e}");
     // Corrected A1-3/A1-7: only the A1-10/14 approximation is left (Rpp >> |Zs| here).
-    let a1 = Solver::new(&ci, &s, f, Method::A1).unwrap().solve_one(vnet, vm);
+    let a1 = Solver::new(&ci, &s, f, Method::A1)
+        .unwrap()
+        .solve_one(vnet, vm);
     let e = a1.ca / ca - 1.0;
     assert!(e.abs() < 1e-5 && e.abs() > 1e-8, "a1 error {e}");
 }
@@ -71,10 +101,16 @@ fn printed_a1_reproduces_the_notes_minus_35_percent() {
 fn a1_eq18_takes_the_wrong_root_when_rs_exceeds_xca() {
     let (ci, s, f, ca) = cases()[2]; // Xca = 1.6 kOhm < Rs = 10 kOhm
     let (vnet, vm) = measure(&ci, &s, f, ca);
-    let a1 = Solver::new(&ci, &s, f, Method::A1).unwrap().solve_one(vnet, vm);
+    let a1 = Solver::new(&ci, &s, f, Method::A1)
+        .unwrap()
+        .solve_one(vnet, vm);
     let xca = 1.0 / (core::f64::consts::TAU * f * ca);
     // The '+' root of X² − A·X + Rs² = 0 is Rs²/Xca instead of Xca.
-    assert!(rel(a1.ca, ca * xca * xca / (ci.rs * ci.rs)) < 1e-3, "{}", a1.ca);
+    assert!(
+        rel(a1.ca, ca * xca * xca / (ci.rs * ci.rs)) < 1e-3,
+        "{}",
+        a1.ca
+    );
 }
 
 #[test]
@@ -90,7 +126,13 @@ fn bad_measurements_give_nan_and_a_status() {
         (vnet, c(0.0, 0.0), Status::ZeroCurrent),
         (vnet, vm.conj(), Status::NotCapacitive),
     ];
-    for m in [Method::Phasor(Unknown::Rs), Method::Phasor(Unknown::Rp), Method::A1Exact, Method::A1, Method::A1Printed] {
+    for m in [
+        Method::Phasor(Unknown::Rs),
+        Method::Phasor(Unknown::Rp),
+        Method::A1Exact,
+        Method::A1,
+        Method::A1Printed,
+    ] {
         let solver = Solver::new(&ci, &s, f, m).unwrap();
         for (a, b, want) in inputs {
             let sol = solver.solve_one(a, b);
@@ -100,7 +142,9 @@ fn bad_measurements_give_nan_and_a_status() {
             } else {
                 assert_eq!(sol.status, want, "{m:?} {a} {b}");
             }
-            assert!(sol.ca.is_nan() && sol.rs.is_nan() && sol.rp.is_nan() && sol.tan_delta.is_nan());
+            assert!(
+                sol.ca.is_nan() && sol.rs.is_nan() && sol.rp.is_nan() && sol.tan_delta.is_nan()
+            );
         }
     }
 }
@@ -110,13 +154,39 @@ fn scalar_mode_names_the_parameter() {
     let (ci, s, f, ca) = cases()[1];
     let (vnet, vm) = measure(&ci, &s, f, ca);
     let solver = Solver::new(&ci, &s, f, Method::Phasor(Unknown::Rs)).unwrap();
-    assert_eq!(solver.solve_scalar(c(f64::NAN, 0.0), vm).unwrap_err().parameter(), "vnet");
-    assert_eq!(solver.solve_scalar(vnet, c(f64::NAN, 0.0)).unwrap_err().parameter(), "vm");
-    assert_eq!(solver.solve_scalar(c(0.0, 0.0), vm).unwrap_err().parameter(), "vnet");
+    assert_eq!(
+        solver
+            .solve_scalar(c(f64::NAN, 0.0), vm)
+            .unwrap_err()
+            .parameter(),
+        "vnet"
+    );
+    assert_eq!(
+        solver
+            .solve_scalar(vnet, c(f64::NAN, 0.0))
+            .unwrap_err()
+            .parameter(),
+        "vm"
+    );
+    assert_eq!(
+        solver
+            .solve_scalar(c(0.0, 0.0), vm)
+            .unwrap_err()
+            .parameter(),
+        "vnet"
+    );
     let e = solver.solve_scalar(vnet, vnet).unwrap_err();
-    assert!(matches!(e, CoreError::NonPhysical { name: "vm", .. }), "{e}");
+    assert!(
+        matches!(e, CoreError::NonPhysical { name: "vm", .. }),
+        "{e}"
+    );
     assert!(rel(solver.solve_scalar(vnet, vm).unwrap().ca, ca) < 1e-12);
-    assert_eq!(Solver::new(&ci, &s, f64::NAN, Method::A1).unwrap_err().parameter(), "f");
+    assert_eq!(
+        Solver::new(&ci, &s, f64::NAN, Method::A1)
+            .unwrap_err()
+            .parameter(),
+        "f"
+    );
 }
 
 #[test]
@@ -134,11 +204,23 @@ fn arrays_broadcast_and_check_lengths() {
     let (mut rs, mut rp, mut td, mut st) = ([0.0; 3], [0.0; 3], [0.0; 3], [9u8; 3]);
     let vm_bad = [vm[0], c(f64::NAN, 0.0), vm[2]];
     solver
-        .solve_full(&[c(12.0, 0.0)], &vm_bad, FullOutput { ca: &mut ca, rs: &mut rs, rp: &mut rp, tan_delta: &mut td, status: &mut st })
+        .solve_full(
+            &[c(12.0, 0.0)],
+            &vm_bad,
+            FullOutput {
+                ca: &mut ca,
+                rs: &mut rs,
+                rp: &mut rp,
+                tan_delta: &mut td,
+                status: &mut st,
+            },
+        )
         .unwrap();
     assert_eq!(st, [0, Status::NotFinite as u8, 0]);
     assert!(ca[1].is_nan() && rel(ca[2], caps[2]) < 1e-12);
-    let e = solver.solve_ca(&[c(12.0, 0.0); 2], &vm, &mut ca).unwrap_err();
+    let e = solver
+        .solve_ca(&[c(12.0, 0.0); 2], &vm, &mut ca)
+        .unwrap_err();
     assert_eq!(e.parameter(), "vnet");
 }
 
@@ -149,10 +231,13 @@ fn a1_exact_equals_phasor_over_a_pseudo_random_grid() {
     // non-negligible share of Im and the transducer dominates the branch voltage).
     let mut state: u64 = 0x2545_F491_4F6C_DD1D;
     let mut u = || {
-        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (state >> 11) as f64 / (1u64 << 53) as f64
     };
-    let log = |u: f64, lo: f64, hi: f64| libm::exp(libm::log(lo) + u * (libm::log(hi) - libm::log(lo)));
+    let log =
+        |u: f64, lo: f64, hi: f64| libm::exp(libm::log(lo) + u * (libm::log(hi) - libm::log(lo)));
     let mut checked = 0;
     for _ in 0..20000 {
         let ci = Circuit::new(log(u(), 1e3, 1e7), 220e-12, u() * 1e5, INF).unwrap();
@@ -160,15 +245,26 @@ fn a1_exact_equals_phasor_over_a_pseudo_random_grid() {
         let f = log(u(), 100.0, 1e5);
         let ca = log(u(), 10e-12, 100e-9);
         let p = Network::new(&ci, &s, f, c(1.0, 0.0)).unwrap().phasors(ca);
-        let kappa = (1.0 / p.vj.norm()) * (p.im.norm() / p.ia.norm()) * (p.vj.norm() / p.va.norm())
+        let kappa = (1.0 / p.vj.norm())
+            * (p.im.norm() / p.ia.norm())
+            * (p.vj.norm() / p.va.norm())
             * (p.va.norm() / (p.va / p.ia).im.abs() / p.ia.norm());
         if kappa > 1e5 {
             continue;
         }
         checked += 1;
-        let a = Solver::new(&ci, &s, f, Method::A1Exact).unwrap().solve_one(c(1.0, 0.0), p.vm);
-        let b = Solver::new(&ci, &s, f, Method::Phasor(Unknown::Rs)).unwrap().solve_one(c(1.0, 0.0), p.vm);
-        assert!(rel(a.ca, ca) < 1e-9 && rel(b.ca, ca) < 1e-9, "{ci:?} {s:?} f={f} ca={ca}: {} {}", a.ca, b.ca);
+        let a = Solver::new(&ci, &s, f, Method::A1Exact)
+            .unwrap()
+            .solve_one(c(1.0, 0.0), p.vm);
+        let b = Solver::new(&ci, &s, f, Method::Phasor(Unknown::Rs))
+            .unwrap()
+            .solve_one(c(1.0, 0.0), p.vm);
+        assert!(
+            rel(a.ca, ca) < 1e-9 && rel(b.ca, ca) < 1e-9,
+            "{ci:?} {s:?} f={f} ca={ca}: {} {}",
+            a.ca,
+            b.ca
+        );
     }
     assert!(checked > 5000, "only {checked} well-conditioned draws");
 }
@@ -182,8 +278,15 @@ fn screening_is_scale_free() {
         assert_eq!(screen(vnet, c(0.0, 1.1 * k)), Status::VmNotBelowVnet, "{k}");
         if k > 1e-300 {
             // (0.6k, 0.8k) has the modulus of k up to rounding, which goes upwards here.
-            assert_eq!(screen(c(0.0, k), c(0.6 * k, 0.8 * k)), Status::VmNotBelowVnet, "{k} equal moduli");
+            assert_eq!(
+                screen(c(0.0, k), c(0.6 * k, 0.8 * k)),
+                Status::VmNotBelowVnet,
+                "{k} equal moduli"
+            );
         }
     }
-    assert_eq!(screen(c(f64::MAX, 0.0), c(f64::INFINITY, 0.0)), Status::NotFinite);
+    assert_eq!(
+        screen(c(f64::MAX, 0.0), c(f64::INFINITY, 0.0)),
+        Status::NotFinite
+    );
 }
