@@ -1,6 +1,7 @@
 """Non-physical measurements: NaN plus a status per element in array mode, a ValueError
 naming the parameter in scalar mode; argument errors name the argument."""
 import math
+import os
 
 import numpy as np
 import pytest
@@ -11,6 +12,8 @@ from selfsense import (
     METHODS, Circuit, SelfsenseError, SolveStatus, Supply, forward, solve_capacitance,
 )
 from selfsense.reference import solve as ref
+
+EXAMPLES = int(os.environ.get("SELFSENSE_EXAMPLES", "300"))
 
 C, S, F = Circuit.authors_board(), Supply.authors_firmware(), 1e3
 VNET = 12.0
@@ -115,7 +118,7 @@ def test_broadcasting_and_shapes():
 finite = st.floats(allow_nan=True, allow_infinity=True, width=64)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=max(300, EXAMPLES), deadline=None)
 @given(st.lists(st.tuples(finite, finite, finite, finite), min_size=1, max_size=8), st.sampled_from(METHODS))
 def test_arbitrary_input_never_raises_and_matches_the_reference_status(rows, method):
     vnet = np.array([complex(a, b) for a, b, _, _ in rows])
@@ -130,3 +133,12 @@ def test_arbitrary_input_never_raises_and_matches_the_reference_status(rows, met
     for i, w in enumerate(want):
         if w.status in (1, 2, 3) or sol.status[i] in (1, 2, 3):
             assert sol.status[i] == w.status
+
+
+def test_binding_checks_lengths_itself():
+    from selfsense import _core
+    args = (C.rm, C.ct, C.rs, S.rps, S.rpp, S.cf, F, "phasor", "rs", False)
+    with pytest.raises(SelfsenseError, match=r"^vm has the wrong number of elements \(1 or the output length\): expected 2, got 3"):
+        _core.solve_array(np.ones(2, complex), np.ones(3, complex), *args)
+    with pytest.raises(ValueError, match="^vm: .*contiguous"):
+        _core.solve_array(np.ones(1, complex), np.ones(6, complex)[::2], *args)

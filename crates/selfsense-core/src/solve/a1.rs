@@ -1,14 +1,15 @@
-//! The paper's Appendix-A1 chain (`docs/a1-derivation.md` §3-5).
+//! The paper's Appendix-A1 chain (`docs/a1-derivation.md` §3-6).
 //!
-//! * [`Solver::a1_chain`] with `printed = true`: eqs. A1-1 … A1-19 exactly as printed
-//!   (A1-3 with cos θ, A1-7 with θ); with `printed = false`: A1-3 with sin θ and A1-7 with
-//!   ζ. Both keep A1-10/14 (supply magnitudes combined in parallel) and A1-18.
-//! * [`Solver::a1_exact`]: the same chain, step for step, corrected and exact: each
-//!   triangle is solved by projection (law of sines and of cosines in one stable form),
-//!   every angle is carried as a (cos, sin) pair (angle sums by the addition theorems), the
-//!   supply impedance is exact, and A1-18 is replaced by `Xca = (Va/Ia)·sin β`. Real
-//!   arithmetic only, and no trigonometric call: what a microcontroller without an FPU
-//!   library can afford.
+//! * `Method::A1Printed` (`Solver::a1_chain` with `printed = true`): eqs. A1-1 … A1-19
+//!   exactly as printed (A1-3 with cos θ, A1-7 with θ).
+//! * `Method::A1` (`printed = false`): A1-3 with sin θ and A1-7 with ζ. Both keep A1-10/14
+//!   (supply magnitudes combined in parallel) and A1-18.
+//! * `Method::A1Exact` (`Solver::a1_exact`; [`Solver::a1_exact_polar`] for polar input):
+//!   the same chain, step for step, corrected and exact: each triangle is solved by
+//!   projection (law of sines and of cosines in one stable form), every angle is carried as
+//!   a (cos, sin) pair (angle sums by the addition theorems), the supply impedance is exact,
+//!   and A1-18 is replaced by `Xca = (Va/Ia)·sin β`. Real arithmetic only, and no
+//!   trigonometric call: what a microcontroller without a floating-point library affords.
 #![allow(clippy::neg_cmp_op_on_partial_ord)] // NaN must fail these checks: `!(x > 0.0)` is meant
 use super::{screen, Solution, Solver, Status};
 use core::f64::consts::FRAC_PI_2;
