@@ -4,7 +4,8 @@
 
 For each operating point the exact forward model gives the phasor Vm for a known Ca (with
 Vnet = 12 V); each method then solves it back. Entries are the relative error of Ca, or the
-status name when the method has no solution. Deterministic: no random numbers.
+status name when the method has no solution. Deterministic (the one random sample uses a
+fixed seed).
 """
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import math
 import numpy as np
 
 from selfsense import METHODS, Circuit, SolveStatus, Supply, forward, solve_capacitance, solve_condition
+from selfsense.reference import solve as ref
 
 VNET = 12.0
 
@@ -43,6 +45,27 @@ def cell(ca_true: float, sol) -> str:
     return f"{e:+.1e}" if abs(e) < 1e-3 else f"{100 * e:+.2f} %"
 
 
+def asin_chain_exact_supply(vm: complex, c: Circuit, s: Supply, f: float) -> float:
+    """The corrected A1 chain *with asin and the plain law of cosines* (as the paper writes
+    the triangles) but with the exact supply impedance and Xca = (Va/Ia) sin(beta): what
+    `a1_exact` would be without the projection forms. Documentation only (not in the core)."""
+    w = 2 * math.pi * f
+    Vn, Vm, th = VNET, abs(vm), math.atan2(vm.imag, vm.real)
+    Vj = math.sqrt(Vn * Vn + Vm * Vm - 2 * Vn * Vm * math.cos(th))
+    psi = math.asin(min(1.0, Vn / Vj * math.sin(th)))
+    zeta = math.pi / 2 - psi
+    Im, It = Vm / c.rm, Vj * w * c.ct
+    Ia = math.sqrt(Im * Im + It * It - 2 * Im * It * math.cos(zeta))
+    chi = math.asin(min(1.0, It / Ia * math.sin(zeta)))
+    alpha = math.pi / 2 - zeta - chi
+    z = ref.supply_impedance(s.rps, s.rpp, s.cf, f)
+    Vo, rho = Ia * abs(z), -math.atan2(z.imag, z.real)
+    eta = rho - alpha
+    Va = math.sqrt(Vj * Vj + Vo * Vo - 2 * Vj * Vo * math.cos(eta))
+    beta = alpha - math.asin(max(-1.0, min(1.0, Vo / Va * math.sin(eta))))
+    return 1.0 / (w * (Va / Ia) * math.sin(beta))
+
+
 def main() -> None:
     print("| operating point | kappa | " + " | ".join(f"`{m}`" for m in METHODS) + " |")
     print("| --- | ---: | " + " | ".join("---:" for _ in METHODS) + " |")
@@ -55,6 +78,40 @@ def main() -> None:
             cells.append(cell(ca, type(sol)(*(float(x[0]) if i < 4 else int(x[0]) for i, x in enumerate(
                 (sol.ca, sol.rs, sol.rp, sol.tan_delta, sol.status))))))
         print(f"| {label} | {kappa:.1f} | " + " | ".join(cells) + " |")
+
+    # Why a1_exact uses projections: the same chain with asin and the plain law of cosines.
+    print("\nThe corrected chain with the exact supply, written with `asin` and the plain law of"
+          " cosines (documentation-only variant) against `a1_exact` (projections), same rows:\n")
+    print("| operating point | asin-chain error | `a1_exact` error |")
+    print("| --- | ---: | ---: |")
+    for label, c, s, f, ca in CASES:
+        vm = complex(forward(ca, c, s, f, VNET).vm)
+        e1 = asin_chain_exact_supply(vm, c, s, f) / ca - 1
+        e2 = solve_capacitance(VNET, vm, c, s, f, method="a1_exact") / ca - 1
+        print(f"| {label} | {e1:+.1e} | {e2:+.1e} |")
+
+    # The same comparison over the issue's random ranges, where 1e-9 is reachable (kappa <= 1e5).
+    rng = np.random.default_rng(2026)
+    lu = lambda lo, hi: math.exp(rng.uniform(math.log(lo), math.log(hi)))  # noqa: E731
+    n_ok = 0
+    worst = {"asin": 0.0, "a1_exact": 0.0}
+    over = {"asin": 0, "a1_exact": 0}
+    for _ in range(2000):
+        c = Circuit(lu(1e3, 1e7), lu(22e-12, 2.2e-9), rng.uniform(0, 1e5))
+        s = Supply(rng.uniform(0, 1e4), lu(1e6, 1e11), lu(100e-12, 1e-6))
+        f, ca = lu(100, 1e5), lu(10e-12, 100e-9)
+        if float(solve_condition(ca, c, s, f)) > 1e5:
+            continue
+        n_ok += 1
+        vm = complex(forward(ca, c, s, f, VNET).vm)
+        for k, v in (("asin", asin_chain_exact_supply(vm, c, s, f)),
+                     ("a1_exact", solve_capacitance(VNET, vm, c, s, f, method="a1_exact"))):
+            e = abs(v / ca - 1) if math.isfinite(v) else math.inf
+            worst[k] = max(worst[k], e)
+            over[k] += e > 1e-9
+    print(f"\nOver {n_ok} draws of the issue's ranges with kappa <= 1e5 (seed 2026): the asin chain"
+          f" is more than 1e-9 off in {over['asin']} draws (worst {worst['asin']:.1e}), `a1_exact` in"
+          f" {over['a1_exact']} (worst {worst['a1_exact']:.1e}).")
 
     # A1-10/14 error against the bleeder/filter ratio: the authors' board and firmware Rps, Cf.
     print("\n`a1` (the authors' corrected chain) against Rpp / abs(Rps + 1/(j w Cf)), authors' board,"
