@@ -125,14 +125,20 @@ def test_arbitrary_input_never_raises_and_matches_the_reference_status(rows, met
     vm = np.array([complex(c, d) for _, _, c, d in rows])
     with np.errstate(all="ignore"):
         sol = solve_capacitance(vnet, vm, C, S, F, method=method, full=True)
-    want = ref.solve(list(vnet), list(vm), C.rm, C.ct, C.rs, S.rps, S.rpp, S.cf, F, method=method)
     ok = sol.status == 0
     assert np.all(np.isfinite(sol.ca[ok]) & (sol.ca[ok] > 0)) and np.all(np.isnan(sol.ca[~ok]))
-    # Screening statuses agree exactly; on survivors the status agrees except where the
-    # reference itself overflows (inputs near 1e308).
-    for i, w in enumerate(want):
-        if w.status in (1, 2, 3) or sol.status[i] in (1, 2, 3):
-            assert sol.status[i] == w.status
+    # The screening statuses (NOT_FINITE, NO_SIGNAL, VM_NOT_BELOW_VNET) agree with the
+    # reference wherever the plain-float reference itself is safe from over/underflow
+    # (components 0 or within 1e-150 ... 1e150) and |vm| is not |vnet| to within rounding.
+    for i, (a, b) in enumerate(zip(vnet, vm)):
+        parts = (a.real, a.imag, b.real, b.imag)
+        if not all(math.isnan(x) or math.isinf(x) or x == 0 or 1e-150 <= abs(x) <= 1e150 for x in parts):
+            continue
+        if np.isfinite(a) and np.isfinite(b) and a != 0 and abs(abs(b) / abs(a) - 1) < 1e-12:
+            continue
+        want = ref.solve([a], [b], C.rm, C.ct, C.rs, S.rps, S.rpp, S.cf, F, method=method)[0]
+        if want.status in (1, 2, 3) or sol.status[i] in (1, 2, 3):
+            assert sol.status[i] == want.status
 
 
 def test_binding_checks_lengths_itself():
