@@ -298,7 +298,13 @@ def numpy_variants(xi: np.ndarray) -> dict[str, Callable[[], np.ndarray]]:
         z = (y[:, 0] + 1j * y[:, 1]).reshape(C, m).T
         return z * rot[:, None]
 
-    return {"stacked matmul (2,N)@(m,N,C)": stacked, "block-diag GEMM (m,N·C)@(N·C,2C)": blockdiag, "planar GEMM (C·m,N)@(N,2)": planar}
+    _, e1 = tables()
+
+    def complex_table() -> np.ndarray:  # the literal form: complex table (N,) @ (m, N, C) -> (m, C)
+        np.copyto(buf, src)
+        return np.matmul(e1, buf.reshape(m, N, C)) * rot[:, None]
+
+    return {"complex table (N,)@(m,N,C)": complex_table, "stacked matmul (2,N)@(m,N,C)": stacked, "block-diag GEMM (m,N·C)@(N·C,2C)": blockdiag, "planar GEMM (C·m,N)@(N,2)": planar}
 
 
 def run_buffer(label: str, xi: np.ndarray, selfsense: Any, ref_factory: Callable[[], Any], quick: bool) -> dict[str, Any]:
