@@ -429,11 +429,14 @@ def _real_loads():
 @pytest.mark.skipif(not DATA.is_dir(), reason=f"real recordings not found at {DATA} (see /work/shared/data/README.md)")
 @pytest.mark.parametrize("load", _real_loads() or ["absent"])
 def test_real_recordings_align_and_fit(load, capsys):
-    from selfsense.align import align, pair
+    from selfsense.align import align, pair, refine_lag
     from selfsense.io_csv import load_emco_c80
 
     cap, las = load_emco_c80(DATA, load)
     al = align(cap, las)
+    m_corr = metrics(*(lambda q: (q.y, fit_polynomial(q.x, q.y, 2, robust=None)(q.x)))(pair(cap, las, al)))
+    al = refine_lag(cap, las, al)
+    assert abs(al.lag - al.correlation_lag) < 0.3  # a refinement, not a new answer
     p = pair(cap, las, al)
     poly2 = fit_polynomial(p.x, p.y, 2, robust=None)  # the paper's naive fit, after our alignment
     sel = select_model(p.x, p.y)
@@ -441,11 +444,12 @@ def test_real_recordings_align_and_fit(load, capsys):
     mb = metrics(p.y, best(p.x))
     m2 = metrics(p.y, poly2(p.x))
     with capsys.disabled():
-        print(f"\n[{load}] {al}\n    points used {mb['n']} (dropped {p.n_dropped}); "
+        print(f"\n[{load}] {al} (correlation lag {al.correlation_lag:+.4f} s)\n    points used {mb['n']} (dropped {p.n_dropped}); "
               f"poly2 R2 {m2['r2']:.4f} RMSE {m2['rmse'] * 1e3:.4f} mm; best {sel.best_form} R2 {mb['r2']:.4f} "
               f"RMSE {mb['rmse'] * 1e3:.4f} mm NRMSE {mb['nrmse']:.4f}, residual sd {mb['residual_std'] * 1e3:.4f} mm")
     assert not al.ambiguous and al.sign == 1
     assert mb["n"] > 7000
     assert mb["r2"] >= 0.97
-    assert m2["r2"] >= 0.965  # the naive 2nd-order fit: 0.97-0.99 per the data README
+    assert m2["r2"] >= 0.97  # the naive 2nd-order fit: 0.97-0.99 per the data README
+    assert m2["r2"] >= m_corr["r2"] - 1e-9  # refining the lag by the fit never makes it worse
     assert mb["nrmse"] < 0.06

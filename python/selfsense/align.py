@@ -29,7 +29,7 @@ second instrument's clock happened at ``t + lag`` on the reference's clock. ``si
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -37,7 +37,7 @@ import numpy.typing as npt
 from selfsense._core import SelfsenseError
 from selfsense.io_csv import Recording
 
-__all__ = ["Alignment", "AlignmentError", "PairedSeries", "align", "onset_time", "pair", "resample"]
+__all__ = ["Alignment", "AlignmentError", "PairedSeries", "align", "onset_time", "pair", "refine_lag", "resample"]
 
 
 class AlignmentError(SelfsenseError):
@@ -268,6 +268,11 @@ class Alignment:
         Duration both streams cover at the lag, s.
     candidates : list of tuple
         ``(lag, sign, correlation)`` of every lobe, best first.
+    correlation_lag : float
+        The lag found by correlation, s, before any :func:`refine_lag` (then equal to
+        ``lag``).
+    fit_r2 : float
+        R² of the refinement's polynomial fit at ``lag`` (NaN if not refined).
     """
 
     lag: float
@@ -286,6 +291,12 @@ class Alignment:
     window: tuple[float, float]
     overlap: float
     candidates: list = field(default_factory=list)
+    correlation_lag: float = math.nan
+    fit_r2: float = math.nan
+
+    def __post_init__(self) -> None:
+        if math.isnan(self.correlation_lag):
+            self.correlation_lag = self.lag
 
     def to_dict(self) -> dict:
         """Plain dict (candidates truncated to the best ten)."""
@@ -562,3 +573,82 @@ def pair(ref: Recording | tuple, other: Recording | tuple, alignment: Alignment,
         y = alignment.sign * y
     ok = np.isfinite(y) & np.isfinite(a.x)
     return PairedSeries(t=a.t[ok], x=a.x[ok], y=y[ok], n_dropped=int(a.t.size - ok.sum()))
+
+
+def refine_lag(
+    ref: Recording | tuple,
+    other: Recording | tuple,
+    alignment: Alignment,
+    *,
+    order: int = 2,
+    span: float | None = None,
+) -> Alignment:
+    """Refine a lag by maximising the R² of a calibration fit instead of a linear correlation.
+
+    The Pearson correlation of :func:`align` is linear; a capacitance-displacement relation
+    is not, and with rise and fall at different speeds its best linear match can sit a few
+    samples away from the lag at which a calibration curve fits best. This searches
+    ``alignment.lag +- span`` (golden section) for the lag that maximises the R² of an
+    ordinary least-squares polynomial of ``order`` of ``other`` on ``ref``.
+
+    Parameters
+    ----------
+    ref, other : Recording or (t, x)
+        The streams given to :func:`align`.
+    alignment : Alignment
+        Its (unambiguous) result.
+    order : int, default 2
+        Polynomial order of the fit scored (2: the paper's calibration).
+    span : float, optional
+        Half-width of the search, s; default 25 grid intervals (``25 / alignment.rate``),
+        well inside a period so the periodic choice made by :func:`align` stands.
+
+    Returns
+    -------
+    Alignment
+        A copy with the refined ``lag``, ``method`` suffixed ``"+fit"``, ``fit_r2`` set and
+        ``correlation_lag`` keeping the lag found by correlation.
+
+    Notes
+    -----
+    The clock offset and any lag of the sensor behind the motion cannot be told apart from
+    two recordings with independent clocks: refining absorbs the latter into the former,
+    so a phase lag measured afterwards between estimate and truth is zero by construction.
+    """
+    if alignment.ambiguous:
+        raise AlignmentError("refusing to refine an ambiguous alignment", alignment)
+    a = _as_recording(ref, "ref")
+    b = _as_recording(other, "other")
+    h = 25.0 / alignment.rate if span is None else float(span)
+    if not h > 0:
+        raise SelfsenseError(f"span = {span} must be > 0 (s)")
+    okb = np.isfinite(b.x)
+    tb, xb = b.t[okb], b.x[okb]
+    c, s = 0.5 * (np.nanmax(a.x) + np.nanmin(a.x)), 0.5 * (np.nanmax(a.x) - np.nanmin(a.x))
+
+    def score(lag: float) -> float:
+        y = np.interp(a.t, tb + lag, xb, left=np.nan, right=np.nan)
+        ok = np.isfinite(y) & np.isfinite(a.x)
+        u = (a.x[ok] - c) / s
+        v = np.vander(u, order + 1)
+        coef, *_ = np.linalg.lstsq(v, y[ok], rcond=None)
+        r = y[ok] - v @ coef
+        return 1.0 - float(np.dot(r, r)) / float(np.sum((y[ok] - y[ok].mean()) ** 2))
+
+    lo, hi = alignment.lag - h, alignment.lag + h
+    g = (math.sqrt(5) - 1) / 2
+    c1, c2 = hi - g * (hi - lo), lo + g * (hi - lo)
+    f1, f2 = score(c1), score(c2)
+    while hi - lo > 1e-4 / alignment.rate:
+        if f1 > f2:
+            hi, c2, f2 = c2, c1, f1
+            c1 = hi - g * (hi - lo)
+            f1 = score(c1)
+        else:
+            lo, c1, f1 = c1, c2, f2
+            c2 = lo + g * (hi - lo)
+            f2 = score(c2)
+    lag = 0.5 * (lo + hi)
+    return replace(alignment, lag=float(lag), method=alignment.method + "+fit", fit_r2=score(lag),
+                   correlation_lag=alignment.correlation_lag,
+                   onset_agreement=abs(lag - alignment.onset_lag) if math.isfinite(alignment.onset_lag) else math.nan)

@@ -656,10 +656,13 @@ class ModelSelection:
     Attributes
     ----------
     table : list of dict
-        One row per form: ``form``, ``cv_rmse`` (mean over folds), ``cv_rmse_std``,
-        ``cv_nrmse`` (pooled held-out RMSE over the range of the truth), ``n_params``,
-        ``n_excluded_outliers`` (held-out points beyond 3.5 robust sigmas of the training
-        fit, left out of the score when the fit is robust).
+        One row per form: ``form``, ``cv_rmse`` (the score: mean over folds of the held-out
+        RMSE), ``cv_rmse_std``, ``cv_nrmse`` (pooled held-out RMSE over the range of the
+        truth), ``cv_rmse_all`` (mean held-out RMSE over every point, whatever the score),
+        ``n_params``, ``n_excluded_outliers`` (held-out points left out of the score),
+        ``n_beyond_3p5_sigma`` (held-out points beyond 3.5 robust sigmas of the training fit).
+    score : str
+        ``"inlier_rmse"`` or ``"rmse"``.
     best_form : str
         The form with the lowest ``cv_rmse`` (ties within 1 % go to fewer parameters).
     best : Calibration
@@ -672,12 +675,14 @@ class ModelSelection:
     best_form: str
     best: Calibration
     folds: int
+    score: str = "rmse"
 
     def __str__(self) -> str:
-        lines = [f"{'form':<12} {'cv_rmse':>12} {'+-':>10} {'cv_nrmse':>9} {'params':>6}"]
+        lines = [f"{'form':<12} {'cv_rmse':>12} {'+-':>10} {'cv_nrmse':>9} {'all pts':>12} {'params':>6}   (score: {self.score})"]
         for r in self.table:
             mark = " *" if r["form"] == self.best_form else ""
-            lines.append(f"{r['form']:<12} {r['cv_rmse']:12.5g} {r['cv_rmse_std']:10.3g} {r['cv_nrmse']:9.4f} {r['n_params']:6d}{mark}")
+            lines.append(f"{r['form']:<12} {r['cv_rmse']:12.5g} {r['cv_rmse_std']:10.3g} {r['cv_nrmse']:9.4f} "
+                         f"{r['cv_rmse_all']:12.5g} {r['n_params']:6d}{mark}")
         return "\n".join(lines)
 
 
@@ -697,6 +702,7 @@ def select_model(
     *,
     folds: int = 5,
     robust: str | None = "huber",
+    score: str | None = None,
     **kwargs: Any,
 ) -> ModelSelection:
     """Compare calibration forms by blocked k-fold cross-validated RMSE.
@@ -713,6 +719,11 @@ def select_model(
         split would score interpolation between near-duplicates.
     robust : str or None, default "huber"
         Loss of every fit.
+    score : {"inlier_rmse", "rmse"}, optional
+        What ranks the forms. ``"rmse"``: RMSE over every held-out point.
+        ``"inlier_rmse"`` (the default with a robust loss): RMSE over the held-out points
+        within 3.5 robust sigmas of the training fit (an outlier says nothing about which
+        form is right, but dominates a squared error). Both are in the table.
     **kwargs
         Passed to every fit (e.g. ``knots``).
 
@@ -720,6 +731,10 @@ def select_model(
     -------
     ModelSelection
     """
+    if score is None:
+        score = "rmse" if _check_robust(robust) is None else "inlier_rmse"
+    if score not in ("rmse", "inlier_rmse"):
+        raise SelfsenseError(f"score must be 'rmse' or 'inlier_rmse', got {score!r}")
     xs, ys, _ = _clean(x, y)
     if folds < 2 or xs.size < 4 * folds:
         raise SelfsenseError(f"folds = {folds} needs folds >= 2 and at least {4 * folds} finite rows (got {xs.size})")
@@ -727,22 +742,23 @@ def select_model(
     span = float(np.ptp(ys)) or math.nan
     table = []
     for form in forms:
-        errs, sq, cnt, n_out = [], 0.0, 0, 0
+        errs, errs_all, sq, cnt, n_out = [], [], 0.0, 0, 0
         for i0, i1 in zip(edges[:-1], edges[1:]):
             test = np.zeros(xs.size, bool)
             test[i0:i1] = True
             try:
                 cal = fit(xs[~test], ys[~test], form, robust=robust, **kwargs)
-                e = cal(xs[test]) - ys[test]
+                e_all = cal(xs[test]) - ys[test]
             except SelfsenseError:
-                e = np.full(int(test.sum()), math.inf)
+                e_all = np.full(int(test.sum()), math.inf)
+                sres = math.inf
             else:
-                if robust is not None:  # score on held-out inliers (an outlier says nothing about the form)
-                    s = cal.metadata["residual_robust_std"]
-                    keep = np.abs(e) <= _OUTLIER_Z * s
-                    n_out += int(e.size - keep.sum())
-                    e = e[keep] if keep.any() else e
+                sres = cal.metadata["residual_robust_std"]
+            keep = np.abs(e_all) <= _OUTLIER_Z * sres
+            n_out += int(e_all.size - keep.sum())
+            e = e_all[keep] if (score == "inlier_rmse" and keep.any()) else e_all
             errs.append(float(np.sqrt(np.mean(e**2))))
+            errs_all.append(float(np.sqrt(np.mean(e_all**2))))
             sq += float(np.sum(e**2))
             cnt += e.size
         table.append({
@@ -750,8 +766,10 @@ def select_model(
             "cv_rmse": float(np.mean(errs)),
             "cv_rmse_std": float(np.std(errs, ddof=1)),
             "cv_nrmse": math.sqrt(sq / cnt) / span,
+            "cv_rmse_all": float(np.mean(errs_all)),
             "n_params": _n_params(form, kwargs),
-            "n_excluded_outliers": n_out,
+            "n_excluded_outliers": n_out if score == "inlier_rmse" else 0,
+            "n_beyond_3p5_sigma": n_out,
         })
     best_rmse = min(r["cv_rmse"] for r in table)
     if not math.isfinite(best_rmse):
@@ -759,8 +777,8 @@ def select_model(
     near = [r for r in table if r["cv_rmse"] <= 1.01 * best_rmse]
     best = min(near, key=lambda r: (r["n_params"], r["cv_rmse"]))["form"]
     cal = fit(xs, ys, best, robust=robust, **kwargs)
-    cal.metadata["model_selection"] = {"folds": folds, "table": table}
-    return ModelSelection(table=table, best_form=best, best=cal, folds=folds)
+    cal.metadata["model_selection"] = {"folds": folds, "score": score, "table": table}
+    return ModelSelection(table=table, best_form=best, best=cal, folds=folds, score=score)
 
 
 # ---------------------------------------------------------------------------------------
