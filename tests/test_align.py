@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from selfsense import SelfsenseError
-from selfsense.align import AlignmentError, align, onset_time, pair, resample
+from selfsense.align import AlignmentError, align, onset_time, pair, refine_lag, resample
 from selfsense.io_csv import Recording, emco_c80_loads, load_emco_c80, read_csv_recording
 
 REPO = Path(__file__).resolve().parents[1]
@@ -122,13 +122,16 @@ def test_periodic_drive_known_lag_recovered_with_onset(lag):
     al = align(board, laser, max_lag=60)
     assert not al.ambiguous
     assert al.sign == -1
-    assert al.lag == pytest.approx(lag, abs=0.05)  # 5 ms-class sampling: within 50 ms
+    assert al.lag == pytest.approx(lag, abs=0.02)  # ~15 ms jittered board sampling: within 20 ms
     assert al.method == "correlation+onset"  # periodic: correlation alone was not enough
     assert al.peak_ratio < 1.1
     assert al.onset_agreement < 1.0
     assert al.rate == pytest.approx(board.median_rate)
     p = pair(board, laser, al, apply_sign=True)
     assert np.corrcoef(p.x, p.y)[0, 1] > 0.97
+    ref = refine_lag(board, laser, al)
+    assert ref.lag == pytest.approx(lag, abs=0.005) and ref.correlation_lag == al.lag
+    assert ref.method == "correlation+onset+fit" and ref.fit_r2 > 0.999
 
 
 def test_non_periodic_motion_correlation_alone():
@@ -188,6 +191,13 @@ def test_unrelated_streams_are_refused():
     b = Recording(t, np.convolve(rng.standard_normal(t.size), np.ones(25), "same"))
     with pytest.raises(AlignmentError, match="min_correlation"):
         align(a, b, max_lag=20)
+
+
+def test_refine_refuses_an_ambiguous_alignment():
+    board, laser = _board_and_laser(37.3, rest=False)
+    al = align(board, laser, max_lag=60, on_ambiguous="flag")
+    with pytest.raises(AlignmentError, match="ambiguous"):
+        refine_lag(board, laser, al)
 
 
 def test_bad_arguments():
