@@ -227,6 +227,9 @@ def test_select_model_prefers_the_true_form():
     rows = {r["form"]: r for r in sel.table}
     assert rows["poly1"]["cv_rmse"] > 3 * rows["poly2"]["cv_rmse"]
     assert sel.best.metadata["model_selection"]["folds"] == 5
+    # form-specific options go only to the forms that take them; names reach the result
+    sel_k = select_model(c, d, knots=8, output_name="stroke")
+    assert sel_k.best.output_name == "stroke" and sel_k.table[-1]["n_params"] == 16
     d_exp = 1e-3 + 2e-5 * np.exp(3.0e10 * c) + rng.normal(0, 2e-6, c.size)
     sel = select_model(c, d_exp, forms=("poly1", "poly2", "exponential"))
     assert sel.best_form == "exponential", str(sel)
@@ -263,7 +266,7 @@ def _knots(draw):
     n = draw(st.integers(2, CALIBRATION_MAX_KNOTS))
     steps = draw(st.lists(st.floats(1e-3, 10), min_size=n, max_size=n))
     x0 = draw(st.floats(-100, 100))
-    x = list(np.cumsum(steps) + x0)
+    x = [float(v) for v in np.cumsum(steps) + x0]
     y = draw(st.lists(st.floats(-100, 100), min_size=n, max_size=n))
     return x, y
 
@@ -362,6 +365,16 @@ def test_json_round_trip_is_exact_and_strict(tmp_path):
             assert b.metadata["note"] is None
     with pytest.raises(SelfsenseError, match="format"):
         Calibration.from_json('{"form": "polynomial"}')
+
+
+def test_pickle_round_trip():
+    import pickle
+
+    cals, c = _three_calibrations()
+    for cal in cals:
+        back = pickle.loads(pickle.dumps(cal))
+        assert back == cal
+        np.testing.assert_array_equal(back(c), cal(c))
 
 
 def test_names_and_units_are_kept():

@@ -686,6 +686,21 @@ class ModelSelection:
         return "\n".join(lines)
 
 
+def _kwargs_for(form: str, kwargs: dict) -> dict:
+    """The subset of ``kwargs`` the fit of ``form`` accepts (e.g. ``knots`` only for monotone)."""
+    import inspect
+
+    if _FORM_RE.match(form):
+        fn = fit_polynomial
+    elif form in ("exponential", "exp"):
+        fn = fit_exponential
+    else:
+        fn = fit_monotone
+    params = inspect.signature(fn).parameters
+    names = {"input_name", "input_unit", "output_name", "output_unit"}
+    return {k: v for k, v in kwargs.items() if k in params or k in names}
+
+
 def _n_params(form: str, kwargs: dict) -> int:
     m = _FORM_RE.match(form)
     if m:
@@ -725,7 +740,8 @@ def select_model(
         within 3.5 robust sigmas of the training fit (an outlier says nothing about which
         form is right, but dominates a squared error). Both are in the table.
     **kwargs
-        Passed to every fit (e.g. ``knots``).
+        Passed to the fits that take them (e.g. ``knots`` to the monotone fit, names and
+        units to all).
 
     Returns
     -------
@@ -747,7 +763,7 @@ def select_model(
             test = np.zeros(xs.size, bool)
             test[i0:i1] = True
             try:
-                cal = fit(xs[~test], ys[~test], form, robust=robust, **kwargs)
+                cal = fit(xs[~test], ys[~test], form, robust=robust, **_kwargs_for(form, kwargs))
                 e_all = cal(xs[test]) - ys[test]
             except SelfsenseError:
                 e_all = np.full(int(test.sum()), math.inf)
@@ -776,7 +792,7 @@ def select_model(
         raise SelfsenseError("every form failed to fit in cross-validation")
     near = [r for r in table if r["cv_rmse"] <= 1.01 * best_rmse]
     best = min(near, key=lambda r: (r["n_params"], r["cv_rmse"]))["form"]
-    cal = fit(xs, ys, best, robust=robust, **kwargs)
+    cal = fit(xs, ys, best, robust=robust, **_kwargs_for(best, kwargs))
     cal.metadata["model_selection"] = {"folds": folds, "score": score, "table": table}
     return ModelSelection(table=table, best_form=best, best=cal, folds=folds, score=score)
 
@@ -844,6 +860,10 @@ class Calibration:
             self._map = CalibrationMap.monotone(p["x"], p["y"], p.get("slopes"))
         # store the complete, normalised parameters (the monotone form gains its slopes)
         self.params = {k: (list(v) if isinstance(v, (list, tuple)) else float(v)) for k, v in self._map.params.items()}
+
+    def __reduce__(self):
+        # the core map is rebuilt from the parameters (pickling for process pools, Dask)
+        return (Calibration.from_dict, (self.to_dict(),))
 
     def __call__(self, x: npt.ArrayLike | float) -> Any:
         """Evaluate at ``x`` (float or array; an array keeps its shape), in the core."""

@@ -67,7 +67,12 @@ impl Polynomial {
         check_scaling(centre, scale)?;
         let mut c = [0.0; MAX_ORDER + 1];
         c[..coeffs.len()].copy_from_slice(coeffs);
-        Ok(Self { coeffs: c, order: coeffs.len() - 1, centre, scale })
+        Ok(Self {
+            coeffs: c,
+            order: coeffs.len() - 1,
+            centre,
+            scale,
+        })
     }
 
     /// Evaluate at `x` (Horner's rule in `u`).
@@ -162,16 +167,32 @@ fn sign(v: f64) -> f64 {
 impl MonotoneCubic {
     fn check_knots(x: &[f64], y: &[f64]) -> Result<()> {
         if x.len() < 2 || x.len() > MAX_KNOTS {
-            return Err(CoreError::Shape { name: "x", what: "knots (2 to MAX_KNOTS = 32)", expected: MAX_KNOTS, got: x.len() });
+            return Err(CoreError::Shape {
+                name: "x",
+                what: "knots (2 to MAX_KNOTS = 32)",
+                expected: MAX_KNOTS,
+                got: x.len(),
+            });
         }
         if y.len() != x.len() {
-            return Err(CoreError::Shape { name: "y", what: "values (one per knot)", expected: x.len(), got: y.len() });
+            return Err(CoreError::Shape {
+                name: "y",
+                what: "values (one per knot)",
+                expected: x.len(),
+                got: y.len(),
+            });
         }
         finite("x", x)?;
         finite("y", y)?;
         for i in 1..x.len() {
             if x[i] <= x[i - 1] {
-                return Err(CoreError::range("x", x[i], "knots strictly increasing: x[i] > x[i-1]", x[i - 1], f64::INFINITY));
+                return Err(CoreError::range(
+                    "x",
+                    x[i],
+                    "knots strictly increasing: x[i] > x[i-1]",
+                    x[i - 1],
+                    f64::INFINITY,
+                ));
             }
         }
         Ok(())
@@ -181,10 +202,20 @@ impl MonotoneCubic {
     pub fn new(x: &[f64], y: &[f64], m: &[f64]) -> Result<Self> {
         Self::check_knots(x, y)?;
         if m.len() != x.len() {
-            return Err(CoreError::Shape { name: "slopes", what: "slopes (one per knot)", expected: x.len(), got: m.len() });
+            return Err(CoreError::Shape {
+                name: "slopes",
+                what: "slopes (one per knot)",
+                expected: x.len(),
+                got: m.len(),
+            });
         }
         finite("slopes", m)?;
-        let mut s = Self { x: [0.0; MAX_KNOTS], y: [0.0; MAX_KNOTS], m: [0.0; MAX_KNOTS], n: x.len() };
+        let mut s = Self {
+            x: [0.0; MAX_KNOTS],
+            y: [0.0; MAX_KNOTS],
+            m: [0.0; MAX_KNOTS],
+            n: x.len(),
+        };
         s.x[..x.len()].copy_from_slice(x);
         s.y[..x.len()].copy_from_slice(y);
         s.m[..x.len()].copy_from_slice(m);
@@ -285,7 +316,11 @@ impl MonotoneCubic {
 }
 
 /// One calibration map of any supported form.
+///
+/// The monotone form's fixed arrays make it the largest variant (~776 bytes); boxing it
+/// would need `alloc`, and the map is built once and evaluated in place, so it stays inline.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(clippy::large_enum_variant)]
 pub enum CalibrationMap {
     /// See [`Polynomial`].
     Polynomial(Polynomial),
@@ -309,7 +344,12 @@ impl CalibrationMap {
     /// Evaluate element-wise: `out[i] = eval(x[i])`. Errors (`Shape`) if the lengths differ.
     pub fn eval_into(&self, x: &[f64], out: &mut [f64]) -> Result<()> {
         if x.len() != out.len() {
-            return Err(CoreError::Shape { name: "out", what: "elements (one per input)", expected: x.len(), got: out.len() });
+            return Err(CoreError::Shape {
+                name: "out",
+                what: "elements (one per input)",
+                expected: x.len(),
+                got: out.len(),
+            });
         }
         match self {
             CalibrationMap::Polynomial(p) => x.iter().zip(out.iter_mut()).for_each(|(&v, o)| *o = p.eval(v)),
@@ -363,10 +403,22 @@ mod tests {
     #[test]
     fn polynomial_rejects_bad_input() {
         assert!(matches!(Polynomial::new(&[], 0.0, 1.0), Err(CoreError::Shape { .. })));
-        assert!(matches!(Polynomial::new(&[0.0; 10], 0.0, 1.0), Err(CoreError::Shape { .. })));
-        assert!(matches!(Polynomial::new(&[1.0, f64::NAN], 0.0, 1.0), Err(CoreError::NotFinite { index: 1, .. })));
-        assert!(matches!(Polynomial::new(&[1.0], 0.0, 0.0), Err(CoreError::OutOfRange { name: "scale", .. })));
-        assert!(matches!(Polynomial::new(&[1.0], f64::INFINITY, 1.0), Err(CoreError::OutOfRange { name: "centre", .. })));
+        assert!(matches!(
+            Polynomial::new(&[0.0; 10], 0.0, 1.0),
+            Err(CoreError::Shape { .. })
+        ));
+        assert!(matches!(
+            Polynomial::new(&[1.0, f64::NAN], 0.0, 1.0),
+            Err(CoreError::NotFinite { index: 1, .. })
+        ));
+        assert!(matches!(
+            Polynomial::new(&[1.0], 0.0, 0.0),
+            Err(CoreError::OutOfRange { name: "scale", .. })
+        ));
+        assert!(matches!(
+            Polynomial::new(&[1.0], f64::INFINITY, 1.0),
+            Err(CoreError::OutOfRange { name: "centre", .. })
+        ));
     }
 
     #[test]

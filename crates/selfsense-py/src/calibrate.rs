@@ -34,7 +34,11 @@ fn vec_of(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
         .call_method0("ravel")?
         .cast_into::<PyArrayDyn<f64>>()
         .map_err(|_| PyValueError::new_err(format!("{name} must be a 1-D sequence of floats")))?;
-    Ok(arr.readonly().as_slice().map_err(|e| PyValueError::new_err(e.to_string()))?.to_vec())
+    Ok(arr
+        .readonly()
+        .as_slice()
+        .map_err(|e| PyValueError::new_err(e.to_string()))?
+        .to_vec())
 }
 
 #[pymethods]
@@ -44,14 +48,18 @@ impl PyCalibrationMap {
     #[pyo3(signature = (coeffs, centre=0.0, scale=1.0))]
     fn polynomial(coeffs: &Bound<'_, PyAny>, centre: f64, scale: f64) -> PyResult<Self> {
         let c = vec_of("coeffs", coeffs)?;
-        Ok(Self { inner: Polynomial::new(&c, centre, scale).py()?.into() })
+        Ok(Self {
+            inner: Polynomial::new(&c, centre, scale).py()?.into(),
+        })
     }
 
     /// Exponential ``a + b * exp(c * (x - centre) / scale)``.
     #[staticmethod]
     #[pyo3(signature = (a, b, c, centre=0.0, scale=1.0))]
     fn exponential(a: f64, b: f64, c: f64, centre: f64, scale: f64) -> PyResult<Self> {
-        Ok(Self { inner: Exponential::new(a, b, c, centre, scale).py()?.into() })
+        Ok(Self {
+            inner: Exponential::new(a, b, c, centre, scale).py()?.into(),
+        })
     }
 
     /// Monotone cubic through knots ``(x, y)``; PCHIP slopes unless ``slopes`` is given.
@@ -115,7 +123,13 @@ impl PyCalibrationMap {
                 d.set_item("scale", p.scale())?;
             }
             CalibrationMap::Exponential(e) => {
-                for (k, v) in [("a", e.a), ("b", e.b), ("c", e.c), ("centre", e.centre), ("scale", e.scale)] {
+                for (k, v) in [
+                    ("a", e.a),
+                    ("b", e.b),
+                    ("c", e.c),
+                    ("centre", e.centre),
+                    ("scale", e.scale),
+                ] {
                     d.set_item(k, v)?;
                 }
             }
@@ -129,7 +143,11 @@ impl PyCalibrationMap {
     }
 
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        Ok(format!("CalibrationMap.{}(**{})", self.kind(), self.params(py)?.repr()?))
+        Ok(format!(
+            "CalibrationMap.{}(**{})",
+            self.kind(),
+            self.params(py)?.repr()?
+        ))
     }
 }
 
