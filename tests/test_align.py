@@ -134,6 +134,19 @@ def test_periodic_drive_known_lag_recovered_with_onset(lag):
     assert ref.method == "correlation+onset+fit" and ref.fit_r2 > 0.999
 
 
+def test_nan_values_and_unsorted_rows_are_survived():
+    board, laser = _board_and_laser(37.3, sign=-1)
+    rng = np.random.default_rng(11)
+    xb = board.x.copy()
+    xb[rng.choice(xb.size, 200, replace=False)] = np.nan  # dropped DFT frames
+    perm = rng.permutation(xb.size)  # rows out of order (e.g. a merged log)
+    noisy = Recording(board.t[perm], xb[perm], name="DFT output")
+    al = align(noisy, laser, max_lag=60)
+    assert al.lag == pytest.approx(37.3, abs=0.02) and al.sign == -1
+    p = pair(noisy, laser, al)
+    assert np.all(np.isfinite(p.x)) and np.all(np.isfinite(p.y)) and p.n_dropped >= 200
+
+
 def test_non_periodic_motion_correlation_alone():
     board, laser = _board_and_laser(-31.234, sign=1, smooth_random=True)
     al = align(board, laser, max_lag=60, onset=None)

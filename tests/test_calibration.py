@@ -466,3 +466,39 @@ def test_real_recordings_align_and_fit(load, capsys):
     assert m2["r2"] >= 0.97  # the naive 2nd-order fit: 0.97-0.99 per the data README
     assert m2["r2"] >= m_corr["r2"] - 1e-9  # refining the lag by the fit never makes it worse
     assert mb["nrmse"] < 0.06
+
+
+# ---------------------------------------------------------------------------------------
+# documentation: every parameter of every public function is documented (numpydoc)
+
+
+@pytest.mark.parametrize("modname", ["selfsense.calibration", "selfsense.align", "selfsense.io_csv"])
+def test_every_public_parameter_is_documented(modname):
+    import importlib
+    import inspect
+
+    mod = importlib.import_module(modname)
+    missing = []
+    for name in mod.__all__:
+        obj = getattr(mod, name)
+        targets = [(name, obj)]
+        if inspect.isclass(obj):
+            targets = [(name, obj)] + [(f"{name}.{m}", f) for m, f in vars(obj).items()
+                                       if not m.startswith("_") and inspect.isfunction(f)]
+        for qual, f in targets:
+            doc = inspect.getdoc(f) or ""
+            if not doc:
+                missing.append(f"{qual}: no docstring")
+                continue
+            if inspect.isclass(f) and not hasattr(f, "__dataclass_fields__"):
+                continue
+            try:
+                sig = inspect.signature(f)
+            except (TypeError, ValueError):
+                continue
+            for p in sig.parameters.values():
+                if p.name in ("self", "cls") or p.kind is p.VAR_KEYWORD and p.name in doc:
+                    continue
+                if p.name not in doc:
+                    missing.append(f"{qual}({p.name})")
+    assert not missing, missing

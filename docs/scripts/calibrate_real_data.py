@@ -117,7 +117,7 @@ def figure(rows: list[dict], path: Path) -> None:
         b.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=90)
 
 
 def main(argv: list[str] | None = None) -> int:

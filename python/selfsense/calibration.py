@@ -921,6 +921,20 @@ class Calibration:
     def to_json(self, path: str | None = None, *, indent: int = 2) -> str:
         """Serialise to JSON (and write it to ``path`` if given); returns the text.
 
+        Parameters
+        ----------
+        path : str, optional
+            File to write (UTF-8, with a final newline).
+        indent : int, default 2
+            JSON indentation.
+
+        Returns
+        -------
+        str
+            The JSON text.
+
+        Notes
+        -----
         Floats are written with ``repr`` precision, so :meth:`from_json` gives back a map
         that evaluates bit-for-bit the same; a NaN in the metadata (e.g. a metric of a
         constant truth) is written as ``null`` (strict JSON).
