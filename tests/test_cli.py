@@ -1,0 +1,105 @@
+"""The command line end to end: help, exit codes, one-line errors, demo, estimate from a
+recording and live from a board over a pseudo-terminal, bench."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from selfsense import Circuit, Supply, forward
+from selfsense.cli import COMMANDS, main
+from selfsense.io import Recording, load
+
+CIRCUIT, SUPPLY = Circuit.authors_board(), Supply.authors_firmware()
+
+
+def _codes(ca, fs=40e3, f=1e3, n=400):
+    vm = forward(np.asarray(ca), CIRCUIT, SUPPLY, f, 12.0).vm
+    t = np.arange(len(ca) * n)
+    e = np.exp(2j * np.pi * f * t / fs)
+    x = np.stack([12.0 * e.real, (np.repeat(vm, n) * e).real], axis=1)
+    return np.round(x * 1000).astype(np.int16)  # 1 mV codes on both channels
+
+
+@pytest.mark.parametrize("cmd", sorted(COMMANDS))
+def test_every_command_has_help(cmd, capsys):
+    with pytest.raises(SystemExit) as e:
+        main([cmd, "--help"])
+    assert e.value.code == 0
+    assert "usage: selfsense " + cmd in capsys.readouterr().out
+
+
+def test_installed_entry_point_runs():
+    r = subprocess.run([sys.executable, "-m", "selfsense.cli", "--help"], capture_output=True, text=True)
+    assert r.returncode == 0 and "estimate" in r.stdout
+
+
+def test_demo_prints_the_table_and_writes_the_figure(tmp_path, capsys):
+    fig = tmp_path / "demo.png"
+    assert main(["demo", "--figure", str(fig)]) == 0
+    out = capsys.readouterr().out
+    assert "rise 4→16 mm (ms)" in out and "seed paper" in out
+    assert fig.stat().st_size > 10_000
+
+
+def test_estimate_a_recording(tmp_path, capsys):
+    ca = 150e-12 + 100e-12 * np.linspace(0, 1, 30)
+    rec = Recording({"codes": _codes(ca)}, {"codes": "code"}, {"fs": 40e3, "f": 1e3})
+    src = rec.save(tmp_path / "in.npz", chunk_rows=3000)
+    out = tmp_path / "ca.csv"
+    assert main(["estimate", str(src), "-o", str(out), "--window-length", "400", "--window", "rect", "--json", "-"]) == 0
+    got = load(out)
+    assert got.units["ca"] == "F" and len(got) == 30
+    np.testing.assert_allclose(got["ca"], ca, rtol=2e-3)
+    np.testing.assert_allclose(np.diff(got["t"]), 0.01)
+    assert '"solved": 30' in capsys.readouterr().out
+
+
+def test_estimate_errors_are_one_line_with_exit_code_2(tmp_path, capsys):
+    assert main(["estimate", str(tmp_path / "missing.npz")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("selfsense estimate: error:")
+    bad = Recording({"x": np.zeros(10)}, {}, {"fs": 40e3, "f": 1e3}).save(tmp_path / "bad.npz")
+    assert main(["estimate", str(bad)]) == 2
+    assert "'codes' column" in capsys.readouterr().err
+    assert main(["estimate"]) == 2
+
+
+def test_estimate_live_from_a_board_over_a_pty(capsys):
+    pytest.importorskip("serial")
+    import tty
+
+    from selfsense.io.board import encode_frame
+
+    codes = _codes(np.full(20, 300e-12))
+    stream = b"".join(encode_frame(i, codes[i * 400 : (i + 1) * 400]) for i in range(20))
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    def send():
+        time.sleep(0.3)  # pyserial flushes the input buffer when it opens the port
+        for i in range(0, len(stream), 512):
+            os.write(master, stream[i : i + 512])
+
+    sender = threading.Thread(target=send)
+    sender.start()
+    rc = main(["estimate", "--serial", os.ttyname(slave), "--fs", "40e3", "--f", "1e3", "--window-length", "400",
+               "--window", "rect", "--json", "-"])
+    sender.join()
+    os.close(master)
+    os.close(slave)
+    assert rc == 0
+    out = capsys.readouterr().out
+    lines = [ln.split("\t") for ln in out.splitlines() if ln[:1].isdigit() and "\t" in ln]
+    assert len(lines) == 20
+    np.testing.assert_allclose([float(v[1]) for v in lines], 300e-12, rtol=2e-3)
+    assert '"crc_errors": 0' in out
+
+
+def test_bench_runs(capsys):
+    assert main(["bench", "--seconds", "0.01", "--quiet", "--json", "-"]) == 0
+    assert "PhaseDetector" in capsys.readouterr().out
