@@ -163,3 +163,28 @@ def test_chains_are_de_embedded_before_the_solve():
     # the same codes without de-embedding: the low-pass's 8 degrees and 1 % bias Ca
     bare = build_pipeline(f, fs, n, circuit=CIRCUIT, supply=SUPPLY)
     assert np.all(np.abs(records(bare.process(x))["ca"] / ca - 1) > 0.05)
+
+
+def test_multi_tone_pipeline_tracks_breakdown():
+    """Three tones; the dielectric's parallel resistance collapses half way: the fused
+    pipeline's joint fit follows Rp while Ca stays put."""
+    fs, n, tones = 40e3, 400, (1e3, 3.1e3, 7.3e3)
+    rp = np.r_[np.full(6, 1e12), np.full(6, 1e6)]
+    t = np.arange(len(rp) * n)
+    vm = np.zeros(len(t))
+    vnet = np.zeros(len(t))
+    for f in tones:
+        e = np.exp(2j * np.pi * f * t / fs)
+        z = np.concatenate([forward(np.array([300e-12]), Circuit(rm=31.1e3, ct=220e-12, rs=2e3, rp=r), SUPPLY, f, 4.0).vm
+                            .repeat(n) for r in rp])
+        vnet += (4.0 * e).real
+        vm += (z * e).real
+    p = build_pipeline(tones[0], fs, n, circuit=CIRCUIT, supply=SUPPLY, extra_tones=tones[1:])
+    assert p.tones == 3
+    r = records(p.process(np.stack([vnet, vm], 1)))
+    np.testing.assert_allclose(r["ca"], 300e-12, rtol=1e-6)
+    np.testing.assert_allclose(r["rs"], 2e3, rtol=1e-4)
+    assert np.all(r["rp"][:6] > 1e9)
+    np.testing.assert_allclose(r["rp"][6:], 1e6, rtol=1e-4)
+    with pytest.raises(SelfsenseError, match="method"):
+        build_pipeline(1e3, fs, n, circuit=CIRCUIT, supply=SUPPLY, method="a1_exact", extra_tones=[3e3])

@@ -43,6 +43,7 @@ def build_pipeline(
     pid: Mapping[str, Any] | None = None,
     algorithm: str = "iq",
     window: str | tuple[str, float] = "rect",
+    extra_tones: tuple[float, ...] = (),
 ) -> Pipeline:
     """Build a validated real-time pipeline for one actuator.
 
@@ -78,6 +79,10 @@ def build_pipeline(
         Demodulator.
     window : str or tuple
         Window name or ``("kaiser", beta)``.
+    extra_tones : tuple of float
+        Further simultaneous sensing tones, Hz: with any, ``Rs``, ``Ca`` and ``Rp`` are
+        identified jointly per window (``selfsense.identify``), exposing electrode
+        degradation and dielectric breakdown; ``method`` must be ``"phasor"``.
 
     Returns
     -------
@@ -96,7 +101,7 @@ def build_pipeline(
         chain_vnet=_chain_args(chain_vnet), chain_vm=_chain_args(chain_vm),
         calibration=cal, filter_cutoff=filter_cutoff,
         pid=dict(pid) if pid is not None else None,
-        algorithm=algorithm, window=window,
+        algorithm=algorithm, window=window, extra_tones=[float(f) for f in extra_tones],
     )
 
 

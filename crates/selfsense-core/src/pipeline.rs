@@ -7,6 +7,11 @@
 //!       ─► Calibration (Ca → displacement) ─► LowPass1 ─► Pid ─► command
 //! ```
 //!
+//! With extra sensing tones configured (multi-tone), every tone has its own detector and
+//! phasor solve; the per-tone impedances `Zt(ω_k) = Rs − j/(ω_k Ca)` are fitted jointly for
+//! `Rs`, `Ca` and `Rp` ([`crate::identify`]), which is what reveals electrode degradation
+//! (Rs rising) and dielectric breakdown (Rp collapsing) while the loop runs.
+//!
 //! The samples are read once: the block is cut at the sample that completes each window,
 //! the detector is fed up to there (it emits exactly that window), and the rest of the
 //! chain runs on the new phasors before the next piece is fed. Nothing allocates after
@@ -18,11 +23,16 @@ use crate::circuit::{Circuit, Supply};
 use crate::control::{LowPass1, Pid, PidConfig};
 use crate::demod::{DetectorConfig, Frames, PhaseDetector, Sample};
 use crate::error::{CoreError, Result};
-use crate::solve::{Method, Solver, Status};
+use crate::identify::{FitOptions, FitStatus, Identifier};
+use crate::solve::{Method, Solver, Status, Unknown};
+use alloc::vec::Vec;
 use num_complex::Complex64;
 
+/// Most sensing tones a pipeline demodulates at once.
+pub const MAX_TONES: usize = 8;
+
 /// Everything a [`Pipeline`] is built from. SI units.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct PipelineConfig {
     /// Demodulator; `channels` must be 2 (channel 0 = Vnet, channel 1 = Vm).
     pub detector: DetectorConfig,
@@ -42,6 +52,10 @@ pub struct PipelineConfig {
     pub filter_cutoff: Option<f64>,
     /// Controller; its `dt` must equal the update period `hop / fs` (`None`: sensing only).
     pub pid: Option<PidConfig>,
+    /// Further sensing tones, Hz, demodulated alongside `detector.f` (empty: one tone).
+    /// With any, `Rs`, `Ca` and `Rp` are identified jointly per window and `method` must be
+    /// the phasor solve.
+    pub extra_tones: Vec<f64>,
 }
 
 /// Everything one window produced. `#[repr(C)]`: 12 × 8 bytes, so a record buffer can be
@@ -98,10 +112,12 @@ impl WindowRecord {
 /// The fused pipeline for one actuator.
 #[derive(Debug, Clone)]
 pub struct Pipeline {
-    det: PhaseDetector,
+    /// One detector and one solver per tone (tone 0 is `detector.f`).
+    dets: Vec<PhaseDetector>,
+    solvers: Vec<Solver>,
+    omegas: Vec<f64>,
     chain_vnet: Option<Chain>,
     chain_vm: Option<Chain>,
-    solver: Solver,
     calibration: Option<CalibrationMap>,
     filter: Option<LowPass1>,
     pid: Option<Pid>,
@@ -122,12 +138,33 @@ impl Pipeline {
                 2.0,
             ));
         }
-        let det = PhaseDetector::new(cfg.detector)?;
         for ch in [cfg.chain_vnet, cfg.chain_vm].into_iter().flatten() {
             ch.validate()?;
         }
         let f = cfg.detector.f;
-        let solver = Solver::new(&cfg.circuit, &cfg.supply, f, cfg.method)?;
+        if 1 + cfg.extra_tones.len() > MAX_TONES {
+            return Err(CoreError::Shape {
+                name: "tones",
+                what: "tones (at most 8)",
+                expected: MAX_TONES,
+                got: 1 + cfg.extra_tones.len(),
+            });
+        }
+        let multi = !cfg.extra_tones.is_empty();
+        if multi && cfg.method != Method::Phasor(Unknown::Rs) {
+            return Err(CoreError::range("method", 0.0, "method == 'phasor' (estimate 'rs') with several tones", 0.0, 0.0));
+        }
+        let mut dets = Vec::with_capacity(1 + cfg.extra_tones.len());
+        let mut solvers = Vec::with_capacity(dets.capacity());
+        let mut omegas = Vec::with_capacity(dets.capacity());
+        for &fk in core::iter::once(&f).chain(cfg.extra_tones.iter()) {
+            dets.push(PhaseDetector::new(DetectorConfig { f: fk, ..cfg.detector })?);
+            solvers.push(Solver::new(&cfg.circuit, &cfg.supply, fk, cfg.method)?);
+            omegas.push(core::f64::consts::TAU * fk);
+        }
+        if multi {
+            Identifier::new(&omegas, FitOptions::default())?; // validated once, here
+        }
         let dt = cfg.detector.hop as f64 / cfg.detector.fs;
         let filter = cfg.filter_cutoff.map(|fc| LowPass1::new(fc, dt)).transpose()?;
         let pid = match cfg.pid {
@@ -140,10 +177,11 @@ impl Pipeline {
             None => None,
         };
         Ok(Pipeline {
-            det,
+            dets,
+            solvers,
+            omegas,
             chain_vnet: cfg.chain_vnet,
             chain_vm: cfg.chain_vm,
-            solver,
             calibration: cfg.calibration,
             filter,
             pid,
@@ -163,9 +201,14 @@ impl Pipeline {
         &self.last
     }
 
-    /// The detector (sample counters, window spans).
+    /// The (first tone's) detector: sample counters, window spans.
     pub fn detector(&self) -> &PhaseDetector {
-        &self.det
+        &self.dets[0]
+    }
+
+    /// Number of sensing tones.
+    pub fn tones(&self) -> usize {
+        self.dets.len()
     }
 
     /// The controller, if any (e.g. for manual mode or reading its integral).
@@ -175,18 +218,43 @@ impl Pipeline {
 
     /// Windows that feeding `n` more frames completes.
     pub fn windows_for(&self, n: usize) -> usize {
-        self.det.outputs_for(n)
+        self.dets[0].outputs_for(n)
     }
 
     /// Forget the stream and the loop state.
     pub fn reset(&mut self) {
-        self.det.reset();
+        self.dets.iter_mut().for_each(PhaseDetector::reset);
         if let Some(f) = self.filter.as_mut() {
             f.reset();
         }
         if let Some(p) = self.pid.as_mut() {
             p.reset();
         }
+    }
+
+    /// A window whose solve failed: NaN all the way down, the command held.
+    fn failed(&mut self, vnet: Complex64, vm: Complex64, status: Status) -> WindowRecord {
+        let (command, pid_flags) = match self.pid.as_mut() {
+            Some(p) => {
+                let o = p.step(self.setpoint, f64::NAN, 0.0);
+                (o.u, o.flags)
+            }
+            None => (f64::NAN, 0),
+        };
+        let n = f64::NAN;
+        self.last = WindowRecord {
+            vnet,
+            vm,
+            ca: n,
+            rs: n,
+            rp: n,
+            x: n,
+            x_filtered: n,
+            command,
+            setpoint: self.setpoint,
+            status: (status as u16 | (pid_flags as u16) << 8) as f64,
+        };
+        self.last
     }
 
     /// Feed a block of two-channel frames. Each completed window runs the whole chain; its
@@ -199,48 +267,66 @@ impl Pipeline {
         if let Some(i) = x.first_non_finite() {
             return Err(CoreError::NotFinite { name: "x", index: i });
         }
-        let m = self.det.outputs_for(x.len());
-        let n_win = self.det.config().window_len as u64;
-        let hop = self.det.config().hop as u64;
+        let det0 = &self.dets[0];
+        let m = det0.outputs_for(x.len());
+        let n_win = det0.config().window_len as u64;
+        let hop = det0.config().hop as u64;
         let mut done = 0usize; // frames of `x` fed so far
-        let mut ph = [Complex64::new(0.0, 0.0); 2];
+        let mut ph = [[Complex64::new(0.0, 0.0); 2]; MAX_TONES];
         for w in 0..m {
             // the sample index that completes the next window, relative to this block
-            let k = self.det.windows_emitted();
-            let end = (k * hop + n_win - self.det.samples_seen()) as usize + done;
-            let piece = x.slice(done, end).ok_or(CoreError::Shape {
-                name: "x",
-                what: "frames",
-                expected: end,
-                got: x.len(),
-            })?;
-            let got = self.det.process(&piece, &mut ph)?;
-            debug_assert_eq!(got, 1);
+            let d = &self.dets[0];
+            let end = (d.windows_emitted() * hop + n_win - d.samples_seen()) as usize + done;
+            let piece = x.slice(done, end).ok_or(CoreError::Shape { name: "x", what: "frames", expected: end, got: x.len() })?;
+            for (det, p) in self.dets.iter_mut().zip(ph.iter_mut()) {
+                let got = det.process(&piece, p)?;
+                debug_assert_eq!(got, 1);
+            }
             done = end;
-            let rec = self.window(ph[0], ph[1]);
+            let rec = self.window(&ph[..self.dets.len()]);
             if let Some(r) = records.get_mut(w) {
                 *r = rec;
             }
         }
         if done < x.len() {
-            let rest = x.slice(done, x.len()).ok_or(CoreError::Shape {
-                name: "x",
-                what: "frames",
-                expected: x.len(),
-                got: done,
-            })?;
-            let got = self.det.process(&rest, &mut [])?;
-            debug_assert_eq!(got, 0);
+            let rest = x.slice(done, x.len()).ok_or(CoreError::Shape { name: "x", what: "frames", expected: x.len(), got: done })?;
+            for det in self.dets.iter_mut() {
+                let got = det.process(&rest, &mut [])?;
+                debug_assert_eq!(got, 0);
+            }
         }
         Ok(m)
     }
 
-    /// The per-window chain after the detector.
+    /// The per-window chain after the detectors: `ph[k] = [Vnet, Vm]` of tone `k`.
     #[inline]
-    fn window(&mut self, raw_vnet: Complex64, raw_vm: Complex64) -> WindowRecord {
-        let vnet = self.chain_vnet.map_or(raw_vnet, |c| c.input_phasor(raw_vnet, self.f));
-        let vm = self.chain_vm.map_or(raw_vm, |c| c.input_phasor(raw_vm, self.f));
-        let s = self.solver.solve_one(vnet, vm);
+    fn window(&mut self, ph: &[[Complex64; 2]]) -> WindowRecord {
+        let deembed = |c: Option<Chain>, z: Complex64, f: f64| c.map_or(z, |c| c.input_phasor(z, f));
+        let f0 = self.f;
+        let vnet = deembed(self.chain_vnet, ph[0][0], f0);
+        let vm = deembed(self.chain_vm, ph[0][1], f0);
+        let mut s = self.solvers[0].solve_one(vnet, vm);
+        if self.dets.len() > 1 {
+            // Zt per tone from its phasor solve, then the joint (Rs, Ca, G) fit
+            let mut zt = [Complex64::new(0.0, 0.0); MAX_TONES];
+            let mut ok = s.status == Status::Ok;
+            for (k, (p, solver)) in ph.iter().zip(&self.solvers).enumerate() {
+                let fk = self.omegas[k] / core::f64::consts::TAU;
+                let sk = if k == 0 { s } else { solver.solve_one(deembed(self.chain_vnet, p[0], fk), deembed(self.chain_vm, p[1], fk)) };
+                ok &= sk.status == Status::Ok;
+                zt[k] = Complex64::new(sk.rs, -1.0 / (self.omegas[k] * sk.ca));
+            }
+            let fit = match Identifier::new(&self.omegas, FitOptions::default()) {
+                Ok(id) if ok => id.fit(&zt[..self.dets.len()], None),
+                _ => return self.failed(vnet, vm, if ok { Status::NotFinite } else { s.status }),
+            };
+            if fit.status != FitStatus::Ok {
+                return self.failed(vnet, vm, Status::NotCapacitive);
+            }
+            s.ca = fit.ca;
+            s.rs = fit.rs;
+            s.rp = if fit.g > 0.0 { 1.0 / fit.g } else { f64::INFINITY };
+        }
         let x = match (&self.calibration, s.status) {
             (Some(cal), Status::Ok) => cal.eval(s.ca),
             (None, Status::Ok) => s.ca,
@@ -339,6 +425,7 @@ mod tests {
             calibration: Some(CalibrationMap::Polynomial(Polynomial::new(&[0.0, 1e9], 0.0, 1.0).unwrap())),
             filter_cutoff: Some(5.0),
             pid: Some(PidConfig::new(0.045, 0.9, 0.001, hop as f64 / fs)),
+            extra_tones: Vec::new(),
         }
     }
 
@@ -443,6 +530,55 @@ mod tests {
         }
         let mut short: Vec<&mut [WindowRecord]> = Vec::new();
         assert_eq!(process_batch(&mut pipes, &frames, &mut short).unwrap_err().parameter(), "x");
+    }
+
+    #[test]
+    fn multi_tone_identifies_rs_ca_and_rp() {
+        let mut cfg = config();
+        cfg.calibration = None;
+        cfg.pid = None;
+        cfg.filter_cutoff = None;
+        cfg.chain_vnet = None;
+        cfg.chain_vm = None;
+        cfg.extra_tones = vec![3_100.0, 7_300.0]; // integer cycles in 400 samples at 40 kHz
+        let truth = Circuit { rs: 20e3, rp: 2e6, ..cfg.circuit };
+        let tones = [1e3, 3_100.0, 7_300.0];
+        let vm: Vec<Complex64> = tones
+            .iter()
+            .map(|&f| Network::new(&truth, &cfg.supply, f, Complex64::new(4.0, 0.0)).unwrap().phasors(300e-12).vm)
+            .collect();
+        let n = 4000;
+        let mut x = Vec::with_capacity(2 * n);
+        for m in 0..n {
+            let (mut a, mut b) = (0.0, 0.0);
+            for (k, &f) in tones.iter().enumerate() {
+                let (c, s) = crate::phase::unit_phasor(f / 40e3, m as u64);
+                let e = Complex64::new(c, s);
+                a += (Complex64::new(4.0, 0.0) * e).re;
+                b += (vm[k] * e).re;
+            }
+            x.push(a);
+            x.push(b);
+        }
+        let mut p = Pipeline::new(&cfg).unwrap();
+        assert_eq!(p.tones(), 3);
+        let mut r = vec![WindowRecord::default(); 10];
+        assert_eq!(p.process(&Frames::interleaved(&x, 2).unwrap(), &mut r).unwrap(), 10);
+        for w in &r {
+            assert!((w.ca - 300e-12).abs() < 1e-9 * 300e-12, "ca {}", w.ca);
+            assert!((w.rs - 20e3).abs() < 1e-5 * 20e3, "rs {}", w.rs);
+            assert!((w.rp - 2e6).abs() < 1e-5 * 2e6, "rp {}", w.rp);
+        }
+        // single-tone phasor solve on the same data is biased by the lossy dielectric
+        let mut one = config();
+        (one.calibration, one.pid, one.filter_cutoff, one.chain_vnet, one.chain_vm) = (None, None, None, None, None);
+        let mut q = Pipeline::new(&one).unwrap();
+        let mut r1 = vec![WindowRecord::default(); 10];
+        q.process(&Frames::interleaved(&x, 2).unwrap(), &mut r1).unwrap();
+        assert!((r1[3].ca / 300e-12 - 1.0).abs() > 0.01);
+        let mut bad = cfg.clone();
+        bad.method = Method::A1Exact;
+        assert_eq!(Pipeline::new(&bad).unwrap_err().parameter(), "method");
     }
 
     #[test]

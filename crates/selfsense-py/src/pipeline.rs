@@ -95,6 +95,9 @@ fn pid_arg(d: Option<&Bound<'_, PyDict>>, dt: f64) -> PyResult<Option<PidConfig>
 ///     Demodulator.
 /// window : str or tuple
 ///     Window by name, or ``("kaiser", beta)``.
+/// extra_tones : sequence of float
+///     Further sensing tones, Hz (up to 7): each gets its own detector and phasor solve,
+///     and ``Rs``, ``Ca``, ``Rp`` are identified jointly per window (multi-tone).
 #[pyclass(name = "Pipeline", module = "selfsense._core")]
 #[derive(Clone)]
 pub struct PyPipeline {
@@ -106,7 +109,7 @@ impl PyPipeline {
     #[new]
     #[pyo3(signature = (f, fs, window_length, hop=None, *, circuit, supply, method="phasor", estimate="rs",
                         chain_vnet=None, chain_vm=None, calibration=None, filter_cutoff=None, pid=None,
-                        algorithm="iq", window=None))]
+                        algorithm="iq", window=None, extra_tones=vec![]))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         f: f64,
@@ -124,6 +127,7 @@ impl PyPipeline {
         pid: Option<&Bound<'_, PyDict>>,
         algorithm: &str,
         window: Option<&Bound<'_, PyAny>>,
+        extra_tones: Vec<f64>,
     ) -> PyResult<Self> {
         let hop = hop.unwrap_or(window_length);
         let window = match window {
@@ -143,6 +147,7 @@ impl PyPipeline {
             calibration: calibration.map(|c| c.inner),
             filter_cutoff,
             pid: pid_arg(pid, hop as f64 / fs)?,
+            extra_tones,
         };
         Ok(Self { inner: Pipeline::new(&cfg).py()? })
     }
@@ -203,6 +208,12 @@ impl PyPipeline {
     /// Windows that feeding ``n`` more samples completes.
     fn windows_for(&self, n: usize) -> usize {
         self.inner.windows_for(n)
+    }
+
+    /// Number of sensing tones.
+    #[getter]
+    fn tones(&self) -> usize {
+        self.inner.tones()
     }
 
     /// Samples fed so far.
