@@ -77,6 +77,20 @@ pub struct Chain {
 }
 
 impl Chain {
+    /// The seed board's Vm chain as published: INA gain 1 (an estimate: the paper gives
+    /// no gain), 10:1 attenuation, 2nd-order Butterworth at 10 kHz, +1.25 V shift, a 12-bit
+    /// 0-2.5 V ADC.
+    pub const fn seed_board() -> Self {
+        Chain {
+            gain: 1.0,
+            attenuation: 0.1,
+            cutoff: 10e3,
+            q: core::f64::consts::FRAC_1_SQRT_2,
+            offset: 1.25,
+            adc: Adc { bits: 12, v_min: 0.0, v_max: 2.5 },
+        }
+    }
+
     /// Check the fields, naming the first bad one.
     pub fn validate(&self) -> Result<()> {
         let pos = |name, v: f64| {
@@ -126,14 +140,7 @@ mod tests {
     use super::*;
 
     fn seed() -> Chain {
-        Chain {
-            gain: 1.0,
-            attenuation: 0.1,
-            cutoff: 10e3,
-            q: core::f64::consts::FRAC_1_SQRT_2,
-            offset: 1.25,
-            adc: Adc { bits: 12, v_min: 0.0, v_max: 2.5 },
-        }
+        Chain::seed_board()
     }
 
     #[test]

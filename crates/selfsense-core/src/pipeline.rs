@@ -391,21 +391,13 @@ pub fn process_batch<S: Sample>(
 mod tests {
     use super::*;
     use crate::calibrate::Polynomial;
-    use crate::chain::Adc;
     use crate::demod::{Algorithm, WindowKind};
     use crate::solve::{Network, Unknown};
     use alloc::vec;
     use alloc::vec::Vec;
 
     fn config() -> PipelineConfig {
-        let chain = Chain {
-            gain: 1.0,
-            attenuation: 0.1,
-            cutoff: 10e3,
-            q: core::f64::consts::FRAC_1_SQRT_2,
-            offset: 1.25,
-            adc: Adc { bits: 12, v_min: 0.0, v_max: 2.5 },
-        };
+        let chain = Chain::seed_board();
         let (fs, f, hop) = (40e3, 1e3, 400);
         PipelineConfig {
             detector: DetectorConfig {
