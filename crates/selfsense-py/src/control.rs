@@ -355,7 +355,15 @@ impl PyLowPass1 {
 /// Biquad (RBJ cookbook designs, transposed direct form II).
 ///
 /// Build with :meth:`lowpass`, :meth:`highpass`, :meth:`bandpass`, :meth:`notch` or from
-/// normalised coefficients ``b = (b0, b1, b2)``, ``a = (a1, a2)`` (``a0 = 1``).
+/// normalised coefficients.
+///
+/// Parameters
+/// ----------
+/// b : sequence of 3 float
+///     Numerator ``(b0, b1, b2)``.
+/// a : sequence of 2 float
+///     Denominator ``(a1, a2)`` after normalising ``a0 = 1``; the poles must lie inside
+///     the unit circle.
 #[pyclass(name = "Biquad", module = "selfsense._core")]
 pub struct PyBiquad {
     inner: Biquad,

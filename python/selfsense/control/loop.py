@@ -157,6 +157,29 @@ class LoopConfig:
     The defaults are the seed's: 40 kHz ADC, 1 kHz sensing sine, a 90 Hz loop (444-sample
     hop) on 480-sample windows (12 cycles), a 5 Hz first-order low-pass on the sensed
     displacement, the seed's gains, 20 g on the arm.
+
+    Parameters
+    ----------
+    fs : float
+        ADC sample rate, Hz.
+    f : float
+        Sensing frequency, Hz.
+    window_length : int
+        Demodulation window, samples.
+    hop : int
+        Samples per loop period (the loop runs at ``fs / hop``).
+    window : str
+        Window function of the detector.
+    filter_cutoff : float
+        Low-pass on the sensed displacement, Hz.
+    gains : dict
+        ``kp`` (V/m), ``ki`` (V/(m s)), ``kd`` (V s/m).
+    hv_max : float
+        Command limit, V.
+    load : float
+        Weight on the arm, N.
+    noise_codes : float
+        ADC noise, codes rms.
     """
 
     fs: float = 40e3

@@ -90,7 +90,13 @@ class CircularDeaParams:
 
 
 class DeaState(NamedTuple):
-    """Dynamic state of a DEA: ``stretch`` from the undeformed film (dimensionless)."""
+    """Dynamic state of a DEA.
+
+    Parameters
+    ----------
+    stretch : float
+        Radial stretch from the undeformed film (dimensionless).
+    """
 
     stretch: float
 

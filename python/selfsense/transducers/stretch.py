@@ -58,7 +58,13 @@ class StretchSensorParams:
 
 
 class StretchState(NamedTuple):
-    """State of the stretch sensor: the last imposed ``extension`` (m)."""
+    """State of the stretch sensor.
+
+    Parameters
+    ----------
+    extension : float
+        The last imposed extension, m.
+    """
 
     extension: float
 
