@@ -103,3 +103,50 @@ def test_estimate_live_from_a_board_over_a_pty(capsys):
 def test_bench_runs(capsys):
     assert main(["bench", "--seconds", "0.01", "--quiet", "--json", "-"]) == 0
     assert "PhaseDetector" in capsys.readouterr().out
+
+
+def test_calibrate_aligns_fits_and_writes_json_and_plot(tmp_path, capsys):
+    from selfsense.calibration import Calibration
+
+    rng = np.random.default_rng(3)
+    t_las = np.arange(0, 120, 0.01)
+    drive = lambda t: np.where(t > 10, 0.5 - 0.5 * np.cos(2 * np.pi * 0.1 * (t - 10)), 0.0)  # starts at rest
+    x_mm = 3.0 * drive(t_las)
+    t_cap = np.sort(rng.uniform(5.0, 115.0, 6000))  # irregular board clock, 4 s ahead of the laser
+    cap = 200.0 + 80.0 * drive(t_cap - 4.0) ** 0.8 + rng.normal(0, 0.2, t_cap.size)
+    np.savetxt(tmp_path / "cap.csv", np.c_[cap, t_cap], delimiter=",")
+    np.savetxt(tmp_path / "las.csv", np.c_[x_mm, t_las], delimiter=",")
+    out = tmp_path / "cal.json"
+    rc = main(["calibrate", str(tmp_path / "cap.csv"), str(tmp_path / "las.csv"), "-o", str(out),
+               "--plot", str(tmp_path / "cal.png"), "--max-lag", "10", "--json", "-"])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert '"lag"' in text
+    import json
+
+    res = json.loads(text[text.index("{"):])
+    assert abs(abs(res["lag"]) - 4.0) < 0.05 and res["r2"] > 0.99
+    cal = Calibration.from_json(out.read_text())
+    assert abs(float(cal(280.0)) - 0.003) < 2e-4  # full stroke: 3 mm in metres
+    assert (tmp_path / "cal.png").stat().st_size > 10_000
+
+
+def test_control_runs_a_reference_from_csv(tmp_path, capsys):
+    ref = tmp_path / "ref.csv"
+    t = np.linspace(0, 6, 61)
+    np.savetxt(ref, np.c_[t, np.where(t < 3, 0.006, 0.012)], delimiter=",")
+    assert main(["control", "--reference", str(ref), "--plot", str(tmp_path / "c.png"), "--json", "-"]) == 0
+    out = capsys.readouterr().out
+    import json
+
+    res = json.loads(out[out.index("{"):])
+    assert res["rms_error_m"] < 0.0015  # includes the step transient
+
+
+def test_design_recommends_rm(capsys):
+    assert main(["design", "--json", "-", "--quiet"]) == 0
+    import json
+
+    res = json.loads(capsys.readouterr().out)
+    assert 1e3 <= res["rm"] <= 10e6
+    assert all(0 < s < 0.01 for s in res["relative_std"])

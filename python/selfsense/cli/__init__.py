@@ -9,9 +9,16 @@ from __future__ import annotations
 import argparse
 import sys
 
-from selfsense.cli import bench, demo, estimate
+from selfsense.cli import bench, calibrate, control, demo, design, estimate
 
-COMMANDS = {"demo": demo, "estimate": estimate, "bench": bench}
+COMMANDS = {
+    "demo": demo,
+    "estimate": estimate,
+    "calibrate": calibrate,
+    "control": control,
+    "design": design,
+    "bench": bench,
+}
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -38,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.run(args))
-    except (ValueError, TypeError, FileNotFoundError, KeyError) as e:
+    except (ValueError, TypeError, OSError, KeyError) as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         print(f"selfsense {args.command}: error: {msg}", file=sys.stderr)
         return EXIT_USAGE
