@@ -96,17 +96,18 @@ class ReferencePid:
                 fl |= SATURATED
             i = _clamp(u - p - d - ff, self.int_min, self.int_max)
         else:
+            rest = (p + d) + ff
             step = (self.ki * dt) * e
             i = self.integral + step
             if self.anti_windup == "conditional":
-                v = p + i + d + ff
+                v = rest + i
                 if (v > self.out_max and step > 0.0) or (v < self.out_min and step < 0.0):
                     i = self.integral
             ic = _clamp(i, self.int_min, self.int_max)
             if ic != i:
                 fl |= INTEGRAL_CLAMPED
             i = ic
-            v = p + i + d + ff
+            v = rest + i
             u = _clamp(v, self.out_min, self.out_max)
             if u != v:
                 fl |= SATURATED

@@ -6,7 +6,7 @@
 //! P = kp · (b·r − y)
 //! I = ki · ∫ (r − y) dt                 (limited to [int_min, int_max])
 //! D = kd · d/dt (c·r − y) / (1 + tf·s)  (filtered; c = 0: derivative on measurement)
-//! u = clamp(P + I + D + ff, out_min, out_max), then slew-limited to |du/dt| <= slew
+//! u = clamp((P + D + ff) + I, out_min, out_max), then slew-limited to |du/dt| <= slew
 //! ```
 //!
 //! Discretisation with step `dt`: the integral by backward Euler (`I += ki·dt·e`), the
@@ -278,10 +278,12 @@ impl Pid {
             let i = (u - p - d - feedforward).clamp(cfg.int_min, cfg.int_max);
             (u, i)
         } else {
+            // everything but the integral first: it is off the integral's dependency chain
+            let rest = (p + d) + feedforward;
             let step = k.ki_dt * e;
             let mut i = self.integral + step;
             if cfg.anti_windup == AntiWindup::Conditional {
-                let v = p + i + d + feedforward;
+                let v = rest + i;
                 if (v > cfg.out_max && step > 0.0) || (v < cfg.out_min && step < 0.0) {
                     i = self.integral;
                 }
@@ -291,7 +293,7 @@ impl Pid {
                 fl |= flags::INTEGRAL_CLAMPED;
             }
             let mut i = ic;
-            let v = p + i + d + feedforward;
+            let v = rest + i;
             let mut u = v.clamp(cfg.out_min, cfg.out_max);
             if u != v {
                 fl |= flags::SATURATED;
