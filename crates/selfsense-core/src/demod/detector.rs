@@ -409,6 +409,21 @@ mod dispatch {
     pub(super) fn iq<S: Sample, const C: usize, const L: usize>(tre: &[f64], tim: &[f64], x: &[S], acc: &mut [[f64; 2]]) {
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
         {
+            if L == 16
+                && core::any::TypeId::of::<S>() == core::any::TypeId::of::<i16>()
+                && std::arch::is_x86_feature_detected!("avx512bw")
+            {
+                // SAFETY: S is i16 (same size and layout), checked just above, and the CPU
+                // supports AVX-512F/BW.
+                let xi = unsafe { core::slice::from_raw_parts(x.as_ptr() as *const i16, x.len()) };
+                match C {
+                    1 => unsafe { kernels::iq_i16_avx512::<1>(tre, tim, xi, acc) },
+                    2 => unsafe { kernels::iq_i16_avx512::<2>(tre, tim, xi, acc) },
+                    4 => unsafe { kernels::iq_i16_avx512::<4>(tre, tim, xi, acc) },
+                    _ => kernels::iq_interleaved::<S, C, L>(tre, tim, x, acc),
+                }
+                return;
+            }
             if std::arch::is_x86_feature_detected!("avx512f") {
                 // SAFETY: the CPU supports AVX-512F, checked just above.
                 unsafe { iq_avx512::<S, C, L>(tre, tim, x, acc) };

@@ -137,3 +137,98 @@ pub(crate) fn goertzel_strided<S: Sample>(
     }
     *state = [s1, s2];
 }
+
+/// Explicit AVX-512 form of [`iq_interleaved`] for `i16` samples and `L = 16` lanes
+/// (`C` = 1, 2 or 4): the same lanes, the same `a*b + c` order and the same reduction, so
+/// the result is bit-identical to the portable kernel; written out because the compiler's
+/// auto-vectorisation of the generic body varies with what it is inlined into (measured
+/// 0.37 against 1.0 ns per sample-pair).
+///
+/// # Safety
+/// The CPU must support AVX-512F/BW (checked by the caller).
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx2")]
+pub(crate) unsafe fn iq_i16_avx512<const C: usize>(tre: &[f64], tim: &[f64], x: &[i16], acc: &mut [[f64; 2]]) {
+    use core::arch::x86_64::*;
+    const L: usize = 16;
+    let n = tre.len().min(tim.len()).min(x.len());
+    let full = n / L * L;
+    let (mut r0, mut r1, mut i0, mut i1) = (_mm512_setzero_pd(), _mm512_setzero_pd(), _mm512_setzero_pd(), _mm512_setzero_pd());
+    let mut j = 0;
+    while j < full {
+        // SAFETY: j + 16 <= full <= n <= len of x, tre and tim; unaligned loads.
+        unsafe {
+            let v32 = _mm512_cvtepi16_epi32(_mm256_loadu_si256(x.as_ptr().add(j) as *const __m256i));
+            let lo = _mm512_cvtepi32_pd(_mm512_castsi512_si256(v32));
+            let hi = _mm512_cvtepi32_pd(_mm512_extracti64x4_epi64::<1>(v32));
+            r0 = _mm512_add_pd(r0, _mm512_mul_pd(_mm512_loadu_pd(tre.as_ptr().add(j)), lo));
+            r1 = _mm512_add_pd(r1, _mm512_mul_pd(_mm512_loadu_pd(tre.as_ptr().add(j + 8)), hi));
+            i0 = _mm512_add_pd(i0, _mm512_mul_pd(_mm512_loadu_pd(tim.as_ptr().add(j)), lo));
+            i1 = _mm512_add_pd(i1, _mm512_mul_pd(_mm512_loadu_pd(tim.as_ptr().add(j + 8)), hi));
+        }
+        j += L;
+    }
+    let mut ar = [0.0f64; L];
+    let mut ai = [0.0f64; L];
+    // SAFETY: the arrays hold 16 f64 each.
+    unsafe {
+        _mm512_storeu_pd(ar.as_mut_ptr(), r0);
+        _mm512_storeu_pd(ar.as_mut_ptr().add(8), r1);
+        _mm512_storeu_pd(ai.as_mut_ptr(), i0);
+        _mm512_storeu_pd(ai.as_mut_ptr().add(8), i1);
+    }
+    for l in 0..n - full {
+        let v = x[full + l] as f64;
+        ar[l] += tre[full + l] * v;
+        ai[l] += tim[full + l] * v;
+    }
+    for c in 0..C {
+        let (mut sr, mut si) = (0.0, 0.0);
+        for l in (c..L).step_by(C) {
+            sr += ar[l];
+            si += ai[l];
+        }
+        acc[c][0] += sr;
+        acc[c][1] += si;
+    }
+}
+
+#[cfg(all(test, feature = "std", target_arch = "x86_64"))]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn avx512_i16_kernel_is_bit_identical_to_the_portable_one() {
+        if !std::arch::is_x86_feature_detected!("avx512bw") {
+            return;
+        }
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 33) as i64
+        };
+        for &(c, frames) in &[(1usize, 1000usize), (2, 1000), (2, 37), (4, 250), (2, 7), (1, 3)] {
+            let n = c * frames;
+            let x: Vec<i16> = (0..n).map(|_| (rnd() % 65536 - 32768) as i16).collect();
+            let tre: Vec<f64> = (0..n).map(|i| ((i / c) as f64 * 0.0628).cos()).collect();
+            let tim: Vec<f64> = (0..n).map(|i| -((i / c) as f64 * 0.0628).sin()).collect();
+            let mut a = vec![[0.25f64, -0.5]; c];
+            let mut b = a.clone();
+            match c {
+                1 => {
+                    iq_interleaved::<i16, 1, 16>(&tre, &tim, &x, &mut a);
+                    unsafe { iq_i16_avx512::<1>(&tre, &tim, &x, &mut b) };
+                }
+                2 => {
+                    iq_interleaved::<i16, 2, 16>(&tre, &tim, &x, &mut a);
+                    unsafe { iq_i16_avx512::<2>(&tre, &tim, &x, &mut b) };
+                }
+                _ => {
+                    iq_interleaved::<i16, 4, 16>(&tre, &tim, &x, &mut a);
+                    unsafe { iq_i16_avx512::<4>(&tre, &tim, &x, &mut b) };
+                }
+            }
+            assert_eq!(a, b, "C = {c}, frames = {frames}");
+        }
+    }
+}
