@@ -22,6 +22,7 @@ pub mod chain;
 pub mod demod;
 pub mod error;
 pub mod phase;
+pub mod sim;
 
 pub use error::CoreError;
 pub use num_complex::Complex64;

@@ -1,0 +1,490 @@
+//! Time-domain simulation of the self-sensing set-up (seed Fig. 1d / S1): what the board's
+//! two ADC channels would record.
+//!
+//! * [`network`]: the sensing network (Rm, Ct + Zener clamp, transducer Rs–(Ca(t) ∥ Rp(t))
+//!   in charge form, supply output network Rpp ∥ (Rps + Cf)) as a 3-state ODE.
+//! * [`source`]: drift-free sine generator (several tones, optional DDS quantisation).
+//! * [`supply`]: HV supplies (ideal, Trek 50/12-like, EMCO C80-like).
+//! * `adc_chain`: the [`Chain`]'s low-pass discretised exactly, ADC quantisation.
+//! * [`noise`]: seeded xoshiro256++, noise settings.
+//!
+//! [`Simulator`] streams blocks: state (network, chains, supply, oscillators, generator)
+//! is carried across calls, sample `s` of the stream is the same whatever the block sizes,
+//! and nothing allocates per sample.
+//!
+//! ## Integrator
+//! TR-BDF2 (γ = 2 − √2: a trapezoidal stage to `t + γh`, then BDF2 to `t + h`), L-stable
+//! and second order, with `substeps` steps per ADC sample. Both stages solve
+//! `(I − (γ/2)·h·A) x = r` by a closed-form 3×3 adjugate; the matrix changes with Ca(t),
+//! so each stage builds its own. The Zener clamp is piecewise linear and taken implicitly
+//! (its region is re-solved until consistent). The loop Ct–Rs–Ca–Rps–Cf has a time constant
+//! of nanoseconds, far below the step: an L-stable method damps it in one step instead of
+//! ringing (the trapezoidal rule alone would).
+pub(crate) mod adc_chain;
+pub mod network;
+pub mod noise;
+pub mod source;
+pub mod supply;
+#[cfg(test)]
+mod tests;
+
+use crate::chain::Chain;
+use crate::error::{CoreError, Result};
+use crate::phase::unit_phasor;
+use adc_chain::ChainState;
+use network::Coeffs;
+pub use network::Network;
+pub use noise::{Noise, Table, Xoshiro256pp};
+use num_complex::Complex64;
+use source::{GenState, Osc, MAX_SUBSTEPS, POINTS};
+pub use source::{Dds, Generator, Tone, MAX_TONES};
+pub use supply::{Emco, Supply, Trek};
+use supply::SupplyState;
+
+/// γ of TR-BDF2.
+pub const GAMMA: f64 = 2.0 - core::f64::consts::SQRT_2;
+const D: f64 = GAMMA / 2.0;
+const K1: f64 = 1.0 / (GAMMA * (2.0 - GAMMA));
+const K2: f64 = (1.0 - GAMMA) * (1.0 - GAMMA) / (GAMMA * (2.0 - GAMMA));
+
+/// Everything the simulator needs, fixed for a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimConfig {
+    /// ADC sample rate, Hz.
+    pub fs: f64,
+    /// Integration substeps per ADC sample (1-32).
+    pub substeps: usize,
+    /// The sensing network.
+    pub network: Network,
+    /// The sine generator (Vnet).
+    pub generator: Generator,
+    /// The HV supply.
+    pub supply: Supply,
+    /// Chain of the Vm channel (ADC channel 0).
+    pub signal: Chain,
+    /// Chain of the Vnet reference channel (ADC channel 1).
+    pub reference: Chain,
+    /// Noise settings.
+    pub noise: Noise,
+}
+
+impl SimConfig {
+    /// Check every part, naming the first bad parameter.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.fs.is_finite() && self.fs > 0.0) {
+            return Err(CoreError::range("fs", self.fs, "0 < fs < inf", 0.0, f64::INFINITY));
+        }
+        if !(1..=MAX_SUBSTEPS).contains(&self.substeps) {
+            return Err(CoreError::range("substeps", self.substeps as f64, "1 <= substeps <= 32", 1.0, MAX_SUBSTEPS as f64));
+        }
+        self.network.validate()?;
+        self.generator.validate(self.fs)?;
+        self.supply.validate()?;
+        self.signal.validate()?;
+        self.reference.validate()?;
+        self.noise.validate(self.fs * self.substeps as f64)
+    }
+}
+
+/// A per-sample input: one value for the whole block, or one value per sample (the value
+/// at that sample's instant; between instants inputs are interpolated linearly).
+#[derive(Debug, Clone, Copy)]
+pub enum Input<'a> {
+    /// Constant over the block.
+    Const(f64),
+    /// One value per sample of the block.
+    Samples(&'a [f64]),
+}
+
+impl Input<'_> {
+    #[inline(always)]
+    fn at(&self, k: usize) -> f64 {
+        match *self {
+            Input::Const(v) => v,
+            Input::Samples(a) => a[k],
+        }
+    }
+
+    fn check(&self, name: &'static str, n: usize, ok: impl Fn(f64) -> bool, rule: &'static str) -> Result<()> {
+        match *self {
+            Input::Const(v) => {
+                if !ok(v) {
+                    return Err(CoreError::range(name, v, rule, 0.0, f64::INFINITY));
+                }
+            }
+            Input::Samples(a) => {
+                if a.len() != n {
+                    return Err(CoreError::Shape { name, what: "samples", expected: n, got: a.len() });
+                }
+                if let Some(i) = a.iter().position(|v| !ok(*v)) {
+                    if a[i].is_nan() || (name != "rp" && a[i].is_infinite()) {
+                        return Err(CoreError::NotFinite { name, index: i });
+                    }
+                    return Err(CoreError::range(name, a[i], rule, 0.0, f64::INFINITY));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The inputs of one block.
+#[derive(Debug, Clone, Copy)]
+pub struct Inputs<'a> {
+    /// Supply command (volts for [`Supply::Ideal`] with gain 1; the amplifier's input
+    /// volts for Trek and EMCO).
+    pub command: Input<'a>,
+    /// Transducer capacitance Ca, F (> 0).
+    pub ca: Input<'a>,
+    /// Transducer parallel resistance Rp, Ω (> 0, `inf` for none); interpolated in
+    /// conductance.
+    pub rp: Input<'a>,
+}
+
+/// Optional per-sample recordings of internals, each `n` long.
+#[derive(Debug, Default)]
+pub struct Record<'a> {
+    /// Junction voltage vj, V.
+    pub vj: Option<&'a mut [f64]>,
+    /// Supply output node vo, V.
+    pub vo: Option<&'a mut [f64]>,
+    /// Transducer series current ia (j → o), A.
+    pub ia: Option<&'a mut [f64]>,
+    /// HV source voltage (supply model + supply noise), V.
+    pub vhv: Option<&'a mut [f64]>,
+    /// Vm = vg − vj at the chain input, V.
+    pub vm: Option<&'a mut [f64]>,
+    /// Generator voltage vg (Vnet), V.
+    pub vg: Option<&'a mut [f64]>,
+    /// Charge on Ca, C.
+    pub q: Option<&'a mut [f64]>,
+}
+
+/// The block-streaming simulator.
+#[derive(Clone, Debug)]
+pub struct Simulator {
+    cfg: SimConfig,
+    co: Coeffs,
+    m: usize,
+    h: f64,
+    offsets: [f64; MAX_SUBSTEPS * POINTS],
+    gen: GenState,
+    ripple: Option<Osc>,
+    supply: SupplyState,
+    sig: ChainState,
+    refc: ChainState,
+    rng: Xoshiro256pp,
+    // state at the last emitted sample
+    x: [f64; 3],
+    s: u64,
+    started: bool,
+    prev_cmd: f64,
+    prev_c: f64,
+    prev_gp: f64,
+    prev_vg: f64,
+    prev_vhv: f64,
+    prev_ca: f64,
+    prev_smooth: f64,
+    lf_state: f64,
+    prev_amp: f64,
+    lf_a: f64,
+    lf_b: f64,
+    amp_sigma: f64,
+    supply_scale: f64,
+    buf: [f64; MAX_SUBSTEPS * POINTS],
+}
+
+impl Simulator {
+    /// Build a simulator; the state starts at zero (call [`Simulator::settle`] for the
+    /// steady state).
+    pub fn new(cfg: SimConfig) -> Result<Self> {
+        cfg.validate()?;
+        let m = cfg.substeps;
+        let h = 1.0 / (cfg.fs * m as f64);
+        let mut offsets = [1.0; MAX_SUBSTEPS * POINTS];
+        for j in 0..m {
+            offsets[POINTS * j] = (j as f64 + GAMMA) / m as f64;
+            offsets[POINTS * j + 1] = (j + 1) as f64 / m as f64;
+        }
+        let npts = m * POINTS;
+        let gen = GenState::new(&cfg.generator, cfg.fs, &offsets[..npts]);
+        let ripple = if cfg.noise.ripple.n > 0 {
+            Some(Osc::new(core::f64::consts::SQRT_2, cfg.noise.ripple_frequency, 0.0, cfg.fs, &offsets[..npts]))
+        } else {
+            None
+        };
+        let lf_a = libm::exp(-core::f64::consts::TAU * cfg.noise.lf_cutoff * h);
+        Ok(Simulator {
+            cfg,
+            co: Coeffs::new(&cfg.network),
+            m,
+            h,
+            offsets,
+            gen,
+            ripple,
+            supply: SupplyState::new(cfg.supply, h),
+            sig: ChainState::new(&cfg.signal, h, GAMMA),
+            refc: ChainState::new(&cfg.reference, h, GAMMA),
+            rng: Xoshiro256pp::new(cfg.noise.seed),
+            x: [0.0; 3],
+            s: 0,
+            started: false,
+            prev_cmd: 0.0,
+            prev_c: 0.0,
+            prev_gp: 0.0,
+            prev_vg: 0.0,
+            prev_vhv: 0.0,
+            prev_ca: 1.0,
+            prev_smooth: 0.0,
+            lf_state: 0.0,
+            prev_amp: 0.0,
+            lf_a,
+            lf_b: libm::sqrt(1.0 - lf_a * lf_a),
+            amp_sigma: cfg.noise.amp_density * libm::sqrt(0.5 / h),
+            supply_scale: cfg.noise.supply_scale,
+            buf: [0.0; MAX_SUBSTEPS * POINTS],
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SimConfig {
+        &self.cfg
+    }
+
+    /// Index of the next sample to be emitted.
+    pub fn sample_index(&self) -> u64 {
+        self.s
+    }
+
+    /// Network state `[vj, q, vcf]` at the last emitted sample (or the initial state).
+    pub fn state(&self) -> [f64; 3] {
+        self.x
+    }
+
+    /// Multiplier of the supply noise (load dependence), from the next sample on.
+    pub fn set_supply_scale(&mut self, scale: f64) -> Result<()> {
+        if !(scale.is_finite() && scale >= 0.0) {
+            return Err(CoreError::range("supply_scale", scale, "0 <= supply_scale < inf", 0.0, f64::INFINITY));
+        }
+        self.supply_scale = scale;
+        Ok(())
+    }
+
+    /// Put network, chains and supply in the periodic steady state for constant
+    /// `command`, `ca`, `rp` at the next sample's instant (Zener and noise ignored), so a
+    /// run starts without a transient. Errors if the DC operating point is undefined
+    /// (`rp` and `rpp` both infinite).
+    pub fn settle(&mut self, command: f64, ca: f64, rp: f64) -> Result<()> {
+        if !(ca.is_finite() && ca > 0.0) {
+            return Err(CoreError::range("ca", ca, "0 < ca < inf", 0.0, f64::INFINITY));
+        }
+        if !(rp > 0.0) {
+            return Err(CoreError::range("rp", rp, "0 < rp <= inf", 0.0, f64::INFINITY));
+        }
+        if !command.is_finite() {
+            return Err(CoreError::NotFinite { name: "command", index: 0 });
+        }
+        self.supply.settle(command);
+        let vhv = self.supply.output();
+        let (c, gp) = (1.0 / ca, 1.0 / rp);
+        let g = &self.cfg.generator;
+        let dc = self
+            .co
+            .phasor(0.0, c, gp, Complex64::new(g.offset, 0.0), Complex64::new(vhv, 0.0))
+            .ok_or(CoreError::range("rp", rp, "rp or rpp finite (DC operating point)", 0.0, f64::INFINITY))?;
+        let mut x = [dc[0].re, dc[1].re, dc[2].re];
+        let mut us = [g.offset - x[0], 0.0];
+        let mut ur = [g.offset, 0.0];
+        for i in 0..g.n_tones {
+            let t = g.tones[i];
+            let f = g.actual_frequency(i);
+            let (cs, sn) = unit_phasor(f / self.cfg.fs, self.s);
+            let vg = Complex64::from_polar(t.amplitude, t.phase) * Complex64::new(cs, sn);
+            let xp = self.co.phasor(f, c, gp, vg, Complex64::new(0.0, 0.0)).unwrap_or([Complex64::new(0.0, 0.0); 3]);
+            for k in 0..3 {
+                x[k] += xp[k].re;
+            }
+            let jw = Complex64::new(0.0, core::f64::consts::TAU * f);
+            let hs = self.cfg.signal.lowpass(f);
+            let um = (vg - xp[0]) * hs;
+            us[0] += um.re;
+            us[1] += (jw * um).re;
+            let ur_ = vg * self.cfg.reference.lowpass(f);
+            ur[0] += ur_.re;
+            ur[1] += (jw * ur_).re;
+        }
+        self.x = x;
+        self.sig.x = us;
+        self.refc.x = ur;
+        self.prev_vhv = vhv;
+        self.started = false;
+        Ok(())
+    }
+
+    /// Simulate `n` samples: `codes[2k]` (Vm channel) and `codes[2k + 1]` (Vnet channel)
+    /// are the ADC codes of sample `k`; `record` optionally receives internals.
+    /// Inputs are validated before any state changes.
+    pub fn process(&mut self, n: usize, inputs: &Inputs<'_>, codes: &mut [u32], record: &mut Record<'_>) -> Result<()> {
+        inputs.command.check("command", n, |v| v.is_finite(), "finite")?;
+        inputs.ca.check("ca", n, |v| v.is_finite() && v > 0.0, "0 < ca < inf")?;
+        inputs.rp.check("rp", n, |v| v > 0.0, "0 < rp <= inf")?;
+        if codes.len() != 2 * n {
+            return Err(CoreError::Shape { name: "codes", what: "elements (2 per sample)", expected: 2 * n, got: codes.len() });
+        }
+        macro_rules! chk {
+            ($f:ident) => {
+                if let Some(r) = &record.$f {
+                    if r.len() != n {
+                        return Err(CoreError::Shape { name: stringify!($f), what: "samples", expected: n, got: r.len() });
+                    }
+                }
+            };
+        }
+        chk!(vj);
+        chk!(vo);
+        chk!(ia);
+        chk!(vhv);
+        chk!(vm);
+        chk!(vg);
+        chk!(q);
+        for k in 0..n {
+            let cmd = inputs.command.at(k);
+            let ca = inputs.ca.at(k);
+            let c = 1.0 / ca;
+            let gp = 1.0 / inputs.rp.at(k);
+            if !self.started {
+                self.started = true;
+                self.prev_vg = self.gen.eval(self.s, &self.offsets[..0], &mut self.buf);
+                self.prev_vhv = self.supply.output();
+                self.prev_smooth = self.prev_vhv;
+            } else {
+                self.advance(cmd, ca, gp);
+            }
+            self.prev_cmd = cmd;
+            self.prev_c = c;
+            self.prev_ca = ca;
+            self.prev_gp = gp;
+            // outputs at this sample's instant
+            let mut ysig = self.sig.output();
+            let mut yref = self.refc.output();
+            if self.cfg.noise.adc_rms[0] > 0.0 {
+                ysig += self.cfg.noise.adc_rms[0] * self.rng.normal();
+            }
+            if self.cfg.noise.adc_rms[1] > 0.0 {
+                yref += self.cfg.noise.adc_rms[1] * self.rng.normal();
+            }
+            codes[2 * k] = self.sig.chain.adc.quantize(ysig) as u32;
+            codes[2 * k + 1] = self.refc.chain.adc.quantize(yref) as u32;
+            let x = self.x;
+            let vhv = self.prev_vhv;
+            if let Some(r) = record.vj.as_deref_mut() {
+                r[k] = x[0];
+            }
+            if let Some(r) = record.vo.as_deref_mut() {
+                r[k] = self.co.vo(&x, c, vhv);
+            }
+            if let Some(r) = record.ia.as_deref_mut() {
+                r[k] = self.co.is(&x, c, vhv);
+            }
+            if let Some(r) = record.vhv.as_deref_mut() {
+                r[k] = vhv;
+            }
+            if let Some(r) = record.vm.as_deref_mut() {
+                r[k] = self.prev_vg - x[0];
+            }
+            if let Some(r) = record.vg.as_deref_mut() {
+                r[k] = self.prev_vg;
+            }
+            if let Some(r) = record.q.as_deref_mut() {
+                r[k] = x[1];
+            }
+            self.s += 1;
+        }
+        Ok(())
+    }
+
+    /// Integrate from the last emitted sample (index `s − 1`) to sample `s`.
+    #[inline(always)]
+    fn advance(&mut self, cmd1: f64, ca1: f64, gp1: f64) {
+        let m = self.m;
+        let npts = m * POINTS;
+        let s_prev = self.s - 1;
+        self.gen.eval(s_prev, &self.offsets[..npts], &mut self.buf);
+        let supply_noise = self.cfg.noise.supply_on();
+        let rz = match self.ripple.as_mut() {
+            Some(r) => r.phasor(s_prev),
+            None => Complex64::new(0.0, 0.0),
+        };
+        let co = self.co;
+        let dh = D * self.h;
+        let mut x = self.x;
+        let mut vg0 = self.prev_vg;
+        let mut vh0 = self.prev_vhv;
+        let mut sm0 = self.prev_smooth;
+        let mut c0 = self.prev_c;
+        let mut gp0 = self.prev_gp;
+        let mut amp0 = self.prev_amp;
+        let ca0 = self.prev_ca;
+        let dca = ca1 - ca0;
+        let dgp = gp1 - self.prev_gp;
+        let dcmd = cmd1 - self.prev_cmd;
+        for j in 0..m {
+            let og = self.offsets[POINTS * j];
+            let o1 = self.offsets[POINTS * j + 1];
+            let vgg = self.buf[POINTS * j];
+            let vg1 = self.buf[POINTS * j + 1];
+            // Ca interpolated linearly in capacitance, Rp in conductance.
+            let (cg, c_end) = if dca == 0.0 { (c0, c0) } else { (1.0 / (ca0 + og * dca), 1.0 / (ca0 + o1 * dca)) };
+            let gpg = self.prev_gp + og * dgp;
+            let gp_end = self.prev_gp + o1 * dgp;
+            let cmd_end = self.prev_cmd + o1 * dcmd;
+            // HV source over the substep: the model and the LF noise are interpolated
+            // linearly inside the substep, the ripple is evaluated exactly.
+            let c_load = 1.0 / (1.0 / co.cf + c_end + co.ict);
+            let v_model = self.supply.step(cmd_end, c_load);
+            let (vhg, vh1, sm1) = if supply_noise {
+                let scale = self.supply_scale;
+                let nz = &self.cfg.noise;
+                let mut sm1 = v_model;
+                if nz.lf.n > 0 {
+                    self.lf_state = self.lf_a * self.lf_state + self.lf_b * self.rng.normal();
+                    sm1 += self.lf_state * nz.lf.eval(v_model) * scale;
+                }
+                let (rg, r1) = match self.ripple.as_ref() {
+                    Some(r) => {
+                        let a = nz.ripple.eval(v_model) * scale;
+                        (a * r.at(rz, POINTS * j), a * r.at(rz, POINTS * j + 1))
+                    }
+                    None => (0.0, 0.0),
+                };
+                (sm0 + GAMMA * (sm1 - sm0) + rg, sm1 + r1, sm1)
+            } else {
+                (vh0 + GAMMA * (v_model - vh0), v_model, v_model)
+            };
+            // TR stage
+            let f0 = co.deriv(&x, c0, gp0, vg0, vh0);
+            let r = [x[0] + dh * f0[0], x[1] + dh * f0[1], x[2] + dh * f0[2]];
+            let xg = co.implicit_solve(dh, cg, gpg, vgg, vhg, &r, x[0]);
+            // BDF2 stage
+            let r2 = [K1 * xg[0] - K2 * x[0], K1 * xg[1] - K2 * x[1], K1 * xg[2] - K2 * x[2]];
+            let x1 = co.implicit_solve(dh, c_end, gp_end, vg1, vh1, &r2, xg[0]);
+            // chains (amplifier noise: white at the substep ends, linear in between)
+            let amp1 = if self.amp_sigma > 0.0 { self.amp_sigma * self.rng.normal() } else { 0.0 };
+            let ampg = amp0 + GAMMA * (amp1 - amp0);
+            self.sig.step(vg0 - x[0] + amp0, vgg - xg[0] + ampg, vg1 - x1[0] + amp1);
+            self.refc.step(vg0, vgg, vg1);
+            x = x1;
+            vg0 = vg1;
+            vh0 = vh1;
+            sm0 = sm1;
+            c0 = c_end;
+            gp0 = gp_end;
+            amp0 = amp1;
+        }
+        self.x = x;
+        self.prev_vg = vg0;
+        self.prev_vhv = vh0;
+        self.prev_smooth = sm0;
+        self.prev_amp = amp0;
+    }
+}

@@ -1,0 +1,336 @@
+//! The sensing network of seed Fig. 1d / S1 as a 3-state ODE, its implicit step and its
+//! exact AC (phasor) and DC solutions.
+//!
+//! ```text
+//!  vg ──Rm──●(j)──Rs──(a)──[ Ca(t) ∥ Rp(t) ]──●(o)──┬── Rpp ───────────┐
+//!           │                                       └── Rps ── Cf ──────┤── vhv (ideal HV source)
+//!           Ct ∥ Zener clamp                                            │
+//!           │                                                          gnd (through the source)
+//!          gnd
+//! ```
+//! States `x = [vj, q, vcf]`: the junction voltage, the charge on Ca (charge form: the
+//! capacitor voltage is `q / Ca(t)`, so the current `dq/dt = d(Ca·v)/dt` is exact when Ca
+//! moves under kilovolts) and the voltage on Cf. Nodes `a` and `o` are algebraic: the
+//! supply network seen from `o` has the Thevenin form `Vth = α·vcf`, `Rth = Rpp ∥ Rps`,
+//! `α = Rpp / (Rpp + Rps)`, so the series current through the transducer is
+//! `is = (vj − vhv − q/Ca − α·vcf) / (Rs + Rth)` and
+//!
+//! ```text
+//! Ct dvj/dt  = (vg − vj)/Rm − is − iz(vj)
+//!    dq/dt   = is − (q/Ca)/Rp
+//! Cf dvcf/dt = α (is − vcf/Rpp)
+//! ```
+//! with `iz` the bidirectional Zener clamp (piecewise linear: zero below `zener_v`,
+//! `(|vj| − zener_v)/zener_r` above). Small-signal, the supply is
+//! `Zsup = Rpp ∥ (Rps + 1/(jωCf))` (seed eq. A1-10, exact parallel form).
+use crate::error::{CoreError, Result};
+use num_complex::Complex64;
+
+/// Component values of the network (SI units). `zener_v = inf` disables the clamp;
+/// `rp = inf` (lossless dielectric) and `rpp = inf` are allowed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Network {
+    /// Measuring resistor Rm, Ω (> 0).
+    pub rm: f64,
+    /// Transient-suppression capacitor Ct, F (> 0).
+    pub ct: f64,
+    /// Zener clamp voltage, V (> 0; `inf` for no clamp).
+    pub zener_v: f64,
+    /// Zener on-resistance above the clamp voltage, Ω (> 0).
+    pub zener_r: f64,
+    /// Transducer electrode (series) resistance Rs, Ω (>= 0).
+    pub rs: f64,
+    /// Supply series resistance Rps, Ω (>= 0).
+    pub rps: f64,
+    /// Supply parallel (bleeder) resistance Rpp, Ω (> 0, may be `inf`).
+    pub rpp: f64,
+    /// Supply filter capacitor Cf, F (> 0).
+    pub cf: f64,
+}
+
+impl Network {
+    /// The seed board with its supply constants (design notes §1).
+    pub const SEED: Network = Network {
+        rm: 31.1e3,
+        ct: 220e-12,
+        zener_v: 13.0,
+        zener_r: 10.0,
+        rs: 1.0,
+        rps: 70.7,
+        rpp: 6.4e9,
+        cf: 3000e-12,
+    };
+
+    /// Check the fields, naming the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        let pos = |name, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(CoreError::range(name, v, "0 < value < inf", 0.0, f64::INFINITY))
+            }
+        };
+        let nonneg = |name, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(CoreError::range(name, v, "0 <= value < inf", 0.0, f64::INFINITY))
+            }
+        };
+        pos("rm", self.rm)?;
+        pos("ct", self.ct)?;
+        if !(self.zener_v > 0.0) {
+            return Err(CoreError::range("zener_v", self.zener_v, "0 < zener_v <= inf", 0.0, f64::INFINITY));
+        }
+        pos("zener_r", self.zener_r)?;
+        nonneg("rs", self.rs)?;
+        nonneg("rps", self.rps)?;
+        if !(self.rpp > 0.0) {
+            return Err(CoreError::range("rpp", self.rpp, "0 < rpp <= inf", 0.0, f64::INFINITY));
+        }
+        pos("cf", self.cf)?;
+        if self.rs + self.rps == 0.0 {
+            return Err(CoreError::range("rs", self.rs, "rs + rps > 0", 0.0, f64::INFINITY));
+        }
+        Ok(())
+    }
+
+    /// Small-signal supply impedance `Rpp ∥ (Rps + 1/(jωCf))` at `f` Hz.
+    pub fn zsup(&self, f: f64) -> Complex64 {
+        let w = core::f64::consts::TAU * f;
+        let zc = Complex64::new(self.rps, -1.0 / (w * self.cf));
+        if self.rpp.is_infinite() {
+            zc
+        } else {
+            let zp = Complex64::new(self.rpp, 0.0);
+            zp * zc / (zp + zc)
+        }
+    }
+}
+
+/// Derived constants of the ODE, computed once.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Coeffs {
+    pub gm: f64,
+    pub ict: f64,
+    /// 1 / (Rs + Rth)
+    pub g: f64,
+    pub alpha: f64,
+    pub rth: f64,
+    pub gpp: f64,
+    /// α / Cf
+    pub kappa: f64,
+    pub zv: f64,
+    pub gz: f64,
+    pub cf: f64,
+}
+
+impl Coeffs {
+    pub fn new(n: &Network) -> Self {
+        let (alpha, rth, gpp) = if n.rpp.is_infinite() {
+            (1.0, n.rps, 0.0)
+        } else {
+            (n.rpp / (n.rpp + n.rps), n.rpp * n.rps / (n.rpp + n.rps), 1.0 / n.rpp)
+        };
+        Coeffs {
+            gm: 1.0 / n.rm,
+            ict: 1.0 / n.ct,
+            g: 1.0 / (n.rs + rth),
+            alpha,
+            rth,
+            gpp,
+            kappa: alpha / n.cf,
+            zv: n.zener_v,
+            gz: 1.0 / n.zener_r,
+            cf: n.cf,
+        }
+    }
+
+    /// Series current through the transducer.
+    #[inline(always)]
+    pub fn is(&self, x: &[f64; 3], c: f64, vhv: f64) -> f64 {
+        self.g * (x[0] - vhv - x[1] * c - self.alpha * x[2])
+    }
+
+    /// Voltage of node o.
+    #[inline(always)]
+    pub fn vo(&self, x: &[f64; 3], c: f64, vhv: f64) -> f64 {
+        vhv + self.alpha * x[2] + self.rth * self.is(x, c, vhv)
+    }
+
+    /// Zener region of `v`: -1, 0 or +1.
+    #[inline(always)]
+    pub fn region(&self, v: f64) -> f64 {
+        if v > self.zv {
+            1.0
+        } else if v < -self.zv {
+            -1.0
+        } else {
+            0.0
+        }
+    }
+
+    /// Zener current at `v`.
+    #[inline(always)]
+    pub fn iz(&self, v: f64) -> f64 {
+        let r = self.region(v);
+        if r == 0.0 {
+            0.0
+        } else {
+            self.gz * (v - r * self.zv)
+        }
+    }
+
+    /// `A(c, gp)` of `dx/dt = A x + b` (Zener excluded). `c = 1/Ca`, `gp = 1/Rp`.
+    #[inline(always)]
+    pub fn matrix(&self, c: f64, gp: f64) -> [[f64; 3]; 3] {
+        let g = self.g;
+        let a = self.alpha;
+        let k = self.kappa;
+        [
+            [-(self.gm + g) * self.ict, g * c * self.ict, g * a * self.ict],
+            [g, -(g + gp) * c, -g * a],
+            [k * g, -k * g * c, -k * (g * a + self.gpp)],
+        ]
+    }
+
+    /// `b(vg, vhv)`.
+    #[inline(always)]
+    pub fn forcing(&self, vg: f64, vhv: f64) -> [f64; 3] {
+        [(self.gm * vg + self.g * vhv) * self.ict, -self.g * vhv, -self.kappa * self.g * vhv]
+    }
+
+    /// `dx/dt` including the Zener current.
+    #[inline(always)]
+    pub fn deriv(&self, x: &[f64; 3], c: f64, gp: f64, vg: f64, vhv: f64) -> [f64; 3] {
+        let is = self.is(x, c, vhv);
+        [
+            (self.gm * (vg - x[0]) - is - self.iz(x[0])) * self.ict,
+            is - gp * c * x[1],
+            self.kappa * (is - self.gpp * x[2]),
+        ]
+    }
+
+    /// Solve `(I − d·A(c, gp)) x = r + d·b(vg, vhv)` (minus the Zener current) with the Zener clamp taken
+    /// implicitly (piecewise linear: the region is found by re-solving until it is
+    /// consistent, at most a few passes). `guess` picks the first region.
+    #[inline(always)]
+    pub fn implicit_solve(&self, d: f64, c: f64, gp: f64, vg: f64, vhv: f64, r: &[f64; 3], guess: f64) -> [f64; 3] {
+        let a = self.matrix(c, gp);
+        let b = self.forcing(vg, vhv);
+        let mut m = [[0.0; 3]; 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                m[i][j] = -d * a[i][j];
+            }
+            m[i][i] += 1.0;
+        }
+        let rhs = [r[0] + d * b[0], r[1] + d * b[1], r[2] + d * b[2]];
+        if self.zv.is_infinite() {
+            return solve3(&m, &rhs);
+        }
+        let mut reg = self.region(guess);
+        let mut x = [0.0; 3];
+        for _ in 0..4 {
+            let mut mm = m;
+            let mut rr = rhs;
+            if reg != 0.0 {
+                // iz = gz·(v − reg·zv): implicit in v.
+                mm[0][0] += d * self.gz * self.ict;
+                rr[0] += d * self.gz * reg * self.zv * self.ict;
+            }
+            x = solve3(&mm, &rr);
+            let nreg = self.region(x[0]);
+            if nreg == reg {
+                break;
+            }
+            reg = nreg;
+        }
+        x
+    }
+}
+
+/// `m x = r` for a 3×3 system by the adjugate (Cramer's rule). Closed form, no pivoting:
+/// `m = I − d·A` here is diagonally dominant enough in every column that matters.
+#[inline(always)]
+pub(crate) fn solve3(m: &[[f64; 3]; 3], r: &[f64; 3]) -> [f64; 3] {
+    let c00 = m[1][1] * m[2][2] - m[1][2] * m[2][1];
+    let c01 = m[1][2] * m[2][0] - m[1][0] * m[2][2];
+    let c02 = m[1][0] * m[2][1] - m[1][1] * m[2][0];
+    let det = m[0][0] * c00 + m[0][1] * c01 + m[0][2] * c02;
+    let inv = 1.0 / det;
+    let c10 = m[0][2] * m[2][1] - m[0][1] * m[2][2];
+    let c11 = m[0][0] * m[2][2] - m[0][2] * m[2][0];
+    let c12 = m[0][1] * m[2][0] - m[0][0] * m[2][1];
+    let c20 = m[0][1] * m[1][2] - m[0][2] * m[1][1];
+    let c21 = m[0][2] * m[1][0] - m[0][0] * m[1][2];
+    let c22 = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+    [
+        (c00 * r[0] + c10 * r[1] + c20 * r[2]) * inv,
+        (c01 * r[0] + c11 * r[1] + c21 * r[2]) * inv,
+        (c02 * r[0] + c12 * r[1] + c22 * r[2]) * inv,
+    ]
+}
+
+/// Complex 3×3 solve by Gaussian elimination with partial pivoting (backward stable: the
+/// phasor problem at low frequency is ill-conditioned, ≈ 1e5, where the adjugate is not).
+pub(crate) fn solve3c(m: &[[Complex64; 3]; 3], r: &[Complex64; 3]) -> [Complex64; 3] {
+    let mut a = *m;
+    let mut b = *r;
+    for k in 0..3 {
+        let mut p = k;
+        for i in k + 1..3 {
+            if a[i][k].norm() > a[p][k].norm() {
+                p = i;
+            }
+        }
+        a.swap(k, p);
+        b.swap(k, p);
+        for i in k + 1..3 {
+            let l = a[i][k] / a[k][k];
+            for j in k..3 {
+                let t = a[k][j];
+                a[i][j] -= l * t;
+            }
+            let t = b[k];
+            b[i] -= l * t;
+        }
+    }
+    let mut x = [Complex64::new(0.0, 0.0); 3];
+    for k in (0..3).rev() {
+        let mut s = b[k];
+        for j in k + 1..3 {
+            s -= a[k][j] * x[j];
+        }
+        x[k] = s / a[k][k];
+    }
+    x
+}
+
+impl Coeffs {
+    /// Phasor of the state for a generator phasor `vg` (and HV phasor `vhv`) at `f` Hz
+    /// with constant Ca, Rp (Zener off): solves `(jωI − A) X = b(vg, vhv)`. `f = 0` is the
+    /// DC operating point. Returns `None` if the system is singular (e.g. `rp = rpp = inf`
+    /// at DC).
+    pub fn phasor(&self, f: f64, c: f64, gp: f64, vg: Complex64, vhv: Complex64) -> Option<[Complex64; 3]> {
+        let a = self.matrix(c, gp);
+        let jw = Complex64::new(0.0, core::f64::consts::TAU * f);
+        let mut m = [[Complex64::new(0.0, 0.0); 3]; 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                m[i][j] = Complex64::new(-a[i][j], 0.0);
+            }
+            m[i][i] += jw;
+        }
+        // b is linear in (vg, vhv)
+        let bg = self.forcing(1.0, 0.0);
+        let bh = self.forcing(0.0, 1.0);
+        let r = [bg[0] * vg + bh[0] * vhv, bg[1] * vg + bh[1] * vhv, bg[2] * vg + bh[2] * vhv];
+        let x = solve3c(&m, &r);
+        if x.iter().all(|v| v.re.is_finite() && v.im.is_finite()) {
+            Some(x)
+        } else {
+            None
+        }
+    }
+}

@@ -1,0 +1,347 @@
+//! Unit tests of the simulator: exactness against the AC solution, DC operating point,
+//! conservation, clamp, chunking, validation.
+use super::*;
+use crate::chain::Adc;
+use std::vec;
+use std::vec::Vec;
+
+fn chain(bits: u32) -> Chain {
+    Chain {
+        gain: 1.0,
+        attenuation: 0.1,
+        cutoff: 10e3,
+        q: core::f64::consts::FRAC_1_SQRT_2,
+        offset: 1.25,
+        adc: Adc { bits, v_min: 0.0, v_max: 2.5 },
+    }
+}
+
+fn config(fs: f64, f: f64, substeps: usize) -> SimConfig {
+    SimConfig {
+        fs,
+        substeps,
+        network: Network::SEED,
+        generator: Generator::sine(12.0, f),
+        supply: Supply::Ideal { gain: 1.0 },
+        signal: chain(32),
+        reference: Chain { attenuation: 0.05, ..chain(32) },
+        noise: Noise::OFF,
+    }
+}
+
+struct Run {
+    codes: Vec<u32>,
+    vm: Vec<f64>,
+    vj: Vec<f64>,
+    q: Vec<f64>,
+    ia: Vec<f64>,
+    vo: Vec<f64>,
+}
+
+fn run(sim: &mut Simulator, n: usize, inputs: &Inputs<'_>) -> Run {
+    let mut r = Run { codes: vec![0; 2 * n], vm: vec![0.0; n], vj: vec![0.0; n], q: vec![0.0; n], ia: vec![0.0; n], vo: vec![0.0; n] };
+    let mut rec = Record { vm: Some(&mut r.vm), vj: Some(&mut r.vj), q: Some(&mut r.q), ia: Some(&mut r.ia), vo: Some(&mut r.vo), ..Default::default() };
+    sim.process(n, inputs, &mut r.codes, &mut rec).unwrap();
+    r
+}
+
+fn phasor(x: &[f64], f: f64, fs: f64, s0: u64) -> Complex64 {
+    let mut acc = Complex64::new(0.0, 0.0);
+    for (k, v) in x.iter().enumerate() {
+        let (c, s) = unit_phasor(f / fs, s0 + k as u64);
+        acc += Complex64::new(c, -s) * *v;
+    }
+    acc * (2.0 / x.len() as f64)
+}
+
+/// Vm phasor from impedances (independent of the state-space form).
+fn vm_exact(n: &Network, f: f64, ca: f64, vg: Complex64) -> Complex64 {
+    let w = core::f64::consts::TAU * f;
+    let j = Complex64::new(0.0, 1.0);
+    let za = Complex64::new(n.rs, 0.0) + 1.0 / (j * w * ca) + n.zsup(f);
+    let zt = 1.0 / (j * w * n.ct);
+    let zj = za * zt / (za + zt);
+    vg * n.rm / (n.rm + zj)
+}
+
+const CONST_INPUTS: Inputs<'static> = Inputs { command: Input::Const(0.0), ca: Input::Const(200e-12), rp: Input::Const(f64::INFINITY) };
+
+fn steady_error(fs: f64, f: f64, m: usize) -> f64 {
+    let cfg = config(fs, f, m);
+    let mut sim = Simulator::new(cfg).unwrap();
+    sim.settle(0.0, 200e-12, f64::INFINITY).unwrap();
+    let per = (fs / f) as usize;
+    let _ = run(&mut sim, 5 * per, &CONST_INPUTS); // any start-up residue
+    let s0 = sim.sample_index();
+    let r = run(&mut sim, 20 * per, &CONST_INPUTS);
+    let got = phasor(&r.vm, f, fs, s0);
+    let want = vm_exact(&cfg.network, f, 200e-12, Complex64::new(12.0, 0.0));
+    (got - want).norm() / want.norm()
+}
+
+#[test]
+fn steady_state_matches_the_ac_solution() {
+    // TR-BDF2 is second order: error ≈ C·(ωh)². Figures quoted in docs/simulator.md.
+    let cases = [(1e6, 10e3, 1, 4e-4), (1e6, 10e3, 2, 1e-4), (1e6, 10e3, 4, 3e-5), (40e3, 1e3, 1, 3e-3), (40e3, 1e3, 4, 2e-4), (40e3, 1e3, 10, 4e-5)];
+    for &(fs, f, m, tol) in &cases {
+        let e = steady_error(fs, f, m);
+        std::println!("fs {fs} f {f} substeps {m}: |dVm|/|Vm| = {e:.3e}");
+        assert!(e < tol, "fs {fs} f {f} m {m}: {e}");
+    }
+    // second order: halving h divides the error by ≈ 4
+    let (e1, e2) = (steady_error(1e6, 10e3, 2), steady_error(1e6, 10e3, 4));
+    assert!(e1 / e2 > 3.0 && e1 / e2 < 5.0, "{}", e1 / e2);
+}
+
+#[test]
+fn state_phasor_agrees_with_impedances() {
+    let n = Network::SEED;
+    let co = Coeffs::new(&n);
+    for &f in &[1e3, 10e3, 100e3] {
+        let x = co.phasor(f, 1.0 / 200e-12, 0.0, Complex64::new(12.0, 0.0), Complex64::new(0.0, 0.0)).unwrap();
+        let vm = Complex64::new(12.0, 0.0) - x[0];
+        let want = vm_exact(&n, f, 200e-12, Complex64::new(12.0, 0.0));
+        let e = (vm - want).norm() / want.norm();
+        assert!(e < 1e-10, "{f}: {e}");
+    }
+}
+
+#[test]
+fn chain_output_matches_the_chain_response() {
+    // ADC codes (32-bit) against Chain::response applied to the exact Vm phasor.
+    let (fs, f) = (1e6, 10e3);
+    let cfg = config(fs, f, 4);
+    let mut sim = Simulator::new(cfg).unwrap();
+    sim.settle(0.0, 200e-12, f64::INFINITY).unwrap();
+    let r = run(&mut sim, 2000, &CONST_INPUTS);
+    let sig: Vec<f64> = r.codes.iter().step_by(2).map(|&c| c as f64).collect();
+    let refc: Vec<f64> = r.codes.iter().skip(1).step_by(2).map(|&c| c as f64).collect();
+    let lsb = cfg.signal.adc.lsb();
+    let got = phasor(&sig, f, fs, 0) * lsb;
+    let want = vm_exact(&cfg.network, f, 200e-12, Complex64::new(12.0, 0.0)) * cfg.signal.response(f);
+    assert!((got - want).norm() / want.norm() < 5e-5, "{}", (got - want).norm() / want.norm());
+    let got_r = phasor(&refc, f, fs, 0) * lsb;
+    let want_r = cfg.reference.response(f) * 12.0;
+    assert!((got_r - want_r).norm() / want_r.norm() < 5e-6, "{}", (got_r - want_r).norm() / want_r.norm());
+    // DC level: the mean code is the offset
+    let mean = sig.iter().sum::<f64>() / sig.len() as f64 * lsb;
+    assert!((mean - 1.25).abs() < 1e-6, "{mean}");
+}
+
+#[test]
+fn dc_operating_point_with_hv() {
+    // Rp and Rpp finite: DC current hv → Rpp → Rp → Rs → Rm; vj = vhv·Rm/(Rm+Rs+Rp+Rpp).
+    let mut cfg = config(40e3, 1e3, 1);
+    cfg.generator.tones[0].amplitude = 0.0;
+    cfg.network.rpp = 1e6;
+    cfg.network.zener_v = f64::INFINITY;
+    let rp = 2e6;
+    let mut sim = Simulator::new(cfg).unwrap();
+    let inputs = Inputs { command: Input::Const(3000.0), ca: Input::Const(200e-12), rp: Input::Const(rp) };
+    // from zero state: time constants are ≤ 1 ms here, run 0.5 s
+    let r = run(&mut sim, 20_000, &inputs);
+    let n = cfg.network;
+    let want = 3000.0 * n.rm / (n.rm + n.rs + rp + n.rpp);
+    let got = *r.vj.last().unwrap();
+    assert!((got - want).abs() < 1e-9 * 3000.0, "{got} {want}");
+    // and settle() lands on the same point directly
+    let mut sim2 = Simulator::new(cfg).unwrap();
+    sim2.settle(3000.0, 200e-12, rp).unwrap();
+    assert!((sim2.state()[0] - want).abs() < 1e-9, "{}", sim2.state()[0]);
+}
+
+#[test]
+fn charge_is_conserved_exactly_with_no_dc_path() {
+    // Rp = Rpp = inf: the charge on the island between Ca and Cf is q − Cf·vcf, a linear
+    // invariant, which a Runge-Kutta-type method preserves to rounding whatever Ca does.
+    let mut cfg = config(1e6, 10e3, 1);
+    cfg.network.rpp = f64::INFINITY;
+    cfg.supply = Supply::Trek(Trek::DEFAULT);
+    let mut sim = Simulator::new(cfg).unwrap();
+    let n = 20_000;
+    let ca: Vec<f64> = (0..n).map(|k| 200e-12 * (1.0 + 0.5 * libm::sin(k as f64 * 1e-3))).collect();
+    let cmd: Vec<f64> = (0..n).map(|k| if k < 5000 { 0.0 } else { 0.6 }).collect();
+    let inputs = Inputs { command: Input::Samples(&cmd), ca: Input::Samples(&ca), rp: Input::Const(f64::INFINITY) };
+    let mut codes = vec![0; 2 * n];
+    let mut q = vec![0.0; n];
+    let mut vo = vec![0.0; n];
+    let mut vhv = vec![0.0; n];
+    let mut vj = vec![0.0; n];
+    let mut rec = Record { q: Some(&mut q), vo: Some(&mut vo), vhv: Some(&mut vhv), vj: Some(&mut vj), ..Default::default() };
+    sim.process(n, &inputs, &mut codes, &mut rec).unwrap();
+    // vcf from vo: with Rpp = inf, vo = vhv + vcf + Rps·is; recompute through the state
+    // instead: the invariant in terms of recorded quantities is q − Cf·vcf; read vcf back.
+    let st = sim.state();
+    let inv_end = st[1] - cfg.network.cf * st[2];
+    let qmax = q.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    assert!(inv_end.abs() < 1e-8 * qmax, "{inv_end} vs {qmax}");
+    // the HV step really moved charge (3 kV across ~100 pF)
+    assert!(q.iter().fold(0.0f64, |a, v| a.max(v.abs())) > 1e-7);
+    // the charge form: vj stays at the sensing level although Ca and vhv move by kV·50 %
+    assert!(vj.iter().all(|v| v.abs() < 20.0));
+}
+
+#[test]
+fn zener_clamps_the_junction() {
+    // 3 kV step through Ca into the junction with a tiny Ct: the clamp holds vj near zener_v.
+    let mut cfg = config(1e6, 10e3, 1);
+    cfg.network.ct = 1e-12;
+    let mut sim = Simulator::new(cfg).unwrap();
+    let n = 200;
+    let cmd: Vec<f64> = (0..n).map(|k| if k < 50 { 0.0 } else { 3000.0 }).collect();
+    let inputs = Inputs { command: Input::Samples(&cmd), ..CONST_INPUTS };
+    let r = run(&mut sim, n, &inputs);
+    let vmax = r.vj.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    assert!(r.vj.iter().all(|v| v.is_finite()));
+    assert!(vmax > 13.0 && vmax < 40.0, "{vmax}");
+    // without the clamp the same step drives the junction to hundreds of volts
+    cfg.network.zener_v = f64::INFINITY;
+    let mut sim = Simulator::new(cfg).unwrap();
+    let r = run(&mut sim, n, &inputs);
+    let vmax2 = r.vj.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    assert!(vmax2 > 200.0, "{vmax2}");
+}
+
+#[test]
+fn energy_decays_without_sources() {
+    // vg = 0, vhv = 0, charged capacitors: stored energy never increases (passive network,
+    // L-stable integrator, even with h ≫ the ns time constant).
+    let mut cfg = config(1e6, 10e3, 1);
+    cfg.generator.n_tones = 0;
+    cfg.network.zener_v = f64::INFINITY;
+    cfg.network.rpp = 1e4;
+    let mut sim = Simulator::new(cfg).unwrap();
+    sim.x = [5.0, 200e-12 * 3.0, -2.0];
+    let n = 2000;
+    let r = run(&mut sim, n, &CONST_INPUTS);
+    let _ = r;
+    let mut sim = Simulator::new(cfg).unwrap();
+    sim.x = [5.0, 200e-12 * 3.0, -2.0];
+    let nw = cfg.network;
+    let mut last = f64::INFINITY;
+    let mut codes = vec![0; 2];
+    for _ in 0..n {
+        let mut q = [0.0];
+        let mut vj = [0.0];
+        sim.process(1, &CONST_INPUTS, &mut codes, &mut Record { q: Some(&mut q), vj: Some(&mut vj), ..Default::default() }).unwrap();
+        let st = sim.state();
+        let e = 0.5 * nw.ct * st[0] * st[0] + 0.5 * st[1] * st[1] / 200e-12 + 0.5 * nw.cf * st[2] * st[2];
+        assert!(e <= last * (1.0 + 1e-12), "{e} > {last}");
+        last = e;
+    }
+    assert!(last < 1e-20, "{last}");
+}
+
+#[test]
+fn chunked_equals_whole_bit_for_bit() {
+    let mut cfg = config(1e6, 10e3, 2);
+    cfg.generator.n_tones = 2;
+    cfg.generator.tones[1] = Tone { amplitude: 3.0, frequency: 23e3, phase: 0.3 };
+    cfg.supply = Supply::Trek(Trek::DEFAULT);
+    cfg.signal = chain(12);
+    cfg.noise = Noise {
+        seed: 42,
+        adc_rms: [1e-3, 1e-3],
+        amp_density: 20e-9,
+        ripple: Table { v: [0.0, 5000.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], rms: [1.0, 50.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], n: 2 },
+        lf: Table { v: [0.0, 5000.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], rms: [0.5, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], n: 2 },
+        ..Noise::OFF
+    };
+    let n = 5000;
+    let ca: Vec<f64> = (0..n).map(|k| 200e-12 * (1.0 + 0.3 * libm::sin(k as f64 * 2e-3))).collect();
+    let cmd: Vec<f64> = (0..n).map(|k| 0.6 + 0.2 * libm::sin(k as f64 * 1e-3)).collect();
+    let rp: Vec<f64> = (0..n).map(|k| 1e9 * (1.0 + k as f64 * 1e-4)).collect();
+    let mut whole = Simulator::new(cfg).unwrap();
+    whole.settle(0.6, 200e-12, 1e9).unwrap();
+    let mut chunked = whole.clone();
+    let inputs = Inputs { command: Input::Samples(&cmd), ca: Input::Samples(&ca), rp: Input::Samples(&rp) };
+    let a = run(&mut whole, n, &inputs);
+    let mut codes = Vec::new();
+    let mut vm = Vec::new();
+    let mut start = 0;
+    for (i, len) in [1usize, 7, 63, 64, 65, 999, 1].iter().cycle().enumerate() {
+        if start >= n {
+            break;
+        }
+        let len = (*len).min(n - start);
+        let _ = i;
+        let sub = Inputs { command: Input::Samples(&cmd[start..start + len]), ca: Input::Samples(&ca[start..start + len]), rp: Input::Samples(&rp[start..start + len]) };
+        let r = run(&mut chunked, len, &sub);
+        codes.extend_from_slice(&r.codes);
+        vm.extend_from_slice(&r.vm);
+        start += len;
+    }
+    assert_eq!(a.codes, codes);
+    assert_eq!(a.vm, vm);
+}
+
+#[test]
+fn oscillator_does_not_drift() {
+    // the generator at sample 3.6e9 equals the exact cosine
+    let cfg = config(1e6, 10e3 + 1.0 / 3.0, 1);
+    let mut g = source::GenState::new(&cfg.generator, cfg.fs, &[]);
+    let mut buf = [0.0; 4];
+    for &s in &[0u64, 12_345, 3_600_000_000, 3_600_000_000 + 63] {
+        let v = g.eval(s, &[], &mut buf);
+        let want = 12.0 * libm::cos(core::f64::consts::TAU * crate::phase::frac_cycles(cfg.generator.tones[0].frequency / cfg.fs, s));
+        assert!((v - want).abs() < 1e-12, "{s}: {v} {want}");
+    }
+}
+
+#[test]
+fn validation_names_the_parameter() {
+    let ok = config(1e6, 10e3, 1);
+    let name = |c: SimConfig| Simulator::new(c).unwrap_err().parameter();
+    assert_eq!(name(SimConfig { fs: -1.0, ..ok }), "fs");
+    assert_eq!(name(SimConfig { substeps: 0, ..ok }), "substeps");
+    assert_eq!(name(SimConfig { network: Network { rm: 0.0, ..ok.network }, ..ok }), "rm");
+    assert_eq!(name(SimConfig { network: Network { cf: f64::NAN, ..ok.network }, ..ok }), "cf");
+    assert_eq!(name(SimConfig { generator: Generator::sine(1.0, 6e5), ..ok }), "frequency");
+    assert_eq!(name(SimConfig { supply: Supply::Trek(Trek { slew: 0.0, ..Trek::DEFAULT }), ..ok }), "slew");
+    assert_eq!(name(SimConfig { supply: Supply::Emco(Emco { dead_time: 1.0, ..Emco::DEFAULT }), ..ok }), "dead_time");
+    let mut sim = Simulator::new(ok).unwrap();
+    let mut codes = vec![0; 4];
+    let bad = [1e-10, -1.0];
+    let e = sim.process(2, &Inputs { ca: Input::Samples(&bad), ..CONST_INPUTS }, &mut codes, &mut Record::default()).unwrap_err();
+    assert_eq!(e.parameter(), "ca");
+    let nan = [0.0, f64::NAN];
+    let e = sim.process(2, &Inputs { command: Input::Samples(&nan), ..CONST_INPUTS }, &mut codes, &mut Record::default()).unwrap_err();
+    assert!(matches!(e, CoreError::NotFinite { name: "command", index: 1 }));
+    let e = sim.process(3, &CONST_INPUTS, &mut codes, &mut Record::default()).unwrap_err();
+    assert_eq!(e.parameter(), "codes");
+    assert_eq!(sim.sample_index(), 0);
+}
+
+#[test]
+fn supplies_follow_their_models() {
+    let h = 1e-6;
+    // Trek: slew-limited ramp to 5000 × 1 V
+    let mut t = supply::SupplyState::new(Supply::Trek(Trek { i_limit: f64::INFINITY, bandwidth: f64::INFINITY, ..Trek::DEFAULT }), h);
+    let mut v = 0.0;
+    for _ in 0..10 {
+        v = t.step(1.0, 100e-12);
+    }
+    assert!((v - 3500.0).abs() < 1e-6, "{v}");
+    // current limit: 12 mA into 1 nF is 12 V/µs
+    let mut t = supply::SupplyState::new(Supply::Trek(Trek::DEFAULT), h);
+    for _ in 0..10 {
+        v = t.step(1.0, 1e-9);
+    }
+    assert!((v - 120.0).abs() < 1e-6, "{v}");
+    // EMCO: nothing before the dead time, 10-90 % rise = 2.197 τ, slow passive fall
+    let e = Emco::DEFAULT;
+    let h = 1e-5;
+    let mut s = supply::SupplyState::new(Supply::Emco(e), h);
+    let mut out = Vec::new();
+    for k in 0..100_000 {
+        out.push(s.step(if k < 50_000 { 2.5 } else { 0.0 }, 1e-10));
+    }
+    let dead = out.iter().position(|v| *v > 0.0).unwrap() as f64 * h;
+    assert!((dead - e.dead_time).abs() < 1e-4, "{dead}");
+    let t10 = out.iter().position(|v| *v > 400.0).unwrap() as f64 * h;
+    let t90 = out.iter().position(|v| *v > 3600.0).unwrap() as f64 * h;
+    assert!(((t90 - t10) - 2.197 * e.tau_rise).abs() < 1e-3, "{}", t90 - t10);
+    let fall_end = out[99_999];
+    let expect = 4000.0 * libm::exp(-(0.5 - e.dead_time) / e.tau_fall);
+    assert!((fall_end / expect - 1.0).abs() < 0.01, "{fall_end} {expect}");
+}
