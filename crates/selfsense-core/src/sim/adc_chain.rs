@@ -80,6 +80,8 @@ pub(crate) struct ChainState {
     /// low-pass state (y, y'), in filter-input volts
     pub x: [f64; 2],
     pub chain: Chain,
+    lsb: f64,
+    max_code: f64,
 }
 
 impl ChainState {
@@ -95,6 +97,8 @@ impl ChainState {
             g1: [0.0; 2],
             x: [0.0; 2],
             chain: *chain,
+            lsb: chain.adc.lsb(),
+            max_code: chain.adc.max_code(),
         };
         if s.bypass {
             return s;
@@ -149,5 +153,14 @@ impl ChainState {
     #[inline(always)]
     pub fn output(&self) -> f64 {
         self.k * self.x[0] + self.offset
+    }
+
+    /// The ADC code of `v` volts: the same arithmetic as [`crate::chain::Adc::quantize`]
+    /// (round to nearest, clip), with `lsb` and the largest code computed once; the floor
+    /// of a value already clipped to `[0, 2^bits − 1]` is its truncation.
+    #[inline(always)]
+    pub fn quantize(&self, v: f64) -> u32 {
+        let x = ((v - self.chain.adc.v_min) / self.lsb + 0.5).clamp(0.0, self.max_code);
+        x as u32
     }
 }

@@ -32,7 +32,7 @@ use crate::chain::Chain;
 use crate::error::{CoreError, Result};
 use crate::phase::unit_phasor;
 use adc_chain::ChainState;
-use network::Coeffs;
+use network::{Coeffs, Stepper};
 pub use network::Network;
 pub use noise::{Noise, Table, Xoshiro256pp};
 use num_complex::Complex64;
@@ -165,6 +165,7 @@ pub struct Record<'a> {
 pub struct Simulator {
     cfg: SimConfig,
     co: Coeffs,
+    stepper: Stepper,
     m: usize,
     h: f64,
     offsets: [f64; MAX_SUBSTEPS * POINTS],
@@ -184,9 +185,13 @@ pub struct Simulator {
     prev_vg: f64,
     prev_vhv: f64,
     prev_ca: f64,
+    inv_cf: f64,
     prev_smooth: f64,
     lf_state: f64,
     prev_amp: f64,
+    /// rhs of the last BDF2 stage, and whether it belongs to the present state
+    r2p: [f64; 3],
+    hf_valid: bool,
     lf_a: f64,
     lf_b: f64,
     amp_sigma: f64,
@@ -217,6 +222,7 @@ impl Simulator {
         Ok(Simulator {
             cfg,
             co: Coeffs::new(&cfg.network),
+            stepper: Stepper::new(&Coeffs::new(&cfg.network), D * h),
             m,
             h,
             offsets,
@@ -235,9 +241,12 @@ impl Simulator {
             prev_vg: 0.0,
             prev_vhv: 0.0,
             prev_ca: 1.0,
+            inv_cf: 1.0 / cfg.network.cf,
             prev_smooth: 0.0,
             lf_state: 0.0,
             prev_amp: 0.0,
+            r2p: [0.0; 3],
+            hf_valid: false,
             lf_a,
             lf_b: libm::sqrt(1.0 - lf_a * lf_a),
             amp_sigma: cfg.noise.amp_density * libm::sqrt(0.5 / h),
@@ -314,6 +323,7 @@ impl Simulator {
             ur[1] += (jw * ur_).re;
         }
         self.x = x;
+        self.hf_valid = false;
         self.sig.x = us;
         self.refc.x = ur;
         self.prev_vhv = vhv;
@@ -373,8 +383,8 @@ impl Simulator {
             if self.cfg.noise.adc_rms[1] > 0.0 {
                 yref += self.cfg.noise.adc_rms[1] * self.rng.normal();
             }
-            codes[2 * k] = self.sig.chain.adc.quantize(ysig) as u32;
-            codes[2 * k + 1] = self.refc.chain.adc.quantize(yref) as u32;
+            codes[2 * k] = self.sig.quantize(ysig);
+            codes[2 * k + 1] = self.refc.quantize(yref);
             let x = self.x;
             let vhv = self.prev_vhv;
             if let Some(r) = record.vj.as_deref_mut() {
@@ -418,14 +428,14 @@ impl Simulator {
         let co = self.co;
         let dh = D * self.h;
         let mut x = self.x;
+        let mut r2p = self.r2p;
         let mut vg0 = self.prev_vg;
         let mut vh0 = self.prev_vhv;
         let mut sm0 = self.prev_smooth;
         let mut c0 = self.prev_c;
         let mut gp0 = self.prev_gp;
         let mut amp0 = self.prev_amp;
-        let ca0 = self.prev_ca;
-        let dca = ca1 - ca0;
+        let dc = 1.0 / ca1 - self.prev_c;
         let dgp = gp1 - self.prev_gp;
         let dcmd = cmd1 - self.prev_cmd;
         for j in 0..m {
@@ -433,15 +443,15 @@ impl Simulator {
             let o1 = self.offsets[POINTS * j + 1];
             let vgg = self.buf[POINTS * j];
             let vg1 = self.buf[POINTS * j + 1];
-            // Ca interpolated linearly in capacitance, Rp in conductance.
-            let (cg, c_end) = if dca == 0.0 { (c0, c0) } else { (1.0 / (ca0 + og * dca), 1.0 / (ca0 + o1 * dca)) };
+            // Between samples 1/Ca and 1/Rp are interpolated linearly (no division here).
+            let cg = self.prev_c + og * dc;
+            let c_end = self.prev_c + o1 * dc;
             let gpg = self.prev_gp + og * dgp;
             let gp_end = self.prev_gp + o1 * dgp;
             let cmd_end = self.prev_cmd + o1 * dcmd;
             // HV source over the substep: the model and the LF noise are interpolated
             // linearly inside the substep, the ripple is evaluated exactly.
-            let c_load = 1.0 / (1.0 / co.cf + c_end + co.ict);
-            let v_model = self.supply.step(cmd_end, c_load);
+            let v_model = self.supply.step(cmd_end, self.inv_cf + c_end + co.ict);
             let (vhg, vh1, sm1) = if supply_noise {
                 let scale = self.supply_scale;
                 let nz = &self.cfg.noise;
@@ -462,12 +472,21 @@ impl Simulator {
                 (vh0 + GAMMA * (v_model - vh0), v_model, v_model)
             };
             // TR stage
-            let f0 = co.deriv(&x, c0, gp0, vg0, vh0);
-            let r = [x[0] + dh * f0[0], x[1] + dh * f0[1], x[2] + dh * f0[2]];
-            let xg = co.implicit_solve(dh, cg, gpg, vgg, vhg, &r, x[0]);
+            // d·h·f at the substep start: from the previous BDF2 stage, whose implicit
+            // equation gives it exactly (x1 − d·h·f1 = r2), or evaluated after a reset.
+            let hf = if self.hf_valid {
+                [x[0] - r2p[0], x[1] - r2p[1], x[2] - r2p[2]]
+            } else {
+                self.hf_valid = true;
+                let f0 = co.deriv(&x, c0, gp0, vg0, vh0);
+                [dh * f0[0], dh * f0[1], dh * f0[2]]
+            };
+            let r = [x[0] + hf[0], x[1] + hf[1], x[2] + hf[2]];
+            let xg = self.stepper.solve(cg, gpg, vgg, vhg, &r, x[0]);
             // BDF2 stage
             let r2 = [K1 * xg[0] - K2 * x[0], K1 * xg[1] - K2 * x[1], K1 * xg[2] - K2 * x[2]];
-            let x1 = co.implicit_solve(dh, c_end, gp_end, vg1, vh1, &r2, xg[0]);
+            let x1 = self.stepper.solve(c_end, gp_end, vg1, vh1, &r2, xg[0]);
+            r2p = r2;
             // chains (amplifier noise: white at the substep ends, linear in between)
             let amp1 = if self.amp_sigma > 0.0 { self.amp_sigma * self.rng.normal() } else { 0.0 };
             let ampg = amp0 + GAMMA * (amp1 - amp0);
@@ -482,6 +501,7 @@ impl Simulator {
             amp0 = amp1;
         }
         self.x = x;
+        self.r2p = r2p;
         self.prev_vg = vg0;
         self.prev_vhv = vh0;
         self.prev_smooth = sm0;

@@ -122,7 +122,6 @@ pub(crate) struct Coeffs {
     pub kappa: f64,
     pub zv: f64,
     pub gz: f64,
-    pub cf: f64,
 }
 
 impl Coeffs {
@@ -142,7 +141,6 @@ impl Coeffs {
             kappa: alpha / n.cf,
             zv: n.zener_v,
             gz: 1.0 / n.zener_r,
-            cf: n.cf,
         }
     }
 
@@ -215,6 +213,7 @@ impl Coeffs {
     /// implicitly (piecewise linear: the region is found by re-solving until it is
     /// consistent, at most a few passes). `guess` picks the first region.
     #[inline(always)]
+    #[allow(dead_code)]
     pub fn implicit_solve(&self, d: f64, c: f64, gp: f64, vg: f64, vhv: f64, r: &[f64; 3], guess: f64) -> [f64; 3] {
         let a = self.matrix(c, gp);
         let b = self.forcing(vg, vhv);
@@ -332,5 +331,123 @@ impl Coeffs {
         } else {
             None
         }
+    }
+}
+
+/// The implicit stage solve `(I − d·A(c, gp)) x = r + d·b(vg, vhv)` (Zener implicit),
+/// specialised for speed: only column 1 of `M = I − d·A` depends on `c = 1/Ca` (and
+/// `M11` on `gp`), so the cofactors of that column and the inverse of the 2×2 block
+/// `[[M00, M02], [M20, M22]]` are constants (one set per Zener state), computed once.
+/// One solve is then ≈ 25 flops and one division: `x1` by Cramer's rule along column 1,
+/// then `x0`, `x2` from the constant 2×2 block.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Stepper {
+    /// M01 = p·c, M21 = s·c, M11 = 1 + (dg + d·gp)·c
+    p: f64,
+    s: f64,
+    dg: f64,
+    d: f64,
+    m02: f64,
+    m20: f64,
+    m22: f64,
+    m00: [f64; 2],
+    c01: [f64; 2],
+    c11: [f64; 2],
+    c21: [f64; 2],
+    ic11: [f64; 2],
+    // d·b(vg, vhv) = [fg·vg + fh0·vhv, fh1·vhv, fh2·vhv]
+    fg: f64,
+    fh0: f64,
+    fh1: f64,
+    fh2: f64,
+    /// d·gz·zv/Ct (Zener constant term, times the region sign)
+    zc: f64,
+    zv: f64,
+    zener: bool,
+}
+
+impl Stepper {
+    pub fn new(co: &Coeffs, d: f64) -> Self {
+        let g = co.g;
+        let m00_off = 1.0 + d * (co.gm + g) * co.ict;
+        let m00_on = m00_off + d * co.gz * co.ict;
+        let m02 = -d * g * co.alpha * co.ict;
+        let m10 = -d * g;
+        let m12 = d * g * co.alpha;
+        let m20 = -d * co.kappa * g;
+        let m22 = 1.0 + d * co.kappa * (g * co.alpha + co.gpp);
+        let mut st = Stepper {
+            p: -d * g * co.ict,
+            s: d * co.kappa * g,
+            dg: d * g,
+            d,
+            m02,
+            m20,
+            m22,
+            m00: [m00_off, m00_on],
+            c01: [0.0; 2],
+            c11: [0.0; 2],
+            c21: [0.0; 2],
+            ic11: [0.0; 2],
+            fg: d * co.gm * co.ict,
+            fh0: d * g * co.ict,
+            fh1: -d * g,
+            fh2: -d * co.kappa * g,
+            zc: if co.zv.is_finite() { d * co.gz * co.zv * co.ict } else { 0.0 },
+            zv: co.zv,
+            zener: co.zv.is_finite(),
+        };
+        for (i, &m00) in [m00_off, m00_on].iter().enumerate() {
+            st.c01[i] = -(m10 * m22 - m12 * m20);
+            st.c11[i] = m00 * m22 - m02 * m20;
+            st.c21[i] = -(m00 * m12 - m02 * m10);
+            st.ic11[i] = 1.0 / st.c11[i];
+        }
+        st
+    }
+
+    #[inline(always)]
+    fn solve_region(&self, c: f64, gp: f64, b: &[f64; 3], reg: f64) -> [f64; 3] {
+        let z = (reg != 0.0) as usize;
+        let m00 = self.m00[z];
+        let b0 = b[0] + self.zc * reg;
+        let m01 = self.p * c;
+        let m21 = self.s * c;
+        let m11 = 1.0 + (self.dg + self.d * gp) * c;
+        // det depends on c, gp only: its reciprocal is off the critical path through x.
+        let inv_det = 1.0 / (m01 * self.c01[z] + m11 * self.c11[z] + m21 * self.c21[z]);
+        let x1 = (self.c01[z] * b0 + self.c11[z] * b[1] + self.c21[z] * b[2]) * inv_det;
+        let e0 = b0 - m01 * x1;
+        let e2 = b[2] - m21 * x1;
+        [(self.m22 * e0 - self.m02 * e2) * self.ic11[z], x1, (m00 * e2 - self.m20 * e0) * self.ic11[z]]
+    }
+
+    /// Solve the stage; `guess` (a junction voltage) picks the first Zener region.
+    #[inline(always)]
+    pub fn solve(&self, c: f64, gp: f64, vg: f64, vhv: f64, r: &[f64; 3], guess: f64) -> [f64; 3] {
+        let b = [r[0] + self.fg * vg + self.fh0 * vhv, r[1] + self.fh1 * vhv, r[2] + self.fh2 * vhv];
+        if !self.zener {
+            return self.solve_region(c, gp, &b, 0.0);
+        }
+        let region = |v: f64| {
+            if v > self.zv {
+                1.0
+            } else if v < -self.zv {
+                -1.0
+            } else {
+                0.0
+            }
+        };
+        let mut reg = region(guess);
+        let mut x = self.solve_region(c, gp, &b, reg);
+        for _ in 0..3 {
+            let nreg = region(x[0]);
+            if nreg == reg {
+                break;
+            }
+            reg = nreg;
+            x = self.solve_region(c, gp, &b, reg);
+        }
+        x
     }
 }

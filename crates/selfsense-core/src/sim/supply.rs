@@ -187,16 +187,17 @@ impl SupplyState {
         self.v
     }
 
-    /// Advance one substep with `command` at its end; `c_load` is the capacitance the
-    /// source drives, F. Returns the output at the end of the substep.
+    /// Advance one substep with `command` at its end; `elastance` is the inverse of the
+    /// series capacitance the source drives, 1/F. Returns the output at the end of the
+    /// substep.
     #[inline(always)]
-    pub fn step(&mut self, command: f64, c_load: f64) -> f64 {
+    pub fn step(&mut self, command: f64, elastance: f64) -> f64 {
         match self.kind {
             Supply::Ideal { gain } => self.v = gain * command,
             Supply::Trek(t) => {
                 let target = self.target(command);
                 let dv = (target - self.v) * self.k_bw;
-                let lim = t.slew.min(t.i_limit / c_load) * self.h;
+                let lim = t.slew.min(t.i_limit * elastance) * self.h;
                 self.v += dv.clamp(-lim, lim);
             }
             Supply::Emco(_) => {

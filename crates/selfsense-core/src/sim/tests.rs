@@ -319,13 +319,13 @@ fn supplies_follow_their_models() {
     let mut t = supply::SupplyState::new(Supply::Trek(Trek { i_limit: f64::INFINITY, bandwidth: f64::INFINITY, ..Trek::DEFAULT }), h);
     let mut v = 0.0;
     for _ in 0..10 {
-        v = t.step(1.0, 100e-12);
+        v = t.step(1.0, 1.0 / 100e-12);
     }
     assert!((v - 3500.0).abs() < 1e-6, "{v}");
     // current limit: 12 mA into 1 nF is 12 V/µs
     let mut t = supply::SupplyState::new(Supply::Trek(Trek::DEFAULT), h);
     for _ in 0..10 {
-        v = t.step(1.0, 1e-9);
+        v = t.step(1.0, 1.0 / 1e-9);
     }
     assert!((v - 120.0).abs() < 1e-6, "{v}");
     // EMCO: nothing before the dead time, 10-90 % rise = 2.197 τ, slow passive fall
@@ -334,7 +334,7 @@ fn supplies_follow_their_models() {
     let mut s = supply::SupplyState::new(Supply::Emco(e), h);
     let mut out = Vec::new();
     for k in 0..100_000 {
-        out.push(s.step(if k < 50_000 { 2.5 } else { 0.0 }, 1e-10));
+        out.push(s.step(if k < 50_000 { 2.5 } else { 0.0 }, 1e10));
     }
     let dead = out.iter().position(|v| *v > 0.0).unwrap() as f64 * h;
     assert!((dead - e.dead_time).abs() < 1e-4, "{dead}");
@@ -344,4 +344,67 @@ fn supplies_follow_their_models() {
     let fall_end = out[99_999];
     let expect = 4000.0 * libm::exp(-(0.5 - e.dead_time) / e.tau_fall);
     assert!((fall_end / expect - 1.0).abs() < 0.01, "{fall_end} {expect}");
+}
+
+/// Timing probe (ignored): `perf stat -e task-clock` on it gives CPU time per sample.
+#[test]
+#[ignore]
+fn timing_probe() {
+    let mut cfg = config(1e6, 10e3, 1);
+    cfg.supply = Supply::Trek(Trek::DEFAULT);
+    cfg.signal = chain(12);
+    cfg.reference = chain(12);
+    let n = 100_000;
+    let ca: Vec<f64> = (0..n).map(|k| 200e-12 * (1.0 + 0.5 * libm::sin(k as f64 * 3e-5))).collect();
+    let rp: Vec<f64> = (0..n).map(|k| 1e10 * (1.0 + 0.1 * libm::sin(k as f64 * 1e-5))).collect();
+    let cmd: Vec<f64> = (0..n).map(|k| 0.6 + 0.2 * libm::sin(k as f64 * 3e-6)).collect();
+    let mut sim = Simulator::new(cfg).unwrap();
+    let mut codes = vec![0; 2 * n];
+    let reps: usize = std::env::var("REPS").ok().and_then(|s| s.parse().ok()).unwrap_or(50);
+    let t = std::time::Instant::now();
+    for _ in 0..reps {
+        let inputs = Inputs { command: Input::Samples(&cmd), ca: Input::Samples(&ca), rp: Input::Samples(&rp) };
+        sim.process(n, &inputs, &mut codes, &mut Record::default()).unwrap();
+    }
+    std::println!("wall {:.1} ns/sample over {} samples", t.elapsed().as_secs_f64() * 1e9 / (reps * n) as f64, reps * n);
+    // calibration: a dependent chain of float multiply-adds (≈ 8 cycles per iteration)
+    let t = std::time::Instant::now();
+    let mut x = 1.0f64;
+    for _ in 0..100_000_000u64 {
+        x = core::hint::black_box(x * 0.999_999_9 + 1e-9);
+    }
+    std::println!("calibration: {:.2} ns per dependent mul+add ({x})", t.elapsed().as_secs_f64() * 1e9 / 1e8);
+}
+
+#[test]
+fn fast_stage_solve_equals_the_generic_solve() {
+    let mut n = Network::SEED;
+    for &zv in &[f64::INFINITY, 13.0] {
+        n.zener_v = zv;
+        let co = Coeffs::new(&n);
+        let d = D * 1e-6;
+        let st = Stepper::new(&co, d);
+        for &(c, gp, vg, vhv, guess) in &[(5e9, 0.0, 3.0, 100.0, 0.0), (1e10, 1e-9, -12.0, -3000.0, 20.0), (2e9, 1e-6, 0.5, 5e3, -30.0)] {
+            let r = [guess, 1e-7, 2.0];
+            let a = st.solve(c, gp, vg, vhv, &r, guess);
+            let b = co.implicit_solve(d, c, gp, vg, vhv, &r, guess);
+            for k in 0..3 {
+                assert!((a[k] - b[k]).abs() <= 1e-12 * b[k].abs().max(1e-12), "{k}: {} {}", a[k], b[k]);
+            }
+        }
+    }
+}
+
+#[test]
+fn quantize_is_the_chains_quantize() {
+    let ch = chain(12);
+    let st = ChainState::new(&ch, 1e-6, GAMMA);
+    for i in -3000..9000 {
+        let v = i as f64 * 3.3e-4 + 1e-9 * (i % 7) as f64;
+        assert_eq!(st.quantize(v) as f64, ch.adc.quantize(v), "{v}");
+    }
+    assert_eq!(st.quantize(f64::NAN), 0);
+    let ch32 = chain(32);
+    let st = ChainState::new(&ch32, 1e-6, GAMMA);
+    assert_eq!(st.quantize(9.0) as f64, ch32.adc.quantize(9.0));
 }
