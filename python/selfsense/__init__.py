@@ -6,5 +6,8 @@ All quantities are SI: hertz, seconds, volts, amperes, ohms, farads.
 """
 from selfsense._core import PhaseDetector, SelfsenseError, __version__
 from selfsense.demod import demodulate
+from selfsense._core import Simulator
+from selfsense import sim
 
 __all__ = ["PhaseDetector", "SelfsenseError", "demodulate", "__version__"]
+__all__ += ["Simulator", "sim"]

@@ -7,11 +7,13 @@ use pyo3::prelude::*;
 mod arrays;
 mod demod;
 mod error;
+mod sim;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     error::register(m)?;
     demod::register(m)?;
+    sim::register(m)?;
     Ok(())
 }

@@ -45,6 +45,8 @@ use supply::SupplyState;
 pub const GAMMA: f64 = 2.0 - core::f64::consts::SQRT_2;
 const D: f64 = GAMMA / 2.0;
 const K1: f64 = 1.0 / (GAMMA * (2.0 - GAMMA));
+/// Micro steps per substep when the Zener clamp switches inside it.
+const MICRO: usize = 64;
 const K2: f64 = (1.0 - GAMMA) * (1.0 - GAMMA) / (GAMMA * (2.0 - GAMMA));
 
 /// Everything the simulator needs, fixed for a run.
@@ -166,6 +168,7 @@ pub struct Simulator {
     cfg: SimConfig,
     co: Coeffs,
     stepper: Stepper,
+    micro: Stepper,
     m: usize,
     h: f64,
     offsets: [f64; MAX_SUBSTEPS * POINTS],
@@ -223,6 +226,7 @@ impl Simulator {
             cfg,
             co: Coeffs::new(&cfg.network),
             stepper: Stepper::new(&Coeffs::new(&cfg.network), D * h),
+            micro: Stepper::new(&Coeffs::new(&cfg.network), D * h / MICRO as f64),
             m,
             h,
             offsets,
@@ -485,12 +489,34 @@ impl Simulator {
             let xg = self.stepper.solve(cg, gpg, vgg, vhg, &r, x[0]);
             // BDF2 stage
             let r2 = [K1 * xg[0] - K2 * x[0], K1 * xg[1] - K2 * x[1], K1 * xg[2] - K2 * x[2]];
-            let x1 = self.stepper.solve(c_end, gp_end, vg1, vh1, &r2, xg[0]);
+            let mut x1 = self.stepper.solve(c_end, gp_end, vg1, vh1, &r2, xg[0]);
             r2p = r2;
+            let mut vmg = vgg - xg[0];
+            if self.stepper.zener_crossed(x[0], xg[0], x1[0]) {
+                // The clamp switched inside this substep. A single implicit step cannot
+                // split a stiff transient's charge between the Zener and Ct at the kink
+                // (nor undo the trapezoidal stage's sign flip of a stiff component there),
+                // so the substep is redone as MICRO steps of the L-stable two-stage SDIRK
+                // (Alexander, γ = 1 − 1/√2: stage 1 backward Euler), inputs linear inside.
+                let k = (1.0 - D) / D;
+                let lin = |a: f64, b: f64, t: f64| a + (b - a) * t;
+                let mut xm = x;
+                for i in 0..MICRO {
+                    let ts = (i as f64 + D) / MICRO as f64;
+                    let te = (i + 1) as f64 / MICRO as f64;
+                    let xs = self.micro.solve(lin(c0, c_end, ts), lin(gp0, gp_end, ts), lin(vg0, vg1, ts), lin(vh0, vh1, ts), &xm, xm[0]);
+                    let rs = [xm[0] + k * (xs[0] - xm[0]), xm[1] + k * (xs[1] - xm[1]), xm[2] + k * (xs[2] - xm[2])];
+                    xm = self.micro.solve(lin(c0, c_end, te), lin(gp0, gp_end, te), lin(vg0, vg1, te), lin(vh0, vh1, te), &rs, xs[0]);
+                }
+                x1 = xm;
+                self.hf_valid = false;
+                let vm0 = vg0 - x[0];
+                vmg = vm0 + (vg1 - x1[0] - vm0) * GAMMA;
+            }
             // chains (amplifier noise: white at the substep ends, linear in between)
             let amp1 = if self.amp_sigma > 0.0 { self.amp_sigma * self.rng.normal() } else { 0.0 };
             let ampg = amp0 + GAMMA * (amp1 - amp0);
-            self.sig.step(vg0 - x[0] + amp0, vgg - xg[0] + ampg, vg1 - x1[0] + amp1);
+            self.sig.step(vg0 - x[0] + amp0, vmg + ampg, vg1 - x1[0] + amp1);
             self.refc.step(vg0, vgg, vg1);
             x = x1;
             vg0 = vg1;

@@ -422,6 +422,18 @@ impl Stepper {
         [(self.m22 * e0 - self.m02 * e2) * self.ic11[z], x1, (m00 * e2 - self.m20 * e0) * self.ic11[z]]
     }
 
+    /// Whether the Zener is enabled and the three junction voltages are not all in one
+    /// region of the clamp law.
+    #[inline(always)]
+    pub fn zener_crossed(&self, a: f64, b: f64, c: f64) -> bool {
+        if !self.zener {
+            return false;
+        }
+        let r = |v: f64| (v > self.zv) as i8 - (v < -self.zv) as i8;
+        let ra = r(a);
+        ra != r(b) || ra != r(c)
+    }
+
     /// Solve the stage; `guess` (a junction voltage) picks the first Zener region.
     #[inline(always)]
     pub fn solve(&self, c: f64, gp: f64, vg: f64, vhv: f64, r: &[f64; 3], guess: f64) -> [f64; 3] {

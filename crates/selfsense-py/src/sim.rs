@@ -1,0 +1,335 @@
+//! `Simulator`: the time-domain simulator of the self-sensing set-up (conversions only).
+use crate::arrays::RELEASE_GIL_ABOVE;
+use crate::error::IntoPyResult;
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1};
+use pyo3::exceptions::{PyKeyError, PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use selfsense_core::chain::{Adc, Chain};
+use selfsense_core::sim::{
+    Dds, Emco, Generator, Input, Inputs, Network, Noise, Record, SimConfig, Simulator, Supply, Table, Tone, Trek, MAX_TONES,
+};
+
+fn check_keys(d: &Bound<'_, PyDict>, what: &str, allowed: &[&str]) -> PyResult<()> {
+    for k in d.keys() {
+        let k: String = k.extract().map_err(|_| PyTypeError::new_err(format!("{what}: keys must be strings")))?;
+        if !allowed.contains(&k.as_str()) {
+            return Err(PyKeyError::new_err(format!("{what}: unknown key {k:?}; allowed: {}", allowed.join(", "))));
+        }
+    }
+    Ok(())
+}
+
+fn get_f(d: &Bound<'_, PyDict>, key: &str, default: f64) -> PyResult<f64> {
+    match d.get_item(key)? {
+        Some(v) if !v.is_none() => v.extract::<f64>().map_err(|_| PyTypeError::new_err(format!("{key} must be a real number"))),
+        _ => Ok(default),
+    }
+}
+
+fn get_u(d: &Bound<'_, PyDict>, key: &str, default: u64) -> PyResult<u64> {
+    match d.get_item(key)? {
+        Some(v) if !v.is_none() => v.extract::<u64>().map_err(|_| PyTypeError::new_err(format!("{key} must be a non-negative integer"))),
+        _ => Ok(default),
+    }
+}
+
+fn get_dict<'py>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<Option<Bound<'py, PyDict>>> {
+    match d.get_item(key)? {
+        Some(v) if !v.is_none() => Ok(Some(v.cast_into::<PyDict>().map_err(|_| PyTypeError::new_err(format!("{key} must be a dict")))?)),
+        _ => Ok(None),
+    }
+}
+
+fn chain(d: Option<Bound<'_, PyDict>>, what: &str, default_att: f64) -> PyResult<Chain> {
+    let empty = d.is_none();
+    let d = match d {
+        Some(d) => d,
+        None => return Ok(Chain { gain: 1.0, attenuation: default_att, cutoff: 10e3, q: core::f64::consts::FRAC_1_SQRT_2, offset: 1.25, adc: Adc { bits: 12, v_min: 0.0, v_max: 2.5 } }),
+    };
+    let _ = empty;
+    check_keys(&d, what, &["gain", "attenuation", "cutoff", "q", "offset", "bits", "v_min", "v_max"])?;
+    Ok(Chain {
+        gain: get_f(&d, "gain", 1.0)?,
+        attenuation: get_f(&d, "attenuation", default_att)?,
+        cutoff: get_f(&d, "cutoff", 10e3)?,
+        q: get_f(&d, "q", core::f64::consts::FRAC_1_SQRT_2)?,
+        offset: get_f(&d, "offset", 1.25)?,
+        adc: Adc { bits: get_u(&d, "bits", 12)? as u32, v_min: get_f(&d, "v_min", 0.0)?, v_max: get_f(&d, "v_max", 2.5)? },
+    })
+}
+
+fn table(obj: Option<Bound<'_, PyAny>>, name: &str) -> PyResult<Table> {
+    let mut t = Table::ZERO;
+    let Some(obj) = obj.filter(|o| !o.is_none()) else { return Ok(t) };
+    let pts: Vec<(f64, f64)> = obj
+        .extract()
+        .map_err(|_| PyTypeError::new_err(format!("{name} must be a sequence of (|vhv| in V, rms in V) pairs")))?;
+    if pts.len() > t.v.len() {
+        return Err(PyValueError::new_err(format!("{name}: at most {} points, got {}", t.v.len(), pts.len())));
+    }
+    for (i, (v, r)) in pts.iter().enumerate() {
+        t.v[i] = *v;
+        t.rms[i] = *r;
+    }
+    t.n = pts.len();
+    Ok(t)
+}
+
+/// Build a core configuration from the dict made by `selfsense.sim.SimulationConfig`.
+fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
+    check_keys(d, "config", &["fs", "substeps", "network", "tones", "offset", "dds", "supply", "signal", "reference", "noise"])?;
+    let fs = get_f(d, "fs", f64::NAN)?;
+    let substeps = get_u(d, "substeps", 1)? as usize;
+    let mut network = Network::SEED;
+    if let Some(n) = get_dict(d, "network")? {
+        check_keys(&n, "network", &["rm", "ct", "zener_v", "zener_r", "rs", "rps", "rpp", "cf"])?;
+        let s = Network::SEED;
+        network = Network {
+            rm: get_f(&n, "rm", s.rm)?,
+            ct: get_f(&n, "ct", s.ct)?,
+            zener_v: get_f(&n, "zener_v", s.zener_v)?,
+            zener_r: get_f(&n, "zener_r", s.zener_r)?,
+            rs: get_f(&n, "rs", s.rs)?,
+            rps: get_f(&n, "rps", s.rps)?,
+            rpp: get_f(&n, "rpp", s.rpp)?,
+            cf: get_f(&n, "cf", s.cf)?,
+        };
+    }
+    let mut generator = Generator { tones: [Tone::default(); MAX_TONES], n_tones: 0, offset: get_f(d, "offset", 0.0)?, dds: None };
+    if let Some(t) = d.get_item("tones")?.filter(|t| !t.is_none()) {
+        let tones: Vec<(f64, f64, f64)> = t
+            .extract()
+            .map_err(|_| PyTypeError::new_err("tones must be a sequence of (amplitude V, frequency Hz, phase rad)"))?;
+        if tones.len() > MAX_TONES {
+            return Err(PyValueError::new_err(format!("tones: at most {MAX_TONES} tones, got {}", tones.len())));
+        }
+        for (i, (a, f, p)) in tones.iter().enumerate() {
+            generator.tones[i] = Tone { amplitude: *a, frequency: *f, phase: *p };
+        }
+        generator.n_tones = tones.len();
+    }
+    if let Some(dd) = get_dict(d, "dds")? {
+        check_keys(&dd, "dds", &["clock", "acc_bits", "phase_bits", "dac_bits"])?;
+        generator.dds = Some(Dds {
+            clock: get_f(&dd, "clock", 25e6)?,
+            acc_bits: get_u(&dd, "acc_bits", 28)? as u32,
+            phase_bits: get_u(&dd, "phase_bits", 12)? as u32,
+            dac_bits: get_u(&dd, "dac_bits", 10)? as u32,
+        });
+    }
+    let supply = match get_dict(d, "supply")? {
+        None => Supply::Ideal { gain: 1.0 },
+        Some(s) => {
+            let kind: String = s.get_item("kind")?.map(|k| k.extract()).transpose()?.unwrap_or_else(|| "ideal".into());
+            match kind.as_str() {
+                "ideal" => {
+                    check_keys(&s, "supply", &["kind", "gain"])?;
+                    Supply::Ideal { gain: get_f(&s, "gain", 1.0)? }
+                }
+                "trek" => {
+                    check_keys(&s, "supply", &["kind", "gain", "slew", "bandwidth", "i_limit", "v_max"])?;
+                    let t = Trek::DEFAULT;
+                    Supply::Trek(Trek {
+                        gain: get_f(&s, "gain", t.gain)?,
+                        slew: get_f(&s, "slew", t.slew)?,
+                        bandwidth: get_f(&s, "bandwidth", t.bandwidth)?,
+                        i_limit: get_f(&s, "i_limit", t.i_limit)?,
+                        v_max: get_f(&s, "v_max", t.v_max)?,
+                    })
+                }
+                "emco" => {
+                    check_keys(&s, "supply", &["kind", "gain", "dead_time", "tau_rise", "tau_fall", "v_max"])?;
+                    let e = Emco::DEFAULT;
+                    Supply::Emco(Emco {
+                        gain: get_f(&s, "gain", e.gain)?,
+                        dead_time: get_f(&s, "dead_time", e.dead_time)?,
+                        tau_rise: get_f(&s, "tau_rise", e.tau_rise)?,
+                        tau_fall: get_f(&s, "tau_fall", e.tau_fall)?,
+                        v_max: get_f(&s, "v_max", e.v_max)?,
+                    })
+                }
+                other => return Err(PyValueError::new_err(format!("supply kind must be 'ideal', 'trek' or 'emco', got {other:?}"))),
+            }
+        }
+    };
+    let signal = chain(get_dict(d, "signal")?, "signal", 0.1)?;
+    let reference = chain(get_dict(d, "reference")?, "reference", 0.05)?;
+    let mut noise = Noise::OFF;
+    if let Some(n) = get_dict(d, "noise")? {
+        check_keys(&n, "noise", &["seed", "adc_rms", "amp_density", "ripple_frequency", "ripple", "lf", "lf_cutoff", "supply_scale"])?;
+        let adc: (f64, f64) = match n.get_item("adc_rms")? {
+            Some(v) if !v.is_none() => {
+                if let Ok(x) = v.extract::<f64>() {
+                    (x, x)
+                } else {
+                    v.extract().map_err(|_| PyTypeError::new_err("adc_rms must be a number or a (signal, reference) pair"))?
+                }
+            }
+            _ => (0.0, 0.0),
+        };
+        noise = Noise {
+            seed: get_u(&n, "seed", 0)?,
+            adc_rms: [adc.0, adc.1],
+            amp_density: get_f(&n, "amp_density", 0.0)?,
+            ripple_frequency: get_f(&n, "ripple_frequency", 40e3)?,
+            ripple: table(n.get_item("ripple")?, "ripple")?,
+            lf: table(n.get_item("lf")?, "lf")?,
+            lf_cutoff: get_f(&n, "lf_cutoff", 2e3)?,
+            supply_scale: get_f(&n, "supply_scale", 1.0)?,
+        };
+    }
+    Ok(SimConfig { fs, substeps, network, generator, supply, signal, reference, noise })
+}
+
+enum Arg<'py> {
+    Const(f64),
+    Arr(PyReadonlyArray1<'py, f64>),
+}
+
+fn arg<'py>(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<Arg<'py>> {
+    if let Ok(v) = obj.extract::<f64>() {
+        return Ok(Arg::Const(v));
+    }
+    let np = obj.py().import("numpy")?;
+    let a = np
+        .call_method1("ascontiguousarray", (obj, "float64"))
+        .map_err(|e| PyTypeError::new_err(format!("{name}: expected a number or a 1-D float array: {e}")))?;
+    let a = a.cast_into::<PyArray1<f64>>().map_err(|_| PyValueError::new_err(format!("{name} must be a number or 1-D")))?;
+    Ok(Arg::Arr(a.readonly()))
+}
+
+/// Time-domain simulator of the self-sensing set-up (seed Fig. 1d / S1): what the board's
+/// two ADC channels record. Built from ``selfsense.sim.SimulationConfig(...).to_dict()``;
+/// most users call :func:`selfsense.sim.simulate` or :func:`selfsense.sim.stream` instead.
+///
+/// Parameters
+/// ----------
+/// config : dict
+///     Configuration dict (fs, substeps, network, tones, offset, dds, supply, signal,
+///     reference, noise); unknown keys raise ``KeyError``.
+#[pyclass(name = "Simulator", module = "selfsense._core")]
+pub struct PySimulator {
+    inner: Simulator,
+}
+
+#[pymethods]
+impl PySimulator {
+    #[new]
+    fn new(config: &Bound<'_, PyDict>) -> PyResult<Self> {
+        let cfg = self::config(config)?;
+        Ok(Self { inner: Simulator::new(cfg).py()? })
+    }
+
+    /// Put the network, chains and supply in the periodic steady state for a constant
+    /// supply ``command``, capacitance ``ca`` (F) and parallel resistance ``rp`` (Ω).
+    #[pyo3(signature = (command, ca, rp=f64::INFINITY))]
+    fn settle(&mut self, command: f64, ca: f64, rp: f64) -> PyResult<()> {
+        self.inner.settle(command, ca, rp).py()
+    }
+
+    /// Multiplier of the supply noise from the next sample on (load dependence).
+    fn set_supply_scale(&mut self, scale: f64) -> PyResult<()> {
+        self.inner.set_supply_scale(scale).py()
+    }
+
+    /// Index of the next sample.
+    #[getter]
+    fn sample_index(&self) -> u64 {
+        self.inner.sample_index()
+    }
+
+    /// Network state ``(vj V, q C, vcf V)`` at the last emitted sample.
+    #[getter]
+    fn state(&self) -> (f64, f64, f64) {
+        let s = self.inner.state();
+        (s[0], s[1], s[2])
+    }
+
+    /// Simulate ``n`` samples.
+    ///
+    /// Parameters
+    /// ----------
+    /// n : int
+    ///     Number of samples.
+    /// command, ca, rp : float or ndarray of float64, shape (n,)
+    ///     Supply command (V at the amplifier input; volts at the output for the ideal
+    ///     supply with gain 1), transducer capacitance (F) and parallel resistance (Ω, may
+    ///     be ``inf``) at each sample instant; linear in between.
+    /// record : bool
+    ///     Also return the internals (vj, vo, ia, vhv, vm, vg, q).
+    ///
+    /// Returns
+    /// -------
+    /// codes : ndarray of uint32, shape (n, 2)
+    ///     ADC codes: column 0 the Vm channel, column 1 the Vnet reference channel.
+    /// internals : dict of ndarray or None
+    #[pyo3(signature = (n, command, ca, rp=None, record=false))]
+    fn process<'py>(
+        &mut self,
+        py: Python<'py>,
+        n: usize,
+        command: &Bound<'py, PyAny>,
+        ca: &Bound<'py, PyAny>,
+        rp: Option<&Bound<'py, PyAny>>,
+        record: bool,
+    ) -> PyResult<(Bound<'py, PyArray2<u32>>, Option<Bound<'py, PyDict>>)> {
+        let cmd = arg("command", command)?;
+        let ca = arg("ca", ca)?;
+        let rp = match rp {
+            Some(r) if !r.is_none() => arg("rp", r)?,
+            _ => Arg::Const(f64::INFINITY),
+        };
+        let inputs = Inputs { command: as_input(&cmd)?, ca: as_input(&ca)?, rp: as_input(&rp)? };
+        let mut codes = vec![0u32; 2 * n];
+        let names = ["vj", "vo", "ia", "vhv", "vm", "vg", "q"];
+        let mut recs: Vec<Vec<f64>> = if record { names.iter().map(|_| vec![0.0; n]).collect() } else { Vec::new() };
+        let inner = &mut self.inner;
+        let result = {
+            let mut it = recs.iter_mut();
+            let mut rec = Record::default();
+            if record {
+                rec.vj = it.next().map(|v| v.as_mut_slice());
+                rec.vo = it.next().map(|v| v.as_mut_slice());
+                rec.ia = it.next().map(|v| v.as_mut_slice());
+                rec.vhv = it.next().map(|v| v.as_mut_slice());
+                rec.vm = it.next().map(|v| v.as_mut_slice());
+                rec.vg = it.next().map(|v| v.as_mut_slice());
+                rec.q = it.next().map(|v| v.as_mut_slice());
+            }
+            if n > RELEASE_GIL_ABOVE / 8 {
+                py.detach(|| inner.process(n, &inputs, &mut codes, &mut rec))
+            } else {
+                inner.process(n, &inputs, &mut codes, &mut rec)
+            }
+        };
+        result.py()?;
+        let arr = PyArray1::from_vec(py, codes).reshape([n, 2])?;
+        let out = if record {
+            let d = PyDict::new(py);
+            for (name, v) in names.iter().zip(recs) {
+                d.set_item(*name, PyArray1::from_vec(py, v))?;
+            }
+            Some(d)
+        } else {
+            None
+        };
+        Ok((arr, out))
+    }
+
+    fn __repr__(&self) -> String {
+        let c = self.inner.config();
+        format!("Simulator(fs={}, substeps={}, tones={}, sample_index={})", c.fs, c.substeps, c.generator.n_tones, self.inner.sample_index())
+    }
+}
+
+fn as_input<'a>(a: &'a Arg<'_>) -> PyResult<Input<'a>> {
+    Ok(match a {
+        Arg::Const(v) => Input::Const(*v),
+        Arg::Arr(r) => Input::Samples(r.as_slice().map_err(|e| PyValueError::new_err(e.to_string()))?),
+    })
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PySimulator>()
+}

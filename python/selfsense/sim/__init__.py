@@ -1,0 +1,42 @@
+"""Time-domain simulation of the self-sensing set-up (seed Fig. 1d / S1).
+
+The per-sample network stepping runs in the Rust core (:class:`selfsense._core.Simulator`);
+this package describes the set-up (:class:`SimulationConfig` and its parts, SI units),
+HV waveforms, supply and noise presets, streams long runs block by block
+(:func:`stream`), replays measured supply recordings (:func:`ripple_replay`), and closes
+the loop back through the detector (:func:`phasors_from_codes`, :func:`round_trip`).
+
+Examples
+--------
+>>> from selfsense import sim
+>>> cfg = sim.seed_board()
+>>> run = sim.simulate(cfg, 0.01, ca=200e-12, record=True)
+>>> run.codes.shape
+(400, 2)
+"""
+from selfsense._core import Simulator
+from selfsense.sim.config import (
+    DDS,
+    TRBDF2_ERROR_CONSTANT,
+    ChainConfig,
+    EmcoSupply,
+    IdealSupply,
+    Network,
+    NoiseConfig,
+    SimulationConfig,
+    Tone,
+    TrekSupply,
+    auto_substeps,
+)
+from selfsense.sim.presets import EMCO_RIPPLE_RMS, board_noise, emco, emco_noise, quiet, seed_board, trek, upgrade_board
+from selfsense.sim.ripple import read_lvm, read_psu_ripple, ripple_replay
+from selfsense.sim.run import Block, RoundTrip, ac_solution, phasors_from_codes, round_trip, simulate, stream
+from selfsense.sim import waveforms
+
+__all__ = [
+    "Simulator", "SimulationConfig", "Network", "Tone", "DDS", "ChainConfig", "IdealSupply", "TrekSupply",
+    "EmcoSupply", "NoiseConfig", "auto_substeps", "TRBDF2_ERROR_CONSTANT", "EMCO_RIPPLE_RMS", "seed_board",
+    "upgrade_board", "trek", "emco", "quiet", "board_noise", "emco_noise", "read_lvm", "read_psu_ripple",
+    "ripple_replay", "Block", "RoundTrip", "ac_solution", "phasors_from_codes", "round_trip", "simulate", "stream",
+    "waveforms",
+]

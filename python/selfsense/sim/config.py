@@ -1,0 +1,347 @@
+"""Configuration dataclasses of the simulator (SI units throughout).
+
+A :class:`SimulationConfig` describes one set-up: sample rate, network, generator tones,
+HV supply, the two measurement chains and the noise. ``to_dict()`` gives the plain dict the
+Rust core (:class:`selfsense._core.Simulator`) validates; the core names any bad parameter.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Sequence, Union
+
+__all__ = [
+    "Network",
+    "Tone",
+    "DDS",
+    "ChainConfig",
+    "IdealSupply",
+    "TrekSupply",
+    "EmcoSupply",
+    "NoiseConfig",
+    "SimulationConfig",
+    "auto_substeps",
+    "TRBDF2_ERROR_CONSTANT",
+]
+
+#: Measured steady-state error constant of the integrator: the relative error of the
+#: simulated Vm phasor is ≈ ``TRBDF2_ERROR_CONSTANT · (2π f h)²`` with ``h`` the substep
+#: (fitted on the seed network at 1 MHz/10 kHz and 40 kHz/1 kHz; see docs/simulator.md).
+TRBDF2_ERROR_CONSTANT = 0.032
+
+
+def auto_substeps(fs: float, f_max: float, tol: float = 2e-5, limit: int = 32) -> int:
+    """Smallest substep count whose predicted phasor error at ``f_max`` is below ``tol``.
+
+    Parameters
+    ----------
+    fs : float
+        ADC sample rate, Hz.
+    f_max : float
+        Highest frequency whose phasor must be accurate (the sensing tone), Hz.
+    tol : float
+        Relative error allowed, default 2e-5 (50× below 0.1 %).
+    limit : int
+        Largest count returned (the core accepts 1-32).
+
+    Returns
+    -------
+    int
+        ``ceil(2π f_max / fs · sqrt(C / tol))`` clipped to ``[1, limit]``.
+    """
+    if f_max <= 0:
+        return 1
+    m = math.ceil(2 * math.pi * f_max / fs * math.sqrt(TRBDF2_ERROR_CONSTANT / tol))
+    return max(1, min(limit, m))
+
+
+@dataclass
+class Network:
+    """The sensing network of seed Fig. 1d / S1 (defaults: the seed board and supply).
+
+    Parameters
+    ----------
+    rm : float
+        Measuring resistor Rm, Ω.
+    ct : float
+        Transient-suppression capacitor Ct, F.
+    zener_v : float
+        Clamp voltage of the bidirectional Zener pair, V (``inf``: no clamp).
+    zener_r : float
+        Zener on-resistance beyond the clamp voltage, Ω.
+    rs : float
+        Transducer electrode (series) resistance Rs, Ω.
+    rps : float
+        Supply series resistance Rps, Ω.
+    rpp : float
+        Supply parallel resistance Rpp, Ω (may be ``inf``).
+    cf : float
+        Supply filter capacitor Cf, F.
+    """
+
+    rm: float = 31.1e3
+    ct: float = 220e-12
+    zener_v: float = 13.0
+    zener_r: float = 10.0
+    rs: float = 1.0
+    rps: float = 70.7
+    rpp: float = 6.4e9
+    cf: float = 3000e-12
+
+
+@dataclass
+class Tone:
+    """One generator tone ``amplitude · cos(2π·frequency·t + phase)``.
+
+    Parameters
+    ----------
+    amplitude : float
+        Peak amplitude, V.
+    frequency : float
+        Frequency, Hz.
+    phase : float
+        Phase at t = 0, rad.
+    """
+
+    amplitude: float
+    frequency: float
+    phase: float = 0.0
+
+
+@dataclass
+class DDS:
+    """DDS quantisation of the generator (AD9833 defaults).
+
+    Parameters
+    ----------
+    clock : float
+        Master clock, Hz.
+    acc_bits : int
+        Phase-accumulator bits (sets the frequency resolution ``clock / 2**acc_bits``).
+    phase_bits : int
+        Phase bits into the sine table.
+    dac_bits : int
+        DAC resolution, bits.
+    """
+
+    clock: float = 25e6
+    acc_bits: int = 28
+    phase_bits: int = 12
+    dac_bits: int = 10
+
+
+@dataclass
+class ChainConfig:
+    """A measurement chain: amplifier, attenuator, 2nd-order low-pass, offset, ADC.
+
+    Parameters
+    ----------
+    gain : float
+        Amplifier gain, V/V.
+    attenuation : float
+        Attenuator ratio, V/V (0.1 for 10:1).
+    cutoff : float
+        Low-pass corner, Hz (``inf``: none).
+    q : float
+        Low-pass quality factor (Butterworth 1/√2).
+    offset : float
+        Level shift, V.
+    bits : int
+        ADC resolution, bits.
+    v_min, v_max : float
+        ADC input range, V.
+    """
+
+    gain: float = 1.0
+    attenuation: float = 0.1
+    cutoff: float = 10e3
+    q: float = 1 / math.sqrt(2)
+    offset: float = 1.25
+    bits: int = 12
+    v_min: float = 0.0
+    v_max: float = 2.5
+
+    def response(self, f: float) -> complex:
+        """Small-signal response from chain input to ADC pin at ``f`` Hz, V/V."""
+        if math.isinf(self.cutoff):
+            lp = 1.0
+        else:
+            u = f / self.cutoff
+            lp = 1.0 / complex(1.0 - u * u, u / self.q)
+        return lp * self.gain * self.attenuation
+
+    @property
+    def lsb(self) -> float:
+        """Volts per ADC code."""
+        return (self.v_max - self.v_min) / 2.0**self.bits
+
+
+@dataclass
+class IdealSupply:
+    """``vhv = gain · command`` (command in volts for ``gain = 1``).
+
+    Parameters
+    ----------
+    gain : float
+        V/V.
+    """
+
+    gain: float = 1.0
+    kind: str = field(default="ideal", init=False)
+
+
+@dataclass
+class TrekSupply:
+    """Trek 50/12-like HV amplifier.
+
+    Parameters
+    ----------
+    gain : float
+        V/V (5000).
+    slew : float
+        Slew-rate limit, V/s (350 V/µs).
+    bandwidth : float
+        First-order small-signal bandwidth, Hz (assumed 20 kHz).
+    i_limit : float
+        Output-current limit, A (12 mA), applied as a slew limit ``i_limit / C_load``.
+    v_max : float
+        Output range, V.
+    """
+
+    gain: float = 5000.0
+    slew: float = 350e6
+    bandwidth: float = 20e3
+    i_limit: float = 12e-3
+    v_max: float = 10e3
+    kind: str = field(default="trek", init=False)
+
+
+@dataclass
+class EmcoSupply:
+    """EMCO C80-like DC-DC converter (control 0-5 V).
+
+    Parameters
+    ----------
+    gain : float
+        V/V (≈ 1600).
+    dead_time : float
+        Dead time, s (17-90 ms measured).
+    tau_rise : float
+        Active rise time constant, s (10-90 % rise = 2.197·tau_rise; 56-122 ms measured).
+    tau_fall : float
+        Passive fall time constant, s (10-90 % fall 0.4-1.3 s measured).
+    v_max : float
+        Largest output, V.
+    """
+
+    gain: float = 1600.0
+    dead_time: float = 40e-3
+    tau_rise: float = 40e-3
+    tau_fall: float = 0.35
+    v_max: float = 8e3
+    kind: str = field(default="emco", init=False)
+
+
+Supply = Union[IdealSupply, TrekSupply, EmcoSupply]
+
+
+@dataclass
+class NoiseConfig:
+    """Noise sources (all off by default).
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the xoshiro256++ generator (runs are reproducible).
+    adc_rms : float or (float, float)
+        ADC noise at the ADC pins, V rms (signal, reference).
+    amp_density : float
+        Amplifier input-referred noise density, V/√Hz (shaped by the chain low-pass).
+    ripple_frequency : float
+        Supply ripple frequency, Hz.
+    ripple : sequence of (float, float)
+        Supply ripple rms against |vhv|: ``(volts, volts rms)`` points, linear in between.
+    lf : sequence of (float, float)
+        Low-frequency (0-``lf_cutoff``) supply noise rms against |vhv|, same form.
+    lf_cutoff : float
+        Corner of the low-frequency supply noise (one pole), Hz.
+    supply_scale : float
+        Multiplier of both supply noises (load dependence); changeable per block.
+    """
+
+    seed: int = 0
+    adc_rms: Union[float, tuple] = 0.0
+    amp_density: float = 0.0
+    ripple_frequency: float = 40e3
+    ripple: Sequence = ()
+    lf: Sequence = ()
+    lf_cutoff: float = 2e3
+    supply_scale: float = 1.0
+
+
+@dataclass
+class SimulationConfig:
+    """One simulated set-up.
+
+    Parameters
+    ----------
+    fs : float
+        ADC sample rate, Hz (40 kHz on the seed board, 1 MHz for the upgrade).
+    tones : sequence of Tone
+        Generator tones (Vnet).
+    substeps : int, optional
+        Integration substeps per ADC sample (1-32); default: :func:`auto_substeps` for
+        the highest tone (phasor error ≤ 2e-5).
+    network : Network
+        Sensing network.
+    offset : float
+        Generator DC offset, V.
+    dds : DDS, optional
+        DDS quantisation of the generator.
+    supply : IdealSupply, TrekSupply or EmcoSupply
+        HV supply model.
+    signal : ChainConfig
+        Chain of the Vm channel (ADC channel 0).
+    reference : ChainConfig
+        Chain of the Vnet channel (ADC channel 1).
+    noise : NoiseConfig
+        Noise sources.
+    """
+
+    fs: float
+    tones: Sequence[Tone]
+    substeps: int | None = None
+    network: Network = field(default_factory=Network)
+    offset: float = 0.0
+    dds: DDS | None = None
+    supply: Supply = field(default_factory=IdealSupply)
+    signal: ChainConfig = field(default_factory=ChainConfig)
+    reference: ChainConfig = field(default_factory=lambda: ChainConfig(attenuation=0.05))
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+
+    @property
+    def resolved_substeps(self) -> int:
+        """The substep count used (explicit or automatic)."""
+        if self.substeps is not None:
+            return int(self.substeps)
+        return auto_substeps(self.fs, max((t.frequency for t in self.tones), default=0.0))
+
+    def to_dict(self) -> dict:
+        """The plain dict the core :class:`selfsense._core.Simulator` takes."""
+        n = asdict(self.noise)
+        n["ripple"] = [tuple(p) for p in self.noise.ripple]
+        n["lf"] = [tuple(p) for p in self.noise.lf]
+        a = self.noise.adc_rms
+        n["adc_rms"] = (float(a), float(a)) if isinstance(a, (int, float)) else tuple(a)
+        return {
+            "fs": float(self.fs),
+            "substeps": self.resolved_substeps,
+            "network": asdict(self.network),
+            "tones": [(t.amplitude, t.frequency, t.phase) for t in self.tones],
+            "offset": float(self.offset),
+            "dds": asdict(self.dds) if self.dds is not None else None,
+            "supply": asdict(self.supply),
+            "signal": asdict(self.signal),
+            "reference": asdict(self.reference),
+            "noise": n,
+        }

@@ -1,0 +1,120 @@
+"""Presets: the seed board, the 1 MHz upgrade, the two supplies, and noise settings.
+
+Figures are the seed paper's and the design notes' (§1, §3); what is assumed is said so.
+"""
+from __future__ import annotations
+
+from selfsense.sim.config import (
+    DDS,
+    ChainConfig,
+    EmcoSupply,
+    IdealSupply,
+    Network,
+    NoiseConfig,
+    SimulationConfig,
+    Tone,
+    TrekSupply,
+)
+
+__all__ = [
+    "EMCO_RIPPLE_RMS",
+    "seed_board",
+    "upgrade_board",
+    "trek",
+    "emco",
+    "quiet",
+    "board_noise",
+    "emco_noise",
+]
+
+#: EMCO C80 ripple, (mean HV V, ripple V rms), from the authors' ripple files read through
+#: their divider (data/README: 1.63/3.60/5.67/7.15 kV → 11/30/62/675 V rms; the last is the
+#: converter oscillating near its limit).
+EMCO_RIPPLE_RMS = ((1630.0, 11.0), (3600.0, 30.0), (5670.0, 62.0), (7150.0, 675.0))
+
+
+def trek(**kw) -> TrekSupply:
+    """Trek 50/12-like amplifier (keyword arguments override :class:`TrekSupply`)."""
+    return TrekSupply(**kw)
+
+
+def emco(**kw) -> EmcoSupply:
+    """EMCO C80-like converter (keyword arguments override :class:`EmcoSupply`)."""
+    return EmcoSupply(**kw)
+
+
+def quiet() -> NoiseConfig:
+    """No noise."""
+    return NoiseConfig()
+
+
+def board_noise(seed: int = 0, bits: int = 12, v_range: float = 2.5) -> NoiseConfig:
+    """ADC and amplifier noise of the seed board, no supply noise.
+
+    ADC: 0.5 LSB rms of a ``bits``-bit, ``v_range`` V converter (assumed: the Teensy's
+    ADC is not specified in the paper); amplifier: 8 nV/√Hz (INA129 at G = 1 is
+    ≈ 10-100 nV/√Hz output-referred; the low value is an assumption).
+    """
+    lsb = v_range / 2**bits
+    return NoiseConfig(seed=seed, adc_rms=0.5 * lsb, amp_density=8e-9)
+
+
+def emco_noise(seed: int = 0, load_scale: float = 1.0, lf_fraction: float = 1e-3) -> NoiseConfig:
+    """Board noise plus EMCO C80 supply noise: the measured ripple table at 40 kHz and a
+    0-2 kHz supply noise of ``lf_fraction`` × |vhv| rms (assumed: the paper reports
+    "noise with frequencies from 0 Hz to 2 kHz" without its level), both × ``load_scale``.
+    """
+    n = board_noise(seed)
+    n.ripple = EMCO_RIPPLE_RMS
+    n.lf = ((0.0, 0.0), (8000.0, 8000.0 * lf_fraction))
+    n.supply_scale = load_scale
+    return n
+
+
+def seed_board(fs: float = 40e3, f: float = 1e3, amplitude: float = 12.0, *, supply=None, noise=None,
+               dds: bool = False, substeps=None) -> SimulationConfig:
+    """The seed's board: 12 V (24 V p-p) at 1 kHz, seed network (Rm 31.1 kΩ, Ct 220 pF,
+    Zener clamp), INA (gain 1, assumed) → 10:1 → 2nd-order 10 kHz Butterworth → +1.25 V →
+    12-bit 0-2.5 V ADC at 40 kHz; reference channel Vnet × 0.05 through the same filter.
+
+    Parameters
+    ----------
+    fs, f, amplitude : float
+        ADC rate (Hz), sensing frequency (Hz), generator amplitude (V).
+    supply : IdealSupply, TrekSupply or EmcoSupply, optional
+        Default: ideal (command in volts).
+    noise : NoiseConfig, optional
+        Default: none.
+    dds : bool
+        Quantise the generator as an AD9833 (28-bit accumulator, 12-bit phase, 10-bit DAC).
+    substeps : int, optional
+        Default: automatic.
+    """
+    return SimulationConfig(
+        fs=fs,
+        tones=[Tone(amplitude, f)],
+        substeps=substeps,
+        network=Network(),
+        dds=DDS() if dds else None,
+        supply=supply if supply is not None else IdealSupply(),
+        signal=ChainConfig(gain=1.0, attenuation=0.1, cutoff=10e3, offset=1.25, bits=12),
+        reference=ChainConfig(gain=1.0, attenuation=0.05, cutoff=10e3, offset=1.25, bits=12),
+        noise=noise if noise is not None else NoiseConfig(),
+    )
+
+
+def upgrade_board(fs: float = 1e6, f: float = 10e3, amplitude: float = 12.0, *, supply=None, noise=None,
+                  substeps=None) -> SimulationConfig:
+    """The seed's proposed upgrade: 1 MS/s, 10 kHz sine, 1 kHz updates. Assumed chain: INA
+    gain 1, 10:1, 2nd-order 100 kHz Butterworth (a 10 kHz corner would sit on the tone),
+    16-bit 0-2.5 V ADC."""
+    return SimulationConfig(
+        fs=fs,
+        tones=[Tone(amplitude, f)],
+        substeps=substeps,
+        network=Network(),
+        supply=supply if supply is not None else IdealSupply(),
+        signal=ChainConfig(attenuation=0.1, cutoff=100e3, bits=16),
+        reference=ChainConfig(attenuation=0.05, cutoff=100e3, bits=16),
+        noise=noise if noise is not None else NoiseConfig(),
+    )

@@ -1,0 +1,96 @@
+"""Reader of LabVIEW ``.lvm`` recordings, and replay of the measured EMCO C80 output.
+
+The authors' ripple files (``../shared/data/psu-ripple/*.lvm``, not part of the package)
+hold the converter output through a resistive divider R1 = 199 MΩ over R2 = 116.8 kΩ and a
+voltage follower: ``HV = column 2 · (R1 + R2) / R2``. The divider is not compensated, so
+amplitudes above a few kHz are not reliable.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from selfsense.sim.waveforms import Waveform, from_array
+
+__all__ = ["read_lvm", "read_psu_ripple", "ripple_replay", "DIVIDER_R1", "DIVIDER_R2"]
+
+DIVIDER_R1 = 199e6
+DIVIDER_R2 = 116.8e3
+
+
+def read_lvm(path) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Read a LabVIEW measurement file (tab separated, header blocks ending in
+    ``***End_of_Header***``).
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.lvm`` file.
+
+    Returns
+    -------
+    t : ndarray
+        Column 1 (time, s).
+    y : ndarray
+        Column 2 (volts).
+    header : dict
+        ``key: value`` pairs of the header blocks (later blocks override earlier ones).
+    """
+    lines = Path(path).read_text(errors="replace").splitlines()
+    header: dict = {}
+    last = -1
+    for i, line in enumerate(lines):
+        if line.startswith("***End_of_Header***"):
+            last = i
+        elif last < i and "\t" in line and not line[:1].isdigit():
+            k, _, v = line.partition("\t")
+            header.setdefault(k, v.strip("\t "))
+    if last < 0:
+        raise ValueError(f"{path}: no ***End_of_Header*** line: not a LabVIEW .lvm file")
+    rows = []
+    for line in lines[last + 1:]:
+        parts = line.split("\t")
+        try:
+            rows.append((float(parts[0]), float(parts[1])))
+        except (ValueError, IndexError):
+            continue  # column titles
+    if not rows:
+        raise ValueError(f"{path}: no data rows after the header")
+    a = np.asarray(rows)
+    return a[:, 0], a[:, 1], header
+
+
+def read_psu_ripple(path, r1: float = DIVIDER_R1, r2: float = DIVIDER_R2) -> tuple[np.ndarray, np.ndarray]:
+    """Time (s) and HV (V) of a supply recording through the ``r1``/``r2`` divider."""
+    t, y, _ = read_lvm(path)
+    return t, y * (r1 + r2) / r2
+
+
+def ripple_replay(path, *, scale: float = 1.0, remove_mean: bool = True, hv: float | None = None) -> Waveform:
+    """A periodic waveform replaying a measured supply recording.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``.lvm`` recording of the supply output.
+    scale : float
+        Multiplier of the disturbance.
+    remove_mean : bool
+        Replay only the fluctuation (add it to an HV waveform of your own).
+    hv : float, optional
+        If given, rescale the fluctuation proportionally to ``hv / mean`` (ripple scales
+        roughly with the output voltage between the measured set-points).
+
+    Returns
+    -------
+    Waveform
+        Interpolated linearly between the recorded samples, repeated with the recording's
+        length (100 ms for the EMCO files; the wrap is a small step).
+    """
+    t, v = read_psu_ripple(path)
+    mean = float(np.mean(v))
+    x = v - mean if remove_mean else v
+    if hv is not None:
+        x = x * (hv / mean)
+    return from_array(t - t[0], scale * x, periodic=True)

@@ -1,0 +1,299 @@
+"""Running the simulator: block streams, whole runs, the exact AC solution, and the
+round trip ADC codes → detector → de-embedding → solve.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Iterator, Optional, Union
+
+import numpy as np
+
+from selfsense._core import PhaseDetector, Simulator
+from selfsense.sim.config import ChainConfig, Network, SimulationConfig
+
+__all__ = ["Block", "stream", "simulate", "ac_solution", "phasors_from_codes", "round_trip", "RoundTrip"]
+
+Signal = Union[float, Callable[[np.ndarray], np.ndarray], np.ndarray]
+
+
+@dataclass
+class Block:
+    """One block of a simulated stream.
+
+    Attributes
+    ----------
+    start : int
+        Absolute index of the block's first sample.
+    t : ndarray
+        Sample times, s.
+    codes : ndarray of uint32, shape (n, 2)
+        ADC codes: column 0 Vm channel, column 1 Vnet reference channel.
+    internals : dict of ndarray or None
+        ``vj``, ``vo`` (V), ``ia`` (A), ``vhv``, ``vm``, ``vg`` (V), ``q`` (C), ``ca`` (F)
+        at the sample instants, when recording.
+    """
+
+    start: int
+    t: np.ndarray
+    codes: np.ndarray
+    internals: Optional[dict]
+
+
+def _eval(x: Signal, t: np.ndarray, start: int, name: str):
+    if callable(x):
+        return np.ascontiguousarray(x(t), dtype=float)
+    a = np.asarray(x, dtype=float)
+    if a.ndim == 0:
+        return float(a)
+    if a.ndim != 1 or a.size < start + t.size:
+        raise ValueError(f"{name}: an array input must be 1-D and cover the whole run ({start + t.size} samples), got shape {a.shape}")
+    return np.ascontiguousarray(a[start:start + t.size])
+
+
+def _first(x: Signal, name: str) -> float:
+    v = _eval(x, np.zeros(1), 0, name)
+    return float(v) if np.ndim(v) == 0 else float(v[0])
+
+
+def stream(
+    config: SimulationConfig,
+    n: int,
+    *,
+    ca: Signal,
+    rp: Signal = math.inf,
+    command: Signal = 0.0,
+    block: int = 1 << 16,
+    record: bool = False,
+    settle: bool = True,
+    supply_scale: Optional[Callable[[float], float]] = None,
+) -> Iterator[Block]:
+    """Simulate ``n`` samples as a generator of blocks (long runs never sit in memory).
+
+    Parameters
+    ----------
+    config : SimulationConfig
+        The set-up.
+    n : int
+        Number of samples.
+    ca : float, callable or ndarray
+        Transducer capacitance, F: a constant, a function of time (s) (e.g. a
+        :mod:`~selfsense.sim.waveforms` waveform or a transducer model), or an array of
+        ``n`` values.
+    rp : float, callable or ndarray
+        Transducer parallel resistance, Ω (``inf``: lossless).
+    command : float, callable or ndarray
+        Supply command: HV in volts for :class:`IdealSupply` (gain 1), the amplifier input
+        for Trek (÷5000) and EMCO (0-5 V).
+    block : int
+        Samples per block.
+    record : bool
+        Also return the internals.
+    settle : bool
+        Start in the periodic steady state of the initial values (no start-up transient).
+    supply_scale : callable, optional
+        ``supply_scale(t_block_start)``: multiplier of the supply noise per block
+        (load dependence).
+
+    Yields
+    ------
+    Block
+    """
+    if block < 1:
+        raise ValueError(f"block must be >= 1, got {block}")
+    sim = Simulator(config.to_dict())
+    if settle:
+        sim.settle(_first(command, "command"), _first(ca, "ca"), _first(rp, "rp"))
+    fs = float(config.fs)
+    for start in range(0, n, block):
+        m = min(block, n - start)
+        t = (start + np.arange(m)) / fs
+        if supply_scale is not None:
+            sim.set_supply_scale(float(supply_scale(t[0])))
+        cav = _eval(ca, t, start, "ca")
+        codes, internals = sim.process(m, _eval(command, t, start, "command"), cav, _eval(rp, t, start, "rp"), record)
+        if internals is not None:
+            internals["ca"] = np.broadcast_to(np.asarray(cav, float), (m,)).copy()
+        yield Block(start, t, codes, internals)
+
+
+def simulate(config: SimulationConfig, duration: float, **kwargs) -> Block:
+    """Simulate ``duration`` seconds in one go (see :func:`stream` for the arguments).
+
+    Returns
+    -------
+    Block
+        The whole run as one block.
+    """
+    n = int(round(duration * config.fs))
+    blocks = list(stream(config, n, **kwargs))
+    if not blocks:
+        raise ValueError(f"duration {duration} s gives no samples at fs = {config.fs}")
+    internals = None
+    if blocks[0].internals is not None:
+        internals = {k: np.concatenate([b.internals[k] for b in blocks]) for k in blocks[0].internals}
+    return Block(0, np.concatenate([b.t for b in blocks]), np.concatenate([b.codes for b in blocks]), internals)
+
+
+def ac_solution(network: Network, f: float, ca: float, rp: float = math.inf, vnet: complex = 1.0) -> dict:
+    """Exact small-signal phasors of the network at ``f`` Hz from its impedances
+    (independent of the simulator's state-space form).
+
+    Parameters
+    ----------
+    network : Network
+        Component values.
+    f : float
+        Frequency, Hz.
+    ca, rp : float
+        Transducer capacitance (F) and parallel resistance (Ω).
+    vnet : complex
+        Generator phasor, V.
+
+    Returns
+    -------
+    dict
+        ``vm``, ``vj``, ``vo`` (V), ``ia``, ``im`` (A), ``zsup`` (Ω) as complex numbers.
+    """
+    w = 2 * math.pi * f
+    zc = complex(network.rps, -1 / (w * network.cf))
+    zsup = zc if math.isinf(network.rpp) else network.rpp * zc / (network.rpp + zc)
+    zca = 1 / (1j * w * ca) if math.isinf(rp) else 1 / (1j * w * ca + 1 / rp)
+    za = network.rs + zca + zsup
+    zt = 1 / (1j * w * network.ct)
+    zj = za * zt / (za + zt)
+    im = vnet / (network.rm + zj)
+    vj = im * zj
+    ia = vj / za
+    return {"vm": im * network.rm, "vj": vj, "vo": ia * zsup, "ia": ia, "im": im, "zsup": zsup}
+
+
+def phasors_from_codes(
+    codes: np.ndarray,
+    config: SimulationConfig,
+    f: float,
+    window_length: int,
+    hop: Optional[int] = None,
+    window="hann",
+    start: int = 0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Demodulate both ADC channels at ``f`` and de-embed their chains.
+
+    Parameters
+    ----------
+    codes : ndarray, shape (n, 2)
+        ADC codes from :func:`stream` / :func:`simulate`.
+    config : SimulationConfig
+        The set-up (its chains are de-embedded).
+    f : float
+        Sensing frequency, Hz.
+    window_length, hop : int
+        Detector window and hop, samples.
+    window : str
+        Detector window (``"hann"`` rejects the HV-coupled low-frequency current far
+        better than ``"rect"``; design notes §1).
+    start : int
+        Absolute index of ``codes[0]`` (the phase reference is absolute sample 0).
+
+    Returns
+    -------
+    vm, vnet : ndarray of complex
+        Chain-input phasors (V) of Vm and Vnet, one per window, referenced to sample 0.
+    """
+    det = PhaseDetector(f, config.fs, window_length, hop, 2, "iq", window)
+    x = det.process(np.ascontiguousarray(codes))
+    if start:
+        x = x * np.exp(2j * np.pi * f * start / config.fs)
+    vm = x[:, 0] * config.signal.lsb / config.signal.response(f)
+    vnet = x[:, 1] * config.reference.lsb / config.reference.response(f)
+    return vm, vnet
+
+
+@dataclass
+class RoundTrip:
+    """Result of :func:`round_trip`.
+
+    Attributes
+    ----------
+    t : ndarray
+        Window centre times, s.
+    ca_true : ndarray
+        True Ca at the window centres, F.
+    ca_est : ndarray
+        Estimated Ca, F.
+    vm, vnet : ndarray of complex
+        De-embedded phasors, V.
+    """
+
+    t: np.ndarray
+    ca_true: np.ndarray
+    ca_est: np.ndarray
+    vm: np.ndarray
+    vnet: np.ndarray
+
+    @property
+    def relative_error(self) -> np.ndarray:
+        """``ca_est / ca_true − 1``."""
+        return self.ca_est / self.ca_true - 1
+
+
+def round_trip(
+    config: SimulationConfig,
+    duration: float,
+    *,
+    ca: Signal,
+    window_length: int,
+    solve: Optional[Callable] = None,
+    window="hann",
+    rp: Signal = math.inf,
+    command: Signal = 0.0,
+    block: int = 1 << 16,
+) -> RoundTrip:
+    """Simulated ADC streams → detector → de-embedding → capacitance solve.
+
+    Parameters
+    ----------
+    config : SimulationConfig
+        The set-up; its first tone is the sensing frequency.
+    duration : float
+        Seconds to simulate.
+    ca : float or callable
+        True transducer capacitance, F (constant or function of time).
+    window_length : int
+        Detector window (and hop), samples.
+    solve : callable, optional
+        ``solve(vm, vnet, f, network) -> ca`` on arrays of phasors. Default: the
+        project's ``selfsense.solve_capacitance`` when it is available.
+    window : str
+        Detector window.
+    rp, command, block
+        As for :func:`stream`.
+
+    Returns
+    -------
+    RoundTrip
+    """
+    if solve is None:
+        try:
+            from selfsense import solve_capacitance  # type: ignore[attr-defined]
+        except ImportError as e:  # pragma: no cover - depends on the solver branch
+            raise NotImplementedError("selfsense.solve_capacitance is not available yet: pass solve=") from e
+
+        def solve(vm, vnet, f, network):
+            return solve_capacitance(vm, vnet, f, network)  # signature may differ: adapt here
+
+    f = config.tones[0].frequency
+    n = int(round(duration * config.fs))
+    vm_all, vn_all = [], []
+    det = PhaseDetector(f, config.fs, window_length, None, 2, "iq", window)
+    for b in stream(config, n, ca=ca, rp=rp, command=command, block=block):
+        x = det.process(b.codes)
+        vm_all.append(x[:, 0])
+        vn_all.append(x[:, 1])
+    x0 = np.concatenate(vm_all) * config.signal.lsb / config.signal.response(f)
+    x1 = np.concatenate(vn_all) * config.reference.lsb / config.reference.response(f)
+    k = np.arange(x0.size)
+    t = (k * window_length + (window_length - 1) / 2) / config.fs
+    ca_true = np.asarray(ca(t), float) if callable(ca) else np.full(t.shape, float(ca))
+    est = np.asarray(solve(x0, x1, f, config.network), float)
+    return RoundTrip(t, ca_true, est, x0, x1)
