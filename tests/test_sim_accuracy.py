@@ -1,0 +1,92 @@
+"""Simulated steady-state phasors against the exact AC solution (issue 4, item 1).
+
+``sim.ac_solution`` is derived from impedances (Zsup = Rpp ∥ (Rps + 1/jωCf)), not from the
+simulator's state-space form, so these tests check the network equations, the integrator
+and the chain discretisation together. Measured errors (TR-BDF2, error ≈ 0.032·(ωh)²):
+
+=============  ========  ===========  =========================
+fs / f         substeps  Vm error     tolerance asserted here
+=============  ========  ===========  =========================
+1 MHz/10 kHz   1         1.3e-4       3e-4
+1 MHz/10 kHz   2         3.1e-5       6e-5
+1 MHz/10 kHz   4         7.8e-6       2e-5
+40 kHz/1 kHz   4         6.4e-5       1.2e-4
+40 kHz/1 kHz   10        1.0e-5       2e-5
+=============  ========  ===========  =========================
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from selfsense import demodulate, sim
+
+
+def hi_res(cfg: sim.SimulationConfig) -> sim.SimulationConfig:
+    cfg.signal.bits = 24
+    cfg.reference.bits = 24
+    return cfg
+
+
+@pytest.mark.parametrize(
+    "fs,f,m,tol",
+    [(1e6, 10e3, 1, 3e-4), (1e6, 10e3, 2, 6e-5), (1e6, 10e3, 4, 2e-5), (40e3, 1e3, 4, 1.2e-4), (40e3, 1e3, 10, 2e-5)],
+)
+def test_vm_phasor_matches_ac_solution(fs, f, m, tol):
+    cfg = sim.SimulationConfig(fs=fs, tones=[sim.Tone(12.0, f)], substeps=m)
+    per = int(fs / f)
+    run = sim.simulate(cfg, 20 * per / fs, ca=200e-12, record=True)
+    x = demodulate(run.internals["vm"], f, fs, 20 * per)[0, 0]
+    want = sim.ac_solution(cfg.network, f, 200e-12, vnet=12.0)["vm"]
+    err = abs(x / want - 1)
+    assert err < tol, err
+    # and the error really is second order: it is not far below the prediction either
+    pred = sim.TRBDF2_ERROR_CONSTANT * (2 * math.pi * f / (fs * m)) ** 2
+    assert 0.3 * pred < err < 3 * pred, (err, pred)
+
+
+def test_auto_substeps_meets_its_target():
+    for fs, f in [(1e6, 10e3), (40e3, 1e3), (200e3, 10e3)]:
+        cfg = sim.SimulationConfig(fs=fs, tones=[sim.Tone(12.0, f)])
+        per = int(round(fs / f))
+        run = sim.simulate(cfg, 10 * per / fs, ca=470e-12, rp=2e9, record=True)
+        x = demodulate(run.internals["vm"], f, fs, 10 * per)[0, 0]
+        want = sim.ac_solution(cfg.network, f, 470e-12, rp=2e9, vnet=12.0)["vm"]
+        assert abs(x / want - 1) < 4e-5, (fs, f, cfg.resolved_substeps, abs(x / want - 1))
+
+
+def test_adc_codes_match_chain_response():
+    # through the chain (INA, 10:1, 10 kHz Butterworth, +1.25 V, 24-bit ADC) and back
+    cfg = hi_res(sim.seed_board(substeps=10))
+    run = sim.simulate(cfg, 0.02, ca=200e-12)
+    vm, vnet = sim.phasors_from_codes(run.codes, cfg, 1e3, 400, window="rect")
+    want = sim.ac_solution(cfg.network, 1e3, 200e-12, vnet=12.0)["vm"]
+    assert np.max(np.abs(vm / want - 1)) < 3e-5
+    assert np.max(np.abs(vnet / 12.0 - 1)) < 1e-5
+    # the mean code is the level shift
+    assert abs(run.codes[:, 0].mean() * cfg.signal.lsb - 1.25) < 1e-5
+
+
+def test_multitone_superposes():
+    cfg = hi_res(sim.SimulationConfig(fs=1e6, tones=[sim.Tone(6.0, 10e3), sim.Tone(4.0, 30e3, 0.5)], substeps=8))
+    run = sim.simulate(cfg, 1e-3, ca=300e-12, record=True)
+    for tone in cfg.tones:
+        x = demodulate(run.internals["vm"], tone.frequency, 1e6, 1000)[0, 0]
+        want = sim.ac_solution(cfg.network, tone.frequency, 300e-12, vnet=tone.amplitude * np.exp(1j * tone.phase))["vm"]
+        assert abs(x / want - 1) < 5e-5
+
+
+def test_dds_quantises_frequency_and_amplitude():
+    cfg = sim.seed_board(dds=True)
+    run = sim.simulate(cfg, 0.05, ca=200e-12, record=True)
+    vg = run.internals["vg"]
+    # 10-bit DAC: values on a grid of 12/511 V
+    step = 12.0 / 511
+    assert np.max(np.abs(vg / step - np.round(vg / step))) < 1e-9
+    # tuning word: f = round(1 kHz · 2^28 / 25 MHz) · 25 MHz / 2^28
+    fq = round(1e3 * 2**28 / 25e6) * 25e6 / 2**28
+    assert fq != 1e3
+    ph = np.angle(demodulate(vg, fq, 40e3, 2000)[:, 0])
+    assert np.ptp(ph) < 2e-3  # no drift at the quantised frequency
