@@ -3,11 +3,82 @@
 The real-time kernels live in the Rust extension :mod:`selfsense._core`; this package adds
 the Python layer (reference implementations, simulation, calibration, command line).
 All quantities are SI: hertz, seconds, volts, amperes, ohms, farads.
-"""
-from selfsense._core import PhaseDetector, SelfsenseError, __version__
-from selfsense.demod import demodulate
-from selfsense._core import Simulator
-from selfsense import sim
 
-__all__ = ["PhaseDetector", "SelfsenseError", "demodulate", "__version__"]
+The functions ``selfsense.identify.identify`` and ``selfsense.design.design`` are not
+re-exported here: the names would shadow their modules.
+"""
+from selfsense._core import CalibrationMap, PhaseDetector, SelfsenseError, __version__
+from selfsense.align import Alignment, AlignmentError, align
+from selfsense.calibration import Calibration, fit, select_model
+from selfsense.chain import Adc, Chain
+from selfsense.circuit import Circuit, Supply
+from selfsense.controllers import Biquad, LowPass1, Pid, PidFlags
+from selfsense.demod import demodulate
+from selfsense.design import Design, NoiseBound, noise_bound, sensitivity
+from selfsense.fixture import BilinearCalibration, FixtureCalibration, fit_bilinear, fit_fixture
+from selfsense.identify import FitStatus, Identification, identify_impedance
+from selfsense.io_csv import load_emco_c80
+from selfsense.solve import (
+    METHODS,
+    ForwardResult,
+    Solution,
+    SolveStatus,
+    forward,
+    solve_capacitance,
+    solve_condition,
+)
+from selfsense.transducers import CircularDea, FoldedHasel, HaselArm, PeanoHasel, StretchSensor, Transducer, weight
+
+__all__ = [
+    "METHODS",
+    "Adc",
+    "Alignment",
+    "AlignmentError",
+    "BilinearCalibration",
+    "Biquad",
+    "Calibration",
+    "CalibrationMap",
+    "Chain",
+    "Circuit",
+    "CircularDea",
+    "Design",
+    "FitStatus",
+    "FixtureCalibration",
+    "FoldedHasel",
+    "ForwardResult",
+    "HaselArm",
+    "Identification",
+    "LowPass1",
+    "NoiseBound",
+    "PeanoHasel",
+    "PhaseDetector",
+    "Pid",
+    "PidFlags",
+    "SelfsenseError",
+    "Solution",
+    "SolveStatus",
+    "StretchSensor",
+    "Supply",
+    "Transducer",
+    "__version__",
+    "align",
+    "demodulate",
+    "fit",
+    "fit_bilinear",
+    "fit_fixture",
+    "forward",
+    "identify_impedance",
+    "load_emco_c80",
+    "noise_bound",
+    "select_model",
+    "sensitivity",
+    "solve_capacitance",
+    "solve_condition",
+    "weight",
+]
+
+# simulator (issue 4)
+from selfsense._core import Simulator  # noqa: E402
+from selfsense import sim  # noqa: E402
+
 __all__ += ["Simulator", "sim"]

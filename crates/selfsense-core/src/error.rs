@@ -36,6 +36,14 @@ pub enum CoreError {
         /// Count that was given.
         got: usize,
     },
+    /// A measurement no passive network can produce (scalar solves; arrays report a
+    /// per-element status instead).
+    NonPhysical {
+        /// Parameter name (`"vnet"` or `"vm"`).
+        name: &'static str,
+        /// What is wrong, in words.
+        reason: &'static str,
+    },
 }
 
 impl CoreError {
@@ -44,7 +52,8 @@ impl CoreError {
         match *self {
             CoreError::OutOfRange { name, .. }
             | CoreError::NotFinite { name, .. }
-            | CoreError::Shape { name, .. } => name,
+            | CoreError::Shape { name, .. }
+            | CoreError::NonPhysical { name, .. } => name,
         }
     }
 
@@ -54,12 +63,29 @@ impl CoreError {
     }
 }
 
+/// A number as a person reads it: plain for ordinary magnitudes, scientific otherwise.
+struct Num(f64);
+
+impl fmt::Display for Num {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let a = self.0.abs();
+        if self.0 == 0.0 || !self.0.is_finite() || (1e-4..1e15).contains(&a) {
+            write!(f, "{}", self.0)
+        } else {
+            write!(f, "{:e}", self.0)
+        }
+    }
+}
+
 impl fmt::Display for CoreError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
             CoreError::OutOfRange { name, value, rule, lo, hi } => write!(
                 f,
-                "{name} = {value} is out of range: requires {rule} (lower bound {lo}, upper bound {hi})"
+                "{name} = {} is out of range: requires {rule} (lower bound {}, upper bound {})",
+                Num(value),
+                Num(lo),
+                Num(hi)
             ),
             CoreError::NotFinite { name, index } => write!(
                 f,
@@ -67,6 +93,9 @@ impl fmt::Display for CoreError {
             ),
             CoreError::Shape { name, what, expected, got } => {
                 write!(f, "{name} has the wrong number of {what}: expected {expected}, got {got}")
+            }
+            CoreError::NonPhysical { name, reason } => {
+                write!(f, "{name}: non-physical measurement: {reason}")
             }
         }
     }

@@ -18,10 +18,17 @@
 #[cfg(feature = "alloc")]
 extern crate alloc;
 
+pub mod calibrate;
 pub mod chain;
+pub mod circuit;
+pub mod control;
 pub mod demod;
 pub mod error;
+pub mod identify;
 pub mod phase;
+#[cfg(feature = "alloc")]
+pub mod pipeline;
+pub mod solve;
 pub mod sim;
 
 pub use error::CoreError;

@@ -5,8 +5,14 @@
 use pyo3::prelude::*;
 
 mod arrays;
+mod calibrate;
+mod chain;
+mod control;
 mod demod;
 mod error;
+mod identify;
+mod pipeline;
+mod solve;
 mod sim;
 
 #[pymodule]
@@ -14,6 +20,12 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     error::register(m)?;
     demod::register(m)?;
+    control::register(m)?;
+    calibrate::register(m)?;
+    pipeline::register(m)?;
+    chain::register(m)?;
+    identify::register(m)?;
+    solve::register(m)?;
     sim::register(m)?;
     Ok(())
 }
