@@ -1,11 +1,10 @@
 """Round trip: simulated ADC codes → PhaseDetector → chain de-embedding → Ca (issue 4,
 item 5, harness).
 
-The project's solver (``selfsense.solve_capacitance``) is being written on another branch;
-until it lands these tests close the loop with the exact complex phasor inversion of the
-design notes §2 (five lines, below), which is independent of the simulator's state-space
-form. ``sim.round_trip`` takes any ``solve(vm, vnet, f, network)``: switching to the
-project's solver is one argument.
+Each case runs through the project's solver (``selfsense.solve_capacitance``, method
+"phasor", via ``sim.project_solve``, the default of ``sim.round_trip``) and, as an
+independent check, through the exact complex phasor inversion of the design notes §2
+(five lines, below).
 
 With the HV drive on (3 kV ± 1 kV at 5 Hz, Ca 200 pF ± 50 % at 1 Hz), the HV-coupled
 low-frequency current leaks into the sensing bin through a rectangular window; a Hann
@@ -43,9 +42,9 @@ def exact_solve(vm, vnet, f, network, rs=None):
 CA = lambda t: 200e-12 * (1 + 0.5 * np.sin(2 * np.pi * 1.0 * t))
 
 
-def run(cfg, window, hv: bool, n_win, duration):
+def run(cfg, window, hv: bool, n_win, duration, solve=exact_solve):
     cmd = sim.waveforms.sine(1000, 5, offset=3000) if hv else 0.0
-    return sim.round_trip(cfg, duration, ca=CA, window_length=n_win, window=window, command=cmd, solve=exact_solve)
+    return sim.round_trip(cfg, duration, ca=CA, window_length=n_win, window=window, command=cmd, solve=solve)
 
 
 def hi_res(cfg):
@@ -55,20 +54,40 @@ def hi_res(cfg):
     return cfg
 
 
+@pytest.mark.parametrize("solve", [sim.project_solve, exact_solve], ids=["solve_capacitance", "exact"])
 @pytest.mark.parametrize("hv", [False, True])
-def test_seed_rate_round_trip_hann_within_0p1_percent(hv):
-    r = run(hi_res(sim.seed_board()), "hann", hv, 400, 1.0)
+def test_seed_rate_round_trip_hann_within_0p1_percent(hv, solve):
+    r = run(hi_res(sim.seed_board()), "hann", hv, 400, 1.0, solve)
     err = np.max(np.abs(r.relative_error))
-    print(f"seed, hann, hv={hv}: max |dCa/Ca| = {err:.2e}")
+    print(f"seed, hann, hv={hv}, {solve.__name__}: max |dCa/Ca| = {err:.2e}")
     assert err < 1e-3
 
 
+@pytest.mark.parametrize("solve", [sim.project_solve, exact_solve], ids=["solve_capacitance", "exact"])
 @pytest.mark.parametrize("hv", [False, True])
-def test_upgrade_round_trip_hann_within_0p1_percent(hv):
-    r = run(hi_res(sim.upgrade_board()), "hann", hv, 1000, 0.25)
+def test_upgrade_round_trip_hann_within_0p1_percent(hv, solve):
+    r = run(hi_res(sim.upgrade_board()), "hann", hv, 1000, 0.25, solve)
     err = np.max(np.abs(r.relative_error))
-    print(f"upgrade, hann, hv={hv}: max |dCa/Ca| = {err:.2e}")
+    print(f"upgrade, hann, hv={hv}, {solve.__name__}: max |dCa/Ca| = {err:.2e}")
     assert err < 1e-3
+
+
+@pytest.mark.parametrize("window", ["rect", "hann"])
+def test_noise_spread_matches_the_cramer_rao_bound(window):
+    # white ADC noise only (0.5 mV rms per channel at the ADC pins), 24-bit converter so
+    # quantisation does not count; Ca constant, no HV.
+    from selfsense import noise_bound
+
+    cfg = hi_res(sim.seed_board(noise=sim.NoiseConfig(seed=11, adc_rms=0.5e-3)))
+    r = sim.round_trip(cfg, 10.0, ca=300e-12, window_length=400, window=window)
+    nb = noise_bound(300e-12, cfg.network.circuit(), cfg.network.supply(), 1e3, 12.0, window_length=400,
+                     noise_rms=0.5e-3, window=window, chain_vm=cfg.signal.to_chain(),
+                     chain_vnet=cfg.reference.to_chain(), quantization=False)
+    sd = float(np.std(r.ca_est))
+    bound = float(np.asarray(nb.std_ca).ravel()[0])
+    print(f"{window}: std {sd:.3e} F, bound {bound:.3e} F, ratio {sd / bound:.3f} over {r.ca_est.size} windows")
+    assert abs(np.mean(r.ca_est) / 300e-12 - 1) < 3 * bound / 300e-12
+    assert 0.85 < sd / bound < 1.15  # 1000 windows: the std estimate itself is good to ≈ 2 %
 
 
 def test_rectangular_window_leaks_the_hv_current():

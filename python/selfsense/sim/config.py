@@ -88,6 +88,18 @@ class Network:
     rpp: float = 6.4e9
     cf: float = 3000e-12
 
+    def circuit(self, rp: float | None = None):
+        """The board and transducer part as a :class:`selfsense.Circuit` (for the solver)."""
+        from selfsense.circuit import Circuit
+
+        return Circuit(self.rm, self.ct, self.rs, rp)
+
+    def supply(self):
+        """The supply output network as a :class:`selfsense.Supply` (for the solver)."""
+        from selfsense.circuit import Supply
+
+        return Supply(self.rps, self.rpp, self.cf)
+
 
 @dataclass
 class Tone:
@@ -161,14 +173,16 @@ class ChainConfig:
     v_min: float = 0.0
     v_max: float = 2.5
 
+    def to_chain(self):
+        """The same chain as a :class:`selfsense.Chain` (the project's one chain model)."""
+        from selfsense.chain import Adc, Chain
+
+        return Chain(self.gain, self.attenuation, self.cutoff, self.q, self.offset, Adc(int(self.bits), self.v_min, self.v_max))
+
     def response(self, f: float) -> complex:
-        """Small-signal response from chain input to ADC pin at ``f`` Hz, V/V."""
-        if math.isinf(self.cutoff):
-            lp = 1.0
-        else:
-            u = f / self.cutoff
-            lp = 1.0 / complex(1.0 - u * u, u / self.q)
-        return lp * self.gain * self.attenuation
+        """Small-signal response from chain input to ADC pin at ``f`` Hz, V/V
+        (:meth:`selfsense.Chain.response`)."""
+        return complex(self.to_chain().response(f))
 
     @property
     def lsb(self) -> float:

@@ -12,7 +12,7 @@ import numpy as np
 from selfsense._core import PhaseDetector, Simulator
 from selfsense.sim.config import ChainConfig, Network, SimulationConfig
 
-__all__ = ["Block", "stream", "simulate", "ac_solution", "phasors_from_codes", "round_trip", "RoundTrip"]
+__all__ = ["Block", "stream", "simulate", "ac_solution", "phasors_from_codes", "round_trip", "RoundTrip", "project_solve"]
 
 Signal = Union[float, Callable[[np.ndarray], np.ndarray], np.ndarray]
 
@@ -209,6 +209,14 @@ def phasors_from_codes(
     return vm, vnet
 
 
+def project_solve(vm, vnet, f, network, method: str = "phasor"):
+    """Ca from de-embedded phasors with the project's solver,
+    :func:`selfsense.solve_capacitance` (lossless dielectric, Rs estimated)."""
+    from selfsense.solve import solve_capacitance
+
+    return solve_capacitance(vnet, vm, network.circuit(), network.supply(), f, method)
+
+
 @dataclass
 class RoundTrip:
     """Result of :func:`round_trip`.
@@ -262,8 +270,8 @@ def round_trip(
     window_length : int
         Detector window (and hop), samples.
     solve : callable, optional
-        ``solve(vm, vnet, f, network) -> ca`` on arrays of phasors. Default: the
-        project's ``selfsense.solve_capacitance`` when it is available.
+        ``solve(vm, vnet, f, network) -> ca`` on arrays of phasors. Default:
+        :func:`project_solve` (``selfsense.solve_capacitance``, exact phasor method).
     window : str
         Detector window.
     rp, command, block
@@ -274,14 +282,7 @@ def round_trip(
     RoundTrip
     """
     if solve is None:
-        try:
-            from selfsense import solve_capacitance  # type: ignore[attr-defined]
-        except ImportError as e:  # pragma: no cover - depends on the solver branch
-            raise NotImplementedError("selfsense.solve_capacitance is not available yet: pass solve=") from e
-
-        def solve(vm, vnet, f, network):
-            return solve_capacitance(vm, vnet, f, network)  # signature may differ: adapt here
-
+        solve = project_solve
     f = config.tones[0].frequency
     n = int(round(duration * config.fs))
     vm_all, vn_all = [], []
