@@ -118,7 +118,9 @@ impl Input<'_> {
                 if a.len() != n {
                     return Err(CoreError::Shape { name, what: "samples", expected: n, got: a.len() });
                 }
-                if let Some(i) = a.iter().position(|v| !ok(*v)) {
+                // branch-free scan first (vectorises); locate the culprit only on failure
+                if !a.iter().fold(true, |acc, v| acc & ok(*v)) {
+                    let i = a.iter().position(|v| !ok(*v)).unwrap_or(0);
                     if a[i].is_nan() || (name != "rp" && a[i].is_infinite()) {
                         return Err(CoreError::NotFinite { name, index: i });
                     }
@@ -361,6 +363,23 @@ impl Simulator {
         chk!(vm);
         chk!(vg);
         chk!(q);
+        let recording = record.vj.is_some()
+            || record.vo.is_some()
+            || record.ia.is_some()
+            || record.vhv.is_some()
+            || record.vm.is_some()
+            || record.vg.is_some()
+            || record.q.is_some();
+        if recording {
+            self.run::<true>(n, inputs, codes, record);
+        } else {
+            self.run::<false>(n, inputs, codes, record);
+        }
+        Ok(())
+    }
+
+    #[inline(always)]
+    fn run<const REC: bool>(&mut self, n: usize, inputs: &Inputs<'_>, codes: &mut [u32], record: &mut Record<'_>) {
         for k in 0..n {
             let cmd = inputs.command.at(k);
             let ca = inputs.ca.at(k);
@@ -372,7 +391,7 @@ impl Simulator {
                 self.prev_vhv = self.supply.output();
                 self.prev_smooth = self.prev_vhv;
             } else {
-                self.advance(cmd, ca, gp);
+                self.advance(cmd, c, gp);
             }
             self.prev_cmd = cmd;
             self.prev_c = c;
@@ -389,6 +408,10 @@ impl Simulator {
             }
             codes[2 * k] = self.sig.quantize(ysig);
             codes[2 * k + 1] = self.refc.quantize(yref);
+            self.s += 1;
+            if !REC {
+                continue;
+            }
             let x = self.x;
             let vhv = self.prev_vhv;
             if let Some(r) = record.vj.as_deref_mut() {
@@ -412,14 +435,12 @@ impl Simulator {
             if let Some(r) = record.q.as_deref_mut() {
                 r[k] = x[1];
             }
-            self.s += 1;
         }
-        Ok(())
     }
 
     /// Integrate from the last emitted sample (index `s − 1`) to sample `s`.
     #[inline(always)]
-    fn advance(&mut self, cmd1: f64, ca1: f64, gp1: f64) {
+    fn advance(&mut self, cmd1: f64, c1: f64, gp1: f64) {
         let m = self.m;
         let npts = m * POINTS;
         let s_prev = self.s - 1;
@@ -439,7 +460,7 @@ impl Simulator {
         let mut c0 = self.prev_c;
         let mut gp0 = self.prev_gp;
         let mut amp0 = self.prev_amp;
-        let dc = 1.0 / ca1 - self.prev_c;
+        let dc = c1 - self.prev_c;
         let dgp = gp1 - self.prev_gp;
         let dcmd = cmd1 - self.prev_cmd;
         for j in 0..m {

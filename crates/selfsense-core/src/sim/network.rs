@@ -429,7 +429,11 @@ impl Stepper {
         if !self.zener {
             return false;
         }
-        let r = |v: f64| (v > self.zv) as i8 - (v < -self.zv) as i8;
+        let zv = self.zv;
+        if libm::fabs(a) <= zv && libm::fabs(b) <= zv && libm::fabs(c) <= zv {
+            return false;
+        }
+        let r = |v: f64| (v > zv) as i8 - (v < -zv) as i8;
         let ra = r(a);
         ra != r(b) || ra != r(c)
     }
@@ -440,6 +444,13 @@ impl Stepper {
         let b = [r[0] + self.fg * vg + self.fh0 * vhv, r[1] + self.fh1 * vhv, r[2] + self.fh2 * vhv];
         if !self.zener {
             return self.solve_region(c, gp, &b, 0.0);
+        }
+        // fast path: clamp off at the guess and at the solution (one comparison each)
+        if libm::fabs(guess) <= self.zv {
+            let x = self.solve_region(c, gp, &b, 0.0);
+            if libm::fabs(x[0]) <= self.zv {
+                return x;
+            }
         }
         let region = |v: f64| {
             if v > self.zv {

@@ -253,6 +253,15 @@ impl GenState {
             let _ = d.fs;
             return v0;
         }
+        if self.n == 1 {
+            if let Some(osc) = self.oscs[0].as_mut() {
+                let z = osc.phasor(s);
+                for (i, v) in out[..npts].iter_mut().enumerate() {
+                    *v = self.offset + osc.at(z, i);
+                }
+                return self.offset + z.re;
+            }
+        }
         let mut v0 = self.offset;
         for v in out[..npts].iter_mut() {
             *v = self.offset;

@@ -173,6 +173,7 @@ impl SupplyState {
         }
     }
 
+    #[inline(always)]
     fn target(&self, command: f64) -> f64 {
         match self.kind {
             Supply::Ideal { gain } => gain * command,

@@ -358,6 +358,20 @@ fn timing_probe() {
     let ca: Vec<f64> = (0..n).map(|k| 200e-12 * (1.0 + 0.5 * libm::sin(k as f64 * 3e-5))).collect();
     let rp: Vec<f64> = (0..n).map(|k| 1e10 * (1.0 + 0.1 * libm::sin(k as f64 * 1e-5))).collect();
     let cmd: Vec<f64> = (0..n).map(|k| 0.6 + 0.2 * libm::sin(k as f64 * 3e-6)).collect();
+    let variant = std::env::var("VARIANT").unwrap_or_default();
+    if variant.contains("ideal") {
+        cfg.supply = Supply::Ideal { gain: 5000.0 };
+    }
+    if variant.contains("nozener") {
+        cfg.network.zener_v = f64::INFINITY;
+    }
+    if variant.contains("nolp") {
+        cfg.signal.cutoff = f64::INFINITY;
+        cfg.reference.cutoff = f64::INFINITY;
+    }
+    let ca_c = [200e-12];
+    let ca: Vec<f64> = if variant.contains("constca") { vec![200e-12; n] } else { ca };
+    let _ = ca_c;
     let mut sim = Simulator::new(cfg).unwrap();
     let mut codes = vec![0; 2 * n];
     let reps: usize = std::env::var("REPS").ok().and_then(|s| s.parse().ok()).unwrap_or(50);
