@@ -25,6 +25,7 @@ __all__ = [
     "quiet",
     "board_noise",
     "emco_noise",
+    "trek_noise",
 ]
 
 #: EMCO C80 ripple, (mean HV V, ripple V rms), from the authors' ripple files read through
@@ -67,6 +68,17 @@ def emco_noise(seed: int = 0, load_scale: float = 1.0, lf_fraction: float = 1e-3
     n = board_noise(seed)
     n.ripple = EMCO_RIPPLE_RMS
     n.lf = ((0.0, 0.0), (8000.0, 8000.0 * lf_fraction))
+    n.supply_scale = load_scale
+    return n
+
+
+def trek_noise(seed: int = 0, load_scale: float = 1.0, lf_fraction: float = 1e-4, ripple_rms: float = 1.0) -> NoiseConfig:
+    """Board noise plus a quiet amplifier's supply noise (assumed levels: the paper gives
+    none for the Trek): 0-2 kHz noise of ``lf_fraction`` × |vhv| rms and a 40 kHz ripple of
+    ``ripple_rms`` V rms, both × ``load_scale``."""
+    n = board_noise(seed)
+    n.ripple = ((0.0, ripple_rms),)
+    n.lf = ((0.0, 0.0), (10000.0, 10000.0 * lf_fraction))
     n.supply_scale = load_scale
     return n
 

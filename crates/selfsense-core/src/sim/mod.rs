@@ -46,7 +46,7 @@ pub const GAMMA: f64 = 2.0 - core::f64::consts::SQRT_2;
 const D: f64 = GAMMA / 2.0;
 const K1: f64 = 1.0 / (GAMMA * (2.0 - GAMMA));
 /// Micro steps per substep when the Zener clamp switches inside it.
-const MICRO: usize = 64;
+const MICRO: usize = 16;
 const K2: f64 = (1.0 - GAMMA) * (1.0 - GAMMA) / (GAMMA * (2.0 - GAMMA));
 
 /// Everything the simulator needs, fixed for a run.

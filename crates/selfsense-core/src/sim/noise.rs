@@ -7,11 +7,45 @@
 //! trigonometry). Runs with the same seed are bit-identical, whatever the chunking.
 use crate::error::{CoreError, Result};
 
-/// xoshiro256++ pseudo-random generator.
+/// Ziggurat tables (Marsaglia & Tsang 2000, 128 layers), built once per generator.
+#[derive(Debug, Clone)]
+struct Ziggurat {
+    kn: [u32; 128],
+    wn: [f64; 128],
+    fn_: [f64; 128],
+}
+
+impl Ziggurat {
+    fn new() -> Self {
+        let m1 = 2147483648.0;
+        let mut dn = 3.442619855899f64;
+        let mut tn = dn;
+        let vn = 9.91256303526217e-3;
+        let mut z = Ziggurat { kn: [0; 128], wn: [0.0; 128], fn_: [0.0; 128] };
+        let q = vn / libm::exp(-0.5 * dn * dn);
+        z.kn[0] = ((dn / q) * m1) as u32;
+        z.kn[1] = 0;
+        z.wn[0] = q / m1;
+        z.wn[127] = dn / m1;
+        z.fn_[0] = 1.0;
+        z.fn_[127] = libm::exp(-0.5 * dn * dn);
+        for i in (1..=126).rev() {
+            dn = libm::sqrt(-2.0 * libm::log(vn / dn + libm::exp(-0.5 * dn * dn)));
+            z.kn[i + 1] = ((dn / tn) * m1) as u32;
+            tn = dn;
+            z.fn_[i] = libm::exp(-0.5 * dn * dn);
+            z.wn[i] = dn / m1;
+        }
+        z
+    }
+}
+
+/// xoshiro256++ pseudo-random generator with a ziggurat Gaussian.
 #[derive(Debug, Clone)]
 pub struct Xoshiro256pp {
     s: [u64; 4],
     spare: Option<f64>,
+    zig: Ziggurat,
 }
 
 impl Xoshiro256pp {
@@ -26,7 +60,7 @@ impl Xoshiro256pp {
             x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
             *v = x ^ (x >> 31);
         }
-        Xoshiro256pp { s, spare: None }
+        Xoshiro256pp { s, spare: None, zig: Ziggurat::new() }
     }
 
     /// Next 64 random bits.
@@ -50,9 +84,48 @@ impl Xoshiro256pp {
         (self.next_u64() >> 11) as f64 * (1.0 / 9_007_199_254_740_992.0)
     }
 
-    /// Standard normal deviate (Marsaglia polar method).
-    #[inline]
+    /// Standard normal deviate: ziggurat (Marsaglia & Tsang 2000, 128 layers; the layer
+    /// index and the value come from disjoint bits of one 64-bit draw, avoiding the
+    /// original's correlation), ≈ 99 % of draws take the fast path.
+    #[inline(always)]
     pub fn normal(&mut self) -> f64 {
+        loop {
+            let u = self.next_u64();
+            let hz = (u >> 32) as u32 as i32;
+            let iz = (u & 127) as usize;
+            if hz.unsigned_abs() < self.zig.kn[iz] {
+                return hz as f64 * self.zig.wn[iz];
+            }
+            if let Some(x) = self.normal_tail(hz, iz) {
+                return x;
+            }
+        }
+    }
+
+    #[cold]
+    fn normal_tail(&mut self, hz: i32, iz: usize) -> Option<f64> {
+        const R: f64 = 3.442619855899;
+        let x = hz as f64 * self.zig.wn[iz];
+        if iz == 0 {
+            loop {
+                let x = -libm::log(1.0 - self.uniform()) / R;
+                let y = -libm::log(1.0 - self.uniform());
+                if y + y >= x * x {
+                    return Some(if hz > 0 { R + x } else { -R - x });
+                }
+            }
+        }
+        let f = self.zig.fn_[iz] + self.uniform() * (self.zig.fn_[iz - 1] - self.zig.fn_[iz]);
+        if f < libm::exp(-0.5 * x * x) {
+            Some(x)
+        } else {
+            None
+        }
+    }
+
+    /// Standard normal deviate by Marsaglia's polar method (reference for the tests).
+    #[inline]
+    pub fn normal_polar(&mut self) -> f64 {
         if let Some(v) = self.spare.take() {
             return v;
         }
@@ -197,7 +270,7 @@ mod tests {
     #[test]
     fn xoshiro_reference_vector() {
         // First outputs of xoshiro256++ from state {1, 2, 3, 4} (reference C code).
-        let mut g = Xoshiro256pp { s: [1, 2, 3, 4], spare: None };
+        let mut g = Xoshiro256pp { s: [1, 2, 3, 4], spare: None, zig: Ziggurat::new() };
         assert_eq!(g.next_u64(), 41943041);
         assert_eq!(g.next_u64(), 58720359);
         assert_eq!(g.next_u64(), 3588806011781223);
@@ -217,6 +290,36 @@ mod tests {
         let var = s2 / n as f64 - mean * mean;
         assert!(mean.abs() < 0.01, "{mean}");
         assert!((var - 1.0).abs() < 0.015, "{var}");
+    }
+
+    #[test]
+    fn ziggurat_matches_the_normal_distribution() {
+        // moments and tail masses against the exact values (and the polar reference)
+        let mut g = Xoshiro256pp::new(11);
+        let n = 2_000_000;
+        let (mut s1, mut s2, mut s4) = (0.0, 0.0, 0.0);
+        let mut tails = [0usize; 3];
+        for _ in 0..n {
+            let x = g.normal();
+            s1 += x;
+            s2 += x * x;
+            s4 += x * x * x * x;
+            for (k, t) in [1.0, 2.0, 3.5].iter().enumerate() {
+                if x.abs() > *t {
+                    tails[k] += 1;
+                }
+            }
+        }
+        let nf = n as f64;
+        assert!((s1 / nf).abs() < 3e-3);
+        assert!((s2 / nf - 1.0).abs() < 4e-3, "{}", s2 / nf);
+        assert!((s4 / nf - 3.0).abs() < 0.03, "{}", s4 / nf);
+        // P(|x| > 1) = 0.317311, P(|x| > 2) = 0.0455003, P(|x| > 3.5) = 4.6525e-4
+        for (k, p) in [0.317311, 0.0455003, 4.6525e-4].iter().enumerate() {
+            let got = tails[k] as f64 / nf;
+            let sd = (p * (1.0 - p) / nf).sqrt();
+            assert!((got - p).abs() < 5.0 * sd, "tail {k}: {got} vs {p}");
+        }
     }
 
     #[test]
