@@ -2,8 +2,9 @@
 //!
 //! Full circuit of seed Fig. 1d at fs = 1 MHz: 12 V / 10 kHz generator, seed network with
 //! the Zener clamp, Trek 50/12-like supply driven by a 0.5 Hz sine command (3 kV ± 1 kV),
-//! Ca(t) and Rp(t) changing every sample, both chains with their low-pass and 12-bit ADCs,
-//! no recording. `sim/<substeps>/<noise>`: one `process` call per 100 000-sample block;
+//! Ca(t) and Rp(t) changing every sample, both chains with their 100 kHz low-pass and 16-bit ADCs,
+//! no recording (the `upgrade_board` preset of the Python layer with a Trek supply).
+//! `sim/<substeps>/<noise>`: one `process` call per 100 000-sample block;
 //! criterion's `elem/s` is simulated samples per second (target ≥ 20 M/s).
 //!
 //! Run: `CARGO_TARGET_DIR=/work/target-sim cargo bench -p selfsense-core --bench sim`
@@ -16,21 +17,22 @@ const FS: f64 = 1.0e6;
 const N: usize = 100_000;
 
 fn chain(att: f64) -> Chain {
-    Chain { gain: 1.0, attenuation: att, cutoff: 100e3, q: core::f64::consts::FRAC_1_SQRT_2, offset: 1.25, adc: Adc { bits: 12, v_min: 0.0, v_max: 2.5 } }
+    Chain { gain: 1.0, attenuation: att, cutoff: 100e3, q: core::f64::consts::FRAC_1_SQRT_2, offset: 1.25, adc: Adc { bits: 16, v_min: 0.0, v_max: 2.5 } }
 }
 
 fn config(substeps: usize, noise: bool) -> SimConfig {
     let mut nz = Noise::OFF;
     if noise {
+        // the Python `trek_noise` preset: 1 V rms ripple at 40 kHz, 0-2 kHz supply noise of
+        // 1e-4·|vhv| rms, 0.5 LSB ADC noise, 8 nV/√Hz amplifier noise
         let mut ripple = Table::ZERO;
-        ripple.n = 3;
-        ripple.v[..3].copy_from_slice(&[1630.0, 3600.0, 5670.0]);
-        ripple.rms[..3].copy_from_slice(&[11.0, 30.0, 62.0]);
+        ripple.n = 1;
+        ripple.rms[0] = 1.0;
         let mut lf = Table::ZERO;
         lf.n = 2;
-        lf.v[..2].copy_from_slice(&[0.0, 6000.0]);
-        lf.rms[..2].copy_from_slice(&[0.0, 6.0]);
-        nz = Noise { seed: 1, adc_rms: [0.3e-3, 0.3e-3], amp_density: 10e-9, ripple, lf, ..Noise::OFF };
+        lf.v[..2].copy_from_slice(&[0.0, 10000.0]);
+        lf.rms[..2].copy_from_slice(&[0.0, 1.0]);
+        nz = Noise { seed: 1, adc_rms: [0.5 * 2.5 / 65536.0; 2], amp_density: 8e-9, ripple, lf, ..Noise::OFF };
     }
     SimConfig {
         fs: FS,

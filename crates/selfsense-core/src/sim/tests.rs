@@ -422,3 +422,27 @@ fn quantize_is_the_chains_quantize() {
     let st = ChainState::new(&ch32, 1e-6, GAMMA);
     assert_eq!(st.quantize(9.0) as f64, ch32.adc.quantize(9.0));
 }
+
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[test]
+fn avx2_build_of_the_loop_is_bit_identical() {
+    if !std::arch::is_x86_feature_detected!("avx2") {
+        return;
+    }
+    let mut cfg = config(1e6, 10e3, 2);
+    cfg.supply = Supply::Trek(Trek::DEFAULT);
+    cfg.signal = chain(16);
+    cfg.noise = Noise { seed: 5, adc_rms: [1e-4, 1e-4], amp_density: 1e-8, ..Noise::OFF };
+    let n = 3000;
+    let ca: Vec<f64> = (0..n).map(|k| 200e-12 * (1.0 + 0.3 * libm::sin(k as f64 * 2e-3))).collect();
+    let cmd: Vec<f64> = (0..n).map(|k| if k < 1500 { 0.2 } else { 0.6 }).collect();
+    let inputs = Inputs { command: Input::Samples(&cmd), ca: Input::Samples(&ca), rp: Input::Const(1e9) };
+    let mut a = Simulator::new(cfg).unwrap();
+    let mut b = a.clone();
+    let (mut ca_, mut cb) = (vec![0; 2 * n], vec![0; 2 * n]);
+    let (mut va, mut vb) = (vec![0.0; n], vec![0.0; n]);
+    a.run::<true>(n, &inputs, &mut ca_, &mut Record { vm: Some(&mut va), ..Default::default() });
+    unsafe { b.run_avx2::<true>(n, &inputs, &mut cb, &mut Record { vm: Some(&mut vb), ..Default::default() }) };
+    assert_eq!(ca_, cb);
+    assert_eq!(va, vb);
+}
