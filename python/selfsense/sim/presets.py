@@ -26,6 +26,8 @@ __all__ = [
     "board_noise",
     "emco_noise",
     "trek_noise",
+    "paper_noise",
+    "PAPER_NOISE_FIT",
 ]
 
 #: EMCO C80 ripple, (mean HV V, ripple V rms), from the authors' ripple files read through
@@ -81,6 +83,42 @@ def trek_noise(seed: int = 0, load_scale: float = 1.0, lf_fraction: float = 1e-4
     n.lf = ((0.0, 0.0), (10000.0, 10000.0 * lf_fraction))
     n.supply_scale = load_scale
     return n
+
+
+#: Fitted constants of :func:`paper_noise` (see its docstring and docs/simulator.md §5).
+PAPER_NOISE_FIT = {
+    "adc_rms": 0.45e-3,  # V rms at each ADC pin (0.74 LSB of the 12-bit 0-2.5 V ADC)
+    "lf_per_volt": 0.25 / 5500.0,  # 0-2 kHz supply noise, V rms per V of |vhv|
+    "load_slope": 0.36 / 100.0,  # supply-noise reduction per gram of load (0.64 at 100 g)
+}
+
+
+def paper_noise(seed: int = 0, load_g: float = 0.0) -> NoiseConfig:
+    """Noise that reproduces the seed paper's reported capacitance noise through the
+    paper's own processing.
+
+    Reported (seed §"Sensitivity"): ≈ 1 pF p-p with no HV; with HV on ≈ 100 pF p-p at 0 g
+    and ≈ 50 pF at 100 g. Matched on :func:`seed_board` (40 kHz, 1 kHz, 12 V, 12-bit) with
+    a Peano-HASEL (``selfsense.PeanoHasel()``, quasi-static Ca: 76.5 pF at 0 V, 2.49 nF at
+    5.5 kV and 0 g, 2.11 nF at 5.5 kV and 100 g), a steady 5.5 kV drive, and the paper's
+    processing: a 400-sample rectangular DFT (100 Hz updates) and the phasor solve;
+    peak-to-peak over 10 s (≈ 1000 estimates). Fitted, in that order: the ADC noise for
+    1 pF p-p without HV; the 0-2 kHz supply noise (proportional to |vhv|) for 100 pF p-p at
+    0 g; a load factor for 50 pF at 100 g (the paper attributes the drop to a
+    load-dependent supply noise; the smaller Ca at 100 g alone gives 78 pF).
+
+    Parameters
+    ----------
+    seed : int
+        Generator seed.
+    load_g : float
+        Mechanical load on the actuator, g (0-100 fitted; linear in between, clipped
+        at 0.1).
+    """
+    f = PAPER_NOISE_FIT
+    scale = max(0.1, 1.0 - f["load_slope"] * load_g)
+    return NoiseConfig(seed=seed, adc_rms=f["adc_rms"], lf=((0.0, 0.0), (10000.0, 10000.0 * f["lf_per_volt"])),
+                       lf_cutoff=2e3, supply_scale=scale)
 
 
 def seed_board(fs: float = 40e3, f: float = 1e3, amplitude: float = 12.0, *, supply=None, noise=None,
