@@ -90,3 +90,35 @@ def test_dds_quantises_frequency_and_amplitude():
     assert fq != 1e3
     ph = np.angle(demodulate(vg, fq, 40e3, 2000)[:, 0])
     assert np.ptp(ph) < 2e-3  # no drift at the quantised frequency
+
+
+def test_hv_coupled_current_is_the_charge_derivative():
+    # Design notes §1 case: Ca = 200 pF ± 50 % and HV 3 kV ± 1 kV, both at 5 Hz, generator
+    # off, started settled at 3 kV (Ca holds the DC; Cf none). At 5 Hz the junction is at
+    # ≈ 0 V and Rpp is open (τ = Rpp·(Ca + Cf) ≈ 20 s), so Ca and Cf in series share the HV
+    # changes and the island between them keeps its charge: q − Cf·u_Cf = Ca(0)·3 kV with
+    # u_Ca + u_Cf = vhv, i.e. q = Ca·(Ca(0)·3 kV + Cf·vhv)/(Ca + Cf) (quasi-static: the
+    # network's time constants are µs). That charge's current flows through Rm:
+    # Vm = −Rm·dq/dt (amplitude ≈ 0.47 V). A capacitance-form model (dropping v·dC/dt)
+    # would miss a third of it.
+    cfg = sim.seed_board(substeps=8)
+    cfg.tones = []
+    cfg.network.zener_v = math.inf
+    w = 2 * np.pi * 5
+    ca = lambda t: 200e-12 * (1 + 0.5 * np.sin(w * t))
+    hv = sim.waveforms.sine(1000, 5, offset=3000)
+    run = sim.simulate(cfg, 0.4, ca=ca, command=hv, record=True)
+    t = run.t
+    cf = cfg.network.cf
+    tt = np.linspace(0, 0.4, 400_001)
+    q = ca(tt) * (ca(0.0) * 3000.0 + cf * hv(tt)) / (ca(tt) + cf)
+    want = -cfg.network.rm * np.interp(t, tt, np.gradient(q, tt))
+    sel = t > 0.05
+    err = np.max(np.abs(run.internals["vm"][sel] - want[sel])) / np.max(np.abs(want))
+    assert np.max(np.abs(want)) > 0.4
+    assert err < 2e-3, err
+    # and the rectangular 40-cycle window leaks it into the 1 kHz bin far more than Hann
+    lf = run.internals["vm"][4000:]
+    rect = np.max(np.abs(demodulate(lf, 1e3, 40e3, 1600, window="rect")[:, 0]))
+    hann = np.max(np.abs(demodulate(lf, 1e3, 40e3, 1600, window="hann")[:, 0]))
+    assert 1e-3 < rect < 1e-2 and hann < 1e-5, (rect, hann)
