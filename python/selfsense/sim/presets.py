@@ -37,12 +37,24 @@ EMCO_RIPPLE_RMS = ((1630.0, 11.0), (3600.0, 30.0), (5670.0, 62.0), (7150.0, 675.
 
 
 def trek(**kw) -> TrekSupply:
-    """Trek 50/12-like amplifier (keyword arguments override :class:`TrekSupply`)."""
+    """Trek 50/12-like amplifier.
+
+    Parameters
+    ----------
+    **kw
+        Fields of :class:`TrekSupply` to override (gain, slew, bandwidth, i_limit, v_max).
+    """
     return TrekSupply(**kw)
 
 
 def emco(**kw) -> EmcoSupply:
-    """EMCO C80-like converter (keyword arguments override :class:`EmcoSupply`)."""
+    """EMCO C80-like converter.
+
+    Parameters
+    ----------
+    **kw
+        Fields of :class:`EmcoSupply` to override (gain, dead_time, tau_rise, tau_fall, v_max).
+    """
     return EmcoSupply(**kw)
 
 
@@ -57,6 +69,15 @@ def board_noise(seed: int = 0, bits: int = 12, v_range: float = 2.5) -> NoiseCon
     ADC: 0.5 LSB rms of a ``bits``-bit, ``v_range`` V converter (assumed: the Teensy's
     ADC is not specified in the paper); amplifier: 8 nV/√Hz (INA129 at G = 1 is
     ≈ 10-100 nV/√Hz output-referred; the low value is an assumption).
+
+    Parameters
+    ----------
+    seed : int
+        Generator seed.
+    bits : int
+        ADC resolution, bits.
+    v_range : float
+        ADC input range, V.
     """
     lsb = v_range / 2**bits
     return NoiseConfig(seed=seed, adc_rms=0.5 * lsb, amp_density=8e-9)
@@ -66,6 +87,15 @@ def emco_noise(seed: int = 0, load_scale: float = 1.0, lf_fraction: float = 1e-3
     """Board noise plus EMCO C80 supply noise: the measured ripple table at 40 kHz and a
     0-2 kHz supply noise of ``lf_fraction`` × |vhv| rms (assumed: the paper reports
     "noise with frequencies from 0 Hz to 2 kHz" without its level), both × ``load_scale``.
+
+    Parameters
+    ----------
+    seed : int
+        Generator seed.
+    load_scale : float
+        Multiplier of the supply noise (load dependence).
+    lf_fraction : float
+        0-2 kHz supply noise rms as a fraction of |vhv|.
     """
     n = board_noise(seed)
     n.ripple = EMCO_RIPPLE_RMS
@@ -77,7 +107,19 @@ def emco_noise(seed: int = 0, load_scale: float = 1.0, lf_fraction: float = 1e-3
 def trek_noise(seed: int = 0, load_scale: float = 1.0, lf_fraction: float = 1e-4, ripple_rms: float = 1.0) -> NoiseConfig:
     """Board noise plus a quiet amplifier's supply noise (assumed levels: the paper gives
     none for the Trek): 0-2 kHz noise of ``lf_fraction`` × |vhv| rms and a 40 kHz ripple of
-    ``ripple_rms`` V rms, both × ``load_scale``."""
+    ``ripple_rms`` V rms, both × ``load_scale``.
+
+    Parameters
+    ----------
+    seed : int
+        Generator seed.
+    load_scale : float
+        Multiplier of the supply noise (load dependence).
+    lf_fraction : float
+        0-2 kHz supply noise rms as a fraction of |vhv|.
+    ripple_rms : float
+        40 kHz ripple, V rms.
+    """
     n = board_noise(seed)
     n.ripple = ((0.0, ripple_rms),)
     n.lf = ((0.0, 0.0), (10000.0, 10000.0 * lf_fraction))
@@ -157,7 +199,19 @@ def upgrade_board(fs: float = 1e6, f: float = 10e3, amplitude: float = 12.0, *, 
                   substeps=None) -> SimulationConfig:
     """The seed's proposed upgrade: 1 MS/s, 10 kHz sine, 1 kHz updates. Assumed chain: INA
     gain 1, 10:1, 2nd-order 100 kHz Butterworth (a 10 kHz corner would sit on the tone),
-    16-bit 0-2.5 V ADC."""
+    16-bit 0-2.5 V ADC.
+
+    Parameters
+    ----------
+    fs, f, amplitude : float
+        ADC rate (Hz), sensing frequency (Hz), generator amplitude (V).
+    supply : IdealSupply, TrekSupply or EmcoSupply, optional
+        Default: ideal (command in volts).
+    noise : NoiseConfig, optional
+        Default: none.
+    substeps : int, optional
+        Default: automatic.
+    """
     return SimulationConfig(
         fs=fs,
         tones=[Tone(amplitude, f)],

@@ -62,7 +62,20 @@ def read_lvm(path) -> tuple[np.ndarray, np.ndarray, dict]:
 
 
 def read_psu_ripple(path, r1: float = DIVIDER_R1, r2: float = DIVIDER_R2) -> tuple[np.ndarray, np.ndarray]:
-    """Time (s) and HV (V) of a supply recording through the ``r1``/``r2`` divider."""
+    """Time (s) and HV (V) of a supply recording through a resistive divider.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``.lvm`` recording.
+    r1, r2 : float
+        Divider resistors, Ω: ``HV = column 2 · (r1 + r2) / r2``.
+
+    Returns
+    -------
+    t, hv : ndarray
+        Time, s, and HV, V.
+    """
     t, y, _ = read_lvm(path)
     return t, y * (r1 + r2) / r2
 

@@ -118,7 +118,17 @@ def stream(
 
 
 def simulate(config: SimulationConfig, duration: float, **kwargs) -> Block:
-    """Simulate ``duration`` seconds in one go (see :func:`stream` for the arguments).
+    """Simulate ``duration`` seconds in one go.
+
+    Parameters
+    ----------
+    config : SimulationConfig
+        The set-up.
+    duration : float
+        Seconds to simulate.
+    **kwargs
+        ``ca``, ``rp``, ``command``, ``block``, ``record``, ``settle``, ``supply_scale``
+        as for :func:`stream`.
 
     Returns
     -------
@@ -211,7 +221,24 @@ def phasors_from_codes(
 
 def project_solve(vm, vnet, f, network, method: str = "phasor"):
     """Ca from de-embedded phasors with the project's solver,
-    :func:`selfsense.solve_capacitance` (lossless dielectric, Rs estimated)."""
+    :func:`selfsense.solve_capacitance` (lossless dielectric, Rs estimated).
+
+    Parameters
+    ----------
+    vm, vnet : ndarray of complex
+        De-embedded Vm and Vnet phasors, V.
+    f : float
+        Sensing frequency, Hz.
+    network : Network
+        The simulated network (its circuit and supply parts are passed to the solver).
+    method : str
+        Solver method (see :func:`selfsense.solve_capacitance`).
+
+    Returns
+    -------
+    ndarray of float
+        Ca, F.
+    """
     from selfsense.solve import solve_capacitance
 
     return solve_capacitance(vnet, vm, network.circuit(), network.supply(), f, method)

@@ -51,7 +51,13 @@ class Waveform:
 
 
 def dc(value: float) -> Waveform:
-    """Constant ``value``."""
+    """Constant.
+
+    Parameters
+    ----------
+    value : float
+        The value.
+    """
     return Waveform(lambda t: np.full_like(t, float(value)), f"dc({value})")
 
 
@@ -74,7 +80,15 @@ def sine(amplitude: float, frequency: float, offset: float = 0.0, phase: float =
 
 
 def ramp(start: float, stop: float, t0: float, t1: float) -> Waveform:
-    """``start`` before ``t0``, linear to ``stop`` at ``t1``, ``stop`` after."""
+    """Linear ramp.
+
+    Parameters
+    ----------
+    start, stop : float
+        Values before ``t0`` and after ``t1``.
+    t0, t1 : float
+        Start and end of the ramp, s (``t1 > t0``).
+    """
     if not t1 > t0:
         raise ValueError(f"ramp needs t1 > t0, got t0={t0}, t1={t1}")
     return Waveform(lambda t: start + (stop - start) * np.clip((t - t0) / (t1 - t0), 0.0, 1.0), f"ramp({start}->{stop})")
@@ -83,7 +97,18 @@ def ramp(start: float, stop: float, t0: float, t1: float) -> Waveform:
 def trapezoid(low: float, high: float, period: float, rise: float, hold: float, fall: float, delay: float = 0.0) -> Waveform:
     """Periodic trapezoid: ``low``, ramp up in ``rise`` s, ``high`` for ``hold`` s, ramp
     down in ``fall`` s, ``low`` for the rest of ``period`` (the seed's Fig. 5 drive is a
-    0.05 Hz trapezoid 0 → 5.5 kV). ``delay`` shifts the start.
+    0.05 Hz trapezoid 0 → 5.5 kV).
+
+    Parameters
+    ----------
+    low, high : float
+        Levels.
+    period : float
+        s.
+    rise, hold, fall : float
+        Durations of the up-ramp, the high level and the down-ramp, s.
+    delay : float
+        Shift of the start, s.
     """
     if rise < 0 or hold < 0 or fall < 0 or rise + hold + fall > period:
         raise ValueError("trapezoid needs rise, hold, fall >= 0 and rise + hold + fall <= period")
@@ -99,7 +124,15 @@ def trapezoid(low: float, high: float, period: float, rise: float, hold: float, 
 
 def steps(times: Sequence[float], levels: Sequence[float]) -> Waveform:
     """Piecewise constant: ``levels[0]`` before ``times[0]``, ``levels[i+1]`` from
-    ``times[i]`` on (``len(levels) == len(times) + 1``)."""
+    ``times[i]`` on.
+
+    Parameters
+    ----------
+    times : sequence of float
+        Step instants, s, increasing.
+    levels : sequence of float
+        ``len(times) + 1`` levels.
+    """
     times = np.asarray(times, float)
     levels = np.asarray(levels, float)
     if levels.size != times.size + 1:
@@ -109,7 +142,21 @@ def steps(times: Sequence[float], levels: Sequence[float]) -> Waveform:
 
 def chirp(amplitude: float, f0: float, f1: float, duration: float, offset: float = 0.0, method: str = "linear") -> Waveform:
     """Sine sweep from ``f0`` to ``f1`` Hz over ``duration`` s (``"linear"`` or
-    ``"log"``), ``offset + amplitude · sin(phase(t))``; held at ``f1`` afterwards."""
+    ``"log"``), ``offset + amplitude · sin(phase(t))``; held at ``f1`` afterwards.
+
+    Parameters
+    ----------
+    amplitude : float
+        Peak amplitude.
+    f0, f1 : float
+        Start and end frequencies, Hz.
+    duration : float
+        Sweep duration, s.
+    offset : float
+        DC offset.
+    method : {"linear", "log"}
+        Sweep law.
+    """
     if method == "linear":
         k = (f1 - f0) / duration
 
@@ -133,7 +180,17 @@ def chirp(amplitude: float, f0: float, f1: float, duration: float, offset: float
 
 def from_array(t: np.ndarray, values: np.ndarray, periodic: bool = False) -> Waveform:
     """Linear interpolation of samples ``values`` at times ``t`` (s); held at the end
-    values outside, or repeated with period ``t[-1] - t[0] + dt`` if ``periodic``."""
+    values outside, or repeated with period ``t[-1] - t[0] + dt`` if ``periodic``.
+
+    Parameters
+    ----------
+    t : ndarray
+        Sample times, s, increasing, evenly spaced if ``periodic``.
+    values : ndarray
+        Samples.
+    periodic : bool
+        Repeat the record.
+    """
     t = np.asarray(t, float)
     v = np.asarray(values, float)
     if t.ndim != 1 or t.shape != v.shape or t.size < 2:
