@@ -298,7 +298,13 @@ def numpy_variants(xi: np.ndarray) -> dict[str, Callable[[], np.ndarray]]:
         z = (y[:, 0] + 1j * y[:, 1]).reshape(C, m).T
         return z * rot[:, None]
 
-    return {"stacked matmul (2,N)@(m,N,C)": stacked, "block-diag GEMM (m,N·C)@(N·C,2C)": blockdiag, "planar GEMM (C·m,N)@(N,2)": planar}
+    _, e1 = tables()
+
+    def complex_table() -> np.ndarray:  # the literal form: complex table (N,) @ (m, N, C) -> (m, C)
+        np.copyto(buf, src)
+        return np.matmul(e1, buf.reshape(m, N, C)) * rot[:, None]
+
+    return {"complex table (N,)@(m,N,C)": complex_table, "stacked matmul (2,N)@(m,N,C)": stacked, "block-diag GEMM (m,N·C)@(N·C,2C)": blockdiag, "planar GEMM (C·m,N)@(N,2)": planar}
 
 
 def run_buffer(label: str, xi: np.ndarray, selfsense: Any, ref_factory: Callable[[], Any], quick: bool) -> dict[str, Any]:
@@ -610,7 +616,7 @@ def main() -> int:
     args = ap.parse_args()
     repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     if args.cargo:
-        tdir = os.environ.get("CARGO_TARGET_DIR") or os.path.join(repo, "target")
+        tdir = os.path.abspath(os.environ.get("CARGO_TARGET_DIR") or os.path.join(repo, "target"))
         print(f"# cargo bench (CARGO_TARGET_DIR={tdir}) ...", file=sys.stderr, flush=True)
         subprocess.run(["cargo", "bench", "-p", "selfsense-core", "--bench", "demod"], cwd=repo,
                        env={**os.environ, "CARGO_TARGET_DIR": tdir}, stdout=sys.stderr, check=True)

@@ -227,6 +227,9 @@ def test_select_model_prefers_the_true_form():
     rows = {r["form"]: r for r in sel.table}
     assert rows["poly1"]["cv_rmse"] > 3 * rows["poly2"]["cv_rmse"]
     assert sel.best.metadata["model_selection"]["folds"] == 5
+    # form-specific options go only to the forms that take them; names reach the result
+    sel_k = select_model(c, d, knots=8, output_name="stroke")
+    assert sel_k.best.output_name == "stroke" and sel_k.table[-1]["n_params"] == 16
     d_exp = 1e-3 + 2e-5 * np.exp(3.0e10 * c) + rng.normal(0, 2e-6, c.size)
     sel = select_model(c, d_exp, forms=("poly1", "poly2", "exponential"))
     assert sel.best_form == "exponential", str(sel)
@@ -263,7 +266,7 @@ def _knots(draw):
     n = draw(st.integers(2, CALIBRATION_MAX_KNOTS))
     steps = draw(st.lists(st.floats(1e-3, 10), min_size=n, max_size=n))
     x0 = draw(st.floats(-100, 100))
-    x = list(np.cumsum(steps) + x0)
+    x = [float(v) for v in np.cumsum(steps) + x0]
     y = draw(st.lists(st.floats(-100, 100), min_size=n, max_size=n))
     return x, y
 
@@ -364,6 +367,16 @@ def test_json_round_trip_is_exact_and_strict(tmp_path):
         Calibration.from_json('{"form": "polynomial"}')
 
 
+def test_pickle_round_trip():
+    import pickle
+
+    cals, c = _three_calibrations()
+    for cal in cals:
+        back = pickle.loads(pickle.dumps(cal))
+        assert back == cal
+        np.testing.assert_array_equal(back(c), cal(c))
+
+
 def test_names_and_units_are_kept():
     rng = np.random.default_rng(10)
     c = _cap(rng, 200)
@@ -429,11 +442,14 @@ def _real_loads():
 @pytest.mark.skipif(not DATA.is_dir(), reason=f"real recordings not found at {DATA} (see /work/shared/data/README.md)")
 @pytest.mark.parametrize("load", _real_loads() or ["absent"])
 def test_real_recordings_align_and_fit(load, capsys):
-    from selfsense.align import align, pair
+    from selfsense.align import align, pair, refine_lag
     from selfsense.io_csv import load_emco_c80
 
     cap, las = load_emco_c80(DATA, load)
     al = align(cap, las)
+    m_corr = metrics(*(lambda q: (q.y, fit_polynomial(q.x, q.y, 2, robust=None)(q.x)))(pair(cap, las, al)))
+    al = refine_lag(cap, las, al)
+    assert abs(al.lag - al.correlation_lag) < 0.3  # a refinement, not a new answer
     p = pair(cap, las, al)
     poly2 = fit_polynomial(p.x, p.y, 2, robust=None)  # the paper's naive fit, after our alignment
     sel = select_model(p.x, p.y)
@@ -441,11 +457,48 @@ def test_real_recordings_align_and_fit(load, capsys):
     mb = metrics(p.y, best(p.x))
     m2 = metrics(p.y, poly2(p.x))
     with capsys.disabled():
-        print(f"\n[{load}] {al}\n    points used {mb['n']} (dropped {p.n_dropped}); "
+        print(f"\n[{load}] {al} (correlation lag {al.correlation_lag:+.4f} s)\n    points used {mb['n']} (dropped {p.n_dropped}); "
               f"poly2 R2 {m2['r2']:.4f} RMSE {m2['rmse'] * 1e3:.4f} mm; best {sel.best_form} R2 {mb['r2']:.4f} "
               f"RMSE {mb['rmse'] * 1e3:.4f} mm NRMSE {mb['nrmse']:.4f}, residual sd {mb['residual_std'] * 1e3:.4f} mm")
     assert not al.ambiguous and al.sign == 1
     assert mb["n"] > 7000
     assert mb["r2"] >= 0.97
-    assert m2["r2"] >= 0.965  # the naive 2nd-order fit: 0.97-0.99 per the data README
+    assert m2["r2"] >= 0.97  # the naive 2nd-order fit: 0.97-0.99 per the data README
+    assert m2["r2"] >= m_corr["r2"] - 1e-9  # refining the lag by the fit never makes it worse
     assert mb["nrmse"] < 0.06
+
+
+# ---------------------------------------------------------------------------------------
+# documentation: every parameter of every public function is documented (numpydoc)
+
+
+@pytest.mark.parametrize("modname", ["selfsense.calibration", "selfsense.align", "selfsense.io_csv"])
+def test_every_public_parameter_is_documented(modname):
+    import importlib
+    import inspect
+
+    mod = importlib.import_module(modname)
+    missing = []
+    for name in mod.__all__:
+        obj = getattr(mod, name)
+        targets = [(name, obj)]
+        if inspect.isclass(obj):
+            targets = [(name, obj)] + [(f"{name}.{m}", f) for m, f in vars(obj).items()
+                                       if not m.startswith("_") and inspect.isfunction(f)]
+        for qual, f in targets:
+            doc = inspect.getdoc(f) or ""
+            if not doc:
+                missing.append(f"{qual}: no docstring")
+                continue
+            if inspect.isclass(f) and not hasattr(f, "__dataclass_fields__"):
+                continue
+            try:
+                sig = inspect.signature(f)
+            except (TypeError, ValueError):
+                continue
+            for p in sig.parameters.values():
+                if p.name in ("self", "cls") or p.kind is p.VAR_KEYWORD and p.name in doc:
+                    continue
+                if p.name not in doc:
+                    missing.append(f"{qual}({p.name})")
+    assert not missing, missing

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from selfsense._core import Pipeline, PipelineBatch
+from selfsense._core import CalibrationMap, Pipeline, PipelineBatch
 
 __all__ = ["FIELDS", "Pipeline", "PipelineBatch", "build_pipeline", "records"]
 
@@ -43,6 +43,7 @@ def build_pipeline(
     pid: Mapping[str, Any] | None = None,
     algorithm: str = "iq",
     window: str | tuple[str, float] = "rect",
+    extra_tones: tuple[float, ...] = (),
 ) -> Pipeline:
     """Build a validated real-time pipeline for one actuator.
 
@@ -78,6 +79,10 @@ def build_pipeline(
         Demodulator.
     window : str or tuple
         Window name or ``("kaiser", beta)``.
+    extra_tones : tuple of float
+        Further simultaneous sensing tones, Hz: with any, ``Rs``, ``Ca`` and ``Rp`` are
+        identified jointly per window (``selfsense.identify``), exposing electrode
+        degradation and dielectric breakdown; ``method`` must be ``"phasor"``.
 
     Returns
     -------
@@ -86,8 +91,8 @@ def build_pipeline(
     """
     rp = math.inf if getattr(circuit, "rp", None) is None else float(circuit.rp)
     cal = calibration
-    if cal is not None and hasattr(cal, "core"):
-        cal = cal.core() if callable(cal.core) else cal.core
+    if cal is not None and not isinstance(cal, CalibrationMap):
+        cal = cal.core  # a selfsense.calibration.Calibration
     return Pipeline(
         f, fs, window_length, hop,
         circuit=(float(circuit.rm), float(circuit.ct), float(circuit.rs), rp),
@@ -96,7 +101,7 @@ def build_pipeline(
         chain_vnet=_chain_args(chain_vnet), chain_vm=_chain_args(chain_vm),
         calibration=cal, filter_cutoff=filter_cutoff,
         pid=dict(pid) if pid is not None else None,
-        algorithm=algorithm, window=window,
+        algorithm=algorithm, window=window, extra_tones=[float(f) for f in extra_tones],
     )
 
 

@@ -1,14 +1,15 @@
-//! The paper's Appendix-A1 chain (`docs/a1-derivation.md` §3-5).
+//! The paper's Appendix-A1 chain (`docs/a1-derivation.md` §3-6).
 //!
-//! * [`Solver::a1_chain`] with `printed = true`: eqs. A1-1 … A1-19 exactly as printed
-//!   (A1-3 with cos θ, A1-7 with θ); with `printed = false`: A1-3 with sin θ and A1-7 with
-//!   ζ. Both keep A1-10/14 (supply magnitudes combined in parallel) and A1-18.
-//! * [`Solver::a1_exact`]: the same chain, step for step, corrected and exact: each
-//!   triangle is solved by projection (law of sines and of cosines in one stable form),
-//!   every angle is carried as a (cos, sin) pair (angle sums by the addition theorems), the
-//!   supply impedance is exact, and A1-18 is replaced by `Xca = (Va/Ia)·sin β`. Real
-//!   arithmetic only, and no trigonometric call: what a microcontroller without an FPU
-//!   library can afford.
+//! * `Method::A1Printed` (`Solver::a1_chain` with `printed = true`): eqs. A1-1 … A1-19
+//!   exactly as printed (A1-3 with cos θ, A1-7 with θ).
+//! * `Method::A1` (`printed = false`): A1-3 with sin θ and A1-7 with ζ. Both keep A1-10/14
+//!   (supply magnitudes combined in parallel) and A1-18.
+//! * `Method::A1Exact` (`Solver::a1_exact`; [`Solver::a1_exact_polar`] for polar input):
+//!   the same chain, step for step, corrected and exact: each triangle is solved by
+//!   projection (law of sines and of cosines in one stable form), every angle is carried as
+//!   a (cos, sin) pair (angle sums by the addition theorems), the supply impedance is exact,
+//!   and A1-18 is replaced by `Xca = (Va/Ia)·sin β`. Real arithmetic only, and no
+//!   trigonometric call: what a microcontroller without a floating-point library affords.
 #![allow(clippy::neg_cmp_op_on_partial_ord)] // NaN must fail these checks: `!(x > 0.0)` is meant
 use super::{screen, Solution, Solver, Status};
 use core::f64::consts::FRAC_PI_2;
@@ -34,7 +35,13 @@ impl Solver {
     /// The A1 chain as printed (`printed`) or with A1-3 and A1-7 corrected.
     pub(crate) fn a1_chain(&self, vnet: Complex64, vm: Complex64, printed: bool) -> Solution {
         match self.a1_chain_inner(vnet, vm, printed) {
-            Ok(ca) => Solution { ca, rs: self.rs, rp: f64::INFINITY, tan_delta: 0.0, status: Status::Ok },
+            Ok(ca) => Solution {
+                ca,
+                rs: self.rs,
+                rp: f64::INFINITY,
+                tan_delta: 0.0,
+                status: Status::Ok,
+            },
             Err(s) => Solution::failed(s),
         }
     }
@@ -74,7 +81,7 @@ impl Solver {
         }
         let va = sqrt(va2);
         let beta = alpha - checked_asin((vo / va) * sin(eta))?; // A1-17
-        // A1-18; sin β (1/tan²β + 1) is written as printed, with its β → 0 limit.
+                                                                // A1-18; sin β (1/tan²β + 1) is written as printed, with its β → 0 limit.
         let k = if beta == 0.0 {
             f64::INFINITY
         } else {
@@ -103,7 +110,10 @@ impl Solver {
         // projections of Vnet on Vm's normal and on Vm): Im, Re of Vm·conj(Vnet) / |Vm|.
         let vmm = sqrt(vm.norm_sqr());
         let inv = 1.0 / vmm;
-        let (vn_s, vn_c) = ((vm.im * vnet.re - vm.re * vnet.im) * inv, (vm.re * vnet.re + vm.im * vnet.im) * inv);
+        let (vn_s, vn_c) = (
+            (vm.im * vnet.re - vm.re * vnet.im) * inv,
+            (vm.re * vnet.re + vm.im * vnet.im) * inv,
+        );
         let sol = self.a1_exact_chain(vn_s, vn_c, vmm);
         if st == Status::Ok {
             sol
@@ -130,7 +140,7 @@ impl Solver {
         let (c_ze, s_ze) = (x * inv_vj, y * inv_vj); // ζ = π/2 − Ψ
         let im = vm * self.inv_rm; // A1-5
         let it = vj * self.wct; // A1-6
-        // A1-7, A1-8: the triangle Im = It + Ia.
+                                // A1-7, A1-8: the triangle Im = It + Ia.
         let (pp, qq) = (im - it * c_ze, it * s_ze);
         let ia = sqrt(pp * pp + qq * qq);
         let inv_ia = 1.0 / ia;
