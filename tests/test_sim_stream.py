@@ -152,3 +152,13 @@ def test_ripple_files_read_and_replay():
     cfg = sim.seed_board(substeps=8)
     run = sim.simulate(cfg, 0.1, ca=200e-12, command=rep + 3600.0, record=True)
     assert abs(np.std(run.internals["vhv"]) / rms[1] - 1) < 0.05
+
+
+def test_codes_dtype():
+    cfg = sim.seed_board()
+    a = sim.simulate(cfg, 0.01, ca=200e-12)
+    b = sim.simulate(cfg, 0.01, ca=200e-12, dtype=np.int16)
+    assert b.codes.dtype == np.int16 and np.array_equal(a.codes, b.codes.astype(np.uint32))
+    cfg.signal.bits = 24
+    with pytest.raises(ValueError, match="cannot hold 24-bit"):
+        sim.simulate(cfg, 0.01, ca=200e-12, dtype=np.uint16)

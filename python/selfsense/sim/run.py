@@ -67,6 +67,7 @@ def stream(
     record: bool = False,
     settle: bool = True,
     supply_scale: Optional[Callable[[float], float]] = None,
+    dtype=np.uint32,
 ) -> Iterator[Block]:
     """Simulate ``n`` samples as a generator of blocks (long runs never sit in memory).
 
@@ -94,6 +95,9 @@ def stream(
     supply_scale : callable, optional
         ``supply_scale(t_block_start)``: multiplier of the supply noise per block
         (load dependence).
+    dtype : numpy dtype
+        dtype of the codes: ``uint32`` (any ADC up to 32 bits) or ``uint16`` / ``int16``
+        / ``int32`` when both ADCs fit (int16 is the detector's fastest input).
 
     Yields
     ------
@@ -101,6 +105,12 @@ def stream(
     """
     if block < 1:
         raise ValueError(f"block must be >= 1, got {block}")
+    dtype = np.dtype(dtype)
+    if dtype.kind not in "ui":
+        raise ValueError(f"dtype must be an integer dtype, got {dtype}")
+    bits = max(config.signal.bits, config.reference.bits)
+    if 2**bits - 1 > np.iinfo(dtype).max:
+        raise ValueError(f"dtype {dtype} cannot hold {bits}-bit ADC codes")
     sim = Simulator(config.to_dict())
     if settle:
         sim.settle(_first(command, "command"), _first(ca, "ca"), _first(rp, "rp"))
@@ -114,7 +124,7 @@ def stream(
         codes, internals = sim.process(m, _eval(command, t, start, "command"), cav, _eval(rp, t, start, "rp"), record)
         if internals is not None:
             internals["ca"] = np.broadcast_to(np.asarray(cav, float), (m,)).copy()
-        yield Block(start, t, codes, internals)
+        yield Block(start, t, codes if dtype == np.uint32 else codes.astype(dtype), internals)
 
 
 def simulate(config: SimulationConfig, duration: float, **kwargs) -> Block:
