@@ -42,7 +42,7 @@ use crate::chain::Chain;
 use crate::error::{CoreError, Result};
 use crate::phase::unit_phasor;
 use adc_chain::ChainState;
-use network::{Coeffs, Stepper};
+use network::{matvec, Coeffs, Stepper};
 pub use network::Network;
 pub use noise::{Noise, Table, Xoshiro256pp};
 use num_complex::Complex64;
@@ -539,10 +539,21 @@ impl Simulator {
                 [dh * f0[0], dh * f0[1], dh * f0[2]]
             };
             let r = [x[0] + hf[0], x[1] + hf[1], x[2] + hf[2]];
-            let xg = self.stepper.solve(cg, gpg, vgg, vhg, &r, x[0]);
+            // Fast path (clamp off at the stage's start and solution): the stage matrix's
+            // inverse depends on the inputs only, so the state passes through one mat-vec.
+            let st = &self.stepper;
+            let fgv = st.forcing(vgg, vhg);
+            let mut xg = matvec(&st.inverse(cg, gpg), &[r[0] + fgv[0], r[1] + fgv[1], r[2] + fgv[2]]);
+            if st.clamped(x[0]) || st.clamped(xg[0]) {
+                xg = st.solve(cg, gpg, vgg, vhg, &r, x[0]);
+            }
             // BDF2 stage
             let r2 = [K1 * xg[0] - K2 * x[0], K1 * xg[1] - K2 * x[1], K1 * xg[2] - K2 * x[2]];
-            let mut x1 = self.stepper.solve(c_end, gp_end, vg1, vh1, &r2, xg[0]);
+            let f1v = st.forcing(vg1, vh1);
+            let mut x1 = matvec(&st.inverse(c_end, gp_end), &[r2[0] + f1v[0], r2[1] + f1v[1], r2[2] + f1v[2]]);
+            if st.clamped(xg[0]) || st.clamped(x1[0]) {
+                x1 = st.solve(c_end, gp_end, vg1, vh1, &r2, xg[0]);
+            }
             r2p = r2;
             let mut vmg = vgg - xg[0];
             if self.stepper.zener_crossed(x[0], xg[0], x1[0]) {

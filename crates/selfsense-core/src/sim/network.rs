@@ -350,6 +350,8 @@ pub(crate) struct Stepper {
     m02: f64,
     m20: f64,
     m22: f64,
+    m10: f64,
+    m12: f64,
     m00: [f64; 2],
     c01: [f64; 2],
     c11: [f64; 2],
@@ -384,6 +386,8 @@ impl Stepper {
             m02,
             m20,
             m22,
+            m10,
+            m12,
             m00: [m00_off, m00_on],
             c01: [0.0; 2],
             c11: [0.0; 2],
@@ -420,6 +424,37 @@ impl Stepper {
         let e0 = b0 - m01 * x1;
         let e2 = b[2] - m21 * x1;
         [(self.m22 * e0 - self.m02 * e2) * self.ic11[z], x1, (m00 * e2 - self.m20 * e0) * self.ic11[z]]
+    }
+
+    /// `(I − d·A(c, gp))⁻¹` with the clamp off, by the adjugate (the column-1 cofactors are
+    /// the stored constants). It depends on the inputs only, so computing it is off the
+    /// dependency chain through the state: the stage itself is then one 3×3 mat-vec.
+    #[inline(always)]
+    pub fn inverse(&self, c: f64, gp: f64) -> [[f64; 3]; 3] {
+        let m00 = self.m00[0];
+        let (m02, m20, m22) = (self.m02, self.m20, self.m22);
+        let (m10, m12) = (self.m10, self.m12);
+        let m01 = self.p * c;
+        let m21 = self.s * c;
+        let m11 = 1.0 + (self.dg + self.d * gp) * c;
+        let inv = 1.0 / (m01 * self.c01[0] + m11 * self.c11[0] + m21 * self.c21[0]);
+        [
+            [(m11 * m22 - m12 * m21) * inv, (m02 * m21 - m01 * m22) * inv, (m01 * m12 - m02 * m11) * inv],
+            [self.c01[0] * inv, self.c11[0] * inv, self.c21[0] * inv],
+            [(m10 * m21 - m11 * m20) * inv, (m01 * m20 - m00 * m21) * inv, (m00 * m11 - m01 * m10) * inv],
+        ]
+    }
+
+    /// `d·b(vg, vhv)`, the forcing term of a stage.
+    #[inline(always)]
+    pub fn forcing(&self, vg: f64, vhv: f64) -> [f64; 3] {
+        [self.fg * vg + self.fh0 * vhv, self.fh1 * vhv, self.fh2 * vhv]
+    }
+
+    /// Whether the clamp is enabled and `v` is beyond it.
+    #[inline(always)]
+    pub fn clamped(&self, v: f64) -> bool {
+        libm::fabs(v) > self.zv
     }
 
     /// Whether the Zener is enabled and the three junction voltages are not all in one
@@ -473,4 +508,14 @@ impl Stepper {
         }
         x
     }
+}
+
+/// `m · v` for a 3×3 matrix.
+#[inline(always)]
+pub(crate) fn matvec(m: &[[f64; 3]; 3], v: &[f64; 3]) -> [f64; 3] {
+    [
+        m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
+        m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
+        m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2],
+    ]
 }

@@ -405,6 +405,14 @@ fn fast_stage_solve_equals_the_generic_solve() {
             for k in 0..3 {
                 assert!((a[k] - b[k]).abs() <= 1e-12 * b[k].abs().max(1e-12), "{k}: {} {}", a[k], b[k]);
             }
+            // the explicit inverse (clamp off) gives the same stage solution
+            if !st.clamped(guess) && !st.clamped(b[0]) {
+                let f = st.forcing(vg, vhv);
+                let e = network::matvec(&st.inverse(c, gp), &[r[0] + f[0], r[1] + f[1], r[2] + f[2]]);
+                for k in 0..3 {
+                    assert!((e[k] - b[k]).abs() <= 1e-12 * b[k].abs().max(1e-12), "inverse {k}: {} {}", e[k], b[k]);
+                }
+            }
         }
     }
 }
