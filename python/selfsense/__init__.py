@@ -76,3 +76,9 @@ __all__ = [
     "solve_condition",
     "weight",
 ]
+
+# simulator (issue 4)
+from selfsense._core import Simulator  # noqa: E402
+from selfsense import sim  # noqa: E402
+
+__all__ += ["Simulator", "sim"]

@@ -29,6 +29,7 @@ pub mod phase;
 #[cfg(feature = "alloc")]
 pub mod pipeline;
 pub mod solve;
+pub mod sim;
 
 pub use error::CoreError;
 pub use num_complex::Complex64;

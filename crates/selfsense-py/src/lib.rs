@@ -13,6 +13,7 @@ mod error;
 mod identify;
 mod pipeline;
 mod solve;
+mod sim;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -25,5 +26,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     chain::register(m)?;
     identify::register(m)?;
     solve::register(m)?;
+    sim::register(m)?;
     Ok(())
 }
