@@ -1,0 +1,288 @@
+"""Reproduce the seed paper's Figs. 2b, 2d, 3 and 5 in simulation, in the seed configuration
+and the proposed upgrade; write ``docs/figures/paper_*.png`` and ``docs/reproduction.md``.
+
+    python docs/scripts/reproduce_paper.py                 # process pool on every core
+    python docs/scripts/reproduce_paper.py --scheduler tcp://host:8786   # a Dask cluster
+    python docs/scripts/reproduce_paper.py --quick         # 2 trials, for a smoke test
+
+Run from the repository root.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import os
+import pathlib
+import platform
+import time
+
+import numpy as np
+
+from selfsense.experiments import PAPER, SensingConfig, default_workers, fig2b, fig2d, fig3, fig5, write_figures
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+def _f(x, nd=4):
+    return "n/a" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f"{x:.{nd}f}"
+
+
+def _pm(m, s, nd=3):
+    return f"{m:.{nd}f} ± {s:.1e}"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--executor", default=None, help="local | process | dask (default: process, or dask with --scheduler)")
+    ap.add_argument("--workers", type=int, default=None, help="processes (default: every core)")
+    ap.add_argument("--scheduler", default=None, help="Dask scheduler address")
+    ap.add_argument("--trials", type=int, default=10, help="trials per Fig. 3 condition, seed configuration")
+    ap.add_argument("--upgrade-trials", type=int, default=5,
+                    help="trials per condition in the upgrade (default 5: its runs cost ~6x the seed's)")
+    ap.add_argument("--quick", action="store_true", help="2 trials, 2 Fig. 5 cycles")
+    ap.add_argument("--quiet", action="store_true", help="no progress bars")
+    ap.add_argument("--out", default=str(ROOT / "docs"), help="docs directory")
+    a = ap.parse_args()
+    if a.quick:
+        a.trials = a.upgrade_trials = 2
+    up_trials = a.upgrade_trials
+    ex = dict(executor=a.executor, workers=a.workers, scheduler=a.scheduler, progress=not a.quiet)
+    ex1 = dict(ex, executor=a.executor or ("dask" if a.scheduler else "process"))
+    workers = a.workers or default_workers()
+    walls = {}
+    t_all = time.perf_counter()
+
+    def timed(name, fn, **kw):
+        t0 = time.perf_counter()
+        r = fn(**kw)
+        walls[name] = time.perf_counter() - t0
+        print(f"{name}: {walls[name]:.1f} s")
+        return r
+
+    f2b = {c: timed(f"Fig. 2b ({c})", fig2b, config=c, **ex1) for c in ("seed", "upgrade")}
+    f2b_quiet = timed("Fig. 2b (seed, noise off)", fig2b, config="seed", noise=False, **ex1)
+    f2d = {c: timed(f"Fig. 2d ({c})", fig2d, config=c, **ex1) for c in ("seed", "upgrade")}
+    f3 = timed("Fig. 3 (seed)", fig3, config="seed", n_trials=a.trials, **ex)
+    f3u = timed("Fig. 3 (upgrade)", fig3, config="upgrade", n_trials=up_trials, **ex)
+    cyc = 2 if a.quick else 5
+    f5 = {c: timed(f"Fig. 5 ({c})", fig5, config=c, cycles=cyc, **ex1) for c in ("seed", "upgrade")}
+    total = time.perf_counter() - t_all
+
+    figdir = pathlib.Path(a.out) / "figures"
+    write_figures(str(figdir), f2b=f2b["seed"], f2d=f2d["seed"], f3=f3, f3_up=f3u, f5=f5["seed"])
+    md = render(f2b, f2b_quiet, f2d, f3, f3u, f5, walls, total, workers, a, up_trials, cyc)
+    (pathlib.Path(a.out) / "reproduction.md").write_text(md)
+    print(f"wrote {a.out}/reproduction.md and figures; total {total:.1f} s")
+
+
+def render(f2b, f2b_quiet, f2d, f3, f3u, f5, walls, total, workers, a, up_trials, cyc) -> str:
+    S, U = SensingConfig.seed(), SensingConfig.upgrade()
+    rows = []
+
+    def row(q, paper, s, u):
+        rows.append(f"| {q} | {paper} | {s} | {u} |")
+
+    row("Fig. 2b DEA ΔC/C0 RMSE", PAPER["fig2b_rmse"], _f(f2b["seed"]["rmse"]), _f(f2b["upgrade"]["rmse"]))
+    row("Fig. 2b peak ΔC/C0 (model / sensed)", "not stated",
+        f"{f2b['seed']['peak_model']:.3f} / {f2b['seed']['peak_sensed']:.3f}",
+        f"{f2b['upgrade']['peak_model']:.3f} / {f2b['upgrade']['peak_sensed']:.3f}")
+    row("Fig. 2d stretch sensor ΔC/C0 RMSE", PAPER["fig2d_rmse"], _f(f2d["seed"]["rmse"]), _f(f2d["upgrade"]["rmse"]))
+    for d, name in (("peano", "Peano-HASEL 200 g"), ("folded", "folded HASEL 150 g")):
+        Ds, Du = f3["devices"][d], f3u["devices"][d]
+        row(f"Fig. 3e-f R² ({name}), pooled calibration data", PAPER[f"fig3_r2_{d}"], _f(Ds["r2"]), _f(Du["r2"]))
+        As, Au = Ds["amplitude"], Du["amplitude"]
+        row(f"Fig. 3g NRMSE, mean over 0.5-2.5 kV ({name})", "≈ 0.04",
+            f"{np.mean(As['nrmse_mean']):.3f} ({As['nrmse_mean'].min():.3f}-{As['nrmse_mean'].max():.3f})",
+            f"{np.mean(Au['nrmse_mean']):.3f} ({Au['nrmse_mean'].min():.3f}-{Au['nrmse_mean'].max():.3f})")
+        Fs, Fu = Ds["frequency"], Du["frequency"]
+        le1 = Fs["values"] <= 1.0
+        row(f"Fig. 3h NRMSE, max over 0.1-1 Hz ({name})", "< 0.10",
+            f"{Fs['nrmse_mean'][le1].max():.3f}", f"{Fu['nrmse_mean'][le1].max():.3f}")
+        for fq in (2.0, 3.0, 5.0):
+            i = int(np.argmin(abs(Fs["values"] - fq)))
+            row(f"Fig. 3h NRMSE at {fq:g} Hz ({name})", "worse than ≤ 1 Hz (text; values only in the figure)",
+                _pm(Fs["nrmse_mean"][i], Fs["nrmse_std"][i]), _pm(Fu["nrmse_mean"][i], Fu["nrmse_std"][i]))
+        for fq in (1.0, 5.0):
+            i = int(np.argmin(abs(Fs["values"] - fq)))
+            row(f"Fig. 3i lag of estimate behind truth at {fq:g} Hz, deg ({name})", "the cause of the loss above 1 Hz (text; values only in the figure)",
+                _pm(Fs["lag_deg_mean"][i], Fs["lag_deg_std"][i], 2), _pm(Fu["lag_deg_mean"][i], Fu["lag_deg_std"][i], 2))
+    n5s, n5u = f5["seed"]["noise_pp_pF"], f5["upgrade"]["noise_pp_pF"]
+    row("Fig. 5 capacitance noise p-p, no HV, 0 g (pF)", PAPER["fig5_noise_pp_no_hv_pF"], _f(n5s["no_hv_0g"], 3), _f(n5u["no_hv_0g"], 4))
+    row("Fig. 5 capacitance noise p-p, 5.5 kV, 0 g (pF)", PAPER["fig5_noise_pp_hv_0g_pF"], _f(n5s["hv_0g"], 3), _f(n5u["hv_0g"], 4))
+    row("Fig. 5 capacitance noise p-p, 5.5 kV, 100 g (pF)", PAPER["fig5_noise_pp_hv_100g_pF"], _f(n5s["hv_100g"], 3), _f(n5u["hv_100g"], 4))
+    for key, lab in (("detect_20g_fresh", "fresh actuator"), ("detect_20g_retained", "after the trapezoid (charge retained)")):
+        ds, du = f5["seed"][key], f5["upgrade"][key]
+        row(f"Fig. 5 20 g at 0 V, {lab}: ΔC (pF), detected?", "detected" if key.endswith("fresh") else "not reported",
+            f"{ds['delta_pF']:.3g}, {'yes' if ds['detected'] else 'no'}", f"{du['delta_pF']:.3g}, {'yes' if du['detected'] else 'no'}")
+    table = "\n".join(rows)
+
+    def freq_table(res):
+        out = ["| device | f (Hz) | " + " | ".join(f"{v:g}" for v in res["devices"]["peano"]["frequency"]["values"]) + " |",
+               "| --- | --- | " + " | ".join("---" for _ in res["devices"]["peano"]["frequency"]["values"]) + " |"]
+        for d, D in res["devices"].items():
+            F = D["frequency"]
+            out.append(f"| {d} | NRMSE | " + " | ".join(f"{m:.3f}" for m in F["nrmse_mean"]) + " |")
+            out.append(f"| {d} | lag (deg) | " + " | ".join(f"{m:+.1f}" for m in F["lag_deg_mean"]) + " |")
+        return "\n".join(out)
+
+    def amp_table(res):
+        vals = res["devices"]["peano"]["amplitude"]["values"]
+        out = ["| device | amplitude (kV) | " + " | ".join(f"{v / 1e3:g}" for v in vals) + " |",
+               "| --- | --- | " + " | ".join("---" for _ in vals) + " |"]
+        for d, D in res["devices"].items():
+            A = D["amplitude"]
+            out.append(f"| {d} | NRMSE | " + " | ".join(f"{m:.3f}" for m in A["nrmse_mean"]) + " |")
+            out.append(f"| {d} | RMSE (mm) | " + " | ".join(f"{m:.3f}" for m in A["rmse_mm_mean"]) + " |")
+        return "\n".join(out)
+
+    lat_s = S.window_length / (2 * S.fs) * 1e3
+    lat_u = U.window_length / (2 * U.fs) * 1e3
+    wt = "\n".join(f"| {k} | {v:.1f} |" for k, v in walls.items())
+    P = f3["devices"]["peano"]
+    Fo = f3["devices"]["folded"]
+    std_max = max(float(np.max(D[t]["nrmse_std"])) for D in f3["devices"].values() for t in ("amplitude", "frequency"))
+    cpu = f3["cpu_s"]
+    return f"""# The seed paper's experiments, reproduced in simulation
+
+Generated by `python docs/scripts/reproduce_paper.py` ({_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M} UTC,
+{workers} worker processes on `{platform.node() or 'this machine'}`; executor
+`{a.executor or ('dask' if a.scheduler else 'process')}`). Code: `selfsense.experiments.paper`
+(the experiments) and `selfsense.experiments.executor` (the pluggable executor). Tests:
+`tests/test_experiments.py`.
+
+**Signal path of every run.** HV command (DAC updated at 1 kHz) → `control.Amplifier`
+(Trek 50/12-like: ×5000, 20 kHz bandwidth, 12 mA limit) → the transducer's block `step`
+(`selfsense.transducers`) → `control.SensingSource` (the sensing network solved exactly for
+each sample's capacitance, the board's chain and ADC, white ADC noise of 0.5 codes rms) →
+a sensing-only fused pipeline (`pipeline.build_pipeline`, rectangular windows) →
+capacitance per window. The truth is the model's displacement / capacitance at the last
+sample of each window, i.e. when the estimate becomes available in real time, so the
+estimate carries the window's latency ({lat_s:.1f} ms seed, {lat_u:.1f} ms upgrade).
+
+| configuration | ADC | sensing sine | window | update |
+| --- | --- | --- | --- | --- |
+| seed | {S.fs / 1e3:g} kHz, `Chain.seed_board()` | {S.f / 1e3:g} kHz | {S.window_length} samples | {1 / S.update_period:g} Hz |
+| upgrade | {U.fs / 1e6:g} MHz, `Chain.upgrade_1mhz()` | {U.f / 1e3:g} kHz | {U.window_length} samples | {1 / U.update_period:g} Hz |
+
+## What is simulated, and what is not
+
+* **Quasi-static sensing.** `SensingSource` takes the network at its steady state for each
+  sample's capacitance. **Not modelled:** the HV-coupled current `v·dC/dt`, the HV supply's
+  ripple (the seed's ≈ 40 kHz) and its 0-2 kHz noise, the EMCO C80's distortion above
+  3.3 kV (Fig. 6 is therefore not reproduced), electrode resistance changes, cable pickup. The
+  full circuit simulator (`selfsense.sim`, being merged separately) adds them; these
+  experiments do not depend on it.
+* **The only noise is white ADC noise** (0.5 codes rms on both channels, the same in both
+  configurations). The seed's trial-to-trial spread also came from the actuators, the laser
+  and the HV noise; ours comes from ADC noise alone, so our error bars are tiny (largest
+  NRMSE standard deviation over 10 trials: {std_max:.1e}).
+* **Idealised transducers** (`docs/transducers.md`): the HASEL models are 2-D two-arc
+  zipping models with phenomenological damping and a first-order hydraulic lag τh = 15 ms
+  between zipping (which sets C) and the displacement at the load. Their strokes
+  ({P['range_mm']:.1f} mm Peano, {Fo['range_mm']:.1f} mm folded over these drives) exceed the seed's
+  (≈ 3 mm / ≈ 1 mm inferred from Fig. 4), and nothing in them is fitted to the seed's data.
+* **Fig. 4** (real-time validation with the calibration in the core) and **Fig. 6** (EMCO C80)
+  are not reproduced here; see "What remains".
+
+## Side by side
+
+Ours are means over trials (Fig. 3: {a.trials} trials per condition in the seed configuration,
+{up_trials} in the upgrade); "± " is one standard deviation across trials.
+
+| quantity | paper | ours, seed | ours, upgrade |
+| --- | --- | --- | --- |
+{table}
+
+With ADC noise off, the Fig. 2b RMSE is {f2b_quiet['rmse']:.4f} (quantisation without dither).
+
+### Fig. 3 in detail (seed configuration)
+
+Calibration: one 2nd-order polynomial per actuator, fitted on the pooled capacitance and true
+displacement of all trials of all amplitudes and of the frequencies ≤ 1 Hz (the paper's
+procedure); R² per trial {P['r2_trials'][0]:.4f} ± {P['r2_trials'][1]:.1e} (Peano) and
+{Fo['r2_trials'][0]:.4f} ± {Fo['r2_trials'][1]:.1e} (folded). Runs: 0.5 s lead-in (discarded),
+then 5 cycles (3 cycles at 0.1 and 0.2 Hz).
+
+{amp_table(f3)}
+
+{freq_table(f3)}
+
+Upgrade:
+
+{freq_table(f3u)}
+
+![Fig. 3](figures/paper_fig3.png)
+
+![Fig. 2](figures/paper_fig2.png)
+
+![Fig. 5](figures/paper_fig5.png)
+
+*Fig. 5 trace: the seed configuration, {cyc} cycles of the 0.05 Hz trapezoid (10 s rise,
+4 s hold, 4 s fall, 2 s at 0 V), 20 g, charge retention κ = 0.35, τr = 40 s; retained voltage
+after 5 cycles {f5['seed']['v_retained_end']:.0f} V.*
+
+## Where our numbers differ from the paper's, and why
+
+* **Fig. 2b/2d are better than the paper's** ({f2b['seed']['rmse']:.4f} vs 0.0299,
+  {f2d['seed']['rmse']:.4f} vs 0.0048): our "optical" and "laser" references are the model's exact
+  stretch at the same instant, so the RMSE holds only the sensing error (ADC noise ≈
+  {n5s['no_hv_0g']:.1f} pF p-p on 63 pF and 32 pF, and the {lat_s:.0f} ms window latency against a
+  changing signal). The paper's include camera/laser error, synchronisation, the DEA's
+  viscoelastic creep and the passive annulus, none of which is modelled.
+* **Fig. 3 R² ({P['r2']:.4f} / {Fo['r2']:.4f} vs 0.992 / 0.987) and the amplitude NRMSE** are in
+  the paper's range but slightly better: the capacitance noise here is ADC noise only
+  (≈ 1 pF p-p against a ≈ 1.7 nF span), not the seed's ≈ 50-100 pF p-p HV noise, so what is left
+  is the poly2 misfit of the C → x map and the dynamic (hydraulic-lag, asymmetric damping)
+  hysteresis. The NRMSE is largest at the smallest amplitude (0.5 kV), where the range is smallest.
+* **NRMSE against frequency** follows the paper's shape (well below 0.10 up to 1 Hz, rising
+  beyond) because the model's hydraulic lag τh = 15 ms was chosen to reproduce that
+  shape; it is not a prediction.
+* **Phase.** In the model the capacitance (zipping) *leads* the displacement at the load by
+  atan(2πf·τh), so the estimate leads the truth (negative lag here, ≈ 25° at 5 Hz from the
+  actuator), and the window latency ({lat_s:.0f} ms, 9° at 5 Hz) partly cancels it in the seed
+  configuration. The paper plots a positive "lag" growing with frequency; whether its sign
+  convention matches ours cannot be told from the text.
+* **What the upgrade improves, and what it does not.** The upgrade cuts the capacitance
+  noise by about two orders of magnitude (Fig. 5 rows) and the latency from {lat_s:.0f} ms to
+  {lat_u:.1f} ms, and updates 10× faster. In this model neither helps the NRMSE at 1-5 Hz:
+  that error is the actuator's own capacitance-displacement lag, which a faster sensor
+  measures more faithfully, so the estimate's lead *grows* slightly once the seed's latency no
+  longer offsets it. A static calibration cannot remove it; a dynamic one (a lead-lag or
+  first-order filter with τh on the estimate, fitted on the ≤ 1 Hz data) would, and the faster
+  updates are what make such a filter usable above a few Hz.
+* **Fig. 5 noise with HV on** ({n5s['hv_0g']:.2f} pF vs 100 pF p-p): the HV noise is not modelled
+  (see above); our "HV on" number is the ADC noise at the zipped capacitance (2.5 nF). The
+  no-HV noise ({n5s['no_hv_0g']:.2f} pF vs ≈ 1 pF p-p) agrees in order of magnitude.
+* **Detecting 20 g at 0 V.** In the ideal (inextensible-film) HASEL model a fresh actuator at
+  0 V does not deform under load, so the 20 g changes C by
+  {f5['seed']['detect_20g_fresh']['delta_pF']:.1e} pF: *not* detectable, unlike the paper. The real
+  pouch stretches and its unzipped gap narrows under load, which the model does not include.
+  With the charge retained after the trapezoid ({f5['seed']['v_retained_end']:.0f} V), the actuator
+  re-activates at 0 V and adding 20 g changes C by {f5['seed']['detect_20g_retained']['delta_pF']:.0f} pF,
+  easily detected.
+
+## Wall times
+
+{workers} worker processes; Fig. 3 in the seed configuration ran 2 actuators × 13 conditions ×
+{a.trials} trials = {f3['n_runs']} runs ({cpu:.0f} s of worker CPU in the trial functions) in
+**{walls['Fig. 3 (seed)']:.0f} s**; the upgrade's {f3u['n_runs']} runs (25× more samples each) took
+{walls['Fig. 3 (upgrade)']:.0f} s. Everything: {total:.0f} s.
+
+| step | wall (s) |
+| --- | --- |
+{wt}
+
+## What remains
+
+* Fig. 4 (real-time validation, calibration evaluated in the core on streamed data) and
+  Fig. 6 (EMCO C80 and its distortion above 3.3 kV) need the HV-coupled current and supply
+  noise of the circuit simulator (`selfsense.sim`); then the "HV on" noise of Fig. 5 too.
+* Trial-to-trial variation of the actuators (fabrication spread, temperature) to give
+  error bars comparable with the paper's.
+* A dynamic calibration (compensating the zipping-displacement lag) to show what the
+  upgrade's 1 kHz updates buy above 1 Hz.
+"""
+
+
+if __name__ == "__main__":
+    main()
