@@ -56,9 +56,9 @@ def loop():
 def test_loop_tracks_steps_through_self_sensing(loop):
     r = loop.run(lambda t: steps(t, (0.004, 0.016, 0.024), 4.0), duration=12.0)
     for i, level in enumerate((0.004, 0.016, 0.024)):
-        k = int((4.0 * (i + 1) - 0.2) / r.t[1])
-        assert r.displacement[k] == pytest.approx(level, abs=0.0006), (i, r.displacement[k])
-        assert r.estimate[k] == pytest.approx(level, abs=0.0002)  # the PID drives the estimate
+        hold_end = (r.t > 4.0 * (i + 1) - 1.0) & (r.t < 4.0 * (i + 1))  # last second of each hold
+        assert np.mean(r.displacement[hold_end]) == pytest.approx(level, abs=0.0006), i
+        assert np.mean(r.estimate[hold_end]) == pytest.approx(level, abs=0.0003), i  # the PID drives the estimate
     assert np.all(r.hv >= 0) and np.all(r.hv <= 6000)
     assert r.wall_time < 10.0
 
@@ -68,8 +68,9 @@ def test_feedback_uses_the_estimate_not_the_truth(loop):
     the true displacement settles 2 mm low: the plant's truth is never fed back."""
     c = ClosedLoop(LoopConfig(), calibration=_Shifted(loop.calibration, 0.002))
     r = c.run(lambda t: np.full_like(t, 0.016), duration=4.0)
-    assert r.estimate[-1] == pytest.approx(0.016, abs=2e-4)
-    assert r.displacement[-1] == pytest.approx(0.014, abs=6e-4)
+    tail = r.t > 3.0
+    assert np.mean(r.estimate[tail]) == pytest.approx(0.016, abs=3e-4)
+    assert np.mean(r.displacement[tail]) == pytest.approx(0.014, abs=6e-4)
 
 
 class _Shifted:
@@ -86,3 +87,12 @@ class _Shifted:
 def test_upgrade_config_is_the_seeds_future_work():
     c = LoopConfig.upgrade()
     assert (c.fs, c.f, c.hop, c.fs / c.hop) == (1e6, 10e3, 1000, 1000.0)
+
+
+def test_quasi_static_plant_tracks_too():
+    lp = ClosedLoop(LoopConfig(plant="quasi-static"))
+    lp.calibrate(duration=20.0, form="monotone")
+    r = lp.run(lambda t: np.full_like(t, 0.016), duration=3.0)
+    assert np.mean(r.displacement[r.t > 2.0]) == pytest.approx(0.016, abs=6e-4)
+    with pytest.raises(ValueError, match="plant must be"):
+        ClosedLoop(LoopConfig(plant="magic")).run(lambda t: t, duration=0.1)

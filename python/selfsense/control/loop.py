@@ -150,6 +150,100 @@ class SensingSource:
         return out.astype(np.uint16)
 
 
+class QuasiStaticPlant:
+    """The arm, the :class:`Amplifier` and a :class:`SensingSource` (fast, quasi-static).
+
+    Parameters
+    ----------
+    config : LoopConfig
+        Rates.
+    arm : HaselArm
+        The plant.
+    circuit, supply : Circuit, Supply
+        Sensing network.
+    amplifier : Amplifier
+        HV amplifier.
+    seed : int
+        Noise seed.
+    """
+
+    def __init__(self, config: "LoopConfig", arm: HaselArm, circuit: Circuit, supply: Supply, amplifier: Amplifier,
+                 seed: int = 0):
+        chain = Chain.seed_board() if config.fs <= 100e3 else Chain.upgrade_1mhz()
+        self.source = SensingSource(circuit, supply, config.f, config.fs, noise_codes=config.noise_codes, seed=seed,
+                                    chain_vnet=chain, chain_vm=chain)
+        self.config, self.arm, self.amplifier = config, arm, amplifier
+        self.circuit, self.supply = circuit, supply
+        self.chain_vnet, self.chain_vm = chain, chain
+        self.hv = 0.0
+
+    def start(self, state, hv: float) -> None:
+        """Start at the given HV, V."""
+        self.hv = hv
+
+    def period(self, state, dac: float):
+        """One loop period: returns ``(codes, state, ca, x, hv)`` at the period's samples."""
+        c = self.config
+        cap0 = float(self.arm.observe(state)[0])
+        hvs = self.amplifier.block(self.hv, dac, c.hop, 1 / c.fs, cap0)
+        self.hv = float(hvs[-1])
+        state, cap, x = self.arm.step(state, hvs, c.load, 1 / c.fs)
+        cap = np.asarray(cap, float)
+        return self.source.block(cap), state, cap, np.asarray(x), hvs
+
+
+class CircuitPlant:
+    """The arm driven and sensed through the full circuit simulator (:mod:`selfsense.sim`).
+
+    Each loop period: the simulator runs ``hop`` samples with the DAC command held on its
+    Trek model and the capacitance trajectory the arm produced over the previous period
+    (the arm's mechanics are ≥ 50 ms slow; the one-period lag is 11 ms at 90 Hz and 1 ms at
+    1 kHz), and the arm is then stepped under the simulated HV. Codes come out as the
+    board's ADC would record them.
+
+    Parameters
+    ----------
+    config : LoopConfig
+        Rates.
+    arm : HaselArm
+        The plant.
+    seed : int
+        Noise seed of the simulator.
+    """
+
+    def __init__(self, config: "LoopConfig", arm: HaselArm, seed: int = 0):
+        from selfsense._core import Simulator
+        from selfsense.sim import presets
+
+        build = presets.seed_board if config.fs <= 100e3 else presets.upgrade_board
+        noise = presets.board_noise(seed=seed) if config.noise_codes else None
+        self.sim_config = build(config.fs, config.f, supply=presets.trek(), noise=noise)
+        self.sim = Simulator(self.sim_config.to_dict())
+        self.config, self.arm = config, arm
+        self.chain_vnet = self.sim_config.reference.to_chain()
+        self.chain_vm = self.sim_config.signal.to_chain()
+        self.circuit = self.sim_config.network.circuit()
+        self.supply = self.sim_config.network.supply()
+        self._ca = None
+
+    def start(self, state, hv: float) -> None:
+        """Settle the network at the arm's state and the given HV, V."""
+        cap = float(self.arm.observe(state)[0])
+        self._ca = np.full(self.config.hop, cap)
+        self.sim.settle(hv / 5000.0, cap, math.inf)
+
+    def period(self, state, dac: float):
+        """One loop period: returns ``(codes, state, ca, x, hv)`` at the period's samples."""
+        c = self.config
+        n = c.hop
+        codes, internals = self.sim.process(n, np.full(n, dac), self._ca, None, True)
+        codes = np.ascontiguousarray(codes[:, ::-1])  # the simulator's columns are (Vm, Vnet)
+        hv = np.asarray(internals["vhv"])
+        state, cap, x = self.arm.step(state, hv, c.load, 1 / c.fs)
+        self._ca = np.asarray(cap, float)
+        return codes, state, self._ca, np.asarray(x), hv
+
+
 @dataclass
 class LoopConfig:
     """Rates, sensing and controller settings of the loop (SI units).
@@ -180,6 +274,12 @@ class LoopConfig:
         Weight on the arm, N.
     noise_codes : float
         ADC noise, codes rms.
+    plant : {"circuit", "quasi-static"}
+        How the ADC streams are made: ``"circuit"`` (default) or ``"quasi-static"``
+        (:class:`SensingSource`: the exact steady-state network per sample) or the full
+        time-domain simulator :mod:`selfsense.sim`: charge-form transducer, Zener clamp,
+        Trek supply model with its slew and current limits, HV-coupled current, chain
+        low-pass and ADC; the arm sees the simulated HV) for ``"circuit"``.
     """
 
     fs: float = 40e3
@@ -192,6 +292,7 @@ class LoopConfig:
     hv_max: float = 6000.0
     load: float = field(default_factory=lambda: weight(0.02))
     noise_codes: float = 0.5
+    plant: str = "circuit"
 
     @classmethod
     def upgrade(cls) -> LoopConfig:
@@ -266,23 +367,25 @@ class ClosedLoop:
         self.amplifier = amplifier or Amplifier()
         self.calibration = calibration
 
-    def _source(self, seed: int = 0) -> SensingSource:
-        c = self.config
-        return SensingSource(self.circuit, self.supply, c.f, c.fs, noise_codes=c.noise_codes, seed=seed,
-                             chain_vnet=Chain.seed_board() if c.fs <= 100e3 else Chain.upgrade_1mhz(),
-                             chain_vm=Chain.seed_board() if c.fs <= 100e3 else Chain.upgrade_1mhz())
+    def _plant(self, seed: int = 0):
+        if self.config.plant == "circuit":
+            return CircuitPlant(self.config, self.arm, seed)
+        if self.config.plant != "quasi-static":
+            raise ValueError(f"plant must be 'quasi-static' or 'circuit', got {self.config.plant!r}")
+        return QuasiStaticPlant(self.config, self.arm, self.circuit, self.supply, self.amplifier, seed)
 
-    def _pipeline(self, source: SensingSource, with_pid: bool):
+    def _pipeline(self, plant, with_pid: bool, with_filter: bool | None = None):
         from selfsense.pipeline import build_pipeline
 
         c = self.config
         pid = None
         if with_pid:
             pid = dict(c.gains, out_min=0.0, out_max=c.hv_max, int_min=0.0, int_max=c.hv_max)
-        return build_pipeline(c.f, c.fs, c.window_length, c.hop, circuit=self.circuit, supply=self.supply,
-                              chain_vnet=source.chain_vnet, chain_vm=source.chain_vm,
-                              calibration=self.calibration if with_pid else None,
-                              filter_cutoff=c.filter_cutoff if with_pid else None, pid=pid, window=c.window)
+        filt = with_pid if with_filter is None else with_filter
+        return build_pipeline(c.f, c.fs, c.window_length, c.hop, circuit=plant.circuit, supply=plant.supply,
+                              chain_vnet=plant.chain_vnet, chain_vm=plant.chain_vm,
+                              calibration=self.calibration if (with_pid or with_filter) else None,
+                              filter_cutoff=c.filter_cutoff if filt else None, pid=pid, window=c.window)
 
     def calibrate(self, duration: float = 40.0, form: str = "poly2", seed: int = 1):
         """Open-loop characterisation (seed Fig. 7a-c): a slow HV sine 0 → hv_max → 0 with
@@ -307,23 +410,20 @@ class ClosedLoop:
         from selfsense.pipeline import records
 
         c = self.config
-        src = self._source(seed)
-        pipe = self._pipeline(src, with_pid=False)
+        plant = self._plant(seed)
+        pipe = self._pipeline(plant, with_pid=False)
         periods = int(duration / c.dt)
         t = np.arange(periods) * c.dt
         hv_cmd = c.hv_max * 0.5 * (1 - np.cos(2 * np.pi * 0.1 * t)) * np.minimum(1.0, 0.3 + t / duration)
         state = self.arm.initial_state(0.0, c.load)
-        hv = 0.0
+        plant.start(state, 0.0)
         ca_hat, x_true = [], []
         for k in range(periods):
-            hvs = self.amplifier.block(hv, hv_cmd[k] / self.amplifier.gain, c.hop, 1 / c.fs,
-                                       float(self.arm.observe(state)[0]))
-            hv = float(hvs[-1])
-            state, cap, x = self.arm.step(state, hvs, c.load, 1 / c.fs)
-            r = records(pipe.process(src.block(np.asarray(cap))))
-            if len(r["ca"]):
+            codes, state, cap, x, _ = plant.period(state, hv_cmd[k] / self.amplifier.gain)
+            r = records(pipe.process(codes))
+            if len(r["ca"]) and np.isfinite(r["ca"][-1]):
                 ca_hat.append(r["ca"][-1])
-                x_true.append(float(np.asarray(x)[-1]))
+                x_true.append(float(x[-1]))
         ca_hat, x_true = np.asarray(ca_hat), np.asarray(x_true)
         self.calibration = fit(ca_hat, x_true, form)
         return self.calibration
@@ -364,16 +464,13 @@ class ClosedLoop:
         if self.calibration is None:
             self.calibrate()
         c = self.config
-        from selfsense.pipeline import build_pipeline
-
-        src = self._source(seed)
+        plant = self._plant(seed)
         # sensing, calibration and the loop's filter; the relay replaces the PID
-        pipe = build_pipeline(c.f, c.fs, c.window_length, c.hop, circuit=self.circuit, supply=self.supply,
-                              chain_vnet=src.chain_vnet, chain_vm=src.chain_vm, calibration=self.calibration,
-                              filter_cutoff=c.filter_cutoff, window=c.window)
+        pipe = self._pipeline(plant, with_pid=False, with_filter=True)
         vb = float(self.arm.voltage_for_displacement(level, c.load))
         state = self.arm.initial_state(vb, c.load)
-        hv, est, high = vb, level, True
+        plant.start(state, vb)
+        est, high = level, True
         periods = int(duration / c.dt)
         y = np.full(periods, np.nan)
         for k in range(periods):
@@ -382,11 +479,8 @@ class ClosedLoop:
             elif est > level + hysteresis:
                 high = False
             cmd = vb + amplitude if high else vb - amplitude
-            cap0 = float(self.arm.observe(state)[0])
-            hvs = self.amplifier.block(hv, cmd / self.amplifier.gain, c.hop, 1 / c.fs, cap0)
-            hv = float(hvs[-1])
-            state, cap, _ = self.arm.step(state, hvs, c.load, 1 / c.fs)
-            r = records(pipe.process(src.block(np.asarray(cap))))
+            codes, state, _, _, _ = plant.period(state, cmd / self.amplifier.gain)
+            r = records(pipe.process(codes))
             if len(r["x_filtered"]) and math.isfinite(r["x_filtered"][-1]):
                 est = float(r["x_filtered"][-1])
             y[k] = est
@@ -439,33 +533,29 @@ class ClosedLoop:
         else:
             r = np.asarray(reference, float)
             periods = len(r)
-        src = self._source(seed)
-        pipe = self._pipeline(src, with_pid=True)
+        plant = self._plant(seed)
+        pipe = self._pipeline(plant, with_pid=True)
         x0 = float(r[0])
         v0 = float(self.arm.voltage_for_displacement(x0, c.load))
         state = self.arm.initial_state(v0, c.load)
-        hv = v0
-        pid = pipe  # the pipeline owns the PID
+        plant.start(state, v0)
         log = {k: np.full(periods, np.nan) for k in ("disp", "est", "hv", "ca", "ca_true")}
         # start in steady state: prime the detector and the filter at the starting point and
         # hand the operating point's voltage to the integrator (bumpless start)
         pipe.setpoint = x0
         pipe.integral = v0
-        cap0 = float(self.arm.observe(state)[0])
-        pipe.process(src.block(np.full(c.window_length, cap0)))
+        for _ in range(-(-c.window_length // c.hop)):
+            codes, state, _, _, _ = plant.period(state, v0 / self.amplifier.gain)
+            pipe.process(codes)
         t0 = time.perf_counter()
         for k in range(periods):
-            pid.setpoint = float(r[k])
+            pipe.setpoint = float(r[k])
             cmd = pipe.command if math.isfinite(pipe.command) else v0
-            hvs = self.amplifier.block(hv, cmd / self.amplifier.gain, c.hop, 1 / c.fs, cap0)
-            hv = float(hvs[-1])
-            state, cap, x = self.arm.step(state, hvs, c.load, 1 / c.fs)
-            cap = np.asarray(cap)
-            cap0 = float(cap[-1])
-            rec = records(pipe.process(src.block(cap)))
-            log["disp"][k] = float(np.asarray(x)[-1])
-            log["hv"][k] = hv
-            log["ca_true"][k] = cap0
+            codes, state, cap, x, hvs = plant.period(state, cmd / self.amplifier.gain)
+            rec = records(pipe.process(codes))
+            log["disp"][k] = float(x[-1])
+            log["hv"][k] = float(hvs[-1])
+            log["ca_true"][k] = float(cap[-1])
             if len(rec["ca"]):
                 log["est"][k] = rec["x_filtered"][-1]
                 log["ca"][k] = rec["ca"][-1]
