@@ -32,8 +32,12 @@ def main() -> None:
         print(f"| {k} | {mono.metrics[k]:.2f} | {poly.metrics[k]:.2f} | {p:.2f} |")
 
     rows = []
-    for name, cfg in [("seed: 40 kHz ADC, 1 kHz sine, 90 Hz loop", LoopConfig()),
-                      ("upgrade: 1 MHz ADC, 10 kHz sine, 1 kHz loop", LoopConfig.upgrade())]:
+    # the rate comparison on the quasi-static plant (see docs/closed-loop.md for why)
+    import dataclasses
+
+    for name, cfg in [("seed: 40 kHz ADC, 1 kHz sine, 90 Hz loop", LoopConfig(plant="quasi-static")),
+                      ("upgrade: 1 MHz ADC, 10 kHz sine, 1 kHz loop",
+                       dataclasses.replace(LoopConfig.upgrade(), plant="quasi-static"))]:
         loop = ClosedLoop(cfg)
         loop.calibrate(form="monotone")
         gains = loop.relay_tune()
