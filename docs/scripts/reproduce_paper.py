@@ -243,11 +243,17 @@ after 5 cycles {f5['seed']['v_retained_end']:.0f} V.*
   configuration. The paper plots a positive "lag" growing with frequency; whether its sign
   convention matches ours cannot be told from the text.
 * **What the upgrade improves, and what it does not.** The upgrade cuts the capacitance
-  noise by about two orders of magnitude (Fig. 5 rows) and the latency from {lat_s:.0f} ms to
-  {lat_u:.1f} ms, and updates 10× faster. In this model neither helps the NRMSE at 1-5 Hz:
-  that error is the actuator's own capacitance-displacement lag, which a faster sensor
-  measures more faithfully, so the estimate's lead *grows* slightly once the seed's latency no
-  longer offsets it. A static calibration cannot remove it; a dynamic one (a lead-lag or
+  noise {n5s['no_hv_0g'] / n5u['no_hv_0g']:.0f}× without HV and {n5s['hv_0g'] / n5u['hv_0g']:.0f}× at 5.5 kV
+  (Fig. 5 rows; ADC noise only), the latency from {lat_s:.0f} ms to {lat_u:.1f} ms, and updates 10×
+  faster. In this model that does **not** improve the NRMSE at 1-5 Hz or the phase: the
+  error there is the actuator's own lead of capacitance over displacement, which the faster
+  sensor measures more faithfully, so the estimate's lead *grows* by about the removed
+  latency (≈ 8° at 5 Hz) once the seed's window no longer offsets it, and the NRMSE at 5 Hz
+  rises from {f3['devices']['peano']['frequency']['nrmse_mean'][-1]:.3f} to
+  {f3u['devices']['peano']['frequency']['nrmse_mean'][-1]:.3f} (Peano); for the same reason the
+  amplitude-sweep NRMSE is slightly higher in the upgrade. (The paper itself claims only the
+  1 kHz update rate for the upgrade; an improvement of the NRMSE and the phase above 1 Hz
+  would follow if that loss were sensing latency, and in this model it is not.) A static calibration cannot remove it; a dynamic one (a lead-lag or
   first-order filter with τh on the estimate, fitted on the ≤ 1 Hz data) would, and the faster
   updates are what make such a filter usable above a few Hz.
 * **Fig. 5 noise with HV on** ({n5s['hv_0g']:.2f} pF vs 100 pF p-p): the HV noise is not modelled

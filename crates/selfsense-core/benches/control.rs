@@ -8,7 +8,10 @@ fn bench_pid(c: &mut Criterion) {
     let mut g = c.benchmark_group("pid");
     g.throughput(Throughput::Elements(n as u64));
     g.sample_size(20);
-    for (name, aw) in [("conditional", AntiWindup::Conditional), ("back_calculation", AntiWindup::BackCalculation)] {
+    for (name, aw) in [
+        ("conditional", AntiWindup::Conditional),
+        ("back_calculation", AntiWindup::BackCalculation),
+    ] {
         let cfg = PidConfig {
             tf: 0.002,
             out_min: 0.0,

@@ -110,7 +110,13 @@ fn bench_stream<S: Sample>(c: &mut Criterion, dtype: &str, x: &[S], channels: us
     for alg in [Algorithm::TableIq, Algorithm::Goertzel] {
         let mut det = PhaseDetector::new(cfg(alg, channels)).unwrap();
         let frames: Vec<Frames<'_, S>> = (0..chunks)
-            .map(|k| Frames::interleaved(&x[k * CHUNK * channels..(k + 1) * CHUNK * channels], channels).unwrap())
+            .map(|k| {
+                Frames::interleaved(
+                    &x[k * CHUNK * channels..(k + 1) * CHUNK * channels],
+                    channels,
+                )
+                .unwrap()
+            })
             .collect();
         let mut out = vec![Complex64::new(0.0, 0.0); channels];
         let mut k = 0usize;
@@ -126,7 +132,10 @@ fn bench_stream<S: Sample>(c: &mut Criterion, dtype: &str, x: &[S], channels: us
 }
 
 fn env_f64(name: &str, default: f64) -> f64 {
-    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
 }
 
 fn benches(c: &mut Criterion) {
@@ -153,11 +162,25 @@ fn benches(c: &mut Criterion) {
         for ch in [1usize, 2] {
             let fi = (bytes / (2 * ch)).div_ceil(N) * N;
             let xi = signal_i16(fi, ch);
-            bench_block(c, "i16", &format!("out_of_cache_{}MB", fi * ch * 2 / 1_000_000), &xi, ch, secs);
+            bench_block(
+                c,
+                "i16",
+                &format!("out_of_cache_{}MB", fi * ch * 2 / 1_000_000),
+                &xi,
+                ch,
+                secs,
+            );
             drop(xi);
             let ff = (bytes / (8 * ch)).div_ceil(N) * N;
             let xf = to_f64(&signal_i16(ff, ch));
-            bench_block(c, "f64", &format!("out_of_cache_{}MB", ff * ch * 8 / 1_000_000), &xf, ch, secs);
+            bench_block(
+                c,
+                "f64",
+                &format!("out_of_cache_{}MB", ff * ch * 8 / 1_000_000),
+                &xf,
+                ch,
+                secs,
+            );
         }
     }
 }

@@ -15,15 +15,38 @@ const N: usize = 1000;
 
 fn config() -> PipelineConfig {
     PipelineConfig {
-        detector: DetectorConfig { f: F, fs: FS, window_len: N, hop: N, channels: 2, algorithm: Algorithm::TableIq, window: WindowKind::Rectangular },
+        detector: DetectorConfig {
+            f: F,
+            fs: FS,
+            window_len: N,
+            hop: N,
+            channels: 2,
+            algorithm: Algorithm::TableIq,
+            window: WindowKind::Rectangular,
+        },
         chain_vnet: None,
         chain_vm: None,
-        circuit: Circuit { rm: 31.1e3, ct: 220e-12, rs: 1.0, rp: f64::INFINITY },
-        supply: Supply { rps: 70.7, rpp: 6.4e9, cf: 3000e-12 },
+        circuit: Circuit {
+            rm: 31.1e3,
+            ct: 220e-12,
+            rs: 1.0,
+            rp: f64::INFINITY,
+        },
+        supply: Supply {
+            rps: 70.7,
+            rpp: 6.4e9,
+            cf: 3000e-12,
+        },
         method: Method::Phasor(Unknown::Rs),
-        calibration: Some(CalibrationMap::Polynomial(Polynomial::new(&[0.0, 1e8], 0.0, 1.0).unwrap())),
+        calibration: Some(CalibrationMap::Polynomial(
+            Polynomial::new(&[0.0, 1e8], 0.0, 1.0).unwrap(),
+        )),
         filter_cutoff: Some(50.0),
-        pid: Some(PidConfig { out_min: 0.0, out_max: 6000.0, ..PidConfig::new(4.5e4, 9e5, 1e3, N as f64 / FS) }),
+        pid: Some(PidConfig {
+            out_min: 0.0,
+            out_max: 6000.0,
+            ..PidConfig::new(4.5e4, 9e5, 1e3, N as f64 / FS)
+        }),
         extra_tones: Vec::new(),
     }
 }
@@ -31,7 +54,10 @@ fn config() -> PipelineConfig {
 /// int16 codes of `windows` windows (Ca = 200 pF, 1 mV per code).
 fn codes(windows: usize) -> Vec<i16> {
     let c = config();
-    let vm = Network::new(&c.circuit, &c.supply, F, Complex64::new(12.0, 0.0)).unwrap().phasors(200e-12).vm;
+    let vm = Network::new(&c.circuit, &c.supply, F, Complex64::new(12.0, 0.0))
+        .unwrap()
+        .phasors(200e-12)
+        .vm;
     let mut x = Vec::with_capacity(2 * N * windows);
     for m in 0..N * windows {
         let e = Complex64::from_polar(1.0, core::f64::consts::TAU * F / FS * (m % 100) as f64);
@@ -44,8 +70,14 @@ fn codes(windows: usize) -> Vec<i16> {
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("pipeline");
     g.sample_size(10);
-    let ooc_mib: usize = std::env::var("SELFSENSE_BENCH_OOC_MIB").ok().and_then(|s| s.parse().ok()).unwrap_or(128);
-    for (label, windows) in [("in_cache_256KB", 64usize), ("out_of_cache", ooc_mib * 1024 * 1024 / (4 * N))] {
+    let ooc_mib: usize = std::env::var("SELFSENSE_BENCH_OOC_MIB")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(128);
+    for (label, windows) in [
+        ("in_cache_256KB", 64usize),
+        ("out_of_cache", ooc_mib * 1024 * 1024 / (4 * N)),
+    ] {
         if windows == 0 {
             continue;
         }
@@ -79,18 +111,31 @@ fn bench(c: &mut Criterion) {
     let x = codes(per);
     for actuators in [16usize, 64] {
         for threads in [1usize, 2] {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
             g.throughput(Throughput::Elements((N * per * actuators) as u64));
-            g.bench_with_input(BenchmarkId::new(format!("batch_{actuators}_actuators"), threads), &threads, |b, _| {
-                let mut pipes: Vec<Pipeline> = (0..actuators).map(|_| Pipeline::new(&config()).unwrap()).collect();
-                let frames: Vec<Frames<'_, i16>> = (0..actuators).map(|_| Frames::interleaved(&x, 2).unwrap()).collect();
-                let mut bufs = vec![vec![WindowRecord::default(); per]; actuators];
-                b.iter(|| {
-                    pipes.iter_mut().for_each(Pipeline::reset);
-                    let mut views: Vec<&mut [WindowRecord]> = bufs.iter_mut().map(|v| v.as_mut_slice()).collect();
-                    pool.install(|| process_batch(&mut pipes, &frames, &mut views)).unwrap()
-                })
-            });
+            g.bench_with_input(
+                BenchmarkId::new(format!("batch_{actuators}_actuators"), threads),
+                &threads,
+                |b, _| {
+                    let mut pipes: Vec<Pipeline> = (0..actuators)
+                        .map(|_| Pipeline::new(&config()).unwrap())
+                        .collect();
+                    let frames: Vec<Frames<'_, i16>> = (0..actuators)
+                        .map(|_| Frames::interleaved(&x, 2).unwrap())
+                        .collect();
+                    let mut bufs = vec![vec![WindowRecord::default(); per]; actuators];
+                    b.iter(|| {
+                        pipes.iter_mut().for_each(Pipeline::reset);
+                        let mut views: Vec<&mut [WindowRecord]> =
+                            bufs.iter_mut().map(|v| v.as_mut_slice()).collect();
+                        pool.install(|| process_batch(&mut pipes, &frames, &mut views))
+                            .unwrap()
+                    })
+                },
+            );
         }
     }
     g.finish();

@@ -10,14 +10,27 @@
 //! Run: `CARGO_TARGET_DIR=/work/target-sim cargo bench -p selfsense-core --bench sim`
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use selfsense_core::chain::{Adc, Chain};
-use selfsense_core::sim::{Generator, Input, Inputs, Network, Noise, Record, SimConfig, Simulator, Supply, Table, Trek};
+use selfsense_core::sim::{
+    Generator, Input, Inputs, Network, Noise, Record, SimConfig, Simulator, Supply, Table, Trek,
+};
 use std::time::Duration;
 
 const FS: f64 = 1.0e6;
 const N: usize = 100_000;
 
 fn chain(att: f64) -> Chain {
-    Chain { gain: 1.0, attenuation: att, cutoff: 100e3, q: core::f64::consts::FRAC_1_SQRT_2, offset: 1.25, adc: Adc { bits: 16, v_min: 0.0, v_max: 2.5 } }
+    Chain {
+        gain: 1.0,
+        attenuation: att,
+        cutoff: 100e3,
+        q: core::f64::consts::FRAC_1_SQRT_2,
+        offset: 1.25,
+        adc: Adc {
+            bits: 16,
+            v_min: 0.0,
+            v_max: 2.5,
+        },
+    }
 }
 
 fn config(substeps: usize, noise: bool) -> SimConfig {
@@ -32,7 +45,14 @@ fn config(substeps: usize, noise: bool) -> SimConfig {
         lf.n = 2;
         lf.v[..2].copy_from_slice(&[0.0, 10000.0]);
         lf.rms[..2].copy_from_slice(&[0.0, 1.0]);
-        nz = Noise { seed: 1, adc_rms: [0.5 * 2.5 / 65536.0; 2], amp_density: 8e-9, ripple, lf, ..Noise::OFF };
+        nz = Noise {
+            seed: 1,
+            adc_rms: [0.5 * 2.5 / 65536.0; 2],
+            amp_density: 8e-9,
+            ripple,
+            lf,
+            ..Noise::OFF
+        };
     }
     SimConfig {
         fs: FS,
@@ -47,13 +67,24 @@ fn config(substeps: usize, noise: bool) -> SimConfig {
 }
 
 fn bench(c: &mut Criterion) {
-    let secs: f64 = std::env::var("SELFSENSE_BENCH_SECS").ok().and_then(|s| s.parse().ok()).unwrap_or(2.0);
-    let ca: Vec<f64> = (0..N).map(|k| 200e-12 * (1.0 + 0.5 * (k as f64 * 2.0 * std::f64::consts::PI * 5.0 / FS).sin())).collect();
-    let rp: Vec<f64> = (0..N).map(|k| 1e10 * (1.0 + 0.1 * (k as f64 * 1e-5).sin())).collect();
-    let cmd: Vec<f64> = (0..N).map(|k| 0.6 + 0.2 * (k as f64 * 2.0 * std::f64::consts::PI * 0.5 / FS).sin()).collect();
+    let secs: f64 = std::env::var("SELFSENSE_BENCH_SECS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(2.0);
+    let ca: Vec<f64> = (0..N)
+        .map(|k| 200e-12 * (1.0 + 0.5 * (k as f64 * 2.0 * std::f64::consts::PI * 5.0 / FS).sin()))
+        .collect();
+    let rp: Vec<f64> = (0..N)
+        .map(|k| 1e10 * (1.0 + 0.1 * (k as f64 * 1e-5).sin()))
+        .collect();
+    let cmd: Vec<f64> = (0..N)
+        .map(|k| 0.6 + 0.2 * (k as f64 * 2.0 * std::f64::consts::PI * 0.5 / FS).sin())
+        .collect();
     let mut codes = vec![0u32; 2 * N];
     let mut g = c.benchmark_group("sim");
-    g.measurement_time(Duration::from_secs_f64(secs)).warm_up_time(Duration::from_millis(500)).sample_size(10);
+    g.measurement_time(Duration::from_secs_f64(secs))
+        .warm_up_time(Duration::from_millis(500))
+        .sample_size(10);
     g.throughput(Throughput::Elements(N as u64));
     for &m in &[1usize, 2, 4] {
         for &noise in &[false, true] {
@@ -62,8 +93,13 @@ fn bench(c: &mut Criterion) {
             let id = BenchmarkId::new(format!("{m}"), if noise { "noise" } else { "quiet" });
             g.bench_function(id, |b| {
                 b.iter(|| {
-                    let inputs = Inputs { command: Input::Samples(&cmd), ca: Input::Samples(&ca), rp: Input::Samples(&rp) };
-                    sim.process(N, &inputs, &mut codes, &mut Record::default()).unwrap();
+                    let inputs = Inputs {
+                        command: Input::Samples(&cmd),
+                        ca: Input::Samples(&ca),
+                        rp: Input::Samples(&rp),
+                    };
+                    sim.process(N, &inputs, &mut codes, &mut Record::default())
+                        .unwrap();
                     black_box(&codes);
                 })
             });

@@ -31,10 +31,22 @@ fn finite(name: &'static str, v: &[f64]) -> Result<()> {
 
 fn check_scaling(centre: f64, scale: f64) -> Result<()> {
     if !centre.is_finite() {
-        return Err(CoreError::range("centre", centre, "finite", f64::MIN, f64::MAX));
+        return Err(CoreError::range(
+            "centre",
+            centre,
+            "finite",
+            f64::MIN,
+            f64::MAX,
+        ));
     }
     if !(scale.is_finite() && scale > 0.0) {
-        return Err(CoreError::range("scale", scale, "0 < scale < inf", 0.0, f64::INFINITY));
+        return Err(CoreError::range(
+            "scale",
+            scale,
+            "0 < scale < inf",
+            0.0,
+            f64::INFINITY,
+        ));
     }
     Ok(())
 }
@@ -129,7 +141,13 @@ impl Exponential {
     pub fn new(a: f64, b: f64, c: f64, centre: f64, scale: f64) -> Result<Self> {
         finite("a, b, c", &[a, b, c])?;
         check_scaling(centre, scale)?;
-        Ok(Self { a, b, c, centre, scale })
+        Ok(Self {
+            a,
+            b,
+            c,
+            centre,
+            scale,
+        })
     }
 
     /// Evaluate at `x`.
@@ -352,9 +370,18 @@ impl CalibrationMap {
             });
         }
         match self {
-            CalibrationMap::Polynomial(p) => x.iter().zip(out.iter_mut()).for_each(|(&v, o)| *o = p.eval(v)),
-            CalibrationMap::Exponential(e) => x.iter().zip(out.iter_mut()).for_each(|(&v, o)| *o = e.eval(v)),
-            CalibrationMap::Monotone(m) => x.iter().zip(out.iter_mut()).for_each(|(&v, o)| *o = m.eval(v)),
+            CalibrationMap::Polynomial(p) => x
+                .iter()
+                .zip(out.iter_mut())
+                .for_each(|(&v, o)| *o = p.eval(v)),
+            CalibrationMap::Exponential(e) => x
+                .iter()
+                .zip(out.iter_mut())
+                .for_each(|(&v, o)| *o = e.eval(v)),
+            CalibrationMap::Monotone(m) => x
+                .iter()
+                .zip(out.iter_mut())
+                .for_each(|(&v, o)| *o = m.eval(v)),
         }
         Ok(())
     }
@@ -402,7 +429,10 @@ mod tests {
 
     #[test]
     fn polynomial_rejects_bad_input() {
-        assert!(matches!(Polynomial::new(&[], 0.0, 1.0), Err(CoreError::Shape { .. })));
+        assert!(matches!(
+            Polynomial::new(&[], 0.0, 1.0),
+            Err(CoreError::Shape { .. })
+        ));
         assert!(matches!(
             Polynomial::new(&[0.0; 10], 0.0, 1.0),
             Err(CoreError::Shape { .. })

@@ -24,13 +24,31 @@ impl Adc {
     /// Check the fields, naming the first bad one.
     pub fn validate(&self) -> Result<()> {
         if !(1..=32).contains(&self.bits) {
-            return Err(CoreError::range("bits", self.bits as f64, "1 <= bits <= 32", 1.0, 32.0));
+            return Err(CoreError::range(
+                "bits",
+                self.bits as f64,
+                "1 <= bits <= 32",
+                1.0,
+                32.0,
+            ));
         }
         if !self.v_min.is_finite() {
-            return Err(CoreError::range("v_min", self.v_min, "finite", f64::MIN, f64::MAX));
+            return Err(CoreError::range(
+                "v_min",
+                self.v_min,
+                "finite",
+                f64::MIN,
+                f64::MAX,
+            ));
         }
         if !(self.v_max.is_finite() && self.v_max > self.v_min) {
-            return Err(CoreError::range("v_max", self.v_max, "v_min < v_max < inf", self.v_min, f64::INFINITY));
+            return Err(CoreError::range(
+                "v_max",
+                self.v_max,
+                "v_min < v_max < inf",
+                self.v_min,
+                f64::INFINITY,
+            ));
         }
         Ok(())
     }
@@ -87,7 +105,11 @@ impl Chain {
             cutoff: 10e3,
             q: core::f64::consts::FRAC_1_SQRT_2,
             offset: 1.25,
-            adc: Adc { bits: 12, v_min: 0.0, v_max: 2.5 },
+            adc: Adc {
+                bits: 12,
+                v_min: 0.0,
+                v_max: 2.5,
+            },
         }
     }
 
@@ -97,17 +119,35 @@ impl Chain {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(CoreError::range(name, v, "0 < value < inf", 0.0, f64::INFINITY))
+                Err(CoreError::range(
+                    name,
+                    v,
+                    "0 < value < inf",
+                    0.0,
+                    f64::INFINITY,
+                ))
             }
         };
         pos("gain", self.gain)?;
         pos("attenuation", self.attenuation)?;
         if !(self.cutoff > 0.0) {
-            return Err(CoreError::range("cutoff", self.cutoff, "0 < cutoff <= inf", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "cutoff",
+                self.cutoff,
+                "0 < cutoff <= inf",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         pos("q", self.q)?;
         if !self.offset.is_finite() {
-            return Err(CoreError::range("offset", self.offset, "finite", f64::MIN, f64::MAX));
+            return Err(CoreError::range(
+                "offset",
+                self.offset,
+                "finite",
+                f64::MIN,
+                f64::MAX,
+            ));
         }
         self.adc.validate()
     }
@@ -173,13 +213,51 @@ mod tests {
     #[test]
     fn validation_names_fields() {
         let ok = seed();
-        assert_eq!(Chain { gain: 0.0, ..ok }.validate().unwrap_err().parameter(), "gain");
-        assert_eq!(Chain { cutoff: f64::NAN, ..ok }.validate().unwrap_err().parameter(), "cutoff");
-        assert!(Chain { cutoff: f64::INFINITY, ..ok }.validate().is_ok());
-        assert_eq!(Chain { q: -1.0, ..ok }.validate().unwrap_err().parameter(), "q");
+        assert_eq!(
+            Chain { gain: 0.0, ..ok }
+                .validate()
+                .unwrap_err()
+                .parameter(),
+            "gain"
+        );
+        assert_eq!(
+            Chain {
+                cutoff: f64::NAN,
+                ..ok
+            }
+            .validate()
+            .unwrap_err()
+            .parameter(),
+            "cutoff"
+        );
+        assert!(Chain {
+            cutoff: f64::INFINITY,
+            ..ok
+        }
+        .validate()
+        .is_ok());
+        assert_eq!(
+            Chain { q: -1.0, ..ok }.validate().unwrap_err().parameter(),
+            "q"
+        );
         let bad_adc = Adc { bits: 0, ..ok.adc };
-        assert_eq!(Chain { adc: bad_adc, ..ok }.validate().unwrap_err().parameter(), "bits");
-        let bad_adc = Adc { v_max: -1.0, ..ok.adc };
-        assert_eq!(Chain { adc: bad_adc, ..ok }.validate().unwrap_err().parameter(), "v_max");
+        assert_eq!(
+            Chain { adc: bad_adc, ..ok }
+                .validate()
+                .unwrap_err()
+                .parameter(),
+            "bits"
+        );
+        let bad_adc = Adc {
+            v_max: -1.0,
+            ..ok.adc
+        };
+        assert_eq!(
+            Chain { adc: bad_adc, ..ok }
+                .validate()
+                .unwrap_err()
+                .parameter(),
+            "v_max"
+        );
     }
 }

@@ -58,8 +58,20 @@ impl CoreError {
     }
 
     /// Shorthand used by validation code.
-    pub(crate) fn range(name: &'static str, value: f64, rule: &'static str, lo: f64, hi: f64) -> Self {
-        CoreError::OutOfRange { name, value, rule, lo, hi }
+    pub(crate) fn range(
+        name: &'static str,
+        value: f64,
+        rule: &'static str,
+        lo: f64,
+        hi: f64,
+    ) -> Self {
+        CoreError::OutOfRange {
+            name,
+            value,
+            rule,
+            lo,
+            hi,
+        }
     }
 }
 
@@ -80,7 +92,13 @@ impl fmt::Display for Num {
 impl fmt::Display for CoreError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
-            CoreError::OutOfRange { name, value, rule, lo, hi } => write!(
+            CoreError::OutOfRange {
+                name,
+                value,
+                rule,
+                lo,
+                hi,
+            } => write!(
                 f,
                 "{name} = {} is out of range: requires {rule} (lower bound {}, upper bound {})",
                 Num(value),
@@ -91,8 +109,16 @@ impl fmt::Display for CoreError {
                 f,
                 "{name} must be finite: element {index} is NaN or infinite"
             ),
-            CoreError::Shape { name, what, expected, got } => {
-                write!(f, "{name} has the wrong number of {what}: expected {expected}, got {got}")
+            CoreError::Shape {
+                name,
+                what,
+                expected,
+                got,
+            } => {
+                write!(
+                    f,
+                    "{name} has the wrong number of {what}: expected {expected}, got {got}"
+                )
             }
             CoreError::NonPhysical { name, reason } => {
                 write!(f, "{name}: non-physical measurement: {reason}")

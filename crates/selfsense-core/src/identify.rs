@@ -95,7 +95,11 @@ pub struct FitOptions {
 
 impl Default for FitOptions {
     fn default() -> Self {
-        FitOptions { nonnegative: true, max_iter: 50, tol: 1e-10 }
+        FitOptions {
+            nonnegative: true,
+            max_iter: 50,
+            tol: 1e-10,
+        }
     }
 }
 
@@ -123,7 +127,16 @@ pub struct Fit {
 impl Fit {
     const fn failed(status: FitStatus) -> Self {
         let n = f64::NAN;
-        Fit { rs: n, ca: n, g: n, cov: [[n; 3]; 3], chi2: n, iterations: 0, held: 0, status }
+        Fit {
+            rs: n,
+            ca: n,
+            g: n,
+            cov: [[n; 3]; 3],
+            chi2: n,
+            iterations: 0,
+            held: 0,
+            status,
+        }
     }
 }
 
@@ -162,12 +175,23 @@ impl<'f> Identifier<'f> {
     /// frequencies, or invalid options, naming the parameter.
     pub fn new(omega: &'f [f64], opts: FitOptions) -> Result<Self> {
         if omega.len() < 2 {
-            return Err(CoreError::Shape { name: "f", what: "tones (at least 2)", expected: 2, got: omega.len() });
+            return Err(CoreError::Shape {
+                name: "f",
+                what: "tones (at least 2)",
+                expected: 2,
+                got: omega.len(),
+            });
         }
         let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
         for &w in omega {
             if !(w > 0.0 && w.is_finite()) {
-                return Err(CoreError::range("f", w / core::f64::consts::TAU, "0 < f < inf", 0.0, f64::INFINITY));
+                return Err(CoreError::range(
+                    "f",
+                    w / core::f64::consts::TAU,
+                    "0 < f < inf",
+                    0.0,
+                    f64::INFINITY,
+                ));
             }
             lo = lo.min(w);
             hi = hi.max(w);
@@ -182,7 +206,13 @@ impl<'f> Identifier<'f> {
             ));
         }
         if opts.max_iter == 0 {
-            return Err(CoreError::range("max_iter", 0.0, "max_iter >= 1", 1.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "max_iter",
+                0.0,
+                "max_iter >= 1",
+                1.0,
+                f64::INFINITY,
+            ));
         }
         if !(opts.tol > 0.0 && opts.tol < 1.0) {
             return Err(CoreError::range("tol", opts.tol, "0 < tol < 1", 0.0, 1.0));
@@ -266,9 +296,11 @@ impl<'f> Identifier<'f> {
                 }
                 let c = self.cost(zt, &w, &q);
                 if c <= cost {
-                    let small = libm::fabs(q[0] - p[0]) <= self.opts.tol * (libm::fabs(p[0]) + zscale)
+                    let small = libm::fabs(q[0] - p[0])
+                        <= self.opts.tol * (libm::fabs(p[0]) + zscale)
                         && libm::fabs(q[1] - p[1]) <= self.opts.tol * p[1]
-                        && libm::fabs(q[2] - p[2]) <= self.opts.tol * (libm::fabs(p[2]) + wmax * p[1]);
+                        && libm::fabs(q[2] - p[2])
+                            <= self.opts.tol * (libm::fabs(p[2]) + wmax * p[1]);
                     // Or: the step is far below one standard error (Mahalanobis length
                     // δᵀNδ against s² = S/dof), or the fit is exact to working precision;
                     // this stops the wandering along ill-determined directions.
@@ -304,9 +336,16 @@ impl<'f> Identifier<'f> {
         }
         let (n, _) = self.normal(zt, &w, &p);
         let Some(inv) = inverse3(&n) else {
-            return Fit { iterations, ..Fit::failed(FitStatus::Singular) };
+            return Fit {
+                iterations,
+                ..Fit::failed(FitStatus::Singular)
+            };
         };
-        let scale = if sigma.is_some() { 1.0 } else { cost / (2 * k - 3) as f64 };
+        let scale = if sigma.is_some() {
+            1.0
+        } else {
+            cost / (2 * k - 3) as f64
+        };
         let mut cov = [[0.0; 3]; 3];
         for i in 0..3 {
             for j in 0..3 {
@@ -322,11 +361,27 @@ impl<'f> Identifier<'f> {
                 held |= HELD_G;
             }
         }
-        let status = if converged { FitStatus::Ok } else { FitStatus::NoConvergence };
+        let status = if converged {
+            FitStatus::Ok
+        } else {
+            FitStatus::NoConvergence
+        };
         if status != FitStatus::Ok {
-            return Fit { iterations, ..Fit::failed(status) };
+            return Fit {
+                iterations,
+                ..Fit::failed(status)
+            };
         }
-        Fit { rs: p[0], ca: p[1], g: p[2], cov, chi2: cost, iterations, held, status }
+        Fit {
+            rs: p[0],
+            ca: p[1],
+            g: p[2],
+            cov,
+            chi2: cost,
+            iterations,
+            held,
+            status,
+        }
     }
 
     /// Fit `n` windows: `zt` holds `n × K` impedances row-major (window-major, Ω);
@@ -335,15 +390,30 @@ impl<'f> Identifier<'f> {
     /// # Errors
     /// [`CoreError::Shape`] for lengths that are not multiples of `K` or outputs that do
     /// not match. Per-window problems are statuses, never errors.
-    pub fn fit_windows(&self, zt: &[Complex64], sigma: Option<&[f64]>, out: FitOutput<'_>) -> Result<()> {
+    pub fn fit_windows(
+        &self,
+        zt: &[Complex64],
+        sigma: Option<&[f64]>,
+        out: FitOutput<'_>,
+    ) -> Result<()> {
         let k = self.omega.len();
         if zt.len() % k != 0 {
-            return Err(CoreError::Shape { name: "zt", what: "elements (a multiple of the tone count)", expected: k, got: zt.len() });
+            return Err(CoreError::Shape {
+                name: "zt",
+                what: "elements (a multiple of the tone count)",
+                expected: k,
+                got: zt.len(),
+            });
         }
         let n = zt.len() / k;
         if let Some(s) = sigma {
             if s.len() != k && s.len() != n * k {
-                return Err(CoreError::Shape { name: "sigma", what: "elements (K or n*K)", expected: n * k, got: s.len() });
+                return Err(CoreError::Shape {
+                    name: "sigma",
+                    what: "elements (K or n*K)",
+                    expected: n * k,
+                    got: s.len(),
+                });
             }
         }
         for (name, len, per) in [
@@ -357,11 +427,22 @@ impl<'f> Identifier<'f> {
             ("status", out.status.len(), 1),
         ] {
             if len != n * per {
-                return Err(CoreError::Shape { name, what: "elements", expected: n * per, got: len });
+                return Err(CoreError::Shape {
+                    name,
+                    what: "elements",
+                    expected: n * per,
+                    got: len,
+                });
             }
         }
         for i in 0..n {
-            let s = sigma.map(|s| if s.len() == k { s } else { &s[i * k..(i + 1) * k] });
+            let s = sigma.map(|s| {
+                if s.len() == k {
+                    s
+                } else {
+                    &s[i * k..(i + 1) * k]
+                }
+            });
             let f = self.fit(&zt[i * k..(i + 1) * k], s);
             out.rs[i] = f.rs;
             out.ca[i] = f.ca;
@@ -390,7 +471,12 @@ impl<'f> Identifier<'f> {
     }
 
     /// Gauss-Newton normal matrix `Σ w Re(J^H J)` and gradient `Σ w Re(J^H r)`.
-    fn normal(&self, zt: &[Complex64], w: &impl Fn(usize) -> f64, p: &[f64; 3]) -> ([[f64; 3]; 3], [f64; 3]) {
+    fn normal(
+        &self,
+        zt: &[Complex64],
+        w: &impl Fn(usize) -> f64,
+        p: &[f64; 3],
+    ) -> ([[f64; 3]; 3], [f64; 3]) {
         let mut n = [[0.0; 3]; 3];
         let mut g = [0.0; 3];
         for (i, (&z, &om)) in zt.iter().zip(self.omega).enumerate() {
@@ -399,7 +485,11 @@ impl<'f> Identifier<'f> {
             let r = z - Complex64::new(p[0], 0.0) - zd;
             // ∂model/∂Rs = 1, ∂/∂Ca = −jω/Y², ∂/∂G = −1/Y².
             let zd2 = zd * zd;
-            let j = [Complex64::new(1.0, 0.0), Complex64::new(0.0, -om) * zd2, -zd2];
+            let j = [
+                Complex64::new(1.0, 0.0),
+                Complex64::new(0.0, -om) * zd2,
+                -zd2,
+            ];
             let wi = w(i);
             for a in 0..3 {
                 for b in a..3 {
@@ -476,7 +566,10 @@ impl<'f> Identifier<'f> {
         for (i, (&z, &om)) in zt.iter().zip(self.omega).enumerate() {
             let wi = w(i);
             let wz = wi * z.norm_sqr();
-            let rows = [([z.re, -om * z.im, 0.0], 1.0), ([z.im, om * z.re, -om], 0.0)];
+            let rows = [
+                ([z.re, -om * z.im, 0.0], 1.0),
+                ([z.im, om * z.re, -om], 0.0),
+            ];
             for (row, rhs) in rows {
                 for a in 0..3 {
                     for c in 0..3 {
@@ -519,7 +612,12 @@ fn model(p: &[f64; 3], omega: f64) -> Complex64 {
 }
 
 /// Solve `a δ = g` with `δ_i = −p_i` for every `fixed[i]` (the parameter moves to its bound 0).
-fn solve_fixed(a: &[[f64; 3]; 3], g: &[f64; 3], fixed: &[bool; 3], p: &[f64; 3]) -> Option<[f64; 3]> {
+fn solve_fixed(
+    a: &[[f64; 3]; 3],
+    g: &[f64; 3],
+    fixed: &[bool; 3],
+    p: &[f64; 3],
+) -> Option<[f64; 3]> {
     let mut m = *a;
     let mut r = *g;
     for i in 0..3 {
@@ -627,7 +725,12 @@ mod tests {
 
     #[test]
     fn recovers_noise_free_parameters() {
-        for &(rs, ca, g) in &[(1e3, 200e-12, 0.0), (5e3, 1e-9, 1e-7), (10.0, 50e-12, 1e-10), (2e4, 100e-9, 1e-3)] {
+        for &(rs, ca, g) in &[
+            (1e3, 200e-12, 0.0),
+            (5e3, 1e-9, 1e-7),
+            (10.0, 50e-12, 1e-10),
+            (2e4, 100e-9, 1e-3),
+        ] {
             for k in 2..=3 {
                 let om = &OM[..k];
                 let z: [Complex64; 3] = core::array::from_fn(|i| zt(rs, ca, g, OM[i]));
@@ -635,15 +738,24 @@ mod tests {
                 let f = id.fit(&z[..k], None);
                 assert_eq!(f.status, FitStatus::Ok, "{rs} {ca} {g} {k}");
                 assert!(libm::fabs(f.ca / ca - 1.0) < 1e-9, "ca {} vs {ca}", f.ca);
-                assert!(libm::fabs(f.rs - rs) < 1e-7 * (rs + 1.0 / (OM[0] * ca)), "rs {} vs {rs}", f.rs);
-                assert!(libm::fabs(f.g - g) < 1e-7 * (g + OM[0] * ca), "g {} vs {g}", f.g);
+                assert!(
+                    libm::fabs(f.rs - rs) < 1e-7 * (rs + 1.0 / (OM[0] * ca)),
+                    "rs {} vs {rs}",
+                    f.rs
+                );
+                assert!(
+                    libm::fabs(f.g - g) < 1e-7 * (g + OM[0] * ca),
+                    "g {} vs {g}",
+                    f.g
+                );
             }
         }
     }
 
     #[test]
     fn lossless_is_held_at_zero_and_bad_input_is_a_status() {
-        let z: [Complex64; 2] = core::array::from_fn(|i| zt(1e3, 1e-9, 0.0, OM[i]) + Complex64::new(0.0, 1e-3));
+        let z: [Complex64; 2] =
+            core::array::from_fn(|i| zt(1e3, 1e-9, 0.0, OM[i]) + Complex64::new(0.0, 1e-3));
         let id = Identifier::new(&OM[..2], FitOptions::default()).unwrap();
         let f = id.fit(&z, None);
         assert_eq!(f.status, FitStatus::Ok);
@@ -658,27 +770,76 @@ mod tests {
 
     #[test]
     fn validation_names_the_parameter() {
-        assert_eq!(Identifier::new(&OM[..1], FitOptions::default()).unwrap_err().parameter(), "f");
-        assert_eq!(Identifier::new(&[1.0, 1.0], FitOptions::default()).unwrap_err().parameter(), "f");
-        assert_eq!(Identifier::new(&[1.0, f64::NAN], FitOptions::default()).unwrap_err().parameter(), "f");
-        let o = FitOptions { tol: 0.0, ..FitOptions::default() };
+        assert_eq!(
+            Identifier::new(&OM[..1], FitOptions::default())
+                .unwrap_err()
+                .parameter(),
+            "f"
+        );
+        assert_eq!(
+            Identifier::new(&[1.0, 1.0], FitOptions::default())
+                .unwrap_err()
+                .parameter(),
+            "f"
+        );
+        assert_eq!(
+            Identifier::new(&[1.0, f64::NAN], FitOptions::default())
+                .unwrap_err()
+                .parameter(),
+            "f"
+        );
+        let o = FitOptions {
+            tol: 0.0,
+            ..FitOptions::default()
+        };
         assert_eq!(Identifier::new(&OM, o).unwrap_err().parameter(), "tol");
     }
 
     #[test]
     fn never_panics_and_never_returns_garbage() {
-        let vals = [0.0, -0.0, 1e-300, -1e-300, 1e-12, 1.0, -1.0, 1e6, -1e6, 1e300, -1e300, f64::INFINITY, f64::NAN];
+        let vals = [
+            0.0,
+            -0.0,
+            1e-300,
+            -1e-300,
+            1e-12,
+            1.0,
+            -1.0,
+            1e6,
+            -1e6,
+            1e300,
+            -1e300,
+            f64::INFINITY,
+            f64::NAN,
+        ];
         let sig = [1e-300, 1.0, 1e300, 0.0, -1.0, f64::NAN];
         let id = Identifier::new(&OM[..2], FitOptions::default()).unwrap();
-        let free = Identifier::new(&OM[..2], FitOptions { nonnegative: false, ..FitOptions::default() }).unwrap();
+        let free = Identifier::new(
+            &OM[..2],
+            FitOptions {
+                nonnegative: false,
+                ..FitOptions::default()
+            },
+        )
+        .unwrap();
         for &a in &vals {
             for &b in &vals {
                 for &c in &vals {
                     let z = [Complex64::new(a, b), Complex64::new(c, -b)];
                     for s in sig {
-                        for f in [id.fit(&z, None), id.fit(&z, Some(&[1.0, s])), free.fit(&z, Some(&[s, 1.0]))] {
+                        for f in [
+                            id.fit(&z, None),
+                            id.fit(&z, Some(&[1.0, s])),
+                            free.fit(&z, Some(&[s, 1.0])),
+                        ] {
                             if f.status == FitStatus::Ok {
-                                assert!(f.ca > 0.0 && f.ca.is_finite() && f.rs.is_finite() && f.g.is_finite(), "{z:?} {f:?}");
+                                assert!(
+                                    f.ca > 0.0
+                                        && f.ca.is_finite()
+                                        && f.rs.is_finite()
+                                        && f.g.is_finite(),
+                                    "{z:?} {f:?}"
+                                );
                             } else {
                                 assert!(f.ca.is_nan() && f.rs.is_nan() && f.g.is_nan());
                             }
@@ -697,9 +858,32 @@ mod tests {
         let mut cov = [0.0; 18];
         let (mut it, mut held, mut st) = ([0u32; 2], [0u8; 2], [0u8; 2]);
         let (mut a, mut b, mut c, mut d) = ([0.0; 2], [0.0; 2], [0.0; 2], [0.0; 2]);
-        let out = FitOutput { rs: &mut a, ca: &mut b, g: &mut c, cov: &mut cov, chi2: &mut d, iterations: &mut it, held: &mut held, status: &mut st };
+        let out = FitOutput {
+            rs: &mut a,
+            ca: &mut b,
+            g: &mut c,
+            cov: &mut cov,
+            chi2: &mut d,
+            iterations: &mut it,
+            held: &mut held,
+            status: &mut st,
+        };
         assert_eq!(id.fit_windows(&z, None, out).unwrap_err().parameter(), "zt");
-        let out = FitOutput { rs: &mut v, ca: &mut b, g: &mut c, cov: &mut cov, chi2: &mut d, iterations: &mut it, held: &mut held, status: &mut st };
-        assert_eq!(id.fit_windows(&z[..4], Some(&[1.0; 3]), out).unwrap_err().parameter(), "sigma");
+        let out = FitOutput {
+            rs: &mut v,
+            ca: &mut b,
+            g: &mut c,
+            cov: &mut cov,
+            chi2: &mut d,
+            iterations: &mut it,
+            held: &mut held,
+            status: &mut st,
+        };
+        assert_eq!(
+            id.fit_windows(&z[..4], Some(&[1.0; 3]), out)
+                .unwrap_err()
+                .parameter(),
+            "sigma"
+        );
     }
 }

@@ -28,8 +28,8 @@ pub mod identify;
 pub mod phase;
 #[cfg(feature = "alloc")]
 pub mod pipeline;
-pub mod solve;
 pub mod sim;
+pub mod solve;
 
 pub use error::CoreError;
 pub use num_complex::Complex64;

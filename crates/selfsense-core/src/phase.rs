@@ -74,7 +74,17 @@ mod tests {
     fn frac_cycles_matches_integer_arithmetic() {
         // r = 1/64 is exact in binary, so frac(r s) = (s mod 64) / 64 exactly.
         let r = 1.0 / 64.0;
-        for &s in &[0u64, 1, 63, 64, 65, 1 << 40, (1 << 40) + 17, u64::MAX - 3, 3_600_000_000_000] {
+        for &s in &[
+            0u64,
+            1,
+            63,
+            64,
+            65,
+            1 << 40,
+            (1 << 40) + 17,
+            u64::MAX - 3,
+            3_600_000_000_000,
+        ] {
             let want = (s % 64) as f64 / 64.0;
             assert_eq!(frac_cycles(r, s), want, "s = {s}");
         }
@@ -89,7 +99,13 @@ mod tests {
         let exp = ((bits >> 52) & 0x7ff) as i32 - 1075;
         let mant = (bits & ((1u64 << 52) - 1)) | (1u64 << 52);
         let shift = (-exp) as u32; // r = mant / 2^shift
-        for &s in &[1u64, 1_000_000_007, 3_600_000_000_000, 1 << 50, u64::MAX / 3] {
+        for &s in &[
+            1u64,
+            1_000_000_007,
+            3_600_000_000_000,
+            1 << 50,
+            u64::MAX / 3,
+        ] {
             let prod = (mant as u128) * (s as u128);
             let frac_num = prod & ((1u128 << shift) - 1);
             let want = frac_num as f64 / (1u128 << shift) as f64;

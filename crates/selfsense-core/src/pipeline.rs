@@ -87,8 +87,20 @@ pub struct WindowRecord {
 
 impl WindowRecord {
     /// Names of the record's twelve `f64` columns, in memory order.
-    pub const FIELDS: [&'static str; 12] =
-        ["vnet_re", "vnet_im", "vm_re", "vm_im", "ca", "rs", "rp", "x", "x_filtered", "command", "setpoint", "status"];
+    pub const FIELDS: [&'static str; 12] = [
+        "vnet_re",
+        "vnet_im",
+        "vm_re",
+        "vm_im",
+        "ca",
+        "rs",
+        "rp",
+        "x",
+        "x_filtered",
+        "command",
+        "setpoint",
+        "status",
+    ];
 
     /// The record as twelve numbers (the order of [`WindowRecord::FIELDS`]).
     pub fn to_array(&self) -> [f64; 12] {
@@ -152,13 +164,22 @@ impl Pipeline {
         }
         let multi = !cfg.extra_tones.is_empty();
         if multi && cfg.method != Method::Phasor(Unknown::Rs) {
-            return Err(CoreError::range("method", 0.0, "method == 'phasor' (estimate 'rs') with several tones", 0.0, 0.0));
+            return Err(CoreError::range(
+                "method",
+                0.0,
+                "method == 'phasor' (estimate 'rs') with several tones",
+                0.0,
+                0.0,
+            ));
         }
         let mut dets = Vec::with_capacity(1 + cfg.extra_tones.len());
         let mut solvers = Vec::with_capacity(dets.capacity());
         let mut omegas = Vec::with_capacity(dets.capacity());
         for &fk in core::iter::once(&f).chain(cfg.extra_tones.iter()) {
-            dets.push(PhaseDetector::new(DetectorConfig { f: fk, ..cfg.detector })?);
+            dets.push(PhaseDetector::new(DetectorConfig {
+                f: fk,
+                ..cfg.detector
+            })?);
             solvers.push(Solver::new(&cfg.circuit, &cfg.supply, fk, cfg.method)?);
             omegas.push(core::f64::consts::TAU * fk);
         }
@@ -166,11 +187,20 @@ impl Pipeline {
             Identifier::new(&omegas, FitOptions::default())?; // validated once, here
         }
         let dt = cfg.detector.hop as f64 / cfg.detector.fs;
-        let filter = cfg.filter_cutoff.map(|fc| LowPass1::new(fc, dt)).transpose()?;
+        let filter = cfg
+            .filter_cutoff
+            .map(|fc| LowPass1::new(fc, dt))
+            .transpose()?;
         let pid = match cfg.pid {
             Some(p) => {
                 if (p.dt - dt).abs() > 1e-9 * dt {
-                    return Err(CoreError::range("pid.dt", p.dt, "pid.dt == hop / fs", dt, dt));
+                    return Err(CoreError::range(
+                        "pid.dt",
+                        p.dt,
+                        "pid.dt == hop / fs",
+                        dt,
+                        dt,
+                    ));
                 }
                 Some(Pid::new(p)?)
             }
@@ -187,7 +217,13 @@ impl Pipeline {
             pid,
             f,
             setpoint: f64::NAN,
-            last: WindowRecord { ca: f64::NAN, x: f64::NAN, x_filtered: f64::NAN, command: f64::NAN, ..Default::default() },
+            last: WindowRecord {
+                ca: f64::NAN,
+                x: f64::NAN,
+                x_filtered: f64::NAN,
+                command: f64::NAN,
+                ..Default::default()
+            },
         })
     }
 
@@ -260,12 +296,24 @@ impl Pipeline {
     /// Feed a block of two-channel frames. Each completed window runs the whole chain; its
     /// record goes to `records[i]` while there is room (pass an empty slice to keep only
     /// [`Pipeline::last`]). Returns the number of windows completed.
-    pub fn process<S: Sample>(&mut self, x: &Frames<'_, S>, records: &mut [WindowRecord]) -> Result<usize> {
+    pub fn process<S: Sample>(
+        &mut self,
+        x: &Frames<'_, S>,
+        records: &mut [WindowRecord],
+    ) -> Result<usize> {
         if x.channels() != 2 {
-            return Err(CoreError::Shape { name: "x", what: "channels", expected: 2, got: x.channels() });
+            return Err(CoreError::Shape {
+                name: "x",
+                what: "channels",
+                expected: 2,
+                got: x.channels(),
+            });
         }
         if let Some(i) = x.first_non_finite() {
-            return Err(CoreError::NotFinite { name: "x", index: i });
+            return Err(CoreError::NotFinite {
+                name: "x",
+                index: i,
+            });
         }
         let det0 = &self.dets[0];
         let m = det0.outputs_for(x.len());
@@ -277,7 +325,12 @@ impl Pipeline {
             // the sample index that completes the next window, relative to this block
             let d = &self.dets[0];
             let end = (d.windows_emitted() * hop + n_win - d.samples_seen()) as usize + done;
-            let piece = x.slice(done, end).ok_or(CoreError::Shape { name: "x", what: "frames", expected: end, got: x.len() })?;
+            let piece = x.slice(done, end).ok_or(CoreError::Shape {
+                name: "x",
+                what: "frames",
+                expected: end,
+                got: x.len(),
+            })?;
             for (det, p) in self.dets.iter_mut().zip(ph.iter_mut()) {
                 let got = det.process(&piece, p)?;
                 debug_assert_eq!(got, 1);
@@ -289,7 +342,12 @@ impl Pipeline {
             }
         }
         if done < x.len() {
-            let rest = x.slice(done, x.len()).ok_or(CoreError::Shape { name: "x", what: "frames", expected: x.len(), got: done })?;
+            let rest = x.slice(done, x.len()).ok_or(CoreError::Shape {
+                name: "x",
+                what: "frames",
+                expected: x.len(),
+                got: done,
+            })?;
             for det in self.dets.iter_mut() {
                 let got = det.process(&rest, &mut [])?;
                 debug_assert_eq!(got, 0);
@@ -301,7 +359,8 @@ impl Pipeline {
     /// The per-window chain after the detectors: `ph[k] = [Vnet, Vm]` of tone `k`.
     #[inline]
     fn window(&mut self, ph: &[[Complex64; 2]]) -> WindowRecord {
-        let deembed = |c: Option<Chain>, z: Complex64, f: f64| c.map_or(z, |c| c.input_phasor(z, f));
+        let deembed =
+            |c: Option<Chain>, z: Complex64, f: f64| c.map_or(z, |c| c.input_phasor(z, f));
         let f0 = self.f;
         let vnet = deembed(self.chain_vnet, ph[0][0], f0);
         let vm = deembed(self.chain_vm, ph[0][1], f0);
@@ -312,7 +371,14 @@ impl Pipeline {
             let mut ok = s.status == Status::Ok;
             for (k, (p, solver)) in ph.iter().zip(&self.solvers).enumerate() {
                 let fk = self.omegas[k] / core::f64::consts::TAU;
-                let sk = if k == 0 { s } else { solver.solve_one(deembed(self.chain_vnet, p[0], fk), deembed(self.chain_vm, p[1], fk)) };
+                let sk = if k == 0 {
+                    s
+                } else {
+                    solver.solve_one(
+                        deembed(self.chain_vnet, p[0], fk),
+                        deembed(self.chain_vm, p[1], fk),
+                    )
+                };
                 ok &= sk.status == Status::Ok;
                 zt[k] = Complex64::new(sk.rs, -1.0 / (self.omegas[k] * sk.ca));
             }
@@ -325,7 +391,11 @@ impl Pipeline {
             }
             s.ca = fit.ca;
             s.rs = fit.rs;
-            s.rp = if fit.g > 0.0 { 1.0 / fit.g } else { f64::INFINITY };
+            s.rp = if fit.g > 0.0 {
+                1.0 / fit.g
+            } else {
+                f64::INFINITY
+            };
         }
         let x = match (&self.calibration, s.status) {
             (Some(cal), Status::Ok) => cal.eval(s.ca),
@@ -376,7 +446,11 @@ pub fn process_batch<S: Sample>(
             name: "x",
             what: "actuators",
             expected: pipelines.len(),
-            got: if inputs.len() != pipelines.len() { inputs.len() } else { records.len() },
+            got: if inputs.len() != pipelines.len() {
+                inputs.len()
+            } else {
+                records.len()
+            },
         });
     }
     pipelines
@@ -411,10 +485,21 @@ mod tests {
             },
             chain_vnet: Some(chain),
             chain_vm: Some(chain),
-            circuit: Circuit { rm: 31.1e3, ct: 220e-12, rs: 1.0, rp: f64::INFINITY },
-            supply: Supply { rps: 70.7, rpp: 6.4e9, cf: 3000e-12 },
+            circuit: Circuit {
+                rm: 31.1e3,
+                ct: 220e-12,
+                rs: 1.0,
+                rp: f64::INFINITY,
+            },
+            supply: Supply {
+                rps: 70.7,
+                rpp: 6.4e9,
+                cf: 3000e-12,
+            },
             method: Method::Phasor(Unknown::Rs),
-            calibration: Some(CalibrationMap::Polynomial(Polynomial::new(&[0.0, 1e9], 0.0, 1.0).unwrap())),
+            calibration: Some(CalibrationMap::Polynomial(
+                Polynomial::new(&[0.0, 1e9], 0.0, 1.0).unwrap(),
+            )),
             filter_cutoff: Some(5.0),
             pid: Some(PidConfig::new(0.045, 0.9, 0.001, hop as f64 / fs)),
             extra_tones: Vec::new(),
@@ -475,7 +560,8 @@ mod tests {
         let x = codes(&cfg, 150e-12, 5000);
         let mut a = Pipeline::new(&cfg).unwrap();
         let mut ra = vec![WindowRecord::default(); 12];
-        a.process(&Frames::interleaved(&x, 2).unwrap(), &mut ra).unwrap();
+        a.process(&Frames::interleaved(&x, 2).unwrap(), &mut ra)
+            .unwrap();
         let mut b = Pipeline::new(&cfg).unwrap();
         let mut rb = Vec::new();
         let mut i = 0;
@@ -485,7 +571,9 @@ mod tests {
             }
             let e = (i + size).min(5000);
             let mut r = vec![WindowRecord::default(); 8];
-            let m = b.process(&Frames::interleaved(&x[2 * i..2 * e], 2).unwrap(), &mut r).unwrap();
+            let m = b
+                .process(&Frames::interleaved(&x[2 * i..2 * e], 2).unwrap(), &mut r)
+                .unwrap();
             rb.extend_from_slice(&r[..m]);
             i = e;
         }
@@ -510,9 +598,13 @@ mod tests {
             })
             .collect();
         let mut alone = pipes.clone();
-        let frames: Vec<Frames<'_, f64>> = data.iter().map(|d| Frames::interleaved(d, 2).unwrap()).collect();
+        let frames: Vec<Frames<'_, f64>> = data
+            .iter()
+            .map(|d| Frames::interleaved(d, 2).unwrap())
+            .collect();
         let mut bufs = vec![vec![WindowRecord::default(); 5]; cas.len()];
-        let mut views: Vec<&mut [WindowRecord]> = bufs.iter_mut().map(|b| b.as_mut_slice()).collect();
+        let mut views: Vec<&mut [WindowRecord]> =
+            bufs.iter_mut().map(|b| b.as_mut_slice()).collect();
         process_batch(&mut pipes, &frames, &mut views).unwrap();
         for (i, p) in alone.iter_mut().enumerate() {
             let mut r = vec![WindowRecord::default(); 5];
@@ -521,7 +613,12 @@ mod tests {
             assert!((r[4].ca - cas[i]).abs() < 1e-9 * cas[i]);
         }
         let mut short: Vec<&mut [WindowRecord]> = Vec::new();
-        assert_eq!(process_batch(&mut pipes, &frames, &mut short).unwrap_err().parameter(), "x");
+        assert_eq!(
+            process_batch(&mut pipes, &frames, &mut short)
+                .unwrap_err()
+                .parameter(),
+            "x"
+        );
     }
 
     #[test]
@@ -533,11 +630,20 @@ mod tests {
         cfg.chain_vnet = None;
         cfg.chain_vm = None;
         cfg.extra_tones = vec![3_100.0, 7_300.0]; // integer cycles in 400 samples at 40 kHz
-        let truth = Circuit { rs: 20e3, rp: 2e6, ..cfg.circuit };
+        let truth = Circuit {
+            rs: 20e3,
+            rp: 2e6,
+            ..cfg.circuit
+        };
         let tones = [1e3, 3_100.0, 7_300.0];
         let vm: Vec<Complex64> = tones
             .iter()
-            .map(|&f| Network::new(&truth, &cfg.supply, f, Complex64::new(4.0, 0.0)).unwrap().phasors(300e-12).vm)
+            .map(|&f| {
+                Network::new(&truth, &cfg.supply, f, Complex64::new(4.0, 0.0))
+                    .unwrap()
+                    .phasors(300e-12)
+                    .vm
+            })
             .collect();
         let n = 4000;
         let mut x = Vec::with_capacity(2 * n);
@@ -555,7 +661,11 @@ mod tests {
         let mut p = Pipeline::new(&cfg).unwrap();
         assert_eq!(p.tones(), 3);
         let mut r = vec![WindowRecord::default(); 10];
-        assert_eq!(p.process(&Frames::interleaved(&x, 2).unwrap(), &mut r).unwrap(), 10);
+        assert_eq!(
+            p.process(&Frames::interleaved(&x, 2).unwrap(), &mut r)
+                .unwrap(),
+            10
+        );
         for w in &r {
             assert!((w.ca - 300e-12).abs() < 1e-9 * 300e-12, "ca {}", w.ca);
             assert!((w.rs - 20e3).abs() < 1e-5 * 20e3, "rs {}", w.rs);
@@ -563,10 +673,17 @@ mod tests {
         }
         // single-tone phasor solve on the same data is biased by the lossy dielectric
         let mut one = config();
-        (one.calibration, one.pid, one.filter_cutoff, one.chain_vnet, one.chain_vm) = (None, None, None, None, None);
+        (
+            one.calibration,
+            one.pid,
+            one.filter_cutoff,
+            one.chain_vnet,
+            one.chain_vm,
+        ) = (None, None, None, None, None);
         let mut q = Pipeline::new(&one).unwrap();
         let mut r1 = vec![WindowRecord::default(); 10];
-        q.process(&Frames::interleaved(&x, 2).unwrap(), &mut r1).unwrap();
+        q.process(&Frames::interleaved(&x, 2).unwrap(), &mut r1)
+            .unwrap();
         assert!((r1[3].ca / 300e-12 - 1.0).abs() > 0.01);
         let mut bad = cfg.clone();
         bad.method = Method::A1Exact;
@@ -592,15 +709,20 @@ mod tests {
         let mut p = Pipeline::new(&cfg).unwrap();
         p.set_setpoint(0.2);
         let x = codes(&cfg, 200e-12, 800);
-        p.process(&Frames::interleaved(&x, 2).unwrap(), &mut []).unwrap();
+        p.process(&Frames::interleaved(&x, 2).unwrap(), &mut [])
+            .unwrap();
         let held = p.last().command;
         let zeros = vec![0.0f64; 800]; // no signal
         let mut r = [WindowRecord::default(); 1];
-        p.process(&Frames::interleaved(&zeros, 2).unwrap(), &mut r).unwrap();
+        p.process(&Frames::interleaved(&zeros, 2).unwrap(), &mut r)
+            .unwrap();
         assert!(r[0].ca.is_nan());
         assert_eq!(r[0].command, held);
         assert_eq!(r[0].status as u16 & 0xff, Status::NoSignal as u16);
         assert!(r[0].x_filtered.is_nan());
-        assert_ne!((r[0].status as u16) >> 8 & crate::control::flags::NAN_HOLD as u16, 0);
+        assert_ne!(
+            (r[0].status as u16) >> 8 & crate::control::flags::NAN_HOLD as u16,
+            0
+        );
     }
 }

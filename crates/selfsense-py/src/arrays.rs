@@ -39,7 +39,11 @@ pub fn view<'a, T: Element>(a: &'a PyReadonlyArrayDyn<'_, T>) -> Option<View<'a,
     let extent = if shape.iter().any(|&d| d == 0) {
         0
     } else {
-        1 + shape.iter().zip(&strides).map(|(&d, &s)| (d - 1) * s).sum::<usize>()
+        1 + shape
+            .iter()
+            .zip(&strides)
+            .map(|(&d, &s)| (d - 1) * s)
+            .sum::<usize>()
     };
     let data = if extent == 0 {
         &[][..]
@@ -50,7 +54,11 @@ pub fn view<'a, T: Element>(a: &'a PyReadonlyArrayDyn<'_, T>) -> Option<View<'a,
         // the lifetime 'a.
         unsafe { std::slice::from_raw_parts(arr.data() as *const T, extent) }
     };
-    Some(View { data, shape, strides })
+    Some(View {
+        data,
+        shape,
+        strides,
+    })
 }
 
 /// One input in one of the supported dtypes.
@@ -66,13 +74,18 @@ pub enum AnyArray<'py> {
 fn dtype_error(name: &str, arr: &Bound<'_, PyUntypedArray>) -> PyErr {
     let dt = arr.dtype();
     let native = dt.is_native_byteorder().unwrap_or(true);
-    let s = dt.str().map(|s| s.to_string()).unwrap_or_else(|_| "?".into());
+    let s = dt
+        .str()
+        .map(|s| s.to_string())
+        .unwrap_or_else(|_| "?".into());
     if !native {
         PyTypeError::new_err(format!(
             "{name}: dtype {s} has non-native byte order; convert with {name}.astype({name}.dtype.newbyteorder('='))"
         ))
     } else {
-        PyTypeError::new_err(format!("{name}: unsupported dtype {s}; supported: {DTYPES}"))
+        PyTypeError::new_err(format!(
+            "{name}: unsupported dtype {s}; supported: {DTYPES}"
+        ))
     }
 }
 
@@ -83,15 +96,19 @@ pub fn any_array<'py>(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<AnyArray<
     let obj = if obj.cast::<PyUntypedArray>().is_ok() {
         obj.clone()
     } else {
-        py.import("numpy")?.call_method1("asarray", (obj,)).map_err(|e| {
-            PyTypeError::new_err(format!("{name}: cannot convert to a numpy array: {e}"))
-        })?
+        py.import("numpy")?
+            .call_method1("asarray", (obj,))
+            .map_err(|e| {
+                PyTypeError::new_err(format!("{name}: cannot convert to a numpy array: {e}"))
+            })?
     };
     let untyped = obj.cast::<PyUntypedArray>()?;
     macro_rules! try_dtype {
         ($t:ty, $v:ident) => {
             if let Ok(a) = obj.cast::<PyArrayDyn<$t>>() {
-                let ro = a.try_readonly().map_err(|e| PyValueError::new_err(format!("{name}: {e}")))?;
+                let ro = a
+                    .try_readonly()
+                    .map_err(|e| PyValueError::new_err(format!("{name}: {e}")))?;
                 if view(&ro).is_some() {
                     return Ok(AnyArray::$v(ro));
                 }
@@ -99,7 +116,10 @@ pub fn any_array<'py>(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<AnyArray<
                 let kw = pyo3::types::PyDict::new(py);
                 kw.set_item("order", "C")?;
                 kw.set_item("copy", true)?;
-                let c = py.import("numpy")?.getattr("array")?.call((a,), Some(&kw))?;
+                let c = py
+                    .import("numpy")?
+                    .getattr("array")?
+                    .call((a,), Some(&kw))?;
                 let c = c.cast_into::<PyArrayDyn<$t>>()?;
                 return Ok(AnyArray::$v(c.readonly()));
             }
@@ -122,7 +142,11 @@ pub fn as_sequence<'py>(obj: &Bound<'py, PyAny>) -> Option<Vec<Bound<'py, PyAny>
     if let Ok(l) = obj.cast::<PyList>() {
         // A list of numbers is one channel; a list of arrays/lists is several.
         let items: Vec<_> = l.iter().collect();
-        if items.iter().all(|i| i.cast::<PyUntypedArray>().is_ok() || i.cast::<PyList>().is_ok()) && !items.is_empty() {
+        if items
+            .iter()
+            .all(|i| i.cast::<PyUntypedArray>().is_ok() || i.cast::<PyList>().is_ok())
+            && !items.is_empty()
+        {
             return Some(items);
         }
     }
@@ -135,7 +159,10 @@ pub fn planar<'a, T: Element + Sample>(
     views: &'a [View<'a, T>],
 ) -> PyResult<(Vec<Channel<'a, T>>, usize)> {
     let mut chans = Vec::with_capacity(views.len());
-    let len = views.first().map(|v| v.shape.first().copied().unwrap_or(1)).unwrap_or(0);
+    let len = views
+        .first()
+        .map(|v| v.shape.first().copied().unwrap_or(1))
+        .unwrap_or(0);
     for (i, v) in views.iter().enumerate() {
         if v.shape.len() != 1 {
             return Err(PyValueError::new_err(format!(
@@ -149,7 +176,10 @@ pub fn planar<'a, T: Element + Sample>(
                 v.shape[0]
             )));
         }
-        chans.push(Channel { data: v.data, stride: v.strides[0] });
+        chans.push(Channel {
+            data: v.data,
+            stride: v.strides[0],
+        });
     }
     Ok((chans, len))
 }
@@ -166,23 +196,34 @@ pub trait FramesSink {
 ///
 /// `x` is one array shaped `(n, channels)` (or `(n,)` when `channels == 1`), or a list or
 /// tuple of `channels` 1-D arrays of one dtype and equal length; any supported dtype.
-pub fn with_frames<K: FramesSink>(x: &Bound<'_, PyAny>, channels: usize, sink: &mut K) -> PyResult<K::Out> {
+pub fn with_frames<K: FramesSink>(
+    x: &Bound<'_, PyAny>,
+    channels: usize,
+    sink: &mut K,
+) -> PyResult<K::Out> {
     if let Some(items) = as_sequence(x) {
-        let arrays = items.iter().map(|i| any_array("x", i)).collect::<PyResult<Vec<_>>>()?;
+        let arrays = items
+            .iter()
+            .map(|i| any_array("x", i))
+            .collect::<PyResult<Vec<_>>>()?;
         macro_rules! go {
             ($v:ident) => {{
                 let ros: Vec<_> = arrays
                     .into_iter()
                     .map(|a| match a {
                         AnyArray::$v(r) => Ok(r),
-                        _ => Err(PyTypeError::new_err("x: every channel must have the same dtype")),
+                        _ => Err(PyTypeError::new_err(
+                            "x: every channel must have the same dtype",
+                        )),
                     })
                     .collect::<PyResult<_>>()?;
                 feed_planar(&ros, channels, sink)
             }};
         }
         return match arrays.first() {
-            None => Err(PyValueError::new_err("x: an empty sequence holds no channel")),
+            None => Err(PyValueError::new_err(
+                "x: an empty sequence holds no channel",
+            )),
             Some(AnyArray::I16(_)) => go!(I16),
             Some(AnyArray::U16(_)) => go!(U16),
             Some(AnyArray::I32(_)) => go!(I32),
@@ -202,7 +243,12 @@ pub fn with_frames<K: FramesSink>(x: &Bound<'_, PyAny>, channels: usize, sink: &
 }
 
 fn channel_error(expected: usize, got: usize) -> PyErr {
-    crate::error::to_py(CoreError::Shape { name: "x", what: "channels", expected, got })
+    crate::error::to_py(CoreError::Shape {
+        name: "x",
+        what: "channels",
+        expected,
+        got,
+    })
 }
 
 fn feed_array<T: Element + Sample, K: FramesSink>(

@@ -5,7 +5,9 @@ use numpy::{PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use selfsense_core::calibrate::{CalibrationMap, Exponential, MonotoneCubic, Polynomial, MAX_KNOTS, MAX_ORDER};
+use selfsense_core::calibrate::{
+    CalibrationMap, Exponential, MonotoneCubic, Polynomial, MAX_KNOTS, MAX_ORDER,
+};
 
 /// A calibration map evaluated in the Rust core (real-time path).
 ///
@@ -29,7 +31,9 @@ fn vec_of(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
     let np = obj.py().import("numpy")?;
     let arr = np
         .call_method1("ascontiguousarray", (obj, "float64"))
-        .map_err(|e| PyValueError::new_err(format!("{name}: cannot convert to a float64 array: {e}")))?;
+        .map_err(|e| {
+            PyValueError::new_err(format!("{name}: cannot convert to a float64 array: {e}"))
+        })?;
     let arr = arr
         .call_method0("ravel")?
         .cast_into::<PyArrayDyn<f64>>()
@@ -65,13 +69,19 @@ impl PyCalibrationMap {
     /// Monotone cubic through knots ``(x, y)``; PCHIP slopes unless ``slopes`` is given.
     #[staticmethod]
     #[pyo3(signature = (x, y, slopes=None))]
-    fn monotone(x: &Bound<'_, PyAny>, y: &Bound<'_, PyAny>, slopes: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+    fn monotone(
+        x: &Bound<'_, PyAny>,
+        y: &Bound<'_, PyAny>,
+        slopes: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
         let (x, y) = (vec_of("x", x)?, vec_of("y", y)?);
         let m = match slopes {
             Some(s) if !s.is_none() => MonotoneCubic::new(&x, &y, &vec_of("slopes", s)?),
             _ => MonotoneCubic::from_points(&x, &y),
         };
-        Ok(Self { inner: m.py()?.into() })
+        Ok(Self {
+            inner: m.py()?.into(),
+        })
     }
 
     /// Evaluate at ``x`` (float, or array of any shape: returns a float64 array of that shape).
@@ -84,13 +94,17 @@ impl PyCalibrationMap {
         let arr = py
             .import("numpy")?
             .call_method1("array", (x, "float64"))
-            .map_err(|e| PyValueError::new_err(format!("x: cannot convert to a float64 array: {e}")))?
+            .map_err(|e| {
+                PyValueError::new_err(format!("x: cannot convert to a float64 array: {e}"))
+            })?
             .cast_into::<PyArrayDyn<f64>>()
             .map_err(|_| PyValueError::new_err("x must be a float or an array of floats"))?;
         {
             let mut rw = arr.readwrite();
             let n = rw.len();
-            let s = rw.as_slice_mut().map_err(|e| PyValueError::new_err(e.to_string()))?;
+            let s = rw
+                .as_slice_mut()
+                .map_err(|e| PyValueError::new_err(e.to_string()))?;
             let inner = &self.inner;
             if n > RELEASE_GIL_ABOVE {
                 py.detach(|| inner.eval_in_place(s));

@@ -10,13 +10,21 @@ pub(crate) type ChainArgs = (f64, f64, f64, f64, f64, u32, f64, f64);
 
 pub(crate) fn chain(a: ChainArgs) -> PyResult<Chain> {
     let (gain, attenuation, cutoff, q, offset, bits, v_min, v_max) = a;
-    let c = Chain { gain, attenuation, cutoff, q, offset, adc: Adc { bits, v_min, v_max } };
+    let c = Chain {
+        gain,
+        attenuation,
+        cutoff,
+        q,
+        offset,
+        adc: Adc { bits, v_min, v_max },
+    };
     c.validate().py()?;
     Ok(c)
 }
 
 fn slice<'a, T: numpy::Element>(name: &str, a: &'a PyReadonlyArray1<'_, T>) -> PyResult<&'a [T]> {
-    a.as_slice().map_err(|e| PyValueError::new_err(format!("{name}: {e} (pass a contiguous 1-D array)")))
+    a.as_slice()
+        .map_err(|e| PyValueError::new_err(format!("{name}: {e} (pass a contiguous 1-D array)")))
 }
 
 fn check_f(f: f64) -> PyResult<()> {
@@ -41,7 +49,11 @@ fn validate_chain(c: ChainArgs) -> PyResult<()> {
 
 /// Chain response (chain input to ADC pin, V/V) at each frequency of ``f`` (Hz).
 #[pyfunction]
-fn chain_response<'py>(py: Python<'py>, c: ChainArgs, f: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<Complex64>>> {
+fn chain_response<'py>(
+    py: Python<'py>,
+    c: ChainArgs,
+    f: PyReadonlyArray1<'py, f64>,
+) -> PyResult<Bound<'py, PyArray1<Complex64>>> {
     let c = chain(c)?;
     let f = slice("f", &f)?;
     for &x in f {
@@ -61,23 +73,40 @@ fn chain_deembed<'py>(
     let c = chain(c)?;
     check_f(f)?;
     let codes = slice("phasor_codes", &codes)?;
-    Ok(PyArray1::from_iter(py, codes.iter().map(|&z| c.input_phasor(z, f))))
+    Ok(PyArray1::from_iter(
+        py,
+        codes.iter().map(|&z| c.input_phasor(z, f)),
+    ))
 }
 
 /// ADC-pin volts of each code.
 #[pyfunction]
-fn adc_volts<'py>(py: Python<'py>, c: ChainArgs, codes: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+fn adc_volts<'py>(
+    py: Python<'py>,
+    c: ChainArgs,
+    codes: PyReadonlyArray1<'py, f64>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let c = chain(c)?;
     let codes = slice("codes", &codes)?;
-    Ok(PyArray1::from_iter(py, codes.iter().map(|&x| c.adc.volts(x))))
+    Ok(PyArray1::from_iter(
+        py,
+        codes.iter().map(|&x| c.adc.volts(x)),
+    ))
 }
 
 /// Ideal ADC codes (rounded, clipped) of ADC-pin voltages.
 #[pyfunction]
-fn adc_quantize<'py>(py: Python<'py>, c: ChainArgs, v: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+fn adc_quantize<'py>(
+    py: Python<'py>,
+    c: ChainArgs,
+    v: PyReadonlyArray1<'py, f64>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let c = chain(c)?;
     let v = slice("v", &v)?;
-    Ok(PyArray1::from_iter(py, v.iter().map(|&x| c.adc.quantize(x))))
+    Ok(PyArray1::from_iter(
+        py,
+        v.iter().map(|&x| c.adc.quantize(x)),
+    ))
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

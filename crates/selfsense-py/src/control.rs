@@ -91,7 +91,12 @@ impl Series<'_> {
     }
 }
 
-fn series<'py>(py: Python<'py>, name: &str, obj: Option<&Bound<'py, PyAny>>, default: f64) -> PyResult<Series<'py>> {
+fn series<'py>(
+    py: Python<'py>,
+    name: &str,
+    obj: Option<&Bound<'py, PyAny>>,
+    default: f64,
+) -> PyResult<Series<'py>> {
     let Some(obj) = obj.filter(|o| !o.is_none()) else {
         return Ok(Series::Scalar(default));
     };
@@ -101,7 +106,9 @@ fn series<'py>(py: Python<'py>, name: &str, obj: Option<&Bound<'py, PyAny>>, def
     let arr = py
         .import("numpy")?
         .call_method1("ascontiguousarray", (obj, "float64"))
-        .map_err(|e| PyValueError::new_err(format!("{name}: cannot convert to a float64 array: {e}")))?;
+        .map_err(|e| {
+            PyValueError::new_err(format!("{name}: cannot convert to a float64 array: {e}"))
+        })?;
     let arr = arr
         .cast_into::<PyArray1<f64>>()
         .map_err(|_| PyValueError::new_err(format!("{name} must be a scalar or a 1-D array")))?;
@@ -146,7 +153,9 @@ impl PyPid {
             anti_windup: parse_aw(anti_windup)?,
             tt: tt.unwrap_or(dt),
         };
-        Ok(Self { inner: Pid::new(cfg).py()? })
+        Ok(Self {
+            inner: Pid::new(cfg).py()?,
+        })
     }
 
     /// One control step; returns the command ``u``.
@@ -172,7 +181,6 @@ impl PyPid {
             Some(dt) => self.inner.step_dt(setpoint, measurement, feedforward, dt).u,
             None => self.inner.step(setpoint, measurement, feedforward).u,
         }
-        
     }
 
     /// Run a block of steps (state carries over from and to streaming steps).
@@ -205,7 +213,9 @@ impl PyPid {
         let r = series(py, "setpoint", Some(setpoint), f64::NAN)?;
         let ff = series(py, "feedforward", feedforward, 0.0)?;
         let dts = series(py, "dt", dt, self.inner.config().dt)?;
-        let n = y.len().ok_or_else(|| PyValueError::new_err("measurement must be a 1-D array (one value per step)"))?;
+        let n = y.len().ok_or_else(|| {
+            PyValueError::new_err("measurement must be a 1-D array (one value per step)")
+        })?;
         for (name, s) in [("setpoint", &r), ("feedforward", &ff), ("dt", &dts)] {
             if let Some(l) = s.len().filter(|&l| l != n) {
                 return Err(PyValueError::new_err(format!(
@@ -219,7 +229,9 @@ impl PyPid {
         let mut flags = vec![0u8; n];
         let [cu, cp, ci, cd, cf] = &mut cols;
         for k in 0..n {
-            let o = self.inner.step_dt(rs[k * rk], ys[k], fs[k * fk], ds[k * dk]);
+            let o = self
+                .inner
+                .step_dt(rs[k * rk], ys[k], fs[k * fk], ds[k * dk]);
             (cu[k], cp[k], ci[k], cd[k], cf[k], flags[k]) = (o.u, o.p, o.i, o.d, o.ff, o.flags);
         }
         let out = PyDict::new(py);
@@ -310,7 +322,9 @@ pub struct PyLowPass1 {
 impl PyLowPass1 {
     #[new]
     fn new(cutoff: f64, dt: f64) -> PyResult<Self> {
-        Ok(Self { inner: LowPass1::new(cutoff, dt).py()? })
+        Ok(Self {
+            inner: LowPass1::new(cutoff, dt).py()?,
+        })
     }
 
     /// One sample; ``dt`` (s) overrides the nominal step.
@@ -323,7 +337,11 @@ impl PyLowPass1 {
     }
 
     /// Filter a block (float64 array), continuing the state; returns a new array.
-    fn process<'py>(&mut self, py: Python<'py>, x: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn process<'py>(
+        &mut self,
+        py: Python<'py>,
+        x: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let mut v = x.as_array().to_vec();
         self.inner.process(&mut v);
         Ok(PyArray1::from_vec(py, v))
@@ -373,31 +391,41 @@ pub struct PyBiquad {
 impl PyBiquad {
     #[new]
     fn new(b: [f64; 3], a: [f64; 2]) -> PyResult<Self> {
-        Ok(Self { inner: Biquad::from_coefficients(b, a).py()? })
+        Ok(Self {
+            inner: Biquad::from_coefficients(b, a).py()?,
+        })
     }
 
     /// Low-pass at ``f0`` Hz, quality factor ``q`` (0.7071: Butterworth), sample rate ``fs`` Hz.
     #[staticmethod]
     fn lowpass(f0: f64, q: f64, fs: f64) -> PyResult<Self> {
-        Ok(Self { inner: Biquad::lowpass(f0, q, fs).py()? })
+        Ok(Self {
+            inner: Biquad::lowpass(f0, q, fs).py()?,
+        })
     }
 
     /// High-pass at ``f0`` Hz, quality factor ``q``, sample rate ``fs`` Hz.
     #[staticmethod]
     fn highpass(f0: f64, q: f64, fs: f64) -> PyResult<Self> {
-        Ok(Self { inner: Biquad::highpass(f0, q, fs).py()? })
+        Ok(Self {
+            inner: Biquad::highpass(f0, q, fs).py()?,
+        })
     }
 
     /// Band-pass (0 dB peak) at ``f0`` Hz, quality factor ``q``, sample rate ``fs`` Hz.
     #[staticmethod]
     fn bandpass(f0: f64, q: f64, fs: f64) -> PyResult<Self> {
-        Ok(Self { inner: Biquad::bandpass(f0, q, fs).py()? })
+        Ok(Self {
+            inner: Biquad::bandpass(f0, q, fs).py()?,
+        })
     }
 
     /// Notch at ``f0`` Hz, quality factor ``q``, sample rate ``fs`` Hz.
     #[staticmethod]
     fn notch(f0: f64, q: f64, fs: f64) -> PyResult<Self> {
-        Ok(Self { inner: Biquad::notch(f0, q, fs).py()? })
+        Ok(Self {
+            inner: Biquad::notch(f0, q, fs).py()?,
+        })
     }
 
     /// ``(b, a)``: ``(b0, b1, b2)`` and ``(a1, a2)``.
@@ -412,7 +440,11 @@ impl PyBiquad {
     }
 
     /// Filter a block (float64 array), continuing the state; returns a new array.
-    fn process<'py>(&mut self, py: Python<'py>, x: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn process<'py>(
+        &mut self,
+        py: Python<'py>,
+        x: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let mut v = x.as_array().to_vec();
         self.inner.process(&mut v);
         Ok(PyArray1::from_vec(py, v))

@@ -50,28 +50,54 @@ pub struct PyPhaseDetector {
 
 fn int_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<usize> {
     if obj.is_instance_of::<pyo3::types::PyBool>() || obj.is_instance_of::<pyo3::types::PyFloat>() {
-        return Err(PyTypeError::new_err(format!("{name} must be an integer, got {}", obj.get_type().name()?)));
+        return Err(PyTypeError::new_err(format!(
+            "{name} must be an integer, got {}",
+            obj.get_type().name()?
+        )));
     }
     let v: i128 = obj
         .call_method0("__index__")
         .and_then(|i| i.extract())
-        .map_err(|_| PyTypeError::new_err(format!("{name} must be an integer, got {}", obj.get_type().name().map(|n| n.to_string()).unwrap_or_default())))?;
-    usize::try_from(v).map_err(|_| PyValueError::new_err(format!("{name} = {v} is out of range: must be a non-negative integer")))
+        .map_err(|_| {
+            PyTypeError::new_err(format!(
+                "{name} must be an integer, got {}",
+                obj.get_type()
+                    .name()
+                    .map(|n| n.to_string())
+                    .unwrap_or_default()
+            ))
+        })?;
+    usize::try_from(v).map_err(|_| {
+        PyValueError::new_err(format!(
+            "{name} = {v} is out of range: must be a non-negative integer"
+        ))
+    })
 }
 
 fn float_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
     if obj.is_instance_of::<pyo3::types::PyBool>() {
-        return Err(PyTypeError::new_err(format!("{name} must be a real number, got bool")));
+        return Err(PyTypeError::new_err(format!(
+            "{name} must be a real number, got bool"
+        )));
     }
-    obj.extract::<f64>()
-        .map_err(|_| PyTypeError::new_err(format!("{name} must be a real number, got {}", obj.get_type().name().map(|n| n.to_string()).unwrap_or_default())))
+    obj.extract::<f64>().map_err(|_| {
+        PyTypeError::new_err(format!(
+            "{name} must be a real number, got {}",
+            obj.get_type()
+                .name()
+                .map(|n| n.to_string())
+                .unwrap_or_default()
+        ))
+    })
 }
 
 pub(crate) fn parse_algorithm(s: &str) -> PyResult<Algorithm> {
     match s.to_ascii_lowercase().as_str() {
         "iq" | "table" | "table_iq" => Ok(Algorithm::TableIq),
         "goertzel" => Ok(Algorithm::Goertzel),
-        _ => Err(PyValueError::new_err(format!("algorithm must be 'iq' or 'goertzel', got {s:?}"))),
+        _ => Err(PyValueError::new_err(format!(
+            "algorithm must be 'iq' or 'goertzel', got {s:?}"
+        ))),
     }
 }
 
@@ -94,7 +120,9 @@ fn named_window(name: &str, beta: Option<f64>) -> PyResult<WindowKind> {
         }
     };
     if beta.is_some() && !matches!(k, WindowKind::Kaiser(_)) {
-        return Err(PyValueError::new_err(format!("window {name:?} takes no parameter")));
+        return Err(PyValueError::new_err(format!(
+            "window {name:?} takes no parameter"
+        )));
     }
     Ok(k)
 }
@@ -148,7 +176,10 @@ impl PyPhaseDetector {
                 Err(_) => {
                     return Err(PyTypeError::new_err(format!(
                         "algorithm must be a string, 'iq' or 'goertzel', got {}",
-                        a.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+                        a.get_type()
+                            .name()
+                            .map(|n| n.to_string())
+                            .unwrap_or_default()
                     )))
                 }
             },
@@ -170,17 +201,31 @@ impl PyPhaseDetector {
             window: WindowKind::Rectangular,
         };
         let Some(w) = window.filter(|w| !w.is_none()) else {
-            return Ok(Self { inner: PhaseDetector::new(cfg).py()?, window_name: "rect".into() });
+            return Ok(Self {
+                inner: PhaseDetector::new(cfg).py()?,
+                window_name: "rect".into(),
+            });
         };
         if let Some(kind) = window_kind(w)? {
-            let inner = PhaseDetector::new(DetectorConfig { window: kind, ..cfg }).py()?;
-            return Ok(Self { inner, window_name: kind_name(kind) });
+            let inner = PhaseDetector::new(DetectorConfig {
+                window: kind,
+                ..cfg
+            })
+            .py()?;
+            return Ok(Self {
+                inner,
+                window_name: kind_name(kind),
+            });
         }
         let arr = w
             .py()
             .import("numpy")?
             .call_method1("asarray", (w, "float64"))
-            .map_err(|_| PyTypeError::new_err("window must be a name, ('kaiser', beta) or a 1-D array of weights"))?;
+            .map_err(|_| {
+                PyTypeError::new_err(
+                    "window must be a name, ('kaiser', beta) or a 1-D array of weights",
+                )
+            })?;
         let ndim: usize = arr.getattr("ndim")?.extract()?;
         if ndim != 1 {
             return Err(PyValueError::new_err(format!(
@@ -189,7 +234,10 @@ impl PyPhaseDetector {
         }
         let weights: Vec<f64> = arr.extract()?;
         let inner = PhaseDetector::with_weights(cfg, &weights).py()?;
-        Ok(Self { inner, window_name: "custom".into() })
+        Ok(Self {
+            inner,
+            window_name: "custom".into(),
+        })
     }
 
     /// Feed a block of samples and return the phasors of the windows it completes.
@@ -214,16 +262,29 @@ impl PyPhaseDetector {
     ///     left unchanged).
     /// TypeError
     ///     Unsupported dtype.
-    fn process<'py>(&mut self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
+    fn process<'py>(
+        &mut self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
         let channels = self.inner.config().channels;
-        with_frames(x, channels, &mut Feed { py, det: &mut self.inner })
+        with_frames(
+            x,
+            channels,
+            &mut Feed {
+                py,
+                det: &mut self.inner,
+            },
+        )
     }
 
     /// Number of windows that feeding ``n`` more samples would emit.
     fn outputs_for(&self, n: &Bound<'_, PyAny>) -> PyResult<usize> {
         let n = int_arg(n, "n")?;
         if self.inner.samples_seen().checked_add(n as u64).is_none() {
-            return Err(PyValueError::new_err(format!("n = {n} is out of range: samples_seen + n must be below 2^64")));
+            return Err(PyValueError::new_err(format!(
+                "n = {n} is out of range: samples_seen + n must be below 2^64"
+            )));
         }
         Ok(self.inner.outputs_for(n))
     }
@@ -231,9 +292,11 @@ impl PyPhaseDetector {
     /// First absolute sample index covered by window ``k`` (``k * hop``).
     fn window_start(&self, k: &Bound<'_, PyAny>) -> PyResult<u64> {
         let k = int_arg(k, "k")?;
-        self.inner
-            .window_start(k as u64)
-            .ok_or_else(|| PyValueError::new_err(format!("k = {k} is out of range: k * hop must be below 2^64")))
+        self.inner.window_start(k as u64).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "k = {k} is out of range: k * hop must be below 2^64"
+            ))
+        })
     }
 
     /// Forget the stream: the next sample fed is sample 0 again.
@@ -328,7 +391,9 @@ impl<'py> FramesSink for Feed<'_, 'py> {
         let out = PyArray2::<Complex64>::zeros(self.py, [m, c], false);
         {
             let mut rw = out.readwrite();
-            let dst = rw.as_slice_mut().map_err(|e| PyValueError::new_err(e.to_string()))?;
+            let dst = rw
+                .as_slice_mut()
+                .map_err(|e| PyValueError::new_err(e.to_string()))?;
             let det = &mut *self.det;
             if frames.len() * c > RELEASE_GIL_ABOVE {
                 self.py.detach(|| det.process(frames, dst)).py()?;

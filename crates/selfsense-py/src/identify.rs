@@ -1,6 +1,8 @@
 //! `identify_impedance`: the multi-tone fit of `Rs`, `Ca`, `G` (conversions only).
 use crate::error::IntoPyResult;
-use numpy::{Complex64, PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{
+    Complex64, PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -24,17 +26,34 @@ fn identify_impedance<'py>(
     max_iter: u32,
     tol: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let omega: Vec<f64> = f.as_slice()?.iter().map(|&x| x * core::f64::consts::TAU).collect();
-    let opts = FitOptions { nonnegative, max_iter, tol };
+    let omega: Vec<f64> = f
+        .as_slice()?
+        .iter()
+        .map(|&x| x * core::f64::consts::TAU)
+        .collect();
+    let opts = FitOptions {
+        nonnegative,
+        max_iter,
+        tol,
+    };
     let id = Identifier::new(&omega, opts).py()?;
     let shape = zt.shape();
     let (n, k) = (shape[0], shape[1]);
     if k != id.tones() {
-        return Err(PyValueError::new_err(format!("zt must be shaped (n, K) with K = {} tones, got {:?}", id.tones(), shape)));
+        return Err(PyValueError::new_err(format!(
+            "zt must be shaped (n, K) with K = {} tones, got {:?}",
+            id.tones(),
+            shape
+        )));
     }
-    let zs = zt.as_slice().map_err(|_| PyValueError::new_err("zt must be C-contiguous"))?;
+    let zs = zt
+        .as_slice()
+        .map_err(|_| PyValueError::new_err("zt must be C-contiguous"))?;
     let sig = match &sigma {
-        Some(s) => Some(s.as_slice().map_err(|_| PyValueError::new_err("sigma must be C-contiguous"))?),
+        Some(s) => Some(
+            s.as_slice()
+                .map_err(|_| PyValueError::new_err("sigma must be C-contiguous"))?,
+        ),
         None => None,
     };
     let mut rs = vec![0.0; n];

@@ -12,8 +12,8 @@ mod demod;
 mod error;
 mod identify;
 mod pipeline;
-mod solve;
 mod sim;
+mod solve;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {

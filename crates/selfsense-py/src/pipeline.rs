@@ -20,15 +20,36 @@ fn pid_arg(d: Option<&Bound<'_, PyDict>>, dt: f64) -> PyResult<Option<PidConfig>
     let Some(d) = d else { return Ok(None) };
     let get = |k: &str| -> PyResult<Option<f64>> {
         d.get_item(k)?
-            .map(|v| v.extract::<f64>().map_err(|_| PyTypeError::new_err(format!("pid[{k:?}] must be a number"))))
+            .map(|v| {
+                v.extract::<f64>()
+                    .map_err(|_| PyTypeError::new_err(format!("pid[{k:?}] must be a number")))
+            })
             .transpose()
     };
-    let need = |k: &str| -> PyResult<f64> { get(k)?.ok_or_else(|| PyValueError::new_err(format!("pid needs {k:?}"))) };
-    let known = ["kp", "ki", "kd", "tf", "b", "c", "out_min", "out_max", "int_min", "int_max", "slew", "anti_windup", "tt"];
+    let need = |k: &str| -> PyResult<f64> {
+        get(k)?.ok_or_else(|| PyValueError::new_err(format!("pid needs {k:?}")))
+    };
+    let known = [
+        "kp",
+        "ki",
+        "kd",
+        "tf",
+        "b",
+        "c",
+        "out_min",
+        "out_max",
+        "int_min",
+        "int_max",
+        "slew",
+        "anti_windup",
+        "tt",
+    ];
     for k in d.keys() {
         let k: String = k.extract()?;
         if !known.contains(&k.as_str()) {
-            return Err(PyValueError::new_err(format!("pid: unknown parameter {k:?}; known: {known:?}")));
+            return Err(PyValueError::new_err(format!(
+                "pid: unknown parameter {k:?}; known: {known:?}"
+            )));
         }
     }
     let mut c = PidConfig::new(need("kp")?, need("ki")?, need("kd")?, dt);
@@ -54,7 +75,9 @@ fn pid_arg(d: Option<&Bound<'_, PyDict>>, dt: f64) -> PyResult<Option<PidConfig>
             "conditional" => AntiWindup::Conditional,
             "back_calculation" => AntiWindup::BackCalculation,
             "none" => AntiWindup::None,
-            _ => return Err(PyValueError::new_err(format!("pid['anti_windup'] must be 'conditional', 'back_calculation' or 'none', got {s:?}"))),
+            _ => return Err(PyValueError::new_err(format!(
+                "pid['anti_windup'] must be 'conditional', 'back_calculation' or 'none', got {s:?}"
+            ))),
         };
     }
     Ok(Some(c))
@@ -132,9 +155,18 @@ impl PyPipeline {
         let hop = hop.unwrap_or(window_length);
         let window = match window {
             None => WindowKind::Rectangular,
-            Some(w) => window_kind(w)?.ok_or_else(|| PyTypeError::new_err("window must be a name or ('kaiser', beta)"))?,
+            Some(w) => window_kind(w)?
+                .ok_or_else(|| PyTypeError::new_err("window must be a name or ('kaiser', beta)"))?,
         };
-        let detector = DetectorConfig { f, fs, window_len: window_length, hop, channels: 2, algorithm: parse_algorithm(algorithm)?, window };
+        let detector = DetectorConfig {
+            f,
+            fs,
+            window_len: window_length,
+            hop,
+            channels: 2,
+            algorithm: parse_algorithm(algorithm)?,
+            window,
+        };
         let (rm, ct, rs, rp) = circuit;
         let (rps, rpp, cf) = supply;
         let cfg = PipelineConfig {
@@ -149,7 +181,9 @@ impl PyPipeline {
             pid: pid_arg(pid, hop as f64 / fs)?,
             extra_tones,
         };
-        Ok(Self { inner: Pipeline::new(&cfg).py()? })
+        Ok(Self {
+            inner: Pipeline::new(&cfg).py()?,
+        })
     }
 
     /// Feed two-channel samples; run the whole chain on every window they complete.
@@ -164,8 +198,19 @@ impl PyPipeline {
     /// -------
     /// ndarray of float64, shape (m, 12)
     ///     One record per completed window; columns named by :attr:`FIELDS`.
-    fn process<'py>(&mut self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        with_frames(x, 2, &mut Feed { py, pipe: &mut self.inner })
+    fn process<'py>(
+        &mut self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        with_frames(
+            x,
+            2,
+            &mut Feed {
+                py,
+                pipe: &mut self.inner,
+            },
+        )
     }
 
     /// The reference the controller tracks (units of the calibrated variable).
@@ -255,7 +300,9 @@ impl<'py> FramesSink for Feed<'_, 'py> {
         let out = PyArray2::<f64>::zeros(self.py, [m, NREC], false);
         {
             let mut rw = out.readwrite();
-            let dst = rw.as_slice_mut().map_err(|e| PyValueError::new_err(e.to_string()))?;
+            let dst = rw
+                .as_slice_mut()
+                .map_err(|e| PyValueError::new_err(e.to_string()))?;
             for (d, r) in dst.chunks_exact_mut(NREC).zip(&recs) {
                 d.copy_from_slice(&r.to_array());
             }
@@ -285,17 +332,30 @@ impl PyPipelineBatch {
     #[pyo3(signature = (pipelines, threads=None))]
     fn new(pipelines: Vec<PyRef<'_, PyPipeline>>, threads: Option<usize>) -> PyResult<Self> {
         if pipelines.is_empty() {
-            return Err(PyValueError::new_err("pipelines: a batch needs at least one pipeline"));
+            return Err(PyValueError::new_err(
+                "pipelines: a batch needs at least one pipeline",
+            ));
         }
         if threads == Some(0) {
-            return Err(PyValueError::new_err("threads = 0 is out of range: requires threads >= 1"));
+            return Err(PyValueError::new_err(
+                "threads = 0 is out of range: requires threads >= 1",
+            ));
         }
-        let n = threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+        let n = threads.unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        });
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build()
-            .map_err(|e| PyValueError::new_err(format!("threads: cannot start {n} threads: {e}")))?;
-        Ok(Self { pipes: pipelines.iter().map(|p| p.inner.clone()).collect(), pool })
+            .map_err(|e| {
+                PyValueError::new_err(format!("threads: cannot start {n} threads: {e}"))
+            })?;
+        Ok(Self {
+            pipes: pipelines.iter().map(|p| p.inner.clone()).collect(),
+            pool,
+        })
     }
 
     /// Feed every actuator its block and run all pipelines in parallel.
@@ -309,7 +369,11 @@ impl PyPipelineBatch {
     /// -------
     /// ndarray of float64, shape (actuators, m, 12)
     ///     Records per actuator (every actuator must complete the same number of windows).
-    fn process<'py>(&mut self, py: Python<'py>, x: PyReadonlyArray3<'py, i16>) -> PyResult<Bound<'py, PyArray3<f64>>> {
+    fn process<'py>(
+        &mut self,
+        py: Python<'py>,
+        x: PyReadonlyArray3<'py, i16>,
+    ) -> PyResult<Bound<'py, PyArray3<f64>>> {
         let shape = x.as_array().shape().to_vec();
         if shape[0] != self.pipes.len() || shape[2] != 2 {
             return Err(PyValueError::new_err(format!(
@@ -317,22 +381,29 @@ impl PyPipelineBatch {
                 self.pipes.len()
             )));
         }
-        let data = x.as_slice().map_err(|_| PyValueError::new_err("x must be C-contiguous"))?;
+        let data = x
+            .as_slice()
+            .map_err(|_| PyValueError::new_err("x must be C-contiguous"))?;
         let n = shape[1];
         let m = self.pipes[0].windows_for(n);
         if self.pipes.iter().any(|p| p.windows_for(n) != m) {
             return Err(PyValueError::new_err("x: the actuators would complete different numbers of windows (different hops or positions)"));
         }
         let k = self.pipes.len();
-        let frames: Vec<Frames<'_, i16>> =
-            (0..k).map(|i| Frames::interleaved(&data[2 * n * i..2 * n * (i + 1)], 2)).collect::<Result<_, _>>().py()?;
+        let frames: Vec<Frames<'_, i16>> = (0..k)
+            .map(|i| Frames::interleaved(&data[2 * n * i..2 * n * (i + 1)], 2))
+            .collect::<Result<_, _>>()
+            .py()?;
         let mut recs = vec![WindowRecord::default(); m * self.pipes.len()];
         {
             let pipes = &mut self.pipes;
             let pool = &self.pool;
             py.detach(|| {
-                let mut views: Vec<&mut [WindowRecord]> =
-                    if m == 0 { (0..k).map(|_| <&mut [WindowRecord]>::default()).collect() } else { recs.chunks_mut(m).collect() };
+                let mut views: Vec<&mut [WindowRecord]> = if m == 0 {
+                    (0..k).map(|_| <&mut [WindowRecord]>::default()).collect()
+                } else {
+                    recs.chunks_mut(m).collect()
+                };
                 pool.install(|| process_batch(pipes, &frames, &mut views))
             })
             .py()?;
@@ -340,7 +411,9 @@ impl PyPipelineBatch {
         let out = PyArray3::<f64>::zeros(py, [self.pipes.len(), m, NREC], false);
         {
             let mut rw = out.readwrite();
-            let dst = rw.as_slice_mut().map_err(|e| PyValueError::new_err(e.to_string()))?;
+            let dst = rw
+                .as_slice_mut()
+                .map_err(|e| PyValueError::new_err(e.to_string()))?;
             for (d, r) in dst.chunks_exact_mut(NREC).zip(&recs) {
                 d.copy_from_slice(&r.to_array());
             }
@@ -351,7 +424,11 @@ impl PyPipelineBatch {
     /// Set every actuator's setpoint (one value each).
     fn set_setpoints(&mut self, r: Vec<f64>) -> PyResult<()> {
         if r.len() != self.pipes.len() {
-            return Err(PyValueError::new_err(format!("r has {} values for {} actuators", r.len(), self.pipes.len())));
+            return Err(PyValueError::new_err(format!(
+                "r has {} values for {} actuators",
+                r.len(),
+                self.pipes.len()
+            )));
         }
         for (p, v) in self.pipes.iter_mut().zip(r) {
             p.set_setpoint(v);

@@ -7,14 +7,20 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use selfsense_core::chain::{Adc, Chain};
 use selfsense_core::sim::{
-    Dds, Emco, Generator, Input, Inputs, Network, Noise, Record, SimConfig, Simulator, Supply, Table, Tone, Trek, MAX_TONES,
+    Dds, Emco, Generator, Input, Inputs, Network, Noise, Record, SimConfig, Simulator, Supply,
+    Table, Tone, Trek, MAX_TONES,
 };
 
 fn check_keys(d: &Bound<'_, PyDict>, what: &str, allowed: &[&str]) -> PyResult<()> {
     for k in d.keys() {
-        let k: String = k.extract().map_err(|_| PyTypeError::new_err(format!("{what}: keys must be strings")))?;
+        let k: String = k
+            .extract()
+            .map_err(|_| PyTypeError::new_err(format!("{what}: keys must be strings")))?;
         if !allowed.contains(&k.as_str()) {
-            return Err(PyKeyError::new_err(format!("{what}: unknown key {k:?}; allowed: {}", allowed.join(", "))));
+            return Err(PyKeyError::new_err(format!(
+                "{what}: unknown key {k:?}; allowed: {}",
+                allowed.join(", ")
+            )));
         }
     }
     Ok(())
@@ -22,21 +28,29 @@ fn check_keys(d: &Bound<'_, PyDict>, what: &str, allowed: &[&str]) -> PyResult<(
 
 fn get_f(d: &Bound<'_, PyDict>, key: &str, default: f64) -> PyResult<f64> {
     match d.get_item(key)? {
-        Some(v) if !v.is_none() => v.extract::<f64>().map_err(|_| PyTypeError::new_err(format!("{key} must be a real number"))),
+        Some(v) if !v.is_none() => v
+            .extract::<f64>()
+            .map_err(|_| PyTypeError::new_err(format!("{key} must be a real number"))),
         _ => Ok(default),
     }
 }
 
 fn get_u(d: &Bound<'_, PyDict>, key: &str, default: u64) -> PyResult<u64> {
     match d.get_item(key)? {
-        Some(v) if !v.is_none() => v.extract::<u64>().map_err(|_| PyTypeError::new_err(format!("{key} must be a non-negative integer"))),
+        Some(v) if !v.is_none() => v
+            .extract::<u64>()
+            .map_err(|_| PyTypeError::new_err(format!("{key} must be a non-negative integer"))),
         _ => Ok(default),
     }
 }
 
 fn get_dict<'py>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<Option<Bound<'py, PyDict>>> {
     match d.get_item(key)? {
-        Some(v) if !v.is_none() => Ok(Some(v.cast_into::<PyDict>().map_err(|_| PyTypeError::new_err(format!("{key} must be a dict")))?)),
+        Some(v) if !v.is_none() => {
+            Ok(Some(v.cast_into::<PyDict>().map_err(|_| {
+                PyTypeError::new_err(format!("{key} must be a dict"))
+            })?))
+        }
         _ => Ok(None),
     }
 }
@@ -45,28 +59,66 @@ fn chain(d: Option<Bound<'_, PyDict>>, what: &str, default_att: f64) -> PyResult
     let empty = d.is_none();
     let d = match d {
         Some(d) => d,
-        None => return Ok(Chain { gain: 1.0, attenuation: default_att, cutoff: 10e3, q: core::f64::consts::FRAC_1_SQRT_2, offset: 1.25, adc: Adc { bits: 12, v_min: 0.0, v_max: 2.5 } }),
+        None => {
+            return Ok(Chain {
+                gain: 1.0,
+                attenuation: default_att,
+                cutoff: 10e3,
+                q: core::f64::consts::FRAC_1_SQRT_2,
+                offset: 1.25,
+                adc: Adc {
+                    bits: 12,
+                    v_min: 0.0,
+                    v_max: 2.5,
+                },
+            })
+        }
     };
     let _ = empty;
-    check_keys(&d, what, &["gain", "attenuation", "cutoff", "q", "offset", "bits", "v_min", "v_max"])?;
+    check_keys(
+        &d,
+        what,
+        &[
+            "gain",
+            "attenuation",
+            "cutoff",
+            "q",
+            "offset",
+            "bits",
+            "v_min",
+            "v_max",
+        ],
+    )?;
     Ok(Chain {
         gain: get_f(&d, "gain", 1.0)?,
         attenuation: get_f(&d, "attenuation", default_att)?,
         cutoff: get_f(&d, "cutoff", 10e3)?,
         q: get_f(&d, "q", core::f64::consts::FRAC_1_SQRT_2)?,
         offset: get_f(&d, "offset", 1.25)?,
-        adc: Adc { bits: get_u(&d, "bits", 12)? as u32, v_min: get_f(&d, "v_min", 0.0)?, v_max: get_f(&d, "v_max", 2.5)? },
+        adc: Adc {
+            bits: get_u(&d, "bits", 12)? as u32,
+            v_min: get_f(&d, "v_min", 0.0)?,
+            v_max: get_f(&d, "v_max", 2.5)?,
+        },
     })
 }
 
 fn table(obj: Option<Bound<'_, PyAny>>, name: &str) -> PyResult<Table> {
     let mut t = Table::ZERO;
-    let Some(obj) = obj.filter(|o| !o.is_none()) else { return Ok(t) };
-    let pts: Vec<(f64, f64)> = obj
-        .extract()
-        .map_err(|_| PyTypeError::new_err(format!("{name} must be a sequence of (|vhv| in V, rms in V) pairs")))?;
+    let Some(obj) = obj.filter(|o| !o.is_none()) else {
+        return Ok(t);
+    };
+    let pts: Vec<(f64, f64)> = obj.extract().map_err(|_| {
+        PyTypeError::new_err(format!(
+            "{name} must be a sequence of (|vhv| in V, rms in V) pairs"
+        ))
+    })?;
     if pts.len() > t.v.len() {
-        return Err(PyValueError::new_err(format!("{name}: at most {} points, got {}", t.v.len(), pts.len())));
+        return Err(PyValueError::new_err(format!(
+            "{name}: at most {} points, got {}",
+            t.v.len(),
+            pts.len()
+        )));
     }
     for (i, (v, r)) in pts.iter().enumerate() {
         t.v[i] = *v;
@@ -78,12 +130,31 @@ fn table(obj: Option<Bound<'_, PyAny>>, name: &str) -> PyResult<Table> {
 
 /// Build a core configuration from the dict made by `selfsense.sim.SimulationConfig`.
 fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
-    check_keys(d, "config", &["fs", "substeps", "network", "tones", "offset", "dds", "supply", "signal", "reference", "noise"])?;
+    check_keys(
+        d,
+        "config",
+        &[
+            "fs",
+            "substeps",
+            "network",
+            "tones",
+            "offset",
+            "dds",
+            "supply",
+            "signal",
+            "reference",
+            "noise",
+        ],
+    )?;
     let fs = get_f(d, "fs", f64::NAN)?;
     let substeps = get_u(d, "substeps", 1)? as usize;
     let mut network = Network::SEED;
     if let Some(n) = get_dict(d, "network")? {
-        check_keys(&n, "network", &["rm", "ct", "zener_v", "zener_r", "rs", "rps", "rpp", "cf"])?;
+        check_keys(
+            &n,
+            "network",
+            &["rm", "ct", "zener_v", "zener_r", "rs", "rps", "rpp", "cf"],
+        )?;
         let s = Network::SEED;
         network = Network {
             rm: get_f(&n, "rm", s.rm)?,
@@ -96,16 +167,30 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
             cf: get_f(&n, "cf", s.cf)?,
         };
     }
-    let mut generator = Generator { tones: [Tone::default(); MAX_TONES], n_tones: 0, offset: get_f(d, "offset", 0.0)?, dds: None };
+    let mut generator = Generator {
+        tones: [Tone::default(); MAX_TONES],
+        n_tones: 0,
+        offset: get_f(d, "offset", 0.0)?,
+        dds: None,
+    };
     if let Some(t) = d.get_item("tones")?.filter(|t| !t.is_none()) {
-        let tones: Vec<(f64, f64, f64)> = t
-            .extract()
-            .map_err(|_| PyTypeError::new_err("tones must be a sequence of (amplitude V, frequency Hz, phase rad)"))?;
+        let tones: Vec<(f64, f64, f64)> = t.extract().map_err(|_| {
+            PyTypeError::new_err(
+                "tones must be a sequence of (amplitude V, frequency Hz, phase rad)",
+            )
+        })?;
         if tones.len() > MAX_TONES {
-            return Err(PyValueError::new_err(format!("tones: at most {MAX_TONES} tones, got {}", tones.len())));
+            return Err(PyValueError::new_err(format!(
+                "tones: at most {MAX_TONES} tones, got {}",
+                tones.len()
+            )));
         }
         for (i, (a, f, p)) in tones.iter().enumerate() {
-            generator.tones[i] = Tone { amplitude: *a, frequency: *f, phase: *p };
+            generator.tones[i] = Tone {
+                amplitude: *a,
+                frequency: *f,
+                phase: *p,
+            };
         }
         generator.n_tones = tones.len();
     }
@@ -121,14 +206,24 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
     let supply = match get_dict(d, "supply")? {
         None => Supply::Ideal { gain: 1.0 },
         Some(s) => {
-            let kind: String = s.get_item("kind")?.map(|k| k.extract()).transpose()?.unwrap_or_else(|| "ideal".into());
+            let kind: String = s
+                .get_item("kind")?
+                .map(|k| k.extract())
+                .transpose()?
+                .unwrap_or_else(|| "ideal".into());
             match kind.as_str() {
                 "ideal" => {
                     check_keys(&s, "supply", &["kind", "gain"])?;
-                    Supply::Ideal { gain: get_f(&s, "gain", 1.0)? }
+                    Supply::Ideal {
+                        gain: get_f(&s, "gain", 1.0)?,
+                    }
                 }
                 "trek" => {
-                    check_keys(&s, "supply", &["kind", "gain", "slew", "bandwidth", "i_limit", "v_max"])?;
+                    check_keys(
+                        &s,
+                        "supply",
+                        &["kind", "gain", "slew", "bandwidth", "i_limit", "v_max"],
+                    )?;
                     let t = Trek::DEFAULT;
                     Supply::Trek(Trek {
                         gain: get_f(&s, "gain", t.gain)?,
@@ -139,7 +234,11 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
                     })
                 }
                 "emco" => {
-                    check_keys(&s, "supply", &["kind", "gain", "dead_time", "tau_rise", "tau_fall", "v_max"])?;
+                    check_keys(
+                        &s,
+                        "supply",
+                        &["kind", "gain", "dead_time", "tau_rise", "tau_fall", "v_max"],
+                    )?;
                     let e = Emco::DEFAULT;
                     Supply::Emco(Emco {
                         gain: get_f(&s, "gain", e.gain)?,
@@ -149,7 +248,11 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
                         v_max: get_f(&s, "v_max", e.v_max)?,
                     })
                 }
-                other => return Err(PyValueError::new_err(format!("supply kind must be 'ideal', 'trek' or 'emco', got {other:?}"))),
+                other => {
+                    return Err(PyValueError::new_err(format!(
+                        "supply kind must be 'ideal', 'trek' or 'emco', got {other:?}"
+                    )))
+                }
             }
         }
     };
@@ -157,13 +260,30 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
     let reference = chain(get_dict(d, "reference")?, "reference", 0.05)?;
     let mut noise = Noise::OFF;
     if let Some(n) = get_dict(d, "noise")? {
-        check_keys(&n, "noise", &["seed", "adc_rms", "amp_density", "ripple_frequency", "ripple", "lf", "lf_cutoff", "supply_scale"])?;
+        check_keys(
+            &n,
+            "noise",
+            &[
+                "seed",
+                "adc_rms",
+                "amp_density",
+                "ripple_frequency",
+                "ripple",
+                "lf",
+                "lf_cutoff",
+                "supply_scale",
+            ],
+        )?;
         let adc: (f64, f64) = match n.get_item("adc_rms")? {
             Some(v) if !v.is_none() => {
                 if let Ok(x) = v.extract::<f64>() {
                     (x, x)
                 } else {
-                    v.extract().map_err(|_| PyTypeError::new_err("adc_rms must be a number or a (signal, reference) pair"))?
+                    v.extract().map_err(|_| {
+                        PyTypeError::new_err(
+                            "adc_rms must be a number or a (signal, reference) pair",
+                        )
+                    })?
                 }
             }
             _ => (0.0, 0.0),
@@ -179,7 +299,16 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
             supply_scale: get_f(&n, "supply_scale", 1.0)?,
         };
     }
-    Ok(SimConfig { fs, substeps, network, generator, supply, signal, reference, noise })
+    Ok(SimConfig {
+        fs,
+        substeps,
+        network,
+        generator,
+        supply,
+        signal,
+        reference,
+        noise,
+    })
 }
 
 enum Arg<'py> {
@@ -194,8 +323,14 @@ fn arg<'py>(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<Arg<'py>> {
     let np = obj.py().import("numpy")?;
     let a = np
         .call_method1("ascontiguousarray", (obj, "float64"))
-        .map_err(|e| PyTypeError::new_err(format!("{name}: expected a number or a 1-D float array: {e}")))?;
-    let a = a.cast_into::<PyArray1<f64>>().map_err(|_| PyValueError::new_err(format!("{name} must be a number or 1-D")))?;
+        .map_err(|e| {
+            PyTypeError::new_err(format!(
+                "{name}: expected a number or a 1-D float array: {e}"
+            ))
+        })?;
+    let a = a
+        .cast_into::<PyArray1<f64>>()
+        .map_err(|_| PyValueError::new_err(format!("{name} must be a number or 1-D")))?;
     Ok(Arg::Arr(a.readonly()))
 }
 
@@ -218,7 +353,9 @@ impl PySimulator {
     #[new]
     fn new(config: &Bound<'_, PyDict>) -> PyResult<Self> {
         let cfg = self::config(config)?;
-        Ok(Self { inner: Simulator::new(cfg).py()? })
+        Ok(Self {
+            inner: Simulator::new(cfg).py()?,
+        })
     }
 
     /// Put the network, chains and supply in the periodic steady state for a constant
@@ -280,10 +417,18 @@ impl PySimulator {
             Some(r) if !r.is_none() => arg("rp", r)?,
             _ => Arg::Const(f64::INFINITY),
         };
-        let inputs = Inputs { command: as_input(&cmd)?, ca: as_input(&ca)?, rp: as_input(&rp)? };
+        let inputs = Inputs {
+            command: as_input(&cmd)?,
+            ca: as_input(&ca)?,
+            rp: as_input(&rp)?,
+        };
         let mut codes = vec![0u32; 2 * n];
         let names = ["vj", "vo", "ia", "vhv", "vm", "vg", "q"];
-        let mut recs: Vec<Vec<f64>> = if record { names.iter().map(|_| vec![0.0; n]).collect() } else { Vec::new() };
+        let mut recs: Vec<Vec<f64>> = if record {
+            names.iter().map(|_| vec![0.0; n]).collect()
+        } else {
+            Vec::new()
+        };
         let inner = &mut self.inner;
         let result = {
             let mut it = recs.iter_mut();
@@ -319,14 +464,23 @@ impl PySimulator {
 
     fn __repr__(&self) -> String {
         let c = self.inner.config();
-        format!("Simulator(fs={}, substeps={}, tones={}, sample_index={})", c.fs, c.substeps, c.generator.n_tones, self.inner.sample_index())
+        format!(
+            "Simulator(fs={}, substeps={}, tones={}, sample_index={})",
+            c.fs,
+            c.substeps,
+            c.generator.n_tones,
+            self.inner.sample_index()
+        )
     }
 }
 
 fn as_input<'a>(a: &'a Arg<'_>) -> PyResult<Input<'a>> {
     Ok(match a {
         Arg::Const(v) => Input::Const(*v),
-        Arg::Arr(r) => Input::Samples(r.as_slice().map_err(|e| PyValueError::new_err(e.to_string()))?),
+        Arg::Arr(r) => Input::Samples(
+            r.as_slice()
+                .map_err(|e| PyValueError::new_err(e.to_string()))?,
+        ),
     })
 }
 

@@ -150,10 +150,29 @@ fn solve_scalar(
 
 /// The solver for a board (lossless-dielectric circuit fields) and supply.
 #[allow(clippy::too_many_arguments)]
-fn solver(rm: f64, ct: f64, rs: f64, supply: (f64, f64, f64), f: f64, method: &str, estimate: &str) -> PyResult<Solver> {
+fn solver(
+    rm: f64,
+    ct: f64,
+    rs: f64,
+    supply: (f64, f64, f64),
+    f: f64,
+    method: &str,
+    estimate: &str,
+) -> PyResult<Solver> {
     let (rps, rpp, cf) = supply;
-    let circuit = Circuit { rm, ct, rs, rp: f64::INFINITY };
-    Solver::new(&circuit, &Supply { rps, rpp, cf }, f, parse_method(method, estimate)?).py()
+    let circuit = Circuit {
+        rm,
+        ct,
+        rs,
+        rp: f64::INFINITY,
+    };
+    Solver::new(
+        &circuit,
+        &Supply { rps, rpp, cf },
+        f,
+        parse_method(method, estimate)?,
+    )
+    .py()
 }
 
 /// Arrays: ``ca`` (``full=False``) or ``(ca, rs, rp, tan_delta, status)`` (``full=True``),

@@ -6,7 +6,13 @@ fn check_dt(dt: f64) -> Result<()> {
     if dt.is_finite() && dt > 0.0 {
         Ok(())
     } else {
-        Err(CoreError::range("dt", dt, "0 < dt < inf", 0.0, f64::INFINITY))
+        Err(CoreError::range(
+            "dt",
+            dt,
+            "0 < dt < inf",
+            0.0,
+            f64::INFINITY,
+        ))
     }
 }
 
@@ -28,10 +34,22 @@ impl LowPass1 {
     /// Corner `cutoff` Hz (> 0), fixed step `dt` s (> 0).
     pub fn new(cutoff: f64, dt: f64) -> Result<Self> {
         if !(cutoff.is_finite() && cutoff > 0.0) {
-            return Err(CoreError::range("cutoff", cutoff, "0 < cutoff < inf", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "cutoff",
+                cutoff,
+                "0 < cutoff < inf",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         check_dt(dt)?;
-        Ok(LowPass1 { cutoff, dt, alpha: Self::alpha_for(cutoff, dt), y: 0.0, primed: false })
+        Ok(LowPass1 {
+            cutoff,
+            dt,
+            alpha: Self::alpha_for(cutoff, dt),
+            y: 0.0,
+            primed: false,
+        })
     }
 
     #[inline]
@@ -73,7 +91,11 @@ impl LowPass1 {
         if !(dt.is_finite() && dt > 0.0) {
             return self.y;
         }
-        let a = if dt == self.dt { self.alpha } else { Self::alpha_for(self.cutoff, dt) };
+        let a = if dt == self.dt {
+            self.alpha
+        } else {
+            Self::alpha_for(self.cutoff, dt)
+        };
         self.advance(x, a)
     }
 
@@ -114,19 +136,34 @@ impl Biquad {
     pub fn from_coefficients(b: [f64; 3], a: [f64; 2]) -> Result<Self> {
         for (i, v) in b.iter().chain(a.iter()).enumerate() {
             if !v.is_finite() {
-                return Err(CoreError::NotFinite { name: "coefficients", index: i });
+                return Err(CoreError::NotFinite {
+                    name: "coefficients",
+                    index: i,
+                });
             }
         }
         // Stability triangle for 1 + a1 z^-1 + a2 z^-2.
         if !(a[1].abs() < 1.0 && a[0].abs() < 1.0 + a[1]) {
-            return Err(CoreError::range("a", a[1], "poles inside the unit circle", -1.0, 1.0));
+            return Err(CoreError::range(
+                "a",
+                a[1],
+                "poles inside the unit circle",
+                -1.0,
+                1.0,
+            ));
         }
         Ok(Biquad { b, a, s: [0.0; 2] })
     }
 
     fn design(kind: u8, f0: f64, q: f64, fs: f64) -> Result<Self> {
         if !(fs.is_finite() && fs > 0.0) {
-            return Err(CoreError::range("fs", fs, "0 < fs < inf", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "fs",
+                fs,
+                "0 < fs < inf",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         if !(f0.is_finite() && f0 > 0.0 && f0 < fs / 2.0) {
             return Err(CoreError::range("f0", f0, "0 < f0 < fs/2", 0.0, fs / 2.0));
@@ -144,7 +181,10 @@ impl Biquad {
             2 => [alpha, 0.0, -alpha],                           // band-pass, 0 dB peak
             _ => [1.0, -2.0 * cw, 1.0],                          // notch
         };
-        Self::from_coefficients([b[0] / a0, b[1] / a0, b[2] / a0], [-2.0 * cw / a0, (1.0 - alpha) / a0])
+        Self::from_coefficients(
+            [b[0] / a0, b[1] / a0, b[2] / a0],
+            [-2.0 * cw / a0, (1.0 - alpha) / a0],
+        )
     }
 
     /// Low-pass at `f0` Hz with quality factor `q` (1/√2: Butterworth), sample rate `fs` Hz.
@@ -248,7 +288,10 @@ mod tests {
         assert!(gain(&n, 1000.0) < 1e-12);
         let bp = Biquad::bandpass(1000.0, 5.0, fs).unwrap();
         assert!((gain(&bp, 1000.0) - 1.0).abs() < 1e-12);
-        assert_eq!(Biquad::lowpass(30_000.0, 0.7, fs).unwrap_err().parameter(), "f0");
+        assert_eq!(
+            Biquad::lowpass(30_000.0, 0.7, fs).unwrap_err().parameter(),
+            "f0"
+        );
         assert!(Biquad::from_coefficients([1.0, 0.0, 0.0], [0.0, 1.5]).is_err());
     }
 

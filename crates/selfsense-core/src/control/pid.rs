@@ -98,22 +98,58 @@ impl PidConfig {
         finite("b", self.b)?;
         finite("c", self.c)?;
         if !(self.dt.is_finite() && self.dt > 0.0) {
-            return Err(CoreError::range("dt", self.dt, "0 < dt < inf", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "dt",
+                self.dt,
+                "0 < dt < inf",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         if !(self.tf.is_finite() && self.tf >= 0.0) {
-            return Err(CoreError::range("tf", self.tf, "0 <= tf < inf", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "tf",
+                self.tf,
+                "0 <= tf < inf",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         if self.out_min.is_nan() || self.out_max.is_nan() || !(self.out_min < self.out_max) {
-            return Err(CoreError::range("out_max", self.out_max, "out_min < out_max", self.out_min, f64::INFINITY));
+            return Err(CoreError::range(
+                "out_max",
+                self.out_max,
+                "out_min < out_max",
+                self.out_min,
+                f64::INFINITY,
+            ));
         }
         if self.int_min.is_nan() || self.int_max.is_nan() || !(self.int_min <= self.int_max) {
-            return Err(CoreError::range("int_max", self.int_max, "int_min <= int_max", self.int_min, f64::INFINITY));
+            return Err(CoreError::range(
+                "int_max",
+                self.int_max,
+                "int_min <= int_max",
+                self.int_min,
+                f64::INFINITY,
+            ));
         }
         if !(self.slew > 0.0) {
-            return Err(CoreError::range("slew", self.slew, "0 < slew <= inf", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "slew",
+                self.slew,
+                "0 < slew <= inf",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         if !(self.tt.is_finite() && self.tt > 0.0) {
-            return Err(CoreError::range("tt", self.tt, "0 < tt < inf", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "tt",
+                self.tt,
+                "0 < tt < inf",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         Ok(())
     }
@@ -154,7 +190,13 @@ impl StepCoefficients {
     #[inline]
     fn new(cfg: &PidConfig, dt: f64) -> Self {
         let den = cfg.tf + dt;
-        StepCoefficients { dt, alpha: cfg.tf / den, beta: cfg.kd / den, ki_dt: cfg.ki * dt, track: dt / cfg.tt }
+        StepCoefficients {
+            dt,
+            alpha: cfg.tf / den,
+            beta: cfg.kd / den,
+            ki_dt: cfg.ki * dt,
+            track: dt / cfg.tt,
+        }
     }
 }
 
@@ -250,17 +292,42 @@ impl Pid {
     /// One step of length `dt` s. A non-finite input or a non-positive `dt` holds the last
     /// output, leaves the state unchanged and sets [`flags::NAN_HOLD`].
     #[inline]
-    pub fn step_dt(&mut self, setpoint: f64, measurement: f64, feedforward: f64, dt: f64) -> PidOutput {
-        let k = if dt == self.nominal.dt { self.nominal } else { StepCoefficients::new(&self.cfg, dt) };
+    pub fn step_dt(
+        &mut self,
+        setpoint: f64,
+        measurement: f64,
+        feedforward: f64,
+        dt: f64,
+    ) -> PidOutput {
+        let k = if dt == self.nominal.dt {
+            self.nominal
+        } else {
+            StepCoefficients::new(&self.cfg, dt)
+        };
         self.advance(setpoint, measurement, feedforward, &k)
     }
 
     #[inline]
-    fn advance(&mut self, setpoint: f64, measurement: f64, feedforward: f64, k: &StepCoefficients) -> PidOutput {
+    fn advance(
+        &mut self,
+        setpoint: f64,
+        measurement: f64,
+        feedforward: f64,
+        k: &StepCoefficients,
+    ) -> PidOutput {
         let cfg = &self.cfg;
         let dt = k.dt;
-        let mode = if self.manual.is_some() { flags::MANUAL } else { 0 };
-        if !(setpoint.is_finite() && measurement.is_finite() && feedforward.is_finite() && dt.is_finite() && dt > 0.0) {
+        let mode = if self.manual.is_some() {
+            flags::MANUAL
+        } else {
+            0
+        };
+        if !(setpoint.is_finite()
+            && measurement.is_finite()
+            && feedforward.is_finite()
+            && dt.is_finite()
+            && dt > 0.0)
+        {
             self.last.flags = flags::NAN_HOLD | mode;
             return self.last;
         }
@@ -316,7 +383,14 @@ impl Pid {
         self.prev_ed = ed;
         self.primed = true;
         self.has_output = true;
-        self.last = PidOutput { u, p, i, d, ff: feedforward, flags: fl };
+        self.last = PidOutput {
+            u,
+            p,
+            i,
+            d,
+            ff: feedforward,
+            flags: fl,
+        };
         self.last
     }
 }
@@ -360,17 +434,34 @@ mod tests {
 
     #[test]
     fn integrator_is_not_pinned_at_a_limit() {
-        let c = PidConfig { out_min: 0.0, out_max: 1.0, ..PidConfig::new(0.1, 5.0, 0.0, 0.01) };
+        let c = PidConfig {
+            out_min: 0.0,
+            out_max: 1.0,
+            ..PidConfig::new(0.1, 5.0, 0.0, 0.01)
+        };
         for aw in [AntiWindup::Conditional, AntiWindup::BackCalculation] {
-            let mut pid = Pid::new(PidConfig { anti_windup: aw, tt: 0.05, ..c }).unwrap();
+            let mut pid = Pid::new(PidConfig {
+                anti_windup: aw,
+                tt: 0.05,
+                ..c
+            })
+            .unwrap();
             for _ in 0..2000 {
                 pid.step(20.0, 0.0, 0.0); // P alone exceeds the limit: saturated for 20 s
             }
             assert!(pid.last().flags & flags::SATURATED != 0);
             // conditional: frozen at or below the limit; back-calculation: bounded by
             // out_max + ki·e·tt = 1 + 5·20·0.05
-            let bound = if aw == AntiWindup::Conditional { 1.0 } else { 6.0 };
-            assert!(pid.integral() <= bound, "{aw:?}: integral wound up to {}", pid.integral());
+            let bound = if aw == AntiWindup::Conditional {
+                1.0
+            } else {
+                6.0
+            };
+            assert!(
+                pid.integral() <= bound,
+                "{aw:?}: integral wound up to {}",
+                pid.integral()
+            );
             // error reverses: the output leaves the limit within a few steps
             let mut k = 0;
             while pid.step(0.0, 5.0, 0.0).u >= 1.0 {
@@ -379,7 +470,11 @@ mod tests {
             }
         }
         // without anti-windup the integral winds up
-        let mut pid = Pid::new(PidConfig { anti_windup: AntiWindup::None, ..c }).unwrap();
+        let mut pid = Pid::new(PidConfig {
+            anti_windup: AntiWindup::None,
+            ..c
+        })
+        .unwrap();
         for _ in 0..2000 {
             pid.step(10.0, 0.0, 0.0);
         }
@@ -388,7 +483,12 @@ mod tests {
 
     #[test]
     fn integral_limits_are_separate_from_output_limits() {
-        let c = PidConfig { int_min: -0.2, int_max: 0.2, out_max: 10.0, ..PidConfig::new(1.0, 10.0, 0.0, 0.01) };
+        let c = PidConfig {
+            int_min: -0.2,
+            int_max: 0.2,
+            out_max: 10.0,
+            ..PidConfig::new(1.0, 10.0, 0.0, 0.01)
+        };
         let mut pid = Pid::new(c).unwrap();
         let mut o = PidOutput::default();
         for _ in 0..100 {
@@ -401,7 +501,11 @@ mod tests {
 
     #[test]
     fn slew_rate_limits_output_changes() {
-        let mut pid = Pid::new(PidConfig { slew: 10.0, ..PidConfig::new(100.0, 0.0, 0.0, 0.01) }).unwrap();
+        let mut pid = Pid::new(PidConfig {
+            slew: 10.0,
+            ..PidConfig::new(100.0, 0.0, 0.0, 0.01)
+        })
+        .unwrap();
         assert_eq!(pid.step(0.0, 0.0, 0.0).u, 0.0);
         let o = pid.step(1.0, 0.0, 0.0);
         assert!((o.u - 0.1).abs() < 1e-15 && o.flags & flags::SLEW_LIMITED != 0);
@@ -424,7 +528,12 @@ mod tests {
 
     #[test]
     fn bumpless_manual_to_auto() {
-        let mut pid = Pid::new(PidConfig { out_min: 0.0, out_max: 2.0, ..cfg() }).unwrap();
+        let mut pid = Pid::new(PidConfig {
+            out_min: 0.0,
+            out_max: 2.0,
+            ..cfg()
+        })
+        .unwrap();
         pid.set_manual(1.3);
         for _ in 0..5 {
             let o = pid.step(10.0, 9.0, 0.0);
@@ -459,11 +568,31 @@ mod tests {
     #[test]
     fn validation_names_fields() {
         let bad = |c: PidConfig| Pid::new(c).unwrap_err().parameter();
-        assert_eq!(bad(PidConfig { kp: f64::NAN, ..cfg() }), "kp");
+        assert_eq!(
+            bad(PidConfig {
+                kp: f64::NAN,
+                ..cfg()
+            }),
+            "kp"
+        );
         assert_eq!(bad(PidConfig { dt: 0.0, ..cfg() }), "dt");
         assert_eq!(bad(PidConfig { tf: -1.0, ..cfg() }), "tf");
-        assert_eq!(bad(PidConfig { out_min: 1.0, out_max: 1.0, ..cfg() }), "out_max");
-        assert_eq!(bad(PidConfig { int_min: 1.0, int_max: 0.0, ..cfg() }), "int_max");
+        assert_eq!(
+            bad(PidConfig {
+                out_min: 1.0,
+                out_max: 1.0,
+                ..cfg()
+            }),
+            "out_max"
+        );
+        assert_eq!(
+            bad(PidConfig {
+                int_min: 1.0,
+                int_max: 0.0,
+                ..cfg()
+            }),
+            "int_max"
+        );
         assert_eq!(bad(PidConfig { slew: 0.0, ..cfg() }), "slew");
         assert_eq!(bad(PidConfig { tt: 0.0, ..cfg() }), "tt");
     }

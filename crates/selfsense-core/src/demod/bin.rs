@@ -13,16 +13,31 @@ use num_complex::Complex64;
 /// gives `A e^{jφ}` for an integer number of cycles.
 pub fn goertzel_bin<S: Sample>(x: &[S], f: f64, fs: f64, start: u64) -> Result<Complex64> {
     if !(fs.is_finite() && fs > 0.0) {
-        return Err(CoreError::range("fs", fs, "0 < fs < inf", 0.0, f64::INFINITY));
+        return Err(CoreError::range(
+            "fs",
+            fs,
+            "0 < fs < inf",
+            0.0,
+            f64::INFINITY,
+        ));
     }
     if !(f.is_finite() && f > 0.0 && f < fs / 2.0) {
         return Err(CoreError::range("f", f, "0 < f < fs/2", 0.0, fs / 2.0));
     }
     if x.len() < 2 {
-        return Err(CoreError::range("x", x.len() as f64, "len(x) >= 2", 2.0, f64::INFINITY));
+        return Err(CoreError::range(
+            "x",
+            x.len() as f64,
+            "len(x) >= 2",
+            2.0,
+            f64::INFINITY,
+        ));
     }
     if let Some(i) = x.iter().position(|v| !v.is_finite()) {
-        return Err(CoreError::NotFinite { name: "x", index: i });
+        return Err(CoreError::NotFinite {
+            name: "x",
+            index: i,
+        });
     }
     let r = f / fs;
     let (c1, s1) = unit_phasor(r, 1);
@@ -30,7 +45,8 @@ pub fn goertzel_bin<S: Sample>(x: &[S], f: f64, fs: f64, start: u64) -> Result<C
     kernels::goertzel_interleaved::<S, 1>(2.0 * c1, &[], x, &mut st);
     let n = x.len();
     let (cn, sn) = unit_phasor(r, (n - 1) as u64);
-    let partial = Complex64::new(cn, -sn) * (Complex64::new(st[0][0], 0.0) - Complex64::new(c1, -s1) * st[0][1]);
+    let partial = Complex64::new(cn, -sn)
+        * (Complex64::new(st[0][0], 0.0) - Complex64::new(c1, -s1) * st[0][1]);
     let (cs, ss) = unit_phasor(r, start);
     Ok(Complex64::new(cs, -ss) * partial * (2.0 / n as f64))
 }
@@ -53,10 +69,22 @@ mod tests {
         let x = [0.0f64; 8];
         assert_eq!(goertzel_bin(&x, 0.0, 1.0, 0).unwrap_err().parameter(), "f");
         assert_eq!(goertzel_bin(&x, 0.6, 1.0, 0).unwrap_err().parameter(), "f");
-        assert_eq!(goertzel_bin(&x, 0.1, f64::NAN, 0).unwrap_err().parameter(), "fs");
-        assert_eq!(goertzel_bin(&x[..1], 0.1, 1.0, 0).unwrap_err().parameter(), "x");
+        assert_eq!(
+            goertzel_bin(&x, 0.1, f64::NAN, 0).unwrap_err().parameter(),
+            "fs"
+        );
+        assert_eq!(
+            goertzel_bin(&x[..1], 0.1, 1.0, 0).unwrap_err().parameter(),
+            "x"
+        );
         let y = [0.0, f64::INFINITY, 0.0];
-        assert_eq!(goertzel_bin(&y, 0.1, 1.0, 0).unwrap_err(), CoreError::NotFinite { name: "x", index: 1 });
+        assert_eq!(
+            goertzel_bin(&y, 0.1, 1.0, 0).unwrap_err(),
+            CoreError::NotFinite {
+                name: "x",
+                index: 1
+            }
+        );
     }
 
     /// Test signals without a heap.
@@ -65,7 +93,8 @@ mod tests {
         pub fn tone(a: f64, phi: f64, r: f64, start: u64, n: usize) -> Buf {
             let mut b = [0.0; 1024];
             for (i, v) in b.iter_mut().enumerate().take(n) {
-                let th = core::f64::consts::TAU * crate::phase::frac_cycles(r, start + i as u64) + phi;
+                let th =
+                    core::f64::consts::TAU * crate::phase::frac_cycles(r, start + i as u64) + phi;
                 *v = a * libm::cos(th);
             }
             Buf(b)

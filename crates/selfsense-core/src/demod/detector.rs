@@ -43,7 +43,13 @@ impl DetectorConfig {
     /// Validate every field; the first invalid one is reported by name.
     pub fn validate(&self) -> Result<()> {
         if !(self.fs.is_finite() && self.fs > 0.0) {
-            return Err(CoreError::range("fs", self.fs, "0 < fs < inf", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "fs",
+                self.fs,
+                "0 < fs < inf",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         let nyq = self.fs / 2.0;
         if !(self.f.is_finite() && self.f > 0.0 && self.f < nyq) {
@@ -51,7 +57,13 @@ impl DetectorConfig {
         }
         // f/fs must be representable well away from DC (not underflowing to 0).
         if !(self.f / self.fs >= 1e-12) {
-            return Err(CoreError::range("f", self.f, "f >= 1e-12 * fs", 1e-12 * self.fs, nyq));
+            return Err(CoreError::range(
+                "f",
+                self.f,
+                "f >= 1e-12 * fs",
+                1e-12 * self.fs,
+                nyq,
+            ));
         }
         const MAX_LEN: usize = 1 << 24;
         if !(2..=MAX_LEN).contains(&self.window_len) {
@@ -148,7 +160,9 @@ impl PhaseDetector {
         let w: Vec<f64> = if rect && cfg.algorithm == Algorithm::Goertzel {
             Vec::new() // needs no weights at all
         } else {
-            (0..cfg.window_len).map(|i| cfg.window.weight(i, cfg.window_len)).collect()
+            (0..cfg.window_len)
+                .map(|i| cfg.window.weight(i, cfg.window_len))
+                .collect()
         };
         Self::build(cfg, w, rect)
     }
@@ -168,25 +182,48 @@ impl PhaseDetector {
             });
         }
         if let Some(i) = weights.iter().position(|w| !w.is_finite()) {
-            return Err(CoreError::NotFinite { name: "window", index: i });
+            return Err(CoreError::NotFinite {
+                name: "window",
+                index: i,
+            });
         }
         if let Some(&w) = weights.iter().find(|w| **w < 0.0) {
-            return Err(CoreError::range("window", w, "weights >= 0", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "window",
+                w,
+                "weights >= 0",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         let rect = weights.iter().all(|&w| w == 1.0);
         Self::build(cfg, weights.to_vec(), rect)
     }
 
     fn build(cfg: DetectorConfig, w: Vec<f64>, rect: bool) -> Result<Self> {
-        let sum: f64 = if w.is_empty() { cfg.window_len as f64 } else { w.iter().sum() };
+        let sum: f64 = if w.is_empty() {
+            cfg.window_len as f64
+        } else {
+            w.iter().sum()
+        };
         if !(sum > 0.0 && sum.is_finite()) {
-            return Err(CoreError::range("window", sum, "sum of weights > 0", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "window",
+                sum,
+                "sum of weights > 0",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         let n = cfg.window_len;
         let r = cfg.f / cfg.fs;
         let (c1, s1) = unit_phasor(r, 1);
         let (cn, sn) = unit_phasor(r, (n - 1) as u64);
-        let expand = if cfg.channels <= MAX_EXPAND { cfg.channels } else { 1 };
+        let expand = if cfg.channels <= MAX_EXPAND {
+            cfg.channels
+        } else {
+            1
+        };
         let (tre, tim, weights) = match cfg.algorithm {
             Algorithm::TableIq => {
                 let mut tre = Vec::with_capacity(n * expand);
@@ -266,23 +303,46 @@ impl PhaseDetector {
     /// `out` must hold at least `outputs_for(x.len()) * C` values. Float input is checked
     /// for NaN/inf *before* any state changes, so a rejected block leaves the detector as
     /// it was.
-    pub fn process<S: Sample>(&mut self, x: &Frames<'_, S>, out: &mut [Complex64]) -> Result<usize> {
+    pub fn process<S: Sample>(
+        &mut self,
+        x: &Frames<'_, S>,
+        out: &mut [Complex64],
+    ) -> Result<usize> {
         let ch = self.cfg.channels;
         if x.channels() != ch {
-            return Err(CoreError::Shape { name: "x", what: "channels", expected: ch, got: x.channels() });
+            return Err(CoreError::Shape {
+                name: "x",
+                what: "channels",
+                expected: ch,
+                got: x.channels(),
+            });
         }
         let m = self.outputs_for(x.len());
         if out.len() < m * ch {
-            return Err(CoreError::Shape { name: "out", what: "elements", expected: m * ch, got: out.len() });
+            return Err(CoreError::Shape {
+                name: "out",
+                what: "elements",
+                expected: m * ch,
+                got: out.len(),
+            });
         }
         if let Some(i) = x.first_non_finite() {
-            return Err(CoreError::NotFinite { name: "x", index: i });
+            return Err(CoreError::NotFinite {
+                name: "x",
+                index: i,
+            });
         }
         let n_win = self.cfg.window_len as u64;
         let hop = self.cfg.hop as u64;
         let t0 = self.total;
         let Some(t1) = t0.checked_add(x.len() as u64) else {
-            return Err(CoreError::range("x", x.len() as f64, "samples_seen + len(x) < 2^64", 0.0, (u64::MAX - t0) as f64));
+            return Err(CoreError::range(
+                "x",
+                x.len() as f64,
+                "samples_seen + len(x) < 2^64",
+                0.0,
+                (u64::MAX - t0) as f64,
+            ));
         };
         let flat = x.as_interleaved();
         let mut emitted = 0usize;
@@ -316,7 +376,9 @@ impl PhaseDetector {
                 for (o, s) in dst.iter_mut().zip(acc.iter()) {
                     let partial = match self.cfg.algorithm {
                         Algorithm::TableIq => Complex64::new(s[0], s[1]),
-                        Algorithm::Goertzel => self.fin_a * (Complex64::new(s[0], 0.0) - self.fin_b * s[1]),
+                        Algorithm::Goertzel => {
+                            self.fin_a * (Complex64::new(s[0], 0.0) - self.fin_b * s[1])
+                        }
                     };
                     *o = rot * partial;
                 }
@@ -329,7 +391,6 @@ impl PhaseDetector {
         debug_assert_eq!(emitted, m);
         Ok(emitted)
     }
-
 }
 
 /// `scale · e^{-jω·start}`: normalisation and absolute phase reference of a window.
@@ -363,7 +424,11 @@ fn accumulate<S: Sample>(
 ) {
     let len = i1 - i0;
     let c = x.channels();
-    let wsl = if weights.is_empty() { weights } else { &weights[j0..j0 + len] };
+    let wsl = if weights.is_empty() {
+        weights
+    } else {
+        &weights[j0..j0 + len]
+    };
     let (tre, tim, e) = table;
     match (flat, alg) {
         (Some(flat), Algorithm::TableIq) if e == c => {
@@ -389,9 +454,14 @@ fn accumulate<S: Sample>(
             for (ci, a) in acc.iter_mut().enumerate() {
                 let full = x.channel(ci);
                 let off = (i0 * full.stride).min(full.data.len());
-                let ch = super::frames::Channel { data: &full.data[off..], stride: full.stride };
+                let ch = super::frames::Channel {
+                    data: &full.data[off..],
+                    stride: full.stride,
+                };
                 match alg {
-                    Algorithm::TableIq => kernels::iq_strided(&tre[j0 * e..], &tim[j0 * e..], e, ch, len, a),
+                    Algorithm::TableIq => {
+                        kernels::iq_strided(&tre[j0 * e..], &tim[j0 * e..], e, ch, len, a)
+                    }
                     Algorithm::Goertzel => kernels::goertzel_strided(coef, wsl, ch, len, a),
                 }
             }
@@ -406,7 +476,12 @@ mod dispatch {
     use super::kernels;
 
     #[inline]
-    pub(super) fn iq<S: Sample, const C: usize, const L: usize>(tre: &[f64], tim: &[f64], x: &[S], acc: &mut [[f64; 2]]) {
+    pub(super) fn iq<S: Sample, const C: usize, const L: usize>(
+        tre: &[f64],
+        tim: &[f64],
+        x: &[S],
+        acc: &mut [[f64; 2]],
+    ) {
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
         {
             if L == 16
@@ -440,13 +515,23 @@ mod dispatch {
 
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx2")]
-    unsafe fn iq_avx512<S: Sample, const C: usize, const L: usize>(tre: &[f64], tim: &[f64], x: &[S], acc: &mut [[f64; 2]]) {
+    unsafe fn iq_avx512<S: Sample, const C: usize, const L: usize>(
+        tre: &[f64],
+        tim: &[f64],
+        x: &[S],
+        acc: &mut [[f64; 2]],
+    ) {
         kernels::iq_interleaved::<S, C, L>(tre, tim, x, acc)
     }
 
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     #[target_feature(enable = "avx2")]
-    unsafe fn iq_avx2<S: Sample, const C: usize, const L: usize>(tre: &[f64], tim: &[f64], x: &[S], acc: &mut [[f64; 2]]) {
+    unsafe fn iq_avx2<S: Sample, const C: usize, const L: usize>(
+        tre: &[f64],
+        tim: &[f64],
+        x: &[S],
+        acc: &mut [[f64; 2]],
+    ) {
         kernels::iq_interleaved::<S, C, L>(tre, tim, x, acc)
     }
 }
@@ -457,7 +542,15 @@ mod tests {
     use crate::demod::frames::Channel;
 
     fn cfg(alg: Algorithm, n: usize, h: usize, c: usize, w: WindowKind) -> DetectorConfig {
-        DetectorConfig { f: 1_000.0, fs: 40_000.0, window_len: n, hop: h, channels: c, algorithm: alg, window: w }
+        DetectorConfig {
+            f: 1_000.0,
+            fs: 40_000.0,
+            window_len: n,
+            hop: h,
+            channels: c,
+            algorithm: alg,
+            window: w,
+        }
     }
 
     /// `C` channels of tones `a_c cos(2π f m / fs + φ_c)`, interleaved.
@@ -482,7 +575,11 @@ mod tests {
     #[test]
     fn integer_cycle_tone_is_exact_for_every_window_and_algorithm() {
         for alg in [Algorithm::TableIq, Algorithm::Goertzel] {
-            for w in [WindowKind::Rectangular, WindowKind::Hann, WindowKind::BlackmanHarris] {
+            for w in [
+                WindowKind::Rectangular,
+                WindowKind::Hann,
+                WindowKind::BlackmanHarris,
+            ] {
                 let (n, h) = (400, 150); // 10 cycles per window; hop not a whole number of cycles
                 let mut x = Vec::new();
                 for m in 0..4000u64 {
@@ -493,8 +590,16 @@ mod tests {
                 let out = run(&mut d, &Frames::interleaved(&x, 2).unwrap());
                 assert_eq!(out.len() / 2, (4000 - n) / h + 1);
                 for z in out.chunks(2) {
-                    assert!((z[0] - Complex64::from_polar(3.0, 0.7)).norm() < 1e-11, "{alg:?} {w:?} {}", z[0]);
-                    assert!((z[1] - Complex64::from_polar(0.5, -1.3)).norm() < 1e-11, "{alg:?} {w:?} {}", z[1]);
+                    assert!(
+                        (z[0] - Complex64::from_polar(3.0, 0.7)).norm() < 1e-11,
+                        "{alg:?} {w:?} {}",
+                        z[0]
+                    );
+                    assert!(
+                        (z[1] - Complex64::from_polar(0.5, -1.3)).norm() < 1e-11,
+                        "{alg:?} {w:?} {}",
+                        z[1]
+                    );
                 }
             }
         }
@@ -506,21 +611,33 @@ mod tests {
         let x = tones(3000, 2, r);
         for alg in [Algorithm::TableIq, Algorithm::Goertzel] {
             for (n, h) in [(2, 1), (333, 333), (333, 100), (500, 7)] {
-                let c = DetectorConfig { f: 1_234.5, ..cfg(alg, n, h, 2, WindowKind::Hann) };
-                let whole = run(&mut PhaseDetector::new(c).unwrap(), &Frames::interleaved(&x, 2).unwrap());
+                let c = DetectorConfig {
+                    f: 1_234.5,
+                    ..cfg(alg, n, h, 2, WindowKind::Hann)
+                };
+                let whole = run(
+                    &mut PhaseDetector::new(c).unwrap(),
+                    &Frames::interleaved(&x, 2).unwrap(),
+                );
                 let mut d = PhaseDetector::new(c).unwrap();
                 let mut got = Vec::new();
                 let sizes = [0usize, 1, 0, 2, 17, 1, 400, 3, 999];
                 let (mut i, mut k) = (0, 0);
                 while i < 3000 {
                     let s = sizes[k % sizes.len()].min(3000 - i);
-                    got.extend(run(&mut d, &Frames::interleaved(&x[2 * i..2 * (i + s)], 2).unwrap()));
+                    got.extend(run(
+                        &mut d,
+                        &Frames::interleaved(&x[2 * i..2 * (i + s)], 2).unwrap(),
+                    ));
                     i += s;
                     k += 1;
                 }
                 assert_eq!(got.len(), whole.len());
                 for (a, b) in got.iter().zip(&whole) {
-                    assert!((a - b).norm() <= 1e-12 * 2.0, "{alg:?} n={n} h={h}: {a} vs {b}");
+                    assert!(
+                        (a - b).norm() <= 1e-12 * 2.0,
+                        "{alg:?} n={n} h={h}: {a} vs {b}"
+                    );
                 }
             }
         }
@@ -530,10 +647,22 @@ mod tests {
     fn goertzel_equals_table_iq() {
         let x = tones(2000, 3, 0.0173);
         for w in [WindowKind::Rectangular, WindowKind::Kaiser(8.0)] {
-            let c = DetectorConfig { f: 0.0173 * 40_000.0, ..cfg(Algorithm::TableIq, 256, 64, 3, w) };
-            let a = run(&mut PhaseDetector::new(c).unwrap(), &Frames::interleaved(&x, 3).unwrap());
-            let c = DetectorConfig { algorithm: Algorithm::Goertzel, ..c };
-            let b = run(&mut PhaseDetector::new(c).unwrap(), &Frames::interleaved(&x, 3).unwrap());
+            let c = DetectorConfig {
+                f: 0.0173 * 40_000.0,
+                ..cfg(Algorithm::TableIq, 256, 64, 3, w)
+            };
+            let a = run(
+                &mut PhaseDetector::new(c).unwrap(),
+                &Frames::interleaved(&x, 3).unwrap(),
+            );
+            let c = DetectorConfig {
+                algorithm: Algorithm::Goertzel,
+                ..c
+            };
+            let b = run(
+                &mut PhaseDetector::new(c).unwrap(),
+                &Frames::interleaved(&x, 3).unwrap(),
+            );
             for (p, q) in a.iter().zip(&b) {
                 assert!((p - q).norm() < 1e-11, "{p} vs {q}");
             }
@@ -543,8 +672,14 @@ mod tests {
     #[test]
     fn layouts_agree() {
         let x = tones(1000, 5, 0.031);
-        let c = DetectorConfig { f: 0.031 * 40_000.0, ..cfg(Algorithm::TableIq, 100, 50, 5, WindowKind::Hann) };
-        let a = run(&mut PhaseDetector::new(c).unwrap(), &Frames::interleaved(&x, 5).unwrap());
+        let c = DetectorConfig {
+            f: 0.031 * 40_000.0,
+            ..cfg(Algorithm::TableIq, 100, 50, 5, WindowKind::Hann)
+        };
+        let a = run(
+            &mut PhaseDetector::new(c).unwrap(),
+            &Frames::interleaved(&x, 5).unwrap(),
+        );
         // Fortran order: channel-major
         let mut f = vec![0.0; 5000];
         for m in 0..1000 {
@@ -552,16 +687,30 @@ mod tests {
                 f[ch * 1000 + m] = x[m * 5 + ch];
             }
         }
-        let b = run(&mut PhaseDetector::new(c).unwrap(), &Frames::strided(&f, 1000, 5, 1, 1000).unwrap());
-        let chans: Vec<Channel<'_, f64>> = (0..5).map(|ch| Channel { data: &f[ch * 1000..], stride: 1 }).collect();
-        let p = run(&mut PhaseDetector::new(c).unwrap(), &Frames::planar(&chans, 1000).unwrap());
+        let b = run(
+            &mut PhaseDetector::new(c).unwrap(),
+            &Frames::strided(&f, 1000, 5, 1, 1000).unwrap(),
+        );
+        let chans: Vec<Channel<'_, f64>> = (0..5)
+            .map(|ch| Channel {
+                data: &f[ch * 1000..],
+                stride: 1,
+            })
+            .collect();
+        let p = run(
+            &mut PhaseDetector::new(c).unwrap(),
+            &Frames::planar(&chans, 1000).unwrap(),
+        );
         for ((u, v), w) in a.iter().zip(&b).zip(&p) {
             assert!((u - v).norm() < 1e-13 && (u - w).norm() < 1e-13);
         }
         // the expanded-table path (C <= 4) agrees with the strided path
         let c4 = DetectorConfig { channels: 4, ..c };
         let x4: Vec<f64> = x.chunks(5).flat_map(|r| r[..4].to_vec()).collect();
-        let e = run(&mut PhaseDetector::new(c4).unwrap(), &Frames::interleaved(&x4, 4).unwrap());
+        let e = run(
+            &mut PhaseDetector::new(c4).unwrap(),
+            &Frames::interleaved(&x4, 4).unwrap(),
+        );
         for (row_e, row_a) in e.chunks(4).zip(a.chunks(5)) {
             for ch in 0..4 {
                 assert!((row_e[ch] - row_a[ch]).norm() < 1e-13);
@@ -578,11 +727,22 @@ mod tests {
         let mut bad = x[600..1000].to_vec();
         bad[13] = f64::NAN;
         let mut out = vec![Complex64::new(0.0, 0.0); 4];
-        let e = d.process(&Frames::interleaved(&bad, 2).unwrap(), &mut out).unwrap_err();
-        assert_eq!(e, CoreError::NotFinite { name: "x", index: 13 });
+        let e = d
+            .process(&Frames::interleaved(&bad, 2).unwrap(), &mut out)
+            .unwrap_err();
+        assert_eq!(
+            e,
+            CoreError::NotFinite {
+                name: "x",
+                index: 13
+            }
+        );
         assert_eq!(d.samples_seen(), 300);
         let rest = run(&mut d, &Frames::interleaved(&x[600..], 2).unwrap());
-        let whole = run(&mut PhaseDetector::new(c).unwrap(), &Frames::interleaved(&x, 2).unwrap());
+        let whole = run(
+            &mut PhaseDetector::new(c).unwrap(),
+            &Frames::interleaved(&x, 2).unwrap(),
+        );
         assert_eq!(first.len() + rest.len(), whole.len());
         for (a, b) in first.iter().chain(&rest).zip(&whole) {
             assert!((a - b).norm() < 1e-13);
@@ -597,30 +757,67 @@ mod tests {
         assert_eq!(bad(DetectorConfig { f: -1.0, ..ok }), "f");
         assert_eq!(bad(DetectorConfig { f: f64::NAN, ..ok }), "f");
         assert_eq!(bad(DetectorConfig { fs: 0.0, ..ok }), "fs");
-        assert_eq!(bad(DetectorConfig { window_len: 1, ..ok }), "window_length");
+        assert_eq!(
+            bad(DetectorConfig {
+                window_len: 1,
+                ..ok
+            }),
+            "window_length"
+        );
         assert_eq!(bad(DetectorConfig { hop: 0, ..ok }), "hop");
         assert_eq!(bad(DetectorConfig { hop: 401, ..ok }), "hop");
         assert_eq!(bad(DetectorConfig { channels: 0, ..ok }), "channels");
-        assert_eq!(bad(DetectorConfig { window: WindowKind::Kaiser(-2.0), ..ok }), "beta");
-        assert_eq!(PhaseDetector::with_weights(ok, &[1.0; 3]).unwrap_err().parameter(), "window");
-        assert_eq!(PhaseDetector::with_weights(ok, &[0.0; 400]).unwrap_err().parameter(), "window");
+        assert_eq!(
+            bad(DetectorConfig {
+                window: WindowKind::Kaiser(-2.0),
+                ..ok
+            }),
+            "beta"
+        );
+        assert_eq!(
+            PhaseDetector::with_weights(ok, &[1.0; 3])
+                .unwrap_err()
+                .parameter(),
+            "window"
+        );
+        assert_eq!(
+            PhaseDetector::with_weights(ok, &[0.0; 400])
+                .unwrap_err()
+                .parameter(),
+            "window"
+        );
         let mut d = PhaseDetector::new(ok).unwrap();
         let x = [0.0f64; 9];
         let mut out = [Complex64::new(0.0, 0.0); 0];
-        assert_eq!(d.process(&Frames::interleaved(&x, 3).unwrap(), &mut out).unwrap_err().parameter(), "x");
+        assert_eq!(
+            d.process(&Frames::interleaved(&x, 3).unwrap(), &mut out)
+                .unwrap_err()
+                .parameter(),
+            "x"
+        );
         let x = [0.0f64; 800];
-        assert_eq!(d.process(&Frames::interleaved(&x, 2).unwrap(), &mut out).unwrap_err().parameter(), "out");
+        assert_eq!(
+            d.process(&Frames::interleaved(&x, 2).unwrap(), &mut out)
+                .unwrap_err()
+                .parameter(),
+            "out"
+        );
     }
 
     #[test]
     fn outputs_for_counts_completed_windows() {
-        let mut d = PhaseDetector::new(cfg(Algorithm::TableIq, 10, 3, 1, WindowKind::Rectangular)).unwrap();
+        let mut d =
+            PhaseDetector::new(cfg(Algorithm::TableIq, 10, 3, 1, WindowKind::Rectangular)).unwrap();
         assert_eq!(d.outputs_for(9), 0);
         assert_eq!(d.outputs_for(10), 1);
         assert_eq!(d.outputs_for(13), 2);
         let x = [1.0f64; 11];
         let mut out = [Complex64::new(0.0, 0.0); 1];
-        assert_eq!(d.process(&Frames::interleaved(&x, 1).unwrap(), &mut out).unwrap(), 1);
+        assert_eq!(
+            d.process(&Frames::interleaved(&x, 1).unwrap(), &mut out)
+                .unwrap(),
+            1
+        );
         assert_eq!(d.outputs_for(1), 0); // window 1 = [3, 13) needs samples 11, 12
         assert_eq!(d.outputs_for(2), 1);
         assert_eq!(d.window_start(5), Some(15));

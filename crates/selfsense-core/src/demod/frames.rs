@@ -62,7 +62,11 @@ pub struct Channel<'a, S> {
 enum Layout<'a, S> {
     /// One buffer: element `(i, c)` is `data[i * frame_stride + c * channel_stride]`
     /// (covers C-ordered `(n, C)` arrays, Fortran order and strided numpy views).
-    Strided { data: &'a [S], frame_stride: usize, channel_stride: usize },
+    Strided {
+        data: &'a [S],
+        frame_stride: usize,
+        channel_stride: usize,
+    },
     /// One buffer per channel.
     Planar(&'a [Channel<'a, S>]),
 }
@@ -89,7 +93,13 @@ impl<'a, S: Sample> Frames<'a, S> {
     /// Frames stored row-major as `(len, channels)`, contiguous: `data.len() == len * channels`.
     pub fn interleaved(data: &'a [S], channels: usize) -> Result<Self> {
         if channels == 0 {
-            return Err(CoreError::range("channels", 0.0, "channels >= 1", 1.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "channels",
+                0.0,
+                "channels >= 1",
+                1.0,
+                f64::INFINITY,
+            ));
         }
         if data.len() % channels != 0 {
             return Err(CoreError::Shape {
@@ -100,7 +110,11 @@ impl<'a, S: Sample> Frames<'a, S> {
             });
         }
         Ok(Frames {
-            layout: Layout::Strided { data, frame_stride: channels, channel_stride: 1 },
+            layout: Layout::Strided {
+                data,
+                frame_stride: channels,
+                channel_stride: 1,
+            },
             start: 0,
             len: data.len() / channels,
             channels,
@@ -116,19 +130,33 @@ impl<'a, S: Sample> Frames<'a, S> {
         channel_stride: usize,
     ) -> Result<Self> {
         if channels == 0 {
-            return Err(CoreError::range("channels", 0.0, "channels >= 1", 1.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "channels",
+                0.0,
+                "channels >= 1",
+                1.0,
+                f64::INFINITY,
+            ));
         }
         let last = if len == 0 {
             Some(0)
         } else {
             (len - 1)
                 .checked_mul(frame_stride)
-                .and_then(|a| (channels - 1).checked_mul(channel_stride).and_then(|b| a.checked_add(b)))
+                .and_then(|a| {
+                    (channels - 1)
+                        .checked_mul(channel_stride)
+                        .and_then(|b| a.checked_add(b))
+                })
                 .and_then(|a| a.checked_add(1))
         };
         match last {
             Some(need) if need <= data.len() || len == 0 => Ok(Frames {
-                layout: Layout::Strided { data, frame_stride, channel_stride },
+                layout: Layout::Strided {
+                    data,
+                    frame_stride,
+                    channel_stride,
+                },
                 start: 0,
                 len,
                 channels,
@@ -145,7 +173,13 @@ impl<'a, S: Sample> Frames<'a, S> {
     /// One buffer per channel, each with its own stride; all hold at least `len` samples.
     pub fn planar(channels: &'a [Channel<'a, S>], len: usize) -> Result<Self> {
         if channels.is_empty() {
-            return Err(CoreError::range("channels", 0.0, "channels >= 1", 1.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "channels",
+                0.0,
+                "channels >= 1",
+                1.0,
+                f64::INFINITY,
+            ));
         }
         for ch in channels {
             match needed(len, ch.stride) {
@@ -160,7 +194,12 @@ impl<'a, S: Sample> Frames<'a, S> {
                 }
             }
         }
-        Ok(Frames { layout: Layout::Planar(channels), start: 0, len, channels: channels.len() })
+        Ok(Frames {
+            layout: Layout::Planar(channels),
+            start: 0,
+            len,
+            channels: channels.len(),
+        })
     }
 
     /// Number of frames.
@@ -181,20 +220,34 @@ impl<'a, S: Sample> Frames<'a, S> {
     /// Frames `[a, b)` of this block as a block of their own (O(1), no copy); `None` if the
     /// range is not inside the block.
     pub fn slice(&self, a: usize, b: usize) -> Option<Self> {
-        (a <= b && b <= self.len).then(|| Frames { start: self.start + a, len: b - a, ..*self })
+        (a <= b && b <= self.len).then(|| Frames {
+            start: self.start + a,
+            len: b - a,
+            ..*self
+        })
     }
 
     /// Channel `c` as a strided view starting at frame 0 of the block.
     #[inline]
     pub fn channel(&self, c: usize) -> Channel<'a, S> {
         match self.layout {
-            Layout::Strided { data, frame_stride, channel_stride } => {
+            Layout::Strided {
+                data,
+                frame_stride,
+                channel_stride,
+            } => {
                 let off = self.start * frame_stride + c * channel_stride;
-                Channel { data: data.get(off..).unwrap_or(&[]), stride: frame_stride }
+                Channel {
+                    data: data.get(off..).unwrap_or(&[]),
+                    stride: frame_stride,
+                }
             }
             Layout::Planar(chs) => {
                 let ch = chs[c];
-                Channel { data: ch.data.get(self.start * ch.stride..).unwrap_or(&[]), stride: ch.stride }
+                Channel {
+                    data: ch.data.get(self.start * ch.stride..).unwrap_or(&[]),
+                    stride: ch.stride,
+                }
             }
         }
     }
@@ -204,13 +257,19 @@ impl<'a, S: Sample> Frames<'a, S> {
     pub fn as_interleaved(&self) -> Option<&'a [S]> {
         let c = self.channels;
         match self.layout {
-            Layout::Strided { data, frame_stride, channel_stride }
-                if (frame_stride == c && (channel_stride == 1 || c == 1)) || self.len <= 1 && channel_stride == 1 =>
+            Layout::Strided {
+                data,
+                frame_stride,
+                channel_stride,
+            } if (frame_stride == c && (channel_stride == 1 || c == 1))
+                || self.len <= 1 && channel_stride == 1 =>
             {
                 let from = self.start * frame_stride;
                 data.get(from..from + self.len * c)
             }
-            Layout::Planar(chs) if c == 1 && chs[0].stride == 1 => chs[0].data.get(self.start..self.start + self.len),
+            Layout::Planar(chs) if c == 1 && chs[0].stride == 1 => {
+                chs[0].data.get(self.start..self.start + self.len)
+            }
             _ => None,
         }
     }
@@ -245,7 +304,10 @@ mod tests {
         let fr = Frames::interleaved(&x, 2).unwrap();
         assert_eq!(fr.len(), 3);
         let c1 = fr.channel(1);
-        assert_eq!((c1.data[0], c1.data[c1.stride], c1.data[2 * c1.stride]), (2, 4, 6));
+        assert_eq!(
+            (c1.data[0], c1.data[c1.stride], c1.data[2 * c1.stride]),
+            (2, 4, 6)
+        );
         assert!(fr.as_interleaved().is_some());
         assert!(Frames::interleaved(&x[..5], 2).is_err());
     }
@@ -270,7 +332,16 @@ mod tests {
         let f = Frames::strided(&x, 6, 2, 1, 6).unwrap(); // Fortran order
         let c1 = f.slice(1, 3).unwrap().channel(1);
         assert_eq!((c1.data[0], c1.data[1]), (7, 8));
-        let chans = [Channel { data: &x[..6], stride: 1 }, Channel { data: &x[6..], stride: 1 }];
+        let chans = [
+            Channel {
+                data: &x[..6],
+                stride: 1,
+            },
+            Channel {
+                data: &x[6..],
+                stride: 1,
+            },
+        ];
         let p = Frames::planar(&chans, 6).unwrap().slice(4, 6).unwrap();
         assert_eq!(p.channel(1).data[0], 10);
         assert!(fr.slice(4, 7).is_none() && fr.slice(3, 2).is_none());

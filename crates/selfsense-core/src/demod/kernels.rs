@@ -148,23 +148,40 @@ pub(crate) fn goertzel_strided<S: Sample>(
 /// The CPU must support AVX-512F/BW (checked by the caller).
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx2")]
-pub(crate) unsafe fn iq_i16_avx512<const C: usize>(tre: &[f64], tim: &[f64], x: &[i16], acc: &mut [[f64; 2]]) {
+pub(crate) unsafe fn iq_i16_avx512<const C: usize>(
+    tre: &[f64],
+    tim: &[f64],
+    x: &[i16],
+    acc: &mut [[f64; 2]],
+) {
     use core::arch::x86_64::*;
     const L: usize = 16;
     let n = tre.len().min(tim.len()).min(x.len());
     let full = n / L * L;
-    let (mut r0, mut r1, mut i0, mut i1) = (_mm512_setzero_pd(), _mm512_setzero_pd(), _mm512_setzero_pd(), _mm512_setzero_pd());
+    let (mut r0, mut r1, mut i0, mut i1) = (
+        _mm512_setzero_pd(),
+        _mm512_setzero_pd(),
+        _mm512_setzero_pd(),
+        _mm512_setzero_pd(),
+    );
     let mut j = 0;
     while j < full {
         // SAFETY: j + 16 <= full <= n <= len of x, tre and tim; unaligned loads.
         unsafe {
-            let v32 = _mm512_cvtepi16_epi32(_mm256_loadu_si256(x.as_ptr().add(j) as *const __m256i));
+            let v32 =
+                _mm512_cvtepi16_epi32(_mm256_loadu_si256(x.as_ptr().add(j) as *const __m256i));
             let lo = _mm512_cvtepi32_pd(_mm512_castsi512_si256(v32));
             let hi = _mm512_cvtepi32_pd(_mm512_extracti64x4_epi64::<1>(v32));
             r0 = _mm512_add_pd(r0, _mm512_mul_pd(_mm512_loadu_pd(tre.as_ptr().add(j)), lo));
-            r1 = _mm512_add_pd(r1, _mm512_mul_pd(_mm512_loadu_pd(tre.as_ptr().add(j + 8)), hi));
+            r1 = _mm512_add_pd(
+                r1,
+                _mm512_mul_pd(_mm512_loadu_pd(tre.as_ptr().add(j + 8)), hi),
+            );
             i0 = _mm512_add_pd(i0, _mm512_mul_pd(_mm512_loadu_pd(tim.as_ptr().add(j)), lo));
-            i1 = _mm512_add_pd(i1, _mm512_mul_pd(_mm512_loadu_pd(tim.as_ptr().add(j + 8)), hi));
+            i1 = _mm512_add_pd(
+                i1,
+                _mm512_mul_pd(_mm512_loadu_pd(tim.as_ptr().add(j + 8)), hi),
+            );
         }
         j += L;
     }
@@ -204,10 +221,19 @@ mod tests {
         }
         let mut seed = 12345u64;
         let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (seed >> 33) as i64
         };
-        for &(c, frames) in &[(1usize, 1000usize), (2, 1000), (2, 37), (4, 250), (2, 7), (1, 3)] {
+        for &(c, frames) in &[
+            (1usize, 1000usize),
+            (2, 1000),
+            (2, 37),
+            (4, 250),
+            (2, 7),
+            (1, 3),
+        ] {
             let n = c * frames;
             let x: Vec<i16> = (0..n).map(|_| (rnd() % 65536 - 32768) as i16).collect();
             let tre: Vec<f64> = (0..n).map(|i| ((i / c) as f64 * 0.0628).cos()).collect();

@@ -14,8 +14,8 @@ pub mod window;
 #[cfg(feature = "alloc")]
 pub mod detector;
 
+pub use bin::goertzel_bin;
 #[cfg(feature = "alloc")]
 pub use detector::{Algorithm, DetectorConfig, PhaseDetector};
-pub use bin::goertzel_bin;
 pub use frames::{Channel, Frames, Sample};
 pub use window::WindowKind;

@@ -31,7 +31,13 @@ impl WindowKind {
     pub fn validate(&self) -> Result<()> {
         if let WindowKind::Kaiser(beta) = *self {
             if !(beta.is_finite() && (0.0..=100.0).contains(&beta)) {
-                return Err(CoreError::range("beta", beta, "0 <= beta <= 100", 0.0, 100.0));
+                return Err(CoreError::range(
+                    "beta",
+                    beta,
+                    "0 <= beta <= 100",
+                    0.0,
+                    100.0,
+                ));
             }
         }
         Ok(())

@@ -144,8 +144,16 @@ impl ChainState {
         }
         let x = self.x;
         self.x = [
-            self.phi[0][0] * x[0] + self.phi[0][1] * x[1] + self.g0[0] * u0 + self.gg[0] * ug + self.g1[0] * u1,
-            self.phi[1][0] * x[0] + self.phi[1][1] * x[1] + self.g0[1] * u0 + self.gg[1] * ug + self.g1[1] * u1,
+            self.phi[0][0] * x[0]
+                + self.phi[0][1] * x[1]
+                + self.g0[0] * u0
+                + self.gg[0] * ug
+                + self.g1[0] * u1,
+            self.phi[1][0] * x[0]
+                + self.phi[1][1] * x[1]
+                + self.g0[1] * u0
+                + self.gg[1] * ug
+                + self.g1[1] * u1,
         ];
     }
 

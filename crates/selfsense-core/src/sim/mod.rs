@@ -42,14 +42,14 @@ use crate::chain::Chain;
 use crate::error::{CoreError, Result};
 use crate::phase::unit_phasor;
 use adc_chain::ChainState;
-use network::{matvec, Coeffs, Stepper};
 pub use network::Network;
+use network::{matvec, Coeffs, Stepper};
 pub use noise::{Noise, Table, Xoshiro256pp};
 use num_complex::Complex64;
-use source::{GenState, Osc, MAX_SUBSTEPS, POINTS};
 pub use source::{Dds, Generator, Tone, MAX_TONES};
-pub use supply::{Emco, Supply, Trek};
+use source::{GenState, Osc, MAX_SUBSTEPS, POINTS};
 use supply::SupplyState;
+pub use supply::{Emco, Supply, Trek};
 
 /// γ of TR-BDF2.
 pub const GAMMA: f64 = 2.0 - core::f64::consts::SQRT_2;
@@ -84,10 +84,22 @@ impl SimConfig {
     /// Check every part, naming the first bad parameter.
     pub fn validate(&self) -> Result<()> {
         if !(self.fs.is_finite() && self.fs > 0.0) {
-            return Err(CoreError::range("fs", self.fs, "0 < fs < inf", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "fs",
+                self.fs,
+                "0 < fs < inf",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         if !(1..=MAX_SUBSTEPS).contains(&self.substeps) {
-            return Err(CoreError::range("substeps", self.substeps as f64, "1 <= substeps <= 32", 1.0, MAX_SUBSTEPS as f64));
+            return Err(CoreError::range(
+                "substeps",
+                self.substeps as f64,
+                "1 <= substeps <= 32",
+                1.0,
+                MAX_SUBSTEPS as f64,
+            ));
         }
         self.network.validate()?;
         self.generator.validate(self.fs)?;
@@ -117,7 +129,13 @@ impl Input<'_> {
         }
     }
 
-    fn check(&self, name: &'static str, n: usize, ok: impl Fn(f64) -> bool, rule: &'static str) -> Result<()> {
+    fn check(
+        &self,
+        name: &'static str,
+        n: usize,
+        ok: impl Fn(f64) -> bool,
+        rule: &'static str,
+    ) -> Result<()> {
         match *self {
             Input::Const(v) => {
                 if !ok(v) {
@@ -126,7 +144,12 @@ impl Input<'_> {
             }
             Input::Samples(a) => {
                 if a.len() != n {
-                    return Err(CoreError::Shape { name, what: "samples", expected: n, got: a.len() });
+                    return Err(CoreError::Shape {
+                        name,
+                        what: "samples",
+                        expected: n,
+                        got: a.len(),
+                    });
                 }
                 // branch-free scan first (vectorises); locate the culprit only on failure
                 if !a.iter().fold(true, |acc, v| acc & ok(*v)) {
@@ -229,7 +252,13 @@ impl Simulator {
         let npts = m * POINTS;
         let gen = GenState::new(&cfg.generator, cfg.fs, &offsets[..npts]);
         let ripple = if cfg.noise.ripple.n > 0 {
-            Some(Osc::new(core::f64::consts::SQRT_2, cfg.noise.ripple_frequency, 0.0, cfg.fs, &offsets[..npts]))
+            Some(Osc::new(
+                core::f64::consts::SQRT_2,
+                cfg.noise.ripple_frequency,
+                0.0,
+                cfg.fs,
+                &offsets[..npts],
+            ))
         } else {
             None
         };
@@ -289,7 +318,13 @@ impl Simulator {
     /// Multiplier of the supply noise (load dependence), from the next sample on.
     pub fn set_supply_scale(&mut self, scale: f64) -> Result<()> {
         if !(scale.is_finite() && scale >= 0.0) {
-            return Err(CoreError::range("supply_scale", scale, "0 <= supply_scale < inf", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "supply_scale",
+                scale,
+                "0 <= supply_scale < inf",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         self.supply_scale = scale;
         Ok(())
@@ -301,13 +336,28 @@ impl Simulator {
     /// (`rp` and `rpp` both infinite).
     pub fn settle(&mut self, command: f64, ca: f64, rp: f64) -> Result<()> {
         if !(ca.is_finite() && ca > 0.0) {
-            return Err(CoreError::range("ca", ca, "0 < ca < inf", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "ca",
+                ca,
+                "0 < ca < inf",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         if !(rp > 0.0) {
-            return Err(CoreError::range("rp", rp, "0 < rp <= inf", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "rp",
+                rp,
+                "0 < rp <= inf",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         if !command.is_finite() {
-            return Err(CoreError::NotFinite { name: "command", index: 0 });
+            return Err(CoreError::NotFinite {
+                name: "command",
+                index: 0,
+            });
         }
         self.supply.settle(command);
         let vhv = self.supply.output();
@@ -315,8 +365,20 @@ impl Simulator {
         let g = &self.cfg.generator;
         let dc = self
             .co
-            .phasor(0.0, c, gp, Complex64::new(g.offset, 0.0), Complex64::new(vhv, 0.0))
-            .ok_or(CoreError::range("rp", rp, "rp or rpp finite (DC operating point)", 0.0, f64::INFINITY))?;
+            .phasor(
+                0.0,
+                c,
+                gp,
+                Complex64::new(g.offset, 0.0),
+                Complex64::new(vhv, 0.0),
+            )
+            .ok_or(CoreError::range(
+                "rp",
+                rp,
+                "rp or rpp finite (DC operating point)",
+                0.0,
+                f64::INFINITY,
+            ))?;
         let mut x = [dc[0].re, dc[1].re, dc[2].re];
         let mut us = [g.offset - x[0], 0.0];
         let mut ur = [g.offset, 0.0];
@@ -325,7 +387,10 @@ impl Simulator {
             let f = g.actual_frequency(i);
             let (cs, sn) = unit_phasor(f / self.cfg.fs, self.s);
             let vg = Complex64::from_polar(t.amplitude, t.phase) * Complex64::new(cs, sn);
-            let xp = self.co.phasor(f, c, gp, vg, Complex64::new(0.0, 0.0)).unwrap_or([Complex64::new(0.0, 0.0); 3]);
+            let xp = self
+                .co
+                .phasor(f, c, gp, vg, Complex64::new(0.0, 0.0))
+                .unwrap_or([Complex64::new(0.0, 0.0); 3]);
             for k in 0..3 {
                 x[k] += xp[k].re;
             }
@@ -350,18 +415,38 @@ impl Simulator {
     /// Simulate `n` samples: `codes[2k]` (Vm channel) and `codes[2k + 1]` (Vnet channel)
     /// are the ADC codes of sample `k`; `record` optionally receives internals.
     /// Inputs are validated before any state changes.
-    pub fn process(&mut self, n: usize, inputs: &Inputs<'_>, codes: &mut [u32], record: &mut Record<'_>) -> Result<()> {
-        inputs.command.check("command", n, |v| v.is_finite(), "finite")?;
-        inputs.ca.check("ca", n, |v| v.is_finite() && v > 0.0, "0 < ca < inf")?;
+    pub fn process(
+        &mut self,
+        n: usize,
+        inputs: &Inputs<'_>,
+        codes: &mut [u32],
+        record: &mut Record<'_>,
+    ) -> Result<()> {
+        inputs
+            .command
+            .check("command", n, |v| v.is_finite(), "finite")?;
+        inputs
+            .ca
+            .check("ca", n, |v| v.is_finite() && v > 0.0, "0 < ca < inf")?;
         inputs.rp.check("rp", n, |v| v > 0.0, "0 < rp <= inf")?;
         if codes.len() != 2 * n {
-            return Err(CoreError::Shape { name: "codes", what: "elements (2 per sample)", expected: 2 * n, got: codes.len() });
+            return Err(CoreError::Shape {
+                name: "codes",
+                what: "elements (2 per sample)",
+                expected: 2 * n,
+                got: codes.len(),
+            });
         }
         macro_rules! chk {
             ($f:ident) => {
                 if let Some(r) = &record.$f {
                     if r.len() != n {
-                        return Err(CoreError::Shape { name: stringify!($f), what: "samples", expected: n, got: r.len() });
+                        return Err(CoreError::Shape {
+                            name: stringify!($f),
+                            what: "samples",
+                            expected: n,
+                            got: r.len(),
+                        });
                     }
                 }
             };
@@ -406,12 +491,24 @@ impl Simulator {
     /// no FMA contraction, so results are bit-identical to the baseline build).
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     #[target_feature(enable = "avx2")]
-    unsafe fn run_avx2<const REC: bool>(&mut self, n: usize, inputs: &Inputs<'_>, codes: &mut [u32], record: &mut Record<'_>) {
+    unsafe fn run_avx2<const REC: bool>(
+        &mut self,
+        n: usize,
+        inputs: &Inputs<'_>,
+        codes: &mut [u32],
+        record: &mut Record<'_>,
+    ) {
         self.run::<REC>(n, inputs, codes, record)
     }
 
     #[inline(always)]
-    fn run<const REC: bool>(&mut self, n: usize, inputs: &Inputs<'_>, codes: &mut [u32], record: &mut Record<'_>) {
+    fn run<const REC: bool>(
+        &mut self,
+        n: usize,
+        inputs: &Inputs<'_>,
+        codes: &mut [u32],
+        record: &mut Record<'_>,
+    ) {
         for k in 0..n {
             let cmd = inputs.command.at(k);
             let ca = inputs.ca.at(k);
@@ -543,14 +640,24 @@ impl Simulator {
             // inverse depends on the inputs only, so the state passes through one mat-vec.
             let st = &self.stepper;
             let fgv = st.forcing(vgg, vhg);
-            let mut xg = matvec(&st.inverse(cg, gpg), &[r[0] + fgv[0], r[1] + fgv[1], r[2] + fgv[2]]);
+            let mut xg = matvec(
+                &st.inverse(cg, gpg),
+                &[r[0] + fgv[0], r[1] + fgv[1], r[2] + fgv[2]],
+            );
             if st.clamped(x[0]) || st.clamped(xg[0]) {
                 xg = st.solve(cg, gpg, vgg, vhg, &r, x[0]);
             }
             // BDF2 stage
-            let r2 = [K1 * xg[0] - K2 * x[0], K1 * xg[1] - K2 * x[1], K1 * xg[2] - K2 * x[2]];
+            let r2 = [
+                K1 * xg[0] - K2 * x[0],
+                K1 * xg[1] - K2 * x[1],
+                K1 * xg[2] - K2 * x[2],
+            ];
             let f1v = st.forcing(vg1, vh1);
-            let mut x1 = matvec(&st.inverse(c_end, gp_end), &[r2[0] + f1v[0], r2[1] + f1v[1], r2[2] + f1v[2]]);
+            let mut x1 = matvec(
+                &st.inverse(c_end, gp_end),
+                &[r2[0] + f1v[0], r2[1] + f1v[1], r2[2] + f1v[2]],
+            );
             if st.clamped(xg[0]) || st.clamped(x1[0]) {
                 x1 = st.solve(c_end, gp_end, vg1, vh1, &r2, xg[0]);
             }
@@ -568,9 +675,27 @@ impl Simulator {
                 for i in 0..MICRO {
                     let ts = (i as f64 + D) / MICRO as f64;
                     let te = (i + 1) as f64 / MICRO as f64;
-                    let xs = self.micro.solve(lin(c0, c_end, ts), lin(gp0, gp_end, ts), lin(vg0, vg1, ts), lin(vh0, vh1, ts), &xm, xm[0]);
-                    let rs = [xm[0] + k * (xs[0] - xm[0]), xm[1] + k * (xs[1] - xm[1]), xm[2] + k * (xs[2] - xm[2])];
-                    xm = self.micro.solve(lin(c0, c_end, te), lin(gp0, gp_end, te), lin(vg0, vg1, te), lin(vh0, vh1, te), &rs, xs[0]);
+                    let xs = self.micro.solve(
+                        lin(c0, c_end, ts),
+                        lin(gp0, gp_end, ts),
+                        lin(vg0, vg1, ts),
+                        lin(vh0, vh1, ts),
+                        &xm,
+                        xm[0],
+                    );
+                    let rs = [
+                        xm[0] + k * (xs[0] - xm[0]),
+                        xm[1] + k * (xs[1] - xm[1]),
+                        xm[2] + k * (xs[2] - xm[2]),
+                    ];
+                    xm = self.micro.solve(
+                        lin(c0, c_end, te),
+                        lin(gp0, gp_end, te),
+                        lin(vg0, vg1, te),
+                        lin(vh0, vh1, te),
+                        &rs,
+                        xs[0],
+                    );
                 }
                 x1 = xm;
                 self.hf_valid = false;
@@ -578,9 +703,14 @@ impl Simulator {
                 vmg = vm0 + (vg1 - x1[0] - vm0) * GAMMA;
             }
             // chains (amplifier noise: white at the substep ends, linear in between)
-            let amp1 = if self.amp_sigma > 0.0 { self.amp_sigma * self.rng.normal() } else { 0.0 };
+            let amp1 = if self.amp_sigma > 0.0 {
+                self.amp_sigma * self.rng.normal()
+            } else {
+                0.0
+            };
             let ampg = amp0 + GAMMA * (amp1 - amp0);
-            self.sig.step(vg0 - x[0] + amp0, vmg + ampg, vg1 - x1[0] + amp1);
+            self.sig
+                .step(vg0 - x[0] + amp0, vmg + ampg, vg1 - x1[0] + amp1);
             self.refc.step(vg0, vgg, vg1);
             x = x1;
             vg0 = vg1;

@@ -67,30 +67,60 @@ impl Network {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(CoreError::range(name, v, "0 < value < inf", 0.0, f64::INFINITY))
+                Err(CoreError::range(
+                    name,
+                    v,
+                    "0 < value < inf",
+                    0.0,
+                    f64::INFINITY,
+                ))
             }
         };
         let nonneg = |name, v: f64| {
             if v.is_finite() && v >= 0.0 {
                 Ok(())
             } else {
-                Err(CoreError::range(name, v, "0 <= value < inf", 0.0, f64::INFINITY))
+                Err(CoreError::range(
+                    name,
+                    v,
+                    "0 <= value < inf",
+                    0.0,
+                    f64::INFINITY,
+                ))
             }
         };
         pos("rm", self.rm)?;
         pos("ct", self.ct)?;
         if !(self.zener_v > 0.0) {
-            return Err(CoreError::range("zener_v", self.zener_v, "0 < zener_v <= inf", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "zener_v",
+                self.zener_v,
+                "0 < zener_v <= inf",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         pos("zener_r", self.zener_r)?;
         nonneg("rs", self.rs)?;
         nonneg("rps", self.rps)?;
         if !(self.rpp > 0.0) {
-            return Err(CoreError::range("rpp", self.rpp, "0 < rpp <= inf", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "rpp",
+                self.rpp,
+                "0 < rpp <= inf",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         pos("cf", self.cf)?;
         if self.rs + self.rps == 0.0 {
-            return Err(CoreError::range("rs", self.rs, "rs + rps > 0", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "rs",
+                self.rs,
+                "rs + rps > 0",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         Ok(())
     }
@@ -129,7 +159,11 @@ impl Coeffs {
         let (alpha, rth, gpp) = if n.rpp.is_infinite() {
             (1.0, n.rps, 0.0)
         } else {
-            (n.rpp / (n.rpp + n.rps), n.rpp * n.rps / (n.rpp + n.rps), 1.0 / n.rpp)
+            (
+                n.rpp / (n.rpp + n.rps),
+                n.rpp * n.rps / (n.rpp + n.rps),
+                1.0 / n.rpp,
+            )
         };
         Coeffs {
             gm: 1.0 / n.rm,
@@ -186,7 +220,11 @@ impl Coeffs {
         let a = self.alpha;
         let k = self.kappa;
         [
-            [-(self.gm + g) * self.ict, g * c * self.ict, g * a * self.ict],
+            [
+                -(self.gm + g) * self.ict,
+                g * c * self.ict,
+                g * a * self.ict,
+            ],
             [g, -(g + gp) * c, -g * a],
             [k * g, -k * g * c, -k * (g * a + self.gpp)],
         ]
@@ -195,7 +233,11 @@ impl Coeffs {
     /// `b(vg, vhv)`.
     #[inline(always)]
     pub fn forcing(&self, vg: f64, vhv: f64) -> [f64; 3] {
-        [(self.gm * vg + self.g * vhv) * self.ict, -self.g * vhv, -self.kappa * self.g * vhv]
+        [
+            (self.gm * vg + self.g * vhv) * self.ict,
+            -self.g * vhv,
+            -self.kappa * self.g * vhv,
+        ]
     }
 
     /// `dx/dt` including the Zener current.
@@ -214,7 +256,16 @@ impl Coeffs {
     /// consistent, at most a few passes). `guess` picks the first region.
     #[inline(always)]
     #[allow(dead_code)]
-    pub fn implicit_solve(&self, d: f64, c: f64, gp: f64, vg: f64, vhv: f64, r: &[f64; 3], guess: f64) -> [f64; 3] {
+    pub fn implicit_solve(
+        &self,
+        d: f64,
+        c: f64,
+        gp: f64,
+        vg: f64,
+        vhv: f64,
+        r: &[f64; 3],
+        guess: f64,
+    ) -> [f64; 3] {
         let a = self.matrix(c, gp);
         let b = self.forcing(vg, vhv);
         let mut m = [[0.0; 3]; 3];
@@ -311,7 +362,14 @@ impl Coeffs {
     /// with constant Ca, Rp (Zener off): solves `(jωI − A) X = b(vg, vhv)`. `f = 0` is the
     /// DC operating point. Returns `None` if the system is singular (e.g. `rp = rpp = inf`
     /// at DC).
-    pub fn phasor(&self, f: f64, c: f64, gp: f64, vg: Complex64, vhv: Complex64) -> Option<[Complex64; 3]> {
+    pub fn phasor(
+        &self,
+        f: f64,
+        c: f64,
+        gp: f64,
+        vg: Complex64,
+        vhv: Complex64,
+    ) -> Option<[Complex64; 3]> {
         let a = self.matrix(c, gp);
         let jw = Complex64::new(0.0, core::f64::consts::TAU * f);
         let mut m = [[Complex64::new(0.0, 0.0); 3]; 3];
@@ -324,7 +382,11 @@ impl Coeffs {
         // b is linear in (vg, vhv)
         let bg = self.forcing(1.0, 0.0);
         let bh = self.forcing(0.0, 1.0);
-        let r = [bg[0] * vg + bh[0] * vhv, bg[1] * vg + bh[1] * vhv, bg[2] * vg + bh[2] * vhv];
+        let r = [
+            bg[0] * vg + bh[0] * vhv,
+            bg[1] * vg + bh[1] * vhv,
+            bg[2] * vg + bh[2] * vhv,
+        ];
         let x = solve3c(&m, &r);
         if x.iter().all(|v| v.re.is_finite() && v.im.is_finite()) {
             Some(x)
@@ -397,7 +459,11 @@ impl Stepper {
             fh0: d * g * co.ict,
             fh1: -d * g,
             fh2: -d * co.kappa * g,
-            zc: if co.zv.is_finite() { d * co.gz * co.zv * co.ict } else { 0.0 },
+            zc: if co.zv.is_finite() {
+                d * co.gz * co.zv * co.ict
+            } else {
+                0.0
+            },
             zv: co.zv,
             zener: co.zv.is_finite(),
         };
@@ -423,7 +489,11 @@ impl Stepper {
         let x1 = (self.c01[z] * b0 + self.c11[z] * b[1] + self.c21[z] * b[2]) * inv_det;
         let e0 = b0 - m01 * x1;
         let e2 = b[2] - m21 * x1;
-        [(self.m22 * e0 - self.m02 * e2) * self.ic11[z], x1, (m00 * e2 - self.m20 * e0) * self.ic11[z]]
+        [
+            (self.m22 * e0 - self.m02 * e2) * self.ic11[z],
+            x1,
+            (m00 * e2 - self.m20 * e0) * self.ic11[z],
+        ]
     }
 
     /// `(I − d·A(c, gp))⁻¹` with the clamp off, by the adjugate (the column-1 cofactors are
@@ -439,16 +509,28 @@ impl Stepper {
         let m11 = 1.0 + (self.dg + self.d * gp) * c;
         let inv = 1.0 / (m01 * self.c01[0] + m11 * self.c11[0] + m21 * self.c21[0]);
         [
-            [(m11 * m22 - m12 * m21) * inv, (m02 * m21 - m01 * m22) * inv, (m01 * m12 - m02 * m11) * inv],
+            [
+                (m11 * m22 - m12 * m21) * inv,
+                (m02 * m21 - m01 * m22) * inv,
+                (m01 * m12 - m02 * m11) * inv,
+            ],
             [self.c01[0] * inv, self.c11[0] * inv, self.c21[0] * inv],
-            [(m10 * m21 - m11 * m20) * inv, (m01 * m20 - m00 * m21) * inv, (m00 * m11 - m01 * m10) * inv],
+            [
+                (m10 * m21 - m11 * m20) * inv,
+                (m01 * m20 - m00 * m21) * inv,
+                (m00 * m11 - m01 * m10) * inv,
+            ],
         ]
     }
 
     /// `d·b(vg, vhv)`, the forcing term of a stage.
     #[inline(always)]
     pub fn forcing(&self, vg: f64, vhv: f64) -> [f64; 3] {
-        [self.fg * vg + self.fh0 * vhv, self.fh1 * vhv, self.fh2 * vhv]
+        [
+            self.fg * vg + self.fh0 * vhv,
+            self.fh1 * vhv,
+            self.fh2 * vhv,
+        ]
     }
 
     /// Whether the clamp is enabled and `v` is beyond it.
@@ -476,7 +558,11 @@ impl Stepper {
     /// Solve the stage; `guess` (a junction voltage) picks the first Zener region.
     #[inline(always)]
     pub fn solve(&self, c: f64, gp: f64, vg: f64, vhv: f64, r: &[f64; 3], guess: f64) -> [f64; 3] {
-        let b = [r[0] + self.fg * vg + self.fh0 * vhv, r[1] + self.fh1 * vhv, r[2] + self.fh2 * vhv];
+        let b = [
+            r[0] + self.fg * vg + self.fh0 * vhv,
+            r[1] + self.fh1 * vhv,
+            r[2] + self.fh2 * vhv,
+        ];
         if !self.zener {
             return self.solve_region(c, gp, &b, 0.0);
         }

@@ -21,7 +21,11 @@ impl Ziggurat {
         let mut dn = 3.442619855899f64;
         let mut tn = dn;
         let vn = 9.91256303526217e-3;
-        let mut z = Ziggurat { kn: [0; 128], wn: [0.0; 128], fn_: [0.0; 128] };
+        let mut z = Ziggurat {
+            kn: [0; 128],
+            wn: [0.0; 128],
+            fn_: [0.0; 128],
+        };
         let q = vn / libm::exp(-0.5 * dn * dn);
         z.kn[0] = ((dn / q) * m1) as u32;
         z.kn[1] = 0;
@@ -60,7 +64,11 @@ impl Xoshiro256pp {
             x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
             *v = x ^ (x >> 31);
         }
-        Xoshiro256pp { s, spare: None, zig: Ziggurat::new() }
+        Xoshiro256pp {
+            s,
+            spare: None,
+            zig: Ziggurat::new(),
+        }
     }
 
     /// Next 64 random bits.
@@ -158,19 +166,41 @@ pub struct Table {
 
 impl Table {
     /// The zero function.
-    pub const ZERO: Table = Table { v: [0.0; TABLE_POINTS], rms: [0.0; TABLE_POINTS], n: 0 };
+    pub const ZERO: Table = Table {
+        v: [0.0; TABLE_POINTS],
+        rms: [0.0; TABLE_POINTS],
+        n: 0,
+    };
 
     /// Check the table, naming it.
     pub fn validate(&self, name: &'static str) -> Result<()> {
         if self.n > TABLE_POINTS {
-            return Err(CoreError::range(name, self.n as f64, "at most 8 points", 0.0, TABLE_POINTS as f64));
+            return Err(CoreError::range(
+                name,
+                self.n as f64,
+                "at most 8 points",
+                0.0,
+                TABLE_POINTS as f64,
+            ));
         }
         for i in 0..self.n {
             if !(self.v[i].is_finite() && self.rms[i].is_finite() && self.rms[i] >= 0.0) {
-                return Err(CoreError::range(name, self.rms[i], "finite points, rms >= 0", 0.0, f64::INFINITY));
+                return Err(CoreError::range(
+                    name,
+                    self.rms[i],
+                    "finite points, rms >= 0",
+                    0.0,
+                    f64::INFINITY,
+                ));
             }
             if i > 0 && !(self.v[i] > self.v[i - 1]) {
-                return Err(CoreError::range(name, self.v[i], "increasing voltages", self.v[i - 1], f64::INFINITY));
+                return Err(CoreError::range(
+                    name,
+                    self.v[i],
+                    "increasing voltages",
+                    self.v[i - 1],
+                    f64::INFINITY,
+                ));
             }
         }
         Ok(())
@@ -236,23 +266,53 @@ impl Noise {
     pub fn validate(&self, fs: f64) -> Result<()> {
         for &a in &self.adc_rms {
             if !(a.is_finite() && a >= 0.0) {
-                return Err(CoreError::range("adc_rms", a, "0 <= adc_rms < inf", 0.0, f64::INFINITY));
+                return Err(CoreError::range(
+                    "adc_rms",
+                    a,
+                    "0 <= adc_rms < inf",
+                    0.0,
+                    f64::INFINITY,
+                ));
             }
         }
         if !(self.amp_density.is_finite() && self.amp_density >= 0.0) {
-            return Err(CoreError::range("amp_density", self.amp_density, "0 <= amp_density < inf", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "amp_density",
+                self.amp_density,
+                "0 <= amp_density < inf",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         if !(self.ripple_frequency >= 0.0 && self.ripple_frequency.is_finite()) {
-            return Err(CoreError::range("ripple_frequency", self.ripple_frequency, "0 <= ripple_frequency < inf", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "ripple_frequency",
+                self.ripple_frequency,
+                "0 <= ripple_frequency < inf",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         let _ = fs;
         self.ripple.validate("ripple")?;
         self.lf.validate("lf")?;
         if !(self.lf_cutoff.is_finite() && self.lf_cutoff > 0.0) {
-            return Err(CoreError::range("lf_cutoff", self.lf_cutoff, "0 < lf_cutoff < inf", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "lf_cutoff",
+                self.lf_cutoff,
+                "0 < lf_cutoff < inf",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         if !(self.supply_scale.is_finite() && self.supply_scale >= 0.0) {
-            return Err(CoreError::range("supply_scale", self.supply_scale, "0 <= supply_scale < inf", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "supply_scale",
+                self.supply_scale,
+                "0 <= supply_scale < inf",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         Ok(())
     }
@@ -270,7 +330,11 @@ mod tests {
     #[test]
     fn xoshiro_reference_vector() {
         // First outputs of xoshiro256++ from state {1, 2, 3, 4} (reference C code).
-        let mut g = Xoshiro256pp { s: [1, 2, 3, 4], spare: None, zig: Ziggurat::new() };
+        let mut g = Xoshiro256pp {
+            s: [1, 2, 3, 4],
+            spare: None,
+            zig: Ziggurat::new(),
+        };
         assert_eq!(g.next_u64(), 41943041);
         assert_eq!(g.next_u64(), 58720359);
         assert_eq!(g.next_u64(), 3588806011781223);

@@ -50,16 +50,40 @@ impl Dds {
     /// Check the fields.
     pub fn validate(&self) -> Result<()> {
         if !(self.clock.is_finite() && self.clock > 0.0) {
-            return Err(CoreError::range("dds_clock", self.clock, "0 < dds_clock < inf", 0.0, f64::INFINITY));
+            return Err(CoreError::range(
+                "dds_clock",
+                self.clock,
+                "0 < dds_clock < inf",
+                0.0,
+                f64::INFINITY,
+            ));
         }
         if !(4..=48).contains(&self.acc_bits) {
-            return Err(CoreError::range("dds_acc_bits", self.acc_bits as f64, "4 <= dds_acc_bits <= 48", 4.0, 48.0));
+            return Err(CoreError::range(
+                "dds_acc_bits",
+                self.acc_bits as f64,
+                "4 <= dds_acc_bits <= 48",
+                4.0,
+                48.0,
+            ));
         }
         if !(2..=self.acc_bits).contains(&self.phase_bits) {
-            return Err(CoreError::range("dds_phase_bits", self.phase_bits as f64, "2 <= dds_phase_bits <= dds_acc_bits", 2.0, self.acc_bits as f64));
+            return Err(CoreError::range(
+                "dds_phase_bits",
+                self.phase_bits as f64,
+                "2 <= dds_phase_bits <= dds_acc_bits",
+                2.0,
+                self.acc_bits as f64,
+            ));
         }
         if !(2..=30).contains(&self.dac_bits) {
-            return Err(CoreError::range("dds_dac_bits", self.dac_bits as f64, "2 <= dds_dac_bits <= 30", 2.0, 30.0));
+            return Err(CoreError::range(
+                "dds_dac_bits",
+                self.dac_bits as f64,
+                "2 <= dds_dac_bits <= 30",
+                2.0,
+                30.0,
+            ));
         }
         Ok(())
     }
@@ -147,28 +171,67 @@ impl Generator {
     /// One tone `amplitude · cos(2π f t)`.
     pub fn sine(amplitude: f64, f: f64) -> Self {
         let mut tones = [Tone::default(); MAX_TONES];
-        tones[0] = Tone { amplitude, frequency: f, phase: 0.0 };
-        Generator { tones, n_tones: 1, offset: 0.0, dds: None }
+        tones[0] = Tone {
+            amplitude,
+            frequency: f,
+            phase: 0.0,
+        };
+        Generator {
+            tones,
+            n_tones: 1,
+            offset: 0.0,
+            dds: None,
+        }
     }
 
     /// Check the fields against the sample rate.
     pub fn validate(&self, fs: f64) -> Result<()> {
         if self.n_tones > MAX_TONES {
-            return Err(CoreError::range("tones", self.n_tones as f64, "at most 8 tones", 0.0, MAX_TONES as f64));
+            return Err(CoreError::range(
+                "tones",
+                self.n_tones as f64,
+                "at most 8 tones",
+                0.0,
+                MAX_TONES as f64,
+            ));
         }
         for t in &self.tones[..self.n_tones] {
             if !(t.frequency >= 0.0 && t.frequency < fs / 2.0) {
-                return Err(CoreError::range("frequency", t.frequency, "0 <= frequency < fs/2", 0.0, fs / 2.0));
+                return Err(CoreError::range(
+                    "frequency",
+                    t.frequency,
+                    "0 <= frequency < fs/2",
+                    0.0,
+                    fs / 2.0,
+                ));
             }
             if !t.amplitude.is_finite() {
-                return Err(CoreError::range("amplitude", t.amplitude, "finite", f64::MIN, f64::MAX));
+                return Err(CoreError::range(
+                    "amplitude",
+                    t.amplitude,
+                    "finite",
+                    f64::MIN,
+                    f64::MAX,
+                ));
             }
             if !t.phase.is_finite() {
-                return Err(CoreError::range("phase", t.phase, "finite", f64::MIN, f64::MAX));
+                return Err(CoreError::range(
+                    "phase",
+                    t.phase,
+                    "finite",
+                    f64::MIN,
+                    f64::MAX,
+                ));
             }
         }
         if !self.offset.is_finite() {
-            return Err(CoreError::range("offset", self.offset, "finite", f64::MIN, f64::MAX));
+            return Err(CoreError::range(
+                "offset",
+                self.offset,
+                "finite",
+                f64::MIN,
+                f64::MAX,
+            ));
         }
         if let Some(d) = &self.dds {
             d.validate()?;
@@ -208,13 +271,23 @@ impl GenState {
         let mut oscs: [Option<Osc>; MAX_TONES] = Default::default();
         for i in 0..g.n_tones {
             let t = g.tones[i];
-            oscs[i] = Some(Osc::new(t.amplitude, g.actual_frequency(i), t.phase, fs, offsets));
+            oscs[i] = Some(Osc::new(
+                t.amplitude,
+                g.actual_frequency(i),
+                t.phase,
+                fs,
+                offsets,
+            ));
         }
         let dds = g.dds.map(|d| {
             let mut tones = [(0.0, 0.0, 0.0); MAX_TONES];
             for i in 0..g.n_tones {
                 let t = g.tones[i];
-                tones[i] = (t.amplitude, g.actual_frequency(i) / fs, t.phase / core::f64::consts::TAU);
+                tones[i] = (
+                    t.amplitude,
+                    g.actual_frequency(i) / fs,
+                    t.phase / core::f64::consts::TAU,
+                );
             }
             DdsState {
                 tones,
@@ -223,7 +296,12 @@ impl GenState {
                 fs,
             }
         });
-        GenState { oscs, n: g.n_tones, offset: g.offset, dds }
+        GenState {
+            oscs,
+            n: g.n_tones,
+            offset: g.offset,
+            dds,
+        }
     }
 
     /// Fill `out[0..npts]` with the generator voltage at the stage points of sample `s`

@@ -63,19 +63,37 @@ pub enum Supply {
 
 impl Trek {
     /// Trek 50/12 figures (the bandwidth is an assumption).
-    pub const DEFAULT: Trek = Trek { gain: 5000.0, slew: 350e6, bandwidth: 20e3, i_limit: 12e-3, v_max: 10e3 };
+    pub const DEFAULT: Trek = Trek {
+        gain: 5000.0,
+        slew: 350e6,
+        bandwidth: 20e3,
+        i_limit: 12e-3,
+        v_max: 10e3,
+    };
 }
 
 impl Emco {
     /// Mid-range of the measured EMCO C80 figures.
-    pub const DEFAULT: Emco = Emco { gain: 1600.0, dead_time: 40e-3, tau_rise: 40e-3, tau_fall: 0.35, v_max: 8e3 };
+    pub const DEFAULT: Emco = Emco {
+        gain: 1600.0,
+        dead_time: 40e-3,
+        tau_rise: 40e-3,
+        tau_fall: 0.35,
+        v_max: 8e3,
+    };
 }
 
 fn pos(name: &'static str, v: f64) -> Result<()> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(CoreError::range(name, v, "0 < value < inf", 0.0, f64::INFINITY))
+        Err(CoreError::range(
+            name,
+            v,
+            "0 < value < inf",
+            0.0,
+            f64::INFINITY,
+        ))
     }
 }
 
@@ -87,17 +105,35 @@ impl Supply {
                 if gain.is_finite() {
                     Ok(())
                 } else {
-                    Err(CoreError::range("gain", *gain, "finite", f64::MIN, f64::MAX))
+                    Err(CoreError::range(
+                        "gain",
+                        *gain,
+                        "finite",
+                        f64::MIN,
+                        f64::MAX,
+                    ))
                 }
             }
             Supply::Trek(t) => {
                 pos("gain", t.gain)?;
                 pos("slew", t.slew)?;
                 if !(t.bandwidth > 0.0) {
-                    return Err(CoreError::range("bandwidth", t.bandwidth, "0 < bandwidth <= inf", 0.0, f64::INFINITY));
+                    return Err(CoreError::range(
+                        "bandwidth",
+                        t.bandwidth,
+                        "0 < bandwidth <= inf",
+                        0.0,
+                        f64::INFINITY,
+                    ));
                 }
                 if !(t.i_limit > 0.0) {
-                    return Err(CoreError::range("i_limit", t.i_limit, "0 < i_limit <= inf", 0.0, f64::INFINITY));
+                    return Err(CoreError::range(
+                        "i_limit",
+                        t.i_limit,
+                        "0 < i_limit <= inf",
+                        0.0,
+                        f64::INFINITY,
+                    ));
                 }
                 pos("v_max", t.v_max)
             }
@@ -105,7 +141,13 @@ impl Supply {
                 pos("gain", e.gain)?;
                 let max_dead = DELAY_RESOLUTION * (DELAY_SLOTS - 1) as f64;
                 if !(e.dead_time >= 0.0 && e.dead_time <= max_dead) {
-                    return Err(CoreError::range("dead_time", e.dead_time, "0 <= dead_time <= 0.2 s", 0.0, max_dead));
+                    return Err(CoreError::range(
+                        "dead_time",
+                        e.dead_time,
+                        "0 <= dead_time <= 0.2 s",
+                        0.0,
+                        max_dead,
+                    ));
                 }
                 pos("tau_rise", e.tau_rise)?;
                 pos("tau_fall", e.tau_fall)?;
@@ -151,7 +193,11 @@ impl SupplyState {
         };
         match kind {
             Supply::Trek(t) => {
-                s.k_bw = if t.bandwidth.is_infinite() { 1.0 } else { 1.0 - libm::exp(-core::f64::consts::TAU * t.bandwidth * h) };
+                s.k_bw = if t.bandwidth.is_infinite() {
+                    1.0
+                } else {
+                    1.0 - libm::exp(-core::f64::consts::TAU * t.bandwidth * h)
+                };
             }
             Supply::Emco(e) => {
                 s.every = libm::round(DELAY_RESOLUTION / h).max(1.0) as u32;
@@ -210,7 +256,11 @@ impl SupplyState {
                 }
                 let delayed = self.ring[(self.head + DELAY_SLOTS - self.delay) % DELAY_SLOTS];
                 let target = self.target(delayed);
-                let k = if target > self.v { self.k_rise } else { self.k_fall };
+                let k = if target > self.v {
+                    self.k_rise
+                } else {
+                    self.k_fall
+                };
                 self.v += (target - self.v) * k;
             }
         }

@@ -12,7 +12,11 @@ fn chain(bits: u32) -> Chain {
         cutoff: 10e3,
         q: core::f64::consts::FRAC_1_SQRT_2,
         offset: 1.25,
-        adc: Adc { bits, v_min: 0.0, v_max: 2.5 },
+        adc: Adc {
+            bits,
+            v_min: 0.0,
+            v_max: 2.5,
+        },
     }
 }
 
@@ -24,7 +28,10 @@ fn config(fs: f64, f: f64, substeps: usize) -> SimConfig {
         generator: Generator::sine(12.0, f),
         supply: Supply::Ideal { gain: 1.0 },
         signal: chain(32),
-        reference: Chain { attenuation: 0.05, ..chain(32) },
+        reference: Chain {
+            attenuation: 0.05,
+            ..chain(32)
+        },
         noise: Noise::OFF,
     }
 }
@@ -39,8 +46,22 @@ struct Run {
 }
 
 fn run(sim: &mut Simulator, n: usize, inputs: &Inputs<'_>) -> Run {
-    let mut r = Run { codes: vec![0; 2 * n], vm: vec![0.0; n], vj: vec![0.0; n], q: vec![0.0; n], ia: vec![0.0; n], vo: vec![0.0; n] };
-    let mut rec = Record { vm: Some(&mut r.vm), vj: Some(&mut r.vj), q: Some(&mut r.q), ia: Some(&mut r.ia), vo: Some(&mut r.vo), ..Default::default() };
+    let mut r = Run {
+        codes: vec![0; 2 * n],
+        vm: vec![0.0; n],
+        vj: vec![0.0; n],
+        q: vec![0.0; n],
+        ia: vec![0.0; n],
+        vo: vec![0.0; n],
+    };
+    let mut rec = Record {
+        vm: Some(&mut r.vm),
+        vj: Some(&mut r.vj),
+        q: Some(&mut r.q),
+        ia: Some(&mut r.ia),
+        vo: Some(&mut r.vo),
+        ..Default::default()
+    };
     sim.process(n, inputs, &mut r.codes, &mut rec).unwrap();
     r
 }
@@ -64,7 +85,11 @@ fn vm_exact(n: &Network, f: f64, ca: f64, vg: Complex64) -> Complex64 {
     vg * n.rm / (n.rm + zj)
 }
 
-const CONST_INPUTS: Inputs<'static> = Inputs { command: Input::Const(0.0), ca: Input::Const(200e-12), rp: Input::Const(f64::INFINITY) };
+const CONST_INPUTS: Inputs<'static> = Inputs {
+    command: Input::Const(0.0),
+    ca: Input::Const(200e-12),
+    rp: Input::Const(f64::INFINITY),
+};
 
 fn steady_error(fs: f64, f: f64, m: usize) -> f64 {
     let cfg = config(fs, f, m);
@@ -82,7 +107,14 @@ fn steady_error(fs: f64, f: f64, m: usize) -> f64 {
 #[test]
 fn steady_state_matches_the_ac_solution() {
     // TR-BDF2 is second order: error ≈ C·(ωh)². Figures quoted in docs/simulator.md.
-    let cases = [(1e6, 10e3, 1, 4e-4), (1e6, 10e3, 2, 1e-4), (1e6, 10e3, 4, 3e-5), (40e3, 1e3, 1, 3e-3), (40e3, 1e3, 4, 2e-4), (40e3, 1e3, 10, 4e-5)];
+    let cases = [
+        (1e6, 10e3, 1, 4e-4),
+        (1e6, 10e3, 2, 1e-4),
+        (1e6, 10e3, 4, 3e-5),
+        (40e3, 1e3, 1, 3e-3),
+        (40e3, 1e3, 4, 2e-4),
+        (40e3, 1e3, 10, 4e-5),
+    ];
     for &(fs, f, m, tol) in &cases {
         let e = steady_error(fs, f, m);
         std::println!("fs {fs} f {f} substeps {m}: |dVm|/|Vm| = {e:.3e}");
@@ -98,7 +130,15 @@ fn state_phasor_agrees_with_impedances() {
     let n = Network::SEED;
     let co = Coeffs::new(&n);
     for &f in &[1e3, 10e3, 100e3] {
-        let x = co.phasor(f, 1.0 / 200e-12, 0.0, Complex64::new(12.0, 0.0), Complex64::new(0.0, 0.0)).unwrap();
+        let x = co
+            .phasor(
+                f,
+                1.0 / 200e-12,
+                0.0,
+                Complex64::new(12.0, 0.0),
+                Complex64::new(0.0, 0.0),
+            )
+            .unwrap();
         let vm = Complex64::new(12.0, 0.0) - x[0];
         let want = vm_exact(&n, f, 200e-12, Complex64::new(12.0, 0.0));
         let e = (vm - want).norm() / want.norm();
@@ -115,14 +155,29 @@ fn chain_output_matches_the_chain_response() {
     sim.settle(0.0, 200e-12, f64::INFINITY).unwrap();
     let r = run(&mut sim, 2000, &CONST_INPUTS);
     let sig: Vec<f64> = r.codes.iter().step_by(2).map(|&c| c as f64).collect();
-    let refc: Vec<f64> = r.codes.iter().skip(1).step_by(2).map(|&c| c as f64).collect();
+    let refc: Vec<f64> = r
+        .codes
+        .iter()
+        .skip(1)
+        .step_by(2)
+        .map(|&c| c as f64)
+        .collect();
     let lsb = cfg.signal.adc.lsb();
     let got = phasor(&sig, f, fs, 0) * lsb;
-    let want = vm_exact(&cfg.network, f, 200e-12, Complex64::new(12.0, 0.0)) * cfg.signal.response(f);
-    assert!((got - want).norm() / want.norm() < 5e-5, "{}", (got - want).norm() / want.norm());
+    let want =
+        vm_exact(&cfg.network, f, 200e-12, Complex64::new(12.0, 0.0)) * cfg.signal.response(f);
+    assert!(
+        (got - want).norm() / want.norm() < 5e-5,
+        "{}",
+        (got - want).norm() / want.norm()
+    );
     let got_r = phasor(&refc, f, fs, 0) * lsb;
     let want_r = cfg.reference.response(f) * 12.0;
-    assert!((got_r - want_r).norm() / want_r.norm() < 5e-6, "{}", (got_r - want_r).norm() / want_r.norm());
+    assert!(
+        (got_r - want_r).norm() / want_r.norm() < 5e-6,
+        "{}",
+        (got_r - want_r).norm() / want_r.norm()
+    );
     // DC level: the mean code is the offset
     let mean = sig.iter().sum::<f64>() / sig.len() as f64 * lsb;
     assert!((mean - 1.25).abs() < 1e-6, "{mean}");
@@ -137,7 +192,11 @@ fn dc_operating_point_with_hv() {
     cfg.network.zener_v = f64::INFINITY;
     let rp = 2e6;
     let mut sim = Simulator::new(cfg).unwrap();
-    let inputs = Inputs { command: Input::Const(3000.0), ca: Input::Const(200e-12), rp: Input::Const(rp) };
+    let inputs = Inputs {
+        command: Input::Const(3000.0),
+        ca: Input::Const(200e-12),
+        rp: Input::Const(rp),
+    };
     // from zero state: time constants are ≤ 1 ms here, run 0.5 s
     let r = run(&mut sim, 20_000, &inputs);
     let n = cfg.network;
@@ -159,15 +218,27 @@ fn charge_is_conserved_exactly_with_no_dc_path() {
     cfg.supply = Supply::Trek(Trek::DEFAULT);
     let mut sim = Simulator::new(cfg).unwrap();
     let n = 20_000;
-    let ca: Vec<f64> = (0..n).map(|k| 200e-12 * (1.0 + 0.5 * libm::sin(k as f64 * 1e-3))).collect();
+    let ca: Vec<f64> = (0..n)
+        .map(|k| 200e-12 * (1.0 + 0.5 * libm::sin(k as f64 * 1e-3)))
+        .collect();
     let cmd: Vec<f64> = (0..n).map(|k| if k < 5000 { 0.0 } else { 0.6 }).collect();
-    let inputs = Inputs { command: Input::Samples(&cmd), ca: Input::Samples(&ca), rp: Input::Const(f64::INFINITY) };
+    let inputs = Inputs {
+        command: Input::Samples(&cmd),
+        ca: Input::Samples(&ca),
+        rp: Input::Const(f64::INFINITY),
+    };
     let mut codes = vec![0; 2 * n];
     let mut q = vec![0.0; n];
     let mut vo = vec![0.0; n];
     let mut vhv = vec![0.0; n];
     let mut vj = vec![0.0; n];
-    let mut rec = Record { q: Some(&mut q), vo: Some(&mut vo), vhv: Some(&mut vhv), vj: Some(&mut vj), ..Default::default() };
+    let mut rec = Record {
+        q: Some(&mut q),
+        vo: Some(&mut vo),
+        vhv: Some(&mut vhv),
+        vj: Some(&mut vj),
+        ..Default::default()
+    };
     sim.process(n, &inputs, &mut codes, &mut rec).unwrap();
     // vcf from vo: with Rpp = inf, vo = vhv + vcf + Rps·is; recompute through the state
     // instead: the invariant in terms of recorded quantities is q − Cf·vcf; read vcf back.
@@ -189,7 +260,10 @@ fn zener_clamps_the_junction() {
     let mut sim = Simulator::new(cfg).unwrap();
     let n = 200;
     let cmd: Vec<f64> = (0..n).map(|k| if k < 50 { 0.0 } else { 3000.0 }).collect();
-    let inputs = Inputs { command: Input::Samples(&cmd), ..CONST_INPUTS };
+    let inputs = Inputs {
+        command: Input::Samples(&cmd),
+        ..CONST_INPUTS
+    };
     let r = run(&mut sim, n, &inputs);
     let vmax = r.vj.iter().fold(0.0f64, |a, v| a.max(v.abs()));
     assert!(r.vj.iter().all(|v| v.is_finite()));
@@ -223,9 +297,21 @@ fn energy_decays_without_sources() {
     for _ in 0..n {
         let mut q = [0.0];
         let mut vj = [0.0];
-        sim.process(1, &CONST_INPUTS, &mut codes, &mut Record { q: Some(&mut q), vj: Some(&mut vj), ..Default::default() }).unwrap();
+        sim.process(
+            1,
+            &CONST_INPUTS,
+            &mut codes,
+            &mut Record {
+                q: Some(&mut q),
+                vj: Some(&mut vj),
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let st = sim.state();
-        let e = 0.5 * nw.ct * st[0] * st[0] + 0.5 * st[1] * st[1] / 200e-12 + 0.5 * nw.cf * st[2] * st[2];
+        let e = 0.5 * nw.ct * st[0] * st[0]
+            + 0.5 * st[1] * st[1] / 200e-12
+            + 0.5 * nw.cf * st[2] * st[2];
         assert!(e <= last * (1.0 + 1e-12), "{e} > {last}");
         last = e;
     }
@@ -236,25 +322,45 @@ fn energy_decays_without_sources() {
 fn chunked_equals_whole_bit_for_bit() {
     let mut cfg = config(1e6, 10e3, 2);
     cfg.generator.n_tones = 2;
-    cfg.generator.tones[1] = Tone { amplitude: 3.0, frequency: 23e3, phase: 0.3 };
+    cfg.generator.tones[1] = Tone {
+        amplitude: 3.0,
+        frequency: 23e3,
+        phase: 0.3,
+    };
     cfg.supply = Supply::Trek(Trek::DEFAULT);
     cfg.signal = chain(12);
     cfg.noise = Noise {
         seed: 42,
         adc_rms: [1e-3, 1e-3],
         amp_density: 20e-9,
-        ripple: Table { v: [0.0, 5000.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], rms: [1.0, 50.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], n: 2 },
-        lf: Table { v: [0.0, 5000.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], rms: [0.5, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], n: 2 },
+        ripple: Table {
+            v: [0.0, 5000.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            rms: [1.0, 50.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            n: 2,
+        },
+        lf: Table {
+            v: [0.0, 5000.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            rms: [0.5, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            n: 2,
+        },
         ..Noise::OFF
     };
     let n = 5000;
-    let ca: Vec<f64> = (0..n).map(|k| 200e-12 * (1.0 + 0.3 * libm::sin(k as f64 * 2e-3))).collect();
-    let cmd: Vec<f64> = (0..n).map(|k| 0.6 + 0.2 * libm::sin(k as f64 * 1e-3)).collect();
+    let ca: Vec<f64> = (0..n)
+        .map(|k| 200e-12 * (1.0 + 0.3 * libm::sin(k as f64 * 2e-3)))
+        .collect();
+    let cmd: Vec<f64> = (0..n)
+        .map(|k| 0.6 + 0.2 * libm::sin(k as f64 * 1e-3))
+        .collect();
     let rp: Vec<f64> = (0..n).map(|k| 1e9 * (1.0 + k as f64 * 1e-4)).collect();
     let mut whole = Simulator::new(cfg).unwrap();
     whole.settle(0.6, 200e-12, 1e9).unwrap();
     let mut chunked = whole.clone();
-    let inputs = Inputs { command: Input::Samples(&cmd), ca: Input::Samples(&ca), rp: Input::Samples(&rp) };
+    let inputs = Inputs {
+        command: Input::Samples(&cmd),
+        ca: Input::Samples(&ca),
+        rp: Input::Samples(&rp),
+    };
     let a = run(&mut whole, n, &inputs);
     let mut codes = Vec::new();
     let mut vm = Vec::new();
@@ -265,7 +371,11 @@ fn chunked_equals_whole_bit_for_bit() {
         }
         let len = (*len).min(n - start);
         let _ = i;
-        let sub = Inputs { command: Input::Samples(&cmd[start..start + len]), ca: Input::Samples(&ca[start..start + len]), rp: Input::Samples(&rp[start..start + len]) };
+        let sub = Inputs {
+            command: Input::Samples(&cmd[start..start + len]),
+            ca: Input::Samples(&ca[start..start + len]),
+            rp: Input::Samples(&rp[start..start + len]),
+        };
         let r = run(&mut chunked, len, &sub);
         codes.extend_from_slice(&r.codes);
         vm.extend_from_slice(&r.vm);
@@ -283,7 +393,11 @@ fn oscillator_does_not_drift() {
     let mut buf = [0.0; 4];
     for &s in &[0u64, 12_345, 3_600_000_000, 3_600_000_000 + 63] {
         let v = g.eval(s, &[], &mut buf);
-        let want = 12.0 * libm::cos(core::f64::consts::TAU * crate::phase::frac_cycles(cfg.generator.tones[0].frequency / cfg.fs, s));
+        let want = 12.0
+            * libm::cos(
+                core::f64::consts::TAU
+                    * crate::phase::frac_cycles(cfg.generator.tones[0].frequency / cfg.fs, s),
+            );
         assert!((v - want).abs() < 1e-12, "{s}: {v} {want}");
     }
 }
@@ -294,20 +408,90 @@ fn validation_names_the_parameter() {
     let name = |c: SimConfig| Simulator::new(c).unwrap_err().parameter();
     assert_eq!(name(SimConfig { fs: -1.0, ..ok }), "fs");
     assert_eq!(name(SimConfig { substeps: 0, ..ok }), "substeps");
-    assert_eq!(name(SimConfig { network: Network { rm: 0.0, ..ok.network }, ..ok }), "rm");
-    assert_eq!(name(SimConfig { network: Network { cf: f64::NAN, ..ok.network }, ..ok }), "cf");
-    assert_eq!(name(SimConfig { generator: Generator::sine(1.0, 6e5), ..ok }), "frequency");
-    assert_eq!(name(SimConfig { supply: Supply::Trek(Trek { slew: 0.0, ..Trek::DEFAULT }), ..ok }), "slew");
-    assert_eq!(name(SimConfig { supply: Supply::Emco(Emco { dead_time: 1.0, ..Emco::DEFAULT }), ..ok }), "dead_time");
+    assert_eq!(
+        name(SimConfig {
+            network: Network {
+                rm: 0.0,
+                ..ok.network
+            },
+            ..ok
+        }),
+        "rm"
+    );
+    assert_eq!(
+        name(SimConfig {
+            network: Network {
+                cf: f64::NAN,
+                ..ok.network
+            },
+            ..ok
+        }),
+        "cf"
+    );
+    assert_eq!(
+        name(SimConfig {
+            generator: Generator::sine(1.0, 6e5),
+            ..ok
+        }),
+        "frequency"
+    );
+    assert_eq!(
+        name(SimConfig {
+            supply: Supply::Trek(Trek {
+                slew: 0.0,
+                ..Trek::DEFAULT
+            }),
+            ..ok
+        }),
+        "slew"
+    );
+    assert_eq!(
+        name(SimConfig {
+            supply: Supply::Emco(Emco {
+                dead_time: 1.0,
+                ..Emco::DEFAULT
+            }),
+            ..ok
+        }),
+        "dead_time"
+    );
     let mut sim = Simulator::new(ok).unwrap();
     let mut codes = vec![0; 4];
     let bad = [1e-10, -1.0];
-    let e = sim.process(2, &Inputs { ca: Input::Samples(&bad), ..CONST_INPUTS }, &mut codes, &mut Record::default()).unwrap_err();
+    let e = sim
+        .process(
+            2,
+            &Inputs {
+                ca: Input::Samples(&bad),
+                ..CONST_INPUTS
+            },
+            &mut codes,
+            &mut Record::default(),
+        )
+        .unwrap_err();
     assert_eq!(e.parameter(), "ca");
     let nan = [0.0, f64::NAN];
-    let e = sim.process(2, &Inputs { command: Input::Samples(&nan), ..CONST_INPUTS }, &mut codes, &mut Record::default()).unwrap_err();
-    assert!(matches!(e, CoreError::NotFinite { name: "command", index: 1 }));
-    let e = sim.process(3, &CONST_INPUTS, &mut codes, &mut Record::default()).unwrap_err();
+    let e = sim
+        .process(
+            2,
+            &Inputs {
+                command: Input::Samples(&nan),
+                ..CONST_INPUTS
+            },
+            &mut codes,
+            &mut Record::default(),
+        )
+        .unwrap_err();
+    assert!(matches!(
+        e,
+        CoreError::NotFinite {
+            name: "command",
+            index: 1
+        }
+    ));
+    let e = sim
+        .process(3, &CONST_INPUTS, &mut codes, &mut Record::default())
+        .unwrap_err();
     assert_eq!(e.parameter(), "codes");
     assert_eq!(sim.sample_index(), 0);
 }
@@ -316,7 +500,14 @@ fn validation_names_the_parameter() {
 fn supplies_follow_their_models() {
     let h = 1e-6;
     // Trek: slew-limited ramp to 5000 × 1 V
-    let mut t = supply::SupplyState::new(Supply::Trek(Trek { i_limit: f64::INFINITY, bandwidth: f64::INFINITY, ..Trek::DEFAULT }), h);
+    let mut t = supply::SupplyState::new(
+        Supply::Trek(Trek {
+            i_limit: f64::INFINITY,
+            bandwidth: f64::INFINITY,
+            ..Trek::DEFAULT
+        }),
+        h,
+    );
     let mut v = 0.0;
     for _ in 0..10 {
         v = t.step(1.0, 1.0 / 100e-12);
@@ -340,10 +531,17 @@ fn supplies_follow_their_models() {
     assert!((dead - e.dead_time).abs() < 1e-4, "{dead}");
     let t10 = out.iter().position(|v| *v > 400.0).unwrap() as f64 * h;
     let t90 = out.iter().position(|v| *v > 3600.0).unwrap() as f64 * h;
-    assert!(((t90 - t10) - 2.197 * e.tau_rise).abs() < 1e-3, "{}", t90 - t10);
+    assert!(
+        ((t90 - t10) - 2.197 * e.tau_rise).abs() < 1e-3,
+        "{}",
+        t90 - t10
+    );
     let fall_end = out[99_999];
     let expect = 4000.0 * libm::exp(-(0.5 - e.dead_time) / e.tau_fall);
-    assert!((fall_end / expect - 1.0).abs() < 0.01, "{fall_end} {expect}");
+    assert!(
+        (fall_end / expect - 1.0).abs() < 0.01,
+        "{fall_end} {expect}"
+    );
 }
 
 /// Timing probe (ignored): `perf stat -e task-clock` on it gives CPU time per sample.
@@ -355,9 +553,15 @@ fn timing_probe() {
     cfg.signal = chain(12);
     cfg.reference = chain(12);
     let n = 100_000;
-    let ca: Vec<f64> = (0..n).map(|k| 200e-12 * (1.0 + 0.5 * libm::sin(k as f64 * 3e-5))).collect();
-    let rp: Vec<f64> = (0..n).map(|k| 1e10 * (1.0 + 0.1 * libm::sin(k as f64 * 1e-5))).collect();
-    let cmd: Vec<f64> = (0..n).map(|k| 0.6 + 0.2 * libm::sin(k as f64 * 3e-6)).collect();
+    let ca: Vec<f64> = (0..n)
+        .map(|k| 200e-12 * (1.0 + 0.5 * libm::sin(k as f64 * 3e-5)))
+        .collect();
+    let rp: Vec<f64> = (0..n)
+        .map(|k| 1e10 * (1.0 + 0.1 * libm::sin(k as f64 * 1e-5)))
+        .collect();
+    let cmd: Vec<f64> = (0..n)
+        .map(|k| 0.6 + 0.2 * libm::sin(k as f64 * 3e-6))
+        .collect();
     let variant = std::env::var("VARIANT").unwrap_or_default();
     if variant.contains("ideal") {
         cfg.supply = Supply::Ideal { gain: 5000.0 };
@@ -370,24 +574,43 @@ fn timing_probe() {
         cfg.reference.cutoff = f64::INFINITY;
     }
     let ca_c = [200e-12];
-    let ca: Vec<f64> = if variant.contains("constca") { vec![200e-12; n] } else { ca };
+    let ca: Vec<f64> = if variant.contains("constca") {
+        vec![200e-12; n]
+    } else {
+        ca
+    };
     let _ = ca_c;
     let mut sim = Simulator::new(cfg).unwrap();
     let mut codes = vec![0; 2 * n];
-    let reps: usize = std::env::var("REPS").ok().and_then(|s| s.parse().ok()).unwrap_or(50);
+    let reps: usize = std::env::var("REPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(50);
     let t = std::time::Instant::now();
     for _ in 0..reps {
-        let inputs = Inputs { command: Input::Samples(&cmd), ca: Input::Samples(&ca), rp: Input::Samples(&rp) };
-        sim.process(n, &inputs, &mut codes, &mut Record::default()).unwrap();
+        let inputs = Inputs {
+            command: Input::Samples(&cmd),
+            ca: Input::Samples(&ca),
+            rp: Input::Samples(&rp),
+        };
+        sim.process(n, &inputs, &mut codes, &mut Record::default())
+            .unwrap();
     }
-    std::println!("wall {:.1} ns/sample over {} samples", t.elapsed().as_secs_f64() * 1e9 / (reps * n) as f64, reps * n);
+    std::println!(
+        "wall {:.1} ns/sample over {} samples",
+        t.elapsed().as_secs_f64() * 1e9 / (reps * n) as f64,
+        reps * n
+    );
     // calibration: a dependent chain of float multiply-adds (≈ 8 cycles per iteration)
     let t = std::time::Instant::now();
     let mut x = 1.0f64;
     for _ in 0..100_000_000u64 {
         x = core::hint::black_box(x * 0.999_999_9 + 1e-9);
     }
-    std::println!("calibration: {:.2} ns per dependent mul+add ({x})", t.elapsed().as_secs_f64() * 1e9 / 1e8);
+    std::println!(
+        "calibration: {:.2} ns per dependent mul+add ({x})",
+        t.elapsed().as_secs_f64() * 1e9 / 1e8
+    );
 }
 
 #[test]
@@ -398,19 +621,34 @@ fn fast_stage_solve_equals_the_generic_solve() {
         let co = Coeffs::new(&n);
         let d = D * 1e-6;
         let st = Stepper::new(&co, d);
-        for &(c, gp, vg, vhv, guess) in &[(5e9, 0.0, 3.0, 100.0, 0.0), (1e10, 1e-9, -12.0, -3000.0, 20.0), (2e9, 1e-6, 0.5, 5e3, -30.0)] {
+        for &(c, gp, vg, vhv, guess) in &[
+            (5e9, 0.0, 3.0, 100.0, 0.0),
+            (1e10, 1e-9, -12.0, -3000.0, 20.0),
+            (2e9, 1e-6, 0.5, 5e3, -30.0),
+        ] {
             let r = [guess, 1e-7, 2.0];
             let a = st.solve(c, gp, vg, vhv, &r, guess);
             let b = co.implicit_solve(d, c, gp, vg, vhv, &r, guess);
             for k in 0..3 {
-                assert!((a[k] - b[k]).abs() <= 1e-12 * b[k].abs().max(1e-12), "{k}: {} {}", a[k], b[k]);
+                assert!(
+                    (a[k] - b[k]).abs() <= 1e-12 * b[k].abs().max(1e-12),
+                    "{k}: {} {}",
+                    a[k],
+                    b[k]
+                );
             }
             // the explicit inverse (clamp off) gives the same stage solution
             if !st.clamped(guess) && !st.clamped(b[0]) {
                 let f = st.forcing(vg, vhv);
-                let e = network::matvec(&st.inverse(c, gp), &[r[0] + f[0], r[1] + f[1], r[2] + f[2]]);
+                let e =
+                    network::matvec(&st.inverse(c, gp), &[r[0] + f[0], r[1] + f[1], r[2] + f[2]]);
                 for k in 0..3 {
-                    assert!((e[k] - b[k]).abs() <= 1e-12 * b[k].abs().max(1e-12), "inverse {k}: {} {}", e[k], b[k]);
+                    assert!(
+                        (e[k] - b[k]).abs() <= 1e-12 * b[k].abs().max(1e-12),
+                        "inverse {k}: {} {}",
+                        e[k],
+                        b[k]
+                    );
                 }
             }
         }
@@ -440,17 +678,46 @@ fn avx2_build_of_the_loop_is_bit_identical() {
     let mut cfg = config(1e6, 10e3, 2);
     cfg.supply = Supply::Trek(Trek::DEFAULT);
     cfg.signal = chain(16);
-    cfg.noise = Noise { seed: 5, adc_rms: [1e-4, 1e-4], amp_density: 1e-8, ..Noise::OFF };
+    cfg.noise = Noise {
+        seed: 5,
+        adc_rms: [1e-4, 1e-4],
+        amp_density: 1e-8,
+        ..Noise::OFF
+    };
     let n = 3000;
-    let ca: Vec<f64> = (0..n).map(|k| 200e-12 * (1.0 + 0.3 * libm::sin(k as f64 * 2e-3))).collect();
+    let ca: Vec<f64> = (0..n)
+        .map(|k| 200e-12 * (1.0 + 0.3 * libm::sin(k as f64 * 2e-3)))
+        .collect();
     let cmd: Vec<f64> = (0..n).map(|k| if k < 1500 { 0.2 } else { 0.6 }).collect();
-    let inputs = Inputs { command: Input::Samples(&cmd), ca: Input::Samples(&ca), rp: Input::Const(1e9) };
+    let inputs = Inputs {
+        command: Input::Samples(&cmd),
+        ca: Input::Samples(&ca),
+        rp: Input::Const(1e9),
+    };
     let mut a = Simulator::new(cfg).unwrap();
     let mut b = a.clone();
     let (mut ca_, mut cb) = (vec![0; 2 * n], vec![0; 2 * n]);
     let (mut va, mut vb) = (vec![0.0; n], vec![0.0; n]);
-    a.run::<true>(n, &inputs, &mut ca_, &mut Record { vm: Some(&mut va), ..Default::default() });
-    unsafe { b.run_avx2::<true>(n, &inputs, &mut cb, &mut Record { vm: Some(&mut vb), ..Default::default() }) };
+    a.run::<true>(
+        n,
+        &inputs,
+        &mut ca_,
+        &mut Record {
+            vm: Some(&mut va),
+            ..Default::default()
+        },
+    );
+    unsafe {
+        b.run_avx2::<true>(
+            n,
+            &inputs,
+            &mut cb,
+            &mut Record {
+                vm: Some(&mut vb),
+                ..Default::default()
+            },
+        )
+    };
     assert_eq!(ca_, cb);
     assert_eq!(va, vb);
 }
