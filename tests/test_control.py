@@ -175,3 +175,11 @@ def test_lowpass1_gain_at_corner_matches_its_discrete_response(fc, dt):
     z = np.exp(1j * 2 * np.pi * fc * dt)
     want = abs(a / (1 - (1 - a) / z))
     assert np.max(np.abs(tail)) == pytest.approx(want, rel=0.02)
+
+
+def test_block_mode_without_terms_gives_the_same_commands():
+    y = np.random.default_rng(5).normal(0.5, 0.1, 3000)
+    a = Pid(0.045, 0.9, 0.001, 1 / 90, out_min=0, out_max=1.2).run(0.6, y)
+    b = Pid(0.045, 0.9, 0.001, 1 / 90, out_min=0, out_max=1.2).run(0.6, y, terms=False)
+    assert set(b) == {"u", "flags"}
+    assert b["u"].tolist() == a["u"].tolist() and b["flags"].tolist() == a["flags"].tolist()

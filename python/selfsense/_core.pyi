@@ -74,6 +74,7 @@ class Pid:
         measurement: npt.ArrayLike,
         feedforward: float | npt.ArrayLike | None = None,
         dt: float | npt.ArrayLike | None = None,
+        terms: bool = True,
     ) -> dict[str, npt.NDArray[Any]]: ...
     @property
     def terms(self) -> tuple[float, float, float, float, float, int]: ...

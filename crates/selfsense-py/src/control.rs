@@ -195,12 +195,16 @@ impl PyPid {
     ///     Feed-forward per step (default 0).
     /// dt : float or array_like, optional
     ///     Step lengths, s (default the nominal ``dt``).
+    /// terms : bool, default True
+    ///     Also return the parts ``p``, ``i``, ``d``, ``ff`` (False: only ``u`` and
+    ///     ``flags``, the fastest form).
     ///
     /// Returns
     /// -------
     /// dict of ndarray
-    ///     ``u``, ``p``, ``i``, ``d``, ``ff`` (float64) and ``flags`` (uint8), one per step.
-    #[pyo3(signature = (setpoint, measurement, feedforward=None, dt=None))]
+    ///     ``u`` (float64) and ``flags`` (uint8), and with ``terms`` ``p``, ``i``, ``d``,
+    ///     ``ff``, one per step.
+    #[pyo3(signature = (setpoint, measurement, feedforward=None, dt=None, terms=true))]
     fn run<'py>(
         &mut self,
         py: Python<'py>,
@@ -208,6 +212,7 @@ impl PyPid {
         measurement: &Bound<'py, PyAny>,
         feedforward: Option<&Bound<'py, PyAny>>,
         dt: Option<&Bound<'py, PyAny>>,
+        terms: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
         let y = series(py, "measurement", Some(measurement), f64::NAN)?;
         let r = series(py, "setpoint", Some(setpoint), f64::NAN)?;
@@ -225,19 +230,36 @@ impl PyPid {
         }
         let (ys, _) = y.view();
         let ((rs, rk), (fs, fk), (ds, dk)) = (r.view(), ff.view(), dts.view());
-        let mut cols: [Vec<f64>; 5] = std::array::from_fn(|_| vec![0.0; n]);
-        let mut flags = vec![0u8; n];
-        let [cu, cp, ci, cd, cf] = &mut cols;
-        for k in 0..n {
-            let o = self
-                .inner
-                .step_dt(rs[k * rk], ys[k], fs[k * fk], ds[k * dk]);
-            (cu[k], cp[k], ci[k], cd[k], cf[k], flags[k]) = (o.u, o.p, o.i, o.d, o.ff, o.flags);
-        }
+        let nominal = rk == 0 && fk == 0 && dk == 0 && ds[0] == self.inner.config().dt;
         let out = PyDict::new(py);
-        for (name, col) in ["u", "p", "i", "d", "ff"].into_iter().zip(cols) {
-            out.set_item(name, PyArray1::from_vec(py, col))?;
+        let mut u = vec![0.0; n];
+        let mut flags = vec![0u8; n];
+        if !terms {
+            if nominal {
+                // the common case: held setpoint, no feed-forward series, the nominal dt
+                let (r0, f0) = (rs[0], fs[0]);
+                for ((uk, fl), &yk) in u.iter_mut().zip(flags.iter_mut()).zip(ys) {
+                    let o = self.inner.step(r0, yk, f0);
+                    (*uk, *fl) = (o.u, o.flags);
+                }
+            } else {
+                for k in 0..n {
+                    let o = self.inner.step_dt(rs[k * rk], ys[k], fs[k * fk], ds[k * dk]);
+                    (u[k], flags[k]) = (o.u, o.flags);
+                }
+            }
+        } else {
+            let mut cols: [Vec<f64>; 4] = std::array::from_fn(|_| vec![0.0; n]);
+            let [cp, ci, cd, cf] = &mut cols;
+            for k in 0..n {
+                let o = self.inner.step_dt(rs[k * rk], ys[k], fs[k * fk], ds[k * dk]);
+                (u[k], cp[k], ci[k], cd[k], cf[k], flags[k]) = (o.u, o.p, o.i, o.d, o.ff, o.flags);
+            }
+            for (name, col) in ["p", "i", "d", "ff"].into_iter().zip(cols) {
+                out.set_item(name, PyArray1::from_vec(py, col))?;
+            }
         }
+        out.set_item("u", PyArray1::from_vec(py, u))?;
         out.set_item("flags", PyArray1::from_vec(py, flags))?;
         Ok(out)
     }

@@ -355,7 +355,13 @@ impl Pid {
                     i = self.integral;
                 }
             }
-            let ic = i.clamp(cfg.int_min, cfg.int_max);
+            // (infinite integral limits: skip the clamp, which is the identity there, to
+            // keep it off the integrator's dependency chain)
+            let ic = if cfg.int_min > f64::NEG_INFINITY || cfg.int_max < f64::INFINITY {
+                i.clamp(cfg.int_min, cfg.int_max)
+            } else {
+                i
+            };
             if ic != i {
                 fl |= flags::INTEGRAL_CLAMPED;
             }
