@@ -272,7 +272,8 @@ after 5 cycles {f5['seed']['v_retained_end']:.0f} V.*
 {workers} worker processes; Fig. 3 in the seed configuration ran 2 actuators × 13 conditions ×
 {a.trials} trials = {f3['n_runs']} runs ({cpu:.0f} s of worker CPU in the trial functions) in
 **{walls['Fig. 3 (seed)']:.0f} s**; the upgrade's {f3u['n_runs']} runs (25× more samples each) took
-{walls['Fig. 3 (upgrade)']:.0f} s. Everything: {total:.0f} s.
+{walls['Fig. 3 (upgrade)']:.0f} s. Everything: {total:.0f} s. (Worker CPU / (workers × wall) for Fig. 3:
+{cpu / (workers * walls['Fig. 3 (seed)']):.0%}; well below 100 % means the machine was shared.)
 
 | step | wall (s) |
 | --- | --- |
