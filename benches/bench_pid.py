@@ -65,15 +65,22 @@ def main() -> None:
     def run_block_u():
         Pid(kp, ki, kd, dt, out_min=0.0, out_max=1.2).run(0.6, y, terms=False)
 
+    buf = np.empty(n)
+
+    def run_block_out():
+        Pid(kp, ki, kd, dt, out_min=0.0, out_max=1.2).run(0.6, y, terms=False, out=buf)
+
     t_simple = best_of(run_simple, 5) / n
     t_stream = best_of(run_stream, 5) / n
     t_block = best_of(run_block, 9) / n
     t_block_u = best_of(run_block_u, 9) / n
+    t_block_out = best_of(run_block_out, 9) / n
     rows = [
         ("simple-pid 2.0.1, one call per step", t_simple, 1.0),
         ("selfsense Pid.step, one call per step", t_stream, t_simple / t_stream),
         ("selfsense Pid.run, block of %d steps, all terms" % n, t_block, t_simple / t_block),
         ("selfsense Pid.run(terms=False), block of %d steps" % n, t_block_u, t_simple / t_block_u),
+        ("selfsense Pid.run(terms=False, out=buffer), block of %d steps" % n, t_block_out, t_simple / t_block_out),
     ]
     print(f"machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}")
     print(f"commands agree with simple-pid to {max_diff:.2e} (2000 steps)\n")

@@ -183,3 +183,16 @@ def test_block_mode_without_terms_gives_the_same_commands():
     b = Pid(0.045, 0.9, 0.001, 1 / 90, out_min=0, out_max=1.2).run(0.6, y, terms=False)
     assert set(b) == {"u", "flags"}
     assert b["u"].tolist() == a["u"].tolist() and b["flags"].tolist() == a["flags"].tolist()
+
+
+def test_block_mode_into_a_reused_buffer():
+    y = np.random.default_rng(6).normal(0.5, 0.1, 2000)
+    ref = Pid(0.045, 0.9, 0.001, 1 / 90, out_min=0, out_max=1.2).run(0.6, y)
+    buf = np.full(2000, np.nan)
+    got = Pid(0.045, 0.9, 0.001, 1 / 90, out_min=0, out_max=1.2).run(0.6, y, terms=False, out=buf)
+    assert got["u"] is buf and buf.tolist() == ref["u"].tolist()
+    assert got["flags_any"] == int(np.bitwise_or.reduce(ref["flags"]))
+    with pytest.raises(ValueError, match="out has 3 values"):
+        Pid(1, 1, 0, 0.1).run(0.0, y, terms=False, out=np.zeros(3))
+    with pytest.raises(ValueError, match="terms=False"):
+        Pid(1, 1, 0, 0.1).run(0.0, y, out=buf)

@@ -75,7 +75,8 @@ class Pid:
         feedforward: float | npt.ArrayLike | None = None,
         dt: float | npt.ArrayLike | None = None,
         terms: bool = True,
-    ) -> dict[str, npt.NDArray[Any]]: ...
+        out: npt.NDArray[np.float64] | None = None,
+    ) -> dict[str, Any]: ...
     @property
     def terms(self) -> tuple[float, float, float, float, float, int]: ...
     @property

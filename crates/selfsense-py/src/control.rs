@@ -197,14 +197,20 @@ impl PyPid {
     ///     Step lengths, s (default the nominal ``dt``).
     /// terms : bool, default True
     ///     Also return the parts ``p``, ``i``, ``d``, ``ff`` (False: only ``u`` and
-    ///     ``flags``, the fastest form).
+    ///     ``flags``).
+    /// out : ndarray of float64, optional
+    ///     A buffer of one value per step to write the commands into (with
+    ///     ``terms=False``); reusing it across calls avoids fresh memory, the fastest form.
+    ///     The result then holds ``u`` (this buffer) and ``flags_any`` (the OR of every
+    ///     step's flags).
     ///
     /// Returns
     /// -------
     /// dict of ndarray
     ///     ``u`` (float64) and ``flags`` (uint8), and with ``terms`` ``p``, ``i``, ``d``,
     ///     ``ff``, one per step.
-    #[pyo3(signature = (setpoint, measurement, feedforward=None, dt=None, terms=true))]
+    #[pyo3(signature = (setpoint, measurement, feedforward=None, dt=None, terms=true, out=None))]
+    #[allow(clippy::too_many_arguments)]
     fn run<'py>(
         &mut self,
         py: Python<'py>,
@@ -213,6 +219,7 @@ impl PyPid {
         feedforward: Option<&Bound<'py, PyAny>>,
         dt: Option<&Bound<'py, PyAny>>,
         terms: bool,
+        out: Option<Bound<'py, PyArray1<f64>>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let y = series(py, "measurement", Some(measurement), f64::NAN)?;
         let r = series(py, "setpoint", Some(setpoint), f64::NAN)?;
@@ -231,37 +238,23 @@ impl PyPid {
         let (ys, _) = y.view();
         let ((rs, rk), (fs, fk), (ds, dk)) = (r.view(), ff.view(), dts.view());
         let nominal = rk == 0 && fk == 0 && dk == 0 && ds[0] == self.inner.config().dt;
-        let out = PyDict::new(py);
-        let mut u = vec![0.0; n];
-        let mut flags = vec![0u8; n];
-        if !terms {
-            if nominal {
-                // the common case: held setpoint, no feed-forward series, the nominal dt
-                let (r0, f0) = (rs[0], fs[0]);
-                for ((uk, fl), &yk) in u.iter_mut().zip(flags.iter_mut()).zip(ys) {
-                    let o = self.inner.step(r0, yk, f0);
-                    (*uk, *fl) = (o.u, o.flags);
-                }
-            } else {
-                for k in 0..n {
-                    let o = self.inner.step_dt(rs[k * rk], ys[k], fs[k * fk], ds[k * dk]);
-                    (u[k], flags[k]) = (o.u, o.flags);
-                }
-            }
-        } else {
-            let mut cols: [Vec<f64>; 4] = std::array::from_fn(|_| vec![0.0; n]);
-            let [cp, ci, cd, cf] = &mut cols;
-            for k in 0..n {
-                let o = self.inner.step_dt(rs[k * rk], ys[k], fs[k * fk], ds[k * dk]);
-                (u[k], cp[k], ci[k], cd[k], cf[k], flags[k]) = (o.u, o.p, o.i, o.d, o.ff, o.flags);
-            }
-            for (name, col) in ["p", "i", "d", "ff"].into_iter().zip(cols) {
-                out.set_item(name, PyArray1::from_vec(py, col))?;
-            }
-        }
-        out.set_item("u", PyArray1::from_vec(py, u))?;
-        out.set_item("flags", PyArray1::from_vec(py, flags))?;
-        Ok(out)
+        // Step a local copy (the controller is `Copy`): its state then lives in registers
+        // instead of being stored to and reloaded from the Python object every step.
+        let mut pid = self.inner;
+        let result = self.run_loop(
+            py,
+            &mut pid,
+            n,
+            (rs, rk),
+            ys,
+            (fs, fk),
+            (ds, dk),
+            nominal,
+            terms,
+            out,
+        );
+        self.inner = pid;
+        result
     }
 
     /// ``(u, p, i, d, ff, flags)`` of the last step.
@@ -319,6 +312,87 @@ impl PyPid {
             "Pid(kp={}, ki={}, kd={}, dt={}, tf={}, b={}, c={}, out_min={}, out_max={}, int_min={}, int_max={}, slew={}, anti_windup='{}', tt={})",
             c.kp, c.ki, c.kd, c.dt, c.tf, c.b, c.c, c.out_min, c.out_max, c.int_min, c.int_max, c.slew, aw_name(c.anti_windup), c.tt
         )
+    }
+}
+
+impl PyPid {
+    #[allow(clippy::too_many_arguments)]
+    fn run_loop<'py>(
+        &self,
+        py: Python<'py>,
+        pid: &mut Pid,
+        n: usize,
+        (rs, rk): (&[f64], usize),
+        ys: &[f64],
+        (fs, fk): (&[f64], usize),
+        (ds, dk): (&[f64], usize),
+        nominal: bool,
+        terms: bool,
+        out: Option<Bound<'py, PyArray1<f64>>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let result = PyDict::new(py);
+        if let Some(buf) = out {
+            // commands only, into the caller's (reused) buffer: no fresh memory per call
+            if terms {
+                return Err(PyValueError::new_err(
+                    "out: give terms=False with an output buffer",
+                ));
+            }
+            {
+                let mut rw = buf
+                    .try_readwrite()
+                    .map_err(|e| PyValueError::new_err(format!("out: {e}")))?;
+                let u = rw
+                    .as_slice_mut()
+                    .map_err(|_| PyValueError::new_err("out must be a contiguous float64 array"))?;
+                if u.len() != n {
+                    return Err(PyValueError::new_err(format!(
+                        "out has {} values but measurement has {n}",
+                        u.len()
+                    )));
+                }
+                let mut any = 0u8;
+                for k in 0..n {
+                    let o = pid.step_dt(rs[k * rk], ys[k], fs[k * fk], ds[k * dk]);
+                    u[k] = o.u;
+                    any |= o.flags;
+                }
+                result.set_item("flags_any", any)?;
+            }
+            result.set_item("u", buf)?;
+            return Ok(result);
+        }
+        let out = result;
+        let mut u = vec![0.0; n];
+        let mut flags = vec![0u8; n];
+        if !terms {
+            if nominal {
+                // the common case: held setpoint, no feed-forward series, the nominal dt
+                let (r0, f0) = (rs[0], fs[0]);
+                for ((uk, fl), &yk) in u.iter_mut().zip(flags.iter_mut()).zip(ys) {
+                    let o = pid.step(r0, yk, f0);
+                    (*uk, *fl) = (o.u, o.flags);
+                }
+            } else {
+                for k in 0..n {
+                    let o = pid.step_dt(rs[k * rk], ys[k], fs[k * fk], ds[k * dk]);
+                    (u[k], flags[k]) = (o.u, o.flags);
+                }
+            }
+        } else {
+            let mut cols: [Vec<f64>; 4] = std::array::from_fn(|_| vec![0.0; n]);
+            let [cp, ci, cd, cf] = &mut cols;
+            for k in 0..n {
+                let o = pid.step_dt(rs[k * rk], ys[k], fs[k * fk], ds[k * dk]);
+                (u[k], cp[k], ci[k], cd[k], cf[k], flags[k]) = (o.u, o.p, o.i, o.d, o.ff, o.flags);
+            }
+            for (name, col) in ["p", "i", "d", "ff"].into_iter().zip(cols) {
+                out.set_item(name, PyArray1::from_vec(py, col))?;
+            }
+        }
+        out.set_item("u", PyArray1::from_vec(py, u))?;
+        out.set_item("flags", PyArray1::from_vec(py, flags))?;
+        Ok(out)
     }
 }
 

@@ -75,9 +75,11 @@ fn pid_arg(d: Option<&Bound<'_, PyDict>>, dt: f64) -> PyResult<Option<PidConfig>
             "conditional" => AntiWindup::Conditional,
             "back_calculation" => AntiWindup::BackCalculation,
             "none" => AntiWindup::None,
-            _ => return Err(PyValueError::new_err(format!(
+            _ => {
+                return Err(PyValueError::new_err(format!(
                 "pid['anti_windup'] must be 'conditional', 'back_calculation' or 'none', got {s:?}"
-            ))),
+            )))
+            }
         };
     }
     Ok(Some(c))
