@@ -150,3 +150,32 @@ def test_design_recommends_rm(capsys):
     res = json.loads(capsys.readouterr().out)
     assert 1e3 <= res["rm"] <= 10e6
     assert all(0 < s < 0.01 for s in res["relative_std"])
+
+
+def test_simulate_then_estimate_recovers_the_capacitance(tmp_path, capsys):
+    sim = tmp_path / "sim.npz"
+    scen = tmp_path / "s.toml"
+    scen.write_text('transducer = "capacitor"\ncapacitance = 330e-12\nhv = "sine"\nhv_offset = 3000.0\n'
+                    'hv_amplitude = 1000.0\nhv_frequency = 2.0\nduration = 0.5\nsupply = "trek"\n')
+    assert main(["simulate", "--scenario", str(scen), "-o", str(sim), "--quiet"]) == 0
+    rec = load(sim)
+    assert rec["codes"].shape == (20000, 2) and rec.meta["fs"] == 40e3
+    out = tmp_path / "ca.npz"
+    assert main(["estimate", str(sim), "-o", str(out), "--plot", str(tmp_path / "ca.png"), "--quiet"]) == 0
+    ca = load(out)["ca"]
+    # kV drive at 2 Hz under a Hann window, Trek noise on: within 0.5 % of the truth
+    np.testing.assert_allclose(np.median(ca), 330e-12, rtol=5e-3)
+    assert (tmp_path / "ca.png").stat().st_size > 5_000
+    bad = tmp_path / "bad.toml"
+    bad.write_text('colour = "red"\n')
+    assert main(["simulate", "--scenario", str(bad), "-o", str(sim)]) == 2
+    assert "unknown keys ['colour']" in capsys.readouterr().err
+
+
+def test_simulate_a_hasel_under_a_sine(tmp_path):
+    sim = tmp_path / "h.npz"
+    assert main(["simulate", "--transducer", "peano", "--duration", "1", "-o", str(sim), "--quiet"]) == 0
+    assert main(["estimate", str(sim), "-o", str(tmp_path / "c.npz"), "--quiet"]) == 0
+    rec, est = load(sim), load(tmp_path / "c.npz")
+    truth = np.interp(est["t"], np.arange(len(rec["ca_true"])) / rec.meta["fs"], rec["ca_true"])
+    assert np.median(np.abs(est["ca"] / truth - 1)) < 0.01

@@ -9,10 +9,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from selfsense.cli import bench, calibrate, control, demo, design, estimate
+from selfsense.cli import bench, calibrate, control, demo, design, estimate, simulate
 
 COMMANDS = {
     "demo": demo,
+    "simulate": simulate,
     "estimate": estimate,
     "calibrate": calibrate,
     "control": control,

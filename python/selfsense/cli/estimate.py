@@ -38,6 +38,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--circuit", default=None, help="'authors_board' or rm=...,ct=...,rs=...[,rp=...] (SI)")
     p.add_argument("--supply", default=None, help="'authors_firmware', 'trek_50_12', 'emco_c80' or rps=...,rpp=...,cf=...")
     p.add_argument("--calibration", metavar="JSON", help="calibration (selfsense.calibration JSON) to map Ca to displacement")
+    p.add_argument("--plot", help="write a figure of Ca (and x) against time to this PNG")
 
 
 def _parse_obj(spec: str | None, meta: dict | None, cls: Any, default: str) -> Any:
@@ -130,6 +131,8 @@ def run(args: argparse.Namespace) -> int:
         spec = {c: (v.dtype, v.shape[1:], units[c]) for c, v in cols.items()}
         with RecordingWriter(args.output, spec, meta={"source": str(path), "fs": fs, "window_length": n, "hop": hop}) as w:
             w.write(cols)
+    if args.plot:
+        _plot(cols, args.plot)
     ca = cols["ca"][ok]
     summary = {"windows": int(len(ok)), "solved": int(ok.sum()),
                "ca_mean_pF": float(ca.mean() * 1e12) if len(ca) else math.nan,
@@ -138,6 +141,27 @@ def run(args: argparse.Namespace) -> int:
                      [[summary["windows"], summary["solved"], f"{summary['ca_mean_pF']:.3f}", f"{summary['ca_std_pF']:.4f}"]]),
          summary)
     return 0 if ok.any() else 1
+
+
+def _plot(cols: dict, path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = 2 if "x" in cols else 1
+    fig, axes = plt.subplots(rows, 1, figsize=(8, 2.6 * rows), sharex=True, squeeze=False)
+    axes[0, 0].plot(cols["t"], cols["ca"] * 1e12, lw=1)
+    axes[0, 0].set_ylabel("Ca (pF)")
+    if rows == 2:
+        axes[1, 0].plot(cols["t"], cols["x"] * 1e3, lw=1)
+        axes[1, 0].set_ylabel("x (mm)")
+    axes[-1, 0].set_xlabel("time (s)")
+    for a in axes[:, 0]:
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def _npz_meta(path) -> dict:
