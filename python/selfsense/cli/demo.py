@@ -25,9 +25,14 @@ def run(args: argparse.Namespace) -> int:
     from selfsense.control import LoopConfig
     from selfsense.control.experiment import plot_fig7d, run_fig7d
 
+    from rich.progress import Progress
+
     cfg = LoopConfig.upgrade() if args.upgrade else LoopConfig()
     t0 = time.perf_counter()
-    res = run_fig7d(cfg, calibration_form=args.calibration, seed=args.seed)
+    with Progress(disable=args.quiet, transient=True) as prog:
+        task = prog.add_task("calibration, steps, ramp, sine", total=4)
+        res = run_fig7d(cfg, calibration_form=args.calibration, seed=args.seed,
+                        progress=lambda stage: prog.update(task, advance=1, description=f"{stage} done"))
     wall = time.perf_counter() - t0
     if args.figure:
         plot_fig7d(res, args.figure)

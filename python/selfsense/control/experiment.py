@@ -94,7 +94,8 @@ def step_metrics(res: LoopResult, levels=LEVELS, hold=HOLD) -> tuple[dict[str, f
     return out, why
 
 
-def run_fig7d(config: LoopConfig | None = None, calibration_form: str = "monotone", seed: int = 0) -> Fig7dResult:
+def run_fig7d(config: LoopConfig | None = None, calibration_form: str = "monotone", seed: int = 0,
+              progress=None) -> Fig7dResult:
     """Run the whole Fig. 7d experiment (about 50 s of plant time).
 
     Parameters
@@ -106,17 +107,24 @@ def run_fig7d(config: LoopConfig | None = None, calibration_form: str = "monoton
         the HASEL's saturating C(x) is better served by ``"monotone"``).
     seed : int
         Noise seed.
+    progress : callable, optional
+        Called with the name of each finished stage (calibration, steps, ramp, sine).
 
     Returns
     -------
     Fig7dResult
     """
+    done = progress or (lambda stage: None)
     loop = ClosedLoop(config)
     loop.calibrate(form=calibration_form, seed=seed + 1)
+    done("calibration")
     st = loop.run(lambda t: steps(t, LEVELS, HOLD), duration=HOLD * len(LEVELS), seed=seed + 2)
+    done("steps")
     d_ramp = (0.024 - 0.004) / 0.003
     rp = loop.run(lambda t: triangle(t), duration=2 * d_ramp + 6.0, seed=seed + 3)
+    done("ramp")
     sn = loop.run(lambda t: sine(t), duration=9.0, seed=seed + 4)
+    done("sine")
     metrics, why = step_metrics(st)
     up = (rp.t >= 2.0) & (rp.t < 2.0 + d_ramp)
     down = (rp.t >= 4.0 + d_ramp) & (rp.t < 4.0 + 2 * d_ramp)
