@@ -174,7 +174,9 @@ def test_simulate_then_estimate_recovers_the_capacitance(tmp_path, capsys):
 
 def test_simulate_a_hasel_under_a_sine(tmp_path):
     sim = tmp_path / "h.npz"
-    assert main(["simulate", "--transducer", "peano", "--duration", "1", "-o", str(sim), "--quiet"]) == 0
+    assert main(["simulate", "--transducer", "peano", "--duration", "1", "-o", str(sim), "--quiet",
+                 "--plot", str(tmp_path / "s.png")]) == 0
+    assert (tmp_path / "s.png").stat().st_size > 10_000
     assert main(["estimate", str(sim), "-o", str(tmp_path / "c.npz"), "--quiet"]) == 0
     rec, est = load(sim), load(tmp_path / "c.npz")
     truth = np.interp(est["t"], np.arange(len(rec["ca_true"])) / rec.meta["fs"], rec["ca_true"])

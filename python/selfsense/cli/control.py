@@ -26,11 +26,15 @@ def run(args: argparse.Namespace) -> int:
     from selfsense.control.experiment import step_metrics, triangle
     from selfsense.control.metrics import sine_lag, tracking_error
 
+    from rich.console import Console
+
     cfg = LoopConfig.upgrade() if args.upgrade else LoopConfig()
     loop = ClosedLoop(cfg)
-    loop.calibrate(form=args.calibration)
+    with Console(stderr=True, quiet=args.quiet).status("calibrating (open-loop characterisation) ..."):
+        loop.calibrate(form=args.calibration)
     if args.tune:
-        g = loop.relay_tune()
+        with Console(stderr=True, quiet=args.quiet).status("relay auto-tuning ..."):
+            g = loop.relay_tune()
         loop.config.gains = {k: g[k] for k in ("kp", "ki", "kd")}
     builtin = {"steps": (steps, 25.0), "ramp": (triangle, 19.3), "sine": (sine, 9.0)}
     if args.reference in builtin:

@@ -51,6 +51,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, help="seconds to simulate (default 4)")
     p.add_argument("--no-noise", dest="noise", action="store_false", default=None, help="switch the noise sources off")
     p.add_argument("--seed", type=int, help="noise seed")
+    p.add_argument("--plot", help="write a figure of the first 20 ms of both channels and of Ca(t) to this PNG")
 
 
 def _scenario(args) -> dict:
@@ -138,16 +139,46 @@ def run(args: argparse.Namespace) -> int:
     from rich.progress import Progress
 
     blocks = 0
+    first = None
     with RecordingWriter(args.output, spec, meta=meta) as w, Progress(disable=args.quiet, transient=True) as prog:
         task = prog.add_task("simulating", total=n)
         for b in stream(cfg, n, ca=ca_of_t, command=command, block=1 << 16):
             codes = np.ascontiguousarray(np.asarray(b.codes)[:, ::-1]).astype(np.int32)  # (Vnet, Vm)
             ca = np.broadcast_to(np.asarray(ca_of_t(b.t) if callable(ca_of_t) else ca_of_t, float), (len(b.t),))
             w.write({"codes": codes, "ca_true": ca})
+            if first is None:
+                first = (np.asarray(b.t), codes)
             prog.update(task, advance=len(b.t))
             blocks += 1
+    if args.plot:
+        _plot(first, ca_grid, fs, args.plot)
     rows = [["samples", f"{n} x 2 channels at {fs:g} Hz"], ["sensing tone", f"{f:g} Hz"],
             ["Ca range", f"{np.min(ca_grid[1]) * 1e12:.1f} - {np.max(ca_grid[1]) * 1e12:.1f} pF" if ca_grid else f"{float(sc['capacitance']) * 1e12:.1f} pF"],
             ["output", args.output]]
     emit(args, table(["quantity", "value"], rows), {"samples": n, "fs": fs, "f": f, "output": args.output})
     return 0
+
+
+def _plot(first, ca_grid, fs, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t, codes = first
+    m = min(len(t), int(0.02 * fs))
+    fig, (a, b) = plt.subplots(2, 1, figsize=(8, 5))
+    a.plot(t[:m] * 1e3, codes[:m, 0], lw=1, label="Vnet channel")
+    a.plot(t[:m] * 1e3, codes[:m, 1], lw=1, label="Vm channel")
+    a.set_xlabel("time (ms)")
+    a.set_ylabel("ADC code")
+    a.legend(fontsize=8)
+    a.grid(alpha=0.3)
+    if ca_grid is not None:
+        b.plot(ca_grid[0], ca_grid[1] * 1e12, lw=1)
+    b.set_xlabel("time (s)")
+    b.set_ylabel("Ca (pF)")
+    b.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
