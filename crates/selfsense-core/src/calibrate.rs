@@ -15,6 +15,7 @@
 //!   monotone knots give a monotone curve; linear extrapolation with the end slopes.
 //!
 //! A NaN input gives a NaN output (the caller decides what to hold); no input panics.
+use crate::error::check;
 use crate::error::{CoreError, Result};
 
 /// Highest polynomial order [`Polynomial`] stores.
@@ -30,15 +31,7 @@ fn finite(name: &'static str, v: &[f64]) -> Result<()> {
 }
 
 fn check_scaling(centre: f64, scale: f64) -> Result<()> {
-    if !centre.is_finite() {
-        return Err(CoreError::range(
-            "centre",
-            centre,
-            "finite",
-            f64::MIN,
-            f64::MAX,
-        ));
-    }
+    check::finite("centre", centre)?;
     if !(scale.is_finite() && scale > 0.0) {
         return Err(CoreError::range(
             "scale",

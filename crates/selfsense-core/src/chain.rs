@@ -6,6 +6,7 @@
 //! and a 0-2.5 V ADC. At the sensing frequency the chain multiplies the phasor by
 //! [`Chain::response`]; a 10 kHz Butterworth shifts a 1 kHz tone by ≈ 8.1° and a 10 kHz
 //! tone by 90°, so it must be removed before any solve ([`Chain::input_phasor`]).
+use crate::error::check;
 use crate::error::{CoreError, Result};
 use num_complex::Complex64;
 
@@ -32,15 +33,7 @@ impl Adc {
                 32.0,
             ));
         }
-        if !self.v_min.is_finite() {
-            return Err(CoreError::range(
-                "v_min",
-                self.v_min,
-                "finite",
-                f64::MIN,
-                f64::MAX,
-            ));
-        }
+        check::finite("v_min", self.v_min)?;
         if !(self.v_max.is_finite() && self.v_max > self.v_min) {
             return Err(CoreError::range(
                 "v_max",
@@ -115,21 +108,8 @@ impl Chain {
 
     /// Check the fields, naming the first bad one.
     pub fn validate(&self) -> Result<()> {
-        let pos = |name, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(CoreError::range(
-                    name,
-                    v,
-                    "0 < value < inf",
-                    0.0,
-                    f64::INFINITY,
-                ))
-            }
-        };
-        pos("gain", self.gain)?;
-        pos("attenuation", self.attenuation)?;
+        check::positive("gain", self.gain)?;
+        check::positive("attenuation", self.attenuation)?;
         if !(self.cutoff > 0.0) {
             return Err(CoreError::range(
                 "cutoff",
@@ -139,16 +119,8 @@ impl Chain {
                 f64::INFINITY,
             ));
         }
-        pos("q", self.q)?;
-        if !self.offset.is_finite() {
-            return Err(CoreError::range(
-                "offset",
-                self.offset,
-                "finite",
-                f64::MIN,
-                f64::MAX,
-            ));
-        }
+        check::positive("q", self.q)?;
+        check::finite("offset", self.offset)?;
         self.adc.validate()
     }
 

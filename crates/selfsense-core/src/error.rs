@@ -130,5 +130,49 @@ impl fmt::Display for CoreError {
 #[cfg(feature = "std")]
 impl std::error::Error for CoreError {}
 
+/// Field checks shared by every parameter set: each error names the field.
+pub(crate) mod check {
+    use super::{CoreError, Result};
+
+    /// `0 < v < inf`.
+    pub(crate) fn positive(name: &'static str, v: f64) -> Result<()> {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(CoreError::range(
+                name,
+                v,
+                "0 < value < inf",
+                0.0,
+                f64::INFINITY,
+            ))
+        }
+    }
+
+    /// `0 <= v < inf`.
+    pub(crate) fn non_negative(name: &'static str, v: f64) -> Result<()> {
+        if v.is_finite() && v >= 0.0 {
+            Ok(())
+        } else {
+            Err(CoreError::range(
+                name,
+                v,
+                "0 <= value < inf",
+                0.0,
+                f64::INFINITY,
+            ))
+        }
+    }
+
+    /// Any finite value.
+    pub(crate) fn finite(name: &'static str, v: f64) -> Result<()> {
+        if v.is_finite() {
+            Ok(())
+        } else {
+            Err(CoreError::range(name, v, "finite", f64::MIN, f64::MAX))
+        }
+    }
+}
+
 /// Result alias of the crate.
 pub type Result<T> = core::result::Result<T, CoreError>;

@@ -23,6 +23,7 @@
 //! with `iz` the bidirectional Zener clamp (piecewise linear: zero below `zener_v`,
 //! `(|vj| − zener_v)/zener_r` above). Small-signal, the supply is
 //! `Zsup = Rpp ∥ (Rps + 1/(jωCf))` (seed eq. A1-10, exact parallel form).
+use crate::error::check;
 use crate::error::{CoreError, Result};
 use num_complex::Complex64;
 
@@ -63,34 +64,8 @@ impl Network {
 
     /// Check the fields, naming the first bad one.
     pub fn validate(&self) -> Result<()> {
-        let pos = |name, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(CoreError::range(
-                    name,
-                    v,
-                    "0 < value < inf",
-                    0.0,
-                    f64::INFINITY,
-                ))
-            }
-        };
-        let nonneg = |name, v: f64| {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(CoreError::range(
-                    name,
-                    v,
-                    "0 <= value < inf",
-                    0.0,
-                    f64::INFINITY,
-                ))
-            }
-        };
-        pos("rm", self.rm)?;
-        pos("ct", self.ct)?;
+        check::positive("rm", self.rm)?;
+        check::positive("ct", self.ct)?;
         if !(self.zener_v > 0.0) {
             return Err(CoreError::range(
                 "zener_v",
@@ -100,9 +75,9 @@ impl Network {
                 f64::INFINITY,
             ));
         }
-        pos("zener_r", self.zener_r)?;
-        nonneg("rs", self.rs)?;
-        nonneg("rps", self.rps)?;
+        check::positive("zener_r", self.zener_r)?;
+        check::non_negative("rs", self.rs)?;
+        check::non_negative("rps", self.rps)?;
         if !(self.rpp > 0.0) {
             return Err(CoreError::range(
                 "rpp",
@@ -112,7 +87,7 @@ impl Network {
                 f64::INFINITY,
             ));
         }
-        pos("cf", self.cf)?;
+        check::positive("cf", self.cf)?;
         if self.rs + self.rps == 0.0 {
             return Err(CoreError::range(
                 "rs",

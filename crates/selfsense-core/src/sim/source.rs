@@ -8,6 +8,7 @@
 //! fixed rotations. The result depends only on `s`, so a stream cut into chunks of any size
 //! gives bit-identical samples, and the error does not grow with `s` (≈ 1e-16 of the
 //! amplitude after 3.6e9 samples as after 10).
+use crate::error::check;
 use crate::error::{CoreError, Result};
 use crate::phase::{frac_cycles, unit_phasor};
 use num_complex::Complex64;
@@ -205,34 +206,10 @@ impl Generator {
                     fs / 2.0,
                 ));
             }
-            if !t.amplitude.is_finite() {
-                return Err(CoreError::range(
-                    "amplitude",
-                    t.amplitude,
-                    "finite",
-                    f64::MIN,
-                    f64::MAX,
-                ));
-            }
-            if !t.phase.is_finite() {
-                return Err(CoreError::range(
-                    "phase",
-                    t.phase,
-                    "finite",
-                    f64::MIN,
-                    f64::MAX,
-                ));
-            }
+            check::finite("amplitude", t.amplitude)?;
+            check::finite("phase", t.phase)?;
         }
-        if !self.offset.is_finite() {
-            return Err(CoreError::range(
-                "offset",
-                self.offset,
-                "finite",
-                f64::MIN,
-                f64::MAX,
-            ));
-        }
+        check::finite("offset", self.offset)?;
         if let Some(d) = &self.dds {
             d.validate()?;
         }

@@ -10,6 +10,7 @@
 //!   `tau_rise`; 10-90 % rise = 2.197·tau_rise) and a passive first-order fall
 //!   (`tau_fall`): it cannot sink current, so the output decays through its bleeder and load.
 //!   Ripple and the oscillation near its maximum are supply noise (see `noise`).
+use crate::error::check;
 use crate::error::{CoreError, Result};
 
 /// Capacity of the EMCO dead-time delay line (slots).
@@ -83,20 +84,6 @@ impl Emco {
     };
 }
 
-fn pos(name: &'static str, v: f64) -> Result<()> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(CoreError::range(
-            name,
-            v,
-            "0 < value < inf",
-            0.0,
-            f64::INFINITY,
-        ))
-    }
-}
-
 impl Supply {
     /// Check the fields, naming the first bad one.
     pub fn validate(&self) -> Result<()> {
@@ -115,8 +102,8 @@ impl Supply {
                 }
             }
             Supply::Trek(t) => {
-                pos("gain", t.gain)?;
-                pos("slew", t.slew)?;
+                check::positive("gain", t.gain)?;
+                check::positive("slew", t.slew)?;
                 if !(t.bandwidth > 0.0) {
                     return Err(CoreError::range(
                         "bandwidth",
@@ -135,10 +122,10 @@ impl Supply {
                         f64::INFINITY,
                     ));
                 }
-                pos("v_max", t.v_max)
+                check::positive("v_max", t.v_max)
             }
             Supply::Emco(e) => {
-                pos("gain", e.gain)?;
+                check::positive("gain", e.gain)?;
                 let max_dead = DELAY_RESOLUTION * (DELAY_SLOTS - 1) as f64;
                 if !(e.dead_time >= 0.0 && e.dead_time <= max_dead) {
                     return Err(CoreError::range(
@@ -149,9 +136,9 @@ impl Supply {
                         max_dead,
                     ));
                 }
-                pos("tau_rise", e.tau_rise)?;
-                pos("tau_fall", e.tau_fall)?;
-                pos("v_max", e.v_max)
+                check::positive("tau_rise", e.tau_rise)?;
+                check::positive("tau_fall", e.tau_fall)?;
+                check::positive("v_max", e.v_max)
             }
         }
     }
