@@ -21,7 +21,7 @@ fn bench_pid(c: &mut Criterion) {
             ..PidConfig::new(0.045, 0.9, 0.001, 1e-3)
         };
         g.bench_function(format!("step_{name}"), |b| {
-            let mut pid = Pid::new(cfg).unwrap();
+            let mut pid = Pid::new(black_box(cfg)).unwrap(); // a runtime configuration, as from Python
             b.iter(|| {
                 let mut acc = 0.0;
                 for &m in &y {

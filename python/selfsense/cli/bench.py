@@ -39,14 +39,21 @@ def run(args: argparse.Namespace) -> int:
                           filter_cutoff=5.0, pid=dict(kp=1.0, ki=1.0, kd=0.0))
     pid = Pid(0.045, 0.9, 0.001, 1e-3)
     y = rng.normal(size=100_000)
+    from rich.progress import track
+
     s = args.seconds
-    rows = [
-        ["PhaseDetector, int16, 2 ch, N = 1000", f"{_rate(lambda: det.process(big), len(big), s) / 1e6:.0f} M sample-pairs/s"],
-        ["PhaseDetector.process, 1000-sample chunk", f"{1e6 / _rate(lambda: det.process(chunk), 1, s):.2f} µs/call"],
-        ["Pipeline, int16, 1 kHz updates", f"{_rate(lambda: pipe.process(big), len(big), s) / 1e6:.0f} M sample-pairs/s"],
-        ["Pipeline.process, 1000-sample chunk", f"{1e6 / _rate(lambda: pipe.process(chunk), 1, s):.2f} µs/call"],
-        ["Pid.run (block)", f"{1e9 / _rate(lambda: pid.run(0.5, y), len(y), s):.1f} ns/step"],
-        ["Pid.step from Python", f"{1e9 / _rate(lambda: [pid.step(0.5, v) for v in y[:10000]], 10000, s):.0f} ns/step"],
+    cases = [
+        ("PhaseDetector, int16, 2 ch, N = 1000", lambda: det.process(big), len(big), 1e-6, "M sample-pairs/s", ".0f"),
+        ("PhaseDetector.process, 1000-sample chunk", lambda: det.process(chunk), 1, -1e6, "µs/call", ".2f"),
+        ("Pipeline, int16, 1 kHz updates", lambda: pipe.process(big), len(big), 1e-6, "M sample-pairs/s", ".0f"),
+        ("Pipeline.process, 1000-sample chunk", lambda: pipe.process(chunk), 1, -1e6, "µs/call", ".2f"),
+        ("Pid.run (block)", lambda: pid.run(0.5, y), len(y), -1e9, "ns/step", ".1f"),
+        ("Pid.step from Python", lambda: [pid.step(0.5, v) for v in y[:10000]], 10000, -1e9, "ns/step", ".0f"),
     ]
+    rows = []
+    for name, fn, items, scale, unit, fmt in track(cases, description="measuring", disable=args.quiet, transient=True):
+        rate = _rate(fn, items, s)
+        value = rate * scale if scale > 0 else -scale / rate
+        rows.append([name, f"{value:{fmt}} {unit}"])
     emit(args, table(["kernel", "measured"], rows), {r[0]: r[1] for r in rows})
     return 0
