@@ -283,7 +283,7 @@ impl Pid {
     }
 
     /// One step with the nominal `dt`.
-    #[inline]
+    #[inline(always)]
     pub fn step(&mut self, setpoint: f64, measurement: f64, feedforward: f64) -> PidOutput {
         let k = self.nominal;
         self.advance(setpoint, measurement, feedforward, &k)
@@ -291,7 +291,7 @@ impl Pid {
 
     /// One step of length `dt` s. A non-finite input or a non-positive `dt` holds the last
     /// output, leaves the state unchanged and sets [`flags::NAN_HOLD`].
-    #[inline]
+    #[inline(always)]
     pub fn step_dt(
         &mut self,
         setpoint: f64,
@@ -307,7 +307,7 @@ impl Pid {
         self.advance(setpoint, measurement, feedforward, &k)
     }
 
-    #[inline]
+    #[inline(always)]
     fn advance(
         &mut self,
         setpoint: f64,
