@@ -96,3 +96,22 @@ def test_quasi_static_plant_tracks_too():
     assert np.mean(r.displacement[r.t > 2.0]) == pytest.approx(0.016, abs=6e-4)
     with pytest.raises(ValueError, match="plant must be"):
         ClosedLoop(LoopConfig(plant="magic")).run(lambda t: t, duration=0.1)
+
+
+def test_relay_tuning_makes_the_1khz_loop_faster():
+    """The upgrade (1 MHz ADC, 10 kHz sine, 1 kHz loop): relay-tuned gains step faster
+    than the seed's gains on the same plant."""
+    import dataclasses
+
+    from selfsense.control.experiment import step_metrics
+
+    cfg = dataclasses.replace(LoopConfig.upgrade(), plant="quasi-static")
+    lp = ClosedLoop(cfg)
+    lp.calibrate(duration=20.0, form="monotone")
+    ref = lambda t: steps(t, (0.004, 0.016), 1.5)  # noqa: E731
+    seed = step_metrics(lp.run(ref, duration=3.0), levels=(0.004, 0.016), hold=1.5)[0]["rise 4→16 mm (ms)"]
+    g = lp.relay_tune(duration=4.0)
+    assert g["ku"] > 0 and 0.005 < g["tu"] < 0.5
+    lp.config.gains = {k: g[k] for k in ("kp", "ki", "kd")}
+    tuned = step_metrics(lp.run(ref, duration=3.0), levels=(0.004, 0.016), hold=1.5)[0]["rise 4→16 mm (ms)"]
+    assert tuned < 0.5 * seed, (tuned, seed)
