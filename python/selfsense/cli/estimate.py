@@ -111,10 +111,13 @@ def run(args: argparse.Namespace) -> int:
     head = load(path) if path.suffix.lower() == ".csv" else None
     meta = head.meta if head else _npz_meta(path)
     pipe, fs, n, hop, calibrated = _pipeline(args, meta)
+    from rich.progress import track
+
     blocks = [head.columns] if head else iter_chunks(path)
+    total = 1 if head else int(_npz_chunks(path))
     out = {"t": [], "ca": [], "rs": [], "x": [], "status": []}
     k = 0
-    for block in blocks:
+    for block in track(blocks, total=total, description="estimating", disable=args.quiet or total < 4, transient=True):
         r = records(pipe.process(_columns(block)))
         m = len(r["ca"])
         out["t"].append(((k + np.arange(m)) * hop + (n - 1) / 2) / fs)
@@ -162,6 +165,14 @@ def _plot(cols: dict, path: str) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _npz_chunks(path) -> int:
+    import json
+    import zipfile
+
+    with zipfile.ZipFile(path) as z:
+        return json.loads(z.read("meta.json"))["chunks"]
 
 
 def _npz_meta(path) -> dict:
