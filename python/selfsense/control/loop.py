@@ -298,8 +298,12 @@ class LoopConfig:
     def upgrade(cls) -> LoopConfig:
         """The seed's proposed upgrade: 1 MHz ADC, 10 kHz sine, 1 kHz loop and updates, with
         the sensed displacement low-passed at 50 Hz instead of 5 Hz (the faster updates
-        carry less noise per unit bandwidth, so the filter can open up)."""
-        return cls(fs=1e6, f=10e3, window_length=1000, hop=1000, window="rect", filter_cutoff=50.0)
+        carry less noise per unit bandwidth, so the filter can open up). The plant is the
+        quasi-static one: at a 10 kHz tone the simulated Trek amplifier's 20 kHz output
+        bandwidth makes the supply differ from the solver's Supply model, which biases the
+        circuit plant by 3-8 % (``docs/closed-loop.md``); pass ``plant="circuit"`` to see it."""
+        return cls(fs=1e6, f=10e3, window_length=1000, hop=1000, window="rect", filter_cutoff=50.0,
+                   plant="quasi-static")
 
     @property
     def dt(self) -> float:
