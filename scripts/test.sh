@@ -1,9 +1,24 @@
 #!/usr/bin/env bash
 # Run every test of the project, Rust and Python, from a fresh clone.
-# Installs what it needs itself: the package (building the Rust extension with maturin)
-# and the Python test dependencies.
+# Installs what it needs itself: ngspice (Debian package, for the simulator cross-check),
+# the package (building the Rust extension with maturin) and the Python test dependencies.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+
+if ! command -v ngspice >/dev/null; then
+    if command -v apt-get >/dev/null && [ "$(id -u)" = 0 ]; then
+        apt-get update -qq && apt-get install -y -qq ngspice
+    elif command -v apt-get >/dev/null && command -v sudo >/dev/null; then
+        sudo apt-get update -qq && sudo apt-get install -y -qq ngspice
+    fi
+fi
+if ! command -v ngspice >/dev/null; then
+    if [ -n "${CI:-}" ]; then
+        echo "ngspice could not be installed: the simulator cross-check needs it" >&2
+        exit 1
+    fi
+    echo "note: ngspice not found; tests/test_sim_ngspice.py will be skipped" >&2
+fi
 
 export CARGO_TERM_COLOR=never
 python -m pip install --quiet --disable-pip-version-check -e ".[test]"
