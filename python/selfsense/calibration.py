@@ -112,7 +112,7 @@ def nrmse(y_true: npt.ArrayLike, y_est: npt.ArrayLike) -> float:
     """
     y, e = _pair(y_true, y_est)
     span = float(np.max(y) - np.min(y))
-    return float(np.sqrt(np.mean((e - y) ** 2)) / span) if span > 0 else math.nan
+    return rmse(y, e) / span if span > 0 else math.nan
 
 
 def percent_error(y_true: npt.ArrayLike, y_est: npt.ArrayLike) -> float:

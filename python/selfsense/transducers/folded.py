@@ -29,8 +29,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from selfsense.transducers.base import validate_params
-from selfsense.transducers.hasel import _ZippingHasel, _alpha_for_area_factor
+
+from selfsense.transducers.hasel import _ZippingHasel, _alpha_for_area_factor, check_pouch_params
 
 __all__ = ["FoldedHasel", "FoldedHaselParams"]
 
@@ -99,11 +99,7 @@ class FoldedHaselParams:
     max_step: float = 2e-4
 
     def __post_init__(self) -> None:
-        validate_params(self, allow_zero=("hydraulic_lag", "retention_gain", "parasitic_capacitance"))
-        if self.electrode_length >= self.pouch_length:
-            raise ValueError("FoldedHaselParams.electrode_length must be shorter than pouch_length")
-        if self.retention_gain >= 1.0:
-            raise ValueError("FoldedHaselParams.retention_gain must be < 1")
+        check_pouch_params(self)
         area = 0.5 * self.liquid_volume / self.pouch_width
         if area >= (0.5 * self.pouch_length) ** 2 / math.pi:
             raise ValueError("FoldedHaselParams.liquid_volume does not fit in two circular side lenses")

@@ -184,17 +184,24 @@ class PeanoHaselParams:
     max_step: float = 2e-4
 
     def __post_init__(self) -> None:
-        validate_params(self, allow_zero=("hydraulic_lag", "retention_gain", "parasitic_capacitance"))
-        if self.electrode_length >= self.pouch_length:
-            raise ValueError("PeanoHaselParams.electrode_length must be shorter than pouch_length")
-        if self.retention_gain >= 1.0:
-            raise ValueError("PeanoHaselParams.retention_gain must be < 1")
+        check_pouch_params(self)
         area = self.liquid_volume / self.pouch_width
         if area >= self.pouch_length**2 / math.pi:
             raise ValueError(
                 "PeanoHaselParams.liquid_volume does not fit: a pouch holds at most "
                 f"{self.pouch_length**2 / math.pi * self.pouch_width:.4g} m³ (circular cross-section)"
             )
+
+
+def check_pouch_params(p: Any) -> None:
+    """The checks every HASEL pouch parameter set shares (fields validated, the electrode
+    shorter than the pouch, retention gain below 1); errors name the class and field."""
+    name = type(p).__name__
+    validate_params(p, allow_zero=("hydraulic_lag", "retention_gain", "parasitic_capacitance"))
+    if p.electrode_length >= p.pouch_length:
+        raise ValueError(f"{name}.electrode_length must be shorter than pouch_length")
+    if p.retention_gain >= 1.0:
+        raise ValueError(f"{name}.retention_gain must be < 1")
 
 
 class HaselState(NamedTuple):
