@@ -29,7 +29,6 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-
 from selfsense.transducers.hasel import _ZippingHasel, _alpha_for_area_factor, check_pouch_params
 
 __all__ = ["FoldedHasel", "FoldedHaselParams"]
