@@ -56,10 +56,17 @@ impl Adc {
         libm::ldexp(1.0, self.bits as i32) - 1.0
     }
 
-    /// The code an ideal ADC returns for input `v` (rounding to nearest, clipped to range).
+    /// Codes per volt, `2^bits / (v_max − v_min)` (the reciprocal of [`Adc::lsb`]), 1/V.
+    pub fn codes_per_volt(&self) -> f64 {
+        libm::ldexp(1.0, self.bits as i32) / (self.v_max - self.v_min)
+    }
+
+    /// The code an ideal ADC returns for input `v` (rounding to nearest, clipped to range):
+    /// `floor((v − v_min)·codes_per_volt + 1/2)` (a multiply, not a division, so that the
+    /// simulator's per-sample quantiser is the same arithmetic).
     #[inline]
     pub fn quantize(&self, v: f64) -> f64 {
-        let c = libm::floor((v - self.v_min) / self.lsb() + 0.5);
+        let c = libm::floor((v - self.v_min) * self.codes_per_volt() + 0.5);
         c.clamp(0.0, self.max_code())
     }
 

@@ -2,7 +2,7 @@
 
 ``response(f) = gain * attenuation / (1 - (f/fc)^2 + j (f/fc)/q)`` (1 for ``fc = inf``);
 ``deembed(x, f) = x * lsb / response(f)``; ``lsb = (v_max - v_min) / 2^bits``;
-``quantize(v) = clip(floor((v - v_min)/lsb + 1/2), 0, 2^bits - 1)``;
+``quantize(v) = clip(floor((v - v_min) * (2^bits / (v_max - v_min)) + 1/2), 0, 2^bits - 1)``;
 ``volts(code) = v_min + code * lsb``.
 """
 from __future__ import annotations
@@ -35,7 +35,7 @@ def deembed(x: complex, f: float, gain: float, attenuation: float, cutoff: float
 
 def quantize(v: float, bits: int, v_min: float, v_max: float) -> float:
     """Ideal ADC code of pin voltage ``v``."""
-    c = math.floor((v - v_min) / lsb(bits, v_min, v_max) + 0.5)
+    c = math.floor((v - v_min) * (2.0 ** bits / (v_max - v_min)) + 0.5)
     return float(min(max(c, 0), 2 ** bits - 1))
 
 

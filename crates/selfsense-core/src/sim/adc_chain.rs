@@ -80,7 +80,8 @@ pub(crate) struct ChainState {
     /// low-pass state (y, y'), in filter-input volts
     pub x: [f64; 2],
     pub chain: Chain,
-    lsb: f64,
+    /// codes per volt
+    cpv: f64,
     max_code: f64,
 }
 
@@ -97,7 +98,7 @@ impl ChainState {
             g1: [0.0; 2],
             x: [0.0; 2],
             chain: *chain,
-            lsb: chain.adc.lsb(),
+            cpv: chain.adc.codes_per_volt(),
             max_code: chain.adc.max_code(),
         };
         if s.bypass {
@@ -164,11 +165,11 @@ impl ChainState {
     }
 
     /// The ADC code of `v` volts: the same arithmetic as [`crate::chain::Adc::quantize`]
-    /// (round to nearest, clip), with `lsb` and the largest code computed once; the floor
+    /// (round to nearest, clip), with the codes per volt and the largest code computed once; the floor
     /// of a value already clipped to `[0, 2^bits − 1]` is its truncation.
     #[inline(always)]
     pub fn quantize(&self, v: f64) -> u32 {
-        let x = ((v - self.chain.adc.v_min) / self.lsb + 0.5).clamp(0.0, self.max_code);
+        let x = ((v - self.chain.adc.v_min) * self.cpv + 0.5).clamp(0.0, self.max_code);
         x as u32
     }
 }

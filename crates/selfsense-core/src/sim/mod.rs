@@ -44,6 +44,7 @@ use crate::phase::unit_phasor;
 use adc_chain::ChainState;
 pub use network::Network;
 use network::{matvec, Coeffs, Stepper};
+use noise::Lut;
 pub use noise::{Noise, Table, Xoshiro256pp};
 use num_complex::Complex64;
 pub use source::{Dds, Generator, Tone, MAX_TONES};
@@ -151,8 +152,9 @@ impl Input<'_> {
                         got: a.len(),
                     });
                 }
-                // branch-free scan first (vectorises); locate the culprit only on failure
-                if !a.iter().fold(true, |acc, v| acc & ok(*v)) {
+                // branch-free count of good values first (vectorises); locate the culprit
+                // only on failure
+                if a.iter().map(|v| ok(*v) as usize).sum::<usize>() != a.len() {
                     let i = a.iter().position(|v| !ok(*v)).unwrap_or(0);
                     if a[i].is_nan() || (name != "rp" && a[i].is_infinite()) {
                         return Err(CoreError::NotFinite { name, index: i });
@@ -234,6 +236,8 @@ pub struct Simulator {
     lf_b: f64,
     amp_sigma: f64,
     supply_scale: f64,
+    lf_lut: Lut,
+    ripple_lut: Lut,
     buf: [f64; MAX_SUBSTEPS * POINTS],
 }
 
@@ -296,6 +300,8 @@ impl Simulator {
             lf_b: libm::sqrt(1.0 - lf_a * lf_a),
             amp_sigma: cfg.noise.amp_density * libm::sqrt(0.5 / h),
             supply_scale: cfg.noise.supply_scale,
+            lf_lut: Lut::new(&cfg.noise.lf),
+            ripple_lut: Lut::new(&cfg.noise.ripple),
             buf: [0.0; MAX_SUBSTEPS * POINTS],
         })
     }
@@ -424,10 +430,10 @@ impl Simulator {
     ) -> Result<()> {
         inputs
             .command
-            .check("command", n, |v| v.is_finite(), "finite")?;
+            .check("command", n, |v| v.abs() < f64::INFINITY, "finite")?;
         inputs
             .ca
-            .check("ca", n, |v| v.is_finite() && v > 0.0, "0 < ca < inf")?;
+            .check("ca", n, |v| (v > 0.0) & (v < f64::INFINITY), "0 < ca < inf")?;
         inputs.rp.check("rp", n, |v| v > 0.0, "0 < rp <= inf")?;
         if codes.len() != 2 * n {
             return Err(CoreError::Shape {
@@ -612,11 +618,11 @@ impl Simulator {
                 let mut sm1 = v_model;
                 if nz.lf.n > 0 {
                     self.lf_state = self.lf_a * self.lf_state + self.lf_b * self.rng.normal();
-                    sm1 += self.lf_state * nz.lf.eval(v_model) * scale;
+                    sm1 += self.lf_state * self.lf_lut.eval(v_model) * scale;
                 }
                 let (rg, r1) = match self.ripple.as_ref() {
                     Some(r) => {
-                        let a = nz.ripple.eval(v_model) * scale;
+                        let a = self.ripple_lut.eval(v_model) * scale;
                         (a * r.at(rz, POINTS * j), a * r.at(rz, POINTS * j + 1))
                     }
                     None => (0.0, 0.0),

@@ -227,6 +227,51 @@ impl Table {
     }
 }
 
+/// A [`Table`] prepared for evaluation every substep: the segment slopes are computed
+/// once, so a lookup is a short scan and one multiply-add (no division).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Lut {
+    v: [f64; TABLE_POINTS],
+    rms: [f64; TABLE_POINTS],
+    /// `slope[i]`: rms per volt of the segment ending at point `i` (`slope[0]` unused).
+    slope: [f64; TABLE_POINTS],
+    n: usize,
+}
+
+impl Lut {
+    pub fn new(t: &Table) -> Self {
+        let mut slope = [0.0; TABLE_POINTS];
+        for i in 1..t.n {
+            slope[i] = (t.rms[i] - t.rms[i - 1]) / (t.v[i] - t.v[i - 1]);
+        }
+        Lut {
+            v: t.v,
+            rms: t.rms,
+            slope,
+            n: t.n,
+        }
+    }
+
+    /// Value at |v| (the same function as [`Table::eval`], to rounding).
+    #[inline(always)]
+    pub fn eval(&self, v: f64) -> f64 {
+        let n = self.n;
+        if n == 0 {
+            return 0.0;
+        }
+        let v = libm::fabs(v);
+        if v <= self.v[0] {
+            return self.rms[0];
+        }
+        for i in 1..n {
+            if v <= self.v[i] {
+                return self.rms[i - 1] + (v - self.v[i - 1]) * self.slope[i];
+            }
+        }
+        self.rms[n - 1]
+    }
+}
+
 /// Noise settings of the simulator (all off by default).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Noise {
@@ -326,6 +371,21 @@ impl Noise {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lut_is_the_table() {
+        let mut t = Table::ZERO;
+        t.n = 4;
+        t.v[..4].copy_from_slice(&[500.0, 2000.0, 4000.0, 6000.0]);
+        t.rms[..4].copy_from_slice(&[3.0, 11.0, 30.0, 62.0]);
+        let lut = Lut::new(&t);
+        for k in 0..=800 {
+            let v = -8000.0 + 20.0 * k as f64;
+            let (a, b) = (t.eval(v), lut.eval(v));
+            assert!((a - b).abs() <= 1e-12 * a.abs().max(1.0), "{v}: {a} vs {b}");
+        }
+        assert_eq!(Lut::new(&Table::ZERO).eval(1e3), 0.0);
+    }
 
     #[test]
     fn xoshiro_reference_vector() {
