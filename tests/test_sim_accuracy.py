@@ -2,7 +2,10 @@
 
 ``sim.ac_solution`` is derived from impedances (Zsup = Rpp ∥ (Rps + 1/jωCf)), not from the
 simulator's state-space form, so these tests check the network equations, the integrator
-and the chain discretisation together. Measured errors (TR-BDF2, error ≈ 0.032·(ωh)²):
+and the chain discretisation together. With the tones exact (the default) the network's
+tone phasor is exact to rounding and the codes carry the chain's ≈ 2.35e-3·(ωh)³; with
+the tones integrated (``exact_tones=False``, and with DDS), measured errors (TR-BDF2,
+error ≈ 0.032·(ωh)²):
 
 =============  ========  ===========  =========================
 fs / f         substeps  Vm error     tolerance asserted here
@@ -35,7 +38,8 @@ def hi_res(cfg: sim.SimulationConfig) -> sim.SimulationConfig:
     [(1e6, 10e3, 1, 3e-4), (1e6, 10e3, 2, 6e-5), (1e6, 10e3, 4, 2e-5), (40e3, 1e3, 4, 1.2e-4), (40e3, 1e3, 10, 2e-5)],
 )
 def test_vm_phasor_matches_ac_solution(fs, f, m, tol):
-    cfg = sim.SimulationConfig(fs=fs, tones=[sim.Tone(12.0, f)], substeps=m)
+    # integrated tones (the formulation used with DDS)
+    cfg = sim.SimulationConfig(fs=fs, tones=[sim.Tone(12.0, f)], substeps=m, exact_tones=False)
     per = int(fs / f)
     run = sim.simulate(cfg, 20 * per / fs, ca=200e-12, record=True)
     x = demodulate(run.internals["vm"], f, fs, 20 * per)[0, 0]
@@ -47,14 +51,35 @@ def test_vm_phasor_matches_ac_solution(fs, f, m, tol):
     assert 0.3 * pred < err < 3 * pred, (err, pred)
 
 
+@pytest.mark.parametrize("fs,f,m", [(1e6, 10e3, 1), (40e3, 1e3, 1), (200e3, 10e3, 1), (200e3, 10e3, 2)])
+def test_exact_tones(fs, f, m):
+    # the tone's response is carried in closed form: the network state is exact to
+    # rounding whatever the step; in ADC codes the chain's third-order error remains
+    cfg = hi_res(sim.SimulationConfig(fs=fs, tones=[sim.Tone(12.0, f)], substeps=m))
+    per = int(round(fs / f))
+    run = sim.simulate(cfg, 20 * per / fs, ca=470e-12, rp=2e9, record=True)
+    x = demodulate(run.internals["vm"], f, fs, 20 * per)[0, 0]
+    want = sim.ac_solution(cfg.network, f, 470e-12, rp=2e9, vnet=12.0)["vm"]
+    assert abs(x / want - 1) < 1e-11
+    vm, _ = sim.phasors_from_codes(run.codes, cfg, f, 10 * per, window="rect")
+    err = np.max(np.abs(vm[1:] / want - 1))
+    pred = sim.CHAIN_ERROR_CONSTANT * (2 * math.pi * f / (fs * m)) ** 3
+    assert 0.3 * pred < err < 3 * pred, (err, pred)
+
+
 def test_auto_substeps_meets_its_target():
     for fs, f in [(1e6, 10e3), (40e3, 1e3), (200e3, 10e3)]:
-        cfg = sim.SimulationConfig(fs=fs, tones=[sim.Tone(12.0, f)])
-        per = int(round(fs / f))
-        run = sim.simulate(cfg, 10 * per / fs, ca=470e-12, rp=2e9, record=True)
-        x = demodulate(run.internals["vm"], f, fs, 10 * per)[0, 0]
-        want = sim.ac_solution(cfg.network, f, 470e-12, rp=2e9, vnet=12.0)["vm"]
-        assert abs(x / want - 1) < 4e-5, (fs, f, cfg.resolved_substeps, abs(x / want - 1))
+        for exact in (True, False):
+            cfg = hi_res(sim.SimulationConfig(fs=fs, tones=[sim.Tone(12.0, f)], exact_tones=exact))
+            per = int(round(fs / f))
+            run = sim.simulate(cfg, 20 * per / fs, ca=470e-12, rp=2e9, record=True)
+            want = sim.ac_solution(cfg.network, f, 470e-12, rp=2e9, vnet=12.0)["vm"]
+            vm, _ = sim.phasors_from_codes(run.codes, cfg, f, 10 * per, window="rect")
+            err = np.max(np.abs(vm[1:] / want - 1))
+            assert err < 4e-5, (fs, f, exact, cfg.resolved_substeps, err)
+    # with exact tones the paper's and the upgrade's configurations need one substep
+    assert sim.SimulationConfig(fs=1e6, tones=[sim.Tone(12.0, 10e3)]).resolved_substeps == 1
+    assert sim.SimulationConfig(fs=40e3, tones=[sim.Tone(12.0, 1e3)]).resolved_substeps == 1
 
 
 def test_adc_codes_match_chain_response():

@@ -4,7 +4,7 @@
 //! the Zener clamp, Trek 50/12-like supply driven by a 0.5 Hz sine command (3 kV ± 1 kV),
 //! Ca(t) and Rp(t) changing every sample, both chains with their 100 kHz low-pass and 16-bit ADCs,
 //! no recording (the `upgrade_board` preset of the Python layer with a Trek supply).
-//! `sim/<substeps>/<noise>`: one `process` call per 100 000-sample block;
+//! `sim/<substeps>/<exact|integrated>/<noise>`: one `process` call per 100 000-sample block;
 //! criterion's `elem/s` is simulated samples per second (target ≥ 20 M/s).
 //!
 //! Run: `CARGO_TARGET_DIR=/work/target-sim cargo bench -p selfsense-core --bench sim`
@@ -33,7 +33,7 @@ fn chain(att: f64) -> Chain {
     }
 }
 
-fn config(substeps: usize, noise: bool) -> SimConfig {
+fn config(substeps: usize, noise: bool, exact_tones: bool) -> SimConfig {
     let mut nz = Noise::OFF;
     if noise {
         // the Python `trek_noise` preset: 1 V rms ripple at 40 kHz, 0-2 kHz supply noise of
@@ -63,6 +63,7 @@ fn config(substeps: usize, noise: bool) -> SimConfig {
         signal: chain(0.1),
         reference: chain(0.05),
         noise: nz,
+        exact_tones,
     }
 }
 
@@ -86,11 +87,16 @@ fn bench(c: &mut Criterion) {
         .warm_up_time(Duration::from_millis(500))
         .sample_size(10);
     g.throughput(Throughput::Elements(N as u64));
-    for &m in &[1usize, 2, 4] {
+    // (substeps, exact tones): the accuracy default at 1 MHz and 10 kHz is one substep with
+    // the tones exact; the integrated-tone cases are the previous formulation.
+    for &(m, exact) in &[(1usize, true), (2, true), (1, false), (3, false)] {
         for &noise in &[false, true] {
-            let mut sim = Simulator::new(config(m, noise)).unwrap();
+            let mut sim = Simulator::new(config(m, noise, exact)).unwrap();
             sim.settle(0.6, 200e-12, 1e10).unwrap();
-            let id = BenchmarkId::new(format!("{m}"), if noise { "noise" } else { "quiet" });
+            let id = BenchmarkId::new(
+                format!("{m}/{}", if exact { "exact" } else { "integrated" }),
+                if noise { "noise" } else { "quiet" },
+            );
             g.bench_function(id, |b| {
                 b.iter(|| {
                     let inputs = Inputs {

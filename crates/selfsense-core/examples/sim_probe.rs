@@ -1,7 +1,7 @@
 //! Throughput probe of the simulator kernel (the case of `benches/sim.rs`), small enough to
 //! run under `valgrind --tool=callgrind` for load-independent instruction counts.
 //!
-//! `cargo run --release -p selfsense-core --example sim_probe -- <substeps> <noise 0|1> <samples>`
+//! `cargo run --release -p selfsense-core --example sim_probe -- <substeps> <noise 0|1> <samples> [exact_tones 0|1]`
 //! prints simulated samples per second and a checksum of the codes (for bit-identity checks).
 use selfsense_core::chain::{Adc, Chain};
 use selfsense_core::sim::{
@@ -31,6 +31,7 @@ fn main() {
     let m: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(1);
     let noise = args.get(2).map(|s| s == "1").unwrap_or(true);
     let total: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(2_000_000);
+    let exact_tones = args.get(4).map(|s| s != "0").unwrap_or(true);
     let mut nz = Noise::OFF;
     if noise {
         let mut ripple = Table::ZERO;
@@ -58,6 +59,7 @@ fn main() {
         signal: chain(0.1),
         reference: chain(0.05),
         noise: nz,
+        exact_tones,
     };
     const N: usize = 100_000;
     let ca: Vec<f64> = (0..N)

@@ -144,9 +144,16 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
             "signal",
             "reference",
             "noise",
+            "exact_tones",
         ],
     )?;
     let fs = get_f(d, "fs", f64::NAN)?;
+    let exact_tones = match d.get_item("exact_tones")? {
+        Some(v) if !v.is_none() => v.extract::<bool>().map_err(|_| {
+            PyTypeError::new_err("exact_tones: expected a bool")
+        })?,
+        _ => true,
+    };
     let substeps = get_u(d, "substeps", 1)? as usize;
     let mut network = Network::SEED;
     if let Some(n) = get_dict(d, "network")? {
@@ -308,6 +315,7 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
         signal,
         reference,
         noise,
+        exact_tones,
     })
 }
 

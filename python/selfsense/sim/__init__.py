@@ -16,6 +16,7 @@ Examples
 """
 from selfsense._core import Simulator
 from selfsense.sim.config import (
+    CHAIN_ERROR_CONSTANT,
     DDS,
     TRBDF2_ERROR_CONSTANT,
     ChainConfig,
@@ -35,7 +36,7 @@ from selfsense.sim import waveforms
 
 __all__ = [
     "Simulator", "SimulationConfig", "Network", "Tone", "DDS", "ChainConfig", "IdealSupply", "TrekSupply",
-    "EmcoSupply", "NoiseConfig", "auto_substeps", "TRBDF2_ERROR_CONSTANT", "EMCO_RIPPLE_RMS", "seed_board",
+    "EmcoSupply", "NoiseConfig", "auto_substeps", "CHAIN_ERROR_CONSTANT", "TRBDF2_ERROR_CONSTANT", "EMCO_RIPPLE_RMS", "seed_board",
     "upgrade_board", "trek", "emco", "quiet", "board_noise", "emco_noise", "trek_noise", "paper_noise", "PAPER_NOISE_FIT", "read_lvm", "read_psu_ripple",
     "ripple_replay", "project_solve", "Block", "RoundTrip", "ac_solution", "phasors_from_codes", "round_trip", "simulate", "stream",
     "waveforms",

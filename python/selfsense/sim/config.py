@@ -26,11 +26,26 @@ __all__ = [
 
 #: Measured steady-state error constant of the integrator: the relative error of the
 #: simulated Vm phasor is ≈ ``TRBDF2_ERROR_CONSTANT · (2π f h)²`` with ``h`` the substep
-#: (fitted on the seed network at 1 MHz/10 kHz and 40 kHz/1 kHz; see docs/simulator.md).
+#: when the tones are integrated (``exact_tones=False``, or with DDS; fitted on the seed
+#: network at 1 MHz/10 kHz and 40 kHz/1 kHz; see docs/simulator.md).
 TRBDF2_ERROR_CONSTANT = 0.032
 
+#: With the tones exact the remaining steady-state error is the measurement chain's
+#: (its low-pass is discretised exactly for an input quadratic inside each substep): the
+#: relative error of the tone's phasor in ADC codes is ≈ ``CHAIN_ERROR_CONSTANT·(2π f h)³``
+#: (5.8e-7 at 1 MHz/10 kHz, 8.8e-6 at 40 kHz/1 kHz, 7.5e-5 at 200 kHz/10 kHz, one substep).
+CHAIN_ERROR_CONSTANT = 2.35e-3
 
-def auto_substeps(fs: float, f_max: float, tol: float = 2e-5, limit: int = 32) -> int:
+
+#: Relative error allowed on the supply ripple's response when the substep count is chosen
+#: automatically (a noise source known to ±10 % at best): 1 %. At 40 kHz with the 40 kHz
+#: ripple of the Trek/EMCO presets this asks for 12 substeps; at 1 MHz for one.
+RIPPLE_TOLERANCE = 1e-2
+
+
+def auto_substeps(
+    fs: float, f_max: float, tol: float = 2e-5, limit: int = 32, exact_tones: bool = True
+) -> int:
     """Smallest substep count whose predicted phasor error at ``f_max`` is below ``tol``.
 
     Parameters
@@ -43,15 +58,24 @@ def auto_substeps(fs: float, f_max: float, tol: float = 2e-5, limit: int = 32) -
         Relative error allowed, default 2e-5 (50× below 0.1 %).
     limit : int
         Largest count returned (the core accepts 1-32).
+    exact_tones : bool
+        Whether the tones' response is carried in closed form (then only the chain's
+        third-order error applies, :data:`CHAIN_ERROR_CONSTANT`); otherwise the
+        integrator's second-order error, :data:`TRBDF2_ERROR_CONSTANT`.
 
     Returns
     -------
     int
-        ``ceil(2π f_max / fs · sqrt(C / tol))`` clipped to ``[1, limit]``.
+        ``ceil(2π f_max / fs · (C / tol)^(1/p))`` clipped to ``[1, limit]`` (p = 3 with
+        exact tones, else 2).
     """
     if f_max <= 0:
         return 1
-    m = math.ceil(2 * math.pi * f_max / fs * math.sqrt(TRBDF2_ERROR_CONSTANT / tol))
+    wh = 2 * math.pi * f_max / fs
+    if exact_tones:
+        m = math.ceil(wh * (CHAIN_ERROR_CONSTANT / tol) ** (1 / 3))
+    else:
+        m = math.ceil(wh * math.sqrt(TRBDF2_ERROR_CONSTANT / tol))
     return max(1, min(limit, m))
 
 
@@ -305,7 +329,8 @@ class SimulationConfig:
         Generator tones (Vnet).
     substeps : int, optional
         Integration substeps per ADC sample (1-32); default: :func:`auto_substeps` for
-        the highest tone (phasor error ≤ 2e-5).
+        the highest tone (phasor error ≤ 2e-5) and, with ripple on, the ripple's response
+        within :data:`RIPPLE_TOLERANCE`.
     network : Network
         Sensing network.
     offset : float
@@ -320,6 +345,10 @@ class SimulationConfig:
         Chain of the Vnet channel (ADC channel 1).
     noise : NoiseConfig
         Noise sources.
+    exact_tones : bool
+        Carry the generator tones' response in closed form (the state split of
+        ``docs/simulator.md``: the integrator then only integrates the HV-driven part and
+        the tones' modulation by Ca(t), Rp(t)), default True. Ignored with ``dds``.
     """
 
     fs: float
@@ -332,13 +361,20 @@ class SimulationConfig:
     signal: ChainConfig = field(default_factory=ChainConfig)
     reference: ChainConfig = field(default_factory=lambda: ChainConfig(attenuation=0.05))
     noise: NoiseConfig = field(default_factory=NoiseConfig)
+    exact_tones: bool = True
 
     @property
     def resolved_substeps(self) -> int:
         """The substep count used (explicit or automatic)."""
         if self.substeps is not None:
             return int(self.substeps)
-        return auto_substeps(self.fs, max((t.frequency for t in self.tones), default=0.0))
+        f_max = max((t.frequency for t in self.tones), default=0.0)
+        m = auto_substeps(self.fs, f_max, exact_tones=self.exact_tones and self.dds is None)
+        if self.noise.ripple:
+            # the supply ripple is integrated (second order): its response to 1 %
+            m = max(m, auto_substeps(self.fs, self.noise.ripple_frequency, tol=RIPPLE_TOLERANCE,
+                                     exact_tones=False))
+        return m
 
     def to_dict(self) -> dict:
         """The plain dict the core :class:`selfsense._core.Simulator` takes."""
@@ -350,6 +386,7 @@ class SimulationConfig:
         return {
             "fs": float(self.fs),
             "substeps": self.resolved_substeps,
+            "exact_tones": bool(self.exact_tones),
             "network": asdict(self.network),
             "tones": [(t.amplitude, t.frequency, t.phase) for t in self.tones],
             "offset": float(self.offset),

@@ -34,6 +34,7 @@ pub(crate) mod adc_chain;
 pub mod network;
 pub mod noise;
 pub mod source;
+mod split;
 pub mod supply;
 #[cfg(test)]
 mod tests;
@@ -49,6 +50,7 @@ pub use noise::{Noise, Table, Xoshiro256pp};
 use num_complex::Complex64;
 pub use source::{Dds, Generator, Tone, MAX_TONES};
 use source::{GenState, Osc, MAX_SUBSTEPS, POINTS};
+use split::{re3, ToneResponse};
 use supply::SupplyState;
 pub use supply::{Emco, Supply, Trek};
 
@@ -79,6 +81,10 @@ pub struct SimConfig {
     pub reference: Chain,
     /// Noise settings.
     pub noise: Noise,
+    /// Integrate the sensing tones' response exactly (the state split of [`split`]:
+    /// the integrator's error then no longer applies to the tones). Ignored with DDS
+    /// quantisation (the DDS output is not a pure tone).
+    pub exact_tones: bool,
 }
 
 impl SimConfig {
@@ -238,6 +244,27 @@ pub struct Simulator {
     supply_scale: f64,
     lf_lut: Lut,
     ripple_lut: Lut,
+    /// Tones integrated exactly (0: split off), their response constants, the phasor
+    /// `X` per volt at the last emitted sample and the tone phasor at the instant of `x`
+    /// (`x` holds the rest only, see [`split`]).
+    n_split: usize,
+    resp: [ToneResponse; MAX_TONES],
+    xp: [[Complex64; 3]; MAX_TONES],
+    ex: [Complex64; MAX_TONES],
+    /// d·e at the point where the last BDF2 stage equation (`r2p`) holds
+    de_end: [f64; 3],
+    /// per sample, for the tones together: vj_ac and d·e at the sample start (index 0)
+    /// and at stage point `p` (index `p + 1`); zero when the split is off
+    tv: [f64; MAX_SUBSTEPS * POINTS + 1],
+    tde: [[f64; 3]; MAX_SUBSTEPS * POINTS + 1],
+    /// per tone: phasor at the sample start and the change of X over the sample
+    tz: [Complex64; MAX_TONES],
+    tdx: [[Complex64; 3]; MAX_TONES],
+    /// per tone: rotation from the sample start to point index `p` (1 at `p = 0`), and
+    /// the points' offsets (0 at `p = 0`); `−D/m`
+    trot: [[Complex64; MAX_SUBSTEPS * POINTS + 1]; MAX_TONES],
+    toff: [f64; MAX_SUBSTEPS * POINTS + 1],
+    ke: f64,
     buf: [f64; MAX_SUBSTEPS * POINTS],
 }
 
@@ -267,6 +294,24 @@ impl Simulator {
             None
         };
         let lf_a = libm::exp(-core::f64::consts::TAU * cfg.noise.lf_cutoff * h);
+        let co = Coeffs::new(&cfg.network);
+        let g = &cfg.generator;
+        let split_ok = cfg.exact_tones
+            && g.dds.is_none()
+            && (0..g.n_tones).all(|i| g.actual_frequency(i) > 0.0);
+        let n_split = if split_ok { g.n_tones } else { 0 };
+        let mut resp = [ToneResponse::ZERO; MAX_TONES];
+        for (i, r) in resp.iter_mut().enumerate().take(n_split) {
+            *r = ToneResponse::new(&co, g.actual_frequency(i));
+        }
+        let mut trot = [[Complex64::new(1.0, 0.0); MAX_SUBSTEPS * POINTS + 1]; MAX_TONES];
+        let mut toff = [0.0; MAX_SUBSTEPS * POINTS + 1];
+        toff[1..=npts].copy_from_slice(&offsets[..npts]);
+        for (i, r) in trot.iter_mut().enumerate().take(n_split) {
+            for p in 0..npts {
+                r[p + 1] = gen.stage(i, p);
+            }
+        }
         Ok(Simulator {
             cfg,
             co: Coeffs::new(&cfg.network),
@@ -302,6 +347,18 @@ impl Simulator {
             supply_scale: cfg.noise.supply_scale,
             lf_lut: Lut::new(&cfg.noise.lf),
             ripple_lut: Lut::new(&cfg.noise.ripple),
+            n_split,
+            resp,
+            xp: [[Complex64::new(0.0, 0.0); 3]; MAX_TONES],
+            ex: [Complex64::new(0.0, 0.0); MAX_TONES],
+            de_end: [0.0; 3],
+            tv: [0.0; MAX_SUBSTEPS * POINTS + 1],
+            tde: [[0.0; 3]; MAX_SUBSTEPS * POINTS + 1],
+            tz: [Complex64::new(0.0, 0.0); MAX_TONES],
+            tdx: [[Complex64::new(0.0, 0.0); 3]; MAX_TONES],
+            trot,
+            toff,
+            ke: -D / m as f64,
             buf: [0.0; MAX_SUBSTEPS * POINTS],
         })
     }
@@ -318,7 +375,20 @@ impl Simulator {
 
     /// Network state `[vj, q, vcf]` at the last emitted sample (or the initial state).
     pub fn state(&self) -> [f64; 3] {
-        self.x
+        self.total(&self.x)
+    }
+
+    /// The network state from the integrated rest `x` (adds the exact tone part).
+    #[inline(always)]
+    fn total(&self, x: &[f64; 3]) -> [f64; 3] {
+        let mut t = *x;
+        for i in 0..self.n_split {
+            let a = re3(&self.xp[i], self.ex[i]);
+            for k in 0..3 {
+                t[k] += a[k];
+            }
+        }
+        t
     }
 
     /// Multiplier of the supply noise (load dependence), from the next sample on.
@@ -397,8 +467,14 @@ impl Simulator {
                 .co
                 .phasor(f, c, gp, vg, Complex64::new(0.0, 0.0))
                 .unwrap_or([Complex64::new(0.0, 0.0); 3]);
-            for k in 0..3 {
-                x[k] += xp[k].re;
+            if i < self.n_split {
+                // the tone part is carried exactly, outside the integrated state
+                self.xp[i] = self.resp[i].at(c, gp);
+                self.ex[i] = vg;
+            } else {
+                for k in 0..3 {
+                    x[k] += xp[k].re;
+                }
             }
             let jw = Complex64::new(0.0, core::f64::consts::TAU * f);
             let hs = self.cfg.signal.lowpass(f);
@@ -525,6 +601,19 @@ impl Simulator {
                 self.prev_vg = self.gen.eval(self.s, &self.offsets[..0], &mut self.buf);
                 self.prev_vhv = self.supply.output();
                 self.prev_smooth = self.prev_vhv;
+                // the tone part moves to this sample's Ca, Rp: the rest takes the
+                // difference, so the network state itself is continuous
+                for i in 0..self.n_split {
+                    let xn = self.resp[i].at(c, gp);
+                    let z = self.gen.tone(i, self.s);
+                    let d = [xn[0] - self.xp[i][0], xn[1] - self.xp[i][1], xn[2] - self.xp[i][2]];
+                    let a = re3(&d, z);
+                    for k in 0..3 {
+                        self.x[k] -= a[k];
+                    }
+                    self.xp[i] = xn;
+                    self.ex[i] = z;
+                }
             } else {
                 self.advance(cmd, c, gp);
             }
@@ -547,7 +636,7 @@ impl Simulator {
             if !REC {
                 continue;
             }
-            let x = self.x;
+            let x = self.total(&self.x);
             let vhv = self.prev_vhv;
             if let Some(r) = record.vj.as_deref_mut() {
                 r[k] = x[0];
@@ -573,6 +662,66 @@ impl Simulator {
         }
     }
 
+    /// The tones' part over the sample from `s_prev` to `s_prev + 1` (new `c1`, `gp1`):
+    /// fills `tv`/`tde` (vj_ac and d·e at the start and at every stage point, summed over
+    /// the tones), keeps each tone's start phasor and change of X, and moves `xp` to the
+    /// new sample.
+    #[inline(always)]
+    fn tone_terms(&mut self, s_prev: u64, c1: f64, gp1: f64) {
+        let np = self.m * POINTS + 1;
+        let ke = self.ke;
+        for i in 0..self.n_split {
+            let z = self.gen.tone(i, s_prev);
+            let xn = self.resp[i].at(c1, gp1);
+            let xp = self.xp[i];
+            let dx = [xn[0] - xp[0], xn[1] - xp[1], xn[2] - xp[2]];
+            let rot = &self.trot[i];
+            for p in 0..np {
+                let e = z * rot[p];
+                let q = re3(&dx, e);
+                let v = (xp[0].re * e.re - xp[0].im * e.im) + self.toff[p] * q[0];
+                let de = [ke * q[0], ke * q[1], ke * q[2]];
+                if i == 0 {
+                    self.tv[p] = v;
+                    self.tde[p] = de;
+                } else {
+                    self.tv[p] += v;
+                    for k in 0..3 {
+                        self.tde[p][k] += de[k];
+                    }
+                }
+            }
+            self.tz[i] = z;
+            self.tdx[i] = dx;
+            self.xp[i] = xn;
+        }
+    }
+
+    /// The tones' part of the whole state `[vj, q, vcf]` at stage point `p` (`None`: the
+    /// sample start) of offset `o`, inside the sample `tone_terms` prepared.
+    fn tone_state(&self, p: Option<usize>, o: f64) -> [f64; 3] {
+        let mut a = [0.0; 3];
+        for i in 0..self.n_split {
+            let e = match p {
+                Some(p) => self.tz[i] * self.gen.stage(i, p),
+                None => self.tz[i],
+            };
+            // X at offset o: the new X minus the rest of the change
+            let d = self.tdx[i];
+            let xn = self.xp[i];
+            let xi = [
+                xn[0] - d[0] * (1.0 - o),
+                xn[1] - d[1] * (1.0 - o),
+                xn[2] - d[2] * (1.0 - o),
+            ];
+            let v = re3(&xi, e);
+            for k in 0..3 {
+                a[k] += v[k];
+            }
+        }
+        a
+    }
+
     /// Integrate from the last emitted sample (index `s − 1`) to sample `s`.
     #[inline(always)]
     fn advance(&mut self, cmd1: f64, c1: f64, gp1: f64) {
@@ -585,6 +734,16 @@ impl Simulator {
             Some(r) => r.phasor(s_prev),
             None => Complex64::new(0.0, 0.0),
         };
+        // Exact tones (see `split`): vj_ac and d·e at the sample start and the points.
+        let ns = self.n_split;
+        if ns > 0 {
+            self.tone_terms(s_prev, c1, gp1);
+        }
+        let (mut vac0, mut de0) = (self.tv[0], self.tde[0]);
+        let mut de_r2p = self.de_end;
+        // the generator's part in the integrated forcing: all of it, or its offset only
+        let vg_forced = ns == 0;
+        let offset = self.cfg.generator.offset;
         let co = self.co;
         let dh = D * self.h;
         let mut x = self.x;
@@ -603,6 +762,13 @@ impl Simulator {
             let o1 = self.offsets[POINTS * j + 1];
             let vgg = self.buf[POINTS * j];
             let vg1 = self.buf[POINTS * j + 1];
+            let (vac_g, de_g) = (self.tv[POINTS * j + 1], self.tde[POINTS * j + 1]);
+            let (vac_1, de_1) = (self.tv[POINTS * j + 2], self.tde[POINTS * j + 2]);
+            let (fvg0, fvgg, fvg1) = if vg_forced {
+                (vg0, vgg, vg1)
+            } else {
+                (offset, offset, offset)
+            };
             // Between samples 1/Ca and 1/Rp are interpolated linearly (no division here).
             let cg = self.prev_c + og * dc;
             let c_end = self.prev_c + o1 * dc;
@@ -633,25 +799,36 @@ impl Simulator {
             };
             // TR stage
             // d·h·f at the substep start: from the previous BDF2 stage, whose implicit
-            // equation gives it exactly (x1 − d·h·f1 = r2), or evaluated after a reset.
+            // equation gives it exactly (x1 − d·h·f1 = r2; with exact tones corrected for
+            // the new sample's e), or evaluated after a reset.
             let hf = if self.hf_valid {
-                [x[0] - r2p[0], x[1] - r2p[1], x[2] - r2p[2]]
+                [
+                    x[0] - r2p[0] + (de0[0] - de_r2p[0]),
+                    x[1] - r2p[1] + (de0[1] - de_r2p[1]),
+                    x[2] - r2p[2] + (de0[2] - de_r2p[2]),
+                ]
             } else {
                 self.hf_valid = true;
-                let f0 = co.deriv(&x, c0, gp0, vg0, vh0);
-                [dh * f0[0], dh * f0[1], dh * f0[2]]
+                let f0 = co.deriv_shifted(&x, c0, gp0, fvg0, vh0, vac0);
+                [
+                    dh * f0[0] + de0[0],
+                    dh * f0[1] + de0[1],
+                    dh * f0[2] + de0[2],
+                ]
             };
             let r = [x[0] + hf[0], x[1] + hf[1], x[2] + hf[2]];
             // Fast path (clamp off at the stage's start and solution): the stage matrix's
             // inverse depends on the inputs only, so the state passes through one mat-vec.
             let st = &self.stepper;
-            let fgv = st.forcing(vgg, vhg);
-            let mut xg = matvec(
-                &st.inverse(cg, gpg),
-                &[r[0] + fgv[0], r[1] + fgv[1], r[2] + fgv[2]],
-            );
-            if st.clamped(x[0]) || st.clamped(xg[0]) {
-                xg = st.solve(cg, gpg, vgg, vhg, &r, x[0]);
+            let fgv = st.forcing(fvgg, vhg);
+            let bg = [
+                r[0] + (fgv[0] + de_g[0]),
+                r[1] + (fgv[1] + de_g[1]),
+                r[2] + (fgv[2] + de_g[2]),
+            ];
+            let mut xg = matvec(&st.inverse(cg, gpg), &bg);
+            if st.clamped(x[0] + vac0) || st.clamped(xg[0] + vac_g) {
+                xg = st.solve_b(cg, gpg, &bg, x[0] + vac0, vac_g);
             }
             // BDF2 stage
             let r2 = [
@@ -659,25 +836,39 @@ impl Simulator {
                 K1 * xg[1] - K2 * x[1],
                 K1 * xg[2] - K2 * x[2],
             ];
-            let f1v = st.forcing(vg1, vh1);
-            let mut x1 = matvec(
-                &st.inverse(c_end, gp_end),
-                &[r2[0] + f1v[0], r2[1] + f1v[1], r2[2] + f1v[2]],
-            );
-            if st.clamped(xg[0]) || st.clamped(x1[0]) {
-                x1 = st.solve(c_end, gp_end, vg1, vh1, &r2, xg[0]);
+            let f1v = st.forcing(fvg1, vh1);
+            let b1 = [
+                r2[0] + (f1v[0] + de_1[0]),
+                r2[1] + (f1v[1] + de_1[1]),
+                r2[2] + (f1v[2] + de_1[2]),
+            ];
+            let mut x1 = matvec(&st.inverse(c_end, gp_end), &b1);
+            if st.clamped(xg[0] + vac_g) || st.clamped(x1[0] + vac_1) {
+                x1 = st.solve_b(c_end, gp_end, &b1, xg[0] + vac_g, vac_1);
             }
             r2p = r2;
-            let mut vmg = vgg - xg[0];
-            if self.stepper.zener_crossed(x[0], xg[0], x1[0]) {
+            de_r2p = de_1;
+            let mut vmg = vgg - (xg[0] + vac_g);
+            if self
+                .stepper
+                .zener_crossed(x[0] + vac0, xg[0] + vac_g, x1[0] + vac_1)
+            {
                 // The clamp switched inside this substep. A single implicit step cannot
                 // split a stiff transient's charge between the Zener and Ct at the kink
                 // (nor undo the trapezoidal stage's sign flip of a stiff component there),
                 // so the substep is redone as MICRO steps of the L-stable two-stage SDIRK
-                // (Alexander, γ = 1 − 1/√2: stage 1 backward Euler), inputs linear inside.
+                // (Alexander, γ = 1 − 1/√2: stage 1 backward Euler), inputs linear inside,
+                // on the whole state (the tone part added at the start, removed at the end).
                 let k = (1.0 - D) / D;
                 let lin = |a: f64, b: f64, t: f64| a + (b - a) * t;
-                let mut xm = x;
+                let start = if j == 0 {
+                    self.tone_state(None, 0.0)
+                } else {
+                    let p = POINTS * (j - 1) + 1;
+                    self.tone_state(Some(p), self.offsets[p])
+                };
+                let mut xm = [x[0] + start[0], x[1] + start[1], x[2] + start[2]];
+                let vm0 = vg0 - xm[0];
                 for i in 0..MICRO {
                     let ts = (i as f64 + D) / MICRO as f64;
                     let te = (i + 1) as f64 / MICRO as f64;
@@ -703,10 +894,10 @@ impl Simulator {
                         xs[0],
                     );
                 }
-                x1 = xm;
+                let end = self.tone_state(Some(POINTS * j + 1), o1);
+                x1 = [xm[0] - end[0], xm[1] - end[1], xm[2] - end[2]];
                 self.hf_valid = false;
-                let vm0 = vg0 - x[0];
-                vmg = vm0 + (vg1 - x1[0] - vm0) * GAMMA;
+                vmg = vm0 + (vg1 - xm[0] - vm0) * GAMMA;
             }
             // chains (amplifier noise: white at the substep ends, linear in between)
             let amp1 = if self.amp_sigma > 0.0 {
@@ -715,10 +906,15 @@ impl Simulator {
                 0.0
             };
             let ampg = amp0 + GAMMA * (amp1 - amp0);
-            self.sig
-                .step(vg0 - x[0] + amp0, vmg + ampg, vg1 - x1[0] + amp1);
+            self.sig.step(
+                vg0 - (x[0] + vac0) + amp0,
+                vmg + ampg,
+                vg1 - (x1[0] + vac_1) + amp1,
+            );
             self.refc.step(vg0, vgg, vg1);
             x = x1;
+            vac0 = vac_1;
+            de0 = de_1;
             vg0 = vg1;
             vh0 = vh1;
             sm0 = sm1;
@@ -726,6 +922,10 @@ impl Simulator {
             gp0 = gp_end;
             amp0 = amp1;
         }
+        for i in 0..ns {
+            self.ex[i] = self.tz[i] * self.gen.stage(i, npts - 1);
+        }
+        self.de_end = de_r2p;
         self.x = x;
         self.r2p = r2p;
         self.prev_vg = vg0;

@@ -217,10 +217,26 @@ impl Coeffs {
 
     /// `dx/dt` including the Zener current.
     #[inline(always)]
+    #[allow(dead_code)]
     pub fn deriv(&self, x: &[f64; 3], c: f64, gp: f64, vg: f64, vhv: f64) -> [f64; 3] {
+        self.deriv_shifted(x, c, gp, vg, vhv, 0.0)
+    }
+
+    /// `dx/dt` of the linear part at `x`, with the Zener current taken at `x[0] + vac`
+    /// (the junction voltage when `x` is the rest of the exact-tone split).
+    #[inline(always)]
+    pub fn deriv_shifted(
+        &self,
+        x: &[f64; 3],
+        c: f64,
+        gp: f64,
+        vg: f64,
+        vhv: f64,
+        vac: f64,
+    ) -> [f64; 3] {
         let is = self.is(x, c, vhv);
         [
-            (self.gm * (vg - x[0]) - is - self.iz(x[0])) * self.ict,
+            (self.gm * (vg - x[0]) - is - self.iz(x[0] + vac)) * self.ict,
             is - gp * c * x[1],
             self.kappa * (is - self.gpp * x[2]),
         ]
@@ -401,6 +417,8 @@ pub(crate) struct Stepper {
     fh2: f64,
     /// d·gz·zv/Ct (Zener constant term, times the region sign)
     zc: f64,
+    /// d·gz/Ct
+    dgz: f64,
     zv: f64,
     zener: bool,
 }
@@ -439,6 +457,7 @@ impl Stepper {
             } else {
                 0.0
             },
+            dgz: d * co.gz * co.ict,
             zv: co.zv,
             zener: co.zv.is_finite(),
         };
@@ -451,11 +470,17 @@ impl Stepper {
         st
     }
 
+    /// Stage solve with the clamp in region `reg` (of `x[0] + vac`).
     #[inline(always)]
-    fn solve_region(&self, c: f64, gp: f64, b: &[f64; 3], reg: f64) -> [f64; 3] {
+    fn solve_region(&self, c: f64, gp: f64, b: &[f64; 3], reg: f64, vac: f64) -> [f64; 3] {
         let z = (reg != 0.0) as usize;
         let m00 = self.m00[z];
-        let b0 = b[0] + self.zc * reg;
+        // iz = gz·(x0 + vac − reg·zv) taken implicitly in x0
+        let b0 = if z == 1 {
+            b[0] + (self.zc * reg - self.dgz * vac)
+        } else {
+            b[0]
+        };
         let m01 = self.p * c;
         let m21 = self.s * c;
         let m11 = 1.0 + (self.dg + self.d * gp) * c;
@@ -538,13 +563,22 @@ impl Stepper {
             r[1] + self.fh1 * vhv,
             r[2] + self.fh2 * vhv,
         ];
+        self.solve_b(c, gp, &b, guess, 0.0)
+    }
+
+    /// Solve the stage for the whole right-hand side `b`, the clamp acting on
+    /// `x[0] + vac` (`vac`: the tone part of the junction voltage at the stage point, 0
+    /// without the exact-tone split); `guess` (a junction voltage, tone part included)
+    /// picks the first Zener region.
+    #[inline(always)]
+    pub fn solve_b(&self, c: f64, gp: f64, b: &[f64; 3], guess: f64, vac: f64) -> [f64; 3] {
         if !self.zener {
-            return self.solve_region(c, gp, &b, 0.0);
+            return self.solve_region(c, gp, b, 0.0, vac);
         }
         // fast path: clamp off at the guess and at the solution (one comparison each)
         if libm::fabs(guess) <= self.zv {
-            let x = self.solve_region(c, gp, &b, 0.0);
-            if libm::fabs(x[0]) <= self.zv {
+            let x = self.solve_region(c, gp, b, 0.0, vac);
+            if libm::fabs(x[0] + vac) <= self.zv {
                 return x;
             }
         }
@@ -558,14 +592,14 @@ impl Stepper {
             }
         };
         let mut reg = region(guess);
-        let mut x = self.solve_region(c, gp, &b, reg);
+        let mut x = self.solve_region(c, gp, b, reg, vac);
         for _ in 0..3 {
-            let nreg = region(x[0]);
+            let nreg = region(x[0] + vac);
             if nreg == reg {
                 break;
             }
             reg = nreg;
-            x = self.solve_region(c, gp, &b, reg);
+            x = self.solve_region(c, gp, b, reg, vac);
         }
         x
     }

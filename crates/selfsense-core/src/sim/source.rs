@@ -281,6 +281,25 @@ impl GenState {
         }
     }
 
+    /// Phasor `amplitude · e^{j(2π f s/fs + phase)}` of tone `i` at sample `s` (0 for a
+    /// tone without an oscillator).
+    #[inline(always)]
+    pub fn tone(&mut self, i: usize, s: u64) -> Complex64 {
+        match self.oscs[i].as_mut() {
+            Some(o) => o.phasor(s),
+            None => Complex64::new(0.0, 0.0),
+        }
+    }
+
+    /// Rotation of tone `i` from the sample instant to stage point `p`.
+    #[inline(always)]
+    pub fn stage(&self, i: usize, p: usize) -> Complex64 {
+        match self.oscs[i].as_ref() {
+            Some(o) => o.stage[p],
+            None => Complex64::new(0.0, 0.0),
+        }
+    }
+
     /// Fill `out[0..npts]` with the generator voltage at the stage points of sample `s`
     /// (`offsets` as given at construction), and return the value at the sample instant.
     #[inline(always)]

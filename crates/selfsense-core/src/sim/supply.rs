@@ -150,8 +150,11 @@ pub(crate) struct SupplyState {
     kind: Supply,
     h: f64,
     v: f64,
-    // Trek
+    // Trek: ramp-invariant first-order pole, y⁺ = y + k_bw·(u0 − y) + w_bw·(u1 − u0)
     k_bw: f64,
+    w_bw: f64,
+    /// target at the start of the next substep (Trek)
+    u0: f64,
     // EMCO
     k_rise: f64,
     k_fall: f64,
@@ -170,6 +173,8 @@ impl SupplyState {
             h,
             v: 0.0,
             k_bw: 1.0,
+            w_bw: 1.0,
+            u0: 0.0,
             k_rise: 1.0,
             k_fall: 1.0,
             ring: [0.0; DELAY_SLOTS],
@@ -180,11 +185,13 @@ impl SupplyState {
         };
         match kind {
             Supply::Trek(t) => {
-                s.k_bw = if t.bandwidth.is_infinite() {
-                    1.0
-                } else {
-                    1.0 - libm::exp(-core::f64::consts::TAU * t.bandwidth * h)
-                };
+                // exact for a command linear inside the substep (ramp-invariant), so the
+                // model's output does not depend on the substep count
+                if t.bandwidth.is_finite() {
+                    let ah = core::f64::consts::TAU * t.bandwidth * h;
+                    s.k_bw = -libm::expm1(-ah);
+                    s.w_bw = 1.0 - s.k_bw / ah;
+                }
             }
             Supply::Emco(e) => {
                 s.every = libm::round(DELAY_RESOLUTION / h).max(1.0) as u32;
@@ -201,6 +208,7 @@ impl SupplyState {
     /// Settle to the steady output for a constant `command` (delay line filled).
     pub fn settle(&mut self, command: f64) {
         self.v = self.target(command);
+        self.u0 = self.v;
         if let Supply::Emco(_) = self.kind {
             self.ring = [command; DELAY_SLOTS];
         }
@@ -230,7 +238,8 @@ impl SupplyState {
             Supply::Ideal { gain } => self.v = gain * command,
             Supply::Trek(t) => {
                 let target = self.target(command);
-                let dv = (target - self.v) * self.k_bw;
+                let dv = (self.u0 - self.v) * self.k_bw + (target - self.u0) * self.w_bw;
+                self.u0 = target;
                 let lim = t.slew.min(t.i_limit * elastance) * self.h;
                 self.v += dv.clamp(-lim, lim);
             }

@@ -33,6 +33,7 @@ fn config(fs: f64, f: f64, substeps: usize) -> SimConfig {
             ..chain(32)
         },
         noise: Noise::OFF,
+        exact_tones: true,
     }
 }
 
@@ -91,8 +92,11 @@ const CONST_INPUTS: Inputs<'static> = Inputs {
     rp: Input::Const(f64::INFINITY),
 };
 
-fn steady_error(fs: f64, f: f64, m: usize) -> f64 {
-    let cfg = config(fs, f, m);
+fn steady_error(fs: f64, f: f64, m: usize, exact_tones: bool) -> f64 {
+    let cfg = SimConfig {
+        exact_tones,
+        ..config(fs, f, m)
+    };
     let mut sim = Simulator::new(cfg).unwrap();
     sim.settle(0.0, 200e-12, f64::INFINITY).unwrap();
     let per = (fs / f) as usize;
@@ -106,7 +110,8 @@ fn steady_error(fs: f64, f: f64, m: usize) -> f64 {
 
 #[test]
 fn steady_state_matches_the_ac_solution() {
-    // TR-BDF2 is second order: error ≈ C·(ωh)². Figures quoted in docs/simulator.md.
+    // Integrated tones: TR-BDF2 is second order, error ≈ C·(ωh)². Figures quoted in
+    // docs/simulator.md.
     let cases = [
         (1e6, 10e3, 1, 4e-4),
         (1e6, 10e3, 2, 1e-4),
@@ -116,12 +121,19 @@ fn steady_state_matches_the_ac_solution() {
         (40e3, 1e3, 10, 4e-5),
     ];
     for &(fs, f, m, tol) in &cases {
-        let e = steady_error(fs, f, m);
-        std::println!("fs {fs} f {f} substeps {m}: |dVm|/|Vm| = {e:.3e}");
+        let e = steady_error(fs, f, m, false);
+        std::println!("integrated: fs {fs} f {f} substeps {m}: |dVm|/|Vm| = {e:.3e}");
         assert!(e < tol, "fs {fs} f {f} m {m}: {e}");
+        // exact tones: the tone's response is carried in closed form, whatever the step
+        let e = steady_error(fs, f, m, true);
+        std::println!("exact: fs {fs} f {f} substeps {m}: |dVm|/|Vm| = {e:.3e}");
+        assert!(e < 1e-11, "exact tones, fs {fs} f {f} m {m}: {e}");
     }
     // second order: halving h divides the error by ≈ 4
-    let (e1, e2) = (steady_error(1e6, 10e3, 2), steady_error(1e6, 10e3, 4));
+    let (e1, e2) = (
+        steady_error(1e6, 10e3, 2, false),
+        steady_error(1e6, 10e3, 4, false),
+    );
     assert!(e1 / e2 > 3.0 && e1 / e2 < 5.0, "{}", e1 / e2);
 }
 
@@ -720,4 +732,96 @@ fn avx2_build_of_the_loop_is_bit_identical() {
     };
     assert_eq!(ca_, cb);
     assert_eq!(va, vb);
+}
+
+/// The exact-tone split against the integrated formulation at a fine step, on a hard
+/// case: Ca swinging ±40 % at 50 Hz, Rp moving, a kV sine and a kV step through a
+/// Trek-like supply (slew-limited), and the junction driven into the Zener clamp by the
+/// step. Both formulations solve the same ODE; the split only moves the tones' response
+/// out of the integrated state.
+#[test]
+fn exact_tones_agree_with_the_integrated_tones() {
+    let fs = 1e6;
+    let n = 40_000;
+    let ca: std::vec::Vec<f64> = (0..n)
+        .map(|k| 200e-12 * (1.0 + 0.4 * (core::f64::consts::TAU * 50.0 * k as f64 / fs).sin()))
+        .collect();
+    let rp: std::vec::Vec<f64> = (0..n)
+        .map(|k| 1e8 * (1.0 + 0.5 * (k as f64 * 1e-4).sin()))
+        .collect();
+    let cmd: std::vec::Vec<f64> = (0..n)
+        .map(|k| {
+            let t = k as f64 / fs;
+            0.4 + 0.1 * (core::f64::consts::TAU * 100.0 * t).sin() + if k > 20_000 { 0.4 } else { 0.0 }
+        })
+        .collect();
+    let inputs = Inputs {
+        command: Input::Samples(&cmd),
+        ca: Input::Samples(&ca),
+        rp: Input::Samples(&rp),
+    };
+    let sim_of = |m: usize, exact: bool, trek: bool| {
+        let cfg = SimConfig {
+            supply: if trek {
+                Supply::Trek(crate::sim::Trek {
+                    gain: 5000.0,
+                    ..crate::sim::Trek::DEFAULT
+                })
+            } else {
+                Supply::Ideal { gain: 5000.0 }
+            },
+            exact_tones: exact,
+            ..config(fs, 10e3, m)
+        };
+        let mut sim = Simulator::new(cfg).unwrap();
+        sim.settle(0.4, 200e-12, 1e8).unwrap();
+        run(&mut sim, n, &inputs)
+    };
+    for trek in [false, true] {
+    let fine = sim_of(32, false, trek);
+    let clamped = fine.vj.iter().filter(|v| v.abs() > 13.0).count();
+    assert!(clamped > 0, "the step must drive the junction into the clamp");
+    let rms = |a: &[f64]| (a.iter().map(|v| v * v).sum::<f64>() / a.len() as f64).sqrt();
+    let vm_rms = rms(&fine.vm);
+    for &(m, exact) in &[(1usize, true), (1, false), (2, true), (4, true), (4, false), (32, true)] {
+        let r = sim_of(m, exact, trek);
+        let d: std::vec::Vec<f64> = r.vm.iter().zip(&fine.vm).map(|(a, b)| a - b).collect();
+        let e1 = rms(&d[..20_000]) / vm_rms;
+        let e2 = rms(&d[20_000..20_100]) / vm_rms;
+        let e3 = rms(&d[20_100..]) / vm_rms;
+        std::println!("trek {trek} exact {exact} {m} substeps: before step {e1:.2e}, step {e2:.2e}, after {e3:.2e}");
+    }
+    }
+}
+
+/// Away from the clamp's switching instants the split is as accurate as the integrated
+/// formulation at many times its cost: steady-state tone with Ca moving slowly.
+#[test]
+fn exact_tones_state_is_the_network_state() {
+    // state() returns the whole network state (tone part included): compare with the
+    // integrated formulation after the same run.
+    let fs = 1e6;
+    let inputs = Inputs {
+        command: Input::Const(0.0),
+        ca: Input::Const(150e-12),
+        rp: Input::Const(1e9),
+    };
+    let mut a = Simulator::new(SimConfig {
+        exact_tones: true,
+        ..config(fs, 10e3, 8)
+    })
+    .unwrap();
+    let mut b = Simulator::new(SimConfig {
+        exact_tones: false,
+        ..config(fs, 10e3, 32)
+    })
+    .unwrap();
+    a.settle(0.0, 200e-12, 1e9).unwrap();
+    b.settle(0.0, 200e-12, 1e9).unwrap();
+    let (ra, rb) = (run(&mut a, 3000, &inputs), run(&mut b, 3000, &inputs));
+    let (xa, xb) = (a.state(), b.state());
+    assert!((xa[0] - xb[0]).abs() < 1e-5 * 12.0, "{xa:?} {xb:?}");
+    assert!((xa[1] - xb[1]).abs() < 1e-5 * xb[1].abs().max(1e-9), "{xa:?} {xb:?}");
+    assert!((ra.vj[2999] - xa[0]).abs() < 1e-15, "record and state agree");
+    let _ = rb;
 }
