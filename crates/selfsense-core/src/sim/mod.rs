@@ -253,10 +253,9 @@ pub struct Simulator {
     ex: [Complex64; MAX_TONES],
     /// d·e at the point where the last BDF2 stage equation (`r2p`) holds
     de_end: [f64; 3],
-    /// per sample, for the tones together: vj_ac and d·e at the sample start (index 0)
-    /// and at stage point `p` (index `p + 1`); zero when the split is off
-    tv: [f64; MAX_SUBSTEPS * POINTS + 1],
-    tde: [[f64; 3]; MAX_SUBSTEPS * POINTS + 1],
+    /// per sample and tone: `dX_k·z` (k = 0, 1, 2) and `X_0·z` at the sample start (`z`
+    /// the tone phasor there): a point's vj_ac and d·e follow from its rotation
+    tw: [[Complex64; 4]; MAX_TONES],
     /// per tone: phasor at the sample start and the change of X over the sample
     tz: [Complex64; MAX_TONES],
     tdx: [[Complex64; 3]; MAX_TONES],
@@ -352,8 +351,7 @@ impl Simulator {
             xp: [[Complex64::new(0.0, 0.0); 3]; MAX_TONES],
             ex: [Complex64::new(0.0, 0.0); MAX_TONES],
             de_end: [0.0; 3],
-            tv: [0.0; MAX_SUBSTEPS * POINTS + 1],
-            tde: [[0.0; 3]; MAX_SUBSTEPS * POINTS + 1],
+            tw: [[Complex64::new(0.0, 0.0); 4]; MAX_TONES],
             tz: [Complex64::new(0.0, 0.0); MAX_TONES],
             tdx: [[Complex64::new(0.0, 0.0); 3]; MAX_TONES],
             trot,
@@ -663,38 +661,39 @@ impl Simulator {
     }
 
     /// The tones' part over the sample from `s_prev` to `s_prev + 1` (new `c1`, `gp1`):
-    /// fills `tv`/`tde` (vj_ac and d·e at the start and at every stage point, summed over
-    /// the tones), keeps each tone's start phasor and change of X, and moves `xp` to the
-    /// new sample.
+    /// keeps each tone's start phasor, change of X and the products of [`Simulator::tone_point`],
+    /// and moves `xp` to the new sample.
     #[inline(always)]
     fn tone_terms(&mut self, s_prev: u64, c1: f64, gp1: f64) {
-        let np = self.m * POINTS + 1;
-        let ke = self.ke;
         for i in 0..self.n_split {
             let z = self.gen.tone(i, s_prev);
             let xn = self.resp[i].at(c1, gp1);
             let xp = self.xp[i];
             let dx = [xn[0] - xp[0], xn[1] - xp[1], xn[2] - xp[2]];
-            let rot = &self.trot[i];
-            for p in 0..np {
-                let e = z * rot[p];
-                let q = re3(&dx, e);
-                let v = (xp[0].re * e.re - xp[0].im * e.im) + self.toff[p] * q[0];
-                let de = [ke * q[0], ke * q[1], ke * q[2]];
-                if i == 0 {
-                    self.tv[p] = v;
-                    self.tde[p] = de;
-                } else {
-                    self.tv[p] += v;
-                    for k in 0..3 {
-                        self.tde[p][k] += de[k];
-                    }
-                }
-            }
+            self.tw[i] = [dx[0] * z, dx[1] * z, dx[2] * z, xp[0] * z];
             self.tz[i] = z;
             self.tdx[i] = dx;
             self.xp[i] = xn;
         }
+    }
+
+    /// vj_ac and d·e at point index `p` (0: the sample start, `p + 1`: stage point `p`)
+    /// of offset `o`, summed over the tones.
+    #[inline(always)]
+    fn tone_point(&self, p: usize, o: f64) -> (f64, [f64; 3]) {
+        let mut vac = 0.0;
+        let mut de = [0.0; 3];
+        for i in 0..self.n_split {
+            let r = self.trot[i][p];
+            let w = &self.tw[i];
+            let re = |a: Complex64| a.re * r.re - a.im * r.im;
+            let q0 = re(w[0]);
+            vac += re(w[3]) + o * q0;
+            de[0] += self.ke * q0;
+            de[1] += self.ke * re(w[1]);
+            de[2] += self.ke * re(w[2]);
+        }
+        (vac, de)
     }
 
     /// The tones' part of the whole state `[vj, q, vcf]` at stage point `p` (`None`: the
@@ -739,7 +738,7 @@ impl Simulator {
         if ns > 0 {
             self.tone_terms(s_prev, c1, gp1);
         }
-        let (mut vac0, mut de0) = (self.tv[0], self.tde[0]);
+        let (mut vac0, mut de0) = self.tone_point(0, 0.0);
         let mut de_r2p = self.de_end;
         // the generator's part in the integrated forcing: all of it, or its offset only
         let vg_forced = ns == 0;
@@ -762,8 +761,8 @@ impl Simulator {
             let o1 = self.offsets[POINTS * j + 1];
             let vgg = self.buf[POINTS * j];
             let vg1 = self.buf[POINTS * j + 1];
-            let (vac_g, de_g) = (self.tv[POINTS * j + 1], self.tde[POINTS * j + 1]);
-            let (vac_1, de_1) = (self.tv[POINTS * j + 2], self.tde[POINTS * j + 2]);
+            let (vac_g, de_g) = self.tone_point(POINTS * j + 1, og);
+            let (vac_1, de_1) = self.tone_point(POINTS * j + 2, o1);
             let (fvg0, fvgg, fvg1) = if vg_forced {
                 (vg0, vgg, vg1)
             } else {
