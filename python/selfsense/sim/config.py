@@ -38,9 +38,10 @@ CHAIN_ERROR_CONSTANT = 2.35e-3
 
 
 #: Relative error allowed on the supply ripple's response when the substep count is chosen
-#: automatically (a noise source known to ±10 % at best): 1 %. At 40 kHz with the 40 kHz
-#: ripple of the Trek/EMCO presets this asks for 12 substeps; at 1 MHz for one.
-RIPPLE_TOLERANCE = 1e-2
+#: automatically (a noise source whose level is known to ±10 % at best): 3 %. At 40 kHz
+#: with the 40 kHz ripple of the Trek/EMCO presets this asks for 7 substeps; at 1 MHz for
+#: one.
+RIPPLE_TOLERANCE = 3e-2
 
 
 def auto_substeps(
@@ -371,7 +372,7 @@ class SimulationConfig:
         f_max = max((t.frequency for t in self.tones), default=0.0)
         m = auto_substeps(self.fs, f_max, exact_tones=self.exact_tones and self.dds is None)
         if self.noise.ripple:
-            # the supply ripple is integrated (second order): its response to 1 %
+            # the supply ripple is integrated (second order): its response to 3 %
             m = max(m, auto_substeps(self.fs, self.noise.ripple_frequency, tol=RIPPLE_TOLERANCE,
                                      exact_tones=False))
         return m
