@@ -44,6 +44,15 @@ pub enum CoreError {
         /// What is wrong, in words.
         reason: &'static str,
     },
+    /// A saved state (checkpoint) that cannot be restored: not a checkpoint, corrupted, a
+    /// format version this build does not read, another kind of object's state, or the
+    /// state of a differently configured object ([`crate::state`]).
+    InvalidState {
+        /// Parameter name (`"state"`).
+        name: &'static str,
+        /// What is wrong, in words.
+        reason: &'static str,
+    },
 }
 
 impl CoreError {
@@ -53,7 +62,8 @@ impl CoreError {
             CoreError::OutOfRange { name, .. }
             | CoreError::NotFinite { name, .. }
             | CoreError::Shape { name, .. }
-            | CoreError::NonPhysical { name, .. } => name,
+            | CoreError::NonPhysical { name, .. }
+            | CoreError::InvalidState { name, .. } => name,
         }
     }
 
@@ -122,6 +132,9 @@ impl fmt::Display for CoreError {
             }
             CoreError::NonPhysical { name, reason } => {
                 write!(f, "{name}: non-physical measurement: {reason}")
+            }
+            CoreError::InvalidState { name, reason } => {
+                write!(f, "{name}: cannot restore this checkpoint: {reason}")
             }
         }
     }

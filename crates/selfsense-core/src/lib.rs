@@ -30,6 +30,7 @@ pub mod phase;
 pub mod pipeline;
 pub mod sim;
 pub mod solve;
+pub mod state;
 
 pub use error::CoreError;
 pub use num_complex::Complex64;

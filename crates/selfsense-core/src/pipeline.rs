@@ -431,6 +431,149 @@ impl Pipeline {
     }
 }
 
+impl WindowRecord {
+    /// The record from twelve numbers (the order of [`WindowRecord::FIELDS`]).
+    pub fn from_array(a: [f64; 12]) -> Self {
+        WindowRecord {
+            vnet: Complex64::new(a[0], a[1]),
+            vm: Complex64::new(a[2], a[3]),
+            ca: a[4],
+            rs: a[5],
+            rp: a[6],
+            x: a[7],
+            x_filtered: a[8],
+            command: a[9],
+            setpoint: a[10],
+            status: a[11],
+        }
+    }
+}
+
+/// Checkpoints ([`crate::state`]): every component's state, validated as a whole.
+impl Pipeline {
+    /// Fingerprint of the whole configuration: every detector (and its tables), both
+    /// chains, every solver (method and circuit constants), the calibration, the filter
+    /// and the controller.
+    pub fn fingerprint(&self) -> u64 {
+        use crate::state::Fingerprint;
+        let mut h = Fingerprint::new().tag("Pipeline").f64(self.f);
+        for d in &self.dets {
+            h = h.u64(d.fingerprint());
+        }
+        for (name, c) in [("chain_vnet", self.chain_vnet), ("chain_vm", self.chain_vm)] {
+            h = h.tag(name);
+            if let Some(c) = c {
+                h = h
+                    .f64s(&[
+                        c.gain,
+                        c.attenuation,
+                        c.cutoff,
+                        c.q,
+                        c.offset,
+                        c.adc.v_min,
+                        c.adc.v_max,
+                    ])
+                    .u64(c.adc.bits as u64);
+            }
+        }
+        for (s, w) in self.solvers.iter().zip(&self.omegas) {
+            let m = match s.method() {
+                Method::A1Printed => 0,
+                Method::A1 => 1,
+                Method::A1Exact => 2,
+                Method::Phasor(Unknown::Rs) => 3,
+                Method::Phasor(Unknown::Rp) => 4,
+            };
+            h = h.tag("solver").u64(m).f64s(&[
+                *w, s.omega, s.inv_rm, s.wct, s.rs, s.zsup.re, s.zsup.im, s.zsup_mag, s.cos_rho,
+                s.sin_rho, s.a1_mag, s.a1_rho,
+            ]);
+        }
+        h = h.tag("calibration");
+        h = match &self.calibration {
+            None => h,
+            Some(CalibrationMap::Polynomial(p)) => {
+                h.u64(1).f64s(p.coeffs()).f64(p.centre()).f64(p.scale())
+            }
+            Some(CalibrationMap::Exponential(e)) => {
+                h.u64(2).f64s(&[e.a, e.b, e.c, e.centre, e.scale])
+            }
+            Some(CalibrationMap::Monotone(m)) => h.u64(3).f64s(m.x()).f64s(m.y()).f64s(m.slopes()),
+        };
+        h = h
+            .tag("filter")
+            .u64(self.filter.map_or(0, |f| f.fingerprint()));
+        h.tag("pid")
+            .u64(self.pid.map_or(0, |p| p.fingerprint()))
+            .value()
+    }
+
+    /// A snapshot of the whole pipeline: each tone's detector, the filter, the controller,
+    /// the setpoint and the last record.
+    pub fn state(&self) -> crate::state::PipelineState {
+        crate::state::PipelineState {
+            fingerprint: self.fingerprint(),
+            detectors: self.dets.iter().map(PhaseDetector::state).collect(),
+            filter: self.filter.map(|f| f.state()),
+            pid: self.pid.map(|p| p.state()),
+            setpoint: self.setpoint,
+            last: self.last,
+        }
+    }
+
+    /// Resume from a snapshot taken by [`Pipeline::state`] of a pipeline with the same
+    /// configuration: feeding the rest of the stream gives records bit-identical to the
+    /// uninterrupted pipeline's. Every component is checked before anything changes, so on
+    /// error the pipeline is as it was.
+    pub fn restore(&mut self, s: &crate::state::PipelineState) -> Result<()> {
+        use crate::state::invalid;
+        if s.fingerprint != self.fingerprint() {
+            return Err(invalid(
+                "it was taken from a Pipeline with another configuration (detector, circuit, supply, method, chains, calibration, filter or controller)",
+            ));
+        }
+        if s.detectors.len() != self.dets.len() {
+            return Err(invalid("wrong number of detectors (sensing tones)"));
+        }
+        for (d, ds) in self.dets.iter().zip(&s.detectors) {
+            d.check_state(ds)?;
+        }
+        let d0 = &s.detectors[0];
+        if s.detectors
+            .iter()
+            .any(|d| (d.samples_seen, d.windows_emitted) != (d0.samples_seen, d0.windows_emitted))
+        {
+            return Err(invalid("the tones' detectors are not at the same sample"));
+        }
+        match (&self.filter, &s.filter) {
+            (Some(f), Some(fs)) => f.check_state(fs)?,
+            (None, None) => {}
+            _ => return Err(invalid("a low-pass state is missing or unexpected")),
+        }
+        match (&self.pid, &s.pid) {
+            (Some(p), Some(ps)) => p.check_state(ps)?,
+            (None, None) => {}
+            _ => return Err(invalid("a controller state is missing or unexpected")),
+        }
+        if s.setpoint.is_infinite() {
+            return Err(invalid("the setpoint is infinite"));
+        }
+        // everything checked: apply (these cannot fail now)
+        for (d, ds) in self.dets.iter_mut().zip(&s.detectors) {
+            d.restore(ds)?;
+        }
+        if let (Some(f), Some(fs)) = (self.filter.as_mut(), &s.filter) {
+            f.restore(fs)?;
+        }
+        if let (Some(p), Some(ps)) = (self.pid.as_mut(), &s.pid) {
+            p.restore(ps)?;
+        }
+        self.setpoint = s.setpoint;
+        self.last = s.last;
+        Ok(())
+    }
+}
+
 /// Run many pipelines (an array of actuators, each with its own configuration and state) on
 /// their own blocks, in parallel across the current rayon pool. Each pipeline sees exactly
 /// what it would see run alone, so the results are identical to running them one by one.

@@ -1,5 +1,6 @@
 //! Small IIR filters for the control loop. SI units: Hz and seconds.
 use crate::error::{CoreError, Result};
+use crate::state::{finite, invalid, BiquadState, Fingerprint, LowPass1State};
 use core::f64::consts::PI;
 
 fn check_dt(dt: f64) -> Result<()> {
@@ -232,6 +233,85 @@ impl Biquad {
         for v in x.iter_mut() {
             *v = self.step(*v);
         }
+    }
+}
+
+/// Checkpoints ([`crate::state`]).
+impl LowPass1 {
+    /// The fixed step, s.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// Fingerprint of the cutoff and step.
+    pub fn fingerprint(&self) -> u64 {
+        Fingerprint::new()
+            .tag("LowPass1")
+            .f64(self.cutoff)
+            .f64(self.dt)
+            .value()
+    }
+
+    /// A snapshot of the filter's state.
+    pub fn state(&self) -> LowPass1State {
+        LowPass1State {
+            fingerprint: self.fingerprint(),
+            y: self.y,
+            primed: self.primed,
+        }
+    }
+
+    /// Check that `s` can be restored into this filter (see [`LowPass1::restore`]).
+    pub fn check_state(&self, s: &LowPass1State) -> Result<()> {
+        if s.fingerprint != self.fingerprint() {
+            return Err(invalid(
+                "it was taken from a LowPass1 with another cutoff or dt",
+            ));
+        }
+        finite(s.y, "the filter output is NaN or infinite")
+    }
+
+    /// Resume from a snapshot taken by [`LowPass1::state`] (bit-identical continuation).
+    /// On error nothing changes.
+    pub fn restore(&mut self, s: &LowPass1State) -> Result<()> {
+        self.check_state(s)?;
+        self.y = s.y;
+        self.primed = s.primed;
+        Ok(())
+    }
+}
+
+/// Checkpoints ([`crate::state`]).
+impl Biquad {
+    /// Fingerprint of the coefficients.
+    pub fn fingerprint(&self) -> u64 {
+        Fingerprint::new()
+            .tag("Biquad")
+            .f64s(&self.b)
+            .f64s(&self.a)
+            .value()
+    }
+
+    /// A snapshot of the two delay registers.
+    pub fn state(&self) -> BiquadState {
+        BiquadState {
+            fingerprint: self.fingerprint(),
+            s: self.s,
+        }
+    }
+
+    /// Resume from a snapshot taken by [`Biquad::state`] of a biquad with the same
+    /// coefficients (bit-identical continuation). On error nothing changes.
+    pub fn restore(&mut self, s: &BiquadState) -> Result<()> {
+        if s.fingerprint != self.fingerprint() {
+            return Err(invalid(
+                "it was taken from a Biquad with other coefficients",
+            ));
+        }
+        finite(s.s[0], "a biquad register is NaN or infinite")?;
+        finite(s.s[1], "a biquad register is NaN or infinite")?;
+        self.s = s.s;
+        Ok(())
     }
 }
 

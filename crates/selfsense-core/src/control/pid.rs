@@ -17,6 +17,7 @@
 //! back-calculation (`I += dt/tt · (u − v)`, `v` the unlimited output).
 use super::flags;
 use crate::error::{CoreError, Result};
+use crate::state::{finite, invalid, Fingerprint, PidState};
 
 /// Integrator anti-windup scheme.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -398,6 +399,67 @@ impl Pid {
             flags: fl,
         };
         self.last
+    }
+}
+
+/// Checkpoints ([`crate::state`]).
+impl Pid {
+    /// Fingerprint of the configuration.
+    pub fn fingerprint(&self) -> u64 {
+        let c = &self.cfg;
+        Fingerprint::new()
+            .tag("Pid")
+            .f64s(&[
+                c.kp, c.ki, c.kd, c.dt, c.tf, c.b, c.c, c.out_min, c.out_max, c.int_min, c.int_max,
+                c.slew, c.tt,
+            ])
+            .u64(c.anti_windup as u64)
+            .value()
+    }
+
+    /// A snapshot of the controller's state.
+    pub fn state(&self) -> PidState {
+        PidState {
+            fingerprint: self.fingerprint(),
+            integral: self.integral,
+            deriv: self.deriv,
+            prev_ed: self.prev_ed,
+            primed: self.primed,
+            last: self.last,
+            has_output: self.has_output,
+            manual: self.manual,
+        }
+    }
+
+    /// Check that `s` can be restored into this controller (see [`Pid::restore`]).
+    pub fn check_state(&self, s: &PidState) -> Result<()> {
+        if s.fingerprint != self.fingerprint() {
+            return Err(invalid(
+                "it was taken from a Pid with another configuration (gains, dt, limits or anti-windup)",
+            ));
+        }
+        let o = &s.last;
+        for v in [s.integral, s.deriv, s.prev_ed, o.u, o.p, o.i, o.d, o.ff] {
+            finite(v, "a PID state value is NaN or infinite")?;
+        }
+        if let Some(u) = s.manual {
+            finite(u, "the manual output is NaN or infinite")?;
+        }
+        Ok(())
+    }
+
+    /// Resume from a snapshot taken by [`Pid::state`] of a controller with the same
+    /// configuration (bit-identical continuation). On error nothing changes.
+    pub fn restore(&mut self, s: &PidState) -> Result<()> {
+        self.check_state(s)?;
+        self.integral = s.integral;
+        self.deriv = s.deriv;
+        self.prev_ed = s.prev_ed;
+        self.primed = s.primed;
+        self.last = s.last;
+        self.has_output = s.has_output;
+        self.manual = s.manual;
+        Ok(())
     }
 }
 

@@ -4,6 +4,7 @@ use super::kernels;
 use super::window::WindowKind;
 use crate::error::{CoreError, Result};
 use crate::phase::{frac_cycles, unit_phasor};
+use crate::state::{invalid, DetectorState, Fingerprint};
 use alloc::vec;
 use alloc::vec::Vec;
 use num_complex::Complex64;
@@ -390,6 +391,88 @@ impl PhaseDetector {
         self.total = t1;
         debug_assert_eq!(emitted, m);
         Ok(emitted)
+    }
+}
+
+/// Checkpoints ([`crate::state`]).
+impl PhaseDetector {
+    /// Fingerprint of the configuration and of every table derived from it (window
+    /// weights included, so two custom windows never alias).
+    pub fn fingerprint(&self) -> u64 {
+        let c = &self.cfg;
+        let (wk, beta) = match c.window {
+            WindowKind::Kaiser(b) => (6u64, b),
+            WindowKind::Rectangular => (0, 0.0),
+            WindowKind::Hann => (1, 0.0),
+            WindowKind::Hamming => (2, 0.0),
+            WindowKind::Blackman => (3, 0.0),
+            WindowKind::BlackmanHarris => (4, 0.0),
+            WindowKind::FlatTop => (5, 0.0),
+        };
+        Fingerprint::new()
+            .tag("PhaseDetector")
+            .f64(c.f)
+            .f64(c.fs)
+            .u64(c.window_len as u64)
+            .u64(c.hop as u64)
+            .u64(c.channels as u64)
+            .u64(matches!(c.algorithm, Algorithm::Goertzel) as u64)
+            .u64(wk)
+            .f64(beta)
+            .f64(self.scale)
+            .tag("tables")
+            .f64s(&self.tre)
+            .f64s(&self.tim)
+            .f64s(&self.weights)
+            .value()
+    }
+
+    /// A snapshot of the stream position and of every window accumulator.
+    pub fn state(&self) -> DetectorState {
+        DetectorState {
+            fingerprint: self.fingerprint(),
+            samples_seen: self.total,
+            windows_emitted: self.next,
+            accumulators: self.state.clone(),
+        }
+    }
+
+    /// Check that `s` can be restored into this detector (see [`PhaseDetector::restore`]).
+    pub fn check_state(&self, s: &DetectorState) -> Result<()> {
+        if s.fingerprint != self.fingerprint() {
+            return Err(invalid(
+                "it was taken from a PhaseDetector with another configuration (f, fs, window, hop, channels or algorithm)",
+            ));
+        }
+        if s.accumulators.len() != self.state.len() {
+            return Err(invalid("wrong number of accumulators"));
+        }
+        if s.accumulators.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(invalid("an accumulator is NaN or infinite"));
+        }
+        // window `next` is still open and window `next - 1` is complete
+        let (n, h) = (self.cfg.window_len as u64, self.cfg.hop as u64);
+        let open = s
+            .windows_emitted
+            .checked_mul(h)
+            .and_then(|a| a.checked_add(n))
+            .is_none_or(|end| end > s.samples_seen);
+        let closed = s.windows_emitted == 0 || (s.windows_emitted - 1) * h + n <= s.samples_seen;
+        if !(open && closed) {
+            return Err(invalid("windows_emitted is inconsistent with samples_seen"));
+        }
+        Ok(())
+    }
+
+    /// Resume from a snapshot taken by [`PhaseDetector::state`] of a detector with the same
+    /// configuration: the next sample fed continues that stream, and the outputs are
+    /// bit-identical to those of the uninterrupted detector. On error nothing changes.
+    pub fn restore(&mut self, s: &DetectorState) -> Result<()> {
+        self.check_state(s)?;
+        self.total = s.samples_seen;
+        self.next = s.windows_emitted;
+        self.state.copy_from_slice(&s.accumulators);
+        Ok(())
     }
 }
 

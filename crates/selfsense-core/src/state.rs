@@ -1,0 +1,1024 @@
+//! Checkpoints: the saved state of every streaming object, and its restore.
+//!
+//! Each streaming object has a plain-data state struct and a pair of methods,
+//! `state()` (take a snapshot) and `restore(&State)` (resume from one):
+//!
+//! | object | state | holds |
+//! |---|---|---|
+//! | [`PhaseDetector`](crate::demod::PhaseDetector) | [`DetectorState`] | sample and window counters, every window accumulator (`[re, im]` or Goertzel `[s1, s2]`) |
+//! | [`Pid`](crate::control::Pid) | [`PidState`] | integral, filtered derivative, previous error, last output, mode |
+//! | [`LowPass1`](crate::control::LowPass1) | [`LowPass1State`] | output, primed flag |
+//! | [`Biquad`](crate::control::Biquad) | [`BiquadState`] | the two delay registers |
+//! | [`Pipeline`](crate::pipeline::Pipeline) | [`PipelineState`] | one detector state per tone, filter, controller, setpoint, last record |
+//!
+//! Restoring a snapshot into an object of the same configuration and feeding it the rest
+//! of a stream gives results bit-identical to an uninterrupted run. The configuration
+//! itself is not saved: the object is rebuilt from it (the process that resumes knows its
+//! configuration) and the state carries a 64-bit fingerprint of it (FNV-1a over the bit
+//! patterns of every parameter and derived table, [`Fingerprint`]). `restore` refuses,
+//! with [`CoreError::InvalidState`] and without changing anything, a state of a different
+//! configuration, one with non-finite values where the object keeps finite ones, or
+//! counters that are inconsistent with each other; it never panics.
+//!
+//! # Byte format (`alloc`)
+//!
+//! [`to_bytes`] / [`from_bytes`] write and read a versioned flat representation, all
+//! little-endian:
+//!
+//! ```text
+//! magic "SSCK" | version u16 | kind u8 | 0 u8 | payload ... | FNV-1a-64 of all before, u64
+//! ```
+//!
+//! A payload is a sequence of sections `tag u8 | length u32 | body`, so a later version
+//! can add a component (a new tag) without changing the existing ones; a reader refuses a
+//! tag it does not know (the state would resume incompletely), a missing section, a
+//! version newer than [`STATE_VERSION`], a wrong kind and a checksum mismatch. Bodies are
+//! sequences of `u64`/`f64` words (`f64` as its IEEE bits, so NaN payloads and signed
+//! zeros survive).
+use crate::control::PidOutput;
+use crate::error::{CoreError, Result};
+#[cfg(feature = "alloc")]
+use crate::pipeline::WindowRecord;
+#[cfg(feature = "alloc")]
+use alloc::vec::Vec;
+
+/// Format version written by this build (and the newest it reads).
+pub const STATE_VERSION: u16 = 1;
+
+/// Leading bytes of every checkpoint.
+pub const MAGIC: [u8; 4] = *b"SSCK";
+
+pub(crate) fn invalid(reason: &'static str) -> CoreError {
+    CoreError::InvalidState {
+        name: "state",
+        reason,
+    }
+}
+
+/// FNV-1a, 64 bits: the configuration fingerprint and the checkpoint checksum.
+#[derive(Debug, Clone, Copy)]
+pub struct Fingerprint(u64);
+
+impl Default for Fingerprint {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Fingerprint {
+    /// The empty hash.
+    pub const fn new() -> Self {
+        Fingerprint(0xcbf2_9ce4_8422_2325)
+    }
+
+    /// Mix in bytes.
+    pub fn bytes(mut self, b: &[u8]) -> Self {
+        for &x in b {
+            self.0 ^= x as u64;
+            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
+        }
+        self
+    }
+
+    /// Mix in an integer.
+    pub fn u64(self, v: u64) -> Self {
+        self.bytes(&v.to_le_bytes())
+    }
+
+    /// Mix in a float by its bit pattern.
+    pub fn f64(self, v: f64) -> Self {
+        self.u64(v.to_bits())
+    }
+
+    /// Mix in floats.
+    pub fn f64s(self, v: &[f64]) -> Self {
+        v.iter().fold(self, |h, &x| h.f64(x))
+    }
+
+    /// Mix in a tag naming what follows (keeps adjacent fields from aliasing).
+    pub fn tag(self, t: &str) -> Self {
+        self.bytes(t.as_bytes()).u64(t.len() as u64)
+    }
+
+    /// The hash value.
+    pub fn value(self) -> u64 {
+        self.0
+    }
+}
+
+/// A [`PhaseDetector`](crate::demod::PhaseDetector)'s stream position and accumulators.
+#[cfg(feature = "alloc")]
+#[derive(Debug, Clone, PartialEq)]
+pub struct DetectorState {
+    /// Fingerprint of the detector's configuration and tables.
+    pub fingerprint: u64,
+    /// Samples (frames) consumed so far.
+    pub samples_seen: u64,
+    /// Windows emitted so far.
+    pub windows_emitted: u64,
+    /// `slots × channels` accumulators, slot-major (`[re, im]` or `[s1, s2]`).
+    pub accumulators: Vec<[f64; 2]>,
+}
+
+/// A [`Pid`](crate::control::Pid)'s state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PidState {
+    /// Fingerprint of the controller's configuration.
+    pub fingerprint: u64,
+    /// Integral term, output units.
+    pub integral: f64,
+    /// Filtered derivative term, output units.
+    pub deriv: f64,
+    /// Previous derivative error `c·r − y`.
+    pub prev_ed: f64,
+    /// Whether the derivative has been primed (a step has run since the reset).
+    pub primed: bool,
+    /// The last step's output.
+    pub last: PidOutput,
+    /// Whether a step has produced an output (slew limiting starts from it).
+    pub has_output: bool,
+    /// Manual-mode output (`None`: automatic).
+    pub manual: Option<f64>,
+}
+
+/// A [`LowPass1`](crate::control::LowPass1)'s state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LowPass1State {
+    /// Fingerprint of the filter's cutoff and step.
+    pub fingerprint: u64,
+    /// Output.
+    pub y: f64,
+    /// Whether the output has been initialised.
+    pub primed: bool,
+}
+
+/// A [`Biquad`](crate::control::Biquad)'s state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BiquadState {
+    /// Fingerprint of the coefficients.
+    pub fingerprint: u64,
+    /// Transposed direct form II registers.
+    pub s: [f64; 2],
+}
+
+/// A [`Pipeline`](crate::pipeline::Pipeline)'s state: every component's, plus the loop's.
+#[cfg(feature = "alloc")]
+#[derive(Debug, Clone, PartialEq)]
+pub struct PipelineState {
+    /// Fingerprint of the whole configuration (detectors, chains, solvers, calibration,
+    /// filter, controller).
+    pub fingerprint: u64,
+    /// One per sensing tone, tone 0 first.
+    pub detectors: Vec<DetectorState>,
+    /// The low-pass's, if the pipeline has one.
+    pub filter: Option<LowPass1State>,
+    /// The controller's, if the pipeline has one.
+    pub pid: Option<PidState>,
+    /// The setpoint (NaN: never set).
+    pub setpoint: f64,
+    /// The last window's record (a report, restored as it was, NaNs included).
+    pub last: WindowRecord,
+}
+
+/// Check that a value the object keeps finite is finite.
+pub(crate) fn finite(v: f64, reason: &'static str) -> Result<()> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(invalid(reason))
+    }
+}
+
+/// Kinds of checkpoint, the byte after the version.
+#[cfg(feature = "alloc")]
+mod kind {
+    pub const DETECTOR: u8 = 1;
+    pub const PID: u8 = 2;
+    pub const LOWPASS1: u8 = 3;
+    pub const BIQUAD: u8 = 4;
+    pub const PIPELINE: u8 = 5;
+}
+
+/// Section tags.
+#[cfg(feature = "alloc")]
+mod tag {
+    /// The object's own fields (every kind has exactly one).
+    pub const BODY: u8 = 1;
+    /// A nested checkpoint of a component (pipeline: detectors, filter, controller).
+    pub const DETECTOR: u8 = 2;
+    pub const FILTER: u8 = 3;
+    pub const PID: u8 = 4;
+}
+
+/// Writes sections of words.
+#[cfg(feature = "alloc")]
+struct Writer {
+    buf: Vec<u8>,
+    open: usize,
+}
+
+#[cfg(feature = "alloc")]
+impl Writer {
+    fn new(kind: u8) -> Self {
+        let mut buf = Vec::with_capacity(128);
+        buf.extend_from_slice(&MAGIC);
+        buf.extend_from_slice(&STATE_VERSION.to_le_bytes());
+        buf.push(kind);
+        buf.push(0);
+        Writer { buf, open: 0 }
+    }
+
+    fn begin(&mut self, tag: u8) {
+        self.buf.push(tag);
+        self.open = self.buf.len();
+        self.buf.extend_from_slice(&[0; 4]);
+    }
+
+    fn end(&mut self) {
+        let len = (self.buf.len() - self.open - 4) as u32;
+        self.buf[self.open..self.open + 4].copy_from_slice(&len.to_le_bytes());
+    }
+
+    fn section(&mut self, tag: u8, body: &[u8]) {
+        self.begin(tag);
+        self.buf.extend_from_slice(body);
+        self.end();
+    }
+
+    fn u64(&mut self, v: u64) {
+        self.buf.extend_from_slice(&v.to_le_bytes());
+    }
+
+    fn f64(&mut self, v: f64) {
+        self.u64(v.to_bits())
+    }
+
+    fn finish(mut self) -> Vec<u8> {
+        let sum = Fingerprint::new().bytes(&self.buf).value();
+        self.u64(sum);
+        self.buf
+    }
+}
+
+/// Reads words from a section body.
+#[cfg(feature = "alloc")]
+struct Words<'a>(&'a [u8]);
+
+#[cfg(feature = "alloc")]
+impl Words<'_> {
+    fn u64(&mut self) -> Result<u64> {
+        let Some((w, rest)) = self.0.split_first_chunk::<8>() else {
+            return Err(invalid("a section is shorter than its contents"));
+        };
+        self.0 = rest;
+        Ok(u64::from_le_bytes(*w))
+    }
+
+    fn f64(&mut self) -> Result<f64> {
+        self.u64().map(f64::from_bits)
+    }
+
+    fn flag(&mut self) -> Result<bool> {
+        match self.u64()? {
+            0 => Ok(false),
+            1 => Ok(true),
+            _ => Err(invalid("a flag is neither 0 nor 1")),
+        }
+    }
+
+    fn done(&self) -> Result<()> {
+        if self.0.is_empty() {
+            Ok(())
+        } else {
+            Err(invalid("a section is longer than its contents"))
+        }
+    }
+}
+
+/// Split a checkpoint into its sections after checking magic, version, kind and checksum.
+#[cfg(feature = "alloc")]
+fn sections(b: &[u8], want: u8) -> Result<Vec<(u8, &[u8])>> {
+    if b.len() < 16 || b[..4] != MAGIC {
+        return Err(invalid("not a selfsense checkpoint (no 'SSCK' header)"));
+    }
+    let (body, sum) = b.split_at(b.len() - 8);
+    let mut s8 = [0u8; 8];
+    s8.copy_from_slice(sum);
+    if Fingerprint::new().bytes(body).value() != u64::from_le_bytes(s8) {
+        return Err(invalid("corrupted (checksum mismatch)"));
+    }
+    let version = u16::from_le_bytes([b[4], b[5]]);
+    if version == 0 || version > STATE_VERSION {
+        return Err(invalid(
+            "format version not readable by this build (written by a newer selfsense?)",
+        ));
+    }
+    if b[6] != want {
+        return Err(invalid("it holds the state of another kind of object"));
+    }
+    let mut rest = &body[8..];
+    let mut out = Vec::new();
+    while !rest.is_empty() {
+        if rest.len() < 5 {
+            return Err(invalid("truncated section header"));
+        }
+        let t = rest[0];
+        let len = u32::from_le_bytes([rest[1], rest[2], rest[3], rest[4]]) as usize;
+        let Some(sec) = rest.get(5..5 + len) else {
+            return Err(invalid("truncated section"));
+        };
+        if !(tag::BODY..=tag::PID).contains(&t) {
+            return Err(invalid(
+                "unknown section (written by a newer selfsense? it would resume incompletely)",
+            ));
+        }
+        out.push((t, sec));
+        rest = &rest[5 + len..];
+    }
+    Ok(out)
+}
+
+/// The one section with tag `t`.
+#[cfg(feature = "alloc")]
+fn one<'a>(secs: &[(u8, &'a [u8])], t: u8) -> Result<Option<&'a [u8]>> {
+    let mut it = secs.iter().filter(|(k, _)| *k == t);
+    let first = it.next().map(|(_, s)| *s);
+    if it.next().is_some() {
+        return Err(invalid("a section appears twice"));
+    }
+    Ok(first)
+}
+
+/// A state that has a byte form.
+#[cfg(feature = "alloc")]
+pub trait Checkpoint: Sized {
+    /// Write the state as a checkpoint.
+    fn to_bytes(&self) -> Vec<u8>;
+    /// Read a checkpoint written by [`Checkpoint::to_bytes`] (of this or an older format
+    /// version); the checks are described in the [module docs](self).
+    fn from_bytes(b: &[u8]) -> Result<Self>;
+}
+
+/// Shorthand for [`Checkpoint::to_bytes`].
+#[cfg(feature = "alloc")]
+pub fn to_bytes<T: Checkpoint>(s: &T) -> Vec<u8> {
+    s.to_bytes()
+}
+
+/// Shorthand for [`Checkpoint::from_bytes`].
+#[cfg(feature = "alloc")]
+pub fn from_bytes<T: Checkpoint>(b: &[u8]) -> Result<T> {
+    T::from_bytes(b)
+}
+
+/// The body section of a single-section checkpoint of kind `k`.
+#[cfg(feature = "alloc")]
+fn single(b: &[u8], k: u8) -> Result<Words<'_>> {
+    let secs = sections(b, k)?;
+    if secs.len() != 1 {
+        return Err(invalid("unexpected sections for this kind of object"));
+    }
+    Ok(Words(
+        one(&secs, tag::BODY)?.ok_or(invalid("missing the body section"))?,
+    ))
+}
+
+#[cfg(feature = "alloc")]
+impl Checkpoint for DetectorState {
+    fn to_bytes(&self) -> Vec<u8> {
+        let mut w = Writer::new(kind::DETECTOR);
+        w.begin(tag::BODY);
+        w.u64(self.fingerprint);
+        w.u64(self.samples_seen);
+        w.u64(self.windows_emitted);
+        w.u64(self.accumulators.len() as u64);
+        for a in &self.accumulators {
+            w.f64(a[0]);
+            w.f64(a[1]);
+        }
+        w.end();
+        w.finish()
+    }
+
+    fn from_bytes(b: &[u8]) -> Result<Self> {
+        let mut r = single(b, kind::DETECTOR)?;
+        let fingerprint = r.u64()?;
+        let samples_seen = r.u64()?;
+        let windows_emitted = r.u64()?;
+        let n = r.u64()?;
+        if n > (r.0.len() / 16) as u64 {
+            return Err(invalid("accumulator count exceeds the section"));
+        }
+        let mut accumulators = Vec::with_capacity(n as usize);
+        for _ in 0..n {
+            accumulators.push([r.f64()?, r.f64()?]);
+        }
+        r.done()?;
+        Ok(DetectorState {
+            fingerprint,
+            samples_seen,
+            windows_emitted,
+            accumulators,
+        })
+    }
+}
+
+#[cfg(feature = "alloc")]
+fn put_pid(w: &mut Writer, s: &PidState) {
+    w.u64(s.fingerprint);
+    for v in [s.integral, s.deriv, s.prev_ed] {
+        w.f64(v);
+    }
+    w.u64(s.primed as u64);
+    let o = s.last;
+    for v in [o.u, o.p, o.i, o.d, o.ff] {
+        w.f64(v);
+    }
+    w.u64(o.flags as u64);
+    w.u64(s.has_output as u64);
+    w.u64(s.manual.is_some() as u64);
+    w.f64(s.manual.unwrap_or(0.0));
+}
+
+#[cfg(feature = "alloc")]
+fn get_pid(r: &mut Words<'_>) -> Result<PidState> {
+    let fingerprint = r.u64()?;
+    let (integral, deriv, prev_ed) = (r.f64()?, r.f64()?, r.f64()?);
+    let primed = r.flag()?;
+    let (u, p, i, d, ff) = (r.f64()?, r.f64()?, r.f64()?, r.f64()?, r.f64()?);
+    let flags = u8::try_from(r.u64()?).map_err(|_| invalid("PID flags out of range"))?;
+    let has_output = r.flag()?;
+    let manual = r.flag()?;
+    let um = r.f64()?;
+    Ok(PidState {
+        fingerprint,
+        integral,
+        deriv,
+        prev_ed,
+        primed,
+        last: PidOutput {
+            u,
+            p,
+            i,
+            d,
+            ff,
+            flags,
+        },
+        has_output,
+        manual: manual.then_some(um),
+    })
+}
+
+#[cfg(feature = "alloc")]
+impl Checkpoint for PidState {
+    fn to_bytes(&self) -> Vec<u8> {
+        let mut w = Writer::new(kind::PID);
+        w.begin(tag::BODY);
+        put_pid(&mut w, self);
+        w.end();
+        w.finish()
+    }
+
+    fn from_bytes(b: &[u8]) -> Result<Self> {
+        let mut r = single(b, kind::PID)?;
+        let s = get_pid(&mut r)?;
+        r.done()?;
+        Ok(s)
+    }
+}
+
+#[cfg(feature = "alloc")]
+impl Checkpoint for LowPass1State {
+    fn to_bytes(&self) -> Vec<u8> {
+        let mut w = Writer::new(kind::LOWPASS1);
+        w.begin(tag::BODY);
+        w.u64(self.fingerprint);
+        w.f64(self.y);
+        w.u64(self.primed as u64);
+        w.end();
+        w.finish()
+    }
+
+    fn from_bytes(b: &[u8]) -> Result<Self> {
+        let mut r = single(b, kind::LOWPASS1)?;
+        let s = LowPass1State {
+            fingerprint: r.u64()?,
+            y: r.f64()?,
+            primed: r.flag()?,
+        };
+        r.done()?;
+        Ok(s)
+    }
+}
+
+#[cfg(feature = "alloc")]
+impl Checkpoint for BiquadState {
+    fn to_bytes(&self) -> Vec<u8> {
+        let mut w = Writer::new(kind::BIQUAD);
+        w.begin(tag::BODY);
+        w.u64(self.fingerprint);
+        w.f64(self.s[0]);
+        w.f64(self.s[1]);
+        w.end();
+        w.finish()
+    }
+
+    fn from_bytes(b: &[u8]) -> Result<Self> {
+        let mut r = single(b, kind::BIQUAD)?;
+        let s = BiquadState {
+            fingerprint: r.u64()?,
+            s: [r.f64()?, r.f64()?],
+        };
+        r.done()?;
+        Ok(s)
+    }
+}
+
+#[cfg(feature = "alloc")]
+impl Checkpoint for PipelineState {
+    fn to_bytes(&self) -> Vec<u8> {
+        let mut w = Writer::new(kind::PIPELINE);
+        w.begin(tag::BODY);
+        w.u64(self.fingerprint);
+        w.u64(self.detectors.len() as u64);
+        w.f64(self.setpoint);
+        for v in self.last.to_array() {
+            w.f64(v);
+        }
+        w.end();
+        for d in &self.detectors {
+            w.section(tag::DETECTOR, &d.to_bytes());
+        }
+        if let Some(f) = &self.filter {
+            w.section(tag::FILTER, &f.to_bytes());
+        }
+        if let Some(p) = &self.pid {
+            w.section(tag::PID, &p.to_bytes());
+        }
+        w.finish()
+    }
+
+    fn from_bytes(b: &[u8]) -> Result<Self> {
+        let secs = sections(b, kind::PIPELINE)?;
+        let mut r = Words(one(&secs, tag::BODY)?.ok_or(invalid("missing the body section"))?);
+        let fingerprint = r.u64()?;
+        let tones = r.u64()?;
+        let setpoint = r.f64()?;
+        let mut a = [0.0; 12];
+        for v in a.iter_mut() {
+            *v = r.f64()?;
+        }
+        r.done()?;
+        let detectors = secs
+            .iter()
+            .filter(|(t, _)| *t == tag::DETECTOR)
+            .map(|(_, s)| DetectorState::from_bytes(s))
+            .collect::<Result<Vec<_>>>()?;
+        if detectors.len() as u64 != tones {
+            return Err(invalid(
+                "the number of detector sections differs from the tone count",
+            ));
+        }
+        let filter = one(&secs, tag::FILTER)?
+            .map(LowPass1State::from_bytes)
+            .transpose()?;
+        let pid = one(&secs, tag::PID)?
+            .map(PidState::from_bytes)
+            .transpose()?;
+        Ok(PipelineState {
+            fingerprint,
+            detectors,
+            filter,
+            pid,
+            setpoint,
+            last: WindowRecord::from_array(a),
+        })
+    }
+}
+
+#[cfg(all(test, feature = "alloc"))]
+mod tests {
+    use super::*;
+
+    fn det() -> DetectorState {
+        DetectorState {
+            fingerprint: 7,
+            samples_seen: 1234,
+            windows_emitted: 3,
+            accumulators: alloc::vec![[1.5, -0.0], [f64::MIN_POSITIVE, 3.0]],
+        }
+    }
+
+    #[test]
+    fn round_trips_are_exact() {
+        let d = det();
+        assert_eq!(DetectorState::from_bytes(&d.to_bytes()).unwrap(), d);
+        let p = PidState {
+            fingerprint: 9,
+            integral: 0.25,
+            deriv: -1e-300,
+            prev_ed: 3.0,
+            primed: true,
+            last: PidOutput {
+                u: 1.0,
+                p: 2.0,
+                i: 3.0,
+                d: 4.0,
+                ff: 5.0,
+                flags: 17,
+            },
+            has_output: true,
+            manual: Some(0.5),
+        };
+        assert_eq!(PidState::from_bytes(&p.to_bytes()).unwrap(), p);
+        let l = LowPass1State {
+            fingerprint: 1,
+            y: 2.0,
+            primed: true,
+        };
+        assert_eq!(LowPass1State::from_bytes(&l.to_bytes()).unwrap(), l);
+        let q = BiquadState {
+            fingerprint: 2,
+            s: [1.0, -2.0],
+        };
+        assert_eq!(BiquadState::from_bytes(&q.to_bytes()).unwrap(), q);
+    }
+
+    #[test]
+    fn every_damaged_byte_is_refused() {
+        let b = det().to_bytes();
+        for i in 0..b.len() {
+            for bit in [0x01u8, 0x80] {
+                let mut c = b.clone();
+                c[i] ^= bit;
+                let e = DetectorState::from_bytes(&c).unwrap_err();
+                assert_eq!(e.parameter(), "state", "byte {i}");
+            }
+        }
+        for n in 0..b.len() {
+            assert!(DetectorState::from_bytes(&b[..n]).is_err(), "prefix {n}");
+        }
+        let mut longer = b.clone();
+        longer.push(0);
+        assert!(DetectorState::from_bytes(&longer).is_err());
+    }
+
+    /// Re-sign a hand-edited checkpoint (to reach the checks behind the checksum).
+    fn resign(mut b: Vec<u8>) -> Vec<u8> {
+        let n = b.len() - 8;
+        let sum = Fingerprint::new().bytes(&b[..n]).value();
+        b[n..].copy_from_slice(&sum.to_le_bytes());
+        b
+    }
+
+    #[test]
+    fn version_kind_and_sections_are_checked() {
+        let b = det().to_bytes();
+        let msg = |b: &[u8]| match DetectorState::from_bytes(b).unwrap_err() {
+            CoreError::InvalidState { reason, .. } => reason,
+            e => panic!("{e:?}"),
+        };
+        let mut v = b.clone();
+        v[4] = 2; // version 2
+        assert!(msg(&resign(v)).contains("version"));
+        let mut k = b.clone();
+        k[6] = kind::PID;
+        assert!(msg(&resign(k)).contains("another kind"));
+        assert!(PidState::from_bytes(&b).is_err());
+        let mut t = b.clone();
+        t[8] = 99; // unknown section tag
+        assert!(msg(&resign(t)).contains("unknown section"));
+        assert!(msg(b"not a checkpoint at all").contains("SSCK"));
+    }
+}
+
+/// Resume tests: a stream split at any point and resumed from a checkpoint in a fresh
+/// object gives bit-identical outputs to the uninterrupted run.
+#[cfg(all(test, feature = "alloc"))]
+mod resume_tests {
+    use super::*;
+    use crate::calibrate::{CalibrationMap, Polynomial};
+    use crate::chain::Chain;
+    use crate::circuit::{Circuit, Supply};
+    use crate::control::{Biquad, LowPass1, Pid, PidConfig};
+    use crate::demod::{Algorithm, DetectorConfig, Frames, PhaseDetector, WindowKind};
+    use crate::pipeline::{Pipeline, PipelineConfig, WindowRecord};
+    use crate::solve::{Method, Unknown};
+    use alloc::vec;
+    use num_complex::Complex64;
+
+    /// A deterministic, non-periodic two-channel signal (xorshift noise on two tones).
+    fn signal(n: usize, scale: f64) -> Vec<f64> {
+        let mut s = 0x2545_f491_4f6c_dd1du64;
+        let mut x = Vec::with_capacity(2 * n);
+        for m in 0..n {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            let noise = (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            let th = core::f64::consts::TAU * crate::phase::frac_cycles(0.0123, m as u64);
+            x.push(scale * (12.0 * libm::cos(th) + 0.01 * noise));
+            x.push(scale * (4.0 * libm::cos(th + 0.7) + 0.01 * noise));
+        }
+        x
+    }
+
+    fn bits(z: &[Complex64]) -> Vec<(u64, u64)> {
+        z.iter().map(|c| (c.re.to_bits(), c.im.to_bits())).collect()
+    }
+
+    fn det_run(d: &mut PhaseDetector, x: &[f64]) -> Vec<Complex64> {
+        let fr = Frames::interleaved(x, 2).unwrap();
+        let mut out = vec![Complex64::new(0.0, 0.0); 2 * d.outputs_for(fr.len())];
+        d.process(&fr, &mut out).unwrap();
+        out
+    }
+
+    #[test]
+    fn detector_resumes_bit_identically_at_any_split() {
+        let x = signal(3000, 1.0);
+        for alg in [Algorithm::TableIq, Algorithm::Goertzel] {
+            for w in [WindowKind::Rectangular, WindowKind::Hann] {
+                for (n, h) in [(400, 150), (333, 333), (500, 7), (2, 1)] {
+                    let cfg = DetectorConfig {
+                        f: 492.0,
+                        fs: 40_000.0,
+                        window_len: n,
+                        hop: h,
+                        channels: 2,
+                        algorithm: alg,
+                        window: w,
+                    };
+                    for p in [0usize, 1, 149, 150, 399, 400, 401, 1234, 2999, 3000] {
+                        // the uninterrupted run with the same call boundaries (a window fed
+                        // in two pieces is summed in another order than in one: rounding)
+                        let mut u = PhaseDetector::new(cfg).unwrap();
+                        let mut whole = det_run(&mut u, &x[..2 * p]);
+                        whole.extend(det_run(&mut u, &x[2 * p..]));
+                        let mut a = PhaseDetector::new(cfg).unwrap();
+                        let mut got = det_run(&mut a, &x[..2 * p]);
+                        let bytes = a.state().to_bytes();
+                        let mut b = PhaseDetector::new(cfg).unwrap();
+                        b.restore(&DetectorState::from_bytes(&bytes).unwrap())
+                            .unwrap();
+                        assert_eq!(b.samples_seen(), p as u64);
+                        got.extend(det_run(&mut b, &x[2 * p..]));
+                        assert_eq!(bits(&got), bits(&whole), "{alg:?} {w:?} n={n} h={h} p={p}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn detector_refuses_foreign_or_damaged_state() {
+        let cfg = DetectorConfig {
+            f: 1e3,
+            fs: 40e3,
+            window_len: 400,
+            hop: 100,
+            channels: 2,
+            algorithm: Algorithm::TableIq,
+            window: WindowKind::Hann,
+        };
+        let mut a = PhaseDetector::new(cfg).unwrap();
+        det_run(&mut a, &signal(650, 1.0));
+        let s = a.state();
+        for other in [
+            DetectorConfig { hop: 200, ..cfg },
+            DetectorConfig {
+                f: 1e3 + 1e-9,
+                ..cfg
+            },
+            DetectorConfig {
+                window: WindowKind::Hamming,
+                ..cfg
+            },
+            DetectorConfig {
+                algorithm: Algorithm::Goertzel,
+                ..cfg
+            },
+        ] {
+            let mut b = PhaseDetector::new(other).unwrap();
+            assert_eq!(b.restore(&s).unwrap_err().parameter(), "state");
+            assert_eq!(b.samples_seen(), 0);
+        }
+        // custom weights that differ in one value
+        let mut w = vec![1.0; 400];
+        let c1 = PhaseDetector::with_weights(cfg, &w).unwrap().state();
+        w[3] = 0.5;
+        assert!(PhaseDetector::with_weights(cfg, &w)
+            .unwrap()
+            .restore(&c1)
+            .is_err());
+        let mut b = PhaseDetector::new(cfg).unwrap();
+        let mut bad = s.clone();
+        bad.accumulators[5][1] = f64::NAN;
+        assert!(b.restore(&bad).is_err());
+        let mut bad = s.clone();
+        bad.windows_emitted += 1; // claims a window that is not complete
+        assert!(b.restore(&bad).is_err());
+        let mut bad = s.clone();
+        bad.windows_emitted -= 1; // misses a complete window
+        assert!(b.restore(&bad).is_err());
+        assert_eq!(b.samples_seen(), 0);
+        b.restore(&s).unwrap();
+        assert_eq!(b.samples_seen(), 650);
+    }
+
+    #[test]
+    fn controllers_and_filters_resume_bit_identically() {
+        let cfg = PidConfig {
+            tf: 0.003,
+            out_min: -1.0,
+            out_max: 1.0,
+            slew: 40.0,
+            ..PidConfig::new(0.8, 5.0, 0.01, 0.01)
+        };
+        let ys: Vec<f64> = (0..500).map(|k| libm::sin(k as f64 * 0.05) * 0.7).collect();
+        let run_pid = |p: &mut Pid, ys: &[f64]| -> Vec<u64> {
+            ys.iter()
+                .map(|&y| p.step(0.3, y, 0.01).u.to_bits())
+                .collect()
+        };
+        let whole = run_pid(&mut Pid::new(cfg).unwrap(), &ys);
+        for split in [0, 1, 2, 137, 499] {
+            let mut a = Pid::new(cfg).unwrap();
+            let mut got = run_pid(&mut a, &ys[..split]);
+            let mut b = Pid::new(cfg).unwrap();
+            b.restore(&PidState::from_bytes(&a.state().to_bytes()).unwrap())
+                .unwrap();
+            got.extend(run_pid(&mut b, &ys[split..]));
+            assert_eq!(got, whole, "split {split}");
+        }
+        let mut manual = Pid::new(cfg).unwrap();
+        manual.set_manual(0.4);
+        let s = manual.state();
+        let mut b = Pid::new(cfg).unwrap();
+        b.restore(&s).unwrap();
+        assert!(b.is_manual());
+        assert!(Pid::new(PidConfig { kp: 0.81, ..cfg })
+            .unwrap()
+            .restore(&s)
+            .is_err());
+
+        let mut lp = LowPass1::new(5.0, 0.01).unwrap();
+        let mut bq = Biquad::lowpass(3.0, 0.7, 100.0).unwrap();
+        let (mut lw, mut bw) = (Vec::new(), Vec::new());
+        for &y in &ys {
+            lw.push(lp.step(y).to_bits());
+            bw.push(bq.step(y).to_bits());
+        }
+        let (mut lp2, mut bq2) = (
+            LowPass1::new(5.0, 0.01).unwrap(),
+            Biquad::lowpass(3.0, 0.7, 100.0).unwrap(),
+        );
+        let (mut lg, mut bg) = (Vec::new(), Vec::new());
+        for &y in &ys[..250] {
+            lg.push(lp2.step(y).to_bits());
+            bg.push(bq2.step(y).to_bits());
+        }
+        let (ls, bs) = (lp2.state(), bq2.state());
+        let mut lp3 = LowPass1::new(5.0, 0.01).unwrap();
+        let mut bq3 = Biquad::lowpass(3.0, 0.7, 100.0).unwrap();
+        lp3.restore(&LowPass1State::from_bytes(&ls.to_bytes()).unwrap())
+            .unwrap();
+        bq3.restore(&BiquadState::from_bytes(&bs.to_bytes()).unwrap())
+            .unwrap();
+        for &y in &ys[250..] {
+            lg.push(lp3.step(y).to_bits());
+            bg.push(bq3.step(y).to_bits());
+        }
+        assert_eq!((lg, bg), (lw, bw));
+        assert!(LowPass1::new(5.0, 0.02).unwrap().restore(&ls).is_err());
+        assert!(Biquad::lowpass(3.1, 0.7, 100.0)
+            .unwrap()
+            .restore(&bs)
+            .is_err());
+    }
+
+    fn pipeline_config(extra_tones: Vec<f64>) -> PipelineConfig {
+        let (fs, hop) = (40e3, 200);
+        let multi = !extra_tones.is_empty();
+        PipelineConfig {
+            detector: DetectorConfig {
+                f: 1e3,
+                fs,
+                window_len: 400,
+                hop,
+                channels: 2,
+                algorithm: Algorithm::TableIq,
+                window: WindowKind::Hann,
+            },
+            chain_vnet: (!multi).then(Chain::seed_board),
+            chain_vm: (!multi).then(Chain::seed_board),
+            circuit: Circuit {
+                rm: 31.1e3,
+                ct: 220e-12,
+                rs: 1.0,
+                rp: f64::INFINITY,
+            },
+            supply: Supply {
+                rps: 70.7,
+                rpp: 6.4e9,
+                cf: 3000e-12,
+            },
+            method: Method::Phasor(Unknown::Rs),
+            calibration: Some(CalibrationMap::Polynomial(
+                Polynomial::new(&[0.0, 1e9], 0.0, 1.0).unwrap(),
+            )),
+            filter_cutoff: Some(5.0),
+            pid: Some(PidConfig {
+                out_min: 0.0,
+                out_max: 2.0,
+                ..PidConfig::new(0.045, 0.9, 0.001, hop as f64 / fs)
+            }),
+            extra_tones,
+        }
+    }
+
+    fn pipe_run(p: &mut Pipeline, x: &[f64]) -> Vec<u64> {
+        let fr = Frames::interleaved(x, 2).unwrap();
+        let mut r = vec![WindowRecord::default(); p.windows_for(fr.len())];
+        p.process(&fr, &mut r).unwrap();
+        r.iter()
+            .flat_map(|w| w.to_array().map(f64::to_bits))
+            .collect()
+    }
+
+    #[test]
+    fn pipeline_resumes_bit_identically_at_any_split() {
+        for tones in [vec![], vec![3_100.0]] {
+            let cfg = pipeline_config(tones);
+            let x = signal(4000, 300.0);
+            for p in [0usize, 1, 199, 200, 201, 399, 400, 1777, 3999] {
+                let mut ref_pipe = Pipeline::new(&cfg).unwrap();
+                ref_pipe.set_setpoint(0.2);
+                let mut whole = pipe_run(&mut ref_pipe, &x[..2 * p]);
+                whole.extend(pipe_run(&mut ref_pipe, &x[2 * p..]));
+                assert_eq!(whole.len(), 19 * 12);
+                let mut a = Pipeline::new(&cfg).unwrap();
+                a.set_setpoint(0.2);
+                let mut got = pipe_run(&mut a, &x[..2 * p]);
+                let bytes = a.state().to_bytes();
+                let mut b = Pipeline::new(&cfg).unwrap(); // no setpoint: the state carries it
+                b.restore(&PipelineState::from_bytes(&bytes).unwrap())
+                    .unwrap();
+                got.extend(pipe_run(&mut b, &x[2 * p..]));
+                assert_eq!(got, whole, "tones {} split {p}", cfg.extra_tones.len());
+                assert_eq!(
+                    b.last().to_array().map(f64::to_bits),
+                    ref_pipe.last().to_array().map(f64::to_bits)
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn pipeline_refuses_a_foreign_state_and_stays_unchanged() {
+        let cfg = pipeline_config(vec![]);
+        let x = signal(900, 300.0);
+        let mut a = Pipeline::new(&cfg).unwrap();
+        a.set_setpoint(0.2);
+        pipe_run(&mut a, &x);
+        let s = a.state();
+        let mut others = vec![];
+        let mut c = cfg.clone();
+        c.pid.as_mut().unwrap().ki = 0.95;
+        others.push(c);
+        let mut c = cfg.clone();
+        c.filter_cutoff = None;
+        others.push(c);
+        let mut c = cfg.clone();
+        c.calibration = Some(CalibrationMap::Polynomial(
+            Polynomial::new(&[0.0, 1.1e9], 0.0, 1.0).unwrap(),
+        ));
+        others.push(c);
+        let mut c = cfg.clone();
+        c.circuit.rm = 31.2e3;
+        others.push(c);
+        let mut c = cfg.clone();
+        c.chain_vm.as_mut().unwrap().adc.bits = 16;
+        others.push(c);
+        let mut c = cfg.clone();
+        c.method = Method::Phasor(Unknown::Rp);
+        others.push(c);
+        for c in &others {
+            let mut b = Pipeline::new(c).unwrap();
+            b.set_setpoint(0.1);
+            pipe_run(&mut b, &x[..400]);
+            let before = b.state().to_bytes();
+            assert_eq!(b.restore(&s).unwrap_err().parameter(), "state");
+            assert_eq!(b.state().to_bytes(), before);
+        }
+        // a damaged component: nothing at all changes (the detectors are checked first,
+        // the controller last)
+        let mut bad = s.clone();
+        bad.pid.as_mut().unwrap().integral = f64::INFINITY;
+        let mut b = Pipeline::new(&cfg).unwrap();
+        let before = b.state().to_bytes();
+        assert!(b.restore(&bad).is_err());
+        assert_eq!(b.state().to_bytes(), before);
+        assert!(PipelineState::from_bytes(&s.detectors[0].to_bytes()).is_err());
+    }
+}
