@@ -156,6 +156,28 @@ impl PyCalibrationMap {
         Ok(d)
     }
 
+    /// Pickle support: the constructor call that rebuilds this map exactly.
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, pyo3::types::PyTuple>)> {
+        let py = slf.py();
+        let cls = slf.get_type();
+        Ok(match &slf.get().inner {
+            CalibrationMap::Polynomial(p) => (
+                cls.getattr("polynomial")?,
+                (p.coeffs().to_vec(), p.centre(), p.scale()).into_pyobject(py)?,
+            ),
+            CalibrationMap::Exponential(e) => (
+                cls.getattr("exponential")?,
+                (e.a, e.b, e.c, e.centre, e.scale).into_pyobject(py)?,
+            ),
+            CalibrationMap::Monotone(m) => (
+                cls.getattr("monotone")?,
+                (m.x().to_vec(), m.y().to_vec(), m.slopes().to_vec()).into_pyobject(py)?,
+            ),
+        })
+    }
+
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         Ok(format!(
             "CalibrationMap.{}(**{})",

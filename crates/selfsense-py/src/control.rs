@@ -1,10 +1,12 @@
 //! `Pid`, `LowPass1`, `Biquad`: the loop's controllers, streaming and block-wise.
 use crate::error::IntoPyResult;
+use crate::shared::{refused, state_arg, to_bytes, Shared};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict, PyTuple};
 use selfsense_core::control::{AntiWindup, Biquad, LowPass1, Pid, PidConfig};
+use selfsense_core::state::{BiquadState, Checkpoint, LowPass1State, PidState};
 
 /// PID controller (parallel form, derivative on measurement, filtered derivative).
 ///
@@ -44,9 +46,13 @@ use selfsense_core::control::{AntiWindup, Biquad, LowPass1, Pid, PidConfig};
 /// -----
 /// A non-finite setpoint, measurement, feed-forward or dt holds the last output, leaves the
 /// state unchanged and raises the ``NAN_HOLD`` flag (see :class:`selfsense.PidFlags`).
-#[pyclass(name = "Pid", module = "selfsense._core")]
+///
+/// A controller may be shared between threads (an internal lock makes every call run
+/// whole, one after another); its state can be saved and restored (:meth:`checkpoint`,
+/// :meth:`restore`) and it pickles (protocol >= 2) with its state.
+#[pyclass(name = "Pid", module = "selfsense._core", frozen)]
 pub struct PyPid {
-    inner: Pid,
+    inner: Shared<Pid>,
 }
 
 fn parse_aw(s: &str) -> PyResult<AntiWindup> {
@@ -154,7 +160,7 @@ impl PyPid {
             tt: tt.unwrap_or(dt),
         };
         Ok(Self {
-            inner: Pid::new(cfg).py()?,
+            inner: Shared::new(Pid::new(cfg).py()?),
         })
     }
 
@@ -176,10 +182,18 @@ impl PyPid {
     /// float
     ///     The command; its parts are in :attr:`terms`.
     #[pyo3(signature = (setpoint, measurement, feedforward=0.0, dt=None))]
-    fn step(&mut self, setpoint: f64, measurement: f64, feedforward: f64, dt: Option<f64>) -> f64 {
+    fn step(
+        &self,
+        py: Python<'_>,
+        setpoint: f64,
+        measurement: f64,
+        feedforward: f64,
+        dt: Option<f64>,
+    ) -> f64 {
+        let mut pid = self.inner.lock(py);
         match dt {
-            Some(dt) => self.inner.step_dt(setpoint, measurement, feedforward, dt).u,
-            None => self.inner.step(setpoint, measurement, feedforward).u,
+            Some(dt) => pid.step_dt(setpoint, measurement, feedforward, dt).u,
+            None => pid.step(setpoint, measurement, feedforward).u,
         }
     }
 
@@ -212,7 +226,7 @@ impl PyPid {
     #[pyo3(signature = (setpoint, measurement, feedforward=None, dt=None, terms=true, out=None))]
     #[allow(clippy::too_many_arguments)]
     fn run<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         setpoint: &Bound<'py, PyAny>,
         measurement: &Bound<'py, PyAny>,
@@ -224,7 +238,8 @@ impl PyPid {
         let y = series(py, "measurement", Some(measurement), f64::NAN)?;
         let r = series(py, "setpoint", Some(setpoint), f64::NAN)?;
         let ff = series(py, "feedforward", feedforward, 0.0)?;
-        let dts = series(py, "dt", dt, self.inner.config().dt)?;
+        let dt0 = self.inner.lock(py).config().dt; // the configuration never changes
+        let dts = series(py, "dt", dt, dt0)?;
         let n = y.len().ok_or_else(|| {
             PyValueError::new_err("measurement must be a 1-D array (one value per step)")
         })?;
@@ -237,11 +252,13 @@ impl PyPid {
         }
         let (ys, _) = y.view();
         let ((rs, rk), (fs, fk), (ds, dk)) = (r.view(), ff.view(), dts.view());
-        let nominal = rk == 0 && fk == 0 && dk == 0 && ds[0] == self.inner.config().dt;
+        let nominal = rk == 0 && fk == 0 && dk == 0 && ds[0] == dt0;
+        let mut guard = self.inner.lock(py);
         // Step a local copy (the controller is `Copy`): its state then lives in registers
-        // instead of being stored to and reloaded from the Python object every step.
-        let mut pid = self.inner;
-        let result = self.run_loop(
+        // instead of being stored to and reloaded from the Python object every step. The
+        // lock is held throughout, so the block is one atomic update.
+        let mut pid = *guard;
+        let result = Self::run_loop(
             py,
             &mut pid,
             n,
@@ -253,61 +270,116 @@ impl PyPid {
             terms,
             out,
         );
-        self.inner = pid;
+        *guard = pid;
         result
     }
 
     /// ``(u, p, i, d, ff, flags)`` of the last step.
     #[getter]
-    fn terms(&self) -> (f64, f64, f64, f64, f64, u8) {
-        let o = self.inner.last();
+    fn terms(&self, py: Python<'_>) -> (f64, f64, f64, f64, f64, u8) {
+        let o = self.inner.lock(py).last();
         (o.u, o.p, o.i, o.d, o.ff, o.flags)
     }
 
     /// Status bits of the last step (see :class:`selfsense.PidFlags`).
     #[getter]
-    fn flags(&self) -> u8 {
-        self.inner.last().flags
+    fn flags(&self, py: Python<'_>) -> u8 {
+        self.inner.lock(py).last().flags
     }
 
     /// The integral term (settable, clamped to the integral limits).
     #[getter]
-    fn get_integral(&self) -> f64 {
-        self.inner.integral()
+    fn get_integral(&self, py: Python<'_>) -> f64 {
+        self.inner.lock(py).integral()
     }
 
     #[setter]
-    fn set_integral(&mut self, v: f64) {
-        self.inner.set_integral(v)
+    fn set_integral(&self, py: Python<'_>, v: f64) {
+        self.inner.lock(py).set_integral(v)
     }
 
     /// Switch to manual mode with output ``u`` (the integral tracks: bumpless return).
-    fn set_manual(&mut self, u: f64) -> PyResult<()> {
+    fn set_manual(&self, py: Python<'_>, u: f64) -> PyResult<()> {
         if !u.is_finite() {
             return Err(PyValueError::new_err(format!("u must be finite, got {u}")));
         }
-        self.inner.set_manual(u);
+        self.inner.lock(py).set_manual(u);
         Ok(())
     }
 
     /// Switch to automatic mode (bumpless).
-    fn set_auto(&mut self) {
-        self.inner.set_auto()
+    fn set_auto(&self, py: Python<'_>) {
+        self.inner.lock(py).set_auto()
     }
 
     /// ``True`` in manual mode.
     #[getter]
-    fn manual(&self) -> bool {
-        self.inner.is_manual()
+    fn manual(&self, py: Python<'_>) -> bool {
+        self.inner.lock(py).is_manual()
     }
 
     /// Forget the state (integral, derivative, last output).
-    fn reset(&mut self) {
-        self.inner.reset()
+    fn reset(&self, py: Python<'_>) {
+        self.inner.lock(py).reset()
     }
 
-    fn __repr__(&self) -> String {
-        let c = self.inner.config();
+    /// Save the controller's state (integral, derivative filter, previous error, last
+    /// output, manual mode).
+    ///
+    /// Returns
+    /// -------
+    /// bytes
+    ///     A versioned, checksummed checkpoint; restore it into a ``Pid`` with the same
+    ///     parameters (their fingerprint is checked).
+    fn checkpoint<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        let b = self.inner.lock(py).state().to_bytes();
+        to_bytes(py, &b)
+    }
+
+    /// Resume from a checkpoint; the following steps are bit-identical to those of the
+    /// saved controller.
+    ///
+    /// Parameters
+    /// ----------
+    /// state : bytes
+    ///     From :meth:`checkpoint` of a ``Pid`` with the same parameters.
+    ///
+    /// Raises
+    /// ------
+    /// SelfsenseError (a ValueError)
+    ///     Not a checkpoint, corrupted, another version or kind, other parameters, or
+    ///     non-finite values; the controller is then left unchanged.
+    fn restore(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let what = "Pid.restore";
+        let s = PidState::from_bytes(&state_arg(state, what)?).map_err(|e| refused(what, e))?;
+        self.inner
+            .lock(state.py())
+            .restore(&s)
+            .map_err(|e| refused(what, e))
+    }
+
+    /// Pickle support: the checkpoint.
+    fn __getstate__<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        self.checkpoint(py)
+    }
+
+    /// Pickle support: restore the checkpoint.
+    fn __setstate__(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.restore(state)
+    }
+
+    /// Pickle support: the constructor's arguments.
+    fn __getnewargs_ex__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        let c = *self.inner.lock(py).config();
+        let kw = pid_kwargs(py, &c)?;
+        Ok(((c.kp, c.ki, c.kd, c.dt).into_pyobject(py)?, kw))
+    }
+
+    fn __repr__(&self, py: Python<'_>) -> String {
+        let c = *self.inner.lock(py).config();
         format!(
             "Pid(kp={}, ki={}, kd={}, dt={}, tf={}, b={}, c={}, out_min={}, out_max={}, int_min={}, int_max={}, slew={}, anti_windup='{}', tt={})",
             c.kp, c.ki, c.kd, c.dt, c.tf, c.b, c.c, c.out_min, c.out_max, c.int_min, c.int_max, c.slew, aw_name(c.anti_windup), c.tt
@@ -315,10 +387,30 @@ impl PyPid {
     }
 }
 
+/// The keyword arguments (everything but `kp`, `ki`, `kd`, `dt`) that rebuild a `Pid`
+/// with configuration `c`.
+pub(crate) fn pid_kwargs<'py>(py: Python<'py>, c: &PidConfig) -> PyResult<Bound<'py, PyDict>> {
+    let kw = PyDict::new(py);
+    for (k, v) in [
+        ("tf", c.tf),
+        ("b", c.b),
+        ("c", c.c),
+        ("out_min", c.out_min),
+        ("out_max", c.out_max),
+        ("int_min", c.int_min),
+        ("int_max", c.int_max),
+        ("slew", c.slew),
+        ("tt", c.tt),
+    ] {
+        kw.set_item(k, v)?;
+    }
+    kw.set_item("anti_windup", aw_name(c.anti_windup))?;
+    Ok(kw)
+}
+
 impl PyPid {
     #[allow(clippy::too_many_arguments)]
     fn run_loop<'py>(
-        &self,
         py: Python<'py>,
         pid: &mut Pid,
         n: usize,
@@ -409,9 +501,12 @@ impl PyPid {
 /// -----
 /// ``y[k] = y[k-1] + a*(x[k] - y[k-1])`` with ``a = 1 - exp(-2*pi*cutoff*dt)``; the first
 /// sample initialises the output; non-finite samples hold it.
-#[pyclass(name = "LowPass1", module = "selfsense._core")]
+///
+/// Shareable between threads (internal lock); :meth:`checkpoint`/:meth:`restore` and
+/// pickling save its state.
+#[pyclass(name = "LowPass1", module = "selfsense._core", frozen)]
 pub struct PyLowPass1 {
-    inner: LowPass1,
+    inner: Shared<LowPass1>,
 }
 
 #[pymethods]
@@ -419,50 +514,109 @@ impl PyLowPass1 {
     #[new]
     fn new(cutoff: f64, dt: f64) -> PyResult<Self> {
         Ok(Self {
-            inner: LowPass1::new(cutoff, dt).py()?,
+            inner: Shared::new(LowPass1::new(cutoff, dt).py()?),
         })
     }
 
     /// One sample; ``dt`` (s) overrides the nominal step.
     #[pyo3(signature = (x, dt=None))]
-    fn step(&mut self, x: f64, dt: Option<f64>) -> f64 {
+    fn step(&self, py: Python<'_>, x: f64, dt: Option<f64>) -> f64 {
+        let mut f = self.inner.lock(py);
         match dt {
-            Some(dt) => self.inner.step_dt(x, dt),
-            None => self.inner.step(x),
+            Some(dt) => f.step_dt(x, dt),
+            None => f.step(x),
         }
     }
 
     /// Filter a block (float64 array), continuing the state; returns a new array.
     fn process<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         x: PyReadonlyArray1<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let mut v = x.as_array().to_vec();
-        self.inner.process(&mut v);
+        self.inner.lock(py).process(&mut v);
         Ok(PyArray1::from_vec(py, v))
     }
 
     /// Current output (settable: start from a value instead of the first sample).
     #[getter]
-    fn get_value(&self) -> f64 {
-        self.inner.value()
+    fn get_value(&self, py: Python<'_>) -> f64 {
+        self.inner.lock(py).value()
     }
 
     #[setter]
-    fn set_value(&mut self, y: f64) {
-        self.inner.set_value(y)
+    fn set_value(&self, py: Python<'_>, y: f64) {
+        self.inner.lock(py).set_value(y)
     }
 
     /// Corner frequency, Hz.
     #[getter]
-    fn cutoff(&self) -> f64 {
-        self.inner.cutoff()
+    fn cutoff(&self, py: Python<'_>) -> f64 {
+        self.inner.lock(py).cutoff()
+    }
+
+    /// Fixed step, s.
+    #[getter]
+    fn dt(&self, py: Python<'_>) -> f64 {
+        self.inner.lock(py).dt()
     }
 
     /// Forget the state.
-    fn reset(&mut self) {
-        self.inner.reset()
+    fn reset(&self, py: Python<'_>) {
+        self.inner.lock(py).reset()
+    }
+
+    /// Save the filter's state (output, primed flag).
+    ///
+    /// Returns
+    /// -------
+    /// bytes
+    ///     A versioned, checksummed checkpoint for a ``LowPass1`` with the same ``cutoff``
+    ///     and ``dt``.
+    fn checkpoint<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        let b = self.inner.lock(py).state().to_bytes();
+        to_bytes(py, &b)
+    }
+
+    /// Resume from a checkpoint (bit-identical continuation).
+    ///
+    /// Parameters
+    /// ----------
+    /// state : bytes
+    ///     From :meth:`checkpoint` of a ``LowPass1`` with the same ``cutoff`` and ``dt``.
+    ///
+    /// Raises
+    /// ------
+    /// SelfsenseError (a ValueError)
+    ///     The checkpoint is refused (the filter is left unchanged).
+    fn restore(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let what = "LowPass1.restore";
+        let s =
+            LowPass1State::from_bytes(&state_arg(state, what)?).map_err(|e| refused(what, e))?;
+        self.inner
+            .lock(state.py())
+            .restore(&s)
+            .map_err(|e| refused(what, e))
+    }
+
+    /// Pickle support: the checkpoint.
+    fn __getstate__<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        self.checkpoint(py)
+    }
+
+    /// Pickle support: restore the checkpoint.
+    fn __setstate__(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.restore(state)
+    }
+
+    /// Pickle support: the constructor's arguments.
+    fn __getnewargs_ex__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        let f = *self.inner.lock(py);
+        Ok(((f.cutoff(), f.dt()).into_pyobject(py)?, PyDict::new(py)))
     }
 }
 
@@ -478,9 +632,12 @@ impl PyLowPass1 {
 /// a : sequence of 2 float
 ///     Denominator ``(a1, a2)`` after normalising ``a0 = 1``; the poles must lie inside
 ///     the unit circle.
-#[pyclass(name = "Biquad", module = "selfsense._core")]
+///
+/// Shareable between threads (internal lock); :meth:`checkpoint`/:meth:`restore` and
+/// pickling save its state.
+#[pyclass(name = "Biquad", module = "selfsense._core", frozen)]
 pub struct PyBiquad {
-    inner: Biquad,
+    inner: Shared<Biquad>,
 }
 
 #[pymethods]
@@ -488,7 +645,7 @@ impl PyBiquad {
     #[new]
     fn new(b: [f64; 3], a: [f64; 2]) -> PyResult<Self> {
         Ok(Self {
-            inner: Biquad::from_coefficients(b, a).py()?,
+            inner: Shared::new(Biquad::from_coefficients(b, a).py()?),
         })
     }
 
@@ -496,7 +653,7 @@ impl PyBiquad {
     #[staticmethod]
     fn lowpass(f0: f64, q: f64, fs: f64) -> PyResult<Self> {
         Ok(Self {
-            inner: Biquad::lowpass(f0, q, fs).py()?,
+            inner: Shared::new(Biquad::lowpass(f0, q, fs).py()?),
         })
     }
 
@@ -504,7 +661,7 @@ impl PyBiquad {
     #[staticmethod]
     fn highpass(f0: f64, q: f64, fs: f64) -> PyResult<Self> {
         Ok(Self {
-            inner: Biquad::highpass(f0, q, fs).py()?,
+            inner: Shared::new(Biquad::highpass(f0, q, fs).py()?),
         })
     }
 
@@ -512,7 +669,7 @@ impl PyBiquad {
     #[staticmethod]
     fn bandpass(f0: f64, q: f64, fs: f64) -> PyResult<Self> {
         Ok(Self {
-            inner: Biquad::bandpass(f0, q, fs).py()?,
+            inner: Shared::new(Biquad::bandpass(f0, q, fs).py()?),
         })
     }
 
@@ -520,35 +677,85 @@ impl PyBiquad {
     #[staticmethod]
     fn notch(f0: f64, q: f64, fs: f64) -> PyResult<Self> {
         Ok(Self {
-            inner: Biquad::notch(f0, q, fs).py()?,
+            inner: Shared::new(Biquad::notch(f0, q, fs).py()?),
         })
     }
 
     /// ``(b, a)``: ``(b0, b1, b2)`` and ``(a1, a2)``.
     #[getter]
-    fn coefficients(&self) -> ([f64; 3], [f64; 2]) {
-        self.inner.coefficients()
+    fn coefficients(&self, py: Python<'_>) -> ([f64; 3], [f64; 2]) {
+        self.inner.lock(py).coefficients()
     }
 
     /// One sample.
-    fn step(&mut self, x: f64) -> f64 {
-        self.inner.step(x)
+    fn step(&self, py: Python<'_>, x: f64) -> f64 {
+        self.inner.lock(py).step(x)
     }
 
     /// Filter a block (float64 array), continuing the state; returns a new array.
     fn process<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         x: PyReadonlyArray1<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let mut v = x.as_array().to_vec();
-        self.inner.process(&mut v);
+        self.inner.lock(py).process(&mut v);
         Ok(PyArray1::from_vec(py, v))
     }
 
     /// Zero the state.
-    fn reset(&mut self) {
-        self.inner.reset()
+    fn reset(&self, py: Python<'_>) {
+        self.inner.lock(py).reset()
+    }
+
+    /// Save the filter's state (its two delay registers).
+    ///
+    /// Returns
+    /// -------
+    /// bytes
+    ///     A versioned, checksummed checkpoint for a ``Biquad`` with the same coefficients.
+    fn checkpoint<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        let b = self.inner.lock(py).state().to_bytes();
+        to_bytes(py, &b)
+    }
+
+    /// Resume from a checkpoint (bit-identical continuation).
+    ///
+    /// Parameters
+    /// ----------
+    /// state : bytes
+    ///     From :meth:`checkpoint` of a ``Biquad`` with the same coefficients.
+    ///
+    /// Raises
+    /// ------
+    /// SelfsenseError (a ValueError)
+    ///     The checkpoint is refused (the filter is left unchanged).
+    fn restore(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let what = "Biquad.restore";
+        let s = BiquadState::from_bytes(&state_arg(state, what)?).map_err(|e| refused(what, e))?;
+        self.inner
+            .lock(state.py())
+            .restore(&s)
+            .map_err(|e| refused(what, e))
+    }
+
+    /// Pickle support: the checkpoint.
+    fn __getstate__<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        self.checkpoint(py)
+    }
+
+    /// Pickle support: restore the checkpoint.
+    fn __setstate__(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.restore(state)
+    }
+
+    /// Pickle support: the constructor's arguments (the normalised coefficients).
+    fn __getnewargs_ex__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        let (b, a) = self.inner.lock(py).coefficients();
+        Ok(((b, a).into_pyobject(py)?, PyDict::new(py)))
     }
 }
 

@@ -1,11 +1,13 @@
 //! `PhaseDetector`: the streaming single-bin DFT demodulator.
 use crate::arrays::{with_frames, FramesSink, RELEASE_GIL_ABOVE};
 use crate::error::IntoPyResult;
-use numpy::{Complex64, PyArray2, PyArrayMethods};
+use crate::shared::{refused, state_arg, to_bytes, Shared};
+use numpy::{Complex64, PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyString, PyTuple};
+use pyo3::types::{PyBytes, PyDict, PyString, PyTuple};
 use selfsense_core::demod::{Algorithm, DetectorConfig, Frames, PhaseDetector, Sample, WindowKind};
+use selfsense_core::state::{Checkpoint, DetectorState};
 
 /// Streaming single-bin DFT phase detector for ``channels`` channels in lockstep.
 ///
@@ -42,10 +44,17 @@ use selfsense_core::demod::{Algorithm, DetectorConfig, Frames, PhaseDetector, Sa
 /// Output rate is ``fs / hop`` phasors per second per channel. Output ``k`` is available
 /// once sample ``k*hop + N - 1`` has been fed; for a symmetric window its group delay is
 /// ``(N - 1) / 2`` samples behind that last sample.
-#[pyclass(name = "PhaseDetector", module = "selfsense._core")]
+///
+/// A detector may be shared between threads: every call holds an internal lock, so calls
+/// from several threads run one after another, each whole (the stream is the calls in the
+/// order they got the lock). Its state can be saved and restored (:meth:`checkpoint`,
+/// :meth:`restore`) and it pickles (protocol >= 2) with its stream position.
+#[pyclass(name = "PhaseDetector", module = "selfsense._core", frozen)]
 pub struct PyPhaseDetector {
-    inner: PhaseDetector,
+    inner: Shared<PhaseDetector>,
     window_name: String,
+    /// Caller-given window weights (to rebuild the detector when unpickling).
+    weights: Option<Vec<f64>>,
 }
 
 fn int_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<usize> {
@@ -202,8 +211,9 @@ impl PyPhaseDetector {
         };
         let Some(w) = window.filter(|w| !w.is_none()) else {
             return Ok(Self {
-                inner: PhaseDetector::new(cfg).py()?,
+                inner: Shared::new(PhaseDetector::new(cfg).py()?),
                 window_name: "rect".into(),
+                weights: None,
             });
         };
         if let Some(kind) = window_kind(w)? {
@@ -213,8 +223,9 @@ impl PyPhaseDetector {
             })
             .py()?;
             return Ok(Self {
-                inner,
+                inner: Shared::new(inner),
                 window_name: kind_name(kind),
+                weights: None,
             });
         }
         let arr = w
@@ -235,8 +246,9 @@ impl PyPhaseDetector {
         let weights: Vec<f64> = arr.extract()?;
         let inner = PhaseDetector::with_weights(cfg, &weights).py()?;
         Ok(Self {
-            inner,
+            inner: Shared::new(inner),
             window_name: "custom".into(),
+            weights: Some(weights),
         })
     }
 
@@ -263,36 +275,39 @@ impl PyPhaseDetector {
     /// TypeError
     ///     Unsupported dtype.
     fn process<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         x: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
-        let channels = self.inner.config().channels;
+        let channels = self.cfg(py).channels;
         with_frames(
             x,
             channels,
             &mut Feed {
                 py,
-                det: &mut self.inner,
+                det: &self.inner,
             },
         )
     }
 
     /// Number of windows that feeding ``n`` more samples would emit.
     fn outputs_for(&self, n: &Bound<'_, PyAny>) -> PyResult<usize> {
+        let py = n.py();
         let n = int_arg(n, "n")?;
-        if self.inner.samples_seen().checked_add(n as u64).is_none() {
+        let det = self.inner.lock(py);
+        if det.samples_seen().checked_add(n as u64).is_none() {
             return Err(PyValueError::new_err(format!(
                 "n = {n} is out of range: samples_seen + n must be below 2^64"
             )));
         }
-        Ok(self.inner.outputs_for(n))
+        Ok(det.outputs_for(n))
     }
 
     /// First absolute sample index covered by window ``k`` (``k * hop``).
     fn window_start(&self, k: &Bound<'_, PyAny>) -> PyResult<u64> {
+        let py = k.py();
         let k = int_arg(k, "k")?;
-        self.inner.window_start(k as u64).ok_or_else(|| {
+        self.inner.lock(py).window_start(k as u64).ok_or_else(|| {
             PyValueError::new_err(format!(
                 "k = {k} is out of range: k * hop must be below 2^64"
             ))
@@ -300,59 +315,56 @@ impl PyPhaseDetector {
     }
 
     /// Forget the stream: the next sample fed is sample 0 again.
-    fn reset(&mut self) {
-        self.inner.reset();
+    fn reset(&self, py: Python<'_>) {
+        self.inner.lock(py).reset();
     }
 
     /// Samples (per channel) fed so far.
     #[getter]
-    fn samples_seen(&self) -> u64 {
-        self.inner.samples_seen()
+    fn samples_seen(&self, py: Python<'_>) -> u64 {
+        self.inner.lock(py).samples_seen()
     }
 
     /// Windows emitted so far.
     #[getter]
-    fn windows_emitted(&self) -> u64 {
-        self.inner.windows_emitted()
+    fn windows_emitted(&self, py: Python<'_>) -> u64 {
+        self.inner.lock(py).windows_emitted()
     }
 
     /// Sensing frequency, Hz.
     #[getter]
-    fn f(&self) -> f64 {
-        self.inner.config().f
+    fn f(&self, py: Python<'_>) -> f64 {
+        self.cfg(py).f
     }
 
     /// Sample rate, Hz.
     #[getter]
-    fn fs(&self) -> f64 {
-        self.inner.config().fs
+    fn fs(&self, py: Python<'_>) -> f64 {
+        self.cfg(py).fs
     }
 
     /// Window length, samples.
     #[getter]
-    fn window_length(&self) -> usize {
-        self.inner.config().window_len
+    fn window_length(&self, py: Python<'_>) -> usize {
+        self.cfg(py).window_len
     }
 
     /// Hop between window starts, samples.
     #[getter]
-    fn hop(&self) -> usize {
-        self.inner.config().hop
+    fn hop(&self, py: Python<'_>) -> usize {
+        self.cfg(py).hop
     }
 
     /// Number of channels.
     #[getter]
-    fn channels(&self) -> usize {
-        self.inner.config().channels
+    fn channels(&self, py: Python<'_>) -> usize {
+        self.cfg(py).channels
     }
 
     /// ``"iq"`` or ``"goertzel"``.
     #[getter]
-    fn algorithm(&self) -> &'static str {
-        match self.inner.config().algorithm {
-            Algorithm::TableIq => "iq",
-            Algorithm::Goertzel => "goertzel",
-        }
+    fn algorithm(&self, py: Python<'_>) -> &'static str {
+        algorithm_name(self.cfg(py).algorithm)
     }
 
     /// The window's name (``"custom"`` for caller-given weights).
@@ -361,8 +373,90 @@ impl PyPhaseDetector {
         self.window_name.clone()
     }
 
-    fn __repr__(&self) -> String {
-        let c = self.inner.config();
+    /// Save the detector's state: stream position and every open window's accumulators.
+    ///
+    /// Returns
+    /// -------
+    /// bytes
+    ///     A versioned, checksummed checkpoint (format version
+    ///     ``selfsense._core.STATE_VERSION``). It does not hold the configuration: restore
+    ///     it into a detector built with the same parameters (its fingerprint is checked).
+    ///
+    /// Examples
+    /// --------
+    /// >>> import numpy as np
+    /// >>> from selfsense import PhaseDetector
+    /// >>> x = np.cos(2 * np.pi * 0.01 * np.arange(2500))[:, None] * [1.0, 0.5]
+    /// >>> a = PhaseDetector(10e3, 1e6, 1000)
+    /// >>> z1 = a.process(x[:1234])
+    /// >>> b = PhaseDetector(10e3, 1e6, 1000)
+    /// >>> b.restore(a.checkpoint())
+    /// >>> bool(np.array_equal(b.process(x[1234:]), a.process(x[1234:])))
+    /// True
+    fn checkpoint<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        let b = self.inner.lock(py).state().to_bytes();
+        to_bytes(py, &b)
+    }
+
+    /// Resume from a checkpoint: the next sample fed continues the saved stream, and the
+    /// phasors are bit-identical to those of the detector that was saved.
+    ///
+    /// Parameters
+    /// ----------
+    /// state : bytes
+    ///     From :meth:`checkpoint` of a detector with the same parameters.
+    ///
+    /// Raises
+    /// ------
+    /// SelfsenseError (a ValueError)
+    ///     Not a checkpoint, corrupted, another format version or kind of object, a
+    ///     differently configured detector, or inconsistent values; the detector is then
+    ///     left unchanged.
+    fn restore(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let what = "PhaseDetector.restore";
+        let b = state_arg(state, what)?;
+        let s = DetectorState::from_bytes(&b).map_err(|e| refused(what, e))?;
+        self.inner
+            .lock(state.py())
+            .restore(&s)
+            .map_err(|e| refused(what, e))
+    }
+
+    /// Pickle support: the checkpoint.
+    fn __getstate__<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        self.checkpoint(py)
+    }
+
+    /// Pickle support: restore the checkpoint.
+    fn __setstate__(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.restore(state)
+    }
+
+    /// Pickle support: the constructor's arguments.
+    fn __getnewargs_ex__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        let c = self.cfg(py);
+        let window = match &self.weights {
+            Some(w) => PyArray1::from_slice(py, w).into_any(),
+            None => window_obj(py, c.window)?,
+        };
+        let args = (
+            c.f,
+            c.fs,
+            c.window_len,
+            c.hop,
+            c.channels,
+            algorithm_name(c.algorithm),
+            window,
+        )
+            .into_pyobject(py)?;
+        Ok((args, PyDict::new(py)))
+    }
+
+    fn __repr__(&self, py: Python<'_>) -> String {
+        let c = self.cfg(py);
         format!(
             "PhaseDetector(f={:?}, fs={:?}, window_length={}, hop={}, channels={}, algorithm='{}', window={})",
             c.f,
@@ -370,38 +464,62 @@ impl PyPhaseDetector {
             c.window_len,
             c.hop,
             c.channels,
-            self.algorithm(),
+            algorithm_name(c.algorithm),
             if self.window_name.starts_with('(') { self.window_name.clone() } else { format!("'{}'", self.window_name) }
         )
     }
 }
 
 /// Feeds a detector and returns its phasors as a new `(m, C)` array.
+///
+/// The lock is held from counting the windows to the end of the core call, so the count
+/// and the stream position cannot be changed in between by another thread; no Python
+/// object is touched while it is held (the phasors go to a Rust buffer first).
 struct Feed<'a, 'py> {
     py: Python<'py>,
-    det: &'a mut PhaseDetector,
+    det: &'a Shared<PhaseDetector>,
 }
 
 impl<'py> FramesSink for Feed<'_, 'py> {
     type Out = Bound<'py, PyArray2<Complex64>>;
 
     fn feed<S: Sample>(&mut self, frames: &Frames<'_, S>) -> PyResult<Self::Out> {
-        let c = self.det.config().channels;
-        let m = self.det.outputs_for(frames.len());
-        let out = PyArray2::<Complex64>::zeros(self.py, [m, c], false);
-        {
-            let mut rw = out.readwrite();
-            let dst = rw
-                .as_slice_mut()
-                .map_err(|e| PyValueError::new_err(e.to_string()))?;
-            let det = &mut *self.det;
+        let (buf, c) = {
+            let mut guard = self.det.lock(self.py);
+            let det = &mut *guard;
+            let c = det.config().channels;
+            let mut buf = vec![Complex64::new(0.0, 0.0); det.outputs_for(frames.len()) * c];
             if frames.len() * c > RELEASE_GIL_ABOVE {
-                self.py.detach(|| det.process(frames, dst)).py()?;
+                self.py.detach(|| det.process(frames, &mut buf)).py()?;
             } else {
-                det.process(frames, dst).py()?;
+                det.process(frames, &mut buf).py()?;
             }
-        }
-        Ok(out)
+            (buf, c)
+        };
+        let m = buf.len() / c;
+        PyArray1::from_vec(self.py, buf).reshape([m, c])
+    }
+}
+
+fn algorithm_name(a: Algorithm) -> &'static str {
+    match a {
+        Algorithm::TableIq => "iq",
+        Algorithm::Goertzel => "goertzel",
+    }
+}
+
+/// A window as the constructors take it: a name, or `("kaiser", beta)`.
+pub(crate) fn window_obj(py: Python<'_>, k: WindowKind) -> PyResult<Bound<'_, PyAny>> {
+    Ok(match k {
+        WindowKind::Kaiser(b) => ("kaiser", b).into_pyobject(py)?.into_any(),
+        k => kind_name(k).into_pyobject(py)?.into_any(),
+    })
+}
+
+/// Checkpoints, pickling and the lock (not exported as methods).
+impl PyPhaseDetector {
+    fn cfg(&self, py: Python<'_>) -> DetectorConfig {
+        *self.inner.lock(py).config()
     }
 }
 

@@ -12,12 +12,14 @@ mod demod;
 mod error;
 mod identify;
 mod pipeline;
+mod shared;
 mod sim;
 mod solve;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("STATE_VERSION", selfsense_core::state::STATE_VERSION)?;
     error::register(m)?;
     demod::register(m)?;
     control::register(m)?;

@@ -2,17 +2,21 @@
 use crate::arrays::{with_frames, FramesSink, RELEASE_GIL_ABOVE};
 use crate::calibrate::PyCalibrationMap;
 use crate::chain::{chain, ChainArgs};
-use crate::demod::{parse_algorithm, window_kind};
+use crate::control::pid_kwargs;
+use crate::demod::{parse_algorithm, window_kind, window_obj};
 use crate::error::IntoPyResult;
+use crate::shared::{refused, state_arg, to_bytes, Shared};
 use crate::solve::parse_method;
 use numpy::{PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray3};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict, PyList, PyTuple};
+use selfsense_core::calibrate::CalibrationMap;
 use selfsense_core::circuit::{Circuit, Supply};
 use selfsense_core::control::{AntiWindup, PidConfig};
 use selfsense_core::demod::{DetectorConfig, Frames, Sample, WindowKind};
 use selfsense_core::pipeline::{process_batch, Pipeline, PipelineConfig, WindowRecord};
+use selfsense_core::state::{Checkpoint, PipelineState};
 
 const NREC: usize = WindowRecord::FIELDS.len();
 
@@ -123,10 +127,76 @@ fn pid_arg(d: Option<&Bound<'_, PyDict>>, dt: f64) -> PyResult<Option<PidConfig>
 /// extra_tones : sequence of float
 ///     Further sensing tones, Hz (up to 7): each gets its own detector and phasor solve,
 ///     and ``Rs``, ``Ca``, ``Rp`` are identified jointly per window (multi-tone).
-#[pyclass(name = "Pipeline", module = "selfsense._core")]
-#[derive(Clone)]
+///
+/// Notes
+/// -----
+/// A pipeline may be shared between threads: every call holds an internal lock, so calls
+/// from several threads run one after another, each whole. Its state (every detector, the
+/// filter, the controller, the setpoint) can be saved and restored (:meth:`checkpoint`,
+/// :meth:`restore`) and it pickles (protocol >= 2) with that state.
+#[pyclass(name = "Pipeline", module = "selfsense._core", frozen)]
 pub struct PyPipeline {
-    inner: Pipeline,
+    inner: Shared<Pipeline>,
+    args: PipelineArgs,
+}
+
+/// The constructor's arguments, kept to rebuild the pipeline when unpickling.
+#[derive(Clone)]
+struct PipelineArgs {
+    f: f64,
+    fs: f64,
+    window_length: usize,
+    hop: usize,
+    circuit: (f64, f64, f64, f64),
+    supply: (f64, f64, f64),
+    method: String,
+    estimate: String,
+    chain_vnet: Option<ChainArgs>,
+    chain_vm: Option<ChainArgs>,
+    calibration: Option<CalibrationMap>,
+    filter_cutoff: Option<f64>,
+    pid: Option<PidConfig>,
+    algorithm: String,
+    window: WindowKind,
+    extra_tones: Vec<f64>,
+}
+
+impl PipelineArgs {
+    /// `(positional, keywords)` for `Pipeline.__new__`.
+    fn to_python<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        let kw = PyDict::new(py);
+        kw.set_item("circuit", self.circuit)?;
+        kw.set_item("supply", self.supply)?;
+        kw.set_item("method", &self.method)?;
+        kw.set_item("estimate", &self.estimate)?;
+        kw.set_item("chain_vnet", self.chain_vnet)?;
+        kw.set_item("chain_vm", self.chain_vm)?;
+        let cal = self
+            .calibration
+            .map(|inner| Bound::new(py, PyCalibrationMap { inner }))
+            .transpose()?;
+        kw.set_item("calibration", cal)?;
+        kw.set_item("filter_cutoff", self.filter_cutoff)?;
+        let pid = match &self.pid {
+            Some(c) => {
+                let d = pid_kwargs(py, c)?;
+                d.set_item("kp", c.kp)?;
+                d.set_item("ki", c.ki)?;
+                d.set_item("kd", c.kd)?;
+                Some(d)
+            }
+            None => None,
+        };
+        kw.set_item("pid", pid)?;
+        kw.set_item("algorithm", &self.algorithm)?;
+        kw.set_item("window", window_obj(py, self.window)?)?;
+        kw.set_item("extra_tones", self.extra_tones.clone())?;
+        let args = (self.f, self.fs, self.window_length, self.hop).into_pyobject(py)?;
+        Ok((args, kw))
+    }
 }
 
 #[pymethods]
@@ -171,6 +241,26 @@ impl PyPipeline {
         };
         let (rm, ct, rs, rp) = circuit;
         let (rps, rpp, cf) = supply;
+        let pid = pid_arg(pid, hop as f64 / fs)?;
+        let calibration = calibration.map(|c| c.inner);
+        let args = PipelineArgs {
+            f,
+            fs,
+            window_length,
+            hop,
+            circuit,
+            supply,
+            method: method.to_string(),
+            estimate: estimate.to_string(),
+            chain_vnet,
+            chain_vm,
+            calibration,
+            filter_cutoff,
+            pid,
+            algorithm: algorithm.to_string(),
+            window,
+            extra_tones: extra_tones.clone(),
+        };
         let cfg = PipelineConfig {
             detector,
             chain_vnet: chain_vnet.map(chain).transpose()?,
@@ -178,13 +268,14 @@ impl PyPipeline {
             circuit: Circuit { rm, ct, rs, rp },
             supply: Supply { rps, rpp, cf },
             method: parse_method(method, estimate)?,
-            calibration: calibration.map(|c| c.inner),
+            calibration,
             filter_cutoff,
-            pid: pid_arg(pid, hop as f64 / fs)?,
+            pid,
             extra_tones,
         };
         Ok(Self {
-            inner: Pipeline::new(&cfg).py()?,
+            inner: Shared::new(Pipeline::new(&cfg).py()?),
+            args,
         })
     }
 
@@ -201,7 +292,7 @@ impl PyPipeline {
     /// ndarray of float64, shape (m, 12)
     ///     One record per completed window; columns named by :attr:`FIELDS`.
     fn process<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         x: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
@@ -210,68 +301,130 @@ impl PyPipeline {
             2,
             &mut Feed {
                 py,
-                pipe: &mut self.inner,
+                pipe: &self.inner,
             },
         )
     }
 
     /// The reference the controller tracks (units of the calibrated variable).
     #[getter]
-    fn get_setpoint(&self) -> f64 {
-        self.inner.last().setpoint
+    fn get_setpoint(&self, py: Python<'_>) -> f64 {
+        self.inner.lock(py).last().setpoint
     }
 
     #[setter]
-    fn set_setpoint(&mut self, r: f64) {
-        self.inner.set_setpoint(r)
+    fn set_setpoint(&self, py: Python<'_>, r: f64) {
+        self.inner.lock(py).set_setpoint(r)
     }
 
     /// The controller's integral term (command units); set it to start bumplessly from a
     /// known operating point (NaN without a controller).
     #[getter]
-    fn get_integral(&mut self) -> f64 {
-        self.inner.pid_mut().map_or(f64::NAN, |p| p.integral())
+    fn get_integral(&self, py: Python<'_>) -> f64 {
+        self.inner
+            .lock(py)
+            .pid_mut()
+            .map_or(f64::NAN, |p| p.integral())
     }
 
     #[setter]
-    fn set_integral(&mut self, v: f64) {
-        if let Some(p) = self.inner.pid_mut() {
+    fn set_integral(&self, py: Python<'_>, v: f64) {
+        if let Some(p) = self.inner.lock(py).pid_mut() {
             p.set_integral(v);
         }
     }
 
     /// The last window's command (NaN before the first window or without a controller).
     #[getter]
-    fn command(&self) -> f64 {
-        self.inner.last().command
+    fn command(&self, py: Python<'_>) -> f64 {
+        self.inner.lock(py).last().command
     }
 
     /// The last window's record (12 values, see :attr:`FIELDS`).
     #[getter]
-    fn last(&self) -> [f64; NREC] {
-        self.inner.last().to_array()
+    fn last(&self, py: Python<'_>) -> [f64; NREC] {
+        self.inner.lock(py).last().to_array()
     }
 
     /// Windows that feeding ``n`` more samples completes.
-    fn windows_for(&self, n: usize) -> usize {
-        self.inner.windows_for(n)
+    fn windows_for(&self, py: Python<'_>, n: usize) -> usize {
+        self.inner.lock(py).windows_for(n)
     }
 
     /// Number of sensing tones.
     #[getter]
-    fn tones(&self) -> usize {
-        self.inner.tones()
+    fn tones(&self, py: Python<'_>) -> usize {
+        self.inner.lock(py).tones()
     }
 
     /// Samples fed so far.
     #[getter]
-    fn samples_seen(&self) -> u64 {
-        self.inner.detector().samples_seen()
+    fn samples_seen(&self, py: Python<'_>) -> u64 {
+        self.inner.lock(py).detector().samples_seen()
     }
 
     /// Forget the stream and the loop state.
-    fn reset(&mut self) {
-        self.inner.reset()
+    fn reset(&self, py: Python<'_>) {
+        self.inner.lock(py).reset()
+    }
+
+    /// Save the pipeline's state: every tone's detector (stream position, open windows),
+    /// the low-pass, the controller (integral, derivative, last output, mode), the
+    /// setpoint and the last record.
+    ///
+    /// Returns
+    /// -------
+    /// bytes
+    ///     A versioned, checksummed checkpoint (format version
+    ///     ``selfsense._core.STATE_VERSION``; one section per component, so later
+    ///     components add sections). It does not hold the configuration: restore it into
+    ///     a pipeline built with the same parameters (their fingerprint is checked), e.g.
+    ///     in a restarted process.
+    fn checkpoint<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        let b = self.inner.lock(py).state().to_bytes();
+        to_bytes(py, &b)
+    }
+
+    /// Resume from a checkpoint: feeding the rest of the stream gives records
+    /// bit-identical to those of the pipeline that was saved.
+    ///
+    /// Parameters
+    /// ----------
+    /// state : bytes
+    ///     From :meth:`checkpoint` of a pipeline with the same parameters.
+    ///
+    /// Raises
+    /// ------
+    /// SelfsenseError (a ValueError)
+    ///     Not a checkpoint, corrupted, another format version or kind of object, a
+    ///     differently configured pipeline, or inconsistent or non-finite component
+    ///     states; every component is checked first, so the pipeline is then unchanged.
+    fn restore(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let what = "Pipeline.restore";
+        let s =
+            PipelineState::from_bytes(&state_arg(state, what)?).map_err(|e| refused(what, e))?;
+        self.inner
+            .lock(state.py())
+            .restore(&s)
+            .map_err(|e| refused(what, e))
+    }
+
+    /// Pickle support: the checkpoint.
+    fn __getstate__<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        self.checkpoint(py)
+    }
+
+    /// Pickle support: restore the checkpoint.
+    fn __setstate__(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.restore(state)
+    }
+
+    /// Pickle support: the constructor's arguments.
+    fn __getnewargs_ex__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        self.args.to_python(py)
     }
 
     /// Names of the record columns.
@@ -282,23 +435,29 @@ impl PyPipeline {
     }
 }
 
+/// Feeds a pipeline; the lock is held from counting the windows to the end of the core
+/// call, and released before the record array is built.
 struct Feed<'a, 'py> {
     py: Python<'py>,
-    pipe: &'a mut Pipeline,
+    pipe: &'a Shared<Pipeline>,
 }
 
 impl<'py> FramesSink for Feed<'_, 'py> {
     type Out = Bound<'py, PyArray2<f64>>;
 
     fn feed<S: Sample>(&mut self, frames: &Frames<'_, S>) -> PyResult<Self::Out> {
-        let m = self.pipe.windows_for(frames.len());
-        let mut recs = vec![WindowRecord::default(); m];
-        let pipe = &mut *self.pipe;
-        if frames.len() * 2 > RELEASE_GIL_ABOVE {
-            self.py.detach(|| pipe.process(frames, &mut recs)).py()?;
-        } else {
-            pipe.process(frames, &mut recs).py()?;
-        }
+        let recs = {
+            let mut guard = self.pipe.lock(self.py);
+            let pipe = &mut *guard;
+            let mut recs = vec![WindowRecord::default(); pipe.windows_for(frames.len())];
+            if frames.len() * 2 > RELEASE_GIL_ABOVE {
+                self.py.detach(|| pipe.process(frames, &mut recs)).py()?;
+            } else {
+                pipe.process(frames, &mut recs).py()?;
+            }
+            recs
+        };
+        let m = recs.len();
         let out = PyArray2::<f64>::zeros(self.py, [m, NREC], false);
         {
             let mut rw = out.readwrite();
@@ -322,9 +481,15 @@ impl<'py> FramesSink for Feed<'_, 'py> {
 ///     The actuators' pipelines (copied: the batch owns its state).
 /// threads : int, optional
 ///     Worker threads (default: the number of cores; ``RAYON_NUM_THREADS`` is not read).
-#[pyclass(name = "PipelineBatch", module = "selfsense._core")]
+///
+/// Notes
+/// -----
+/// Shareable between threads like :class:`Pipeline` (an internal lock serialises calls).
+/// :meth:`checkpoint` gives one pipeline checkpoint per actuator; pickling keeps the state.
+#[pyclass(name = "PipelineBatch", module = "selfsense._core", frozen)]
 pub struct PyPipelineBatch {
-    pipes: Vec<Pipeline>,
+    pipes: Shared<Vec<Pipeline>>,
+    args: Vec<PipelineArgs>,
     pool: rayon::ThreadPool,
 }
 
@@ -332,7 +497,11 @@ pub struct PyPipelineBatch {
 impl PyPipelineBatch {
     #[new]
     #[pyo3(signature = (pipelines, threads=None))]
-    fn new(pipelines: Vec<PyRef<'_, PyPipeline>>, threads: Option<usize>) -> PyResult<Self> {
+    fn new(
+        py: Python<'_>,
+        pipelines: Vec<PyRef<'_, PyPipeline>>,
+        threads: Option<usize>,
+    ) -> PyResult<Self> {
         if pipelines.is_empty() {
             return Err(PyValueError::new_err(
                 "pipelines: a batch needs at least one pipeline",
@@ -355,7 +524,8 @@ impl PyPipelineBatch {
                 PyValueError::new_err(format!("threads: cannot start {n} threads: {e}"))
             })?;
         Ok(Self {
-            pipes: pipelines.iter().map(|p| p.inner.clone()).collect(),
+            pipes: Shared::new(pipelines.iter().map(|p| p.inner.lock(py).clone()).collect()),
+            args: pipelines.iter().map(|p| p.args.clone()).collect(),
             pool,
         })
     }
@@ -372,33 +542,33 @@ impl PyPipelineBatch {
     /// ndarray of float64, shape (actuators, m, 12)
     ///     Records per actuator (every actuator must complete the same number of windows).
     fn process<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         x: PyReadonlyArray3<'py, i16>,
     ) -> PyResult<Bound<'py, PyArray3<f64>>> {
         let shape = x.as_array().shape().to_vec();
-        if shape[0] != self.pipes.len() || shape[2] != 2 {
+        let k = self.args.len();
+        if shape[0] != k || shape[2] != 2 {
             return Err(PyValueError::new_err(format!(
-                "x must be shaped (actuators, n, 2) = ({}, n, 2), got {shape:?}",
-                self.pipes.len()
+                "x must be shaped (actuators, n, 2) = ({k}, n, 2), got {shape:?}"
             )));
         }
         let data = x
             .as_slice()
             .map_err(|_| PyValueError::new_err("x must be C-contiguous"))?;
         let n = shape[1];
-        let m = self.pipes[0].windows_for(n);
-        if self.pipes.iter().any(|p| p.windows_for(n) != m) {
-            return Err(PyValueError::new_err("x: the actuators would complete different numbers of windows (different hops or positions)"));
-        }
-        let k = self.pipes.len();
         let frames: Vec<Frames<'_, i16>> = (0..k)
             .map(|i| Frames::interleaved(&data[2 * n * i..2 * n * (i + 1)], 2))
             .collect::<Result<_, _>>()
             .py()?;
-        let mut recs = vec![WindowRecord::default(); m * self.pipes.len()];
-        {
-            let pipes = &mut self.pipes;
+        let (recs, m) = {
+            let mut guard = self.pipes.lock(py);
+            let pipes = &mut *guard;
+            let m = pipes[0].windows_for(n);
+            if pipes.iter().any(|p| p.windows_for(n) != m) {
+                return Err(PyValueError::new_err("x: the actuators would complete different numbers of windows (different hops or positions)"));
+            }
+            let mut recs = vec![WindowRecord::default(); m * k];
             let pool = &self.pool;
             py.detach(|| {
                 let mut views: Vec<&mut [WindowRecord]> = if m == 0 {
@@ -409,8 +579,9 @@ impl PyPipelineBatch {
                 pool.install(|| process_batch(pipes, &frames, &mut views))
             })
             .py()?;
-        }
-        let out = PyArray3::<f64>::zeros(py, [self.pipes.len(), m, NREC], false);
+            (recs, m)
+        };
+        let out = PyArray3::<f64>::zeros(py, [k, m, NREC], false);
         {
             let mut rw = out.readwrite();
             let dst = rw
@@ -424,15 +595,16 @@ impl PyPipelineBatch {
     }
 
     /// Set every actuator's setpoint (one value each).
-    fn set_setpoints(&mut self, r: Vec<f64>) -> PyResult<()> {
-        if r.len() != self.pipes.len() {
+    fn set_setpoints(&self, py: Python<'_>, r: Vec<f64>) -> PyResult<()> {
+        let mut pipes = self.pipes.lock(py);
+        if r.len() != pipes.len() {
             return Err(PyValueError::new_err(format!(
                 "r has {} values for {} actuators",
                 r.len(),
-                self.pipes.len()
+                pipes.len()
             )));
         }
-        for (p, v) in self.pipes.iter_mut().zip(r) {
+        for (p, v) in pipes.iter_mut().zip(r) {
             p.set_setpoint(v);
         }
         Ok(())
@@ -440,7 +612,91 @@ impl PyPipelineBatch {
 
     /// Number of actuators.
     fn __len__(&self) -> usize {
-        self.pipes.len()
+        self.args.len()
+    }
+
+    /// Save every actuator's pipeline state.
+    ///
+    /// Returns
+    /// -------
+    /// list of bytes
+    ///     One :meth:`Pipeline.checkpoint` per actuator, in order (each restorable into
+    ///     a single :class:`Pipeline` with that actuator's parameters too).
+    fn checkpoint<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let states: Vec<Vec<u8>> = self
+            .pipes
+            .lock(py)
+            .iter()
+            .map(|p| p.state().to_bytes())
+            .collect();
+        PyList::new(py, states.iter().map(|b| to_bytes(py, b)))
+    }
+
+    /// Resume every actuator from its checkpoint.
+    ///
+    /// Parameters
+    /// ----------
+    /// states : sequence of bytes
+    ///     One checkpoint per actuator, as :meth:`checkpoint` returns.
+    ///
+    /// Raises
+    /// ------
+    /// SelfsenseError (a ValueError)
+    ///     A checkpoint is refused (naming the actuator); all are checked before any is
+    ///     applied, so the batch is then unchanged.
+    fn restore(&self, states: &Bound<'_, PyAny>) -> PyResult<()> {
+        let py = states.py();
+        let items: Vec<Bound<'_, PyAny>> = states
+            .try_iter()
+            .map_err(|_| {
+                PyTypeError::new_err("PipelineBatch.restore: states must be a sequence of bytes")
+            })?
+            .collect::<PyResult<_>>()?;
+        if items.len() != self.args.len() {
+            return Err(PyValueError::new_err(format!(
+                "PipelineBatch.restore: states has {} checkpoints for {} actuators",
+                items.len(),
+                self.args.len()
+            )));
+        }
+        let mut parsed = Vec::with_capacity(items.len());
+        for (i, it) in items.iter().enumerate() {
+            let what = format!("PipelineBatch.restore (actuator {i})");
+            let s =
+                PipelineState::from_bytes(&state_arg(it, &what)?).map_err(|e| refused(&what, e))?;
+            parsed.push(s);
+        }
+        let mut pipes = self.pipes.lock(py);
+        // check all on copies first, so a refusal leaves every actuator as it was
+        let mut next: Vec<Pipeline> = pipes.clone();
+        for (i, (p, s)) in next.iter_mut().zip(&parsed).enumerate() {
+            p.restore(s)
+                .map_err(|e| refused(&format!("PipelineBatch.restore (actuator {i})"), e))?;
+        }
+        *pipes = next;
+        Ok(())
+    }
+
+    /// Pickle support: rebuild from the actuators' pipelines (with their state) and the
+    /// thread count.
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        let py = slf.py();
+        let me = slf.get();
+        let pipes: Vec<Pipeline> = me.pipes.lock(py).clone();
+        let list = PyList::empty(py);
+        for (p, a) in pipes.into_iter().zip(&me.args) {
+            list.append(Bound::new(
+                py,
+                PyPipeline {
+                    inner: Shared::new(p),
+                    args: a.clone(),
+                },
+            )?)?;
+        }
+        let args = (list, me.pool.current_num_threads()).into_pyobject(py)?;
+        Ok((slf.get_type().into_any(), args))
     }
 
     /// Worker threads.
