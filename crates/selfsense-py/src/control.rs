@@ -633,6 +633,8 @@ impl PyLowPass1 {
 ///     Denominator ``(a1, a2)`` after normalising ``a0 = 1``; the poles must lie inside
 ///     the unit circle.
 ///
+/// Notes
+/// -----
 /// Shareable between threads (internal lock); :meth:`checkpoint`/:meth:`restore` and
 /// pickling save its state.
 #[pyclass(name = "Biquad", module = "selfsense._core", frozen)]
