@@ -505,7 +505,7 @@ impl Pipeline {
             .u64(self.filter.map_or(0, |f| f.fingerprint()));
         h.tag("pid")
             .u64(self.pid.map_or(0, |p| p.fingerprint()))
-            .value()
+            .finish()
     }
 
     /// A snapshot of the whole pipeline: each tone's detector, the filter, the controller,

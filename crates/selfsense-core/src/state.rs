@@ -15,7 +15,7 @@
 //! of a stream gives results bit-identical to an uninterrupted run. The configuration
 //! itself is not saved: the object is rebuilt from it (the process that resumes knows its
 //! configuration) and the state carries a 64-bit fingerprint of it (FNV-1a over the bit
-//! patterns of every parameter and derived table, [`Fingerprint`]). `restore` refuses,
+//! patterns of every parameter and derived table, [`Fingerprint::finish`]). `restore` refuses,
 //! with [`CoreError::InvalidState`] and without changing anything, a state of a different
 //! configuration, one with non-finite values where the object keeps finite ones, or
 //! counters that are inconsistent with each other; it never panics.
@@ -55,7 +55,8 @@ pub(crate) fn invalid(reason: &'static str) -> CoreError {
     }
 }
 
-/// FNV-1a, 64 bits: the configuration fingerprint and the checkpoint checksum.
+/// FNV-1a, 64 bits: the checkpoint checksum (over bytes) and, word by word with a final
+/// mix, the configuration fingerprint.
 #[derive(Debug, Clone, Copy)]
 pub struct Fingerprint(u64);
 
@@ -80,9 +81,11 @@ impl Fingerprint {
         self
     }
 
-    /// Mix in an integer.
-    pub fn u64(self, v: u64) -> Self {
-        self.bytes(&v.to_le_bytes())
+    /// Mix in an integer (one word at a time: fingerprints hash whole tables).
+    pub fn u64(mut self, v: u64) -> Self {
+        self.0 ^= v;
+        self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
+        self
     }
 
     /// Mix in a float by its bit pattern.
@@ -100,9 +103,18 @@ impl Fingerprint {
         self.bytes(t.as_bytes()).u64(t.len() as u64)
     }
 
-    /// The hash value.
+    /// The hash value (bytes: FNV-1a; words: finished with the splitmix64 mixer, so a
+    /// change in any bit of any word moves every bit of the value).
     pub fn value(self) -> u64 {
         self.0
+    }
+
+    /// The fingerprint value: [`Fingerprint::value`] through the splitmix64 finaliser.
+    pub fn finish(self) -> u64 {
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
     }
 }
 

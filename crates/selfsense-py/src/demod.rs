@@ -2,7 +2,7 @@
 use crate::arrays::{with_frames, FramesSink, RELEASE_GIL_ABOVE};
 use crate::error::IntoPyResult;
 use crate::shared::{refused, state_arg, to_bytes, Shared};
-use numpy::{Complex64, PyArray1, PyArray2, PyArrayMethods};
+use numpy::{Complex64, PyArray1, PyArray2};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyString, PyTuple};
@@ -497,7 +497,9 @@ impl<'py> FramesSink for Feed<'_, 'py> {
             (buf, c)
         };
         let m = buf.len() / c;
-        PyArray1::from_vec(self.py, buf).reshape([m, c])
+        let arr = numpy::ndarray::Array2::from_shape_vec((m, c), buf)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        Ok(PyArray2::from_owned_array(self.py, arr))
     }
 }
 

@@ -249,7 +249,7 @@ impl LowPass1 {
             .tag("LowPass1")
             .f64(self.cutoff)
             .f64(self.dt)
-            .value()
+            .finish()
     }
 
     /// A snapshot of the filter's state.
@@ -289,7 +289,7 @@ impl Biquad {
             .tag("Biquad")
             .f64s(&self.b)
             .f64s(&self.a)
-            .value()
+            .finish()
     }
 
     /// A snapshot of the two delay registers.

@@ -414,7 +414,7 @@ impl Pid {
                 c.slew, c.tt,
             ])
             .u64(c.anti_windup as u64)
-            .value()
+            .finish()
     }
 
     /// A snapshot of the controller's state.

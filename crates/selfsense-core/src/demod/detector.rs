@@ -424,7 +424,7 @@ impl PhaseDetector {
             .f64s(&self.tre)
             .f64s(&self.tim)
             .f64s(&self.weights)
-            .value()
+            .finish()
     }
 
     /// A snapshot of the stream position and of every window accumulator.
