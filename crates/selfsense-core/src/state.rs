@@ -986,6 +986,121 @@ mod resume_tests {
         }
     }
 
+    /// Hostile checkpoints that pass the checksum (re-signed after random edits, or random
+    /// bodies behind a valid header): parsing and restoring return errors or succeed, and
+    /// never panic or allocate without bound; a restored pipeline still processes.
+    #[test]
+    fn resigned_random_edits_never_panic() {
+        let cfg = pipeline_config(vec![3_100.0]);
+        let x = signal(1500, 300.0);
+        let mut a = Pipeline::new(&cfg).unwrap();
+        a.set_setpoint(0.2);
+        pipe_run(&mut a, &x[..2 * 777]);
+        let good = a.state().to_bytes();
+        let resign = |mut b: Vec<u8>| {
+            if b.len() >= 8 {
+                let n = b.len() - 8;
+                let sum = Fingerprint::new().bytes(&b[..n]).value();
+                b[n..].copy_from_slice(&sum.to_le_bytes());
+            }
+            b
+        };
+        let mut rng = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            rng
+        };
+        let (mut parsed, mut restored) = (0, 0);
+        for trial in 0..4000 {
+            let mut b = good.clone();
+            match trial % 4 {
+                0 => {
+                    // a few random bytes anywhere after the header
+                    for _ in 0..1 + next() % 4 {
+                        let i = 8 + (next() as usize) % (b.len() - 16);
+                        b[i] = next() as u8;
+                    }
+                }
+                1 => {
+                    // a random word: counters, lengths, flags, floats
+                    let i = 8 + (next() as usize) % (b.len() - 24);
+                    b[i..i + 8].copy_from_slice(&next().to_le_bytes());
+                }
+                2 => b.truncate(8 + (next() as usize) % (b.len() - 8)),
+                _ => {
+                    // a random body behind a valid header
+                    let n = (next() as usize) % 600;
+                    b.truncate(8);
+                    b.extend((0..n).map(|_| next() as u8));
+                    b.extend_from_slice(&[0; 8]);
+                }
+            }
+            let b = resign(b);
+            if let Ok(st) = PipelineState::from_bytes(&b) {
+                parsed += 1;
+                let mut p = Pipeline::new(&cfg).unwrap();
+                if p.restore(&st).is_ok() {
+                    restored += 1;
+                    pipe_run(&mut p, &x[2 * 777..]);
+                }
+            }
+        }
+        // and edits of the nested detector checkpoints (re-signed at both levels), and of
+        // the state values themselves, extremes included
+        let extremes = [
+            0,
+            1,
+            199,
+            200,
+            777,
+            1000,
+            u64::MAX / 2,
+            u64::MAX / 2 + 1,
+            u64::MAX - 1,
+            u64::MAX,
+        ];
+        let st = a.state();
+        for trial in 0..3000 {
+            let mut s2 = st.clone();
+            let d = &mut s2.detectors[trial % 2];
+            let pick = |r: u64| {
+                if r % 3 == 0 {
+                    extremes[(r / 3) as usize % extremes.len()]
+                } else {
+                    r % 5000
+                }
+            };
+            d.samples_seen = pick(next());
+            d.windows_emitted = pick(next());
+            if trial % 5 == 0 {
+                let i = (next() as usize) % d.accumulators.len();
+                d.accumulators[i][(trial / 5) % 2] = f64::from_bits(next());
+            }
+            let mut nested = d.to_bytes();
+            let i = 8 + (next() as usize) % (nested.len() - 16);
+            nested[i] ^= (next() as u8) | 1;
+            let nested = resign(nested);
+            let _ = DetectorState::from_bytes(&nested);
+            let mut p = Pipeline::new(&cfg).unwrap();
+            if p.restore(&s2).is_ok() {
+                restored += 1;
+                pipe_run(&mut p, &x[..2 * 400]);
+            }
+            let mut det = PhaseDetector::new(cfg.detector).unwrap();
+            if det.restore(&s2.detectors[trial % 2]).is_ok() {
+                det_run(&mut det, &x[..2 * 400]);
+            }
+        }
+        // some edits land in floats the checks cannot judge (finite accumulator values):
+        // those parse and restore; the rest are refused
+        assert!(
+            parsed > 0 && restored > 0 && restored < 7000,
+            "{parsed} {restored}"
+        );
+    }
+
     #[test]
     fn pipeline_refuses_a_foreign_state_and_stays_unchanged() {
         let cfg = pipeline_config(vec![]);

@@ -450,14 +450,17 @@ impl PhaseDetector {
         if s.accumulators.iter().flatten().any(|v| !v.is_finite()) {
             return Err(invalid("an accumulator is NaN or infinite"));
         }
+        // far below any reachable stream (2^63 samples: 292 000 years at 1 MHz), so that
+        // the window arithmetic cannot overflow
+        if s.samples_seen > u64::MAX / 2 {
+            return Err(invalid("samples_seen is beyond 2^63"));
+        }
         // window `next` is still open and window `next - 1` is complete
         let (n, h) = (self.cfg.window_len as u64, self.cfg.hop as u64);
-        let open = s
-            .windows_emitted
-            .checked_mul(h)
-            .and_then(|a| a.checked_add(n))
-            .is_none_or(|end| end > s.samples_seen);
-        let closed = s.windows_emitted == 0 || (s.windows_emitted - 1) * h + n <= s.samples_seen;
+        let end = |k: u64| k.checked_mul(h).and_then(|a| a.checked_add(n));
+        let open = end(s.windows_emitted).is_some_and(|e| e > s.samples_seen);
+        let closed = s.windows_emitted == 0
+            || end(s.windows_emitted - 1).is_some_and(|e| e <= s.samples_seen);
         if !(open && closed) {
             return Err(invalid("windows_emitted is inconsistent with samples_seen"));
         }
