@@ -5,9 +5,8 @@ threads, and what happens when they are.
   shareable. Each holds an internal lock; concurrent calls run one after another, each
   whole (no torn window, no lost update), also while a large block runs with the GIL
   released. A thread waiting for the lock waits outside the GIL.
-* ``Simulator``: not shareable (one per thread); concurrent use while a call has released
-  the GIL is refused by pyo3's borrow check with ``RuntimeError("Already borrowed")`` /
-  ``"Already mutably borrowed"``, and the object stays consistent.
+* ``Simulator``: shareable in the same way (internal lock; each ``process`` call runs
+  whole, so every block is one contiguous piece of the stream).
 
 Objects used by one thread each give exactly the results of a sequential run.
 """
@@ -220,31 +219,39 @@ def test_readers_see_a_call_before_or_after_never_during():
     assert pipe.samples_seen == 1000 + 5 * len(x)
 
 
-def test_a_shared_simulator_is_refused_not_corrupted():
-    """The Simulator is documented as not shareable: when a second thread calls it while a
-    large block runs with the GIL released, pyo3's borrow check raises RuntimeError ("Already
-    (mutably) borrowed"); nothing else can happen, and the stream stays intact."""
+def test_a_shared_simulator_serialises_whole_blocks():
+    """Threads sharing one Simulator (constant inputs, so the stream does not depend on who
+    asks): every block a thread gets is one contiguous piece of the sequential stream, the
+    pieces tile it without gap or overlap, and a reader during a GIL-released block waits
+    instead of failing."""
     cfg = sim.seed_board(noise=sim.emco_noise(seed=2)).to_dict()
     s = Simulator(cfg)
+    n, calls = 40_000, 3
+    blocks: list[bytes] = []
+    lock = threading.Lock()
     errors: list[BaseException] = []
-    started = threading.Event()
-    n = 400_000
 
     def worker() -> None:
-        started.set()
-        s.process(n, 0.5, 200e-12)
-
-    th = threading.Thread(target=worker)
-    th.start()
-    started.wait()
-    while th.is_alive():
         try:
-            s.sample_index  # noqa: B018 - the read is the test
-        except RuntimeError as e:
+            for _ in range(calls):
+                b = s.process(n, 0.5, 200e-12)[0].tobytes()
+                with lock:
+                    blocks.append(b)
+        except BaseException as e:  # noqa: BLE001 - reported below
             errors.append(e)
-    th.join()
-    assert all("borrowed" in str(e) for e in errors), errors[:3]
-    assert s.sample_index == n
+
+    threads = [threading.Thread(target=worker) for _ in range(THREADS)]
+    for t in threads:
+        t.start()
+    seen = set()
+    while any(t.is_alive() for t in threads):
+        seen.add(s.sample_index)
+    for t in threads:
+        t.join()
+    assert not errors, errors[:3]
+    total = THREADS * calls
+    assert s.sample_index == total * n
+    assert seen <= {k * n for k in range(total + 1)}  # never in the middle of a block
     ref = Simulator(cfg)
-    ref.process(n, 0.5, 200e-12)
-    assert s.process(1000, 0.5, 200e-12)[0].tobytes() == ref.process(1000, 0.5, 200e-12)[0].tobytes()
+    pieces = [ref.process(n, 0.5, 200e-12)[0].tobytes() for _ in range(total)]
+    assert sorted(blocks) == sorted(pieces)

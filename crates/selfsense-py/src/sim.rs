@@ -1,6 +1,7 @@
 //! `Simulator`: the time-domain simulator of the self-sensing set-up (conversions only).
 use crate::arrays::RELEASE_GIL_ABOVE;
 use crate::error::IntoPyResult;
+use crate::shared::Shared;
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1};
 use pyo3::exceptions::{PyKeyError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -351,9 +352,13 @@ fn arg<'py>(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<Arg<'py>> {
 /// config : dict
 ///     Configuration dict (fs, substeps, network, tones, offset, dds, supply, signal,
 ///     reference, noise); unknown keys raise ``KeyError``.
-#[pyclass(name = "Simulator", module = "selfsense._core")]
+///
+/// Notes
+/// -----
+/// Shareable between threads: an internal lock serialises the calls (each runs whole).
+#[pyclass(name = "Simulator", module = "selfsense._core", frozen)]
 pub struct PySimulator {
-    inner: Simulator,
+    inner: Shared<Simulator>,
 }
 
 #[pymethods]
@@ -362,32 +367,32 @@ impl PySimulator {
     fn new(config: &Bound<'_, PyDict>) -> PyResult<Self> {
         let cfg = self::config(config)?;
         Ok(Self {
-            inner: Simulator::new(cfg).py()?,
+            inner: Shared::new(Simulator::new(cfg).py()?),
         })
     }
 
     /// Put the network, chains and supply in the periodic steady state for a constant
     /// supply ``command``, capacitance ``ca`` (F) and parallel resistance ``rp`` (Ω).
     #[pyo3(signature = (command, ca, rp=f64::INFINITY))]
-    fn settle(&mut self, command: f64, ca: f64, rp: f64) -> PyResult<()> {
-        self.inner.settle(command, ca, rp).py()
+    fn settle(&self, py: Python<'_>, command: f64, ca: f64, rp: f64) -> PyResult<()> {
+        self.inner.lock(py).settle(command, ca, rp).py()
     }
 
     /// Multiplier of the supply noise from the next sample on (load dependence).
-    fn set_supply_scale(&mut self, scale: f64) -> PyResult<()> {
-        self.inner.set_supply_scale(scale).py()
+    fn set_supply_scale(&self, py: Python<'_>, scale: f64) -> PyResult<()> {
+        self.inner.lock(py).set_supply_scale(scale).py()
     }
 
     /// Index of the next sample.
     #[getter]
-    fn sample_index(&self) -> u64 {
-        self.inner.sample_index()
+    fn sample_index(&self, py: Python<'_>) -> u64 {
+        self.inner.lock(py).sample_index()
     }
 
     /// Network state ``(vj V, q C, vcf V)`` at the last emitted sample.
     #[getter]
-    fn state(&self) -> (f64, f64, f64) {
-        let s = self.inner.state();
+    fn state(&self, py: Python<'_>) -> (f64, f64, f64) {
+        let s = self.inner.lock(py).state();
         (s[0], s[1], s[2])
     }
 
@@ -411,7 +416,7 @@ impl PySimulator {
     /// internals : dict of ndarray or None
     #[pyo3(signature = (n, command, ca, rp=None, record=false))]
     fn process<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         n: usize,
         command: &Bound<'py, PyAny>,
@@ -437,7 +442,8 @@ impl PySimulator {
         } else {
             Vec::new()
         };
-        let inner = &mut self.inner;
+        let mut guard = self.inner.lock(py);
+        let inner = &mut *guard;
         let result = {
             let mut it = recs.iter_mut();
             let mut rec = Record::default();
@@ -456,6 +462,7 @@ impl PySimulator {
                 inner.process(n, &inputs, &mut codes, &mut rec)
             }
         };
+        drop(guard);
         result.py()?;
         let arr = PyArray1::from_vec(py, codes).reshape([n, 2])?;
         let out = if record {
@@ -470,14 +477,15 @@ impl PySimulator {
         Ok((arr, out))
     }
 
-    fn __repr__(&self) -> String {
-        let c = self.inner.config();
+    fn __repr__(&self, py: Python<'_>) -> String {
+        let sim = self.inner.lock(py);
+        let c = sim.config();
         format!(
             "Simulator(fs={}, substeps={}, tones={}, sample_index={})",
             c.fs,
             c.substeps,
             c.generator.n_tones,
-            self.inner.sample_index()
+            sim.sample_index()
         )
     }
 }
