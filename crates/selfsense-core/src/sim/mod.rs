@@ -613,7 +613,11 @@ impl Simulator {
                     self.ex[i] = z;
                 }
             } else {
-                self.advance(cmd, c, gp);
+                if self.m == 1 {
+                    self.advance::<true>(cmd, c, gp);
+                } else {
+                    self.advance::<false>(cmd, c, gp);
+                }
             }
             self.prev_cmd = cmd;
             self.prev_c = c;
@@ -723,8 +727,10 @@ impl Simulator {
 
     /// Integrate from the last emitted sample (index `s − 1`) to sample `s`.
     #[inline(always)]
-    fn advance(&mut self, cmd1: f64, c1: f64, gp1: f64) {
-        let m = self.m;
+    fn advance<const ONE: bool>(&mut self, cmd1: f64, c1: f64, gp1: f64) {
+        // ONE: one substep per sample (the accuracy default with exact tones), the same
+        // arithmetic with the substep count and the offsets known at compile time
+        let m = if ONE { 1 } else { self.m };
         let npts = m * POINTS;
         let s_prev = self.s - 1;
         self.gen.eval(s_prev, &self.offsets[..npts], &mut self.buf);
@@ -757,8 +763,11 @@ impl Simulator {
         let dgp = gp1 - self.prev_gp;
         let dcmd = cmd1 - self.prev_cmd;
         for j in 0..m {
-            let og = self.offsets[POINTS * j];
-            let o1 = self.offsets[POINTS * j + 1];
+            let (og, o1) = if ONE {
+                (GAMMA, 1.0)
+            } else {
+                (self.offsets[POINTS * j], self.offsets[POINTS * j + 1])
+            };
             let vgg = self.buf[POINTS * j];
             let vg1 = self.buf[POINTS * j + 1];
             let (vac_g, de_g) = self.tone_point(POINTS * j + 1, og);
