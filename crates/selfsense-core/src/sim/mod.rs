@@ -685,19 +685,31 @@ impl Simulator {
     /// of offset `o`, summed over the tones.
     #[inline(always)]
     fn tone_point(&self, p: usize, o: f64) -> (f64, [f64; 3]) {
-        let mut vac = 0.0;
-        let mut de = [0.0; 3];
-        for i in 0..self.n_split {
+        let one = |i: usize| {
             let r = self.trot[i][p];
             let w = &self.tw[i];
             let re = |a: Complex64| a.re * r.re - a.im * r.im;
             let q0 = re(w[0]);
-            vac += re(w[3]) + o * q0;
-            de[0] += self.ke * q0;
-            de[1] += self.ke * re(w[1]);
-            de[2] += self.ke * re(w[2]);
+            (
+                re(w[3]) + o * q0,
+                [self.ke * q0, self.ke * re(w[1]), self.ke * re(w[2])],
+            )
+        };
+        match self.n_split {
+            0 => (0.0, [0.0; 3]),
+            1 => one(0),
+            n => {
+                let (mut vac, mut de) = one(0);
+                for i in 1..n {
+                    let (v, d) = one(i);
+                    vac += v;
+                    for k in 0..3 {
+                        de[k] += d[k];
+                    }
+                }
+                (vac, de)
+            }
         }
-        (vac, de)
     }
 
     /// The tones' part of the whole state `[vj, q, vcf]` at stage point `p` (`None`: the
@@ -749,7 +761,8 @@ impl Simulator {
         // the generator's part in the integrated forcing: all of it, or its offset only
         let vg_forced = ns == 0;
         let offset = self.cfg.generator.offset;
-        let co = self.co;
+        // 1/Cf + 1/Ct: the supply's load elastance without the transducer
+        let el0 = self.inv_cf + self.co.ict;
         let dh = D * self.h;
         let mut x = self.x;
         let mut r2p = self.r2p;
@@ -785,7 +798,7 @@ impl Simulator {
             let cmd_end = self.prev_cmd + o1 * dcmd;
             // HV source over the substep: the model and the LF noise are interpolated
             // linearly inside the substep, the ripple is evaluated exactly.
-            let v_model = self.supply.step(cmd_end, self.inv_cf + c_end + co.ict);
+            let v_model = self.supply.step(cmd_end, el0 + c_end);
             let (vhg, vh1, sm1) = if supply_noise {
                 let scale = self.supply_scale;
                 let nz = &self.cfg.noise;
@@ -817,7 +830,7 @@ impl Simulator {
                 ]
             } else {
                 self.hf_valid = true;
-                let f0 = co.deriv_shifted(&x, c0, gp0, fvg0, vh0, vac0);
+                let f0 = self.co.deriv_shifted(&x, c0, gp0, fvg0, vh0, vac0);
                 [
                     dh * f0[0] + de0[0],
                     dh * f0[1] + de0[1],
