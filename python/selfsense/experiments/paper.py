@@ -164,6 +164,9 @@ class SensedRun:
         The model's displacement (or imposed extension) at that instant, m.
     hv : ndarray
         HV at the actuator, V.
+    x_est : ndarray or None
+        The pipeline's calibrated output per window (displacement, m) when it carried a
+        calibration, else None.
     """
 
     t: np.ndarray
@@ -171,16 +174,20 @@ class SensedRun:
     c_true: np.ndarray
     x_true: np.ndarray
     hv: np.ndarray
+    x_est: np.ndarray | None = None
 
     def as_dict(self) -> dict[str, np.ndarray]:
-        """The arrays by name."""
-        return dict(t=self.t, ca=self.ca, c_true=self.c_true, x_true=self.x_true, hv=self.hv)
+        """The arrays by name (``x_est`` only when present)."""
+        d = dict(t=self.t, ca=self.ca, c_true=self.c_true, x_true=self.x_true, hv=self.hv)
+        if self.x_est is not None:
+            d["x_est"] = self.x_est
+        return d
 
 
 def sense(transducer: Any, duration: float, config: SensingConfig, seed: int,
           hv: Callable[[np.ndarray], np.ndarray] | None = None, load: float = 0.0,
           load_fn: Callable[[np.ndarray], np.ndarray] | None = None, state: Any = None,
-          block_time: float = 0.1) -> SensedRun:
+          block_time: float = 0.1, calibration: Any = None, chunk: int | None = None) -> SensedRun:
     """Drive a transducer and self-sense it through the amplifier, sensing source and pipeline.
 
     Parameters
@@ -204,6 +211,12 @@ def sense(transducer: Any, duration: float, config: SensingConfig, seed: int,
         Initial transducer state (default: rest at ``hv(0)`` and the initial load).
     block_time : float
         Simulated time per Python-level block, s (the work inside a block is vectorised).
+    calibration : selfsense.calibration.Calibration, optional
+        Capacitance (F) → displacement (m) map carried *inside* the fused pipeline: the
+        run's ``x_est`` is then the core's per-window output, as on the real-time path.
+    chunk : int, optional
+        Feed the pipeline in chunks of this many samples (a serial link's packets; window
+        boundaries need not align with them). Default: one chunk per block.
 
     Returns
     -------
@@ -219,7 +232,9 @@ def sense(transducer: Any, duration: float, config: SensingConfig, seed: int,
     src = SensingSource(circuit, supply, c.f, c.fs, chain_vnet=chain, chain_vm=chain, noise_codes=c.noise_codes,
                         seed=int(seed) % (2**63))
     pipe = build_pipeline(c.f, c.fs, c.window_length, c.hop, circuit=circuit, supply=supply, chain_vnet=chain,
-                          chain_vm=chain, window=c.window)
+                          chain_vm=chain, window=c.window, calibration=calibration)
+    if chunk is not None and int(chunk) < 1:
+        raise ValueError(f"chunk must be >= 1 sample, got {chunk}")
     amp = Amplifier()
     dt = 1.0 / c.fs
     m = max(1, int(round(c.fs / c.dac_rate)))  # samples per DAC update
@@ -233,7 +248,7 @@ def sense(transducer: Any, duration: float, config: SensingConfig, seed: int,
     c_now = float(transducer.observe(state)[0])
     N, hop = c.window_length, c.hop
     next_end = N - 1
-    ca_l, ct_l, x_l, hv_l, e_l = [], [], [], [], []
+    ca_l, xe_l, ct_l, x_l, hv_l, e_l = [], [], [], [], [], []
     for b0 in range(0, n_total, B):
         nb = min(B, n_total - b0)
         if hv is not None:
@@ -252,7 +267,12 @@ def sense(transducer: Any, duration: float, config: SensingConfig, seed: int,
         C = np.asarray(C, float)
         x = np.asarray(x, float)
         c_now = float(C[-1])
-        ca_l.append(records(pipe.process(src.block(C)))["ca"])
+        codes = src.block(C)
+        step = nb if chunk is None else int(chunk)
+        for j in range(0, nb, step):
+            rec = records(pipe.process(codes[j:j + step]))
+            ca_l.append(rec["ca"])
+            xe_l.append(rec["x"])
         if next_end < b0 + nb:
             idx = np.arange(next_end, b0 + nb, hop)
             loc = idx - b0
@@ -265,7 +285,8 @@ def sense(transducer: Any, duration: float, config: SensingConfig, seed: int,
     ends = np.concatenate(e_l) if e_l else np.empty(0, int)
     k = min(len(ca), len(ends))
     cat = lambda lst: np.concatenate(lst)[:k] if lst else np.empty(0)  # noqa: E731
-    return SensedRun((ends[:k] + 1) * dt, ca[:k], cat(ct_l), cat(x_l), cat(hv_l))
+    x_est = np.concatenate(xe_l)[:k] if calibration is not None and xe_l else None
+    return SensedRun((ends[:k] + 1) * dt, ca[:k], cat(ct_l), cat(x_l), cat(hv_l), x_est)
 
 
 # ---------------------------------------------------------------------------------------
