@@ -1,5 +1,6 @@
-"""Reproduce the seed paper's Figs. 2b, 2d, 3 and 5 in simulation, in the seed configuration
-and the proposed upgrade; write ``docs/figures/paper_*.png`` and ``docs/reproduction.md``.
+"""Reproduce the seed paper's Figs. 2b, 2d, 3, 4, 5 and 6 in simulation, in the seed
+configuration and the proposed upgrade; write ``docs/figures/paper_*.png``,
+``docs/figures/fig4_realtime.png``, ``docs/figures/fig6_emco.png`` and ``docs/reproduction.md``.
 
     python docs/scripts/reproduce_paper.py                 # process pool on every core
     python docs/scripts/reproduce_paper.py --scheduler tcp://host:8786   # a Dask cluster
@@ -19,6 +20,8 @@ import time
 import numpy as np
 
 from selfsense.experiments import PAPER, SensingConfig, default_workers, fig2b, fig2d, fig3, fig5, write_figures
+from selfsense.experiments import realtime as fig4_mod
+from selfsense.experiments import emco as fig6_mod
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
@@ -39,12 +42,18 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=10, help="trials per Fig. 3 condition, seed configuration")
     ap.add_argument("--upgrade-trials", type=int, default=5,
                     help="trials per condition in the upgrade (default 5: its runs cost ~6x the seed's)")
-    ap.add_argument("--quick", action="store_true", help="2 trials, 2 Fig. 5 cycles")
+    ap.add_argument("--fig4-trials", type=int, default=5, help="trials per Fig. 4 case, seed configuration")
+    ap.add_argument("--fig4-upgrade-trials", type=int, default=2, help="trials per Fig. 4 case in the upgrade")
+    ap.add_argument("--fig6-trials", type=int, default=3, help="trials of the main Fig. 6 variant")
+    ap.add_argument("--quick", action="store_true", help="2 trials, 2 Fig. 5 cycles, shorter Figs. 4 and 6")
     ap.add_argument("--quiet", action="store_true", help="no progress bars")
     ap.add_argument("--out", default=str(ROOT / "docs"), help="docs directory")
     a = ap.parse_args()
+    f4_dur, f6_dur, f6_up_dur = 20.0, 40.0, 20.0
     if a.quick:
         a.trials = a.upgrade_trials = 2
+        a.fig4_trials, a.fig4_upgrade_trials, a.fig6_trials = 2, 1, 2
+        f4_dur, f6_dur, f6_up_dur = 10.0, 20.0, 10.0
     up_trials = a.upgrade_trials
     ex = dict(executor=a.executor, workers=a.workers, scheduler=a.scheduler, progress=not a.quiet)
     ex1 = dict(ex, executor=a.executor or ("dask" if a.scheduler else "process"))
@@ -66,13 +75,165 @@ def main() -> None:
     f3u = timed("Fig. 3 (upgrade)", fig3, config="upgrade", n_trials=up_trials, **ex)
     cyc = 2 if a.quick else 5
     f5 = {c: timed(f"Fig. 5 ({c})", fig5, config=c, cycles=cyc, **ex1) for c in ("seed", "upgrade")}
+    # Fig. 4: the calibration of each actuator is its Fig. 3 poly2, run inside the core pipeline
+    f4 = {c: timed(f"Fig. 4 ({c})", fig4_mod.fig4, config=c, n_trials=nt, duration=f4_dur,
+                   calibrations={d: r["devices"][d]["calibration"] for d in r["devices"]}, **ex)
+          for c, nt, r in (("seed", a.fig4_trials, f3), ("upgrade", a.fig4_upgrade_trials, f3u))}
+    f6 = timed("Fig. 6 (circuit simulator)", fig6_mod.fig6, n_trials=a.fig6_trials, duration=f6_dur,
+               upgrade_duration=f6_up_dur, **ex)
     total = time.perf_counter() - t_all
 
     figdir = pathlib.Path(a.out) / "figures"
     write_figures(str(figdir), f2b=f2b["seed"], f2d=f2d["seed"], f3=f3, f3_up=f3u, f5=f5["seed"])
+    fig4_mod.write_figure(str(figdir / "fig4_realtime.png"), f4["seed"], f4["upgrade"])
+    fig6_mod.write_figure(str(figdir / "fig6_emco.png"), f6)
     md = render(f2b, f2b_quiet, f2d, f3, f3u, f5, walls, total, workers, a, up_trials, cyc)
+    md = md.replace(FIG46_MARK, render_fig4(f4, a) + "\n" + render_fig6(f6, f6_dur, f6_up_dur))
     (pathlib.Path(a.out) / "reproduction.md").write_text(md)
     print(f"wrote {a.out}/reproduction.md and figures; total {total:.1f} s")
+
+
+FIG46_MARK = "<!-- fig4-fig6 -->"
+
+
+def _ms(x, nd=3):
+    m, sd = x
+    return "n/a" if not np.isfinite(m) else f"{m:.{nd}f} ± {sd:.{nd}f}"
+
+
+def render_fig4(f4, a) -> str:
+    """The Fig. 4 section of reproduction.md."""
+    S, U = f4["seed"], f4["upgrade"]
+    names = {"peano": "Peano-HASEL 200 g", "folded": "folded HASEL 150 g"}
+    rows = []
+    for (d, c), C in S["cases"].items():
+        Cu = U["cases"][(d, c)]
+        pr = C["paper"]
+        rows.append(f"| ({C['panel']}) {names[d]}, amplitude {c} | {pr[0]:.2f} / {pr[1]:.2f} | "
+                    f"{_ms(C['rmse_mm'])} / {_ms(C['percent'], 2)} | {_ms(Cu['rmse_mm'])} / {_ms(Cu['percent'], 2)} | "
+                    f"{C['range_mm']:.2f} |")
+    table = "\n".join(rows)
+    pe = [C["percent"][0] for C in S["cases"].values()]
+    return f"""## Fig. 4: real-time validation, the calibration running in the core
+
+Code: `selfsense.experiments.realtime`. The drive is the seed's: a 3.25 kV-offset sine whose
+frequency rises 0.1 → 2 Hz (linearly, over {S['duration']:g} s: our choice, the paper gives no
+duration) while the amplitude (a/b) rises 0.5 → 2.25 kV, (c/d) stays at 2.25 kV, (e/f) falls
+2.25 → 0.5 kV, on the Fig. 3 actuators (Peano-HASEL 200 g, folded HASEL 150 g), Trek-like
+amplifier, quasi-static sensing source as in Figs. 2-5. The calibration of each actuator is
+its Fig. 3 2nd-order polynomial (fitted offline on the Fig. 3 characterisation in the same
+configuration) and is **evaluated inside the fused core pipeline**
+(`pipeline.build_pipeline(..., calibration=cal)` → `_core.Pipeline`), which is fed the ADC
+codes in 250-sample chunks as they are simulated; the displacement compared with the truth
+is the pipeline's own per-window output `x`. Over every window of every trial it differs from
+the Python `Calibration` evaluated on the pipeline's capacitance by at most
+{max(S['core_max_abs_diff_m'], U['core_max_abs_diff_m']):.1e} m (both are the same core map;
+`tests/test_experiments_fig4_fig6.py` also checks it against a NumPy evaluation of the
+coefficients). {S['n_trials']} trials per case in the seed configuration, {U['n_trials']} in the
+upgrade; ± is one standard deviation across trials (ADC noise only, hence tiny).
+
+| case | paper RMSE (mm) / % | ours, seed: RMSE (mm) / % | ours, upgrade: RMSE (mm) / % | our range (mm) |
+| --- | --- | --- | --- | --- |
+{table}
+
+Percent error is 100 × RMSE / range of the true displacement (the paper's numbers fit this:
+0.05 mm at 1.81 % means a 2.8 mm range). Our percent errors ({min(pe):.1f}-{max(pe):.1f} %) sit
+in the paper's band (1.5-3.4 %); our RMSEs in mm are larger because the model HASELs'
+strokes are ≈ 2-10× the seed's (see "Idealised transducers" above): the error scales with the
+stroke. As in the paper the constant-amplitude case is the worst (its large strokes happen at
+the high frequencies, where the actuator's zipping leads its displacement, Fig. 3h-i) and the
+falling case the best (the large strokes happen at low frequency). The upgrade is again not
+better: the remaining error is the actuator's dynamics, not the sensor.
+
+![Fig. 4](figures/fig4_realtime.png)
+"""
+
+
+def render_fig6(f6, dur, up_dur) -> str:
+    """The Fig. 6 section of reproduction.md."""
+    V = f6["variants"]
+    rows = []
+    for v, D in V.items():
+        for c, C in D["cases"].items():
+            pr = C["paper"]
+            rm, pe = _ms(C["rmse_mm"]), _ms(C["percent"], 2)
+            below = "n/a" if not np.isfinite(C["ca_err_below_pct"]) else f"{C['ca_err_below_pct']:+.2f}"
+            above = "n/a" if not np.isfinite(C["ca_err_above_pct"]) else f"{C['ca_err_above_pct']:+.2f}"
+            rows.append(f"| {D['label']} | ({C['panel']}) {c} | {pr[0]:.2f} / {pr[1]:.2f} | {rm} / {pe} | "
+                        f"{below} | {above} | {100 * C['failed_frac']:.0f} |")
+    table = "\n".join(rows)
+    I = V.get("interference", {}).get("cases", {})
+    E = V.get("existing", {}).get("cases", {})
+    ab = lambda D, c: D.get(c, {}).get("ca_err_above_pct", float("nan"))
+    return f"""## Fig. 6: the EMCO C80 set-up, through the circuit simulator
+
+Code: `selfsense.experiments.emco` (supply noise: `selfsense.sim.presets.emco_c80_noise`).
+Every run goes through the time-domain circuit simulator (`selfsense.sim`, the Rust
+`Simulator`): the control input (HV / 1600, 0-5 V) drives the EMCO C80-like model (40 ms
+dead time, 40 ms active rise, 0.35 s passive fall), the network is integrated in charge form
+(so the HV-coupled current `d(Ca·v)/dt` is in the readout), the converter's output noise is
+added, and the board's chains and 12-bit ADCs give the codes, which stream through a
+sensing-only fused pipeline. The Peano-HASEL carries 137 g (the base load of the authors'
+EMCO recordings in `../shared/data/emco-c80`; the paper does not give Fig. 6's) and is
+stepped every 5 ms under the simulated HV. Drive: 0.1 Hz, 2.3 kV offset, amplitude (c)
+0 → 1.5 kV, (d) 1.5 kV, (e) 1.5 → 0 kV, linear over {dur:g} s ({up_dur:g} s in the upgrade, whose
+runs cost ≈ 10× more), after a 1 s lead-in. As in the paper the displacement is estimated
+**offline**, by a 2nd-order polynomial fitted on the pooled capacitance and true displacement
+of the three cases of each trial. The main variant has {V.get('interference', {}).get('n_trials', 0)} seeded trials; the others one.
+
+**What is modelled and what is assumed.**
+
+* *Measured:* the C80's output noise below 2 kHz, from the authors' ripple files
+  (`sim.presets.EMCO_LF_RMS`: 1.8-2.0 V rms at 1.6-5.7 kV, 16.6 V rms at 7.15 kV where the
+  converter oscillates near its limit), as a one-pole 2 kHz noise whose rms follows the HV.
+  The EMCO's step response figures (dead time, rise, fall) are the measured ranges' middle.
+* *From the paper, taken literally:* above 3.3 kV an interference appears "at the same
+  frequency but out of phase with the sensing signal". We model it as an oscillation of the
+  converter's output at 1 kHz (the seed's sensing frequency) whose rms is 0 up to 3.3 kV and
+  grows by {f6['slope'] * 1e3:g} V rms per kV above it, phased exactly against the sensing
+  signal at Vm (the phase is computed from the network's two transfers to Vm,
+  `experiments.emco.opposing_tone_phase`, at the actuator's capacitance at 3.3 kV).
+* *Assumed:* the growth law and its level ({f6['slope'] * 1e3:g} V rms/kV, i.e. 0.5 V rms at
+  3.8 kV) and the exact phase lock. The unloaded ripple files do not show such a component
+  below 5.7 kV (0.2-0.3 V rms in 0.9-1.1 kHz), only at 7.15 kV (5.0 V rms); with the
+  actuator and the board connected the converter may start oscillating earlier, which is
+  what the paper's 3.3 kV suggests, but we have no recording of it.
+* *Not simulated:* the switching ripple. The files' ≈ 137 kHz line (11-62 V rms as read) is
+  unreliable through the uncompensated divider, and read as recorded it keeps the board's
+  13 V Zener clamp conducting: the older `emco_noise` preset, which puts those rms values at
+  40 kHz, fails to solve on most windows (first rows of the table), which the real board
+  evidently does not do. The simulator has one ripple oscillator, and here it carries the
+  1 kHz interference instead.
+
+| variant | case | paper RMSE (mm) / % | ours: RMSE (mm) / % | Ca error at 1.5-3.2 kV (%) | Ca error at 3.4-3.8 kV (%) | failed solves (%) |
+| --- | --- | --- | --- | --- | --- | --- |
+{table}
+
+"Ca error" is the mean of sensed / true capacitance − 1 over the windows whose HV lies in
+the bin (the rising case reaches only ≈ 3.5 kV, at its last peak). Reading it:
+
+* **The existing EMCO model does not distort above 3.3 kV** (Ca error above 3.4 kV
+  {ab(E, 'constant'):+.2f} % in the constant case, against ≈ 0 below): its noise is broadband
+  and incoherent, so it widens the scatter at every HV (the RMSEs) but does not bend the
+  readout. The mechanism is not in it.
+* **With the converter oscillation the readout is pulled down above 3.3 kV**
+  ({ab(I, 'constant'):+.2f} % in the constant case, {ab(I, 'falling'):+.2f} % in the falling
+  one, the mean over the bin; ≈ 0 below), exactly as the paper describes: the oscillation
+  cancels part of the sensing signal at Vm, and a smaller Vm reads as a smaller capacitance.
+  The distorted peaks are visible in panels (c)-(e) and (g), and the onset in (f). The
+  offline poly2 absorbs part of it, so the displacement errors rise only to the values in the
+  table, as in the paper, where the EMCO's 2.9-3.2 % are barely worse than the Trek's.
+* **The paper's mitigation, a larger sensing amplitude, is blocked on this board by its own
+  clamp.** At 24 V the junction's sensing swing exceeds the 13 V Zener clamp and every
+  solve fails. With the clamp raised to 30 V (a board change we assume), the distortion and
+  the noise both halve with the doubled signal.
+* **The upgrade moves the sensing tone away from the oscillation.** At 10 kHz sensing, a
+  1 kHz converter oscillation falls outside the detector's 1 kHz-wide bin and the
+  distortion disappears; only if the converter oscillated at the new sensing frequency would
+  it come back (last rows). Which of the two a real C80 does is not known from the paper.
+
+![Fig. 6](figures/fig6_emco.png)
+"""
 
 
 def render(f2b, f2b_quiet, f2d, f3, f3u, f5, walls, total, workers, a, up_trials, cyc) -> str:
@@ -166,12 +327,12 @@ estimate carries the window's latency ({lat_s:.1f} ms seed, {lat_u:.1f} ms upgra
 
 ## What is simulated, and what is not
 
-* **Quasi-static sensing.** `SensingSource` takes the network at its steady state for each
-  sample's capacitance. **Not modelled:** the HV-coupled current `v·dC/dt`, the HV supply's
-  ripple (the seed's ≈ 40 kHz) and its 0-2 kHz noise, the EMCO C80's distortion above
-  3.3 kV (Fig. 6 is therefore not reproduced), electrode resistance changes, cable pickup. The
-  full circuit simulator (`selfsense.sim`, being merged separately) adds them; these
-  experiments do not depend on it.
+* **Quasi-static sensing (Figs. 2-5).** `SensingSource` takes the network at its steady
+  state for each sample's capacitance. **Not modelled there:** the HV-coupled current
+  `v·dC/dt`, the HV supply's ripple (the seed's ≈ 40 kHz) and its 0-2 kHz noise, electrode
+  resistance changes, cable pickup. **Fig. 6** runs through the full circuit simulator
+  (`selfsense.sim`) instead, which has the HV-coupled current, the EMCO model and its noise
+  (section "Fig. 6" below).
 * **The only noise is white ADC noise** (0.5 codes rms on both channels, the same in both
   configurations). The seed's trial-to-trial spread also came from the actuators, the laser
   and the HV noise; ours comes from ADC noise alone, so our error bars are tiny (largest
@@ -181,8 +342,8 @@ estimate carries the window's latency ({lat_s:.1f} ms seed, {lat_u:.1f} ms upgra
   between zipping (which sets C) and the displacement at the load. Their strokes
   ({P['range_mm']:.1f} mm Peano, {Fo['range_mm']:.1f} mm folded over these drives) exceed the seed's
   (≈ 3 mm / ≈ 1 mm inferred from Fig. 4), and nothing in them is fitted to the seed's data.
-* **Fig. 4** (real-time validation with the calibration in the core) and **Fig. 6** (EMCO C80)
-  are not reproduced here; see "What remains".
+* **Fig. 4** (real-time validation, the calibration running inside the core pipeline on the
+  streamed codes) and **Fig. 6** (EMCO C80, circuit simulator) have their own sections below.
 
 ## Side by side
 
@@ -220,6 +381,8 @@ Upgrade:
 *Fig. 5 trace: the seed configuration, {cyc} cycles of the 0.05 Hz trapezoid (10 s rise,
 4 s hold, 4 s fall, 2 s at 0 V), 20 g, charge retention κ = 0.35, τr = 40 s; retained voltage
 after 5 cycles {f5['seed']['v_retained_end']:.0f} V.*
+
+{FIG46_MARK}
 
 ## Where our numbers differ from the paper's, and why
 
@@ -281,9 +444,10 @@ after 5 cycles {f5['seed']['v_retained_end']:.0f} V.*
 
 ## What remains
 
-* Fig. 4 (real-time validation, calibration evaluated in the core on streamed data) and
-  Fig. 6 (EMCO C80 and its distortion above 3.3 kV) need the HV-coupled current and supply
-  noise of the circuit simulator (`selfsense.sim`); then the "HV on" noise of Fig. 5 too.
+* The "HV on" noise of Fig. 5 through the circuit simulator (Fig. 6 now uses it; Fig. 5 still
+  uses the quasi-static source).
+* Fig. 6's oscillation law (onset, growth, phase) is assumed: a recording of the C80's output
+  with the actuator and board connected, above 3.3 kV, would replace it by a measurement.
 * Trial-to-trial variation of the actuators (fabrication spread, temperature) to give
   error bars comparable with the paper's.
 * A dynamic calibration (compensating the zipping-displacement lag) to show what the

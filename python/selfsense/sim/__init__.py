@@ -28,14 +28,14 @@ from selfsense.sim.config import (
     TrekSupply,
     auto_substeps,
 )
-from selfsense.sim.presets import EMCO_RIPPLE_RMS, PAPER_NOISE_FIT, paper_noise, board_noise, emco, emco_noise, quiet, seed_board, trek, trek_noise, upgrade_board
+from selfsense.sim.presets import EMCO_LF_RMS, EMCO_RIPPLE_RMS, emco_c80_noise, PAPER_NOISE_FIT, paper_noise, board_noise, emco, emco_noise, quiet, seed_board, trek, trek_noise, upgrade_board
 from selfsense.sim.ripple import read_lvm, read_psu_ripple, ripple_replay
 from selfsense.sim.run import Block, RoundTrip, ac_solution, phasors_from_codes, project_solve, round_trip, simulate, stream
 from selfsense.sim import waveforms
 
 __all__ = [
     "Simulator", "SimulationConfig", "Network", "Tone", "DDS", "ChainConfig", "IdealSupply", "TrekSupply",
-    "EmcoSupply", "NoiseConfig", "auto_substeps", "TRBDF2_ERROR_CONSTANT", "EMCO_RIPPLE_RMS", "seed_board",
+    "EmcoSupply", "NoiseConfig", "auto_substeps", "TRBDF2_ERROR_CONSTANT", "EMCO_RIPPLE_RMS", "EMCO_LF_RMS", "emco_c80_noise", "seed_board",
     "upgrade_board", "trek", "emco", "quiet", "board_noise", "emco_noise", "trek_noise", "paper_noise", "PAPER_NOISE_FIT", "read_lvm", "read_psu_ripple",
     "ripple_replay", "project_solve", "Block", "RoundTrip", "ac_solution", "phasors_from_codes", "round_trip", "simulate", "stream",
     "waveforms",

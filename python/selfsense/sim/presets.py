@@ -28,12 +28,21 @@ __all__ = [
     "trek_noise",
     "paper_noise",
     "PAPER_NOISE_FIT",
+    "EMCO_LF_RMS",
+    "emco_c80_noise",
 ]
 
 #: EMCO C80 ripple, (mean HV V, ripple V rms), from the authors' ripple files read through
 #: their divider (data/README: 1.63/3.60/5.67/7.15 kV → 11/30/62/675 V rms; the last is the
 #: converter oscillating near its limit).
 EMCO_RIPPLE_RMS = ((1630.0, 11.0), (3600.0, 30.0), (5670.0, 62.0), (7150.0, 675.0))
+
+
+#: EMCO C80 output noise below 2 kHz, (mean HV V, V rms), from the same ripple files
+#: (0-2 kHz band of each 100 ms record's FFT, through the divider; the 60 Hz mains line is
+#: included; 1.63/3.60/5.67/7.15 kV → 1.77/1.89/1.98/16.6 V rms), with 0 V rms at 0 V (the
+#: converter does not switch). ``tests/test_experiments_fig4_fig6.py`` recomputes it.
+EMCO_LF_RMS = ((0.0, 0.0), (1630.0, 1.77), (3604.0, 1.89), (5674.0, 1.98), (7147.0, 16.64))
 
 
 def trek(**kw) -> TrekSupply:
@@ -101,6 +110,48 @@ def emco_noise(seed: int = 0, load_scale: float = 1.0, lf_fraction: float = 1e-3
     n.ripple = EMCO_RIPPLE_RMS
     n.lf = ((0.0, 0.0), (8000.0, 8000.0 * lf_fraction))
     n.supply_scale = load_scale
+    return n
+
+
+def emco_c80_noise(seed: int = 0, *, interference_frequency: float | None = None, onset: float = 3300.0,
+                   slope: float = 1e-3, v_top: float = 8000.0) -> NoiseConfig:
+    """Board noise plus the EMCO C80's measured 0-2 kHz output noise (:data:`EMCO_LF_RMS`),
+    and optionally a converter oscillation near the sensing frequency above ``onset``.
+
+    The oscillation is the mechanism the seed proposes for the distortion of its Fig. 6
+    above 3.3 kV ("larger interfering noise at the same frequency but out of phase with the
+    sensing signal"): a sine at ``interference_frequency`` on the HV output whose rms is 0
+    up to ``onset`` and grows by ``slope`` V rms per volt above it (up to ``v_top``),
+    evaluated on the supply model's output. The onset is the paper's; the growth law and
+    its level are assumptions (the unloaded ripple files show such content only near the
+    converter's limit: 0.2-0.3 V rms in 0.9-1.1 kHz at 1.6-5.7 kV, 5.0 V rms at 7.15 kV).
+    It uses the simulator's ripple oscillator, so the converter's switching ripple is then
+    not simulated (the files' ≈ 137 kHz line is unreliable through the uncompensated
+    divider; read as recorded, 11-62 V rms, it would hold the board's 13 V Zener clamp in
+    conduction, which the real board evidently does not). Its phase is 0 at sample 0
+    (``√2·rms·cos(2π f t)``); set the sensing tone's phase to place it against the signal.
+
+    Parameters
+    ----------
+    seed : int
+        Generator seed.
+    interference_frequency : float, optional
+        Frequency of the oscillation, Hz (None: no oscillation).
+    onset : float
+        |HV| at which it starts, V.
+    slope : float
+        Growth above the onset, V rms per V.
+    v_top : float
+        |HV| beyond which it stops growing, V.
+    """
+    n = board_noise(seed)
+    n.lf = EMCO_LF_RMS
+    if interference_frequency is not None:
+        if not (interference_frequency > 0 and slope >= 0 and v_top > onset >= 0):
+            raise ValueError("emco_c80_noise: need interference_frequency > 0 Hz, slope >= 0 V rms/V and "
+                             f"v_top > onset >= 0 V, got {interference_frequency}, {slope}, {onset}, {v_top}")
+        n.ripple_frequency = float(interference_frequency)
+        n.ripple = ((float(onset), 0.0), (float(v_top), float(slope) * (v_top - onset)))
     return n
 
 
