@@ -114,6 +114,17 @@ def render_fig4(f4, a) -> str:
                     f"{C['range_mm']:.2f} |")
     table = "\n".join(rows)
     pe = [C["percent"][0] for C in S["cases"].values()]
+    pe_u = [C["percent"][0] for C in U["cases"].values()]
+    # which case is worst / best per device, ours and the paper's
+    order = []
+    for d in names:
+        ours = {c: S["cases"][(d, c)]["percent"][0] for (dd, c) in S["cases"] if dd == d}
+        paper = {c: S["cases"][(d, c)]["paper"][1] for c in ours}
+        rank = lambda m: (max(m, key=m.get), min(m, key=m.get))  # noqa: E731
+        (w, b), (pw, pb) = rank(ours), rank(paper)
+        same = "as in the paper" if (w, b) == (pw, pb) else f"the paper: worst {pw}, best {pb}"
+        order.append(f"{names[d]}: worst {w}, best {b} ({same})")
+    up = ("lower" if np.mean(pe_u) < np.mean(pe) else "higher")
     return f"""## Fig. 4: real-time validation, the calibration running in the core
 
 Code: `selfsense.experiments.realtime`. The drive is the seed's: a 3.25 kV-offset sine whose
@@ -137,13 +148,14 @@ upgrade; ± is one standard deviation across trials (ADC noise only, hence tiny)
 {table}
 
 Percent error is 100 × RMSE / range of the true displacement (the paper's numbers fit this:
-0.05 mm at 1.81 % means a 2.8 mm range). Our percent errors ({min(pe):.1f}-{max(pe):.1f} %) sit
-in the paper's band (1.5-3.4 %); our RMSEs in mm are larger because the model HASELs'
-strokes are ≈ 2-10× the seed's (see "Idealised transducers" above): the error scales with the
-stroke. As in the paper the constant-amplitude case is the worst (its large strokes happen at
-the high frequencies, where the actuator's zipping leads its displacement, Fig. 3h-i) and the
-falling case the best (the large strokes happen at low frequency). The upgrade is again not
-better: the remaining error is the actuator's dynamics, not the sensor.
+0.05 mm at 1.81 % means a 2.8 mm range). Our percent errors ({min(pe):.1f}-{max(pe):.1f} % in the
+seed configuration) compare with the paper's 1.5-3.4 %; our RMSEs in mm are larger because the
+model HASELs' strokes are several times the seed's (see "Idealised transducers" above), and
+the error scales with the stroke. Ordering of the cases: {'; '.join(order)}. What is left is
+the actuator's dynamics (the capacitance, set by zipping, leads the displacement at the load,
+Fig. 3h-i, and grows with frequency: the sweeps end at 2 Hz), not the sensing, so the
+upgrade's faster, less noisy sensing gives {up} errors ({min(pe_u):.1f}-{max(pe_u):.1f} %), for the
+reason given under Fig. 3.
 
 ![Fig. 4](figures/fig4_realtime.png)
 """
@@ -151,20 +163,26 @@ better: the remaining error is the actuator's dynamics, not the sensor.
 
 def render_fig6(f6, dur, up_dur) -> str:
     """The Fig. 6 section of reproduction.md."""
+    from selfsense.experiments.emco import ONSET, vm_transfers
+    from selfsense.sim import Network
+    from selfsense.transducers import PeanoHasel, weight
+
     V = f6["variants"]
+    fmt = lambda x, nd=2: "n/a" if not np.isfinite(x) else (f"{x:+.{nd}f}" if abs(x) < 100 else f"{x:+.3g}")  # noqa: E731
     rows = []
     for v, D in V.items():
         for c, C in D["cases"].items():
             pr = C["paper"]
-            rm, pe = _ms(C["rmse_mm"]), _ms(C["percent"], 2)
-            below = "n/a" if not np.isfinite(C["ca_err_below_pct"]) else f"{C['ca_err_below_pct']:+.2f}"
-            above = "n/a" if not np.isfinite(C["ca_err_above_pct"]) else f"{C['ca_err_above_pct']:+.2f}"
-            rows.append(f"| {D['label']} | ({C['panel']}) {c} | {pr[0]:.2f} / {pr[1]:.2f} | {rm} / {pe} | "
-                        f"{below} | {above} | {100 * C['failed_frac']:.0f} |")
+            rows.append(f"| {D['label']} | ({C['panel']}) {c} | {pr[0]:.2f} / {pr[1]:.2f} | "
+                        f"{_ms(C['rmse_mm'])} / {_ms(C['percent'], 2)} | {fmt(C['ca_err_below_pct'])} | "
+                        f"{fmt(C['ca_err_above_pct'])} | "
+                        f"{'n/a' if not np.isfinite(C['noise_pct']) else format(C['noise_pct'], '.2f')} | "
+                        f"{100 * C['failed_frac']:.0f} |")
     table = "\n".join(rows)
-    I = V.get("interference", {}).get("cases", {})
-    E = V.get("existing", {}).get("cases", {})
-    ab = lambda D, c: D.get(c, {}).get("ca_err_above_pct", float("nan"))
+    get = lambda v, c, k: V.get(v, {}).get("cases", {}).get(c, {}).get(k, float("nan"))  # noqa: E731
+    ca_on = float(PeanoHasel().quasi_static(ONSET, weight(0.137)).capacitance)
+    tr = {f: vm_transfers(Network(), f, ca_on) for f in (1e3, 10e3)}
+    sens = {f: abs(vm_transfers(Network(), f, 1.01 * ca_on)[0]) / abs(tr[f][0]) - 1 for f in tr}
     return f"""## Fig. 6: the EMCO C80 set-up, through the circuit simulator
 
 Code: `selfsense.experiments.emco` (supply noise: `selfsense.sim.presets.emco_c80_noise`).
@@ -179,58 +197,82 @@ stepped every 5 ms under the simulated HV. Drive: 0.1 Hz, 2.3 kV offset, amplitu
 0 → 1.5 kV, (d) 1.5 kV, (e) 1.5 → 0 kV, linear over {dur:g} s ({up_dur:g} s in the upgrade, whose
 runs cost ≈ 10× more), after a 1 s lead-in. As in the paper the displacement is estimated
 **offline**, by a 2nd-order polynomial fitted on the pooled capacitance and true displacement
-of the three cases of each trial. The main variant has {V.get('interference', {}).get('n_trials', 0)} seeded trials; the others one.
+of the three cases of each trial. The main variant has {V.get('interference', {}).get('n_trials', 0)} seeded
+trials (± is their standard deviation), the others one.
 
 **What is modelled and what is assumed.**
 
 * *Measured:* the C80's output noise below 2 kHz, from the authors' ripple files
   (`sim.presets.EMCO_LF_RMS`: 1.8-2.0 V rms at 1.6-5.7 kV, 16.6 V rms at 7.15 kV where the
   converter oscillates near its limit), as a one-pole 2 kHz noise whose rms follows the HV.
-  The EMCO's step response figures (dead time, rise, fall) are the measured ranges' middle.
+  The EMCO's step-response figures (dead time, rise, fall) are the middle of the measured ranges.
 * *From the paper, taken literally:* above 3.3 kV an interference appears "at the same
   frequency but out of phase with the sensing signal". We model it as an oscillation of the
   converter's output at 1 kHz (the seed's sensing frequency) whose rms is 0 up to 3.3 kV and
   grows by {f6['slope'] * 1e3:g} V rms per kV above it, phased exactly against the sensing
-  signal at Vm (the phase is computed from the network's two transfers to Vm,
+  signal at Vm (the phase comes from the network's two transfers to Vm,
   `experiments.emco.opposing_tone_phase`, at the actuator's capacitance at 3.3 kV).
-* *Assumed:* the growth law and its level ({f6['slope'] * 1e3:g} V rms/kV, i.e. 0.5 V rms at
-  3.8 kV) and the exact phase lock. The unloaded ripple files do not show such a component
-  below 5.7 kV (0.2-0.3 V rms in 0.9-1.1 kHz), only at 7.15 kV (5.0 V rms); with the
-  actuator and the board connected the converter may start oscillating earlier, which is
-  what the paper's 3.3 kV suggests, but we have no recording of it.
+* *Assumed:* the growth law and its level ({f6['slope'] * 1e3:g} V rms/kV, i.e.
+  {f6['slope'] * 500:.2g} V rms at 3.8 kV; a parameter of `fig6`) and the exact phase lock. The
+  unloaded ripple files show no such component below 5.7 kV (0.2-0.3 V rms in 0.9-1.1 kHz),
+  only at 7.15 kV (5.0 V rms); with the actuator and the board connected the converter may
+  start oscillating earlier, which is what the paper's 3.3 kV suggests, but we have no
+  recording of it.
 * *Not simulated:* the switching ripple. The files' ≈ 137 kHz line (11-62 V rms as read) is
   unreliable through the uncompensated divider, and read as recorded it keeps the board's
   13 V Zener clamp conducting: the older `emco_noise` preset, which puts those rms values at
-  40 kHz, fails to solve on most windows (first rows of the table), which the real board
+  40 kHz, fails to solve on {100 * get('preset_ripple', 'constant', 'failed_frac'):.0f} % of the
+  windows of the constant case and reads garbage on the rest (first rows), which the real board
   evidently does not do. The simulator has one ripple oscillator, and here it carries the
   1 kHz interference instead.
 
-| variant | case | paper RMSE (mm) / % | ours: RMSE (mm) / % | Ca error at 1.5-3.2 kV (%) | Ca error at 3.4-3.8 kV (%) | failed solves (%) |
-| --- | --- | --- | --- | --- | --- | --- |
+| variant | case | paper RMSE (mm) / % | ours: RMSE (mm) / % | Ca error at 1.5-3.2 kV (%) | Ca error at 3.4-3.8 kV (%) | Ca noise per update (%) | failed solves (%) |
+| --- | --- | --- | --- | --- | --- | --- | --- |
 {table}
 
 "Ca error" is the mean of sensed / true capacitance − 1 over the windows whose HV lies in
-the bin (the rising case reaches only ≈ 3.5 kV, at its last peak). Reading it:
+the bin (the rising case reaches only ≈ 3.5 kV, at its last crest; the falling case ≈ 3.7 kV,
+at its first). "Ca noise" is the window-to-window scatter of that ratio (from first
+differences, so a slow bend does not count). Runs whose solve fails on more than 10 % of the
+windows are not scored. Reading it:
 
 * **The existing EMCO model does not distort above 3.3 kV** (Ca error above 3.4 kV
-  {ab(E, 'constant'):+.2f} % in the constant case, against ≈ 0 below): its noise is broadband
-  and incoherent, so it widens the scatter at every HV (the RMSEs) but does not bend the
-  readout. The mechanism is not in it.
+  {fmt(get('existing', 'constant', 'ca_err_above_pct'))} % in the constant case, against
+  {fmt(get('existing', 'constant', 'ca_err_below_pct'))} % below): its noise is broadband and
+  incoherent, so it scatters the readout ({get('existing', 'constant', 'noise_pct'):.1f} % per update) at
+  every HV but does not bend it. The mechanism is not in it, and its percent errors
+  ({get('existing', 'rising', 'percent')[0]:.2f} / {get('existing', 'constant', 'percent')[0]:.2f} /
+  {get('existing', 'falling', 'percent')[0]:.2f} %) are the paper's order already.
 * **With the converter oscillation the readout is pulled down above 3.3 kV**
-  ({ab(I, 'constant'):+.2f} % in the constant case, {ab(I, 'falling'):+.2f} % in the falling
-  one, the mean over the bin; ≈ 0 below), exactly as the paper describes: the oscillation
-  cancels part of the sensing signal at Vm, and a smaller Vm reads as a smaller capacitance.
-  The distorted peaks are visible in panels (c)-(e) and (g), and the onset in (f). The
-  offline poly2 absorbs part of it, so the displacement errors rise only to the values in the
-  table, as in the paper, where the EMCO's 2.9-3.2 % are barely worse than the Trek's.
+  ({fmt(get('interference', 'constant', 'ca_err_above_pct'))} % in the constant case,
+  {fmt(get('interference', 'falling', 'ca_err_above_pct'))} % in the falling one, mean over the bin;
+  {fmt(get('interference', 'constant', 'ca_err_below_pct'))} % below), as the paper describes: the
+  oscillation cancels part of the sensing signal at Vm, and a smaller Vm reads as a smaller
+  capacitance. The flattened crests are visible in panels (c)-(e) and (g), the onset in (f).
+  The offline poly2 absorbs part of the bend; the percent errors rise to
+  {get('interference', 'rising', 'percent')[0]:.2f} / {get('interference', 'constant', 'percent')[0]:.2f} /
+  {get('interference', 'falling', 'percent')[0]:.2f} % (paper 2.92 / 3.16 / 3.15 %). The size of
+  that rise follows the assumed level, not a measurement.
 * **The paper's mitigation, a larger sensing amplitude, is blocked on this board by its own
-  clamp.** At 24 V the junction's sensing swing exceeds the 13 V Zener clamp and every
-  solve fails. With the clamp raised to 30 V (a board change we assume), the distortion and
-  the noise both halve with the doubled signal.
-* **The upgrade moves the sensing tone away from the oscillation.** At 10 kHz sensing, a
-  1 kHz converter oscillation falls outside the detector's 1 kHz-wide bin and the
-  distortion disappears; only if the converter oscillated at the new sensing frequency would
-  it come back (last rows). Which of the two a real C80 does is not known from the paper.
+  clamp.** At 24 V the junction's sensing swing exceeds the 13 V Zener clamp and
+  {100 * get('x2_stock_clamp', 'constant', 'failed_frac'):.0f} % of the solves fail. With the clamp
+  raised to 30 V (a board change we assume), the doubled signal takes the bend from
+  {fmt(get('interference', 'constant', 'ca_err_above_pct'))} to
+  {fmt(get('x2_30v_clamp', 'constant', 'ca_err_above_pct'))} % and the noise from
+  {get('interference', 'constant', 'noise_pct'):.1f} to {get('x2_30v_clamp', 'constant', 'noise_pct'):.1f} % per
+  update (constant case): the interference and the noise stay, the signal doubles.
+* **The upgrade moves the sensing tone away from the oscillation.** At 10 kHz a 1 kHz
+  oscillation falls on a null of the 1 ms rectangular window and the bend disappears
+  ({fmt(get('upgrade', 'constant', 'ca_err_above_pct'))} % above 3.4 kV); an oscillation at the new
+  sensing frequency brings it back ({fmt(get('upgrade_at_10k', 'constant', 'ca_err_above_pct'))} %,
+  last rows). Which of the two a real C80 does is not known. The upgrade's per-update noise is
+  {'higher' if get('upgrade', 'constant', 'noise_pct') > get('existing', 'constant', 'noise_pct') else 'lower'}
+  ({get('upgrade', 'constant', 'noise_pct'):.1f} % against {get('existing', 'constant', 'noise_pct'):.1f} %;
+  {get('upgrade', 'constant', 'noise_pct_100hz'):.1f} % when its windows are averaged to the seed's
+  10 ms) because the board's Rm = 31.1 kΩ and Cf = 3 nF were chosen for 1 kHz: at 10 kHz the
+  HV side couples {abs(tr[10e3][1]):.2f} V/V into Vm (against {abs(tr[1e3][1]):.2f} at 1 kHz), while
+  a 1 % change of Ca moves Vm by only {100 * sens[10e3]:.2f} % (against {100 * sens[1e3]:.2f} %).
+  `selfsense design` picks Rm for a given frequency; these runs keep the seed's board.
 
 ![Fig. 6](figures/fig6_emco.png)
 """

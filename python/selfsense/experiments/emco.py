@@ -55,6 +55,8 @@ BELOW = (1500.0, 3200.0)
 ABOVE = (3400.0, 3800.0)
 #: Rates per configuration: (fs, f, window).
 RATES = {"seed": (40e3, 1e3, 400), "upgrade": (1e6, 10e3, 1000)}
+#: A run whose solve fails on more than this fraction of its windows is not scored.
+MAX_FAILED = 0.1
 
 
 def vm_transfers(network: Any, f: float, ca: float) -> tuple[complex, complex]:
@@ -263,6 +265,18 @@ def _variants(slope: float, seed_trials: int, upgrade_duration: float) -> dict:
     }
 
 
+def _noise(r: dict, n: int = 1) -> float:
+    """Per-update noise of the relative capacitance error (%), from first differences (a
+    slow bend does not count), after averaging ``n`` consecutive windows."""
+    keep = r["t"] > LEAD
+    rel = r["ca"][keep] / r["c_true"][keep] - 1
+    m = rel.size // n * n
+    a = rel[:m].reshape(-1, n).mean(axis=1)
+    d = np.diff(a)
+    d = d[np.isfinite(d)]
+    return float(np.std(d) / math.sqrt(2) * 100) if d.size > 2 else math.nan
+
+
 def _bin_error(r: dict, lo: float, hi: float) -> float:
     """Mean relative capacitance error (%) over windows with |HV| in [lo, hi)."""
     keep = (r["t"] > LEAD) & (r["hv"] >= lo) & (r["hv"] < hi) & np.isfinite(r["ca"])
@@ -305,7 +319,10 @@ def fig6(n_trials: int = 3, duration: float = 40.0, upgrade_duration: float = 20
     -------
     dict
         ``variants[name]``: ``label``, ``config``, ``cases[case]`` with ``rmse_mm`` and
-        ``percent`` (mean, std over trials; NaN if the solve failed everywhere),
+        ``percent`` (mean, std over trials; NaN when the solve failed on more than
+        :data:`MAX_FAILED` of the windows), ``noise_pct`` / ``noise_pct_100hz`` (per-update
+        noise of the relative capacitance error, %, from first differences, and after
+        averaging the windows to 10 ms),
         ``ca_err_below_pct`` / ``ca_err_above_pct`` (mean relative capacitance error in the
         |HV| bins :data:`BELOW` and :data:`ABOVE`, %), ``failed_frac`` (windows whose solve
         failed), ``trace`` (trial 0: ``t``, ``hv``, ``ca``, ``c_true``, ``x_true``,
@@ -336,7 +353,8 @@ def fig6(n_trials: int = 3, duration: float = 40.0, upgrade_duration: float = 20
                                cpu_s=float(sum(r["cpu_s"] for r in res)), variants={})
     for v in names:
         label, kw, nt = allv[v]
-        per_case: dict[str, dict[str, list]] = {c: dict(e=[], p=[], below=[], above=[], failed=[]) for c in cases}
+        per_case: dict[str, dict[str, list]] = {c: dict(e=[], p=[], below=[], above=[], failed=[], noise=[],
+                                                        noise_100=[]) for c in cases}
         traces = {}
         for i in range(int(nt)):
             runs = {c: by[("fig6", v, c, i)] for c in cases}
@@ -344,15 +362,21 @@ def fig6(n_trials: int = 3, duration: float = 40.0, upgrade_duration: float = 20
             ca_pool = np.concatenate([runs[c]["ca"][keep[c]] for c in cases])
             x_pool = np.concatenate([runs[c]["x_true"][keep[c]] for c in cases])
             cal = fit(ca_pool, x_pool, "poly2") if ca_pool.size >= 10 else None
+            fs = RATES[kw.get("config", "seed")]
+            per_10ms = max(1, int(round(0.01 * fs[0] / fs[2])))
             for c, r in runs.items():
                 k = keep[c]
                 est = cal(r["ca"]) if cal is not None else np.full(r["ca"].shape, np.nan)
                 pc = per_case[c]
-                pc["e"].append(rmse(r["x_true"][k], est[k]) * 1e3 if k.sum() > 1 else math.nan)
-                pc["p"].append(percent_error(r["x_true"][k], est[k]) if k.sum() > 1 else math.nan)
+                failed = float(np.mean(~np.isfinite(r["ca"][r["t"] > LEAD])))
+                scored = k.sum() > 1 and failed <= MAX_FAILED
+                pc["e"].append(rmse(r["x_true"][k], est[k]) * 1e3 if scored else math.nan)
+                pc["p"].append(percent_error(r["x_true"][k], est[k]) if scored else math.nan)
+                pc["noise"].append(_noise(r) if scored else math.nan)
+                pc["noise_100"].append(_noise(r, per_10ms) if scored else math.nan)
                 pc["below"].append(_bin_error(r, *BELOW))
                 pc["above"].append(_bin_error(r, *ABOVE))
-                pc["failed"].append(float(np.mean(~np.isfinite(r["ca"][r["t"] > LEAD]))))
+                pc["failed"].append(failed)
                 if i == 0:
                     traces[c] = dict(t=r["t"], hv=r["hv"], ca=r["ca"], c_true=r["c_true"], x_true=r["x_true"],
                                      x_est=est)
@@ -366,6 +390,7 @@ def fig6(n_trials: int = 3, duration: float = 40.0, upgrade_duration: float = 20
             label=label, config=kw.get("config", "seed"), n_trials=int(nt),
             cases={c: dict(rmse_mm=ms(pc["e"]), percent=ms(pc["p"]), ca_err_below_pct=ms(pc["below"])[0],
                            ca_err_above_pct=ms(pc["above"])[0], failed_frac=float(np.mean(pc["failed"])),
+                           noise_pct=ms(pc["noise"])[0], noise_pct_100hz=ms(pc["noise_100"])[0],
                            panel=PANELS[c], paper=PAPER_FIG6[c], trace=traces[c])
                    for c, pc in per_case.items()})
     return out
