@@ -167,20 +167,25 @@ def test_fig6_larger_sensing_sine_clips_on_the_stock_clamp():
 
 
 def test_fig4_and_fig6_trials_identical_across_executors(peano_cal):
-    tasks = [Trial(("f4", 0), dict(device="peano", case="rising", duration=1.0, calibration=peano_cal), 21),
-             Trial(("f6", 0), dict(case="falling", duration=0.5, config="seed",
-                                   interference=dict(frequency=1e3)), 22),
-             Trial(("f6", 1), dict(case="rising", duration=0.5, config="seed"), 23)]
+    import concurrent.futures as cf
+    import pickle
 
-    def go(executor, workers=None):
-        # a one-task list would run in-process whatever the executor: two tasks per pool
-        a = run_trials(fig4_trial, [tasks[0], tasks[0]], executor=executor, workers=workers, progress=False)
-        b = run_trials(fig6_trial, tasks[1:], executor=executor, workers=workers, progress=False)
-        return [a[0], *b]
-
-    local = go("local")
-    pooled = go("process", 2)
+    t4 = Trial(("f4", 0), dict(device="peano", case="rising", duration=1.0, calibration=peano_cal), 21)
+    t6 = [Trial(("f6", 0), dict(case="falling", duration=0.5, config="seed", interference=dict(frequency=1e3)), 22),
+          Trial(("f6", 1), dict(case="rising", duration=0.5, config="seed"), 23)]
+    keys = ("t", "ca", "c_true", "x_true", "hv")
+    # Fig. 6: serial against a process pool (the tasks travel pickled to the workers)
+    local = run_trials(fig6_trial, t6, executor="local", progress=False)
+    pooled = run_trials(fig6_trial, t6, executor="process", workers=2, progress=False)
     for a, b in zip(local, pooled):
-        for k in ("t", "ca", "c_true", "x_true", "hv") + (("x_est",) if "x_est" in a else ()):
+        for k in keys:
             np.testing.assert_array_equal(a[k], b[k])
-    assert not math.isclose(float(np.nanmean(local[1]["ca"])), float(np.nanmean(local[2]["ca"])))
+    assert not math.isclose(float(np.nanmean(local[0]["ca"])), float(np.nanmean(local[1]["ca"])))
+    # Fig. 4: serial against a thread pool, and a pickled round trip of the task (calibration inside)
+    a = run_trials(fig4_trial, [t4], executor="local", progress=False)[0]
+    with cf.ThreadPoolExecutor(2) as pool:
+        b = run_trials(fig4_trial, [t4, t4], executor=pool, progress=False)[1]
+    c = fig4_trial(pickle.loads(pickle.dumps(t4)))
+    for other in (b, c):
+        for k in keys + ("x_est",):
+            np.testing.assert_array_equal(a[k], other[k])

@@ -454,10 +454,11 @@ def write_figure(path: str, result: dict) -> str:
         idx = np.digitize(hv, edges) - 1
         prof = np.array([np.nanmean(rel[idx == i]) if np.isfinite(rel[idx == i]).any() else np.nan
                          for i in range(mid.size)])
-        if np.isfinite(prof).any():
+        failed = float(np.mean([C["failed_frac"] for C in D["cases"].values()]))
+        if failed <= MAX_FAILED and np.isfinite(prof).any():
             a.plot(mid / 1e3, prof, "-o", ms=3, color=f"C{k}", label=D["label"])
-        else:
-            a.plot([], [], "-o", color=f"C{k}", label=D["label"] + ": every solve failed (clamp)")
+        else:  # a broken readout (the clamp conducting): its errors would swamp the others
+            a.plot([], [], "-o", color=f"C{k}", label=f"{D['label']}: not plotted, {100 * failed:.0f} % of the solves fail")
     a.axvline(ONSET / 1e3, color="0.5", ls=":")
     a.axhline(0, color="0.5", lw=0.5)
     a.set(xlabel="HV at the actuator (kV)", ylabel="sensed / true capacitance − 1 (%), mean per 100 V",

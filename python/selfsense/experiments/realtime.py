@@ -274,7 +274,7 @@ def write_figure(path: str, seed_result: dict, upgrade_result: dict | None = Non
             a.set(ylabel="displacement (mm)",
                   title=f"({C['panel']}) {names[d]}, amplitude {c}: RMSE {m:.3f} mm, {pm:.2f} % "
                         f"(paper {pr[0]:.2f} mm, {pr[1]:.2f} %)")
-            a.title.set_fontsize(9)
+            a.title.set_fontsize(8)
             if i == 2:
                 a.set_xlabel("t (s): frequency 0.1 → 2 Hz, 3.25 kV offset")
             if i == 0 and j == 0:
