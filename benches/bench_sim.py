@@ -10,7 +10,7 @@ time at 1 MHz) on one core.
 Also checks correctness inside the benchmark: the Vm phasor of a steady run equals the
 exact AC solution to the accuracy of the substep count.
 
-Run: ``python benches/bench_sim.py [--seconds 2] [--substeps 1 2 4] [--noise]``
+Run: ``python benches/bench_sim.py [--seconds 2] [--substeps 1 2] [--integrated 1 3] [--noise]``
 """
 from __future__ import annotations
 
@@ -24,8 +24,9 @@ import numpy as np
 from selfsense import demodulate, sim
 
 
-def config(substeps: int, noise: bool) -> sim.SimulationConfig:
+def config(substeps: int, noise: bool, exact: bool = True) -> sim.SimulationConfig:
     cfg = sim.upgrade_board(supply=sim.trek(), substeps=substeps)
+    cfg.exact_tones = exact
     if noise:
         cfg.noise = sim.trek_noise(seed=1)
     return cfg
@@ -59,8 +60,9 @@ def kernel_only(cfg: sim.SimulationConfig, seconds: float, block: int) -> float:
     return reps * block / (time.perf_counter() - t0)
 
 
-def accuracy(substeps: int) -> float:
+def accuracy(substeps: int, exact: bool = True) -> float:
     cfg = sim.upgrade_board(substeps=substeps)
+    cfg.exact_tones = exact
     r = sim.simulate(cfg, 2e-3, ca=200e-12, record=True)
     x = demodulate(r.internals["vm"], 10e3, 1e6, 2000)[0, 0]
     want = sim.ac_solution(cfg.network, 10e3, 200e-12, vnet=12.0)["vm"]
@@ -70,18 +72,25 @@ def accuracy(substeps: int) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=2.0, help="simulated seconds per case")
-    ap.add_argument("--substeps", type=int, nargs="+", default=[1, 2, 4])
+    ap.add_argument("--substeps", type=int, nargs="+", default=[1, 2],
+                    help="substep counts run with exact tones (the default formulation)")
+    ap.add_argument("--integrated", type=int, nargs="*", default=[1, 3],
+                    help="substep counts run with the tones integrated (exact_tones=False; 3 was "
+                         "the accuracy default of that formulation at 1 MHz)")
     ap.add_argument("--block", type=int, default=100_000)
     ap.add_argument("--noise", action="store_true", help="also run with the trek_noise preset (ADC, amplifier, ripple, 0-2 kHz supply noise)")
     a = ap.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f}")
-    print(f"{'substeps':>8} {'noise':>6} {'stream M/s':>11} {'kernel M/s':>11} {'x real time':>12} {'|dVm|/|Vm|':>11}")
-    for m in a.substeps:
+    print(f"{'substeps':>8} {'tones':>10} {'noise':>6} {'stream M/s':>11} {'kernel M/s':>11} {'x real time':>12} {'|dVm|/|Vm|':>11}")
+    cases = [(m, True) for m in a.substeps] + [(m, False) for m in a.integrated]
+    for m, exact in cases:
         for noise in ([False, True] if a.noise else [False]):
-            cfg = config(m, noise)
+            cfg = config(m, noise, exact)
             full = run(cfg, a.seconds, a.block)
             k = kernel_only(cfg, a.seconds, a.block)
-            print(f"{m:>8} {str(noise):>6} {full / 1e6:>11.2f} {k / 1e6:>11.2f} {full / cfg.fs:>12.1f} {accuracy(m):>11.1e}")
+            mode = "exact" if exact else "integrated"
+            print(f"{m:>8} {mode:>10} {str(noise):>6} {full / 1e6:>11.2f} {k / 1e6:>11.2f} {full / cfg.fs:>12.1f} "
+                  f"{accuracy(m, exact):>11.1e}")
 
 
 if __name__ == "__main__":
