@@ -24,6 +24,7 @@ pub mod circuit;
 pub mod control;
 pub mod demod;
 pub mod error;
+pub mod health;
 pub mod identify;
 pub mod phase;
 #[cfg(feature = "alloc")]

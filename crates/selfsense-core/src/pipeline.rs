@@ -23,8 +23,9 @@ use crate::circuit::{Circuit, Supply};
 use crate::control::{LowPass1, Pid, PidConfig};
 use crate::demod::{DetectorConfig, Frames, PhaseDetector, Sample};
 use crate::error::{CoreError, Result};
+use crate::health::{HealthConfig, HealthMonitor, Sensing, WindowView};
 use crate::identify::{FitOptions, FitStatus, Identifier};
-use crate::solve::{Method, Solver, Status, Unknown};
+use crate::solve::{Method, Solution, Solver, Status, Unknown};
 use alloc::vec::Vec;
 use num_complex::Complex64;
 
@@ -58,8 +59,8 @@ pub struct PipelineConfig {
     pub extra_tones: Vec<f64>,
 }
 
-/// Everything one window produced. `#[repr(C)]`: 12 × 8 bytes, so a record buffer can be
-/// viewed as a `(m, 12)` float64 array (the status in the last column, as a float).
+/// Everything one window produced. `#[repr(C)]`: 13 × 8 bytes, so a record buffer can be
+/// viewed as a `(m, 13)` float64 array (the status and the fault word as floats).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct WindowRecord {
@@ -83,11 +84,14 @@ pub struct WindowRecord {
     pub setpoint: f64,
     /// Solver status (low byte, [`Status`] code) plus 256 × the PID flags, as a float.
     pub status: f64,
+    /// The health monitor's fault word ([`crate::health::faults`] bits), as a float (0
+    /// without a monitor).
+    pub faults: f64,
 }
 
 impl WindowRecord {
-    /// Names of the record's twelve `f64` columns, in memory order.
-    pub const FIELDS: [&'static str; 12] = [
+    /// Names of the record's thirteen `f64` columns, in memory order.
+    pub const FIELDS: [&'static str; 13] = [
         "vnet_re",
         "vnet_im",
         "vm_re",
@@ -100,10 +104,11 @@ impl WindowRecord {
         "command",
         "setpoint",
         "status",
+        "faults",
     ];
 
-    /// The record as twelve numbers (the order of [`WindowRecord::FIELDS`]).
-    pub fn to_array(&self) -> [f64; 12] {
+    /// The record as thirteen numbers (the order of [`WindowRecord::FIELDS`]).
+    pub fn to_array(&self) -> [f64; 13] {
         [
             self.vnet.re,
             self.vnet.im,
@@ -117,6 +122,7 @@ impl WindowRecord {
             self.command,
             self.setpoint,
             self.status,
+            self.faults,
         ]
     }
 }
@@ -136,6 +142,12 @@ pub struct Pipeline {
     f: f64,
     setpoint: f64,
     last: WindowRecord,
+    /// What the health monitor knows of the hardware, and the monitor (off by default).
+    sensing: Sensing,
+    health: Option<HealthMonitor>,
+    /// HV command applied by the user when there is no controller, V (NaN: unknown).
+    drive: f64,
+    dt: f64,
 }
 
 impl Pipeline {
@@ -206,6 +218,12 @@ impl Pipeline {
             }
             None => None,
         };
+        let sensing = Sensing::new(
+            &cfg.circuit,
+            &cfg.supply,
+            f,
+            [cfg.chain_vnet.map(|c| c.adc), cfg.chain_vm.map(|c| c.adc)],
+        );
         Ok(Pipeline {
             dets,
             solvers,
@@ -224,7 +242,62 @@ impl Pipeline {
                 command: f64::NAN,
                 ..Default::default()
             },
+            sensing,
+            health: None,
+            drive: f64::NAN,
+            dt,
         })
+    }
+
+    /// Switch the health monitor on (validated; history starts afresh) or off (`None`).
+    pub fn set_health(&mut self, cfg: Option<HealthConfig>) -> Result<()> {
+        self.health = cfg
+            .map(|c| HealthMonitor::new(c, self.sensing))
+            .transpose()?;
+        Ok(())
+    }
+
+    /// The health monitor, if on.
+    pub fn health(&self) -> Option<&HealthMonitor> {
+        self.health.as_ref()
+    }
+
+    /// The health monitor, if on (e.g. to clear a latched safe state).
+    pub fn health_mut(&mut self) -> Option<&mut HealthMonitor> {
+        self.health.as_mut()
+    }
+
+    /// The HV command on the supply, V, for pipelines without a controller (the monitor's
+    /// 0 V baseline needs it; with a controller its own command is used).
+    pub fn set_drive(&mut self, v: f64) {
+        self.drive = v;
+    }
+
+    /// Declare `n` samples lost from the stream: the detectors are advanced over them (fed
+    /// the last window's mean per channel with the monitor on, zeros without), so the
+    /// absolute phase reference of the following samples stays right; windows overlapping
+    /// the gap carry [`crate::health::faults::LOST_SAMPLES`]. Records of the windows the gap
+    /// completes go to `records` as in [`Pipeline::process`]; returns their number.
+    pub fn gap(&mut self, n: u64, records: &mut [WindowRecord]) -> Result<usize> {
+        const CHUNK: usize = 256;
+        let start = self.dets[0].samples_seen();
+        let fill = match self.health.as_mut() {
+            Some(h) => h.lose(start, n),
+            None => [0.0; 2],
+        };
+        let mut buf = [0.0f64; 2 * CHUNK];
+        for fr in buf.chunks_exact_mut(2) {
+            fr.copy_from_slice(&fill);
+        }
+        let (mut left, mut done) = (n, 0usize);
+        while left > 0 {
+            let k = left.min(CHUNK as u64) as usize;
+            let fr = Frames::interleaved(&buf[..2 * k], 2)?;
+            let rest = records.get_mut(done..).unwrap_or(&mut []);
+            done += self.feed(&fr, rest, false)?;
+            left -= k as u64;
+        }
+        Ok(done)
     }
 
     /// Set the reference the controller tracks (units of the calibrated variable).
@@ -266,31 +339,9 @@ impl Pipeline {
         if let Some(p) = self.pid.as_mut() {
             p.reset();
         }
-    }
-
-    /// A window whose solve failed: NaN all the way down, the command held.
-    fn failed(&mut self, vnet: Complex64, vm: Complex64, status: Status) -> WindowRecord {
-        let (command, pid_flags) = match self.pid.as_mut() {
-            Some(p) => {
-                let o = p.step(self.setpoint, f64::NAN, 0.0);
-                (o.u, o.flags)
-            }
-            None => (f64::NAN, 0),
-        };
-        let n = f64::NAN;
-        self.last = WindowRecord {
-            vnet,
-            vm,
-            ca: n,
-            rs: n,
-            rp: n,
-            x: n,
-            x_filtered: n,
-            command,
-            setpoint: self.setpoint,
-            status: (status as u16 | (pid_flags as u16) << 8) as f64,
-        };
-        self.last
+        if let Some(h) = self.health.as_mut() {
+            h.reset();
+        }
     }
 
     /// Feed a block of two-channel frames. Each completed window runs the whole chain; its
@@ -300,6 +351,17 @@ impl Pipeline {
         &mut self,
         x: &Frames<'_, S>,
         records: &mut [WindowRecord],
+    ) -> Result<usize> {
+        self.feed(x, records, true)
+    }
+
+    /// [`Pipeline::process`]; `observe`: the samples are real (not a gap's fill) and go to
+    /// the health monitor's statistics.
+    fn feed<S: Sample>(
+        &mut self,
+        x: &Frames<'_, S>,
+        records: &mut [WindowRecord],
+        observe: bool,
     ) -> Result<usize> {
         if x.channels() != 2 {
             return Err(CoreError::Shape {
@@ -331,12 +393,16 @@ impl Pipeline {
                 expected: end,
                 got: x.len(),
             })?;
+            let start = d.windows_emitted() * hop;
+            if let (true, Some(h)) = (observe, self.health.as_mut()) {
+                h.observe(&piece);
+            }
             for (det, p) in self.dets.iter_mut().zip(ph.iter_mut()) {
                 let got = det.process(&piece, p)?;
                 debug_assert_eq!(got, 1);
             }
             done = end;
-            let rec = self.window(&ph[..self.dets.len()]);
+            let rec = self.window(&ph[..self.dets.len()], start);
             if let Some(r) = records.get_mut(w) {
                 *r = rec;
             }
@@ -348,6 +414,9 @@ impl Pipeline {
                 expected: x.len(),
                 got: done,
             })?;
+            if let (true, Some(h)) = (observe, self.health.as_mut()) {
+                h.observe(&rest);
+            }
             for det in self.dets.iter_mut() {
                 let got = det.process(&rest, &mut [])?;
                 debug_assert_eq!(got, 0);
@@ -356,63 +425,51 @@ impl Pipeline {
         Ok(m)
     }
 
-    /// The per-window chain after the detectors: `ph[k] = [Vnet, Vm]` of tone `k`.
+    /// The per-window chain after the detectors: `ph[k] = [Vnet, Vm]` of tone `k`; the
+    /// window's first sample is `start` (absolute).
     #[inline]
-    fn window(&mut self, ph: &[[Complex64; 2]]) -> WindowRecord {
-        let deembed =
-            |c: Option<Chain>, z: Complex64, f: f64| c.map_or(z, |c| c.input_phasor(z, f));
+    fn window(&mut self, ph: &[[Complex64; 2]], start: u64) -> WindowRecord {
         let f0 = self.f;
         let vnet = deembed(self.chain_vnet, ph[0][0], f0);
         let vm = deembed(self.chain_vm, ph[0][1], f0);
-        let mut s = self.solvers[0].solve_one(vnet, vm);
-        if self.dets.len() > 1 {
-            // Zt per tone from its phasor solve, then the joint (Rs, Ca, G) fit
-            let mut zt = [Complex64::new(0.0, 0.0); MAX_TONES];
-            let mut ok = s.status == Status::Ok;
-            for (k, (p, solver)) in ph.iter().zip(&self.solvers).enumerate() {
-                let fk = self.omegas[k] / core::f64::consts::TAU;
-                let sk = if k == 0 {
-                    s
+        let (s, g, rs_sigma) = self.estimate(ph, vnet, vm);
+        let faults = match self.health.as_mut() {
+            Some(h) => h.classify(&WindowView {
+                vnet,
+                vm,
+                vm_amplitude: ph.iter().map(|p| p[1].norm()).sum(),
+                ca: s.ca,
+                rs: s.rs,
+                g,
+                rs_sigma,
+                command: if self.pid.is_some() {
+                    self.last.command
                 } else {
-                    solver.solve_one(
-                        deembed(self.chain_vnet, p[0], fk),
-                        deembed(self.chain_vm, p[1], fk),
-                    )
-                };
-                ok &= sk.status == Status::Ok;
-                zt[k] = Complex64::new(sk.rs, -1.0 / (self.omegas[k] * sk.ca));
-            }
-            let fit = match Identifier::new(&self.omegas, FitOptions::default()) {
-                Ok(id) if ok => id.fit(&zt[..self.dets.len()], None),
-                _ => return self.failed(vnet, vm, if ok { Status::NotFinite } else { s.status }),
-            };
-            if fit.status != FitStatus::Ok {
-                return self.failed(vnet, vm, Status::NotCapacitive);
-            }
-            s.ca = fit.ca;
-            s.rs = fit.rs;
-            s.rp = if fit.g > 0.0 {
-                1.0 / fit.g
-            } else {
-                f64::INFINITY
-            };
-        }
+                    self.drive
+                },
+                start,
+                dt: self.dt,
+            }),
+            None => 0,
+        };
         let x = match (&self.calibration, s.status) {
             (Some(cal), Status::Ok) => cal.eval(s.ca),
             (None, Status::Ok) => s.ca,
             _ => f64::NAN,
         };
-        // A failed solve gives NaN all the way down: the filter keeps its state and the
-        // controller holds its last command (and flags it).
+        // A failed solve (or a window the monitor holds) gives NaN to the filter and the
+        // controller: the filter keeps its state, the controller holds (and flags it).
+        let held = self
+            .health
+            .as_ref()
+            .is_some_and(|h| faults & h.config().hold_mask != 0);
+        let x_ctl = if held { f64::NAN } else { x };
         let x_filtered = match self.filter.as_mut() {
-            Some(f) if x.is_finite() => f.step(x),
-            _ => x,
+            Some(f) if x_ctl.is_finite() => f.step(x_ctl),
+            _ => x_ctl,
         };
         let (command, pid_flags) = match self.pid.as_mut() {
-            Some(p) => {
-                let o = p.step(self.setpoint, x_filtered, 0.0);
-                (o.u, o.flags)
-            }
+            Some(p) => control(p, self.health.as_mut(), self.setpoint, x_filtered),
             None => (f64::NAN, 0),
         };
         self.last = WindowRecord {
@@ -426,9 +483,91 @@ impl Pipeline {
             command,
             setpoint: self.setpoint,
             status: (s.status as u16 | (pid_flags as u16) << 8) as f64,
+            faults: faults as f64,
         };
         self.last
     }
+
+    /// Ca, Rs, Rp of one window: the tone-0 solve, or with several tones the joint fit
+    /// (then also its G, S, and the standard deviation of Rs, Ω; NaN otherwise).
+    #[inline]
+    fn estimate(
+        &self,
+        ph: &[[Complex64; 2]],
+        vnet: Complex64,
+        vm: Complex64,
+    ) -> (Solution, f64, f64) {
+        let mut s = self.solvers[0].solve_one(vnet, vm);
+        if self.dets.len() == 1 {
+            return (s, f64::NAN, f64::NAN);
+        }
+        // Zt per tone from its phasor solve, then the joint (Rs, Ca, G) fit
+        let mut zt = [Complex64::new(0.0, 0.0); MAX_TONES];
+        let mut ok = s.status == Status::Ok;
+        for (k, (p, solver)) in ph.iter().zip(&self.solvers).enumerate() {
+            let fk = self.omegas[k] / core::f64::consts::TAU;
+            let sk = if k == 0 {
+                s
+            } else {
+                solver.solve_one(
+                    deembed(self.chain_vnet, p[0], fk),
+                    deembed(self.chain_vm, p[1], fk),
+                )
+            };
+            ok &= sk.status == Status::Ok;
+            zt[k] = Complex64::new(sk.rs, -1.0 / (self.omegas[k] * sk.ca));
+        }
+        let fit = match Identifier::new(&self.omegas, FitOptions::default()) {
+            Ok(id) if ok => id.fit(&zt[..self.dets.len()], None),
+            _ => {
+                let st = if ok { Status::NotFinite } else { s.status };
+                return (Solution::failed(st), f64::NAN, f64::NAN);
+            }
+        };
+        if fit.status != FitStatus::Ok {
+            return (Solution::failed(Status::NotCapacitive), f64::NAN, f64::NAN);
+        }
+        s.ca = fit.ca;
+        s.rs = fit.rs;
+        s.rp = if fit.g > 0.0 {
+            1.0 / fit.g
+        } else {
+            f64::INFINITY
+        };
+        (s, fit.g, libm::sqrt(fit.cov[0][0]))
+    }
+}
+
+/// A channel's phasor at the chain input (unchanged without a chain).
+#[inline]
+fn deembed(c: Option<Chain>, z: Complex64, f: f64) -> Complex64 {
+    c.map_or(z, |c| c.input_phasor(z, f))
+}
+
+/// One controller step under the health monitor: in the safe state the command is the
+/// monitor's ramp and the controller is held (integrator frozen); leaving it, the
+/// controller restarts bumplessly from the ramped command (through its manual mode).
+#[inline]
+fn control(p: &mut Pid, h: Option<&mut HealthMonitor>, r: f64, y: f64) -> (f64, u8) {
+    if let Some(h) = h {
+        if let Some(u) = h.safe_command() {
+            return (u, p.step(r, f64::NAN, 0.0).flags);
+        }
+        if let Some(u0) = h.take_resume() {
+            if !p.is_manual() {
+                if !y.is_finite() {
+                    h.defer_resume();
+                    return (u0, p.step(r, f64::NAN, 0.0).flags);
+                }
+                p.set_manual(u0);
+                let o = p.step(r, y, 0.0);
+                p.set_auto();
+                return (o.u, o.flags);
+            }
+        }
+    }
+    let o = p.step(r, y, 0.0);
+    (o.u, o.flags)
 }
 
 /// Run many pipelines (an array of actuators, each with its own configuration and state) on

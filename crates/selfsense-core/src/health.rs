@@ -1,0 +1,880 @@
+//! Health monitor of the real-time path: classifies every output window into a fault word.
+//!
+//! The monitor sees what the fused pipeline has at hand and nothing else:
+//!
+//! * **raw sample statistics** of the samples that arrived since the previous window, per
+//!   channel: minimum, maximum, mean and the count at the ADC rails;
+//! * the window's **phasors** (tone 0, de-embedded to the chain input), from which it forms
+//!   the transducer impedance `Zt = Va / Ia` with the same five lines as the phasor solve
+//!   (`Im = Vm/Rm`, `Vj = Vnet − Vm`, `It = jωCt·Vj`, `Ia = Im − It`, `Va = Vj − Ia·Zsup`);
+//! * the **solve** (Ca, Rs) and, with several tones, the joint **fit** (Rs, Ca, G = 1/Rp and
+//!   the standard deviation of Rs from its covariance);
+//! * a short **history**: the window-to-window capacitance jumps against their running
+//!   mean, a baseline of Rs, and a baseline of Ca at 0 V command.
+//!
+//! Each fault is one bit of [`faults`]. A bit that fired stays set until
+//! [`HealthConfig::clear_windows`] consecutive windows were clean of it (recovery after
+//! self-healing, for a breakdown). Nothing allocates; the whole mutable state is one plain
+//! struct ([`HealthState`]), so a checkpoint can copy it.
+//!
+//! Under control, faults in [`HealthConfig::safe_mask`] put the loop in a safe state: the
+//! HV command ramps to zero at [`HealthConfig::ramp_rate`] and the PID integrator is frozen
+//! (the controller is stepped with no measurement, its hold path); the loop resumes
+//! bumplessly from the ramped command when the faults clear (unless
+//! [`HealthConfig::latch`]: then only after [`HealthMonitor::clear_latch`]).
+use crate::circuit::{Circuit, Supply};
+use crate::demod::{Frames, Sample};
+use crate::error::{check, CoreError, Result};
+use num_complex::Complex64;
+
+/// Fault bits of the fault word ([`crate::pipeline::WindowRecord::faults`]).
+pub mod faults {
+    /// A channel spent at least `clip_fraction` of the window's new samples at an ADC rail.
+    pub const CLIPPED: u16 = 1 << 0;
+    /// A channel's samples spanned at most `stuck_span` (a stuck or dead channel).
+    pub const STUCK: u16 = 1 << 1;
+    /// The window overlaps samples declared lost ([`crate::pipeline::Pipeline::gap`]).
+    pub const LOST_SAMPLES: u16 = 1 << 2;
+    /// A burst on the Vm channel far beyond the sensing tone's amplitude (an HV step
+    /// coupled into the junction, the Zener clamp conducting).
+    pub const HV_TRANSIENT: u16 = 1 << 3;
+    /// The transducer admittance is below that of `open_ca` (disconnected).
+    pub const OPEN: u16 = 1 << 4;
+    /// The transducer impedance is below `short_impedance`.
+    pub const SHORT: u16 = 1 << 5;
+    /// Dielectric breakdown: loss tangent above `max_tan_delta` (Rp collapsed), or a
+    /// capacitance jump far beyond the running jump statistics (spurious noise).
+    pub const BREAKDOWN: u16 = 1 << 6;
+    /// Electrode degradation: Rs risen by more than `rs_rise` over its baseline.
+    pub const ELECTRODE: u16 = 1 << 7;
+    /// Space-charge / charge-retention drift: Ca at 0 V command off its 0 V baseline by
+    /// more than `drift_fraction`.
+    pub const DRIFT: u16 = 1 << 8;
+    /// The loop is in its safe state (command ramping to / held at zero).
+    pub const SAFE_STATE: u16 = 1 << 15;
+    /// Faults seen in the raw samples (the phasors of such a window are not trusted).
+    pub const SAMPLE_LEVEL: u16 = CLIPPED | STUCK | LOST_SAMPLES | HV_TRANSIENT;
+    /// Every fault bit (not [`SAFE_STATE`]).
+    pub const ALL: u16 = SAMPLE_LEVEL | OPEN | SHORT | BREAKDOWN | ELECTRODE | DRIFT;
+    /// Bits and their names, in bit order.
+    pub const NAMES: [(u16, &str); 10] = [
+        (CLIPPED, "CLIPPED"),
+        (STUCK, "STUCK"),
+        (LOST_SAMPLES, "LOST_SAMPLES"),
+        (HV_TRANSIENT, "HV_TRANSIENT"),
+        (OPEN, "OPEN"),
+        (SHORT, "SHORT"),
+        (BREAKDOWN, "BREAKDOWN"),
+        (ELECTRODE, "ELECTRODE"),
+        (DRIFT, "DRIFT"),
+        (SAFE_STATE, "SAFE_STATE"),
+    ];
+}
+
+/// Thresholds and safe-state settings. SI units; dimensionless ratios say so.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HealthConfig {
+    /// Fraction of a window's new samples at an ADC rail that flags [`faults::CLIPPED`]
+    /// (0 < value <= 1). Rails are known only for channels with a chain (ADC codes).
+    pub clip_fraction: f64,
+    /// Largest peak-to-peak span of a window's new samples that flags [`faults::STUCK`],
+    /// V at the ADC input (volts at the network for channels without a chain).
+    pub stuck_span: f64,
+    /// Half the Vm channel's peak-to-peak span over the sensing tones' summed amplitude
+    /// above which a window is an [`faults::HV_TRANSIENT`] (dimensionless, > 0).
+    pub transient_crest: f64,
+    /// Capacitance whose admittance `ω·open_ca` bounds an open circuit, F (>= 0).
+    pub open_ca: f64,
+    /// Transducer impedance magnitude below which it is a short, Ω (>= 0).
+    pub short_impedance: f64,
+    /// Loss tangent `G/(ωCa)` above which the dielectric has broken down (> 0).
+    pub max_tan_delta: f64,
+    /// A window-to-window |ΔCa| above `jump_factor` × its running mean (plus the floor)
+    /// flags [`faults::BREAKDOWN`] (dimensionless, > 0; `inf`: off).
+    pub jump_factor: f64,
+    /// Floor of the jump threshold as a fraction of Ca (dimensionless, >= 0).
+    pub jump_floor: f64,
+    /// Rise of Rs over its baseline that flags [`faults::ELECTRODE`], Ω (> 0; `inf`: off).
+    /// With several tones it must also exceed 4 standard deviations of the fitted Rs.
+    pub rs_rise: f64,
+    /// Relative offset of Ca at 0 V command from its 0 V baseline that flags
+    /// [`faults::DRIFT`] (dimensionless, > 0; `inf`: off).
+    pub drift_fraction: f64,
+    /// Largest |command| that counts as 0 V, V (>= 0).
+    pub zero_command: f64,
+    /// Time the command must have been at 0 V before Ca is compared with its 0 V
+    /// baseline (the actuator relaxing), s (>= 0).
+    pub drift_settle: f64,
+    /// Windows averaged into each baseline (Rs, Ca at 0 V, the jump mean) (>= 1).
+    pub baseline_windows: u32,
+    /// Consecutive clean windows before a fault bit clears (>= 1).
+    pub clear_windows: u32,
+    /// Faults whose windows are not fed to the filter and controller (the command is held).
+    pub hold_mask: u16,
+    /// Faults that put the loop in its safe state.
+    pub safe_mask: u16,
+    /// Rate at which the safe state ramps the command to zero, V/s (> 0; `inf`: at once).
+    pub ramp_rate: f64,
+    /// `true`: the safe state holds until [`HealthMonitor::clear_latch`]; `false`: the loop
+    /// resumes once the safe-mask faults have cleared.
+    pub latch: bool,
+}
+
+impl Default for HealthConfig {
+    fn default() -> Self {
+        HealthConfig {
+            clip_fraction: 0.02,
+            stuck_span: 2e-3,
+            transient_crest: 3.0,
+            open_ca: 10e-12,
+            short_impedance: 1e3,
+            max_tan_delta: 0.25,
+            jump_factor: f64::INFINITY,
+            jump_floor: 0.05,
+            rs_rise: f64::INFINITY,
+            drift_fraction: 0.05,
+            zero_command: 1.0,
+            drift_settle: 0.5,
+            baseline_windows: 16,
+            clear_windows: 10,
+            hold_mask: faults::LOST_SAMPLES | faults::HV_TRANSIENT,
+            safe_mask: faults::CLIPPED
+                | faults::STUCK
+                | faults::OPEN
+                | faults::SHORT
+                | faults::BREAKDOWN,
+            ramp_rate: 2e4,
+            latch: true,
+        }
+    }
+}
+
+impl HealthConfig {
+    /// Check every field, naming the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.clip_fraction > 0.0 && self.clip_fraction <= 1.0) {
+            return Err(CoreError::range(
+                "clip_fraction",
+                self.clip_fraction,
+                "0 < clip_fraction <= 1",
+                0.0,
+                1.0,
+            ));
+        }
+        check::non_negative("stuck_span", self.stuck_span)?;
+        check::positive("transient_crest", self.transient_crest)?;
+        check::non_negative("open_ca", self.open_ca)?;
+        check::non_negative("short_impedance", self.short_impedance)?;
+        check::positive("max_tan_delta", self.max_tan_delta)?;
+        positive_or_inf("jump_factor", self.jump_factor)?;
+        check::non_negative("jump_floor", self.jump_floor)?;
+        positive_or_inf("rs_rise", self.rs_rise)?;
+        positive_or_inf("drift_fraction", self.drift_fraction)?;
+        check::non_negative("zero_command", self.zero_command)?;
+        check::non_negative("drift_settle", self.drift_settle)?;
+        for (name, v) in [
+            ("baseline_windows", self.baseline_windows),
+            ("clear_windows", self.clear_windows),
+        ] {
+            if v == 0 {
+                return Err(CoreError::range(
+                    name,
+                    0.0,
+                    "value >= 1",
+                    1.0,
+                    f64::INFINITY,
+                ));
+            }
+        }
+        positive_or_inf("ramp_rate", self.ramp_rate)
+    }
+}
+
+fn positive_or_inf(name: &'static str, v: f64) -> Result<()> {
+    if v > 0.0 {
+        Ok(())
+    } else {
+        Err(CoreError::range(
+            name,
+            v,
+            "0 < value <= inf",
+            0.0,
+            f64::INFINITY,
+        ))
+    }
+}
+
+/// What the monitor knows of the hardware: fixed at construction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sensing {
+    /// Angular frequency of tone 0, rad/s.
+    pub omega: f64,
+    /// The sensing network (Rm, Ct, Rs).
+    pub circuit: Circuit,
+    /// Supply output impedance at tone 0, Ω.
+    pub zsup: Complex64,
+    /// Per channel (Vnet, Vm): volts at the ADC input per sample unit (the ADC's LSB for
+    /// codes, 1 for volts).
+    pub scale: [f64; 2],
+    /// Per channel: the ADC's lowest and highest code (`None`: samples are volts, no rails).
+    pub rails: [Option<(f64, f64)>; 2],
+}
+
+impl Sensing {
+    /// From the network at tone 0 and each channel's ADC (`None`: samples in volts).
+    pub fn new(
+        circuit: &Circuit,
+        supply: &Supply,
+        f: f64,
+        adcs: [Option<crate::chain::Adc>; 2],
+    ) -> Self {
+        let omega = core::f64::consts::TAU * f;
+        let scale = adcs.map(|a| a.map_or(1.0, |a| a.lsb()));
+        let rails = adcs.map(|a| a.map(|a| (0.0, a.max_code())));
+        Sensing {
+            omega,
+            circuit: *circuit,
+            zsup: supply.z(omega),
+            scale,
+            rails,
+        }
+    }
+}
+
+/// What the pipeline hands the monitor for one window.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WindowView {
+    /// Tone-0 Vnet and Vm phasors at the chain input, V.
+    pub vnet: Complex64,
+    /// See `vnet`.
+    pub vm: Complex64,
+    /// Summed amplitude of the sensing tones on the Vm channel, sample units.
+    pub vm_amplitude: f64,
+    /// Solved (or fitted) capacitance, F (NaN when the solve failed).
+    pub ca: f64,
+    /// Solved (or fitted) electrode resistance, Ω (NaN when the solve failed).
+    pub rs: f64,
+    /// Fitted conductance G = 1/Rp, S, with several tones (NaN otherwise).
+    pub g: f64,
+    /// Standard deviation of the fitted Rs, Ω, with several tones (NaN otherwise).
+    pub rs_sigma: f64,
+    /// The HV command on the supply during the window, V (NaN: unknown).
+    pub command: f64,
+    /// Absolute index of the window's first sample.
+    pub start: u64,
+    /// Update period, s.
+    pub dt: f64,
+}
+
+/// The monitor's whole mutable state: plain numbers, `Copy`, for checkpoints.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HealthState {
+    /// Per channel: smallest, largest and summed sample since the last window.
+    pub min: [f64; 2],
+    /// See `min`.
+    pub max: [f64; 2],
+    /// See `min`.
+    pub sum: [f64; 2],
+    /// Per channel: samples at a rail since the last window.
+    pub clipped: [u64; 2],
+    /// Samples since the last window.
+    pub n: u64,
+    /// Per channel: the mean of the last window's new samples (fills gaps).
+    pub last_mean: [f64; 2],
+    /// Absolute index one past the last lost sample (0: none).
+    pub gap_end: u64,
+    /// Per fault bit: consecutive windows since it last fired.
+    pub quiet: [u32; 16],
+    /// Previous window's capacitance, F.
+    pub prev_ca: f64,
+    /// Running mean of |ΔCa|, F, and the windows in it.
+    pub jump_mean: f64,
+    /// See `jump_mean`.
+    pub jump_n: u32,
+    /// Rs baseline: sum over its windows, Ω, and their count.
+    pub rs_sum: f64,
+    /// See `rs_sum`.
+    pub rs_n: u32,
+    /// Time the command has been at 0 V, s.
+    pub zero_time: f64,
+    /// Ca-at-0-V baseline: sum, F, and count.
+    pub ca0_sum: f64,
+    /// See `ca0_sum`.
+    pub ca0_n: u32,
+    /// In the safe state.
+    pub safe: bool,
+    /// The safe state's ramped command, V.
+    pub safe_command: f64,
+    /// The loop has left the safe state and must resume bumplessly from `safe_command`.
+    pub resume: bool,
+}
+
+impl HealthState {
+    fn new() -> Self {
+        HealthState {
+            min: [f64::INFINITY; 2],
+            max: [f64::NEG_INFINITY; 2],
+            sum: [0.0; 2],
+            clipped: [0; 2],
+            n: 0,
+            last_mean: [0.0; 2],
+            gap_end: 0,
+            quiet: [u32::MAX; 16],
+            prev_ca: f64::NAN,
+            jump_mean: 0.0,
+            jump_n: 0,
+            rs_sum: 0.0,
+            rs_n: 0,
+            zero_time: 0.0,
+            ca0_sum: 0.0,
+            ca0_n: 0,
+            safe: false,
+            safe_command: 0.0,
+            resume: false,
+        }
+    }
+}
+
+/// The monitor: configuration, hardware, state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HealthMonitor {
+    cfg: HealthConfig,
+    sensing: Sensing,
+    state: HealthState,
+}
+
+impl HealthMonitor {
+    /// Validate the configuration and start with no history.
+    pub fn new(cfg: HealthConfig, sensing: Sensing) -> Result<Self> {
+        cfg.validate()?;
+        Ok(HealthMonitor {
+            cfg,
+            sensing,
+            state: HealthState::new(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &HealthConfig {
+        &self.cfg
+    }
+
+    /// The state (for checkpoints).
+    pub fn state(&self) -> &HealthState {
+        &self.state
+    }
+
+    /// Replace the state (restore a checkpoint).
+    pub fn set_state(&mut self, s: HealthState) {
+        self.state = s;
+    }
+
+    /// Forget all history and leave the safe state.
+    pub fn reset(&mut self) {
+        self.state = HealthState::new();
+    }
+
+    /// Leave a latched safe state (it is re-entered at once if a safe-mask fault persists).
+    pub fn clear_latch(&mut self) {
+        if self.state.safe {
+            self.state.safe = false;
+            self.state.resume = true;
+        }
+    }
+
+    /// `true` in the safe state.
+    pub fn is_safe(&self) -> bool {
+        self.state.safe
+    }
+
+    /// Accumulate the raw statistics of new samples (two channels).
+    pub fn observe<S: Sample>(&mut self, x: &Frames<'_, S>) {
+        let s = &mut self.state;
+        for c in 0..2 {
+            let ch = x.channel(c);
+            let (mut lo, mut hi, mut sum, mut clip) = (s.min[c], s.max[c], 0.0, 0u64);
+            let rails = self.sensing.rails[c];
+            for i in 0..x.len() {
+                let Some(v) = ch.data.get(i * ch.stride) else {
+                    break;
+                };
+                let v = v.to_f64();
+                lo = lo.min(v);
+                hi = hi.max(v);
+                sum += v;
+                if let Some((r0, r1)) = rails {
+                    clip += (v <= r0 || v >= r1) as u64;
+                }
+            }
+            s.min[c] = lo;
+            s.max[c] = hi;
+            s.sum[c] += sum;
+            s.clipped[c] += clip;
+        }
+        s.n += x.len() as u64;
+    }
+
+    /// Declare samples `[start, start + n)` (absolute indices) lost; returns the value per
+    /// channel to fill them with (the last window's mean, sample units).
+    pub fn lose(&mut self, start: u64, n: u64) -> [f64; 2] {
+        self.state.gap_end = self.state.gap_end.max(start + n);
+        self.state.last_mean
+    }
+
+    /// The transducer impedance `Zt = Va/Ia` from the tone-0 phasors, Ω (NaN if undefined).
+    pub fn impedance(&self, vnet: Complex64, vm: Complex64) -> Complex64 {
+        let c = &self.sensing.circuit;
+        let im = vm / c.rm;
+        let vj = vnet - vm;
+        let ia = im - Complex64::new(0.0, self.sensing.omega * c.ct) * vj;
+        let va = vj - ia * self.sensing.zsup;
+        let z = va / ia;
+        if z.re.is_finite() && z.im.is_finite() {
+            z
+        } else {
+            Complex64::new(f64::NAN, f64::NAN)
+        }
+    }
+
+    /// Classify one window: the raw faults, held `clear_windows`, and the safe state's
+    /// bit. Resets the raw statistics and updates the history.
+    pub fn classify(&mut self, w: &WindowView) -> u16 {
+        let raw = self.sample_faults(w);
+        let raw = if raw == 0 {
+            raw | self.network_faults(w)
+        } else {
+            raw
+        };
+        let raw = raw | self.history_faults(w, raw);
+        // hold each bit `clear_windows` windows after it last fired
+        let mut out = 0u16;
+        for b in 0..16 {
+            let q = &mut self.state.quiet[b];
+            *q = if raw & (1 << b) != 0 {
+                0
+            } else {
+                q.saturating_add(1)
+            };
+            if *q < self.cfg.clear_windows {
+                out |= 1 << b;
+            }
+        }
+        let s = &mut self.state;
+        // the mean of this window's new samples fills a later gap
+        if s.n > 0 {
+            s.last_mean = [s.sum[0] / s.n as f64, s.sum[1] / s.n as f64];
+        }
+        (s.min, s.max, s.sum, s.clipped, s.n) = (
+            [f64::INFINITY; 2],
+            [f64::NEG_INFINITY; 2],
+            [0.0; 2],
+            [0; 2],
+            0,
+        );
+        self.update_safe(out, w);
+        out | if self.state.safe {
+            faults::SAFE_STATE
+        } else {
+            0
+        }
+    }
+
+    /// Faults seen in the raw samples.
+    fn sample_faults(&self, w: &WindowView) -> u16 {
+        let (s, cfg, hw) = (&self.state, &self.cfg, &self.sensing);
+        let mut f = 0;
+        if s.gap_end > w.start {
+            f |= faults::LOST_SAMPLES;
+        }
+        if s.n == 0 {
+            return f;
+        }
+        for c in 0..2 {
+            if hw.rails[c].is_some() && s.clipped[c] as f64 >= cfg.clip_fraction * s.n as f64 {
+                f |= faults::CLIPPED;
+            }
+            if (s.max[c] - s.min[c]) * hw.scale[c] <= cfg.stuck_span {
+                f |= faults::STUCK;
+            }
+        }
+        let half_span = 0.5 * (s.max[1] - s.min[1]);
+        if f & (faults::STUCK | faults::CLIPPED) == 0
+            && half_span > cfg.transient_crest * w.vm_amplitude
+        {
+            f |= faults::HV_TRANSIENT;
+        }
+        f
+    }
+
+    /// Faults of the transducer seen through its impedance at tone 0 (or the fit).
+    fn network_faults(&self, w: &WindowView) -> u16 {
+        let (cfg, hw) = (&self.cfg, &self.sensing);
+        let zt = self.impedance(w.vnet, w.vm);
+        if !(zt.re.is_finite() && zt.im.is_finite()) {
+            return 0;
+        }
+        let mag = zt.norm();
+        if mag < cfg.short_impedance {
+            return faults::SHORT;
+        }
+        if 1.0 / mag < hw.omega * cfg.open_ca {
+            return faults::OPEN;
+        }
+        // the dielectric's admittance G + jωCa: the fit's, or Zt less the known Rs
+        let (g, b) = if w.g.is_finite() {
+            (w.g, hw.omega * w.ca)
+        } else {
+            let y = (zt - hw.circuit.rs).inv();
+            (y.re, y.im)
+        };
+        if g > 0.0 && !(g <= cfg.max_tan_delta * b) {
+            return faults::BREAKDOWN;
+        }
+        0
+    }
+
+    /// Faults seen against the history (jumps, baselines); updates the history with
+    /// windows that are otherwise clean.
+    fn history_faults(&mut self, w: &WindowView, raw: u16) -> u16 {
+        let (cfg, s) = (&self.cfg, &mut self.state);
+        let mut f = 0;
+        let clean = raw == 0 && w.ca.is_finite();
+        let base = cfg.baseline_windows;
+        // capacitance jumps against their running mean
+        if clean && s.prev_ca.is_finite() {
+            let d = libm::fabs(w.ca - s.prev_ca);
+            if s.jump_n >= base
+                && d > cfg.jump_factor * s.jump_mean + cfg.jump_floor * libm::fabs(w.ca)
+            {
+                f |= faults::BREAKDOWN;
+            } else {
+                let n = (s.jump_n + 1).min(base) as f64;
+                s.jump_mean += (d - s.jump_mean) / n;
+                s.jump_n = s.jump_n.saturating_add(1);
+            }
+        }
+        s.prev_ca = if raw & faults::SAMPLE_LEVEL == 0 {
+            w.ca
+        } else {
+            f64::NAN
+        };
+        // electrode resistance against its baseline
+        if clean && w.rs.is_finite() {
+            if s.rs_n < base {
+                s.rs_sum += w.rs;
+                s.rs_n += 1;
+            } else {
+                let rise = w.rs - s.rs_sum / s.rs_n as f64;
+                let sig = if w.rs_sigma.is_finite() {
+                    4.0 * w.rs_sigma
+                } else {
+                    0.0
+                };
+                if rise > cfg.rs_rise && rise > sig {
+                    f |= faults::ELECTRODE;
+                }
+            }
+        }
+        // capacitance at 0 V command against its 0 V baseline
+        if w.command.is_finite() && libm::fabs(w.command) <= cfg.zero_command {
+            s.zero_time += w.dt;
+        } else {
+            s.zero_time = 0.0;
+        }
+        if clean && s.zero_time >= cfg.drift_settle {
+            if s.ca0_n < base {
+                s.ca0_sum += w.ca;
+                s.ca0_n += 1;
+            } else {
+                let ca0 = s.ca0_sum / s.ca0_n as f64;
+                if libm::fabs(w.ca / ca0 - 1.0) > cfg.drift_fraction {
+                    f |= faults::DRIFT;
+                }
+            }
+        }
+        f
+    }
+
+    /// Enter, ramp, and leave the safe state.
+    fn update_safe(&mut self, held: u16, w: &WindowView) {
+        let (cfg, s) = (&self.cfg, &mut self.state);
+        let trip = held & cfg.safe_mask != 0;
+        if !s.safe && trip {
+            s.safe = true;
+            s.resume = false;
+            s.safe_command = if w.command.is_finite() {
+                w.command
+            } else {
+                0.0
+            };
+        } else if s.safe && !trip && !cfg.latch {
+            s.safe = false;
+            s.resume = true;
+        }
+        if s.safe {
+            let step = cfg.ramp_rate * w.dt;
+            let c = s.safe_command;
+            s.safe_command = if c > 0.0 {
+                (c - step).max(0.0)
+            } else {
+                (c + step).min(0.0)
+            };
+        }
+    }
+
+    /// The safe state's command for this window, V (`None` outside the safe state).
+    pub fn safe_command(&self) -> Option<f64> {
+        self.state.safe.then_some(self.state.safe_command)
+    }
+
+    /// Take the pending bumpless resume: `Some(command)` once after the safe state ends.
+    pub fn take_resume(&mut self) -> Option<f64> {
+        core::mem::take(&mut self.state.resume).then_some(self.state.safe_command)
+    }
+
+    /// Put a resume back (the controller could not take it this window).
+    pub fn defer_resume(&mut self) {
+        self.state.resume = true;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::chain::Chain;
+
+    fn sensing() -> Sensing {
+        let c = Circuit {
+            rm: 31.1e3,
+            ct: 220e-12,
+            rs: 1.0,
+            rp: f64::INFINITY,
+        };
+        let s = Supply {
+            rps: 70.7,
+            rpp: 6.4e9,
+            cf: 3000e-12,
+        };
+        let adc = Chain::seed_board().adc;
+        Sensing::new(&c, &s, 1e3, [Some(adc), Some(adc)])
+    }
+
+    fn view(vnet: Complex64, vm: Complex64, ca: f64) -> WindowView {
+        WindowView {
+            vnet,
+            vm,
+            vm_amplitude: 150.0,
+            ca,
+            rs: 1.0,
+            g: f64::NAN,
+            rs_sigma: f64::NAN,
+            command: 0.0,
+            start: 0,
+            dt: 0.01,
+        }
+    }
+
+    /// Exact Vm phasor of the network for a transducer Rs + (Ca ∥ Rp).
+    fn vm_for(h: &Sensing, rs: f64, ca: f64, rp: f64) -> Complex64 {
+        let w = h.omega;
+        let yd = Complex64::new(1.0 / rp, w * ca);
+        let za = rs + yd.inv() + h.zsup;
+        let zt = Complex64::new(0.0, -1.0 / (w * h.circuit.ct));
+        let zj = za * zt / (za + zt);
+        let im = Complex64::new(12.0, 0.0) / (h.circuit.rm + zj);
+        im * h.circuit.rm
+    }
+
+    /// Feed 400 frames ramping from `lo` to `hi` on both channels.
+    fn feed(m: &mut HealthMonitor, lo: f64, hi: f64) {
+        let mut x = [0.0f64; 800];
+        for i in 0..400 {
+            let v = lo + (hi - lo) * (i as f64 / 399.0);
+            x[2 * i] = v;
+            x[2 * i + 1] = v;
+        }
+        m.observe(&Frames::interleaved(&x, 2).unwrap());
+    }
+
+    #[test]
+    fn network_faults_from_the_impedance() {
+        let h = sensing();
+        let mut m = HealthMonitor::new(HealthConfig::default(), h).unwrap();
+        let vnet = Complex64::new(12.0, 0.0);
+        let cases = [
+            (1.0, 200e-12, f64::INFINITY, 0),
+            (1.0, 200e-12, 1e6, faults::BREAKDOWN), // tan δ = 0.80
+            (1.0, 200e-12, 1e8, 0),                 // tan δ = 0.008
+            (1.0, 2e-12, f64::INFINITY, faults::OPEN),
+            (1.0, 200e-12, 20.0, faults::SHORT),
+        ];
+        for (rs, ca, rp, want) in cases {
+            let vm = vm_for(&h, rs, ca, rp);
+            let z = m.impedance(vnet, vm);
+            let exact = rs + Complex64::new(1.0 / rp, h.omega * ca).inv();
+            assert!((z - exact).norm() < 1e-6 * exact.norm(), "{z} {exact}");
+            feed(&mut m, 1900.0, 2200.0);
+            let got = m.classify(&view(vnet, vm, ca)) & faults::ALL;
+            assert_eq!(got & want, want, "rp {rp} ca {ca}: {got:#x}");
+            m.reset();
+        }
+    }
+
+    #[test]
+    fn raw_statistics_flag_clipping_stuck_and_bursts() {
+        let h = sensing();
+        let vnet = Complex64::new(12.0, 0.0);
+        let vm = vm_for(&h, 1.0, 200e-12, f64::INFINITY);
+        let mut m = HealthMonitor::new(HealthConfig::default(), h).unwrap();
+        // 1000..3000 codes with amplitude 150: a burst (half span 1000 > 3 × 150)
+        feed(&mut m, 1000.0, 3000.0);
+        assert_eq!(
+            m.classify(&view(vnet, vm, 200e-12)) & faults::ALL,
+            faults::HV_TRANSIENT
+        );
+        m.reset();
+        feed(&mut m, 1900.0, 2200.0);
+        assert_eq!(m.classify(&view(vnet, vm, 200e-12)) & faults::ALL, 0);
+        m.reset();
+        feed(&mut m, 2048.0, 2049.0); // 1 LSB = 0.61 mV < 2 mV
+        assert_eq!(
+            m.classify(&view(vnet, vm, 200e-12)) & faults::STUCK,
+            faults::STUCK
+        );
+        m.reset();
+        feed(&mut m, 0.0, 4095.0); // one sample at each rail of 400: 0.5 % < 2 %
+        let v = view(vnet, vm, 200e-12);
+        assert_eq!(
+            m.classify(&WindowView {
+                vm_amplitude: 2000.0,
+                ..v
+            }) & faults::CLIPPED,
+            0
+        );
+        m.reset();
+        for _ in 0..5 {
+            feed(&mut m, 0.0, 4095.0); // 5 + 5 of 2000 samples: 0.5 %
+        }
+        feed(&mut m, 0.0, 0.0); // + 400 at the rail (stuck too)
+        let f = m.classify(&WindowView {
+            vm_amplitude: 2000.0,
+            ..v
+        });
+        assert_eq!(f & faults::CLIPPED, faults::CLIPPED);
+    }
+
+    #[test]
+    fn flags_clear_after_clear_windows_and_the_safe_state_ramps() {
+        let h = sensing();
+        let cfg = HealthConfig {
+            clear_windows: 3,
+            latch: false,
+            ramp_rate: 1000.0,
+            ..HealthConfig::default()
+        };
+        let mut m = HealthMonitor::new(cfg, h).unwrap();
+        let vnet = Complex64::new(12.0, 0.0);
+        let good = vm_for(&h, 1.0, 200e-12, f64::INFINITY);
+        let bad = vm_for(&h, 1.0, 200e-12, 1e5);
+        let mut v = view(vnet, bad, 200e-12);
+        v.command = 50.0;
+        let mut seen = [0u16; 8];
+        for (k, s) in seen.iter_mut().enumerate() {
+            feed(&mut m, 1900.0, 2200.0);
+            v.vm = if k < 2 { bad } else { good };
+            *s = m.classify(&v);
+            if let Some(c) = m.safe_command() {
+                // 1000 V/s × 10 ms = 10 V per window from 50 V
+                assert_eq!(c, (50.0 - 10.0 * (k + 1) as f64).max(0.0));
+            }
+        }
+        let bd = seen.map(|f| f & faults::BREAKDOWN != 0);
+        // fires in windows 0-1, held through the next 2 clean ones, clear from window 4
+        assert_eq!(bd, [true, true, true, true, false, false, false, false]);
+        let safe = seen.map(|f| f & faults::SAFE_STATE != 0);
+        assert_eq!(safe, [true, true, true, true, false, false, false, false]);
+        assert_eq!(m.take_resume(), Some(10.0));
+        assert_eq!(m.take_resume(), None);
+        // latched: stays safe until cleared
+        let mut m = HealthMonitor::new(HealthConfig { latch: true, ..cfg }, h).unwrap();
+        for k in 0..8 {
+            feed(&mut m, 1900.0, 2200.0);
+            v.vm = if k < 1 { bad } else { good };
+            m.classify(&v);
+        }
+        assert_eq!(m.safe_command(), Some(0.0));
+        m.clear_latch();
+        assert!(!m.is_safe());
+        assert_eq!(m.take_resume(), Some(0.0));
+    }
+
+    #[test]
+    fn baselines_drift_and_electrode() {
+        let h = sensing();
+        let cfg = HealthConfig {
+            rs_rise: 100.0,
+            drift_settle: 0.05,
+            baseline_windows: 4,
+            clear_windows: 1,
+            ..HealthConfig::default()
+        };
+        let mut m = HealthMonitor::new(cfg, h).unwrap();
+        let vnet = Complex64::new(12.0, 0.0);
+        let vm = vm_for(&h, 1.0, 200e-12, f64::INFINITY);
+        let mut v = view(vnet, vm, 200e-12);
+        let mut run = |m: &mut HealthMonitor, v: &WindowView| {
+            feed(m, 1900.0, 2200.0);
+            m.classify(v)
+        };
+        for _ in 0..12 {
+            assert_eq!(run(&mut m, &v), 0);
+        }
+        v.ca = 220e-12; // +10 % at 0 V
+        assert_eq!(run(&mut m, &v), faults::DRIFT);
+        v.command = 3000.0; // not at 0 V: not compared
+        assert_eq!(run(&mut m, &v), 0);
+        v.rs = 150.0;
+        assert_eq!(run(&mut m, &v), faults::ELECTRODE);
+        v.rs_sigma = 50.0; // 4σ = 200 Ω > 149 Ω rise
+        assert_eq!(run(&mut m, &v), 0);
+    }
+
+    #[test]
+    fn configuration_is_validated_by_name() {
+        let bad = [
+            HealthConfig {
+                clip_fraction: 0.0,
+                ..Default::default()
+            },
+            HealthConfig {
+                stuck_span: f64::NAN,
+                ..Default::default()
+            },
+            HealthConfig {
+                max_tan_delta: -1.0,
+                ..Default::default()
+            },
+            HealthConfig {
+                clear_windows: 0,
+                ..Default::default()
+            },
+            HealthConfig {
+                ramp_rate: 0.0,
+                ..Default::default()
+            },
+        ];
+        let names = [
+            "clip_fraction",
+            "stuck_span",
+            "max_tan_delta",
+            "clear_windows",
+            "ramp_rate",
+        ];
+        for (c, n) in bad.iter().zip(names) {
+            assert_eq!(
+                HealthMonitor::new(*c, sensing()).unwrap_err().parameter(),
+                n
+            );
+        }
+    }
+}
