@@ -44,6 +44,7 @@ def build_pipeline(
     algorithm: str = "iq",
     window: str | tuple[str, float] = "rect",
     extra_tones: tuple[float, ...] = (),
+    health: Any = None,
 ) -> Pipeline:
     """Build a validated real-time pipeline for one actuator.
 
@@ -83,6 +84,10 @@ def build_pipeline(
         Further simultaneous sensing tones, Hz: with any, ``Rs``, ``Ca`` and ``Rp`` are
         identified jointly per window (``selfsense.identify``), exposing electrode
         degradation and dielectric breakdown; ``method`` must be ``"phasor"``.
+    health : selfsense.health.HealthConfig or mapping, optional
+        Switch the health monitor on with these thresholds: every record then carries a
+        fault word (``records(...)["faults"]``, :class:`selfsense.health.Fault`) and,
+        under control, the configured faults ramp the HV command to zero.
 
     Returns
     -------
@@ -91,6 +96,8 @@ def build_pipeline(
     """
     rp = math.inf if getattr(circuit, "rp", None) is None else float(circuit.rp)
     cal = calibration
+    if health is not None and not isinstance(health, Mapping):
+        health = health.to_dict()  # a selfsense.health.HealthConfig
     if cal is not None and not isinstance(cal, CalibrationMap):
         cal = cal.core  # a selfsense.calibration.Calibration
     return Pipeline(
@@ -102,6 +109,7 @@ def build_pipeline(
         calibration=cal, filter_cutoff=filter_cutoff,
         pid=dict(pid) if pid is not None else None,
         algorithm=algorithm, window=window, extra_tones=[float(f) for f in extra_tones],
+        health=dict(health) if health is not None else None,
     )
 
 
@@ -110,7 +118,7 @@ def records(rec: np.ndarray) -> dict[str, np.ndarray]:
 
     Parameters
     ----------
-    rec : ndarray, shape (m, 12) or (actuators, m, 12)
+    rec : ndarray, shape (m, 13) or (actuators, m, 13)
         Records.
 
     Returns
@@ -119,7 +127,8 @@ def records(rec: np.ndarray) -> dict[str, np.ndarray]:
         ``vnet``, ``vm`` (complex phasors at the chain input, V), ``ca`` (F), ``rs``, ``rp``
         (ohm), ``x``, ``x_filtered`` (calibrated variable), ``command``, ``setpoint``,
         ``solve_status`` (uint8, :class:`selfsense.SolveStatus` codes) and ``pid_flags``
-        (uint8, :class:`selfsense.PidFlags`).
+        (uint8, :class:`selfsense.PidFlags`) and ``faults`` (uint16 fault word,
+        :class:`selfsense.health.Fault`; 0 without a health monitor).
     """
     r = np.asarray(rec)
     col = {name: r[..., i] for i, name in enumerate(FIELDS)}
@@ -132,4 +141,5 @@ def records(rec: np.ndarray) -> dict[str, np.ndarray]:
         "command": col["command"], "setpoint": col["setpoint"],
         "solve_status": (status & 0xFF).astype(np.uint8),
         "pid_flags": (status >> 8).astype(np.uint8),
+        "faults": col["faults"].astype(np.uint16),
     }

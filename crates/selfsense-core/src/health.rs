@@ -27,6 +27,9 @@ use crate::demod::{Frames, Sample};
 use crate::error::{check, CoreError, Result};
 use num_complex::Complex64;
 
+/// Most sensing tones the monitor models.
+pub const MAX_TONES: usize = 8;
+
 /// Fault bits of the fault word ([`crate::pipeline::WindowRecord::faults`]).
 pub mod faults {
     /// A channel spent at least `clip_fraction` of the window's new samples at an ADC rail.
@@ -35,8 +38,9 @@ pub mod faults {
     pub const STUCK: u16 = 1 << 1;
     /// The window overlaps samples declared lost ([`crate::pipeline::Pipeline::gap`]).
     pub const LOST_SAMPLES: u16 = 1 << 2;
-    /// A burst on the Vm channel far beyond the sensing tone's amplitude (an HV step
-    /// coupled into the junction, the Zener clamp conducting).
+    /// A burst on the Vm channel: a sample off the previous window's tone model by more
+    /// than `transient_crest` × the tones' amplitude (an HV step coupled into the
+    /// junction, the Zener clamp conducting).
     pub const HV_TRANSIENT: u16 = 1 << 3;
     /// The transducer admittance is below that of `open_ca` (disconnected).
     pub const OPEN: u16 = 1 << 4;
@@ -80,8 +84,9 @@ pub struct HealthConfig {
     /// Largest peak-to-peak span of a window's new samples that flags [`faults::STUCK`],
     /// V at the ADC input (volts at the network for channels without a chain).
     pub stuck_span: f64,
-    /// Half the Vm channel's peak-to-peak span over the sensing tones' summed amplitude
-    /// above which a window is an [`faults::HV_TRANSIENT`] (dimensionless, > 0).
+    /// Largest deviation of a Vm sample from the previous window's model (its mean plus
+    /// its tones at their absolute phase), over the tones' summed amplitude, above which
+    /// a window is an [`faults::HV_TRANSIENT`] (dimensionless, > 0).
     pub transient_crest: f64,
     /// Capacitance whose admittance `ω·open_ca` bounds an open circuit, F (>= 0).
     pub open_ca: f64,
@@ -125,7 +130,7 @@ impl Default for HealthConfig {
         HealthConfig {
             clip_fraction: 0.02,
             stuck_span: 2e-3,
-            transient_crest: 3.0,
+            transient_crest: 1.0,
             open_ca: 10e-12,
             short_impedance: 1e3,
             max_tan_delta: 0.25,
@@ -218,17 +223,26 @@ pub struct Sensing {
     pub scale: [f64; 2],
     /// Per channel: the ADC's lowest and highest code (`None`: samples are volts, no rails).
     pub rails: [Option<(f64, f64)>; 2],
+    /// Sensing tones as fractions of the sample rate, `f_k / fs` (unused slots 0).
+    pub tones: [f64; MAX_TONES],
 }
 
 impl Sensing {
     /// From the network at tone 0 and each channel's ADC (`None`: samples in volts).
+    /// `tones` are the sensing frequencies over the sample rate (tone 0 first; at most
+    /// [`MAX_TONES`] are used).
     pub fn new(
         circuit: &Circuit,
         supply: &Supply,
         f: f64,
         adcs: [Option<crate::chain::Adc>; 2],
+        tones: &[f64],
     ) -> Self {
         let omega = core::f64::consts::TAU * f;
+        let mut nu = [0.0; MAX_TONES];
+        for (d, s) in nu.iter_mut().zip(tones) {
+            *d = *s;
+        }
         let scale = adcs.map(|a| a.map_or(1.0, |a| a.lsb()));
         let rails = adcs.map(|a| a.map(|a| (0.0, a.max_code())));
         Sensing {
@@ -237,6 +251,7 @@ impl Sensing {
             zsup: supply.z(omega),
             scale,
             rails,
+            tones: nu,
         }
     }
 }
@@ -248,8 +263,9 @@ pub struct WindowView {
     pub vnet: Complex64,
     /// See `vnet`.
     pub vm: Complex64,
-    /// Summed amplitude of the sensing tones on the Vm channel, sample units.
-    pub vm_amplitude: f64,
+    /// The Vm channel's phasor of each tone, sample units (as demodulated, absolute phase;
+    /// unused slots 0).
+    pub vm_tones: [Complex64; MAX_TONES],
     /// Solved (or fitted) capacitance, F (NaN when the solve failed).
     pub ca: f64,
     /// Solved (or fitted) electrode resistance, Ω (NaN when the solve failed).
@@ -281,6 +297,13 @@ pub struct HealthState {
     pub n: u64,
     /// Per channel: the mean of the last window's new samples (fills gaps).
     pub last_mean: [f64; 2],
+    /// The previous window's Vm tone phasors (the model new samples are checked against)
+    /// and whether there is one.
+    pub model: [Complex64; MAX_TONES],
+    /// See `model`.
+    pub modelled: bool,
+    /// Largest |Vm sample − model| since the last window, sample units.
+    pub residual: f64,
     /// Absolute index one past the last lost sample (0: none).
     pub gap_end: u64,
     /// Per fault bit: consecutive windows since it last fired.
@@ -318,6 +341,9 @@ impl HealthState {
             clipped: [0; 2],
             n: 0,
             last_mean: [0.0; 2],
+            model: [Complex64::new(0.0, 0.0); MAX_TONES],
+            modelled: false,
+            residual: 0.0,
             gap_end: 0,
             quiet: [u32::MAX; 16],
             prev_ca: f64::NAN,
@@ -387,8 +413,10 @@ impl HealthMonitor {
         self.state.safe
     }
 
-    /// Accumulate the raw statistics of new samples (two channels).
-    pub fn observe<S: Sample>(&mut self, x: &Frames<'_, S>) {
+    /// Accumulate the raw statistics of new samples (two channels) whose first sample has
+    /// absolute index `start`.
+    pub fn observe<S: Sample>(&mut self, x: &Frames<'_, S>, start: u64) {
+        self.residual(x, start);
         let s = &mut self.state;
         for c in 0..2 {
             let ch = x.channel(c);
@@ -412,6 +440,43 @@ impl HealthMonitor {
             s.clipped[c] += clip;
         }
         s.n += x.len() as u64;
+    }
+
+    /// Track the largest deviation of the Vm samples from the previous window's model.
+    fn residual<S: Sample>(&mut self, x: &Frames<'_, S>, start: u64) {
+        let s = &mut self.state;
+        if !s.modelled {
+            return;
+        }
+        // one rotator per tone, started at the block's absolute phase
+        let mut rot = [Complex64::new(0.0, 0.0); MAX_TONES];
+        let mut step = [Complex64::new(1.0, 0.0); MAX_TONES];
+        let mut used = 0;
+        for (k, &nu) in self.sensing.tones.iter().enumerate() {
+            if nu == 0.0 {
+                continue;
+            }
+            let (c, si) = crate::phase::unit_phasor(nu, start);
+            rot[used] = s.model[k] * Complex64::new(c, si);
+            let (c1, s1) = crate::phase::unit_phasor(nu, 1);
+            step[used] = Complex64::new(c1, s1);
+            used += 1;
+        }
+        let ch = x.channel(1);
+        let mean = s.last_mean[1];
+        let mut worst = s.residual;
+        for i in 0..x.len() {
+            let Some(v) = ch.data.get(i * ch.stride) else {
+                break;
+            };
+            let mut model = mean;
+            for (r, st) in rot[..used].iter_mut().zip(&step[..used]) {
+                model += r.re;
+                *r *= *st;
+            }
+            worst = worst.max(libm::fabs(v.to_f64() - model));
+        }
+        s.residual = worst;
     }
 
     /// Declare samples `[start, start + n)` (absolute indices) lost; returns the value per
@@ -440,7 +505,10 @@ impl HealthMonitor {
     /// bit. Resets the raw statistics and updates the history.
     pub fn classify(&mut self, w: &WindowView) -> u16 {
         let raw = self.sample_faults(w);
-        let raw = if raw == 0 {
+        // a brief burst leaves the window's phasors usable; clipping, a stuck channel or
+        // lost samples do not
+        let trusted = raw & (faults::SAMPLE_LEVEL & !faults::HV_TRANSIENT) == 0;
+        let raw = if trusted {
             raw | self.network_faults(w)
         } else {
             raw
@@ -460,10 +528,15 @@ impl HealthMonitor {
             }
         }
         let s = &mut self.state;
-        // the mean of this window's new samples fills a later gap
+        // the mean of this window's new samples fills a later gap; its tones model the
+        // next window's samples
         if s.n > 0 {
             s.last_mean = [s.sum[0] / s.n as f64, s.sum[1] / s.n as f64];
         }
+        s.model = w.vm_tones;
+        let amplitude: f64 = w.vm_tones.iter().map(|z| z.norm()).sum();
+        s.modelled = amplitude.is_finite() && amplitude > 0.0;
+        s.residual = 0.0;
         (s.min, s.max, s.sum, s.clipped, s.n) = (
             [f64::INFINITY; 2],
             [f64::NEG_INFINITY; 2],
@@ -497,9 +570,10 @@ impl HealthMonitor {
                 f |= faults::STUCK;
             }
         }
-        let half_span = 0.5 * (s.max[1] - s.min[1]);
-        if f & (faults::STUCK | faults::CLIPPED) == 0
-            && half_span > cfg.transient_crest * w.vm_amplitude
+        let amplitude: f64 = s.model.iter().map(|z| z.norm()).sum();
+        if s.modelled
+            && f & (faults::STUCK | faults::CLIPPED) == 0
+            && s.residual > cfg.transient_crest * amplitude
         {
             f |= faults::HV_TRANSIENT;
         }
@@ -656,14 +730,14 @@ mod tests {
             cf: 3000e-12,
         };
         let adc = Chain::seed_board().adc;
-        Sensing::new(&c, &s, 1e3, [Some(adc), Some(adc)])
+        Sensing::new(&c, &s, 1e3, [Some(adc), Some(adc)], &[1e3 / 40e3])
     }
 
     fn view(vnet: Complex64, vm: Complex64, ca: f64) -> WindowView {
         WindowView {
             vnet,
             vm,
-            vm_amplitude: 150.0,
+            vm_tones: [Complex64::new(0.0, 0.0); MAX_TONES],
             ca,
             rs: 1.0,
             g: f64::NAN,
@@ -693,7 +767,20 @@ mod tests {
             x[2 * i] = v;
             x[2 * i + 1] = v;
         }
-        m.observe(&Frames::interleaved(&x, 2).unwrap());
+        m.observe(&Frames::interleaved(&x, 2).unwrap(), 0);
+    }
+
+    /// Feed 400 frames of `2048 + Re(z·e^{jωs})` (absolute samples from `start`) on both
+    /// channels, with `spike` codes added to sample 200 of the Vm channel.
+    fn feed_sine(m: &mut HealthMonitor, z: Complex64, start: u64, spike: f64) {
+        let mut x = [0.0f64; 800];
+        for i in 0..400 {
+            let (c, s) = crate::phase::unit_phasor(1.0 / 40.0, start + i as u64);
+            let v = 2048.0 + (z * Complex64::new(c, s)).re;
+            x[2 * i] = v;
+            x[2 * i + 1] = v + if i == 200 { spike } else { 0.0 };
+        }
+        m.observe(&Frames::interleaved(&x, 2).unwrap(), start);
     }
 
     #[test]
@@ -725,42 +812,37 @@ mod tests {
         let h = sensing();
         let vnet = Complex64::new(12.0, 0.0);
         let vm = vm_for(&h, 1.0, 200e-12, f64::INFINITY);
+        let v = view(vnet, vm, 200e-12);
         let mut m = HealthMonitor::new(HealthConfig::default(), h).unwrap();
-        // 1000..3000 codes with amplitude 150: a burst (half span 1000 > 3 × 150)
-        feed(&mut m, 1000.0, 3000.0);
-        assert_eq!(
-            m.classify(&view(vnet, vm, 200e-12)) & faults::ALL,
-            faults::HV_TRANSIENT
-        );
+        // a 150-code sine, modelled by the previous window: a 140-code spike passes, 160 not
+        let z = Complex64::new(90.0, -120.0);
+        let mut tones = [Complex64::new(0.0, 0.0); MAX_TONES];
+        tones[0] = z;
+        let vt = WindowView {
+            vm_tones: tones,
+            ..v
+        };
+        let mut got = [0u16; 4];
+        for (k, (g, spike)) in got.iter_mut().zip([0.0, 0.0, 140.0, 160.0]).enumerate() {
+            feed_sine(&mut m, z, 400 * k as u64, spike);
+            *g = m.classify(&vt) & faults::HV_TRANSIENT;
+        }
+        assert_eq!(got, [0, 0, 0, faults::HV_TRANSIENT]);
         m.reset();
         feed(&mut m, 1900.0, 2200.0);
-        assert_eq!(m.classify(&view(vnet, vm, 200e-12)) & faults::ALL, 0);
+        assert_eq!(m.classify(&v) & faults::ALL, 0);
         m.reset();
         feed(&mut m, 2048.0, 2049.0); // 1 LSB = 0.61 mV < 2 mV
-        assert_eq!(
-            m.classify(&view(vnet, vm, 200e-12)) & faults::STUCK,
-            faults::STUCK
-        );
+        assert_eq!(m.classify(&v) & faults::ALL, faults::STUCK);
         m.reset();
         feed(&mut m, 0.0, 4095.0); // one sample at each rail of 400: 0.5 % < 2 %
-        let v = view(vnet, vm, 200e-12);
-        assert_eq!(
-            m.classify(&WindowView {
-                vm_amplitude: 2000.0,
-                ..v
-            }) & faults::CLIPPED,
-            0
-        );
+        assert_eq!(m.classify(&v) & faults::CLIPPED, 0);
         m.reset();
         for _ in 0..5 {
             feed(&mut m, 0.0, 4095.0); // 5 + 5 of 2000 samples: 0.5 %
         }
         feed(&mut m, 0.0, 0.0); // + 400 at the rail (stuck too)
-        let f = m.classify(&WindowView {
-            vm_amplitude: 2000.0,
-            ..v
-        });
-        assert_eq!(f & faults::CLIPPED, faults::CLIPPED);
+        assert_eq!(m.classify(&v) & faults::CLIPPED, faults::CLIPPED);
     }
 
     #[test]

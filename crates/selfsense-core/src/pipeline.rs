@@ -30,7 +30,7 @@ use alloc::vec::Vec;
 use num_complex::Complex64;
 
 /// Most sensing tones a pipeline demodulates at once.
-pub const MAX_TONES: usize = 8;
+pub const MAX_TONES: usize = crate::health::MAX_TONES;
 
 /// Everything a [`Pipeline`] is built from. SI units.
 #[derive(Debug, Clone)]
@@ -223,6 +223,10 @@ impl Pipeline {
             &cfg.supply,
             f,
             [cfg.chain_vnet.map(|c| c.adc), cfg.chain_vm.map(|c| c.adc)],
+            &omegas
+                .iter()
+                .map(|w| w / core::f64::consts::TAU / cfg.detector.fs)
+                .collect::<Vec<f64>>(),
         );
         Ok(Pipeline {
             dets,
@@ -271,6 +275,11 @@ impl Pipeline {
     /// 0 V baseline needs it; with a controller its own command is used).
     pub fn set_drive(&mut self, v: f64) {
         self.drive = v;
+    }
+
+    /// The HV command set with [`Pipeline::set_drive`], V.
+    pub fn drive(&self) -> f64 {
+        self.drive
     }
 
     /// Declare `n` samples lost from the stream: the detectors are advanced over them (fed
@@ -393,9 +402,9 @@ impl Pipeline {
                 expected: end,
                 got: x.len(),
             })?;
-            let start = d.windows_emitted() * hop;
+            let (start, seen) = (d.windows_emitted() * hop, d.samples_seen());
             if let (true, Some(h)) = (observe, self.health.as_mut()) {
-                h.observe(&piece);
+                h.observe(&piece, seen);
             }
             for (det, p) in self.dets.iter_mut().zip(ph.iter_mut()) {
                 let got = det.process(&piece, p)?;
@@ -414,8 +423,9 @@ impl Pipeline {
                 expected: x.len(),
                 got: done,
             })?;
+            let seen = self.dets[0].samples_seen();
             if let (true, Some(h)) = (observe, self.health.as_mut()) {
-                h.observe(&rest);
+                h.observe(&rest, seen);
             }
             for det in self.dets.iter_mut() {
                 let got = det.process(&rest, &mut [])?;
@@ -437,7 +447,13 @@ impl Pipeline {
             Some(h) => h.classify(&WindowView {
                 vnet,
                 vm,
-                vm_amplitude: ph.iter().map(|p| p[1].norm()).sum(),
+                vm_tones: {
+                    let mut t = [Complex64::new(0.0, 0.0); MAX_TONES];
+                    for (d, p) in t.iter_mut().zip(ph) {
+                        *d = p[1];
+                    }
+                    t
+                },
                 ca: s.ca,
                 rs: s.rs,
                 g,

@@ -12,6 +12,7 @@ use pyo3::types::PyDict;
 use selfsense_core::circuit::{Circuit, Supply};
 use selfsense_core::control::{AntiWindup, PidConfig};
 use selfsense_core::demod::{DetectorConfig, Frames, Sample, WindowKind};
+use selfsense_core::health::HealthConfig;
 use selfsense_core::pipeline::{process_batch, Pipeline, PipelineConfig, WindowRecord};
 
 const NREC: usize = WindowRecord::FIELDS.len();
@@ -85,6 +86,62 @@ fn pid_arg(d: Option<&Bound<'_, PyDict>>, dt: f64) -> PyResult<Option<PidConfig>
     Ok(Some(c))
 }
 
+/// A health-monitor configuration from a dict of `HealthConfig` fields (missing: default).
+fn health_arg(d: Option<&Bound<'_, PyDict>>) -> PyResult<Option<HealthConfig>> {
+    let Some(d) = d else { return Ok(None) };
+    let mut c = HealthConfig::default();
+    for (k, v) in d.iter() {
+        let k: String = k.extract()?;
+        let num = || -> PyResult<f64> {
+            v.extract::<f64>()
+                .map_err(|_| PyTypeError::new_err(format!("health[{k:?}] must be a number")))
+        };
+        let count = || -> PyResult<u32> {
+            v.extract::<u32>().map_err(|_| {
+                PyTypeError::new_err(format!("health[{k:?}] must be a non-negative integer"))
+            })
+        };
+        match k.as_str() {
+            "clip_fraction" => c.clip_fraction = num()?,
+            "stuck_span" => c.stuck_span = num()?,
+            "transient_crest" => c.transient_crest = num()?,
+            "open_ca" => c.open_ca = num()?,
+            "short_impedance" => c.short_impedance = num()?,
+            "max_tan_delta" => c.max_tan_delta = num()?,
+            "jump_factor" => c.jump_factor = num()?,
+            "jump_floor" => c.jump_floor = num()?,
+            "rs_rise" => c.rs_rise = num()?,
+            "drift_fraction" => c.drift_fraction = num()?,
+            "zero_command" => c.zero_command = num()?,
+            "drift_settle" => c.drift_settle = num()?,
+            "ramp_rate" => c.ramp_rate = num()?,
+            "baseline_windows" => c.baseline_windows = count()?,
+            "clear_windows" => c.clear_windows = count()?,
+            "hold_mask" | "safe_mask" => {
+                let m = v.extract::<u16>().map_err(|_| {
+                    PyTypeError::new_err(format!("health[{k:?}] must be a 16-bit fault mask"))
+                })?;
+                if k == "hold_mask" {
+                    c.hold_mask = m
+                } else {
+                    c.safe_mask = m
+                }
+            }
+            "latch" => {
+                c.latch = v
+                    .extract::<bool>()
+                    .map_err(|_| PyTypeError::new_err("health['latch'] must be a bool"))?
+            }
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "health: unknown parameter {k:?}"
+                )))
+            }
+        }
+    }
+    Ok(Some(c))
+}
+
 /// The fused real-time path for one actuator: two-channel ADC codes → phasors →
 /// de-embedding → capacitance → calibration → low-pass → PID → command, one window at a
 /// time, in one pass over the samples (see ``selfsense.pipeline`` for the object-level
@@ -123,6 +180,9 @@ fn pid_arg(d: Option<&Bound<'_, PyDict>>, dt: f64) -> PyResult<Option<PidConfig>
 /// extra_tones : sequence of float
 ///     Further sensing tones, Hz (up to 7): each gets its own detector and phasor solve,
 ///     and ``Rs``, ``Ca``, ``Rp`` are identified jointly per window (multi-tone).
+/// health : dict, optional
+///     Health-monitor thresholds (fields of ``selfsense.health.HealthConfig``, SI units);
+///     each record's ``faults`` column then holds the fault word (0 without).
 #[pyclass(name = "Pipeline", module = "selfsense._core")]
 #[derive(Clone)]
 pub struct PyPipeline {
@@ -134,7 +194,7 @@ impl PyPipeline {
     #[new]
     #[pyo3(signature = (f, fs, window_length, hop=None, *, circuit, supply, method="phasor", estimate="rs",
                         chain_vnet=None, chain_vm=None, calibration=None, filter_cutoff=None, pid=None,
-                        algorithm="iq", window=None, extra_tones=vec![]))]
+                        algorithm="iq", window=None, extra_tones=vec![], health=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         f: f64,
@@ -153,6 +213,7 @@ impl PyPipeline {
         algorithm: &str,
         window: Option<&Bound<'_, PyAny>>,
         extra_tones: Vec<f64>,
+        health: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         let hop = hop.unwrap_or(window_length);
         let window = match window {
@@ -183,9 +244,55 @@ impl PyPipeline {
             pid: pid_arg(pid, hop as f64 / fs)?,
             extra_tones,
         };
-        Ok(Self {
-            inner: Pipeline::new(&cfg).py()?,
-        })
+        let mut inner = Pipeline::new(&cfg).py()?;
+        inner.set_health(health_arg(health)?).py()?;
+        Ok(Self { inner })
+    }
+
+    /// Declare ``n`` samples lost from the stream (between two ``process`` calls): the
+    /// detectors are advanced over them so the phase reference of later samples stays
+    /// right, and windows overlapping the gap carry the ``LOST_SAMPLES`` fault.
+    ///
+    /// Parameters
+    /// ----------
+    /// n : int
+    ///     Number of lost samples (per channel).
+    ///
+    /// Returns
+    /// -------
+    /// ndarray of float64, shape (m, 13)
+    ///     Records of the windows the gap completes.
+    fn gap<'py>(&mut self, py: Python<'py>, n: u64) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let m = usize::try_from(n).map_or(usize::MAX, |n| self.inner.windows_for(n));
+        let mut recs = vec![WindowRecord::default(); m];
+        let pipe = &mut self.inner;
+        py.detach(|| pipe.gap(n, &mut recs)).py()?;
+        records_array(py, &recs)
+    }
+
+    /// HV command on the supply, V, for pipelines without a controller (the health
+    /// monitor's 0 V baseline uses it; NaN: unknown).
+    #[getter]
+    fn get_drive(&self) -> f64 {
+        self.inner.drive()
+    }
+
+    #[setter]
+    fn set_drive(&mut self, v: f64) {
+        self.inner.set_drive(v)
+    }
+
+    /// ``True`` while the health monitor holds the loop in its safe state.
+    #[getter]
+    fn safe(&self) -> bool {
+        self.inner.health().is_some_and(|h| h.is_safe())
+    }
+
+    /// Leave a latched safe state (re-entered at once if a safe-mask fault persists).
+    fn clear_latch(&mut self) {
+        if let Some(h) = self.inner.health_mut() {
+            h.clear_latch();
+        }
     }
 
     /// Feed two-channel samples; run the whole chain on every window they complete.
@@ -198,7 +305,7 @@ impl PyPipeline {
     ///
     /// Returns
     /// -------
-    /// ndarray of float64, shape (m, 12)
+    /// ndarray of float64, shape (m, 13)
     ///     One record per completed window; columns named by :attr:`FIELDS`.
     fn process<'py>(
         &mut self,
@@ -246,7 +353,7 @@ impl PyPipeline {
         self.inner.last().command
     }
 
-    /// The last window's record (12 values, see :attr:`FIELDS`).
+    /// The last window's record (13 values, see :attr:`FIELDS`).
     #[getter]
     fn last(&self) -> [f64; NREC] {
         self.inner.last().to_array()
@@ -299,18 +406,26 @@ impl<'py> FramesSink for Feed<'_, 'py> {
         } else {
             pipe.process(frames, &mut recs).py()?;
         }
-        let out = PyArray2::<f64>::zeros(self.py, [m, NREC], false);
-        {
-            let mut rw = out.readwrite();
-            let dst = rw
-                .as_slice_mut()
-                .map_err(|e| PyValueError::new_err(e.to_string()))?;
-            for (d, r) in dst.chunks_exact_mut(NREC).zip(&recs) {
-                d.copy_from_slice(&r.to_array());
-            }
-        }
-        Ok(out)
+        records_array(self.py, &recs)
     }
+}
+
+/// Records as an ``(m, 13)`` float64 array.
+fn records_array<'py>(
+    py: Python<'py>,
+    recs: &[WindowRecord],
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let out = PyArray2::<f64>::zeros(py, [recs.len(), NREC], false);
+    {
+        let mut rw = out.readwrite();
+        let dst = rw
+            .as_slice_mut()
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        for (d, r) in dst.chunks_exact_mut(NREC).zip(recs) {
+            d.copy_from_slice(&r.to_array());
+        }
+    }
+    Ok(out)
 }
 
 /// Many pipelines (an array of actuators, each with its own circuit, calibration and
@@ -369,7 +484,7 @@ impl PyPipelineBatch {
     ///
     /// Returns
     /// -------
-    /// ndarray of float64, shape (actuators, m, 12)
+    /// ndarray of float64, shape (actuators, m, 13)
     ///     Records per actuator (every actuator must complete the same number of windows).
     fn process<'py>(
         &mut self,

@@ -1,0 +1,190 @@
+"""Faults the field sees, as the pipeline's health monitor reports them.
+
+With ``build_pipeline(..., health=HealthConfig())`` every record of
+:meth:`selfsense.pipeline.Pipeline.process` carries a fault word (the ``faults`` field of
+:func:`selfsense.pipeline.records`); :class:`Fault` decodes it. The monitor runs in the
+Rust core (``crates/selfsense-core/src/health.rs``) on what the pipeline has per window:
+the raw samples' minimum, maximum, mean and rail count, the phasors (the transducer
+impedance ``Zt = Va/Ia`` at the first tone), the solve or multi-tone fit, and a short
+history (capacitance jumps, a baseline of Rs, a baseline of Ca at 0 V command).
+
+Under control, faults in :attr:`HealthConfig.safe_mask` put the loop in its safe state:
+the HV command ramps to zero at :attr:`HealthConfig.ramp_rate` and the PID integrator is
+frozen; the loop resumes bumplessly once the faults clear (``latch=False``) or after
+``Pipeline.clear_latch()`` (``latch=True``, the default).
+
+Examples
+--------
+>>> from selfsense.health import Fault
+>>> Fault(64 | 32768)
+<Fault.BREAKDOWN|SAFE_STATE: 32832>
+>>> Fault.names(64 | 16)
+['OPEN', 'BREAKDOWN']
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from enum import IntFlag
+
+import numpy as np
+
+__all__ = ["Fault", "HealthConfig", "fault_counts"]
+
+
+class Fault(IntFlag):
+    """Bits of the fault word.
+
+    Attributes
+    ----------
+    CLIPPED
+        A channel spent ``clip_fraction`` of the window's new samples at an ADC rail.
+    STUCK
+        A channel's samples spanned at most ``stuck_span`` V (stuck or dead channel).
+    LOST_SAMPLES
+        The window overlaps samples declared lost with ``Pipeline.gap(n)``.
+    HV_TRANSIENT
+        A burst on the Vm channel beyond ``transient_crest`` × the tone amplitude (an HV
+        step through the transducer into the junction, the Zener clamp conducting).
+    OPEN
+        The transducer admittance is below that of ``open_ca`` (disconnected).
+    SHORT
+        The transducer impedance is below ``short_impedance``.
+    BREAKDOWN
+        Loss tangent ``G/(ωCa)`` above ``max_tan_delta`` (Rp collapsed), or a capacitance
+        jump beyond ``jump_factor`` × its running mean (spurious noise).
+    ELECTRODE
+        Rs risen more than ``rs_rise`` above its baseline (electrode degradation).
+    DRIFT
+        Ca at 0 V command off its 0 V baseline by more than ``drift_fraction``
+        (space charge / charge retention).
+    SAFE_STATE
+        The loop is in its safe state.
+    """
+
+    CLIPPED = 1 << 0
+    STUCK = 1 << 1
+    LOST_SAMPLES = 1 << 2
+    HV_TRANSIENT = 1 << 3
+    OPEN = 1 << 4
+    SHORT = 1 << 5
+    BREAKDOWN = 1 << 6
+    ELECTRODE = 1 << 7
+    DRIFT = 1 << 8
+    SAFE_STATE = 1 << 15
+
+    @classmethod
+    def names(cls, word: int) -> list[str]:
+        """Names of the bits set in ``word``, in bit order.
+
+        Parameters
+        ----------
+        word : int
+            A fault word.
+
+        Returns
+        -------
+        list of str
+        """
+        return [f.name for f in cls if int(word) & f]
+
+
+_SAFE = Fault.CLIPPED | Fault.STUCK | Fault.OPEN | Fault.SHORT | Fault.BREAKDOWN
+_HOLD = Fault.LOST_SAMPLES | Fault.HV_TRANSIENT
+
+
+@dataclass(frozen=True)
+class HealthConfig:
+    """Thresholds of the health monitor and its safe state (SI units; the core validates
+    every field and names a bad one).
+
+    Parameters
+    ----------
+    clip_fraction : float
+        Fraction of a window's new samples at an ADC rail that flags ``CLIPPED``
+        (0 < value <= 1; rails are known for channels with a chain).
+    stuck_span : float
+        Largest peak-to-peak span of a window's new samples that flags ``STUCK``, V at the
+        ADC input (volts at the network for channels without a chain).
+    transient_crest : float
+        Half the Vm channel's peak-to-peak span over the tones' summed amplitude above
+        which the window is an ``HV_TRANSIENT`` (dimensionless).
+    open_ca : float
+        Capacitance whose admittance bounds an ``OPEN`` transducer, F.
+    short_impedance : float
+        Transducer impedance magnitude below which it is a ``SHORT``, Ω.
+    max_tan_delta : float
+        Loss tangent above which the dielectric has broken down (dimensionless).
+    jump_factor : float
+        Window-to-window |ΔCa| above this × its running mean (plus the floor) flags
+        ``BREAKDOWN`` (``inf``: off, the default).
+    jump_floor : float
+        Floor of the jump threshold, as a fraction of Ca.
+    rs_rise : float
+        Rise of Rs above its baseline that flags ``ELECTRODE``, Ω (``inf``: off, the
+        default; with several tones it must also exceed 4 σ of the fitted Rs).
+    drift_fraction : float
+        Relative offset of Ca at 0 V from its 0 V baseline that flags ``DRIFT``.
+    zero_command : float
+        Largest |HV command| that counts as 0 V, V.
+    drift_settle : float
+        Time at 0 V before Ca is compared with the 0 V baseline, s.
+    baseline_windows : int
+        Windows averaged into each baseline.
+    clear_windows : int
+        Consecutive clean windows before a fault bit clears (recovery, e.g. after the
+        dielectric self-heals).
+    hold_mask : Fault
+        Faults whose windows are not fed to the filter and controller (command held).
+    safe_mask : Fault
+        Faults that put the loop in its safe state.
+    ramp_rate : float
+        Rate at which the safe state ramps the HV command to zero, V/s (``inf``: at once).
+    latch : bool
+        Stay in the safe state until ``Pipeline.clear_latch()`` (else resume when the
+        faults clear).
+    """
+
+    clip_fraction: float = 0.02
+    stuck_span: float = 2e-3
+    transient_crest: float = 1.0
+    open_ca: float = 10e-12
+    short_impedance: float = 1e3
+    max_tan_delta: float = 0.25
+    jump_factor: float = math.inf
+    jump_floor: float = 0.05
+    rs_rise: float = math.inf
+    drift_fraction: float = 0.05
+    zero_command: float = 1.0
+    drift_settle: float = 0.5
+    baseline_windows: int = 16
+    clear_windows: int = 10
+    hold_mask: Fault = field(default=_HOLD)
+    safe_mask: Fault = field(default=_SAFE)
+    ramp_rate: float = 2e4
+    latch: bool = True
+
+    def to_dict(self) -> dict:
+        """The plain dict the core ``Pipeline(health=...)`` takes."""
+        d = asdict(self)
+        d["hold_mask"] = int(self.hold_mask)
+        d["safe_mask"] = int(self.safe_mask)
+        return d
+
+
+def fault_counts(faults: np.ndarray) -> dict[str, int]:
+    """Windows carrying each fault bit.
+
+    Parameters
+    ----------
+    faults : ndarray of int
+        Fault words, one per window (``records(...)["faults"]``).
+
+    Returns
+    -------
+    dict of str to int
+        Bit name → number of windows with it set (bits never set are left out).
+    """
+    w = np.asarray(faults, dtype=np.int64)
+    out = {f.name: int(np.count_nonzero(w & f)) for f in Fault}
+    return {k: v for k, v in out.items() if v}
