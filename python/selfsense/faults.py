@@ -44,7 +44,7 @@ from selfsense.sim.run import stream
 __all__ = [
     "FaultStream", "BOARDS", "board", "hasel_ca", "clean", "breakdown", "open_circuit", "short",
     "clipping", "stuck_channel", "lost_samples", "hv_transient", "electrode_degradation",
-    "charge_drift", "SCENARIOS",
+    "charge_drift", "SCENARIOS", "LoopRun", "closed_loop",
 ]
 
 #: The two set-ups: ``(window_length, factory)``; each factory takes a noise seed and
@@ -523,7 +523,7 @@ def electrode_degradation(duration: float = 1.2, onset: float = 0.3, rs_fault: f
 
 
 def charge_drift(board_name: str = "seed", duration: float = 2.6, pulse: tuple[float, float] = (0.9, 1.6),
-                 hv: float = 4000.0, offset: float = 0.12, settle: float = 0.5, seed: int = 0) -> FaultStream:
+                 hv: float = 4000.0, offset: float = 0.12, seed: int = 0) -> FaultStream:
     """Space-charge / charge retention: after an HV pulse, Ca at 0 V sits ``offset``
     (relative) above its value before (seed Fig. 5: "slightly higher capacitance at 0 kV").
 
@@ -539,16 +539,14 @@ def charge_drift(board_name: str = "seed", duration: float = 2.6, pulse: tuple[f
         Pulse HV, V.
     offset : float
         Relative rise of the 0 V capacitance after the pulse.
-    settle : float
-        Time at 0 V before the offset counts as observable (``HealthConfig.drift_settle``),
-        s: the fault interval starts ``settle`` after the pulse.
     seed : int
         Noise seed.
 
     Returns
     -------
     FaultStream
-        ``Fault.DRIFT`` from ``pulse[1] + settle`` on.
+        ``Fault.DRIFT`` from ``pulse[1]`` on (the monitor compares Ca with its 0 V
+        baseline only after ``HealthConfig.drift_settle`` at 0 V).
     """
     cfg, n_win, n, k0 = _setup(board_name, seed, duration, pulse[0])
     k1 = int(round(pulse[1] * cfg.fs))
@@ -556,8 +554,7 @@ def charge_drift(board_name: str = "seed", duration: float = 2.6, pulse: tuple[f
     h[k0:k1] = hv
     ca = hasel_ca(h)
     ca[k1:] *= 1.0 + offset
-    k2 = k1 + int(round(settle * cfg.fs))
-    return _stream("charge drift", cfg, n_win, Fault.DRIFT, [(k2, n)], h, ca=ca,
+    return _stream("charge drift", cfg, n_win, Fault.DRIFT, [(k1, n)], h, ca=ca,
                    note=f"Ca(0 V) +{offset:.0%} after a {hv / 1e3:g} kV pulse")
 
 
@@ -573,3 +570,112 @@ SCENARIOS: dict[str, Callable[..., FaultStream]] = {
     "electrode degradation": electrode_degradation,
     "charge drift": charge_drift,
 }
+
+
+@dataclass
+class LoopRun:
+    """A closed loop through a fault (:func:`closed_loop`), one value per window.
+
+    Attributes
+    ----------
+    t : ndarray
+        Window end times, s.
+    command : ndarray
+        HV command, V.
+    integral : ndarray
+        The PID's integral term after each window, V.
+    faults : ndarray of uint16
+        Fault words.
+    ca : ndarray
+        Sensed capacitance, F.
+    onset : int
+        Window in which the fault starts.
+    heal : int
+        Window in which the fault ends (``len(t)`` if it does not).
+    dt : float
+        Window period, s.
+    """
+
+    t: np.ndarray
+    command: np.ndarray
+    integral: np.ndarray
+    faults: np.ndarray
+    ca: np.ndarray
+    onset: int
+    heal: int
+    dt: float
+
+
+def closed_loop(fault: str = "open circuit", board_name: str = "seed", duration: float = 1.0, onset: float = 0.5,
+                heal: float | None = None, health: Any = None, setpoint: float = 600e-12, seed: int = 0) -> LoopRun:
+    """Capacitance control through the fused pipeline on the simulator, with a fault.
+
+    The plant is the quasi-static load of :func:`hasel_ca` behind the Trek supply; the
+    pipeline's PID (integral-dominated, gains from the plant's slope at the setpoint)
+    drives the HV so that the sensed Ca tracks ``setpoint``; the DAC interpolates the
+    command linearly across each window. From ``onset`` the fault acts:
+    ``"open circuit"`` (Ca → 1 pF), ``"breakdown"`` (Rp → 1 MΩ) or ``"short"`` (Rp → 10 Ω);
+    it ends at ``onset + heal`` (self-healing) if ``heal`` is given.
+
+    Parameters
+    ----------
+    fault : {"open circuit", "breakdown", "short"}
+        What happens at ``onset``.
+    board_name : {"seed", "upgrade"}
+        Set-up.
+    duration, onset : float
+        Length and fault onset, s.
+    heal : float, optional
+        Fault duration, s (None: to the end).
+    health : HealthConfig, optional
+        Health monitor (default: ``HealthConfig()``).
+    setpoint : float
+        Capacitance setpoint, F.
+    seed : int
+        Noise seed.
+
+    Returns
+    -------
+    LoopRun
+    """
+    from selfsense._core import Simulator
+    from selfsense.health import HealthConfig
+    from selfsense.pipeline import records
+
+    faults_at = {"open circuit": (1e-12, math.inf), "breakdown": (None, 1e6), "short": (None, 10.0)}
+    if fault not in faults_at:
+        raise ValueError(f"fault must be one of {sorted(faults_at)}, got {fault!r}")
+    cfg, n = board(board_name, seed)
+    dt = n / cfg.fs
+    windows = int(round(duration / dt))
+    k_on = int(round(onset / dt))
+    k_off = windows if heal is None else k_on + int(round(heal / dt))
+    v0 = 5500.0 * math.sqrt((setpoint - 150e-12) / 1.5e-9)
+    slope = 2 * 1.5e-9 * v0 / 5500.0**2  # dCa/dV at the setpoint, F/V
+    pid = dict(kp=0.2 / slope, ki=2 * math.pi * 5.0 / slope, kd=0.0, out_min=0.0, out_max=8000.0,
+               int_min=0.0, int_max=8000.0)
+    s = FaultStream("loop", cfg, n, np.zeros((0, 2), np.int32), Fault(0), [], np.zeros(0))
+    pipe = s.pipeline(pid=pid, health=health if health is not None else HealthConfig())
+    sim = Simulator(cfg.to_dict())
+    sim.settle(v0 / TREK_GAIN, float(hasel_ca(v0)), math.inf)
+    pipe.setpoint = setpoint
+    pipe.integral = v0
+    out = {k: np.full(windows, np.nan) for k in ("command", "integral", "faults", "ca")}
+    prev = cmd = v0
+    for k in range(-1, windows):
+        ca_f, rp_f = faults_at[fault] if k_on <= k < k_off else (None, math.inf)
+        ca = hasel_ca(prev + (cmd - prev) * (np.arange(1, n + 1) / n)) if ca_f is None else ca_f
+        # the DAC interpolates the command across the window (first-order hold): a step
+        # once per window through the 350 V/µs amplifier would itself hit the junction
+        # (and so would a step of Ca under kV: the load follows the ramp)
+        ramp = prev + (cmd - prev) * (np.arange(1, n + 1) / n)
+        codes, _ = sim.process(n, ramp / TREK_GAIN, ca, rp_f, False)
+        r = records(pipe.process(np.ascontiguousarray(codes[:, ::-1]).astype(np.int32)))
+        prev, cmd = cmd, (pipe.command if math.isfinite(pipe.command) else cmd)
+        if k >= 0:
+            out["command"][k] = pipe.command
+            out["integral"][k] = pipe.integral
+            out["faults"][k] = r["faults"][-1]
+            out["ca"][k] = r["ca"][-1]
+    return LoopRun((np.arange(windows) + 1) * dt, out["command"], out["integral"], out["faults"].astype(np.uint16),
+                   out["ca"], k_on, k_off, dt)

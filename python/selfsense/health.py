@@ -90,7 +90,7 @@ class Fault(IntFlag):
 
 
 _SAFE = Fault.CLIPPED | Fault.STUCK | Fault.OPEN | Fault.SHORT | Fault.BREAKDOWN
-_HOLD = Fault.LOST_SAMPLES | Fault.HV_TRANSIENT
+_HOLD = Fault.LOST_SAMPLES
 
 
 @dataclass(frozen=True)
@@ -132,10 +132,12 @@ class HealthConfig:
     baseline_windows : int
         Windows averaged into each baseline.
     clear_windows : int
-        Consecutive clean windows before a fault bit clears (recovery, e.g. after the
-        dielectric self-heals).
+        A fault bit clears on the ``clear_windows``-th consecutive window clean of it
+        (recovery, e.g. after the dielectric self-heals; 1: set only in the windows that
+        fire it).
     hold_mask : Fault
-        Faults whose windows are not fed to the filter and controller (command held).
+        Faults whose windows are not fed to the filter and controller (command held for
+        the windows in which they fire).
     safe_mask : Fault
         Faults that put the loop in its safe state.
     ramp_rate : float
@@ -145,7 +147,7 @@ class HealthConfig:
         faults clear).
     """
 
-    clip_fraction: float = 0.02
+    clip_fraction: float = 0.1
     stuck_span: float = 2e-3
     transient_crest: float = 1.0
     open_ca: float = 10e-12

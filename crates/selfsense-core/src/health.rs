@@ -12,8 +12,8 @@
 //! * a short **history**: the window-to-window capacitance jumps against their running
 //!   mean, a baseline of Rs, and a baseline of Ca at 0 V command.
 //!
-//! Each fault is one bit of [`faults`]. A bit that fired stays set until
-//! [`HealthConfig::clear_windows`] consecutive windows were clean of it (recovery after
+//! Each fault is one bit of [`faults`]. A bit that fired clears on the
+//! [`HealthConfig::clear_windows`]-th consecutive window clean of it (recovery after
 //! self-healing, for a breakdown). Nothing allocates; the whole mutable state is one plain
 //! struct ([`HealthState`]), so a checkpoint can copy it.
 //!
@@ -112,9 +112,11 @@ pub struct HealthConfig {
     pub drift_settle: f64,
     /// Windows averaged into each baseline (Rs, Ca at 0 V, the jump mean) (>= 1).
     pub baseline_windows: u32,
-    /// Consecutive clean windows before a fault bit clears (>= 1).
+    /// A fault bit clears on the `clear_windows`-th consecutive window clean of it (>= 1;
+    /// 1: it is set exactly in the windows that fire it).
     pub clear_windows: u32,
-    /// Faults whose windows are not fed to the filter and controller (the command is held).
+    /// Faults whose windows are not fed to the filter and controller (the command is held
+    /// in the windows in which they fire).
     pub hold_mask: u16,
     /// Faults that put the loop in its safe state.
     pub safe_mask: u16,
@@ -128,7 +130,7 @@ pub struct HealthConfig {
 impl Default for HealthConfig {
     fn default() -> Self {
         HealthConfig {
-            clip_fraction: 0.02,
+            clip_fraction: 0.1,
             stuck_span: 2e-3,
             transient_crest: 1.0,
             open_ca: 10e-12,
@@ -142,7 +144,7 @@ impl Default for HealthConfig {
             drift_settle: 0.5,
             baseline_windows: 16,
             clear_windows: 10,
-            hold_mask: faults::LOST_SAMPLES | faults::HV_TRANSIENT,
+            hold_mask: faults::LOST_SAMPLES,
             safe_mask: faults::CLIPPED
                 | faults::STUCK
                 | faults::OPEN
@@ -330,6 +332,8 @@ pub struct HealthState {
     pub safe_command: f64,
     /// The loop has left the safe state and must resume bumplessly from `safe_command`.
     pub resume: bool,
+    /// The last window's faults before holding (what fired in that window itself).
+    pub raw: u16,
 }
 
 impl HealthState {
@@ -357,6 +361,7 @@ impl HealthState {
             safe: false,
             safe_command: 0.0,
             resume: false,
+            raw: 0,
         }
     }
 }
@@ -406,6 +411,11 @@ impl HealthMonitor {
             self.state.safe = false;
             self.state.resume = true;
         }
+    }
+
+    /// The faults that fired in the last window itself (before the `clear_windows` hold).
+    pub fn raw(&self) -> u16 {
+        self.state.raw
     }
 
     /// `true` in the safe state.
@@ -514,6 +524,7 @@ impl HealthMonitor {
             raw
         };
         let raw = raw | self.history_faults(w, raw);
+        self.state.raw = raw;
         // hold each bit `clear_windows` windows after it last fired
         let mut out = 0u16;
         for b in 0..16 {
@@ -533,9 +544,12 @@ impl HealthMonitor {
         if s.n > 0 {
             s.last_mean = [s.sum[0] / s.n as f64, s.sum[1] / s.n as f64];
         }
-        s.model = w.vm_tones;
-        let amplitude: f64 = w.vm_tones.iter().map(|z| z.norm()).sum();
-        s.modelled = amplitude.is_finite() && amplitude > 0.0;
+        // (a window over lost samples demodulated a fill: keep the model before it)
+        if raw & faults::LOST_SAMPLES == 0 {
+            s.model = w.vm_tones;
+            let amplitude: f64 = w.vm_tones.iter().map(|z| z.norm()).sum();
+            s.modelled = amplitude.is_finite() && amplitude > 0.0;
+        }
         s.residual = 0.0;
         (s.min, s.max, s.sum, s.clipped, s.n) = (
             [f64::INFINITY; 2],
@@ -835,7 +849,7 @@ mod tests {
         feed(&mut m, 2048.0, 2049.0); // 1 LSB = 0.61 mV < 2 mV
         assert_eq!(m.classify(&v) & faults::ALL, faults::STUCK);
         m.reset();
-        feed(&mut m, 0.0, 4095.0); // one sample at each rail of 400: 0.5 % < 2 %
+        feed(&mut m, 0.0, 4095.0); // one sample at each rail of 400: 0.5 % < 10 %
         assert_eq!(m.classify(&v) & faults::CLIPPED, 0);
         m.reset();
         for _ in 0..5 {

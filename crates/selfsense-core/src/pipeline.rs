@@ -478,7 +478,7 @@ impl Pipeline {
         let held = self
             .health
             .as_ref()
-            .is_some_and(|h| faults & h.config().hold_mask != 0);
+            .is_some_and(|h| h.raw() & h.config().hold_mask != 0);
         let x_ctl = if held { f64::NAN } else { x };
         let x_filtered = match self.filter.as_mut() {
             Some(f) if x_ctl.is_finite() => f.step(x_ctl),

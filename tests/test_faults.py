@@ -1,0 +1,171 @@
+"""Faults the field sees (issue 9, item 2): each simulated on the circuit simulator
+(`selfsense.faults`), detected by the pipeline's health monitor within one output window of
+its onset with the right bit, the safe state reached under control, and no alarm on clean
+streams of the seed and upgrade set-ups with noise and HV drive on."""
+import math
+
+import numpy as np
+import pytest
+
+from selfsense import SelfsenseError, faults
+from selfsense.health import Fault, HealthConfig, fault_counts
+from selfsense.pipeline import records
+
+ELECTRODE_RISE = 20e3  # Ω: the Rs rise the electrode scenario calls a fault
+
+
+def _health(name: str) -> HealthConfig:
+    return HealthConfig(rs_rise=ELECTRODE_RISE) if name == "electrode degradation" else HealthConfig()
+
+
+def _first(words: np.ndarray, bit: Fault) -> int:
+    hits = np.flatnonzero(words & bit)
+    assert hits.size, f"{bit.name} never raised"
+    return int(hits[0])
+
+
+CASES = [(name, "seed", {}) for name in faults.SCENARIOS] + [
+    (name, "upgrade", {}) for name in ("open circuit", "short", "ADC clipping", "stuck channel", "lost samples",
+                                       "HV step transient", "charge drift")
+] + [("breakdown", "upgrade", dict(rp=1e5, hv=20.0))]  # tan δ = 1.06 at 10 kHz and 150 pF
+
+
+@pytest.mark.parametrize("name,board_name,kw", CASES, ids=[f"{b}-{n}" for n, b, _ in CASES])
+def test_each_fault_is_detected_within_one_window_with_its_bit(name, board_name, kw):
+    fn = faults.SCENARIOS[name]
+    s = fn(**kw) if name == "electrode degradation" else fn(board_name, **kw)
+    r = s.run(s.pipeline(health=_health(name)))
+    w = r["faults"]
+    n = s.window_length
+    first = _first(w, s.fault)
+    budget, allowed_before = n, Fault(0)
+    if name == "charge drift":
+        # observable once the command has been at 0 V for drift_settle
+        budget += int(HealthConfig().drift_settle * s.config.fs)
+        allowed_before = Fault.HV_TRANSIENT  # the pulse's own HV steps
+    latency = (first + 1) * n - s.onset  # samples from onset to the end of the detecting window
+    assert 0 < latency <= budget, f"{name}: detected {latency} samples after onset (window {n})"
+    before = w[:s.onset // n] & ~Fault.SAFE_STATE
+    assert fault_counts(before & ~allowed_before) == {}, name
+    # the bit stays raised while the fault lasts
+    end = s.intervals[0][1]
+    assert np.all(w[first:end // n] & s.fault), name
+
+
+def test_breakdown_flag_clears_after_clear_windows_once_healed():
+    s = faults.breakdown(duration=0.8, onset=0.2, heal=0.2)
+    for clear in (3, 10):
+        w = s.run(s.pipeline(health=HealthConfig(clear_windows=clear)))["faults"]
+        healed = s.intervals[0][1] // s.window_length  # first window after the fault
+        bd = (w & Fault.BREAKDOWN) != 0
+        last = int(np.flatnonzero(bd)[-1])
+        # the bit clears on the clear-th clean window (the healing window may still fire)
+        assert healed - 1 + clear - 1 <= last <= healed + clear - 1, (clear, last, healed)
+        assert bd[s.onset // s.window_length:healed].all()
+        assert not bd[last + 1:].any()
+
+
+def test_lost_samples_keep_the_phase_reference():
+    s = faults.lost_samples(duration=0.4, onset=0.2, lost=1234)
+    full = faults.clean(duration=0.4)  # the same stream with nothing dropped
+    r = s.run(s.pipeline(health=HealthConfig(clear_windows=1)))
+    ref = full.run(full.pipeline(health=HealthConfig(clear_windows=1)))
+    n = s.window_length
+    k0, k1 = s.intervals[0]
+    assert len(r["ca"]) == len(ref["ca"])
+    lost = (r["faults"] & Fault.LOST_SAMPLES) != 0
+    overlap = (r["start"] < k1) & (r["start"] + n > k0)
+    np.testing.assert_array_equal(lost, overlap)
+    # windows wholly after the gap see exactly the samples at exactly their absolute phase
+    after = np.flatnonzero(r["start"] >= k1)
+    np.testing.assert_allclose(r["vm"][after], ref["vm"][after], rtol=1e-12)
+    np.testing.assert_allclose(r["ca"][after], ref["ca"][after], rtol=1e-12)
+    assert fault_counts(r["faults"][after]) == {}
+    assert fault_counts(r["faults"][~overlap]) == {}
+
+
+@pytest.mark.parametrize("board_name,duration", [("seed", 10.0), ("upgrade", 2.0)])
+@pytest.mark.parametrize("drive", [(0.5, 2500.0), (5.0, 1000.0)], ids=["0.5Hz", "5Hz"])
+def test_no_alarm_on_clean_streams_with_noise_and_hv(board_name, duration, drive):
+    f, swing = drive
+    s = faults.clean(board_name, duration, seed=7, f=f, swing=swing)
+    r = s.run(s.pipeline(health=HealthConfig()))
+    assert len(r["faults"]) == int(duration * s.config.fs) // s.window_length
+    assert fault_counts(r["faults"]) == {}
+
+
+def test_the_monitor_does_not_change_the_records():
+    s = faults.clean("seed", 1.0, seed=1)
+    on = s.run(s.pipeline(health=HealthConfig()))
+    off = s.run(s.pipeline())
+    assert not off["faults"].any()
+    for k in ("vnet", "vm", "ca", "rs", "x", "x_filtered"):
+        np.testing.assert_array_equal(on[k], off[k])
+
+
+def test_defaults_match_the_core():
+    s = faults.breakdown()
+    a = s.run(s.pipeline(health=HealthConfig()))["faults"]
+    b = s.run(s.pipeline(health={}))["faults"]
+    np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("fault", ["open circuit", "breakdown", "short"])
+def test_safe_state_under_control(fault):
+    cfg = HealthConfig(ramp_rate=2e4, latch=False, clear_windows=10)
+    run = faults.closed_loop(fault, duration=1.0, onset=0.5, heal=0.2, health=cfg)
+    k, dt = run.onset, run.dt
+    # tracking before the fault, no alarm
+    assert fault_counts(run.faults[:k]) == {}
+    assert np.all(np.abs(run.ca[k - 10:k] / 600e-12 - 1) < 0.02)
+    # safe state in the onset window, with a safe-mask bit
+    assert run.faults[k] & Fault.SAFE_STATE and run.faults[k] & cfg.safe_mask
+    # the command ramps to zero at ramp_rate and stays there; the integrator is frozen
+    u0 = run.command[k - 1]
+    steps = int(math.ceil(u0 / (cfg.ramp_rate * dt)))
+    want = np.maximum(0.0, u0 - cfg.ramp_rate * dt * np.arange(1, steps + 3))
+    np.testing.assert_allclose(run.command[k:k + steps + 2], want, atol=1e-9)
+    safe = (run.faults & Fault.SAFE_STATE) != 0
+    frozen = run.integral[k:][safe[k:]]
+    assert np.all(frozen == run.integral[k - 1])
+    # auto-recovery: safe ends clear_windows after the fault's last window, from 0 V
+    last_safe = int(np.flatnonzero(safe)[-1])
+    assert run.heal - 1 + cfg.clear_windows - 1 <= last_safe <= run.heal + cfg.clear_windows
+    assert run.command[last_safe + 1] == 0.0  # the bumpless step starts from the ramped command
+    assert np.nanmax(run.command[last_safe + 2:]) > 100.0  # and the loop drives again
+
+
+def test_latched_safe_state_holds_until_cleared():
+    cfg = HealthConfig(latch=True)
+    run = faults.closed_loop("open circuit", duration=1.0, onset=0.3, heal=0.1, health=cfg)
+    assert np.all(run.faults[run.onset:] & Fault.SAFE_STATE)
+    assert np.all(run.command[run.onset + 20:] == 0.0)
+
+
+def test_clear_latch_leaves_the_safe_state():
+    s = faults.open_circuit(duration=0.4, onset=0.2)
+    pipe = s.pipeline(health=HealthConfig(latch=True))
+    r = s.run(pipe)
+    assert pipe.safe and r["faults"][-1] & Fault.SAFE_STATE
+    pipe.clear_latch()
+    assert not pipe.safe
+    # re-entered at once while the transducer stays open
+    w = records(pipe.process(s.codes[-s.window_length:]))["faults"]
+    assert w[-1] & Fault.OPEN and w[-1] & Fault.SAFE_STATE and pipe.safe
+
+
+@pytest.mark.parametrize("key,value", [("clip_fraction", 0.0), ("stuck_span", -1.0), ("max_tan_delta", 0.0),
+                                       ("clear_windows", 0), ("ramp_rate", -5.0), ("open_ca", math.nan)])
+def test_bad_health_configuration_names_the_parameter(key, value):
+    s = faults.clean(duration=0.05)
+    with pytest.raises(SelfsenseError, match=key):
+        s.pipeline(health={key: value})
+    with pytest.raises(ValueError, match="unknown parameter"):
+        s.pipeline(health={"clip_fractoin": 0.1})
+
+
+def test_fault_word_decodes():
+    assert Fault.names(int(Fault.BREAKDOWN | Fault.SAFE_STATE)) == ["BREAKDOWN", "SAFE_STATE"]
+    assert fault_counts(np.array([0, 64, 64 | 16, 0])) == {"OPEN": 1, "BREAKDOWN": 2}
+    d = HealthConfig().to_dict()
+    assert d["safe_mask"] == int(Fault.CLIPPED | Fault.STUCK | Fault.OPEN | Fault.SHORT | Fault.BREAKDOWN)
