@@ -11,7 +11,7 @@ MODULES = [
     "selfsense", "selfsense.demod", "selfsense.pipeline", "selfsense.control", "selfsense.controllers",
     "selfsense.io", "selfsense.io.board", "selfsense.io.recording", "selfsense.chain", "selfsense.circuit",
     "selfsense.solve", "selfsense.identify", "selfsense.design", "selfsense.fixture", "selfsense.calibration",
-    "selfsense.align", "selfsense.transducers",
+    "selfsense.align", "selfsense.transducers", "selfsense.health", "selfsense.faults",
 ]
 
 

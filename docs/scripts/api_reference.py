@@ -12,7 +12,7 @@ MODULES = [
     "selfsense", "selfsense.demod", "selfsense.chain", "selfsense.circuit", "selfsense.solve", "selfsense.identify",
     "selfsense.fixture", "selfsense.design", "selfsense.calibration", "selfsense.align", "selfsense.transducers",
     "selfsense.sim", "selfsense.control", "selfsense.controllers", "selfsense.pipeline", "selfsense.io",
-    "selfsense.experiments",
+    "selfsense.experiments", "selfsense.health", "selfsense.faults",
 ]
 
 

@@ -82,7 +82,18 @@ def board(name: str, seed: int = 0) -> tuple[SimulationConfig, int]:
 
 
 def hasel_ca(hv: np.ndarray | float) -> np.ndarray:
-    """Capacitance of the quasi-static Peano-HASEL-like load at HV ``hv`` (V), F."""
+    """Capacitance of the quasi-static Peano-HASEL-like load, F.
+
+    Parameters
+    ----------
+    hv : float or ndarray
+        HV across the transducer, V.
+
+    Returns
+    -------
+    ndarray
+        ``150 pF + 1.5 nF · (hv / 5.5 kV)²``.
+    """
     v = np.asarray(hv, float) / 5500.0
     return 150e-12 + 1.5e-9 * v * v
 
