@@ -936,6 +936,35 @@ mod tests {
     }
 
     #[test]
+    fn capacitance_jumps_against_their_running_mean() {
+        let h = sensing();
+        let cfg = HealthConfig {
+            jump_factor: 10.0,
+            jump_floor: 0.01,
+            baseline_windows: 8,
+            clear_windows: 1,
+            ..HealthConfig::default()
+        };
+        let vnet = Complex64::new(12.0, 0.0);
+        let vm = vm_for(&h, 1.0, 200e-12, f64::INFINITY);
+        // ±0.1 pF of noise: mean |ΔCa| 0.2 pF, threshold 10 × 0.2 + 2 = 4 pF
+        for (spur, want) in [(3e-12, [false; 2]), (5e-12, [true; 2])] {
+            let mut m = HealthMonitor::new(cfg, h).unwrap();
+            let mut got = [false; 24];
+            for (k, g) in got.iter_mut().enumerate() {
+                let noise = if k % 2 == 0 { 0.1e-12 } else { -0.1e-12 };
+                let s = if k == 20 { spur } else { 0.0 };
+                feed(&mut m, 1900.0, 2200.0);
+                let f = m.classify(&view(vnet, vm, 200e-12 + noise + s));
+                *g = f & faults::BREAKDOWN != 0;
+            }
+            // the jump in (window 20) and back out (21), nothing else
+            assert_eq!(&got[20..22], &want, "spur {spur}");
+            assert!(!got[..20].iter().chain(&got[22..]).any(|&b| b));
+        }
+    }
+
+    #[test]
     fn configuration_is_validated_by_name() {
         let bad = [
             HealthConfig {

@@ -859,6 +859,105 @@ mod tests {
     }
 
     #[test]
+    fn a_declared_gap_keeps_the_phase_reference_and_flags_its_windows() {
+        use crate::health::{faults, HealthConfig};
+        let mut cfg = config();
+        (cfg.pid, cfg.filter_cutoff, cfg.calibration) = (None, None, None);
+        let health = HealthConfig {
+            clear_windows: 1,
+            ..HealthConfig::default()
+        };
+        let x = codes(&cfg, 200e-12, 4000);
+        (cfg.chain_vnet, cfg.chain_vm) = (None, None); // volts: no ADC rails around 0
+                                                       // reference: the whole stream
+        let mut a = Pipeline::new(&cfg).unwrap();
+        a.set_health(Some(health)).unwrap();
+        let mut ra = vec![WindowRecord::default(); 10];
+        a.process(&Frames::interleaved(&x, 2).unwrap(), &mut ra)
+            .unwrap();
+        // samples 1000..1777 lost: windows 2, 3 and 4 overlap them
+        let mut b = Pipeline::new(&cfg).unwrap();
+        b.set_health(Some(health)).unwrap();
+        let mut rb = vec![WindowRecord::default(); 10];
+        let mut k = b
+            .process(&Frames::interleaved(&x[..2000], 2).unwrap(), &mut rb)
+            .unwrap();
+        k += b.gap(777, &mut rb[k..]).unwrap();
+        k += b
+            .process(
+                &Frames::interleaved(&x[2 * 1777..], 2).unwrap(),
+                &mut rb[k..],
+            )
+            .unwrap();
+        assert_eq!(k, 10);
+        assert_eq!(b.detector().samples_seen(), 4000);
+        for (w, (p, q)) in ra.iter().zip(&rb).enumerate() {
+            let lost = q.faults as u16 & faults::LOST_SAMPLES != 0;
+            assert_eq!(lost, (2..=4).contains(&w), "window {w}");
+            if !lost {
+                assert_eq!((p.vnet, p.vm, p.ca), (q.vnet, q.vm, q.ca), "window {w}");
+                assert_eq!(q.faults, 0.0, "window {w}");
+            }
+        }
+        // without a monitor the gap is filled with zeros and nothing is flagged
+        let mut c = Pipeline::new(&cfg).unwrap();
+        let mut rc = vec![WindowRecord::default(); 10];
+        c.process(&Frames::interleaved(&x[..2000], 2).unwrap(), &mut rc)
+            .unwrap();
+        assert_eq!(c.gap(777, &mut rc).unwrap(), 2); // windows 2 and 3
+        assert_eq!(rc[0].faults, 0.0);
+    }
+
+    #[test]
+    fn the_safe_state_ramps_the_command_and_freezes_the_integrator() {
+        use crate::health::{faults, HealthConfig};
+        let mut cfg = config();
+        cfg.calibration = None; // control Ca itself (F), command in V
+        cfg.filter_cutoff = None;
+        cfg.pid = Some(PidConfig::new(0.0, 1e12, 0.0, 0.01));
+        let good = codes(&cfg, 200e-12, 8000);
+        let open = codes(&cfg, 1e-12, 4000);
+        (cfg.chain_vnet, cfg.chain_vm) = (None, None); // volts: no ADC rails around 0
+        let mut p = Pipeline::new(&cfg).unwrap();
+        p.set_health(Some(HealthConfig {
+            ramp_rate: 1000.0,
+            latch: true,
+            ..HealthConfig::default()
+        }))
+        .unwrap();
+        p.set_setpoint(250e-12);
+        p.pid_mut().unwrap().set_integral(50.0);
+        let mut r = [WindowRecord::default(); 2];
+        p.process(&Frames::interleaved(&good[..1600], 2).unwrap(), &mut r)
+            .unwrap();
+        let (u0, i0) = (r[1].command, p.pid_mut().unwrap().integral());
+        assert!(u0 > 50.0 && r[1].faults == 0.0, "{u0} {}", r[1].faults);
+        // the transducer opens (1 pF): safe state, 1000 V/s × 10 ms = 10 V per window
+        let mut r = [WindowRecord::default(); 10];
+        p.process(&Frames::interleaved(&open, 2).unwrap(), &mut r)
+            .unwrap();
+        for (k, w) in r.iter().enumerate() {
+            let f = w.faults as u16;
+            assert_ne!(f & faults::OPEN, 0);
+            assert_ne!(f & faults::SAFE_STATE, 0);
+            assert!((w.command - (u0 - 10.0 * (k + 1) as f64).max(0.0)).abs() < 1e-9);
+        }
+        assert_eq!(p.pid_mut().unwrap().integral(), i0);
+        // latched: healthy again but still safe until cleared, then bumpless from 0 V
+        let mut r = [WindowRecord::default(); 20];
+        p.process(&Frames::interleaved(&good, 2).unwrap(), &mut r)
+            .unwrap();
+        assert!(r.iter().all(|w| w.command == 0.0));
+        p.health_mut().unwrap().clear_latch();
+        let mut r = [WindowRecord::default(); 2];
+        p.process(&Frames::interleaved(&good[..1600], 2).unwrap(), &mut r)
+            .unwrap();
+        assert_eq!(r[0].command, 0.0);
+        assert_eq!(r[0].faults, 0.0);
+        assert!(r[1].command > 0.0 && r[1].command < 1.0, "{}", r[1].command);
+    }
+
+    #[test]
     fn failed_solves_hold_the_command() {
         let cfg = config();
         let mut p = Pipeline::new(&cfg).unwrap();
