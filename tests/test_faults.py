@@ -38,13 +38,18 @@ def test_each_fault_is_detected_within_one_window_with_its_bit(name, board_name,
     w = r["faults"]
     n = s.window_length
     first = _first(w, s.fault)
-    budget, allowed_before = n, Fault(0)
+    k0 = s.onset // n  # the window the fault starts in
+    allowed_before = Fault(0)
     if name == "charge drift":
         # observable once the command has been at 0 V for drift_settle
-        budget += int(HealthConfig().drift_settle * s.config.fs)
+        k0 = (s.onset + int(HealthConfig().drift_settle * s.config.fs)) // n - 1
         allowed_before = Fault.HV_TRANSIENT  # the pulse's own HV steps
-    latency = (first + 1) * n - s.onset  # samples from onset to the end of the detecting window
-    assert 0 < latency <= budget, f"{name}: detected {latency} samples after onset (window {n})"
+    else:
+        # the pipeline reacts in the window the fault starts in (its bit, or HV_TRANSIENT
+        # when the fault's own step makes that window's phasors untrustworthy) ...
+        assert w[k0] & (s.fault | Fault.HV_TRANSIENT), (name, Fault.names(w[k0]))
+    # ... and names the fault by the next window at the latest
+    assert k0 <= first <= k0 + 1, f"{name}: first {Fault.names(w[first])} in window {first}, onset in {k0}"
     before = w[:s.onset // n] & ~Fault.SAFE_STATE
     assert fault_counts(before & ~allowed_before) == {}, name
     # the bit stays raised while the fault lasts
@@ -61,7 +66,7 @@ def test_breakdown_flag_clears_after_clear_windows_once_healed():
         last = int(np.flatnonzero(bd)[-1])
         # the bit clears on the clear-th clean window (the healing window may still fire)
         assert healed - 1 + clear - 1 <= last <= healed + clear - 1, (clear, last, healed)
-        assert bd[s.onset // s.window_length:healed].all()
+        assert bd[s.onset // s.window_length + 1:healed].all()  # (onset window: its step)
         assert not bd[last + 1:].any()
 
 
@@ -118,14 +123,19 @@ def test_safe_state_under_control(fault):
     # tracking before the fault, no alarm
     assert fault_counts(run.faults[:k]) == {}
     assert np.all(np.abs(run.ca[k - 10:k] / 600e-12 - 1) < 0.02)
-    # safe state in the onset window, with a safe-mask bit
-    assert run.faults[k] & Fault.SAFE_STATE and run.faults[k] & cfg.safe_mask
+    # the onset window is flagged and the controller held (its own HV_TRANSIENT) or safe;
+    # the safe state is reached by the next window, with a safe-mask bit
+    assert run.faults[k] & (Fault.SAFE_STATE | Fault.HV_TRANSIENT)
+    safe = (run.faults & Fault.SAFE_STATE) != 0
+    ks = int(np.flatnonzero(safe)[0])
+    assert k <= ks <= k + 1 and run.faults[ks] & cfg.safe_mask
+    if ks > k:
+        assert run.command[k] == run.command[k - 1]  # held through the transient window
     # the command ramps to zero at ramp_rate and stays there; the integrator is frozen
-    u0 = run.command[k - 1]
+    u0 = run.command[ks - 1]
     steps = int(math.ceil(u0 / (cfg.ramp_rate * dt)))
     want = np.maximum(0.0, u0 - cfg.ramp_rate * dt * np.arange(1, steps + 3))
-    np.testing.assert_allclose(run.command[k:k + steps + 2], want, atol=1e-9)
-    safe = (run.faults & Fault.SAFE_STATE) != 0
+    np.testing.assert_allclose(run.command[ks:ks + steps + 2], want, atol=1e-9)
     frozen = run.integral[k:][safe[k:]]
     assert np.all(frozen == run.integral[k - 1])
     # auto-recovery: safe ends clear_windows after the fault's last window, from 0 V
@@ -138,7 +148,7 @@ def test_safe_state_under_control(fault):
 def test_latched_safe_state_holds_until_cleared():
     cfg = HealthConfig(latch=True)
     run = faults.closed_loop("open circuit", duration=1.0, onset=0.3, heal=0.1, health=cfg)
-    assert np.all(run.faults[run.onset:] & Fault.SAFE_STATE)
+    assert np.all(run.faults[run.onset + 1:] & Fault.SAFE_STATE)
     assert np.all(run.command[run.onset + 20:] == 0.0)
 
 

@@ -44,8 +44,10 @@ class Fault(IntFlag):
     LOST_SAMPLES
         The window overlaps samples declared lost with ``Pipeline.gap(n)``.
     HV_TRANSIENT
-        A burst on the Vm channel beyond ``transient_crest`` × the tone amplitude (an HV
-        step through the transducer into the junction, the Zener clamp conducting).
+        A burst on the Vm channel: a sample off the model (the previous window's tones at
+        their absolute phase on a baseline low-passed at a quarter of the tone) by more
+        than ``transient_crest`` × the tone amplitude (an HV step through the transducer
+        into the junction, the Zener clamp conducting).
     OPEN
         The transducer admittance is below that of ``open_ca`` (disconnected).
     SHORT
@@ -90,7 +92,7 @@ class Fault(IntFlag):
 
 
 _SAFE = Fault.CLIPPED | Fault.STUCK | Fault.OPEN | Fault.SHORT | Fault.BREAKDOWN
-_HOLD = Fault.LOST_SAMPLES
+_HOLD = Fault.LOST_SAMPLES | Fault.HV_TRANSIENT
 
 
 @dataclass(frozen=True)
@@ -107,8 +109,8 @@ class HealthConfig:
         Largest peak-to-peak span of a window's new samples that flags ``STUCK``, V at the
         ADC input (volts at the network for channels without a chain).
     transient_crest : float
-        Half the Vm channel's peak-to-peak span over the tones' summed amplitude above
-        which the window is an ``HV_TRANSIENT`` (dimensionless).
+        Largest deviation of a Vm sample from the model, over the tones' summed
+        amplitude, above which the window is an ``HV_TRANSIENT`` (dimensionless).
     open_ca : float
         Capacitance whose admittance bounds an ``OPEN`` transducer, F.
     short_impedance : float

@@ -38,9 +38,9 @@ pub mod faults {
     pub const STUCK: u16 = 1 << 1;
     /// The window overlaps samples declared lost ([`crate::pipeline::Pipeline::gap`]).
     pub const LOST_SAMPLES: u16 = 1 << 2;
-    /// A burst on the Vm channel: a sample off the previous window's tone model by more
-    /// than `transient_crest` × the tones' amplitude (an HV step coupled into the
-    /// junction, the Zener clamp conducting).
+    /// A burst on the Vm channel: a sample off the model (the previous window's tones on a
+    /// fast baseline) by more than `transient_crest` × the tones' amplitude (an HV step
+    /// coupled into the junction, the Zener clamp conducting).
     pub const HV_TRANSIENT: u16 = 1 << 3;
     /// The transducer admittance is below that of `open_ca` (disconnected).
     pub const OPEN: u16 = 1 << 4;
@@ -84,9 +84,10 @@ pub struct HealthConfig {
     /// Largest peak-to-peak span of a window's new samples that flags [`faults::STUCK`],
     /// V at the ADC input (volts at the network for channels without a chain).
     pub stuck_span: f64,
-    /// Largest deviation of a Vm sample from the previous window's model (its mean plus
-    /// its tones at their absolute phase), over the tones' summed amplitude, above which
-    /// a window is an [`faults::HV_TRANSIENT`] (dimensionless, > 0).
+    /// Largest deviation of a Vm sample from the model (the previous window's tones at
+    /// their absolute phase on a baseline low-passed at a quarter of tone 0), over the
+    /// tones' summed amplitude, above which a window is an [`faults::HV_TRANSIENT`]
+    /// (dimensionless, > 0).
     pub transient_crest: f64,
     /// Capacitance whose admittance `ω·open_ca` bounds an open circuit, F (>= 0).
     pub open_ca: f64,
@@ -144,7 +145,7 @@ impl Default for HealthConfig {
             drift_settle: 0.5,
             baseline_windows: 16,
             clear_windows: 10,
-            hold_mask: faults::LOST_SAMPLES,
+            hold_mask: faults::LOST_SAMPLES | faults::HV_TRANSIENT,
             safe_mask: faults::CLIPPED
                 | faults::STUCK
                 | faults::OPEN
@@ -306,6 +307,9 @@ pub struct HealthState {
     pub modelled: bool,
     /// Largest |Vm sample − model| since the last window, sample units.
     pub residual: f64,
+    /// Running baseline of the Vm samples less the tone model (a one-pole low-pass at a
+    /// quarter of tone 0), sample units (NaN before the first modelled sample).
+    pub baseline: f64,
     /// Absolute index one past the last lost sample (0: none).
     pub gap_end: u64,
     /// Per fault bit: consecutive windows since it last fired.
@@ -348,6 +352,7 @@ impl HealthState {
             model: [Complex64::new(0.0, 0.0); MAX_TONES],
             modelled: false,
             residual: 0.0,
+            baseline: f64::NAN,
             gap_end: 0,
             quiet: [u32::MAX; 16],
             prev_ca: f64::NAN,
@@ -472,21 +477,28 @@ impl HealthMonitor {
             step[used] = Complex64::new(c1, s1);
             used += 1;
         }
+        // the baseline follows slow shifts (the HV drive's displacement current, a leak's
+        // decaying offset); what it cannot follow within a few samples is a burst
+        let alpha = 1.0 - libm::exp(-core::f64::consts::TAU * 0.25 * self.sensing.tones[0]);
         let ch = x.channel(1);
-        let mean = s.last_mean[1];
-        let mut worst = s.residual;
+        let (mut base, mut worst) = (s.baseline, s.residual);
+        if !base.is_finite() {
+            base = s.last_mean[1];
+        }
         for i in 0..x.len() {
             let Some(v) = ch.data.get(i * ch.stride) else {
                 break;
             };
-            let mut model = mean;
+            let mut tones = 0.0;
             for (r, st) in rot[..used].iter_mut().zip(&step[..used]) {
-                model += r.re;
+                tones += r.re;
                 *r *= *st;
             }
-            worst = worst.max(libm::fabs(v.to_f64() - model));
+            let d = v.to_f64() - tones - base;
+            worst = worst.max(libm::fabs(d));
+            base += alpha * d;
         }
-        s.residual = worst;
+        (s.baseline, s.residual) = (base, worst);
     }
 
     /// Declare samples `[start, start + n)` (absolute indices) lost; returns the value per
@@ -515,9 +527,9 @@ impl HealthMonitor {
     /// bit. Resets the raw statistics and updates the history.
     pub fn classify(&mut self, w: &WindowView) -> u16 {
         let raw = self.sample_faults(w);
-        // a brief burst leaves the window's phasors usable; clipping, a stuck channel or
-        // lost samples do not
-        let trusted = raw & (faults::SAMPLE_LEVEL & !faults::HV_TRANSIENT) == 0;
+        // a window with a sample-level fault has untrustworthy phasors (a mid-window HV
+        // step alone can double the apparent Ca): the network is judged from clean windows
+        let trusted = raw & faults::SAMPLE_LEVEL == 0;
         let raw = if trusted {
             raw | self.network_faults(w)
         } else {
