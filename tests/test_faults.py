@@ -179,3 +179,13 @@ def test_fault_word_decodes():
     assert fault_counts(np.array([0, 64, 64 | 16, 0])) == {"OPEN": 1, "BREAKDOWN": 2}
     d = HealthConfig().to_dict()
     assert d["safe_mask"] == int(Fault.CLIPPED | Fault.STUCK | Fault.OPEN | Fault.SHORT | Fault.BREAKDOWN)
+
+
+def test_module_examples_run():
+    import doctest
+
+    import selfsense.health
+
+    for mod in (selfsense.health, faults):
+        res = doctest.testmod(mod, optionflags=doctest.NORMALIZE_WHITESPACE)
+        assert res.attempted and not res.failed, mod.__name__

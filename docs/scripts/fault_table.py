@@ -1,7 +1,7 @@
 """Measure the health monitor's detection latency per fault and its false-alarm rate on
 clean simulated streams, and write the "Faults" section of docs/reliability.md.
 
-Usage: ``python docs/scripts/fault_table.py [--clean-windows 120000] [--seeds 5]``
+Usage: ``python docs/scripts/fault_table.py [--clean-windows 240000] [--seeds 5]``
 
 Every figure comes from the circuit simulator (``selfsense.faults``) through the fused
 pipeline with ``HealthConfig()`` defaults (``rs_rise = 20 kΩ`` for the electrode case).
@@ -52,6 +52,13 @@ def health_for(name: str) -> HealthConfig:
     return HealthConfig(rs_rise=20e3) if name == "electrode degradation" else HealthConfig()
 
 
+def scenario_kw(name: str, board_name: str) -> dict:
+    """Scenario parameters that differ by board."""
+    if name == "breakdown" and board_name == "upgrade":
+        return dict(rp=1e5, hv=20.0)  # tan δ = 1.06 at 10 kHz and 150 pF
+    return {}
+
+
 def latency(name: str, board_name: str, seed: int, shift: float) -> tuple[float, float, str]:
     """(windows, seconds, co-fired bits) from onset to the end of the detecting window."""
     fn = faults.SCENARIOS[name]
@@ -64,8 +71,7 @@ def latency(name: str, board_name: str, seed: int, shift: float) -> tuple[float,
         kw["onset"] = 0.2 + shift * dt
     else:
         kw["onset"] = 0.3 + shift * dt
-    if name == "breakdown" and board_name == "upgrade":
-        kw.update(rp=1e5, hv=20.0)
+    kw.update(scenario_kw(name, board_name))
     s = fn(**kw) if name == "electrode degradation" else fn(board_name, **kw)
     w = s.run(s.pipeline(health=health_for(name)))["faults"]
     hits = np.flatnonzero(w & s.fault)
@@ -125,7 +131,7 @@ def safe_state_times() -> list[tuple[str, float, float]]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--clean-windows", type=int, default=120_000, help="clean windows in total (default 120000)")
+    ap.add_argument("--clean-windows", type=int, default=240_000, help="clean windows in total (default 240000)")
     ap.add_argument("--seeds", type=int, default=5, help="runs per fault and board, onsets spread over a window")
     args = ap.parse_args()
     t0 = time.time()
@@ -138,7 +144,7 @@ def main() -> None:
             win = np.array([r[0] for r in res])
             sec = np.array([r[1] for r in res])
             co = sorted({r[2] for r in res})
-            s = fn() if name == "electrode degradation" else fn(b)
+            s = fn() if name == "electrode degradation" else fn(b, **scenario_kw(name, b))
             lat_rows.append((name, b, s.fault, s.note, win, sec, co))
             print(f"{name} {b}: latency {win.max():.2f} windows, {sec.max() * 1e3:.1f} ms; with {co}", flush=True)
     rates = clean_rate(args.clean_windows)
@@ -215,8 +221,13 @@ def write(lat_rows, rates, safe, cfg, args, elapsed) -> None:
         "* With one tone an Rs rise and a loss are the same impedance change (Zt = Rs − j/ωCa vs "
         "1/(G + jωCa)): `BREAKDOWN` covers both; only the multi-tone fit separates `ELECTRODE`.",
         "* A command stepped once per window through the 350 V/µs amplifier is itself a junction "
-        "transient (`HV_TRANSIENT`); the closed-loop harness interpolates the DAC across the window. "
-        "`HV_TRANSIENT` is report-only by default for that reason.",
+        "transient (`HV_TRANSIENT`, whose windows the controller skips by default: `hold_mask`); the "
+        "closed-loop harness interpolates the DAC across the window. A loop that steps its DAC "
+        "should drop `HV_TRANSIENT` from `hold_mask`, or it holds every other window.",
+        "* A fault that steps the junction (breakdown, open, short) raises `HV_TRANSIENT` in the "
+        "window it starts in; the network faults are judged only from windows without sample-level "
+        "faults (a mid-window 10 kV step alone reads Ca 331 pF for 150 pF, tan δ 1.25), so they are "
+        "named by the next window; the controller is held meanwhile.",
         "* Lost samples are detected only when the stream says so (`Pipeline.gap(n)`, e.g. from a "
         "frame counter); the detectors are then advanced over the gap so later windows keep their "
         "absolute phase (bit-identical to an uncut stream).",

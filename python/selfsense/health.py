@@ -110,7 +110,8 @@ class HealthConfig:
         ADC input (volts at the network for channels without a chain).
     transient_crest : float
         Largest deviation of a Vm sample from the model, over the tones' summed
-        amplitude, above which the window is an ``HV_TRANSIENT`` (dimensionless).
+        amplitude (the larger of the model's and the window's own), above which the
+        window is an ``HV_TRANSIENT`` (dimensionless).
     open_ca : float
         Capacitance whose admittance bounds an ``OPEN`` transducer, F.
     short_impedance : float

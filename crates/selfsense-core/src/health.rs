@@ -86,8 +86,8 @@ pub struct HealthConfig {
     pub stuck_span: f64,
     /// Largest deviation of a Vm sample from the model (the previous window's tones at
     /// their absolute phase on a baseline low-passed at a quarter of tone 0), over the
-    /// tones' summed amplitude, above which a window is an [`faults::HV_TRANSIENT`]
-    /// (dimensionless, > 0).
+    /// tones' summed amplitude (the larger of the model's and the window's), above which a
+    /// window is an [`faults::HV_TRANSIENT`] (dimensionless, > 0).
     pub transient_crest: f64,
     /// Capacitance whose admittance `ω·open_ca` bounds an open circuit, F (>= 0).
     pub open_ca: f64,
@@ -596,7 +596,10 @@ impl HealthMonitor {
                 f |= faults::STUCK;
             }
         }
-        let amplitude: f64 = s.model.iter().map(|z| z.norm()).sum();
+        // against the larger of the model's and this window's own amplitude: a fault that
+        // changes the tone (a short) is a new state for the next window, not a burst
+        let amp = |z: &[Complex64; MAX_TONES]| z.iter().map(|z| z.norm()).sum::<f64>();
+        let amplitude = amp(&s.model).max(amp(&w.vm_tones));
         if s.modelled
             && f & (faults::STUCK | faults::CLIPPED) == 0
             && s.residual > cfg.transient_crest * amplitude

@@ -12,6 +12,10 @@
 //! `Rs`, `Ca` and `Rp` ([`crate::identify`]), which is what reveals electrode degradation
 //! (Rs rising) and dielectric breakdown (Rp collapsing) while the loop runs.
 //!
+//! With a health monitor switched on ([`Pipeline::set_health`], [`crate::health`]), every
+//! record also carries a fault word, and under control the configured faults put the loop
+//! in its safe state; [`Pipeline::gap`] tells the pipeline about lost samples.
+//!
 //! The samples are read once: the block is cut at the sample that completes each window,
 //! the detector is fed up to there (it emits exactly that window), and the rest of the
 //! chain runs on the new phasors before the next piece is fed. Nothing allocates after
