@@ -25,8 +25,8 @@ DOC = Path(__file__).resolve().parents[1] / "reliability.md"
 DETECTED = {
     "breakdown": "loss tangent G/(ωCa) of the dielectric admittance 1/(Zt − Rs), Zt from the "
                  "window's phasors, above `max_tan_delta` = 0.25",
-    "open circuit": "transducer admittance |1/Zt| below ω·`open_ca` (10 pF)",
-    "short": "|Zt| below `short_impedance` = 1 kΩ",
+    "open circuit": "transducer admittance magnitude (of 1/Zt) below ω·`open_ca` (10 pF)",
+    "short": "transducer impedance magnitude below `short_impedance` = 1 kΩ",
     "ADC clipping": "≥ `clip_fraction` = 10 % of the window's new samples at an ADC rail",
     "stuck channel": "a channel's peak-to-peak span over the window ≤ `stuck_span` = 2 mV at the ADC",
     "lost samples": "told by `Pipeline.gap(n)`: windows overlapping the gap",
@@ -59,8 +59,9 @@ def scenario_kw(name: str, board_name: str) -> dict:
     return {}
 
 
-def latency(name: str, board_name: str, seed: int, shift: float) -> tuple[float, float, str]:
-    """(windows, seconds, co-fired bits) from onset to the end of the detecting window."""
+def latency(name: str, board_name: str, seed: int, shift: float) -> tuple[float, float, str, float]:
+    """(windows, seconds, co-fired bits, windows to the first bit of any kind) from onset to
+    the end of the detecting window."""
     fn = faults.SCENARIOS[name]
     cfg, n = faults.board(board_name)
     dt = n / cfg.fs
@@ -76,11 +77,13 @@ def latency(name: str, board_name: str, seed: int, shift: float) -> tuple[float,
     w = s.run(s.pipeline(health=health_for(name)))["faults"]
     hits = np.flatnonzero(w & s.fault)
     if not hits.size:
-        return math.inf, math.inf, "not detected"
+        return math.inf, math.inf, "not detected", math.inf
     first = int(hits[0])
     lat = (first + 1) * n - s.onset
+    any_bit = int(np.flatnonzero(w[s.onset // n:])[0]) + s.onset // n
+    react = (any_bit + 1) * n - s.onset
     others = Fault(int(w[first]) & ~int(s.fault) & ~int(Fault.SAFE_STATE))
-    return lat / n, lat / cfg.fs, "+".join(Fault.names(int(others))) or "-"
+    return lat / n, lat / cfg.fs, "+".join(Fault.names(int(others))) or "-", react / n
 
 
 def clean_rate(total_windows: int) -> list[dict]:
@@ -99,11 +102,7 @@ def clean_rate(total_windows: int) -> list[dict]:
         bits: dict[str, int] = {}
         while done < per:
             m = min(chunk, per - done)
-            s = faults.clean(b, m * n / cfg0.fs, seed=seed, level=level, swing=swing, f=f)
-            if nz != "paper":  # same scenario with the other noise model
-                cfg = faults.board(b, seed)[0]
-                cfg.noise = noises[nz](seed)
-                s = faults._stream("clean", cfg, n, Fault(0), [], s.hv)
+            s = faults.clean(b, m * n / cfg0.fs, seed=seed, level=level, swing=swing, f=f, noise=noises[nz](seed))
             w = s.run(s.pipeline(health=HealthConfig()))["faults"]
             alarms += int(np.count_nonzero(w))
             events += int(np.count_nonzero((w != 0) & (np.r_[0, w[:-1]] == 0)))
@@ -144,8 +143,9 @@ def main() -> None:
             win = np.array([r[0] for r in res])
             sec = np.array([r[1] for r in res])
             co = sorted({r[2] for r in res})
+            react = np.array([r[3] for r in res])
             s = fn() if name == "electrode degradation" else fn(b, **scenario_kw(name, b))
-            lat_rows.append((name, b, s.fault, s.note, win, sec, co))
+            lat_rows.append((name, b, s.fault, s.note, win, sec, co, react))
             print(f"{name} {b}: latency {win.max():.2f} windows, {sec.max() * 1e3:.1f} ms; with {co}", flush=True)
     rates = clean_rate(args.clean_windows)
     safe = safe_state_times()
@@ -172,14 +172,22 @@ def write(lat_rows, rates, safe, cfg, args, elapsed) -> None:
         "Latency is from the fault's first sample to the end of the first window that raises its "
         f"bit, over {args.seeds} runs per row with the onset spread across a window (different "
         "noise seeds); ≤ 1 window means it was caught by the window the fault starts in. "
-        "\"Also raised\" lists the other bits seen in the detecting window.",
+        "\"First bit\" is the same for the first window raising any bit. \"Also raised\" lists "
+        "the other bits seen in the detecting window.",
         "",
-        "| fault | board | simulated how | detected how | bit | latency, windows (max) | latency (max) | also raised | safe action |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "Every fault raises a bit in the window it starts in or the next (\"first bit\" ≤ 2 "
+        "windows: onsets late in a window are seen by the next one), often `HV_TRANSIENT` from the "
+        "fault's own step, which holds the controller. Faults judged from the impedance "
+        "(breakdown, open, short) are named from the first window without sample-level faults: "
+        "the next window, or the one after when the fault's own transient spills across the "
+        "window boundary (late onsets, up to the measured maximum below).",
+        "",
+        "| fault | board | simulated how | detected how | bit | latency, windows (max) | latency (max) | first bit, windows (max) | also raised | safe action |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for name, b, bit, note, win, sec, co in lat_rows:
+    for name, b, bit, note, win, sec, co, react in lat_rows:
         lines.append(f"| {name} | {b} | {note} | {DETECTED[name]} | `{bit.name}` | {win.max():.2f} | "
-                     f"{sec.max() * 1e3:.2f} ms | {', '.join(co)} | {action(bit, cfg)} |")
+                     f"{sec.max() * 1e3:.2f} ms | {react.max():.2f} | {', '.join(co)} | {action(bit, cfg)} |")
     ub = 3.0 / total_h if total_h else math.inf
     lines += [
         "",

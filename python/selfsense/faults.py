@@ -256,7 +256,7 @@ def _setup(board_name: str, seed: int, duration: float, onset: float):
 
 
 def clean(board_name: str = "seed", duration: float = 2.0, seed: int = 0, level: float = 3000.0,
-          swing: float = 2500.0, f: float = 0.5) -> FaultStream:
+          swing: float = 2500.0, f: float = 0.5, noise: Any = None) -> FaultStream:
     """A healthy stream: noise on, HV driven ``level ± swing`` at ``f`` Hz.
 
     Parameters
@@ -271,6 +271,8 @@ def clean(board_name: str = "seed", duration: float = 2.0, seed: int = 0, level:
         HV drive's mean and amplitude, V.
     f : float
         HV drive's frequency, Hz.
+    noise : NoiseConfig, optional
+        Noise instead of the board's ``paper_noise(seed)``.
 
     Returns
     -------
@@ -278,6 +280,8 @@ def clean(board_name: str = "seed", duration: float = 2.0, seed: int = 0, level:
         ``fault = Fault(0)``, no intervals.
     """
     cfg, n_win, n, _ = _setup(board_name, seed, duration, 0.0)
+    if noise is not None:
+        cfg.noise = noise
     hv = _drive(n, cfg.fs, level, swing, f)
     return _stream("clean", cfg, n_win, Fault(0), [], hv, note=f"HV {level:g} ± {swing:g} V at {f:g} Hz")
 
