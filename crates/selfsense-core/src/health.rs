@@ -431,52 +431,63 @@ impl HealthMonitor {
     /// Accumulate the raw statistics of new samples (two channels) whose first sample has
     /// absolute index `start`.
     pub fn observe<S: Sample>(&mut self, x: &Frames<'_, S>, start: u64) {
-        self.residual(x, start);
+        let n = x.len();
         let s = &mut self.state;
         for c in 0..2 {
             let ch = x.channel(c);
+            let (r0, r1) = self.sensing.rails[c].unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
             let (mut lo, mut hi, mut sum, mut clip) = (s.min[c], s.max[c], 0.0, 0u64);
-            let rails = self.sensing.rails[c];
-            for i in 0..x.len() {
-                let Some(v) = ch.data.get(i * ch.stride) else {
-                    break;
-                };
-                let v = v.to_f64();
-                lo = lo.min(v);
-                hi = hi.max(v);
+            let mut add = |v: f64| {
+                // (plain comparisons: branch-free, and the samples are finite)
+                lo = if v < lo { v } else { lo };
+                hi = if v > hi { v } else { hi };
                 sum += v;
-                if let Some((r0, r1)) = rails {
-                    clip += (v <= r0 || v >= r1) as u64;
+                clip += ((v <= r0) | (v >= r1)) as u64;
+            };
+            if ch.stride == 0 {
+                if let Some(v) = ch.data.first() {
+                    (0..n).for_each(|_| add(v.to_f64()));
                 }
+            } else {
+                ch.data
+                    .iter()
+                    .step_by(ch.stride)
+                    .take(n)
+                    .for_each(|v| add(v.to_f64()));
             }
-            s.min[c] = lo;
-            s.max[c] = hi;
+            (s.min[c], s.max[c]) = (lo, hi);
             s.sum[c] += sum;
             s.clipped[c] += clip;
         }
-        s.n += x.len() as u64;
+        s.n += n as u64;
+        self.residual(x, start);
     }
 
-    /// Track the largest deviation of the Vm samples from the previous window's model.
+    /// Track the largest deviation of the Vm samples from the model: the previous window's
+    /// tones at their absolute phase on a running baseline. Four samples at a time (four
+    /// independent rotators per tone; the baseline, a slow low-pass, steps once per four).
     fn residual<S: Sample>(&mut self, x: &Frames<'_, S>, start: u64) {
+        const L: usize = 4;
         let s = &mut self.state;
         if !s.modelled {
             return;
         }
-        // one rotator per tone, started at the block's absolute phase
-        let mut rot = [Complex64::new(0.0, 0.0); MAX_TONES];
+        let mut rot = [[Complex64::new(0.0, 0.0); L]; MAX_TONES];
         let mut step = [Complex64::new(1.0, 0.0); MAX_TONES];
         let mut used = 0;
         for (k, &nu) in self.sensing.tones.iter().enumerate() {
             if nu == 0.0 {
                 continue;
             }
-            let (c, si) = crate::phase::unit_phasor(nu, start);
-            rot[used] = s.model[k] * Complex64::new(c, si);
-            let (c1, s1) = crate::phase::unit_phasor(nu, 1);
-            step[used] = Complex64::new(c1, s1);
+            for (l, r) in rot[used].iter_mut().enumerate() {
+                let (c, si) = crate::phase::unit_phasor(nu, start + l as u64);
+                *r = s.model[k] * Complex64::new(c, si);
+            }
+            let (c, si) = crate::phase::unit_phasor(nu, L as u64);
+            step[used] = Complex64::new(c, si);
             used += 1;
         }
+        let (rot, step) = (&mut rot[..used], &step[..used]);
         // the baseline follows slow shifts (the HV drive's displacement current, a leak's
         // decaying offset); what it cannot follow within a few samples is a burst
         let alpha = 1.0 - libm::exp(-core::f64::consts::TAU * 0.25 * self.sensing.tones[0]);
@@ -485,18 +496,27 @@ impl HealthMonitor {
         if !base.is_finite() {
             base = s.last_mean[1];
         }
-        for i in 0..x.len() {
-            let Some(v) = ch.data.get(i * ch.stride) else {
-                break;
-            };
-            let mut tones = 0.0;
-            for (r, st) in rot[..used].iter_mut().zip(&step[..used]) {
-                tones += r.re;
-                *r *= *st;
+        let at = |i: usize| ch.data.get(i * ch.stride).map_or(0.0, |v| v.to_f64());
+        let n = x.len();
+        let mut i = 0;
+        while i < n {
+            let m = L.min(n - i);
+            let mut t = [0.0; L];
+            for (r, st) in rot.iter_mut().zip(step) {
+                for l in 0..L {
+                    t[l] += r[l].re;
+                    r[l] *= *st;
+                }
             }
-            let d = v.to_f64() - tones - base;
-            worst = worst.max(libm::fabs(d));
-            base += alpha * d;
+            let mut dsum = 0.0;
+            for (l, tl) in t.iter().enumerate().take(m) {
+                let d = at(i + l) - tl - base;
+                let a = libm::fabs(d);
+                worst = if a > worst { a } else { worst };
+                dsum += d;
+            }
+            base += alpha * dsum;
+            i += m;
         }
         (s.baseline, s.residual) = (base, worst);
     }
