@@ -12,6 +12,10 @@
 //! `Rs`, `Ca` and `Rp` ([`crate::identify`]), which is what reveals electrode degradation
 //! (Rs rising) and dielectric breakdown (Rp collapsing) while the loop runs.
 //!
+//! With a health monitor switched on ([`Pipeline::set_health`], [`crate::health`]), every
+//! record also carries a fault word, and under control the configured faults put the loop
+//! in its safe state; [`Pipeline::gap`] tells the pipeline about lost samples.
+//!
 //! The samples are read once: the block is cut at the sample that completes each window,
 //! the detector is fed up to there (it emits exactly that window), and the rest of the
 //! chain runs on the new phasors before the next piece is fed. Nothing allocates after
@@ -23,13 +27,14 @@ use crate::circuit::{Circuit, Supply};
 use crate::control::{LowPass1, Pid, PidConfig};
 use crate::demod::{DetectorConfig, Frames, PhaseDetector, Sample};
 use crate::error::{CoreError, Result};
+use crate::health::{HealthConfig, HealthMonitor, Sensing, WindowView};
 use crate::identify::{FitOptions, FitStatus, Identifier};
-use crate::solve::{Method, Solver, Status, Unknown};
+use crate::solve::{Method, Solution, Solver, Status, Unknown};
 use alloc::vec::Vec;
 use num_complex::Complex64;
 
 /// Most sensing tones a pipeline demodulates at once.
-pub const MAX_TONES: usize = 8;
+pub const MAX_TONES: usize = crate::health::MAX_TONES;
 
 /// Everything a [`Pipeline`] is built from. SI units.
 #[derive(Debug, Clone)]
@@ -58,8 +63,8 @@ pub struct PipelineConfig {
     pub extra_tones: Vec<f64>,
 }
 
-/// Everything one window produced. `#[repr(C)]`: 12 × 8 bytes, so a record buffer can be
-/// viewed as a `(m, 12)` float64 array (the status in the last column, as a float).
+/// Everything one window produced. `#[repr(C)]`: 13 × 8 bytes, so a record buffer can be
+/// viewed as a `(m, 13)` float64 array (the status and the fault word as floats).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct WindowRecord {
@@ -83,11 +88,14 @@ pub struct WindowRecord {
     pub setpoint: f64,
     /// Solver status (low byte, [`Status`] code) plus 256 × the PID flags, as a float.
     pub status: f64,
+    /// The health monitor's fault word ([`crate::health::faults`] bits), as a float (0
+    /// without a monitor).
+    pub faults: f64,
 }
 
 impl WindowRecord {
-    /// Names of the record's twelve `f64` columns, in memory order.
-    pub const FIELDS: [&'static str; 12] = [
+    /// Names of the record's thirteen `f64` columns, in memory order.
+    pub const FIELDS: [&'static str; 13] = [
         "vnet_re",
         "vnet_im",
         "vm_re",
@@ -100,10 +108,11 @@ impl WindowRecord {
         "command",
         "setpoint",
         "status",
+        "faults",
     ];
 
-    /// The record as twelve numbers (the order of [`WindowRecord::FIELDS`]).
-    pub fn to_array(&self) -> [f64; 12] {
+    /// The record as thirteen numbers (the order of [`WindowRecord::FIELDS`]).
+    pub fn to_array(&self) -> [f64; 13] {
         [
             self.vnet.re,
             self.vnet.im,
@@ -117,6 +126,7 @@ impl WindowRecord {
             self.command,
             self.setpoint,
             self.status,
+            self.faults,
         ]
     }
 }
@@ -136,6 +146,12 @@ pub struct Pipeline {
     f: f64,
     setpoint: f64,
     last: WindowRecord,
+    /// What the health monitor knows of the hardware, and the monitor (off by default).
+    sensing: Sensing,
+    health: Option<HealthMonitor>,
+    /// HV command applied by the user when there is no controller, V (NaN: unknown).
+    drive: f64,
+    dt: f64,
 }
 
 impl Pipeline {
@@ -206,6 +222,16 @@ impl Pipeline {
             }
             None => None,
         };
+        let sensing = Sensing::new(
+            &cfg.circuit,
+            &cfg.supply,
+            f,
+            [cfg.chain_vnet.map(|c| c.adc), cfg.chain_vm.map(|c| c.adc)],
+            &omegas
+                .iter()
+                .map(|w| w / core::f64::consts::TAU / cfg.detector.fs)
+                .collect::<Vec<f64>>(),
+        );
         Ok(Pipeline {
             dets,
             solvers,
@@ -224,7 +250,67 @@ impl Pipeline {
                 command: f64::NAN,
                 ..Default::default()
             },
+            sensing,
+            health: None,
+            drive: f64::NAN,
+            dt,
         })
+    }
+
+    /// Switch the health monitor on (validated; history starts afresh) or off (`None`).
+    pub fn set_health(&mut self, cfg: Option<HealthConfig>) -> Result<()> {
+        self.health = cfg
+            .map(|c| HealthMonitor::new(c, self.sensing))
+            .transpose()?;
+        Ok(())
+    }
+
+    /// The health monitor, if on.
+    pub fn health(&self) -> Option<&HealthMonitor> {
+        self.health.as_ref()
+    }
+
+    /// The health monitor, if on (e.g. to clear a latched safe state).
+    pub fn health_mut(&mut self) -> Option<&mut HealthMonitor> {
+        self.health.as_mut()
+    }
+
+    /// The HV command on the supply, V, for pipelines without a controller (the monitor's
+    /// 0 V baseline needs it; with a controller its own command is used).
+    pub fn set_drive(&mut self, v: f64) {
+        self.drive = v;
+    }
+
+    /// The HV command set with [`Pipeline::set_drive`], V.
+    pub fn drive(&self) -> f64 {
+        self.drive
+    }
+
+    /// Declare `n` samples lost from the stream: the detectors are advanced over them (fed
+    /// the last window's mean per channel with the monitor on, zeros without), so the
+    /// absolute phase reference of the following samples stays right; windows overlapping
+    /// the gap carry [`crate::health::faults::LOST_SAMPLES`]. Records of the windows the gap
+    /// completes go to `records` as in [`Pipeline::process`]; returns their number.
+    pub fn gap(&mut self, n: u64, records: &mut [WindowRecord]) -> Result<usize> {
+        const CHUNK: usize = 256;
+        let start = self.dets[0].samples_seen();
+        let fill = match self.health.as_mut() {
+            Some(h) => h.lose(start, n),
+            None => [0.0; 2],
+        };
+        let mut buf = [0.0f64; 2 * CHUNK];
+        for fr in buf.chunks_exact_mut(2) {
+            fr.copy_from_slice(&fill);
+        }
+        let (mut left, mut done) = (n, 0usize);
+        while left > 0 {
+            let k = left.min(CHUNK as u64) as usize;
+            let fr = Frames::interleaved(&buf[..2 * k], 2)?;
+            let rest = records.get_mut(done..).unwrap_or(&mut []);
+            done += self.feed(&fr, rest, false)?;
+            left -= k as u64;
+        }
+        Ok(done)
     }
 
     /// Set the reference the controller tracks (units of the calibrated variable).
@@ -266,31 +352,9 @@ impl Pipeline {
         if let Some(p) = self.pid.as_mut() {
             p.reset();
         }
-    }
-
-    /// A window whose solve failed: NaN all the way down, the command held.
-    fn failed(&mut self, vnet: Complex64, vm: Complex64, status: Status) -> WindowRecord {
-        let (command, pid_flags) = match self.pid.as_mut() {
-            Some(p) => {
-                let o = p.step(self.setpoint, f64::NAN, 0.0);
-                (o.u, o.flags)
-            }
-            None => (f64::NAN, 0),
-        };
-        let n = f64::NAN;
-        self.last = WindowRecord {
-            vnet,
-            vm,
-            ca: n,
-            rs: n,
-            rp: n,
-            x: n,
-            x_filtered: n,
-            command,
-            setpoint: self.setpoint,
-            status: (status as u16 | (pid_flags as u16) << 8) as f64,
-        };
-        self.last
+        if let Some(h) = self.health.as_mut() {
+            h.reset();
+        }
     }
 
     /// Feed a block of two-channel frames. Each completed window runs the whole chain; its
@@ -300,6 +364,17 @@ impl Pipeline {
         &mut self,
         x: &Frames<'_, S>,
         records: &mut [WindowRecord],
+    ) -> Result<usize> {
+        self.feed(x, records, true)
+    }
+
+    /// [`Pipeline::process`]; `observe`: the samples are real (not a gap's fill) and go to
+    /// the health monitor's statistics.
+    fn feed<S: Sample>(
+        &mut self,
+        x: &Frames<'_, S>,
+        records: &mut [WindowRecord],
+        observe: bool,
     ) -> Result<usize> {
         if x.channels() != 2 {
             return Err(CoreError::Shape {
@@ -331,12 +406,16 @@ impl Pipeline {
                 expected: end,
                 got: x.len(),
             })?;
+            let (start, seen) = (d.windows_emitted() * hop, d.samples_seen());
+            if let (true, Some(h)) = (observe, self.health.as_mut()) {
+                h.observe(&piece, seen);
+            }
             for (det, p) in self.dets.iter_mut().zip(ph.iter_mut()) {
                 let got = det.process(&piece, p)?;
                 debug_assert_eq!(got, 1);
             }
             done = end;
-            let rec = self.window(&ph[..self.dets.len()]);
+            let rec = self.window(&ph[..self.dets.len()], start);
             if let Some(r) = records.get_mut(w) {
                 *r = rec;
             }
@@ -348,6 +427,10 @@ impl Pipeline {
                 expected: x.len(),
                 got: done,
             })?;
+            let seen = self.dets[0].samples_seen();
+            if let (true, Some(h)) = (observe, self.health.as_mut()) {
+                h.observe(&rest, seen);
+            }
             for det in self.dets.iter_mut() {
                 let got = det.process(&rest, &mut [])?;
                 debug_assert_eq!(got, 0);
@@ -356,63 +439,57 @@ impl Pipeline {
         Ok(m)
     }
 
-    /// The per-window chain after the detectors: `ph[k] = [Vnet, Vm]` of tone `k`.
+    /// The per-window chain after the detectors: `ph[k] = [Vnet, Vm]` of tone `k`; the
+    /// window's first sample is `start` (absolute).
     #[inline]
-    fn window(&mut self, ph: &[[Complex64; 2]]) -> WindowRecord {
-        let deembed =
-            |c: Option<Chain>, z: Complex64, f: f64| c.map_or(z, |c| c.input_phasor(z, f));
+    fn window(&mut self, ph: &[[Complex64; 2]], start: u64) -> WindowRecord {
         let f0 = self.f;
         let vnet = deembed(self.chain_vnet, ph[0][0], f0);
         let vm = deembed(self.chain_vm, ph[0][1], f0);
-        let mut s = self.solvers[0].solve_one(vnet, vm);
-        if self.dets.len() > 1 {
-            // Zt per tone from its phasor solve, then the joint (Rs, Ca, G) fit
-            let mut zt = [Complex64::new(0.0, 0.0); MAX_TONES];
-            let mut ok = s.status == Status::Ok;
-            for (k, (p, solver)) in ph.iter().zip(&self.solvers).enumerate() {
-                let fk = self.omegas[k] / core::f64::consts::TAU;
-                let sk = if k == 0 {
-                    s
+        let (s, g, rs_sigma) = self.estimate(ph, vnet, vm);
+        let faults = match self.health.as_mut() {
+            Some(h) => h.classify(&WindowView {
+                vnet,
+                vm,
+                vm_tones: {
+                    let mut t = [Complex64::new(0.0, 0.0); MAX_TONES];
+                    for (d, p) in t.iter_mut().zip(ph) {
+                        *d = p[1];
+                    }
+                    t
+                },
+                ca: s.ca,
+                rs: s.rs,
+                g,
+                rs_sigma,
+                command: if self.pid.is_some() {
+                    self.last.command
                 } else {
-                    solver.solve_one(
-                        deembed(self.chain_vnet, p[0], fk),
-                        deembed(self.chain_vm, p[1], fk),
-                    )
-                };
-                ok &= sk.status == Status::Ok;
-                zt[k] = Complex64::new(sk.rs, -1.0 / (self.omegas[k] * sk.ca));
-            }
-            let fit = match Identifier::new(&self.omegas, FitOptions::default()) {
-                Ok(id) if ok => id.fit(&zt[..self.dets.len()], None),
-                _ => return self.failed(vnet, vm, if ok { Status::NotFinite } else { s.status }),
-            };
-            if fit.status != FitStatus::Ok {
-                return self.failed(vnet, vm, Status::NotCapacitive);
-            }
-            s.ca = fit.ca;
-            s.rs = fit.rs;
-            s.rp = if fit.g > 0.0 {
-                1.0 / fit.g
-            } else {
-                f64::INFINITY
-            };
-        }
+                    self.drive
+                },
+                start,
+                dt: self.dt,
+            }),
+            None => 0,
+        };
         let x = match (&self.calibration, s.status) {
             (Some(cal), Status::Ok) => cal.eval(s.ca),
             (None, Status::Ok) => s.ca,
             _ => f64::NAN,
         };
-        // A failed solve gives NaN all the way down: the filter keeps its state and the
-        // controller holds its last command (and flags it).
+        // A failed solve (or a window the monitor holds) gives NaN to the filter and the
+        // controller: the filter keeps its state, the controller holds (and flags it).
+        let held = self
+            .health
+            .as_ref()
+            .is_some_and(|h| h.raw() & h.config().hold_mask != 0);
+        let x_ctl = if held { f64::NAN } else { x };
         let x_filtered = match self.filter.as_mut() {
-            Some(f) if x.is_finite() => f.step(x),
-            _ => x,
+            Some(f) if x_ctl.is_finite() => f.step(x_ctl),
+            _ => x_ctl,
         };
         let (command, pid_flags) = match self.pid.as_mut() {
-            Some(p) => {
-                let o = p.step(self.setpoint, x_filtered, 0.0);
-                (o.u, o.flags)
-            }
+            Some(p) => control(p, self.health.as_mut(), self.setpoint, x_filtered),
             None => (f64::NAN, 0),
         };
         self.last = WindowRecord {
@@ -426,14 +503,96 @@ impl Pipeline {
             command,
             setpoint: self.setpoint,
             status: (s.status as u16 | (pid_flags as u16) << 8) as f64,
+            faults: faults as f64,
         };
         self.last
     }
+
+    /// Ca, Rs, Rp of one window: the tone-0 solve, or with several tones the joint fit
+    /// (then also its G, S, and the standard deviation of Rs, Ω; NaN otherwise).
+    #[inline]
+    fn estimate(
+        &self,
+        ph: &[[Complex64; 2]],
+        vnet: Complex64,
+        vm: Complex64,
+    ) -> (Solution, f64, f64) {
+        let mut s = self.solvers[0].solve_one(vnet, vm);
+        if self.dets.len() == 1 {
+            return (s, f64::NAN, f64::NAN);
+        }
+        // Zt per tone from its phasor solve, then the joint (Rs, Ca, G) fit
+        let mut zt = [Complex64::new(0.0, 0.0); MAX_TONES];
+        let mut ok = s.status == Status::Ok;
+        for (k, (p, solver)) in ph.iter().zip(&self.solvers).enumerate() {
+            let fk = self.omegas[k] / core::f64::consts::TAU;
+            let sk = if k == 0 {
+                s
+            } else {
+                solver.solve_one(
+                    deembed(self.chain_vnet, p[0], fk),
+                    deembed(self.chain_vm, p[1], fk),
+                )
+            };
+            ok &= sk.status == Status::Ok;
+            zt[k] = Complex64::new(sk.rs, -1.0 / (self.omegas[k] * sk.ca));
+        }
+        let fit = match Identifier::new(&self.omegas, FitOptions::default()) {
+            Ok(id) if ok => id.fit(&zt[..self.dets.len()], None),
+            _ => {
+                let st = if ok { Status::NotFinite } else { s.status };
+                return (Solution::failed(st), f64::NAN, f64::NAN);
+            }
+        };
+        if fit.status != FitStatus::Ok {
+            return (Solution::failed(Status::NotCapacitive), f64::NAN, f64::NAN);
+        }
+        s.ca = fit.ca;
+        s.rs = fit.rs;
+        s.rp = if fit.g > 0.0 {
+            1.0 / fit.g
+        } else {
+            f64::INFINITY
+        };
+        (s, fit.g, libm::sqrt(fit.cov[0][0]))
+    }
+}
+
+/// A channel's phasor at the chain input (unchanged without a chain).
+#[inline]
+fn deembed(c: Option<Chain>, z: Complex64, f: f64) -> Complex64 {
+    c.map_or(z, |c| c.input_phasor(z, f))
+}
+
+/// One controller step under the health monitor: in the safe state the command is the
+/// monitor's ramp and the controller is held (integrator frozen); leaving it, the
+/// controller restarts bumplessly from the ramped command (through its manual mode).
+#[inline]
+fn control(p: &mut Pid, h: Option<&mut HealthMonitor>, r: f64, y: f64) -> (f64, u8) {
+    if let Some(h) = h {
+        if let Some(u) = h.safe_command() {
+            return (u, p.step(r, f64::NAN, 0.0).flags);
+        }
+        if let Some(u0) = h.take_resume() {
+            if !p.is_manual() {
+                if !y.is_finite() {
+                    h.defer_resume();
+                    return (u0, p.step(r, f64::NAN, 0.0).flags);
+                }
+                p.set_manual(u0);
+                let o = p.step(r, y, 0.0);
+                p.set_auto();
+                return (o.u, o.flags);
+            }
+        }
+    }
+    let o = p.step(r, y, 0.0);
+    (o.u, o.flags)
 }
 
 impl WindowRecord {
-    /// The record from twelve numbers (the order of [`WindowRecord::FIELDS`]).
-    pub fn from_array(a: [f64; 12]) -> Self {
+    /// The record from its numbers (the order of [`WindowRecord::FIELDS`]).
+    pub fn from_array(a: [f64; 13]) -> Self {
         WindowRecord {
             vnet: Complex64::new(a[0], a[1]),
             vm: Complex64::new(a[2], a[3]),
@@ -445,6 +604,7 @@ impl WindowRecord {
             command: a[9],
             setpoint: a[10],
             status: a[11],
+            faults: a[12],
         }
     }
 }
@@ -503,9 +663,33 @@ impl Pipeline {
         h = h
             .tag("filter")
             .u64(self.filter.map_or(0, |f| f.fingerprint()));
-        h.tag("pid")
-            .u64(self.pid.map_or(0, |p| p.fingerprint()))
-            .finish()
+        h = h.tag("pid").u64(self.pid.map_or(0, |p| p.fingerprint()));
+        h = h.tag("health");
+        if let Some(m) = &self.health {
+            let c = m.config();
+            h = h
+                .f64s(&[
+                    c.clip_fraction,
+                    c.stuck_span,
+                    c.transient_crest,
+                    c.open_ca,
+                    c.short_impedance,
+                    c.max_tan_delta,
+                    c.jump_factor,
+                    c.jump_floor,
+                    c.rs_rise,
+                    c.drift_fraction,
+                    c.zero_command,
+                    c.drift_settle,
+                    c.ramp_rate,
+                ])
+                .u64(c.baseline_windows as u64)
+                .u64(c.clear_windows as u64)
+                .u64(c.hold_mask as u64)
+                .u64(c.safe_mask as u64)
+                .u64(c.latch as u64);
+        }
+        h.finish()
     }
 
     /// A snapshot of the whole pipeline: each tone's detector, the filter, the controller,
@@ -517,6 +701,8 @@ impl Pipeline {
             filter: self.filter.map(|f| f.state()),
             pid: self.pid.map(|p| p.state()),
             setpoint: self.setpoint,
+            drive: self.drive,
+            health: self.health.as_ref().map(|h| *h.state()),
             last: self.last,
         }
     }
@@ -558,6 +744,12 @@ impl Pipeline {
         if s.setpoint.is_infinite() {
             return Err(invalid("the setpoint is infinite"));
         }
+        if s.drive.is_infinite() {
+            return Err(invalid("the drive is infinite"));
+        }
+        if self.health.is_some() != s.health.is_some() {
+            return Err(invalid("a health-monitor state is missing or unexpected"));
+        }
         // everything checked: apply (these cannot fail now)
         for (d, ds) in self.dets.iter_mut().zip(&s.detectors) {
             d.restore(ds)?;
@@ -569,6 +761,10 @@ impl Pipeline {
             p.restore(ps)?;
         }
         self.setpoint = s.setpoint;
+        self.drive = s.drive;
+        if let (Some(m), Some(hs)) = (self.health.as_mut(), &s.health) {
+            m.set_state(*hs);
+        }
         self.last = s.last;
         Ok(())
     }
@@ -844,6 +1040,105 @@ mod tests {
         let mut c = config();
         c.filter_cutoff = Some(-1.0);
         assert_eq!(Pipeline::new(&c).unwrap_err().parameter(), "cutoff");
+    }
+
+    #[test]
+    fn a_declared_gap_keeps_the_phase_reference_and_flags_its_windows() {
+        use crate::health::{faults, HealthConfig};
+        let mut cfg = config();
+        (cfg.pid, cfg.filter_cutoff, cfg.calibration) = (None, None, None);
+        let health = HealthConfig {
+            clear_windows: 1,
+            ..HealthConfig::default()
+        };
+        let x = codes(&cfg, 200e-12, 4000);
+        (cfg.chain_vnet, cfg.chain_vm) = (None, None); // volts: no ADC rails around 0
+                                                       // reference: the whole stream
+        let mut a = Pipeline::new(&cfg).unwrap();
+        a.set_health(Some(health)).unwrap();
+        let mut ra = vec![WindowRecord::default(); 10];
+        a.process(&Frames::interleaved(&x, 2).unwrap(), &mut ra)
+            .unwrap();
+        // samples 1000..1777 lost: windows 2, 3 and 4 overlap them
+        let mut b = Pipeline::new(&cfg).unwrap();
+        b.set_health(Some(health)).unwrap();
+        let mut rb = vec![WindowRecord::default(); 10];
+        let mut k = b
+            .process(&Frames::interleaved(&x[..2000], 2).unwrap(), &mut rb)
+            .unwrap();
+        k += b.gap(777, &mut rb[k..]).unwrap();
+        k += b
+            .process(
+                &Frames::interleaved(&x[2 * 1777..], 2).unwrap(),
+                &mut rb[k..],
+            )
+            .unwrap();
+        assert_eq!(k, 10);
+        assert_eq!(b.detector().samples_seen(), 4000);
+        for (w, (p, q)) in ra.iter().zip(&rb).enumerate() {
+            let lost = q.faults as u16 & faults::LOST_SAMPLES != 0;
+            assert_eq!(lost, (2..=4).contains(&w), "window {w}");
+            if !lost {
+                assert_eq!((p.vnet, p.vm, p.ca), (q.vnet, q.vm, q.ca), "window {w}");
+                assert_eq!(q.faults, 0.0, "window {w}");
+            }
+        }
+        // without a monitor the gap is filled with zeros and nothing is flagged
+        let mut c = Pipeline::new(&cfg).unwrap();
+        let mut rc = vec![WindowRecord::default(); 10];
+        c.process(&Frames::interleaved(&x[..2000], 2).unwrap(), &mut rc)
+            .unwrap();
+        assert_eq!(c.gap(777, &mut rc).unwrap(), 2); // windows 2 and 3
+        assert_eq!(rc[0].faults, 0.0);
+    }
+
+    #[test]
+    fn the_safe_state_ramps_the_command_and_freezes_the_integrator() {
+        use crate::health::{faults, HealthConfig};
+        let mut cfg = config();
+        cfg.calibration = None; // control Ca itself (F), command in V
+        cfg.filter_cutoff = None;
+        cfg.pid = Some(PidConfig::new(0.0, 1e12, 0.0, 0.01));
+        let good = codes(&cfg, 200e-12, 8000);
+        let open = codes(&cfg, 1e-12, 4000);
+        (cfg.chain_vnet, cfg.chain_vm) = (None, None); // volts: no ADC rails around 0
+        let mut p = Pipeline::new(&cfg).unwrap();
+        p.set_health(Some(HealthConfig {
+            ramp_rate: 1000.0,
+            latch: true,
+            ..HealthConfig::default()
+        }))
+        .unwrap();
+        p.set_setpoint(250e-12);
+        p.pid_mut().unwrap().set_integral(50.0);
+        let mut r = [WindowRecord::default(); 2];
+        p.process(&Frames::interleaved(&good[..1600], 2).unwrap(), &mut r)
+            .unwrap();
+        let (u0, i0) = (r[1].command, p.pid_mut().unwrap().integral());
+        assert!(u0 > 50.0 && r[1].faults == 0.0, "{u0} {}", r[1].faults);
+        // the transducer opens (1 pF): safe state, 1000 V/s × 10 ms = 10 V per window
+        let mut r = [WindowRecord::default(); 10];
+        p.process(&Frames::interleaved(&open, 2).unwrap(), &mut r)
+            .unwrap();
+        for (k, w) in r.iter().enumerate() {
+            let f = w.faults as u16;
+            assert_ne!(f & faults::OPEN, 0);
+            assert_ne!(f & faults::SAFE_STATE, 0);
+            assert!((w.command - (u0 - 10.0 * (k + 1) as f64).max(0.0)).abs() < 1e-9);
+        }
+        assert_eq!(p.pid_mut().unwrap().integral(), i0);
+        // latched: healthy again but still safe until cleared, then bumpless from 0 V
+        let mut r = [WindowRecord::default(); 20];
+        p.process(&Frames::interleaved(&good, 2).unwrap(), &mut r)
+            .unwrap();
+        assert!(r.iter().all(|w| w.command == 0.0));
+        p.health_mut().unwrap().clear_latch();
+        let mut r = [WindowRecord::default(); 2];
+        p.process(&Frames::interleaved(&good[..1600], 2).unwrap(), &mut r)
+            .unwrap();
+        assert_eq!(r[0].command, 0.0);
+        assert_eq!(r[0].faults, 0.0);
+        assert!(r[1].command > 0.0 && r[1].command < 1.0, "{}", r[1].command);
     }
 
     #[test]

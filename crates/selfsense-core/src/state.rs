@@ -188,6 +188,10 @@ pub struct PipelineState {
     pub pid: Option<PidState>,
     /// The setpoint (NaN: never set).
     pub setpoint: f64,
+    /// The HV command set for pipelines without a controller, V (NaN: unknown).
+    pub drive: f64,
+    /// The health monitor's, if the pipeline has one.
+    pub health: Option<crate::health::HealthState>,
     /// The last window's record (a report, restored as it was, NaNs included).
     pub last: WindowRecord,
 }
@@ -220,6 +224,8 @@ mod tag {
     pub const DETECTOR: u8 = 2;
     pub const FILTER: u8 = 3;
     pub const PID: u8 = 4;
+    /// The health monitor's state (pipeline).
+    pub const HEALTH: u8 = 5;
 }
 
 /// Writes sections of words.
@@ -339,7 +345,7 @@ fn sections(b: &[u8], want: u8) -> Result<Vec<(u8, &[u8])>> {
         let Some(sec) = rest.get(5..5 + len) else {
             return Err(invalid("truncated section"));
         };
-        if !(tag::BODY..=tag::PID).contains(&t) {
+        if !(tag::BODY..=tag::HEALTH).contains(&t) {
             return Err(invalid(
                 "unknown section (written by a newer selfsense? it would resume incompletely)",
             ));
@@ -554,10 +560,16 @@ impl Checkpoint for PipelineState {
         w.u64(self.fingerprint);
         w.u64(self.detectors.len() as u64);
         w.f64(self.setpoint);
+        w.f64(self.drive);
         for v in self.last.to_array() {
             w.f64(v);
         }
         w.end();
+        if let Some(h) = &self.health {
+            w.begin(tag::HEALTH);
+            put_health(&mut w, h);
+            w.end();
+        }
         for d in &self.detectors {
             w.section(tag::DETECTOR, &d.to_bytes());
         }
@@ -576,7 +588,8 @@ impl Checkpoint for PipelineState {
         let fingerprint = r.u64()?;
         let tones = r.u64()?;
         let setpoint = r.f64()?;
-        let mut a = [0.0; 12];
+        let drive = r.f64()?;
+        let mut a = [0.0; WindowRecord::FIELDS.len()];
         for v in a.iter_mut() {
             *v = r.f64()?;
         }
@@ -597,15 +610,132 @@ impl Checkpoint for PipelineState {
         let pid = one(&secs, tag::PID)?
             .map(PidState::from_bytes)
             .transpose()?;
+        let health = one(&secs, tag::HEALTH)?
+            .map(|b| {
+                let mut r = Words(b);
+                let h = read_health(&mut r)?;
+                r.done()?;
+                Ok::<_, CoreError>(h)
+            })
+            .transpose()?;
         Ok(PipelineState {
             fingerprint,
             detectors,
             filter,
             pid,
             setpoint,
+            drive,
+            health,
             last: WindowRecord::from_array(a),
         })
     }
+}
+
+/// The health monitor's state as words, in field order.
+#[cfg(feature = "alloc")]
+fn put_health(w: &mut Writer, h: &crate::health::HealthState) {
+    for v in h.min.iter().chain(&h.max).chain(&h.sum) {
+        w.f64(*v);
+    }
+    for v in h.clipped {
+        w.u64(v);
+    }
+    w.u64(h.n);
+    for v in h.last_mean {
+        w.f64(v);
+    }
+    for z in h.model {
+        w.f64(z.re);
+        w.f64(z.im);
+    }
+    w.u64(h.modelled as u64);
+    w.f64(h.residual);
+    w.f64(h.baseline);
+    w.u64(h.gap_end);
+    for q in h.quiet {
+        w.u64(q as u64);
+    }
+    w.f64(h.prev_ca);
+    w.f64(h.jump_mean);
+    w.u64(h.jump_n as u64);
+    w.f64(h.rs_sum);
+    w.u64(h.rs_n as u64);
+    w.f64(h.zero_time);
+    w.f64(h.ca0_sum);
+    w.u64(h.ca0_n as u64);
+    w.u64(h.safe as u64);
+    w.f64(h.safe_command);
+    w.u64(h.resume as u64);
+    w.u64(h.raw as u64);
+}
+
+/// The inverse of [`put_health`]; counters out of their range and flags other than 0/1
+/// are refused.
+#[cfg(feature = "alloc")]
+fn read_health(r: &mut Words<'_>) -> Result<crate::health::HealthState> {
+    let u32_ = |v: u64| u32::try_from(v).map_err(|_| invalid("a health counter is out of range"));
+    let flag = |v: u64| match v {
+        0 => Ok(false),
+        1 => Ok(true),
+        _ => Err(invalid("a health flag is neither 0 nor 1")),
+    };
+    let f2 = |r: &mut Words<'_>| -> Result<[f64; 2]> { Ok([r.f64()?, r.f64()?]) };
+    let min = f2(r)?;
+    let max = f2(r)?;
+    let sum = f2(r)?;
+    let clipped = [r.u64()?, r.u64()?];
+    let n = r.u64()?;
+    let last_mean = f2(r)?;
+    let mut model = [num_complex::Complex64::new(0.0, 0.0); crate::health::MAX_TONES];
+    for z in model.iter_mut() {
+        *z = num_complex::Complex64::new(r.f64()?, r.f64()?);
+    }
+    let modelled = flag(r.u64()?)?;
+    let residual = r.f64()?;
+    let baseline = r.f64()?;
+    let gap_end = r.u64()?;
+    let mut quiet = [0u32; 16];
+    for q in quiet.iter_mut() {
+        *q = u32_(r.u64()?)?;
+    }
+    let prev_ca = r.f64()?;
+    let jump_mean = r.f64()?;
+    let jump_n = u32_(r.u64()?)?;
+    let rs_sum = r.f64()?;
+    let rs_n = u32_(r.u64()?)?;
+    let zero_time = r.f64()?;
+    let ca0_sum = r.f64()?;
+    let ca0_n = u32_(r.u64()?)?;
+    let safe = flag(r.u64()?)?;
+    let safe_command = r.f64()?;
+    let resume = flag(r.u64()?)?;
+    let raw = u16::try_from(r.u64()?).map_err(|_| invalid("the fault word is out of range"))?;
+    Ok(crate::health::HealthState {
+        min,
+        max,
+        sum,
+        clipped,
+        n,
+        last_mean,
+        model,
+        modelled,
+        residual,
+        baseline,
+        gap_end,
+        quiet,
+        prev_ca,
+        jump_mean,
+        jump_n,
+        rs_sum,
+        rs_n,
+        zero_time,
+        ca0_sum,
+        ca0_n,
+        safe,
+        safe_command,
+        resume,
+        raw,
+    })
 }
 
 #[cfg(all(test, feature = "alloc"))]
@@ -960,20 +1090,26 @@ mod resume_tests {
 
     #[test]
     fn pipeline_resumes_bit_identically_at_any_split() {
-        for tones in [vec![], vec![3_100.0]] {
+        let health = [None, Some(crate::health::HealthConfig::default())];
+        for (tones, h) in [(vec![], health[0]), (vec![3_100.0], health[0]), (vec![], health[1])] {
             let cfg = pipeline_config(tones);
             let x = signal(4000, 300.0);
+            let new = || {
+                let mut p = Pipeline::new(&cfg).unwrap();
+                p.set_health(h).unwrap();
+                p
+            };
             for p in [0usize, 1, 199, 200, 201, 399, 400, 1777, 3999] {
-                let mut ref_pipe = Pipeline::new(&cfg).unwrap();
+                let mut ref_pipe = new();
                 ref_pipe.set_setpoint(0.2);
                 let mut whole = pipe_run(&mut ref_pipe, &x[..2 * p]);
                 whole.extend(pipe_run(&mut ref_pipe, &x[2 * p..]));
-                assert_eq!(whole.len(), 19 * 12);
-                let mut a = Pipeline::new(&cfg).unwrap();
+                assert_eq!(whole.len(), 19 * WindowRecord::FIELDS.len());
+                let mut a = new();
                 a.set_setpoint(0.2);
                 let mut got = pipe_run(&mut a, &x[..2 * p]);
                 let bytes = a.state().to_bytes();
-                let mut b = Pipeline::new(&cfg).unwrap(); // no setpoint: the state carries it
+                let mut b = new(); // no setpoint: the state carries it
                 b.restore(&PipelineState::from_bytes(&bytes).unwrap())
                     .unwrap();
                 got.extend(pipe_run(&mut b, &x[2 * p..]));

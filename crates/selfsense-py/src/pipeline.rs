@@ -15,6 +15,7 @@ use selfsense_core::calibrate::CalibrationMap;
 use selfsense_core::circuit::{Circuit, Supply};
 use selfsense_core::control::{AntiWindup, PidConfig};
 use selfsense_core::demod::{DetectorConfig, Frames, Sample, WindowKind};
+use selfsense_core::health::HealthConfig;
 use selfsense_core::pipeline::{process_batch, Pipeline, PipelineConfig, WindowRecord};
 use selfsense_core::state::{Checkpoint, PipelineState};
 
@@ -89,6 +90,81 @@ fn pid_arg(d: Option<&Bound<'_, PyDict>>, dt: f64) -> PyResult<Option<PidConfig>
     Ok(Some(c))
 }
 
+/// The real-valued fields of `HealthConfig`, by name (one list for reading and writing).
+#[allow(clippy::type_complexity)]
+const HEALTH_F64: [(&str, fn(&mut HealthConfig) -> &mut f64); 13] = [
+    ("clip_fraction", |c| &mut c.clip_fraction),
+    ("stuck_span", |c| &mut c.stuck_span),
+    ("transient_crest", |c| &mut c.transient_crest),
+    ("open_ca", |c| &mut c.open_ca),
+    ("short_impedance", |c| &mut c.short_impedance),
+    ("max_tan_delta", |c| &mut c.max_tan_delta),
+    ("jump_factor", |c| &mut c.jump_factor),
+    ("jump_floor", |c| &mut c.jump_floor),
+    ("rs_rise", |c| &mut c.rs_rise),
+    ("drift_fraction", |c| &mut c.drift_fraction),
+    ("zero_command", |c| &mut c.zero_command),
+    ("drift_settle", |c| &mut c.drift_settle),
+    ("ramp_rate", |c| &mut c.ramp_rate),
+];
+
+/// A health-monitor configuration from a dict of `HealthConfig` fields (missing: default).
+fn health_arg(d: Option<&Bound<'_, PyDict>>) -> PyResult<Option<HealthConfig>> {
+    let Some(d) = d else { return Ok(None) };
+    let mut c = HealthConfig::default();
+    for (k, v) in d.iter() {
+        let k: String = k.extract()?;
+        if let Some((_, field)) = HEALTH_F64.iter().find(|(n, _)| *n == k) {
+            *field(&mut c) = v
+                .extract::<f64>()
+                .map_err(|_| PyTypeError::new_err(format!("health[{k:?}] must be a number")))?;
+            continue;
+        }
+        let count = || -> PyResult<u32> {
+            v.extract::<u32>().map_err(|_| {
+                PyTypeError::new_err(format!("health[{k:?}] must be a non-negative integer"))
+            })
+        };
+        let mask = || -> PyResult<u16> {
+            v.extract::<u16>().map_err(|_| {
+                PyTypeError::new_err(format!("health[{k:?}] must be a 16-bit fault mask"))
+            })
+        };
+        match k.as_str() {
+            "baseline_windows" => c.baseline_windows = count()?,
+            "clear_windows" => c.clear_windows = count()?,
+            "hold_mask" => c.hold_mask = mask()?,
+            "safe_mask" => c.safe_mask = mask()?,
+            "latch" => {
+                c.latch = v
+                    .extract::<bool>()
+                    .map_err(|_| PyTypeError::new_err("health['latch'] must be a bool"))?
+            }
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "health: unknown parameter {k:?}"
+                )))
+            }
+        }
+    }
+    Ok(Some(c))
+}
+
+/// The dict `health_arg` reads back into `c` (for pickling).
+fn health_dict<'py>(py: Python<'py>, c: &HealthConfig) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let mut c = *c;
+    for (name, field) in HEALTH_F64.iter() {
+        d.set_item(*name, *field(&mut c))?;
+    }
+    d.set_item("baseline_windows", c.baseline_windows)?;
+    d.set_item("clear_windows", c.clear_windows)?;
+    d.set_item("hold_mask", c.hold_mask)?;
+    d.set_item("safe_mask", c.safe_mask)?;
+    d.set_item("latch", c.latch)?;
+    Ok(d)
+}
+
 /// The fused real-time path for one actuator: two-channel ADC codes → phasors →
 /// de-embedding → capacitance → calibration → low-pass → PID → command, one window at a
 /// time, in one pass over the samples (see ``selfsense.pipeline`` for the object-level
@@ -127,13 +203,16 @@ fn pid_arg(d: Option<&Bound<'_, PyDict>>, dt: f64) -> PyResult<Option<PidConfig>
 /// extra_tones : sequence of float
 ///     Further sensing tones, Hz (up to 7): each gets its own detector and phasor solve,
 ///     and ``Rs``, ``Ca``, ``Rp`` are identified jointly per window (multi-tone).
+/// health : dict, optional
+///     Health-monitor thresholds (fields of ``selfsense.health.HealthConfig``, SI units);
+///     each record's ``faults`` column then holds the fault word (0 without).
 ///
 /// Notes
 /// -----
 /// A pipeline may be shared between threads: every call holds an internal lock, so calls
 /// from several threads run one after another, each whole. Its state (every detector, the
-/// filter, the controller, the setpoint) can be saved and restored (:meth:`checkpoint`,
-/// :meth:`restore`) and it pickles (protocol >= 2) with that state.
+/// filter, the controller, the health monitor, the setpoint) can be saved and restored
+/// (:meth:`checkpoint`, :meth:`restore`) and it pickles (protocol >= 2) with that state.
 #[pyclass(name = "Pipeline", module = "selfsense._core", frozen)]
 pub struct PyPipeline {
     inner: Shared<Pipeline>,
@@ -159,6 +238,7 @@ struct PipelineArgs {
     algorithm: String,
     window: WindowKind,
     extra_tones: Vec<f64>,
+    health: Option<HealthConfig>,
 }
 
 impl PipelineArgs {
@@ -194,6 +274,8 @@ impl PipelineArgs {
         kw.set_item("algorithm", &self.algorithm)?;
         kw.set_item("window", window_obj(py, self.window)?)?;
         kw.set_item("extra_tones", self.extra_tones.clone())?;
+        let health = self.health.as_ref().map(|h| health_dict(py, h)).transpose()?;
+        kw.set_item("health", health)?;
         let args = (self.f, self.fs, self.window_length, self.hop).into_pyobject(py)?;
         Ok((args, kw))
     }
@@ -204,7 +286,7 @@ impl PyPipeline {
     #[new]
     #[pyo3(signature = (f, fs, window_length, hop=None, *, circuit, supply, method="phasor", estimate="rs",
                         chain_vnet=None, chain_vm=None, calibration=None, filter_cutoff=None, pid=None,
-                        algorithm="iq", window=None, extra_tones=vec![]))]
+                        algorithm="iq", window=None, extra_tones=vec![], health=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         f: f64,
@@ -223,6 +305,7 @@ impl PyPipeline {
         algorithm: &str,
         window: Option<&Bound<'_, PyAny>>,
         extra_tones: Vec<f64>,
+        health: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         let hop = hop.unwrap_or(window_length);
         let window = match window {
@@ -260,6 +343,7 @@ impl PyPipeline {
             algorithm: algorithm.to_string(),
             window,
             extra_tones: extra_tones.clone(),
+            health: health_arg(health)?,
         };
         let cfg = PipelineConfig {
             detector,
@@ -273,10 +357,62 @@ impl PyPipeline {
             pid,
             extra_tones,
         };
+        let mut inner = Pipeline::new(&cfg).py()?;
+        inner.set_health(args.health).py()?;
         Ok(Self {
-            inner: Shared::new(Pipeline::new(&cfg).py()?),
+            inner: Shared::new(inner),
             args,
         })
+    }
+
+    /// Declare ``n`` samples lost from the stream (between two ``process`` calls): the
+    /// detectors are advanced over them so the phase reference of later samples stays
+    /// right, and windows overlapping the gap carry the ``LOST_SAMPLES`` fault.
+    ///
+    /// Parameters
+    /// ----------
+    /// n : int
+    ///     Number of lost samples (per channel).
+    ///
+    /// Returns
+    /// -------
+    /// ndarray of float64, shape (m, 13)
+    ///     Records of the windows the gap completes.
+    fn gap<'py>(&self, py: Python<'py>, n: u64) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let recs = {
+            let mut guard = self.inner.lock(py);
+            let pipe = &mut *guard;
+            let m = usize::try_from(n).map_or(usize::MAX, |n| pipe.windows_for(n));
+            let mut recs = vec![WindowRecord::default(); m];
+            py.detach(|| pipe.gap(n, &mut recs)).py()?;
+            recs
+        };
+        records_array(py, &recs)
+    }
+
+    /// HV command on the supply, V, for pipelines without a controller (the health
+    /// monitor's 0 V baseline uses it; NaN: unknown).
+    #[getter]
+    fn get_drive(&self, py: Python<'_>) -> f64 {
+        self.inner.lock(py).drive()
+    }
+
+    #[setter]
+    fn set_drive(&self, py: Python<'_>, v: f64) {
+        self.inner.lock(py).set_drive(v)
+    }
+
+    /// ``True`` while the health monitor holds the loop in its safe state.
+    #[getter]
+    fn safe(&self, py: Python<'_>) -> bool {
+        self.inner.lock(py).health().is_some_and(|h| h.is_safe())
+    }
+
+    /// Leave a latched safe state (re-entered at once if a safe-mask fault persists).
+    fn clear_latch(&self, py: Python<'_>) {
+        if let Some(h) = self.inner.lock(py).health_mut() {
+            h.clear_latch();
+        }
     }
 
     /// Feed two-channel samples; run the whole chain on every window they complete.
@@ -289,7 +425,7 @@ impl PyPipeline {
     ///
     /// Returns
     /// -------
-    /// ndarray of float64, shape (m, 12)
+    /// ndarray of float64, shape (m, 13)
     ///     One record per completed window; columns named by :attr:`FIELDS`.
     fn process<'py>(
         &self,
@@ -340,7 +476,7 @@ impl PyPipeline {
         self.inner.lock(py).last().command
     }
 
-    /// The last window's record (12 values, see :attr:`FIELDS`).
+    /// The last window's record (13 values, see :attr:`FIELDS`).
     #[getter]
     fn last(&self, py: Python<'_>) -> [f64; NREC] {
         self.inner.lock(py).last().to_array()
@@ -457,19 +593,26 @@ impl<'py> FramesSink for Feed<'_, 'py> {
             }
             recs
         };
-        let m = recs.len();
-        let out = PyArray2::<f64>::zeros(self.py, [m, NREC], false);
-        {
-            let mut rw = out.readwrite();
-            let dst = rw
-                .as_slice_mut()
-                .map_err(|e| PyValueError::new_err(e.to_string()))?;
-            for (d, r) in dst.chunks_exact_mut(NREC).zip(&recs) {
-                d.copy_from_slice(&r.to_array());
-            }
-        }
-        Ok(out)
+        records_array(self.py, &recs)
     }
+}
+
+/// Records as an ``(m, 13)`` float64 array.
+fn records_array<'py>(
+    py: Python<'py>,
+    recs: &[WindowRecord],
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let out = PyArray2::<f64>::zeros(py, [recs.len(), NREC], false);
+    {
+        let mut rw = out.readwrite();
+        let dst = rw
+            .as_slice_mut()
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        for (d, r) in dst.chunks_exact_mut(NREC).zip(recs) {
+            d.copy_from_slice(&r.to_array());
+        }
+    }
+    Ok(out)
 }
 
 /// Many pipelines (an array of actuators, each with its own circuit, calibration and
@@ -539,7 +682,7 @@ impl PyPipelineBatch {
     ///
     /// Returns
     /// -------
-    /// ndarray of float64, shape (actuators, m, 12)
+    /// ndarray of float64, shape (actuators, m, 13)
     ///     Records per actuator (every actuator must complete the same number of windows).
     fn process<'py>(
         &self,

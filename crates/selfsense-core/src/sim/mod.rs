@@ -259,10 +259,8 @@ pub struct Simulator {
     /// per tone: phasor at the sample start and the change of X over the sample
     tz: [Complex64; MAX_TONES],
     tdx: [[Complex64; 3]; MAX_TONES],
-    /// per tone: rotation from the sample start to point index `p` (1 at `p = 0`), and
-    /// the points' offsets (0 at `p = 0`); `−D/m`
+    /// per tone: rotation from the sample start to point index `p` (1 at `p = 0`); `−D/m`
     trot: [[Complex64; MAX_SUBSTEPS * POINTS + 1]; MAX_TONES],
-    toff: [f64; MAX_SUBSTEPS * POINTS + 1],
     ke: f64,
     buf: [f64; MAX_SUBSTEPS * POINTS],
 }
@@ -304,8 +302,6 @@ impl Simulator {
             *r = ToneResponse::new(&co, g.actual_frequency(i));
         }
         let mut trot = [[Complex64::new(1.0, 0.0); MAX_SUBSTEPS * POINTS + 1]; MAX_TONES];
-        let mut toff = [0.0; MAX_SUBSTEPS * POINTS + 1];
-        toff[1..=npts].copy_from_slice(&offsets[..npts]);
         for (i, r) in trot.iter_mut().enumerate().take(n_split) {
             for p in 0..npts {
                 r[p + 1] = gen.stage(i, p);
@@ -355,7 +351,6 @@ impl Simulator {
             tz: [Complex64::new(0.0, 0.0); MAX_TONES],
             tdx: [[Complex64::new(0.0, 0.0); 3]; MAX_TONES],
             trot,
-            toff,
             ke: -D / m as f64,
             buf: [0.0; MAX_SUBSTEPS * POINTS],
         })
