@@ -19,7 +19,7 @@ import pytest
 
 from selfsense import Biquad, CalibrationMap, Circuit, LowPass1, PhaseDetector, Pid, Supply, forward, sim
 from selfsense._core import Simulator
-from selfsense.pipeline import PipelineBatch, build_pipeline
+from selfsense.pipeline import FIELDS, PipelineBatch, build_pipeline
 
 FS, F, N = 1e6, 1e4, 1000
 CIRCUIT, SUPPLY = Circuit.authors_board(), Supply.authors_firmware()
@@ -168,7 +168,7 @@ def test_a_shared_batch_serialises_its_calls():
     out = run_threads(lambda i: [batch.process(x) for _ in range(5)])
     for calls in out:
         for r in calls:
-            assert r.shape == (2, 20, 12)
+            assert r.shape == (2, 20, len(FIELDS))
             assert np.max(np.abs(r[0, :, 4] / 200e-12 - 1)) < 1e-3 and np.max(np.abs(r[1, :, 4] / 300e-12 - 1)) < 1e-3
     states = batch.checkpoint()
     single = pipeline()

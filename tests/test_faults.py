@@ -49,8 +49,14 @@ def test_each_fault_is_detected_within_one_window_with_its_bit(name, board_name,
         # when the fault's own step makes that window's phasors untrustworthy) ...
         assert w[k0] & (s.fault | Fault.HV_TRANSIENT), (name, Fault.names(w[k0]))
     # ... and names the fault by the next window at the latest
-    assert k0 <= first <= k0 + 1, f"{name}: first {Fault.names(w[first])} in window {first}, onset in {k0}"
-    before = w[:s.onset // n] & ~Fault.SAFE_STATE
+    early = 0
+    if name == "electrode degradation":
+        # a ramp crossing a threshold: the window before the crossing already has
+        # Rs = 20 000.7 Ω against the 20 kΩ threshold, within the identification's
+        # ≈ 0.5 % error, so it may be flagged one window early
+        early = 1
+    assert k0 - early <= first <= k0 + 1, f"{name}: first {Fault.names(w[first])} in window {first}, onset in {k0}"
+    before = w[:s.onset // n - early] & ~Fault.SAFE_STATE
     assert fault_counts(before & ~allowed_before) == {}, name
     # the bit stays raised while the fault lasts
     end = s.intervals[0][1]

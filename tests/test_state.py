@@ -45,10 +45,10 @@ def signal(n: int, seed: int = 0, dtype: str = "float64", tones: tuple[float, ..
     return x
 
 
-def pipeline(hop: int = N, tones: tuple[float, ...] = ()):
+def pipeline(hop: int = N, tones: tuple[float, ...] = (), health=None):
     p = build_pipeline(F, FS, N, hop, circuit=CIRCUIT, supply=SUPPLY, calibration=CalibrationMap.polynomial([0.0, 1e8]),
                        filter_cutoff=50.0, pid=dict(kp=4.5e4, ki=9e5, kd=1e3, out_min=0, out_max=6000, slew=2e5),
-                       window="hann", extra_tones=tones)
+                       window="hann", extra_tones=tones, health=health)
     p.setpoint = 0.016
     return p
 
@@ -115,6 +115,30 @@ def test_pipeline_pickles_with_its_configuration_and_state(protocol):
     ra, rb, rc = a.process(x[2222:]), b.process(x[2222:]), c.process(x[2222:])
     assert len(first) and same(ra, rb) and same(ra, rc)
     assert b.command == a.command and b.integral == a.integral
+
+
+@pytest.mark.parametrize("protocol", [2, pickle.HIGHEST_PROTOCOL])
+def test_health_monitor_state_is_checkpointed(protocol):
+    # the monitor's history (baselines, fault clearing counters, safe state) travels with
+    # the checkpoint and the pickle: a resumed pipeline raises the same fault words
+    from selfsense.health import HealthConfig
+    x = signal(9000, 4, "int16")
+    x[5000:5400, 1] = x[5000, 1]  # a stuck Vm channel in the middle
+    cfg = HealthConfig(clear_windows=3)
+    want = np.concatenate(feed(pipeline(500, health=cfg), x, [5200]))  # same call boundaries
+    assert np.any(want[:, 12] != 0)  # the fault column fired
+    a = pipeline(500, health=cfg)
+    got = [a.process(x[:5200])]
+    b = pipeline(500, health=cfg)
+    b.restore(a.checkpoint())
+    c = pickle.loads(pickle.dumps(a, protocol=protocol))
+    rb, rc = b.process(x[5200:]), c.process(x[5200:])
+    assert same(np.concatenate(got + [rb]), want) and same(rb, rc)
+    # and a pipeline without the monitor (or with other thresholds) refuses the checkpoint
+    with pytest.raises(SelfsenseError, match="configuration|health"):
+        pipeline(500).restore(a.checkpoint())
+    with pytest.raises(SelfsenseError, match="configuration"):
+        pipeline(500, health=HealthConfig(clear_windows=4)).restore(a.checkpoint())
 
 
 def test_a_new_process_resumes_the_stream(tmp_path):
