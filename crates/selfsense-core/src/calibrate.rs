@@ -83,6 +83,9 @@ impl Polynomial {
     /// Evaluate at `x` (Horner's rule in `u`).
     #[inline]
     pub fn eval(&self, x: f64) -> f64 {
+        if x.is_nan() {
+            return f64::NAN; // a constant polynomial would otherwise map NaN to a number
+        }
         let u = (x - self.centre) / self.scale;
         let mut y = self.coeffs[self.order];
         let mut k = self.order;
@@ -418,6 +421,23 @@ mod tests {
         let c = Polynomial::new(&[5.0], 0.0, 1.0).unwrap();
         assert_eq!(c.eval(123.0), 5.0);
         assert!(p.eval(f64::NAN).is_nan());
+    }
+
+    /// Fuzz finding (calibrate target): a constant polynomial mapped NaN to its constant,
+    /// a number with no status behind it.
+    #[test]
+    fn nan_in_is_nan_out_for_every_map() {
+        let maps: [CalibrationMap; 3] = [
+            Polynomial::new(&[5e-324], 0.0, 1.0).unwrap().into(),
+            Exponential::new(1.0, 2.0, 0.0, 0.0, 1.0).unwrap().into(),
+            MonotoneCubic::from_points(&[0.0, 1.0], &[2.0, 2.0]).unwrap().into(),
+        ];
+        for m in maps {
+            assert!(m.eval(f64::NAN).is_nan(), "{m:?}");
+            let mut out = [0.0; 2];
+            m.eval_into(&[f64::NAN, 0.5], &mut out).unwrap();
+            assert!(out[0].is_nan() && out[1].is_finite());
+        }
     }
 
     #[test]

@@ -43,6 +43,19 @@ impl Adc {
                 f64::INFINITY,
             ));
         }
+        // The span must be finite and one LSB representable: v_max − v_min overflowing
+        // (an infinite LSB) or (v_max − v_min)/2^bits underflowing to 0 would turn every
+        // code into NaN or inf volts.
+        let lsb = self.lsb();
+        if !(lsb.is_finite() && lsb >= f64::MIN_POSITIVE) {
+            return Err(CoreError::range(
+                "v_max",
+                self.v_max,
+                "(v_max - v_min) / 2^bits finite and >= 2.2e-308",
+                self.v_min,
+                f64::MAX,
+            ));
+        }
         Ok(())
     }
 
@@ -180,6 +193,18 @@ mod tests {
         assert_eq!(a.quantize(9.0), 4095.0);
         assert_eq!(a.quantize(1.25), 2048.0);
         assert_eq!(a.volts(2048.0), 1.25);
+    }
+
+    /// Fuzz finding (chain target): `Adc { v_min: 0, v_max: 5e-324 }` validated with a
+    /// zero LSB, and `[-1e308, 1e308]` with an infinite one.
+    #[test]
+    fn adc_range_with_unrepresentable_lsb_is_refused() {
+        for (bits, v_min, v_max) in [(22, 0.0, 5e-324), (12, -1e308, 1e308), (32, 0.0, 1e-300)] {
+            let e = Adc { bits, v_min, v_max }.validate().unwrap_err();
+            assert_eq!(e.parameter(), "v_max");
+        }
+        let a = Adc { bits: 32, v_min: -1e300, v_max: 1e300 };
+        assert!(a.validate().is_ok() && a.lsb().is_finite() && a.lsb() > 0.0);
     }
 
     #[test]

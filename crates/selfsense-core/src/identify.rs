@@ -335,7 +335,10 @@ impl<'f> Identifier<'f> {
             return Fit::failed(FitStatus::NotCapacitive);
         }
         let (n, _) = self.normal(zt, &w, &p);
-        let Some(inv) = inverse3(&n) else {
+        // A normal matrix that under- or overflowed (extreme tones or impedances) inverts
+        // to a non-finite covariance: that is a singular fit, not an Ok one.
+        let inv = inverse3(&n).filter(|m| m.iter().flatten().all(|v| v.is_finite()));
+        let Some(inv) = inv.filter(|_| cost.is_finite()) else {
             return Fit {
                 iterations,
                 ..Fit::failed(FitStatus::Singular)
@@ -846,6 +849,27 @@ mod tests {
                         }
                     }
                 }
+            }
+        }
+    }
+
+    /// Fuzz finding (identify target): tones near 5e83 rad/s made the normal matrix
+    /// overflow; the fit came back `Ok` with a NaN in its covariance.
+    #[test]
+    fn non_finite_covariance_is_singular_not_ok() {
+        let om = [5.256632348789172e83, 5.256633473081384e83];
+        let id = Identifier::new(&om, FitOptions::default()).unwrap();
+        for zt in [
+            [Complex64::new(2.525301555949886e-302, -0.0), Complex64::new(-0.0, 5.256633473081384e83)],
+            [Complex64::new(999762.3095949021, -4.659896376878778e-77), Complex64::new(999762.3095949021, -4.659895380217087e-77)],
+            [Complex64::new(0.0010000000000000002, -1.9023586464637245e-71), Complex64::new(0.0010000000000000002, -1.902358239586011e-71)],
+        ] {
+            let f = id.fit(&zt, None);
+            if f.status == FitStatus::Ok {
+                assert!(f.cov.iter().flatten().all(|v| v.is_finite()), "{f:?}");
+                assert!(f.ca > 0.0 && f.ca.is_finite() && f.rs.is_finite() && f.g.is_finite());
+            } else {
+                assert!(f.ca.is_nan() && f.cov[2][2].is_nan(), "{f:?}");
             }
         }
     }

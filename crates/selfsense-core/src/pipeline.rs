@@ -368,7 +368,8 @@ impl Pipeline {
         if self.dets.len() > 1 {
             // Zt per tone from its phasor solve, then the joint (Rs, Ca, G) fit
             let mut zt = [Complex64::new(0.0, 0.0); MAX_TONES];
-            let mut ok = s.status == Status::Ok;
+            // the first tone whose solve failed names the window's status
+            let mut failed = s.status;
             for (k, (p, solver)) in ph.iter().zip(&self.solvers).enumerate() {
                 let fk = self.omegas[k] / core::f64::consts::TAU;
                 let sk = if k == 0 {
@@ -379,12 +380,15 @@ impl Pipeline {
                         deembed(self.chain_vm, p[1], fk),
                     )
                 };
-                ok &= sk.status == Status::Ok;
+                if failed == Status::Ok {
+                    failed = sk.status;
+                }
                 zt[k] = Complex64::new(sk.rs, -1.0 / (self.omegas[k] * sk.ca));
             }
             let fit = match Identifier::new(&self.omegas, FitOptions::default()) {
-                Ok(id) if ok => id.fit(&zt[..self.dets.len()], None),
-                _ => return self.failed(vnet, vm, if ok { Status::NotFinite } else { s.status }),
+                Ok(id) if failed == Status::Ok => id.fit(&zt[..self.dets.len()], None),
+                Ok(_) => return self.failed(vnet, vm, failed),
+                Err(_) => return self.failed(vnet, vm, Status::NotFinite),
             };
             if fit.status != FitStatus::Ok {
                 return self.failed(vnet, vm, Status::NotCapacitive);
@@ -688,6 +692,37 @@ mod tests {
         let mut bad = cfg.clone();
         bad.method = Method::A1Exact;
         assert_eq!(Pipeline::new(&bad).unwrap_err().parameter(), "method");
+    }
+
+    /// Fuzz finding (pipeline target): when the first tone solved but a later one did
+    /// not, the multi-tone window was recorded with NaN outputs and status `Ok` (the
+    /// first tone's); it now carries the failing tone's status.
+    #[test]
+    fn a_failed_extra_tone_names_the_window_status() {
+        let mut cfg = config();
+        (cfg.calibration, cfg.pid, cfg.filter_cutoff, cfg.chain_vnet, cfg.chain_vm) =
+            (None, None, None, None, None);
+        cfg.extra_tones = vec![3_100.0];
+        let vm = Network::new(&cfg.circuit, &cfg.supply, 1e3, Complex64::new(4.0, 0.0))
+            .unwrap()
+            .phasors(300e-12)
+            .vm;
+        // a physical 1 kHz measurement; at 3.1 kHz only Vm has a tone (|Vm| > |Vnet|)
+        let x: Vec<f64> = (0..800)
+            .flat_map(|m| {
+                let (c, s) = crate::phase::unit_phasor(1e3 / 40e3, m as u64);
+                let e = Complex64::new(c, s);
+                let (c3, _) = crate::phase::unit_phasor(3_100.0 / 40e3, m as u64);
+                [(Complex64::new(4.0, 0.0) * e).re, (vm * e).re + 0.5 * c3]
+            })
+            .collect();
+        let mut p = Pipeline::new(&cfg).unwrap();
+        let mut r = vec![WindowRecord::default(); 2];
+        p.process(&Frames::interleaved(&x, 2).unwrap(), &mut r).unwrap();
+        for w in &r {
+            assert!(w.ca.is_nan());
+            assert_eq!(w.status as u16 & 0xff, Status::VmNotBelowVnet as u16, "{w:?}");
+        }
     }
 
     #[test]

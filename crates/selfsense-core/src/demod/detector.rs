@@ -206,12 +206,14 @@ impl PhaseDetector {
         } else {
             w.iter().sum()
         };
-        if !(sum > 0.0 && sum.is_finite()) {
+        // The phasors are scaled by 2/Σw: a sum so small that this overflows (e.g. one
+        // subnormal weight) would turn every phasor into inf·0 = NaN.
+        if !(sum > 0.0 && sum.is_finite() && (2.0 / sum).is_finite()) {
             return Err(CoreError::range(
                 "window",
                 sum,
-                "sum of weights > 0",
-                0.0,
+                "2 / f64::MAX < sum of weights < inf",
+                2.0 / f64::MAX,
                 f64::INFINITY,
             ));
         }
@@ -802,6 +804,20 @@ mod tests {
                 .parameter(),
             "out"
         );
+    }
+
+    /// Fuzz finding (detector target): weights summing to a subnormal made 2/Σw infinite
+    /// and every phasor NaN from finite input; such weights are now refused.
+    #[test]
+    fn weights_whose_normalisation_overflows_are_refused() {
+        let c = cfg(Algorithm::Goertzel, 2, 1, 1, WindowKind::Rectangular);
+        for w in [[0.0, 5e-324], [1e-310, 0.0]] {
+            let e = PhaseDetector::with_weights(c, &w).unwrap_err();
+            assert_eq!(e.parameter(), "window");
+        }
+        let mut d = PhaseDetector::with_weights(c, &[0.0, 1e-300]).unwrap();
+        let out = run(&mut d, &Frames::interleaved(&[1e-300f64, 0.0, 0.0], 1).unwrap());
+        assert!(out.iter().all(|z| z.re.is_finite() && z.im.is_finite()), "{out:?}");
     }
 
     #[test]

@@ -1,0 +1,132 @@
+//! The capacitance solvers and the forward model on arbitrary circuits and phasors.
+//!
+//! Contract checked:
+//! * `Solver::new` / `Network::new` succeed or name the bad parameter;
+//! * every element is either `Ok` with a positive finite `Ca` (finite `Rs`, non-NaN `Rp`
+//!   and tan δ) or a failing status with NaN outputs (never NaN under `Ok`);
+//! * `solve_one`, `solve_ca` (vectorised, AVX2-dispatched), `solve_full` and
+//!   `solve_scalar` agree element by element, bit for bit, broadcasting included;
+//! * bad lengths are rejected with a `Shape` error, outputs untouched;
+//! * the forward model on a physical circuit gives finite phasors that obey Kirchhoff's
+//!   laws.
+#![no_main]
+use libfuzzer_sys::fuzz_target;
+use num_complex::Complex64;
+use selfsense_core::solve::{FullOutput, Network, Solver, Status};
+use selfsense_fuzz::{any_complex, assert_named, check_solution, int_in, same};
+
+fuzz_target!(|data: &[u8]| {
+    let mut u = arbitrary::Unstructured::new(data);
+    let circuit = selfsense_fuzz::circuit(&mut u);
+    let supply = selfsense_fuzz::supply(&mut u);
+    let f = selfsense_fuzz::physical(&mut u, 1.0, 1e8);
+    let method = selfsense_fuzz::method(&mut u);
+    let solver = match Solver::new(&circuit, &supply, f, method) {
+        Ok(s) => s,
+        Err(e) => {
+            assert_named(&e);
+            return;
+        }
+    };
+    if std::env::var_os("FUZZ_DEBUG").is_some() {
+        eprintln!("{circuit:?} {supply:?} f {f} {method:?}");
+    }
+    let n = int_in(&mut u, 0, 64);
+    // Phasors: arbitrary bits, or near a physical measurement (forward model + noise).
+    let net = Network::new(&circuit, &supply, f, Complex64::new(12.0, 0.0));
+    let mut vnet = Vec::with_capacity(n);
+    let mut vm = Vec::with_capacity(n);
+    for _ in 0..n {
+        if let (Ok(net), true) = (&net, u.ratio(1, 2).unwrap_or(false)) {
+            let ca = selfsense_fuzz::log_uniform(&mut u, 1e-15, 1e-3);
+            let p = net.phasors(ca);
+            let eps = selfsense_fuzz::finite_f64(&mut u, 1e-3);
+            vnet.push(Complex64::new(12.0, 0.0));
+            vm.push(p.vm * (1.0 + eps));
+            if physical_network(&circuit, &supply, f) {
+                check_forward(&p, ca);
+            }
+        } else {
+            vnet.push(any_complex(&mut u));
+            vm.push(any_complex(&mut u));
+        }
+    }
+    // Broadcasting: sometimes one of the inputs is a single element.
+    let (bn, bm) = match u.arbitrary::<u8>().unwrap_or(0) % 4 {
+        1 if n > 0 => (&vnet[..1], &vm[..]),
+        2 if n > 0 => (&vnet[..], &vm[..1]),
+        _ => (&vnet[..], &vm[..]),
+    };
+    let pick = |v: &[Complex64], i: usize| if v.len() == 1 { v[0] } else { v[i] };
+
+    let mut ca = vec![-7.0; n];
+    solver.solve_ca(bn, bm, &mut ca).expect("lengths broadcast");
+    let (mut ca2, mut rs, mut rp, mut td) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let mut st = vec![255u8; n];
+    solver
+        .solve_full(
+            bn,
+            bm,
+            FullOutput { ca: &mut ca2, rs: &mut rs, rp: &mut rp, tan_delta: &mut td, status: &mut st },
+        )
+        .expect("lengths broadcast");
+    for i in 0..n {
+        let (a, b) = (pick(bn, i), pick(bm, i));
+        let s = solver.solve_one(a, b);
+        check_solution(&s);
+        assert!(same(s.ca, ca[i]), "solve_ca {} vs solve_one {}", ca[i], s.ca);
+        assert!(same(s.ca, ca2[i]) && same(s.rs, rs[i]) && same(s.rp, rp[i]) && same(s.tan_delta, td[i]));
+        assert_eq!(st[i], s.status as u8);
+        match solver.solve_scalar(a, b) {
+            Ok(t) => {
+                assert_eq!(s.status, Status::Ok);
+                assert!(same(t.ca, s.ca));
+            }
+            Err(e) => {
+                assert_ne!(s.status, Status::Ok, "scalar error {e} on an Ok element");
+                assert!(matches!(e.parameter(), "vnet" | "vm"), "{e}");
+            }
+        }
+    }
+    // Wrong lengths are refused before anything is written.
+    if n >= 2 {
+        let mut short = vec![-7.0; n - 1];
+        let e = solver.solve_ca(&vnet, &vm, &mut short).expect_err("length mismatch accepted");
+        assert_named(&e);
+        assert!(short.iter().all(|&v| v == -7.0), "rejected call wrote output");
+        let mut st1 = vec![0u8; n - 1];
+        let e = solver
+            .solve_full(
+                &vnet,
+                &vm,
+                FullOutput { ca: &mut ca2, rs: &mut rs, rp: &mut rp, tan_delta: &mut td, status: &mut st1 },
+            )
+            .expect_err("status length mismatch accepted");
+        assert_eq!(e.parameter(), "status");
+    }
+});
+
+/// Inside the generators' physical ranges (validation accepts far more, e.g. 5e-324 Ω,
+/// where the forward model's products may under- or overflow).
+fn physical_network(c: &selfsense_core::circuit::Circuit, s: &selfsense_core::circuit::Supply, f: f64) -> bool {
+    let inr = |v: f64, lo: f64, hi: f64| v >= lo && v <= hi;
+    inr(c.rm, 1.0, 1e9)
+        && inr(c.ct, 1e-15, 1e-6)
+        && (c.rs == 0.0 || inr(c.rs, 1e-3, 1e7))
+        && (c.rp == f64::INFINITY || inr(c.rp, 1e3, 1e15))
+        && (s.rps == 0.0 || inr(s.rps, 1e-3, 1e6))
+        && (s.rpp == f64::INFINITY || inr(s.rpp, 1e3, 1e13))
+        && inr(s.cf, 1e-12, 1e-5)
+        && inr(f, 1.0, 1e8)
+}
+
+/// Kirchhoff's laws on the forward model's phasors (finite for a physical circuit).
+fn check_forward(p: &selfsense_core::solve::Phasors, ca: f64) {
+    for z in [p.vm, p.vj, p.im, p.it, p.ia, p.va, p.vo] {
+        assert!(z.re.is_finite() && z.im.is_finite(), "forward({ca:e}) gave {p:?}");
+    }
+    let vnet = Complex64::new(12.0, 0.0);
+    assert!((p.vm + p.vj - vnet).norm() <= 1e-9 * 12.0, "KVL: {p:?}");
+    let scale = p.im.norm() + p.it.norm() + p.ia.norm() + 1e-300;
+    assert!((p.im - p.it - p.ia).norm() <= 1e-9 * scale, "KCL: {p:?}");
+}

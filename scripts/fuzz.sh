@@ -1,0 +1,67 @@
+#!/usr/bin/env bash
+# Fuzz every cargo-fuzz target of selfsense-core for a bounded time.
+#
+#   bash scripts/fuzz.sh [seconds-per-target] [target ...]
+#
+# Installs what it needs (a nightly toolchain, cargo-fuzz), builds the targets in fuzz/
+# (AddressSanitizer, release, debug assertions and overflow checks on) and runs each one on
+# its committed seed corpus fuzz/corpus/<target>/ for the given time (default 300 s). New
+# inputs go to a scratch corpus (FUZZ_SCRATCH, default a temporary directory) so the
+# committed corpus stays as it is; a crash, a panic, a timeout (> 10 s on one input) or an
+# out-of-memory (> 2 GiB) fails the script, with the input saved under
+# fuzz/artifacts/<target>/. The fuzz build uses its own target directory
+# (FUZZ_TARGET_DIR, default target-fuzz/ in the repository, ignored by git).
+#
+# Reproduce a finding:  cargo +nightly fuzz run -O -a <target> fuzz/artifacts/<target>/<file>
+# Grow the corpus:      FUZZ_SCRATCH=fuzz/corpus-new bash scripts/fuzz.sh 3600 and then
+#                       cargo +nightly fuzz cmin -O -a <target> (see docs/reliability.md).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+seconds="${1:-300}"
+shift || true
+all_targets=(detector solve identify calibrate control pipeline chain sim)
+[ "$#" -gt 0 ] && targets=("$@") || targets=("${all_targets[@]}")
+
+if ! rustup toolchain list | grep -q '^nightly'; then
+    echo "== installing the nightly toolchain (minimal profile)"
+    rustup toolchain install nightly --profile minimal
+fi
+if ! cargo +nightly fuzz --version >/dev/null 2>&1; then
+    echo "== installing cargo-fuzz"
+    cargo install cargo-fuzz --locked
+fi
+
+export CARGO_TARGET_DIR="${FUZZ_TARGET_DIR:-$PWD/target-fuzz}"
+export CARGO_TERM_COLOR=never
+echo "== building the fuzz targets"
+cargo +nightly fuzz build -O -a
+
+scratch="${FUZZ_SCRATCH:-$(mktemp -d)}"
+logs="$(mktemp -d)"
+failed=()
+printf '%-10s %12s %10s %8s\n' target executions exec/s corpus > "$logs/summary"
+for t in "${targets[@]}"; do
+    mkdir -p "$scratch/$t" "fuzz/corpus/$t" "fuzz/artifacts/$t"
+    echo "== fuzzing $t for ${seconds} s"
+    if cargo +nightly fuzz run -O -a "$t" "$scratch/$t" "fuzz/corpus/$t" -- \
+        -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -max_len=8192 \
+        -print_final_stats=1 >"$logs/$t.log" 2>&1; then
+        :
+    else
+        failed+=("$t")
+        grep -E -A 12 "panicked|ERROR: libFuzzer|ERROR: AddressSanitizer|SUMMARY" "$logs/$t.log" | head -n 40 >&2 || tail -n 40 "$logs/$t.log" >&2
+        echo "$t: FAILED, input saved in fuzz/artifacts/$t/" >&2
+    fi
+    execs=$(grep -E '^stat::number_of_executed_units' "$logs/$t.log" | awk '{print $2}' | tail -n 1)
+    rate=$(grep -E '^stat::average_exec_per_sec' "$logs/$t.log" | awk '{print $2}' | tail -n 1)
+    corp=$(grep -E '^#[0-9]+.*(DONE|corp:)' "$logs/$t.log" | tail -n 1 | sed -E 's/.*corp: ([0-9]+).*/\1/')
+    printf '%-10s %12s %10s %8s\n' "$t" "${execs:-?}" "${rate:-?}" "${corp:-?}" >> "$logs/summary"
+done
+echo "== fuzz summary (${seconds} s per target; logs in $logs)"
+cat "$logs/summary"
+if [ "${#failed[@]}" -gt 0 ]; then
+    echo "fuzzing found crashes in: ${failed[*]}" >&2
+    exit 1
+fi
+echo "fuzz: ${#targets[@]} passed, 0 failed"
