@@ -149,7 +149,7 @@ fn lowpass(u: &mut arbitrary::Unstructured<'_>) {
                 let d = if u.arbitrary().unwrap_or(false) { any_f64(u) } else { log_uniform(u, 1e-9, 10.0) };
                 let y = lp.step_dt(x, d);
                 if !(d.is_finite() && d > 0.0) {
-                    assert_eq!(lp, before, "bad dt changed the state");
+                    assert_eq!(format!("{lp:?}"), format!("{before:?}"), "bad dt changed the state");
                     assert!(same(y, before.value()));
                     continue;
                 }
@@ -163,7 +163,7 @@ fn lowpass(u: &mut arbitrary::Unstructured<'_>) {
             _ => lp.step(x),
         };
         if !x.is_finite() {
-            assert_eq!(lp, before, "non-finite input changed the state");
+            assert_eq!(format!("{lp:?}"), format!("{before:?}"), "non-finite input changed the state");
             assert!(same(y, before.value()));
             continue;
         }

@@ -37,9 +37,9 @@ fuzz_target!(|data: &[u8]| {
     let n = int_in(&mut u, 0, 96);
     let per_sample = u.arbitrary::<bool>().unwrap_or(false);
     let ca_v: Vec<f64> = (0..n).map(|_| log_uniform(&mut u, 1e-12, 1e-8)).collect();
-    let cmd_v: Vec<f64> = (0..n).map(|_| value(&mut u, 1.0)).collect();
+    let cmd_v: Vec<f64> = (0..n).map(|_| finite_f64(&mut u, 1.0)).collect();
     let rp_v: Vec<f64> = (0..n).map(|_| rp(&mut u)).collect();
-    let (c0, a0, r0) = (value(&mut u, 1.0), log_uniform(&mut u, 1e-12, 1e-8), rp(&mut u));
+    let (c0, a0, r0) = (finite_f64(&mut u, 1.0), log_uniform(&mut u, 1e-12, 1e-8), rp(&mut u));
     let inputs_for = |a: usize, b: usize| {
         if per_sample {
             Inputs { command: Input::Samples(&cmd_v[a..b]), ca: Input::Samples(&ca_v[a..b]), rp: Input::Samples(&rp_v[a..b]) }
@@ -51,9 +51,12 @@ fuzz_target!(|data: &[u8]| {
     let mut whole = sim.clone();
     let mut codes = vec![0u32; 2 * n];
     let (mut vj, mut q) = (vec![0.0; n], vec![0.0; n]);
-    whole
-        .process(n, &inputs_for(0, n), &mut codes, &mut Record { vj: Some(&mut vj), q: Some(&mut q), ..Default::default() })
-        .expect("valid inputs");
+    let r = whole.process(n, &inputs_for(0, n), &mut codes, &mut Record { vj: Some(&mut vj), q: Some(&mut q), ..Default::default() });
+    if let Err(e) = r {
+        // numerically absurd parameters: the overflow is reported, never silent
+        assert!(matches!(e, selfsense_core::CoreError::NonPhysical { name: "config", .. }), "{e}");
+        return;
+    }
     check_codes(&cfg, &codes);
     assert!(whole.state().iter().all(|v| v.is_finite()), "state {:?} after {n} samples of {cfg:?}", whole.state());
     assert!(vj.iter().chain(&q).all(|v| v.is_finite()), "non-finite recording for {cfg:?}");

@@ -22,7 +22,8 @@ class PidFlags(enum.IntFlag):
     SLEW_LIMITED = 2
     #: The integral term was clamped to ``int_min``/``int_max``.
     INTEGRAL_CLAMPED = 4
-    #: A non-finite input: the last output was held and the state left unchanged.
+    #: A non-finite input (or a step whose arithmetic overflowed): the last output was
+    #: held and the state left unchanged.
     NAN_HOLD = 8
     #: The controller is in manual mode.
     MANUAL = 16

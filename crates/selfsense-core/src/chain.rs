@@ -123,6 +123,17 @@ impl Chain {
     pub fn validate(&self) -> Result<()> {
         check::positive("gain", self.gain)?;
         check::positive("attenuation", self.attenuation)?;
+        // the de-embedding divides by gain · attenuation: it must be a normal number
+        let k = self.gain * self.attenuation;
+        if !(k.is_finite() && k >= f64::MIN_POSITIVE) {
+            return Err(CoreError::range(
+                "attenuation",
+                self.attenuation,
+                "gain * attenuation finite and >= 2.2e-308",
+                f64::MIN_POSITIVE / self.gain,
+                f64::MAX / self.gain,
+            ));
+        }
         if !(self.cutoff > 0.0) {
             return Err(CoreError::range(
                 "cutoff",
@@ -144,7 +155,13 @@ impl Chain {
             return Complex64::new(1.0, 0.0);
         }
         let u = f / self.cutoff;
-        Complex64::new(1.0, 0.0) / Complex64::new(1.0 - u * u, u / self.q)
+        let (a, b) = (1.0 - u * u, u / self.q);
+        let h = Complex64::new(1.0, 0.0) / Complex64::new(a, b);
+        if h.re.is_finite() && h.im.is_finite() {
+            h
+        } else {
+            reciprocal(a, b)
+        }
     }
 
     /// Small-signal response at `f` Hz from chain input (volts) to ADC pin (volts).
@@ -157,6 +174,27 @@ impl Chain {
     #[inline]
     pub fn input_phasor(&self, codes: Complex64, f: f64) -> Complex64 {
         codes * self.adc.lsb() / self.response(f)
+    }
+}
+
+/// `1 / (a + jb)` where the plain quotient under- or overflowed (an extreme `f/cutoff`
+/// or `q`): 0 for an infinite denominator, Smith's scaled division otherwise, NaN only for
+/// NaN input.
+fn reciprocal(a: f64, b: f64) -> Complex64 {
+    if a.is_nan() || b.is_nan() {
+        return Complex64::new(f64::NAN, f64::NAN);
+    }
+    if a.is_infinite() || b.is_infinite() {
+        return Complex64::new(0.0, 0.0);
+    }
+    if libm::fabs(a) >= libm::fabs(b) {
+        let r = b / a;
+        let d = a + b * r;
+        Complex64::new(1.0 / d, -r / d)
+    } else {
+        let r = a / b;
+        let d = a * r + b;
+        Complex64::new(r / d, -1.0 / d)
     }
 }
 
@@ -205,6 +243,36 @@ mod tests {
         }
         let a = Adc { bits: 32, v_min: -1e300, v_max: 1e300 };
         assert!(a.validate().is_ok() && a.lsb().is_finite() && a.lsb() > 0.0);
+    }
+
+    /// Fuzz finding (chain target): `gain = f64::MAX` with `attenuation = 1.3e5`
+    /// validated, and the response was `inf + NaN·j`.
+    #[test]
+    fn overflowing_chain_gain_is_refused() {
+        for (gain, attenuation) in [(f64::MAX, 127108.05320344088), (1e-300, 1e-300)] {
+            let c = Chain { gain, attenuation, ..seed() };
+            assert_eq!(c.validate().unwrap_err().parameter(), "attenuation");
+        }
+        assert!(Chain { gain: 1e150, attenuation: 1e150, ..seed() }.validate().is_ok());
+    }
+
+    /// Fuzz finding (chain target): a valid chain with `cutoff = 5e-324` and
+    /// `q = 2.8e-309` had a NaN response at 1 mHz (1/(−inf + j·inf)); the limit is 0.
+    #[test]
+    fn extreme_low_pass_response_is_its_limit_not_nan() {
+        let c = Chain {
+            gain: 2.0,
+            attenuation: 1e-3,
+            cutoff: 5e-324,
+            q: 2.781333453854714e-309,
+            ..seed()
+        };
+        assert!(c.validate().is_ok());
+        assert_eq!(c.response(0.0010004216790711281), Complex64::new(0.0, 0.0));
+        // a resonance with a huge q: the plain quotient would divide by an underflowed 0
+        let r = Chain { cutoff: 1.0, q: 1e300, ..seed() }.lowpass(1.0);
+        assert!(r.re.is_finite() && r.im.is_finite(), "{r}");
+        assert!(Chain { cutoff: 1.0, ..seed() }.lowpass(f64::NAN).re.is_nan());
     }
 
     #[test]

@@ -15,6 +15,8 @@ MAX_KNOTS = 32
 
 def polynomial(x: float, coeffs: Sequence[float], centre: float = 0.0, scale: float = 1.0) -> float:
     """``sum_k coeffs[k] * u**k`` with ``u = (x - centre) / scale``, by Horner's rule."""
+    if math.isnan(x):
+        return math.nan  # also for a constant polynomial
     u = (x - centre) / scale
     y = coeffs[-1]
     for c in reversed(coeffs[:-1]):

@@ -119,6 +119,9 @@ class ReferencePid:
                     u = us
             if self.anti_windup == "back_calculation":
                 i = _clamp(i + (dt / self.tt) * (u - v), self.int_min, self.int_max)
+        if not all(math.isfinite(v) for v in (u, i, d, ed)):  # overflowed: hold
+            self.last = PidOutput(self.last.u, self.last.p, self.last.i, self.last.d, self.last.ff, NAN_HOLD | mode)
+            return self.last
         self.integral, self.deriv, self.prev_ed = i, d, ed
         self.primed = self.has_output = True
         self.last = PidOutput(u, p, i, d, ff, fl)

@@ -18,8 +18,9 @@ pub mod flags {
     pub const SLEW_LIMITED: u8 = 2;
     /// The integral term was clamped to `int_min`/`int_max`.
     pub const INTEGRAL_CLAMPED: u8 = 4;
-    /// A non-finite input (setpoint, measurement, feed-forward or dt): the last output was
-    /// held and the state left unchanged.
+    /// A non-finite input (setpoint, measurement, feed-forward or dt), or a step whose
+    /// arithmetic overflowed to a non-finite command or state: the last output was held
+    /// and the state left unchanged.
     pub const NAN_HOLD: u8 = 8;
     /// The controller is in manual mode.
     pub const MANUAL: u8 = 16;

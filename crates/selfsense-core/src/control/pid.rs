@@ -289,7 +289,8 @@ impl Pid {
         self.advance(setpoint, measurement, feedforward, &k)
     }
 
-    /// One step of length `dt` s. A non-finite input or a non-positive `dt` holds the last
+    /// One step of length `dt` s. A non-finite input or a non-positive `dt` (or a step
+    /// whose arithmetic overflows to a non-finite command or state) holds the last
     /// output, leaves the state unchanged and sets [`flags::NAN_HOLD`].
     #[inline(always)]
     pub fn step_dt(
@@ -384,6 +385,12 @@ impl Pid {
             }
             (u, i)
         };
+        // Finite inputs whose products overflowed (e.g. gains of 1e300): a non-finite
+        // command or state would be garbage that stays, so hold as for a NaN input.
+        if !(u.is_finite() && i.is_finite() && d.is_finite() && ed.is_finite()) {
+            self.last.flags = flags::NAN_HOLD | mode;
+            return self.last;
+        }
         self.integral = i;
         self.deriv = d;
         self.prev_ed = ed;
@@ -530,6 +537,24 @@ mod tests {
         assert_eq!(o.flags, flags::NAN_HOLD);
         let o = pid.step(10.0, 4.0, f64::INFINITY);
         assert_eq!(o.flags, flags::NAN_HOLD);
+    }
+
+    /// Fuzz finding (control target): finite but huge gains and inputs overflowed to
+    /// inf − inf; the command and the integral became NaN without `NAN_HOLD`, and the
+    /// NaN integral stayed for good. Such a step is now held like a NaN input.
+    #[test]
+    fn overflowing_step_holds_instead_of_storing_nan() {
+        let mut pid = Pid::new(PidConfig::new(1e308, 1e308, 1e308, 1.0)).unwrap();
+        let o = pid.step(1.0, 0.5, 0.0);
+        assert!(o.u.is_finite() && o.flags & flags::NAN_HOLD == 0);
+        let before = pid;
+        for (r, y) in [(1e308, -1e308), (-1e308, 1e308), (1.0, -1e308)] {
+            let o = pid.step(r, y, 0.0);
+            assert_eq!(o.flags & flags::NAN_HOLD, flags::NAN_HOLD, "{o:?}");
+            assert_eq!(o.u, before.last().u);
+            assert_eq!(pid.integral(), before.integral());
+        }
+        assert!(pid.step(1.0, 0.5, 0.0).u.is_finite());
     }
 
     #[test]

@@ -476,7 +476,7 @@ impl Simulator {
                         self.run_avx2::<false>(n, inputs, codes, record);
                     }
                 }
-                return Ok(());
+                return self.check_finite();
             }
         }
         if recording {
@@ -484,7 +484,27 @@ impl Simulator {
         } else {
             self.run::<false>(n, inputs, codes, record);
         }
-        Ok(())
+        self.check_finite()
+    }
+
+    /// After a block: every number the codes come from must still be finite. Parameters
+    /// that validate but lie far outside the simulator's numeric range (e.g. `fs` of
+    /// 1e-300 Hz, a supply gain of 1e300) overflow the integrator; the codes of such a
+    /// block are garbage, so it is an error (the state stays broken until
+    /// [`Simulator::settle`]).
+    fn check_finite(&self) -> Result<()> {
+        let ok = self.x.iter().chain(&self.sig.x).chain(&self.refc.x).all(|v| v.is_finite())
+            && self.prev_vhv.is_finite()
+            && self.prev_vg.is_finite();
+        if ok {
+            Ok(())
+        } else {
+            Err(CoreError::NonPhysical {
+                name: "config",
+                reason: "the simulated state overflowed to NaN/inf: fs, the supply or the \
+                         network is outside the simulator's numeric range",
+            })
+        }
     }
 
     /// The same loop compiled for AVX2 (VEX three-operand encoding: fewer instructions;

@@ -721,3 +721,40 @@ fn avx2_build_of_the_loop_is_bit_identical() {
     assert_eq!(ca_, cb);
     assert_eq!(va, vb);
 }
+
+/// Fuzz finding (sim target): valid but numerically absurd parameters (a supply gain of
+/// 1.8e308, fs = 7e-304 Hz) overflowed the integrator; `process` returned `Ok` with codes
+/// computed from NaN. Such a block is now an error, and `settle` recovers.
+#[test]
+fn overflowing_state_is_an_error_not_garbage_codes() {
+    let n = 37;
+    let ok_inputs = Inputs {
+        command: Input::Const(0.0),
+        ca: Input::Const(1e-10),
+        rp: Input::Const(f64::INFINITY),
+    };
+    let mut cfg = config(1e3, 100.0, 19);
+    cfg.supply = Supply::Ideal {
+        gain: f64::MAX,
+    };
+    let mut sim = Simulator::new(cfg).unwrap();
+    let mut codes = vec![0u32; 2 * n];
+    let hot = Inputs {
+        command: Input::Const(1.0),
+        ..ok_inputs
+    };
+    let e = sim
+        .process(n, &hot, &mut codes, &mut Record::default())
+        .unwrap_err();
+    assert_eq!(e.parameter(), "config");
+    sim.settle(0.0, 1e-10, f64::INFINITY).unwrap();
+    sim.process(n, &ok_inputs, &mut codes, &mut Record::default())
+        .unwrap();
+    assert!(sim.state().iter().all(|v| v.is_finite()));
+
+    let mut tiny = Simulator::new(config(7.29e-304, 0.0, 19)).unwrap();
+    let e = tiny
+        .process(n, &ok_inputs, &mut codes, &mut Record::default())
+        .unwrap_err();
+    assert_eq!(e.parameter(), "config");
+}
