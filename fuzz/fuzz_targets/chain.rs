@@ -12,7 +12,7 @@
 use libfuzzer_sys::fuzz_target;
 use num_complex::Complex64;
 use selfsense_core::chain::{Adc, Chain};
-use selfsense_fuzz::{any_f64, assert_named, finite_f64, int_in, physical};
+use selfsense_fuzz::{any_f64, assert_named, finite_f64, int_in, log_uniform, physical};
 
 fuzz_target!(|data: &[u8]| {
     let mut u = arbitrary::Unstructured::new(data);
@@ -54,10 +54,11 @@ fuzz_target!(|data: &[u8]| {
         }
         let h = chain.response(f);
         assert!(!h.re.is_nan() && !h.im.is_nan(), "response({f}) = {h} for {chain:?}");
-        if h.norm() > 1e-150 && h.norm() < 1e150 {
-            let vin = Complex64::from_polar(physical(&mut u, 1e-6, 1e3).abs().min(1e3), finite_f64(&mut u, 4.0));
+        // inside these ranges no product of the round trip under- or overflows
+        if h.norm() > 1e-100 && h.norm() < 1e100 && lsb > 1e-100 && lsb < 1e100 {
+            let vin = Complex64::from_polar(log_uniform(&mut u, 1e-6, 1e3), finite_f64(&mut u, 4.0));
             let codes = vin * h / lsb;
-            if codes.re.is_finite() && codes.im.is_finite() && codes.norm() > 1e-290 && codes.norm() < 1e290 {
+            {
                 let back = chain.input_phasor(codes, f);
                 assert!((back - vin).norm() <= 1e-12 * vin.norm() + 1e-300, "input_phasor: {back} vs {vin}");
             }

@@ -82,8 +82,13 @@ fn pid(u: &mut arbitrary::Unstructured<'_>) {
             2 => {
                 let v = value(u);
                 tame &= v.abs() <= BOUND || !v.is_finite();
+                let before = pid.integral();
                 pid.set_integral(v);
-                assert!(pid.integral() >= cfg.int_min && pid.integral() <= cfg.int_max);
+                if v.is_finite() {
+                    assert!(pid.integral() >= cfg.int_min && pid.integral() <= cfg.int_max);
+                } else {
+                    assert_eq!(pid.integral().to_bits(), before.to_bits(), "non-finite preset not ignored");
+                }
             }
             3 => {
                 pid.reset();
@@ -121,8 +126,9 @@ fn pid(u: &mut arbitrary::Unstructured<'_>) {
                 if !pid.is_manual() && cfg.slew.is_finite() {
                     if let Some(prev) = last_auto {
                         let du = cfg.slew * step_dt;
-                        assert!((o.u - prev).abs() <= du * (1.0 + 1e-12) + 1e-300 || o.flags & flags::SATURATED != 0 && (o.u == cfg.out_min || o.u == cfg.out_max),
-                            "slew {} > {du}", (o.u - prev).abs());
+                        // to the rounding of last ± du
+                        let tol = du * 1e-12 + 2.0 * f64::EPSILON * o.u.abs().max(prev.abs());
+                        assert!((o.u - prev).abs() <= du + tol, "slew {} > {du}", (o.u - prev).abs());
                     }
                 }
                 last_auto = Some(o.u);

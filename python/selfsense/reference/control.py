@@ -151,7 +151,9 @@ class ReferenceLowPass1:
         if not self.primed:
             self.y, self.primed = x, True
         else:
-            self.y += self.alpha * (x - self.y)
+            y = self.y + self.alpha * (x - self.y)
+            # x - y overflows near +-MAX: the convex form cannot
+            self.y = y if math.isfinite(y) else self.alpha * x + (1.0 - self.alpha) * self.y
         return self.y
 
 

@@ -108,7 +108,14 @@ impl LowPass1 {
             self.y = x;
             self.primed = true;
         } else {
-            self.y += alpha * (x - self.y);
+            let y = self.y + alpha * (x - self.y);
+            // x − y overflows for inputs of opposite sign near f64::MAX; the convex form
+            // cannot (and gives the same value wherever the short form is finite)
+            self.y = if y.is_finite() {
+                y
+            } else {
+                alpha * x + (1.0 - alpha) * self.y
+            };
         }
         self.y
     }
@@ -238,6 +245,19 @@ impl Biquad {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Fuzz finding (control target): finite inputs near ±f64::MAX made `x − y` overflow;
+    /// with a tiny α the state became 0·inf = NaN and stayed NaN for good.
+    #[test]
+    fn lowpass_survives_inputs_near_the_float_limits() {
+        for (fc, dt) in [(1.0, 1e-300), (1.0, 1.0), (1e3, 1e3)] {
+            let mut f = LowPass1::new(fc, dt).unwrap();
+            f.step(-f64::MAX);
+            let y = f.step(f64::MAX);
+            assert!(y.is_finite(), "fc {fc} dt {dt}: {y}");
+            assert!(f.step(0.0).is_finite());
+        }
+    }
 
     #[test]
     fn lowpass1_step_response_is_exponential() {
