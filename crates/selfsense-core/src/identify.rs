@@ -337,7 +337,7 @@ impl<'f> Identifier<'f> {
         let (n, _) = self.normal(zt, &w, &p);
         // A normal matrix that under- or overflowed (extreme tones or impedances) inverts
         // to a non-finite covariance: that is a singular fit, not an Ok one.
-        let inv = inverse3(&n).filter(|m| m.iter().flatten().all(|v| v.is_finite()));
+        let inv = inverse3(&n);
         let Some(inv) = inv.filter(|_| cost.is_finite()) else {
             return Fit {
                 iterations,
@@ -354,6 +354,12 @@ impl<'f> Identifier<'f> {
             for j in 0..3 {
                 cov[i][j] = inv[i][j] * scale;
             }
+        }
+        if !cov.iter().flatten().all(|v| v.is_finite()) {
+            return Fit {
+                iterations,
+                ..Fit::failed(FitStatus::Singular)
+            };
         }
         let mut held = 0;
         if self.opts.nonnegative {
@@ -870,6 +876,28 @@ mod tests {
                 assert!(f.ca > 0.0 && f.ca.is_finite() && f.rs.is_finite() && f.g.is_finite());
             } else {
                 assert!(f.ca.is_nan() && f.cov[2][2].is_nan(), "{f:?}");
+            }
+        }
+    }
+
+    /// Fuzz finding (identify target, 300 s run): a finite inverse scaled by a large χ²
+    /// overflowed to an infinite variance under `Ok`.
+    #[test]
+    fn overflowing_scaled_covariance_is_singular_not_ok() {
+        let om = [0.5, 5e-324];
+        let id = Identifier::new(&om, FitOptions { nonnegative: true, max_iter: 40, tol: 3.4810535851025123e-6 }).unwrap();
+        let zt = [
+            Complex64::new(-2.3033111081647696e-156, -2.3033111081647696e-156),
+            Complex64::new(-2.3033111732846548e-156, -2.3033111081647696e-156),
+            Complex64::new(2.6671254064748165e-79, -2.3033199731518134e-156),
+            Complex64::new(-2.3033111081647685e-156, 2.999571e-317),
+            Complex64::new(399840063974.41174, -19992003198720.51),
+            Complex64::new(999999999999998.8, 0.0),
+        ];
+        for w in zt.chunks(2) {
+            let f = id.fit(w, None);
+            if f.status == FitStatus::Ok {
+                assert!(f.cov.iter().flatten().all(|v| v.is_finite()), "{f:?}");
             }
         }
     }

@@ -171,11 +171,15 @@ class ReferenceBiquad:
     def __init__(self, b, a):
         self.b, self.a = list(b), list(a)
         self.s = [0.0, 0.0]
+        self.y = 0.0
 
     def step(self, x: float) -> float:
-        """One sample."""
+        """One sample (a non-finite input or result returns the last output, state kept)."""
         b, a, s = self.b, self.a, self.s
         y = b[0] * x + s[0]
-        s[0] = b[1] * x - a[0] * y + s[1]
-        s[1] = b[2] * x - a[1] * y
+        s0 = b[1] * x - a[0] * y + s[1]
+        s1 = b[2] * x - a[1] * y
+        if not all(math.isfinite(v) for v in (y, s0, s1)):
+            return self.y
+        s[0], s[1], self.y = s0, s1, y
         return y

@@ -130,11 +130,17 @@ impl LowPass1 {
 
 /// A biquad `H(z) = (b0 + b1 z⁻¹ + b2 z⁻²) / (1 + a1 z⁻¹ + a2 z⁻²)` in transposed direct
 /// form II, with the RBJ cookbook designs (bilinear transform, prewarped at `f0`).
+///
+/// As in [`LowPass1`], a non-finite input (or one whose result overflows) is skipped: the
+/// last output is returned and the state is left as it was, so one bad sample cannot
+/// turn the filter's state into NaN for good.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Biquad {
     b: [f64; 3],
     a: [f64; 2],
     s: [f64; 2],
+    /// Last output (returned for a skipped input).
+    y: f64,
 }
 
 impl Biquad {
@@ -159,7 +165,12 @@ impl Biquad {
                 1.0,
             ));
         }
-        Ok(Biquad { b, a, s: [0.0; 2] })
+        Ok(Biquad {
+            b,
+            a,
+            s: [0.0; 2],
+            y: 0.0,
+        })
     }
 
     fn design(kind: u8, f0: f64, q: f64, fs: f64) -> Result<Self> {
@@ -188,10 +199,21 @@ impl Biquad {
             2 => [alpha, 0.0, -alpha],                           // band-pass, 0 dB peak
             _ => [1.0, -2.0 * cw, 1.0],                          // notch
         };
+        // f0/fs or 1/q below float64 resolution puts the poles on the unit circle: name
+        // the design parameter, not the coefficient `a` the caller never gave
         Self::from_coefficients(
             [b[0] / a0, b[1] / a0, b[2] / a0],
             [-2.0 * cw / a0, (1.0 - alpha) / a0],
         )
+        .map_err(|_| {
+            CoreError::range(
+                "f0",
+                f0,
+                "poles inside the unit circle: f0/fs and 1/(2q) not below float64 resolution",
+                0.0,
+                fs / 2.0,
+            )
+        })
     }
 
     /// Low-pass at `f0` Hz with quality factor `q` (1/√2: Butterworth), sample rate `fs` Hz.
@@ -223,15 +245,22 @@ impl Biquad {
     /// Zero the state.
     pub fn reset(&mut self) {
         self.s = [0.0; 2];
+        self.y = 0.0;
     }
 
-    /// One sample.
+    /// One sample (a non-finite input or result returns the last output, state kept).
     #[inline]
     pub fn step(&mut self, x: f64) -> f64 {
         let y = self.b[0] * x + self.s[0];
-        self.s[0] = self.b[1] * x - self.a[0] * y + self.s[1];
-        self.s[1] = self.b[2] * x - self.a[1] * y;
-        y
+        let s0 = self.b[1] * x - self.a[0] * y + self.s[1];
+        let s1 = self.b[2] * x - self.a[1] * y;
+        if y.is_finite() && s0.is_finite() && s1.is_finite() {
+            self.s = [s0, s1];
+            self.y = y;
+            y
+        } else {
+            self.y
+        }
     }
 
     /// Filter a block in place.
@@ -245,6 +274,31 @@ impl Biquad {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Hostile-input finding (tests/test_hostile.py): `Biquad::lowpass(5e-324, 0.7, 1e3)`
+    /// failed naming the coefficient `a`, which the caller never gave.
+    #[test]
+    fn unrepresentable_design_names_f0() {
+        for (f0, q) in [(5e-324, 0.7), (1e-300, 0.7), (100.0, 1e300)] {
+            let e = Biquad::lowpass(f0, q, 1e3).unwrap_err();
+            assert_eq!(e.parameter(), "f0", "{f0} {q}");
+        }
+    }
+
+    /// Hostile-input finding (control target, tests/test_hostile.py): one NaN sample made
+    /// a biquad's state NaN, and every later output NaN.
+    #[test]
+    fn biquad_skips_a_nan_sample_and_keeps_its_state() {
+        let mut f = Biquad::lowpass(1e3, core::f64::consts::FRAC_1_SQRT_2, 40e3).unwrap();
+        let mut g = f;
+        let y1 = f.step(1.0);
+        g.step(1.0);
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert_eq!(f.step(bad), y1, "{bad}");
+        }
+        assert_eq!(f, g, "a skipped sample changed the state");
+        assert_eq!(f.step(0.5), g.step(0.5));
+    }
 
     /// Fuzz finding (control target): finite inputs near ±f64::MAX made `x − y` overflow;
     /// with a tiny α the state became 0·inf = NaN and stayed NaN for good.

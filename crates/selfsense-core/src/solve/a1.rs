@@ -161,7 +161,7 @@ impl Solver {
         let rs = (c_al * r + s_al * s) * inv_ia; // Rs = (Va/Ia) cos β
         let st = if ia == 0.0 {
             Status::ZeroCurrent
-        } else if !(ca > 0.0 && ca.is_finite()) {
+        } else if !(ca > 0.0 && ca.is_finite() && rs.is_finite()) {
             Status::NotCapacitive
         } else {
             Status::Ok

@@ -36,12 +36,14 @@ impl Solver {
         let (p, d, st) = self.transducer(vnet, vm);
         // Zt = p/d; Ca = −1/(ω Im Zt) = d / (−ω Im p).
         let ca = d / (-self.omega * p.im);
-        let st = if st == Status::Ok && !(ca > 0.0 && ca.is_finite()) {
+        let rs = p.re / d;
+        // an Rs that overflowed is no estimate either (fuzz finding: Ok with rs = -inf)
+        let st = if st == Status::Ok && !(ca > 0.0 && ca.is_finite() && rs.is_finite()) {
             Status::NotCapacitive
         } else {
             st
         };
-        Solution::checked(st, ca, p.re / d, f64::INFINITY, 0.0)
+        Solution::checked(st, ca, rs, f64::INFINITY, 0.0)
     }
 
     /// Rs known: Ca, Rp and tan δ.
