@@ -3,7 +3,8 @@
 #
 #   bash scripts/fuzz.sh [seconds-per-target] [target ...]
 #
-# Installs what it needs (a nightly toolchain, cargo-fuzz), builds the targets in fuzz/
+# Installs what it needs (cargo-fuzz; a nightly toolchain if one can be had, else the
+# default toolchain with RUSTC_BOOTSTRAP=1), builds the targets in fuzz/
 # (AddressSanitizer, release, debug assertions and overflow checks on) and runs each one on
 # its committed seed corpus fuzz/corpus/<target>/ for the given time (default 300 s). New
 # inputs go to a scratch corpus (FUZZ_SCRATCH, default a temporary directory) so the
@@ -23,19 +24,27 @@ shift || true
 all_targets=(detector solve identify calibrate control pipeline chain sim)
 [ "$#" -gt 0 ] && targets=("$@") || targets=("${all_targets[@]}")
 
-if ! rustup toolchain list | grep -q '^nightly'; then
-    echo "== installing the nightly toolchain (minimal profile)"
-    rustup toolchain install nightly --profile minimal
-fi
-if ! cargo +nightly fuzz --version >/dev/null 2>&1; then
-    echo "== installing cargo-fuzz"
-    cargo install cargo-fuzz --locked
-fi
-
-export CARGO_TARGET_DIR="${FUZZ_TARGET_DIR:-$PWD/target-fuzz}"
 export CARGO_TERM_COLOR=never
+# cargo-fuzz needs nightly features (-Z sanitizer, sancov). Use the nightly toolchain,
+# installing it if we can; where no other toolchain can be fetched, the default one
+# with RUSTC_BOOTSTRAP=1 (which unlocks the same features on a stable compiler).
+toolchain=()
+if rustup toolchain list 2>/dev/null | grep -q '^nightly'; then
+    toolchain=(+nightly)
+elif command -v rustup >/dev/null && timeout 60 rustup toolchain install nightly --profile minimal >/dev/null 2>&1; then
+    echo "== installed the nightly toolchain (minimal profile)"
+    toolchain=(+nightly)
+else
+    echo "== no nightly toolchain: using $(rustc --version) with RUSTC_BOOTSTRAP=1"
+    export RUSTC_BOOTSTRAP=1
+fi
+export CARGO_TARGET_DIR="${FUZZ_TARGET_DIR:-$PWD/target-fuzz}"
+if ! cargo fuzz --version >/dev/null 2>&1; then
+    echo "== installing cargo-fuzz"
+    cargo install cargo-fuzz --locked --quiet
+fi
 echo "== building the fuzz targets"
-cargo +nightly fuzz build -O -a
+cargo "${toolchain[@]}" fuzz build -O -a
 
 scratch="${FUZZ_SCRATCH:-$(mktemp -d)}"
 logs="$(mktemp -d)"
@@ -44,7 +53,7 @@ printf '%-10s %12s %10s %8s\n' target executions exec/s corpus > "$logs/summary"
 for t in "${targets[@]}"; do
     mkdir -p "$scratch/$t" "fuzz/corpus/$t" "fuzz/artifacts/$t"
     echo "== fuzzing $t for ${seconds} s"
-    if cargo +nightly fuzz run -O -a "$t" "$scratch/$t" "fuzz/corpus/$t" -- \
+    if cargo "${toolchain[@]}" fuzz run -O -a "$t" "$scratch/$t" "fuzz/corpus/$t" -- \
         -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -max_len=8192 \
         -print_final_stats=1 >"$logs/$t.log" 2>&1; then
         :

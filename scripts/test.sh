@@ -29,5 +29,14 @@ echo "== no_std build of selfsense-core (std and alloc off, then alloc only)"
 cargo build -p selfsense-core --no-default-features --quiet
 cargo build -p selfsense-core --no-default-features --features alloc --quiet
 
+# --- fuzz (issue 9): a bounded cargo-fuzz run of every core target on its committed
+# corpus; any crash, panic or broken contract fails the run. SELFSENSE_FUZZ_SECONDS per
+# target (default 10; 0 skips); `bash scripts/fuzz.sh 300` runs longer (docs/reliability.md).
+if [ "${SELFSENSE_FUZZ_SECONDS:-10}" != 0 ]; then
+    echo "== fuzz (cargo-fuzz, ${SELFSENSE_FUZZ_SECONDS:-10} s per target)"
+    bash scripts/fuzz.sh "${SELFSENSE_FUZZ_SECONDS:-10}"
+fi
+# --- end fuzz
+
 echo "== pytest"
 python -m pytest -q "$@"

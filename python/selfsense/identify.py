@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from selfsense import _core
+from selfsense._arrays import as_array
 from selfsense.circuit import Circuit, Supply
 from selfsense.solve import solve_capacitance
 
@@ -228,8 +229,8 @@ def identify_impedance(f: Any, zt: Any, sigma: Any = None, *, nonnegative: bool 
     >>> round(float(r.ca[0]) * 1e12, 6), round(float(r.rs[0]), 6), round(float(r.rp[0]))
     (470.0, 1000.0, 10000000)
     """
-    fa = np.ascontiguousarray(np.asarray(f, dtype=np.float64).reshape(-1))
-    z = np.asarray(zt, dtype=np.complex128)
+    fa = np.ascontiguousarray(as_array("f", f, np.float64).reshape(-1))
+    z = as_array("zt", zt, np.complex128)
     if z.ndim == 1:
         z = z.reshape(1, -1)
     if z.ndim != 2:
@@ -237,7 +238,7 @@ def identify_impedance(f: Any, zt: Any, sigma: Any = None, *, nonnegative: bool 
     z = np.ascontiguousarray(z)
     s = None
     if sigma is not None:
-        s = np.asarray(sigma, dtype=np.float64)
+        s = as_array("sigma", sigma, np.float64)
         if s.ndim == 1:
             s = s.reshape(1, -1)
         if s.shape not in ((1, z.shape[1]), z.shape):
@@ -292,9 +293,9 @@ def identify(vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: Any, *,
     Choose tones with an integer number of cycles per detector window so that they do not
     leak into each other's bins.
     """
-    fa = np.asarray(f, dtype=np.float64).reshape(-1)
-    a = np.asarray(vnet, dtype=np.complex128)
-    b = np.asarray(vm, dtype=np.complex128)
+    fa = as_array("f", f, np.float64).reshape(-1)
+    a = as_array("vnet", vnet, np.complex128)
+    b = as_array("vm", vm, np.complex128)
     a, b = np.broadcast_arrays(a.reshape(1, -1) if a.ndim == 1 else a, b.reshape(1, -1) if b.ndim == 1 else b)
     if a.ndim != 2 or a.shape[1] != fa.size:
         raise ValueError(f"vnet and vm must be shaped (n, K) with K = {fa.size} tones, got {a.shape}")

@@ -28,6 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from selfsense._arrays import as_array, broadcast_shapes
+
 from selfsense import _core
 from selfsense.circuit import Circuit, Supply
 
@@ -143,7 +145,7 @@ def forward(ca: Any, circuit: Circuit, supply: Supply, f: float, vnet: complex =
     >>> r.vm.shape
     (2,)
     """
-    a = np.asarray(ca, dtype=np.float64)
+    a = as_array("ca", ca, np.float64)
     flat = np.ascontiguousarray(a.reshape(-1))
     v = complex(vnet)
     outs = _core.forward(flat, circuit.rm, circuit.ct, circuit.rs, circuit.rp_or_inf,
@@ -204,12 +206,12 @@ def solve_capacitance(vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: f
     """
     args = (circuit.rm, circuit.ct, circuit.rs, supply.rps, supply.rpp, supply.cf, float(f),
             str(method), str(estimate))
-    a = np.asarray(vnet, dtype=np.complex128)
-    b = np.asarray(vm, dtype=np.complex128)
+    a = as_array("vnet", vnet, np.complex128)
+    b = as_array("vm", vm, np.complex128)
     if a.ndim == 0 and b.ndim == 0:
         ca, rs, rp, td = _core.solve_scalar((a.real.item(), a.imag.item()), (b.real.item(), b.imag.item()), *args)
         return Solution(ca, rs, rp, td, int(SolveStatus.OK)) if full else ca
-    shape = np.broadcast_shapes(a.shape, b.shape)
+    shape = broadcast_shapes(("vnet", "vm"), a, b)
     out = _core.solve_array(_flat(a, shape), _flat(b, shape), *args, bool(full))
     if not full:
         return out.reshape(shape)

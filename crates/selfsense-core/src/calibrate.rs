@@ -264,6 +264,16 @@ impl MonotoneCubic {
             m[0] = Self::end_slope(h[0], h[1], d[0], d[1]);
             m[n - 1] = Self::end_slope(h[n - 2], h[n - 3], d[n - 2], d[n - 3]);
         }
+        // the caller gave no slopes: an overflowing one is the knots' fault
+        if let Some(i) = m[..n].iter().position(|v| !v.is_finite()) {
+            return Err(CoreError::range(
+                "y",
+                y[i],
+                "finite PCHIP slopes (y[i+1] - y[i]) / (x[i+1] - x[i])",
+                f64::MIN,
+                f64::MAX,
+            ));
+        }
         Self::new(x, y, &m[..n])
     }
 
@@ -438,6 +448,16 @@ mod tests {
             m.eval_into(&[f64::NAN, 0.5], &mut out).unwrap();
             assert!(out[0].is_nan() && out[1].is_finite());
         }
+    }
+
+    /// Hostile-input finding (tests/test_hostile.py): knots whose PCHIP slopes overflow
+    /// were refused naming `slopes`, a parameter `from_points` does not take.
+    #[test]
+    fn overflowing_pchip_slopes_name_the_knots() {
+        let e = MonotoneCubic::from_points(&[-f64::MAX, 3e-10, 6e-10], &[0.0, 1.0, 2.0]).unwrap_err();
+        assert_eq!(e.parameter(), "y");
+        let e = MonotoneCubic::from_points(&[1e-10, 3e-10, 6e-10], &[0.0, 1e300, 2.0]).unwrap_err();
+        assert_eq!(e.parameter(), "y");
     }
 
     #[test]

@@ -190,7 +190,18 @@ impl Pipeline {
         let filter = cfg
             .filter_cutoff
             .map(|fc| LowPass1::new(fc, dt))
-            .transpose()?;
+            .transpose()
+            .map_err(|e| match e {
+                // the caller knows this corner as `filter_cutoff`
+                CoreError::OutOfRange { name: "cutoff", value, rule, lo, hi } => CoreError::OutOfRange {
+                    name: "filter_cutoff",
+                    value,
+                    rule,
+                    lo,
+                    hi,
+                },
+                e => e,
+            })?;
         let pid = match cfg.pid {
             Some(p) => {
                 if (p.dt - dt).abs() > 1e-9 * dt {
@@ -735,7 +746,7 @@ mod tests {
         assert_eq!(Pipeline::new(&c).unwrap_err().parameter(), "channels");
         let mut c = config();
         c.filter_cutoff = Some(-1.0);
-        assert_eq!(Pipeline::new(&c).unwrap_err().parameter(), "cutoff");
+        assert_eq!(Pipeline::new(&c).unwrap_err().parameter(), "filter_cutoff");
     }
 
     #[test]

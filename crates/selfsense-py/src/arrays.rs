@@ -289,3 +289,41 @@ fn feed_planar<T: Element + Sample, K: FramesSink>(
     }
     sink.feed(&frames)
 }
+
+/// `obj` (an array or anything `numpy.asarray` takes) as a contiguous 1-D array of `T`
+/// (`float64` or `complex128`), converted as numpy converts; every error names `name`.
+/// Complex values where real ones are needed, and non-numeric dtypes, are refused
+/// rather than cast.
+pub fn vector<'py, T: Element>(
+    name: &str,
+    obj: &Bound<'py, PyAny>,
+) -> PyResult<numpy::PyReadonlyArray1<'py, T>> {
+    let py = obj.py();
+    let np = py.import("numpy")?;
+    let a = np
+        .call_method1("asarray", (obj,))
+        .map_err(|e| PyTypeError::new_err(format!("{name}: cannot convert to a numpy array: {e}")))?;
+    let dtype = a.getattr("dtype")?;
+    let kind: String = dtype.getattr("kind")?.extract()?;
+    let want = T::get_dtype(py);
+    let want_kind: String = want.getattr("kind")?.extract()?;
+    let ok = if want_kind == "c" { "biufc" } else { "biuf" };
+    if !ok.contains(kind.as_str()) {
+        return Err(PyTypeError::new_err(format!(
+            "{name}: dtype {} is not supported here (give {} numbers)",
+            dtype.str()?,
+            want.str()?
+        )));
+    }
+    let ndim: usize = a.getattr("ndim")?.extract()?;
+    if ndim != 1 {
+        return Err(PyValueError::new_err(format!(
+            "{name} must be a 1-D array, got {ndim} dimensions"
+        )));
+    }
+    let c = np.call_method1("ascontiguousarray", (a, want))?;
+    let c = c
+        .cast_into::<numpy::PyArray1<T>>()
+        .map_err(|_| PyTypeError::new_err(format!("{name}: cannot convert to a 1-D array")))?;
+    Ok(c.readonly())
+}

@@ -6,10 +6,21 @@ use pyo3::prelude::*;
 use selfsense_core::chain::{Adc, Chain};
 
 /// The chain fields in the order the Python dataclass passes them.
-pub(crate) type ChainArgs = (f64, f64, f64, f64, f64, u32, f64, f64);
+/// `bits` is taken as any integer and range-checked by the core (an `u32` here would turn
+/// a negative or huge value into an `OverflowError` that names nothing).
+pub(crate) type ChainArgs = (f64, f64, f64, f64, f64, i64, f64, f64);
 
 pub(crate) fn chain(a: ChainArgs) -> PyResult<Chain> {
     let (gain, attenuation, cutoff, q, offset, bits, v_min, v_max) = a;
+    let bits = u32::try_from(bits).map_err(|_| {
+        crate::error::to_py(selfsense_core::CoreError::OutOfRange {
+            name: "bits",
+            value: bits as f64,
+            rule: "1 <= bits <= 32",
+            lo: 1.0,
+            hi: 32.0,
+        })
+    })?;
     let c = Chain {
         gain,
         attenuation,
@@ -67,11 +78,12 @@ fn chain_response<'py>(
 fn chain_deembed<'py>(
     py: Python<'py>,
     c: ChainArgs,
-    codes: PyReadonlyArray1<'py, Complex64>,
+    codes: &Bound<'py, PyAny>,
     f: f64,
 ) -> PyResult<Bound<'py, PyArray1<Complex64>>> {
     let c = chain(c)?;
     check_f(f)?;
+    let codes = crate::arrays::vector::<Complex64>("phasor_codes", codes)?;
     let codes = slice("phasor_codes", &codes)?;
     Ok(PyArray1::from_iter(
         py,

@@ -219,8 +219,17 @@ impl PyPid {
         feedforward: Option<&Bound<'py, PyAny>>,
         dt: Option<&Bound<'py, PyAny>>,
         terms: bool,
-        out: Option<Bound<'py, PyArray1<f64>>>,
+        out: Option<Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
+        // a typed argument would fail with "'ndarray' object is not an instance of
+        // 'ndarray'" for a float32 or 2-D buffer: name it instead
+        let out = out
+            .filter(|o| !o.is_none())
+            .map(|o| {
+                o.cast_into::<PyArray1<f64>>()
+                    .map_err(|_| PyValueError::new_err("out must be a 1-D float64 array"))
+            })
+            .transpose()?;
         let y = series(py, "measurement", Some(measurement), f64::NAN)?;
         let r = series(py, "setpoint", Some(setpoint), f64::NAN)?;
         let ff = series(py, "feedforward", feedforward, 0.0)?;
@@ -436,9 +445,9 @@ impl PyLowPass1 {
     fn process<'py>(
         &mut self,
         py: Python<'py>,
-        x: PyReadonlyArray1<'py, f64>,
+        x: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let mut v = x.as_array().to_vec();
+        let mut v = crate::arrays::vector::<f64>("x", x)?.as_array().to_vec();
         self.inner.process(&mut v);
         Ok(PyArray1::from_vec(py, v))
     }
@@ -539,9 +548,9 @@ impl PyBiquad {
     fn process<'py>(
         &mut self,
         py: Python<'py>,
-        x: PyReadonlyArray1<'py, f64>,
+        x: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let mut v = x.as_array().to_vec();
+        let mut v = crate::arrays::vector::<f64>("x", x)?.as_array().to_vec();
         self.inner.process(&mut v);
         Ok(PyArray1::from_vec(py, v))
     }
