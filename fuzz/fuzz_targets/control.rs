@@ -11,7 +11,8 @@
 //! * `LowPass1`: a non-finite input holds the output and the state; otherwise the output
 //!   moves from the last one towards the input and never past it;
 //! * `Biquad`: the designs and accepted coefficient sets are stable; `process` equals
-//!   repeated `step`; finite bounded input gives finite output.
+//!   repeated `step`; a non-finite sample (or result) is skipped with the state kept, so
+//!   the output is always finite.
 #![no_main]
 use libfuzzer_sys::fuzz_target;
 use selfsense_core::control::{flags, AntiWindup, Biquad, LowPass1, Pid, PidConfig};
@@ -205,18 +206,23 @@ fn biquad(u: &mut arbitrary::Unstructured<'_>) {
         Ok(b) => b,
         Err(e) => return assert_named(&e),
     };
-    let (b, a) = bq.coefficients();
+    let (_, a) = bq.coefficients();
     assert!(a[1].abs() < 1.0 && a[0].abs() < 1.0 + a[1], "unstable poles accepted: {a:?}");
     let n = int_in(u, 0, 64);
-    let x: Vec<f64> = (0..n).map(|_| finite_f64(u, 1e3)).collect();
+    let x: Vec<f64> = (0..n).map(|_| if u.ratio(1, 16).unwrap_or(false) { any_f64(u) } else { finite_f64(u, 1e3) }).collect();
     let mut twin = bq;
     let mut block = x.clone();
     twin.process(&mut block);
+    let mut last = 0.0;
     for (i, &xi) in x.iter().enumerate() {
+        let before = bq;
         let y = bq.step(xi);
         assert!(same(y, block[i]), "process {} vs step {y}", block[i]);
-        if b.iter().all(|v| v.abs() <= 1e6) {
-            assert!(y.is_finite(), "bounded input through a stable biquad gave {y}");
+        if !xi.is_finite() {
+            // skipped: the last output again, the state as it was
+            assert!(same(y, last) && bq == before, "a non-finite sample changed the biquad");
         }
+        assert!(y.is_finite(), "a biquad returned {y}");
+        last = y;
     }
 }

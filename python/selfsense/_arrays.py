@@ -64,5 +64,5 @@ def broadcast_shapes(names: tuple[str, str], a: np.ndarray, b: np.ndarray) -> tu
     try:
         return np.broadcast_shapes(a.shape, b.shape)
     except ValueError:
-        raise ValueError(f"{names[0]} (shape {a.shape}) and {names[1]} (shape {b.shape}) do not broadcast "
-                         "against each other") from None
+        raise ValueError(f"shape mismatch: {names[0]} (shape {a.shape}) and {names[1]} (shape {b.shape}) "
+                         "do not broadcast against each other") from None
