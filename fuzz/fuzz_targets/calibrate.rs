@@ -76,14 +76,21 @@ fuzz_target!(|data: &[u8]| {
     map.eval_in_place(&mut inplace);
     for i in 0..n {
         let y = map.eval(xs[i]);
-        assert!(same(y, out[i]) && same(y, inplace[i]), "eval {y} vs {} / {}", out[i], inplace[i]);
+        assert!(
+            same(y, out[i]) && same(y, inplace[i]),
+            "eval {y} vs {} / {}",
+            out[i],
+            inplace[i]
+        );
         if xs[i].is_nan() {
             assert!(y.is_nan(), "NaN in gave {y}");
         }
     }
     if n > 0 {
         let mut short = vec![-7.0; n - 1];
-        let e = map.eval_into(&xs, &mut short).expect_err("length mismatch accepted");
+        let e = map
+            .eval_into(&xs, &mut short)
+            .expect_err("length mismatch accepted");
         assert_eq!(e.parameter(), "out");
         assert!(short.iter().all(|&v| v == -7.0));
     }
@@ -113,9 +120,19 @@ fn check_pchip(m: &MonotoneCubic, x: &[f64], y: &[f64], u: &mut arbitrary::Unstr
             let t = j as f64 / 8.0;
             let xv = x[i] + t * (x[i + 1] - x[i]);
             let v = m.eval(xv);
-            assert!(v >= lo - tol && v <= hi + tol, "overshoot: pchip({xv}) = {v} outside [{lo}, {hi}]");
+            assert!(
+                v >= lo - tol && v <= hi + tol,
+                "overshoot: pchip({xv}) = {v} outside [{lo}, {hi}]"
+            );
             let rising = y[i + 1] >= y[i];
-            assert!(if rising { v >= prev - tol } else { v <= prev + tol }, "not monotone at {xv}");
+            assert!(
+                if rising {
+                    v >= prev - tol
+                } else {
+                    v <= prev + tol
+                },
+                "not monotone at {xv}"
+            );
             prev = v;
         }
     }

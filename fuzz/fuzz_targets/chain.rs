@@ -16,22 +16,45 @@ use selfsense_fuzz::{any_f64, assert_named, finite_f64, int_in, log_uniform, phy
 
 fuzz_target!(|data: &[u8]| {
     let mut u = arbitrary::Unstructured::new(data);
-    let v_min = if u.ratio(1, 4).unwrap_or(false) { any_f64(&mut u) } else { finite_f64(&mut u, 10.0) };
-    let v_max = if u.ratio(1, 4).unwrap_or(false) { any_f64(&mut u) } else { v_min + physical(&mut u, 1e-3, 100.0) };
+    let v_min = if u.ratio(1, 4).unwrap_or(false) {
+        any_f64(&mut u)
+    } else {
+        finite_f64(&mut u, 10.0)
+    };
+    let v_max = if u.ratio(1, 4).unwrap_or(false) {
+        any_f64(&mut u)
+    } else {
+        v_min + physical(&mut u, 1e-3, 100.0)
+    };
     let chain = Chain {
         gain: physical(&mut u, 1e-3, 1e4),
         attenuation: physical(&mut u, 1e-3, 10.0),
-        cutoff: if u.ratio(1, 8).unwrap_or(false) { f64::INFINITY } else { physical(&mut u, 1.0, 1e8) },
+        cutoff: if u.ratio(1, 8).unwrap_or(false) {
+            f64::INFINITY
+        } else {
+            physical(&mut u, 1.0, 1e8)
+        },
         q: physical(&mut u, 1e-2, 1e2),
-        offset: if u.ratio(1, 8).unwrap_or(false) { any_f64(&mut u) } else { finite_f64(&mut u, 10.0) },
-        adc: Adc { bits: int_in(&mut u, 0, 34) as u32, v_min, v_max },
+        offset: if u.ratio(1, 8).unwrap_or(false) {
+            any_f64(&mut u)
+        } else {
+            finite_f64(&mut u, 10.0)
+        },
+        adc: Adc {
+            bits: int_in(&mut u, 0, 34) as u32,
+            v_min,
+            v_max,
+        },
     };
     if let Err(e) = chain.validate() {
         return assert_named(&e);
     }
     let adc = chain.adc;
     let lsb = adc.lsb();
-    assert!(lsb > 0.0 && lsb.is_finite(), "valid ADC {adc:?} has lsb {lsb}");
+    assert!(
+        lsb > 0.0 && lsb.is_finite(),
+        "valid ADC {adc:?} has lsb {lsb}"
+    );
     let top = adc.max_code();
     for _ in 0..int_in(&mut u, 0, 16) {
         let v = if u.ratio(1, 4).unwrap_or(false) {
@@ -40,11 +63,18 @@ fuzz_target!(|data: &[u8]| {
             adc.v_min + (adc.v_max - adc.v_min) * finite_f64(&mut u, 1.0).abs()
         };
         let c = adc.quantize(v);
-        assert!(c >= 0.0 && c <= top && c == c.floor(), "quantize({v}) = {c}");
+        assert!(
+            c >= 0.0 && c <= top && c == c.floor(),
+            "quantize({v}) = {c}"
+        );
         if v >= adc.v_min && v <= adc.v_max - lsb {
             let back = adc.volts(c);
-            let tol = 0.5 * lsb + 4.0 * f64::EPSILON * (v.abs() + adc.v_min.abs() + adc.v_max.abs());
-            assert!((back - v).abs() <= tol, "volts(quantize({v})) = {back}, lsb {lsb}");
+            let tol =
+                0.5 * lsb + 4.0 * f64::EPSILON * (v.abs() + adc.v_min.abs() + adc.v_max.abs());
+            assert!(
+                (back - v).abs() <= tol,
+                "volts(quantize({v})) = {back}, lsb {lsb}"
+            );
         }
     }
     for _ in 0..int_in(&mut u, 0, 8) {
@@ -53,14 +83,21 @@ fuzz_target!(|data: &[u8]| {
             continue;
         }
         let h = chain.response(f);
-        assert!(!h.re.is_nan() && !h.im.is_nan(), "response({f}) = {h} for {chain:?}");
+        assert!(
+            !h.re.is_nan() && !h.im.is_nan(),
+            "response({f}) = {h} for {chain:?}"
+        );
         // inside these ranges no product of the round trip under- or overflows
         if h.norm() > 1e-100 && h.norm() < 1e100 && lsb > 1e-100 && lsb < 1e100 {
-            let vin = Complex64::from_polar(log_uniform(&mut u, 1e-6, 1e3), finite_f64(&mut u, 4.0));
+            let vin =
+                Complex64::from_polar(log_uniform(&mut u, 1e-6, 1e3), finite_f64(&mut u, 4.0));
             let codes = vin * h / lsb;
             {
                 let back = chain.input_phasor(codes, f);
-                assert!((back - vin).norm() <= 1e-12 * vin.norm() + 1e-300, "input_phasor: {back} vs {vin}");
+                assert!(
+                    (back - vin).norm() <= 1e-12 * vin.norm() + 1e-300,
+                    "input_phasor: {back} vs {vin}"
+                );
             }
         }
     }

@@ -41,7 +41,11 @@ fn value(u: &mut arbitrary::Unstructured<'_>) -> f64 {
 fn pid(u: &mut arbitrary::Unstructured<'_>) {
     let dt = physical(u, 1e-6, 1.0);
     let mut cfg = PidConfig::new(value(u), value(u), value(u), dt);
-    cfg.tf = if u.arbitrary().unwrap_or(false) { 0.0 } else { physical(u, 1e-6, 1.0) };
+    cfg.tf = if u.arbitrary().unwrap_or(false) {
+        0.0
+    } else {
+        physical(u, 1e-6, 1.0)
+    };
     cfg.b = value(u);
     cfg.c = value(u);
     if u.arbitrary().unwrap_or(false) {
@@ -65,7 +69,9 @@ fn pid(u: &mut arbitrary::Unstructured<'_>) {
         Ok(p) => p,
         Err(e) => return assert_named(&e),
     };
-    let bounded = [cfg.kp, cfg.ki, cfg.kd, cfg.b, cfg.c].iter().all(|v| v.abs() <= BOUND)
+    let bounded = [cfg.kp, cfg.ki, cfg.kd, cfg.b, cfg.c]
+        .iter()
+        .all(|v| v.abs() <= BOUND)
         && (1e-6..=1.0).contains(&cfg.dt)
         && (cfg.tf == 0.0 || (1e-6..=1.0).contains(&cfg.tf))
         && (1e-6..=1.0).contains(&cfg.tt);
@@ -88,7 +94,11 @@ fn pid(u: &mut arbitrary::Unstructured<'_>) {
                 if v.is_finite() {
                     assert!(pid.integral() >= cfg.int_min && pid.integral() <= cfg.int_max);
                 } else {
-                    assert_eq!(pid.integral().to_bits(), before.to_bits(), "non-finite preset not ignored");
+                    assert_eq!(
+                        pid.integral().to_bits(),
+                        before.to_bits(),
+                        "non-finite preset not ignored"
+                    );
                 }
             }
             3 => {
@@ -98,12 +108,27 @@ fn pid(u: &mut arbitrary::Unstructured<'_>) {
             op => {
                 let (r, y, ff) = (value(u), value(u), value(u));
                 let own_dt = op == 4;
-                let step_dt = if own_dt { physical(u, 1e-6, 1.0) } else { cfg.dt };
+                let step_dt = if own_dt {
+                    physical(u, 1e-6, 1.0)
+                } else {
+                    cfg.dt
+                };
                 let before = pid;
-                let o = if own_dt { pid.step_dt(r, y, ff, step_dt) } else { pid.step(r, y, ff) };
-                let finite_in = r.is_finite() && y.is_finite() && ff.is_finite() && step_dt.is_finite() && step_dt > 0.0;
+                let o = if own_dt {
+                    pid.step_dt(r, y, ff, step_dt)
+                } else {
+                    pid.step(r, y, ff)
+                };
+                let finite_in = r.is_finite()
+                    && y.is_finite()
+                    && ff.is_finite()
+                    && step_dt.is_finite()
+                    && step_dt > 0.0;
                 if !finite_in {
-                    assert!(o.flags & flags::NAN_HOLD != 0, "non-finite input without NAN_HOLD");
+                    assert!(
+                        o.flags & flags::NAN_HOLD != 0,
+                        "non-finite input without NAN_HOLD"
+                    );
                     assert!(same(o.u, before.last().u), "NAN_HOLD changed the output");
                     assert_eq!(pid.integral().to_bits(), before.integral().to_bits());
                     // everything but the last output's flags is as it was
@@ -118,18 +143,36 @@ fn pid(u: &mut arbitrary::Unstructured<'_>) {
                     assert_eq!(pid.integral().to_bits(), before.integral().to_bits());
                     continue;
                 }
-                assert!(!o.u.is_nan(), "NaN command without NAN_HOLD: {o:?} ({cfg:?})");
-                assert!(o.u >= cfg.out_min && o.u <= cfg.out_max, "command {} outside limits", o.u);
+                assert!(
+                    !o.u.is_nan(),
+                    "NaN command without NAN_HOLD: {o:?} ({cfg:?})"
+                );
+                assert!(
+                    o.u >= cfg.out_min && o.u <= cfg.out_max,
+                    "command {} outside limits",
+                    o.u
+                );
                 assert!(!pid.integral().is_nan());
-                if bounded && tame && [r, y, ff].iter().all(|v| v.abs() <= BOUND) && (1e-6..=1.0).contains(&step_dt) {
-                    assert!(o.u.is_finite() && o.i.is_finite(), "finite bounded step gave {o:?}");
+                if bounded
+                    && tame
+                    && [r, y, ff].iter().all(|v| v.abs() <= BOUND)
+                    && (1e-6..=1.0).contains(&step_dt)
+                {
+                    assert!(
+                        o.u.is_finite() && o.i.is_finite(),
+                        "finite bounded step gave {o:?}"
+                    );
                 }
                 if !pid.is_manual() && cfg.slew.is_finite() {
                     if let Some(prev) = last_auto {
                         let du = cfg.slew * step_dt;
                         // to the rounding of last ± du
                         let tol = du * 1e-12 + 2.0 * f64::EPSILON * o.u.abs().max(prev.abs());
-                        assert!((o.u - prev).abs() <= du + tol, "slew {} > {du}", (o.u - prev).abs());
+                        assert!(
+                            (o.u - prev).abs() <= du + tol,
+                            "slew {} > {du}",
+                            (o.u - prev).abs()
+                        );
                     }
                 }
                 last_auto = Some(o.u);
@@ -153,10 +196,18 @@ fn lowpass(u: &mut arbitrary::Unstructured<'_>) {
         let before = lp;
         let y = match u.arbitrary::<u8>().unwrap_or(0) % 4 {
             0 => {
-                let d = if u.arbitrary().unwrap_or(false) { any_f64(u) } else { log_uniform(u, 1e-9, 10.0) };
+                let d = if u.arbitrary().unwrap_or(false) {
+                    any_f64(u)
+                } else {
+                    log_uniform(u, 1e-9, 10.0)
+                };
                 let y = lp.step_dt(x, d);
                 if !(d.is_finite() && d > 0.0) {
-                    assert_eq!(format!("{lp:?}"), format!("{before:?}"), "bad dt changed the state");
+                    assert_eq!(
+                        format!("{lp:?}"),
+                        format!("{before:?}"),
+                        "bad dt changed the state"
+                    );
                     assert!(same(y, before.value()));
                     continue;
                 }
@@ -170,7 +221,11 @@ fn lowpass(u: &mut arbitrary::Unstructured<'_>) {
             _ => lp.step(x),
         };
         if !x.is_finite() {
-            assert_eq!(format!("{lp:?}"), format!("{before:?}"), "non-finite input changed the state");
+            assert_eq!(
+                format!("{lp:?}"),
+                format!("{before:?}"),
+                "non-finite input changed the state"
+            );
             assert!(same(y, before.value()));
             continue;
         }
@@ -193,23 +248,41 @@ fn lowpass(u: &mut arbitrary::Unstructured<'_>) {
 
 fn biquad(u: &mut arbitrary::Unstructured<'_>) {
     let fs = physical(u, 1.0, 1e9);
-    let f0 = if u.ratio(1, 8).unwrap_or(false) { any_f64(u) } else { fs * log_uniform(u, 1e-6, 0.4999) };
+    let f0 = if u.ratio(1, 8).unwrap_or(false) {
+        any_f64(u)
+    } else {
+        fs * log_uniform(u, 1e-6, 0.4999)
+    };
     let q = physical(u, 1e-2, 1e2);
     let built = match u.arbitrary::<u8>().unwrap_or(0) % 5 {
         0 => Biquad::lowpass(f0, q, fs),
         1 => Biquad::highpass(f0, q, fs),
         2 => Biquad::bandpass(f0, q, fs),
         3 => Biquad::notch(f0, q, fs),
-        _ => Biquad::from_coefficients([value(u), value(u), value(u)], [finite_f64(u, 3.0), finite_f64(u, 3.0)]),
+        _ => Biquad::from_coefficients(
+            [value(u), value(u), value(u)],
+            [finite_f64(u, 3.0), finite_f64(u, 3.0)],
+        ),
     };
     let mut bq = match built {
         Ok(b) => b,
         Err(e) => return assert_named(&e),
     };
     let (_, a) = bq.coefficients();
-    assert!(a[1].abs() < 1.0 && a[0].abs() < 1.0 + a[1], "unstable poles accepted: {a:?}");
+    assert!(
+        a[1].abs() < 1.0 && a[0].abs() < 1.0 + a[1],
+        "unstable poles accepted: {a:?}"
+    );
     let n = int_in(u, 0, 64);
-    let x: Vec<f64> = (0..n).map(|_| if u.ratio(1, 16).unwrap_or(false) { any_f64(u) } else { finite_f64(u, 1e3) }).collect();
+    let x: Vec<f64> = (0..n)
+        .map(|_| {
+            if u.ratio(1, 16).unwrap_or(false) {
+                any_f64(u)
+            } else {
+                finite_f64(u, 1e3)
+            }
+        })
+        .collect();
     let mut twin = bq;
     let mut block = x.clone();
     twin.process(&mut block);
@@ -220,7 +293,10 @@ fn biquad(u: &mut arbitrary::Unstructured<'_>) {
         assert!(same(y, block[i]), "process {} vs step {y}", block[i]);
         if !xi.is_finite() {
             // skipped: the last output again, the state as it was
-            assert!(same(y, last) && bq == before, "a non-finite sample changed the biquad");
+            assert!(
+                same(y, last) && bq == before,
+                "a non-finite sample changed the biquad"
+            );
         }
         assert!(y.is_finite(), "a biquad returned {y}");
         last = y;

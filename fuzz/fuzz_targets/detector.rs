@@ -127,7 +127,11 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>) {
     if !all_finite {
         let e = r.expect_err("a NaN/inf sample must be rejected");
         assert_eq!(e.parameter(), "x");
-        assert_eq!(reference.samples_seen(), 0, "rejected block changed the state");
+        assert_eq!(
+            reference.samples_seen(),
+            0,
+            "rejected block changed the state"
+        );
         assert_eq!(reference.windows_emitted(), 0);
         return;
     }
@@ -135,7 +139,10 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>) {
     assert_eq!(reference.samples_seen(), n as u64);
     if maxabs * maxw.max(1.0) * nw as f64 <= 1e250 {
         for z in &want {
-            assert!(z.re.is_finite() && z.im.is_finite(), "finite input gave {z}");
+            assert!(
+                z.re.is_finite() && z.im.is_finite(),
+                "finite input gave {z}"
+            );
         }
     }
 
@@ -149,8 +156,13 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>) {
             })
             .expect("same config");
             let mut o = vec![Complex64::new(0.0, 0.0); g.outputs_for(nw)];
-            g.process(&Frames::interleaved(&x[..nw], 1).unwrap(), &mut o).unwrap();
-            assert!(close_c(z, o[0], 1e-9 * (maxabs + 1e-300)), "{z} vs {}", o[0]);
+            g.process(&Frames::interleaved(&x[..nw], 1).unwrap(), &mut o)
+                .unwrap();
+            assert!(
+                close_c(z, o[0], 1e-9 * (maxabs + 1e-300)),
+                "{z} vs {}",
+                o[0]
+            );
         }
     }
 
@@ -191,7 +203,9 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>) {
         if k > 0 && u.ratio(1, 4).unwrap_or(false) {
             let before = (det.samples_seen(), det.windows_emitted());
             let mut small = vec![Complex64::new(0.0, 0.0); k * c - 1];
-            let e = det.process(&piece, &mut small).expect_err("short output accepted");
+            let e = det
+                .process(&piece, &mut small)
+                .expect_err("short output accepted");
             assert_named(&e);
             assert_eq!(before, (det.samples_seen(), det.windows_emitted()));
         }
@@ -205,8 +219,16 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>) {
             let bf = Frames::interleaved(&bad, c).unwrap();
             let before = (det.samples_seen(), det.windows_emitted());
             let mut o = vec![Complex64::new(0.0, 0.0); k * c];
-            let e = det.process(&bf, &mut o).expect_err("poisoned chunk accepted");
-            assert_eq!(e, selfsense_core::CoreError::NotFinite { name: "x", index: at_bad });
+            let e = det
+                .process(&bf, &mut o)
+                .expect_err("poisoned chunk accepted");
+            assert_eq!(
+                e,
+                selfsense_core::CoreError::NotFinite {
+                    name: "x",
+                    index: at_bad
+                }
+            );
             assert_eq!(before, (det.samples_seen(), det.windows_emitted()));
         }
         let mut o = vec![Complex64::new(0.0, 0.0); k * c + int_in(u, 0, 2)];
@@ -220,7 +242,10 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>) {
     assert_eq!(got.len(), want.len());
     let gtol = if cfg.algorithm == Algorithm::Goertzel {
         // the recursion amplifies rounding by up to N / |sin ω|
-        let s = (core::f64::consts::TAU * cfg.f / cfg.fs).sin().abs().max(1e-300);
+        let s = (core::f64::consts::TAU * cfg.f / cfg.fs)
+            .sin()
+            .abs()
+            .max(1e-300);
         tol * (1.0 + nw as f64 / s)
     } else {
         tol

@@ -19,8 +19,16 @@ fuzz_target!(|data: &[u8]| {
     let omega: Vec<f64> = (0..k).map(|_| physical(&mut u, 1.0, 1e8)).collect();
     let opts = FitOptions {
         nonnegative: u.arbitrary().unwrap_or(true),
-        max_iter: if u.ratio(1, 8).unwrap_or(false) { 0 } else { int_in(&mut u, 1, 60) as u32 },
-        tol: if u.ratio(1, 8).unwrap_or(false) { any_f64(&mut u) } else { log_uniform(&mut u, 1e-14, 0.5) },
+        max_iter: if u.ratio(1, 8).unwrap_or(false) {
+            0
+        } else {
+            int_in(&mut u, 1, 60) as u32
+        },
+        tol: if u.ratio(1, 8).unwrap_or(false) {
+            any_f64(&mut u)
+        } else {
+            log_uniform(&mut u, 1e-14, 0.5)
+        },
     };
     let id = match Identifier::new(&omega, opts) {
         Ok(id) => id,
@@ -36,12 +44,24 @@ fuzz_target!(|data: &[u8]| {
             // a model impedance, maybe with a little noise
             let rs = log_uniform(&mut u, 1e-3, 1e6);
             let ca = log_uniform(&mut u, 1e-13, 1e-6);
-            let g = if u.arbitrary().unwrap_or(false) { 0.0 } else { log_uniform(&mut u, 1e-15, 1e-3) };
-            let noise = if u.arbitrary().unwrap_or(false) { 0.0 } else { log_uniform(&mut u, 1e-12, 1e-2) };
+            let g = if u.arbitrary().unwrap_or(false) {
+                0.0
+            } else {
+                log_uniform(&mut u, 1e-15, 1e-3)
+            };
+            let noise = if u.arbitrary().unwrap_or(false) {
+                0.0
+            } else {
+                log_uniform(&mut u, 1e-12, 1e-2)
+            };
             for &w in &omega {
                 let z = Complex64::new(rs, 0.0) + Complex64::new(g, w * ca).inv();
                 let e = any_complex(&mut u);
-                let e = if e.re.is_finite() && e.im.is_finite() && e.norm() <= 1.0 { e } else { Complex64::new(0.0, 0.0) };
+                let e = if e.re.is_finite() && e.im.is_finite() && e.norm() <= 1.0 {
+                    e
+                } else {
+                    Complex64::new(0.0, 0.0)
+                };
                 zt.push(z * (Complex64::new(1.0, 0.0) + e * noise));
             }
         } else {
@@ -53,20 +73,31 @@ fuzz_target!(|data: &[u8]| {
     let sigma: Option<Vec<f64>> = match u.arbitrary::<u8>().unwrap_or(0) % 3 {
         0 => None,
         1 => Some((0..k).map(|_| physical(&mut u, 1e-9, 1e9)).collect()),
-        _ => Some((0..windows * k).map(|_| physical(&mut u, 1e-9, 1e9)).collect()),
+        _ => Some(
+            (0..windows * k)
+                .map(|_| physical(&mut u, 1e-9, 1e9))
+                .collect(),
+        ),
     };
     if std::env::var_os("FUZZ_DEBUG").is_some() {
         eprintln!("omega {omega:?} opts {opts:?} zt {zt:?} sigma {sigma:?}");
     }
     let mut fits = Vec::with_capacity(windows);
     for i in 0..windows {
-        let s = sigma.as_deref().map(|s| if s.len() == k { s } else { &s[i * k..(i + 1) * k] });
+        let s = sigma.as_deref().map(|s| {
+            if s.len() == k {
+                s
+            } else {
+                &s[i * k..(i + 1) * k]
+            }
+        });
         let fit = id.fit(&zt[i * k..(i + 1) * k], s);
         check_fit(&fit, opts.nonnegative);
         fits.push(fit);
     }
     let n = windows;
-    let (mut rs, mut ca, mut g, mut chi2) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let (mut rs, mut ca, mut g, mut chi2) =
+        (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     let mut cov = vec![0.0; 9 * n];
     let (mut it, mut held, mut st) = (vec![0u32; n], vec![0u8; n], vec![0u8; n]);
     let r = id.fit_windows(
@@ -90,7 +121,10 @@ fuzz_target!(|data: &[u8]| {
     for (i, f) in fits.iter().enumerate() {
         assert!(same(f.rs, rs[i]) && same(f.ca, ca[i]) && same(f.g, g[i]) && same(f.chi2, chi2[i]));
         assert!((0..9).all(|j| same(f.cov[j / 3][j % 3], cov[9 * i + j])));
-        assert_eq!((f.iterations, f.held, f.status as u8), (it[i], held[i], st[i]));
+        assert_eq!(
+            (f.iterations, f.held, f.status as u8),
+            (it[i], held[i], st[i])
+        );
     }
     // A zt length that is not a multiple of the tone count is refused.
     if !zt.is_empty() && k > 1 {
@@ -117,12 +151,23 @@ fuzz_target!(|data: &[u8]| {
 fn check_fit(f: &Fit, nonnegative: bool) {
     if f.status == FitStatus::Ok {
         assert!(f.ca > 0.0 && f.ca.is_finite(), "Ok with ca {}", f.ca);
-        assert!(f.rs.is_finite() && f.g.is_finite() && f.chi2.is_finite(), "Ok with {f:?}");
-        assert!(f.cov.iter().flatten().all(|v| v.is_finite()), "Ok with cov {:?}", f.cov);
+        assert!(
+            f.rs.is_finite() && f.g.is_finite() && f.chi2.is_finite(),
+            "Ok with {f:?}"
+        );
+        assert!(
+            f.cov.iter().flatten().all(|v| v.is_finite()),
+            "Ok with cov {:?}",
+            f.cov
+        );
         if nonnegative {
             assert!(f.rs >= 0.0 && f.g >= 0.0, "bounds violated: {f:?}");
         }
     } else {
-        assert!(f.ca.is_nan() && f.rs.is_nan() && f.g.is_nan(), "status {:?} with {f:?}", f.status);
+        assert!(
+            f.ca.is_nan() && f.rs.is_nan() && f.g.is_nan(),
+            "status {:?} with {f:?}",
+            f.status
+        );
     }
 }

@@ -21,7 +21,9 @@ use selfsense_core::demod::{Frames, Sample};
 use selfsense_core::pipeline::{process_batch, Pipeline, PipelineConfig, WindowRecord};
 use selfsense_core::solve::Network;
 use selfsense_fuzz::sample::FuzzSample;
-use selfsense_fuzz::{assert_named, chunks, close_c, finite_f64, int_in, log_uniform, physical, same};
+use selfsense_fuzz::{
+    assert_named, chunks, close_c, finite_f64, int_in, log_uniform, physical, same,
+};
 
 fuzz_target!(|data: &[u8]| {
     let mut u = arbitrary::Unstructured::new(data);
@@ -34,12 +36,19 @@ fuzz_target!(|data: &[u8]| {
         Ok(p) => p,
         Err(e) => return assert_named(&e),
     };
-    let setpoint = if u.ratio(1, 8).unwrap_or(false) { selfsense_fuzz::any_f64(&mut u) } else { finite_f64(&mut u, 1.0) };
+    let setpoint = if u.ratio(1, 8).unwrap_or(false) {
+        selfsense_fuzz::any_f64(&mut u)
+    } else {
+        finite_f64(&mut u, 1.0)
+    };
     pipe.set_setpoint(setpoint);
     let n = int_in(&mut u, 0, 3 * cfg.detector.window_len + 32).min(3000);
     let x = stream(&mut u, &cfg, n);
     if i16_codes {
-        let xi: Vec<i16> = x.iter().map(|v| v.clamp(-32768.0, 32767.0) as i16).collect();
+        let xi: Vec<i16> = x
+            .iter()
+            .map(|v| v.clamp(-32768.0, 32767.0) as i16)
+            .collect();
         run(&mut u, &cfg, pipe, &xi, setpoint);
     } else {
         run(&mut u, &cfg, pipe, &x, setpoint);
@@ -51,13 +60,28 @@ fn config(u: &mut arbitrary::Unstructured<'_>) -> PipelineConfig {
     if u.ratio(1, 16).unwrap_or(false) {
         detector.channels = int_in(u, 0, 3);
     }
-    let extra = if u.ratio(1, 4).unwrap_or(false) { int_in(u, 1, 8) } else { 0 };
+    let extra = if u.ratio(1, 4).unwrap_or(false) {
+        int_in(u, 1, 8)
+    } else {
+        0
+    };
     let extra_tones = (0..extra)
-        .map(|_| if u.ratio(1, 8).unwrap_or(false) { selfsense_fuzz::any_f64(u) } else { detector.fs * log_uniform(u, 1e-6, 0.4999) })
+        .map(|_| {
+            if u.ratio(1, 8).unwrap_or(false) {
+                selfsense_fuzz::any_f64(u)
+            } else {
+                detector.fs * log_uniform(u, 1e-6, 0.4999)
+            }
+        })
         .collect();
     let dt = detector.hop as f64 / detector.fs;
     let pid = if u.arbitrary().unwrap_or(false) {
-        let mut p = PidConfig::new(finite_f64(u, 1e9), finite_f64(u, 1e9), finite_f64(u, 1e3), dt);
+        let mut p = PidConfig::new(
+            finite_f64(u, 1e9),
+            finite_f64(u, 1e9),
+            finite_f64(u, 1e3),
+            dt,
+        );
         if u.ratio(1, 8).unwrap_or(false) {
             p.dt = physical(u, 1e-9, 1.0);
         }
@@ -71,8 +95,16 @@ fn config(u: &mut arbitrary::Unstructured<'_>) -> PipelineConfig {
     };
     PipelineConfig {
         detector,
-        chain_vnet: if u.arbitrary().unwrap_or(false) { Some(selfsense_fuzz::chain(u)) } else { None },
-        chain_vm: if u.arbitrary().unwrap_or(false) { Some(selfsense_fuzz::chain(u)) } else { None },
+        chain_vnet: if u.arbitrary().unwrap_or(false) {
+            Some(selfsense_fuzz::chain(u))
+        } else {
+            None
+        },
+        chain_vm: if u.arbitrary().unwrap_or(false) {
+            Some(selfsense_fuzz::chain(u))
+        } else {
+            None
+        },
         circuit: selfsense_fuzz::circuit(u),
         supply: selfsense_fuzz::supply(u),
         method: if extra > 0 && u.ratio(7, 8).unwrap_or(true) {
@@ -80,8 +112,16 @@ fn config(u: &mut arbitrary::Unstructured<'_>) -> PipelineConfig {
         } else {
             selfsense_fuzz::method(u)
         },
-        calibration: if u.arbitrary().unwrap_or(false) { selfsense_fuzz::calibration(u) } else { None },
-        filter_cutoff: if u.arbitrary().unwrap_or(false) { Some(physical(u, 1e-3, 1e6)) } else { None },
+        calibration: if u.arbitrary().unwrap_or(false) {
+            selfsense_fuzz::calibration(u)
+        } else {
+            None
+        },
+        filter_cutoff: if u.arbitrary().unwrap_or(false) {
+            Some(physical(u, 1e-3, 1e6))
+        } else {
+            None
+        },
         pid,
         extra_tones,
     }
@@ -94,7 +134,11 @@ fn stream(u: &mut arbitrary::Unstructured<'_>, cfg: &PipelineConfig, n: usize) -
         return (0..2 * n).map(|_| f64::draw(u, true)).collect();
     }
     let ca = log_uniform(u, 1e-12, 1e-8);
-    let noise = if u.arbitrary().unwrap_or(false) { 0.0 } else { log_uniform(u, 1e-9, 1e-1) };
+    let noise = if u.arbitrary().unwrap_or(false) {
+        0.0
+    } else {
+        log_uniform(u, 1e-9, 1e-1)
+    };
     let mut x = vec![0.0; 2 * n];
     for &f in core::iter::once(&cfg.detector.f).chain(&cfg.extra_tones) {
         let Ok(net) = Network::new(&cfg.circuit, &cfg.supply, f, Complex64::new(12.0, 0.0)) else {
@@ -104,7 +148,10 @@ fn stream(u: &mut arbitrary::Unstructured<'_>, cfg: &PipelineConfig, n: usize) -
         let to_codes = |c: &Option<selfsense_core::chain::Chain>, z: Complex64| {
             c.map_or(z, |c| z * c.response(f) / c.adc.lsb())
         };
-        let z = [to_codes(&cfg.chain_vnet, Complex64::new(12.0, 0.0)), to_codes(&cfg.chain_vm, vm)];
+        let z = [
+            to_codes(&cfg.chain_vnet, Complex64::new(12.0, 0.0)),
+            to_codes(&cfg.chain_vm, vm),
+        ];
         let r = f / cfg.detector.fs;
         for k in 0..n {
             let (c, s) = selfsense_core::phase::unit_phasor(r, k as u64);
@@ -125,8 +172,14 @@ fn stream(u: &mut arbitrary::Unstructured<'_>, cfg: &PipelineConfig, n: usize) -
 fn check_record(r: &WindowRecord, cfg: &PipelineConfig, setpoint: f64) {
     let solve_status = (r.status as u16) & 0xff;
     if solve_status != 0 {
-        assert!(r.ca.is_nan() && r.rs.is_nan() && r.rp.is_nan() && r.x.is_nan() && r.x_filtered.is_nan(),
-            "failed window with numbers: {r:?}");
+        assert!(
+            r.ca.is_nan()
+                && r.rs.is_nan()
+                && r.rp.is_nan()
+                && r.x.is_nan()
+                && r.x_filtered.is_nan(),
+            "failed window with numbers: {r:?}"
+        );
     } else {
         assert!(r.ca > 0.0 && r.ca.is_finite(), "Ok window with ca {}", r.ca);
         let want = cfg.calibration.map_or(r.ca, |c| c.eval(r.ca));
@@ -151,7 +204,13 @@ fn feed<S: Sample>(p: &mut Pipeline, x: &[S]) -> Vec<WindowRecord> {
     rec
 }
 
-fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>, cfg: &PipelineConfig, pipe: Pipeline, x: &[S], sp: f64) {
+fn run<S: FuzzSample>(
+    u: &mut arbitrary::Unstructured<'_>,
+    cfg: &PipelineConfig,
+    pipe: Pipeline,
+    x: &[S],
+    sp: f64,
+) {
     let n = x.len() / 2;
     let maxabs = x.iter().fold(0.0f64, |m, v| m.max(v.to_f64().abs()));
     // the whole stream at once
@@ -161,7 +220,10 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>, cfg: &PipelineConfig,
         check_record(r, cfg, sp);
     }
     if let Some(r) = want.last() {
-        assert_eq!(whole.last().to_array().map(f64::to_bits), r.to_array().map(f64::to_bits));
+        assert_eq!(
+            whole.last().to_array().map(f64::to_bits),
+            r.to_array().map(f64::to_bits)
+        );
     }
     // the batch on two copies is the serial run, bit for bit
     if u.ratio(1, 4).unwrap_or(false) {
@@ -171,7 +233,11 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>, cfg: &PipelineConfig,
         let mut r1 = vec![WindowRecord::default(); want.len()];
         process_batch(&mut batch, &[f, f], &mut [&mut r0[..], &mut r1[..]]).expect("batch");
         for (a, b) in r0.iter().chain(&r1).zip(want.iter().chain(&want)) {
-            assert_eq!(a.to_array().map(f64::to_bits), b.to_array().map(f64::to_bits), "batch differs");
+            assert_eq!(
+                a.to_array().map(f64::to_bits),
+                b.to_array().map(f64::to_bits),
+                "batch differs"
+            );
         }
     }
     // in chunks, with rejected calls in between
@@ -186,9 +252,11 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>, cfg: &PipelineConfig,
             let e = if let Some(poison) = S::poison() {
                 let i = int_in(u, 0, bad.len() - 1);
                 bad[i] = poison;
-                p.process(&Frames::interleaved(&bad, 2).unwrap(), &mut []).expect_err("NaN accepted")
+                p.process(&Frames::interleaved(&bad, 2).unwrap(), &mut [])
+                    .expect_err("NaN accepted")
             } else {
-                p.process(&Frames::interleaved(&bad, 1).unwrap(), &mut []).expect_err("one channel accepted")
+                p.process(&Frames::interleaved(&bad, 1).unwrap(), &mut [])
+                    .expect_err("one channel accepted")
             };
             assert_eq!(e.parameter(), "x");
             assert_named(&e);
@@ -198,27 +266,42 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>, cfg: &PipelineConfig,
             // after the rejected call p must behave exactly like the copy taken before it
             let rt = feed(&mut t, piece);
             for (a, b) in r.iter().zip(&rt) {
-                assert_eq!(a.to_array().map(f64::to_bits), b.to_array().map(f64::to_bits), "rejected call changed the state");
+                assert_eq!(
+                    a.to_array().map(f64::to_bits),
+                    b.to_array().map(f64::to_bits),
+                    "rejected call changed the state"
+                );
             }
         }
         got.extend(r);
         at += len;
     }
     assert_eq!(got.len(), want.len(), "window count depends on chunking");
-    let k = |c: &Option<selfsense_core::chain::Chain>| c.map_or(1.0, |c| c.adc.lsb() / c.response(cfg.detector.f).norm());
+    let k = |c: &Option<selfsense_core::chain::Chain>| {
+        c.map_or(1.0, |c| c.adc.lsb() / c.response(cfg.detector.f).norm())
+    };
     let nw = cfg.detector.window_len as f64;
     for (a, b) in got.iter().zip(&want) {
         check_record(a, cfg, sp);
         let base = 32.0 * nw * f64::EPSILON * maxabs;
         let g = if cfg.detector.algorithm == selfsense_core::demod::Algorithm::Goertzel {
-            let s = (core::f64::consts::TAU * cfg.detector.f / cfg.detector.fs).sin().abs().max(1e-300);
+            let s = (core::f64::consts::TAU * cfg.detector.f / cfg.detector.fs)
+                .sin()
+                .abs()
+                .max(1e-300);
             1.0 + nw / s
         } else {
             1.0
         };
-        for (za, zb, kk) in [(a.vnet, b.vnet, k(&cfg.chain_vnet)), (a.vm, b.vm, k(&cfg.chain_vm))] {
+        for (za, zb, kk) in [
+            (a.vnet, b.vnet, k(&cfg.chain_vnet)),
+            (a.vm, b.vm, k(&cfg.chain_vm)),
+        ] {
             let tol = base * g * kk + 1e-300;
-            assert!(close_c(za, zb, tol) || !(tol.is_finite()), "phasor {za} vs {zb} (tol {tol:e})");
+            assert!(
+                close_c(za, zb, tol) || !(tol.is_finite()),
+                "phasor {za} vs {zb} (tol {tol:e})"
+            );
         }
     }
 }

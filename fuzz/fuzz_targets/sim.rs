@@ -15,7 +15,8 @@
 use libfuzzer_sys::fuzz_target;
 use selfsense_core::chain::Chain;
 use selfsense_core::sim::{
-    Dds, Emco, Generator, Input, Inputs, Network, Noise, Record, SimConfig, Simulator, Supply, Table, Tone, Trek,
+    Dds, Emco, Generator, Input, Inputs, Network, Noise, Record, SimConfig, Simulator, Supply,
+    Table, Tone, Trek,
 };
 use selfsense_fuzz::{any_f64, assert_named, chunks, finite_f64, int_in, log_uniform, physical};
 
@@ -27,11 +28,18 @@ fuzz_target!(|data: &[u8]| {
         Err(e) => return assert_named(&e),
     };
     if u.arbitrary().unwrap_or(false) {
-        let (cmd, ca, rp) = (value(&mut u, 1.0), physical(&mut u, 1e-12, 1e-8), rp(&mut u));
+        let (cmd, ca, rp) = (
+            value(&mut u, 1.0),
+            physical(&mut u, 1e-12, 1e-8),
+            rp(&mut u),
+        );
         let before = sim.clone();
         if let Err(e) = sim.settle(cmd, ca, rp) {
             assert_named(&e);
-            assert_eq!(sim.state().map(f64::to_bits), before.state().map(f64::to_bits));
+            assert_eq!(
+                sim.state().map(f64::to_bits),
+                before.state().map(f64::to_bits)
+            );
         }
     }
     let n = int_in(&mut u, 0, 96);
@@ -39,27 +47,61 @@ fuzz_target!(|data: &[u8]| {
     let ca_v: Vec<f64> = (0..n).map(|_| log_uniform(&mut u, 1e-12, 1e-8)).collect();
     let cmd_v: Vec<f64> = (0..n).map(|_| finite_f64(&mut u, 1.0)).collect();
     let rp_v: Vec<f64> = (0..n).map(|_| rp(&mut u)).collect();
-    let (c0, a0, r0) = (finite_f64(&mut u, 1.0), log_uniform(&mut u, 1e-12, 1e-8), rp(&mut u));
+    let (c0, a0, r0) = (
+        finite_f64(&mut u, 1.0),
+        log_uniform(&mut u, 1e-12, 1e-8),
+        rp(&mut u),
+    );
     let inputs_for = |a: usize, b: usize| {
         if per_sample {
-            Inputs { command: Input::Samples(&cmd_v[a..b]), ca: Input::Samples(&ca_v[a..b]), rp: Input::Samples(&rp_v[a..b]) }
+            Inputs {
+                command: Input::Samples(&cmd_v[a..b]),
+                ca: Input::Samples(&ca_v[a..b]),
+                rp: Input::Samples(&rp_v[a..b]),
+            }
         } else {
-            Inputs { command: Input::Const(c0), ca: Input::Const(a0), rp: Input::Const(r0) }
+            Inputs {
+                command: Input::Const(c0),
+                ca: Input::Const(a0),
+                rp: Input::Const(r0),
+            }
         }
     };
     // one block
     let mut whole = sim.clone();
     let mut codes = vec![0u32; 2 * n];
     let (mut vj, mut q) = (vec![0.0; n], vec![0.0; n]);
-    let r = whole.process(n, &inputs_for(0, n), &mut codes, &mut Record { vj: Some(&mut vj), q: Some(&mut q), ..Default::default() });
+    let r = whole.process(
+        n,
+        &inputs_for(0, n),
+        &mut codes,
+        &mut Record {
+            vj: Some(&mut vj),
+            q: Some(&mut q),
+            ..Default::default()
+        },
+    );
     if let Err(e) = r {
         // numerically absurd parameters: the overflow is reported, never silent
-        assert!(matches!(e, selfsense_core::CoreError::NonPhysical { name: "config", .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                selfsense_core::CoreError::NonPhysical { name: "config", .. }
+            ),
+            "{e}"
+        );
         return;
     }
     check_codes(&cfg, &codes);
-    assert!(whole.state().iter().all(|v| v.is_finite()), "state {:?} after {n} samples of {cfg:?}", whole.state());
-    assert!(vj.iter().chain(&q).all(|v| v.is_finite()), "non-finite recording for {cfg:?}");
+    assert!(
+        whole.state().iter().all(|v| v.is_finite()),
+        "state {:?} after {n} samples of {cfg:?}",
+        whole.state()
+    );
+    assert!(
+        vj.iter().chain(&q).all(|v| v.is_finite()),
+        "non-finite recording for {cfg:?}"
+    );
     // in chunks, with rejected calls in between
     let mut got = Vec::with_capacity(2 * n);
     let mut at = 0;
@@ -69,14 +111,32 @@ fuzz_target!(|data: &[u8]| {
             reject(&mut u, &mut sim, len);
             let mut a = vec![0u32; 2 * len];
             let mut b = vec![0u32; 2 * len];
-            sim.process(len, &inputs_for(at, at + len), &mut a, &mut Record::default()).expect("valid");
+            sim.process(
+                len,
+                &inputs_for(at, at + len),
+                &mut a,
+                &mut Record::default(),
+            )
+            .expect("valid");
             let mut t = untouched;
-            t.process(len, &inputs_for(at, at + len), &mut b, &mut Record::default()).expect("valid");
+            t.process(
+                len,
+                &inputs_for(at, at + len),
+                &mut b,
+                &mut Record::default(),
+            )
+            .expect("valid");
             assert_eq!(a, b, "a rejected call changed the simulator");
             got.extend(a);
         } else {
             let mut a = vec![0u32; 2 * len];
-            sim.process(len, &inputs_for(at, at + len), &mut a, &mut Record::default()).expect("valid");
+            sim.process(
+                len,
+                &inputs_for(at, at + len),
+                &mut a,
+                &mut Record::default(),
+            )
+            .expect("valid");
             got.extend(a);
         }
         at += len;
@@ -90,10 +150,46 @@ fn reject(u: &mut arbitrary::Unstructured<'_>, sim: &mut Simulator, len: usize) 
     let m = len.max(1);
     let mut codes = vec![0u32; 2 * m];
     let e = match int_in(u, 0, 4) {
-        0 => sim.process(m, &Inputs { command: Input::Const(if bad.is_finite() { f64::NAN } else { bad }), ca: Input::Const(1e-10), rp: Input::Const(f64::INFINITY) }, &mut codes, &mut Record::default()),
-        1 => sim.process(m, &Inputs { command: Input::Const(0.0), ca: Input::Const(bad), rp: Input::Const(f64::INFINITY) }, &mut codes, &mut Record::default()),
-        2 => sim.process(m, &Inputs { command: Input::Const(0.0), ca: Input::Samples(&vec![1e-10; m + 1]), rp: Input::Const(1e9) }, &mut codes, &mut Record::default()),
-        3 => sim.process(m, &Inputs { command: Input::Const(0.0), ca: Input::Const(1e-10), rp: Input::Const(1e9) }, &mut codes[1..], &mut Record::default()),
+        0 => sim.process(
+            m,
+            &Inputs {
+                command: Input::Const(if bad.is_finite() { f64::NAN } else { bad }),
+                ca: Input::Const(1e-10),
+                rp: Input::Const(f64::INFINITY),
+            },
+            &mut codes,
+            &mut Record::default(),
+        ),
+        1 => sim.process(
+            m,
+            &Inputs {
+                command: Input::Const(0.0),
+                ca: Input::Const(bad),
+                rp: Input::Const(f64::INFINITY),
+            },
+            &mut codes,
+            &mut Record::default(),
+        ),
+        2 => sim.process(
+            m,
+            &Inputs {
+                command: Input::Const(0.0),
+                ca: Input::Samples(&vec![1e-10; m + 1]),
+                rp: Input::Const(1e9),
+            },
+            &mut codes,
+            &mut Record::default(),
+        ),
+        3 => sim.process(
+            m,
+            &Inputs {
+                command: Input::Const(0.0),
+                ca: Input::Const(1e-10),
+                rp: Input::Const(1e9),
+            },
+            &mut codes[1..],
+            &mut Record::default(),
+        ),
         _ => sim.settle(0.0, bad, 1e9),
     };
     assert_named(&e.expect_err("a bad call was accepted"));
@@ -101,8 +197,16 @@ fn reject(u: &mut arbitrary::Unstructured<'_>, sim: &mut Simulator, len: usize) 
 
 fn check_codes(cfg: &SimConfig, codes: &[u32]) {
     for (i, &c) in codes.iter().enumerate() {
-        let chain = if i % 2 == 0 { &cfg.signal } else { &cfg.reference };
-        assert!((c as f64) <= chain.adc.max_code(), "code {c} above {}", chain.adc.max_code());
+        let chain = if i % 2 == 0 {
+            &cfg.signal
+        } else {
+            &cfg.reference
+        };
+        assert!(
+            (c as f64) <= chain.adc.max_code(),
+            "code {c} above {}",
+            chain.adc.max_code()
+        );
     }
 }
 
@@ -150,7 +254,11 @@ fn config(u: &mut arbitrary::Unstructured<'_>) -> SimConfig {
     for t in tones.iter_mut().take(n_tones.min(8)) {
         *t = Tone {
             amplitude: value(u, 20.0),
-            frequency: if u.ratio(1, 16).unwrap_or(false) { any_f64(u) } else { fs * log_uniform(u, 1e-6, 0.4999) },
+            frequency: if u.ratio(1, 16).unwrap_or(false) {
+                any_f64(u)
+            } else {
+                fs * log_uniform(u, 1e-6, 0.4999)
+            },
             phase: value(u, 7.0),
         };
     }
@@ -161,7 +269,9 @@ fn config(u: &mut arbitrary::Unstructured<'_>) -> SimConfig {
         dac_bits: int_in(u, 0, 20) as u32,
     });
     let supply = match int_in(u, 0, 2) {
-        0 => Supply::Ideal { gain: value(u, 1e4) },
+        0 => Supply::Ideal {
+            gain: value(u, 1e4),
+        },
         1 => Supply::Trek(Trek {
             gain: physical(u, 1.0, 1e4),
             slew: physical(u, 1e3, 1e9),
@@ -184,14 +294,31 @@ fn config(u: &mut arbitrary::Unstructured<'_>) -> SimConfig {
         network: Network {
             rm: physical(u, s.rm / 100.0, s.rm * 100.0),
             ct: physical(u, s.ct / 100.0, s.ct * 100.0),
-            zener_v: if u.arbitrary().unwrap_or(false) { f64::INFINITY } else { physical(u, 1.0, 100.0) },
+            zener_v: if u.arbitrary().unwrap_or(false) {
+                f64::INFINITY
+            } else {
+                physical(u, 1.0, 100.0)
+            },
             zener_r: physical(u, 0.1, 1e3),
-            rs: if u.arbitrary().unwrap_or(false) { 0.0 } else { physical(u, 0.01, 1e5) },
+            rs: if u.arbitrary().unwrap_or(false) {
+                0.0
+            } else {
+                physical(u, 0.01, 1e5)
+            },
             rps: physical(u, 0.1, 1e4),
-            rpp: if u.arbitrary().unwrap_or(false) { f64::INFINITY } else { physical(u, 1e5, 1e12) },
+            rpp: if u.arbitrary().unwrap_or(false) {
+                f64::INFINITY
+            } else {
+                physical(u, 1e5, 1e12)
+            },
             cf: physical(u, 1e-11, 1e-6),
         },
-        generator: Generator { tones, n_tones, offset: value(u, 5.0), dds },
+        generator: Generator {
+            tones,
+            n_tones,
+            offset: value(u, 5.0),
+            dds,
+        },
         supply,
         signal: chain(u),
         reference: chain(u),

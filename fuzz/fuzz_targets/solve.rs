@@ -61,21 +61,38 @@ fuzz_target!(|data: &[u8]| {
 
     let mut ca = vec![-7.0; n];
     solver.solve_ca(bn, bm, &mut ca).expect("lengths broadcast");
-    let (mut ca2, mut rs, mut rp, mut td) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let (mut ca2, mut rs, mut rp, mut td) =
+        (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     let mut st = vec![255u8; n];
     solver
         .solve_full(
             bn,
             bm,
-            FullOutput { ca: &mut ca2, rs: &mut rs, rp: &mut rp, tan_delta: &mut td, status: &mut st },
+            FullOutput {
+                ca: &mut ca2,
+                rs: &mut rs,
+                rp: &mut rp,
+                tan_delta: &mut td,
+                status: &mut st,
+            },
         )
         .expect("lengths broadcast");
     for i in 0..n {
         let (a, b) = (pick(bn, i), pick(bm, i));
         let s = solver.solve_one(a, b);
         check_solution(&s);
-        assert!(same(s.ca, ca[i]), "solve_ca {} vs solve_one {}", ca[i], s.ca);
-        assert!(same(s.ca, ca2[i]) && same(s.rs, rs[i]) && same(s.rp, rp[i]) && same(s.tan_delta, td[i]));
+        assert!(
+            same(s.ca, ca[i]),
+            "solve_ca {} vs solve_one {}",
+            ca[i],
+            s.ca
+        );
+        assert!(
+            same(s.ca, ca2[i])
+                && same(s.rs, rs[i])
+                && same(s.rp, rp[i])
+                && same(s.tan_delta, td[i])
+        );
         assert_eq!(st[i], s.status as u8);
         match solver.solve_scalar(a, b) {
             Ok(t) => {
@@ -91,15 +108,26 @@ fuzz_target!(|data: &[u8]| {
     // Wrong lengths are refused before anything is written.
     if n >= 2 {
         let mut short = vec![-7.0; n - 1];
-        let e = solver.solve_ca(&vnet, &vm, &mut short).expect_err("length mismatch accepted");
+        let e = solver
+            .solve_ca(&vnet, &vm, &mut short)
+            .expect_err("length mismatch accepted");
         assert_named(&e);
-        assert!(short.iter().all(|&v| v == -7.0), "rejected call wrote output");
+        assert!(
+            short.iter().all(|&v| v == -7.0),
+            "rejected call wrote output"
+        );
         let mut st1 = vec![0u8; n - 1];
         let e = solver
             .solve_full(
                 &vnet,
                 &vm,
-                FullOutput { ca: &mut ca2, rs: &mut rs, rp: &mut rp, tan_delta: &mut td, status: &mut st1 },
+                FullOutput {
+                    ca: &mut ca2,
+                    rs: &mut rs,
+                    rp: &mut rp,
+                    tan_delta: &mut td,
+                    status: &mut st1,
+                },
             )
             .expect_err("status length mismatch accepted");
         assert_eq!(e.parameter(), "status");
@@ -108,7 +136,11 @@ fuzz_target!(|data: &[u8]| {
 
 /// Inside the generators' physical ranges (validation accepts far more, e.g. 5e-324 Ω,
 /// where the forward model's products may under- or overflow).
-fn physical_network(c: &selfsense_core::circuit::Circuit, s: &selfsense_core::circuit::Supply, f: f64) -> bool {
+fn physical_network(
+    c: &selfsense_core::circuit::Circuit,
+    s: &selfsense_core::circuit::Supply,
+    f: f64,
+) -> bool {
     let inr = |v: f64, lo: f64, hi: f64| v >= lo && v <= hi;
     inr(c.rm, 1.0, 1e9)
         && inr(c.ct, 1e-15, 1e-6)
@@ -123,7 +155,10 @@ fn physical_network(c: &selfsense_core::circuit::Circuit, s: &selfsense_core::ci
 /// Kirchhoff's laws on the forward model's phasors (finite for a physical circuit).
 fn check_forward(p: &selfsense_core::solve::Phasors, ca: f64) {
     for z in [p.vm, p.vj, p.im, p.it, p.ia, p.va, p.vo] {
-        assert!(z.re.is_finite() && z.im.is_finite(), "forward({ca:e}) gave {p:?}");
+        assert!(
+            z.re.is_finite() && z.im.is_finite(),
+            "forward({ca:e}) gave {p:?}"
+        );
     }
     let vnet = Complex64::new(12.0, 0.0);
     assert!((p.vm + p.vj - vnet).norm() <= 1e-9 * 12.0, "KVL: {p:?}");

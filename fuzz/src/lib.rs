@@ -115,7 +115,10 @@ pub fn same(a: f64, b: f64) -> bool {
 pub fn assert_named(e: &selfsense_core::CoreError) {
     let name = e.parameter();
     assert!(
-        !name.is_empty() && name.chars().all(|c| c.is_ascii_alphanumeric() || "_.,  ".contains(c)),
+        !name.is_empty()
+            && name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "_.,  ".contains(c)),
         "error names no parameter: {e:?}"
     );
     // Display must not panic either.
@@ -175,16 +178,32 @@ pub fn circuit(u: &mut Unstructured<'_>) -> selfsense_core::circuit::Circuit {
     selfsense_core::circuit::Circuit {
         rm: physical(u, 1.0, 1e9),
         ct: physical(u, 1e-15, 1e-6),
-        rs: if u.ratio(1, 4).unwrap_or(false) { 0.0 } else { physical(u, 1e-3, 1e7) },
-        rp: if u.ratio(1, 2).unwrap_or(false) { f64::INFINITY } else { physical(u, 1e3, 1e15) },
+        rs: if u.ratio(1, 4).unwrap_or(false) {
+            0.0
+        } else {
+            physical(u, 1e-3, 1e7)
+        },
+        rp: if u.ratio(1, 2).unwrap_or(false) {
+            f64::INFINITY
+        } else {
+            physical(u, 1e3, 1e15)
+        },
     }
 }
 
 /// An HV supply's small-signal model, usually physical.
 pub fn supply(u: &mut Unstructured<'_>) -> selfsense_core::circuit::Supply {
     selfsense_core::circuit::Supply {
-        rps: if u.ratio(1, 4).unwrap_or(false) { 0.0 } else { physical(u, 1e-3, 1e6) },
-        rpp: if u.ratio(1, 4).unwrap_or(false) { f64::INFINITY } else { physical(u, 1e3, 1e13) },
+        rps: if u.ratio(1, 4).unwrap_or(false) {
+            0.0
+        } else {
+            physical(u, 1e-3, 1e6)
+        },
+        rpp: if u.ratio(1, 4).unwrap_or(false) {
+            f64::INFINITY
+        } else {
+            physical(u, 1e3, 1e13)
+        },
         cf: physical(u, 1e-12, 1e-5),
     }
 }
@@ -227,13 +246,21 @@ pub fn chain(u: &mut Unstructured<'_>) -> selfsense_core::chain::Chain {
     Chain {
         gain: physical(u, 1e-2, 1e3),
         attenuation: physical(u, 1e-2, 10.0),
-        cutoff: if u.ratio(1, 8).unwrap_or(false) { f64::INFINITY } else { physical(u, 10.0, 1e8) },
+        cutoff: if u.ratio(1, 8).unwrap_or(false) {
+            f64::INFINITY
+        } else {
+            physical(u, 10.0, 1e8)
+        },
         q: physical(u, 0.1, 10.0),
         offset: finite_f64(u, 5.0),
         adc: Adc {
             bits: int_in(u, 1, 32) as u32,
             v_min,
-            v_max: if u.ratio(1, 16).unwrap_or(false) { any_f64(u) } else { v_min + physical(u, 0.1, 20.0) },
+            v_max: if u.ratio(1, 16).unwrap_or(false) {
+                any_f64(u)
+            } else {
+                v_min + physical(u, 0.1, 20.0)
+            },
         },
     }
 }
@@ -245,9 +272,19 @@ pub fn calibration(u: &mut Unstructured<'_>) -> Option<selfsense_core::calibrate
         0 => {
             let n = int_in(u, 1, 4);
             let c: Vec<f64> = (0..n).map(|_| finite_f64(u, 10.0)).collect();
-            Polynomial::new(&c, physical(u, 1e-12, 1e-9), physical(u, 1e-12, 1e-9)).ok()?.into()
+            Polynomial::new(&c, physical(u, 1e-12, 1e-9), physical(u, 1e-12, 1e-9))
+                .ok()?
+                .into()
         }
-        1 => Exponential::new(finite_f64(u, 1.0), finite_f64(u, 1.0), finite_f64(u, 3.0), 1e-10, 1e-10).ok()?.into(),
+        1 => Exponential::new(
+            finite_f64(u, 1.0),
+            finite_f64(u, 1.0),
+            finite_f64(u, 3.0),
+            1e-10,
+            1e-10,
+        )
+        .ok()?
+        .into(),
         _ => {
             let n = int_in(u, 2, 6);
             let mut x = 0.0;

@@ -440,7 +440,9 @@ mod tests {
         let maps: [CalibrationMap; 3] = [
             Polynomial::new(&[5e-324], 0.0, 1.0).unwrap().into(),
             Exponential::new(1.0, 2.0, 0.0, 0.0, 1.0).unwrap().into(),
-            MonotoneCubic::from_points(&[0.0, 1.0], &[2.0, 2.0]).unwrap().into(),
+            MonotoneCubic::from_points(&[0.0, 1.0], &[2.0, 2.0])
+                .unwrap()
+                .into(),
         ];
         for m in maps {
             assert!(m.eval(f64::NAN).is_nan(), "{m:?}");
@@ -454,7 +456,8 @@ mod tests {
     /// were refused naming `slopes`, a parameter `from_points` does not take.
     #[test]
     fn overflowing_pchip_slopes_name_the_knots() {
-        let e = MonotoneCubic::from_points(&[-f64::MAX, 3e-10, 6e-10], &[0.0, 1.0, 2.0]).unwrap_err();
+        let e =
+            MonotoneCubic::from_points(&[-f64::MAX, 3e-10, 6e-10], &[0.0, 1.0, 2.0]).unwrap_err();
         assert_eq!(e.parameter(), "y");
         let e = MonotoneCubic::from_points(&[1e-10, 3e-10, 6e-10], &[0.0, 1e300, 2.0]).unwrap_err();
         assert_eq!(e.parameter(), "y");

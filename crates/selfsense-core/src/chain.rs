@@ -241,7 +241,11 @@ mod tests {
             let e = Adc { bits, v_min, v_max }.validate().unwrap_err();
             assert_eq!(e.parameter(), "v_max");
         }
-        let a = Adc { bits: 32, v_min: -1e300, v_max: 1e300 };
+        let a = Adc {
+            bits: 32,
+            v_min: -1e300,
+            v_max: 1e300,
+        };
         assert!(a.validate().is_ok() && a.lsb().is_finite() && a.lsb() > 0.0);
     }
 
@@ -250,10 +254,20 @@ mod tests {
     #[test]
     fn overflowing_chain_gain_is_refused() {
         for (gain, attenuation) in [(f64::MAX, 127108.05320344088), (1e-300, 1e-300)] {
-            let c = Chain { gain, attenuation, ..seed() };
+            let c = Chain {
+                gain,
+                attenuation,
+                ..seed()
+            };
             assert_eq!(c.validate().unwrap_err().parameter(), "attenuation");
         }
-        assert!(Chain { gain: 1e150, attenuation: 1e150, ..seed() }.validate().is_ok());
+        assert!(Chain {
+            gain: 1e150,
+            attenuation: 1e150,
+            ..seed()
+        }
+        .validate()
+        .is_ok());
     }
 
     /// Fuzz finding (chain target): a valid chain with `cutoff = 5e-324` and
@@ -270,9 +284,20 @@ mod tests {
         assert!(c.validate().is_ok());
         assert_eq!(c.response(0.0010004216790711281), Complex64::new(0.0, 0.0));
         // a resonance with a huge q: the plain quotient would divide by an underflowed 0
-        let r = Chain { cutoff: 1.0, q: 1e300, ..seed() }.lowpass(1.0);
+        let r = Chain {
+            cutoff: 1.0,
+            q: 1e300,
+            ..seed()
+        }
+        .lowpass(1.0);
         assert!(r.re.is_finite() && r.im.is_finite(), "{r}");
-        assert!(Chain { cutoff: 1.0, ..seed() }.lowpass(f64::NAN).re.is_nan());
+        assert!(Chain {
+            cutoff: 1.0,
+            ..seed()
+        }
+        .lowpass(f64::NAN)
+        .re
+        .is_nan());
     }
 
     #[test]

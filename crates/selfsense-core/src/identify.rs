@@ -866,9 +866,18 @@ mod tests {
         let om = [5.256632348789172e83, 5.256633473081384e83];
         let id = Identifier::new(&om, FitOptions::default()).unwrap();
         for zt in [
-            [Complex64::new(2.525301555949886e-302, -0.0), Complex64::new(-0.0, 5.256633473081384e83)],
-            [Complex64::new(999762.3095949021, -4.659896376878778e-77), Complex64::new(999762.3095949021, -4.659895380217087e-77)],
-            [Complex64::new(0.0010000000000000002, -1.9023586464637245e-71), Complex64::new(0.0010000000000000002, -1.902358239586011e-71)],
+            [
+                Complex64::new(2.525301555949886e-302, -0.0),
+                Complex64::new(-0.0, 5.256633473081384e83),
+            ],
+            [
+                Complex64::new(999762.3095949021, -4.659896376878778e-77),
+                Complex64::new(999762.3095949021, -4.659895380217087e-77),
+            ],
+            [
+                Complex64::new(0.0010000000000000002, -1.9023586464637245e-71),
+                Complex64::new(0.0010000000000000002, -1.902358239586011e-71),
+            ],
         ] {
             let f = id.fit(&zt, None);
             if f.status == FitStatus::Ok {
@@ -885,7 +894,15 @@ mod tests {
     #[test]
     fn overflowing_scaled_covariance_is_singular_not_ok() {
         let om = [0.5, 5e-324];
-        let id = Identifier::new(&om, FitOptions { nonnegative: true, max_iter: 40, tol: 3.4810535851025123e-6 }).unwrap();
+        let id = Identifier::new(
+            &om,
+            FitOptions {
+                nonnegative: true,
+                max_iter: 40,
+                tol: 3.4810535851025123e-6,
+            },
+        )
+        .unwrap();
         let zt = [
             Complex64::new(-2.3033111081647696e-156, -2.3033111081647696e-156),
             Complex64::new(-2.3033111732846548e-156, -2.3033111081647696e-156),

@@ -193,7 +193,13 @@ impl Pipeline {
             .transpose()
             .map_err(|e| match e {
                 // the caller knows this corner as `filter_cutoff`
-                CoreError::OutOfRange { name: "cutoff", value, rule, lo, hi } => CoreError::OutOfRange {
+                CoreError::OutOfRange {
+                    name: "cutoff",
+                    value,
+                    rule,
+                    lo,
+                    hi,
+                } => CoreError::OutOfRange {
                     name: "filter_cutoff",
                     value,
                     rule,
@@ -711,8 +717,13 @@ mod tests {
     #[test]
     fn a_failed_extra_tone_names_the_window_status() {
         let mut cfg = config();
-        (cfg.calibration, cfg.pid, cfg.filter_cutoff, cfg.chain_vnet, cfg.chain_vm) =
-            (None, None, None, None, None);
+        (
+            cfg.calibration,
+            cfg.pid,
+            cfg.filter_cutoff,
+            cfg.chain_vnet,
+            cfg.chain_vm,
+        ) = (None, None, None, None, None);
         cfg.extra_tones = vec![3_100.0];
         let vm = Network::new(&cfg.circuit, &cfg.supply, 1e3, Complex64::new(4.0, 0.0))
             .unwrap()
@@ -729,10 +740,15 @@ mod tests {
             .collect();
         let mut p = Pipeline::new(&cfg).unwrap();
         let mut r = vec![WindowRecord::default(); 2];
-        p.process(&Frames::interleaved(&x, 2).unwrap(), &mut r).unwrap();
+        p.process(&Frames::interleaved(&x, 2).unwrap(), &mut r)
+            .unwrap();
         for w in &r {
             assert!(w.ca.is_nan());
-            assert_eq!(w.status as u16 & 0xff, Status::VmNotBelowVnet as u16, "{w:?}");
+            assert_eq!(
+                w.status as u16 & 0xff,
+                Status::VmNotBelowVnet as u16,
+                "{w:?}"
+            );
         }
     }
 

@@ -300,9 +300,9 @@ pub fn vector<'py, T: Element>(
 ) -> PyResult<numpy::PyReadonlyArray1<'py, T>> {
     let py = obj.py();
     let np = py.import("numpy")?;
-    let a = np
-        .call_method1("asarray", (obj,))
-        .map_err(|e| PyTypeError::new_err(format!("{name}: cannot convert to a numpy array: {e}")))?;
+    let a = np.call_method1("asarray", (obj,)).map_err(|e| {
+        PyTypeError::new_err(format!("{name}: cannot convert to a numpy array: {e}"))
+    })?;
     let dtype = a.getattr("dtype")?;
     let kind: String = dtype.getattr("kind")?.extract()?;
     let want = T::get_dtype(py);

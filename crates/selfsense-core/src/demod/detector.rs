@@ -816,8 +816,14 @@ mod tests {
             assert_eq!(e.parameter(), "window");
         }
         let mut d = PhaseDetector::with_weights(c, &[0.0, 1e-300]).unwrap();
-        let out = run(&mut d, &Frames::interleaved(&[1e-300f64, 0.0, 0.0], 1).unwrap());
-        assert!(out.iter().all(|z| z.re.is_finite() && z.im.is_finite()), "{out:?}");
+        let out = run(
+            &mut d,
+            &Frames::interleaved(&[1e-300f64, 0.0, 0.0], 1).unwrap(),
+        );
+        assert!(
+            out.iter().all(|z| z.re.is_finite() && z.im.is_finite()),
+            "{out:?}"
+        );
     }
 
     #[test]

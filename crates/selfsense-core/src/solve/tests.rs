@@ -296,7 +296,13 @@ fn screening_is_scale_free() {
 /// `NotCapacitive`, like an overflowed Ca.
 #[test]
 fn overflowed_rs_is_not_ok() {
-    let ci = Circuit::new(2.0, 1.779881399417088e-13, 0.0010000000000000002, f64::INFINITY).unwrap();
+    let ci = Circuit::new(
+        2.0,
+        1.779881399417088e-13,
+        0.0010000000000000002,
+        f64::INFINITY,
+    )
+    .unwrap();
     let s = Supply::new(f64::MAX, f64::INFINITY, 2.3561147386846487e-12).unwrap();
     let f = 18985908.020413388;
     for method in [Method::A1Exact, Method::Phasor(Unknown::Rs)] {
@@ -305,7 +311,10 @@ fn overflowed_rs_is_not_ok() {
             let vm = Complex64::from_polar(12.0 * (k as f64 + 0.5) / 64.0, 0.1 * k as f64 - 3.0);
             let sol = solver.solve_one(c(12.0, 0.0), vm);
             if sol.status == Status::Ok {
-                assert!(sol.rs.is_finite() && sol.ca.is_finite(), "{method:?} {vm}: {sol:?}");
+                assert!(
+                    sol.rs.is_finite() && sol.ca.is_finite(),
+                    "{method:?} {vm}: {sol:?}"
+                );
             } else {
                 assert!(sol.rs.is_nan() && sol.ca.is_nan());
             }
