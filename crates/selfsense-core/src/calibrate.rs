@@ -83,6 +83,9 @@ impl Polynomial {
     /// Evaluate at `x` (Horner's rule in `u`).
     #[inline]
     pub fn eval(&self, x: f64) -> f64 {
+        if x.is_nan() {
+            return f64::NAN; // a constant polynomial would otherwise map NaN to a number
+        }
         let u = (x - self.centre) / self.scale;
         let mut y = self.coeffs[self.order];
         let mut k = self.order;
@@ -261,6 +264,16 @@ impl MonotoneCubic {
             m[0] = Self::end_slope(h[0], h[1], d[0], d[1]);
             m[n - 1] = Self::end_slope(h[n - 2], h[n - 3], d[n - 2], d[n - 3]);
         }
+        // the caller gave no slopes: an overflowing one is the knots' fault
+        if let Some(i) = m[..n].iter().position(|v| !v.is_finite()) {
+            return Err(CoreError::range(
+                "y",
+                y[i],
+                "finite PCHIP slopes (y[i+1] - y[i]) / (x[i+1] - x[i])",
+                f64::MIN,
+                f64::MAX,
+            ));
+        }
         Self::new(x, y, &m[..n])
     }
 
@@ -418,6 +431,36 @@ mod tests {
         let c = Polynomial::new(&[5.0], 0.0, 1.0).unwrap();
         assert_eq!(c.eval(123.0), 5.0);
         assert!(p.eval(f64::NAN).is_nan());
+    }
+
+    /// Fuzz finding (calibrate target): a constant polynomial mapped NaN to its constant,
+    /// a number with no status behind it.
+    #[test]
+    fn nan_in_is_nan_out_for_every_map() {
+        let maps: [CalibrationMap; 3] = [
+            Polynomial::new(&[5e-324], 0.0, 1.0).unwrap().into(),
+            Exponential::new(1.0, 2.0, 0.0, 0.0, 1.0).unwrap().into(),
+            MonotoneCubic::from_points(&[0.0, 1.0], &[2.0, 2.0])
+                .unwrap()
+                .into(),
+        ];
+        for m in maps {
+            assert!(m.eval(f64::NAN).is_nan(), "{m:?}");
+            let mut out = [0.0; 2];
+            m.eval_into(&[f64::NAN, 0.5], &mut out).unwrap();
+            assert!(out[0].is_nan() && out[1].is_finite());
+        }
+    }
+
+    /// Hostile-input finding (tests/test_hostile.py): knots whose PCHIP slopes overflow
+    /// were refused naming `slopes`, a parameter `from_points` does not take.
+    #[test]
+    fn overflowing_pchip_slopes_name_the_knots() {
+        let e =
+            MonotoneCubic::from_points(&[-f64::MAX, 3e-10, 6e-10], &[0.0, 1.0, 2.0]).unwrap_err();
+        assert_eq!(e.parameter(), "y");
+        let e = MonotoneCubic::from_points(&[1e-10, 3e-10, 6e-10], &[0.0, 1e300, 2.0]).unwrap_err();
+        assert_eq!(e.parameter(), "y");
     }
 
     #[test]

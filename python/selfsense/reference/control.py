@@ -119,6 +119,9 @@ class ReferencePid:
                     u = us
             if self.anti_windup == "back_calculation":
                 i = _clamp(i + (dt / self.tt) * (u - v), self.int_min, self.int_max)
+        if not all(math.isfinite(v) for v in (u, i, d, ed)):  # overflowed: hold
+            self.last = PidOutput(self.last.u, self.last.p, self.last.i, self.last.d, self.last.ff, NAN_HOLD | mode)
+            return self.last
         self.integral, self.deriv, self.prev_ed = i, d, ed
         self.primed = self.has_output = True
         self.last = PidOutput(u, p, i, d, ff, fl)
@@ -148,7 +151,9 @@ class ReferenceLowPass1:
         if not self.primed:
             self.y, self.primed = x, True
         else:
-            self.y += self.alpha * (x - self.y)
+            y = self.y + self.alpha * (x - self.y)
+            # x - y overflows near +-MAX: the convex form cannot
+            self.y = y if math.isfinite(y) else self.alpha * x + (1.0 - self.alpha) * self.y
         return self.y
 
 
@@ -166,11 +171,15 @@ class ReferenceBiquad:
     def __init__(self, b, a):
         self.b, self.a = list(b), list(a)
         self.s = [0.0, 0.0]
+        self.y = 0.0
 
     def step(self, x: float) -> float:
-        """One sample."""
+        """One sample (a non-finite input or result returns the last output, state kept)."""
         b, a, s = self.b, self.a, self.s
         y = b[0] * x + s[0]
-        s[0] = b[1] * x - a[0] * y + s[1]
-        s[1] = b[2] * x - a[1] * y
+        s0 = b[1] * x - a[0] * y + s[1]
+        s1 = b[2] * x - a[1] * y
+        if not all(math.isfinite(v) for v in (y, s0, s1)):
+            return self.y
+        s[0], s[1], self.y = s0, s1, y
         return y
