@@ -12,12 +12,14 @@
 //! * a rejected call (NaN/inf sample, wrong channel count) leaves the pipeline as it
 //!   was: it then produces bit for bit what an untouched copy produces;
 //! * `process_batch` on copies gives bit for bit what `process` gives;
-//! * `last()` is the last record.
+//! * `last()` is the last record;
+//! * all of it with the health monitor on (arbitrary thresholds) on half the runs.
 #![no_main]
 use libfuzzer_sys::fuzz_target;
 use num_complex::Complex64;
 use selfsense_core::control::PidConfig;
 use selfsense_core::demod::{Frames, Sample};
+use selfsense_core::health::HealthConfig;
 use selfsense_core::pipeline::{process_batch, Pipeline, PipelineConfig, WindowRecord};
 use selfsense_core::solve::Network;
 use selfsense_fuzz::sample::FuzzSample;
@@ -36,6 +38,14 @@ fuzz_target!(|data: &[u8]| {
         Ok(p) => p,
         Err(e) => return assert_named(&e),
     };
+    // the health monitor (its records, hold and safe state) on half the runs
+    if u.arbitrary().unwrap_or(false) {
+        let h = health(&mut u);
+        if let Err(e) = pipe.set_health(Some(h)) {
+            return assert_named(&e);
+        }
+        pipe.set_drive(finite_f64(&mut u, 1e4));
+    }
     let setpoint = if u.ratio(1, 8).unwrap_or(false) {
         selfsense_fuzz::any_f64(&mut u)
     } else {
@@ -125,6 +135,46 @@ fn config(u: &mut arbitrary::Unstructured<'_>) -> PipelineConfig {
         pid,
         extra_tones,
     }
+}
+
+/// Health-monitor thresholds: the defaults, each perturbed over its physical range, or (one
+/// in eight) an arbitrary value that validation must refuse by name.
+fn health(u: &mut arbitrary::Unstructured<'_>) -> HealthConfig {
+    let mut h = HealthConfig::default();
+    let pick = |u: &mut arbitrary::Unstructured<'_>, v: &mut f64| {
+        if u.ratio(1, 8).unwrap_or(false) {
+            *v = selfsense_fuzz::any_f64(u);
+        } else if u.arbitrary().unwrap_or(false) {
+            let x = *v;
+            *v = if x.is_finite() && x > 0.0 {
+                physical(u, x / 100.0, x * 100.0)
+            } else {
+                x
+            };
+        }
+    };
+    for v in [
+        &mut h.clip_fraction,
+        &mut h.stuck_span,
+        &mut h.transient_crest,
+        &mut h.open_ca,
+        &mut h.short_impedance,
+        &mut h.max_tan_delta,
+        &mut h.jump_floor,
+        &mut h.rs_rise,
+        &mut h.drift_fraction,
+        &mut h.zero_command,
+        &mut h.drift_settle,
+        &mut h.ramp_rate,
+    ] {
+        pick(u, v);
+    }
+    h.clear_windows = int_in(u, 0, 20) as u32;
+    h.baseline_windows = int_in(u, 0, 40) as u32;
+    h.hold_mask = u.arbitrary().unwrap_or(h.hold_mask);
+    h.safe_mask = u.arbitrary().unwrap_or(h.safe_mask);
+    h.latch = u.arbitrary().unwrap_or(true);
+    h
 }
 
 /// `n` two-channel frames: a physical measurement (the forward model's Vnet and Vm at
