@@ -26,17 +26,8 @@ fn config() -> PipelineConfig {
         },
         chain_vnet: None,
         chain_vm: None,
-        circuit: Circuit {
-            rm: 31.1e3,
-            ct: 220e-12,
-            rs: 1.0,
-            rp: f64::INFINITY,
-        },
-        supply: Supply {
-            rps: 70.7,
-            rpp: 6.4e9,
-            cf: 3000e-12,
-        },
+        circuit: Circuit::SEED,
+        supply: Supply::SEED,
         method: Method::Phasor(Unknown::Rs),
         calibration: Some(CalibrationMap::Polynomial(
             Polynomial::new(&[0.0, 1e8], 0.0, 1.0).unwrap(),

@@ -70,6 +70,15 @@ pub fn angular_frequency(f: f64) -> Result<f64> {
 }
 
 impl Circuit {
+    /// The seed board (Rm 31.1 kΩ, Ct 220 pF) with a lossless 1 Ω-electrode transducer
+    /// (design notes §1; the same constants as the simulator's `Network::SEED`).
+    pub const SEED: Circuit = Circuit {
+        rm: 31.1e3,
+        ct: 220e-12,
+        rs: 1.0,
+        rp: f64::INFINITY,
+    };
+
     /// A validated circuit; `rp = f64::INFINITY` for a lossless dielectric.
     ///
     /// # Errors
@@ -104,6 +113,13 @@ impl Circuit {
 }
 
 impl Supply {
+    /// The seed's supply output network (Rps 70.7 Ω, Rpp 6.4 GΩ, Cf 3 nF; design notes §1).
+    pub const SEED: Supply = Supply {
+        rps: 70.7,
+        rpp: 6.4e9,
+        cf: 3000e-12,
+    };
+
     /// A validated supply; `rpp = f64::INFINITY` for a supply without a bleeder.
     ///
     /// # Errors

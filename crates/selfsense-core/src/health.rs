@@ -767,17 +767,8 @@ mod tests {
     use crate::chain::Chain;
 
     fn sensing() -> Sensing {
-        let c = Circuit {
-            rm: 31.1e3,
-            ct: 220e-12,
-            rs: 1.0,
-            rp: f64::INFINITY,
-        };
-        let s = Supply {
-            rps: 70.7,
-            rpp: 6.4e9,
-            cf: 3000e-12,
-        };
+        let c = Circuit::SEED;
+        let s = Supply::SEED;
         let adc = Chain::seed_board().adc;
         Sensing::new(&c, &s, 1e3, [Some(adc), Some(adc)], &[1e3 / 40e3])
     }
@@ -953,7 +944,7 @@ mod tests {
         let vnet = Complex64::new(12.0, 0.0);
         let vm = vm_for(&h, 1.0, 200e-12, f64::INFINITY);
         let mut v = view(vnet, vm, 200e-12);
-        let mut run = |m: &mut HealthMonitor, v: &WindowView| {
+        let run = |m: &mut HealthMonitor, v: &WindowView| {
             feed(m, 1900.0, 2200.0);
             m.classify(v)
         };

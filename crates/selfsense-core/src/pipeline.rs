@@ -842,17 +842,8 @@ mod tests {
             },
             chain_vnet: Some(chain),
             chain_vm: Some(chain),
-            circuit: Circuit {
-                rm: 31.1e3,
-                ct: 220e-12,
-                rs: 1.0,
-                rp: f64::INFINITY,
-            },
-            supply: Supply {
-                rps: 70.7,
-                rpp: 6.4e9,
-                cf: 3000e-12,
-            },
+            circuit: Circuit::SEED,
+            supply: Supply::SEED,
             method: Method::Phasor(Unknown::Rs),
             calibration: Some(CalibrationMap::Polynomial(
                 Polynomial::new(&[0.0, 1e9], 0.0, 1.0).unwrap(),

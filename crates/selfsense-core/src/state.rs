@@ -377,17 +377,41 @@ pub trait Checkpoint: Sized {
     fn from_bytes(b: &[u8]) -> Result<Self>;
 }
 
-/// Shorthand for [`Checkpoint::to_bytes`].
+/// A streaming object whose state can be saved and resumed: the generic form of the
+/// `state()` / `restore()` methods of the detector, the controller, the filters and the
+/// pipeline (for code that handles any of them, e.g. the Python binding).
 #[cfg(feature = "alloc")]
-pub fn to_bytes<T: Checkpoint>(s: &T) -> Vec<u8> {
-    s.to_bytes()
+pub trait Resumable {
+    /// The object's state.
+    type State: Checkpoint;
+    /// The state now (the object's `state()`).
+    fn save(&self) -> Self::State;
+    /// Resume from `s` (the object's `restore()`): checked first, unchanged on error.
+    fn resume(&mut self, s: &Self::State) -> Result<()>;
 }
 
-/// Shorthand for [`Checkpoint::from_bytes`].
-#[cfg(feature = "alloc")]
-pub fn from_bytes<T: Checkpoint>(b: &[u8]) -> Result<T> {
-    T::from_bytes(b)
+macro_rules! resumable {
+    ($($t:ty => $s:ty),* $(,)?) => {$(
+        #[cfg(feature = "alloc")]
+        impl Resumable for $t {
+            type State = $s;
+            fn save(&self) -> $s {
+                <$t>::state(self)
+            }
+            fn resume(&mut self, s: &$s) -> Result<()> {
+                <$t>::restore(self, s)
+            }
+        }
+    )*};
 }
+
+resumable!(
+    crate::demod::PhaseDetector => DetectorState,
+    crate::control::Pid => PidState,
+    crate::control::LowPass1 => LowPass1State,
+    crate::control::Biquad => BiquadState,
+    crate::pipeline::Pipeline => PipelineState,
+);
 
 /// The body section of a single-section checkpoint of kind `k`.
 #[cfg(feature = "alloc")]
@@ -1054,17 +1078,8 @@ mod resume_tests {
             },
             chain_vnet: (!multi).then(Chain::seed_board),
             chain_vm: (!multi).then(Chain::seed_board),
-            circuit: Circuit {
-                rm: 31.1e3,
-                ct: 220e-12,
-                rs: 1.0,
-                rp: f64::INFINITY,
-            },
-            supply: Supply {
-                rps: 70.7,
-                rpp: 6.4e9,
-                cf: 3000e-12,
-            },
+            circuit: Circuit::SEED,
+            supply: Supply::SEED,
             method: Method::Phasor(Unknown::Rs),
             calibration: Some(CalibrationMap::Polynomial(
                 Polynomial::new(&[0.0, 1e9], 0.0, 1.0).unwrap(),

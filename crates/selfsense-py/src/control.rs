@@ -1,12 +1,11 @@
 //! `Pid`, `LowPass1`, `Biquad`: the loop's controllers, streaming and block-wise.
 use crate::error::IntoPyResult;
-use crate::shared::{refused, state_arg, to_bytes, Shared};
+use crate::shared::Shared;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyTuple};
 use selfsense_core::control::{AntiWindup, Biquad, LowPass1, Pid, PidConfig};
-use selfsense_core::state::{BiquadState, Checkpoint, LowPass1State, PidState};
 
 /// PID controller (parallel form, derivative on measurement, filtered derivative).
 ///
@@ -341,8 +340,7 @@ impl PyPid {
     ///     A versioned, checksummed checkpoint; restore it into a ``Pid`` with the same
     ///     parameters (their fingerprint is checked).
     fn checkpoint<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        let b = self.inner.lock(py).state().to_bytes();
-        to_bytes(py, &b)
+        self.inner.checkpoint(py)
     }
 
     /// Resume from a checkpoint; the following steps are bit-identical to those of the
@@ -359,12 +357,7 @@ impl PyPid {
     ///     Not a checkpoint, corrupted, another version or kind, other parameters, or
     ///     non-finite values; the controller is then left unchanged.
     fn restore(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let what = "Pid.restore";
-        let s = PidState::from_bytes(&state_arg(state, what)?).map_err(|e| refused(what, e))?;
-        self.inner
-            .lock(state.py())
-            .restore(&s)
-            .map_err(|e| refused(what, e))
+        self.inner.restore("Pid.restore", state)
     }
 
     /// Pickle support: the checkpoint.
@@ -585,8 +578,7 @@ impl PyLowPass1 {
     ///     A versioned, checksummed checkpoint for a ``LowPass1`` with the same ``cutoff``
     ///     and ``dt``.
     fn checkpoint<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        let b = self.inner.lock(py).state().to_bytes();
-        to_bytes(py, &b)
+        self.inner.checkpoint(py)
     }
 
     /// Resume from a checkpoint (bit-identical continuation).
@@ -601,13 +593,7 @@ impl PyLowPass1 {
     /// SelfsenseError (a ValueError)
     ///     The checkpoint is refused (the filter is left unchanged).
     fn restore(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let what = "LowPass1.restore";
-        let s =
-            LowPass1State::from_bytes(&state_arg(state, what)?).map_err(|e| refused(what, e))?;
-        self.inner
-            .lock(state.py())
-            .restore(&s)
-            .map_err(|e| refused(what, e))
+        self.inner.restore("LowPass1.restore", state)
     }
 
     /// Pickle support: the checkpoint.
@@ -728,8 +714,7 @@ impl PyBiquad {
     /// bytes
     ///     A versioned, checksummed checkpoint for a ``Biquad`` with the same coefficients.
     fn checkpoint<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        let b = self.inner.lock(py).state().to_bytes();
-        to_bytes(py, &b)
+        self.inner.checkpoint(py)
     }
 
     /// Resume from a checkpoint (bit-identical continuation).
@@ -744,12 +729,7 @@ impl PyBiquad {
     /// SelfsenseError (a ValueError)
     ///     The checkpoint is refused (the filter is left unchanged).
     fn restore(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let what = "Biquad.restore";
-        let s = BiquadState::from_bytes(&state_arg(state, what)?).map_err(|e| refused(what, e))?;
-        self.inner
-            .lock(state.py())
-            .restore(&s)
-            .map_err(|e| refused(what, e))
+        self.inner.restore("Biquad.restore", state)
     }
 
     /// Pickle support: the checkpoint.

@@ -1,13 +1,12 @@
 //! `PhaseDetector`: the streaming single-bin DFT demodulator.
 use crate::arrays::{with_frames, FramesSink, RELEASE_GIL_ABOVE};
 use crate::error::IntoPyResult;
-use crate::shared::{refused, state_arg, to_bytes, Shared};
+use crate::shared::Shared;
 use numpy::{Complex64, PyArray1, PyArray2};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyString, PyTuple};
 use selfsense_core::demod::{Algorithm, DetectorConfig, Frames, PhaseDetector, Sample, WindowKind};
-use selfsense_core::state::{Checkpoint, DetectorState};
 
 /// Streaming single-bin DFT phase detector for ``channels`` channels in lockstep.
 ///
@@ -394,8 +393,7 @@ impl PyPhaseDetector {
     /// >>> bool(np.array_equal(b.process(x[1234:]), a.process(x[1234:])))
     /// True
     fn checkpoint<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        let b = self.inner.lock(py).state().to_bytes();
-        to_bytes(py, &b)
+        self.inner.checkpoint(py)
     }
 
     /// Resume from a checkpoint: the next sample fed continues the saved stream, and the
@@ -413,13 +411,7 @@ impl PyPhaseDetector {
     ///     differently configured detector, or inconsistent values; the detector is then
     ///     left unchanged.
     fn restore(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let what = "PhaseDetector.restore";
-        let b = state_arg(state, what)?;
-        let s = DetectorState::from_bytes(&b).map_err(|e| refused(what, e))?;
-        self.inner
-            .lock(state.py())
-            .restore(&s)
-            .map_err(|e| refused(what, e))
+        self.inner.restore("PhaseDetector.restore", state)
     }
 
     /// Pickle support: the checkpoint.

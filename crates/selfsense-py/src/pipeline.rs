@@ -517,8 +517,7 @@ impl PyPipeline {
     ///     a pipeline built with the same parameters (their fingerprint is checked), e.g.
     ///     in a restarted process.
     fn checkpoint<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        let b = self.inner.lock(py).state().to_bytes();
-        to_bytes(py, &b)
+        self.inner.checkpoint(py)
     }
 
     /// Resume from a checkpoint: feeding the rest of the stream gives records
@@ -536,13 +535,7 @@ impl PyPipeline {
     ///     differently configured pipeline, or inconsistent or non-finite component
     ///     states; every component is checked first, so the pipeline is then unchanged.
     fn restore(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let what = "Pipeline.restore";
-        let s =
-            PipelineState::from_bytes(&state_arg(state, what)?).map_err(|e| refused(what, e))?;
-        self.inner
-            .lock(state.py())
-            .restore(&s)
-            .map_err(|e| refused(what, e))
+        self.inner.restore("Pipeline.restore", state)
     }
 
     /// Pickle support: the checkpoint.

@@ -10,6 +10,7 @@ use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::sync::MutexExt;
 use pyo3::types::{PyByteArray, PyBytes, PyMemoryView};
+use selfsense_core::state::{Checkpoint, Resumable};
 use selfsense_core::CoreError;
 use std::sync::{Mutex, MutexGuard};
 
@@ -27,6 +28,24 @@ impl<T> Shared<T> {
         self.0
             .lock_py_attached(py)
             .unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+impl<T: Resumable> Shared<T> {
+    /// The object's checkpoint as Python `bytes`.
+    pub fn checkpoint<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        let b = self.lock(py).save().to_bytes();
+        to_bytes(py, &b)
+    }
+
+    /// Restore a checkpoint given as `bytes`, `bytearray` or `memoryview`; a refusal is a
+    /// `SelfsenseError` naming `what` (e.g. `"Pid.restore"`), and leaves the object as it
+    /// was.
+    pub fn restore(&self, what: &str, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let s = T::State::from_bytes(&state_arg(state, what)?).map_err(|e| refused(what, e))?;
+        self.lock(state.py())
+            .resume(&s)
+            .map_err(|e| refused(what, e))
     }
 }
 

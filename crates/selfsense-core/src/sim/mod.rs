@@ -845,7 +845,7 @@ impl Simulator {
                 ]
             } else {
                 self.hf_valid = true;
-                let f0 = self.co.deriv_shifted(&x, c0, gp0, fvg0, vh0, vac0);
+                let f0 = self.co.deriv(&x, c0, gp0, fvg0, vh0, vac0);
                 [
                     dh * f0[0] + de0[0],
                     dh * f0[1] + de0[1],

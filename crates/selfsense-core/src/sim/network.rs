@@ -215,17 +215,10 @@ impl Coeffs {
         ]
     }
 
-    /// `dx/dt` including the Zener current.
+    /// `dx/dt` at `x` including the Zener current, taken at `x[0] + vac` (the junction
+    /// voltage when `x` is the rest of the exact-tone split; `vac = 0` otherwise).
     #[inline(always)]
-    #[allow(dead_code)]
-    pub fn deriv(&self, x: &[f64; 3], c: f64, gp: f64, vg: f64, vhv: f64) -> [f64; 3] {
-        self.deriv_shifted(x, c, gp, vg, vhv, 0.0)
-    }
-
-    /// `dx/dt` of the linear part at `x`, with the Zener current taken at `x[0] + vac`
-    /// (the junction voltage when `x` is the rest of the exact-tone split).
-    #[inline(always)]
-    pub fn deriv_shifted(
+    pub fn deriv(
         &self,
         x: &[f64; 3],
         c: f64,

@@ -206,24 +206,10 @@ impl Table {
         Ok(())
     }
 
-    /// Value at |v|.
-    #[inline]
+    /// Value at |v|: linear between the points, flat beyond the end points (0 for an
+    /// empty table).
     pub fn eval(&self, v: f64) -> f64 {
-        let n = self.n;
-        if n == 0 {
-            return 0.0;
-        }
-        let v = libm::fabs(v);
-        if v <= self.v[0] {
-            return self.rms[0];
-        }
-        for i in 1..n {
-            if v <= self.v[i] {
-                let t = (v - self.v[i - 1]) / (self.v[i] - self.v[i - 1]);
-                return self.rms[i - 1] + t * (self.rms[i] - self.rms[i - 1]);
-            }
-        }
-        self.rms[n - 1]
+        Lut::new(self).eval(v)
     }
 }
 
@@ -252,7 +238,7 @@ impl Lut {
         }
     }
 
-    /// Value at |v| (the same function as [`Table::eval`], to rounding).
+    /// Value at |v| (what [`Table::eval`] describes).
     #[inline(always)]
     pub fn eval(&self, v: f64) -> f64 {
         let n = self.n;
@@ -373,16 +359,25 @@ mod tests {
     use super::*;
 
     #[test]
-    fn lut_is_the_table() {
+    fn lut_interpolates_the_table() {
         let mut t = Table::ZERO;
         t.n = 4;
         t.v[..4].copy_from_slice(&[500.0, 2000.0, 4000.0, 6000.0]);
         t.rms[..4].copy_from_slice(&[3.0, 11.0, 30.0, 62.0]);
         let lut = Lut::new(&t);
-        for k in 0..=800 {
-            let v = -8000.0 + 20.0 * k as f64;
-            let (a, b) = (t.eval(v), lut.eval(v));
-            assert!((a - b).abs() <= 1e-12 * a.abs().max(1.0), "{v}: {a} vs {b}");
+        // points, midpoints (by hand), both signs, and flat beyond the ends
+        for (v, want) in [
+            (500.0, 3.0),
+            (1250.0, 7.0),
+            (2000.0, 11.0),
+            (3000.0, 20.5),
+            (-5000.0, 46.0),
+            (6000.0, 62.0),
+            (0.0, 3.0),
+            (-9e3, 62.0),
+        ] {
+            let got = lut.eval(v);
+            assert!((got - want).abs() <= 1e-12 * want, "{v}: {got} vs {want}");
         }
         assert_eq!(Lut::new(&Table::ZERO).eval(1e3), 0.0);
     }

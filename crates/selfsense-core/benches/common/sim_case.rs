@@ -1,0 +1,78 @@
+//! The simulator benchmark's case, shared by `benches/sim.rs` (criterion) and
+//! `examples/sim_probe.rs` (callgrind counts): full circuit of seed Fig. 1d at fs = 1 MHz,
+//! 12 V / 10 kHz generator, seed network with the Zener clamp, Trek 50/12-like supply
+//! driven by a 0.5 Hz sine command (3 kV ± 1 kV), Ca(t) and Rp(t) changing every sample,
+//! both chains with their 100 kHz low-pass and 16-bit ADCs (the `upgrade_board` preset of
+//! the Python layer with a Trek supply).
+use selfsense_core::chain::{Adc, Chain};
+use selfsense_core::sim::{Generator, Network, Noise, SimConfig, Supply, Table, Trek};
+
+/// Sample rate, Hz.
+pub const FS: f64 = 1.0e6;
+/// Samples per `process` call.
+pub const N: usize = 100_000;
+
+fn chain(att: f64) -> Chain {
+    Chain {
+        gain: 1.0,
+        attenuation: att,
+        cutoff: 100e3,
+        q: core::f64::consts::FRAC_1_SQRT_2,
+        offset: 1.25,
+        adc: Adc {
+            bits: 16,
+            v_min: 0.0,
+            v_max: 2.5,
+        },
+    }
+}
+
+/// The configuration; `noise` adds the Python `trek_noise` preset: 1 V rms ripple at
+/// 40 kHz, 0-2 kHz supply noise of 1e-4·|vhv| rms, 0.5 LSB ADC noise, 8 nV/√Hz amplifier
+/// noise.
+pub fn config(substeps: usize, noise: bool, exact_tones: bool) -> SimConfig {
+    let mut nz = Noise::OFF;
+    if noise {
+        let mut ripple = Table::ZERO;
+        ripple.n = 1;
+        ripple.rms[0] = 1.0;
+        let mut lf = Table::ZERO;
+        lf.n = 2;
+        lf.v[..2].copy_from_slice(&[0.0, 10000.0]);
+        lf.rms[..2].copy_from_slice(&[0.0, 1.0]);
+        nz = Noise {
+            seed: 1,
+            adc_rms: [0.5 * 2.5 / 65536.0; 2],
+            amp_density: 8e-9,
+            ripple,
+            lf,
+            ..Noise::OFF
+        };
+    }
+    SimConfig {
+        fs: FS,
+        substeps,
+        network: Network::SEED,
+        generator: Generator::sine(12.0, 10e3),
+        supply: Supply::Trek(Trek::DEFAULT),
+        signal: chain(0.1),
+        reference: chain(0.05),
+        noise: nz,
+        exact_tones,
+    }
+}
+
+/// One block of inputs `(ca F, rp Ω, command V)`, `N` samples each (settle at 0.6 V,
+/// 200 pF, 10 GΩ).
+pub fn inputs() -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let ca = (0..N)
+        .map(|k| 200e-12 * (1.0 + 0.5 * (k as f64 * 2.0 * std::f64::consts::PI * 5.0 / FS).sin()))
+        .collect();
+    let rp = (0..N)
+        .map(|k| 1e10 * (1.0 + 0.1 * (k as f64 * 1e-5).sin()))
+        .collect();
+    let cmd = (0..N)
+        .map(|k| 0.6 + 0.2 * (k as f64 * 2.0 * std::f64::consts::PI * 0.5 / FS).sin())
+        .collect();
+    (ca, rp, cmd)
+}
