@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from selfsense.experiments.executor import Trial, run_trials, trial_seed
+from selfsense.sim import waveforms
 
 __all__ = ["PAPER_FIG6", "CASES", "ONSET", "vm_transfers", "opposing_tone_phase", "fig6_hv", "emco_run",
            "fig6_trial", "fig6", "write_figure"]
@@ -123,14 +124,7 @@ def fig6_hv(case: str, duration: float, lead: float = LEAD):
     """
     if case not in CASES:
         raise ValueError(f"case must be one of {tuple(CASES)}, got {case!r}")
-    if not duration > 0:
-        raise ValueError(f"duration must be > 0 s, got {duration}")
-    a0, a1 = CASES[case]
-
-    def hv(t):
-        tau = np.clip(np.asarray(t, float) - lead, 0.0, duration)
-        return OFFSET + (a0 + (a1 - a0) * tau / duration) * np.sin(2 * np.pi * FREQ * tau)
-    return hv
+    return waveforms.swept(OFFSET, *CASES[case], FREQ, FREQ, duration, lead)
 
 
 def emco_run(case: str, duration: float = 40.0, config: str = "seed", seed: int = 0, amplitude: float = 12.0,

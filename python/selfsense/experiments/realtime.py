@@ -31,6 +31,7 @@ import numpy as np
 
 from selfsense.experiments.executor import Trial, run_trials, trial_seed
 from selfsense.experiments.paper import LOADS, SensingConfig, _device, sense
+from selfsense.sim import waveforms
 
 __all__ = ["PAPER_FIG4", "CASES", "fig4_hv", "fig4_trial", "characterise", "fig4"]
 
@@ -75,16 +76,7 @@ def fig4_hv(case: str, duration: float, lead: float = LEAD):
     """
     if case not in CASES:
         raise ValueError(f"case must be one of {tuple(CASES)}, got {case!r}")
-    if not duration > 0:
-        raise ValueError(f"duration must be > 0 s, got {duration}")
-    a0, a1 = CASES[case]
-
-    def hv(t):
-        tau = np.clip(np.asarray(t, float) - lead, 0.0, duration)
-        amp = a0 + (a1 - a0) * tau / duration
-        phase = 2 * np.pi * (F_START * tau + (F_END - F_START) * tau ** 2 / (2 * duration))
-        return OFFSET + amp * np.sin(phase)
-    return hv
+    return waveforms.swept(OFFSET, *CASES[case], F_START, F_END, duration, lead)
 
 
 def fig4_trial(task: Trial) -> dict[str, Any]:

@@ -10,7 +10,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-__all__ = ["Waveform", "dc", "sine", "ramp", "trapezoid", "steps", "chirp", "from_array"]
+__all__ = ["Waveform", "dc", "sine", "ramp", "trapezoid", "steps", "chirp", "swept", "from_array"]
 
 
 class Waveform:
@@ -176,6 +176,35 @@ def chirp(amplitude: float, f0: float, f1: float, duration: float, offset: float
     else:
         raise ValueError(f"chirp method must be 'linear' or 'log', got {method!r}")
     return Waveform(lambda t: offset + amplitude * np.sin(phase(t)), f"chirp({f0}->{f1} Hz)")
+
+
+def swept(offset: float, a0: float, a1: float, f0: float, f1: float, duration: float, start: float = 0.0) -> Waveform:
+    """The seed's characterisation drives: ``offset + A(τ)·sin(2π(f0·τ + (f1 − f0)·τ²/(2·duration)))``
+    with the amplitude ``A`` linear from ``a0`` to ``a1`` and ``τ = t − start`` clipped to
+    ``[0, duration]`` (at the offset before, frozen after).
+
+    Parameters
+    ----------
+    offset : float
+        DC offset.
+    a0, a1 : float
+        Amplitude at the start and at the end.
+    f0, f1 : float
+        Frequency at the start and at the end (linear sweep), Hz.
+    duration : float
+        Length of the sweep, s (> 0).
+    start : float
+        Time the sweep starts, s.
+    """
+    if not duration > 0:
+        raise ValueError(f"duration must be > 0 s, got {duration}")
+
+    def fn(t):
+        tau = np.clip(t - start, 0.0, duration)
+        amp = a0 + (a1 - a0) * tau / duration
+        return offset + amp * np.sin(2 * np.pi * (f0 * tau + (f1 - f0) * tau**2 / (2 * duration)))
+
+    return Waveform(fn, f"swept({a0}->{a1}, {f0}->{f1} Hz)")
 
 
 def from_array(t: np.ndarray, values: np.ndarray, periodic: bool = False) -> Waveform:
