@@ -530,11 +530,14 @@ impl HealthMonitor {
 
     /// The transducer impedance `Zt = Va/Ia` from the tone-0 phasors, Ω (NaN if undefined).
     pub fn impedance(&self, vnet: Complex64, vm: Complex64) -> Complex64 {
-        let c = &self.sensing.circuit;
-        let im = vm / c.rm;
-        let vj = vnet - vm;
-        let ia = im - Complex64::new(0.0, self.sensing.omega * c.ct) * vj;
-        let va = vj - ia * self.sensing.zsup;
+        let h = &self.sensing;
+        let (va, ia) = crate::solve::phasor::transducer_va_ia(
+            vnet,
+            vm,
+            1.0 / h.circuit.rm,
+            h.omega * h.circuit.ct,
+            h.zsup,
+        );
         let z = va / ia;
         if z.re.is_finite() && z.im.is_finite() {
             z

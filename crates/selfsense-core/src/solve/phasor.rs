@@ -10,18 +10,32 @@
 use super::{screen, Solution, Solver, Status};
 use num_complex::Complex64;
 
+/// The transducer's voltage `Va` and current `Ia` from the channel phasors (the first
+/// lines of the inversion above; `inv_rm = 1/Rm`, `wct = ωCt`, `zsup` the supply's
+/// impedance at ω).
+#[inline(always)]
+pub(crate) fn transducer_va_ia(
+    vnet: Complex64,
+    vm: Complex64,
+    inv_rm: f64,
+    wct: f64,
+    zsup: Complex64,
+) -> (Complex64, Complex64) {
+    let im = vm * inv_rm;
+    let vj = vnet - vm;
+    let it = Complex64::new(-wct * vj.im, wct * vj.re);
+    let ia = im - it;
+    (vj - ia * zsup, ia)
+}
+
 impl Solver {
     /// `Va·conj(Ia)` (= `Zt·|Ia|²`), `|Ia|²` and the status so far. Branch-free: a failed
     /// screen still computes (NaN or garbage) values, which the caller discards.
     #[inline(always)]
     fn transducer(&self, vnet: Complex64, vm: Complex64) -> (Complex64, f64, Status) {
         let st = screen(vnet, vm);
-        let im = vm * self.inv_rm;
-        let vj = vnet - vm;
-        let it = Complex64::new(-self.wct * vj.im, self.wct * vj.re);
-        let ia = im - it;
+        let (va, ia) = transducer_va_ia(vnet, vm, self.inv_rm, self.wct, self.zsup);
         let d = ia.norm_sqr();
-        let va = vj - ia * self.zsup;
         let st = if st == Status::Ok && d == 0.0 {
             Status::ZeroCurrent
         } else {
