@@ -166,10 +166,12 @@ impl ChainState {
 
     /// The ADC code of `v` volts: the same arithmetic as [`crate::chain::Adc::quantize`]
     /// (round to nearest, clip), with the codes per volt and the largest code computed once; the floor
-    /// of a value already clipped to `[0, 2^bits − 1]` is its truncation.
+    /// of a value already clipped to `[0, 2^bits − 1]` is its truncation. (`max`/`min`
+    /// instead of `clamp`: the same codes, NaN included (0), without `clamp`'s check of
+    /// its bounds.)
     #[inline(always)]
     pub fn quantize(&self, v: f64) -> u32 {
-        let x = ((v - self.chain.adc.v_min) * self.cpv + 0.5).clamp(0.0, self.max_code);
+        let x = ((v - self.chain.adc.v_min) * self.cpv + 0.5).max(0.0).min(self.max_code);
         x as u32
     }
 }

@@ -33,6 +33,7 @@
 pub(crate) mod adc_chain;
 pub mod network;
 pub mod noise;
+mod plan;
 pub mod source;
 mod split;
 pub mod supply;
@@ -44,7 +45,8 @@ use crate::error::{CoreError, Result};
 use crate::phase::unit_phasor;
 use adc_chain::ChainState;
 pub use network::Network;
-use network::{matvec, Coeffs, Stepper};
+use network::{Coeffs, Stepper};
+use plan::{matvec_at, Plan, BLOCK};
 use noise::Lut;
 pub use noise::{Noise, Table, Xoshiro256pp};
 use num_complex::Complex64;
@@ -205,6 +207,15 @@ pub struct Record<'a> {
     pub q: Option<&'a mut [f64]>,
 }
 
+/// The stages of a substep redone with the Zener clamp ([`Simulator::clamped_substep`]).
+struct Clamped {
+    xg: [f64; 3],
+    r2: [f64; 3],
+    x1: [f64; 3],
+    /// Vm at the TR point when the substep was redone in micro steps.
+    vmg: Option<f64>,
+}
+
 /// The block-streaming simulator.
 #[derive(Clone, Debug)]
 pub struct Simulator {
@@ -230,7 +241,6 @@ pub struct Simulator {
     prev_gp: f64,
     prev_vg: f64,
     prev_vhv: f64,
-    prev_ca: f64,
     inv_cf: f64,
     prev_smooth: f64,
     lf_state: f64,
@@ -253,9 +263,6 @@ pub struct Simulator {
     ex: [Complex64; MAX_TONES],
     /// d·e at the point where the last BDF2 stage equation (`r2p`) holds
     de_end: [f64; 3],
-    /// per sample and tone: `dX_k·z` (k = 0, 1, 2) and `X_0·z` at the sample start (`z`
-    /// the tone phasor there): a point's vj_ac and d·e follow from its rotation
-    tw: [[Complex64; 4]; MAX_TONES],
     /// per tone: phasor at the sample start and the change of X over the sample
     tz: [Complex64; MAX_TONES],
     tdx: [[Complex64; 3]; MAX_TONES],
@@ -263,6 +270,8 @@ pub struct Simulator {
     trot: [[Complex64; MAX_SUBSTEPS * POINTS + 1]; MAX_TONES],
     ke: f64,
     buf: [f64; MAX_SUBSTEPS * POINTS],
+    /// The block prepass (`plan`).
+    plan: Plan,
 }
 
 impl Simulator {
@@ -329,7 +338,6 @@ impl Simulator {
             prev_gp: 0.0,
             prev_vg: 0.0,
             prev_vhv: 0.0,
-            prev_ca: 1.0,
             inv_cf: 1.0 / cfg.network.cf,
             prev_smooth: 0.0,
             lf_state: 0.0,
@@ -347,12 +355,12 @@ impl Simulator {
             xp: [[Complex64::new(0.0, 0.0); 3]; MAX_TONES],
             ex: [Complex64::new(0.0, 0.0); MAX_TONES],
             de_end: [0.0; 3],
-            tw: [[Complex64::new(0.0, 0.0); 4]; MAX_TONES],
             tz: [Complex64::new(0.0, 0.0); MAX_TONES],
             tdx: [[Complex64::new(0.0, 0.0); 3]; MAX_TONES],
             trot,
             ke: -D / m as f64,
             buf: [0.0; MAX_SUBSTEPS * POINTS],
+            plan: Plan::new(),
         })
     }
 
@@ -604,131 +612,115 @@ impl Simulator {
         codes: &mut [u32],
         record: &mut Record<'_>,
     ) {
-        for k in 0..n {
-            let cmd = inputs.command.at(k);
-            let ca = inputs.ca.at(k);
-            let c = 1.0 / ca;
-            let gp = 1.0 / inputs.rp.at(k);
-            if !self.started {
-                self.started = true;
-                self.prev_vg = self.gen.eval(self.s, &self.offsets[..0], &mut self.buf);
-                self.prev_vhv = self.supply.output();
-                self.prev_smooth = self.prev_vhv;
-                // the tone part moves to this sample's Ca, Rp: the rest takes the
-                // difference, so the network state itself is continuous
-                for i in 0..self.n_split {
-                    let xn = self.resp[i].at(c, gp);
-                    let z = self.gen.tone(i, self.s);
-                    let d = [xn[0] - self.xp[i][0], xn[1] - self.xp[i][1], xn[2] - self.xp[i][2]];
-                    let a = re3(&d, z);
-                    for k in 0..3 {
-                        self.x[k] -= a[k];
-                    }
-                    self.xp[i] = xn;
-                    self.ex[i] = z;
-                }
+        let mut k0 = 0;
+        if !self.started && n > 0 {
+            self.start::<REC>(inputs, codes, record);
+            k0 = 1;
+        }
+        let per_block = BLOCK / self.m;
+        while k0 < n {
+            let nk = per_block.min(n - k0);
+            if self.m == 1 {
+                self.prepare::<true>(inputs, k0, nk);
+                self.advance_block::<true, REC>(k0, nk, codes, record);
             } else {
-                if self.m == 1 {
-                    self.advance::<true>(cmd, c, gp);
-                } else {
-                    self.advance::<false>(cmd, c, gp);
-                }
+                self.prepare::<false>(inputs, k0, nk);
+                self.advance_block::<false, REC>(k0, nk, codes, record);
             }
-            self.prev_cmd = cmd;
-            self.prev_c = c;
-            self.prev_ca = ca;
-            self.prev_gp = gp;
-            // outputs at this sample's instant
-            let mut ysig = self.sig.output();
-            let mut yref = self.refc.output();
-            if self.cfg.noise.adc_rms[0] > 0.0 {
-                ysig += self.cfg.noise.adc_rms[0] * self.rng.normal();
-            }
-            if self.cfg.noise.adc_rms[1] > 0.0 {
-                yref += self.cfg.noise.adc_rms[1] * self.rng.normal();
-            }
-            codes[2 * k] = self.sig.quantize(ysig);
-            codes[2 * k + 1] = self.refc.quantize(yref);
-            self.s += 1;
-            if !REC {
-                continue;
-            }
-            let x = self.total(&self.x);
-            let vhv = self.prev_vhv;
-            if let Some(r) = record.vj.as_deref_mut() {
-                r[k] = x[0];
-            }
-            if let Some(r) = record.vo.as_deref_mut() {
-                r[k] = self.co.vo(&x, c, vhv);
-            }
-            if let Some(r) = record.ia.as_deref_mut() {
-                r[k] = self.co.is(&x, c, vhv);
-            }
-            if let Some(r) = record.vhv.as_deref_mut() {
-                r[k] = vhv;
-            }
-            if let Some(r) = record.vm.as_deref_mut() {
-                r[k] = self.prev_vg - x[0];
-            }
-            if let Some(r) = record.vg.as_deref_mut() {
-                r[k] = self.prev_vg;
-            }
-            if let Some(r) = record.q.as_deref_mut() {
-                r[k] = x[1];
-            }
+            k0 += nk;
         }
     }
 
-    /// The tones' part over the sample from `s_prev` to `s_prev + 1` (new `c1`, `gp1`):
-    /// keeps each tone's start phasor, change of X and the products of [`Simulator::tone_point`],
-    /// and moves `xp` to the new sample.
-    #[inline(always)]
-    fn tone_terms(&mut self, s_prev: u64, c1: f64, gp1: f64) {
+    /// The first sample after construction or [`Simulator::settle`]: no step, the tone
+    /// part moves to this sample's Ca, Rp and the rest takes the difference, so the
+    /// network state itself is continuous.
+    fn start<const REC: bool>(&mut self, inputs: &Inputs<'_>, codes: &mut [u32], record: &mut Record<'_>) {
+        self.started = true;
+        let ca = inputs.ca.at(0);
+        let c = 1.0 / ca;
+        let gp = 1.0 / inputs.rp.at(0);
+        self.prev_vg = self.gen.eval(self.s, &self.offsets[..0], &mut self.buf);
+        self.prev_vhv = self.supply.output();
+        self.prev_smooth = self.prev_vhv;
         for i in 0..self.n_split {
-            let z = self.gen.tone(i, s_prev);
-            let xn = self.resp[i].at(c1, gp1);
-            let xp = self.xp[i];
-            let dx = [xn[0] - xp[0], xn[1] - xp[1], xn[2] - xp[2]];
-            self.tw[i] = [dx[0] * z, dx[1] * z, dx[2] * z, xp[0] * z];
-            self.tz[i] = z;
-            self.tdx[i] = dx;
+            let xn = self.resp[i].at(c, gp);
+            let z = self.gen.tone(i, self.s);
+            let d = [xn[0] - self.xp[i][0], xn[1] - self.xp[i][1], xn[2] - self.xp[i][2]];
+            let a = re3(&d, z);
+            for k in 0..3 {
+                self.x[k] -= a[k];
+            }
             self.xp[i] = xn;
+            self.ex[i] = z;
+        }
+        self.prev_cmd = inputs.command.at(0);
+        self.prev_c = c;
+        self.prev_gp = gp;
+        let mut ysig = self.sig.output();
+        let mut yref = self.refc.output();
+        if self.cfg.noise.adc_rms[0] > 0.0 {
+            ysig += self.cfg.noise.adc_rms[0] * self.rng.normal();
+        }
+        if self.cfg.noise.adc_rms[1] > 0.0 {
+            yref += self.cfg.noise.adc_rms[1] * self.rng.normal();
+        }
+        codes[0] = self.sig.quantize(ysig);
+        codes[1] = self.refc.quantize(yref);
+        if REC {
+            self.record(0, &self.x, c, self.prev_vg, self.prev_vhv, record);
+        }
+        self.s += 1;
+    }
+
+    /// Write the internals of sample `k` of the call from the integrated rest `x` there
+    /// (`self.xp`, `self.ex` at that sample), `c` = 1/Ca, the generator `vg` and the HV
+    /// `vhv`.
+    #[inline(always)]
+    fn record(&self, k: usize, x: &[f64; 3], c: f64, vg: f64, vhv: f64, record: &mut Record<'_>) {
+        let x = self.total(x);
+        if let Some(r) = record.vj.as_deref_mut() {
+            r[k] = x[0];
+        }
+        if let Some(r) = record.vo.as_deref_mut() {
+            r[k] = self.co.vo(&x, c, vhv);
+        }
+        if let Some(r) = record.ia.as_deref_mut() {
+            r[k] = self.co.is(&x, c, vhv);
+        }
+        if let Some(r) = record.vhv.as_deref_mut() {
+            r[k] = vhv;
+        }
+        if let Some(r) = record.vm.as_deref_mut() {
+            r[k] = vg - x[0];
+        }
+        if let Some(r) = record.vg.as_deref_mut() {
+            r[k] = vg;
+        }
+        if let Some(r) = record.q.as_deref_mut() {
+            r[k] = x[1];
         }
     }
 
-    /// vj_ac and d·e at point index `p` (0: the sample start, `p + 1`: stage point `p`)
-    /// of offset `o`, summed over the tones.
-    #[inline(always)]
-    fn tone_point(&self, p: usize, o: f64) -> (f64, [f64; 3]) {
-        let one = |i: usize| {
-            let r = self.trot[i][p];
-            let w = &self.tw[i];
-            let re = |a: Complex64| a.re * r.re - a.im * r.im;
-            let q0 = re(w[0]);
-            (
-                re(w[3]) + o * q0,
-                [self.ke * q0, self.ke * re(w[1]), self.ke * re(w[2])],
-            )
-        };
-        match self.n_split {
-            0 => (0.0, [0.0; 3]),
-            1 => one(0),
-            n => {
-                let (mut vac, mut de) = one(0);
-                for i in 1..n {
-                    let (v, d) = one(i);
-                    vac += v;
-                    for k in 0..3 {
-                        de[k] += d[k];
-                    }
-                }
-                (vac, de)
-            }
+    /// The tones' state of sample `k` of the prepared block (start phasor `tz`, change of
+    /// X over the sample `tdx`, X at its end `xp`, the phasor at its end `ex`), for
+    /// [`Simulator::tone_state`] and the recordings.
+    fn load_tone_sample(&mut self, k: usize) {
+        let p = &self.plan;
+        let (c0, gp0) = (p.c[k], p.gp[k]);
+        let npts = self.m * POINTS;
+        for i in 0..self.n_split {
+            let xo = self.resp[i].at(c0, gp0);
+            let xn = self.resp[i].at(p.c[k + 1], p.gp[k + 1]);
+            self.tz[i] = p.z(i, k);
+            self.tdx[i] = [xn[0] - xo[0], xn[1] - xo[1], xn[2] - xo[2]];
+            self.xp[i] = xn;
+            self.ex[i] = self.tz[i] * self.gen.stage(i, npts - 1);
         }
     }
 
     /// The tones' part of the whole state `[vj, q, vcf]` at stage point `p` (`None`: the
-    /// sample start) of offset `o`, inside the sample `tone_terms` prepared.
+    /// sample start) of offset `o`, inside the sample [`Simulator::load_tone_sample`]
+    /// loaded.
     fn tone_state(&self, p: Option<usize>, o: f64) -> [f64; 3] {
         let mut a = [0.0; 3];
         for i in 0..self.n_split {
@@ -752,221 +744,239 @@ impl Simulator {
         a
     }
 
-    /// Integrate from the last emitted sample (index `s − 1`) to sample `s`.
+    /// A substep in which the Zener clamp switched (substep `j` of sample `k` of the
+    /// block, from the rest `x`; 1/Ca, 1/Rp, generator and HV at its start and end). A
+    /// single implicit step cannot split a stiff transient's charge between the Zener and
+    /// Ct at the kink (nor undo the trapezoidal stage's sign flip of a stiff component
+    /// there), so the substep is redone as MICRO steps of the L-stable two-stage SDIRK
+    /// (Alexander, γ = 1 − 1/√2: stage 1 backward Euler), inputs linear inside, on the
+    /// whole state (the tone part added at the start, removed at the end). Returns the
+    /// rest at the substep's end and Vm at its TR point.
+    #[allow(clippy::too_many_arguments)]
+    fn micro_substep(
+        &mut self,
+        k: usize,
+        j: usize,
+        x: &[f64; 3],
+        c: [f64; 2],
+        gp: [f64; 2],
+        vg: [f64; 2],
+        vh: [f64; 2],
+    ) -> ([f64; 3], f64) {
+        self.load_tone_sample(k);
+        let kk = (1.0 - D) / D;
+        let lin = |a: [f64; 2], t: f64| a[0] + (a[1] - a[0]) * t;
+        let start = if j == 0 {
+            self.tone_state(None, 0.0)
+        } else {
+            let p = POINTS * (j - 1) + 1;
+            self.tone_state(Some(p), self.offsets[p])
+        };
+        let mut xm = [x[0] + start[0], x[1] + start[1], x[2] + start[2]];
+        let vm0 = vg[0] - xm[0];
+        for i in 0..MICRO {
+            let ts = (i as f64 + D) / MICRO as f64;
+            let te = (i + 1) as f64 / MICRO as f64;
+            let xs = self
+                .micro
+                .solve(lin(c, ts), lin(gp, ts), lin(vg, ts), lin(vh, ts), &xm, xm[0]);
+            let rs = [
+                xm[0] + kk * (xs[0] - xm[0]),
+                xm[1] + kk * (xs[1] - xm[1]),
+                xm[2] + kk * (xs[2] - xm[2]),
+            ];
+            xm = self
+                .micro
+                .solve(lin(c, te), lin(gp, te), lin(vg, te), lin(vh, te), &rs, xs[0]);
+        }
+        let p = POINTS * j + 1;
+        let end = self.tone_state(Some(p), self.offsets[p]);
+        (
+            [xm[0] - end[0], xm[1] - end[1], xm[2] - end[2]],
+            vm0 + (vg[1] - xm[0] - vm0) * GAMMA,
+        )
+    }
+
+    /// 1/Ca, 1/Rp and the HV at the start of substep `j` of sample `k` of the prepared
+    /// block (`k = nk`: the block's end): the previous substep's end values, except that
+    /// a sample starts at its own instant's 1/Ca, 1/Rp (as the per-sample kernel had them).
+    fn substep_start(&self, k: usize, j: usize, nk: usize) -> (f64, f64, f64) {
+        let p = &self.plan;
+        let m = self.m;
+        if j > 0 {
+            let q = (j - 1) * nk + k;
+            return (p.ce[q], p.gpe[q], p.vh1[q]);
+        }
+        let vh = if k > 0 { p.vh1[(m - 1) * nk + k - 1] } else { p.vh_start };
+        (p.c[k], p.gp[k], vh)
+    }
+
+    /// The substep `j` of sample `k` of the block when the junction is beyond the Zener
+    /// clamp at one of its points (`xg`, `x1`: the stages without the clamp, `bg` the TR
+    /// stage's right-hand side): each stage is re-solved with the clamp where its start
+    /// or solution is beyond it, and a substep whose three points do not share one
+    /// clamp region is redone in micro steps ([`Simulator::micro_substep`]; `vmg` is then
+    /// set).
+    #[allow(clippy::too_many_arguments)]
+    #[cold]
+    fn clamped_substep(
+        &mut self,
+        k: usize,
+        j: usize,
+        nk: usize,
+        x: &[f64; 3],
+        bg: &[f64; 3],
+        mut xg: [f64; 3],
+        mut x1: [f64; 3],
+    ) -> Clamped {
+        let q = j * nk + k;
+        let p = &self.plan;
+        let st = &self.stepper;
+        let (vac0, vac_g, vac_1) = (p.vac0[q], p.vacg[q], p.vac1[q]);
+        if st.clamped(x[0] + vac0) || st.clamped(xg[0] + vac_g) {
+            xg = st.solve_b(p.cg[q], p.gpg[q], bg, x[0] + vac0, vac_g);
+        }
+        let r2 = [
+            K1 * xg[0] - K2 * x[0],
+            K1 * xg[1] - K2 * x[1],
+            K1 * xg[2] - K2 * x[2],
+        ];
+        let b1 = [r2[0] + p.b1c[0][q], r2[1] + p.b1c[1][q], r2[2] + p.b1c[2][q]];
+        x1 = if st.clamped(xg[0] + vac_g) || st.clamped(x1[0] + vac_1) {
+            st.solve_b(p.ce[q], p.gpe[q], &b1, xg[0] + vac_g, vac_1)
+        } else {
+            matvec_at(&p.inv1, q, &b1)
+        };
+        let mut vmg = None;
+        if st.zener_crossed(x[0] + vac0, xg[0] + vac_g, x1[0] + vac_1) {
+            let (c0, gp0, vh0) = self.substep_start(k, j, nk);
+            let vg0 = if j > 0 || k > 0 {
+                let prev = if j > 0 { q - nk } else { (self.m - 1) * nk + k - 1 };
+                p.vg1[prev]
+            } else {
+                p.vg_start
+            };
+            let ends = ([p.ce[q], p.gpe[q]], p.vg1[q], p.vh1[q]);
+            let (xm1, vm) = self.micro_substep(
+                k,
+                j,
+                x,
+                [c0, ends.0[0]],
+                [gp0, ends.0[1]],
+                [vg0, ends.1],
+                [vh0, ends.2],
+            );
+            x1 = xm1;
+            vmg = Some(vm);
+        }
+        Clamped { xg, r2, x1, vmg }
+    }
+
+    /// The sequential pass over the block [`Simulator::prepare`] made (samples `k0 ..
+    /// k0 + nk` of the call): the network state through both stages of every substep,
+    /// the signal chain, the codes.
     #[inline(always)]
-    fn advance<const ONE: bool>(&mut self, cmd1: f64, c1: f64, gp1: f64) {
+    fn advance_block<const ONE: bool, const REC: bool>(
+        &mut self,
+        k0: usize,
+        nk: usize,
+        codes: &mut [u32],
+        record: &mut Record<'_>,
+    ) {
         // ONE: one substep per sample (the accuracy default with exact tones), the same
         // arithmetic with the substep count and the offsets known at compile time
         let m = if ONE { 1 } else { self.m };
-        let npts = m * POINTS;
-        let s_prev = self.s - 1;
-        self.gen.eval(s_prev, &self.offsets[..npts], &mut self.buf);
-        let supply_noise = self.cfg.noise.supply_on();
-        let rz = match self.ripple.as_mut() {
-            Some(r) => r.phasor(s_prev),
-            None => Complex64::new(0.0, 0.0),
-        };
-        // Exact tones (see `split`): vj_ac and d·e at the sample start and the points.
-        let ns = self.n_split;
-        if ns > 0 {
-            self.tone_terms(s_prev, c1, gp1);
-        }
-        let (mut vac0, mut de0) = self.tone_point(0, 0.0);
-        let mut de_r2p = self.de_end;
-        // the generator's part in the integrated forcing: all of it, or its offset only
-        let vg_forced = ns == 0;
+        let vg_forced = self.n_split == 0;
         let offset = self.cfg.generator.offset;
-        // 1/Cf + 1/Ct: the supply's load elastance without the transducer
-        let el0 = self.inv_cf + self.co.ict;
         let dh = D * self.h;
         let mut x = self.x;
         let mut r2p = self.r2p;
-        let mut vg0 = self.prev_vg;
-        let mut vh0 = self.prev_vhv;
-        let mut sm0 = self.prev_smooth;
-        let mut c0 = self.prev_c;
-        let mut gp0 = self.prev_gp;
-        let mut amp0 = self.prev_amp;
-        let dc = c1 - self.prev_c;
-        let dgp = gp1 - self.prev_gp;
-        let dcmd = cmd1 - self.prev_cmd;
-        for j in 0..m {
-            let (og, o1) = if ONE {
-                (GAMMA, 1.0)
-            } else {
-                (self.offsets[POINTS * j], self.offsets[POINTS * j + 1])
-            };
-            let vgg = self.buf[POINTS * j];
-            let vg1 = self.buf[POINTS * j + 1];
-            let (vac_g, de_g) = self.tone_point(POINTS * j + 1, og);
-            let (vac_1, de_1) = self.tone_point(POINTS * j + 2, o1);
-            let (fvg0, fvgg, fvg1) = if vg_forced {
-                (vg0, vgg, vg1)
-            } else {
-                (offset, offset, offset)
-            };
-            // Between samples 1/Ca and 1/Rp are interpolated linearly (no division here).
-            let cg = self.prev_c + og * dc;
-            let c_end = self.prev_c + o1 * dc;
-            let gpg = self.prev_gp + og * dgp;
-            let gp_end = self.prev_gp + o1 * dgp;
-            let cmd_end = self.prev_cmd + o1 * dcmd;
-            // HV source over the substep: the model and the LF noise are interpolated
-            // linearly inside the substep, the ripple is evaluated exactly.
-            let v_model = self.supply.step(cmd_end, el0 + c_end);
-            let (vhg, vh1, sm1) = if supply_noise {
-                let scale = self.supply_scale;
-                let nz = &self.cfg.noise;
-                let mut sm1 = v_model;
-                if nz.lf.n > 0 {
-                    self.lf_state = self.lf_a * self.lf_state + self.lf_b * self.rng.normal();
-                    sm1 += self.lf_state * self.lf_lut.eval(v_model) * scale;
-                }
-                let (rg, r1) = match self.ripple.as_ref() {
-                    Some(r) => {
-                        let a = self.ripple_lut.eval(v_model) * scale;
-                        (a * r.at(rz, POINTS * j), a * r.at(rz, POINTS * j + 1))
-                    }
-                    None => (0.0, 0.0),
-                };
-                (sm0 + GAMMA * (sm1 - sm0) + rg, sm1 + r1, sm1)
-            } else {
-                (vh0 + GAMMA * (v_model - vh0), v_model, v_model)
-            };
-            // TR stage
-            // d·h·f at the substep start: from the previous BDF2 stage, whose implicit
-            // equation gives it exactly (x1 − d·h·f1 = r2; with exact tones corrected for
-            // the new sample's e), or evaluated after a reset.
-            let hf = if self.hf_valid {
-                [
-                    x[0] - r2p[0] + (de0[0] - de_r2p[0]),
-                    x[1] - r2p[1] + (de0[1] - de_r2p[1]),
-                    x[2] - r2p[2] + (de0[2] - de_r2p[2]),
-                ]
-            } else {
-                self.hf_valid = true;
-                let f0 = self.co.deriv(&x, c0, gp0, fvg0, vh0, vac0);
-                [
-                    dh * f0[0] + de0[0],
-                    dh * f0[1] + de0[1],
-                    dh * f0[2] + de0[2],
-                ]
-            };
-            let r = [x[0] + hf[0], x[1] + hf[1], x[2] + hf[2]];
-            // Fast path (clamp off at the stage's start and solution): the stage matrix's
-            // inverse depends on the inputs only, so the state passes through one mat-vec.
-            let st = &self.stepper;
-            let fgv = st.forcing(fvgg, vhg);
-            let bg = [
-                r[0] + (fgv[0] + de_g[0]),
-                r[1] + (fgv[1] + de_g[1]),
-                r[2] + (fgv[2] + de_g[2]),
-            ];
-            let mut xg = matvec(&st.inverse(cg, gpg), &bg);
-            if st.clamped(x[0] + vac0) || st.clamped(xg[0] + vac_g) {
-                xg = st.solve_b(cg, gpg, &bg, x[0] + vac0, vac_g);
-            }
-            // BDF2 stage
-            let r2 = [
-                K1 * xg[0] - K2 * x[0],
-                K1 * xg[1] - K2 * x[1],
-                K1 * xg[2] - K2 * x[2],
-            ];
-            let f1v = st.forcing(fvg1, vh1);
-            let b1 = [
-                r2[0] + (f1v[0] + de_1[0]),
-                r2[1] + (f1v[1] + de_1[1]),
-                r2[2] + (f1v[2] + de_1[2]),
-            ];
-            let mut x1 = matvec(&st.inverse(c_end, gp_end), &b1);
-            if st.clamped(xg[0] + vac_g) || st.clamped(x1[0] + vac_1) {
-                x1 = st.solve_b(c_end, gp_end, &b1, xg[0] + vac_g, vac_1);
-            }
-            r2p = r2;
-            de_r2p = de_1;
-            let mut vmg = vgg - (xg[0] + vac_g);
-            if self
-                .stepper
-                .zener_crossed(x[0] + vac0, xg[0] + vac_g, x1[0] + vac_1)
-            {
-                // The clamp switched inside this substep. A single implicit step cannot
-                // split a stiff transient's charge between the Zener and Ct at the kink
-                // (nor undo the trapezoidal stage's sign flip of a stiff component there),
-                // so the substep is redone as MICRO steps of the L-stable two-stage SDIRK
-                // (Alexander, γ = 1 − 1/√2: stage 1 backward Euler), inputs linear inside,
-                // on the whole state (the tone part added at the start, removed at the end).
-                let k = (1.0 - D) / D;
-                let lin = |a: f64, b: f64, t: f64| a + (b - a) * t;
-                let start = if j == 0 {
-                    self.tone_state(None, 0.0)
+        let mut moved = false;
+        let p = &self.plan;
+        let (mut vg0, mut amp0) = (p.vg_start, p.amp_start);
+        let zv = self.stepper.zener_v();
+        for k in 0..nk {
+            for j in 0..m {
+                let q = j * nk + k;
+                let p = &self.plan;
+                let (vac0, vac_g, vac_1) = (p.vac0[q], p.vacg[q], p.vac1[q]);
+                // TR stage
+                // d·h·f at the substep start: from the previous BDF2 stage, whose implicit
+                // equation gives it exactly (x1 − d·h·f1 = r2; with exact tones corrected
+                // for the new sample's e), or evaluated after a reset.
+                let hf = if self.hf_valid {
+                    [
+                        x[0] - r2p[0] + p.dd[0][q],
+                        x[1] - r2p[1] + p.dd[1][q],
+                        x[2] - r2p[2] + p.dd[2][q],
+                    ]
                 } else {
-                    let p = POINTS * (j - 1) + 1;
-                    self.tone_state(Some(p), self.offsets[p])
+                    let (c0, gp0, vh0) = self.substep_start(k, j, nk);
+                    let fvg0 = if vg_forced { vg0 } else { offset };
+                    let f0 = self.co.deriv(&x, c0, gp0, fvg0, vh0, vac0);
+                    [
+                        dh * f0[0] + p.de0[0][q],
+                        dh * f0[1] + p.de0[1][q],
+                        dh * f0[2] + p.de0[2][q],
+                    ]
                 };
-                let mut xm = [x[0] + start[0], x[1] + start[1], x[2] + start[2]];
-                let vm0 = vg0 - xm[0];
-                for i in 0..MICRO {
-                    let ts = (i as f64 + D) / MICRO as f64;
-                    let te = (i + 1) as f64 / MICRO as f64;
-                    let xs = self.micro.solve(
-                        lin(c0, c_end, ts),
-                        lin(gp0, gp_end, ts),
-                        lin(vg0, vg1, ts),
-                        lin(vh0, vh1, ts),
-                        &xm,
-                        xm[0],
-                    );
-                    let rs = [
-                        xm[0] + k * (xs[0] - xm[0]),
-                        xm[1] + k * (xs[1] - xm[1]),
-                        xm[2] + k * (xs[2] - xm[2]),
-                    ];
-                    xm = self.micro.solve(
-                        lin(c0, c_end, te),
-                        lin(gp0, gp_end, te),
-                        lin(vg0, vg1, te),
-                        lin(vh0, vh1, te),
-                        &rs,
-                        xs[0],
-                    );
+                let r = [x[0] + hf[0], x[1] + hf[1], x[2] + hf[2]];
+                // The stage matrices' inverses (clamp off) depend on the inputs only, so
+                // the state passes through two mat-vecs; if the junction is beyond the
+                // clamp at any of the substep's three points, the stages are redone with
+                // the clamp (`clamped_substep`).
+                let bg = [r[0] + p.bgc[0][q], r[1] + p.bgc[1][q], r[2] + p.bgc[2][q]];
+                let mut xg = matvec_at(&p.invg, q, &bg);
+                // BDF2 stage
+                let mut r2 = [
+                    K1 * xg[0] - K2 * x[0],
+                    K1 * xg[1] - K2 * x[1],
+                    K1 * xg[2] - K2 * x[2],
+                ];
+                let b1 = [r2[0] + p.b1c[0][q], r2[1] + p.b1c[1][q], r2[2] + p.b1c[2][q]];
+                let mut x1 = matvec_at(&p.inv1, q, &b1);
+                self.hf_valid = true;
+                let (vgg, vg1, amp1, ampg) = (p.vgg[q], p.vg1[q], p.amp1[q], p.ampg[q]);
+                let mut vmg = vgg - (xg[0] + vac_g);
+                let (vj0, vjg, vj1) = (x[0] + vac0, xg[0] + vac_g, x1[0] + vac_1);
+                if !(libm::fabs(vj0) <= zv && libm::fabs(vjg) <= zv && libm::fabs(vj1) <= zv) {
+                    let c = self.clamped_substep(k, j, nk, &x, &bg, xg, x1);
+                    (xg, r2, x1) = (c.xg, c.r2, c.x1);
+                    vmg = c.vmg.unwrap_or(vgg - (xg[0] + vac_g));
+                    if c.vmg.is_some() {
+                        self.hf_valid = false;
+                        moved = true;
+                    }
                 }
-                let end = self.tone_state(Some(POINTS * j + 1), o1);
-                x1 = [xm[0] - end[0], xm[1] - end[1], xm[2] - end[2]];
-                self.hf_valid = false;
-                vmg = vm0 + (vg1 - xm[0] - vm0) * GAMMA;
+                r2p = r2;
+                self.sig.step(
+                    vg0 - (x[0] + vac0) + amp0,
+                    vmg + ampg,
+                    vg1 - (x1[0] + vac_1) + amp1,
+                );
+                x = x1;
+                vg0 = vg1;
+                amp0 = amp1;
             }
-            // chains (amplifier noise: white at the substep ends, linear in between)
-            let amp1 = if self.amp_sigma > 0.0 {
-                self.amp_sigma * self.rng.normal()
-            } else {
-                0.0
-            };
-            let ampg = amp0 + GAMMA * (amp1 - amp0);
-            self.sig.step(
-                vg0 - (x[0] + vac0) + amp0,
-                vmg + ampg,
-                vg1 - (x1[0] + vac_1) + amp1,
-            );
-            self.refc.step(vg0, vgg, vg1);
-            x = x1;
-            vac0 = vac_1;
-            de0 = de_1;
-            vg0 = vg1;
-            vh0 = vh1;
-            sm0 = sm1;
-            c0 = c_end;
-            gp0 = gp_end;
-            amp0 = amp1;
+            // outputs at this sample's instant
+            let ysig = self.sig.output() + self.plan.nsig[k];
+            codes[2 * (k0 + k)] = self.sig.quantize(ysig);
+            codes[2 * (k0 + k) + 1] = self.plan.cref[k];
+            if REC {
+                self.load_tone_sample(k);
+                moved = true;
+                let vh = self.substep_start(k + 1, 0, nk).2;
+                self.record(k0 + k, &x, self.plan.c[k + 1], vg0, vh, record);
+            }
         }
-        for i in 0..ns {
-            self.ex[i] = self.tz[i] * self.gen.stage(i, npts - 1);
+        if moved {
+            // `load_tone_sample` (recordings, micro steps) moved `xp`, `ex`: back to the
+            // block's end
+            self.load_tone_sample(nk - 1);
         }
-        self.de_end = de_r2p;
         self.x = x;
         self.r2p = r2p;
-        self.prev_vg = vg0;
-        self.prev_vhv = vh0;
-        self.prev_smooth = sm0;
-        self.prev_amp = amp0;
+        self.s += nk as u64;
     }
 }
+

@@ -526,6 +526,12 @@ impl Stepper {
         ]
     }
 
+    /// The clamp voltage (`inf` without a clamp), V.
+    #[inline(always)]
+    pub fn zener_v(&self) -> f64 {
+        self.zv
+    }
+
     /// Whether the clamp is enabled and `v` is beyond it.
     #[inline(always)]
     pub fn clamped(&self, v: f64) -> bool {
@@ -599,6 +605,7 @@ impl Stepper {
 }
 
 /// `m · v` for a 3×3 matrix.
+#[cfg(test)]
 #[inline(always)]
 pub(crate) fn matvec(m: &[[f64; 3]; 3], v: &[f64; 3]) -> [f64; 3] {
     [

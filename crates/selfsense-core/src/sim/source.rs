@@ -147,6 +147,16 @@ impl Osc {
         self.a * (self.cached * self.table[(s - s0) as usize])
     }
 
+    /// `phasor(s + k)` for `k < re.len()` into `re`, `im`.
+    #[inline(always)]
+    pub fn phasors(&mut self, s: u64, re: &mut [f64], im: &mut [f64]) {
+        for (k, (r, i)) in re.iter_mut().zip(im.iter_mut()).enumerate() {
+            let z = self.phasor(s + k as u64);
+            *r = z.re;
+            *i = z.im;
+        }
+    }
+
     /// Real value at stage point `i` of the sample whose phasor is `z`.
     #[inline(always)]
     pub fn at(&self, z: Complex64, i: usize) -> f64 {
@@ -288,6 +298,38 @@ impl GenState {
         match self.oscs[i].as_mut() {
             Some(o) => o.phasor(s),
             None => Complex64::new(0.0, 0.0),
+        }
+    }
+
+    /// Whether the output is the offset plus pure tones (no DDS): then its value at a
+    /// stage point is `offset + Σ Re(phasor_i·stage_i)`.
+    #[inline(always)]
+    pub fn is_pure(&self) -> bool {
+        self.dds.is_none() && self.oscs[..self.n].iter().all(|o| o.is_some())
+    }
+
+    /// Number of tones.
+    #[inline(always)]
+    pub fn n_tones(&self) -> usize {
+        self.n
+    }
+
+    /// The DC offset, V.
+    #[inline(always)]
+    pub fn offset(&self) -> f64 {
+        self.offset
+    }
+
+    /// `tone(i, s + k)` for `k < re.len()` into `re`, `im` (zeros for a tone without an
+    /// oscillator).
+    #[inline(always)]
+    pub fn phasors(&mut self, i: usize, s: u64, re: &mut [f64], im: &mut [f64]) {
+        match self.oscs[i].as_mut() {
+            Some(o) => o.phasors(s, re, im),
+            None => {
+                re.fill(0.0);
+                im.fill(0.0);
+            }
         }
     }
 

@@ -1,0 +1,586 @@
+//! The block prepass of the simulator kernel: everything a block of samples needs that
+//! depends on the inputs alone, computed before the sequential pass through the network
+//! state.
+//!
+//! Per substep the network's TR-BDF2 step needs, besides the state, the generator and the
+//! HV at the stage points, the tones' part of the junction voltage (`vac`) and their
+//! modulation term (`d·e`, see [`super::split`]), the forcing of both stages and the
+//! inverses of both stage matrices. None of these depends on the state, so a block of up
+//! to [`BLOCK`] substeps is prepared first:
+//!
+//! 1. a scalar pass in sample order (`Simulator::prepare`): inputs, generator, the supply
+//!    model with its noise, the random draws (in the order the per-sample kernel drew them),
+//!    the reference channel, which sees the generator only, and the tone phasors;
+//! 2. loops over the block without dependencies between iterations, which the compiler
+//!    vectorises: the tones' Sherman–Morrison phasors and their stage-point terms
+//!    ([`tone_pass`]), the stages' constant forcing and the stage inverses
+//!    ([`stage_pass`]).
+//!
+//! The sequential pass (`Simulator::advance_block`) is then two 3×3 mat-vecs, the clamp
+//! checks and the signal chain per substep. The arithmetic of every quantity is the one
+//! the per-sample kernel used (same operations in the same order), so the stream is
+//! bit-identical to it; only where it is computed moved.
+use super::network::Stepper;
+use super::source::{GenState, MAX_TONES, POINTS};
+use super::split::ToneResponse;
+use super::{Input, Inputs, Simulator, GAMMA};
+use num_complex::Complex64;
+
+/// Substeps per block (per-substep arrays: ≈ 50 f64 each, so a block stays in L1).
+pub(crate) const BLOCK: usize = 32;
+
+/// The prepared block (see the module docs). Per-sample arrays are indexed by the
+/// sample `k` of the block, per-substep arrays by `q = k·m + j`.
+#[derive(Clone, Debug)]
+pub(crate) struct Plan {
+    /// 1/Ca (1/F), 1/Rp (S) and the command at the sample instants: index 0 the sample
+    /// before the block, `k + 1` sample `k`.
+    pub c: [f64; BLOCK + 1],
+    pub gp: [f64; BLOCK + 1],
+    cmd: [f64; BLOCK + 1],
+    /// ADC noise of the signal and reference channels, V (0 without).
+    pub nsig: [f64; BLOCK],
+    nref: [f64; BLOCK],
+    /// Reference-channel codes.
+    pub cref: [u32; BLOCK],
+    /// Tone phasors at each sample's start instant, per tone.
+    pub zr: [[f64; BLOCK]; MAX_TONES],
+    pub zi: [[f64; BLOCK]; MAX_TONES],
+    /// 1/Ca and 1/Rp at the TR stage point and at the substep end.
+    pub cg: [f64; BLOCK],
+    pub gpg: [f64; BLOCK],
+    pub ce: [f64; BLOCK],
+    pub gpe: [f64; BLOCK],
+    /// The command at the substep end.
+    cmde: [f64; BLOCK],
+    /// Generator (whole) at the TR stage point and at the substep end, V.
+    pub vgg: [f64; BLOCK],
+    pub vg1: [f64; BLOCK],
+    /// HV source at the TR stage point and at the substep end, V.
+    pub vhg: [f64; BLOCK],
+    pub vh1: [f64; BLOCK],
+    /// Amplifier noise at the TR stage point and the substep end, V.
+    pub ampg: [f64; BLOCK],
+    pub amp1: [f64; BLOCK],
+    /// Tones' junction voltage at the substep start, TR point and end, V.
+    pub vac0: [f64; BLOCK],
+    pub vacg: [f64; BLOCK],
+    pub vac1: [f64; BLOCK],
+    /// d·e at the substep start; its change since the previous BDF2 stage (`dd`); the
+    /// constant parts of the TR (`bgc`) and BDF2 (`b1c`) right-hand sides.
+    pub de0: [[f64; BLOCK]; 3],
+    pub dd: [[f64; BLOCK]; 3],
+    pub bgc: [[f64; BLOCK]; 3],
+    pub b1c: [[f64; BLOCK]; 3],
+    deg: [[f64; BLOCK]; 3],
+    de1: [[f64; BLOCK]; 3],
+    /// Stage inverses (clamp off), row-major.
+    pub invg: [[f64; BLOCK]; 9],
+    pub inv1: [[f64; BLOCK]; 9],
+    /// Tone phasor X per volt (scratch, one tone at a time; index 0: the previous sample).
+    xr: [[f64; BLOCK + 1]; 3],
+    xi: [[f64; BLOCK + 1]; 3],
+    /// The tone's products per sample (scratch): dX_c·z (c < 3), X_prev,0·z.
+    wr: [[f64; BLOCK]; 4],
+    wi: [[f64; BLOCK]; 4],
+    /// Values at the block's start: generator, HV, amplifier noise, d·e.
+    pub vg_start: f64,
+    pub vh_start: f64,
+    pub amp_start: f64,
+    de_start: [f64; 3],
+}
+
+impl Plan {
+    pub const fn new() -> Self {
+        const Z: [f64; BLOCK] = [0.0; BLOCK];
+        Plan {
+            c: [0.0; BLOCK + 1],
+            gp: [0.0; BLOCK + 1],
+            cmd: [0.0; BLOCK + 1],
+            nsig: Z,
+            nref: Z,
+            cref: [0; BLOCK],
+            zr: [Z; MAX_TONES],
+            zi: [Z; MAX_TONES],
+            cg: Z,
+            gpg: Z,
+            ce: Z,
+            gpe: Z,
+            cmde: Z,
+            vgg: Z,
+            vg1: Z,
+            vhg: Z,
+            vh1: Z,
+            ampg: Z,
+            amp1: Z,
+            vac0: Z,
+            vacg: Z,
+            vac1: Z,
+            de0: [Z; 3],
+            dd: [Z; 3],
+            bgc: [Z; 3],
+            b1c: [Z; 3],
+            deg: [Z; 3],
+            de1: [Z; 3],
+            invg: [Z; 9],
+            inv1: [Z; 9],
+            xr: [[0.0; BLOCK + 1]; 3],
+            xi: [[0.0; BLOCK + 1]; 3],
+            wr: [Z; 4],
+            wi: [Z; 4],
+            vg_start: 0.0,
+            vh_start: 0.0,
+            amp_start: 0.0,
+            de_start: [0.0; 3],
+        }
+    }
+
+    /// The tone phasor of tone `i` at the start of sample `k`.
+    #[inline(always)]
+    pub fn z(&self, i: usize, k: usize) -> Complex64 {
+        Complex64::new(self.zr[i][k], self.zi[i][k])
+    }
+}
+
+/// `out[k] = f(input at k0 + k)` for `k < out.len()`.
+#[inline(always)]
+fn fill(input: &Input<'_>, k0: usize, out: &mut [f64], f: impl Fn(f64) -> f64) {
+    match *input {
+        Input::Const(v) => {
+            let y = f(v);
+            for o in out.iter_mut() {
+                *o = y;
+            }
+        }
+        Input::Samples(a) => {
+            let n = out.len();
+            for (o, &v) in out.iter_mut().zip(&a[k0..k0 + n]) {
+                *o = f(v);
+            }
+        }
+    }
+}
+
+impl Simulator {
+    /// Prepare samples `k0 .. k0 + nk` of the call (`nk·m ≤ BLOCK`): see the module
+    /// docs. Advances the generator, supply, noise and reference-channel state and the
+    /// `prev_*` carries to the block's end.
+    #[inline(always)]
+    pub(super) fn prepare<const ONE: bool>(&mut self, inputs: &Inputs<'_>, k0: usize, nk: usize) {
+        let m = if ONE { 1 } else { self.m };
+        let nk = nk.min(BLOCK / m);
+        let nq = nk * m;
+        let npts = m * POINTS;
+        let s_first = self.s - 1;
+        let p = &mut self.plan;
+        p.c[0] = self.prev_c;
+        p.gp[0] = self.prev_gp;
+        p.cmd[0] = self.prev_cmd;
+        p.vg_start = self.prev_vg;
+        p.vh_start = self.prev_vhv;
+        p.amp_start = self.prev_amp;
+        p.de_start = self.de_end;
+        fill(&inputs.ca, k0, &mut p.c[1..=nk], |v| 1.0 / v);
+        fill(&inputs.rp, k0, &mut p.gp[1..=nk], |v| 1.0 / v);
+        fill(&inputs.command, k0, &mut p.cmd[1..=nk], |v| v);
+        interpolate::<ONE>(p, &self.offsets, m, nk);
+        // the generator at every stage point
+        if self.gen.is_pure() {
+            for i in 0..self.gen.n_tones() {
+                self.gen.phasors(i, s_first, &mut p.zr[i][..nk], &mut p.zi[i][..nk]);
+            }
+            generator(p, &self.gen, m, nk);
+        } else {
+            for k in 0..nk {
+                self.gen.eval(s_first + k as u64, &self.offsets[..npts], &mut self.buf);
+                for j in 0..m {
+                    p.vgg[j * nk + k] = self.buf[POINTS * j];
+                    p.vg1[j * nk + k] = self.buf[POINTS * j + 1];
+                }
+            }
+        }
+        self.supply_pass::<ONE>(nk);
+        // the reference channel (the generator only, its ADC noise drawn above)
+        let p = &mut self.plan;
+        let mut vg0 = self.prev_vg;
+        for k in 0..nk {
+            for j in 0..m {
+                let q = j * nk + k;
+                self.refc.step(vg0, p.vgg[q], p.vg1[q]);
+                vg0 = p.vg1[q];
+            }
+            p.cref[k] = self.refc.quantize(self.refc.output() + p.nref[k]);
+        }
+        self.prev_vg = vg0;
+        self.prev_c = p.c[nk];
+        self.prev_gp = p.gp[nk];
+        self.prev_cmd = p.cmd[nk];
+        // the vectorised passes
+        tone_pass::<ONE>(
+            p,
+            &self.resp[..self.n_split],
+            &mut self.xp,
+            &self.trot,
+            &self.offsets,
+            self.ke,
+            m,
+            nk,
+        );
+        let vg_forced = self.n_split == 0;
+        stage_pass(p, &self.stepper, vg_forced, self.cfg.generator.offset, m, nk);
+        self.de_end = [p.de1[0][nq - 1], p.de1[1][nq - 1], p.de1[2][nq - 1]];
+        for i in 0..self.n_split {
+            self.ex[i] = p.z(i, nk - 1) * self.gen.stage(i, npts - 1);
+        }
+    }
+
+    /// The HV source at the stage points, with its noise, and every random draw of the
+    /// block in the per-sample kernel's order (per substep the LF supply noise and the
+    /// amplifier noise, per sample the two ADC noises).
+    #[inline(always)]
+    fn supply_pass<const ONE: bool>(&mut self, nk: usize) {
+        let m = if ONE { 1 } else { self.m };
+        let nk = nk.min(BLOCK / m);
+        let supply_noise = self.cfg.noise.supply_on();
+        let noisy = supply_noise || self.amp_sigma > 0.0 || self.cfg.noise.adc_rms != [0.0; 2];
+        // 1/Cf + 1/Ct: the supply's load elastance without the transducer
+        let el0 = self.inv_cf + self.co.ict;
+        let mut vh0 = self.prev_vhv;
+        let mut sm0 = self.prev_smooth;
+        let mut amp0 = self.prev_amp;
+        let s_first = self.s - 1;
+        if !noisy {
+            let p = &mut self.plan;
+            for q in (0..nk).flat_map(|k| (0..m).map(move |j| j * nk + k)) {
+                // the model is linear inside the substep
+                let v_model = self.supply.step(p.cmde[q], el0 + p.ce[q]);
+                p.vhg[q] = vh0 + GAMMA * (v_model - vh0);
+                p.vh1[q] = v_model;
+                vh0 = v_model;
+            }
+            p.amp1[..nk * m].fill(0.0);
+            p.ampg[..nk * m].fill(0.0);
+            p.nsig[..nk].fill(0.0);
+            p.nref[..nk].fill(0.0);
+            self.prev_vhv = vh0;
+            self.prev_smooth = vh0;
+            return;
+        }
+        for k in 0..nk {
+            let rz = match self.ripple.as_mut() {
+                Some(r) => r.phasor(s_first + k as u64),
+                None => Complex64::new(0.0, 0.0),
+            };
+            for j in 0..m {
+                let q = j * nk + k;
+                let v_model = self.supply.step(self.plan.cmde[q], el0 + self.plan.ce[q]);
+                // the model and the LF noise are linear inside the substep, the ripple exact
+                let (vhg, vh1, sm1) = if supply_noise {
+                    let scale = self.supply_scale;
+                    let nz = &self.cfg.noise;
+                    let mut sm1 = v_model;
+                    if nz.lf.n > 0 {
+                        self.lf_state = self.lf_a * self.lf_state + self.lf_b * self.rng.normal();
+                        sm1 += self.lf_state * self.lf_lut.eval(v_model) * scale;
+                    }
+                    let (rg, r1) = match self.ripple.as_ref() {
+                        Some(r) => {
+                            let a = self.ripple_lut.eval(v_model) * scale;
+                            (a * r.at(rz, POINTS * j), a * r.at(rz, POINTS * j + 1))
+                        }
+                        None => (0.0, 0.0),
+                    };
+                    (sm0 + GAMMA * (sm1 - sm0) + rg, sm1 + r1, sm1)
+                } else {
+                    (vh0 + GAMMA * (v_model - vh0), v_model, v_model)
+                };
+                // amplifier noise: white at the substep ends, linear in between
+                let amp1 = if self.amp_sigma > 0.0 {
+                    self.amp_sigma * self.rng.normal()
+                } else {
+                    0.0
+                };
+                let p = &mut self.plan;
+                p.vhg[q] = vhg;
+                p.vh1[q] = vh1;
+                p.amp1[q] = amp1;
+                p.ampg[q] = amp0 + GAMMA * (amp1 - amp0);
+                vh0 = vh1;
+                sm0 = sm1;
+                amp0 = amp1;
+            }
+            // the ADC noises of this sample's instant
+            let nz = &self.cfg.noise;
+            self.plan.nsig[k] = if nz.adc_rms[0] > 0.0 {
+                nz.adc_rms[0] * self.rng.normal()
+            } else {
+                0.0
+            };
+            self.plan.nref[k] = if nz.adc_rms[1] > 0.0 {
+                nz.adc_rms[1] * self.rng.normal()
+            } else {
+                0.0
+            };
+        }
+        self.prev_vhv = vh0;
+        self.prev_smooth = sm0;
+        self.prev_amp = amp0;
+    }
+}
+
+/// 1/Ca, 1/Rp and the command at the stage points: linear between the sample instants
+/// (no division here).
+#[inline(always)]
+fn interpolate<const ONE: bool>(p: &mut Plan, offsets: &[f64], m: usize, nk: usize) {
+    let nk = nk.min(BLOCK / m);
+    let Plan { c, gp, cmd, cg, ce, gpg, gpe, cmde, .. } = p;
+    for j in 0..m {
+        let (og, o1) = if ONE {
+            (GAMMA, 1.0)
+        } else {
+            (offsets[POINTS * j], offsets[POINTS * j + 1])
+        };
+        let r = j * nk..(j + 1) * nk;
+        lerp(&c[..=nk], og, &mut cg[r.clone()]);
+        lerp(&c[..=nk], o1, &mut ce[r.clone()]);
+        lerp(&gp[..=nk], og, &mut gpg[r.clone()]);
+        lerp(&gp[..=nk], o1, &mut gpe[r.clone()]);
+        lerp(&cmd[..=nk], o1, &mut cmde[r]);
+    }
+}
+
+/// `out[k] = a[k] + o·(a[k + 1] − a[k])`.
+#[inline(always)]
+fn lerp(a: &[f64], o: f64, out: &mut [f64]) {
+    for (y, w) in out.iter_mut().zip(a.windows(2)) {
+        *y = w[0] + o * (w[1] - w[0]);
+    }
+}
+
+/// The generator (offset plus pure tones) at the stage points from the tone phasors:
+/// `offset + Σ Re(z_i·rotation_i)`, the arithmetic of `GenState::eval`.
+#[inline(always)]
+fn generator(p: &mut Plan, gen: &GenState, m: usize, nk: usize) {
+    let nk = nk.min(BLOCK / m);
+    let Plan { zr, zi, vgg, vg1, .. } = p;
+    for pt in 0..m * POINTS {
+        let j = pt / POINTS;
+        let out = if pt % POINTS == 0 { &mut vgg[j * nk..(j + 1) * nk] } else { &mut vg1[j * nk..(j + 1) * nk] };
+        out.fill(gen.offset());
+        for i in 0..gen.n_tones() {
+            let st = gen.stage(i, pt);
+            for ((y, &zr), &zi) in out.iter_mut().zip(&zr[i][..nk]).zip(&zi[i][..nk]) {
+                *y += zr * st.re - zi * st.im;
+            }
+        }
+    }
+}
+
+/// The tones' terms of every substep of the block: `vac` and `d·e` at the start, TR point
+/// and end of each substep, summed over the tones (zero without split tones). Moves
+/// `xp` (X per tone at the last sample) to the block's end. Each loop runs over the
+/// samples of the block with no dependency between iterations (vectorised).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn tone_pass<const ONE: bool>(
+    p: &mut Plan,
+    resp: &[ToneResponse],
+    xp: &mut [[Complex64; 3]; MAX_TONES],
+    trot: &[[Complex64; super::MAX_SUBSTEPS * POINTS + 1]; MAX_TONES],
+    offsets: &[f64],
+    ke: f64,
+    m: usize,
+    nk: usize,
+) {
+    let nk = nk.min(BLOCK / m);
+    let nq = nk * m;
+    let Plan { c, gp, zr, zi, xr, xi, wr, wi, vac0, vacg, vac1, de0, deg, de1, .. } = p;
+    if resp.is_empty() {
+        for a in [&mut *vac0, &mut *vacg, &mut *vac1] {
+            a[..nq].fill(0.0);
+        }
+        for d in [&mut *de0, &mut *deg, &mut *de1] {
+            for a in d.iter_mut() {
+                a[..nq].fill(0.0);
+            }
+        }
+        return;
+    }
+    for (i, r) in resp.iter().enumerate() {
+        // X at every sample (index k + 1), the previous sample's at 0
+        for c in 0..3 {
+            xr[c][0] = xp[i][c].re;
+            xi[c][0] = xp[i][c].im;
+        }
+        phasors(r, &c[1..=nk], &gp[1..=nk], xr, xi);
+        for c in 0..3 {
+            xp[i][c] = Complex64::new(xr[c][nk], xi[c][nk]);
+        }
+        products(xr, xi, &zr[i][..nk], &zi[i][..nk], wr, wi);
+        let rot = &trot[i];
+        let first = i == 0;
+        for j in 0..m {
+            let (og, o1) = if ONE {
+                (GAMMA, 1.0)
+            } else {
+                (offsets[POINTS * j], offsets[POINTS * j + 1])
+            };
+            let r = j * nk..(j + 1) * nk;
+            if j == 0 {
+                points(first, wr, wi, rot[0], 0.0, ke, &mut vac0[r.clone()], de0, r.clone());
+            }
+            points(first, wr, wi, rot[POINTS * j + 1], og, ke, &mut vacg[r.clone()], deg, r.clone());
+            points(first, wr, wi, rot[POINTS * j + 2], o1, ke, &mut vac1[r.clone()], de1, r);
+        }
+    }
+    // a later substep of a sample starts where the previous one ended (all tones summed)
+    for j in 1..m {
+        let (prev, this) = ((j - 1) * nk..j * nk, j * nk..(j + 1) * nk);
+        vac0[this.clone()].copy_from_slice(&vac1[prev.clone()]);
+        for c in 0..3 {
+            de0[c][this.clone()].copy_from_slice(&de1[c][prev.clone()]);
+        }
+    }
+}
+
+/// `X(c, gp)` of one tone at every sample: `xr[·][k + 1]`, `xi[·][k + 1]`.
+#[inline(always)]
+fn phasors(r: &ToneResponse, c: &[f64], gp: &[f64], xr: &mut [[f64; BLOCK + 1]; 3], xi: &mut [[f64; BLOCK + 1]; 3]) {
+    for k in 0..c.len().min(gp.len()).min(BLOCK) {
+        let x = r.at(c[k], gp[k]);
+        for n in 0..3 {
+            xr[n][k + 1] = x[n].re;
+            xi[n][k + 1] = x[n].im;
+        }
+    }
+}
+
+/// The products of each sample: `w[n] = dX_n·z` (n < 3) and `w[3] = X_prev,0·z`, `z` the
+/// tone phasor at the sample's start.
+#[inline(always)]
+fn products(
+    xr: &[[f64; BLOCK + 1]; 3],
+    xi: &[[f64; BLOCK + 1]; 3],
+    zr: &[f64],
+    zi: &[f64],
+    wr: &mut [[f64; BLOCK]; 4],
+    wi: &mut [[f64; BLOCK]; 4],
+) {
+    for k in 0..zr.len().min(zi.len()).min(BLOCK) {
+        let z = Complex64::new(zr[k], zi[k]);
+        for n in 0..3 {
+            let w = Complex64::new(xr[n][k + 1] - xr[n][k], xi[n][k + 1] - xi[n][k]) * z;
+            wr[n][k] = w.re;
+            wi[n][k] = w.im;
+        }
+        let w = Complex64::new(xr[0][k], xi[0][k]) * z;
+        wr[3][k] = w.re;
+        wi[3][k] = w.im;
+    }
+}
+
+/// One tone's `vac` (into `v`) and `d·e` (into `de[·][r]`) at the point of rotation
+/// `rot` (from the sample start) and offset `o` of a substep, for every sample of the
+/// block: written (`first`: the first tone) or added.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn points(
+    first: bool,
+    wr: &[[f64; BLOCK]; 4],
+    wi: &[[f64; BLOCK]; 4],
+    rot: Complex64,
+    o: f64,
+    ke: f64,
+    v: &mut [f64],
+    de: &mut [[f64; BLOCK]; 3],
+    r: core::ops::Range<usize>,
+) {
+    let [d0, d1, d2] = de;
+    let (d0, d1, d2) = (&mut d0[r.clone()], &mut d1[r.clone()], &mut d2[r]);
+    let n = v.len().min(d0.len()).min(d1.len()).min(d2.len()).min(BLOCK);
+    let re = |c: usize, k: usize| wr[c][k] * rot.re - wi[c][k] * rot.im;
+    if first {
+        for k in 0..n {
+            let q0 = re(0, k);
+            v[k] = re(3, k) + o * q0;
+            d0[k] = ke * q0;
+            d1[k] = ke * re(1, k);
+            d2[k] = ke * re(2, k);
+        }
+    } else {
+        for k in 0..n {
+            let q0 = re(0, k);
+            v[k] += re(3, k) + o * q0;
+            d0[k] += ke * q0;
+            d1[k] += ke * re(1, k);
+            d2[k] += ke * re(2, k);
+        }
+    }
+}
+
+/// The stages' constant right-hand sides and `dd`, and the two stage inverses, for every
+/// substep of the block.
+#[inline(always)]
+fn stage_pass(p: &mut Plan, st: &Stepper, vg_forced: bool, offset: f64, m: usize, nk: usize) {
+    let nk = nk.min(BLOCK / m);
+    let nq = nk * m;
+    let Plan { vgg, vg1, vhg, vh1, de0, deg, de1, dd, bgc, b1c, de_start, cg, gpg, ce, gpe, invg, inv1, .. } = p;
+    for q in 0..nq {
+        // the generator's part in the integrated forcing: all of it, or its offset only
+        let (fvgg, fvg1) = if vg_forced {
+            (vgg[q], vg1[q])
+        } else {
+            (offset, offset)
+        };
+        let fgv = st.forcing(fvgg, vhg[q]);
+        let f1v = st.forcing(fvg1, vh1[q]);
+        for c in 0..3 {
+            bgc[c][q] = fgv[c] + deg[c][q];
+            b1c[c][q] = f1v[c] + de1[c][q];
+        }
+    }
+    // dd = d·e at the substep start minus at the previous BDF2 stage (the previous
+    // substep's end: the sample before for j = 0, the block's start for the first)
+    for c in 0..3 {
+        dd[c][0] = de0[c][0] - de_start[c];
+        for j in 0..m {
+            for k in 0..nk {
+                let q = j * nk + k;
+                let prev = if j > 0 {
+                    q - nk
+                } else if k > 0 {
+                    (m - 1) * nk + k - 1
+                } else {
+                    continue;
+                };
+                dd[c][q] = de0[c][q] - de1[c][prev];
+            }
+        }
+    }
+    inverses(st, &cg[..nq], &gpg[..nq], invg);
+    inverses(st, &ce[..nq], &gpe[..nq], inv1);
+}
+
+/// The stage inverses at 1/Ca = `c[q]`, 1/Rp = `gp[q]` into `out[·][q]` (row-major).
+#[inline(always)]
+fn inverses(st: &Stepper, c: &[f64], gp: &[f64], out: &mut [[f64; BLOCK]; 9]) {
+    for q in 0..c.len().min(gp.len()).min(BLOCK) {
+        let a = st.inverse(c[q], gp[q]);
+        for r in 0..3 {
+            for n in 0..3 {
+                out[3 * r + n][q] = a[r][n];
+            }
+        }
+    }
+}
+
+/// `m · v` for the 3×3 matrix stored row-major at index `q` of `m` (the arithmetic of
+/// `network::matvec`).
+#[inline(always)]
+pub(crate) fn matvec_at(m: &[[f64; BLOCK]; 9], q: usize, v: &[f64; 3]) -> [f64; 3] {
+    [
+        m[0][q] * v[0] + m[1][q] * v[1] + m[2][q] * v[2],
+        m[3][q] * v[0] + m[4][q] * v[1] + m[5][q] * v[2],
+        m[6][q] * v[0] + m[7][q] * v[1] + m[8][q] * v[2],
+    ]
+}
