@@ -895,6 +895,9 @@ impl Simulator {
         let p = &self.plan;
         let (mut vg0, mut amp0) = (p.vg_start, p.amp_start);
         let zv = self.stepper.zener_v();
+        // the signal chain's state and the `hf` flag in locals (registers) over the block
+        let mut sig = self.sig;
+        let mut hf_valid = self.hf_valid;
         for k in 0..nk {
             for j in 0..m {
                 let q = j * nk + k;
@@ -904,7 +907,7 @@ impl Simulator {
                 // d·h·f at the substep start: from the previous BDF2 stage, whose implicit
                 // equation gives it exactly (x1 − d·h·f1 = r2; with exact tones corrected
                 // for the new sample's e), or evaluated after a reset.
-                let hf = if self.hf_valid {
+                let hf = if hf_valid {
                     [
                         x[0] - r2p[0] + p.dd[0][q],
                         x[1] - r2p[1] + p.dd[1][q],
@@ -935,7 +938,7 @@ impl Simulator {
                 ];
                 let b1 = [r2[0] + p.b1c[0][q], r2[1] + p.b1c[1][q], r2[2] + p.b1c[2][q]];
                 let mut x1 = matvec_at(&p.inv1, q, &b1);
-                self.hf_valid = true;
+                hf_valid = true;
                 let (vgg, vg1, amp1, ampg) = (p.vgg[q], p.vg1[q], p.amp1[q], p.ampg[q]);
                 let mut vmg = vgg - (xg[0] + vac_g);
                 let (vj0, vjg, vj1) = (x[0] + vac0, xg[0] + vac_g, x1[0] + vac_1);
@@ -944,12 +947,12 @@ impl Simulator {
                     (xg, r2, x1) = (c.xg, c.r2, c.x1);
                     vmg = c.vmg.unwrap_or(vgg - (xg[0] + vac_g));
                     if c.vmg.is_some() {
-                        self.hf_valid = false;
+                        hf_valid = false;
                         moved = true;
                     }
                 }
                 r2p = r2;
-                self.sig.step(
+                sig.step(
                     vg0 - (x[0] + vac0) + amp0,
                     vmg + ampg,
                     vg1 - (x1[0] + vac_1) + amp1,
@@ -959,8 +962,8 @@ impl Simulator {
                 amp0 = amp1;
             }
             // outputs at this sample's instant
-            let ysig = self.sig.output() + self.plan.nsig[k];
-            codes[2 * (k0 + k)] = self.sig.quantize(ysig);
+            let ysig = sig.output() + self.plan.nsig[k];
+            codes[2 * (k0 + k)] = sig.quantize(ysig);
             codes[2 * (k0 + k) + 1] = self.plan.cref[k];
             if REC {
                 self.load_tone_sample(k);
@@ -976,6 +979,8 @@ impl Simulator {
         }
         self.x = x;
         self.r2p = r2p;
+        self.sig = sig;
+        self.hf_valid = hf_valid;
         self.s += nk as u64;
     }
 }

@@ -203,14 +203,16 @@ impl Simulator {
         // the reference channel (the generator only, its ADC noise drawn above)
         let p = &mut self.plan;
         let mut vg0 = self.prev_vg;
+        let mut refc = self.refc;
         for k in 0..nk {
             for j in 0..m {
                 let q = j * nk + k;
-                self.refc.step(vg0, p.vgg[q], p.vg1[q]);
+                refc.step(vg0, p.vgg[q], p.vg1[q]);
                 vg0 = p.vg1[q];
             }
-            p.cref[k] = self.refc.quantize(self.refc.output() + p.nref[k]);
+            p.cref[k] = refc.quantize(refc.output() + p.nref[k]);
         }
+        self.refc = refc;
         self.prev_vg = vg0;
         self.prev_c = p.c[nk];
         self.prev_gp = p.gp[nk];
@@ -250,18 +252,20 @@ impl Simulator {
         let mut amp0 = self.prev_amp;
         let s_first = self.s - 1;
         if !noisy {
-            let p = &mut self.plan;
-            for q in (0..nk).flat_map(|k| (0..m).map(move |j| j * nk + k)) {
-                // the model is linear inside the substep
-                let v_model = self.supply.step(p.cmde[q], el0 + p.ce[q]);
-                p.vhg[q] = vh0 + GAMMA * (v_model - vh0);
-                p.vh1[q] = v_model;
-                vh0 = v_model;
-            }
-            p.amp1[..nk * m].fill(0.0);
-            p.ampg[..nk * m].fill(0.0);
-            p.nsig[..nk].fill(0.0);
-            p.nref[..nk].fill(0.0);
+            // (the noise arrays stay zero: nothing writes them without noise)
+            let Plan { cmde, ce, vhg, vh1, .. } = &mut self.plan;
+            // substep i in time order is q = j·nk + k
+            let q = |i: usize| (i % m) * nk + i / m;
+            self.supply.steps(
+                nk * m,
+                |i| (cmde[q(i)], el0 + ce[q(i)]),
+                |i, v_model| {
+                    // the model is linear inside the substep
+                    vhg[q(i)] = vh0 + GAMMA * (v_model - vh0);
+                    vh1[q(i)] = v_model;
+                    vh0 = v_model;
+                },
+            );
             self.prev_vhv = vh0;
             self.prev_smooth = vh0;
             return;
@@ -540,25 +544,26 @@ fn stage_pass(p: &mut Plan, st: &Stepper, vg_forced: bool, offset: f64, m: usize
         }
     }
     // dd = d·e at the substep start minus at the previous BDF2 stage (the previous
-    // substep's end: the sample before for j = 0, the block's start for the first)
+    // substep's end: the sample before's last for j = 0, the block's start for the first)
     for c in 0..3 {
         dd[c][0] = de0[c][0] - de_start[c];
-        for j in 0..m {
-            for k in 0..nk {
-                let q = j * nk + k;
-                let prev = if j > 0 {
-                    q - nk
-                } else if k > 0 {
-                    (m - 1) * nk + k - 1
-                } else {
-                    continue;
-                };
-                dd[c][q] = de0[c][q] - de1[c][prev];
-            }
+        let last = (m - 1) * nk;
+        sub(&de0[c][1..nk], &de1[c][last..last + nk - 1], &mut dd[c][1..nk]);
+        for j in 1..m {
+            let (r, prev) = (j * nk..(j + 1) * nk, (j - 1) * nk);
+            sub(&de0[c][r.clone()], &de1[c][prev..prev + nk], &mut dd[c][r]);
         }
     }
     inverses(st, &cg[..nq], &gpg[..nq], invg);
     inverses(st, &ce[..nq], &gpe[..nq], inv1);
+}
+
+/// `out[i] = a[i] − b[i]`.
+#[inline(always)]
+fn sub(a: &[f64], b: &[f64], out: &mut [f64]) {
+    for ((y, &a), &b) in out.iter_mut().zip(a).zip(b) {
+        *y = a - b;
+    }
 }
 
 /// The stage inverses at 1/Ca = `c[q]`, 1/Rp = `gp[q]` into `out[·][q]` (row-major).

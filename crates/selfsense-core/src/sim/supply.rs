@@ -63,6 +63,13 @@ pub enum Supply {
 }
 
 impl Trek {
+    /// The output the amplifier settles to for `command`: gain times the command, within
+    /// ±`v_max`, V.
+    #[inline(always)]
+    pub fn target(&self, command: f64) -> f64 {
+        (self.gain * command).clamp(-self.v_max, self.v_max)
+    }
+
     /// Trek 50/12 figures (the bandwidth is an assumption).
     pub const DEFAULT: Trek = Trek {
         gain: 5000.0,
@@ -218,7 +225,7 @@ impl SupplyState {
     fn target(&self, command: f64) -> f64 {
         match self.kind {
             Supply::Ideal { gain } => gain * command,
-            Supply::Trek(t) => (t.gain * command).clamp(-t.v_max, t.v_max),
+            Supply::Trek(t) => t.target(command),
             Supply::Emco(e) => (e.gain * command).clamp(0.0, e.v_max),
         }
     }
@@ -236,13 +243,7 @@ impl SupplyState {
     pub fn step(&mut self, command: f64, elastance: f64) -> f64 {
         match self.kind {
             Supply::Ideal { gain } => self.v = gain * command,
-            Supply::Trek(t) => {
-                let target = self.target(command);
-                let dv = (self.u0 - self.v) * self.k_bw + (target - self.u0) * self.w_bw;
-                self.u0 = target;
-                let lim = t.slew.min(t.i_limit * elastance) * self.h;
-                self.v += dv.clamp(-lim, lim);
-            }
+            Supply::Trek(t) => self.trek_step(&t, command, elastance),
             Supply::Emco(_) => {
                 self.count += 1;
                 if self.count >= self.every {
@@ -261,5 +262,40 @@ impl SupplyState {
             }
         }
         self.v
+    }
+
+    /// The Trek model's substep (see [`SupplyState::step`]).
+    #[inline(always)]
+    fn trek_step(&mut self, t: &Trek, command: f64, elastance: f64) {
+        let target = t.target(command);
+        let dv = (self.u0 - self.v) * self.k_bw + (target - self.u0) * self.w_bw;
+        self.u0 = target;
+        let lim = t.slew.min(t.i_limit * elastance) * self.h;
+        self.v += dv.clamp(-lim, lim);
+    }
+
+    /// `n` substeps in a row: `input(i)` gives substep `i`'s command and elastance,
+    /// `output(i, v)` receives its output ([`SupplyState::step`] with the model's kind
+    /// decided once).
+    #[inline(always)]
+    pub fn steps(
+        &mut self,
+        n: usize,
+        mut input: impl FnMut(usize) -> (f64, f64),
+        mut output: impl FnMut(usize, f64),
+    ) {
+        if let Supply::Trek(t) = self.kind {
+            for i in 0..n {
+                let (command, elastance) = input(i);
+                self.trek_step(&t, command, elastance);
+                output(i, self.v);
+            }
+        } else {
+            for i in 0..n {
+                let (command, elastance) = input(i);
+                let v = self.step(command, elastance);
+                output(i, v);
+            }
+        }
     }
 }
