@@ -330,46 +330,18 @@ fn energy_decays_without_sources() {
     assert!(last < 1e-20, "{last}");
 }
 
-#[test]
-fn chunked_equals_whole_bit_for_bit() {
-    let mut cfg = config(1e6, 10e3, 2);
-    cfg.generator.n_tones = 2;
-    cfg.generator.tones[1] = Tone {
-        amplitude: 3.0,
-        frequency: 23e3,
-        phase: 0.3,
-    };
-    cfg.supply = Supply::Trek(Trek::DEFAULT);
-    cfg.signal = chain(12);
-    cfg.noise = Noise {
-        seed: 42,
-        adc_rms: [1e-3, 1e-3],
-        amp_density: 20e-9,
-        ripple: Table {
-            v: [0.0, 5000.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            rms: [1.0, 50.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            n: 2,
-        },
-        lf: Table {
-            v: [0.0, 5000.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            rms: [0.5, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            n: 2,
-        },
-        ..Noise::OFF
-    };
-    let n = 5000;
+/// Codes and Vm of `n` samples in one call and in chunks of `lens` (cycled) are the same.
+fn check_chunked(cfg: SimConfig, cmd: &[f64], lens: &[usize]) {
+    let n = cmd.len();
     let ca: Vec<f64> = (0..n)
         .map(|k| 200e-12 * (1.0 + 0.3 * libm::sin(k as f64 * 2e-3)))
         .collect();
-    let cmd: Vec<f64> = (0..n)
-        .map(|k| 0.6 + 0.2 * libm::sin(k as f64 * 1e-3))
-        .collect();
     let rp: Vec<f64> = (0..n).map(|k| 1e9 * (1.0 + k as f64 * 1e-4)).collect();
     let mut whole = Simulator::new(cfg).unwrap();
-    whole.settle(0.6, 200e-12, 1e9).unwrap();
+    whole.settle(cmd[0], 200e-12, 1e9).unwrap();
     let mut chunked = whole.clone();
     let inputs = Inputs {
-        command: Input::Samples(&cmd),
+        command: Input::Samples(cmd),
         ca: Input::Samples(&ca),
         rp: Input::Samples(&rp),
     };
@@ -377,12 +349,11 @@ fn chunked_equals_whole_bit_for_bit() {
     let mut codes = Vec::new();
     let mut vm = Vec::new();
     let mut start = 0;
-    for (i, len) in [1usize, 7, 63, 64, 65, 999, 1].iter().cycle().enumerate() {
+    for len in lens.iter().cycle() {
         if start >= n {
             break;
         }
         let len = (*len).min(n - start);
-        let _ = i;
         let sub = Inputs {
             command: Input::Samples(&cmd[start..start + len]),
             ca: Input::Samples(&ca[start..start + len]),
@@ -393,8 +364,58 @@ fn chunked_equals_whole_bit_for_bit() {
         vm.extend_from_slice(&r.vm);
         start += len;
     }
-    assert_eq!(a.codes, codes);
-    assert_eq!(a.vm, vm);
+    assert_eq!(a.codes, codes, "substeps {}", cfg.substeps);
+    assert_eq!(a.vm, vm, "substeps {}", cfg.substeps);
+}
+
+/// Chunks of any size, across the kernel's blocks of `plan::BLOCK` substeps (sizes just
+/// below, at and above a block, and odd ones), give the stream of one call: one and two
+/// substeps with the tones exact, three with them integrated, noise on, a kV step into
+/// the Zener clamp (micro steps) and two tones.
+#[test]
+fn chunked_equals_whole_bit_for_bit() {
+    use super::plan::BLOCK;
+    let lens = [1usize, 7, BLOCK - 1, BLOCK, BLOCK + 1, 63, 64, 65, 999, 1];
+    for (m, exact) in [(1usize, true), (2, true), (3, false)] {
+        let mut cfg = config(1e6, 10e3, m);
+        cfg.exact_tones = exact;
+        cfg.generator.n_tones = 2;
+        cfg.generator.tones[1] = Tone {
+            amplitude: 3.0,
+            frequency: 23e3,
+            phase: 0.3,
+        };
+        cfg.supply = Supply::Trek(Trek::DEFAULT);
+        cfg.signal = chain(12);
+        cfg.noise = Noise {
+            seed: 42,
+            adc_rms: [1e-3, 1e-3],
+            amp_density: 20e-9,
+            ripple: Table {
+                v: [0.0, 5000.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                rms: [1.0, 50.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                n: 2,
+            },
+            lf: Table {
+                v: [0.0, 5000.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                rms: [0.5, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                n: 2,
+            },
+            ..Noise::OFF
+        };
+        let n = 5000;
+        let sine: Vec<f64> = (0..n)
+            .map(|k| 0.6 + 0.2 * libm::sin(k as f64 * 1e-3))
+            .collect();
+        check_chunked(cfg, &sine, &lens);
+        // 0 → 5 kV in 15 µs at sample 2000: the junction is clamped
+        let step: Vec<f64> = (0..n)
+            .map(|k| (k as f64 - 2000.0).clamp(0.0, 15.0) / 15.0)
+            .collect();
+        let mut quiet = cfg;
+        quiet.noise = Noise::OFF;
+        check_chunked(quiet, &step, &lens);
+    }
 }
 
 #[test]
