@@ -27,6 +27,11 @@
 //! nanoseconds, far below the step: an L-stable method damps it in one step instead of
 //! ringing (the trapezoidal rule alone would).
 //!
+//! The kernel runs in blocks of `plan::BLOCK` substeps: what depends on the inputs alone
+//! (inputs at the stage points, generator, supply and noise, reference channel, the exact
+//! tones' terms, both stage inverses) is prepared for the block in vectorised loops
+//! (`plan`), then `Simulator::advance_block` carries the state through it sequentially.
+//!
 //! Measured steady-state error of the Vm phasor against the exact AC solution (seed
 //! network, Ca = 200 pF): ≈ 0.032·(2πf·h)²: 1.3e-4 / 3.1e-5 / 7.8e-6 at 1 MHz, 10 kHz with
 //! 1 / 2 / 4 substeps; 1.1e-3 / 6.4e-5 / 1.0e-5 at 40 kHz, 1 kHz with 1 / 4 / 10.
