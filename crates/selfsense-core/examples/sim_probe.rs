@@ -14,7 +14,10 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let m: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(1);
     let noise = args.get(2).map(|s| s == "1").unwrap_or(true);
-    let total: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(2_000_000);
+    let total: usize = args
+        .get(3)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(2_000_000);
     let exact_tones = args.get(4).map(|s| s != "0").unwrap_or(true);
     let cfg = config(m, noise, exact_tones);
     let (ca, rp, cmd) = inputs();

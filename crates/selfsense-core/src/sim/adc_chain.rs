@@ -171,7 +171,9 @@ impl ChainState {
     /// its bounds.)
     #[inline(always)]
     pub fn quantize(&self, v: f64) -> u32 {
-        let x = ((v - self.chain.adc.v_min) * self.cpv + 0.5).max(0.0).min(self.max_code);
+        let x = ((v - self.chain.adc.v_min) * self.cpv + 0.5)
+            .max(0.0)
+            .min(self.max_code);
         x as u32
     }
 }

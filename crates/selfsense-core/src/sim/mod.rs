@@ -51,10 +51,10 @@ use crate::phase::unit_phasor;
 use adc_chain::ChainState;
 pub use network::Network;
 use network::{Coeffs, Stepper};
-use plan::{matvec_at, Plan, BLOCK};
 use noise::Lut;
 pub use noise::{Noise, Table, Xoshiro256pp};
 use num_complex::Complex64;
+use plan::{matvec_at, Plan, BLOCK};
 pub use source::{Dds, Generator, Tone, MAX_TONES};
 use source::{GenState, Osc, MAX_SUBSTEPS, POINTS};
 use split::{re3, ToneResponse};
@@ -581,7 +581,12 @@ impl Simulator {
     /// block are garbage, so it is an error (the state stays broken until
     /// [`Simulator::settle`]).
     fn check_finite(&self) -> Result<()> {
-        let ok = self.x.iter().chain(&self.sig.x).chain(&self.refc.x).all(|v| v.is_finite())
+        let ok = self
+            .x
+            .iter()
+            .chain(&self.sig.x)
+            .chain(&self.refc.x)
+            .all(|v| v.is_finite())
             && self.prev_vhv.is_finite()
             && self.prev_vg.is_finite();
         if ok {
@@ -639,7 +644,12 @@ impl Simulator {
     /// The first sample after construction or [`Simulator::settle`]: no step, the tone
     /// part moves to this sample's Ca, Rp and the rest takes the difference, so the
     /// network state itself is continuous.
-    fn start<const REC: bool>(&mut self, inputs: &Inputs<'_>, codes: &mut [u32], record: &mut Record<'_>) {
+    fn start<const REC: bool>(
+        &mut self,
+        inputs: &Inputs<'_>,
+        codes: &mut [u32],
+        record: &mut Record<'_>,
+    ) {
         self.started = true;
         let ca = inputs.ca.at(0);
         let c = 1.0 / ca;
@@ -650,7 +660,11 @@ impl Simulator {
         for i in 0..self.n_split {
             let xn = self.resp[i].at(c, gp);
             let z = self.gen.tone(i, self.s);
-            let d = [xn[0] - self.xp[i][0], xn[1] - self.xp[i][1], xn[2] - self.xp[i][2]];
+            let d = [
+                xn[0] - self.xp[i][0],
+                xn[1] - self.xp[i][1],
+                xn[2] - self.xp[i][2],
+            ];
             let a = re3(&d, z);
             for k in 0..3 {
                 self.x[k] -= a[k];
@@ -782,17 +796,27 @@ impl Simulator {
         for i in 0..MICRO {
             let ts = (i as f64 + D) / MICRO as f64;
             let te = (i + 1) as f64 / MICRO as f64;
-            let xs = self
-                .micro
-                .solve(lin(c, ts), lin(gp, ts), lin(vg, ts), lin(vh, ts), &xm, xm[0]);
+            let xs = self.micro.solve(
+                lin(c, ts),
+                lin(gp, ts),
+                lin(vg, ts),
+                lin(vh, ts),
+                &xm,
+                xm[0],
+            );
             let rs = [
                 xm[0] + kk * (xs[0] - xm[0]),
                 xm[1] + kk * (xs[1] - xm[1]),
                 xm[2] + kk * (xs[2] - xm[2]),
             ];
-            xm = self
-                .micro
-                .solve(lin(c, te), lin(gp, te), lin(vg, te), lin(vh, te), &rs, xs[0]);
+            xm = self.micro.solve(
+                lin(c, te),
+                lin(gp, te),
+                lin(vg, te),
+                lin(vh, te),
+                &rs,
+                xs[0],
+            );
         }
         let p = POINTS * j + 1;
         let end = self.tone_state(Some(p), self.offsets[p]);
@@ -812,7 +836,11 @@ impl Simulator {
             let q = (j - 1) * nk + k;
             return (p.ce[q], p.gpe[q], p.vh1[q]);
         }
-        let vh = if k > 0 { p.vh1[(m - 1) * nk + k - 1] } else { p.vh_start };
+        let vh = if k > 0 {
+            p.vh1[(m - 1) * nk + k - 1]
+        } else {
+            p.vh_start
+        };
         (p.c[k], p.gp[k], vh)
     }
 
@@ -846,7 +874,11 @@ impl Simulator {
             K1 * xg[1] - K2 * x[1],
             K1 * xg[2] - K2 * x[2],
         ];
-        let b1 = [r2[0] + p.b1c[0][q], r2[1] + p.b1c[1][q], r2[2] + p.b1c[2][q]];
+        let b1 = [
+            r2[0] + p.b1c[0][q],
+            r2[1] + p.b1c[1][q],
+            r2[2] + p.b1c[2][q],
+        ];
         x1 = if st.clamped(xg[0] + vac_g) || st.clamped(x1[0] + vac_1) {
             st.solve_b(p.ce[q], p.gpe[q], &b1, xg[0] + vac_g, vac_1)
         } else {
@@ -856,7 +888,11 @@ impl Simulator {
         if st.zener_crossed(x[0] + vac0, xg[0] + vac_g, x1[0] + vac_1) {
             let (c0, gp0, vh0) = self.substep_start(k, j, nk);
             let vg0 = if j > 0 || k > 0 {
-                let prev = if j > 0 { q - nk } else { (self.m - 1) * nk + k - 1 };
+                let prev = if j > 0 {
+                    q - nk
+                } else {
+                    (self.m - 1) * nk + k - 1
+                };
                 p.vg1[prev]
             } else {
                 p.vg_start
@@ -941,7 +977,11 @@ impl Simulator {
                     K1 * xg[1] - K2 * x[1],
                     K1 * xg[2] - K2 * x[2],
                 ];
-                let b1 = [r2[0] + p.b1c[0][q], r2[1] + p.b1c[1][q], r2[2] + p.b1c[2][q]];
+                let b1 = [
+                    r2[0] + p.b1c[0][q],
+                    r2[1] + p.b1c[1][q],
+                    r2[2] + p.b1c[2][q],
+                ];
                 let mut x1 = matvec_at(&p.inv1, q, &b1);
                 hf_valid = true;
                 let (vgg, vg1, amp1, ampg) = (p.vgg[q], p.vg1[q], p.amp1[q], p.ampg[q]);
@@ -989,4 +1029,3 @@ impl Simulator {
         self.s += nk as u64;
     }
 }
-

@@ -218,15 +218,7 @@ impl Coeffs {
     /// `dx/dt` at `x` including the Zener current, taken at `x[0] + vac` (the junction
     /// voltage when `x` is the rest of the exact-tone split; `vac = 0` otherwise).
     #[inline(always)]
-    pub fn deriv(
-        &self,
-        x: &[f64; 3],
-        c: f64,
-        gp: f64,
-        vg: f64,
-        vhv: f64,
-        vac: f64,
-    ) -> [f64; 3] {
+    pub fn deriv(&self, x: &[f64; 3], c: f64, gp: f64, vg: f64, vhv: f64, vac: f64) -> [f64; 3] {
         let is = self.is(x, c, vhv);
         [
             (self.gm * (vg - x[0]) - is - self.iz(x[0] + vac)) * self.ict,

@@ -187,12 +187,14 @@ impl Simulator {
         // the generator at every stage point
         if self.gen.is_pure() {
             for i in 0..self.gen.n_tones() {
-                self.gen.phasors(i, s_first, &mut p.zr[i][..nk], &mut p.zi[i][..nk]);
+                self.gen
+                    .phasors(i, s_first, &mut p.zr[i][..nk], &mut p.zi[i][..nk]);
             }
             generator(p, &self.gen, m, nk);
         } else {
             for k in 0..nk {
-                self.gen.eval(s_first + k as u64, &self.offsets[..npts], &mut self.buf);
+                self.gen
+                    .eval(s_first + k as u64, &self.offsets[..npts], &mut self.buf);
                 for j in 0..m {
                     p.vgg[j * nk + k] = self.buf[POINTS * j];
                     p.vg1[j * nk + k] = self.buf[POINTS * j + 1];
@@ -229,7 +231,14 @@ impl Simulator {
             nk,
         );
         let vg_forced = self.n_split == 0;
-        stage_pass(p, &self.stepper, vg_forced, self.cfg.generator.offset, m, nk);
+        stage_pass(
+            p,
+            &self.stepper,
+            vg_forced,
+            self.cfg.generator.offset,
+            m,
+            nk,
+        );
         self.de_end = [p.de1[0][nq - 1], p.de1[1][nq - 1], p.de1[2][nq - 1]];
         for i in 0..self.n_split {
             self.ex[i] = p.z(i, nk - 1) * self.gen.stage(i, npts - 1);
@@ -253,7 +262,9 @@ impl Simulator {
         let s_first = self.s - 1;
         if !noisy {
             // (the noise arrays stay zero: nothing writes them without noise)
-            let Plan { cmde, ce, vhg, vh1, .. } = &mut self.plan;
+            let Plan {
+                cmde, ce, vhg, vh1, ..
+            } = &mut self.plan;
             // substep i in time order is q = j·nk + k
             let q = |i: usize| (i % m) * nk + i / m;
             self.supply.steps(
@@ -337,7 +348,17 @@ impl Simulator {
 #[inline(always)]
 fn interpolate<const ONE: bool>(p: &mut Plan, offsets: &[f64], m: usize, nk: usize) {
     let nk = nk.min(BLOCK / m);
-    let Plan { c, gp, cmd, cg, ce, gpg, gpe, cmde, .. } = p;
+    let Plan {
+        c,
+        gp,
+        cmd,
+        cg,
+        ce,
+        gpg,
+        gpe,
+        cmde,
+        ..
+    } = p;
     for j in 0..m {
         let (og, o1) = if ONE {
             (GAMMA, 1.0)
@@ -366,10 +387,16 @@ fn lerp(a: &[f64], o: f64, out: &mut [f64]) {
 #[inline(always)]
 fn generator(p: &mut Plan, gen: &GenState, m: usize, nk: usize) {
     let nk = nk.min(BLOCK / m);
-    let Plan { zr, zi, vgg, vg1, .. } = p;
+    let Plan {
+        zr, zi, vgg, vg1, ..
+    } = p;
     for pt in 0..m * POINTS {
         let j = pt / POINTS;
-        let out = if pt % POINTS == 0 { &mut vgg[j * nk..(j + 1) * nk] } else { &mut vg1[j * nk..(j + 1) * nk] };
+        let out = if pt % POINTS == 0 {
+            &mut vgg[j * nk..(j + 1) * nk]
+        } else {
+            &mut vg1[j * nk..(j + 1) * nk]
+        };
         out.fill(gen.offset());
         for i in 0..gen.n_tones() {
             let st = gen.stage(i, pt);
@@ -398,7 +425,23 @@ fn tone_pass<const ONE: bool>(
 ) {
     let nk = nk.min(BLOCK / m);
     let nq = nk * m;
-    let Plan { c, gp, zr, zi, xr, xi, wr, wi, vac0, vacg, vac1, de0, deg, de1, .. } = p;
+    let Plan {
+        c,
+        gp,
+        zr,
+        zi,
+        xr,
+        xi,
+        wr,
+        wi,
+        vac0,
+        vacg,
+        vac1,
+        de0,
+        deg,
+        de1,
+        ..
+    } = p;
     if resp.is_empty() {
         for a in [&mut *vac0, &mut *vacg, &mut *vac1] {
             a[..nq].fill(0.0);
@@ -431,10 +474,40 @@ fn tone_pass<const ONE: bool>(
             };
             let r = j * nk..(j + 1) * nk;
             if j == 0 {
-                points(first, wr, wi, rot[0], 0.0, ke, &mut vac0[r.clone()], de0, r.clone());
+                points(
+                    first,
+                    wr,
+                    wi,
+                    rot[0],
+                    0.0,
+                    ke,
+                    &mut vac0[r.clone()],
+                    de0,
+                    r.clone(),
+                );
             }
-            points(first, wr, wi, rot[POINTS * j + 1], og, ke, &mut vacg[r.clone()], deg, r.clone());
-            points(first, wr, wi, rot[POINTS * j + 2], o1, ke, &mut vac1[r.clone()], de1, r);
+            points(
+                first,
+                wr,
+                wi,
+                rot[POINTS * j + 1],
+                og,
+                ke,
+                &mut vacg[r.clone()],
+                deg,
+                r.clone(),
+            );
+            points(
+                first,
+                wr,
+                wi,
+                rot[POINTS * j + 2],
+                o1,
+                ke,
+                &mut vac1[r.clone()],
+                de1,
+                r,
+            );
         }
     }
     // a later substep of a sample starts where the previous one ended (all tones summed)
@@ -449,7 +522,13 @@ fn tone_pass<const ONE: bool>(
 
 /// `X(c, gp)` of one tone at every sample: `xr[·][k + 1]`, `xi[·][k + 1]`.
 #[inline(always)]
-fn phasors(r: &ToneResponse, c: &[f64], gp: &[f64], xr: &mut [[f64; BLOCK + 1]; 3], xi: &mut [[f64; BLOCK + 1]; 3]) {
+fn phasors(
+    r: &ToneResponse,
+    c: &[f64],
+    gp: &[f64],
+    xr: &mut [[f64; BLOCK + 1]; 3],
+    xi: &mut [[f64; BLOCK + 1]; 3],
+) {
     for k in 0..c.len().min(gp.len()).min(BLOCK) {
         let x = r.at(c[k], gp[k]);
         for n in 0..3 {
@@ -528,7 +607,26 @@ fn points(
 fn stage_pass(p: &mut Plan, st: &Stepper, vg_forced: bool, offset: f64, m: usize, nk: usize) {
     let nk = nk.min(BLOCK / m);
     let nq = nk * m;
-    let Plan { vgg, vg1, vhg, vh1, de0, deg, de1, dd, bgc, b1c, de_start, cg, gpg, ce, gpe, invg, inv1, .. } = p;
+    let Plan {
+        vgg,
+        vg1,
+        vhg,
+        vh1,
+        de0,
+        deg,
+        de1,
+        dd,
+        bgc,
+        b1c,
+        de_start,
+        cg,
+        gpg,
+        ce,
+        gpe,
+        invg,
+        inv1,
+        ..
+    } = p;
     for q in 0..nq {
         // the generator's part in the integrated forcing: all of it, or its offset only
         let (fvgg, fvg1) = if vg_forced {
@@ -548,7 +646,11 @@ fn stage_pass(p: &mut Plan, st: &Stepper, vg_forced: bool, offset: f64, m: usize
     for c in 0..3 {
         dd[c][0] = de0[c][0] - de_start[c];
         let last = (m - 1) * nk;
-        sub(&de0[c][1..nk], &de1[c][last..last + nk - 1], &mut dd[c][1..nk]);
+        sub(
+            &de0[c][1..nk],
+            &de1[c][last..last + nk - 1],
+            &mut dd[c][1..nk],
+        );
         for j in 1..m {
             let (r, prev) = (j * nk..(j + 1) * nk, (j - 1) * nk);
             sub(&de0[c][r.clone()], &de1[c][prev..prev + nk], &mut dd[c][r]);

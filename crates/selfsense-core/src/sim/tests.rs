@@ -773,7 +773,8 @@ fn exact_tones_agree_with_the_integrated_tones() {
     let cmd: std::vec::Vec<f64> = (0..n)
         .map(|k| {
             let t = k as f64 / fs;
-            0.4 + 0.1 * (core::f64::consts::TAU * 100.0 * t).sin() + if k > 20_000 { 0.4 } else { 0.0 }
+            0.4 + 0.1 * (core::f64::consts::TAU * 100.0 * t).sin()
+                + if k > 20_000 { 0.4 } else { 0.0 }
         })
         .collect();
     let inputs = Inputs {
@@ -799,33 +800,45 @@ fn exact_tones_agree_with_the_integrated_tones() {
         run(&mut sim, n, &inputs)
     };
     for trek in [false, true] {
-    let fine = sim_of(32, false, trek);
-    let clamped = fine.vj.iter().filter(|v| v.abs() > 13.0).count();
-    assert!(clamped > 0, "the step must drive the junction into the clamp");
-    let rms = |a: &[f64]| (a.iter().map(|v| v * v).sum::<f64>() / a.len() as f64).sqrt();
-    let vm_rms = rms(&fine.vm);
-    // (substeps, exact tones, bound before the step, in the 100 µs after it, after that);
-    // measured (docs/simulator.md §2): ideal 1.2e-6 / - / 4.0e-6 and Trek 1.6e-6 / 1.2e-2 /
-    // 1.9e-5 at one substep with exact tones, 1.2e-4 before the step with them integrated
-    let cases: &[(usize, bool, f64, f64, f64)] = &[
-        (1, true, 5e-6, if trek { 3e-2 } else { 0.5 }, 5e-5),
-        (1, false, 5e-4, if trek { 3e-2 } else { 0.5 }, 5e-4),
-        (2, true, 2e-6, if trek { 1e-3 } else { 1e-5 }, 2e-6),
-        (4, true, 5e-7, 3e-4, 5e-7),
-        (32, true, 3e-7, 3e-7, 3e-7),
-    ];
-    for &(m, exact, b1, b2, b3) in cases {
-        let r = sim_of(m, exact, trek);
-        let d: std::vec::Vec<f64> = r.vm.iter().zip(&fine.vm).map(|(a, b)| a - b).collect();
-        let e1 = rms(&d[..20_000]) / vm_rms;
-        let e2 = rms(&d[20_000..20_100]) / vm_rms;
-        let e3 = rms(&d[20_100..]) / vm_rms;
-        std::println!("trek {trek} exact {exact} {m} substeps: before step {e1:.2e}, step {e2:.2e}, after {e3:.2e}");
-        assert!(e1 < b1 && e2 < b2 && e3 < b3, "trek {trek} exact {exact} m {m}: {e1:e} {e2:e} {e3:e}");
-    }
-    // the split is what buys the accuracy at one substep: ≥ 30× before the step
-    let d = |r: &Run| rms(&r.vm[..20_000].iter().zip(&fine.vm).map(|(a, b)| a - b).collect::<std::vec::Vec<_>>());
-    assert!(d(&sim_of(1, false, trek)) > 30.0 * d(&sim_of(1, true, trek)));
+        let fine = sim_of(32, false, trek);
+        let clamped = fine.vj.iter().filter(|v| v.abs() > 13.0).count();
+        assert!(
+            clamped > 0,
+            "the step must drive the junction into the clamp"
+        );
+        let rms = |a: &[f64]| (a.iter().map(|v| v * v).sum::<f64>() / a.len() as f64).sqrt();
+        let vm_rms = rms(&fine.vm);
+        // (substeps, exact tones, bound before the step, in the 100 µs after it, after that);
+        // measured (docs/simulator.md §2): ideal 1.2e-6 / - / 4.0e-6 and Trek 1.6e-6 / 1.2e-2 /
+        // 1.9e-5 at one substep with exact tones, 1.2e-4 before the step with them integrated
+        let cases: &[(usize, bool, f64, f64, f64)] = &[
+            (1, true, 5e-6, if trek { 3e-2 } else { 0.5 }, 5e-5),
+            (1, false, 5e-4, if trek { 3e-2 } else { 0.5 }, 5e-4),
+            (2, true, 2e-6, if trek { 1e-3 } else { 1e-5 }, 2e-6),
+            (4, true, 5e-7, 3e-4, 5e-7),
+            (32, true, 3e-7, 3e-7, 3e-7),
+        ];
+        for &(m, exact, b1, b2, b3) in cases {
+            let r = sim_of(m, exact, trek);
+            let d: std::vec::Vec<f64> = r.vm.iter().zip(&fine.vm).map(|(a, b)| a - b).collect();
+            let e1 = rms(&d[..20_000]) / vm_rms;
+            let e2 = rms(&d[20_000..20_100]) / vm_rms;
+            let e3 = rms(&d[20_100..]) / vm_rms;
+            std::println!("trek {trek} exact {exact} {m} substeps: before step {e1:.2e}, step {e2:.2e}, after {e3:.2e}");
+            assert!(
+                e1 < b1 && e2 < b2 && e3 < b3,
+                "trek {trek} exact {exact} m {m}: {e1:e} {e2:e} {e3:e}"
+            );
+        }
+        // the split is what buys the accuracy at one substep: ≥ 30× before the step
+        let d = |r: &Run| {
+            rms(&r.vm[..20_000]
+                .iter()
+                .zip(&fine.vm)
+                .map(|(a, b)| a - b)
+                .collect::<std::vec::Vec<_>>())
+        };
+        assert!(d(&sim_of(1, false, trek)) > 30.0 * d(&sim_of(1, true, trek)));
     }
 }
 
@@ -856,9 +869,18 @@ fn exact_tones_state_is_the_network_state() {
     let (ra, rb) = (run(&mut a, 3000, &inputs), run(&mut b, 3000, &inputs));
     let (xa, xb) = (a.state(), b.state());
     assert!((xa[0] - xb[0]).abs() < 1e-5 * 12.0, "{xa:?} {xb:?}");
-    assert!((xa[1] - xb[1]).abs() < 1e-5 * xb[1].abs().max(1e-9), "{xa:?} {xb:?}");
-    assert!((ra.vj[2999] - xa[0]).abs() < 1e-15, "record and state agree");
-    assert!((rb.vj[2999] - xb[0]).abs() < 1e-15, "record and state agree");
+    assert!(
+        (xa[1] - xb[1]).abs() < 1e-5 * xb[1].abs().max(1e-9),
+        "{xa:?} {xb:?}"
+    );
+    assert!(
+        (ra.vj[2999] - xa[0]).abs() < 1e-15,
+        "record and state agree"
+    );
+    assert!(
+        (rb.vj[2999] - xb[0]).abs() < 1e-15,
+        "record and state agree"
+    );
 }
 
 /// Fuzz finding (sim target): valid but numerically absurd parameters (a supply gain of
@@ -873,9 +895,7 @@ fn overflowing_state_is_an_error_not_garbage_codes() {
         rp: Input::Const(f64::INFINITY),
     };
     let mut cfg = config(1e3, 100.0, 19);
-    cfg.supply = Supply::Ideal {
-        gain: f64::MAX,
-    };
+    cfg.supply = Supply::Ideal { gain: f64::MAX };
     let mut sim = Simulator::new(cfg).unwrap();
     let mut codes = vec![0u32; 2 * n];
     let hot = Inputs {
