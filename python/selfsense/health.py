@@ -40,7 +40,8 @@ class Fault(IntFlag):
     CLIPPED
         A channel spent ``clip_fraction`` of the window's new samples at an ADC rail.
     STUCK
-        A channel's samples spanned at most ``stuck_span`` V (stuck or dead channel).
+        A channel's samples spanned at most ``stuck_span`` V over the window, or for a run
+        of ``stuck_periods`` tone periods off the ADC rails (stuck or dead channel).
     LOST_SAMPLES
         The window overlaps samples declared lost with ``Pipeline.gap(n)``.
     HV_TRANSIENT
@@ -56,10 +57,16 @@ class Fault(IntFlag):
         Loss tangent ``G/(ωCa)`` above ``max_tan_delta`` (Rp collapsed), or a capacitance
         jump beyond ``jump_factor`` × its running mean (spurious noise).
     ELECTRODE
-        Rs risen more than ``rs_rise`` above its baseline (electrode degradation).
+        Rs risen more than ``rs_rise`` above its baseline (electrode degradation); with one
+        tone, a loss tangent above ``max_tan_delta`` that does not conduct at DC under HV
+        (``dc_loss_fraction``).
     DRIFT
         Ca at 0 V command off its 0 V baseline by more than ``drift_fraction``
         (space charge / charge retention).
+    LEAK
+        A DC leak through the dielectric under HV: the charge that entered the junction
+        (mean Vm over Rm) less the change of Ca·V, over the last 1 to ``leak_windows``
+        windows, above ``leak_conductance`` × |V| × their time + ``leak_charge`` × Ca·|V|.
     SAFE_STATE
         The loop is in its safe state.
     """
@@ -73,6 +80,7 @@ class Fault(IntFlag):
     BREAKDOWN = 1 << 6
     ELECTRODE = 1 << 7
     DRIFT = 1 << 8
+    LEAK = 1 << 9
     SAFE_STATE = 1 << 15
 
     @classmethod
@@ -108,6 +116,11 @@ class HealthConfig:
     stuck_span : float
         Largest peak-to-peak span of a window's new samples that flags ``STUCK``, V at the
         ADC input (volts at the network for channels without a chain).
+    stuck_periods : float
+        A run of consecutive samples of one channel within ``stuck_span`` of each other,
+        off the ADC rails, lasting this many periods of tone 0 flags ``STUCK``
+        (dimensionless, > 0; ``inf``: off). A live channel cannot stay a quarter period
+        within a span below 0.29 × its tone amplitude (``1 − cos 45°``).
     transient_crest : float
         Largest deviation of a Vm sample from the model, over the tones' summed
         amplitude (the larger of the model's and the window's own), above which the
@@ -118,6 +131,38 @@ class HealthConfig:
         Transducer impedance magnitude below which it is a ``SHORT``, Ω.
     max_tan_delta : float
         Loss tangent above which the dielectric has broken down (dimensionless).
+    tail_periods : float
+        Length of each window's tail judged on its own for ``OPEN``, ``SHORT`` and
+        ``BREAKDOWN``, in periods of tone 0 (dimensionless, > 0, at most the hop;
+        ``inf``: off): the last ``tail_periods`` periods of a window, when they hold no
+        transient or rail sample, give rectangular-window phasors of their own. One tone
+        only.
+    tail_residual : float
+        Largest rms of a tail's samples about its own fit (mean, slope, tone 0), over the
+        fitted tone amplitude, for the tail to be judged (dimensionless): a transient or a
+        clamp in the tail leaves a residual the fit cannot absorb.
+    leak_conductance : float
+        DC conductance of the dielectric above which ``LEAK`` fires, S (``inf``: off). Per
+        window the charge that entered the junction (mean Vm from the previous window's
+        centre to this one's, over Rm, times the period) less the change of Ca·V (the
+        pipeline's Ca, the HV command as V) is what leaked; summed over the last n = 1 to
+        ``leak_windows`` windows it must exceed ``leak_conductance`` × |V| × n·dt +
+        ``leak_charge`` × Ca·|V|. Judged under HV (|V| > ``zero_command``) in windows
+        clean of sample-level faults.
+    leak_charge : float
+        Charge floor of the leak test as a fraction of the transducer's charge Ca·|V|
+        (dimensionless): the balance's noise is the per-window Ca noise times V, plus the
+        drive's and the supply's own.
+    leak_windows : int
+        Most windows the leak test sums (1 to 32): the Ca noise telescopes in the sum, so
+        a leak n windows old is tested against an n times lower current floor.
+    dc_loss_fraction : float
+        With one tone, a loss (tan δ above ``max_tan_delta``) that starts in a window whose
+        DC balance shows no conduction (one-window leaked charge below the
+        ``leak_charge`` floor) although ``dc_loss_fraction`` × its AC conductance × |V| ×
+        dt would be above it is an Rs rise: ``ELECTRODE`` instead of ``BREAKDOWN`` while
+        the loss lasts (dimensionless, 0 <= value < 1; 0: off). Not separable at 0 V, nor
+        when the loss starts with a transient (then ``BREAKDOWN``).
     jump_factor : float
         Window-to-window |ΔCa| above this × its running mean (plus the floor) flags
         ``BREAKDOWN`` (``inf``: off, the default).
@@ -152,10 +197,17 @@ class HealthConfig:
 
     clip_fraction: float = 0.1
     stuck_span: float = 2e-3
+    stuck_periods: float = 0.25
     transient_crest: float = 1.0
     open_ca: float = 10e-12
     short_impedance: float = 1e3
     max_tan_delta: float = 0.25
+    tail_periods: float = 1.0
+    tail_residual: float = 0.1
+    leak_conductance: float = 5e-9
+    leak_charge: float = 0.15
+    leak_windows: int = 16
+    dc_loss_fraction: float = 0.5
     jump_factor: float = math.inf
     jump_floor: float = 0.05
     rs_rise: float = math.inf

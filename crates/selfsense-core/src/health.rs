@@ -22,6 +22,7 @@
 //! (the controller is stepped with no measurement, its hold path); the loop resumes
 //! bumplessly from the ramped command when the faults clear (unless
 //! [`HealthConfig::latch`]: then only after [`HealthMonitor::clear_latch`]).
+use crate::chain::Chain;
 use crate::circuit::{Circuit, Supply};
 use crate::demod::{Frames, Sample};
 use crate::error::{check, CoreError, Result};
@@ -30,11 +31,15 @@ use num_complex::Complex64;
 /// Most sensing tones the monitor models.
 pub const MAX_TONES: usize = 8;
 
+/// Most windows the DC balance sums ([`HealthConfig::leak_windows`]).
+pub const MAX_LEAK_WINDOWS: usize = 32;
+
 /// Fault bits of the fault word ([`crate::pipeline::WindowRecord::faults`]).
 pub mod faults {
     /// A channel spent at least `clip_fraction` of the window's new samples at an ADC rail.
     pub const CLIPPED: u16 = 1 << 0;
-    /// A channel's samples spanned at most `stuck_span` (a stuck or dead channel).
+    /// A channel's samples spanned at most `stuck_span` over the window, or for a run of
+    /// `stuck_periods` tone periods off the rails (a stuck or dead channel).
     pub const STUCK: u16 = 1 << 1;
     /// The window overlaps samples declared lost ([`crate::pipeline::Pipeline::gap`]).
     pub const LOST_SAMPLES: u16 = 1 << 2;
@@ -47,21 +52,28 @@ pub mod faults {
     /// The transducer impedance is below `short_impedance`.
     pub const SHORT: u16 = 1 << 5;
     /// Dielectric breakdown: loss tangent above `max_tan_delta` (Rp collapsed), or a
-    /// capacitance jump far beyond the running jump statistics (spurious noise).
+    /// capacitance jump far beyond the running jump statistics (spurious noise). With one
+    /// tone, a loss that does not conduct at DC under HV is named [`ELECTRODE`] instead
+    /// (`dc_loss_fraction`).
     pub const BREAKDOWN: u16 = 1 << 6;
-    /// Electrode degradation: Rs risen by more than `rs_rise` over its baseline.
+    /// Electrode degradation: Rs risen by more than `rs_rise` over its baseline; with one
+    /// tone, a loss tangent above `max_tan_delta` without its DC conduction under HV.
     pub const ELECTRODE: u16 = 1 << 7;
     /// Space-charge / charge-retention drift: Ca at 0 V command off its 0 V baseline by
     /// more than `drift_fraction`.
     pub const DRIFT: u16 = 1 << 8;
+    /// A DC leak through the dielectric under HV: the charge that entered the junction
+    /// less the change of Ca·V, over the last 1 to `leak_windows` windows, above
+    /// `leak_conductance` × |V| × their time + `leak_charge` × Ca·|V|.
+    pub const LEAK: u16 = 1 << 9;
     /// The loop is in its safe state (command ramping to / held at zero).
     pub const SAFE_STATE: u16 = 1 << 15;
     /// Faults seen in the raw samples (the phasors of such a window are not trusted).
     pub const SAMPLE_LEVEL: u16 = CLIPPED | STUCK | LOST_SAMPLES | HV_TRANSIENT;
     /// Every fault bit (not [`SAFE_STATE`]).
-    pub const ALL: u16 = SAMPLE_LEVEL | OPEN | SHORT | BREAKDOWN | ELECTRODE | DRIFT;
+    pub const ALL: u16 = SAMPLE_LEVEL | OPEN | SHORT | BREAKDOWN | ELECTRODE | DRIFT | LEAK;
     /// Bits and their names, in bit order.
-    pub const NAMES: [(u16, &str); 10] = [
+    pub const NAMES: [(u16, &str); 11] = [
         (CLIPPED, "CLIPPED"),
         (STUCK, "STUCK"),
         (LOST_SAMPLES, "LOST_SAMPLES"),
@@ -71,6 +83,7 @@ pub mod faults {
         (BREAKDOWN, "BREAKDOWN"),
         (ELECTRODE, "ELECTRODE"),
         (DRIFT, "DRIFT"),
+        (LEAK, "LEAK"),
         (SAFE_STATE, "SAFE_STATE"),
     ];
 }
@@ -84,6 +97,12 @@ pub struct HealthConfig {
     /// Largest peak-to-peak span of a window's new samples that flags [`faults::STUCK`],
     /// V at the ADC input (volts at the network for channels without a chain).
     pub stuck_span: f64,
+    /// A run of consecutive samples of one channel within `stuck_span` of each other and
+    /// off the ADC rails, lasting this many periods of tone 0, flags [`faults::STUCK`]
+    /// (dimensionless, > 0; `inf`: off). A quarter period of the tone spans
+    /// `(1 − cos 45°)` ≈ 0.29 of its amplitude, so a live channel cannot stay that long
+    /// within a span below 0.29 × its tone amplitude.
+    pub stuck_periods: f64,
     /// Largest deviation of a Vm sample from the model (the previous window's tones at
     /// their absolute phase on a baseline low-passed at a quarter of tone 0), over the
     /// tones' summed amplitude (the larger of the model's and the window's), above which a
@@ -95,6 +114,41 @@ pub struct HealthConfig {
     pub short_impedance: f64,
     /// Loss tangent `G/(ωCa)` above which the dielectric has broken down (> 0).
     pub max_tan_delta: f64,
+    /// Length of a window's tail judged on its own for [`faults::OPEN`],
+    /// [`faults::SHORT`] and [`faults::BREAKDOWN`], in periods of tone 0 (dimensionless,
+    /// > 0, `inf`: off; at most the hop is used): the last `tail_periods` periods of every window, when
+    /// they hold no transient or rail sample, give rectangular-window phasors of their own,
+    /// so a fault is named by the window in which it starts (if it starts at least a tail
+    /// before the window's end) and by the first window whose tail is past its transient.
+    /// One tone only (the other tones would leak into a tail's phasor).
+    pub tail_periods: f64,
+    /// Largest rms of a tail's samples about its own fit (mean, slope, tone 0), over the
+    /// fitted tone amplitude, for the tail to be judged (dimensionless, > 0): a transient
+    /// or a clamp in the tail leaves a residual the fit cannot absorb.
+    pub tail_residual: f64,
+    /// DC conductance of the dielectric above which [`faults::LEAK`] fires, S (> 0;
+    /// `inf`: off). Per window, the charge that entered the junction from the transducer
+    /// (the mean Vm from the previous window's centre to this one's, over Rm, times the
+    /// period) less the change of its charge Ca·V (the pipeline's Ca, the HV command as
+    /// V) is what leaked; summed over the last `n` = 1 to `leak_windows` windows it must
+    /// exceed `leak_conductance` × |V| × n·dt + `leak_charge` × Ca·|V|. Judged under HV
+    /// (|V| > `zero_command`) in windows clean of sample-level faults.
+    pub leak_conductance: f64,
+    /// Charge floor of the leak test as a fraction of the transducer's charge Ca·|V|
+    /// (dimensionless, >= 0): the charge balance's noise is that of Ca (the per-window
+    /// capacitance noise times V), plus the drive's and the supply's own.
+    pub leak_charge: f64,
+    /// Most windows the leak test sums (1 to [`MAX_LEAK_WINDOWS`]): the Ca noise
+    /// telescopes in the sum, so a leak `n` windows old is tested against an `n` times
+    /// lower current floor.
+    pub leak_windows: u32,
+    /// With one tone, a loss (tan δ above `max_tan_delta`) that starts in a window whose DC
+    /// balance shows no conduction (one-window leak charge below the `leak_charge` floor)
+    /// although `dc_loss_fraction` × its AC conductance G × |V| × dt would be above it, is
+    /// an Rs rise: [`faults::ELECTRODE`] instead of [`faults::BREAKDOWN`] for as long as
+    /// the loss lasts (dimensionless, 0 <= value < 1; 0: off). Not separable at 0 V or
+    /// when the loss starts with a transient (then `BREAKDOWN`).
+    pub dc_loss_fraction: f64,
     /// A window-to-window |ΔCa| above `jump_factor` × its running mean (plus the floor)
     /// flags [`faults::BREAKDOWN`] (dimensionless, > 0; `inf`: off).
     pub jump_factor: f64,
@@ -133,10 +187,17 @@ impl Default for HealthConfig {
         HealthConfig {
             clip_fraction: 0.1,
             stuck_span: 2e-3,
+            stuck_periods: 0.25,
             transient_crest: 1.0,
             open_ca: 10e-12,
             short_impedance: 1e3,
             max_tan_delta: 0.25,
+            tail_periods: 1.0,
+            tail_residual: 0.1,
+            leak_conductance: 5e-9,
+            leak_charge: 0.15,
+            leak_windows: 16,
+            dc_loss_fraction: 0.5,
             jump_factor: f64::INFINITY,
             jump_floor: 0.05,
             rs_rise: f64::INFINITY,
@@ -174,6 +235,29 @@ impl HealthConfig {
         check::non_negative("open_ca", self.open_ca)?;
         check::non_negative("short_impedance", self.short_impedance)?;
         check::positive("max_tan_delta", self.max_tan_delta)?;
+        positive_or_inf("stuck_periods", self.stuck_periods)?;
+        positive_or_inf("tail_periods", self.tail_periods)?;
+        check::positive("tail_residual", self.tail_residual)?;
+        positive_or_inf("leak_conductance", self.leak_conductance)?;
+        check::non_negative("leak_charge", self.leak_charge)?;
+        if !(1..=MAX_LEAK_WINDOWS as u32).contains(&self.leak_windows) {
+            return Err(CoreError::range(
+                "leak_windows",
+                self.leak_windows as f64,
+                "1 <= leak_windows <= 32",
+                1.0,
+                MAX_LEAK_WINDOWS as f64,
+            ));
+        }
+        if !(self.dc_loss_fraction >= 0.0 && self.dc_loss_fraction < 1.0) {
+            return Err(CoreError::range(
+                "dc_loss_fraction",
+                self.dc_loss_fraction,
+                "0 <= dc_loss_fraction < 1",
+                0.0,
+                1.0,
+            ));
+        }
         positive_or_inf("jump_factor", self.jump_factor)?;
         check::non_negative("jump_floor", self.jump_floor)?;
         positive_or_inf("rs_rise", self.rs_rise)?;
@@ -228,26 +312,47 @@ pub struct Sensing {
     pub rails: [Option<(f64, f64)>; 2],
     /// Sensing tones as fractions of the sample rate, `f_k / fs` (unused slots 0).
     pub tones: [f64; MAX_TONES],
+    /// Per channel: the chain-input phasor (V) of a unit phasor in sample units at tone 0
+    /// (the de-embedding is linear: `Chain::input_phasor`).
+    pub deembed: [Complex64; 2],
+    /// Per channel: chain-input volts at DC of a sample, `a · sample + b` (`(a, b)`).
+    pub dc: [(f64, f64); 2],
+    /// Window length and hop of the pipeline, samples.
+    pub window: u64,
+    /// See `window`.
+    pub hop: u64,
 }
 
 impl Sensing {
-    /// From the network at tone 0 and each channel's ADC (`None`: samples in volts).
-    /// `tones` are the sensing frequencies over the sample rate (tone 0 first; at most
-    /// [`MAX_TONES`] are used).
+    /// From the network at tone 0, each channel's chain (`None`: samples in volts) and the
+    /// pipeline's window and hop (samples). `tones` are the sensing frequencies over the
+    /// sample rate (tone 0 first; at most [`MAX_TONES`] are used).
     pub fn new(
         circuit: &Circuit,
         supply: &Supply,
         f: f64,
-        adcs: [Option<crate::chain::Adc>; 2],
+        chains: [Option<Chain>; 2],
         tones: &[f64],
+        window: u64,
+        hop: u64,
     ) -> Self {
         let omega = core::f64::consts::TAU * f;
         let mut nu = [0.0; MAX_TONES];
         for (d, s) in nu.iter_mut().zip(tones) {
             *d = *s;
         }
-        let scale = adcs.map(|a| a.map_or(1.0, |a| a.lsb()));
-        let rails = adcs.map(|a| a.map(|a| (0.0, a.max_code())));
+        let scale = chains.map(|c| c.map_or(1.0, |c| c.adc.lsb()));
+        let rails = chains.map(|c| c.map(|c| (0.0, c.adc.max_code())));
+        let one = Complex64::new(1.0, 0.0);
+        let deembed = chains.map(|c| c.map_or(one, |c| c.input_phasor(one, f)));
+        // DC: the low-pass passes it at unit gain; the level shift and the ADC's v_min
+        // come off before the gain
+        let dc = chains.map(|c| {
+            c.map_or((1.0, 0.0), |c| {
+                let k = c.gain * c.attenuation;
+                (c.adc.lsb() / k, (c.adc.v_min - c.offset) / k)
+            })
+        });
         Sensing {
             omega,
             circuit: *circuit,
@@ -255,6 +360,33 @@ impl Sensing {
             scale,
             rails,
             tones: nu,
+            deembed,
+            dc,
+            window: window.max(1),
+            hop: hop.clamp(1, window.max(1)),
+        }
+    }
+
+    /// Samples in a window's judged tail: `tail_periods` of tone 0, within the hop.
+    fn tail_len(&self, cfg: &HealthConfig) -> u64 {
+        if self.tones[1] != 0.0 || !cfg.tail_periods.is_finite() {
+            return 0;
+        }
+        let l = libm::round(cfg.tail_periods / self.tones[0]);
+        if l.is_finite() {
+            (l as u64).clamp(1, self.hop)
+        } else {
+            self.hop
+        }
+    }
+
+    /// Samples in a run that flags a stuck channel (`u64::MAX`: off).
+    fn stuck_len(&self, cfg: &HealthConfig) -> u64 {
+        let l = libm::ceil(cfg.stuck_periods / self.tones[0]);
+        if l.is_finite() && l < 1e18 {
+            (l as u64).max(2)
+        } else {
+            u64::MAX
         }
     }
 }
@@ -338,10 +470,58 @@ pub struct HealthState {
     pub resume: bool,
     /// The last window's faults before holding (what fired in that window itself).
     pub raw: u16,
+    /// Absolute index of the first sample of the current window's judged tail.
+    pub tail_from: u64,
+    /// The tail's normal equations for `x = c0 + c1·t + a·cos ωs + b·sin ωs` (`s` the
+    /// absolute sample index, `t` the tail-relative one): the upper triangle of the Gram
+    /// matrix of `(1, t, cos, sin)`, row by row.
+    pub tail_gram: [f64; 10],
+    /// Per channel: the right-hand sides `Σ x·(1, t, cos, sin)`, sample units.
+    pub tail_rhs: [[f64; 4]; 2],
+    /// Per channel: `Σ x²` over the tail, squared sample units.
+    pub tail_sq: [f64; 2],
+    /// Samples in the tail so far.
+    pub tail_n: u64,
+    /// Samples of the tail at an ADC rail (either channel).
+    pub tail_clipped: u64,
+    /// Per channel: smallest and largest sample of the current run within `stuck_span`,
+    /// sample units, and its length.
+    pub run_lo: [f64; 2],
+    /// See `run_lo`.
+    pub run_hi: [f64; 2],
+    /// See `run_lo`.
+    pub run_len: [u64; 2],
+    /// A run off the rails reached the stuck length among this window's new samples.
+    pub run_stuck: bool,
+    /// Vm sum (sample units) and count of this window's new samples before its centre.
+    pub dc_head: f64,
+    /// See `dc_head`.
+    pub dc_head_n: u64,
+    /// The previous window's Vm sum (sample units) and count from its centre on.
+    pub dc_prev: f64,
+    /// See `dc_prev`.
+    pub dc_prev_n: u64,
+    /// The previous window's charge Ca·V, C (NaN: not usable for the DC balance).
+    pub q_prev: f64,
+    /// Ring of the last windows' leaked charge (junction charge less the change of
+    /// Ca·V), C, the next slot, and how many consecutive windows it holds.
+    pub leaked: [f64; MAX_LEAK_WINDOWS],
+    /// See `leaked`.
+    pub leaked_at: u32,
+    /// See `leaked`.
+    pub leaked_n: u32,
+    /// The last window's DC conductance estimate of the dielectric (over the windows the
+    /// ring holds), S (NaN: not judged).
+    pub leak_g: f64,
+    /// The last window's one-window leaked charge in the direction of the HV, C (NaN:
+    /// not judged).
+    pub leak_q: f64,
+    /// What the loss in progress was named (`BREAKDOWN` or `ELECTRODE`; 0: none).
+    pub loss: u16,
 }
 
 impl HealthState {
-    fn new() -> Self {
+    fn new(hw: &Sensing, cfg: &HealthConfig) -> Self {
         HealthState {
             min: [f64::INFINITY; 2],
             max: [f64::NEG_INFINITY; 2],
@@ -367,6 +547,27 @@ impl HealthState {
             safe_command: 0.0,
             resume: false,
             raw: 0,
+            tail_from: hw.window - hw.tail_len(cfg),
+            tail_gram: [0.0; 10],
+            tail_rhs: [[0.0; 4]; 2],
+            tail_sq: [0.0; 2],
+            tail_n: 0,
+            tail_clipped: 0,
+            run_lo: [f64::INFINITY; 2],
+            run_hi: [f64::NEG_INFINITY; 2],
+            run_len: [0; 2],
+            run_stuck: false,
+            dc_head: 0.0,
+            dc_head_n: 0,
+            dc_prev: 0.0,
+            dc_prev_n: 0,
+            q_prev: f64::NAN,
+            leaked: [0.0; MAX_LEAK_WINDOWS],
+            leaked_at: 0,
+            leaked_n: 0,
+            leak_g: f64::NAN,
+            leak_q: f64::NAN,
+            loss: 0,
         }
     }
 }
@@ -386,7 +587,7 @@ impl HealthMonitor {
         Ok(HealthMonitor {
             cfg,
             sensing,
-            state: HealthState::new(),
+            state: HealthState::new(&sensing, &cfg),
         })
     }
 
@@ -407,7 +608,7 @@ impl HealthMonitor {
 
     /// Forget all history and leave the safe state.
     pub fn reset(&mut self) {
-        self.state = HealthState::new();
+        self.state = HealthState::new(&self.sensing, &self.cfg);
     }
 
     /// Leave a latched safe state (it is re-entered at once if a safe-mask fault persists).
@@ -429,48 +630,121 @@ impl HealthMonitor {
     }
 
     /// Accumulate the raw statistics of new samples (two channels) whose first sample has
-    /// absolute index `start`.
+    /// absolute index `start`: per channel the extremes, sum, rail count and the run of
+    /// samples within `stuck_span`; the Vm sum before the window's centre; the residual
+    /// against the tone model; and over the window's tail its tone-0 sums.
     pub fn observe<S: Sample>(&mut self, x: &Frames<'_, S>, start: u64) {
         let n = x.len();
+        let (hw, cfg) = (&self.sensing, &self.cfg);
         let s = &mut self.state;
+        let need = hw.stuck_len(cfg);
+        let tail = hw.tail_len(cfg);
+        let end = s.tail_from + tail; // one past the current window's last sample
+        let at = |abs: u64| (abs.saturating_sub(start)).min(n as u64) as usize;
+        let kc = at(end.saturating_sub(hw.window / 2)); // the window's centre
+        let mut stuck = false;
         for c in 0..2 {
             let ch = x.channel(c);
-            let (r0, r1) = self.sensing.rails[c].unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+            let (r0, r1) = hw.rails[c].unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+            let span = cfg.stuck_span / hw.scale[c];
             let (mut lo, mut hi, mut sum, mut clip) = (s.min[c], s.max[c], 0.0, 0u64);
-            let mut add = |v: f64| {
+            let (mut rlo, mut rhi, mut rlen) = (s.run_lo[c], s.run_hi[c], s.run_len[c]);
+            let mut head = 0.0;
+            let mut add = |i: usize, v: f64| {
                 // (plain comparisons: branch-free, and the samples are finite)
                 lo = if v < lo { v } else { lo };
                 hi = if v > hi { v } else { hi };
                 sum += v;
-                clip += ((v <= r0) | (v >= r1)) as u64;
+                head += if i < kc { v } else { 0.0 };
+                let rail = (v <= r0) | (v >= r1);
+                clip += rail as u64;
+                // the run of samples within `span`: restarts at the sample that breaks it
+                let (a, b) = (if v < rlo { v } else { rlo }, if v > rhi { v } else { rhi });
+                let keep = b - a <= span;
+                (rlo, rhi) = if keep { (a, b) } else { (v, v) };
+                rlen = if keep { rlen + 1 } else { 1 };
+                stuck |= (rlen >= need) & !rail;
             };
             if ch.stride == 0 {
                 if let Some(v) = ch.data.first() {
-                    (0..n).for_each(|_| add(v.to_f64()));
+                    let v = v.to_f64();
+                    (0..n).for_each(|i| add(i, v));
                 }
             } else {
                 ch.data
                     .iter()
                     .step_by(ch.stride)
                     .take(n)
-                    .for_each(|v| add(v.to_f64()));
+                    .enumerate()
+                    .for_each(|(i, v)| add(i, v.to_f64()));
             }
             (s.min[c], s.max[c]) = (lo, hi);
+            (s.run_lo[c], s.run_hi[c], s.run_len[c]) = (rlo, rhi, rlen);
             s.sum[c] += sum;
             s.clipped[c] += clip;
+            if c == 1 {
+                s.dc_head += head;
+            }
         }
+        s.run_stuck |= stuck;
+        s.dc_head_n += kc as u64;
         s.n += n as u64;
-        self.residual(x, start);
+        let (k0, k1) = (at(s.tail_from), at(end));
+        let r = self.residual(x, start);
+        self.state.residual = self.state.residual.max(r);
+        if k0 < k1 {
+            self.tail_sums(x, start, k0, k1);
+        }
     }
 
-    /// Track the largest deviation of the Vm samples from the model: the previous window's
-    /// tones at their absolute phase on a running baseline. Four samples at a time (four
-    /// independent rotators per tone; the baseline, a slow low-pass, steps once per four).
-    fn residual<S: Sample>(&mut self, x: &Frames<'_, S>, start: u64) {
+    /// Add frames `[k0, k1)` of `x` (absolute index `start + k`) to the tail's normal
+    /// equations (a mean, a slope and tone 0 per channel: the HV drive's displacement
+    /// current moves the mean of Vm within a tail).
+    fn tail_sums<S: Sample>(&mut self, x: &Frames<'_, S>, start: u64, k0: usize, k1: usize) {
+        let s = &mut self.state;
+        let nu = self.sensing.tones[0];
+        let (c, si) = crate::phase::unit_phasor(nu, start + k0 as u64);
+        let (c1, s1) = crate::phase::unit_phasor(nu, 1);
+        let step = Complex64::new(c1, s1);
+        let mut e = Complex64::new(c, si); // e^{jωs}
+        let chans = [x.channel(0), x.channel(1)];
+        let rails = self.sensing.rails.map(|r| r.unwrap_or((f64::NEG_INFINITY, f64::INFINITY)));
+        let (mut g, mut rhs, mut sq, mut clip) = (s.tail_gram, s.tail_rhs, s.tail_sq, 0u64);
+        let t0 = (start + k0 as u64 - s.tail_from) as f64;
+        for (j, k) in (k0..k1).enumerate() {
+            let t = t0 + j as f64;
+            let r = [1.0, t, e.re, e.im];
+            let mut m = 0;
+            for p in 0..4 {
+                for q in p..4 {
+                    g[m] += r[p] * r[q];
+                    m += 1;
+                }
+            }
+            for (c, ch) in chans.iter().enumerate() {
+                let v = ch.data.get(k * ch.stride).map_or(0.0, |v| v.to_f64());
+                for p in 0..4 {
+                    rhs[c][p] += v * r[p];
+                }
+                sq[c] += v * v;
+                clip += ((v <= rails[c].0) | (v >= rails[c].1)) as u64;
+            }
+            e *= step;
+        }
+        (s.tail_gram, s.tail_rhs, s.tail_sq) = (g, rhs, sq);
+        s.tail_clipped += clip;
+        s.tail_n += (k1 - k0) as u64;
+    }
+
+    /// The largest deviation of the Vm samples of `x` (first sample at absolute `start`)
+    /// from the model: the previous window's tones at their absolute phase on a running
+    /// baseline (updated). Four samples at a time (four independent rotators per tone;
+    /// the baseline, a slow low-pass, steps once per four).
+    fn residual<S: Sample>(&mut self, x: &Frames<'_, S>, start: u64) -> f64 {
         const L: usize = 4;
         let s = &mut self.state;
         if !s.modelled {
-            return;
+            return 0.0;
         }
         let mut rot = [[Complex64::new(0.0, 0.0); L]; MAX_TONES];
         let mut step = [Complex64::new(1.0, 0.0); MAX_TONES];
@@ -492,7 +766,7 @@ impl HealthMonitor {
         // decaying offset); what it cannot follow within a few samples is a burst
         let alpha = 1.0 - libm::exp(-core::f64::consts::TAU * 0.25 * self.sensing.tones[0]);
         let ch = x.channel(1);
-        let (mut base, mut worst) = (s.baseline, s.residual);
+        let (mut base, mut worst) = (s.baseline, 0.0f64);
         if !base.is_finite() {
             base = s.last_mean[1];
         }
@@ -518,13 +792,16 @@ impl HealthMonitor {
             base += alpha * dsum;
             i += m;
         }
-        (s.baseline, s.residual) = (base, worst);
+        s.baseline = base;
+        worst
     }
 
     /// Declare samples `[start, start + n)` (absolute indices) lost; returns the value per
     /// channel to fill them with (the last window's mean, sample units).
     pub fn lose(&mut self, start: u64, n: u64) -> [f64; 2] {
         self.state.gap_end = self.state.gap_end.max(start + n);
+        // a run of equal samples cannot bridge the gap
+        self.state.run_len = [0; 2];
         self.state.last_mean
     }
 
@@ -549,15 +826,40 @@ impl HealthMonitor {
     /// Classify one window: the raw faults, held `clear_windows`, and the safe state's
     /// bit. Resets the raw statistics and updates the history.
     pub fn classify(&mut self, w: &WindowView) -> u16 {
-        let raw = self.sample_faults(w);
+        // against the larger of the model's and this window's own amplitude: a fault that
+        // changes the tone (a short) is a new state for the next window, not a burst
+        let amp = |z: &[Complex64; MAX_TONES]| z.iter().map(|z| z.norm()).sum::<f64>();
+        let amplitude = amp(&self.state.model).max(amp(&w.vm_tones));
+        let raw = self.sample_faults(w, amplitude);
         // a window with a sample-level fault has untrustworthy phasors (a mid-window HV
-        // step alone can double the apparent Ca): the network is judged from clean windows
+        // step alone can double the apparent Ca): the whole window is judged only when
+        // clean, its tail whenever the tail itself is
         let trusted = raw & faults::SAMPLE_LEVEL == 0;
-        let raw = if trusted {
-            raw | self.network_faults(w)
+        let (mut net, mut g_ac, mut judged) = (0u16, f64::NAN, trusted);
+        if trusted {
+            let fit = w.g.is_finite().then_some((w.g, w.ca));
+            (net, g_ac) = self.network_faults(w.vnet, w.vm, fit);
+        }
+        let mut dc_q = f64::NAN;
+        if let Some((vnet, vm)) = self.tail_phasors(raw) {
+            judged = true;
+            dc_q = self.tail_leak(w);
+            let (f, g) = self.network_faults(vnet, vm, None);
+            net |= f;
+            if f & faults::BREAKDOWN != 0 && !(g <= g_ac) {
+                g_ac = g;
+            }
+        }
+        let leak = self.dc_balance(w, trusted);
+        if !dc_q.is_finite() {
+            dc_q = self.state.leak_q;
+        }
+        let net = if judged {
+            self.name_loss(net, g_ac, w, dc_q)
         } else {
-            raw
+            net
         };
+        let raw = raw | net | leak;
         let raw = raw | self.history_faults(w, raw);
         self.state.raw = raw;
         // hold each bit `clear_windows` windows after it last fired
@@ -573,6 +875,8 @@ impl HealthMonitor {
                 out |= 1 << b;
             }
         }
+        let tail = self.sensing.tail_len(&self.cfg);
+        let next_end = w.start + self.sensing.hop + self.sensing.window;
         let s = &mut self.state;
         // the mean of this window's new samples fills a later gap; its tones model the
         // next window's samples
@@ -593,6 +897,10 @@ impl HealthMonitor {
             [0; 2],
             0,
         );
+        s.tail_from = next_end.saturating_sub(tail);
+        (s.tail_gram, s.tail_rhs, s.tail_sq) = ([0.0; 10], [[0.0; 4]; 2], [0.0; 2]);
+        (s.tail_n, s.tail_clipped) = (0, 0);
+        (s.run_stuck, s.dc_head, s.dc_head_n) = (false, 0.0, 0);
         self.update_safe(out, w);
         out | if self.state.safe {
             faults::SAFE_STATE
@@ -601,8 +909,9 @@ impl HealthMonitor {
         }
     }
 
-    /// Faults seen in the raw samples.
-    fn sample_faults(&self, w: &WindowView) -> u16 {
+    /// Faults seen in the raw samples; `amplitude`: the Vm tones' summed amplitude the
+    /// residual is judged against, sample units.
+    fn sample_faults(&self, w: &WindowView, amplitude: f64) -> u16 {
         let (s, cfg, hw) = (&self.state, &self.cfg, &self.sensing);
         let mut f = 0;
         if s.gap_end > w.start {
@@ -619,10 +928,9 @@ impl HealthMonitor {
                 f |= faults::STUCK;
             }
         }
-        // against the larger of the model's and this window's own amplitude: a fault that
-        // changes the tone (a short) is a new state for the next window, not a burst
-        let amp = |z: &[Complex64; MAX_TONES]| z.iter().map(|z| z.norm()).sum::<f64>();
-        let amplitude = amp(&s.model).max(amp(&w.vm_tones));
+        if s.run_stuck {
+            f |= faults::STUCK;
+        }
         if s.modelled
             && f & (faults::STUCK | faults::CLIPPED) == 0
             && s.residual > cfg.transient_crest * amplitude
@@ -632,31 +940,164 @@ impl HealthMonitor {
         f
     }
 
-    /// Faults of the transducer seen through its impedance at tone 0 (or the fit).
-    fn network_faults(&self, w: &WindowView) -> u16 {
+    /// The tail's tone-0 (Vnet, Vm) phasors at the chain input, V: least-squares fits of
+    /// a mean, a slope and the tone over the window's last `tail_periods` periods, if the
+    /// tail is complete, holds no rail sample, each channel's rms residual about its fit is
+    /// at most `tail_residual` × its tone amplitude, and the window has no stuck channel
+    /// and no lost sample.
+    fn tail_phasors(&self, raw: u16) -> Option<(Complex64, Complex64)> {
+        let (s, hw, cfg) = (&self.state, &self.sensing, &self.cfg);
+        let l = hw.tail_len(cfg);
+        if !(l > 0
+            && s.tail_n == l
+            && s.tail_clipped == 0
+            && raw & (faults::STUCK | faults::LOST_SAMPLES) == 0)
+        {
+            return None;
+        }
+        let mut a = [[0.0; 4]; 4];
+        let mut m = 0;
+        for p in 0..4 {
+            for q in p..4 {
+                (a[p][q], a[q][p]) = (s.tail_gram[m], s.tail_gram[m]);
+                m += 1;
+            }
+        }
+        let mut z = [Complex64::new(0.0, 0.0); 2];
+        for c in 0..2 {
+            let beta = solve4(a, s.tail_rhs[c])?;
+            // Re(z·e^{jωs}) = Re z·cos − Im z·sin
+            let zc = Complex64::new(beta[2], -beta[3]);
+            let fit: f64 = beta.iter().zip(&s.tail_rhs[c]).map(|(b, r)| b * r).sum();
+            let rms = libm::sqrt((s.tail_sq[c] - fit).max(0.0) / l as f64);
+            if !(rms <= cfg.tail_residual * zc.norm()) {
+                return None;
+            }
+            z[c] = zc * hw.deembed[c];
+        }
+        Some((z[0], z[1]))
+    }
+
+    /// Faults of the transducer seen through its impedance at tone 0, from the (Vnet, Vm)
+    /// phasors at the chain input (V) or the multi-tone fit's `(G, Ca)`; with the
+    /// dielectric's conductance G, S (NaN if not formed).
+    fn network_faults(&self, vnet: Complex64, vm: Complex64, fit: Option<(f64, f64)>) -> (u16, f64) {
         let (cfg, hw) = (&self.cfg, &self.sensing);
-        let zt = self.impedance(w.vnet, w.vm);
+        let zt = self.impedance(vnet, vm);
         if !(zt.re.is_finite() && zt.im.is_finite()) {
-            return 0;
+            return (0, f64::NAN);
         }
         let mag = zt.norm();
         if mag < cfg.short_impedance {
-            return faults::SHORT;
+            return (faults::SHORT, f64::NAN);
         }
         if 1.0 / mag < hw.omega * cfg.open_ca {
-            return faults::OPEN;
+            return (faults::OPEN, f64::NAN);
         }
         // the dielectric's admittance G + jωCa: the fit's, or Zt less the known Rs
-        let (g, b) = if w.g.is_finite() {
-            (w.g, hw.omega * w.ca)
-        } else {
-            let y = (zt - hw.circuit.rs).inv();
-            (y.re, y.im)
+        let (g, b) = match fit {
+            Some((g, ca)) => (g, hw.omega * ca),
+            None => {
+                let y = (zt - hw.circuit.rs).inv();
+                (y.re, y.im)
+            }
         };
         if g > 0.0 && !(g <= cfg.max_tan_delta * b) {
-            return faults::BREAKDOWN;
+            return (faults::BREAKDOWN, g);
         }
-        0
+        (0, g)
+    }
+
+    /// The DC balance of the junction: the mean Vm from the previous window's centre to
+    /// this one's, over Rm, is the transducer's DC current into the junction; its charge
+    /// over the period less the change of Ca·V between the two centres (Ca solved, V the
+    /// HV command) is what leaked through the dielectric. Returns [`faults::LEAK`] when
+    /// the leaked charge of the last `n` windows (any `n` up to `leak_windows`) exceeds
+    /// `leak_conductance` × |V| × n·dt + `leak_charge` × Ca·|V|, under HV. Only
+    /// consecutive windows clean of sample-level faults take part.
+    fn dc_balance(&mut self, w: &WindowView, trusted: bool) -> u16 {
+        let (cfg, hw, s) = (&self.cfg, &self.sensing, &mut self.state);
+        let (a, b) = hw.dc[1];
+        let v = w.command;
+        let q = w.ca * v;
+        let mut f = 0;
+        (s.leak_g, s.leak_q) = (f64::NAN, f64::NAN);
+        let span = s.dc_prev_n + s.dc_head_n;
+        if trusted && s.q_prev.is_finite() && q.is_finite() && span > 0 {
+            let vdc = a * (s.dc_prev + s.dc_head) / span as f64 + b;
+            // Vm = Vgen − Vj: a current from the transducer into the junction makes it < 0
+            let r = -vdc / hw.circuit.rm * w.dt - (q - s.q_prev);
+            let m = MAX_LEAK_WINDOWS as u32;
+            s.leaked[s.leaked_at as usize] = r;
+            s.leaked_at = (s.leaked_at + 1) % m;
+            s.leaked_n = (s.leaked_n + 1).min(cfg.leak_windows);
+            if libm::fabs(v) > cfg.zero_command {
+                let sign = if v > 0.0 { 1.0 } else { -1.0 };
+                let floor = cfg.leak_charge * libm::fabs(q);
+                let (mut sum, mut fired) = (0.0, false);
+                for k in 1..=s.leaked_n {
+                    sum += s.leaked[((s.leaked_at + m - k) % m) as usize] * sign;
+                    let time = k as f64 * w.dt;
+                    fired |= sum > cfg.leak_conductance * libm::fabs(v) * time + floor;
+                    if k == 1 {
+                        s.leak_q = sum;
+                    }
+                    s.leak_g = sum / (time * libm::fabs(v));
+                }
+                if fired {
+                    f = faults::LEAK;
+                }
+            }
+        } else {
+            s.leaked_n = 0;
+        }
+        if trusted && q.is_finite() {
+            s.q_prev = q;
+            (s.dc_prev, s.dc_prev_n) = (s.sum[1] - s.dc_head, s.n - s.dc_head_n);
+        } else {
+            s.q_prev = f64::NAN;
+        }
+        f
+    }
+
+    /// The charge the window would have leaked at the DC current of its tail (the tail's
+    /// mean Vm over Rm, less the displacement current between the last two window
+    /// centres), in the direction of the HV, C (NaN if the previous window is not usable):
+    /// the DC state where the tail saw the impedance.
+    fn tail_leak(&self, w: &WindowView) -> f64 {
+        let (s, hw) = (&self.state, &self.sensing);
+        let (a, b) = hw.dc[1];
+        let vdc = a * s.tail_rhs[1][0] / s.tail_n as f64 + b;
+        let q = w.ca * w.command;
+        let r = -vdc / hw.circuit.rm * w.dt - (q - s.q_prev);
+        if w.command < 0.0 {
+            -r
+        } else {
+            r
+        }
+    }
+
+    /// With one tone, name a loss (`BREAKDOWN` in `net`, conductance `g`, S) by its DC
+    /// conduction when it starts (`dc_q`: the leaked charge of the window at the DC state
+    /// where the loss was seen, C): none where `dc_loss_fraction` of `g·|V|` would show is
+    /// an Rs rise ([`faults::ELECTRODE`]); the name holds while the loss lasts.
+    fn name_loss(&mut self, net: u16, g: f64, w: &WindowView, dc_q: f64) -> u16 {
+        let (cfg, s) = (&self.cfg, &mut self.state);
+        if net & faults::BREAKDOWN == 0 || self.sensing.tones[1] != 0.0 {
+            s.loss = 0;
+            return net;
+        }
+        if s.loss == 0 {
+            let floor = cfg.leak_charge * libm::fabs(w.ca * w.command);
+            let expect = cfg.dc_loss_fraction * g * libm::fabs(w.command) * w.dt;
+            // (dc_q is NaN when the balance was not judged: then a breakdown)
+            s.loss = if expect > floor && dc_q <= floor {
+                faults::ELECTRODE
+            } else {
+                faults::BREAKDOWN
+            };
+        }
+        (net & !faults::BREAKDOWN) | s.loss
     }
 
     /// Faults seen against the history (jumps, baselines); updates the history with
@@ -764,6 +1205,32 @@ impl HealthMonitor {
     }
 }
 
+/// Solve the 4×4 system `a·x = b` by Gaussian elimination with partial pivoting
+/// (`None` if singular or not finite).
+fn solve4(mut a: [[f64; 4]; 4], mut b: [f64; 4]) -> Option<[f64; 4]> {
+    for k in 0..4 {
+        let p = (k..4).max_by(|&i, &j| libm::fabs(a[i][k]).total_cmp(&libm::fabs(a[j][k])))?;
+        if !(libm::fabs(a[p][k]) > 0.0) {
+            return None;
+        }
+        a.swap(k, p);
+        b.swap(k, p);
+        for i in k + 1..4 {
+            let f = a[i][k] / a[k][k];
+            for j in k..4 {
+                a[i][j] -= f * a[k][j];
+            }
+            b[i] -= f * b[k];
+        }
+    }
+    let mut x = [0.0; 4];
+    for k in (0..4).rev() {
+        let r: f64 = (k + 1..4).map(|j| a[k][j] * x[j]).sum();
+        x[k] = (b[k] - r) / a[k][k];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -772,8 +1239,19 @@ mod tests {
     fn sensing() -> Sensing {
         let c = Circuit::SEED;
         let s = Supply::SEED;
-        let adc = Chain::seed_board().adc;
-        Sensing::new(&c, &s, 1e3, [Some(adc), Some(adc)], &[1e3 / 40e3])
+        let ch = Chain::seed_board();
+        Sensing::new(&c, &s, 1e3, [Some(ch), Some(ch)], &[1e3 / 40e3], 400, 400)
+    }
+
+    /// The defaults without the tail and DC tests (for the tests that feed ramps, whose
+    /// tails and means are not a transducer's).
+    fn whole_windows() -> HealthConfig {
+        HealthConfig {
+            tail_periods: f64::INFINITY,
+            leak_conductance: f64::INFINITY,
+            dc_loss_fraction: 0.0,
+            ..HealthConfig::default()
+        }
     }
 
     fn view(vnet: Complex64, vm: Complex64, ca: f64) -> WindowView {
@@ -829,7 +1307,7 @@ mod tests {
     #[test]
     fn network_faults_from_the_impedance() {
         let h = sensing();
-        let mut m = HealthMonitor::new(HealthConfig::default(), h).unwrap();
+        let mut m = HealthMonitor::new(whole_windows(), h).unwrap();
         let vnet = Complex64::new(12.0, 0.0);
         let cases = [
             (1.0, 200e-12, f64::INFINITY, 0),
@@ -856,7 +1334,7 @@ mod tests {
         let vnet = Complex64::new(12.0, 0.0);
         let vm = vm_for(&h, 1.0, 200e-12, f64::INFINITY);
         let v = view(vnet, vm, 200e-12);
-        let mut m = HealthMonitor::new(HealthConfig::default(), h).unwrap();
+        let mut m = HealthMonitor::new(whole_windows(), h).unwrap();
         // a 150-code sine, modelled by the previous window: a 140-code spike passes, 160 not
         let z = Complex64::new(90.0, -120.0);
         let mut tones = [Complex64::new(0.0, 0.0); MAX_TONES];
@@ -895,7 +1373,7 @@ mod tests {
             clear_windows: 3,
             latch: false,
             ramp_rate: 1000.0,
-            ..HealthConfig::default()
+            ..whole_windows()
         };
         let mut m = HealthMonitor::new(cfg, h).unwrap();
         let vnet = Complex64::new(12.0, 0.0);
@@ -941,7 +1419,7 @@ mod tests {
             drift_settle: 0.05,
             baseline_windows: 4,
             clear_windows: 1,
-            ..HealthConfig::default()
+            ..whole_windows()
         };
         let mut m = HealthMonitor::new(cfg, h).unwrap();
         let vnet = Complex64::new(12.0, 0.0);
@@ -972,7 +1450,7 @@ mod tests {
             jump_floor: 0.01,
             baseline_windows: 8,
             clear_windows: 1,
-            ..HealthConfig::default()
+            ..whole_windows()
         };
         let vnet = Complex64::new(12.0, 0.0);
         let vm = vm_for(&h, 1.0, 200e-12, f64::INFINITY);

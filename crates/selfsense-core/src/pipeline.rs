@@ -243,11 +243,13 @@ impl Pipeline {
             &cfg.circuit,
             &cfg.supply,
             f,
-            [cfg.chain_vnet.map(|c| c.adc), cfg.chain_vm.map(|c| c.adc)],
+            [cfg.chain_vnet, cfg.chain_vm],
             &omegas
                 .iter()
                 .map(|w| w / core::f64::consts::TAU / cfg.detector.fs)
                 .collect::<Vec<f64>>(),
+            cfg.detector.window_len as u64,
+            cfg.detector.hop as u64,
         );
         Ok(Pipeline {
             dets,
@@ -689,10 +691,16 @@ impl Pipeline {
                 .f64s(&[
                     c.clip_fraction,
                     c.stuck_span,
+                    c.stuck_periods,
                     c.transient_crest,
                     c.open_ca,
                     c.short_impedance,
                     c.max_tan_delta,
+                    c.tail_periods,
+                    c.tail_residual,
+                    c.leak_conductance,
+                    c.leak_charge,
+                    c.dc_loss_fraction,
                     c.jump_factor,
                     c.jump_floor,
                     c.rs_rise,
@@ -701,6 +709,7 @@ impl Pipeline {
                     c.drift_settle,
                     c.ramp_rate,
                 ])
+                .u64(c.leak_windows as u64)
                 .u64(c.baseline_windows as u64)
                 .u64(c.clear_windows as u64)
                 .u64(c.hold_mask as u64)

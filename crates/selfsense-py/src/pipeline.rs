@@ -92,13 +92,19 @@ fn pid_arg(d: Option<&Bound<'_, PyDict>>, dt: f64) -> PyResult<Option<PidConfig>
 
 /// The real-valued fields of `HealthConfig`, by name (one list for reading and writing).
 #[allow(clippy::type_complexity)]
-const HEALTH_F64: [(&str, fn(&mut HealthConfig) -> &mut f64); 13] = [
+const HEALTH_F64: [(&str, fn(&mut HealthConfig) -> &mut f64); 19] = [
     ("clip_fraction", |c| &mut c.clip_fraction),
     ("stuck_span", |c| &mut c.stuck_span),
+    ("stuck_periods", |c| &mut c.stuck_periods),
     ("transient_crest", |c| &mut c.transient_crest),
     ("open_ca", |c| &mut c.open_ca),
     ("short_impedance", |c| &mut c.short_impedance),
     ("max_tan_delta", |c| &mut c.max_tan_delta),
+    ("tail_periods", |c| &mut c.tail_periods),
+    ("tail_residual", |c| &mut c.tail_residual),
+    ("leak_conductance", |c| &mut c.leak_conductance),
+    ("leak_charge", |c| &mut c.leak_charge),
+    ("dc_loss_fraction", |c| &mut c.dc_loss_fraction),
     ("jump_factor", |c| &mut c.jump_factor),
     ("jump_floor", |c| &mut c.jump_floor),
     ("rs_rise", |c| &mut c.rs_rise),
@@ -132,6 +138,7 @@ fn health_arg(d: Option<&Bound<'_, PyDict>>) -> PyResult<Option<HealthConfig>> {
         };
         match k.as_str() {
             "baseline_windows" => c.baseline_windows = count()?,
+            "leak_windows" => c.leak_windows = count()?,
             "clear_windows" => c.clear_windows = count()?,
             "hold_mask" => c.hold_mask = mask()?,
             "safe_mask" => c.safe_mask = mask()?,
@@ -158,6 +165,7 @@ fn health_dict<'py>(py: Python<'py>, c: &HealthConfig) -> PyResult<Bound<'py, Py
         d.set_item(*name, *field(&mut c))?;
     }
     d.set_item("baseline_windows", c.baseline_windows)?;
+    d.set_item("leak_windows", c.leak_windows)?;
     d.set_item("clear_windows", c.clear_windows)?;
     d.set_item("hold_mask", c.hold_mask)?;
     d.set_item("safe_mask", c.safe_mask)?;
@@ -406,6 +414,18 @@ impl PyPipeline {
     #[getter]
     fn safe(&self, py: Python<'_>) -> bool {
         self.inner.lock(py).health().is_some_and(|h| h.is_safe())
+    }
+
+    /// The health monitor's DC balance of the last window: ``(conductance, charge)``,
+    /// the dielectric's DC conductance estimate over the windows the balance sums, S, and
+    /// the charge the last window leaked in the direction of the HV, C (NaN when not
+    /// judged: no monitor, a sample-level fault, |HV| at most ``zero_command``).
+    #[getter]
+    fn dc_leak(&self, py: Python<'_>) -> (f64, f64) {
+        self.inner
+            .lock(py)
+            .health()
+            .map_or((f64::NAN, f64::NAN), |h| (h.state().leak_g, h.state().leak_q))
     }
 
     /// Leave a latched safe state (re-entered at once if a safe-mask fault persists).
