@@ -44,7 +44,7 @@ from selfsense.sim.run import stream
 __all__ = [
     "FaultStream", "BOARDS", "board", "hasel_ca", "clean", "breakdown", "open_circuit", "short",
     "clipping", "stuck_channel", "lost_samples", "hv_transient", "electrode_degradation",
-    "charge_drift", "SCENARIOS", "LoopRun", "closed_loop",
+    "electrode_single_tone", "partial_leak", "charge_drift", "SCENARIOS", "LoopRun", "closed_loop",
 ]
 
 #: The two set-ups: ``(window_length, factory)``; each factory takes a noise seed and
@@ -169,8 +169,8 @@ class FaultStream:
                               chain_vm=c.signal.to_chain(), extra_tones=self.extra_tones, **kw)
 
     def run(self, pipe) -> dict[str, np.ndarray]:
-        """Feed the stream window by window (telling the pipeline the HV command and the
-        lost samples) and name the records.
+        """Feed the stream window by window (telling the pipeline the HV command, the
+        window's mean, and the lost samples) and name the records.
 
         Parameters
         ----------
@@ -192,7 +192,10 @@ class FaultStream:
         for at, k in cuts:
             while pos < at:
                 end = min(at, pos + n - (pos + lost) % n)  # to the next window boundary
-                pipe.drive = float(self.hv[pos + lost])
+                # the HV command during the window (its mean: the monitor's DC balance
+                # takes it as the window's HV)
+                w0 = pos + lost - (pos + lost) % n
+                pipe.drive = float(self.hv[w0:w0 + n].mean())
                 out.append(pipe.process(self.codes[pos:end]))
                 pos = end
             if k:
@@ -537,6 +540,83 @@ def electrode_degradation(duration: float = 1.2, onset: float = 0.3, rs_fault: f
                    note=f"Rs 1 Ω → {rs_end / 1e3:g} kΩ (multi-tone 1/3.1/7.3 kHz)")
 
 
+def electrode_single_tone(board_name: str = "seed", duration: float = 0.4, onset: float = 0.2,
+                          rs: float = 500e3, hv: float = 1000.0, seed: int = 0) -> FaultStream:
+    """Electrode degradation seen with one sensing tone: Rs steps from the board's 1 Ω to
+    ``rs`` at ``onset`` under a steady HV (two segments, each settled).
+
+    With one tone an Rs rise and a dielectric loss are the same impedance change; the
+    monitor tells them apart by the DC balance (a loss that is a breakdown conducts at DC,
+    an Rs rise does not), so ``rs`` must give an apparent loss tangent ``ω·Ca·Rs`` above
+    ``max_tan_delta`` (0.63 for 500 kΩ at 1 kHz and Ca(1 kV) = 200 pF) and ``hv`` must be
+    above ``zero_command``.
+
+    Parameters
+    ----------
+    board_name : {"seed", "upgrade"}
+        Set-up.
+    duration, onset : float
+        Length and onset, s.
+    rs : float
+        Electrode resistance after the step, Ω.
+    hv : float
+        Steady HV, V.
+    seed : int
+        Noise seed.
+
+    Returns
+    -------
+    FaultStream
+        ``Fault.ELECTRODE`` from ``onset`` on.
+    """
+    cfg, n_win, n, k0 = _setup(board_name, seed, duration, onset)
+    broken = replace(cfg, network=replace(cfg.network, rs=rs))
+    return _stream("electrode (one tone)", cfg, n_win, Fault.ELECTRODE, [(k0, n)], np.full(n, hv),
+                   parts=[(cfg, k0), (broken, n - k0)], note=f"Rs 1 Ω → {rs / 1e3:g} kΩ at {hv:g} V, one tone")
+
+
+def partial_leak(board_name: str = "seed", duration: float = 0.4, onset: float = 0.2, rp: float = 30e6,
+                 hv: float = 3000.0, swing: float = 0.0, f: float = 0.5, seed: int = 0) -> FaultStream:
+    """A partial leak of the dielectric under kV: Rp drops from ∞ to ``rp`` at ``onset``
+    with a loss tangent far below ``max_tan_delta`` (0.009 for 30 MΩ at 1 kHz and
+    Ca(3 kV) = 596 pF), so only the DC balance sees it.
+
+    The simulated supply reaches the transducer at DC only through its bleeder Rpp
+    (6.4 GΩ; seed eq. A1-10): the leak discharges Cf and Ca through Rp with the time
+    constant (Cf + Ca)·(Rp ∥ Rpp) (11 ms for 3 MΩ, 0.11 s for 30 MΩ), so the leak current
+    the junction sees decays with it.
+
+    Parameters
+    ----------
+    board_name : {"seed", "upgrade"}
+        Set-up.
+    duration, onset : float
+        Length and onset, s.
+    rp : float
+        Parallel resistance of the leak, Ω.
+    hv : float
+        HV drive's mean, V.
+    swing : float
+        HV drive's sine amplitude, V (0: steady).
+    f : float
+        HV drive's frequency, Hz.
+    seed : int
+        Noise seed.
+
+    Returns
+    -------
+    FaultStream
+        ``Fault.LEAK`` from ``onset`` on.
+    """
+    cfg, n_win, n, k0 = _setup(board_name, seed, duration, onset)
+    r = np.full(n, math.inf)
+    r[k0:] = rp
+    h = _drive(n, cfg.fs, hv, swing, f)
+    drive = f"{hv:g} ± {swing:g} V at {f:g} Hz" if swing else f"{hv:g} V"
+    return _stream("partial leak", cfg, n_win, Fault.LEAK, [(k0, n)], h, rp=r,
+                   note=f"Rp ∞ → {rp / 1e6:g} MΩ at {drive}")
+
+
 def charge_drift(board_name: str = "seed", duration: float = 2.6, pulse: tuple[float, float] = (0.9, 1.6),
                  hv: float = 4000.0, offset: float = 0.12, seed: int = 0) -> FaultStream:
     """Space-charge / charge retention: after an HV pulse, Ca at 0 V sits ``offset``
@@ -583,6 +663,8 @@ SCENARIOS: dict[str, Callable[..., FaultStream]] = {
     "lost samples": lost_samples,
     "HV step transient": hv_transient,
     "electrode degradation": electrode_degradation,
+    "electrode (one tone)": electrode_single_tone,
+    "partial leak": partial_leak,
     "charge drift": charge_drift,
 }
 

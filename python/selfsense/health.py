@@ -66,7 +66,8 @@ class Fault(IntFlag):
     LEAK
         A DC leak through the dielectric under HV: the charge that entered the junction
         (mean Vm over Rm) less the change of Ca·V, over the last 1 to ``leak_windows``
-        windows, above ``leak_conductance`` × |V| × their time + ``leak_charge`` × Ca·|V|.
+        windows, above (``leak_conductance`` × |V| + ``leak_current``) × their time +
+        ``leak_charge`` × Ca·|V|.
     SAFE_STATE
         The loop is in its safe state.
     """
@@ -146,22 +147,25 @@ class HealthConfig:
         window the charge that entered the junction (mean Vm from the previous window's
         centre to this one's, over Rm, times the period) less the change of Ca·V (the
         pipeline's Ca, the HV command as V) is what leaked; summed over the last n = 1 to
-        ``leak_windows`` windows it must exceed ``leak_conductance`` × |V| × n·dt +
-        ``leak_charge`` × Ca·|V|. Judged under HV (|V| > ``zero_command``) in windows
-        clean of sample-level faults.
+        ``leak_windows`` windows it must exceed (``leak_conductance`` × |V| +
+        ``leak_current``) × n·dt + ``leak_charge`` × Ca·|V|. Judged under HV
+        (|V| > ``zero_command``) in windows clean of sample-level faults.
     leak_charge : float
         Charge floor of the leak test as a fraction of the transducer's charge Ca·|V|
         (dimensionless): the balance's noise is the per-window Ca noise times V, plus the
         drive's and the supply's own.
+    leak_current : float
+        Current floor of the leak test, A: the Vm channel's DC offset and noise over Rm
+        that are not proportional to the charge.
     leak_windows : int
         Most windows the leak test sums (1 to 32): the Ca noise telescopes in the sum, so
         a leak n windows old is tested against an n times lower current floor.
     dc_loss_fraction : float
         With one tone, a loss (tan δ above ``max_tan_delta``) that starts in a window whose
-        DC balance shows no conduction (one-window leaked charge below the
-        ``leak_charge`` floor) although ``dc_loss_fraction`` × its AC conductance × |V| ×
-        dt would be above it is an Rs rise: ``ELECTRODE`` instead of ``BREAKDOWN`` while
-        the loss lasts (dimensionless, 0 <= value < 1; 0: off). Not separable at 0 V, nor
+        DC balance shows no conduction (one-window leaked charge below the floor
+        ``leak_charge`` × Ca·|V| + ``leak_current`` × dt) although ``dc_loss_fraction``
+        × its AC conductance × |V| × dt would be above it is an Rs rise: ``ELECTRODE``
+        instead of ``BREAKDOWN`` while the loss lasts (dimensionless, 0 <= value < 1; 0: off). Not separable at 0 V, nor
         when the loss starts with a transient (then ``BREAKDOWN``).
     jump_factor : float
         Window-to-window |ΔCa| above this × its running mean (plus the floor) flags
@@ -203,9 +207,10 @@ class HealthConfig:
     short_impedance: float = 1e3
     max_tan_delta: float = 0.25
     tail_periods: float = 1.0
-    tail_residual: float = 0.1
+    tail_residual: float = 0.05
     leak_conductance: float = 5e-9
     leak_charge: float = 0.15
+    leak_current: float = 1e-6
     leak_windows: int = 16
     dc_loss_fraction: float = 0.5
     jump_factor: float = math.inf

@@ -64,7 +64,7 @@ pub mod faults {
     pub const DRIFT: u16 = 1 << 8;
     /// A DC leak through the dielectric under HV: the charge that entered the junction
     /// less the change of Ca·V, over the last 1 to `leak_windows` windows, above
-    /// `leak_conductance` × |V| × their time + `leak_charge` × Ca·|V|.
+    /// (`leak_conductance` × |V| + `leak_current`) × their time + `leak_charge` × Ca·|V|.
     pub const LEAK: u16 = 1 << 9;
     /// The loop is in its safe state (command ramping to / held at zero).
     pub const SAFE_STATE: u16 = 1 << 15;
@@ -131,9 +131,13 @@ pub struct HealthConfig {
     /// (the mean Vm from the previous window's centre to this one's, over Rm, times the
     /// period) less the change of its charge Ca·V (the pipeline's Ca, the HV command as
     /// V) is what leaked; summed over the last `n` = 1 to `leak_windows` windows it must
-    /// exceed `leak_conductance` × |V| × n·dt + `leak_charge` × Ca·|V|. Judged under HV
-    /// (|V| > `zero_command`) in windows clean of sample-level faults.
+    /// exceed `leak_conductance` × |V| × n·dt + `leak_charge` × Ca·|V| + `leak_current`
+    /// × n·dt. Judged under HV (|V| > `zero_command`) in windows clean of sample-level
+    /// faults.
     pub leak_conductance: f64,
+    /// Current floor of the leak test, A (>= 0): the DC offset and noise of the Vm
+    /// channel over Rm that are not proportional to the charge.
+    pub leak_current: f64,
     /// Charge floor of the leak test as a fraction of the transducer's charge Ca·|V|
     /// (dimensionless, >= 0): the charge balance's noise is that of Ca (the per-window
     /// capacitance noise times V), plus the drive's and the supply's own.
@@ -143,7 +147,8 @@ pub struct HealthConfig {
     /// lower current floor.
     pub leak_windows: u32,
     /// With one tone, a loss (tan δ above `max_tan_delta`) that starts in a window whose DC
-    /// balance shows no conduction (one-window leak charge below the `leak_charge` floor)
+    /// balance shows no conduction (one-window leak charge below the floor `leak_charge` ×
+    /// Ca·|V| + `leak_current` × dt)
     /// although `dc_loss_fraction` × its AC conductance G × |V| × dt would be above it, is
     /// an Rs rise: [`faults::ELECTRODE`] instead of [`faults::BREAKDOWN`] for as long as
     /// the loss lasts (dimensionless, 0 <= value < 1; 0: off). Not separable at 0 V or
@@ -193,9 +198,10 @@ impl Default for HealthConfig {
             short_impedance: 1e3,
             max_tan_delta: 0.25,
             tail_periods: 1.0,
-            tail_residual: 0.1,
+            tail_residual: 0.05,
             leak_conductance: 5e-9,
             leak_charge: 0.15,
+            leak_current: 1e-6,
             leak_windows: 16,
             dc_loss_fraction: 0.5,
             jump_factor: f64::INFINITY,
@@ -240,6 +246,7 @@ impl HealthConfig {
         check::positive("tail_residual", self.tail_residual)?;
         positive_or_inf("leak_conductance", self.leak_conductance)?;
         check::non_negative("leak_charge", self.leak_charge)?;
+        check::non_negative("leak_current", self.leak_current)?;
         if !(1..=MAX_LEAK_WINDOWS as u32).contains(&self.leak_windows) {
             return Err(CoreError::range(
                 "leak_windows",
@@ -503,6 +510,9 @@ pub struct HealthState {
     pub dc_prev_n: u64,
     /// The previous window's charge Ca·V, C (NaN: not usable for the DC balance).
     pub q_prev: f64,
+    /// The last Ca from a window whose impedance was healthy, F (the charge of windows
+    /// whose impedance changed is taken at it).
+    pub ca_prev: f64,
     /// Ring of the last windows' leaked charge (junction charge less the change of
     /// Ca·V), C, the next slot, and how many consecutive windows it holds.
     pub leaked: [f64; MAX_LEAK_WINDOWS],
@@ -562,6 +572,7 @@ impl HealthState {
             dc_prev: 0.0,
             dc_prev_n: 0,
             q_prev: f64::NAN,
+            ca_prev: f64::NAN,
             leaked: [0.0; MAX_LEAK_WINDOWS],
             leaked_at: 0,
             leaked_n: 0,
@@ -850,7 +861,7 @@ impl HealthMonitor {
                 g_ac = g;
             }
         }
-        let leak = self.dc_balance(w, trusted);
+        let leak = self.dc_balance(w, trusted, net != 0);
         if !dc_q.is_finite() {
             dc_q = self.state.leak_q;
         }
@@ -1013,13 +1024,22 @@ impl HealthMonitor {
     /// over the period less the change of Ca·V between the two centres (Ca solved, V the
     /// HV command) is what leaked through the dielectric. Returns [`faults::LEAK`] when
     /// the leaked charge of the last `n` windows (any `n` up to `leak_windows`) exceeds
-    /// `leak_conductance` × |V| × n·dt + `leak_charge` × Ca·|V|, under HV. Only
-    /// consecutive windows clean of sample-level faults take part.
-    fn dc_balance(&mut self, w: &WindowView, trusted: bool) -> u16 {
+    /// `(leak_conductance` × |V| + `leak_current`) × n·dt + `leak_charge` × Ca·|V|,
+    /// under HV. Only
+    /// consecutive windows clean of sample-level faults take part; `changed`: the window's
+    /// impedance was judged faulty.
+    fn dc_balance(&mut self, w: &WindowView, trusted: bool, changed: bool) -> u16 {
         let (cfg, hw, s) = (&self.cfg, &self.sensing, &mut self.state);
         let (a, b) = hw.dc[1];
         let v = w.command;
-        let q = w.ca * v;
+        // a window whose impedance changed (a fault, or a step of Rs mid-window) has no
+        // capacitor's Ca: its charge is taken at the last healthy one
+        let ca = if changed && s.ca_prev.is_finite() {
+            s.ca_prev
+        } else {
+            w.ca
+        };
+        let q = ca * v;
         let mut f = 0;
         (s.leak_g, s.leak_q) = (f64::NAN, f64::NAN);
         let span = s.dc_prev_n + s.dc_head_n;
@@ -1038,7 +1058,8 @@ impl HealthMonitor {
                 for k in 1..=s.leaked_n {
                     sum += s.leaked[((s.leaked_at + m - k) % m) as usize] * sign;
                     let time = k as f64 * w.dt;
-                    fired |= sum > cfg.leak_conductance * libm::fabs(v) * time + floor;
+                    fired |= sum
+                        > (cfg.leak_conductance * libm::fabs(v) + cfg.leak_current) * time + floor;
                     if k == 1 {
                         s.leak_q = sum;
                     }
@@ -1053,6 +1074,7 @@ impl HealthMonitor {
         }
         if trusted && q.is_finite() {
             s.q_prev = q;
+            s.ca_prev = ca;
             (s.dc_prev, s.dc_prev_n) = (s.sum[1] - s.dc_head, s.n - s.dc_head_n);
         } else {
             s.q_prev = f64::NAN;
@@ -1061,14 +1083,15 @@ impl HealthMonitor {
     }
 
     /// The charge the window would have leaked at the DC current of its tail (the tail's
-    /// mean Vm over Rm, less the displacement current between the last two window
-    /// centres), in the direction of the HV, C (NaN if the previous window is not usable):
+    /// mean Vm over Rm, less the displacement current of the HV's change at the last
+    /// healthy Ca), in the direction of the HV, C (NaN if the previous window is not usable):
     /// the DC state where the tail saw the impedance.
     fn tail_leak(&self, w: &WindowView) -> f64 {
         let (s, hw) = (&self.state, &self.sensing);
         let (a, b) = hw.dc[1];
         let vdc = a * s.tail_rhs[1][0] / s.tail_n as f64 + b;
-        let q = w.ca * w.command;
+        // (the window's own Ca is of the changed impedance: the last healthy one)
+        let q = s.ca_prev * w.command;
         let r = -vdc / hw.circuit.rm * w.dt - (q - s.q_prev);
         if w.command < 0.0 {
             -r
@@ -1088,7 +1111,7 @@ impl HealthMonitor {
             return net;
         }
         if s.loss == 0 {
-            let floor = cfg.leak_charge * libm::fabs(w.ca * w.command);
+            let floor = cfg.leak_charge * libm::fabs(w.ca * w.command) + cfg.leak_current * w.dt;
             let expect = cfg.dc_loss_fraction * g * libm::fabs(w.command) * w.dt;
             // (dc_q is NaN when the balance was not judged: then a breakdown)
             s.loss = if expect > floor && dc_q <= floor {

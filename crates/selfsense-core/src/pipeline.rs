@@ -700,6 +700,7 @@ impl Pipeline {
                     c.tail_residual,
                     c.leak_conductance,
                     c.leak_charge,
+                    c.leak_current,
                     c.dc_loss_fraction,
                     c.jump_factor,
                     c.jump_floor,

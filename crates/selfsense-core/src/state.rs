@@ -710,6 +710,7 @@ fn put_health(w: &mut Writer, h: &crate::health::HealthState) {
     w.f64(h.dc_prev);
     w.u64(h.dc_prev_n);
     w.f64(h.q_prev);
+    w.f64(h.ca_prev);
     for v in h.leaked {
         w.f64(v);
     }
@@ -782,6 +783,7 @@ fn read_health(r: &mut Words<'_>) -> Result<crate::health::HealthState> {
     let dc_prev = r.f64()?;
     let dc_prev_n = r.u64()?;
     let q_prev = r.f64()?;
+    let ca_prev = r.f64()?;
     let mut leaked = [0.0; crate::health::MAX_LEAK_WINDOWS];
     for v in leaked.iter_mut() {
         *v = r.f64()?;
@@ -812,6 +814,7 @@ fn read_health(r: &mut Words<'_>) -> Result<crate::health::HealthState> {
         dc_prev,
         dc_prev_n,
         q_prev,
+        ca_prev,
         leaked,
         leaked_at,
         leaked_n,

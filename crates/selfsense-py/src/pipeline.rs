@@ -92,7 +92,7 @@ fn pid_arg(d: Option<&Bound<'_, PyDict>>, dt: f64) -> PyResult<Option<PidConfig>
 
 /// The real-valued fields of `HealthConfig`, by name (one list for reading and writing).
 #[allow(clippy::type_complexity)]
-const HEALTH_F64: [(&str, fn(&mut HealthConfig) -> &mut f64); 19] = [
+const HEALTH_F64: [(&str, fn(&mut HealthConfig) -> &mut f64); 20] = [
     ("clip_fraction", |c| &mut c.clip_fraction),
     ("stuck_span", |c| &mut c.stuck_span),
     ("stuck_periods", |c| &mut c.stuck_periods),
@@ -104,6 +104,7 @@ const HEALTH_F64: [(&str, fn(&mut HealthConfig) -> &mut f64); 19] = [
     ("tail_residual", |c| &mut c.tail_residual),
     ("leak_conductance", |c| &mut c.leak_conductance),
     ("leak_charge", |c| &mut c.leak_charge),
+    ("leak_current", |c| &mut c.leak_current),
     ("dc_loss_fraction", |c| &mut c.dc_loss_fraction),
     ("jump_factor", |c| &mut c.jump_factor),
     ("jump_floor", |c| &mut c.jump_floor),
