@@ -26,7 +26,7 @@ def _first(words: np.ndarray, bit: Fault) -> int:
 
 CASES = [(name, "seed", {}) for name in faults.SCENARIOS] + [
     (name, "upgrade", {}) for name in ("open circuit", "short", "ADC clipping", "stuck channel", "lost samples",
-                                       "HV step transient", "charge drift")
+                                       "HV step transient", "charge drift", "electrode (one tone)")
 ] + [("breakdown", "upgrade", dict(rp=1e5, hv=20.0))]  # tan δ = 1.06 at 10 kHz and 150 pF
 
 
@@ -48,19 +48,25 @@ def test_each_fault_is_detected_within_one_window_with_its_bit(name, board_name,
         # the pipeline reacts in the window the fault starts in (its bit, or HV_TRANSIENT
         # when the fault's own step makes that window's phasors untrustworthy) ...
         assert w[k0] & (s.fault | Fault.HV_TRANSIENT), (name, Fault.names(w[k0]))
-    # ... and names the fault by the next window at the latest
+    # ... and names the fault by the next window at the latest (a leak: once two
+    # consecutive windows after its own junction step are clean, the DC balance's need)
+    late = 2 if name == "partial leak" else 1
     early = 0
     if name == "electrode degradation":
         # a ramp crossing a threshold: the window before the crossing already has
         # Rs = 20 000.7 Ω against the 20 kΩ threshold, within the identification's
         # ≈ 0.5 % error, so it may be flagged one window early
         early = 1
-    assert k0 - early <= first <= k0 + 1, f"{name}: first {Fault.names(w[first])} in window {first}, onset in {k0}"
+    assert k0 - early <= first <= k0 + late, f"{name}: first {Fault.names(w[first])} in window {first}, onset in {k0}"
     before = w[:s.onset // n - early] & ~Fault.SAFE_STATE
     assert fault_counts(before & ~allowed_before) == {}, name
-    # the bit stays raised while the fault lasts
-    end = s.intervals[0][1]
+    # the bit stays raised while the fault lasts (a leak while the simulated supply, which
+    # reaches the transducer at DC only through its 6.4 GΩ bleeder, still feeds it: 30 MΩ
+    # discharges Cf + Ca in ≈ 0.11 s)
+    end = s.intervals[0][1] if name != "partial leak" else s.onset + int(0.1 * s.config.fs)
     assert np.all(w[first:end // n] & s.fault), name
+    if name == "electrode (one tone)":
+        assert not np.any(w & Fault.BREAKDOWN), "a one-tone Rs rise under HV is not a breakdown"
 
 
 def test_breakdown_flag_clears_after_clear_windows_once_healed():
@@ -171,7 +177,11 @@ def test_clear_latch_leaves_the_safe_state():
 
 
 @pytest.mark.parametrize("key,value", [("clip_fraction", 0.0), ("stuck_span", -1.0), ("max_tan_delta", 0.0),
-                                       ("clear_windows", 0), ("ramp_rate", -5.0), ("open_ca", math.nan)])
+                                       ("clear_windows", 0), ("ramp_rate", -5.0), ("open_ca", math.nan),
+                                       ("stuck_periods", 0.0), ("tail_periods", -1.0), ("tail_residual", 0.0),
+                                       ("leak_conductance", math.nan), ("leak_charge", -0.1),
+                                       ("leak_current", math.inf), ("leak_windows", 33), ("leak_windows", 0),
+                                       ("dc_loss_fraction", 1.0)])
 def test_bad_health_configuration_names_the_parameter(key, value):
     s = faults.clean(duration=0.05)
     with pytest.raises(SelfsenseError, match=key):

@@ -22,17 +22,24 @@ from selfsense.health import Fault, HealthConfig, fault_counts
 
 DOC = Path(__file__).resolve().parents[1] / "reliability.md"
 
+IMPEDANCE = ", from the window's phasors or its tail's (the last `tail_periods` = 1 tone period)"
 DETECTED = {
-    "breakdown": "loss tangent G/(ωCa) of the dielectric admittance 1/(Zt − Rs), Zt from the "
-                 "window's phasors, above `max_tan_delta` = 0.25",
-    "open circuit": "transducer admittance magnitude (of 1/Zt) below ω·`open_ca` (10 pF)",
-    "short": "transducer impedance magnitude below `short_impedance` = 1 kΩ",
+    "breakdown": "loss tangent G/(ωCa) of the dielectric admittance 1/(Zt − Rs) above `max_tan_delta` = 0.25"
+                 + IMPEDANCE,
+    "open circuit": "transducer admittance magnitude (of 1/Zt) below ω·`open_ca` (10 pF)" + IMPEDANCE,
+    "short": "transducer impedance magnitude below `short_impedance` = 1 kΩ" + IMPEDANCE,
     "ADC clipping": "≥ `clip_fraction` = 10 % of the window's new samples at an ADC rail",
-    "stuck channel": "a channel's peak-to-peak span over the window ≤ `stuck_span` = 2 mV at the ADC",
+    "stuck channel": "a run of a channel's samples within `stuck_span` = 2 mV (at the ADC), off the rails, "
+                     "for `stuck_periods` = 0.25 tone period (or the whole window)",
     "lost samples": "told by `Pipeline.gap(n)`: windows overlapping the gap",
     "HV step transient": "a Vm sample off the model (previous window's tones at absolute phase on a "
                          "baseline low-passed at f/4) by more than `transient_crest` = 1 × the tone amplitude",
     "electrode degradation": "multi-tone fit's Rs above its baseline by `rs_rise` (set: 20 kΩ) and 4 σ",
+    "electrode (one tone)": "a loss tangent above `max_tan_delta` (as breakdown) that starts without DC "
+                            "conduction (the junction's DC charge less Δ(Ca·V) below the `leak_charge` floor)",
+    "partial leak": "the junction's DC charge (mean Vm / Rm × dt) less Δ(Ca·V), summed over 1 to "
+                    "`leak_windows` = 16 windows, above (`leak_conductance` (5 nS) × V + `leak_current` (1 µA)) × "
+                    "time + `leak_charge` (0.15) × Ca·V",
     "charge drift": "Ca at 0 V (after `drift_settle` = 0.5 s at ≤ 1 V) off its 0 V baseline by "
                     "> `drift_fraction` = 5 %",
 }
@@ -46,6 +53,33 @@ def action(bit: Fault, cfg: HealthConfig) -> str:
     if bit & cfg.hold_mask:
         return "window withheld from filter and PID (command held)"
     return "reported (add to `safe_mask` to act)"
+
+
+LEAK_RP = (3e6, 1e7, 3e7, 1e8, 3e8, 1e9)
+LEAK_HV = (300.0, 1000.0, 3000.0, 5000.0)
+
+
+def leak_sweep() -> dict:
+    """LEAK on a steady HV: windows from the onset (mid-window) to the end of the first
+    window raising it, and the windows raising it in the 0.2 s after, per board, Rp, HV."""
+    out = {}
+    for b in ("seed", "upgrade"):
+        cfg, n = faults.board(b)
+        for rp in LEAK_RP:
+            for hv in LEAK_HV:
+                s = faults.partial_leak(b, duration=0.4, onset=0.2 + 0.5 * n / cfg.fs, rp=rp, hv=hv)
+                w = s.run(s.pipeline(health=HealthConfig(clear_windows=1)))["faults"]
+                hits = np.flatnonzero(w & Fault.LEAK)
+                first = ((int(hits[0]) + 1) * n - s.onset) / n if hits.size else math.inf
+                out[b, rp, hv] = (first, int(hits.size), len(w) - s.onset // n, Fault(int(np.bitwise_or.reduce(w))))
+    return out
+
+
+def single_tone_at_zero() -> str:
+    """Bits the one-tone Rs step raises at 0 V (where DC cannot tell it from a loss)."""
+    s = faults.electrode_single_tone("seed", hv=0.0)
+    w = s.run(s.pipeline(health=HealthConfig()))["faults"]
+    return ", ".join(Fault.names(int(np.bitwise_or.reduce(w[s.onset // s.window_length:])) & ~Fault.SAFE_STATE))
 
 
 def health_for(name: str) -> HealthConfig:
@@ -147,13 +181,16 @@ def main() -> None:
             s = fn() if name == "electrode degradation" else fn(b, **scenario_kw(name, b))
             lat_rows.append((name, b, s.fault, s.note, win, sec, co, react))
             print(f"{name} {b}: latency {win.max():.2f} windows, {sec.max() * 1e3:.1f} ms; with {co}", flush=True)
+    sweep = leak_sweep()
+    print("leak sweep done", flush=True)
+    zero = single_tone_at_zero()
     rates = clean_rate(args.clean_windows)
     safe = safe_state_times()
     elapsed = time.time() - t0
-    write(lat_rows, rates, safe, cfg, args, elapsed)
+    write(lat_rows, rates, safe, cfg, args, elapsed, sweep, zero)
 
 
-def write(lat_rows, rates, safe, cfg, args, elapsed) -> None:
+def write(lat_rows, rates, safe, cfg, args, elapsed, sweep, zero) -> None:
     total_w = sum(r["windows"] for r in rates)
     total_h = sum(r["hours"] for r in rates)
     total_a = sum(r["alarms"] for r in rates)
@@ -175,12 +212,29 @@ def write(lat_rows, rates, safe, cfg, args, elapsed) -> None:
         "\"First bit\" is the same for the first window raising any bit. \"Also raised\" lists "
         "the other bits seen in the detecting window.",
         "",
-        "Every fault raises a bit in the window it starts in or the next (\"first bit\" ≤ 2 "
-        "windows: onsets late in a window are seen by the next one), often `HV_TRANSIENT` from the "
-        "fault's own step, which holds the controller. Faults judged from the impedance "
-        "(breakdown, open, short) are named from the first window without sample-level faults: "
-        "the next window, or the one after when the fault's own transient spills across the "
-        "window boundary (late onsets, up to the measured maximum below).",
+        "Every fault but the upgrade board's partial leak (see the `LEAK` limits below) raises a bit "
+        "in the window it starts in (\"first bit\" ≤ 1 window), often `HV_TRANSIENT` from the fault's own step, which holds the controller. The "
+        "impedance faults (breakdown, open, short) are judged on the whole window when it has no "
+        "sample-level fault, and on its **tail** (the last `tail_periods` = 1 period of tone 0, a "
+        "tenth of the window on both boards: a least-squares fit of a mean, a slope and the tone "
+        "per channel) whenever the tail itself is clean (complete, no rail sample, rms residual "
+        "about its fit ≤ `tail_residual` = 5 % of its tone amplitude, no stuck channel or lost "
+        "sample in the window). A stuck channel is named by the window in which a frozen run off "
+        "the rails reaches `stuck_periods` = 0.25 tone period (10 samples on the seed board, 25 on "
+        "the upgrade).",
+        "",
+        "**Bounds.** An impedance fault is named by the window it starts in when it starts at least "
+        "one tail plus its own transient before the window's end, else by the first window whose "
+        "tail is past its transient: latency ≤ 1 window for onsets at least (tail + transient) "
+        "before a window's end, and ≤ 1 + (transient + tail)/window windows in general, i.e. ≤ 2 "
+        "windows for transients up to 0.9 window. That is the bound of this design: the tail must "
+        "hold one tone period after the transient to give a phasor (a shorter span cannot tell "
+        "the tone from the slope of the HV drive's displacement current), and the noise of a "
+        "one-period phasor is what `tail_residual` and the thresholds are set against (measured: no "
+        "false alarm below). STUCK: ≤ 1 window + `stuck_periods` (1.025 windows), because a live "
+        "channel with a tone cannot stay within `stuck_span` for a quarter period (the tone moves "
+        "by 0.29 × its amplitude in a quarter period around its peak; the seed board's smallest Vm "
+        "tone, at 150 pF, is about 90 codes).",
         "",
         "| fault | board | simulated how | detected how | bit | latency, windows (max) | latency (max) | first bit, windows (max) | also raised | safe action |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
@@ -217,25 +271,66 @@ def write(lat_rows, rates, safe, cfg, args, elapsed) -> None:
         lines.append(f"| {name} | {w:g} | {t * 1e3:.0f} ms |")
     lines += [
         "",
+        "**DC leak (`LEAK`) on a steady HV** (`faults.partial_leak`, onset mid-window, default "
+        "`HealthConfig` with `clear_windows` = 1): windows from the onset to the end of the first "
+        "window raising `LEAK`, and how many of the 0.2 s of windows after the onset raise it "
+        "(\"-\": never). The simulated supply reaches the transducer at DC only through its "
+        "bleeder Rpp = 6.4 GΩ (seed eq. A1-10), so a leak discharges Cf + Ca through Rp "
+        "(time constant (Cf + Ca)·(Rp ∥ Rpp)) and the leak current the junction sees decays: a "
+        "stiff supply would keep it flowing and keep `LEAK` raised.",
+        "",
+    ]
+    for b in ("seed", "upgrade"):
+        lines += [f"{b} board:", "", "| Rp | " + " | ".join(f"{hv:g} V" for hv in LEAK_HV) + " |",
+                  "| --- |" + " --- |" * len(LEAK_HV)]
+        for rp in LEAK_RP:
+            cells = []
+            for hv in LEAK_HV:
+                first, hits, total, bits = sweep[b, rp, hv]
+                cells.append("-" if not math.isfinite(first) else f"{first:.1f} ({hits}/{total})")
+            lines.append(f"| {rp / 1e6:g} MΩ | " + " | ".join(cells) + " |")
+        lines.append("")
+    lines += [
         "Limits, as measured and as designed:",
         "",
         "* A breakdown under kV whose leak current drives the junction into the Zener clamp saturates "
         "the window: it raises `CLIPPED` (in the safe mask) first and `BREAKDOWN` once the phasors "
-        "are usable; a short under HV does the same. The breakdown and short rows above are at 200 V "
+        "are usable; a short under HV does the same (and `LEAK`, judged only in windows without "
+        "sample-level faults, is not raised: the 3-10 MΩ leaks at 5 kV on the upgrade). The breakdown and short rows above are at 200 V "
         "and 0 V (20 V and 1e5 Ω on the upgrade, where a 1 MΩ leak is only tan δ = 0.1 at 10 kHz).",
-        "* A partial leak under kV with tan δ below the threshold (e.g. 10-100 MΩ at 1-10 nF) is not "
-        "flagged: its signature is a DC shift of Vm, which the HV drive's own displacement current "
-        "C·dV/dt also produces.",
+        "* A partial leak under kV with tan δ below the threshold is seen only at DC (`LEAK`): the "
+        "junction's DC charge per window (mean Vm / Rm × dt) less the change of Ca·V (the "
+        "pipeline's Ca, V = the HV command the pipeline is given: `Pipeline.drive`, or its own "
+        "command under control; `FaultStream.run` gives the window's mean HV). The floor is the "
+        "noise of that balance: per window it is the Ca noise times V (measured on the clean "
+        "streams: rms 0.4-4 % of Ca·V per window, up to 11 % at the worst window of 2000 with the "
+        "trek noise, hence `leak_charge` = 0.15), so the smallest leak seen in one window is about "
+        "0.15·Ca/dt (≈ 9 nS at 600 pF on the seed board, 90 nS on the upgrade's 1 ms windows); "
+        "summing up to `leak_windows` = 16 windows lowers it 16-fold for a leak that lasts. At 0 V "
+        "nothing is judged (a leak conducts nothing). The trek noise model's Vm channel has a DC "
+        "offset equivalent to −0.8 µA (measured at 5-100 V), covered by `leak_current` = 1 µA; a "
+        "baseline of the 0 V current would lower that floor.",
+        "* The window in which a partial leak starts is an `HV_TRANSIENT` (its DC step through the "
+        "junction), and the balance needs two consecutive clean windows, so `LEAK` comes 2-3 "
+        "windows after the onset on the seed board; the next window's phasors are disturbed by the "
+        "supply's response and may raise `BREAKDOWN` once (30 MΩ at 3 kV: onsets past mid-window).",
         "* With one tone an Rs rise and a loss are the same impedance change (Zt = Rs − j/ωCa vs "
-        "1/(G + jωCa)): `BREAKDOWN` covers both; only the multi-tone fit separates `ELECTRODE`.",
+        "1/(G + jωCa)); a loss that starts without DC conduction under HV is named `ELECTRODE` "
+        "(`dc_loss_fraction`), for as long as the loss lasts. Not separable: at |V| ≤ "
+        f"`zero_command` (the same Rs step at 0 V raises: {zero}), when the loss starts in a window "
+        "with a sample-level fault (then `BREAKDOWN`, the safe side), and for a dielectric loss "
+        "that does not conduct at DC (polarisation loss: it would be named `ELECTRODE`). One tone "
+        "sees an Rs rise only once ω·Ca·Rs exceeds `max_tan_delta` (≈ 200 kΩ at 1 kHz and 200 pF); "
+        "the multi-tone fit sees 20 kΩ.",
         "* A command stepped once per window through the 350 V/µs amplifier is itself a junction "
         "transient (`HV_TRANSIENT`, whose windows the controller skips by default: `hold_mask`); the "
         "closed-loop harness interpolates the DAC across the window. A loop that steps its DAC "
         "should drop `HV_TRANSIENT` from `hold_mask`, or it holds every other window.",
         "* A fault that steps the junction (breakdown, open, short) raises `HV_TRANSIENT` in the "
-        "window it starts in; the network faults are judged only from windows without sample-level "
-        "faults (a mid-window 10 kV step alone reads Ca 331 pF for 150 pF, tan δ 1.25), so they are "
-        "named by the next window; the controller is held meanwhile.",
+        "window it starts in; the whole window is then not judged (a mid-window 10 kV step alone "
+        "reads Ca 331 pF for 150 pF, tan δ 1.25), only its tail once the tail is clean. The tail is "
+        "used with one tone only (other tones would leak into a one-period phasor); multi-tone "
+        "pipelines judge whole windows.",
         "* Lost samples are detected only when the stream says so (`Pipeline.gap(n)`, e.g. from a "
         "frame counter); the detectors are then advanced over the gap so later windows keep their "
         "absolute phase (bit-identical to an uncut stream).",

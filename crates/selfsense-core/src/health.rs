@@ -520,8 +520,8 @@ pub struct HealthState {
     pub leaked_at: u32,
     /// See `leaked`.
     pub leaked_n: u32,
-    /// The last window's DC conductance estimate of the dielectric (over the windows the
-    /// ring holds), S (NaN: not judged).
+    /// The last window's DC conductance estimate of the dielectric (its leaked charge
+    /// over dt·|V|), S (NaN: not judged).
     pub leak_g: f64,
     /// The last window's one-window leaked charge in the direction of the HV, C (NaN:
     /// not judged).
@@ -1062,8 +1062,8 @@ impl HealthMonitor {
                         > (cfg.leak_conductance * libm::fabs(v) + cfg.leak_current) * time + floor;
                     if k == 1 {
                         s.leak_q = sum;
+                        s.leak_g = sum / (time * libm::fabs(v));
                     }
-                    s.leak_g = sum / (time * libm::fabs(v));
                 }
                 if fired {
                     f = faults::LEAK;
@@ -1495,6 +1495,110 @@ mod tests {
     }
 
     #[test]
+    fn the_tail_fit_recovers_the_tone_under_a_slope_and_rejects_a_burst() {
+        let h = sensing();
+        let mut m = HealthMonitor::new(whole_windows(), h).unwrap();
+        m.cfg.tail_periods = 1.0; // the last 40 samples of each 400-sample window
+        let z = Complex64::new(90.0, -120.0);
+        let frames = |spike: f64| {
+            let mut x = [0.0f64; 800];
+            for i in 0..400 {
+                let (c, s) = crate::phase::unit_phasor(1.0 / 40.0, 400 + i as u64);
+                let v = 2048.0 + (z * Complex64::new(c, s)).re + 0.3 * i as f64;
+                x[2 * i] = v;
+                x[2 * i + 1] = v + if i == 390 { spike } else { 0.0 };
+            }
+            x
+        };
+        m.state.tail_from = 800 - 40; // the second window, [400, 800)
+        let x = frames(0.0);
+        m.observe(&Frames::interleaved(&x, 2).unwrap(), 400);
+        let (vnet, vm) = m.tail_phasors(0).unwrap();
+        for (got, k) in [(vnet, h.deembed[0]), (vm, h.deembed[1])] {
+            let want = z * k;
+            assert!((got - want).norm() < 1e-9 * want.norm(), "{got} {want}");
+        }
+        // an 80-code spike in the tail: rms ≈ 12 codes about the fit > 5 % of 150 codes
+        m.reset();
+        m.state.tail_from = 800 - 40;
+        let x = frames(80.0);
+        m.observe(&Frames::interleaved(&x, 2).unwrap(), 400);
+        assert!(m.tail_phasors(0).is_none());
+    }
+
+    #[test]
+    fn a_frozen_run_of_a_quarter_period_is_stuck_but_not_at_a_rail() {
+        let h = sensing();
+        let mut m = HealthMonitor::new(whole_windows(), h).unwrap();
+        let v = view(Complex64::new(12.0, 0.0), Complex64::new(0.1, 0.0), 200e-12);
+        // a 150-code sine frozen for its last `len` samples: 10 samples is a quarter period
+        for (len, code, want) in [(9, 2000.0, 0), (10, 2000.0, faults::STUCK), (50, 0.0, faults::CLIPPED)] {
+            m.reset();
+            let mut x = [0.0f64; 800];
+            for i in 0..400 {
+                let (_, s) = crate::phase::unit_phasor(1.0 / 40.0, i as u64);
+                x[2 * i] = 2048.0 + 150.0 * s;
+                x[2 * i + 1] = if i >= 400 - len { code } else { 2048.0 + 150.0 * s };
+            }
+            m.observe(&Frames::interleaved(&x, 2).unwrap(), 0);
+            let got = m.classify(&v) & (faults::STUCK | faults::CLIPPED);
+            assert_eq!(got, want, "frozen {len} at {code}");
+        }
+    }
+
+    #[test]
+    fn the_dc_balance_names_a_leak_and_not_a_moving_charge() {
+        let h = sensing();
+        let cfg = HealthConfig {
+            clear_windows: 1,
+            leak_windows: 1,
+            tail_periods: f64::INFINITY,
+            ..HealthConfig::default()
+        };
+        let (a, b) = h.dc[1];
+        // the Vm code whose chain-input DC is −I·Rm (a current I into the junction)
+        let code = |i: f64| (-i * h.circuit.rm - b) / a;
+        let mut m = HealthMonitor::new(cfg, h).unwrap();
+        let vm = vm_for(&h, 1.0, 200e-12, f64::INFINITY);
+        let mut v = view(Complex64::new(12.0, 0.0), vm, 200e-12);
+        v.command = 1000.0;
+        let ramp = |m: &mut HealthMonitor, level: f64| {
+            let mut x = [0.0f64; 800];
+            for i in 0..400 {
+                let saw = 7.5 * ((i % 40) as f64 - 19.5); // zero mean
+                x[2 * i] = 2048.0 + saw;
+                x[2 * i + 1] = level + saw;
+            }
+            m.observe(&Frames::interleaved(&x, 2).unwrap(), 0);
+        };
+        // Q = 200 pF × 1 kV = 200 nC: the threshold is 5 nS × 1 kV × 10 ms + 0.15 Q + 1 µA ×
+        // 10 ms = 90 nC, i.e. 9 µA; a Ca rising by 200 pF at 1 kV in 10 ms carries 20 µA
+        for (i, dca, want) in [(0.0, 0.0, 0), (5e-6, 0.0, 0), (12e-6, 0.0, faults::LEAK), (20e-6, 200e-12, 0)] {
+            m.reset();
+            for _ in 0..3 {
+                ramp(&mut m, code(i));
+                m.classify(&v);
+            }
+            let mut w = v;
+            w.ca += dca;
+            ramp(&mut m, code(i));
+            assert_eq!(m.classify(&w) & faults::LEAK, want, "{i} A, ΔCa {dca}");
+            let g = m.state().leak_g;
+            assert!((g * 1000.0 - (i - dca * 1000.0 / 0.01)).abs() < 1e-7, "{g}");
+        }
+    }
+
+    #[test]
+    fn solve4_solves() {
+        let a = [[4.0, 1.0, 0.0, 2.0], [1.0, 3.0, 1.0, 0.0], [0.0, 1.0, 5.0, 1.0], [2.0, 0.0, 1.0, 6.0]];
+        let x = [1.0, -2.0, 0.5, 3.0];
+        let b = core::array::from_fn(|i| (0..4).map(|j| a[i][j] * x[j]).sum());
+        let got = solve4(a, b).unwrap();
+        assert!(got.iter().zip(&x).all(|(g, w)| (g - w).abs() < 1e-12));
+        assert!(solve4([[0.0; 4]; 4], b).is_none());
+    }
+
+    #[test]
     fn configuration_is_validated_by_name() {
         let bad = [
             HealthConfig {
@@ -1518,6 +1622,14 @@ mod tests {
                 ..Default::default()
             },
         ];
+        for (c, n) in [
+            (HealthConfig { tail_residual: 0.0, ..Default::default() }, "tail_residual"),
+            (HealthConfig { leak_windows: 33, ..Default::default() }, "leak_windows"),
+            (HealthConfig { dc_loss_fraction: 1.0, ..Default::default() }, "dc_loss_fraction"),
+            (HealthConfig { stuck_periods: f64::NAN, ..Default::default() }, "stuck_periods"),
+        ] {
+            assert_eq!(HealthMonitor::new(c, sensing()).unwrap_err().parameter(), n);
+        }
         let names = [
             "clip_fraction",
             "stuck_span",
