@@ -231,10 +231,12 @@ def write(lat_rows, rates, safe, cfg, args, elapsed, sweep, zero) -> None:
         "hold one tone period after the transient to give a phasor (a shorter span cannot tell "
         "the tone from the slope of the HV drive's displacement current), and the noise of a "
         "one-period phasor is what `tail_residual` and the thresholds are set against (measured: no "
-        "false alarm below). STUCK: ≤ 1 window + `stuck_periods` (1.025 windows), because a live "
+        "false alarm below). STUCK: ≤ 1 window + `stuck_periods` + 3 samples (1.03 windows: the run "
+        "is counted in groups of four samples), because a live "
         "channel with a tone cannot stay within `stuck_span` for a quarter period (the tone moves "
-        "by 0.29 × its amplitude in a quarter period around its peak; the seed board's smallest Vm "
-        "tone, at 150 pF, is about 90 codes).",
+        "by 0.29 × its amplitude in a quarter period around its peak; the smallest Vm tone, at 0 V "
+        "and 150 pF in `faults.clean`, measures 140 codes = 85 mV at the seed board's ADC and 0.69 V "
+        "at the upgrade's, against `stuck_span` = 2 mV).",
         "",
         "| fault | board | simulated how | detected how | bit | latency, windows (max) | latency (max) | first bit, windows (max) | also raised | safe action |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",

@@ -4,9 +4,12 @@ With ``build_pipeline(..., health=HealthConfig())`` every record of
 :meth:`selfsense.pipeline.Pipeline.process` carries a fault word (the ``faults`` field of
 :func:`selfsense.pipeline.records`); :class:`Fault` decodes it. The monitor runs in the
 Rust core (``crates/selfsense-core/src/health.rs``) on what the pipeline has per window:
-the raw samples' minimum, maximum, mean and rail count, the phasors (the transducer
-impedance ``Zt = Va/Ia`` at the first tone), the solve or multi-tone fit, and a short
-history (capacitance jumps, a baseline of Rs, a baseline of Ca at 0 V command).
+the raw samples' minimum, maximum, mean, rail count and runs of equal samples, the
+phasors (the transducer impedance ``Zt = Va/Ia`` at the first tone) of the window and of
+its tail (its last tone period, so a fault is named by the window it starts in or the
+next), the solve or multi-tone fit, a short history (capacitance jumps, a baseline of Rs,
+a baseline of Ca at 0 V command) and the junction's DC balance (what leaked through the
+dielectric under HV: ``LEAK``; with one tone it also tells an Rs rise from a loss).
 
 Under control, faults in :attr:`HealthConfig.safe_mask` put the loop in its safe state:
 the HV command ramps to zero at :attr:`HealthConfig.ramp_rate` and the PID integrator is
@@ -120,7 +123,8 @@ class HealthConfig:
     stuck_periods : float
         A run of consecutive samples of one channel within ``stuck_span`` of each other,
         off the ADC rails, lasting this many periods of tone 0 flags ``STUCK``
-        (dimensionless, > 0; ``inf``: off). A live channel cannot stay a quarter period
+        (dimensionless, > 0; ``inf``: off; counted in whole groups of four samples, so a
+        frozen stretch is named once it is up to 3 samples longer). A live channel cannot stay a quarter period
         within a span below 0.29 × its tone amplitude (``1 − cos 45°``).
     transient_crest : float
         Largest deviation of a Vm sample from the model, over the tones' summed

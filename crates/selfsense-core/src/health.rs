@@ -3,14 +3,22 @@
 //! The monitor sees what the fused pipeline has at hand and nothing else:
 //!
 //! * **raw sample statistics** of the samples that arrived since the previous window, per
-//!   channel: minimum, maximum, mean and the count at the ADC rails;
+//!   channel: minimum, maximum, mean, the count at the ADC rails and the run of samples
+//!   within `stuck_span` (a frozen channel is named within a quarter tone period);
+//! * the window's **tail** (its last tone period): a least-squares fit of a mean, a slope
+//!   and tone 0 per channel, whose phasors judge the impedance once a fault's transient
+//!   is over, so a fault is named by the window it starts in, or the next;
 //! * the window's **phasors** (tone 0, de-embedded to the chain input), from which it forms
 //!   the transducer impedance `Zt = Va / Ia` with the same five lines as the phasor solve
 //!   (`Im = Vm/Rm`, `Vj = Vnet − Vm`, `It = jωCt·Vj`, `Ia = Im − It`, `Va = Vj − Ia·Zsup`);
 //! * the **solve** (Ca, Rs) and, with several tones, the joint **fit** (Rs, Ca, G = 1/Rp and
 //!   the standard deviation of Rs from its covariance);
 //! * a short **history**: the window-to-window capacitance jumps against their running
-//!   mean, a baseline of Rs, and a baseline of Ca at 0 V command.
+//!   mean, a baseline of Rs, and a baseline of Ca at 0 V command;
+//! * the junction's **DC balance**: the charge that entered it (the mean Vm over Rm) less
+//!   the change of Ca·V (V the HV command) is what leaked through the dielectric, summed
+//!   over up to `leak_windows` windows ([`faults::LEAK`]); with one tone it also tells an
+//!   Rs rise (no DC conduction) from a breakdown.
 //!
 //! Each fault is one bit of [`faults`]. A bit that fired clears on the
 //! [`HealthConfig::clear_windows`]-th consecutive window clean of it (recovery after
@@ -99,7 +107,8 @@ pub struct HealthConfig {
     pub stuck_span: f64,
     /// A run of consecutive samples of one channel within `stuck_span` of each other and
     /// off the ADC rails, lasting this many periods of tone 0, flags [`faults::STUCK`]
-    /// (dimensionless, > 0; `inf`: off). A quarter period of the tone spans
+    /// (dimensionless, > 0; `inf`: off; counted in whole groups of four samples, so a
+    /// frozen stretch is named once it is up to 3 samples longer). A quarter period of the tone spans
     /// `(1 − cos 45°)` ≈ 0.29 of its amplitude, so a live channel cannot stay that long
     /// within a span below 0.29 × its tone amplitude.
     pub stuck_periods: f64,
@@ -116,11 +125,12 @@ pub struct HealthConfig {
     pub max_tan_delta: f64,
     /// Length of a window's tail judged on its own for [`faults::OPEN`],
     /// [`faults::SHORT`] and [`faults::BREAKDOWN`], in periods of tone 0 (dimensionless,
-    /// > 0, `inf`: off; at most the hop is used): the last `tail_periods` periods of every window, when
-    /// they hold no transient or rail sample, give rectangular-window phasors of their own,
-    /// so a fault is named by the window in which it starts (if it starts at least a tail
-    /// before the window's end) and by the first window whose tail is past its transient.
-    /// One tone only (the other tones would leak into a tail's phasor).
+    /// positive; `inf`: off; at most the hop is used): the last `tail_periods` periods of
+    /// every window, when they hold no rail sample and fit a mean, a slope and the tone
+    /// to within `tail_residual`, give phasors of their own (least squares), so a fault is
+    /// named by the window in which it starts (if it starts at least a tail plus its own
+    /// transient before the window's end) and else by the first window whose tail is past
+    /// its transient. One tone only (the other tones would leak into a tail's phasor).
     pub tail_periods: f64,
     /// Largest rms of a tail's samples about its own fit (mean, slope, tone 0), over the
     /// fitted tone amplitude, for the tail to be judged (dimensionless, > 0): a transient
@@ -491,8 +501,8 @@ pub struct HealthState {
     pub tail_n: u64,
     /// Samples of the tail at an ADC rail (either channel).
     pub tail_clipped: u64,
-    /// Per channel: smallest and largest sample of the current run within `stuck_span`,
-    /// sample units, and its length.
+    /// Per channel: smallest and largest sample of the current run within `stuck_span`
+    /// (whole groups of four samples off the rails), sample units, and its length.
     pub run_lo: [f64; 2],
     /// See `run_lo`.
     pub run_hi: [f64; 2],
@@ -656,43 +666,42 @@ impl HealthMonitor {
         let mut stuck = false;
         for c in 0..2 {
             let ch = x.channel(c);
-            let (r0, r1) = hw.rails[c].unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
-            let span = cfg.stuck_span / hw.scale[c];
-            let (mut lo, mut hi, mut sum, mut clip) = (s.min[c], s.max[c], 0.0, 0u64);
-            let (mut rlo, mut rhi, mut rlen) = (s.run_lo[c], s.run_hi[c], s.run_len[c]);
-            let mut head = 0.0;
-            let mut add = |i: usize, v: f64| {
-                // (plain comparisons: branch-free, and the samples are finite)
-                lo = if v < lo { v } else { lo };
-                hi = if v > hi { v } else { hi };
-                sum += v;
-                head += if i < kc { v } else { 0.0 };
-                let rail = (v <= r0) | (v >= r1);
-                clip += rail as u64;
-                // the run of samples within `span`: restarts at the sample that breaks it
-                let (a, b) = (if v < rlo { v } else { rlo }, if v > rhi { v } else { rhi });
-                let keep = b - a <= span;
-                (rlo, rhi) = if keep { (a, b) } else { (v, v) };
-                rlen = if keep { rlen + 1 } else { 1 };
-                stuck |= (rlen >= need) & !rail;
+            let mut st = Scan {
+                lo: s.min[c],
+                hi: s.max[c],
+                sum: 0.0,
+                clip: 0,
+                rlo: s.run_lo[c],
+                rhi: s.run_hi[c],
+                rlen: s.run_len[c],
+                stuck: false,
             };
-            if ch.stride == 0 {
-                if let Some(v) = ch.data.first() {
-                    let v = v.to_f64();
-                    (0..n).for_each(|i| add(i, v));
-                }
+            let rails = hw.rails[c].unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+            let span = cfg.stuck_span / hw.scale[c];
+            // (split at the window's centre: the DC balance wants the Vm sum before it)
+            let head = if ch.stride == 0 {
+                let v = ch.data.first().map_or(0.0, |v| v.to_f64());
+                st.scan(core::iter::repeat(v).take(kc), rails, span, need);
+                let head = st.sum;
+                st.scan(core::iter::repeat(v).take(n - kc), rails, span, need);
+                head
             } else {
-                ch.data
+                let mut it = ch
+                    .data
                     .iter()
                     .step_by(ch.stride)
                     .take(n)
-                    .enumerate()
-                    .for_each(|(i, v)| add(i, v.to_f64()));
-            }
-            (s.min[c], s.max[c]) = (lo, hi);
-            (s.run_lo[c], s.run_hi[c], s.run_len[c]) = (rlo, rhi, rlen);
-            s.sum[c] += sum;
-            s.clipped[c] += clip;
+                    .map(|v| v.to_f64());
+                st.scan(it.by_ref().take(kc), rails, span, need);
+                let head = st.sum;
+                st.scan(it, rails, span, need);
+                head
+            };
+            (s.min[c], s.max[c]) = (st.lo, st.hi);
+            (s.run_lo[c], s.run_hi[c], s.run_len[c]) = (st.rlo, st.rhi, st.rlen);
+            s.sum[c] += st.sum;
+            s.clipped[c] += st.clip;
+            stuck |= st.stuck;
             if c == 1 {
                 s.dc_head += head;
             }
@@ -719,7 +728,10 @@ impl HealthMonitor {
         let step = Complex64::new(c1, s1);
         let mut e = Complex64::new(c, si); // e^{jωs}
         let chans = [x.channel(0), x.channel(1)];
-        let rails = self.sensing.rails.map(|r| r.unwrap_or((f64::NEG_INFINITY, f64::INFINITY)));
+        let rails = self
+            .sensing
+            .rails
+            .map(|r| r.unwrap_or((f64::NEG_INFINITY, f64::INFINITY)));
         let (mut g, mut rhs, mut sq, mut clip) = (s.tail_gram, s.tail_rhs, s.tail_sq, 0u64);
         let t0 = (start + k0 as u64 - s.tail_from) as f64;
         for (j, k) in (k0..k1).enumerate() {
@@ -812,7 +824,8 @@ impl HealthMonitor {
     pub fn lose(&mut self, start: u64, n: u64) -> [f64; 2] {
         self.state.gap_end = self.state.gap_end.max(start + n);
         // a run of equal samples cannot bridge the gap
-        self.state.run_len = [0; 2];
+        (self.state.run_lo, self.state.run_hi, self.state.run_len) =
+            ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2], [0; 2]);
         self.state.last_mean
     }
 
@@ -857,7 +870,7 @@ impl HealthMonitor {
             dc_q = self.tail_leak(w);
             let (f, g) = self.network_faults(vnet, vm, None);
             net |= f;
-            if f & faults::BREAKDOWN != 0 && !(g <= g_ac) {
+            if f & faults::BREAKDOWN != 0 && (g_ac.is_nan() || g > g_ac) {
                 g_ac = g;
             }
         }
@@ -992,7 +1005,12 @@ impl HealthMonitor {
     /// Faults of the transducer seen through its impedance at tone 0, from the (Vnet, Vm)
     /// phasors at the chain input (V) or the multi-tone fit's `(G, Ca)`; with the
     /// dielectric's conductance G, S (NaN if not formed).
-    fn network_faults(&self, vnet: Complex64, vm: Complex64, fit: Option<(f64, f64)>) -> (u16, f64) {
+    fn network_faults(
+        &self,
+        vnet: Complex64,
+        vm: Complex64,
+        fit: Option<(f64, f64)>,
+    ) -> (u16, f64) {
         let (cfg, hw) = (&self.cfg, &self.sensing);
         let zt = self.impedance(vnet, vm);
         if !(zt.re.is_finite() && zt.im.is_finite()) {
@@ -1225,6 +1243,76 @@ impl HealthMonitor {
     /// Put a resume back (the controller could not take it this window).
     pub fn defer_resume(&mut self) {
         self.state.resume = true;
+    }
+}
+
+/// One channel's statistics over a block of samples: extremes, sum, rail count, and the
+/// run of whole 4-sample groups within `span` of each other and off the rails.
+struct Scan {
+    lo: f64,
+    hi: f64,
+    sum: f64,
+    clip: u64,
+    rlo: f64,
+    rhi: f64,
+    rlen: u64,
+    stuck: bool,
+}
+
+impl Scan {
+    /// Add samples `it`; `rails`: the lowest and highest code; a run of `need` samples
+    /// within `span` (sample units) sets `stuck`. Four samples at a time: the run (a chain
+    /// from sample to sample) steps once per four.
+    #[inline]
+    fn scan<I: Iterator<Item = f64>>(
+        &mut self,
+        mut it: I,
+        rails: (f64, f64),
+        span: f64,
+        need: u64,
+    ) {
+        loop {
+            let mut b = [0.0f64; 4];
+            let mut m = 0;
+            while m < 4 {
+                match it.next() {
+                    Some(v) => {
+                        b[m] = v;
+                        m += 1;
+                    }
+                    None => break,
+                }
+            }
+            if m == 0 {
+                return;
+            }
+            // (plain comparisons: branch-free, and the samples are finite)
+            let (mut bl, mut bh, mut clip) = (f64::INFINITY, f64::NEG_INFINITY, 0u64);
+            for &v in &b[..m] {
+                bl = if v < bl { v } else { bl };
+                bh = if v > bh { v } else { bh };
+                clip += ((v <= rails.0) | (v >= rails.1)) as u64;
+            }
+            self.sum += (b[0] + b[1]) + (b[2] + b[3]);
+            self.lo = if bl < self.lo { bl } else { self.lo };
+            self.hi = if bh > self.hi { bh } else { self.hi };
+            self.clip += clip;
+            let (a, c) = (
+                if bl < self.rlo { bl } else { self.rlo },
+                if bh > self.rhi { bh } else { self.rhi },
+            );
+            if clip == 0 && c - a <= span {
+                (self.rlo, self.rhi, self.rlen) = (a, c, self.rlen + m as u64);
+            } else if clip == 0 && bh - bl <= span {
+                (self.rlo, self.rhi, self.rlen) = (bl, bh, m as u64);
+            } else {
+                (self.rlo, self.rhi, self.rlen) = (f64::INFINITY, f64::NEG_INFINITY, 0);
+            }
+            self.stuck |= self.rlen >= need;
+            if m < 4 {
+                return;
+            }
+        }
     }
 }
 
@@ -1531,14 +1619,23 @@ mod tests {
         let h = sensing();
         let mut m = HealthMonitor::new(whole_windows(), h).unwrap();
         let v = view(Complex64::new(12.0, 0.0), Complex64::new(0.1, 0.0), 200e-12);
-        // a 150-code sine frozen for its last `len` samples: 10 samples is a quarter period
-        for (len, code, want) in [(9, 2000.0, 0), (10, 2000.0, faults::STUCK), (50, 0.0, faults::CLIPPED)] {
+        // a 150-code sine frozen for its last `len` samples: 10 samples is a quarter period,
+        // counted in whole groups of four (so 13 frozen samples always hold 10)
+        for (len, code, want) in [
+            (9, 2000.0, 0),
+            (13, 2000.0, faults::STUCK),
+            (50, 0.0, faults::CLIPPED),
+        ] {
             m.reset();
             let mut x = [0.0f64; 800];
             for i in 0..400 {
                 let (_, s) = crate::phase::unit_phasor(1.0 / 40.0, i as u64);
                 x[2 * i] = 2048.0 + 150.0 * s;
-                x[2 * i + 1] = if i >= 400 - len { code } else { 2048.0 + 150.0 * s };
+                x[2 * i + 1] = if i >= 400 - len {
+                    code
+                } else {
+                    2048.0 + 150.0 * s
+                };
             }
             m.observe(&Frames::interleaved(&x, 2).unwrap(), 0);
             let got = m.classify(&v) & (faults::STUCK | faults::CLIPPED);
@@ -1573,7 +1670,12 @@ mod tests {
         };
         // Q = 200 pF × 1 kV = 200 nC: the threshold is 5 nS × 1 kV × 10 ms + 0.15 Q + 1 µA ×
         // 10 ms = 90 nC, i.e. 9 µA; a Ca rising by 200 pF at 1 kV in 10 ms carries 20 µA
-        for (i, dca, want) in [(0.0, 0.0, 0), (5e-6, 0.0, 0), (12e-6, 0.0, faults::LEAK), (20e-6, 200e-12, 0)] {
+        for (i, dca, want) in [
+            (0.0, 0.0, 0),
+            (5e-6, 0.0, 0),
+            (12e-6, 0.0, faults::LEAK),
+            (20e-6, 200e-12, 0),
+        ] {
             m.reset();
             for _ in 0..3 {
                 ramp(&mut m, code(i));
@@ -1590,7 +1692,12 @@ mod tests {
 
     #[test]
     fn solve4_solves() {
-        let a = [[4.0, 1.0, 0.0, 2.0], [1.0, 3.0, 1.0, 0.0], [0.0, 1.0, 5.0, 1.0], [2.0, 0.0, 1.0, 6.0]];
+        let a = [
+            [4.0, 1.0, 0.0, 2.0],
+            [1.0, 3.0, 1.0, 0.0],
+            [0.0, 1.0, 5.0, 1.0],
+            [2.0, 0.0, 1.0, 6.0],
+        ];
         let x = [1.0, -2.0, 0.5, 3.0];
         let b = core::array::from_fn(|i| (0..4).map(|j| a[i][j] * x[j]).sum());
         let got = solve4(a, b).unwrap();
@@ -1623,10 +1730,34 @@ mod tests {
             },
         ];
         for (c, n) in [
-            (HealthConfig { tail_residual: 0.0, ..Default::default() }, "tail_residual"),
-            (HealthConfig { leak_windows: 33, ..Default::default() }, "leak_windows"),
-            (HealthConfig { dc_loss_fraction: 1.0, ..Default::default() }, "dc_loss_fraction"),
-            (HealthConfig { stuck_periods: f64::NAN, ..Default::default() }, "stuck_periods"),
+            (
+                HealthConfig {
+                    tail_residual: 0.0,
+                    ..Default::default()
+                },
+                "tail_residual",
+            ),
+            (
+                HealthConfig {
+                    leak_windows: 33,
+                    ..Default::default()
+                },
+                "leak_windows",
+            ),
+            (
+                HealthConfig {
+                    dc_loss_fraction: 1.0,
+                    ..Default::default()
+                },
+                "dc_loss_fraction",
+            ),
+            (
+                HealthConfig {
+                    stuck_periods: f64::NAN,
+                    ..Default::default()
+                },
+                "stuck_periods",
+            ),
         ] {
             assert_eq!(HealthMonitor::new(c, sensing()).unwrap_err().parameter(), n);
         }

@@ -693,7 +693,12 @@ fn put_health(w: &mut Writer, h: &crate::health::HealthState) {
     w.u64(h.raw as u64);
     // the fast-detection state (tail phasors, stuck runs, DC balance)
     w.u64(h.tail_from);
-    for v in h.tail_gram.iter().chain(h.tail_rhs.iter().flatten()).chain(&h.tail_sq) {
+    for v in h
+        .tail_gram
+        .iter()
+        .chain(h.tail_rhs.iter().flatten())
+        .chain(&h.tail_sq)
+    {
         w.f64(*v);
     }
     w.u64(h.tail_n);
@@ -1192,7 +1197,11 @@ mod resume_tests {
     #[test]
     fn pipeline_resumes_bit_identically_at_any_split() {
         let health = [None, Some(crate::health::HealthConfig::default())];
-        for (tones, h) in [(vec![], health[0]), (vec![3_100.0], health[0]), (vec![], health[1])] {
+        for (tones, h) in [
+            (vec![], health[0]),
+            (vec![3_100.0], health[0]),
+            (vec![], health[1]),
+        ] {
             let cfg = pipeline_config(tones);
             let x = signal(4000, 300.0);
             let new = || {

@@ -283,7 +283,11 @@ impl PipelineArgs {
         kw.set_item("algorithm", &self.algorithm)?;
         kw.set_item("window", window_obj(py, self.window)?)?;
         kw.set_item("extra_tones", self.extra_tones.clone())?;
-        let health = self.health.as_ref().map(|h| health_dict(py, h)).transpose()?;
+        let health = self
+            .health
+            .as_ref()
+            .map(|h| health_dict(py, h))
+            .transpose()?;
         kw.set_item("health", health)?;
         let args = (self.f, self.fs, self.window_length, self.hop).into_pyobject(py)?;
         Ok((args, kw))
@@ -426,7 +430,9 @@ impl PyPipeline {
         self.inner
             .lock(py)
             .health()
-            .map_or((f64::NAN, f64::NAN), |h| (h.state().leak_g, h.state().leak_q))
+            .map_or((f64::NAN, f64::NAN), |h| {
+                (h.state().leak_g, h.state().leak_q)
+            })
     }
 
     /// Leave a latched safe state (re-entered at once if a safe-mask fault persists).
