@@ -75,6 +75,44 @@ def leak_sweep() -> dict:
     return out
 
 
+def _balance(s) -> np.ndarray:
+    """The one-window leaked charge (``Pipeline.dc_leak``) per window of ``s``, C."""
+    from selfsense.pipeline import records
+
+    pipe, n, out = s.pipeline(health=HealthConfig()), s.window_length, []
+    for k in range(len(s.codes) // n):
+        pipe.drive = float(s.hv[k * n:(k + 1) * n].mean())
+        records(pipe.process(s.codes[k * n:(k + 1) * n]))
+        g, q = pipe.dc_leak
+        out.append(q)
+    return np.array(out)
+
+
+def balance_noise(windows: int = 2000) -> dict:
+    """The DC balance on clean streams: rms and largest one-window leaked charge over
+    Ca·V (both boards, both noise models, the three kV drives of the false-alarm run at
+    ``windows`` windows each), and the mean leak current at a steady 20 V with each noise."""
+    from selfsense.sim import presets
+
+    noises = {"paper": presets.paper_noise, "trek": presets.trek_noise}
+    rel, offset = [], {}
+    for b in ("seed", "upgrade"):
+        cfg0, n = faults.board(b)
+        dt = n / cfg0.fs
+        for nz, make in noises.items():
+            for level, swing, f in [(3000.0, 2500.0, 0.5), (3000.0, 1000.0, 5.0), (3000.0, 0.0, 0.5)]:
+                s = faults.clean(b, windows * dt, seed=3, level=level, swing=swing, f=f, noise=make(3))
+                q = _balance(s)
+                hv = s.hv[:len(q) * n].reshape(-1, n).mean(1)
+                r = q / (faults.hasel_ca(hv) * hv)
+                r = r[np.isfinite(r)]
+                rel.append((float(np.sqrt(np.mean(r * r))), float(np.max(np.abs(r)))))
+            s = faults.clean(b, 500 * dt, seed=5, level=20.0, swing=0.0, noise=make(5))
+            q = _balance(s)
+            offset[b, nz] = float(np.nanmean(q)) / dt
+    return dict(rms=(min(r for r, _ in rel), max(r for r, _ in rel)), worst=max(m for _, m in rel), offset=offset)
+
+
 def single_tone_at_zero() -> str:
     """Bits the one-tone Rs step raises at 0 V (where DC cannot tell it from a loss)."""
     s = faults.electrode_single_tone("seed", hv=0.0)
@@ -184,13 +222,15 @@ def main() -> None:
     sweep = leak_sweep()
     print("leak sweep done", flush=True)
     zero = single_tone_at_zero()
+    noise = balance_noise()
+    print(f"balance noise {noise}", flush=True)
     rates = clean_rate(args.clean_windows)
     safe = safe_state_times()
     elapsed = time.time() - t0
-    write(lat_rows, rates, safe, cfg, args, elapsed, sweep, zero)
+    write(lat_rows, rates, safe, cfg, args, elapsed, sweep, zero, noise)
 
 
-def write(lat_rows, rates, safe, cfg, args, elapsed, sweep, zero) -> None:
+def write(lat_rows, rates, safe, cfg, args, elapsed, sweep, zero, noise) -> None:
     total_w = sum(r["windows"] for r in rates)
     total_h = sum(r["hours"] for r in rates)
     total_a = sum(r["alarms"] for r in rates)
@@ -304,14 +344,16 @@ def write(lat_rows, rates, safe, cfg, args, elapsed, sweep, zero) -> None:
         "junction's DC charge per window (mean Vm / Rm × dt) less the change of Ca·V (the "
         "pipeline's Ca, V = the HV command the pipeline is given: `Pipeline.drive`, or its own "
         "command under control; `FaultStream.run` gives the window's mean HV). The floor is the "
-        "noise of that balance: per window it is the Ca noise times V (measured on the clean "
-        "streams: rms 0.4-4 % of Ca·V per window, up to 11 % at the worst window of 2000 with the "
-        "trek noise, hence `leak_charge` = 0.15), so the smallest leak seen in one window is about "
+        "noise of that balance: per window it is the Ca noise times V (measured on clean streams, "
+        "2000 windows per board, noise model and kV drive of the false-alarm run: rms "
+        f"{noise['rms'][0] * 100:.1f}-{noise['rms'][1] * 100:.1f} % of Ca·V, {noise['worst'] * 100:.0f} % "
+        "at the worst window, hence `leak_charge` = 0.15), so the smallest leak seen in one window is about "
         "0.15·Ca/dt (≈ 9 nS at 600 pF on the seed board, 90 nS on the upgrade's 1 ms windows); "
         "summing up to `leak_windows` = 16 windows lowers it 16-fold for a leak that lasts. At 0 V "
-        "nothing is judged (a leak conducts nothing). The trek noise model's Vm channel has a DC "
-        "offset equivalent to −0.8 µA (measured at 5-100 V), covered by `leak_current` = 1 µA; a "
-        "baseline of the 0 V current would lower that floor.",
+        "nothing is judged (a leak conducts nothing). At a steady 20 V the mean one-window leak "
+        "current is " + ", ".join(f"{v * 1e6:.2f} µA ({b}, {nz})" for (b, nz), v in noise["offset"].items())
+        + " (the seed board's trek noise puts a DC offset on Vm), covered by `leak_current` = 1 µA; a "
+        "baseline of the current at low HV would lower that floor.",
         "* The window in which a partial leak starts is an `HV_TRANSIENT` (its DC step through the "
         "junction), and the balance needs two consecutive clean windows, so `LEAK` comes 2-3 "
         "windows after the onset on the seed board; the next window's phasors are disturbed by the "
