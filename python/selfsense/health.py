@@ -4,9 +4,12 @@ With ``build_pipeline(..., health=HealthConfig())`` every record of
 :meth:`selfsense.pipeline.Pipeline.process` carries a fault word (the ``faults`` field of
 :func:`selfsense.pipeline.records`); :class:`Fault` decodes it. The monitor runs in the
 Rust core (``crates/selfsense-core/src/health.rs``) on what the pipeline has per window:
-the raw samples' minimum, maximum, mean and rail count, the phasors (the transducer
-impedance ``Zt = Va/Ia`` at the first tone), the solve or multi-tone fit, and a short
-history (capacitance jumps, a baseline of Rs, a baseline of Ca at 0 V command).
+the raw samples' minimum, maximum, mean, rail count and runs of equal samples, the
+phasors (the transducer impedance ``Zt = Va/Ia`` at the first tone) of the window and of
+its tail (its last tone period, so a fault is named by the window it starts in or the
+next), the solve or multi-tone fit, a short history (capacitance jumps, a baseline of Rs,
+a baseline of Ca at 0 V command) and the junction's DC balance (what leaked through the
+dielectric under HV: ``LEAK``; with one tone it also tells an Rs rise from a loss).
 
 Under control, faults in :attr:`HealthConfig.safe_mask` put the loop in its safe state:
 the HV command ramps to zero at :attr:`HealthConfig.ramp_rate` and the PID integrator is
@@ -40,7 +43,8 @@ class Fault(IntFlag):
     CLIPPED
         A channel spent ``clip_fraction`` of the window's new samples at an ADC rail.
     STUCK
-        A channel's samples spanned at most ``stuck_span`` V (stuck or dead channel).
+        A channel's samples spanned at most ``stuck_span`` V over the window, or for a run
+        of ``stuck_periods`` tone periods off the ADC rails (stuck or dead channel).
     LOST_SAMPLES
         The window overlaps samples declared lost with ``Pipeline.gap(n)``.
     HV_TRANSIENT
@@ -56,10 +60,17 @@ class Fault(IntFlag):
         Loss tangent ``G/(ωCa)`` above ``max_tan_delta`` (Rp collapsed), or a capacitance
         jump beyond ``jump_factor`` × its running mean (spurious noise).
     ELECTRODE
-        Rs risen more than ``rs_rise`` above its baseline (electrode degradation).
+        Rs risen more than ``rs_rise`` above its baseline (electrode degradation); with one
+        tone, a loss tangent above ``max_tan_delta`` that does not conduct at DC under HV
+        (``dc_loss_fraction``).
     DRIFT
         Ca at 0 V command off its 0 V baseline by more than ``drift_fraction``
         (space charge / charge retention).
+    LEAK
+        A DC leak through the dielectric under HV: the charge that entered the junction
+        (mean Vm over Rm) less the change of Ca·V, over the last 1 to ``leak_windows``
+        windows, above (``leak_conductance`` × |V| + ``leak_current``) × their time +
+        ``leak_charge`` × Ca·|V|.
     SAFE_STATE
         The loop is in its safe state.
     """
@@ -73,6 +84,7 @@ class Fault(IntFlag):
     BREAKDOWN = 1 << 6
     ELECTRODE = 1 << 7
     DRIFT = 1 << 8
+    LEAK = 1 << 9
     SAFE_STATE = 1 << 15
 
     @classmethod
@@ -108,6 +120,12 @@ class HealthConfig:
     stuck_span : float
         Largest peak-to-peak span of a window's new samples that flags ``STUCK``, V at the
         ADC input (volts at the network for channels without a chain).
+    stuck_periods : float
+        A run of consecutive samples of one channel within ``stuck_span`` of each other,
+        off the ADC rails, lasting this many periods of tone 0 flags ``STUCK``
+        (dimensionless, > 0; ``inf``: off; counted in whole groups of four samples, so a
+        frozen stretch is named once it is up to 3 samples longer). A live channel cannot stay a quarter period
+        within a span below 0.29 × its tone amplitude (``1 − cos 45°``).
     transient_crest : float
         Largest deviation of a Vm sample from the model, over the tones' summed
         amplitude (the larger of the model's and the window's own), above which the
@@ -118,6 +136,41 @@ class HealthConfig:
         Transducer impedance magnitude below which it is a ``SHORT``, Ω.
     max_tan_delta : float
         Loss tangent above which the dielectric has broken down (dimensionless).
+    tail_periods : float
+        Length of each window's tail judged on its own for ``OPEN``, ``SHORT`` and
+        ``BREAKDOWN``, in periods of tone 0 (dimensionless, > 0, at most the hop;
+        ``inf``: off): the last ``tail_periods`` periods of a window, when they hold no
+        transient or rail sample, give rectangular-window phasors of their own. One tone
+        only.
+    tail_residual : float
+        Largest rms of a tail's samples about its own fit (mean, slope, tone 0), over the
+        fitted tone amplitude, for the tail to be judged (dimensionless): a transient or a
+        clamp in the tail leaves a residual the fit cannot absorb.
+    leak_conductance : float
+        DC conductance of the dielectric above which ``LEAK`` fires, S (``inf``: off). Per
+        window the charge that entered the junction (mean Vm from the previous window's
+        centre to this one's, over Rm, times the period) less the change of Ca·V (the
+        pipeline's Ca, the HV command as V) is what leaked; summed over the last n = 1 to
+        ``leak_windows`` windows it must exceed (``leak_conductance`` × |V| +
+        ``leak_current``) × n·dt + ``leak_charge`` × Ca·|V|. Judged under HV
+        (|V| > ``zero_command``) in windows clean of sample-level faults.
+    leak_charge : float
+        Charge floor of the leak test as a fraction of the transducer's charge Ca·|V|
+        (dimensionless): the balance's noise is the per-window Ca noise times V, plus the
+        drive's and the supply's own.
+    leak_current : float
+        Current floor of the leak test, A: the Vm channel's DC offset and noise over Rm
+        that are not proportional to the charge.
+    leak_windows : int
+        Most windows the leak test sums (1 to 32): the Ca noise telescopes in the sum, so
+        a leak n windows old is tested against an n times lower current floor.
+    dc_loss_fraction : float
+        With one tone, a loss (tan δ above ``max_tan_delta``) that starts in a window whose
+        DC balance shows no conduction (one-window leaked charge below the floor
+        ``leak_charge`` × Ca·|V| + ``leak_current`` × dt) although ``dc_loss_fraction``
+        × its AC conductance × |V| × dt would be above it is an Rs rise: ``ELECTRODE``
+        instead of ``BREAKDOWN`` while the loss lasts (dimensionless, 0 <= value < 1; 0: off). Not separable at 0 V, nor
+        when the loss starts with a transient (then ``BREAKDOWN``).
     jump_factor : float
         Window-to-window |ΔCa| above this × its running mean (plus the floor) flags
         ``BREAKDOWN`` (``inf``: off, the default).
@@ -152,10 +205,18 @@ class HealthConfig:
 
     clip_fraction: float = 0.1
     stuck_span: float = 2e-3
+    stuck_periods: float = 0.25
     transient_crest: float = 1.0
     open_ca: float = 10e-12
     short_impedance: float = 1e3
     max_tan_delta: float = 0.25
+    tail_periods: float = 1.0
+    tail_residual: float = 0.05
+    leak_conductance: float = 5e-9
+    leak_charge: float = 0.15
+    leak_current: float = 1e-6
+    leak_windows: int = 16
+    dc_loss_fraction: float = 0.5
     jump_factor: float = math.inf
     jump_floor: float = 0.05
     rs_rise: float = math.inf
