@@ -38,8 +38,9 @@ pub(crate) struct Plan {
     pub c: [f64; BLOCK + 1],
     pub gp: [f64; BLOCK + 1],
     cmd: [f64; BLOCK + 1],
-    /// ADC noise of the signal channel, V (0 without).
+    /// ADC noise of the signal and reference channels, V (0 without).
     pub nsig: [f64; BLOCK],
+    nref: [f64; BLOCK],
     /// Reference-channel codes.
     pub cref: [u32; BLOCK],
     /// Tone phasors at each sample's start instant, per tone.
@@ -97,6 +98,7 @@ impl Plan {
             gp: [0.0; BLOCK + 1],
             cmd: [0.0; BLOCK + 1],
             nsig: Z,
+            nref: Z,
             cref: [0; BLOCK],
             zr: [Z; MAX_TONES],
             zi: [Z; MAX_TONES],
@@ -200,7 +202,20 @@ impl Simulator {
             }
         }
         self.supply_pass::<ONE>(nk);
+        // the reference channel (the generator only, its ADC noise drawn above)
         let p = &mut self.plan;
+        let mut vg0 = self.prev_vg;
+        let mut refc = self.refc;
+        for k in 0..nk {
+            for j in 0..m {
+                let q = j * nk + k;
+                refc.step(vg0, p.vgg[q], p.vg1[q]);
+                vg0 = p.vg1[q];
+            }
+            p.cref[k] = refc.quantize(refc.output() + p.nref[k]);
+        }
+        self.refc = refc;
+        self.prev_vg = vg0;
         self.prev_c = p.c[nk];
         self.prev_gp = p.gp[nk];
         self.prev_cmd = p.cmd[nk];
@@ -230,9 +245,9 @@ impl Simulator {
         }
     }
 
-    /// The HV source at the stage points, with its noise, every random draw of the block
-    /// in the per-sample kernel's order (per substep the LF supply noise and the amplifier
-    /// noise, per sample the two ADC noises), and the reference channel's codes.
+    /// The HV source at the stage points, with its noise, and every random draw of the
+    /// block in the per-sample kernel's order (per substep the LF supply noise and the
+    /// amplifier noise, per sample the two ADC noises).
     #[inline(always)]
     fn supply_pass<const ONE: bool>(&mut self, nk: usize) {
         let m = if ONE { 1 } else { self.m };
@@ -245,22 +260,10 @@ impl Simulator {
         let mut sm0 = self.prev_smooth;
         let mut amp0 = self.prev_amp;
         let s_first = self.s - 1;
-        // The reference channel (it sees the generator only) is stepped in the same loop:
-        // its recursion and the supply's are independent dependency chains, which the
-        // processor then overlaps.
-        let mut refc = self.refc;
-        let mut vg0 = self.prev_vg;
         if !noisy {
             // (the noise arrays stay zero: nothing writes them without noise)
             let Plan {
-                cmde,
-                ce,
-                vhg,
-                vh1,
-                vgg,
-                vg1,
-                cref,
-                ..
+                cmde, ce, vhg, vh1, ..
             } = &mut self.plan;
             // substep i in time order is q = j·nk + k
             let q = |i: usize| (i % m) * nk + i / m;
@@ -269,21 +272,13 @@ impl Simulator {
                 |i| (cmde[q(i)], el0 + ce[q(i)]),
                 |i, v_model| {
                     // the model is linear inside the substep
-                    let q = q(i);
-                    vhg[q] = vh0 + GAMMA * (v_model - vh0);
-                    vh1[q] = v_model;
+                    vhg[q(i)] = vh0 + GAMMA * (v_model - vh0);
+                    vh1[q(i)] = v_model;
                     vh0 = v_model;
-                    refc.step(vg0, vgg[q], vg1[q]);
-                    vg0 = vg1[q];
-                    if i % m == m - 1 {
-                        cref[i / m] = refc.quantize(refc.output() + 0.0);
-                    }
                 },
             );
             self.prev_vhv = vh0;
             self.prev_smooth = vh0;
-            self.prev_vg = vg0;
-            self.refc = refc;
             return;
         }
         for k in 0..nk {
@@ -328,8 +323,6 @@ impl Simulator {
                 vh0 = vh1;
                 sm0 = sm1;
                 amp0 = amp1;
-                refc.step(vg0, p.vgg[q], p.vg1[q]);
-                vg0 = p.vg1[q];
             }
             // the ADC noises of this sample's instant
             let nz = &self.cfg.noise;
@@ -338,18 +331,15 @@ impl Simulator {
             } else {
                 0.0
             };
-            let nref = if nz.adc_rms[1] > 0.0 {
+            self.plan.nref[k] = if nz.adc_rms[1] > 0.0 {
                 nz.adc_rms[1] * self.rng.normal()
             } else {
                 0.0
             };
-            self.plan.cref[k] = refc.quantize(refc.output() + nref);
         }
         self.prev_vhv = vh0;
         self.prev_smooth = sm0;
         self.prev_amp = amp0;
-        self.prev_vg = vg0;
-        self.refc = refc;
     }
 }
 
