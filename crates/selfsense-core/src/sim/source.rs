@@ -147,13 +147,34 @@ impl Osc {
         self.a * (self.cached * self.table[(s - s0) as usize])
     }
 
-    /// `phasor(s + k)` for `k < re.len()` into `re`, `im`.
+    /// `phasor(s + k)` for `k < re.len()` into `re`, `im` (the same arithmetic, one
+    /// loop without branches per run of samples sharing a cached phasor).
     #[inline(always)]
     pub fn phasors(&mut self, s: u64, re: &mut [f64], im: &mut [f64]) {
-        for (k, (r, i)) in re.iter_mut().zip(im.iter_mut()).enumerate() {
-            let z = self.phasor(s + k as u64);
-            *r = z.re;
-            *i = z.im;
+        let n = re.len().min(im.len());
+        let mut k = 0;
+        while k < n {
+            let sk = s + k as u64;
+            let s0 = sk & !(K as u64 - 1);
+            if s0 != self.cached_s0 {
+                let (c, si) = unit_phasor(self.r, s0);
+                self.cached = Complex64::new(c, si);
+                self.cached_s0 = s0;
+            }
+            let start = (sk - s0) as usize;
+            let len = (K - start).min(n - k);
+            let (a, c) = (self.a, self.cached);
+            let table = &self.table[start..start + len];
+            for ((r, i), t) in re[k..k + len]
+                .iter_mut()
+                .zip(&mut im[k..k + len])
+                .zip(table)
+            {
+                let z = a * (c * *t);
+                *r = z.re;
+                *i = z.im;
+            }
+            k += len;
         }
     }
 
