@@ -20,6 +20,7 @@
 //! checks and the signal chain per substep. The arithmetic of every quantity is the one
 //! the per-sample kernel used (same operations in the same order), so the stream is
 //! bit-identical to it; only where it is computed moved.
+use super::adc_chain::ChainState;
 use super::network::Stepper;
 use super::source::{GenState, MAX_TONES, POINTS};
 use super::split::ToneResponse;
@@ -201,12 +202,12 @@ impl Simulator {
                 }
             }
         }
-        self.supply_pass::<ONE>(nk);
+        let reference_done = self.supply_pass::<ONE>(nk);
         // the reference channel (the generator only, its ADC noise drawn above)
         let p = &mut self.plan;
         let mut vg0 = self.prev_vg;
         let mut refc = self.refc;
-        for k in 0..nk {
+        for k in 0..if reference_done { 0 } else { nk } {
             for j in 0..m {
                 let q = j * nk + k;
                 refc.step(vg0, p.vgg[q], p.vg1[q]);
@@ -249,7 +250,7 @@ impl Simulator {
     /// block in the per-sample kernel's order (per substep the LF supply noise and the
     /// amplifier noise, per sample the two ADC noises).
     #[inline(always)]
-    fn supply_pass<const ONE: bool>(&mut self, nk: usize) {
+    fn supply_pass<const ONE: bool>(&mut self, nk: usize) -> bool {
         let m = if ONE { 1 } else { self.m };
         let nk = nk.min(BLOCK / m);
         let supply_noise = self.cfg.noise.supply_on();
@@ -261,25 +262,27 @@ impl Simulator {
         let mut amp0 = self.prev_amp;
         let s_first = self.s - 1;
         if !noisy {
-            // (the noise arrays stay zero: nothing writes them without noise)
-            let Plan {
-                cmde, ce, vhg, vh1, ..
-            } = &mut self.plan;
-            // substep i in time order is q = j·nk + k
-            let q = |i: usize| (i % m) * nk + i / m;
-            self.supply.steps(
-                nk * m,
-                |i| (cmde[q(i)], el0 + ce[q(i)]),
-                |i, v_model| {
-                    // the model is linear inside the substep
-                    vhg[q(i)] = vh0 + GAMMA * (v_model - vh0);
-                    vh1[q(i)] = v_model;
-                    vh0 = v_model;
-                },
-            );
+            // (the noise arrays stay zero: nothing writes them without noise). The
+            // reference channel (it sees the generator only) is stepped in the same loop:
+            // its recursion and the supply's are independent dependency chains, which the
+            // processor overlaps.
+            let mut refc = self.refc;
+            let mut vg0 = self.prev_vg;
+            let (p, supply) = (&mut self.plan, &mut self.supply);
+            // the supply model's kind decided once for the block
+            match supply.trek() {
+                Some(t) => quiet_sources(p, &mut refc, &mut vg0, &mut vh0, el0, m, nk, |c, e| {
+                    supply.step_trek(&t, c, e)
+                }),
+                None => quiet_sources(p, &mut refc, &mut vg0, &mut vh0, el0, m, nk, |c, e| {
+                    supply.step(c, e)
+                }),
+            }
+            self.refc = refc;
+            self.prev_vg = vg0;
             self.prev_vhv = vh0;
             self.prev_smooth = vh0;
-            return;
+            return true;
         }
         for k in 0..nk {
             let rz = match self.ripple.as_mut() {
@@ -340,6 +343,47 @@ impl Simulator {
         self.prev_vhv = vh0;
         self.prev_smooth = sm0;
         self.prev_amp = amp0;
+        false
+    }
+}
+
+/// The supply (`step(command, elastance)`) and the reference channel over the block
+/// without noise: the HV at the stage points and the reference codes.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn quiet_sources(
+    p: &mut Plan,
+    refc: &mut ChainState,
+    vg0: &mut f64,
+    vh0: &mut f64,
+    el0: f64,
+    m: usize,
+    nk: usize,
+    mut step: impl FnMut(f64, f64) -> f64,
+) {
+    let nk = nk.min(BLOCK / m);
+    let Plan {
+        cmde,
+        ce,
+        vhg,
+        vh1,
+        vgg,
+        vg1,
+        cref,
+        ..
+    } = p;
+    for k in 0..nk {
+        for j in 0..m {
+            let q = j * nk + k;
+            // the model is linear inside the substep
+            let v_model = step(cmde[q], el0 + ce[q]);
+            vhg[q] = *vh0 + GAMMA * (v_model - *vh0);
+            vh1[q] = v_model;
+            *vh0 = v_model;
+            refc.step(*vg0, vgg[q], vg1[q]);
+            *vg0 = vg1[q];
+        }
+        cref[k] = refc.quantize(refc.output() + 0.0);
     }
 }
 

@@ -274,28 +274,20 @@ impl SupplyState {
         self.v += dv.clamp(-lim, lim);
     }
 
-    /// `n` substeps in a row: `input(i)` gives substep `i`'s command and elastance,
-    /// `output(i, v)` receives its output ([`SupplyState::step`] with the model's kind
-    /// decided once).
+    /// The Trek parameters, if the model is the Trek one.
     #[inline(always)]
-    pub fn steps(
-        &mut self,
-        n: usize,
-        mut input: impl FnMut(usize) -> (f64, f64),
-        mut output: impl FnMut(usize, f64),
-    ) {
-        if let Supply::Trek(t) = self.kind {
-            for i in 0..n {
-                let (command, elastance) = input(i);
-                self.trek_step(&t, command, elastance);
-                output(i, self.v);
-            }
-        } else {
-            for i in 0..n {
-                let (command, elastance) = input(i);
-                let v = self.step(command, elastance);
-                output(i, v);
-            }
+    pub fn trek(&self) -> Option<Trek> {
+        match self.kind {
+            Supply::Trek(t) => Some(t),
+            _ => None,
         }
+    }
+
+    /// [`SupplyState::step`] for a Trek model `t` (the model's own parameters, from
+    /// [`SupplyState::trek`]), without the dispatch on the kind.
+    #[inline(always)]
+    pub fn step_trek(&mut self, t: &Trek, command: f64, elastance: f64) -> f64 {
+        self.trek_step(t, command, elastance);
+        self.v
     }
 }
