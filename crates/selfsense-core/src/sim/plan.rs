@@ -39,9 +39,8 @@ pub(crate) struct Plan {
     pub c: [f64; BLOCK + 1],
     pub gp: [f64; BLOCK + 1],
     cmd: [f64; BLOCK + 1],
-    /// ADC noise of the signal and reference channels, V (0 without).
+    /// ADC noise of the signal channel, V (0 without).
     pub nsig: [f64; BLOCK],
-    nref: [f64; BLOCK],
     /// Reference-channel codes.
     pub cref: [u32; BLOCK],
     /// Tone phasors at each sample's start instant, per tone.
@@ -99,7 +98,6 @@ impl Plan {
             gp: [0.0; BLOCK + 1],
             cmd: [0.0; BLOCK + 1],
             nsig: Z,
-            nref: Z,
             cref: [0; BLOCK],
             zr: [Z; MAX_TONES],
             zi: [Z; MAX_TONES],
@@ -202,21 +200,8 @@ impl Simulator {
                 }
             }
         }
-        let reference_done = self.supply_pass::<ONE>(nk);
-        // the reference channel (the generator only, its ADC noise drawn above)
+        self.supply_pass::<ONE>(nk);
         let p = &mut self.plan;
-        let mut vg0 = self.prev_vg;
-        let mut refc = self.refc;
-        for k in 0..if reference_done { 0 } else { nk } {
-            for j in 0..m {
-                let q = j * nk + k;
-                refc.step(vg0, p.vgg[q], p.vg1[q]);
-                vg0 = p.vg1[q];
-            }
-            p.cref[k] = refc.quantize(refc.output() + p.nref[k]);
-        }
-        self.refc = refc;
-        self.prev_vg = vg0;
         self.prev_c = p.c[nk];
         self.prev_gp = p.gp[nk];
         self.prev_cmd = p.cmd[nk];
@@ -246,11 +231,11 @@ impl Simulator {
         }
     }
 
-    /// The HV source at the stage points, with its noise, and every random draw of the
-    /// block in the per-sample kernel's order (per substep the LF supply noise and the
-    /// amplifier noise, per sample the two ADC noises).
+    /// The HV source at the stage points, with its noise, every random draw of the block
+    /// in the per-sample kernel's order (per substep the LF supply noise and the amplifier
+    /// noise, per sample the two ADC noises), and the reference channel's codes.
     #[inline(always)]
-    fn supply_pass<const ONE: bool>(&mut self, nk: usize) -> bool {
+    fn supply_pass<const ONE: bool>(&mut self, nk: usize) {
         let m = if ONE { 1 } else { self.m };
         let nk = nk.min(BLOCK / m);
         let supply_noise = self.cfg.noise.supply_on();
@@ -261,13 +246,13 @@ impl Simulator {
         let mut sm0 = self.prev_smooth;
         let mut amp0 = self.prev_amp;
         let s_first = self.s - 1;
+        // The reference channel (it sees the generator only) is stepped in the same loop:
+        // its recursion and the supply's are independent dependency chains, which the
+        // processor overlaps.
+        let mut refc = self.refc;
+        let mut vg0 = self.prev_vg;
         if !noisy {
-            // (the noise arrays stay zero: nothing writes them without noise). The
-            // reference channel (it sees the generator only) is stepped in the same loop:
-            // its recursion and the supply's are independent dependency chains, which the
-            // processor overlaps.
-            let mut refc = self.refc;
-            let mut vg0 = self.prev_vg;
+            // (the noise arrays stay zero: nothing writes them without noise)
             let (p, supply) = (&mut self.plan, &mut self.supply);
             // the supply model's kind decided once for the block
             match supply.trek() {
@@ -282,7 +267,7 @@ impl Simulator {
             self.prev_vg = vg0;
             self.prev_vhv = vh0;
             self.prev_smooth = vh0;
-            return true;
+            return;
         }
         for k in 0..nk {
             let rz = match self.ripple.as_mut() {
@@ -326,6 +311,8 @@ impl Simulator {
                 vh0 = vh1;
                 sm0 = sm1;
                 amp0 = amp1;
+                refc.step(vg0, p.vgg[q], p.vg1[q]);
+                vg0 = p.vg1[q];
             }
             // the ADC noises of this sample's instant
             let nz = &self.cfg.noise;
@@ -334,16 +321,18 @@ impl Simulator {
             } else {
                 0.0
             };
-            self.plan.nref[k] = if nz.adc_rms[1] > 0.0 {
+            let nref = if nz.adc_rms[1] > 0.0 {
                 nz.adc_rms[1] * self.rng.normal()
             } else {
                 0.0
             };
+            self.plan.cref[k] = refc.quantize(refc.output() + nref);
         }
         self.prev_vhv = vh0;
         self.prev_smooth = sm0;
         self.prev_amp = amp0;
-        false
+        self.prev_vg = vg0;
+        self.refc = refc;
     }
 }
 
