@@ -11,6 +11,7 @@
 //! HV supply's small-signal model. Both are validated once, at construction; every solver
 //! and the forward model take them validated. SI units: ohms, farads, hertz.
 use crate::error::{CoreError, Result};
+use crate::solve::xrange::XComplex;
 use num_complex::Complex64;
 
 /// The measuring board and the transducer's electrical model.
@@ -63,10 +64,20 @@ fn positive_or_infinite(name: &'static str, rule: &'static str, v: f64) -> Resul
     }
 }
 
-/// `2π f` after checking `0 < f < ∞`.
+/// `2π f` after checking `0 < f <= f64::MAX / (2π)` (so that `2π f` is finite).
 pub fn angular_frequency(f: f64) -> Result<f64> {
-    positive_finite("f", "0 < f < inf", f)?;
-    Ok(core::f64::consts::TAU * f)
+    let omega = core::f64::consts::TAU * f;
+    if f > 0.0 && omega.is_finite() {
+        Ok(omega)
+    } else {
+        Err(CoreError::range(
+            "f",
+            f,
+            "0 < f <= f64::MAX / (2*pi)",
+            0.0,
+            f64::MAX / core::f64::consts::TAU,
+        ))
+    }
 }
 
 impl Circuit {
@@ -143,15 +154,22 @@ impl Supply {
         1.0 / (omega * self.cf)
     }
 
-    /// Exact supply impedance `Rpp ∥ (Rps + 1/(jωCf))`, Ω, evaluated in real arithmetic
-    /// in a form that stays finite for `rpp = ∞`:
-    /// `[Rps(1 + Rps/Rpp) + Zc²/Rpp − jZc] / [(1 + Rps/Rpp)² + (Zc/Rpp)²]`.
+    /// Exact supply impedance `Rpp ∥ (Rps + 1/(jωCf))`, Ω (`rpp = ∞` is no bleeder),
+    /// evaluated in extended range: finite wherever the impedance is representable (it is
+    /// at most `min(Rpp, |Rps + 1/(jωCf)|)`), whatever `1/(ωCf)`, `Rps/Rpp` or their
+    /// squares would do in plain `f64`.
     pub fn z(&self, omega: f64) -> Complex64 {
-        let zc = self.zc(omega);
-        let a = 1.0 + self.rps / self.rpp;
-        let b = zc / self.rpp;
-        let den = a * a + b * b;
-        Complex64::new((self.rps * a + zc * b) / den, -zc / den)
+        self.z_extended(XComplex::real(omega)).get()
+    }
+
+    /// [`Supply::z`] at an extended-range `ω`, kept extended.
+    pub(crate) fn z_extended(&self, omega: XComplex) -> XComplex {
+        let zs = XComplex::real(self.rps).add(omega.mul(XComplex::imag(self.cf)).inv());
+        if self.rpp.is_finite() {
+            zs.inv().add(XComplex::real(self.rpp).inv()).inv()
+        } else {
+            zs
+        }
     }
 
     /// The supply impedance as eqs. A1-10 … A1-14 combine it: magnitude

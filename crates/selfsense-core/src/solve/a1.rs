@@ -11,7 +11,7 @@
 //!   and A1-18 is replaced by `Xca = (Va/Ia)·sin β`. Real arithmetic only, and no
 //!   trigonometric call: what a microcontroller without a floating-point library affords.
 #![allow(clippy::neg_cmp_op_on_partial_ord)] // NaN must fail these checks: `!(x > 0.0)` is meant
-use super::{screen, Solution, Solver, Status};
+use super::{screen, unit_pair, Solution, Solver, Status};
 use core::f64::consts::FRAC_PI_2;
 use libm::{asin, atan2, cos, fabs, sin, sqrt, tan};
 use num_complex::Complex64;
@@ -51,6 +51,7 @@ impl Solver {
             Status::Ok => {}
             s => return Err(s),
         }
+        let (vnet, vm) = unit_pair(vnet, vm);
         let (vn, vmm) = (vnet.norm(), vm.norm());
         let p = vm * vnet.conj();
         let theta = atan2(p.im, p.re); // phase by which Vm leads Vnet
@@ -106,6 +107,7 @@ impl Solver {
     pub(crate) fn a1_exact(&self, vnet: Complex64, vm: Complex64) -> Solution {
         // Branch-free like the phasor kernel: a failed screen's values are discarded.
         let st = screen(vnet, vm);
+        let (vnet, vm) = unit_pair(vnet, vm);
         // The chain's inputs |Vnet|, |Vm|, θ enter only as Vnet·sin θ and Vnet·cos θ (the
         // projections of Vnet on Vm's normal and on Vm): Im, Re of Vm·conj(Vnet) / |Vm|.
         let vmm = sqrt(vm.norm_sqr());

@@ -1,5 +1,6 @@
 //! The exact forward model: steady-state phasors of the network for a given Ca.
 #![allow(clippy::neg_cmp_op_on_partial_ord)] // NaN must fail these checks: `!(x > 0.0)` is meant
+use super::xrange::XComplex;
 use crate::circuit::{angular_frequency, Circuit, Supply};
 use crate::error::{CoreError, Result};
 use num_complex::Complex64;
@@ -26,10 +27,15 @@ pub struct Phasors {
 /// The network at one frequency and drive: everything the forward model needs per element.
 #[derive(Debug, Clone, Copy)]
 pub struct Network {
-    circuit: Circuit,
-    omega: f64,
-    zsup: Complex64,
-    vnet: Complex64,
+    /// `Rm`, `Rs`, `1/Rp`, `ω`, `jωCt`, `Zsup` and `Vnet` in extended range, so that no
+    /// intermediate of [`Network::phasors`] overflows or underflows.
+    rm: XComplex,
+    rs: XComplex,
+    g: XComplex,
+    omega: XComplex,
+    yct: XComplex,
+    zsup: XComplex,
+    vnet: XComplex,
 }
 
 /// Output slices of [`Network::forward_into`], each as long as `ca`.
@@ -65,35 +71,60 @@ impl Network {
                 index: 0,
             });
         }
+        // Every voltage is at most |vnet| and every current at most |vnet|/rm (a passive
+        // RC network: the branch admittances all lie in the first quadrant); the currents
+        // are representable for every ca exactly when that bound is.
+        if !(vnet.norm() / circuit.rm).is_finite() {
+            return Err(CoreError::range(
+                "vnet",
+                vnet.norm(),
+                "|vnet| / rm <= f64::MAX (the currents, up to |vnet|/rm, must be representable)",
+                0.0,
+                f64::MAX * circuit.rm,
+            ));
+        }
+        let omega = XComplex::real(omega);
         Ok(Network {
-            circuit: *circuit,
+            rm: XComplex::real(circuit.rm),
+            rs: XComplex::real(circuit.rs),
+            g: if circuit.rp.is_finite() {
+                XComplex::real(circuit.rp).inv()
+            } else {
+                XComplex::ZERO
+            },
             omega,
-            zsup: supply.z(omega),
-            vnet,
+            yct: omega.mul(XComplex::imag(circuit.ct)),
+            zsup: supply.z_extended(omega),
+            vnet: XComplex::new(vnet),
         })
     }
 
-    /// Phasors for one transducer capacitance `ca` (F, any positive value).
+    /// Phasors for one transducer capacitance `ca` (F, any positive finite value).
+    ///
+    /// Evaluated in extended range ([`XComplex`]): every phasor is finite (tiny ones may
+    /// round to subnormals or zero) for every valid network and `ca`.
     #[inline]
     pub fn phasors(&self, ca: f64) -> Phasors {
-        let c = &self.circuit;
-        let za = c.z_transducer(ca, self.omega);
-        let zb = za + self.zsup; // junction → transducer → supply → ground
-        let yct = c.y_ct(self.omega);
-        let yj = yct + zb.inv(); // admittance from the junction to ground
-        let rmy = yj * c.rm;
-        let d = rmy + 1.0;
-        let vj = self.vnet / d;
-        let vm = self.vnet * rmy / d; // not vnet − vj: no cancellation when Rm is small
-        let ia = vj / zb;
+        let one = XComplex::real(1.0);
+        // Za = Rs + 1/(1/Rp + jωCa): never a division by zero for ca > 0
+        let za = self
+            .rs
+            .add(self.g.add(self.omega.mul(XComplex::imag(ca))).inv());
+        let zb = za.add(self.zsup); // junction → transducer → supply → ground
+        let yj = self.yct.add(zb.inv()); // admittance from the junction to ground
+        let rmy = yj.mul(self.rm);
+        let d = rmy.add(one);
+        let vj = self.vnet.div(d);
+        let vm = self.vnet.mul(rmy).div(d); // not vnet − vj: no cancellation when Rm is small
+        let ia = vj.div(zb);
         Phasors {
-            vm,
-            vj,
-            im: vm / c.rm,
-            it: yct * vj,
-            ia,
-            va: ia * za,
-            vo: ia * self.zsup,
+            vm: vm.get(),
+            vj: vj.get(),
+            im: vm.div(self.rm).get(),
+            it: self.yct.mul(vj).get(),
+            ia: ia.get(),
+            va: ia.mul(za).get(),
+            vo: ia.mul(self.zsup).get(),
         }
     }
 

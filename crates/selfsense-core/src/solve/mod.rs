@@ -14,6 +14,7 @@ pub mod a1;
 pub mod forward;
 pub mod phasor;
 mod status;
+pub(crate) mod xrange;
 
 pub use forward::{ForwardOutput, Network, Phasors};
 pub use status::Status;
@@ -125,6 +126,38 @@ pub struct Solver {
     pub(crate) a1_rho: f64,
 }
 
+/// A power of two near `1 / max(|z.re|, |z.im|)`: `z · scale` has its larger component in
+/// `[0.5, 1)` (in `(0, 1)` for a subnormal `z`). Always a normal number (the biased
+/// exponent is clamped), and scaling by it is exact, so it changes no rounding.
+#[inline(always)]
+pub(crate) fn unit_scale(z: Complex64) -> f64 {
+    let big = libm::fmax(libm::fabs(z.re), libm::fabs(z.im));
+    // scale = 2^(1022 − e) for big = 1.m × 2^(e − 1023) (biased exponent e), so that
+    // big × scale ∈ [0.5, 1); e is clamped to 2044 so the scale stays a normal number.
+    let e = (big.to_bits() >> 52) & 0x7ff;
+    let e = if e > 2044 { 2044 } else { e };
+    f64::from_bits((2045 - e) << 52)
+}
+
+/// `(vnet, vm)` scaled by the same power of two so that `vnet` is near 1. Every solve is
+/// homogeneous of degree 0 in the pair (Ca, Rs, Rp and tan δ depend on `vm / vnet`), so
+/// the scaling changes no result in the normal range and keeps the kernels' squares and
+/// products from under- or overflowing for measurements of any magnitude.
+#[inline(always)]
+pub(crate) fn unit_pair(vnet: Complex64, vm: Complex64) -> (Complex64, Complex64) {
+    let s = unit_scale(vnet);
+    (vnet * s, vm * s)
+}
+
+/// `1/z` without the overflow or underflow of `|z|²` (the moduli are formed after scaling
+/// `z` near 1); NaN for `z = 0`.
+#[inline(always)]
+pub(crate) fn recip(z: Complex64) -> Complex64 {
+    let s = unit_scale(z);
+    let u = z * s;
+    u.conj() * (s / u.norm_sqr())
+}
+
 /// Screen a measurement before any method runs.
 ///
 /// Branch-free (every test is evaluated and combined with selects) so that the array loops
@@ -135,14 +168,8 @@ pub(crate) fn screen(vnet: Complex64, vm: Complex64) -> Status {
     let finite = vnet.re.is_finite() & vnet.im.is_finite() & vm.re.is_finite() & vm.im.is_finite();
     let vnet_zero = (vnet.re == 0.0) & (vnet.im == 0.0);
     let vm_zero = (vm.re == 0.0) & (vm.im == 0.0);
-    let big = libm::fmax(libm::fabs(vnet.re), libm::fabs(vnet.im));
-    // scale = 2^(1022 − e) for big = 1.m × 2^(e − 1023) (biased exponent e), so that
-    // big × scale ∈ [0.5, 1); e is clamped to 2044 so the scale stays a normal number.
-    let e = (big.to_bits() >> 52) & 0x7ff;
-    let e = if e > 2044 { 2044 } else { e };
-    let scale = f64::from_bits((2045 - e) << 52);
-    let (n2, m2) = ((vnet * scale).norm_sqr(), (vm * scale).norm_sqr());
-    let below = m2 < n2;
+    let (n, m) = unit_pair(vnet, vm);
+    let below = m.norm_sqr() < n.norm_sqr();
     if !finite {
         Status::NotFinite
     } else if vnet_zero {
@@ -171,7 +198,7 @@ impl Solver {
         let zsup = supply.z(omega);
         let zsup_mag = zsup.norm();
         let (a1_mag, a1_rho) = supply.a1_magnitude_angle(omega);
-        Ok(Solver {
+        let s = Solver {
             method,
             omega,
             inv_rm: 1.0 / circuit.rm,
@@ -179,11 +206,69 @@ impl Solver {
             rs: circuit.rs,
             zsup,
             zsup_mag,
-            cos_rho: zsup.re / zsup_mag,
-            sin_rho: -zsup.im / zsup_mag,
+            // a supply impedance that rounds to 0 (Rpp ~ 1e-320 Ω) is resistive in the limit
+            cos_rho: if zsup_mag > 0.0 {
+                zsup.re / zsup_mag
+            } else {
+                1.0
+            },
+            sin_rho: if zsup_mag > 0.0 {
+                -zsup.im / zsup_mag
+            } else {
+                0.0
+            },
             a1_mag,
             a1_rho,
-        })
+        };
+        s.check_constants(circuit, supply, f)?;
+        Ok(s)
+    }
+
+    /// Refuse a configuration whose constants are not finite: then no measurement has a
+    /// finite solution (every element would fail), so it is the configuration's error,
+    /// named with the range that its own values allow.
+    fn check_constants(&self, circuit: &Circuit, supply: &Supply, f: f64) -> Result<()> {
+        let tau_f = core::f64::consts::TAU * f;
+        if !self.inv_rm.is_finite() {
+            return Err(CoreError::range(
+                "rm",
+                circuit.rm,
+                "1/f64::MAX <= rm < inf (1/rm must be finite)",
+                1.0 / f64::MAX,
+                f64::INFINITY,
+            ));
+        }
+        if !self.wct.is_finite() {
+            return Err(CoreError::range(
+                "ct",
+                circuit.ct,
+                "0 < ct <= f64::MAX / (2*pi*f) (the admittance 2*pi*f*ct must be finite)",
+                0.0,
+                f64::MAX / tau_f,
+            ));
+        }
+        let a1 = matches!(self.method, Method::A1 | Method::A1Printed);
+        if !self.zsup_mag.is_finite() || (a1 && !self.a1_mag.is_finite()) {
+            // |Zsup| <= |Rps + 1/(jωCf)|: it overflows through Cf's reactance or Rps
+            return Err(if 1.0 / (tau_f * supply.cf) >= supply.rps {
+                CoreError::range(
+                    "cf",
+                    supply.cf,
+                    "1/(2*pi*f*f64::MAX) <= cf < inf (the supply impedance must be finite)",
+                    1.0 / (tau_f * f64::MAX),
+                    f64::INFINITY,
+                )
+            } else {
+                CoreError::range(
+                    "rps",
+                    supply.rps,
+                    "0 <= rps with |rps - j/(2*pi*f*cf)| <= f64::MAX (the supply impedance must be finite)",
+                    0.0,
+                    f64::MAX,
+                )
+            });
+        }
+        Ok(())
     }
 
     /// The method this solver runs.

@@ -7,7 +7,7 @@
 //! Rs known:             1/(Zt − Rs) = jωCa + 1/Rp,  tan δ = Re/Im of that admittance
 //! ```
 #![allow(clippy::neg_cmp_op_on_partial_ord)] // NaN must fail these checks: `!(x > 0.0)` is meant
-use super::{screen, Solution, Solver, Status};
+use super::{recip, screen, unit_pair, unit_scale, Solution, Solver, Status};
 use num_complex::Complex64;
 
 /// The transducer's voltage `Va` and current `Ia` from the channel phasors (the first
@@ -31,10 +31,17 @@ pub(crate) fn transducer_va_ia(
 impl Solver {
     /// `Va·conj(Ia)` (= `Zt·|Ia|²`), `|Ia|²` and the status so far. Branch-free: a failed
     /// screen still computes (NaN or garbage) values, which the caller discards.
+    ///
+    /// `Zt = Va/Ia` is all that is kept, so the pair is scaled twice by powers of two (the
+    /// measurement near 1 on the way in, `Ia` near 1 before the products): measurements
+    /// and boards of any magnitude keep every digit, and `|Ia|²` cannot under- or overflow.
     #[inline(always)]
     fn transducer(&self, vnet: Complex64, vm: Complex64) -> (Complex64, f64, Status) {
         let st = screen(vnet, vm);
+        let (vnet, vm) = unit_pair(vnet, vm);
         let (va, ia) = transducer_va_ia(vnet, vm, self.inv_rm, self.wct, self.zsup);
+        let k = unit_scale(ia);
+        let (va, ia) = (va * k, ia * k);
         let d = ia.norm_sqr();
         let st = if st == Status::Ok && d == 0.0 {
             Status::ZeroCurrent
@@ -65,7 +72,7 @@ impl Solver {
     pub(crate) fn phasor_rp(&self, vnet: Complex64, vm: Complex64) -> Solution {
         let (p, d, st) = self.transducer(vnet, vm);
         let zd = p / d - self.rs; // impedance of Ca ∥ Rp
-        let y = zd.inv(); // jωCa + 1/Rp (NaN if zd = 0, flagged below)
+        let y = recip(zd); // jωCa + 1/Rp (NaN if zd = 0, flagged below)
         let ca = y.im / self.omega;
         let st = if st == Status::Ok && !(ca > 0.0 && ca.is_finite()) {
             Status::NotCapacitive
