@@ -14,7 +14,10 @@
 //!   with Fritsch-Carlson (PCHIP) slopes from [`MonotoneCubic::from_points`] so that
 //!   monotone knots give a monotone curve; linear extrapolation with the end slopes.
 //!
-//! A NaN input gives a NaN output (the caller decides what to hold); no input panics.
+//! A NaN input gives a NaN output (the caller decides what to hold); no input panics. A
+//! finite input whose value is beyond the float64 range (huge coefficients, a steep
+//! exponential) gives NaN too, never ±inf: [`CalibrationMap::eval`] marks it so, and the
+//! array evaluations report it as [`CoreError::Overflow`] naming `x` and the element.
 use crate::error::check;
 use crate::error::{CoreError, Result};
 
@@ -355,17 +358,54 @@ pub enum CalibrationMap {
 }
 
 impl CalibrationMap {
-    /// Evaluate at one input.
+    /// Evaluate at one input: NaN for a NaN input, and NaN for a finite input whose value
+    /// overflows (the forms' own `eval` would give ±inf or `inf − inf`); ±inf inputs give
+    /// the form's limit.
     #[inline]
     pub fn eval(&self, x: f64) -> f64 {
-        match self {
+        let y = match self {
             CalibrationMap::Polynomial(p) => p.eval(x),
             CalibrationMap::Exponential(e) => e.eval(x),
             CalibrationMap::Monotone(m) => m.eval(x),
+        };
+        if x.is_finite() && !y.is_finite() {
+            f64::NAN
+        } else {
+            y
         }
     }
 
-    /// Evaluate element-wise: `out[i] = eval(x[i])`. Errors (`Shape`) if the lengths differ.
+    /// [`CalibrationMap::eval`] with the overflow as an error.
+    ///
+    /// # Errors
+    /// [`CoreError::Overflow`] naming `x` when `x` is finite and its value is not.
+    pub fn try_eval(&self, x: f64) -> Result<f64> {
+        let y = self.eval(x);
+        if x.is_finite() && y.is_nan() {
+            Err(CoreError::Overflow {
+                name: "x",
+                index: 0,
+            })
+        } else {
+            Ok(y)
+        }
+    }
+
+    /// The first element whose finite input gave NaN (an overflow), as an error.
+    fn check_overflow(x: impl Iterator<Item = (f64, f64)>) -> Result<()> {
+        for (index, (xi, yi)) in x.enumerate() {
+            if xi.is_finite() && yi.is_nan() {
+                return Err(CoreError::Overflow { name: "x", index });
+            }
+        }
+        Ok(())
+    }
+
+    /// Evaluate element-wise: `out[i] = eval(x[i])` (every element is written).
+    ///
+    /// # Errors
+    /// `Shape` if the lengths differ (nothing written); [`CoreError::Overflow`] naming `x`
+    /// and the first element whose finite input overflowed (its output is NaN).
     pub fn eval_into(&self, x: &[f64], out: &mut [f64]) -> Result<()> {
         if x.len() != out.len() {
             return Err(CoreError::Shape {
@@ -389,13 +429,31 @@ impl CalibrationMap {
                 .zip(out.iter_mut())
                 .for_each(|(&v, o)| *o = m.eval(v)),
         }
-        Ok(())
+        for (&v, o) in x.iter().zip(out.iter_mut()) {
+            if v.is_finite() && !o.is_finite() {
+                *o = f64::NAN;
+            }
+        }
+        Self::check_overflow(x.iter().copied().zip(out.iter().copied()))
     }
 
-    /// Evaluate in place: `x[i] = eval(x[i])`.
-    pub fn eval_in_place(&self, x: &mut [f64]) {
-        for v in x.iter_mut() {
-            *v = self.eval(*v);
+    /// Evaluate in place: `x[i] = eval(x[i])` (every element is written).
+    ///
+    /// # Errors
+    /// [`CoreError::Overflow`] naming `x` and the first element whose finite input
+    /// overflowed (it is NaN now).
+    pub fn eval_in_place(&self, x: &mut [f64]) -> Result<()> {
+        let mut first = None;
+        for (i, v) in x.iter_mut().enumerate() {
+            let y = self.eval(*v);
+            if first.is_none() && v.is_finite() && y.is_nan() {
+                first = Some(i);
+            }
+            *v = y;
+        }
+        match first {
+            Some(index) => Err(CoreError::Overflow { name: "x", index }),
+            None => Ok(()),
         }
     }
 }
@@ -461,6 +519,38 @@ mod tests {
         assert_eq!(e.parameter(), "y");
         let e = MonotoneCubic::from_points(&[1e-10, 3e-10, 6e-10], &[0.0, 1e300, 2.0]).unwrap_err();
         assert_eq!(e.parameter(), "y");
+    }
+
+    /// Issue 9 item 1: maps with huge coefficients (1e300) or a steep exponential
+    /// overflowed to ±inf (or inf − inf = NaN) for finite inputs, with nothing to say so.
+    /// The value is NaN and the array evaluations name `x` and the first such element.
+    #[test]
+    fn overflowing_values_are_nan_and_named() {
+        let maps: [CalibrationMap; 3] = [
+            Polynomial::new(&[0.0, 1e300, 1e300], 0.0, 1.0).unwrap().into(),
+            Exponential::new(0.0, 1e300, 1.0, 0.0, 1.0).unwrap().into(),
+            MonotoneCubic::new(&[0.0, 1.0], &[0.0, 1e300], &[1e300, 1e300])
+                .unwrap()
+                .into(),
+        ];
+        for m in maps {
+            assert!(m.eval(1e-3).is_finite(), "{m:?}");
+            assert!(m.eval(1e10).is_nan(), "{m:?}: {}", m.eval(1e10));
+            assert_eq!(m.try_eval(1e10), Err(CoreError::Overflow { name: "x", index: 0 }));
+            assert_eq!(m.try_eval(1e-3), Ok(m.eval(1e-3)));
+            let x = [1e-3, 1e10, 2e10];
+            let mut out = [0.0; 3];
+            let e = m.eval_into(&x, &mut out).unwrap_err();
+            assert_eq!(e, CoreError::Overflow { name: "x", index: 1 });
+            assert!(out[0] == m.eval(1e-3) && out[1].is_nan() && out[2].is_nan());
+            let mut inplace = x;
+            assert_eq!(m.eval_in_place(&mut inplace), Err(e));
+            assert!(inplace[0] == out[0] && inplace[1].is_nan());
+            assert!(format!("{e}").contains("x: element 1"), "{e}");
+        }
+        // a huge coefficient alone is no error: the value 1e300 is representable
+        let p: CalibrationMap = Polynomial::new(&[1e300], 0.0, 1.0).unwrap().into();
+        assert_eq!(p.try_eval(5.0), Ok(1e300));
     }
 
     #[test]

@@ -6,6 +6,7 @@
 //! and a 0-2.5 V ADC. At the sensing frequency the chain multiplies the phasor by
 //! [`Chain::response`]; a 10 kHz Butterworth shifts a 1 kHz tone by ≈ 8.1° and a 10 kHz
 //! tone by 90°, so it must be removed before any solve ([`Chain::input_phasor`]).
+use crate::solve::xrange::XComplex;
 use crate::error::check;
 use crate::error::{CoreError, Result};
 use num_complex::Complex64;
@@ -178,9 +179,33 @@ impl Chain {
     }
 
     /// The chain-input phasor (volts) behind a phasor measured in ADC codes at `f` Hz.
+    ///
+    /// Finite for finite `codes` and `f` wherever the answer is representable: where the
+    /// response under- or overflows (`f` far above an extreme corner, `gain · attenuation`
+    /// near the float limits) the inverse response `(1 − (f/fc)² + j (f/fc)/q) / (gain ·
+    /// attenuation)` multiplies the codes in extended range instead of dividing by 0.
     #[inline]
     pub fn input_phasor(&self, codes: Complex64, f: f64) -> Complex64 {
-        codes * self.adc.lsb() / self.response(f)
+        let z = codes * self.adc.lsb() / self.response(f);
+        let finite = |z: Complex64| z.re.is_finite() && z.im.is_finite();
+        if finite(z) || !(finite(codes) && f.is_finite()) {
+            z
+        } else {
+            self.input_phasor_extended(codes, f)
+        }
+    }
+
+    #[cold]
+    fn input_phasor_extended(&self, codes: Complex64, f: f64) -> Complex64 {
+        let scale = XComplex::real(self.adc.lsb()).div(XComplex::real(self.gain * self.attenuation));
+        let inverse = if self.cutoff.is_infinite() {
+            XComplex::real(1.0)
+        } else {
+            let u = XComplex::real(f).div(XComplex::real(self.cutoff));
+            let a = XComplex::real(1.0).add(u.mul(u).mul(XComplex::real(-1.0)));
+            a.add(u.div(XComplex::real(self.q)).mul(XComplex::imag(1.0)))
+        };
+        XComplex::new(codes).mul(scale).mul(inverse).get()
     }
 }
 
@@ -279,6 +304,30 @@ mod tests {
 
     /// Fuzz finding (chain target): a valid chain with `cutoff = 5e-324` and
     /// `q = 2.8e-309` had a NaN response at 1 mHz (1/(−inf + j·inf)); the limit is 0.
+    #[test]
+    /// Issue 9 item 1: where the response under- or overflows (f = 1e200 Hz above a 10 kHz
+    /// corner: |H| ~ 1e-392, which rounds to 0), de-embedding divided by 0 and returned
+    /// NaN/inf for a finite phasor. The inverse response multiplies the codes in extended
+    /// range: the chain input is finite wherever it is representable.
+    #[test]
+    fn deembedding_through_an_underflowed_response_is_finite() {
+        let c = seed();
+        let f = 1e200;
+        assert_eq!(c.response(f), Complex64::new(0.0, 0.0));
+        let codes = Complex64::new(1e-300, 2e-300);
+        let z = c.input_phasor(codes, f);
+        // input = codes · lsb · (1 − (f/fc)² + j (f/fc)/q) / (gain · attenuation)
+        let u = f / c.cutoff;
+        let want = -codes * c.adc.lsb() * (u * u) / (c.gain * c.attenuation);
+        assert!((z - want).norm() <= 1e-12 * want.norm(), "{z} vs {want}");
+        // beyond the float range there is no answer: ±inf, never NaN
+        let big = c.input_phasor(Complex64::new(1.0, 0.0), f);
+        assert!(big.re.is_infinite() && !big.im.is_nan(), "{big}");
+        // the ordinary case is untouched (bit for bit the plain quotient)
+        let z = Complex64::new(100.0, -30.0);
+        assert_eq!(c.input_phasor(z, 1e3), z * c.adc.lsb() / c.response(1e3));
+    }
+
     #[test]
     fn extreme_low_pass_response_is_its_limit_not_nan() {
         let c = Chain {

@@ -44,6 +44,14 @@ pub enum CoreError {
         /// What is wrong, in words.
         reason: &'static str,
     },
+    /// A finite input whose result is beyond the float64 range (array element `index`; 0
+    /// for a scalar): there is no finite answer to return.
+    Overflow {
+        /// Parameter name of the input (e.g. `"x"`).
+        name: &'static str,
+        /// Flat index of the first input that overflowed.
+        index: usize,
+    },
     /// A saved state (checkpoint) that cannot be restored: not a checkpoint, corrupted, a
     /// format version this build does not read, another kind of object's state, or the
     /// state of a differently configured object ([`crate::state`]).
@@ -63,6 +71,7 @@ impl CoreError {
             | CoreError::NotFinite { name, .. }
             | CoreError::Shape { name, .. }
             | CoreError::NonPhysical { name, .. }
+            | CoreError::Overflow { name, .. }
             | CoreError::InvalidState { name, .. } => name,
         }
     }
@@ -133,6 +142,10 @@ impl fmt::Display for CoreError {
             CoreError::NonPhysical { name, reason } => {
                 write!(f, "{name}: non-physical measurement: {reason}")
             }
+            CoreError::Overflow { name, index } => write!(
+                f,
+                "{name}: element {index} is finite but its result overflows float64 (beyond ±1.8e308: no finite answer)"
+            ),
             CoreError::InvalidState { name, reason } => {
                 write!(f, "{name}: cannot restore this checkpoint: {reason}")
             }

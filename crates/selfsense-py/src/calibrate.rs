@@ -21,7 +21,8 @@ use selfsense_core::calibrate::{
 /// * monotone: piecewise cubic Hermite through up to ``MAX_KNOTS`` (32) knots, PCHIP
 ///   (Fritsch-Carlson) slopes unless given, linear extrapolation with the end slopes.
 ///
-/// NaN in gives NaN out.
+/// NaN in gives NaN out; a finite input whose value overflows float64 raises
+/// ``SelfsenseError`` naming ``x`` and the element.
 #[pyclass(name = "CalibrationMap", module = "selfsense._core", frozen)]
 pub struct PyCalibrationMap {
     pub(crate) inner: CalibrationMap,
@@ -88,7 +89,7 @@ impl PyCalibrationMap {
     fn __call__<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         if let Ok(v) = x.extract::<f64>() {
             if !x.hasattr("shape")? || x.getattr("shape")?.len()? == 0 {
-                return Ok(self.inner.eval(v).into_pyobject(py)?.into_any());
+                return Ok(self.inner.try_eval(v).py()?.into_pyobject(py)?.into_any());
             }
         }
         let arr = py
@@ -107,9 +108,9 @@ impl PyCalibrationMap {
                 .map_err(|e| PyValueError::new_err(e.to_string()))?;
             let inner = &self.inner;
             if n > RELEASE_GIL_ABOVE {
-                py.detach(|| inner.eval_in_place(s));
+                py.detach(|| inner.eval_in_place(s)).py()?;
             } else {
-                inner.eval_in_place(s);
+                inner.eval_in_place(s).py()?;
             }
         }
         Ok(arr.into_any())

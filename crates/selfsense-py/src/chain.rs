@@ -85,10 +85,21 @@ fn chain_deembed<'py>(
     check_f(f)?;
     let codes = crate::arrays::vector::<Complex64>("phasor_codes", codes)?;
     let codes = slice("phasor_codes", &codes)?;
-    Ok(PyArray1::from_iter(
-        py,
-        codes.iter().map(|&z| c.input_phasor(z, f)),
-    ))
+    let out: Vec<Complex64> = codes.iter().map(|&z| c.input_phasor(z, f)).collect();
+    // a finite phasor whose chain input is beyond the float64 range has no answer
+    let finite = |z: &Complex64| z.re.is_finite() && z.im.is_finite();
+    if let Some(index) = codes
+        .iter()
+        .zip(&out)
+        .position(|(z, v)| finite(z) && !finite(v))
+    {
+        return Err(selfsense_core::CoreError::Overflow {
+            name: "phasor_codes",
+            index,
+        })
+        .py();
+    }
+    Ok(PyArray1::from_vec(py, out))
 }
 
 /// ADC-pin volts of each code.

@@ -321,3 +321,118 @@ fn overflowed_rs_is_not_ok() {
         }
     }
 }
+
+/// Issue 9 item 1 (configurations that validate but computed garbage): with one field of
+/// the seed network at an absurd but valid magnitude (Rps = 1e200 Ω, Rpp = 1e-300 Ω,
+/// Cf = 1e-300 F, Ct = 1e300 F, f = 1e-300 Hz, Ca = 1e-300 F, ...) the forward model gave
+/// NaN or infinite phasors without an error. Evaluated in extended range now: every phasor
+/// is finite, voltages are at most |vnet| and currents at most |vnet|/Rm (a passive RC
+/// network), and Kirchhoff's laws hold.
+#[test]
+fn forward_is_finite_for_networks_of_any_magnitude() {
+    let vnet = c(12.0, 0.0);
+    let (ci0, s0, f0, ca0) = (Circuit::SEED, Supply::SEED, 1e3, 470e-12);
+    for e in [-300.0, -200.0, -100.0, 100.0, 200.0, 300.0] {
+        let x = 10f64.powf(e);
+        let mut cases = vec![];
+        for k in 0..8 {
+            let (mut ci, mut s, mut f, mut ca) = (ci0, s0, f0, ca0);
+            match k {
+                0 => ci.rm = x,
+                1 => ci.ct = x,
+                2 => ci.rs = x,
+                3 => ci.rp = x,
+                4 => s.rps = x,
+                5 => s.rpp = x,
+                6 => s.cf = x,
+                _ => f = x,
+            }
+            cases.push((ci, s, f, ca));
+            ca = x;
+            cases.push((ci0, s0, f0, ca));
+        }
+        for (ci, s, f, ca) in cases {
+            let net = match Network::new(&ci, &s, f, vnet) {
+                Ok(n) => n,
+                Err(err) => {
+                    // only |vnet|/rm or 2πf beyond f64::MAX are refused
+                    assert!(matches!(err.parameter(), "vnet" | "f"), "{err}");
+                    assert!(ci.rm < 1e-290 || f > 1e290, "{ci:?} {f}: {err}");
+                    continue;
+                }
+            };
+            let p = net.phasors(ca);
+            let what = format!("{ci:?} {s:?} f {f:e} ca {ca:e}: {p:?}");
+            for v in [p.vm, p.vj, p.va, p.vo] {
+                assert!(v.re.is_finite() && v.im.is_finite(), "{what}");
+                assert!(v.norm() <= 12.0 * (1.0 + 1e-12), "{what}");
+            }
+            for i in [p.im, p.it, p.ia] {
+                assert!(i.re.is_finite() && i.im.is_finite(), "{what}");
+                assert!(i.norm() <= 12.0 / ci.rm * (1.0 + 1e-12), "{what}");
+            }
+            assert!((p.vm + p.vj - vnet).norm() <= 1e-12 * 12.0, "KVL {what}");
+            let scale = p.im.norm();
+            assert!((p.im - p.it - p.ia).norm() <= 1e-12 * scale, "KCL {what}");
+        }
+    }
+}
+
+/// The currents of a network are bounded by |vnet|/rm only: beyond f64::MAX there is no
+/// finite answer, and `Network::new` names `vnet` with the allowed range.
+#[test]
+fn network_refuses_currents_beyond_the_float_range() {
+    let ci = Circuit::new(1e-300, 220e-12, 1.0, INF).unwrap();
+    let e = Network::new(&ci, &Supply::SEED, 1e3, c(1e10, 0.0)).unwrap_err();
+    assert_eq!(e.parameter(), "vnet");
+    assert!(format!("{e}").contains("|vnet| / rm"), "{e}");
+    assert!(Network::new(&ci, &Supply::SEED, 1e3, c(1e-10, 0.0)).is_ok());
+}
+
+/// Constants that no measurement can survive (1/Rm, 2πf·Ct, |Zsup| or 2πf beyond the
+/// float range) made every element fail with a misleading status (`NotCapacitive`); they
+/// are the configuration's error, named with the range the other fields allow.
+#[test]
+fn solver_refuses_constants_beyond_the_float_range() {
+    let seed = (Circuit::SEED, Supply::SEED);
+    let m = Method::Phasor(Unknown::Rs);
+    let err = |ci: Circuit, s: Supply, f: f64, m: Method| Solver::new(&ci, &s, f, m).unwrap_err();
+    let e = err(Circuit { rm: 1e-310, ..seed.0 }, seed.1, 1e3, m);
+    assert!(matches!(e, CoreError::OutOfRange { name: "rm", lo, .. } if lo == 1.0 / f64::MAX), "{e}");
+    let e = err(Circuit { ct: 1e300, ..seed.0 }, seed.1, 1e10, m);
+    assert!(matches!(e, CoreError::OutOfRange { name: "ct", hi, .. } if (hi / (f64::MAX / (core::f64::consts::TAU * 1e10)) - 1.0).abs() < 1e-15), "{e}");
+    let open = Supply { rpp: INF, ..seed.1 };
+    let e = err(seed.0, Supply { cf: 1e-300, ..open }, 1e-10, Method::A1Exact);
+    assert_eq!(e.parameter(), "cf", "{e}");
+    let e = err(seed.0, seed.1, 1e308, m);
+    assert!(matches!(e, CoreError::OutOfRange { name: "f", hi, .. } if hi == f64::MAX / core::f64::consts::TAU), "{e}");
+    // the same fields one step inside their range are solved
+    assert!(Solver::new(&Circuit { rm: 1e-300, ..seed.0 }, &seed.1, 1e3, m).is_ok());
+    assert!(Solver::new(&seed.0, &Supply { cf: 1e-300, ..seed.1 }, 1e-10, m).is_ok());
+}
+
+/// Every solve depends on vm/vnet only, but measurements near 1e±160 V failed
+/// (`ZeroCurrent`, `NotCapacitive`) where the squares under- or overflowed. Scaled by a
+/// power of two on the way in, they give the unscaled result bit for bit.
+#[test]
+fn measurements_of_any_magnitude_solve_alike() {
+    let (ci, s, f, ca) = cases()[1];
+    let (vnet, vm) = measure(&ci, &s, f, ca);
+    for m in [
+        Method::Phasor(Unknown::Rs),
+        Method::Phasor(Unknown::Rp),
+        Method::A1Exact,
+        Method::A1,
+    ] {
+        let solver = Solver::new(&ci, &s, f, m).unwrap();
+        let want = solver.solve_one(vnet, vm);
+        assert_eq!(want.status, Status::Ok, "{m:?}");
+        for k in [-1000, -900, -600, -300, 300, 600, 1000] {
+            let g = libm::scalbn(1.0, k);
+            let got = solver.solve_one(vnet * g, vm * g);
+            assert_eq!(got.status, Status::Ok, "{m:?} 2^{k}");
+            assert_eq!(got.ca.to_bits(), want.ca.to_bits(), "{m:?} 2^{k}");
+            assert_eq!(got.rs.to_bits(), want.rs.to_bits(), "{m:?} 2^{k}");
+        }
+    }
+}
