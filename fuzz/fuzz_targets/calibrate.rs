@@ -4,14 +4,17 @@
 //! * every constructor succeeds or names the bad parameter;
 //! * `eval_into` and `eval_in_place` give exactly `eval`, element by element; a length
 //!   mismatch is a `Shape` error that writes nothing;
-//! * NaN in gives NaN out;
+//! * NaN in gives NaN out; a finite input gives a finite value or NaN (an overflow, never
+//!   ±inf), `try_eval` fails exactly then, and `eval_into` / `eval_in_place` name `x` and
+//!   the first such element (coefficients drawn over ±1e-300..1e300 now and then);
 //! * PCHIP (`MonotoneCubic::from_points`) through monotone knots is monotone and does
 //!   not overshoot: between two knots it stays between their values (to rounding), and
 //!   it passes through every knot.
 #![no_main]
 use libfuzzer_sys::fuzz_target;
 use selfsense_core::calibrate::{CalibrationMap, Exponential, MonotoneCubic, Polynomial};
-use selfsense_fuzz::{any_f64, assert_named, finite_f64, int_in, same};
+use selfsense_core::CoreError;
+use selfsense_fuzz::{any_f64, assert_named, finite_f64, int_in, same, wide_signed};
 
 fuzz_target!(|data: &[u8]| {
     let mut u = arbitrary::Unstructured::new(data);
@@ -71,11 +74,23 @@ fuzz_target!(|data: &[u8]| {
     let n = int_in(&mut u, 0, 64);
     let xs: Vec<f64> = (0..n).map(|_| finite_or_any(&mut u, 1e4)).collect();
     let mut out = vec![0.0; n];
-    map.eval_into(&xs, &mut out).expect("equal lengths");
+    let res = map.eval_into(&xs, &mut out);
     let mut inplace = xs.clone();
-    map.eval_in_place(&mut inplace);
+    assert_eq!(map.eval_in_place(&mut inplace), res);
+    // the first finite input whose value overflowed (NaN) is the one named
+    let first = (0..n).find(|&i| xs[i].is_finite() && out[i].is_nan());
+    match (res, first) {
+        (Ok(()), None) => {}
+        (Err(CoreError::Overflow { name: "x", index }), Some(i)) => assert_eq!(index, i),
+        (r, f) => panic!("eval_into gave {r:?} with first overflow {f:?}"),
+    }
     for i in 0..n {
         let y = map.eval(xs[i]);
+        if xs[i].is_finite() {
+            // finite in: a finite value, or NaN for an overflow (never ±inf)
+            assert!(!y.is_infinite(), "eval({}) = {y}", xs[i]);
+            assert_eq!(map.try_eval(xs[i]).is_err(), y.is_nan());
+        }
         assert!(
             same(y, out[i]) && same(y, inplace[i]),
             "eval {y} vs {} / {}",
@@ -96,10 +111,13 @@ fuzz_target!(|data: &[u8]| {
     }
 });
 
-/// Usually finite within `bound`, sometimes any value at all.
+/// Usually finite within `bound`, sometimes any value at all, sometimes of any magnitude
+/// in 1e-300..1e300 with either sign (huge coefficients overflow the maps' values).
 fn finite_or_any(u: &mut arbitrary::Unstructured<'_>, bound: f64) -> f64 {
     if u.ratio(1, 8).unwrap_or(false) {
         any_f64(u)
+    } else if u.ratio(1, 7).unwrap_or(false) {
+        wide_signed(u, 1e-300, 1e300)
     } else {
         finite_f64(u, bound)
     }

@@ -7,12 +7,14 @@
 //!   `[0, 2^bits − 1]` for every finite input and `volts(quantize(v))` is within half an
 //!   LSB of `v` inside the range (to rounding);
 //! * a valid chain's response at a positive finite frequency is never NaN, and wherever it
-//!   is finite and non-zero `input_phasor` inverts it (relative error <= 1e-12).
+//!   is finite and non-zero `input_phasor` inverts it (relative error <= 1e-12);
+//!   `input_phasor` of a finite phasor is never NaN (gains, corners, q and f drawn over
+//!   1e-300..1e300 a quarter of the time).
 #![no_main]
 use libfuzzer_sys::fuzz_target;
 use num_complex::Complex64;
 use selfsense_core::chain::{Adc, Chain};
-use selfsense_fuzz::{any_f64, assert_named, finite_f64, int_in, log_uniform, physical};
+use selfsense_fuzz::{any_f64, assert_named, finite_f64, int_in, log_uniform, physical, wide};
 
 fuzz_target!(|data: &[u8]| {
     let mut u = arbitrary::Unstructured::new(data);
@@ -27,14 +29,14 @@ fuzz_target!(|data: &[u8]| {
         v_min + physical(&mut u, 1e-3, 100.0)
     };
     let chain = Chain {
-        gain: physical(&mut u, 1e-3, 1e4),
-        attenuation: physical(&mut u, 1e-3, 10.0),
+        gain: wide(&mut u, 1e-3, 1e4),
+        attenuation: wide(&mut u, 1e-3, 10.0),
         cutoff: if u.ratio(1, 8).unwrap_or(false) {
             f64::INFINITY
         } else {
-            physical(&mut u, 1.0, 1e8)
+            wide(&mut u, 1.0, 1e8)
         },
-        q: physical(&mut u, 1e-2, 1e2),
+        q: wide(&mut u, 1e-2, 1e2),
         offset: if u.ratio(1, 8).unwrap_or(false) {
             any_f64(&mut u)
         } else {
@@ -78,7 +80,7 @@ fuzz_target!(|data: &[u8]| {
         }
     }
     for _ in 0..int_in(&mut u, 0, 8) {
-        let f = physical(&mut u, 1e-3, 1e9);
+        let f = wide(&mut u, 1e-3, 1e9);
         if !(f.is_finite() && f > 0.0) {
             continue;
         }
@@ -86,6 +88,14 @@ fuzz_target!(|data: &[u8]| {
         assert!(
             !h.re.is_nan() && !h.im.is_nan(),
             "response({f}) = {h} for {chain:?}"
+        );
+        // de-embedding a finite phasor is never NaN, whatever the response did (an
+        // underflowed response is inverted in extended range; ±inf only beyond f64::MAX)
+        let codes = Complex64::new(finite_f64(&mut u, 1e6), finite_f64(&mut u, 1e6));
+        let z = chain.input_phasor(codes, f);
+        assert!(
+            !z.re.is_nan() && !z.im.is_nan(),
+            "input_phasor({codes}, {f}) = {z} for {chain:?}"
         );
         // inside these ranges no product of the round trip under- or overflows
         if h.norm() > 1e-100 && h.norm() < 1e100 && lsb > 1e-100 && lsb < 1e100 {

@@ -11,12 +11,12 @@
 use libfuzzer_sys::fuzz_target;
 use num_complex::Complex64;
 use selfsense_core::identify::{Fit, FitOptions, FitOutput, FitStatus, Identifier};
-use selfsense_fuzz::{any_complex, any_f64, assert_named, int_in, log_uniform, physical, same};
+use selfsense_fuzz::{any_complex, any_f64, assert_named, int_in, log_uniform, physical, same, wide};
 
 fuzz_target!(|data: &[u8]| {
     let mut u = arbitrary::Unstructured::new(data);
     let k = int_in(&mut u, 0, 8);
-    let omega: Vec<f64> = (0..k).map(|_| physical(&mut u, 1.0, 1e8)).collect();
+    let omega: Vec<f64> = (0..k).map(|_| wide(&mut u, 1.0, 1e8)).collect();
     let opts = FitOptions {
         nonnegative: u.arbitrary().unwrap_or(true),
         max_iter: if u.ratio(1, 8).unwrap_or(false) {

@@ -7,8 +7,10 @@
 //! * `solve_one`, `solve_ca` (vectorised, AVX2-dispatched), `solve_full` and
 //!   `solve_scalar` agree element by element, bit for bit, broadcasting included;
 //! * bad lengths are rejected with a `Shape` error, outputs untouched;
-//! * the forward model on a physical circuit gives finite phasors that obey Kirchhoff's
-//!   laws.
+//! * the forward model on every accepted network (fields drawn over 1e-300..1e300 a
+//!   quarter of the time) gives finite phasors, voltages at most |vnet| and currents at
+//!   most |vnet|/Rm; on a physical circuit they obey Kirchhoff's laws; measurements are
+//!   scaled by 2^-900 … 2^900.
 #![no_main]
 use libfuzzer_sys::fuzz_target;
 use num_complex::Complex64;
@@ -17,9 +19,10 @@ use selfsense_fuzz::{any_complex, assert_named, check_solution, int_in, same};
 
 fuzz_target!(|data: &[u8]| {
     let mut u = arbitrary::Unstructured::new(data);
-    let circuit = selfsense_fuzz::circuit(&mut u);
-    let supply = selfsense_fuzz::supply(&mut u);
-    let f = selfsense_fuzz::physical(&mut u, 1.0, 1e8);
+    // fields drawn over 1e-300..1e300 a quarter of the time (issue 9 item 1)
+    let circuit = selfsense_fuzz::wide_circuit(&mut u);
+    let supply = selfsense_fuzz::wide_supply(&mut u);
+    let f = selfsense_fuzz::wide(&mut u, 1.0, 1e8);
     let method = selfsense_fuzz::method(&mut u);
     let solver = match Solver::new(&circuit, &supply, f, method) {
         Ok(s) => s,
@@ -38,11 +41,15 @@ fuzz_target!(|data: &[u8]| {
     let mut vm = Vec::with_capacity(n);
     for _ in 0..n {
         if let (Ok(net), true) = (&net, u.ratio(1, 2).unwrap_or(false)) {
-            let ca = selfsense_fuzz::log_uniform(&mut u, 1e-15, 1e-3);
+            let ca = selfsense_fuzz::wide(&mut u, 1e-15, 1e-3);
+            let ca = if ca > 0.0 && ca.is_finite() { ca } else { 1e-9 };
             let p = net.phasors(ca);
             let eps = selfsense_fuzz::finite_f64(&mut u, 1e-3);
-            vnet.push(Complex64::new(12.0, 0.0));
-            vm.push(p.vm * (1.0 + eps));
+            // any magnitude of measurement: every solve depends on vm/vnet only
+            let g = pow2(int_in(&mut u, 0, 1800) as i32 - 900);
+            vnet.push(Complex64::new(12.0, 0.0) * g);
+            vm.push(p.vm * (1.0 + eps) * g);
+            check_bounds(&p, ca, circuit.rm);
             if physical_network(&circuit, &supply, f) {
                 check_forward(&p, ca);
             }
@@ -150,6 +157,37 @@ fn physical_network(
         && (s.rpp == f64::INFINITY || inr(s.rpp, 1e3, 1e13))
         && inr(s.cf, 1e-12, 1e-5)
         && inr(f, 1.0, 1e8)
+}
+
+/// `2^k` for `|k| <= 1000` (exact).
+fn pow2(k: i32) -> f64 {
+    let (mut v, mut k) = (1.0f64, k);
+    while k > 0 {
+        v *= 2.0;
+        k -= 1;
+    }
+    while k < 0 {
+        v *= 0.5;
+        k += 1;
+    }
+    v
+}
+
+/// For every accepted network (any magnitudes) the forward model is finite: voltages at
+/// most |vnet| = 12 V and currents at most |vnet|/Rm (a passive RC network).
+fn check_bounds(p: &selfsense_core::solve::Phasors, ca: f64, rm: f64) {
+    for z in [p.vm, p.vj, p.va, p.vo] {
+        assert!(
+            z.re.is_finite() && z.im.is_finite() && z.norm() <= 12.0 * (1.0 + 1e-12),
+            "forward({ca:e}) voltage {z} in {p:?}"
+        );
+    }
+    for z in [p.im, p.it, p.ia] {
+        assert!(
+            z.re.is_finite() && z.im.is_finite() && z.norm() <= 12.0 / rm * (1.0 + 1e-12),
+            "forward({ca:e}) current {z} in {p:?}"
+        );
+    }
 }
 
 /// Kirchhoff's laws on the forward model's phasors (finite for a physical circuit).

@@ -63,6 +63,27 @@ pub fn physical(u: &mut Unstructured<'_>, lo: f64, hi: f64) -> f64 {
     }
 }
 
+/// Like [`physical`], but a quarter of the draws are log-uniform over `[1e-300, 1e300]`
+/// (issue 9 item 1: absurd but valid magnitudes, which validation accepts and the
+/// arithmetic behind it must survive), with either sign when `signed`.
+pub fn wide(u: &mut Unstructured<'_>, lo: f64, hi: f64) -> f64 {
+    if u.ratio(1, 4).unwrap_or(false) {
+        log_uniform(u, 1e-300, 1e300)
+    } else {
+        physical(u, lo, hi)
+    }
+}
+
+/// [`wide`] with a random sign a quarter of the time (coefficients, offsets).
+pub fn wide_signed(u: &mut Unstructured<'_>, lo: f64, hi: f64) -> f64 {
+    let v = wide(u, lo, hi);
+    if u.ratio(1, 4).unwrap_or(false) {
+        -v
+    } else {
+        v
+    }
+}
+
 /// An integer in `[lo, hi]`.
 pub fn int_in(u: &mut Unstructured<'_>, lo: usize, hi: usize) -> usize {
     u.int_in_range(lo..=hi).unwrap_or(lo)
@@ -175,36 +196,56 @@ pub fn detector_config(
 
 /// A sensing circuit, usually physical, sometimes with any field out of range.
 pub fn circuit(u: &mut Unstructured<'_>) -> selfsense_core::circuit::Circuit {
+    circuit_with(u, physical)
+}
+
+/// [`circuit`] with [`wide`] fields: absurd but valid magnitudes a quarter of the time.
+pub fn wide_circuit(u: &mut Unstructured<'_>) -> selfsense_core::circuit::Circuit {
+    circuit_with(u, wide)
+}
+
+type Draw = fn(&mut Unstructured<'_>, f64, f64) -> f64;
+
+fn circuit_with(u: &mut Unstructured<'_>, draw: Draw) -> selfsense_core::circuit::Circuit {
     selfsense_core::circuit::Circuit {
-        rm: physical(u, 1.0, 1e9),
-        ct: physical(u, 1e-15, 1e-6),
+        rm: draw(u, 1.0, 1e9),
+        ct: draw(u, 1e-15, 1e-6),
         rs: if u.ratio(1, 4).unwrap_or(false) {
             0.0
         } else {
-            physical(u, 1e-3, 1e7)
+            draw(u, 1e-3, 1e7)
         },
         rp: if u.ratio(1, 2).unwrap_or(false) {
             f64::INFINITY
         } else {
-            physical(u, 1e3, 1e15)
+            draw(u, 1e3, 1e15)
         },
     }
 }
 
 /// An HV supply's small-signal model, usually physical.
 pub fn supply(u: &mut Unstructured<'_>) -> selfsense_core::circuit::Supply {
+    supply_with(u, physical)
+}
+
+/// [`supply`] with [`wide`] fields.
+pub fn wide_supply(u: &mut Unstructured<'_>) -> selfsense_core::circuit::Supply {
+    supply_with(u, wide)
+}
+
+fn supply_with(u: &mut Unstructured<'_>, draw: Draw) -> selfsense_core::circuit::Supply {
     selfsense_core::circuit::Supply {
         rps: if u.ratio(1, 4).unwrap_or(false) {
             0.0
         } else {
-            physical(u, 1e-3, 1e6)
+            draw(u, 1e-3, 1e6)
         },
         rpp: if u.ratio(1, 4).unwrap_or(false) {
             f64::INFINITY
         } else {
-            physical(u, 1e3, 1e13)
+            draw(u, 1e3, 1e13)
         },
-        cf: physical(u, 1e-12, 1e-5),
+        cf: draw(u, 1e-12, 1e-5),
     }
 }
 
