@@ -256,8 +256,13 @@ def test_core_polynomial_equals_reference(coeffs, centre, scale, xs):
        xs=st.lists(st.floats(-1e3, 1e3), min_size=1, max_size=20))
 def test_core_exponential_equals_reference(a, b, c, centre, scale, xs):
     m = CalibrationMap.exponential(a, b, c, centre, scale)
+    params = {"a": a, "b": b, "c": c, "centre": centre, "scale": scale}
+    want = np.array([ref.evaluate("exponential", params, x) for x in xs])
+    if np.isnan(want).any():  # exp overflowed for a finite input: named, no ±inf returned
+        with pytest.raises(SelfsenseError, match=f"x: element {int(np.argmax(np.isnan(want)))} "):
+            m(np.array(xs))
+        return
     got = m(np.array(xs))
-    want = np.array([ref.exponential(x, a, b, c, centre, scale) for x in xs])
     np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-12 * (1 + abs(a)))
 
 
@@ -335,7 +340,13 @@ def test_core_map_never_panics(vals, centre, scale):
             m = build()
         except SelfsenseError:
             continue
-        m(np.array(vals + [centre, scale]))
+        x = np.array(vals + [centre, scale])
+        try:
+            y = m(x)
+        except SelfsenseError as e:  # a finite input whose value overflows, named
+            assert "is finite but its result overflows" in str(e), e
+            continue
+        assert not np.isinf(y[np.isfinite(x)]).any(), y  # finite in: finite out, or the error
 
 
 # ---------------------------------------------------------------------------------------

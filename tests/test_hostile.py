@@ -114,11 +114,18 @@ def use_biquad(b: Biquad, kw: dict) -> None:
 
 def use_calibration(m: CalibrationMap, kw: dict) -> None:
     x = np.array([1e-10, 2e-10, math.nan, 5e-10])
-    y = np.asarray(m(x))
+    y, err = call(f"CalibrationMap{kw}", m, x)
+    if err is not None:
+        # huge parameters: a finite input whose value overflows float64 is an error naming
+        # x and the element (issue 9 item 1), never a silent inf or NaN
+        assert re.search(r"x: element [013] is finite but its result overflows", str(err)), f"{kw}: {err}"
+        for v in (1e-10, 2e-10, 5e-10):
+            r, e = call(f"CalibrationMap{kw}({v})", m, v)
+            assert (e is None and math.isfinite(r)) or "overflows" in str(e), f"{kw}({v}): {r} {e}"
+        return
+    y = np.asarray(y)
     assert np.isnan(y[2]), f"NaN in gave {y[2]}"
-    big = any(isinstance(v, float) and abs(v) > 1e100 for v in kw.values())
-    if not big:
-        assert not np.isnan(np.delete(y, 2)).any(), f"{kw}: NaN from finite input: {y}"
+    assert np.isfinite(np.delete(y, 2)).all(), f"{kw}: non-finite value from finite input: {y}"
 
 
 PID = dict(kp=1.0, ki=0.5, kd=0.01, dt=0.01)

@@ -100,11 +100,17 @@ def monotone(x: float, xs: Sequence[float], ys: Sequence[float], slopes: Sequenc
 
 
 def evaluate(kind: str, params: dict, x: float) -> float:
-    """Evaluate a map given as ``(kind, params)`` (the core ``CalibrationMap.params`` layout)."""
+    """Evaluate a map given as ``(kind, params)`` (the core ``CalibrationMap.params`` layout).
+
+    As the core's ``CalibrationMap::eval``: a finite ``x`` whose value overflows (the
+    forms give +-inf or inf - inf) is NaN.
+    """
     if kind == "polynomial":
-        return polynomial(x, params["coeffs"], params.get("centre", 0.0), params.get("scale", 1.0))
-    if kind == "exponential":
-        return exponential(x, params["a"], params["b"], params["c"], params.get("centre", 0.0), params.get("scale", 1.0))
-    if kind == "monotone":
-        return monotone(x, params["x"], params["y"], params.get("slopes"))
-    raise ValueError(f"unknown calibration form {kind!r}")
+        y = polynomial(x, params["coeffs"], params.get("centre", 0.0), params.get("scale", 1.0))
+    elif kind == "exponential":
+        y = exponential(x, params["a"], params["b"], params["c"], params.get("centre", 0.0), params.get("scale", 1.0))
+    elif kind == "monotone":
+        y = monotone(x, params["x"], params["y"], params.get("slopes"))
+    else:
+        raise ValueError(f"unknown calibration form {kind!r}")
+    return math.nan if math.isfinite(x) and not math.isfinite(y) else y
