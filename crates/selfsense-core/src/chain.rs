@@ -6,6 +6,7 @@
 //! and a 0-2.5 V ADC. At the sensing frequency the chain multiplies the phasor by
 //! [`Chain::response`]; a 10 kHz Butterworth shifts a 1 kHz tone by ≈ 8.1° and a 10 kHz
 //! tone by 90°, so it must be removed before any solve ([`Chain::input_phasor`]).
+use crate::solve::unit_scale;
 use crate::solve::xrange::XComplex;
 use crate::error::check;
 use crate::error::{CoreError, Result};
@@ -184,9 +185,15 @@ impl Chain {
     /// response under- or overflows (`f` far above an extreme corner, `gain · attenuation`
     /// near the float limits) the inverse response `(1 − (f/fc)² + j (f/fc)/q) / (gain ·
     /// attenuation)` multiplies the codes in extended range instead of dividing by 0.
+    ///
+    /// The quotient is formed after scaling the response by a power of two near its inverse
+    /// (exact), so a huge response (a resonance with q = 1e155) cannot overflow `|H|²` to
+    /// a silent 0.
     #[inline]
     pub fn input_phasor(&self, codes: Complex64, f: f64) -> Complex64 {
-        let z = codes * self.adc.lsb() / self.response(f);
+        let h = self.response(f);
+        let k = unit_scale(h);
+        let z = codes * (self.adc.lsb() * k) / (h * k);
         let finite = |z: Complex64| z.re.is_finite() && z.im.is_finite();
         if finite(z) || !(finite(codes) && f.is_finite()) {
             z
@@ -323,6 +330,18 @@ mod tests {
         // beyond the float range there is no answer: ±inf, never NaN
         let big = c.input_phasor(Complex64::new(1.0, 0.0), f);
         assert!(big.re.is_infinite() && !big.im.is_nan(), "{big}");
+        // a resonance with a huge q: |H|² overflowed and the quotient was a silent 0
+        let r = Chain {
+            cutoff: 1.0,
+            q: 1e155,
+            ..seed()
+        };
+        let codes = Complex64::new(1.0, 1.0);
+        let h = r.response(1.0);
+        assert!(h.norm() > 1e154 && h.norm().is_finite());
+        let z = r.input_phasor(codes, 1.0);
+        let want = codes * (r.adc.lsb() / 1e155) * Complex64::new(0.0, 1.0) / (r.gain * r.attenuation);
+        assert!((z - want).norm() <= 1e-12 * want.norm(), "{z} vs {want}");
         // the ordinary case is untouched (bit for bit the plain quotient)
         let z = Complex64::new(100.0, -30.0);
         assert_eq!(c.input_phasor(z, 1e3), z * c.adc.lsb() / c.response(1e3));
