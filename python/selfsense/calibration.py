@@ -866,7 +866,12 @@ class Calibration:
         return (Calibration.from_dict, (self.to_dict(),))
 
     def __call__(self, x: npt.ArrayLike | float) -> Any:
-        """Evaluate at ``x`` (float or array; an array keeps its shape), in the core."""
+        """Evaluate at ``x`` (float or array; an array keeps its shape), in the core.
+
+        NaN in gives NaN out. A finite input whose value is beyond the float64 range (huge
+        coefficients, a steep exponential) raises :class:`selfsense.SelfsenseError` naming
+        ``x`` and the element, rather than returning an infinity.
+        """
         return self._map(x)
 
     @property

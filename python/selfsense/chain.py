@@ -168,6 +168,14 @@ class Chain:
         -------
         complex or ndarray of complex128
             Phasors at the chain input, V, shaped like ``phasor_codes``.
+
+        Raises
+        ------
+        SelfsenseError
+            (a ValueError) naming ``phasor_codes`` and the element when a finite phasor's
+            chain input is beyond the float64 range (``f`` far above an extreme corner).
+            Where the response itself under- or overflows the inverse response is applied
+            in extended range, so every representable answer is returned.
         """
         z = np.asarray(phasor_codes, dtype=np.complex128)
         out = _core.chain_deembed(self._args(), np.ascontiguousarray(z.reshape(-1)), float(f))

@@ -136,7 +136,15 @@ def forward(ca: Any, circuit: Circuit, supply: Supply, f: float, vnet: complex =
     Raises
     ------
     SelfsenseError
-        (a ValueError) naming ``ca``, ``f``, ``vnet`` or a circuit/supply field.
+        (a ValueError) naming ``ca``, ``f``, ``vnet`` or a circuit/supply field; ``vnet``
+        also when ``|vnet| / rm`` is beyond the float64 range (the currents are bounded by
+        it and could not be represented), ``f`` when ``2 pi f`` is.
+
+    Notes
+    -----
+    The network is evaluated in extended exponent range: for every accepted network and
+    capacitance the phasors are finite (tiny ones may round to zero), voltages at most
+    ``|vnet|`` and currents at most ``|vnet| / rm``, however extreme the fields.
 
     Examples
     --------
@@ -189,7 +197,11 @@ def solve_capacitance(vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: f
     Raises
     ------
     SelfsenseError
-        (a ValueError) for an invalid circuit, supply or ``f``; in scalar mode (both
+        (a ValueError) for an invalid circuit, supply or ``f``, and for a configuration
+        whose solver constants leave the float64 range (then no measurement could be
+        solved): ``rm`` below ``1/f64::MAX``, ``2 pi f ct`` or ``2 pi f`` above
+        ``f64::MAX``, or a supply impedance that overflows (named ``cf`` or ``rps``), each
+        with its allowed range; in scalar mode (both
         ``vnet`` and ``vm`` scalars) also for a measurement without a solution (NaN,
         ``vnet == 0``, ``|vm| >= |vnet|``, zero current, non-capacitive), naming ``vnet``
         or ``vm``.
