@@ -11,7 +11,7 @@
 //!   and A1-18 is replaced by `Xca = (Va/Ia)·sin β`. Real arithmetic only, and no
 //!   trigonometric call: what a microcontroller without a floating-point library affords.
 #![allow(clippy::neg_cmp_op_on_partial_ord)] // NaN must fail these checks: `!(x > 0.0)` is meant
-use super::{screen, unit_pair, Solution, Solver, Status};
+use super::{screen, unit_pair, unit_scale, Solution, Solver, Status};
 use core::f64::consts::FRAC_PI_2;
 use libm::{asin, atan2, cos, fabs, sin, sqrt, tan};
 use num_complex::Complex64;
@@ -53,7 +53,9 @@ impl Solver {
         }
         let (vnet, vm) = unit_pair(vnet, vm);
         let (vn, vmm) = (vnet.norm(), vm.norm());
-        let p = vm * vnet.conj();
+        // θ from Vm scaled near 1 (exact): a tiny Vm (Rm = 1e-300 Ω) must not leave the
+        // product subnormal, with its digits gone
+        let p = vm * unit_scale(vm) * vnet.conj();
         let theta = atan2(p.im, p.re); // phase by which Vm leads Vnet
         let vj2 = vn * vn + vmm * vmm - 2.0 * vn * vmm * cos(theta); // A1-1
         if !(vj2 > 0.0) {
@@ -110,13 +112,17 @@ impl Solver {
         let (vnet, vm) = unit_pair(vnet, vm);
         // The chain's inputs |Vnet|, |Vm|, θ enter only as Vnet·sin θ and Vnet·cos θ (the
         // projections of Vnet on Vm's normal and on Vm): Im, Re of Vm·conj(Vnet) / |Vm|.
-        let vmm = sqrt(vm.norm_sqr());
-        let inv = 1.0 / vmm;
+        // |Vm| and the unit vector along Vm from Vm scaled near 1 (exact): |Vm|² of a tiny
+        // Vm (Rm = 1e-300 Ω) underflowed to 0 and made every such element NOT_CAPACITIVE
+        let k = unit_scale(vm);
+        let u = vm * k;
+        let umm = sqrt(u.norm_sqr());
+        let inv = 1.0 / umm;
         let (vn_s, vn_c) = (
-            (vm.im * vnet.re - vm.re * vnet.im) * inv,
-            (vm.re * vnet.re + vm.im * vnet.im) * inv,
+            (u.im * vnet.re - u.re * vnet.im) * inv,
+            (u.re * vnet.re + u.im * vnet.im) * inv,
         );
-        let sol = self.a1_exact_chain(vn_s, vn_c, vmm);
+        let sol = self.a1_exact_chain(vn_s, vn_c, umm / k);
         if st == Status::Ok {
             sol
         } else {

@@ -436,3 +436,31 @@ fn measurements_of_any_magnitude_solve_alike() {
         }
     }
 }
+
+/// With Rm = 1e-300 Ω the measured Vm is ~1e-305 V: `A1Exact` squared it to 0 (every
+/// element `NotCapacitive`) and the A1 chain took θ from a subnormal product. Vm is scaled
+/// near 1 for both now; `A1Exact` recovers Ca as the phasor solve does.
+#[test]
+fn a_tiny_vm_keeps_its_digits_in_the_a1_chains() {
+    let ci = Circuit {
+        rm: 1e-300,
+        ..Circuit::SEED
+    };
+    let s = Supply::SEED;
+    let (vnet, vm) = measure(&ci, &s, 1e3, 470e-12);
+    assert!(vm.norm() < 1e-290, "{vm}");
+    for m in [Method::A1Exact, Method::Phasor(Unknown::Rs)] {
+        let sol = Solver::new(&ci, &s, 1e3, m).unwrap().solve_one(vnet, vm);
+        assert_eq!(sol.status, Status::Ok, "{m:?}");
+        assert!(rel(sol.ca, 470e-12) < 1e-9, "{m:?}: {}", sol.ca);
+    }
+    // the A1 chain (printed supply terms, biased) agrees with itself at an ordinary Rm
+    let a1 = |rm: f64| {
+        let ci = Circuit { rm, ..Circuit::SEED };
+        let (vnet, vm) = measure(&ci, &s, 1e3, 470e-12);
+        Solver::new(&ci, &s, 1e3, Method::A1).unwrap().solve_one(vnet, vm)
+    };
+    let (tiny, small) = (a1(1e-300), a1(1e-3));
+    assert_eq!(tiny.status, Status::Ok);
+    assert!(rel(tiny.ca, small.ca) < 1e-9, "{} vs {}", tiny.ca, small.ca);
+}
