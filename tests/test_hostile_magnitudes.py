@@ -28,7 +28,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from selfsense import Circuit, SelfsenseError, Supply, forward, solve_capacitance
+from selfsense import Circuit, SelfsenseError, Supply, forward, solve_capacitance, solve_condition
 from selfsense._core import CalibrationMap
 from selfsense.calibration import Calibration
 from selfsense.chain import Adc, Chain
@@ -91,6 +91,16 @@ def test_forward_is_finite_and_bounded_or_named(circuit, supply, f, ca, vnet):
         assert np.all(np.isfinite(i)), f"{what}: {name} = {i}"
         assert np.all(np.abs(i) <= vnet / circuit.rm * (1 + 1e-12)), f"{what}: |{name}| > |vnet|/rm"
     np.testing.assert_allclose(r.vm + r.vj, vnet, rtol=1e-12, atol=0)
+
+
+@given(circuit=circuits, supply=supplies, f=freqs, ca=st.lists(wide(1e-13, 1e-6), min_size=1, max_size=4))
+def test_solve_condition_is_at_least_one_or_infinite(circuit, supply, f, ca):
+    try:
+        kappa = solve_condition(ca, circuit, supply, f)
+    except SelfsenseError as e:
+        assert named(e, {"f"}), str(e)
+        return
+    assert np.all(kappa >= 1 - 1e-12), f"{circuit} {supply} f={f} ca={ca}: kappa {kappa}"
 
 
 METHODS = [("phasor", "rs"), ("phasor", "rp"), ("a1_exact", "rs"), ("a1", "rs"), ("a1_printed", "rs")]
@@ -282,3 +292,16 @@ def test_regression_deembedding_through_an_underflowed_response():
     assert abs(z - want) <= 1e-12 * abs(want), z
     with pytest.raises(SelfsenseError, match="phasor_codes: element 0 is finite but its result overflows"):
         chain.deembed(1.0 + 0j, 1e200)
+
+
+def test_regression_solve_condition_of_absurd_networks_was_nan():
+    c, s = Circuit.authors_board(), Supply.authors_firmware()
+    # Ct = 1e300 F and f = 1e-300 Hz gave inf/inf = NaN
+    assert solve_condition([470e-12], Circuit(31.1e3, 1e300, 1.0), s, 1e3)[0] == math.inf
+    assert solve_condition([470e-12], c, s, 1e-300)[0] >= 1
+    # ordinary networks: the docstring's product, term by term
+    ca = np.array([96e-12, 470e-12, 1259e-12])
+    r = forward(ca, c, s, 1e3, 1.0)
+    zt = r.va / r.ia
+    want = (1 / abs(r.vj)) * (abs(r.im) / abs(r.ia)) * (abs(r.vj) / abs(r.va)) * (abs(zt) / abs(zt.imag))
+    np.testing.assert_allclose(solve_condition(ca, c, s, 1e3), want, rtol=1e-12)

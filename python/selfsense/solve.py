@@ -268,9 +268,17 @@ def solve_condition(ca: Any, circuit: Circuit, supply: Supply, f: float) -> np.n
     Returns
     -------
     ndarray of float64
-        ``kappa`` (>= 1), shaped like ``ca``.
+        ``kappa`` (>= 1), shaped like ``ca``; ``inf`` where it exceeds the float64 range
+        or a phasor it divides by rounds to zero (then no digit of Ca survives).
+
+    Notes
+    -----
+    ``|Vj|`` cancels and ``|Zt| / |Im Zt| = 1 / |sin(arg Va - arg Ia)|``: the product is
+    evaluated in that form, so that networks of extreme magnitudes (``Ct = 1e300 F``,
+    ``f = 1e-300 Hz``) give a large or infinite ``kappa``, never ``inf / inf = NaN``.
     """
     r = forward(ca, circuit, supply, f, 1.0)
-    zt = r.va / r.ia
-    return (1.0 / np.abs(r.vj)) * (np.abs(r.im) / np.abs(r.ia)) * (np.abs(r.vj) / np.abs(r.va)) \
-        * (np.abs(zt) / np.abs(zt.imag))
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        s = np.abs(np.sin(np.angle(r.va) - np.angle(r.ia)))
+        kappa = (1.0 / np.abs(r.va)) * (np.abs(r.im) / np.abs(r.ia)) / s
+    return np.where((r.va == 0) | (r.ia == 0) | (s == 0) | np.isnan(kappa), np.inf, kappa)
