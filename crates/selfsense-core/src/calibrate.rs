@@ -527,7 +527,9 @@ mod tests {
     #[test]
     fn overflowing_values_are_nan_and_named() {
         let maps: [CalibrationMap; 3] = [
-            Polynomial::new(&[0.0, 1e300, 1e300], 0.0, 1.0).unwrap().into(),
+            Polynomial::new(&[0.0, 1e300, 1e300], 0.0, 1.0)
+                .unwrap()
+                .into(),
             Exponential::new(0.0, 1e300, 1.0, 0.0, 1.0).unwrap().into(),
             MonotoneCubic::new(&[0.0, 1.0], &[0.0, 1e300], &[1e300, 1e300])
                 .unwrap()
@@ -536,12 +538,24 @@ mod tests {
         for m in maps {
             assert!(m.eval(1e-3).is_finite(), "{m:?}");
             assert!(m.eval(1e10).is_nan(), "{m:?}: {}", m.eval(1e10));
-            assert_eq!(m.try_eval(1e10), Err(CoreError::Overflow { name: "x", index: 0 }));
+            assert_eq!(
+                m.try_eval(1e10),
+                Err(CoreError::Overflow {
+                    name: "x",
+                    index: 0
+                })
+            );
             assert_eq!(m.try_eval(1e-3), Ok(m.eval(1e-3)));
             let x = [1e-3, 1e10, 2e10];
             let mut out = [0.0; 3];
             let e = m.eval_into(&x, &mut out).unwrap_err();
-            assert_eq!(e, CoreError::Overflow { name: "x", index: 1 });
+            assert_eq!(
+                e,
+                CoreError::Overflow {
+                    name: "x",
+                    index: 1
+                }
+            );
             assert!(out[0] == m.eval(1e-3) && out[1].is_nan() && out[2].is_nan());
             let mut inplace = x;
             assert_eq!(m.eval_in_place(&mut inplace), Err(e));

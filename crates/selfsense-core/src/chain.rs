@@ -6,10 +6,10 @@
 //! and a 0-2.5 V ADC. At the sensing frequency the chain multiplies the phasor by
 //! [`Chain::response`]; a 10 kHz Butterworth shifts a 1 kHz tone by ≈ 8.1° and a 10 kHz
 //! tone by 90°, so it must be removed before any solve ([`Chain::input_phasor`]).
-use crate::solve::unit_scale;
-use crate::solve::xrange::XComplex;
 use crate::error::check;
 use crate::error::{CoreError, Result};
+use crate::solve::unit_scale;
+use crate::solve::xrange::XComplex;
 use num_complex::Complex64;
 
 /// An ADC: `bits` of resolution over `[v_min, v_max]` volts.
@@ -204,7 +204,8 @@ impl Chain {
 
     #[cold]
     fn input_phasor_extended(&self, codes: Complex64, f: f64) -> Complex64 {
-        let scale = XComplex::real(self.adc.lsb()).div(XComplex::real(self.gain * self.attenuation));
+        let scale =
+            XComplex::real(self.adc.lsb()).div(XComplex::real(self.gain * self.attenuation));
         let inverse = if self.cutoff.is_infinite() {
             XComplex::real(1.0)
         } else {
@@ -309,9 +310,6 @@ mod tests {
         .is_ok());
     }
 
-    /// Fuzz finding (chain target): a valid chain with `cutoff = 5e-324` and
-    /// `q = 2.8e-309` had a NaN response at 1 mHz (1/(−inf + j·inf)); the limit is 0.
-    #[test]
     /// Issue 9 item 1: where the response under- or overflows (f = 1e200 Hz above a 10 kHz
     /// corner: |H| ~ 1e-392, which rounds to 0), de-embedding divided by 0 and returned
     /// NaN/inf for a finite phasor. The inverse response multiplies the codes in extended
@@ -340,13 +338,16 @@ mod tests {
         let h = r.response(1.0);
         assert!(h.norm() > 1e154 && h.norm().is_finite());
         let z = r.input_phasor(codes, 1.0);
-        let want = codes * (r.adc.lsb() / 1e155) * Complex64::new(0.0, 1.0) / (r.gain * r.attenuation);
+        let want =
+            codes * (r.adc.lsb() / 1e155) * Complex64::new(0.0, 1.0) / (r.gain * r.attenuation);
         assert!((z - want).norm() <= 1e-12 * want.norm(), "{z} vs {want}");
         // the ordinary case is untouched (bit for bit the plain quotient)
         let z = Complex64::new(100.0, -30.0);
         assert_eq!(c.input_phasor(z, 1e3), z * c.adc.lsb() / c.response(1e3));
     }
 
+    /// Fuzz finding (chain target): a valid chain with `cutoff = 5e-324` and
+    /// `q = 2.8e-309` had a NaN response at 1 mHz (1/(−inf + j·inf)); the limit is 0.
     #[test]
     fn extreme_low_pass_response_is_its_limit_not_nan() {
         let c = Chain {
