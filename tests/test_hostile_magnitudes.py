@@ -32,7 +32,7 @@ from selfsense import Circuit, SelfsenseError, Supply, forward, solve_capacitanc
 from selfsense._core import CalibrationMap
 from selfsense.calibration import Calibration
 from selfsense.chain import Adc, Chain
-from selfsense.identify import identify_impedance
+from selfsense.identify import identify, identify_impedance
 from selfsense.pipeline import build_pipeline, records
 
 # log-uniform over 1e-300 .. 1e300; a physical value half of the time so that absurd and
@@ -153,6 +153,26 @@ def test_identify_impedance_keeps_its_status_contract(f, rs, ca, g):
     assert np.all(np.isfinite(r.rs[ok]) & np.isfinite(r.g[ok]) & np.isfinite(r.chi2[ok]))
     assert np.all((r.ca[ok] > 0) & np.isfinite(r.ca[ok]))
     assert np.all(np.isfinite(r.cov[ok]))
+    assert np.isnan(r.ca[~ok]).all() and np.isnan(r.rs[~ok]).all()
+
+
+@given(circuit=circuits, supply=supplies, f=st.lists(freqs, min_size=2, max_size=3, unique=True),
+       ca=wide(1e-13, 1e-6), scale=st.integers(-900, 900))
+def test_identify_from_phasors_keeps_its_status_contract(circuit, supply, f, ca, scale):
+    g = math.ldexp(1.0, scale)
+    vm = []
+    for fk in f:
+        try:
+            vm.append(complex(forward(ca, circuit, supply, fk, 12.0).vm) * g)
+        except SelfsenseError:
+            vm.append(6.0 * g + 0j)
+    try:
+        r = identify(np.full(len(f), 12.0 * g + 0j), np.array(vm), circuit, supply, f)
+    except SelfsenseError as e:
+        assert named(e, CONFIG | {"tones"}), str(e)
+        return
+    ok = r.status == 0
+    assert np.all(np.isfinite(r.rs[ok]) & np.isfinite(r.g[ok]) & (r.ca[ok] > 0) & np.isfinite(r.ca[ok]))
     assert np.isnan(r.ca[~ok]).all() and np.isnan(r.rs[~ok]).all()
 
 
