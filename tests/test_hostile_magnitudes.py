@@ -127,7 +127,9 @@ def test_solves_keep_their_status_contract(circuit, supply, f, ca, scale, noise,
     ref = solve_capacitance(vnet / g, vm / g, circuit, supply, f, method=method, full=True, estimate=estimate)
     both = (np.abs(vm) / g > 1e-290)  # no element that the scaling pushed into subnormals
     np.testing.assert_array_equal(np.asarray(sol.status)[both], np.asarray(ref.status)[both])
-    np.testing.assert_array_equal(np.asarray(sol.ca)[both], np.asarray(ref.ca)[both])
+    # the scaled kernel's arithmetic is the plain one's up to exact powers of two (and the
+    # order of the Phasor(Rp) inversion): an ulp or two
+    np.testing.assert_allclose(np.asarray(sol.ca)[both], np.asarray(ref.ca)[both], rtol=1e-15, atol=0)
     # scalar mode: an error naming the measurement, or the array's element 0
     try:
         s0 = solve_capacitance(complex(vnet[0]), complex(vm[0]), circuit, supply, f, method=method, estimate=estimate)

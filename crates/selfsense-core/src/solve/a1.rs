@@ -11,7 +11,7 @@
 //!   and A1-18 is replaced by `Xca = (Va/Ia)·sin β`. Real arithmetic only, and no
 //!   trigonometric call: what a microcontroller without a floating-point library affords.
 #![allow(clippy::neg_cmp_op_on_partial_ord)] // NaN must fail these checks: `!(x > 0.0)` is meant
-use super::{screen, unit_pair, unit_scale, Solution, Solver, Status};
+use super::{in_range, screen, unit_pair, unit_scale, Solution, Solver, Status};
 use core::f64::consts::FRAC_PI_2;
 use libm::{asin, atan2, cos, fabs, sin, sqrt, tan};
 use num_complex::Complex64;
@@ -104,29 +104,51 @@ impl Solver {
         }
     }
 
-    /// The exact A1 chain in real arithmetic: Ca and Rs.
+    /// The exact A1 chain in real arithmetic: Ca and Rs (the plain kernel, rerun by the
+    /// scaled one where its squares left their range; see [`Solver::a1_exact_k`]).
     #[inline(always)]
     pub(crate) fn a1_exact(&self, vnet: Complex64, vm: Complex64) -> Solution {
+        match self.a1_exact_k::<false>(vnet, vm) {
+            (s, true) => s,
+            _ => self.a1_exact_k::<true>(vnet, vm).0,
+        }
+    }
+
+    /// The exact A1 chain by the plain kernel or (`SCALED`) with the measurement scaled
+    /// near 1 and `|Vm|` and its direction taken from Vm scaled near 1 (all exact powers of
+    /// two), and whether the plain kernel's squares (`|Vm|²`, `Vj²`, `Ia²`) and `Va sin β`
+    /// stayed in range (always `true` for the scaled one).
+    #[inline(always)]
+    pub(crate) fn a1_exact_k<const SCALED: bool>(
+        &self,
+        vnet: Complex64,
+        vm: Complex64,
+    ) -> (Solution, bool) {
         // Branch-free like the phasor kernel: a failed screen's values are discarded.
         let st = screen(vnet, vm);
-        let (vnet, vm) = unit_pair(vnet, vm);
+        let (vnet, vm) = if SCALED {
+            unit_pair(vnet, vm)
+        } else {
+            (vnet, vm)
+        };
         // The chain's inputs |Vnet|, |Vm|, θ enter only as Vnet·sin θ and Vnet·cos θ (the
         // projections of Vnet on Vm's normal and on Vm): Im, Re of Vm·conj(Vnet) / |Vm|.
-        // |Vm| and the unit vector along Vm from Vm scaled near 1 (exact): |Vm|² of a tiny
-        // Vm (Rm = 1e-300 Ω) underflowed to 0 and made every such element NOT_CAPACITIVE
-        let k = unit_scale(vm);
+        // Scaled: |Vm|² of a tiny Vm (Rm = 1e-300 Ω) underflowed to 0 in the plain kernel.
+        let k = if SCALED { unit_scale(vm) } else { 1.0 };
         let u = vm * k;
-        let umm = sqrt(u.norm_sqr());
+        let u2 = u.norm_sqr();
+        let umm = sqrt(u2);
         let inv = 1.0 / umm;
         let (vn_s, vn_c) = (
             (u.im * vnet.re - u.re * vnet.im) * inv,
             (u.re * vnet.re + u.im * vnet.im) * inv,
         );
-        let sol = self.a1_exact_chain(vn_s, vn_c, umm / k);
+        let (sol, ok) = self.a1_exact_checked(vn_s, vn_c, if SCALED { umm / k } else { umm });
+        let ok = SCALED || (ok & in_range(u2));
         if st == Status::Ok {
-            sol
+            (sol, ok)
         } else {
-            Solution::failed(st)
+            (Solution::failed(st), true)
         }
     }
 
@@ -140,17 +162,26 @@ impl Solver {
 
     #[inline(always)]
     fn a1_exact_chain(&self, vn_s: f64, vn_c: f64, vm: f64) -> Solution {
+        self.a1_exact_checked(vn_s, vn_c, vm).0
+    }
+
+    /// [`Solver::a1_exact_chain`] and whether its squares `Vj²`, `Ia²` and `Va sin β`
+    /// stayed in range.
+    #[inline(always)]
+    fn a1_exact_checked(&self, vn_s: f64, vn_c: f64, vm: f64) -> (Solution, bool) {
         // A1-1, A1-3, A1-4: the triangle Vnet = Vm + Vj projected on Vm and its normal:
         // Vj sin Ψ = Vnet sin θ, Vj cos Ψ = Vnet cos θ − Vm (law of sines and of cosines).
         let (x, y) = (vn_s, vn_c - vm);
-        let vj = sqrt(x * x + y * y);
+        let vj2 = x * x + y * y;
+        let vj = sqrt(vj2);
         let inv_vj = 1.0 / vj;
         let (c_ze, s_ze) = (x * inv_vj, y * inv_vj); // ζ = π/2 − Ψ
         let im = vm * self.inv_rm; // A1-5
         let it = vj * self.wct; // A1-6
                                 // A1-7, A1-8: the triangle Im = It + Ia.
         let (pp, qq) = (im - it * c_ze, it * s_ze);
-        let ia = sqrt(pp * pp + qq * qq);
+        let ia2 = pp * pp + qq * qq;
+        let ia = sqrt(ia2);
         let inv_ia = 1.0 / ia;
         let (c_chi, s_chi) = (pp * inv_ia, qq * inv_ia);
         // A1-9: α = π/2 − (ζ + χ).
@@ -174,6 +205,7 @@ impl Solver {
         } else {
             Status::Ok
         };
-        Solution::checked(st, ca, rs, f64::INFINITY, 0.0)
+        let ok = in_range(vj2) & in_range(ia2) & in_range(fabs(va_sin_beta));
+        (Solution::checked(st, ca, rs, f64::INFINITY, 0.0), ok)
     }
 }

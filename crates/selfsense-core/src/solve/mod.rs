@@ -149,6 +149,18 @@ pub(crate) fn unit_pair(vnet: Complex64, vm: Complex64) -> (Complex64, Complex64
     (vnet * s, vm * s)
 }
 
+/// Magnitudes of the plain kernels' squares and products inside which no operand or
+/// result under- or overflows (2^-960 … 2^960): there the plain kernel is exact to
+/// rounding, outside it the element is rerun by the scaled kernel.
+pub(crate) const IN_RANGE_LO: f64 = 1.0261e-289; // > 2^-960
+pub(crate) const IN_RANGE_HI: f64 = 9.745e288; // < 2^960
+
+/// `IN_RANGE_LO <= v <= IN_RANGE_HI` (false for NaN), branch-free.
+#[inline(always)]
+pub(crate) fn in_range(v: f64) -> bool {
+    (v >= IN_RANGE_LO) & (v <= IN_RANGE_HI)
+}
+
 /// `1/z` without the overflow or underflow of `|z|²` (the moduli are formed after scaling
 /// `z` near 1); NaN for `z = 0`.
 #[inline(always)]
@@ -322,20 +334,37 @@ impl Solver {
         Ok(())
     }
 
-    /// The loop of [`Solver::solve_ca`], one monomorphised copy per method.
+    /// The loop of [`Solver::solve_ca`], one monomorphised copy per method: the plain
+    /// kernel over every element (vectorised; NaN where it failed or left its range),
+    /// then [`Solver::solve_one`] again for the NaN elements, so that every element is
+    /// exactly what `solve_one` gives.
     #[inline(always)]
     fn solve_ca_loop(&self, vnet: &[Complex64], vm: &[Complex64], ca: &mut [f64]) {
         macro_rules! run {
             ($kernel:expr) => {
-                map_into(vnet, vm, ca, |a, b| $kernel(a, b).ca)
+                map_into(vnet, vm, ca, |a, b| match $kernel(a, b) {
+                    (s, true) => s.ca,
+                    _ => f64::NAN,
+                })
             };
         }
         match self.method {
-            Method::Phasor(Unknown::Rs) => run!(|a, b| self.phasor_rs(a, b)),
-            Method::Phasor(Unknown::Rp) => run!(|a, b| self.phasor_rp(a, b)),
-            Method::A1Exact => run!(|a, b| self.a1_exact(a, b)),
-            Method::A1 => run!(|a, b| self.a1_chain(a, b, false)),
-            Method::A1Printed => run!(|a, b| self.a1_chain(a, b, true)),
+            Method::Phasor(Unknown::Rs) => run!(|a, b| self.phasor_rs_k::<false>(a, b)),
+            Method::Phasor(Unknown::Rp) => run!(|a, b| self.phasor_rp_k::<false>(a, b)),
+            Method::A1Exact => run!(|a, b| self.a1_exact_k::<false>(a, b)),
+            Method::A1 => run!(|a, b| (self.a1_chain(a, b, false), true)),
+            Method::A1Printed => run!(|a, b| (self.a1_chain(a, b, true), true)),
+        }
+        if matches!(self.method, Method::A1 | Method::A1Printed) {
+            return; // one kernel only
+        }
+        let n = ca.len();
+        for (i, c) in ca.iter_mut().enumerate() {
+            if c.is_nan() {
+                let a = vnet[if vnet.len() == n { i } else { 0 }];
+                let b = vm[if vm.len() == n { i } else { 0 }];
+                *c = self.solve_one(a, b).ca;
+            }
         }
     }
 

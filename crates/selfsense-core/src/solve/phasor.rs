@@ -7,7 +7,7 @@
 //! Rs known:             1/(Zt − Rs) = jωCa + 1/Rp,  tan δ = Re/Im of that admittance
 //! ```
 #![allow(clippy::neg_cmp_op_on_partial_ord)] // NaN must fail these checks: `!(x > 0.0)` is meant
-use super::{recip, screen, unit_pair, unit_scale, Solution, Solver, Status};
+use super::{in_range, recip, screen, unit_pair, unit_scale, Solution, Solver, Status};
 use num_complex::Complex64;
 
 /// The transducer's voltage `Va` and current `Ia` from the channel phasors (the first
@@ -29,32 +29,63 @@ pub(crate) fn transducer_va_ia(
 }
 
 impl Solver {
-    /// `Va·conj(Ia)` (= `Zt·|Ia|²`), `|Ia|²` and the status so far. Branch-free: a failed
-    /// screen still computes (NaN or garbage) values, which the caller discards.
+    /// `Va·conj(Ia)` (= `Zt·|Ia|²`), `|Ia|²`, the status so far, and whether the plain
+    /// (`SCALED = false`) products stayed in range. Branch-free: a failed screen still
+    /// computes (NaN or garbage) values, which the caller discards.
     ///
-    /// `Zt = Va/Ia` is all that is kept, so the pair is scaled twice by powers of two (the
-    /// measurement near 1 on the way in, `Ia` near 1 before the products): measurements
-    /// and boards of any magnitude keep every digit, and `|Ia|²` cannot under- or overflow.
+    /// `Zt = Va/Ia` is all that is kept. The plain kernel is the fast path; where its
+    /// `|Ia|²` or `Im p` left `[IN_RANGE_LO, IN_RANGE_HI]` (measurements near 1e±160 V,
+    /// boards of extreme magnitude) the scaled kernel reruns the element with the pair
+    /// scaled twice by powers of two (the measurement near 1 on the way in, `Ia` near 1
+    /// before the products), which keeps every digit.
     #[inline(always)]
-    fn transducer(&self, vnet: Complex64, vm: Complex64) -> (Complex64, f64, Status) {
+    fn transducer<const SCALED: bool>(
+        &self,
+        vnet: Complex64,
+        vm: Complex64,
+    ) -> (Complex64, f64, Status, bool) {
         let st = screen(vnet, vm);
-        let (vnet, vm) = unit_pair(vnet, vm);
+        let (vnet, vm) = if SCALED {
+            unit_pair(vnet, vm)
+        } else {
+            (vnet, vm)
+        };
         let (va, ia) = transducer_va_ia(vnet, vm, self.inv_rm, self.wct, self.zsup);
-        let k = unit_scale(ia);
-        let (va, ia) = (va * k, ia * k);
+        let (va, ia) = if SCALED {
+            let k = unit_scale(ia);
+            (va * k, ia * k)
+        } else {
+            (va, ia)
+        };
         let d = ia.norm_sqr();
+        let p = va * ia.conj();
         let st = if st == Status::Ok && d == 0.0 {
             Status::ZeroCurrent
         } else {
             st
         };
-        (va * ia.conj(), d, st)
+        let in_range = SCALED || (in_range(d) & in_range(libm::fabs(p.im)));
+        (p, d, st, in_range)
     }
 
     /// Lossless dielectric: Ca and Rs.
     #[inline(always)]
     pub(crate) fn phasor_rs(&self, vnet: Complex64, vm: Complex64) -> Solution {
-        let (p, d, st) = self.transducer(vnet, vm);
+        match self.phasor_rs_k::<false>(vnet, vm) {
+            (s, true) => s,
+            _ => self.phasor_rs_k::<true>(vnet, vm).0,
+        }
+    }
+
+    /// [`Solver::phasor_rs`] by the plain or the scaled kernel, and whether the plain
+    /// kernel's products stayed in range (always `true` for the scaled one).
+    #[inline(always)]
+    pub(crate) fn phasor_rs_k<const SCALED: bool>(
+        &self,
+        vnet: Complex64,
+        vm: Complex64,
+    ) -> (Solution, bool) {
+        let (p, d, st, ok) = self.transducer::<SCALED>(vnet, vm);
         // Zt = p/d; Ca = −1/(ω Im Zt) = d / (−ω Im p).
         let ca = d / (-self.omega * p.im);
         let rs = p.re / d;
@@ -64,15 +95,36 @@ impl Solver {
         } else {
             st
         };
-        Solution::checked(st, ca, rs, f64::INFINITY, 0.0)
+        (Solution::checked(st, ca, rs, f64::INFINITY, 0.0), ok)
     }
 
     /// Rs known: Ca, Rp and tan δ.
     #[inline(always)]
     pub(crate) fn phasor_rp(&self, vnet: Complex64, vm: Complex64) -> Solution {
-        let (p, d, st) = self.transducer(vnet, vm);
+        match self.phasor_rp_k::<false>(vnet, vm) {
+            (s, true) => s,
+            _ => self.phasor_rp_k::<true>(vnet, vm).0,
+        }
+    }
+
+    /// [`Solver::phasor_rp`] by the plain or the scaled kernel (see
+    /// [`Solver::phasor_rs_k`]); the scaled one also inverts `Zt − Rs` after scaling it.
+    #[inline(always)]
+    pub(crate) fn phasor_rp_k<const SCALED: bool>(
+        &self,
+        vnet: Complex64,
+        vm: Complex64,
+    ) -> (Solution, bool) {
+        let (p, d, st, ok) = self.transducer::<SCALED>(vnet, vm);
         let zd = p / d - self.rs; // impedance of Ca ∥ Rp
-        let y = recip(zd); // jωCa + 1/Rp (NaN if zd = 0, flagged below)
+        // jωCa + 1/Rp (NaN if zd = 0, flagged below)
+        let (y, ok) = if SCALED {
+            (recip(zd), ok)
+        } else {
+            // zd.inv() spelled out, so that its |zd|² is the one checked
+            let n2 = zd.norm_sqr();
+            (Complex64::new(zd.re / n2, 0.0 - zd.im / n2), ok & in_range(n2))
+        };
         let ca = y.im / self.omega;
         let st = if st == Status::Ok && !(ca > 0.0 && ca.is_finite()) {
             Status::NotCapacitive
@@ -84,6 +136,6 @@ impl Solver {
         } else {
             1.0 / y.re
         };
-        Solution::checked(st, ca, self.rs, rp, y.re / y.im)
+        (Solution::checked(st, ca, self.rs, rp, y.re / y.im), ok)
     }
 }

@@ -412,8 +412,10 @@ fn solver_refuses_constants_beyond_the_float_range() {
 }
 
 /// Every solve depends on vm/vnet only, but measurements near 1e±160 V failed
-/// (`ZeroCurrent`, `NotCapacitive`) where the squares under- or overflowed. Scaled by a
-/// power of two on the way in, they give the unscaled result bit for bit.
+/// (`ZeroCurrent`, `NotCapacitive`) where the squares under- or overflowed. The scaled
+/// kernel that reruns them gives the plain kernel's result of the unscaled measurement to
+/// an ulp or two (the same arithmetic up to exact powers of two, but for the `Phasor(Rp)`
+/// inversion's order of operations).
 #[test]
 fn measurements_of_any_magnitude_solve_alike() {
     let (ci, s, f, ca) = cases()[1];
@@ -431,8 +433,8 @@ fn measurements_of_any_magnitude_solve_alike() {
             let g = libm::scalbn(1.0, k);
             let got = solver.solve_one(vnet * g, vm * g);
             assert_eq!(got.status, Status::Ok, "{m:?} 2^{k}");
-            assert_eq!(got.ca.to_bits(), want.ca.to_bits(), "{m:?} 2^{k}");
-            assert_eq!(got.rs.to_bits(), want.rs.to_bits(), "{m:?} 2^{k}");
+            assert!(rel(got.ca, want.ca) <= 4.0 * f64::EPSILON, "{m:?} 2^{k}: {} vs {}", got.ca, want.ca);
+            assert!(rel(got.rs, want.rs) <= 4.0 * f64::EPSILON, "{m:?} 2^{k}: {} vs {}", got.rs, want.rs);
         }
     }
 }
@@ -463,4 +465,27 @@ fn a_tiny_vm_keeps_its_digits_in_the_a1_chains() {
     let (tiny, small) = (a1(1e-300), a1(1e-3));
     assert_eq!(tiny.status, Status::Ok);
     assert!(rel(tiny.ca, small.ca) < 1e-9, "{} vs {}", tiny.ca, small.ca);
+}
+
+/// `solve_ca` runs the plain kernel over the array and reruns by `solve_one` the elements
+/// it could not keep in range: a mixed array gives each element what `solve_one` gives,
+/// bit for bit, and the ordinary elements what the plain kernel gives.
+#[test]
+fn solve_ca_reruns_out_of_range_elements_like_solve_one() {
+    let (ci, s, f, ca) = cases()[1];
+    let (vnet, vm) = measure(&ci, &s, f, ca);
+    let g = libm::scalbn(1.0, -1000);
+    let vn = [vnet, vnet * g, vnet, c(f64::NAN, 0.0), vnet * (1.0 / g)];
+    let vms = [vm, vm * g, vm * 1.01, vm, vm * (1.0 / g)];
+    for m in [Method::Phasor(Unknown::Rs), Method::Phasor(Unknown::Rp), Method::A1Exact] {
+        let solver = Solver::new(&ci, &s, f, m).unwrap();
+        let mut out = [0.0; 5];
+        solver.solve_ca(&vn, &vms, &mut out).unwrap();
+        for i in 0..5 {
+            let one = solver.solve_one(vn[i], vms[i]);
+            assert_eq!(out[i].to_bits(), one.ca.to_bits(), "{m:?} element {i}");
+        }
+        assert!(out[3].is_nan());
+        assert!(rel(out[1], out[0]) <= 4.0 * f64::EPSILON && rel(out[4], out[0]) <= 4.0 * f64::EPSILON, "{m:?} {out:?}");
+    }
 }
