@@ -143,7 +143,8 @@ impl Solver {
             (u.im * vnet.re - u.re * vnet.im) * inv,
             (u.re * vnet.re + u.im * vnet.im) * inv,
         );
-        let (sol, ok) = self.a1_exact_checked(vn_s, vn_c, if SCALED { umm / k } else { umm });
+        let (sol, ok) =
+            self.a1_exact_checked::<SCALED>(vn_s, vn_c, if SCALED { umm / k } else { umm });
         let ok = SCALED || (ok & in_range(u2));
         if st == Status::Ok {
             (sol, ok)
@@ -162,13 +163,19 @@ impl Solver {
 
     #[inline(always)]
     fn a1_exact_chain(&self, vn_s: f64, vn_c: f64, vm: f64) -> Solution {
-        self.a1_exact_checked(vn_s, vn_c, vm).0
+        self.a1_exact_checked::<false>(vn_s, vn_c, vm).0
     }
 
-    /// [`Solver::a1_exact_chain`] and whether its squares `Vj²`, `Ia²` and `Va sin β`
-    /// stayed in range.
+    /// [`Solver::a1_exact_chain`] and whether its squares `Vj²`, `Ia²` and `ω Va sin β`
+    /// stayed in range; `SCALED` divides by ω last (`ω Va sin β` may be subnormal where
+    /// Ca is not).
     #[inline(always)]
-    fn a1_exact_checked(&self, vn_s: f64, vn_c: f64, vm: f64) -> (Solution, bool) {
+    fn a1_exact_checked<const SCALED: bool>(
+        &self,
+        vn_s: f64,
+        vn_c: f64,
+        vm: f64,
+    ) -> (Solution, bool) {
         // A1-1, A1-3, A1-4: the triangle Vnet = Vm + Vj projected on Vm and its normal:
         // Vj sin Ψ = Vnet sin θ, Vj cos Ψ = Vnet cos θ − Vm (law of sines and of cosines).
         let (x, y) = (vn_s, vn_c - vm);
@@ -196,7 +203,13 @@ impl Solver {
         // β = α − arg Va: Va sin β = sin α·r − cos α·s, Va cos β = cos α·r + sin α·s.
         let (r, s) = (vj - vo * c_et, vo * s_et);
         let va_sin_beta = s_al * r - c_al * s;
-        let ca = ia / (self.omega * va_sin_beta); // A1-18 replaced, A1-19: 1/(ω (Va/Ia) sin β)
+        let w_vsb = self.omega * va_sin_beta;
+        // A1-18 replaced, A1-19: 1/(ω (Va/Ia) sin β)
+        let ca = if SCALED {
+            (ia / va_sin_beta) / self.omega
+        } else {
+            ia / w_vsb
+        };
         let rs = (c_al * r + s_al * s) * inv_ia; // Rs = (Va/Ia) cos β
         let st = if ia == 0.0 {
             Status::ZeroCurrent
@@ -205,7 +218,7 @@ impl Solver {
         } else {
             Status::Ok
         };
-        let ok = in_range(vj2) & in_range(ia2) & in_range(fabs(va_sin_beta));
+        let ok = in_range(vj2) & in_range(ia2) & in_range(fabs(w_vsb));
         (Solution::checked(st, ca, rs, f64::INFINITY, 0.0), ok)
     }
 }

@@ -86,8 +86,14 @@ impl Solver {
         vm: Complex64,
     ) -> (Solution, bool) {
         let (p, d, st, ok) = self.transducer::<SCALED>(vnet, vm);
-        // Zt = p/d; Ca = −1/(ω Im Zt) = d / (−ω Im p).
-        let ca = d / (-self.omega * p.im);
+        // Zt = p/d; Ca = −1/(ω Im Zt) = d / (−ω Im p). The scaled kernel divides by ω
+        // last: ω·Im p may be subnormal where Ca (up to 1.8e308 F) is not.
+        let w_im = -self.omega * p.im;
+        let (ca, ok) = if SCALED {
+            ((d / -p.im) / self.omega, ok)
+        } else {
+            (d / w_im, ok & in_range(libm::fabs(w_im)))
+        };
         let rs = p.re / d;
         // an Rs that overflowed is no estimate either (fuzz finding: Ok with rs = -inf)
         let st = if st == Status::Ok && !(ca > 0.0 && ca.is_finite() && rs.is_finite()) {
@@ -117,15 +123,17 @@ impl Solver {
     ) -> (Solution, bool) {
         let (p, d, st, ok) = self.transducer::<SCALED>(vnet, vm);
         let zd = p / d - self.rs; // impedance of Ca ∥ Rp
-        // jωCa + 1/Rp (NaN if zd = 0, flagged below)
-        let (y, ok) = if SCALED {
-            (recip(zd), ok)
+        // y = jωCa + 1/Rp (NaN if zd = 0, flagged below); the scaled kernel forms
+        // y/ω = 1/(ω·zd) instead, whose parts stay normal where y's may not
+        let (y, ca, ok) = if SCALED {
+            let u = recip(zd * self.omega);
+            (u * self.omega, u.im, ok)
         } else {
             // zd.inv() spelled out, so that its |zd|² is the one checked
             let n2 = zd.norm_sqr();
-            (Complex64::new(zd.re / n2, 0.0 - zd.im / n2), ok & in_range(n2))
+            let y = Complex64::new(zd.re / n2, 0.0 - zd.im / n2);
+            (y, y.im / self.omega, ok & in_range(n2) & in_range(libm::fabs(y.im)))
         };
-        let ca = y.im / self.omega;
         let st = if st == Status::Ok && !(ca > 0.0 && ca.is_finite()) {
             Status::NotCapacitive
         } else {
