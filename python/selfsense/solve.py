@@ -136,7 +136,15 @@ def forward(ca: Any, circuit: Circuit, supply: Supply, f: float, vnet: complex =
     Raises
     ------
     SelfsenseError
-        (a ValueError) naming ``ca``, ``f``, ``vnet`` or a circuit/supply field.
+        (a ValueError) naming ``ca``, ``f``, ``vnet`` or a circuit/supply field; ``vnet``
+        also when ``|vnet| / rm`` is beyond the float64 range (the currents are bounded by
+        it and could not be represented), ``f`` when ``2 pi f`` is.
+
+    Notes
+    -----
+    The network is evaluated in extended exponent range: for every accepted network and
+    capacitance the phasors are finite (tiny ones may round to zero), voltages at most
+    ``|vnet|`` and currents at most ``|vnet| / rm``, however extreme the fields.
 
     Examples
     --------
@@ -189,7 +197,11 @@ def solve_capacitance(vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: f
     Raises
     ------
     SelfsenseError
-        (a ValueError) for an invalid circuit, supply or ``f``; in scalar mode (both
+        (a ValueError) for an invalid circuit, supply or ``f``, and for a configuration
+        whose solver constants leave the float64 range (then no measurement could be
+        solved): ``rm`` below ``1/f64::MAX``, ``2 pi f ct`` or ``2 pi f`` above
+        ``f64::MAX``, or a supply impedance that overflows (named ``cf`` or ``rps``), each
+        with its allowed range; in scalar mode (both
         ``vnet`` and ``vm`` scalars) also for a measurement without a solution (NaN,
         ``vnet == 0``, ``|vm| >= |vnet|``, zero current, non-capacitive), naming ``vnet``
         or ``vm``.
@@ -256,9 +268,17 @@ def solve_condition(ca: Any, circuit: Circuit, supply: Supply, f: float) -> np.n
     Returns
     -------
     ndarray of float64
-        ``kappa`` (>= 1), shaped like ``ca``.
+        ``kappa`` (>= 1), shaped like ``ca``; ``inf`` where it exceeds the float64 range
+        or a phasor it divides by rounds to zero (then no digit of Ca survives).
+
+    Notes
+    -----
+    ``|Vj|`` cancels and ``|Zt| / |Im Zt| = 1 / |sin(arg Va - arg Ia)|``: the product is
+    evaluated in that form, so that networks of extreme magnitudes (``Ct = 1e300 F``,
+    ``f = 1e-300 Hz``) give a large or infinite ``kappa``, never ``inf / inf = NaN``.
     """
     r = forward(ca, circuit, supply, f, 1.0)
-    zt = r.va / r.ia
-    return (1.0 / np.abs(r.vj)) * (np.abs(r.im) / np.abs(r.ia)) * (np.abs(r.vj) / np.abs(r.va)) \
-        * (np.abs(zt) / np.abs(zt.imag))
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        s = np.abs(np.sin(np.angle(r.va) - np.angle(r.ia)))
+        kappa = (1.0 / np.abs(r.va)) * (np.abs(r.im) / np.abs(r.ia)) / s
+    return np.where((r.va == 0) | (r.ia == 0) | (s == 0) | np.isnan(kappa), np.inf, kappa)

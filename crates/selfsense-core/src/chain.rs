@@ -8,6 +8,8 @@
 //! tone by 90°, so it must be removed before any solve ([`Chain::input_phasor`]).
 use crate::error::check;
 use crate::error::{CoreError, Result};
+use crate::solve::unit_scale;
+use crate::solve::xrange::XComplex;
 use num_complex::Complex64;
 
 /// An ADC: `bits` of resolution over `[v_min, v_max]` volts.
@@ -178,9 +180,40 @@ impl Chain {
     }
 
     /// The chain-input phasor (volts) behind a phasor measured in ADC codes at `f` Hz.
+    ///
+    /// Finite for finite `codes` and `f` wherever the answer is representable: where the
+    /// response under- or overflows (`f` far above an extreme corner, `gain · attenuation`
+    /// near the float limits) the inverse response `(1 − (f/fc)² + j (f/fc)/q) / (gain ·
+    /// attenuation)` multiplies the codes in extended range instead of dividing by 0.
+    ///
+    /// The quotient is formed after scaling the response by a power of two near its inverse
+    /// (exact), so a huge response (a resonance with q = 1e155) cannot overflow `|H|²` to
+    /// a silent 0.
     #[inline]
     pub fn input_phasor(&self, codes: Complex64, f: f64) -> Complex64 {
-        codes * self.adc.lsb() / self.response(f)
+        let h = self.response(f);
+        let k = unit_scale(h);
+        let z = codes * (self.adc.lsb() * k) / (h * k);
+        let finite = |z: Complex64| z.re.is_finite() && z.im.is_finite();
+        if finite(z) || !(finite(codes) && f.is_finite()) {
+            z
+        } else {
+            self.input_phasor_extended(codes, f)
+        }
+    }
+
+    #[cold]
+    fn input_phasor_extended(&self, codes: Complex64, f: f64) -> Complex64 {
+        let scale =
+            XComplex::real(self.adc.lsb()).div(XComplex::real(self.gain * self.attenuation));
+        let inverse = if self.cutoff.is_infinite() {
+            XComplex::real(1.0)
+        } else {
+            let u = XComplex::real(f).div(XComplex::real(self.cutoff));
+            let a = XComplex::real(1.0).add(u.mul(u).mul(XComplex::real(-1.0)));
+            a.add(u.div(XComplex::real(self.q)).mul(XComplex::imag(1.0)))
+        };
+        XComplex::new(codes).mul(scale).mul(inverse).get()
     }
 }
 
@@ -275,6 +308,42 @@ mod tests {
         }
         .validate()
         .is_ok());
+    }
+
+    /// Issue 9 item 1: where the response under- or overflows (f = 1e200 Hz above a 10 kHz
+    /// corner: |H| ~ 1e-392, which rounds to 0), de-embedding divided by 0 and returned
+    /// NaN/inf for a finite phasor. The inverse response multiplies the codes in extended
+    /// range: the chain input is finite wherever it is representable.
+    #[test]
+    fn deembedding_through_an_underflowed_response_is_finite() {
+        let c = seed();
+        let f = 1e200;
+        assert_eq!(c.response(f), Complex64::new(0.0, 0.0));
+        let codes = Complex64::new(1e-300, 2e-300);
+        let z = c.input_phasor(codes, f);
+        // input = codes · lsb · (1 − (f/fc)² + j (f/fc)/q) / (gain · attenuation)
+        let u = f / c.cutoff;
+        let want = -codes * c.adc.lsb() * (u * u) / (c.gain * c.attenuation);
+        assert!((z - want).norm() <= 1e-12 * want.norm(), "{z} vs {want}");
+        // beyond the float range there is no answer: ±inf, never NaN
+        let big = c.input_phasor(Complex64::new(1.0, 0.0), f);
+        assert!(big.re.is_infinite() && !big.im.is_nan(), "{big}");
+        // a resonance with a huge q: |H|² overflowed and the quotient was a silent 0
+        let r = Chain {
+            cutoff: 1.0,
+            q: 1e155,
+            ..seed()
+        };
+        let codes = Complex64::new(1.0, 1.0);
+        let h = r.response(1.0);
+        assert!(h.norm() > 1e154 && h.norm().is_finite());
+        let z = r.input_phasor(codes, 1.0);
+        let want =
+            codes * (r.adc.lsb() / 1e155) * Complex64::new(0.0, 1.0) / (r.gain * r.attenuation);
+        assert!((z - want).norm() <= 1e-12 * want.norm(), "{z} vs {want}");
+        // the ordinary case is untouched (bit for bit the plain quotient)
+        let z = Complex64::new(100.0, -30.0);
+        assert_eq!(c.input_phasor(z, 1e3), z * c.adc.lsb() / c.response(1e3));
     }
 
     /// Fuzz finding (chain target): a valid chain with `cutoff = 5e-324` and

@@ -11,7 +11,7 @@
 //!   and A1-18 is replaced by `Xca = (Va/Ia)·sin β`. Real arithmetic only, and no
 //!   trigonometric call: what a microcontroller without a floating-point library affords.
 #![allow(clippy::neg_cmp_op_on_partial_ord)] // NaN must fail these checks: `!(x > 0.0)` is meant
-use super::{screen, Solution, Solver, Status};
+use super::{in_range, screen, unit_pair, unit_scale, Solution, Solver, Status};
 use core::f64::consts::FRAC_PI_2;
 use libm::{asin, atan2, cos, fabs, sin, sqrt, tan};
 use num_complex::Complex64;
@@ -51,8 +51,11 @@ impl Solver {
             Status::Ok => {}
             s => return Err(s),
         }
+        let (vnet, vm) = unit_pair(vnet, vm);
         let (vn, vmm) = (vnet.norm(), vm.norm());
-        let p = vm * vnet.conj();
+        // θ from Vm scaled near 1 (exact): a tiny Vm (Rm = 1e-300 Ω) must not leave the
+        // product subnormal, with its digits gone
+        let p = vm * unit_scale(vm) * vnet.conj();
         let theta = atan2(p.im, p.re); // phase by which Vm leads Vnet
         let vj2 = vn * vn + vmm * vmm - 2.0 * vn * vmm * cos(theta); // A1-1
         if !(vj2 > 0.0) {
@@ -101,24 +104,52 @@ impl Solver {
         }
     }
 
-    /// The exact A1 chain in real arithmetic: Ca and Rs.
+    /// The exact A1 chain in real arithmetic: Ca and Rs (the plain kernel, rerun by the
+    /// scaled one where its squares left their range; see [`Solver::a1_exact_k`]).
     #[inline(always)]
     pub(crate) fn a1_exact(&self, vnet: Complex64, vm: Complex64) -> Solution {
+        match self.a1_exact_k::<false>(vnet, vm) {
+            (s, true) => s,
+            _ => self.a1_exact_k::<true>(vnet, vm).0,
+        }
+    }
+
+    /// The exact A1 chain by the plain kernel or (`SCALED`) with the measurement scaled
+    /// near 1 and `|Vm|` and its direction taken from Vm scaled near 1 (all exact powers of
+    /// two), and whether the plain kernel's squares (`|Vm|²`, `Vj²`, `Ia²`) and `Va sin β`
+    /// stayed in range (always `true` for the scaled one).
+    #[inline(always)]
+    pub(crate) fn a1_exact_k<const SCALED: bool>(
+        &self,
+        vnet: Complex64,
+        vm: Complex64,
+    ) -> (Solution, bool) {
         // Branch-free like the phasor kernel: a failed screen's values are discarded.
         let st = screen(vnet, vm);
+        let (vnet, vm) = if SCALED {
+            unit_pair(vnet, vm)
+        } else {
+            (vnet, vm)
+        };
         // The chain's inputs |Vnet|, |Vm|, θ enter only as Vnet·sin θ and Vnet·cos θ (the
         // projections of Vnet on Vm's normal and on Vm): Im, Re of Vm·conj(Vnet) / |Vm|.
-        let vmm = sqrt(vm.norm_sqr());
-        let inv = 1.0 / vmm;
+        // Scaled: |Vm|² of a tiny Vm (Rm = 1e-300 Ω) underflowed to 0 in the plain kernel.
+        let k = if SCALED { unit_scale(vm) } else { 1.0 };
+        let u = vm * k;
+        let u2 = u.norm_sqr();
+        let umm = sqrt(u2);
+        let inv = 1.0 / umm;
         let (vn_s, vn_c) = (
-            (vm.im * vnet.re - vm.re * vnet.im) * inv,
-            (vm.re * vnet.re + vm.im * vnet.im) * inv,
+            (u.im * vnet.re - u.re * vnet.im) * inv,
+            (u.re * vnet.re + u.im * vnet.im) * inv,
         );
-        let sol = self.a1_exact_chain(vn_s, vn_c, vmm);
+        let (sol, ok) =
+            self.a1_exact_checked::<SCALED>(vn_s, vn_c, if SCALED { umm / k } else { umm });
+        let ok = SCALED || (ok & in_range(u2));
         if st == Status::Ok {
-            sol
+            (sol, ok)
         } else {
-            Solution::failed(st)
+            (Solution::failed(st), true)
         }
     }
 
@@ -132,17 +163,32 @@ impl Solver {
 
     #[inline(always)]
     fn a1_exact_chain(&self, vn_s: f64, vn_c: f64, vm: f64) -> Solution {
+        self.a1_exact_checked::<false>(vn_s, vn_c, vm).0
+    }
+
+    /// [`Solver::a1_exact_chain`] and whether its squares `Vj²`, `Ia²` and `ω Va sin β`
+    /// stayed in range; `SCALED` divides by ω last (`ω Va sin β` may be subnormal where
+    /// Ca is not).
+    #[inline(always)]
+    fn a1_exact_checked<const SCALED: bool>(
+        &self,
+        vn_s: f64,
+        vn_c: f64,
+        vm: f64,
+    ) -> (Solution, bool) {
         // A1-1, A1-3, A1-4: the triangle Vnet = Vm + Vj projected on Vm and its normal:
         // Vj sin Ψ = Vnet sin θ, Vj cos Ψ = Vnet cos θ − Vm (law of sines and of cosines).
         let (x, y) = (vn_s, vn_c - vm);
-        let vj = sqrt(x * x + y * y);
+        let vj2 = x * x + y * y;
+        let vj = sqrt(vj2);
         let inv_vj = 1.0 / vj;
         let (c_ze, s_ze) = (x * inv_vj, y * inv_vj); // ζ = π/2 − Ψ
         let im = vm * self.inv_rm; // A1-5
         let it = vj * self.wct; // A1-6
                                 // A1-7, A1-8: the triangle Im = It + Ia.
         let (pp, qq) = (im - it * c_ze, it * s_ze);
-        let ia = sqrt(pp * pp + qq * qq);
+        let ia2 = pp * pp + qq * qq;
+        let ia = sqrt(ia2);
         let inv_ia = 1.0 / ia;
         let (c_chi, s_chi) = (pp * inv_ia, qq * inv_ia);
         // A1-9: α = π/2 − (ζ + χ).
@@ -157,7 +203,13 @@ impl Solver {
         // β = α − arg Va: Va sin β = sin α·r − cos α·s, Va cos β = cos α·r + sin α·s.
         let (r, s) = (vj - vo * c_et, vo * s_et);
         let va_sin_beta = s_al * r - c_al * s;
-        let ca = ia / (self.omega * va_sin_beta); // A1-18 replaced, A1-19: 1/(ω (Va/Ia) sin β)
+        let w_vsb = self.omega * va_sin_beta;
+        // A1-18 replaced, A1-19: 1/(ω (Va/Ia) sin β)
+        let ca = if SCALED {
+            (ia / va_sin_beta) / self.omega
+        } else {
+            ia / w_vsb
+        };
         let rs = (c_al * r + s_al * s) * inv_ia; // Rs = (Va/Ia) cos β
         let st = if ia == 0.0 {
             Status::ZeroCurrent
@@ -166,6 +218,7 @@ impl Solver {
         } else {
             Status::Ok
         };
-        Solution::checked(st, ca, rs, f64::INFINITY, 0.0)
+        let ok = in_range(vj2) & in_range(ia2) & in_range(fabs(w_vsb));
+        (Solution::checked(st, ca, rs, f64::INFINITY, 0.0), ok)
     }
 }
