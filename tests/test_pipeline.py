@@ -188,3 +188,19 @@ def test_multi_tone_pipeline_tracks_breakdown():
     np.testing.assert_allclose(r["rp"][6:], 1e6, rtol=1e-4)
     with pytest.raises(SelfsenseError, match="method"):
         build_pipeline(1e3, fs, n, circuit=CIRCUIT, supply=SUPPLY, method="a1_exact", extra_tones=[3e3])
+
+
+def test_calibration_overflow_is_flagged_not_a_silent_nan():
+    # y = c2·(Ca / 1 pF)²: finite up to Ca = 200 pF, beyond f64's range above it
+    c2 = np.finfo(float).max / 200.0**2
+    huge = CalibrationMap.polynomial([0.0, 0.0, c2], 0.0, 1e-12)
+    ca = np.array([150e-12, 250e-12, 150e-12, 300e-12, 180e-12])
+    x = stream(ca, quantise=False)
+    r = records(make(calibration=huge, pid=None, filter_cutoff=None).process(x))
+    assert np.all(r["solve_status"] == 0)
+    np.testing.assert_array_equal(r["calibration_overflow"], [False, True, False, True, False])
+    assert np.all(np.isnan(r["x"][[1, 3]]))
+    np.testing.assert_allclose(r["x"][[0, 2, 4]], c2 * (r["ca"][[0, 2, 4]] / 1e-12) ** 2, rtol=1e-12)
+    # an ordinary map never raises the flag
+    r = records(make(pid=None).process(x))
+    assert not r["calibration_overflow"].any()

@@ -126,13 +126,15 @@ def records(rec: np.ndarray) -> dict[str, np.ndarray]:
     dict of str to ndarray
         ``vnet``, ``vm`` (complex phasors at the chain input, V), ``ca`` (F), ``rs``, ``rp``
         (ohm), ``x``, ``x_filtered`` (calibrated variable), ``command``, ``setpoint``,
-        ``solve_status`` (uint8, :class:`selfsense.SolveStatus` codes) and ``pid_flags``
-        (uint8, :class:`selfsense.PidFlags`) and ``faults`` (uint16 fault word,
-        :class:`selfsense.health.Fault`; 0 without a health monitor).
+        ``solve_status`` (uint8, :class:`selfsense.SolveStatus` codes), ``pid_flags``
+        (uint8, :class:`selfsense.PidFlags`), ``calibration_overflow`` (bool: the
+        calibration map's value overflowed for the window's Ca, ``x`` is NaN) and
+        ``faults`` (uint16 fault word, :class:`selfsense.health.Fault`; 0 without a health
+        monitor).
     """
     r = np.asarray(rec)
     col = {name: r[..., i] for i, name in enumerate(FIELDS)}
-    status = col["status"].astype(np.uint16)
+    status = col["status"].astype(np.uint32)
     return {
         "vnet": col["vnet_re"] + 1j * col["vnet_im"],
         "vm": col["vm_re"] + 1j * col["vm_im"],
@@ -140,6 +142,7 @@ def records(rec: np.ndarray) -> dict[str, np.ndarray]:
         "x": col["x"], "x_filtered": col["x_filtered"],
         "command": col["command"], "setpoint": col["setpoint"],
         "solve_status": (status & 0xFF).astype(np.uint8),
-        "pid_flags": (status >> 8).astype(np.uint8),
+        "pid_flags": ((status >> 8) & 0xFF).astype(np.uint8),
+        "calibration_overflow": (status >> 16 & 1).astype(bool),
         "faults": col["faults"].astype(np.uint16),
     }

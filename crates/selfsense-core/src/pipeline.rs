@@ -63,6 +63,11 @@ pub struct PipelineConfig {
     pub extra_tones: Vec<f64>,
 }
 
+/// Bit of a record's `status` above the solver status and the PID flags: the calibration
+/// map's value overflowed for the window's Ca (`x` is NaN; coefficients far outside the
+/// range of their input).
+pub const CALIBRATION_OVERFLOW: u32 = 1 << 16;
+
 /// Everything one window produced. `#[repr(C)]`: 13 × 8 bytes, so a record buffer can be
 /// viewed as a `(m, 13)` float64 array (the status and the fault word as floats).
 #[repr(C)]
@@ -86,7 +91,8 @@ pub struct WindowRecord {
     pub command: f64,
     /// Setpoint used.
     pub setpoint: f64,
-    /// Solver status (low byte, [`Status`] code) plus 256 × the PID flags, as a float.
+    /// Solver status (low byte, [`Status`] code) plus 256 × the PID flags plus
+    /// [`CALIBRATION_OVERFLOW`] when the calibration map overflowed, as a float.
     pub status: f64,
     /// The health monitor's fault word ([`crate::health::faults`] bits), as a float (0
     /// without a monitor).
@@ -491,10 +497,14 @@ impl Pipeline {
             }),
             None => 0,
         };
-        let x = match (&self.calibration, s.status) {
-            (Some(cal), Status::Ok) => cal.eval(s.ca),
-            (None, Status::Ok) => s.ca,
-            _ => f64::NAN,
+        // a calibration map that overflows for this Ca gives NaN, flagged in the status
+        let (x, cal_overflow) = match (&self.calibration, s.status) {
+            (Some(cal), Status::Ok) => match cal.try_eval(s.ca) {
+                Ok(v) => (v, false),
+                Err(_) => (f64::NAN, true),
+            },
+            (None, Status::Ok) => (s.ca, false),
+            _ => (f64::NAN, false),
         };
         // A failed solve (or a window the monitor holds) gives NaN to the filter and the
         // controller: the filter keeps its state, the controller holds (and flags it).
@@ -521,7 +531,9 @@ impl Pipeline {
             x_filtered,
             command,
             setpoint: self.setpoint,
-            status: (s.status as u16 | (pid_flags as u16) << 8) as f64,
+            status: (s.status as u32
+                | (pid_flags as u32) << 8
+                | if cal_overflow { CALIBRATION_OVERFLOW } else { 0 }) as f64,
             faults: faults as f64,
         };
         self.last
