@@ -347,10 +347,25 @@ impl Solver {
                     _ => f64::NAN,
                 })
             };
+            // the phasor kernels forced inline: called per element (LLVM's choice since
+            // the overflow checks grew them) the loop is not vectorised, 3-4× slower. (The
+            // A1 kernels are slower forced inline: their libm calls.)
+            (inline $kernel:expr) => {
+                map_into(
+                    vnet,
+                    vm,
+                    ca,
+                    #[inline(always)]
+                    |a, b| match $kernel(a, b) {
+                        (s, true) => s.ca,
+                        _ => f64::NAN,
+                    },
+                )
+            };
         }
         match self.method {
-            Method::Phasor(Unknown::Rs) => run!(|a, b| self.phasor_rs_k::<false>(a, b)),
-            Method::Phasor(Unknown::Rp) => run!(|a, b| self.phasor_rp_k::<false>(a, b)),
+            Method::Phasor(Unknown::Rs) => run!(inline |a, b| self.phasor_rs_k::<false>(a, b)),
+            Method::Phasor(Unknown::Rp) => run!(inline |a, b| self.phasor_rp_k::<false>(a, b)),
             Method::A1Exact => run!(|a, b| self.a1_exact_k::<false>(a, b)),
             Method::A1 => run!(|a, b| (self.a1_chain(a, b, false), true)),
             Method::A1Printed => run!(|a, b| (self.a1_chain(a, b, true), true)),

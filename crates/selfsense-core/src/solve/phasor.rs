@@ -10,6 +10,10 @@
 use super::{in_range, recip, screen, unit_pair, unit_scale, Solution, Solver, Status};
 use num_complex::Complex64;
 
+/// Largest `|Re(Va·conj(Ia))|` the plain kernel takes (2^60): with `|Ia|²` in range it
+/// keeps `Rs` finite.
+const RS_SAFE_RE: f64 = 1.152_921_504_606_847e18;
+
 /// The transducer's voltage `Va` and current `Ia` from the channel phasors (the first
 /// lines of the inversion above; `inv_rm = 1/Rm`, `wct = ωCt`, `zsup` the supply's
 /// impedance at ω).
@@ -95,8 +99,16 @@ impl Solver {
             (d / w_im, ok & in_range(libm::fabs(w_im)))
         };
         let rs = p.re / d;
-        // an Rs that overflowed is no estimate either (fuzz finding: Ok with rs = -inf)
-        let st = if st == Status::Ok && !(ca > 0.0 && ca.is_finite() && rs.is_finite()) {
+        // An Rs that overflowed is no estimate either (fuzz finding: Ok with rs = -inf).
+        // The plain kernel tells it without the division (so a Ca-only loop, which drops
+        // Rs, stays vectorised): with |Ia|² ≥ 2^-960 (in range), |Re p| ≤ 2^60 bounds
+        // |Rs| below 2^1020; a larger Re p goes to the scaled kernel.
+        let (rs_ok, ok) = if SCALED {
+            (rs.is_finite(), ok)
+        } else {
+            (true, ok & (libm::fabs(p.re) <= RS_SAFE_RE))
+        };
+        let st = if st == Status::Ok && !(ca > 0.0 && ca.is_finite() && rs_ok) {
             Status::NotCapacitive
         } else {
             st
