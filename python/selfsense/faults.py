@@ -251,6 +251,13 @@ def _stream(name, cfg, n_win, fault, intervals, hv, ca=None, rp=None, parts=None
     return FaultStream(name, cfg, n_win, codes, fault, intervals, hv, note=note, **kw)
 
 
+def _switched(n: int, k0: int, k1: int | None, before: float, after: float) -> np.ndarray:
+    """``n`` samples of ``before``, ``after`` on samples ``k0`` up to ``k1`` (the end if None)."""
+    x = np.full(n, float(before))
+    x[k0:k1] = after
+    return x
+
+
 def _setup(board_name: str, seed: int, duration: float, onset: float):
     cfg, n_win = board(board_name, seed)
     n = int(round(duration * cfg.fs))
@@ -315,8 +322,7 @@ def breakdown(board_name: str = "seed", duration: float = 0.6, onset: float = 0.
     """
     cfg, n_win, n, k0 = _setup(board_name, seed, duration, onset)
     k1 = k0 + int(round(heal * cfg.fs))
-    r = np.full(n, math.inf)
-    r[k0:k1] = rp
+    r = _switched(n, k0, k1, math.inf, rp)
     return _stream("breakdown", cfg, n_win, Fault.BREAKDOWN, [(k0, k1)], np.full(n, hv), rp=r,
                    note=f"Rp ∞ → {rp:.3g} Ω for {heal:g} s at {hv:g} V, then healed")
 
@@ -375,8 +381,7 @@ def short(board_name: str = "seed", duration: float = 0.4, onset: float = 0.2, r
         ``Fault.SHORT`` from ``onset`` on.
     """
     cfg, n_win, n, k0 = _setup(board_name, seed, duration, onset)
-    r = np.full(n, math.inf)
-    r[k0:] = rp
+    r = _switched(n, k0, None, math.inf, rp)
     return _stream("short", cfg, n_win, Fault.SHORT, [(k0, n)], np.full(n, hv), rp=r,
                    note=f"Rp → {rp:g} Ω at {hv:g} V")
 
@@ -488,8 +493,7 @@ def hv_transient(board_name: str = "seed", duration: float = 0.4, onset: float =
         ``Fault.HV_TRANSIENT`` over the window holding the step (the HV stays on after).
     """
     cfg, n_win, n, k0 = _setup(board_name, seed, duration, onset)
-    hv = np.zeros(n)
-    hv[k0:] = step
+    hv = _switched(n, k0, None, 0.0, step)
     ca = np.full(n, hasel_ca(0.0))  # the actuator has no time to move during the step
     slew = int(math.ceil(step / presets.trek().slew * cfg.fs)) + 1
     return _stream("HV step transient", cfg, n_win, Fault.HV_TRANSIENT, [(k0, k0 + slew)], hv, ca=ca,
@@ -609,8 +613,7 @@ def partial_leak(board_name: str = "seed", duration: float = 0.4, onset: float =
         ``Fault.LEAK`` from ``onset`` on.
     """
     cfg, n_win, n, k0 = _setup(board_name, seed, duration, onset)
-    r = np.full(n, math.inf)
-    r[k0:] = rp
+    r = _switched(n, k0, None, math.inf, rp)
     h = _drive(n, cfg.fs, hv, swing, f)
     drive = f"{hv:g} ± {swing:g} V at {f:g} Hz" if swing else f"{hv:g} V"
     return _stream("partial leak", cfg, n_win, Fault.LEAK, [(k0, n)], h, rp=r,
@@ -645,8 +648,7 @@ def charge_drift(board_name: str = "seed", duration: float = 2.6, pulse: tuple[f
     """
     cfg, n_win, n, k0 = _setup(board_name, seed, duration, pulse[0])
     k1 = int(round(pulse[1] * cfg.fs))
-    h = np.zeros(n)
-    h[k0:k1] = hv
+    h = _switched(n, k0, k1, 0.0, hv)
     ca = hasel_ca(h)
     ca[k1:] *= 1.0 + offset
     return _stream("charge drift", cfg, n_win, Fault.DRIFT, [(k1, n)], h, ca=ca,

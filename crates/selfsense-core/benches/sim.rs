@@ -9,12 +9,12 @@
 //!
 //! Run: `cargo bench -p selfsense-core --bench sim`
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use selfsense_core::sim::{Input, Inputs, Record, Simulator};
+use selfsense_core::sim::Simulator;
 use std::time::Duration;
 
 #[path = "common/sim_case.rs"]
 mod sim_case;
-use sim_case::{config, inputs, N};
+use sim_case::{config, inputs, process, N};
 
 fn bench(c: &mut Criterion) {
     let secs: f64 = std::env::var("SELFSENSE_BENCH_SECS")
@@ -40,13 +40,7 @@ fn bench(c: &mut Criterion) {
             );
             g.bench_function(id, |b| {
                 b.iter(|| {
-                    let inputs = Inputs {
-                        command: Input::Samples(&cmd),
-                        ca: Input::Samples(&ca),
-                        rp: Input::Samples(&rp),
-                    };
-                    sim.process(N, &inputs, &mut codes, &mut Record::default())
-                        .unwrap();
+                    process(&mut sim, &ca, &rp, &cmd, &mut codes);
                     black_box(&codes);
                 })
             });
@@ -72,13 +66,7 @@ fn bench(c: &mut Criterion) {
         g.bench_function(BenchmarkId::from_parameter(n), |b| {
             b.iter(|| {
                 for _ in 0..reps {
-                    let inputs = Inputs {
-                        command: Input::Samples(&cmd),
-                        ca: Input::Samples(&ca),
-                        rp: Input::Samples(&rp),
-                    };
-                    sim.process(n, &inputs, &mut codes, &mut Record::default())
-                        .unwrap();
+                    process(&mut sim, &ca, &rp, &cmd, &mut codes);
                 }
                 black_box(&codes);
             })

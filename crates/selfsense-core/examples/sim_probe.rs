@@ -3,12 +3,12 @@
 //!
 //! `cargo run --release -p selfsense-core --example sim_probe -- <substeps> <noise 0|1> <samples> [exact_tones 0|1]`
 //! prints simulated samples per second and a checksum of the codes (for bit-identity checks).
-use selfsense_core::sim::{Input, Inputs, Record, Simulator};
+use selfsense_core::sim::Simulator;
 use std::time::Instant;
 
 #[path = "../benches/common/sim_case.rs"]
 mod sim_case;
-use sim_case::{config, inputs, N};
+use sim_case::{config, inputs, process, N};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -28,13 +28,7 @@ fn main() {
     let t0 = Instant::now();
     let mut done = 0;
     while done < total {
-        let inputs = Inputs {
-            command: Input::Samples(&cmd),
-            ca: Input::Samples(&ca),
-            rp: Input::Samples(&rp),
-        };
-        sim.process(N, &inputs, &mut codes, &mut Record::default())
-            .unwrap();
+        process(&mut sim, &ca, &rp, &cmd, &mut codes);
         done += N;
     }
     let dt = t0.elapsed().as_secs_f64();

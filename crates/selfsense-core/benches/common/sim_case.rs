@@ -5,7 +5,9 @@
 //! both chains with their 100 kHz low-pass and 16-bit ADCs (the `upgrade_board` preset of
 //! the Python layer with a Trek supply).
 use selfsense_core::chain::{Adc, Chain};
-use selfsense_core::sim::{Generator, Network, Noise, SimConfig, Supply, Table, Trek};
+use selfsense_core::sim::{
+    Generator, Input, Inputs, Network, Noise, Record, SimConfig, Simulator, Supply, Table, Trek,
+};
 
 /// Sample rate, Hz.
 pub const FS: f64 = 1.0e6;
@@ -75,4 +77,16 @@ pub fn inputs() -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         .map(|k| 0.6 + 0.2 * (k as f64 * 2.0 * std::f64::consts::PI * 0.5 / FS).sin())
         .collect();
     (ca, rp, cmd)
+}
+
+/// One `process` call over the per-sample inputs `(ca, rp, cmd)` (all one length), no
+/// recording.
+pub fn process(sim: &mut Simulator, ca: &[f64], rp: &[f64], cmd: &[f64], codes: &mut [u32]) {
+    let inputs = Inputs {
+        command: Input::Samples(cmd),
+        ca: Input::Samples(ca),
+        rp: Input::Samples(rp),
+    };
+    sim.process(ca.len(), &inputs, codes, &mut Record::default())
+        .unwrap();
 }

@@ -212,6 +212,24 @@ pub struct Record<'a> {
     pub q: Option<&'a mut [f64]>,
 }
 
+/// The BDF2 stage of substep `q` of the prepared block from the substep's start `x` and
+/// its TR stage `xg`: its history term `r2` (kept for the next substep's `h·f`) and its
+/// whole right-hand side.
+#[inline(always)]
+fn bdf2_rhs(p: &Plan, q: usize, x: &[f64; 3], xg: &[f64; 3]) -> ([f64; 3], [f64; 3]) {
+    let r2 = [
+        K1 * xg[0] - K2 * x[0],
+        K1 * xg[1] - K2 * x[1],
+        K1 * xg[2] - K2 * x[2],
+    ];
+    let b1 = [
+        r2[0] + p.b1c[0][q],
+        r2[1] + p.b1c[1][q],
+        r2[2] + p.b1c[2][q],
+    ];
+    (r2, b1)
+}
+
 /// The stages of a substep redone with the Zener clamp ([`Simulator::clamped_substep`]).
 struct Clamped {
     xg: [f64; 3],
@@ -826,22 +844,29 @@ impl Simulator {
         )
     }
 
-    /// 1/Ca, 1/Rp and the HV at the start of substep `j` of sample `k` of the prepared
-    /// block (`k = nk`: the block's end): the previous substep's end values, except that
-    /// a sample starts at its own instant's 1/Ca, 1/Rp (as the per-sample kernel had them).
-    fn substep_start(&self, k: usize, j: usize, nk: usize) -> (f64, f64, f64) {
+    /// 1/Ca, 1/Rp, the generator and the HV at the start of substep `j` of sample `k` of
+    /// the prepared block (`k = nk`: the block's end): the previous substep's end values,
+    /// except that a sample starts at its own instant's 1/Ca, 1/Rp (as the per-sample
+    /// kernel had them).
+    fn substep_start(&self, k: usize, j: usize, nk: usize) -> (f64, f64, f64, f64) {
         let p = &self.plan;
-        let m = self.m;
-        if j > 0 {
-            let q = (j - 1) * nk + k;
-            return (p.ce[q], p.gpe[q], p.vh1[q]);
-        }
-        let vh = if k > 0 {
-            p.vh1[(m - 1) * nk + k - 1]
+        // the previous substep in time: the same sample's, the sample before's last, or
+        // none (the block's start)
+        let prev = if j > 0 {
+            Some((j - 1) * nk + k)
+        } else if k > 0 {
+            Some((self.m - 1) * nk + k - 1)
         } else {
-            p.vh_start
+            None
         };
-        (p.c[k], p.gp[k], vh)
+        let (vg, vh) = match prev {
+            Some(q) => (p.vg1[q], p.vh1[q]),
+            None => (p.vg_start, p.vh_start),
+        };
+        match prev {
+            Some(q) if j > 0 => (p.ce[q], p.gpe[q], vg, vh),
+            _ => (p.c[k], p.gp[k], vg, vh),
+        }
     }
 
     /// The substep `j` of sample `k` of the block when the junction is beyond the Zener
@@ -869,16 +894,7 @@ impl Simulator {
         if st.clamped(x[0] + vac0) || st.clamped(xg[0] + vac_g) {
             xg = st.solve_b(p.cg[q], p.gpg[q], bg, x[0] + vac0, vac_g);
         }
-        let r2 = [
-            K1 * xg[0] - K2 * x[0],
-            K1 * xg[1] - K2 * x[1],
-            K1 * xg[2] - K2 * x[2],
-        ];
-        let b1 = [
-            r2[0] + p.b1c[0][q],
-            r2[1] + p.b1c[1][q],
-            r2[2] + p.b1c[2][q],
-        ];
+        let (r2, b1) = bdf2_rhs(p, q, x, &xg);
         x1 = if st.clamped(xg[0] + vac_g) || st.clamped(x1[0] + vac_1) {
             st.solve_b(p.ce[q], p.gpe[q], &b1, xg[0] + vac_g, vac_1)
         } else {
@@ -886,17 +902,7 @@ impl Simulator {
         };
         let mut vmg = None;
         if st.zener_crossed(x[0] + vac0, xg[0] + vac_g, x1[0] + vac_1) {
-            let (c0, gp0, vh0) = self.substep_start(k, j, nk);
-            let vg0 = if j > 0 || k > 0 {
-                let prev = if j > 0 {
-                    q - nk
-                } else {
-                    (self.m - 1) * nk + k - 1
-                };
-                p.vg1[prev]
-            } else {
-                p.vg_start
-            };
+            let (c0, gp0, vg0, vh0) = self.substep_start(k, j, nk);
             let ends = ([p.ce[q], p.gpe[q]], p.vg1[q], p.vh1[q]);
             let (xm1, vm) = self.micro_substep(
                 k,
@@ -955,7 +961,7 @@ impl Simulator {
                         x[2] - r2p[2] + p.dd[2][q],
                     ]
                 } else {
-                    let (c0, gp0, vh0) = self.substep_start(k, j, nk);
+                    let (c0, gp0, _, vh0) = self.substep_start(k, j, nk);
                     let fvg0 = if vg_forced { vg0 } else { offset };
                     let f0 = self.co.deriv(&x, c0, gp0, fvg0, vh0, vac0);
                     [
@@ -972,16 +978,7 @@ impl Simulator {
                 let bg = [r[0] + p.bgc[0][q], r[1] + p.bgc[1][q], r[2] + p.bgc[2][q]];
                 let mut xg = matvec_at(&p.invg, q, &bg);
                 // BDF2 stage
-                let mut r2 = [
-                    K1 * xg[0] - K2 * x[0],
-                    K1 * xg[1] - K2 * x[1],
-                    K1 * xg[2] - K2 * x[2],
-                ];
-                let b1 = [
-                    r2[0] + p.b1c[0][q],
-                    r2[1] + p.b1c[1][q],
-                    r2[2] + p.b1c[2][q],
-                ];
+                let (mut r2, b1) = bdf2_rhs(p, q, &x, &xg);
                 let mut x1 = matvec_at(&p.inv1, q, &b1);
                 hf_valid = true;
                 let (vgg, vg1, amp1, ampg) = (p.vgg[q], p.vg1[q], p.amp1[q], p.ampg[q]);
@@ -1013,7 +1010,7 @@ impl Simulator {
             if REC {
                 self.load_tone_sample(k);
                 moved = true;
-                let vh = self.substep_start(k + 1, 0, nk).2;
+                let vh = self.substep_start(k + 1, 0, nk).3;
                 self.record(k0 + k, &x, self.plan.c[k + 1], vg0, vh, record);
             }
         }

@@ -8,9 +8,10 @@
 //! inverses of both stage matrices. None of these depends on the state, so a block of up
 //! to [`BLOCK`] substeps is prepared first:
 //!
-//! 1. a scalar pass in sample order (`Simulator::prepare`): inputs, generator, the supply
-//!    model with its noise, the random draws (in the order the per-sample kernel drew them),
-//!    the reference channel, which sees the generator only, and the tone phasors;
+//! 1. passes in sample order (`Simulator::prepare`): inputs, the tone phasors and the
+//!    generator, then one loop through the supply model with its noise, the random draws
+//!    (in the order the per-sample kernel drew them) and the reference channel, which
+//!    sees the generator only;
 //! 2. loops over the block without dependencies between iterations, which the compiler
 //!    vectorises: the tones' Sherman–Morrison phasors and their stage-point terms
 //!    ([`tone_pass`]), the stages' constant forcing and the stage inverses
@@ -31,7 +32,9 @@ use num_complex::Complex64;
 pub(crate) const BLOCK: usize = 32;
 
 /// The prepared block (see the module docs). Per-sample arrays are indexed by the
-/// sample `k` of the block, per-substep arrays by `q = k·m + j`.
+/// sample `k` of the block, per-substep arrays by `q = j·nk + k` (substep `j` of sample
+/// `k`, `nk` samples in the block: one substep's values contiguous, for the vectorised
+/// loops).
 #[derive(Clone, Debug)]
 pub(crate) struct Plan {
     /// 1/Ca (1/F), 1/Rp (S) and the command at the sample instants: index 0 the sample
