@@ -50,11 +50,11 @@ use crate::error::{CoreError, Result};
 use crate::phase::unit_phasor;
 use adc_chain::ChainState;
 pub use network::Network;
-use network::{Coeffs, Stepper};
+use network::{matvec, Coeffs, Stepper};
 use noise::Lut;
 pub use noise::{Noise, Table, Xoshiro256pp};
 use num_complex::Complex64;
-use plan::{matvec_at, Plan, BLOCK};
+use plan::{affine_at, Plan, BLOCK};
 pub use source::{Dds, Generator, Tone, MAX_TONES};
 use source::{GenState, Osc, MAX_SUBSTEPS, POINTS};
 use split::{re3, ToneResponse};
@@ -230,6 +230,18 @@ fn bdf2_rhs(p: &Plan, q: usize, x: &[f64; 3], xg: &[f64; 3]) -> ([f64; 3], [f64;
     (r2, b1)
 }
 
+/// How a substep gets `d·h·f` at its start (the TR stage's explicit half).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Mode {
+    /// From the previous BDF2 stage's equation, which was solved with the clamp off:
+    /// the substep is then one affine map of its start (`Plan::tm`, `Plan::tv`).
+    Fast,
+    /// From the previous BDF2 stage's right-hand side `r2p` (that stage was clamped).
+    Rhs,
+    /// Evaluated at the state (after construction, `settle` or micro steps).
+    Reset,
+}
+
 /// The stages of a substep redone with the Zener clamp ([`Simulator::clamped_substep`]).
 struct Clamped {
     xg: [f64; 3],
@@ -268,9 +280,10 @@ pub struct Simulator {
     prev_smooth: f64,
     lf_state: f64,
     prev_amp: f64,
-    /// rhs of the last BDF2 stage, and whether it belongs to the present state
+    /// rhs of the last BDF2 stage (kept when the stage was clamped), and how the next
+    /// substep gets `d·h·f` at its start
     r2p: [f64; 3],
-    hf_valid: bool,
+    mode: Mode,
     lf_a: f64,
     lf_b: f64,
     amp_sigma: f64,
@@ -366,7 +379,7 @@ impl Simulator {
             lf_state: 0.0,
             prev_amp: 0.0,
             r2p: [0.0; 3],
-            hf_valid: false,
+            mode: Mode::Reset,
             lf_a,
             lf_b: libm::sqrt(1.0 - lf_a * lf_a),
             amp_sigma: cfg.noise.amp_density * libm::sqrt(0.5 / h),
@@ -510,7 +523,7 @@ impl Simulator {
             ur[1] += (jw * ur_).re;
         }
         self.x = x;
-        self.hf_valid = false;
+        self.mode = Mode::Reset;
         self.sig.x = us;
         self.refc.x = ur;
         self.prev_vhv = vhv;
@@ -898,7 +911,7 @@ impl Simulator {
         x1 = if st.clamped(xg[0] + vac_g) || st.clamped(x1[0] + vac_1) {
             st.solve_b(p.ce[q], p.gpe[q], &b1, xg[0] + vac_g, vac_1)
         } else {
-            matvec_at(&p.inv1, q, &b1)
+            matvec(&st.inverse(p.ce[q], p.gpe[q]), &b1)
         };
         let mut vmg = None;
         if st.zener_crossed(x[0] + vac0, xg[0] + vac_g, x1[0] + vac_1) {
@@ -919,9 +932,85 @@ impl Simulator {
         Clamped { xg, r2, x1, vmg }
     }
 
+    /// Substep `j` of sample `k` of the block the general way, from `x` with `d·h·f`
+    /// obtained as `mode` says (`r2p`: the previous BDF2 stage's right-hand side for
+    /// [`Mode::Rhs`]): both stages solved in turn, redone with the Zener clamp where the
+    /// junction is beyond it ([`Simulator::clamped_substep`]). Returns the state at the
+    /// substep's end, Vm at its TR point, the next substep's mode, the BDF2 stage's
+    /// right-hand side, and whether micro steps moved the tones' state.
+    #[cold]
+    #[inline(never)]
+    fn general_substep(
+        &mut self,
+        k: usize,
+        j: usize,
+        nk: usize,
+        x: &[f64; 3],
+        mode: Mode,
+        r2p: &[f64; 3],
+    ) -> ([f64; 3], f64, Mode, [f64; 3], bool) {
+        let q = j * nk + k;
+        let p = &self.plan;
+        let st = &self.stepper;
+        let (vac0, vac_g, vac_1) = (p.vac0[q], p.vacg[q], p.vac1[q]);
+        // d·h·f at the substep start: from the previous BDF2 stage, whose implicit equation
+        // gives it exactly (x1 − d·h·f1 = r2; with exact tones corrected for the new
+        // sample's e), or evaluated after a reset.
+        let hf = match mode {
+            Mode::Fast | Mode::Rhs => {
+                let r2 = if mode == Mode::Fast {
+                    // that stage was M·x − b1c = r2 at the previous substep's end
+                    let mx = st.apply(p.cp[q], p.gpp[q], x);
+                    [mx[0] - p.b1p[0][q], mx[1] - p.b1p[1][q], mx[2] - p.b1p[2][q]]
+                } else {
+                    *r2p
+                };
+                [
+                    x[0] - r2[0] + p.dd[0][q],
+                    x[1] - r2[1] + p.dd[1][q],
+                    x[2] - r2[2] + p.dd[2][q],
+                ]
+            }
+            Mode::Reset => {
+                let (c0, gp0, vg0, vh0) = self.substep_start(k, j, nk);
+                let fvg0 = if self.n_split == 0 {
+                    vg0
+                } else {
+                    self.cfg.generator.offset
+                };
+                let f0 = self.co.deriv(x, c0, gp0, fvg0, vh0, vac0);
+                let dh = D * self.h;
+                [
+                    dh * f0[0] + p.de0[0][q],
+                    dh * f0[1] + p.de0[1][q],
+                    dh * f0[2] + p.de0[2][q],
+                ]
+            }
+        };
+        let r = [x[0] + hf[0], x[1] + hf[1], x[2] + hf[2]];
+        let bg = [r[0] + p.bgc[0][q], r[1] + p.bgc[1][q], r[2] + p.bgc[2][q]];
+        let xg = matvec(&st.inverse(p.cg[q], p.gpg[q]), &bg);
+        let (r2, b1) = bdf2_rhs(p, q, x, &xg);
+        let x1 = matvec(&st.inverse(p.ce[q], p.gpe[q]), &b1);
+        let vgg = p.vgg[q];
+        let zv = st.zener_v();
+        let (vj0, vjg, vj1) = (x[0] + vac0, xg[0] + vac_g, x1[0] + vac_1);
+        if libm::fabs(vj0) <= zv && libm::fabs(vjg) <= zv && libm::fabs(vj1) <= zv {
+            return (x1, vgg - vjg, Mode::Fast, r2, false);
+        }
+        let c = self.clamped_substep(k, j, nk, x, &bg, xg, x1);
+        match c.vmg {
+            Some(vmg) => (c.x1, vmg, Mode::Reset, c.r2, true),
+            None => (c.x1, vgg - (c.xg[0] + vac_g), Mode::Rhs, c.r2, false),
+        }
+    }
+
     /// The sequential pass over the block [`Simulator::prepare`] made (samples `k0 ..
-    /// k0 + nk` of the call): the network state through both stages of every substep,
-    /// the signal chain, the codes.
+    /// k0 + nk` of the call): the network state through every substep, the signal chain,
+    /// the codes. A substep whose previous BDF2 stage was unclamped is one affine map of
+    /// its start (`Plan::tm`, `Plan::tv`, both stages composed); it stands if the junction
+    /// is inside the clamp at the substep's three points, and is otherwise redone the
+    /// general way ([`Simulator::general_substep`]).
     #[inline(always)]
     fn advance_block<const ONE: bool, const REC: bool>(
         &mut self,
@@ -933,69 +1022,45 @@ impl Simulator {
         // ONE: one substep per sample (the accuracy default with exact tones), the same
         // arithmetic with the substep count and the offsets known at compile time
         let m = if ONE { 1 } else { self.m };
-        let vg_forced = self.n_split == 0;
-        let offset = self.cfg.generator.offset;
-        let dh = D * self.h;
         let mut x = self.x;
         let mut r2p = self.r2p;
+        let mut mode = self.mode;
         let mut moved = false;
         let p = &self.plan;
         let (mut vg0, mut amp0) = (p.vg_start, p.amp_start);
         let zv = self.stepper.zener_v();
-        // the signal chain's state and the `hf` flag in locals (registers) over the block
+        // the signal chain's state in locals (registers) over the block
         let mut sig = self.sig;
-        let mut hf_valid = self.hf_valid;
         for k in 0..nk {
             for j in 0..m {
                 let q = j * nk + k;
                 let p = &self.plan;
                 let (vac0, vac_g, vac_1) = (p.vac0[q], p.vacg[q], p.vac1[q]);
-                // TR stage
-                // d·h·f at the substep start: from the previous BDF2 stage, whose implicit
-                // equation gives it exactly (x1 − d·h·f1 = r2; with exact tones corrected
-                // for the new sample's e), or evaluated after a reset.
-                let hf = if hf_valid {
-                    [
-                        x[0] - r2p[0] + p.dd[0][q],
-                        x[1] - r2p[1] + p.dd[1][q],
-                        x[2] - r2p[2] + p.dd[2][q],
-                    ]
-                } else {
-                    let (c0, gp0, _, vh0) = self.substep_start(k, j, nk);
-                    let fvg0 = if vg_forced { vg0 } else { offset };
-                    let f0 = self.co.deriv(&x, c0, gp0, fvg0, vh0, vac0);
-                    [
-                        dh * f0[0] + p.de0[0][q],
-                        dh * f0[1] + p.de0[1][q],
-                        dh * f0[2] + p.de0[2][q],
-                    ]
-                };
-                let r = [x[0] + hf[0], x[1] + hf[1], x[2] + hf[2]];
-                // The stage matrices' inverses (clamp off) depend on the inputs only, so
-                // the state passes through two mat-vecs; if the junction is beyond the
-                // clamp at any of the substep's three points, the stages are redone with
-                // the clamp (`clamped_substep`).
-                let bg = [r[0] + p.bgc[0][q], r[1] + p.bgc[1][q], r[2] + p.bgc[2][q]];
-                let mut xg = matvec_at(&p.invg, q, &bg);
-                // BDF2 stage
-                let (mut r2, b1) = bdf2_rhs(p, q, &x, &xg);
-                let mut x1 = matvec_at(&p.inv1, q, &b1);
-                hf_valid = true;
                 let (vgg, vg1, amp1, ampg) = (p.vgg[q], p.vg1[q], p.amp1[q], p.ampg[q]);
-                let mut vmg = vgg - (xg[0] + vac_g);
-                let (vj0, vjg, vj1) = (x[0] + vac0, xg[0] + vac_g, x1[0] + vac_1);
-                if !(libm::fabs(vj0) <= zv && libm::fabs(vjg) <= zv && libm::fabs(vj1) <= zv) {
-                    let c = self.clamped_substep(k, j, nk, &x, &bg, xg, x1);
-                    (xg, r2, x1) = (c.xg, c.r2, c.x1);
-                    vmg = c.vmg.unwrap_or(vgg - (xg[0] + vac_g));
-                    if c.vmg.is_some() {
-                        hf_valid = false;
-                        moved = true;
+                let vj0 = x[0] + vac0;
+                let mut step = None;
+                if mode == Mode::Fast {
+                    let x1 = affine_at(&p.tm, &p.tv, q, &x);
+                    let g = &p.gr;
+                    let vjg = g[0][q] * x[0] + g[1][q] * x[1] + g[2][q] * x[2] + g[3][q] + vac_g;
+                    let vj1 = x1[0] + vac_1;
+                    if libm::fabs(vj0) <= zv && libm::fabs(vjg) <= zv && libm::fabs(vj1) <= zv {
+                        step = Some((x1, vgg - vjg));
                     }
                 }
-                r2p = r2;
+                let (x1, vmg) = match step {
+                    Some(s) => s,
+                    None => {
+                        let (x1, vmg, next, r2, micro) =
+                            self.general_substep(k, j, nk, &x, mode, &r2p);
+                        mode = next;
+                        r2p = r2;
+                        moved |= micro;
+                        (x1, vmg)
+                    }
+                };
                 sig.step(
-                    vg0 - (x[0] + vac0) + amp0,
+                    vg0 - vj0 + amp0,
                     vmg + ampg,
                     vg1 - (x1[0] + vac_1) + amp1,
                 );
@@ -1022,7 +1087,7 @@ impl Simulator {
         self.x = x;
         self.r2p = r2p;
         self.sig = sig;
-        self.hf_valid = hf_valid;
+        self.mode = mode;
         self.s += nk as u64;
     }
 }

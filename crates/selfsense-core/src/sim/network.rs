@@ -508,6 +508,33 @@ impl Stepper {
         ]
     }
 
+    /// `I + d·A(c, gp)` (= `2I − M`, `M` the stage matrix, clamp off): the explicit half
+    /// of a trapezoidal stage.
+    #[inline(always)]
+    pub fn explicit(&self, c: f64, gp: f64) -> [[f64; 3]; 3] {
+        let m01 = self.p * c;
+        let m21 = self.s * c;
+        let m11 = 1.0 + (self.dg + self.d * gp) * c;
+        [
+            [2.0 - self.m00[0], -m01, -self.m02],
+            [-self.m10, 2.0 - m11, -self.m12],
+            [-self.m20, -m21, 2.0 - self.m22],
+        ]
+    }
+
+    /// `M(c, gp)·x`, the stage matrix (clamp off) applied to `x`.
+    #[inline(always)]
+    pub fn apply(&self, c: f64, gp: f64, x: &[f64; 3]) -> [f64; 3] {
+        let m01 = self.p * c;
+        let m21 = self.s * c;
+        let m11 = 1.0 + (self.dg + self.d * gp) * c;
+        [
+            self.m00[0] * x[0] + m01 * x[1] + self.m02 * x[2],
+            self.m10 * x[0] + m11 * x[1] + self.m12 * x[2],
+            self.m20 * x[0] + m21 * x[1] + self.m22 * x[2],
+        ]
+    }
+
     /// `d·b(vg, vhv)`, the forcing term of a stage.
     #[inline(always)]
     pub fn forcing(&self, vg: f64, vhv: f64) -> [f64; 3] {
@@ -597,7 +624,6 @@ impl Stepper {
 }
 
 /// `m · v` for a 3×3 matrix.
-#[cfg(test)]
 #[inline(always)]
 pub(crate) fn matvec(m: &[[f64; 3]; 3], v: &[f64; 3]) -> [f64; 3] {
     [

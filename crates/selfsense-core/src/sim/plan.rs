@@ -22,10 +22,10 @@
 //! the per-sample kernel used (same operations in the same order), so the stream is
 //! bit-identical to it; only where it is computed moved.
 use super::adc_chain::ChainState;
-use super::network::Stepper;
+use super::network::{matvec, Stepper};
 use super::source::{GenState, MAX_TONES, POINTS};
 use super::split::ToneResponse;
-use super::{Input, Inputs, Simulator, GAMMA};
+use super::{Input, Inputs, Simulator, GAMMA, K1, K2};
 use num_complex::Complex64;
 
 /// Substeps per block (per-substep arrays: ≈ 50 f64 each, so a block stays in L1).
@@ -77,9 +77,17 @@ pub(crate) struct Plan {
     pub b1c: [[f64; BLOCK]; 3],
     deg: [[f64; BLOCK]; 3],
     de1: [[f64; BLOCK]; 3],
-    /// Stage inverses (clamp off), row-major.
-    pub invg: [[f64; BLOCK]; 9],
-    pub inv1: [[f64; BLOCK]; 9],
+    /// The substep as one affine map of the state at its start `x` (clamp off, the
+    /// previous BDF2 stage unclamped): `x1 = T·x + t` (`tm` row-major, `tv`), and the
+    /// junction voltage of the TR stage `xg0 = G0·x + g` (`gr`: G0's three entries, `g`).
+    pub tm: [[f64; BLOCK]; 9],
+    pub tv: [[f64; BLOCK]; 3],
+    pub gr: [[f64; BLOCK]; 4],
+    /// 1/Ca, 1/Rp and the BDF2 stage's constant right-hand side at the previous substep's
+    /// end (the previous substep in time: the block's carry for the first).
+    pub cp: [f64; BLOCK],
+    pub gpp: [f64; BLOCK],
+    pub b1p: [[f64; BLOCK]; 3],
     /// Tone phasor X per volt (scratch, one tone at a time; index 0: the previous sample).
     xr: [[f64; BLOCK + 1]; 3],
     xi: [[f64; BLOCK + 1]; 3],
@@ -91,6 +99,10 @@ pub(crate) struct Plan {
     pub vh_start: f64,
     pub amp_start: f64,
     de_start: [f64; 3],
+    /// The previous block's last substep: 1/Ca, 1/Rp and `b1c` at its end.
+    pub ce_start: f64,
+    pub gpe_start: f64,
+    pub b1c_start: [f64; 3],
 }
 
 impl Plan {
@@ -124,8 +136,12 @@ impl Plan {
             b1c: [Z; 3],
             deg: [Z; 3],
             de1: [Z; 3],
-            invg: [Z; 9],
-            inv1: [Z; 9],
+            tm: [Z; 9],
+            tv: [Z; 3],
+            gr: [Z; 4],
+            cp: Z,
+            gpp: Z,
+            b1p: [Z; 3],
             xr: [[0.0; BLOCK + 1]; 3],
             xi: [[0.0; BLOCK + 1]; 3],
             wr: [Z; 4],
@@ -134,6 +150,9 @@ impl Plan {
             vh_start: 0.0,
             amp_start: 0.0,
             de_start: [0.0; 3],
+            ce_start: 0.0,
+            gpe_start: 0.0,
+            b1c_start: [0.0; 3],
         }
     }
 
@@ -209,6 +228,10 @@ impl Simulator {
         self.prev_gp = p.gp[nk];
         self.prev_cmd = p.cmd[nk];
         // the vectorised passes
+        #[cfg(all(feature = "std", target_arch = "x86_64"))]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            unsafe { tone_pass_512::<ONE>(p, &self.resp[..self.n_split], &mut self.xp, &self.trot, &self.offsets, self.ke, m, nk) };
+        } else {
         tone_pass::<ONE>(
             p,
             &self.resp[..self.n_split],
@@ -219,7 +242,12 @@ impl Simulator {
             m,
             nk,
         );
+        }
         let vg_forced = self.n_split == 0;
+        #[cfg(all(feature = "std", target_arch = "x86_64"))]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            unsafe { stage_pass_512(p, &self.stepper, vg_forced, self.cfg.generator.offset, m, nk) };
+        } else {
         stage_pass(
             p,
             &self.stepper,
@@ -228,6 +256,7 @@ impl Simulator {
             m,
             nk,
         );
+        }
         self.de_end = [p.de1[0][nq - 1], p.de1[1][nq - 1], p.de1[2][nq - 1]];
         for i in 0..self.n_split {
             self.ex[i] = p.z(i, nk - 1) * self.gen.stage(i, npts - 1);
@@ -410,9 +439,14 @@ fn interpolate<const ONE: bool>(p: &mut Plan, offsets: &[f64], m: usize, nk: usi
     }
 }
 
-/// `out[k] = a[k] + o·(a[k + 1] − a[k])`.
+/// `out[k] = a[k] + o·(a[k + 1] − a[k])` (`a[k + 1]` itself at `o = 1`).
 #[inline(always)]
 fn lerp(a: &[f64], o: f64, out: &mut [f64]) {
+    if o == 1.0 {
+        let n = out.len().min(a.len().saturating_sub(1));
+        out[..n].copy_from_slice(&a[1..=n]);
+        return;
+    }
     for (y, w) in out.iter_mut().zip(a.windows(2)) {
         *y = w[0] + o * (w[1] - w[0]);
     }
@@ -447,6 +481,23 @@ fn generator(p: &mut Plan, gen: &GenState, m: usize, nk: usize) {
 /// and end of each substep, summed over the tones (zero without split tones). Moves
 /// `xp` (X per tone at the last sample) to the block's end. Each loop runs over the
 /// samples of the block with no dependency between iterations (vectorised).
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[target_feature(enable = "avx512f,avx2")]
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn tone_pass_512<const ONE: bool>(
+    p: &mut Plan,
+    resp: &[ToneResponse],
+    xp: &mut [[Complex64; 3]; MAX_TONES],
+    trot: &[[Complex64; super::MAX_SUBSTEPS * POINTS + 1]; MAX_TONES],
+    offsets: &[f64],
+    ke: f64,
+    m: usize,
+    nk: usize,
+) {
+    tone_pass::<ONE>(p, resp, xp, trot, offsets, ke, m, nk)
+}
+
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn tone_pass<const ONE: bool>(
@@ -639,6 +690,13 @@ fn points(
 
 /// The stages' constant right-hand sides and `dd`, and the two stage inverses, for every
 /// substep of the block.
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[target_feature(enable = "avx512f,avx2")]
+#[inline(never)]
+unsafe fn stage_pass_512(p: &mut Plan, st: &Stepper, vg_forced: bool, offset: f64, m: usize, nk: usize) {
+    stage_pass(p, st, vg_forced, offset, m, nk)
+}
+
 #[inline(always)]
 fn stage_pass(p: &mut Plan, st: &Stepper, vg_forced: bool, offset: f64, m: usize, nk: usize) {
     let nk = nk.min(BLOCK / m);
@@ -659,8 +717,15 @@ fn stage_pass(p: &mut Plan, st: &Stepper, vg_forced: bool, offset: f64, m: usize
         gpg,
         ce,
         gpe,
-        invg,
-        inv1,
+        tm,
+        tv,
+        gr,
+        cp,
+        gpp,
+        b1p,
+        ce_start,
+        gpe_start,
+        b1c_start,
         ..
     } = p;
     for q in 0..nq {
@@ -678,52 +743,119 @@ fn stage_pass(p: &mut Plan, st: &Stepper, vg_forced: bool, offset: f64, m: usize
         }
     }
     // dd = d·e at the substep start minus at the previous BDF2 stage (the previous
-    // substep's end: the sample before's last for j = 0, the block's start for the first)
+    // substep's end)
     for c in 0..3 {
-        dd[c][0] = de0[c][0] - de_start[c];
-        let last = (m - 1) * nk;
-        sub(
-            &de0[c][1..nk],
-            &de1[c][last..last + nk - 1],
-            &mut dd[c][1..nk],
-        );
-        for j in 1..m {
-            let (r, prev) = (j * nk..(j + 1) * nk, (j - 1) * nk);
-            sub(&de0[c][r.clone()], &de1[c][prev..prev + nk], &mut dd[c][r]);
+        previous(&de1[c][..nq], de_start[c], m, nk, &mut dd[c][..nq]);
+        for q in 0..nq {
+            dd[c][q] = de0[c][q] - dd[c][q];
         }
     }
-    inverses(st, &cg[..nq], &gpg[..nq], invg);
-    inverses(st, &ce[..nq], &gpe[..nq], inv1);
-}
-
-/// `out[i] = a[i] − b[i]`.
-#[inline(always)]
-fn sub(a: &[f64], b: &[f64], out: &mut [f64]) {
-    for ((y, &a), &b) in out.iter_mut().zip(a).zip(b) {
-        *y = a - b;
+    // the previous substep's end values, then each substep as one affine map
+    previous(&ce[..nq], *ce_start, m, nk, &mut cp[..nq]);
+    previous(&gpe[..nq], *gpe_start, m, nk, &mut gpp[..nq]);
+    for c in 0..3 {
+        previous(&b1c[c][..nq], b1c_start[c], m, nk, &mut b1p[c][..nq]);
     }
-}
-
-/// The stage inverses at 1/Ca = `c[q]`, 1/Rp = `gp[q]` into `out[·][q]` (row-major).
-#[inline(always)]
-fn inverses(st: &Stepper, c: &[f64], gp: &[f64], out: &mut [[f64; BLOCK]; 9]) {
-    for q in 0..c.len().min(gp.len()).min(BLOCK) {
-        let a = st.inverse(c[q], gp[q]);
+    for q in 0..nq {
+        let bsum = [
+            b1p[0][q] + dd[0][q] + bgc[0][q],
+            b1p[1][q] + dd[1][q] + bgc[1][q],
+            b1p[2][q] + dd[2][q] + bgc[2][q],
+        ];
+        let b1 = [b1c[0][q], b1c[1][q], b1c[2][q]];
+        let (t, tvec, g0) = compose(st, [cp[q], gpp[q]], [cg[q], gpg[q]], [ce[q], gpe[q]], &bsum, &b1);
         for r in 0..3 {
             for n in 0..3 {
-                out[3 * r + n][q] = a[r][n];
+                tm[3 * r + n][q] = t[r][n];
             }
+            tv[r][q] = tvec[r];
+            gr[r][q] = g0[r];
         }
+        gr[3][q] = g0[3];
+    }
+    *ce_start = cp_last(ce, m, nk);
+    *gpe_start = cp_last(gpe, m, nk);
+    for c in 0..3 {
+        b1c_start[c] = cp_last(&b1c[c], m, nk);
     }
 }
 
-/// `m · v` for the 3×3 matrix stored row-major at index `q` of `m` (the arithmetic of
-/// `network::matvec`).
+/// The value of the block's last substep in time (substep `m − 1` of the last sample).
 #[inline(always)]
-pub(crate) fn matvec_at(m: &[[f64; BLOCK]; 9], q: usize, v: &[f64; 3]) -> [f64; 3] {
+fn cp_last(a: &[f64; BLOCK], m: usize, nk: usize) -> f64 {
+    a[((m - 1) * nk + nk - 1).min(BLOCK - 1)]
+}
+
+/// `out[q]` = `a` at the substep before `q` in time (`q = j·nk + k`: substep `j − 1` of
+/// the same sample, the last substep of the sample before for `j = 0`), `start` for the
+/// block's first.
+#[inline(always)]
+fn previous(a: &[f64], start: f64, m: usize, nk: usize, out: &mut [f64]) {
+    let nq = (m * nk).min(a.len()).min(out.len());
+    if nq == 0 {
+        return;
+    }
+    out[0] = start;
+    let last = (m - 1) * nk;
+    out[1..nk].copy_from_slice(&a[last..last + nk - 1]);
+    for j in 1..m {
+        out[j * nk..(j + 1) * nk].copy_from_slice(&a[(j - 1) * nk..j * nk]);
+    }
+}
+
+/// One substep (clamp off) as an affine map of its start `x`, from 1/Ca, 1/Rp at the
+/// previous substep's end (`prev`, where the previous BDF2 stage equation holds), at the
+/// TR point (`tr`) and at the end (`end`), the TR stage's constant right-hand side `bsum`
+/// (the previous BDF2 stage's, `dd` and `bgc`) and the BDF2 stage's `b1`:
+///
+/// ```text
+/// xg = Mg⁻¹·(N·x + bsum),  N = I + d·A(prev)   (TR: x + d·h·f(x) from the BDF2 equation)
+/// x1 = M1⁻¹·(K1·xg − K2·x + b1)
+/// ```
+/// Returns `T`, `t` of `x1 = T·x + t` and `[G0, g]` of `xg0 = G0·x + g`.
+#[inline(always)]
+fn compose(
+    st: &Stepper,
+    prev: [f64; 2],
+    tr: [f64; 2],
+    end: [f64; 2],
+    bsum: &[f64; 3],
+    b1: &[f64; 3],
+) -> ([[f64; 3]; 3], [f64; 3], [f64; 4]) {
+    let ig = st.inverse(tr[0], tr[1]);
+    let i1 = st.inverse(end[0], end[1]);
+    let n = st.explicit(prev[0], prev[1]);
+    let g = matmul(&ig, &n);
+    let gv = matvec(&ig, bsum);
+    let h = matmul(&i1, &g);
+    let mut t = [[0.0; 3]; 3];
+    for r in 0..3 {
+        for c in 0..3 {
+            t[r][c] = K1 * h[r][c] - K2 * i1[r][c];
+        }
+    }
+    let tv = matvec(&i1, &[K1 * gv[0] + b1[0], K1 * gv[1] + b1[1], K1 * gv[2] + b1[2]]);
+    (t, tv, [g[0][0], g[0][1], g[0][2], gv[0]])
+}
+
+/// `a·b` of 3×3 matrices.
+#[inline(always)]
+fn matmul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut c = [[0.0; 3]; 3];
+    for r in 0..3 {
+        for n in 0..3 {
+            c[r][n] = a[r][0] * b[0][n] + a[r][1] * b[1][n] + a[r][2] * b[2][n];
+        }
+    }
+    c
+}
+
+/// `T·x + t` with `T` stored row-major and `t` at index `q` (the substep's affine map).
+#[inline(always)]
+pub(crate) fn affine_at(m: &[[f64; BLOCK]; 9], t: &[[f64; BLOCK]; 3], q: usize, x: &[f64; 3]) -> [f64; 3] {
     [
-        m[0][q] * v[0] + m[1][q] * v[1] + m[2][q] * v[2],
-        m[3][q] * v[0] + m[4][q] * v[1] + m[5][q] * v[2],
-        m[6][q] * v[0] + m[7][q] * v[1] + m[8][q] * v[2],
+        m[0][q] * x[0] + m[1][q] * x[1] + m[2][q] * x[2] + t[0][q],
+        m[3][q] * x[0] + m[4][q] * x[1] + m[5][q] * x[2] + t[1][q],
+        m[6][q] * x[0] + m[7][q] * x[1] + m[8][q] * x[2] + t[2][q],
     ]
 }

@@ -19,7 +19,8 @@ pub const MAX_TONES: usize = 8;
 pub const MAX_SUBSTEPS: usize = 32;
 /// Points per substep at which sources are evaluated (TR stage and step end).
 pub(crate) const POINTS: usize = 2;
-const K: usize = 64;
+/// Samples per exactly evaluated anchor phasor of an oscillator (its table of rotations).
+const K: usize = 256;
 
 /// One tone `amplitude · cos(2π·frequency·t + phase)`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
