@@ -174,6 +174,8 @@ impl ChainState {
         let x = ((v - self.chain.adc.v_min) * self.cpv + 0.5)
             .max(0.0)
             .min(self.max_code);
-        x as u32
+        // SAFETY: `x` is finite and within [0, 2^bits − 1] (bits ≤ 32): `max` returns
+        // 0 for NaN, `min` bounds it above, so the conversion cannot overflow.
+        unsafe { x.to_int_unchecked::<u32>() }
     }
 }

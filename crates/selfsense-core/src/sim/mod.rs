@@ -1031,6 +1031,7 @@ impl Simulator {
         let zv = self.stepper.zener_v();
         // the signal chain's state in locals (registers) over the block
         let mut sig = self.sig;
+        let out = &mut codes[2 * k0..2 * (k0 + nk)];
         for k in 0..nk {
             for j in 0..m {
                 let q = j * nk + k;
@@ -1070,8 +1071,8 @@ impl Simulator {
             }
             // outputs at this sample's instant
             let ysig = sig.output() + self.plan.nsig[k];
-            codes[2 * (k0 + k)] = sig.quantize(ysig);
-            codes[2 * (k0 + k) + 1] = self.plan.cref[k];
+            out[2 * k] = sig.quantize(ysig);
+            out[2 * k + 1] = self.plan.cref[k];
             if REC {
                 self.load_tone_sample(k);
                 moved = true;

@@ -508,18 +508,11 @@ impl Stepper {
         ]
     }
 
-    /// `I + d·A(c, gp)` (= `2I − M`, `M` the stage matrix, clamp off): the explicit half
-    /// of a trapezoidal stage.
+    /// The part of the stage matrix's column 1 that depends on `c`, `gp`: `M(c, gp) =
+    /// M(0, 0) + μ·e1ᵀ`.
     #[inline(always)]
-    pub fn explicit(&self, c: f64, gp: f64) -> [[f64; 3]; 3] {
-        let m01 = self.p * c;
-        let m21 = self.s * c;
-        let m11 = 1.0 + (self.dg + self.d * gp) * c;
-        [
-            [2.0 - self.m00[0], -m01, -self.m02],
-            [-self.m10, 2.0 - m11, -self.m12],
-            [-self.m20, -m21, 2.0 - self.m22],
-        ]
+    pub fn column1(&self, c: f64, gp: f64) -> [f64; 3] {
+        [self.p * c, (self.dg + self.d * gp) * c, self.s * c]
     }
 
     /// `M(c, gp)·x`, the stage matrix (clamp off) applied to `x`.

@@ -809,10 +809,13 @@ fn previous(a: &[f64], start: f64, m: usize, nk: usize, out: &mut [f64]) {
 /// (the previous BDF2 stage's, `dd` and `bgc`) and the BDF2 stage's `b1`:
 ///
 /// ```text
-/// xg = Mg⁻¹·(N·x + bsum),  N = I + d·A(prev)   (TR: x + d·h·f(x) from the BDF2 equation)
+/// xg = Mg⁻¹·(N·x + bsum),  N = I + d·A(prev) = 2I − M(prev)   (x + d·h·f(x), from the
+///                                                            previous BDF2 equation)
 /// x1 = M1⁻¹·(K1·xg − K2·x + b1)
 /// ```
-/// Returns `T`, `t` of `x1 = T·x + t` and `[G0, g]` of `xg0 = G0·x + g`.
+/// Only column 1 of `M` depends on `c`, `gp` (`Stepper::column1`), so `N = 2I − Mg + Δμ·e1ᵀ`
+/// with `Δμ = μ(tr) − μ(prev)` and `Mg⁻¹·N = 2·Mg⁻¹ − I + (Mg⁻¹·Δμ)·e1ᵀ` without a matrix
+/// product. Returns `T`, `t` of `x1 = T·x + t` and `[G0, g]` of `xg0 = G0·x + g`.
 #[inline(always)]
 fn compose(
     st: &Stepper,
@@ -824,16 +827,26 @@ fn compose(
 ) -> ([[f64; 3]; 3], [f64; 3], [f64; 4]) {
     let ig = st.inverse(tr[0], tr[1]);
     let i1 = st.inverse(end[0], end[1]);
-    let n = st.explicit(prev[0], prev[1]);
-    let g = matmul(&ig, &n);
-    let gv = matvec(&ig, bsum);
-    let h = matmul(&i1, &g);
-    let mut t = [[0.0; 3]; 3];
+    let (mg, mp) = (st.column1(tr[0], tr[1]), st.column1(prev[0], prev[1]));
+    let u = matvec(&ig, &[mg[0] - mp[0], mg[1] - mp[1], mg[2] - mp[2]]);
+    // G = Mg⁻¹·N, and K1·G − K2·I for the BDF2 stage
+    let mut g = [[0.0; 3]; 3];
+    let mut gk = [[0.0; 3]; 3];
     for r in 0..3 {
         for c in 0..3 {
-            t[r][c] = K1 * h[r][c] - K2 * i1[r][c];
+            let mut v = 2.0 * ig[r][c];
+            if r == c {
+                v -= 1.0;
+            }
+            if c == 1 {
+                v += u[r];
+            }
+            g[r][c] = v;
+            gk[r][c] = K1 * v - if r == c { K2 } else { 0.0 };
         }
     }
+    let t = matmul(&i1, &gk);
+    let gv = matvec(&ig, bsum);
     let tv = matvec(&i1, &[K1 * gv[0] + b1[0], K1 * gv[1] + b1[1], K1 * gv[2] + b1[2]]);
     (t, tv, [g[0][0], g[0][1], g[0][2], gv[0]])
 }
