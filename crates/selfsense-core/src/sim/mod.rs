@@ -961,7 +961,11 @@ impl Simulator {
                 let r2 = if mode == Mode::Fast {
                     // that stage was M·x − b1c = r2 at the previous substep's end
                     let mx = st.apply(p.cp[q], p.gpp[q], x);
-                    [mx[0] - p.b1p[0][q], mx[1] - p.b1p[1][q], mx[2] - p.b1p[2][q]]
+                    [
+                        mx[0] - p.b1p[0][q],
+                        mx[1] - p.b1p[1][q],
+                        mx[2] - p.b1p[2][q],
+                    ]
                 } else {
                     *r2p
                 };
@@ -1060,11 +1064,7 @@ impl Simulator {
                         (x1, vmg)
                     }
                 };
-                sig.step(
-                    vg0 - vj0 + amp0,
-                    vmg + ampg,
-                    vg1 - (x1[0] + vac_1) + amp1,
-                );
+                sig.step(vg0 - vj0 + amp0, vmg + ampg, vg1 - (x1[0] + vac_1) + amp1);
                 x = x1;
                 vg0 = vg1;
                 amp0 = amp1;

@@ -230,32 +230,52 @@ impl Simulator {
         // the vectorised passes
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
         if std::arch::is_x86_feature_detected!("avx512f") {
-            unsafe { tone_pass_512::<ONE>(p, &self.resp[..self.n_split], &mut self.xp, &self.trot, &self.offsets, self.ke, m, nk) };
+            unsafe {
+                tone_pass_512::<ONE>(
+                    p,
+                    &self.resp[..self.n_split],
+                    &mut self.xp,
+                    &self.trot,
+                    &self.offsets,
+                    self.ke,
+                    m,
+                    nk,
+                )
+            };
         } else {
-        tone_pass::<ONE>(
-            p,
-            &self.resp[..self.n_split],
-            &mut self.xp,
-            &self.trot,
-            &self.offsets,
-            self.ke,
-            m,
-            nk,
-        );
+            tone_pass::<ONE>(
+                p,
+                &self.resp[..self.n_split],
+                &mut self.xp,
+                &self.trot,
+                &self.offsets,
+                self.ke,
+                m,
+                nk,
+            );
         }
         let vg_forced = self.n_split == 0;
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
         if std::arch::is_x86_feature_detected!("avx512f") {
-            unsafe { stage_pass_512(p, &self.stepper, vg_forced, self.cfg.generator.offset, m, nk) };
+            unsafe {
+                stage_pass_512(
+                    p,
+                    &self.stepper,
+                    vg_forced,
+                    self.cfg.generator.offset,
+                    m,
+                    nk,
+                )
+            };
         } else {
-        stage_pass(
-            p,
-            &self.stepper,
-            vg_forced,
-            self.cfg.generator.offset,
-            m,
-            nk,
-        );
+            stage_pass(
+                p,
+                &self.stepper,
+                vg_forced,
+                self.cfg.generator.offset,
+                m,
+                nk,
+            );
         }
         self.de_end = [p.de1[0][nq - 1], p.de1[1][nq - 1], p.de1[2][nq - 1]];
         for i in 0..self.n_split {
@@ -693,7 +713,14 @@ fn points(
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[target_feature(enable = "avx512f,avx2")]
 #[inline(never)]
-unsafe fn stage_pass_512(p: &mut Plan, st: &Stepper, vg_forced: bool, offset: f64, m: usize, nk: usize) {
+unsafe fn stage_pass_512(
+    p: &mut Plan,
+    st: &Stepper,
+    vg_forced: bool,
+    offset: f64,
+    m: usize,
+    nk: usize,
+) {
     stage_pass(p, st, vg_forced, offset, m, nk)
 }
 
@@ -763,7 +790,14 @@ fn stage_pass(p: &mut Plan, st: &Stepper, vg_forced: bool, offset: f64, m: usize
             b1p[2][q] + dd[2][q] + bgc[2][q],
         ];
         let b1 = [b1c[0][q], b1c[1][q], b1c[2][q]];
-        let (t, tvec, g0) = compose(st, [cp[q], gpp[q]], [cg[q], gpg[q]], [ce[q], gpe[q]], &bsum, &b1);
+        let (t, tvec, g0) = compose(
+            st,
+            [cp[q], gpp[q]],
+            [cg[q], gpg[q]],
+            [ce[q], gpe[q]],
+            &bsum,
+            &b1,
+        );
         for r in 0..3 {
             for n in 0..3 {
                 tm[3 * r + n][q] = t[r][n];
@@ -847,7 +881,10 @@ fn compose(
     }
     let t = matmul(&i1, &gk);
     let gv = matvec(&ig, bsum);
-    let tv = matvec(&i1, &[K1 * gv[0] + b1[0], K1 * gv[1] + b1[1], K1 * gv[2] + b1[2]]);
+    let tv = matvec(
+        &i1,
+        &[K1 * gv[0] + b1[0], K1 * gv[1] + b1[1], K1 * gv[2] + b1[2]],
+    );
     (t, tv, [g[0][0], g[0][1], g[0][2], gv[0]])
 }
 
@@ -865,10 +902,78 @@ fn matmul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
 
 /// `T·x + t` with `T` stored row-major and `t` at index `q` (the substep's affine map).
 #[inline(always)]
-pub(crate) fn affine_at(m: &[[f64; BLOCK]; 9], t: &[[f64; BLOCK]; 3], q: usize, x: &[f64; 3]) -> [f64; 3] {
+pub(crate) fn affine_at(
+    m: &[[f64; BLOCK]; 9],
+    t: &[[f64; BLOCK]; 3],
+    q: usize,
+    x: &[f64; 3],
+) -> [f64; 3] {
     [
         m[0][q] * x[0] + m[1][q] * x[1] + m[2][q] * x[2] + t[0][q],
         m[3][q] * x[0] + m[4][q] * x[1] + m[5][q] * x[2] + t[1][q],
         m[6][q] * x[0] + m[7][q] * x[1] + m[8][q] * x[2] + t[2][q],
     ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::network::Coeffs;
+    use crate::sim::{Network, D};
+
+    /// The composed map of a substep (`compose`) against the two stages solved in turn
+    /// (`Stepper::apply` for the explicit half, the stage inverses), with the state and
+    /// 1/Ca of a kV drive: agreement to rounding of the terms' size.
+    #[test]
+    fn composed_substep_equals_the_two_stages() {
+        let co = Coeffs::new(&Network::SEED);
+        for &h in &[1e-6, 25e-6 / 4.0, 1e-7] {
+            let st = Stepper::new(&co, D * h);
+            for &(cp, cg, ce, gp) in &[
+                (5e9, 5e9, 5e9, 0.0),
+                (5e9, 5.001e9, 5.003e9, 1e-10),
+                (1e10, 8e9, 6e9, 1e-6),
+                (2e11, 2.2e11, 2.1e11, 1e-3),
+            ] {
+                for &(x, bsum, b1) in &[
+                    ([1.3, 6e-7, 2999.0], [0.2, -1e-9, 4.0], [0.1, 3e-9, -2.0]),
+                    ([-8.0, -2e-8, -40.0], [1.0, 0.0, 0.0], [0.0, 1e-10, 0.5]),
+                ] {
+                    let mx = st.apply(cp, gp, &x);
+                    let bg = [
+                        2.0 * x[0] - mx[0] + bsum[0],
+                        2.0 * x[1] - mx[1] + bsum[1],
+                        2.0 * x[2] - mx[2] + bsum[2],
+                    ];
+                    let xg = matvec(&st.inverse(cg, 0.5 * gp), &bg);
+                    let b = [
+                        K1 * xg[0] - K2 * x[0] + b1[0],
+                        K1 * xg[1] - K2 * x[1] + b1[1],
+                        K1 * xg[2] - K2 * x[2] + b1[2],
+                    ];
+                    let x1 = matvec(&st.inverse(ce, 2.0 * gp), &b);
+                    let (t, tv, g0) =
+                        compose(&st, [cp, gp], [cg, 0.5 * gp], [ce, 2.0 * gp], &bsum, &b1);
+                    for r in 0..3 {
+                        let y = t[r][0] * x[0] + t[r][1] * x[1] + t[r][2] * x[2] + tv[r];
+                        let size =
+                            (0..3).map(|c| (t[r][c] * x[c]).abs()).sum::<f64>() + tv[r].abs();
+                        let e = (y - x1[r]).abs() / size;
+                        assert!(
+                            e < 1e-12,
+                            "x1[{r}] {y:e} vs {:e} (h {h:e}, c {cp:e})",
+                            x1[r]
+                        );
+                    }
+                    let yg = g0[0] * x[0] + g0[1] * x[1] + g0[2] * x[2] + g0[3];
+                    let size = (0..3).map(|c| (g0[c] * x[c]).abs()).sum::<f64>() + g0[3].abs();
+                    assert!(
+                        (yg - xg[0]).abs() / size < 1e-12,
+                        "xg0 {yg:e} vs {:e}",
+                        xg[0]
+                    );
+                }
+            }
+        }
+    }
 }
