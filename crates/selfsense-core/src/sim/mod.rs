@@ -29,8 +29,10 @@
 //!
 //! The kernel runs in blocks of `plan::BLOCK` substeps: what depends on the inputs alone
 //! (inputs at the stage points, generator, supply and noise, reference channel, the exact
-//! tones' terms, both stage inverses) is prepared for the block in vectorised loops
-//! (`plan`), then `Simulator::advance_block` carries the state through it sequentially.
+//! tones' terms, each substep composed into one affine map of its start) is prepared for
+//! the block in vectorised loops (`plan`), then `Simulator::advance_block` carries the
+//! state through it sequentially: one 3×3 mat-vec per substep while the junction stays
+//! inside the clamp, both stages in turn (`Simulator::general_substep`) otherwise.
 //!
 //! Measured steady-state error of the Vm phasor against the exact AC solution (seed
 //! network, Ca = 200 pF): ≈ 0.032·(2πf·h)²: 1.3e-4 / 3.1e-5 / 7.8e-6 at 1 MHz, 10 kHz with

@@ -13,14 +13,21 @@
 //!    (in the order the per-sample kernel drew them) and the reference channel, which
 //!    sees the generator only;
 //! 2. loops over the block without dependencies between iterations, which the compiler
-//!    vectorises: the tones' Sherman–Morrison phasors and their stage-point terms
-//!    ([`tone_pass`]), the stages' constant forcing and the stage inverses
-//!    ([`stage_pass`]).
+//!    vectorises (compiled for AVX-512 where the CPU has it): the tones' Sherman–Morrison
+//!    phasors and their stage-point terms ([`tone_pass`]), the stages' constant forcing
+//!    and the substep composed into one affine map ([`stage_pass`], [`compose`]).
 //!
-//! The sequential pass (`Simulator::advance_block`) is then two 3×3 mat-vecs, the clamp
-//! checks and the signal chain per substep. The arithmetic of every quantity is the one
-//! the per-sample kernel used (same operations in the same order), so the stream is
-//! bit-identical to it; only where it is computed moved.
+//! When the previous substep's BDF2 stage was solved with the clamp off, `d·h·f` at the
+//! substep's start is linear in the state (`x − r2 = d·A·x + b1c` from that stage's
+//! equation), so the whole substep, TR stage and BDF2 stage, is `x1 = T·x + t` with `T`,
+//! `t` from the inputs alone; the TR point's junction voltage, needed for the clamp test
+//! and Vm, is one more row. The sequential pass (`Simulator::advance_block`) is then one
+//! 3×3 mat-vec, the clamp test at the substep's three points and the signal chain. After
+//! a clamped stage, a reset or a junction beyond the clamp the substep is done the
+//! general way (`Simulator::general_substep`: both stages in turn, the clamp implicit).
+//! The composed map rounds differently from the stages in turn: the streams agree with
+//! the two-stage kernel to ≈ 1e-9 of Vm at kV drives (the ADC codes of the 14 checked
+//! configurations were all equal), and `compose` is tested against the two stages.
 use super::adc_chain::ChainState;
 use super::network::{matvec, Stepper};
 use super::source::{GenState, MAX_TONES, POINTS};
