@@ -234,60 +234,56 @@ impl Simulator {
         self.prev_c = p.c[nk];
         self.prev_gp = p.gp[nk];
         self.prev_cmd = p.cmd[nk];
-        // the vectorised passes
+        // the vectorised passes, 8-wide where the CPU has AVX-512
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
         if std::arch::is_x86_feature_detected!("avx512f") {
-            unsafe {
-                tone_pass_512::<ONE>(
-                    p,
-                    &self.resp[..self.n_split],
-                    &mut self.xp,
-                    &self.trot,
-                    &self.offsets,
-                    self.ke,
-                    m,
-                    nk,
-                )
-            };
+            // SAFETY: the CPU supports AVX-512F (checked just above).
+            unsafe { self.vector_passes_avx512::<ONE>(m, nk) };
         } else {
-            tone_pass::<ONE>(
-                p,
-                &self.resp[..self.n_split],
-                &mut self.xp,
-                &self.trot,
-                &self.offsets,
-                self.ke,
-                m,
-                nk,
-            );
+            self.vector_passes::<ONE>(m, nk);
         }
-        let vg_forced = self.n_split == 0;
-        #[cfg(all(feature = "std", target_arch = "x86_64"))]
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            unsafe {
-                stage_pass_512(
-                    p,
-                    &self.stepper,
-                    vg_forced,
-                    self.cfg.generator.offset,
-                    m,
-                    nk,
-                )
-            };
-        } else {
-            stage_pass(
-                p,
-                &self.stepper,
-                vg_forced,
-                self.cfg.generator.offset,
-                m,
-                nk,
-            );
-        }
+        #[cfg(not(all(feature = "std", target_arch = "x86_64")))]
+        self.vector_passes::<ONE>(m, nk);
+        let p = &mut self.plan;
         self.de_end = [p.de1[0][nq - 1], p.de1[1][nq - 1], p.de1[2][nq - 1]];
         for i in 0..self.n_split {
             self.ex[i] = p.z(i, nk - 1) * self.gen.stage(i, npts - 1);
         }
+    }
+
+    /// The loops over the block without dependencies between iterations: the tones'
+    /// terms ([`tone_pass`]) and the stages, composed ([`stage_pass`]).
+    #[inline(always)]
+    fn vector_passes<const ONE: bool>(&mut self, m: usize, nk: usize) {
+        tone_pass::<ONE>(
+            &mut self.plan,
+            &self.resp[..self.n_split],
+            &mut self.xp,
+            &self.trot,
+            &self.offsets,
+            self.ke,
+            m,
+            nk,
+        );
+        stage_pass(
+            &mut self.plan,
+            &self.stepper,
+            self.n_split == 0,
+            self.cfg.generator.offset,
+            m,
+            nk,
+        );
+    }
+
+    /// [`Simulator::vector_passes`] compiled for AVX-512 (8-wide, 32 registers: the
+    /// composition's matrices stay in registers; no FMA contraction, so the results are
+    /// the AVX2 build's). Only the vector passes: the whole prepass or the whole kernel in
+    /// AVX-512 measured slower.
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    #[target_feature(enable = "avx512f,avx2")]
+    #[inline(never)]
+    unsafe fn vector_passes_avx512<const ONE: bool>(&mut self, m: usize, nk: usize) {
+        self.vector_passes::<ONE>(m, nk)
     }
 
     /// The HV source at the stage points, with its noise, every random draw of the block
@@ -508,23 +504,6 @@ fn generator(p: &mut Plan, gen: &GenState, m: usize, nk: usize) {
 /// and end of each substep, summed over the tones (zero without split tones). Moves
 /// `xp` (X per tone at the last sample) to the block's end. Each loop runs over the
 /// samples of the block with no dependency between iterations (vectorised).
-#[cfg(all(feature = "std", target_arch = "x86_64"))]
-#[target_feature(enable = "avx512f,avx2")]
-#[inline(never)]
-#[allow(clippy::too_many_arguments)]
-unsafe fn tone_pass_512<const ONE: bool>(
-    p: &mut Plan,
-    resp: &[ToneResponse],
-    xp: &mut [[Complex64; 3]; MAX_TONES],
-    trot: &[[Complex64; super::MAX_SUBSTEPS * POINTS + 1]; MAX_TONES],
-    offsets: &[f64],
-    ke: f64,
-    m: usize,
-    nk: usize,
-) {
-    tone_pass::<ONE>(p, resp, xp, trot, offsets, ke, m, nk)
-}
-
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn tone_pass<const ONE: bool>(
@@ -715,22 +694,8 @@ fn points(
     }
 }
 
-/// The stages' constant right-hand sides and `dd`, and the two stage inverses, for every
-/// substep of the block.
-#[cfg(all(feature = "std", target_arch = "x86_64"))]
-#[target_feature(enable = "avx512f,avx2")]
-#[inline(never)]
-unsafe fn stage_pass_512(
-    p: &mut Plan,
-    st: &Stepper,
-    vg_forced: bool,
-    offset: f64,
-    m: usize,
-    nk: usize,
-) {
-    stage_pass(p, st, vg_forced, offset, m, nk)
-}
-
+/// The stages' constant right-hand sides and `dd`, and each substep composed into one
+/// affine map ([`compose`]), for every substep of the block.
 #[inline(always)]
 fn stage_pass(p: &mut Plan, st: &Stepper, vg_forced: bool, offset: f64, m: usize, nk: usize) {
     let nk = nk.min(BLOCK / m);
