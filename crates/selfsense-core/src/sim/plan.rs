@@ -26,7 +26,7 @@
 //! a clamped stage, a reset or a junction beyond the clamp the substep is done the
 //! general way (`Simulator::general_substep`: both stages in turn, the clamp implicit).
 //! The composed map rounds differently from the stages in turn: the streams agree with
-//! the two-stage kernel to ≈ 1e-9 of Vm at kV drives (the ADC codes of the 14 checked
+//! the two-stage kernel to ≤ 5e-9 of Vm's range at kV drives (the ADC codes of the 14 checked
 //! configurations were all equal), and `compose` is tested against the two stages.
 use super::adc_chain::ChainState;
 use super::network::{matvec, Stepper};
