@@ -43,6 +43,7 @@ To benchmark numpy fairly, run with the OpenBLAS overrides removed for this comm
 
 (the BLAS kernel that then runs is recorded from threadpoolctl).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -56,8 +57,9 @@ import statistics
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from fractions import Fraction
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from threadpoolctl import threadpool_info, threadpool_limits
@@ -94,9 +96,13 @@ def reference_detector_factory() -> tuple[Callable[[], Any], str]:
     try:
         from selfsense.reference.demod import ReferencePhaseDetector
 
-        return (lambda: ReferencePhaseDetector(F, FS, N, H, C, "iq")), "selfsense.reference.demod.ReferencePhaseDetector"
+        return (
+            lambda: ReferencePhaseDetector(F, FS, N, H, C, "iq")
+        ), "selfsense.reference.demod.ReferencePhaseDetector"
     except Exception:  # noqa: BLE001
-        return (lambda: _StandInReference()), "stand-in loop in bench_detector.py (reference module not importable)"
+        return (
+            lambda: _StandInReference()
+        ), "stand-in loop in bench_detector.py (reference module not importable)"
 
 
 class _StandInReference:
@@ -129,18 +135,22 @@ class _StandInReference:
 # --------------------------------------------------------------------------------------
 def sh(cmd: str) -> str:
     try:
-        return subprocess.run(cmd, shell=True, capture_output=True, text=True, timeout=10).stdout.strip()
+        return subprocess.run(
+            cmd, shell=True, capture_output=True, text=True, timeout=10
+        ).stdout.strip()
     except Exception:  # noqa: BLE001
         return ""
 
 
 def cpu_busy(seconds: float = 1.0) -> float:
     """Percent of all cores busy over ``seconds`` (/proc/stat), i.e. load from other processes."""
+
     def snap() -> tuple[int, int]:
         with open("/proc/stat") as fh:
             v = [int(t) for t in fh.readline().split()[1:]]
         idle = v[3] + (v[4] if len(v) > 4 else 0)
         return sum(v), idle
+
     try:
         a = snap()
         time.sleep(seconds)
@@ -164,7 +174,17 @@ def machine_info(selfsense: Any) -> dict[str, Any]:
     import fastgoertzel
 
     blas = [
-        {k: d.get(k) for k in ("internal_api", "prefix", "version", "architecture", "num_threads", "threading_layer")}
+        {
+            k: d.get(k)
+            for k in (
+                "internal_api",
+                "prefix",
+                "version",
+                "architecture",
+                "num_threads",
+                "threading_layer",
+            )
+        }
         for d in threadpool_info()
     ]
     here = os.path.dirname(os.path.abspath(__file__))
@@ -178,14 +198,17 @@ def machine_info(selfsense: Any) -> dict[str, Any]:
         "numpy": np.__version__,
         "fastgoertzel": getattr(fastgoertzel, "__version__", "?"),
         "selfsense": getattr(selfsense, "__version__", "?"),
-        "selfsense_git": sh(f"git -C {here} rev-parse --short HEAD") + (" (dirty)" if sh(f"git -C {here} status --porcelain -uno") else ""),
+        "selfsense_git": sh(f"git -C {here} rev-parse --short HEAD")
+        + (" (dirty)" if sh(f"git -C {here} status --porcelain -uno") else ""),
         "rustc": sh("rustc --version"),
         "threadpools": blas,
         "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE", "(unset)"),
         "OPENBLAS_L2_SIZE": os.environ.get("OPENBLAS_L2_SIZE", "(unset)"),
         "load_before": sh("cat /proc/loadavg"),
         "cpu_busy_before_pct": cpu_busy(),
-        "top_before": sh("ps -eo pcpu,comm --sort=-pcpu --no-headers | head -5").replace("\n", "; "),
+        "top_before": sh("ps -eo pcpu,comm --sort=-pcpu --no-headers | head -5").replace(
+            "\n", "; "
+        ),
     }
 
 
@@ -216,7 +239,9 @@ def rotations(k0: int, m: int) -> np.ndarray:
 
 def rotation(k: int) -> complex:
     r = Fraction(F, FS)
-    return (2.0 / N) * cmath.exp(-2j * math.pi * ((k * H * r.numerator) % r.denominator) / r.denominator)
+    return (2.0 / N) * cmath.exp(
+        -2j * math.pi * ((k * H * r.numerator) % r.denominator) / r.denominator
+    )
 
 
 def tables() -> tuple[np.ndarray, np.ndarray]:
@@ -230,7 +255,9 @@ def tables() -> tuple[np.ndarray, np.ndarray]:
 # --------------------------------------------------------------------------------------
 # Timing
 # --------------------------------------------------------------------------------------
-def timeit(fn: Callable[[], Any], min_time: float, min_reps: int = 3, max_reps: int = 200) -> dict[str, float]:
+def timeit(
+    fn: Callable[[], Any], min_time: float, min_reps: int = 3, max_reps: int = 200
+) -> dict[str, float]:
     fn()  # warm-up (page faults, caches, lazy init)
     ts: list[float] = []
     t_start = time.perf_counter()
@@ -304,10 +331,17 @@ def numpy_variants(xi: np.ndarray) -> dict[str, Callable[[], np.ndarray]]:
         np.copyto(buf, src)
         return np.matmul(e1, buf.reshape(m, N, C)) * rot[:, None]
 
-    return {"complex table (N,)@(m,N,C)": complex_table, "stacked matmul (2,N)@(m,N,C)": stacked, "block-diag GEMM (m,N·C)@(N·C,2C)": blockdiag, "planar GEMM (C·m,N)@(N,2)": planar}
+    return {
+        "complex table (N,)@(m,N,C)": complex_table,
+        "stacked matmul (2,N)@(m,N,C)": stacked,
+        "block-diag GEMM (m,N·C)@(N·C,2C)": blockdiag,
+        "planar GEMM (C·m,N)@(N,2)": planar,
+    }
 
 
-def run_buffer(label: str, xi: np.ndarray, selfsense: Any, ref_factory: Callable[[], Any], quick: bool) -> dict[str, Any]:
+def run_buffer(
+    label: str, xi: np.ndarray, selfsense: Any, ref_factory: Callable[[], Any], quick: bool
+) -> dict[str, Any]:
     import fastgoertzel as fg
 
     n = xi.shape[0]
@@ -322,24 +356,35 @@ def run_buffer(label: str, xi: np.ndarray, selfsense: Any, ref_factory: Callable
     base = selfsense.PhaseDetector(F, FS, N, H, C, "iq").process(xf)
     assert base.shape == (m, C)
 
-    def add(name: str, t: dict[str, float], out: Any, note: str = "", extrapolated: bool = False, npairs: int = pairs) -> None:
+    def add(
+        name: str,
+        t: dict[str, float],
+        out: Any,
+        note: str = "",
+        extrapolated: bool = False,
+        npairs: int = pairs,
+    ) -> None:
         if out is not None:
             e = rel_err(out, base[: np.asarray(out).shape[0]])
             errs[name] = e
             if not e <= TOL:
-                raise AssertionError(f"{label}: {name} disagrees with selfsense: rel err {e:.3g} > {TOL}")
+                raise AssertionError(
+                    f"{label}: {name} disagrees with selfsense: rel err {e:.3g} > {TOL}"
+                )
         ns = t["median_s"] / npairs * 1e9
-        rows.append({
-            "peer": name,
-            "ns_per_pair": ns,
-            "mpairs_s": 1e3 / ns,
-            "ns_per_pair_best": t["min_s"] / npairs * 1e9,
-            "median_s": t["median_s"],
-            "reps": t.get("reps"),
-            "note": note,
-            "extrapolated": extrapolated,
-            "max_rel_err": errs.get(name),
-        })
+        rows.append(
+            {
+                "peer": name,
+                "ns_per_pair": ns,
+                "mpairs_s": 1e3 / ns,
+                "ns_per_pair_best": t["min_s"] / npairs * 1e9,
+                "median_s": t["median_s"],
+                "reps": t.get("reps"),
+                "note": note,
+                "extrapolated": extrapolated,
+                "max_rel_err": errs.get(name),
+            }
+        )
 
     # (a) pure-Python reference on a slice.
     k_ref = 3 if quick else 10
@@ -356,9 +401,14 @@ def run_buffer(label: str, xi: np.ndarray, selfsense: Any, ref_factory: Callable
         t0 = time.perf_counter()
         ref_run()
         reps_ref.append(time.perf_counter() - t0)
-    add("pure-Python reference (extrapolated)", {"median_s": statistics.median(reps_ref), "min_s": min(reps_ref), "reps": len(reps_ref)},
-        ref_out, note=f"timed on the first {k_ref} windows ({k_ref * N} pairs), per-pair cost extrapolated",
-        extrapolated=True, npairs=k_ref * N)
+    add(
+        "pure-Python reference (extrapolated)",
+        {"median_s": statistics.median(reps_ref), "min_s": min(reps_ref), "reps": len(reps_ref)},
+        ref_out,
+        note=f"timed on the first {k_ref} windows ({k_ref * N} pairs), per-pair cost extrapolated",
+        extrapolated=True,
+        npairs=k_ref * N,
+    )
 
     # (b) numpy batched, fastest formulation, 1 thread and default threads.
     variants = numpy_variants(xi)
@@ -375,23 +425,35 @@ def run_buffer(label: str, xi: np.ndarray, selfsense: Any, ref_factory: Callable
             out = best[2]()
             t = timeit(best[2], min_time)  # re-time the winner alone
         nt = threadpool_info()[0].get("num_threads") if threads is None else 1
-        add(f"numpy batched, {tag}", t, out,
-            note=f"fastest: {best[0]}; BLAS threads {nt}; tried (ns/pair): " + ", ".join(f"{k} {v:.2f}" for k, v in tried.items()))
+        add(
+            f"numpy batched, {tag}",
+            t,
+            out,
+            note=f"fastest: {best[0]}; BLAS threads {nt}; tried (ns/pair): "
+            + ", ".join(f"{k} {v:.2f}" for k, v in tried.items()),
+        )
 
     # (c) fastgoertzel windowed batch, one float64 channel per call.
-    chans = [np.ascontiguousarray(xf[: pairs, c]) for c in range(C)]
+    chans = [np.ascontiguousarray(xf[:pairs, c]) for c in range(C)]
     fg_out = [np.empty((m, 1), dtype=np.complex128) for _ in range(C)]
     rot = rotations(0, m)
     for threads, tag in ((1, "threads=1"), (None, "default threads")):
+
         def fg_run(threads: int | None = threads) -> None:
             for c in range(C):
-                fg.goertzel_sliding_batch_complex(chans[c], N, [F], step=H, fs=FS, threads=threads, out=fg_out[c])
+                fg.goertzel_sliding_batch_complex(
+                    chans[c], N, [F], step=H, fs=FS, threads=threads, out=fg_out[c]
+                )
 
         fg_run()
         check = np.stack([fg_out[c][:, 0] for c in range(C)], axis=1) * rot[:, None]
         t = timeit(fg_run, min_time)
-        add(f"fastgoertzel sliding_batch_complex, {tag}", t, check,
-            note="float64 planar channels (copy made outside timing), 2 calls per pair of channels, preallocated out")
+        add(
+            f"fastgoertzel sliding_batch_complex, {tag}",
+            t,
+            check,
+            note="float64 planar channels (copy made outside timing), 2 calls per pair of channels, preallocated out",
+        )
 
     # (d) selfsense.
     for alg in ("iq", "goertzel"):
@@ -405,7 +467,13 @@ def run_buffer(label: str, xi: np.ndarray, selfsense: Any, ref_factory: Callable
             t = timeit(run, min_time)
             add(f"selfsense {alg} {dtype}", t, out, note="1 thread, (n, 2) C-contiguous input")
 
-    return {"label": label, "frames": n, "bytes_int16": xi.nbytes, "bytes_float64": xf.nbytes, "rows": rows}
+    return {
+        "label": label,
+        "frames": n,
+        "bytes_int16": xi.nbytes,
+        "bytes_float64": xf.nbytes,
+        "rows": rows,
+    }
 
 
 # --------------------------------------------------------------------------------------
@@ -424,9 +492,19 @@ def run_stream(selfsense: Any, quick: bool) -> dict[str, Any]:
     rows: list[dict[str, Any]] = []
     base = selfsense.PhaseDetector(F, FS, N, H, C, "iq").process(xf)  # (64, 2)
 
-    def add(name: str, t: dict[str, float], note: str, per: str = "chunk of 1000 frames x 2 channels") -> None:
-        rows.append({"peer": name, "us_per_call": t["median_s"] * 1e6, "us_best": t["min_s"] * 1e6,
-                     "calls": t["calls"], "unit": per, "note": note})
+    def add(
+        name: str, t: dict[str, float], note: str, per: str = "chunk of 1000 frames x 2 channels"
+    ) -> None:
+        rows.append(
+            {
+                "peer": name,
+                "us_per_call": t["median_s"] * 1e6,
+                "us_best": t["min_s"] * 1e6,
+                "calls": t["calls"],
+                "unit": per,
+                "note": note,
+            }
+        )
 
     for alg in ("iq", "goertzel"):
         for dtype, chunks in (("int16", ci), ("float64", cf)):
@@ -440,8 +518,11 @@ def run_stream(selfsense: Any, quick: bool) -> dict[str, Any]:
             def call(i: int, det: Any = det, chunks: Any = chunks) -> Any:
                 return det.process(chunks[i % nchunks])
 
-            add(f"selfsense {alg} {dtype} process()", time_per_call(call, batch, batches),
-                f"one call, (1000, 2) {dtype} in, (1, 2) complex128 out; state carried; max rel err {e:.1e}")
+            add(
+                f"selfsense {alg} {dtype} process()",
+                time_per_call(call, batch, batches),
+                f"one call, (1000, 2) {dtype} in, (1, 2) complex128 out; state carried; max rel err {e:.1e}",
+            )
 
     # fastgoertzel streaming filter: push + result_complex + reset, per block per channel.
     flt = fg.GoertzelFilter(F, fs=FS)
@@ -462,11 +543,17 @@ def run_stream(selfsense: Any, quick: bool) -> dict[str, Any]:
         return z
 
     t = time_per_call(fg_call, batch, batches)
-    add("fastgoertzel GoertzelFilter, 1 channel", t,
+    add(
+        "fastgoertzel GoertzelFilter, 1 channel",
+        t,
         f"push(1000 float64) + result_complex() + reset(); no scaling/phase reference; max rel err {e:.1e}",
-        per="block of 1000 samples, ONE channel")
-    add("fastgoertzel GoertzelFilter, 2 channels (2x)", {k: v * 2 if k != "calls" else v for k, v in t.items()},
-        "twice the per-channel figure: the cost of one 2-channel chunk")
+        per="block of 1000 samples, ONE channel",
+    )
+    add(
+        "fastgoertzel GoertzelFilter, 2 channels (2x)",
+        {k: v * 2 if k != "calls" else v for k, v in t.items()},
+        "twice the per-channel figure: the cost of one 2-channel chunk",
+    )
 
     # numpy per block: the same phasors from one chunk, exact phase reference.
     t2, e1 = tables()
@@ -474,18 +561,31 @@ def run_stream(selfsense: Any, quick: bool) -> dict[str, Any]:
 
     def np_mixed(i: int) -> Any:
         y = t2 @ ci[i % nchunks]  # int16 upcast inside matmul
-        return (y[0] + 1j * y[1]) * ((2.0 / N) * cmath.exp(-2j * math.pi * ((i * H * r.numerator) % r.denominator) / r.denominator))
+        return (y[0] + 1j * y[1]) * (
+            (2.0 / N)
+            * cmath.exp(-2j * math.pi * ((i * H * r.numerator) % r.denominator) / r.denominator)
+        )
 
     def np_cast(i: int) -> Any:
         y = t2 @ ci[i % nchunks].astype(np.float64)
-        return (y[0] + 1j * y[1]) * ((2.0 / N) * cmath.exp(-2j * math.pi * ((i * H * r.numerator) % r.denominator) / r.denominator))
+        return (y[0] + 1j * y[1]) * (
+            (2.0 / N)
+            * cmath.exp(-2j * math.pi * ((i * H * r.numerator) % r.denominator) / r.denominator)
+        )
 
     def np_complex(i: int) -> Any:
-        return (e1 @ ci[i % nchunks]) * ((2.0 / N) * cmath.exp(-2j * math.pi * ((i * H * r.numerator) % r.denominator) / r.denominator))
+        return (e1 @ ci[i % nchunks]) * (
+            (2.0 / N)
+            * cmath.exp(-2j * math.pi * ((i * H * r.numerator) % r.denominator) / r.denominator)
+        )
 
     best = None
     with threadpool_limits(limits=1, user_api="blas"):
-        for nm, fn in (("t2 @ chunk (int16 upcast in matmul)", np_mixed), ("t2 @ chunk.astype(f64)", np_cast), ("complex table @ chunk", np_complex)):
+        for nm, fn in (
+            ("t2 @ chunk (int16 upcast in matmul)", np_mixed),
+            ("t2 @ chunk.astype(f64)", np_cast),
+            ("complex table @ chunk", np_complex),
+        ):
             got = np.array([fn(k) for k in range(nchunks)])
             e = rel_err(got, base)
             if not e <= TOL:
@@ -494,7 +594,11 @@ def run_stream(selfsense: Any, quick: bool) -> dict[str, Any]:
             if best is None or t["median_s"] < best[1]["median_s"]:
                 best = (nm, t, e)
     assert best is not None
-    add("numpy per block, int16 chunk", best[1], f"fastest: {best[0]} + exact phase reference; 1 BLAS thread; max rel err {best[2]:.1e}")
+    add(
+        "numpy per block, int16 chunk",
+        best[1],
+        f"fastest: {best[0]} + exact phase reference; 1 BLAS thread; max rel err {best[2]:.1e}",
+    )
     return {"rows": rows}
 
 
@@ -513,16 +617,23 @@ def criterion_summary(root: str) -> list[dict[str, Any]]:
             continue
         med_ns = est["median"]["point_estimate"]
         elems = (b.get("throughput") or {}).get("Elements")
-        out.append({
-            "id": b["full_id"],
-            "median_ns": med_ns,
-            "ci_ns": [est["median"]["confidence_interval"]["lower_bound"], est["median"]["confidence_interval"]["upper_bound"]],
-            "elements": elems,
-            "melem_s": elems / med_ns * 1e3 if elems else None,
-            "ns_per_elem": med_ns / elems if elems else None,
-        })
+        out.append(
+            {
+                "id": b["full_id"],
+                "median_ns": med_ns,
+                "ci_ns": [
+                    est["median"]["confidence_interval"]["lower_bound"],
+                    est["median"]["confidence_interval"]["upper_bound"],
+                ],
+                "elements": elems,
+                "melem_s": elems / med_ns * 1e3 if elems else None,
+                "ns_per_elem": med_ns / elems if elems else None,
+            }
+        )
     order = {"block": 0, "stream": 1}
-    out.sort(key=lambda r: (order.get(r["id"].split("/")[0], 9), "out_of_cache" in r["id"], r["id"]))
+    out.sort(
+        key=lambda r: (order.get(r["id"].split("/")[0], 9), "out_of_cache" in r["id"], r["id"])
+    )
     return out
 
 
@@ -538,7 +649,9 @@ def fmt_time(ns: float) -> str:
 
 def print_criterion(rows: list[dict[str, Any]]) -> None:
     print("\n### Criterion (Rust core, `cargo bench -p selfsense-core --bench demod`)\n")
-    print("Elements = frames (sample-pairs for 2 ch, samples for 1 ch); median of criterion's samples.\n")
+    print(
+        "Elements = frames (sample-pairs for 2 ch, samples for 1 ch); median of criterion's samples.\n"
+    )
     print("| benchmark | median time | M elements/s | ns/element |")
     print("|---|---:|---:|---:|")
     for r in rows:
@@ -555,24 +668,34 @@ def print_buffer(res: dict[str, Any]) -> None:
     ours = {r["peer"]: r for r in rows if r["peer"].startswith("selfsense")}
     oi = ours["selfsense iq int16"]["ns_per_pair"]
     of = ours["selfsense iq float64"]["ns_per_pair"]
-    print(f"\n### {res['label']}: {res['frames']:,} frames x 2 channels "
-          f"({res['bytes_int16'] / 1e6:.1f} MB int16, {res['bytes_float64'] / 1e6:.1f} MB float64)\n")
-    print("| peer | M pairs/s | ns/pair | best ns/pair | ours iq int16 ÷ peer | ours iq f64 ÷ peer | max rel err vs ours | notes |")
+    print(
+        f"\n### {res['label']}: {res['frames']:,} frames x 2 channels "
+        f"({res['bytes_int16'] / 1e6:.1f} MB int16, {res['bytes_float64'] / 1e6:.1f} MB float64)\n"
+    )
+    print(
+        "| peer | M pairs/s | ns/pair | best ns/pair | ours iq int16 ÷ peer | ours iq f64 ÷ peer | max rel err vs ours | notes |"
+    )
     print("|---|---:|---:|---:|---:|---:|---:|---|")
     for r in rows:
         mps = r["mpairs_s"]
         mtxt = f"{mps:.3f}" if mps < 1 else f"{mps:.1f}" if mps < 100 else f"{mps:.0f}"
         err = "" if r["max_rel_err"] is None else f"{r['max_rel_err']:.1e}"
-        print(f"| {r['peer']} | {mtxt} | {r['ns_per_pair']:.3f} | {r['ns_per_pair_best']:.3f} | "
-              f"{r['ns_per_pair'] / oi:.2f}x | {r['ns_per_pair'] / of:.2f}x | {err} | {r['note']} |")
+        print(
+            f"| {r['peer']} | {mtxt} | {r['ns_per_pair']:.3f} | {r['ns_per_pair_best']:.3f} | "
+            f"{r['ns_per_pair'] / oi:.2f}x | {r['ns_per_pair'] / of:.2f}x | {err} | {r['note']} |"
+        )
 
 
 def print_stream(res: dict[str, Any]) -> None:
-    print("\n### Streaming: one call per 1000-frame chunk (median over batches of consecutive calls)\n")
+    print(
+        "\n### Streaming: one call per 1000-frame chunk (median over batches of consecutive calls)\n"
+    )
     print("| peer | µs per call | best µs | unit | notes |")
     print("|---|---:|---:|---|---|")
     for r in res["rows"]:
-        print(f"| {r['peer']} | {r['us_per_call']:.2f} | {r['us_best']:.2f} | {r['unit']} | {r['note']} |")
+        print(
+            f"| {r['peer']} | {r['us_per_call']:.2f} | {r['us_best']:.2f} | {r['unit']} | {r['note']} |"
+        )
 
 
 def targets(results: dict[str, Any]) -> list[dict[str, Any]]:
@@ -580,24 +703,46 @@ def targets(results: dict[str, Any]) -> list[dict[str, Any]]:
     for buf in results["buffers"]:
         rows = {r["peer"]: r for r in buf["rows"]}
         ours = rows["selfsense iq int16"]
-        out.append({"target": f"≥ 500 M sample-pairs/s, int16 2-ch, one core ({buf['label']})",
-                    "measured": f"{ours['mpairs_s']:.0f} M pairs/s (best-of: {1e3 / ours['ns_per_pair_best']:.0f})",
-                    "met": ours["mpairs_s"] >= 500})
-        for peer, what in (("numpy batched, 1 thread", "numpy batched"),
-                           ("fastgoertzel sliding_batch_complex, threads=1", "fastgoertzel windowed batch")):
+        out.append(
+            {
+                "target": f"≥ 500 M sample-pairs/s, int16 2-ch, one core ({buf['label']})",
+                "measured": f"{ours['mpairs_s']:.0f} M pairs/s (best-of: {1e3 / ours['ns_per_pair_best']:.0f})",
+                "met": ours["mpairs_s"] >= 500,
+            }
+        )
+        for peer, what in (
+            ("numpy batched, 1 thread", "numpy batched"),
+            ("fastgoertzel sliding_batch_complex, threads=1", "fastgoertzel windowed batch"),
+        ):
             p = rows[peer]
             sp = p["ns_per_pair"] / ours["ns_per_pair"]
             spb = p["ns_per_pair_best"] / ours["ns_per_pair_best"]
-            out.append({"target": f"≥ 2x {what}, single-threaded ({buf['label']})",
-                        "measured": f"{sp:.2f}x ({ours['mpairs_s']:.0f} vs {p['mpairs_s']:.0f} M pairs/s); best-of: {spb:.2f}x",
-                        "ratio": sp, "ratio_best": spb, "met": sp >= 2})
+            out.append(
+                {
+                    "target": f"≥ 2x {what}, single-threaded ({buf['label']})",
+                    "measured": f"{sp:.2f}x ({ours['mpairs_s']:.0f} vs {p['mpairs_s']:.0f} M pairs/s); best-of: {spb:.2f}x",
+                    "ratio": sp,
+                    "ratio_best": spb,
+                    "met": sp >= 2,
+                }
+            )
     srows = {r["peer"]: r for r in results["stream"]["rows"]}
     s = srows["selfsense iq int16 process()"]
-    out.append({"target": "streaming: ≤ 3 µs per 1000-frame 2-ch chunk, from Python (iq, int16)",
-                "measured": f"{s['us_per_call']:.2f} µs (best batch: {s['us_best']:.2f})", "met": s["us_per_call"] <= 3.0})
+    out.append(
+        {
+            "target": "streaming: ≤ 3 µs per 1000-frame 2-ch chunk, from Python (iq, int16)",
+            "measured": f"{s['us_per_call']:.2f} µs (best batch: {s['us_best']:.2f})",
+            "met": s["us_per_call"] <= 3.0,
+        }
+    )
     s = srows["selfsense iq float64 process()"]
-    out.append({"target": "streaming: ≤ 3 µs per 1000-frame 2-ch chunk, from Python (iq, float64)",
-                "measured": f"{s['us_per_call']:.2f} µs (best batch: {s['us_best']:.2f})", "met": s["us_per_call"] <= 3.0})
+    out.append(
+        {
+            "target": "streaming: ≤ 3 µs per 1000-frame 2-ch chunk, from Python (iq, float64)",
+            "measured": f"{s['us_per_call']:.2f} µs (best batch: {s['us_best']:.2f})",
+            "met": s["us_per_call"] <= 3.0,
+        }
+    )
     return out
 
 
@@ -605,21 +750,41 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="small sizes, a few seconds")
     ap.add_argument("--json", metavar="FILE", help="write all figures and machine info as JSON")
-    ap.add_argument("--criterion", metavar="DIR", help="also summarise a criterion output folder (target/criterion)")
+    ap.add_argument(
+        "--criterion",
+        metavar="DIR",
+        help="also summarise a criterion output folder (target/criterion)",
+    )
     ap.add_argument("--skip-stream", action="store_true", help="skip the streaming case")
-    ap.add_argument("--ooc-frames", type=int, default=32_000_000,
-                    help="frames of the out-of-cache case (default 32e6: 128 MB int16, 512 MB float64)")
-    ap.add_argument("--cargo", action="store_true",
-                    help="first run `cargo bench -p selfsense-core --bench demod` (CARGO_TARGET_DIR from the "
-                         "environment, default <repo>/target; its output goes to stderr) and summarise it")
-    ap.add_argument("--soak", action="store_true", help="last, run benches/soak_detector.py (full 1e9 samples) and quote its verdict")
+    ap.add_argument(
+        "--ooc-frames",
+        type=int,
+        default=32_000_000,
+        help="frames of the out-of-cache case (default 32e6: 128 MB int16, 512 MB float64)",
+    )
+    ap.add_argument(
+        "--cargo",
+        action="store_true",
+        help="first run `cargo bench -p selfsense-core --bench demod` (CARGO_TARGET_DIR from the "
+        "environment, default <repo>/target; its output goes to stderr) and summarise it",
+    )
+    ap.add_argument(
+        "--soak",
+        action="store_true",
+        help="last, run benches/soak_detector.py (full 1e9 samples) and quote its verdict",
+    )
     args = ap.parse_args()
     repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     if args.cargo:
         tdir = os.path.abspath(os.environ.get("CARGO_TARGET_DIR") or os.path.join(repo, "target"))
         print(f"# cargo bench (CARGO_TARGET_DIR={tdir}) ...", file=sys.stderr, flush=True)
-        subprocess.run(["cargo", "bench", "-p", "selfsense-core", "--bench", "demod"], cwd=repo,
-                       env={**os.environ, "CARGO_TARGET_DIR": tdir}, stdout=sys.stderr, check=True)
+        subprocess.run(
+            ["cargo", "bench", "-p", "selfsense-core", "--bench", "demod"],
+            cwd=repo,
+            env={**os.environ, "CARGO_TARGET_DIR": tdir},
+            stdout=sys.stderr,
+            check=True,
+        )
         args.criterion = args.criterion or os.path.join(tdir, "criterion")
 
     selfsense = import_selfsense()
@@ -627,12 +792,19 @@ def main() -> int:
     info = machine_info(selfsense)
     info["reference_peer"] = ref_name
     mode = "quick" if args.quick else "full"
-    sizes = [("in cache", 64_000), ("large (quick: NOT out of cache)", 4_000_000)] if args.quick else \
-        [("in L2", 64_000), ("in cache", 256_000), ("out of cache", args.ooc_frames // N * N)]
+    sizes = (
+        [("in cache", 64_000), ("large (quick: NOT out of cache)", 4_000_000)]
+        if args.quick
+        else [("in L2", 64_000), ("in cache", 256_000), ("out of cache", args.ooc_frames // N * N)]
+    )
 
     t_start = time.time()
-    results: dict[str, Any] = {"mode": mode, "case": {"fs": FS, "f": F, "N": N, "H": H, "C": C, "window": "rect"},
-                               "machine": info, "buffers": []}
+    results: dict[str, Any] = {
+        "mode": mode,
+        "case": {"fs": FS, "f": F, "N": N, "H": H, "C": C, "window": "rect"},
+        "machine": info,
+        "buffers": [],
+    }
     for label, frames in sizes:
         xi = make_data(frames)
         results["buffers"].append(run_buffer(label, xi, selfsense, ref_factory, args.quick))
@@ -641,21 +813,33 @@ def main() -> int:
         results["stream"] = run_stream(selfsense, args.quick)
     info["load_after"] = sh("cat /proc/loadavg")
     info["cpu_busy_after_pct"] = cpu_busy()
-    info["top_after"] = sh("ps -eo pcpu,comm --sort=-pcpu --no-headers | head -5").replace("\n", "; ")
+    info["top_after"] = sh("ps -eo pcpu,comm --sort=-pcpu --no-headers | head -5").replace(
+        "\n", "; "
+    )
     results["elapsed_s"] = time.time() - t_start
 
     print(f"## selfsense PhaseDetector benchmark ({mode})\n")
-    print(f"Case: 2 channels, fs = {FS / 1e6:g} MHz, f = {F / 1e3:g} kHz, N = H = {N}, rectangular window. "
-          f"Every row's output is checked against selfsense's (max rel err ≤ {TOL:g}).\n")
+    print(
+        f"Case: 2 channels, fs = {FS / 1e6:g} MHz, f = {F / 1e3:g} kHz, N = H = {N}, rectangular window. "
+        f"Every row's output is checked against selfsense's (max rel err ≤ {TOL:g}).\n"
+    )
     print(f"- CPU: {info['cpu']}, {info['cores']} cores, {info['memory']}; {info['caches']}")
-    print(f"- Python {info['python']}, numpy {info['numpy']}, fastgoertzel {info['fastgoertzel']}, "
-          f"selfsense {info['selfsense']} (git {info['selfsense_git']}), {info['rustc']}")
+    print(
+        f"- Python {info['python']}, numpy {info['numpy']}, fastgoertzel {info['fastgoertzel']}, "
+        f"selfsense {info['selfsense']} (git {info['selfsense_git']}), {info['rustc']}"
+    )
     for tp in info["threadpools"]:
-        print(f"- threadpool: {tp['internal_api']} {tp['version']} arch={tp['architecture']} threads={tp['num_threads']}")
-    print(f"- OPENBLAS_CORETYPE={info['OPENBLAS_CORETYPE']}, OPENBLAS_L2_SIZE={info['OPENBLAS_L2_SIZE']}")
+        print(
+            f"- threadpool: {tp['internal_api']} {tp['version']} arch={tp['architecture']} threads={tp['num_threads']}"
+        )
+    print(
+        f"- OPENBLAS_CORETYPE={info['OPENBLAS_CORETYPE']}, OPENBLAS_L2_SIZE={info['OPENBLAS_L2_SIZE']}"
+    )
     print(f"- reference peer: {ref_name}")
-    print(f"- load average before: {info['load_before']}; after: {info['load_after']}; "
-          f"CPU busy (all cores, other processes) over 1 s before: {info['cpu_busy_before_pct']:.0f} %, after: {info['cpu_busy_after_pct']:.0f} %")
+    print(
+        f"- load average before: {info['load_before']}; after: {info['load_after']}; "
+        f"CPU busy (all cores, other processes) over 1 s before: {info['cpu_busy_before_pct']:.0f} %, after: {info['cpu_busy_after_pct']:.0f} %"
+    )
     print(f"- busiest processes before: {info['top_before']}")
     for buf in results["buffers"]:
         print_buffer(buf)
@@ -673,10 +857,21 @@ def main() -> int:
         print_criterion(results["criterion"])
     if args.soak:
         print("\n### Drift soak (`python benches/soak_detector.py`)\n", flush=True)
-        soak = subprocess.run([sys.executable, os.path.join(repo, "benches", "soak_detector.py")],
-                              capture_output=True, text=True)
-        keep = [ln for ln in soak.stdout.splitlines() if ln.startswith(("==", "VERDICT")) or "PASS" in ln or "FAIL" in ln
-                or " ch " in ln or "calls," in ln or "predicted" in ln]
+        soak = subprocess.run(
+            [sys.executable, os.path.join(repo, "benches", "soak_detector.py")],
+            capture_output=True,
+            text=True,
+        )
+        keep = [
+            ln
+            for ln in soak.stdout.splitlines()
+            if ln.startswith(("==", "VERDICT"))
+            or "PASS" in ln
+            or "FAIL" in ln
+            or " ch " in ln
+            or "calls," in ln
+            or "predicted" in ln
+        ]
         print("```\n" + "\n".join(keep) + "\n```")
         results["soak"] = {"returncode": soak.returncode, "stdout": soak.stdout}
     results["elapsed_s"] = time.time() - t_start

@@ -4,12 +4,12 @@ tone, 1000-sample Hann windows, int16 codes from the simulator), best of 5, with
 
 Usage: ``python benches/bench_health.py``
 """
+
 import time
 
 import numpy as np
-
-from selfsense import faults
 from selfsense.health import HealthConfig
+from selfsense.sim import faults
 
 
 def main() -> None:
@@ -22,7 +22,9 @@ def main() -> None:
             t0 = time.perf_counter()
             p.process(codes)
             best = min(best, time.perf_counter() - t0)
-        print(f"health {label}: {len(codes) / best / 1e6:.1f} M frames/s ({best * 1e9 / len(codes):.2f} ns/frame)")
+        print(
+            f"health {label}: {len(codes) / best / 1e6:.1f} M frames/s ({best * 1e9 / len(codes):.2f} ns/frame)"
+        )
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ output limits, no derivative filter: the configuration the two have in common).
 
 Usage: ``python benches/bench_pid.py [--steps N] [--json FILE]``
 """
+
 from __future__ import annotations
 
 import argparse
@@ -14,7 +15,6 @@ import platform
 import time
 
 import numpy as np
-
 from selfsense import Pid
 
 
@@ -43,7 +43,9 @@ def main() -> None:
     # correctness: same commands (simple-pid: derivative on measurement, integral limited
     # to the output limits; ours with int limits = output limits behaves the same here)
     sp = simple_pid.PID(kp, ki, kd, setpoint=0.6, sample_time=None, output_limits=(0.0, 1.2))
-    ours = Pid(kp, ki, kd, dt, out_min=0.0, out_max=1.2, int_min=0.0, int_max=1.2, anti_windup="none")
+    ours = Pid(
+        kp, ki, kd, dt, out_min=0.0, out_max=1.2, int_min=0.0, int_max=1.2, anti_windup="none"
+    )
     a = [sp(v, dt=dt) for v in ylist[:2000]]
     b = [ours.step(0.6, v) for v in ylist[:2000]]
     max_diff = float(np.max(np.abs(np.array(a) - np.array(b))))
@@ -80,9 +82,15 @@ def main() -> None:
         ("selfsense Pid.step, one call per step", t_stream, t_simple / t_stream),
         ("selfsense Pid.run, block of %d steps, all terms" % n, t_block, t_simple / t_block),
         ("selfsense Pid.run(terms=False), block of %d steps" % n, t_block_u, t_simple / t_block_u),
-        ("selfsense Pid.run(terms=False, out=buffer), block of %d steps" % n, t_block_out, t_simple / t_block_out),
+        (
+            "selfsense Pid.run(terms=False, out=buffer), block of %d steps" % n,
+            t_block_out,
+            t_simple / t_block_out,
+        ),
     ]
-    print(f"machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}"
+    )
     print(f"commands agree with simple-pid to {max_diff:.2e} (2000 steps)\n")
     print("| controller | ns/step | speed-up vs simple-pid |")
     print("|---|---:|---:|")
@@ -90,7 +98,14 @@ def main() -> None:
         print(f"| {name} | {t * 1e9:.1f} | {s:.1f}x |")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"max_diff": max_diff, "rows": [dict(name=r[0], ns_per_step=r[1] * 1e9, speedup=r[2]) for r in rows]}, f, indent=2)
+            json.dump(
+                {
+                    "max_diff": max_diff,
+                    "rows": [dict(name=r[0], ns_per_step=r[1] * 1e9, speedup=r[2]) for r in rows],
+                },
+                f,
+                indent=2,
+            )
 
 
 if __name__ == "__main__":

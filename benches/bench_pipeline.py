@@ -11,6 +11,7 @@ Usage::
 
 numpy runs with its default BLAS threads and again limited to one (threadpoolctl).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -22,11 +23,10 @@ import time
 
 import numpy as np
 from scipy.signal import lfilter
-from threadpoolctl import threadpool_info, threadpool_limits
-
 from selfsense import Circuit, Supply, forward
 from selfsense._core import CalibrationMap
 from selfsense.pipeline import PipelineBatch, build_pipeline, records
+from threadpoolctl import threadpool_info, threadpool_limits
 
 FS, F, N = 1e6, 1e4, 1000
 RM, CT, RS = 31.1e3, 220e-12, 1.0
@@ -50,8 +50,16 @@ def make_data(windows: int, seed: int = 0) -> np.ndarray:
 
 
 def ours(x: np.ndarray) -> np.ndarray:
-    p = build_pipeline(F, FS, N, circuit=CIRCUIT, supply=SUPPLY, calibration=CalibrationMap.polynomial(POLY),
-                       filter_cutoff=5.0, pid=PID)
+    p = build_pipeline(
+        F,
+        FS,
+        N,
+        circuit=CIRCUIT,
+        supply=SUPPLY,
+        calibration=CalibrationMap.polynomial(POLY),
+        filter_cutoff=5.0,
+        pid=PID,
+    )
     p.setpoint = 0.02
     return records(p.process(x))["ca"]
 
@@ -112,10 +120,20 @@ def best(fn, x, repeat):
 
 
 def chunk_cost(x: np.ndarray, chunk: int, reps: int) -> float:
-    p = build_pipeline(F, FS, N, circuit=CIRCUIT, supply=SUPPLY, calibration=CalibrationMap.polynomial(POLY),
-                       filter_cutoff=5.0, pid=PID)
+    p = build_pipeline(
+        F,
+        FS,
+        N,
+        circuit=CIRCUIT,
+        supply=SUPPLY,
+        calibration=CalibrationMap.polynomial(POLY),
+        filter_cutoff=5.0,
+        pid=PID,
+    )
     p.setpoint = 0.02
-    blocks = [np.ascontiguousarray(x[i : i + chunk]) for i in range(0, min(len(x), chunk * 64), chunk)]
+    blocks = [
+        np.ascontiguousarray(x[i : i + chunk]) for i in range(0, min(len(x), chunk * 64), chunk)
+    ]
     proc = p.process
     t = math.inf
     for _ in range(reps):
@@ -135,8 +153,16 @@ def main() -> None:
     sizes = {"in cache (4 MB)": 1000, "out of cache (200 MB)": 50_000}
     if args.quick:
         sizes = {"in cache (4 MB)": 1000, "out of cache (40 MB)": 10_000}
-    rows, res = [], {"machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
-                                 "blas": [(i.get("internal_api"), i.get("num_threads")) for i in threadpool_info()]}}
+    rows, res = (
+        [],
+        {
+            "machine": {
+                "cpu": platform.processor() or platform.machine(),
+                "cores": os.cpu_count(),
+                "blas": [(i.get("internal_api"), i.get("num_threads")) for i in threadpool_info()],
+            }
+        },
+    )
     for label, windows in sizes.items():
         x = make_data(windows)
         pairs = len(x)
@@ -148,20 +174,40 @@ def main() -> None:
         rows.append((label, "selfsense Pipeline (1 core)", pairs / t_ours, 1.0))
         rows.append((label, "numpy pipeline, default threads", pairs / t_np, t_np / t_ours))
         rows.append((label, "numpy pipeline, 1 thread", pairs / t_np1, t_np1 / t_ours))
-        res[label] = dict(ours=pairs / t_ours, numpy=pairs / t_np, numpy_1thread=pairs / t_np1, max_rel_ca_diff=err)
+        res[label] = dict(
+            ours=pairs / t_ours,
+            numpy=pairs / t_np,
+            numpy_1thread=pairs / t_np1,
+            max_rel_ca_diff=err,
+        )
     small = make_data(20)
     t_ref, ca_ref = best(reference_pipeline, small, 1)
     t_o, ca_o = best(ours, small, 5)
-    rows.append(("20 windows (reference)", "pure-Python reference pipeline", len(small) / t_ref, t_ref / t_o))
-    res["reference"] = dict(pairs_per_s=len(small) / t_ref, max_rel_ca_diff=float(np.max(np.abs(ca_ref - ca_o) / ca_o)))
+    rows.append(
+        (
+            "20 windows (reference)",
+            "pure-Python reference pipeline",
+            len(small) / t_ref,
+            t_ref / t_o,
+        )
+    )
+    res["reference"] = dict(
+        pairs_per_s=len(small) / t_ref, max_rel_ca_diff=float(np.max(np.abs(ca_ref - ca_o) / ca_o))
+    )
 
     print(f"machine: {res['machine']}")
     print("\n| data | implementation | M sample-pairs/s | selfsense speed-up |")
     print("|---|---|---:|---:|")
     for label, name, thr, ratio in rows:
         print(f"| {label} | {name} | {thr / 1e6:.1f} | {ratio:.1f}x |")
-    print(f"\nCa agreement: numpy vs selfsense max rel diff "
-          + ", ".join(f"{k}: {v['max_rel_ca_diff']:.1e}" for k, v in res.items() if isinstance(v, dict) and "max_rel_ca_diff" in v))
+    print(
+        "\nCa agreement: numpy vs selfsense max rel diff "
+        + ", ".join(
+            f"{k}: {v['max_rel_ca_diff']:.1e}"
+            for k, v in res.items()
+            if isinstance(v, dict) and "max_rel_ca_diff" in v
+        )
+    )
 
     # streaming: per-call cost against chunk size
     x = make_data(200)
@@ -179,8 +225,19 @@ def main() -> None:
     scal = {}
     for k in counts:
         xs = np.stack([make_data(per, seed=i) for i in range(k)])
-        pipes = [build_pipeline(F, FS, N, circuit=CIRCUIT, supply=SUPPLY, calibration=CalibrationMap.polynomial(POLY),
-                                filter_cutoff=5.0, pid=PID) for _ in range(k)]
+        pipes = [
+            build_pipeline(
+                F,
+                FS,
+                N,
+                circuit=CIRCUIT,
+                supply=SUPPLY,
+                calibration=CalibrationMap.polynomial(POLY),
+                filter_cutoff=5.0,
+                pid=PID,
+            )
+            for _ in range(k)
+        ]
         for th in (1, 2):
             b = PipelineBatch(pipes, threads=th)
             t, _ = best(b.process, xs, 5)
@@ -188,7 +245,9 @@ def main() -> None:
     print("\n| actuators | 1 thread M pairs/s | 2 threads M pairs/s | 2-thread speed-up |")
     print("|---:|---:|---:|---:|")
     for k in counts:
-        print(f"| {k} | {scal[(k, 1)] / 1e6:.0f} | {scal[(k, 2)] / 1e6:.0f} | {scal[(k, 2)] / scal[(k, 1)]:.2f}x |")
+        print(
+            f"| {k} | {scal[(k, 1)] / 1e6:.0f} | {scal[(k, 2)] / 1e6:.0f} | {scal[(k, 2)] / scal[(k, 1)]:.2f}x |"
+        )
     res["batch"] = {f"{k}x{th}": v for (k, th), v in scal.items()}
     if args.json:
         with open(args.json, "w") as f:
@@ -206,7 +265,9 @@ def main() -> None:
         a1.set_title("streaming, one actuator")
         a1.grid(True, which="both", alpha=0.3)
         for th in (1, 2):
-            a2.semilogx(counts, [scal[(k, th)] / 1e6 for k in counts], "o-", label=f"{th} thread(s)")
+            a2.semilogx(
+                counts, [scal[(k, th)] / 1e6 for k in counts], "o-", label=f"{th} thread(s)"
+            )
         a2.set_xlabel("actuators in the batch")
         a2.set_ylabel("M sample-pairs/s (all actuators)")
         a2.set_title("PipelineBatch")

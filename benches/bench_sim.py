@@ -12,6 +12,7 @@ exact AC solution to the accuracy of the substep count.
 
 Run: ``python benches/bench_sim.py [--seconds 2] [--substeps 1 2] [--integrated 1 3] [--noise]``
 """
+
 from __future__ import annotations
 
 import argparse
@@ -20,7 +21,6 @@ import platform
 import time
 
 import numpy as np
-
 from selfsense import demodulate, sim
 
 
@@ -72,25 +72,45 @@ def accuracy(substeps: int, exact: bool = True) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=2.0, help="simulated seconds per case")
-    ap.add_argument("--substeps", type=int, nargs="+", default=[1, 2],
-                    help="substep counts run with exact tones (the default formulation)")
-    ap.add_argument("--integrated", type=int, nargs="*", default=[1, 3],
-                    help="substep counts run with the tones integrated (exact_tones=False; 3 was "
-                         "the accuracy default of that formulation at 1 MHz)")
+    ap.add_argument(
+        "--substeps",
+        type=int,
+        nargs="+",
+        default=[1, 2],
+        help="substep counts run with exact tones (the default formulation)",
+    )
+    ap.add_argument(
+        "--integrated",
+        type=int,
+        nargs="*",
+        default=[1, 3],
+        help="substep counts run with the tones integrated (exact_tones=False; 3 was "
+        "the accuracy default of that formulation at 1 MHz)",
+    )
     ap.add_argument("--block", type=int, default=100_000)
-    ap.add_argument("--noise", action="store_true", help="also run with the trek_noise preset (ADC, amplifier, ripple, 0-2 kHz supply noise)")
+    ap.add_argument(
+        "--noise",
+        action="store_true",
+        help="also run with the trek_noise preset (ADC, amplifier, ripple, 0-2 kHz supply noise)",
+    )
     a = ap.parse_args()
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f}")
-    print(f"{'substeps':>8} {'tones':>10} {'noise':>6} {'stream M/s':>11} {'kernel M/s':>11} {'x real time':>12} {'|dVm|/|Vm|':>11}")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f}"
+    )
+    print(
+        f"{'substeps':>8} {'tones':>10} {'noise':>6} {'stream M/s':>11} {'kernel M/s':>11} {'x real time':>12} {'|dVm|/|Vm|':>11}"
+    )
     cases = [(m, True) for m in a.substeps] + [(m, False) for m in a.integrated]
     for m, exact in cases:
-        for noise in ([False, True] if a.noise else [False]):
+        for noise in [False, True] if a.noise else [False]:
             cfg = config(m, noise, exact)
             full = run(cfg, a.seconds, a.block)
             k = kernel_only(cfg, a.seconds, a.block)
             mode = "exact" if exact else "integrated"
-            print(f"{m:>8} {mode:>10} {str(noise):>6} {full / 1e6:>11.2f} {k / 1e6:>11.2f} {full / cfg.fs:>12.1f} "
-                  f"{accuracy(m, exact):>11.1e}")
+            print(
+                f"{m:>8} {mode:>10} {str(noise):>6} {full / 1e6:>11.2f} {k / 1e6:>11.2f} {full / cfg.fs:>12.1f} "
+                f"{accuracy(m, exact):>11.1e}"
+            )
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@ Prints a Markdown table (M solves/s, best of --repeat) and the largest relative
 difference between the Rust and numpy results (correctness is checked in the benchmark).
 The Rust path is single-threaded; numpy's elementwise ufuncs are single-threaded too.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -15,7 +16,6 @@ import platform
 import time
 
 import numpy as np
-
 from selfsense import Circuit, Supply, forward, solve_capacitance
 from selfsense.reference import solve as ref
 
@@ -87,7 +87,9 @@ def machine():
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--n", type=int, default=2_000_000, help="elements per solve call")
     ap.add_argument("--repeat", type=int, default=7)
     args = ap.parse_args()
@@ -99,28 +101,48 @@ def main() -> None:
     vnet_arr = np.full(args.n, vnet)
     print(f"machine: {machine()}")
     print(f"load average before: {os.getloadavg()}")
-    print(f"n = {args.n} elements, best of {args.repeat}; scalar vnet for Rust (broadcast), array vnet for numpy\n")
-    print("| method | implementation | M solves/s (wall) | M solves/s (CPU time) | ns/solve (wall) | max rel. error vs true Ca |")
+    print(
+        f"n = {args.n} elements, best of {args.repeat}; scalar vnet for Rust (broadcast), array vnet for numpy\n"
+    )
+    print(
+        "| method | implementation | M solves/s (wall) | M solves/s (CPU time) | ns/solve (wall) | max rel. error vs true Ca |"
+    )
     print("| --- | --- | ---: | ---: | ---: | ---: |")
     for method, np_fn in (("phasor", numpy_phasor), ("a1_exact", numpy_a1_exact)):
         rows = [
-            ("Rust core (selfsense)", lambda m=method: solve_capacitance(vnet, vm, c, s, f, method=m)),
+            (
+                "Rust core (selfsense)",
+                lambda m=method: solve_capacitance(vnet, vm, c, s, f, method=m),
+            ),
             ("numpy, same formula", lambda g=np_fn: g(vnet_arr, vm, c, s, f)),
         ]
         for label, fn in rows:
             t, tc, out = best(fn, args.repeat)
             err = float(np.nanmax(np.abs(out / ca_true - 1)))
-            print(f"| {method} | {label} | {args.n / t / 1e6:.1f} | {args.n / tc / 1e6:.1f} | {t / args.n * 1e9:.2f} | {err:.1e} |")
+            print(
+                f"| {method} | {label} | {args.n / t / 1e6:.1f} | {args.n / tc / 1e6:.1f} | {t / args.n * 1e9:.2f} | {err:.1e} |"
+            )
     for method in ("a1", "a1_printed"):
-        t, tc, out = best(lambda m=method: solve_capacitance(vnet, vm, c, s, f, method=m), max(1, args.repeat // 3))
+        t, tc, out = best(
+            lambda m=method: solve_capacitance(vnet, vm, c, s, f, method=m),
+            max(1, args.repeat // 3),
+        )
         ok = np.isfinite(out)
-        err = f"{float(np.max(np.abs(out[ok] / ca_true[ok] - 1))):.1e}" if ok.any() else "no solution (NaN)"
-        print(f"| {method} | Rust core (selfsense) | {args.n / t / 1e6:.1f} | {args.n / tc / 1e6:.1f} | {t / args.n * 1e9:.2f} | {err} |")
+        err = (
+            f"{float(np.max(np.abs(out[ok] / ca_true[ok] - 1))):.1e}"
+            if ok.any()
+            else "no solution (NaN)"
+        )
+        print(
+            f"| {method} | Rust core (selfsense) | {args.n / t / 1e6:.1f} | {args.n / tc / 1e6:.1f} | {t / args.n * 1e9:.2f} | {err} |"
+        )
     k = 2000
     t0 = time.perf_counter()
     ref.solve([12.0] * k, list(vm[:k]), c.rm, c.ct, c.rs, s.rps, s.rpp, s.cf, f, method="phasor")
     t = time.perf_counter() - t0
-    print(f"| phasor | pure-Python reference ({k} elements) | {k / t / 1e6:.3f} | - | {t / k * 1e9:.0f} | - |")
+    print(
+        f"| phasor | pure-Python reference ({k} elements) | {k / t / 1e6:.3f} | - | {t / k * 1e9:.0f} | - |"
+    )
     print(f"\nload average after: {os.getloadavg()}")
 
 

@@ -9,6 +9,7 @@ conditions, so the percentiles compare builds where single runs do not. Build a 
 with `cargo build --release -p selfsense-core --example sim_probe` and copy
 `target/release/examples/sim_probe` aside per build.
 """
+
 import subprocess
 import sys
 

@@ -32,6 +32,7 @@ for PASS, 1 for FAIL::
     python benches/soak_pipeline.py --samples 2e7 --segments 20       # the CI-sized version
     python benches/soak_pipeline.py --json soak.json --plot docs/figures/soak_pipeline.png
 """
+
 from __future__ import annotations
 
 import argparse
@@ -81,8 +82,16 @@ def build():
     from selfsense.pipeline import build_pipeline
 
     circuit, supply = Circuit(rm=RM, ct=CT, rs=RS), Supply(rps=RPS, rpp=RPP, cf=CF)
-    pipe = build_pipeline(F, FS, N, circuit=circuit, supply=supply, calibration=CalibrationMap.polynomial(POLY),
-                          filter_cutoff=5.0, pid=PID)
+    pipe = build_pipeline(
+        F,
+        FS,
+        N,
+        circuit=circuit,
+        supply=supply,
+        calibration=CalibrationMap.polynomial(POLY),
+        filter_cutoff=5.0,
+        pid=PID,
+    )
     pipe.setpoint = 0.025
     return pipe, circuit, supply
 
@@ -132,7 +141,9 @@ class Soak:
     bad_windows: int = 0  # windows whose solve failed (NaN Ca)
 
 
-def run(samples: int, segments: int = 100, noise: float = 2.0, seed: int = 0, progress: bool = False) -> Soak:
+def run(
+    samples: int, segments: int = 100, noise: float = 2.0, seed: int = 0, progress: bool = False
+) -> Soak:
     """Stream ``samples`` frames through a fresh pipeline; sample error and RSS ``segments`` times."""
     pipe, circuit, supply = build()
     src = Source(circuit, supply, noise, seed)
@@ -191,8 +202,12 @@ def run(samples: int, segments: int = 100, noise: float = 2.0, seed: int = 0, pr
                     acc = [0.0, 0.0, 0.0, 0]
                     if progress:
                         el = time.perf_counter() - t0
-                        print(f"# {k_out * N:.3e} samples  rms err {res.err_rms[-1]:.3e}  "
-                              f"rss {res.rss[-1] / 2**20:.1f} MiB  {el:.0f} s", file=sys.stderr, flush=True)
+                        print(
+                            f"# {k_out * N:.3e} samples  rms err {res.err_rms[-1]:.3e}  "
+                            f"rss {res.rss[-1] / 2**20:.1f} MiB  {el:.0f} s",
+                            file=sys.stderr,
+                            flush=True,
+                        )
             k_out += int(bad.sum())
         pending = x[i:].copy()  # x may be a view of the reused generation buffer
         if w == 0:
@@ -230,20 +245,32 @@ def verdict(res: Soak, err_drift: float = 0.05, rss_growth: float = 4 * 2**20) -
     # samples by a few MiB either way, and they do so in both halves alike
     rss_growth_seen = float(np.max(rss_after[half:]) - np.max(rss_after[: max(half, 1)]))
     out = dict(
-        samples=res.samples, windows=res.windows, calls=res.calls, seconds=res.seconds,
+        samples=res.samples,
+        windows=res.windows,
+        calls=res.calls,
+        seconds=res.seconds,
         samples_per_s=res.windows * N / res.seconds if res.seconds else math.nan,
         bad_windows=res.bad_windows,
-        err_rms_mean=rms_mean, err_rms_min=float(np.min(res.err_rms)), err_rms_max=float(np.max(res.err_rms)),
+        err_rms_mean=rms_mean,
+        err_rms_min=float(np.min(res.err_rms)),
+        err_rms_max=float(np.max(res.err_rms)),
         err_abs_max=float(np.max(res.err_max)),
         err_mean_mean=float(np.mean(res.err_mean)),
-        err_rms_slope_per_1e9=b_rms * 1e9, err_rms_slope_se_per_1e9=se_rms * 1e9,
+        err_rms_slope_per_1e9=b_rms * 1e9,
+        err_rms_slope_se_per_1e9=se_rms * 1e9,
         err_rms_change_over_run=b_rms * span,
-        err_mean_slope_per_1e9=b_mean * 1e9, err_mean_slope_se_per_1e9=se_mean * 1e9,
+        err_mean_slope_per_1e9=b_mean * 1e9,
+        err_mean_slope_se_per_1e9=se_mean * 1e9,
         err_mean_change_over_run=b_mean * span,
-        rss_first=res.rss[0], rss_after_warmup=int(rss_after[0]), rss_last=res.rss[-1], rss_max=max(res.rss),
+        rss_first=res.rss[0],
+        rss_after_warmup=int(rss_after[0]),
+        rss_last=res.rss[-1],
+        rss_max=max(res.rss),
         rss_growth_after_warmup=int(rss_growth_seen),
-        rss_slope_bytes_per_1e9=b_rss * 1e9, rss_slope_se_bytes_per_1e9=se_rss * 1e9,
-        bound_err_change=err_drift * rms_mean, bound_rss_growth=rss_growth,
+        rss_slope_bytes_per_1e9=b_rss * 1e9,
+        rss_slope_se_bytes_per_1e9=se_rss * 1e9,
+        bound_err_change=err_drift * rms_mean,
+        bound_rss_growth=rss_growth,
     )
     ok = (
         res.bad_windows == 0
@@ -278,12 +305,24 @@ def plot(res: Soak, summary: dict, path: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--samples", type=float, default=1e9, help="frames to stream (each 2 int16 samples)")
+    ap.add_argument(
+        "--samples", type=float, default=1e9, help="frames to stream (each 2 int16 samples)"
+    )
     ap.add_argument("--segments", type=int, default=200, help="error/RSS samples along the run")
     ap.add_argument("--noise", type=float, default=2.0, help="Vm noise, codes RMS")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--err-drift", type=float, default=0.05, help="allowed change of the error over the run, fraction of its mean")
-    ap.add_argument("--rss-growth", type=float, default=4 * 2**20, help="allowed RSS growth after warm-up, bytes")
+    ap.add_argument(
+        "--err-drift",
+        type=float,
+        default=0.05,
+        help="allowed change of the error over the run, fraction of its mean",
+    )
+    ap.add_argument(
+        "--rss-growth",
+        type=float,
+        default=4 * 2**20,
+        help="allowed RSS growth after warm-up, bytes",
+    )
     ap.add_argument("--json", help="write the summary and the series here")
     ap.add_argument("--plot", help="write the error/RSS figure here (PNG)")
     ap.add_argument("--quiet", action="store_true")

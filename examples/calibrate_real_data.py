@@ -3,13 +3,18 @@ folder ``../shared/data/emco-c80`` next to the repository).
 
 Run: ``python examples/calibrate_real_data.py [DATA_DIR]``
 """
+
 import sys
 from pathlib import Path
 
 from selfsense import align, load_emco_c80, select_model
 from selfsense.align import pair
 
-data = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parents[1].parent / "shared" / "data" / "emco-c80"
+data = (
+    Path(sys.argv[1])
+    if len(sys.argv) > 1
+    else Path(__file__).resolve().parents[1].parent / "shared" / "data" / "emco-c80"
+)
 if not data.is_dir():
     sys.exit(f"no data at {data}")
 cap, las = load_emco_c80(data, "137g")

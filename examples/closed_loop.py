@@ -2,6 +2,7 @@
 
 Run: ``python examples/closed_loop.py``  (a few seconds; writes closed_loop.png)
 """
+
 from selfsense.control import ClosedLoop, LoopConfig, steps
 from selfsense.control.experiment import Fig7dResult, plot_fig7d, step_metrics
 

@@ -2,8 +2,8 @@
 
 Run: ``python examples/detect_and_solve.py``
 """
-import numpy as np
 
+import numpy as np
 from selfsense import Circuit, PhaseDetector, Supply, forward, solve_capacitance
 
 fs, f, n_win = 40e3, 1e3, 400  # the seed board: 40 kHz ADC, 1 kHz sine, 10-cycle windows
@@ -14,7 +14,9 @@ vm = forward(ca_true, circuit, supply, f, 12.0).vm  # steady-state phasor across
 t = np.arange(len(ca_true) * n_win)
 e = np.exp(2j * np.pi * f * t / fs)
 rng = np.random.default_rng(0)
-x = np.stack([12.0 * e.real, (np.repeat(vm, n_win) * e).real], axis=1) + rng.normal(0, 1e-3, (len(t), 2))
+x = np.stack([12.0 * e.real, (np.repeat(vm, n_win) * e).real], axis=1) + rng.normal(
+    0, 1e-3, (len(t), 2)
+)
 
 ph = PhaseDetector(f, fs, n_win).process(x)  # (20, 2) phasors: Vnet, Vm
 ca = solve_capacitance(ph[:, 0], ph[:, 1], circuit, supply, f)

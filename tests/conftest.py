@@ -5,6 +5,7 @@ more examples. Pick one with the environment variable ``SELFSENSE_HYPOTHESIS_PRO
 
     SELFSENSE_HYPOTHESIS_PROFILE=thorough python -m pytest tests -q
 """
+
 from __future__ import annotations
 
 import os

@@ -1,14 +1,13 @@
 """Recording alignment: known lags through irregular sampling, clock offsets, sign flips
 and drifts; refusal when a periodic drive makes the lag ambiguous; CSV loading; and the
 real EMCO C80 recordings."""
+
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 import pytest
-
 from selfsense import SelfsenseError
 from selfsense.align import AlignmentError, align, onset_time, pair, refine_lag, resample
 from selfsense.io_csv import Recording, emco_c80_loads, load_emco_c80, read_csv_recording
@@ -33,7 +32,9 @@ def _stroke(t, *, t_on=8.0, period=20.0, rest=True, seed=0):
     return d
 
 
-def _board_and_laser(lag, *, sign=-1, period=20.0, rest=True, seed=0, duration=240.0, smooth_random=False, t_on=None):
+def _board_and_laser(
+    lag, *, sign=-1, period=20.0, rest=True, seed=0, duration=240.0, smooth_random=False, t_on=None
+):
     """Board (capacitance-like, irregular ~60 Hz with gaps) and laser (100 Hz, sign, offset,
     drift) of the same motion, with ``t_board = t_laser + lag``. By default the drive starts
     8 s after both instruments are recording (the real protocol)."""
@@ -47,7 +48,7 @@ def _board_and_laser(lag, *, sign=-1, period=20.0, rest=True, seed=0, duration=2
     drop = rng.choice(tb.size, 40, replace=False)
     keep = np.ones(tb.size, bool)
     for i in drop:
-        keep[i:i + 6] = False  # gaps up to ~0.15 s, like the real board
+        keep[i : i + 6] = False  # gaps up to ~0.15 s, like the real board
     tb = tb[keep]
     tl = np.arange(0, duration, 0.01)
     if smooth_random:
@@ -60,8 +61,12 @@ def _board_and_laser(lag, *, sign=-1, period=20.0, rest=True, seed=0, duration=2
     # true time = laser clock (t_board = t_true + lag)
     d_b = motion(tb - lag)
     cap = 110 + 9e4 * d_b + 2e7 * d_b**2 + rng.normal(0, 0.4, tb.size)  # monotone, nonlinear, a.u.
-    las = sign * motion(tl) * 1e3 + 7.8 + 1e-4 * tl + rng.normal(0, 2e-3, tl.size)  # mm, offset and drift
-    return Recording(tb, cap, name="DFT output", unit="a.u."), Recording(tl, las * 1e-3, name="displacement", unit="m")
+    las = (
+        sign * motion(tl) * 1e3 + 7.8 + 1e-4 * tl + rng.normal(0, 2e-3, tl.size)
+    )  # mm, offset and drift
+    return Recording(tb, cap, name="DFT output", unit="a.u."), Recording(
+        tl, las * 1e-3, name="displacement", unit="m"
+    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -215,7 +220,13 @@ def test_refine_refuses_an_ambiguous_alignment():
 
 def test_bad_arguments():
     board, laser = _board_and_laser(5.0)
-    for kw in ({"sign": 2}, {"on_ambiguous": "warn"}, {"onset": "up"}, {"window": (5.0, 1.0)}, {"detrend": "cubic"}):
+    for kw in (
+        {"sign": 2},
+        {"on_ambiguous": "warn"},
+        {"onset": "up"},
+        {"window": (5.0, 1.0)},
+        {"detrend": "cubic"},
+    ):
         with pytest.raises(SelfsenseError):
             align(board, laser, **kw)
 
@@ -224,7 +235,10 @@ def test_bad_arguments():
 # the real recordings
 
 
-@pytest.mark.skipif(not DATA.is_dir(), reason=f"real recordings not found at {DATA} (see /work/shared/data/README.md)")
+@pytest.mark.skipif(
+    not DATA.is_dir(),
+    reason=f"real recordings not found at {DATA} (see /work/shared/data/README.md)",
+)
 def test_real_recordings_align():
     loads = emco_c80_loads(DATA)
     assert set(loads) >= {"0g", "137g", "137add20g", "137add50g", "137add100g"}

@@ -1,4 +1,5 @@
 """docs/api.md lists every public name (regenerate with docs/scripts/api_reference.py)."""
+
 from __future__ import annotations
 
 import importlib

@@ -1,5 +1,6 @@
 """Calibration fitting: known answers, robustness, the core map against its reference,
 serialisation, the C header (compiled and run), and the real EMCO C80 recordings."""
+
 from __future__ import annotations
 
 import json
@@ -13,7 +14,6 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-
 from selfsense import SelfsenseError
 from selfsense._core import CALIBRATION_MAX_KNOTS, CALIBRATION_MAX_ORDER, CalibrationMap
 from selfsense.calibration import (
@@ -92,7 +92,9 @@ def test_polynomial_recovered_exactly_without_noise(order):
     centre, scale = 0.5 * (c.min() + c.max()), 0.5 * (c.max() - c.min())
     d = 1e-3 * np.polynomial.polynomial.polyval((c - centre) / scale, coeffs_u)
     cal = fit_polynomial(c, d, order, robust=None)
-    assert cal.params["centre"] == pytest.approx(centre) and cal.params["scale"] == pytest.approx(scale)
+    assert cal.params["centre"] == pytest.approx(centre) and cal.params["scale"] == pytest.approx(
+        scale
+    )
     np.testing.assert_allclose(cal.params["coeffs"], 1e-3 * coeffs_u, rtol=1e-9, atol=1e-15)
     np.testing.assert_allclose(cal(c), d, rtol=0, atol=1e-15)
     assert cal.metadata["metrics"]["r2"] == pytest.approx(1.0, abs=1e-12)
@@ -118,7 +120,11 @@ def test_exponential_recovered():
     d = a + b * np.exp(k * c)
     cal = fit_exponential(c, d, robust=None)
     ra, rb, rk = cal.raw_exponential()
-    assert ra == pytest.approx(a, rel=1e-6) and rb == pytest.approx(b, rel=1e-6) and rk == pytest.approx(k, rel=1e-7)
+    assert (
+        ra == pytest.approx(a, rel=1e-6)
+        and rb == pytest.approx(b, rel=1e-6)
+        and rk == pytest.approx(k, rel=1e-7)
+    )
     # with 1 % noise: curve within 0.5 % of the stroke
     dn = d + rng.normal(0, 0.01 * np.ptp(d), c.size)
     cal = fit_exponential(c, dn)
@@ -242,8 +248,12 @@ def test_select_model_prefers_the_true_form():
 _f = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)
 
 
-@given(coeffs=st.lists(_f, min_size=1, max_size=CALIBRATION_MAX_ORDER + 1), centre=_f,
-       scale=st.floats(1e-6, 1e3), xs=st.lists(st.floats(-1e4, 1e4), min_size=1, max_size=20))
+@given(
+    coeffs=st.lists(_f, min_size=1, max_size=CALIBRATION_MAX_ORDER + 1),
+    centre=_f,
+    scale=st.floats(1e-6, 1e3),
+    xs=st.lists(st.floats(-1e4, 1e4), min_size=1, max_size=20),
+)
 def test_core_polynomial_equals_reference(coeffs, centre, scale, xs):
     m = CalibrationMap.polynomial(coeffs, centre, scale)
     got = m(np.array(xs))
@@ -252,8 +262,14 @@ def test_core_polynomial_equals_reference(coeffs, centre, scale, xs):
     assert m(xs[0]) == want[0]
 
 
-@given(a=_f, b=st.floats(-10, 10), c=st.floats(-20, 20), centre=_f, scale=st.floats(1e-3, 1e3),
-       xs=st.lists(st.floats(-1e3, 1e3), min_size=1, max_size=20))
+@given(
+    a=_f,
+    b=st.floats(-10, 10),
+    c=st.floats(-20, 20),
+    centre=_f,
+    scale=st.floats(1e-3, 1e3),
+    xs=st.lists(st.floats(-1e3, 1e3), min_size=1, max_size=20),
+)
 def test_core_exponential_equals_reference(a, b, c, centre, scale, xs):
     m = CalibrationMap.exponential(a, b, c, centre, scale)
     params = {"a": a, "b": b, "c": c, "centre": centre, "scale": scale}
@@ -293,14 +309,21 @@ def test_reference_pchip_matches_scipy():
         if n > 3:
             y = np.cumsum(np.abs(y))
         p = scipy_interp.PchipInterpolator(x, y)
-        np.testing.assert_allclose(ref.pchip_slopes(list(x), list(y)), p.derivative()(x), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            ref.pchip_slopes(list(x), list(y)), p.derivative()(x), rtol=1e-12, atol=1e-12
+        )
         g = np.linspace(x[0], x[-1], 101)
-        np.testing.assert_allclose([ref.monotone(v, list(x), list(y)) for v in g], p(g), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            [ref.monotone(v, list(x), list(y)) for v in g], p(g), rtol=1e-12, atol=1e-12
+        )
 
 
 def test_core_map_nan_in_nan_out_and_shapes():
-    for m in (CalibrationMap.polynomial([1.0, 2.0]), CalibrationMap.exponential(0, 1, 1),
-              CalibrationMap.monotone([0.0, 1.0, 2.0], [0.0, 1.0, 4.0])):
+    for m in (
+        CalibrationMap.polynomial([1.0, 2.0]),
+        CalibrationMap.exponential(0, 1, 1),
+        CalibrationMap.monotone([0.0, 1.0, 2.0], [0.0, 1.0, 4.0]),
+    ):
         assert math.isnan(m(math.nan))
         out = m(np.zeros((2, 3)))
         assert out.shape == (2, 3) and out.dtype == np.float64
@@ -321,7 +344,12 @@ def test_core_map_nan_in_nan_out_and_shapes():
         (lambda: CalibrationMap.monotone([0.0], [1.0]), "x"),
         (lambda: CalibrationMap.monotone([0.0, 0.0], [1.0, 2.0]), "strictly increasing"),
         (lambda: CalibrationMap.monotone([0.0, 1.0], [1.0]), "y"),
-        (lambda: CalibrationMap.monotone(list(range(CALIBRATION_MAX_KNOTS + 1)), [0.0] * (CALIBRATION_MAX_KNOTS + 1)), "x"),
+        (
+            lambda: CalibrationMap.monotone(
+                list(range(CALIBRATION_MAX_KNOTS + 1)), [0.0] * (CALIBRATION_MAX_KNOTS + 1)
+            ),
+            "x",
+        ),
         (lambda: CalibrationMap.monotone([0.0, 1.0], [1.0, 2.0], [0.0]), "slopes"),
     ],
 )
@@ -330,12 +358,17 @@ def test_core_map_rejects_bad_parameters(build, match):
         build()
 
 
-@given(st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=12),
-       st.floats(allow_nan=True, allow_infinity=True), st.floats(allow_nan=True, allow_infinity=True))
+@given(
+    st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=12),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(allow_nan=True, allow_infinity=True),
+)
 def test_core_map_never_panics(vals, centre, scale):
-    for build in (lambda: CalibrationMap.polynomial(vals, centre, scale),
-                  lambda: CalibrationMap.monotone(vals, vals[::-1]),
-                  lambda: CalibrationMap.exponential(*(vals + [0.0, 0.0, 0.0])[:3], centre, scale)):
+    for build in (
+        lambda: CalibrationMap.polynomial(vals, centre, scale),
+        lambda: CalibrationMap.monotone(vals, vals[::-1]),
+        lambda: CalibrationMap.exponential(*(vals + [0.0, 0.0, 0.0])[:3], centre, scale),
+    ):
         try:
             m = build()
         except SelfsenseError:
@@ -370,7 +403,12 @@ def test_json_round_trip_is_exact_and_strict(tmp_path):
         again = Calibration.from_json(str(tmp_path / f"{cal.form}.json"))
         for b in (back, again):
             assert b.form == cal.form and b.params == cal.params
-            assert (b.input_name, b.input_unit, b.output_name, b.output_unit) == ("capacitance", "F", "displacement", "m")
+            assert (b.input_name, b.input_unit, b.output_name, b.output_unit) == (
+                "capacitance",
+                "F",
+                "displacement",
+                "m",
+            )
             np.testing.assert_array_equal(b(c), cal(c))
             assert b.metadata["n_points"] == cal.metadata["n_points"]
             assert b.metadata["note"] is None
@@ -391,9 +429,19 @@ def test_pickle_round_trip():
 def test_names_and_units_are_kept():
     rng = np.random.default_rng(10)
     c = _cap(rng, 200)
-    cal = fit_polynomial(c, _quadratic(c), input_name="DFT output", input_unit="a.u.", output_name="strain", output_unit="1")
+    cal = fit_polynomial(
+        c,
+        _quadratic(c),
+        input_name="DFT output",
+        input_unit="a.u.",
+        output_name="strain",
+        output_unit="1",
+    )
     d = json.loads(cal.to_json())
-    assert d["input"] == {"name": "DFT output", "unit": "a.u."} and d["output"] == {"name": "strain", "unit": "1"}
+    assert d["input"] == {"name": "DFT output", "unit": "a.u."} and d["output"] == {
+        "name": "strain",
+        "unit": "1",
+    }
     assert "strain [1] <- DFT output [a.u.]" in repr(cal)
 
 
@@ -405,12 +453,14 @@ CC = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc") or shutil.w
 def test_c_header_compiles_and_matches(tmp_path, ctype):
     cals, c = _three_calibrations()
     probe = np.concatenate([np.linspace(C0 - 20e-12, C1 + 20e-12, 57), c[::97]])
-    lines = ['#include <stdio.h>']
+    lines = ["#include <stdio.h>"]
     for k, cal in enumerate(cals):
         (tmp_path / f"cal{k}.h").write_text(cal.to_c_header(f"cal{k}", ctype=ctype))
         lines.append(f'#include "cal{k}.h"')
     lines.append("int main(void) {")
-    lines.append(f"    static const double xs[{probe.size}] = {{{', '.join(repr(float(v)) for v in probe)}}};")
+    lines.append(
+        f"    static const double xs[{probe.size}] = {{{', '.join(repr(float(v)) for v in probe)}}};"
+    )
     lines.append(f"    for (int i = 0; i < {probe.size}; ++i) {{")
     for k in range(len(cals)):
         lines.append(f'        printf("%.17g\\n", (double)cal{k}(({ctype})xs[i]));')
@@ -418,8 +468,11 @@ def test_c_header_compiles_and_matches(tmp_path, ctype):
     src = tmp_path / "main.c"
     src.write_text("\n".join(lines) + "\n")
     exe = tmp_path / "main"
-    subprocess.run([CC, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-o", str(exe), str(src), "-lm"],
-                   check=True, capture_output=True)
+    subprocess.run(
+        [CC, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-o", str(exe), str(src), "-lm"],
+        check=True,
+        capture_output=True,
+    )
     out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split()
     got = np.array(out, dtype=float).reshape(probe.size, len(cals))
     for k, cal in enumerate(cals):
@@ -427,7 +480,9 @@ def test_c_header_compiles_and_matches(tmp_path, ctype):
         if ctype == "double":
             np.testing.assert_allclose(got[:, k], want, rtol=1e-13, atol=1e-18, err_msg=cal.form)
         else:  # float arithmetic: within float rounding of the stroke
-            np.testing.assert_allclose(got[:, k], want, rtol=0, atol=1e-5 * np.ptp(want), err_msg=cal.form)
+            np.testing.assert_allclose(
+                got[:, k], want, rtol=0, atol=1e-5 * np.ptp(want), err_msg=cal.form
+            )
 
 
 def test_c_header_rejects_bad_names():
@@ -450,7 +505,10 @@ def _real_loads():
     return emco_c80_loads(DATA)
 
 
-@pytest.mark.skipif(not DATA.is_dir(), reason=f"real recordings not found at {DATA} (see /work/shared/data/README.md)")
+@pytest.mark.skipif(
+    not DATA.is_dir(),
+    reason=f"real recordings not found at {DATA} (see /work/shared/data/README.md)",
+)
 @pytest.mark.parametrize("load", _real_loads() or ["absent"])
 def test_real_recordings_align_and_fit(load, capsys):
     from selfsense.align import align, pair, refine_lag
@@ -458,7 +516,9 @@ def test_real_recordings_align_and_fit(load, capsys):
 
     cap, las = load_emco_c80(DATA, load)
     al = align(cap, las)
-    m_corr = metrics(*(lambda q: (q.y, fit_polynomial(q.x, q.y, 2, robust=None)(q.x)))(pair(cap, las, al)))
+    m_corr = metrics(
+        *(lambda q: (q.y, fit_polynomial(q.x, q.y, 2, robust=None)(q.x)))(pair(cap, las, al))
+    )
     al = refine_lag(cap, las, al)
     assert abs(al.lag - al.correlation_lag) < 0.3  # a refinement, not a new answer
     p = pair(cap, las, al)
@@ -468,9 +528,11 @@ def test_real_recordings_align_and_fit(load, capsys):
     mb = metrics(p.y, best(p.x))
     m2 = metrics(p.y, poly2(p.x))
     with capsys.disabled():
-        print(f"\n[{load}] {al} (correlation lag {al.correlation_lag:+.4f} s)\n    points used {mb['n']} (dropped {p.n_dropped}); "
-              f"poly2 R2 {m2['r2']:.4f} RMSE {m2['rmse'] * 1e3:.4f} mm; best {sel.best_form} R2 {mb['r2']:.4f} "
-              f"RMSE {mb['rmse'] * 1e3:.4f} mm NRMSE {mb['nrmse']:.4f}, residual sd {mb['residual_std'] * 1e3:.4f} mm")
+        print(
+            f"\n[{load}] {al} (correlation lag {al.correlation_lag:+.4f} s)\n    points used {mb['n']} (dropped {p.n_dropped}); "
+            f"poly2 R2 {m2['r2']:.4f} RMSE {m2['rmse'] * 1e3:.4f} mm; best {sel.best_form} R2 {mb['r2']:.4f} "
+            f"RMSE {mb['rmse'] * 1e3:.4f} mm NRMSE {mb['nrmse']:.4f}, residual sd {mb['residual_std'] * 1e3:.4f} mm"
+        )
     assert not al.ambiguous and al.sign == 1
     assert mb["n"] > 7000
     assert mb["r2"] >= 0.97
@@ -483,7 +545,9 @@ def test_real_recordings_align_and_fit(load, capsys):
 # documentation: every parameter of every public function is documented (numpydoc)
 
 
-@pytest.mark.parametrize("modname", ["selfsense.calibration", "selfsense.align", "selfsense.io_csv"])
+@pytest.mark.parametrize(
+    "modname", ["selfsense.calibration", "selfsense.align", "selfsense.io_csv"]
+)
 def test_every_public_parameter_is_documented(modname):
     import importlib
     import inspect
@@ -494,8 +558,11 @@ def test_every_public_parameter_is_documented(modname):
         obj = getattr(mod, name)
         targets = [(name, obj)]
         if inspect.isclass(obj):
-            targets = [(name, obj)] + [(f"{name}.{m}", f) for m, f in vars(obj).items()
-                                       if not m.startswith("_") and inspect.isfunction(f)]
+            targets = [(name, obj)] + [
+                (f"{name}.{m}", f)
+                for m, f in vars(obj).items()
+                if not m.startswith("_") and inspect.isfunction(f)
+            ]
         for qual, f in targets:
             doc = inspect.getdoc(f) or ""
             if not doc:

@@ -1,7 +1,6 @@
 import math
 
 import pytest
-
 from selfsense import Circuit, SelfsenseError, Supply
 
 

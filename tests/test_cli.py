@@ -1,5 +1,6 @@
 """The command line end to end: help, exit codes, one-line errors, demo, estimate from a
 recording and live from a board over a pseudo-terminal, bench."""
+
 from __future__ import annotations
 
 import os
@@ -10,7 +11,6 @@ import time
 
 import numpy as np
 import pytest
-
 from selfsense import Circuit, Supply, forward
 from selfsense.cli import COMMANDS, main
 from selfsense.io import Recording, load
@@ -35,7 +35,9 @@ def test_every_command_has_help(cmd, capsys):
 
 
 def test_installed_entry_point_runs():
-    r = subprocess.run([sys.executable, "-m", "selfsense.cli", "--help"], capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "selfsense.cli", "--help"], capture_output=True, text=True
+    )
     assert r.returncode == 0 and "estimate" in r.stdout
 
 
@@ -52,7 +54,23 @@ def test_estimate_a_recording(tmp_path, capsys):
     rec = Recording({"codes": _codes(ca)}, {"codes": "code"}, {"fs": 40e3, "f": 1e3})
     src = rec.save(tmp_path / "in.npz", chunk_rows=3000)
     out = tmp_path / "ca.csv"
-    assert main(["estimate", str(src), "-o", str(out), "--window-length", "400", "--window", "rect", "--json", "-"]) == 0
+    assert (
+        main(
+            [
+                "estimate",
+                str(src),
+                "-o",
+                str(out),
+                "--window-length",
+                "400",
+                "--window",
+                "rect",
+                "--json",
+                "-",
+            ]
+        )
+        == 0
+    )
     got = load(out)
     assert got.units["ca"] == "F" and len(got) == 30
     np.testing.assert_allclose(got["ca"], ca, rtol=2e-3)
@@ -80,6 +98,7 @@ def test_estimate_live_from_a_board_over_a_pty(capsys):
     stream = b"".join(encode_frame(i, codes[i * 400 : (i + 1) * 400]) for i in range(20))
     master, slave = os.openpty()
     tty.setraw(slave)
+
     def send():
         time.sleep(0.3)  # pyserial flushes the input buffer when it opens the port
         for i in range(0, len(stream), 512):
@@ -87,8 +106,23 @@ def test_estimate_live_from_a_board_over_a_pty(capsys):
 
     sender = threading.Thread(target=send)
     sender.start()
-    rc = main(["estimate", "--serial", os.ttyname(slave), "--fs", "40e3", "--f", "1e3", "--window-length", "400",
-               "--window", "rect", "--json", "-"])
+    rc = main(
+        [
+            "estimate",
+            "--serial",
+            os.ttyname(slave),
+            "--fs",
+            "40e3",
+            "--f",
+            "1e3",
+            "--window-length",
+            "400",
+            "--window",
+            "rect",
+            "--json",
+            "-",
+        ]
+    )
     sender.join()
     os.close(master)
     os.close(slave)
@@ -110,21 +144,36 @@ def test_calibrate_aligns_fits_and_writes_json_and_plot(tmp_path, capsys):
 
     rng = np.random.default_rng(3)
     t_las = np.arange(0, 120, 0.01)
-    drive = lambda t: np.where(t > 10, 0.5 - 0.5 * np.cos(2 * np.pi * 0.1 * (t - 10)), 0.0)  # starts at rest
+    drive = lambda t: np.where(
+        t > 10, 0.5 - 0.5 * np.cos(2 * np.pi * 0.1 * (t - 10)), 0.0
+    )  # starts at rest
     x_mm = 3.0 * drive(t_las)
     t_cap = np.sort(rng.uniform(5.0, 115.0, 6000))  # irregular board clock, 4 s ahead of the laser
     cap = 200.0 + 80.0 * drive(t_cap - 4.0) ** 0.8 + rng.normal(0, 0.2, t_cap.size)
     np.savetxt(tmp_path / "cap.csv", np.c_[cap, t_cap], delimiter=",")
     np.savetxt(tmp_path / "las.csv", np.c_[x_mm, t_las], delimiter=",")
     out = tmp_path / "cal.json"
-    rc = main(["calibrate", str(tmp_path / "cap.csv"), str(tmp_path / "las.csv"), "-o", str(out),
-               "--plot", str(tmp_path / "cal.png"), "--max-lag", "10", "--json", "-"])
+    rc = main(
+        [
+            "calibrate",
+            str(tmp_path / "cap.csv"),
+            str(tmp_path / "las.csv"),
+            "-o",
+            str(out),
+            "--plot",
+            str(tmp_path / "cal.png"),
+            "--max-lag",
+            "10",
+            "--json",
+            "-",
+        ]
+    )
     assert rc == 0
     text = capsys.readouterr().out
     assert '"lag"' in text
     import json
 
-    res = json.loads(text[text.index("{"):])
+    res = json.loads(text[text.index("{") :])
     assert abs(abs(res["lag"]) - 4.0) < 0.05 and res["r2"] > 0.99
     cal = Calibration.from_json(out.read_text())
     assert abs(float(cal(280.0)) - 0.003) < 2e-4  # full stroke: 3 mm in metres
@@ -135,11 +184,14 @@ def test_control_runs_a_reference_from_csv(tmp_path, capsys):
     ref = tmp_path / "ref.csv"
     t = np.linspace(0, 6, 61)
     np.savetxt(ref, np.c_[t, np.where(t < 3, 0.006, 0.012)], delimiter=",")
-    assert main(["control", "--reference", str(ref), "--plot", str(tmp_path / "c.png"), "--json", "-"]) == 0
+    assert (
+        main(["control", "--reference", str(ref), "--plot", str(tmp_path / "c.png"), "--json", "-"])
+        == 0
+    )
     out = capsys.readouterr().out
     import json
 
-    res = json.loads(out[out.index("{"):])
+    res = json.loads(out[out.index("{") :])
     assert res["rms_error_m"] < 0.0015  # includes the step transient
 
 
@@ -155,13 +207,18 @@ def test_design_recommends_rm(capsys):
 def test_simulate_then_estimate_recovers_the_capacitance(tmp_path, capsys):
     sim = tmp_path / "sim.npz"
     scen = tmp_path / "s.toml"
-    scen.write_text('transducer = "capacitor"\ncapacitance = 330e-12\nhv = "sine"\nhv_offset = 3000.0\n'
-                    'hv_amplitude = 1000.0\nhv_frequency = 2.0\nduration = 0.5\nsupply = "trek"\n')
+    scen.write_text(
+        'transducer = "capacitor"\ncapacitance = 330e-12\nhv = "sine"\nhv_offset = 3000.0\n'
+        'hv_amplitude = 1000.0\nhv_frequency = 2.0\nduration = 0.5\nsupply = "trek"\n'
+    )
     assert main(["simulate", "--scenario", str(scen), "-o", str(sim), "--quiet"]) == 0
     rec = load(sim)
     assert rec["codes"].shape == (20000, 2) and rec.meta["fs"] == 40e3
     out = tmp_path / "ca.npz"
-    assert main(["estimate", str(sim), "-o", str(out), "--plot", str(tmp_path / "ca.png"), "--quiet"]) == 0
+    assert (
+        main(["estimate", str(sim), "-o", str(out), "--plot", str(tmp_path / "ca.png"), "--quiet"])
+        == 0
+    )
     ca = load(out)["ca"]
     # kV drive at 2 Hz under a Hann window, Trek noise on: within 0.5 % of the truth
     np.testing.assert_allclose(np.median(ca), 330e-12, rtol=5e-3)
@@ -174,8 +231,23 @@ def test_simulate_then_estimate_recovers_the_capacitance(tmp_path, capsys):
 
 def test_simulate_a_hasel_under_a_sine(tmp_path):
     sim = tmp_path / "h.npz"
-    assert main(["simulate", "--transducer", "peano", "--duration", "1", "-o", str(sim), "--quiet",
-                 "--plot", str(tmp_path / "s.png")]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "--transducer",
+                "peano",
+                "--duration",
+                "1",
+                "-o",
+                str(sim),
+                "--quiet",
+                "--plot",
+                str(tmp_path / "s.png"),
+            ]
+        )
+        == 0
+    )
     assert (tmp_path / "s.png").stat().st_size > 10_000
     assert main(["estimate", str(sim), "-o", str(tmp_path / "c.npz"), "--quiet"]) == 0
     rec, est = load(sim), load(tmp_path / "c.npz")

@@ -10,14 +10,24 @@ threads, and what happens when they are.
 
 Objects used by one thread each give exactly the results of a sequential run.
 """
+
 from __future__ import annotations
 
 import threading
 
 import numpy as np
 import pytest
-
-from selfsense import Biquad, CalibrationMap, Circuit, LowPass1, PhaseDetector, Pid, Supply, forward, sim
+from selfsense import (
+    Biquad,
+    CalibrationMap,
+    Circuit,
+    LowPass1,
+    PhaseDetector,
+    Pid,
+    Supply,
+    forward,
+    sim,
+)
 from selfsense._core import Simulator
 from selfsense.pipeline import FIELDS, PipelineBatch, build_pipeline
 
@@ -59,8 +69,16 @@ def tone_codes(n: int, ca: float) -> np.ndarray:
 
 
 def pipeline():
-    p = build_pipeline(F, FS, N, circuit=CIRCUIT, supply=SUPPLY, calibration=CalibrationMap.polynomial([0.0, 1e8]),
-                       filter_cutoff=50.0, pid=dict(kp=4.5e4, ki=9e5, kd=1e3, out_min=0, out_max=6000))
+    p = build_pipeline(
+        F,
+        FS,
+        N,
+        circuit=CIRCUIT,
+        supply=SUPPLY,
+        calibration=CalibrationMap.polynomial([0.0, 1e8]),
+        filter_cutoff=50.0,
+        pid=dict(kp=4.5e4, ki=9e5, kd=1e3, out_min=0, out_max=6000),
+    )
     p.setpoint = 0.02
     return p
 
@@ -73,6 +91,7 @@ def blocks(seed: int) -> list[np.ndarray]:
 
 
 # ---- one object per thread: the sequential results, bit for bit ------------------------
+
 
 @pytest.mark.parametrize("kind", ["detector", "pipeline"])
 def test_per_thread_objects_equal_a_sequential_run(kind):
@@ -92,8 +111,14 @@ def test_per_thread_controllers_equal_a_sequential_run():
     ys = [np.sin(np.arange(5000) * 0.01 * (i + 1)) for i in range(THREADS)]
 
     def work(i: int):
-        p, lp, bq = Pid(0.5, 3.0, 0.01, 0.001, out_min=-1, out_max=1), LowPass1(20.0, 0.001), Biquad.lowpass(50.0, 0.7, 1e3)
-        u = [p.step(0.2, y) for y in ys[i][:2500]] + list(p.run(0.2, ys[i][2500:], terms=False)["u"])
+        p, lp, bq = (
+            Pid(0.5, 3.0, 0.01, 0.001, out_min=-1, out_max=1),
+            LowPass1(20.0, 0.001),
+            Biquad.lowpass(50.0, 0.7, 1e3),
+        )
+        u = [p.step(0.2, y) for y in ys[i][:2500]] + list(
+            p.run(0.2, ys[i][2500:], terms=False)["u"]
+        )
         return np.asarray(u), lp.process(ys[i]), np.array([bq.step(y) for y in ys[i]])
 
     sequential = [work(i) for i in range(THREADS)]
@@ -116,6 +141,7 @@ def test_per_thread_simulators_equal_a_sequential_run():
 
 
 # ---- one object shared by every thread: calls serialise, each runs whole ---------------
+
 
 def test_a_shared_detector_runs_every_call_whole():
     """Each thread feeds whole windows of its own tone (amplitude 1000 + 1000 i, phase
@@ -169,7 +195,10 @@ def test_a_shared_batch_serialises_its_calls():
     for calls in out:
         for r in calls:
             assert r.shape == (2, 20, len(FIELDS))
-            assert np.max(np.abs(r[0, :, 4] / 200e-12 - 1)) < 1e-3 and np.max(np.abs(r[1, :, 4] / 300e-12 - 1)) < 1e-3
+            assert (
+                np.max(np.abs(r[0, :, 4] / 200e-12 - 1)) < 1e-3
+                and np.max(np.abs(r[1, :, 4] / 300e-12 - 1)) < 1e-3
+            )
     states = batch.checkpoint()
     single = pipeline()
     single.restore(states[0])

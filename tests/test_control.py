@@ -1,4 +1,5 @@
 """Controllers: core against the pure-Python reference, and each feature on its own."""
+
 from __future__ import annotations
 
 import math
@@ -7,7 +8,6 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
 from selfsense import Biquad, LowPass1, Pid, PidFlags, SelfsenseError
 from selfsense.reference.control import ReferenceBiquad, ReferenceLowPass1, ReferencePid
 
@@ -22,9 +22,17 @@ def pid_kwargs(draw):
     hi = lo + draw(st.floats(0.1, 100))
     ilo = draw(st.floats(-100, 0))
     kw = dict(
-        kp=draw(gain), ki=draw(gain), kd=draw(st.floats(0, 1)), dt=draw(st.floats(1e-4, 0.1)),
-        tf=draw(st.floats(0, 0.05)), b=draw(st.floats(0, 1)), c=draw(st.floats(0, 1)),
-        out_min=lo, out_max=hi, int_min=ilo, int_max=ilo + draw(st.floats(0, 200)),
+        kp=draw(gain),
+        ki=draw(gain),
+        kd=draw(st.floats(0, 1)),
+        dt=draw(st.floats(1e-4, 0.1)),
+        tf=draw(st.floats(0, 0.05)),
+        b=draw(st.floats(0, 1)),
+        c=draw(st.floats(0, 1)),
+        out_min=lo,
+        out_max=hi,
+        int_min=ilo,
+        int_max=ilo + draw(st.floats(0, 200)),
         slew=draw(st.sampled_from([math.inf, 1.0, 100.0])),
         anti_windup=draw(st.sampled_from(["conditional", "back_calculation", "none"])),
         tt=draw(st.floats(1e-3, 1.0)),
@@ -32,9 +40,15 @@ def pid_kwargs(draw):
     return kw
 
 
-@given(pid_kwargs(), st.lists(st.tuples(maybe_nan, maybe_nan, finite, st.one_of(st.none(), st.floats(1e-4, 0.1))),
-                              min_size=1, max_size=60),
-       st.lists(st.tuples(st.integers(0, 59), st.one_of(st.none(), finite)), max_size=3))
+@given(
+    pid_kwargs(),
+    st.lists(
+        st.tuples(maybe_nan, maybe_nan, finite, st.one_of(st.none(), st.floats(1e-4, 0.1))),
+        min_size=1,
+        max_size=60,
+    ),
+    st.lists(st.tuples(st.integers(0, 59), st.one_of(st.none(), finite)), max_size=3),
+)
 def test_pid_core_equals_reference_bit_for_bit(kw, steps, mode_changes):
     core, ref = Pid(**kw), ReferencePid(**kw)
     switches = dict(mode_changes)
@@ -49,7 +63,11 @@ def test_pid_core_equals_reference_bit_for_bit(kw, steps, mode_changes):
         assert u == o.u
 
 
-@given(st.floats(0.1, 100), st.floats(1e-4, 0.05), st.lists(st.one_of(finite, st.just(math.nan)), min_size=1, max_size=80))
+@given(
+    st.floats(0.1, 100),
+    st.floats(1e-4, 0.05),
+    st.lists(st.one_of(finite, st.just(math.nan)), min_size=1, max_size=80),
+)
 def test_lowpass1_core_equals_reference(fc, dt, xs):
     core, ref = LowPass1(fc, dt), ReferenceLowPass1(fc, dt)
     for x in xs:
@@ -59,8 +77,12 @@ def test_lowpass1_core_equals_reference(fc, dt, xs):
     assert blk.tolist() == [ref2.step(x) for x in xs]
 
 
-@given(st.sampled_from(["lowpass", "highpass", "bandpass", "notch"]), st.floats(10, 15_000), st.floats(0.3, 10),
-       st.lists(finite, min_size=1, max_size=80))
+@given(
+    st.sampled_from(["lowpass", "highpass", "bandpass", "notch"]),
+    st.floats(10, 15_000),
+    st.floats(0.3, 10),
+    st.lists(finite, min_size=1, max_size=80),
+)
 def test_biquad_core_equals_reference(kind, f0, q, xs):
     bq = getattr(Biquad, kind)(f0, q, 40_000.0)
     b, a = bq.coefficients
@@ -170,7 +192,7 @@ def test_lowpass1_gain_at_corner_matches_its_discrete_response(fc, dt):
     n = int(20 / (fc * dt)) + 200
     t = np.arange(n) * dt
     y = lp.process(np.sin(2 * np.pi * fc * t))
-    tail = y[n // 2:]
+    tail = y[n // 2 :]
     a = -math.expm1(-2 * math.pi * fc * dt)
     z = np.exp(1j * 2 * np.pi * fc * dt)
     want = abs(a / (1 - (1 - a) / z))

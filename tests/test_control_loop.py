@@ -1,12 +1,12 @@
 """Closed-loop metrics against closed forms, and the harness closing the loop through the
 self-sensing path (never the plant's truth)."""
+
 from __future__ import annotations
 
 import math
 
 import numpy as np
 import pytest
-
 from selfsense.control import ClosedLoop, LoopConfig, sine_lag, step_info, steps, tracking_error
 
 
@@ -19,7 +19,9 @@ def test_step_info_of_a_first_order_response():
     assert info.overshoot == pytest.approx(0.0, abs=1e-9)
     assert info.settling_time == pytest.approx(tau * math.log(50), rel=1e-3)  # 2 % band
     # mean of the 12 e^(-t/tau) residual over the last second, % of 16
-    assert info.steady_state_error == pytest.approx(100 * 12 * tau * (np.exp(-10) - np.exp(-20)) / 16, rel=1e-3)
+    assert info.steady_state_error == pytest.approx(
+        100 * 12 * tau * (np.exp(-10) - np.exp(-20)) / 16, rel=1e-3
+    )
 
 
 def test_step_info_downward_overshoot_and_reasons():
@@ -58,7 +60,9 @@ def test_loop_tracks_steps_through_self_sensing(loop):
     for i, level in enumerate((0.004, 0.016, 0.024)):
         hold_end = (r.t > 4.0 * (i + 1) - 1.0) & (r.t < 4.0 * (i + 1))  # last second of each hold
         assert np.mean(r.displacement[hold_end]) == pytest.approx(level, abs=0.0006), i
-        assert np.mean(r.estimate[hold_end]) == pytest.approx(level, abs=0.0003), i  # the PID drives the estimate
+        assert np.mean(r.estimate[hold_end]) == pytest.approx(level, abs=0.0003), (
+            i
+        )  # the PID drives the estimate
     assert np.all(r.hv >= 0) and np.all(r.hv <= 6000)
     assert r.wall_time < 10.0
 
@@ -109,9 +113,13 @@ def test_relay_tuning_makes_the_1khz_loop_faster():
     lp = ClosedLoop(cfg)
     lp.calibrate(duration=20.0, form="monotone")
     ref = lambda t: steps(t, (0.004, 0.016), 1.5)  # noqa: E731
-    seed = step_metrics(lp.run(ref, duration=3.0), levels=(0.004, 0.016), hold=1.5)[0]["rise 4→16 mm (ms)"]
+    seed = step_metrics(lp.run(ref, duration=3.0), levels=(0.004, 0.016), hold=1.5)[0][
+        "rise 4→16 mm (ms)"
+    ]
     g = lp.relay_tune(duration=4.0)
     assert g["ku"] > 0 and 0.005 < g["tu"] < 0.5
     lp.config.gains = {k: g[k] for k in ("kp", "ki", "kd")}
-    tuned = step_metrics(lp.run(ref, duration=3.0), levels=(0.004, 0.016), hold=1.5)[0]["rise 4→16 mm (ms)"]
+    tuned = step_metrics(lp.run(ref, duration=3.0), levels=(0.004, 0.016), hold=1.5)[0][
+        "rise 4→16 mm (ms)"
+    ]
     assert tuned < 0.5 * seed, (tuned, seed)

@@ -15,6 +15,7 @@ negative):
   ``(2N^2 + 8N + 16) * eps * rho * scale``;
 * the reference itself is accurate to a few ulps (exact phase, ``math.fsum``).
 """
+
 from __future__ import annotations
 
 import math
@@ -22,10 +23,9 @@ import os
 
 import numpy as np
 import pytest
+import selfsense
 from hypothesis import assume, given, note
 from hypothesis import strategies as st
-
-import selfsense
 from selfsense.reference.demod import ReferencePhaseDetector, window_weights
 
 EPS = float(np.finfo(np.float64).eps)
@@ -63,7 +63,9 @@ def assert_close(got: np.ndarray, want: np.ndarray, tol: np.ndarray, what: str =
         )
 
 
-def make_signal(rng: np.random.Generator, kind: str, dtype: str, n: int, c: int, r: float) -> np.ndarray:
+def make_signal(
+    rng: np.random.Generator, kind: str, dtype: str, n: int, c: int, r: float
+) -> np.ndarray:
     dt = np.dtype(dtype)
     if dt.kind in "iu":
         info = np.iinfo(dt)
@@ -88,7 +90,10 @@ def make_signal(rng: np.random.Generator, kind: str, dtype: str, n: int, c: int,
         x = np.full((n, c), scale * rng.standard_normal())
     else:
         m = np.arange(n)[:, None]
-        x = scale * (np.cos(2 * np.pi * r * m + rng.uniform(-np.pi, np.pi, c)) + 0.01 * rng.standard_normal((n, c)))
+        x = scale * (
+            np.cos(2 * np.pi * r * m + rng.uniform(-np.pi, np.pi, c))
+            + 0.01 * rng.standard_normal((n, c))
+        )
     return x.astype(dt)
 
 
@@ -143,10 +148,25 @@ def streams(draw, max_n: int = 48, dtypes: list[str] = DTYPES):
     total = draw(st.integers(0, 4 * n + 12))
     seed = draw(st.integers(0, 2**32 - 1))
     x = make_signal(np.random.default_rng(seed), kind, dtype, total, c, f / fs)
-    sizes = draw(st.lists(st.one_of(st.just(0), st.just(1), st.integers(0, 2 * n + 2)), max_size=10))
+    sizes = draw(
+        st.lists(st.one_of(st.just(0), st.just(1), st.integers(0, 2 * n + 2)), max_size=10)
+    )
     layouts = ["C", "F", "strided", "list", "tuple-strided"] + (["1d"] if c == 1 else [])
-    chunk_layouts = draw(st.lists(st.sampled_from(layouts), min_size=len(sizes) + 1, max_size=len(sizes) + 1))
-    return dict(f=f, fs=fs, n=n, h=h, c=c, algorithm=algorithm, window=window, x=x, sizes=sizes, layouts=chunk_layouts)
+    chunk_layouts = draw(
+        st.lists(st.sampled_from(layouts), min_size=len(sizes) + 1, max_size=len(sizes) + 1)
+    )
+    return dict(
+        f=f,
+        fs=fs,
+        n=n,
+        h=h,
+        c=c,
+        algorithm=algorithm,
+        window=window,
+        x=x,
+        sizes=sizes,
+        layouts=chunk_layouts,
+    )
 
 
 def chunks(x: np.ndarray, sizes: list[int]):
@@ -189,8 +209,12 @@ def test_core_matches_reference(s: dict) -> None:
 
 @pytest.mark.parametrize("algorithm", ["iq", "goertzel"])
 @pytest.mark.parametrize("window", ["rect", "blackmanharris", ("kaiser", 9.0)])
-@pytest.mark.parametrize("n, h, r", [(1000, 1000, 0.01), (2048, 300, 0.123456789), (777, 1, 0.4987)])
-def test_core_matches_reference_long_windows(algorithm: str, window, n: int, h: int, r: float) -> None:
+@pytest.mark.parametrize(
+    "n, h, r", [(1000, 1000, 0.01), (2048, 300, 0.123456789), (777, 1, 0.4987)]
+)
+def test_core_matches_reference_long_windows(
+    algorithm: str, window, n: int, h: int, r: float
+) -> None:
     """Realistic window lengths (the hypothesis test keeps N small for speed)."""
     rng = np.random.default_rng(n)
     total = n + 3 * h + (5 if h > 1 else 20)
@@ -211,7 +235,9 @@ def test_core_matches_reference_long_windows(algorithm: str, window, n: int, h: 
     algorithm=st.sampled_from(["iq", "goertzel"]),
     window=st.sampled_from(["rect", "hann", "flattop"]),
     seed=st.integers(0, 2**32 - 1),
-    sizes=st.lists(st.one_of(st.just(0), st.just(1), st.integers(0, 5000)), min_size=1, max_size=12),
+    sizes=st.lists(
+        st.one_of(st.just(0), st.just(1), st.integers(0, 5000)), min_size=1, max_size=12
+    ),
 )
 def test_chunked_equals_all_at_once(n, hop_frac, c, algorithm, window, seed, sizes) -> None:
     """Float64; any chunking gives the all-at-once outputs to 1e-12 relative to the signal
@@ -229,8 +255,20 @@ def test_chunked_equals_all_at_once(n, hop_frac, c, algorithm, window, seed, siz
         assert np.array_equal(parts, whole)
 
 
-LAYOUT_CASES = ["C", "F", "strided", "list", "tuple-strided", "broadcast-frames", "broadcast-channels",
-                "reversed", "readonly", "transposed-view", "overlapping", "list-broadcast"]
+LAYOUT_CASES = [
+    "C",
+    "F",
+    "strided",
+    "list",
+    "tuple-strided",
+    "broadcast-frames",
+    "broadcast-channels",
+    "reversed",
+    "readonly",
+    "transposed-view",
+    "overlapping",
+    "list-broadcast",
+]
 
 
 @pytest.mark.parametrize("dtype", ["int16", "float64", "float32"])
@@ -253,8 +291,9 @@ def test_layouts_agree(layout: str, c: int, dtype: str) -> None:
         x_in = base[::-1]
     elif layout == "overlapping":  # frame stride of one element: frame i is flat[i : i + C]
         flat = np.ascontiguousarray(base[:, 0])
-        x_in = np.lib.stride_tricks.as_strided(flat, shape=(n_frames - c + 1, c), strides=(flat.itemsize,) * 2,
-                                               writeable=False)
+        x_in = np.lib.stride_tricks.as_strided(
+            flat, shape=(n_frames - c + 1, c), strides=(flat.itemsize,) * 2, writeable=False
+        )
         x_ref = np.ascontiguousarray(x_in)
     elif layout == "list-broadcast":  # each channel a zero-stride 1-D array
         x_ref = np.tile(base[:1], (n_frames, 1))
@@ -272,7 +311,9 @@ def test_layouts_agree(layout: str, c: int, dtype: str) -> None:
     want = selfsense.PhaseDetector(0.1, 1.0, n, h, c).process(np.ascontiguousarray(x_ref))
     got = selfsense.PhaseDetector(0.1, 1.0, n, h, c).process(x_in)
     assert got.shape == want.shape == ((x_ref.shape[0] - n) // h + 1, c)
-    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * float(np.max(np.abs(base.astype(float)))))
+    np.testing.assert_allclose(
+        got, want, rtol=0, atol=1e-12 * float(np.max(np.abs(base.astype(float))))
+    )
 
 
 @pytest.mark.parametrize("dtype", ["int16", "float64"])
@@ -287,7 +328,9 @@ def test_unaligned_array_is_accepted(dtype: str) -> None:
     assert not x.flags.aligned and np.array_equal(x, base)
     want = selfsense.PhaseDetector(0.1, 1.0, 64, 24, 2).process(base)
     got = selfsense.PhaseDetector(0.1, 1.0, 64, 24, 2).process(x)
-    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * float(np.max(np.abs(base.astype(float)))))
+    np.testing.assert_allclose(
+        got, want, rtol=0, atol=1e-12 * float(np.max(np.abs(base.astype(float))))
+    )
 
 
 def test_one_channel_input_forms_agree() -> None:
@@ -305,8 +348,12 @@ def test_one_channel_input_forms_agree() -> None:
 def test_goertzel_equals_iq(s: dict) -> None:
     """The two algorithms agree within the Goertzel tolerance (the looser of the two)."""
     x = s["x"]
-    a = selfsense.PhaseDetector(s["f"], s["fs"], s["n"], s["h"], s["c"], "iq", s["window"]).process(x)
-    b = selfsense.PhaseDetector(s["f"], s["fs"], s["n"], s["h"], s["c"], "goertzel", s["window"]).process(x)
+    a = selfsense.PhaseDetector(s["f"], s["fs"], s["n"], s["h"], s["c"], "iq", s["window"]).process(
+        x
+    )
+    b = selfsense.PhaseDetector(
+        s["f"], s["fs"], s["n"], s["h"], s["c"], "goertzel", s["window"]
+    ).process(x)
     w = ReferencePhaseDetector(s["f"], s["fs"], s["n"], s["h"], s["c"], "iq", s["window"]).weights
     tol = (tolerance("goertzel", s["n"], w) + tolerance("iq", s["n"], w)) * channel_scale(x)
     assert_close(b, a, tol[None, :], "goertzel vs iq")
@@ -399,7 +446,13 @@ def test_outputs_for_window_start_reset_and_properties() -> None:
     det = selfsense.PhaseDetector(1000.0, 48000.0, 10, 4, 3, "goertzel", ("kaiser", 5.0))
     ref = ReferencePhaseDetector(1000.0, 48000.0, 10, 4, 3, "goertzel", ("kaiser", 5.0))
     assert (det.f, det.fs, det.window_length, det.hop, det.channels, det.algorithm) == (
-        1000.0, 48000.0, 10, 4, 3, "goertzel")
+        1000.0,
+        48000.0,
+        10,
+        4,
+        3,
+        "goertzel",
+    )
     x = np.random.default_rng(3).standard_normal((50, 3))
     for a, b in [(0, 0), (0, 9), (9, 10), (10, 10), (10, 13), (13, 14), (14, 50)]:
         assert det.outputs_for(b - a) == ref.outputs_for(b - a)
@@ -408,7 +461,9 @@ def test_outputs_for_window_start_reset_and_properties() -> None:
         assert det.windows_emitted == ref.windows_emitted
     for k in [0, 1, 7, 10**12]:
         assert det.window_start(k) == ref.window_start(k) == 4 * k
-    first = selfsense.PhaseDetector(1000.0, 48000.0, 10, 4, 3, "goertzel", ("kaiser", 5.0)).process(x)
+    first = selfsense.PhaseDetector(1000.0, 48000.0, 10, 4, 3, "goertzel", ("kaiser", 5.0)).process(
+        x
+    )
     det.reset()
     assert det.samples_seen == 0 and det.windows_emitted == 0
     assert np.array_equal(det.process(x), first)  # after reset the stream restarts at sample 0

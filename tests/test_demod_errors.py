@@ -1,6 +1,7 @@
 """Invalid input: every bad argument raises ValueError or TypeError naming the parameter,
 a rejected block leaves the detector's state as it was, and no Rust panic
 (``pyo3_runtime.PanicException``, a ``BaseException``) ever reaches Python."""
+
 from __future__ import annotations
 
 import math
@@ -9,11 +10,10 @@ from typing import Any
 
 import numpy as np
 import pytest
+import selfsense
 from hypothesis import given
 from hypothesis import strategies as st
 from numpy.lib.stride_tricks import as_strided
-
-import selfsense
 from selfsense import PhaseDetector, SelfsenseError
 
 GOOD = dict(f=10.0, fs=100.0, window_length=10, hop=None, channels=2, algorithm="iq", window=None)
@@ -21,8 +21,15 @@ GOOD = dict(f=10.0, fs=100.0, window_length=10, hop=None, channels=2, algorithm=
 
 def make(**kwargs: Any) -> PhaseDetector:
     args = GOOD | kwargs
-    return PhaseDetector(args["f"], args["fs"], args["window_length"], args["hop"], args["channels"],
-                         args["algorithm"], args["window"])
+    return PhaseDetector(
+        args["f"],
+        args["fs"],
+        args["window_length"],
+        args["hop"],
+        args["channels"],
+        args["algorithm"],
+        args["window"],
+    )
 
 
 def names(param: str) -> re.Pattern[str]:
@@ -61,7 +68,11 @@ RANGE_CASES = [
 ]
 
 
-@pytest.mark.parametrize("kwargs, param, rule", RANGE_CASES, ids=[f"{c[1]}={list(c[0].values())[0]}" for c in RANGE_CASES])
+@pytest.mark.parametrize(
+    "kwargs, param, rule",
+    RANGE_CASES,
+    ids=[f"{c[1]}={list(c[0].values())[0]}" for c in RANGE_CASES],
+)
 def test_out_of_range_parameters_are_named_with_their_range(kwargs, param, rule) -> None:
     with pytest.raises(SelfsenseError) as e:
         make(**kwargs)
@@ -118,7 +129,11 @@ BAD_CASES = [
 ]
 
 
-@pytest.mark.parametrize("kwargs, exc, param", BAD_CASES, ids=[f"{c[2]}={list(c[0].values())[0]!r}"[:40] for c in BAD_CASES])
+@pytest.mark.parametrize(
+    "kwargs, exc, param",
+    BAD_CASES,
+    ids=[f"{c[2]}={list(c[0].values())[0]!r}"[:40] for c in BAD_CASES],
+)
 def test_bad_parameters_raise_and_name_the_parameter(kwargs, exc, param) -> None:
     with pytest.raises(exc) as e:
         make(**kwargs)
@@ -129,7 +144,9 @@ def test_bad_parameters_raise_and_name_the_parameter(kwargs, exc, param) -> None
 def test_non_string_algorithm_is_a_type_error_naming_algorithm(algorithm) -> None:
     with pytest.raises(TypeError) as e:
         make(algorithm=algorithm)
-    assert names("algorithm").search(str(e.value)), f"message does not name the parameter: {e.value!s}"
+    assert names("algorithm").search(str(e.value)), (
+        f"message does not name the parameter: {e.value!s}"
+    )
 
 
 def test_window_weights_must_be_one_dimensional() -> None:
@@ -161,10 +178,25 @@ def fresh(**kwargs: Any) -> PhaseDetector:
 PROCESS_CASES = [
     # non-finite float samples (flat index of the first one is reported)
     ("nan", lambda: np.r_[np.zeros((5, 2)), [[0.0, np.nan]]], ValueError, ["x", "finite"]),
-    ("+inf float32", lambda: np.r_[np.zeros((5, 2)), [[np.inf, 0]]].astype(np.float32), ValueError, ["x", "finite"]),
+    (
+        "+inf float32",
+        lambda: np.r_[np.zeros((5, 2)), [[np.inf, 0]]].astype(np.float32),
+        ValueError,
+        ["x", "finite"],
+    ),
     ("-inf", lambda: np.r_[np.zeros((5, 2)), [[0.0, -np.inf]]], ValueError, ["x", "finite"]),
-    ("nan in Fortran order", lambda: np.asfortranarray(np.r_[np.zeros((5, 2)), [[0.0, np.nan]]]), ValueError, ["x", "finite"]),
-    ("nan in a channel list", lambda: [np.zeros(5), np.r_[0, 0, np.nan, 0, 0]], ValueError, ["x", "finite"]),
+    (
+        "nan in Fortran order",
+        lambda: np.asfortranarray(np.r_[np.zeros((5, 2)), [[0.0, np.nan]]]),
+        ValueError,
+        ["x", "finite"],
+    ),
+    (
+        "nan in a channel list",
+        lambda: [np.zeros(5), np.r_[0, 0, np.nan, 0, 0]],
+        ValueError,
+        ["x", "finite"],
+    ),
     # channel count and shape
     ("3 channels", lambda: np.zeros((5, 3)), ValueError, ["x", "channels"]),
     ("1-D for 2 channels", lambda: np.zeros(5), ValueError, ["x", "channels"]),
@@ -172,8 +204,18 @@ PROCESS_CASES = [
     ("3 channel list", lambda: [np.zeros(5)] * 3, ValueError, ["x", "channels"]),
     ("3-D", lambda: np.zeros((5, 2, 1)), ValueError, ["x", "dimensions"]),
     ("0-D", lambda: np.float64(1.0), ValueError, ["x", "dimensions"]),
-    ("mismatched list lengths", lambda: [np.zeros(5), np.zeros(6)], ValueError, ["x", "same number of samples"]),
-    ("2-D channel in list", lambda: [np.zeros((5, 1)), np.zeros((5, 1))], ValueError, ["x[0]", "1-D"]),
+    (
+        "mismatched list lengths",
+        lambda: [np.zeros(5), np.zeros(6)],
+        ValueError,
+        ["x", "same number of samples"],
+    ),
+    (
+        "2-D channel in list",
+        lambda: [np.zeros((5, 1)), np.zeros((5, 1))],
+        ValueError,
+        ["x[0]", "1-D"],
+    ),
     ("empty tuple", lambda: (), ValueError, ["x"]),
     # unsupported dtypes
     ("int64", lambda: np.zeros((5, 2), np.int64), TypeError, ["x", "int64"]),
@@ -187,12 +229,19 @@ PROCESS_CASES = [
     ("big-endian int16", lambda: np.zeros((5, 2), ">i2"), TypeError, ["x", "byte order"]),
     ("string", lambda: "abc", TypeError, ["x"]),
     ("None", lambda: None, TypeError, ["x"]),
-    ("channels of different dtypes", lambda: [np.zeros(5), np.zeros(5, np.float32)], TypeError, ["x", "dtype"]),
+    (
+        "channels of different dtypes",
+        lambda: [np.zeros(5), np.zeros(5, np.float32)],
+        TypeError,
+        ["x", "dtype"],
+    ),
     ("list of int lists (int64)", lambda: [[1, 2], [3, 4]], TypeError, ["x", "int64"]),
 ]
 
 
-@pytest.mark.parametrize("label, make_x, exc, words", PROCESS_CASES, ids=[c[0] for c in PROCESS_CASES])
+@pytest.mark.parametrize(
+    "label, make_x, exc, words", PROCESS_CASES, ids=[c[0] for c in PROCESS_CASES]
+)
 def test_bad_blocks_raise_naming_x(label, make_x, exc, words) -> None:
     det = fresh()
     with pytest.raises(exc) as e:
@@ -204,8 +253,17 @@ def test_bad_blocks_raise_naming_x(label, make_x, exc, words) -> None:
 
 
 @pytest.mark.parametrize("method", ["outputs_for", "window_start"])
-@pytest.mark.parametrize("value, exc", [(-1, ValueError), (1.5, TypeError), (True, TypeError), ("3", TypeError),
-                                        (None, TypeError), (2**64, ValueError)])
+@pytest.mark.parametrize(
+    "value, exc",
+    [
+        (-1, ValueError),
+        (1.5, TypeError),
+        (True, TypeError),
+        ("3", TypeError),
+        (None, TypeError),
+        (2**64, ValueError),
+    ],
+)
 def test_bad_method_arguments(method: str, value, exc) -> None:
     param = {"outputs_for": "n", "window_start": "k"}[method]
     with pytest.raises(exc) as e:
@@ -214,7 +272,9 @@ def test_bad_method_arguments(method: str, value, exc) -> None:
 
 
 # ------------------------------------------------------- a rejected block changes nothing
-@pytest.mark.parametrize("label, make_x, exc, words", PROCESS_CASES, ids=[c[0] for c in PROCESS_CASES])
+@pytest.mark.parametrize(
+    "label, make_x, exc, words", PROCESS_CASES, ids=[c[0] for c in PROCESS_CASES]
+)
 @pytest.mark.parametrize("algorithm", ["iq", "goertzel"])
 def test_rejected_block_leaves_state_unchanged(label, make_x, exc, words, algorithm) -> None:
     """Feed part of a window, a bad block, then the rest: identical (bit for bit) to the
@@ -241,7 +301,12 @@ def test_nan_at_the_end_of_a_long_block_emits_nothing() -> None:
     good = rng.standard_normal((1000, 2))
     bad = good.copy()
     bad[-1, 1] = np.nan
-    for variant in (bad, np.asfortranarray(bad), [bad[:, 0].copy(), bad[:, 1].copy()], bad.astype(np.float32)):
+    for variant in (
+        bad,
+        np.asfortranarray(bad),
+        [bad[:, 0].copy(), bad[:, 1].copy()],
+        bad.astype(np.float32),
+    ):
         det = fresh(hop=4)
         with pytest.raises(SelfsenseError, match=r"x must be finite: element 1999"):
             det.process(variant)
@@ -251,9 +316,45 @@ def test_nan_at_the_end_of_a_long_block_emits_nothing() -> None:
 
 # --------------------------------------------------------------- no panic reaches Python
 HOSTILE_SCALARS: list[Any] = [
-    math.nan, math.inf, -math.inf, 0, -0.0, 1, -1, 2, 3, 7, 10, 2**31, 2**32, 2**63 - 1, 2**63, 2**64 - 1,
-    2**64, -(2**63), 10**30, 1e308, -1e308, 5e-324, 1e-300, 0.5, True, False, None, "x", "", b"x", [], (),
-    object(), 1j, np.float64(np.nan), np.int64(-1), np.uint64(2**64 - 1), np.int8(5), np.float32(3.5),
+    math.nan,
+    math.inf,
+    -math.inf,
+    0,
+    -0.0,
+    1,
+    -1,
+    2,
+    3,
+    7,
+    10,
+    2**31,
+    2**32,
+    2**63 - 1,
+    2**63,
+    2**64 - 1,
+    2**64,
+    -(2**63),
+    10**30,
+    1e308,
+    -1e308,
+    5e-324,
+    1e-300,
+    0.5,
+    True,
+    False,
+    None,
+    "x",
+    "",
+    b"x",
+    [],
+    (),
+    object(),
+    1j,
+    np.float64(np.nan),
+    np.int64(-1),
+    np.uint64(2**64 - 1),
+    np.int8(5),
+    np.float32(3.5),
 ]
 
 
@@ -277,9 +378,30 @@ class EvilIndex:
 HOSTILE_SCALARS += [EvilIndex(RuntimeError("boom")), EvilIndex(2**70), EvilIndex(-5), EvilIndex(4)]
 
 HOSTILE_WINDOWS: list[Any] = [
-    None, "rect", "hann", "HANN", "flat-top", "kaiser", "nope", ("kaiser", 1e308), ("kaiser", -0.0), ("kaiser", math.inf),
-    ("kaiser", 1, 2), ("kaiser", None), ("hann", None), (1, 2), [], [0.0], np.ones(3), np.full(4, 1e308),
-    np.full(4, 5e-324), np.array([0.0, 0.0, 1e-320, 0.0]), np.ones((2, 2)), np.array(["a"]), {"a": 1}, b"hann",
+    None,
+    "rect",
+    "hann",
+    "HANN",
+    "flat-top",
+    "kaiser",
+    "nope",
+    ("kaiser", 1e308),
+    ("kaiser", -0.0),
+    ("kaiser", math.inf),
+    ("kaiser", 1, 2),
+    ("kaiser", None),
+    ("hann", None),
+    (1, 2),
+    [],
+    [0.0],
+    np.ones(3),
+    np.full(4, 1e308),
+    np.full(4, 5e-324),
+    np.array([0.0, 0.0, 1e-320, 0.0]),
+    np.ones((2, 2)),
+    np.array(["a"]),
+    {"a": 1},
+    b"hann",
 ]
 HOSTILE_ALGOS: list[Any] = ["iq", "goertzel", "GOERTZEL", "table", "x", "", None, 1, b"iq"]
 
@@ -297,7 +419,9 @@ def assert_no_panic(e: BaseException | None, what: str) -> None:
     if e is None:
         return
     assert type(e).__name__ != "PanicException", f"{what}: Rust panic escaped: {e!r}"
-    assert isinstance(e, (ValueError, TypeError, OverflowError)), f"{what}: unexpected {type(e).__name__}: {e!r}"
+    assert isinstance(e, (ValueError, TypeError, OverflowError)), (
+        f"{what}: unexpected {type(e).__name__}: {e!r}"
+    )
 
 
 def too_big(n: Any) -> bool:
@@ -325,7 +449,9 @@ def test_hostile_constructor_arguments_never_panic(f, fs, n, h, c, algorithm, wi
     if too_big(n):
         return
     e = call_guarded(lambda: PhaseDetector(f, fs, n, h, c, algorithm, window))
-    assert_no_panic(e, f"PhaseDetector({f!r}, {fs!r}, {n!r}, {h!r}, {c!r}, {algorithm!r}, {window!r})")
+    assert_no_panic(
+        e, f"PhaseDetector({f!r}, {fs!r}, {n!r}, {h!r}, {c!r}, {algorithm!r}, {window!r})"
+    )
 
 
 def hostile_blocks() -> list[tuple[str, Any]]:
@@ -342,8 +468,14 @@ def hostile_blocks() -> list[tuple[str, Any]]:
         ("zero strides", as_strided(np.zeros(2), shape=(1000, 2), strides=(0, 8))),
         ("all-zero strides", as_strided(np.zeros(1), shape=(1000, 2), strides=(0, 0))),
         ("negative strides", z[::-1, ::-1]),
-        ("odd byte strides", as_strided(np.zeros(400, np.uint8), shape=(20, 2), strides=(17, 3)).view(np.uint8)),
-        ("int16 with odd byte stride", as_strided(np.zeros(400, np.int16), shape=(20, 2), strides=(7, 3))),
+        (
+            "odd byte strides",
+            as_strided(np.zeros(400, np.uint8), shape=(20, 2), strides=(17, 3)).view(np.uint8),
+        ),
+        (
+            "int16 with odd byte stride",
+            as_strided(np.zeros(400, np.int16), shape=(20, 2), strides=(7, 3)),
+        ),
         ("unaligned float64", unaligned),
         ("huge values", np.full((64, 2), 1.7e308)),
         ("huge float32", np.full((64, 2), 3.4e38, np.float32)),
@@ -373,10 +505,16 @@ def hostile_blocks() -> list[tuple[str, Any]]:
         ("list with an object", [np.zeros(3), object()]),
         ("list mixing dtypes", [np.zeros(3, np.int16), np.zeros(3, np.uint16)]),
         ("tuple with strided and negative", (z[::-2, 0], z[::2, 1])),
-        ("an array-like that raises", type("Bad", (), {"__array__": lambda self, *a, **k: 1 / 0})()),
+        (
+            "an array-like that raises",
+            type("Bad", (), {"__array__": lambda self, *a, **k: 1 / 0})(),
+        ),
         ("a list subclass", type("L", (list,), {})([np.zeros(3), np.zeros(3)])),
         ("big-endian in list", [np.zeros(3, ">f8"), np.zeros(3, ">f8")]),
-        ("list of zero-stride channels", [np.broadcast_to(1.0, (100,)), np.broadcast_to(2.0, (100,))]),
+        (
+            "list of zero-stride channels",
+            [np.broadcast_to(1.0, (100,)), np.broadcast_to(2.0, (100,))],
+        ),
         ("overlapping frames", as_strided(np.zeros(100), shape=(99, 2), strides=(8, 8))),
         ("inf in int-converted list", [[math.inf, 0.0], [0.0, 0.0]]),
     ]

@@ -12,6 +12,7 @@ reference is compared with analytic results that share no code with it:
 * Goertzel with the phase finish == the direct sum;
 * streaming semantics (windows, chunking, reset).
 """
+
 from __future__ import annotations
 
 import cmath
@@ -22,7 +23,6 @@ import numpy as np
 import pytest
 import scipy.signal
 import scipy.special
-
 from selfsense.reference.demod import (
     ReferencePhaseDetector,
     bessel_i0,
@@ -146,7 +146,8 @@ def test_integer_cycle_tone_is_exact_rect(algorithm: str, n: int, k: int, hop: i
 
 
 @pytest.mark.parametrize(
-    "name, terms", [("hann", 2), ("hamming", 2), ("blackman", 3), ("blackmanharris", 4), ("flattop", 5)]
+    "name, terms",
+    [("hann", 2), ("hamming", 2), ("blackman", 3), ("blackmanharris", 4), ("flattop", 5)],
 )
 @pytest.mark.parametrize("n, k", [(32, 4), (64, 5), (101, 10)])
 def test_integer_cycle_tone_is_exact_cosine_windows(name: str, terms: int, n: int, k: int) -> None:

@@ -1,5 +1,6 @@
 """The GIL is released while large blocks are processed (above 32768 samples per call):
 separate detectors in separate threads run at the same time and give the serial results."""
+
 from __future__ import annotations
 
 import math
@@ -9,7 +10,6 @@ import time
 
 import numpy as np
 import pytest
-
 import selfsense
 
 FRAMES = 4_000_000  # per block: far above the 32768-sample threshold
@@ -33,7 +33,13 @@ def blocks(seed: int, dtype: str, frames: int = FRAMES) -> list[np.ndarray]:
     return [x[a:b] for a, b in zip(cuts, cuts[1:])]
 
 
-def run(det: selfsense.PhaseDetector, xs: list[np.ndarray], out: list, i: int, barrier: threading.Barrier | None) -> None:
+def run(
+    det: selfsense.PhaseDetector,
+    xs: list[np.ndarray],
+    out: list,
+    i: int,
+    barrier: threading.Barrier | None,
+) -> None:
     if barrier is not None:
         barrier.wait()
     out[i] = np.concatenate([det.process(x) for x in xs])
@@ -43,8 +49,32 @@ def test_threaded_results_equal_serial_results() -> None:
     """Two threads, two differently configured detectors, three blocks each: bit-identical
     to running the same calls one after the other."""
     cfgs = [
-        (dict(f=10_000.0, fs=1e6, window_length=1000, hop=250, channels=2, algorithm="iq", window="hann"), "int16", 1),
-        (dict(f=12_345.6, fs=1e6, window_length=777, hop=777, channels=2, algorithm="goertzel", window="rect"), "float64", 2),
+        (
+            dict(
+                f=10_000.0,
+                fs=1e6,
+                window_length=1000,
+                hop=250,
+                channels=2,
+                algorithm="iq",
+                window="hann",
+            ),
+            "int16",
+            1,
+        ),
+        (
+            dict(
+                f=12_345.6,
+                fs=1e6,
+                window_length=777,
+                hop=777,
+                channels=2,
+                algorithm="goertzel",
+                window="rect",
+            ),
+            "float64",
+            2,
+        ),
     ]
     data = [blocks(seed, dtype) for _, dtype, seed in cfgs]
     serial = []
@@ -93,7 +123,9 @@ def test_python_runs_while_a_large_block_is_processed(algorithm: str) -> None:
     assert t1 - t0 > 0.02, "the block is too small to observe anything"
     lo, hi = t0 + 0.25 * (t1 - t0), t1 - 0.25 * (t1 - t0)
     inside = sum(lo < s < hi for s in stamps)
-    assert inside > 100, f"main thread ran {inside} loop iterations in the middle half of a {t1 - t0:.3f} s call"
+    assert inside > 100, (
+        f"main thread ran {inside} loop iterations in the middle half of a {t1 - t0:.3f} s call"
+    )
 
 
 def test_two_detectors_are_inside_process_at_the_same_time() -> None:
@@ -156,7 +188,16 @@ def test_two_threads_run_concurrently() -> None:
         out: list = [None, None]
         barrier = threading.Barrier(3)
         ths = [
-            threading.Thread(target=run, args=(selfsense.PhaseDetector(10_000.0, 1e6, 1000, 1000, 2, "goertzel"), xs[i], out, i, barrier))
+            threading.Thread(
+                target=run,
+                args=(
+                    selfsense.PhaseDetector(10_000.0, 1e6, 1000, 1000, 2, "goertzel"),
+                    xs[i],
+                    out,
+                    i,
+                    barrier,
+                ),
+            )
             for i in range(2)
         ]
         for th in ths:
@@ -179,8 +220,10 @@ def test_two_threads_run_concurrently() -> None:
             break
     assert best1 > 0.02
     if not (best_ratio < 1.7 or best_cpu > 1.3) and os.getloadavg()[0] >= cpus():
-        pytest.skip(f"machine saturated (load {os.getloadavg()[0]:.1f} on {cpus()} cores): "
-                    f"best 2-thread/1-thread wall ratio {best_ratio:.2f}, CPU/wall {best_cpu:.2f}")
+        pytest.skip(
+            f"machine saturated (load {os.getloadavg()[0]:.1f} on {cpus()} cores): "
+            f"best 2-thread/1-thread wall ratio {best_ratio:.2f}, CPU/wall {best_cpu:.2f}"
+        )
     assert best_ratio < 1.7 or best_cpu > 1.3, (
         f"two threads never ran in parallel: best wall ratio {best_ratio:.2f}x (serial would be 2x), "
         f"best CPU/wall {best_cpu:.2f}"

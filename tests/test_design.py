@@ -1,11 +1,11 @@
 """Noise bound, sensitivities and the design helper (selfsense.design)."""
+
 from __future__ import annotations
 
 import math
 
 import numpy as np
 import pytest
-
 from selfsense import Chain, Circuit, PhaseDetector, Supply, forward, solve_capacitance
 from selfsense.design import (
     ca_gradient,
@@ -20,7 +20,9 @@ BOARD = Circuit.authors_board()
 SUPPLY = Supply.authors_firmware()
 
 
-@pytest.mark.parametrize("window, want", [("rect", 1.0), ("hann", 1.5), ("blackman", 1.7268), ("flattop", 3.7702)])
+@pytest.mark.parametrize(
+    "window, want", [("rect", 1.0), ("hann", 1.5), ("blackman", 1.7268), ("flattop", 3.7702)]
+)
 def test_window_variance_factor(window, want):
     assert window_variance_factor(window, 400) == pytest.approx(want, rel=2e-4)
 
@@ -59,7 +61,9 @@ def test_gradient_predicts_small_perturbations():
     for _ in range(5):
         d = 1e-5 * (rng.standard_normal(4))
         dn, dm = complex(d[0], d[1]), complex(d[2], d[3])
-        got = solve_capacitance(12.0 + dn, vm + dm, BOARD, SUPPLY, 1e3) - solve_capacitance(12.0, vm, BOARD, SUPPLY, 1e3)
+        got = solve_capacitance(12.0 + dn, vm + dm, BOARD, SUPPLY, 1e3) - solve_capacitance(
+            12.0, vm, BOARD, SUPPLY, 1e3
+        )
         assert got == pytest.approx(float(g @ d), rel=1e-3)
 
 
@@ -74,13 +78,31 @@ def _monte_carlo(window, quantize, noise_rms, ca=470e-12, m=3000, seed=2):
     chans = []
     for v in (vnet, vm):
         p = chain.codes_phasor(v, f) * chain.adc.lsb  # pin-volts phasor
-        pin = chain.offset + np.real(p * np.exp(2j * math.pi * f * t / fs)) + noise_rms * rng.standard_normal(t.size)
-        chans.append(chain.quantize(pin).astype(np.int16) if quantize else (pin - chain.adc.v_min) / chain.adc.lsb)
+        pin = (
+            chain.offset
+            + np.real(p * np.exp(2j * math.pi * f * t / fs))
+            + noise_rms * rng.standard_normal(t.size)
+        )
+        chans.append(
+            chain.quantize(pin).astype(np.int16)
+            if quantize
+            else (pin - chain.adc.v_min) / chain.adc.lsb
+        )
     det = PhaseDetector(f, fs, n, channels=2, window=window)
     x = det.process(chans)
     est = solve_capacitance(chain.deembed(x[:, 0], f), chain.deembed(x[:, 1], f), BOARD, SUPPLY, f)
-    bound = noise_bound(ca, BOARD, SUPPLY, f, vnet, window_length=n, noise_rms=noise_rms, window=window,
-                        chain_vm=chain, quantization=quantize)
+    bound = noise_bound(
+        ca,
+        BOARD,
+        SUPPLY,
+        f,
+        vnet,
+        window_length=n,
+        noise_rms=noise_rms,
+        window=window,
+        chain_vm=chain,
+        quantization=quantize,
+    )
     return est, bound
 
 
@@ -131,20 +153,45 @@ def test_design_recommends_rm_and_checks_ct_and_the_adc():
     assert d.rm == d.candidates[i]
     assert np.all(d.worst_relative_std[i] <= d.worst_relative_std)
     # The recommendation beats the authors' 31.1 kohm on the worst case of their range.
-    authors = noise_bound(np.geomspace(96e-12, 1259e-12, 9), Circuit(rm=31.1e3, ct=220e-12), SUPPLY, 1e3, 12.0,
-                          window_length=400, noise_rms=1e-3, chain_vm=chain).relative_std.max()
+    authors = noise_bound(
+        np.geomspace(96e-12, 1259e-12, 9),
+        Circuit(rm=31.1e3, ct=220e-12),
+        SUPPLY,
+        1e3,
+        12.0,
+        window_length=400,
+        noise_rms=1e-3,
+        chain_vm=chain,
+    ).relative_std.max()
     assert d.worst_relative_std[i] < authors
     assert 0 < d.transducer_current_fraction <= 1
     assert d.pin_range[0] < chain.offset < d.pin_range[1]
     # A large Ct is flagged; so is an amplifier gain that clips the ADC.
-    big_ct = design((96e-12, 1259e-12), SUPPLY, f=1e3, vnet=12.0, window_length=400, ct=10e-9, chain=chain)
+    big_ct = design(
+        (96e-12, 1259e-12), SUPPLY, f=1e3, vnet=12.0, window_length=400, ct=10e-9, chain=chain
+    )
     assert any("Ct" in w for w in big_ct.warnings)
-    clip = design((96e-12, 1259e-12), SUPPLY, f=1e3, vnet=12.0, window_length=400, chain=chain.with_gain(3.0))
+    clip = design(
+        (96e-12, 1259e-12), SUPPLY, f=1e3, vnet=12.0, window_length=400, chain=chain.with_gain(3.0)
+    )
     assert clip.clip_margin < 0 and any("clipping" in w for w in clip.warnings)
-    weak = design((96e-12, 1259e-12), SUPPLY, f=1e3, vnet=0.5, window_length=400, chain=chain,
-                  rm_candidates=[31.1e3])
-    assert weak.range_used < 0.1 and weak.suggested_gain > 1 and any("span" in w for w in weak.warnings)
-    s = design((96e-12, 1259e-12), SUPPLY, f=1e3, vnet=12.0, window_length=400, criterion="sensitivity")
+    weak = design(
+        (96e-12, 1259e-12),
+        SUPPLY,
+        f=1e3,
+        vnet=0.5,
+        window_length=400,
+        chain=chain,
+        rm_candidates=[31.1e3],
+    )
+    assert (
+        weak.range_used < 0.1
+        and weak.suggested_gain > 1
+        and any("span" in w for w in weak.warnings)
+    )
+    s = design(
+        (96e-12, 1259e-12), SUPPLY, f=1e3, vnet=12.0, window_length=400, criterion="sensitivity"
+    )
     assert s.rm == s.candidates[int(np.argmax(s.worst_sensitivity))]
     with pytest.raises(ValueError, match="ca_range"):
         design((0.0, 1e-9), SUPPLY, f=1e3, vnet=1.0, window_length=400)

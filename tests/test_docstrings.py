@@ -1,4 +1,5 @@
 """Every public callable documents every parameter (numpydoc), package-wide."""
+
 from __future__ import annotations
 
 import importlib
@@ -8,10 +9,25 @@ import re
 import pytest
 
 MODULES = [
-    "selfsense", "selfsense.demod", "selfsense.pipeline", "selfsense.control", "selfsense.controllers",
-    "selfsense.io", "selfsense.io.board", "selfsense.io.recording", "selfsense.chain", "selfsense.circuit",
-    "selfsense.solve", "selfsense.identify", "selfsense.design", "selfsense.fixture", "selfsense.calibration",
-    "selfsense.align", "selfsense.transducers", "selfsense.health", "selfsense.faults",
+    "selfsense",
+    "selfsense.demod",
+    "selfsense.pipeline",
+    "selfsense.control",
+    "selfsense.control.controllers",
+    "selfsense.io",
+    "selfsense.io.board",
+    "selfsense.io.recording",
+    "selfsense.chain",
+    "selfsense.circuit",
+    "selfsense.solve",
+    "selfsense.identify",
+    "selfsense.design",
+    "selfsense.compensation",
+    "selfsense.calibration",
+    "selfsense.align",
+    "selfsense.transducers",
+    "selfsense.health",
+    "selfsense.sim.faults",
 ]
 
 
@@ -32,8 +48,13 @@ def _params(obj):
         sig = inspect.signature(obj if not inspect.isclass(obj) else target)
     except (TypeError, ValueError):
         return []
-    return [n for n, p in sig.parameters.items() if n not in ("self", "cls") and not n.startswith("_")
-            and p.kind is not inspect.Parameter.VAR_POSITIONAL]
+    return [
+        n
+        for n, p in sig.parameters.items()
+        if n not in ("self", "cls")
+        and not n.startswith("_")
+        and p.kind is not inspect.Parameter.VAR_POSITIONAL
+    ]
 
 
 def _documented(obj, p):
@@ -42,7 +63,9 @@ def _documented(obj, p):
         docs.append(inspect.getdoc(obj.__init__) or "")
     text = "\n".join(docs)
     # "p :", "p, q :", "p : type", "**p :" or a bare "p, q" line (numpydoc)
-    return bool(re.search(rf"^\s*(\*\*)?(\w+\s*,\s*)*{re.escape(p)}\s*(,\s*\w+\s*)*(:|$)", text, re.M))
+    return bool(
+        re.search(rf"^\s*(\*\*)?(\w+\s*,\s*)*{re.escape(p)}\s*(,\s*\w+\s*)*(:|$)", text, re.M)
+    )
 
 
 CASES = _public()

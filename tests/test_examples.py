@@ -1,4 +1,5 @@
 """The runnable examples run."""
+
 from __future__ import annotations
 
 import runpy

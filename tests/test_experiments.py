@@ -1,5 +1,6 @@
 """The paper's experiments in simulation (`selfsense.experiments`): executor determinism and
 reduced-size runs of every experiment in stated physical ranges."""
+
 from __future__ import annotations
 
 import concurrent.futures as cf
@@ -7,13 +8,28 @@ import importlib.util
 
 import numpy as np
 import pytest
-
-from selfsense.experiments import Trial, fig2b, fig2d, fig3, fig5, run_trials, sense_trial, trial_seed, trials
+from selfsense.experiments import (
+    Trial,
+    fig2b,
+    fig2d,
+    fig3,
+    fig5,
+    run_trials,
+    sense_trial,
+    trial_seed,
+    trials,
+)
 
 
 def _tiny_tasks():
-    conds = [((d, "freq", f), dict(experiment="fig3", device=d, amplitude=2500.0, frequency=f, cycles=1, lead=0.05))
-             for d in ("peano", "folded") for f in (4.0, 5.0)]
+    conds = [
+        (
+            (d, "freq", f),
+            dict(experiment="fig3", device=d, amplitude=2500.0, frequency=f, cycles=1, lead=0.05),
+        )
+        for d in ("peano", "folded")
+        for f in (4.0, 5.0)
+    ]
     return trials(conds, 2, base_seed=11)
 
 
@@ -56,8 +72,10 @@ def test_given_executor_and_progress_bar_match_serial(reference):
     _same(reference, out)
 
 
-@pytest.mark.skipif(importlib.util.find_spec("distributed") is None,
-                    reason="dask.distributed not installed (pip install 'selfsense[dask]')")
+@pytest.mark.skipif(
+    importlib.util.find_spec("distributed") is None,
+    reason="dask.distributed not installed (pip install 'selfsense[dask]')",
+)
 def test_dask_local_cluster_matches_serial(reference):
     import warnings
 
@@ -65,8 +83,12 @@ def test_dask_local_cluster_matches_serial(reference):
         warnings.simplefilter("ignore")
         from distributed import LocalCluster
 
-        with LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as cluster:
-            out = run_trials(sense_trial, _tiny_tasks(), scheduler=cluster.scheduler_address, progress=False)
+        with LocalCluster(
+            n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None
+        ) as cluster:
+            out = run_trials(
+                sense_trial, _tiny_tasks(), scheduler=cluster.scheduler_address, progress=False
+            )
     _same(reference, out)
 
 
@@ -90,7 +112,13 @@ def test_fig2d_stretch_sensor():
 
 
 def test_fig3_hasel_calibration_reduced():
-    r = fig3(n_trials=2, amplitudes=(1500.0, 2500.0), frequencies=(0.5, 1.0, 5.0), cycles=2, progress=False)
+    r = fig3(
+        n_trials=2,
+        amplitudes=(1500.0, 2500.0),
+        frequencies=(0.5, 1.0, 5.0),
+        cycles=2,
+        progress=False,
+    )
     assert r["n_runs"] == 2 * 5 * 2
     for name, D in r["devices"].items():
         assert D["r2"] > 0.95, name  # paper 0.992 / 0.987

@@ -1,6 +1,7 @@
 """Seed Figs. 4 and 6 in simulation (`selfsense.experiments.realtime`, `.emco`): the
 calibration inside the core pipeline, the EMCO C80 runs through the circuit simulator and
 the distortion above 3.3 kV, and executor independence. Short runs (< 30 s in all)."""
+
 from __future__ import annotations
 
 import math
@@ -8,12 +9,20 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from selfsense import sim
 from selfsense.calibration import fit
 from selfsense.experiments import Trial, run_trials
-from selfsense.experiments.emco import (ABOVE, BELOW, ONSET, _bin_error, emco_run, fig6_hv, fig6_trial,
-                                        opposing_tone_phase, vm_transfers)
+from selfsense.experiments.emco import (
+    ABOVE,
+    BELOW,
+    ONSET,
+    _bin_error,
+    emco_run,
+    fig6_hv,
+    fig6_trial,
+    opposing_tone_phase,
+    vm_transfers,
+)
 from selfsense.experiments.realtime import LEAD, fig4, fig4_hv, fig4_trial
 from selfsense.transducers import PeanoHasel, weight
 
@@ -30,7 +39,9 @@ def peano_cal():
 
 def _numpy_poly(cal, ca):
     p = cal.params
-    return np.polynomial.polynomial.polyval((np.asarray(ca) - p["centre"]) / p["scale"], p["coeffs"])
+    return np.polynomial.polynomial.polyval(
+        (np.asarray(ca) - p["centre"]) / p["scale"], p["coeffs"]
+    )
 
 
 def test_fig4_drive_follows_the_paper():
@@ -40,7 +51,7 @@ def test_fig4_drive_follows_the_paper():
     # 3.25 kV offset, amplitude 0.5 kV at the start and 2.25 kV at the end
     assert hv(np.array([0.0]))[0] == pytest.approx(3250.0)
     assert 3250.0 + 2150.0 < v.max() <= 3250.0 + 2250.0  # the last crest, just before the end
-    assert 500.0 < v[: 20_000].max() - 3250.0 < 675.0  # first 2 s: amplitude 0.5 → 0.675 kV
+    assert 500.0 < v[:20_000].max() - 3250.0 < 675.0  # first 2 s: amplitude 0.5 → 0.675 kV
     # frequency 0.1 → 2 Hz: 21 cycles of a linear chirp over 20 s (0.1·20 + 1.9·20/2)
     crests = np.count_nonzero((v[1:-1] > v[:-2]) & (v[1:-1] >= v[2:]))
     assert crests == 21
@@ -56,7 +67,9 @@ def test_fig4_pipeline_output_is_the_calibration_on_its_own_capacitance(peano_ca
     fin = np.isfinite(r["ca"])
     assert fin.mean() > 0.99
     # the core pipeline's x equals the polynomial evaluated independently (NumPy) on its Ca
-    np.testing.assert_allclose(r["x_est"][fin], _numpy_poly(peano_cal, r["ca"][fin]), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        r["x_est"][fin], _numpy_poly(peano_cal, r["ca"][fin]), rtol=0, atol=1e-12
+    )
     # and it tracks the truth: a quasi-static map on a 0.1-0.7 Hz sweep, within 6 % of the range
     k = r["t"] > LEAD
     err = np.sqrt(np.mean((r["x_est"][k] - r["x_true"][k]) ** 2)) / np.ptp(r["x_true"][k])
@@ -67,8 +80,16 @@ def test_fig4_pipeline_output_is_the_calibration_on_its_own_capacitance(peano_ca
 
 
 def test_fig4_reports_rmse_and_percent(peano_cal):
-    r = fig4("seed", n_trials=2, calibrations={"peano": peano_cal}, devices=("peano",), cases=("falling",),
-             duration=3.0, executor="local", progress=False)
+    r = fig4(
+        "seed",
+        n_trials=2,
+        calibrations={"peano": peano_cal},
+        devices=("peano",),
+        cases=("falling",),
+        duration=3.0,
+        executor="local",
+        progress=False,
+    )
     C = r["cases"][("peano", "falling")]
     assert C["paper"] == (0.04, 1.50) and C["panel"] == "e"
     m, s = C["rmse_mm"]
@@ -87,8 +108,13 @@ def test_vm_transfers_match_the_ac_solution_and_the_simulator():
     cfg = sim.seed_board()
     n = 1600  # 40 ms: 40 cycles of the 1 kHz tone, 60 of the 1.5 kHz one
     t = np.arange(n) / cfg.fs
-    run = sim.simulate(cfg, n / cfg.fs, ca=1e-9, command=lambda tt: 3000.0 + np.cos(2 * np.pi * 1.5e3 * tt),
-                       record=True)
+    run = sim.simulate(
+        cfg,
+        n / cfg.fs,
+        ca=1e-9,
+        command=lambda tt: 3000.0 + np.cos(2 * np.pi * 1.5e3 * tt),
+        record=True,
+    )
     vm = run.internals["vm"]
     z = 2 * np.mean(vm * np.exp(-2j * np.pi * 1.5e3 * t))
     assert z == pytest.approx(vm_transfers(net, 1.5e3, 1e-9)[1], rel=0.02)
@@ -127,7 +153,9 @@ def test_emco_lf_table_is_what_the_ripple_files_say():
 def test_fig6_drive_and_bad_input():
     hv = fig6_hv("falling", 40.0)
     v = hv(np.linspace(1.0, 41.0, 40_001))
-    assert v.max() == pytest.approx(2300.0 + 1500.0 * (1 - 2.5 / 40.0), abs=2.0)  # first crest ≈ 2.5 s in
+    assert v.max() == pytest.approx(
+        2300.0 + 1500.0 * (1 - 2.5 / 40.0), abs=2.0
+    )  # first crest ≈ 2.5 s in
     assert hv(np.array([41.0]))[0] == pytest.approx(2300.0)
     with pytest.raises(ValueError, match="config"):
         emco_run("constant", 1.0, config="fast")
@@ -170,9 +198,17 @@ def test_fig4_and_fig6_trials_identical_across_executors(peano_cal):
     import concurrent.futures as cf
     import pickle
 
-    t4 = Trial(("f4", 0), dict(device="peano", case="rising", duration=1.0, calibration=peano_cal), 21)
-    t6 = [Trial(("f6", 0), dict(case="falling", duration=0.5, config="seed", interference=dict(frequency=1e3)), 22),
-          Trial(("f6", 1), dict(case="rising", duration=0.5, config="seed"), 23)]
+    t4 = Trial(
+        ("f4", 0), dict(device="peano", case="rising", duration=1.0, calibration=peano_cal), 21
+    )
+    t6 = [
+        Trial(
+            ("f6", 0),
+            dict(case="falling", duration=0.5, config="seed", interference=dict(frequency=1e3)),
+            22,
+        ),
+        Trial(("f6", 1), dict(case="rising", duration=0.5, config="seed"), 23),
+    ]
     keys = ("t", "ca", "c_true", "x_true", "hv")
     # Fig. 6: serial against a process pool (the tasks travel pickled to the workers)
     local = run_trials(fig6_trial, t6, executor="local", progress=False)

@@ -1,16 +1,17 @@
 """How fast the health monitor names a fault (issue 9: "detected by the pipeline within one
 output window, with a status flag") and the two faults only the DC balance sees: a partial
 leak under kV and, with one tone, an Rs rise against a loss. Every stream comes from the
-circuit simulator (`selfsense.faults`)."""
+circuit simulator (`selfsense.sim.faults`)."""
+
 import math
 from dataclasses import replace
 
 import numpy as np
 import pytest
-
-from selfsense import SelfsenseError, faults
+from selfsense import SelfsenseError
 from selfsense.health import Fault, HealthConfig
 from selfsense.pipeline import records
+from selfsense.sim import faults
 
 SHIFTS = (0.1, 0.3, 0.5, 0.7, 0.9)  # onsets as fractions of a window
 
@@ -18,12 +19,21 @@ SHIFTS = (0.1, 0.3, 0.5, 0.7, 0.9)  # onsets as fractions of a window
 def _latency(s, words, bit) -> float:
     """Windows from the onset to the end of the first window raising ``bit`` (inf: never)."""
     hits = np.flatnonzero(words & bit)
-    return ((int(hits[0]) + 1) * s.window_length - s.onset) / s.window_length if hits.size else math.inf
+    return (
+        ((int(hits[0]) + 1) * s.window_length - s.onset) / s.window_length
+        if hits.size
+        else math.inf
+    )
 
 
-IMPEDANCE = [("breakdown", "seed", {}), ("breakdown", "upgrade", dict(rp=1e5, hv=20.0)),
-             ("open circuit", "seed", {}), ("open circuit", "upgrade", {}),
-             ("short", "seed", {}), ("short", "upgrade", {})]
+IMPEDANCE = [
+    ("breakdown", "seed", {}),
+    ("breakdown", "upgrade", dict(rp=1e5, hv=20.0)),
+    ("open circuit", "seed", {}),
+    ("open circuit", "upgrade", {}),
+    ("short", "seed", {}),
+    ("short", "upgrade", {}),
+]
 
 
 @pytest.mark.parametrize("name,board_name,kw", IMPEDANCE, ids=[f"{b}-{n}" for n, b, _ in IMPEDANCE])
@@ -44,7 +54,9 @@ def test_impedance_faults_are_named_within_the_bounds(name, board_name, kw):
 @pytest.mark.parametrize("board_name", ["seed", "upgrade"])
 def test_a_frozen_channel_is_named_within_a_quarter_tone_period(board_name):
     cfg, n = faults.board(board_name)
-    run = int(math.ceil(HealthConfig().stuck_periods * cfg.fs / cfg.tones[0].frequency))  # 10 / 25 samples
+    run = int(
+        math.ceil(HealthConfig().stuck_periods * cfg.fs / cfg.tones[0].frequency)
+    )  # 10 / 25 samples
     s = faults.clean(board_name, 0.2, seed=3)
     k = 10 * n  # window 10
     for at, window in [(k + n - 2 * run, 10), (k + n - run // 2, 11)]:
@@ -82,8 +94,8 @@ def _leak_run(s, health):
     pipe = s.pipeline(health=health)
     n, out, g = s.window_length, [], []
     for k in range(len(s.codes) // n):
-        pipe.drive = float(s.hv[k * n:(k + 1) * n].mean())
-        out.append(int(records(pipe.process(s.codes[k * n:(k + 1) * n]))["faults"][-1]))
+        pipe.drive = float(s.hv[k * n : (k + 1) * n].mean())
+        out.append(int(records(pipe.process(s.codes[k * n : (k + 1) * n]))["faults"][-1]))
         g.append(pipe.dc_leak[0])
     return np.array(out), np.array(g)
 
@@ -113,9 +125,19 @@ def test_leaks_below_the_conductance_threshold_are_not_flagged():
         assert bool(np.any(w & Fault.LEAK)) == want, rp
 
 
-@pytest.mark.parametrize("key,value", [("stuck_periods", 0.5), ("tail_periods", 2.0), ("tail_residual", 0.1),
-                                       ("leak_conductance", 1e-8), ("leak_charge", 0.2), ("leak_current", 2e-6),
-                                       ("leak_windows", 8), ("dc_loss_fraction", 0.25)])
+@pytest.mark.parametrize(
+    "key,value",
+    [
+        ("stuck_periods", 0.5),
+        ("tail_periods", 2.0),
+        ("tail_residual", 0.1),
+        ("leak_conductance", 1e-8),
+        ("leak_charge", 0.2),
+        ("leak_current", 2e-6),
+        ("leak_windows", 8),
+        ("dc_loss_fraction", 0.25),
+    ],
+)
 def test_the_new_thresholds_are_part_of_the_checkpoint_fingerprint(key, value):
     s = faults.clean("seed", 0.1)
     a = s.pipeline(health=HealthConfig())

@@ -1,21 +1,24 @@
 """Faults the field sees (issue 9, item 2): each simulated on the circuit simulator
-(`selfsense.faults`), detected by the pipeline's health monitor within one output window of
+(`selfsense.sim.faults`), detected by the pipeline's health monitor within one output window of
 its onset with the right bit, the safe state reached under control, and no alarm on clean
 streams of the seed and upgrade set-ups with noise and HV drive on."""
+
 import math
 
 import numpy as np
 import pytest
-
-from selfsense import SelfsenseError, faults
+from selfsense import SelfsenseError
 from selfsense.health import Fault, HealthConfig, fault_counts
 from selfsense.pipeline import records
+from selfsense.sim import faults
 
 ELECTRODE_RISE = 20e3  # Ω: the Rs rise the electrode scenario calls a fault
 
 
 def _health(name: str) -> HealthConfig:
-    return HealthConfig(rs_rise=ELECTRODE_RISE) if name == "electrode degradation" else HealthConfig()
+    return (
+        HealthConfig(rs_rise=ELECTRODE_RISE) if name == "electrode degradation" else HealthConfig()
+    )
 
 
 def _first(words: np.ndarray, bit: Fault) -> int:
@@ -24,10 +27,23 @@ def _first(words: np.ndarray, bit: Fault) -> int:
     return int(hits[0])
 
 
-CASES = [(name, "seed", {}) for name in faults.SCENARIOS] + [
-    (name, "upgrade", {}) for name in ("open circuit", "short", "ADC clipping", "stuck channel", "lost samples",
-                                       "HV step transient", "charge drift", "electrode (one tone)")
-] + [("breakdown", "upgrade", dict(rp=1e5, hv=20.0))]  # tan δ = 1.06 at 10 kHz and 150 pF
+CASES = (
+    [(name, "seed", {}) for name in faults.SCENARIOS]
+    + [
+        (name, "upgrade", {})
+        for name in (
+            "open circuit",
+            "short",
+            "ADC clipping",
+            "stuck channel",
+            "lost samples",
+            "HV step transient",
+            "charge drift",
+            "electrode (one tone)",
+        )
+    ]
+    + [("breakdown", "upgrade", dict(rp=1e5, hv=20.0))]
+)  # tan δ = 1.06 at 10 kHz and 150 pF
 
 
 @pytest.mark.parametrize("name,board_name,kw", CASES, ids=[f"{b}-{n}" for n, b, _ in CASES])
@@ -57,14 +73,16 @@ def test_each_fault_is_detected_within_one_window_with_its_bit(name, board_name,
         # Rs = 20 000.7 Ω against the 20 kΩ threshold, within the identification's
         # ≈ 0.5 % error, so it may be flagged one window early
         early = 1
-    assert k0 - early <= first <= k0 + late, f"{name}: first {Fault.names(w[first])} in window {first}, onset in {k0}"
-    before = w[:s.onset // n - early] & ~Fault.SAFE_STATE
+    assert k0 - early <= first <= k0 + late, (
+        f"{name}: first {Fault.names(w[first])} in window {first}, onset in {k0}"
+    )
+    before = w[: s.onset // n - early] & ~Fault.SAFE_STATE
     assert fault_counts(before & ~allowed_before) == {}, name
     # the bit stays raised while the fault lasts (a leak while the simulated supply, which
     # reaches the transducer at DC only through its 6.4 GΩ bleeder, still feeds it: 30 MΩ
     # discharges Cf + Ca in ≈ 0.11 s)
     end = s.intervals[0][1] if name != "partial leak" else s.onset + int(0.1 * s.config.fs)
-    assert np.all(w[first:end // n] & s.fault), name
+    assert np.all(w[first : end // n] & s.fault), name
     if name == "electrode (one tone)":
         assert not np.any(w & Fault.BREAKDOWN), "a one-tone Rs rise under HV is not a breakdown"
 
@@ -78,8 +96,8 @@ def test_breakdown_flag_clears_after_clear_windows_once_healed():
         last = int(np.flatnonzero(bd)[-1])
         # the bit clears on the clear-th clean window (the healing window may still fire)
         assert healed - 1 + clear - 1 <= last <= healed + clear - 1, (clear, last, healed)
-        assert bd[s.onset // s.window_length + 1:healed].all()  # (onset window: its step)
-        assert not bd[last + 1:].any()
+        assert bd[s.onset // s.window_length + 1 : healed].all()  # (onset window: its step)
+        assert not bd[last + 1 :].any()
 
 
 def test_lost_samples_keep_the_phase_reference():
@@ -134,7 +152,7 @@ def test_safe_state_under_control(fault):
     k, dt = run.onset, run.dt
     # tracking before the fault, no alarm
     assert fault_counts(run.faults[:k]) == {}
-    assert np.all(np.abs(run.ca[k - 10:k] / 600e-12 - 1) < 0.02)
+    assert np.all(np.abs(run.ca[k - 10 : k] / 600e-12 - 1) < 0.02)
     # the onset window is flagged and the controller held (its own HV_TRANSIENT) or safe;
     # the safe state is reached by the next window, with a safe-mask bit
     assert run.faults[k] & (Fault.SAFE_STATE | Fault.HV_TRANSIENT)
@@ -147,21 +165,21 @@ def test_safe_state_under_control(fault):
     u0 = run.command[ks - 1]
     steps = int(math.ceil(u0 / (cfg.ramp_rate * dt)))
     want = np.maximum(0.0, u0 - cfg.ramp_rate * dt * np.arange(1, steps + 3))
-    np.testing.assert_allclose(run.command[ks:ks + steps + 2], want, atol=1e-9)
+    np.testing.assert_allclose(run.command[ks : ks + steps + 2], want, atol=1e-9)
     frozen = run.integral[k:][safe[k:]]
     assert np.all(frozen == run.integral[k - 1])
     # auto-recovery: safe ends clear_windows after the fault's last window, from 0 V
     last_safe = int(np.flatnonzero(safe)[-1])
     assert run.heal - 1 + cfg.clear_windows - 1 <= last_safe <= run.heal + cfg.clear_windows
     assert run.command[last_safe + 1] == 0.0  # the bumpless step starts from the ramped command
-    assert np.nanmax(run.command[last_safe + 2:]) > 100.0  # and the loop drives again
+    assert np.nanmax(run.command[last_safe + 2 :]) > 100.0  # and the loop drives again
 
 
 def test_latched_safe_state_holds_until_cleared():
     cfg = HealthConfig(latch=True)
     run = faults.closed_loop("open circuit", duration=1.0, onset=0.3, heal=0.1, health=cfg)
-    assert np.all(run.faults[run.onset + 1:] & Fault.SAFE_STATE)
-    assert np.all(run.command[run.onset + 20:] == 0.0)
+    assert np.all(run.faults[run.onset + 1 :] & Fault.SAFE_STATE)
+    assert np.all(run.command[run.onset + 20 :] == 0.0)
 
 
 def test_clear_latch_leaves_the_safe_state():
@@ -172,16 +190,30 @@ def test_clear_latch_leaves_the_safe_state():
     pipe.clear_latch()
     assert not pipe.safe
     # re-entered at once while the transducer stays open
-    w = records(pipe.process(s.codes[-s.window_length:]))["faults"]
+    w = records(pipe.process(s.codes[-s.window_length :]))["faults"]
     assert w[-1] & Fault.OPEN and w[-1] & Fault.SAFE_STATE and pipe.safe
 
 
-@pytest.mark.parametrize("key,value", [("clip_fraction", 0.0), ("stuck_span", -1.0), ("max_tan_delta", 0.0),
-                                       ("clear_windows", 0), ("ramp_rate", -5.0), ("open_ca", math.nan),
-                                       ("stuck_periods", 0.0), ("tail_periods", -1.0), ("tail_residual", 0.0),
-                                       ("leak_conductance", math.nan), ("leak_charge", -0.1),
-                                       ("leak_current", math.inf), ("leak_windows", 33), ("leak_windows", 0),
-                                       ("dc_loss_fraction", 1.0)])
+@pytest.mark.parametrize(
+    "key,value",
+    [
+        ("clip_fraction", 0.0),
+        ("stuck_span", -1.0),
+        ("max_tan_delta", 0.0),
+        ("clear_windows", 0),
+        ("ramp_rate", -5.0),
+        ("open_ca", math.nan),
+        ("stuck_periods", 0.0),
+        ("tail_periods", -1.0),
+        ("tail_residual", 0.0),
+        ("leak_conductance", math.nan),
+        ("leak_charge", -0.1),
+        ("leak_current", math.inf),
+        ("leak_windows", 33),
+        ("leak_windows", 0),
+        ("dc_loss_fraction", 1.0),
+    ],
+)
 def test_bad_health_configuration_names_the_parameter(key, value):
     s = faults.clean(duration=0.05)
     with pytest.raises(SelfsenseError, match=key):
@@ -194,7 +226,9 @@ def test_fault_word_decodes():
     assert Fault.names(int(Fault.BREAKDOWN | Fault.SAFE_STATE)) == ["BREAKDOWN", "SAFE_STATE"]
     assert fault_counts(np.array([0, 64, 64 | 16, 0])) == {"OPEN": 1, "BREAKDOWN": 2}
     d = HealthConfig().to_dict()
-    assert d["safe_mask"] == int(Fault.CLIPPED | Fault.STUCK | Fault.OPEN | Fault.SHORT | Fault.BREAKDOWN)
+    assert d["safe_mask"] == int(
+        Fault.CLIPPED | Fault.STUCK | Fault.OPEN | Fault.SHORT | Fault.BREAKDOWN
+    )
 
 
 def test_module_examples_run():

@@ -17,6 +17,7 @@ array passed as input and output. The contract, for every call:
 
 The detector's own hostile inputs (``PhaseDetector``) are in ``tests/test_demod_errors.py``.
 """
+
 from __future__ import annotations
 
 import math
@@ -26,10 +27,9 @@ from typing import Any
 
 import numpy as np
 import pytest
+import selfsense
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-import selfsense
 from selfsense import (
     Biquad,
     CalibrationMap,
@@ -37,7 +37,6 @@ from selfsense import (
     LowPass1,
     Pid,
     PidFlags,
-    SelfsenseError,
     Supply,
     _core,
     identify_impedance,
@@ -72,7 +71,9 @@ def call(what: str, fn: Callable, *args: Any, **kwargs: Any) -> tuple[Any, BaseE
 
 def assert_names(what: str, err: BaseException, params: set[str]) -> None:
     msg = str(err)
-    assert any(names(p).search(msg) for p in params), f"{what}: message does not name {sorted(params)}: {msg!r}"
+    assert any(names(p).search(msg) for p in params), (
+        f"{what}: message does not name {sorted(params)}: {msg!r}"
+    )
 
 
 def label(v: float) -> str:
@@ -118,7 +119,9 @@ def use_calibration(m: CalibrationMap, kw: dict) -> None:
     if err is not None:
         # huge parameters: a finite input whose value overflows float64 is an error naming
         # x and the element (issue 9 item 1), never a silent inf or NaN
-        assert re.search(r"x: element [013] is finite but its result overflows", str(err)), f"{kw}: {err}"
+        assert re.search(r"x: element [013] is finite but its result overflows", str(err)), (
+            f"{kw}: {err}"
+        )
         for v in (1e-10, 2e-10, 5e-10):
             r, e = call(f"CalibrationMap{kw}({v})", m, v)
             assert (e is None and math.isfinite(r)) or "overflows" in str(e), f"{kw}({v}): {r} {e}"
@@ -130,34 +133,92 @@ def use_calibration(m: CalibrationMap, kw: dict) -> None:
 
 PID = dict(kp=1.0, ki=0.5, kd=0.01, dt=0.01)
 SWEEPS = [
-    ("Pid", lambda **k: Pid(**k), PID,
-     {"kp": {"kp"}, "ki": {"ki"}, "kd": {"kd"}, "dt": {"dt"}, "tf": {"tf"}, "b": {"b"}, "c": {"c"},
-      "out_min": {"out_min", "out_max"}, "out_max": {"out_max"}, "int_min": {"int_min", "int_max"},
-      "int_max": {"int_max"}, "slew": {"slew"}, "tt": {"tt"}}, use_pid),
-    ("LowPass1", lambda **k: LowPass1(**k), dict(cutoff=10.0, dt=1e-3), {"cutoff": {"cutoff"}, "dt": {"dt"}},
-     use_lowpass),
-    *[(f"Biquad.{kind}", (lambda kind: lambda **k: getattr(Biquad, kind)(**k))(kind), dict(f0=100.0, q=0.7, fs=1e3),
-       {"f0": {"f0"}, "q": {"q", "f0"}, "fs": {"fs", "f0"}}, use_biquad)
-      for kind in ("lowpass", "highpass", "bandpass", "notch")],
-    ("CalibrationMap.polynomial", lambda **k: CalibrationMap.polynomial([k["c0"], k["c1"]], k["centre"], k["scale"]),
-     dict(c0=0.0, c1=1e8, centre=0.0, scale=1.0),
-     {"c0": {"coeffs"}, "c1": {"coeffs"}, "centre": {"centre"}, "scale": {"scale"}}, use_calibration),
-    ("CalibrationMap.exponential", lambda **k: CalibrationMap.exponential(**k),
-     dict(a=0.0, b=1.0, c=1.0, centre=2e-10, scale=1e-10),
-     {"a": {"a", "b", "c"}, "b": {"a", "b", "c"}, "c": {"a", "b", "c"}, "centre": {"centre"}, "scale": {"scale"}},
-     use_calibration),
-    ("CalibrationMap.monotone", lambda **k: CalibrationMap.monotone([k["x0"], 3e-10, 6e-10], [0.0, k["y1"], 2.0]),
-     dict(x0=1e-10, y1=1.0), {"x0": {"x", "y"}, "y1": {"y"}}, use_calibration),
-    ("validate_circuit", lambda **k: _core.validate_circuit(**k), dict(rm=31.1e3, ct=220e-12, rs=1.0, rp=math.inf),
-     {"rm": {"rm"}, "ct": {"ct"}, "rs": {"rs"}, "rp": {"rp"}}, None),
-    ("validate_supply", lambda **k: _core.validate_supply(**k), dict(rps=70.7, rpp=6.4e9, cf=3e-9),
-     {"rps": {"rps"}, "rpp": {"rpp"}, "cf": {"cf"}}, None),
+    (
+        "Pid",
+        lambda **k: Pid(**k),
+        PID,
+        {
+            "kp": {"kp"},
+            "ki": {"ki"},
+            "kd": {"kd"},
+            "dt": {"dt"},
+            "tf": {"tf"},
+            "b": {"b"},
+            "c": {"c"},
+            "out_min": {"out_min", "out_max"},
+            "out_max": {"out_max"},
+            "int_min": {"int_min", "int_max"},
+            "int_max": {"int_max"},
+            "slew": {"slew"},
+            "tt": {"tt"},
+        },
+        use_pid,
+    ),
+    (
+        "LowPass1",
+        lambda **k: LowPass1(**k),
+        dict(cutoff=10.0, dt=1e-3),
+        {"cutoff": {"cutoff"}, "dt": {"dt"}},
+        use_lowpass,
+    ),
+    *[
+        (
+            f"Biquad.{kind}",
+            (lambda kind: lambda **k: getattr(Biquad, kind)(**k))(kind),
+            dict(f0=100.0, q=0.7, fs=1e3),
+            {"f0": {"f0"}, "q": {"q", "f0"}, "fs": {"fs", "f0"}},
+            use_biquad,
+        )
+        for kind in ("lowpass", "highpass", "bandpass", "notch")
+    ],
+    (
+        "CalibrationMap.polynomial",
+        lambda **k: CalibrationMap.polynomial([k["c0"], k["c1"]], k["centre"], k["scale"]),
+        dict(c0=0.0, c1=1e8, centre=0.0, scale=1.0),
+        {"c0": {"coeffs"}, "c1": {"coeffs"}, "centre": {"centre"}, "scale": {"scale"}},
+        use_calibration,
+    ),
+    (
+        "CalibrationMap.exponential",
+        lambda **k: CalibrationMap.exponential(**k),
+        dict(a=0.0, b=1.0, c=1.0, centre=2e-10, scale=1e-10),
+        {
+            "a": {"a", "b", "c"},
+            "b": {"a", "b", "c"},
+            "c": {"a", "b", "c"},
+            "centre": {"centre"},
+            "scale": {"scale"},
+        },
+        use_calibration,
+    ),
+    (
+        "CalibrationMap.monotone",
+        lambda **k: CalibrationMap.monotone([k["x0"], 3e-10, 6e-10], [0.0, k["y1"], 2.0]),
+        dict(x0=1e-10, y1=1.0),
+        {"x0": {"x", "y"}, "y1": {"y"}},
+        use_calibration,
+    ),
+    (
+        "validate_circuit",
+        lambda **k: _core.validate_circuit(**k),
+        dict(rm=31.1e3, ct=220e-12, rs=1.0, rp=math.inf),
+        {"rm": {"rm"}, "ct": {"ct"}, "rs": {"rs"}, "rp": {"rp"}},
+        None,
+    ),
+    (
+        "validate_supply",
+        lambda **k: _core.validate_supply(**k),
+        dict(rps=70.7, rpp=6.4e9, cf=3e-9),
+        {"rps": {"rps"}, "rpp": {"rpp"}, "cf": {"cf"}},
+        None,
+    ),
 ]
 SWEEP_CASES = [(name, p, v) for name, _, base, params, _ in SWEEPS for p in params for v in HOSTILE]
 
 
-@pytest.mark.parametrize("name, param, value", SWEEP_CASES,
-                         ids=[f"{n}-{p}={label(v)}" for n, p, v in SWEEP_CASES])
+@pytest.mark.parametrize(
+    "name, param, value", SWEEP_CASES, ids=[f"{n}-{p}={label(v)}" for n, p, v in SWEEP_CASES]
+)
 def test_hostile_scalar_parameters(name: str, param: str, value: float) -> None:
     _, factory, base, params, use = next(s for s in SWEEPS if s[0] == name)
     kw = base | {param: value}
@@ -194,9 +255,13 @@ def test_hostile_chain_fields(i: int, value: float) -> None:
 
 
 SIM_BASE = sim.seed_board().to_dict()
-SIM_LEAVES = [("fs",), ("substeps",), ("offset",)] + [("network", k) for k in SIM_BASE["network"]] + \
-    [("signal", k) for k in SIM_BASE["signal"]] + [("noise", k) for k in ("amp_density", "lf_cutoff", "supply_scale",
-                                                                        "ripple_frequency")] + [("supply", "gain")]
+SIM_LEAVES = (
+    [("fs",), ("substeps",), ("offset",)]
+    + [("network", k) for k in SIM_BASE["network"]]
+    + [("signal", k) for k in SIM_BASE["signal"]]
+    + [("noise", k) for k in ("amp_density", "lf_cutoff", "supply_scale", "ripple_frequency")]
+    + [("supply", "gain")]
+)
 
 
 def sim_config(path: tuple[str, ...], value: Any) -> dict:
@@ -216,7 +281,12 @@ def test_hostile_simulator_configuration(path: tuple[str, ...], value: float) ->
         value = int(value) if math.isfinite(value) and abs(value) < 2**62 else value
     s, err = call(what, _core.Simulator, sim_config(path, value))
     if err is not None:
-        alias = {"v_min": {"v_max"}, "attenuation": {"attenuation"}, "rs": {"rs"}, "rps": {"rs", "rps"}}
+        alias = {
+            "v_min": {"v_max"},
+            "attenuation": {"attenuation"},
+            "rs": {"rs"},
+            "rps": {"rs", "rps"},
+        }
         assert_names(what, err, {path[-1]} | alias.get(path[-1], set()))
         return
     out, err = call(what, s.process, 50, 0.5, 200e-12)
@@ -265,10 +335,25 @@ def test_hostile_pipeline_parameters(param: str, value: float) -> None:
     else:
         kw[param] = value
     what = f"build_pipeline({param}={value})"
-    p, err = call(what, build_pipeline, kw["f"], kw["fs"], 400, circuit=CIRCUIT, supply=SUPPLY,
-                  filter_cutoff=kw["filter_cutoff"], pid=pid, extra_tones=extra)
+    p, err = call(
+        what,
+        build_pipeline,
+        kw["f"],
+        kw["fs"],
+        400,
+        circuit=CIRCUIT,
+        supply=SUPPLY,
+        filter_cutoff=kw["filter_cutoff"],
+        pid=pid,
+        extra_tones=extra,
+    )
     if err is not None:
-        alias = {"fs": {"fs", "f"}, "kp": {"kp"}, "out_max": {"out_max"}, "extra_tone": {"f", "tones"}}
+        alias = {
+            "fs": {"fs", "f"},
+            "kp": {"kp"},
+            "out_max": {"out_max"},
+            "extra_tone": {"f", "tones"},
+        }
         assert_names(what, err, alias.get(param, {param}))
         return
     p.setpoint = 1.0
@@ -279,7 +364,9 @@ def test_hostile_pipeline_parameters(param: str, value: float) -> None:
 
 @pytest.mark.parametrize("setpoint", HOSTILE, ids=label)
 def test_hostile_setpoint_and_integral_keep_the_command_finite(setpoint: float) -> None:
-    p = build_pipeline(1e3, 40e3, 400, circuit=CIRCUIT, supply=SUPPLY, pid=dict(kp=1.0, ki=10.0, kd=0.0))
+    p = build_pipeline(
+        1e3, 40e3, 400, circuit=CIRCUIT, supply=SUPPLY, pid=dict(kp=1.0, ki=10.0, kd=0.0)
+    )
     for attr in ("setpoint", "integral"):
         _, err = call(attr, setattr, p, attr, setpoint)
         if err is not None:
@@ -350,27 +437,90 @@ def vm_phasors(n: int = 8) -> np.ndarray:
 
 F3 = np.array([500.0, 1e3, 2e3])
 ZT = np.array([[1e3 + 1 / (2j * np.pi * f * 300e-12) for f in F3]] * 4)
-ARRAY_ENTRIES: list[tuple[str, str, np.ndarray, Callable[[Any], Any], Callable[[Any, Any], None] | None]] = [
+ARRAY_ENTRIES: list[
+    tuple[str, str, np.ndarray, Callable[[Any], Any], Callable[[Any, Any], None] | None]
+] = [
     # (label, parameter, canonical array, call with the array, check of an accepted result)
-    ("solve_capacitance.vm", "vm", vm_phasors(),
-     lambda a: solve_capacitance(12.0, a, CIRCUIT, SUPPLY, 1e3, full=True), None),
-    ("solve_capacitance.vnet", "vnet", np.full(8, 12.0 + 0j),
-     lambda a: solve_capacitance(a, vm_phasors(), CIRCUIT, SUPPLY, 1e3, full=True), None),
-    ("forward.ca", "ca", np.linspace(100e-12, 1e-9, 8), lambda a: selfsense.forward(a, CIRCUIT, SUPPLY, 1e3), None),
+    (
+        "solve_capacitance.vm",
+        "vm",
+        vm_phasors(),
+        lambda a: solve_capacitance(12.0, a, CIRCUIT, SUPPLY, 1e3, full=True),
+        None,
+    ),
+    (
+        "solve_capacitance.vnet",
+        "vnet",
+        np.full(8, 12.0 + 0j),
+        lambda a: solve_capacitance(a, vm_phasors(), CIRCUIT, SUPPLY, 1e3, full=True),
+        None,
+    ),
+    (
+        "forward.ca",
+        "ca",
+        np.linspace(100e-12, 1e-9, 8),
+        lambda a: selfsense.forward(a, CIRCUIT, SUPPLY, 1e3),
+        None,
+    ),
     ("identify_impedance.zt", "zt", ZT, lambda a: identify_impedance(F3, a), None),
     ("identify_impedance.f", "f", F3, lambda a: identify_impedance(a, ZT), None),
-    ("identify_impedance.sigma", "sigma", np.full(3, 10.0), lambda a: identify_impedance(F3, ZT, sigma=a), None),
-    ("CalibrationMap", "x", np.linspace(1e-10, 1e-9, 16), lambda a: CalibrationMap.polynomial([0.0, 1e8])(a), None),
-    ("CalibrationMap.monotone.x", "x", np.array([1e-10, 2e-10, 5e-10]),
-     lambda a: CalibrationMap.monotone(a, [0.0, 1.0, 2.0]), None),
+    (
+        "identify_impedance.sigma",
+        "sigma",
+        np.full(3, 10.0),
+        lambda a: identify_impedance(F3, ZT, sigma=a),
+        None,
+    ),
+    (
+        "CalibrationMap",
+        "x",
+        np.linspace(1e-10, 1e-9, 16),
+        lambda a: CalibrationMap.polynomial([0.0, 1e8])(a),
+        None,
+    ),
+    (
+        "CalibrationMap.monotone.x",
+        "x",
+        np.array([1e-10, 2e-10, 5e-10]),
+        lambda a: CalibrationMap.monotone(a, [0.0, 1.0, 2.0]),
+        None,
+    ),
     ("LowPass1.process", "x", SINE.copy(), lambda a: LowPass1(10.0, 1e-3).process(a), None),
-    ("Biquad.process", "x", SINE.copy(), lambda a: Biquad.lowpass(10.0, 0.7, 100.0).process(a), None),
-    ("Pid.run.measurement", "measurement", SINE.copy(), lambda a: Pid(1.0, 0.5, 0.0, 0.01).run(1.0, a), None),
-    ("Pid.run.setpoint", "setpoint", SINE.copy(), lambda a: Pid(1.0, 0.5, 0.0, 0.01).run(a, SINE), None),
-    ("Pipeline.process", "x", stream(800), lambda a: build_pipeline(1e3, 40e3, 400, circuit=CIRCUIT,
-                                                                 supply=SUPPLY).process(a), None),
-    ("Simulator.process.ca", "ca", np.full(16, 200e-12),
-     lambda a: _core.Simulator(SIM_BASE).process(16, 0.0, a), None),
+    (
+        "Biquad.process",
+        "x",
+        SINE.copy(),
+        lambda a: Biquad.lowpass(10.0, 0.7, 100.0).process(a),
+        None,
+    ),
+    (
+        "Pid.run.measurement",
+        "measurement",
+        SINE.copy(),
+        lambda a: Pid(1.0, 0.5, 0.0, 0.01).run(1.0, a),
+        None,
+    ),
+    (
+        "Pid.run.setpoint",
+        "setpoint",
+        SINE.copy(),
+        lambda a: Pid(1.0, 0.5, 0.0, 0.01).run(a, SINE),
+        None,
+    ),
+    (
+        "Pipeline.process",
+        "x",
+        stream(800),
+        lambda a: build_pipeline(1e3, 40e3, 400, circuit=CIRCUIT, supply=SUPPLY).process(a),
+        None,
+    ),
+    (
+        "Simulator.process.ca",
+        "ca",
+        np.full(16, 200e-12),
+        lambda a: _core.Simulator(SIM_BASE).process(16, 0.0, a),
+        None,
+    ),
     ("chain_deembed", "codes", vm_phasors(), lambda a: _core.chain_deembed(CHAIN_OK, a, 1e3), None),
 ]
 ZOO_CASES = [(e[0], z[0]) for e in ARRAY_ENTRIES for z in zoo(e[2])]
@@ -398,16 +548,22 @@ def test_array_zoo(entry: str, variant: str) -> None:
     what = f"{entry}({variant})"
     result, err = call(what, fn, arr)
     if before is not None:
-        assert np.array_equal(np.asarray(arr), before, equal_nan=True), f"{what}: the input was written to"
+        assert np.array_equal(np.asarray(arr), before, equal_nan=True), (
+            f"{what}: the input was written to"
+        )
     if err is not None:
         assert not same_values, f"{what}: a valid layout was refused: {err}"
-        alias = {"chain_deembed": {"phasor_codes"}, "CalibrationMap.monotone.x": {"x", "y"}}.get(entry, set())
+        alias = {"chain_deembed": {"phasor_codes"}, "CalibrationMap.monotone.x": {"x", "y"}}.get(
+            entry, set()
+        )
         assert_names(what, err, {param} | alias)
         return
     judge_result(entry, result)
     if same_values:
         want, err = call(entry, fn, base.copy())
-        assert err is None and same_result(result, want), f"{what}: differs from the contiguous float64 result"
+        assert err is None and same_result(result, want), (
+            f"{what}: differs from the contiguous float64 result"
+        )
 
 
 # =================================================== the same array as input and output
@@ -424,8 +580,13 @@ def test_pid_run_output_buffer_aliasing_an_input_is_refused() -> None:
 
 @pytest.mark.parametrize("variant", ["read-only", "strided", "float32", "wrong-length", "2-d"])
 def test_pid_run_bad_output_buffers_are_named(variant: str) -> None:
-    buf = {"read-only": np.zeros(64), "strided": np.zeros(128)[::2], "float32": np.zeros(64, np.float32),
-           "wrong-length": np.zeros(63), "2-d": np.zeros((64, 1))}[variant]
+    buf = {
+        "read-only": np.zeros(64),
+        "strided": np.zeros(128)[::2],
+        "float32": np.zeros(64, np.float32),
+        "wrong-length": np.zeros(63),
+        "2-d": np.zeros((64, 1)),
+    }[variant]
     if variant == "read-only":
         buf.setflags(write=False)
     _, err = call(variant, Pid(1.0, 0.5, 0.0, 0.01).run, 1.0, SINE, terms=False, out=buf)
@@ -446,8 +607,13 @@ pos = st.one_of(st.floats(1e-15, 1e15), floats)
 
 
 @settings(deadline=None)
-@given(st.lists(st.tuples(floats, floats, floats, floats), min_size=0, max_size=12), pos, pos, pos,
-       st.sampled_from(["phasor", "a1_exact", "a1", "a1_printed"]))
+@given(
+    st.lists(st.tuples(floats, floats, floats, floats), min_size=0, max_size=12),
+    pos,
+    pos,
+    pos,
+    st.sampled_from(["phasor", "a1_exact", "a1", "a1_printed"]),
+)
 def test_solve_any_phasors_and_circuit(rows, rm, ct, f, method) -> None:
     circuit, err = call("Circuit", Circuit, rm=rm, ct=ct, rs=1.0)
     if err is not None:
@@ -455,7 +621,9 @@ def test_solve_any_phasors_and_circuit(rows, rm, ct, f, method) -> None:
         return
     vnet = np.array([complex(a, b) for a, b, _, _ in rows], complex)
     vm = np.array([complex(c, d) for _, _, c, d in rows], complex)
-    sol, err = call("solve", solve_capacitance, vnet, vm, circuit, SUPPLY, f, method=method, full=True)
+    sol, err = call(
+        "solve", solve_capacitance, vnet, vm, circuit, SUPPLY, f, method=method, full=True
+    )
     if err is not None:
         assert_names("solve", err, {"f"})
         return
@@ -463,12 +631,17 @@ def test_solve_any_phasors_and_circuit(rows, rm, ct, f, method) -> None:
 
 
 @settings(deadline=None)
-@given(st.lists(floats, min_size=2, max_size=5), st.lists(st.tuples(floats, floats), min_size=0, max_size=10),
-       st.one_of(st.none(), floats))
+@given(
+    st.lists(floats, min_size=2, max_size=5),
+    st.lists(st.tuples(floats, floats), min_size=0, max_size=10),
+    st.one_of(st.none(), floats),
+)
 def test_identify_any_tones_and_impedances(f, z, sigma) -> None:
     k = len(f)
     zt = np.array([complex(a, b) for a, b in z][: (len(z) // k) * k], complex).reshape(-1, k)
-    res, err = call("identify", identify_impedance, f, zt, None if sigma is None else np.full(k, sigma))
+    res, err = call(
+        "identify", identify_impedance, f, zt, None if sigma is None else np.full(k, sigma)
+    )
     if err is not None:
         assert_names("identify", err, {"f", "zt", "sigma"})
         return
@@ -480,8 +653,15 @@ def test_identify_any_tones_and_impedances(f, z, sigma) -> None:
 @settings(deadline=None, max_examples=40)
 @given(st.lists(st.tuples(floats, floats), min_size=0, max_size=900), st.booleans())
 def test_pipeline_any_stream(frames, int16) -> None:
-    p = build_pipeline(1e3, 40e3, 100, circuit=CIRCUIT, supply=SUPPLY, filter_cutoff=20.0,
-                       pid=dict(kp=1.0, ki=5.0, kd=0.0))
+    p = build_pipeline(
+        1e3,
+        40e3,
+        100,
+        circuit=CIRCUIT,
+        supply=SUPPLY,
+        filter_cutoff=20.0,
+        pid=dict(kp=1.0, ki=5.0, kd=0.0),
+    )
     p.setpoint = 1e-10
     x = np.array(frames, float).reshape(-1, 2)
     if int16:

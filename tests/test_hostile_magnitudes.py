@@ -18,6 +18,7 @@ selfsense-core``: ``forward_is_finite_for_networks_of_any_magnitude``,
 ``measurements_of_any_magnitude_solve_alike``, ``overflowing_values_are_nan_and_named``,
 ``deembedding_through_an_underflowed_response_is_finite``) and at the end of this file.
 """
+
 from __future__ import annotations
 
 import math
@@ -27,7 +28,6 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-
 from selfsense import Circuit, SelfsenseError, Supply, forward, solve_capacitance, solve_condition
 from selfsense._core import CalibrationMap
 from selfsense.calibration import Calibration
@@ -41,24 +41,37 @@ _EXP = st.floats(-300.0, 300.0, allow_nan=False)
 
 
 def wide(lo: float, hi: float) -> st.SearchStrategy[float]:
-    return st.one_of(_EXP.map(lambda e: 10.0**e), st.floats(math.log10(lo), math.log10(hi)).map(lambda e: 10.0**e))
+    return st.one_of(
+        _EXP.map(lambda e: 10.0**e),
+        st.floats(math.log10(lo), math.log10(hi)).map(lambda e: 10.0**e),
+    )
 
 
 def signed(s: st.SearchStrategy[float]) -> st.SearchStrategy[float]:
     return st.tuples(s, st.booleans()).map(lambda t: -t[0] if t[1] else t[0])
 
 
-circuits = st.builds(Circuit, rm=wide(1.0, 1e9), ct=wide(1e-15, 1e-6),
-                     rs=st.one_of(st.just(0.0), wide(1e-3, 1e7)),
-                     rp=st.one_of(st.none(), wide(1e3, 1e15)))
-supplies = st.builds(Supply, rps=st.one_of(st.just(0.0), wide(1e-3, 1e6)),
-                     rpp=st.one_of(st.just(math.inf), wide(1e3, 1e13)), cf=wide(1e-12, 1e-5))
+circuits = st.builds(
+    Circuit,
+    rm=wide(1.0, 1e9),
+    ct=wide(1e-15, 1e-6),
+    rs=st.one_of(st.just(0.0), wide(1e-3, 1e7)),
+    rp=st.one_of(st.none(), wide(1e3, 1e15)),
+)
+supplies = st.builds(
+    Supply,
+    rps=st.one_of(st.just(0.0), wide(1e-3, 1e6)),
+    rpp=st.one_of(st.just(math.inf), wide(1e3, 1e13)),
+    cf=wide(1e-12, 1e-5),
+)
 freqs = wide(1.0, 1e8)
 CONFIG = {"rm", "ct", "rps", "rpp", "cf", "f", "vnet"}
 
 
 def named(err: BaseException, params: set[str]) -> bool:
-    return any(re.search(rf"(?<![A-Za-z0-9_]){re.escape(p)}(?![A-Za-z0-9_])", str(err)) for p in params)
+    return any(
+        re.search(rf"(?<![A-Za-z0-9_]){re.escape(p)}(?![A-Za-z0-9_])", str(err)) for p in params
+    )
 
 
 def check_solution(sol, what: str) -> None:
@@ -66,13 +79,20 @@ def check_solution(sol, what: str) -> None:
     ca, rs, rp, td = (np.asarray(v) for v in (sol.ca, sol.rs, sol.rp, sol.tan_delta))
     assert np.all(np.isfinite(ca[ok]) & (ca[ok] > 0)), f"{what}: Ok with ca {ca[ok]}"
     assert np.all(np.isfinite(rs[ok])), f"{what}: Ok with rs {rs[ok]}"
-    assert not np.isnan(rp[ok]).any() and not np.isnan(td[ok]).any(), f"{what}: Ok with NaN rp/tan_delta"
+    assert not np.isnan(rp[ok]).any() and not np.isnan(td[ok]).any(), (
+        f"{what}: Ok with NaN rp/tan_delta"
+    )
     for v in (ca, rs, rp, td):
         assert np.isnan(v[~ok]).all(), f"{what}: a failed element carries a number"
 
 
-@given(circuit=circuits, supply=supplies, f=freqs, ca=st.lists(wide(1e-13, 1e-6), min_size=1, max_size=4),
-       vnet=wide(1e-3, 1e3))
+@given(
+    circuit=circuits,
+    supply=supplies,
+    f=freqs,
+    ca=st.lists(wide(1e-13, 1e-6), min_size=1, max_size=4),
+    vnet=wide(1e-3, 1e3),
+)
 def test_forward_is_finite_and_bounded_or_named(circuit, supply, f, ca, vnet):
     what = f"forward({ca}, {circuit}, {supply}, f={f}, vnet={vnet})"
     try:
@@ -93,7 +113,12 @@ def test_forward_is_finite_and_bounded_or_named(circuit, supply, f, ca, vnet):
     np.testing.assert_allclose(r.vm + r.vj, vnet, rtol=1e-12, atol=0)
 
 
-@given(circuit=circuits, supply=supplies, f=freqs, ca=st.lists(wide(1e-13, 1e-6), min_size=1, max_size=4))
+@given(
+    circuit=circuits,
+    supply=supplies,
+    f=freqs,
+    ca=st.lists(wide(1e-13, 1e-6), min_size=1, max_size=4),
+)
 def test_solve_condition_is_at_least_one_or_infinite(circuit, supply, f, ca):
     try:
         kappa = solve_condition(ca, circuit, supply, f)
@@ -103,11 +128,24 @@ def test_solve_condition_is_at_least_one_or_infinite(circuit, supply, f, ca):
     assert np.all(kappa >= 1 - 1e-12), f"{circuit} {supply} f={f} ca={ca}: kappa {kappa}"
 
 
-METHODS = [("phasor", "rs"), ("phasor", "rp"), ("a1_exact", "rs"), ("a1", "rs"), ("a1_printed", "rs")]
+METHODS = [
+    ("phasor", "rs"),
+    ("phasor", "rp"),
+    ("a1_exact", "rs"),
+    ("a1", "rs"),
+    ("a1_printed", "rs"),
+]
 
 
-@given(circuit=circuits, supply=supplies, f=freqs, ca=wide(1e-13, 1e-6),
-       scale=st.integers(-1000, 1000), noise=st.floats(-1e-3, 1e-3), m=st.sampled_from(METHODS))
+@given(
+    circuit=circuits,
+    supply=supplies,
+    f=freqs,
+    ca=wide(1e-13, 1e-6),
+    scale=st.integers(-1000, 1000),
+    noise=st.floats(-1e-3, 1e-3),
+    m=st.sampled_from(METHODS),
+)
 def test_solves_keep_their_status_contract(circuit, supply, f, ca, scale, noise, m):
     method, estimate = m
     what = f"{method}/{estimate} {circuit} {supply} f={f} ca={ca}"
@@ -118,13 +156,17 @@ def test_solves_keep_their_status_contract(circuit, supply, f, ca, scale, noise,
     g = math.ldexp(1.0, scale)  # any magnitude of measurement
     vnet, vm = np.array([12.0 * g + 0j]), np.array([vm * (1 + noise) * g, vm * g, 0.5 * g])
     try:
-        sol = solve_capacitance(vnet, vm, circuit, supply, f, method=method, full=True, estimate=estimate)
+        sol = solve_capacitance(
+            vnet, vm, circuit, supply, f, method=method, full=True, estimate=estimate
+        )
     except SelfsenseError as e:
         assert named(e, CONFIG), f"{what}: {e}"
         return
     check_solution(sol, what)
     # every solve depends on vm/vnet only: the unscaled measurement gives the same result
-    ref = solve_capacitance(vnet / g, vm / g, circuit, supply, f, method=method, full=True, estimate=estimate)
+    ref = solve_capacitance(
+        vnet / g, vm / g, circuit, supply, f, method=method, full=True, estimate=estimate
+    )
     # the kernel that reruns an out-of-range element (scaled) rounds a few operations
     # differently from the plain one: a few ulps, times the solve's error amplification
     # (kappa; with estimate="rp" also tan delta, the loss's share of the admittance)
@@ -135,22 +177,30 @@ def test_solves_keep_their_status_contract(circuit, supply, f, ca, scale, noise,
     td = np.abs(np.asarray(ref.tan_delta)[:2])
     if estimate == "rp":
         kappa *= 1 + float(np.nanmax(np.append(td, 0.0)))
-    both = (np.abs(vm) / g > 1e-290)  # no element that the scaling pushed into subnormals
+    both = np.abs(vm) / g > 1e-290  # no element that the scaling pushed into subnormals
     if kappa < 1e12:  # beyond, no digit of Ca is reliable anyway
         np.testing.assert_array_equal(np.asarray(sol.status)[both], np.asarray(ref.status)[both])
         rtol = max(1e-15, 20 * 2.2e-16 * kappa)
-        np.testing.assert_allclose(np.asarray(sol.ca)[both], np.asarray(ref.ca)[both], rtol=rtol, atol=0)
+        np.testing.assert_allclose(
+            np.asarray(sol.ca)[both], np.asarray(ref.ca)[both], rtol=rtol, atol=0
+        )
     # scalar mode: an error naming the measurement, or the array's element 0
     try:
-        s0 = solve_capacitance(complex(vnet[0]), complex(vm[0]), circuit, supply, f, method=method, estimate=estimate)
+        s0 = solve_capacitance(
+            complex(vnet[0]), complex(vm[0]), circuit, supply, f, method=method, estimate=estimate
+        )
     except SelfsenseError as e:
         assert named(e, {"vnet", "vm"}) and sol.status[0] != 0, f"{what}: {e}"
     else:
         assert sol.status[0] == 0 and s0 == sol.ca[0]
 
 
-@given(f=st.lists(freqs, min_size=2, max_size=4, unique=True), rs=wide(1e-3, 1e6), ca=wide(1e-13, 1e-6),
-       g=st.one_of(st.just(0.0), wide(1e-12, 1e-3)))
+@given(
+    f=st.lists(freqs, min_size=2, max_size=4, unique=True),
+    rs=wide(1e-3, 1e6),
+    ca=wide(1e-13, 1e-6),
+    g=st.one_of(st.just(0.0), wide(1e-12, 1e-3)),
+)
 def test_identify_impedance_keeps_its_status_contract(f, rs, ca, g):
     fa = np.array(f)
     with np.errstate(all="ignore"):
@@ -168,8 +218,13 @@ def test_identify_impedance_keeps_its_status_contract(f, rs, ca, g):
     assert np.isnan(r.ca[~ok]).all() and np.isnan(r.rs[~ok]).all()
 
 
-@given(circuit=circuits, supply=supplies, f=st.lists(freqs, min_size=2, max_size=3, unique=True),
-       ca=wide(1e-13, 1e-6), scale=st.integers(-900, 900))
+@given(
+    circuit=circuits,
+    supply=supplies,
+    f=st.lists(freqs, min_size=2, max_size=3, unique=True),
+    ca=wide(1e-13, 1e-6),
+    scale=st.integers(-900, 900),
+)
 def test_identify_from_phasors_keeps_its_status_contract(circuit, supply, f, ca, scale):
     g = math.ldexp(1.0, scale)
     vm = []
@@ -188,15 +243,26 @@ def test_identify_from_phasors_keeps_its_status_contract(circuit, supply, f, ca,
         assert named(e, CONFIG | {"tones"}), str(e)
         return
     ok = r.status == 0
-    assert np.all(np.isfinite(r.rs[ok]) & np.isfinite(r.g[ok]) & (r.ca[ok] > 0) & np.isfinite(r.ca[ok]))
+    assert np.all(
+        np.isfinite(r.rs[ok]) & np.isfinite(r.g[ok]) & (r.ca[ok] > 0) & np.isfinite(r.ca[ok])
+    )
     assert np.isnan(r.ca[~ok]).all() and np.isnan(r.rs[~ok]).all()
 
 
-@given(gain=wide(1e-3, 1e4), att=wide(1e-3, 10.0), cutoff=st.one_of(st.just(math.inf), wide(1.0, 1e8)),
-       q=wide(1e-2, 1e2), f=freqs, re_=signed(wide(1e-3, 1e4)), im_=signed(wide(1e-3, 1e4)))
+@given(
+    gain=wide(1e-3, 1e4),
+    att=wide(1e-3, 10.0),
+    cutoff=st.one_of(st.just(math.inf), wide(1.0, 1e8)),
+    q=wide(1e-2, 1e2),
+    f=freqs,
+    re_=signed(wide(1e-3, 1e4)),
+    im_=signed(wide(1e-3, 1e4)),
+)
 def test_chain_response_and_deembedding_are_never_nan(gain, att, cutoff, q, f, re_, im_):
     try:
-        chain = Chain(gain=gain, attenuation=att, cutoff=cutoff, q=q, offset=1.25, adc=Adc(12, 0.0, 2.5))
+        chain = Chain(
+            gain=gain, attenuation=att, cutoff=cutoff, q=q, offset=1.25, adc=Adc(12, 0.0, 2.5)
+        )
     except SelfsenseError as e:
         assert named(e, {"gain", "attenuation"}), str(e)
         return
@@ -212,7 +278,10 @@ def test_chain_response_and_deembedding_are_never_nan(gain, att, cutoff, q, f, r
     assert math.isfinite(z.real) and math.isfinite(z.imag), f"{chain}.deembed({codes}, {f}) = {z}"
     if h != 0 and math.isfinite(abs(h)) and 1e-250 < abs(h) < 1e250 and abs(codes) < 1e250:
         want = codes * (2.5 / 4096) / h  # lsb of the 12-bit 0-2.5 V ADC
-        assert abs(z - want) <= 1e-12 * abs(want) + 1e-320, (z, want)  # subnormals keep fewer digits
+        assert abs(z - want) <= 1e-12 * abs(want) + 1e-320, (
+            z,
+            want,
+        )  # subnormals keep fewer digits
 
 
 coefficient = signed(_EXP.map(lambda e: 10.0**e))
@@ -222,11 +291,19 @@ coefficient = signed(_EXP.map(lambda e: 10.0**e))
 def maps(draw):
     kind = draw(st.sampled_from(["polynomial", "exponential", "monotone"]))
     if kind == "polynomial":
-        params = {"coeffs": draw(st.lists(coefficient, min_size=1, max_size=9)),
-                  "centre": draw(coefficient), "scale": draw(_EXP.map(lambda e: 10.0**e))}
+        params = {
+            "coeffs": draw(st.lists(coefficient, min_size=1, max_size=9)),
+            "centre": draw(coefficient),
+            "scale": draw(_EXP.map(lambda e: 10.0**e)),
+        }
     elif kind == "exponential":
-        params = {"a": draw(coefficient), "b": draw(coefficient), "c": draw(coefficient),
-                  "centre": draw(coefficient), "scale": draw(_EXP.map(lambda e: 10.0**e))}
+        params = {
+            "a": draw(coefficient),
+            "b": draw(coefficient),
+            "c": draw(coefficient),
+            "centre": draw(coefficient),
+            "scale": draw(_EXP.map(lambda e: 10.0**e)),
+        }
     else:
         x = sorted(set(draw(st.lists(coefficient, min_size=2, max_size=8))))
         y = draw(st.lists(coefficient, min_size=len(x), max_size=len(x)))
@@ -261,7 +338,9 @@ def test_pipeline_refuses_or_keeps_its_record_contract(circuit, supply, m):
     method, estimate = m
     f, fs = 1e3, 40e3
     try:
-        p = build_pipeline(f, fs, 400, circuit=circuit, supply=supply, method=method, estimate=estimate)
+        p = build_pipeline(
+            f, fs, 400, circuit=circuit, supply=supply, method=method, estimate=estimate
+        )
     except SelfsenseError as e:
         assert named(e, CONFIG), str(e)
         return
@@ -283,23 +362,52 @@ def test_regression_forward_of_absurd_networks_was_nan():
     # each gave NaN phasors without an error before (Rps 1e200, Rpp 1e-300, Cf 1e-300,
     # Ct 1e300, f 1e-300, Rm 1e200, Ca 1e-300)
     seed = dict(rm=31.1e3, ct=220e-12, rs=1.0, rps=70.7, rpp=6.4e9, cf=3e-9, f=1e3, ca=470e-12)
-    for k, v in [("rps", 1e200), ("rpp", 1e-300), ("cf", 1e-300), ("ct", 1e300), ("f", 1e-300),
-                 ("rm", 1e200), ("ca", 1e-300)]:
+    for k, v in [
+        ("rps", 1e200),
+        ("rpp", 1e-300),
+        ("cf", 1e-300),
+        ("ct", 1e300),
+        ("f", 1e-300),
+        ("rm", 1e200),
+        ("ca", 1e-300),
+    ]:
         d = seed | {k: v}
-        r = forward([d["ca"]], Circuit(d["rm"], d["ct"], d["rs"]), Supply(d["rps"], d["rpp"], d["cf"]), d["f"], 12.0)
-        assert all(np.isfinite(getattr(r, n)).all() for n in ("vm", "vj", "im", "it", "ia", "va", "vo")), (k, r)
+        r = forward(
+            [d["ca"]],
+            Circuit(d["rm"], d["ct"], d["rs"]),
+            Supply(d["rps"], d["rpp"], d["cf"]),
+            d["f"],
+            12.0,
+        )
+        assert all(
+            np.isfinite(getattr(r, n)).all() for n in ("vm", "vj", "im", "it", "ia", "va", "vo")
+        ), (k, r)
         np.testing.assert_allclose(r.vm + r.vj, 12.0, rtol=1e-14)
 
 
 def test_regression_hopeless_solver_constants_are_named():
     c, s = Circuit.authors_board(), Supply.authors_firmware()
-    cases = [(Circuit(1e-310, 220e-12, 1.0), s, 1e3, r"rm = 1e-310 is out of range: requires 1/f64::MAX <= rm"),
-             (Circuit(31.1e3, 1e300, 1.0), s, 1e10, r"ct = 1e300 is out of range: requires 0 < ct <= f64::MAX / \(2\*pi\*f\)"),
-             (c, Supply(70.7, math.inf, 1e-300), 1e-10, r"cf = 1e-300 is out of range"),
-             (c, s, 1e308, r"f = 1e308 is out of range: requires 0 < f <= f64::MAX / \(2\*pi\)")]
+    cases = [
+        (
+            Circuit(1e-310, 220e-12, 1.0),
+            s,
+            1e3,
+            r"rm = 1e-310 is out of range: requires 1/f64::MAX <= rm",
+        ),
+        (
+            Circuit(31.1e3, 1e300, 1.0),
+            s,
+            1e10,
+            r"ct = 1e300 is out of range: requires 0 < ct <= f64::MAX / \(2\*pi\*f\)",
+        ),
+        (c, Supply(70.7, math.inf, 1e-300), 1e-10, r"cf = 1e-300 is out of range"),
+        (c, s, 1e308, r"f = 1e308 is out of range: requires 0 < f <= f64::MAX / \(2\*pi\)"),
+    ]
     for circuit, supply, f, msg in cases:
         with pytest.raises(SelfsenseError, match=msg):
-            solve_capacitance(np.array([12.0 + 0j]), np.array([6.0 + 1j]), circuit, supply, f, full=True)
+            solve_capacitance(
+                np.array([12.0 + 0j]), np.array([6.0 + 1j]), circuit, supply, f, full=True
+            )
 
 
 def test_regression_huge_measurements_solve_like_ordinary_ones():
@@ -307,7 +415,9 @@ def test_regression_huge_measurements_solve_like_ordinary_ones():
     vm = complex(forward(470e-12, c, s, 1e3, 12.0).vm)
     for g in (1e-300, 1e-160, 1e160, 1e295):  # gave ZERO_CURRENT / NOT_CAPACITIVE before
         for method in ("phasor", "a1_exact"):
-            got = solve_capacitance(np.array([12.0 * g + 0j]), np.array([vm * g]), c, s, 1e3, method=method)
+            got = solve_capacitance(
+                np.array([12.0 * g + 0j]), np.array([vm * g]), c, s, 1e3, method=method
+            )
             assert abs(got[0] / 470e-12 - 1) < 1e-9, (g, method, got)
 
 
@@ -324,9 +434,13 @@ def test_regression_deembedding_through_an_underflowed_response():
     chain = Chain.seed_board()
     assert chain.response(1e200) == 0
     z = chain.deembed(1e-300 + 0j, 1e200)
-    want = -(1e-300 * (2.5 / 4096)) * 1e196 * 1e196 / (1.0 * 0.1)  # codes·lsb·(1 − (f/fc)²)/(gain·att)
+    want = (
+        -(1e-300 * (2.5 / 4096)) * 1e196 * 1e196 / (1.0 * 0.1)
+    )  # codes·lsb·(1 − (f/fc)²)/(gain·att)
     assert abs(z - want) <= 1e-12 * abs(want), z
-    with pytest.raises(SelfsenseError, match="phasor_codes: element 0 is finite but its result overflows"):
+    with pytest.raises(
+        SelfsenseError, match="phasor_codes: element 0 is finite but its result overflows"
+    ):
         chain.deembed(1.0 + 0j, 1e200)
 
 
@@ -339,5 +453,10 @@ def test_regression_solve_condition_of_absurd_networks_was_nan():
     ca = np.array([96e-12, 470e-12, 1259e-12])
     r = forward(ca, c, s, 1e3, 1.0)
     zt = r.va / r.ia
-    want = (1 / abs(r.vj)) * (abs(r.im) / abs(r.ia)) * (abs(r.vj) / abs(r.va)) * (abs(zt) / abs(zt.imag))
+    want = (
+        (1 / abs(r.vj))
+        * (abs(r.im) / abs(r.ia))
+        * (abs(r.vj) / abs(r.va))
+        * (abs(zt) / abs(zt.imag))
+    )
     np.testing.assert_allclose(solve_condition(ca, c, s, 1e3), want, rtol=1e-12)

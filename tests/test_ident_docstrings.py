@@ -1,5 +1,6 @@
 """Every public function/method of the identification, chain, fixture and design modules
 documents each of its parameters (python-control style), and every module imports cleanly."""
+
 from __future__ import annotations
 
 import importlib
@@ -7,10 +8,11 @@ import inspect
 import re
 
 import pytest
-
 import selfsense
 
-MODULES = [importlib.import_module(f"selfsense.{m}") for m in ("identify", "chain", "fixture", "design")]
+MODULES = [
+    importlib.import_module(f"selfsense.{m}") for m in ("identify", "chain", "fixture", "design")
+]
 
 
 def test_submodules_are_not_shadowed():
@@ -31,7 +33,9 @@ def _public_callables():
                         yield f"{mod.__name__}.{name}.{mname}", m
 
 
-@pytest.mark.parametrize("qualname, obj", list(_public_callables()), ids=lambda x: x if isinstance(x, str) else "")
+@pytest.mark.parametrize(
+    "qualname, obj", list(_public_callables()), ids=lambda x: x if isinstance(x, str) else ""
+)
 def test_documented(qualname, obj):
     doc = inspect.getdoc(obj)
     assert doc, f"{qualname} has no docstring"
@@ -41,4 +45,6 @@ def test_documented(qualname, obj):
     if len(params) <= 1 and "Parameters" not in doc:
         return  # one-argument helpers document it in the summary line
     for p in params:
-        assert re.search(rf"\b{re.escape(p)}\b", doc), f"{qualname}: parameter {p!r} is not documented"
+        assert re.search(rf"\b{re.escape(p)}\b", doc), (
+            f"{qualname}: parameter {p!r} is not documented"
+        )

@@ -1,4 +1,5 @@
 """Multi-tone identification of Rs, Ca, G = 1/Rp (selfsense.identify)."""
+
 from __future__ import annotations
 
 import math
@@ -8,12 +9,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from scipy.optimize import least_squares
-
 from selfsense import SelfsenseError
 from selfsense.circuit import Circuit, Supply
-from selfsense.solve import forward, solve_capacitance
 from selfsense.identify import HELD_G, FitStatus, identify, identify_impedance
 from selfsense.reference.identify import fit_window
+from selfsense.solve import forward, solve_capacitance
 
 TAU = 2 * math.pi
 BOARD = Circuit(rm=31.1e3, ct=220e-12)
@@ -34,12 +34,15 @@ def phasors(f, rs, ca, rp, vnet=12.0):
 # ---------------------------------------------------------------- exact recovery
 
 
-@pytest.mark.parametrize("rs, ca, rp", [
-    (1.0, 200e-12, None),        # the seed's transducer: Rs tiny, lossless
-    (5e3, 1e-9, 1e7),            # lossy dielectric
-    (20e3, 470e-12, 1e6),        # degraded electrode, leaky dielectric
-    (100.0, 96e-12, 1e9),
-])
+@pytest.mark.parametrize(
+    "rs, ca, rp",
+    [
+        (1.0, 200e-12, None),  # the seed's transducer: Rs tiny, lossless
+        (5e3, 1e-9, 1e7),  # lossy dielectric
+        (20e3, 470e-12, 1e6),  # degraded electrode, leaky dielectric
+        (100.0, 96e-12, 1e9),
+    ],
+)
 @pytest.mark.parametrize("f", [[500.0, 2000.0], [1e3, 3e3, 9e3]])
 def test_identify_recovers_noise_free_parameters(rs, ca, rp, f):
     vnet, vm = phasors(f, rs, ca, rp)
@@ -108,7 +111,7 @@ def test_core_matches_reference(rs, log_ca, log_tand, f0, ratio, k, noise, seed)
         corr = cov_ref / np.outer(d, d)
         # Rounding in the two implementations is amplified by the conditioning.
         tol = max(1e-5, 1e-14 * np.linalg.cond(corr))
-        assert np.allclose(np.diag(core.cov[0]), d ** 2, rtol=tol)
+        assert np.allclose(np.diag(core.cov[0]), d**2, rtol=tol)
         assert np.allclose(core.cov[0] / np.outer(d, d), corr, atol=tol)
     # Held bits agree, except on the knife edge where the truth sits on the bound and the
     # two differ only by rounding (then both values are within tolerance of 0).
@@ -160,7 +163,7 @@ def test_reported_covariance_matches_monte_carlo_spread():
     assert r.chi2.mean() == pytest.approx(3.0, rel=0.08)
     # Without sigma the residual-scaled std is right on average too.
     r2 = identify_impedance(f, z, nonnegative=False)
-    assert np.mean(r2.std_ca ** 2) / r.ca.var() == pytest.approx(1.0, rel=0.1)
+    assert np.mean(r2.std_ca**2) / r.ca.var() == pytest.approx(1.0, rel=0.1)
 
 
 def test_phasor_noise_propagates_to_the_fit():
@@ -171,8 +174,16 @@ def test_phasor_noise_propagates_to_the_fit():
     sn, sm = 1e-4, 1e-4
     n = 3000
     noise = lambda: (rng.standard_normal((n, 2)) + 1j * rng.standard_normal((n, 2))) / math.sqrt(2)  # noqa: E731
-    r = identify(vnet + sn * noise(), vm + sm * noise(), BOARD, SUPPLY, f, sigma_vnet=sn, sigma_vm=sm,
-                 nonnegative=False)
+    r = identify(
+        vnet + sn * noise(),
+        vm + sm * noise(),
+        BOARD,
+        SUPPLY,
+        f,
+        sigma_vnet=sn,
+        sigma_vm=sm,
+        nonnegative=False,
+    )
     assert np.all(r.status == FitStatus.OK)
     assert r.ca.std() / np.median(r.std_ca) == pytest.approx(1.0, abs=0.1)
     assert abs(r.ca.mean() - 300e-12) < 4 * r.ca.std() / math.sqrt(n) + 1e-3 * r.ca.std()
@@ -198,7 +209,9 @@ def test_time_series_detects_electrode_degradation_and_dielectric_breakdown():
         for k, fk in enumerate(f):
             vm[i, k] = complex(forward(ca[i], c, SUPPLY, fk, 12.0).vm)
     s = 2e-4  # phasor noise, V
-    noisy = lambda: s * (rng.standard_normal(vm.shape) + 1j * rng.standard_normal(vm.shape)) / math.sqrt(2)  # noqa: E731
+    noisy = lambda: (
+        s * (rng.standard_normal(vm.shape) + 1j * rng.standard_normal(vm.shape)) / math.sqrt(2)
+    )  # noqa: E731
     r = identify(vnet + noisy(), vm + noisy(), BOARD, SUPPLY, f, sigma_vnet=s, sigma_vm=s)
     assert np.all(r.status == FitStatus.OK)
     assert np.all(np.abs(r.rs - rs) < 4 * r.std_rs + 1e-9)
@@ -240,8 +253,13 @@ def test_bad_windows_get_a_status_not_an_exception():
     z = np.array([good, [np.nan, good[1]], good, [1 + 5j, 1 + 10j], good])
     sig = np.array([[1.0, 1.0], [1.0, 1.0], [1.0, 0.0], [1.0, 1.0], [1.0, 1.0]])
     r = identify_impedance(f, z, sig)
-    assert list(r.status) == [FitStatus.OK, FitStatus.NOT_FINITE, FitStatus.BAD_SIGMA,
-                              FitStatus.NOT_CAPACITIVE, FitStatus.OK]
+    assert list(r.status) == [
+        FitStatus.OK,
+        FitStatus.NOT_FINITE,
+        FitStatus.BAD_SIGMA,
+        FitStatus.NOT_CAPACITIVE,
+        FitStatus.OK,
+    ]
     assert np.isnan(r.ca[[1, 2, 3]]).all() and np.isfinite(r.ca[[0, 4]]).all()
     # A failed tone solve (|vm| >= |vnet|) becomes NaN Zt, then NOT_FINITE for that window.
     r2 = identify(np.array([12.0, 12.0]), np.array([13.0, 1.0]), BOARD, SUPPLY, f)
@@ -279,8 +297,14 @@ def test_three_simultaneous_tones_through_chain_detectors_and_fit():
     noise = 1e-3
     chans = []
     for v in (vnet_k, vm_k):
-        pin = chain.offset + sum(np.real(chain.codes_phasor(v[k], f[k]) * chain.adc.lsb
-                                         * np.exp(2j * math.pi * f[k] * t / fs)) for k in range(3))
+        pin = chain.offset + sum(
+            np.real(
+                chain.codes_phasor(v[k], f[k])
+                * chain.adc.lsb
+                * np.exp(2j * math.pi * f[k] * t / fs)
+            )
+            for k in range(3)
+        )
         pin = pin + noise * rng.standard_normal(t.size)
         chans.append((pin - chain.adc.v_min) / chain.adc.lsb)
     vnet = np.empty((m, 3), complex)
@@ -300,12 +324,19 @@ def test_three_simultaneous_tones_through_chain_detectors_and_fit():
 finite_or_not = st.floats(allow_nan=True, allow_infinity=True, width=64)
 
 
-@given(zr=st.lists(finite_or_not, min_size=3, max_size=3), zi=st.lists(finite_or_not, min_size=3, max_size=3),
-       s=st.lists(finite_or_not, min_size=3, max_size=3), use_sigma=st.booleans(), nonneg=st.booleans())
+@given(
+    zr=st.lists(finite_or_not, min_size=3, max_size=3),
+    zi=st.lists(finite_or_not, min_size=3, max_size=3),
+    s=st.lists(finite_or_not, min_size=3, max_size=3),
+    use_sigma=st.booleans(),
+    nonneg=st.booleans(),
+)
 def test_arbitrary_input_gives_a_status_never_an_exception(zr, zi, s, use_sigma, nonneg):
     z = np.array(zr, dtype=complex)
     z.imag = zi
-    r = identify_impedance([1e3, 2e3, 4e3], z, np.array(s) if use_sigma else None, nonnegative=nonneg)
+    r = identify_impedance(
+        [1e3, 2e3, 4e3], z, np.array(s) if use_sigma else None, nonnegative=nonneg
+    )
     assert r.status[0] in set(FitStatus)
     if r.status[0] == FitStatus.OK:
         assert r.ca[0] > 0 and np.isfinite([r.rs[0], r.ca[0], r.g[0]]).all()

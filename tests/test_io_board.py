@@ -1,4 +1,5 @@
 """The board's serial frames: encoding, a resynchronising reader, gaps, a real pty link."""
+
 from __future__ import annotations
 
 import os
@@ -6,7 +7,6 @@ import threading
 
 import numpy as np
 import pytest
-
 from selfsense.io.board import FrameReader, crc16, encode_frame
 
 

@@ -1,11 +1,11 @@
 """Recordings: round trips, streaming, validation of damaged files, MATLAB import."""
+
 from __future__ import annotations
 
 import zipfile
 
 import numpy as np
 import pytest
-
 from selfsense.io import Recording, RecordingError, RecordingWriter, from_mat, iter_chunks, load
 
 
@@ -14,7 +14,11 @@ def _example(n=1000):
     codes = rng.integers(0, 4096, size=(n, 2)).astype(np.int16)
     t = np.arange(n) / 40e3
     ca = 200e-12 + 1e-12 * rng.standard_normal(n)
-    return Recording({"codes": codes, "t": t, "ca": ca}, {"codes": "code", "t": "s", "ca": "F"}, {"fs": 40e3, "f": 1e3})
+    return Recording(
+        {"codes": codes, "t": t, "ca": ca},
+        {"codes": "code", "t": "s", "ca": "F"},
+        {"fs": 40e3, "f": 1e3},
+    )
 
 
 @pytest.mark.parametrize("ext", [".npz", ".csv"])
@@ -88,7 +92,9 @@ def test_writer_checks_blocks():
     from pathlib import Path
 
     with tempfile.TemporaryDirectory() as d:
-        with RecordingWriter(Path(d) / "w.npz", {"a": ("f8", (), "V"), "b": ("i2", (2,), "code")}) as w:
+        with RecordingWriter(
+            Path(d) / "w.npz", {"a": ("f8", (), "V"), "b": ("i2", (2,), "code")}
+        ) as w:
             with pytest.raises(ValueError, match="missing columns"):
                 w.write({"a": np.ones(3)})
             with pytest.raises(ValueError, match="unequal lengths"):
@@ -103,7 +109,9 @@ def test_matlab_import(tmp_path):
     from scipy.io import savemat
 
     p = tmp_path / "exp.mat"
-    savemat(p, {"vm": np.arange(100.0)[None, :], "vnet": np.ones((100, 1)), "note": "hello", "fs": 40e3})
+    savemat(
+        p, {"vm": np.arange(100.0)[None, :], "vnet": np.ones((100, 1)), "note": "hello", "fs": 40e3}
+    )
     rec = from_mat(p, units={"vm": "V", "vnet": "V"}, meta={"fs": 40e3})
     assert set(rec.columns) == {"vm", "vnet"}
     assert rec["vm"].shape == (100,) and rec["vm"][-1] == 99.0

@@ -1,10 +1,19 @@
 """The fused pipeline gives the same numbers as composing the separate pieces."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from selfsense import Circuit, LowPass1, PhaseDetector, Pid, SelfsenseError, Supply, forward, solve_capacitance
+from selfsense import (
+    Circuit,
+    LowPass1,
+    PhaseDetector,
+    Pid,
+    SelfsenseError,
+    Supply,
+    forward,
+    solve_capacitance,
+)
 from selfsense._core import CalibrationMap
 from selfsense.pipeline import FIELDS, PipelineBatch, build_pipeline, records
 
@@ -137,7 +146,9 @@ def test_core_equals_the_pure_python_reference_pipeline():
     p = make()
     p.setpoint = 0.02
     r = records(p.process(x))
-    ref = ReferencePipeline(F, FS, N, (31.1e3, 220e-12, 1.0, np.inf), (70.7, 6.4e9, 3000e-12), [0.0, 1e8], 5.0, PID)
+    ref = ReferencePipeline(
+        F, FS, N, (31.1e3, 220e-12, 1.0, np.inf), (70.7, 6.4e9, 3000e-12), [0.0, 1e8], 5.0, PID
+    )
     ref.setpoint = 0.02
     got = ref.process(x)
     np.testing.assert_allclose(r["ca"], [g[0] for g in got], rtol=1e-10)
@@ -158,7 +169,9 @@ def test_chains_are_de_embedded_before_the_solve():
     t = np.arange(len(ca) * n)
     e = np.exp(2j * np.pi * f * t / fs)
     x = np.stack([(z_vnet * e).real, (np.repeat(z_vm, n) * e).real], axis=1)
-    with_chain = build_pipeline(f, fs, n, circuit=CIRCUIT, supply=SUPPLY, chain_vnet=chain_vnet, chain_vm=chain_vm)
+    with_chain = build_pipeline(
+        f, fs, n, circuit=CIRCUIT, supply=SUPPLY, chain_vnet=chain_vnet, chain_vm=chain_vm
+    )
     np.testing.assert_allclose(records(with_chain.process(x))["ca"], ca, rtol=1e-9)
     # the same codes without de-embedding: the low-pass's 8 degrees and 1 % bias Ca
     bare = build_pipeline(f, fs, n, circuit=CIRCUIT, supply=SUPPLY)
@@ -175,8 +188,18 @@ def test_multi_tone_pipeline_tracks_breakdown():
     vnet = np.zeros(len(t))
     for f in tones:
         e = np.exp(2j * np.pi * f * t / fs)
-        z = np.concatenate([forward(np.array([300e-12]), Circuit(rm=31.1e3, ct=220e-12, rs=2e3, rp=r), SUPPLY, f, 4.0).vm
-                            .repeat(n) for r in rp])
+        z = np.concatenate(
+            [
+                forward(
+                    np.array([300e-12]),
+                    Circuit(rm=31.1e3, ct=220e-12, rs=2e3, rp=r),
+                    SUPPLY,
+                    f,
+                    4.0,
+                ).vm.repeat(n)
+                for r in rp
+            ]
+        )
         vnet += (4.0 * e).real
         vm += (z * e).real
     p = build_pipeline(tones[0], fs, n, circuit=CIRCUIT, supply=SUPPLY, extra_tones=tones[1:])
@@ -187,7 +210,9 @@ def test_multi_tone_pipeline_tracks_breakdown():
     assert np.all(r["rp"][:6] > 1e9)
     np.testing.assert_allclose(r["rp"][6:], 1e6, rtol=1e-4)
     with pytest.raises(SelfsenseError, match="method"):
-        build_pipeline(1e3, fs, n, circuit=CIRCUIT, supply=SUPPLY, method="a1_exact", extra_tones=[3e3])
+        build_pipeline(
+            1e3, fs, n, circuit=CIRCUIT, supply=SUPPLY, method="a1_exact", extra_tones=[3e3]
+        )
 
 
 def test_calibration_overflow_is_flagged_not_a_silent_nan():
@@ -200,7 +225,9 @@ def test_calibration_overflow_is_flagged_not_a_silent_nan():
     assert np.all(r["solve_status"] == 0)
     np.testing.assert_array_equal(r["calibration_overflow"], [False, True, False, True, False])
     assert np.all(np.isnan(r["x"][[1, 3]]))
-    np.testing.assert_allclose(r["x"][[0, 2, 4]], c2 * (r["ca"][[0, 2, 4]] / 1e-12) ** 2, rtol=1e-12)
+    np.testing.assert_allclose(
+        r["x"][[0, 2, 4]], c2 * (r["ca"][[0, 2, 4]] / 1e-12) ** 2, rtol=1e-12
+    )
     # an ordinary map never raises the flag
     r = records(make(pid=None).process(x))
     assert not r["calibration_overflow"].any()

@@ -1,4 +1,5 @@
 """The README's Python code blocks run as written."""
+
 from __future__ import annotations
 
 import re

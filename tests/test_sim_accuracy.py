@@ -17,13 +17,13 @@ fs / f         substeps  Vm error     tolerance asserted here
 40 kHz/1 kHz   10        1.0e-5       2e-5
 =============  ========  ===========  =========================
 """
+
 from __future__ import annotations
 
 import math
 
 import numpy as np
 import pytest
-
 from selfsense import demodulate, sim
 
 
@@ -35,7 +35,13 @@ def hi_res(cfg: sim.SimulationConfig) -> sim.SimulationConfig:
 
 @pytest.mark.parametrize(
     "fs,f,m,tol",
-    [(1e6, 10e3, 1, 3e-4), (1e6, 10e3, 2, 6e-5), (1e6, 10e3, 4, 2e-5), (40e3, 1e3, 4, 1.2e-4), (40e3, 1e3, 10, 2e-5)],
+    [
+        (1e6, 10e3, 1, 3e-4),
+        (1e6, 10e3, 2, 6e-5),
+        (1e6, 10e3, 4, 2e-5),
+        (40e3, 1e3, 4, 1.2e-4),
+        (40e3, 1e3, 10, 2e-5),
+    ],
 )
 def test_vm_phasor_matches_ac_solution(fs, f, m, tol):
     # integrated tones (the formulation used with DDS)
@@ -51,7 +57,9 @@ def test_vm_phasor_matches_ac_solution(fs, f, m, tol):
     assert 0.3 * pred < err < 3 * pred, (err, pred)
 
 
-@pytest.mark.parametrize("fs,f,m", [(1e6, 10e3, 1), (40e3, 1e3, 1), (200e3, 10e3, 1), (200e3, 10e3, 2)])
+@pytest.mark.parametrize(
+    "fs,f,m", [(1e6, 10e3, 1), (40e3, 1e3, 1), (200e3, 10e3, 1), (200e3, 10e3, 2)]
+)
 def test_exact_tones(fs, f, m):
     # the tone's response is carried in closed form: the network state is exact to
     # rounding whatever the step; in ADC codes the chain's third-order error remains
@@ -95,11 +103,17 @@ def test_adc_codes_match_chain_response():
 
 
 def test_multitone_superposes():
-    cfg = hi_res(sim.SimulationConfig(fs=1e6, tones=[sim.Tone(6.0, 10e3), sim.Tone(4.0, 30e3, 0.5)], substeps=8))
+    cfg = hi_res(
+        sim.SimulationConfig(
+            fs=1e6, tones=[sim.Tone(6.0, 10e3), sim.Tone(4.0, 30e3, 0.5)], substeps=8
+        )
+    )
     run = sim.simulate(cfg, 1e-3, ca=300e-12, record=True)
     for tone in cfg.tones:
         x = demodulate(run.internals["vm"], tone.frequency, 1e6, 1000)[0, 0]
-        want = sim.ac_solution(cfg.network, tone.frequency, 300e-12, vnet=tone.amplitude * np.exp(1j * tone.phase))["vm"]
+        want = sim.ac_solution(
+            cfg.network, tone.frequency, 300e-12, vnet=tone.amplitude * np.exp(1j * tone.phase)
+        )["vm"]
         assert abs(x / want - 1) < 5e-5
 
 

@@ -1,4 +1,5 @@
 """Every public callable of selfsense.sim documents every parameter (numpydoc)."""
+
 from __future__ import annotations
 
 import importlib
@@ -7,8 +8,14 @@ import re
 
 import pytest
 
-MODULES = ["selfsense.sim", "selfsense.sim.waveforms", "selfsense.sim.ripple", "selfsense.sim.run",
-           "selfsense.sim.presets", "selfsense.sim.config"]
+MODULES = [
+    "selfsense.sim",
+    "selfsense.sim.waveforms",
+    "selfsense.sim.ripple",
+    "selfsense.sim.run",
+    "selfsense.sim.presets",
+    "selfsense.sim.config",
+]
 
 
 def _public():
@@ -27,8 +34,13 @@ def _params(obj):
         sig = inspect.signature(obj)
     except (TypeError, ValueError):
         return []
-    return [n for n, p in sig.parameters.items() if n not in ("self", "cls") and not n.startswith("_")
-            and p.kind is not inspect.Parameter.VAR_POSITIONAL]
+    return [
+        n
+        for n, p in sig.parameters.items()
+        if n not in ("self", "cls")
+        and not n.startswith("_")
+        and p.kind is not inspect.Parameter.VAR_POSITIONAL
+    ]
 
 
 CASES = _public()
@@ -38,6 +50,9 @@ CASES = _public()
 def test_documents_its_parameters(name, obj):
     doc = inspect.getdoc(obj) or ""
     assert doc, f"{name} has no docstring"
-    missing = [p for p in _params(obj)
-               if not re.search(rf"^\s*(\*\*)?(\w+\s*,\s*)*{re.escape(p)}\s*(,\s*\w+\s*)*(:|$)", doc, re.M)]
+    missing = [
+        p
+        for p in _params(obj)
+        if not re.search(rf"^\s*(\*\*)?(\w+\s*,\s*)*{re.escape(p)}\s*(,\s*\w+\s*)*(:|$)", doc, re.M)
+    ]
     assert not missing, f"{name}: undocumented parameters {missing}"

@@ -9,6 +9,7 @@ within 0.5 % RMS (measured: ≈ 2e-5); the comparison starts after 1 ms because 
 programs define the state at t = 0 differently (ngspice's `uic` solves node voltages at
 t = 0, we start from the zero state), and that start-up decays in ≈ 50 µs.
 """
+
 from __future__ import annotations
 
 import math
@@ -17,20 +18,32 @@ import subprocess
 
 import numpy as np
 import pytest
-
 from selfsense import sim
 
 NGSPICE = shutil.which("ngspice")
-pytestmark = pytest.mark.skipif(NGSPICE is None, reason="ngspice is not installed (apt-get install -y ngspice)")
+pytestmark = pytest.mark.skipif(
+    NGSPICE is None, reason="ngspice is not installed (apt-get install -y ngspice)"
+)
 
 TOL_RMS = 5e-3
 
 
-def netlist(net: sim.Network, f: float, amp: float, ca_expr: str, hv_src: str, t_end: float, t_step: float, rp: float) -> str:
+def netlist(
+    net: sim.Network,
+    f: float,
+    amp: float,
+    ca_expr: str,
+    hv_src: str,
+    t_end: float,
+    t_step: float,
+    rp: float,
+) -> str:
     zener = ""
     if math.isfinite(net.zener_v):
         zv, zr = net.zener_v, net.zener_r
-        zener = f"Bz j 0 I = V(j) > {zv} ? (V(j)-{zv})/{zr} : (V(j) < -{zv} ? (V(j)+{zv})/{zr} : 0)\n"
+        zener = (
+            f"Bz j 0 I = V(j) > {zv} ? (V(j)-{zv})/{zr} : (V(j) < -{zv} ? (V(j)+{zv})/{zr} : 0)\n"
+        )
     rp_line = f"Rp a o {rp}\n" if math.isfinite(rp) else ""
     return f"""* selfsense simulator cross-check
 Vg g 0 SIN(0 {amp} {f} 0 0 90)
@@ -59,7 +72,9 @@ quit
 
 def run_ngspice(tmp_path, text: str) -> tuple[np.ndarray, np.ndarray]:
     (tmp_path / "t.cir").write_text(text)
-    p = subprocess.run([NGSPICE, "-b", "t.cir"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    p = subprocess.run(
+        [NGSPICE, "-b", "t.cir"], cwd=tmp_path, capture_output=True, text=True, timeout=300
+    )
     assert p.returncode == 0, p.stdout + p.stderr
     d = np.loadtxt(tmp_path / "out.txt")
     return d[:, 0], d[:, 1] - d[:, 3]
@@ -76,7 +91,9 @@ def compare(t_sp, vm_sp, run, skip: float) -> float:
 def test_fixed_capacitance_matches_ngspice(tmp_path):
     cfg = sim.upgrade_board(substeps=4)
     cfg.network.zener_v = math.inf
-    t_sp, vm_sp = run_ngspice(tmp_path, netlist(cfg.network, 10e3, 12.0, "200p", "Vhv h 0 DC 0", 10e-3, 1e-6, math.inf))
+    t_sp, vm_sp = run_ngspice(
+        tmp_path, netlist(cfg.network, 10e3, 12.0, "200p", "Vhv h 0 DC 0", 10e-3, 1e-6, math.inf)
+    )
     run = sim.simulate(cfg, 10e-3, ca=200e-12, record=True, settle=False)
     err = compare(t_sp, vm_sp, run, 1e-3)
     print(f"fixed C: RMS difference {err:.2e}")
@@ -90,13 +107,17 @@ def test_varying_capacitance_under_kilovolts_with_clamp_matches_ngspice(tmp_path
     net = cfg.network
     rp = 1e9
     t_step = 20e-3
-    hv = "Vhv h 0 SIN(3000 1000 50 0 0 0)\nVst h2 h PWL(0 0 {0} 0 {1} 1000)".format(t_step, t_step + 3e-6)
-    text = netlist(net, 10e3, 12.0, "200p*(1+0.5*sin(2*3.141592653589793*50*time))", hv, 40e-3, 1e-6, rp)
+    hv = f"Vhv h 0 SIN(3000 1000 50 0 0 0)\nVst h2 h PWL(0 0 {t_step} 0 {t_step + 3e-6} 1000)"
+    text = netlist(
+        net, 10e3, 12.0, "200p*(1+0.5*sin(2*3.141592653589793*50*time))", hv, 40e-3, 1e-6, rp
+    )
     # the step source sits between h and h2: the supply network hangs from h2
     text = text.replace("Rpp o h ", "Rpp o h2 ").replace("Cf c h ", "Cf c h2 ")
     t_sp, vm_sp = run_ngspice(tmp_path, text)
     ca = lambda t: 200e-12 * (1 + 0.5 * np.sin(2 * np.pi * 50 * t))
-    cmd = sim.waveforms.sine(1000, 50, offset=3000) + sim.waveforms.ramp(0, 1000, t_step, t_step + 3e-6)
+    cmd = sim.waveforms.sine(1000, 50, offset=3000) + sim.waveforms.ramp(
+        0, 1000, t_step, t_step + 3e-6
+    )
     run = sim.simulate(cfg, 40e-3, ca=ca, rp=rp, command=cmd, record=True, settle=False)
     assert np.max(np.abs(run.internals["vj"])) > net.zener_v  # the clamp was exercised
     err = compare(t_sp, vm_sp, run, 1e-3)
@@ -114,11 +135,21 @@ def test_seed_rate_matches_ngspice(tmp_path):
     # 40 kHz ADC, 1 kHz tone, automatic substeps, Ca moving at 5 Hz, HV 3 kV ± 1 kV at 5 Hz.
     cfg = sim.seed_board()
     cfg.network.zener_v = math.inf
-    text = netlist(cfg.network, 1e3, 12.0, "200p*(1+0.5*sin(2*3.141592653589793*5*time))",
-                   "Vhv h 0 SIN(3000 1000 5 0 0 0)", 0.2, 25e-6, math.inf)
+    text = netlist(
+        cfg.network,
+        1e3,
+        12.0,
+        "200p*(1+0.5*sin(2*3.141592653589793*5*time))",
+        "Vhv h 0 SIN(3000 1000 5 0 0 0)",
+        0.2,
+        25e-6,
+        math.inf,
+    )
     t_sp, vm_sp = run_ngspice(tmp_path, text)
     ca = lambda t: 200e-12 * (1 + 0.5 * np.sin(2 * np.pi * 5 * t))
-    run = sim.simulate(cfg, 0.2, ca=ca, command=sim.waveforms.sine(1000, 5, offset=3000), record=True, settle=False)
+    run = sim.simulate(
+        cfg, 0.2, ca=ca, command=sim.waveforms.sine(1000, 5, offset=3000), record=True, settle=False
+    )
     err = compare(t_sp, vm_sp, run, 1e-3)
     print(f"seed rate: RMS difference {err:.2e}")
     assert err < TOL_RMS

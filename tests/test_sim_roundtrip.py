@@ -18,11 +18,11 @@ set-up                window  no HV       HV on
 1 MHz, 10 kHz, N=1000 hann    < 1e-3      < 1e-3
 ====================  ======  ==========  ===========
 """
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from selfsense import sim
 
 
@@ -44,7 +44,9 @@ CA = lambda t: 200e-12 * (1 + 0.5 * np.sin(2 * np.pi * 1.0 * t))
 
 def run(cfg, window, hv: bool, n_win, duration, solve=exact_solve):
     cmd = sim.waveforms.sine(1000, 5, offset=3000) if hv else 0.0
-    return sim.round_trip(cfg, duration, ca=CA, window_length=n_win, window=window, command=cmd, solve=solve)
+    return sim.round_trip(
+        cfg, duration, ca=CA, window_length=n_win, window=window, command=cmd, solve=solve
+    )
 
 
 def hi_res(cfg):
@@ -54,7 +56,9 @@ def hi_res(cfg):
     return cfg
 
 
-@pytest.mark.parametrize("solve", [sim.project_solve, exact_solve], ids=["solve_capacitance", "exact"])
+@pytest.mark.parametrize(
+    "solve", [sim.project_solve, exact_solve], ids=["solve_capacitance", "exact"]
+)
 @pytest.mark.parametrize("hv", [False, True])
 def test_seed_rate_round_trip_hann_within_0p1_percent(hv, solve):
     r = run(hi_res(sim.seed_board()), "hann", hv, 400, 1.0, solve)
@@ -63,7 +67,9 @@ def test_seed_rate_round_trip_hann_within_0p1_percent(hv, solve):
     assert err < 1e-3
 
 
-@pytest.mark.parametrize("solve", [sim.project_solve, exact_solve], ids=["solve_capacitance", "exact"])
+@pytest.mark.parametrize(
+    "solve", [sim.project_solve, exact_solve], ids=["solve_capacitance", "exact"]
+)
 @pytest.mark.parametrize("hv", [False, True])
 def test_upgrade_round_trip_hann_within_0p1_percent(hv, solve):
     r = run(hi_res(sim.upgrade_board()), "hann", hv, 1000, 0.25, solve)
@@ -80,12 +86,24 @@ def test_noise_spread_matches_the_cramer_rao_bound(window):
 
     cfg = hi_res(sim.seed_board(noise=sim.NoiseConfig(seed=11, adc_rms=0.5e-3)))
     r = sim.round_trip(cfg, 10.0, ca=300e-12, window_length=400, window=window)
-    nb = noise_bound(300e-12, cfg.network.circuit(), cfg.network.supply(), 1e3, 12.0, window_length=400,
-                     noise_rms=0.5e-3, window=window, chain_vm=cfg.signal.to_chain(),
-                     chain_vnet=cfg.reference.to_chain(), quantization=False)
+    nb = noise_bound(
+        300e-12,
+        cfg.network.circuit(),
+        cfg.network.supply(),
+        1e3,
+        12.0,
+        window_length=400,
+        noise_rms=0.5e-3,
+        window=window,
+        chain_vm=cfg.signal.to_chain(),
+        chain_vnet=cfg.reference.to_chain(),
+        quantization=False,
+    )
     sd = float(np.std(r.ca_est))
     bound = float(np.asarray(nb.std_ca).ravel()[0])
-    print(f"{window}: std {sd:.3e} F, bound {bound:.3e} F, ratio {sd / bound:.3f} over {r.ca_est.size} windows")
+    print(
+        f"{window}: std {sd:.3e} F, bound {bound:.3e} F, ratio {sd / bound:.3f} over {r.ca_est.size} windows"
+    )
     assert abs(np.mean(r.ca_est) / 300e-12 - 1) < 3 * bound / 300e-12
     assert 0.85 < sd / bound < 1.15  # 1000 windows: the std estimate itself is good to ≈ 2 %
 

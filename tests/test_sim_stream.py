@@ -1,12 +1,11 @@
 """Streaming, inputs, supplies, noise and file replay of the simulator."""
+
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 import pytest
-
 from selfsense import SelfsenseError, sim
 
 RIPPLE_DIR = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "psu-ripple"
@@ -71,7 +70,9 @@ def test_supply_ripple_level_follows_table():
 
 
 def test_lf_supply_noise_band_and_level():
-    cfg = sim.seed_board(noise=sim.NoiseConfig(seed=2, lf=((0.0, 0.0), (4000.0, 4.0)), lf_cutoff=2e3))
+    cfg = sim.seed_board(
+        noise=sim.NoiseConfig(seed=2, lf=((0.0, 0.0), (4000.0, 4.0)), lf_cutoff=2e3)
+    )
     run = sim.simulate(cfg, 2.0, ca=200e-12, command=2000.0, record=True)
     x = run.internals["vhv"] - 2000.0
     assert abs(np.std(x) / 2.0 - 1) < 0.05
@@ -86,13 +87,22 @@ def test_trek_slew_and_emco_timing():
     cfg = sim.seed_board(supply=sim.trek(), substeps=1)
     cfg.fs = 1e6
     cfg.tones = [sim.Tone(12.0, 10e3)]
-    run = sim.simulate(cfg, 50e-6, ca=200e-12, command=sim.waveforms.steps([10e-6], [0.0, 0.6]), record=True, settle=True)
+    run = sim.simulate(
+        cfg,
+        50e-6,
+        ca=200e-12,
+        command=sim.waveforms.steps([10e-6], [0.0, 0.6]),
+        record=True,
+        settle=True,
+    )
     v = run.internals["vhv"]
     slope = np.max(np.diff(v)) * cfg.fs
     # 350 V/µs, or less when the 12 mA limit binds on the series load capacitance
     assert 50e6 < slope <= 350e6 * 1.0001
     cfg = sim.seed_board(supply=sim.emco(), substeps=1)
-    run = sim.simulate(cfg, 1.5, ca=200e-12, command=sim.waveforms.steps([0.1, 0.6], [0.0, 2.5, 0.0]), record=True)
+    run = sim.simulate(
+        cfg, 1.5, ca=200e-12, command=sim.waveforms.steps([0.1, 0.6], [0.0, 2.5, 0.0]), record=True
+    )
     v = run.internals["vhv"]
     t = run.t
     first = t[np.argmax(v > 1.0)]
@@ -136,7 +146,10 @@ def test_errors_name_the_parameter():
         sim.Simulator({"fs": 1e3, "noise": {"bogus": 1}})
 
 
-@pytest.mark.skipif(not RIPPLE_DIR.is_dir(), reason=f"ripple recordings not found at {RIPPLE_DIR} (shared data absent)")
+@pytest.mark.skipif(
+    not RIPPLE_DIR.is_dir(),
+    reason=f"ripple recordings not found at {RIPPLE_DIR} (shared data absent)",
+)
 def test_ripple_files_read_and_replay():
     means, rms = [], []
     for kv in (2, 4, 6, 8):

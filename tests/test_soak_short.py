@@ -2,6 +2,7 @@
 through the fused pipeline in odd-sized chunks, with ``benches/soak_pipeline.py``; the
 capacitance error and the resident memory must not drift. The full 1e9-frame run and its
 figures are in ``docs/reliability.md``."""
+
 from __future__ import annotations
 
 import importlib.util

@@ -4,6 +4,7 @@ Valid domain of the round trips: the exact solves lose digits only to the cancel
 ``solve_condition`` measures (relative error ~ kappa * 2.2e-16). ``kappa <= 1e5`` is
 where 1e-9 is reachable; outside it we check the error against the bound instead.
 """
+
 import cmath
 import math
 import os
@@ -12,7 +13,6 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
-
 from selfsense import Circuit, Supply, forward, solve_capacitance, solve_condition
 from selfsense.reference import solve as ref
 
@@ -27,16 +27,18 @@ def log_uniform(lo, hi):
 
 # The issue's ranges: Rm 1 kOhm-10 MOhm, Ca 10 pF-100 nF, Cf 100 pF-1 uF, Rpp 1 MOhm-100 GOhm,
 # Rs 0-100 kOhm, f 100 Hz-100 kHz; plus Ct 22 pF-2.2 nF, Rps 0-10 kOhm.
-points = st.fixed_dictionaries({
-    "rm": log_uniform(1e3, 1e7),
-    "ct": log_uniform(22e-12, 2.2e-9),
-    "rs": st.one_of(st.just(0.0), st.floats(0.0, 1e5)),
-    "rps": st.one_of(st.just(0.0), st.floats(0.0, 1e4)),
-    "rpp": st.one_of(log_uniform(1e6, 1e11), st.just(math.inf)),
-    "cf": log_uniform(100e-12, 1e-6),
-    "f": log_uniform(100.0, 1e5),
-    "ca": log_uniform(10e-12, 100e-9),
-})
+points = st.fixed_dictionaries(
+    {
+        "rm": log_uniform(1e3, 1e7),
+        "ct": log_uniform(22e-12, 2.2e-9),
+        "rs": st.one_of(st.just(0.0), st.floats(0.0, 1e5)),
+        "rps": st.one_of(st.just(0.0), st.floats(0.0, 1e4)),
+        "rpp": st.one_of(log_uniform(1e6, 1e11), st.just(math.inf)),
+        "cf": log_uniform(100e-12, 1e-6),
+        "f": log_uniform(100.0, 1e5),
+        "ca": log_uniform(10e-12, 100e-9),
+    }
+)
 
 
 def setup(p, rp=None):
@@ -48,6 +50,7 @@ def ref_args(p):
 
 
 # --- forward model ---------------------------------------------------------------------
+
 
 @settings(max_examples=EXAMPLES, deadline=None)
 @given(points, st.one_of(st.none(), log_uniform(1e3, 1e12)))
@@ -63,8 +66,12 @@ def test_forward_matches_reference_and_kirchhoff(p, rp):
             assert abs(a - b) <= 1e-12 * abs(b) + 1e-300, name
     # Kirchhoff: Vnet = Vm + Vj, Im = It + Ia, Vj = Va + Vo (relative to the largest term).
     assert np.all(np.abs(got.vm + got.vj - vnet) <= 1e-13 * 12.0)
-    assert np.all(np.abs(got.im - got.it - got.ia) <= 1e-13 * np.maximum(np.abs(got.im), np.abs(got.it)))
-    assert np.all(np.abs(got.va + got.vo - got.vj) <= 1e-13 * np.maximum(np.abs(got.va), np.abs(got.vo)))
+    assert np.all(
+        np.abs(got.im - got.it - got.ia) <= 1e-13 * np.maximum(np.abs(got.im), np.abs(got.it))
+    )
+    assert np.all(
+        np.abs(got.va + got.vo - got.vj) <= 1e-13 * np.maximum(np.abs(got.va), np.abs(got.vo))
+    )
 
 
 def test_forward_keeps_the_shape_and_rejects_bad_ca():
@@ -81,9 +88,14 @@ def test_forward_keeps_the_shape_and_rejects_bad_ca():
 
 # --- core == reference, every method, physical and perturbed measurements ---------------
 
+
 @settings(max_examples=EXAMPLES, deadline=None)
-@given(points, st.sampled_from(["phasor", "phasor_rp", "a1_exact", "a1", "a1_printed"]),
-       st.floats(-0.2, 0.2), st.floats(-0.2, 0.2))
+@given(
+    points,
+    st.sampled_from(["phasor", "phasor_rp", "a1_exact", "a1", "a1_printed"]),
+    st.floats(-0.2, 0.2),
+    st.floats(-0.2, 0.2),
+)
 def test_core_matches_reference(p, method, dmag, dphase):
     c, s = setup(p)
     vnet = 1.0
@@ -98,7 +110,9 @@ def test_core_matches_reference(p, method, dmag, dphase):
     for i, w in enumerate(want):
         assert got.status[i] == w.status
         if w.status != 0:
-            assert all(math.isnan(float(getattr(got, n)[i])) for n in ("ca", "rs", "rp", "tan_delta"))
+            assert all(
+                math.isnan(float(getattr(got, n)[i])) for n in ("ca", "rs", "rp", "tan_delta")
+            )
             continue
         wc = 2 * math.pi * p["f"] * w.ca  # the dielectric's susceptance, S
         assert abs(got.ca[i] - w.ca) <= tol * w.ca
@@ -109,6 +123,7 @@ def test_core_matches_reference(p, method, dmag, dphase):
 
 
 # --- round trips -------------------------------------------------------------------------
+
 
 @settings(max_examples=EXAMPLES, deadline=None)
 @given(points, st.sampled_from(["phasor", "a1_exact"]))
@@ -132,9 +147,23 @@ def test_the_valid_domain_is_most_of_the_range():
     rng = np.random.default_rng(7)
     n = 400
     lu = lambda lo, hi: np.exp(rng.uniform(np.log(lo), np.log(hi), n))  # noqa: E731
-    rm, ct, cf, rpp, f, ca = lu(1e3, 1e7), lu(22e-12, 2.2e-9), lu(1e-10, 1e-6), lu(1e6, 1e11), lu(100, 1e5), lu(1e-11, 1e-7)
+    rm, ct, cf, rpp, f, ca = (
+        lu(1e3, 1e7),
+        lu(22e-12, 2.2e-9),
+        lu(1e-10, 1e-6),
+        lu(1e6, 1e11),
+        lu(100, 1e5),
+        lu(1e-11, 1e-7),
+    )
     rs, rps = rng.uniform(0, 1e5, n), rng.uniform(0, 1e4, n)
-    k = [float(solve_condition(ca[i], Circuit(rm[i], ct[i], rs[i]), Supply(rps[i], rpp[i], cf[i]), f[i])) for i in range(n)]
+    k = [
+        float(
+            solve_condition(
+                ca[i], Circuit(rm[i], ct[i], rs[i]), Supply(rps[i], rpp[i], cf[i]), f[i]
+            )
+        )
+        for i in range(n)
+    ]
     assert np.mean(np.array(k) <= VALID_KAPPA) > 0.9
 
 
@@ -151,7 +180,9 @@ def test_phasor_recovers_rp_and_tan_delta(p, rp):
     k_ca = kappa * (abs(zd) + p["rs"]) / abs(zd)
     k_rp = k_ca * max(1.0, w * p["ca"] * rp)
     assume(k_rp <= VALID_KAPPA)
-    sol = solve_capacitance(1.0, np.atleast_1d(vm), c, s, p["f"], method="phasor", full=True, estimate="rp")
+    sol = solve_capacitance(
+        1.0, np.atleast_1d(vm), c, s, p["f"], method="phasor", full=True, estimate="rp"
+    )
     assert sol.status[0] == 0
     assert abs(sol.ca[0] - p["ca"]) <= 1e-9 * p["ca"]
     assert abs(sol.rp[0] - rp) <= 1e-9 * rp
@@ -221,7 +252,10 @@ def test_printed_a1_reproduces_the_notes_example():
     # Rpp 1 GOhm, 12 V at 1 kHz: -35 % with both printed forms.
     c, s = Circuit(100e3, 220e-12, 10e3), Supply(1e3, 1e9, 10e-9)
     vm = complex(forward(1e-9, c, s, 1e3, 12.0).vm)
-    got = {m: solve_capacitance(12.0, vm, c, s, 1e3, method=m) for m in ("a1_printed", "a1", "a1_exact", "phasor")}
+    got = {
+        m: solve_capacitance(12.0, vm, c, s, 1e3, method=m)
+        for m in ("a1_printed", "a1", "a1_exact", "phasor")
+    }
     assert got["a1_printed"] / 1e-9 - 1 == pytest.approx(-0.3507, abs=5e-4)
     assert abs(got["a1"] / 1e-9 - 1) < 1e-5
     assert got["a1_exact"] == pytest.approx(1e-9, rel=1e-12)

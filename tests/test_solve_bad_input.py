@@ -1,5 +1,6 @@
 """Non-physical measurements: NaN plus a status per element in array mode, a ValueError
 naming the parameter in scalar mode; argument errors name the argument."""
+
 import math
 import os
 
@@ -7,9 +8,14 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
 from selfsense import (
-    METHODS, Circuit, SelfsenseError, SolveStatus, Supply, forward, solve_capacitance,
+    METHODS,
+    Circuit,
+    SelfsenseError,
+    SolveStatus,
+    Supply,
+    forward,
+    solve_capacitance,
 )
 from selfsense.reference import solve as ref
 
@@ -33,7 +39,12 @@ BAD = [
 def test_status_names_match_the_reference_codes():
     for s in SolveStatus:
         assert getattr(ref, s.name) == int(s)
-    assert [s.name for s in SolveStatus][:4] == ["OK", "NOT_FINITE", "NO_SIGNAL", "VM_NOT_BELOW_VNET"]
+    assert [s.name for s in SolveStatus][:4] == [
+        "OK",
+        "NOT_FINITE",
+        "NO_SIGNAL",
+        "VM_NOT_BELOW_VNET",
+    ]
 
 
 @pytest.mark.parametrize("method", ["phasor", "a1_exact"])
@@ -42,7 +53,9 @@ def test_array_mode_flags_each_bad_element_and_solves_the_rest(method):
     vm = np.array([VM_OK] + [b[1] for b in BAD] + [VM_OK])
     sol = solve_capacitance(vnet, vm, C, S, F, method=method, full=True)
     assert list(sol.status) == [0] + [int(b[2]) for b in BAD] + [0]
-    assert sol.ca[0] == pytest.approx(470e-12, rel=1e-12) and sol.ca[-1] == pytest.approx(470e-12, rel=1e-12)
+    assert sol.ca[0] == pytest.approx(470e-12, rel=1e-12) and sol.ca[-1] == pytest.approx(
+        470e-12, rel=1e-12
+    )
     for arr in (sol.ca, sol.rs, sol.rp, sol.tan_delta):
         assert np.all(np.isnan(arr[1:-1]))
     ca = solve_capacitance(vnet, vm, C, S, F, method=method)
@@ -85,7 +98,9 @@ def test_scalar_full_returns_floats():
 
 
 def test_argument_errors_name_the_argument():
-    with pytest.raises(ValueError, match="^method must be 'phasor', 'a1_exact', 'a1' or 'a1_printed', got \"A2\""):
+    with pytest.raises(
+        ValueError, match="^method must be 'phasor', 'a1_exact', 'a1' or 'a1_printed', got \"A2\""
+    ):
         solve_capacitance(VNET, VM_OK, C, S, F, method="A2")
     with pytest.raises(ValueError, match="^estimate must be 'rs' or 'rp'"):
         solve_capacitance(VNET, VM_OK, C, S, F, estimate="ca")
@@ -119,7 +134,10 @@ finite = st.floats(allow_nan=True, allow_infinity=True, width=64)
 
 
 @settings(max_examples=max(300, EXAMPLES), deadline=None)
-@given(st.lists(st.tuples(finite, finite, finite, finite), min_size=1, max_size=8), st.sampled_from(METHODS))
+@given(
+    st.lists(st.tuples(finite, finite, finite, finite), min_size=1, max_size=8),
+    st.sampled_from(METHODS),
+)
 def test_arbitrary_input_never_raises_and_matches_the_reference_status(rows, method):
     vnet = np.array([complex(a, b) for a, b, _, _ in rows])
     vm = np.array([complex(c, d) for _, _, c, d in rows])
@@ -132,7 +150,9 @@ def test_arbitrary_input_never_raises_and_matches_the_reference_status(rows, met
     # (components 0 or within 1e-150 ... 1e150) and |vm| is not |vnet| to within rounding.
     for i, (a, b) in enumerate(zip(vnet, vm)):
         parts = (a.real, a.imag, b.real, b.imag)
-        if not all(math.isnan(x) or math.isinf(x) or x == 0 or 1e-150 <= abs(x) <= 1e150 for x in parts):
+        if not all(
+            math.isnan(x) or math.isinf(x) or x == 0 or 1e-150 <= abs(x) <= 1e150 for x in parts
+        ):
             continue
         if np.isfinite(a) and np.isfinite(b) and a != 0 and abs(abs(b) / abs(a) - 1) < 1e-12:
             continue
@@ -143,8 +163,12 @@ def test_arbitrary_input_never_raises_and_matches_the_reference_status(rows, met
 
 def test_binding_checks_lengths_itself():
     from selfsense import _core
+
     args = (C.rm, C.ct, C.rs, S.rps, S.rpp, S.cf, F, "phasor", "rs", False)
-    with pytest.raises(SelfsenseError, match=r"^vm has the wrong number of elements \(1 or the output length\): expected 2, got 3"):
+    with pytest.raises(
+        SelfsenseError,
+        match=r"^vm has the wrong number of elements \(1 or the output length\): expected 2, got 3",
+    ):
         _core.solve_array(np.ones(2, complex), np.ones(3, complex), *args)
     with pytest.raises(ValueError, match="^vm: .*contiguous"):
         _core.solve_array(np.ones(1, complex), np.ones(6, complex)[::2], *args)

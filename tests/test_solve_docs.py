@@ -1,10 +1,10 @@
 """Every public parameter of the solve/circuit API is documented (numpydoc), with SI units,
 and the docstring examples run."""
+
 import doctest
 import inspect
 
 import pytest
-
 import selfsense.circuit
 import selfsense.solve
 from selfsense import Circuit, Supply, forward, solve_capacitance, solve_condition

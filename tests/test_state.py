@@ -7,6 +7,7 @@ clear error and changes nothing.
 summed in another order than in one, which moves results by rounding only (checked here to
 1e-12 relative against a single call), so bit-identity is judged at equal call boundaries.
 """
+
 from __future__ import annotations
 
 import copy
@@ -17,11 +18,20 @@ import textwrap
 
 import numpy as np
 import pytest
+import selfsense
 from hypothesis import given
 from hypothesis import strategies as st
-
-import selfsense
-from selfsense import Biquad, CalibrationMap, Circuit, LowPass1, PhaseDetector, Pid, SelfsenseError, Supply, forward
+from selfsense import (
+    Biquad,
+    CalibrationMap,
+    Circuit,
+    LowPass1,
+    PhaseDetector,
+    Pid,
+    SelfsenseError,
+    Supply,
+    forward,
+)
 from selfsense._core import STATE_VERSION
 from selfsense.pipeline import PipelineBatch, build_pipeline
 
@@ -30,7 +40,9 @@ FS, F, N = 1e6, 1e4, 1000
 CIRCUIT, SUPPLY = Circuit.authors_board(), Supply.authors_firmware()
 
 
-def signal(n: int, seed: int = 0, dtype: str = "float64", tones: tuple[float, ...] = ()) -> np.ndarray:
+def signal(
+    n: int, seed: int = 0, dtype: str = "float64", tones: tuple[float, ...] = ()
+) -> np.ndarray:
     """Two channels (Vnet, Vm) of a 200 pF actuator from the exact forward model at 10 kHz
     and each extra tone (6 V each), plus noise; int16 as 1 mV codes."""
     rng = np.random.default_rng(seed)
@@ -46,9 +58,20 @@ def signal(n: int, seed: int = 0, dtype: str = "float64", tones: tuple[float, ..
 
 
 def pipeline(hop: int = N, tones: tuple[float, ...] = (), health=None):
-    p = build_pipeline(F, FS, N, hop, circuit=CIRCUIT, supply=SUPPLY, calibration=CalibrationMap.polynomial([0.0, 1e8]),
-                       filter_cutoff=50.0, pid=dict(kp=4.5e4, ki=9e5, kd=1e3, out_min=0, out_max=6000, slew=2e5),
-                       window="hann", extra_tones=tones, health=health)
+    p = build_pipeline(
+        F,
+        FS,
+        N,
+        hop,
+        circuit=CIRCUIT,
+        supply=SUPPLY,
+        calibration=CalibrationMap.polynomial([0.0, 1e8]),
+        filter_cutoff=50.0,
+        pid=dict(kp=4.5e4, ki=9e5, kd=1e3, out_min=0, out_max=6000, slew=2e5),
+        window="hann",
+        extra_tones=tones,
+        health=health,
+    )
     p.setpoint = 0.016
     return p
 
@@ -67,9 +90,15 @@ def same(a: np.ndarray, b: np.ndarray) -> bool:
 cuts_st = st.lists(st.integers(0, 6000), min_size=1, max_size=4).map(sorted)
 
 
-@given(cuts=cuts_st, resume_at=st.integers(0, 3), protocol=st.sampled_from(PROTOCOLS),
-       algorithm=st.sampled_from(["iq", "goertzel"]), window=st.sampled_from(["rect", "hann", ("kaiser", 6.0)]),
-       hop=st.sampled_from([1000, 250, 333]), dtype=st.sampled_from(["float64", "int16"]))
+@given(
+    cuts=cuts_st,
+    resume_at=st.integers(0, 3),
+    protocol=st.sampled_from(PROTOCOLS),
+    algorithm=st.sampled_from(["iq", "goertzel"]),
+    window=st.sampled_from(["rect", "hann", ("kaiser", 6.0)]),
+    hop=st.sampled_from([1000, 250, 333]),
+    dtype=st.sampled_from(["float64", "int16"]),
+)
 def test_detector_resumes_bit_identically(cuts, resume_at, protocol, algorithm, window, hop, dtype):
     x = signal(6000, 1, dtype)
     mk = lambda: PhaseDetector(F, FS, N, hop, 2, algorithm, window)  # noqa: E731
@@ -77,28 +106,33 @@ def test_detector_resumes_bit_identically(cuts, resume_at, protocol, algorithm, 
     k = min(resume_at, len(cuts))  # resume after the k-th cut
     bounds = [0, *cuts, len(x)]
     a = mk()
-    got = [a.process(x[p:q]) for p, q in zip(bounds[:k + 1], bounds[1:k + 1])]
+    got = [a.process(x[p:q]) for p, q in zip(bounds[: k + 1], bounds[1 : k + 1])]
     b = pickle.loads(pickle.dumps(a, protocol=protocol))  # a new object from the saved state
     assert b.samples_seen == a.samples_seen == bounds[k]
-    got += [b.process(x[p:q]) for p, q in zip(bounds[k:], bounds[k + 1:])]
+    got += [b.process(x[p:q]) for p, q in zip(bounds[k:], bounds[k + 1 :])]
     assert same(np.concatenate(got), want)
     # and against one call over the whole stream: rounding only
     whole = mk().process(x)
     assert np.max(np.abs(np.concatenate(got) - whole)) <= 1e-12 * np.max(np.abs(whole))
 
 
-@given(cuts=cuts_st, resume_at=st.integers(0, 3), hop=st.sampled_from([1000, 400]), tones=st.sampled_from([(), (23e3,)]))
+@given(
+    cuts=cuts_st,
+    resume_at=st.integers(0, 3),
+    hop=st.sampled_from([1000, 400]),
+    tones=st.sampled_from([(), (23e3,)]),
+)
 def test_pipeline_resumes_bit_identically(cuts, resume_at, hop, tones):
     x = signal(6000, 2, "int16", tones)
     want = np.concatenate(feed(pipeline(hop, tones), x, cuts))
     k = min(resume_at, len(cuts))
     bounds = [0, *cuts, len(x)]
     a = pipeline(hop, tones)
-    got = [a.process(x[p:q]) for p, q in zip(bounds[:k + 1], bounds[1:k + 1])]
+    got = [a.process(x[p:q]) for p, q in zip(bounds[: k + 1], bounds[1 : k + 1])]
     b = pipeline(hop, tones)
     b.setpoint = 0.0  # overwritten by the restore
     b.restore(a.checkpoint())
-    got += [b.process(x[p:q]) for p, q in zip(bounds[k:], bounds[k + 1:])]
+    got += [b.process(x[p:q]) for p, q in zip(bounds[k:], bounds[k + 1 :])]
     got = np.concatenate(got)
     assert len(got) == len(want) > 3 and same(got, want)
     assert b.samples_seen == len(x) and b.setpoint == 0.016
@@ -122,6 +156,7 @@ def test_health_monitor_state_is_checkpointed(protocol):
     # the monitor's history (baselines, fault clearing counters, safe state) travels with
     # the checkpoint and the pickle: a resumed pipeline raises the same fault words
     from selfsense.health import HealthConfig
+
     x = signal(9000, 4, "int16")
     x[5000:5400, 1] = x[5000, 1]  # a stuck Vm channel in the middle
     cfg = HealthConfig(clear_windows=3)
@@ -151,9 +186,9 @@ def test_a_new_process_resumes_the_stream(tmp_path):
     np.save(tmp_path / "rest.npy", x[3333:])
     code = textwrap.dedent(f"""
         import pickle, numpy as np
-        p = pickle.loads(open({str(tmp_path / 'pipe.pkl')!r}, 'rb').read())
-        rest = np.load({str(tmp_path / 'rest.npy')!r})
-        np.save({str(tmp_path / 'out.npy')!r}, np.concatenate([p.process(rest[:1001]), p.process(rest[1001:])]))
+        p = pickle.loads(open({str(tmp_path / "pipe.pkl")!r}, 'rb').read())
+        rest = np.load({str(tmp_path / "rest.npy")!r})
+        np.save({str(tmp_path / "out.npy")!r}, np.concatenate([p.process(rest[:1001]), p.process(rest[1001:])]))
     """)
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
     here = np.concatenate([a.process(x[3333:4334]), a.process(x[4334:])])
@@ -163,8 +198,11 @@ def test_a_new_process_resumes_the_stream(tmp_path):
 @given(split=st.integers(0, 300), protocol=st.sampled_from(PROTOCOLS))
 def test_controllers_and_filters_resume_bit_identically(split, protocol):
     y = np.sin(np.arange(300) * 0.07) * 0.6
-    objs = [lambda: Pid(0.8, 5.0, 0.01, 0.01, tf=0.003, out_min=-1, out_max=1, slew=40.0),
-            lambda: LowPass1(5.0, 0.01), lambda: Biquad.lowpass(3.0, 0.7, 100.0)]
+    objs = [
+        lambda: Pid(0.8, 5.0, 0.01, 0.01, tf=0.003, out_min=-1, out_max=1, slew=40.0),
+        lambda: LowPass1(5.0, 0.01),
+        lambda: Biquad.lowpass(3.0, 0.7, 100.0),
+    ]
     for mk in objs:
         step = (lambda o, v: o.step(0.3, v)) if isinstance(mk(), Pid) else (lambda o, v: o.step(v))
         u = mk()
@@ -212,6 +250,7 @@ def test_batch_checkpoint_and_pickle():
 
 # ---- refusals -----------------------------------------------------------------------
 
+
 def fnv1a(b: bytes) -> int:
     h = 0xCBF29CE484222325
     for x in b:
@@ -242,7 +281,10 @@ def test_any_damaged_byte_is_refused_and_changes_nothing(i, bit):
     b = pipeline(400)
     b.process(x[:100])
     before = b.checkpoint()
-    with pytest.raises(SelfsenseError, match=r"Pipeline\.restore: state: cannot restore this checkpoint: (corrupted|not a selfsense checkpoint)"):
+    with pytest.raises(
+        SelfsenseError,
+        match=r"Pipeline\.restore: state: cannot restore this checkpoint: (corrupted|not a selfsense checkpoint)",
+    ):
         b.restore(bytes(bad))
     assert b.checkpoint() == before
 
@@ -273,9 +315,16 @@ def test_wrong_version_kind_and_type_are_refused_by_name():
     PhaseDetector(F, FS, N).restore(memoryview(bytes(good)))
 
 
-@pytest.mark.parametrize("change", [
-    dict(hop=500), dict(f=F * (1 + 1e-12)), dict(window="hamming"), dict(algorithm="goertzel"), dict(channels=3),
-])
+@pytest.mark.parametrize(
+    "change",
+    [
+        dict(hop=500),
+        dict(f=F * (1 + 1e-12)),
+        dict(window="hamming"),
+        dict(algorithm="goertzel"),
+        dict(channels=3),
+    ],
+)
 def test_a_differently_configured_detector_refuses(change):
     base = dict(f=F, fs=FS, window_length=N, hop=250, channels=2, algorithm="iq", window="hann")
     a = PhaseDetector(**base)
@@ -298,14 +347,28 @@ def test_custom_window_weights_are_part_of_the_configuration():
     assert b.window == "custom" and same(b.process(signal(700)), a.process(signal(700)))
 
 
-@pytest.mark.parametrize("change", [
-    dict(filter_cutoff=40.0), dict(pid=dict(kp=4.4e4, ki=9e5, kd=1e3, out_min=0, out_max=6000, slew=2e5)),
-    dict(calibration=CalibrationMap.polynomial([0.0, 1.01e8])), dict(circuit=Circuit(rm=31.0e3, ct=220e-12, rs=1.0)),
-    dict(method="a1_exact"), dict(window="rect"), dict(pid=None), dict(filter_cutoff=None),
-])
+@pytest.mark.parametrize(
+    "change",
+    [
+        dict(filter_cutoff=40.0),
+        dict(pid=dict(kp=4.4e4, ki=9e5, kd=1e3, out_min=0, out_max=6000, slew=2e5)),
+        dict(calibration=CalibrationMap.polynomial([0.0, 1.01e8])),
+        dict(circuit=Circuit(rm=31.0e3, ct=220e-12, rs=1.0)),
+        dict(method="a1_exact"),
+        dict(window="rect"),
+        dict(pid=None),
+        dict(filter_cutoff=None),
+    ],
+)
 def test_a_differently_configured_pipeline_refuses_and_changes_nothing(change):
-    kw = dict(circuit=CIRCUIT, supply=SUPPLY, calibration=CalibrationMap.polynomial([0.0, 1e8]), filter_cutoff=50.0,
-              pid=dict(kp=4.5e4, ki=9e5, kd=1e3, out_min=0, out_max=6000, slew=2e5), window="hann")
+    kw = dict(
+        circuit=CIRCUIT,
+        supply=SUPPLY,
+        calibration=CalibrationMap.polynomial([0.0, 1e8]),
+        filter_cutoff=50.0,
+        pid=dict(kp=4.5e4, ki=9e5, kd=1e3, out_min=0, out_max=6000, slew=2e5),
+        window="hann",
+    )
     a = build_pipeline(F, FS, N, **kw)
     a.process(signal(2500, dtype="int16"))
     b = build_pipeline(F, FS, N, **{**kw, **change})

@@ -1,4 +1,5 @@
 """The hand-written stub ``_core.pyi`` and the extension agree on names and members."""
+
 from __future__ import annotations
 
 import ast
@@ -18,7 +19,9 @@ def _stub_members():
         if isinstance(node, ast.ClassDef):
             top.add(node.name)
             classes[node.name] = {n.name for n in node.body if isinstance(n, ast.FunctionDef)} | {
-                n.target.id for n in node.body if isinstance(n, ast.AnnAssign) and isinstance(n.target, ast.Name)
+                n.target.id
+                for n in node.body
+                if isinstance(n, ast.AnnAssign) and isinstance(n.target, ast.Name)
             }
         elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
             top.add(node.target.id)

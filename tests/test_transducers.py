@@ -5,6 +5,7 @@ by a different route (adaptive quadrature, root-finding on the volume constraint
 differences of the co-energy, direct minimisation of the potential) instead of calling the
 code under test twice.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -13,7 +14,6 @@ import math
 import numpy as np
 import pytest
 from scipy import integrate, optimize
-
 from selfsense.transducers import (
     EPSILON_0,
     CircularDea,
@@ -51,12 +51,23 @@ def phase_of(t: np.ndarray, y: np.ndarray, f: float) -> float:
     return float(np.angle(np.sum((y - y.mean()) * np.exp(-2j * np.pi * f * t))))
 
 
-def step_response(model: Transducer, v_on: float, load: float, fs: float = 10_000.0, t_on: float = 1.0, t_off: float = 2.0):
+def step_response(
+    model: Transducer,
+    v_on: float,
+    load: float,
+    fs: float = 10_000.0,
+    t_on: float = 1.0,
+    t_off: float = 2.0,
+):
     t = np.arange(0.0, t_on + t_off, 1.0 / fs)
     v = np.where(t < t_on, v_on, 0.0)
     r = model.simulate(t, v, load, state=model.initial_state(0.0, load))
     on = t < t_on
-    return rise_fall_10_90(t[on], r.displacement[on]), rise_fall_10_90(t[~on], r.displacement[~on]), r
+    return (
+        rise_fall_10_90(t[on], r.displacement[on]),
+        rise_fall_10_90(t[~on], r.displacement[~on]),
+        r,
+    )
 
 
 # ----------------------------------------------------------------------------- parameters
@@ -70,12 +81,16 @@ def test_parameters_reject_non_positive_and_non_finite(cls):
         default = f.default
         if isinstance(default, bool) or not isinstance(default, (int, float)):
             continue
-        bad_values = [-1.0, math.nan, math.inf] if f.name in optional else [0.0, -1.0, math.nan, math.inf]
+        bad_values = (
+            [-1.0, math.nan, math.inf] if f.name in optional else [0.0, -1.0, math.nan, math.inf]
+        )
         if isinstance(default, int):
             bad_values = [0, -3]
         for bad in bad_values:
             with pytest.raises(ValueError, match=f.name):
-                cls(**{f.name: bad}) if cls is not StretchSensorParams else StretchSensor(cls(**{f.name: bad}))
+                cls(**{f.name: bad}) if cls is not StretchSensorParams else StretchSensor(
+                    cls(**{f.name: bad})
+                )
 
 
 def test_arm_parameters_are_validated():
@@ -108,7 +123,13 @@ def test_bad_inputs_raise():
 # ----------------------------------------------------------------------------- interface
 @pytest.mark.parametrize(
     "model,load",
-    [(CircularDea(), 0.0), (StretchSensor(), 5e-3), (PeanoHasel(), W200), (FoldedHasel(), W150), (HaselArm(), W20)],
+    [
+        (CircularDea(), 0.0),
+        (StretchSensor(), 5e-3),
+        (PeanoHasel(), W200),
+        (FoldedHasel(), W150),
+        (HaselArm(), W20),
+    ],
 )
 def test_common_interface(model, load):
     assert isinstance(model, Transducer)
@@ -165,7 +186,9 @@ def test_dea_neo_hookean_pull_in_matches_closed_form():
     def neg_v2(lam):
         return -(p.thickness**2 * p.shear_modulus * (lam - lam**-5 - sp) / (eps * lam**3))
 
-    res = optimize.minimize_scalar(neg_v2, bounds=(p.prestretch, 6.0), method="bounded", options={"xatol": 1e-10})
+    res = optimize.minimize_scalar(
+        neg_v2, bounds=(p.prestretch, 6.0), method="bounded", options={"xatol": 1e-10}
+    )
     # tolerance: grid spacing of the model's branch table near the peak
     assert dea.pull_in_voltage() == pytest.approx(math.sqrt(-res.fun), rel=2e-4)
     assert math.isinf(CircularDea().pull_in_voltage())  # Gent Jm = 120: monotone
@@ -211,7 +234,9 @@ def test_stretch_sensor_c_equals_c0_lambda():
     np.testing.assert_allclose(qs.capacitance, c0 * lam, rtol=1e-12)
     # relative change from the mounted (prestretched) state is linear in its own stretch
     lam_rel = (0.065 + ext) / 0.065
-    np.testing.assert_allclose(qs.capacitance / s.capacitance(0.0, 0.0) - 1, lam_rel - 1, atol=1e-12)
+    np.testing.assert_allclose(
+        qs.capacitance / s.capacitance(0.0, 0.0) - 1, lam_rel - 1, atol=1e-12
+    )
     np.testing.assert_allclose(qs.displacement, ext, atol=1e-15)
     # neo-Hookean pull: zero at the unstretched length, positive when stretched
     assert float(s.force(0.0, -0.025)) == pytest.approx(0.0, abs=1e-12)
@@ -236,7 +261,13 @@ def test_hasel_volume_is_conserved_in_the_arc_geometry(model):
         r = ell / (2 * a)
         half_chord = r * math.sin(a)
         # independent: integrate the two circular segments of the lens over the chord
-        seg, _ = integrate.quad(lambda xi: math.sqrt(r * r - xi * xi) - r * math.cos(a), -half_chord, half_chord, epsabs=0, epsrel=1e-12)
+        seg, _ = integrate.quad(
+            lambda xi: math.sqrt(r * r - xi * xi) - r * math.cos(a),
+            -half_chord,
+            half_chord,
+            epsabs=0,
+            epsrel=1e-12,
+        )
         volume = lenses * 2 * seg * p.pouch_width
         assert volume == pytest.approx(p.liquid_volume, rel=1e-9)
         # and the film is inextensible: zipped + arc length = unzipped lens length
@@ -250,23 +281,34 @@ def test_peano_length_is_zipped_plus_chord():
     ell = act._geometry(a)[0]
     x = act.zipped_length(a)
     chord = ell * np.sin(a) / a
-    np.testing.assert_allclose(act.displacement_at(a), act.p.n_pouches * (act._h0 - (x + chord)), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(
+        act.displacement_at(a), act.p.n_pouches * (act._h0 - (x + chord)), rtol=1e-12, atol=1e-15
+    )
 
 
 def test_open_gap_quadrature_matches_adaptive_quadrature():
     film = 2 * 12e-6 / 3.2
-    for a, ell, u in [(0.45, 15.9e-3, 7e-3), (0.9, 12e-3, 3e-3), (1.5, 10.7e-3, 1.6e-3), (0.2, 15e-3, 7.5e-3)]:
+    for a, ell, u in [
+        (0.45, 15.9e-3, 7e-3),
+        (0.9, 12e-3, 3e-3),
+        (1.5, 10.7e-3, 1.6e-3),
+        (0.2, 15e-3, 7.5e-3),
+    ]:
         r = ell / (2 * a)
 
         def f(uu):
             return 1.0 / (film + 2 * r * (math.cos(a - uu / r) - math.cos(a)) / 3.1)
 
-        ref, _ = integrate.quad(f, 0.0, u, epsabs=0, epsrel=1e-12, limit=200, points=[1e-6, 1e-5, 1e-4])
+        ref, _ = integrate.quad(
+            f, 0.0, u, epsabs=0, epsrel=1e-12, limit=200, points=[1e-6, 1e-5, 1e-4]
+        )
         assert float(open_gap_integral(a, ell, u, film, 3.1)) == pytest.approx(ref, rel=1e-8)
 
 
 # ----------------------------------------------------------------------------- HASEL quasi-static
-@pytest.mark.parametrize("model,load", [(PeanoHasel(), W200), (FoldedHasel(), W150), (PeanoHasel(), 0.3)])
+@pytest.mark.parametrize(
+    "model,load", [(PeanoHasel(), W200), (FoldedHasel(), W150), (PeanoHasel(), 0.3)]
+)
 def test_capacitance_monotone_in_voltage_until_full_zipping(model, load):
     v = np.linspace(0.0, 12_000.0, 1201)
     qs = model.quasi_static(v, load)
@@ -292,7 +334,13 @@ def _peano_path(act: PeanoHasel, x: float) -> float:
     """Lens angle for zipped length x, by root-finding on the constant volume (independent)."""
     area = act.p.liquid_volume / act.p.pouch_width
     ell = act.p.pouch_length - x
-    return optimize.brentq(lambda a: ell**2 * lens_area_factor(a, math) - area, 1e-6, math.pi / 2, xtol=1e-15, rtol=1e-15)
+    return optimize.brentq(
+        lambda a: ell**2 * lens_area_factor(a, math) - area,
+        1e-6,
+        math.pi / 2,
+        xtol=1e-15,
+        rtol=1e-15,
+    )
 
 
 def test_force_equals_finite_difference_of_coenergy_zipped_model():
@@ -343,7 +391,9 @@ def test_equilibrium_minimises_the_potential(model, load):
         assert a_eq == pytest.approx(a_min, abs=2 * (grid[1] - grid[0]))
 
 
-@pytest.mark.parametrize("model", [PeanoHasel(), FoldedHasel(), PeanoHasel(PeanoHaselParams(unzipped_in_force=False))])
+@pytest.mark.parametrize(
+    "model", [PeanoHasel(), FoldedHasel(), PeanoHasel(PeanoHaselParams(unzipped_in_force=False))]
+)
 def test_zero_force_at_full_zipping_and_blocking_at_zero_strain(model):
     v = 5000.0
     f_block = float(model.blocking_force(v))
@@ -396,7 +446,9 @@ def test_peano_numbers_land_in_the_seed_ranges():
 
 
 # ----------------------------------------------------------------------------- HASEL dynamics
-@pytest.mark.parametrize("model,load,v_on", [(PeanoHasel(), W200, 6000.0), (FoldedHasel(), W150, 6000.0)])
+@pytest.mark.parametrize(
+    "model,load,v_on", [(PeanoHasel(), W200, 6000.0), (FoldedHasel(), W150, 6000.0)]
+)
 def test_activation_faster_than_relaxation(model, load, v_on):
     rise, fall, r = step_response(model, v_on, load)
     # seed: fast electrostatic zipping, slower viscous return flow
@@ -434,8 +486,12 @@ def test_lag_grows_with_drive_frequency():
         lag_vs_v.append(phase_of(t[m], y_qs[m], f) - phase_of(t[m], r.displacement[m], f))
     assert np.all(np.diff(lag_vs_c) > 0) and np.all(np.diff(lag_vs_v) > 0)
     # the estimate-vs-true lag is the hydraulic first-order lag atan(2 pi f tau_h), 5 % tolerance
-    np.testing.assert_allclose(lag_vs_c, np.arctan(2 * np.pi * np.array(freqs) * act.p.hydraulic_lag), rtol=0.05)
-    assert math.degrees(lag_vs_c[1]) < 10.0 < math.degrees(lag_vs_c[-1])  # small at 1 Hz, large at 5 Hz
+    np.testing.assert_allclose(
+        lag_vs_c, np.arctan(2 * np.pi * np.array(freqs) * act.p.hydraulic_lag), rtol=0.05
+    )
+    assert (
+        math.degrees(lag_vs_c[1]) < 10.0 < math.degrees(lag_vs_c[-1])
+    )  # small at 1 Hz, large at 5 Hz
 
 
 def test_block_size_does_not_change_the_result():
@@ -493,7 +549,9 @@ def test_charge_retention_gives_relaxation_near_1kV_and_reactivation_at_0kV():
     assert 0.0 < r.displacement[last][at_0kv].mean() < 0.2 * np.ptp(r.displacement[last])
     # without retention, 0 kV is fully relaxed
     r0 = fresh.simulate(t, v, W20)
-    assert r0.capacitance[last][at_0kv].mean() == pytest.approx(float(fresh.capacitance(0.0, W20)), rel=1e-9)
+    assert r0.capacitance[last][at_0kv].mean() == pytest.approx(
+        float(fresh.capacitance(0.0, W20)), rel=1e-9
+    )
 
 
 # ----------------------------------------------------------------------------- arm
@@ -502,7 +560,9 @@ def test_arm_inverse_map_round_trips():
     y = np.linspace(0.5e-3, 0.95 * arm.stroke, 60)
     v = arm.voltage_for_displacement(y, W20)
     assert np.all(np.diff(v) > 0)
-    np.testing.assert_allclose(arm.displacement(v, W20), y, rtol=0, atol=1e-8)  # bisection to 1e-8 m
+    np.testing.assert_allclose(
+        arm.displacement(v, W20), y, rtol=0, atol=1e-8
+    )  # bisection to 1e-8 m
     # the seed's working range (Fig. 7d references 4-24 mm) sits well inside 0-6 kV
     v4, v24 = arm.voltage_for_displacement([4e-3, 24e-3], W20)
     assert 500.0 < v4 < v24 < 6000.0
@@ -522,7 +582,9 @@ def test_arm_step_times_are_realistic_and_asymmetric():
     for a, b in seg:
         m = (t >= a) & (t < b)
         times.append(rise_fall_10_90(t[m], r.displacement[m]))
-        assert r.displacement[m][-1] == pytest.approx([16e-3, 24e-3, 16e-3, 4e-3][len(times) - 1], abs=1e-5)
+        assert r.displacement[m][-1] == pytest.approx(
+            [16e-3, 24e-3, 16e-3, 4e-3][len(times) - 1], abs=1e-5
+        )
     rise_4_16, rise_16_24, fall_24_16, fall_16_4 = times
     # open loop: rises of tens of ms, falls several times slower (seed closed loop: rise
     # 100-267 ms, fall 120-340 ms; a PID loop cannot fall faster than the passive plant)
@@ -533,7 +595,13 @@ def test_arm_step_times_are_realistic_and_asymmetric():
 
 @pytest.mark.parametrize(
     "model,v,load",
-    [(CircularDea(), 3000.0, 0.0), (StretchSensor(), 0.0, 5e-3), (PeanoHasel(), 5000.0, W200), (FoldedHasel(), 5000.0, W150), (HaselArm(), 3000.0, W20)],
+    [
+        (CircularDea(), 3000.0, 0.0),
+        (StretchSensor(), 0.0, 5e-3),
+        (PeanoHasel(), 5000.0, W200),
+        (FoldedHasel(), 5000.0, W150),
+        (HaselArm(), 3000.0, W20),
+    ],
 )
 def test_state_force_matches_quasi_static_at_rest(model, v, load):
     st = model.initial_state(v, load)

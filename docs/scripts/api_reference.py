@@ -2,6 +2,7 @@
 
 Usage: ``python docs/scripts/api_reference.py``
 """
+
 from __future__ import annotations
 
 import importlib
@@ -9,10 +10,25 @@ import inspect
 from pathlib import Path
 
 MODULES = [
-    "selfsense", "selfsense.demod", "selfsense.chain", "selfsense.circuit", "selfsense.solve", "selfsense.identify",
-    "selfsense.fixture", "selfsense.design", "selfsense.calibration", "selfsense.align", "selfsense.transducers",
-    "selfsense.sim", "selfsense.control", "selfsense.controllers", "selfsense.pipeline", "selfsense.io",
-    "selfsense.experiments", "selfsense.health", "selfsense.faults",
+    "selfsense",
+    "selfsense.demod",
+    "selfsense.chain",
+    "selfsense.circuit",
+    "selfsense.solve",
+    "selfsense.identify",
+    "selfsense.compensation",
+    "selfsense.design",
+    "selfsense.calibration",
+    "selfsense.align",
+    "selfsense.transducers",
+    "selfsense.sim",
+    "selfsense.control",
+    "selfsense.control.controllers",
+    "selfsense.pipeline",
+    "selfsense.io",
+    "selfsense.experiments",
+    "selfsense.health",
+    "selfsense.sim.faults",
 ]
 
 
@@ -24,8 +40,12 @@ def signature(obj) -> str:
 
 
 def main() -> None:
-    out = ["# API reference", "",
-           "Generated from the docstrings by `python docs/scripts/api_reference.py`; units are SI throughout.", ""]
+    out = [
+        "# API reference",
+        "",
+        "Generated from the docstrings by `python docs/scripts/api_reference.py`; units are SI throughout.",
+        "",
+    ]
     seen: set[int] = set()
     for name in MODULES:
         mod = importlib.import_module(name)
@@ -36,8 +56,14 @@ def main() -> None:
                 continue
             seen.add(id(obj))
             kind = "class" if inspect.isclass(obj) else "function"
-            out += [f"### `{name}.{attr}`", "", f"```python\n{kind} {attr}{signature(obj)}\n```", "",
-                    (inspect.getdoc(obj) or "(no docstring)").strip(), ""]
+            out += [
+                f"### `{name}.{attr}`",
+                "",
+                f"```python\n{kind} {attr}{signature(obj)}\n```",
+                "",
+                (inspect.getdoc(obj) or "(no docstring)").strip(),
+                "",
+            ]
     path = Path(__file__).resolve().parents[1] / "api.md"
     path.write_text("\n".join(out) + "\n")
     print(f"wrote {path} ({len(seen)} names)")

@@ -5,15 +5,14 @@ docs/calibration.md and draw docs/figures/calibration_real.png.
 
 DIR defaults to <repo>/../shared/data/emco-c80. Needs matplotlib for the figure.
 """
+
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
 import numpy as np
-
 from selfsense.align import align, pair, refine_lag, resample
 from selfsense.calibration import fit_polynomial, metrics, phase_lag, select_model
 from selfsense.io_csv import emco_c80_loads, load_emco_c80
@@ -47,14 +46,26 @@ def analyse(data: Path, load: str) -> dict:
     _, y_u = resample(p.t, p.y, rate)
     pl = phase_lag(e_u, y_u, 1 / rate, f=f)
     return {
-        "load": load, "cap": cap, "las": las, "al": al, "pair": p, "best": best, "sel": sel, "naive": naive,
-        "m": m, "m2": m2, "f": f, "pl": pl,
+        "load": load,
+        "cap": cap,
+        "las": las,
+        "al": al,
+        "pair": p,
+        "best": best,
+        "sel": sel,
+        "naive": naive,
+        "m": m,
+        "m2": m2,
+        "f": f,
+        "pl": pl,
     }
 
 
 def table(rows: list[dict]) -> str:
-    head = ("| load | lag by correlation (s) | refined lag (s) | method | r | peak ratio | onset agreement (s) | points used (dropped) | "
-            "2nd-order R² | 2nd-order RMSE (mm) | best form (CV) | R² | RMSE (mm) | NRMSE | % error | residual lag (ms / °) |")
+    head = (
+        "| load | lag by correlation (s) | refined lag (s) | method | r | peak ratio | onset agreement (s) | points used (dropped) | "
+        "2nd-order R² | 2nd-order RMSE (mm) | best form (CV) | R² | RMSE (mm) | NRMSE | % error | residual lag (ms / °) |"
+    )
     sep = "| " + " | ".join(["---"] * (head.count("|") - 1)) + " |"
     out = [head, sep]
     for r in rows:
@@ -70,8 +81,10 @@ def table(rows: list[dict]) -> str:
 
 def cv_table(rows: list[dict]) -> str:
     forms = [t["form"] for t in rows[0]["sel"].table]
-    out = ["| load | " + " | ".join(f"{f}" for f in forms) + " |",
-           "| " + " | ".join(["---"] * (len(forms) + 1)) + " |"]
+    out = [
+        "| load | " + " | ".join(f"{f}" for f in forms) + " |",
+        "| " + " | ".join(["---"] * (len(forms) + 1)) + " |",
+    ]
     for r in rows:
         cells = []
         for t in r["sel"].table:
@@ -103,17 +116,28 @@ def figure(rows: list[dict], path: Path) -> None:
             a.plot(lims, lims - k * sd, "r" + ls, lw=0.8, label=f"±{k}σ" if k else None)
         a.set_xlabel("laser displacement (mm)")
         a.set_ylabel("estimate (mm)")
-        a.set_title(f"{r['load']}: {r['sel'].best_form}, R² = {m['r2']:.4f}, RMSE = {m['rmse'] * 1e3:.3f} mm", fontsize=9)
+        a.set_title(
+            f"{r['load']}: {r['sel'].best_form}, R² = {m['r2']:.4f}, RMSE = {m['rmse'] * 1e3:.3f} mm",
+            fontsize=9,
+        )
         h = a.get_lines()
-        a.legend([h[0], h[1], h[2], h[4]], ["samples", "y = x", "±1σ residual", "±2σ residual"], fontsize=7,
-                 loc="upper left", markerscale=6)
+        a.legend(
+            [h[0], h[1], h[2], h[4]],
+            ["samples", "y = x", "±1σ residual", "±2σ residual"],
+            fontsize=7,
+            loc="upper left",
+            markerscale=6,
+        )
         b = ax[1]
         b.plot(p.t, y, "k-", lw=0.8, label="laser (truth, shifted by the lag)")
         b.plot(p.t, est, "C1-", lw=0.7, alpha=0.9, label="estimate from the board's DFT output")
         b.set_xlabel("board time (s)")
         b.set_ylabel("displacement (mm)")
         al = r["al"]
-        b.set_title(f"lag {al.lag:+.3f} s ({al.method}), r = {al.correlation:.3f}, points {m['n']}", fontsize=9)
+        b.set_title(
+            f"lag {al.lag:+.3f} s ({al.method}), r = {al.correlation:.3f}, points {m['n']}",
+            fontsize=9,
+        )
         b.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -123,8 +147,12 @@ def figure(rows: list[dict], path: Path) -> None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=REPO.parent / "shared" / "data" / "emco-c80")
-    ap.add_argument("--figure", type=Path, default=REPO / "docs" / "figures" / "calibration_real.png")
-    ap.add_argument("--json", type=Path, default=None, help="write each load's calibration JSON here")
+    ap.add_argument(
+        "--figure", type=Path, default=REPO / "docs" / "figures" / "calibration_real.png"
+    )
+    ap.add_argument(
+        "--json", type=Path, default=None, help="write each load's calibration JSON here"
+    )
     args = ap.parse_args(argv)
     if not args.data.is_dir():
         print(f"no recordings at {args.data}", file=sys.stderr)

@@ -5,6 +5,7 @@ prints the tables of ``docs/closed-loop.md``.
 
 Usage: ``python docs/scripts/closed_loop.py``  (about a minute)
 """
+
 from __future__ import annotations
 
 import time
@@ -23,10 +24,14 @@ def main() -> None:
     poly = run_fig7d(calibration_form="poly2")
     plot_fig7d(mono, str(FIG / "closed_loop_fig7d.png"))
     loop_time = mono.steps.wall_time + mono.ramp.wall_time + mono.sine.wall_time
-    print(f"Fig. 7d sequence: {len(mono.steps.t) + len(mono.ramp.t) + len(mono.sine.t)} loop periods "
-          f"({(mono.steps.t[-1] + mono.ramp.t[-1] + mono.sine.t[-1]):.0f} s of plant time) simulated in "
-          f"{loop_time:.1f} s; whole script so far {time.perf_counter() - t0:.1f} s\n")
-    print("| metric | selfsense, monotone calibration | selfsense, 2nd-order calibration | seed paper |")
+    print(
+        f"Fig. 7d sequence: {len(mono.steps.t) + len(mono.ramp.t) + len(mono.sine.t)} loop periods "
+        f"({(mono.steps.t[-1] + mono.ramp.t[-1] + mono.sine.t[-1]):.0f} s of plant time) simulated in "
+        f"{loop_time:.1f} s; whole script so far {time.perf_counter() - t0:.1f} s\n"
+    )
+    print(
+        "| metric | selfsense, monotone calibration | selfsense, 2nd-order calibration | seed paper |"
+    )
     print("|---|---:|---:|---:|")
     for k, p in PAPER.items():
         print(f"| {k} | {mono.metrics[k]:.2f} | {poly.metrics[k]:.2f} | {p:.2f} |")
@@ -35,13 +40,20 @@ def main() -> None:
     # the rate comparison on the quasi-static plant (see docs/closed-loop.md for why)
     import dataclasses
 
-    for name, cfg in [("seed: 40 kHz ADC, 1 kHz sine, 90 Hz loop", LoopConfig(plant="quasi-static")),
-                      ("upgrade: 1 MHz ADC, 10 kHz sine, 1 kHz loop",
-                       dataclasses.replace(LoopConfig.upgrade(), plant="quasi-static"))]:
+    for name, cfg in [
+        ("seed: 40 kHz ADC, 1 kHz sine, 90 Hz loop", LoopConfig(plant="quasi-static")),
+        (
+            "upgrade: 1 MHz ADC, 10 kHz sine, 1 kHz loop",
+            dataclasses.replace(LoopConfig.upgrade(), plant="quasi-static"),
+        ),
+    ]:
         loop = ClosedLoop(cfg)
         loop.calibrate(form="monotone")
         gains = loop.relay_tune()
-        for label, g in [("seed gains", None), ("relay-tuned", {k: gains[k] for k in ("kp", "ki", "kd")})]:
+        for label, g in [
+            ("seed gains", None),
+            ("relay-tuned", {k: gains[k] for k in ("kp", "ki", "kd")}),
+        ]:
             if g:
                 loop.config.gains = g
             r = loop.run(lambda t: steps(t), duration=25.0)
@@ -50,15 +62,22 @@ def main() -> None:
             if cfg.fs > 1e5 and g:
                 from selfsense.control.experiment import Fig7dResult
 
-                plot_fig7d(Fig7dResult(r, r, r, m), str(FIG / "closed_loop_upgrade.png"),
-                           title="1 kHz loop, relay-tuned gains (steps; the three panels repeat the run)")
+                plot_fig7d(
+                    Fig7dResult(r, r, r, m),
+                    str(FIG / "closed_loop_upgrade.png"),
+                    title="1 kHz loop, relay-tuned gains (steps; the three panels repeat the run)",
+                )
         print(f"\nrelay test ({name}): Ku = {gains['ku']:.3g} V/m, Tu = {gains['tu'] * 1e3:.1f} ms")
-    print("\n| configuration | gains | kp (V/m) | ki (V/(m s)) | kd (V s/m) | rise 4→16 | rise 16→24 | fall 24→16 | fall 16→4 | sse 16 / 24 mm |")
+    print(
+        "\n| configuration | gains | kp (V/m) | ki (V/(m s)) | kd (V s/m) | rise 4→16 | rise 16→24 | fall 24→16 | fall 16→4 | sse 16 / 24 mm |"
+    )
     print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for name, label, g, m in rows:
-        print(f"| {name} | {label} | {g['kp']:.3g} | {g['ki']:.3g} | {g['kd']:.3g} | "
-              f"{m['rise 4→16 mm (ms)']:.0f} ms | {m['rise 16→24 mm (ms)']:.0f} ms | {m['fall 24→16 mm (ms)']:.0f} ms | "
-              f"{m['fall 16→4 mm (ms)']:.0f} ms | {m['steady-state error 16 mm (%)']:.2f} / {m['steady-state error 24 mm (%)']:.2f} % |")
+        print(
+            f"| {name} | {label} | {g['kp']:.3g} | {g['ki']:.3g} | {g['kd']:.3g} | "
+            f"{m['rise 4→16 mm (ms)']:.0f} ms | {m['rise 16→24 mm (ms)']:.0f} ms | {m['fall 24→16 mm (ms)']:.0f} ms | "
+            f"{m['fall 16→4 mm (ms)']:.0f} ms | {m['steady-state error 16 mm (%)']:.2f} / {m['steady-state error 24 mm (%)']:.2f} % |"
+        )
     print(f"\ntotal {time.perf_counter() - t0:.0f} s")
 
 

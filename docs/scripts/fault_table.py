@@ -3,9 +3,10 @@ clean simulated streams, and write the "Faults" section of docs/reliability.md.
 
 Usage: ``python docs/scripts/fault_table.py [--clean-windows 240000] [--seeds 5]``
 
-Every figure comes from the circuit simulator (``selfsense.faults``) through the fused
+Every figure comes from the circuit simulator (``selfsense.sim.faults``) through the fused
 pipeline with ``HealthConfig()`` defaults (``rs_rise = 20 kΩ`` for the electrode case).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -16,40 +17,41 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-from selfsense import faults
 from selfsense.health import Fault, HealthConfig, fault_counts
+from selfsense.sim import faults
 
 DOC = Path(__file__).resolve().parents[1] / "reliability.md"
 
 IMPEDANCE = ", from the window's phasors or its tail's (the last `tail_periods` = 1 tone period)"
 DETECTED = {
     "breakdown": "loss tangent G/(ωCa) of the dielectric admittance 1/(Zt − Rs) above `max_tan_delta` = 0.25"
-                 + IMPEDANCE,
-    "open circuit": "transducer admittance magnitude (of 1/Zt) below ω·`open_ca` (10 pF)" + IMPEDANCE,
+    + IMPEDANCE,
+    "open circuit": "transducer admittance magnitude (of 1/Zt) below ω·`open_ca` (10 pF)"
+    + IMPEDANCE,
     "short": "transducer impedance magnitude below `short_impedance` = 1 kΩ" + IMPEDANCE,
     "ADC clipping": "≥ `clip_fraction` = 10 % of the window's new samples at an ADC rail",
     "stuck channel": "a run of a channel's samples within `stuck_span` = 2 mV (at the ADC), off the rails, "
-                     "for `stuck_periods` = 0.25 tone period (or the whole window)",
+    "for `stuck_periods` = 0.25 tone period (or the whole window)",
     "lost samples": "told by `Pipeline.gap(n)`: windows overlapping the gap",
     "HV step transient": "a Vm sample off the model (previous window's tones at absolute phase on a "
-                         "baseline low-passed at f/4) by more than `transient_crest` = 1 × the tone amplitude",
+    "baseline low-passed at f/4) by more than `transient_crest` = 1 × the tone amplitude",
     "electrode degradation": "multi-tone fit's Rs above its baseline by `rs_rise` (set: 20 kΩ) and 4 σ",
     "electrode (one tone)": "a loss tangent above `max_tan_delta` (as breakdown) that starts without DC "
-                            "conduction (the junction's DC charge less Δ(Ca·V) below the `leak_charge` floor)",
+    "conduction (the junction's DC charge less Δ(Ca·V) below the `leak_charge` floor)",
     "partial leak": "the junction's DC charge (mean Vm / Rm × dt) less Δ(Ca·V), summed over 1 to "
-                    "`leak_windows` = 16 windows, above (`leak_conductance` (5 nS) × V + `leak_current` (1 µA)) × "
-                    "time + `leak_charge` (0.15) × Ca·V",
+    "`leak_windows` = 16 windows, above (`leak_conductance` (5 nS) × V + `leak_current` (1 µA)) × "
+    "time + `leak_charge` (0.15) × Ca·V",
     "charge drift": "Ca at 0 V (after `drift_settle` = 0.5 s at ≤ 1 V) off its 0 V baseline by "
-                    "> `drift_fraction` = 5 %",
+    "> `drift_fraction` = 5 %",
 }
-
 
 
 def action(bit: Fault, cfg: HealthConfig) -> str:
     if bit & cfg.safe_mask:
-        return (f"safe state: command ramped to 0 V at {cfg.ramp_rate / 1e3:g} kV/s, PID integrator frozen, "
-                f"{'latched' if cfg.latch else 'auto-recover'}")
+        return (
+            f"safe state: command ramped to 0 V at {cfg.ramp_rate / 1e3:g} kV/s, PID integrator frozen, "
+            f"{'latched' if cfg.latch else 'auto-recover'}"
+        )
     if bit & cfg.hold_mask:
         return "window withheld from filter and PID (command held)"
     return "reported (add to `safe_mask` to act)"
@@ -71,7 +73,12 @@ def leak_sweep() -> dict:
                 w = s.run(s.pipeline(health=HealthConfig(clear_windows=1)))["faults"]
                 hits = np.flatnonzero(w & Fault.LEAK)
                 first = ((int(hits[0]) + 1) * n - s.onset) / n if hits.size else math.inf
-                out[b, rp, hv] = (first, int(hits.size), len(w) - s.onset // n, Fault(int(np.bitwise_or.reduce(w))))
+                out[b, rp, hv] = (
+                    first,
+                    int(hits.size),
+                    len(w) - s.onset // n,
+                    Fault(int(np.bitwise_or.reduce(w))),
+                )
     return out
 
 
@@ -81,8 +88,8 @@ def _balance(s) -> np.ndarray:
 
     pipe, n, out = s.pipeline(health=HealthConfig()), s.window_length, []
     for k in range(len(s.codes) // n):
-        pipe.drive = float(s.hv[k * n:(k + 1) * n].mean())
-        records(pipe.process(s.codes[k * n:(k + 1) * n]))
+        pipe.drive = float(s.hv[k * n : (k + 1) * n].mean())
+        records(pipe.process(s.codes[k * n : (k + 1) * n]))
         g, q = pipe.dc_leak
         out.append(q)
     return np.array(out)
@@ -100,24 +107,36 @@ def balance_noise(windows: int = 2000) -> dict:
         cfg0, n = faults.board(b)
         dt = n / cfg0.fs
         for nz, make in noises.items():
-            for level, swing, f in [(3000.0, 2500.0, 0.5), (3000.0, 1000.0, 5.0), (3000.0, 0.0, 0.5)]:
-                s = faults.clean(b, windows * dt, seed=3, level=level, swing=swing, f=f, noise=make(3))
+            for level, swing, f in [
+                (3000.0, 2500.0, 0.5),
+                (3000.0, 1000.0, 5.0),
+                (3000.0, 0.0, 0.5),
+            ]:
+                s = faults.clean(
+                    b, windows * dt, seed=3, level=level, swing=swing, f=f, noise=make(3)
+                )
                 q = _balance(s)
-                hv = s.hv[:len(q) * n].reshape(-1, n).mean(1)
+                hv = s.hv[: len(q) * n].reshape(-1, n).mean(1)
                 r = q / (faults.hasel_ca(hv) * hv)
                 r = r[np.isfinite(r)]
                 rel.append((float(np.sqrt(np.mean(r * r))), float(np.max(np.abs(r)))))
             s = faults.clean(b, 500 * dt, seed=5, level=20.0, swing=0.0, noise=make(5))
             q = _balance(s)
             offset[b, nz] = float(np.nanmean(q)) / dt
-    return dict(rms=(min(r for r, _ in rel), max(r for r, _ in rel)), worst=max(m for _, m in rel), offset=offset)
+    return dict(
+        rms=(min(r for r, _ in rel), max(r for r, _ in rel)),
+        worst=max(m for _, m in rel),
+        offset=offset,
+    )
 
 
 def single_tone_at_zero() -> str:
     """Bits the one-tone Rs step raises at 0 V (where DC cannot tell it from a loss)."""
     s = faults.electrode_single_tone("seed", hv=0.0)
     w = s.run(s.pipeline(health=HealthConfig()))["faults"]
-    return ", ".join(Fault.names(int(np.bitwise_or.reduce(w[s.onset // s.window_length:])) & ~Fault.SAFE_STATE))
+    return ", ".join(
+        Fault.names(int(np.bitwise_or.reduce(w[s.onset // s.window_length :])) & ~Fault.SAFE_STATE)
+    )
 
 
 def health_for(name: str) -> HealthConfig:
@@ -152,7 +171,7 @@ def latency(name: str, board_name: str, seed: int, shift: float) -> tuple[float,
         return math.inf, math.inf, "not detected", math.inf
     first = int(hits[0])
     lat = (first + 1) * n - s.onset
-    any_bit = int(np.flatnonzero(w[s.onset // n:])[0]) + s.onset // n
+    any_bit = int(np.flatnonzero(w[s.onset // n :])[0]) + s.onset // n
     react = (any_bit + 1) * n - s.onset
     others = Fault(int(w[first]) & ~int(s.fault) & ~int(Fault.SAFE_STATE))
     return lat / n, lat / cfg.fs, "+".join(Fault.names(int(others))) or "-", react / n
@@ -174,7 +193,9 @@ def clean_rate(total_windows: int) -> list[dict]:
         bits: dict[str, int] = {}
         while done < per:
             m = min(chunk, per - done)
-            s = faults.clean(b, m * n / cfg0.fs, seed=seed, level=level, swing=swing, f=f, noise=noises[nz](seed))
+            s = faults.clean(
+                b, m * n / cfg0.fs, seed=seed, level=level, swing=swing, f=f, noise=noises[nz](seed)
+            )
             w = s.run(s.pipeline(health=HealthConfig()))["faults"]
             alarms += int(np.count_nonzero(w))
             events += int(np.count_nonzero((w != 0) & (np.r_[0, w[:-1]] == 0)))
@@ -183,9 +204,22 @@ def clean_rate(total_windows: int) -> list[dict]:
             done += len(w)
             seed += 1
         hours = done * n / cfg0.fs / 3600
-        rows.append(dict(board=b, noise=nz, drive=f"{level:g} ± {swing:g} V at {f:g} Hz" if swing else f"{level:g} V",
-                         windows=done, hours=hours, alarms=alarms, events=events, bits=bits))
-        print(f"  clean {b} {nz} {rows[-1]['drive']}: {done} windows, {alarms} alarm windows", flush=True)
+        rows.append(
+            dict(
+                board=b,
+                noise=nz,
+                drive=f"{level:g} ± {swing:g} V at {f:g} Hz" if swing else f"{level:g} V",
+                windows=done,
+                hours=hours,
+                alarms=alarms,
+                events=events,
+                bits=bits,
+            )
+        )
+        print(
+            f"  clean {b} {nz} {rows[-1]['drive']}: {done} windows, {alarms} alarm windows",
+            flush=True,
+        )
     return rows
 
 
@@ -196,14 +230,20 @@ def safe_state_times() -> list[tuple[str, float, float]]:
         run = faults.closed_loop(name, duration=1.0, onset=0.5)
         safe = np.flatnonzero(run.faults & Fault.SAFE_STATE)
         zero = np.flatnonzero((run.command == 0.0) & (np.arange(len(run.command)) >= run.onset))
-        out.append((name, float(safe[0] - run.onset + 1), float((zero[0] - run.onset + 1) * run.dt)))
+        out.append(
+            (name, float(safe[0] - run.onset + 1), float((zero[0] - run.onset + 1) * run.dt))
+        )
     return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--clean-windows", type=int, default=240_000, help="clean windows in total (default 240000)")
-    ap.add_argument("--seeds", type=int, default=5, help="runs per fault and board, onsets spread over a window")
+    ap.add_argument(
+        "--clean-windows", type=int, default=240_000, help="clean windows in total (default 240000)"
+    )
+    ap.add_argument(
+        "--seeds", type=int, default=5, help="runs per fault and board, onsets spread over a window"
+    )
     args = ap.parse_args()
     t0 = time.time()
     cfg = HealthConfig()
@@ -211,14 +251,20 @@ def main() -> None:
     for name, fn in faults.SCENARIOS.items():
         boards = ["seed"] if name == "electrode degradation" else ["seed", "upgrade"]
         for b in boards:
-            res = [latency(name, b, seed, shift=(seed + 0.5) / args.seeds) for seed in range(args.seeds)]
+            res = [
+                latency(name, b, seed, shift=(seed + 0.5) / args.seeds)
+                for seed in range(args.seeds)
+            ]
             win = np.array([r[0] for r in res])
             sec = np.array([r[1] for r in res])
             co = sorted({r[2] for r in res})
             react = np.array([r[3] for r in res])
             s = fn() if name == "electrode degradation" else fn(b, **scenario_kw(name, b))
             lat_rows.append((name, b, s.fault, s.note, win, sec, co, react))
-            print(f"{name} {b}: latency {win.max():.2f} windows, {sec.max() * 1e3:.1f} ms; with {co}", flush=True)
+            print(
+                f"{name} {b}: latency {win.max():.2f} windows, {sec.max() * 1e3:.1f} ms; with {co}",
+                flush=True,
+            )
     sweep = leak_sweep()
     print("leak sweep done", flush=True)
     zero = single_tone_at_zero()
@@ -240,7 +286,7 @@ def write(lat_rows, rates, safe, cfg, args, elapsed, sweep, zero, noise) -> None
         "Measured by `python docs/scripts/fault_table.py` "
         f"(`--clean-windows {args.clean_windows} --seeds {args.seeds}`, {elapsed / 60:.1f} min on "
         f"{platform.machine()} {platform.python_implementation()} {platform.python_version()}); "
-        "every stream comes from the circuit simulator (`selfsense.faults`, Trek-like supply, the "
+        "every stream comes from the circuit simulator (`selfsense.sim.faults`, Trek-like supply, the "
         "noise that reproduces the seed paper's capacitance noise), through the fused pipeline "
         "with the health monitor at its defaults (`selfsense.health.HealthConfig()`, Hann windows, "
         "hop = window). Seed board: 40 kHz, 1 kHz tone, 400-sample windows (10 ms); upgrade: 1 MHz, "
@@ -249,11 +295,11 @@ def write(lat_rows, rates, safe, cfg, args, elapsed, sweep, zero, noise) -> None
         "Latency is from the fault's first sample to the end of the first window that raises its "
         f"bit, over {args.seeds} runs per row with the onset spread across a window (different "
         "noise seeds); ≤ 1 window means it was caught by the window the fault starts in. "
-        "\"First bit\" is the same for the first window raising any bit. \"Also raised\" lists "
+        '"First bit" is the same for the first window raising any bit. "Also raised" lists '
         "the other bits seen in the detecting window.",
         "",
         "Every fault but the upgrade board's partial leak (see the `LEAK` limits below) raises a bit "
-        "in the window it starts in (\"first bit\" ≤ 1 window), often `HV_TRANSIENT` from the fault's own step, which holds the controller. The "
+        'in the window it starts in ("first bit" ≤ 1 window), often `HV_TRANSIENT` from the fault\'s own step, which holds the controller. The '
         "impedance faults (breakdown, open, short) are judged on the whole window when it has no "
         "sample-level fault, and on its **tail** (the last `tail_periods` = 1 period of tone 0, a "
         "tenth of the window on both boards: a least-squares fit of a mean, a slope and the tone "
@@ -282,8 +328,10 @@ def write(lat_rows, rates, safe, cfg, args, elapsed, sweep, zero, noise) -> None
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, b, bit, note, win, sec, co, react in lat_rows:
-        lines.append(f"| {name} | {b} | {note} | {DETECTED[name]} | `{bit.name}` | {win.max():.2f} | "
-                     f"{sec.max() * 1e3:.2f} ms | {react.max():.2f} | {', '.join(co)} | {action(bit, cfg)} |")
+        lines.append(
+            f"| {name} | {b} | {note} | {DETECTED[name]} | `{bit.name}` | {win.max():.2f} | "
+            f"{sec.max() * 1e3:.2f} ms | {react.max():.2f} | {', '.join(co)} | {action(bit, cfg)} |"
+        )
     ub = 3.0 / total_h if total_h else math.inf
     lines += [
         "",
@@ -299,8 +347,10 @@ def write(lat_rows, rates, safe, cfg, args, elapsed, sweep, zero, noise) -> None
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in rates:
-        lines.append(f"| {r['board']} | {r['noise']} | {r['drive']} | {r['windows']} | {r['hours']:.3f} | "
-                     f"{r['alarms']} | {r['events']} | {r['bits'] or '-'} |")
+        lines.append(
+            f"| {r['board']} | {r['noise']} | {r['drive']} | {r['windows']} | {r['hours']:.3f} | "
+            f"{r['alarms']} | {r['events']} | {r['bits'] or '-'} |"
+        )
     lines += [
         "",
         "**Safe state under control** (`faults.closed_loop`: seed board, Ca held at 600 pF through "
@@ -316,15 +366,19 @@ def write(lat_rows, rates, safe, cfg, args, elapsed, sweep, zero, noise) -> None
         "**DC leak (`LEAK`) on a steady HV** (`faults.partial_leak`, onset mid-window, default "
         "`HealthConfig` with `clear_windows` = 1): windows from the onset to the end of the first "
         "window raising `LEAK`, and how many of the 0.2 s of windows after the onset raise it "
-        "(\"-\": never). The simulated supply reaches the transducer at DC only through its "
+        '("-": never). The simulated supply reaches the transducer at DC only through its '
         "bleeder Rpp = 6.4 GΩ (seed eq. A1-10), so a leak discharges Cf + Ca through Rp "
         "(time constant (Cf + Ca)·(Rp ∥ Rpp)) and the leak current the junction sees decays: a "
         "stiff supply would keep it flowing and keep `LEAK` raised.",
         "",
     ]
     for b in ("seed", "upgrade"):
-        lines += [f"{b} board:", "", "| Rp | " + " | ".join(f"{hv:g} V" for hv in LEAK_HV) + " |",
-                  "| --- |" + " --- |" * len(LEAK_HV)]
+        lines += [
+            f"{b} board:",
+            "",
+            "| Rp | " + " | ".join(f"{hv:g} V" for hv in LEAK_HV) + " |",
+            "| --- |" + " --- |" * len(LEAK_HV),
+        ]
         for rp in LEAK_RP:
             cells = []
             for hv in LEAK_HV:
@@ -351,7 +405,8 @@ def write(lat_rows, rates, safe, cfg, args, elapsed, sweep, zero, noise) -> None
         "0.15·Ca/dt (≈ 9 nS at 600 pF on the seed board, 90 nS on the upgrade's 1 ms windows); "
         "summing up to `leak_windows` = 16 windows lowers it 16-fold for a leak that lasts. At 0 V "
         "nothing is judged (a leak conducts nothing). At a steady 20 V the mean one-window leak "
-        "current is " + ", ".join(f"{v * 1e6:.2f} µA ({b}, {nz})" for (b, nz), v in noise["offset"].items())
+        "current is "
+        + ", ".join(f"{v * 1e6:.2f} µA ({b}, {nz})" for (b, nz), v in noise["offset"].items())
         + " (the seed board's trek noise puts a DC offset on Vm), covered by `leak_current` = 1 µA; a "
         "baseline of the current at low HV would lower that floor.",
         "* The window in which a partial leak starts is an `HV_TRANSIENT` (its DC step through the "

@@ -7,14 +7,16 @@ The figures of docs/simulator.md §2 come from this script::
 
     python docs/scripts/sim_accuracy_table.py
 """
+
 from __future__ import annotations
 
 import numpy as np
-
 from selfsense import demodulate, sim
 
 
-def errors(fs: float, f: float, m: int, exact: bool, ca: float = 470e-12, rp: float = 2e9) -> tuple[float, float]:
+def errors(
+    fs: float, f: float, m: int, exact: bool, ca: float = 470e-12, rp: float = 2e9
+) -> tuple[float, float]:
     cfg = sim.SimulationConfig(fs=fs, tones=[sim.Tone(12.0, f)], substeps=m, exact_tones=exact)
     cfg.signal.bits = cfg.reference.bits = 24
     per = int(round(fs / f))
@@ -26,13 +28,17 @@ def errors(fs: float, f: float, m: int, exact: bool, ca: float = 470e-12, rp: fl
 
 
 def main() -> None:
-    print("| fs / f | substeps | exact tones: network | exact tones: ADC codes | integrated: network | integrated: codes |")
+    print(
+        "| fs / f | substeps | exact tones: network | exact tones: ADC codes | integrated: network | integrated: codes |"
+    )
     print("| --- | --- | --- | --- | --- | --- |")
     for fs, f, ms in [(1e6, 10e3, (1, 2, 4)), (40e3, 1e3, (1, 4, 10)), (200e3, 10e3, (1, 2, 4))]:
         for m in ms:
             en, ec = errors(fs, f, m, True)
             In, ic = errors(fs, f, m, False)
-            print(f"| {fs / 1e3:g} kHz / {f / 1e3:g} kHz | {m} | {en:.1e} | {ec:.1e} | {In:.1e} | {ic:.1e} |")
+            print(
+                f"| {fs / 1e3:g} kHz / {f / 1e3:g} kHz | {m} | {en:.1e} | {ec:.1e} | {In:.1e} | {ic:.1e} |"
+            )
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ the detector (Hann, 10 cycles) → chain de-embedding → solve_capacitance agai
 
 Run: ``python docs/scripts/sim_figure.py`` (about 5 s).
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -19,7 +20,6 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-
 from selfsense import sim
 
 OUT = Path(__file__).resolve().parents[1] / "figures" / "sim_waveforms.png"
@@ -31,7 +31,9 @@ def main() -> None:
     # the recorded internals (sampled at the ADC instants) hard to read
     noise.ripple = ()
     cfg = sim.seed_board(supply=sim.trek(), noise=noise)
-    drive = sim.waveforms.trapezoid(0.0, 3000.0 / 5000.0, period=1.0, rise=0.1, hold=0.3, fall=0.1, delay=0.1)
+    drive = sim.waveforms.trapezoid(
+        0.0, 3000.0 / 5000.0, period=1.0, rise=0.1, hold=0.3, fall=0.1, delay=0.1
+    )
     # Ca follows the *commanded* HV (a quasi-static actuator); the simulator gives the real vhv
     ca = lambda t: 200e-12 * (1 + 0.8 * (drive(t) * 5000.0 / 3000.0) ** 2)
     run = sim.simulate(cfg, 1.0, ca=ca, command=drive, record=True)
@@ -68,7 +70,9 @@ def main() -> None:
     ax[4].set_xlabel("t (s)")
     ax[4].set_ylabel("Ca (pF)")
     ax[4].legend(loc="upper right")
-    ax[4].set_title("round trip: ADC codes → PhaseDetector (400 samples) → de-embedding → solve_capacitance")
+    ax[4].set_title(
+        "round trip: ADC codes → PhaseDetector (400 samples) → de-embedding → solve_capacitance"
+    )
     OUT.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(OUT, dpi=110)
     e_h = np.nanmax(np.abs(r.relative_error))

@@ -7,15 +7,21 @@ All quantities are SI: hertz, seconds, volts, amperes, ohms, farads.
 The functions ``selfsense.identify.identify`` and ``selfsense.design.design`` are not
 re-exported here: the names would shadow their modules.
 """
+
 from selfsense._core import CalibrationMap, PhaseDetector, SelfsenseError, __version__
 from selfsense.align import Alignment, AlignmentError, align
 from selfsense.calibration import Calibration, fit, select_model
 from selfsense.chain import Adc, Chain
 from selfsense.circuit import Circuit, Supply
-from selfsense.controllers import Biquad, LowPass1, Pid, PidFlags
+from selfsense.compensation import (
+    BilinearCalibration,
+    FixtureCalibration,
+    fit_bilinear,
+    fit_fixture,
+)
+from selfsense.control.controllers import Biquad, LowPass1, Pid, PidFlags
 from selfsense.demod import demodulate
 from selfsense.design import Design, NoiseBound, noise_bound, sensitivity
-from selfsense.fixture import BilinearCalibration, FixtureCalibration, fit_bilinear, fit_fixture
 from selfsense.identify import FitStatus, Identification, identify_impedance
 from selfsense.io_csv import load_emco_c80
 from selfsense.solve import (
@@ -27,7 +33,15 @@ from selfsense.solve import (
     solve_capacitance,
     solve_condition,
 )
-from selfsense.transducers import CircularDea, FoldedHasel, HaselArm, PeanoHasel, StretchSensor, Transducer, weight
+from selfsense.transducers import (
+    CircularDea,
+    FoldedHasel,
+    HaselArm,
+    PeanoHasel,
+    StretchSensor,
+    Transducer,
+    weight,
+)
 
 __all__ = [
     "METHODS",
@@ -78,7 +92,7 @@ __all__ = [
 ]
 
 # simulator (issue 4)
-from selfsense._core import Simulator  # noqa: E402
 from selfsense import sim  # noqa: E402
+from selfsense._core import Simulator  # noqa: E402
 
 __all__ += ["Simulator", "sim"]

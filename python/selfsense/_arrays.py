@@ -5,6 +5,7 @@
 imaginary part of complex values cast to float (a ``ComplexWarning``). These helpers
 re-raise with the parameter's name and refuse the lossy cast.
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -41,7 +42,9 @@ def as_array(name: str, x: Any, dtype: type) -> np.ndarray:
     except (TypeError, ValueError) as e:
         raise type(e)(f"{name}: cannot convert to a {np.dtype(dtype).name} array: {e}") from None
     if a.size > MAX_ELEMENTS:  # e.g. a zero-stride broadcast view: a copy would not fit
-        raise ValueError(f"{name}: {a.size} elements is more than the {MAX_ELEMENTS} this function takes")
+        raise ValueError(
+            f"{name}: {a.size} elements is more than the {MAX_ELEMENTS} this function takes"
+        )
     return a
 
 
@@ -64,5 +67,7 @@ def broadcast_shapes(names: tuple[str, str], a: np.ndarray, b: np.ndarray) -> tu
     try:
         return np.broadcast_shapes(a.shape, b.shape)
     except ValueError:
-        raise ValueError(f"shape mismatch: {names[0]} (shape {a.shape}) and {names[1]} (shape {b.shape}) "
-                         "do not broadcast against each other") from None
+        raise ValueError(
+            f"shape mismatch: {names[0]} (shape {a.shape}) and {names[1]} (shape {b.shape}) "
+            "do not broadcast against each other"
+        ) from None

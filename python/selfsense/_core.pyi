@@ -1,5 +1,6 @@
 """Typed surface of the Rust extension ``selfsense._core`` (hand-written; kept in step with
 ``crates/selfsense-py`` by ``tests/test_stubs.py``). Units are SI."""
+
 from collections.abc import Sequence
 from typing import Any, Literal
 
@@ -13,7 +14,14 @@ STATE_VERSION: int
 class SelfsenseError(ValueError):
     """Invalid input to selfsense; the message names the parameter at fault."""
 
-_Samples = npt.NDArray[np.int16] | npt.NDArray[np.uint16] | npt.NDArray[np.int32] | npt.NDArray[np.uint32] | npt.NDArray[np.float32] | npt.NDArray[np.float64]
+_Samples = (
+    npt.NDArray[np.int16]
+    | npt.NDArray[np.uint16]
+    | npt.NDArray[np.int32]
+    | npt.NDArray[np.uint32]
+    | npt.NDArray[np.float32]
+    | npt.NDArray[np.float64]
+)
 _Window = str | tuple[str, float] | npt.ArrayLike
 
 class PhaseDetector:
@@ -27,7 +35,9 @@ class PhaseDetector:
         algorithm: Literal["iq", "goertzel"] | None = None,
         window: _Window | None = None,
     ) -> None: ...
-    def process(self, x: _Samples | Sequence[_Samples] | npt.ArrayLike) -> npt.NDArray[np.complex128]: ...
+    def process(
+        self, x: _Samples | Sequence[_Samples] | npt.ArrayLike
+    ) -> npt.NDArray[np.complex128]: ...
     def outputs_for(self, n: int) -> int: ...
     def window_start(self, k: int) -> int: ...
     def reset(self) -> None: ...
@@ -74,7 +84,9 @@ class Pid:
         anti_windup: Literal["conditional", "back_calculation", "none"] = "conditional",
         tt: float | None = None,
     ) -> None: ...
-    def step(self, setpoint: float, measurement: float, feedforward: float = 0.0, dt: float | None = None) -> float: ...
+    def step(
+        self, setpoint: float, measurement: float, feedforward: float = 0.0, dt: float | None = None
+    ) -> float: ...
     def run(
         self,
         setpoint: float | npt.ArrayLike,
@@ -148,16 +160,43 @@ def validate_circuit(rm: float, ct: float, rs: float, rp: float) -> None: ...
 def validate_supply(rps: float, rpp: float, cf: float) -> None: ...
 def solve_status_names() -> list[str]: ...
 def forward(
-    ca: npt.NDArray[np.float64], rm: float, ct: float, rs: float, rp: float, rps: float, rpp: float, cf: float,
-    f: float, vnet: tuple[float, float],
+    ca: npt.NDArray[np.float64],
+    rm: float,
+    ct: float,
+    rs: float,
+    rp: float,
+    rps: float,
+    rpp: float,
+    cf: float,
+    f: float,
+    vnet: tuple[float, float],
 ) -> list[npt.NDArray[np.complex128]]: ...
 def solve_scalar(
-    vnet: tuple[float, float], vm: tuple[float, float], rm: float, ct: float, rs: float, rps: float, rpp: float,
-    cf: float, f: float, method: str, estimate: str,
+    vnet: tuple[float, float],
+    vm: tuple[float, float],
+    rm: float,
+    ct: float,
+    rs: float,
+    rps: float,
+    rpp: float,
+    cf: float,
+    f: float,
+    method: str,
+    estimate: str,
 ) -> tuple[float, float, float, float]: ...
 def solve_array(
-    vnet: npt.NDArray[np.complex128], vm: npt.NDArray[np.complex128], rm: float, ct: float, rs: float, rps: float,
-    rpp: float, cf: float, f: float, method: str, estimate: str, full: bool,
+    vnet: npt.NDArray[np.complex128],
+    vm: npt.NDArray[np.complex128],
+    rm: float,
+    ct: float,
+    rs: float,
+    rps: float,
+    rpp: float,
+    cf: float,
+    f: float,
+    method: str,
+    estimate: str,
+    full: bool,
 ) -> Any: ...
 
 # --- calibration maps (crates/selfsense-py/src/calibrate.rs); fitting is selfsense.calibration
@@ -167,11 +206,17 @@ CALIBRATION_MAX_KNOTS: int
 class CalibrationMap:
     """A calibration map evaluated in the core: polynomial, exponential or monotone cubic."""
     @staticmethod
-    def polynomial(coeffs: npt.ArrayLike, centre: float = 0.0, scale: float = 1.0) -> CalibrationMap: ...
+    def polynomial(
+        coeffs: npt.ArrayLike, centre: float = 0.0, scale: float = 1.0
+    ) -> CalibrationMap: ...
     @staticmethod
-    def exponential(a: float, b: float, c: float, centre: float = 0.0, scale: float = 1.0) -> CalibrationMap: ...
+    def exponential(
+        a: float, b: float, c: float, centre: float = 0.0, scale: float = 1.0
+    ) -> CalibrationMap: ...
     @staticmethod
-    def monotone(x: npt.ArrayLike, y: npt.ArrayLike, slopes: npt.ArrayLike | None = None) -> CalibrationMap: ...
+    def monotone(
+        x: npt.ArrayLike, y: npt.ArrayLike, slopes: npt.ArrayLike | None = None
+    ) -> CalibrationMap: ...
     def __call__(self, x: float | npt.ArrayLike) -> Any: ...
     @property
     def kind(self) -> Literal["polynomial", "exponential", "monotone"]: ...
@@ -183,14 +228,25 @@ class CalibrationMap:
 class Pipeline:
     FIELDS: list[str]
     def __init__(
-        self, f: float, fs: float, window_length: int, hop: int | None = None, *,
-        circuit: tuple[float, float, float, float], supply: tuple[float, float, float],
-        method: str = "phasor", estimate: str = "rs",
+        self,
+        f: float,
+        fs: float,
+        window_length: int,
+        hop: int | None = None,
+        *,
+        circuit: tuple[float, float, float, float],
+        supply: tuple[float, float, float],
+        method: str = "phasor",
+        estimate: str = "rs",
         chain_vnet: tuple[float, float, float, float, float, int, float, float] | None = None,
         chain_vm: tuple[float, float, float, float, float, int, float, float] | None = None,
-        calibration: CalibrationMap | None = None, filter_cutoff: float | None = None,
-        pid: dict[str, Any] | None = None, algorithm: str = "iq", window: str | tuple[str, float] | None = None,
-        extra_tones: Sequence[float] = ..., health: dict[str, Any] | None = None,
+        calibration: CalibrationMap | None = None,
+        filter_cutoff: float | None = None,
+        pid: dict[str, Any] | None = None,
+        algorithm: str = "iq",
+        window: str | tuple[str, float] | None = None,
+        extra_tones: Sequence[float] = ...,
+        health: dict[str, Any] | None = None,
     ) -> None: ...
     def process(self, x: _Samples | Sequence[_Samples]) -> npt.NDArray[np.float64]: ...
     def gap(self, n: int) -> npt.NDArray[np.float64]: ...
@@ -240,6 +296,7 @@ class PipelineBatch:
 
 # --- measurement chain (crates/selfsense-py/src/chain.rs); the public API is selfsense.chain
 _ChainTuple = tuple[float, float, float, float, float, int, float, float]
+
 def validate_chain(c: _ChainTuple) -> None: ...
 def chain_response(c: _ChainTuple, f: float | npt.ArrayLike) -> Any: ...
 def chain_deembed(c: _ChainTuple, codes: npt.ArrayLike, f: float) -> Any: ...
@@ -249,12 +306,17 @@ def adc_volts(c: _ChainTuple, codes: npt.ArrayLike) -> Any: ...
 # --- multi-tone identification (crates/selfsense-py/src/identify.rs); see selfsense.identify
 def fit_status_names() -> list[str]: ...
 def identify_impedance(
-    f: npt.ArrayLike, zt: npt.ArrayLike, sigma: npt.ArrayLike | None = None, nonnegative: bool = True,
-    max_iter: int = 50, tol: float = 1e-10,
+    f: npt.ArrayLike,
+    zt: npt.ArrayLike,
+    sigma: npt.ArrayLike | None = None,
+    nonnegative: bool = True,
+    max_iter: int = 50,
+    tol: float = 1e-10,
 ) -> Any: ...
 
 # --- time-domain simulator (crates/selfsense-py/src/sim.rs); the public API is selfsense.sim
 _SimInput = float | npt.NDArray[np.float64] | npt.ArrayLike
+
 class Simulator:
     def __init__(self, config: dict[str, Any]) -> None: ...
     def settle(self, command: float, ca: float, rp: float = ...) -> None: ...
@@ -264,5 +326,10 @@ class Simulator:
     @property
     def state(self) -> tuple[float, float, float]: ...
     def process(
-        self, n: int, command: _SimInput, ca: _SimInput, rp: _SimInput | None = None, record: bool = False,
+        self,
+        n: int,
+        command: _SimInput,
+        ca: _SimInput,
+        rp: _SimInput | None = None,
+        record: bool = False,
     ) -> tuple[npt.NDArray[np.uint32], dict[str, npt.NDArray[np.float64]] | None]: ...

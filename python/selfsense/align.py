@@ -26,6 +26,7 @@ Convention: ``lag`` is such that ``t_ref = t_other + lag``; an event at time ``t
 second instrument's clock happened at ``t + lag`` on the reference's clock. ``sign`` is
 ``+1`` if the second stream rises with the reference, ``-1`` if it is inverted.
 """
+
 from __future__ import annotations
 
 import math
@@ -37,7 +38,16 @@ import numpy.typing as npt
 from selfsense._core import SelfsenseError
 from selfsense.io_csv import Recording
 
-__all__ = ["Alignment", "AlignmentError", "PairedSeries", "align", "onset_time", "pair", "refine_lag", "resample"]
+__all__ = [
+    "Alignment",
+    "AlignmentError",
+    "PairedSeries",
+    "align",
+    "onset_time",
+    "pair",
+    "refine_lag",
+    "resample",
+]
 
 
 class AlignmentError(SelfsenseError):
@@ -306,8 +316,10 @@ class Alignment:
         return d
 
     def __str__(self) -> str:
-        s = (f"lag {self.lag:+.4f} s, sign {self.sign:+d}, r = {self.correlation:.4f}, peak ratio {self.peak_ratio:.3f} "
-             f"(next: {self.second_lag:+.2f} s, r = {self.second_correlation:.3f}), {self.method}")
+        s = (
+            f"lag {self.lag:+.4f} s, sign {self.sign:+d}, r = {self.correlation:.4f}, peak ratio {self.peak_ratio:.3f} "
+            f"(next: {self.second_lag:+.2f} s, r = {self.second_correlation:.3f}), {self.method}"
+        )
         if math.isfinite(self.onset_lag):
             s += f", onset lag {self.onset_lag:+.3f} s"
         if self.ambiguous:
@@ -424,7 +436,9 @@ def align(
     cands = []  # (lag, sign, value, index, at_edge)
     valid = np.isfinite(r)
     if not valid.any():
-        raise SelfsenseError("no lag in the window gives enough overlap (lower min_overlap or widen the window)")
+        raise SelfsenseError(
+            "no lag in the window gives enough overlap (lower min_overlap or widen the window)"
+        )
     rv = np.where(valid, r, 0.0)
     s = np.sign(rv)
     bounds = np.flatnonzero(np.diff(s) != 0) + 1
@@ -434,7 +448,7 @@ def align(
             continue
         vals = sg * rv[seg]
         i = int(seg[np.argmax(vals)])
-        edge = (i == 0 or i == r.size - 1 or not valid[i - 1] or not valid[i + 1])
+        edge = i == 0 or i == r.size - 1 or not valid[i - 1] or not valid[i + 1]
         cands.append((float(lags[i]), sg, float(sg * rv[i]), i, edge))
     if not cands:
         raise SelfsenseError("the streams do not correlate at any lag in the window")
@@ -467,19 +481,29 @@ def align(
         chosen = best
     else:
         pool = [c for c in cands if c[2] >= min_correlation and not c[4]]
-        match = [c for c in pool if math.isfinite(onset_lags[c[1]]) and abs(c[0] - onset_lags[c[1]]) <= tol]
+        match = [
+            c
+            for c in pool
+            if math.isfinite(onset_lags[c[1]]) and abs(c[0] - onset_lags[c[1]]) <= tol
+        ]
         if onset is None:
-            reason = f"peak ratio {ratio:.3f} < min_ratio {min_ratio} and onset disambiguation is off"
+            reason = (
+                f"peak ratio {ratio:.3f} < min_ratio {min_ratio} and onset disambiguation is off"
+            )
         elif not any(math.isfinite(v) for v in onset_lags.values()):
             reason = f"peak ratio {ratio:.3f} < min_ratio {min_ratio} and no start of actuation was found"
         elif len(match) == 1 or (len(match) > 1 and match[0][2] >= min_ratio * match[1][2]):
             chosen, method = match[0], "correlation+onset"
         elif not match:
-            reason = (f"peak ratio {ratio:.3f} < min_ratio {min_ratio} and no peak lies within {tol:.3g} s of the "
-                      f"onset lag(s) {', '.join(f'{v:+.3f}' for v in onset_lags.values())}")
+            reason = (
+                f"peak ratio {ratio:.3f} < min_ratio {min_ratio} and no peak lies within {tol:.3g} s of the "
+                f"onset lag(s) {', '.join(f'{v:+.3f}' for v in onset_lags.values())}"
+            )
         else:
-            reason = (f"peak ratio {ratio:.3f} < min_ratio {min_ratio} and {len(match)} peaks agree with the onset "
-                      f"within {tol:.3g} s (r = {match[0][2]:.3f} and {match[1][2]:.3f})")
+            reason = (
+                f"peak ratio {ratio:.3f} < min_ratio {min_ratio} and {len(match)} peaks agree with the onset "
+                f"within {tol:.3g} s (r = {match[0][2]:.3f} and {match[1][2]:.3f})"
+            )
     pick = chosen if chosen is not None else best
     i = pick[3]
     val = pick[1] * rv
@@ -512,8 +536,11 @@ def align(
         candidates=[(c[0], c[1], c[2]) for c in cands],
     )
     if result.ambiguous and on_ambiguous == "raise":
-        raise AlignmentError(f"ambiguous alignment: {reason} (best {best[0]:+.3f} s r={best[2]:.3f}, "
-                             f"next {second[0]:+.3f} s r={second[2]:.3f})", result)
+        raise AlignmentError(
+            f"ambiguous alignment: {reason} (best {best[0]:+.3f} s r={best[2]:.3f}, "
+            f"next {second[0]:+.3f} s r={second[2]:.3f})",
+            result,
+        )
     return result
 
 
@@ -540,8 +567,14 @@ class PairedSeries:
     n_dropped: int
 
 
-def pair(ref: Recording | tuple, other: Recording | tuple, alignment: Alignment, *, apply_sign: bool = False,
-         max_gap: float | None = None) -> PairedSeries:
+def pair(
+    ref: Recording | tuple,
+    other: Recording | tuple,
+    alignment: Alignment,
+    *,
+    apply_sign: bool = False,
+    max_gap: float | None = None,
+) -> PairedSeries:
     """Put ``other`` on the reference's sample times using an :class:`Alignment`.
 
     Parameters
@@ -649,6 +682,13 @@ def refine_lag(
             c2 = lo + g * (hi - lo)
             f2 = score(c2)
     lag = 0.5 * (lo + hi)
-    return replace(alignment, lag=float(lag), method=alignment.method + "+fit", fit_r2=score(lag),
-                   correlation_lag=alignment.correlation_lag,
-                   onset_agreement=abs(lag - alignment.onset_lag) if math.isfinite(alignment.onset_lag) else math.nan)
+    return replace(
+        alignment,
+        lag=float(lag),
+        method=alignment.method + "+fit",
+        fit_r2=score(lag),
+        correlation_lag=alignment.correlation_lag,
+        onset_agreement=abs(lag - alignment.onset_lag)
+        if math.isfinite(alignment.onset_lag)
+        else math.nan,
+    )

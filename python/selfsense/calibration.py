@@ -29,6 +29,7 @@ Definitions (``y`` the truth, ``yhat`` the estimate, ``n`` points):
 Inputs are SI where they have a unit (farads, metres); arbitrary units (a board's raw DFT
 output) are fine too: the map does not care, and the unit is stored as metadata.
 """
+
 from __future__ import annotations
 
 import json
@@ -41,7 +42,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from selfsense._core import CALIBRATION_MAX_KNOTS, CALIBRATION_MAX_ORDER, CalibrationMap, SelfsenseError
+from selfsense._core import (
+    CALIBRATION_MAX_KNOTS,
+    CALIBRATION_MAX_ORDER,
+    CalibrationMap,
+    SelfsenseError,
+)
 
 __all__ = [
     "Calibration",
@@ -233,7 +239,7 @@ def phase_lag(
     def xc(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         # c[k] = sum_i a[i] * b[i - k], k = -kmax..kmax
         c = np.fft.irfft(np.fft.rfft(a, nfft) * np.conj(np.fft.rfft(b, nfft)), nfft)
-        return np.concatenate([c[nfft - kmax:], c[: kmax + 1]])
+        return np.concatenate([c[nfft - kmax :], c[: kmax + 1]])
 
     num = xc(e, y)
     ee = xc(e * e, m)
@@ -243,10 +249,14 @@ def phase_lag(
     off = _parabolic(r[i - 1], r[i], r[i + 1]) if 0 < i < r.size - 1 else 0.0
     k = (i - kmax) + off
     lag = k * dt
-    return PhaseLag(seconds=lag, samples=k, degrees=360.0 * f * lag if f else math.nan, correlation=float(r[i]))
+    return PhaseLag(
+        seconds=lag, samples=k, degrees=360.0 * f * lag if f else math.nan, correlation=float(r[i])
+    )
 
 
-def metrics(y_true: npt.ArrayLike, y_est: npt.ArrayLike, *, dt: float | None = None, f: float | None = None) -> dict:
+def metrics(
+    y_true: npt.ArrayLike, y_est: npt.ArrayLike, *, dt: float | None = None, f: float | None = None
+) -> dict:
     """Every score of an estimate against the truth.
 
     Parameters
@@ -327,7 +337,9 @@ def _check_robust(robust: str | None) -> str | None:
     if robust in ("none", "linear", False):
         return None
     if robust not in _ROBUST:
-        raise SelfsenseError(f"robust must be one of None, 'huber', 'soft_l1', 'bisquare', got {robust!r}")
+        raise SelfsenseError(
+            f"robust must be one of None, 'huber', 'soft_l1', 'bisquare', got {robust!r}"
+        )
     return robust
 
 
@@ -355,7 +367,9 @@ def _irls(solve, y: np.ndarray, robust: str | None, max_iter: int = 100, tol: fl
     return params, yhat, w, it
 
 
-def _fit_meta(x: np.ndarray, y: np.ndarray, yhat: np.ndarray, w: np.ndarray, dropped: int, robust, iters: int) -> dict:
+def _fit_meta(
+    x: np.ndarray, y: np.ndarray, yhat: np.ndarray, w: np.ndarray, dropped: int, robust, iters: int
+) -> dict:
     res = yhat - y
     s = _robust_scale(res, 1e-300)
     outliers = int(np.count_nonzero(np.abs(res - np.median(res)) > _OUTLIER_Z * s)) if s > 0 else 0
@@ -416,7 +430,9 @@ def fit_polynomial(
         raise SelfsenseError(f"order = {order!r} must be an integer in 0..{MAX_ORDER}")
     xs, ys, dropped = _clean(x, y)
     if xs.size < order + 1:
-        raise SelfsenseError(f"need at least {order + 1} finite rows for order {order}, got {xs.size}")
+        raise SelfsenseError(
+            f"need at least {order + 1} finite rows for order {order}, got {xs.size}"
+        )
     centre, scale = _scaling(xs)
     u = (xs - centre) / scale
     a = np.vander(u, order + 1, increasing=True)
@@ -428,7 +444,12 @@ def fit_polynomial(
 
     p, yhat, w, it = _irls(solve, ys, robust)
     meta = _fit_meta(xs, ys, yhat, w, dropped, robust, it)
-    return Calibration("polynomial", {"coeffs": [float(v) for v in p], "centre": centre, "scale": scale}, metadata=meta, **names)
+    return Calibration(
+        "polynomial",
+        {"coeffs": [float(v) for v in p], "centre": centre, "scale": scale},
+        metadata=meta,
+        **names,
+    )
 
 
 def fit_exponential(
@@ -513,7 +534,9 @@ def fit_exponential(
         prev = state["c"]
         if prev is not None:  # warm start: a narrow bracket around the last rate
             d = max(0.2 * abs(prev), 0.05)
-            lo, hi = (max(prev - d, 1e-3), prev + d) if prev > 0 else (prev - d, min(prev + d, -1e-3))
+            lo, hi = (
+                (max(prev - d, 1e-3), prev + d) if prev > 0 else (prev - d, min(prev + d, -1e-3))
+            )
             c = golden(lo, hi, w)
             if min(abs(c - lo), abs(c - hi)) < 1e-3 * d:
                 c = None  # hit the bracket: search the whole grid again
@@ -531,7 +554,13 @@ def fit_exponential(
 
     p, yhat, w, it = _irls(solve, ys, robust)
     meta = _fit_meta(xs, ys, yhat, w, dropped, robust, it)
-    params = {"a": float(p[0]), "b": float(p[1]), "c": float(p[2]), "centre": centre, "scale": scale}
+    params = {
+        "a": float(p[0]),
+        "b": float(p[1]),
+        "c": float(p[2]),
+        "centre": centre,
+        "scale": scale,
+    }
     return Calibration("exponential", params, metadata=meta, **names)
 
 
@@ -586,7 +615,9 @@ def fit_monotone(
         raise SelfsenseError(f"knots = {knots!r} must be an integer in 2..{MAX_KNOTS}")
     xs, ys, dropped = _clean(x, y)
     if xs.size < 2 * knots:
-        raise SelfsenseError(f"need at least {2 * knots} finite rows for {knots} knots, got {xs.size}")
+        raise SelfsenseError(
+            f"need at least {2 * knots} finite rows for {knots} knots, got {xs.size}"
+        )
     _scaling(xs)
     order = np.argsort(xs, kind="stable")
     xo, yo = xs[order], ys[order]
@@ -646,7 +677,9 @@ def fit(x: npt.ArrayLike, y: npt.ArrayLike, form: str = "poly2", **kwargs: Any) 
         return fit_exponential(x, y, **kwargs)
     if form == "monotone":
         return fit_monotone(x, y, **kwargs)
-    raise SelfsenseError(f"unknown form {form!r}: use 'polyN' (N = 0..8), 'exponential' or 'monotone'")
+    raise SelfsenseError(
+        f"unknown form {form!r}: use 'polyN' (N = 0..8), 'exponential' or 'monotone'"
+    )
 
 
 @dataclass
@@ -678,11 +711,15 @@ class ModelSelection:
     score: str = "rmse"
 
     def __str__(self) -> str:
-        lines = [f"{'form':<12} {'cv_rmse':>12} {'+-':>10} {'cv_nrmse':>9} {'all pts':>12} {'params':>6}   (score: {self.score})"]
+        lines = [
+            f"{'form':<12} {'cv_rmse':>12} {'+-':>10} {'cv_nrmse':>9} {'all pts':>12} {'params':>6}   (score: {self.score})"
+        ]
         for r in self.table:
             mark = " *" if r["form"] == self.best_form else ""
-            lines.append(f"{r['form']:<12} {r['cv_rmse']:12.5g} {r['cv_rmse_std']:10.3g} {r['cv_nrmse']:9.4f} "
-                         f"{r['cv_rmse_all']:12.5g} {r['n_params']:6d}{mark}")
+            lines.append(
+                f"{r['form']:<12} {r['cv_rmse']:12.5g} {r['cv_rmse_std']:10.3g} {r['cv_nrmse']:9.4f} "
+                f"{r['cv_rmse_all']:12.5g} {r['n_params']:6d}{mark}"
+            )
         return "\n".join(lines)
 
 
@@ -753,7 +790,9 @@ def select_model(
         raise SelfsenseError(f"score must be 'rmse' or 'inlier_rmse', got {score!r}")
     xs, ys, _ = _clean(x, y)
     if folds < 2 or xs.size < 4 * folds:
-        raise SelfsenseError(f"folds = {folds} needs folds >= 2 and at least {4 * folds} finite rows (got {xs.size})")
+        raise SelfsenseError(
+            f"folds = {folds} needs folds >= 2 and at least {4 * folds} finite rows (got {xs.size})"
+        )
     edges = np.linspace(0, xs.size, folds + 1).round().astype(int)
     span = float(np.ptp(ys)) or math.nan
     table = []
@@ -777,16 +816,18 @@ def select_model(
             errs_all.append(float(np.sqrt(np.mean(e_all**2))))
             sq += float(np.sum(e**2))
             cnt += e.size
-        table.append({
-            "form": form,
-            "cv_rmse": float(np.mean(errs)),
-            "cv_rmse_std": float(np.std(errs, ddof=1)),
-            "cv_nrmse": math.sqrt(sq / cnt) / span,
-            "cv_rmse_all": float(np.mean(errs_all)),
-            "n_params": _n_params(form, kwargs),
-            "n_excluded_outliers": n_out if score == "inlier_rmse" else 0,
-            "n_beyond_3p5_sigma": n_out,
-        })
+        table.append(
+            {
+                "form": form,
+                "cv_rmse": float(np.mean(errs)),
+                "cv_rmse_std": float(np.std(errs, ddof=1)),
+                "cv_nrmse": math.sqrt(sq / cnt) / span,
+                "cv_rmse_all": float(np.mean(errs_all)),
+                "n_params": _n_params(form, kwargs),
+                "n_excluded_outliers": n_out if score == "inlier_rmse" else 0,
+                "n_beyond_3p5_sigma": n_out,
+            }
+        )
     best_rmse = min(r["cv_rmse"] for r in table)
     if not math.isfinite(best_rmse):
         raise SelfsenseError("every form failed to fit in cross-validation")
@@ -853,13 +894,20 @@ class Calibration:
             raise SelfsenseError(f"form must be one of {FORMS}, got {self.form!r}")
         p = dict(self.params)
         if self.form == "polynomial":
-            self._map = CalibrationMap.polynomial(p["coeffs"], p.get("centre", 0.0), p.get("scale", 1.0))
+            self._map = CalibrationMap.polynomial(
+                p["coeffs"], p.get("centre", 0.0), p.get("scale", 1.0)
+            )
         elif self.form == "exponential":
-            self._map = CalibrationMap.exponential(p["a"], p["b"], p["c"], p.get("centre", 0.0), p.get("scale", 1.0))
+            self._map = CalibrationMap.exponential(
+                p["a"], p["b"], p["c"], p.get("centre", 0.0), p.get("scale", 1.0)
+            )
         else:
             self._map = CalibrationMap.monotone(p["x"], p["y"], p.get("slopes"))
         # store the complete, normalised parameters (the monotone form gains its slopes)
-        self.params = {k: (list(v) if isinstance(v, (list, tuple)) else float(v)) for k, v in self._map.params.items()}
+        self.params = {
+            k: (list(v) if isinstance(v, (list, tuple)) else float(v))
+            for k, v in self._map.params.items()
+        }
 
     def __reduce__(self):
         # the core map is rebuilt from the parameters (pickling for process pools, Dask)
@@ -893,7 +941,9 @@ class Calibration:
         for evaluation; this is for reports and comparison with other tools.
         """
         if self.form != "polynomial":
-            raise SelfsenseError(f"raw_polynomial needs a polynomial calibration, this one is {self.form}")
+            raise SelfsenseError(
+                f"raw_polynomial needs a polynomial calibration, this one is {self.form}"
+            )
         c, s = self.params["centre"], self.params["scale"]
         p = np.polynomial.Polynomial(self.params["coeffs"])
         lin = np.polynomial.Polynomial([-c / s, 1.0 / s])
@@ -902,7 +952,9 @@ class Calibration:
     def raw_exponential(self) -> tuple[float, float, float]:
         """``(a, b, c)`` of ``y = a + b*exp(c*x)`` in the raw input (the firmware's form)."""
         if self.form != "exponential":
-            raise SelfsenseError(f"raw_exponential needs an exponential calibration, this one is {self.form}")
+            raise SelfsenseError(
+                f"raw_exponential needs an exponential calibration, this one is {self.form}"
+            )
         p = self.params
         k = p["c"] / p["scale"]
         return p["a"], p["b"] * math.exp(-k * p["centre"]), k
@@ -944,7 +996,9 @@ class Calibration:
         that evaluates bit-for-bit the same; a NaN in the metadata (e.g. a metric of a
         constant truth) is written as ``null`` (strict JSON).
         """
-        text = json.dumps(_finite_or_none(self.to_dict()), indent=indent, allow_nan=False, default=_json_default)
+        text = json.dumps(
+            _finite_or_none(self.to_dict()), indent=indent, allow_nan=False, default=_json_default
+        )
         if path is not None:
             with open(path, "w", encoding="utf-8") as fh:
                 fh.write(text + "\n")
@@ -954,7 +1008,9 @@ class Calibration:
     def from_dict(cls, d: dict) -> Calibration:
         """Inverse of :meth:`to_dict`."""
         if d.get("format") != _JSON_FORMAT:
-            raise SelfsenseError(f"not a selfsense calibration (format {d.get('format')!r}, expected {_JSON_FORMAT!r})")
+            raise SelfsenseError(
+                f"not a selfsense calibration (format {d.get('format')!r}, expected {_JSON_FORMAT!r})"
+            )
         return cls(
             d["form"],
             d["params"],
@@ -1007,11 +1063,17 @@ class Calibration:
         lines = [
             f"/* {name}: {self.output_name} [{self.output_unit}] from {self.input_name} [{self.input_unit}].",
             f" * Generated by selfsense (form: {self.form}). Fitted on {self.metadata.get('n_points', '?')} points"
-            + (f", R^2 = {meta['r2']:.5f}, RMSE = {meta['rmse']:.4g} {self.output_unit}" if "r2" in meta else "")
+            + (
+                f", R^2 = {meta['r2']:.5f}, RMSE = {meta['rmse']:.4g} {self.output_unit}"
+                if "r2" in meta
+                else ""
+            )
             + ".",
         ]
         if rng:
-            lines.append(f" * Fitted input range: [{rng[0]!r}, {rng[1]!r}] {self.input_unit}; outside it the map extrapolates.")
+            lines.append(
+                f" * Fitted input range: [{rng[0]!r}, {rng[1]!r}] {self.input_unit}; outside it the map extrapolates."
+            )
         lines += [" */", f"#ifndef {up}_H", f"#define {up}_H", ""]
         if self.form == "exponential":
             lines += ["#include <math.h>", ""]
@@ -1038,7 +1100,10 @@ class Calibration:
         elif self.form == "exponential":
             lines += [
                 "/* y = A + B * exp(C * (x - CENTRE) / SCALE) */",
-                *(f"static const {t} {up}_{k.upper()} = {lit(p[k])};" for k in ("a", "b", "c", "centre", "scale")),
+                *(
+                    f"static const {t} {up}_{k.upper()} = {lit(p[k])};"
+                    for k in ("a", "b", "c", "centre", "scale")
+                ),
                 "",
                 f"static inline {t} {name}({t} x)",
                 "{",

@@ -8,6 +8,7 @@ sensing frequency the chain multiplies the phasor by :meth:`Chain.response`; a 2
 the chain must be removed (:meth:`Chain.deembed`) before any solve. All arithmetic is done
 by the core; this module holds the parameters. SI units: V, Hz.
 """
+
 from __future__ import annotations
 
 import math
@@ -51,12 +52,12 @@ class Adc:
     @property
     def lsb(self) -> float:
         """Volts per code, V."""
-        return (self.v_max - self.v_min) / 2.0 ** self.bits
+        return (self.v_max - self.v_min) / 2.0**self.bits
 
     @property
     def max_code(self) -> int:
         """Largest code, ``2**bits - 1``."""
-        return 2 ** self.bits - 1
+        return 2**self.bits - 1
 
     @property
     def quantization_sigma(self) -> float:
@@ -107,23 +108,37 @@ class Chain:
 
     def _args(self) -> tuple:
         a = self.adc
-        return (float(self.gain), float(self.attenuation), float(self.cutoff), float(self.q),
-                float(self.offset), int(a.bits), float(a.v_min), float(a.v_max))
+        return (
+            float(self.gain),
+            float(self.attenuation),
+            float(self.cutoff),
+            float(self.q),
+            float(self.offset),
+            int(a.bits),
+            float(a.v_min),
+            float(a.v_max),
+        )
 
     # ------------------------------------------------------------------ presets
 
     @classmethod
-    def seed_board(cls) -> "Chain":
+    def seed_board(cls) -> Chain:
         """The seed paper's board: INA129, 10:1, 2nd-order Butterworth 10 kHz, +1.25 V, 12-bit 0-2.5 V at 40 kHz.
 
         The INA129's gain is set by a resistor the paper does not give: ``gain = 1`` is an
         ESTIMATE (it keeps a 24 V p-p sensing signal inside the ADC range after 10:1).
         """
-        return cls(gain=1.0, attenuation=0.1, cutoff=10e3, q=1 / math.sqrt(2), offset=1.25,
-                   adc=Adc(12, 0.0, 2.5, fs=40e3))
+        return cls(
+            gain=1.0,
+            attenuation=0.1,
+            cutoff=10e3,
+            q=1 / math.sqrt(2),
+            offset=1.25,
+            adc=Adc(12, 0.0, 2.5, fs=40e3),
+        )
 
     @classmethod
-    def upgrade_1mhz(cls) -> "Chain":
+    def upgrade_1mhz(cls) -> Chain:
         """The seed's proposed upgrade (10 kHz tone, 1 MS/s): a DESIGN CHOICE, not a built board.
 
         16-bit 0-2.5 V ADC at 1 MS/s, the 2nd-order Butterworth moved to 100 kHz (ten
@@ -131,10 +146,16 @@ class Chain:
         the tone, and still 20 dB down at 316 kHz, below Nyquist 500 kHz), the seed's
         gain (1, estimate), 10:1 attenuation and +1.25 V shift.
         """
-        return cls(gain=1.0, attenuation=0.1, cutoff=100e3, q=1 / math.sqrt(2), offset=1.25,
-                   adc=Adc(16, 0.0, 2.5, fs=1e6))
+        return cls(
+            gain=1.0,
+            attenuation=0.1,
+            cutoff=100e3,
+            q=1 / math.sqrt(2),
+            offset=1.25,
+            adc=Adc(16, 0.0, 2.5, fs=1e6),
+        )
 
-    def with_gain(self, gain: float) -> "Chain":
+    def with_gain(self, gain: float) -> Chain:
         """A copy with another amplifier gain (V/V)."""
         return replace(self, gain=gain)
 

@@ -12,6 +12,7 @@ HV supply's small-signal model (:class:`Supply`).
 All values are SI: ohms, farads. Validation happens once, in the Rust core; an invalid
 field raises :class:`selfsense.SelfsenseError` (a :class:`ValueError`) naming the field.
 """
+
 from __future__ import annotations
 
 import math
@@ -72,7 +73,7 @@ class Circuit:
         return math.inf if self.rp is None else self.rp
 
     @classmethod
-    def authors_board(cls, rs: float = 1.0, rp: float | None = None) -> "Circuit":
+    def authors_board(cls, rs: float = 1.0, rp: float | None = None) -> Circuit:
         """The seed paper's self-sensing board: Rm = 31.1 kohm, Ct = 220 pF, Rs = 1 ohm.
 
         Parameters
@@ -120,12 +121,12 @@ class Supply:
         _core.validate_supply(self.rps, self.rpp, self.cf)
 
     @classmethod
-    def authors_firmware(cls) -> "Supply":
+    def authors_firmware(cls) -> Supply:
         """The values in the authors' firmware: Rps = 70.7 ohm, Rpp = 6.4 Gohm, Cf = 3000 pF."""
         return cls(rps=70.7, rpp=6.4e9, cf=3000e-12)
 
     @classmethod
-    def trek_50_12(cls) -> "Supply":
+    def trek_50_12(cls) -> Supply:
         """ESTIMATE for the Trek 50/12 amplifier (Rps = 1 kohm, Rpp = 1 Gohm, Cf = 10 nF).
 
         Not published by the manufacturer: an order-of-magnitude guess for a 50 kV
@@ -134,7 +135,7 @@ class Supply:
         return cls(rps=1e3, rpp=1e9, cf=10e-9)
 
     @classmethod
-    def emco_c80(cls) -> "Supply":
+    def emco_c80(cls) -> Supply:
         """ESTIMATE for the EMCO C80 DC-DC converter (Rps = 70.7 ohm, Rpp = 6.4 Gohm, Cf = 3000 pF).
 
         The authors ran the C80 with their firmware constants (:meth:`authors_firmware`);

@@ -1,4 +1,5 @@
 """Phase detection: one-shot helpers around :class:`selfsense.PhaseDetector`."""
+
 from __future__ import annotations
 
 from typing import Any
@@ -50,7 +51,9 @@ def demodulate(
     return det.process(x)
 
 
-def window_times(m: int, fs: float, window_length: int, hop: int | None = None, start: int = 0) -> np.ndarray:
+def window_times(
+    m: int, fs: float, window_length: int, hop: int | None = None, start: int = 0
+) -> np.ndarray:
     """Centre time of each window, s, for ``m`` windows starting at window ``start``.
 
     Parameters

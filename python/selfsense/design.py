@@ -14,6 +14,7 @@
 
 The derivation is in ``docs/noise-bound.md``. SI units: F, ohm, V, Hz, rad.
 """
+
 from __future__ import annotations
 
 import math
@@ -41,7 +42,7 @@ __all__ = [
 
 #: Default Rm candidates: the E12 series over 1 kohm ... 10 Mohm.
 E12 = (1.0, 1.2, 1.5, 1.8, 2.2, 2.7, 3.3, 3.9, 4.7, 5.6, 6.8, 8.2)
-RM_CANDIDATES = tuple(m * 10.0 ** d for d in range(3, 7) for m in E12) + (1e7,)
+RM_CANDIDATES = tuple(m * 10.0**d for d in range(3, 7) for m in E12) + (1e7,)
 
 
 def window_variance_factor(window: Any = "rect", n: int = 1000) -> float:
@@ -92,8 +93,15 @@ def phasor_sigma(noise_rms: float, window_length: int, window: Any = "rect") -> 
     return 2.0 * float(noise_rms) * math.sqrt(window_variance_factor(window, n) / n)
 
 
-def ca_gradient(vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: float,
-                method: str = "phasor", rel_step: float = 1e-6) -> np.ndarray:
+def ca_gradient(
+    vnet: Any,
+    vm: Any,
+    circuit: Circuit,
+    supply: Supply,
+    f: float,
+    method: str = "phasor",
+    rel_step: float = 1e-6,
+) -> np.ndarray:
     """Partial derivatives of the solved ``Ca`` with respect to the measured phasors.
 
     Central finite differences of :func:`selfsense.solve_capacitance` (step
@@ -160,8 +168,9 @@ class Sensitivity:
     vm: np.ndarray
 
 
-def sensitivity(ca: Any, circuit: Circuit, supply: Supply, f: float, vnet: complex = 1.0,
-                method: str = "phasor") -> Sensitivity:
+def sensitivity(
+    ca: Any, circuit: Circuit, supply: Supply, f: float, vnet: complex = 1.0, method: str = "phasor"
+) -> Sensitivity:
     """Sensitivity of the solved ``Ca`` to amplitude and phase errors of ``Vm``.
 
     Parameters
@@ -236,19 +245,33 @@ class NoiseBound:
     update_rate: float | None
 
 
-def _channel_sigma(noise_rms: float, chain: Chain | None, quantization: bool, f: float) -> tuple[float, float]:
+def _channel_sigma(
+    noise_rms: float, chain: Chain | None, quantization: bool, f: float
+) -> tuple[float, float]:
     """(per-sample pin noise, factor from pin phasor to chain-input phasor)."""
     if chain is None:
         return float(noise_rms), 1.0
-    s2 = float(noise_rms) ** 2 + (chain.adc.quantization_sigma ** 2 if quantization else 0.0)
+    s2 = float(noise_rms) ** 2 + (chain.adc.quantization_sigma**2 if quantization else 0.0)
     return math.sqrt(s2), 1.0 / abs(chain.response(float(f)))
 
 
-def noise_bound(ca: Any, circuit: Circuit, supply: Supply, f: float, vnet: complex, *,
-                window_length: int, noise_rms: float = 0.0, window: Any = "rect",
-                chain_vm: Chain | None = None, chain_vnet: Chain | None = None,
-                vnet_measured: bool = True, quantization: bool = True,
-                fs: float | None = None, method: str = "phasor") -> NoiseBound:
+def noise_bound(
+    ca: Any,
+    circuit: Circuit,
+    supply: Supply,
+    f: float,
+    vnet: complex,
+    *,
+    window_length: int,
+    noise_rms: float = 0.0,
+    window: Any = "rect",
+    chain_vm: Chain | None = None,
+    chain_vnet: Chain | None = None,
+    vnet_measured: bool = True,
+    quantization: bool = True,
+    fs: float | None = None,
+    method: str = "phasor",
+) -> NoiseBound:
     """Cramer-Rao bound on the capacitance estimate's standard deviation.
 
     Model: both channels (``Vnet`` and ``Vm``) are sampled with independent white noise
@@ -310,12 +333,22 @@ def noise_bound(ca: Any, circuit: Circuit, supply: Supply, f: float, vnet: compl
     c = np.atleast_1d(np.asarray(ca, dtype=np.float64))
     vm = np.asarray(forward(c, circuit, supply, float(f), complex(vnet)).vm)
     g = ca_gradient(complex(vnet), vm, circuit, supply, f, method)
-    var = sig_n ** 2 / 2 * (g[..., 0] ** 2 + g[..., 1] ** 2) + sig_m ** 2 / 2 * (g[..., 2] ** 2 + g[..., 3] ** 2)
+    var = sig_n**2 / 2 * (g[..., 0] ** 2 + g[..., 1] ** 2) + sig_m**2 / 2 * (
+        g[..., 2] ** 2 + g[..., 3] ** 2
+    )
     std = np.sqrt(var)
     if fs is None and chain_vm is not None:
         fs = chain_vm.adc.fs
-    return NoiseBound(std, std / math.sqrt(factor), std / c, sig_n, sig_m, factor, (s_n, s_m),
-                      None if fs is None else float(fs) / n)
+    return NoiseBound(
+        std,
+        std / math.sqrt(factor),
+        std / c,
+        sig_n,
+        sig_m,
+        factor,
+        (s_n, s_m),
+        None if fs is None else float(fs) / n,
+    )
 
 
 @dataclass(frozen=True)
@@ -370,10 +403,23 @@ class Design:
     warnings: list = field(default_factory=list)
 
 
-def design(ca_range: tuple[float, float], supply: Supply, *, f: float, vnet: float,
-           window_length: int, ct: float = 220e-12, rs: float = 0.0, noise_rms: float = 1e-3,
-           window: Any = "rect", chain: Chain | None = None, rm_candidates: Any = None,
-           criterion: str = "bound", n_ca: int = 9, clip_margin: float = 0.05) -> Design:
+def design(
+    ca_range: tuple[float, float],
+    supply: Supply,
+    *,
+    f: float,
+    vnet: float,
+    window_length: int,
+    ct: float = 220e-12,
+    rs: float = 0.0,
+    noise_rms: float = 1e-3,
+    window: Any = "rect",
+    chain: Chain | None = None,
+    rm_candidates: Any = None,
+    criterion: str = "bound",
+    n_ca: int = 9,
+    clip_margin: float = 0.05,
+) -> Design:
     """Recommend Rm for a transducer's capacitance range and check Ct and the ADC range.
 
     For every candidate Rm the noise bound (:func:`noise_bound`) is evaluated over
@@ -440,8 +486,17 @@ def design(ca_range: tuple[float, float], supply: Supply, *, f: float, vnet: flo
     for i, rm in enumerate(cands):
         circ = Circuit(rm=float(rm), ct=ct, rs=rs)
         with np.errstate(invalid="ignore", divide="ignore"):
-            b = noise_bound(grid, circ, supply, f, vnet, window_length=window_length, noise_rms=noise_rms,
-                            window=window, chain_vm=chain)
+            b = noise_bound(
+                grid,
+                circ,
+                supply,
+                f,
+                vnet,
+                window_length=window_length,
+                noise_rms=noise_rms,
+                window=window,
+                chain_vm=chain,
+            )
         rel = b.relative_std
         worst_std[i] = np.inf if not np.all(np.isfinite(rel)) else rel.max()
         h = 1e-4
@@ -452,16 +507,29 @@ def design(ca_range: tuple[float, float], supply: Supply, *, f: float, vnet: flo
     best = int(np.argmin(worst_std) if criterion == "bound" else np.argmax(worst_sens))
     rm = float(cands[best])
     circ = Circuit(rm=rm, ct=ct, rs=rs)
-    b = noise_bound(grid, circ, supply, f, vnet, window_length=window_length, noise_rms=noise_rms,
-                    window=window, chain_vm=chain)
+    b = noise_bound(
+        grid,
+        circ,
+        supply,
+        f,
+        vnet,
+        window_length=window_length,
+        noise_rms=noise_rms,
+        window=window,
+        chain_vm=chain,
+    )
     r = forward(grid, circ, supply, f, vnet)
     frac = float(np.min(np.abs(r.ia) / np.abs(r.im)))
     warnings = []
     if best in (0, cands.size - 1):
-        warnings.append(f"the recommended Rm = {rm:g} ohm is at the end of the candidate list: widen it")
+        warnings.append(
+            f"the recommended Rm = {rm:g} ohm is at the end of the candidate list: widen it"
+        )
     if frac < 0.2:
-        warnings.append(f"Ct = {ct:g} F carries most of the measured current (only {frac:.0%} reaches the "
-                        "transducer at the smallest Ca): reduce Ct or raise f")
+        warnings.append(
+            f"Ct = {ct:g} F carries most of the measured current (only {frac:.0%} reaches the "
+            "transducer at the smallest Ca): reduce Ct or raise f"
+        )
     pin = margin = used = gain = None
     if chain is not None:
         amp = abs(chain.response(f)) * np.abs(r.vm)
@@ -471,10 +539,27 @@ def design(ca_range: tuple[float, float], supply: Supply, *, f: float, vnet: flo
         used = float(2 * amp.max() / span)
         gain = float(chain.gain * 0.8 / used)
         if margin < clip_margin:
-            warnings.append(f"the Vm channel comes within {margin:.1%} of the ADC limits (clipping below 0): "
-                            f"lower the gain or the sensing amplitude")
+            warnings.append(
+                f"the Vm channel comes within {margin:.1%} of the ADC limits (clipping below 0): "
+                f"lower the gain or the sensing amplitude"
+            )
         if used < 0.1:
-            warnings.append(f"the Vm channel uses only {used:.1%} of the ADC span: an amplifier gain of about "
-                            f"{gain:.3g} would use 80 % (quantisation then matters less)")
-    return Design(rm, cands, worst_std, worst_sens, criterion, grid, b.relative_std, frac, pin, margin, used,
-                  gain, warnings)
+            warnings.append(
+                f"the Vm channel uses only {used:.1%} of the ADC span: an amplifier gain of about "
+                f"{gain:.3g} would use 80 % (quantisation then matters less)"
+            )
+    return Design(
+        rm,
+        cands,
+        worst_std,
+        worst_sens,
+        criterion,
+        grid,
+        b.relative_std,
+        frac,
+        pin,
+        margin,
+        used,
+        gain,
+        warnings,
+    )

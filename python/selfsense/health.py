@@ -24,6 +24,7 @@ Examples
 >>> Fault.names(64 | 16)
 ['OPEN', 'BREAKDOWN']
 """
+
 from __future__ import annotations
 
 import math

@@ -15,6 +15,7 @@ allocation per window); the derivation is in ``docs/identification.md``.
 
 SI units throughout: Hz, ohm, F, S.
 """
+
 from __future__ import annotations
 
 import enum
@@ -122,7 +123,9 @@ class Identification:
         return self.g / (2 * math.pi * float(f) * self.ca)
 
 
-def transducer_impedance(vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: float) -> np.ndarray:
+def transducer_impedance(
+    vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: float
+) -> np.ndarray:
     """Transducer impedance ``Zt = Va / Ia`` from de-embedded phasors, by the phasor solve.
 
     Parameters
@@ -152,8 +155,9 @@ def transducer_impedance(vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f
     return np.asarray(sol.rs) - 1j / (w * np.asarray(sol.ca))
 
 
-def impedance_sigma(vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: float,
-                    sigma_vnet: Any, sigma_vm: Any) -> np.ndarray:
+def impedance_sigma(
+    vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: float, sigma_vnet: Any, sigma_vm: Any
+) -> np.ndarray:
     """Standard deviation of ``Zt`` from the phasor noise, by the solve's derivatives.
 
     ``Zt(vnet, vm)`` is holomorphic in both phasors, so a circular complex error
@@ -179,15 +183,29 @@ def impedance_sigma(vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: flo
     vnet, vm = np.broadcast_arrays(np.asarray(vnet, complex), np.asarray(vm, complex))
     h_m = 1e-5 * np.abs(vm)
     h_n = 1e-5 * np.abs(vnet)
-    dz_dm = (transducer_impedance(vnet, vm + h_m, circuit, supply, f)
-             - transducer_impedance(vnet, vm - h_m, circuit, supply, f)) / (2 * h_m)
-    dz_dn = (transducer_impedance(vnet + h_n, vm, circuit, supply, f)
-             - transducer_impedance(vnet - h_n, vm, circuit, supply, f)) / (2 * h_n)
-    return np.sqrt(np.abs(dz_dm) ** 2 * np.asarray(sigma_vm) ** 2 + np.abs(dz_dn) ** 2 * np.asarray(sigma_vnet) ** 2)
+    dz_dm = (
+        transducer_impedance(vnet, vm + h_m, circuit, supply, f)
+        - transducer_impedance(vnet, vm - h_m, circuit, supply, f)
+    ) / (2 * h_m)
+    dz_dn = (
+        transducer_impedance(vnet + h_n, vm, circuit, supply, f)
+        - transducer_impedance(vnet - h_n, vm, circuit, supply, f)
+    ) / (2 * h_n)
+    return np.sqrt(
+        np.abs(dz_dm) ** 2 * np.asarray(sigma_vm) ** 2
+        + np.abs(dz_dn) ** 2 * np.asarray(sigma_vnet) ** 2
+    )
 
 
-def identify_impedance(f: Any, zt: Any, sigma: Any = None, *, nonnegative: bool = True,
-                       max_iter: int = 50, tol: float = 1e-10) -> Identification:
+def identify_impedance(
+    f: Any,
+    zt: Any,
+    sigma: Any = None,
+    *,
+    nonnegative: bool = True,
+    max_iter: int = 50,
+    tol: float = 1e-10,
+) -> Identification:
     """Fit ``Rs``, ``Ca``, ``G`` to transducer impedances measured at ``K >= 2`` tones.
 
     Parameters
@@ -242,15 +260,27 @@ def identify_impedance(f: Any, zt: Any, sigma: Any = None, *, nonnegative: bool 
         if s.ndim == 1:
             s = s.reshape(1, -1)
         if s.shape not in ((1, z.shape[1]), z.shape):
-            raise ValueError(f"sigma must be shaped (K,) or (n, K) = {z.shape}, got {np.shape(sigma)}")
+            raise ValueError(
+                f"sigma must be shaped (K,) or (n, K) = {z.shape}, got {np.shape(sigma)}"
+            )
         s = np.ascontiguousarray(s)
     out = _core.identify_impedance(fa, z, s, bool(nonnegative), int(max_iter), float(tol))
     return Identification(dof=2 * fa.size - 3, f=fa, **out)
 
 
-def identify(vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: Any, *,
-             sigma_vnet: Any = None, sigma_vm: Any = None, nonnegative: bool = True,
-             max_iter: int = 50, tol: float = 1e-10) -> Identification:
+def identify(
+    vnet: Any,
+    vm: Any,
+    circuit: Circuit,
+    supply: Supply,
+    f: Any,
+    *,
+    sigma_vnet: Any = None,
+    sigma_vm: Any = None,
+    nonnegative: bool = True,
+    max_iter: int = 50,
+    tol: float = 1e-10,
+) -> Identification:
     """Estimate ``Rs``, ``Ca``, ``Rp`` per window from multi-tone sensing phasors.
 
     Parameters
@@ -288,7 +318,7 @@ def identify(vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: Any, *,
     Notes
     -----
     ``Zt`` of each tone comes from :func:`selfsense.solve_capacitance` (``"phasor"``) on the
-    given network: after a fixture calibration (:mod:`selfsense.fixture`, one per tone
+    given network: after a fixture calibration (:mod:`selfsense.compensation`, one per tone
     frequency) pass the calibrated ``circuit``/``supply`` and the corrected ``vm``.
     Choose tones with an integer number of cycles per detector window so that they do not
     leak into each other's bins.
@@ -296,9 +326,13 @@ def identify(vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: Any, *,
     fa = as_array("f", f, np.float64).reshape(-1)
     a = as_array("vnet", vnet, np.complex128)
     b = as_array("vm", vm, np.complex128)
-    a, b = np.broadcast_arrays(a.reshape(1, -1) if a.ndim == 1 else a, b.reshape(1, -1) if b.ndim == 1 else b)
+    a, b = np.broadcast_arrays(
+        a.reshape(1, -1) if a.ndim == 1 else a, b.reshape(1, -1) if b.ndim == 1 else b
+    )
     if a.ndim != 2 or a.shape[1] != fa.size:
-        raise ValueError(f"vnet and vm must be shaped (n, K) with K = {fa.size} tones, got {a.shape}")
+        raise ValueError(
+            f"vnet and vm must be shaped (n, K) with K = {fa.size} tones, got {a.shape}"
+        )
     if (sigma_vnet is None) != (sigma_vm is None):
         raise ValueError("give both sigma_vnet and sigma_vm, or neither")
     zt = np.empty(a.shape, dtype=np.complex128)
@@ -309,5 +343,7 @@ def identify(vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: Any, *,
         for k, fk in enumerate(fa):
             zt[:, k] = transducer_impedance(a[:, k], b[:, k], circuit, supply, fk)
             if sig is not None:
-                sig[:, k] = impedance_sigma(a[:, k], b[:, k], circuit, supply, fk, sn[:, k], sm[:, k])
+                sig[:, k] = impedance_sigma(
+                    a[:, k], b[:, k], circuit, supply, fk, sn[:, k], sm[:, k]
+                )
     return identify_impedance(fa, zt, sig, nonnegative=nonnegative, max_iter=max_iter, tol=tol)

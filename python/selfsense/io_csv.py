@@ -9,6 +9,7 @@ values (SI where the quantity has a unit). Loaders:
   time s), returned as a pair with the displacement in metres;
 * :func:`emco_c80_loads`: the loads present in such a folder.
 """
+
 from __future__ import annotations
 
 import os
@@ -16,7 +17,6 @@ import re
 from dataclasses import dataclass, field
 
 import numpy as np
-import numpy.typing as npt
 
 from selfsense._core import SelfsenseError
 
@@ -60,7 +60,9 @@ class Recording:
         t = np.asarray(self.t, dtype=float).ravel()
         x = np.asarray(self.x, dtype=float).ravel()
         if t.shape != x.shape:
-            raise SelfsenseError(f"{self.name}: t and x must have the same length, got {t.size} and {x.size}")
+            raise SelfsenseError(
+                f"{self.name}: t and x must have the same length, got {t.size} and {x.size}"
+            )
         ok = np.isfinite(t)
         n_bad_t = int(t.size - ok.sum())
         t, x = t[ok], x[ok]
@@ -70,9 +72,16 @@ class Recording:
         keep = np.concatenate([[True], np.diff(t) > 0]) if t.size else np.zeros(0, bool)
         n_dup = int(t.size - keep.sum())
         self.t, self.x = t[keep], x[keep]
-        self.meta = {**self.meta, "dropped_nonfinite_time": n_bad_t, "reordered": n_unsorted, "dropped_duplicate_time": n_dup}
+        self.meta = {
+            **self.meta,
+            "dropped_nonfinite_time": n_bad_t,
+            "reordered": n_unsorted,
+            "dropped_duplicate_time": n_dup,
+        }
         if self.t.size < 2:
-            raise SelfsenseError(f"{self.name}: a recording needs at least 2 samples with distinct finite times")
+            raise SelfsenseError(
+                f"{self.name}: a recording needs at least 2 samples with distinct finite times"
+            )
 
     @property
     def duration(self) -> float:
@@ -88,8 +97,10 @@ class Recording:
         return int(self.t.size)
 
     def __repr__(self) -> str:
-        return (f"Recording({self.name!r} [{self.unit}], n={self.t.size}, t={self.t[0]:.4g}..{self.t[-1]:.4g} s, "
-                f"~{self.median_rate:.4g} Hz)")
+        return (
+            f"Recording({self.name!r} [{self.unit}], n={self.t.size}, t={self.t[0]:.4g}..{self.t[-1]:.4g} s, "
+            f"~{self.median_rate:.4g} Hz)"
+        )
 
 
 def read_csv_recording(
@@ -136,12 +147,24 @@ def read_csv_recording(
                     break
                 except (ValueError, IndexError):
                     skip_header += 1
-    data = np.genfromtxt(path, delimiter=delimiter, skip_header=skip_header, usecols=(value_col, time_col),
-                         invalid_raise=False, ndmin=2)
+    data = np.genfromtxt(
+        path,
+        delimiter=delimiter,
+        skip_header=skip_header,
+        usecols=(value_col, time_col),
+        invalid_raise=False,
+        ndmin=2,
+    )
     if data.size == 0:
         raise SelfsenseError(f"{path}: no numeric rows")
-    return Recording(data[:, 1], data[:, 0] * scale, name=name, unit=unit, source=path,
-                     meta={"rows": int(data.shape[0]), "skip_header": skip_header})
+    return Recording(
+        data[:, 1],
+        data[:, 0] * scale,
+        name=name,
+        unit=unit,
+        source=path,
+        meta={"rows": int(data.shape[0]), "skip_header": skip_header},
+    )
 
 
 _EMCO_RE = re.compile(r"^capacitance_(.+)\.csv$")
@@ -153,7 +176,9 @@ def emco_c80_loads(directory: str | os.PathLike) -> list[str]:
     Sorted by total mass (``"137add20g"`` is 157 g).
     """
     names = os.listdir(directory)
-    loads = [m.group(1) for n in names if (m := _EMCO_RE.match(n)) and f"laser_{m.group(1)}.csv" in names]
+    loads = [
+        m.group(1) for n in names if (m := _EMCO_RE.match(n)) and f"laser_{m.group(1)}.csv" in names
+    ]
 
     def grams(load: str) -> float:
         nums = [float(v) for v in re.findall(r"\d+(?:\.\d+)?", load)]
@@ -180,7 +205,11 @@ def load_emco_c80(directory: str | os.PathLike, load: str) -> tuple[Recording, R
         independent: align them with :func:`selfsense.align.align`.
     """
     d = os.fspath(directory)
-    cap = read_csv_recording(os.path.join(d, f"capacitance_{load}.csv"), name="DFT output", unit="a.u.")
-    las = read_csv_recording(os.path.join(d, f"laser_{load}.csv"), scale=1e-3, name="displacement", unit="m")
+    cap = read_csv_recording(
+        os.path.join(d, f"capacitance_{load}.csv"), name="DFT output", unit="a.u."
+    )
+    las = read_csv_recording(
+        os.path.join(d, f"laser_{load}.csv"), scale=1e-3, name="displacement", unit="m"
+    )
     cap.meta["load"] = las.meta["load"] = load
     return cap, las

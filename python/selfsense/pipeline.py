@@ -6,6 +6,7 @@ measurement chains, a fitted calibration and PID gains into one
 HV command window by window (see ``crates/selfsense-core/src/pipeline.rs``).
 :class:`PipelineBatch` runs many of them (an array of actuators) in parallel.
 """
+
 from __future__ import annotations
 
 import math
@@ -101,14 +102,22 @@ def build_pipeline(
     if cal is not None and not isinstance(cal, CalibrationMap):
         cal = cal.core  # a selfsense.calibration.Calibration
     return Pipeline(
-        f, fs, window_length, hop,
+        f,
+        fs,
+        window_length,
+        hop,
         circuit=(float(circuit.rm), float(circuit.ct), float(circuit.rs), rp),
         supply=(float(supply.rps), float(supply.rpp), float(supply.cf)),
-        method=method, estimate=estimate,
-        chain_vnet=_chain_args(chain_vnet), chain_vm=_chain_args(chain_vm),
-        calibration=cal, filter_cutoff=filter_cutoff,
+        method=method,
+        estimate=estimate,
+        chain_vnet=_chain_args(chain_vnet),
+        chain_vm=_chain_args(chain_vm),
+        calibration=cal,
+        filter_cutoff=filter_cutoff,
         pid=dict(pid) if pid is not None else None,
-        algorithm=algorithm, window=window, extra_tones=[float(f) for f in extra_tones],
+        algorithm=algorithm,
+        window=window,
+        extra_tones=[float(f) for f in extra_tones],
         health=dict(health) if health is not None else None,
     )
 
@@ -138,9 +147,13 @@ def records(rec: np.ndarray) -> dict[str, np.ndarray]:
     return {
         "vnet": col["vnet_re"] + 1j * col["vnet_im"],
         "vm": col["vm_re"] + 1j * col["vm_im"],
-        "ca": col["ca"], "rs": col["rs"], "rp": col["rp"],
-        "x": col["x"], "x_filtered": col["x_filtered"],
-        "command": col["command"], "setpoint": col["setpoint"],
+        "ca": col["ca"],
+        "rs": col["rs"],
+        "rp": col["rp"],
+        "x": col["x"],
+        "x_filtered": col["x_filtered"],
+        "command": col["command"],
+        "setpoint": col["setpoint"],
         "solve_status": (status & 0xFF).astype(np.uint8),
         "pid_flags": ((status >> 8) & 0xFF).astype(np.uint8),
         "calibration_overflow": (status >> 16 & 1).astype(bool),

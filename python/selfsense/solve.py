@@ -19,6 +19,7 @@
 
 The kernels are in the Rust core; this module only shapes arrays. SI units throughout.
 """
+
 from __future__ import annotations
 
 import enum
@@ -28,19 +29,25 @@ from typing import Any
 
 import numpy as np
 
-from selfsense._arrays import as_array, broadcast_shapes
-
 from selfsense import _core
+from selfsense._arrays import as_array, broadcast_shapes
 from selfsense.circuit import Circuit, Supply
 
 __all__ = [
-    "METHODS", "SolveStatus", "Solution", "ForwardResult", "forward", "solve_capacitance",
+    "METHODS",
+    "SolveStatus",
+    "Solution",
+    "ForwardResult",
+    "forward",
+    "solve_capacitance",
     "solve_condition",
 ]
 
 METHODS = ("phasor", "a1_exact", "a1", "a1_printed")
 
-SolveStatus = enum.IntEnum("SolveStatus", [(n, i) for i, n in enumerate(_core.solve_status_names())])
+SolveStatus = enum.IntEnum(
+    "SolveStatus", [(n, i) for i, n in enumerate(_core.solve_status_names())]
+)
 SolveStatus.__doc__ = """Per-element outcome of :func:`solve_capacitance` (``full=True``).
 
 OK (0) solved; NOT_FINITE (1) ``vnet`` or ``vm`` is NaN/inf; NO_SIGNAL (2) ``vnet == 0``;
@@ -112,7 +119,9 @@ class ForwardResult:
     vo: np.ndarray
 
 
-def forward(ca: Any, circuit: Circuit, supply: Supply, f: float, vnet: complex = 1.0) -> ForwardResult:
+def forward(
+    ca: Any, circuit: Circuit, supply: Supply, f: float, vnet: complex = 1.0
+) -> ForwardResult:
     """Exact steady-state phasors of the network for each transducer capacitance.
 
     Parameters
@@ -156,14 +165,32 @@ def forward(ca: Any, circuit: Circuit, supply: Supply, f: float, vnet: complex =
     a = as_array("ca", ca, np.float64)
     flat = np.ascontiguousarray(a.reshape(-1))
     v = complex(vnet)
-    outs = _core.forward(flat, circuit.rm, circuit.ct, circuit.rs, circuit.rp_or_inf,
-                         supply.rps, supply.rpp, supply.cf, float(f), (v.real, v.imag))
+    outs = _core.forward(
+        flat,
+        circuit.rm,
+        circuit.ct,
+        circuit.rs,
+        circuit.rp_or_inf,
+        supply.rps,
+        supply.rpp,
+        supply.cf,
+        float(f),
+        (v.real, v.imag),
+    )
     return ForwardResult(*(o.reshape(a.shape) for o in outs))
 
 
-def solve_capacitance(vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: float,
-                      method: str = "phasor", full: bool = False, *,
-                      estimate: str = "rs") -> Any:
+def solve_capacitance(
+    vnet: Any,
+    vm: Any,
+    circuit: Circuit,
+    supply: Supply,
+    f: float,
+    method: str = "phasor",
+    full: bool = False,
+    *,
+    estimate: str = "rs",
+) -> Any:
     """Transducer capacitance from the measured sensing phasors.
 
     Parameters
@@ -216,12 +243,23 @@ def solve_capacitance(vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: f
     >>> round(solve_capacitance(12.0, complex(vm), c, s, 1e3) * 1e12, 6)
     470.0
     """
-    args = (circuit.rm, circuit.ct, circuit.rs, supply.rps, supply.rpp, supply.cf, float(f),
-            str(method), str(estimate))
+    args = (
+        circuit.rm,
+        circuit.ct,
+        circuit.rs,
+        supply.rps,
+        supply.rpp,
+        supply.cf,
+        float(f),
+        str(method),
+        str(estimate),
+    )
     a = as_array("vnet", vnet, np.complex128)
     b = as_array("vm", vm, np.complex128)
     if a.ndim == 0 and b.ndim == 0:
-        ca, rs, rp, td = _core.solve_scalar((a.real.item(), a.imag.item()), (b.real.item(), b.imag.item()), *args)
+        ca, rs, rp, td = _core.solve_scalar(
+            (a.real.item(), a.imag.item()), (b.real.item(), b.imag.item()), *args
+        )
         return Solution(ca, rs, rp, td, int(SolveStatus.OK)) if full else ca
     shape = broadcast_shapes(("vnet", "vm"), a, b)
     out = _core.solve_array(_flat(a, shape), _flat(b, shape), *args, bool(full))

@@ -533,7 +533,11 @@ impl Pipeline {
             setpoint: self.setpoint,
             status: (s.status as u32
                 | (pid_flags as u32) << 8
-                | if cal_overflow { CALIBRATION_OVERFLOW } else { 0 }) as f64,
+                | if cal_overflow {
+                    CALIBRATION_OVERFLOW
+                } else {
+                    0
+                }) as f64,
             faults: faults as f64,
         };
         self.last

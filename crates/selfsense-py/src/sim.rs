@@ -150,9 +150,9 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
     )?;
     let fs = get_f(d, "fs", f64::NAN)?;
     let exact_tones = match d.get_item("exact_tones")? {
-        Some(v) if !v.is_none() => v.extract::<bool>().map_err(|_| {
-            PyTypeError::new_err("exact_tones: expected a bool")
-        })?,
+        Some(v) if !v.is_none() => v
+            .extract::<bool>()
+            .map_err(|_| PyTypeError::new_err("exact_tones: expected a bool"))?,
         _ => true,
     };
     let substeps = get_u(d, "substeps", 1)? as usize;

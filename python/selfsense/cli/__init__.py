@@ -4,6 +4,7 @@ Every command has ``--help``; errors are printed as one line on stderr. Exit cod
 scripts can rely on: 0 success, 1 a run that failed (e.g. a target not met, no data),
 2 bad usage or bad input (a file, a parameter).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -34,7 +35,9 @@ def build_parser() -> argparse.ArgumentParser:
     for name, mod in COMMANDS.items():
         sp = sub.add_parser(name, help=mod.HELP, description=mod.__doc__)
         sp.add_argument("--quiet", action="store_true", help="print nothing but errors")
-        sp.add_argument("--json", metavar="FILE", help="also write the results as JSON to FILE ('-' for stdout)")
+        sp.add_argument(
+            "--json", metavar="FILE", help="also write the results as JSON to FILE ('-' for stdout)"
+        )
         mod.add_arguments(sp)
         sp.set_defaults(run=mod.run)
     return p

@@ -1,4 +1,5 @@
 """Shared output helpers of the command line: tables, JSON, quiet mode."""
+
 from __future__ import annotations
 
 import json

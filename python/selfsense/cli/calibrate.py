@@ -6,6 +6,7 @@ one given), and write the calibration JSON, a report and a plot.
 Each input is a two-column CSV (value, time in s) like the authors' ``capacitance_*.csv``
 and ``laser_*.csv``, or a ``selfsense.io`` recording with columns ``t`` and a value column
 (``ca`` or ``x``)."""
+
 from __future__ import annotations
 
 import argparse
@@ -19,11 +20,27 @@ HELP = "capacitance + displacement recordings (aligned automatically) -> calibra
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("capacitance", help="sensed input: CSV (value, t) or a recording with columns t, ca")
+    p.add_argument(
+        "capacitance", help="sensed input: CSV (value, t) or a recording with columns t, ca"
+    )
     p.add_argument("displacement", help="truth: CSV (value, t) or a recording with columns t, x")
-    p.add_argument("-o", "--output", default="calibration.json", help="calibration JSON (default calibration.json)")
-    p.add_argument("--form", default="auto", help="'auto' (cross-validated choice), 'poly2', 'polyN', 'exponential', 'monotone'")
-    p.add_argument("--displacement-scale", type=float, default=1e-3, help="multiplies the displacement column to get metres (default 1e-3: mm)")
+    p.add_argument(
+        "-o",
+        "--output",
+        default="calibration.json",
+        help="calibration JSON (default calibration.json)",
+    )
+    p.add_argument(
+        "--form",
+        default="auto",
+        help="'auto' (cross-validated choice), 'poly2', 'polyN', 'exponential', 'monotone'",
+    )
+    p.add_argument(
+        "--displacement-scale",
+        type=float,
+        default=1e-3,
+        help="multiplies the displacement column to get metres (default 1e-3: mm)",
+    )
     p.add_argument("--max-lag", type=float, help="bound of the lag search, s")
     p.add_argument("--plot", default="calibration.png", help="figure path ('' for none)")
 
@@ -32,7 +49,10 @@ def _read(path: str, scale: float, name: str):
     from selfsense.io_csv import read_csv_recording
 
     p = Path(path)
-    if p.suffix.lower() == ".npz" or (p.suffix.lower() == ".csv" and p.read_text(errors="ignore").startswith("# selfsense-recording")):
+    if p.suffix.lower() == ".npz" or (
+        p.suffix.lower() == ".csv"
+        and p.read_text(errors="ignore").startswith("# selfsense-recording")
+    ):
         from selfsense.io import load
 
         r = load(p)
@@ -57,10 +77,28 @@ def run(args: argparse.Namespace) -> int:
     Path(args.output).write_text(cal.to_json())
     if args.plot:
         _plot(pr, cal, args.plot)
-    rows = [["lag (s)", f"{al.lag:.3f}"], ["sign", f"{al.sign:+d}"], ["points", str(len(pr.x))],
-            ["form", cal.form], ["R²", f"{m['r2']:.4f}"], ["RMSE (m)", f"{m['rmse']:.3e}"], ["NRMSE", f"{m['nrmse']:.4f}"]]
-    emit(args, table(["quantity", "value"], rows) + f"\ncalibration: {args.output}",
-         {"lag": al.lag, "sign": al.sign, "points": len(pr.x), "form": cal.form, "r2": m["r2"], "rmse": m["rmse"], "nrmse": m["nrmse"]})
+    rows = [
+        ["lag (s)", f"{al.lag:.3f}"],
+        ["sign", f"{al.sign:+d}"],
+        ["points", str(len(pr.x))],
+        ["form", cal.form],
+        ["R²", f"{m['r2']:.4f}"],
+        ["RMSE (m)", f"{m['rmse']:.3e}"],
+        ["NRMSE", f"{m['nrmse']:.4f}"],
+    ]
+    emit(
+        args,
+        table(["quantity", "value"], rows) + f"\ncalibration: {args.output}",
+        {
+            "lag": al.lag,
+            "sign": al.sign,
+            "points": len(pr.x),
+            "form": cal.form,
+            "r2": m["r2"],
+            "rmse": m["rmse"],
+            "nrmse": m["nrmse"],
+        },
+    )
     return 0
 
 
@@ -83,7 +121,14 @@ def _plot(pr, cal, path: str) -> None:
     lim = [np.nanmin(pr.y) * 1e3, np.nanmax(pr.y) * 1e3]
     b.plot(pr.y * 1e3, est * 1e3, ".", ms=2)
     b.plot(lim, lim, "k-", lw=1)
-    b.fill_between(lim, [v - 2 * sd * 1e3 for v in lim], [v + 2 * sd * 1e3 for v in lim], color="k", alpha=0.1, label="±2σ residual")
+    b.fill_between(
+        lim,
+        [v - 2 * sd * 1e3 for v in lim],
+        [v + 2 * sd * 1e3 for v in lim],
+        color="k",
+        alpha=0.1,
+        label="±2σ residual",
+    )
     b.set_xlabel("true (mm)")
     b.set_ylabel("estimated (mm)")
     b.legend()

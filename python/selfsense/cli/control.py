@@ -1,6 +1,7 @@
 """Closed-loop run of the simulated HASEL arm through self-sensing on a chosen reference:
 the seed's steps, ramp or sine, or an arbitrary waveform from a CSV (t in s, reference in
 m); prints the metrics and writes a plot."""
+
 from __future__ import annotations
 
 import argparse
@@ -13,24 +14,32 @@ HELP = "closed-loop run with a reference waveform -> metrics and plot"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--reference", default="steps", help="'steps', 'ramp', 'sine' or a CSV file of (t, reference in m)")
+    p.add_argument(
+        "--reference",
+        default="steps",
+        help="'steps', 'ramp', 'sine' or a CSV file of (t, reference in m)",
+    )
     p.add_argument("--duration", type=float, help="s (default: the reference's own length)")
     p.add_argument("--upgrade", action="store_true", help="1 MHz ADC, 10 kHz sine, 1 kHz loop")
     p.add_argument("--tune", action="store_true", help="relay auto-tune the gains first")
-    p.add_argument("--calibration", default="monotone", help="calibration form fitted first (default monotone)")
+    p.add_argument(
+        "--calibration", default="monotone", help="calibration form fitted first (default monotone)"
+    )
     p.add_argument("--plot", default="control.png", help="figure path ('' for none)")
 
 
 def run(args: argparse.Namespace) -> int:
-    from selfsense.control import ClosedLoop, LoopConfig, ramp, sine, steps
+    from rich.console import Console
+
+    from selfsense.control import ClosedLoop, LoopConfig, sine, steps
     from selfsense.control.experiment import step_metrics, triangle
     from selfsense.control.metrics import sine_lag, tracking_error
 
-    from rich.console import Console
-
     cfg = LoopConfig.upgrade() if args.upgrade else LoopConfig()
     loop = ClosedLoop(cfg)
-    with Console(stderr=True, quiet=args.quiet).status("calibrating (open-loop characterisation) ..."):
+    with Console(stderr=True, quiet=args.quiet).status(
+        "calibrating (open-loop characterisation) ..."
+    ):
         loop.calibrate(form=args.calibration)
     if args.tune:
         with Console(stderr=True, quiet=args.quiet).status("relay auto-tuning ..."):
@@ -47,10 +56,19 @@ def run(args: argparse.Namespace) -> int:
         dur = args.duration or float(t_ref[-1])
         res = loop.run(lambda t: np.interp(t, t_ref, r_ref), duration=dur)
     err = res.displacement - res.reference
-    rows = [["loop", f"{cfg.fs / cfg.hop:.0f} Hz"], ["gains kp / ki / kd", " / ".join(f"{loop.config.gains[k]:.3g}" for k in ("kp", "ki", "kd"))],
-            ["RMS tracking error", f"{np.sqrt(np.mean(err ** 2)) * 1e3:.3f} mm ({tracking_error(res.displacement, res.reference):.2f} % of range)"],
-            ["simulated", f"{dur:.1f} s in {res.wall_time:.2f} s"]]
-    data = {"rms_error_m": float(np.sqrt(np.mean(err ** 2))), "wall_time_s": res.wall_time}
+    rows = [
+        ["loop", f"{cfg.fs / cfg.hop:.0f} Hz"],
+        [
+            "gains kp / ki / kd",
+            " / ".join(f"{loop.config.gains[k]:.3g}" for k in ("kp", "ki", "kd")),
+        ],
+        [
+            "RMS tracking error",
+            f"{np.sqrt(np.mean(err**2)) * 1e3:.3f} mm ({tracking_error(res.displacement, res.reference):.2f} % of range)",
+        ],
+        ["simulated", f"{dur:.1f} s in {res.wall_time:.2f} s"],
+    ]
+    data = {"rms_error_m": float(np.sqrt(np.mean(err**2))), "wall_time_s": res.wall_time}
     if args.reference == "steps":
         m, why = step_metrics(res)
         rows += [[k, f"{v:.2f}" + (f" ({why[k]})" if k in why else "")] for k, v in m.items()]
@@ -63,6 +81,8 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         from selfsense.control.experiment import Fig7dResult, plot_fig7d
 
-        plot_fig7d(Fig7dResult(res, res, res, {}), args.plot, title=f"closed loop: {args.reference}")
+        plot_fig7d(
+            Fig7dResult(res, res, res, {}), args.plot, title=f"closed loop: {args.reference}"
+        )
     emit(args, table(["quantity", "value"], rows), data)
     return 0

@@ -4,6 +4,7 @@ self-sensed from the two ADC channels (detector → de-embedding → phasor solv
 calibration → 5 Hz low-pass → PID, all in the fused Rust pipeline) and controlled through
 the seed's Fig. 7d references. Prints the metric table beside the paper's and writes the
 figure."""
+
 from __future__ import annotations
 
 import argparse
@@ -15,30 +16,52 @@ HELP = "run the closed-loop actuator demonstration (no hardware needed)"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--figure", default="selfsense-demo.png", help="where to write the figure (default selfsense-demo.png)")
-    p.add_argument("--upgrade", action="store_true", help="run the 1 MHz / 10 kHz / 1 kHz-loop configuration instead")
-    p.add_argument("--calibration", default="monotone", help="calibration form fitted first (default monotone; the seed used poly2)")
+    p.add_argument(
+        "--figure",
+        default="selfsense-demo.png",
+        help="where to write the figure (default selfsense-demo.png)",
+    )
+    p.add_argument(
+        "--upgrade",
+        action="store_true",
+        help="run the 1 MHz / 10 kHz / 1 kHz-loop configuration instead",
+    )
+    p.add_argument(
+        "--calibration",
+        default="monotone",
+        help="calibration form fitted first (default monotone; the seed used poly2)",
+    )
     p.add_argument("--seed", type=int, default=0, help="noise seed")
 
 
 def run(args: argparse.Namespace) -> int:
+    from rich.progress import Progress
+
     from selfsense.control import LoopConfig
     from selfsense.control.experiment import plot_fig7d, run_fig7d
-
-    from rich.progress import Progress
 
     cfg = LoopConfig.upgrade() if args.upgrade else LoopConfig()
     t0 = time.perf_counter()
     with Progress(disable=args.quiet, transient=True) as prog:
         task = prog.add_task("calibration, steps, ramp, sine", total=4)
-        res = run_fig7d(cfg, calibration_form=args.calibration, seed=args.seed,
-                        progress=lambda stage: prog.update(task, advance=1, description=f"{stage} done"))
+        res = run_fig7d(
+            cfg,
+            calibration_form=args.calibration,
+            seed=args.seed,
+            progress=lambda stage: prog.update(task, advance=1, description=f"{stage} done"),
+        )
     wall = time.perf_counter() - t0
     if args.figure:
         plot_fig7d(res, args.figure)
-    head = (f"closed loop through self-sensing: arm of two Peano-HASELs lifting 20 g, "
-            f"{cfg.fs / 1e3:g} kHz ADC, {cfg.f / 1e3:g} kHz sensing sine, {cfg.fs / cfg.hop:.0f} Hz loop; "
-            f"{res.steps.t[-1] + res.ramp.t[-1] + res.sine.t[-1]:.0f} s of plant time simulated in {wall:.1f} s\n")
+    head = (
+        f"closed loop through self-sensing: arm of two Peano-HASELs lifting 20 g, "
+        f"{cfg.fs / 1e3:g} kHz ADC, {cfg.f / 1e3:g} kHz sensing sine, {cfg.fs / cfg.hop:.0f} Hz loop; "
+        f"{res.steps.t[-1] + res.ramp.t[-1] + res.sine.t[-1]:.0f} s of plant time simulated in {wall:.1f} s\n"
+    )
     tail = f"\nfigure: {args.figure}" if args.figure else ""
-    emit(args, head + res.table() + tail, {"metrics": res.metrics, "reasons": res.reasons, "wall_time_s": wall})
+    emit(
+        args,
+        head + res.table() + tail,
+        {"metrics": res.metrics, "reasons": res.reasons, "wall_time_s": wall},
+    )
     return 0

@@ -8,6 +8,7 @@ SI values) and ``chain_vnet`` / ``chain_vm`` (dicts like ``selfsense.chain.Chain
 used unless overridden by flags. The output recording has one row per window: ``t``
 (s, window centre), ``ca`` (F), ``rs`` (ohm), ``x`` (calibrated variable, when a
 calibration is given) and ``status`` (solver status code)."""
+
 from __future__ import annotations
 
 import argparse
@@ -26,18 +27,39 @@ HELP = "recording (or serial board) of ADC codes -> capacitance recording"
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", nargs="?", help="input recording (.npz or .csv); omit with --serial")
     p.add_argument("-o", "--output", help="output recording (.npz or .csv)")
-    p.add_argument("--serial", metavar="PORT", help="read frames live from a board on this serial port")
-    p.add_argument("--baud", type=int, default=2_000_000, help="serial line rate, bit/s (default 2e6)")
-    p.add_argument("--max-seconds", type=float, default=math.inf, help="stop a live run after this long, s")
+    p.add_argument(
+        "--serial", metavar="PORT", help="read frames live from a board on this serial port"
+    )
+    p.add_argument(
+        "--baud", type=int, default=2_000_000, help="serial line rate, bit/s (default 2e6)"
+    )
+    p.add_argument(
+        "--max-seconds", type=float, default=math.inf, help="stop a live run after this long, s"
+    )
     p.add_argument("--fs", type=float, help="sample rate, Hz (default: the recording's meta)")
     p.add_argument("--f", type=float, help="sensing frequency, Hz (default: the recording's meta)")
     p.add_argument("--window-length", type=int, help="window, samples (default: 10 sensing cycles)")
     p.add_argument("--hop", type=int, help="samples between estimates (default: the window)")
     p.add_argument("--window", default="hann", help="window function (default hann)")
-    p.add_argument("--method", default="phasor", choices=["phasor", "a1_exact", "a1", "a1_printed"], help="solver")
-    p.add_argument("--circuit", default=None, help="'authors_board' or rm=...,ct=...,rs=...[,rp=...] (SI)")
-    p.add_argument("--supply", default=None, help="'authors_firmware', 'trek_50_12', 'emco_c80' or rps=...,rpp=...,cf=...")
-    p.add_argument("--calibration", metavar="JSON", help="calibration (selfsense.calibration JSON) to map Ca to displacement")
+    p.add_argument(
+        "--method",
+        default="phasor",
+        choices=["phasor", "a1_exact", "a1", "a1_printed"],
+        help="solver",
+    )
+    p.add_argument(
+        "--circuit", default=None, help="'authors_board' or rm=...,ct=...,rs=...[,rp=...] (SI)"
+    )
+    p.add_argument(
+        "--supply",
+        default=None,
+        help="'authors_firmware', 'trek_50_12', 'emco_c80' or rps=...,rpp=...,cf=...",
+    )
+    p.add_argument(
+        "--calibration",
+        metavar="JSON",
+        help="calibration (selfsense.calibration JSON) to map Ca to displacement",
+    )
     p.add_argument("--plot", help="write a figure of Ca (and x) against time to this PNG")
 
 
@@ -72,7 +94,9 @@ def _pipeline(args, meta):
     fs = args.fs or meta.get("fs")
     f = args.f or meta.get("f")
     if not fs or not f:
-        raise ValueError("fs and f are needed: give --fs and --f or store them in the recording's meta")
+        raise ValueError(
+            "fs and f are needed: give --fs and --f or store them in the recording's meta"
+        )
     n = args.window_length or int(round(10 * fs / f))
     circuit = _parse_obj(args.circuit, meta.get("circuit"), Circuit, "authors_board")
     supply = _parse_obj(args.supply, meta.get("supply"), Supply, "authors_firmware")
@@ -83,9 +107,18 @@ def _pipeline(args, meta):
         with open(args.calibration) as fh:
             cal = Calibration.from_json(fh.read())
     pipe = build_pipeline(
-        f, fs, n, args.hop, circuit=circuit, supply=supply, method=args.method,
-        chain_vnet=_chain(meta.get("chain_vnet")), chain_vm=_chain(meta.get("chain_vm")),
-        calibration=cal, window=args.window)
+        f,
+        fs,
+        n,
+        args.hop,
+        circuit=circuit,
+        supply=supply,
+        method=args.method,
+        chain_vnet=_chain(meta.get("chain_vnet")),
+        chain_vm=_chain(meta.get("chain_vm")),
+        calibration=cal,
+        window=args.window,
+    )
     return pipe, fs, n, (args.hop or n), cal is not None
 
 
@@ -117,7 +150,13 @@ def run(args: argparse.Namespace) -> int:
     total = 1 if head else int(_npz_chunks(path))
     out = {"t": [], "ca": [], "rs": [], "x": [], "status": []}
     k = 0
-    for block in track(blocks, total=total, description="estimating", disable=args.quiet or total < 4, transient=True):
+    for block in track(
+        blocks,
+        total=total,
+        description="estimating",
+        disable=args.quiet or total < 4,
+        transient=True,
+    ):
         r = records(pipe.process(_columns(block)))
         m = len(r["ca"])
         out["t"].append(((k + np.arange(m)) * hop + (n - 1) / 2) / fs)
@@ -132,17 +171,34 @@ def run(args: argparse.Namespace) -> int:
     ok = cols["status"] == 0
     if args.output:
         spec = {c: (v.dtype, v.shape[1:], units[c]) for c, v in cols.items()}
-        with RecordingWriter(args.output, spec, meta={"source": str(path), "fs": fs, "window_length": n, "hop": hop}) as w:
+        with RecordingWriter(
+            args.output, spec, meta={"source": str(path), "fs": fs, "window_length": n, "hop": hop}
+        ) as w:
             w.write(cols)
     if args.plot:
         _plot(cols, args.plot)
     ca = cols["ca"][ok]
-    summary = {"windows": int(len(ok)), "solved": int(ok.sum()),
-               "ca_mean_pF": float(ca.mean() * 1e12) if len(ca) else math.nan,
-               "ca_std_pF": float(ca.std() * 1e12) if len(ca) else math.nan}
-    emit(args, table(["windows", "solved", "mean Ca (pF)", "std Ca (pF)"],
-                     [[summary["windows"], summary["solved"], f"{summary['ca_mean_pF']:.3f}", f"{summary['ca_std_pF']:.4f}"]]),
-         summary)
+    summary = {
+        "windows": int(len(ok)),
+        "solved": int(ok.sum()),
+        "ca_mean_pF": float(ca.mean() * 1e12) if len(ca) else math.nan,
+        "ca_std_pF": float(ca.std() * 1e12) if len(ca) else math.nan,
+    }
+    emit(
+        args,
+        table(
+            ["windows", "solved", "mean Ca (pF)", "std Ca (pF)"],
+            [
+                [
+                    summary["windows"],
+                    summary["solved"],
+                    f"{summary['ca_mean_pF']:.3f}",
+                    f"{summary['ca_std_pF']:.4f}",
+                ]
+            ],
+        ),
+        summary,
+    )
     return 0 if ok.any() else 1
 
 
@@ -185,7 +241,9 @@ def _npz_meta(path) -> dict:
         with zipfile.ZipFile(path) as z:
             return json.loads(z.read("meta.json"))["meta"]
     except KeyError:
-        raise RecordingError(f"{path}: truncated recording: no meta.json (was the writer closed?)") from None
+        raise RecordingError(
+            f"{path}: truncated recording: no meta.json (was the writer closed?)"
+        ) from None
 
 
 def _live(args) -> int:
@@ -208,7 +266,10 @@ def _live(args) -> int:
                 if len(reader.stats.gaps) > gaps_seen:
                     gaps_seen = len(reader.stats.gaps)
                     pipe.reset()  # the phase reference is tied to the sample index
-                    print(f"gap: {reader.stats.gaps[-1].samples} samples lost, detector restarted", file=sys.stderr)
+                    print(
+                        f"gap: {reader.stats.gaps[-1].samples} samples lost, detector restarted",
+                        file=sys.stderr,
+                    )
                 r = records(pipe.process(frame.data))
                 for ca, st in zip(r["ca"], r["solve_status"]):
                     windows += 1
@@ -216,6 +277,14 @@ def _live(args) -> int:
                         print(f"{windows}\t{ca:.6e}\t{int(st)}", flush=True)
     finally:
         port.close()
-    emit(args, "", {"windows": windows, "frames": reader.stats.frames, "crc_errors": reader.stats.crc_errors,
-                    "frames_lost": reader.stats.frames_lost})
+    emit(
+        args,
+        "",
+        {
+            "windows": windows,
+            "frames": reader.stats.frames,
+            "crc_errors": reader.stats.crc_errors,
+            "frames_lost": reader.stats.frames_lost,
+        },
+    )
     return 0 if windows else 1

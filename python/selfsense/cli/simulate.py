@@ -20,11 +20,11 @@ the ADC rate) to give Ca(t); the circuit simulator then runs the board with that
 the HV command on the chosen supply model, block by block (long runs never sit whole in
 memory). Output columns: ``codes`` (n, 2: Vnet, Vm ADC codes), ``ca_true`` (F);
 metadata: fs, f, circuit, supply and both channels' chains (what ``estimate`` needs)."""
+
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 
 import numpy as np
 
@@ -32,26 +32,66 @@ from selfsense.cli._output import emit, table
 
 HELP = "a scenario (board, supply, transducer, HV waveform) -> a recording of ADC codes"
 
-DEFAULTS = dict(board="seed", supply="trek", transducer="peano", load_g=200.0, hv="sine", hv_offset=3500.0,
-                hv_amplitude=2500.0, hv_frequency=0.5, duration=4.0, noise=True, capacitance=200e-12, seed=0)
+DEFAULTS = dict(
+    board="seed",
+    supply="trek",
+    transducer="peano",
+    load_g=200.0,
+    hv="sine",
+    hv_offset=3500.0,
+    hv_amplitude=2500.0,
+    hv_frequency=0.5,
+    duration=4.0,
+    noise=True,
+    capacitance=200e-12,
+    seed=0,
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("-o", "--output", default="simulation.npz", help="recording to write (.npz or .csv)")
+    p.add_argument(
+        "-o", "--output", default="simulation.npz", help="recording to write (.npz or .csv)"
+    )
     p.add_argument("--scenario", help="TOML file with the keys below (flags override it)")
-    p.add_argument("--board", choices=["seed", "upgrade"], help="seed (40 kHz ADC, 1 kHz sine) or upgrade (1 MHz, 10 kHz)")
-    p.add_argument("--supply", choices=["ideal", "trek", "emco"], help="HV supply model (default trek)")
-    p.add_argument("--transducer", choices=["peano", "folded", "dea", "arm", "capacitor"], help="transducer model (default peano)")
-    p.add_argument("--load-g", dest="load_g", type=float, help="load on the actuator, g (default 200)")
-    p.add_argument("--capacitance", type=float, help="fixed capacitance for --transducer capacitor, F")
-    p.add_argument("--hv", choices=["dc", "sine", "trapezoid", "ramp"], help="HV waveform (default sine)")
-    p.add_argument("--hv-offset", dest="hv_offset", type=float, help="HV offset (or DC level, ramp end), V")
+    p.add_argument(
+        "--board",
+        choices=["seed", "upgrade"],
+        help="seed (40 kHz ADC, 1 kHz sine) or upgrade (1 MHz, 10 kHz)",
+    )
+    p.add_argument(
+        "--supply", choices=["ideal", "trek", "emco"], help="HV supply model (default trek)"
+    )
+    p.add_argument(
+        "--transducer",
+        choices=["peano", "folded", "dea", "arm", "capacitor"],
+        help="transducer model (default peano)",
+    )
+    p.add_argument(
+        "--load-g", dest="load_g", type=float, help="load on the actuator, g (default 200)"
+    )
+    p.add_argument(
+        "--capacitance", type=float, help="fixed capacitance for --transducer capacitor, F"
+    )
+    p.add_argument(
+        "--hv", choices=["dc", "sine", "trapezoid", "ramp"], help="HV waveform (default sine)"
+    )
+    p.add_argument(
+        "--hv-offset", dest="hv_offset", type=float, help="HV offset (or DC level, ramp end), V"
+    )
     p.add_argument("--hv-amplitude", dest="hv_amplitude", type=float, help="HV amplitude, V")
     p.add_argument("--hv-frequency", dest="hv_frequency", type=float, help="HV frequency, Hz")
     p.add_argument("--duration", type=float, help="seconds to simulate (default 4)")
-    p.add_argument("--no-noise", dest="noise", action="store_false", default=None, help="switch the noise sources off")
+    p.add_argument(
+        "--no-noise",
+        dest="noise",
+        action="store_false",
+        default=None,
+        help="switch the noise sources off",
+    )
     p.add_argument("--seed", type=int, help="noise seed")
-    p.add_argument("--plot", help="write a figure of the first 20 ms of both channels and of Ca(t) to this PNG")
+    p.add_argument(
+        "--plot", help="write a figure of the first 20 ms of both channels and of Ca(t) to this PNG"
+    )
 
 
 def _scenario(args) -> dict:
@@ -92,11 +132,18 @@ def _transducer(sc):
     from selfsense import transducers as td
 
     kind = sc["transducer"]
-    models = {"peano": td.PeanoHasel, "folded": td.FoldedHasel, "dea": td.CircularDea, "arm": td.HaselArm}
+    models = {
+        "peano": td.PeanoHasel,
+        "folded": td.FoldedHasel,
+        "dea": td.CircularDea,
+        "arm": td.HaselArm,
+    }
     if kind == "capacitor":
         return None
     if kind not in models:
-        raise ValueError(f"transducer must be one of {sorted(models) + ['capacitor']}, got {kind!r}")
+        raise ValueError(
+            f"transducer must be one of {sorted(models) + ['capacitor']}, got {kind!r}"
+        )
     return models[kind]()
 
 
@@ -107,10 +154,20 @@ def run(args: argparse.Namespace) -> int:
 
     sc = _scenario(args)
     board = presets.seed_board if sc["board"] == "seed" else presets.upgrade_board
-    supply = {"ideal": presets.IdealSupply(), "trek": presets.trek(), "emco": presets.emco()}.get(sc["supply"])
+    supply = {"ideal": presets.IdealSupply(), "trek": presets.trek(), "emco": presets.emco()}.get(
+        sc["supply"]
+    )
     if supply is None:
         raise ValueError(f"supply must be ideal, trek or emco, got {sc['supply']!r}")
-    noise = (presets.trek_noise(seed=int(sc["seed"])) if sc["supply"] == "trek" else presets.board_noise(seed=int(sc["seed"]))) if sc["noise"] else None
+    noise = (
+        (
+            presets.trek_noise(seed=int(sc["seed"]))
+            if sc["supply"] == "trek"
+            else presets.board_noise(seed=int(sc["seed"]))
+        )
+        if sc["noise"]
+        else None
+    )
     cfg = board(supply=supply, noise=noise)
     fs = float(cfg.fs)
     f = float(cfg.tones[0].frequency)
@@ -129,7 +186,9 @@ def run(args: argparse.Namespace) -> int:
         ca_of_t = lambda t: np.interp(t, *ca_grid)  # noqa: E731
     command = lambda t: hv(t) / gain  # noqa: E731
     meta = {
-        "fs": fs, "f": f, "scenario": sc,
+        "fs": fs,
+        "f": f,
+        "scenario": sc,
         "circuit": dataclasses.asdict(cfg.network.circuit()),
         "supply": dataclasses.asdict(cfg.network.supply()),
         "chain_vnet": dataclasses.asdict(cfg.reference.to_chain()),
@@ -140,11 +199,18 @@ def run(args: argparse.Namespace) -> int:
 
     blocks = 0
     first = None
-    with RecordingWriter(args.output, spec, meta=meta) as w, Progress(disable=args.quiet, transient=True) as prog:
+    with (
+        RecordingWriter(args.output, spec, meta=meta) as w,
+        Progress(disable=args.quiet, transient=True) as prog,
+    ):
         task = prog.add_task("simulating", total=n)
         for b in stream(cfg, n, ca=ca_of_t, command=command, block=1 << 16):
-            codes = np.ascontiguousarray(np.asarray(b.codes)[:, ::-1]).astype(np.int32)  # (Vnet, Vm)
-            ca = np.broadcast_to(np.asarray(ca_of_t(b.t) if callable(ca_of_t) else ca_of_t, float), (len(b.t),))
+            codes = np.ascontiguousarray(np.asarray(b.codes)[:, ::-1]).astype(
+                np.int32
+            )  # (Vnet, Vm)
+            ca = np.broadcast_to(
+                np.asarray(ca_of_t(b.t) if callable(ca_of_t) else ca_of_t, float), (len(b.t),)
+            )
             w.write({"codes": codes, "ca_true": ca})
             if first is None:
                 first = (np.asarray(b.t), codes)
@@ -152,10 +218,22 @@ def run(args: argparse.Namespace) -> int:
             blocks += 1
     if args.plot:
         _plot(first, ca_grid, fs, args.plot)
-    rows = [["samples", f"{n} x 2 channels at {fs:g} Hz"], ["sensing tone", f"{f:g} Hz"],
-            ["Ca range", f"{np.min(ca_grid[1]) * 1e12:.1f} - {np.max(ca_grid[1]) * 1e12:.1f} pF" if ca_grid else f"{float(sc['capacitance']) * 1e12:.1f} pF"],
-            ["output", args.output]]
-    emit(args, table(["quantity", "value"], rows), {"samples": n, "fs": fs, "f": f, "output": args.output})
+    rows = [
+        ["samples", f"{n} x 2 channels at {fs:g} Hz"],
+        ["sensing tone", f"{f:g} Hz"],
+        [
+            "Ca range",
+            f"{np.min(ca_grid[1]) * 1e12:.1f} - {np.max(ca_grid[1]) * 1e12:.1f} pF"
+            if ca_grid
+            else f"{float(sc['capacitance']) * 1e12:.1f} pF",
+        ],
+        ["output", args.output],
+    ]
+    emit(
+        args,
+        table(["quantity", "value"], rows),
+        {"samples": n, "fs": fs, "f": f, "output": args.output},
+    )
     return 0
 
 

@@ -2,9 +2,17 @@
 metrics, and the seed's experiment with a table of ours beside the paper's.
 
 The controllers themselves (:class:`~selfsense.Pid`, :class:`~selfsense.LowPass1`) run in
-the Rust core (:mod:`selfsense.controllers`).
+the Rust core (:mod:`selfsense.control.controllers`).
 """
-from selfsense.control.loop import SEED_GAINS, Amplifier, ClosedLoop, LoopConfig, LoopResult, SensingSource
+
+from selfsense.control.loop import (
+    SEED_GAINS,
+    Amplifier,
+    ClosedLoop,
+    LoopConfig,
+    LoopResult,
+    SensingSource,
+)
 from selfsense.control.metrics import StepInfo, sine_lag, step_info, tracking_error
 from selfsense.control.references import ramp, sine, steps
 

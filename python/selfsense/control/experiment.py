@@ -5,6 +5,7 @@ One call runs the three references of Fig. 7d through :class:`~selfsense.control
 0.2 Hz sine 14 ± 10 mm) and computes the paper's metrics from the plant's *true*
 displacement (as the paper did with its laser).
 """
+
 from __future__ import annotations
 
 import math
@@ -72,11 +73,17 @@ class Fig7dResult:
         return "\n".join(rows)
 
 
-def step_metrics(res: LoopResult, levels=LEVELS, hold=HOLD) -> tuple[dict[str, float], dict[str, str]]:
+def step_metrics(
+    res: LoopResult, levels=LEVELS, hold=HOLD
+) -> tuple[dict[str, float], dict[str, str]]:
     """The paper's step metrics from a staircase run (true displacement)."""
     out, why = {}, {}
-    names = {(0.004, 0.016): "rise 4→16 mm (ms)", (0.016, 0.024): "rise 16→24 mm (ms)",
-             (0.024, 0.016): "fall 24→16 mm (ms)", (0.016, 0.004): "fall 16→4 mm (ms)"}
+    names = {
+        (0.004, 0.016): "rise 4→16 mm (ms)",
+        (0.016, 0.024): "rise 16→24 mm (ms)",
+        (0.024, 0.016): "fall 24→16 mm (ms)",
+        (0.016, 0.004): "fall 16→4 mm (ms)",
+    }
     sse = {}
     for i in range(1, len(levels)):
         a, b = levels[i - 1], levels[i]
@@ -94,8 +101,12 @@ def step_metrics(res: LoopResult, levels=LEVELS, hold=HOLD) -> tuple[dict[str, f
     return out, why
 
 
-def run_fig7d(config: LoopConfig | None = None, calibration_form: str = "monotone", seed: int = 0,
-              progress=None) -> Fig7dResult:
+def run_fig7d(
+    config: LoopConfig | None = None,
+    calibration_form: str = "monotone",
+    seed: int = 0,
+    progress=None,
+) -> Fig7dResult:
     """Run the whole Fig. 7d experiment (about 50 s of plant time).
 
     Parameters
@@ -135,7 +146,9 @@ def run_fig7d(config: LoopConfig | None = None, calibration_form: str = "monoton
     return Fig7dResult(st, rp, sn, metrics, why)
 
 
-def plot_fig7d(result: Fig7dResult, path: str, title: str = "Closed loop through self-sensing (simulated)") -> None:
+def plot_fig7d(
+    result: Fig7dResult, path: str, title: str = "Closed loop through self-sensing (simulated)"
+) -> None:
     """A figure like the seed's Fig. 7d: reference, true and self-sensed displacement."""
     import matplotlib
 
@@ -143,7 +156,9 @@ def plot_fig7d(result: Fig7dResult, path: str, title: str = "Closed loop through
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6), sharey=True)
-    for ax, (name, r) in zip(axes, [("steps", result.steps), ("ramp", result.ramp), ("sine", result.sine)]):
+    for ax, (name, r) in zip(
+        axes, [("steps", result.steps), ("ramp", result.ramp), ("sine", result.sine)]
+    ):
         ax.plot(r.t, r.reference * 1e3, "k--", lw=1, label="reference")
         ax.plot(r.t, r.displacement * 1e3, lw=1.5, label="true displacement")
         ax.plot(r.t, r.estimate * 1e3, lw=1, alpha=0.8, label="self-sensed (filtered)")

@@ -20,12 +20,14 @@ scaled by 1/5000 for the DAC): 12 mm of error gives 540 V of proportional action
 10.8 kV/s of integral rate, which matches the seed's 100-270 ms rises; in SI the gains
 are ``kp = 4.5e4 V/m``, ``ki = 9e5 V/(m s)``, ``kd = 1e3 V s/m``.
 """
+
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -167,11 +169,26 @@ class QuasiStaticPlant:
         Noise seed.
     """
 
-    def __init__(self, config: "LoopConfig", arm: HaselArm, circuit: Circuit, supply: Supply, amplifier: Amplifier,
-                 seed: int = 0):
+    def __init__(
+        self,
+        config: LoopConfig,
+        arm: HaselArm,
+        circuit: Circuit,
+        supply: Supply,
+        amplifier: Amplifier,
+        seed: int = 0,
+    ):
         chain = Chain.seed_board() if config.fs <= 100e3 else Chain.upgrade_1mhz()
-        self.source = SensingSource(circuit, supply, config.f, config.fs, noise_codes=config.noise_codes, seed=seed,
-                                    chain_vnet=chain, chain_vm=chain)
+        self.source = SensingSource(
+            circuit,
+            supply,
+            config.f,
+            config.fs,
+            noise_codes=config.noise_codes,
+            seed=seed,
+            chain_vnet=chain,
+            chain_vm=chain,
+        )
         self.config, self.arm, self.amplifier = config, arm, amplifier
         self.circuit, self.supply = circuit, supply
         self.chain_vnet, self.chain_vm = chain, chain
@@ -211,7 +228,7 @@ class CircuitPlant:
         Noise seed of the simulator.
     """
 
-    def __init__(self, config: "LoopConfig", arm: HaselArm, seed: int = 0):
+    def __init__(self, config: LoopConfig, arm: HaselArm, seed: int = 0):
         from selfsense._core import Simulator
         from selfsense.sim import presets
 
@@ -302,8 +319,15 @@ class LoopConfig:
         quasi-static one: at a 10 kHz tone the simulated Trek amplifier's 20 kHz output
         bandwidth makes the supply differ from the solver's Supply model, which biases the
         circuit plant by 3-8 % (``docs/closed-loop.md``); pass ``plant="circuit"`` to see it."""
-        return cls(fs=1e6, f=10e3, window_length=1000, hop=1000, window="rect", filter_cutoff=50.0,
-                   plant="quasi-static")
+        return cls(
+            fs=1e6,
+            f=10e3,
+            window_length=1000,
+            hop=1000,
+            window="rect",
+            filter_cutoff=50.0,
+            plant="quasi-static",
+        )
 
     @property
     def dt(self) -> float:
@@ -362,8 +386,15 @@ class ClosedLoop:
         HV amplifier model.
     """
 
-    def __init__(self, config: LoopConfig | None = None, arm: HaselArm | None = None, circuit: Circuit | None = None,
-                 supply: Supply | None = None, calibration: Any = None, amplifier: Amplifier | None = None):
+    def __init__(
+        self,
+        config: LoopConfig | None = None,
+        arm: HaselArm | None = None,
+        circuit: Circuit | None = None,
+        supply: Supply | None = None,
+        calibration: Any = None,
+        amplifier: Amplifier | None = None,
+    ):
         self.config = config or LoopConfig()
         self.arm = arm or HaselArm()
         self.circuit = circuit or Circuit.authors_board()
@@ -375,8 +406,12 @@ class ClosedLoop:
         if self.config.plant == "circuit":
             return CircuitPlant(self.config, self.arm, seed)
         if self.config.plant != "quasi-static":
-            raise ValueError(f"plant must be 'quasi-static' or 'circuit', got {self.config.plant!r}")
-        return QuasiStaticPlant(self.config, self.arm, self.circuit, self.supply, self.amplifier, seed)
+            raise ValueError(
+                f"plant must be 'quasi-static' or 'circuit', got {self.config.plant!r}"
+            )
+        return QuasiStaticPlant(
+            self.config, self.arm, self.circuit, self.supply, self.amplifier, seed
+        )
 
     def _pipeline(self, plant, with_pid: bool, with_filter: bool | None = None):
         from selfsense.pipeline import build_pipeline
@@ -386,10 +421,20 @@ class ClosedLoop:
         if with_pid:
             pid = dict(c.gains, out_min=0.0, out_max=c.hv_max, int_min=0.0, int_max=c.hv_max)
         filt = with_pid if with_filter is None else with_filter
-        return build_pipeline(c.f, c.fs, c.window_length, c.hop, circuit=plant.circuit, supply=plant.supply,
-                              chain_vnet=plant.chain_vnet, chain_vm=plant.chain_vm,
-                              calibration=self.calibration if (with_pid or with_filter) else None,
-                              filter_cutoff=c.filter_cutoff if filt else None, pid=pid, window=c.window)
+        return build_pipeline(
+            c.f,
+            c.fs,
+            c.window_length,
+            c.hop,
+            circuit=plant.circuit,
+            supply=plant.supply,
+            chain_vnet=plant.chain_vnet,
+            chain_vm=plant.chain_vm,
+            calibration=self.calibration if (with_pid or with_filter) else None,
+            filter_cutoff=c.filter_cutoff if filt else None,
+            pid=pid,
+            window=c.window,
+        )
 
     def calibrate(self, duration: float = 40.0, form: str = "poly2", seed: int = 1):
         """Open-loop characterisation (seed Fig. 7a-c): a slow HV sine 0 → hv_max → 0 with
@@ -418,7 +463,9 @@ class ClosedLoop:
         pipe = self._pipeline(plant, with_pid=False)
         periods = int(duration / c.dt)
         t = np.arange(periods) * c.dt
-        hv_cmd = c.hv_max * 0.5 * (1 - np.cos(2 * np.pi * 0.1 * t)) * np.minimum(1.0, 0.3 + t / duration)
+        hv_cmd = (
+            c.hv_max * 0.5 * (1 - np.cos(2 * np.pi * 0.1 * t)) * np.minimum(1.0, 0.3 + t / duration)
+        )
         state = self.arm.initial_state(0.0, c.load)
         plant.start(state, 0.0)
         ca_hat, x_true = [], []
@@ -432,8 +479,15 @@ class ClosedLoop:
         self.calibration = fit(ca_hat, x_true, form)
         return self.calibration
 
-    def relay_tune(self, level: float = 0.014, amplitude: float = 400.0, duration: float = 8.0, seed: int = 5,
-                   rule: str = "tyreus-luyben", hysteresis: float = 2e-4) -> dict[str, float]:
+    def relay_tune(
+        self,
+        level: float = 0.014,
+        amplitude: float = 400.0,
+        duration: float = 8.0,
+        seed: int = 5,
+        rule: str = "tyreus-luyben",
+        hysteresis: float = 2e-4,
+    ) -> dict[str, float]:
         """Relay auto-tuning (Åström-Hägglund) through the self-sensing path.
 
         The PID is replaced by a relay around the operating point's voltage: the HV steps
@@ -488,7 +542,7 @@ class ClosedLoop:
             if len(r["x_filtered"]) and math.isfinite(r["x_filtered"][-1]):
                 est = float(r["x_filtered"][-1])
             y[k] = est
-        tail = y[periods // 2:]
+        tail = y[periods // 2 :]
         tail = tail[np.isfinite(tail)]
         s = np.sign(tail - np.mean(tail))
         ups = np.flatnonzero((s[1:] > 0) & (s[:-1] <= 0))
@@ -497,7 +551,9 @@ class ClosedLoop:
         tu = float(np.mean(np.diff(ups))) * c.dt
         a = float(np.ptp(tail)) / 2
         if a <= hysteresis:
-            raise RuntimeError("relay_tune: oscillation within the hysteresis band; lower hysteresis")
+            raise RuntimeError(
+                "relay_tune: oscillation within the hysteresis band; lower hysteresis"
+            )
         ku = 4 * amplitude / (math.pi * math.sqrt(a * a - hysteresis * hysteresis))
         if rule == "tyreus-luyben":
             kp, ti, td = ku / 2.2, 2.2 * tu, tu / 6.3
@@ -507,8 +563,12 @@ class ClosedLoop:
             raise ValueError(f"rule must be 'tyreus-luyben' or 'ziegler-nichols', got {rule!r}")
         return dict(kp=kp, ki=kp / ti, kd=kp * td, ku=ku, tu=tu)
 
-    def run(self, reference: Callable[[np.ndarray], np.ndarray] | np.ndarray, duration: float | None = None,
-            seed: int = 2) -> LoopResult:
+    def run(
+        self,
+        reference: Callable[[np.ndarray], np.ndarray] | np.ndarray,
+        duration: float | None = None,
+        seed: int = 2,
+    ) -> LoopResult:
         """Close the loop on ``reference`` and log every period.
 
         Parameters
@@ -564,4 +624,13 @@ class ClosedLoop:
                 log["est"][k] = rec["x_filtered"][-1]
                 log["ca"][k] = rec["ca"][-1]
         wall = time.perf_counter() - t0
-        return LoopResult(np.arange(periods) * c.dt, r, log["disp"], log["est"], log["hv"], log["ca"], log["ca_true"], wall)
+        return LoopResult(
+            np.arange(periods) * c.dt,
+            r,
+            log["disp"],
+            log["est"],
+            log["hv"],
+            log["ca"],
+            log["ca_true"],
+            wall,
+        )

@@ -1,6 +1,7 @@
 """Closed-loop performance metrics, as the seed paper reports them and as python-control
 users know them (``step_info``-style names). Every metric that a response does not allow
 (no settling, a non-monotone crossing) is NaN with a reason, never a wrong number."""
+
 from __future__ import annotations
 
 import math
@@ -40,8 +41,15 @@ class StepInfo:
     reasons: dict[str, str] = field(default_factory=dict)
 
 
-def step_info(t: np.ndarray, y: np.ndarray, start: float, end: float, *, settling: float = 0.02,
-              tail: float = 1.0) -> StepInfo:
+def step_info(
+    t: np.ndarray,
+    y: np.ndarray,
+    start: float,
+    end: float,
+    *,
+    settling: float = 0.02,
+    tail: float = 1.0,
+) -> StepInfo:
     """Metrics of a response ``y(t)`` to a step from ``start`` to ``end`` at ``t[0]``.
 
     Parameters
@@ -70,7 +78,9 @@ def step_info(t: np.ndarray, y: np.ndarray, start: float, end: float, *, settlin
         return info
     s = (y - start) / span  # normalised: 0 -> 1
     tail_mask = t >= t[-1] - tail
-    info.steady_state_error = float(abs(np.mean(y[tail_mask]) - end) / abs(end) * 100) if end else math.nan
+    info.steady_state_error = (
+        float(abs(np.mean(y[tail_mask]) - end) / abs(end) * 100) if end else math.nan
+    )
     if not end:
         info.reasons["steady_state_error"] = "target is 0"
     i10 = np.flatnonzero(s >= 0.1)
@@ -78,7 +88,9 @@ def step_info(t: np.ndarray, y: np.ndarray, start: float, end: float, *, settlin
     if len(i10) and len(i90):
         info.rise_time = float(_cross(t, s, 0.9, i90[0]) - _cross(t, s, 0.1, i10[0]))
     else:
-        info.reasons["rise_time"] = "the response never reached " + ("10 %" if not len(i10) else "90 %") + " of the step"
+        info.reasons["rise_time"] = (
+            "the response never reached " + ("10 %" if not len(i10) else "90 %") + " of the step"
+        )
     final = np.mean(s[tail_mask])
     info.overshoot = float(max(0.0, (s.max() - max(final, 1.0)) * 100)) if len(i90) else math.nan
     if not len(i90):
@@ -87,7 +99,9 @@ def step_info(t: np.ndarray, y: np.ndarray, start: float, end: float, *, settlin
     if not len(outside):
         info.settling_time = 0.0
     elif outside[-1] == len(s) - 1:
-        info.reasons["settling_time"] = f"still outside the ±{settling * 100:g} % band at the end of the hold"
+        info.reasons["settling_time"] = (
+            f"still outside the ±{settling * 100:g} % band at the end of the hold"
+        )
     else:
         info.settling_time = float(t[outside[-1] + 1] - t[0])
     return info
@@ -139,7 +153,9 @@ def sine_lag(t: np.ndarray, y: np.ndarray, r: np.ndarray, f: float) -> float:
         ``angle(R) - angle(Y)`` in degrees, positive when ``y`` lags.
     """
     t = np.asarray(t, float)
-    basis = np.stack([np.cos(2 * np.pi * f * t), np.sin(2 * np.pi * f * t), np.ones_like(t)], axis=1)
+    basis = np.stack(
+        [np.cos(2 * np.pi * f * t), np.sin(2 * np.pi * f * t), np.ones_like(t)], axis=1
+    )
 
     def phase(v):
         c, *_ = np.linalg.lstsq(basis, np.asarray(v, float), rcond=None)

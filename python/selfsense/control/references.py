@@ -1,10 +1,13 @@
 """Reference trajectories for the closed loop (seed Fig. 7d), in metres and seconds."""
+
 from __future__ import annotations
 
 import numpy as np
 
 
-def steps(t: np.ndarray, levels=(0.004, 0.016, 0.024, 0.016, 0.004), hold: float = 5.0) -> np.ndarray:
+def steps(
+    t: np.ndarray, levels=(0.004, 0.016, 0.024, 0.016, 0.004), hold: float = 5.0
+) -> np.ndarray:
     """Staircase: each level held for ``hold`` s (seed: 4 → 16 → 24 → 16 → 4 mm, 5 s holds).
 
     Parameters
@@ -25,7 +28,9 @@ def steps(t: np.ndarray, levels=(0.004, 0.016, 0.024, 0.016, 0.004), hold: float
     return np.asarray(levels, float)[idx]
 
 
-def ramp(t: np.ndarray, start: float = 0.004, end: float = 0.024, rate: float = 0.003, hold: float = 2.0) -> np.ndarray:
+def ramp(
+    t: np.ndarray, start: float = 0.004, end: float = 0.024, rate: float = 0.003, hold: float = 2.0
+) -> np.ndarray:
     """Hold ``start`` for ``hold`` s, ramp at ``rate`` m/s to ``end``, hold (seed: 3 mm/s, 4 → 24 mm).
 
     Parameters
@@ -50,8 +55,14 @@ def ramp(t: np.ndarray, start: float = 0.004, end: float = 0.024, rate: float = 
     return start + (end - start) * frac
 
 
-def sine(t: np.ndarray, offset: float = 0.014, amplitude: float = 0.010, f: float = 0.2, hold: float = 2.0,
-         cycles: float = 1.0) -> np.ndarray:
+def sine(
+    t: np.ndarray,
+    offset: float = 0.014,
+    amplitude: float = 0.010,
+    f: float = 0.2,
+    hold: float = 2.0,
+    cycles: float = 1.0,
+) -> np.ndarray:
     """One cycle of a sine (seed: 0.2 Hz, 14 ± 10 mm), starting from its minimum after a hold.
 
     Parameters

@@ -11,11 +11,22 @@
 
 ``python docs/scripts/reproduce_paper.py`` runs them all and writes ``docs/reproduction.md``.
 """
-from selfsense.experiments.executor import Trial, default_workers, run_trials, trial_seed, trials
-from selfsense.experiments.paper import (PAPER, SensedRun, SensingConfig, fig2b, fig2d, fig3, fig5, sense,
-                                         sense_trial, write_figures)
-from selfsense.experiments.realtime import PAPER_FIG4, fig4
+
 from selfsense.experiments.emco import PAPER_FIG6, emco_run, fig6
+from selfsense.experiments.executor import Trial, default_workers, run_trials, trial_seed, trials
+from selfsense.experiments.paper import (
+    PAPER,
+    SensedRun,
+    SensingConfig,
+    fig2b,
+    fig2d,
+    fig3,
+    fig5,
+    sense,
+    sense_trial,
+    write_figures,
+)
+from selfsense.experiments.realtime import PAPER_FIG4, fig4
 
 __all__ = [
     "PAPER",

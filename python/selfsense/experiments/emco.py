@@ -26,6 +26,7 @@ signal at Vm (computed from the network, :func:`opposing_tone_phase`). The onset
 "same frequency, out of phase" are the paper's words; the growth law and level are
 assumptions (see ``docs/reproduction.md``).
 """
+
 from __future__ import annotations
 
 import math
@@ -37,8 +38,18 @@ import numpy as np
 from selfsense.experiments.executor import Trial, run_trials, trial_seed
 from selfsense.sim import waveforms
 
-__all__ = ["PAPER_FIG6", "CASES", "ONSET", "vm_transfers", "opposing_tone_phase", "fig6_hv", "emco_run",
-           "fig6_trial", "fig6", "write_figure"]
+__all__ = [
+    "PAPER_FIG6",
+    "CASES",
+    "ONSET",
+    "vm_transfers",
+    "opposing_tone_phase",
+    "fig6_hv",
+    "emco_run",
+    "fig6_trial",
+    "fig6",
+    "write_figure",
+]
 
 #: The seed's Fig. 6 numbers: RMSE (mm), percent error.
 PAPER_FIG6 = {"rising": (0.04, 2.92), "constant": (0.07, 3.16), "falling": (0.05, 3.15)}
@@ -127,9 +138,17 @@ def fig6_hv(case: str, duration: float, lead: float = LEAD):
     return waveforms.swept(OFFSET, *CASES[case], FREQ, FREQ, duration, lead)
 
 
-def emco_run(case: str, duration: float = 40.0, config: str = "seed", seed: int = 0, amplitude: float = 12.0,
-             zener_v: float = 13.0, interference: dict | None = None, supply_noise: bool = True,
-             preset: str = "emco_c80_noise") -> dict:
+def emco_run(
+    case: str,
+    duration: float = 40.0,
+    config: str = "seed",
+    seed: int = 0,
+    amplitude: float = 12.0,
+    zener_v: float = 13.0,
+    interference: dict | None = None,
+    supply_noise: bool = True,
+    preset: str = "emco_c80_noise",
+) -> dict:
     """One Fig. 6 run through the circuit simulator (see the module docstring).
 
     Parameters
@@ -173,13 +192,19 @@ def emco_run(case: str, duration: float = 40.0, config: str = "seed", seed: int 
     fs, f, n_win = RATES[config]
     if preset == "emco_noise":
         if interference is not None:
-            raise ValueError("preset 'emco_noise' uses the ripple oscillator itself: interference must be None")
+            raise ValueError(
+                "preset 'emco_noise' uses the ripple oscillator itself: interference must be None"
+            )
         noise = presets.emco_noise(seed)
     elif preset != "emco_c80_noise":
         raise ValueError(f"preset must be 'emco_c80_noise' or 'emco_noise', got {preset!r}")
     elif interference is not None:
-        noise = presets.emco_c80_noise(seed, interference_frequency=interference["frequency"],
-                                       onset=interference.get("onset", ONSET), slope=interference.get("slope", 1e-3))
+        noise = presets.emco_c80_noise(
+            seed,
+            interference_frequency=interference["frequency"],
+            onset=interference.get("onset", ONSET),
+            slope=interference.get("slope", 1e-3),
+        )
     else:
         noise = presets.emco_c80_noise(seed)
     if not supply_noise:
@@ -198,8 +223,15 @@ def emco_run(case: str, duration: float = 40.0, config: str = "seed", seed: int 
     state = dev.initial_state(float(hvf(np.zeros(1))[0]), load)
     c_now = float(dev.observe(state)[0])
     sim.settle(float(hvf(np.zeros(1))[0]) / gain, c_now, math.inf)
-    pipe = build_pipeline(f, fs, n_win, circuit=cfg.network.circuit(), supply=cfg.network.supply(),
-                          chain_vnet=cfg.reference.to_chain(), chain_vm=cfg.signal.to_chain())
+    pipe = build_pipeline(
+        f,
+        fs,
+        n_win,
+        circuit=cfg.network.circuit(),
+        supply=cfg.network.supply(),
+        chain_vnet=cfg.reference.to_chain(),
+        chain_vm=cfg.signal.to_chain(),
+    )
     B = int(round(BLOCK_TIME * fs))
     n = int(round((LEAD + duration) * fs))
     ca_in, x_in = np.full(B, c_now), np.full(B, float(dev.observe(state)[1]))
@@ -209,7 +241,9 @@ def emco_run(case: str, duration: float = 40.0, config: str = "seed", seed: int 
         t = (b0 + np.arange(m)) / fs
         cmd = np.clip(hvf(t) / gain, 0.0, v_ctl)
         codes, rec = sim.process(m, cmd, np.ascontiguousarray(ca_in[:m]), None, True)
-        est.append(records(pipe.process(np.ascontiguousarray(codes[:, ::-1])))["ca"])  # columns (Vnet, Vm)
+        est.append(
+            records(pipe.process(np.ascontiguousarray(codes[:, ::-1])))["ca"]
+        )  # columns (Vnet, Vm)
         hv = np.asarray(rec["vhv"])
         ct.append(ca_in[:m].copy())
         xt.append(x_in[:m].copy())
@@ -217,9 +251,11 @@ def emco_run(case: str, duration: float = 40.0, config: str = "seed", seed: int 
         state, C, X = dev.step(state, hv, load, 1 / fs)
         ca_in, x_in = np.asarray(C, float), np.asarray(X, float)
     ca = np.concatenate(est)
-    ends = np.arange(n_win - 1, n, n_win)[:ca.size]
+    ends = np.arange(n_win - 1, n, n_win)[: ca.size]
     ct, xt, hvt = (np.concatenate(a)[ends] for a in (ct, xt, hvt))
-    return dict(t=(ends + 1) / fs, ca=ca[:ends.size], c_true=ct, x_true=xt, hv=hvt, tone_phase=phase)
+    return dict(
+        t=(ends + 1) / fs, ca=ca[: ends.size], c_true=ct, x_true=xt, hv=hvt, tone_phase=phase
+    )
 
 
 def fig6_trial(task: Trial) -> dict:
@@ -242,20 +278,41 @@ def _variants(slope: float, seed_trials: int, upgrade_duration: float) -> dict:
     itf = dict(frequency=1e3, onset=ONSET, slope=slope)
     up = dict(config="upgrade", duration=upgrade_duration)
     return {
-        "preset_ripple": ("seed, the older emco_noise preset (files' ripple rms as a 40 kHz ripple)",
-                          dict(config="seed", preset="emco_noise"), 1),
-        "existing": ("seed, existing EMCO model (measured 0-2 kHz noise, no oscillation)",
-                     dict(config="seed"), 1),
-        "interference": (f"seed, + 1 kHz oscillation above 3.3 kV ({slope * 1e3:g} V rms/kV)",
-                         dict(config="seed", interference=itf), seed_trials),
-        "x2_stock_clamp": ("seed, 24 V sensing sine, the board's 13 V Zener clamp",
-                           dict(config="seed", interference=itf, amplitude=24.0), 1),
-        "x2_30v_clamp": ("seed, 24 V sensing sine, clamp raised to 30 V",
-                         dict(config="seed", interference=itf, amplitude=24.0, zener_v=30.0), 1),
-        "upgrade": ("upgrade (10 kHz sensing), the same 1 kHz oscillation",
-                    dict(up, interference=itf), 1),
-        "upgrade_at_10k": ("upgrade, the oscillation moved to 10 kHz (worst case)",
-                           dict(up, interference=dict(itf, frequency=10e3)), 1),
+        "preset_ripple": (
+            "seed, the older emco_noise preset (files' ripple rms as a 40 kHz ripple)",
+            dict(config="seed", preset="emco_noise"),
+            1,
+        ),
+        "existing": (
+            "seed, existing EMCO model (measured 0-2 kHz noise, no oscillation)",
+            dict(config="seed"),
+            1,
+        ),
+        "interference": (
+            f"seed, + 1 kHz oscillation above 3.3 kV ({slope * 1e3:g} V rms/kV)",
+            dict(config="seed", interference=itf),
+            seed_trials,
+        ),
+        "x2_stock_clamp": (
+            "seed, 24 V sensing sine, the board's 13 V Zener clamp",
+            dict(config="seed", interference=itf, amplitude=24.0),
+            1,
+        ),
+        "x2_30v_clamp": (
+            "seed, 24 V sensing sine, clamp raised to 30 V",
+            dict(config="seed", interference=itf, amplitude=24.0, zener_v=30.0),
+            1,
+        ),
+        "upgrade": (
+            "upgrade (10 kHz sensing), the same 1 kHz oscillation",
+            dict(up, interference=itf),
+            1,
+        ),
+        "upgrade_at_10k": (
+            "upgrade, the oscillation moved to 10 kHz (worst case)",
+            dict(up, interference=dict(itf, frequency=10e3)),
+            1,
+        ),
     }
 
 
@@ -277,10 +334,19 @@ def _bin_error(r: dict, lo: float, hi: float) -> float:
     return float(np.mean(r["ca"][keep] / r["c_true"][keep] - 1) * 100) if keep.any() else math.nan
 
 
-def fig6(n_trials: int = 3, duration: float = 40.0, upgrade_duration: float = 20.0, slope: float = 1e-3, seed: int = 0,
-         variants: tuple[str, ...] | None = None, cases: tuple[str, ...] = tuple(CASES),
-         executor: Any = "process", workers: int | None = None, progress: bool = True,
-         scheduler: Any = None) -> dict:
+def fig6(
+    n_trials: int = 3,
+    duration: float = 40.0,
+    upgrade_duration: float = 20.0,
+    slope: float = 1e-3,
+    seed: int = 0,
+    variants: tuple[str, ...] | None = None,
+    cases: tuple[str, ...] = tuple(CASES),
+    executor: Any = "process",
+    workers: int | None = None,
+    progress: bool = True,
+    scheduler: Any = None,
+) -> dict:
     """Seed Fig. 6 in the circuit simulator, with the variants that show the distortion.
 
     Variants: ``preset_ripple`` (the older ``emco_noise`` preset), ``existing`` (the EMCO model with its measured 0-2 kHz noise only),
@@ -335,20 +401,41 @@ def fig6(n_trials: int = 3, duration: float = 40.0, upgrade_duration: float = 20
         for i in range(int(nt)):
             for c in cases:
                 key = ("fig6", v, c, i)
-                tasks.append(Trial(key, dict(dict(duration=float(duration)), **kw, case=c), trial_seed(seed, *key)))
+                tasks.append(
+                    Trial(
+                        key,
+                        dict(dict(duration=float(duration)), **kw, case=c),
+                        trial_seed(seed, *key),
+                    )
+                )
     # the upgrade's runs are the long ones: first, for packing
     tasks.sort(key=lambda t: t.params.get("config") != "upgrade")
     t0 = time.perf_counter()
-    res = run_trials(fig6_trial, tasks, executor=executor, workers=workers, progress=progress, scheduler=scheduler,
-                     desc=f"Fig. 6 ({len(tasks)} circuit runs)")
+    res = run_trials(
+        fig6_trial,
+        tasks,
+        executor=executor,
+        workers=workers,
+        progress=progress,
+        scheduler=scheduler,
+        desc=f"Fig. 6 ({len(tasks)} circuit runs)",
+    )
     wall = time.perf_counter() - t0
     by = {t.key: r for t, r in zip(tasks, res)}
-    out: dict[str, Any] = dict(paper=PAPER_FIG6, slope=slope, duration=float(duration), wall_s=wall,
-                               cpu_s=float(sum(r["cpu_s"] for r in res)), variants={})
+    out: dict[str, Any] = dict(
+        paper=PAPER_FIG6,
+        slope=slope,
+        duration=float(duration),
+        wall_s=wall,
+        cpu_s=float(sum(r["cpu_s"] for r in res)),
+        variants={},
+    )
     for v in names:
         label, kw, nt = allv[v]
-        per_case: dict[str, dict[str, list]] = {c: dict(e=[], p=[], below=[], above=[], failed=[], noise=[],
-                                                        noise_100=[]) for c in cases}
+        per_case: dict[str, dict[str, list]] = {
+            c: dict(e=[], p=[], below=[], above=[], failed=[], noise=[], noise_100=[])
+            for c in cases
+        }
         traces = {}
         for i in range(int(nt)):
             runs = {c: by[("fig6", v, c, i)] for c in cases}
@@ -372,21 +459,44 @@ def fig6(n_trials: int = 3, duration: float = 40.0, upgrade_duration: float = 20
                 pc["above"].append(_bin_error(r, *ABOVE))
                 pc["failed"].append(failed)
                 if i == 0:
-                    traces[c] = dict(t=r["t"], hv=r["hv"], ca=r["ca"], c_true=r["c_true"], x_true=r["x_true"],
-                                     x_est=est)
+                    traces[c] = dict(
+                        t=r["t"],
+                        hv=r["hv"],
+                        ca=r["ca"],
+                        c_true=r["c_true"],
+                        x_true=r["x_true"],
+                        x_est=est,
+                    )
 
         def ms(a):
             a = np.asarray(a, float)
             if not np.isfinite(a).any():
                 return (math.nan, math.nan)
-            return (float(np.nanmean(a)), float(np.nanstd(a, ddof=1)) if np.isfinite(a).sum() > 1 else 0.0)
+            return (
+                float(np.nanmean(a)),
+                float(np.nanstd(a, ddof=1)) if np.isfinite(a).sum() > 1 else 0.0,
+            )
+
         out["variants"][v] = dict(
-            label=label, config=kw.get("config", "seed"), n_trials=int(nt),
-            cases={c: dict(rmse_mm=ms(pc["e"]), percent=ms(pc["p"]), ca_err_below_pct=ms(pc["below"])[0],
-                           ca_err_above_pct=ms(pc["above"])[0], failed_frac=float(np.mean(pc["failed"])),
-                           noise_pct=ms(pc["noise"])[0], noise_pct_100hz=ms(pc["noise_100"])[0],
-                           panel=PANELS[c], paper=PAPER_FIG6[c], trace=traces[c])
-                   for c, pc in per_case.items()})
+            label=label,
+            config=kw.get("config", "seed"),
+            n_trials=int(nt),
+            cases={
+                c: dict(
+                    rmse_mm=ms(pc["e"]),
+                    percent=ms(pc["p"]),
+                    ca_err_below_pct=ms(pc["below"])[0],
+                    ca_err_above_pct=ms(pc["above"])[0],
+                    failed_frac=float(np.mean(pc["failed"])),
+                    noise_pct=ms(pc["noise"])[0],
+                    noise_pct_100hz=ms(pc["noise_100"])[0],
+                    panel=PANELS[c],
+                    paper=PAPER_FIG6[c],
+                    trace=traces[c],
+                )
+                for c, pc in per_case.items()
+            },
+        )
     return out
 
 
@@ -425,16 +535,33 @@ def write_figure(path: str, result: dict) -> str:
         a.plot(tr["t"] - LEAD, tr["x_true"] * 1e3, "k-", lw=1.1, label="true")
         if "existing" in V and c in V["existing"]["cases"]:
             te = V["existing"]["cases"][c]["trace"]
-            a.plot(te["t"] - LEAD, te["x_est"] * 1e3, "C0-", lw=0.6, alpha=0.7, label="estimate, existing EMCO model")
-        a.plot(tr["t"] - LEAD, tr["x_est"] * 1e3, "C3-", lw=0.6, alpha=0.8, label="estimate, + oscillation > 3.3 kV")
+            a.plot(
+                te["t"] - LEAD,
+                te["x_est"] * 1e3,
+                "C0-",
+                lw=0.6,
+                alpha=0.7,
+                label="estimate, existing EMCO model",
+            )
+        a.plot(
+            tr["t"] - LEAD,
+            tr["x_est"] * 1e3,
+            "C3-",
+            lw=0.6,
+            alpha=0.8,
+            label="estimate, + oscillation > 3.3 kV",
+        )
         b = a.twinx()
         b.plot(tr["t"] - LEAD, tr["hv"] / 1e3, color="0.6", lw=0.6)
         b.axhline(ONSET / 1e3, color="0.6", ls=":", lw=0.8)
         b.set_ylabel("HV (kV)", color="0.5")
         m, p = C["rmse_mm"][0], C["percent"][0]
         pr = C["paper"]
-        a.set(xlabel="t (s)", ylabel="displacement (mm)",
-              title=f"({C['panel']}) amplitude {c}: {m:.3f} mm, {p:.2f} % (paper {pr[0]} mm, {pr[1]} %)")
+        a.set(
+            xlabel="t (s)",
+            ylabel="displacement (mm)",
+            title=f"({C['panel']}) amplitude {c}: {m:.3f} mm, {p:.2f} % (paper {pr[0]} mm, {pr[1]} %)",
+        )
         a.title.set_fontsize(9)
         if j == 0:
             a.legend(loc="upper left", fontsize=7)
@@ -446,24 +573,43 @@ def write_figure(path: str, result: dict) -> str:
         hv = np.concatenate([t["hv"][t["t"] > LEAD] for t in t_all])
         rel = np.concatenate([(t["ca"] / t["c_true"] - 1)[t["t"] > LEAD] for t in t_all]) * 100
         idx = np.digitize(hv, edges) - 1
-        prof = np.array([np.nanmean(rel[idx == i]) if np.isfinite(rel[idx == i]).any() else np.nan
-                         for i in range(mid.size)])
+        prof = np.array(
+            [
+                np.nanmean(rel[idx == i]) if np.isfinite(rel[idx == i]).any() else np.nan
+                for i in range(mid.size)
+            ]
+        )
         failed = float(np.mean([C["failed_frac"] for C in D["cases"].values()]))
         if failed <= MAX_FAILED and np.isfinite(prof).any():
             a.plot(mid / 1e3, prof, "-o", ms=3, color=f"C{k}", label=D["label"])
         else:  # a broken readout (the clamp conducting): its errors would swamp the others
-            a.plot([], [], "-o", color=f"C{k}", label=f"{D['label']}: not plotted, {100 * failed:.0f} % of the solves fail")
+            a.plot(
+                [],
+                [],
+                "-o",
+                color=f"C{k}",
+                label=f"{D['label']}: not plotted, {100 * failed:.0f} % of the solves fail",
+            )
     a.axvline(ONSET / 1e3, color="0.5", ls=":")
     a.axhline(0, color="0.5", lw=0.5)
-    a.set(xlabel="HV at the actuator (kV)", ylabel="sensed / true capacitance − 1 (%), mean per 100 V",
-          title="(f) capacitance readout error against HV (all three cases, trial 0)")
+    a.set(
+        xlabel="HV at the actuator (kV)",
+        ylabel="sensed / true capacitance − 1 (%), mean per 100 V",
+        title="(f) capacitance readout error against HV (all three cases, trial 0)",
+    )
     a.legend(fontsize=7)
     a = fig.add_subplot(gs[1, 2])
     for v, style in (("existing", "C0-"), ("interference", "C3-"), ("x2_30v_clamp", "C2-")):
         if v in V and "falling" in V[v]["cases"]:
             tr = V[v]["cases"]["falling"]["trace"]
             sl = (tr["t"] > LEAD) & (tr["t"] < LEAD + 12)
-            a.plot(tr["t"][sl] - LEAD, tr["ca"][sl] * 1e9, style, lw=0.6, label=V[v]["label"].split(",", 1)[-1])
+            a.plot(
+                tr["t"][sl] - LEAD,
+                tr["ca"][sl] * 1e9,
+                style,
+                lw=0.6,
+                label=V[v]["label"].split(",", 1)[-1],
+            )
             truth = tr
     if "falling" in main["cases"]:
         sl = (truth["t"] > LEAD) & (truth["t"] < LEAD + 12)

@@ -19,14 +19,16 @@ results (``tests/test_experiments.py`` checks this bit for bit).
 
 A `rich` progress bar shows completed trials (``progress=False`` for quiet runs).
 """
+
 from __future__ import annotations
 
 import concurrent.futures as cf
 import multiprocessing as mp
 import os
 import zlib
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any
 
 __all__ = ["Trial", "trials", "trial_seed", "run_trials", "default_workers"]
 
@@ -51,7 +53,10 @@ def trial_seed(base_seed: int, *key: Any) -> int:
     import numpy as np
 
     h = zlib.crc32(repr(key).encode())
-    return int(np.random.SeedSequence([int(base_seed) & 0xFFFFFFFF, h]).generate_state(2, np.uint64)[0] >> np.uint64(1))
+    return int(
+        np.random.SeedSequence([int(base_seed) & 0xFFFFFFFF, h]).generate_state(2, np.uint64)[0]
+        >> np.uint64(1)
+    )
 
 
 @dataclass(frozen=True)
@@ -73,7 +78,9 @@ class Trial:
     seed: int = 0
 
 
-def trials(conditions: Iterable[tuple[tuple, dict]], n_trials: int, base_seed: int = 0) -> list[Trial]:
+def trials(
+    conditions: Iterable[tuple[tuple, dict]], n_trials: int, base_seed: int = 0
+) -> list[Trial]:
     """Expand conditions into ``n_trials`` seeded trials each.
 
     Parameters
@@ -112,10 +119,23 @@ class _Bar:
     def __init__(self, total: int, desc: str, enabled: bool):
         self._p = None
         if enabled and total:
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
 
-            self._p = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                               TimeElapsedColumn(), TimeRemainingColumn(), transient=False)
+            self._p = Progress(
+                TextColumn("{task.description}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TimeElapsedColumn(),
+                TimeRemainingColumn(),
+                transient=False,
+            )
             self._p.start()
             self._task = self._p.add_task(desc, total=total)
 
@@ -135,14 +155,25 @@ def _dask_client(scheduler: Any, workers: int | None):
     except ImportError as e:  # pragma: no cover - depends on the environment
         raise ImportError(
             "executor='dask' needs dask.distributed: pip install 'selfsense[dask]' "
-            "(or pip install dask distributed)") from e
+            "(or pip install dask distributed)"
+        ) from e
     if scheduler is None:
-        cluster = distributed.LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
-                                           processes=True, dashboard_address=None)
+        cluster = distributed.LocalCluster(
+            n_workers=workers or default_workers(),
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+        )
         return distributed.Client(cluster), True, cluster
     if isinstance(scheduler, distributed.Client):
         return scheduler, False, None
-    return distributed.Client(scheduler if hasattr(scheduler, "scheduler_address") else str(scheduler)), True, None
+    return (
+        distributed.Client(
+            scheduler if hasattr(scheduler, "scheduler_address") else str(scheduler)
+        ),
+        True,
+        None,
+    )
 
 
 def run_trials(
@@ -200,7 +231,9 @@ def run_trials(
                 bar.advance()
         elif executor == "process":
             n = min(workers or default_workers(), len(tasks))
-            with cf.ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("forkserver")) as pool:
+            with cf.ProcessPoolExecutor(
+                max_workers=n, mp_context=mp.get_context("forkserver")
+            ) as pool:
                 _drain(pool, fn, tasks, out, bar)
         elif executor == "dask":
             client, close_client, cluster = _dask_client(scheduler, workers)
@@ -220,7 +253,9 @@ def run_trials(
         elif isinstance(executor, cf.Executor):
             _drain(executor, fn, tasks, out, bar)
         else:
-            raise ValueError(f"executor must be 'local', 'process', 'dask' or an Executor, got {executor!r}")
+            raise ValueError(
+                f"executor must be 'local', 'process', 'dask' or an Executor, got {executor!r}"
+            )
     finally:
         bar.close()
     return out

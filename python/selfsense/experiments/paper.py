@@ -23,13 +23,14 @@ Each experiment is a set of seeded :class:`~selfsense.experiments.executor.Trial
 :func:`~selfsense.experiments.executor.run_trials` (serial, process pool or Dask), then
 analysed in the caller. All numbers are SI unless a key says otherwise.
 """
+
 from __future__ import annotations
 
 import functools
-import math
 import time
-from dataclasses import dataclass, field
-from typing import Any, Callable
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -184,10 +185,19 @@ class SensedRun:
         return d
 
 
-def sense(transducer: Any, duration: float, config: SensingConfig, seed: int,
-          hv: Callable[[np.ndarray], np.ndarray] | None = None, load: float = 0.0,
-          load_fn: Callable[[np.ndarray], np.ndarray] | None = None, state: Any = None,
-          block_time: float = 0.1, calibration: Any = None, chunk: int | None = None) -> SensedRun:
+def sense(
+    transducer: Any,
+    duration: float,
+    config: SensingConfig,
+    seed: int,
+    hv: Callable[[np.ndarray], np.ndarray] | None = None,
+    load: float = 0.0,
+    load_fn: Callable[[np.ndarray], np.ndarray] | None = None,
+    state: Any = None,
+    block_time: float = 0.1,
+    calibration: Any = None,
+    chunk: int | None = None,
+) -> SensedRun:
     """Drive a transducer and self-sense it through the amplifier, sensing source and pipeline.
 
     Parameters
@@ -229,10 +239,28 @@ def sense(transducer: Any, duration: float, config: SensingConfig, seed: int,
     c = config
     chain = Chain.upgrade_1mhz() if c.upgrade_chain else Chain.seed_board()
     circuit, supply = Circuit.authors_board(), Supply.trek_50_12()
-    src = SensingSource(circuit, supply, c.f, c.fs, chain_vnet=chain, chain_vm=chain, noise_codes=c.noise_codes,
-                        seed=int(seed) % (2**63))
-    pipe = build_pipeline(c.f, c.fs, c.window_length, c.hop, circuit=circuit, supply=supply, chain_vnet=chain,
-                          chain_vm=chain, window=c.window, calibration=calibration)
+    src = SensingSource(
+        circuit,
+        supply,
+        c.f,
+        c.fs,
+        chain_vnet=chain,
+        chain_vm=chain,
+        noise_codes=c.noise_codes,
+        seed=int(seed) % (2**63),
+    )
+    pipe = build_pipeline(
+        c.f,
+        c.fs,
+        c.window_length,
+        c.hop,
+        circuit=circuit,
+        supply=supply,
+        chain_vnet=chain,
+        chain_vm=chain,
+        window=c.window,
+        calibration=calibration,
+    )
     if chunk is not None and int(chunk) < 1:
         raise ValueError(f"chunk must be >= 1 sample, got {chunk}")
     amp = Amplifier()
@@ -270,7 +298,7 @@ def sense(transducer: Any, duration: float, config: SensingConfig, seed: int,
         codes = src.block(C)
         step = nb if chunk is None else int(chunk)
         for j in range(0, nb, step):
-            rec = records(pipe.process(codes[j:j + step]))
+            rec = records(pipe.process(codes[j : j + step]))
             ca_l.append(rec["ca"])
             xe_l.append(rec["x"])
         if next_end < b0 + nb:
@@ -293,13 +321,17 @@ def sense(transducer: Any, duration: float, config: SensingConfig, seed: int,
 # drives and devices
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _device(kind: str, retention: bool = False):
     from selfsense.transducers import CircularDea, FoldedHasel, PeanoHasel, StretchSensor
     from selfsense.transducers.hasel import PeanoHaselParams
 
     if kind == "peano":
-        return PeanoHasel(PeanoHaselParams(retention_gain=0.35, retention_time=40.0)) if retention else PeanoHasel()
+        return (
+            PeanoHasel(PeanoHaselParams(retention_gain=0.35, retention_time=40.0))
+            if retention
+            else PeanoHasel()
+        )
     if kind == "folded":
         return FoldedHasel()
     if kind == "dea":
@@ -313,6 +345,7 @@ def _sine_hv(offset: float, amplitude: float, freq: float, lead: float):
     def hv(t):
         t = np.asarray(t, float)
         return offset + amplitude * np.sin(2 * np.pi * freq * (t - lead))
+
     return hv
 
 
@@ -321,6 +354,7 @@ def _dea_hv(peak: float, freq: float, ramp: float, pre: float):
         t = np.asarray(t, float)
         tt = np.maximum(t - pre, 0.0)
         return peak * np.minimum(1.0, tt / ramp) * 0.5 * (1 - np.cos(2 * np.pi * freq * tt))
+
     return hv
 
 
@@ -330,6 +364,7 @@ def _trapezoid_hv(peak: float, period: float, pre: float):
     def hv(t):
         ph = (np.maximum(np.asarray(t, float) - pre, 0.0) / period) % 1.0
         return np.interp(ph, [0.0, 0.5, 0.7, 0.9, 1.0], [0.0, peak, peak, 0.0, 0.0])
+
     return hv
 
 
@@ -350,6 +385,7 @@ def _stretch_pattern(seed: int, duration: float, pre: float, peak: float = 0.012
         e = peak * (r - lo) / (hi - lo)
         ramp = np.clip(s / 1.0, 0, 1)  # ease in from the mount over 1 s
         return np.clip(e * ramp, 0.0, None)
+
     return ext
 
 
@@ -384,23 +420,44 @@ def sense_trial(task: Trial) -> dict[str, Any]:
         dev = _device(p["device"])
         f, a, lead = p["frequency"], p["amplitude"], p.get("lead", 0.5)
         dur = lead + p.get("cycles", _cycles(f)) / f
-        run = sense(dev, dur, cfg, task.seed, hv=_sine_hv(OFFSET, a, f, lead), load=weight(LOADS[p["device"]]))
+        run = sense(
+            dev,
+            dur,
+            cfg,
+            task.seed,
+            hv=_sine_hv(OFFSET, a, f, lead),
+            load=weight(LOADS[p["device"]]),
+        )
     elif exp == "fig2b":
         pre = 0.5
-        run = sense(_device("dea"), pre + p.get("duration", 12.0), cfg, task.seed,
-                    hv=_dea_hv(4400.0, 0.5, p.get("ramp", 10.0), pre))
+        run = sense(
+            _device("dea"),
+            pre + p.get("duration", 12.0),
+            cfg,
+            task.seed,
+            hv=_dea_hv(4400.0, 0.5, p.get("ramp", 10.0), pre),
+        )
     elif exp == "fig2d":
         pre, dur = 0.5, p.get("duration", 20.0)
-        run = sense(_device("stretch"), pre + dur, cfg, task.seed, hv=None,
-                    load_fn=_stretch_pattern(p.get("pattern_seed", 7), dur, pre))
+        run = sense(
+            _device("stretch"),
+            pre + dur,
+            cfg,
+            task.seed,
+            hv=None,
+            load_fn=_stretch_pattern(p.get("pattern_seed", 7), dur, pre),
+        )
     elif exp == "fig5":
         dev = _device("peano", p.get("retention", True))
         load = weight(p.get("mass", 0.02))
         st = None
         if "v_retained" in p:
             st = dev.initial_state(0.0, load, v_retained=p["v_retained"])
-        hv = _trapezoid_hv(5500.0, 20.0, 0.5) if p.get("drive", "trapezoid") == "trapezoid" else (
-            (lambda t, v=float(p["drive"]): np.full(np.shape(t), v)))
+        hv = (
+            _trapezoid_hv(5500.0, 20.0, 0.5)
+            if p.get("drive", "trapezoid") == "trapezoid"
+            else (lambda t, v=float(p["drive"]): np.full(np.shape(t), v))
+        )
         run = sense(dev, p.get("duration", 40.5), cfg, task.seed, hv=hv, load=load, state=st)
     else:
         raise ValueError(f"unknown experiment {exp!r}")
@@ -415,13 +472,28 @@ def sense_trial(task: Trial) -> dict[str, Any]:
 
 def _run(tasks, executor, workers, progress, scheduler, desc):
     t0 = time.perf_counter()
-    res = run_trials(sense_trial, tasks, executor=executor, workers=workers, progress=progress,
-                     scheduler=scheduler, desc=desc)
+    res = run_trials(
+        sense_trial,
+        tasks,
+        executor=executor,
+        workers=workers,
+        progress=progress,
+        scheduler=scheduler,
+        desc=desc,
+    )
     return res, time.perf_counter() - t0
 
 
-def fig2b(config: str = "seed", seed: int = 0, noise: bool = True, duration: float = 12.0,
-          executor: Any = "local", workers: int | None = None, progress: bool = False, scheduler: Any = None) -> dict:
+def fig2b(
+    config: str = "seed",
+    seed: int = 0,
+    noise: bool = True,
+    duration: float = 12.0,
+    executor: Any = "local",
+    workers: int | None = None,
+    progress: bool = False,
+    scheduler: Any = None,
+) -> dict:
     """Seed Fig. 2b: circular DEA, 0 → 4.4 kV at 0.5 Hz with rising amplitude.
 
     ΔC/C0 from self-sensing (C0: the sensed mean over the first 0.5 s at 0 V) against the
@@ -446,23 +518,50 @@ def fig2b(config: str = "seed", seed: int = 0, noise: bool = True, duration: flo
         ``rmse`` (of ΔC/C0, the paper's 0.0299), ``peak_model``, ``peak_sensed``, arrays
         ``t``, ``dc_sensed``, ``dc_model``, ``hv``, and ``wall_s``.
     """
-    params = dict(experiment="fig2b", config=config, noise_codes=0.5 if noise else 0.0, duration=duration,
-                  ramp=min(10.0, duration * 5 / 6))
-    [r], wall = _run([Trial(("fig2b", config), params, trial_seed(seed, "fig2b"))], executor, workers, progress,
-                     scheduler, "Fig. 2b")
+    params = dict(
+        experiment="fig2b",
+        config=config,
+        noise_codes=0.5 if noise else 0.0,
+        duration=duration,
+        ramp=min(10.0, duration * 5 / 6),
+    )
+    [r], wall = _run(
+        [Trial(("fig2b", config), params, trial_seed(seed, "fig2b"))],
+        executor,
+        workers,
+        progress,
+        scheduler,
+        "Fig. 2b",
+    )
     pre = r["t"] <= 0.5
     c0_s = float(np.nanmean(r["ca"][pre][1:])) if pre.sum() > 1 else float(r["ca"][0])
     c0_m = float(_device("dea").quasi_static(0.0).capacitance)
     dc_s = r["ca"] / c0_s - 1
     dc_m = r["c_true"] / c0_m - 1
     d = ~pre & np.isfinite(dc_s)
-    return dict(rmse=float(np.sqrt(np.mean((dc_s[d] - dc_m[d]) ** 2))), peak_model=float(dc_m.max()),
-                peak_sensed=float(np.nanmax(dc_s)), t=r["t"], dc_sensed=dc_s, dc_model=dc_m, hv=r["hv"],
-                wall_s=wall, cpu_s=r["cpu_s"])
+    return dict(
+        rmse=float(np.sqrt(np.mean((dc_s[d] - dc_m[d]) ** 2))),
+        peak_model=float(dc_m.max()),
+        peak_sensed=float(np.nanmax(dc_s)),
+        t=r["t"],
+        dc_sensed=dc_s,
+        dc_model=dc_m,
+        hv=r["hv"],
+        wall_s=wall,
+        cpu_s=r["cpu_s"],
+    )
 
 
-def fig2d(config: str = "seed", seed: int = 0, noise: bool = True, duration: float = 20.0,
-          executor: Any = "local", workers: int | None = None, progress: bool = False, scheduler: Any = None) -> dict:
+def fig2d(
+    config: str = "seed",
+    seed: int = 0,
+    noise: bool = True,
+    duration: float = 20.0,
+    executor: Any = "local",
+    workers: int | None = None,
+    progress: bool = False,
+    scheduler: Any = None,
+) -> dict:
     """Seed Fig. 2d: stretch sensor (mounted at 6.5 cm) under a random stretch pattern, no HV.
 
     ΔC/C0 from self-sensing (C0: sensed at the mount) against λ − 1 of the imposed stretch.
@@ -486,27 +585,54 @@ def fig2d(config: str = "seed", seed: int = 0, noise: bool = True, duration: flo
         ``rmse`` (the paper's 0.0048), ``range`` of ΔC/C0, arrays ``t``, ``dc_sensed``,
         ``dc_model``, ``extension``, and ``wall_s``.
     """
-    params = dict(experiment="fig2d", config=config, noise_codes=0.5 if noise else 0.0, duration=duration)
-    [r], wall = _run([Trial(("fig2d", config), params, trial_seed(seed, "fig2d"))], executor, workers, progress,
-                     scheduler, "Fig. 2d")
+    params = dict(
+        experiment="fig2d", config=config, noise_codes=0.5 if noise else 0.0, duration=duration
+    )
+    [r], wall = _run(
+        [Trial(("fig2d", config), params, trial_seed(seed, "fig2d"))],
+        executor,
+        workers,
+        progress,
+        scheduler,
+        "Fig. 2d",
+    )
     pre = r["t"] <= 0.5
     c0_s = float(np.nanmean(r["ca"][pre][1:])) if pre.sum() > 1 else float(r["ca"][0])
     c0_m = float(_device("stretch").quasi_static(0.0, 0.0).capacitance)
     dc_s = r["ca"] / c0_s - 1
     dc_m = r["c_true"] / c0_m - 1
     d = ~pre & np.isfinite(dc_s)
-    return dict(rmse=float(np.sqrt(np.mean((dc_s[d] - dc_m[d]) ** 2))), range=float(np.ptp(dc_m)), t=r["t"],
-                dc_sensed=dc_s, dc_model=dc_m, extension=r["x_true"], wall_s=wall, cpu_s=r["cpu_s"])
+    return dict(
+        rmse=float(np.sqrt(np.mean((dc_s[d] - dc_m[d]) ** 2))),
+        range=float(np.ptp(dc_m)),
+        t=r["t"],
+        dc_sensed=dc_s,
+        dc_model=dc_m,
+        extension=r["x_true"],
+        wall_s=wall,
+        cpu_s=r["cpu_s"],
+    )
 
 
 # ---------------------------------------------------------------------------------------
 # Fig. 3
 
 
-def fig3(config: str = "seed", n_trials: int = 10, devices: tuple[str, ...] = ("peano", "folded"),
-         amplitudes: tuple[float, ...] = AMPLITUDES, frequencies: tuple[float, ...] = FREQUENCIES,
-         cycles: int | None = None, seed: int = 0, noise_codes: float = 0.5, form: str = "poly2",
-         executor: Any = "process", workers: int | None = None, progress: bool = True, scheduler: Any = None) -> dict:
+def fig3(
+    config: str = "seed",
+    n_trials: int = 10,
+    devices: tuple[str, ...] = ("peano", "folded"),
+    amplitudes: tuple[float, ...] = AMPLITUDES,
+    frequencies: tuple[float, ...] = FREQUENCIES,
+    cycles: int | None = None,
+    seed: int = 0,
+    noise_codes: float = 0.5,
+    form: str = "poly2",
+    executor: Any = "process",
+    workers: int | None = None,
+    progress: bool = True,
+    scheduler: Any = None,
+) -> dict:
     """Seed Fig. 3: offline characterisation of the Peano-HASEL (200 g) and folded HASEL (150 g).
 
     Conditions: amplitudes (3.5 kV offset, 0.5 Hz) and frequencies (2.5 kV amplitude,
@@ -554,25 +680,64 @@ def fig3(config: str = "seed", n_trials: int = 10, devices: tuple[str, ...] = ("
     conds = []
     for d in devices:
         for a in amplitudes:
-            conds.append(((d, "amp", float(a)), dict(experiment="fig3", config=config, noise_codes=noise_codes,
-                                                     device=d, amplitude=float(a), frequency=0.5,
-                                                     **({"cycles": cycles} if cycles else {}))))
+            conds.append(
+                (
+                    (d, "amp", float(a)),
+                    dict(
+                        experiment="fig3",
+                        config=config,
+                        noise_codes=noise_codes,
+                        device=d,
+                        amplitude=float(a),
+                        frequency=0.5,
+                        **({"cycles": cycles} if cycles else {}),
+                    ),
+                )
+            )
         for f in frequencies:
-            conds.append(((d, "freq", float(f)), dict(experiment="fig3", config=config, noise_codes=noise_codes,
-                                                      device=d, amplitude=2500.0, frequency=float(f),
-                                                      **({"cycles": cycles} if cycles else {}))))
+            conds.append(
+                (
+                    (d, "freq", float(f)),
+                    dict(
+                        experiment="fig3",
+                        config=config,
+                        noise_codes=noise_codes,
+                        device=d,
+                        amplitude=2500.0,
+                        frequency=float(f),
+                        **({"cycles": cycles} if cycles else {}),
+                    ),
+                )
+            )
     tasks = trials(conds, n_trials, base_seed=seed)
     # longest first: better packing on few workers
-    order = sorted(range(len(tasks)), key=lambda i: -(tasks[i].params.get("cycles") or _cycles(tasks[i].params["frequency"])) / tasks[i].params["frequency"])
-    res_sorted, wall = _run([tasks[i] for i in order], executor, workers, progress, scheduler,
-                            f"Fig. 3 ({config}, {len(tasks)} runs)")
+    order = sorted(
+        range(len(tasks)),
+        key=lambda i: (
+            -(tasks[i].params.get("cycles") or _cycles(tasks[i].params["frequency"]))
+            / tasks[i].params["frequency"]
+        ),
+    )
+    res_sorted, wall = _run(
+        [tasks[i] for i in order],
+        executor,
+        workers,
+        progress,
+        scheduler,
+        f"Fig. 3 ({config}, {len(tasks)} runs)",
+    )
     res: list[Any] = [None] * len(tasks)
     for j, i in enumerate(order):
         res[i] = res_sorted[j]
     cfg = SensingConfig.named(config)
     dt = cfg.update_period
-    out: dict[str, Any] = dict(config=config, wall_s=wall, cpu_s=float(sum(r["cpu_s"] for r in res)),
-                               n_runs=len(res), devices={})
+    out: dict[str, Any] = dict(
+        config=config,
+        wall_s=wall,
+        cpu_s=float(sum(r["cpu_s"] for r in res)),
+        n_runs=len(res),
+        devices={},
+    )
     for d in devices:
         mine = [(t, r) for t, r in zip(tasks, res) if t.key[0] == d]
 
@@ -587,14 +752,25 @@ def fig3(config: str = "seed", n_trials: int = 10, devices: tuple[str, ...] = ("
         r2 = metrics(x_cal, cal(ca_cal))["r2"]
         per_trial_r2 = []
         for i in range(n_trials):
-            rows = [steady(t, r) for t, r in mine if t.key[-1] == i and (t.key[1] == "amp" or t.key[2] <= 1.0)]
+            rows = [
+                steady(t, r)
+                for t, r in mine
+                if t.key[-1] == i and (t.key[1] == "amp" or t.key[2] <= 1.0)
+            ]
             a_ = np.concatenate([a for a, _ in rows])
             b_ = np.concatenate([b for _, b in rows])
             per_trial_r2.append(metrics(b_, cal(a_))["r2"])
         tables = {}
         for kind, values in (("amp", amplitudes), ("freq", frequencies)):
-            tab = dict(values=np.asarray(values, float), nrmse_mean=[], nrmse_std=[], lag_deg_mean=[],
-                       lag_deg_std=[], r2_mean=[], rmse_mm_mean=[])
+            tab = dict(
+                values=np.asarray(values, float),
+                nrmse_mean=[],
+                nrmse_std=[],
+                lag_deg_mean=[],
+                lag_deg_std=[],
+                r2_mean=[],
+                rmse_mm_mean=[],
+            )
             for v in values:
                 sc = [(t, r) for t, r in mine if t.key[1] == kind and t.key[2] == float(v)]
                 ms = []
@@ -607,17 +783,29 @@ def fig3(config: str = "seed", n_trials: int = 10, devices: tuple[str, ...] = ("
                     tab[f"{name}_std"].append(float(np.std(vals, ddof=1)) if len(vals) > 1 else 0.0)
                 tab["r2_mean"].append(float(np.mean([m["r2"] for m in ms])))
                 tab["rmse_mm_mean"].append(float(np.mean([m["rmse"] for m in ms])) * 1e3)
-            tables["amplitude" if kind == "amp" else "frequency"] = {k: np.asarray(v) for k, v in tab.items()}
-        typ = [(t, r) for t, r in mine if t.key[1] == "amp" and t.key[2] == 2500.0 and t.key[-1] == 0]
+            tables["amplitude" if kind == "amp" else "frequency"] = {
+                k: np.asarray(v) for k, v in tab.items()
+            }
+        typ = [
+            (t, r) for t, r in mine if t.key[1] == "amp" and t.key[2] == 2500.0 and t.key[-1] == 0
+        ]
         typical = {}
         if typ:
             t_, r_ = typ[0]
             typical = dict(t=r_["t"], x_true=r_["x_true"], x_est=cal(r_["ca"]), hv=r_["hv"])
-        out["devices"][d] = dict(calibration=cal, r2=float(r2),
-                                 r2_trials=(float(np.mean(per_trial_r2)), float(np.std(per_trial_r2, ddof=1)) if n_trials > 1 else 0.0),
-                                 amplitude=tables["amplitude"], frequency=tables["frequency"], typical=typical,
-                                 scatter=dict(x_true=x_cal, x_est=cal(ca_cal)),
-                                 range_mm=float(np.ptp(x_cal) * 1e3))
+        out["devices"][d] = dict(
+            calibration=cal,
+            r2=float(r2),
+            r2_trials=(
+                float(np.mean(per_trial_r2)),
+                float(np.std(per_trial_r2, ddof=1)) if n_trials > 1 else 0.0,
+            ),
+            amplitude=tables["amplitude"],
+            frequency=tables["frequency"],
+            typical=typical,
+            scatter=dict(x_true=x_cal, x_est=cal(ca_cal)),
+            range_mm=float(np.ptp(x_cal) * 1e3),
+        )
     return out
 
 
@@ -625,8 +813,15 @@ def fig3(config: str = "seed", n_trials: int = 10, devices: tuple[str, ...] = ("
 # Fig. 5
 
 
-def fig5(config: str = "seed", seed: int = 0, cycles: int = 5, executor: Any = "local", workers: int | None = None,
-         progress: bool = False, scheduler: Any = None) -> dict:
+def fig5(
+    config: str = "seed",
+    seed: int = 0,
+    cycles: int = 5,
+    executor: Any = "local",
+    workers: int | None = None,
+    progress: bool = False,
+    scheduler: Any = None,
+) -> dict:
     """Seed Fig. 5: sensitivity. A 0.05 Hz trapezoid 0 → 5.5 kV on a Peano-HASEL with charge
     retention (κ = 0.35, τr = 40 s) and 20 g; capacitance noise with and without HV; a 20 g
     load detected at 0 V.
@@ -696,18 +891,32 @@ def fig5(config: str = "seed", seed: int = 0, cycles: int = 5, executor: Any = "
         return dict(delta_pF=delta, noise_pp_pF=nz, detected=bool(delta > 2 * nz))
 
     tr = r["trapezoid"]
-    return dict(noise_pp_pF=noise, detect_20g_fresh=detect("fresh_0g", "fresh_20g"),
-                detect_20g_retained=detect("ret_20g", "ret_40g"),
-                t=tr["t"], hv=tr["hv"], ca=tr["ca"], c_true=tr["c_true"], x_true=tr["x_true"],
-                v_retained_end=v_ret, wall_s=wall)
+    return dict(
+        noise_pp_pF=noise,
+        detect_20g_fresh=detect("fresh_0g", "fresh_20g"),
+        detect_20g_retained=detect("ret_20g", "ret_40g"),
+        t=tr["t"],
+        hv=tr["hv"],
+        ca=tr["ca"],
+        c_true=tr["c_true"],
+        x_true=tr["x_true"],
+        v_retained_end=v_ret,
+        wall_s=wall,
+    )
 
 
 # ---------------------------------------------------------------------------------------
 # figures
 
 
-def write_figures(outdir: str, f2b: dict | None = None, f2d: dict | None = None, f3: dict | None = None,
-                  f3_up: dict | None = None, f5: dict | None = None) -> list[str]:
+def write_figures(
+    outdir: str,
+    f2b: dict | None = None,
+    f2d: dict | None = None,
+    f3: dict | None = None,
+    f3_up: dict | None = None,
+    f5: dict | None = None,
+) -> list[str]:
     """Write ``paper_fig2.png``, ``paper_fig3.png`` and ``paper_fig5.png`` into ``outdir``.
 
     Parameters
@@ -740,12 +949,20 @@ def write_figures(outdir: str, f2b: dict | None = None, f2d: dict | None = None,
         if f2b is not None:
             ax[0].plot(f2b["t"], f2b["dc_model"], "k-", lw=1.2, label="model λr⁴ − 1")
             ax[0].plot(f2b["t"], f2b["dc_sensed"], "C3.", ms=2, label="self-sensing")
-            ax[0].set(xlabel="t (s)", ylabel="ΔC/C0", title=f"(b) circular DEA, RMSE {f2b['rmse']:.4f} (paper 0.0299)")
+            ax[0].set(
+                xlabel="t (s)",
+                ylabel="ΔC/C0",
+                title=f"(b) circular DEA, RMSE {f2b['rmse']:.4f} (paper 0.0299)",
+            )
             ax[0].legend(loc="upper left")
         if f2d is not None:
             ax[1].plot(f2d["t"], f2d["dc_model"], "k-", lw=1.2, label="model λ − 1")
             ax[1].plot(f2d["t"], f2d["dc_sensed"], "C0.", ms=2, label="self-sensing")
-            ax[1].set(xlabel="t (s)", ylabel="ΔC/C0", title=f"(d) stretch sensor, RMSE {f2d['rmse']:.4f} (paper 0.0048)")
+            ax[1].set(
+                xlabel="t (s)",
+                ylabel="ΔC/C0",
+                title=f"(d) stretch sensor, RMSE {f2d['rmse']:.4f} (paper 0.0048)",
+            )
             ax[1].legend(loc="upper left")
         fig.tight_layout()
         p = os.path.join(outdir, "paper_fig2.png")
@@ -761,39 +978,85 @@ def write_figures(outdir: str, f2b: dict | None = None, f2d: dict | None = None,
             ty = D["typical"]
             if ty:
                 ax[0, j].plot(ty["t"], ty["x_true"] * 1e3, "k-", lw=1.2, label="true")
-                ax[0, j].plot(ty["t"], ty["x_est"] * 1e3, "C3--", lw=1, label="self-sensing (poly2)")
-                ax[0, j].set(xlabel="t (s)", ylabel="displacement (mm)",
-                             title=f"({'cd'[j]}) {names[d]}: 3.5 ± 2.5 kV, 0.5 Hz")
+                ax[0, j].plot(
+                    ty["t"], ty["x_est"] * 1e3, "C3--", lw=1, label="self-sensing (poly2)"
+                )
+                ax[0, j].set(
+                    xlabel="t (s)",
+                    ylabel="displacement (mm)",
+                    title=f"({'cd'[j]}) {names[d]}: 3.5 ± 2.5 kV, 0.5 Hz",
+                )
                 ax[0, j].legend(loc="upper right", fontsize=8)
             sc = D["scatter"]
             k = max(1, len(sc["x_true"]) // 4000)
             ax[1, j].plot(sc["x_true"][::k] * 1e3, sc["x_est"][::k] * 1e3, ".", ms=1.5, color="C0")
             lim = [np.nanmin(sc["x_true"]) * 1e3, np.nanmax(sc["x_true"]) * 1e3]
             ax[1, j].plot(lim, lim, "k-", lw=0.8)
-            ax[1, j].set(xlabel="true (mm)", ylabel="estimated (mm)",
-                         title=f"({'ef'[j]}) {names[d]}: R² {D['r2']:.4f} (paper {PAPER['fig3_r2_' + d]})")
-        for res, style, lab in ((f3, "-o", "seed 40 kHz/100 Hz"), (f3_up, "--s", "upgrade 1 MHz/1 kHz")):
+            ax[1, j].set(
+                xlabel="true (mm)",
+                ylabel="estimated (mm)",
+                title=f"({'ef'[j]}) {names[d]}: R² {D['r2']:.4f} (paper {PAPER['fig3_r2_' + d]})",
+            )
+        for res, style, lab in (
+            (f3, "-o", "seed 40 kHz/100 Hz"),
+            (f3_up, "--s", "upgrade 1 MHz/1 kHz"),
+        ):
             if res is None:
                 continue
             for j, d in enumerate(res["devices"]):
                 D = res["devices"][d]
                 A, F = D["amplitude"], D["frequency"]
                 c = f"C{j}"
-                ax[0, 2].errorbar(A["values"] / 1e3, A["nrmse_mean"], A["nrmse_std"], fmt=style, color=c, ms=4,
-                                  capsize=2, label=f"{d}, {lab}")
-                ax[1, 2].errorbar(F["values"], F["nrmse_mean"], F["nrmse_std"], fmt=style, color=c, ms=4,
-                                  capsize=2, label=f"{d}, {lab}")
-                ax[2, 0].errorbar(F["values"], F["lag_deg_mean"], F["lag_deg_std"], fmt=style, color=c, ms=4,
-                                  capsize=2, label=f"{d}, {lab}")
+                ax[0, 2].errorbar(
+                    A["values"] / 1e3,
+                    A["nrmse_mean"],
+                    A["nrmse_std"],
+                    fmt=style,
+                    color=c,
+                    ms=4,
+                    capsize=2,
+                    label=f"{d}, {lab}",
+                )
+                ax[1, 2].errorbar(
+                    F["values"],
+                    F["nrmse_mean"],
+                    F["nrmse_std"],
+                    fmt=style,
+                    color=c,
+                    ms=4,
+                    capsize=2,
+                    label=f"{d}, {lab}",
+                )
+                ax[2, 0].errorbar(
+                    F["values"],
+                    F["lag_deg_mean"],
+                    F["lag_deg_std"],
+                    fmt=style,
+                    color=c,
+                    ms=4,
+                    capsize=2,
+                    label=f"{d}, {lab}",
+                )
         ax[0, 2].axhline(0.04, color="gray", ls=":", label="paper ≈ 0.04")
-        ax[0, 2].set(xlabel="HV amplitude (kV), 0.5 Hz", ylabel="NRMSE", title="(g) NRMSE vs amplitude")
+        ax[0, 2].set(
+            xlabel="HV amplitude (kV), 0.5 Hz", ylabel="NRMSE", title="(g) NRMSE vs amplitude"
+        )
         ax[0, 2].legend(fontsize=7)
         ax[1, 2].axhline(0.10, color="gray", ls=":", label="paper: < 0.10 up to 1 Hz")
-        ax[1, 2].set(xlabel="HV frequency (Hz), 2.5 kV", ylabel="NRMSE", xscale="log", title="(h) NRMSE vs frequency")
+        ax[1, 2].set(
+            xlabel="HV frequency (Hz), 2.5 kV",
+            ylabel="NRMSE",
+            xscale="log",
+            title="(h) NRMSE vs frequency",
+        )
         ax[1, 2].legend(fontsize=7)
         ax[2, 0].axhline(0, color="gray", lw=0.5)
-        ax[2, 0].set(xlabel="HV frequency (Hz)", ylabel="lag of estimate behind truth (deg)", xscale="log",
-                     title="(i) phase lag (negative: the estimate leads)")
+        ax[2, 0].set(
+            xlabel="HV frequency (Hz)",
+            ylabel="lag of estimate behind truth (deg)",
+            xscale="log",
+            title="(i) phase lag (negative: the estimate leads)",
+        )
         ax[2, 0].legend(fontsize=7)
         for j, d in enumerate(devs[:2]):
             D = f3["devices"][d]
@@ -801,13 +1064,19 @@ def write_figures(outdir: str, f2b: dict | None = None, f2d: dict | None = None,
             sc = D["scatter"]
             ax[2, 1 + j].axis("off")
             try:
-                co = [1e3 * v * 1e-9 ** k for k, v in enumerate(cal.raw_polynomial())]
-                form = "x (mm) = " + " + ".join(f"{v:.4g}·C^{k}" if k else f"{v:.4g}" for k, v in enumerate(co)) + ", C in nF"
+                co = [1e3 * v * 1e-9**k for k, v in enumerate(cal.raw_polynomial())]
+                form = (
+                    "x (mm) = "
+                    + " + ".join(f"{v:.4g}·C^{k}" if k else f"{v:.4g}" for k, v in enumerate(co))
+                    + ", C in nF"
+                )
             except Exception:  # a non-polynomial form
                 form = repr(cal)
-            txt = (f"{names[d]} (seed config)\ncalibration: {form}" +
-                   f"\nR² pooled {D['r2']:.4f}, per trial {D['r2_trials'][0]:.4f} ± {D['r2_trials'][1]:.4f}"
-                   f"\ndisplacement range {D['range_mm']:.2f} mm")
+            txt = (
+                f"{names[d]} (seed config)\ncalibration: {form}"
+                + f"\nR² pooled {D['r2']:.4f}, per trial {D['r2_trials'][0]:.4f} ± {D['r2_trials'][1]:.4f}"
+                f"\ndisplacement range {D['range_mm']:.2f} mm"
+            )
             ax[2, 1 + j].text(0, 0.9, txt, va="top", fontsize=8, wrap=True)
         fig.tight_layout()
         p = os.path.join(outdir, "paper_fig3.png")
@@ -817,7 +1086,9 @@ def write_figures(outdir: str, f2b: dict | None = None, f2d: dict | None = None,
     if f5 is not None:
         fig, ax = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
         ax[0].plot(f5["t"], f5["hv"] / 1e3, "k-")
-        ax[0].set(ylabel="HV (kV)", title="Fig. 5: 0.05 Hz trapezoid, Peano-HASEL, 20 g, charge retention")
+        ax[0].set(
+            ylabel="HV (kV)", title="Fig. 5: 0.05 Hz trapezoid, Peano-HASEL, 20 g, charge retention"
+        )
         ax[1].plot(f5["t"], f5["c_true"] * 1e9, "k-", lw=1, label="model")
         ax[1].plot(f5["t"], f5["ca"] * 1e9, "C3.", ms=1.5, label="self-sensing")
         ax[1].set(xlabel="t (s)", ylabel="C (nF)")

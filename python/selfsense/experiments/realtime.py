@@ -22,6 +22,7 @@ The signal path is that of :mod:`selfsense.experiments.paper` (Trek-like amplifi
 transducer → quasi-static sensing source with white ADC noise → pipeline); every trial is a
 seeded :class:`~selfsense.experiments.executor.Trial`.
 """
+
 from __future__ import annotations
 
 import time
@@ -48,8 +49,14 @@ PAPER_FIG4 = {
 #: Case → (amplitude at the start, amplitude at the end), V.
 CASES = {"rising": (500.0, 2250.0), "constant": (2250.0, 2250.0), "falling": (2250.0, 500.0)}
 #: Panel letters of the seed's figure.
-PANELS = {("peano", "rising"): "a", ("folded", "rising"): "b", ("peano", "constant"): "c",
-          ("folded", "constant"): "d", ("peano", "falling"): "e", ("folded", "falling"): "f"}
+PANELS = {
+    ("peano", "rising"): "a",
+    ("folded", "rising"): "b",
+    ("peano", "constant"): "c",
+    ("folded", "constant"): "d",
+    ("peano", "falling"): "e",
+    ("folded", "falling"): "f",
+}
 OFFSET = 3250.0
 F_START, F_END = 0.1, 2.0
 LEAD = 0.5  # s at the offset before the sweep starts (discarded)
@@ -101,16 +108,31 @@ def fig4_trial(task: Trial) -> dict[str, Any]:
     cfg = SensingConfig.named(p.get("config", "seed"), p.get("noise_codes", 0.5))
     t0 = time.process_time()
     dur = float(p.get("duration", 20.0))
-    run = sense(_device(p["device"]), LEAD + dur, cfg, task.seed, hv=fig4_hv(p["case"], dur),
-                load=weight(LOADS[p["device"]]), calibration=p["calibration"], chunk=p.get("chunk", CHUNK))
+    run = sense(
+        _device(p["device"]),
+        LEAD + dur,
+        cfg,
+        task.seed,
+        hv=fig4_hv(p["case"], dur),
+        load=weight(LOADS[p["device"]]),
+        calibration=p["calibration"],
+        chunk=p.get("chunk", CHUNK),
+    )
     out = run.as_dict()
     out.update(key=task.key, seed=task.seed, cpu_s=time.process_time() - t0)
     return out
 
 
-def characterise(config: str = "seed", devices: tuple[str, ...] = ("peano", "folded"), seed: int = 0,
-                 cycles: int | None = None, executor: Any = "local", workers: int | None = None,
-                 progress: bool = False, scheduler: Any = None) -> dict[str, Any]:
+def characterise(
+    config: str = "seed",
+    devices: tuple[str, ...] = ("peano", "folded"),
+    seed: int = 0,
+    cycles: int | None = None,
+    executor: Any = "local",
+    workers: int | None = None,
+    progress: bool = False,
+    scheduler: Any = None,
+) -> dict[str, Any]:
     """A one-trial Fig.-3-style characterisation: the 2nd-order calibration per device.
 
     Parameters
@@ -134,16 +156,37 @@ def characterise(config: str = "seed", devices: tuple[str, ...] = ("peano", "fol
     """
     from selfsense.experiments.paper import AMPLITUDES, fig3
 
-    r = fig3(config=config, n_trials=1, devices=devices, amplitudes=AMPLITUDES, frequencies=(0.1, 0.2, 0.5, 1.0),
-             cycles=cycles, seed=seed, executor=executor, workers=workers, progress=progress, scheduler=scheduler)
+    r = fig3(
+        config=config,
+        n_trials=1,
+        devices=devices,
+        amplitudes=AMPLITUDES,
+        frequencies=(0.1, 0.2, 0.5, 1.0),
+        cycles=cycles,
+        seed=seed,
+        executor=executor,
+        workers=workers,
+        progress=progress,
+        scheduler=scheduler,
+    )
     return {d: r["devices"][d]["calibration"] for d in devices}
 
 
-def fig4(config: str = "seed", n_trials: int = 5, calibrations: dict[str, Any] | None = None,
-         devices: tuple[str, ...] = ("peano", "folded"), cases: tuple[str, ...] = tuple(CASES),
-         duration: float = 20.0, seed: int = 0, noise_codes: float = 0.5, chunk: int = CHUNK,
-         executor: Any = "process", workers: int | None = None, progress: bool = True,
-         scheduler: Any = None) -> dict[str, Any]:
+def fig4(
+    config: str = "seed",
+    n_trials: int = 5,
+    calibrations: dict[str, Any] | None = None,
+    devices: tuple[str, ...] = ("peano", "folded"),
+    cases: tuple[str, ...] = tuple(CASES),
+    duration: float = 20.0,
+    seed: int = 0,
+    noise_codes: float = 0.5,
+    chunk: int = CHUNK,
+    executor: Any = "process",
+    workers: int | None = None,
+    progress: bool = True,
+    scheduler: Any = None,
+) -> dict[str, Any]:
     """Seed Fig. 4: real-time validation with the calibration in the core pipeline.
 
     Parameters
@@ -184,22 +227,55 @@ def fig4(config: str = "seed", n_trials: int = 5, calibrations: dict[str, Any] |
     from selfsense.calibration import percent_error, rmse
 
     if calibrations is None:
-        calibrations = characterise(config, devices, seed=seed, executor=executor, workers=workers,
-                                    progress=progress, scheduler=scheduler)
+        calibrations = characterise(
+            config,
+            devices,
+            seed=seed,
+            executor=executor,
+            workers=workers,
+            progress=progress,
+            scheduler=scheduler,
+        )
     tasks = []
     for d in devices:
         for c in cases:
             for i in range(int(n_trials)):
                 key = ("fig4", config, d, c, i)
-                tasks.append(Trial(key, dict(device=d, case=c, duration=float(duration), config=config,
-                                             calibration=calibrations[d], noise_codes=noise_codes, chunk=int(chunk)),
-                                   trial_seed(seed, *key)))
+                tasks.append(
+                    Trial(
+                        key,
+                        dict(
+                            device=d,
+                            case=c,
+                            duration=float(duration),
+                            config=config,
+                            calibration=calibrations[d],
+                            noise_codes=noise_codes,
+                            chunk=int(chunk),
+                        ),
+                        trial_seed(seed, *key),
+                    )
+                )
     t0 = time.perf_counter()
-    res = run_trials(fig4_trial, tasks, executor=executor, workers=workers, progress=progress, scheduler=scheduler,
-                     desc=f"Fig. 4 ({config}, {len(tasks)} runs)")
+    res = run_trials(
+        fig4_trial,
+        tasks,
+        executor=executor,
+        workers=workers,
+        progress=progress,
+        scheduler=scheduler,
+        desc=f"Fig. 4 ({config}, {len(tasks)} runs)",
+    )
     wall = time.perf_counter() - t0
-    out: dict[str, Any] = dict(config=config, n_trials=int(n_trials), duration=float(duration), wall_s=wall,
-                               cpu_s=float(sum(r["cpu_s"] for r in res)), calibrations=calibrations, cases={})
+    out: dict[str, Any] = dict(
+        config=config,
+        n_trials=int(n_trials),
+        duration=float(duration),
+        wall_s=wall,
+        cpu_s=float(sum(r["cpu_s"] for r in res)),
+        calibrations=calibrations,
+        cases={},
+    )
     worst = 0.0
     for d in devices:
         for c in cases:
@@ -211,13 +287,24 @@ def fig4(config: str = "seed", n_trials: int = 5, calibrations: dict[str, Any] |
                 p.append(percent_error(r["x_true"][keep], r["x_est"][keep]))
                 rng.append(float(np.ptp(r["x_true"][keep])) * 1e3)
                 fin = np.isfinite(r["ca"])
-                worst = max(worst, float(np.max(np.abs(r["x_est"][fin] - calibrations[d](r["ca"][fin])), initial=0.0)))
-            sd = (lambda v: float(np.std(v, ddof=1)) if len(v) > 1 else 0.0)
+                worst = max(
+                    worst,
+                    float(
+                        np.max(np.abs(r["x_est"][fin] - calibrations[d](r["ca"][fin])), initial=0.0)
+                    ),
+                )
+            sd = lambda v: float(np.std(v, ddof=1)) if len(v) > 1 else 0.0
             r0 = rows[0]
-            out["cases"][(d, c)] = dict(rmse_mm=(float(np.mean(e)), sd(e)), percent=(float(np.mean(p)), sd(p)),
-                                        range_mm=float(np.mean(rng)), paper=PAPER_FIG4[(d, c)], panel=PANELS[(d, c)],
-                                        trace=dict(t=r0["t"], hv=r0["hv"], x_true=r0["x_true"], x_est=r0["x_est"],
-                                                   ca=r0["ca"]))
+            out["cases"][(d, c)] = dict(
+                rmse_mm=(float(np.mean(e)), sd(e)),
+                percent=(float(np.mean(p)), sd(p)),
+                range_mm=float(np.mean(rng)),
+                paper=PAPER_FIG4[(d, c)],
+                panel=PANELS[(d, c)],
+                trace=dict(
+                    t=r0["t"], hv=r0["hv"], x_true=r0["x_true"], x_est=r0["x_est"], ca=r0["ca"]
+                ),
+            )
     out["core_max_abs_diff_m"] = worst
     return out
 
@@ -256,16 +343,30 @@ def write_figure(path: str, seed_result: dict, upgrade_result: dict | None = Non
                 continue
             tr = C["trace"]
             a.plot(tr["t"] - LEAD, tr["x_true"] * 1e3, "k-", lw=1.1, label="true")
-            a.plot(tr["t"] - LEAD, tr["x_est"] * 1e3, "C3--", lw=0.9, label="in-core estimate, seed 100 Hz")
+            a.plot(
+                tr["t"] - LEAD,
+                tr["x_est"] * 1e3,
+                "C3--",
+                lw=0.9,
+                label="in-core estimate, seed 100 Hz",
+            )
             if upgrade_result is not None and (d, c) in upgrade_result["cases"]:
                 tu = upgrade_result["cases"][(d, c)]["trace"]
-                a.plot(tu["t"] - LEAD, tu["x_est"] * 1e3, "C0:", lw=0.8, label="in-core estimate, upgrade 1 kHz")
+                a.plot(
+                    tu["t"] - LEAD,
+                    tu["x_est"] * 1e3,
+                    "C0:",
+                    lw=0.8,
+                    label="in-core estimate, upgrade 1 kHz",
+                )
             m, s = C["rmse_mm"]
             pm, ps = C["percent"]
             pr = C["paper"]
-            a.set(ylabel="displacement (mm)",
-                  title=f"({C['panel']}) {names[d]}, amplitude {c}: RMSE {m:.3f} mm, {pm:.2f} % "
-                        f"(paper {pr[0]:.2f} mm, {pr[1]:.2f} %)")
+            a.set(
+                ylabel="displacement (mm)",
+                title=f"({C['panel']}) {names[d]}, amplitude {c}: RMSE {m:.3f} mm, {pm:.2f} % "
+                f"(paper {pr[0]:.2f} mm, {pr[1]:.2f} %)",
+            )
             a.title.set_fontsize(8)
             if i == 2:
                 a.set_xlabel("t (s): frequency 0.1 → 2 Hz, 3.25 kV offset")

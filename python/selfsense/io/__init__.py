@@ -5,8 +5,16 @@
 * :mod:`selfsense.io.board`: the binary frame format a microcontroller board streams ADC
   codes (or capacitance) in, a resynchronising reader and a reference sender.
 """
+
 from selfsense.io.board import Frame, FrameReader, encode_frame
-from selfsense.io.recording import Recording, RecordingError, RecordingWriter, from_mat, iter_chunks, load
+from selfsense.io.recording import (
+    Recording,
+    RecordingError,
+    RecordingWriter,
+    from_mat,
+    iter_chunks,
+    load,
+)
 
 __all__ = [
     "Frame",

@@ -18,6 +18,7 @@ header's fields and the CRC, and on any failure discards one byte and hunts agai
 frames show up as jumps in ``seq`` and are reported as gaps (with the number of samples
 lost), so a caller can restart its detector at the right absolute sample index.
 """
+
 from __future__ import annotations
 
 import binascii
@@ -102,7 +103,9 @@ def encode_frame(seq: int, data: np.ndarray) -> bytes:
         raise ValueError(f"data must be shaped (count, channels), got {a.ndim} dimensions")
     count, channels = a.shape
     if not 1 <= count <= MAX_COUNT:
-        raise ValueError(f"data: count = {count} samples per channel is out of range 1..{MAX_COUNT}")
+        raise ValueError(
+            f"data: count = {count} samples per channel is out of range 1..{MAX_COUNT}"
+        )
     if not 1 <= channels <= MAX_CHANNELS:
         raise ValueError(f"data: channels = {channels} is out of range 1..{MAX_CHANNELS}")
     kind = _kind_for(a.dtype)
@@ -190,7 +193,12 @@ class FrameReader:
             if len(buf) < HEADER_SIZE:
                 break
             _, ver, kind, ch, _res, seq, count = _HEADER.unpack_from(buf)
-            if ver != VERSION or kind not in KINDS or not 1 <= ch <= MAX_CHANNELS or not 1 <= count <= MAX_COUNT:
+            if (
+                ver != VERSION
+                or kind not in KINDS
+                or not 1 <= ch <= MAX_CHANNELS
+                or not 1 <= count <= MAX_COUNT
+            ):
                 self.stats.header_errors += 1
                 self.stats.bytes_skipped += 1
                 del buf[:1]
@@ -205,7 +213,11 @@ class FrameReader:
                 self.stats.bytes_skipped += 1
                 del buf[:1]
                 continue
-            data = np.frombuffer(body, dtype=KINDS[kind], offset=HEADER_SIZE - 2).reshape(count, ch).copy()
+            data = (
+                np.frombuffer(body, dtype=KINDS[kind], offset=HEADER_SIZE - 2)
+                .reshape(count, ch)
+                .copy()
+            )
             del buf[:size]
             if self._last_seq is not None:
                 lost = (seq - self._last_seq - 1) & 0xFFFFFFFF

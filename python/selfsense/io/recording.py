@@ -19,6 +19,7 @@ Two encodings, chosen by the file extension:
 
 HDF5 is not used: it would add a compiled dependency for no capability these two lack here.
 """
+
 from __future__ import annotations
 
 import datetime as _dt
@@ -64,7 +65,9 @@ class Recording:
             raise RecordingError(f"columns must have equal lengths, got {lengths}")
         for k, v in self.columns.items():
             if np.ndim(v) not in (1, 2):
-                raise RecordingError(f"column {k!r} must be 1-D or 2-D, got {np.ndim(v)} dimensions")
+                raise RecordingError(
+                    f"column {k!r} must be 1-D or 2-D, got {np.ndim(v)} dimensions"
+                )
 
     def __len__(self) -> int:
         return len(next(iter(self.columns.values()))) if self.columns else 0
@@ -108,14 +111,21 @@ class RecordingWriter:
         JSON-serialisable metadata (SI units). ``provenance`` is added if absent.
     """
 
-    def __init__(self, path: str | Path, columns: Mapping[str, tuple[Any, tuple[int, ...], str]], meta: Mapping[str, Any] | None = None):
+    def __init__(
+        self,
+        path: str | Path,
+        columns: Mapping[str, tuple[Any, tuple[int, ...], str]],
+        meta: Mapping[str, Any] | None = None,
+    ):
         self.path = Path(path)
         self.kind = self.path.suffix.lower()
         if self.kind not in (".npz", ".csv"):
             raise ValueError(f"path: unsupported extension {self.path.suffix!r}; use .npz or .csv")
         if not columns:
             raise ValueError("columns: a recording needs at least one column")
-        self.spec = {k: (np.dtype(dt), tuple(tail), str(unit)) for k, (dt, tail, unit) in columns.items()}
+        self.spec = {
+            k: (np.dtype(dt), tuple(tail), str(unit)) for k, (dt, tail, unit) in columns.items()
+        }
         for k, (_, tail, _) in self.spec.items():
             if len(tail) > 1:
                 raise ValueError(f"columns[{k!r}]: only 1-D or 2-D columns are supported")
@@ -126,10 +136,16 @@ class RecordingWriter:
         self.chunks = 0
         self._closed = False
         if self.kind == ".npz":
-            self._zip = zipfile.ZipFile(self.path, "w", compression=zipfile.ZIP_STORED, allowZip64=True)
+            self._zip = zipfile.ZipFile(
+                self.path, "w", compression=zipfile.ZIP_STORED, allowZip64=True
+            )
         else:
             self._csv = open(self.path, "w", encoding="utf-8", newline="\n")
-            head = {"meta": self.meta, "units": self._units(), "dtypes": {k: s[0].str for k, s in self.spec.items()}}
+            head = {
+                "meta": self.meta,
+                "units": self._units(),
+                "dtypes": {k: s[0].str for k, s in self.spec.items()},
+            }
             self._csv.write(f"# {FORMAT} {VERSION}\n# meta: {json.dumps(head)}\n")
             self._csv.write(",".join(self._csv_names()) + "\n")
 
@@ -155,7 +171,9 @@ class RecordingWriter:
         missing = set(self.spec) - set(block)
         extra = set(block) - set(self.spec)
         if missing or extra:
-            raise ValueError(f"block: missing columns {sorted(missing)}, unknown columns {sorted(extra)}")
+            raise ValueError(
+                f"block: missing columns {sorted(missing)}, unknown columns {sorted(extra)}"
+            )
         arrays = {}
         for k, (dt, tail, _) in self.spec.items():
             a = np.asarray(block[k])
@@ -175,7 +193,12 @@ class RecordingWriter:
                 self._zip.writestr(f"{k}/{self.chunks:06d}.npy", buf.getvalue())
         else:
             flat = [a.reshape(m, -1) for a in arrays.values()]
-            np.savetxt(self._csv, np.hstack([f.astype(np.float64) for f in flat]), delimiter=",", fmt="%.17g")
+            np.savetxt(
+                self._csv,
+                np.hstack([f.astype(np.float64) for f in flat]),
+                delimiter=",",
+                fmt="%.17g",
+            )
         self.rows += m
         self.chunks += 1
 
@@ -190,7 +213,10 @@ class RecordingWriter:
                 "version": VERSION,
                 "rows": self.rows,
                 "chunks": self.chunks,
-                "columns": {k: {"dtype": s[0].str, "shape": list(s[1]), "unit": s[2]} for k, s in self.spec.items()},
+                "columns": {
+                    k: {"dtype": s[0].str, "shape": list(s[1]), "unit": s[2]}
+                    for k, s in self.spec.items()
+                },
                 "meta": self.meta,
             }
             self._zip.writestr("meta.json", json.dumps(meta, indent=1))
@@ -209,23 +235,32 @@ class RecordingWriter:
 def _provenance() -> dict[str, str]:
     from selfsense import __version__
 
-    return {"software": f"selfsense {__version__}", "written": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
+    return {
+        "software": f"selfsense {__version__}",
+        "written": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+    }
 
 
 def _npz_meta(z: zipfile.ZipFile, path: Path) -> dict[str, Any]:
     try:
         meta = json.loads(z.read("meta.json"))
     except KeyError:
-        raise RecordingError(f"{path}: truncated recording: no meta.json (was the writer closed?)") from None
+        raise RecordingError(
+            f"{path}: truncated recording: no meta.json (was the writer closed?)"
+        ) from None
     if meta.get("format") != FORMAT:
         raise RecordingError(f"{path}: not a {FORMAT} file")
     if meta.get("version") != VERSION:
-        raise RecordingError(f"{path}: unsupported version {meta.get('version')} (this reader knows {VERSION})")
+        raise RecordingError(
+            f"{path}: unsupported version {meta.get('version')} (this reader knows {VERSION})"
+        )
     names = set(z.namelist())
     for k in meta["columns"]:
         have = sum(1 for n in names if n.startswith(f"{k}/"))
         if have != meta["chunks"]:
-            raise RecordingError(f"{path}: column {k!r} has {have} chunks, meta.json says {meta['chunks']}")
+            raise RecordingError(
+                f"{path}: column {k!r} has {have} chunks, meta.json says {meta['chunks']}"
+            )
     return meta
 
 
@@ -254,13 +289,19 @@ def iter_chunks(path: str | Path) -> Iterator[dict[str, np.ndarray]]:
                 try:
                     a = np.load(io.BytesIO(z.read(f"{k}/{i:06d}.npy")), allow_pickle=False)
                 except (KeyError, zipfile.BadZipFile, ValueError) as e:
-                    raise RecordingError(f"{path}: chunk {i} of column {k!r} is unreadable: {e}") from None
+                    raise RecordingError(
+                        f"{path}: chunk {i} of column {k!r} is unreadable: {e}"
+                    ) from None
                 if list(a.shape[1:]) != spec["shape"] or a.dtype.str != spec["dtype"]:
-                    raise RecordingError(f"{path}: chunk {i} of column {k!r} is {a.dtype.str}{a.shape}, meta.json says {spec}")
+                    raise RecordingError(
+                        f"{path}: chunk {i} of column {k!r} is {a.dtype.str}{a.shape}, meta.json says {spec}"
+                    )
                 block[k] = a
             lengths = {len(a) for a in block.values()}
             if len(lengths) != 1:
-                raise RecordingError(f"{path}: chunk {i} has columns of unequal lengths {sorted(lengths)}")
+                raise RecordingError(
+                    f"{path}: chunk {i} has columns of unequal lengths {sorted(lengths)}"
+                )
             rows += lengths.pop()
             yield block
         if rows != meta["rows"]:
@@ -293,7 +334,11 @@ def load(path: str | Path) -> Recording:
         cols = {}
         for k, spec in meta["columns"].items():
             parts = [b[k] for b in blocks]
-            cols[k] = np.concatenate(parts) if parts else np.zeros([0, *spec["shape"]], dtype=spec["dtype"])
+            cols[k] = (
+                np.concatenate(parts)
+                if parts
+                else np.zeros([0, *spec["shape"]], dtype=spec["dtype"])
+            )
         return Recording(cols, {k: s["unit"] for k, s in meta["columns"].items()}, meta["meta"])
     if path.suffix.lower() == ".csv":
         return _load_csv(path)
@@ -304,7 +349,9 @@ def _load_csv(path: Path) -> Recording:
     with open(path, encoding="utf-8") as f:
         first = f.readline().strip()
         if first != f"# {FORMAT} {VERSION}":
-            raise RecordingError(f"{path}: not a {FORMAT} {VERSION} CSV (first line {first[:40]!r})")
+            raise RecordingError(
+                f"{path}: not a {FORMAT} {VERSION} CSV (first line {first[:40]!r})"
+            )
         line = f.readline()
         if not line.startswith("# meta: "):
             raise RecordingError(f"{path}: missing '# meta:' line")
@@ -318,12 +365,16 @@ def _load_csv(path: Path) -> Recording:
             if ln.strip():
                 rows.append(ln)
     if end is None:
-        raise RecordingError(f"{path}: truncated recording: no '# end' line (was the writer closed?)")
+        raise RecordingError(
+            f"{path}: truncated recording: no '# end' line (was the writer closed?)"
+        )
     if end != len(rows):
         raise RecordingError(f"{path}: {len(rows)} rows read, the end line says {end}")
     table = np.loadtxt(rows, delimiter=",", ndmin=2) if rows else np.zeros((0, len(names)))
     if table.shape[1] != len(names):
-        raise RecordingError(f"{path}: rows have {table.shape[1]} fields, the header names {len(names)}")
+        raise RecordingError(
+            f"{path}: rows have {table.shape[1]} fields, the header names {len(names)}"
+        )
     cols: dict[str, np.ndarray] = {}
     j = 0
     for k, dt in head["dtypes"].items():
@@ -334,7 +385,12 @@ def _load_csv(path: Path) -> Recording:
     return Recording(cols, head["units"], head["meta"])
 
 
-def from_mat(path: str | Path, columns: list[str] | None = None, units: Mapping[str, str] | None = None, meta: Mapping[str, Any] | None = None) -> Recording:
+def from_mat(
+    path: str | Path,
+    columns: list[str] | None = None,
+    units: Mapping[str, str] | None = None,
+    meta: Mapping[str, Any] | None = None,
+) -> Recording:
     """Import numeric variables of a MATLAB ``.mat`` file (v4-v7.2, via scipy) as a recording.
 
     Parameters
@@ -375,4 +431,6 @@ def from_mat(path: str | Path, columns: list[str] | None = None, units: Mapping[
     missing = [c for c in columns if c not in num]
     if missing:
         raise RecordingError(f"{path}: no numeric variable(s) {missing}; have {sorted(num)}")
-    return Recording({c: num[c] for c in columns}, dict(units or {}), {"source": str(path), **dict(meta or {})})
+    return Recording(
+        {c: num[c] for c in columns}, dict(units or {}), {"source": str(path), **dict(meta or {})}
+    )

@@ -4,6 +4,7 @@ Same equations, same order of floating-point operations, plain :mod:`math`: the 
 and monotone forms agree with the core to the last bit; the exponential form to within the
 platform ``exp``'s rounding (the core uses ``libm``).
 """
+
 from __future__ import annotations
 
 import math
@@ -24,7 +25,9 @@ def polynomial(x: float, coeffs: Sequence[float], centre: float = 0.0, scale: fl
     return y
 
 
-def exponential(x: float, a: float, b: float, c: float, centre: float = 0.0, scale: float = 1.0) -> float:
+def exponential(
+    x: float, a: float, b: float, c: float, centre: float = 0.0, scale: float = 1.0
+) -> float:
     """``a + b * exp(c * u)`` with ``u = (x - centre) / scale``."""
     u = (x - centre) / scale
     try:
@@ -93,7 +96,9 @@ def hermite(x: float, xs: Sequence[float], ys: Sequence[float], ms: Sequence[flo
     return h00 * ys[lo] + h10 * h * ms[lo] + h01 * ys[hi] + h11 * h * ms[hi]
 
 
-def monotone(x: float, xs: Sequence[float], ys: Sequence[float], slopes: Sequence[float] | None = None) -> float:
+def monotone(
+    x: float, xs: Sequence[float], ys: Sequence[float], slopes: Sequence[float] | None = None
+) -> float:
     """Monotone cubic (PCHIP slopes unless ``slopes`` is given) at ``x``."""
     ms = pchip_slopes(xs, ys) if slopes is None else slopes
     return hermite(x, xs, ys, ms)
@@ -108,7 +113,14 @@ def evaluate(kind: str, params: dict, x: float) -> float:
     if kind == "polynomial":
         y = polynomial(x, params["coeffs"], params.get("centre", 0.0), params.get("scale", 1.0))
     elif kind == "exponential":
-        y = exponential(x, params["a"], params["b"], params["c"], params.get("centre", 0.0), params.get("scale", 1.0))
+        y = exponential(
+            x,
+            params["a"],
+            params["b"],
+            params["c"],
+            params.get("centre", 0.0),
+            params.get("scale", 1.0),
+        )
     elif kind == "monotone":
         y = monotone(x, params["x"], params["y"], params.get("slopes"))
     else:

@@ -1,9 +1,10 @@
-"""Pure-Python twins of the core's controllers (:mod:`selfsense.controllers`).
+"""Pure-Python twins of the core's controllers (:mod:`selfsense.control.controllers`).
 
 Same equations, same order of floating-point operations as
 ``crates/selfsense-core/src/control/``, so results agree to the last bit; plain
 :mod:`math`, no numpy. SI units.
 """
+
 from __future__ import annotations
 
 import math
@@ -49,8 +50,24 @@ class ReferencePid:
         Back-calculation tracking time, s (default ``dt``).
     """
 
-    def __init__(self, kp, ki, kd, dt, *, tf=0.0, b=1.0, c=0.0, out_min=-math.inf, out_max=math.inf,
-                 int_min=-math.inf, int_max=math.inf, slew=math.inf, anti_windup="conditional", tt=None):
+    def __init__(
+        self,
+        kp,
+        ki,
+        kd,
+        dt,
+        *,
+        tf=0.0,
+        b=1.0,
+        c=0.0,
+        out_min=-math.inf,
+        out_max=math.inf,
+        int_min=-math.inf,
+        int_max=math.inf,
+        slew=math.inf,
+        anti_windup="conditional",
+        tt=None,
+    ):
         self.kp, self.ki, self.kd, self.dt, self.tf = kp, ki, kd, dt, tf
         self.b, self.c = b, c
         self.out_min, self.out_max, self.int_min, self.int_max = out_min, out_max, int_min, int_max
@@ -81,7 +98,9 @@ class ReferencePid:
         dt = self.dt if dt is None else dt
         mode = MANUAL if self.manual is not None else 0
         if not all(math.isfinite(v) for v in (r, y, ff, dt)) or not dt > 0.0:
-            self.last = PidOutput(self.last.u, self.last.p, self.last.i, self.last.d, self.last.ff, NAN_HOLD | mode)
+            self.last = PidOutput(
+                self.last.u, self.last.p, self.last.i, self.last.d, self.last.ff, NAN_HOLD | mode
+            )
             return self.last
         fl = mode
         ed = self.c * r - y
@@ -120,7 +139,9 @@ class ReferencePid:
             if self.anti_windup == "back_calculation":
                 i = _clamp(i + (dt / self.tt) * (u - v), self.int_min, self.int_max)
         if not all(math.isfinite(v) for v in (u, i, d, ed)):  # overflowed: hold
-            self.last = PidOutput(self.last.u, self.last.p, self.last.i, self.last.d, self.last.ff, NAN_HOLD | mode)
+            self.last = PidOutput(
+                self.last.u, self.last.p, self.last.i, self.last.d, self.last.ff, NAN_HOLD | mode
+            )
             return self.last
         self.integral, self.deriv, self.prev_ed = i, d, ed
         self.primed = self.has_output = True

@@ -21,6 +21,7 @@ an integer number of cycles per window and a rectangular window; otherwise up to
 leakage of the tone's negative-frequency image). Amplitudes are in input units (ADC codes
 or volts), phases in radians.
 """
+
 from __future__ import annotations
 
 import cmath
@@ -480,6 +481,7 @@ class ReferencePhaseDetector:
         Mirrors the core: a tuple, or a non-empty list whose items are all lists or arrays,
         is ``C`` channels; anything else is one array shaped ``(n, C)`` or ``(n,)``.
         """
+
         def is_array(v: Any) -> bool:
             return hasattr(v, "ndim") and hasattr(v, "tolist")
 
@@ -496,18 +498,24 @@ class ReferencePhaseDetector:
                 raise ValueError("x: every channel must hold the same number of samples")
             frames = [list(fr) for fr in zip(*chans)]
             if len(chans) != self._c:
-                raise ValueError(f"x has the wrong number of channels: expected {self._c}, got {len(chans)}")
+                raise ValueError(
+                    f"x has the wrong number of channels: expected {self._c}, got {len(chans)}"
+                )
         else:
             rows = x.tolist() if is_array(x) else list(x)
             frames = [list(v) if isinstance(v, (list, tuple)) else [v] for v in rows]
             for fr in frames:
                 if len(fr) != self._c:
-                    raise ValueError(f"x has the wrong number of channels: expected {self._c}, got {len(fr)}")
+                    raise ValueError(
+                        f"x has the wrong number of channels: expected {self._c}, got {len(fr)}"
+                    )
         out = [[float(v) for v in fr] for fr in frames]
         for i, fr in enumerate(out):
             for c, v in enumerate(fr):
                 if not math.isfinite(v):
-                    raise ValueError(f"x must be finite: element {i * self._c + c} is NaN or infinite")
+                    raise ValueError(
+                        f"x must be finite: element {i * self._c + c} is NaN or infinite"
+                    )
         return out
 
     def process(self, x: Any) -> list[list[complex]]:
@@ -558,4 +566,3 @@ class ReferencePhaseDetector:
             f"ReferencePhaseDetector(f={self._f}, fs={self._fs}, window_length={self._n}, "
             f"hop={self._h}, channels={self._c}, algorithm={self._alg!r})"
         )
-

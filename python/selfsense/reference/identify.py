@@ -14,6 +14,7 @@ The same algorithm as ``crates/selfsense-core/src/identify.rs``, written with li
 Returns plain tuples ``(rs, ca, g, cov, chi2, iterations, held, status)``; statuses use the
 codes of :class:`selfsense.identify.FitStatus`.
 """
+
 from __future__ import annotations
 
 import math
@@ -56,8 +57,14 @@ def _solve_spd(a: list[list[float]], b: list[float]) -> list[float] | None:
     return [x[i] / d[i] for i in range(n)]
 
 
-def fit_window(omega: Sequence[float], zt: Sequence[complex], sigma: Sequence[float] | None = None,
-               nonnegative: bool = True, max_iter: int = 50, tol: float = 1e-10):
+def fit_window(
+    omega: Sequence[float],
+    zt: Sequence[complex],
+    sigma: Sequence[float] | None = None,
+    nonnegative: bool = True,
+    max_iter: int = 50,
+    tol: float = 1e-10,
+):
     """Fit one window. ``omega`` rad/s, ``zt`` ohm, ``sigma`` ohm (optional)."""
     nan = math.nan
     fail = lambda st, it=0: (nan, nan, nan, [[nan] * 3 for _ in range(3)], nan, it, 0, st)  # noqa: E731
@@ -73,7 +80,11 @@ def fit_window(omega: Sequence[float], zt: Sequence[complex], sigma: Sequence[fl
     zz = sum(abs(z) ** 2 for z in zt)
     if zz == 0:
         return fail(SINGULAR)
-    w = [2 / s ** 2 for s in sigma] if sigma is not None else [1 / max(abs(z) ** 2, 2.2250738585072014e-308) for z in zt]
+    w = (
+        [2 / s**2 for s in sigma]
+        if sigma is not None
+        else [1 / max(abs(z) ** 2, 2.2250738585072014e-308) for z in zt]
+    )
     zscale = math.sqrt(zz / k)
     wmax = max(omega)
 
@@ -114,12 +125,17 @@ def fit_window(omega: Sequence[float], zt: Sequence[complex], sigma: Sequence[fl
         if den != 0:
             starts.append([rs, x[1] / den, x[0] / den])
     sxy = sum(wi * (-1 / om) * z.imag for wi, z, om in zip(w, zt, omega))
-    sxx = sum(wi / om ** 2 for wi, om in zip(w, omega))
+    sxx = sum(wi / om**2 for wi, om in zip(w, omega))
     starts.append([sum(wi * z.real for wi, z in zip(w, zt)) / sum(w), sxx / sxy, 0.0])
     wy = [wi * abs(z) ** 4 for wi, z in zip(w, zt)]
-    starts.append([0.0,
-                   sum(v * om * (1 / z).imag for v, z, om in zip(wy, zt, omega)) / sum(v * om * om for v, om in zip(wy, omega)),
-                   sum(v * (1 / z).real for v, z in zip(wy, zt)) / sum(wy)])
+    starts.append(
+        [
+            0.0,
+            sum(v * om * (1 / z).imag for v, z, om in zip(wy, zt, omega))
+            / sum(v * om * om for v, om in zip(wy, omega)),
+            sum(v * (1 / z).real for v, z in zip(wy, zt)) / sum(wy),
+        ]
+    )
     p, best = None, math.inf
     for q in starts:
         if not (q[1] > 0 and all(math.isfinite(v) for v in q)):
@@ -184,10 +200,14 @@ def fit_window(omega: Sequence[float], zt: Sequence[complex], sigma: Sequence[fl
                 continue
             c = cost(q)
             if c <= c0:
-                small = (abs(q[0] - p[0]) <= tol * (abs(p[0]) + zscale)
-                         and abs(q[1] - p[1]) <= tol * p[1]
-                         and abs(q[2] - p[2]) <= tol * (abs(p[2]) + wmax * p[1]))
-                dnd = sum((q[a] - p[a]) * n[a][b] * (q[b] - p[b]) for a in range(3) for b in range(3))
+                small = (
+                    abs(q[0] - p[0]) <= tol * (abs(p[0]) + zscale)
+                    and abs(q[1] - p[1]) <= tol * p[1]
+                    and abs(q[2] - p[2]) <= tol * (abs(p[2]) + wmax * p[1])
+                )
+                dnd = sum(
+                    (q[a] - p[a]) * n[a][b] * (q[b] - p[b]) for a in range(3) for b in range(3)
+                )
                 small = small or (lam < 1.0 and dnd <= 1e-12 * c / dof + 1e-26 * wzz)
                 p, c0 = q, c
                 lam = max(lam * 0.1, 1e-15)

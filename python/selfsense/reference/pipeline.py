@@ -5,6 +5,7 @@ Composes the other references: :class:`~selfsense.reference.demod.ReferencePhase
 first-order low-pass and PID. No chain de-embedding (samples are volts, or codes of one
 scale on both channels, which Ca does not depend on). SI units.
 """
+
 from __future__ import annotations
 
 import math
@@ -37,7 +38,9 @@ class ReferencePipeline:
         keywords.
     """
 
-    def __init__(self, f, fs, window_length, circuit, supply, poly: Sequence[float], filter_cutoff, pid):
+    def __init__(
+        self, f, fs, window_length, circuit, supply, poly: Sequence[float], filter_cutoff, pid
+    ):
         self.det = ReferencePhaseDetector(f, fs, window_length)
         self.f = f
         self.circuit, self.supply = circuit, supply
@@ -55,7 +58,11 @@ class ReferencePipeline:
         rps, rpp, cf = self.supply
         for vnet, vm in self.det.process(rows):
             s = solve_phasor(vnet, vm, rm, ct, None, rps, rpp, cf, self.f)
-            x = sum(c * s.ca**k for k, c in enumerate(self.poly)) if math.isfinite(s.ca) else math.nan
+            x = (
+                sum(c * s.ca**k for k, c in enumerate(self.poly))
+                if math.isfinite(s.ca)
+                else math.nan
+            )
             xf = self.lp.step(x) if math.isfinite(x) else math.nan
             out.append((s.ca, self.pid.step(self.setpoint, xf).u))
         return out

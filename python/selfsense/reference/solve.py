@@ -19,21 +19,45 @@ Status codes (the same integers as :class:`selfsense.SolveStatus`):
 7     SQRT_DOMAIN           a square-root argument of the A1 chain is negative
 ====  ====================  ==========================================================
 """
+
 from __future__ import annotations
 
 import cmath
 import math
-from typing import Iterable, NamedTuple
+from collections.abc import Iterable
+from typing import NamedTuple
 
 __all__ = [
-    "OK", "NOT_FINITE", "NO_SIGNAL", "VM_NOT_BELOW_VNET", "ZERO_CURRENT", "NOT_CAPACITIVE",
-    "ASIN_DOMAIN", "SQRT_DOMAIN",
-    "supply_impedance", "supply_impedance_a1",
-    "forward", "solve_phasor", "solve_a1_printed", "solve_a1", "solve_a1_exact", "solve",
-    "Solution", "Phasors",
+    "OK",
+    "NOT_FINITE",
+    "NO_SIGNAL",
+    "VM_NOT_BELOW_VNET",
+    "ZERO_CURRENT",
+    "NOT_CAPACITIVE",
+    "ASIN_DOMAIN",
+    "SQRT_DOMAIN",
+    "supply_impedance",
+    "supply_impedance_a1",
+    "forward",
+    "solve_phasor",
+    "solve_a1_printed",
+    "solve_a1",
+    "solve_a1_exact",
+    "solve",
+    "Solution",
+    "Phasors",
 ]
 
-OK, NOT_FINITE, NO_SIGNAL, VM_NOT_BELOW_VNET, ZERO_CURRENT, NOT_CAPACITIVE, ASIN_DOMAIN, SQRT_DOMAIN = range(8)
+(
+    OK,
+    NOT_FINITE,
+    NO_SIGNAL,
+    VM_NOT_BELOW_VNET,
+    ZERO_CURRENT,
+    NOT_CAPACITIVE,
+    ASIN_DOMAIN,
+    SQRT_DOMAIN,
+) = range(8)
 
 NAN = float("nan")
 INF = float("inf")
@@ -106,8 +130,18 @@ def supply_impedance_a1(rps: float, rpp: float, cf: float, f: float) -> complex:
     return cmath.rect(mag, -rho)
 
 
-def forward(ca: Iterable[float], rm: float, ct: float, rs: float, rp: float,
-            rps: float, rpp: float, cf: float, f: float, vnet: complex) -> list[Phasors]:
+def forward(
+    ca: Iterable[float],
+    rm: float,
+    ct: float,
+    rs: float,
+    rp: float,
+    rps: float,
+    rpp: float,
+    cf: float,
+    f: float,
+    vnet: complex,
+) -> list[Phasors]:
     """Exact steady-state phasors of the network (design notes section 1) for each Ca.
 
     ``rp = inf`` is a lossless dielectric; ``rpp = inf`` a supply without bleeder.
@@ -141,8 +175,17 @@ def _screen(vnet: complex, vm: complex) -> int:
     return OK
 
 
-def solve_phasor(vnet: complex, vm: complex, rm: float, ct: float, rs: float | None,
-                 rps: float, rpp: float, cf: float, f: float) -> Solution:
+def solve_phasor(
+    vnet: complex,
+    vm: complex,
+    rm: float,
+    ct: float,
+    rs: float | None,
+    rps: float,
+    rpp: float,
+    cf: float,
+    f: float,
+) -> Solution:
     """Complex inversion (design notes section 2).
 
     ``rs=None``: lossless dielectric, returns Ca and Rs = Re Zt. ``rs`` given: returns Ca,
@@ -182,8 +225,18 @@ def _polar(vnet: complex, vm: complex) -> tuple[float, float, float]:
     return abs(vnet), abs(vm), cmath.phase(vm / vnet)
 
 
-def _a1_chain(vnet: complex, vm: complex, rm: float, ct: float, rs: float,
-              rps: float, rpp: float, cf: float, f: float, printed: bool) -> Solution:
+def _a1_chain(
+    vnet: complex,
+    vm: complex,
+    rm: float,
+    ct: float,
+    rs: float,
+    rps: float,
+    rpp: float,
+    cf: float,
+    f: float,
+    printed: bool,
+) -> Solution:
     st = _screen(vnet, vm)
     if st != OK:
         return _bad(st)
@@ -228,7 +281,11 @@ def _a1_chain(vnet: complex, vm: complex, rm: float, ct: float, rs: float,
     if a is None:
         return _bad(ASIN_DOMAIN)
     beta = alpha - a  # A1-17
-    k = (Va / Ia) * math.sin(beta) * (1.0 / (math.tan(beta) * math.tan(beta)) + 1.0) if beta != 0.0 else INF
+    k = (
+        (Va / Ia) * math.sin(beta) * (1.0 / (math.tan(beta) * math.tan(beta)) + 1.0)
+        if beta != 0.0
+        else INF
+    )
     rad = k * k - 4.0 * rs * rs
     if not rad >= 0.0:
         return _bad(SQRT_DOMAIN)
@@ -305,15 +362,27 @@ _METHODS = {
 }
 
 
-def solve(vnet: Iterable[complex], vm: Iterable[complex], rm: float, ct: float, rs: float,
-          rps: float, rpp: float, cf: float, f: float, method: str = "phasor",
-          estimate: str = "rs") -> list[Solution]:
+def solve(
+    vnet: Iterable[complex],
+    vm: Iterable[complex],
+    rm: float,
+    ct: float,
+    rs: float,
+    rps: float,
+    rpp: float,
+    cf: float,
+    f: float,
+    method: str = "phasor",
+    estimate: str = "rs",
+) -> list[Solution]:
     """Solve each ``(vnet, vm)`` pair with ``method``; ``estimate`` applies to ``"phasor"``."""
     out = []
     for a, b in zip(vnet, vm):
         a, b = complex(a), complex(b)
         if method == "phasor":
-            out.append(solve_phasor(a, b, rm, ct, None if estimate == "rs" else rs, rps, rpp, cf, f))
+            out.append(
+                solve_phasor(a, b, rm, ct, None if estimate == "rs" else rs, rps, rpp, cf, f)
+            )
         else:
             out.append(_METHODS[method](a, b, rm, ct, rs, rps, rpp, cf, f))
     return out

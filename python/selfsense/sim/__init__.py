@@ -14,7 +14,9 @@ Examples
 >>> run.codes.shape
 (400, 2)
 """
+
 from selfsense._core import Simulator
+from selfsense.sim import waveforms
 from selfsense.sim.config import (
     CHAIN_ERROR_CONSTANT,
     DDS,
@@ -29,16 +31,70 @@ from selfsense.sim.config import (
     TrekSupply,
     auto_substeps,
 )
-from selfsense.sim.presets import EMCO_LF_RMS, EMCO_RIPPLE_RMS, emco_c80_noise, PAPER_NOISE_FIT, paper_noise, board_noise, emco, emco_noise, quiet, seed_board, trek, trek_noise, upgrade_board
+from selfsense.sim.presets import (
+    EMCO_LF_RMS,
+    EMCO_RIPPLE_RMS,
+    PAPER_NOISE_FIT,
+    board_noise,
+    emco,
+    emco_c80_noise,
+    emco_noise,
+    paper_noise,
+    quiet,
+    seed_board,
+    trek,
+    trek_noise,
+    upgrade_board,
+)
 from selfsense.sim.ripple import read_lvm, read_psu_ripple, ripple_replay
-from selfsense.sim.run import Block, RoundTrip, ac_solution, phasors_from_codes, project_solve, round_trip, simulate, stream
-from selfsense.sim import waveforms
+from selfsense.sim.run import (
+    Block,
+    RoundTrip,
+    ac_solution,
+    phasors_from_codes,
+    project_solve,
+    round_trip,
+    simulate,
+    stream,
+)
 
 __all__ = [
-    "Simulator", "SimulationConfig", "Network", "Tone", "DDS", "ChainConfig", "IdealSupply", "TrekSupply",
-    "EmcoSupply", "NoiseConfig", "auto_substeps", "CHAIN_ERROR_CONSTANT", "TRBDF2_ERROR_CONSTANT", "EMCO_RIPPLE_RMS", "EMCO_LF_RMS",
-    "emco_c80_noise", "seed_board",
-    "upgrade_board", "trek", "emco", "quiet", "board_noise", "emco_noise", "trek_noise", "paper_noise", "PAPER_NOISE_FIT", "read_lvm", "read_psu_ripple",
-    "ripple_replay", "project_solve", "Block", "RoundTrip", "ac_solution", "phasors_from_codes", "round_trip", "simulate", "stream",
+    "Simulator",
+    "SimulationConfig",
+    "Network",
+    "Tone",
+    "DDS",
+    "ChainConfig",
+    "IdealSupply",
+    "TrekSupply",
+    "EmcoSupply",
+    "NoiseConfig",
+    "auto_substeps",
+    "CHAIN_ERROR_CONSTANT",
+    "TRBDF2_ERROR_CONSTANT",
+    "EMCO_RIPPLE_RMS",
+    "EMCO_LF_RMS",
+    "emco_c80_noise",
+    "seed_board",
+    "upgrade_board",
+    "trek",
+    "emco",
+    "quiet",
+    "board_noise",
+    "emco_noise",
+    "trek_noise",
+    "paper_noise",
+    "PAPER_NOISE_FIT",
+    "read_lvm",
+    "read_psu_ripple",
+    "ripple_replay",
+    "project_solve",
+    "Block",
+    "RoundTrip",
+    "ac_solution",
+    "phasors_from_codes",
+    "round_trip",
+    "simulate",
+    "stream",
     "waveforms",
 ]

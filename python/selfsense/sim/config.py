@@ -4,11 +4,13 @@ A :class:`SimulationConfig` describes one set-up: sample rate, network, generato
 HV supply, the two measurement chains and the noise. ``to_dict()`` gives the plain dict the
 Rust core (:class:`selfsense._core.Simulator`) validates; the core names any bad parameter.
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Sequence, Union
+from typing import Union
 
 __all__ = [
     "Network",
@@ -202,7 +204,14 @@ class ChainConfig:
         """The same chain as a :class:`selfsense.Chain` (the project's one chain model)."""
         from selfsense.chain import Adc, Chain
 
-        return Chain(self.gain, self.attenuation, self.cutoff, self.q, self.offset, Adc(int(self.bits), self.v_min, self.v_max))
+        return Chain(
+            self.gain,
+            self.attenuation,
+            self.cutoff,
+            self.q,
+            self.offset,
+            Adc(int(self.bits), self.v_min, self.v_max),
+        )
 
     def response(self, f: float) -> complex:
         """Small-signal response from chain input to ADC pin at ``f`` Hz, V/V
@@ -309,7 +318,7 @@ class NoiseConfig:
     """
 
     seed: int = 0
-    adc_rms: Union[float, tuple] = 0.0
+    adc_rms: float | tuple = 0.0
     amp_density: float = 0.0
     ripple_frequency: float = 40e3
     ripple: Sequence = ()
@@ -373,8 +382,12 @@ class SimulationConfig:
         m = auto_substeps(self.fs, f_max, exact_tones=self.exact_tones and self.dds is None)
         if self.noise.ripple:
             # the supply ripple is integrated (second order): its response to 3 %
-            m = max(m, auto_substeps(self.fs, self.noise.ripple_frequency, tol=RIPPLE_TOLERANCE,
-                                     exact_tones=False))
+            m = max(
+                m,
+                auto_substeps(
+                    self.fs, self.noise.ripple_frequency, tol=RIPPLE_TOLERANCE, exact_tones=False
+                ),
+            )
         return m
 
     def to_dict(self) -> dict:

@@ -2,6 +2,7 @@
 
 Figures are the seed paper's and the design notes' (§1, §3); what is assumed is said so.
 """
+
 from __future__ import annotations
 
 from selfsense.sim.config import (
@@ -113,8 +114,14 @@ def emco_noise(seed: int = 0, load_scale: float = 1.0, lf_fraction: float = 1e-3
     return n
 
 
-def emco_c80_noise(seed: int = 0, *, interference_frequency: float | None = None, onset: float = 3300.0,
-                   slope: float = 1e-3, v_top: float = 8000.0) -> NoiseConfig:
+def emco_c80_noise(
+    seed: int = 0,
+    *,
+    interference_frequency: float | None = None,
+    onset: float = 3300.0,
+    slope: float = 1e-3,
+    v_top: float = 8000.0,
+) -> NoiseConfig:
     """Board noise plus the EMCO C80's measured 0-2 kHz output noise (:data:`EMCO_LF_RMS`),
     and optionally a converter oscillation near the sensing frequency above ``onset``.
 
@@ -148,14 +155,18 @@ def emco_c80_noise(seed: int = 0, *, interference_frequency: float | None = None
     n.lf = EMCO_LF_RMS
     if interference_frequency is not None:
         if not (interference_frequency > 0 and slope >= 0 and v_top > onset >= 0):
-            raise ValueError("emco_c80_noise: need interference_frequency > 0 Hz, slope >= 0 V rms/V and "
-                             f"v_top > onset >= 0 V, got {interference_frequency}, {slope}, {onset}, {v_top}")
+            raise ValueError(
+                "emco_c80_noise: need interference_frequency > 0 Hz, slope >= 0 V rms/V and "
+                f"v_top > onset >= 0 V, got {interference_frequency}, {slope}, {onset}, {v_top}"
+            )
         n.ripple_frequency = float(interference_frequency)
         n.ripple = ((float(onset), 0.0), (float(v_top), float(slope) * (v_top - onset)))
     return n
 
 
-def trek_noise(seed: int = 0, load_scale: float = 1.0, lf_fraction: float = 1e-4, ripple_rms: float = 1.0) -> NoiseConfig:
+def trek_noise(
+    seed: int = 0, load_scale: float = 1.0, lf_fraction: float = 1e-4, ripple_rms: float = 1.0
+) -> NoiseConfig:
     """Board noise plus a quiet amplifier's supply noise (assumed levels: the paper gives
     none for the Trek): 0-2 kHz noise of ``lf_fraction`` × |vhv| rms and a 40 kHz ripple of
     ``ripple_rms`` V rms, both × ``load_scale``.
@@ -210,12 +221,25 @@ def paper_noise(seed: int = 0, load_g: float = 0.0) -> NoiseConfig:
     """
     f = PAPER_NOISE_FIT
     scale = max(0.1, 1.0 - f["load_slope"] * load_g)
-    return NoiseConfig(seed=seed, adc_rms=f["adc_rms"], lf=((0.0, 0.0), (10000.0, 10000.0 * f["lf_per_volt"])),
-                       lf_cutoff=2e3, supply_scale=scale)
+    return NoiseConfig(
+        seed=seed,
+        adc_rms=f["adc_rms"],
+        lf=((0.0, 0.0), (10000.0, 10000.0 * f["lf_per_volt"])),
+        lf_cutoff=2e3,
+        supply_scale=scale,
+    )
 
 
-def seed_board(fs: float = 40e3, f: float = 1e3, amplitude: float = 12.0, *, supply=None, noise=None,
-               dds: bool = False, substeps=None) -> SimulationConfig:
+def seed_board(
+    fs: float = 40e3,
+    f: float = 1e3,
+    amplitude: float = 12.0,
+    *,
+    supply=None,
+    noise=None,
+    dds: bool = False,
+    substeps=None,
+) -> SimulationConfig:
     """The seed's board: 12 V (24 V p-p) at 1 kHz, seed network (Rm 31.1 kΩ, Ct 220 pF,
     Zener clamp), INA (gain 1, assumed) → 10:1 → 2nd-order 10 kHz Butterworth → +1.25 V →
     12-bit 0-2.5 V ADC at 40 kHz; reference channel Vnet × 0.05 through the same filter.
@@ -246,8 +270,15 @@ def seed_board(fs: float = 40e3, f: float = 1e3, amplitude: float = 12.0, *, sup
     )
 
 
-def upgrade_board(fs: float = 1e6, f: float = 10e3, amplitude: float = 12.0, *, supply=None, noise=None,
-                  substeps=None) -> SimulationConfig:
+def upgrade_board(
+    fs: float = 1e6,
+    f: float = 10e3,
+    amplitude: float = 12.0,
+    *,
+    supply=None,
+    noise=None,
+    substeps=None,
+) -> SimulationConfig:
     """The seed's proposed upgrade: 1 MS/s, 10 kHz sine, 1 kHz updates. Assumed chain: INA
     gain 1, 10:1, 2nd-order 100 kHz Butterworth (a 10 kHz corner would sit on the tone),
     16-bit 0-2.5 V ADC.

@@ -5,6 +5,7 @@ hold the converter output through a resistive divider R1 = 199 MΩ over R2 = 116
 voltage follower: ``HV = column 2 · (R1 + R2) / R2``. The divider is not compensated, so
 amplitudes above a few kHz are not reliable.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -49,7 +50,7 @@ def read_lvm(path) -> tuple[np.ndarray, np.ndarray, dict]:
     if last < 0:
         raise ValueError(f"{path}: no ***End_of_Header*** line: not a LabVIEW .lvm file")
     rows = []
-    for line in lines[last + 1:]:
+    for line in lines[last + 1 :]:
         parts = line.split("\t")
         try:
             rows.append((float(parts[0]), float(parts[1])))
@@ -61,7 +62,9 @@ def read_lvm(path) -> tuple[np.ndarray, np.ndarray, dict]:
     return a[:, 0], a[:, 1], header
 
 
-def read_psu_ripple(path, r1: float = DIVIDER_R1, r2: float = DIVIDER_R2) -> tuple[np.ndarray, np.ndarray]:
+def read_psu_ripple(
+    path, r1: float = DIVIDER_R1, r2: float = DIVIDER_R2
+) -> tuple[np.ndarray, np.ndarray]:
     """Time (s) and HV (V) of a supply recording through a resistive divider.
 
     Parameters
@@ -80,7 +83,9 @@ def read_psu_ripple(path, r1: float = DIVIDER_R1, r2: float = DIVIDER_R2) -> tup
     return t, y * (r1 + r2) / r2
 
 
-def ripple_replay(path, *, scale: float = 1.0, remove_mean: bool = True, hv: float | None = None) -> Waveform:
+def ripple_replay(
+    path, *, scale: float = 1.0, remove_mean: bool = True, hv: float | None = None
+) -> Waveform:
     """A periodic waveform replaying a measured supply recording.
 
     Parameters

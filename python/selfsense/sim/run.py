@@ -1,18 +1,29 @@
 """Running the simulator: block streams, whole runs, the exact AC solution, and the
 round trip ADC codes → detector → de-embedding → solve.
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import Callable, Iterator, Optional, Union
+from typing import Union
 
 import numpy as np
 
 from selfsense._core import PhaseDetector, Simulator
-from selfsense.sim.config import ChainConfig, Network, SimulationConfig
+from selfsense.sim.config import Network, SimulationConfig
 
-__all__ = ["Block", "stream", "simulate", "ac_solution", "phasors_from_codes", "round_trip", "RoundTrip", "project_solve"]
+__all__ = [
+    "Block",
+    "stream",
+    "simulate",
+    "ac_solution",
+    "phasors_from_codes",
+    "round_trip",
+    "RoundTrip",
+    "project_solve",
+]
 
 Signal = Union[float, Callable[[np.ndarray], np.ndarray], np.ndarray]
 
@@ -37,7 +48,7 @@ class Block:
     start: int
     t: np.ndarray
     codes: np.ndarray
-    internals: Optional[dict]
+    internals: dict | None
 
 
 def _eval(x: Signal, t: np.ndarray, start: int, name: str):
@@ -47,8 +58,10 @@ def _eval(x: Signal, t: np.ndarray, start: int, name: str):
     if a.ndim == 0:
         return float(a)
     if a.ndim != 1 or a.size < start + t.size:
-        raise ValueError(f"{name}: an array input must be 1-D and cover the whole run ({start + t.size} samples), got shape {a.shape}")
-    return np.ascontiguousarray(a[start:start + t.size])
+        raise ValueError(
+            f"{name}: an array input must be 1-D and cover the whole run ({start + t.size} samples), got shape {a.shape}"
+        )
+    return np.ascontiguousarray(a[start : start + t.size])
 
 
 def _first(x: Signal, name: str) -> float:
@@ -66,7 +79,7 @@ def stream(
     block: int = 1 << 16,
     record: bool = False,
     settle: bool = True,
-    supply_scale: Optional[Callable[[float], float]] = None,
+    supply_scale: Callable[[float], float] | None = None,
     dtype=np.uint32,
 ) -> Iterator[Block]:
     """Simulate ``n`` samples as a generator of blocks (long runs never sit in memory).
@@ -121,7 +134,9 @@ def stream(
         if supply_scale is not None:
             sim.set_supply_scale(float(supply_scale(t[0])))
         cav = _eval(ca, t, start, "ca")
-        codes, internals = sim.process(m, _eval(command, t, start, "command"), cav, _eval(rp, t, start, "rp"), record)
+        codes, internals = sim.process(
+            m, _eval(command, t, start, "command"), cav, _eval(rp, t, start, "rp"), record
+        )
         if internals is not None:
             internals["ca"] = np.broadcast_to(np.asarray(cav, float), (m,)).copy()
         yield Block(start, t, codes if dtype == np.uint32 else codes.astype(dtype), internals)
@@ -151,11 +166,20 @@ def simulate(config: SimulationConfig, duration: float, **kwargs) -> Block:
         raise ValueError(f"duration {duration} s gives no samples at fs = {config.fs}")
     internals = None
     if blocks[0].internals is not None:
-        internals = {k: np.concatenate([b.internals[k] for b in blocks]) for k in blocks[0].internals}
-    return Block(0, np.concatenate([b.t for b in blocks]), np.concatenate([b.codes for b in blocks]), internals)
+        internals = {
+            k: np.concatenate([b.internals[k] for b in blocks]) for k in blocks[0].internals
+        }
+    return Block(
+        0,
+        np.concatenate([b.t for b in blocks]),
+        np.concatenate([b.codes for b in blocks]),
+        internals,
+    )
 
 
-def ac_solution(network: Network, f: float, ca: float, rp: float = math.inf, vnet: complex = 1.0) -> dict:
+def ac_solution(
+    network: Network, f: float, ca: float, rp: float = math.inf, vnet: complex = 1.0
+) -> dict:
     """Exact small-signal phasors of the network at ``f`` Hz from its impedances
     (independent of the simulator's state-space form).
 
@@ -193,7 +217,7 @@ def phasors_from_codes(
     config: SimulationConfig,
     f: float,
     window_length: int,
-    hop: Optional[int] = None,
+    hop: int | None = None,
     window="hann",
     start: int = 0,
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -288,7 +312,7 @@ def round_trip(
     *,
     ca: Signal,
     window_length: int,
-    solve: Optional[Callable] = None,
+    solve: Callable | None = None,
     window="hann",
     rp: Signal = math.inf,
     command: Signal = 0.0,

@@ -4,9 +4,10 @@ Each constructor returns a :class:`Waveform`; waveforms add (``a + b``), scale
 (``2.0 * a``) and shift (``a + 100.0``). They are evaluated per block by
 :func:`selfsense.sim.stream`, so a long run never holds a whole waveform in memory.
 """
+
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -30,16 +31,18 @@ class Waveform:
 
     def __call__(self, t) -> np.ndarray:
         t = np.asarray(t, dtype=float)
-        return np.broadcast_to(np.asarray(self._fn(t), dtype=float), t.shape).astype(float, copy=False)
+        return np.broadcast_to(np.asarray(self._fn(t), dtype=float), t.shape).astype(
+            float, copy=False
+        )
 
-    def __add__(self, other) -> "Waveform":
+    def __add__(self, other) -> Waveform:
         if isinstance(other, Waveform):
             return Waveform(lambda t: self(t) + other(t), f"({self.name} + {other.name})")
         return Waveform(lambda t: self(t) + float(other), f"({self.name} + {other})")
 
     __radd__ = __add__
 
-    def __mul__(self, k) -> "Waveform":
+    def __mul__(self, k) -> Waveform:
         if isinstance(k, Waveform):
             return Waveform(lambda t: self(t) * k(t), f"({self.name} * {k.name})")
         return Waveform(lambda t: self(t) * float(k), f"({k} * {self.name})")
@@ -76,7 +79,10 @@ def sine(amplitude: float, frequency: float, offset: float = 0.0, phase: float =
         rad.
     """
     w = 2 * np.pi * frequency
-    return Waveform(lambda t: offset + amplitude * np.sin(w * t + phase), f"sine({amplitude}, {frequency} Hz, +{offset})")
+    return Waveform(
+        lambda t: offset + amplitude * np.sin(w * t + phase),
+        f"sine({amplitude}, {frequency} Hz, +{offset})",
+    )
 
 
 def ramp(start: float, stop: float, t0: float, t1: float) -> Waveform:
@@ -91,10 +97,21 @@ def ramp(start: float, stop: float, t0: float, t1: float) -> Waveform:
     """
     if not t1 > t0:
         raise ValueError(f"ramp needs t1 > t0, got t0={t0}, t1={t1}")
-    return Waveform(lambda t: start + (stop - start) * np.clip((t - t0) / (t1 - t0), 0.0, 1.0), f"ramp({start}->{stop})")
+    return Waveform(
+        lambda t: start + (stop - start) * np.clip((t - t0) / (t1 - t0), 0.0, 1.0),
+        f"ramp({start}->{stop})",
+    )
 
 
-def trapezoid(low: float, high: float, period: float, rise: float, hold: float, fall: float, delay: float = 0.0) -> Waveform:
+def trapezoid(
+    low: float,
+    high: float,
+    period: float,
+    rise: float,
+    hold: float,
+    fall: float,
+    delay: float = 0.0,
+) -> Waveform:
     """Periodic trapezoid: ``low``, ramp up in ``rise`` s, ``high`` for ``hold`` s, ramp
     down in ``fall`` s, ``low`` for the rest of ``period`` (the seed's Fig. 5 drive is a
     0.05 Hz trapezoid 0 → 5.5 kV).
@@ -116,7 +133,11 @@ def trapezoid(low: float, high: float, period: float, rise: float, hold: float, 
     def fn(t):
         p = np.mod(t - delay, period)
         up = np.clip(p / rise, 0, 1) if rise > 0 else (p >= 0).astype(float)
-        down = np.clip((p - rise - hold) / fall, 0, 1) if fall > 0 else (p >= rise + hold).astype(float)
+        down = (
+            np.clip((p - rise - hold) / fall, 0, 1)
+            if fall > 0
+            else (p >= rise + hold).astype(float)
+        )
         return low + (high - low) * (up - down)
 
     return Waveform(fn, f"trapezoid({low}->{high}, {period} s)")
@@ -136,11 +157,22 @@ def steps(times: Sequence[float], levels: Sequence[float]) -> Waveform:
     times = np.asarray(times, float)
     levels = np.asarray(levels, float)
     if levels.size != times.size + 1:
-        raise ValueError(f"steps needs len(levels) == len(times) + 1, got {levels.size} and {times.size}")
-    return Waveform(lambda t: levels[np.searchsorted(times, t, side="right")], f"steps({len(times)})")
+        raise ValueError(
+            f"steps needs len(levels) == len(times) + 1, got {levels.size} and {times.size}"
+        )
+    return Waveform(
+        lambda t: levels[np.searchsorted(times, t, side="right")], f"steps({len(times)})"
+    )
 
 
-def chirp(amplitude: float, f0: float, f1: float, duration: float, offset: float = 0.0, method: str = "linear") -> Waveform:
+def chirp(
+    amplitude: float,
+    f0: float,
+    f1: float,
+    duration: float,
+    offset: float = 0.0,
+    method: str = "linear",
+) -> Waveform:
     """Sine sweep from ``f0`` to ``f1`` Hz over ``duration`` s (``"linear"`` or
     ``"log"``), ``offset + amplitude · sin(phase(t))``; held at ``f1`` afterwards.
 
@@ -178,7 +210,9 @@ def chirp(amplitude: float, f0: float, f1: float, duration: float, offset: float
     return Waveform(lambda t: offset + amplitude * np.sin(phase(t)), f"chirp({f0}->{f1} Hz)")
 
 
-def swept(offset: float, a0: float, a1: float, f0: float, f1: float, duration: float, start: float = 0.0) -> Waveform:
+def swept(
+    offset: float, a0: float, a1: float, f0: float, f1: float, duration: float, start: float = 0.0
+) -> Waveform:
     """The seed's characterisation drives: ``offset + A(τ)·sin(2π(f0·τ + (f1 − f0)·τ²/(2·duration)))``
     with the amplitude ``A`` linear from ``a0`` to ``a1`` and ``τ = t − start`` clipped to
     ``[0, duration]`` (at the offset before, frozen after).
@@ -229,5 +263,8 @@ def from_array(t: np.ndarray, values: np.ndarray, periodic: bool = False) -> Wav
         period = t[-1] - t[0] + dt
         tt = np.append(t, t[-1] + dt)
         vv = np.append(v, v[0])
-        return Waveform(lambda x: np.interp(np.mod(x - t[0], period) + t[0], tt, vv), f"from_array({t.size}, periodic)")
+        return Waveform(
+            lambda x: np.interp(np.mod(x - t[0], period) + t[0], tt, vv),
+            f"from_array({t.size}, periodic)",
+        )
     return Waveform(lambda x: np.interp(x, t, v), f"from_array({t.size})")

@@ -19,6 +19,7 @@ Models (defaults are the seed paper's devices):
 * :class:`FoldedHasel`: 11-pouch folded (expanding) HASEL.
 * :class:`HaselArm`: two Peano-HASELs lifting 20 g on a lever (the control plant).
 """
+
 from selfsense.transducers.arm import HaselArm, HaselArmParams
 from selfsense.transducers.base import (
     EPSILON_0,

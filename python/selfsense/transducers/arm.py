@@ -25,6 +25,7 @@ passive falls take 100-140 ms. A PID loop around it can therefore reach the seed
 closed-loop rise of 100-267 ms and fall of 120-340 ms, and cannot fall faster than the
 passive plant.
 """
+
 from __future__ import annotations
 
 import math
@@ -33,7 +34,13 @@ from typing import Any
 
 import numpy as np
 
-from selfsense.transducers.base import STANDARD_GRAVITY, QuasiStatic, Transducer, _as_float_array, validate_params
+from selfsense.transducers.base import (
+    STANDARD_GRAVITY,
+    QuasiStatic,
+    Transducer,
+    _as_float_array,
+    validate_params,
+)
 from selfsense.transducers.hasel import HaselState, PeanoHasel, PeanoHaselParams
 
 __all__ = ["HaselArm", "HaselArmParams"]
@@ -94,7 +101,11 @@ class _ArmActuator(PeanoHasel):
 
     def tension(self, load: Any, out: Any) -> np.ndarray:
         """Tension (N) in each actuator for tip ``load`` (N) at contraction ``out`` (m)."""
-        return (np.asarray(load) + self._arm_w) * self._share * np.cos(np.asarray(out) / self._arm.actuator_arm)
+        return (
+            (np.asarray(load) + self._arm_w)
+            * self._share
+            * np.cos(np.asarray(out) / self._arm.actuator_arm)
+        )
 
 
 class HaselArm(Transducer):
@@ -183,13 +194,17 @@ class HaselArm(Transducer):
         phi = act._geometry(a)[4]
         return np.sqrt(act.tension(la, d) / phi)
 
-    def displacement_range(self, v_min: float, v_max: float, load: float = 0.0) -> tuple[float, float]:
+    def displacement_range(
+        self, v_min: float, v_max: float, load: float = 0.0
+    ) -> tuple[float, float]:
         """Rise of the load (m) at ``v_min`` and ``v_max`` (V)."""
         y = self.displacement(np.array([v_min, v_max]), load)
         return float(y[0]), float(y[1])
 
     # dynamics --------------------------------------------------------------------------
-    def initial_state(self, v: float = 0.0, load: float = 0.0, v_retained: float | None = None) -> HaselState:
+    def initial_state(
+        self, v: float = 0.0, load: float = 0.0, v_retained: float | None = None
+    ) -> HaselState:
         """Rest state at a held ``v`` (V) with payload ``load`` (N)."""
         act = self.actuator
         vr = act.p.retention_gain * float(v) if v_retained is None else float(v_retained)
@@ -197,7 +212,9 @@ class HaselArm(Transducer):
         a = float(self._alpha_eq(v2, la))
         return HaselState(a, max(float(act._geometry(a)[2]), 0.0), vr)
 
-    def _advance(self, state: HaselState, v_mean: float, v2_mean: float, load: float, h: float) -> HaselState:
+    def _advance(
+        self, state: HaselState, v_mean: float, v2_mean: float, load: float, h: float
+    ) -> HaselState:
         return self.actuator._advance(state, v_mean, v2_mean, load, h)
 
     def state_force(self, state: HaselState, v: float) -> float:
@@ -206,4 +223,6 @@ class HaselArm(Transducer):
 
     def _observe(self, state: HaselState) -> tuple[float, float]:
         c = self.actuator._c_lookup(state.alpha)
-        return self.p.n_actuators * c, self.p.load_arm * math.sin(state.displacement / self.p.actuator_arm)
+        return self.p.n_actuators * c, self.p.load_arm * math.sin(
+            state.displacement / self.p.actuator_arm
+        )

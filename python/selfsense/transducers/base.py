@@ -38,6 +38,7 @@ of CPU per simulated second at 1 MHz in 1000-sample blocks, ≈ 0.026 s in block
 do not depend on the block length beyond the chunk-boundary effect (< 0.5 % of the range,
 tested).
 """
+
 from __future__ import annotations
 
 import math
@@ -71,7 +72,11 @@ def weight(mass: float | np.ndarray) -> float | np.ndarray:
     >>> round(weight(0.2), 4)
     1.9613
     """
-    return np.asarray(mass, dtype=float) * STANDARD_GRAVITY if np.ndim(mass) else float(mass) * STANDARD_GRAVITY
+    return (
+        np.asarray(mass, dtype=float) * STANDARD_GRAVITY
+        if np.ndim(mass)
+        else float(mass) * STANDARD_GRAVITY
+    )
 
 
 class QuasiStatic(NamedTuple):
@@ -137,7 +142,11 @@ def validate_params(obj: Any, *, allow_zero: tuple[str, ...] = ()) -> None:
     cls = type(obj).__name__
     for f in fields(obj):
         val = getattr(obj, f.name)
-        if val is None or isinstance(val, (bool, str)) or not isinstance(val, (int, float, np.number)):
+        if (
+            val is None
+            or isinstance(val, (bool, str))
+            or not isinstance(val, (int, float, np.number))
+        ):
             continue
         if isinstance(val, (int, np.integer)) and not isinstance(val, bool):
             if val < 1:
@@ -280,7 +289,11 @@ class Transducer(ABC):
                 raise ValueError("load must be finite")
             la = None
         else:
-            la = np.broadcast_to(_as_float_array("load", load), (n,)) if np.size(load) != 1 else np.full(n, float(np.ravel(load)[0]))
+            la = (
+                np.broadcast_to(_as_float_array("load", load), (n,))
+                if np.size(load) != 1
+                else np.full(n, float(np.ravel(load)[0]))
+            )
         hmax = self.max_step
         adv = self._advance
         obs = self._observe
@@ -316,7 +329,11 @@ class Transducer(ABC):
             if la is None:
                 lm_l = [l0] * nodes
             else:
-                lm_l = (np.add.reduce(la[: nfull * m].reshape(nfull, m), axis=1) * inv_m).tolist() if nfull else []
+                lm_l = (
+                    (np.add.reduce(la[: nfull * m].reshape(nfull, m), axis=1) * inv_m).tolist()
+                    if nfull
+                    else []
+                )
                 if rem:
                     lm_l.append(float(np.add.reduce(la[nfull * m :])) / rem)
             c_nodes = [0.0] * (nodes + 1)
@@ -336,8 +353,12 @@ class Transducer(ABC):
             x_out = np.empty(n)
             if nfull:
                 ramp = _ramp(m)
-                c_out[: nfull * m] = (cn[:nfull, None] + np.diff(cn[: nfull + 1])[:, None] * ramp).reshape(-1)
-                x_out[: nfull * m] = (xn[:nfull, None] + np.diff(xn[: nfull + 1])[:, None] * ramp).reshape(-1)
+                c_out[: nfull * m] = (
+                    cn[:nfull, None] + np.diff(cn[: nfull + 1])[:, None] * ramp
+                ).reshape(-1)
+                x_out[: nfull * m] = (
+                    xn[:nfull, None] + np.diff(xn[: nfull + 1])[:, None] * ramp
+                ).reshape(-1)
             if rem:
                 ramp = _ramp(rem)
                 c_out[nfull * m :] = cn[nfull] + (cn[nodes] - cn[nfull]) * ramp
@@ -389,5 +410,7 @@ class Transducer(ABC):
             _, c[1:], x[1:] = self.step(state, vmid, lmid, dt0)
         else:
             for k in range(dts.size):
-                state, c[k + 1], x[k + 1] = self.step(state, float(vmid[k]), float(lmid[k]), float(dts[k]))
+                state, c[k + 1], x[k + 1] = self.step(
+                    state, float(vmid[k]), float(lmid[k]), float(dts[k])
+                )
         return Response(ta, va, la, c, x)

@@ -31,6 +31,7 @@ Force: the electrostatic force the electrode exerts across its perimeter,
 derivative, checked in the tests). Dynamics: optional first-order viscoelastic lag
 ``viscous_time`` of the stretch behind its equilibrium (VHB is strongly viscoelastic).
 """
+
 from __future__ import annotations
 
 import bisect
@@ -40,7 +41,13 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from selfsense.transducers.base import EPSILON_0, QuasiStatic, Transducer, _as_float_array, validate_params
+from selfsense.transducers.base import (
+    EPSILON_0,
+    QuasiStatic,
+    Transducer,
+    _as_float_array,
+    validate_params,
+)
 
 __all__ = ["CircularDea", "CircularDeaParams", "DeaState"]
 
@@ -86,7 +93,9 @@ class CircularDeaParams:
         if self.prestretch < 1.0:
             raise ValueError("CircularDeaParams.prestretch must be >= 1")
         if 2 * self.prestretch**2 + self.prestretch**-4 - 3 >= self.gent_limit:
-            raise ValueError("CircularDeaParams.gent_limit is below the prestretch's first invariant")
+            raise ValueError(
+                "CircularDeaParams.gent_limit is below the prestretch's first invariant"
+            )
 
 
 class DeaState(NamedTuple):
@@ -158,7 +167,12 @@ class CircularDea(Transducer):
 
     def _v2_of(self, lam: np.ndarray, load: float) -> np.ndarray:
         h = self.p.thickness
-        return h * h * (self.nominal_stress(lam) - self._s_pre - self._s_load(load)) / (self._eps * lam**3)
+        return (
+            h
+            * h
+            * (self.nominal_stress(lam) - self._s_pre - self._s_load(load))
+            / (self._eps * lam**3)
+        )
 
     def _branch(self, load: float) -> _Branch:
         key = float(load)
@@ -255,7 +269,9 @@ class CircularDea(Transducer):
         """Rest state at a held voltage ``v`` (V)."""
         return DeaState(float(self.radial_stretch(v, load)) * self.p.prestretch)
 
-    def _advance(self, state: DeaState, v_mean: float, v2_mean: float, load: float, h: float) -> DeaState:
+    def _advance(
+        self, state: DeaState, v_mean: float, v2_mean: float, load: float, h: float
+    ) -> DeaState:
         br = self._branch(load)
         i = bisect.bisect_left(br.env_list, v2_mean)
         if i <= 0:

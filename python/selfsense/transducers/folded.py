@@ -23,13 +23,14 @@ between pouches; it predicts a larger stroke than the seed's actuator shows (abo
 range in seed Fig. 4, inferred from its RMSE and per-cent errors): treat it as an upper
 bound and scale with ``electrode_length`` if you fit it to measurements.
 """
+
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 from typing import Any
 
-from selfsense.transducers.hasel import _ZippingHasel, _alpha_for_area_factor, check_pouch_params
+from selfsense.transducers.hasel import _alpha_for_area_factor, _ZippingHasel, check_pouch_params
 
 __all__ = ["FoldedHasel", "FoldedHaselParams"]
 
@@ -101,7 +102,9 @@ class FoldedHaselParams:
         check_pouch_params(self)
         area = 0.5 * self.liquid_volume / self.pouch_width
         if area >= (0.5 * self.pouch_length) ** 2 / math.pi:
-            raise ValueError("FoldedHaselParams.liquid_volume does not fit in two circular side lenses")
+            raise ValueError(
+                "FoldedHaselParams.liquid_volume does not fit in two circular side lenses"
+            )
 
 
 class FoldedHasel(_ZippingHasel):

@@ -54,6 +54,7 @@ the measured displacement above 1 Hz). Optional charge retention: a retained vol
 ``v_r`` follows ``kappa v`` with time constant ``tau_r`` and the electrostatics see
 ``V_eff = v - v_r`` (seed Fig. 5: full relaxation near 1 kV, slight reactivation at 0 kV).
 """
+
 from __future__ import annotations
 
 import math
@@ -62,7 +63,13 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from selfsense.transducers.base import EPSILON_0, QuasiStatic, Transducer, _as_float_array, validate_params
+from selfsense.transducers.base import (
+    EPSILON_0,
+    QuasiStatic,
+    Transducer,
+    _as_float_array,
+    validate_params,
+)
 
 __all__ = ["HaselState", "PeanoHasel", "PeanoHaselParams"]
 
@@ -96,7 +103,9 @@ def _alpha_for_area_factor(target: np.ndarray) -> np.ndarray:
     return 0.5 * (lo + hi)
 
 
-def open_gap_integral(alpha: Any, ell: Any, u_max: Any, film_term: float, eps_liquid: float) -> np.ndarray:
+def open_gap_integral(
+    alpha: Any, ell: Any, u_max: Any, film_term: float, eps_liquid: float
+) -> np.ndarray:
     """``∫_0^u_max du / (film_term + d(u)/eps_liquid)`` over the open electroded film (m).
 
     ``d(u) = 2 R (cos(alpha - u/R) - cos alpha)``, ``R = ell / (2 alpha)``. The substitution
@@ -104,14 +113,20 @@ def open_gap_integral(alpha: Any, ell: Any, u_max: Any, film_term: float, eps_li
     integrand smooth near the zipping front, where ``d(u) ≈ 2 u sin alpha``; 32-point
     Gauss-Legendre in ``eta`` then agrees with adaptive quadrature to < 1e-8 (tested).
     """
-    alpha, ell, u_max = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (alpha, ell, u_max)))
+    alpha, ell, u_max = np.broadcast_arrays(
+        *(np.asarray(a, dtype=float) for a in (alpha, ell, u_max))
+    )
     u_max = np.maximum(u_max, 0.0)
     r = ell / (2.0 * alpha)
     uc = film_term * eps_liquid / (2.0 * np.sin(alpha))
     eta_max = np.log1p(u_max / uc)
     eta = 0.5 * eta_max[..., None] * (_GL_X + 1.0)
     u = uc[..., None] * np.expm1(eta)
-    gap = 2.0 * r[..., None] * (np.cos(alpha[..., None] - u / r[..., None]) - np.cos(alpha)[..., None])
+    gap = (
+        2.0
+        * r[..., None]
+        * (np.cos(alpha[..., None] - u / r[..., None]) - np.cos(alpha)[..., None])
+    )
     integrand = uc[..., None] * np.exp(eta) / (film_term + np.maximum(gap, 0.0) / eps_liquid)
     return 0.5 * eta_max * np.sum(integrand * _GL_W, axis=-1)
 
@@ -239,14 +254,23 @@ class _ZippingHasel(Transducer):
         self.max_step = float(p.max_step)
         self._film_term = 2.0 * p.film_thickness / p.film_permittivity
         # zipped capacitance per unit zipped length, whole actuator (F/m)
-        self._kc = self._n * self._lenses * EPSILON_0 * p.film_permittivity * p.electrode_width / (2.0 * p.film_thickness)
+        self._kc = (
+            self._n
+            * self._lenses
+            * EPSILON_0
+            * p.film_permittivity
+            * p.electrode_width
+            / (2.0 * p.film_thickness)
+        )
         self.alpha0 = float(_alpha_for_area_factor(self._area / self._ell0**2))
         ell_circle = math.sqrt(self._area / lens_area_factor(_HALF_PI, math))
         if self._ell0 - ell_circle <= self._ue:
             self.alpha_max = _HALF_PI
             self.limit = "circular cross-section"
         else:
-            self.alpha_max = float(_alpha_for_area_factor(self._area / (self._ell0 - self._ue) ** 2))
+            self.alpha_max = float(
+                _alpha_for_area_factor(self._area / (self._ell0 - self._ue) ** 2)
+            )
             self.limit = "electrode end"
         # tables on a uniform alpha grid (scalar stepping loop; self-consistent force)
         self._full = False
@@ -292,7 +316,9 @@ class _ZippingHasel(Transducer):
                 phi = 0.5 * self._kc * (-dell) / dout
         return ell, x, out, dout, phi
 
-    def _output(self, ell: Any, dell: Any, alpha: Any, xp: Any) -> tuple[Any, Any]:  # pragma: no cover
+    def _output(
+        self, ell: Any, dell: Any, alpha: Any, xp: Any
+    ) -> tuple[Any, Any]:  # pragma: no cover
         raise NotImplementedError
 
     def _sensed(self, alpha: np.ndarray) -> np.ndarray:
@@ -301,7 +327,13 @@ class _ZippingHasel(Transducer):
         ell, x, *_ = self._geometry(alpha)
         c = self._kc * x
         if p.include_unzipped:
-            per_lens = EPSILON_0 * p.electrode_width * open_gap_integral(alpha, ell, self._ue - x, self._film_term, p.liquid_permittivity)
+            per_lens = (
+                EPSILON_0
+                * p.electrode_width
+                * open_gap_integral(
+                    alpha, ell, self._ue - x, self._film_term, p.liquid_permittivity
+                )
+            )
             c = c + self._n * self._lenses * per_lens
         return c + p.parasitic_capacitance
 
@@ -423,7 +455,9 @@ class _ZippingHasel(Transducer):
         return np.sqrt(la / phi)
 
     # dynamics ----------------------------------------------------------------------
-    def initial_state(self, v: float = 0.0, load: float = 0.0, v_retained: float | None = None) -> HaselState:
+    def initial_state(
+        self, v: float = 0.0, load: float = 0.0, v_retained: float | None = None
+    ) -> HaselState:
         """Rest state under a held ``v`` (V) and ``load`` (N).
 
         ``v_retained`` defaults to its steady state ``retention_gain * v``.
@@ -452,7 +486,9 @@ class _ZippingHasel(Transducer):
         """External force on the actuator (N) and its derivative in output (N/m)."""
         return load, 0.0
 
-    def _advance(self, state: HaselState, v_mean: float, v2_mean: float, load: float, h: float) -> HaselState:
+    def _advance(
+        self, state: HaselState, v_mean: float, v2_mean: float, load: float, h: float
+    ) -> HaselState:
         p = self.p
         a, y, vr = state
         veff2 = v2_mean - 2.0 * vr * v_mean + vr * vr
@@ -542,7 +578,16 @@ class PeanoHasel(_ZippingHasel):
         p = self.p
         va = _as_float_array("v", v)
         c = np.cos(_as_float_array("alpha", alpha))
-        return EPSILON_0 * p.film_permittivity * p.electrode_width * va * va / (4.0 * p.film_thickness) * c / (1.0 - c)
+        return (
+            EPSILON_0
+            * p.film_permittivity
+            * p.electrode_width
+            * va
+            * va
+            / (4.0 * p.film_thickness)
+            * c
+            / (1.0 - c)
+        )
 
     def _alpha_eq(self, v2: np.ndarray, load: np.ndarray) -> np.ndarray:
         if self._full:

@@ -14,6 +14,7 @@ needed, from an incompressible neo-Hookean sheet, ``F = mu w0 t0 (lambda - lambd
 (the knitted-fabric electrodes' stiffness is ignored). The capacitance follows the stretch
 without lag (seed Fig. S5).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -21,7 +22,14 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from selfsense.transducers.base import EPSILON_0, QuasiStatic, Response, Transducer, _as_float_array, validate_params
+from selfsense.transducers.base import (
+    EPSILON_0,
+    QuasiStatic,
+    Response,
+    Transducer,
+    _as_float_array,
+    validate_params,
+)
 
 __all__ = ["StretchSensor", "StretchSensorParams", "StretchState"]
 
@@ -125,7 +133,9 @@ class StretchSensor(Transducer):
         self.stretch(load)
         return StretchState(float(load))
 
-    def step(self, state: StretchState, v: Any, load: Any, dt: float) -> tuple[StretchState, Any, Any]:
+    def step(
+        self, state: StretchState, v: Any, load: Any, dt: float
+    ) -> tuple[StretchState, Any, Any]:
         """Advance over a block: the sensor is static, so each sample maps exactly.
 
         Same signature and return values as :meth:`Transducer.step`; ``v`` is unused and
@@ -155,7 +165,9 @@ class StretchSensor(Transducer):
         la = np.broadcast_to(_as_float_array("load", load), ta.shape).astype(float)
         return Response(ta, va, la, self.c0 * self.stretch(la), la.copy())
 
-    def _advance(self, state: StretchState, v_mean: float, v2_mean: float, load: float, h: float) -> StretchState:
+    def _advance(
+        self, state: StretchState, v_mean: float, v2_mean: float, load: float, h: float
+    ) -> StretchState:
         return StretchState(load)
 
     def state_force(self, state: StretchState, v: float = 0.0) -> float:

@@ -364,8 +364,8 @@ impl Solver {
             };
         }
         match self.method {
-            Method::Phasor(Unknown::Rs) => run!(inline |a, b| self.phasor_rs_k::<false>(a, b)),
-            Method::Phasor(Unknown::Rp) => run!(inline |a, b| self.phasor_rp_k::<false>(a, b)),
+            Method::Phasor(Unknown::Rs) => run!(inline | a, b | self.phasor_rs_k::<false>(a, b)),
+            Method::Phasor(Unknown::Rp) => run!(inline | a, b | self.phasor_rp_k::<false>(a, b)),
             Method::A1Exact => run!(|a, b| self.a1_exact_k::<false>(a, b)),
             Method::A1 => run!(|a, b| (self.a1_chain(a, b, false), true)),
             Method::A1Printed => run!(|a, b| (self.a1_chain(a, b, true), true)),

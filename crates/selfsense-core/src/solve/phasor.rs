@@ -135,8 +135,8 @@ impl Solver {
     ) -> (Solution, bool) {
         let (p, d, st, ok) = self.transducer::<SCALED>(vnet, vm);
         let zd = p / d - self.rs; // impedance of Ca ∥ Rp
-        // y = jωCa + 1/Rp (NaN if zd = 0, flagged below); the scaled kernel forms
-        // y/ω = 1/(ω·zd) instead, whose parts stay normal where y's may not
+                                  // y = jωCa + 1/Rp (NaN if zd = 0, flagged below); the scaled kernel forms
+                                  // y/ω = 1/(ω·zd) instead, whose parts stay normal where y's may not
         let (y, ca, ok) = if SCALED {
             let u = recip(zd * self.omega);
             (u * self.omega, u.im, ok)
@@ -144,7 +144,11 @@ impl Solver {
             // zd.inv() spelled out, so that its |zd|² is the one checked
             let n2 = zd.norm_sqr();
             let y = Complex64::new(zd.re / n2, 0.0 - zd.im / n2);
-            (y, y.im / self.omega, ok & in_range(n2) & in_range(libm::fabs(y.im)))
+            (
+                y,
+                y.im / self.omega,
+                ok & in_range(n2) & in_range(libm::fabs(y.im)),
+            )
         };
         let st = if st == Status::Ok && !(ca > 0.0 && ca.is_finite()) {
             Status::NotCapacitive

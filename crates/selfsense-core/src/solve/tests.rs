@@ -397,18 +397,66 @@ fn solver_refuses_constants_beyond_the_float_range() {
     let seed = (Circuit::SEED, Supply::SEED);
     let m = Method::Phasor(Unknown::Rs);
     let err = |ci: Circuit, s: Supply, f: f64, m: Method| Solver::new(&ci, &s, f, m).unwrap_err();
-    let e = err(Circuit { rm: 1e-310, ..seed.0 }, seed.1, 1e3, m);
-    assert!(matches!(e, CoreError::OutOfRange { name: "rm", lo, .. } if lo == 1.0 / f64::MAX), "{e}");
-    let e = err(Circuit { ct: 1e300, ..seed.0 }, seed.1, 1e10, m);
-    assert!(matches!(e, CoreError::OutOfRange { name: "ct", hi, .. } if (hi / (f64::MAX / (core::f64::consts::TAU * 1e10)) - 1.0).abs() < 1e-15), "{e}");
+    let e = err(
+        Circuit {
+            rm: 1e-310,
+            ..seed.0
+        },
+        seed.1,
+        1e3,
+        m,
+    );
+    assert!(
+        matches!(e, CoreError::OutOfRange { name: "rm", lo, .. } if lo == 1.0 / f64::MAX),
+        "{e}"
+    );
+    let e = err(
+        Circuit {
+            ct: 1e300,
+            ..seed.0
+        },
+        seed.1,
+        1e10,
+        m,
+    );
+    assert!(
+        matches!(e, CoreError::OutOfRange { name: "ct", hi, .. } if (hi / (f64::MAX / (core::f64::consts::TAU * 1e10)) - 1.0).abs() < 1e-15),
+        "{e}"
+    );
     let open = Supply { rpp: INF, ..seed.1 };
-    let e = err(seed.0, Supply { cf: 1e-300, ..open }, 1e-10, Method::A1Exact);
+    let e = err(
+        seed.0,
+        Supply { cf: 1e-300, ..open },
+        1e-10,
+        Method::A1Exact,
+    );
     assert_eq!(e.parameter(), "cf", "{e}");
     let e = err(seed.0, seed.1, 1e308, m);
-    assert!(matches!(e, CoreError::OutOfRange { name: "f", hi, .. } if hi == f64::MAX / core::f64::consts::TAU), "{e}");
+    assert!(
+        matches!(e, CoreError::OutOfRange { name: "f", hi, .. } if hi == f64::MAX / core::f64::consts::TAU),
+        "{e}"
+    );
     // the same fields one step inside their range are solved
-    assert!(Solver::new(&Circuit { rm: 1e-300, ..seed.0 }, &seed.1, 1e3, m).is_ok());
-    assert!(Solver::new(&seed.0, &Supply { cf: 1e-300, ..seed.1 }, 1e-10, m).is_ok());
+    assert!(Solver::new(
+        &Circuit {
+            rm: 1e-300,
+            ..seed.0
+        },
+        &seed.1,
+        1e3,
+        m
+    )
+    .is_ok());
+    assert!(Solver::new(
+        &seed.0,
+        &Supply {
+            cf: 1e-300,
+            ..seed.1
+        },
+        1e-10,
+        m
+    )
+    .is_ok());
 }
 
 /// Every solve depends on vm/vnet only, but measurements near 1e±160 V failed
@@ -433,8 +481,18 @@ fn measurements_of_any_magnitude_solve_alike() {
             let g = libm::scalbn(1.0, k);
             let got = solver.solve_one(vnet * g, vm * g);
             assert_eq!(got.status, Status::Ok, "{m:?} 2^{k}");
-            assert!(rel(got.ca, want.ca) <= 4.0 * f64::EPSILON, "{m:?} 2^{k}: {} vs {}", got.ca, want.ca);
-            assert!(rel(got.rs, want.rs) <= 4.0 * f64::EPSILON, "{m:?} 2^{k}: {} vs {}", got.rs, want.rs);
+            assert!(
+                rel(got.ca, want.ca) <= 4.0 * f64::EPSILON,
+                "{m:?} 2^{k}: {} vs {}",
+                got.ca,
+                want.ca
+            );
+            assert!(
+                rel(got.rs, want.rs) <= 4.0 * f64::EPSILON,
+                "{m:?} 2^{k}: {} vs {}",
+                got.rs,
+                want.rs
+            );
         }
     }
 }
@@ -458,9 +516,14 @@ fn a_tiny_vm_keeps_its_digits_in_the_a1_chains() {
     }
     // the A1 chain (printed supply terms, biased) agrees with itself at an ordinary Rm
     let a1 = |rm: f64| {
-        let ci = Circuit { rm, ..Circuit::SEED };
+        let ci = Circuit {
+            rm,
+            ..Circuit::SEED
+        };
         let (vnet, vm) = measure(&ci, &s, 1e3, 470e-12);
-        Solver::new(&ci, &s, 1e3, Method::A1).unwrap().solve_one(vnet, vm)
+        Solver::new(&ci, &s, 1e3, Method::A1)
+            .unwrap()
+            .solve_one(vnet, vm)
     };
     let (tiny, small) = (a1(1e-300), a1(1e-3));
     assert_eq!(tiny.status, Status::Ok);
@@ -477,7 +540,11 @@ fn solve_ca_reruns_out_of_range_elements_like_solve_one() {
     let g = libm::scalbn(1.0, -1000);
     let vn = [vnet, vnet * g, vnet, c(f64::NAN, 0.0), vnet * (1.0 / g)];
     let vms = [vm, vm * g, vm * 1.01, vm, vm * (1.0 / g)];
-    for m in [Method::Phasor(Unknown::Rs), Method::Phasor(Unknown::Rp), Method::A1Exact] {
+    for m in [
+        Method::Phasor(Unknown::Rs),
+        Method::Phasor(Unknown::Rp),
+        Method::A1Exact,
+    ] {
         let solver = Solver::new(&ci, &s, f, m).unwrap();
         let mut out = [0.0; 5];
         solver.solve_ca(&vn, &vms, &mut out).unwrap();
@@ -486,6 +553,9 @@ fn solve_ca_reruns_out_of_range_elements_like_solve_one() {
             assert_eq!(out[i].to_bits(), one.ca.to_bits(), "{m:?} element {i}");
         }
         assert!(out[3].is_nan());
-        assert!(rel(out[1], out[0]) <= 4.0 * f64::EPSILON && rel(out[4], out[0]) <= 4.0 * f64::EPSILON, "{m:?} {out:?}");
+        assert!(
+            rel(out[1], out[0]) <= 4.0 * f64::EPSILON && rel(out[4], out[0]) <= 4.0 * f64::EPSILON,
+            "{m:?} {out:?}"
+        );
     }
 }

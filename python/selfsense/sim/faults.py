@@ -19,7 +19,7 @@ quasi-statically: ``Ca = 150 pF + 1.5 nF · (V / 5.5 kV)²``.
 
 Examples
 --------
->>> from selfsense import faults
+>>> from selfsense.sim import faults
 >>> from selfsense.health import HealthConfig
 >>> from selfsense.pipeline import records
 >>> s = faults.open_circuit(duration=0.2, onset=0.1)
@@ -27,12 +27,14 @@ Examples
 >>> bool(r["faults"][-1] & s.fault)
 True
 """
+
 from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -42,17 +44,39 @@ from selfsense.sim.config import SimulationConfig, Tone
 from selfsense.sim.run import stream
 
 __all__ = [
-    "FaultStream", "BOARDS", "board", "hasel_ca", "clean", "breakdown", "open_circuit", "short",
-    "clipping", "stuck_channel", "lost_samples", "hv_transient", "electrode_degradation",
-    "electrode_single_tone", "partial_leak", "charge_drift", "SCENARIOS", "LoopRun", "closed_loop",
+    "FaultStream",
+    "BOARDS",
+    "board",
+    "hasel_ca",
+    "clean",
+    "breakdown",
+    "open_circuit",
+    "short",
+    "clipping",
+    "stuck_channel",
+    "lost_samples",
+    "hv_transient",
+    "electrode_degradation",
+    "electrode_single_tone",
+    "partial_leak",
+    "charge_drift",
+    "SCENARIOS",
+    "LoopRun",
+    "closed_loop",
 ]
 
 #: The two set-ups: ``(window_length, factory)``; each factory takes a noise seed and
 #: returns a :class:`~selfsense.sim.SimulationConfig` with a Trek supply and the noise
 #: that reproduces the seed paper's reported capacitance noise (``paper_noise``).
 BOARDS: dict[str, tuple[int, Callable[[int], SimulationConfig]]] = {
-    "seed": (400, lambda seed: presets.seed_board(supply=presets.trek(), noise=presets.paper_noise(seed))),
-    "upgrade": (1000, lambda seed: presets.upgrade_board(supply=presets.trek(), noise=presets.paper_noise(seed))),
+    "seed": (
+        400,
+        lambda seed: presets.seed_board(supply=presets.trek(), noise=presets.paper_noise(seed)),
+    ),
+    "upgrade": (
+        1000,
+        lambda seed: presets.upgrade_board(supply=presets.trek(), noise=presets.paper_noise(seed)),
+    ),
 }
 
 TREK_GAIN = 5000.0  # V of HV per V of command (presets.trek)
@@ -164,9 +188,18 @@ class FaultStream:
 
         c, n = self.config, self.window_length
         kw.setdefault("window", "hann")
-        return build_pipeline(c.tones[0].frequency, c.fs, n, n, circuit=c.network.circuit(),
-                              supply=c.network.supply(), chain_vnet=c.reference.to_chain(),
-                              chain_vm=c.signal.to_chain(), extra_tones=self.extra_tones, **kw)
+        return build_pipeline(
+            c.tones[0].frequency,
+            c.fs,
+            n,
+            n,
+            circuit=c.network.circuit(),
+            supply=c.network.supply(),
+            chain_vnet=c.reference.to_chain(),
+            chain_vm=c.signal.to_chain(),
+            extra_tones=self.extra_tones,
+            **kw,
+        )
 
     def run(self, pipe) -> dict[str, np.ndarray]:
         """Feed the stream window by window (telling the pipeline the HV command, the
@@ -195,7 +228,7 @@ class FaultStream:
                 # the HV command during the window (its mean: the monitor's DC balance
                 # takes it as the window's HV)
                 w0 = pos + lost - (pos + lost) % n
-                pipe.drive = float(self.hv[w0:w0 + n].mean())
+                pipe.drive = float(self.hv[w0 : w0 + n].mean())
                 out.append(pipe.process(self.codes[pos:end]))
                 pos = end
             if k:
@@ -216,14 +249,17 @@ def _resumed(config: SimulationConfig, start: int, **changes: Any) -> Simulation
     c = copy.deepcopy(config)
     for k, v in changes.items():
         setattr(c, k, v)
-    c.tones = [Tone(t.amplitude, t.frequency, t.phase + 2 * math.pi * ((t.frequency * start / c.fs) % 1.0))
-               for t in c.tones]
+    c.tones = [
+        Tone(t.amplitude, t.frequency, t.phase + 2 * math.pi * ((t.frequency * start / c.fs) % 1.0))
+        for t in c.tones
+    ]
     c.noise = replace(c.noise, seed=c.noise.seed + start)
     return c
 
 
-def _simulate(parts: list[tuple[SimulationConfig, int]], hv: np.ndarray, ca: np.ndarray,
-              rp: np.ndarray) -> np.ndarray:
+def _simulate(
+    parts: list[tuple[SimulationConfig, int]], hv: np.ndarray, ca: np.ndarray, rp: np.ndarray
+) -> np.ndarray:
     """Codes (Vnet, Vm) of consecutive segments ``(config, samples)``, each settled at its
     start; ``hv``, ``ca``, ``rp`` per absolute sample."""
     out, start = [], 0
@@ -243,7 +279,9 @@ def _drive(n: int, fs: float, level: float, swing: float = 0.0, f: float = 0.5) 
     return level + swing * np.sin(2 * np.pi * f * t)
 
 
-def _stream(name, cfg, n_win, fault, intervals, hv, ca=None, rp=None, parts=None, note="", **kw) -> FaultStream:
+def _stream(
+    name, cfg, n_win, fault, intervals, hv, ca=None, rp=None, parts=None, note="", **kw
+) -> FaultStream:
     n = len(hv)
     ca = hasel_ca(hv) if ca is None else ca
     rp = np.full(n, math.inf) if rp is None else rp
@@ -265,8 +303,15 @@ def _setup(board_name: str, seed: int, duration: float, onset: float):
     return cfg, n_win, n, k0
 
 
-def clean(board_name: str = "seed", duration: float = 2.0, seed: int = 0, level: float = 3000.0,
-          swing: float = 2500.0, f: float = 0.5, noise: Any = None) -> FaultStream:
+def clean(
+    board_name: str = "seed",
+    duration: float = 2.0,
+    seed: int = 0,
+    level: float = 3000.0,
+    swing: float = 2500.0,
+    f: float = 0.5,
+    noise: Any = None,
+) -> FaultStream:
     """A healthy stream: noise on, HV driven ``level ± swing`` at ``f`` Hz.
 
     Parameters
@@ -293,11 +338,20 @@ def clean(board_name: str = "seed", duration: float = 2.0, seed: int = 0, level:
     if noise is not None:
         cfg.noise = noise
     hv = _drive(n, cfg.fs, level, swing, f)
-    return _stream("clean", cfg, n_win, Fault(0), [], hv, note=f"HV {level:g} ± {swing:g} V at {f:g} Hz")
+    return _stream(
+        "clean", cfg, n_win, Fault(0), [], hv, note=f"HV {level:g} ± {swing:g} V at {f:g} Hz"
+    )
 
 
-def breakdown(board_name: str = "seed", duration: float = 0.6, onset: float = 0.2, heal: float = 0.2,
-              rp: float = 1e6, hv: float = 200.0, seed: int = 0) -> FaultStream:
+def breakdown(
+    board_name: str = "seed",
+    duration: float = 0.6,
+    onset: float = 0.2,
+    heal: float = 0.2,
+    rp: float = 1e6,
+    hv: float = 200.0,
+    seed: int = 0,
+) -> FaultStream:
     """Dielectric breakdown and self-healing: Rp collapses from ∞ to ``rp`` at ``onset``
     and recovers ``heal`` seconds later.
 
@@ -323,12 +377,26 @@ def breakdown(board_name: str = "seed", duration: float = 0.6, onset: float = 0.
     cfg, n_win, n, k0 = _setup(board_name, seed, duration, onset)
     k1 = k0 + int(round(heal * cfg.fs))
     r = _switched(n, k0, k1, math.inf, rp)
-    return _stream("breakdown", cfg, n_win, Fault.BREAKDOWN, [(k0, k1)], np.full(n, hv), rp=r,
-                   note=f"Rp ∞ → {rp:.3g} Ω for {heal:g} s at {hv:g} V, then healed")
+    return _stream(
+        "breakdown",
+        cfg,
+        n_win,
+        Fault.BREAKDOWN,
+        [(k0, k1)],
+        np.full(n, hv),
+        rp=r,
+        note=f"Rp ∞ → {rp:.3g} Ω for {heal:g} s at {hv:g} V, then healed",
+    )
 
 
-def open_circuit(board_name: str = "seed", duration: float = 0.4, onset: float = 0.2, hv: float = 1000.0,
-                 ca_open: float = 1e-12, seed: int = 0) -> FaultStream:
+def open_circuit(
+    board_name: str = "seed",
+    duration: float = 0.4,
+    onset: float = 0.2,
+    hv: float = 1000.0,
+    ca_open: float = 1e-12,
+    seed: int = 0,
+) -> FaultStream:
     """The transducer disconnected at ``onset``: Ca drops to a floating lead's ``ca_open``.
 
     Parameters
@@ -353,12 +421,26 @@ def open_circuit(board_name: str = "seed", duration: float = 0.4, onset: float =
     h = np.full(n, hv)
     ca = hasel_ca(h)
     ca[k0:] = ca_open
-    return _stream("open circuit", cfg, n_win, Fault.OPEN, [(k0, n)], h, ca=ca,
-                   note=f"Ca → {ca_open * 1e12:g} pF at {hv:g} V")
+    return _stream(
+        "open circuit",
+        cfg,
+        n_win,
+        Fault.OPEN,
+        [(k0, n)],
+        h,
+        ca=ca,
+        note=f"Ca → {ca_open * 1e12:g} pF at {hv:g} V",
+    )
 
 
-def short(board_name: str = "seed", duration: float = 0.4, onset: float = 0.2, rp: float = 10.0,
-          hv: float = 0.0, seed: int = 0) -> FaultStream:
+def short(
+    board_name: str = "seed",
+    duration: float = 0.4,
+    onset: float = 0.2,
+    rp: float = 10.0,
+    hv: float = 0.0,
+    seed: int = 0,
+) -> FaultStream:
     """The transducer shorted at ``onset``: Rp drops to ``rp``.
 
     Parameters
@@ -382,12 +464,25 @@ def short(board_name: str = "seed", duration: float = 0.4, onset: float = 0.2, r
     """
     cfg, n_win, n, k0 = _setup(board_name, seed, duration, onset)
     r = _switched(n, k0, None, math.inf, rp)
-    return _stream("short", cfg, n_win, Fault.SHORT, [(k0, n)], np.full(n, hv), rp=r,
-                   note=f"Rp → {rp:g} Ω at {hv:g} V")
+    return _stream(
+        "short",
+        cfg,
+        n_win,
+        Fault.SHORT,
+        [(k0, n)],
+        np.full(n, hv),
+        rp=r,
+        note=f"Rp → {rp:g} Ω at {hv:g} V",
+    )
 
 
-def clipping(board_name: str = "seed", duration: float = 0.4, onset: float = 0.2, gain: float = 20.0,
-             seed: int = 0) -> FaultStream:
+def clipping(
+    board_name: str = "seed",
+    duration: float = 0.4,
+    onset: float = 0.2,
+    gain: float = 20.0,
+    seed: int = 0,
+) -> FaultStream:
     """ADC saturation: the Vm channel's amplifier gain jumps ``gain``-fold at ``onset`` (a
     gain-resistor fault), so the sine overdrives the ADC's range; HV driven.
 
@@ -410,12 +505,25 @@ def clipping(board_name: str = "seed", duration: float = 0.4, onset: float = 0.2
     cfg, n_win, n, k0 = _setup(board_name, seed, duration, onset)
     hv = _drive(n, cfg.fs, 3000.0, 2500.0)
     broken = replace(cfg, signal=replace(cfg.signal, gain=cfg.signal.gain * gain))
-    return _stream("ADC clipping", cfg, n_win, Fault.CLIPPED, [(k0, n)], hv, parts=[(cfg, k0), (broken, n - k0)],
-                   note=f"Vm amplifier gain ×{gain:g}")
+    return _stream(
+        "ADC clipping",
+        cfg,
+        n_win,
+        Fault.CLIPPED,
+        [(k0, n)],
+        hv,
+        parts=[(cfg, k0), (broken, n - k0)],
+        note=f"Vm amplifier gain ×{gain:g}",
+    )
 
 
-def stuck_channel(board_name: str = "seed", duration: float = 0.4, onset: float = 0.2, channel: int = 1,
-                  seed: int = 0) -> FaultStream:
+def stuck_channel(
+    board_name: str = "seed",
+    duration: float = 0.4,
+    onset: float = 0.2,
+    channel: int = 1,
+    seed: int = 0,
+) -> FaultStream:
     """A stuck ADC channel: from ``onset`` on, ``channel`` (0 Vnet, 1 Vm) repeats its code
     at the onset (post-processing of the code stream); HV driven.
 
@@ -438,12 +546,22 @@ def stuck_channel(board_name: str = "seed", duration: float = 0.4, onset: float 
     s = clean(board_name, duration, seed)
     k0 = int(round(onset * s.config.fs))
     s.codes[k0:, channel] = s.codes[k0, channel]
-    return replace(s, name="stuck channel", fault=Fault.STUCK, intervals=[(k0, len(s.codes))],
-                   note=f"{('Vnet', 'Vm')[channel]} code frozen")
+    return replace(
+        s,
+        name="stuck channel",
+        fault=Fault.STUCK,
+        intervals=[(k0, len(s.codes))],
+        note=f"{('Vnet', 'Vm')[channel]} code frozen",
+    )
 
 
-def lost_samples(board_name: str = "seed", duration: float = 0.4, onset: float = 0.2, lost: int = 1234,
-                 seed: int = 0) -> FaultStream:
+def lost_samples(
+    board_name: str = "seed",
+    duration: float = 0.4,
+    onset: float = 0.2,
+    lost: int = 1234,
+    seed: int = 0,
+) -> FaultStream:
     """Samples dropped from the stream (a lost USB/DMA packet): ``lost`` samples removed
     at ``onset``; the pipeline is told with ``Pipeline.gap(lost)``.
 
@@ -465,13 +583,25 @@ def lost_samples(board_name: str = "seed", duration: float = 0.4, onset: float =
     """
     s = clean(board_name, duration, seed)
     k0 = int(round(onset * s.config.fs))
-    codes = np.ascontiguousarray(np.concatenate([s.codes[:k0], s.codes[k0 + lost:]]))
-    return replace(s, name="lost samples", codes=codes, fault=Fault.LOST_SAMPLES,
-                   intervals=[(k0, k0 + lost)], gaps=[(k0, lost)], note=f"{lost} samples dropped")
+    codes = np.ascontiguousarray(np.concatenate([s.codes[:k0], s.codes[k0 + lost :]]))
+    return replace(
+        s,
+        name="lost samples",
+        codes=codes,
+        fault=Fault.LOST_SAMPLES,
+        intervals=[(k0, k0 + lost)],
+        gaps=[(k0, lost)],
+        note=f"{lost} samples dropped",
+    )
 
 
-def hv_transient(board_name: str = "seed", duration: float = 0.4, onset: float = 0.2, step: float = 10e3,
-                 seed: int = 0) -> FaultStream:
+def hv_transient(
+    board_name: str = "seed",
+    duration: float = 0.4,
+    onset: float = 0.2,
+    step: float = 10e3,
+    seed: int = 0,
+) -> FaultStream:
     """An HV step: the Trek supply's command steps 0 → ``step`` V at ``onset`` and the
     output slews at 350 V/µs; the current ``Ca·dV/dt`` drives the junction into the Zener
     clamp for the ramp's ~30 µs.
@@ -496,13 +626,27 @@ def hv_transient(board_name: str = "seed", duration: float = 0.4, onset: float =
     hv = _switched(n, k0, None, 0.0, step)
     ca = np.full(n, hasel_ca(0.0))  # the actuator has no time to move during the step
     slew = int(math.ceil(step / presets.trek().slew * cfg.fs)) + 1
-    return _stream("HV step transient", cfg, n_win, Fault.HV_TRANSIENT, [(k0, k0 + slew)], hv, ca=ca,
-                   note=f"0 → {step / 1e3:g} kV at 350 V/µs")
+    return _stream(
+        "HV step transient",
+        cfg,
+        n_win,
+        Fault.HV_TRANSIENT,
+        [(k0, k0 + slew)],
+        hv,
+        ca=ca,
+        note=f"0 → {step / 1e3:g} kV at 350 V/µs",
+    )
 
 
-def electrode_degradation(duration: float = 1.2, onset: float = 0.3, rs_fault: float = 20e3,
-                          rs_end: float = 60e3, hv: float = 1000.0, seed: int = 0,
-                          segment: int = 400) -> FaultStream:
+def electrode_degradation(
+    duration: float = 1.2,
+    onset: float = 0.3,
+    rs_fault: float = 20e3,
+    rs_end: float = 60e3,
+    hv: float = 1000.0,
+    seed: int = 0,
+    segment: int = 400,
+) -> FaultStream:
     """Electrode degradation seen through multi-tone identification: on the seed board
     with three tones (1, 3.1, 7.3 kHz, 4 V each), Rs rises linearly from 1 Ω at ``onset``
     to ``rs_end`` at the end, simulated in ``segment``-sample segments of constant Rs.
@@ -539,13 +683,27 @@ def electrode_degradation(duration: float = 1.2, onset: float = 0.3, rs_fault: f
         rs_at.append((a, rs))
         parts.append((replace(cfg, network=replace(cfg.network, rs=rs)), m))
     cross = next(a for a, rs in rs_at if rs - 1.0 > rs_fault)
-    return _stream("electrode degradation", cfg, n_win, Fault.ELECTRODE, [(cross, n)], np.full(n, hv),
-                   parts=parts, extra_tones=(3.1e3, 7.3e3),
-                   note=f"Rs 1 Ω → {rs_end / 1e3:g} kΩ (multi-tone 1/3.1/7.3 kHz)")
+    return _stream(
+        "electrode degradation",
+        cfg,
+        n_win,
+        Fault.ELECTRODE,
+        [(cross, n)],
+        np.full(n, hv),
+        parts=parts,
+        extra_tones=(3.1e3, 7.3e3),
+        note=f"Rs 1 Ω → {rs_end / 1e3:g} kΩ (multi-tone 1/3.1/7.3 kHz)",
+    )
 
 
-def electrode_single_tone(board_name: str = "seed", duration: float = 0.4, onset: float = 0.2,
-                          rs: float = 500e3, hv: float = 1000.0, seed: int = 0) -> FaultStream:
+def electrode_single_tone(
+    board_name: str = "seed",
+    duration: float = 0.4,
+    onset: float = 0.2,
+    rs: float = 500e3,
+    hv: float = 1000.0,
+    seed: int = 0,
+) -> FaultStream:
     """Electrode degradation seen with one sensing tone: Rs steps from the board's 1 Ω to
     ``rs`` at ``onset`` under a steady HV (two segments, each settled).
 
@@ -575,12 +733,28 @@ def electrode_single_tone(board_name: str = "seed", duration: float = 0.4, onset
     """
     cfg, n_win, n, k0 = _setup(board_name, seed, duration, onset)
     broken = replace(cfg, network=replace(cfg.network, rs=rs))
-    return _stream("electrode (one tone)", cfg, n_win, Fault.ELECTRODE, [(k0, n)], np.full(n, hv),
-                   parts=[(cfg, k0), (broken, n - k0)], note=f"Rs 1 Ω → {rs / 1e3:g} kΩ at {hv:g} V, one tone")
+    return _stream(
+        "electrode (one tone)",
+        cfg,
+        n_win,
+        Fault.ELECTRODE,
+        [(k0, n)],
+        np.full(n, hv),
+        parts=[(cfg, k0), (broken, n - k0)],
+        note=f"Rs 1 Ω → {rs / 1e3:g} kΩ at {hv:g} V, one tone",
+    )
 
 
-def partial_leak(board_name: str = "seed", duration: float = 0.4, onset: float = 0.2, rp: float = 30e6,
-                 hv: float = 3000.0, swing: float = 0.0, f: float = 0.5, seed: int = 0) -> FaultStream:
+def partial_leak(
+    board_name: str = "seed",
+    duration: float = 0.4,
+    onset: float = 0.2,
+    rp: float = 30e6,
+    hv: float = 3000.0,
+    swing: float = 0.0,
+    f: float = 0.5,
+    seed: int = 0,
+) -> FaultStream:
     """A partial leak of the dielectric under kV: Rp drops from ∞ to ``rp`` at ``onset``
     with a loss tangent far below ``max_tan_delta`` (0.009 for 30 MΩ at 1 kHz and
     Ca(3 kV) = 596 pF), so only the DC balance sees it.
@@ -616,12 +790,26 @@ def partial_leak(board_name: str = "seed", duration: float = 0.4, onset: float =
     r = _switched(n, k0, None, math.inf, rp)
     h = _drive(n, cfg.fs, hv, swing, f)
     drive = f"{hv:g} ± {swing:g} V at {f:g} Hz" if swing else f"{hv:g} V"
-    return _stream("partial leak", cfg, n_win, Fault.LEAK, [(k0, n)], h, rp=r,
-                   note=f"Rp ∞ → {rp / 1e6:g} MΩ at {drive}")
+    return _stream(
+        "partial leak",
+        cfg,
+        n_win,
+        Fault.LEAK,
+        [(k0, n)],
+        h,
+        rp=r,
+        note=f"Rp ∞ → {rp / 1e6:g} MΩ at {drive}",
+    )
 
 
-def charge_drift(board_name: str = "seed", duration: float = 2.6, pulse: tuple[float, float] = (0.9, 1.6),
-                 hv: float = 4000.0, offset: float = 0.12, seed: int = 0) -> FaultStream:
+def charge_drift(
+    board_name: str = "seed",
+    duration: float = 2.6,
+    pulse: tuple[float, float] = (0.9, 1.6),
+    hv: float = 4000.0,
+    offset: float = 0.12,
+    seed: int = 0,
+) -> FaultStream:
     """Space-charge / charge retention: after an HV pulse, Ca at 0 V sits ``offset``
     (relative) above its value before (seed Fig. 5: "slightly higher capacitance at 0 kV").
 
@@ -651,8 +839,16 @@ def charge_drift(board_name: str = "seed", duration: float = 2.6, pulse: tuple[f
     h = _switched(n, k0, k1, 0.0, hv)
     ca = hasel_ca(h)
     ca[k1:] *= 1.0 + offset
-    return _stream("charge drift", cfg, n_win, Fault.DRIFT, [(k1, n)], h, ca=ca,
-                   note=f"Ca(0 V) +{offset:.0%} after a {hv / 1e3:g} kV pulse")
+    return _stream(
+        "charge drift",
+        cfg,
+        n_win,
+        Fault.DRIFT,
+        [(k1, n)],
+        h,
+        ca=ca,
+        note=f"Ca(0 V) +{offset:.0%} after a {hv / 1e3:g} kV pulse",
+    )
 
 
 #: Every fault scenario by name (each a function returning a :class:`FaultStream`).
@@ -705,8 +901,16 @@ class LoopRun:
     dt: float
 
 
-def closed_loop(fault: str = "open circuit", board_name: str = "seed", duration: float = 1.0, onset: float = 0.5,
-                heal: float | None = None, health: Any = None, setpoint: float = 600e-12, seed: int = 0) -> LoopRun:
+def closed_loop(
+    fault: str = "open circuit",
+    board_name: str = "seed",
+    duration: float = 1.0,
+    onset: float = 0.5,
+    heal: float | None = None,
+    health: Any = None,
+    setpoint: float = 600e-12,
+    seed: int = 0,
+) -> LoopRun:
     """Capacitance control through the fused pipeline on the simulator, with a fault.
 
     The plant is the quasi-static load of :func:`hasel_ca` behind the Trek supply; the
@@ -751,8 +955,15 @@ def closed_loop(fault: str = "open circuit", board_name: str = "seed", duration:
     k_off = windows if heal is None else k_on + int(round(heal / dt))
     v0 = 5500.0 * math.sqrt((setpoint - 150e-12) / 1.5e-9)
     slope = 2 * 1.5e-9 * v0 / 5500.0**2  # dCa/dV at the setpoint, F/V
-    pid = dict(kp=0.2 / slope, ki=2 * math.pi * 5.0 / slope, kd=0.0, out_min=0.0, out_max=8000.0,
-               int_min=0.0, int_max=8000.0)
+    pid = dict(
+        kp=0.2 / slope,
+        ki=2 * math.pi * 5.0 / slope,
+        kd=0.0,
+        out_min=0.0,
+        out_max=8000.0,
+        int_min=0.0,
+        int_max=8000.0,
+    )
     s = FaultStream("loop", cfg, n, np.zeros((0, 2), np.int32), Fault(0), [], np.zeros(0))
     pipe = s.pipeline(pid=pid, health=health if health is not None else HealthConfig())
     sim = Simulator(cfg.to_dict())
@@ -776,5 +987,13 @@ def closed_loop(fault: str = "open circuit", board_name: str = "seed", duration:
             out["integral"][k] = pipe.integral
             out["faults"][k] = r["faults"][-1]
             out["ca"][k] = r["ca"][-1]
-    return LoopRun((np.arange(windows) + 1) * dt, out["command"], out["integral"], out["faults"].astype(np.uint16),
-                   out["ca"], k_on, k_off, dt)
+    return LoopRun(
+        (np.arange(windows) + 1) * dt,
+        out["command"],
+        out["integral"],
+        out["faults"].astype(np.uint16),
+        out["ca"],
+        k_on,
+        k_off,
+        dt,
+    )

@@ -1,13 +1,13 @@
-"""Fixture calibration from reference capacitors (selfsense.fixture)."""
+"""Fixture calibration from reference capacitors (selfsense.compensation)."""
+
 from __future__ import annotations
 
 import math
 
 import numpy as np
 import pytest
-
 from selfsense import Circuit, Supply, forward, solve_capacitance
-from selfsense.fixture import FixtureCalibration, fit_fixture
+from selfsense.compensation import FixtureCalibration, fit_fixture
 
 F = 1e3
 NOMINAL_C = Circuit(rm=31.1e3, ct=220e-12)
@@ -21,7 +21,12 @@ def readings(c, k=1.0, circuit=TRUE_C, supply=TRUE_S, noise=0.0, rng=None):
     """(vnet, vm) a board with the true parasitics and a residual Vm-channel gain k returns."""
     vm = k * 12.0 * forward(c, circuit, supply, F, 1.0).vm
     if noise:
-        vm = vm * (1 + noise * (rng.standard_normal(vm.shape) + 1j * rng.standard_normal(vm.shape)) / math.sqrt(2))
+        vm = vm * (
+            1
+            + noise
+            * (rng.standard_normal(vm.shape) + 1j * rng.standard_normal(vm.shape))
+            / math.sqrt(2)
+        )
     return np.full(vm.shape, 12.0 + 0j), vm
 
 
@@ -74,8 +79,9 @@ def test_hv_dependent_gain_error_is_calibrated_out():
     vm = np.empty(c_cal.size, complex)
     for lv in levels:
         sel = hv == lv
-        vnet[sel], vm[sel] = readings(c_cal[sel], hv_gain(lv), circuit=Circuit(rm=31.1e3, ct=225e-12),
-                                      supply=NOMINAL_S)
+        vnet[sel], vm[sel] = readings(
+            c_cal[sel], hv_gain(lv), circuit=Circuit(rm=31.1e3, ct=225e-12), supply=NOMINAL_S
+        )
     err = solve_capacitance(vnet, vm, NOMINAL_C, NOMINAL_S, F) / c_cal - 1
     # Like the authors' board: several % low at the lowest level, over 20 % at the highest.
     assert -0.12 < err[hv == 0.8].max() < -0.03 and err[hv == 4.5].min() < -0.2
@@ -86,7 +92,9 @@ def test_hv_dependent_gain_error_is_calibrated_out():
     # At the calibrated levels the correction is exact; between them (linear interpolation
     # of log-gain and phase) better than 0.1 %.
     for lv in (0.8, 2.0, 3.2, 4.5, 1.4, 2.6, 3.85):
-        vn2, vm2 = readings(C_REF, hv_gain(lv), circuit=Circuit(rm=31.1e3, ct=225e-12), supply=NOMINAL_S)
+        vn2, vm2 = readings(
+            C_REF, hv_gain(lv), circuit=Circuit(rm=31.1e3, ct=225e-12), supply=NOMINAL_S
+        )
         e = np.abs(cal.solve(vn2, vm2, hv=lv) / C_REF - 1).max()
         assert e < (1e-9 if lv in levels else 1e-3), (lv, e)
     with pytest.raises(ValueError, match="hv"):
@@ -118,7 +126,7 @@ def test_bad_input():
 
 # ---------------------------------------------------------------- bilinear (model-free)
 
-from selfsense.fixture import BilinearCalibration, fit_bilinear  # noqa: E402
+from selfsense.compensation import BilinearCalibration, fit_bilinear  # noqa: E402
 
 
 def test_bilinear_compensation_is_exact_for_any_linear_parasitics():

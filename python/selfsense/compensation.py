@@ -28,6 +28,7 @@ coefficients follow by linear least squares from three or more known references.
 corrects what the physical model cannot represent (e.g. a stray capacitance across the
 transducer) but says nothing about which parasitic is wrong. SI units throughout.
 """
+
 from __future__ import annotations
 
 import json
@@ -137,40 +138,67 @@ class FixtureCalibration:
         method : str
             Solver (see :func:`selfsense.solve_capacitance`).
         """
-        return solve_capacitance(vnet, self.correct_vm(vm, hv), self.circuit(hv), self.supply(hv), self.f,
-                                 method=method)
+        return solve_capacitance(
+            vnet, self.correct_vm(vm, hv), self.circuit(hv), self.supply(hv), self.f, method=method
+        )
 
     # ------------------------------------------------------------------ serialisation
 
     def to_json(self) -> str:
         """JSON text of the calibration (all values SI, ``phase`` in rad)."""
-        d = {"format": "selfsense.FixtureCalibration/1", "rm": self.rm, "rpp": self.rpp, "f": self.f,
-             "shared": self.shared, "hv": self.hv, "per_level": self.per_level,
-             "rms_residual": self.rms_residual, "std": self.std}
+        d = {
+            "format": "selfsense.FixtureCalibration/1",
+            "rm": self.rm,
+            "rpp": self.rpp,
+            "f": self.f,
+            "shared": self.shared,
+            "hv": self.hv,
+            "per_level": self.per_level,
+            "rms_residual": self.rms_residual,
+            "std": self.std,
+        }
         return json.dumps(d, indent=2, allow_nan=True)
 
     @classmethod
-    def from_json(cls, text: str) -> "FixtureCalibration":
+    def from_json(cls, text: str) -> FixtureCalibration:
         """Inverse of :meth:`to_json`."""
         d = json.loads(text)
         if d.get("format") != "selfsense.FixtureCalibration/1":
             raise ValueError(f"not a selfsense fixture calibration (format = {d.get('format')!r})")
-        return cls(rm=d["rm"], rpp=d["rpp"], f=d["f"], shared=d["shared"], hv=d["hv"], per_level=d["per_level"],
-                   rms_residual=d["rms_residual"], std=d["std"])
+        return cls(
+            rm=d["rm"],
+            rpp=d["rpp"],
+            f=d["f"],
+            shared=d["shared"],
+            hv=d["hv"],
+            per_level=d["per_level"],
+            rms_residual=d["rms_residual"],
+            std=d["std"],
+        )
 
     def save(self, path: str | Path) -> None:
         """Write :meth:`to_json` to ``path``."""
         Path(path).write_text(self.to_json())
 
     @classmethod
-    def load(cls, path: str | Path) -> "FixtureCalibration":
+    def load(cls, path: str | Path) -> FixtureCalibration:
         """Read a calibration written by :meth:`save`."""
         return cls.from_json(Path(path).read_text())
 
 
-def fit_fixture(c_ref: Any, vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: float, *,
-                hv: Any = None, fit: tuple = PARAMETERS, per_level: tuple = ("gain", "phase"),
-                rs_ref: float = 0.0) -> FixtureCalibration:
+def fit_fixture(
+    c_ref: Any,
+    vnet: Any,
+    vm: Any,
+    circuit: Circuit,
+    supply: Supply,
+    f: float,
+    *,
+    hv: Any = None,
+    fit: tuple = PARAMETERS,
+    per_level: tuple = ("gain", "phase"),
+    rs_ref: float = 0.0,
+) -> FixtureCalibration:
     """Fit the fixture's parasitics from readings of known reference capacitors.
 
     Model of reading ``i``: ``vm_i / vnet_i = K(hv_i) * H(c_ref_i; ct, cf, rps)`` with
@@ -213,13 +241,23 @@ def fit_fixture(c_ref: Any, vnet: Any, vm: Any, circuit: Circuit, supply: Supply
     from scipy.optimize import least_squares  # offline dependency
 
     c = np.asarray(c_ref, dtype=np.float64).reshape(-1)
-    h_meas = np.asarray(vm, dtype=np.complex128).reshape(-1) / np.asarray(vnet, dtype=np.complex128).reshape(-1)
+    h_meas = np.asarray(vm, dtype=np.complex128).reshape(-1) / np.asarray(
+        vnet, dtype=np.complex128
+    ).reshape(-1)
     if h_meas.shape != c.shape:
-        raise ValueError(f"c_ref, vnet and vm must have the same length, got {c.size} and {h_meas.size}")
+        raise ValueError(
+            f"c_ref, vnet and vm must have the same length, got {c.size} and {h_meas.size}"
+        )
     for name in tuple(fit) + tuple(per_level):
         if name not in PARAMETERS:
             raise ValueError(f"unknown parameter {name!r}: choose from {PARAMETERS}")
-    nominal = {"ct": circuit.ct, "cf": supply.cf, "rps": max(supply.rps, 1e-3), "gain": 1.0, "phase": 0.0}
+    nominal = {
+        "ct": circuit.ct,
+        "cf": supply.cf,
+        "rps": max(supply.rps, 1e-3),
+        "gain": 1.0,
+        "phase": 0.0,
+    }
     if hv is None:
         levels = np.zeros(0)
         idx = np.zeros(c.size, dtype=int)
@@ -234,8 +272,10 @@ def fit_fixture(c_ref: Any, vnet: Any, vm: Any, circuit: Circuit, supply: Supply
     nl = max(len(levels), 1)
     n_unknown = len(shared) + nl * len(per)
     if 2 * c.size < n_unknown:
-        raise ValueError(f"{c.size} readings give {2 * c.size} real equations for {n_unknown} unknowns: "
-                         "measure more reference capacitors")
+        raise ValueError(
+            f"{c.size} readings give {2 * c.size} real equations for {n_unknown} unknowns: "
+            "measure more reference capacitors"
+        )
 
     def unpack(x):
         vals = {k: np.full(c.size, nominal[k], dtype=np.float64) for k in PARAMETERS}
@@ -243,7 +283,7 @@ def fit_fixture(c_ref: Any, vnet: Any, vm: Any, circuit: Circuit, supply: Supply
             vals[name] = np.full(c.size, _from_x(name, x[j]))
         off = len(shared)
         for j, name in enumerate(per):
-            lv = _from_x(name, x[off + j * nl: off + (j + 1) * nl])
+            lv = _from_x(name, x[off + j * nl : off + (j + 1) * nl])
             vals[name] = lv[idx]
         return vals
 
@@ -261,19 +301,32 @@ def fit_fixture(c_ref: Any, vnet: Any, vm: Any, circuit: Circuit, supply: Supply
         r = (model(x) - h_meas) / np.abs(h_meas)
         return np.concatenate([r.real, r.imag])
 
-    x0 = [_to_x(n, nominal[n]) for n in shared] + [_to_x(n, nominal[n]) for n in per for _ in range(nl)]
-    sol = least_squares(residual, np.asarray(x0, dtype=np.float64), method="lm", xtol=1e-15, ftol=1e-15,
-                        gtol=1e-15, max_nfev=20000)
+    x0 = [_to_x(n, nominal[n]) for n in shared] + [
+        _to_x(n, nominal[n]) for n in per for _ in range(nl)
+    ]
+    sol = least_squares(
+        residual,
+        np.asarray(x0, dtype=np.float64),
+        method="lm",
+        xtol=1e-15,
+        ftol=1e-15,
+        gtol=1e-15,
+        max_nfev=20000,
+    )
     x = sol.x
     dof = max(2 * c.size - n_unknown, 1)
-    s2 = float(np.sum(sol.fun ** 2)) / dof
+    s2 = float(np.sum(sol.fun**2)) / dof
     try:
         cov_x = np.linalg.inv(sol.jac.T @ sol.jac) * s2
         sx = np.sqrt(np.abs(np.diag(cov_x)))
     except np.linalg.LinAlgError:
         sx = np.full(x.size, math.inf)
-    cal = FixtureCalibration(rm=circuit.rm, rpp=supply.rpp, f=float(f),
-                             rms_residual=float(np.sqrt(np.mean(sol.fun ** 2) * 2)))
+    cal = FixtureCalibration(
+        rm=circuit.rm,
+        rpp=supply.rpp,
+        f=float(f),
+        rms_residual=float(np.sqrt(np.mean(sol.fun**2) * 2)),
+    )
     for name in PARAMETERS:
         if name not in fit:
             cal.shared[name] = float(nominal[name]) if name != "rps" else float(supply.rps)
@@ -285,10 +338,12 @@ def fit_fixture(c_ref: Any, vnet: Any, vm: Any, circuit: Circuit, supply: Supply
     if per:
         cal.hv = [float(v) for v in levels]
         for j, name in enumerate(per):
-            xs = x[off + j * nl: off + (j + 1) * nl]
+            xs = x[off + j * nl : off + (j + 1) * nl]
             vals = [float(_from_x(name, v)) for v in xs]
             cal.per_level[name] = vals
-            cal.std[name] = [float(sx[off + j * nl + i] * (vals[i] if name in _LOG else 1.0)) for i in range(nl)]
+            cal.std[name] = [
+                float(sx[off + j * nl + i] * (vals[i] if name in _LOG else 1.0)) for i in range(nl)
+            ]
     return cal
 
 
@@ -325,7 +380,10 @@ class BilinearCalibration:
         if self.hv:
             if hv is None:
                 raise ValueError("this calibration depends on the HV level: pass hv=")
-            v = [float(np.interp(float(hv), self.hv, [row[i] for row in self.coef])) for i in range(6)]
+            v = [
+                float(np.interp(float(hv), self.hv, [row[i] for row in self.coef]))
+                for i in range(6)
+            ]
         else:
             v = self.coef[0]
         return complex(v[0], v[1]), complex(v[2], v[3]), complex(v[4], v[5])
@@ -345,22 +403,46 @@ class BilinearCalibration:
 
     def to_json(self) -> str:
         """JSON text of the calibration."""
-        return json.dumps({"format": "selfsense.BilinearCalibration/1", "circuit": self.circuit,
-                           "supply": self.supply, "f": self.f, "hv": self.hv, "coef": self.coef,
-                           "rms_residual": self.rms_residual}, indent=2)
+        return json.dumps(
+            {
+                "format": "selfsense.BilinearCalibration/1",
+                "circuit": self.circuit,
+                "supply": self.supply,
+                "f": self.f,
+                "hv": self.hv,
+                "coef": self.coef,
+                "rms_residual": self.rms_residual,
+            },
+            indent=2,
+        )
 
     @classmethod
-    def from_json(cls, text: str) -> "BilinearCalibration":
+    def from_json(cls, text: str) -> BilinearCalibration:
         """Inverse of :meth:`to_json`."""
         d = json.loads(text)
         if d.get("format") != "selfsense.BilinearCalibration/1":
             raise ValueError(f"not a selfsense bilinear calibration (format = {d.get('format')!r})")
-        return cls(circuit=d["circuit"], supply=d["supply"], f=d["f"], hv=d["hv"], coef=d["coef"],
-                   rms_residual=d["rms_residual"])
+        return cls(
+            circuit=d["circuit"],
+            supply=d["supply"],
+            f=d["f"],
+            hv=d["hv"],
+            coef=d["coef"],
+            rms_residual=d["rms_residual"],
+        )
 
 
-def fit_bilinear(c_ref: Any, vnet: Any, vm: Any, circuit: Circuit, supply: Supply, f: float, *,
-                 hv: Any = None, rs_ref: float = 0.0) -> BilinearCalibration:
+def fit_bilinear(
+    c_ref: Any,
+    vnet: Any,
+    vm: Any,
+    circuit: Circuit,
+    supply: Supply,
+    f: float,
+    *,
+    hv: Any = None,
+    rs_ref: float = 0.0,
+) -> BilinearCalibration:
     """Fit the bilinear compensation from readings of known references (three or more per level).
 
     ``Zm`` is the nominal solve's transducer impedance of each reading; the references'
@@ -396,7 +478,9 @@ def fit_bilinear(c_ref: Any, vnet: Any, vm: Any, circuit: Circuit, supply: Suppl
     a_v = np.asarray(vnet, dtype=np.complex128).reshape(-1)
     b_v = np.asarray(vm, dtype=np.complex128).reshape(-1)
     if not (a_v.size == b_v.size == c.size):
-        raise ValueError(f"c_ref, vnet and vm must have the same length, got {c.size}, {a_v.size}, {b_v.size}")
+        raise ValueError(
+            f"c_ref, vnet and vm must have the same length, got {c.size}, {a_v.size}, {b_v.size}"
+        )
     zm = transducer_impedance(a_v, b_v, circuit, supply, f)
     zt = rs_ref - 1j / (2 * math.pi * f * c)
     if hv is None:
@@ -413,7 +497,9 @@ def fit_bilinear(c_ref: Any, vnet: Any, vm: Any, circuit: Circuit, supply: Suppl
     res = []
     for g in groups:
         if g.size < 3:
-            raise ValueError(f"{g.size} readings at a level: the bilinear compensation needs at least 3")
+            raise ValueError(
+                f"{g.size} readings at a level: the bilinear compensation needs at least 3"
+            )
         m = np.stack([zm[g], np.ones(g.size), -zm[g] * zt[g]], axis=1)
         w = 1 / np.abs(zt[g])  # relative residuals
         m = m * w[:, None]
@@ -423,7 +509,11 @@ def fit_bilinear(c_ref: Any, vnet: Any, vm: Any, circuit: Circuit, supply: Suppl
         coef.append([x[0].real, x[0].imag, x[1].real, x[1].imag, x[2].real, x[2].imag])
         fit = (x[0] * zm[g] + x[1]) / (x[2] * zm[g] + 1)
         res.append(np.abs(fit - zt[g]) / np.abs(zt[g]))
-    return BilinearCalibration(circuit={"rm": circuit.rm, "ct": circuit.ct},
-                               supply={"rps": supply.rps, "rpp": supply.rpp, "cf": supply.cf}, f=float(f),
-                               hv=levels, coef=[[float(v) for v in row] for row in coef],
-                               rms_residual=float(np.sqrt(np.mean(np.concatenate(res) ** 2))))
+    return BilinearCalibration(
+        circuit={"rm": circuit.rm, "ct": circuit.ct},
+        supply={"rps": supply.rps, "rpp": supply.rpp, "cf": supply.cf},
+        f=float(f),
+        hv=levels,
+        coef=[[float(v) for v in row] for row in coef],
+        rms_residual=float(np.sqrt(np.mean(np.concatenate(res) ** 2))),
+    )

@@ -4,6 +4,7 @@
 :class:`PidFlags` names the status bits a :class:`Pid` step reports. Units are SI: the
 PID's ``dt`` and ``tf`` in seconds, ``ki`` in 1/s, ``kd`` in s; filter corners in Hz.
 """
+
 from __future__ import annotations
 
 import enum
