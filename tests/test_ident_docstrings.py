@@ -11,7 +11,7 @@ import pytest
 import selfsense
 
 MODULES = [
-    importlib.import_module(f"selfsense.{m}") for m in ("identify", "chain", "fixture", "design")
+    importlib.import_module(f"selfsense.{m}") for m in ("identify", "chain", "compensation", "design")
 ]
 
 
