@@ -287,7 +287,7 @@ fn config(u: &mut arbitrary::Unstructured<'_>) -> SimConfig {
             v_max: physical(u, 1.0, 1e4),
         }),
     };
-    let s = Network::SEED;
+    let s = Network::from_board(&selfsense_core::board::Board::SEED);
     SimConfig {
         fs,
         substeps: int_in(u, 0, 33),

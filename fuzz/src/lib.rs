@@ -246,6 +246,11 @@ fn supply_with(u: &mut Unstructured<'_>, draw: Draw) -> selfsense_core::circuit:
             draw(u, 1e3, 1e13)
         },
         cf: draw(u, 1e-12, 1e-5),
+        r_source: if u.ratio(3, 4).unwrap_or(true) {
+            f64::INFINITY
+        } else {
+            draw(u, 1e3, 1e13)
+        },
     }
 }
 

@@ -28,7 +28,13 @@ pub struct Circuit {
     pub rp: f64,
 }
 
-/// The HV supply as the sensing signal sees it: `Rpp ∥ (Rps + 1/(jωCf))` to ground.
+/// The HV supply as the sensing signal sees it: `Rpp ∥ Rsrc ∥ (Rps + 1/(jωCf))` to ground
+/// (the HV source itself is a short at the sensing frequency; `Rsrc`, the source's output
+/// resistance, is infinite for a supply whose output stage has none worth modelling).
+///
+/// The authors' constants for it differ by orders of magnitude across their scripts and
+/// firmware versions (their `Rvs`, `Rvp`, `C` are our `rps`, `rpp`, `cf`); each preset says
+/// which source it follows. Treat them as parameters to fit, not physics.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Supply {
     /// Series resistance Rps in front of the output filter capacitor, Ω (`0 <= rps < ∞`).
@@ -37,6 +43,9 @@ pub struct Supply {
     pub rpp: f64,
     /// Output ripple-filter capacitor Cf, F (`0 < cf < ∞`).
     pub cf: f64,
+    /// Output resistance of the HV source, Ω (`0 < r_source <= ∞`; `∞`: no small-signal
+    /// path through the source). In parallel with Rpp at the sensing frequency.
+    pub r_source: f64,
 }
 
 fn positive_finite(name: &'static str, rule: &'static str, v: f64) -> Result<()> {
@@ -81,8 +90,8 @@ pub fn angular_frequency(f: f64) -> Result<f64> {
 }
 
 impl Circuit {
-    /// The seed board (Rm 31.1 kΩ, Ct 220 pF) with a lossless 1 Ω-electrode transducer
-    /// (design notes §1; the same constants as the simulator's `Network::SEED`).
+    /// The seed board (Rm 31.1 kΩ, Ct 220 pF: the authors' `Cf`) with a lossless
+    /// 1 Ω-electrode transducer (the authors' scripts and firmware use Rs = 1 Ω).
     pub const SEED: Circuit = Circuit {
         rm: 31.1e3,
         ct: 220e-12,
@@ -124,28 +133,87 @@ impl Circuit {
 }
 
 impl Supply {
-    /// The seed's supply output network (Rps 70.7 Ω, Rpp 6.4 GΩ, Cf 3 nF; design notes §1).
-    pub const SEED: Supply = Supply {
-        rps: 70.7,
-        rpp: 6.4e9,
+    /// The authors' MATLAB HV script (`Rvs` 70.742 Ω, `Rvp` 6.435 GΩ, `C` 3000 pF): the
+    /// seed board's default.
+    pub const AUTHORS_MATLAB: Supply = Supply {
+        rps: 70.742,
+        rpp: 6.435e9,
         cf: 3000e-12,
+        r_source: f64::INFINITY,
     };
 
-    /// A validated supply; `rpp = f64::INFINITY` for a supply without a bleeder.
+    /// The authors' firmware `Teensy_Pure_DFT_V4_cap_Phase_collect` (`Rvs` 70 000.742 Ω,
+    /// `Rvp` 6.435 GΩ, `C` 4022 pF).
+    pub const FIRMWARE_V4_COLLECT: Supply = Supply {
+        rps: 70_000.742,
+        rpp: 6.435e9,
+        cf: 4022e-12,
+        r_source: f64::INFINITY,
+    };
+
+    /// The authors' firmware V4 (`Rvs` 2680 Ω, `Rvp` 956.6 kΩ, `C` 3135 pF).
+    pub const FIRMWARE_V4: Supply = Supply {
+        rps: 2680.0,
+        rpp: 956.6e3,
+        cf: 3135e-12,
+        r_source: f64::INFINITY,
+    };
+
+    /// The authors' firmware `V5_Closed_loop` (`Rvs` 2650 Ω, `Rvp` 987.6 kΩ, `C` 3113 pF).
+    pub const FIRMWARE_V5: Supply = Supply {
+        rps: 2650.0,
+        rpp: 987.6e3,
+        cf: 3113e-12,
+        r_source: f64::INFINITY,
+    };
+
+    /// The seed board's supply network: [`Supply::AUTHORS_MATLAB`].
+    pub const SEED: Supply = Supply::AUTHORS_MATLAB;
+
+    /// A validated supply without a source resistance; `rpp = f64::INFINITY` for a supply
+    /// without a bleeder.
     ///
     /// # Errors
     /// [`CoreError::OutOfRange`] naming the first offending field.
     pub fn new(rps: f64, rpp: f64, cf: f64) -> Result<Self> {
-        let s = Supply { rps, rpp, cf };
+        Supply::with_source(rps, rpp, cf, f64::INFINITY)
+    }
+
+    /// A validated supply whose HV source has the output resistance `r_source`, Ω.
+    ///
+    /// # Errors
+    /// [`CoreError::OutOfRange`] naming the first offending field.
+    pub fn with_source(rps: f64, rpp: f64, cf: f64, r_source: f64) -> Result<Self> {
+        let s = Supply {
+            rps,
+            rpp,
+            cf,
+            r_source,
+        };
         s.validate()?;
         Ok(s)
     }
 
-    /// Check every field (see [`Supply::new`]).
+    /// Check every field (see [`Supply::with_source`]).
     pub fn validate(&self) -> Result<()> {
         non_negative_finite("rps", "0 <= rps < inf", self.rps)?;
         positive_or_infinite("rpp", "0 < rpp <= inf", self.rpp)?;
-        positive_finite("cf", "0 < cf < inf", self.cf)
+        positive_finite("cf", "0 < cf < inf", self.cf)?;
+        positive_or_infinite("r_source", "0 < r_source <= inf", self.r_source)
+    }
+
+    /// The resistance from the output to small-signal ground, `Rpp ∥ Rsrc`, Ω (`∞` when
+    /// both are).
+    #[inline]
+    pub fn r_parallel(&self) -> f64 {
+        if self.r_source.is_infinite() {
+            self.rpp
+        } else if self.rpp.is_infinite() {
+            self.r_source
+        } else {
+            // Rpp·Rsrc/(Rpp + Rsrc) without overflowing the product
+            self.rpp / (1.0 + self.rpp / self.r_source)
+        }
     }
 
     /// Reactance magnitude of Cf, `1/(ωCf)`, Ω.
@@ -154,7 +222,8 @@ impl Supply {
         1.0 / (omega * self.cf)
     }
 
-    /// Exact supply impedance `Rpp ∥ (Rps + 1/(jωCf))`, Ω (`rpp = ∞` is no bleeder),
+    /// Exact supply impedance `(Rpp ∥ Rsrc) ∥ (Rps + 1/(jωCf))`, Ω (`∞` resistances are
+    /// open),
     /// evaluated in extended range: finite wherever the impedance is representable (it is
     /// at most `min(Rpp, |Rps + 1/(jωCf)|)`), whatever `1/(ωCf)`, `Rps/Rpp` or their
     /// squares would do in plain `f64`.
@@ -165,8 +234,9 @@ impl Supply {
     /// [`Supply::z`] at an extended-range `ω`, kept extended.
     pub(crate) fn z_extended(&self, omega: XComplex) -> XComplex {
         let zs = XComplex::real(self.rps).add(omega.mul(XComplex::imag(self.cf)).inv());
-        if self.rpp.is_finite() {
-            zs.inv().add(XComplex::real(self.rpp).inv()).inv()
+        let rpp = self.r_parallel();
+        if rpp.is_finite() {
+            zs.inv().add(XComplex::real(rpp).inv()).inv()
         } else {
             zs
         }
@@ -178,11 +248,12 @@ impl Supply {
     /// `ρ` is NaN if A1-14's arcsine argument left `[-1, 1]` (it cannot for valid input).
     pub fn a1_magnitude_angle(&self, omega: f64) -> (f64, f64) {
         let zc = self.zc(omega);
+        let rpp = self.r_parallel();
         let zs = libm::hypot(self.rps, zc);
-        let mag = zs / (1.0 + zs / self.rpp); // A1-10
+        let mag = zs / (1.0 + zs / rpp); // A1-10
         let gamma = libm::atan(self.rps / zc); // A1-11
         let om = core::f64::consts::FRAC_PI_2 - gamma; // A1-12
-        let s = (mag / self.rpp) * libm::sin(core::f64::consts::PI - om); // A1-13, A1-14
+        let s = (mag / rpp) * libm::sin(core::f64::consts::PI - om); // A1-13, A1-14
         let rho = if libm::fabs(s) <= 1.0 {
             om - libm::asin(s)
         } else {
@@ -251,6 +322,19 @@ mod tests {
         );
         let open = Supply::new(70.7, f64::INFINITY, 3e-9).unwrap().z(w);
         assert!((open - zs).norm() <= 1e-15 * zs.norm());
+        // a source resistance is one more path to small-signal ground
+        let r = 2e6;
+        let src = Supply::with_source(70.7, 6.4e9, 3e-9, r).unwrap().z(w);
+        let want = 1.0 / (1.0 / zs + 1.0 / s.rpp + 1.0 / r);
+        assert!((src - want).norm() <= 1e-13 * want.norm(), "{src} vs {want}");
+        let only = Supply::with_source(70.7, f64::INFINITY, 3e-9, r).unwrap().z(w);
+        assert!((only - 1.0 / (1.0 / zs + 1.0 / r)).norm() <= 1e-13 * only.norm());
+        assert_eq!(
+            Supply::with_source(1.0, 1e9, 1e-9, 0.0)
+                .unwrap_err()
+                .parameter(),
+            "r_source"
+        );
     }
 
     #[test]

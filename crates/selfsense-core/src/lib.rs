@@ -18,6 +18,7 @@
 #[cfg(feature = "alloc")]
 extern crate alloc;
 
+pub mod board;
 pub mod calibrate;
 pub mod chain;
 pub mod circuit;

@@ -54,7 +54,7 @@ pub fn config(substeps: usize, noise: bool, exact_tones: bool) -> SimConfig {
     SimConfig {
         fs: FS,
         substeps,
-        network: Network::SEED,
+        network: Network::from_board(&selfsense_core::board::Board::SEED),
         generator: Generator::sine(12.0, 10e3),
         supply: Supply::Trek(Trek::DEFAULT),
         signal: chain(0.1),

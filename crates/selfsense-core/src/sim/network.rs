@@ -23,12 +23,17 @@
 //! with `iz` the bidirectional Zener clamp (piecewise linear: zero below `zener_v`,
 //! `(|vj| − zener_v)/zener_r` above). Small-signal, the supply is
 //! `Zsup = Rpp ∥ (Rps + 1/(jωCf))` (seed eq. A1-10, exact parallel form).
+use crate::board::{Board, Clamp};
+use crate::circuit::{Circuit, Supply};
 use crate::error::check;
 use crate::error::{CoreError, Result};
 use num_complex::Complex64;
 
-/// Component values of the network (SI units). `zener_v = inf` disables the clamp;
-/// `rp = inf` (lossless dielectric) and `rpp = inf` are allowed.
+/// The simulator's flattened view of a set-up's network (SI units), built from the one
+/// description of it ([`Network::new`] from a [`Circuit`], a [`Supply`] and a [`Clamp`], or
+/// [`Network::from_board`]); it holds no constants of its own. `zener_v = inf` disables the
+/// clamp; `rpp = inf` is allowed (it is the supply's `Rpp ∥ Rsrc`). The transducer's Ca and
+/// Rp are per-sample inputs of the simulator, not part of the network.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Network {
     /// Measuring resistor Rm, Ω (> 0).
@@ -43,24 +48,32 @@ pub struct Network {
     pub rs: f64,
     /// Supply series resistance Rps, Ω (>= 0).
     pub rps: f64,
-    /// Supply parallel (bleeder) resistance Rpp, Ω (> 0, may be `inf`).
+    /// Resistance from the supply output to small-signal ground, `Rpp ∥ Rsrc`, Ω (> 0, may
+    /// be `inf`).
     pub rpp: f64,
     /// Supply filter capacitor Cf, F (> 0).
     pub cf: f64,
 }
 
 impl Network {
-    /// The seed board with its supply constants (design notes §1).
-    pub const SEED: Network = Network {
-        rm: 31.1e3,
-        ct: 220e-12,
-        zener_v: 13.0,
-        zener_r: 10.0,
-        rs: 1.0,
-        rps: 70.7,
-        rpp: 6.4e9,
-        cf: 3000e-12,
-    };
+    /// The network of a board's circuit, supply and clamp.
+    pub fn new(circuit: &Circuit, supply: &Supply, clamp: &Clamp) -> Network {
+        Network {
+            rm: circuit.rm,
+            ct: circuit.ct,
+            zener_v: clamp.v,
+            zener_r: clamp.r,
+            rs: circuit.rs,
+            rps: supply.rps,
+            rpp: supply.r_parallel(),
+            cf: supply.cf,
+        }
+    }
+
+    /// The network of a [`Board`].
+    pub fn from_board(board: &Board) -> Network {
+        Network::new(&board.circuit, &board.supply, &board.clamp)
+    }
 
     /// Check the fields, naming the first bad one.
     pub fn validate(&self) -> Result<()> {
@@ -100,15 +113,14 @@ impl Network {
         Ok(())
     }
 
-    /// Small-signal supply impedance `Rpp ∥ (Rps + 1/(jωCf))` at `f` Hz.
-    pub fn zsup(&self, f: f64) -> Complex64 {
-        let w = core::f64::consts::TAU * f;
-        let zc = Complex64::new(self.rps, -1.0 / (w * self.cf));
-        if self.rpp.is_infinite() {
-            zc
-        } else {
-            let zp = Complex64::new(self.rpp, 0.0);
-            zp * zc / (zp + zc)
+    /// The supply part as the solvers' [`Supply`] (its `rpp` already includes any source
+    /// resistance).
+    pub fn supply(&self) -> Supply {
+        Supply {
+            rps: self.rps,
+            rpp: self.rpp,
+            cf: self.cf,
+            r_source: f64::INFINITY,
         }
     }
 }

@@ -898,7 +898,7 @@ mod tests {
     /// 1/Ca of a kV drive: agreement to rounding of the terms' size.
     #[test]
     fn composed_substep_equals_the_two_stages() {
-        let co = Coeffs::new(&Network::SEED);
+        let co = Coeffs::new(&Network::from_board(&crate::board::Board::SEED));
         for &h in &[1e-6, 25e-6 / 4.0, 1e-7] {
             let st = Stepper::new(&co, D * h);
             for &(cp, cg, ce, gp) in &[

@@ -105,7 +105,7 @@ mod tests {
 
     #[test]
     fn sherman_morrison_is_the_direct_solve() {
-        let co = Coeffs::new(&Network::SEED);
+        let co = Coeffs::new(&Network::from_board(&crate::board::Board::SEED));
         let mut worst: f64 = 0.0;
         for &f in &[100.0, 1e3, 10e3, 37e3, 100e3] {
             let t = ToneResponse::new(&co, f);

@@ -24,7 +24,7 @@ fn config(fs: f64, f: f64, substeps: usize) -> SimConfig {
     SimConfig {
         fs,
         substeps,
-        network: Network::SEED,
+        network: Network::from_board(&crate::board::Board::SEED),
         generator: Generator::sine(12.0, f),
         supply: Supply::Ideal { gain: 1.0 },
         signal: chain(32),
@@ -80,7 +80,7 @@ fn phasor(x: &[f64], f: f64, fs: f64, s0: u64) -> Complex64 {
 fn vm_exact(n: &Network, f: f64, ca: f64, vg: Complex64) -> Complex64 {
     let w = core::f64::consts::TAU * f;
     let j = Complex64::new(0.0, 1.0);
-    let za = Complex64::new(n.rs, 0.0) + 1.0 / (j * w * ca) + n.zsup(f);
+    let za = Complex64::new(n.rs, 0.0) + 1.0 / (j * w * ca) + n.supply().z(w);
     let zt = 1.0 / (j * w * n.ct);
     let zj = za * zt / (za + zt);
     vg * n.rm / (n.rm + zj)
@@ -139,7 +139,7 @@ fn steady_state_matches_the_ac_solution() {
 
 #[test]
 fn state_phasor_agrees_with_impedances() {
-    let n = Network::SEED;
+    let n = Network::from_board(&crate::board::Board::SEED);
     let co = Coeffs::new(&n);
     for &f in &[1e3, 10e3, 100e3] {
         let x = co
@@ -648,7 +648,7 @@ fn timing_probe() {
 
 #[test]
 fn fast_stage_solve_equals_the_generic_solve() {
-    let mut n = Network::SEED;
+    let mut n = Network::from_board(&crate::board::Board::SEED);
     for &zv in &[f64::INFINITY, 13.0] {
         n.zener_v = zv;
         let co = Coeffs::new(&n);
