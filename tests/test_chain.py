@@ -25,9 +25,9 @@ def test_seed_preset_phase_and_magnitude():
     )
     assert -np.angle(c.response(10e3), deg=True) == pytest.approx(90.0, abs=1e-9)
     assert abs(c.response(10e3)) == pytest.approx(0.1 / math.sqrt(2), rel=1e-14)
-    assert c.adc.lsb == 2.5 / 4096 and c.adc.fs == 40e3
+    assert c.adc.lsb == 2.5 / 4096
     up = Chain.upgrade_1mhz()
-    assert up.adc.bits == 16 and up.adc.fs == 1e6
+    assert up.adc.bits == 16
     # The upgrade keeps the tone/corner ratio: 10 kHz sees what 1 kHz sees on the seed board.
     assert up.response(10e3) == pytest.approx(c.response(1e3), rel=1e-14)
 
@@ -111,11 +111,16 @@ def test_adc_conversions():
         ("cutoff", dict(cutoff=float("nan"))),
         ("q", dict(q=0.0)),
         ("offset", dict(offset=float("inf"))),
-        ("bits", dict(adc=Adc(0, 0.0, 2.5))),
-        ("v_max", dict(adc=Adc(12, 0.0, -1.0))),
+        ("bits", dict(adc=dict(bits=0))),
+        ("v_max", dict(adc=dict(v_max=-1.0))),
     ],
 )
 def test_validation_names_the_field(field, kw):
+    adc = kw.pop("adc", None)
+    if adc is not None:  # an Adc is validated when it is made
+        with pytest.raises(SelfsenseError, match=field):
+            Adc(**{"bits": 12, "v_min": 0.0, "v_max": 2.5, **adc})
+        return
     base = dict(gain=1.0, attenuation=0.1, cutoff=10e3, q=0.7, offset=1.25)
     base.update(kw)
     with pytest.raises(SelfsenseError, match=field):

@@ -10,6 +10,7 @@ re-exported here: the names would shadow their modules.
 
 from selfsense._core import CalibrationMap, PhaseDetector, SelfsenseError, __version__
 from selfsense.align import Alignment, AlignmentError, align
+from selfsense.board import Board, Clamp
 from selfsense.calibration import Calibration, fit, select_model
 from selfsense.chain import Adc, Chain
 from selfsense.circuit import Circuit, Supply
@@ -49,12 +50,14 @@ __all__ = [
     "Alignment",
     "AlignmentError",
     "BilinearCalibration",
+    "Board",
     "Biquad",
     "Calibration",
     "CalibrationMap",
     "Chain",
     "Circuit",
     "CircularDea",
+    "Clamp",
     "Design",
     "FitStatus",
     "FixtureCalibration",

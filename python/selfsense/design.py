@@ -306,7 +306,7 @@ def noise_bound(
     quantization : bool, default True
         Add ``LSB/sqrt(12)`` (only with a chain).
     fs : float, optional
-        Sample rate, Hz (for ``update_rate``; defaults to ``chain_vm.adc.fs``).
+        Sample rate, Hz (for ``update_rate``; e.g. :attr:`selfsense.Board.fs`).
     method : str, default "phasor"
         Solver whose Jacobian is used.
 
@@ -337,8 +337,6 @@ def noise_bound(
         g[..., 2] ** 2 + g[..., 3] ** 2
     )
     std = np.sqrt(var)
-    if fs is None and chain_vm is not None:
-        fs = chain_vm.adc.fs
     return NoiseBound(
         std,
         std / math.sqrt(factor),

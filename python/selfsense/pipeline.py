@@ -28,13 +28,14 @@ def _chain_args(chain: Any) -> tuple | None:
 
 
 def build_pipeline(
-    f: float,
-    fs: float,
-    window_length: int,
+    f: float | None = None,
+    fs: float | None = None,
+    window_length: int | None = None,
     hop: int | None = None,
     *,
-    circuit: Any,
-    supply: Any,
+    board: Any = None,
+    circuit: Any = None,
+    supply: Any = None,
     method: str = "phasor",
     estimate: str = "rs",
     chain_vnet: Any = None,
@@ -51,18 +52,25 @@ def build_pipeline(
 
     Parameters
     ----------
-    f : float
-        Sensing frequency, Hz.
-    fs : float
-        ADC sample rate, Hz.
-    window_length : int
-        Demodulation window, samples.
+    f : float, optional
+        Sensing frequency, Hz (default ``board.f``).
+    fs : float, optional
+        ADC sample rate, Hz (default ``board.fs``).
+    window_length : int, optional
+        Demodulation window, samples (default: ten sensing cycles, ``round(10 fs / f)``).
     hop : int, optional
         Samples per update (default ``window_length``); the loop runs at ``fs / hop`` Hz.
-    circuit : selfsense.Circuit
-        Rm, Ct, Rs, Rp (ohm, farad); ``rp=None`` is a lossless dielectric.
-    supply : selfsense.Supply
-        The HV supply's output network (ohm, ohm, farad).
+    board : selfsense.Board, str or path, optional
+        The set-up (a :class:`~selfsense.Board`, a preset name or a board file): the
+        tone, the sample rate, the network, the supply and both channels' chains, so that
+        the pipeline takes the board's ADC codes in (Vnet, Vm) order. Explicit ``f``,
+        ``fs``, ``circuit``, ``supply``, ``chain_vnet`` or ``chain_vm`` override its parts
+        (e.g. a fitted circuit).
+    circuit : selfsense.Circuit, optional
+        Rm, Ct, Rs, Rp (ohm, farad); ``rp=None`` is a lossless dielectric. Required without
+        a board.
+    supply : selfsense.Supply, optional
+        The HV supply's output network (ohm, ohm, farad). Required without a board.
     method : {"phasor", "a1_exact", "a1", "a1_printed"}
         Capacitance solver.
     estimate : {"rs", "rp"}
@@ -95,6 +103,23 @@ def build_pipeline(
     selfsense._core.Pipeline
         Call ``process(codes)`` per block; set ``setpoint``; read ``command``.
     """
+    if board is not None:
+        from selfsense.board import resolve
+
+        b = resolve(board)
+        f = b.f if f is None else f
+        fs = b.fs if fs is None else fs
+        circuit = b.circuit if circuit is None else circuit
+        supply = b.supply if supply is None else supply
+        chain_vnet = b.vnet if chain_vnet is None else chain_vnet
+        chain_vm = b.vm if chain_vm is None else chain_vm
+    for name, v in (("f", f), ("fs", fs), ("circuit", circuit), ("supply", supply)):
+        if v is None:
+            from selfsense.errors import ParameterError
+
+            raise ParameterError(f"build_pipeline: {name} is needed (or a board)", parameter=name)
+    if window_length is None:
+        window_length = max(1, round(10 * float(fs) / float(f)))  # type: ignore[arg-type]
     rp = math.inf if getattr(circuit, "rp", None) is None else float(circuit.rp)
     cal = calibration
     if health is not None and not isinstance(health, Mapping):

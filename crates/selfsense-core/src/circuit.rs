@@ -167,6 +167,21 @@ impl Supply {
         r_source: f64::INFINITY,
     };
 
+    /// ESTIMATE for the Trek 50/12 amplifier (Rps 1 kΩ, Rpp 1 GΩ, Cf 10 nF): not published
+    /// by the manufacturer, an order-of-magnitude guess for a 50 kV laboratory amplifier's
+    /// output stage, to be replaced by a fitted value.
+    pub const TREK_50_12_ESTIMATE: Supply = Supply {
+        rps: 1e3,
+        rpp: 1e9,
+        cf: 10e-9,
+        r_source: f64::INFINITY,
+    };
+
+    /// ESTIMATE for the EMCO C80 DC-DC converter: the authors ran it with their MATLAB
+    /// script's constants ([`Supply::AUTHORS_MATLAB`]); its real output network is not
+    /// published. Fit before trusting.
+    pub const EMCO_C80_ESTIMATE: Supply = Supply::AUTHORS_MATLAB;
+
     /// The seed board's supply network: [`Supply::AUTHORS_MATLAB`].
     pub const SEED: Supply = Supply::AUTHORS_MATLAB;
 

@@ -5,6 +5,7 @@
 use pyo3::prelude::*;
 
 mod arrays;
+mod board;
 mod calibrate;
 mod chain;
 mod control;
@@ -21,6 +22,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("STATE_VERSION", selfsense_core::state::STATE_VERSION)?;
     error::register(m)?;
+    board::register(m)?;
     demod::register(m)?;
     control::register(m)?;
     calibrate::register(m)?;

@@ -363,7 +363,7 @@ impl PyPipeline {
             chain_vnet: chain_vnet.map(chain).transpose()?,
             chain_vm: chain_vm.map(chain).transpose()?,
             circuit: Circuit { rm, ct, rs, rp },
-            supply: Supply { rps, rpp, cf },
+            supply: Supply::new(rps, rpp, cf).py()?,
             method: parse_method(method, estimate)?,
             calibration,
             filter_cutoff,

@@ -6,7 +6,6 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1};
 use pyo3::exceptions::{PyKeyError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use selfsense_core::chain::{Adc, Chain};
 use selfsense_core::sim::{
     Dds, Emco, Generator, Input, Inputs, Network, Noise, Record, SimConfig, Simulator, Supply,
     Table, Tone, Trek, MAX_TONES,
@@ -56,54 +55,6 @@ fn get_dict<'py>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<Option<Bound<'py
     }
 }
 
-fn chain(d: Option<Bound<'_, PyDict>>, what: &str, default_att: f64) -> PyResult<Chain> {
-    let empty = d.is_none();
-    let d = match d {
-        Some(d) => d,
-        None => {
-            return Ok(Chain {
-                gain: 1.0,
-                attenuation: default_att,
-                cutoff: 10e3,
-                q: core::f64::consts::FRAC_1_SQRT_2,
-                offset: 1.25,
-                adc: Adc {
-                    bits: 12,
-                    v_min: 0.0,
-                    v_max: 2.5,
-                },
-            })
-        }
-    };
-    let _ = empty;
-    check_keys(
-        &d,
-        what,
-        &[
-            "gain",
-            "attenuation",
-            "cutoff",
-            "q",
-            "offset",
-            "bits",
-            "v_min",
-            "v_max",
-        ],
-    )?;
-    Ok(Chain {
-        gain: get_f(&d, "gain", 1.0)?,
-        attenuation: get_f(&d, "attenuation", default_att)?,
-        cutoff: get_f(&d, "cutoff", 10e3)?,
-        q: get_f(&d, "q", core::f64::consts::FRAC_1_SQRT_2)?,
-        offset: get_f(&d, "offset", 1.25)?,
-        adc: Adc {
-            bits: get_u(&d, "bits", 12)? as u32,
-            v_min: get_f(&d, "v_min", 0.0)?,
-            v_max: get_f(&d, "v_max", 2.5)?,
-        },
-    })
-}
-
 fn table(obj: Option<Bound<'_, PyAny>>, name: &str) -> PyResult<Table> {
     let mut t = Table::ZERO;
     let Some(obj) = obj.filter(|o| !o.is_none()) else {
@@ -135,20 +86,16 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
         d,
         "config",
         &[
-            "fs",
+            "board",
             "substeps",
-            "network",
             "tones",
             "offset",
             "dds",
             "supply",
-            "signal",
-            "reference",
             "noise",
             "exact_tones",
         ],
     )?;
-    let fs = get_f(d, "fs", f64::NAN)?;
     let exact_tones = match d.get_item("exact_tones")? {
         Some(v) if !v.is_none() => v
             .extract::<bool>()
@@ -156,25 +103,12 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
         _ => true,
     };
     let substeps = get_u(d, "substeps", 1)? as usize;
-    let mut network = Network::SEED;
-    if let Some(n) = get_dict(d, "network")? {
-        check_keys(
-            &n,
-            "network",
-            &["rm", "ct", "zener_v", "zener_r", "rs", "rps", "rpp", "cf"],
-        )?;
-        let s = Network::SEED;
-        network = Network {
-            rm: get_f(&n, "rm", s.rm)?,
-            ct: get_f(&n, "ct", s.ct)?,
-            zener_v: get_f(&n, "zener_v", s.zener_v)?,
-            zener_r: get_f(&n, "zener_r", s.zener_r)?,
-            rs: get_f(&n, "rs", s.rs)?,
-            rps: get_f(&n, "rps", s.rps)?,
-            rpp: get_f(&n, "rpp", s.rpp)?,
-            cf: get_f(&n, "cf", s.cf)?,
-        };
-    }
+    let board = match d.get_item("board")? {
+        Some(b) if !b.is_none() => crate::board::board_arg(&b)?,
+        _ => selfsense_core::board::Board::SEED,
+    };
+    let network = Network::from_board(&board);
+    let fs = board.fs;
     let mut generator = Generator {
         tones: [Tone::default(); MAX_TONES],
         n_tones: 0,
@@ -264,8 +198,8 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
             }
         }
     };
-    let signal = chain(get_dict(d, "signal")?, "signal", 0.1)?;
-    let reference = chain(get_dict(d, "reference")?, "reference", 0.05)?;
+    let signal = board.vm;
+    let reference = board.vnet;
     let mut noise = Noise::OFF;
     if let Some(n) = get_dict(d, "noise")? {
         check_keys(

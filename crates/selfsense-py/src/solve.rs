@@ -89,7 +89,7 @@ fn forward<'py>(
     let vnet = Complex64::new(vnet.0, vnet.1);
     let net = Network::new(
         &Circuit { rm, ct, rs, rp },
-        &Supply { rps, rpp, cf },
+        &Supply::new(rps, rpp, cf).py()?,
         f,
         vnet,
     )
@@ -168,7 +168,7 @@ fn solver(
     };
     Solver::new(
         &circuit,
-        &Supply { rps, rpp, cf },
+        &Supply::new(rps, rpp, cf).py()?,
         f,
         parse_method(method, estimate)?,
     )

@@ -1,8 +1,10 @@
 """Configuration dataclasses of the simulator (SI units throughout).
 
-A :class:`SimulationConfig` describes one set-up: sample rate, network, generator tones,
-HV supply, the two measurement chains and the noise. ``to_dict()`` gives the plain dict the
-Rust core (:class:`selfsense._core.Simulator`) validates; the core names any bad parameter.
+A :class:`SimulationConfig` describes one simulated run: the set-up (a
+:class:`selfsense.Board`: network, supply network, clamp, both channels' chains and ADCs,
+sample rate, sensing tone), the generator's tones, the HV amplifier model and the noise.
+``to_dict()`` gives the plain dict the Rust core (:class:`selfsense._core.Simulator`)
+validates; the core names any bad parameter.
 """
 
 from __future__ import annotations
@@ -12,11 +14,11 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Union
 
+from selfsense.board import Board
+
 __all__ = [
-    "Network",
     "Tone",
     "DDS",
-    "ChainConfig",
     "IdealSupply",
     "TrekSupply",
     "EmcoSupply",
@@ -83,52 +85,6 @@ def auto_substeps(
 
 
 @dataclass
-class Network:
-    """The sensing network of seed Fig. 1d / S1 (defaults: the seed board and supply).
-
-    Parameters
-    ----------
-    rm : float
-        Measuring resistor Rm, Ω.
-    ct : float
-        Transient-suppression capacitor Ct, F.
-    zener_v : float
-        Clamp voltage of the bidirectional Zener pair, V (``inf``: no clamp).
-    zener_r : float
-        Zener on-resistance beyond the clamp voltage, Ω.
-    rs : float
-        Transducer electrode (series) resistance Rs, Ω.
-    rps : float
-        Supply series resistance Rps, Ω.
-    rpp : float
-        Supply parallel resistance Rpp, Ω (may be ``inf``).
-    cf : float
-        Supply filter capacitor Cf, F.
-    """
-
-    rm: float = 31.1e3
-    ct: float = 220e-12
-    zener_v: float = 13.0
-    zener_r: float = 10.0
-    rs: float = 1.0
-    rps: float = 70.7
-    rpp: float = 6.4e9
-    cf: float = 3000e-12
-
-    def circuit(self, rp: float | None = None):
-        """The board and transducer part as a :class:`selfsense.Circuit` (for the solver)."""
-        from selfsense.circuit import Circuit
-
-        return Circuit(self.rm, self.ct, self.rs, rp)
-
-    def supply(self):
-        """The supply output network as a :class:`selfsense.Supply` (for the solver)."""
-        from selfsense.circuit import Supply
-
-        return Supply(self.rps, self.rpp, self.cf)
-
-
-@dataclass
 class Tone:
     """One generator tone ``amplitude · cos(2π·frequency·t + phase)``.
 
@@ -167,61 +123,6 @@ class DDS:
     acc_bits: int = 28
     phase_bits: int = 12
     dac_bits: int = 10
-
-
-@dataclass
-class ChainConfig:
-    """A measurement chain: amplifier, attenuator, 2nd-order low-pass, offset, ADC.
-
-    Parameters
-    ----------
-    gain : float
-        Amplifier gain, V/V.
-    attenuation : float
-        Attenuator ratio, V/V (0.1 for 10:1).
-    cutoff : float
-        Low-pass corner, Hz (``inf``: none).
-    q : float
-        Low-pass quality factor (Butterworth 1/√2).
-    offset : float
-        Level shift, V.
-    bits : int
-        ADC resolution, bits.
-    v_min, v_max : float
-        ADC input range, V.
-    """
-
-    gain: float = 1.0
-    attenuation: float = 0.1
-    cutoff: float = 10e3
-    q: float = 1 / math.sqrt(2)
-    offset: float = 1.25
-    bits: int = 12
-    v_min: float = 0.0
-    v_max: float = 2.5
-
-    def to_chain(self):
-        """The same chain as a :class:`selfsense.Chain` (the project's one chain model)."""
-        from selfsense.chain import Adc, Chain
-
-        return Chain(
-            self.gain,
-            self.attenuation,
-            self.cutoff,
-            self.q,
-            self.offset,
-            Adc(int(self.bits), self.v_min, self.v_max),
-        )
-
-    def response(self, f: float) -> complex:
-        """Small-signal response from chain input to ADC pin at ``f`` Hz, V/V
-        (:meth:`selfsense.Chain.response`)."""
-        return complex(self.to_chain().response(f))
-
-    @property
-    def lsb(self) -> float:
-        """Volts per ADC code."""
-        return (self.v_max - self.v_min) / 2.0**self.bits
 
 
 @dataclass
@@ -290,7 +191,7 @@ class EmcoSupply:
     kind: str = field(default="emco", init=False)
 
 
-Supply = Union[IdealSupply, TrekSupply, EmcoSupply]
+Supply = IdealSupply | TrekSupply | EmcoSupply
 
 
 @dataclass
@@ -329,30 +230,28 @@ class NoiseConfig:
 
 @dataclass
 class SimulationConfig:
-    """One simulated set-up.
+    """One simulated run on one set-up.
 
     Parameters
     ----------
-    fs : float
-        ADC sample rate, Hz (40 kHz on the seed board, 1 MHz for the upgrade).
-    tones : sequence of Tone
-        Generator tones (Vnet).
+    board : Board
+        The set-up (default: :meth:`Board.seed`): network, supply network, clamp, the Vnet
+        and Vm channels' chains and ADCs, the sample rate ``board.fs`` and the sensing
+        tone ``board.amplitude`` at ``board.f``. The simulator emits codes in the
+        library's channel order (Vnet, Vm).
+    tones : sequence of Tone, optional
+        Generator tones (Vnet); default: the board's sensing tone.
     substeps : int, optional
         Integration substeps per ADC sample (1-32); default: :func:`auto_substeps` for
         the highest tone (phasor error ≤ 2e-5) and, with ripple on, the ripple's response
         within :data:`RIPPLE_TOLERANCE`.
-    network : Network
-        Sensing network.
     offset : float
         Generator DC offset, V.
     dds : DDS, optional
         DDS quantisation of the generator.
     supply : IdealSupply, TrekSupply or EmcoSupply
-        HV supply model.
-    signal : ChainConfig
-        Chain of the Vm channel (ADC channel 0).
-    reference : ChainConfig
-        Chain of the Vnet channel (ADC channel 1).
+        HV amplifier model (the command → HV output dynamics; the small-signal output
+        network is ``board.supply``).
     noise : NoiseConfig
         Noise sources.
     exact_tones : bool
@@ -361,24 +260,33 @@ class SimulationConfig:
         the tones' modulation by Ca(t), Rp(t)), default True. Ignored with ``dds``.
     """
 
-    fs: float
-    tones: Sequence[Tone]
+    board: Board = field(default_factory=Board.seed)
+    tones: Sequence[Tone] | None = None
     substeps: int | None = None
-    network: Network = field(default_factory=Network)
     offset: float = 0.0
     dds: DDS | None = None
     supply: Supply = field(default_factory=IdealSupply)
-    signal: ChainConfig = field(default_factory=ChainConfig)
-    reference: ChainConfig = field(default_factory=lambda: ChainConfig(attenuation=0.05))
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     exact_tones: bool = True
+
+    @property
+    def fs(self) -> float:
+        """ADC sample rate, Hz (``board.fs``)."""
+        return float(self.board.fs)
+
+    @property
+    def resolved_tones(self) -> list[Tone]:
+        """The generator tones used (explicit, or the board's sensing tone)."""
+        if self.tones is None:
+            return [Tone(float(self.board.amplitude), float(self.board.f))]
+        return list(self.tones)
 
     @property
     def resolved_substeps(self) -> int:
         """The substep count used (explicit or automatic)."""
         if self.substeps is not None:
             return int(self.substeps)
-        f_max = max((t.frequency for t in self.tones), default=0.0)
+        f_max = max((t.frequency for t in self.resolved_tones), default=0.0)
         m = auto_substeps(self.fs, f_max, exact_tones=self.exact_tones and self.dds is None)
         if self.noise.ripple:
             # the supply ripple is integrated (second order): its response to 3 %
@@ -398,15 +306,12 @@ class SimulationConfig:
         a = self.noise.adc_rms
         n["adc_rms"] = (float(a), float(a)) if isinstance(a, (int, float)) else tuple(a)
         return {
-            "fs": float(self.fs),
+            "board": self.board,
             "substeps": self.resolved_substeps,
             "exact_tones": bool(self.exact_tones),
-            "network": asdict(self.network),
-            "tones": [(t.amplitude, t.frequency, t.phase) for t in self.tones],
+            "tones": [(t.amplitude, t.frequency, t.phase) for t in self.resolved_tones],
             "offset": float(self.offset),
             "dds": asdict(self.dds) if self.dds is not None else None,
             "supply": asdict(self.supply),
-            "signal": asdict(self.signal),
-            "reference": asdict(self.reference),
             "noise": n,
         }

@@ -5,15 +5,13 @@ Figures are the seed paper's and the design notes' (§1, §3); what is assumed i
 
 from __future__ import annotations
 
+from selfsense.board import Board
 from selfsense.sim.config import (
     DDS,
-    ChainConfig,
     EmcoSupply,
     IdealSupply,
-    Network,
     NoiseConfig,
     SimulationConfig,
-    Tone,
     TrekSupply,
 )
 
@@ -230,24 +228,35 @@ def paper_noise(seed: int = 0, load_g: float = 0.0) -> NoiseConfig:
     )
 
 
+def _board(base: Board, board: Board | None, fs, f, amplitude) -> Board:
+    b = base if board is None else board
+    changes = {
+        k: float(v) for k, v in (("fs", fs), ("f", f), ("amplitude", amplitude)) if v is not None
+    }
+    return b.replace(**changes) if changes else b
+
+
 def seed_board(
-    fs: float = 40e3,
-    f: float = 1e3,
-    amplitude: float = 12.0,
+    fs: float | None = None,
+    f: float | None = None,
+    amplitude: float | None = None,
     *,
+    board: Board | None = None,
     supply=None,
     noise=None,
     dds: bool = False,
     substeps=None,
 ) -> SimulationConfig:
-    """The seed's board: 12 V (24 V p-p) at 1 kHz, seed network (Rm 31.1 kΩ, Ct 220 pF,
-    Zener clamp), INA (gain 1, assumed) → 10:1 → 2nd-order 10 kHz Butterworth → +1.25 V →
-    12-bit 0-2.5 V ADC at 40 kHz; reference channel Vnet × 0.05 through the same filter.
+    """A run on the seed's board (:meth:`selfsense.Board.seed`: 12 V at 1 kHz, 40 kHz,
+    Rm 31.1 kΩ, Ct 220 pF, Zener clamp, INA gain 1 (assumed) → 10:1 → 2nd-order 10 kHz
+    Butterworth → +1.25 V → 12-bit 0-2.5 V ADC; Vnet × 0.05 through the same filter).
 
     Parameters
     ----------
-    fs, f, amplitude : float
-        ADC rate (Hz), sensing frequency (Hz), generator amplitude (V).
+    fs, f, amplitude : float, optional
+        ADC rate (Hz), sensing frequency (Hz), generator amplitude (V); default the board's.
+    board : Board, optional
+        Another set-up to start from (default :meth:`selfsense.Board.seed`).
     supply : IdealSupply, TrekSupply or EmcoSupply, optional
         Default: ideal (command in volts).
     noise : NoiseConfig, optional
@@ -258,35 +267,34 @@ def seed_board(
         Default: automatic.
     """
     return SimulationConfig(
-        fs=fs,
-        tones=[Tone(amplitude, f)],
+        board=_board(Board.seed(), board, fs, f, amplitude),
         substeps=substeps,
-        network=Network(),
         dds=DDS() if dds else None,
         supply=supply if supply is not None else IdealSupply(),
-        signal=ChainConfig(gain=1.0, attenuation=0.1, cutoff=10e3, offset=1.25, bits=12),
-        reference=ChainConfig(gain=1.0, attenuation=0.05, cutoff=10e3, offset=1.25, bits=12),
         noise=noise if noise is not None else NoiseConfig(),
     )
 
 
 def upgrade_board(
-    fs: float = 1e6,
-    f: float = 10e3,
-    amplitude: float = 12.0,
+    fs: float | None = None,
+    f: float | None = None,
+    amplitude: float | None = None,
     *,
+    board: Board | None = None,
     supply=None,
     noise=None,
     substeps=None,
 ) -> SimulationConfig:
-    """The seed's proposed upgrade: 1 MS/s, 10 kHz sine, 1 kHz updates. Assumed chain: INA
-    gain 1, 10:1, 2nd-order 100 kHz Butterworth (a 10 kHz corner would sit on the tone),
-    16-bit 0-2.5 V ADC.
+    """A run on the seed's proposed upgrade (:meth:`selfsense.Board.upgrade`): 1 MS/s,
+    10 kHz sine, 1 kHz updates; assumed chains: INA gain 1, 10:1 (Vnet 20:1), 2nd-order
+    100 kHz Butterworth (a 10 kHz corner would sit on the tone), 16-bit 0-2.5 V ADC.
 
     Parameters
     ----------
-    fs, f, amplitude : float
-        ADC rate (Hz), sensing frequency (Hz), generator amplitude (V).
+    fs, f, amplitude : float, optional
+        ADC rate (Hz), sensing frequency (Hz), generator amplitude (V); default the board's.
+    board : Board, optional
+        Another set-up to start from (default :meth:`selfsense.Board.upgrade`).
     supply : IdealSupply, TrekSupply or EmcoSupply, optional
         Default: ideal (command in volts).
     noise : NoiseConfig, optional
@@ -295,12 +303,8 @@ def upgrade_board(
         Default: automatic.
     """
     return SimulationConfig(
-        fs=fs,
-        tones=[Tone(amplitude, f)],
+        board=_board(Board.upgrade(), board, fs, f, amplitude),
         substeps=substeps,
-        network=Network(),
         supply=supply if supply is not None else IdealSupply(),
-        signal=ChainConfig(attenuation=0.1, cutoff=100e3, bits=16),
-        reference=ChainConfig(attenuation=0.05, cutoff=100e3, bits=16),
         noise=noise if noise is not None else NoiseConfig(),
     )

@@ -12,7 +12,8 @@ from typing import Union
 import numpy as np
 
 from selfsense._core import PhaseDetector, Simulator
-from selfsense.sim.config import Network, SimulationConfig
+from selfsense.board import Board
+from selfsense.sim.config import SimulationConfig
 
 __all__ = [
     "Block",
@@ -121,7 +122,7 @@ def stream(
     dtype = np.dtype(dtype)
     if dtype.kind not in "ui":
         raise ValueError(f"dtype must be an integer dtype, got {dtype}")
-    bits = max(config.signal.bits, config.reference.bits)
+    bits = max(config.board.vm.adc.bits, config.board.vnet.adc.bits)
     if 2**bits - 1 > np.iinfo(dtype).max:
         raise ValueError(f"dtype {dtype} cannot hold {bits}-bit ADC codes")
     sim = Simulator(config.to_dict())
@@ -178,38 +179,39 @@ def simulate(config: SimulationConfig, duration: float, **kwargs) -> Block:
 
 
 def ac_solution(
-    network: Network, f: float, ca: float, rp: float = math.inf, vnet: complex = 1.0
+    network: Board, f: float, ca: float, rp: float = math.inf, vnet: complex = 1.0
 ) -> dict:
-    """Exact small-signal phasors of the network at ``f`` Hz from its impedances
-    (independent of the simulator's state-space form).
+    """Exact small-signal phasors of a board's network at ``f`` Hz (the core's forward
+    model, :func:`selfsense.forward`), for transducer capacitance ``ca`` (F) and
+    dielectric resistance ``rp`` (ohm) driven by the generator phasor ``vnet`` (V).
 
     Parameters
     ----------
-    network : Network
-        Component values.
-    f : float
-        Frequency, Hz.
-    ca, rp : float
-        Transducer capacitance (F) and parallel resistance (Ω).
+    network : Board
+        The set-up (its circuit, with ``rp`` replaced, and its supply network).
+    f, ca, rp : float
+        Frequency (Hz), capacitance (F), parallel resistance (ohm).
     vnet : complex
         Generator phasor, V.
 
     Returns
     -------
     dict
-        ``vm``, ``vj``, ``vo`` (V), ``ia``, ``im`` (A), ``zsup`` (Ω) as complex numbers.
+        Phasors ``vm``, ``vj``, ``vo`` (V), ``ia``, ``im`` (A) and the supply impedance
+        ``zsup`` (ohm).
     """
-    w = 2 * math.pi * f
-    zc = complex(network.rps, -1 / (w * network.cf))
-    zsup = zc if math.isinf(network.rpp) else network.rpp * zc / (network.rpp + zc)
-    zca = 1 / (1j * w * ca) if math.isinf(rp) else 1 / (1j * w * ca + 1 / rp)
-    za = network.rs + zca + zsup
-    zt = 1 / (1j * w * network.ct)
-    zj = za * zt / (za + zt)
-    im = vnet / (network.rm + zj)
-    vj = im * zj
-    ia = vj / za
-    return {"vm": im * network.rm, "vj": vj, "vo": ia * zsup, "ia": ia, "im": im, "zsup": zsup}
+    from selfsense.solve import forward
+
+    circuit = network.circuit.replace(rp=rp)
+    r = forward(np.array([float(ca)]), circuit, network.supply, float(f), complex(vnet))
+    return {
+        "vm": complex(r.vm[0]),
+        "vj": complex(r.vj[0]),
+        "vo": complex(r.vo[0]),
+        "ia": complex(r.ia[0]),
+        "im": complex(r.im[0]),
+        "zsup": network.supply.impedance(float(f)),
+    }
 
 
 def phasors_from_codes(
@@ -248,8 +250,8 @@ def phasors_from_codes(
     x = det.process(np.ascontiguousarray(codes))
     if start:
         x = x * np.exp(2j * np.pi * f * start / config.fs)
-    vm = x[:, 0] * config.signal.lsb / config.signal.response(f)
-    vnet = x[:, 1] * config.reference.lsb / config.reference.response(f)
+    vm = config.board.vm.deembed(x[:, 0], f)
+    vnet = config.board.vnet.deembed(x[:, 1], f)
     return vm, vnet
 
 
@@ -263,8 +265,8 @@ def project_solve(vm, vnet, f, network, method: str = "phasor"):
         De-embedded Vm and Vnet phasors, V.
     f : float
         Sensing frequency, Hz.
-    network : Network
-        The simulated network (its circuit and supply parts are passed to the solver).
+    network : Board
+        The simulated set-up (its circuit and supply are passed to the solver).
     method : str
         Solver method (see :func:`selfsense.solve_capacitance`).
 
@@ -275,7 +277,7 @@ def project_solve(vm, vnet, f, network, method: str = "phasor"):
     """
     from selfsense.solve import solve_capacitance
 
-    return solve_capacitance(vnet, vm, network.circuit(), network.supply(), f, method)
+    return solve_capacitance(vnet, vm, network.circuit, network.supply, f, method)
 
 
 @dataclass
@@ -344,7 +346,7 @@ def round_trip(
     """
     if solve is None:
         solve = project_solve
-    f = config.tones[0].frequency
+    f = config.resolved_tones[0].frequency
     n = int(round(duration * config.fs))
     vm_all, vn_all = [], []
     det = PhaseDetector(f, config.fs, window_length, None, 2, "iq", window)
@@ -352,10 +354,10 @@ def round_trip(
         x = det.process(b.codes)
         vm_all.append(x[:, 0])
         vn_all.append(x[:, 1])
-    x0 = np.concatenate(vm_all) * config.signal.lsb / config.signal.response(f)
-    x1 = np.concatenate(vn_all) * config.reference.lsb / config.reference.response(f)
+    x0 = config.board.vm.deembed(np.concatenate(vm_all), f)
+    x1 = config.board.vnet.deembed(np.concatenate(vn_all), f)
     k = np.arange(x0.size)
     t = (k * window_length + (window_length - 1) / 2) / config.fs
     ca_true = np.asarray(ca(t), float) if callable(ca) else np.full(t.shape, float(ca))
-    est = np.asarray(solve(x0, x1, f, config.network), float)
+    est = np.asarray(solve(x0, x1, f, config.board), float)
     return RoundTrip(t, ca_true, est, x0, x1)
