@@ -48,7 +48,7 @@ import tomli_w
 from selfsense._core import Board, Clamp
 from selfsense.errors import ParameterError, ParameterTypeError
 
-__all__ = ["Board", "Clamp", "dumps", "load", "resolve", "save"]
+__all__ = ["Board", "Clamp", "as_json", "dumps", "load", "resolve", "save"]
 
 
 def _json_safe(v: Any) -> Any:
@@ -58,6 +58,12 @@ def _json_safe(v: Any) -> Any:
     if isinstance(v, float) and math.isinf(v):
         return "inf" if v > 0 else "-inf"
     return v
+
+
+def as_json(board: Board) -> dict[str, Any]:
+    """:meth:`Board.to_dict` with infinite floats as the strings ``"inf"``/``"-inf"``, for
+    JSON (a recording's metadata); :meth:`Board.from_dict` reads it back."""
+    return _json_safe(board.to_dict())
 
 
 def _format(path: Path, fmt: str | None) -> str:
@@ -90,7 +96,7 @@ def dumps(board: Board, format: str = "toml") -> str:
     if format == "toml":
         return tomli_w.dumps(d)
     if format == "json":
-        return json.dumps(_json_safe(d), indent=2) + "\n"
+        return json.dumps(as_json(board), indent=2) + "\n"
     raise ParameterError(
         f"format = {format!r}: expected 'toml' or 'json'", parameter="format", value=format
     )

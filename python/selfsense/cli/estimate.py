@@ -3,9 +3,12 @@ recording of the board's two ADC channels, or live from a board on a serial port
 
 The input recording (``selfsense.io`` format, .npz or .csv) holds either a column
 ``codes`` shaped (n, 2) (Vnet, Vm ADC codes) or two columns ``vnet`` and ``vm`` (volts),
-and metadata ``fs`` and ``f`` (Hz); optional metadata ``circuit`` / ``supply`` (dicts of
-SI values) and ``chain_vnet`` / ``chain_vm`` (dicts like ``selfsense.chain.Chain``) are
-used unless overridden by flags. The output recording has one row per window: ``t``
+and metadata: the set-up as ``board`` (the dict of :meth:`selfsense.Board.to_dict`, as
+``selfsense simulate`` writes it), or, in older recordings, ``fs``, ``f``, ``circuit``,
+``supply``, ``chain_vnet`` and ``chain_vm``. ``--board`` (a preset name or a board file)
+replaces the stored set-up; ``--fs``, ``--f``, ``--circuit`` and ``--supply`` change its
+parts. Live from a board (``--serial``) the set-up is ``--board`` (default: the seed
+board), so the codes are de-embedded through the same chains as a file of that board. The output recording has one row per window: ``t``
 (s, window centre), ``ca`` (F), ``rs`` (ohm), ``x`` (calibrated variable, when a
 calibration is given) and ``status`` (solver status code)."""
 
@@ -48,12 +51,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="solver",
     )
     p.add_argument(
-        "--circuit", default=None, help="'authors_board' or rm=...,ct=...,rs=...[,rp=...] (SI)"
+        "--board",
+        default=None,
+        metavar="NAME|FILE",
+        help="the set-up: a preset (seed, upgrade, firmware_v4_collect, firmware_v4, "
+        "firmware_v5) or a board file (.toml/.json); default: the recording's, else seed",
+    )
+    p.add_argument(
+        "--circuit",
+        default=None,
+        help="change the board's circuit: 'authors_board' or rm=...,ct=...,rs=...[,rp=...] (SI)",
     )
     p.add_argument(
         "--supply",
         default=None,
-        help="'authors_firmware', 'trek_50_12', 'emco_c80' or rps=...,rpp=...,cf=...",
+        help="change the board's supply: 'authors_matlab', 'firmware_v4_collect', "
+        "'firmware_v4', 'firmware_v5', 'trek_50_12', 'emco_c80' or rps=...,rpp=...,cf=...",
     )
     p.add_argument(
         "--calibration",
@@ -63,68 +76,100 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plot", help="write a figure of Ca (and x) against time to this PNG")
 
 
-def _parse_obj(spec: str | None, meta: dict | None, cls: Any, default: str) -> Any:
-    if spec is None and meta:
-        return cls(**meta)
-    spec = spec or default
+def _parse_obj(spec: str, cls: Any) -> Any:
+    from selfsense.errors import ParameterError, UnknownNameError
+
+    name = cls.__name__.lower()
     if "=" not in spec:
         factory = getattr(cls, spec, None)
-        if factory is None:
-            raise ValueError(f"unknown {cls.__name__.lower()} preset {spec!r}")
+        if factory is None or spec.startswith("_"):
+            raise UnknownNameError(f"unknown {name} preset {spec!r}", parameter=name, value=spec)
         return factory()
     kv = {}
     for part in spec.split(","):
         k, _, v = part.partition("=")
-        kv[k.strip()] = float(v)
+        try:
+            kv[k.strip()] = float(v)
+        except ValueError:
+            raise ParameterError(
+                f"--{name}: {k.strip()}={v!r} is not a number", parameter=k.strip(), value=v
+            ) from None
     return cls(**kv)
 
 
-def _chain(meta: dict | None) -> Any:
-    from selfsense.chain import Adc, Chain
+def _stored_board(meta: dict) -> Any:
+    """The set-up a recording's metadata describes (None when it has none)."""
+    from selfsense.board import Board
 
-    if not meta:
+    if "board" in meta:
+        return Board.from_dict(meta["board"])
+    legacy = {k: meta[k] for k in ("circuit", "supply") if meta.get(k)}
+    for key, field in (("chain_vnet", "vnet"), ("chain_vm", "vm")):
+        if meta.get(key):
+            legacy[field] = meta[key]
+    if not legacy and not (meta.get("fs") and meta.get("f")):
         return None
-    return Chain(**{**meta, "adc": Adc(**meta["adc"])})
+    b = Board.seed()
+    return b.replace(**legacy) if legacy else b
 
 
-def _pipeline(args, meta):
+def resolve_board(args: argparse.Namespace, meta: dict) -> Any:
+    """The board for this run: ``--board``, else the recording's, else the seed board;
+    then ``--fs``, ``--f``, ``--circuit`` and ``--supply`` change its parts."""
     from selfsense import Circuit, Supply
+    from selfsense.board import Board, resolve
+
+    stored = _stored_board(meta)
+    b = resolve(args.board) if args.board else (stored or Board.seed())
+    changes: dict[str, Any] = {}
+    fs = args.fs or (None if args.board else meta.get("fs"))
+    f = args.f or (None if args.board else meta.get("f"))
+    if fs:
+        changes["fs"] = float(fs)
+    if f:
+        changes["f"] = float(f)
+    if args.circuit:
+        changes["circuit"] = _parse_obj(args.circuit, Circuit)
+    if args.supply:
+        changes["supply"] = _parse_obj(args.supply, Supply)
+    return b.replace(**changes) if changes else b
+
+
+def _pipeline(args, meta, volts: bool = False):
     from selfsense.pipeline import build_pipeline
 
-    fs = args.fs or meta.get("fs")
-    f = args.f or meta.get("f")
-    if not fs or not f:
-        raise ValueError(
-            "fs and f are needed: give --fs and --f or store them in the recording's meta"
-        )
+    board = resolve_board(args, meta)
+    fs, f = board.fs, board.f
     n = args.window_length or int(round(10 * fs / f))
-    circuit = _parse_obj(args.circuit, meta.get("circuit"), Circuit, "authors_board")
-    supply = _parse_obj(args.supply, meta.get("supply"), Supply, "authors_firmware")
     cal = None
     if args.calibration:
         from selfsense.calibration import Calibration
 
         with open(args.calibration) as fh:
             cal = Calibration.from_json(fh.read())
+    # volts at the network (columns vnet, vm) are not de-embedded; ADC codes are, through
+    # the board's chains
+    setup: dict[str, Any] = (
+        {"f": f, "fs": fs, "circuit": board.circuit, "supply": board.supply}
+        if volts
+        else {"board": board}
+    )
     pipe = build_pipeline(
-        f,
-        fs,
-        n,
-        args.hop,
-        circuit=circuit,
-        supply=supply,
+        window_length=n,
+        hop=args.hop,
         method=args.method,
-        chain_vnet=_chain(meta.get("chain_vnet")),
-        chain_vm=_chain(meta.get("chain_vm")),
         calibration=cal,
         window=args.window,
+        **setup,
     )
     return pipe, fs, n, (args.hop or n), cal is not None
 
 
-def _columns(block: dict) -> np.ndarray:
+def _columns(block: dict, order: list[int] | None = None) -> np.ndarray:
     if "codes" in block:
-        return block["codes"]
+        codes = block["codes"]
+        # a board whose raw stream is (Vm, Vnet): put it into the library's (Vnet, Vm)
+        return codes if order in (None, [0, 1]) else np.ascontiguousarray(codes[:, order])
     if "vnet" in block and "vm" in block:
         return np.stack([block["vnet"], block["vm"]], axis=1)
     raise KeyError("the recording needs a 'codes' column (n, 2) or 'vnet' and 'vm' columns")
@@ -143,7 +188,9 @@ def run(args: argparse.Namespace) -> int:
     path = Path(args.input)
     head = load(path) if path.suffix.lower() == ".csv" else None
     meta = head.meta if head else _npz_meta(path)
-    pipe, fs, n, hop, calibrated = _pipeline(args, meta)
+    first = head.columns if head else next(iter(iter_chunks(path)), {})
+    pipe, fs, n, hop, calibrated = _pipeline(args, meta, volts="codes" not in first)
+    order = list(resolve_board(args, meta).columns)
     from rich.progress import track
 
     blocks = [head.columns] if head else iter_chunks(path)
@@ -157,7 +204,7 @@ def run(args: argparse.Namespace) -> int:
         disable=args.quiet or total < 4,
         transient=True,
     ):
-        r = records(pipe.process(_columns(block)))
+        r = records(pipe.process(_columns(block, order)))
         m = len(r["ca"])
         out["t"].append(((k + np.arange(m)) * hop + (n - 1) / 2) / fs)
         k += m
@@ -252,6 +299,7 @@ def _live(args) -> int:
 
     meta: dict = {}
     pipe, fs, n, hop, _ = _pipeline(args, meta)
+    order = list(resolve_board(args, meta).columns)  # the board's (Vnet, Vm) columns
     port = open_port(args.serial, args.baud)
     reader = FrameReader()
     t0 = time.monotonic()
@@ -270,7 +318,8 @@ def _live(args) -> int:
                         f"gap: {reader.stats.gaps[-1].samples} samples lost, detector restarted",
                         file=sys.stderr,
                     )
-                r = records(pipe.process(frame.data))
+                data = frame.data if order == [0, 1] else frame.data[:, order]
+                r = records(pipe.process(np.ascontiguousarray(data)))
                 for ca, st in zip(r["ca"], r["solve_status"]):
                     windows += 1
                     if not args.quiet:

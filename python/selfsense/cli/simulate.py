@@ -24,7 +24,6 @@ metadata: fs, f, circuit, supply and both channels' chains (what ``estimate`` ne
 from __future__ import annotations
 
 import argparse
-import dataclasses
 
 import numpy as np
 
@@ -55,8 +54,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", help="TOML file with the keys below (flags override it)")
     p.add_argument(
         "--board",
-        choices=["seed", "upgrade"],
-        help="seed (40 kHz ADC, 1 kHz sine) or upgrade (1 MHz, 10 kHz)",
+        metavar="NAME|FILE",
+        help="the set-up: a preset (seed: 40 kHz ADC, 1 kHz sine; upgrade: 1 MHz, 10 kHz; "
+        "firmware_v4_collect, firmware_v4, firmware_v5) or a board file (.toml/.json)",
     )
     p.add_argument(
         "--supply", choices=["ideal", "trek", "emco"], help="HV supply model (default trek)"
@@ -153,7 +153,9 @@ def run(args: argparse.Namespace) -> int:
     from selfsense.transducers import weight
 
     sc = _scenario(args)
-    board = presets.seed_board if sc["board"] == "seed" else presets.upgrade_board
+    from selfsense.board import as_json, resolve
+
+    board = resolve(sc["board"])  # a preset name or a board file
     supply = {"ideal": presets.IdealSupply(), "trek": presets.trek(), "emco": presets.emco()}.get(
         sc["supply"]
     )
@@ -168,9 +170,9 @@ def run(args: argparse.Namespace) -> int:
         if sc["noise"]
         else None
     )
-    cfg = board(supply=supply, noise=noise)
+    cfg = presets.seed_board(board=board, supply=supply, noise=noise)
     fs = float(cfg.fs)
-    f = float(cfg.tones[0].frequency)
+    f = float(cfg.board.f)
     duration = float(sc["duration"])
     n = int(round(duration * fs))
     hv = _hv(sc)
@@ -189,10 +191,7 @@ def run(args: argparse.Namespace) -> int:
         "fs": fs,
         "f": f,
         "scenario": sc,
-        "circuit": dataclasses.asdict(cfg.network.circuit()),
-        "supply": dataclasses.asdict(cfg.network.supply()),
-        "chain_vnet": dataclasses.asdict(cfg.reference.to_chain()),
-        "chain_vm": dataclasses.asdict(cfg.signal.to_chain()),
+        "board": as_json(cfg.board),
     }
     spec = {"codes": ("int32", (2,), "code"), "ca_true": ("float64", (), "F")}
     from rich.progress import Progress
