@@ -143,7 +143,7 @@ impl Chain {
                 f64::MAX / self.gain,
             ));
         }
-        if !(self.cutoff > 0.0) {
+        if self.cutoff.is_nan() || self.cutoff <= 0.0 {
             return Err(CoreError::range(
                 "cutoff",
                 self.cutoff,

@@ -681,9 +681,9 @@ impl HealthMonitor {
             // (split at the window's centre: the DC balance wants the Vm sum before it)
             let head = if ch.stride == 0 {
                 let v = ch.data.first().map_or(0.0, |v| v.to_f64());
-                st.scan(core::iter::repeat(v).take(kc), rails, span, need);
+                st.scan(core::iter::repeat_n(v, kc), rails, span, need);
                 let head = st.sum;
-                st.scan(core::iter::repeat(v).take(n - kc), rails, span, need);
+                st.scan(core::iter::repeat_n(v, n - kc), rails, span, need);
                 head
             } else {
                 let mut it = ch
@@ -969,6 +969,7 @@ impl HealthMonitor {
     /// tail is complete, holds no rail sample, each channel's rms residual about its fit is
     /// at most `tail_residual` × its tone amplitude, and the window has no stuck channel
     /// and no lost sample.
+    #[allow(clippy::needless_range_loop)] // row/column indices of a small dense matrix
     fn tail_phasors(&self, raw: u16) -> Option<(Complex64, Complex64)> {
         let (s, hw, cfg) = (&self.state, &self.sensing, &self.cfg);
         let l = hw.tail_len(cfg);
@@ -994,7 +995,8 @@ impl HealthMonitor {
             let zc = Complex64::new(beta[2], -beta[3]);
             let fit: f64 = beta.iter().zip(&s.tail_rhs[c]).map(|(b, r)| b * r).sum();
             let rms = libm::sqrt((s.tail_sq[c] - fit).max(0.0) / l as f64);
-            if !(rms <= cfg.tail_residual * zc.norm()) {
+            let bound = cfg.tail_residual * zc.norm();
+            if rms.is_nan() || bound.is_nan() || rms > bound {
                 return None;
             }
             z[c] = zc * hw.deembed[c];
@@ -1031,7 +1033,8 @@ impl HealthMonitor {
                 (y.re, y.im)
             }
         };
-        if g > 0.0 && !(g <= cfg.max_tan_delta * b) {
+        let bound = cfg.max_tan_delta * b;
+        if g > 0.0 && (bound.is_nan() || g > bound) {
             return (faults::BREAKDOWN, g);
         }
         (0, g)
@@ -1318,10 +1321,12 @@ impl Scan {
 
 /// Solve the 4×4 system `a·x = b` by Gaussian elimination with partial pivoting
 /// (`None` if singular or not finite).
+#[allow(clippy::needless_range_loop)] // row/column indices of a small dense matrix
 fn solve4(mut a: [[f64; 4]; 4], mut b: [f64; 4]) -> Option<[f64; 4]> {
     for k in 0..4 {
         let p = (k..4).max_by(|&i, &j| libm::fabs(a[i][k]).total_cmp(&libm::fabs(a[j][k])))?;
-        if !(libm::fabs(a[p][k]) > 0.0) {
+        let pivot = libm::fabs(a[p][k]);
+        if pivot.is_nan() || pivot <= 0.0 {
             return None;
         }
         a.swap(k, p);

@@ -245,7 +245,7 @@ impl<'f> Identifier<'f> {
                 if !s[i].is_finite() {
                     return Fit::failed(FitStatus::NotFinite);
                 }
-                if !(s[i] > 0.0) {
+                if s[i].is_nan() || s[i] <= 0.0 {
                     return Fit::failed(FitStatus::BadSigma);
                 }
             }
@@ -290,7 +290,7 @@ impl<'f> Identifier<'f> {
                     q[0] = q[0].max(0.0);
                     q[2] = q[2].max(0.0);
                 }
-                if !(q[1] > 0.0) {
+                if q[1].is_nan() || q[1] <= 0.0 {
                     lambda *= 10.0;
                     continue;
                 }
@@ -406,7 +406,7 @@ impl<'f> Identifier<'f> {
         out: FitOutput<'_>,
     ) -> Result<()> {
         let k = self.omega.len();
-        if zt.len() % k != 0 {
+        if !zt.len().is_multiple_of(k) {
             return Err(CoreError::Shape {
                 name: "zt",
                 what: "elements (a multiple of the tone count)",
@@ -480,6 +480,7 @@ impl<'f> Identifier<'f> {
     }
 
     /// Gauss-Newton normal matrix `Σ w Re(J^H J)` and gradient `Σ w Re(J^H r)`.
+    #[allow(clippy::needless_range_loop)] // row/column indices of a small dense matrix
     fn normal(
         &self,
         zt: &[Complex64],
@@ -621,6 +622,7 @@ fn model(p: &[f64; 3], omega: f64) -> Complex64 {
 }
 
 /// Solve `a δ = g` with `δ_i = −p_i` for every `fixed[i]` (the parameter moves to its bound 0).
+#[allow(clippy::needless_range_loop)] // row/column indices of a small dense matrix
 fn solve_fixed(
     a: &[[f64; 3]; 3],
     g: &[f64; 3],
@@ -653,6 +655,7 @@ fn solve_fixed(
 /// Cholesky factor `L` (lower) of the symmetric positive definite `a` after symmetric
 /// equilibration `D⁻¹ a D⁻¹` with `D = diag(√a_ii)`; `None` if `a` is not positive definite
 /// to working precision. Returns `(L, D)`.
+#[allow(clippy::needless_range_loop)] // row/column indices of a small dense matrix
 fn cholesky<const N: usize>(a: &[[f64; N]; N]) -> Option<([[f64; N]; N], [f64; N])> {
     let mut d = [0.0; N];
     for i in 0..N {
@@ -670,7 +673,7 @@ fn cholesky<const N: usize>(a: &[[f64; N]; N]) -> Option<([[f64; N]; N], [f64; N
             }
             if i == j {
                 // Pivot of the unit-diagonal matrix: a relative test of definiteness.
-                if !(s > 1e-13) {
+                if s.is_nan() || s <= 1e-13 {
                     return None;
                 }
                 l[i][i] = libm::sqrt(s);

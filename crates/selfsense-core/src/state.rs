@@ -1312,7 +1312,7 @@ mod resume_tests {
             let mut s2 = st.clone();
             let d = &mut s2.detectors[trial % 2];
             let pick = |r: u64| {
-                if r % 3 == 0 {
+                if r.is_multiple_of(3) {
                     extremes[(r / 3) as usize % extremes.len()]
                 } else {
                     r % 5000

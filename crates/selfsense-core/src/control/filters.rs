@@ -436,7 +436,7 @@ mod tests {
         let lp = Biquad::lowpass(1000.0, core::f64::consts::FRAC_1_SQRT_2, fs).unwrap();
         assert!((gain(&lp, 0.0) - 1.0).abs() < 1e-12);
         assert!((gain(&lp, 1000.0) - core::f64::consts::FRAC_1_SQRT_2).abs() < 1e-12);
-        let hp = Biquad::highpass(50.0, 0.7071, fs).unwrap();
+        let hp = Biquad::highpass(50.0, core::f64::consts::FRAC_1_SQRT_2, fs).unwrap();
         assert!(gain(&hp, 0.0) < 1e-12 && (gain(&hp, 10_000.0) - 1.0).abs() < 1e-3);
         let n = Biquad::notch(1000.0, 5.0, fs).unwrap();
         assert!(gain(&n, 1000.0) < 1e-12);
@@ -451,7 +451,7 @@ mod tests {
 
     #[test]
     fn biquad_dc_step_settles_to_dc_gain() {
-        let mut lp = Biquad::lowpass(100.0, 0.7071, 10_000.0).unwrap();
+        let mut lp = Biquad::lowpass(100.0, core::f64::consts::FRAC_1_SQRT_2, 10_000.0).unwrap();
         let mut y = 0.0;
         for _ in 0..5000 {
             y = lp.step(2.0);

@@ -116,7 +116,7 @@ impl PidConfig {
                 f64::INFINITY,
             ));
         }
-        if self.out_min.is_nan() || self.out_max.is_nan() || !(self.out_min < self.out_max) {
+        if self.out_min.is_nan() || self.out_max.is_nan() || self.out_min >= self.out_max {
             return Err(CoreError::range(
                 "out_max",
                 self.out_max,
@@ -125,7 +125,7 @@ impl PidConfig {
                 f64::INFINITY,
             ));
         }
-        if self.int_min.is_nan() || self.int_max.is_nan() || !(self.int_min <= self.int_max) {
+        if self.int_min.is_nan() || self.int_max.is_nan() || self.int_min > self.int_max {
             return Err(CoreError::range(
                 "int_max",
                 self.int_max,
@@ -134,7 +134,7 @@ impl PidConfig {
                 f64::INFINITY,
             ));
         }
-        if !(self.slew > 0.0) {
+        if self.slew.is_nan() || self.slew <= 0.0 {
             return Err(CoreError::range(
                 "slew",
                 self.slew,

@@ -57,7 +57,8 @@ impl DetectorConfig {
             return Err(CoreError::range("f", self.f, "0 < f < fs/2", 0.0, nyq));
         }
         // f/fs must be representable well away from DC (not underflowing to 0).
-        if !(self.f / self.fs >= 1e-12) {
+        let ratio = self.f / self.fs;
+        if ratio.is_nan() || ratio < 1e-12 {
             return Err(CoreError::range(
                 "f",
                 self.f,
@@ -876,7 +877,7 @@ mod tests {
         );
         let mut d = PhaseDetector::new(ok).unwrap();
         let x = [0.0f64; 9];
-        let mut out = [Complex64::new(0.0, 0.0); 0];
+        let mut out: [Complex64; 0] = [];
         assert_eq!(
             d.process(&Frames::interleaved(&x, 3).unwrap(), &mut out)
                 .unwrap_err()

@@ -101,7 +101,7 @@ impl<'a, S: Sample> Frames<'a, S> {
                 f64::INFINITY,
             ));
         }
-        if data.len() % channels != 0 {
+        if !data.len().is_multiple_of(channels) {
             return Err(CoreError::Shape {
                 name: "x",
                 what: "elements (a multiple of channels)",

@@ -23,7 +23,7 @@ pub(crate) fn iq_interleaved<S: Sample, const C: usize, const L: usize>(
     x: &[S],
     acc: &mut [[f64; 2]],
 ) {
-    debug_assert!(L % C == 0);
+    debug_assert!(L.is_multiple_of(C));
     let n = tre.len().min(tim.len()).min(x.len());
     let full = n / L * L;
     let mut ar = [0.0f64; L];
@@ -44,14 +44,14 @@ pub(crate) fn iq_interleaved<S: Sample, const C: usize, const L: usize>(
         ar[l] += tre[full + l] * v;
         ai[l] += tim[full + l] * v;
     }
-    for c in 0..C {
+    for (c, a) in acc[..C].iter_mut().enumerate() {
         let (mut sr, mut si) = (0.0, 0.0);
         for l in (c..L).step_by(C) {
             sr += ar[l];
             si += ai[l];
         }
-        acc[c][0] += sr;
-        acc[c][1] += si;
+        a[0] += sr;
+        a[1] += si;
     }
 }
 
@@ -199,14 +199,14 @@ pub(crate) unsafe fn iq_i16_avx512<const C: usize>(
         ar[l] += tre[full + l] * v;
         ai[l] += tim[full + l] * v;
     }
-    for c in 0..C {
+    for (c, a) in acc[..C].iter_mut().enumerate() {
         let (mut sr, mut si) = (0.0, 0.0);
         for l in (c..L).step_by(C) {
             sr += ar[l];
             si += ai[l];
         }
-        acc[c][0] += sr;
-        acc[c][1] += si;
+        a[0] += sr;
+        a[1] += si;
     }
 }
 

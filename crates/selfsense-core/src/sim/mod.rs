@@ -459,7 +459,7 @@ impl Simulator {
                 f64::INFINITY,
             ));
         }
-        if !(rp > 0.0) {
+        if rp.is_nan() || rp <= 0.0 {
             return Err(CoreError::range(
                 "rp",
                 rp,
@@ -699,8 +699,8 @@ impl Simulator {
                 xn[2] - self.xp[i][2],
             ];
             let a = re3(&d, z);
-            for k in 0..3 {
-                self.x[k] -= a[k];
+            for (x, a) in self.x.iter_mut().zip(&a) {
+                *x -= a;
             }
             self.xp[i] = xn;
             self.ex[i] = z;

@@ -66,7 +66,7 @@ impl Network {
     pub fn validate(&self) -> Result<()> {
         check::positive("rm", self.rm)?;
         check::positive("ct", self.ct)?;
-        if !(self.zener_v > 0.0) {
+        if self.zener_v.is_nan() || self.zener_v <= 0.0 {
             return Err(CoreError::range(
                 "zener_v",
                 self.zener_v,
@@ -78,7 +78,7 @@ impl Network {
         check::positive("zener_r", self.zener_r)?;
         check::non_negative("rs", self.rs)?;
         check::non_negative("rps", self.rps)?;
-        if !(self.rpp > 0.0) {
+        if self.rpp.is_nan() || self.rpp <= 0.0 {
             return Err(CoreError::range(
                 "rpp",
                 self.rpp,
@@ -232,6 +232,7 @@ impl Coeffs {
     /// consistent, at most a few passes). `guess` picks the first region.
     #[inline(always)]
     #[allow(dead_code)]
+    #[allow(clippy::too_many_arguments)] // an internal kernel: the state and inputs of one step
     pub fn implicit_solve(
         &self,
         d: f64,
@@ -300,6 +301,7 @@ pub(crate) fn solve3(m: &[[f64; 3]; 3], r: &[f64; 3]) -> [f64; 3] {
 
 /// Complex 3×3 solve by Gaussian elimination with partial pivoting (backward stable: the
 /// phasor problem at low frequency is ill-conditioned, ≈ 1e5, where the adjugate is not).
+#[allow(clippy::needless_range_loop)] // row/column indices of a small dense matrix
 pub(crate) fn solve3c(m: &[[Complex64; 3]; 3], r: &[Complex64; 3]) -> [Complex64; 3] {
     let mut a = *m;
     let mut b = *r;

@@ -193,7 +193,7 @@ impl Table {
                     f64::INFINITY,
                 ));
             }
-            if i > 0 && !(self.v[i] > self.v[i - 1]) {
+            if i > 0 && (self.v[i].is_nan() || self.v[i] <= self.v[i - 1]) {
                 return Err(CoreError::range(
                     name,
                     self.v[i],
@@ -227,8 +227,8 @@ pub(crate) struct Lut {
 impl Lut {
     pub fn new(t: &Table) -> Self {
         let mut slope = [0.0; TABLE_POINTS];
-        for i in 1..t.n {
-            slope[i] = (t.rms[i] - t.rms[i - 1]) / (t.v[i] - t.v[i - 1]);
+        for (i, s) in slope.iter_mut().enumerate().take(t.n).skip(1) {
+            *s = (t.rms[i] - t.rms[i - 1]) / (t.v[i] - t.v[i - 1]);
         }
         Lut {
             v: t.v,

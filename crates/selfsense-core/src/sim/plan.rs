@@ -416,7 +416,7 @@ fn quiet_sources(
         cref,
         ..
     } = p;
-    for k in 0..nk {
+    for (k, cref_k) in cref[..nk].iter_mut().enumerate() {
         for j in 0..m {
             let q = j * nk + k;
             // the model is linear inside the substep
@@ -427,7 +427,7 @@ fn quiet_sources(
             refc.step(*vg0, vgg[q], vg1[q]);
             *vg0 = vg1[q];
         }
-        cref[k] = refc.quantize(refc.output() + 0.0);
+        *cref_k = refc.quantize(refc.output() + 0.0);
     }
 }
 

@@ -278,9 +278,8 @@ struct DdsState {
 impl GenState {
     pub fn new(g: &Generator, fs: f64, offsets: &[f64]) -> Self {
         let mut oscs: [Option<Osc>; MAX_TONES] = Default::default();
-        for i in 0..g.n_tones {
-            let t = g.tones[i];
-            oscs[i] = Some(Osc::new(
+        for (i, (osc, t)) in oscs[..g.n_tones].iter_mut().zip(&g.tones).enumerate() {
+            *osc = Some(Osc::new(
                 t.amplitude,
                 g.actual_frequency(i),
                 t.phase,
@@ -290,9 +289,8 @@ impl GenState {
         }
         let dds = g.dds.map(|d| {
             let mut tones = [(0.0, 0.0, 0.0); MAX_TONES];
-            for i in 0..g.n_tones {
-                let t = g.tones[i];
-                tones[i] = (
+            for (i, (tone, t)) in tones[..g.n_tones].iter_mut().zip(&g.tones).enumerate() {
+                *tone = (
                     t.amplitude,
                     g.actual_frequency(i) / fs,
                     t.phase / core::f64::consts::TAU,

@@ -111,7 +111,7 @@ impl Supply {
             Supply::Trek(t) => {
                 check::positive("gain", t.gain)?;
                 check::positive("slew", t.slew)?;
-                if !(t.bandwidth > 0.0) {
+                if t.bandwidth.is_nan() || t.bandwidth <= 0.0 {
                     return Err(CoreError::range(
                         "bandwidth",
                         t.bandwidth,
@@ -120,7 +120,7 @@ impl Supply {
                         f64::INFINITY,
                     ));
                 }
-                if !(t.i_limit > 0.0) {
+                if t.i_limit.is_nan() || t.i_limit <= 0.0 {
                     return Err(CoreError::range(
                         "i_limit",
                         t.i_limit,

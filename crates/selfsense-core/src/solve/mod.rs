@@ -157,6 +157,7 @@ pub(crate) const IN_RANGE_HI: f64 = 9.745e288; // < 2^960
 
 /// `IN_RANGE_LO <= v <= IN_RANGE_HI` (false for NaN), branch-free.
 #[inline(always)]
+#[allow(clippy::manual_range_contains)] // `&` instead of `contains`'s `&&`: no branch in the vector kernels
 pub(crate) fn in_range(v: f64) -> bool {
     (v >= IN_RANGE_LO) & (v <= IN_RANGE_HI)
 }
