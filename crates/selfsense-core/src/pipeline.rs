@@ -33,6 +33,8 @@ use crate::solve::{Method, Solution, Solver, Status, Unknown};
 use alloc::vec::Vec;
 use num_complex::Complex64;
 
+pub(crate) mod checkpoint;
+
 /// Most sensing tones a pipeline demodulates at once.
 pub const MAX_TONES: usize = crate::health::MAX_TONES;
 

@@ -1,5 +1,10 @@
 //! Checkpoints: the saved state of every streaming object, and its restore.
 //!
+//! This module holds what every checkpoint shares: the byte envelope (magic, version,
+//! kind, sections, checksum), its reader and writer, the configuration [`Fingerprint`]
+//! and the [`Checkpoint`] / [`Resumable`] traits. Each component's state struct and its
+//! byte form live beside the component and are named here.
+//!
 //! Each streaming object has a plain-data state struct and a pair of methods,
 //! `state()` (take a snapshot) and `restore(&State)` (resume from one):
 //!
@@ -35,12 +40,17 @@
 //! version newer than [`STATE_VERSION`], a wrong kind and a checksum mismatch. Bodies are
 //! sequences of `u64`/`f64` words (`f64` as its IEEE bits, so NaN payloads and signed
 //! zeros survive).
-use crate::control::PidOutput;
 use crate::error::{CoreError, Result};
 #[cfg(feature = "alloc")]
-use crate::pipeline::WindowRecord;
-#[cfg(feature = "alloc")]
 use alloc::vec::Vec;
+
+// Each component's state and its byte form live beside the component; the paths here are
+// the public ones.
+pub use crate::control::checkpoint::{BiquadState, LowPass1State, PidState};
+#[cfg(feature = "alloc")]
+pub use crate::demod::checkpoint::DetectorState;
+#[cfg(feature = "alloc")]
+pub use crate::pipeline::checkpoint::PipelineState;
 
 /// Format version written by this build (and the newest it reads).
 pub const STATE_VERSION: u16 = 1;
@@ -118,84 +128,6 @@ impl Fingerprint {
     }
 }
 
-/// A [`PhaseDetector`](crate::demod::PhaseDetector)'s stream position and accumulators.
-#[cfg(feature = "alloc")]
-#[derive(Debug, Clone, PartialEq)]
-pub struct DetectorState {
-    /// Fingerprint of the detector's configuration and tables.
-    pub fingerprint: u64,
-    /// Samples (frames) consumed so far.
-    pub samples_seen: u64,
-    /// Windows emitted so far.
-    pub windows_emitted: u64,
-    /// `slots × channels` accumulators, slot-major (`[re, im]` or `[s1, s2]`).
-    pub accumulators: Vec<[f64; 2]>,
-}
-
-/// A [`Pid`](crate::control::Pid)'s state.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PidState {
-    /// Fingerprint of the controller's configuration.
-    pub fingerprint: u64,
-    /// Integral term, output units.
-    pub integral: f64,
-    /// Filtered derivative term, output units.
-    pub deriv: f64,
-    /// Previous derivative error `c·r − y`.
-    pub prev_ed: f64,
-    /// Whether the derivative has been primed (a step has run since the reset).
-    pub primed: bool,
-    /// The last step's output.
-    pub last: PidOutput,
-    /// Whether a step has produced an output (slew limiting starts from it).
-    pub has_output: bool,
-    /// Manual-mode output (`None`: automatic).
-    pub manual: Option<f64>,
-}
-
-/// A [`LowPass1`](crate::control::LowPass1)'s state.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LowPass1State {
-    /// Fingerprint of the filter's cutoff and step.
-    pub fingerprint: u64,
-    /// Output.
-    pub y: f64,
-    /// Whether the output has been initialised.
-    pub primed: bool,
-}
-
-/// A [`Biquad`](crate::control::Biquad)'s state.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BiquadState {
-    /// Fingerprint of the coefficients.
-    pub fingerprint: u64,
-    /// Transposed direct form II registers.
-    pub s: [f64; 2],
-}
-
-/// A [`Pipeline`](crate::pipeline::Pipeline)'s state: every component's, plus the loop's.
-#[cfg(feature = "alloc")]
-#[derive(Debug, Clone, PartialEq)]
-pub struct PipelineState {
-    /// Fingerprint of the whole configuration (detectors, chains, solvers, calibration,
-    /// filter, controller).
-    pub fingerprint: u64,
-    /// One per sensing tone, tone 0 first.
-    pub detectors: Vec<DetectorState>,
-    /// The low-pass's, if the pipeline has one.
-    pub filter: Option<LowPass1State>,
-    /// The controller's, if the pipeline has one.
-    pub pid: Option<PidState>,
-    /// The setpoint (NaN: never set).
-    pub setpoint: f64,
-    /// The HV command set for pipelines without a controller, V (NaN: unknown).
-    pub drive: f64,
-    /// The health monitor's, if the pipeline has one.
-    pub health: Option<crate::health::HealthState>,
-    /// The last window's record (a report, restored as it was, NaNs included).
-    pub last: WindowRecord,
-}
-
 /// Check that a value the object keeps finite is finite.
 pub(crate) fn finite(v: f64, reason: &'static str) -> Result<()> {
     if v.is_finite() {
@@ -207,7 +139,7 @@ pub(crate) fn finite(v: f64, reason: &'static str) -> Result<()> {
 
 /// Kinds of checkpoint, the byte after the version.
 #[cfg(feature = "alloc")]
-mod kind {
+pub(crate) mod kind {
     pub const DETECTOR: u8 = 1;
     pub const PID: u8 = 2;
     pub const LOWPASS1: u8 = 3;
@@ -217,7 +149,7 @@ mod kind {
 
 /// Section tags.
 #[cfg(feature = "alloc")]
-mod tag {
+pub(crate) mod tag {
     /// The object's own fields (every kind has exactly one).
     pub const BODY: u8 = 1;
     /// A nested checkpoint of a component (pipeline: detectors, filter, controller).
@@ -230,14 +162,14 @@ mod tag {
 
 /// Writes sections of words.
 #[cfg(feature = "alloc")]
-struct Writer {
+pub(crate) struct Writer {
     buf: Vec<u8>,
     open: usize,
 }
 
 #[cfg(feature = "alloc")]
 impl Writer {
-    fn new(kind: u8) -> Self {
+    pub(crate) fn new(kind: u8) -> Self {
         let mut buf = Vec::with_capacity(128);
         buf.extend_from_slice(&MAGIC);
         buf.extend_from_slice(&STATE_VERSION.to_le_bytes());
@@ -246,32 +178,32 @@ impl Writer {
         Writer { buf, open: 0 }
     }
 
-    fn begin(&mut self, tag: u8) {
+    pub(crate) fn begin(&mut self, tag: u8) {
         self.buf.push(tag);
         self.open = self.buf.len();
         self.buf.extend_from_slice(&[0; 4]);
     }
 
-    fn end(&mut self) {
+    pub(crate) fn end(&mut self) {
         let len = (self.buf.len() - self.open - 4) as u32;
         self.buf[self.open..self.open + 4].copy_from_slice(&len.to_le_bytes());
     }
 
-    fn section(&mut self, tag: u8, body: &[u8]) {
+    pub(crate) fn section(&mut self, tag: u8, body: &[u8]) {
         self.begin(tag);
         self.buf.extend_from_slice(body);
         self.end();
     }
 
-    fn u64(&mut self, v: u64) {
+    pub(crate) fn u64(&mut self, v: u64) {
         self.buf.extend_from_slice(&v.to_le_bytes());
     }
 
-    fn f64(&mut self, v: f64) {
+    pub(crate) fn f64(&mut self, v: f64) {
         self.u64(v.to_bits())
     }
 
-    fn finish(mut self) -> Vec<u8> {
+    pub(crate) fn finish(mut self) -> Vec<u8> {
         let sum = Fingerprint::new().bytes(&self.buf).value();
         self.u64(sum);
         self.buf
@@ -280,11 +212,11 @@ impl Writer {
 
 /// Reads words from a section body.
 #[cfg(feature = "alloc")]
-struct Words<'a>(&'a [u8]);
+pub(crate) struct Words<'a>(pub(crate) &'a [u8]);
 
 #[cfg(feature = "alloc")]
 impl Words<'_> {
-    fn u64(&mut self) -> Result<u64> {
+    pub(crate) fn u64(&mut self) -> Result<u64> {
         let Some((w, rest)) = self.0.split_first_chunk::<8>() else {
             return Err(invalid("a section is shorter than its contents"));
         };
@@ -292,11 +224,11 @@ impl Words<'_> {
         Ok(u64::from_le_bytes(*w))
     }
 
-    fn f64(&mut self) -> Result<f64> {
+    pub(crate) fn f64(&mut self) -> Result<f64> {
         self.u64().map(f64::from_bits)
     }
 
-    fn flag(&mut self) -> Result<bool> {
+    pub(crate) fn flag(&mut self) -> Result<bool> {
         match self.u64()? {
             0 => Ok(false),
             1 => Ok(true),
@@ -304,7 +236,7 @@ impl Words<'_> {
         }
     }
 
-    fn done(&self) -> Result<()> {
+    pub(crate) fn done(&self) -> Result<()> {
         if self.0.is_empty() {
             Ok(())
         } else {
@@ -315,7 +247,7 @@ impl Words<'_> {
 
 /// Split a checkpoint into its sections after checking magic, version, kind and checksum.
 #[cfg(feature = "alloc")]
-fn sections(b: &[u8], want: u8) -> Result<Vec<(u8, &[u8])>> {
+pub(crate) fn sections(b: &[u8], want: u8) -> Result<Vec<(u8, &[u8])>> {
     if b.len() < 16 || b[..4] != MAGIC {
         return Err(invalid("not a selfsense checkpoint (no 'SSCK' header)"));
     }
@@ -358,7 +290,7 @@ fn sections(b: &[u8], want: u8) -> Result<Vec<(u8, &[u8])>> {
 
 /// The one section with tag `t`.
 #[cfg(feature = "alloc")]
-fn one<'a>(secs: &[(u8, &'a [u8])], t: u8) -> Result<Option<&'a [u8]>> {
+pub(crate) fn one<'a>(secs: &[(u8, &'a [u8])], t: u8) -> Result<Option<&'a [u8]>> {
     let mut it = secs.iter().filter(|(k, _)| *k == t);
     let first = it.next().map(|(_, s)| *s);
     if it.next().is_some() {
@@ -390,32 +322,26 @@ pub trait Resumable {
     fn resume(&mut self, s: &Self::State) -> Result<()>;
 }
 
+/// [`Resumable`] for objects whose `state()` / `restore()` methods it forwards to.
 macro_rules! resumable {
     ($($t:ty => $s:ty),* $(,)?) => {$(
         #[cfg(feature = "alloc")]
-        impl Resumable for $t {
+        impl $crate::state::Resumable for $t {
             type State = $s;
             fn save(&self) -> $s {
                 <$t>::state(self)
             }
-            fn resume(&mut self, s: &$s) -> Result<()> {
+            fn resume(&mut self, s: &$s) -> $crate::error::Result<()> {
                 <$t>::restore(self, s)
             }
         }
     )*};
 }
-
-resumable!(
-    crate::demod::PhaseDetector => DetectorState,
-    crate::control::Pid => PidState,
-    crate::control::LowPass1 => LowPass1State,
-    crate::control::Biquad => BiquadState,
-    crate::pipeline::Pipeline => PipelineState,
-);
+pub(crate) use resumable;
 
 /// The body section of a single-section checkpoint of kind `k`.
 #[cfg(feature = "alloc")]
-fn single(b: &[u8], k: u8) -> Result<Words<'_>> {
+pub(crate) fn single(b: &[u8], k: u8) -> Result<Words<'_>> {
     let secs = sections(b, k)?;
     if secs.len() != 1 {
         return Err(invalid("unexpected sections for this kind of object"));
@@ -425,437 +351,10 @@ fn single(b: &[u8], k: u8) -> Result<Words<'_>> {
     ))
 }
 
-#[cfg(feature = "alloc")]
-impl Checkpoint for DetectorState {
-    fn to_bytes(&self) -> Vec<u8> {
-        let mut w = Writer::new(kind::DETECTOR);
-        w.begin(tag::BODY);
-        w.u64(self.fingerprint);
-        w.u64(self.samples_seen);
-        w.u64(self.windows_emitted);
-        w.u64(self.accumulators.len() as u64);
-        for a in &self.accumulators {
-            w.f64(a[0]);
-            w.f64(a[1]);
-        }
-        w.end();
-        w.finish()
-    }
-
-    fn from_bytes(b: &[u8]) -> Result<Self> {
-        let mut r = single(b, kind::DETECTOR)?;
-        let fingerprint = r.u64()?;
-        let samples_seen = r.u64()?;
-        let windows_emitted = r.u64()?;
-        let n = r.u64()?;
-        if n > (r.0.len() / 16) as u64 {
-            return Err(invalid("accumulator count exceeds the section"));
-        }
-        let mut accumulators = Vec::with_capacity(n as usize);
-        for _ in 0..n {
-            accumulators.push([r.f64()?, r.f64()?]);
-        }
-        r.done()?;
-        Ok(DetectorState {
-            fingerprint,
-            samples_seen,
-            windows_emitted,
-            accumulators,
-        })
-    }
-}
-
-#[cfg(feature = "alloc")]
-fn put_pid(w: &mut Writer, s: &PidState) {
-    w.u64(s.fingerprint);
-    for v in [s.integral, s.deriv, s.prev_ed] {
-        w.f64(v);
-    }
-    w.u64(s.primed as u64);
-    let o = s.last;
-    for v in [o.u, o.p, o.i, o.d, o.ff] {
-        w.f64(v);
-    }
-    w.u64(o.flags as u64);
-    w.u64(s.has_output as u64);
-    w.u64(s.manual.is_some() as u64);
-    w.f64(s.manual.unwrap_or(0.0));
-}
-
-#[cfg(feature = "alloc")]
-fn get_pid(r: &mut Words<'_>) -> Result<PidState> {
-    let fingerprint = r.u64()?;
-    let (integral, deriv, prev_ed) = (r.f64()?, r.f64()?, r.f64()?);
-    let primed = r.flag()?;
-    let (u, p, i, d, ff) = (r.f64()?, r.f64()?, r.f64()?, r.f64()?, r.f64()?);
-    let flags = u8::try_from(r.u64()?).map_err(|_| invalid("PID flags out of range"))?;
-    let has_output = r.flag()?;
-    let manual = r.flag()?;
-    let um = r.f64()?;
-    Ok(PidState {
-        fingerprint,
-        integral,
-        deriv,
-        prev_ed,
-        primed,
-        last: PidOutput {
-            u,
-            p,
-            i,
-            d,
-            ff,
-            flags,
-        },
-        has_output,
-        manual: manual.then_some(um),
-    })
-}
-
-#[cfg(feature = "alloc")]
-impl Checkpoint for PidState {
-    fn to_bytes(&self) -> Vec<u8> {
-        let mut w = Writer::new(kind::PID);
-        w.begin(tag::BODY);
-        put_pid(&mut w, self);
-        w.end();
-        w.finish()
-    }
-
-    fn from_bytes(b: &[u8]) -> Result<Self> {
-        let mut r = single(b, kind::PID)?;
-        let s = get_pid(&mut r)?;
-        r.done()?;
-        Ok(s)
-    }
-}
-
-#[cfg(feature = "alloc")]
-impl Checkpoint for LowPass1State {
-    fn to_bytes(&self) -> Vec<u8> {
-        let mut w = Writer::new(kind::LOWPASS1);
-        w.begin(tag::BODY);
-        w.u64(self.fingerprint);
-        w.f64(self.y);
-        w.u64(self.primed as u64);
-        w.end();
-        w.finish()
-    }
-
-    fn from_bytes(b: &[u8]) -> Result<Self> {
-        let mut r = single(b, kind::LOWPASS1)?;
-        let s = LowPass1State {
-            fingerprint: r.u64()?,
-            y: r.f64()?,
-            primed: r.flag()?,
-        };
-        r.done()?;
-        Ok(s)
-    }
-}
-
-#[cfg(feature = "alloc")]
-impl Checkpoint for BiquadState {
-    fn to_bytes(&self) -> Vec<u8> {
-        let mut w = Writer::new(kind::BIQUAD);
-        w.begin(tag::BODY);
-        w.u64(self.fingerprint);
-        w.f64(self.s[0]);
-        w.f64(self.s[1]);
-        w.end();
-        w.finish()
-    }
-
-    fn from_bytes(b: &[u8]) -> Result<Self> {
-        let mut r = single(b, kind::BIQUAD)?;
-        let s = BiquadState {
-            fingerprint: r.u64()?,
-            s: [r.f64()?, r.f64()?],
-        };
-        r.done()?;
-        Ok(s)
-    }
-}
-
-#[cfg(feature = "alloc")]
-impl Checkpoint for PipelineState {
-    fn to_bytes(&self) -> Vec<u8> {
-        let mut w = Writer::new(kind::PIPELINE);
-        w.begin(tag::BODY);
-        w.u64(self.fingerprint);
-        w.u64(self.detectors.len() as u64);
-        w.f64(self.setpoint);
-        w.f64(self.drive);
-        for v in self.last.to_array() {
-            w.f64(v);
-        }
-        w.end();
-        if let Some(h) = &self.health {
-            w.begin(tag::HEALTH);
-            put_health(&mut w, h);
-            w.end();
-        }
-        for d in &self.detectors {
-            w.section(tag::DETECTOR, &d.to_bytes());
-        }
-        if let Some(f) = &self.filter {
-            w.section(tag::FILTER, &f.to_bytes());
-        }
-        if let Some(p) = &self.pid {
-            w.section(tag::PID, &p.to_bytes());
-        }
-        w.finish()
-    }
-
-    fn from_bytes(b: &[u8]) -> Result<Self> {
-        let secs = sections(b, kind::PIPELINE)?;
-        let mut r = Words(one(&secs, tag::BODY)?.ok_or(invalid("missing the body section"))?);
-        let fingerprint = r.u64()?;
-        let tones = r.u64()?;
-        let setpoint = r.f64()?;
-        let drive = r.f64()?;
-        let mut a = [0.0; WindowRecord::FIELDS.len()];
-        for v in a.iter_mut() {
-            *v = r.f64()?;
-        }
-        r.done()?;
-        let detectors = secs
-            .iter()
-            .filter(|(t, _)| *t == tag::DETECTOR)
-            .map(|(_, s)| DetectorState::from_bytes(s))
-            .collect::<Result<Vec<_>>>()?;
-        if detectors.len() as u64 != tones {
-            return Err(invalid(
-                "the number of detector sections differs from the tone count",
-            ));
-        }
-        let filter = one(&secs, tag::FILTER)?
-            .map(LowPass1State::from_bytes)
-            .transpose()?;
-        let pid = one(&secs, tag::PID)?
-            .map(PidState::from_bytes)
-            .transpose()?;
-        let health = one(&secs, tag::HEALTH)?
-            .map(|b| {
-                let mut r = Words(b);
-                let h = read_health(&mut r)?;
-                r.done()?;
-                Ok::<_, CoreError>(h)
-            })
-            .transpose()?;
-        Ok(PipelineState {
-            fingerprint,
-            detectors,
-            filter,
-            pid,
-            setpoint,
-            drive,
-            health,
-            last: WindowRecord::from_array(a),
-        })
-    }
-}
-
-/// The health monitor's state as words, in field order.
-#[cfg(feature = "alloc")]
-fn put_health(w: &mut Writer, h: &crate::health::HealthState) {
-    for v in h.min.iter().chain(&h.max).chain(&h.sum) {
-        w.f64(*v);
-    }
-    for v in h.clipped {
-        w.u64(v);
-    }
-    w.u64(h.n);
-    for v in h.last_mean {
-        w.f64(v);
-    }
-    for z in h.model {
-        w.f64(z.re);
-        w.f64(z.im);
-    }
-    w.u64(h.modelled as u64);
-    w.f64(h.residual);
-    w.f64(h.baseline);
-    w.u64(h.gap_end);
-    for q in h.quiet {
-        w.u64(q as u64);
-    }
-    w.f64(h.prev_ca);
-    w.f64(h.jump_mean);
-    w.u64(h.jump_n as u64);
-    w.f64(h.rs_sum);
-    w.u64(h.rs_n as u64);
-    w.f64(h.zero_time);
-    w.f64(h.ca0_sum);
-    w.u64(h.ca0_n as u64);
-    w.u64(h.safe as u64);
-    w.f64(h.safe_command);
-    w.u64(h.resume as u64);
-    w.u64(h.raw as u64);
-    // the fast-detection state (tail phasors, stuck runs, DC balance)
-    w.u64(h.tail_from);
-    for v in h
-        .tail_gram
-        .iter()
-        .chain(h.tail_rhs.iter().flatten())
-        .chain(&h.tail_sq)
-    {
-        w.f64(*v);
-    }
-    w.u64(h.tail_n);
-    w.u64(h.tail_clipped);
-    for v in h.run_lo.iter().chain(&h.run_hi) {
-        w.f64(*v);
-    }
-    for v in h.run_len {
-        w.u64(v);
-    }
-    w.u64(h.run_stuck as u64);
-    w.f64(h.dc_head);
-    w.u64(h.dc_head_n);
-    w.f64(h.dc_prev);
-    w.u64(h.dc_prev_n);
-    w.f64(h.q_prev);
-    w.f64(h.ca_prev);
-    for v in h.leaked {
-        w.f64(v);
-    }
-    w.u64(h.leaked_at as u64);
-    w.u64(h.leaked_n as u64);
-    w.f64(h.leak_g);
-    w.f64(h.leak_q);
-    w.u64(h.loss as u64);
-}
-
-/// The inverse of [`put_health`]; counters out of their range and flags other than 0/1
-/// are refused.
-#[cfg(feature = "alloc")]
-fn read_health(r: &mut Words<'_>) -> Result<crate::health::HealthState> {
-    let u32_ = |v: u64| u32::try_from(v).map_err(|_| invalid("a health counter is out of range"));
-    let flag = |v: u64| match v {
-        0 => Ok(false),
-        1 => Ok(true),
-        _ => Err(invalid("a health flag is neither 0 nor 1")),
-    };
-    let f2 = |r: &mut Words<'_>| -> Result<[f64; 2]> { Ok([r.f64()?, r.f64()?]) };
-    let min = f2(r)?;
-    let max = f2(r)?;
-    let sum = f2(r)?;
-    let clipped = [r.u64()?, r.u64()?];
-    let n = r.u64()?;
-    let last_mean = f2(r)?;
-    let mut model = [num_complex::Complex64::new(0.0, 0.0); crate::health::MAX_TONES];
-    for z in model.iter_mut() {
-        *z = num_complex::Complex64::new(r.f64()?, r.f64()?);
-    }
-    let modelled = flag(r.u64()?)?;
-    let residual = r.f64()?;
-    let baseline = r.f64()?;
-    let gap_end = r.u64()?;
-    let mut quiet = [0u32; 16];
-    for q in quiet.iter_mut() {
-        *q = u32_(r.u64()?)?;
-    }
-    let prev_ca = r.f64()?;
-    let jump_mean = r.f64()?;
-    let jump_n = u32_(r.u64()?)?;
-    let rs_sum = r.f64()?;
-    let rs_n = u32_(r.u64()?)?;
-    let zero_time = r.f64()?;
-    let ca0_sum = r.f64()?;
-    let ca0_n = u32_(r.u64()?)?;
-    let safe = flag(r.u64()?)?;
-    let safe_command = r.f64()?;
-    let resume = flag(r.u64()?)?;
-    let raw = u16::try_from(r.u64()?).map_err(|_| invalid("the fault word is out of range"))?;
-    let tail_from = r.u64()?;
-    let mut tail_gram = [0.0; 10];
-    for v in tail_gram.iter_mut() {
-        *v = r.f64()?;
-    }
-    let mut tail_rhs = [[0.0; 4]; 2];
-    for v in tail_rhs.iter_mut().flatten() {
-        *v = r.f64()?;
-    }
-    let tail_sq = f2(r)?;
-    let tail_n = r.u64()?;
-    let tail_clipped = r.u64()?;
-    let run_lo = f2(r)?;
-    let run_hi = f2(r)?;
-    let run_len = [r.u64()?, r.u64()?];
-    let run_stuck = flag(r.u64()?)?;
-    let dc_head = r.f64()?;
-    let dc_head_n = r.u64()?;
-    let dc_prev = r.f64()?;
-    let dc_prev_n = r.u64()?;
-    let q_prev = r.f64()?;
-    let ca_prev = r.f64()?;
-    let mut leaked = [0.0; crate::health::MAX_LEAK_WINDOWS];
-    for v in leaked.iter_mut() {
-        *v = r.f64()?;
-    }
-    let m = crate::health::MAX_LEAK_WINDOWS as u64;
-    let slot = |v: u64| match v {
-        v if v < m => Ok(v as u32),
-        _ => Err(invalid("a health ring index is out of range")),
-    };
-    let leaked_at = slot(r.u64()?)?;
-    let leaked_n = u32_(r.u64()?)?.min(m as u32);
-    let leak_g = r.f64()?;
-    let leak_q = r.f64()?;
-    let loss = u16::try_from(r.u64()?).map_err(|_| invalid("the loss name is out of range"))?;
-    Ok(crate::health::HealthState {
-        tail_from,
-        tail_gram,
-        tail_rhs,
-        tail_sq,
-        tail_n,
-        tail_clipped,
-        run_lo,
-        run_hi,
-        run_len,
-        run_stuck,
-        dc_head,
-        dc_head_n,
-        dc_prev,
-        dc_prev_n,
-        q_prev,
-        ca_prev,
-        leaked,
-        leaked_at,
-        leaked_n,
-        leak_g,
-        leak_q,
-        loss,
-        min,
-        max,
-        sum,
-        clipped,
-        n,
-        last_mean,
-        model,
-        modelled,
-        residual,
-        baseline,
-        gap_end,
-        quiet,
-        prev_ca,
-        jump_mean,
-        jump_n,
-        rs_sum,
-        rs_n,
-        zero_time,
-        ca0_sum,
-        ca0_n,
-        safe,
-        safe_command,
-        resume,
-        raw,
-    })
-}
-
 #[cfg(all(test, feature = "alloc"))]
 mod tests {
     use super::*;
+    use crate::control::PidOutput;
 
     fn det() -> DetectorState {
         DetectorState {

@@ -4,6 +4,7 @@
 //!   weighting, separate integral and output limits, two anti-windup schemes, an output
 //!   slew limit, feed-forward, bumpless manual/auto transfer and NaN guards.
 //! * [`filters`]: first-order low-pass and RBJ biquads.
+pub(crate) mod checkpoint;
 pub mod filters;
 pub mod pid;
 

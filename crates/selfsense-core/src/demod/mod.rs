@@ -12,6 +12,8 @@ pub(crate) mod kernels;
 pub mod window;
 
 #[cfg(feature = "alloc")]
+pub(crate) mod checkpoint;
+#[cfg(feature = "alloc")]
 pub mod detector;
 
 pub use bin::goertzel_bin;

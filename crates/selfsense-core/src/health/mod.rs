@@ -31,6 +31,8 @@
 //! bumplessly from the ramped command when the faults clear (unless
 //! [`HealthConfig::latch`]: then only after [`HealthMonitor::clear_latch`]).
 
+#[cfg(feature = "alloc")]
+pub(crate) mod checkpoint;
 mod config;
 mod dc_balance;
 mod detectors;
