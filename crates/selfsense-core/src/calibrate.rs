@@ -35,15 +35,7 @@ fn finite(name: &'static str, v: &[f64]) -> Result<()> {
 
 fn check_scaling(centre: f64, scale: f64) -> Result<()> {
     check::finite("centre", centre)?;
-    if !(scale.is_finite() && scale > 0.0) {
-        return Err(CoreError::range(
-            "scale",
-            scale,
-            "0 < scale < inf",
-            0.0,
-            f64::INFINITY,
-        ));
-    }
+    check::positive_rule("scale", scale, "0 < scale < inf")?;
     Ok(())
 }
 

@@ -162,16 +162,16 @@ pub(crate) mod check {
 
     /// `0 < v < inf`.
     pub(crate) fn positive(name: &'static str, v: f64) -> Result<()> {
+        positive_rule(name, v, "0 < value < inf")
+    }
+
+    /// `0 < v < inf`, the error stating `rule` (one that names the parameter, e.g.
+    /// `"0 < fs < inf"`).
+    pub(crate) fn positive_rule(name: &'static str, v: f64, rule: &'static str) -> Result<()> {
         if v.is_finite() && v > 0.0 {
             Ok(())
         } else {
-            Err(CoreError::range(
-                name,
-                v,
-                "0 < value < inf",
-                0.0,
-                f64::INFINITY,
-            ))
+            Err(CoreError::range(name, v, rule, 0.0, f64::INFINITY))
         }
     }
 

@@ -339,16 +339,32 @@ macro_rules! resumable {
 }
 pub(crate) use resumable;
 
-/// The body section of a single-section checkpoint of kind `k`.
+/// A checkpoint of kind `k` with one section, the body `put` writes.
 #[cfg(feature = "alloc")]
-pub(crate) fn single(b: &[u8], k: u8) -> Result<Words<'_>> {
+pub(crate) fn write_single(k: u8, put: impl FnOnce(&mut Writer)) -> Vec<u8> {
+    let mut w = Writer::new(k);
+    w.begin(tag::BODY);
+    put(&mut w);
+    w.end();
+    w.finish()
+}
+
+/// Read a single-section checkpoint of kind `k`: its body by `get`, which must use all
+/// of it.
+#[cfg(feature = "alloc")]
+pub(crate) fn read_single<T>(
+    b: &[u8],
+    k: u8,
+    get: impl FnOnce(&mut Words<'_>) -> Result<T>,
+) -> Result<T> {
     let secs = sections(b, k)?;
     if secs.len() != 1 {
         return Err(invalid("unexpected sections for this kind of object"));
     }
-    Ok(Words(
-        one(&secs, tag::BODY)?.ok_or(invalid("missing the body section"))?,
-    ))
+    let mut r = Words(one(&secs, tag::BODY)?.ok_or(invalid("missing the body section"))?);
+    let s = get(&mut r)?;
+    r.done()?;
+    Ok(s)
 }
 
 #[cfg(all(test, feature = "alloc"))]

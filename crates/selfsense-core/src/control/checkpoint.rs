@@ -5,7 +5,7 @@ use crate::control::PidOutput;
 #[cfg(feature = "alloc")]
 use crate::error::Result;
 #[cfg(feature = "alloc")]
-use crate::state::{invalid, kind, single, tag, Checkpoint, Words, Writer};
+use crate::state::{invalid, kind, read_single, write_single, Checkpoint, Words, Writer};
 #[cfg(feature = "alloc")]
 use alloc::vec::Vec;
 
@@ -99,65 +99,52 @@ fn get_pid(r: &mut Words<'_>) -> Result<PidState> {
 #[cfg(feature = "alloc")]
 impl Checkpoint for PidState {
     fn to_bytes(&self) -> Vec<u8> {
-        let mut w = Writer::new(kind::PID);
-        w.begin(tag::BODY);
-        put_pid(&mut w, self);
-        w.end();
-        w.finish()
+        write_single(kind::PID, |w| put_pid(w, self))
     }
 
     fn from_bytes(b: &[u8]) -> Result<Self> {
-        let mut r = single(b, kind::PID)?;
-        let s = get_pid(&mut r)?;
-        r.done()?;
-        Ok(s)
+        read_single(b, kind::PID, get_pid)
     }
 }
 
 #[cfg(feature = "alloc")]
 impl Checkpoint for LowPass1State {
     fn to_bytes(&self) -> Vec<u8> {
-        let mut w = Writer::new(kind::LOWPASS1);
-        w.begin(tag::BODY);
-        w.u64(self.fingerprint);
-        w.f64(self.y);
-        w.u64(self.primed as u64);
-        w.end();
-        w.finish()
+        write_single(kind::LOWPASS1, |w| {
+            w.u64(self.fingerprint);
+            w.f64(self.y);
+            w.u64(self.primed as u64);
+        })
     }
 
     fn from_bytes(b: &[u8]) -> Result<Self> {
-        let mut r = single(b, kind::LOWPASS1)?;
-        let s = LowPass1State {
-            fingerprint: r.u64()?,
-            y: r.f64()?,
-            primed: r.flag()?,
-        };
-        r.done()?;
-        Ok(s)
+        read_single(b, kind::LOWPASS1, |r| {
+            Ok(LowPass1State {
+                fingerprint: r.u64()?,
+                y: r.f64()?,
+                primed: r.flag()?,
+            })
+        })
     }
 }
 
 #[cfg(feature = "alloc")]
 impl Checkpoint for BiquadState {
     fn to_bytes(&self) -> Vec<u8> {
-        let mut w = Writer::new(kind::BIQUAD);
-        w.begin(tag::BODY);
-        w.u64(self.fingerprint);
-        w.f64(self.s[0]);
-        w.f64(self.s[1]);
-        w.end();
-        w.finish()
+        write_single(kind::BIQUAD, |w| {
+            w.u64(self.fingerprint);
+            w.f64(self.s[0]);
+            w.f64(self.s[1]);
+        })
     }
 
     fn from_bytes(b: &[u8]) -> Result<Self> {
-        let mut r = single(b, kind::BIQUAD)?;
-        let s = BiquadState {
-            fingerprint: r.u64()?,
-            s: [r.f64()?, r.f64()?],
-        };
-        r.done()?;
-        Ok(s)
+        read_single(b, kind::BIQUAD, |r| {
+            Ok(BiquadState {
+                fingerprint: r.u64()?,
+                s: [r.f64()?, r.f64()?],
+            })
+        })
     }
 }
 

@@ -1,5 +1,5 @@
 //! Small IIR filters for the control loop. SI units: Hz and seconds.
-use crate::error::{CoreError, Result};
+use crate::error::{check, CoreError, Result};
 use crate::state::{finite, invalid, BiquadState, Fingerprint, LowPass1State};
 use core::f64::consts::PI;
 
@@ -34,15 +34,7 @@ pub struct LowPass1 {
 impl LowPass1 {
     /// Corner `cutoff` Hz (> 0), fixed step `dt` s (> 0).
     pub fn new(cutoff: f64, dt: f64) -> Result<Self> {
-        if !(cutoff.is_finite() && cutoff > 0.0) {
-            return Err(CoreError::range(
-                "cutoff",
-                cutoff,
-                "0 < cutoff < inf",
-                0.0,
-                f64::INFINITY,
-            ));
-        }
+        check::positive_rule("cutoff", cutoff, "0 < cutoff < inf")?;
         check_dt(dt)?;
         Ok(LowPass1 {
             cutoff,
@@ -175,21 +167,11 @@ impl Biquad {
     }
 
     fn design(kind: u8, f0: f64, q: f64, fs: f64) -> Result<Self> {
-        if !(fs.is_finite() && fs > 0.0) {
-            return Err(CoreError::range(
-                "fs",
-                fs,
-                "0 < fs < inf",
-                0.0,
-                f64::INFINITY,
-            ));
-        }
+        check::positive_rule("fs", fs, "0 < fs < inf")?;
         if !(f0.is_finite() && f0 > 0.0 && f0 < fs / 2.0) {
             return Err(CoreError::range("f0", f0, "0 < f0 < fs/2", 0.0, fs / 2.0));
         }
-        if !(q.is_finite() && q > 0.0) {
-            return Err(CoreError::range("q", q, "0 < q < inf", 0.0, f64::INFINITY));
-        }
+        check::positive_rule("q", q, "0 < q < inf")?;
         let w0 = 2.0 * PI * f0 / fs;
         let (cw, sw) = (libm::cos(w0), libm::sin(w0));
         let alpha = sw / (2.0 * q);

@@ -16,7 +16,7 @@
 //! the unlimited output is beyond a limit and the error drives it further) or
 //! back-calculation (`I += dt/tt · (u − v)`, `v` the unlimited output).
 use super::flags;
-use crate::error::{CoreError, Result};
+use crate::error::{check, CoreError, Result};
 use crate::state::{finite, invalid, Fingerprint, PidState};
 
 /// Integrator anti-windup scheme.
@@ -98,15 +98,7 @@ impl PidConfig {
         finite("kd", self.kd)?;
         finite("b", self.b)?;
         finite("c", self.c)?;
-        if !(self.dt.is_finite() && self.dt > 0.0) {
-            return Err(CoreError::range(
-                "dt",
-                self.dt,
-                "0 < dt < inf",
-                0.0,
-                f64::INFINITY,
-            ));
-        }
+        check::positive_rule("dt", self.dt, "0 < dt < inf")?;
         if !(self.tf.is_finite() && self.tf >= 0.0) {
             return Err(CoreError::range(
                 "tf",
@@ -143,15 +135,7 @@ impl PidConfig {
                 f64::INFINITY,
             ));
         }
-        if !(self.tt.is_finite() && self.tt > 0.0) {
-            return Err(CoreError::range(
-                "tt",
-                self.tt,
-                "0 < tt < inf",
-                0.0,
-                f64::INFINITY,
-            ));
-        }
+        check::positive_rule("tt", self.tt, "0 < tt < inf")?;
         Ok(())
     }
 }

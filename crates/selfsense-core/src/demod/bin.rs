@@ -1,7 +1,7 @@
 //! One window, one bin, no allocation: what a microcontroller without a heap runs.
 use super::frames::Sample;
 use super::kernels;
-use crate::error::{CoreError, Result};
+use crate::error::{check, CoreError, Result};
 use crate::phase::unit_phasor;
 use num_complex::Complex64;
 
@@ -12,15 +12,7 @@ use num_complex::Complex64;
 /// convention as [`super::PhaseDetector`] (when `alloc` is on): a tone `A cos(2π f m/fs + φ)`
 /// gives `A e^{jφ}` for an integer number of cycles.
 pub fn goertzel_bin<S: Sample>(x: &[S], f: f64, fs: f64, start: u64) -> Result<Complex64> {
-    if !(fs.is_finite() && fs > 0.0) {
-        return Err(CoreError::range(
-            "fs",
-            fs,
-            "0 < fs < inf",
-            0.0,
-            f64::INFINITY,
-        ));
-    }
+    check::positive_rule("fs", fs, "0 < fs < inf")?;
     if !(f.is_finite() && f > 0.0 && f < fs / 2.0) {
         return Err(CoreError::range("f", f, "0 < f < fs/2", 0.0, fs / 2.0));
     }

@@ -2,7 +2,7 @@
 //! [`crate::state`]'s).
 
 use crate::error::Result;
-use crate::state::{invalid, kind, single, tag, Checkpoint, Writer};
+use crate::state::{invalid, kind, read_single, write_single, Checkpoint};
 use alloc::vec::Vec;
 
 /// A [`PhaseDetector`](crate::demod::PhaseDetector)'s stream position and accumulators.
@@ -20,39 +20,37 @@ pub struct DetectorState {
 
 impl Checkpoint for DetectorState {
     fn to_bytes(&self) -> Vec<u8> {
-        let mut w = Writer::new(kind::DETECTOR);
-        w.begin(tag::BODY);
-        w.u64(self.fingerprint);
-        w.u64(self.samples_seen);
-        w.u64(self.windows_emitted);
-        w.u64(self.accumulators.len() as u64);
-        for a in &self.accumulators {
-            w.f64(a[0]);
-            w.f64(a[1]);
-        }
-        w.end();
-        w.finish()
+        write_single(kind::DETECTOR, |w| {
+            w.u64(self.fingerprint);
+            w.u64(self.samples_seen);
+            w.u64(self.windows_emitted);
+            w.u64(self.accumulators.len() as u64);
+            for a in &self.accumulators {
+                w.f64(a[0]);
+                w.f64(a[1]);
+            }
+        })
     }
 
     fn from_bytes(b: &[u8]) -> Result<Self> {
-        let mut r = single(b, kind::DETECTOR)?;
-        let fingerprint = r.u64()?;
-        let samples_seen = r.u64()?;
-        let windows_emitted = r.u64()?;
-        let n = r.u64()?;
-        if n > (r.0.len() / 16) as u64 {
-            return Err(invalid("accumulator count exceeds the section"));
-        }
-        let mut accumulators = Vec::with_capacity(n as usize);
-        for _ in 0..n {
-            accumulators.push([r.f64()?, r.f64()?]);
-        }
-        r.done()?;
-        Ok(DetectorState {
-            fingerprint,
-            samples_seen,
-            windows_emitted,
-            accumulators,
+        read_single(b, kind::DETECTOR, |r| {
+            let fingerprint = r.u64()?;
+            let samples_seen = r.u64()?;
+            let windows_emitted = r.u64()?;
+            let n = r.u64()?;
+            if n > (r.0.len() / 16) as u64 {
+                return Err(invalid("accumulator count exceeds the section"));
+            }
+            let mut accumulators = Vec::with_capacity(n as usize);
+            for _ in 0..n {
+                accumulators.push([r.f64()?, r.f64()?]);
+            }
+            Ok(DetectorState {
+                fingerprint,
+                samples_seen,
+                windows_emitted,
+                accumulators,
+            })
         })
     }
 }

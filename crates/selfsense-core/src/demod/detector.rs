@@ -2,7 +2,7 @@
 use super::frames::{Frames, Sample};
 use super::kernels;
 use super::window::WindowKind;
-use crate::error::{CoreError, Result};
+use crate::error::{check, CoreError, Result};
 use crate::phase::{frac_cycles, unit_phasor};
 use crate::state::{invalid, DetectorState, Fingerprint};
 use alloc::vec;
@@ -43,15 +43,7 @@ pub struct DetectorConfig {
 impl DetectorConfig {
     /// Validate every field; the first invalid one is reported by name.
     pub fn validate(&self) -> Result<()> {
-        if !(self.fs.is_finite() && self.fs > 0.0) {
-            return Err(CoreError::range(
-                "fs",
-                self.fs,
-                "0 < fs < inf",
-                0.0,
-                f64::INFINITY,
-            ));
-        }
+        check::positive_rule("fs", self.fs, "0 < fs < inf")?;
         let nyq = self.fs / 2.0;
         if !(self.f.is_finite() && self.f > 0.0 && self.f < nyq) {
             return Err(CoreError::range("f", self.f, "0 < f < fs/2", 0.0, nyq));

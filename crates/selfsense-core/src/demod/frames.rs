@@ -89,18 +89,24 @@ fn needed(len: usize, stride: usize) -> Option<usize> {
     }
 }
 
+/// At least one channel.
+fn check_channels(channels: usize) -> Result<()> {
+    if channels == 0 {
+        return Err(CoreError::range(
+            "channels",
+            0.0,
+            "channels >= 1",
+            1.0,
+            f64::INFINITY,
+        ));
+    }
+    Ok(())
+}
+
 impl<'a, S: Sample> Frames<'a, S> {
     /// Frames stored row-major as `(len, channels)`, contiguous: `data.len() == len * channels`.
     pub fn interleaved(data: &'a [S], channels: usize) -> Result<Self> {
-        if channels == 0 {
-            return Err(CoreError::range(
-                "channels",
-                0.0,
-                "channels >= 1",
-                1.0,
-                f64::INFINITY,
-            ));
-        }
+        check_channels(channels)?;
         if !data.len().is_multiple_of(channels) {
             return Err(CoreError::Shape {
                 name: "x",
@@ -129,15 +135,7 @@ impl<'a, S: Sample> Frames<'a, S> {
         frame_stride: usize,
         channel_stride: usize,
     ) -> Result<Self> {
-        if channels == 0 {
-            return Err(CoreError::range(
-                "channels",
-                0.0,
-                "channels >= 1",
-                1.0,
-                f64::INFINITY,
-            ));
-        }
+        check_channels(channels)?;
         let last = if len == 0 {
             Some(0)
         } else {
@@ -172,15 +170,7 @@ impl<'a, S: Sample> Frames<'a, S> {
 
     /// One buffer per channel, each with its own stride; all hold at least `len` samples.
     pub fn planar(channels: &'a [Channel<'a, S>], len: usize) -> Result<Self> {
-        if channels.is_empty() {
-            return Err(CoreError::range(
-                "channels",
-                0.0,
-                "channels >= 1",
-                1.0,
-                f64::INFINITY,
-            ));
-        }
+        check_channels(channels.len())?;
         for ch in channels {
             match needed(len, ch.stride) {
                 Some(need) if need <= ch.data.len() => {}

@@ -5,7 +5,7 @@
 //! dependency, `no_std`), seeded through SplitMix64 as its authors recommend; Gaussian
 //! deviates come from Marsaglia's polar method (two deviates per accepted pair, no
 //! trigonometry). Runs with the same seed are bit-identical, whatever the chunking.
-use crate::error::{CoreError, Result};
+use crate::error::{check, CoreError, Result};
 
 /// Ziggurat tables (Marsaglia & Tsang 2000, 128 layers), built once per generator.
 #[derive(Debug, Clone)]
@@ -327,15 +327,7 @@ impl Noise {
         let _ = fs;
         self.ripple.validate("ripple")?;
         self.lf.validate("lf")?;
-        if !(self.lf_cutoff.is_finite() && self.lf_cutoff > 0.0) {
-            return Err(CoreError::range(
-                "lf_cutoff",
-                self.lf_cutoff,
-                "0 < lf_cutoff < inf",
-                0.0,
-                f64::INFINITY,
-            ));
-        }
+        check::positive_rule("lf_cutoff", self.lf_cutoff, "0 < lf_cutoff < inf")?;
         if !(self.supply_scale.is_finite() && self.supply_scale >= 0.0) {
             return Err(CoreError::range(
                 "supply_scale",

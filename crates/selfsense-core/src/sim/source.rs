@@ -51,15 +51,7 @@ pub struct Dds {
 impl Dds {
     /// Check the fields.
     pub fn validate(&self) -> Result<()> {
-        if !(self.clock.is_finite() && self.clock > 0.0) {
-            return Err(CoreError::range(
-                "dds_clock",
-                self.clock,
-                "0 < dds_clock < inf",
-                0.0,
-                f64::INFINITY,
-            ));
-        }
+        check::positive_rule("dds_clock", self.clock, "0 < dds_clock < inf")?;
         if !(4..=48).contains(&self.acc_bits) {
             return Err(CoreError::range(
                 "dds_acc_bits",
