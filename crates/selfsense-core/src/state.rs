@@ -27,8 +27,8 @@
 //!
 //! # Byte format (`alloc`)
 //!
-//! [`to_bytes`] / [`from_bytes`] write and read a versioned flat representation, all
-//! little-endian:
+//! [`to_bytes`](Checkpoint::to_bytes) / [`from_bytes`](Checkpoint::from_bytes) write and
+//! read a versioned flat representation, all little-endian:
 //!
 //! ```text
 //! magic "SSCK" | version u16 | kind u8 | 0 u8 | payload ... | FNV-1a-64 of all before, u64
