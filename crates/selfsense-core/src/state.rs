@@ -1,5 +1,10 @@
 //! Checkpoints: the saved state of every streaming object, and its restore.
 //!
+//! This module holds what every checkpoint shares: the byte envelope (magic, version,
+//! kind, sections, checksum), its reader and writer, the configuration [`Fingerprint`]
+//! and the [`Checkpoint`] / [`Resumable`] traits. Each component's state struct and its
+//! byte form live beside the component and are named here.
+//!
 //! Each streaming object has a plain-data state struct and a pair of methods,
 //! `state()` (take a snapshot) and `restore(&State)` (resume from one):
 //!
@@ -22,8 +27,8 @@
 //!
 //! # Byte format (`alloc`)
 //!
-//! [`to_bytes`] / [`from_bytes`] write and read a versioned flat representation, all
-//! little-endian:
+//! [`to_bytes`](Checkpoint::to_bytes) / [`from_bytes`](Checkpoint::from_bytes) write and
+//! read a versioned flat representation, all little-endian:
 //!
 //! ```text
 //! magic "SSCK" | version u16 | kind u8 | 0 u8 | payload ... | FNV-1a-64 of all before, u64
@@ -35,12 +40,17 @@
 //! version newer than [`STATE_VERSION`], a wrong kind and a checksum mismatch. Bodies are
 //! sequences of `u64`/`f64` words (`f64` as its IEEE bits, so NaN payloads and signed
 //! zeros survive).
-use crate::control::PidOutput;
 use crate::error::{CoreError, Result};
 #[cfg(feature = "alloc")]
-use crate::pipeline::WindowRecord;
-#[cfg(feature = "alloc")]
 use alloc::vec::Vec;
+
+// Each component's state and its byte form live beside the component; the paths here are
+// the public ones.
+pub use crate::control::checkpoint::{BiquadState, LowPass1State, PidState};
+#[cfg(feature = "alloc")]
+pub use crate::demod::checkpoint::DetectorState;
+#[cfg(feature = "alloc")]
+pub use crate::pipeline::checkpoint::PipelineState;
 
 /// Format version written by this build (and the newest it reads).
 pub const STATE_VERSION: u16 = 1;
@@ -118,84 +128,6 @@ impl Fingerprint {
     }
 }
 
-/// A [`PhaseDetector`](crate::demod::PhaseDetector)'s stream position and accumulators.
-#[cfg(feature = "alloc")]
-#[derive(Debug, Clone, PartialEq)]
-pub struct DetectorState {
-    /// Fingerprint of the detector's configuration and tables.
-    pub fingerprint: u64,
-    /// Samples (frames) consumed so far.
-    pub samples_seen: u64,
-    /// Windows emitted so far.
-    pub windows_emitted: u64,
-    /// `slots × channels` accumulators, slot-major (`[re, im]` or `[s1, s2]`).
-    pub accumulators: Vec<[f64; 2]>,
-}
-
-/// A [`Pid`](crate::control::Pid)'s state.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PidState {
-    /// Fingerprint of the controller's configuration.
-    pub fingerprint: u64,
-    /// Integral term, output units.
-    pub integral: f64,
-    /// Filtered derivative term, output units.
-    pub deriv: f64,
-    /// Previous derivative error `c·r − y`.
-    pub prev_ed: f64,
-    /// Whether the derivative has been primed (a step has run since the reset).
-    pub primed: bool,
-    /// The last step's output.
-    pub last: PidOutput,
-    /// Whether a step has produced an output (slew limiting starts from it).
-    pub has_output: bool,
-    /// Manual-mode output (`None`: automatic).
-    pub manual: Option<f64>,
-}
-
-/// A [`LowPass1`](crate::control::LowPass1)'s state.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LowPass1State {
-    /// Fingerprint of the filter's cutoff and step.
-    pub fingerprint: u64,
-    /// Output.
-    pub y: f64,
-    /// Whether the output has been initialised.
-    pub primed: bool,
-}
-
-/// A [`Biquad`](crate::control::Biquad)'s state.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BiquadState {
-    /// Fingerprint of the coefficients.
-    pub fingerprint: u64,
-    /// Transposed direct form II registers.
-    pub s: [f64; 2],
-}
-
-/// A [`Pipeline`](crate::pipeline::Pipeline)'s state: every component's, plus the loop's.
-#[cfg(feature = "alloc")]
-#[derive(Debug, Clone, PartialEq)]
-pub struct PipelineState {
-    /// Fingerprint of the whole configuration (detectors, chains, solvers, calibration,
-    /// filter, controller).
-    pub fingerprint: u64,
-    /// One per sensing tone, tone 0 first.
-    pub detectors: Vec<DetectorState>,
-    /// The low-pass's, if the pipeline has one.
-    pub filter: Option<LowPass1State>,
-    /// The controller's, if the pipeline has one.
-    pub pid: Option<PidState>,
-    /// The setpoint (NaN: never set).
-    pub setpoint: f64,
-    /// The HV command set for pipelines without a controller, V (NaN: unknown).
-    pub drive: f64,
-    /// The health monitor's, if the pipeline has one.
-    pub health: Option<crate::health::HealthState>,
-    /// The last window's record (a report, restored as it was, NaNs included).
-    pub last: WindowRecord,
-}
-
 /// Check that a value the object keeps finite is finite.
 pub(crate) fn finite(v: f64, reason: &'static str) -> Result<()> {
     if v.is_finite() {
@@ -207,7 +139,7 @@ pub(crate) fn finite(v: f64, reason: &'static str) -> Result<()> {
 
 /// Kinds of checkpoint, the byte after the version.
 #[cfg(feature = "alloc")]
-mod kind {
+pub(crate) mod kind {
     pub const DETECTOR: u8 = 1;
     pub const PID: u8 = 2;
     pub const LOWPASS1: u8 = 3;
@@ -217,7 +149,7 @@ mod kind {
 
 /// Section tags.
 #[cfg(feature = "alloc")]
-mod tag {
+pub(crate) mod tag {
     /// The object's own fields (every kind has exactly one).
     pub const BODY: u8 = 1;
     /// A nested checkpoint of a component (pipeline: detectors, filter, controller).
@@ -230,14 +162,14 @@ mod tag {
 
 /// Writes sections of words.
 #[cfg(feature = "alloc")]
-struct Writer {
+pub(crate) struct Writer {
     buf: Vec<u8>,
     open: usize,
 }
 
 #[cfg(feature = "alloc")]
 impl Writer {
-    fn new(kind: u8) -> Self {
+    pub(crate) fn new(kind: u8) -> Self {
         let mut buf = Vec::with_capacity(128);
         buf.extend_from_slice(&MAGIC);
         buf.extend_from_slice(&STATE_VERSION.to_le_bytes());
@@ -246,32 +178,32 @@ impl Writer {
         Writer { buf, open: 0 }
     }
 
-    fn begin(&mut self, tag: u8) {
+    pub(crate) fn begin(&mut self, tag: u8) {
         self.buf.push(tag);
         self.open = self.buf.len();
         self.buf.extend_from_slice(&[0; 4]);
     }
 
-    fn end(&mut self) {
+    pub(crate) fn end(&mut self) {
         let len = (self.buf.len() - self.open - 4) as u32;
         self.buf[self.open..self.open + 4].copy_from_slice(&len.to_le_bytes());
     }
 
-    fn section(&mut self, tag: u8, body: &[u8]) {
+    pub(crate) fn section(&mut self, tag: u8, body: &[u8]) {
         self.begin(tag);
         self.buf.extend_from_slice(body);
         self.end();
     }
 
-    fn u64(&mut self, v: u64) {
+    pub(crate) fn u64(&mut self, v: u64) {
         self.buf.extend_from_slice(&v.to_le_bytes());
     }
 
-    fn f64(&mut self, v: f64) {
+    pub(crate) fn f64(&mut self, v: f64) {
         self.u64(v.to_bits())
     }
 
-    fn finish(mut self) -> Vec<u8> {
+    pub(crate) fn finish(mut self) -> Vec<u8> {
         let sum = Fingerprint::new().bytes(&self.buf).value();
         self.u64(sum);
         self.buf
@@ -280,11 +212,11 @@ impl Writer {
 
 /// Reads words from a section body.
 #[cfg(feature = "alloc")]
-struct Words<'a>(&'a [u8]);
+pub(crate) struct Words<'a>(pub(crate) &'a [u8]);
 
 #[cfg(feature = "alloc")]
 impl Words<'_> {
-    fn u64(&mut self) -> Result<u64> {
+    pub(crate) fn u64(&mut self) -> Result<u64> {
         let Some((w, rest)) = self.0.split_first_chunk::<8>() else {
             return Err(invalid("a section is shorter than its contents"));
         };
@@ -292,11 +224,11 @@ impl Words<'_> {
         Ok(u64::from_le_bytes(*w))
     }
 
-    fn f64(&mut self) -> Result<f64> {
+    pub(crate) fn f64(&mut self) -> Result<f64> {
         self.u64().map(f64::from_bits)
     }
 
-    fn flag(&mut self) -> Result<bool> {
+    pub(crate) fn flag(&mut self) -> Result<bool> {
         match self.u64()? {
             0 => Ok(false),
             1 => Ok(true),
@@ -304,7 +236,7 @@ impl Words<'_> {
         }
     }
 
-    fn done(&self) -> Result<()> {
+    pub(crate) fn done(&self) -> Result<()> {
         if self.0.is_empty() {
             Ok(())
         } else {
@@ -315,7 +247,7 @@ impl Words<'_> {
 
 /// Split a checkpoint into its sections after checking magic, version, kind and checksum.
 #[cfg(feature = "alloc")]
-fn sections(b: &[u8], want: u8) -> Result<Vec<(u8, &[u8])>> {
+pub(crate) fn sections(b: &[u8], want: u8) -> Result<Vec<(u8, &[u8])>> {
     if b.len() < 16 || b[..4] != MAGIC {
         return Err(invalid("not a selfsense checkpoint (no 'SSCK' header)"));
     }
@@ -358,7 +290,7 @@ fn sections(b: &[u8], want: u8) -> Result<Vec<(u8, &[u8])>> {
 
 /// The one section with tag `t`.
 #[cfg(feature = "alloc")]
-fn one<'a>(secs: &[(u8, &'a [u8])], t: u8) -> Result<Option<&'a [u8]>> {
+pub(crate) fn one<'a>(secs: &[(u8, &'a [u8])], t: u8) -> Result<Option<&'a [u8]>> {
     let mut it = secs.iter().filter(|(k, _)| *k == t);
     let first = it.next().map(|(_, s)| *s);
     if it.next().is_some() {
@@ -390,472 +322,55 @@ pub trait Resumable {
     fn resume(&mut self, s: &Self::State) -> Result<()>;
 }
 
+/// [`Resumable`] for objects whose `state()` / `restore()` methods it forwards to.
 macro_rules! resumable {
     ($($t:ty => $s:ty),* $(,)?) => {$(
         #[cfg(feature = "alloc")]
-        impl Resumable for $t {
+        impl $crate::state::Resumable for $t {
             type State = $s;
             fn save(&self) -> $s {
                 <$t>::state(self)
             }
-            fn resume(&mut self, s: &$s) -> Result<()> {
+            fn resume(&mut self, s: &$s) -> $crate::error::Result<()> {
                 <$t>::restore(self, s)
             }
         }
     )*};
 }
+pub(crate) use resumable;
 
-resumable!(
-    crate::demod::PhaseDetector => DetectorState,
-    crate::control::Pid => PidState,
-    crate::control::LowPass1 => LowPass1State,
-    crate::control::Biquad => BiquadState,
-    crate::pipeline::Pipeline => PipelineState,
-);
-
-/// The body section of a single-section checkpoint of kind `k`.
+/// A checkpoint of kind `k` with one section, the body `put` writes.
 #[cfg(feature = "alloc")]
-fn single(b: &[u8], k: u8) -> Result<Words<'_>> {
+pub(crate) fn write_single(k: u8, put: impl FnOnce(&mut Writer)) -> Vec<u8> {
+    let mut w = Writer::new(k);
+    w.begin(tag::BODY);
+    put(&mut w);
+    w.end();
+    w.finish()
+}
+
+/// Read a single-section checkpoint of kind `k`: its body by `get`, which must use all
+/// of it.
+#[cfg(feature = "alloc")]
+pub(crate) fn read_single<T>(
+    b: &[u8],
+    k: u8,
+    get: impl FnOnce(&mut Words<'_>) -> Result<T>,
+) -> Result<T> {
     let secs = sections(b, k)?;
     if secs.len() != 1 {
         return Err(invalid("unexpected sections for this kind of object"));
     }
-    Ok(Words(
-        one(&secs, tag::BODY)?.ok_or(invalid("missing the body section"))?,
-    ))
-}
-
-#[cfg(feature = "alloc")]
-impl Checkpoint for DetectorState {
-    fn to_bytes(&self) -> Vec<u8> {
-        let mut w = Writer::new(kind::DETECTOR);
-        w.begin(tag::BODY);
-        w.u64(self.fingerprint);
-        w.u64(self.samples_seen);
-        w.u64(self.windows_emitted);
-        w.u64(self.accumulators.len() as u64);
-        for a in &self.accumulators {
-            w.f64(a[0]);
-            w.f64(a[1]);
-        }
-        w.end();
-        w.finish()
-    }
-
-    fn from_bytes(b: &[u8]) -> Result<Self> {
-        let mut r = single(b, kind::DETECTOR)?;
-        let fingerprint = r.u64()?;
-        let samples_seen = r.u64()?;
-        let windows_emitted = r.u64()?;
-        let n = r.u64()?;
-        if n > (r.0.len() / 16) as u64 {
-            return Err(invalid("accumulator count exceeds the section"));
-        }
-        let mut accumulators = Vec::with_capacity(n as usize);
-        for _ in 0..n {
-            accumulators.push([r.f64()?, r.f64()?]);
-        }
-        r.done()?;
-        Ok(DetectorState {
-            fingerprint,
-            samples_seen,
-            windows_emitted,
-            accumulators,
-        })
-    }
-}
-
-#[cfg(feature = "alloc")]
-fn put_pid(w: &mut Writer, s: &PidState) {
-    w.u64(s.fingerprint);
-    for v in [s.integral, s.deriv, s.prev_ed] {
-        w.f64(v);
-    }
-    w.u64(s.primed as u64);
-    let o = s.last;
-    for v in [o.u, o.p, o.i, o.d, o.ff] {
-        w.f64(v);
-    }
-    w.u64(o.flags as u64);
-    w.u64(s.has_output as u64);
-    w.u64(s.manual.is_some() as u64);
-    w.f64(s.manual.unwrap_or(0.0));
-}
-
-#[cfg(feature = "alloc")]
-fn get_pid(r: &mut Words<'_>) -> Result<PidState> {
-    let fingerprint = r.u64()?;
-    let (integral, deriv, prev_ed) = (r.f64()?, r.f64()?, r.f64()?);
-    let primed = r.flag()?;
-    let (u, p, i, d, ff) = (r.f64()?, r.f64()?, r.f64()?, r.f64()?, r.f64()?);
-    let flags = u8::try_from(r.u64()?).map_err(|_| invalid("PID flags out of range"))?;
-    let has_output = r.flag()?;
-    let manual = r.flag()?;
-    let um = r.f64()?;
-    Ok(PidState {
-        fingerprint,
-        integral,
-        deriv,
-        prev_ed,
-        primed,
-        last: PidOutput {
-            u,
-            p,
-            i,
-            d,
-            ff,
-            flags,
-        },
-        has_output,
-        manual: manual.then_some(um),
-    })
-}
-
-#[cfg(feature = "alloc")]
-impl Checkpoint for PidState {
-    fn to_bytes(&self) -> Vec<u8> {
-        let mut w = Writer::new(kind::PID);
-        w.begin(tag::BODY);
-        put_pid(&mut w, self);
-        w.end();
-        w.finish()
-    }
-
-    fn from_bytes(b: &[u8]) -> Result<Self> {
-        let mut r = single(b, kind::PID)?;
-        let s = get_pid(&mut r)?;
-        r.done()?;
-        Ok(s)
-    }
-}
-
-#[cfg(feature = "alloc")]
-impl Checkpoint for LowPass1State {
-    fn to_bytes(&self) -> Vec<u8> {
-        let mut w = Writer::new(kind::LOWPASS1);
-        w.begin(tag::BODY);
-        w.u64(self.fingerprint);
-        w.f64(self.y);
-        w.u64(self.primed as u64);
-        w.end();
-        w.finish()
-    }
-
-    fn from_bytes(b: &[u8]) -> Result<Self> {
-        let mut r = single(b, kind::LOWPASS1)?;
-        let s = LowPass1State {
-            fingerprint: r.u64()?,
-            y: r.f64()?,
-            primed: r.flag()?,
-        };
-        r.done()?;
-        Ok(s)
-    }
-}
-
-#[cfg(feature = "alloc")]
-impl Checkpoint for BiquadState {
-    fn to_bytes(&self) -> Vec<u8> {
-        let mut w = Writer::new(kind::BIQUAD);
-        w.begin(tag::BODY);
-        w.u64(self.fingerprint);
-        w.f64(self.s[0]);
-        w.f64(self.s[1]);
-        w.end();
-        w.finish()
-    }
-
-    fn from_bytes(b: &[u8]) -> Result<Self> {
-        let mut r = single(b, kind::BIQUAD)?;
-        let s = BiquadState {
-            fingerprint: r.u64()?,
-            s: [r.f64()?, r.f64()?],
-        };
-        r.done()?;
-        Ok(s)
-    }
-}
-
-#[cfg(feature = "alloc")]
-impl Checkpoint for PipelineState {
-    fn to_bytes(&self) -> Vec<u8> {
-        let mut w = Writer::new(kind::PIPELINE);
-        w.begin(tag::BODY);
-        w.u64(self.fingerprint);
-        w.u64(self.detectors.len() as u64);
-        w.f64(self.setpoint);
-        w.f64(self.drive);
-        for v in self.last.to_array() {
-            w.f64(v);
-        }
-        w.end();
-        if let Some(h) = &self.health {
-            w.begin(tag::HEALTH);
-            put_health(&mut w, h);
-            w.end();
-        }
-        for d in &self.detectors {
-            w.section(tag::DETECTOR, &d.to_bytes());
-        }
-        if let Some(f) = &self.filter {
-            w.section(tag::FILTER, &f.to_bytes());
-        }
-        if let Some(p) = &self.pid {
-            w.section(tag::PID, &p.to_bytes());
-        }
-        w.finish()
-    }
-
-    fn from_bytes(b: &[u8]) -> Result<Self> {
-        let secs = sections(b, kind::PIPELINE)?;
-        let mut r = Words(one(&secs, tag::BODY)?.ok_or(invalid("missing the body section"))?);
-        let fingerprint = r.u64()?;
-        let tones = r.u64()?;
-        let setpoint = r.f64()?;
-        let drive = r.f64()?;
-        let mut a = [0.0; WindowRecord::FIELDS.len()];
-        for v in a.iter_mut() {
-            *v = r.f64()?;
-        }
-        r.done()?;
-        let detectors = secs
-            .iter()
-            .filter(|(t, _)| *t == tag::DETECTOR)
-            .map(|(_, s)| DetectorState::from_bytes(s))
-            .collect::<Result<Vec<_>>>()?;
-        if detectors.len() as u64 != tones {
-            return Err(invalid(
-                "the number of detector sections differs from the tone count",
-            ));
-        }
-        let filter = one(&secs, tag::FILTER)?
-            .map(LowPass1State::from_bytes)
-            .transpose()?;
-        let pid = one(&secs, tag::PID)?
-            .map(PidState::from_bytes)
-            .transpose()?;
-        let health = one(&secs, tag::HEALTH)?
-            .map(|b| {
-                let mut r = Words(b);
-                let h = read_health(&mut r)?;
-                r.done()?;
-                Ok::<_, CoreError>(h)
-            })
-            .transpose()?;
-        Ok(PipelineState {
-            fingerprint,
-            detectors,
-            filter,
-            pid,
-            setpoint,
-            drive,
-            health,
-            last: WindowRecord::from_array(a),
-        })
-    }
-}
-
-/// The health monitor's state as words, in field order.
-#[cfg(feature = "alloc")]
-fn put_health(w: &mut Writer, h: &crate::health::HealthState) {
-    for v in h.min.iter().chain(&h.max).chain(&h.sum) {
-        w.f64(*v);
-    }
-    for v in h.clipped {
-        w.u64(v);
-    }
-    w.u64(h.n);
-    for v in h.last_mean {
-        w.f64(v);
-    }
-    for z in h.model {
-        w.f64(z.re);
-        w.f64(z.im);
-    }
-    w.u64(h.modelled as u64);
-    w.f64(h.residual);
-    w.f64(h.baseline);
-    w.u64(h.gap_end);
-    for q in h.quiet {
-        w.u64(q as u64);
-    }
-    w.f64(h.prev_ca);
-    w.f64(h.jump_mean);
-    w.u64(h.jump_n as u64);
-    w.f64(h.rs_sum);
-    w.u64(h.rs_n as u64);
-    w.f64(h.zero_time);
-    w.f64(h.ca0_sum);
-    w.u64(h.ca0_n as u64);
-    w.u64(h.safe as u64);
-    w.f64(h.safe_command);
-    w.u64(h.resume as u64);
-    w.u64(h.raw as u64);
-    // the fast-detection state (tail phasors, stuck runs, DC balance)
-    w.u64(h.tail_from);
-    for v in h
-        .tail_gram
-        .iter()
-        .chain(h.tail_rhs.iter().flatten())
-        .chain(&h.tail_sq)
-    {
-        w.f64(*v);
-    }
-    w.u64(h.tail_n);
-    w.u64(h.tail_clipped);
-    for v in h.run_lo.iter().chain(&h.run_hi) {
-        w.f64(*v);
-    }
-    for v in h.run_len {
-        w.u64(v);
-    }
-    w.u64(h.run_stuck as u64);
-    w.f64(h.dc_head);
-    w.u64(h.dc_head_n);
-    w.f64(h.dc_prev);
-    w.u64(h.dc_prev_n);
-    w.f64(h.q_prev);
-    w.f64(h.ca_prev);
-    for v in h.leaked {
-        w.f64(v);
-    }
-    w.u64(h.leaked_at as u64);
-    w.u64(h.leaked_n as u64);
-    w.f64(h.leak_g);
-    w.f64(h.leak_q);
-    w.u64(h.loss as u64);
-}
-
-/// The inverse of [`put_health`]; counters out of their range and flags other than 0/1
-/// are refused.
-#[cfg(feature = "alloc")]
-fn read_health(r: &mut Words<'_>) -> Result<crate::health::HealthState> {
-    let u32_ = |v: u64| u32::try_from(v).map_err(|_| invalid("a health counter is out of range"));
-    let flag = |v: u64| match v {
-        0 => Ok(false),
-        1 => Ok(true),
-        _ => Err(invalid("a health flag is neither 0 nor 1")),
-    };
-    let f2 = |r: &mut Words<'_>| -> Result<[f64; 2]> { Ok([r.f64()?, r.f64()?]) };
-    let min = f2(r)?;
-    let max = f2(r)?;
-    let sum = f2(r)?;
-    let clipped = [r.u64()?, r.u64()?];
-    let n = r.u64()?;
-    let last_mean = f2(r)?;
-    let mut model = [num_complex::Complex64::new(0.0, 0.0); crate::health::MAX_TONES];
-    for z in model.iter_mut() {
-        *z = num_complex::Complex64::new(r.f64()?, r.f64()?);
-    }
-    let modelled = flag(r.u64()?)?;
-    let residual = r.f64()?;
-    let baseline = r.f64()?;
-    let gap_end = r.u64()?;
-    let mut quiet = [0u32; 16];
-    for q in quiet.iter_mut() {
-        *q = u32_(r.u64()?)?;
-    }
-    let prev_ca = r.f64()?;
-    let jump_mean = r.f64()?;
-    let jump_n = u32_(r.u64()?)?;
-    let rs_sum = r.f64()?;
-    let rs_n = u32_(r.u64()?)?;
-    let zero_time = r.f64()?;
-    let ca0_sum = r.f64()?;
-    let ca0_n = u32_(r.u64()?)?;
-    let safe = flag(r.u64()?)?;
-    let safe_command = r.f64()?;
-    let resume = flag(r.u64()?)?;
-    let raw = u16::try_from(r.u64()?).map_err(|_| invalid("the fault word is out of range"))?;
-    let tail_from = r.u64()?;
-    let mut tail_gram = [0.0; 10];
-    for v in tail_gram.iter_mut() {
-        *v = r.f64()?;
-    }
-    let mut tail_rhs = [[0.0; 4]; 2];
-    for v in tail_rhs.iter_mut().flatten() {
-        *v = r.f64()?;
-    }
-    let tail_sq = f2(r)?;
-    let tail_n = r.u64()?;
-    let tail_clipped = r.u64()?;
-    let run_lo = f2(r)?;
-    let run_hi = f2(r)?;
-    let run_len = [r.u64()?, r.u64()?];
-    let run_stuck = flag(r.u64()?)?;
-    let dc_head = r.f64()?;
-    let dc_head_n = r.u64()?;
-    let dc_prev = r.f64()?;
-    let dc_prev_n = r.u64()?;
-    let q_prev = r.f64()?;
-    let ca_prev = r.f64()?;
-    let mut leaked = [0.0; crate::health::MAX_LEAK_WINDOWS];
-    for v in leaked.iter_mut() {
-        *v = r.f64()?;
-    }
-    let m = crate::health::MAX_LEAK_WINDOWS as u64;
-    let slot = |v: u64| match v {
-        v if v < m => Ok(v as u32),
-        _ => Err(invalid("a health ring index is out of range")),
-    };
-    let leaked_at = slot(r.u64()?)?;
-    let leaked_n = u32_(r.u64()?)?.min(m as u32);
-    let leak_g = r.f64()?;
-    let leak_q = r.f64()?;
-    let loss = u16::try_from(r.u64()?).map_err(|_| invalid("the loss name is out of range"))?;
-    Ok(crate::health::HealthState {
-        tail_from,
-        tail_gram,
-        tail_rhs,
-        tail_sq,
-        tail_n,
-        tail_clipped,
-        run_lo,
-        run_hi,
-        run_len,
-        run_stuck,
-        dc_head,
-        dc_head_n,
-        dc_prev,
-        dc_prev_n,
-        q_prev,
-        ca_prev,
-        leaked,
-        leaked_at,
-        leaked_n,
-        leak_g,
-        leak_q,
-        loss,
-        min,
-        max,
-        sum,
-        clipped,
-        n,
-        last_mean,
-        model,
-        modelled,
-        residual,
-        baseline,
-        gap_end,
-        quiet,
-        prev_ca,
-        jump_mean,
-        jump_n,
-        rs_sum,
-        rs_n,
-        zero_time,
-        ca0_sum,
-        ca0_n,
-        safe,
-        safe_command,
-        resume,
-        raw,
-    })
+    let mut r = Words(one(&secs, tag::BODY)?.ok_or(invalid("missing the body section"))?);
+    let s = get(&mut r)?;
+    r.done()?;
+    Ok(s)
 }
 
 #[cfg(all(test, feature = "alloc"))]
 mod tests {
     use super::*;
+    use crate::control::PidOutput;
 
     fn det() -> DetectorState {
         DetectorState {
@@ -952,446 +467,4 @@ mod tests {
 /// Resume tests: a stream split at any point and resumed from a checkpoint in a fresh
 /// object gives bit-identical outputs to the uninterrupted run.
 #[cfg(all(test, feature = "alloc"))]
-mod resume_tests {
-    use super::*;
-    use crate::calibrate::{CalibrationMap, Polynomial};
-    use crate::chain::Chain;
-    use crate::circuit::{Circuit, Supply};
-    use crate::control::{Biquad, LowPass1, Pid, PidConfig};
-    use crate::demod::{Algorithm, DetectorConfig, Frames, PhaseDetector, WindowKind};
-    use crate::pipeline::{Pipeline, PipelineConfig, WindowRecord};
-    use crate::solve::{Method, Unknown};
-    use alloc::vec;
-    use num_complex::Complex64;
-
-    /// A deterministic, non-periodic two-channel signal (xorshift noise on two tones).
-    fn signal(n: usize, scale: f64) -> Vec<f64> {
-        let mut s = 0x2545_f491_4f6c_dd1du64;
-        let mut x = Vec::with_capacity(2 * n);
-        for m in 0..n {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            let noise = (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
-            let th = core::f64::consts::TAU * crate::phase::frac_cycles(0.0123, m as u64);
-            x.push(scale * (12.0 * libm::cos(th) + 0.01 * noise));
-            x.push(scale * (4.0 * libm::cos(th + 0.7) + 0.01 * noise));
-        }
-        x
-    }
-
-    fn bits(z: &[Complex64]) -> Vec<(u64, u64)> {
-        z.iter().map(|c| (c.re.to_bits(), c.im.to_bits())).collect()
-    }
-
-    fn det_run(d: &mut PhaseDetector, x: &[f64]) -> Vec<Complex64> {
-        let fr = Frames::interleaved(x, 2).unwrap();
-        let mut out = vec![Complex64::new(0.0, 0.0); 2 * d.outputs_for(fr.len())];
-        d.process(&fr, &mut out).unwrap();
-        out
-    }
-
-    #[test]
-    fn detector_resumes_bit_identically_at_any_split() {
-        let x = signal(3000, 1.0);
-        for alg in [Algorithm::TableIq, Algorithm::Goertzel] {
-            for w in [WindowKind::Rectangular, WindowKind::Hann] {
-                for (n, h) in [(400, 150), (333, 333), (500, 7), (2, 1)] {
-                    let cfg = DetectorConfig {
-                        f: 492.0,
-                        fs: 40_000.0,
-                        window_len: n,
-                        hop: h,
-                        channels: 2,
-                        algorithm: alg,
-                        window: w,
-                    };
-                    for p in [0usize, 1, 149, 150, 399, 400, 401, 1234, 2999, 3000] {
-                        // the uninterrupted run with the same call boundaries (a window fed
-                        // in two pieces is summed in another order than in one: rounding)
-                        let mut u = PhaseDetector::new(cfg).unwrap();
-                        let mut whole = det_run(&mut u, &x[..2 * p]);
-                        whole.extend(det_run(&mut u, &x[2 * p..]));
-                        let mut a = PhaseDetector::new(cfg).unwrap();
-                        let mut got = det_run(&mut a, &x[..2 * p]);
-                        let bytes = a.state().to_bytes();
-                        let mut b = PhaseDetector::new(cfg).unwrap();
-                        b.restore(&DetectorState::from_bytes(&bytes).unwrap())
-                            .unwrap();
-                        assert_eq!(b.samples_seen(), p as u64);
-                        got.extend(det_run(&mut b, &x[2 * p..]));
-                        assert_eq!(bits(&got), bits(&whole), "{alg:?} {w:?} n={n} h={h} p={p}");
-                    }
-                }
-            }
-        }
-    }
-
-    #[test]
-    fn detector_refuses_foreign_or_damaged_state() {
-        let cfg = DetectorConfig {
-            f: 1e3,
-            fs: 40e3,
-            window_len: 400,
-            hop: 100,
-            channels: 2,
-            algorithm: Algorithm::TableIq,
-            window: WindowKind::Hann,
-        };
-        let mut a = PhaseDetector::new(cfg).unwrap();
-        det_run(&mut a, &signal(650, 1.0));
-        let s = a.state();
-        for other in [
-            DetectorConfig { hop: 200, ..cfg },
-            DetectorConfig {
-                f: 1e3 + 1e-9,
-                ..cfg
-            },
-            DetectorConfig {
-                window: WindowKind::Hamming,
-                ..cfg
-            },
-            DetectorConfig {
-                algorithm: Algorithm::Goertzel,
-                ..cfg
-            },
-        ] {
-            let mut b = PhaseDetector::new(other).unwrap();
-            assert_eq!(b.restore(&s).unwrap_err().parameter(), "state");
-            assert_eq!(b.samples_seen(), 0);
-        }
-        // custom weights that differ in one value
-        let mut w = vec![1.0; 400];
-        let c1 = PhaseDetector::with_weights(cfg, &w).unwrap().state();
-        w[3] = 0.5;
-        assert!(PhaseDetector::with_weights(cfg, &w)
-            .unwrap()
-            .restore(&c1)
-            .is_err());
-        let mut b = PhaseDetector::new(cfg).unwrap();
-        let mut bad = s.clone();
-        bad.accumulators[5][1] = f64::NAN;
-        assert!(b.restore(&bad).is_err());
-        let mut bad = s.clone();
-        bad.windows_emitted += 1; // claims a window that is not complete
-        assert!(b.restore(&bad).is_err());
-        let mut bad = s.clone();
-        bad.windows_emitted -= 1; // misses a complete window
-        assert!(b.restore(&bad).is_err());
-        assert_eq!(b.samples_seen(), 0);
-        b.restore(&s).unwrap();
-        assert_eq!(b.samples_seen(), 650);
-    }
-
-    #[test]
-    fn controllers_and_filters_resume_bit_identically() {
-        let cfg = PidConfig {
-            tf: 0.003,
-            out_min: -1.0,
-            out_max: 1.0,
-            slew: 40.0,
-            ..PidConfig::new(0.8, 5.0, 0.01, 0.01)
-        };
-        let ys: Vec<f64> = (0..500).map(|k| libm::sin(k as f64 * 0.05) * 0.7).collect();
-        let run_pid = |p: &mut Pid, ys: &[f64]| -> Vec<u64> {
-            ys.iter()
-                .map(|&y| p.step(0.3, y, 0.01).u.to_bits())
-                .collect()
-        };
-        let whole = run_pid(&mut Pid::new(cfg).unwrap(), &ys);
-        for split in [0, 1, 2, 137, 499] {
-            let mut a = Pid::new(cfg).unwrap();
-            let mut got = run_pid(&mut a, &ys[..split]);
-            let mut b = Pid::new(cfg).unwrap();
-            b.restore(&PidState::from_bytes(&a.state().to_bytes()).unwrap())
-                .unwrap();
-            got.extend(run_pid(&mut b, &ys[split..]));
-            assert_eq!(got, whole, "split {split}");
-        }
-        let mut manual = Pid::new(cfg).unwrap();
-        manual.set_manual(0.4);
-        let s = manual.state();
-        let mut b = Pid::new(cfg).unwrap();
-        b.restore(&s).unwrap();
-        assert!(b.is_manual());
-        assert!(Pid::new(PidConfig { kp: 0.81, ..cfg })
-            .unwrap()
-            .restore(&s)
-            .is_err());
-
-        let mut lp = LowPass1::new(5.0, 0.01).unwrap();
-        let mut bq = Biquad::lowpass(3.0, 0.7, 100.0).unwrap();
-        let (mut lw, mut bw) = (Vec::new(), Vec::new());
-        for &y in &ys {
-            lw.push(lp.step(y).to_bits());
-            bw.push(bq.step(y).to_bits());
-        }
-        let (mut lp2, mut bq2) = (
-            LowPass1::new(5.0, 0.01).unwrap(),
-            Biquad::lowpass(3.0, 0.7, 100.0).unwrap(),
-        );
-        let (mut lg, mut bg) = (Vec::new(), Vec::new());
-        for &y in &ys[..250] {
-            lg.push(lp2.step(y).to_bits());
-            bg.push(bq2.step(y).to_bits());
-        }
-        let (ls, bs) = (lp2.state(), bq2.state());
-        let mut lp3 = LowPass1::new(5.0, 0.01).unwrap();
-        let mut bq3 = Biquad::lowpass(3.0, 0.7, 100.0).unwrap();
-        lp3.restore(&LowPass1State::from_bytes(&ls.to_bytes()).unwrap())
-            .unwrap();
-        bq3.restore(&BiquadState::from_bytes(&bs.to_bytes()).unwrap())
-            .unwrap();
-        for &y in &ys[250..] {
-            lg.push(lp3.step(y).to_bits());
-            bg.push(bq3.step(y).to_bits());
-        }
-        assert_eq!((lg, bg), (lw, bw));
-        assert!(LowPass1::new(5.0, 0.02).unwrap().restore(&ls).is_err());
-        assert!(Biquad::lowpass(3.1, 0.7, 100.0)
-            .unwrap()
-            .restore(&bs)
-            .is_err());
-    }
-
-    fn pipeline_config(extra_tones: Vec<f64>) -> PipelineConfig {
-        let (fs, hop) = (40e3, 200);
-        let multi = !extra_tones.is_empty();
-        PipelineConfig {
-            detector: DetectorConfig {
-                f: 1e3,
-                fs,
-                window_len: 400,
-                hop,
-                channels: 2,
-                algorithm: Algorithm::TableIq,
-                window: WindowKind::Hann,
-            },
-            chain_vnet: (!multi).then(Chain::seed_board),
-            chain_vm: (!multi).then(Chain::seed_board),
-            circuit: Circuit::SEED,
-            supply: Supply::SEED,
-            method: Method::Phasor(Unknown::Rs),
-            calibration: Some(CalibrationMap::Polynomial(
-                Polynomial::new(&[0.0, 1e9], 0.0, 1.0).unwrap(),
-            )),
-            filter_cutoff: Some(5.0),
-            pid: Some(PidConfig {
-                out_min: 0.0,
-                out_max: 2.0,
-                ..PidConfig::new(0.045, 0.9, 0.001, hop as f64 / fs)
-            }),
-            extra_tones,
-        }
-    }
-
-    fn pipe_run(p: &mut Pipeline, x: &[f64]) -> Vec<u64> {
-        let fr = Frames::interleaved(x, 2).unwrap();
-        let mut r = vec![WindowRecord::default(); p.windows_for(fr.len())];
-        p.process(&fr, &mut r).unwrap();
-        r.iter()
-            .flat_map(|w| w.to_array().map(f64::to_bits))
-            .collect()
-    }
-
-    #[test]
-    fn pipeline_resumes_bit_identically_at_any_split() {
-        let health = [None, Some(crate::health::HealthConfig::default())];
-        for (tones, h) in [
-            (vec![], health[0]),
-            (vec![3_100.0], health[0]),
-            (vec![], health[1]),
-        ] {
-            let cfg = pipeline_config(tones);
-            let x = signal(4000, 300.0);
-            let new = || {
-                let mut p = Pipeline::new(&cfg).unwrap();
-                p.set_health(h).unwrap();
-                p
-            };
-            for p in [0usize, 1, 199, 200, 201, 399, 400, 1777, 3999] {
-                let mut ref_pipe = new();
-                ref_pipe.set_setpoint(0.2);
-                let mut whole = pipe_run(&mut ref_pipe, &x[..2 * p]);
-                whole.extend(pipe_run(&mut ref_pipe, &x[2 * p..]));
-                assert_eq!(whole.len(), 19 * WindowRecord::FIELDS.len());
-                let mut a = new();
-                a.set_setpoint(0.2);
-                let mut got = pipe_run(&mut a, &x[..2 * p]);
-                let bytes = a.state().to_bytes();
-                let mut b = new(); // no setpoint: the state carries it
-                b.restore(&PipelineState::from_bytes(&bytes).unwrap())
-                    .unwrap();
-                got.extend(pipe_run(&mut b, &x[2 * p..]));
-                assert_eq!(got, whole, "tones {} split {p}", cfg.extra_tones.len());
-                assert_eq!(
-                    b.last().to_array().map(f64::to_bits),
-                    ref_pipe.last().to_array().map(f64::to_bits)
-                );
-            }
-        }
-    }
-
-    /// Hostile checkpoints that pass the checksum (re-signed after random edits, or random
-    /// bodies behind a valid header): parsing and restoring return errors or succeed, and
-    /// never panic or allocate without bound; a restored pipeline still processes.
-    #[test]
-    fn resigned_random_edits_never_panic() {
-        let cfg = pipeline_config(vec![3_100.0]);
-        let x = signal(1500, 300.0);
-        let mut a = Pipeline::new(&cfg).unwrap();
-        a.set_setpoint(0.2);
-        pipe_run(&mut a, &x[..2 * 777]);
-        let good = a.state().to_bytes();
-        let resign = |mut b: Vec<u8>| {
-            if b.len() >= 8 {
-                let n = b.len() - 8;
-                let sum = Fingerprint::new().bytes(&b[..n]).value();
-                b[n..].copy_from_slice(&sum.to_le_bytes());
-            }
-            b
-        };
-        let mut rng = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = || {
-            rng ^= rng << 13;
-            rng ^= rng >> 7;
-            rng ^= rng << 17;
-            rng
-        };
-        let (mut parsed, mut restored) = (0, 0);
-        for trial in 0..4000 {
-            let mut b = good.clone();
-            match trial % 4 {
-                0 => {
-                    // a few random bytes anywhere after the header
-                    for _ in 0..1 + next() % 4 {
-                        let i = 8 + (next() as usize) % (b.len() - 16);
-                        b[i] = next() as u8;
-                    }
-                }
-                1 => {
-                    // a random word: counters, lengths, flags, floats
-                    let i = 8 + (next() as usize) % (b.len() - 24);
-                    b[i..i + 8].copy_from_slice(&next().to_le_bytes());
-                }
-                2 => b.truncate(8 + (next() as usize) % (b.len() - 8)),
-                _ => {
-                    // a random body behind a valid header
-                    let n = (next() as usize) % 600;
-                    b.truncate(8);
-                    b.extend((0..n).map(|_| next() as u8));
-                    b.extend_from_slice(&[0; 8]);
-                }
-            }
-            let b = resign(b);
-            if let Ok(st) = PipelineState::from_bytes(&b) {
-                parsed += 1;
-                let mut p = Pipeline::new(&cfg).unwrap();
-                if p.restore(&st).is_ok() {
-                    restored += 1;
-                    pipe_run(&mut p, &x[2 * 777..]);
-                }
-            }
-        }
-        // and edits of the nested detector checkpoints (re-signed at both levels), and of
-        // the state values themselves, extremes included
-        let extremes = [
-            0,
-            1,
-            199,
-            200,
-            777,
-            1000,
-            u64::MAX / 2,
-            u64::MAX / 2 + 1,
-            u64::MAX - 1,
-            u64::MAX,
-        ];
-        let st = a.state();
-        for trial in 0..3000 {
-            let mut s2 = st.clone();
-            let d = &mut s2.detectors[trial % 2];
-            let pick = |r: u64| {
-                if r % 3 == 0 {
-                    extremes[(r / 3) as usize % extremes.len()]
-                } else {
-                    r % 5000
-                }
-            };
-            d.samples_seen = pick(next());
-            d.windows_emitted = pick(next());
-            if trial % 5 == 0 {
-                let i = (next() as usize) % d.accumulators.len();
-                d.accumulators[i][(trial / 5) % 2] = f64::from_bits(next());
-            }
-            let mut nested = d.to_bytes();
-            let i = 8 + (next() as usize) % (nested.len() - 16);
-            nested[i] ^= (next() as u8) | 1;
-            let nested = resign(nested);
-            let _ = DetectorState::from_bytes(&nested);
-            let mut p = Pipeline::new(&cfg).unwrap();
-            if p.restore(&s2).is_ok() {
-                restored += 1;
-                pipe_run(&mut p, &x[..2 * 400]);
-            }
-            let mut det = PhaseDetector::new(cfg.detector).unwrap();
-            if det.restore(&s2.detectors[trial % 2]).is_ok() {
-                det_run(&mut det, &x[..2 * 400]);
-            }
-        }
-        // some edits land in floats the checks cannot judge (finite accumulator values):
-        // those parse and restore; the rest are refused
-        assert!(
-            parsed > 0 && restored > 0 && restored < 7000,
-            "{parsed} {restored}"
-        );
-    }
-
-    #[test]
-    fn pipeline_refuses_a_foreign_state_and_stays_unchanged() {
-        let cfg = pipeline_config(vec![]);
-        let x = signal(900, 300.0);
-        let mut a = Pipeline::new(&cfg).unwrap();
-        a.set_setpoint(0.2);
-        pipe_run(&mut a, &x);
-        let s = a.state();
-        let mut others = vec![];
-        let mut c = cfg.clone();
-        c.pid.as_mut().unwrap().ki = 0.95;
-        others.push(c);
-        let mut c = cfg.clone();
-        c.filter_cutoff = None;
-        others.push(c);
-        let mut c = cfg.clone();
-        c.calibration = Some(CalibrationMap::Polynomial(
-            Polynomial::new(&[0.0, 1.1e9], 0.0, 1.0).unwrap(),
-        ));
-        others.push(c);
-        let mut c = cfg.clone();
-        c.circuit.rm = 31.2e3;
-        others.push(c);
-        let mut c = cfg.clone();
-        c.chain_vm.as_mut().unwrap().adc.bits = 16;
-        others.push(c);
-        let mut c = cfg.clone();
-        c.method = Method::Phasor(Unknown::Rp);
-        others.push(c);
-        for c in &others {
-            let mut b = Pipeline::new(c).unwrap();
-            b.set_setpoint(0.1);
-            pipe_run(&mut b, &x[..400]);
-            let before = b.state().to_bytes();
-            assert_eq!(b.restore(&s).unwrap_err().parameter(), "state");
-            assert_eq!(b.state().to_bytes(), before);
-        }
-        // a damaged component: nothing at all changes (the detectors are checked first,
-        // the controller last)
-        let mut bad = s.clone();
-        bad.pid.as_mut().unwrap().integral = f64::INFINITY;
-        let mut b = Pipeline::new(&cfg).unwrap();
-        let before = b.state().to_bytes();
-        assert!(b.restore(&bad).is_err());
-        assert_eq!(b.state().to_bytes(), before);
-        assert!(PipelineState::from_bytes(&s.detectors[0].to_bytes()).is_err());
-    }
-}
+mod resume_tests;

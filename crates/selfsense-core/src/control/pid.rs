@@ -16,7 +16,7 @@
 //! the unlimited output is beyond a limit and the error drives it further) or
 //! back-calculation (`I += dt/tt · (u − v)`, `v` the unlimited output).
 use super::flags;
-use crate::error::{CoreError, Result};
+use crate::error::{check, CoreError, Result};
 use crate::state::{finite, invalid, Fingerprint, PidState};
 
 /// Integrator anti-windup scheme.
@@ -98,15 +98,7 @@ impl PidConfig {
         finite("kd", self.kd)?;
         finite("b", self.b)?;
         finite("c", self.c)?;
-        if !(self.dt.is_finite() && self.dt > 0.0) {
-            return Err(CoreError::range(
-                "dt",
-                self.dt,
-                "0 < dt < inf",
-                0.0,
-                f64::INFINITY,
-            ));
-        }
+        check::positive_rule("dt", self.dt, "0 < dt < inf")?;
         if !(self.tf.is_finite() && self.tf >= 0.0) {
             return Err(CoreError::range(
                 "tf",
@@ -116,7 +108,7 @@ impl PidConfig {
                 f64::INFINITY,
             ));
         }
-        if self.out_min.is_nan() || self.out_max.is_nan() || !(self.out_min < self.out_max) {
+        if self.out_min.is_nan() || self.out_max.is_nan() || self.out_min >= self.out_max {
             return Err(CoreError::range(
                 "out_max",
                 self.out_max,
@@ -125,7 +117,7 @@ impl PidConfig {
                 f64::INFINITY,
             ));
         }
-        if self.int_min.is_nan() || self.int_max.is_nan() || !(self.int_min <= self.int_max) {
+        if self.int_min.is_nan() || self.int_max.is_nan() || self.int_min > self.int_max {
             return Err(CoreError::range(
                 "int_max",
                 self.int_max,
@@ -134,7 +126,7 @@ impl PidConfig {
                 f64::INFINITY,
             ));
         }
-        if !(self.slew > 0.0) {
+        if self.slew.is_nan() || self.slew <= 0.0 {
             return Err(CoreError::range(
                 "slew",
                 self.slew,
@@ -143,15 +135,7 @@ impl PidConfig {
                 f64::INFINITY,
             ));
         }
-        if !(self.tt.is_finite() && self.tt > 0.0) {
-            return Err(CoreError::range(
-                "tt",
-                self.tt,
-                "0 < tt < inf",
-                0.0,
-                f64::INFINITY,
-            ));
-        }
+        check::positive_rule("tt", self.tt, "0 < tt < inf")?;
         Ok(())
     }
 }

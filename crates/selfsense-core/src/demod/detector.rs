@@ -2,7 +2,7 @@
 use super::frames::{Frames, Sample};
 use super::kernels;
 use super::window::WindowKind;
-use crate::error::{CoreError, Result};
+use crate::error::{check, CoreError, Result};
 use crate::phase::{frac_cycles, unit_phasor};
 use crate::state::{invalid, DetectorState, Fingerprint};
 use alloc::vec;
@@ -43,21 +43,14 @@ pub struct DetectorConfig {
 impl DetectorConfig {
     /// Validate every field; the first invalid one is reported by name.
     pub fn validate(&self) -> Result<()> {
-        if !(self.fs.is_finite() && self.fs > 0.0) {
-            return Err(CoreError::range(
-                "fs",
-                self.fs,
-                "0 < fs < inf",
-                0.0,
-                f64::INFINITY,
-            ));
-        }
+        check::positive_rule("fs", self.fs, "0 < fs < inf")?;
         let nyq = self.fs / 2.0;
         if !(self.f.is_finite() && self.f > 0.0 && self.f < nyq) {
             return Err(CoreError::range("f", self.f, "0 < f < fs/2", 0.0, nyq));
         }
         // f/fs must be representable well away from DC (not underflowing to 0).
-        if !(self.f / self.fs >= 1e-12) {
+        let ratio = self.f / self.fs;
+        if ratio.is_nan() || ratio < 1e-12 {
             return Err(CoreError::range(
                 "f",
                 self.f,
@@ -876,7 +869,7 @@ mod tests {
         );
         let mut d = PhaseDetector::new(ok).unwrap();
         let x = [0.0f64; 9];
-        let mut out = [Complex64::new(0.0, 0.0); 0];
+        let mut out: [Complex64; 0] = [];
         assert_eq!(
             d.process(&Frames::interleaved(&x, 3).unwrap(), &mut out)
                 .unwrap_err()

@@ -5,7 +5,7 @@
 //! dependency, `no_std`), seeded through SplitMix64 as its authors recommend; Gaussian
 //! deviates come from Marsaglia's polar method (two deviates per accepted pair, no
 //! trigonometry). Runs with the same seed are bit-identical, whatever the chunking.
-use crate::error::{CoreError, Result};
+use crate::error::{check, CoreError, Result};
 
 /// Ziggurat tables (Marsaglia & Tsang 2000, 128 layers), built once per generator.
 #[derive(Debug, Clone)]
@@ -193,7 +193,7 @@ impl Table {
                     f64::INFINITY,
                 ));
             }
-            if i > 0 && !(self.v[i] > self.v[i - 1]) {
+            if i > 0 && (self.v[i].is_nan() || self.v[i] <= self.v[i - 1]) {
                 return Err(CoreError::range(
                     name,
                     self.v[i],
@@ -227,8 +227,8 @@ pub(crate) struct Lut {
 impl Lut {
     pub fn new(t: &Table) -> Self {
         let mut slope = [0.0; TABLE_POINTS];
-        for i in 1..t.n {
-            slope[i] = (t.rms[i] - t.rms[i - 1]) / (t.v[i] - t.v[i - 1]);
+        for (i, s) in slope.iter_mut().enumerate().take(t.n).skip(1) {
+            *s = (t.rms[i] - t.rms[i - 1]) / (t.v[i] - t.v[i - 1]);
         }
         Lut {
             v: t.v,
@@ -327,15 +327,7 @@ impl Noise {
         let _ = fs;
         self.ripple.validate("ripple")?;
         self.lf.validate("lf")?;
-        if !(self.lf_cutoff.is_finite() && self.lf_cutoff > 0.0) {
-            return Err(CoreError::range(
-                "lf_cutoff",
-                self.lf_cutoff,
-                "0 < lf_cutoff < inf",
-                0.0,
-                f64::INFINITY,
-            ));
-        }
+        check::positive_rule("lf_cutoff", self.lf_cutoff, "0 < lf_cutoff < inf")?;
         if !(self.supply_scale.is_finite() && self.supply_scale >= 0.0) {
             return Err(CoreError::range(
                 "supply_scale",
