@@ -38,7 +38,7 @@ def as_array(name: str, x: Any, dtype: type) -> np.ndarray:
     try:
         if np.dtype(dtype).kind == "f" and np.iscomplexobj(x):
             raise TypeError("complex values where real ones are needed")
-        a = np.asarray(x, dtype=dtype)
+        a: np.ndarray = np.asarray(x, dtype=dtype)
     except (TypeError, ValueError) as e:
         raise type(e)(f"{name}: cannot convert to a {np.dtype(dtype).name} array: {e}") from None
     if a.size > MAX_ELEMENTS:  # e.g. a zero-stride broadcast view: a copy would not fit

@@ -96,23 +96,23 @@ def resample(
     grid, values : ndarray
         ``grid = t0 + k / rate``; NaN outside the samples and inside long gaps.
     """
-    t = np.asarray(t, dtype=float)
-    x = np.asarray(x, dtype=float)
-    ok = np.isfinite(x) & np.isfinite(t)
-    t, x = t[ok], x[ok]
-    if t.size < 2:
+    ts = np.asarray(t, dtype=float)
+    xs = np.asarray(x, dtype=float)
+    ok = np.isfinite(xs) & np.isfinite(ts)
+    ts, xs = ts[ok], xs[ok]
+    if ts.size < 2:
         raise SelfsenseError("resample needs at least 2 finite samples")
     if not (rate > 0 and math.isfinite(rate)):
         raise SelfsenseError(f"rate = {rate} must be finite and > 0 (Hz)")
-    t0 = t[0] if t0 is None else t0
-    t1 = t[-1] if t1 is None else t1
+    t0 = ts[0] if t0 is None else t0
+    t1 = ts[-1] if t1 is None else t1
     n = int(math.floor((t1 - t0) * rate + 1e-9)) + 1
     grid = t0 + np.arange(max(n, 0)) / rate
-    v = np.interp(grid, t, x, left=np.nan, right=np.nan)
-    dt = np.diff(t)
+    v = np.interp(grid, ts, xs, left=np.nan, right=np.nan)
+    dt = np.diff(ts)
     gap = 5.0 * float(np.median(dt)) if max_gap is None else max_gap
-    j = np.searchsorted(t, grid, side="right") - 1
-    inside = (j >= 0) & (j < t.size - 1)
+    j = np.searchsorted(ts, grid, side="right") - 1
+    inside = (j >= 0) & (j < ts.size - 1)
     long_gap = np.zeros(grid.size, bool)
     long_gap[inside] = dt[j[inside]] > gap
     v[long_gap] = np.nan
@@ -211,34 +211,34 @@ def onset_time(
         Crossing time, s (linear interpolation between the two samples that straddle it),
         or ``None`` if there is no such crossing or the record does not start at rest.
     """
-    t = np.asarray(t, dtype=float)
-    x = np.asarray(x, dtype=float) * direction
-    ok = np.isfinite(x) & np.isfinite(t)
-    t, x = t[ok], x[ok]
-    if x.size < 3:
+    ts = np.asarray(t, dtype=float)
+    xs = np.asarray(x, dtype=float) * direction
+    ok = np.isfinite(xs) & np.isfinite(ts)
+    ts, xs = ts[ok], xs[ok]
+    if xs.size < 3:
         return None
-    lo, hi = np.percentile(x, [2, 98])
+    lo, hi = np.percentile(xs, [2, 98])
     if not hi > lo:
         return None
     mid = lo + level * (hi - lo)
     arm = mid - hysteresis * (hi - lo)
-    below = np.flatnonzero(x < arm)
+    below = np.flatnonzero(xs < arm)
     if below.size == 0:
         return None
-    above = np.flatnonzero((x >= mid) & (np.arange(x.size) > below[0]))
+    above = np.flatnonzero((xs >= mid) & (np.arange(xs.size) > below[0]))
     if above.size == 0:
         return None
     j = int(above[0])
-    x0, x1 = x[j - 1], x[j]
+    x0, x1 = xs[j - 1], xs[j]
     frac = (mid - x0) / (x1 - x0) if x1 != x0 else 0.0
-    tc = float(t[j - 1] + frac * (t[j] - t[j - 1]))
+    tc = float(ts[j - 1] + frac * (ts[j] - ts[j - 1]))
     i = int(below[0])
-    if tc - t[i] < min_rest:
+    if tc - ts[i] < min_rest:
         return None
     if i > 0:
-        dt = np.diff(t[: i + 1])
-        pre_above = float(np.sum(dt[x[:i] >= mid]))
-        if pre_above > settle * (tc - t[i]):
+        dt = np.diff(ts[: i + 1])
+        pre_above = float(np.sum(dt[xs[:i] >= mid]))
+        if pre_above > settle * (tc - ts[i]):
             return None
     return tc
 

@@ -261,7 +261,7 @@ def fit_fixture(
     if hv is None:
         levels = np.zeros(0)
         idx = np.zeros(c.size, dtype=int)
-        per = ()
+        per: tuple[str, ...] = ()
     else:
         hv_arr = np.asarray(hv, dtype=np.float64).reshape(-1)
         if hv_arr.shape != c.shape:

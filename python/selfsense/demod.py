@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -18,7 +18,7 @@ def demodulate(
     window_length: int,
     hop: int | None = None,
     *,
-    algorithm: str = "iq",
+    algorithm: Literal["iq", "goertzel"] = "iq",
     window: Any = "rect",
 ) -> np.ndarray:
     """Demodulate a whole recording at one frequency.

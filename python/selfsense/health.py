@@ -101,7 +101,7 @@ class Fault(IntFlag):
         -------
         list of str
         """
-        return [f.name for f in cls if int(word) & f]
+        return [f.name for f in cls if int(word) & f and f.name is not None]
 
 
 _SAFE = Fault.CLIPPED | Fault.STUCK | Fault.OPEN | Fault.SHORT | Fault.BREAKDOWN
@@ -253,5 +253,5 @@ def fault_counts(faults: np.ndarray) -> dict[str, int]:
         Bit name → number of windows with it set (bits never set are left out).
     """
     w = np.asarray(faults, dtype=np.int64)
-    out = {f.name: int(np.count_nonzero(w & f)) for f in Fault}
+    out = {str(f.name): int(np.count_nonzero(w & f)) for f in Fault}
     return {k: v for k, v in out.items() if v}

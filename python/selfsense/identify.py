@@ -41,7 +41,9 @@ __all__ = [
     "transducer_impedance",
 ]
 
-FitStatus = enum.IntEnum("FitStatus", {n: i for i, n in enumerate(_core.fit_status_names())})
+FitStatus = enum.IntEnum(  # type: ignore[misc]  # members named by the core at import
+    "FitStatus", {n: i for i, n in enumerate(_core.fit_status_names())}
+)
 FitStatus.__doc__ = """Per-window outcome of the fit (``Identification.status``).
 
 ``OK`` fitted; ``NOT_FINITE`` a tone's ``Zt`` (e.g. its solve failed) or ``sigma`` is NaN
@@ -342,7 +344,7 @@ def identify(
     with np.errstate(invalid="ignore", divide="ignore"):
         for k, fk in enumerate(fa):
             zt[:, k] = transducer_impedance(a[:, k], b[:, k], circuit, supply, fk)
-            if sig is not None:
+            if sig is not None and sn is not None and sm is not None:
                 sig[:, k] = impedance_sigma(
                     a[:, k], b[:, k], circuit, supply, fk, sn[:, k], sm[:, k]
                 )

@@ -45,7 +45,7 @@ __all__ = [
 
 METHODS = ("phasor", "a1_exact", "a1", "a1_printed")
 
-SolveStatus = enum.IntEnum(
+SolveStatus = enum.IntEnum(  # type: ignore[misc]  # members named by the core at import
     "SolveStatus", [(n, i) for i, n in enumerate(_core.solve_status_names())]
 )
 SolveStatus.__doc__ = """Per-element outcome of :func:`solve_capacitance` (``full=True``).
@@ -260,7 +260,7 @@ def solve_capacitance(
         ca, rs, rp, td = _core.solve_scalar(
             (a.real.item(), a.imag.item()), (b.real.item(), b.imag.item()), *args
         )
-        return Solution(ca, rs, rp, td, int(SolveStatus.OK)) if full else ca
+        return Solution(ca, rs, rp, td, int(SolveStatus["OK"])) if full else ca
     shape = broadcast_shapes(("vnet", "vm"), a, b)
     out = _core.solve_array(_flat(a, shape), _flat(b, shape), *args, bool(full))
     if not full:

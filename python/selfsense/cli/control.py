@@ -5,6 +5,8 @@ m); prints the metrics and writes a plot."""
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -45,14 +47,18 @@ def run(args: argparse.Namespace) -> int:
         with Console(stderr=True, quiet=args.quiet).status("relay auto-tuning ..."):
             g = loop.relay_tune()
         loop.config.gains = {k: g[k] for k in ("kp", "ki", "kd")}
-    builtin = {"steps": (steps, 25.0), "ramp": (triangle, 19.3), "sine": (sine, 9.0)}
+    builtin: dict[str, tuple[Callable[[np.ndarray], np.ndarray], float]] = {
+        "steps": (steps, 25.0),
+        "ramp": (triangle, 19.3),
+        "sine": (sine, 9.0),
+    }
     if args.reference in builtin:
         ref, dur = builtin[args.reference]
         dur = args.duration or dur
         res = loop.run(ref, duration=dur)
     else:
-        data = np.loadtxt(args.reference, delimiter=",", ndmin=2)
-        t_ref, r_ref = data[:, 0], data[:, 1]
+        series = np.loadtxt(args.reference, delimiter=",", ndmin=2)
+        t_ref, r_ref = series[:, 0], series[:, 1]
         dur = args.duration or float(t_ref[-1])
         res = loop.run(lambda t: np.interp(t, t_ref, r_ref), duration=dur)
     err = res.displacement - res.reference
@@ -68,7 +74,10 @@ def run(args: argparse.Namespace) -> int:
         ],
         ["simulated", f"{dur:.1f} s in {res.wall_time:.2f} s"],
     ]
-    data = {"rms_error_m": float(np.sqrt(np.mean(err**2))), "wall_time_s": res.wall_time}
+    data: dict[str, Any] = {
+        "rms_error_m": float(np.sqrt(np.mean(err**2))),
+        "wall_time_s": res.wall_time,
+    }
     if args.reference == "steps":
         m, why = step_metrics(res)
         rows += [[k, f"{v:.2f}" + (f" ({why[k]})" if k in why else "")] for k, v in m.items()]

@@ -461,7 +461,7 @@ def sense_trial(task: Trial) -> dict[str, Any]:
         run = sense(dev, p.get("duration", 40.5), cfg, task.seed, hv=hv, load=load, state=st)
     else:
         raise ValueError(f"unknown experiment {exp!r}")
-    out = run.as_dict()
+    out: dict[str, Any] = run.as_dict()
     out.update(key=task.key, seed=task.seed, cpu_s=time.process_time() - t0)
     return out
 
@@ -762,7 +762,7 @@ def fig3(
             per_trial_r2.append(metrics(b_, cal(a_))["r2"])
         tables = {}
         for kind, values in (("amp", amplitudes), ("freq", frequencies)):
-            tab = dict(
+            tab: dict[str, Any] = dict(
                 values=np.asarray(values, float),
                 nrmse_mean=[],
                 nrmse_std=[],

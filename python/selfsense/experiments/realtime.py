@@ -118,7 +118,7 @@ def fig4_trial(task: Trial) -> dict[str, Any]:
         calibration=p["calibration"],
         chunk=p.get("chunk", CHUNK),
     )
-    out = run.as_dict()
+    out: dict[str, Any] = run.as_dict()
     out.update(key=task.key, seed=task.seed, cpu_s=time.process_time() - t0)
     return out
 

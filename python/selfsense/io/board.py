@@ -30,7 +30,7 @@ import numpy as np
 
 SYNC = b"\xa5\x5a"
 VERSION = 1
-KINDS = {1: np.dtype("<i2"), 2: np.dtype("<u2"), 3: np.dtype("<f4")}
+KINDS: dict[int, np.dtype] = {1: np.dtype("<i2"), 2: np.dtype("<u2"), 3: np.dtype("<f4")}
 MAX_CHANNELS = 8
 MAX_COUNT = 4096
 _HEADER = struct.Struct("<2sBBBBIH")  # sync, version, kind, channels, reserved, seq, count

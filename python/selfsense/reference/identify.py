@@ -229,7 +229,8 @@ def fit_window(
     if any(col is None for col in cols):
         return fail(SINGULAR, it)
     scale = 1.0 if sigma is not None else c0 / (2 * k - 3)
-    cov = [[cols[c][r] * scale for c in range(3)] for r in range(3)]
+    solved = [col for col in cols if col is not None]  # every column (checked above)
+    cov = [[solved[c][r] * scale for c in range(3)] for r in range(3)]
     held = 0
     if nonnegative:
         held = (HELD_RS if p[0] == 0 else 0) | (HELD_G if p[2] == 0 else 0)

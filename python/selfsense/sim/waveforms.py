@@ -154,15 +154,11 @@ def steps(times: Sequence[float], levels: Sequence[float]) -> Waveform:
     levels : sequence of float
         ``len(times) + 1`` levels.
     """
-    times = np.asarray(times, float)
-    levels = np.asarray(levels, float)
-    if levels.size != times.size + 1:
-        raise ValueError(
-            f"steps needs len(levels) == len(times) + 1, got {levels.size} and {times.size}"
-        )
-    return Waveform(
-        lambda t: levels[np.searchsorted(times, t, side="right")], f"steps({len(times)})"
-    )
+    ts = np.asarray(times, float)
+    lv = np.asarray(levels, float)
+    if lv.size != ts.size + 1:
+        raise ValueError(f"steps needs len(levels) == len(times) + 1, got {lv.size} and {ts.size}")
+    return Waveform(lambda t: lv[np.searchsorted(ts, t, side="right")], f"steps({len(ts)})")
 
 
 def chirp(

@@ -44,7 +44,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import fields
-from typing import Any, ClassVar, NamedTuple
+from typing import Any, ClassVar, NamedTuple, overload
 
 import numpy as np
 
@@ -54,6 +54,10 @@ EPSILON_0 = 8.8541878128e-12
 STANDARD_GRAVITY = 9.80665
 
 
+@overload
+def weight(mass: float) -> float: ...
+@overload
+def weight(mass: np.ndarray) -> float | np.ndarray: ...
 def weight(mass: float | np.ndarray) -> float | np.ndarray:
     """Weight in newtons of a mass in kilograms (standard gravity).
 

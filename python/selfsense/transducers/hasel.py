@@ -90,7 +90,7 @@ def lens_area_factor_derivative(alpha: Any, xp: Any = np) -> Any:
     return c * (xp.sin(alpha) - alpha * c) / alpha**3
 
 
-def _alpha_for_area_factor(target: np.ndarray) -> np.ndarray:
+def _alpha_for_area_factor(target: float | np.ndarray) -> np.ndarray:
     """Solve ``g(alpha) = target`` on (0, pi/2] (g increases monotonically)."""
     target = np.asarray(target, dtype=float)
     lo = np.full(target.shape, 1e-9)
@@ -248,6 +248,11 @@ class _ZippingHasel(Transducer):
     """
 
     p: Any
+    _n: int
+    _lenses: int
+    _ell0: float
+    _ue: float
+    _area: float
 
     def _setup(self) -> None:
         p = self.p
