@@ -80,10 +80,10 @@ def main() -> None:
     rows = [
         ("simple-pid 2.0.1, one call per step", t_simple, 1.0),
         ("selfsense Pid.step, one call per step", t_stream, t_simple / t_stream),
-        ("selfsense Pid.run, block of %d steps, all terms" % n, t_block, t_simple / t_block),
-        ("selfsense Pid.run(terms=False), block of %d steps" % n, t_block_u, t_simple / t_block_u),
+        (f"selfsense Pid.run, block of {n} steps, all terms", t_block, t_simple / t_block),
+        (f"selfsense Pid.run(terms=False), block of {n} steps", t_block_u, t_simple / t_block_u),
         (
-            "selfsense Pid.run(terms=False, out=buffer), block of %d steps" % n,
+            f"selfsense Pid.run(terms=False, out=buffer), block of {n} steps",
             t_block_out,
             t_simple / t_block_out,
         ),

@@ -34,8 +34,13 @@ def config(substeps: int, noise: bool, exact: bool = True) -> sim.SimulationConf
 
 def run(cfg: sim.SimulationConfig, seconds: float, block: int) -> float:
     n = int(seconds * cfg.fs)
-    ca = lambda t: 200e-12 * (1 + 0.5 * np.sin(2 * np.pi * 5 * t))
-    rp = lambda t: 1e10 * (1 + 0.1 * np.sin(2 * np.pi * 0.3 * t))
+
+    def ca(t):
+        return 200e-12 * (1 + 0.5 * np.sin(2 * np.pi * 5 * t))
+
+    def rp(t):
+        return 1e10 * (1 + 0.1 * np.sin(2 * np.pi * 0.3 * t))
+
     cmd = sim.waveforms.sine(0.2, 0.5, offset=0.6)
     t0 = time.perf_counter()
     total = 0

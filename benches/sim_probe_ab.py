@@ -25,7 +25,10 @@ def main(argv):
             res[b].append(float(out.stdout.split()[4]))
     for b in bins:
         v = sorted(res[b])
-        q = lambda f: v[min(len(v) - 1, int(f * len(v)))]  # noqa: E731
+
+        def q(f, v=v):
+            return v[min(len(v) - 1, int(f * len(v)))]
+
         print(f"{b:28s} p50 {q(0.5):6.2f}  p75 {q(0.75):6.2f}  p90 {q(0.9):6.2f}  max {v[-1]:6.2f}")
 
 

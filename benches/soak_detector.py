@@ -214,7 +214,7 @@ def main() -> int:
     algs = ("iq", "goertzel") if args.algorithm == "both" else (args.algorithm,)
     results = [soak(selfsense, args, a) for a in algs]
     verdict = all(results)
-    per = ", ".join(f"{a}: {'PASS' if r else 'FAIL'}" for a, r in zip(algs, results))
+    per = ", ".join(f"{a}: {'PASS' if r else 'FAIL'}" for a, r in zip(algs, results, strict=True))
     print(f"\nVERDICT: {'PASS' if verdict else 'FAIL'} ({per})")
     return 0 if verdict else 1
 

@@ -20,5 +20,5 @@ x = np.stack([12.0 * e.real, (np.repeat(vm, n_win) * e).real], axis=1) + rng.nor
 
 ph = PhaseDetector(f, fs, n_win).process(x)  # (20, 2) phasors: Vnet, Vm
 ca = solve_capacitance(ph[:, 0], ph[:, 1], circuit, supply, f)
-for c0, c in zip(ca_true[::5], np.asarray(ca)[::5]):
+for c0, c in zip(ca_true[::5], np.asarray(ca)[::5], strict=True):
     print(f"true {c0 * 1e12:7.1f} pF   estimated {c * 1e12:7.2f} pF")

@@ -144,9 +144,10 @@ def test_calibrate_aligns_fits_and_writes_json_and_plot(tmp_path, capsys):
 
     rng = np.random.default_rng(3)
     t_las = np.arange(0, 120, 0.01)
-    drive = lambda t: np.where(
-        t > 10, 0.5 - 0.5 * np.cos(2 * np.pi * 0.1 * (t - 10)), 0.0
-    )  # starts at rest
+
+    def drive(t):  # starts at rest
+        return np.where(t > 10, 0.5 - 0.5 * np.cos(2 * np.pi * 0.1 * (t - 10)), 0.0)
+
     x_mm = 3.0 * drive(t_las)
     t_cap = np.sort(rng.uniform(5.0, 115.0, 6000))  # irregular board clock, 4 s ahead of the laser
     cap = 200.0 + 80.0 * drive(t_cap - 4.0) ** 0.8 + rng.normal(0, 0.2, t_cap.size)

@@ -87,7 +87,7 @@ def blocks(seed: int) -> list[np.ndarray]:
     rng = np.random.default_rng(seed)
     x = rng.integers(-20000, 20000, size=(sum(SIZES) * 2, 2), dtype=np.int16)
     cuts = np.cumsum([0] + SIZES * 2)
-    return [x[a:b] for a, b in zip(cuts, cuts[1:])]
+    return [x[a:b] for a, b in zip(cuts, cuts[1:], strict=False)]
 
 
 # ---- one object per thread: the sequential results, bit for bit ------------------------
@@ -103,7 +103,7 @@ def test_per_thread_objects_equal_a_sequential_run(kind):
         sequential.append(np.concatenate([o.process(x) for x in xs]))
     objs = [mk() for _ in range(THREADS)]
     got = run_threads(lambda i: np.concatenate([objs[i].process(x) for x in data[i]]))
-    for g, s in zip(got, sequential):
+    for g, s in zip(got, sequential, strict=True):
         assert len(g) > 100 and g.tobytes() == s.tobytes()
 
 
@@ -123,8 +123,8 @@ def test_per_thread_controllers_equal_a_sequential_run():
 
     sequential = [work(i) for i in range(THREADS)]
     got = run_threads(work)
-    for g, s in zip(got, sequential):
-        assert all(a.tobytes() == b.tobytes() for a, b in zip(g, s))
+    for g, s in zip(got, sequential, strict=True):
+        assert all(a.tobytes() == b.tobytes() for a, b in zip(g, s, strict=True))
 
 
 def test_per_thread_simulators_equal_a_sequential_run():
@@ -137,7 +137,7 @@ def test_per_thread_simulators_equal_a_sequential_run():
 
     sequential = [work(i) for i in range(THREADS)]
     got = run_threads(work)
-    assert all(g.tobytes() == s.tobytes() for g, s in zip(got, sequential))
+    assert all(g.tobytes() == s.tobytes() for g, s in zip(got, sequential, strict=True))
 
 
 # ---- one object shared by every thread: calls serialise, each runs whole ---------------
@@ -213,7 +213,7 @@ def test_a_shared_pid_loses_no_update():
     per = 3000
 
     def work(i: int):
-        for k in range(per):
+        for _ in range(per):
             pid.step(1.0, 0.0)
             lp.step(1.0)
         pid.run(1.0, np.zeros(per), terms=False)

@@ -115,7 +115,7 @@ def test_block_mode_equals_streaming_and_continues_state():
     r = np.where(np.arange(500) < 250, 4.0, 16.0)
     kw = dict(tf=0.01, out_min=-2, out_max=2, slew=50.0)
     a = Pid(0.045, 0.9, 0.001, 1 / 90, **kw)
-    us = [a.step(rk, yk) for rk, yk in zip(r, y)]
+    us = [a.step(rk, yk) for rk, yk in zip(r, y, strict=True)]
     b = Pid(0.045, 0.9, 0.001, 1 / 90, **kw)
     out = b.run(r[:100], y[:100])
     out2 = b.run(r[100:], y[100:])

@@ -192,7 +192,7 @@ def test_core_matches_reference(s: dict) -> None:
     det = detector(s)
     note(repr(det))
     got = []
-    for part, layout in zip(chunks(x, s["sizes"]), s["layouts"]):
+    for part, layout in zip(chunks(x, s["sizes"]), s["layouts"], strict=True):
         expect_rows = det.outputs_for(part.shape[0])
         y = det.process(as_layout(part, layout, s["c"]))
         assert y.dtype == np.complex128 and y.shape == (expect_rows, s["c"])

@@ -530,10 +530,14 @@ def test_hostile_blocks_never_panic(channels: int, algorithm: str) -> None:
         det = PhaseDetector(0.1, 1.0, window_length, hop, channels, algorithm)
         for label, x in hostile_blocks():
             before = (det.samples_seen, det.windows_emitted)
-            e = call_guarded(lambda: det.process(x))
+            e = call_guarded(lambda det=det, x=x: det.process(x))
             assert_no_panic(e, f"{det!r}.process({label})")
             if e is not None:
                 assert (det.samples_seen, det.windows_emitted) == before, label
         for k in [0, 2**32, 2**63, 2**64 - 1]:
-            assert_no_panic(call_guarded(lambda: det.window_start(k)), f"window_start({k})")
-            assert_no_panic(call_guarded(lambda: det.outputs_for(k)), f"outputs_for({k})")
+            assert_no_panic(
+                call_guarded(lambda det=det, k=k: det.window_start(k)), f"window_start({k})"
+            )
+            assert_no_panic(
+                call_guarded(lambda det=det, k=k: det.outputs_for(k)), f"outputs_for({k})"
+            )

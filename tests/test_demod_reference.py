@@ -286,7 +286,7 @@ def test_streaming_reference_semantics() -> None:
     assert det.samples_seen == 0
     cuts = [0, 0, 1, 2, 2, 9, 10, 11, 30, 31, 57, 57]
     pieces = []
-    for a, b in zip(cuts, cuts[1:]):
+    for a, b in zip(cuts, cuts[1:], strict=False):
         assert det.outputs_for(b - a) == len(got := det.process(x[a:b]))
         pieces.extend(got)
     assert pieces == whole

@@ -30,7 +30,7 @@ def blocks(seed: int, dtype: str, frames: int = FRAMES) -> list[np.ndarray]:
         x = rng.standard_normal((frames, 2))
     # uneven chunks so the stream state crosses block boundaries mid-window
     cuts = [0, frames // 3 + 17, 2 * frames // 3 + 5, frames]
-    return [x[a:b] for a, b in zip(cuts, cuts[1:])]
+    return [x[a:b] for a, b in zip(cuts, cuts[1:], strict=False)]
 
 
 def run(
@@ -78,20 +78,20 @@ def test_threaded_results_equal_serial_results() -> None:
     ]
     data = [blocks(seed, dtype) for _, dtype, seed in cfgs]
     serial = []
-    for (c, _, _), xs in zip(cfgs, data):
+    for (c, _, _), xs in zip(cfgs, data, strict=True):
         det = selfsense.PhaseDetector(**c)
         serial.append(np.concatenate([det.process(x) for x in xs]))
     out: list = [None, None]
     barrier = threading.Barrier(2)
     threads = [
         threading.Thread(target=run, args=(selfsense.PhaseDetector(**c), xs, out, i, barrier))
-        for i, ((c, _, _), xs) in enumerate(zip(cfgs, data))
+        for i, ((c, _, _), xs) in enumerate(zip(cfgs, data, strict=True))
     ]
     for t in threads:
         t.start()
     for t in threads:
         t.join()
-    for got, want in zip(out, serial):
+    for got, want in zip(out, serial, strict=True):
         assert got is not None and got.shape == want.shape and got.shape[0] > 1000
         assert np.array_equal(got, want)
 

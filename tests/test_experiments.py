@@ -35,7 +35,7 @@ def _tiny_tasks():
 
 def _same(a, b):
     assert len(a) == len(b)
-    for ra, rb in zip(a, b):
+    for ra, rb in zip(a, b, strict=True):
         assert ra["key"] == rb["key"] and ra["seed"] == rb["seed"]
         for k in ("t", "ca", "c_true", "x_true", "hv"):
             assert np.array_equal(ra[k], rb[k], equal_nan=True), k

@@ -145,7 +145,7 @@ def test_emco_lf_table_is_what_the_ripple_files_say():
         f = np.fft.rfftfreq(x.size, float(np.median(np.diff(t))))
         band = (f > 0) & (f <= 2000.0)
         got.append((float(v.mean()), float(np.sqrt(2 * np.sum(np.abs(X[band]) ** 2)) / x.size)))
-    for (v_tab, rms_tab), (v_got, rms_got) in zip(sim.EMCO_LF_RMS[1:], got):
+    for (v_tab, rms_tab), (v_got, rms_got) in zip(sim.EMCO_LF_RMS[1:], got, strict=True):
         assert v_got == pytest.approx(v_tab, abs=1.0)
         assert rms_got == pytest.approx(rms_tab, abs=0.01)
 
@@ -213,7 +213,7 @@ def test_fig4_and_fig6_trials_identical_across_executors(peano_cal):
     # Fig. 6: serial against a process pool (the tasks travel pickled to the workers)
     local = run_trials(fig6_trial, t6, executor="local", progress=False)
     pooled = run_trials(fig6_trial, t6, executor="process", workers=2, progress=False)
-    for a, b in zip(local, pooled):
+    for a, b in zip(local, pooled, strict=True):
         for k in keys:
             np.testing.assert_array_equal(a[k], b[k])
     assert not math.isclose(float(np.nanmean(local[0]["ca"])), float(np.nanmean(local[1]["ca"])))

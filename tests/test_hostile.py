@@ -164,7 +164,7 @@ SWEEPS = [
     *[
         (
             f"Biquad.{kind}",
-            (lambda kind: lambda **k: getattr(Biquad, kind)(**k))(kind),
+            getattr(Biquad, kind),
             dict(f0=100.0, q=0.7, fs=1e3),
             {"f0": {"f0"}, "q": {"q", "f0"}, "fs": {"fs", "f0"}},
             use_biquad,
@@ -423,7 +423,7 @@ def same_result(a: Any, b: Any) -> bool:
     if isinstance(a, (list, tuple)) and not a:
         return a == b
     if isinstance(a, tuple):
-        return len(a) == len(b) and all(same_result(x, y) for x, y in zip(a, b))
+        return len(a) == len(b) and all(same_result(x, y) for x, y in zip(a, b, strict=True))
     if a is None or b is None:
         return a is b
     if hasattr(a, "__dataclass_fields__"):

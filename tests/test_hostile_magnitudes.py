@@ -330,7 +330,7 @@ def test_calibration_values_are_finite_or_named(m, xs):
         assert all(math.isfinite(cal(float(v))) for v in x[:i])
         return
     assert np.all(np.isfinite(y)), f"{kind} {params}: {x} -> {y}"
-    assert all(cal(float(v)) == yv for v, yv in zip(x, y))
+    assert all(cal(float(v)) == yv for v, yv in zip(x, y, strict=True))
 
 
 @given(circuit=circuits, supply=supplies, m=st.sampled_from(METHODS[:4]))

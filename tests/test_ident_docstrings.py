@@ -11,7 +11,8 @@ import pytest
 import selfsense
 
 MODULES = [
-    importlib.import_module(f"selfsense.{m}") for m in ("identify", "chain", "compensation", "design")
+    importlib.import_module(f"selfsense.{m}")
+    for m in ("identify", "chain", "compensation", "design")
 ]
 
 

@@ -103,7 +103,7 @@ def test_core_matches_reference(rs, log_ca, log_tand, f0, ratio, k, noise, seed)
     # Agreement to 1e-7 of the parameter's scale, or (where the problem is ill-conditioned
     # and both stop on the Mahalanobis criterion) to 1e-3 standard errors.
     sd = np.sqrt(np.abs(np.diag(np.array(ref[3]))))
-    for got, want, s, e in zip((core.rs[0], core.ca[0], core.g[0]), ref[:3], sc, sd):
+    for got, want, s, e in zip((core.rs[0], core.ca[0], core.g[0]), ref[:3], sc, sd, strict=True):
         assert abs(got - want) <= 1e-7 * s + 1e-3 * e
     if noise > 1e-4:  # noise-free, the residual-scaled covariance is rounding noise
         cov_ref = np.array(ref[3])
@@ -138,7 +138,9 @@ def test_weighted_fit_is_the_least_squares_optimum():
 
     sp = least_squares(res, [1.0, 3.0, 1.0], xtol=1e-15, ftol=1e-15, gtol=1e-15)
     x = sp.x * [1e3, 1e-10, 1e-7]
-    for got, want, sd in zip((r.rs[0], r.ca[0], r.g[0]), x, (r.std_rs[0], r.std_ca[0], r.std_g[0])):
+    for got, want, sd in zip(
+        (r.rs[0], r.ca[0], r.g[0]), x, (r.std_rs[0], r.std_ca[0], r.std_g[0]), strict=True
+    ):
         assert abs(got - want) < 1e-5 * sd
     assert r.chi2[0] == pytest.approx(float(np.sum(res(sp.x) ** 2)), rel=1e-8)
 
@@ -209,9 +211,12 @@ def test_time_series_detects_electrode_degradation_and_dielectric_breakdown():
         for k, fk in enumerate(f):
             vm[i, k] = complex(forward(ca[i], c, SUPPLY, fk, 12.0).vm)
     s = 2e-4  # phasor noise, V
-    noisy = lambda: (
-        s * (rng.standard_normal(vm.shape) + 1j * rng.standard_normal(vm.shape)) / math.sqrt(2)
-    )  # noqa: E731
+
+    def noisy():
+        return (
+            s * (rng.standard_normal(vm.shape) + 1j * rng.standard_normal(vm.shape)) / math.sqrt(2)
+        )
+
     r = identify(vnet + noisy(), vm + noisy(), BOARD, SUPPLY, f, sigma_vnet=s, sigma_vm=s)
     assert np.all(r.status == FitStatus.OK)
     assert np.all(np.abs(r.rs - rs) < 4 * r.std_rs + 1e-9)

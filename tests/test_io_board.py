@@ -28,7 +28,7 @@ def test_any_byte_split_decodes_every_frame(split):
     for i in range(0, len(stream), split):
         got += r.feed(stream[i : i + split])
     assert [f.seq for f in got] == list(range(10))
-    for f, b in zip(got, blocks):
+    for f, b in zip(got, blocks, strict=True):
         np.testing.assert_array_equal(f.data, b)
     assert r.stats.crc_errors == 0 and r.stats.bytes_skipped == 0
 

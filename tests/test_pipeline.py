@@ -95,9 +95,9 @@ def test_batch_equals_each_alone_and_uses_threads():
     cas = np.linspace(100e-12, 400e-12, 8)
     xs = np.stack([stream(np.full(6, c)) for c in cas])
     pipes = [make() for _ in cas]
-    for p, c in zip(pipes, cas):
+    for p, c in zip(pipes, cas, strict=True):
         p.setpoint = float(CAL(c)) * 0.9
-    alone = np.stack([p.process(x) for p, x in zip([make() for _ in cas], xs)])
+    alone = np.stack([p.process(x) for p, x in zip([make() for _ in cas], xs, strict=True)])
     batch = PipelineBatch([make() for _ in cas], threads=2)
     batch.set_setpoints([float(CAL(c)) * 0.9 for c in cas])
     got = batch.process(xs)
@@ -106,7 +106,7 @@ def test_batch_equals_each_alone_and_uses_threads():
     np.testing.assert_allclose(rec["ca"][:, -1], cas, rtol=2e-4)
     # same Ca as each pipeline alone (setpoints only change the command)
     np.testing.assert_array_equal(records(alone)["ca"], rec["ca"])
-    ref = np.stack([p.process(x) for p, x in zip(pipes, xs)])
+    ref = np.stack([p.process(x) for p, x in zip(pipes, xs, strict=True)])
     np.testing.assert_array_equal(ref, got)
 
 

@@ -144,7 +144,10 @@ def test_hv_coupled_current_is_the_charge_derivative():
     cfg.tones = []
     cfg.network.zener_v = math.inf
     w = 2 * np.pi * 5
-    ca = lambda t: 200e-12 * (1 + 0.5 * np.sin(w * t))
+
+    def ca(t):
+        return 200e-12 * (1 + 0.5 * np.sin(w * t))
+
     hv = sim.waveforms.sine(1000, 5, offset=3000)
     run = sim.simulate(cfg, 0.4, ca=ca, command=hv, record=True)
     t = run.t

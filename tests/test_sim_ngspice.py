@@ -114,7 +114,10 @@ def test_varying_capacitance_under_kilovolts_with_clamp_matches_ngspice(tmp_path
     # the step source sits between h and h2: the supply network hangs from h2
     text = text.replace("Rpp o h ", "Rpp o h2 ").replace("Cf c h ", "Cf c h2 ")
     t_sp, vm_sp = run_ngspice(tmp_path, text)
-    ca = lambda t: 200e-12 * (1 + 0.5 * np.sin(2 * np.pi * 50 * t))
+
+    def ca(t):
+        return 200e-12 * (1 + 0.5 * np.sin(2 * np.pi * 50 * t))
+
     cmd = sim.waveforms.sine(1000, 50, offset=3000) + sim.waveforms.ramp(
         0, 1000, t_step, t_step + 3e-6
     )
@@ -146,7 +149,10 @@ def test_seed_rate_matches_ngspice(tmp_path):
         math.inf,
     )
     t_sp, vm_sp = run_ngspice(tmp_path, text)
-    ca = lambda t: 200e-12 * (1 + 0.5 * np.sin(2 * np.pi * 5 * t))
+
+    def ca(t):
+        return 200e-12 * (1 + 0.5 * np.sin(2 * np.pi * 5 * t))
+
     run = sim.simulate(
         cfg, 0.2, ca=ca, command=sim.waveforms.sine(1000, 5, offset=3000), record=True, settle=False
     )

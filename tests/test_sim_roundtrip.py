@@ -39,7 +39,8 @@ def exact_solve(vm, vnet, f, network, rs=None):
     return -1.0 / (w * np.imag(zt - rs))
 
 
-CA = lambda t: 200e-12 * (1 + 0.5 * np.sin(2 * np.pi * 1.0 * t))
+def CA(t):
+    return 200e-12 * (1 + 0.5 * np.sin(2 * np.pi * 1.0 * t))
 
 
 def run(cfg, window, hv: bool, n_win, duration, solve=exact_solve):

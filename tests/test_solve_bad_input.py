@@ -148,7 +148,7 @@ def test_arbitrary_input_never_raises_and_matches_the_reference_status(rows, met
     # The screening statuses (NOT_FINITE, NO_SIGNAL, VM_NOT_BELOW_VNET) agree with the
     # reference wherever the plain-float reference itself is safe from over/underflow
     # (components 0 or within 1e-150 ... 1e150) and |vm| is not |vnet| to within rounding.
-    for i, (a, b) in enumerate(zip(vnet, vm)):
+    for i, (a, b) in enumerate(zip(vnet, vm, strict=True)):
         parts = (a.real, a.imag, b.real, b.imag)
         if not all(
             math.isnan(x) or math.isinf(x) or x == 0 or 1e-150 <= abs(x) <= 1e150 for x in parts

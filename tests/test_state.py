@@ -78,7 +78,7 @@ def pipeline(hop: int = N, tones: tuple[float, ...] = (), health=None):
 
 def feed(obj, x: np.ndarray, cuts: list[int]) -> list[np.ndarray]:
     bounds = [0, *cuts, len(x)]
-    return [obj.process(x[a:b]) for a, b in zip(bounds, bounds[1:])]
+    return [obj.process(x[a:b]) for a, b in zip(bounds, bounds[1:], strict=False)]
 
 
 def same(a: np.ndarray, b: np.ndarray) -> bool:
@@ -106,10 +106,10 @@ def test_detector_resumes_bit_identically(cuts, resume_at, protocol, algorithm, 
     k = min(resume_at, len(cuts))  # resume after the k-th cut
     bounds = [0, *cuts, len(x)]
     a = mk()
-    got = [a.process(x[p:q]) for p, q in zip(bounds[: k + 1], bounds[1 : k + 1])]
+    got = [a.process(x[p:q]) for p, q in zip(bounds[: k + 1], bounds[1 : k + 1], strict=False)]
     b = pickle.loads(pickle.dumps(a, protocol=protocol))  # a new object from the saved state
     assert b.samples_seen == a.samples_seen == bounds[k]
-    got += [b.process(x[p:q]) for p, q in zip(bounds[k:], bounds[k + 1 :])]
+    got += [b.process(x[p:q]) for p, q in zip(bounds[k:], bounds[k + 1 :], strict=False)]
     assert same(np.concatenate(got), want)
     # and against one call over the whole stream: rounding only
     whole = mk().process(x)
@@ -128,11 +128,11 @@ def test_pipeline_resumes_bit_identically(cuts, resume_at, hop, tones):
     k = min(resume_at, len(cuts))
     bounds = [0, *cuts, len(x)]
     a = pipeline(hop, tones)
-    got = [a.process(x[p:q]) for p, q in zip(bounds[: k + 1], bounds[1 : k + 1])]
+    got = [a.process(x[p:q]) for p, q in zip(bounds[: k + 1], bounds[1 : k + 1], strict=False)]
     b = pipeline(hop, tones)
     b.setpoint = 0.0  # overwritten by the restore
     b.restore(a.checkpoint())
-    got += [b.process(x[p:q]) for p, q in zip(bounds[k:], bounds[k + 1 :])]
+    got += [b.process(x[p:q]) for p, q in zip(bounds[k:], bounds[k + 1 :], strict=False)]
     got = np.concatenate(got)
     assert len(got) == len(want) > 3 and same(got, want)
     assert b.samples_seen == len(x) and b.setpoint == 0.016

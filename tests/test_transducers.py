@@ -262,7 +262,7 @@ def test_hasel_volume_is_conserved_in_the_arc_geometry(model):
         half_chord = r * math.sin(a)
         # independent: integrate the two circular segments of the lens over the chord
         seg, _ = integrate.quad(
-            lambda xi: math.sqrt(r * r - xi * xi) - r * math.cos(a),
+            lambda xi, r=r, a=a: math.sqrt(r * r - xi * xi) - r * math.cos(a),
             -half_chord,
             half_chord,
             epsabs=0,
@@ -296,7 +296,7 @@ def test_open_gap_quadrature_matches_adaptive_quadrature():
     ]:
         r = ell / (2 * a)
 
-        def f(uu):
+        def f(uu, r=r, a=a):
             return 1.0 / (film + 2 * r * (math.cos(a - uu / r) - math.cos(a)) / 3.1)
 
         ref, _ = integrate.quad(

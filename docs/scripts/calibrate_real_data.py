@@ -101,8 +101,10 @@ def figure(rows: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     n = len(rows)
-    fig, axes = plt.subplots(n, 2, figsize=(13, 2.7 * n), gridspec_kw={"width_ratios": [1, 2.4]})
-    for ax, r in zip(axes, rows):
+    fig, axes = plt.subplots(
+        n, 2, figsize=(13, 2.7 * n), gridspec_kw={"width_ratios": [1, 2.4]}, squeeze=False
+    )
+    for ax, r in zip(axes, rows, strict=True):
         p, best, m = r["pair"], r["best"], r["m"]
         est = best(p.x) * 1e3
         y = p.y * 1e3

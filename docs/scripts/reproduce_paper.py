@@ -211,11 +211,12 @@ def render_fig6(f6, dur, up_dur) -> str:
     from selfsense.transducers import PeanoHasel, weight
 
     V = f6["variants"]
-    fmt = lambda x, nd=2: (
-        "n/a" if not np.isfinite(x) else (f"{x:+.{nd}f}" if abs(x) < 100 else f"{x:+.3g}")
-    )  # noqa: E731
+
+    def fmt(x, nd=2):
+        return "n/a" if not np.isfinite(x) else (f"{x:+.{nd}f}" if abs(x) < 100 else f"{x:+.3g}")
+
     rows = []
-    for v, D in V.items():
+    for D in V.values():
         for c, C in D["cases"].items():
             pr = C["paper"]
             rows.append(

@@ -35,7 +35,10 @@ def main() -> None:
         0.0, 3000.0 / 5000.0, period=1.0, rise=0.1, hold=0.3, fall=0.1, delay=0.1
     )
     # Ca follows the *commanded* HV (a quasi-static actuator); the simulator gives the real vhv
-    ca = lambda t: 200e-12 * (1 + 0.8 * (drive(t) * 5000.0 / 3000.0) ** 2)
+
+    def ca(t):
+        return 200e-12 * (1 + 0.8 * (drive(t) * 5000.0 / 3000.0) ** 2)
+
     run = sim.simulate(cfg, 1.0, ca=ca, command=drive, record=True)
     t = run.t
     r = sim.round_trip(cfg, 1.0, ca=ca, command=drive, window_length=400, window="hann")

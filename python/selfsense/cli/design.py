@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     rows = [["recommended Rm", f"{d.rm / 1e3:.1f} kΩ"]]
     rows += [
         [f"std(Ca)/Ca at {c * 1e12:.0f} pF", f"{s * 100:.4f} %"]
-        for c, s in zip(d.ca_grid, d.relative_std)
+        for c, s in zip(d.ca_grid, d.relative_std, strict=True)
     ]
     rows.append(
         ["transducer share of the measured current (min)", f"{d.transducer_current_fraction:.3f}"]

@@ -157,7 +157,7 @@ def plot_fig7d(
 
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6), sharey=True)
     for ax, (name, r) in zip(
-        axes, [("steps", result.steps), ("ramp", result.ramp), ("sine", result.sine)]
+        axes, [("steps", result.steps), ("ramp", result.ramp), ("sine", result.sine)], strict=True
     ):
         ax.plot(r.t, r.reference * 1e3, "k--", lw=1, label="reference")
         ax.plot(r.t, r.displacement * 1e3, lw=1.5, label="true displacement")
