@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from selfsense.errors import ParameterError, ParameterTypeError, ShapeError
+
 #: Largest array (elements) the solve and identification functions accept: their inputs
 #: are copied to contiguous memory, and 2^32 complex values already need 64 GiB.
 MAX_ELEMENTS = 2**32
@@ -40,10 +42,15 @@ def as_array(name: str, x: Any, dtype: type) -> np.ndarray:
             raise TypeError("complex values where real ones are needed")
         a: np.ndarray = np.asarray(x, dtype=dtype)
     except (TypeError, ValueError) as e:
-        raise type(e)(f"{name}: cannot convert to a {np.dtype(dtype).name} array: {e}") from None
+        cls = ParameterTypeError if isinstance(e, TypeError) else ParameterError
+        raise cls(
+            f"{name}: cannot convert to a {np.dtype(dtype).name} array: {e}", parameter=name
+        ) from None
     if a.size > MAX_ELEMENTS:  # e.g. a zero-stride broadcast view: a copy would not fit
-        raise ValueError(
-            f"{name}: {a.size} elements is more than the {MAX_ELEMENTS} this function takes"
+        raise ShapeError(
+            f"{name}: {a.size} elements is more than the {MAX_ELEMENTS} this function takes",
+            parameter=name,
+            value=a.size,
         )
     return a
 
@@ -67,7 +74,8 @@ def broadcast_shapes(names: tuple[str, str], a: np.ndarray, b: np.ndarray) -> tu
     try:
         return np.broadcast_shapes(a.shape, b.shape)
     except ValueError:
-        raise ValueError(
+        raise ShapeError(
             f"shape mismatch: {names[0]} (shape {a.shape}) and {names[1]} (shape {b.shape}) "
-            "do not broadcast against each other"
+            "do not broadcast against each other",
+            parameter=names[1],
         ) from None

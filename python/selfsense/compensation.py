@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from selfsense.circuit import Circuit, Supply
+from selfsense.errors import ParameterError, ShapeError, UnknownNameError
 from selfsense.identify import transducer_impedance
 from selfsense.solve import forward, solve_capacitance
 
@@ -101,7 +102,9 @@ class FixtureCalibration:
         out = dict(self.shared)
         if self.per_level:
             if hv is None:
-                raise ValueError("this calibration depends on the HV level: pass hv=")
+                raise ParameterError(
+                    "this calibration depends on the HV level: pass hv=", parameter="hv"
+                )
             for name, vals in self.per_level.items():
                 xs = [_to_x(name, v) for v in vals]
                 out[name] = float(_from_x(name, np.interp(float(hv), self.hv, xs)))
@@ -164,7 +167,11 @@ class FixtureCalibration:
         """Inverse of :meth:`to_json`."""
         d = json.loads(text)
         if d.get("format") != "selfsense.FixtureCalibration/1":
-            raise ValueError(f"not a selfsense fixture calibration (format = {d.get('format')!r})")
+            raise ParameterError(
+                f"not a selfsense fixture calibration (format = {d.get('format')!r})",
+                parameter="text",
+                value=d.get("format"),
+            )
         return cls(
             rm=d["rm"],
             rpp=d["rpp"],
@@ -245,12 +252,17 @@ def fit_fixture(
         vnet, dtype=np.complex128
     ).reshape(-1)
     if h_meas.shape != c.shape:
-        raise ValueError(
-            f"c_ref, vnet and vm must have the same length, got {c.size} and {h_meas.size}"
+        raise ShapeError(
+            f"c_ref, vnet and vm must have the same length, got {c.size} and {h_meas.size}",
+            parameter="vm",
         )
     for name in tuple(fit) + tuple(per_level):
         if name not in PARAMETERS:
-            raise ValueError(f"unknown parameter {name!r}: choose from {PARAMETERS}")
+            raise UnknownNameError(
+                f"unknown parameter {name!r}: choose from {PARAMETERS}",
+                parameter="fit" if name in fit else "per_level",
+                value=name,
+            )
     nominal = {
         "ct": circuit.ct,
         "cf": supply.cf,
@@ -265,16 +277,19 @@ def fit_fixture(
     else:
         hv_arr = np.asarray(hv, dtype=np.float64).reshape(-1)
         if hv_arr.shape != c.shape:
-            raise ValueError(f"hv must have one level per reading ({c.size}), got {hv_arr.size}")
+            raise ShapeError(
+                f"hv must have one level per reading ({c.size}), got {hv_arr.size}", parameter="hv"
+            )
         levels, idx = np.unique(hv_arr, return_inverse=True)
         per = tuple(p for p in fit if p in per_level)
     shared = tuple(p for p in fit if p not in per)
     nl = max(len(levels), 1)
     n_unknown = len(shared) + nl * len(per)
     if 2 * c.size < n_unknown:
-        raise ValueError(
+        raise ShapeError(
             f"{c.size} readings give {2 * c.size} real equations for {n_unknown} unknowns: "
-            "measure more reference capacitors"
+            "measure more reference capacitors",
+            parameter="c_ref",
         )
 
     def unpack(x):
@@ -379,7 +394,9 @@ class BilinearCalibration:
         """``(a, b, c)`` at HV level ``hv`` (linear interpolation between levels)."""
         if self.hv:
             if hv is None:
-                raise ValueError("this calibration depends on the HV level: pass hv=")
+                raise ParameterError(
+                    "this calibration depends on the HV level: pass hv=", parameter="hv"
+                )
             v = [
                 float(np.interp(float(hv), self.hv, [row[i] for row in self.coef]))
                 for i in range(6)
@@ -421,7 +438,11 @@ class BilinearCalibration:
         """Inverse of :meth:`to_json`."""
         d = json.loads(text)
         if d.get("format") != "selfsense.BilinearCalibration/1":
-            raise ValueError(f"not a selfsense bilinear calibration (format = {d.get('format')!r})")
+            raise ParameterError(
+                f"not a selfsense bilinear calibration (format = {d.get('format')!r})",
+                parameter="text",
+                value=d.get("format"),
+            )
         return cls(
             circuit=d["circuit"],
             supply=d["supply"],
@@ -478,8 +499,9 @@ def fit_bilinear(
     a_v = np.asarray(vnet, dtype=np.complex128).reshape(-1)
     b_v = np.asarray(vm, dtype=np.complex128).reshape(-1)
     if not (a_v.size == b_v.size == c.size):
-        raise ValueError(
-            f"c_ref, vnet and vm must have the same length, got {c.size}, {a_v.size}, {b_v.size}"
+        raise ShapeError(
+            f"c_ref, vnet and vm must have the same length, got {c.size}, {a_v.size}, {b_v.size}",
+            parameter="vnet" if a_v.size != c.size else "vm",
         )
     zm = transducer_impedance(a_v, b_v, circuit, supply, f)
     zt = rs_ref - 1j / (2 * math.pi * f * c)
@@ -489,7 +511,9 @@ def fit_bilinear(
     else:
         h = np.asarray(hv, dtype=np.float64).reshape(-1)
         if h.size != c.size:
-            raise ValueError(f"hv must have one level per reading ({c.size}), got {h.size}")
+            raise ShapeError(
+                f"hv must have one level per reading ({c.size}), got {h.size}", parameter="hv"
+            )
         lv = np.unique(h)
         groups = [np.flatnonzero(h == v) for v in lv]
         levels = [float(v) for v in lv]
@@ -497,8 +521,9 @@ def fit_bilinear(
     res = []
     for g in groups:
         if g.size < 3:
-            raise ValueError(
-                f"{g.size} readings at a level: the bilinear compensation needs at least 3"
+            raise ShapeError(
+                f"{g.size} readings at a level: the bilinear compensation needs at least 3",
+                parameter="c_ref",
             )
         m = np.stack([zm[g], np.ones(g.size), -zm[g] * zt[g]], axis=1)
         w = 1 / np.abs(zt[g])  # relative residuals

@@ -28,6 +28,7 @@ import numpy as np
 from selfsense import _core
 from selfsense._arrays import as_array
 from selfsense.circuit import Circuit, Supply
+from selfsense.errors import ParameterError, ShapeError
 from selfsense.solve import solve_capacitance
 
 __all__ = [
@@ -254,7 +255,7 @@ def identify_impedance(
     if z.ndim == 1:
         z = z.reshape(1, -1)
     if z.ndim != 2:
-        raise ValueError(f"zt must be shaped (n, K) or (K,), got {z.shape}")
+        raise ShapeError(f"zt must be shaped (n, K) or (K,), got {z.shape}", parameter="zt")
     z = np.ascontiguousarray(z)
     s = None
     if sigma is not None:
@@ -262,8 +263,9 @@ def identify_impedance(
         if s.ndim == 1:
             s = s.reshape(1, -1)
         if s.shape not in ((1, z.shape[1]), z.shape):
-            raise ValueError(
-                f"sigma must be shaped (K,) or (n, K) = {z.shape}, got {np.shape(sigma)}"
+            raise ShapeError(
+                f"sigma must be shaped (K,) or (n, K) = {z.shape}, got {np.shape(sigma)}",
+                parameter="sigma",
             )
         s = np.ascontiguousarray(s)
     out = _core.identify_impedance(fa, z, s, bool(nonnegative), int(max_iter), float(tol))
@@ -332,11 +334,15 @@ def identify(
         a.reshape(1, -1) if a.ndim == 1 else a, b.reshape(1, -1) if b.ndim == 1 else b
     )
     if a.ndim != 2 or a.shape[1] != fa.size:
-        raise ValueError(
-            f"vnet and vm must be shaped (n, K) with K = {fa.size} tones, got {a.shape}"
+        raise ShapeError(
+            f"vnet and vm must be shaped (n, K) with K = {fa.size} tones, got {a.shape}",
+            parameter="vnet",
         )
     if (sigma_vnet is None) != (sigma_vm is None):
-        raise ValueError("give both sigma_vnet and sigma_vm, or neither")
+        raise ParameterError(
+            "give both sigma_vnet and sigma_vm, or neither",
+            parameter="sigma_vnet" if sigma_vnet is None else "sigma_vm",
+        )
     zt = np.empty(a.shape, dtype=np.complex128)
     sig = None if sigma_vm is None else np.empty(a.shape, dtype=np.float64)
     sn = None if sigma_vnet is None else np.broadcast_to(np.asarray(sigma_vnet, float), a.shape)

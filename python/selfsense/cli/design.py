@@ -8,6 +8,7 @@ import argparse
 import numpy as np
 
 from selfsense.cli._output import emit, table
+from selfsense.errors import UnknownNameError
 
 HELP = "component recommendation and noise bound for a transducer and supply"
 
@@ -51,7 +52,9 @@ def run(args: argparse.Namespace) -> int:
 
     supply = getattr(Supply, args.supply, None)
     if supply is None:
-        raise ValueError(f"unknown supply preset {args.supply!r}")
+        raise UnknownNameError(
+            f"unknown supply preset {args.supply!r}", parameter="supply", value=args.supply
+        )
     chain = None if args.chain == "none" else getattr(Chain, args.chain)()
     d = design(
         (args.ca_min, args.ca_max),

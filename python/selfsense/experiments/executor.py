@@ -30,6 +30,8 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from selfsense.errors import ParameterError
+
 __all__ = ["Trial", "trials", "trial_seed", "run_trials", "default_workers"]
 
 
@@ -253,8 +255,10 @@ def run_trials(
         elif isinstance(executor, cf.Executor):
             _drain(executor, fn, tasks, out, bar)
         else:
-            raise ValueError(
-                f"executor must be 'local', 'process', 'dask' or an Executor, got {executor!r}"
+            raise ParameterError(
+                f"executor must be 'local', 'process', 'dask' or an Executor, got {executor!r}",
+                parameter="executor",
+                value=executor,
             )
     finally:
         bar.close()

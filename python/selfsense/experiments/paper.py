@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from selfsense.errors import ParameterError, UnknownNameError
 from selfsense.experiments.executor import Trial, run_trials, trial_seed, trials
 
 __all__ = [
@@ -141,7 +142,9 @@ class SensingConfig:
             return cls.seed(noise_codes)
         if name == "upgrade":
             return cls.upgrade(noise_codes)
-        raise ValueError(f"config must be 'seed' or 'upgrade', got {name!r}")
+        raise UnknownNameError(
+            f"config must be 'seed' or 'upgrade', got {name!r}", parameter="config", value=name
+        )
 
     @property
     def update_period(self) -> float:
@@ -262,7 +265,9 @@ def sense(
         calibration=calibration,
     )
     if chunk is not None and int(chunk) < 1:
-        raise ValueError(f"chunk must be >= 1 sample, got {chunk}")
+        raise ParameterError(
+            f"chunk must be >= 1 sample, got {chunk}", parameter="chunk", value=chunk
+        )
     amp = Amplifier()
     dt = 1.0 / c.fs
     m = max(1, int(round(c.fs / c.dac_rate)))  # samples per DAC update
@@ -338,7 +343,7 @@ def _device(kind: str, retention: bool = False):
         return CircularDea()
     if kind == "stretch":
         return StretchSensor()
-    raise ValueError(f"unknown device {kind!r}")
+    raise UnknownNameError(f"unknown device {kind!r}", parameter="device", value=kind)
 
 
 def _sine_hv(offset: float, amplitude: float, freq: float, lead: float):
@@ -460,7 +465,7 @@ def sense_trial(task: Trial) -> dict[str, Any]:
         )
         run = sense(dev, p.get("duration", 40.5), cfg, task.seed, hv=hv, load=load, state=st)
     else:
-        raise ValueError(f"unknown experiment {exp!r}")
+        raise UnknownNameError(f"unknown experiment {exp!r}", parameter="experiment", value=exp)
     out: dict[str, Any] = run.as_dict()
     out.update(key=task.key, seed=task.seed, cpu_s=time.process_time() - t0)
     return out

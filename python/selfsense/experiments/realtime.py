@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from selfsense.errors import UnknownNameError
 from selfsense.experiments.executor import Trial, run_trials, trial_seed
 from selfsense.experiments.paper import LOADS, SensingConfig, _device, sense
 from selfsense.sim import waveforms
@@ -82,7 +83,9 @@ def fig4_hv(case: str, duration: float, lead: float = LEAD):
         clipped to ``[0, duration]``.
     """
     if case not in CASES:
-        raise ValueError(f"case must be one of {tuple(CASES)}, got {case!r}")
+        raise UnknownNameError(
+            f"case must be one of {tuple(CASES)}, got {case!r}", parameter="case", value=case
+        )
     return waveforms.swept(OFFSET, *CASES[case], F_START, F_END, duration, lead)
 
 

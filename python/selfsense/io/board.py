@@ -28,6 +28,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from selfsense.errors import ParameterTypeError, ShapeError
+
 SYNC = b"\xa5\x5a"
 VERSION = 1
 KINDS: dict[int, np.dtype] = {1: np.dtype("<i2"), 2: np.dtype("<u2"), 3: np.dtype("<f4")}
@@ -77,7 +79,11 @@ def _kind_for(dtype: np.dtype) -> int:
     for k, dt in KINDS.items():
         if np.dtype(dtype).newbyteorder("<") == dt:
             return k
-    raise TypeError(f"data: dtype {np.dtype(dtype)} cannot be framed; use int16, uint16 or float32")
+    raise ParameterTypeError(
+        f"data: dtype {np.dtype(dtype)} cannot be framed; use int16, uint16 or float32",
+        parameter="data",
+        value=np.dtype(dtype),
+    )
 
 
 def encode_frame(seq: int, data: np.ndarray) -> bytes:
@@ -100,14 +106,22 @@ def encode_frame(seq: int, data: np.ndarray) -> bytes:
     if a.ndim == 1:
         a = a[:, None]
     if a.ndim != 2:
-        raise ValueError(f"data must be shaped (count, channels), got {a.ndim} dimensions")
+        raise ShapeError(
+            f"data must be shaped (count, channels), got {a.ndim} dimensions", parameter="data"
+        )
     count, channels = a.shape
     if not 1 <= count <= MAX_COUNT:
-        raise ValueError(
-            f"data: count = {count} samples per channel is out of range 1..{MAX_COUNT}"
+        raise ShapeError(
+            f"data: count = {count} samples per channel is out of range 1..{MAX_COUNT}",
+            parameter="data",
+            value=count,
         )
     if not 1 <= channels <= MAX_CHANNELS:
-        raise ValueError(f"data: channels = {channels} is out of range 1..{MAX_CHANNELS}")
+        raise ShapeError(
+            f"data: channels = {channels} is out of range 1..{MAX_CHANNELS}",
+            parameter="data",
+            value=channels,
+        )
     kind = _kind_for(a.dtype)
     payload = np.ascontiguousarray(a, dtype=KINDS[kind]).tobytes()
     head = _HEADER.pack(SYNC, VERSION, kind, channels, 0, seq & 0xFFFFFFFF, count)

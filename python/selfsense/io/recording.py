@@ -33,11 +33,13 @@ from typing import Any
 
 import numpy as np
 
+from selfsense.errors import ParameterError
+
 FORMAT = "selfsense-recording"
 VERSION = 1
 
 
-class RecordingError(ValueError):
+class RecordingError(ParameterError):
     """A recording file is truncated, inconsistent or not a selfsense recording."""
 
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+from selfsense.errors import UnknownNameError
+
 MAX_ORDER = 8
 MAX_KNOTS = 32
 
@@ -124,5 +126,5 @@ def evaluate(kind: str, params: dict, x: float) -> float:
     elif kind == "monotone":
         y = monotone(x, params["x"], params["y"], params.get("slopes"))
     else:
-        raise ValueError(f"unknown calibration form {kind!r}")
+        raise UnknownNameError(f"unknown calibration form {kind!r}", parameter="kind", value=kind)
     return math.nan if math.isfinite(x) and not math.isfinite(y) else y

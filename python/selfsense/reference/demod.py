@@ -30,6 +30,8 @@ from collections.abc import Sequence
 from fractions import Fraction
 from typing import Any, Union
 
+from selfsense.errors import ParameterError, ParameterTypeError, ShapeError, UnknownNameError
+
 __all__ = [
     "WINDOW_NAMES",
     "ReferencePhaseDetector",
@@ -194,21 +196,44 @@ def window_weights(window: WindowSpec, n: int) -> list[float]:
     else:
         w = [float(v) for v in window]
         if len(w) != n:
-            raise ValueError(f"window has the wrong number of weights: expected {n}, got {len(w)}")
+            raise ShapeError(
+                f"window has the wrong number of weights: expected {n}, got {len(w)}",
+                parameter="window",
+            )
         for i, v in enumerate(w):
             if not math.isfinite(v):
-                raise ValueError(f"window must be finite: element {i} is NaN or infinite")
+                raise ParameterError(
+                    f"window must be finite: element {i} is NaN or infinite",
+                    parameter="window",
+                    value=v,
+                    index=i,
+                )
             if v < 0.0:
-                raise ValueError(f"window = {v} is out of range: requires weights >= 0")
+                raise ParameterError(
+                    f"window = {v} is out of range: requires weights >= 0",
+                    parameter="window",
+                    value=v,
+                    index=i,
+                )
         return w
     key = _ALIASES.get(name.lower())
     if key is None:
-        raise ValueError(f"window must be one of {WINDOW_NAMES}, got {name!r}")
+        raise UnknownNameError(
+            f"window must be one of {WINDOW_NAMES}, got {name!r}", parameter="window", value=name
+        )
     if key == "kaiser":
         if beta is None:
-            raise ValueError("window 'kaiser' needs its beta: pass window=('kaiser', beta)")
+            raise ParameterError(
+                "window 'kaiser' needs its beta: pass window=('kaiser', beta)",
+                parameter="window",
+                value=window,
+            )
         if not (math.isfinite(beta) and 0.0 <= beta <= 100.0):
-            raise ValueError(f"beta = {beta} is out of range: requires 0 <= beta <= 100")
+            raise ParameterError(
+                f"beta = {beta} is out of range: requires 0 <= beta <= 100",
+                parameter="beta",
+                value=beta,
+            )
         alpha = n / 2.0  # symmetric Kaiser of length n + 1
         i0b = bessel_i0(beta)
         out = []
@@ -217,7 +242,9 @@ def window_weights(window: WindowSpec, n: int) -> list[float]:
             out.append(bessel_i0(beta * math.sqrt(max(1.0 - t * t, 0.0))) / i0b)
         return out
     if beta is not None:
-        raise ValueError(f"window {name!r} takes no parameter")
+        raise ParameterError(
+            f"window {name!r} takes no parameter", parameter="window", value=window
+        )
     if key == "rect":
         return [1.0] * n
     coefs = _COSINE_SUMS[key]
@@ -328,7 +355,9 @@ def goertzel_bin(
 # --------------------------------------------------------------------------------------
 def _check_int(value: Any, name: str) -> int:
     if isinstance(value, bool) or not hasattr(value, "__index__"):
-        raise TypeError(f"{name} must be an integer, got {type(value).__name__}")
+        raise ParameterTypeError(
+            f"{name} must be an integer, got {type(value).__name__}", parameter=name, value=value
+        )
     return int(value.__index__())
 
 
@@ -382,23 +411,49 @@ class ReferencePhaseDetector:
         f = float(f)
         fs = float(fs)
         if not (math.isfinite(fs) and fs > 0.0):
-            raise ValueError(f"fs = {fs} is out of range: requires 0 < fs < inf")
+            raise ParameterError(
+                f"fs = {fs} is out of range: requires 0 < fs < inf", parameter="fs", value=fs
+            )
         if not (math.isfinite(f) and 0.0 < f < fs / 2.0):
-            raise ValueError(f"f = {f} is out of range: requires 0 < f < fs/2 = {fs / 2.0}")
+            raise ParameterError(
+                f"f = {f} is out of range: requires 0 < f < fs/2 = {fs / 2.0}",
+                parameter="f",
+                value=f,
+            )
         if n < 2:
-            raise ValueError(f"window_length = {n} is out of range: requires window_length >= 2")
+            raise ParameterError(
+                f"window_length = {n} is out of range: requires window_length >= 2",
+                parameter="window_length",
+                value=n,
+            )
         if not 1 <= h <= n:
-            raise ValueError(f"hop = {h} is out of range: requires 1 <= hop <= window_length = {n}")
+            raise ParameterError(
+                f"hop = {h} is out of range: requires 1 <= hop <= window_length = {n}",
+                parameter="hop",
+                value=h,
+            )
         if c < 1:
-            raise ValueError(f"channels = {c} is out of range: requires channels >= 1")
+            raise ParameterError(
+                f"channels = {c} is out of range: requires channels >= 1",
+                parameter="channels",
+                value=c,
+            )
         alg = algorithm.lower()
         if alg in ("table", "table_iq"):
             alg = "iq"
         if alg not in ("iq", "goertzel"):
-            raise ValueError(f"algorithm must be 'iq' or 'goertzel', got {algorithm!r}")
+            raise UnknownNameError(
+                f"algorithm must be 'iq' or 'goertzel', got {algorithm!r}",
+                parameter="algorithm",
+                value=algorithm,
+            )
         self._weights = window_weights("rect" if window is None else window, n)
         if not math.fsum(self._weights) > 0.0:
-            raise ValueError("window = 0 is out of range: requires sum of weights > 0")
+            raise ParameterError(
+                "window = 0 is out of range: requires sum of weights > 0",
+                parameter="window",
+                value=window,
+            )
         self._f, self._fs, self._n, self._h, self._c, self._alg = f, fs, n, h, c, alg
         self._phase = _ExactPhase(f / fs)
         self.reset()
@@ -462,14 +517,18 @@ class ReferencePhaseDetector:
         """First absolute sample index covered by window ``k`` (``k * hop``)."""
         k = _check_int(k, "k")
         if k < 0:
-            raise ValueError(f"k = {k} is out of range: must be a non-negative integer")
+            raise ParameterError(
+                f"k = {k} is out of range: must be a non-negative integer", parameter="k", value=k
+            )
         return k * self._h
 
     def outputs_for(self, n: int) -> int:
         """Number of windows that feeding ``n`` more samples would emit."""
         n = _check_int(n, "n")
         if n < 0:
-            raise ValueError(f"n = {n} is out of range: must be a non-negative integer")
+            raise ParameterError(
+                f"n = {n} is out of range: must be a non-negative integer", parameter="n", value=n
+            )
         t1 = self._total + n
         if t1 < self._n:
             return 0
@@ -490,31 +549,38 @@ class ReferencePhaseDetector:
         ):
             chans = [list(ch.tolist()) if is_array(ch) else list(ch) for ch in x]
             if not chans:
-                raise ValueError("x: an empty sequence holds no channel")
+                raise ShapeError("x: an empty sequence holds no channel", parameter="x")
             for i, ch in enumerate(chans):
                 if any(isinstance(v, (list, tuple)) for v in ch):
-                    raise ValueError(f"x[{i}] must be 1-D (one channel)")
+                    raise ShapeError(f"x[{i}] must be 1-D (one channel)", parameter="x")
             if len({len(ch) for ch in chans}) > 1:
-                raise ValueError("x: every channel must hold the same number of samples")
+                raise ShapeError(
+                    "x: every channel must hold the same number of samples", parameter="x"
+                )
             frames = [list(fr) for fr in zip(*chans, strict=True)]
             if len(chans) != self._c:
-                raise ValueError(
-                    f"x has the wrong number of channels: expected {self._c}, got {len(chans)}"
+                raise ShapeError(
+                    f"x has the wrong number of channels: expected {self._c}, got {len(chans)}",
+                    parameter="x",
                 )
         else:
             rows = x.tolist() if is_array(x) else list(x)
             frames = [list(v) if isinstance(v, (list, tuple)) else [v] for v in rows]
             for fr in frames:
                 if len(fr) != self._c:
-                    raise ValueError(
-                        f"x has the wrong number of channels: expected {self._c}, got {len(fr)}"
+                    raise ShapeError(
+                        f"x has the wrong number of channels: expected {self._c}, got {len(fr)}",
+                        parameter="x",
                     )
         out = [[float(v) for v in fr] for fr in frames]
         for i, fr in enumerate(out):
             for c, v in enumerate(fr):
                 if not math.isfinite(v):
-                    raise ValueError(
-                        f"x must be finite: element {i * self._c + c} is NaN or infinite"
+                    raise ParameterError(
+                        f"x must be finite: element {i * self._c + c} is NaN or infinite",
+                        parameter="x",
+                        value=v,
+                        index=i * self._c + c,
                     )
         return out
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from selfsense.errors import ParameterError
 from selfsense.sim.waveforms import Waveform, from_array
 
 __all__ = ["read_lvm", "read_psu_ripple", "ripple_replay", "DIVIDER_R1", "DIVIDER_R2"]
@@ -48,7 +49,11 @@ def read_lvm(path) -> tuple[np.ndarray, np.ndarray, dict]:
             k, _, v = line.partition("\t")
             header.setdefault(k, v.strip("\t "))
     if last < 0:
-        raise ValueError(f"{path}: no ***End_of_Header*** line: not a LabVIEW .lvm file")
+        raise ParameterError(
+            f"{path}: no ***End_of_Header*** line: not a LabVIEW .lvm file",
+            parameter="path",
+            value=path,
+        )
     rows = []
     for line in lines[last + 1 :]:
         parts = line.split("\t")
@@ -57,7 +62,7 @@ def read_lvm(path) -> tuple[np.ndarray, np.ndarray, dict]:
         except (ValueError, IndexError):
             continue  # column titles
     if not rows:
-        raise ValueError(f"{path}: no data rows after the header")
+        raise ParameterError(f"{path}: no data rows after the header", parameter="path", value=path)
     a = np.asarray(rows)
     return a[:, 0], a[:, 1], header
 

@@ -11,6 +11,8 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from selfsense.errors import ParameterError, ShapeError, UnknownNameError
+
 __all__ = ["Waveform", "dc", "sine", "ramp", "trapezoid", "steps", "chirp", "swept", "from_array"]
 
 
@@ -96,7 +98,7 @@ def ramp(start: float, stop: float, t0: float, t1: float) -> Waveform:
         Start and end of the ramp, s (``t1 > t0``).
     """
     if not t1 > t0:
-        raise ValueError(f"ramp needs t1 > t0, got t0={t0}, t1={t1}")
+        raise ParameterError(f"ramp needs t1 > t0, got t0={t0}, t1={t1}", parameter="t1", value=t1)
     return Waveform(
         lambda t: start + (stop - start) * np.clip((t - t0) / (t1 - t0), 0.0, 1.0),
         f"ramp({start}->{stop})",
@@ -128,7 +130,15 @@ def trapezoid(
         Shift of the start, s.
     """
     if rise < 0 or hold < 0 or fall < 0 or rise + hold + fall > period:
-        raise ValueError("trapezoid needs rise, hold, fall >= 0 and rise + hold + fall <= period")
+        name, value = next(
+            ((k, v) for k, v in (("rise", rise), ("hold", hold), ("fall", fall)) if v < 0),
+            ("period", period),
+        )
+        raise ParameterError(
+            "trapezoid needs rise, hold, fall >= 0 and rise + hold + fall <= period",
+            parameter=name,
+            value=value,
+        )
 
     def fn(t):
         p = np.mod(t - delay, period)
@@ -157,7 +167,10 @@ def steps(times: Sequence[float], levels: Sequence[float]) -> Waveform:
     ts = np.asarray(times, float)
     lv = np.asarray(levels, float)
     if lv.size != ts.size + 1:
-        raise ValueError(f"steps needs len(levels) == len(times) + 1, got {lv.size} and {ts.size}")
+        raise ShapeError(
+            f"steps needs len(levels) == len(times) + 1, got {lv.size} and {ts.size}",
+            parameter="levels",
+        )
     return Waveform(lambda t: lv[np.searchsorted(ts, t, side="right")], f"steps({len(ts)})")
 
 
@@ -194,7 +207,11 @@ def chirp(
 
     elif method == "log":
         if f0 <= 0 or f1 <= 0:
-            raise ValueError("log chirp needs f0, f1 > 0")
+            raise ParameterError(
+                "log chirp needs f0, f1 > 0",
+                parameter="f0" if f0 <= 0 else "f1",
+                value=f0 if f0 <= 0 else f1,
+            )
         b = np.log(f1 / f0) / duration
 
         def phase(t):
@@ -202,7 +219,11 @@ def chirp(
             return 2 * np.pi * (f0 * (np.exp(b * tc) - 1) / b + f1 * np.maximum(t - duration, 0))
 
     else:
-        raise ValueError(f"chirp method must be 'linear' or 'log', got {method!r}")
+        raise UnknownNameError(
+            f"chirp method must be 'linear' or 'log', got {method!r}",
+            parameter="method",
+            value=method,
+        )
     return Waveform(lambda t: offset + amplitude * np.sin(phase(t)), f"chirp({f0}->{f1} Hz)")
 
 
@@ -227,7 +248,9 @@ def swept(
         Time the sweep starts, s.
     """
     if not duration > 0:
-        raise ValueError(f"duration must be > 0 s, got {duration}")
+        raise ParameterError(
+            f"duration must be > 0 s, got {duration}", parameter="duration", value=duration
+        )
 
     def fn(t):
         tau = np.clip(t - start, 0.0, duration)
@@ -253,7 +276,10 @@ def from_array(t: np.ndarray, values: np.ndarray, periodic: bool = False) -> Wav
     t = np.asarray(t, float)
     v = np.asarray(values, float)
     if t.ndim != 1 or t.shape != v.shape or t.size < 2:
-        raise ValueError("from_array needs 1-D t and values of equal length >= 2")
+        raise ShapeError(
+            "from_array needs 1-D t and values of equal length >= 2",
+            parameter="t" if t.ndim != 1 or t.size < 2 else "values",
+        )
     if periodic:
         dt = t[1] - t[0]
         period = t[-1] - t[0] + dt

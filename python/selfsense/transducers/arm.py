@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from selfsense.errors import ParameterError
 from selfsense.transducers.base import (
     STANDARD_GRAVITY,
     QuasiStatic,
@@ -80,7 +81,11 @@ class HaselArmParams:
 
     def __post_init__(self) -> None:
         if not isinstance(self.actuator, PeanoHaselParams):
-            raise ValueError("HaselArmParams.actuator must be a PeanoHaselParams")
+            raise ParameterError(
+                "HaselArmParams.actuator must be a PeanoHaselParams",
+                parameter="actuator",
+                value=self.actuator,
+            )
         validate_params(self, allow_zero=("arm_mass",))
 
 
@@ -141,7 +146,11 @@ class HaselArm(Transducer):
         """Actuator contraction (m) for a rise of the load (m); inverse of :meth:`lift`."""
         y = _as_float_array("displacement", lift)
         if np.any(np.abs(y) >= self.p.load_arm):
-            raise ValueError("displacement must be smaller than load_arm")
+            raise ParameterError(
+                "displacement must be smaller than load_arm",
+                parameter="displacement",
+                index=int(np.flatnonzero(np.abs(y) >= self.p.load_arm)[0]),
+            )
         return self.p.actuator_arm * np.arcsin(y / self.p.load_arm)
 
     @property

@@ -48,6 +48,8 @@ from typing import Any, ClassVar, NamedTuple, overload
 
 import numpy as np
 
+from selfsense.errors import ParameterError
+
 #: Vacuum permittivity (F/m), CODATA 2018.
 EPSILON_0 = 8.8541878128e-12
 #: Standard gravity (m/s²).
@@ -154,16 +156,30 @@ def validate_params(obj: Any, *, allow_zero: tuple[str, ...] = ()) -> None:
             continue
         if isinstance(val, (int, np.integer)) and not isinstance(val, bool):
             if val < 1:
-                raise ValueError(f"{cls}.{f.name} must be a positive integer, got {val!r}")
+                raise ParameterError(
+                    f"{cls}.{f.name} must be a positive integer, got {val!r}",
+                    parameter=f.name,
+                    value=val,
+                )
             continue
         x = float(val)
         if not math.isfinite(x):
-            raise ValueError(f"{cls}.{f.name} must be finite, got {val!r}")
+            raise ParameterError(
+                f"{cls}.{f.name} must be finite, got {val!r}", parameter=f.name, value=val
+            )
         if f.name in allow_zero:
             if x < 0.0:
-                raise ValueError(f"{cls}.{f.name} must be non-negative and finite, got {val!r}")
+                raise ParameterError(
+                    f"{cls}.{f.name} must be non-negative and finite, got {val!r}",
+                    parameter=f.name,
+                    value=val,
+                )
         elif x <= 0.0:
-            raise ValueError(f"{cls}.{f.name} must be positive and finite, got {val!r}")
+            raise ParameterError(
+                f"{cls}.{f.name} must be positive and finite, got {val!r}",
+                parameter=f.name,
+                value=val,
+            )
 
 
 _RAMPS: dict[int, np.ndarray] = {}
@@ -182,7 +198,9 @@ def _ramp(m: int) -> np.ndarray:
 def _as_float_array(name: str, x: Any) -> np.ndarray:
     a = np.asarray(x, dtype=float)
     if not np.isfinite(a).all():
-        raise ValueError(f"{name} must be finite")
+        raise ParameterError(
+            f"{name} must be finite", parameter=name, index=int(np.flatnonzero(~np.isfinite(a))[0])
+        )
     return a
 
 
@@ -279,7 +297,9 @@ class Transducer(ABC):
         """
         dt = float(dt)
         if not (math.isfinite(dt) and dt > 0.0):
-            raise ValueError(f"dt must be positive and finite, got {dt!r}")
+            raise ParameterError(
+                f"dt must be positive and finite, got {dt!r}", parameter="dt", value=dt
+            )
         va = _as_float_array("v", v)
         scalar = va.ndim == 0
         va = va.reshape(-1)
@@ -290,7 +310,7 @@ class Transducer(ABC):
         if const_load:
             l0 = float(load)
             if not math.isfinite(l0):
-                raise ValueError("load must be finite")
+                raise ParameterError("load must be finite", parameter="load", value=l0)
             la = None
         else:
             la = (
@@ -399,7 +419,11 @@ class Transducer(ABC):
             return Response(ta, va, la, e, e.copy())
         dts = np.diff(ta)
         if np.any(dts <= 0):
-            raise ValueError("t must be strictly increasing")
+            raise ParameterError(
+                "t must be strictly increasing",
+                parameter="t",
+                index=int(np.flatnonzero(dts <= 0)[0]) + 1,
+            )
         if state is None:
             state = self.initial_state(float(va[0]), float(la[0]))
         c = np.empty(ta.size)

@@ -41,6 +41,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from selfsense.errors import ParameterError
 from selfsense.transducers.base import (
     EPSILON_0,
     QuasiStatic,
@@ -91,10 +92,16 @@ class CircularDeaParams:
     def __post_init__(self) -> None:
         validate_params(self, allow_zero=("viscous_time",))
         if self.prestretch < 1.0:
-            raise ValueError("CircularDeaParams.prestretch must be >= 1")
+            raise ParameterError(
+                "CircularDeaParams.prestretch must be >= 1",
+                parameter="prestretch",
+                value=self.prestretch,
+            )
         if 2 * self.prestretch**2 + self.prestretch**-4 - 3 >= self.gent_limit:
-            raise ValueError(
-                "CircularDeaParams.gent_limit is below the prestretch's first invariant"
+            raise ParameterError(
+                "CircularDeaParams.gent_limit is below the prestretch's first invariant",
+                parameter="gent_limit",
+                value=self.gent_limit,
             )
 
 
@@ -180,7 +187,11 @@ class CircularDea(Transducer):
         if br is not None:
             return br
         if self._s_pre + self._s_load(key) <= 0:
-            raise ValueError("load must not cancel the prestress (membrane would go slack)")
+            raise ParameterError(
+                "load must not cancel the prestress (membrane would go slack)",
+                parameter="load",
+                value=key,
+            )
         p = self.p
         lam_lim = math.sqrt(0.5 * (p.gent_limit + 3.0))
         for _ in range(5):  # Gent limit: 2 lam² + lam^-4 - 3 = Jm

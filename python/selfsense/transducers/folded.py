@@ -30,6 +30,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from selfsense.errors import ParameterError
 from selfsense.transducers.hasel import _alpha_for_area_factor, _ZippingHasel, check_pouch_params
 
 __all__ = ["FoldedHasel", "FoldedHaselParams"]
@@ -102,8 +103,10 @@ class FoldedHaselParams:
         check_pouch_params(self)
         area = 0.5 * self.liquid_volume / self.pouch_width
         if area >= (0.5 * self.pouch_length) ** 2 / math.pi:
-            raise ValueError(
-                "FoldedHaselParams.liquid_volume does not fit in two circular side lenses"
+            raise ParameterError(
+                "FoldedHaselParams.liquid_volume does not fit in two circular side lenses",
+                parameter="liquid_volume",
+                value=self.liquid_volume,
             )
 
 

@@ -63,6 +63,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from selfsense.errors import ParameterError
 from selfsense.transducers.base import (
     EPSILON_0,
     QuasiStatic,
@@ -202,9 +203,11 @@ class PeanoHaselParams:
         check_pouch_params(self)
         area = self.liquid_volume / self.pouch_width
         if area >= self.pouch_length**2 / math.pi:
-            raise ValueError(
+            raise ParameterError(
                 "PeanoHaselParams.liquid_volume does not fit: a pouch holds at most "
-                f"{self.pouch_length**2 / math.pi * self.pouch_width:.4g} m³ (circular cross-section)"
+                f"{self.pouch_length**2 / math.pi * self.pouch_width:.4g} m³ (circular cross-section)",
+                parameter="liquid_volume",
+                value=self.liquid_volume,
             )
 
 
@@ -214,9 +217,15 @@ def check_pouch_params(p: Any) -> None:
     name = type(p).__name__
     validate_params(p, allow_zero=("hydraulic_lag", "retention_gain", "parasitic_capacitance"))
     if p.electrode_length >= p.pouch_length:
-        raise ValueError(f"{name}.electrode_length must be shorter than pouch_length")
+        raise ParameterError(
+            f"{name}.electrode_length must be shorter than pouch_length",
+            parameter="electrode_length",
+            value=p.electrode_length,
+        )
     if p.retention_gain >= 1.0:
-        raise ValueError(f"{name}.retention_gain must be < 1")
+        raise ParameterError(
+            f"{name}.retention_gain must be < 1", parameter="retention_gain", value=p.retention_gain
+        )
 
 
 class HaselState(NamedTuple):
@@ -368,7 +377,11 @@ class _ZippingHasel(Transducer):
         """Invert the geometry: lens half angle (rad) for an output displacement (m)."""
         d = _as_float_array("displacement", displacement)
         if np.any(d < 0) or np.any(d > self.stroke * (1 + 1e-12)):
-            raise ValueError(f"displacement must lie in [0, {self.stroke:.6g}] m")
+            raise ParameterError(
+                f"displacement must lie in [0, {self.stroke:.6g}] m",
+                parameter="displacement",
+                index=int(np.flatnonzero((d < 0) | (d > self.stroke * (1 + 1e-12)))[0]),
+            )
         lo = np.full(d.shape, self.alpha0)
         hi = np.full(d.shape, self.alpha_max)
         for _ in range(60):
@@ -396,7 +409,11 @@ class _ZippingHasel(Transducer):
         va = _as_float_array("v", v)
         la = _as_float_array("load", load)
         if np.any(la < 0):
-            raise ValueError("load must be non-negative (N): HASEL loads oppose the stroke")
+            raise ParameterError(
+                "load must be non-negative (N): HASEL loads oppose the stroke",
+                parameter="load",
+                index=int(np.flatnonzero(la < 0)[0]),
+            )
         veff = va - _as_float_array("v_retained", v_retained)
         v2, la = np.broadcast_arrays(veff * veff, la)
         return v2.astype(float), la.astype(float)

@@ -22,6 +22,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from selfsense.errors import ParameterError
 from selfsense.transducers.base import (
     EPSILON_0,
     QuasiStatic,
@@ -108,7 +109,11 @@ class StretchSensor(Transducer):
         e = _as_float_array("load", extension)
         lam = (self.p.prestretched_length + e) / self.p.length
         if np.any(lam <= 0):
-            raise ValueError("load (extension) must keep the sensor's length positive")
+            raise ParameterError(
+                "load (extension) must keep the sensor's length positive",
+                parameter="load",
+                index=int(np.flatnonzero(lam <= 0)[0]),
+            )
         return lam
 
     def quasi_static(self, v: Any = 0.0, load: Any = 0.0) -> QuasiStatic:
@@ -143,7 +148,9 @@ class StretchSensor(Transducer):
         """
         dt = float(dt)
         if not (np.isfinite(dt) and dt > 0.0):
-            raise ValueError(f"dt must be positive and finite, got {dt!r}")
+            raise ParameterError(
+                f"dt must be positive and finite, got {dt!r}", parameter="dt", value=dt
+            )
         va = _as_float_array("v", v)
         la = _as_float_array("load", load)
         shape = np.broadcast_shapes(va.shape, la.shape)
@@ -160,7 +167,11 @@ class StretchSensor(Transducer):
         """Static map at every sample time (no dynamics; see :meth:`Transducer.simulate`)."""
         ta = _as_float_array("t", t).ravel()
         if np.any(np.diff(ta) <= 0):
-            raise ValueError("t must be strictly increasing")
+            raise ParameterError(
+                "t must be strictly increasing",
+                parameter="t",
+                index=int(np.flatnonzero(np.diff(ta) <= 0)[0]) + 1,
+            )
         va = np.broadcast_to(_as_float_array("v", v), ta.shape).astype(float)
         la = np.broadcast_to(_as_float_array("load", load), ta.shape).astype(float)
         return Response(ta, va, la, self.c0 * self.stretch(la), la.copy())
