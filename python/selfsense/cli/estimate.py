@@ -148,7 +148,7 @@ def run(args: argparse.Namespace) -> int:
 
     blocks = [head.columns] if head else iter_chunks(path)
     total = 1 if head else int(_npz_chunks(path))
-    out = {"t": [], "ca": [], "rs": [], "x": [], "status": []}
+    out: dict[str, list[np.ndarray]] = {"t": [], "ca": [], "rs": [], "x": [], "status": []}
     k = 0
     for block in track(
         blocks,
