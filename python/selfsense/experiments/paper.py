@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from selfsense.errors import ParameterError, UnknownNameError
 from selfsense.experiments.executor import Trial, run_trials, trial_seed, trials
 
 __all__ = [
@@ -141,7 +142,9 @@ class SensingConfig:
             return cls.seed(noise_codes)
         if name == "upgrade":
             return cls.upgrade(noise_codes)
-        raise ValueError(f"config must be 'seed' or 'upgrade', got {name!r}")
+        raise UnknownNameError(
+            f"config must be 'seed' or 'upgrade', got {name!r}", parameter="config", value=name
+        )
 
     @property
     def update_period(self) -> float:
@@ -262,7 +265,9 @@ def sense(
         calibration=calibration,
     )
     if chunk is not None and int(chunk) < 1:
-        raise ValueError(f"chunk must be >= 1 sample, got {chunk}")
+        raise ParameterError(
+            f"chunk must be >= 1 sample, got {chunk}", parameter="chunk", value=chunk
+        )
     amp = Amplifier()
     dt = 1.0 / c.fs
     m = max(1, int(round(c.fs / c.dac_rate)))  # samples per DAC update
@@ -283,7 +288,7 @@ def sense(
             starts = np.arange(0, nb, m)
             cmds = np.asarray(hv((b0 + starts) * dt), float)
             parts = []
-            for s, cmd in zip(starts.tolist(), cmds.tolist()):
+            for s, cmd in zip(starts.tolist(), cmds.tolist(), strict=True):
                 seg = amp.block(v_now, cmd / amp.gain, min(m, nb - s), dt, c_now)
                 v_now = float(seg[-1])
                 parts.append(seg)
@@ -338,7 +343,7 @@ def _device(kind: str, retention: bool = False):
         return CircularDea()
     if kind == "stretch":
         return StretchSensor()
-    raise ValueError(f"unknown device {kind!r}")
+    raise UnknownNameError(f"unknown device {kind!r}", parameter="device", value=kind)
 
 
 def _sine_hv(offset: float, amplitude: float, freq: float, lead: float):
@@ -460,8 +465,8 @@ def sense_trial(task: Trial) -> dict[str, Any]:
         )
         run = sense(dev, p.get("duration", 40.5), cfg, task.seed, hv=hv, load=load, state=st)
     else:
-        raise ValueError(f"unknown experiment {exp!r}")
-    out = run.as_dict()
+        raise UnknownNameError(f"unknown experiment {exp!r}", parameter="experiment", value=exp)
+    out: dict[str, Any] = run.as_dict()
     out.update(key=task.key, seed=task.seed, cpu_s=time.process_time() - t0)
     return out
 
@@ -739,7 +744,7 @@ def fig3(
         devices={},
     )
     for d in devices:
-        mine = [(t, r) for t, r in zip(tasks, res) if t.key[0] == d]
+        mine = [(t, r) for t, r in zip(tasks, res, strict=True) if t.key[0] == d]
 
         def steady(t, r):
             keep = r["t"] > t.params.get("lead", 0.5)
@@ -762,7 +767,7 @@ def fig3(
             per_trial_r2.append(metrics(b_, cal(a_))["r2"])
         tables = {}
         for kind, values in (("amp", amplitudes), ("freq", frequencies)):
-            tab = dict(
+            tab: dict[str, Any] = dict(
                 values=np.asarray(values, float),
                 nrmse_mean=[],
                 nrmse_std=[],
@@ -870,7 +875,7 @@ def fig5(
     }
     tasks = [Trial(("fig5", k), p, trial_seed(seed, "fig5", k)) for k, p in specs.items()]
     res, wall = _run(tasks, executor, workers, progress, scheduler, "Fig. 5")
-    r = {t.key[1]: x for t, x in zip(tasks, res)}
+    r = {t.key[1]: x for t, x in zip(tasks, res, strict=True)}
 
     def tail(name):
         a = r[name]["ca"]

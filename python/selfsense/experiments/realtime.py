@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from selfsense.errors import UnknownNameError
 from selfsense.experiments.executor import Trial, run_trials, trial_seed
 from selfsense.experiments.paper import LOADS, SensingConfig, _device, sense
 from selfsense.sim import waveforms
@@ -82,7 +83,9 @@ def fig4_hv(case: str, duration: float, lead: float = LEAD):
         clipped to ``[0, duration]``.
     """
     if case not in CASES:
-        raise ValueError(f"case must be one of {tuple(CASES)}, got {case!r}")
+        raise UnknownNameError(
+            f"case must be one of {tuple(CASES)}, got {case!r}", parameter="case", value=case
+        )
     return waveforms.swept(OFFSET, *CASES[case], F_START, F_END, duration, lead)
 
 
@@ -118,7 +121,7 @@ def fig4_trial(task: Trial) -> dict[str, Any]:
         calibration=p["calibration"],
         chunk=p.get("chunk", CHUNK),
     )
-    out = run.as_dict()
+    out: dict[str, Any] = run.as_dict()
     out.update(key=task.key, seed=task.seed, cpu_s=time.process_time() - t0)
     return out
 
@@ -279,7 +282,7 @@ def fig4(
     worst = 0.0
     for d in devices:
         for c in cases:
-            rows = [r for t, r in zip(tasks, res) if t.key[2] == d and t.key[3] == c]
+            rows = [r for t, r in zip(tasks, res, strict=True) if t.key[2] == d and t.key[3] == c]
             e, p, rng = [], [], []
             for r in rows:
                 keep = (r["t"] > LEAD) & np.isfinite(r["x_est"])
@@ -293,7 +296,10 @@ def fig4(
                         np.max(np.abs(r["x_est"][fin] - calibrations[d](r["ca"][fin])), initial=0.0)
                     ),
                 )
-            sd = lambda v: float(np.std(v, ddof=1)) if len(v) > 1 else 0.0
+
+            def sd(v):
+                return float(np.std(v, ddof=1)) if len(v) > 1 else 0.0
+
             r0 = rows[0]
             out["cases"][(d, c)] = dict(
                 rmse_mm=(float(np.mean(e)), sd(e)),
