@@ -92,7 +92,7 @@ impl Clamp {
 
     /// Check the fields, naming the first bad one (`clamp_v`, `clamp_r`).
     pub fn validate(&self) -> Result<()> {
-        if !(self.v > 0.0) {
+        if self.v.is_nan() || self.v <= 0.0 {
             return Err(CoreError::range(
                 "clamp_v",
                 self.v,
@@ -145,10 +145,7 @@ const SEED_VNET: Chain = Chain {
 const fn upgrade(c: Chain) -> Chain {
     Chain {
         cutoff: 100e3,
-        adc: Adc {
-            bits: 16,
-            ..c.adc
-        },
+        adc: Adc { bits: 16, ..c.adc },
         ..c
     }
 }
@@ -236,7 +233,7 @@ impl Board {
         self.vm.validate()?;
         check::positive("fs", self.fs)?;
         angular_frequency(self.f)?;
-        if !(self.f < self.fs / 2.0) {
+        if self.f.is_nan() || self.f >= self.fs / 2.0 {
             return Err(CoreError::range(
                 "f",
                 self.f,
@@ -307,7 +304,10 @@ mod tests {
         for o in [ChannelOrder::VnetVm, ChannelOrder::VmVnet] {
             assert_eq!(ChannelOrder::from_str(o.name()), Ok(o));
         }
-        assert_eq!(ChannelOrder::from_str(" VM_Vnet "), Ok(ChannelOrder::VmVnet));
+        assert_eq!(
+            ChannelOrder::from_str(" VM_Vnet "),
+            Ok(ChannelOrder::VmVnet)
+        );
         assert_eq!(ChannelOrder::from_str("vnet"), Err(UnknownOption));
         assert_eq!(ChannelOrder::from_str(&"x".repeat(40)), Err(UnknownOption));
         assert_eq!(ChannelOrder::VmVnet.columns(), (1, 0));

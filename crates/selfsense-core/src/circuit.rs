@@ -341,8 +341,13 @@ mod tests {
         let r = 2e6;
         let src = Supply::with_source(70.7, 6.4e9, 3e-9, r).unwrap().z(w);
         let want = 1.0 / (1.0 / zs + 1.0 / s.rpp + 1.0 / r);
-        assert!((src - want).norm() <= 1e-13 * want.norm(), "{src} vs {want}");
-        let only = Supply::with_source(70.7, f64::INFINITY, 3e-9, r).unwrap().z(w);
+        assert!(
+            (src - want).norm() <= 1e-13 * want.norm(),
+            "{src} vs {want}"
+        );
+        let only = Supply::with_source(70.7, f64::INFINITY, 3e-9, r)
+            .unwrap()
+            .z(w);
         assert!((only - 1.0 / (1.0 / zs + 1.0 / r)).norm() <= 1e-13 * only.norm());
         assert_eq!(
             Supply::with_source(1.0, 1e9, 1e-9, 0.0)

@@ -18,7 +18,10 @@ const MODULE: &str = "selfsense._core";
 /// "-inf" (JSON has no infinity).
 fn float_of(path: &str, v: &Bound<'_, PyAny>) -> PyResult<f64> {
     if v.is_instance_of::<pyo3::types::PyBool>() {
-        return Err(error::type_error(path, format!("{path}: expected a number, got a bool")));
+        return Err(error::type_error(
+            path,
+            format!("{path}: expected a number, got a bool"),
+        ));
     }
     if let Ok(s) = v.extract::<String>() {
         return match s.trim().to_ascii_lowercase().as_str() {
@@ -52,16 +55,13 @@ impl<'a, 'py> Table<'a, 'py> {
             error::type_error(path, format!("{path}: expected a table (dict) of fields"))
         })?;
         for k in d.keys() {
-            let k: String = k.extract().map_err(|_| {
-                error::type_error(path, format!("{path}: keys must be strings"))
-            })?;
+            let k: String = k
+                .extract()
+                .map_err(|_| error::type_error(path, format!("{path}: keys must be strings")))?;
             if !allowed.contains(&k.as_str()) {
                 return Err(error::unknown_name(
                     &format!("{path}.{k}"),
-                    format!(
-                        "{path}.{k}: unknown key (known: {})",
-                        allowed.join(", ")
-                    ),
+                    format!("{path}.{k}: unknown key (known: {})", allowed.join(", ")),
                 ));
             }
         }
@@ -97,7 +97,10 @@ fn adc_from(v: &Bound<'_, PyAny>, path: &str, base: Adc) -> PyResult<Adc> {
 
 fn bits_of(path: &str, b: &Bound<'_, PyAny>) -> PyResult<u32> {
     if b.is_instance_of::<pyo3::types::PyBool>() || b.is_instance_of::<pyo3::types::PyFloat>() {
-        return Err(error::type_error(path, format!("{path}: expected an integer")));
+        return Err(error::type_error(
+            path,
+            format!("{path}: expected an integer"),
+        ));
     }
     let n: i64 = b
         .extract()
@@ -142,7 +145,13 @@ fn circuit_from(v: &Bound<'_, PyAny>, path: &str, base: Circuit) -> PyResult<Cir
         Some(r) => float_of(&format!("{path}.rp"), &r)?,
         None => base.rp,
     };
-    Circuit::new(t.f("rm", base.rm)?, t.f("ct", base.ct)?, t.f("rs", base.rs)?, rp).py()
+    Circuit::new(
+        t.f("rm", base.rm)?,
+        t.f("ct", base.ct)?,
+        t.f("rs", base.rs)?,
+        rp,
+    )
+    .py()
 }
 
 fn supply_from(v: &Bound<'_, PyAny>, path: &str, base: Supply) -> PyResult<Supply> {
@@ -250,7 +259,9 @@ where
     let ndim: usize = a.getattr("ndim")?.extract()?;
     let flat = np.call_method1("ascontiguousarray", (a.call_method1("reshape", (-1,))?,))?;
     let flat: PyReadonlyArray1<'py, T> = flat.extract()?;
-    let src = flat.as_slice().map_err(|e| error::param_error(name, format!("{name}: {e}")))?;
+    let src = flat
+        .as_slice()
+        .map_err(|e| error::param_error(name, format!("{name}: {e}")))?;
     let mut out = Vec::with_capacity(src.len());
     for (i, &v) in src.iter().enumerate() {
         out.push(f(i, v)?);
@@ -307,7 +318,12 @@ pub struct PyAdc(pub Adc);
 #[pymethods]
 impl PyAdc {
     #[new]
-    fn new(py: Python<'_>, bits: &Bound<'_, PyAny>, v_min: &Bound<'_, PyAny>, v_max: &Bound<'_, PyAny>) -> PyResult<Self> {
+    fn new(
+        py: Python<'_>,
+        bits: &Bound<'_, PyAny>,
+        v_min: &Bound<'_, PyAny>,
+        v_max: &Bound<'_, PyAny>,
+    ) -> PyResult<Self> {
         let _ = py;
         let a = Adc {
             bits: bits_of("bits", bits)?,
@@ -350,7 +366,11 @@ impl PyAdc {
     /// A copy with the given fields changed (``bits``, ``v_min``, ``v_max``).
     #[pyo3(signature = (**changes))]
     fn replace(&self, py: Python<'_>, changes: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        Ok(PyAdc(adc_from(kwargs(py, changes).as_any(), "adc", self.0)?))
+        Ok(PyAdc(adc_from(
+            kwargs(py, changes).as_any(),
+            "adc",
+            self.0,
+        )?))
     }
     /// The fields as a dict (``bits``, ``v_min``, ``v_max``).
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -361,7 +381,10 @@ impl PyAdc {
         (slf.get_type(), (a.bits, a.v_min, a.v_max)).into_pyobject(slf.py())
     }
     fn __repr__(&self) -> String {
-        format!("Adc(bits={}, v_min={:?}, v_max={:?})", self.0.bits, self.0.v_min, self.0.v_max)
+        format!(
+            "Adc(bits={}, v_min={:?}, v_max={:?})",
+            self.0.bits, self.0.v_min, self.0.v_max
+        )
     }
 }
 
@@ -537,19 +560,29 @@ impl PyChain {
         check_f("f", f)?;
         let c = self.0;
         let finite = |z: Complex64| z.re.is_finite() && z.im.is_finite();
-        map_array(py, "phasor_codes", phasor_codes, "complex128", |i, z: Complex64| {
-            let v = c.input_phasor(z, f);
-            if finite(z) && !finite(v) {
-                return Err(error::to_py(CoreError::Overflow {
-                    name: "phasor_codes",
-                    index: i,
-                }));
-            }
-            Ok(v)
-        })
+        map_array(
+            py,
+            "phasor_codes",
+            phasor_codes,
+            "complex128",
+            |i, z: Complex64| {
+                let v = c.input_phasor(z, f);
+                if finite(z) && !finite(v) {
+                    return Err(error::to_py(CoreError::Overflow {
+                        name: "phasor_codes",
+                        index: i,
+                    }));
+                }
+                Ok(v)
+            },
+        )
     }
     /// ADC-pin volts of ADC codes: ``v_min + code * lsb``.
-    fn volts<'py>(&self, py: Python<'py>, codes: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    fn volts<'py>(
+        &self,
+        py: Python<'py>,
+        codes: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyAny>> {
         let a = self.0.adc;
         map_array(py, "codes", codes, "float64", |_, x: f64| Ok(a.volts(x)))
     }
@@ -647,7 +680,13 @@ impl PyChain {
 /// >>> from selfsense import Circuit
 /// >>> Circuit.authors_board().rm
 /// 31100.0
-#[pyclass(name = "Circuit", module = "selfsense._core", frozen, eq, from_py_object)]
+#[pyclass(
+    name = "Circuit",
+    module = "selfsense._core",
+    frozen,
+    eq,
+    from_py_object
+)]
 #[derive(Clone, PartialEq)]
 pub struct PyCircuit(pub Circuit);
 
@@ -684,7 +723,10 @@ impl PyCircuit {
     ///     Dielectric parallel resistance, ohm; ``None`` is lossless.
     #[staticmethod]
     #[pyo3(signature = (rs = None, rp = None))]
-    fn authors_board(rs: Option<&Bound<'_, PyAny>>, rp: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+    fn authors_board(
+        rs: Option<&Bound<'_, PyAny>>,
+        rp: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
         let s = Board::SEED.circuit;
         let rs = match rs {
             Some(v) => float_of("rs", v)?,
@@ -724,7 +766,11 @@ impl PyCircuit {
     /// A copy with the given fields changed (``rm``, ``ct``, ``rs``, ``rp``).
     #[pyo3(signature = (**changes))]
     fn replace(&self, py: Python<'_>, changes: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        Ok(PyCircuit(circuit_from(kwargs(py, changes).as_any(), "circuit", self.0)?))
+        Ok(PyCircuit(circuit_from(
+            kwargs(py, changes).as_any(),
+            "circuit",
+            self.0,
+        )?))
     }
     /// The fields as a dict (``rp`` is ``inf`` for a lossless dielectric).
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -736,7 +782,10 @@ impl PyCircuit {
     }
     fn __repr__(&self) -> String {
         let c = &self.0;
-        format!("Circuit(rm={:?}, ct={:?}, rs={:?}, rp={:?})", c.rm, c.ct, c.rs, c.rp)
+        format!(
+            "Circuit(rm={:?}, ct={:?}, rs={:?}, rp={:?})",
+            c.rm, c.ct, c.rs, c.rp
+        )
     }
 }
 
@@ -764,7 +813,13 @@ impl PyCircuit {
 /// ------
 /// ParameterError
 ///     Naming the first bad field.
-#[pyclass(name = "Supply", module = "selfsense._core", frozen, eq, from_py_object)]
+#[pyclass(
+    name = "Supply",
+    module = "selfsense._core",
+    frozen,
+    eq,
+    from_py_object
+)]
 #[derive(Clone, PartialEq)]
 pub struct PySupply(pub Supply);
 
@@ -863,7 +918,11 @@ impl PySupply {
     /// A copy with the given fields changed (``rps``, ``rpp``, ``cf``, ``r_source``).
     #[pyo3(signature = (**changes))]
     fn replace(&self, py: Python<'_>, changes: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        Ok(PySupply(supply_from(kwargs(py, changes).as_any(), "supply", self.0)?))
+        Ok(PySupply(supply_from(
+            kwargs(py, changes).as_any(),
+            "supply",
+            self.0,
+        )?))
     }
     /// The fields as a dict.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -902,8 +961,12 @@ impl PyClamp {
     #[pyo3(signature = (v = None, r = None))]
     fn new(v: Option<&Bound<'_, PyAny>>, r: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         let c = Clamp {
-            v: v.map(|x| float_of("clamp_v", x)).transpose()?.unwrap_or(Clamp::SEED.v),
-            r: r.map(|x| float_of("clamp_r", x)).transpose()?.unwrap_or(Clamp::SEED.r),
+            v: v.map(|x| float_of("clamp_v", x))
+                .transpose()?
+                .unwrap_or(Clamp::SEED.v),
+            r: r.map(|x| float_of("clamp_r", x))
+                .transpose()?
+                .unwrap_or(Clamp::SEED.r),
         };
         c.validate().py()?;
         Ok(PyClamp(c))
@@ -947,20 +1010,35 @@ fn preset(name: &str) -> PyResult<Board> {
             let names: Vec<&str> = PRESETS.iter().map(|(n, _)| *n).collect();
             error::unknown_name(
                 "preset",
-                format!("preset {name:?} is not a board preset (known: {})", names.join(", ")),
+                format!(
+                    "preset {name:?} is not a board preset (known: {})",
+                    names.join(", ")
+                ),
             )
         })
 }
 
 const BOARD_KEYS: [&str; 10] = [
-    "preset", "circuit", "supply", "clamp", "vnet", "vm", "f", "amplitude", "fs", "order",
+    "preset",
+    "circuit",
+    "supply",
+    "clamp",
+    "vnet",
+    "vm",
+    "f",
+    "amplitude",
+    "fs",
+    "order",
 ];
 
 fn board_from(d: &Bound<'_, PyAny>, base: Board) -> PyResult<Board> {
     let t = Table::new(d, "board", &BOARD_KEYS)?;
     let mut b = match t.sub("preset")? {
         Some(p) => preset(&p.extract::<String>().map_err(|_| {
-            error::type_error("board.preset", "board.preset: expected a preset name".into())
+            error::type_error(
+                "board.preset",
+                "board.preset: expected a preset name".into(),
+            )
         })?)?,
         None => base,
     };
@@ -1093,7 +1171,10 @@ impl PyBoard {
                 .transpose()?
                 .unwrap_or(s.amplitude),
             fs: fs.map(|v| float_of("fs", v)).transpose()?.unwrap_or(s.fs),
-            order: order.map(|v| order_of("order", v)).transpose()?.unwrap_or(s.order),
+            order: order
+                .map(|v| order_of("order", v))
+                .transpose()?
+                .unwrap_or(s.order),
         };
         b.validate().py()?;
         Ok(PyBoard(b))
