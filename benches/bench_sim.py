@@ -70,7 +70,7 @@ def accuracy(substeps: int, exact: bool = True) -> float:
     cfg.exact_tones = exact
     r = sim.simulate(cfg, 2e-3, ca=200e-12, record=True)
     x = demodulate(r.internals["vm"], 10e3, 1e6, 2000)[0, 0]
-    want = sim.ac_solution(cfg.network, 10e3, 200e-12, vnet=12.0)["vm"]
+    want = sim.ac_solution(cfg.board, 10e3, 200e-12, vnet=12.0)["vm"]
     return abs(x / want - 1)
 
 

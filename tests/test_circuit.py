@@ -2,6 +2,7 @@ import math
 
 import pytest
 from selfsense import Circuit, SelfsenseError, Supply
+from selfsense.errors import ParameterTypeError
 
 
 @pytest.mark.parametrize("field", ["rm", "ct", "rs", "rp"])
@@ -50,15 +51,21 @@ def test_supply_limits():
 
 
 def test_non_numbers_are_a_type_error_naming_the_field():
-    with pytest.raises(TypeError, match="^ct must be a real number"):
+    with pytest.raises(
+        ParameterTypeError, match='^ct: expected a number, got the string "big"$'
+    ) as e:
         Circuit(1e3, "big")
+    assert e.value.parameter == "ct"
+    with pytest.raises(ParameterTypeError, match="^rs: expected a number, got a bool$"):
+        Circuit(1e3, 1e-10, True)
 
 
 def test_presets_hold_the_documented_values():
     b = Circuit.authors_board()
     assert (b.rm, b.ct, b.rs, b.rp) == (31.1e3, 220e-12, 1.0, None)
-    a = Supply.authors_firmware()
-    assert (a.rps, a.rpp, a.cf) == (70.7, 6.4e9, 3000e-12)
+    a = Supply.authors_matlab()
+    assert (a.rps, a.rpp, a.cf, a.r_source) == (70.742, 6.435e9, 3000e-12, math.inf)
+    assert Supply.authors_firmware() == a  # the earlier name of the same constants
     for preset in (Supply.trek_50_12, Supply.emco_c80):
         assert "ESTIMATE" in preset.__doc__
         s = preset()

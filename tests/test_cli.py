@@ -11,11 +11,16 @@ import time
 
 import numpy as np
 import pytest
-from selfsense import Circuit, Supply, forward
+from selfsense import Adc, Board, Chain, forward
+from selfsense.board import as_json
 from selfsense.cli import COMMANDS, main
 from selfsense.io import Recording, load
 
-CIRCUIT, SUPPLY = Circuit.authors_board(), Supply.authors_firmware()
+#: A board whose channels are 1 mV codes of the network voltages (no gain, no filter, a
+#: 16-bit ADC centred on 0 V), so that synthetic codes are easy to write.
+_MV = Chain(1.0, 1.0, np.inf, 0.7071, 0.0, Adc(16, -32.768, 32.768))
+MV_BOARD = Board.seed().replace(vnet=_MV, vm=_MV)
+CIRCUIT, SUPPLY = MV_BOARD.circuit, MV_BOARD.supply
 
 
 def _codes(ca, fs=40e3, f=1e3, n=400):
@@ -51,7 +56,7 @@ def test_demo_prints_the_table_and_writes_the_figure(tmp_path, capsys):
 
 def test_estimate_a_recording(tmp_path, capsys):
     ca = 150e-12 + 100e-12 * np.linspace(0, 1, 30)
-    rec = Recording({"codes": _codes(ca)}, {"codes": "code"}, {"fs": 40e3, "f": 1e3})
+    rec = Recording({"codes": _codes(ca)}, {"codes": "code"}, {"board": as_json(MV_BOARD)})
     src = rec.save(tmp_path / "in.npz", chunk_rows=3000)
     out = tmp_path / "ca.csv"
     assert (
@@ -88,14 +93,10 @@ def test_estimate_errors_are_one_line_with_exit_code_2(tmp_path, capsys):
     assert main(["estimate"]) == 2
 
 
-def test_estimate_live_from_a_board_over_a_pty(capsys):
-    pytest.importorskip("serial")
+def _live(stream: bytes, argv: list[str]) -> int:
+    """Run ``selfsense estimate --serial`` on a pseudo-terminal fed with ``stream``."""
     import tty
 
-    from selfsense.io.board import encode_frame
-
-    codes = _codes(np.full(20, 300e-12))
-    stream = b"".join(encode_frame(i, codes[i * 400 : (i + 1) * 400]) for i in range(20))
     master, slave = os.openpty()
     tty.setraw(slave)
 
@@ -106,32 +107,61 @@ def test_estimate_live_from_a_board_over_a_pty(capsys):
 
     sender = threading.Thread(target=send)
     sender.start()
-    rc = main(
-        [
-            "estimate",
-            "--serial",
-            os.ttyname(slave),
-            "--fs",
-            "40e3",
-            "--f",
-            "1e3",
-            "--window-length",
-            "400",
-            "--window",
-            "rect",
-            "--json",
-            "-",
-        ]
-    )
-    sender.join()
-    os.close(master)
-    os.close(slave)
-    assert rc == 0
+    try:
+        return main(["estimate", "--serial", os.ttyname(slave), *argv])
+    finally:
+        sender.join()
+        os.close(master)
+        os.close(slave)
+
+
+@pytest.mark.parametrize("order", ["vnet,vm", "vm,vnet"])
+def test_live_and_file_estimates_of_the_same_frames_agree(tmp_path, capsys, order):
+    # One board file for both runs; a board whose stream is (Vm, Vnet) is put into the
+    # library's (Vnet, Vm) by the readers. Live and file must give the same numbers.
+    pytest.importorskip("serial")
+    from selfsense.board import save
+    from selfsense.io.board import encode_frame
+
+    board = MV_BOARD.replace(order=order)
+    save(board, tmp_path / "board.toml")
+    ca = 300e-12 + 50e-12 * np.sin(np.linspace(0, 3, 20))
+    codes = _codes(ca)
+    raw = codes if order == "vnet,vm" else np.ascontiguousarray(codes[:, ::-1])
+    stream = b"".join(encode_frame(i, raw[i * 400 : (i + 1) * 400]) for i in range(20))
+    common = ["--board", str(tmp_path / "board.toml"), "--window-length", "400"]
+    common += ["--window", "rect"]
+    assert _live(stream, [*common, "--json", "-"]) == 0
     out = capsys.readouterr().out
     lines = [ln.split("\t") for ln in out.splitlines() if ln[:1].isdigit() and "\t" in ln]
-    assert len(lines) == 20
-    np.testing.assert_allclose([float(v[1]) for v in lines], 300e-12, rtol=2e-3)
-    assert '"crc_errors": 0' in out
+    live = np.array([float(v[1]) for v in lines])
+    assert len(live) == 20 and '"crc_errors": 0' in out
+    np.testing.assert_allclose(live, ca, rtol=2e-3)  # 1 mV codes: quantisation-limited
+
+    rec = Recording({"codes": raw}, {"codes": "code"}, {})
+    src = rec.save(tmp_path / "raw.npz")
+    assert main(["estimate", str(src), "-o", str(tmp_path / "ca.npz"), *common, "--quiet"]) == 0
+    capsys.readouterr()
+    got = load(tmp_path / "ca.npz")
+    np.testing.assert_allclose(live, got["ca"], rtol=1e-12, atol=0)
+
+
+def test_live_mode_uses_the_board_chains(capsys):
+    # Live frames of the seed board's real ADC codes: without its chains (the 20:1 Vnet
+    # and 10:1 Vm attenuations, the low-pass) Ca would be read several times too high.
+    pytest.importorskip("serial")
+    from selfsense import sim
+    from selfsense.io.board import encode_frame
+
+    cfg = sim.seed_board()
+    run = sim.simulate(cfg, 0.1, ca=470e-12)
+    codes = np.ascontiguousarray(run.codes).astype(np.int16)
+    stream = b"".join(encode_frame(i, codes[i * 400 : (i + 1) * 400]) for i in range(10))
+    argv = ["--board", "seed", "--window-length", "400", "--window", "rect", "--json", "-"]
+    assert _live(stream, argv) == 0
+    out = capsys.readouterr().out
+    live = [float(ln.split("\t")[1]) for ln in out.splitlines() if ln[:1].isdigit()]
+    np.testing.assert_allclose(live[1:], 470e-12, rtol=1e-3)
 
 
 def test_bench_runs(capsys):

@@ -28,8 +28,7 @@ from selfsense import demodulate, sim
 
 
 def hi_res(cfg: sim.SimulationConfig) -> sim.SimulationConfig:
-    cfg.signal.bits = 24
-    cfg.reference.bits = 24
+    cfg.board = cfg.board.replace(vm={"adc": {"bits": 24}}, vnet={"adc": {"bits": 24}})
     return cfg
 
 
@@ -45,11 +44,13 @@ def hi_res(cfg: sim.SimulationConfig) -> sim.SimulationConfig:
 )
 def test_vm_phasor_matches_ac_solution(fs, f, m, tol):
     # integrated tones (the formulation used with DDS)
-    cfg = sim.SimulationConfig(fs=fs, tones=[sim.Tone(12.0, f)], substeps=m, exact_tones=False)
+    cfg = sim.SimulationConfig(
+        board=sim.Board.seed().replace(fs=fs, f=f), substeps=m, exact_tones=False
+    )
     per = int(fs / f)
     run = sim.simulate(cfg, 20 * per / fs, ca=200e-12, record=True)
     x = demodulate(run.internals["vm"], f, fs, 20 * per)[0, 0]
-    want = sim.ac_solution(cfg.network, f, 200e-12, vnet=12.0)["vm"]
+    want = sim.ac_solution(cfg.board, f, 200e-12, vnet=12.0)["vm"]
     err = abs(x / want - 1)
     assert err < tol, err
     # and the error really is second order: it is not far below the prediction either
@@ -63,11 +64,11 @@ def test_vm_phasor_matches_ac_solution(fs, f, m, tol):
 def test_exact_tones(fs, f, m):
     # the tone's response is carried in closed form: the network state is exact to
     # rounding whatever the step; in ADC codes the chain's third-order error remains
-    cfg = hi_res(sim.SimulationConfig(fs=fs, tones=[sim.Tone(12.0, f)], substeps=m))
+    cfg = hi_res(sim.SimulationConfig(board=sim.Board.seed().replace(fs=fs, f=f), substeps=m))
     per = int(round(fs / f))
     run = sim.simulate(cfg, 20 * per / fs, ca=470e-12, rp=2e9, record=True)
     x = demodulate(run.internals["vm"], f, fs, 20 * per)[0, 0]
-    want = sim.ac_solution(cfg.network, f, 470e-12, rp=2e9, vnet=12.0)["vm"]
+    want = sim.ac_solution(cfg.board, f, 470e-12, rp=2e9, vnet=12.0)["vm"]
     assert abs(x / want - 1) < 1e-11
     vm, _ = sim.phasors_from_codes(run.codes, cfg, f, 10 * per, window="rect")
     err = np.max(np.abs(vm[1:] / want - 1))
@@ -78,16 +79,22 @@ def test_exact_tones(fs, f, m):
 def test_auto_substeps_meets_its_target():
     for fs, f in [(1e6, 10e3), (40e3, 1e3), (200e3, 10e3)]:
         for exact in (True, False):
-            cfg = hi_res(sim.SimulationConfig(fs=fs, tones=[sim.Tone(12.0, f)], exact_tones=exact))
+            cfg = hi_res(
+                sim.SimulationConfig(board=sim.Board.seed().replace(fs=fs, f=f), exact_tones=exact)
+            )
             per = int(round(fs / f))
             run = sim.simulate(cfg, 20 * per / fs, ca=470e-12, rp=2e9, record=True)
-            want = sim.ac_solution(cfg.network, f, 470e-12, rp=2e9, vnet=12.0)["vm"]
+            want = sim.ac_solution(cfg.board, f, 470e-12, rp=2e9, vnet=12.0)["vm"]
             vm, _ = sim.phasors_from_codes(run.codes, cfg, f, 10 * per, window="rect")
             err = np.max(np.abs(vm[1:] / want - 1))
             assert err < 4e-5, (fs, f, exact, cfg.resolved_substeps, err)
     # with exact tones the paper's and the upgrade's configurations need one substep
-    assert sim.SimulationConfig(fs=1e6, tones=[sim.Tone(12.0, 10e3)]).resolved_substeps == 1
-    assert sim.SimulationConfig(fs=40e3, tones=[sim.Tone(12.0, 1e3)]).resolved_substeps == 1
+    assert (
+        sim.SimulationConfig(board=sim.Board.seed().replace(fs=1e6, f=10e3)).resolved_substeps == 1
+    )
+    assert (
+        sim.SimulationConfig(board=sim.Board.seed().replace(fs=40e3, f=1e3)).resolved_substeps == 1
+    )
 
 
 def test_adc_codes_match_chain_response():
@@ -95,24 +102,26 @@ def test_adc_codes_match_chain_response():
     cfg = hi_res(sim.seed_board(substeps=10))
     run = sim.simulate(cfg, 0.02, ca=200e-12)
     vm, vnet = sim.phasors_from_codes(run.codes, cfg, 1e3, 400, window="rect")
-    want = sim.ac_solution(cfg.network, 1e3, 200e-12, vnet=12.0)["vm"]
+    want = sim.ac_solution(cfg.board, 1e3, 200e-12, vnet=12.0)["vm"]
     assert np.max(np.abs(vm / want - 1)) < 3e-5
     assert np.max(np.abs(vnet / 12.0 - 1)) < 1e-5
     # the mean code is the level shift
-    assert abs(run.codes[:, 0].mean() * cfg.signal.lsb - 1.25) < 1e-5
+    assert abs(run.codes[:, 0].mean() * cfg.board.vm.adc.lsb - 1.25) < 1e-5
 
 
 def test_multitone_superposes():
     cfg = hi_res(
         sim.SimulationConfig(
-            fs=1e6, tones=[sim.Tone(6.0, 10e3), sim.Tone(4.0, 30e3, 0.5)], substeps=8
+            board=sim.Board.upgrade(),
+            tones=[sim.Tone(6.0, 10e3), sim.Tone(4.0, 30e3, 0.5)],
+            substeps=8,
         )
     )
     run = sim.simulate(cfg, 1e-3, ca=300e-12, record=True)
     for tone in cfg.tones:
         x = demodulate(run.internals["vm"], tone.frequency, 1e6, 1000)[0, 0]
         want = sim.ac_solution(
-            cfg.network, tone.frequency, 300e-12, vnet=tone.amplitude * np.exp(1j * tone.phase)
+            cfg.board, tone.frequency, 300e-12, vnet=tone.amplitude * np.exp(1j * tone.phase)
         )["vm"]
         assert abs(x / want - 1) < 5e-5
 
@@ -142,7 +151,7 @@ def test_hv_coupled_current_is_the_charge_derivative():
     # would miss a third of it.
     cfg = sim.seed_board(substeps=8)
     cfg.tones = []
-    cfg.network.zener_v = math.inf
+    cfg.board = cfg.board.replace(clamp={"v": math.inf})
     w = 2 * np.pi * 5
 
     def ca(t):
@@ -151,10 +160,10 @@ def test_hv_coupled_current_is_the_charge_derivative():
     hv = sim.waveforms.sine(1000, 5, offset=3000)
     run = sim.simulate(cfg, 0.4, ca=ca, command=hv, record=True)
     t = run.t
-    cf = cfg.network.cf
+    cf = cfg.board.supply.cf
     tt = np.linspace(0, 0.4, 400_001)
     q = ca(tt) * (ca(0.0) * 3000.0 + cf * hv(tt)) / (ca(tt) + cf)
-    want = -cfg.network.rm * np.interp(t, tt, np.gradient(q, tt))
+    want = -cfg.board.circuit.rm * np.interp(t, tt, np.gradient(q, tt))
     sel = t > 0.05
     err = np.max(np.abs(run.internals["vm"][sel] - want[sel])) / np.max(np.abs(want))
     assert np.max(np.abs(want)) > 0.4

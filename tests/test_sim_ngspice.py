@@ -90,9 +90,9 @@ def compare(t_sp, vm_sp, run, skip: float) -> float:
 
 def test_fixed_capacitance_matches_ngspice(tmp_path):
     cfg = sim.upgrade_board(substeps=4)
-    cfg.network.zener_v = math.inf
+    cfg.board = cfg.board.replace(clamp={"v": math.inf})
     t_sp, vm_sp = run_ngspice(
-        tmp_path, netlist(cfg.network, 10e3, 12.0, "200p", "Vhv h 0 DC 0", 10e-3, 1e-6, math.inf)
+        tmp_path, netlist(cfg.board, 10e3, 12.0, "200p", "Vhv h 0 DC 0", 10e-3, 1e-6, math.inf)
     )
     run = sim.simulate(cfg, 10e-3, ca=200e-12, record=True, settle=False)
     err = compare(t_sp, vm_sp, run, 1e-3)
@@ -104,7 +104,7 @@ def test_varying_capacitance_under_kilovolts_with_clamp_matches_ngspice(tmp_path
     # Ca 200 pF ± 50 % and HV 3 kV ± 1 kV at 50 Hz, a +1 kV step in 3 µs at 20 ms (drives
     # the junction into the Zener clamp), Rp = 1 GΩ.
     cfg = sim.upgrade_board(substeps=4)
-    net = cfg.network
+    net = cfg.board
     rp = 1e9
     t_step = 20e-3
     hv = f"Vhv h 0 SIN(3000 1000 50 0 0 0)\nVst h2 h PWL(0 0 {t_step} 0 {t_step + 3e-6} 1000)"
@@ -137,9 +137,9 @@ def test_varying_capacitance_under_kilovolts_with_clamp_matches_ngspice(tmp_path
 def test_seed_rate_matches_ngspice(tmp_path):
     # 40 kHz ADC, 1 kHz tone, automatic substeps, Ca moving at 5 Hz, HV 3 kV ± 1 kV at 5 Hz.
     cfg = sim.seed_board()
-    cfg.network.zener_v = math.inf
+    cfg.board = cfg.board.replace(clamp={"v": math.inf})
     text = netlist(
-        cfg.network,
+        cfg.board,
         1e3,
         12.0,
         "200p*(1+0.5*sin(2*3.141592653589793*5*time))",

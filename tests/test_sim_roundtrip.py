@@ -21,6 +21,8 @@ set-up                window  no HV       HV on
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from selfsense import sim
@@ -29,11 +31,12 @@ from selfsense import sim
 def exact_solve(vm, vnet, f, network, rs=None):
     """Ca from de-embedded phasors, exact complex solve (design notes §2), lossless Ca."""
     w = 2 * np.pi * f
-    rs = network.rs if rs is None else rs
+    c = network.circuit
+    rs = c.rs if rs is None else rs
     zsup = sim.ac_solution(network, f, 1e-10)["zsup"]
-    im = vm / network.rm
+    im = vm / c.rm
     vj = vnet - vm
-    ia = im - 1j * w * network.ct * vj
+    ia = im - 1j * w * c.ct * vj
     va = vj - ia * zsup
     zt = va / ia
     return -1.0 / (w * np.imag(zt - rs))
@@ -51,9 +54,8 @@ def run(cfg, window, hv: bool, n_win, duration, solve=exact_solve):
 
 
 def hi_res(cfg):
-    cfg.signal.bits = 24
-    cfg.reference.bits = 24
-    cfg.network.zener_v = float("inf")
+    cfg.board = cfg.board.replace(vm={"adc": {"bits": 24}}, vnet={"adc": {"bits": 24}})
+    cfg.board = cfg.board.replace(clamp={"v": math.inf})
     return cfg
 
 
@@ -89,15 +91,15 @@ def test_noise_spread_matches_the_cramer_rao_bound(window):
     r = sim.round_trip(cfg, 10.0, ca=300e-12, window_length=400, window=window)
     nb = noise_bound(
         300e-12,
-        cfg.network.circuit(),
-        cfg.network.supply(),
+        cfg.board.circuit,
+        cfg.board.supply,
         1e3,
         12.0,
         window_length=400,
         noise_rms=0.5e-3,
         window=window,
-        chain_vm=cfg.signal.to_chain(),
-        chain_vnet=cfg.reference.to_chain(),
+        chain_vm=cfg.board.vm,
+        chain_vnet=cfg.board.vnet,
         quantization=False,
     )
     sd = float(np.std(r.ca_est))

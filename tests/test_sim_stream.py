@@ -85,8 +85,7 @@ def test_lf_supply_noise_band_and_level():
 
 def test_trek_slew_and_emco_timing():
     cfg = sim.seed_board(supply=sim.trek(), substeps=1)
-    cfg.fs = 1e6
-    cfg.tones = [sim.Tone(12.0, 10e3)]
+    cfg.board = cfg.board.replace(fs=1e6, f=10e3)
     run = sim.simulate(
         cfg,
         50e-6,
@@ -133,9 +132,8 @@ def test_errors_name_the_parameter():
         sim.simulate(cfg, 0.001, ca=-1.0)
     with pytest.raises(SelfsenseError, match="substeps"):
         sim.simulate(sim.seed_board(substeps=99), 0.001, ca=1e-10)
-    cfg.network.rm = 0.0
     with pytest.raises(SelfsenseError, match="rm"):
-        sim.simulate(cfg, 0.001, ca=1e-10)
+        cfg.board.replace(circuit={"rm": 0.0})
     s = sim.Simulator(sim.seed_board().to_dict())
     with pytest.raises(SelfsenseError, match="command"):
         s.process(3, np.array([0.0, np.nan, 0.0]), 1e-10)
@@ -143,7 +141,7 @@ def test_errors_name_the_parameter():
         s.process(3, 0.0, np.ones(2) * 1e-10)
     assert s.sample_index == 0
     with pytest.raises(KeyError, match="bogus"):
-        sim.Simulator({"fs": 1e3, "noise": {"bogus": 1}})
+        sim.Simulator({"noise": {"bogus": 1}})
 
 
 @pytest.mark.skipif(
@@ -172,6 +170,6 @@ def test_codes_dtype():
     a = sim.simulate(cfg, 0.01, ca=200e-12)
     b = sim.simulate(cfg, 0.01, ca=200e-12, dtype=np.int16)
     assert b.codes.dtype == np.int16 and np.array_equal(a.codes, b.codes.astype(np.uint32))
-    cfg.signal.bits = 24
+    cfg.board = cfg.board.replace(vm={"adc": {"bits": 24}})
     with pytest.raises(ValueError, match="cannot hold 24-bit"):
         sim.simulate(cfg, 0.01, ca=200e-12, dtype=np.uint16)

@@ -17,11 +17,13 @@ from selfsense import demodulate, sim
 def errors(
     fs: float, f: float, m: int, exact: bool, ca: float = 470e-12, rp: float = 2e9
 ) -> tuple[float, float]:
-    cfg = sim.SimulationConfig(fs=fs, tones=[sim.Tone(12.0, f)], substeps=m, exact_tones=exact)
-    cfg.signal.bits = cfg.reference.bits = 24
+    cfg = sim.SimulationConfig(
+        board=sim.Board.seed().replace(fs=fs, f=f), substeps=m, exact_tones=exact
+    )
+    cfg.board = cfg.board.replace(vm={"adc": {"bits": 24}}, vnet={"adc": {"bits": 24}})
     per = int(round(fs / f))
     run = sim.simulate(cfg, 20 * per / fs, ca=ca, rp=rp, record=True)
-    want = sim.ac_solution(cfg.network, f, ca, rp=rp, vnet=12.0)["vm"]
+    want = sim.ac_solution(cfg.board, f, ca, rp=rp, vnet=12.0)["vm"]
     x = demodulate(run.internals["vm"], f, fs, 20 * per)[0, 0]
     vm, _ = sim.phasors_from_codes(run.codes, cfg, f, 10 * per, window="rect")
     return abs(x / want - 1), float(np.max(np.abs(vm[1:] / want - 1)))

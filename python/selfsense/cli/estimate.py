@@ -323,7 +323,7 @@ def _live(args) -> int:
                 for ca, st in zip(r["ca"], r["solve_status"]):
                     windows += 1
                     if not args.quiet:
-                        print(f"{windows}\t{ca:.6e}\t{int(st)}", flush=True)
+                        print(f"{windows}\t{ca:.17g}\t{int(st)}", flush=True)
     finally:
         port.close()
     emit(

@@ -16,6 +16,7 @@ Examples
 """
 
 from selfsense._core import Simulator
+from selfsense.board import Board
 from selfsense.sim import waveforms
 from selfsense.sim.config import (
     CHAIN_ERROR_CONSTANT,
@@ -57,6 +58,7 @@ from selfsense.sim.run import (
 )
 
 __all__ = [
+    "Board",
     "Simulator",
     "SimulationConfig",
     "Tone",
