@@ -7,7 +7,6 @@ import json
 import math
 import pickle
 
-import numpy as np
 import pytest
 from selfsense import Adc, Board, Chain, Circuit, Clamp, Supply
 from selfsense.board import as_json, dumps, load, resolve, save
