@@ -76,14 +76,14 @@ fn phasor(x: &[f64], f: f64, fs: f64, s0: u64) -> Complex64 {
     acc * (2.0 / x.len() as f64)
 }
 
-/// Vm phasor from impedances (independent of the state-space form).
+/// Vm phasor from the core's forward model (`solve::forward`, the one forward model of the
+/// network; independent of the simulator's state-space form).
 fn vm_exact(n: &Network, f: f64, ca: f64, vg: Complex64) -> Complex64 {
-    let w = core::f64::consts::TAU * f;
-    let j = Complex64::new(0.0, 1.0);
-    let za = Complex64::new(n.rs, 0.0) + 1.0 / (j * w * ca) + n.supply().z(w);
-    let zt = 1.0 / (j * w * n.ct);
-    let zj = za * zt / (za + zt);
-    vg * n.rm / (n.rm + zj)
+    let circuit = crate::circuit::Circuit::new(n.rm, n.ct, n.rs, f64::INFINITY).unwrap();
+    crate::solve::Network::new(&circuit, &n.supply(), f, vg)
+        .unwrap()
+        .phasors(ca)
+        .vm
 }
 
 const CONST_INPUTS: Inputs<'static> = Inputs {
@@ -155,6 +155,18 @@ fn state_phasor_agrees_with_impedances() {
         let want = vm_exact(&n, f, 200e-12, Complex64::new(12.0, 0.0));
         let e = (vm - want).norm() / want.norm();
         assert!(e < 1e-10, "{f}: {e}");
+        // the charge on Ca is Ca times the voltage across it (the transducer's less Rs·Ia)
+        let p = crate::solve::Network::new(
+            &crate::circuit::Circuit::new(n.rm, n.ct, n.rs, f64::INFINITY).unwrap(),
+            &n.supply(),
+            f,
+            Complex64::new(12.0, 0.0),
+        )
+        .unwrap()
+        .phasors(200e-12);
+        let q = (p.va - p.ia * n.rs) * 200e-12;
+        let e = (x[1] - q).norm() / q.norm();
+        assert!(e < 1e-10, "charge at {f}: {e}");
     }
 }
 
