@@ -202,3 +202,36 @@ pub(crate) mod check {
 
 /// Result alias of the crate.
 pub type Result<T> = core::result::Result<T, CoreError>;
+
+/// An option string that names none of the allowed values: the error of the `FromStr`
+/// impls of the option enums ([`crate::control::AntiWindup`],
+/// [`crate::demod::Algorithm`], [`crate::demod::WindowKind`], [`crate::solve::Method`],
+/// [`crate::solve::Unknown`]). Displays as `"{name} must be {allowed}"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UnknownOption {
+    /// Parameter name as the user spells it (e.g. `"anti_windup"`).
+    pub name: &'static str,
+    /// The allowed values in words, e.g. `"'conditional', 'back_calculation' or 'none'"`.
+    pub allowed: &'static str,
+}
+
+impl fmt::Display for UnknownOption {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} must be {}", self.name, self.allowed)
+    }
+}
+
+#[cfg(feature = "std")]
+impl std::error::Error for UnknownOption {}
+
+/// `s` spells `name`, ignoring ASCII case and taking `-` for `_` (option parsing).
+pub(crate) fn option_eq(s: &str, name: &str) -> bool {
+    let norm = |c: u8| {
+        if c == b'-' {
+            b'_'
+        } else {
+            c.to_ascii_lowercase()
+        }
+    };
+    s.len() == name.len() && s.bytes().zip(name.bytes()).all(|(a, b)| norm(a) == norm(b))
+}

@@ -690,3 +690,38 @@ mod tests {
         assert_eq!(bad(PidConfig { tt: 0.0, ..cfg() }), "tt");
     }
 }
+
+/// Parse an anti-windup scheme by name (ASCII case and `-`/`_` ignored):
+/// `"conditional"` (alias `"clamping"`), `"back_calculation"` (alias
+/// `"backcalculation"`) or `"none"`; one parser for every entry point (the controller and
+/// the pipeline's controller).
+impl core::str::FromStr for AntiWindup {
+    type Err = crate::error::UnknownOption;
+
+    fn from_str(s: &str) -> core::result::Result<Self, Self::Err> {
+        use crate::error::option_eq as is;
+        if is(s, "conditional") || is(s, "clamping") {
+            Ok(AntiWindup::Conditional)
+        } else if is(s, "back_calculation") || is(s, "backcalculation") {
+            Ok(AntiWindup::BackCalculation)
+        } else if is(s, "none") {
+            Ok(AntiWindup::None)
+        } else {
+            Err(crate::error::UnknownOption {
+                name: "anti_windup",
+                allowed: "'conditional', 'back_calculation' or 'none'",
+            })
+        }
+    }
+}
+
+impl AntiWindup {
+    /// The canonical name [`str::parse`] reads back.
+    pub fn name(self) -> &'static str {
+        match self {
+            AntiWindup::Conditional => "conditional",
+            AntiWindup::BackCalculation => "back_calculation",
+            AntiWindup::None => "none",
+        }
+    }
+}

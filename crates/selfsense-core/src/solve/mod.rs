@@ -547,3 +547,38 @@ fn for_each(
 
 #[cfg(test)]
 mod tests;
+
+/// Parse the second unknown of the phasor solve: `"rs"` or `"rp"`.
+impl core::str::FromStr for Unknown {
+    type Err = crate::error::UnknownOption;
+
+    fn from_str(s: &str) -> core::result::Result<Self, Self::Err> {
+        match s {
+            "rs" => Ok(Unknown::Rs),
+            "rp" => Ok(Unknown::Rp),
+            _ => Err(crate::error::UnknownOption {
+                name: "estimate",
+                allowed: "'rs' or 'rp'",
+            }),
+        }
+    }
+}
+
+/// Parse a solver by name: `"phasor"` (estimating `Rs`: combine with an [`Unknown`] for
+/// `Rp`), `"a1_exact"`, `"a1"` or `"a1_printed"`.
+impl core::str::FromStr for Method {
+    type Err = crate::error::UnknownOption;
+
+    fn from_str(s: &str) -> core::result::Result<Self, Self::Err> {
+        match s {
+            "phasor" => Ok(Method::Phasor(Unknown::Rs)),
+            "a1_exact" => Ok(Method::A1Exact),
+            "a1" => Ok(Method::A1),
+            "a1_printed" => Ok(Method::A1Printed),
+            _ => Err(crate::error::UnknownOption {
+                name: "method",
+                allowed: "'phasor', 'a1_exact', 'a1' or 'a1_printed'",
+            }),
+        }
+    }
+}
