@@ -177,7 +177,7 @@ def run(
             m = len(rec)
             if m == 0:
                 continue
-            err = rec[:, 4] / ca_true[:m] - 1.0
+            err = rec["ca"] / ca_true[:m] - 1.0
             ca_true = ca_true[m:]
             bad = ~np.isfinite(err)
             res.bad_windows += int(bad.sum())

@@ -181,8 +181,8 @@ def test_a_shared_pipeline_runs_every_call_whole():
 
     for recs, ca in run_threads(work):
         assert len(recs) == 5 * sum(sizes) // N
-        assert np.max(np.abs(recs[:, 4] / ca - 1)) < 1e-3
-        assert np.all(np.isfinite(recs[:, 9]))
+        assert np.max(np.abs(recs["ca"] / ca - 1)) < 1e-3
+        assert np.all(np.isfinite(recs["command"]))
     assert pipe.samples_seen == THREADS * 5 * sum(sizes)
 
 
@@ -194,10 +194,10 @@ def test_a_shared_batch_serialises_its_calls():
     out = run_threads(lambda i: [batch.process(x) for _ in range(5)])
     for calls in out:
         for r in calls:
-            assert r.shape == (2, 20, len(FIELDS))
+            assert r.shape == (2, 20) and r.dtype.names == FIELDS
             assert (
-                np.max(np.abs(r[0, :, 4] / 200e-12 - 1)) < 1e-3
-                and np.max(np.abs(r[1, :, 4] / 300e-12 - 1)) < 1e-3
+                np.max(np.abs(r[0]["ca"] / 200e-12 - 1)) < 1e-3
+                and np.max(np.abs(r[1]["ca"] / 300e-12 - 1)) < 1e-3
             )
     states = batch.checkpoint()
     single = pipeline()

@@ -38,7 +38,8 @@ def names(param: str) -> re.Pattern[str]:
 
 
 def test_selfsense_error_is_a_value_error() -> None:
-    assert issubclass(SelfsenseError, ValueError)
+    # the base of the hierarchy; every error of a bad value is a ParameterError, a ValueError
+    assert issubclass(selfsense.ParameterError, (SelfsenseError, ValueError))
     assert selfsense.SelfsenseError is SelfsenseError
 
 

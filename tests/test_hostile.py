@@ -428,6 +428,8 @@ def same_result(a: Any, b: Any) -> bool:
         return a is b
     if hasattr(a, "__dataclass_fields__"):
         return all(same_result(getattr(a, k), getattr(b, k)) for k in a.__dataclass_fields__)
+    if isinstance(a, np.ndarray) and a.dtype.names:  # structured records: field by field
+        return a.dtype == b.dtype and all(same_result(a[k], b[k]) for k in a.dtype.names)
     return np.array_equal(np.asarray(a), np.asarray(b), equal_nan=True)
 
 

@@ -15,7 +15,7 @@ from selfsense import (
     solve_capacitance,
 )
 from selfsense._core import CalibrationMap
-from selfsense.pipeline import FIELDS, PipelineBatch, build_pipeline, records
+from selfsense.pipeline import FIELDS, RECORD_DTYPE, PipelineBatch, build_pipeline, records
 
 FS, F, N = 1e6, 1e4, 1000
 CIRCUIT = Circuit(rm=31.1e3, ct=220e-12, rs=1.0)
@@ -77,18 +77,20 @@ def test_any_chunking_gives_the_same_records(sizes):
         i += s
         k += 1
     got = np.concatenate(parts)
-    assert got.shape == whole.shape == (12, len(FIELDS))
+    assert got.shape == whole.shape == (12,) and got.dtype.names == FIELDS
     # Chunk boundaries change only the summation order inside the detector (1e-16
     # relative). Rs = Re(Zt) is ~1 ohm out of |Zt| ~ 1 Mohm, so it moves by ~1e-10 ohm.
     # Phasor components are compared relative to the phasor's size (a component near 0
     # has no relative accuracy of its own).
-    rs = FIELDS.index("rs")
-    phasor = [FIELDS.index(k) for k in ("vnet_re", "vnet_im", "vm_re", "vm_im")]
-    others = [i for i in range(len(FIELDS)) if i != rs and i not in phasor]
-    scale = np.abs(whole[:, phasor]).max()
-    np.testing.assert_allclose(got[:, phasor], whole[:, phasor], rtol=0, atol=1e-12 * scale)
-    np.testing.assert_allclose(got[:, others], whole[:, others], rtol=1e-12, atol=1e-300)
-    np.testing.assert_allclose(got[:, rs], whole[:, rs], rtol=0, atol=1e-6)
+    phasor = ("vnet", "vm")
+    scale = max(np.abs(whole[k]).max() for k in phasor)
+    for k in FIELDS:
+        if k in phasor:
+            np.testing.assert_allclose(got[k], whole[k], rtol=0, atol=1e-12 * scale)
+        elif k == "rs":
+            np.testing.assert_allclose(got[k], whole[k], rtol=0, atol=1e-6)
+        else:
+            np.testing.assert_allclose(got[k], whole[k], rtol=1e-12, atol=1e-300)
 
 
 def test_batch_equals_each_alone_and_uses_threads():
@@ -101,7 +103,9 @@ def test_batch_equals_each_alone_and_uses_threads():
     batch = PipelineBatch([make() for _ in cas], threads=2)
     batch.set_setpoints([float(CAL(c)) * 0.9 for c in cas])
     got = batch.process(xs)
-    assert got.shape == (8, 6, len(FIELDS)) and batch.threads == 2 and len(batch) == 8
+    assert (
+        got.shape == (8, 6) and got.dtype == RECORD_DTYPE and batch.threads == 2 and len(batch) == 8
+    )
     rec = records(got)
     np.testing.assert_allclose(rec["ca"][:, -1], cas, rtol=2e-4)
     # same Ca as each pipeline alone (setpoints only change the command)

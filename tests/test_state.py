@@ -136,7 +136,7 @@ def test_pipeline_resumes_bit_identically(cuts, resume_at, hop, tones):
     got = np.concatenate(got)
     assert len(got) == len(want) > 3 and same(got, want)
     assert b.samples_seen == len(x) and b.setpoint == 0.016
-    assert np.all(np.isfinite(got[:, 4])) and np.all(np.abs(got[:, 4] / 200e-12 - 1) < 0.02)
+    assert np.all(np.isfinite(got["ca"])) and np.all(np.abs(got["ca"] / 200e-12 - 1) < 0.02)
 
 
 @pytest.mark.parametrize("protocol", PROTOCOLS)
@@ -161,7 +161,7 @@ def test_health_monitor_state_is_checkpointed(protocol):
     x[5000:5400, 1] = x[5000, 1]  # a stuck Vm channel in the middle
     cfg = HealthConfig(clear_windows=3)
     want = np.concatenate(feed(pipeline(500, health=cfg), x, [5200]))  # same call boundaries
-    assert np.any(want[:, 12] != 0)  # the fault column fired
+    assert np.any(want["faults"] != 0)  # the fault column fired
     a = pipeline(500, health=cfg)
     got = [a.process(x[:5200])]
     b = pipeline(500, health=cfg)

@@ -22,6 +22,16 @@ from selfsense.compensation import (
 from selfsense.control.controllers import Biquad, LowPass1, Pid, PidFlags
 from selfsense.demod import demodulate
 from selfsense.design import Design, NoiseBound, noise_bound, sensitivity
+from selfsense.errors import (
+    AllocationError,
+    NonPhysicalError,
+    OverflowRangeError,
+    ParameterError,
+    ParameterTypeError,
+    ShapeError,
+    StateError,
+    UnknownNameError,
+)
 from selfsense.identify import FitStatus, Identification, identify_impedance
 from selfsense.io_csv import load_emco_c80
 from selfsense.solve import (
@@ -46,6 +56,7 @@ from selfsense.transducers import (
 __all__ = [
     "METHODS",
     "Adc",
+    "AllocationError",
     "Alignment",
     "AlignmentError",
     "BilinearCalibration",
@@ -64,16 +75,23 @@ __all__ = [
     "Identification",
     "LowPass1",
     "NoiseBound",
+    "NonPhysicalError",
+    "OverflowRangeError",
+    "ParameterError",
+    "ParameterTypeError",
     "PeanoHasel",
     "PhaseDetector",
     "Pid",
     "PidFlags",
     "SelfsenseError",
+    "ShapeError",
     "Solution",
     "SolveStatus",
+    "StateError",
     "StretchSensor",
     "Supply",
     "Transducer",
+    "UnknownNameError",
     "__version__",
     "align",
     "demodulate",

@@ -2,17 +2,61 @@
 ``crates/selfsense-py`` by ``tests/test_stubs.py``). Units are SI."""
 
 from collections.abc import Sequence
-from typing import Any, Literal
+from typing import Any, Literal, Self, final
 
 import numpy as np
 import numpy.typing as npt
 
+# the exception hierarchy lives in selfsense.errors; the binding raises those very classes
+from selfsense.errors import AllocationError as AllocationError
+from selfsense.errors import NonPhysicalError as NonPhysicalError
+from selfsense.errors import OverflowRangeError as OverflowRangeError
+from selfsense.errors import ParameterError as ParameterError
+from selfsense.errors import ParameterTypeError as ParameterTypeError
+from selfsense.errors import SelfsenseError as SelfsenseError
+from selfsense.errors import ShapeError as ShapeError
+from selfsense.errors import StateError as StateError
+from selfsense.errors import UnknownNameError as UnknownNameError
+
 __version__: str
+__all__ = [
+    "AllocationError",
+    "Biquad",
+    "CALIBRATION_MAX_KNOTS",
+    "CALIBRATION_MAX_ORDER",
+    "CalibrationMap",
+    "LowPass1",
+    "NonPhysicalError",
+    "OverflowRangeError",
+    "ParameterError",
+    "ParameterTypeError",
+    "PhaseDetector",
+    "Pid",
+    "Pipeline",
+    "PipelineBatch",
+    "STATE_VERSION",
+    "SelfsenseError",
+    "ShapeError",
+    "Simulator",
+    "StateError",
+    "UnknownNameError",
+    "__version__",
+    "adc_quantize",
+    "adc_volts",
+    "chain_deembed",
+    "chain_response",
+    "fit_status_names",
+    "forward",
+    "identify_impedance",
+    "solve_array",
+    "solve_scalar",
+    "solve_status_names",
+    "validate_chain",
+    "validate_circuit",
+    "validate_supply",
+]
 #: Checkpoint format version written (and the newest read) by this build.
 STATE_VERSION: int
-
-class SelfsenseError(ValueError):
-    """Invalid input to selfsense; the message names the parameter at fault."""
 
 _Samples = (
     npt.NDArray[np.int16]
@@ -24,9 +68,10 @@ _Samples = (
 )
 _Window = str | tuple[str, float] | npt.ArrayLike
 
+@final
 class PhaseDetector:
-    def __init__(
-        self,
+    def __new__(
+        cls,
         f: float,
         fs: float,
         window_length: int,
@@ -34,7 +79,7 @@ class PhaseDetector:
         channels: int | None = None,
         algorithm: Literal["iq", "goertzel"] | None = None,
         window: _Window | None = None,
-    ) -> None: ...
+    ) -> Self: ...
     def process(
         self, x: _Samples | Sequence[_Samples] | npt.ArrayLike
     ) -> npt.NDArray[np.complex128]: ...
@@ -65,9 +110,10 @@ class PhaseDetector:
     def __setstate__(self, state: bytes) -> None: ...
     def __getnewargs_ex__(self) -> tuple[tuple[Any, ...], dict[str, Any]]: ...
 
+@final
 class Pid:
-    def __init__(
-        self,
+    def __new__(
+        cls,
         kp: float,
         ki: float,
         kd: float,
@@ -83,7 +129,7 @@ class Pid:
         slew: float = ...,
         anti_windup: Literal["conditional", "back_calculation", "none"] = "conditional",
         tt: float | None = None,
-    ) -> None: ...
+    ) -> Self: ...
     def step(
         self, setpoint: float, measurement: float, feedforward: float = 0.0, dt: float | None = None
     ) -> float: ...
@@ -115,8 +161,9 @@ class Pid:
     def __setstate__(self, state: bytes) -> None: ...
     def __getnewargs_ex__(self) -> tuple[tuple[Any, ...], dict[str, Any]]: ...
 
+@final
 class LowPass1:
-    def __init__(self, cutoff: float, dt: float) -> None: ...
+    def __new__(cls, cutoff: float, dt: float) -> Self: ...
     def step(self, x: float, dt: float | None = None) -> float: ...
     def process(self, x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
     @property
@@ -134,8 +181,9 @@ class LowPass1:
     def __setstate__(self, state: bytes) -> None: ...
     def __getnewargs_ex__(self) -> tuple[tuple[Any, ...], dict[str, Any]]: ...
 
+@final
 class Biquad:
-    def __init__(self, b: Sequence[float], a: Sequence[float]) -> None: ...
+    def __new__(cls, b: Sequence[float], a: Sequence[float]) -> Self: ...
     @staticmethod
     def lowpass(f0: float, q: float, fs: float) -> Biquad: ...
     @staticmethod
@@ -203,6 +251,7 @@ def solve_array(
 CALIBRATION_MAX_ORDER: int
 CALIBRATION_MAX_KNOTS: int
 
+@final
 class CalibrationMap:
     """A calibration map evaluated in the core: polynomial, exponential or monotone cubic."""
     @staticmethod
@@ -225,10 +274,18 @@ class CalibrationMap:
     def __reduce__(self) -> tuple[Any, tuple[Any, ...]]: ...
 
 # --- the fused pipeline (crates/selfsense-py/src/pipeline.rs); build it with selfsense.pipeline
+#: A structured array of pipeline records, dtype ``Pipeline.RECORD_DTYPE`` (packed, itemsize
+#: 93): ``vnet``, ``vm`` complex128; ``ca``, ``rs``, ``rp``, ``x``, ``x_filtered``,
+#: ``command``, ``setpoint`` float64; ``solve_status``, ``pid_flags`` uint8;
+#: ``calibration_overflow`` bool; ``faults`` uint16.
+_Records = np.ndarray[tuple[int, ...], np.dtype[np.void]]
+
+@final
 class Pipeline:
     FIELDS: list[str]
-    def __init__(
-        self,
+    RECORD_DTYPE: np.dtype[np.void]
+    def __new__(
+        cls,
         f: float,
         fs: float,
         window_length: int,
@@ -247,9 +304,9 @@ class Pipeline:
         window: str | tuple[str, float] | None = None,
         extra_tones: Sequence[float] = ...,
         health: dict[str, Any] | None = None,
-    ) -> None: ...
-    def process(self, x: _Samples | Sequence[_Samples]) -> npt.NDArray[np.float64]: ...
-    def gap(self, n: int) -> npt.NDArray[np.float64]: ...
+    ) -> Self: ...
+    def process(self, x: _Samples | Sequence[_Samples] | npt.ArrayLike) -> _Records: ...
+    def gap(self, n: int) -> _Records: ...
     @property
     def drive(self) -> float: ...
     @drive.setter
@@ -272,7 +329,7 @@ class Pipeline:
     @property
     def command(self) -> float: ...
     @property
-    def last(self) -> list[float]: ...
+    def last(self) -> np.void: ...
     def windows_for(self, n: int) -> int: ...
     @property
     def samples_seen(self) -> int: ...
@@ -283,9 +340,10 @@ class Pipeline:
     def __setstate__(self, state: bytes) -> None: ...
     def __getnewargs_ex__(self) -> tuple[tuple[Any, ...], dict[str, Any]]: ...
 
+@final
 class PipelineBatch:
-    def __init__(self, pipelines: Sequence[Pipeline], threads: int | None = None) -> None: ...
-    def process(self, x: npt.NDArray[np.int16]) -> npt.NDArray[np.float64]: ...
+    def __new__(cls, pipelines: Sequence[Pipeline], threads: int | None = None) -> Self: ...
+    def process(self, x: npt.NDArray[np.int16]) -> _Records: ...
     def set_setpoints(self, r: Sequence[float]) -> None: ...
     def __len__(self) -> int: ...
     @property
@@ -317,8 +375,9 @@ def identify_impedance(
 # --- time-domain simulator (crates/selfsense-py/src/sim.rs); the public API is selfsense.sim
 _SimInput = float | npt.NDArray[np.float64] | npt.ArrayLike
 
+@final
 class Simulator:
-    def __init__(self, config: dict[str, Any]) -> None: ...
+    def __new__(cls, config: dict[str, Any]) -> Self: ...
     def settle(self, command: float, ca: float, rp: float = ...) -> None: ...
     def set_supply_scale(self, scale: float) -> None: ...
     @property

@@ -17,9 +17,15 @@ import numpy as np
 
 from selfsense._core import CalibrationMap, Pipeline, PipelineBatch
 
-__all__ = ["FIELDS", "Pipeline", "PipelineBatch", "build_pipeline", "records"]
+__all__ = ["FIELDS", "RECORD_DTYPE", "Pipeline", "PipelineBatch", "build_pipeline", "records"]
 
-#: Names of the columns of a pipeline record array.
+#: The numpy structured dtype of the records ``Pipeline.process`` returns (fields
+#: ``vnet``, ``vm`` complex128; ``ca``, ``rs``, ``rp``, ``x``, ``x_filtered``, ``command``,
+#: ``setpoint`` float64; ``solve_status``, ``pid_flags`` uint8; ``calibration_overflow``
+#: bool; ``faults`` uint16).
+RECORD_DTYPE: np.dtype = Pipeline.RECORD_DTYPE
+
+#: Names of the fields of a pipeline record array.
 FIELDS: tuple[str, ...] = tuple(Pipeline.FIELDS)
 
 
@@ -87,7 +93,7 @@ def build_pipeline(
         degradation and dielectric breakdown; ``method`` must be ``"phasor"``.
     health : selfsense.health.HealthConfig or mapping, optional
         Switch the health monitor on with these thresholds: every record then carries a
-        fault word (``records(...)["faults"]``, :class:`selfsense.health.Fault`) and,
+        fault word (``process(...)["faults"]``, :class:`selfsense.health.Fault`) and,
         under control, the configured faults ramp the HV command to zero.
 
     Returns
@@ -123,11 +129,15 @@ def build_pipeline(
 
 
 def records(rec: np.ndarray) -> dict[str, np.ndarray]:
-    """Name the columns of a record array from ``Pipeline.process``.
+    """The fields of a record array from ``Pipeline.process`` as a dict of columns.
+
+    ``Pipeline.process`` returns a numpy structured array (dtype :data:`RECORD_DTYPE`), so
+    ``pipe.process(x)["ca"]`` works directly; this function remains for code that wants a
+    plain ``dict``.
 
     Parameters
     ----------
-    rec : ndarray, shape (m, 13) or (actuators, m, 13)
+    rec : ndarray, shape (m,) or (actuators, m), dtype RECORD_DTYPE
         Records.
 
     Returns
@@ -139,23 +149,12 @@ def records(rec: np.ndarray) -> dict[str, np.ndarray]:
         (uint8, :class:`selfsense.PidFlags`), ``calibration_overflow`` (bool: the
         calibration map's value overflowed for the window's Ca, ``x`` is NaN) and
         ``faults`` (uint16 fault word, :class:`selfsense.health.Fault`; 0 without a health
-        monitor).
+        monitor); each of the shape of ``rec``.
     """
     r = np.asarray(rec)
-    col = {name: r[..., i] for i, name in enumerate(FIELDS)}
-    status = col["status"].astype(np.uint32)
-    return {
-        "vnet": col["vnet_re"] + 1j * col["vnet_im"],
-        "vm": col["vm_re"] + 1j * col["vm_im"],
-        "ca": col["ca"],
-        "rs": col["rs"],
-        "rp": col["rp"],
-        "x": col["x"],
-        "x_filtered": col["x_filtered"],
-        "command": col["command"],
-        "setpoint": col["setpoint"],
-        "solve_status": (status & 0xFF).astype(np.uint8),
-        "pid_flags": ((status >> 8) & 0xFF).astype(np.uint8),
-        "calibration_overflow": (status >> 16 & 1).astype(bool),
-        "faults": col["faults"].astype(np.uint16),
-    }
+    if r.dtype.names is None:
+        raise TypeError(
+            f"rec: expected the structured records of Pipeline.process (dtype "
+            f"RECORD_DTYPE), got an array of dtype {r.dtype}"
+        )
+    return {name: r[name] for name in FIELDS}

@@ -1,7 +1,7 @@
 //! Borrowing numpy arrays as core [`Frames`] without copying where the layout allows.
+use crate::error::{param_err, shape_err, type_err};
 use numpy::prelude::*;
 use numpy::{Element, PyArrayDyn, PyReadonlyArrayDyn, PyUntypedArray};
-use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyList, PyTuple};
 use selfsense_core::demod::{Channel, Frames, Sample};
@@ -79,13 +79,14 @@ fn dtype_error(name: &str, arr: &Bound<'_, PyUntypedArray>) -> PyErr {
         .map(|s| s.to_string())
         .unwrap_or_else(|_| "?".into());
     if !native {
-        PyTypeError::new_err(format!(
+        type_err(name, format!(
             "{name}: dtype {s} has non-native byte order; convert with {name}.astype({name}.dtype.newbyteorder('='))"
         ))
     } else {
-        PyTypeError::new_err(format!(
-            "{name}: unsupported dtype {s}; supported: {DTYPES}"
-        ))
+        type_err(
+            name,
+            format!("{name}: unsupported dtype {s}; supported: {DTYPES}"),
+        )
     }
 }
 
@@ -99,7 +100,10 @@ pub fn any_array<'py>(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<AnyArray<
         py.import("numpy")?
             .call_method1("asarray", (obj,))
             .map_err(|e| {
-                PyTypeError::new_err(format!("{name}: cannot convert to a numpy array: {e}"))
+                type_err(
+                    name,
+                    format!("{name}: cannot convert to a numpy array: {e}"),
+                )
             })?
     };
     let untyped = obj.cast::<PyUntypedArray>()?;
@@ -108,7 +112,7 @@ pub fn any_array<'py>(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<AnyArray<
             if let Ok(a) = obj.cast::<PyArrayDyn<$t>>() {
                 let ro = a
                     .try_readonly()
-                    .map_err(|e| PyValueError::new_err(format!("{name}: {e}")))?;
+                    .map_err(|e| param_err(name, format!("{name}: {e}")))?;
                 if view(&ro).is_some() {
                     return Ok(AnyArray::$v(ro));
                 }
@@ -165,13 +169,16 @@ pub fn planar<'a, T: Element + Sample>(
         .unwrap_or(0);
     for (i, v) in views.iter().enumerate() {
         if v.shape.len() != 1 {
-            return Err(PyValueError::new_err(format!(
-                "{name}[{i}] must be 1-D (one channel), got {} dimensions",
-                v.shape.len()
-            )));
+            return Err(shape_err(
+                name,
+                format!(
+                    "{name}[{i}] must be 1-D (one channel), got {} dimensions",
+                    v.shape.len()
+                ),
+            ));
         }
         if v.shape[0] != len {
-            return Err(PyValueError::new_err(format!(
+            return Err(shape_err(name, format!(
                 "{name}: every channel must hold the same number of samples: {name}[0] has {len}, {name}[{i}] has {}",
                 v.shape[0]
             )));
@@ -212,18 +219,14 @@ pub fn with_frames<K: FramesSink>(
                     .into_iter()
                     .map(|a| match a {
                         AnyArray::$v(r) => Ok(r),
-                        _ => Err(PyTypeError::new_err(
-                            "x: every channel must have the same dtype",
-                        )),
+                        _ => Err(type_err("x", "x: every channel must have the same dtype")),
                     })
                     .collect::<PyResult<_>>()?;
                 feed_planar(&ros, channels, sink)
             }};
         }
         return match arrays.first() {
-            None => Err(PyValueError::new_err(
-                "x: an empty sequence holds no channel",
-            )),
+            None => Err(shape_err("x", "x: an empty sequence holds no channel")),
             Some(AnyArray::I16(_)) => go!(I16),
             Some(AnyArray::U16(_)) => go!(U16),
             Some(AnyArray::I32(_)) => go!(I32),
@@ -256,12 +259,12 @@ fn feed_array<T: Element + Sample, K: FramesSink>(
     channels: usize,
     sink: &mut K,
 ) -> PyResult<K::Out> {
-    let v = view(a).ok_or_else(|| PyValueError::new_err("x: unsupported memory layout"))?;
+    let v = view(a).ok_or_else(|| shape_err("x", "x: unsupported memory layout"))?;
     let frames = match v.shape.len() {
         1 => Frames::strided(v.data, v.shape[0], 1, v.strides[0], 0),
         2 => Frames::strided(v.data, v.shape[0], v.shape[1], v.strides[0], v.strides[1]),
         d => {
-            return Err(PyValueError::new_err(format!(
+            return Err(shape_err("x", format!(
                 "x must be shaped (n, channels) = (n, {channels}) or (n,) for one channel, got {d} dimensions"
             )))
         }
@@ -280,7 +283,7 @@ fn feed_planar<T: Element + Sample, K: FramesSink>(
 ) -> PyResult<K::Out> {
     let views: Vec<View<'_, T>> = ros
         .iter()
-        .map(|r| view(r).ok_or_else(|| PyValueError::new_err("x: unsupported memory layout")))
+        .map(|r| view(r).ok_or_else(|| shape_err("x", "x: unsupported memory layout")))
         .collect::<PyResult<_>>()?;
     let (chans, len) = planar("x", &views)?;
     let frames = Frames::planar(&chans, len).map_err(crate::error::to_py)?;
@@ -301,7 +304,10 @@ pub fn vector<'py, T: Element>(
     let py = obj.py();
     let np = py.import("numpy")?;
     let a = np.call_method1("asarray", (obj,)).map_err(|e| {
-        PyTypeError::new_err(format!("{name}: cannot convert to a numpy array: {e}"))
+        type_err(
+            name,
+            format!("{name}: cannot convert to a numpy array: {e}"),
+        )
     })?;
     let dtype = a.getattr("dtype")?;
     let kind: String = dtype.getattr("kind")?.extract()?;
@@ -309,21 +315,25 @@ pub fn vector<'py, T: Element>(
     let want_kind: String = want.getattr("kind")?.extract()?;
     let ok = if want_kind == "c" { "biufc" } else { "biuf" };
     if !ok.contains(kind.as_str()) {
-        return Err(PyTypeError::new_err(format!(
-            "{name}: dtype {} is not supported here (give {} numbers)",
-            dtype.str()?,
-            want.str()?
-        )));
+        return Err(type_err(
+            name,
+            format!(
+                "{name}: dtype {} is not supported here (give {} numbers)",
+                dtype.str()?,
+                want.str()?
+            ),
+        ));
     }
     let ndim: usize = a.getattr("ndim")?.extract()?;
     if ndim != 1 {
-        return Err(PyValueError::new_err(format!(
-            "{name} must be a 1-D array, got {ndim} dimensions"
-        )));
+        return Err(shape_err(
+            name,
+            format!("{name} must be a 1-D array, got {ndim} dimensions"),
+        ));
     }
     let c = np.call_method1("ascontiguousarray", (a, want))?;
     let c = c
         .cast_into::<numpy::PyArray1<T>>()
-        .map_err(|_| PyTypeError::new_err(format!("{name}: cannot convert to a 1-D array")))?;
+        .map_err(|_| type_err(name, format!("{name}: cannot convert to a 1-D array")))?;
     Ok(c.readonly())
 }

@@ -1,8 +1,8 @@
 //! `CalibrationMap`: the core's calibration maps (polynomial, exponential, monotone cubic).
 use crate::arrays::RELEASE_GIL_ABOVE;
 use crate::error::IntoPyResult;
+use crate::error::{param_err, shape_err};
 use numpy::{PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use selfsense_core::calibrate::{
@@ -33,16 +33,19 @@ fn vec_of(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
     let arr = np
         .call_method1("ascontiguousarray", (obj, "float64"))
         .map_err(|e| {
-            PyValueError::new_err(format!("{name}: cannot convert to a float64 array: {e}"))
+            param_err(
+                name,
+                format!("{name}: cannot convert to a float64 array: {e}"),
+            )
         })?;
     let arr = arr
         .call_method0("ravel")?
         .cast_into::<PyArrayDyn<f64>>()
-        .map_err(|_| PyValueError::new_err(format!("{name} must be a 1-D sequence of floats")))?;
+        .map_err(|_| shape_err(name, format!("{name} must be a 1-D sequence of floats")))?;
     Ok(arr
         .readonly()
         .as_slice()
-        .map_err(|e| PyValueError::new_err(e.to_string()))?
+        .map_err(|e| shape_err(name, e.to_string()))?
         .to_vec())
 }
 
@@ -95,17 +98,15 @@ impl PyCalibrationMap {
         let arr = py
             .import("numpy")?
             .call_method1("array", (x, "float64"))
-            .map_err(|e| {
-                PyValueError::new_err(format!("x: cannot convert to a float64 array: {e}"))
-            })?
+            .map_err(|e| param_err("x", format!("x: cannot convert to a float64 array: {e}")))?
             .cast_into::<PyArrayDyn<f64>>()
-            .map_err(|_| PyValueError::new_err("x must be a float or an array of floats"))?;
+            .map_err(|_| param_err("x", "x must be a float or an array of floats"))?;
         {
             let mut rw = arr.readwrite();
             let n = rw.len();
             let s = rw
                 .as_slice_mut()
-                .map_err(|e| PyValueError::new_err(e.to_string()))?;
+                .map_err(|e| shape_err("x", e.to_string()))?;
             let inner = &self.inner;
             if n > RELEASE_GIL_ABOVE {
                 py.detach(|| inner.eval_in_place(s)).py()?;

@@ -1,7 +1,7 @@
 //! The measurement chain: validation, response, de-embedding, ADC conversions (conversions only).
+use crate::error::shape_err;
 use crate::error::IntoPyResult;
 use numpy::{Complex64, PyArray1, PyReadonlyArray1};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use selfsense_core::chain::{Adc, Chain};
 
@@ -35,7 +35,7 @@ pub(crate) fn chain(a: ChainArgs) -> PyResult<Chain> {
 
 fn slice<'a, T: numpy::Element>(name: &str, a: &'a PyReadonlyArray1<'_, T>) -> PyResult<&'a [T]> {
     a.as_slice()
-        .map_err(|e| PyValueError::new_err(format!("{name}: {e} (pass a contiguous 1-D array)")))
+        .map_err(|e| shape_err(name, format!("{name}: {e} (pass a contiguous 1-D array)")))
 }
 
 fn check_f(f: f64) -> PyResult<()> {

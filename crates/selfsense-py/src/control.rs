@@ -1,10 +1,10 @@
 //! `Pid`, `LowPass1`, `Biquad`: the loop's controllers, streaming and block-wise.
 use crate::error::IntoPyResult;
-use crate::shared::Shared;
+use crate::error::{param_err, shape_err};
+use crate::shared::{resumable_pymethods, Shared};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict, PyTuple};
+use pyo3::types::{PyDict, PyTuple};
 use selfsense_core::control::{AntiWindup, Biquad, LowPass1, Pid, PidConfig};
 
 /// PID controller (parallel form, derivative on measurement, filtered derivative).
@@ -54,23 +54,10 @@ pub struct PyPid {
     inner: Shared<Pid>,
 }
 
-fn parse_aw(s: &str) -> PyResult<AntiWindup> {
-    match s.to_ascii_lowercase().replace('-', "_").as_str() {
-        "conditional" | "clamping" => Ok(AntiWindup::Conditional),
-        "back_calculation" | "backcalculation" => Ok(AntiWindup::BackCalculation),
-        "none" => Ok(AntiWindup::None),
-        _ => Err(PyValueError::new_err(format!(
-            "anti_windup must be 'conditional', 'back_calculation' or 'none', got {s:?}"
-        ))),
-    }
-}
-
-fn aw_name(a: AntiWindup) -> &'static str {
-    match a {
-        AntiWindup::Conditional => "conditional",
-        AntiWindup::BackCalculation => "back_calculation",
-        AntiWindup::None => "none",
-    }
+/// An anti-windup scheme by name (the core's parser, shared with `Pipeline`'s `pid`).
+pub(crate) fn parse_aw(s: &str) -> PyResult<AntiWindup> {
+    s.parse()
+        .map_err(|e| param_err("anti_windup", format!("{e}, got {s:?}")))
 }
 
 /// A scalar, or an array with one value per step.
@@ -112,280 +99,271 @@ fn series<'py>(
         .import("numpy")?
         .call_method1("ascontiguousarray", (obj, "float64"))
         .map_err(|e| {
-            PyValueError::new_err(format!("{name}: cannot convert to a float64 array: {e}"))
+            param_err(
+                name,
+                format!("{name}: cannot convert to a float64 array: {e}"),
+            )
         })?;
     let arr = arr
         .cast_into::<PyArray1<f64>>()
-        .map_err(|_| PyValueError::new_err(format!("{name} must be a scalar or a 1-D array")))?;
+        .map_err(|_| shape_err(name, format!("{name} must be a scalar or a 1-D array")))?;
     Ok(Series::Array(arr.readonly()))
 }
 
-#[pymethods]
-impl PyPid {
-    #[new]
-    #[pyo3(signature = (kp, ki, kd, dt, *, tf=0.0, b=1.0, c=0.0, out_min=f64::NEG_INFINITY, out_max=f64::INFINITY,
-                        int_min=f64::NEG_INFINITY, int_max=f64::INFINITY, slew=f64::INFINITY, anti_windup="conditional", tt=None))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        kp: f64,
-        ki: f64,
-        kd: f64,
-        dt: f64,
-        tf: f64,
-        b: f64,
-        c: f64,
-        out_min: f64,
-        out_max: f64,
-        int_min: f64,
-        int_max: f64,
-        slew: f64,
-        anti_windup: &str,
-        tt: Option<f64>,
-    ) -> PyResult<Self> {
-        let cfg = PidConfig {
-            kp,
-            ki,
-            kd,
-            dt,
-            tf,
-            b,
-            c,
-            out_min,
-            out_max,
-            int_min,
-            int_max,
-            slew,
-            anti_windup: parse_aw(anti_windup)?,
-            tt: tt.unwrap_or(dt),
-        };
-        Ok(Self {
-            inner: Shared::new(Pid::new(cfg).py()?),
-        })
-    }
-
-    /// One control step; returns the command ``u``.
-    ///
-    /// Parameters
-    /// ----------
-    /// setpoint : float
-    ///     Reference ``r`` (measurement units).
-    /// measurement : float
-    ///     Measured value ``y``.
-    /// feedforward : float, default 0
-    ///     Added to the command before the limits.
-    /// dt : float, optional
-    ///     Step length, s; default the nominal ``dt``.
-    ///
-    /// Returns
-    /// -------
-    /// float
-    ///     The command; its parts are in :attr:`terms`.
-    #[pyo3(signature = (setpoint, measurement, feedforward=0.0, dt=None))]
-    fn step(
-        &self,
-        py: Python<'_>,
-        setpoint: f64,
-        measurement: f64,
-        feedforward: f64,
-        dt: Option<f64>,
-    ) -> f64 {
-        let mut pid = self.inner.lock(py);
-        match dt {
-            Some(dt) => pid.step_dt(setpoint, measurement, feedforward, dt).u,
-            None => pid.step(setpoint, measurement, feedforward).u,
-        }
-    }
-
-    /// Run a block of steps (state carries over from and to streaming steps).
-    ///
-    /// Parameters
-    /// ----------
-    /// setpoint : float or array_like
-    ///     Reference per step (a scalar is held).
-    /// measurement : array_like
-    ///     Measurement per step; its length sets the number of steps.
-    /// feedforward : float or array_like, optional
-    ///     Feed-forward per step (default 0).
-    /// dt : float or array_like, optional
-    ///     Step lengths, s (default the nominal ``dt``).
-    /// terms : bool, default True
-    ///     Also return the parts ``p``, ``i``, ``d``, ``ff`` (False: only ``u`` and
-    ///     ``flags``).
-    /// out : ndarray of float64, optional
-    ///     A buffer of one value per step to write the commands into (with
-    ///     ``terms=False``); reusing it across calls avoids fresh memory, the fastest form.
-    ///     The result then holds ``u`` (this buffer) and ``flags_any`` (the OR of every
-    ///     step's flags).
-    ///
-    /// Returns
-    /// -------
-    /// dict of ndarray
-    ///     ``u`` (float64) and ``flags`` (uint8), and with ``terms`` ``p``, ``i``, ``d``,
-    ///     ``ff``, one per step.
-    #[pyo3(signature = (setpoint, measurement, feedforward=None, dt=None, terms=true, out=None))]
-    #[allow(clippy::too_many_arguments)]
-    fn run<'py>(
-        &self,
-        py: Python<'py>,
-        setpoint: &Bound<'py, PyAny>,
-        measurement: &Bound<'py, PyAny>,
-        feedforward: Option<&Bound<'py, PyAny>>,
-        dt: Option<&Bound<'py, PyAny>>,
-        terms: bool,
-        out: Option<Bound<'py, PyAny>>,
-    ) -> PyResult<Bound<'py, PyDict>> {
-        // a typed argument would fail with "'ndarray' object is not an instance of
-        // 'ndarray'" for a float32 or 2-D buffer: name it instead
-        let out = out
-            .filter(|o| !o.is_none())
-            .map(|o| {
-                o.cast_into::<PyArray1<f64>>()
-                    .map_err(|_| PyValueError::new_err("out must be a 1-D float64 array"))
+resumable_pymethods! {
+    "Pid",
+    checkpoint: {
+        /// Save the controller's state (integral, derivative filter, previous error, last
+        /// output, manual mode).
+        ///
+        /// Returns
+        /// -------
+        /// bytes
+        ///     A versioned, checksummed checkpoint; restore it into a ``Pid`` with the same
+        ///     parameters (their fingerprint is checked).
+    },
+    restore: {
+        /// Resume from a checkpoint; the following steps are bit-identical to those of the
+        /// saved controller.
+        ///
+        /// Parameters
+        /// ----------
+        /// state : bytes
+        ///     From :meth:`checkpoint` of a ``Pid`` with the same parameters.
+        ///
+        /// Raises
+        /// ------
+        /// SelfsenseError (a ValueError)
+        ///     Not a checkpoint, corrupted, another version or kind, other parameters, or
+        ///     non-finite values; the controller is then left unchanged.
+    },
+    impl PyPid {
+        #[new]
+        #[pyo3(signature = (kp, ki, kd, dt, *, tf=0.0, b=1.0, c=0.0, out_min=f64::NEG_INFINITY, out_max=f64::INFINITY,
+                            int_min=f64::NEG_INFINITY, int_max=f64::INFINITY, slew=f64::INFINITY, anti_windup="conditional", tt=None))]
+        #[allow(clippy::too_many_arguments)]
+        fn new(
+            kp: f64,
+            ki: f64,
+            kd: f64,
+            dt: f64,
+            tf: f64,
+            b: f64,
+            c: f64,
+            out_min: f64,
+            out_max: f64,
+            int_min: f64,
+            int_max: f64,
+            slew: f64,
+            anti_windup: &str,
+            tt: Option<f64>,
+        ) -> PyResult<Self> {
+            let cfg = PidConfig {
+                kp,
+                ki,
+                kd,
+                dt,
+                tf,
+                b,
+                c,
+                out_min,
+                out_max,
+                int_min,
+                int_max,
+                slew,
+                anti_windup: parse_aw(anti_windup)?,
+                tt: tt.unwrap_or(dt),
+            };
+            Ok(Self {
+                inner: Shared::new(Pid::new(cfg).py()?),
             })
-            .transpose()?;
-        let y = series(py, "measurement", Some(measurement), f64::NAN)?;
-        let r = series(py, "setpoint", Some(setpoint), f64::NAN)?;
-        let ff = series(py, "feedforward", feedforward, 0.0)?;
-        let dt0 = self.inner.lock(py).config().dt; // the configuration never changes
-        let dts = series(py, "dt", dt, dt0)?;
-        let n = y.len().ok_or_else(|| {
-            PyValueError::new_err("measurement must be a 1-D array (one value per step)")
-        })?;
-        for (name, s) in [("setpoint", &r), ("feedforward", &ff), ("dt", &dts)] {
-            if let Some(l) = s.len().filter(|&l| l != n) {
-                return Err(PyValueError::new_err(format!(
-                    "{name} has {l} values but measurement has {n}: give one per step or a scalar"
-                )));
+        }
+
+        /// One control step; returns the command ``u``.
+        ///
+        /// Parameters
+        /// ----------
+        /// setpoint : float
+        ///     Reference ``r`` (measurement units).
+        /// measurement : float
+        ///     Measured value ``y``.
+        /// feedforward : float, default 0
+        ///     Added to the command before the limits.
+        /// dt : float, optional
+        ///     Step length, s; default the nominal ``dt``.
+        ///
+        /// Returns
+        /// -------
+        /// float
+        ///     The command; its parts are in :attr:`terms`.
+        #[pyo3(signature = (setpoint, measurement, feedforward=0.0, dt=None))]
+        fn step(
+            &self,
+            py: Python<'_>,
+            setpoint: f64,
+            measurement: f64,
+            feedforward: f64,
+            dt: Option<f64>,
+        ) -> f64 {
+            let mut pid = self.inner.lock(py);
+            match dt {
+                Some(dt) => pid.step_dt(setpoint, measurement, feedforward, dt).u,
+                None => pid.step(setpoint, measurement, feedforward).u,
             }
         }
-        let (ys, _) = y.view();
-        let ((rs, rk), (fs, fk), (ds, dk)) = (r.view(), ff.view(), dts.view());
-        let nominal = rk == 0 && fk == 0 && dk == 0 && ds[0] == dt0;
-        let mut guard = self.inner.lock(py);
-        // Step a local copy (the controller is `Copy`): its state then lives in registers
-        // instead of being stored to and reloaded from the Python object every step. The
-        // lock is held throughout, so the block is one atomic update.
-        let mut pid = *guard;
-        let result = Self::run_loop(
-            py,
-            &mut pid,
-            n,
-            (rs, rk),
-            ys,
-            (fs, fk),
-            (ds, dk),
-            nominal,
-            terms,
-            out,
-        );
-        *guard = pid;
-        result
-    }
 
-    /// ``(u, p, i, d, ff, flags)`` of the last step.
-    #[getter]
-    fn terms(&self, py: Python<'_>) -> (f64, f64, f64, f64, f64, u8) {
-        let o = self.inner.lock(py).last();
-        (o.u, o.p, o.i, o.d, o.ff, o.flags)
-    }
-
-    /// Status bits of the last step (see :class:`selfsense.PidFlags`).
-    #[getter]
-    fn flags(&self, py: Python<'_>) -> u8 {
-        self.inner.lock(py).last().flags
-    }
-
-    /// The integral term (settable, clamped to the integral limits).
-    #[getter]
-    fn get_integral(&self, py: Python<'_>) -> f64 {
-        self.inner.lock(py).integral()
-    }
-
-    #[setter]
-    fn set_integral(&self, py: Python<'_>, v: f64) {
-        self.inner.lock(py).set_integral(v)
-    }
-
-    /// Switch to manual mode with output ``u`` (the integral tracks: bumpless return).
-    fn set_manual(&self, py: Python<'_>, u: f64) -> PyResult<()> {
-        if !u.is_finite() {
-            return Err(PyValueError::new_err(format!("u must be finite, got {u}")));
+        /// Run a block of steps (state carries over from and to streaming steps).
+        ///
+        /// Parameters
+        /// ----------
+        /// setpoint : float or array_like
+        ///     Reference per step (a scalar is held).
+        /// measurement : array_like
+        ///     Measurement per step; its length sets the number of steps.
+        /// feedforward : float or array_like, optional
+        ///     Feed-forward per step (default 0).
+        /// dt : float or array_like, optional
+        ///     Step lengths, s (default the nominal ``dt``).
+        /// terms : bool, default True
+        ///     Also return the parts ``p``, ``i``, ``d``, ``ff`` (False: only ``u`` and
+        ///     ``flags``).
+        /// out : ndarray of float64, optional
+        ///     A buffer of one value per step to write the commands into (with
+        ///     ``terms=False``); reusing it across calls avoids fresh memory, the fastest form.
+        ///     The result then holds ``u`` (this buffer) and ``flags_any`` (the OR of every
+        ///     step's flags).
+        ///
+        /// Returns
+        /// -------
+        /// dict of ndarray
+        ///     ``u`` (float64) and ``flags`` (uint8), and with ``terms`` ``p``, ``i``, ``d``,
+        ///     ``ff``, one per step.
+        #[pyo3(signature = (setpoint, measurement, feedforward=None, dt=None, terms=true, out=None))]
+        #[allow(clippy::too_many_arguments)]
+        fn run<'py>(
+            &self,
+            py: Python<'py>,
+            setpoint: &Bound<'py, PyAny>,
+            measurement: &Bound<'py, PyAny>,
+            feedforward: Option<&Bound<'py, PyAny>>,
+            dt: Option<&Bound<'py, PyAny>>,
+            terms: bool,
+            out: Option<Bound<'py, PyAny>>,
+        ) -> PyResult<Bound<'py, PyDict>> {
+            // a typed argument would fail with "'ndarray' object is not an instance of
+            // 'ndarray'" for a float32 or 2-D buffer: name it instead
+            let out = out
+                .filter(|o| !o.is_none())
+                .map(|o| {
+                    o.cast_into::<PyArray1<f64>>()
+                        .map_err(|_| shape_err("out", "out must be a 1-D float64 array"))
+                })
+                .transpose()?;
+            let y = series(py, "measurement", Some(measurement), f64::NAN)?;
+            let r = series(py, "setpoint", Some(setpoint), f64::NAN)?;
+            let ff = series(py, "feedforward", feedforward, 0.0)?;
+            let dt0 = self.inner.lock(py).config().dt; // the configuration never changes
+            let dts = series(py, "dt", dt, dt0)?;
+            let n = y.len().ok_or_else(|| {
+                shape_err("measurement", "measurement must be a 1-D array (one value per step)")
+            })?;
+            for (name, s) in [("setpoint", &r), ("feedforward", &ff), ("dt", &dts)] {
+                if let Some(l) = s.len().filter(|&l| l != n) {
+                    return Err(shape_err(name, format!(
+                        "{name} has {l} values but measurement has {n}: give one per step or a scalar"
+                    )));
+                }
+            }
+            let (ys, _) = y.view();
+            let ((rs, rk), (fs, fk), (ds, dk)) = (r.view(), ff.view(), dts.view());
+            let nominal = rk == 0 && fk == 0 && dk == 0 && ds[0] == dt0;
+            let mut guard = self.inner.lock(py);
+            // Step a local copy (the controller is `Copy`): its state then lives in registers
+            // instead of being stored to and reloaded from the Python object every step. The
+            // lock is held throughout, so the block is one atomic update.
+            let mut pid = *guard;
+            let result = Self::run_loop(
+                py,
+                &mut pid,
+                n,
+                (rs, rk),
+                ys,
+                (fs, fk),
+                (ds, dk),
+                nominal,
+                terms,
+                out,
+            );
+            *guard = pid;
+            result
         }
-        self.inner.lock(py).set_manual(u);
-        Ok(())
-    }
 
-    /// Switch to automatic mode (bumpless).
-    fn set_auto(&self, py: Python<'_>) {
-        self.inner.lock(py).set_auto()
-    }
+        /// ``(u, p, i, d, ff, flags)`` of the last step.
+        #[getter]
+        fn terms(&self, py: Python<'_>) -> (f64, f64, f64, f64, f64, u8) {
+            let o = self.inner.lock(py).last();
+            (o.u, o.p, o.i, o.d, o.ff, o.flags)
+        }
 
-    /// ``True`` in manual mode.
-    #[getter]
-    fn manual(&self, py: Python<'_>) -> bool {
-        self.inner.lock(py).is_manual()
-    }
+        /// Status bits of the last step (see :class:`selfsense.PidFlags`).
+        #[getter]
+        fn flags(&self, py: Python<'_>) -> u8 {
+            self.inner.lock(py).last().flags
+        }
 
-    /// Forget the state (integral, derivative, last output).
-    fn reset(&self, py: Python<'_>) {
-        self.inner.lock(py).reset()
-    }
+        /// The integral term (settable, clamped to the integral limits).
+        #[getter]
+        fn get_integral(&self, py: Python<'_>) -> f64 {
+            self.inner.lock(py).integral()
+        }
 
-    /// Save the controller's state (integral, derivative filter, previous error, last
-    /// output, manual mode).
-    ///
-    /// Returns
-    /// -------
-    /// bytes
-    ///     A versioned, checksummed checkpoint; restore it into a ``Pid`` with the same
-    ///     parameters (their fingerprint is checked).
-    fn checkpoint<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        self.inner.checkpoint(py)
-    }
+        #[setter]
+        fn set_integral(&self, py: Python<'_>, v: f64) {
+            self.inner.lock(py).set_integral(v)
+        }
 
-    /// Resume from a checkpoint; the following steps are bit-identical to those of the
-    /// saved controller.
-    ///
-    /// Parameters
-    /// ----------
-    /// state : bytes
-    ///     From :meth:`checkpoint` of a ``Pid`` with the same parameters.
-    ///
-    /// Raises
-    /// ------
-    /// SelfsenseError (a ValueError)
-    ///     Not a checkpoint, corrupted, another version or kind, other parameters, or
-    ///     non-finite values; the controller is then left unchanged.
-    fn restore(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        self.inner.restore("Pid.restore", state)
-    }
+        /// Switch to manual mode with output ``u`` (the integral tracks: bumpless return).
+        fn set_manual(&self, py: Python<'_>, u: f64) -> PyResult<()> {
+            if !u.is_finite() {
+                return Err(param_err("u", format!("u must be finite, got {u}")));
+            }
+            self.inner.lock(py).set_manual(u);
+            Ok(())
+        }
 
-    /// Pickle support: the checkpoint.
-    fn __getstate__<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        self.checkpoint(py)
-    }
+        /// Switch to automatic mode (bumpless).
+        fn set_auto(&self, py: Python<'_>) {
+            self.inner.lock(py).set_auto()
+        }
 
-    /// Pickle support: restore the checkpoint.
-    fn __setstate__(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        self.restore(state)
-    }
+        /// ``True`` in manual mode.
+        #[getter]
+        fn manual(&self, py: Python<'_>) -> bool {
+            self.inner.lock(py).is_manual()
+        }
 
-    /// Pickle support: the constructor's arguments.
-    fn __getnewargs_ex__<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
-        let c = *self.inner.lock(py).config();
-        let kw = pid_kwargs(py, &c)?;
-        Ok(((c.kp, c.ki, c.kd, c.dt).into_pyobject(py)?, kw))
-    }
+        /// Forget the state (integral, derivative, last output).
+        fn reset(&self, py: Python<'_>) {
+            self.inner.lock(py).reset()
+        }
 
-    fn __repr__(&self, py: Python<'_>) -> String {
-        let c = *self.inner.lock(py).config();
-        format!(
-            "Pid(kp={}, ki={}, kd={}, dt={}, tf={}, b={}, c={}, out_min={}, out_max={}, int_min={}, int_max={}, slew={}, anti_windup='{}', tt={})",
-            c.kp, c.ki, c.kd, c.dt, c.tf, c.b, c.c, c.out_min, c.out_max, c.int_min, c.int_max, c.slew, aw_name(c.anti_windup), c.tt
-        )
+        /// Pickle support: the constructor's arguments.
+        fn __getnewargs_ex__<'py>(
+            &self,
+            py: Python<'py>,
+        ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+            let c = *self.inner.lock(py).config();
+            let kw = pid_kwargs(py, &c)?;
+            Ok(((c.kp, c.ki, c.kd, c.dt).into_pyobject(py)?, kw))
+        }
+
+        fn __repr__(&self, py: Python<'_>) -> String {
+            let c = *self.inner.lock(py).config();
+            format!(
+                "Pid(kp={}, ki={}, kd={}, dt={}, tf={}, b={}, c={}, out_min={}, out_max={}, int_min={}, int_max={}, slew={}, anti_windup='{}', tt={})",
+                c.kp, c.ki, c.kd, c.dt, c.tf, c.b, c.c, c.out_min, c.out_max, c.int_min, c.int_max, c.slew, c.anti_windup.name(), c.tt
+            )
+        }
     }
 }
 
@@ -406,7 +384,7 @@ pub(crate) fn pid_kwargs<'py>(py: Python<'py>, c: &PidConfig) -> PyResult<Bound<
     ] {
         kw.set_item(k, v)?;
     }
-    kw.set_item("anti_windup", aw_name(c.anti_windup))?;
+    kw.set_item("anti_windup", c.anti_windup.name())?;
     Ok(kw)
 }
 
@@ -428,22 +406,23 @@ impl PyPid {
         if let Some(buf) = out {
             // commands only, into the caller's (reused) buffer: no fresh memory per call
             if terms {
-                return Err(PyValueError::new_err(
+                return Err(param_err(
+                    "out",
                     "out: give terms=False with an output buffer",
                 ));
             }
             {
                 let mut rw = buf
                     .try_readwrite()
-                    .map_err(|e| PyValueError::new_err(format!("out: {e}")))?;
+                    .map_err(|e| param_err("out", format!("out: {e}")))?;
                 let u = rw
                     .as_slice_mut()
-                    .map_err(|_| PyValueError::new_err("out must be a contiguous float64 array"))?;
+                    .map_err(|_| shape_err("out", "out must be a contiguous float64 array"))?;
                 if u.len() != n {
-                    return Err(PyValueError::new_err(format!(
-                        "out has {} values but measurement has {n}",
-                        u.len()
-                    )));
+                    return Err(shape_err(
+                        "out",
+                        format!("out has {} values but measurement has {n}", u.len()),
+                    ));
                 }
                 let mut any = 0u8;
                 for k in 0..n {
@@ -511,108 +490,96 @@ pub struct PyLowPass1 {
     inner: Shared<LowPass1>,
 }
 
-#[pymethods]
-impl PyLowPass1 {
-    #[new]
-    fn new(cutoff: f64, dt: f64) -> PyResult<Self> {
-        Ok(Self {
-            inner: Shared::new(LowPass1::new(cutoff, dt).py()?),
-        })
-    }
-
-    /// One sample; ``dt`` (s) overrides the nominal step.
-    #[pyo3(signature = (x, dt=None))]
-    fn step(&self, py: Python<'_>, x: f64, dt: Option<f64>) -> f64 {
-        let mut f = self.inner.lock(py);
-        match dt {
-            Some(dt) => f.step_dt(x, dt),
-            None => f.step(x),
+resumable_pymethods! {
+    "LowPass1",
+    checkpoint: {
+        /// Save the filter's state (output, primed flag).
+        ///
+        /// Returns
+        /// -------
+        /// bytes
+        ///     A versioned, checksummed checkpoint for a ``LowPass1`` with the same ``cutoff``
+        ///     and ``dt``.
+    },
+    restore: {
+        /// Resume from a checkpoint (bit-identical continuation).
+        ///
+        /// Parameters
+        /// ----------
+        /// state : bytes
+        ///     From :meth:`checkpoint` of a ``LowPass1`` with the same ``cutoff`` and ``dt``.
+        ///
+        /// Raises
+        /// ------
+        /// SelfsenseError (a ValueError)
+        ///     The checkpoint is refused (the filter is left unchanged).
+    },
+    impl PyLowPass1 {
+        #[new]
+        fn new(cutoff: f64, dt: f64) -> PyResult<Self> {
+            Ok(Self {
+                inner: Shared::new(LowPass1::new(cutoff, dt).py()?),
+            })
         }
-    }
 
-    /// Filter a block (float64 array), continuing the state; returns a new array.
-    fn process<'py>(
-        &self,
-        py: Python<'py>,
-        x: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        // convert first: no Python code runs while the lock is held
-        let mut v = crate::arrays::vector::<f64>("x", x)?.as_array().to_vec();
-        self.inner.lock(py).process(&mut v);
-        Ok(PyArray1::from_vec(py, v))
-    }
+        /// One sample; ``dt`` (s) overrides the nominal step.
+        #[pyo3(signature = (x, dt=None))]
+        fn step(&self, py: Python<'_>, x: f64, dt: Option<f64>) -> f64 {
+            let mut f = self.inner.lock(py);
+            match dt {
+                Some(dt) => f.step_dt(x, dt),
+                None => f.step(x),
+            }
+        }
 
-    /// Current output (settable: start from a value instead of the first sample).
-    #[getter]
-    fn get_value(&self, py: Python<'_>) -> f64 {
-        self.inner.lock(py).value()
-    }
+        /// Filter a block (float64 array), continuing the state; returns a new array.
+        fn process<'py>(
+            &self,
+            py: Python<'py>,
+            x: &Bound<'py, PyAny>,
+        ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+            // convert first: no Python code runs while the lock is held
+            let mut v = crate::arrays::vector::<f64>("x", x)?.as_array().to_vec();
+            self.inner.lock(py).process(&mut v);
+            Ok(PyArray1::from_vec(py, v))
+        }
 
-    #[setter]
-    fn set_value(&self, py: Python<'_>, y: f64) {
-        self.inner.lock(py).set_value(y)
-    }
+        /// Current output (settable: start from a value instead of the first sample).
+        #[getter]
+        fn get_value(&self, py: Python<'_>) -> f64 {
+            self.inner.lock(py).value()
+        }
 
-    /// Corner frequency, Hz.
-    #[getter]
-    fn cutoff(&self, py: Python<'_>) -> f64 {
-        self.inner.lock(py).cutoff()
-    }
+        #[setter]
+        fn set_value(&self, py: Python<'_>, y: f64) {
+            self.inner.lock(py).set_value(y)
+        }
 
-    /// Fixed step, s.
-    #[getter]
-    fn dt(&self, py: Python<'_>) -> f64 {
-        self.inner.lock(py).dt()
-    }
+        /// Corner frequency, Hz.
+        #[getter]
+        fn cutoff(&self, py: Python<'_>) -> f64 {
+            self.inner.lock(py).cutoff()
+        }
 
-    /// Forget the state.
-    fn reset(&self, py: Python<'_>) {
-        self.inner.lock(py).reset()
-    }
+        /// Fixed step, s.
+        #[getter]
+        fn dt(&self, py: Python<'_>) -> f64 {
+            self.inner.lock(py).dt()
+        }
 
-    /// Save the filter's state (output, primed flag).
-    ///
-    /// Returns
-    /// -------
-    /// bytes
-    ///     A versioned, checksummed checkpoint for a ``LowPass1`` with the same ``cutoff``
-    ///     and ``dt``.
-    fn checkpoint<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        self.inner.checkpoint(py)
-    }
+        /// Forget the state.
+        fn reset(&self, py: Python<'_>) {
+            self.inner.lock(py).reset()
+        }
 
-    /// Resume from a checkpoint (bit-identical continuation).
-    ///
-    /// Parameters
-    /// ----------
-    /// state : bytes
-    ///     From :meth:`checkpoint` of a ``LowPass1`` with the same ``cutoff`` and ``dt``.
-    ///
-    /// Raises
-    /// ------
-    /// SelfsenseError (a ValueError)
-    ///     The checkpoint is refused (the filter is left unchanged).
-    fn restore(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        self.inner.restore("LowPass1.restore", state)
-    }
-
-    /// Pickle support: the checkpoint.
-    fn __getstate__<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        self.checkpoint(py)
-    }
-
-    /// Pickle support: restore the checkpoint.
-    fn __setstate__(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        self.restore(state)
-    }
-
-    /// Pickle support: the constructor's arguments.
-    fn __getnewargs_ex__<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
-        let f = *self.inner.lock(py);
-        Ok(((f.cutoff(), f.dt()).into_pyobject(py)?, PyDict::new(py)))
+        /// Pickle support: the constructor's arguments.
+        fn __getnewargs_ex__<'py>(
+            &self,
+            py: Python<'py>,
+        ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+            let f = *self.inner.lock(py);
+            Ok(((f.cutoff(), f.dt()).into_pyobject(py)?, PyDict::new(py)))
+        }
     }
 }
 
@@ -638,117 +605,105 @@ pub struct PyBiquad {
     inner: Shared<Biquad>,
 }
 
-#[pymethods]
-impl PyBiquad {
-    #[new]
-    fn new(b: [f64; 3], a: [f64; 2]) -> PyResult<Self> {
-        Ok(Self {
-            inner: Shared::new(Biquad::from_coefficients(b, a).py()?),
-        })
-    }
+resumable_pymethods! {
+    "Biquad",
+    checkpoint: {
+        /// Save the filter's state (its two delay registers).
+        ///
+        /// Returns
+        /// -------
+        /// bytes
+        ///     A versioned, checksummed checkpoint for a ``Biquad`` with the same coefficients.
+    },
+    restore: {
+        /// Resume from a checkpoint (bit-identical continuation).
+        ///
+        /// Parameters
+        /// ----------
+        /// state : bytes
+        ///     From :meth:`checkpoint` of a ``Biquad`` with the same coefficients.
+        ///
+        /// Raises
+        /// ------
+        /// SelfsenseError (a ValueError)
+        ///     The checkpoint is refused (the filter is left unchanged).
+    },
+    impl PyBiquad {
+        #[new]
+        fn new(b: [f64; 3], a: [f64; 2]) -> PyResult<Self> {
+            Ok(Self {
+                inner: Shared::new(Biquad::from_coefficients(b, a).py()?),
+            })
+        }
 
-    /// Low-pass at ``f0`` Hz, quality factor ``q`` (0.7071: Butterworth), sample rate ``fs`` Hz.
-    #[staticmethod]
-    fn lowpass(f0: f64, q: f64, fs: f64) -> PyResult<Self> {
-        Ok(Self {
-            inner: Shared::new(Biquad::lowpass(f0, q, fs).py()?),
-        })
-    }
+        /// Low-pass at ``f0`` Hz, quality factor ``q`` (0.7071: Butterworth), sample rate ``fs`` Hz.
+        #[staticmethod]
+        fn lowpass(f0: f64, q: f64, fs: f64) -> PyResult<Self> {
+            Ok(Self {
+                inner: Shared::new(Biquad::lowpass(f0, q, fs).py()?),
+            })
+        }
 
-    /// High-pass at ``f0`` Hz, quality factor ``q``, sample rate ``fs`` Hz.
-    #[staticmethod]
-    fn highpass(f0: f64, q: f64, fs: f64) -> PyResult<Self> {
-        Ok(Self {
-            inner: Shared::new(Biquad::highpass(f0, q, fs).py()?),
-        })
-    }
+        /// High-pass at ``f0`` Hz, quality factor ``q``, sample rate ``fs`` Hz.
+        #[staticmethod]
+        fn highpass(f0: f64, q: f64, fs: f64) -> PyResult<Self> {
+            Ok(Self {
+                inner: Shared::new(Biquad::highpass(f0, q, fs).py()?),
+            })
+        }
 
-    /// Band-pass (0 dB peak) at ``f0`` Hz, quality factor ``q``, sample rate ``fs`` Hz.
-    #[staticmethod]
-    fn bandpass(f0: f64, q: f64, fs: f64) -> PyResult<Self> {
-        Ok(Self {
-            inner: Shared::new(Biquad::bandpass(f0, q, fs).py()?),
-        })
-    }
+        /// Band-pass (0 dB peak) at ``f0`` Hz, quality factor ``q``, sample rate ``fs`` Hz.
+        #[staticmethod]
+        fn bandpass(f0: f64, q: f64, fs: f64) -> PyResult<Self> {
+            Ok(Self {
+                inner: Shared::new(Biquad::bandpass(f0, q, fs).py()?),
+            })
+        }
 
-    /// Notch at ``f0`` Hz, quality factor ``q``, sample rate ``fs`` Hz.
-    #[staticmethod]
-    fn notch(f0: f64, q: f64, fs: f64) -> PyResult<Self> {
-        Ok(Self {
-            inner: Shared::new(Biquad::notch(f0, q, fs).py()?),
-        })
-    }
+        /// Notch at ``f0`` Hz, quality factor ``q``, sample rate ``fs`` Hz.
+        #[staticmethod]
+        fn notch(f0: f64, q: f64, fs: f64) -> PyResult<Self> {
+            Ok(Self {
+                inner: Shared::new(Biquad::notch(f0, q, fs).py()?),
+            })
+        }
 
-    /// ``(b, a)``: ``(b0, b1, b2)`` and ``(a1, a2)``.
-    #[getter]
-    fn coefficients(&self, py: Python<'_>) -> ([f64; 3], [f64; 2]) {
-        self.inner.lock(py).coefficients()
-    }
+        /// ``(b, a)``: ``(b0, b1, b2)`` and ``(a1, a2)``.
+        #[getter]
+        fn coefficients(&self, py: Python<'_>) -> ([f64; 3], [f64; 2]) {
+            self.inner.lock(py).coefficients()
+        }
 
-    /// One sample.
-    fn step(&self, py: Python<'_>, x: f64) -> f64 {
-        self.inner.lock(py).step(x)
-    }
+        /// One sample.
+        fn step(&self, py: Python<'_>, x: f64) -> f64 {
+            self.inner.lock(py).step(x)
+        }
 
-    /// Filter a block (float64 array), continuing the state; returns a new array.
-    fn process<'py>(
-        &self,
-        py: Python<'py>,
-        x: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        // convert first: no Python code runs while the lock is held
-        let mut v = crate::arrays::vector::<f64>("x", x)?.as_array().to_vec();
-        self.inner.lock(py).process(&mut v);
-        Ok(PyArray1::from_vec(py, v))
-    }
+        /// Filter a block (float64 array), continuing the state; returns a new array.
+        fn process<'py>(
+            &self,
+            py: Python<'py>,
+            x: &Bound<'py, PyAny>,
+        ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+            // convert first: no Python code runs while the lock is held
+            let mut v = crate::arrays::vector::<f64>("x", x)?.as_array().to_vec();
+            self.inner.lock(py).process(&mut v);
+            Ok(PyArray1::from_vec(py, v))
+        }
 
-    /// Zero the state.
-    fn reset(&self, py: Python<'_>) {
-        self.inner.lock(py).reset()
-    }
+        /// Zero the state.
+        fn reset(&self, py: Python<'_>) {
+            self.inner.lock(py).reset()
+        }
 
-    /// Save the filter's state (its two delay registers).
-    ///
-    /// Returns
-    /// -------
-    /// bytes
-    ///     A versioned, checksummed checkpoint for a ``Biquad`` with the same coefficients.
-    fn checkpoint<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        self.inner.checkpoint(py)
-    }
-
-    /// Resume from a checkpoint (bit-identical continuation).
-    ///
-    /// Parameters
-    /// ----------
-    /// state : bytes
-    ///     From :meth:`checkpoint` of a ``Biquad`` with the same coefficients.
-    ///
-    /// Raises
-    /// ------
-    /// SelfsenseError (a ValueError)
-    ///     The checkpoint is refused (the filter is left unchanged).
-    fn restore(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        self.inner.restore("Biquad.restore", state)
-    }
-
-    /// Pickle support: the checkpoint.
-    fn __getstate__<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        self.checkpoint(py)
-    }
-
-    /// Pickle support: restore the checkpoint.
-    fn __setstate__(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        self.restore(state)
-    }
-
-    /// Pickle support: the constructor's arguments (the normalised coefficients).
-    fn __getnewargs_ex__<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
-        let (b, a) = self.inner.lock(py).coefficients();
-        Ok(((b, a).into_pyobject(py)?, PyDict::new(py)))
+        /// Pickle support: the constructor's arguments (the normalised coefficients).
+        fn __getnewargs_ex__<'py>(
+            &self,
+            py: Python<'py>,
+        ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+            let (b, a) = self.inner.lock(py).coefficients();
+            Ok(((b, a).into_pyobject(py)?, PyDict::new(py)))
+        }
     }
 }
 

@@ -1,11 +1,11 @@
 //! `PhaseDetector`: the streaming single-bin DFT demodulator.
 use crate::arrays::{with_frames, FramesSink, RELEASE_GIL_ABOVE};
 use crate::error::IntoPyResult;
-use crate::shared::Shared;
+use crate::error::{param_err, shape_err, type_err};
+use crate::shared::{resumable_pymethods, Shared};
 use numpy::{Complex64, PyArray1, PyArray2};
-use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict, PyString, PyTuple};
+use pyo3::types::{PyDict, PyString, PyTuple};
 use selfsense_core::demod::{Algorithm, DetectorConfig, Frames, PhaseDetector, Sample, WindowKind};
 
 /// Streaming single-bin DFT phase detector for ``channels`` channels in lockstep.
@@ -58,79 +58,77 @@ pub struct PyPhaseDetector {
 
 fn int_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<usize> {
     if obj.is_instance_of::<pyo3::types::PyBool>() || obj.is_instance_of::<pyo3::types::PyFloat>() {
-        return Err(PyTypeError::new_err(format!(
-            "{name} must be an integer, got {}",
-            obj.get_type().name()?
-        )));
+        return Err(type_err(
+            name,
+            format!("{name} must be an integer, got {}", obj.get_type().name()?),
+        ));
     }
     let v: i128 = obj
         .call_method0("__index__")
         .and_then(|i| i.extract())
         .map_err(|_| {
-            PyTypeError::new_err(format!(
-                "{name} must be an integer, got {}",
-                obj.get_type()
-                    .name()
-                    .map(|n| n.to_string())
-                    .unwrap_or_default()
-            ))
+            type_err(
+                name,
+                format!(
+                    "{name} must be an integer, got {}",
+                    obj.get_type()
+                        .name()
+                        .map(|n| n.to_string())
+                        .unwrap_or_default()
+                ),
+            )
         })?;
     usize::try_from(v).map_err(|_| {
-        PyValueError::new_err(format!(
-            "{name} = {v} is out of range: must be a non-negative integer"
-        ))
+        param_err(
+            name,
+            format!("{name} = {v} is out of range: must be a non-negative integer"),
+        )
     })
 }
 
 fn float_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
     if obj.is_instance_of::<pyo3::types::PyBool>() {
-        return Err(PyTypeError::new_err(format!(
-            "{name} must be a real number, got bool"
-        )));
+        return Err(type_err(
+            name,
+            format!("{name} must be a real number, got bool"),
+        ));
     }
     obj.extract::<f64>().map_err(|_| {
-        PyTypeError::new_err(format!(
-            "{name} must be a real number, got {}",
-            obj.get_type()
-                .name()
-                .map(|n| n.to_string())
-                .unwrap_or_default()
-        ))
+        type_err(
+            name,
+            format!(
+                "{name} must be a real number, got {}",
+                obj.get_type()
+                    .name()
+                    .map(|n| n.to_string())
+                    .unwrap_or_default()
+            ),
+        )
     })
 }
 
 pub(crate) fn parse_algorithm(s: &str) -> PyResult<Algorithm> {
-    match s.to_ascii_lowercase().as_str() {
-        "iq" | "table" | "table_iq" => Ok(Algorithm::TableIq),
-        "goertzel" => Ok(Algorithm::Goertzel),
-        _ => Err(PyValueError::new_err(format!(
-            "algorithm must be 'iq' or 'goertzel', got {s:?}"
-        ))),
-    }
+    s.parse()
+        .map_err(|e| param_err("algorithm", format!("{e}, got {s:?}")))
 }
 
 fn named_window(name: &str, beta: Option<f64>) -> PyResult<WindowKind> {
-    let k = match name.to_ascii_lowercase().as_str() {
-        "rect" | "rectangular" | "boxcar" => WindowKind::Rectangular,
-        "hann" | "hanning" => WindowKind::Hann,
-        "hamming" => WindowKind::Hamming,
-        "blackman" => WindowKind::Blackman,
-        "blackmanharris" | "blackman-harris" => WindowKind::BlackmanHarris,
-        "flattop" | "flat-top" => WindowKind::FlatTop,
-        "kaiser" => match beta {
-            Some(b) => WindowKind::Kaiser(b),
-            None => return Err(PyValueError::new_err("window 'kaiser' needs its beta: pass window=('kaiser', beta)")),
-        },
-        _ => {
-            return Err(PyValueError::new_err(format!(
-                "window must be one of 'rect', 'hann', 'hamming', 'blackman', 'blackmanharris', 'flattop', ('kaiser', beta) or an array of weights, got {name:?}"
-            )))
-        }
-    };
-    if beta.is_some() && !matches!(k, WindowKind::Kaiser(_)) {
-        return Err(PyValueError::new_err(format!(
-            "window {name:?} takes no parameter"
-        )));
+    if name.eq_ignore_ascii_case("kaiser") {
+        return beta.map(WindowKind::Kaiser).ok_or_else(|| {
+            param_err(
+                "window",
+                "window 'kaiser' needs its beta: pass window=('kaiser', beta)",
+            )
+        });
+    }
+    let k: WindowKind = name
+        .parse()
+        .map_err(|e| param_err("window", format!("{e}, got {name:?}")))?;
+    if beta.is_some() {
+        return Err(param_err(
+            "window",
+            format!("window {name:?} takes no parameter"),
+        ));
     }
     Ok(k)
 }
@@ -164,301 +162,289 @@ fn kind_name(k: WindowKind) -> String {
     }
 }
 
-#[pymethods]
-impl PyPhaseDetector {
-    #[new]
-    #[pyo3(signature = (f, fs, window_length, hop=None, channels=None, algorithm=None, window=None))]
-    fn new(
-        f: &Bound<'_, PyAny>,
-        fs: &Bound<'_, PyAny>,
-        window_length: &Bound<'_, PyAny>,
-        hop: Option<&Bound<'_, PyAny>>,
-        channels: Option<&Bound<'_, PyAny>>,
-        algorithm: Option<&Bound<'_, PyAny>>,
-        window: Option<&Bound<'_, PyAny>>,
-    ) -> PyResult<Self> {
-        let algorithm = match algorithm {
-            None => Algorithm::TableIq,
-            Some(a) => match a.cast::<PyString>() {
-                Ok(s) => parse_algorithm(&s.to_str()?)?,
-                Err(_) => {
-                    return Err(PyTypeError::new_err(format!(
-                        "algorithm must be a string, 'iq' or 'goertzel', got {}",
-                        a.get_type()
-                            .name()
-                            .map(|n| n.to_string())
-                            .unwrap_or_default()
-                    )))
-                }
-            },
-        };
-        let window_len = int_arg(window_length, "window_length")?;
-        let cfg = DetectorConfig {
-            f: float_arg(f, "f")?,
-            fs: float_arg(fs, "fs")?,
-            window_len,
-            hop: match hop {
-                Some(h) if !h.is_none() => int_arg(h, "hop")?,
-                _ => window_len,
-            },
-            channels: match channels {
-                Some(c) if !c.is_none() => int_arg(c, "channels")?,
-                _ => 2,
-            },
-            algorithm,
-            window: WindowKind::Rectangular,
-        };
-        let Some(w) = window.filter(|w| !w.is_none()) else {
-            return Ok(Self {
-                inner: Shared::new(PhaseDetector::new(cfg).py()?),
-                window_name: "rect".into(),
-                weights: None,
-            });
-        };
-        if let Some(kind) = window_kind(w)? {
-            let inner = PhaseDetector::new(DetectorConfig {
-                window: kind,
-                ..cfg
-            })
-            .py()?;
-            return Ok(Self {
+resumable_pymethods! {
+    "PhaseDetector",
+    checkpoint: {
+        /// Save the detector's state: stream position and every open window's accumulators.
+        ///
+        /// Returns
+        /// -------
+        /// bytes
+        ///     A versioned, checksummed checkpoint (format version
+        ///     ``selfsense._core.STATE_VERSION``). It does not hold the configuration: restore
+        ///     it into a detector built with the same parameters (its fingerprint is checked).
+        ///
+        /// Examples
+        /// --------
+        /// >>> import numpy as np
+        /// >>> from selfsense import PhaseDetector
+        /// >>> x = np.cos(2 * np.pi * 0.01 * np.arange(2500))[:, None] * [1.0, 0.5]
+        /// >>> a = PhaseDetector(10e3, 1e6, 1000)
+        /// >>> z1 = a.process(x[:1234])
+        /// >>> b = PhaseDetector(10e3, 1e6, 1000)
+        /// >>> b.restore(a.checkpoint())
+        /// >>> bool(np.array_equal(b.process(x[1234:]), a.process(x[1234:])))
+        /// True
+    },
+    restore: {
+        /// Resume from a checkpoint: the next sample fed continues the saved stream, and the
+        /// phasors are bit-identical to those of the detector that was saved.
+        ///
+        /// Parameters
+        /// ----------
+        /// state : bytes
+        ///     From :meth:`checkpoint` of a detector with the same parameters.
+        ///
+        /// Raises
+        /// ------
+        /// SelfsenseError (a ValueError)
+        ///     Not a checkpoint, corrupted, another format version or kind of object, a
+        ///     differently configured detector, or inconsistent values; the detector is then
+        ///     left unchanged.
+    },
+    impl PyPhaseDetector {
+        #[new]
+        #[pyo3(signature = (f, fs, window_length, hop=None, channels=None, algorithm=None, window=None))]
+        fn new(
+            f: &Bound<'_, PyAny>,
+            fs: &Bound<'_, PyAny>,
+            window_length: &Bound<'_, PyAny>,
+            hop: Option<&Bound<'_, PyAny>>,
+            channels: Option<&Bound<'_, PyAny>>,
+            algorithm: Option<&Bound<'_, PyAny>>,
+            window: Option<&Bound<'_, PyAny>>,
+        ) -> PyResult<Self> {
+            let algorithm = match algorithm {
+                None => Algorithm::TableIq,
+                Some(a) => match a.cast::<PyString>() {
+                    Ok(s) => parse_algorithm(&s.to_str()?)?,
+                    Err(_) => {
+                        return Err(type_err("algorithm", format!(
+                            "algorithm must be a string, 'iq' or 'goertzel', got {}",
+                            a.get_type()
+                                .name()
+                                .map(|n| n.to_string())
+                                .unwrap_or_default()
+                        )))
+                    }
+                },
+            };
+            let window_len = int_arg(window_length, "window_length")?;
+            let cfg = DetectorConfig {
+                f: float_arg(f, "f")?,
+                fs: float_arg(fs, "fs")?,
+                window_len,
+                hop: match hop {
+                    Some(h) if !h.is_none() => int_arg(h, "hop")?,
+                    _ => window_len,
+                },
+                channels: match channels {
+                    Some(c) if !c.is_none() => int_arg(c, "channels")?,
+                    _ => 2,
+                },
+                algorithm,
+                window: WindowKind::Rectangular,
+            };
+            let Some(w) = window.filter(|w| !w.is_none()) else {
+                return Ok(Self {
+                    inner: Shared::new(PhaseDetector::new(cfg).py()?),
+                    window_name: "rect".into(),
+                    weights: None,
+                });
+            };
+            if let Some(kind) = window_kind(w)? {
+                let inner = PhaseDetector::new(DetectorConfig {
+                    window: kind,
+                    ..cfg
+                })
+                .py()?;
+                return Ok(Self {
+                    inner: Shared::new(inner),
+                    window_name: kind_name(kind),
+                    weights: None,
+                });
+            }
+            let arr = w
+                .py()
+                .import("numpy")?
+                .call_method1("asarray", (w, "float64"))
+                .map_err(|_| {
+                    type_err("window",
+                        "window must be a name, ('kaiser', beta) or a 1-D array of weights",
+                    )
+                })?;
+            let ndim: usize = arr.getattr("ndim")?.extract()?;
+            if ndim != 1 {
+                return Err(shape_err("window", format!(
+                    "window must be a name, ('kaiser', beta) or a 1-D array of weights, got a {ndim}-D array"
+                )));
+            }
+            let weights: Vec<f64> = arr.extract()?;
+            let inner = PhaseDetector::with_weights(cfg, &weights).py()?;
+            Ok(Self {
                 inner: Shared::new(inner),
-                window_name: kind_name(kind),
-                weights: None,
-            });
+                window_name: "custom".into(),
+                weights: Some(weights),
+            })
         }
-        let arr = w
-            .py()
-            .import("numpy")?
-            .call_method1("asarray", (w, "float64"))
-            .map_err(|_| {
-                PyTypeError::new_err(
-                    "window must be a name, ('kaiser', beta) or a 1-D array of weights",
-                )
-            })?;
-        let ndim: usize = arr.getattr("ndim")?.extract()?;
-        if ndim != 1 {
-            return Err(PyValueError::new_err(format!(
-                "window must be a name, ('kaiser', beta) or a 1-D array of weights, got a {ndim}-D array"
-            )));
+
+        /// Feed a block of samples and return the phasors of the windows it completes.
+        ///
+        /// Parameters
+        /// ----------
+        /// x : ndarray or sequence of ndarray
+        ///     Samples shaped ``(n, channels)`` (or ``(n,)`` for one channel), or a list/tuple
+        ///     of ``channels`` 1-D arrays of equal length. dtype int16, uint16, int32, uint32
+        ///     (raw ADC codes), float32 or float64 (volts); borrowed without a copy when the
+        ///     strides allow. Any ``n >= 0``.
+        ///
+        /// Returns
+        /// -------
+        /// ndarray of complex128, shape (m, channels)
+        ///     One phasor per completed window and channel, in input units and radians.
+        ///
+        /// Raises
+        /// ------
+        /// SelfsenseError (a ValueError)
+        ///     Wrong channel count, or NaN/inf in float input (the detector's state is then
+        ///     left unchanged).
+        /// TypeError
+        ///     Unsupported dtype.
+        fn process<'py>(
+            &self,
+            py: Python<'py>,
+            x: &Bound<'py, PyAny>,
+        ) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
+            let channels = self.cfg(py).channels;
+            with_frames(
+                x,
+                channels,
+                &mut Feed {
+                    py,
+                    det: &self.inner,
+                },
+            )
         }
-        let weights: Vec<f64> = arr.extract()?;
-        let inner = PhaseDetector::with_weights(cfg, &weights).py()?;
-        Ok(Self {
-            inner: Shared::new(inner),
-            window_name: "custom".into(),
-            weights: Some(weights),
-        })
-    }
 
-    /// Feed a block of samples and return the phasors of the windows it completes.
-    ///
-    /// Parameters
-    /// ----------
-    /// x : ndarray or sequence of ndarray
-    ///     Samples shaped ``(n, channels)`` (or ``(n,)`` for one channel), or a list/tuple
-    ///     of ``channels`` 1-D arrays of equal length. dtype int16, uint16, int32, uint32
-    ///     (raw ADC codes), float32 or float64 (volts); borrowed without a copy when the
-    ///     strides allow. Any ``n >= 0``.
-    ///
-    /// Returns
-    /// -------
-    /// ndarray of complex128, shape (m, channels)
-    ///     One phasor per completed window and channel, in input units and radians.
-    ///
-    /// Raises
-    /// ------
-    /// SelfsenseError (a ValueError)
-    ///     Wrong channel count, or NaN/inf in float input (the detector's state is then
-    ///     left unchanged).
-    /// TypeError
-    ///     Unsupported dtype.
-    fn process<'py>(
-        &self,
-        py: Python<'py>,
-        x: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
-        let channels = self.cfg(py).channels;
-        with_frames(
-            x,
-            channels,
-            &mut Feed {
-                py,
-                det: &self.inner,
-            },
-        )
-    }
-
-    /// Number of windows that feeding ``n`` more samples would emit.
-    fn outputs_for(&self, n: &Bound<'_, PyAny>) -> PyResult<usize> {
-        let py = n.py();
-        let n = int_arg(n, "n")?;
-        let det = self.inner.lock(py);
-        if det.samples_seen().checked_add(n as u64).is_none() {
-            return Err(PyValueError::new_err(format!(
-                "n = {n} is out of range: samples_seen + n must be below 2^64"
-            )));
+        /// Number of windows that feeding ``n`` more samples would emit.
+        fn outputs_for(&self, n: &Bound<'_, PyAny>) -> PyResult<usize> {
+            let py = n.py();
+            let n = int_arg(n, "n")?;
+            let det = self.inner.lock(py);
+            if det.samples_seen().checked_add(n as u64).is_none() {
+                return Err(param_err("n", format!(
+                    "n = {n} is out of range: samples_seen + n must be below 2^64"
+                )));
+            }
+            Ok(det.outputs_for(n))
         }
-        Ok(det.outputs_for(n))
-    }
 
-    /// First absolute sample index covered by window ``k`` (``k * hop``).
-    fn window_start(&self, k: &Bound<'_, PyAny>) -> PyResult<u64> {
-        let py = k.py();
-        let k = int_arg(k, "k")?;
-        self.inner.lock(py).window_start(k as u64).ok_or_else(|| {
-            PyValueError::new_err(format!(
-                "k = {k} is out of range: k * hop must be below 2^64"
-            ))
-        })
-    }
+        /// First absolute sample index covered by window ``k`` (``k * hop``).
+        fn window_start(&self, k: &Bound<'_, PyAny>) -> PyResult<u64> {
+            let py = k.py();
+            let k = int_arg(k, "k")?;
+            self.inner.lock(py).window_start(k as u64).ok_or_else(|| {
+                param_err("k", format!(
+                    "k = {k} is out of range: k * hop must be below 2^64"
+                ))
+            })
+        }
 
-    /// Forget the stream: the next sample fed is sample 0 again.
-    fn reset(&self, py: Python<'_>) {
-        self.inner.lock(py).reset();
-    }
+        /// Forget the stream: the next sample fed is sample 0 again.
+        fn reset(&self, py: Python<'_>) {
+            self.inner.lock(py).reset();
+        }
 
-    /// Samples (per channel) fed so far.
-    #[getter]
-    fn samples_seen(&self, py: Python<'_>) -> u64 {
-        self.inner.lock(py).samples_seen()
-    }
+        /// Samples (per channel) fed so far.
+        #[getter]
+        fn samples_seen(&self, py: Python<'_>) -> u64 {
+            self.inner.lock(py).samples_seen()
+        }
 
-    /// Windows emitted so far.
-    #[getter]
-    fn windows_emitted(&self, py: Python<'_>) -> u64 {
-        self.inner.lock(py).windows_emitted()
-    }
+        /// Windows emitted so far.
+        #[getter]
+        fn windows_emitted(&self, py: Python<'_>) -> u64 {
+            self.inner.lock(py).windows_emitted()
+        }
 
-    /// Sensing frequency, Hz.
-    #[getter]
-    fn f(&self, py: Python<'_>) -> f64 {
-        self.cfg(py).f
-    }
+        /// Sensing frequency, Hz.
+        #[getter]
+        fn f(&self, py: Python<'_>) -> f64 {
+            self.cfg(py).f
+        }
 
-    /// Sample rate, Hz.
-    #[getter]
-    fn fs(&self, py: Python<'_>) -> f64 {
-        self.cfg(py).fs
-    }
+        /// Sample rate, Hz.
+        #[getter]
+        fn fs(&self, py: Python<'_>) -> f64 {
+            self.cfg(py).fs
+        }
 
-    /// Window length, samples.
-    #[getter]
-    fn window_length(&self, py: Python<'_>) -> usize {
-        self.cfg(py).window_len
-    }
+        /// Window length, samples.
+        #[getter]
+        fn window_length(&self, py: Python<'_>) -> usize {
+            self.cfg(py).window_len
+        }
 
-    /// Hop between window starts, samples.
-    #[getter]
-    fn hop(&self, py: Python<'_>) -> usize {
-        self.cfg(py).hop
-    }
+        /// Hop between window starts, samples.
+        #[getter]
+        fn hop(&self, py: Python<'_>) -> usize {
+            self.cfg(py).hop
+        }
 
-    /// Number of channels.
-    #[getter]
-    fn channels(&self, py: Python<'_>) -> usize {
-        self.cfg(py).channels
-    }
+        /// Number of channels.
+        #[getter]
+        fn channels(&self, py: Python<'_>) -> usize {
+            self.cfg(py).channels
+        }
 
-    /// ``"iq"`` or ``"goertzel"``.
-    #[getter]
-    fn algorithm(&self, py: Python<'_>) -> &'static str {
-        algorithm_name(self.cfg(py).algorithm)
-    }
+        /// ``"iq"`` or ``"goertzel"``.
+        #[getter]
+        fn algorithm(&self, py: Python<'_>) -> &'static str {
+            self.cfg(py).algorithm.name()
+        }
 
-    /// The window's name (``"custom"`` for caller-given weights).
-    #[getter]
-    fn window(&self) -> String {
-        self.window_name.clone()
-    }
+        /// The window's name (``"custom"`` for caller-given weights).
+        #[getter]
+        fn window(&self) -> String {
+            self.window_name.clone()
+        }
 
-    /// Save the detector's state: stream position and every open window's accumulators.
-    ///
-    /// Returns
-    /// -------
-    /// bytes
-    ///     A versioned, checksummed checkpoint (format version
-    ///     ``selfsense._core.STATE_VERSION``). It does not hold the configuration: restore
-    ///     it into a detector built with the same parameters (its fingerprint is checked).
-    ///
-    /// Examples
-    /// --------
-    /// >>> import numpy as np
-    /// >>> from selfsense import PhaseDetector
-    /// >>> x = np.cos(2 * np.pi * 0.01 * np.arange(2500))[:, None] * [1.0, 0.5]
-    /// >>> a = PhaseDetector(10e3, 1e6, 1000)
-    /// >>> z1 = a.process(x[:1234])
-    /// >>> b = PhaseDetector(10e3, 1e6, 1000)
-    /// >>> b.restore(a.checkpoint())
-    /// >>> bool(np.array_equal(b.process(x[1234:]), a.process(x[1234:])))
-    /// True
-    fn checkpoint<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        self.inner.checkpoint(py)
-    }
+        /// Pickle support: the constructor's arguments.
+        fn __getnewargs_ex__<'py>(
+            &self,
+            py: Python<'py>,
+        ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+            let c = self.cfg(py);
+            let window = match &self.weights {
+                Some(w) => PyArray1::from_slice(py, w).into_any(),
+                None => window_obj(py, c.window)?,
+            };
+            let args = (
+                c.f,
+                c.fs,
+                c.window_len,
+                c.hop,
+                c.channels,
+                c.algorithm.name(),
+                window,
+            )
+                .into_pyobject(py)?;
+            Ok((args, PyDict::new(py)))
+        }
 
-    /// Resume from a checkpoint: the next sample fed continues the saved stream, and the
-    /// phasors are bit-identical to those of the detector that was saved.
-    ///
-    /// Parameters
-    /// ----------
-    /// state : bytes
-    ///     From :meth:`checkpoint` of a detector with the same parameters.
-    ///
-    /// Raises
-    /// ------
-    /// SelfsenseError (a ValueError)
-    ///     Not a checkpoint, corrupted, another format version or kind of object, a
-    ///     differently configured detector, or inconsistent values; the detector is then
-    ///     left unchanged.
-    fn restore(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        self.inner.restore("PhaseDetector.restore", state)
-    }
-
-    /// Pickle support: the checkpoint.
-    fn __getstate__<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        self.checkpoint(py)
-    }
-
-    /// Pickle support: restore the checkpoint.
-    fn __setstate__(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        self.restore(state)
-    }
-
-    /// Pickle support: the constructor's arguments.
-    fn __getnewargs_ex__<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
-        let c = self.cfg(py);
-        let window = match &self.weights {
-            Some(w) => PyArray1::from_slice(py, w).into_any(),
-            None => window_obj(py, c.window)?,
-        };
-        let args = (
-            c.f,
-            c.fs,
-            c.window_len,
-            c.hop,
-            c.channels,
-            algorithm_name(c.algorithm),
-            window,
-        )
-            .into_pyobject(py)?;
-        Ok((args, PyDict::new(py)))
-    }
-
-    fn __repr__(&self, py: Python<'_>) -> String {
-        let c = self.cfg(py);
-        format!(
-            "PhaseDetector(f={:?}, fs={:?}, window_length={}, hop={}, channels={}, algorithm='{}', window={})",
-            c.f,
-            c.fs,
-            c.window_len,
-            c.hop,
-            c.channels,
-            algorithm_name(c.algorithm),
-            if self.window_name.starts_with('(') { self.window_name.clone() } else { format!("'{}'", self.window_name) }
-        )
+        fn __repr__(&self, py: Python<'_>) -> String {
+            let c = self.cfg(py);
+            format!(
+                "PhaseDetector(f={:?}, fs={:?}, window_length={}, hop={}, channels={}, algorithm='{}', window={})",
+                c.f,
+                c.fs,
+                c.window_len,
+                c.hop,
+                c.channels,
+                c.algorithm.name(),
+                if self.window_name.starts_with('(') { self.window_name.clone() } else { format!("'{}'", self.window_name) }
+            )
+        }
     }
 }
 
@@ -490,15 +476,8 @@ impl<'py> FramesSink for Feed<'_, 'py> {
         };
         let m = buf.len() / c;
         let arr = numpy::ndarray::Array2::from_shape_vec((m, c), buf)
-            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+            .map_err(|e| shape_err("x", e.to_string()))?;
         Ok(PyArray2::from_owned_array(self.py, arr))
-    }
-}
-
-fn algorithm_name(a: Algorithm) -> &'static str {
-    match a {
-        Algorithm::TableIq => "iq",
-        Algorithm::Goertzel => "goertzel",
     }
 }
 

@@ -1,9 +1,9 @@
 //! `identify_impedance`: the multi-tone fit of `Rs`, `Ca`, `G` (conversions only).
+use crate::error::shape_err;
 use crate::error::IntoPyResult;
 use numpy::{
     Complex64, PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
 };
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use selfsense_core::identify::{FitOptions, FitOutput, FitStatus, Identifier};
@@ -40,19 +40,22 @@ fn identify_impedance<'py>(
     let shape = zt.shape();
     let (n, k) = (shape[0], shape[1]);
     if k != id.tones() {
-        return Err(PyValueError::new_err(format!(
-            "zt must be shaped (n, K) with K = {} tones, got {:?}",
-            id.tones(),
-            shape
-        )));
+        return Err(shape_err(
+            "zt",
+            format!(
+                "zt must be shaped (n, K) with K = {} tones, got {:?}",
+                id.tones(),
+                shape
+            ),
+        ));
     }
     let zs = zt
         .as_slice()
-        .map_err(|_| PyValueError::new_err("zt must be C-contiguous"))?;
+        .map_err(|_| shape_err("zt", "zt must be C-contiguous"))?;
     let sig = match &sigma {
         Some(s) => Some(
             s.as_slice()
-                .map_err(|_| PyValueError::new_err("sigma must be C-contiguous"))?,
+                .map_err(|_| shape_err("sigma", "sigma must be C-contiguous"))?,
         ),
         None => None,
     };

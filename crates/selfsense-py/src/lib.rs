@@ -12,6 +12,7 @@ mod demod;
 mod error;
 mod identify;
 mod pipeline;
+mod records;
 mod shared;
 mod sim;
 mod solve;

@@ -2,39 +2,37 @@
 use crate::arrays::{with_frames, FramesSink, RELEASE_GIL_ABOVE};
 use crate::calibrate::PyCalibrationMap;
 use crate::chain::{chain, ChainArgs};
-use crate::control::pid_kwargs;
+use crate::control::{parse_aw, pid_kwargs};
 use crate::demod::{parse_algorithm, window_kind, window_obj};
+use crate::error::refused;
 use crate::error::IntoPyResult;
-use crate::shared::{refused, state_arg, to_bytes, Shared};
+use crate::error::{param_err, shape_err, type_err};
+use crate::records::{self, Row};
+use crate::shared::{resumable_pymethods, state_arg, to_bytes, Options, Shared};
 use crate::solve::parse_method;
-use numpy::{PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray3};
-use pyo3::exceptions::{PyTypeError, PyValueError};
+use numpy::{PyArray1, PyArrayDescr, PyArrayDyn, PyArrayMethods, PyReadonlyArray3};
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict, PyList, PyTuple};
+use pyo3::types::{PyDict, PyList, PyTuple};
 use selfsense_core::calibrate::CalibrationMap;
 use selfsense_core::circuit::{Circuit, Supply};
-use selfsense_core::control::{AntiWindup, PidConfig};
+use selfsense_core::control::PidConfig;
 use selfsense_core::demod::{DetectorConfig, Frames, Sample, WindowKind};
 use selfsense_core::health::HealthConfig;
 use selfsense_core::pipeline::{process_batch, Pipeline, PipelineConfig, WindowRecord};
 use selfsense_core::state::{Checkpoint, PipelineState};
 
-const NREC: usize = WindowRecord::FIELDS.len();
+/// The `pid` dict of `Pipeline`: `kp`, `ki`, `kd` and any other keyword of `Pid` but
+/// `dt` (the pipeline's update period), checked and typed when it is extracted.
+#[derive(Clone, Copy)]
+struct PidArg {
+    /// Every field but `dt` and `tt` as given (defaults for the missing ones).
+    cfg: PidConfig,
+    /// `tt` if given (default: the update period).
+    tt: Option<f64>,
+}
 
-fn pid_arg(d: Option<&Bound<'_, PyDict>>, dt: f64) -> PyResult<Option<PidConfig>> {
-    let Some(d) = d else { return Ok(None) };
-    let get = |k: &str| -> PyResult<Option<f64>> {
-        d.get_item(k)?
-            .map(|v| {
-                v.extract::<f64>()
-                    .map_err(|_| PyTypeError::new_err(format!("pid[{k:?}] must be a number")))
-            })
-            .transpose()
-    };
-    let need = |k: &str| -> PyResult<f64> {
-        get(k)?.ok_or_else(|| PyValueError::new_err(format!("pid needs {k:?}")))
-    };
-    let known = [
+impl PidArg {
+    const KNOWN: [&'static str; 13] = [
         "kp",
         "ki",
         "kd",
@@ -49,45 +47,49 @@ fn pid_arg(d: Option<&Bound<'_, PyDict>>, dt: f64) -> PyResult<Option<PidConfig>
         "anti_windup",
         "tt",
     ];
-    for k in d.keys() {
-        let k: String = k.extract()?;
-        if !known.contains(&k.as_str()) {
-            return Err(PyValueError::new_err(format!(
-                "pid: unknown parameter {k:?}; known: {known:?}"
-            )));
+
+    /// The controller's configuration at update period `dt`.
+    fn config(self, dt: f64) -> PidConfig {
+        PidConfig {
+            dt,
+            tt: self.tt.unwrap_or(dt),
+            ..self.cfg
         }
     }
-    let mut c = PidConfig::new(need("kp")?, need("ki")?, need("kd")?, dt);
-    macro_rules! opt {
-        ($f:ident) => {
-            if let Some(v) = get(stringify!($f))? {
-                c.$f = v;
-            }
+}
+
+impl<'py> FromPyObject<'_, 'py> for PidArg {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'_, 'py, PyAny>) -> PyResult<Self> {
+        let o = Options::new("pid", &obj, &Self::KNOWN)?;
+        let num = |k: &str| o.get::<f64>(k, "a number");
+        let need = |k: &str| -> PyResult<f64> {
+            num(k)?.ok_or_else(|| param_err("pid", format!("pid needs {k:?}")))
         };
-    }
-    opt!(tf);
-    opt!(b);
-    opt!(c);
-    opt!(out_min);
-    opt!(out_max);
-    opt!(int_min);
-    opt!(int_max);
-    opt!(slew);
-    opt!(tt);
-    if let Some(a) = d.get_item("anti_windup")? {
-        let s: String = a.extract()?;
-        c.anti_windup = match s.as_str() {
-            "conditional" => AntiWindup::Conditional,
-            "back_calculation" => AntiWindup::BackCalculation,
-            "none" => AntiWindup::None,
-            _ => {
-                return Err(PyValueError::new_err(format!(
-                "pid['anti_windup'] must be 'conditional', 'back_calculation' or 'none', got {s:?}"
-            )))
+        let mut c = PidConfig::new(need("kp")?, need("ki")?, need("kd")?, f64::NAN);
+        for (k, field) in [
+            ("tf", &mut c.tf),
+            ("b", &mut c.b),
+            ("c", &mut c.c),
+            ("out_min", &mut c.out_min),
+            ("out_max", &mut c.out_max),
+            ("int_min", &mut c.int_min),
+            ("int_max", &mut c.int_max),
+            ("slew", &mut c.slew),
+        ] {
+            if let Some(v) = num(k)? {
+                *field = v;
             }
-        };
+        }
+        if let Some(a) = o.get::<String>("anti_windup", "a string")? {
+            c.anti_windup = parse_aw(&a)?;
+        }
+        Ok(PidArg {
+            cfg: c,
+            tt: num("tt")?,
+        })
     }
-    Ok(Some(c))
 }
 
 /// The real-valued fields of `HealthConfig`, by name (one list for reading and writing).
@@ -115,50 +117,58 @@ const HEALTH_F64: [(&str, fn(&mut HealthConfig) -> &mut f64); 20] = [
     ("ramp_rate", |c| &mut c.ramp_rate),
 ];
 
-/// A health-monitor configuration from a dict of `HealthConfig` fields (missing: default).
-fn health_arg(d: Option<&Bound<'_, PyDict>>) -> PyResult<Option<HealthConfig>> {
-    let Some(d) = d else { return Ok(None) };
-    let mut c = HealthConfig::default();
-    for (k, v) in d.iter() {
-        let k: String = k.extract()?;
-        if let Some((_, field)) = HEALTH_F64.iter().find(|(n, _)| *n == k) {
-            *field(&mut c) = v
-                .extract::<f64>()
-                .map_err(|_| PyTypeError::new_err(format!("health[{k:?}] must be a number")))?;
-            continue;
-        }
-        let count = || -> PyResult<u32> {
-            v.extract::<u32>().map_err(|_| {
-                PyTypeError::new_err(format!("health[{k:?}] must be a non-negative integer"))
-            })
-        };
-        let mask = || -> PyResult<u16> {
-            v.extract::<u16>().map_err(|_| {
-                PyTypeError::new_err(format!("health[{k:?}] must be a 16-bit fault mask"))
-            })
-        };
-        match k.as_str() {
-            "baseline_windows" => c.baseline_windows = count()?,
-            "leak_windows" => c.leak_windows = count()?,
-            "clear_windows" => c.clear_windows = count()?,
-            "hold_mask" => c.hold_mask = mask()?,
-            "safe_mask" => c.safe_mask = mask()?,
-            "latch" => {
-                c.latch = v
-                    .extract::<bool>()
-                    .map_err(|_| PyTypeError::new_err("health['latch'] must be a bool"))?
-            }
-            _ => {
-                return Err(PyValueError::new_err(format!(
-                    "health: unknown parameter {k:?}"
-                )))
-            }
-        }
-    }
-    Ok(Some(c))
+/// A health-monitor configuration from a dict of `HealthConfig` fields (missing:
+/// default), checked and typed when it is extracted.
+struct HealthArg(HealthConfig);
+
+impl HealthArg {
+    const COUNTS: [&'static str; 3] = ["baseline_windows", "leak_windows", "clear_windows"];
+    const MASKS: [&'static str; 2] = ["hold_mask", "safe_mask"];
 }
 
-/// The dict `health_arg` reads back into `c` (for pickling).
+impl<'py> FromPyObject<'_, 'py> for HealthArg {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'_, 'py, PyAny>) -> PyResult<Self> {
+        let known: Vec<&str> = HEALTH_F64
+            .iter()
+            .map(|(n, _)| *n)
+            .chain(Self::COUNTS)
+            .chain(Self::MASKS)
+            .chain(["latch"])
+            .collect();
+        let o = Options::new("health", &obj, &known)?;
+        let mut c = HealthConfig::default();
+        for (k, field) in HEALTH_F64.iter() {
+            if let Some(v) = o.get::<f64>(k, "a number")? {
+                *field(&mut c) = v;
+            }
+        }
+        for (k, field) in Self::COUNTS.into_iter().zip([
+            &mut c.baseline_windows,
+            &mut c.leak_windows,
+            &mut c.clear_windows,
+        ]) {
+            if let Some(v) = o.get::<u32>(k, "a non-negative integer")? {
+                *field = v;
+            }
+        }
+        for (k, field) in Self::MASKS
+            .into_iter()
+            .zip([&mut c.hold_mask, &mut c.safe_mask])
+        {
+            if let Some(v) = o.get::<u16>(k, "a 16-bit fault mask")? {
+                *field = v;
+            }
+        }
+        if let Some(v) = o.get::<bool>("latch", "a bool")? {
+            c.latch = v;
+        }
+        Ok(HealthArg(c))
+    }
+}
+
+/// The dict `HealthArg` reads back into `c` (for pickling).
 fn health_dict<'py>(py: Python<'py>, c: &HealthConfig) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let mut c = *c;
@@ -294,300 +304,322 @@ impl PipelineArgs {
     }
 }
 
-#[pymethods]
-impl PyPipeline {
-    #[new]
-    #[pyo3(signature = (f, fs, window_length, hop=None, *, circuit, supply, method="phasor", estimate="rs",
-                        chain_vnet=None, chain_vm=None, calibration=None, filter_cutoff=None, pid=None,
-                        algorithm="iq", window=None, extra_tones=vec![], health=None))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        f: f64,
-        fs: f64,
-        window_length: usize,
-        hop: Option<usize>,
-        circuit: (f64, f64, f64, f64),
-        supply: (f64, f64, f64),
-        method: &str,
-        estimate: &str,
-        chain_vnet: Option<ChainArgs>,
-        chain_vm: Option<ChainArgs>,
-        calibration: Option<PyRef<'_, PyCalibrationMap>>,
-        filter_cutoff: Option<f64>,
-        pid: Option<&Bound<'_, PyDict>>,
-        algorithm: &str,
-        window: Option<&Bound<'_, PyAny>>,
-        extra_tones: Vec<f64>,
-        health: Option<&Bound<'_, PyDict>>,
-    ) -> PyResult<Self> {
-        let hop = hop.unwrap_or(window_length);
-        let window = match window {
-            None => WindowKind::Rectangular,
-            Some(w) => window_kind(w)?
-                .ok_or_else(|| PyTypeError::new_err("window must be a name or ('kaiser', beta)"))?,
-        };
-        let detector = DetectorConfig {
-            f,
-            fs,
-            window_len: window_length,
-            hop,
-            channels: 2,
-            algorithm: parse_algorithm(algorithm)?,
-            window,
-        };
-        let (rm, ct, rs, rp) = circuit;
-        let (rps, rpp, cf) = supply;
-        let pid = pid_arg(pid, hop as f64 / fs)?;
-        let calibration = calibration.map(|c| c.inner);
-        let args = PipelineArgs {
-            f,
-            fs,
-            window_length,
-            hop,
-            circuit,
-            supply,
-            method: method.to_string(),
-            estimate: estimate.to_string(),
-            chain_vnet,
-            chain_vm,
-            calibration,
-            filter_cutoff,
-            pid,
-            algorithm: algorithm.to_string(),
-            window,
-            extra_tones: extra_tones.clone(),
-            health: health_arg(health)?,
-        };
-        let cfg = PipelineConfig {
-            detector,
-            chain_vnet: chain_vnet.map(chain).transpose()?,
-            chain_vm: chain_vm.map(chain).transpose()?,
-            circuit: Circuit { rm, ct, rs, rp },
-            supply: Supply { rps, rpp, cf },
-            method: parse_method(method, estimate)?,
-            calibration,
-            filter_cutoff,
-            pid,
-            extra_tones,
-        };
-        let mut inner = Pipeline::new(&cfg).py()?;
-        inner.set_health(args.health).py()?;
-        Ok(Self {
-            inner: Shared::new(inner),
-            args,
-        })
-    }
-
-    /// Declare ``n`` samples lost from the stream (between two ``process`` calls): the
-    /// detectors are advanced over them so the phase reference of later samples stays
-    /// right, and windows overlapping the gap carry the ``LOST_SAMPLES`` fault.
-    ///
-    /// Parameters
-    /// ----------
-    /// n : int
-    ///     Number of lost samples (per channel).
-    ///
-    /// Returns
-    /// -------
-    /// ndarray of float64, shape (m, 13)
-    ///     Records of the windows the gap completes.
-    fn gap<'py>(&self, py: Python<'py>, n: u64) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let recs = {
-            let mut guard = self.inner.lock(py);
-            let pipe = &mut *guard;
-            let m = usize::try_from(n).map_or(usize::MAX, |n| pipe.windows_for(n));
-            let mut recs = vec![WindowRecord::default(); m];
-            py.detach(|| pipe.gap(n, &mut recs)).py()?;
-            recs
-        };
-        records_array(py, &recs)
-    }
-
-    /// HV command on the supply, V, for pipelines without a controller (the health
-    /// monitor's 0 V baseline uses it; NaN: unknown).
-    #[getter]
-    fn get_drive(&self, py: Python<'_>) -> f64 {
-        self.inner.lock(py).drive()
-    }
-
-    #[setter]
-    fn set_drive(&self, py: Python<'_>, v: f64) {
-        self.inner.lock(py).set_drive(v)
-    }
-
-    /// ``True`` while the health monitor holds the loop in its safe state.
-    #[getter]
-    fn safe(&self, py: Python<'_>) -> bool {
-        self.inner.lock(py).health().is_some_and(|h| h.is_safe())
-    }
-
-    /// The health monitor's DC balance of the last window: ``(conductance, charge)``,
-    /// the dielectric's DC conductance estimate (the leaked charge over dt·|V|), S, and
-    /// the charge the last window leaked in the direction of the HV, C (NaN when not
-    /// judged: no monitor, a sample-level fault, |HV| at most ``zero_command``).
-    #[getter]
-    fn dc_leak(&self, py: Python<'_>) -> (f64, f64) {
-        self.inner
-            .lock(py)
-            .health()
-            .map_or((f64::NAN, f64::NAN), |h| {
-                (h.state().leak_g, h.state().leak_q)
+resumable_pymethods! {
+    "Pipeline",
+    checkpoint: {
+        /// Save the pipeline's state: every tone's detector (stream position, open windows),
+        /// the low-pass, the controller (integral, derivative, last output, mode), the
+        /// setpoint and the last record.
+        ///
+        /// Returns
+        /// -------
+        /// bytes
+        ///     A versioned, checksummed checkpoint (format version
+        ///     ``selfsense._core.STATE_VERSION``; one section per component, so later
+        ///     components add sections). It does not hold the configuration: restore it into
+        ///     a pipeline built with the same parameters (their fingerprint is checked), e.g.
+        ///     in a restarted process.
+    },
+    restore: {
+        /// Resume from a checkpoint: feeding the rest of the stream gives records
+        /// bit-identical to those of the pipeline that was saved.
+        ///
+        /// Parameters
+        /// ----------
+        /// state : bytes
+        ///     From :meth:`checkpoint` of a pipeline with the same parameters.
+        ///
+        /// Raises
+        /// ------
+        /// SelfsenseError (a ValueError)
+        ///     Not a checkpoint, corrupted, another format version or kind of object, a
+        ///     differently configured pipeline, or inconsistent or non-finite component
+        ///     states; every component is checked first, so the pipeline is then unchanged.
+    },
+    impl PyPipeline {
+        #[new]
+        #[pyo3(signature = (f, fs, window_length, hop=None, *, circuit, supply, method="phasor", estimate="rs",
+                            chain_vnet=None, chain_vm=None, calibration=None, filter_cutoff=None, pid=None,
+                            algorithm="iq", window=None, extra_tones=vec![], health=None))]
+        #[allow(clippy::too_many_arguments)]
+        fn new(
+            f: f64,
+            fs: f64,
+            window_length: usize,
+            hop: Option<usize>,
+            circuit: (f64, f64, f64, f64),
+            supply: (f64, f64, f64),
+            method: &str,
+            estimate: &str,
+            chain_vnet: Option<ChainArgs>,
+            chain_vm: Option<ChainArgs>,
+            calibration: Option<PyRef<'_, PyCalibrationMap>>,
+            filter_cutoff: Option<f64>,
+            pid: Option<PidArg>,
+            algorithm: &str,
+            window: Option<&Bound<'_, PyAny>>,
+            extra_tones: Vec<f64>,
+            health: Option<HealthArg>,
+        ) -> PyResult<Self> {
+            let hop = hop.unwrap_or(window_length);
+            let window = match window {
+                None => WindowKind::Rectangular,
+                Some(w) => window_kind(w)?
+                    .ok_or_else(|| type_err("window", "window must be a name or ('kaiser', beta)"))?,
+            };
+            let detector = DetectorConfig {
+                f,
+                fs,
+                window_len: window_length,
+                hop,
+                channels: 2,
+                algorithm: parse_algorithm(algorithm)?,
+                window,
+            };
+            let (rm, ct, rs, rp) = circuit;
+            let (rps, rpp, cf) = supply;
+            let pid = pid.map(|p| p.config(hop as f64 / fs));
+            let calibration = calibration.map(|c| c.inner);
+            let args = PipelineArgs {
+                f,
+                fs,
+                window_length,
+                hop,
+                circuit,
+                supply,
+                method: method.to_string(),
+                estimate: estimate.to_string(),
+                chain_vnet,
+                chain_vm,
+                calibration,
+                filter_cutoff,
+                pid,
+                algorithm: algorithm.to_string(),
+                window,
+                extra_tones: extra_tones.clone(),
+                health: health.map(|h| h.0),
+            };
+            let cfg = PipelineConfig {
+                detector,
+                chain_vnet: chain_vnet.map(chain).transpose()?,
+                chain_vm: chain_vm.map(chain).transpose()?,
+                circuit: Circuit { rm, ct, rs, rp },
+                supply: Supply { rps, rpp, cf },
+                method: parse_method(method, estimate)?,
+                calibration,
+                filter_cutoff,
+                pid,
+                extra_tones,
+            };
+            let mut inner = Pipeline::new(&cfg).py()?;
+            inner.set_health(args.health).py()?;
+            Ok(Self {
+                inner: Shared::new(inner),
+                args,
             })
-    }
-
-    /// Leave a latched safe state (re-entered at once if a safe-mask fault persists).
-    fn clear_latch(&self, py: Python<'_>) {
-        if let Some(h) = self.inner.lock(py).health_mut() {
-            h.clear_latch();
         }
-    }
 
-    /// Feed two-channel samples; run the whole chain on every window they complete.
-    ///
-    /// Parameters
-    /// ----------
-    /// x : ndarray or sequence of ndarray
-    ///     ``(n, 2)`` samples (Vnet, Vm) or two 1-D arrays; int16/uint16/int32/uint32 ADC
-    ///     codes or float32/float64 volts.
-    ///
-    /// Returns
-    /// -------
-    /// ndarray of float64, shape (m, 13)
-    ///     One record per completed window; columns named by :attr:`FIELDS`.
-    fn process<'py>(
-        &self,
-        py: Python<'py>,
-        x: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        with_frames(
-            x,
-            2,
-            &mut Feed {
-                py,
-                pipe: &self.inner,
-            },
-        )
-    }
-
-    /// The reference the controller tracks (units of the calibrated variable).
-    #[getter]
-    fn get_setpoint(&self, py: Python<'_>) -> f64 {
-        self.inner.lock(py).last().setpoint
-    }
-
-    #[setter]
-    fn set_setpoint(&self, py: Python<'_>, r: f64) {
-        self.inner.lock(py).set_setpoint(r)
-    }
-
-    /// The controller's integral term (command units); set it to start bumplessly from a
-    /// known operating point (NaN without a controller).
-    #[getter]
-    fn get_integral(&self, py: Python<'_>) -> f64 {
-        self.inner
-            .lock(py)
-            .pid_mut()
-            .map_or(f64::NAN, |p| p.integral())
-    }
-
-    #[setter]
-    fn set_integral(&self, py: Python<'_>, v: f64) {
-        if let Some(p) = self.inner.lock(py).pid_mut() {
-            p.set_integral(v);
+        /// Declare ``n`` samples lost from the stream (between two ``process`` calls): the
+        /// detectors are advanced over them so the phase reference of later samples stays
+        /// right, and windows overlapping the gap carry the ``LOST_SAMPLES`` fault.
+        ///
+        /// Parameters
+        /// ----------
+        /// n : int
+        ///     Number of lost samples (per channel).
+        ///
+        /// Returns
+        /// -------
+        /// numpy.ndarray, shape (m,), dtype ``Pipeline.RECORD_DTYPE``
+        ///     Records of the windows the gap completes (as :meth:`process` returns).
+        ///
+        /// Raises
+        /// ------
+        /// AllocationError (a MemoryError)
+        ///     The records of the windows ``n`` completes cannot be stored.
+        fn gap<'py>(&self, py: Python<'py>, n: u64) -> PyResult<Bound<'py, PyArray1<Row>>> {
+            let recs = {
+                let mut guard = self.inner.lock(py);
+                let pipe = &mut *guard;
+                let m = usize::try_from(n).map_or(usize::MAX, |n| pipe.windows_for(n));
+                let mut recs = records::buffer("n", m)?;
+                py.detach(|| pipe.gap(n, &mut recs)).py()?;
+                recs
+            };
+            records::to_array(py, "n", &recs)
         }
-    }
 
-    /// The last window's command (NaN before the first window or without a controller).
-    #[getter]
-    fn command(&self, py: Python<'_>) -> f64 {
-        self.inner.lock(py).last().command
-    }
+        /// HV command on the supply, V, for pipelines without a controller (the health
+        /// monitor's 0 V baseline uses it; NaN: unknown).
+        #[getter]
+        fn get_drive(&self, py: Python<'_>) -> f64 {
+            self.inner.lock(py).drive()
+        }
 
-    /// The last window's record (13 values, see :attr:`FIELDS`).
-    #[getter]
-    fn last(&self, py: Python<'_>) -> [f64; NREC] {
-        self.inner.lock(py).last().to_array()
-    }
+        #[setter]
+        fn set_drive(&self, py: Python<'_>, v: f64) {
+            self.inner.lock(py).set_drive(v)
+        }
 
-    /// Windows that feeding ``n`` more samples completes.
-    fn windows_for(&self, py: Python<'_>, n: usize) -> usize {
-        self.inner.lock(py).windows_for(n)
-    }
+        /// ``True`` while the health monitor holds the loop in its safe state.
+        #[getter]
+        fn safe(&self, py: Python<'_>) -> bool {
+            self.inner.lock(py).health().is_some_and(|h| h.is_safe())
+        }
 
-    /// Number of sensing tones.
-    #[getter]
-    fn tones(&self, py: Python<'_>) -> usize {
-        self.inner.lock(py).tones()
-    }
+        /// The health monitor's DC balance of the last window: ``(conductance, charge)``,
+        /// the dielectric's DC conductance estimate (the leaked charge over dt·|V|), S, and
+        /// the charge the last window leaked in the direction of the HV, C (NaN when not
+        /// judged: no monitor, a sample-level fault, |HV| at most ``zero_command``).
+        #[getter]
+        fn dc_leak(&self, py: Python<'_>) -> (f64, f64) {
+            self.inner
+                .lock(py)
+                .health()
+                .map_or((f64::NAN, f64::NAN), |h| {
+                    (h.state().leak_g, h.state().leak_q)
+                })
+        }
 
-    /// Samples fed so far.
-    #[getter]
-    fn samples_seen(&self, py: Python<'_>) -> u64 {
-        self.inner.lock(py).detector().samples_seen()
-    }
+        /// Leave a latched safe state (re-entered at once if a safe-mask fault persists).
+        fn clear_latch(&self, py: Python<'_>) {
+            if let Some(h) = self.inner.lock(py).health_mut() {
+                h.clear_latch();
+            }
+        }
 
-    /// Forget the stream and the loop state.
-    fn reset(&self, py: Python<'_>) {
-        self.inner.lock(py).reset()
-    }
+        /// Feed two-channel samples; run the whole chain on every window they complete.
+        ///
+        /// Parameters
+        /// ----------
+        /// x : ndarray or sequence of ndarray
+        ///     ``(n, 2)`` samples (Vnet, Vm) or two 1-D arrays; int16/uint16/int32/uint32 ADC
+        ///     codes or float32/float64 volts.
+        ///
+        /// Returns
+        /// -------
+        /// numpy.ndarray, shape (m,), dtype ``Pipeline.RECORD_DTYPE``
+        ///     One structured record per completed window, fields named by :attr:`FIELDS`
+        ///     (``rec["ca"]`` is every window's capacitance; ``np.save`` and
+        ///     ``pandas.DataFrame(rec)`` take it as it is). The dtype (offsets in bytes,
+        ///     itemsize 93, packed):
+        ///
+        ///     ====================  ==========  ======  ================================
+        ///     field                 dtype       offset  meaning
+        ///     ====================  ==========  ======  ================================
+        ///     vnet                  complex128  0       Vnet phasor at the chain input, V
+        ///     vm                    complex128  16      Vm phasor at the chain input, V
+        ///     ca                    float64     32      capacitance, F (NaN: no solve)
+        ///     rs                    float64     40      electrode resistance, ohm
+        ///     rp                    float64     48      parallel resistance, ohm
+        ///     x                     float64     56      calibrated variable
+        ///     x_filtered            float64     64      after the low-pass
+        ///     command               float64     72      command (NaN: no controller)
+        ///     setpoint              float64     80      setpoint used
+        ///     solve_status          uint8       88      :class:`selfsense.SolveStatus`
+        ///     pid_flags             uint8       89      :class:`selfsense.PidFlags`
+        ///     calibration_overflow  bool        90      the calibration overflowed
+        ///     faults                uint16      91      :class:`selfsense.health.Fault`
+        ///     ====================  ==========  ======  ================================
+        fn process<'py>(
+            &self,
+            py: Python<'py>,
+            x: &Bound<'py, PyAny>,
+        ) -> PyResult<Bound<'py, PyArray1<Row>>> {
+            with_frames(
+                x,
+                2,
+                &mut Feed {
+                    py,
+                    pipe: &self.inner,
+                },
+            )
+        }
 
-    /// Save the pipeline's state: every tone's detector (stream position, open windows),
-    /// the low-pass, the controller (integral, derivative, last output, mode), the
-    /// setpoint and the last record.
-    ///
-    /// Returns
-    /// -------
-    /// bytes
-    ///     A versioned, checksummed checkpoint (format version
-    ///     ``selfsense._core.STATE_VERSION``; one section per component, so later
-    ///     components add sections). It does not hold the configuration: restore it into
-    ///     a pipeline built with the same parameters (their fingerprint is checked), e.g.
-    ///     in a restarted process.
-    fn checkpoint<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        self.inner.checkpoint(py)
-    }
+        /// The reference the controller tracks (units of the calibrated variable).
+        #[getter]
+        fn get_setpoint(&self, py: Python<'_>) -> f64 {
+            self.inner.lock(py).last().setpoint
+        }
 
-    /// Resume from a checkpoint: feeding the rest of the stream gives records
-    /// bit-identical to those of the pipeline that was saved.
-    ///
-    /// Parameters
-    /// ----------
-    /// state : bytes
-    ///     From :meth:`checkpoint` of a pipeline with the same parameters.
-    ///
-    /// Raises
-    /// ------
-    /// SelfsenseError (a ValueError)
-    ///     Not a checkpoint, corrupted, another format version or kind of object, a
-    ///     differently configured pipeline, or inconsistent or non-finite component
-    ///     states; every component is checked first, so the pipeline is then unchanged.
-    fn restore(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        self.inner.restore("Pipeline.restore", state)
-    }
+        #[setter]
+        fn set_setpoint(&self, py: Python<'_>, r: f64) {
+            self.inner.lock(py).set_setpoint(r)
+        }
 
-    /// Pickle support: the checkpoint.
-    fn __getstate__<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        self.checkpoint(py)
-    }
+        /// The controller's integral term (command units); set it to start bumplessly from a
+        /// known operating point (NaN without a controller).
+        #[getter]
+        fn get_integral(&self, py: Python<'_>) -> f64 {
+            self.inner
+                .lock(py)
+                .pid_mut()
+                .map_or(f64::NAN, |p| p.integral())
+        }
 
-    /// Pickle support: restore the checkpoint.
-    fn __setstate__(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        self.restore(state)
-    }
+        #[setter]
+        fn set_integral(&self, py: Python<'_>, v: f64) {
+            if let Some(p) = self.inner.lock(py).pid_mut() {
+                p.set_integral(v);
+            }
+        }
 
-    /// Pickle support: the constructor's arguments.
-    fn __getnewargs_ex__<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
-        self.args.to_python(py)
-    }
+        /// The last window's command (NaN before the first window or without a controller).
+        #[getter]
+        fn command(&self, py: Python<'_>) -> f64 {
+            self.inner.lock(py).last().command
+        }
 
-    /// Names of the record columns.
-    #[classattr]
-    #[allow(non_snake_case)]
-    fn FIELDS() -> [&'static str; NREC] {
-        WindowRecord::FIELDS
+        /// The last window's record: a ``numpy.void`` of ``RECORD_DTYPE`` (``last["ca"]``).
+        #[getter]
+        fn last<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+            let rec = *self.inner.lock(py).last();
+            records::to_scalar(py, &rec)
+        }
+
+        /// Windows that feeding ``n`` more samples completes.
+        fn windows_for(&self, py: Python<'_>, n: usize) -> usize {
+            self.inner.lock(py).windows_for(n)
+        }
+
+        /// Number of sensing tones.
+        #[getter]
+        fn tones(&self, py: Python<'_>) -> usize {
+            self.inner.lock(py).tones()
+        }
+
+        /// Samples fed so far.
+        #[getter]
+        fn samples_seen(&self, py: Python<'_>) -> u64 {
+            self.inner.lock(py).detector().samples_seen()
+        }
+
+        /// Forget the stream and the loop state.
+        fn reset(&self, py: Python<'_>) {
+            self.inner.lock(py).reset()
+        }
+
+        /// Pickle support: the constructor's arguments.
+        fn __getnewargs_ex__<'py>(
+            &self,
+            py: Python<'py>,
+        ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+            self.args.to_python(py)
+        }
+
+        /// Names of the record columns.
+        #[classattr]
+        #[allow(non_snake_case)]
+        fn FIELDS() -> [&'static str; 13] {
+            records::NAMES
+        }
+
+        /// The structured dtype of the records (see :meth:`process`).
+        #[classattr]
+        #[allow(non_snake_case)]
+        fn RECORD_DTYPE(py: Python<'_>) -> PyResult<Bound<'_, PyArrayDescr>> {
+            Row::dtype(py)
+        }
     }
 }
 
@@ -599,13 +631,13 @@ struct Feed<'a, 'py> {
 }
 
 impl<'py> FramesSink for Feed<'_, 'py> {
-    type Out = Bound<'py, PyArray2<f64>>;
+    type Out = Bound<'py, PyArray1<Row>>;
 
     fn feed<S: Sample>(&mut self, frames: &Frames<'_, S>) -> PyResult<Self::Out> {
         let recs = {
             let mut guard = self.pipe.lock(self.py);
             let pipe = &mut *guard;
-            let mut recs = vec![WindowRecord::default(); pipe.windows_for(frames.len())];
+            let mut recs = records::buffer("x", pipe.windows_for(frames.len()))?;
             if frames.len() * 2 > RELEASE_GIL_ABOVE {
                 self.py.detach(|| pipe.process(frames, &mut recs)).py()?;
             } else {
@@ -613,26 +645,8 @@ impl<'py> FramesSink for Feed<'_, 'py> {
             }
             recs
         };
-        records_array(self.py, &recs)
+        records::to_array(self.py, "x", &recs)
     }
-}
-
-/// Records as an ``(m, 13)`` float64 array.
-fn records_array<'py>(
-    py: Python<'py>,
-    recs: &[WindowRecord],
-) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let out = PyArray2::<f64>::zeros(py, [recs.len(), NREC], false);
-    {
-        let mut rw = out.readwrite();
-        let dst = rw
-            .as_slice_mut()
-            .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        for (d, r) in dst.chunks_exact_mut(NREC).zip(recs) {
-            d.copy_from_slice(&r.to_array());
-        }
-    }
-    Ok(out)
 }
 
 /// Many pipelines (an array of actuators, each with its own circuit, calibration and
@@ -666,12 +680,14 @@ impl PyPipelineBatch {
         threads: Option<usize>,
     ) -> PyResult<Self> {
         if pipelines.is_empty() {
-            return Err(PyValueError::new_err(
+            return Err(param_err(
+                "pipelines",
                 "pipelines: a batch needs at least one pipeline",
             ));
         }
         if threads == Some(0) {
-            return Err(PyValueError::new_err(
+            return Err(param_err(
+                "threads",
                 "threads = 0 is out of range: requires threads >= 1",
             ));
         }
@@ -683,9 +699,7 @@ impl PyPipelineBatch {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build()
-            .map_err(|e| {
-                PyValueError::new_err(format!("threads: cannot start {n} threads: {e}"))
-            })?;
+            .map_err(|e| param_err("threads", format!("threads: cannot start {n} threads: {e}")))?;
         Ok(Self {
             pipes: Shared::new(pipelines.iter().map(|p| p.inner.lock(py).clone()).collect()),
             args: pipelines.iter().map(|p| p.args.clone()).collect(),
@@ -702,23 +716,25 @@ impl PyPipelineBatch {
     ///
     /// Returns
     /// -------
-    /// ndarray of float64, shape (actuators, m, 13)
-    ///     Records per actuator (every actuator must complete the same number of windows).
+    /// numpy.ndarray, shape (actuators, m), dtype ``Pipeline.RECORD_DTYPE``
+    ///     Structured records per actuator (every actuator must complete the same number
+    ///     of windows), as :meth:`Pipeline.process` returns them.
     fn process<'py>(
         &self,
         py: Python<'py>,
         x: PyReadonlyArray3<'py, i16>,
-    ) -> PyResult<Bound<'py, PyArray3<f64>>> {
+    ) -> PyResult<Bound<'py, PyArrayDyn<Row>>> {
         let shape = x.as_array().shape().to_vec();
         let k = self.args.len();
         if shape[0] != k || shape[2] != 2 {
-            return Err(PyValueError::new_err(format!(
-                "x must be shaped (actuators, n, 2) = ({k}, n, 2), got {shape:?}"
-            )));
+            return Err(shape_err(
+                "x",
+                format!("x must be shaped (actuators, n, 2) = ({k}, n, 2), got {shape:?}"),
+            ));
         }
         let data = x
             .as_slice()
-            .map_err(|_| PyValueError::new_err("x must be C-contiguous"))?;
+            .map_err(|_| shape_err("x", "x must be C-contiguous"))?;
         let n = shape[1];
         let frames: Vec<Frames<'_, i16>> = (0..k)
             .map(|i| Frames::interleaved(&data[2 * n * i..2 * n * (i + 1)], 2))
@@ -729,9 +745,9 @@ impl PyPipelineBatch {
             let pipes = &mut *guard;
             let m = pipes[0].windows_for(n);
             if pipes.iter().any(|p| p.windows_for(n) != m) {
-                return Err(PyValueError::new_err("x: the actuators would complete different numbers of windows (different hops or positions)"));
+                return Err(shape_err("x", "x: the actuators would complete different numbers of windows (different hops or positions)"));
             }
-            let mut recs = vec![WindowRecord::default(); m * k];
+            let mut recs = records::buffer("x", m.saturating_mul(k))?;
             let pool = &self.pool;
             py.detach(|| {
                 let mut views: Vec<&mut [WindowRecord]> = if m == 0 {
@@ -744,16 +760,7 @@ impl PyPipelineBatch {
             .py()?;
             (recs, m)
         };
-        let out = PyArray3::<f64>::zeros(py, [k, m, NREC], false);
-        {
-            let mut rw = out.readwrite();
-            let dst = rw
-                .as_slice_mut()
-                .map_err(|e| PyValueError::new_err(e.to_string()))?;
-            for (d, r) in dst.chunks_exact_mut(NREC).zip(&recs) {
-                d.copy_from_slice(&r.to_array());
-            }
-        }
+        let out = records::to_array(py, "x", &recs)?.reshape(vec![k, m])?;
         Ok(out)
     }
 
@@ -761,11 +768,10 @@ impl PyPipelineBatch {
     fn set_setpoints(&self, py: Python<'_>, r: Vec<f64>) -> PyResult<()> {
         let mut pipes = self.pipes.lock(py);
         if r.len() != pipes.len() {
-            return Err(PyValueError::new_err(format!(
-                "r has {} values for {} actuators",
-                r.len(),
-                pipes.len()
-            )));
+            return Err(shape_err(
+                "r",
+                format!("r has {} values for {} actuators", r.len(), pipes.len()),
+            ));
         }
         for (p, v) in pipes.iter_mut().zip(r) {
             p.set_setpoint(v);
@@ -812,15 +818,21 @@ impl PyPipelineBatch {
         let items: Vec<Bound<'_, PyAny>> = states
             .try_iter()
             .map_err(|_| {
-                PyTypeError::new_err("PipelineBatch.restore: states must be a sequence of bytes")
+                type_err(
+                    "states",
+                    "PipelineBatch.restore: states must be a sequence of bytes",
+                )
             })?
             .collect::<PyResult<_>>()?;
         if items.len() != self.args.len() {
-            return Err(PyValueError::new_err(format!(
-                "PipelineBatch.restore: states has {} checkpoints for {} actuators",
-                items.len(),
-                self.args.len()
-            )));
+            return Err(shape_err(
+                "states",
+                format!(
+                    "PipelineBatch.restore: states has {} checkpoints for {} actuators",
+                    items.len(),
+                    self.args.len()
+                ),
+            ));
         }
         let mut parsed = Vec::with_capacity(items.len());
         for (i, it) in items.iter().enumerate() {

@@ -5,13 +5,11 @@
 //! The lock is taken with [`MutexExt::lock_py_attached`]: a thread that has to wait for it
 //! detaches from the interpreter first, so a call that holds the lock while the GIL is
 //! released (large blocks) can never deadlock with one waiting for the lock.
-use crate::error::SelfsenseError;
-use pyo3::exceptions::PyTypeError;
+use crate::error::{refused, type_err, unknown_name};
 use pyo3::prelude::*;
 use pyo3::sync::MutexExt;
-use pyo3::types::{PyByteArray, PyBytes, PyMemoryView};
+use pyo3::types::{PyByteArray, PyBytes, PyDict, PyMemoryView};
 use selfsense_core::state::{Checkpoint, Resumable};
-use selfsense_core::CoreError;
 use std::sync::{Mutex, MutexGuard};
 
 /// A core object behind a lock.
@@ -39,7 +37,7 @@ impl<T: Resumable> Shared<T> {
     }
 
     /// Restore a checkpoint given as `bytes`, `bytearray` or `memoryview`; a refusal is a
-    /// `SelfsenseError` naming `what` (e.g. `"Pid.restore"`), and leaves the object as it
+    /// `StateError` naming `what` (e.g. `"Pid.restore"`), and leaves the object as it
     /// was.
     pub fn restore(&self, what: &str, state: &Bound<'_, PyAny>) -> PyResult<()> {
         let s = T::State::from_bytes(&state_arg(state, what)?).map_err(|e| refused(what, e))?;
@@ -66,16 +64,112 @@ pub fn state_arg(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<u8>> {
         let b = obj.call_method0("tobytes")?;
         return Ok(b.cast::<PyBytes>()?.as_bytes().to_vec());
     }
-    Err(PyTypeError::new_err(format!(
-        "{what}: state must be bytes (as returned by checkpoint()), got {}",
-        obj.get_type()
-            .name()
-            .map(|n| n.to_string())
-            .unwrap_or_default()
-    )))
+    Err(type_err(
+        "state",
+        format!(
+            "{what}: state must be bytes (as returned by checkpoint()), got {}",
+            obj.get_type()
+                .name()
+                .map(|n| n.to_string())
+                .unwrap_or_default()
+        ),
+    ))
 }
 
-/// A refused checkpoint, as a `SelfsenseError` naming the object and method.
-pub fn refused(what: &str, e: CoreError) -> PyErr {
-    SelfsenseError::new_err(format!("{what}: {e}"))
+/// A dict of named options (e.g. `Pipeline`'s `pid=` and `health=`): its keys checked
+/// against the known names, its values extracted by type; every error names the dict
+/// (`parameter`) and the key (in the message).
+pub struct Options<'py> {
+    what: &'static str,
+    d: Bound<'py, PyDict>,
 }
+
+impl<'py> Options<'py> {
+    /// `obj` as the option dict `what`: an `UnknownNameError` for a key not in `known`, a
+    /// `ParameterTypeError` for a non-dict or a non-string key.
+    pub fn new(what: &'static str, obj: &Bound<'py, PyAny>, known: &[&str]) -> PyResult<Self> {
+        let d = obj
+            .cast::<PyDict>()
+            .map_err(|_| type_err(what, format!("{what} must be a dict")))?
+            .clone();
+        for k in d.keys() {
+            let k: String = k
+                .extract()
+                .map_err(|_| type_err(what, format!("{what}: keys must be strings")))?;
+            if !known.contains(&k.as_str()) {
+                return Err(unknown_name(
+                    what,
+                    format!("{what}: unknown parameter {k:?}; known: {known:?}"),
+                ));
+            }
+        }
+        Ok(Self { what, d })
+    }
+
+    /// The value of `key` as a `T` (`None` when missing); a `ParameterTypeError` saying
+    /// `"{what}[{key}] must be {kind}"` when it is not one.
+    pub fn get<T>(&self, key: &str, kind: &str) -> PyResult<Option<T>>
+    where
+        T: for<'a> FromPyObject<'a, 'py>,
+    {
+        match self.d.get_item(key)? {
+            None => Ok(None),
+            Some(v) => v
+                .extract::<T>()
+                .map(Some)
+                .map_err(|_| type_err(self.what, format!("{}[{key:?}] must be {kind}", self.what))),
+        }
+    }
+}
+
+/// The `#[pymethods]` block of a stateful pyclass (a field `inner: Shared<T>` with `T:
+/// Resumable`), with the checkpoint methods every such class has added to the methods
+/// given: `checkpoint()`, `restore(state)`, and the pickle pair `__getstate__` (the
+/// checkpoint) / `__setstate__` (restore it). The class gives its own
+/// `__getnewargs_ex__` (the constructor's arguments) among its methods.
+///
+/// ```ignore
+/// resumable_pymethods! {
+///     "Pid",
+///     checkpoint: { /// Save the controller's state ... },
+///     restore: { /// Resume from a checkpoint ... },
+///     impl PyPid { /* the other methods */ }
+/// }
+/// ```
+///
+/// `"Pid"` names the object in refusals (`"Pid.restore: ..."`); the doc comments become
+/// the docstrings of `checkpoint` and `restore`.
+macro_rules! resumable_pymethods {
+    (
+        $what:literal,
+        checkpoint: { $(#[$cdoc:meta])* },
+        restore: { $(#[$rdoc:meta])* },
+        impl $ty:ident { $($body:tt)* }
+    ) => {
+        #[pymethods]
+        impl $ty {
+            $($body)*
+
+            $(#[$cdoc])*
+            fn checkpoint<'py>(&self, py: Python<'py>) -> Bound<'py, pyo3::types::PyBytes> {
+                self.inner.checkpoint(py)
+            }
+
+            $(#[$rdoc])*
+            fn restore(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+                self.inner.restore(concat!($what, ".restore"), state)
+            }
+
+            /// Pickle support: the checkpoint.
+            fn __getstate__<'py>(&self, py: Python<'py>) -> Bound<'py, pyo3::types::PyBytes> {
+                self.inner.checkpoint(py)
+            }
+
+            /// Pickle support: restore the checkpoint.
+            fn __setstate__(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+                self.inner.restore(concat!($what, ".restore"), state)
+            }
+        }
+    };
+}
+pub(crate) use resumable_pymethods;

@@ -1,9 +1,9 @@
 //! `Simulator`: the time-domain simulator of the self-sensing set-up (conversions only).
 use crate::arrays::RELEASE_GIL_ABOVE;
 use crate::error::IntoPyResult;
+use crate::error::{param_err, shape_err, type_err, unknown_name};
 use crate::shared::Shared;
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1};
-use pyo3::exceptions::{PyKeyError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use selfsense_core::chain::{Adc, Chain};
@@ -16,12 +16,12 @@ fn check_keys(d: &Bound<'_, PyDict>, what: &str, allowed: &[&str]) -> PyResult<(
     for k in d.keys() {
         let k: String = k
             .extract()
-            .map_err(|_| PyTypeError::new_err(format!("{what}: keys must be strings")))?;
+            .map_err(|_| type_err(what, format!("{what}: keys must be strings")))?;
         if !allowed.contains(&k.as_str()) {
-            return Err(PyKeyError::new_err(format!(
-                "{what}: unknown key {k:?}; allowed: {}",
-                allowed.join(", ")
-            )));
+            return Err(unknown_name(
+                what,
+                format!("{what}: unknown key {k:?}; allowed: {}", allowed.join(", ")),
+            ));
         }
     }
     Ok(())
@@ -31,7 +31,7 @@ fn get_f(d: &Bound<'_, PyDict>, key: &str, default: f64) -> PyResult<f64> {
     match d.get_item(key)? {
         Some(v) if !v.is_none() => v
             .extract::<f64>()
-            .map_err(|_| PyTypeError::new_err(format!("{key} must be a real number"))),
+            .map_err(|_| type_err(key, format!("{key} must be a real number"))),
         _ => Ok(default),
     }
 }
@@ -40,7 +40,7 @@ fn get_u(d: &Bound<'_, PyDict>, key: &str, default: u64) -> PyResult<u64> {
     match d.get_item(key)? {
         Some(v) if !v.is_none() => v
             .extract::<u64>()
-            .map_err(|_| PyTypeError::new_err(format!("{key} must be a non-negative integer"))),
+            .map_err(|_| type_err(key, format!("{key} must be a non-negative integer"))),
         _ => Ok(default),
     }
 }
@@ -49,7 +49,7 @@ fn get_dict<'py>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<Option<Bound<'py
     match d.get_item(key)? {
         Some(v) if !v.is_none() => {
             Ok(Some(v.cast_into::<PyDict>().map_err(|_| {
-                PyTypeError::new_err(format!("{key} must be a dict"))
+                type_err(key, format!("{key} must be a dict"))
             })?))
         }
         _ => Ok(None),
@@ -110,16 +110,16 @@ fn table(obj: Option<Bound<'_, PyAny>>, name: &str) -> PyResult<Table> {
         return Ok(t);
     };
     let pts: Vec<(f64, f64)> = obj.extract().map_err(|_| {
-        PyTypeError::new_err(format!(
-            "{name} must be a sequence of (|vhv| in V, rms in V) pairs"
-        ))
+        type_err(
+            name,
+            format!("{name} must be a sequence of (|vhv| in V, rms in V) pairs"),
+        )
     })?;
     if pts.len() > t.v.len() {
-        return Err(PyValueError::new_err(format!(
-            "{name}: at most {} points, got {}",
-            t.v.len(),
-            pts.len()
-        )));
+        return Err(shape_err(
+            name,
+            format!("{name}: at most {} points, got {}", t.v.len(), pts.len()),
+        ));
     }
     for (i, (v, r)) in pts.iter().enumerate() {
         t.v[i] = *v;
@@ -152,7 +152,7 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
     let exact_tones = match d.get_item("exact_tones")? {
         Some(v) if !v.is_none() => v
             .extract::<bool>()
-            .map_err(|_| PyTypeError::new_err("exact_tones: expected a bool"))?,
+            .map_err(|_| type_err("exact_tones", "exact_tones: expected a bool"))?,
         _ => true,
     };
     let substeps = get_u(d, "substeps", 1)? as usize;
@@ -183,15 +183,16 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
     };
     if let Some(t) = d.get_item("tones")?.filter(|t| !t.is_none()) {
         let tones: Vec<(f64, f64, f64)> = t.extract().map_err(|_| {
-            PyTypeError::new_err(
+            type_err(
+                "tones",
                 "tones must be a sequence of (amplitude V, frequency Hz, phase rad)",
             )
         })?;
         if tones.len() > MAX_TONES {
-            return Err(PyValueError::new_err(format!(
-                "tones: at most {MAX_TONES} tones, got {}",
-                tones.len()
-            )));
+            return Err(shape_err(
+                "tones",
+                format!("tones: at most {MAX_TONES} tones, got {}", tones.len()),
+            ));
         }
         for (i, (a, f, p)) in tones.iter().enumerate() {
             generator.tones[i] = Tone {
@@ -257,9 +258,10 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
                     })
                 }
                 other => {
-                    return Err(PyValueError::new_err(format!(
-                        "supply kind must be 'ideal', 'trek' or 'emco', got {other:?}"
-                    )))
+                    return Err(param_err(
+                        "supply",
+                        format!("supply kind must be 'ideal', 'trek' or 'emco', got {other:?}"),
+                    ))
                 }
             }
         }
@@ -288,7 +290,8 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
                     (x, x)
                 } else {
                     v.extract().map_err(|_| {
-                        PyTypeError::new_err(
+                        type_err(
+                            "adc_rms",
                             "adc_rms must be a number or a (signal, reference) pair",
                         )
                     })?
@@ -333,13 +336,14 @@ fn arg<'py>(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<Arg<'py>> {
     let a = np
         .call_method1("ascontiguousarray", (obj, "float64"))
         .map_err(|e| {
-            PyTypeError::new_err(format!(
-                "{name}: expected a number or a 1-D float array: {e}"
-            ))
+            type_err(
+                name,
+                format!("{name}: expected a number or a 1-D float array: {e}"),
+            )
         })?;
     let a = a
         .cast_into::<PyArray1<f64>>()
-        .map_err(|_| PyValueError::new_err(format!("{name} must be a number or 1-D")))?;
+        .map_err(|_| shape_err(name, format!("{name} must be a number or 1-D")))?;
     Ok(Arg::Arr(a.readonly()))
 }
 
@@ -495,7 +499,7 @@ fn as_input<'a>(a: &'a Arg<'_>) -> PyResult<Input<'a>> {
         Arg::Const(v) => Input::Const(*v),
         Arg::Arr(r) => Input::Samples(
             r.as_slice()
-                .map_err(|e| PyValueError::new_err(e.to_string()))?,
+                .map_err(|e| shape_err("command", e.to_string()))?,
         ),
     })
 }

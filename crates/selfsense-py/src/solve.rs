@@ -4,8 +4,8 @@
 //! contiguous complex128 arrays (length 1 or n) here; this module borrows them, releases
 //! the GIL for large inputs, calls the core and converts its errors.
 use crate::error::IntoPyResult;
+use crate::error::{param_err, shape_err};
 use numpy::{Complex64, PyArray1, PyArrayMethods, PyReadonlyArray1};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use selfsense_core::circuit::{Circuit, Supply};
 use selfsense_core::solve::{ForwardOutput, FullOutput, Method, Network, Solver, Status, Unknown};
@@ -15,34 +15,25 @@ const RELEASE_GIL_ABOVE: usize = 4096;
 
 fn slice<'a, T: numpy::Element>(name: &str, a: &'a PyReadonlyArray1<'_, T>) -> PyResult<&'a [T]> {
     a.as_slice()
-        .map_err(|e| PyValueError::new_err(format!("{name}: {e} (pass a contiguous 1-D array)")))
+        .map_err(|e| shape_err(name, format!("{name}: {e} (pass a contiguous 1-D array)")))
 }
 
 pub(crate) fn parse_method(method: &str, estimate: &str) -> PyResult<Method> {
-    let unknown = match estimate {
-        "rs" => Unknown::Rs,
-        "rp" => Unknown::Rp,
-        _ => {
-            return Err(PyValueError::new_err(format!(
-                "estimate must be 'rs' or 'rp', got {estimate:?}"
-            )))
-        }
-    };
-    let m = match method {
-        "phasor" => Method::Phasor(unknown),
-        "a1_exact" => Method::A1Exact,
-        "a1" => Method::A1,
-        "a1_printed" => Method::A1Printed,
-        _ => {
-            return Err(PyValueError::new_err(format!(
-                "method must be 'phasor', 'a1_exact', 'a1' or 'a1_printed', got {method:?}"
-            )))
-        }
+    let unknown: Unknown = estimate
+        .parse()
+        .map_err(|e| param_err("estimate", format!("{e}, got {estimate:?}")))?;
+    let m = match method.parse() {
+        Ok(Method::Phasor(_)) => Method::Phasor(unknown),
+        Ok(m) => m,
+        Err(e) => return Err(param_err("method", format!("{e}, got {method:?}"))),
     };
     if unknown == Unknown::Rp && !matches!(m, Method::Phasor(_)) {
-        return Err(PyValueError::new_err(format!(
-            "estimate='rp' needs method='phasor' (method {method:?} assumes a lossless dielectric)"
-        )));
+        return Err(param_err(
+            "estimate",
+            format!(
+                "estimate='rp' needs method='phasor' (method {method:?} assumes a lossless dielectric)"
+            ),
+        ));
     }
     Ok(m)
 }
@@ -101,9 +92,9 @@ fn forward<'py>(
     let mut it = rws.iter_mut();
     let mut next = || -> PyResult<&mut [Complex64]> {
         it.next()
-            .ok_or_else(|| PyValueError::new_err("internal: output count"))?
+            .ok_or_else(|| shape_err("ca", "internal: output count"))?
             .as_slice_mut()
-            .map_err(|e| PyValueError::new_err(e.to_string()))
+            .map_err(|e| shape_err("ca", e.to_string()))
     };
     let out = ForwardOutput {
         vm: next()?,
@@ -205,7 +196,7 @@ fn solve_array<'py>(
             let mut w = ca.readwrite();
             let dst = w
                 .as_slice_mut()
-                .map_err(|e| PyValueError::new_err(e.to_string()))?;
+                .map_err(|e| shape_err("ca", e.to_string()))?;
             if detach {
                 py.detach(|| solver.solve_ca(a, b, dst)).py()?;
             } else {
@@ -228,7 +219,7 @@ fn solve_array<'py>(
             td_a.readwrite(),
             st.readwrite(),
         );
-        let e = |e: numpy::AsSliceError| PyValueError::new_err(e.to_string());
+        let e = |e: numpy::AsSliceError| shape_err("ca", e.to_string());
         let out = FullOutput {
             ca: w0.as_slice_mut().map_err(e)?,
             rs: w1.as_slice_mut().map_err(e)?,
