@@ -50,7 +50,7 @@ __all__ = [
 ]
 
 
-class AlignmentError(SelfsenseError):
+class AlignmentError(SelfsenseError, ValueError):
     """The lag between two recordings cannot be determined unambiguously.
 
     ``alignment`` holds the (flagged) result for inspection.

@@ -36,7 +36,7 @@ pub fn view<'a, T: Element>(a: &'a PyReadonlyArrayDyn<'_, T>) -> Option<View<'a,
         }
         strides.push((s / isz) as usize);
     }
-    let extent = if shape.iter().any(|&d| d == 0) {
+    let extent = if shape.contains(&0) {
         0
     } else {
         1 + shape

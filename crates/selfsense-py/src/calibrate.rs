@@ -22,7 +22,7 @@ use selfsense_core::calibrate::{
 ///   (Fritsch-Carlson) slopes unless given, linear extrapolation with the end slopes.
 ///
 /// NaN in gives NaN out; a finite input whose value overflows float64 raises
-/// ``SelfsenseError`` naming ``x`` and the element.
+/// ``OverflowRangeError`` (a ``SelfsenseError``) naming ``x`` and the element (``index``).
 #[pyclass(name = "CalibrationMap", module = "selfsense._core", frozen)]
 pub struct PyCalibrationMap {
     pub(crate) inner: CalibrationMap,

@@ -133,7 +133,7 @@ resumable_pymethods! {
         ///
         /// Raises
         /// ------
-        /// SelfsenseError (a ValueError)
+        /// StateError (a SelfsenseError and ValueError)
         ///     Not a checkpoint, corrupted, another version or kind, other parameters, or
         ///     non-finite values; the controller is then left unchanged.
     },
@@ -265,13 +265,19 @@ resumable_pymethods! {
             let dt0 = self.inner.lock(py).config().dt; // the configuration never changes
             let dts = series(py, "dt", dt, dt0)?;
             let n = y.len().ok_or_else(|| {
-                shape_err("measurement", "measurement must be a 1-D array (one value per step)")
+                shape_err(
+                    "measurement",
+                    "measurement must be a 1-D array (one value per step)",
+                )
             })?;
             for (name, s) in [("setpoint", &r), ("feedforward", &ff), ("dt", &dts)] {
                 if let Some(l) = s.len().filter(|&l| l != n) {
-                    return Err(shape_err(name, format!(
+                    return Err(shape_err(
+                        name,
+                        format!(
                         "{name} has {l} values but measurement has {n}: give one per step or a scalar"
-                    )));
+                    ),
+                    ));
                 }
             }
             let (ys, _) = y.view();
@@ -282,18 +288,15 @@ resumable_pymethods! {
             // instead of being stored to and reloaded from the Python object every step. The
             // lock is held throughout, so the block is one atomic update.
             let mut pid = *guard;
-            let result = Self::run_loop(
-                py,
-                &mut pid,
+            let block = Block {
                 n,
-                (rs, rk),
-                ys,
-                (fs, fk),
-                (ds, dk),
+                r: (rs, rk),
+                y: ys,
+                ff: (fs, fk),
+                dt: (ds, dk),
                 nominal,
-                terms,
-                out,
-            );
+            };
+            let result = Self::run_loop(py, &mut pid, block, terms, out);
             *guard = pid;
             result
         }
@@ -388,20 +391,34 @@ pub(crate) fn pid_kwargs<'py>(py: Python<'py>, c: &PidConfig) -> PyResult<Bound<
     Ok(kw)
 }
 
+/// The inputs of one `Pid.run` block: `n` steps; each series as `(values, step)`, step 0
+/// for a held scalar; `nominal` when setpoint and feed-forward are held and every step is
+/// the nominal `dt`.
+struct Block<'a> {
+    n: usize,
+    r: (&'a [f64], usize),
+    y: &'a [f64],
+    ff: (&'a [f64], usize),
+    dt: (&'a [f64], usize),
+    nominal: bool,
+}
+
 impl PyPid {
-    #[allow(clippy::too_many_arguments)]
     fn run_loop<'py>(
         py: Python<'py>,
         pid: &mut Pid,
-        n: usize,
-        (rs, rk): (&[f64], usize),
-        ys: &[f64],
-        (fs, fk): (&[f64], usize),
-        (ds, dk): (&[f64], usize),
-        nominal: bool,
+        block: Block<'_>,
         terms: bool,
         out: Option<Bound<'py, PyArray1<f64>>>,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let Block {
+            n,
+            r: (rs, rk),
+            y: ys,
+            ff: (fs, fk),
+            dt: (ds, dk),
+            nominal,
+        } = block;
         let result = PyDict::new(py);
         if let Some(buf) = out {
             // commands only, into the caller's (reused) buffer: no fresh memory per call
@@ -511,7 +528,7 @@ resumable_pymethods! {
         ///
         /// Raises
         /// ------
-        /// SelfsenseError (a ValueError)
+        /// StateError (a SelfsenseError and ValueError)
         ///     The checkpoint is refused (the filter is left unchanged).
     },
     impl PyLowPass1 {
@@ -625,7 +642,7 @@ resumable_pymethods! {
         ///
         /// Raises
         /// ------
-        /// SelfsenseError (a ValueError)
+        /// StateError (a SelfsenseError and ValueError)
         ///     The checkpoint is refused (the filter is left unchanged).
     },
     impl PyBiquad {

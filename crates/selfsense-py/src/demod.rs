@@ -137,13 +137,13 @@ fn named_window(name: &str, beta: Option<f64>) -> PyResult<WindowKind> {
 /// (an array of weights, handled by the caller).
 pub(crate) fn window_kind(w: &Bound<'_, PyAny>) -> PyResult<Option<WindowKind>> {
     if let Ok(s) = w.cast::<PyString>() {
-        return named_window(&s.to_str()?, None).map(Some);
+        return named_window(s.to_str()?, None).map(Some);
     }
     if let Ok(t) = w.cast::<PyTuple>() {
         if t.len() == 2 {
             if let Ok(s) = t.get_item(0)?.cast::<PyString>() {
                 let beta = float_arg(&t.get_item(1)?, "beta")?;
-                return named_window(&s.to_str()?, Some(beta)).map(Some);
+                return named_window(s.to_str()?, Some(beta)).map(Some);
             }
         }
     }
@@ -197,7 +197,7 @@ resumable_pymethods! {
         ///
         /// Raises
         /// ------
-        /// SelfsenseError (a ValueError)
+        /// StateError (a SelfsenseError and ValueError)
         ///     Not a checkpoint, corrupted, another format version or kind of object, a
         ///     differently configured detector, or inconsistent values; the detector is then
         ///     left unchanged.
@@ -217,15 +217,18 @@ resumable_pymethods! {
             let algorithm = match algorithm {
                 None => Algorithm::TableIq,
                 Some(a) => match a.cast::<PyString>() {
-                    Ok(s) => parse_algorithm(&s.to_str()?)?,
+                    Ok(s) => parse_algorithm(s.to_str()?)?,
                     Err(_) => {
-                        return Err(type_err("algorithm", format!(
-                            "algorithm must be a string, 'iq' or 'goertzel', got {}",
-                            a.get_type()
-                                .name()
-                                .map(|n| n.to_string())
-                                .unwrap_or_default()
-                        )))
+                        return Err(type_err(
+                            "algorithm",
+                            format!(
+                                "algorithm must be a string, 'iq' or 'goertzel', got {}",
+                                a.get_type()
+                                    .name()
+                                    .map(|n| n.to_string())
+                                    .unwrap_or_default()
+                            ),
+                        ))
                     }
                 },
             };
@@ -269,7 +272,8 @@ resumable_pymethods! {
                 .import("numpy")?
                 .call_method1("asarray", (w, "float64"))
                 .map_err(|_| {
-                    type_err("window",
+                    type_err(
+                        "window",
                         "window must be a name, ('kaiser', beta) or a 1-D array of weights",
                     )
                 })?;
@@ -305,10 +309,11 @@ resumable_pymethods! {
         ///
         /// Raises
         /// ------
-        /// SelfsenseError (a ValueError)
-        ///     Wrong channel count, or NaN/inf in float input (the detector's state is then
-        ///     left unchanged).
-        /// TypeError
+        /// ShapeError (a ParameterError, a ValueError)
+        ///     Wrong channel count or dimensions (the detector's state is then unchanged).
+        /// ParameterError (a SelfsenseError and ValueError)
+        ///     NaN/inf in float input (``index`` is the element; the state is unchanged).
+        /// ParameterTypeError (a SelfsenseError and TypeError)
         ///     Unsupported dtype.
         fn process<'py>(
             &self,
@@ -332,9 +337,10 @@ resumable_pymethods! {
             let n = int_arg(n, "n")?;
             let det = self.inner.lock(py);
             if det.samples_seen().checked_add(n as u64).is_none() {
-                return Err(param_err("n", format!(
-                    "n = {n} is out of range: samples_seen + n must be below 2^64"
-                )));
+                return Err(param_err(
+                    "n",
+                    format!("n = {n} is out of range: samples_seen + n must be below 2^64"),
+                ));
             }
             Ok(det.outputs_for(n))
         }
@@ -344,9 +350,10 @@ resumable_pymethods! {
             let py = k.py();
             let k = int_arg(k, "k")?;
             self.inner.lock(py).window_start(k as u64).ok_or_else(|| {
-                param_err("k", format!(
-                    "k = {k} is out of range: k * hop must be below 2^64"
-                ))
+                param_err(
+                    "k",
+                    format!("k = {k} is out of range: k * hop must be below 2^64"),
+                )
             })
         }
 

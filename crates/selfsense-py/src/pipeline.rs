@@ -331,7 +331,7 @@ resumable_pymethods! {
         ///
         /// Raises
         /// ------
-        /// SelfsenseError (a ValueError)
+        /// StateError (a SelfsenseError and ValueError)
         ///     Not a checkpoint, corrupted, another format version or kind of object, a
         ///     differently configured pipeline, or inconsistent or non-finite component
         ///     states; every component is checked first, so the pipeline is then unchanged.
@@ -810,7 +810,7 @@ impl PyPipelineBatch {
     ///
     /// Raises
     /// ------
-    /// SelfsenseError (a ValueError)
+    /// StateError (a SelfsenseError and ValueError)
     ///     A checkpoint is refused (naming the actuator); all are checked before any is
     ///     applied, so the batch is then unchanged.
     fn restore(&self, states: &Bound<'_, PyAny>) -> PyResult<()> {

@@ -419,6 +419,7 @@ impl PySimulator {
     ///     ADC codes: column 0 the Vm channel, column 1 the Vnet reference channel.
     /// internals : dict of ndarray or None
     #[pyo3(signature = (n, command, ca, rp=None, record=false))]
+    #[allow(clippy::type_complexity)] // (codes, internals): the Python-visible pair
     fn process<'py>(
         &self,
         py: Python<'py>,

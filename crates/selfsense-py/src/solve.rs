@@ -132,38 +132,28 @@ fn solve_scalar(
     method: &str,
     estimate: &str,
 ) -> PyResult<(f64, f64, f64, f64)> {
-    let solver = solver(rm, ct, rs, (rps, rpp, cf), f, method, estimate)?;
+    let solver = solver((rm, ct, rs), Supply { rps, rpp, cf }, f, method, estimate)?;
     let s = solver
         .solve_scalar(Complex64::new(vnet.0, vnet.1), Complex64::new(vm.0, vm.1))
         .py()?;
     Ok((s.ca, s.rs, s.rp, s.tan_delta))
 }
 
-/// The solver for a board (lossless-dielectric circuit fields) and supply.
-#[allow(clippy::too_many_arguments)]
+/// The solver for a board (`(rm, ct, rs)` of a lossless-dielectric circuit) and supply.
 fn solver(
-    rm: f64,
-    ct: f64,
-    rs: f64,
-    supply: (f64, f64, f64),
+    (rm, ct, rs): (f64, f64, f64),
+    supply: Supply,
     f: f64,
     method: &str,
     estimate: &str,
 ) -> PyResult<Solver> {
-    let (rps, rpp, cf) = supply;
     let circuit = Circuit {
         rm,
         ct,
         rs,
         rp: f64::INFINITY,
     };
-    Solver::new(
-        &circuit,
-        &Supply { rps, rpp, cf },
-        f,
-        parse_method(method, estimate)?,
-    )
-    .py()
+    Solver::new(&circuit, &supply, f, parse_method(method, estimate)?).py()
 }
 
 /// Arrays: ``ca`` (``full=False``) or ``(ca, rs, rp, tan_delta, status)`` (``full=True``),
@@ -186,7 +176,7 @@ fn solve_array<'py>(
     estimate: &str,
     full: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let solver = solver(rm, ct, rs, (rps, rpp, cf), f, method, estimate)?;
+    let solver = solver((rm, ct, rs), Supply { rps, rpp, cf }, f, method, estimate)?;
     let (a, b) = (slice("vnet", &vnet)?, slice("vm", &vm)?);
     let n = if a.len() == 1 { b.len() } else { a.len() };
     let detach = n > RELEASE_GIL_ABOVE;
