@@ -235,3 +235,44 @@ def test_calibration_overflow_is_flagged_not_a_silent_nan():
     # an ordinary map never raises the flag
     r = records(make(pid=None).process(x))
     assert not r["calibration_overflow"].any()
+
+
+def test_records_are_a_structured_array_numpy_and_pandas_take_as_is(tmp_path):
+    p = make()
+    p.setpoint = 0.02
+    rec = p.process(stream(200e-12 + 20e-12 * np.cos(np.arange(8))))
+    assert isinstance(rec, np.ndarray) and rec.shape == (8,) and rec.dtype == RECORD_DTYPE
+    assert rec.dtype.names == FIELDS == tuple(p.FIELDS)
+    kinds = {k: rec.dtype[k] for k in FIELDS}
+    assert kinds["vnet"] == kinds["vm"] == np.complex128
+    assert all(kinds[k] == np.float64 for k in ("ca", "rs", "rp", "x", "command", "setpoint"))
+    assert kinds["solve_status"] == kinds["pid_flags"] == np.uint8
+    assert kinds["calibration_overflow"] == np.bool_ and kinds["faults"] == np.uint16
+    # fields by name, with or without records()
+    np.testing.assert_allclose(rec["ca"], 200e-12 + 20e-12 * np.cos(np.arange(8)), rtol=2e-4)
+    r = records(rec)
+    assert list(r) == list(FIELDS) and all(np.array_equal(r[k], rec[k]) for k in ("ca", "x"))
+    assert np.all(rec["setpoint"] == 0.02) and np.all(rec["solve_status"] == 0)
+    # the last record is one element of the same dtype
+    assert p.last.dtype == RECORD_DTYPE and p.last["ca"] == rec["ca"][-1]
+    # bytes are determined by the fields (no padding): np.save round-trips bit for bit
+    np.save(tmp_path / "rec.npy", rec)
+    back = np.load(tmp_path / "rec.npy")
+    assert back.dtype == rec.dtype and back.tobytes() == rec.tobytes()
+    joined = np.concatenate([rec[:3], rec[3:]])
+    assert joined.tobytes() == rec.tobytes()
+
+
+def test_pandas_takes_the_records_as_they_are():
+    pd = pytest.importorskip("pandas")
+    rec = make().process(stream(np.full(3, 200e-12)))
+    df = pd.DataFrame(rec)
+    assert list(df.columns) == list(FIELDS) and np.array_equal(df["ca"].to_numpy(), rec["ca"])
+
+
+def test_records_refuses_a_plain_matrix():
+    from selfsense.errors import ParameterTypeError
+
+    with pytest.raises(ParameterTypeError, match="structured records") as info:
+        records(np.zeros((3, 13)))
+    assert info.value.parameter == "rec"

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from selfsense._core import CalibrationMap, Pipeline, PipelineBatch
+from selfsense.errors import ParameterTypeError
 
 __all__ = ["FIELDS", "RECORD_DTYPE", "Pipeline", "PipelineBatch", "build_pipeline", "records"]
 
@@ -153,8 +154,9 @@ def records(rec: np.ndarray) -> dict[str, np.ndarray]:
     """
     r = np.asarray(rec)
     if r.dtype.names is None:
-        raise TypeError(
+        raise ParameterTypeError(
             f"rec: expected the structured records of Pipeline.process (dtype "
-            f"RECORD_DTYPE), got an array of dtype {r.dtype}"
+            f"RECORD_DTYPE), got an array of dtype {r.dtype}",
+            parameter="rec",
         )
     return {name: r[name] for name in FIELDS}
