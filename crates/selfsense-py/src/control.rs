@@ -239,10 +239,8 @@ resumable_pymethods! {
         ///     ``u`` (float64) and ``flags`` (uint8), and with ``terms`` ``p``, ``i``, ``d``,
         ///     ``ff``, one per step.
         #[pyo3(signature = (setpoint, measurement, feedforward=None, dt=None, terms=true, out=None))]
-        #[allow(clippy::too_many_arguments)]
         fn run<'py>(
             &self,
-            py: Python<'py>,
             setpoint: &Bound<'py, PyAny>,
             measurement: &Bound<'py, PyAny>,
             feedforward: Option<&Bound<'py, PyAny>>,
@@ -250,6 +248,7 @@ resumable_pymethods! {
             terms: bool,
             out: Option<Bound<'py, PyAny>>,
         ) -> PyResult<Bound<'py, PyDict>> {
+            let py = setpoint.py();
             // a typed argument would fail with "'ndarray' object is not an instance of
             // 'ndarray'" for a float32 or 2-D buffer: name it instead
             let out = out
