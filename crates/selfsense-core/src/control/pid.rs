@@ -725,3 +725,24 @@ impl AntiWindup {
         }
     }
 }
+
+#[cfg(test)]
+mod anti_windup_names {
+    use super::AntiWindup;
+
+    #[test]
+    fn every_spelling_parses_and_the_canonical_name_reads_back() {
+        for (s, a) in [
+            ("conditional", AntiWindup::Conditional),
+            ("clamping", AntiWindup::Conditional),
+            ("Back-Calculation", AntiWindup::BackCalculation),
+            ("backcalculation", AntiWindup::BackCalculation),
+            ("none", AntiWindup::None),
+        ] {
+            assert_eq!(s.parse::<AntiWindup>(), Ok(a));
+            assert_eq!(a.name().parse::<AntiWindup>(), Ok(a));
+        }
+        let e = "sometimes".parse::<AntiWindup>().unwrap_err();
+        assert_eq!(e.name, "anti_windup");
+    }
+}
