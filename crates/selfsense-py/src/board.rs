@@ -18,7 +18,7 @@ const MODULE: &str = "selfsense._core";
 /// "-inf" (JSON has no infinity).
 fn float_of(path: &str, v: &Bound<'_, PyAny>) -> PyResult<f64> {
     if v.is_instance_of::<pyo3::types::PyBool>() {
-        return Err(error::type_error(
+        return Err(error::type_err(
             path,
             format!("{path}: expected a number, got a bool"),
         ));
@@ -27,7 +27,7 @@ fn float_of(path: &str, v: &Bound<'_, PyAny>) -> PyResult<f64> {
         return match s.trim().to_ascii_lowercase().as_str() {
             "inf" | "+inf" | "infinity" => Ok(f64::INFINITY),
             "-inf" | "-infinity" => Ok(f64::NEG_INFINITY),
-            _ => Err(error::type_error(
+            _ => Err(error::type_err(
                 path,
                 format!("{path}: expected a number, got the string {s:?}"),
             )),
@@ -39,7 +39,7 @@ fn float_of(path: &str, v: &Bound<'_, PyAny>) -> PyResult<f64> {
             .name()
             .map(|n| n.to_string())
             .unwrap_or_default();
-        error::type_error(path, format!("{path}: expected a number, got {t}"))
+        error::type_err(path, format!("{path}: expected a number, got {t}"))
     })
 }
 
@@ -52,12 +52,12 @@ struct Table<'a, 'py> {
 impl<'a, 'py> Table<'a, 'py> {
     fn new(d: &'a Bound<'py, PyAny>, path: &'a str, allowed: &[&str]) -> PyResult<Self> {
         let d = d.cast::<PyDict>().map_err(|_| {
-            error::type_error(path, format!("{path}: expected a table (dict) of fields"))
+            error::type_err(path, format!("{path}: expected a table (dict) of fields"))
         })?;
         for k in d.keys() {
             let k: String = k
                 .extract()
-                .map_err(|_| error::type_error(path, format!("{path}: keys must be strings")))?;
+                .map_err(|_| error::type_err(path, format!("{path}: keys must be strings")))?;
             if !allowed.contains(&k.as_str()) {
                 return Err(error::unknown_name(
                     &format!("{path}.{k}"),
@@ -97,14 +97,14 @@ fn adc_from(v: &Bound<'_, PyAny>, path: &str, base: Adc) -> PyResult<Adc> {
 
 fn bits_of(path: &str, b: &Bound<'_, PyAny>) -> PyResult<u32> {
     if b.is_instance_of::<pyo3::types::PyBool>() || b.is_instance_of::<pyo3::types::PyFloat>() {
-        return Err(error::type_error(
+        return Err(error::type_err(
             path,
             format!("{path}: expected an integer"),
         ));
     }
     let n: i64 = b
         .extract()
-        .map_err(|_| error::type_error(path, format!("{path}: expected an integer")))?;
+        .map_err(|_| error::type_err(path, format!("{path}: expected an integer")))?;
     u32::try_from(n).map_err(|_| {
         error::to_py(CoreError::OutOfRange {
             name: "bits",
@@ -177,10 +177,10 @@ fn clamp_from(v: &Bound<'_, PyAny>, path: &str, base: Clamp) -> PyResult<Clamp> 
 
 fn order_of(path: &str, v: &Bound<'_, PyAny>) -> PyResult<ChannelOrder> {
     let s: String = v.extract().map_err(|_| {
-        error::type_error(path, format!("{path}: expected \"vnet,vm\" or \"vm,vnet\""))
+        error::type_err(path, format!("{path}: expected \"vnet,vm\" or \"vm,vnet\""))
     })?;
     s.parse().map_err(|_| {
-        error::param_error(
+        error::param_err(
             path,
             format!("{path} = {s:?} is not a channel order: expected \"vnet,vm\" or \"vm,vnet\""),
         )
@@ -254,14 +254,14 @@ where
     let np = py.import("numpy")?;
     let a = np
         .call_method1("asarray", (x, dtype))
-        .map_err(|e| error::type_error(name, format!("{name}: cannot be read as {dtype}: {e}")))?;
+        .map_err(|e| error::type_err(name, format!("{name}: cannot be read as {dtype}: {e}")))?;
     let shape = a.getattr("shape")?;
     let ndim: usize = a.getattr("ndim")?.extract()?;
     let flat = np.call_method1("ascontiguousarray", (a.call_method1("reshape", (-1,))?,))?;
     let flat: PyReadonlyArray1<'py, T> = flat.extract()?;
     let src = flat
         .as_slice()
-        .map_err(|e| error::param_error(name, format!("{name}: {e}")))?;
+        .map_err(|e| error::param_err(name, format!("{name}: {e}")))?;
     let mut out = Vec::with_capacity(src.len());
     for (i, &v) in src.iter().enumerate() {
         out.push(f(i, v)?);
@@ -1035,9 +1035,9 @@ fn board_from(d: &Bound<'_, PyAny>, base: Board) -> PyResult<Board> {
     let t = Table::new(d, "board", &BOARD_KEYS)?;
     let mut b = match t.sub("preset")? {
         Some(p) => preset(&p.extract::<String>().map_err(|_| {
-            error::type_error(
+            error::type_err(
                 "board.preset",
-                "board.preset: expected a preset name".into(),
+                "board.preset: expected a preset name".to_string(),
             )
         })?)?,
         None => base,
@@ -1263,7 +1263,7 @@ impl PyBoard {
         if d.contains("preset")? {
             return Err(error::unknown_name(
                 "preset",
-                "replace: 'preset' is not a field (use Board.preset(name))".into(),
+                "replace: 'preset' is not a field (use Board.preset(name))".to_string(),
             ));
         }
         board_from(d.as_any(), self.0).map(PyBoard)
@@ -1354,9 +1354,9 @@ pub fn board_arg(obj: &Bound<'_, PyAny>) -> PyResult<Board> {
     if obj.cast::<PyDict>().is_ok() {
         return board_from(obj, Board::SEED);
     }
-    Err(error::type_error(
+    Err(error::type_err(
         "board",
-        "board: expected a Board, a preset name or a dict of fields".into(),
+        "board: expected a Board, a preset name or a dict of fields".to_string(),
     ))
 }
 
