@@ -132,7 +132,9 @@ def test_monte_carlo_with_12_bit_quantisation():
 
 
 def test_bound_scales_as_the_theory_says():
-    kw = dict(window_length=400, noise_rms=1e-3, quantization=False, chain_vm=Chain.seed_board())
+    kw = dict(
+        window_length=400, noise_rms=1e-3, quantization=False, chain_vm=Chain.seed_board(), fs=40e3
+    )
     b1 = noise_bound(470e-12, BOARD, SUPPLY, 1e3, 12.0, **kw)
     b2 = noise_bound(470e-12, BOARD, SUPPLY, 1e3, 6.0, **kw)
     assert b2.std_ca[0] / b1.std_ca[0] == pytest.approx(2.0, rel=1e-6)  # half the amplitude

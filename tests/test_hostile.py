@@ -254,18 +254,25 @@ def test_hostile_chain_fields(i: int, value: float) -> None:
     assert err is None, err
 
 
-SIM_BASE = sim.seed_board().to_dict()
+SIM_BASE = {**sim.seed_board().to_dict(), "board": sim.seed_board().board.to_dict()}
 SIM_LEAVES = (
-    [("fs",), ("substeps",), ("offset",)]
-    + [("network", k) for k in SIM_BASE["network"]]
-    + [("signal", k) for k in SIM_BASE["signal"]]
+    [("substeps",), ("offset",), ("board", "fs"), ("board", "f"), ("board", "amplitude")]
+    + [
+        ("board", part, k)
+        for part in ("circuit", "supply", "clamp")
+        for k in SIM_BASE["board"][part]
+    ]
+    + [("board", "vm", k) for k in SIM_BASE["board"]["vm"] if k != "adc"]
+    + [("board", "vm", "adc", k) for k in SIM_BASE["board"]["vm"]["adc"]]
     + [("noise", k) for k in ("amp_density", "lf_cutoff", "supply_scale", "ripple_frequency")]
     + [("supply", "gain")]
 )
 
 
 def sim_config(path: tuple[str, ...], value: Any) -> dict:
-    d = {k: (dict(v) if isinstance(v, dict) else v) for k, v in SIM_BASE.items()}
+    import copy
+
+    d = copy.deepcopy(SIM_BASE)
     node = d
     for k in path[:-1]:
         node = node[k]
@@ -286,6 +293,9 @@ def test_hostile_simulator_configuration(path: tuple[str, ...], value: float) ->
             "attenuation": {"attenuation"},
             "rs": {"rs"},
             "rps": {"rs", "rps"},
+            "v": {"clamp_v"},
+            "r": {"clamp_r"},
+            "amplitude": {"amplitude", "tones"},
         }
         assert_names(what, err, {path[-1]} | alias.get(path[-1], set()))
         return
@@ -295,7 +305,7 @@ def test_hostile_simulator_configuration(path: tuple[str, ...], value: float) ->
         assert_names(what, err, {"config"})
         return
     codes, _ = out
-    top = 2 ** sim_config(path, value)["signal"]["bits"] - 1
+    top = 2 ** sim_config(path, value)["board"]["vm"]["adc"]["bits"] - 1
     assert codes.shape == (50, 2) and int(codes[:, 0].max()) <= top
     assert all(math.isfinite(v) for v in s.state), f"{what}: state {s.state}"
 

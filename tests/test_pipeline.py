@@ -160,12 +160,11 @@ def test_core_equals_the_pure_python_reference_pipeline():
 
 
 def test_chains_are_de_embedded_before_the_solve():
-    import dataclasses
 
     from selfsense.chain import Chain
 
     chain_vm = Chain.seed_board()  # INA, 10:1, 10 kHz Butterworth (8 degrees at 1 kHz), ADC
-    chain_vnet = dataclasses.replace(chain_vm, cutoff=np.inf)  # same scale, no low-pass
+    chain_vnet = chain_vm.replace(cutoff=np.inf)  # same scale, no low-pass
     fs, f, n = 40e3, 1e3, 400
     ca = np.full(8, 250e-12)
     vm = forward(ca, CIRCUIT, SUPPLY, f, 12.0).vm

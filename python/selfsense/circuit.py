@@ -12,6 +12,21 @@ HV supply's small-signal model (:class:`Supply`).
 Both are the Rust core's types (``selfsense._core``), validated there; they are parts of a
 :class:`selfsense.Board`, the one description of a set-up. All values are SI: ohms,
 farads. An invalid field raises :class:`selfsense.errors.ParameterError` naming the field.
+
+Examples
+--------
+>>> from selfsense.circuit import Circuit, Supply
+>>> c = Circuit.authors_board()
+>>> c.rm, c.ct, c.rs, c.rp
+(31100.0, 2.2e-10, 1.0, None)
+>>> c.replace(rp=2e9).rp_or_inf
+2000000000.0
+>>> abs(Supply.authors_matlab().impedance(1e3)) > 5e4  # Cf's reactance dominates at 1 kHz
+True
+>>> Circuit(31.1e3, -1.0)
+Traceback (most recent call last):
+...
+selfsense.errors.ParameterError: ct = -1 is out of range: requires 0 < ct < inf (lower bound 0, upper bound inf)
 """
 
 from __future__ import annotations

@@ -226,8 +226,13 @@ impl Supply {
         } else if self.rpp.is_infinite() {
             self.r_source
         } else {
-            // Rpp·Rsrc/(Rpp + Rsrc) without overflowing the product
-            self.rpp / (1.0 + self.rpp / self.r_source)
+            // Rpp·Rsrc/(Rpp + Rsrc) without overflowing the product or the ratio
+            let (lo, hi) = if self.rpp <= self.r_source {
+                (self.rpp, self.r_source)
+            } else {
+                (self.r_source, self.rpp)
+            };
+            lo / (1.0 + lo / hi)
         }
     }
 
