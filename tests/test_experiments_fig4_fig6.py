@@ -100,6 +100,28 @@ def test_fig4_reports_rmse_and_percent(peano_cal):
     assert r["core_max_abs_diff_m"] == 0.0  # the same core map in the pipeline and in Calibration
 
 
+def _nodal_transfers(network, f, ca):
+    """Oracle: Vm/Vg and Vm/Vhv by nodal analysis of seed Fig. S1 (Zener off), independent
+    of the core's forward model that :func:`vm_transfers` uses."""
+    w = 2 * math.pi * f
+    y_rm, y_ct = 1 / network.rm, 1j * w * network.ct
+    y_a = 1 / (network.rs + 1 / (1j * w * ca))
+    y_pp = 0.0 if math.isinf(network.rpp) else 1 / network.rpp
+    y_s = 1 / (network.rps + 1 / (1j * w * network.cf))
+    a = np.array([[y_rm + y_ct + y_a, -y_a], [-y_a, y_a + y_pp + y_s]])
+    from_gen = np.linalg.solve(a, [y_rm, 0.0])
+    from_hv = np.linalg.solve(a, [0.0, y_s])
+    return complex(1 - from_gen[0]), complex(-from_hv[0])
+
+
+@pytest.mark.parametrize("net", [sim.Network(), sim.Network(rpp=math.inf, rs=50.0)])
+@pytest.mark.parametrize("f, ca", [(1e3, 1e-9), (1.5e3, 1e-10), (1e4, 470e-12)])
+def test_vm_transfers_match_nodal_analysis(net, f, ca):
+    got, want = vm_transfers(net, f, ca), _nodal_transfers(net, f, ca)
+    assert got[0] == pytest.approx(want[0], rel=1e-12)
+    assert got[1] == pytest.approx(want[1], rel=1e-12)
+
+
 def test_vm_transfers_match_the_ac_solution_and_the_simulator():
     net = sim.Network()
     h_gen, h_hv = vm_transfers(net, 1e3, 1e-9)

@@ -296,7 +296,7 @@ def test_hostile_simulator_configuration(path: tuple[str, ...], value: float) ->
         return
     codes, _ = out
     top = 2 ** sim_config(path, value)["signal"]["bits"] - 1
-    assert codes.shape == (50, 2) and int(codes[:, 0].max()) <= top
+    assert codes.shape == (50, 2) and int(codes[:, 1].max()) <= top
     assert all(math.isfinite(v) for v in s.state), f"{what}: state {s.state}"
 
 

@@ -99,7 +99,7 @@ def test_adc_codes_match_chain_response():
     assert np.max(np.abs(vm / want - 1)) < 3e-5
     assert np.max(np.abs(vnet / 12.0 - 1)) < 1e-5
     # the mean code is the level shift
-    assert abs(run.codes[:, 0].mean() * cfg.signal.lsb - 1.25) < 1e-5
+    assert abs(run.codes[:, 1].mean() * cfg.signal.lsb - 1.25) < 1e-5
 
 
 def test_multitone_superposes():

@@ -197,10 +197,11 @@ fn reject(u: &mut arbitrary::Unstructured<'_>, sim: &mut Simulator, len: usize) 
 
 fn check_codes(cfg: &SimConfig, codes: &[u32]) {
     for (i, &c) in codes.iter().enumerate() {
+        // (Vnet, Vm) per sample
         let chain = if i % 2 == 0 {
-            &cfg.signal
-        } else {
             &cfg.reference
+        } else {
+            &cfg.signal
         };
         assert!(
             (c as f64) <= chain.adc.max_code(),

@@ -412,7 +412,8 @@ impl PySimulator {
     /// Returns
     /// -------
     /// codes : ndarray of uint32, shape (n, 2)
-    ///     ADC codes: column 0 the Vm channel, column 1 the Vnet reference channel.
+    ///     ADC codes: column 0 the Vnet reference channel, column 1 the Vm channel (the
+    ///     pipeline's (Vnet, Vm) order).
     /// internals : dict of ndarray or None
     #[pyo3(signature = (n, command, ca, rp=None, record=false))]
     fn process<'py>(

@@ -193,6 +193,7 @@ def run(args: argparse.Namespace) -> int:
         "supply": dataclasses.asdict(cfg.network.supply()),
         "chain_vnet": dataclasses.asdict(cfg.reference.to_chain()),
         "chain_vm": dataclasses.asdict(cfg.signal.to_chain()),
+        "channels": ["vnet", "vm"],
     }
     spec = {"codes": ("int32", (2,), "code"), "ca_true": ("float64", (), "F")}
     from rich.progress import Progress
@@ -205,9 +206,7 @@ def run(args: argparse.Namespace) -> int:
     ):
         task = prog.add_task("simulating", total=n)
         for b in stream(cfg, n, ca=ca_of_t, command=command, block=1 << 16):
-            codes = np.ascontiguousarray(np.asarray(b.codes)[:, ::-1]).astype(
-                np.int32
-            )  # (Vnet, Vm)
+            codes = np.asarray(b.codes).astype(np.int32)  # columns (Vnet, Vm)
             ca = np.broadcast_to(
                 np.asarray(ca_of_t(b.t) if callable(ca_of_t) else ca_of_t, float), (len(b.t),)
             )

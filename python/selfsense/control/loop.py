@@ -129,27 +129,24 @@ class SensingSource:
     def __post_init__(self) -> None:
         self._rng = np.random.default_rng(self.seed)
         self._n = 0
-        self._zvnet = complex(self.chain_vnet.codes_phasor(self.amplitude, self.f))
-        self._mid_vnet = self.chain_vnet.offset / self.chain_vnet.adc.lsb
-        self._mid_vm = self.chain_vm.offset / self.chain_vm.adc.lsb
-        self._max = (self.chain_vnet.adc.max_code, self.chain_vm.adc.max_code)
 
     def block(self, ca: np.ndarray) -> np.ndarray:
-        """uint16 codes ``(len(ca), 2)`` for consecutive samples of capacitance ``ca`` (F)."""
+        """uint16 codes ``(len(ca), 2)``, columns (Vnet, Vm), for consecutive samples of
+        capacitance ``ca`` (F): each channel's ADC-pin voltage (:meth:`Chain.response`,
+        level shift, ADC noise) through :meth:`Chain.quantize`."""
         n = len(ca)
         k = self._n + np.arange(n)
         self._n += n
         e = np.exp(2j * np.pi * ((self.f / self.fs * k) % 1.0))
         vm = forward(ca, self.circuit, self.supply, self.f, self.amplitude).vm
-        zvm = self.chain_vm.codes_phasor(vm, self.f)
-        out = np.empty((n, 2))
-        out[:, 0] = self._mid_vnet + (self._zvnet * e).real
-        out[:, 1] = self._mid_vm + (zvm * e).real
-        if self.noise_codes:
-            out += self._rng.normal(0.0, self.noise_codes, out.shape)
-        np.round(out, out=out)
-        np.clip(out, 0, [self._max[0], self._max[1]], out=out)
-        return out.astype(np.uint16)
+        noise = self._rng.normal(0.0, self.noise_codes, (n, 2)) if self.noise_codes else None
+        out = np.empty((n, 2), np.uint16)
+        for col, (chain, v) in enumerate(((self.chain_vnet, self.amplitude), (self.chain_vm, vm))):
+            pin = chain.offset + (chain.response(self.f) * v * e).real
+            if noise is not None:
+                pin = pin + noise[:, col] * chain.adc.lsb
+            out[:, col] = chain.quantize(pin)
+        return out
 
 
 class QuasiStaticPlant:
@@ -254,7 +251,6 @@ class CircuitPlant:
         c = self.config
         n = c.hop
         codes, internals = self.sim.process(n, np.full(n, dac), self._ca, None, True)
-        codes = np.ascontiguousarray(codes[:, ::-1])  # the simulator's columns are (Vm, Vnet)
         hv = np.asarray(internals["vhv"])
         state, cap, x = self.arm.step(state, hv, c.load, 1 / c.fs)
         self._ca = np.asarray(cap, float)

@@ -74,8 +74,11 @@ MAX_FAILED = 0.1
 def vm_transfers(network: Any, f: float, ca: float) -> tuple[complex, complex]:
     """Small-signal transfers to Vm at ``f`` from the generator and from the HV source.
 
-    Nodal analysis of seed Fig. S1 (Zener off): junction j (Rm to the generator, Ct to
-    ground, Rs + Ca to the supply node o) and o (Rpp to ground, Rps + Cf to the HV source).
+    Both come from the core's forward model, :func:`selfsense.forward` (seed Fig. S1,
+    Zener off), driven from the generator: ``Vm / Vg`` is its ``vm``; the network between
+    the generator (behind Rm) and the HV source (behind ``Zs = Rps + 1/(jωCf)``) is
+    reciprocal, so the junction's response to the HV source is the supply node's response
+    to the generator scaled by ``Rm / Zs``: ``Vm / Vhv = −(vo / Vg) · Rm / Zs``.
 
     Parameters
     ----------
@@ -91,17 +94,13 @@ def vm_transfers(network: Any, f: float, ca: float) -> tuple[complex, complex]:
     (complex, complex)
         ``Vm / Vg`` and ``Vm / Vhv`` (V/V), with ``Vm = Vg − Vj``.
     """
+    from selfsense.solve import forward
+
     if not (f > 0 and ca > 0):
         raise ValueError(f"vm_transfers: need f > 0 Hz and ca > 0 F, got {f}, {ca}")
-    w = 2 * math.pi * f
-    y_rm, y_ct = 1 / network.rm, 1j * w * network.ct
-    y_a = 1 / (network.rs + 1 / (1j * w * ca))
-    y_pp = 0.0 if math.isinf(network.rpp) else 1 / network.rpp
-    y_s = 1 / (network.rps + 1 / (1j * w * network.cf))
-    a = np.array([[y_rm + y_ct + y_a, -y_a], [-y_a, y_a + y_pp + y_s]])
-    from_gen = np.linalg.solve(a, [y_rm, 0.0])
-    from_hv = np.linalg.solve(a, [0.0, y_s])
-    return complex(1 - from_gen[0]), complex(-from_hv[0])
+    r = forward(float(ca), network.circuit(), network.supply(), f, 1.0)
+    zs = complex(network.rps, -1 / (2 * math.pi * f * network.cf))
+    return complex(r.vm), complex(-r.vo * network.rm / zs)
 
 
 def opposing_tone_phase(network: Any, f: float, ca: float) -> float:
@@ -241,9 +240,7 @@ def emco_run(
         t = (b0 + np.arange(m)) / fs
         cmd = np.clip(hvf(t) / gain, 0.0, v_ctl)
         codes, rec = sim.process(m, cmd, np.ascontiguousarray(ca_in[:m]), None, True)
-        est.append(
-            records(pipe.process(np.ascontiguousarray(codes[:, ::-1])))["ca"]
-        )  # columns (Vnet, Vm)
+        est.append(records(pipe.process(codes))["ca"])
         hv = np.asarray(rec["vhv"])
         ct.append(ca_in[:m].copy())
         xt.append(x_in[:m].copy())

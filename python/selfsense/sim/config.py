@@ -302,7 +302,8 @@ class NoiseConfig:
     seed : int
         Seed of the xoshiro256++ generator (runs are reproducible).
     adc_rms : float or (float, float)
-        ADC noise at the ADC pins, V rms (signal, reference).
+        ADC noise at the ADC pins, V rms: one for both, or (signal, reference), i.e. (Vm, Vnet)
+        by chain (not the codes' column order).
     amp_density : float
         Amplifier input-referred noise density, V/√Hz (shaped by the chain low-pass).
     ripple_frequency : float
@@ -350,9 +351,9 @@ class SimulationConfig:
     supply : IdealSupply, TrekSupply or EmcoSupply
         HV supply model.
     signal : ChainConfig
-        Chain of the Vm channel (ADC channel 0).
+        Chain of the Vm channel (ADC channel 1, codes column 1).
     reference : ChainConfig
-        Chain of the Vnet channel (ADC channel 1).
+        Chain of the Vnet channel (ADC channel 0, codes column 0).
     noise : NoiseConfig
         Noise sources.
     exact_tones : bool

@@ -269,8 +269,7 @@ def _simulate(
         blocks = stream(c, n, ca=ca[sl], rp=rp[sl], command=hv[sl] / TREK_GAIN, block=1 << 18)
         out.extend(b.codes for b in blocks)
         start += n
-    codes = np.concatenate(out)
-    return np.ascontiguousarray(codes[:, ::-1]).astype(np.int32)
+    return np.concatenate(out).astype(np.int32)
 
 
 def _drive(n: int, fs: float, level: float, swing: float = 0.0, f: float = 0.5) -> np.ndarray:
@@ -980,7 +979,7 @@ def closed_loop(
         # (and so would a step of Ca under kV: the load follows the ramp)
         ramp = prev + (cmd - prev) * (np.arange(1, n + 1) / n)
         codes, _ = sim.process(n, ramp / TREK_GAIN, ca, rp_f, False)
-        r = records(pipe.process(np.ascontiguousarray(codes[:, ::-1]).astype(np.int32)))
+        r = records(pipe.process(codes.astype(np.int32)))
         prev, cmd = cmd, (pipe.command if math.isfinite(pipe.command) else cmd)
         if k >= 0:
             out["command"][k] = pipe.command

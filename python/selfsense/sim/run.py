@@ -39,7 +39,8 @@ class Block:
     t : ndarray
         Sample times, s.
     codes : ndarray of uint32, shape (n, 2)
-        ADC codes: column 0 Vm channel, column 1 Vnet reference channel.
+        ADC codes in the pipeline's order: column 0 the Vnet reference channel
+        (``config.reference``), column 1 the Vm channel (``config.signal``).
     internals : dict of ndarray or None
         ``vj``, ``vo`` (V), ``ia`` (A), ``vhv``, ``vm``, ``vg`` (V), ``q`` (C), ``ca`` (F)
         at the sample instants, when recording.
@@ -180,8 +181,9 @@ def simulate(config: SimulationConfig, duration: float, **kwargs) -> Block:
 def ac_solution(
     network: Network, f: float, ca: float, rp: float = math.inf, vnet: complex = 1.0
 ) -> dict:
-    """Exact small-signal phasors of the network at ``f`` Hz from its impedances
-    (independent of the simulator's state-space form).
+    """Exact small-signal phasors of the network at ``f`` Hz: the core's forward model,
+    :func:`selfsense.forward` (independent of the simulator's state-space form; the Zener
+    clamp is off in the small-signal solution).
 
     Parameters
     ----------
@@ -197,19 +199,16 @@ def ac_solution(
     Returns
     -------
     dict
-        ``vm``, ``vj``, ``vo`` (V), ``ia``, ``im`` (A), ``zsup`` (Ω) as complex numbers.
+        ``vm``, ``vj``, ``vo`` (V), ``ia``, ``im`` (A), ``zsup`` (Ω, the supply output
+        impedance ``vo / ia``) as complex numbers.
     """
-    w = 2 * math.pi * f
-    zc = complex(network.rps, -1 / (w * network.cf))
-    zsup = zc if math.isinf(network.rpp) else network.rpp * zc / (network.rpp + zc)
-    zca = 1 / (1j * w * ca) if math.isinf(rp) else 1 / (1j * w * ca + 1 / rp)
-    za = network.rs + zca + zsup
-    zt = 1 / (1j * w * network.ct)
-    zj = za * zt / (za + zt)
-    im = vnet / (network.rm + zj)
-    vj = im * zj
-    ia = vj / za
-    return {"vm": im * network.rm, "vj": vj, "vo": ia * zsup, "ia": ia, "im": im, "zsup": zsup}
+    from selfsense.solve import forward
+
+    r = forward(
+        float(ca), network.circuit(None if math.isinf(rp) else rp), network.supply(), f, vnet
+    )
+    vm, vj, vo, ia, im = (complex(v) for v in (r.vm, r.vj, r.vo, r.ia, r.im))
+    return {"vm": vm, "vj": vj, "vo": vo, "ia": ia, "im": im, "zsup": vo / ia}
 
 
 def phasors_from_codes(
@@ -248,8 +247,14 @@ def phasors_from_codes(
     x = det.process(np.ascontiguousarray(codes))
     if start:
         x = x * np.exp(2j * np.pi * f * start / config.fs)
-    vm = x[:, 0] * config.signal.lsb / config.signal.response(f)
-    vnet = x[:, 1] * config.reference.lsb / config.reference.response(f)
+    return _deembed(x, config, f)
+
+
+def _deembed(x: np.ndarray, config: SimulationConfig, f: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Vm, Vnet) chain-input phasors behind detector outputs ``x`` (codes, columns
+    (Vnet, Vm)): :meth:`selfsense.Chain.deembed` of each channel's chain."""
+    vnet = config.reference.to_chain().deembed(x[:, 0], f)
+    vm = config.signal.to_chain().deembed(x[:, 1], f)
     return vm, vnet
 
 
@@ -346,14 +351,10 @@ def round_trip(
         solve = project_solve
     f = config.tones[0].frequency
     n = int(round(duration * config.fs))
-    vm_all, vn_all = [], []
     det = PhaseDetector(f, config.fs, window_length, None, 2, "iq", window)
-    for b in stream(config, n, ca=ca, rp=rp, command=command, block=block):
-        x = det.process(b.codes)
-        vm_all.append(x[:, 0])
-        vn_all.append(x[:, 1])
-    x0 = np.concatenate(vm_all) * config.signal.lsb / config.signal.response(f)
-    x1 = np.concatenate(vn_all) * config.reference.lsb / config.reference.response(f)
+    blocks = stream(config, n, ca=ca, rp=rp, command=command, block=block)
+    x = np.concatenate([det.process(b.codes) for b in blocks])
+    x0, x1 = _deembed(x, config, f)
     k = np.arange(x0.size)
     t = (k * window_length + (window_length - 1) / 2) / config.fs
     ca_true = np.asarray(ca(t), float) if callable(ca) else np.full(t.shape, float(ca))

@@ -84,9 +84,9 @@ pub struct SimConfig {
     pub generator: Generator,
     /// The HV supply.
     pub supply: Supply,
-    /// Chain of the Vm channel (ADC channel 0).
+    /// Chain of the Vm channel (ADC channel 1, the second code of each sample).
     pub signal: Chain,
-    /// Chain of the Vnet reference channel (ADC channel 1).
+    /// Chain of the Vnet reference channel (ADC channel 0, the first code of each sample).
     pub reference: Chain,
     /// Noise settings.
     pub noise: Noise,
@@ -533,8 +533,8 @@ impl Simulator {
         Ok(())
     }
 
-    /// Simulate `n` samples: `codes[2k]` (Vm channel) and `codes[2k + 1]` (Vnet channel)
-    /// are the ADC codes of sample `k`; `record` optionally receives internals.
+    /// Simulate `n` samples: `codes[2k]` (Vnet channel) and `codes[2k + 1]` (Vm channel)
+    /// are the ADC codes of sample `k` (the pipeline's (Vnet, Vm) order); `record` optionally receives internals.
     /// Inputs are validated before any state changes.
     pub fn process(
         &mut self,
@@ -716,8 +716,8 @@ impl Simulator {
         if self.cfg.noise.adc_rms[1] > 0.0 {
             yref += self.cfg.noise.adc_rms[1] * self.rng.normal();
         }
-        codes[0] = self.sig.quantize(ysig);
-        codes[1] = self.refc.quantize(yref);
+        codes[1] = self.sig.quantize(ysig);
+        codes[0] = self.refc.quantize(yref);
         if REC {
             self.record(0, &self.x, c, self.prev_vg, self.prev_vhv, record);
         }
@@ -1073,8 +1073,8 @@ impl Simulator {
             }
             // outputs at this sample's instant
             let ysig = sig.output() + self.plan.nsig[k];
-            out[2 * k] = sig.quantize(ysig);
-            out[2 * k + 1] = self.plan.cref[k];
+            out[2 * k + 1] = sig.quantize(ysig);
+            out[2 * k] = self.plan.cref[k];
             if REC {
                 self.load_tone_sample(k);
                 moved = true;

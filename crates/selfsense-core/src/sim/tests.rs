@@ -166,8 +166,9 @@ fn chain_output_matches_the_chain_response() {
     let mut sim = Simulator::new(cfg).unwrap();
     sim.settle(0.0, 200e-12, f64::INFINITY).unwrap();
     let r = run(&mut sim, 2000, &CONST_INPUTS);
-    let sig: Vec<f64> = r.codes.iter().step_by(2).map(|&c| c as f64).collect();
-    let refc: Vec<f64> = r
+    // codes are (Vnet, Vm) per sample
+    let refc: Vec<f64> = r.codes.iter().step_by(2).map(|&c| c as f64).collect();
+    let sig: Vec<f64> = r
         .codes
         .iter()
         .skip(1)
