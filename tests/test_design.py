@@ -27,6 +27,26 @@ def test_window_variance_factor(window, want):
     assert window_variance_factor(window, 400) == pytest.approx(want, rel=2e-4)
 
 
+@pytest.mark.parametrize(
+    "window",
+    ["rect", "hann", "hamming", "blackman", "blackmanharris", "flattop", ("kaiser", 8.6)],
+)
+@pytest.mark.parametrize("n", [2, 7, 400, 1001])
+def test_window_variance_factor_matches_the_reference_weights(window, n):
+    # the core detector's window (read off its impulse response) against the pure-Python twin
+    from selfsense.reference.demod import window_weights
+
+    w = np.asarray(window_weights(window, n))
+    assert window_variance_factor(window, n) == pytest.approx(
+        n * np.sum(w * w) / np.sum(w) ** 2, rel=1e-12
+    )
+    if window != "flattop":  # (explicit weights must be >= 0; the flat top dips below 0)
+        w = np.clip(w, 0.0, None)  # -1e-17 round-off at the ends
+        assert window_variance_factor(list(w), n) == pytest.approx(
+            n * np.sum(w * w) / np.sum(w) ** 2, rel=1e-12
+        )
+
+
 @pytest.mark.parametrize("window", ["rect", "hann"])
 def test_phasor_sigma_matches_the_detector_on_pure_noise(window):
     """E|X|^2 of the detector on white noise is 4 s^2 sum(w^2)/sum(w)^2 (to 4 %)."""

@@ -17,15 +17,16 @@ The derivation is in ``docs/noise-bound.md``. SI units: F, ohm, V, Hz, rad.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from selfsense._core import PhaseDetector
 from selfsense.chain import Chain
 from selfsense.circuit import Circuit, Supply
-from selfsense.reference.demod import window_weights
 from selfsense.solve import forward, solve_capacitance
 
 __all__ = [
@@ -62,8 +63,32 @@ def window_variance_factor(window: Any = "rect", n: int = 1000) -> float:
         1 for ``"rect"``, 1.5 for ``"hann"``, about 1.36 for ``"hamming"``, 1.73 for
         ``"blackman"``, 3.77 for ``"flattop"``.
     """
-    w = np.asarray(window_weights(window, int(n)), dtype=np.float64)
-    return float(n * np.sum(w * w) / np.sum(w) ** 2)
+    n = int(n)
+    if isinstance(window, (str, tuple)):
+        return _variance_factor(window, n)
+    return _factor(_window_weights(window, n))
+
+
+def _factor(w: np.ndarray) -> float:
+    return float(w.size * np.sum(w * w) / np.sum(w) ** 2)
+
+
+@functools.lru_cache(maxsize=64)
+def _variance_factor(window: str | tuple, n: int) -> float:
+    return _factor(_window_weights(window, n))
+
+
+def _window_weights(window: Any, n: int) -> np.ndarray:
+    """The core detector's window weights (up to a common scale), read off its response:
+    an impulse at sample ``n - 1`` falls at offset ``n - 1 - k`` of window ``k`` (hop 1),
+    whose output is ``(2 / sum w) w[n - 1 - k]`` times the impulse's reference phasor,
+    the same in every window."""
+    det = PhaseDetector(0.25, 1.0, n, 1, 1, "iq", window)
+    x = np.zeros(2 * n - 1)
+    x[n - 1] = 1.0
+    z = det.process(x)[::-1, 0]
+    ref = z[np.argmax(np.abs(z))]
+    return (z / ref).real  # the largest weight is 1 (all of them, exactly, for rect)
 
 
 def phasor_sigma(noise_rms: float, window_length: int, window: Any = "rect") -> float:
