@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from selfsense import SelfsenseError
 from selfsense.align import AlignmentError, align, onset_time, pair, refine_lag, resample
-from selfsense.io_csv import Recording, emco_c80_loads, load_emco_c80, read_csv_recording
+from selfsense.io import Recording, emco_c80_loads, load_emco_c80, read_csv_recording
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO.parent / "shared" / "data" / "emco-c80"
@@ -64,7 +64,7 @@ def _board_and_laser(
     las = (
         sign * motion(tl) * 1e3 + 7.8 + 1e-4 * tl + rng.normal(0, 2e-3, tl.size)
     )  # mm, offset and drift
-    return Recording(tb, cap, name="DFT output", unit="a.u."), Recording(
+    return Recording.series(tb, cap, name="DFT output", unit="a.u."), Recording.series(
         tl, las * 1e-3, name="displacement", unit="m"
     )
 
@@ -96,12 +96,12 @@ def test_onset_time_of_a_step_and_of_a_record_that_starts_actuated():
 
 
 def test_recording_sorts_dedups_and_drops_bad_times():
-    r = Recording([0.2, 0.1, np.nan, 0.1, 0.3], [2, 1, 9, 5, 3], name="x")
+    r = Recording.series([0.2, 0.1, np.nan, 0.1, 0.3], [2, 1, 9, 5, 3], name="x")
     np.testing.assert_array_equal(r.t, [0.1, 0.2, 0.3])
     np.testing.assert_array_equal(r.x, [1, 2, 3])
     assert r.meta["dropped_nonfinite_time"] == 1 and r.meta["dropped_duplicate_time"] == 1
     with pytest.raises(SelfsenseError):
-        Recording([1.0], [1.0])
+        Recording.series([1.0], [1.0])
 
 
 def test_csv_loaders(tmp_path):
@@ -145,7 +145,7 @@ def test_nan_values_and_unsorted_rows_are_survived():
     xb = board.x.copy()
     xb[rng.choice(xb.size, 200, replace=False)] = np.nan  # dropped DFT frames
     perm = rng.permutation(xb.size)  # rows out of order (e.g. a merged log)
-    noisy = Recording(board.t[perm], xb[perm], name="DFT output")
+    noisy = Recording.series(board.t[perm], xb[perm], name="DFT output")
     al = align(noisy, laser, max_lag=60)
     assert al.lag == pytest.approx(37.3, abs=0.02) and al.sign == -1
     p = pair(noisy, laser, al)
@@ -205,8 +205,8 @@ def test_window_that_excludes_the_true_lag_is_refused_not_answered():
 def test_unrelated_streams_are_refused():
     rng = np.random.default_rng(3)
     t = np.arange(0, 100, 0.02)
-    a = Recording(t, np.convolve(rng.standard_normal(t.size), np.ones(25), "same"))
-    b = Recording(t, np.convolve(rng.standard_normal(t.size), np.ones(25), "same"))
+    a = Recording.series(t, np.convolve(rng.standard_normal(t.size), np.ones(25), "same"))
+    b = Recording.series(t, np.convolve(rng.standard_normal(t.size), np.ones(25), "same"))
     with pytest.raises(AlignmentError, match="min_correlation"):
         align(a, b, max_lag=20)
 

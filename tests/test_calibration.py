@@ -500,7 +500,7 @@ def test_c_header_rejects_bad_names():
 def _real_loads():
     if not DATA.is_dir():
         return []
-    from selfsense.io_csv import emco_c80_loads
+    from selfsense.io.tables import emco_c80_loads
 
     return emco_c80_loads(DATA)
 
@@ -512,7 +512,7 @@ def _real_loads():
 @pytest.mark.parametrize("load", _real_loads() or ["absent"])
 def test_real_recordings_align_and_fit(load, capsys):
     from selfsense.align import align, pair, refine_lag
-    from selfsense.io_csv import load_emco_c80
+    from selfsense.io.tables import load_emco_c80
 
     cap, las = load_emco_c80(DATA, load)
     al = align(cap, las)
@@ -546,7 +546,7 @@ def test_real_recordings_align_and_fit(load, capsys):
 
 
 @pytest.mark.parametrize(
-    "modname", ["selfsense.calibration", "selfsense.align", "selfsense.io_csv"]
+    "modname", ["selfsense.calibration", "selfsense.align", "selfsense.io.tables"]
 )
 def test_every_public_parameter_is_documented(modname):
     import importlib

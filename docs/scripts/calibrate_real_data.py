@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from selfsense.align import align, pair, refine_lag, resample
 from selfsense.calibration import fit_polynomial, metrics, phase_lag, select_model
-from selfsense.io_csv import emco_c80_loads, load_emco_c80
+from selfsense.io import emco_c80_loads, load_emco_c80
 
 REPO = Path(__file__).resolve().parents[2]
 

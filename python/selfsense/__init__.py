@@ -23,7 +23,7 @@ from selfsense.control.controllers import Biquad, LowPass1, Pid, PidFlags
 from selfsense.demod import demodulate
 from selfsense.design import Design, NoiseBound, noise_bound, sensitivity
 from selfsense.identify import FitStatus, Identification, identify_impedance
-from selfsense.io_csv import load_emco_c80
+from selfsense.io.tables import load_emco_c80
 from selfsense.solve import (
     METHODS,
     ForwardResult,

@@ -36,7 +36,7 @@ import numpy as np
 import numpy.typing as npt
 
 from selfsense._core import SelfsenseError
-from selfsense.io_csv import Recording
+from selfsense.io.recording import Recording
 
 __all__ = [
     "Alignment",
@@ -65,7 +65,7 @@ def _as_recording(r: Recording | tuple, name: str) -> Recording:
     if isinstance(r, Recording):
         return r
     t, x = r
-    return Recording(t, x, name=name)
+    return Recording.series(t, x, name=name)
 
 
 def resample(

@@ -46,7 +46,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _read(path: str, scale: float, name: str):
-    from selfsense.io_csv import read_csv_recording
+    from selfsense.io.tables import read_csv_recording
 
     p = Path(path)
     if p.suffix.lower() == ".npz" or (

@@ -1,7 +1,10 @@
 """Recordings on disk and a real board over a serial port.
 
 * :mod:`selfsense.io.recording`: the recording format (chunked NPZ or CSV with metadata),
-  streaming write and read, MATLAB ``.mat`` import.
+  streaming write and read, MATLAB ``.mat`` import; :class:`Recording` is also the one
+  type of a time-stamped instrument stream (:meth:`Recording.series`).
+* :mod:`selfsense.io.tables`: instrument tables (delimited text) as such streams, and the
+  seed paper's EMCO C80 recordings.
 * :mod:`selfsense.io.board`: the binary frame format a microcontroller board streams ADC
   codes (or capacitance) in, a resynchronising reader and a reference sender.
 """
@@ -15,6 +18,7 @@ from selfsense.io.recording import (
     iter_chunks,
     load,
 )
+from selfsense.io.tables import emco_c80_loads, load_emco_c80, read_csv_recording
 
 __all__ = [
     "Frame",
@@ -22,8 +26,11 @@ __all__ = [
     "Recording",
     "RecordingError",
     "RecordingWriter",
+    "emco_c80_loads",
     "encode_frame",
     "from_mat",
     "iter_chunks",
     "load",
+    "load_emco_c80",
+    "read_csv_recording",
 ]

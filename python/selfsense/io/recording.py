@@ -33,6 +33,8 @@ from typing import Any
 
 import numpy as np
 
+from selfsense._core import SelfsenseError
+
 FORMAT = "selfsense-recording"
 VERSION = 1
 
@@ -45,6 +47,13 @@ class RecordingError(ValueError):
 class Recording:
     """Columns of equal length with units and metadata.
 
+    A recording read from disk holds whatever columns were written (e.g. ``codes``,
+    ``ca_true``). One instrument's time-stamped stream, as the CSV readers of
+    :mod:`selfsense.io.tables` and :mod:`selfsense.align` use it, is the special case of a
+    time column ``t`` (s, on the instrument's own clock) and one value column, built with
+    :meth:`Recording.series`; :attr:`t`, :attr:`x`, :attr:`name`, :attr:`unit`,
+    :attr:`source`, :attr:`duration` and :attr:`median_rate` read it.
+
     Attributes
     ----------
     columns : dict of str to ndarray
@@ -52,7 +61,9 @@ class Recording:
     units : dict of str to str
         SI unit of each column (``"V"``, ``"F"``, ``"m"``, ``"code"``, ``"s"``, ...).
     meta : dict
-        JSON-serialisable metadata: ``fs`` (Hz), ``f`` (Hz), chain, circuit, provenance.
+        JSON-serialisable metadata: ``fs`` (Hz), ``f`` (Hz), chain, circuit, provenance;
+        for a stream ``value`` (the value column's name), ``source`` and the cleaning
+        counts of :meth:`series`.
     """
 
     columns: dict[str, np.ndarray]
@@ -69,11 +80,141 @@ class Recording:
                     f"column {k!r} must be 1-D or 2-D, got {np.ndim(v)} dimensions"
                 )
 
+    @classmethod
+    def series(
+        cls,
+        t: Any,
+        x: Any,
+        name: str = "signal",
+        unit: str = "",
+        source: str = "",
+        meta: Mapping[str, Any] | None = None,
+    ) -> Recording:
+        """One instrument's time-stamped stream: columns ``t`` (s) and ``name``.
+
+        Parameters
+        ----------
+        t : array_like
+            Sample times, s, on the instrument's own clock (need not be evenly spaced).
+        x : array_like
+            Values, same length.
+        name : str, default "signal"
+            What the values are (e.g. ``"displacement"``); the value column's name.
+        unit : str, default ""
+            Their unit (``"m"``, ``"F"``, ``"a.u."``).
+        source : str, default ""
+            Where they came from (a path).
+        meta : mapping, optional
+            Anything else (counts of dropped rows, ...).
+
+        Notes
+        -----
+        Rows with a non-finite time are dropped, the rows are sorted by time (stable) and
+        repeated time stamps are reduced to their first sample; the counts are in ``meta``.
+        Non-finite values are kept (they are data gaps, handled downstream).
+
+        Raises
+        ------
+        SelfsenseError
+            (a ValueError) when ``t`` and ``x`` differ in length, fewer than 2 distinct
+            finite times remain, or ``name`` is ``"t"``.
+        """
+        if name == "t":
+            raise SelfsenseError("name: 't' is the time column; name the values otherwise")
+        tv = np.asarray(t, dtype=float).ravel()
+        xv = np.asarray(x, dtype=float).ravel()
+        if tv.shape != xv.shape:
+            raise SelfsenseError(
+                f"{name}: t and x must have the same length, got {tv.size} and {xv.size}"
+            )
+        ok = np.isfinite(tv)
+        n_bad_t = int(tv.size - ok.sum())
+        tv, xv = tv[ok], xv[ok]
+        order = np.argsort(tv, kind="stable")
+        n_unsorted = int(np.count_nonzero(np.diff(order) != 1)) if order.size > 1 else 0
+        tv, xv = tv[order], xv[order]
+        keep = np.concatenate([[True], np.diff(tv) > 0]) if tv.size else np.zeros(0, bool)
+        n_dup = int(tv.size - keep.sum())
+        if int(keep.sum()) < 2:
+            raise SelfsenseError(
+                f"{name}: a recording needs at least 2 samples with distinct finite times"
+            )
+        info = {
+            **dict(meta or {}),
+            "value": name,
+            "source": source,
+            "dropped_nonfinite_time": n_bad_t,
+            "reordered": n_unsorted,
+            "dropped_duplicate_time": n_dup,
+        }
+        return cls({"t": tv[keep], name: xv[keep]}, {"t": "s", name: unit}, info)
+
+    # ------------------------------------------------------------------ one stream
+
+    def _value(self) -> str:
+        v = self.meta.get("value")
+        if v is None:
+            rest = [k for k in self.columns if k != "t"]
+            if "t" not in self.columns or len(rest) != 1:
+                raise AttributeError(
+                    "not a time-stamped stream (Recording.series): no 't' column and one value "
+                    f"column; columns {sorted(self.columns)}"
+                )
+            v = rest[0]
+        return str(v)
+
+    @property
+    def t(self) -> np.ndarray:
+        """Sample times of a stream, s."""
+        self._value()
+        return self.columns["t"]
+
+    @property
+    def x(self) -> np.ndarray:
+        """Values of a stream."""
+        return self.columns[self._value()]
+
+    @property
+    def name(self) -> str:
+        """What a stream's values are (its value column's name)."""
+        return self._value()
+
+    @property
+    def unit(self) -> str:
+        """Unit of a stream's values."""
+        return self.units.get(self._value(), "")
+
+    @property
+    def source(self) -> str:
+        """Where a stream came from (a path; ``""`` if unknown)."""
+        return str(self.meta.get("source", ""))
+
+    @property
+    def duration(self) -> float:
+        """Last minus first sample time of a stream, s."""
+        return float(self.t[-1] - self.t[0])
+
+    @property
+    def median_rate(self) -> float:
+        """Median sample rate of a stream, Hz (1 / median interval)."""
+        return 1.0 / float(np.median(np.diff(self.t)))
+
     def __len__(self) -> int:
         return len(next(iter(self.columns.values()))) if self.columns else 0
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.columns[name]
+
+    def __repr__(self) -> str:
+        try:
+            name, t = self._value(), self.t
+        except AttributeError:
+            cols = ", ".join(f"{k}{tuple(np.shape(v))}" for k, v in self.columns.items())
+            return f"Recording({cols})"
+        return (
+            f"Recording({name!r} [{self.unit}], n={t.size}, t={t[0]:.4g}..{t[-1]:.4g} s, "
+            f"~{self.median_rate:.4g} Hz)"
+        )
 
     def save(self, path: str | Path, chunk_rows: int = 1 << 20) -> Path:
         """Write to ``path`` (``.npz`` or ``.csv``).

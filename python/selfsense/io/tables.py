@@ -1,7 +1,7 @@
-"""Reading recordings from CSV files: time-stamped streams from independent instruments.
-
-A :class:`Recording` is one instrument's stream: sample times (s, its own clock) and
-values (SI where the quantity has a unit). Loaders:
+"""Reading instrument tables (delimited text): time-stamped streams from independent
+instruments, each a :class:`~selfsense.io.recording.Recording` built by
+:meth:`Recording.series <selfsense.io.recording.Recording.series>` (columns ``t`` in s on
+the instrument's own clock, and the values, SI where the quantity has a unit).
 
 * :func:`read_csv_recording`: any two-or-more column CSV (choose the columns, a unit scale);
 * :func:`load_emco_c80`: the seed paper's EMCO C80 recordings (``capacitance_<load>.csv``:
@@ -14,93 +14,13 @@ from __future__ import annotations
 
 import os
 import re
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from selfsense._core import SelfsenseError
+from selfsense.io.recording import Recording
 
-__all__ = ["Recording", "emco_c80_loads", "load_emco_c80", "read_csv_recording"]
-
-
-@dataclass
-class Recording:
-    """One instrument's time-stamped stream.
-
-    Parameters
-    ----------
-    t : array_like
-        Sample times, s, on the instrument's own clock (need not be evenly spaced).
-    x : array_like
-        Values, same length.
-    name : str, default "signal"
-        What the values are (e.g. ``"displacement"``).
-    unit : str, default ""
-        Their unit (``"m"``, ``"F"``, ``"a.u."``).
-    source : str, default ""
-        Where they came from (a path).
-    meta : dict, optional
-        Anything else (counts of dropped rows, ...).
-
-    Notes
-    -----
-    On construction rows with a non-finite time are dropped, the rows are sorted by time
-    (stable) and repeated time stamps are reduced to their first sample; the counts are in
-    ``meta``. Non-finite values are kept (they are data gaps, handled downstream).
-    """
-
-    t: np.ndarray
-    x: np.ndarray
-    name: str = "signal"
-    unit: str = ""
-    source: str = ""
-    meta: dict = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        t = np.asarray(self.t, dtype=float).ravel()
-        x = np.asarray(self.x, dtype=float).ravel()
-        if t.shape != x.shape:
-            raise SelfsenseError(
-                f"{self.name}: t and x must have the same length, got {t.size} and {x.size}"
-            )
-        ok = np.isfinite(t)
-        n_bad_t = int(t.size - ok.sum())
-        t, x = t[ok], x[ok]
-        order = np.argsort(t, kind="stable")
-        n_unsorted = int(np.count_nonzero(np.diff(order) != 1)) if order.size > 1 else 0
-        t, x = t[order], x[order]
-        keep = np.concatenate([[True], np.diff(t) > 0]) if t.size else np.zeros(0, bool)
-        n_dup = int(t.size - keep.sum())
-        self.t, self.x = t[keep], x[keep]
-        self.meta = {
-            **self.meta,
-            "dropped_nonfinite_time": n_bad_t,
-            "reordered": n_unsorted,
-            "dropped_duplicate_time": n_dup,
-        }
-        if self.t.size < 2:
-            raise SelfsenseError(
-                f"{self.name}: a recording needs at least 2 samples with distinct finite times"
-            )
-
-    @property
-    def duration(self) -> float:
-        """Last minus first sample time, s."""
-        return float(self.t[-1] - self.t[0])
-
-    @property
-    def median_rate(self) -> float:
-        """Median sample rate, Hz (1 / median interval)."""
-        return 1.0 / float(np.median(np.diff(self.t)))
-
-    def __len__(self) -> int:
-        return int(self.t.size)
-
-    def __repr__(self) -> str:
-        return (
-            f"Recording({self.name!r} [{self.unit}], n={self.t.size}, t={self.t[0]:.4g}..{self.t[-1]:.4g} s, "
-            f"~{self.median_rate:.4g} Hz)"
-        )
+__all__ = ["emco_c80_loads", "load_emco_c80", "read_csv_recording"]
 
 
 def read_csv_recording(
@@ -134,7 +54,8 @@ def read_csv_recording(
     Returns
     -------
     Recording
-        Rows that do not parse are NaN (a value) or dropped (a time); see ``meta``.
+        A time-stamped stream (:meth:`Recording.series`: columns ``t`` and ``name``). Rows
+        that do not parse are NaN (a value) or dropped (a time); see ``meta``.
     """
     path = os.fspath(path)
     if skip_header is None:
@@ -157,7 +78,7 @@ def read_csv_recording(
     )
     if data.size == 0:
         raise SelfsenseError(f"{path}: no numeric rows")
-    return Recording(
+    return Recording.series(
         data[:, 1],
         data[:, 0] * scale,
         name=name,
@@ -173,7 +94,15 @@ _EMCO_RE = re.compile(r"^capacitance_(.+)\.csv$")
 def emco_c80_loads(directory: str | os.PathLike) -> list[str]:
     """Loads (``"0g"``, ``"137g"``, ``"137add20g"``, ...) with both files in ``directory``.
 
-    Sorted by total mass (``"137add20g"`` is 157 g).
+    Parameters
+    ----------
+    directory : str or path-like
+        Folder in the EMCO C80 layout (``capacitance_<load>.csv``, ``laser_<load>.csv``).
+
+    Returns
+    -------
+    list of str
+        The loads, sorted by total mass (``"137add20g"`` is 157 g).
     """
     names = os.listdir(directory)
     loads = [
