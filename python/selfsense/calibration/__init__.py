@@ -1,0 +1,74 @@
+"""Calibration: fit displacement (or strain, or force) as a function of capacitance.
+
+A HASEL's capacitance-to-displacement relation has no closed form (zipping electrodes,
+liquid dielectric, instabilities), so the seed paper fits one per actuator design: a
+second-order polynomial in MATLAB, and ``d = a + b*exp(c*C)`` in the authors' firmware.
+This module fits those forms and a monotone one, robustly, and scores them:
+
+* :func:`fit_polynomial` (any order up to 8, 2 by default), :func:`fit_exponential`,
+  :func:`fit_monotone` (isotonic regression on quantile bins, then a PCHIP curve), and
+  :func:`fit` which dispatches on a form name (``"poly2"``, ``"exponential"``, ...).
+* Robust losses by iteratively reweighted least squares (``robust="huber"`` by default,
+  ``"soft_l1"``, ``"bisquare"`` or ``None``); rows with a NaN or an infinity are dropped and
+  counted.
+* :func:`select_model`: blocked k-fold cross-validated RMSE of several forms.
+* Metrics: :func:`r_squared`, :func:`rmse`, :func:`nrmse`, :func:`percent_error`,
+  :func:`phase_lag`, all in :func:`metrics`.
+* :class:`Calibration`: evaluates in the Rust core (:class:`selfsense._core.CalibrationMap`),
+  round-trips through JSON and exports a C header for firmware.
+
+Modules: :mod:`~selfsense.calibration.scores` (the metrics),
+:mod:`~selfsense.calibration.fitting` (the fits), :mod:`~selfsense.calibration.selection`
+(model selection), :mod:`~selfsense.calibration.model` (the :class:`Calibration` map and its
+export); every public name is re-exported here.
+
+Definitions (``y`` the truth, ``yhat`` the estimate, ``n`` points):
+
+* ``RMSE = sqrt(mean((yhat - y)**2))`` in output units;
+* ``NRMSE = RMSE / (max(y) - min(y))`` (normalised by the range of the truth, as the
+  paper's Fig. 3g-h);
+* ``percent error = 100 * NRMSE`` (the paper's "% error" beside an RMSE in mm is consistent
+  with this reading: 0.04 mm at 2.92 % means a range of about 1.4 mm);
+* ``R^2 = 1 - sum((y - yhat)**2) / sum((y - mean(y))**2)``.
+
+Inputs are SI where they have a unit (farads, metres); arbitrary units (a board's raw DFT
+output) are fine too: the map does not care, and the unit is stored as metadata.
+"""
+
+from selfsense.calibration.fitting import MAX_KNOTS as MAX_KNOTS
+from selfsense.calibration.fitting import MAX_ORDER as MAX_ORDER
+from selfsense.calibration.fitting import (
+    fit,
+    fit_exponential,
+    fit_monotone,
+    fit_polynomial,
+)
+from selfsense.calibration.model import FORMS as FORMS
+from selfsense.calibration.model import Calibration
+from selfsense.calibration.scores import (
+    PhaseLag,
+    metrics,
+    nrmse,
+    percent_error,
+    phase_lag,
+    r_squared,
+    rmse,
+)
+from selfsense.calibration.selection import ModelSelection, select_model
+
+__all__ = [
+    "Calibration",
+    "ModelSelection",
+    "PhaseLag",
+    "fit",
+    "fit_exponential",
+    "fit_monotone",
+    "fit_polynomial",
+    "metrics",
+    "nrmse",
+    "percent_error",
+    "phase_lag",
+    "r_squared",
+    "rmse",
+    "select_model",
+]
