@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from selfsense import _core
+import selfsense._core as _core
 
 __all__ = ["Adc", "Chain"]
 

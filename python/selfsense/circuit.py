@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from selfsense import _core
+import selfsense._core as _core
 
 __all__ = ["Circuit", "Supply"]
 

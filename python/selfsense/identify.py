@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from selfsense import _core
+import selfsense._core as _core
 from selfsense._arrays import as_array
 from selfsense.circuit import Circuit, Supply
 from selfsense.solve import solve_capacitance

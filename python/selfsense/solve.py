@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from selfsense import _core
+import selfsense._core as _core
 from selfsense._arrays import as_array, broadcast_shapes
 from selfsense.circuit import Circuit, Supply
 

@@ -31,7 +31,8 @@ def _rate(fn, items: float, seconds: float) -> float:
 
 
 def run(args: argparse.Namespace) -> int:
-    from selfsense import Circuit, PhaseDetector, Pid, Supply
+    from selfsense._core import PhaseDetector, Pid
+    from selfsense.circuit import Circuit, Supply
     from selfsense.pipeline import build_pipeline
 
     rng = np.random.default_rng(0)

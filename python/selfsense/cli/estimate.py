@@ -88,7 +88,7 @@ def _chain(meta: dict | None) -> Any:
 
 
 def _pipeline(args, meta):
-    from selfsense import Circuit, Supply
+    from selfsense.circuit import Circuit, Supply
     from selfsense.pipeline import build_pipeline
 
     fs = args.fs or meta.get("fs")

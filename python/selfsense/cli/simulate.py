@@ -129,7 +129,7 @@ def _hv(sc):
 
 
 def _transducer(sc):
-    from selfsense import transducers as td
+    import selfsense.transducers as td
 
     kind = sc["transducer"]
     models = {

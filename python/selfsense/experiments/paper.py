@@ -232,7 +232,8 @@ def sense(
     -------
     SensedRun
     """
-    from selfsense import Chain, Circuit, Supply
+    from selfsense.chain import Chain
+    from selfsense.circuit import Circuit, Supply
     from selfsense.control.loop import Amplifier, SensingSource
     from selfsense.pipeline import build_pipeline, records
 

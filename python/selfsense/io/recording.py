@@ -374,7 +374,7 @@ class RecordingWriter:
 
 
 def _provenance() -> dict[str, str]:
-    from selfsense import __version__
+    from selfsense._core import __version__
 
     return {
         "software": f"selfsense {__version__}",
