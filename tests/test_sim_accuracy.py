@@ -1,8 +1,9 @@
 """Simulated steady-state phasors against the exact AC solution (issue 4, item 1).
 
-``sim.ac_solution`` is derived from impedances (Zsup = Rpp ∥ (Rps + 1/jωCf)), not from the
-simulator's state-space form, so these tests check the network equations, the integrator
-and the chain discretisation together. With the tones exact (the default) the network's
+``sim.ac_solution`` is the core's forward model (``selfsense.forward``, from impedances:
+Zsup = Rpp ∥ (Rps + 1/jωCf)), not the simulator's state-space form, and is itself checked
+against the pure-Python twin ``selfsense.reference.solve.forward``; so these tests check
+the network equations, the integrator and the chain discretisation together. With the tones exact (the default) the network's
 tone phasor is exact to rounding and the codes carry the chain's ≈ 2.35e-3·(ωh)³; with
 the tones integrated (``exact_tones=False``, and with DDS), measured errors (TR-BDF2,
 error ≈ 0.032·(ωh)²):
@@ -25,6 +26,24 @@ import math
 import numpy as np
 import pytest
 from selfsense import demodulate, sim
+
+
+@pytest.mark.parametrize(
+    "net",
+    [sim.Network(), sim.Network(rpp=math.inf, rs=50.0, rm=390e3), sim.Network(ct=1e-9, cf=1e-9)],
+)
+@pytest.mark.parametrize("f, ca, rp", [(1e3, 200e-12, math.inf), (1e4, 470e-12, 2e9)])
+def test_ac_solution_is_the_forward_model(net, f, ca, rp):
+    from selfsense.reference.solve import forward, supply_impedance
+
+    got = sim.ac_solution(net, f, ca, rp=rp, vnet=12.0 * np.exp(0.3j))
+    (want,) = forward(
+        [ca], net.rm, net.ct, net.rs, rp, net.rps, net.rpp, net.cf, f, 12.0 * np.exp(0.3j)
+    )
+    for k in ("vm", "vj", "vo", "ia", "im"):
+        assert got[k] == pytest.approx(getattr(want, k), rel=1e-12, abs=1e-300), k
+    zsup = supply_impedance(net.rps, net.rpp, net.cf, f)
+    assert got["zsup"] == pytest.approx(zsup, rel=1e-12)
 
 
 def hi_res(cfg: sim.SimulationConfig) -> sim.SimulationConfig:
