@@ -508,20 +508,24 @@ def design(
     grid = np.geomspace(lo, hi, int(n_ca)) if hi > lo else np.array([lo])
     worst_std = np.empty(cands.size)
     worst_sens = np.empty(cands.size)
+
+    def bound(circ: Circuit) -> NoiseBound:
+        return noise_bound(
+            grid,
+            circ,
+            supply,
+            f,
+            vnet,
+            window_length=window_length,
+            noise_rms=noise_rms,
+            window=window,
+            chain_vm=chain,
+        )
+
     for i, rm in enumerate(cands):
         circ = Circuit(rm=float(rm), ct=ct, rs=rs)
         with np.errstate(invalid="ignore", divide="ignore"):
-            b = noise_bound(
-                grid,
-                circ,
-                supply,
-                f,
-                vnet,
-                window_length=window_length,
-                noise_rms=noise_rms,
-                window=window,
-                chain_vm=chain,
-            )
+            b = bound(circ)
         rel = b.relative_std
         worst_std[i] = np.inf if not np.all(np.isfinite(rel)) else rel.max()
         h = 1e-4
@@ -532,17 +536,7 @@ def design(
     best = int(np.argmin(worst_std) if criterion == "bound" else np.argmax(worst_sens))
     rm = float(cands[best])
     circ = Circuit(rm=rm, ct=ct, rs=rs)
-    b = noise_bound(
-        grid,
-        circ,
-        supply,
-        f,
-        vnet,
-        window_length=window_length,
-        noise_rms=noise_rms,
-        window=window,
-        chain_vm=chain,
-    )
+    b = bound(circ)
     r = forward(grid, circ, supply, f, vnet)
     frac = float(np.min(np.abs(r.ia) / np.abs(r.im)))
     warnings = []

@@ -1007,37 +1007,22 @@ def write_figures(
             for j, d in enumerate(res["devices"]):
                 D = res["devices"][d]
                 A, F = D["amplitude"], D["frequency"]
-                c = f"C{j}"
-                ax[0, 2].errorbar(
-                    A["values"] / 1e3,
-                    A["nrmse_mean"],
-                    A["nrmse_std"],
-                    fmt=style,
-                    color=c,
-                    ms=4,
-                    capsize=2,
-                    label=f"{d}, {lab}",
+                panels = (
+                    (ax[0, 2], A["values"] / 1e3, A, "nrmse"),
+                    (ax[1, 2], F["values"], F, "nrmse"),
+                    (ax[2, 0], F["values"], F, "lag_deg"),
                 )
-                ax[1, 2].errorbar(
-                    F["values"],
-                    F["nrmse_mean"],
-                    F["nrmse_std"],
-                    fmt=style,
-                    color=c,
-                    ms=4,
-                    capsize=2,
-                    label=f"{d}, {lab}",
-                )
-                ax[2, 0].errorbar(
-                    F["values"],
-                    F["lag_deg_mean"],
-                    F["lag_deg_std"],
-                    fmt=style,
-                    color=c,
-                    ms=4,
-                    capsize=2,
-                    label=f"{d}, {lab}",
-                )
+                for a, xs, S, key in panels:
+                    a.errorbar(
+                        xs,
+                        S[f"{key}_mean"],
+                        S[f"{key}_std"],
+                        fmt=style,
+                        color=f"C{j}",
+                        ms=4,
+                        capsize=2,
+                        label=f"{d}, {lab}",
+                    )
         ax[0, 2].axhline(0.04, color="gray", ls=":", label="paper ≈ 0.04")
         ax[0, 2].set(
             xlabel="HV amplitude (kV), 0.5 Hz", ylabel="NRMSE", title="(g) NRMSE vs amplitude"
