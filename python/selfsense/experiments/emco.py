@@ -418,7 +418,7 @@ def fig6(
         desc=f"Fig. 6 ({len(tasks)} circuit runs)",
     )
     wall = time.perf_counter() - t0
-    by = {t.key: r for t, r in zip(tasks, res)}
+    by = {t.key: r for t, r in zip(tasks, res, strict=True)}
     out: dict[str, Any] = dict(
         paper=PAPER_FIG6,
         slope=slope,
@@ -565,7 +565,7 @@ def write_figure(path: str, result: dict) -> str:
     a = fig.add_subplot(gs[1, :2])
     edges = np.arange(800.0, 4001.0, 100.0)
     mid = 0.5 * (edges[1:] + edges[:-1])
-    for k, (v, D) in enumerate(V.items()):
+    for k, D in enumerate(V.values()):
         t_all = [D["cases"][c]["trace"] for c in D["cases"]]
         hv = np.concatenate([t["hv"][t["t"] > LEAD] for t in t_all])
         rel = np.concatenate([(t["ca"] / t["c_true"] - 1)[t["t"] > LEAD] for t in t_all]) * 100

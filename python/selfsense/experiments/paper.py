@@ -284,7 +284,7 @@ def sense(
             starts = np.arange(0, nb, m)
             cmds = np.asarray(hv((b0 + starts) * dt), float)
             parts = []
-            for s, cmd in zip(starts.tolist(), cmds.tolist()):
+            for s, cmd in zip(starts.tolist(), cmds.tolist(), strict=True):
                 seg = amp.block(v_now, cmd / amp.gain, min(m, nb - s), dt, c_now)
                 v_now = float(seg[-1])
                 parts.append(seg)
@@ -740,7 +740,7 @@ def fig3(
         devices={},
     )
     for d in devices:
-        mine = [(t, r) for t, r in zip(tasks, res) if t.key[0] == d]
+        mine = [(t, r) for t, r in zip(tasks, res, strict=True) if t.key[0] == d]
 
         def steady(t, r):
             keep = r["t"] > t.params.get("lead", 0.5)
@@ -871,7 +871,7 @@ def fig5(
     }
     tasks = [Trial(("fig5", k), p, trial_seed(seed, "fig5", k)) for k, p in specs.items()]
     res, wall = _run(tasks, executor, workers, progress, scheduler, "Fig. 5")
-    r = {t.key[1]: x for t, x in zip(tasks, res)}
+    r = {t.key[1]: x for t, x in zip(tasks, res, strict=True)}
 
     def tail(name):
         a = r[name]["ca"]

@@ -279,7 +279,7 @@ def fig4(
     worst = 0.0
     for d in devices:
         for c in cases:
-            rows = [r for t, r in zip(tasks, res) if t.key[2] == d and t.key[3] == c]
+            rows = [r for t, r in zip(tasks, res, strict=True) if t.key[2] == d and t.key[3] == c]
             e, p, rng = [], [], []
             for r in rows:
                 keep = (r["t"] > LEAD) & np.isfinite(r["x_est"])
@@ -293,7 +293,10 @@ def fig4(
                         np.max(np.abs(r["x_est"][fin] - calibrations[d](r["ca"][fin])), initial=0.0)
                     ),
                 )
-            sd = lambda v: float(np.std(v, ddof=1)) if len(v) > 1 else 0.0
+
+            def sd(v):
+                return float(np.std(v, ddof=1)) if len(v) > 1 else 0.0
+
             r0 = rows[0]
             out["cases"][(d, c)] = dict(
                 rmse_mm=(float(np.mean(e)), sd(e)),

@@ -266,7 +266,7 @@ def dft_bin(
     ph = _ExactPhase(f / fs)
     w = [1.0] * len(x) if weights is None else list(weights)
     re, im = [], []
-    for n, (wn, xn) in enumerate(zip(w, x)):
+    for n, (wn, xn) in enumerate(zip(w, x, strict=False)):
         z = wn * float(xn) * ph.phasor(start + n)
         re.append(z.real)
         im.append(z.imag)
@@ -314,7 +314,7 @@ def goertzel_bin(
     w = [1.0] * n_len if weights is None else list(weights)
     coef = 2.0 * math.cos(2.0 * math.pi * r)
     s1 = s2 = 0.0
-    for wn, xn in zip(w, x):
+    for wn, xn in zip(w, x, strict=False):
         s1, s2 = wn * float(xn) + coef * s1 - s2, s1
     # exp(-j w0 (N-1)) and exp(-j w0) from the exact phase of the integer offsets.
     fin_a = ph.phasor(n_len - 1)
@@ -496,7 +496,7 @@ class ReferencePhaseDetector:
                     raise ValueError(f"x[{i}] must be 1-D (one channel)")
             if len({len(ch) for ch in chans}) > 1:
                 raise ValueError("x: every channel must hold the same number of samples")
-            frames = [list(fr) for fr in zip(*chans)]
+            frames = [list(fr) for fr in zip(*chans, strict=True)]
             if len(chans) != self._c:
                 raise ValueError(
                     f"x has the wrong number of channels: expected {self._c}, got {len(chans)}"

@@ -89,12 +89,12 @@ def fit_window(
     wmax = max(omega)
 
     def cost(p):
-        return sum(wi * abs(z - _model(p, om)) ** 2 for wi, z, om in zip(w, zt, omega))
+        return sum(wi * abs(z - _model(p, om)) ** 2 for wi, z, om in zip(w, zt, omega, strict=True))
 
     def normal(p):
         n = [[0.0] * 3 for _ in range(3)]
         g = [0.0] * 3
-        for wi, z, om in zip(w, zt, omega):
+        for wi, z, om in zip(w, zt, omega, strict=True):
             zd = 1 / complex(p[2], om * p[1])
             r = z - p[0] - zd
             j = [1 + 0j, -1j * om * zd * zd, -zd * zd]
@@ -111,7 +111,7 @@ def fit_window(
     starts = []
     n3 = [[0.0] * 3 for _ in range(3)]
     b3 = [0.0] * 3
-    for wi, z, om in zip(w, zt, omega):
+    for wi, z, om in zip(w, zt, omega, strict=True):
         wz = wi * abs(z) ** 2
         for row, rhs in (([z.real, -om * z.imag, 0.0], 1.0), ([z.imag, om * z.real, -om], 0.0)):
             for a in range(3):
@@ -124,16 +124,16 @@ def fit_window(
         den = 1 - rs * x[0]
         if den != 0:
             starts.append([rs, x[1] / den, x[0] / den])
-    sxy = sum(wi * (-1 / om) * z.imag for wi, z, om in zip(w, zt, omega))
-    sxx = sum(wi / om**2 for wi, om in zip(w, omega))
-    starts.append([sum(wi * z.real for wi, z in zip(w, zt)) / sum(w), sxx / sxy, 0.0])
-    wy = [wi * abs(z) ** 4 for wi, z in zip(w, zt)]
+    sxy = sum(wi * (-1 / om) * z.imag for wi, z, om in zip(w, zt, omega, strict=True))
+    sxx = sum(wi / om**2 for wi, om in zip(w, omega, strict=True))
+    starts.append([sum(wi * z.real for wi, z in zip(w, zt, strict=True)) / sum(w), sxx / sxy, 0.0])
+    wy = [wi * abs(z) ** 4 for wi, z in zip(w, zt, strict=True)]
     starts.append(
         [
             0.0,
-            sum(v * om * (1 / z).imag for v, z, om in zip(wy, zt, omega))
-            / sum(v * om * om for v, om in zip(wy, omega)),
-            sum(v * (1 / z).real for v, z in zip(wy, zt)) / sum(wy),
+            sum(v * om * (1 / z).imag for v, z, om in zip(wy, zt, omega, strict=True))
+            / sum(v * om * om for v, om in zip(wy, omega, strict=True)),
+            sum(v * (1 / z).real for v, z in zip(wy, zt, strict=True)) / sum(wy),
         ]
     )
     p, best = None, math.inf
@@ -179,7 +179,7 @@ def fit_window(
 
     c0 = cost(p)
     dof = 2 * k - 3
-    wzz = sum(wi * abs(z) ** 2 for wi, z in zip(w, zt))
+    wzz = sum(wi * abs(z) ** 2 for wi, z in zip(w, zt, strict=True))
     lam = 1e-3
     converged = False
     it = 0

@@ -377,7 +377,7 @@ def solve(
 ) -> list[Solution]:
     """Solve each ``(vnet, vm)`` pair with ``method``; ``estimate`` applies to ``"phasor"``."""
     out = []
-    for a, b in zip(vnet, vm):
+    for a, b in zip(vnet, vm, strict=False):
         a, b = complex(a), complex(b)
         if method == "phasor":
             out.append(

@@ -7,7 +7,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import Union
 
 import numpy as np
 
@@ -25,7 +24,7 @@ __all__ = [
     "project_solve",
 ]
 
-Signal = Union[float, Callable[[np.ndarray], np.ndarray], np.ndarray]
+Signal = float | Callable[[np.ndarray], np.ndarray] | np.ndarray
 
 
 @dataclass
