@@ -43,6 +43,12 @@ SEED_GAINS = dict(kp=4.5e4, ki=9e5, kd=1e3)  # the seed's 0.045 / 0.9 / 0.001 in
 class Amplifier:
     """A Trek 50/12-like HV amplifier driven from a DAC (quasi-static loop model).
 
+    A closed form per held DAC value (first-order approach, the slew bound ``current_limit /
+    C`` on the excursion from the block's start), not the simulator's Trek model
+    (:class:`selfsense.sim.TrekSupply`, stepped per substep in the core, with the load the
+    network presents): :class:`CircuitPlant` uses that one. The quasi-static paths (Figs. 2-5
+    and :class:`QuasiStaticPlant`) keep this one, whose figures are in the docs.
+
     Attributes
     ----------
     gain : float
