@@ -121,19 +121,10 @@ def test_a_simulate_recording_is_vnet_then_vm(tmp_path):
     rec = load(str(out))
     assert rec.meta["channels"] == ["vnet", "vm"]
     codes = np.asarray(rec.columns["codes"])
-    meta = rec.meta
     cfg = sim.seed_board()
+    assert (rec.meta["fs"], rec.meta["f"]) == (cfg.fs, cfg.tones[0].frequency)
     window = 400
-    pipe = build_pipeline(
-        meta["f"],
-        meta["fs"],
-        window,
-        circuit=cfg.network.circuit(),
-        supply=cfg.network.supply(),
-        chain_vnet=cfg.reference.to_chain(),
-        chain_vm=cfg.signal.to_chain(),
-    )
-    r = records(pipe.process(np.ascontiguousarray(codes, dtype=np.int32)))
+    r = records(_pipeline(cfg, window).process(np.ascontiguousarray(codes, dtype=np.int32)))
     ca_true = np.asarray(rec.columns["ca_true"])[window - 1 :: window][: r["ca"].size]
     assert np.all(r["solve_status"] == 0)
     assert np.max(np.abs(r["ca"] / ca_true - 1)) < CA_TOL
