@@ -34,7 +34,7 @@ from selfsense.errors import (
     UnknownNameError,
 )
 from selfsense.identify import FitStatus, Identification, identify_impedance
-from selfsense.io_csv import load_emco_c80
+from selfsense.io.tables import load_emco_c80
 from selfsense.solve import (
     METHODS,
     ForwardResult,

@@ -203,7 +203,8 @@ class NoiseConfig:
     seed : int
         Seed of the xoshiro256++ generator (runs are reproducible).
     adc_rms : float or (float, float)
-        ADC noise at the ADC pins, V rms (signal, reference).
+        ADC noise at the ADC pins, V rms: one for both, or (signal, reference), i.e. (Vm, Vnet)
+        by chain (not the codes' column order).
     amp_density : float
         Amplifier input-referred noise density, V/√Hz (shaped by the chain low-pass).
     ripple_frequency : float

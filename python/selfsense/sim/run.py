@@ -7,7 +7,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import Union
 
 import numpy as np
 
@@ -26,7 +25,7 @@ __all__ = [
     "project_solve",
 ]
 
-Signal = Union[float, Callable[[np.ndarray], np.ndarray], np.ndarray]
+Signal = float | Callable[[np.ndarray], np.ndarray] | np.ndarray
 
 
 @dataclass
@@ -40,7 +39,8 @@ class Block:
     t : ndarray
         Sample times, s.
     codes : ndarray of uint32, shape (n, 2)
-        ADC codes: column 0 Vm channel, column 1 Vnet reference channel.
+        ADC codes in the pipeline's order: column 0 the Vnet reference channel
+        (``config.reference``), column 1 the Vm channel (``config.signal``).
     internals : dict of ndarray or None
         ``vj``, ``vo`` (V), ``ia`` (A), ``vhv``, ``vm``, ``vg`` (V), ``q`` (C), ``ca`` (F)
         at the sample instants, when recording.
@@ -181,9 +181,10 @@ def simulate(config: SimulationConfig, duration: float, **kwargs) -> Block:
 def ac_solution(
     network: Board, f: float, ca: float, rp: float = math.inf, vnet: complex = 1.0
 ) -> dict:
-    """Exact small-signal phasors of a board's network at ``f`` Hz (the core's forward
-    model, :func:`selfsense.forward`), for transducer capacitance ``ca`` (F) and
-    dielectric resistance ``rp`` (ohm) driven by the generator phasor ``vnet`` (V).
+    """Exact small-signal phasors of a board's network at ``f`` Hz: the core's forward
+    model, :func:`selfsense.forward` (independent of the simulator's state-space form; the
+    Zener clamp is off in the small-signal solution), for transducer capacitance ``ca`` (F)
+    and dielectric resistance ``rp`` (ohm) driven by the generator phasor ``vnet`` (V).
 
     Parameters
     ----------
@@ -250,8 +251,14 @@ def phasors_from_codes(
     x = det.process(np.ascontiguousarray(codes))
     if start:
         x = x * np.exp(2j * np.pi * f * start / config.fs)
-    vm = config.board.vm.deembed(x[:, 0], f)
-    vnet = config.board.vnet.deembed(x[:, 1], f)
+    return _deembed(x, config, f)
+
+
+def _deembed(x: np.ndarray, config: SimulationConfig, f: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Vm, Vnet) chain-input phasors behind detector outputs ``x`` (codes, columns
+    (Vnet, Vm)): :meth:`selfsense.Chain.deembed` of each channel's chain."""
+    vnet = config.board.vnet.deembed(x[:, 0], f)
+    vm = config.board.vm.deembed(x[:, 1], f)
     return vm, vnet
 
 
@@ -348,14 +355,10 @@ def round_trip(
         solve = project_solve
     f = config.resolved_tones[0].frequency
     n = int(round(duration * config.fs))
-    vm_all, vn_all = [], []
     det = PhaseDetector(f, config.fs, window_length, None, 2, "iq", window)
-    for b in stream(config, n, ca=ca, rp=rp, command=command, block=block):
-        x = det.process(b.codes)
-        vm_all.append(x[:, 0])
-        vn_all.append(x[:, 1])
-    x0 = config.board.vm.deembed(np.concatenate(vm_all), f)
-    x1 = config.board.vnet.deembed(np.concatenate(vn_all), f)
+    blocks = stream(config, n, ca=ca, rp=rp, command=command, block=block)
+    x = np.concatenate([det.process(b.codes) for b in blocks])
+    x0, x1 = _deembed(x, config, f)
     k = np.arange(x0.size)
     t = (k * window_length + (window_length - 1) / 2) / config.fs
     ca_true = np.asarray(ca(t), float) if callable(ca) else np.full(t.shape, float(ca))
