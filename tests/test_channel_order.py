@@ -31,16 +31,7 @@ BOARDS = {"seed": (sim.seed_board, 400), "upgrade": (sim.upgrade_board, 1000)}
 
 
 def _pipeline(cfg, window, **kw):
-    return build_pipeline(
-        cfg.tones[0].frequency,
-        cfg.fs,
-        window,
-        circuit=cfg.network.circuit(),
-        supply=cfg.network.supply(),
-        chain_vnet=cfg.reference.to_chain(),
-        chain_vm=cfg.signal.to_chain(),
-        **kw,
-    )
+    return build_pipeline(window_length=window, board=cfg.board, **kw)
 
 
 @pytest.mark.parametrize(

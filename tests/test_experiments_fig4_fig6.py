@@ -104,17 +104,21 @@ def _nodal_transfers(network, f, ca):
     """Oracle: Vm/Vg and Vm/Vhv by nodal analysis of seed Fig. S1 (Zener off), independent
     of the core's forward model that :func:`vm_transfers` uses."""
     w = 2 * math.pi * f
-    y_rm, y_ct = 1 / network.rm, 1j * w * network.ct
-    y_a = 1 / (network.rs + 1 / (1j * w * ca))
-    y_pp = 0.0 if math.isinf(network.rpp) else 1 / network.rpp
-    y_s = 1 / (network.rps + 1 / (1j * w * network.cf))
+    c, s = network.circuit, network.supply
+    y_rm, y_ct = 1 / c.rm, 1j * w * c.ct
+    y_a = 1 / (c.rs + 1 / (1j * w * ca))
+    y_pp = 0.0 if math.isinf(s.rpp) else 1 / s.rpp
+    y_s = 1 / (s.rps + 1 / (1j * w * s.cf))
     a = np.array([[y_rm + y_ct + y_a, -y_a], [-y_a, y_a + y_pp + y_s]])
     from_gen = np.linalg.solve(a, [y_rm, 0.0])
     from_hv = np.linalg.solve(a, [0.0, y_s])
     return complex(1 - from_gen[0]), complex(-from_hv[0])
 
 
-@pytest.mark.parametrize("net", [sim.Network(), sim.Network(rpp=math.inf, rs=50.0)])
+@pytest.mark.parametrize(
+    "net",
+    [sim.Board.seed(), sim.Board.seed().replace(circuit={"rs": 50.0}, supply={"rpp": math.inf})],
+)
 @pytest.mark.parametrize("f, ca", [(1e3, 1e-9), (1.5e3, 1e-10), (1e4, 470e-12)])
 def test_vm_transfers_match_nodal_analysis(net, f, ca):
     got, want = vm_transfers(net, f, ca), _nodal_transfers(net, f, ca)
@@ -123,7 +127,7 @@ def test_vm_transfers_match_nodal_analysis(net, f, ca):
 
 
 def test_vm_transfers_match_the_ac_solution_and_the_simulator():
-    net = sim.Network()
+    net = sim.Board.seed()
     h_gen, h_hv = vm_transfers(net, 1e3, 1e-9)
     assert h_gen == pytest.approx(complex(sim.ac_solution(net, 1e3, 1e-9)["vm"]), rel=1e-12)
     # the HV-side transfer against the time-domain simulator: 1 V at 1.5 kHz on an ideal supply

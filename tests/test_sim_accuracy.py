@@ -30,19 +30,22 @@ from selfsense import demodulate, sim
 
 @pytest.mark.parametrize(
     "net",
-    [sim.Network(), sim.Network(rpp=math.inf, rs=50.0, rm=390e3), sim.Network(ct=1e-9, cf=1e-9)],
+    [
+        sim.Board.seed(),
+        sim.Board.seed().replace(circuit={"rs": 50.0, "rm": 390e3}, supply={"rpp": math.inf}),
+        sim.Board.seed().replace(circuit={"ct": 1e-9}, supply={"cf": 1e-9}),
+    ],
 )
 @pytest.mark.parametrize("f, ca, rp", [(1e3, 200e-12, math.inf), (1e4, 470e-12, 2e9)])
 def test_ac_solution_is_the_forward_model(net, f, ca, rp):
     from selfsense.reference.solve import forward, supply_impedance
 
     got = sim.ac_solution(net, f, ca, rp=rp, vnet=12.0 * np.exp(0.3j))
-    (want,) = forward(
-        [ca], net.rm, net.ct, net.rs, rp, net.rps, net.rpp, net.cf, f, 12.0 * np.exp(0.3j)
-    )
+    c, sp = net.circuit, net.supply
+    (want,) = forward([ca], c.rm, c.ct, c.rs, rp, sp.rps, sp.rpp, sp.cf, f, 12.0 * np.exp(0.3j))
     for k in ("vm", "vj", "vo", "ia", "im"):
         assert got[k] == pytest.approx(getattr(want, k), rel=1e-12, abs=1e-300), k
-    zsup = supply_impedance(net.rps, net.rpp, net.cf, f)
+    zsup = supply_impedance(sp.rps, sp.rpp, sp.cf, f)
     assert got["zsup"] == pytest.approx(zsup, rel=1e-12)
 
 

@@ -206,8 +206,8 @@ reason given under Fig. 3.
 
 def render_fig6(f6, dur, up_dur) -> str:
     """The Fig. 6 section of reproduction.md."""
+    from selfsense import Board
     from selfsense.experiments.emco import ONSET, vm_transfers
-    from selfsense.sim import Network
     from selfsense.transducers import PeanoHasel, weight
 
     V = f6["variants"]
@@ -229,8 +229,8 @@ def render_fig6(f6, dur, up_dur) -> str:
     table = "\n".join(rows)
     get = lambda v, c, k: V.get(v, {}).get("cases", {}).get(c, {}).get(k, float("nan"))  # noqa: E731
     ca_on = float(PeanoHasel().quasi_static(ONSET, weight(0.137)).capacitance)
-    tr = {f: vm_transfers(Network(), f, ca_on) for f in (1e3, 10e3)}
-    sens = {f: abs(vm_transfers(Network(), f, 1.01 * ca_on)[0]) / abs(tr[f][0]) - 1 for f in tr}
+    tr = {f: vm_transfers(Board.seed(), f, ca_on) for f in (1e3, 10e3)}
+    sens = {f: abs(vm_transfers(Board.seed(), f, 1.01 * ca_on)[0]) / abs(tr[f][0]) - 1 for f in tr}
     return f"""## Fig. 6: the EMCO C80 set-up, through the circuit simulator
 
 Code: `selfsense.experiments.emco` (supply noise: `selfsense.sim.presets.emco_c80_noise`).

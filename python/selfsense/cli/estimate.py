@@ -320,7 +320,7 @@ def _live(args) -> int:
                     )
                 data = frame.data if order == [0, 1] else frame.data[:, order]
                 r = records(pipe.process(np.ascontiguousarray(data)))
-                for ca, st in zip(r["ca"], r["solve_status"]):
+                for ca, st in zip(r["ca"], r["solve_status"], strict=True):
                     windows += 1
                     if not args.quiet:
                         print(f"{windows}\t{ca:.17g}\t{int(st)}", flush=True)

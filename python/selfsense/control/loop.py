@@ -240,10 +240,9 @@ class CircuitPlant:
         self.sim_config = build(config.fs, config.f, supply=presets.trek(), noise=noise)
         self.sim = Simulator(self.sim_config.to_dict())
         self.config, self.arm = config, arm
-        self.chain_vnet = self.sim_config.reference.to_chain()
-        self.chain_vm = self.sim_config.signal.to_chain()
-        self.circuit = self.sim_config.network.circuit()
-        self.supply = self.sim_config.network.supply()
+        board = self.sim_config.board
+        self.chain_vnet, self.chain_vm = board.vnet, board.vm
+        self.circuit, self.supply = board.circuit, board.supply
         self._ca = None
 
     def start(self, state, hv: float) -> None:

@@ -82,7 +82,7 @@ def vm_transfers(network: Any, f: float, ca: float) -> tuple[complex, complex]:
 
     Parameters
     ----------
-    network : selfsense.sim.Network
+    network : selfsense.Board
         Component values (Ω, F).
     f : float
         Frequency, Hz.
@@ -98,9 +98,10 @@ def vm_transfers(network: Any, f: float, ca: float) -> tuple[complex, complex]:
 
     if not (f > 0 and ca > 0):
         raise ValueError(f"vm_transfers: need f > 0 Hz and ca > 0 F, got {f}, {ca}")
-    r = forward(float(ca), network.circuit(), network.supply(), f, 1.0)
-    zs = complex(network.rps, -1 / (2 * math.pi * f * network.cf))
-    return complex(r.vm), complex(-r.vo * network.rm / zs)
+    r = forward(float(ca), network.circuit, network.supply, f, 1.0)
+    s = network.supply
+    zs = complex(s.rps, -1 / (2 * math.pi * f * s.cf))
+    return complex(r.vm), complex(-r.vo * network.circuit.rm / zs)
 
 
 def opposing_tone_phase(network: Any, f: float, ca: float) -> float:
@@ -109,7 +110,7 @@ def opposing_tone_phase(network: Any, f: float, ca: float) -> float:
 
     Parameters
     ----------
-    network : selfsense.sim.Network
+    network : selfsense.Board
         Component values.
     f : float
         Sensing frequency, Hz.
@@ -183,7 +184,7 @@ def emco_run(
     """
     from selfsense._core import Simulator
     from selfsense.pipeline import build_pipeline, records
-    from selfsense.sim import Network, presets
+    from selfsense.sim import Tone, presets
     from selfsense.transducers import PeanoHasel, weight
 
     if config not in RATES:
@@ -210,27 +211,19 @@ def emco_run(
         noise.lf = ()
     build = presets.seed_board if config == "seed" else presets.upgrade_board
     cfg = build(fs, f, amplitude, supply=presets.emco(), noise=noise)
-    cfg.network = Network(zener_v=zener_v)
+    cfg.board = cfg.board.replace(clamp={"v": zener_v})
     dev = PeanoHasel()
     load = weight(LOAD)
     # the sensing tone against the oscillation at the capacitance the actuator has at the onset
-    phase = opposing_tone_phase(cfg.network, f, float(dev.quasi_static(ONSET, load).capacitance))
-    cfg.tones[0].phase = phase
+    phase = opposing_tone_phase(cfg.board, f, float(dev.quasi_static(ONSET, load).capacitance))
+    cfg.tones = [Tone(float(amplitude), float(f), phase)]
     sim = Simulator(cfg.to_dict())
     hvf = fig6_hv(case, duration)
     gain, v_ctl = cfg.supply.gain, 5.0
     state = dev.initial_state(float(hvf(np.zeros(1))[0]), load)
     c_now = float(dev.observe(state)[0])
     sim.settle(float(hvf(np.zeros(1))[0]) / gain, c_now, math.inf)
-    pipe = build_pipeline(
-        f,
-        fs,
-        n_win,
-        circuit=cfg.network.circuit(),
-        supply=cfg.network.supply(),
-        chain_vnet=cfg.reference.to_chain(),
-        chain_vm=cfg.signal.to_chain(),
-    )
+    pipe = build_pipeline(f, window_length=n_win, board=cfg.board)
     B = int(round(BLOCK_TIME * fs))
     n = int(round((LEAD + duration) * fs))
     ca_in, x_in = np.full(B, c_now), np.full(B, float(dev.observe(state)[1]))

@@ -189,14 +189,10 @@ class FaultStream:
         c, n = self.config, self.window_length
         kw.setdefault("window", "hann")
         return build_pipeline(
-            c.tones[0].frequency,
-            c.fs,
-            n,
-            n,
-            circuit=c.network.circuit(),
-            supply=c.network.supply(),
-            chain_vnet=c.reference.to_chain(),
-            chain_vm=c.signal.to_chain(),
+            c.resolved_tones[0].frequency,
+            window_length=n,
+            hop=n,
+            board=c.board,
             extra_tones=self.extra_tones,
             **kw,
         )
@@ -503,7 +499,9 @@ def clipping(
     """
     cfg, n_win, n, k0 = _setup(board_name, seed, duration, onset)
     hv = _drive(n, cfg.fs, 3000.0, 2500.0)
-    broken = replace(cfg, signal=replace(cfg.signal, gain=cfg.signal.gain * gain))
+    broken = replace(
+        cfg, board=cfg.board.replace(vm=cfg.board.vm.with_gain(cfg.board.vm.gain * gain))
+    )
     return _stream(
         "ADC clipping",
         cfg,
@@ -680,7 +678,7 @@ def electrode_degradation(
         frac = max(0.0, (a - k0) / (k1 - k0))
         rs = 1.0 + (rs_end - 1.0) * frac
         rs_at.append((a, rs))
-        parts.append((replace(cfg, network=replace(cfg.network, rs=rs)), m))
+        parts.append((replace(cfg, board=cfg.board.replace(circuit={"rs": rs})), m))
     cross = next(a for a, rs in rs_at if rs - 1.0 > rs_fault)
     return _stream(
         "electrode degradation",
@@ -731,7 +729,7 @@ def electrode_single_tone(
         ``Fault.ELECTRODE`` from ``onset`` on.
     """
     cfg, n_win, n, k0 = _setup(board_name, seed, duration, onset)
-    broken = replace(cfg, network=replace(cfg.network, rs=rs))
+    broken = replace(cfg, board=cfg.board.replace(circuit={"rs": rs}))
     return _stream(
         "electrode (one tone)",
         cfg,

@@ -40,7 +40,7 @@ class Block:
         Sample times, s.
     codes : ndarray of uint32, shape (n, 2)
         ADC codes in the pipeline's order: column 0 the Vnet reference channel
-        (``config.reference``), column 1 the Vm channel (``config.signal``).
+        (``config.board.vnet``), column 1 the Vm channel (``config.board.vm``).
     internals : dict of ndarray or None
         ``vj``, ``vo`` (V), ``ia`` (A), ``vhv``, ``vm``, ``vg`` (V), ``q`` (C), ``ca`` (F)
         at the sample instants, when recording.
