@@ -113,7 +113,7 @@ def test_a_simulate_recording_is_vnet_then_vm(tmp_path):
     assert rec.meta["channels"] == ["vnet", "vm"]
     codes = np.asarray(rec.columns["codes"])
     cfg = sim.seed_board()
-    assert (rec.meta["fs"], rec.meta["f"]) == (cfg.fs, cfg.tones[0].frequency)
+    assert (rec.meta["fs"], rec.meta["f"]) == (cfg.fs, cfg.resolved_tones[0].frequency)
     window = 400
     r = records(_pipeline(cfg, window).process(np.ascontiguousarray(codes, dtype=np.int32)))
     ca_true = np.asarray(rec.columns["ca_true"])[window - 1 :: window][: r["ca"].size]

@@ -55,7 +55,7 @@ def test_impedance_faults_are_named_within_the_bounds(name, board_name, kw):
 def test_a_frozen_channel_is_named_within_a_quarter_tone_period(board_name):
     cfg, n = faults.board(board_name)
     run = int(
-        math.ceil(HealthConfig().stuck_periods * cfg.fs / cfg.tones[0].frequency)
+        math.ceil(HealthConfig().stuck_periods * cfg.fs / cfg.resolved_tones[0].frequency)
     )  # 10 / 25 samples
     s = faults.clean(board_name, 0.2, seed=3)
     k = 10 * n  # window 10

@@ -425,17 +425,6 @@ def zoo(base: np.ndarray) -> list[tuple[str, Any, bool]]:
     return out
 
 
-def close_result(a: Any, b: Any, rtol: float) -> bool:
-    """``same_result`` with floating-point fields equal to ``rtol`` (relative)."""
-    if isinstance(a, np.ndarray) and a.dtype.names:
-        return a.dtype == b.dtype and all(close_result(a[k], b[k], rtol) for k in a.dtype.names)
-    if isinstance(a, np.ndarray) and a.dtype.kind in "fc":
-        return a.shape == b.shape and np.allclose(a, b, rtol=rtol, atol=0.0, equal_nan=True)
-    if isinstance(a, tuple) and a:
-        return len(a) == len(b) and all(close_result(x, y, rtol) for x, y in zip(a, b, strict=True))
-    return same_result(a, b)
-
-
 def same_result(a: Any, b: Any) -> bool:
     if isinstance(a, dict):
         return a.keys() == b.keys() and all(same_result(a[k], b[k]) for k in a)
@@ -584,9 +573,7 @@ def test_array_zoo(entry: str, variant: str) -> None:
     judge_result(entry, result)
     if same_values:
         want, err = call(entry, fn, base.copy())
-        # a strided layout runs the strided kernel, whose lane sums are added in another
-        # order than the interleaved kernel's: equal to rounding, not always bit for bit
-        assert err is None and close_result(result, want, 1e-13), (
+        assert err is None and same_result(result, want), (
             f"{what}: differs from the contiguous float64 result"
         )
 

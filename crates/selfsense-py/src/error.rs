@@ -122,4 +122,3 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("UnknownNameError", py.get_type::<UnknownNameError>())?;
     m.add("AllocationError", py.get_type::<AllocationError>())
 }
-

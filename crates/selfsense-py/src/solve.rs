@@ -80,7 +80,12 @@ fn forward<'py>(
     let vnet = Complex64::new(vnet.0, vnet.1);
     let net = Network::new(
         &Circuit { rm, ct, rs, rp },
-        &Supply { rps, rpp, cf, r_source: f64::INFINITY },
+        &Supply {
+            rps,
+            rpp,
+            cf,
+            r_source: f64::INFINITY,
+        },
         f,
         vnet,
     )
@@ -132,7 +137,18 @@ fn solve_scalar(
     method: &str,
     estimate: &str,
 ) -> PyResult<(f64, f64, f64, f64)> {
-    let solver = solver((rm, ct, rs), Supply { rps, rpp, cf, r_source: f64::INFINITY }, f, method, estimate)?;
+    let solver = solver(
+        (rm, ct, rs),
+        Supply {
+            rps,
+            rpp,
+            cf,
+            r_source: f64::INFINITY,
+        },
+        f,
+        method,
+        estimate,
+    )?;
     let s = solver
         .solve_scalar(Complex64::new(vnet.0, vnet.1), Complex64::new(vm.0, vm.1))
         .py()?;
@@ -176,7 +192,18 @@ fn solve_array<'py>(
     estimate: &str,
     full: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let solver = solver((rm, ct, rs), Supply { rps, rpp, cf, r_source: f64::INFINITY }, f, method, estimate)?;
+    let solver = solver(
+        (rm, ct, rs),
+        Supply {
+            rps,
+            rpp,
+            cf,
+            r_source: f64::INFINITY,
+        },
+        f,
+        method,
+        estimate,
+    )?;
     let (a, b) = (slice("vnet", &vnet)?, slice("vm", &vm)?);
     let n = if a.len() == 1 { b.len() } else { a.len() };
     let detach = n > RELEASE_GIL_ABOVE;

@@ -247,7 +247,7 @@ def _resumed(config: SimulationConfig, start: int, **changes: Any) -> Simulation
         setattr(c, k, v)
     c.tones = [
         Tone(t.amplitude, t.frequency, t.phase + 2 * math.pi * ((t.frequency * start / c.fs) % 1.0))
-        for t in c.tones
+        for t in c.resolved_tones
     ]
     c.noise = replace(c.noise, seed=c.noise.seed + start)
     return c

@@ -541,7 +541,12 @@ fn accumulate<S: Sample>(
                 };
                 match alg {
                     Algorithm::TableIq => {
-                        kernels::iq_strided(&tre[j0 * e..], &tim[j0 * e..], e, ch, len, a)
+                        let (tr, ti) = (&tre[j0 * e..], &tim[j0 * e..]);
+                        match kernels::strided_lanes(c) {
+                            16 => kernels::iq_strided::<S, 16>(tr, ti, e, ch, len, a),
+                            8 => kernels::iq_strided::<S, 8>(tr, ti, e, ch, len, a),
+                            _ => kernels::iq_strided::<S, 4>(tr, ti, e, ch, len, a),
+                        }
                     }
                     Algorithm::Goertzel => kernels::goertzel_strided(coef, wsl, ch, len, a),
                 }
@@ -746,6 +751,39 @@ mod tests {
             );
             for (p, q) in a.iter().zip(&b) {
                 assert!((p - q).norm() < 1e-11, "{p} vs {q}");
+            }
+        }
+    }
+
+    #[test]
+    fn strided_and_interleaved_layouts_give_the_same_bits() {
+        // 1-4 channels (the interleaved kernels' range): the strided kernel adds its lanes
+        // in the interleaved kernel's order, so a Fortran-ordered or strided array gives
+        // exactly the phasors of the contiguous one, whatever the window and the chunking
+        for channels in 1..=4 {
+            let x = tones(997, channels, 0.0313);
+            let c = DetectorConfig {
+                f: 0.0313 * 40_000.0,
+                ..cfg(Algorithm::TableIq, 101, 37, channels, WindowKind::Hann)
+            };
+            let a = run(
+                &mut PhaseDetector::new(c).unwrap(),
+                &Frames::interleaved(&x, channels).unwrap(),
+            );
+            let mut f = vec![0.0; x.len()];
+            for m in 0..997 {
+                for ch in 0..channels {
+                    f[ch * 997 + m] = x[m * channels + ch];
+                }
+            }
+            let b = run(
+                &mut PhaseDetector::new(c).unwrap(),
+                &Frames::strided(&f, 997, channels, 1, 997).unwrap(),
+            );
+            assert_eq!(a.len(), b.len());
+            for (u, v) in a.iter().zip(&b) {
+                assert_eq!(u.re.to_bits(), v.re.to_bits(), "{channels} channels");
+                assert_eq!(u.im.to_bits(), v.im.to_bits(), "{channels} channels");
             }
         }
     }

@@ -7,9 +7,6 @@
 #![cfg_attr(not(feature = "alloc"), allow(dead_code))]
 use super::frames::{Channel, Sample};
 
-/// Independent partial sums of the strided kernel: enough to hide FP-add latency.
-const LANES: usize = 8;
-
 /// Table-driven I/Q over `C` interleaved channels, as one flat dot product.
 ///
 /// `tre`/`tim` hold the table *expanded* by the channel count (`t[j·C + c] = t_j` for
@@ -72,8 +69,13 @@ fn finish_lanes<S: Sample, const C: usize, const L: usize>(
 
 /// Table-driven I/Q over one strided channel: `acc += Σ_j (tre[j·ts], tim[j·ts]) · x[j·stride]`
 /// for `n` samples, `ts` being the table's own stride (its channel expansion).
+///
+/// Sample `j` goes to lane `j % SUB` and the lanes are added in order, exactly as
+/// [`iq_interleaved`] does for one channel of `C` with `L / C = SUB` lanes each: with
+/// [`strided_lanes`] the strided and the interleaved layouts of the same samples give the
+/// same bits.
 #[inline(always)]
-pub(crate) fn iq_strided<S: Sample>(
+pub(crate) fn iq_strided<S: Sample, const SUB: usize>(
     tre: &[f64],
     tim: &[f64],
     ts: usize,
@@ -81,20 +83,30 @@ pub(crate) fn iq_strided<S: Sample>(
     n: usize,
     acc: &mut [f64; 2],
 ) {
-    let mut ar = [0.0f64; LANES];
-    let mut ai = [0.0f64; LANES];
+    let mut ar = [0.0f64; SUB];
+    let mut ai = [0.0f64; SUB];
     for j in 0..n {
         let v = ch.data[j * ch.stride].to_f64();
-        ar[j % LANES] += tre[j * ts] * v;
-        ai[j % LANES] += tim[j * ts] * v;
+        ar[j % SUB] += tre[j * ts] * v;
+        ai[j % SUB] += tim[j * ts] * v;
     }
-    acc[0] += reduce(&ar);
-    acc[1] += reduce(&ai);
+    let (mut sr, mut si) = (0.0, 0.0);
+    for l in 0..SUB {
+        sr += ar[l];
+        si += ai[l];
+    }
+    acc[0] += sr;
+    acc[1] += si;
 }
 
-#[inline(always)]
-fn reduce(a: &[f64; LANES]) -> f64 {
-    ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7]))
+/// Lanes per channel of the interleaved I/Q kernel the detector runs for `channels`
+/// channels (`L / C`: 16/16, 16/2, 12/3, 16/4), so that [`iq_strided`] adds in its order.
+pub(crate) const fn strided_lanes(channels: usize) -> usize {
+    match channels {
+        1 => 16,
+        2 => 8,
+        _ => 4,
+    }
 }
 
 /// Goertzel recursion `s[n] = w[n]·x[n] + 2cos(ω)·s[n-1] − s[n-2]` over `C` interleaved
