@@ -31,8 +31,10 @@ import selfsense
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from selfsense import (
+    Adc,
     Biquad,
     CalibrationMap,
+    Chain,
     Circuit,
     LowPass1,
     Pid,
@@ -43,11 +45,14 @@ from selfsense import (
     sim,
     solve_capacitance,
 )
+from selfsense.errors import AllocationError
 from selfsense.pipeline import build_pipeline, records
 
 MAX = np.finfo(np.float64).max
 HOSTILE = [math.nan, math.inf, -math.inf, 0.0, -0.0, -1.0, 5e-324, 1e-300, 1e300, MAX, -MAX]
-ALLOWED = (ValueError, TypeError)  # SelfsenseError is a ValueError
+# the selfsense classes are ValueErrors and TypeErrors, and an output that cannot be stored
+# is an AllocationError (a MemoryError) naming the parameter
+ALLOWED = (ValueError, TypeError, AllocationError)
 
 
 def names(param: str) -> re.Pattern[str]:
@@ -199,15 +204,15 @@ SWEEPS = [
         use_calibration,
     ),
     (
-        "validate_circuit",
-        lambda **k: _core.validate_circuit(**k),
+        "Circuit",
+        lambda **k: Circuit(**k),
         dict(rm=31.1e3, ct=220e-12, rs=1.0, rp=math.inf),
         {"rm": {"rm"}, "ct": {"ct"}, "rs": {"rs"}, "rp": {"rp"}},
         None,
     ),
     (
-        "validate_supply",
-        lambda **k: _core.validate_supply(**k),
+        "Supply",
+        lambda **k: Supply(**k),
         dict(rps=70.7, rpp=6.4e9, cf=3e-9),
         {"rps": {"rps"}, "rpp": {"rpp"}, "cf": {"cf"}},
         None,
@@ -237,21 +242,26 @@ CHAIN_OK = (1.0, 0.1, 10e3, 0.7071, 1.25, 12, 0.0, 2.5)
 @pytest.mark.parametrize("value", HOSTILE + [2**40, -3, 0, 33], ids=label)
 def test_hostile_chain_fields(i: int, value: float) -> None:
     c = list(CHAIN_OK)
-    if CHAIN[i] == "bits":  # an integer field (the Chain dataclass passes int(bits))
+    if CHAIN[i] == "bits":  # an integer field
         if not (math.isfinite(value) and abs(value) < 2**62):
             pytest.skip("bits is an integer field")
         value = int(value)
     c[i] = value
-    what = f"validate_chain({CHAIN[i]}={value})"
-    _, err = call(what, _core.validate_chain, tuple(c))
+    what = f"Chain({CHAIN[i]}={value})"
+    chain, err = call(what, _chain, tuple(c))
     if err is not None:
         # v_min is reported against v_max (v_min < v_max), the gain product by attenuation
         assert_names(what, err, {CHAIN[i], "v_max", "attenuation"})
         return
-    h, err = call(what, _core.chain_response, tuple(c), np.array([1.0, 1e3, 1e9]))
+    h, err = call(what, chain.response, np.array([1.0, 1e3, 1e9]))
     assert err is None and not np.isnan(h).any(), f"{what}: response {h}"
-    v, err = call(what, _core.adc_quantize, tuple(c), np.array([-1e300, 0.0, 1.0, math.nan, 1e300]))
+    v, err = call(what, chain.quantize, np.array([-1e300, 0.0, 1.0, math.nan, 1e300]))
     assert err is None, err
+
+
+def _chain(c: tuple) -> Chain:
+    *fields, bits, v_min, v_max = c
+    return Chain(*fields, Adc(bits, v_min, v_max))
 
 
 SIM_BASE = {**sim.seed_board().to_dict(), "board": sim.seed_board().board.to_dict()}
@@ -533,7 +543,7 @@ ARRAY_ENTRIES: list[
         lambda a: _core.Simulator(SIM_BASE).process(16, 0.0, a),
         None,
     ),
-    ("chain_deembed", "codes", vm_phasors(), lambda a: _core.chain_deembed(CHAIN_OK, a, 1e3), None),
+    ("Chain.deembed", "codes", vm_phasors(), lambda a: _chain(CHAIN_OK).deembed(a, 1e3), None),
 ]
 ZOO_CASES = [(e[0], z[0]) for e in ARRAY_ENTRIES for z in zoo(e[2])]
 
@@ -565,7 +575,7 @@ def test_array_zoo(entry: str, variant: str) -> None:
         )
     if err is not None:
         assert not same_values, f"{what}: a valid layout was refused: {err}"
-        alias = {"chain_deembed": {"phasor_codes"}, "CalibrationMap.monotone.x": {"x", "y"}}.get(
+        alias = {"Chain.deembed": {"phasor_codes"}, "CalibrationMap.monotone.x": {"x", "y"}}.get(
             entry, set()
         )
         assert_names(what, err, {param} | alias)

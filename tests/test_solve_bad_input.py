@@ -164,7 +164,7 @@ def test_arbitrary_input_never_raises_and_matches_the_reference_status(rows, met
 def test_binding_checks_lengths_itself():
     from selfsense import _core
 
-    args = (C.rm, C.ct, C.rs, S.rps, S.rpp, S.cf, F, "phasor", "rs", False)
+    args = (C, S, F, "phasor", "rs", False)
     with pytest.raises(
         SelfsenseError,
         match=r"^vm has the wrong number of elements \(1 or the output length\): expected 2, got 3",

@@ -9,7 +9,6 @@ HV command window by window (see ``crates/selfsense-core/src/pipeline.rs``).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -28,10 +27,6 @@ RECORD_DTYPE: np.dtype = Pipeline.RECORD_DTYPE
 
 #: Names of the fields of a pipeline record array.
 FIELDS: tuple[str, ...] = tuple(Pipeline.FIELDS)
-
-
-def _chain_args(chain: Any) -> tuple | None:
-    return None if chain is None else chain._args()
 
 
 def build_pipeline(
@@ -127,7 +122,6 @@ def build_pipeline(
             raise ParameterError(f"build_pipeline: {name} is needed (or a board)", parameter=name)
     if window_length is None:
         window_length = max(1, round(10 * float(fs) / float(f)))  # type: ignore[arg-type]
-    rp = math.inf if getattr(circuit, "rp", None) is None else float(circuit.rp)
     cal = calibration
     if health is not None and not isinstance(health, Mapping):
         health = health.to_dict()  # a selfsense.health.HealthConfig
@@ -138,12 +132,12 @@ def build_pipeline(
         fs,
         window_length,
         hop,
-        circuit=(float(circuit.rm), float(circuit.ct), float(circuit.rs), rp),
-        supply=(float(supply.rps), float(supply.rpp), float(supply.cf)),
+        circuit=circuit,
+        supply=supply,
         method=method,
         estimate=estimate,
-        chain_vnet=_chain_args(chain_vnet),
-        chain_vm=_chain_args(chain_vm),
+        chain_vnet=chain_vnet,
+        chain_vm=chain_vm,
         calibration=cal,
         filter_cutoff=filter_cutoff,
         pid=dict(pid) if pid is not None else None,

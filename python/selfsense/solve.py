@@ -158,25 +158,14 @@ def forward(
     Examples
     --------
     >>> from selfsense import Circuit, Supply, forward
-    >>> r = forward([200e-12, 400e-12], Circuit.authors_board(), Supply.authors_firmware(), 1e3, 12.0)
+    >>> r = forward([200e-12, 400e-12], Circuit.authors_board(), Supply.authors_matlab(), 1e3, 12.0)
     >>> r.vm.shape
     (2,)
     """
     a = as_array("ca", ca, np.float64)
     flat = np.ascontiguousarray(a.reshape(-1))
     v = complex(vnet)
-    outs = _core.forward(
-        flat,
-        circuit.rm,
-        circuit.ct,
-        circuit.rs,
-        circuit.rp_or_inf,
-        supply.rps,
-        supply.rpp,
-        supply.cf,
-        float(f),
-        (v.real, v.imag),
-    )
+    outs = _core.forward(flat, circuit, supply, float(f), (v.real, v.imag))
     return ForwardResult(*(o.reshape(a.shape) for o in outs))
 
 
@@ -238,22 +227,12 @@ def solve_capacitance(
     Examples
     --------
     >>> from selfsense import Circuit, Supply, forward, solve_capacitance
-    >>> c, s = Circuit.authors_board(), Supply.authors_firmware()
+    >>> c, s = Circuit.authors_board(), Supply.authors_matlab()
     >>> vm = forward(470e-12, c, s, 1e3, 12.0).vm
     >>> round(solve_capacitance(12.0, complex(vm), c, s, 1e3) * 1e12, 6)
     470.0
     """
-    args = (
-        circuit.rm,
-        circuit.ct,
-        circuit.rs,
-        supply.rps,
-        supply.rpp,
-        supply.cf,
-        float(f),
-        str(method),
-        str(estimate),
-    )
+    args = (circuit, supply, float(f), str(method), str(estimate))
     a = as_array("vnet", vnet, np.complex128)
     b = as_array("vm", vm, np.complex128)
     if a.ndim == 0 and b.ndim == 0:

@@ -257,12 +257,31 @@ where
         .map_err(|e| error::type_err(name, format!("{name}: cannot be read as {dtype}: {e}")))?;
     let shape = a.getattr("shape")?;
     let ndim: usize = a.getattr("ndim")?.extract()?;
-    let flat = np.call_method1("ascontiguousarray", (a.call_method1("reshape", (-1,))?,))?;
+    let size: usize = a.getattr("size")?.extract()?;
+    let bytes = size.saturating_mul(core::mem::size_of::<U>());
+    let too_big = || {
+        error::alloc_err(
+            name,
+            format!("{name}: {size} elements: the result ({bytes} bytes) cannot be stored"),
+        )
+    };
+    let memory = |e: PyErr| {
+        if e.is_instance_of::<pyo3::exceptions::PyMemoryError>(py) {
+            too_big()
+        } else {
+            e
+        }
+    };
+    let flat = a.call_method1("reshape", (-1,)).map_err(memory)?;
+    let flat = np
+        .call_method1("ascontiguousarray", (flat,))
+        .map_err(memory)?;
     let flat: PyReadonlyArray1<'py, T> = flat.extract()?;
     let src = flat
         .as_slice()
         .map_err(|e| error::param_err(name, format!("{name}: {e}")))?;
-    let mut out = Vec::with_capacity(src.len());
+    let mut out = Vec::new();
+    out.try_reserve_exact(src.len()).map_err(|_| too_big())?;
     for (i, &v) in src.iter().enumerate() {
         out.push(f(i, v)?);
     }
@@ -609,20 +628,6 @@ impl PyChain {
         check_f("f", f)?;
         let a = self.0.response(f).norm() * amplitude_in;
         Ok((self.0.offset - a, self.0.offset + a))
-    }
-    /// The fields as the flat tuple the pipeline's constructor takes.
-    fn _args(&self) -> (f64, f64, f64, f64, f64, i64, f64, f64) {
-        let c = &self.0;
-        (
-            c.gain,
-            c.attenuation,
-            c.cutoff,
-            c.q,
-            c.offset,
-            i64::from(c.adc.bits),
-            c.adc.v_min,
-            c.adc.v_max,
-        )
     }
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
         let c = slf.get().0;

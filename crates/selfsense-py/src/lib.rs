@@ -7,7 +7,6 @@ use pyo3::prelude::*;
 mod arrays;
 mod board;
 mod calibrate;
-mod chain;
 mod control;
 mod demod;
 mod error;
@@ -28,7 +27,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     control::register(m)?;
     calibrate::register(m)?;
     pipeline::register(m)?;
-    chain::register(m)?;
     identify::register(m)?;
     solve::register(m)?;
     sim::register(m)?;

@@ -1,7 +1,7 @@
 //! `Pipeline` and `PipelineBatch`: the fused real-time path, for one actuator or many.
 use crate::arrays::{with_frames, FramesSink, RELEASE_GIL_ABOVE};
+use crate::board::{PyChain, PyCircuit, PySupply};
 use crate::calibrate::PyCalibrationMap;
-use crate::chain::{chain, ChainArgs};
 use crate::control::{parse_aw, pid_kwargs};
 use crate::demod::{parse_algorithm, window_kind, window_obj};
 use crate::error::refused;
@@ -14,6 +14,7 @@ use numpy::{PyArray1, PyArrayDescr, PyArrayDyn, PyArrayMethods, PyReadonlyArray3
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 use selfsense_core::calibrate::CalibrationMap;
+use selfsense_core::chain::Chain;
 use selfsense_core::circuit::{Circuit, Supply};
 use selfsense_core::control::PidConfig;
 use selfsense_core::demod::{DetectorConfig, Frames, Sample, WindowKind};
@@ -197,17 +198,16 @@ fn health_dict<'py>(py: Python<'py>, c: &HealthConfig) -> PyResult<Bound<'py, Py
 ///     Demodulation window ``N``, samples.
 /// hop : int, optional
 ///     Samples between updates (default ``N``); the update period is ``hop / fs``.
-/// circuit : tuple
-///     ``(rm, ct, rs, rp)``: ohm, farad, ohm, ohm.
-/// supply : tuple
-///     ``(rps, rpp, cf)``: ohm, ohm, farad.
+/// circuit : Circuit
+///     Rm, Ct, Rs, Rp (ohm, farad, ohm, ohm).
+/// supply : Supply
+///     The HV supply's output network.
 /// method : str
 ///     Solver: ``"phasor"``, ``"a1_exact"``, ``"a1"`` or ``"a1_printed"``.
 /// estimate : {"rs", "rp"}
 ///     Second unknown of the phasor solve.
-/// chain_vnet, chain_vm : tuple, optional
-///     ``(gain, attenuation, cutoff, q, offset, bits, v_min, v_max)`` of each channel's
-///     chain (None: samples are volts at the network).
+/// chain_vnet, chain_vm : Chain, optional
+///     Each channel's chain and ADC (None: samples are volts at the network).
 /// calibration : CalibrationMap, optional
 ///     Capacitance (F) → controlled variable (e.g. displacement, m).
 /// filter_cutoff : float, optional
@@ -245,12 +245,12 @@ struct PipelineArgs {
     fs: f64,
     window_length: usize,
     hop: usize,
-    circuit: (f64, f64, f64, f64),
-    supply: (f64, f64, f64),
+    circuit: Circuit,
+    supply: Supply,
     method: String,
     estimate: String,
-    chain_vnet: Option<ChainArgs>,
-    chain_vm: Option<ChainArgs>,
+    chain_vnet: Option<Chain>,
+    chain_vm: Option<Chain>,
     calibration: Option<CalibrationMap>,
     filter_cutoff: Option<f64>,
     pid: Option<PidConfig>,
@@ -267,12 +267,12 @@ impl PipelineArgs {
         py: Python<'py>,
     ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
         let kw = PyDict::new(py);
-        kw.set_item("circuit", self.circuit)?;
-        kw.set_item("supply", self.supply)?;
+        kw.set_item("circuit", PyCircuit(self.circuit))?;
+        kw.set_item("supply", PySupply(self.supply))?;
         kw.set_item("method", &self.method)?;
         kw.set_item("estimate", &self.estimate)?;
-        kw.set_item("chain_vnet", self.chain_vnet)?;
-        kw.set_item("chain_vm", self.chain_vm)?;
+        kw.set_item("chain_vnet", self.chain_vnet.map(PyChain))?;
+        kw.set_item("chain_vm", self.chain_vm.map(PyChain))?;
         let cal = self
             .calibration
             .map(|inner| Bound::new(py, PyCalibrationMap { inner }))
@@ -347,12 +347,12 @@ resumable_pymethods! {
             fs: f64,
             window_length: usize,
             hop: Option<usize>,
-            circuit: (f64, f64, f64, f64),
-            supply: (f64, f64, f64),
+            circuit: PyCircuit,
+            supply: PySupply,
             method: &str,
             estimate: &str,
-            chain_vnet: Option<ChainArgs>,
-            chain_vm: Option<ChainArgs>,
+            chain_vnet: Option<PyChain>,
+            chain_vm: Option<PyChain>,
             calibration: Option<PyRef<'_, PyCalibrationMap>>,
             filter_cutoff: Option<f64>,
             pid: Option<PidArg>,
@@ -376,8 +376,8 @@ resumable_pymethods! {
                 algorithm: parse_algorithm(algorithm)?,
                 window,
             };
-            let (rm, ct, rs, rp) = circuit;
-            let (rps, rpp, cf) = supply;
+            let (circuit, supply) = (circuit.0, supply.0);
+            let (chain_vnet, chain_vm) = (chain_vnet.map(|c| c.0), chain_vm.map(|c| c.0));
             let pid = pid.map(|p| p.config(hop as f64 / fs));
             let calibration = calibration.map(|c| c.inner);
             let args = PipelineArgs {
@@ -401,10 +401,10 @@ resumable_pymethods! {
             };
             let cfg = PipelineConfig {
                 detector,
-                chain_vnet: chain_vnet.map(chain).transpose()?,
-                chain_vm: chain_vm.map(chain).transpose()?,
-                circuit: Circuit { rm, ct, rs, rp },
-                supply: Supply { rps, rpp, cf, r_source: f64::INFINITY },
+                chain_vnet,
+                chain_vm,
+                circuit,
+                supply,
                 method: parse_method(method, estimate)?,
                 calibration,
                 filter_cutoff,

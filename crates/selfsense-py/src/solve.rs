@@ -1,8 +1,9 @@
 //! Circuit validation, the forward model and the capacitance solves.
 //!
-//! The Python layer (`selfsense.circuit`, `selfsense.solve`) hands plain floats and 1-D
+//! The Python layer (`selfsense.solve`) hands the core's `Circuit` and `Supply` and 1-D
 //! contiguous complex128 arrays (length 1 or n) here; this module borrows them, releases
 //! the GIL for large inputs, calls the core and converts its errors.
+use crate::board::{PyCircuit, PySupply};
 use crate::error::IntoPyResult;
 use crate::error::{param_err, shape_err};
 use numpy::{Complex64, PyArray1, PyArrayMethods, PyReadonlyArray1};
@@ -38,19 +39,6 @@ pub(crate) fn parse_method(method: &str, estimate: &str) -> PyResult<Method> {
     Ok(m)
 }
 
-/// Validate circuit fields (Ω, F; ``rp = inf`` for a lossless dielectric); raise
-/// ``SelfsenseError`` (a ValueError) naming the first bad field.
-#[pyfunction]
-fn validate_circuit(rm: f64, ct: f64, rs: f64, rp: f64) -> PyResult<()> {
-    Circuit::new(rm, ct, rs, rp).map(|_| ()).py()
-}
-
-/// Validate supply fields (Ω, F; ``rpp = inf`` for no bleeder); raise naming the bad field.
-#[pyfunction]
-fn validate_supply(rps: f64, rpp: f64, cf: f64) -> PyResult<()> {
-    Supply::new(rps, rpp, cf).map(|_| ()).py()
-}
-
 /// The names of the solve status codes, indexed by code.
 #[pyfunction]
 fn solve_status_names() -> Vec<&'static str> {
@@ -62,34 +50,17 @@ type Seven<'py> = [Bound<'py, PyArray1<Complex64>>; 7];
 /// Exact forward model: ``(vm, vj, im, it, ia, va, vo)`` phasors (V, A) for each ``ca`` (F);
 /// ``vnet`` is ``(re, im)`` of the sine generator's phasor, V.
 #[pyfunction]
-#[pyo3(signature = (ca, rm, ct, rs, rp, rps, rpp, cf, f, vnet))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (ca, circuit, supply, f, vnet))]
 fn forward<'py>(
     py: Python<'py>,
     ca: PyReadonlyArray1<'py, f64>,
-    rm: f64,
-    ct: f64,
-    rs: f64,
-    rp: f64,
-    rps: f64,
-    rpp: f64,
-    cf: f64,
+    circuit: PyCircuit,
+    supply: PySupply,
     f: f64,
     vnet: (f64, f64),
 ) -> PyResult<Seven<'py>> {
     let vnet = Complex64::new(vnet.0, vnet.1);
-    let net = Network::new(
-        &Circuit { rm, ct, rs, rp },
-        &Supply {
-            rps,
-            rpp,
-            cf,
-            r_source: f64::INFINITY,
-        },
-        f,
-        vnet,
-    )
-    .py()?;
+    let net = Network::new(&circuit.0, &supply.0, f, vnet).py()?;
     let ca = slice("ca", &ca)?;
     let n = ca.len();
     let outs: Seven<'py> = core::array::from_fn(|_| PyArray1::<Complex64>::zeros(py, n, false));
@@ -122,88 +93,56 @@ fn forward<'py>(
 /// One measurement (``vnet``, ``vm`` as ``(re, im)``, V): ``(ca, rs, rp, tan_delta)``; raises ``SelfsenseError`` naming
 /// ``vnet`` or ``vm`` when it has no solution.
 #[pyfunction]
-#[pyo3(signature = (vnet, vm, rm, ct, rs, rps, rpp, cf, f, method, estimate))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (vnet, vm, circuit, supply, f, method, estimate))]
 fn solve_scalar(
     vnet: (f64, f64),
     vm: (f64, f64),
-    rm: f64,
-    ct: f64,
-    rs: f64,
-    rps: f64,
-    rpp: f64,
-    cf: f64,
+    circuit: PyCircuit,
+    supply: PySupply,
     f: f64,
     method: &str,
     estimate: &str,
 ) -> PyResult<(f64, f64, f64, f64)> {
-    let solver = solver(
-        (rm, ct, rs),
-        Supply {
-            rps,
-            rpp,
-            cf,
-            r_source: f64::INFINITY,
-        },
-        f,
-        method,
-        estimate,
-    )?;
+    let solver = solver(&circuit.0, &supply.0, f, method, estimate)?;
     let s = solver
         .solve_scalar(Complex64::new(vnet.0, vnet.1), Complex64::new(vm.0, vm.1))
         .py()?;
     Ok((s.ca, s.rs, s.rp, s.tan_delta))
 }
 
-/// The solver for a board (`(rm, ct, rs)` of a lossless-dielectric circuit) and supply.
+/// The solver for a circuit (its Rp is what the solve estimates: taken as lossless) and
+/// supply.
 fn solver(
-    (rm, ct, rs): (f64, f64, f64),
-    supply: Supply,
+    circuit: &Circuit,
+    supply: &Supply,
     f: f64,
     method: &str,
     estimate: &str,
 ) -> PyResult<Solver> {
     let circuit = Circuit {
-        rm,
-        ct,
-        rs,
         rp: f64::INFINITY,
+        ..*circuit
     };
-    Solver::new(&circuit, &supply, f, parse_method(method, estimate)?).py()
+    Solver::new(&circuit, supply, f, parse_method(method, estimate)?).py()
 }
 
 /// Arrays: ``ca`` (``full=False``) or ``(ca, rs, rp, tan_delta, status)`` (``full=True``),
 /// each of length ``n = max(len(vnet), len(vm))``; ``vnet``/``vm`` have length 1 or n.
 #[pyfunction]
-#[pyo3(signature = (vnet, vm, rm, ct, rs, rps, rpp, cf, f, method, estimate, full))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (vnet, vm, circuit, supply, f, method, estimate, full))]
+#[allow(clippy::too_many_arguments)] // the Python signature: one argument per input
 fn solve_array<'py>(
     py: Python<'py>,
     vnet: PyReadonlyArray1<'py, Complex64>,
     vm: PyReadonlyArray1<'py, Complex64>,
-    rm: f64,
-    ct: f64,
-    rs: f64,
-    rps: f64,
-    rpp: f64,
-    cf: f64,
+    circuit: PyCircuit,
+    supply: PySupply,
     f: f64,
     method: &str,
     estimate: &str,
     full: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let solver = solver(
-        (rm, ct, rs),
-        Supply {
-            rps,
-            rpp,
-            cf,
-            r_source: f64::INFINITY,
-        },
-        f,
-        method,
-        estimate,
-    )?;
+    let solver = solver(&circuit.0, &supply.0, f, method, estimate)?;
     let (a, b) = (slice("vnet", &vnet)?, slice("vm", &vm)?);
     let n = if a.len() == 1 { b.len() } else { a.len() };
     let detach = n > RELEASE_GIL_ABOVE;
@@ -254,8 +193,6 @@ fn solve_array<'py>(
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(validate_circuit, m)?)?;
-    m.add_function(wrap_pyfunction!(validate_supply, m)?)?;
     m.add_function(wrap_pyfunction!(solve_status_names, m)?)?;
     m.add_function(wrap_pyfunction!(forward, m)?)?;
     m.add_function(wrap_pyfunction!(solve_scalar, m)?)?;
