@@ -356,14 +356,16 @@ def fit_monotone(
     if increasing is None:
         increasing = bool(np.corrcoef(xo, yo)[0, 1] >= 0) if np.ptp(yo) > 0 else True
     edges = np.linspace(0, xo.size, knots + 1).round().astype(int)
-    kx, ky, kw = [], [], []
+    bx: list[float] = []  # per bin: median x, median (robust) or mean y, row count
+    by: list[float] = []
+    bw: list[float] = []
     for i0, i1 in zip(edges[:-1], edges[1:], strict=True):
         if i1 <= i0:
             continue
-        kx.append(float(np.median(xo[i0:i1])))
-        ky.append(float(np.median(yo[i0:i1]) if robust else np.mean(yo[i0:i1])))
-        kw.append(float(i1 - i0))
-    kx, ky, kw = np.array(kx), np.array(ky), np.array(kw)
+        bx.append(float(np.median(xo[i0:i1])))
+        by.append(float(np.median(yo[i0:i1]) if robust else np.mean(yo[i0:i1])))
+        bw.append(float(i1 - i0))
+    kx, ky, kw = np.array(bx), np.array(by), np.array(bw)
     # equal medians (ties in x): merge
     ux, inv = np.unique(kx, return_inverse=True)
     if ux.size < kx.size:
@@ -374,7 +376,7 @@ def fit_monotone(
         raise SelfsenseError("x has fewer than 2 distinct bin medians: cannot fit a monotone curve")
     sgn = 1.0 if increasing else -1.0
     ky = sgn * _pava(sgn * ky, kw)
-    cal = Calibration("monotone", {"x": kx.tolist(), "y": ky.tolist()}, **names)
+    cal = Calibration("monotone", {"x": kx.tolist(), "y": ky.tolist()}, metadata={}, **names)
     yhat = cal(xs)
     cal.metadata = _fit_meta(xs, ys, yhat, np.ones_like(ys), dropped, robust, 0)
     cal.metadata["increasing"] = increasing

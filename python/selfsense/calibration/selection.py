@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -74,6 +74,7 @@ def _kwargs_for(form: str, kwargs: dict) -> dict:
     """The subset of ``kwargs`` the fit of ``form`` accepts (e.g. ``knots`` only for monotone)."""
     import inspect
 
+    fn: Callable[..., Calibration]
     if _FORM_RE.match(form):
         fn = fit_polynomial
     elif form in ("exponential", "exp"):
@@ -142,7 +143,7 @@ def select_model(
         )
     edges = np.linspace(0, xs.size, folds + 1).round().astype(int)
     span = float(np.ptp(ys)) or math.nan
-    table = []
+    table: list[dict[str, Any]] = []
     for form in forms:
         errs, errs_all, sq, cnt, n_out = [], [], 0.0, 0, 0
         for i0, i1 in zip(edges[:-1], edges[1:], strict=True):

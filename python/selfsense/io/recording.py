@@ -321,10 +321,10 @@ class RecordingWriter:
             if a.shape[1:] != tail:
                 raise ValueError(f"block[{k!r}]: rows shaped {a.shape[1:]}, expected {tail}")
             arrays[k] = a.astype(dt, copy=False)
-        m = {len(a) for a in arrays.values()}
-        if len(m) != 1:
-            raise ValueError(f"block: columns have unequal lengths {sorted(m)}")
-        (m,) = m
+        lengths = {len(a) for a in arrays.values()}
+        if len(lengths) != 1:
+            raise ValueError(f"block: columns have unequal lengths {sorted(lengths)}")
+        (m,) = lengths
         if m == 0:
             return
         if self.kind == ".npz":
