@@ -24,6 +24,7 @@ metadata: fs, f, circuit, supply and both channels' chains (what ``estimate`` ne
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 
 import numpy as np
 
@@ -178,6 +179,7 @@ def run(args: argparse.Namespace) -> int:
     hv = _hv(sc)
     gain = {"trek": 5000.0, "emco": 1600.0}.get(sc["supply"], 1.0)
     model = _transducer(sc)
+    ca_of_t: float | Callable[[np.ndarray], np.ndarray]
     if model is None:
         ca_of_t = float(sc["capacitance"])
         ca_grid = None

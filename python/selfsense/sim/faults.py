@@ -258,7 +258,8 @@ def _simulate(
 ) -> np.ndarray:
     """Codes (Vnet, Vm) of consecutive segments ``(config, samples)``, each settled at its
     start; ``hv``, ``ca``, ``rp`` per absolute sample."""
-    out, start = [], 0
+    out: list[np.ndarray] = []
+    start = 0
     for cfg, n in parts:
         c = _resumed(cfg, start) if start else cfg
         sl = slice(start, start + n)

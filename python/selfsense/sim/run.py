@@ -166,10 +166,9 @@ def simulate(config: SimulationConfig, duration: float, **kwargs) -> Block:
     if not blocks:
         raise ValueError(f"duration {duration} s gives no samples at fs = {config.fs}")
     internals = None
-    if blocks[0].internals is not None:
-        internals = {
-            k: np.concatenate([b.internals[k] for b in blocks]) for k in blocks[0].internals
-        }
+    recorded = [b.internals for b in blocks if b.internals is not None]  # all or none
+    if recorded:
+        internals = {k: np.concatenate([r[k] for r in recorded]) for k in recorded[0]}
     return Block(
         0,
         np.concatenate([b.t for b in blocks]),
