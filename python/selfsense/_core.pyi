@@ -47,19 +47,12 @@ __all__ = [
     "Supply",
     "UnknownNameError",
     "__version__",
-    "adc_quantize",
-    "adc_volts",
-    "chain_deembed",
-    "chain_response",
     "fit_status_names",
     "forward",
     "identify_impedance",
     "solve_array",
     "solve_scalar",
     "solve_status_names",
-    "validate_chain",
-    "validate_circuit",
-    "validate_supply",
 ]
 #: Checkpoint format version written (and the newest read) by this build.
 STATE_VERSION: int
@@ -283,7 +276,6 @@ class Chain:
     @overload
     def codes_phasor(self, v_in: npt.ArrayLike, f: float) -> Any: ...
     def pin_range(self, amplitude_in: float, f: float) -> tuple[float, float]: ...
-    def _args(self) -> tuple[float, float, float, float, float, int, float, float]: ...
     def __reduce__(self) -> tuple[Any, tuple[Any, ...]]: ...
 
 @final
@@ -396,30 +388,19 @@ class Board:
     def __reduce__(self) -> tuple[Any, tuple[Any, ...]]: ...
 
 # --- capacitance solve (crates/selfsense-py/src/solve.rs); the public API is selfsense.solve
-def validate_circuit(rm: float, ct: float, rs: float, rp: float) -> None: ...
-def validate_supply(rps: float, rpp: float, cf: float) -> None: ...
 def solve_status_names() -> list[str]: ...
 def forward(
     ca: npt.NDArray[np.float64],
-    rm: float,
-    ct: float,
-    rs: float,
-    rp: float,
-    rps: float,
-    rpp: float,
-    cf: float,
+    circuit: Circuit,
+    supply: Supply,
     f: float,
     vnet: tuple[float, float],
 ) -> list[npt.NDArray[np.complex128]]: ...
 def solve_scalar(
     vnet: tuple[float, float],
     vm: tuple[float, float],
-    rm: float,
-    ct: float,
-    rs: float,
-    rps: float,
-    rpp: float,
-    cf: float,
+    circuit: Circuit,
+    supply: Supply,
     f: float,
     method: str,
     estimate: str,
@@ -427,12 +408,8 @@ def solve_scalar(
 def solve_array(
     vnet: npt.NDArray[np.complex128],
     vm: npt.NDArray[np.complex128],
-    rm: float,
-    ct: float,
-    rs: float,
-    rps: float,
-    rpp: float,
-    cf: float,
+    circuit: Circuit,
+    supply: Supply,
     f: float,
     method: str,
     estimate: str,
@@ -483,12 +460,12 @@ class Pipeline:
         window_length: int,
         hop: int | None = None,
         *,
-        circuit: tuple[float, float, float, float],
-        supply: tuple[float, float, float],
+        circuit: Circuit,
+        supply: Supply,
         method: str = "phasor",
         estimate: str = "rs",
-        chain_vnet: tuple[float, float, float, float, float, int, float, float] | None = None,
-        chain_vm: tuple[float, float, float, float, float, int, float, float] | None = None,
+        chain_vnet: Chain | None = None,
+        chain_vm: Chain | None = None,
         calibration: CalibrationMap | None = None,
         filter_cutoff: float | None = None,
         pid: dict[str, Any] | None = None,
@@ -543,15 +520,6 @@ class PipelineBatch:
     def checkpoint(self) -> list[bytes]: ...
     def restore(self, states: Sequence[bytes]) -> None: ...
     def __reduce__(self) -> tuple[Any, tuple[Any, ...]]: ...
-
-# --- measurement chain (crates/selfsense-py/src/chain.rs); the public API is selfsense.chain
-_ChainTuple = tuple[float, float, float, float, float, int, float, float]
-
-def validate_chain(c: _ChainTuple) -> None: ...
-def chain_response(c: _ChainTuple, f: float | npt.ArrayLike) -> Any: ...
-def chain_deembed(c: _ChainTuple, codes: npt.ArrayLike, f: float) -> Any: ...
-def adc_quantize(c: _ChainTuple, v: npt.ArrayLike) -> Any: ...
-def adc_volts(c: _ChainTuple, codes: npt.ArrayLike) -> Any: ...
 
 # --- multi-tone identification (crates/selfsense-py/src/identify.rs); see selfsense.identify
 def fit_status_names() -> list[str]: ...

@@ -115,21 +115,25 @@ def build_pipeline(
         supply = b.supply if supply is None else supply
         chain_vnet = b.vnet if chain_vnet is None else chain_vnet
         chain_vm = b.vm if chain_vm is None else chain_vm
-    for name, v in (("f", f), ("fs", fs), ("circuit", circuit), ("supply", supply)):
-        if v is None:
-            from selfsense.errors import ParameterError
+    if f is None or fs is None or circuit is None or supply is None:
+        from selfsense.errors import ParameterError
 
-            raise ParameterError(f"build_pipeline: {name} is needed (or a board)", parameter=name)
+        name = (
+            next(k for k, v in (("f", f), ("fs", fs), ("circuit", circuit)) if v is None)
+            if (f is None or fs is None or circuit is None)
+            else "supply"
+        )
+        raise ParameterError(f"build_pipeline: {name} is needed (or a board)", parameter=name)
     if window_length is None:
-        window_length = max(1, round(10 * float(fs) / float(f)))  # type: ignore[arg-type]
+        window_length = max(1, round(10 * float(fs) / float(f)))
     cal = calibration
     if health is not None and not isinstance(health, Mapping):
         health = health.to_dict()  # a selfsense.health.HealthConfig
     if cal is not None and not isinstance(cal, CalibrationMap):
         cal = cal.core  # a selfsense.calibration.Calibration
     return Pipeline(
-        f,
-        fs,
+        float(f),
+        float(fs),
         window_length,
         hop,
         circuit=circuit,
