@@ -118,11 +118,8 @@ def build_pipeline(
     if f is None or fs is None or circuit is None or supply is None:
         from selfsense.errors import ParameterError
 
-        name = (
-            next(k for k, v in (("f", f), ("fs", fs), ("circuit", circuit)) if v is None)
-            if (f is None or fs is None or circuit is None)
-            else "supply"
-        )
+        given = (("f", f), ("fs", fs), ("circuit", circuit), ("supply", supply))
+        name = next(k for k, v in given if v is None)
         raise ParameterError(f"build_pipeline: {name} is needed (or a board)", parameter=name)
     if window_length is None:
         window_length = max(1, round(10 * float(fs) / float(f)))
