@@ -23,13 +23,26 @@ fi
 export CARGO_TERM_COLOR=never
 python -m pip install --quiet --disable-pip-version-check -e ".[test]"
 
+# --- gates: the shape stays because the build says so
+echo "== gates: cargo fmt, clippy (-D warnings), ruff, mypy, stubtest"
+cargo fmt --all --check
+cargo clippy --workspace --all-targets --quiet -- -D warnings
+cargo clippy -p selfsense-core --all-targets --features parallel --quiet -- -D warnings
+cargo clippy -p selfsense-core --no-default-features --quiet -- -D warnings
+python -m ruff check --quiet .
+python -m ruff format --check --quiet .
+python -m mypy
+# stubtest imports the installed package: run it outside the source tree
+(cd "$(mktemp -d)" && python -m mypy.stubtest selfsense._core)
+# --- end gates
+
 echo "== cargo test (selfsense-core)"
 cargo test -p selfsense-core --features parallel --quiet
 echo "== no_std build of selfsense-core (std and alloc off, then alloc only)"
 cargo build -p selfsense-core --no-default-features --quiet
 cargo build -p selfsense-core --no-default-features --features alloc --quiet
 
-# --- fuzz (issue 9): a bounded cargo-fuzz run of every core target on its committed
+# --- fuzz: a bounded cargo-fuzz run of every core target on its committed
 # corpus; any crash, panic or broken contract fails the run. SELFSENSE_FUZZ_SECONDS per
 # target (default 10; 0 skips); `bash scripts/fuzz.sh 300` runs longer (docs/reliability.md).
 if [ "${SELFSENSE_FUZZ_SECONDS:-10}" != 0 ]; then

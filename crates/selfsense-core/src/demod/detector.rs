@@ -622,6 +622,36 @@ mod dispatch {
     }
 }
 
+/// Parse a demodulator by name (ASCII case ignored): `"iq"` (aliases `"table"`,
+/// `"table_iq"`) or `"goertzel"`.
+impl core::str::FromStr for Algorithm {
+    type Err = crate::error::UnknownOption;
+
+    fn from_str(s: &str) -> core::result::Result<Self, Self::Err> {
+        use crate::error::option_eq as is;
+        if is(s, "iq") || is(s, "table") || is(s, "table_iq") {
+            Ok(Algorithm::TableIq)
+        } else if is(s, "goertzel") {
+            Ok(Algorithm::Goertzel)
+        } else {
+            Err(crate::error::UnknownOption {
+                name: "algorithm",
+                allowed: "'iq' or 'goertzel'",
+            })
+        }
+    }
+}
+
+impl Algorithm {
+    /// The canonical name [`str::parse`] reads back.
+    pub fn name(self) -> &'static str {
+        match self {
+            Algorithm::TableIq => "iq",
+            Algorithm::Goertzel => "goertzel",
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -961,35 +991,5 @@ mod tests {
         assert_eq!(d.outputs_for(2), 1);
         assert_eq!(d.window_start(5), Some(15));
         assert_eq!(d.window_start(u64::MAX), None);
-    }
-}
-
-/// Parse a demodulator by name (ASCII case ignored): `"iq"` (aliases `"table"`,
-/// `"table_iq"`) or `"goertzel"`.
-impl core::str::FromStr for Algorithm {
-    type Err = crate::error::UnknownOption;
-
-    fn from_str(s: &str) -> core::result::Result<Self, Self::Err> {
-        use crate::error::option_eq as is;
-        if is(s, "iq") || is(s, "table") || is(s, "table_iq") {
-            Ok(Algorithm::TableIq)
-        } else if is(s, "goertzel") {
-            Ok(Algorithm::Goertzel)
-        } else {
-            Err(crate::error::UnknownOption {
-                name: "algorithm",
-                allowed: "'iq' or 'goertzel'",
-            })
-        }
-    }
-}
-
-impl Algorithm {
-    /// The canonical name [`str::parse`] reads back.
-    pub fn name(self) -> &'static str {
-        match self {
-            Algorithm::TableIq => "iq",
-            Algorithm::Goertzel => "goertzel",
-        }
     }
 }

@@ -96,6 +96,37 @@ pub fn bessel_i0(x: f64) -> f64 {
     sum
 }
 
+/// Parse a parameterless window by name (ASCII case and `-`/`_` ignored): `"rect"`
+/// (aliases `"rectangular"`, `"boxcar"`), `"hann"` (`"hanning"`), `"hamming"`,
+/// `"blackman"`, `"blackmanharris"` (`"blackman_harris"`), `"flattop"` (`"flat_top"`).
+/// The Kaiser window takes its `beta` and is built as [`WindowKind::Kaiser`].
+impl core::str::FromStr for WindowKind {
+    type Err = crate::error::UnknownOption;
+
+    fn from_str(s: &str) -> core::result::Result<Self, Self::Err> {
+        use crate::error::option_eq as is;
+        let names: [(&[&str], WindowKind); 6] = [
+            (&["rect", "rectangular", "boxcar"], WindowKind::Rectangular),
+            (&["hann", "hanning"], WindowKind::Hann),
+            (&["hamming"], WindowKind::Hamming),
+            (&["blackman"], WindowKind::Blackman),
+            (
+                &["blackmanharris", "blackman_harris"],
+                WindowKind::BlackmanHarris,
+            ),
+            (&["flattop", "flat_top"], WindowKind::FlatTop),
+        ];
+        names
+            .iter()
+            .find(|(spellings, _)| spellings.iter().any(|n| is(s, n)))
+            .map(|&(_, k)| k)
+            .ok_or(crate::error::UnknownOption {
+                name: "window",
+                allowed: "one of 'rect', 'hann', 'hamming', 'blackman', 'blackmanharris', 'flattop', ('kaiser', beta) or an array of weights",
+            })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -125,36 +156,5 @@ mod tests {
         assert!(WindowKind::Kaiser(-1.0).validate().is_err());
         assert!(WindowKind::Kaiser(f64::NAN).validate().is_err());
         assert!(WindowKind::Kaiser(8.6).validate().is_ok());
-    }
-}
-
-/// Parse a parameterless window by name (ASCII case and `-`/`_` ignored): `"rect"`
-/// (aliases `"rectangular"`, `"boxcar"`), `"hann"` (`"hanning"`), `"hamming"`,
-/// `"blackman"`, `"blackmanharris"` (`"blackman_harris"`), `"flattop"` (`"flat_top"`).
-/// The Kaiser window takes its `beta` and is built as [`WindowKind::Kaiser`].
-impl core::str::FromStr for WindowKind {
-    type Err = crate::error::UnknownOption;
-
-    fn from_str(s: &str) -> core::result::Result<Self, Self::Err> {
-        use crate::error::option_eq as is;
-        let names: [(&[&str], WindowKind); 6] = [
-            (&["rect", "rectangular", "boxcar"], WindowKind::Rectangular),
-            (&["hann", "hanning"], WindowKind::Hann),
-            (&["hamming"], WindowKind::Hamming),
-            (&["blackman"], WindowKind::Blackman),
-            (
-                &["blackmanharris", "blackman_harris"],
-                WindowKind::BlackmanHarris,
-            ),
-            (&["flattop", "flat_top"], WindowKind::FlatTop),
-        ];
-        names
-            .iter()
-            .find(|(spellings, _)| spellings.iter().any(|n| is(s, n)))
-            .map(|&(_, k)| k)
-            .ok_or(crate::error::UnknownOption {
-                name: "window",
-                allowed: "one of 'rect', 'hann', 'hamming', 'blackman', 'blackmanharris', 'flattop', ('kaiser', beta) or an array of weights",
-            })
     }
 }
