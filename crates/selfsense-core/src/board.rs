@@ -243,17 +243,23 @@ impl Board {
             ));
         }
         check::finite("amplitude", self.amplitude)?;
-        if self.circuit.rs + self.supply.rps == 0.0 {
-            return Err(CoreError::range(
-                "rs",
-                self.circuit.rs,
-                "rs + rps > 0",
-                0.0,
-                f64::INFINITY,
-            ));
-        }
-        Ok(())
+        check_series(self.circuit.rs, self.supply.rps)
     }
+}
+
+/// The transducer and the supply in series must not be a short: `rs + rps > 0` (the
+/// simulator's series current divides by it).
+pub(crate) fn check_series(rs: f64, rps: f64) -> Result<()> {
+    if rs + rps == 0.0 {
+        return Err(CoreError::range(
+            "rs",
+            rs,
+            "rs + rps > 0",
+            0.0,
+            f64::INFINITY,
+        ));
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -23,10 +23,9 @@
 //! with `iz` the bidirectional Zener clamp (piecewise linear: zero below `zener_v`,
 //! `(|vj| − zener_v)/zener_r` above). Small-signal, the supply is
 //! `Zsup = Rpp ∥ (Rps + 1/(jωCf))` (seed eq. A1-10, exact parallel form).
-use crate::board::{Board, Clamp};
+use crate::board::{self, Board, Clamp};
 use crate::circuit::{Circuit, Supply};
-use crate::error::check;
-use crate::error::{CoreError, Result};
+use crate::error::Result;
 use num_complex::Complex64;
 
 /// The simulator's flattened view of a set-up's network (SI units), built from the one
@@ -75,42 +74,17 @@ impl Network {
         Network::new(&board.circuit, &board.supply, &board.clamp)
     }
 
-    /// Check the fields, naming the first bad one.
+    /// Check the fields by the rules of the parts they come from ([`Circuit`], [`Supply`],
+    /// [`Clamp`], [`board::check_series`]), naming the first bad one.
     pub fn validate(&self) -> Result<()> {
-        check::positive("rm", self.rm)?;
-        check::positive("ct", self.ct)?;
-        if self.zener_v.is_nan() || self.zener_v <= 0.0 {
-            return Err(CoreError::range(
-                "zener_v",
-                self.zener_v,
-                "0 < zener_v <= inf",
-                0.0,
-                f64::INFINITY,
-            ));
+        Circuit::new(self.rm, self.ct, self.rs, f64::INFINITY)?;
+        self.supply().validate()?;
+        Clamp {
+            v: self.zener_v,
+            r: self.zener_r,
         }
-        check::positive("zener_r", self.zener_r)?;
-        check::non_negative("rs", self.rs)?;
-        check::non_negative("rps", self.rps)?;
-        if self.rpp.is_nan() || self.rpp <= 0.0 {
-            return Err(CoreError::range(
-                "rpp",
-                self.rpp,
-                "0 < rpp <= inf",
-                0.0,
-                f64::INFINITY,
-            ));
-        }
-        check::positive("cf", self.cf)?;
-        if self.rs + self.rps == 0.0 {
-            return Err(CoreError::range(
-                "rs",
-                self.rs,
-                "rs + rps > 0",
-                0.0,
-                f64::INFINITY,
-            ));
-        }
-        Ok(())
+        .validate()?;
+        board::check_series(self.rs, self.rps)
     }
 
     /// The supply part as the solvers' [`Supply`] (its `rpp` already includes any source
