@@ -25,4 +25,39 @@ pub mod flags {
     pub const NAN_HOLD: u8 = 8;
     /// The controller is in manual mode.
     pub const MANUAL: u8 = 16;
+    /// Bits and their names, in bit order.
+    pub const NAMES: [(u8, &str); 5] = [
+        (SATURATED, "SATURATED"),
+        (SLEW_LIMITED, "SLEW_LIMITED"),
+        (INTEGRAL_CLAMPED, "INTEGRAL_CLAMPED"),
+        (NAN_HOLD, "NAN_HOLD"),
+        (MANUAL, "MANUAL"),
+    ];
+
+    #[cfg(test)]
+    mod tests {
+        use super::*;
+
+        macro_rules! named {
+            ($($c:ident),*) => { [$(($c, stringify!($c))),*] };
+        }
+
+        /// The table names each bit by its constant's identifier, one bit each, in bit
+        /// order.
+        #[test]
+        fn the_table_is_the_constants() {
+            // each name spelled from its constant's identifier
+            let constants = named![SATURATED, SLEW_LIMITED, INTEGRAL_CLAMPED, NAN_HOLD, MANUAL];
+            assert_eq!(NAMES, constants);
+            let mut union = 0u8;
+            for w in NAMES.windows(2) {
+                assert!(w[0].0 < w[1].0, "{w:?} out of bit order");
+            }
+            for (bit, name) in NAMES {
+                assert_eq!(bit.count_ones(), 1, "{name} is not one bit");
+                assert_eq!(union & bit, 0, "{name} reuses a bit");
+                union |= bit;
+            }
+        }
+    }
 }

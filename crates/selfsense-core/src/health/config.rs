@@ -219,3 +219,13 @@ fn positive_or_inf(name: &'static str, v: f64) -> Result<()> {
         ))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_defaults_validate() {
+        assert_eq!(HealthConfig::default().validate(), Ok(()));
+    }
+}

@@ -50,3 +50,43 @@ pub const NAMES: [(u16, &str); 11] = [
     (LEAK, "LEAK"),
     (SAFE_STATE, "SAFE_STATE"),
 ];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    macro_rules! named {
+        ($($c:ident),*) => { [$(($c, stringify!($c))),*] };
+    }
+
+    /// The table names each bit by its constant's identifier, one bit each, in bit order,
+    /// and holds every bit of the word ([`ALL`] and [`SAFE_STATE`]).
+    #[test]
+    fn the_table_is_the_constants() {
+        // each name spelled from its constant's identifier
+        let constants = named![
+            CLIPPED,
+            STUCK,
+            LOST_SAMPLES,
+            HV_TRANSIENT,
+            OPEN,
+            SHORT,
+            BREAKDOWN,
+            ELECTRODE,
+            DRIFT,
+            LEAK,
+            SAFE_STATE
+        ];
+        assert_eq!(NAMES, constants);
+        let mut union = 0u16;
+        for w in NAMES.windows(2) {
+            assert!(w[0].0 < w[1].0, "{w:?} out of bit order");
+        }
+        for (bit, name) in NAMES {
+            assert_eq!(bit.count_ones(), 1, "{name} is not one bit");
+            assert_eq!(union & bit, 0, "{name} reuses a bit");
+            union |= bit;
+        }
+        assert_eq!(union, ALL | SAFE_STATE);
+    }
+}
