@@ -8,6 +8,7 @@ mod arrays;
 mod board;
 mod calibrate;
 mod chain;
+mod constants;
 mod control;
 mod demod;
 mod error;
@@ -32,5 +33,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     identify::register(m)?;
     solve::register(m)?;
     sim::register(m)?;
+    constants::register(m)?;
     Ok(())
 }
