@@ -3,7 +3,10 @@
 its onset with the right bit, the safe state reached under control, and no alarm on clean
 streams of the seed and upgrade set-ups with noise and HV drive on."""
 
+import ast
+import inspect
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -138,11 +141,50 @@ def test_the_monitor_does_not_change_the_records():
         np.testing.assert_array_equal(on[k], off[k])
 
 
-def test_defaults_match_the_core():
+def _type_checking_names(module, cls: str) -> list[str]:
+    """The member names class ``cls`` of ``module`` declares for type checkers."""
+    tree = ast.parse(inspect.getsource(module))
+    body = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == cls).body
+    block = next(n for n in body if isinstance(n, ast.If))  # ``if TYPE_CHECKING:``
+    return [n.target.id for n in block.body if isinstance(n, ast.AnnAssign)]
+
+
+def test_fault_is_the_cores_bits():
+    from selfsense import _core, health
+
+    assert [(f.name, f.value) for f in Fault] == list(_core.FAULT_BITS)
+    # the names type checkers see and the docstring documents are the core's
+    names = [n for n, _ in _core.FAULT_BITS]
+    assert _type_checking_names(health, "Fault") == names
+    documented = [
+        ln.strip()
+        for ln in Fault.__doc__.splitlines()
+        if ln.startswith("    ") and ln.strip().isupper()
+    ]
+    assert documented == names
+    assert (
+        pickle.loads(pickle.dumps(Fault.OPEN | Fault.SAFE_STATE)) == Fault.OPEN | Fault.SAFE_STATE
+    )
+
+
+def test_health_config_is_the_cores_defaults():
+    """Every field of HealthConfig is a default of the core and back, by the names the
+    binding's health parser reads and writes (a pipeline's pickled health dict), and the
+    core validates them."""
+    import dataclasses
+
+    from selfsense import _core
+
+    core = _core.health_defaults()
+    assert {f.name for f in dataclasses.fields(HealthConfig)} == set(core)
+    mine = HealthConfig().to_dict()
+    assert mine == core
+    assert {k: type(v) for k, v in mine.items()} == {k: type(v) for k, v in core.items()}
     s = faults.breakdown()
-    a = s.run(s.pipeline(health=HealthConfig()))["faults"]
-    b = s.run(s.pipeline(health={}))["faults"]
-    np.testing.assert_array_equal(a, b)
+    kw = s.pipeline(health=HealthConfig()).__getnewargs_ex__()[1]
+    assert kw["health"] == core  # parsed, validated and written back under the same names
+    with pytest.raises(SelfsenseError, match="clip_fraction"):
+        s.pipeline(health=HealthConfig(clip_fraction=0.0))
 
 
 @pytest.mark.parametrize("fault", ["open circuit", "breakdown", "short"])

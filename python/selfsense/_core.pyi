@@ -25,9 +25,11 @@ __all__ = [
     "CALIBRATION_MAX_KNOTS",
     "CALIBRATION_MAX_ORDER",
     "CalibrationMap",
+    "FAULT_BITS",
     "LowPass1",
     "NonPhysicalError",
     "OverflowRangeError",
+    "PID_FLAGS",
     "ParameterError",
     "ParameterTypeError",
     "PhaseDetector",
@@ -47,6 +49,7 @@ __all__ = [
     "chain_response",
     "fit_status_names",
     "forward",
+    "health_defaults",
     "identify_impedance",
     "solve_array",
     "solve_scalar",
@@ -392,3 +395,12 @@ class Simulator:
         rp: _SimInput | None = None,
         record: bool = False,
     ) -> tuple[npt.NDArray[np.uint32], dict[str, npt.NDArray[np.float64]] | None]: ...
+
+# --- the core's flag tables and defaults (crates/selfsense-py/src/constants.rs); Python
+# builds selfsense.health.Fault, selfsense.PidFlags and the HealthConfig defaults from them
+#: ``(name, bit)`` of every bit of the health monitor's fault word, in bit order.
+FAULT_BITS: tuple[tuple[str, int], ...]
+#: ``(name, bit)`` of every status bit of a PID step, in bit order.
+PID_FLAGS: tuple[tuple[str, int], ...]
+
+def health_defaults() -> dict[str, Any]: ...

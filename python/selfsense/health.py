@@ -3,7 +3,7 @@
 With ``build_pipeline(..., health=HealthConfig())`` every record of
 :meth:`selfsense.pipeline.Pipeline.process` carries a fault word (the ``faults`` field of
 :func:`selfsense.pipeline.records`); :class:`Fault` decodes it. The monitor runs in the
-Rust core (``crates/selfsense-core/src/health.rs``) on what the pipeline has per window:
+Rust core (``crates/selfsense-core/src/health/``) on what the pipeline has per window:
 the raw samples' minimum, maximum, mean, rail count and runs of equal samples, the
 phasors (the transducer impedance ``Zt = Va/Ia`` at the first tone) of the window and of
 its tail (its last tone period, so a fault is named by the window it starts in or the
@@ -27,11 +27,13 @@ Examples
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field
 from enum import IntFlag
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+import selfsense._core as _core
 
 __all__ = ["Fault", "HealthConfig", "fault_counts"]
 
@@ -76,17 +78,24 @@ class Fault(IntFlag):
         The loop is in its safe state.
     """
 
-    CLIPPED = 1 << 0
-    STUCK = 1 << 1
-    LOST_SAMPLES = 1 << 2
-    HV_TRANSIENT = 1 << 3
-    OPEN = 1 << 4
-    SHORT = 1 << 5
-    BREAKDOWN = 1 << 6
-    ELECTRODE = 1 << 7
-    DRIFT = 1 << 8
-    LEAK = 1 << 9
-    SAFE_STATE = 1 << 15
+    # the members are the core's bits (``_core.FAULT_BITS``), not written here again
+    _ignore_ = ["_members", "_name", "_bit"]
+    _members = vars()
+    for _name, _bit in _core.FAULT_BITS:
+        _members[_name] = _bit
+
+    if TYPE_CHECKING:  # the names, for type checkers only (tests/test_faults.py checks them)
+        CLIPPED: Fault
+        STUCK: Fault
+        LOST_SAMPLES: Fault
+        HV_TRANSIENT: Fault
+        OPEN: Fault
+        SHORT: Fault
+        BREAKDOWN: Fault
+        ELECTRODE: Fault
+        DRIFT: Fault
+        LEAK: Fault
+        SAFE_STATE: Fault
 
     @classmethod
     def names(cls, word: int) -> list[str]:
@@ -104,8 +113,8 @@ class Fault(IntFlag):
         return [f.name for f in cls if int(word) & f and f.name is not None]
 
 
-_SAFE = Fault.CLIPPED | Fault.STUCK | Fault.OPEN | Fault.SHORT | Fault.BREAKDOWN
-_HOLD = Fault.LOST_SAMPLES | Fault.HV_TRANSIENT
+#: The core's ``HealthConfig::default()``, by field name: the defaults of :class:`HealthConfig`.
+_DEFAULTS = _core.health_defaults()
 
 
 @dataclass(frozen=True)
@@ -204,32 +213,32 @@ class HealthConfig:
         faults clear).
     """
 
-    clip_fraction: float = 0.1
-    stuck_span: float = 2e-3
-    stuck_periods: float = 0.25
-    transient_crest: float = 1.0
-    open_ca: float = 10e-12
-    short_impedance: float = 1e3
-    max_tan_delta: float = 0.25
-    tail_periods: float = 1.0
-    tail_residual: float = 0.05
-    leak_conductance: float = 5e-9
-    leak_charge: float = 0.15
-    leak_current: float = 1e-6
-    leak_windows: int = 16
-    dc_loss_fraction: float = 0.5
-    jump_factor: float = math.inf
-    jump_floor: float = 0.05
-    rs_rise: float = math.inf
-    drift_fraction: float = 0.05
-    zero_command: float = 1.0
-    drift_settle: float = 0.5
-    baseline_windows: int = 16
-    clear_windows: int = 10
-    hold_mask: Fault = field(default=_HOLD)
-    safe_mask: Fault = field(default=_SAFE)
-    ramp_rate: float = 2e4
-    latch: bool = True
+    clip_fraction: float = _DEFAULTS["clip_fraction"]
+    stuck_span: float = _DEFAULTS["stuck_span"]
+    stuck_periods: float = _DEFAULTS["stuck_periods"]
+    transient_crest: float = _DEFAULTS["transient_crest"]
+    open_ca: float = _DEFAULTS["open_ca"]
+    short_impedance: float = _DEFAULTS["short_impedance"]
+    max_tan_delta: float = _DEFAULTS["max_tan_delta"]
+    tail_periods: float = _DEFAULTS["tail_periods"]
+    tail_residual: float = _DEFAULTS["tail_residual"]
+    leak_conductance: float = _DEFAULTS["leak_conductance"]
+    leak_charge: float = _DEFAULTS["leak_charge"]
+    leak_current: float = _DEFAULTS["leak_current"]
+    leak_windows: int = _DEFAULTS["leak_windows"]
+    dc_loss_fraction: float = _DEFAULTS["dc_loss_fraction"]
+    jump_factor: float = _DEFAULTS["jump_factor"]
+    jump_floor: float = _DEFAULTS["jump_floor"]
+    rs_rise: float = _DEFAULTS["rs_rise"]
+    drift_fraction: float = _DEFAULTS["drift_fraction"]
+    zero_command: float = _DEFAULTS["zero_command"]
+    drift_settle: float = _DEFAULTS["drift_settle"]
+    baseline_windows: int = _DEFAULTS["baseline_windows"]
+    clear_windows: int = _DEFAULTS["clear_windows"]
+    hold_mask: Fault = field(default=Fault(_DEFAULTS["hold_mask"]))
+    safe_mask: Fault = field(default=Fault(_DEFAULTS["safe_mask"]))
+    ramp_rate: float = _DEFAULTS["ramp_rate"]
+    latch: bool = _DEFAULTS["latch"]
 
     def to_dict(self) -> dict:
         """The plain dict the core ``Pipeline(health=...)`` takes."""
