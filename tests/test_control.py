@@ -218,3 +218,30 @@ def test_block_mode_into_a_reused_buffer():
         Pid(1, 1, 0, 0.1).run(0.0, y, terms=False, out=np.zeros(3))
     with pytest.raises(ValueError, match="terms=False"):
         Pid(1, 1, 0, 0.1).run(0.0, y, out=buf)
+
+
+def test_pid_flags_are_the_cores_bits():
+    import ast
+    import inspect
+
+    from selfsense import _core
+    from selfsense.control import controllers
+    from selfsense.reference import control as reference
+
+    assert [(f.name, f.value) for f in PidFlags] == list(_core.PID_FLAGS)
+    names = [n for n, _ in _core.PID_FLAGS]
+    # the names type checkers see and the docstring documents are the core's
+    tree = ast.parse(inspect.getsource(controllers))
+    body = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "PidFlags").body
+    block = next(n for n in body if isinstance(n, ast.If))  # ``if TYPE_CHECKING:``
+    assert [n.target.id for n in block.body if isinstance(n, ast.AnnAssign)] == names
+    doc = PidFlags.__doc__ or ""
+    assert [
+        ln.strip() for ln in doc.splitlines() if ln.startswith("    ") and ln.strip().isupper()
+    ] == names
+    # the pure-Python twin keeps its own copy of the bits: it must be the core's
+    assert {n: getattr(reference, n) for n in names} == dict(_core.PID_FLAGS)
+    pid = Pid(1.0, 0.0, 0.0, 0.1)
+    pid.set_manual(0.5)
+    pid.step(0.0, 0.0)
+    assert pid.flags == PidFlags.MANUAL
