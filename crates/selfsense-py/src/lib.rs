@@ -7,6 +7,7 @@ use pyo3::prelude::*;
 mod arrays;
 mod board;
 mod calibrate;
+mod constants;
 mod control;
 mod demod;
 mod error;
@@ -30,5 +31,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     identify::register(m)?;
     solve::register(m)?;
     sim::register(m)?;
+    constants::register(m)?;
     Ok(())
 }
