@@ -11,7 +11,9 @@
 use libfuzzer_sys::fuzz_target;
 use num_complex::Complex64;
 use selfsense_core::identify::{Fit, FitOptions, FitOutput, FitStatus, Identifier};
-use selfsense_fuzz::{any_complex, any_f64, assert_named, int_in, log_uniform, physical, same, wide};
+use selfsense_fuzz::{
+    any_complex, any_f64, assert_named, int_in, log_uniform, physical, same, wide,
+};
 
 fuzz_target!(|data: &[u8]| {
     let mut u = arbitrary::Unstructured::new(data);

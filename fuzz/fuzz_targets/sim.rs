@@ -13,10 +13,12 @@
 //!   of one block.
 #![no_main]
 use libfuzzer_sys::fuzz_target;
+use selfsense_core::board::{Board, Clamp};
 use selfsense_core::chain::Chain;
+use selfsense_core::circuit::{Circuit, Supply as CircuitSupply};
 use selfsense_core::sim::{
-    Dds, Emco, Generator, Input, Inputs, Network, Noise, Record, SimConfig, Simulator, Supply,
-    Table, Tone, Trek,
+    Dds, Emco, Generator, Input, Inputs, Noise, Record, SimConfig, Simulator, Supply, Table, Tone,
+    Trek,
 };
 use selfsense_fuzz::{any_f64, assert_named, chunks, finite_f64, int_in, log_uniform, physical};
 
@@ -199,9 +201,9 @@ fn check_codes(cfg: &SimConfig, codes: &[u32]) {
     for (i, &c) in codes.iter().enumerate() {
         // (Vnet, Vm) per sample
         let chain = if i % 2 == 0 {
-            &cfg.reference
+            &cfg.board.vnet
         } else {
-            &cfg.signal
+            &cfg.board.vm
         };
         assert!(
             (c as f64) <= chain.adc.max_code(),
@@ -288,24 +290,19 @@ fn config(u: &mut arbitrary::Unstructured<'_>) -> SimConfig {
             v_max: physical(u, 1.0, 1e4),
         }),
     };
-    let s = Network::from_board(&selfsense_core::board::Board::SEED);
-    SimConfig {
-        fs,
-        substeps: int_in(u, 0, 33),
-        network: Network {
-            rm: physical(u, s.rm / 100.0, s.rm * 100.0),
-            ct: physical(u, s.ct / 100.0, s.ct * 100.0),
-            zener_v: if u.arbitrary().unwrap_or(false) {
-                f64::INFINITY
-            } else {
-                physical(u, 1.0, 100.0)
-            },
-            zener_r: physical(u, 0.1, 1e3),
+    let s = Board::SEED;
+    let board = Board {
+        circuit: Circuit {
+            rm: physical(u, s.circuit.rm / 100.0, s.circuit.rm * 100.0),
+            ct: physical(u, s.circuit.ct / 100.0, s.circuit.ct * 100.0),
             rs: if u.arbitrary().unwrap_or(false) {
                 0.0
             } else {
                 physical(u, 0.01, 1e5)
             },
+            rp: f64::INFINITY,
+        },
+        supply: CircuitSupply {
             rps: physical(u, 0.1, 1e4),
             rpp: if u.arbitrary().unwrap_or(false) {
                 f64::INFINITY
@@ -313,7 +310,25 @@ fn config(u: &mut arbitrary::Unstructured<'_>) -> SimConfig {
                 physical(u, 1e5, 1e12)
             },
             cf: physical(u, 1e-11, 1e-6),
+            r_source: f64::INFINITY,
         },
+        clamp: Clamp {
+            v: if u.arbitrary().unwrap_or(false) {
+                f64::INFINITY
+            } else {
+                physical(u, 1.0, 100.0)
+            },
+            r: physical(u, 0.1, 1e3),
+        },
+        vnet: chain(u),
+        vm: chain(u),
+        f: fs / 8.0,
+        fs,
+        ..s
+    };
+    SimConfig {
+        board,
+        substeps: int_in(u, 0, 33),
         generator: Generator {
             tones,
             n_tones,
@@ -321,8 +336,6 @@ fn config(u: &mut arbitrary::Unstructured<'_>) -> SimConfig {
             dds,
         },
         supply,
-        signal: chain(u),
-        reference: chain(u),
         noise: Noise {
             seed: u.arbitrary().unwrap_or(0),
             adc_rms: [physical(u, 1e-6, 1e-2), physical(u, 1e-6, 1e-2)],

@@ -7,8 +7,8 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use selfsense_core::sim::{
-    Dds, Emco, Generator, Input, Inputs, Network, Noise, Record, SimConfig, Simulator, Supply,
-    Table, Tone, Trek, MAX_TONES,
+    Dds, Emco, Generator, Input, Inputs, Noise, Record, SimConfig, Simulator, Supply, Table, Tone,
+    Trek, MAX_TONES,
 };
 
 fn check_keys(d: &Bound<'_, PyDict>, what: &str, allowed: &[&str]) -> PyResult<()> {
@@ -107,8 +107,6 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
         Some(b) if !b.is_none() => crate::board::board_arg(&b)?,
         _ => selfsense_core::board::Board::SEED,
     };
-    let network = Network::from_board(&board);
-    let fs = board.fs;
     let mut generator = Generator {
         tones: [Tone::default(); MAX_TONES],
         n_tones: 0,
@@ -200,8 +198,6 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
             }
         }
     };
-    let signal = board.vm;
-    let reference = board.vnet;
     let mut noise = Noise::OFF;
     if let Some(n) = get_dict(d, "noise")? {
         check_keys(
@@ -245,13 +241,10 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
         };
     }
     Ok(SimConfig {
-        fs,
+        board,
         substeps,
-        network,
         generator,
         supply,
-        signal,
-        reference,
         noise,
         exact_tones,
     })
@@ -288,8 +281,9 @@ fn arg<'py>(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<Arg<'py>> {
 /// Parameters
 /// ----------
 /// config : dict
-///     Configuration dict (fs, substeps, network, tones, offset, dds, supply, signal,
-///     reference, noise); unknown keys raise ``KeyError``.
+///     Configuration dict (board, substeps, tones, offset, dds, supply, noise) as
+///     ``selfsense.sim.SimulationConfig.to_dict()`` makes it; unknown keys raise
+///     ``UnknownNameError`` (a ``KeyError``).
 ///
 /// Notes
 /// -----
@@ -422,7 +416,7 @@ impl PySimulator {
         let c = sim.config();
         format!(
             "Simulator(fs={}, substeps={}, tones={}, sample_index={})",
-            c.fs,
+            c.board.fs,
             c.substeps,
             c.generator.n_tones,
             sim.sample_index()

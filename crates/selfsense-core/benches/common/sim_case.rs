@@ -4,30 +4,15 @@
 //! driven by a 0.5 Hz sine command (3 kV ± 1 kV), Ca(t) and Rp(t) changing every sample,
 //! both chains with their 100 kHz low-pass and 16-bit ADCs (the `upgrade_board` preset of
 //! the Python layer with a Trek supply).
-use selfsense_core::chain::{Adc, Chain};
+use selfsense_core::board::Board;
 use selfsense_core::sim::{
-    Generator, Input, Inputs, Network, Noise, Record, SimConfig, Simulator, Supply, Table, Trek,
+    Generator, Input, Inputs, Noise, Record, SimConfig, Simulator, Supply, Table, Trek,
 };
 
-/// Sample rate, Hz.
-pub const FS: f64 = 1.0e6;
+/// Sample rate, Hz (the upgrade board's).
+pub const FS: f64 = Board::UPGRADE.fs;
 /// Samples per `process` call.
 pub const N: usize = 100_000;
-
-fn chain(att: f64) -> Chain {
-    Chain {
-        gain: 1.0,
-        attenuation: att,
-        cutoff: 100e3,
-        q: core::f64::consts::FRAC_1_SQRT_2,
-        offset: 1.25,
-        adc: Adc {
-            bits: 16,
-            v_min: 0.0,
-            v_max: 2.5,
-        },
-    }
-}
 
 /// The configuration; `noise` adds the Python `trek_noise` preset: 1 V rms ripple at
 /// 40 kHz, 0-2 kHz supply noise of 1e-4·|vhv| rms, 0.5 LSB ADC noise, 8 nV/√Hz amplifier
@@ -52,13 +37,10 @@ pub fn config(substeps: usize, noise: bool, exact_tones: bool) -> SimConfig {
         };
     }
     SimConfig {
-        fs: FS,
+        board: Board::UPGRADE,
         substeps,
-        network: Network::from_board(&selfsense_core::board::Board::SEED),
         generator: Generator::sine(12.0, 10e3),
         supply: Supply::Trek(Trek::DEFAULT),
-        signal: chain(0.1),
-        reference: chain(0.05),
         noise: nz,
         exact_tones,
     }

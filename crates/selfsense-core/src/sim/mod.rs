@@ -47,7 +47,7 @@ pub mod supply;
 #[cfg(test)]
 mod tests;
 
-use crate::chain::Chain;
+use crate::board::Board;
 use crate::error::{CoreError, Result};
 use crate::phase::unit_phasor;
 use adc_chain::ChainState;
@@ -74,20 +74,16 @@ const K2: f64 = (1.0 - GAMMA) * (1.0 - GAMMA) / (GAMMA * (2.0 - GAMMA));
 /// Everything the simulator needs, fixed for a run.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimConfig {
-    /// ADC sample rate, Hz.
-    pub fs: f64,
+    /// The set-up: network, supply network, clamp, the Vnet and Vm channels' chains and ADCs
+    /// (each sample's codes are written in that order, (Vnet, Vm)) and the sample rate
+    /// `board.fs`.
+    pub board: Board,
     /// Integration substeps per ADC sample (1-32).
     pub substeps: usize,
-    /// The sensing network.
-    pub network: Network,
     /// The sine generator (Vnet).
     pub generator: Generator,
-    /// The HV supply.
+    /// The HV amplifier (command to HV output; its output network is `board.supply`).
     pub supply: Supply,
-    /// Chain of the Vm channel (ADC channel 1, the second code of each sample).
-    pub signal: Chain,
-    /// Chain of the Vnet reference channel (ADC channel 0, the first code of each sample).
-    pub reference: Chain,
     /// Noise settings.
     pub noise: Noise,
     /// Integrate the sensing tones' response exactly (the state split of [`split`]:
@@ -99,15 +95,7 @@ pub struct SimConfig {
 impl SimConfig {
     /// Check every part, naming the first bad parameter.
     pub fn validate(&self) -> Result<()> {
-        if !(self.fs.is_finite() && self.fs > 0.0) {
-            return Err(CoreError::range(
-                "fs",
-                self.fs,
-                "0 < fs < inf",
-                0.0,
-                f64::INFINITY,
-            ));
-        }
+        self.board.validate()?;
         if !(1..=MAX_SUBSTEPS).contains(&self.substeps) {
             return Err(CoreError::range(
                 "substeps",
@@ -117,12 +105,15 @@ impl SimConfig {
                 MAX_SUBSTEPS as f64,
             ));
         }
-        self.network.validate()?;
-        self.generator.validate(self.fs)?;
+        self.network().validate()?;
+        self.generator.validate(self.board.fs)?;
         self.supply.validate()?;
-        self.signal.validate()?;
-        self.reference.validate()?;
-        self.noise.validate(self.fs * self.substeps as f64)
+        self.noise.validate(self.board.fs * self.substeps as f64)
+    }
+
+    /// The simulator's view of the board's network.
+    pub fn network(&self) -> Network {
+        Network::from_board(&self.board)
     }
 }
 
@@ -318,27 +309,28 @@ impl Simulator {
     pub fn new(cfg: SimConfig) -> Result<Self> {
         cfg.validate()?;
         let m = cfg.substeps;
-        let h = 1.0 / (cfg.fs * m as f64);
+        let h = 1.0 / (cfg.board.fs * m as f64);
         let mut offsets = [1.0; MAX_SUBSTEPS * POINTS];
         for j in 0..m {
             offsets[POINTS * j] = (j as f64 + GAMMA) / m as f64;
             offsets[POINTS * j + 1] = (j + 1) as f64 / m as f64;
         }
         let npts = m * POINTS;
-        let gen = GenState::new(&cfg.generator, cfg.fs, &offsets[..npts]);
+        let gen = GenState::new(&cfg.generator, cfg.board.fs, &offsets[..npts]);
         let ripple = if cfg.noise.ripple.n > 0 {
             Some(Osc::new(
                 core::f64::consts::SQRT_2,
                 cfg.noise.ripple_frequency,
                 0.0,
-                cfg.fs,
+                cfg.board.fs,
                 &offsets[..npts],
             ))
         } else {
             None
         };
         let lf_a = libm::exp(-core::f64::consts::TAU * cfg.noise.lf_cutoff * h);
-        let co = Coeffs::new(&cfg.network);
+        let network = cfg.network();
+        let co = Coeffs::new(&network);
         let g = &cfg.generator;
         let split_ok = cfg.exact_tones
             && g.dds.is_none()
@@ -356,17 +348,17 @@ impl Simulator {
         }
         Ok(Simulator {
             cfg,
-            co: Coeffs::new(&cfg.network),
-            stepper: Stepper::new(&Coeffs::new(&cfg.network), D * h),
-            micro: Stepper::new(&Coeffs::new(&cfg.network), D * h / MICRO as f64),
+            co: Coeffs::new(&network),
+            stepper: Stepper::new(&Coeffs::new(&network), D * h),
+            micro: Stepper::new(&Coeffs::new(&network), D * h / MICRO as f64),
             m,
             h,
             offsets,
             gen,
             ripple,
             supply: SupplyState::new(cfg.supply, h),
-            sig: ChainState::new(&cfg.signal, h, GAMMA),
-            refc: ChainState::new(&cfg.reference, h, GAMMA),
+            sig: ChainState::new(&cfg.board.vm, h, GAMMA),
+            refc: ChainState::new(&cfg.board.vnet, h, GAMMA),
             rng: Xoshiro256pp::new(cfg.noise.seed),
             x: [0.0; 3],
             s: 0,
@@ -376,7 +368,7 @@ impl Simulator {
             prev_gp: 0.0,
             prev_vg: 0.0,
             prev_vhv: 0.0,
-            inv_cf: 1.0 / cfg.network.cf,
+            inv_cf: 1.0 / network.cf,
             prev_smooth: 0.0,
             lf_state: 0.0,
             prev_amp: 0.0,
@@ -500,7 +492,7 @@ impl Simulator {
         for i in 0..g.n_tones {
             let t = g.tones[i];
             let f = g.actual_frequency(i);
-            let (cs, sn) = unit_phasor(f / self.cfg.fs, self.s);
+            let (cs, sn) = unit_phasor(f / self.cfg.board.fs, self.s);
             let vg = Complex64::from_polar(t.amplitude, t.phase) * Complex64::new(cs, sn);
             let xp = self
                 .co
@@ -516,11 +508,11 @@ impl Simulator {
                 }
             }
             let jw = Complex64::new(0.0, core::f64::consts::TAU * f);
-            let hs = self.cfg.signal.lowpass(f);
+            let hs = self.cfg.board.vm.lowpass(f);
             let um = (vg - xp[0]) * hs;
             us[0] += um.re;
             us[1] += (jw * um).re;
-            let ur_ = vg * self.cfg.reference.lowpass(f);
+            let ur_ = vg * self.cfg.board.vnet.lowpass(f);
             ur[0] += ur_.re;
             ur[1] += (jw * ur_).re;
         }

@@ -1,7 +1,8 @@
 //! Unit tests of the simulator: exactness against the AC solution, DC operating point,
 //! conservation, clamp, chunking, validation.
 use super::*;
-use crate::chain::Adc;
+use crate::board::Board;
+use crate::chain::{Adc, Chain};
 use std::vec;
 use std::vec::Vec;
 
@@ -22,16 +23,20 @@ fn chain(bits: u32) -> Chain {
 
 fn config(fs: f64, f: f64, substeps: usize) -> SimConfig {
     SimConfig {
-        fs,
+        board: Board {
+            fs,
+            // the board's sensing tone (a DC-only generator still has a board with a tone)
+            f: if f > 0.0 && f < fs / 2.0 { f } else { fs / 4.0 },
+            vm: chain(32),
+            vnet: Chain {
+                attenuation: 0.05,
+                ..chain(32)
+            },
+            ..Board::SEED
+        },
         substeps,
-        network: Network::from_board(&crate::board::Board::SEED),
         generator: Generator::sine(12.0, f),
         supply: Supply::Ideal { gain: 1.0 },
-        signal: chain(32),
-        reference: Chain {
-            attenuation: 0.05,
-            ..chain(32)
-        },
         noise: Noise::OFF,
         exact_tones: true,
     }
@@ -104,7 +109,7 @@ fn steady_error(fs: f64, f: f64, m: usize, exact_tones: bool) -> f64 {
     let s0 = sim.sample_index();
     let r = run(&mut sim, 20 * per, &CONST_INPUTS);
     let got = phasor(&r.vm, f, fs, s0);
-    let want = vm_exact(&cfg.network, f, 200e-12, Complex64::new(12.0, 0.0));
+    let want = vm_exact(&cfg.network(), f, 200e-12, Complex64::new(12.0, 0.0));
     (got - want).norm() / want.norm()
 }
 
@@ -187,17 +192,17 @@ fn chain_output_matches_the_chain_response() {
         .step_by(2)
         .map(|&c| c as f64)
         .collect();
-    let lsb = cfg.signal.adc.lsb();
+    let lsb = cfg.board.vm.adc.lsb();
     let got = phasor(&sig, f, fs, 0) * lsb;
     let want =
-        vm_exact(&cfg.network, f, 200e-12, Complex64::new(12.0, 0.0)) * cfg.signal.response(f);
+        vm_exact(&cfg.network(), f, 200e-12, Complex64::new(12.0, 0.0)) * cfg.board.vm.response(f);
     assert!(
         (got - want).norm() / want.norm() < 5e-5,
         "{}",
         (got - want).norm() / want.norm()
     );
     let got_r = phasor(&refc, f, fs, 0) * lsb;
-    let want_r = cfg.reference.response(f) * 12.0;
+    let want_r = cfg.board.vnet.response(f) * 12.0;
     assert!(
         (got_r - want_r).norm() / want_r.norm() < 5e-6,
         "{}",
@@ -213,8 +218,8 @@ fn dc_operating_point_with_hv() {
     // Rp and Rpp finite: DC current hv → Rpp → Rp → Rs → Rm; vj = vhv·Rm/(Rm+Rs+Rp+Rpp).
     let mut cfg = config(40e3, 1e3, 1);
     cfg.generator.tones[0].amplitude = 0.0;
-    cfg.network.rpp = 1e6;
-    cfg.network.zener_v = f64::INFINITY;
+    cfg.board.supply.rpp = 1e6;
+    cfg.board.clamp.v = f64::INFINITY;
     let rp = 2e6;
     let mut sim = Simulator::new(cfg).unwrap();
     let inputs = Inputs {
@@ -224,7 +229,7 @@ fn dc_operating_point_with_hv() {
     };
     // from zero state: time constants are ≤ 1 ms here, run 0.5 s
     let r = run(&mut sim, 20_000, &inputs);
-    let n = cfg.network;
+    let n = cfg.network();
     let want = 3000.0 * n.rm / (n.rm + n.rs + rp + n.rpp);
     let got = *r.vj.last().unwrap();
     assert!((got - want).abs() < 1e-9 * 3000.0, "{got} {want}");
@@ -239,7 +244,7 @@ fn charge_is_conserved_exactly_with_no_dc_path() {
     // Rp = Rpp = inf: the charge on the island between Ca and Cf is q − Cf·vcf, a linear
     // invariant, which a Runge-Kutta-type method preserves to rounding whatever Ca does.
     let mut cfg = config(1e6, 10e3, 1);
-    cfg.network.rpp = f64::INFINITY;
+    cfg.board.supply.rpp = f64::INFINITY;
     cfg.supply = Supply::Trek(Trek::DEFAULT);
     let mut sim = Simulator::new(cfg).unwrap();
     let n = 20_000;
@@ -268,7 +273,7 @@ fn charge_is_conserved_exactly_with_no_dc_path() {
     // vcf from vo: with Rpp = inf, vo = vhv + vcf + Rps·is; recompute through the state
     // instead: the invariant in terms of recorded quantities is q − Cf·vcf; read vcf back.
     let st = sim.state();
-    let inv_end = st[1] - cfg.network.cf * st[2];
+    let inv_end = st[1] - cfg.board.supply.cf * st[2];
     let qmax = q.iter().fold(0.0f64, |a, v| a.max(v.abs()));
     assert!(inv_end.abs() < 1e-8 * qmax, "{inv_end} vs {qmax}");
     // the HV step really moved charge (3 kV across ~100 pF)
@@ -281,7 +286,7 @@ fn charge_is_conserved_exactly_with_no_dc_path() {
 fn zener_clamps_the_junction() {
     // 3 kV step through Ca into the junction with a tiny Ct: the clamp holds vj near zener_v.
     let mut cfg = config(1e6, 10e3, 1);
-    cfg.network.ct = 1e-12;
+    cfg.board.circuit.ct = 1e-12;
     let mut sim = Simulator::new(cfg).unwrap();
     let n = 200;
     let cmd: Vec<f64> = (0..n).map(|k| if k < 50 { 0.0 } else { 3000.0 }).collect();
@@ -294,7 +299,7 @@ fn zener_clamps_the_junction() {
     assert!(r.vj.iter().all(|v| v.is_finite()));
     assert!(vmax > 13.0 && vmax < 40.0, "{vmax}");
     // without the clamp the same step drives the junction to hundreds of volts
-    cfg.network.zener_v = f64::INFINITY;
+    cfg.board.clamp.v = f64::INFINITY;
     let mut sim = Simulator::new(cfg).unwrap();
     let r = run(&mut sim, n, &inputs);
     let vmax2 = r.vj.iter().fold(0.0f64, |a, v| a.max(v.abs()));
@@ -307,8 +312,8 @@ fn energy_decays_without_sources() {
     // L-stable integrator, even with h ≫ the ns time constant).
     let mut cfg = config(1e6, 10e3, 1);
     cfg.generator.n_tones = 0;
-    cfg.network.zener_v = f64::INFINITY;
-    cfg.network.rpp = 1e4;
+    cfg.board.clamp.v = f64::INFINITY;
+    cfg.board.supply.rpp = 1e4;
     let mut sim = Simulator::new(cfg).unwrap();
     sim.x = [5.0, 200e-12 * 3.0, -2.0];
     let n = 2000;
@@ -316,7 +321,7 @@ fn energy_decays_without_sources() {
     let _ = r;
     let mut sim = Simulator::new(cfg).unwrap();
     sim.x = [5.0, 200e-12 * 3.0, -2.0];
-    let nw = cfg.network;
+    let nw = cfg.network();
     let mut last = f64::INFINITY;
     let mut codes = vec![0; 2];
     for _ in 0..n {
@@ -399,7 +404,7 @@ fn chunked_equals_whole_bit_for_bit() {
             phase: 0.3,
         };
         cfg.supply = Supply::Trek(Trek::DEFAULT);
-        cfg.signal = chain(12);
+        cfg.board.vm = chain(12);
         cfg.noise = Noise {
             seed: 42,
             adc_rms: [1e-3, 1e-3],
@@ -435,14 +440,14 @@ fn chunked_equals_whole_bit_for_bit() {
 fn oscillator_does_not_drift() {
     // the generator at sample 3.6e9 equals the exact cosine
     let cfg = config(1e6, 10e3 + 1.0 / 3.0, 1);
-    let mut g = source::GenState::new(&cfg.generator, cfg.fs, &[]);
+    let mut g = source::GenState::new(&cfg.generator, cfg.board.fs, &[]);
     let mut buf = [0.0; 4];
     for &s in &[0u64, 12_345, 3_600_000_000, 3_600_000_000 + 63] {
         let v = g.eval(s, &[], &mut buf);
         let want = 12.0
             * libm::cos(
                 core::f64::consts::TAU
-                    * crate::phase::frac_cycles(cfg.generator.tones[0].frequency / cfg.fs, s),
+                    * crate::phase::frac_cycles(cfg.generator.tones[0].frequency / cfg.board.fs, s),
             );
         assert!((v - want).abs() < 1e-12, "{s}: {v} {want}");
     }
@@ -452,28 +457,16 @@ fn oscillator_does_not_drift() {
 fn validation_names_the_parameter() {
     let ok = config(1e6, 10e3, 1);
     let name = |c: SimConfig| Simulator::new(c).unwrap_err().parameter();
-    assert_eq!(name(SimConfig { fs: -1.0, ..ok }), "fs");
+    let with = |edit: fn(&mut Board)| {
+        let mut c = ok;
+        edit(&mut c.board);
+        c
+    };
+    assert_eq!(name(with(|b| b.fs = -1.0)), "fs");
     assert_eq!(name(SimConfig { substeps: 0, ..ok }), "substeps");
-    assert_eq!(
-        name(SimConfig {
-            network: Network {
-                rm: 0.0,
-                ..ok.network
-            },
-            ..ok
-        }),
-        "rm"
-    );
-    assert_eq!(
-        name(SimConfig {
-            network: Network {
-                cf: f64::NAN,
-                ..ok.network
-            },
-            ..ok
-        }),
-        "cf"
-    );
+    assert_eq!(name(with(|b| b.circuit.rm = 0.0)), "rm");
+    assert_eq!(name(with(|b| b.supply.cf = f64::NAN)), "cf");
+    assert_eq!(name(with(|b| b.clamp.v = 0.0)), "clamp_v");
     assert_eq!(
         name(SimConfig {
             generator: Generator::sine(1.0, 6e5),
@@ -596,8 +589,8 @@ fn supplies_follow_their_models() {
 fn timing_probe() {
     let mut cfg = config(1e6, 10e3, 1);
     cfg.supply = Supply::Trek(Trek::DEFAULT);
-    cfg.signal = chain(12);
-    cfg.reference = chain(12);
+    cfg.board.vm = chain(12);
+    cfg.board.vnet = chain(12);
     let n = 100_000;
     let ca: Vec<f64> = (0..n)
         .map(|k| 200e-12 * (1.0 + 0.5 * libm::sin(k as f64 * 3e-5)))
@@ -613,11 +606,11 @@ fn timing_probe() {
         cfg.supply = Supply::Ideal { gain: 5000.0 };
     }
     if variant.contains("nozener") {
-        cfg.network.zener_v = f64::INFINITY;
+        cfg.board.clamp.v = f64::INFINITY;
     }
     if variant.contains("nolp") {
-        cfg.signal.cutoff = f64::INFINITY;
-        cfg.reference.cutoff = f64::INFINITY;
+        cfg.board.vm.cutoff = f64::INFINITY;
+        cfg.board.vnet.cutoff = f64::INFINITY;
     }
     let ca_c = [200e-12];
     let ca: Vec<f64> = if variant.contains("constca") {
@@ -723,7 +716,7 @@ fn avx2_build_of_the_loop_is_bit_identical() {
     }
     let mut cfg = config(1e6, 10e3, 2);
     cfg.supply = Supply::Trek(Trek::DEFAULT);
-    cfg.signal = chain(16);
+    cfg.board.vm = chain(16);
     cfg.noise = Noise {
         seed: 5,
         adc_rms: [1e-4, 1e-4],
