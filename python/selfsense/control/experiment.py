@@ -106,13 +106,15 @@ def run_fig7d(
     calibration_form: str = "monotone",
     seed: int = 0,
     progress=None,
+    board=None,
 ) -> Fig7dResult:
     """Run the whole Fig. 7d experiment (about 50 s of plant time).
 
     Parameters
     ----------
     config : LoopConfig, optional
-        Loop settings (default: the seed's 40 kHz / 1 kHz / 90 Hz).
+        The board and loop settings (default: ``LoopConfig(board=board)``, on the seed
+        board the seed's 40 kHz / 1 kHz / 90 Hz).
     calibration_form : str
         Form of the Ca → displacement calibration fitted first (the seed used ``"poly2"``;
         the HASEL's saturating C(x) is better served by ``"monotone"``).
@@ -120,13 +122,15 @@ def run_fig7d(
         Noise seed.
     progress : callable, optional
         Called with the name of each finished stage (calibration, steps, ramp, sine).
+    board : Board, str, path-like or mapping, optional
+        The set-up (:func:`selfsense.board.resolve`), instead of ``config.board``.
 
     Returns
     -------
     Fig7dResult
     """
     done = progress or (lambda stage: None)
-    loop = ClosedLoop(config)
+    loop = ClosedLoop(config, board=board)
     loop.calibrate(form=calibration_form, seed=seed + 1)
     done("calibration")
     st = loop.run(lambda t: steps(t, LEVELS, HOLD), duration=HOLD * len(LEVELS), seed=seed + 2)

@@ -12,7 +12,10 @@ Every loop period (``hop`` ADC samples) the harness
    de-embedding → phasor solve → calibration → 5 Hz low-pass → PID), whose command
    closes the loop.
 
-The plant's true displacement is recorded but never fed back.
+The plant's true displacement is recorded but never fed back. One
+:class:`~selfsense.Board` (``LoopConfig.board``) describes the set-up: the simulator (or the
+quasi-static sensing source), the pipeline's de-embedding and solve, the sample rate and the
+sensing tone all come from it.
 
 Units: SI. The seed's gains ``KP = 0.045``, ``KI = 0.9``, ``KD = 0.001`` act on a
 displacement error in micrometres and give the HV value in volts (the command is then
@@ -31,7 +34,6 @@ from typing import Any
 
 import numpy as np
 
-from selfsense.chain import Chain
 from selfsense.circuit import Circuit, Supply
 from selfsense.solve import forward
 from selfsense.transducers import HaselArm, weight
@@ -95,7 +97,6 @@ class Amplifier:
         return limited
 
 
-@dataclass
 class SensingSource:
     """The board's two ADC channels for a transducer capacitance trace (quasi-static).
 
@@ -106,49 +107,59 @@ class SensingSource:
     ``selfsense.sim`` adds them). Then each channel goes through its chain and ADC, with
     white ADC noise.
 
-    Attributes
+    Parameters
     ----------
-    circuit, supply : Circuit, Supply
-        The network.
-    f, fs : float
-        Sensing frequency and sample rate, Hz.
-    amplitude : float
-        Sensing sine amplitude at Vnet, V.
-    chain_vnet, chain_vm : Chain
-        Each channel's chain and ADC.
+    board : Board, str, path-like, mapping or None
+        The set-up (:func:`selfsense.board.resolve`; default: :meth:`Board.seed`): its
+        network, supply network, sensing tone, sample rate and both channels' chains.
     noise_codes : float
-        ADC noise, codes rms.
+        ADC noise, codes rms (of each channel's own ADC).
     seed : int
         Noise seed.
+
+    Attributes
+    ----------
+    board : Board
+        The set-up; ``circuit``, ``supply``, ``f``, ``fs``, ``amplitude``, ``chain_vnet``
+        and ``chain_vm`` are read from it.
     """
 
-    circuit: Circuit
-    supply: Supply
-    f: float
-    fs: float
-    amplitude: float = 12.0
-    chain_vnet: Chain = field(default_factory=Chain.seed_board)
-    chain_vm: Chain = field(default_factory=Chain.seed_board)
-    noise_codes: float = 0.5
-    seed: int = 0
+    def __init__(self, board: Any = None, noise_codes: float = 0.5, seed: int = 0):
+        from selfsense.board import resolve
 
-    def __post_init__(self) -> None:
-        self._rng = np.random.default_rng(self.seed)
+        self.board = resolve(board)
+        self.noise_codes = float(noise_codes)
+        self.seed = seed
+        self._rng = np.random.default_rng(seed)
         self._n = 0
 
+    circuit = property(lambda self: self.board.circuit, doc="The network (``board.circuit``).")
+    supply = property(lambda self: self.board.supply, doc="Supply network (``board.supply``).")
+    f = property(lambda self: float(self.board.f), doc="Sensing frequency, Hz (``board.f``).")
+    fs = property(lambda self: float(self.board.fs), doc="Sample rate, Hz (``board.fs``).")
+    amplitude = property(
+        lambda self: float(self.board.amplitude), doc="Sensing amplitude at Vnet, V."
+    )
+    chain_vnet = property(lambda self: self.board.vnet, doc="Vnet chain (``board.vnet``).")
+    chain_vm = property(lambda self: self.board.vm, doc="Vm chain (``board.vm``).")
+
     def block(self, ca: np.ndarray) -> np.ndarray:
-        """uint16 codes ``(len(ca), 2)``, columns (Vnet, Vm), for consecutive samples of
+        """Codes ``(len(ca), 2)``, columns (Vnet, Vm), for consecutive samples of
         capacitance ``ca`` (F): each channel's ADC-pin voltage (:meth:`Chain.response`,
-        level shift, ADC noise) through :meth:`Chain.quantize`."""
+        level shift, ADC noise) through :meth:`Chain.quantize` (uint16 for ADCs of up to
+        16 bits, else uint32)."""
         n = len(ca)
         k = self._n + np.arange(n)
         self._n += n
-        e = np.exp(2j * np.pi * ((self.f / self.fs * k) % 1.0))
-        vm = forward(ca, self.circuit, self.supply, self.f, self.amplitude).vm
+        f, fs, amp = self.f, self.fs, self.amplitude
+        e = np.exp(2j * np.pi * ((f / fs * k) % 1.0))
+        vm = forward(ca, self.circuit, self.supply, f, amp).vm
         noise = self._rng.normal(0.0, self.noise_codes, (n, 2)) if self.noise_codes else None
-        out = np.empty((n, 2), np.uint16)
-        for col, (chain, v) in enumerate(((self.chain_vnet, self.amplitude), (self.chain_vm, vm))):
-            pin = chain.offset + (chain.response(self.f) * v * e).real
+        chains = (self.chain_vnet, self.chain_vm)
+        bits = max(c.adc.bits for c in chains)
+        out = np.empty((n, 2), np.uint16 if bits <= 16 else np.uint32)
+        for col, (chain, v) in enumerate(zip(chains, (amp, vm), strict=True)):
+            pin = chain.offset + (chain.response(f) * v * e).real
             if noise is not None:
                 pin = pin + noise[:, col] * chain.adc.lsb
             out[:, col] = chain.quantize(pin)
@@ -161,40 +172,21 @@ class QuasiStaticPlant:
     Parameters
     ----------
     config : LoopConfig
-        Rates.
+        Rates and the board (``config.board``: the sensing source's network, tone, rate
+        and chains).
     arm : HaselArm
         The plant.
-    circuit, supply : Circuit, Supply
-        Sensing network.
     amplifier : Amplifier
         HV amplifier.
     seed : int
         Noise seed.
     """
 
-    def __init__(
-        self,
-        config: LoopConfig,
-        arm: HaselArm,
-        circuit: Circuit,
-        supply: Supply,
-        amplifier: Amplifier,
-        seed: int = 0,
-    ):
-        chain = Chain.seed_board() if config.fs <= 100e3 else Chain.upgrade_1mhz()
-        self.source = SensingSource(
-            circuit,
-            supply,
-            config.f,
-            config.fs,
-            noise_codes=config.noise_codes,
-            seed=seed,
-            chain_vnet=chain,
-            chain_vm=chain,
-        )
+    def __init__(self, config: LoopConfig, arm: HaselArm, amplifier: Amplifier, seed: int = 0):
+        board = config.board
+        self.source = SensingSource(board, noise_codes=config.noise_codes, seed=seed)
         self.config, self.arm, self.amplifier = config, arm, amplifier
-        self.circuit, self.supply = circuit, supply
-        self.chain_vnet, self.chain_vm = chain, chain
+        self.board = board
         self.hv = 0.0
 
     def start(self, state, hv: float) -> None:
@@ -212,6 +204,33 @@ class QuasiStaticPlant:
         return self.source.block(cap), state, cap, np.asarray(x), hvs
 
 
+def loop_noise(board: Any, noise_codes: float, seed: int = 0) -> Any:
+    """The circuit simulator's noise for a loop on ``board``: ``noise_codes`` rms of each
+    channel's own ADC LSB at its pin, and the amplifier's 8 nV/√Hz of
+    :func:`selfsense.sim.presets.board_noise` (which it equals on the 12-bit boards at
+    0.5 codes).
+
+    Parameters
+    ----------
+    board : Board
+        The set-up (its ADCs).
+    noise_codes : float
+        ADC noise, codes rms.
+    seed : int
+        Generator seed.
+
+    Returns
+    -------
+    selfsense.sim.NoiseConfig
+    """
+    from selfsense.sim import presets
+
+    n = presets.board_noise(seed=seed)
+    # NoiseConfig.adc_rms is (signal, reference): (Vm, Vnet) by chain
+    n.adc_rms = (noise_codes * board.vm.adc.lsb, noise_codes * board.vnet.adc.lsb)
+    return n
+
+
 class CircuitPlant:
     """The arm driven and sensed through the full circuit simulator (:mod:`selfsense.sim`).
 
@@ -224,7 +243,8 @@ class CircuitPlant:
     Parameters
     ----------
     config : LoopConfig
-        Rates.
+        Rates and the board (``config.board``: the simulator's network, supply network,
+        clamp, tone, rate and chains; the Trek model drives it).
     arm : HaselArm
         The plant.
     seed : int
@@ -233,16 +253,17 @@ class CircuitPlant:
 
     def __init__(self, config: LoopConfig, arm: HaselArm, seed: int = 0):
         from selfsense._core import Simulator
-        from selfsense.sim import presets
+        from selfsense.sim import SimulationConfig, presets
 
-        build = presets.seed_board if config.fs <= 100e3 else presets.upgrade_board
-        noise = presets.board_noise(seed=seed) if config.noise_codes else None
-        self.sim_config = build(config.fs, config.f, supply=presets.trek(), noise=noise)
+        noise = loop_noise(config.board, config.noise_codes, seed) if config.noise_codes else None
+        self.sim_config = SimulationConfig(
+            board=config.board,
+            supply=presets.trek(),
+            noise=noise if noise is not None else presets.quiet(),
+        )
         self.sim = Simulator(self.sim_config.to_dict())
         self.config, self.arm = config, arm
-        board = self.sim_config.board
-        self.chain_vnet, self.chain_vm = board.vnet, board.vm
-        self.circuit, self.supply = board.circuit, board.supply
+        self.board = config.board
         self._ca = None
 
     def start(self, state, hv: float) -> None:
@@ -262,24 +283,33 @@ class CircuitPlant:
         return codes, state, self._ca, np.asarray(x), hv
 
 
+#: Loop rate of the seed's firmware, Hz (the default hop is ``round(fs / LOOP_RATE)``).
+LOOP_RATE = 90.0
+#: Sensing cycles per window of the seed's loop (the default window is 12 cycles).
+WINDOW_CYCLES = 12
+
+
 @dataclass
 class LoopConfig:
-    """Rates, sensing and controller settings of the loop (SI units).
+    """The board, loop rates and controller settings of the loop (SI units).
 
-    The defaults are the seed's: 40 kHz ADC, 1 kHz sensing sine, a 90 Hz loop (444-sample
-    hop) on 480-sample windows (12 cycles), a 5 Hz first-order low-pass on the sensed
-    displacement, the seed's gains, 20 g on the arm.
+    The defaults are the seed's: the seed board (:meth:`Board.seed`: 40 kHz ADC, 1 kHz
+    sensing sine), a 90 Hz loop (444-sample hop) on 480-sample windows (12 cycles), a 5 Hz
+    first-order low-pass on the sensed displacement, the seed's gains, 20 g on the arm.
 
     Parameters
     ----------
-    fs : float
-        ADC sample rate, Hz.
-    f : float
-        Sensing frequency, Hz.
-    window_length : int
-        Demodulation window, samples.
-    hop : int
-        Samples per loop period (the loop runs at ``fs / hop``).
+    board : Board, str, path-like, mapping or None
+        The set-up (:func:`selfsense.board.resolve`: a :class:`~selfsense.Board`, a preset
+        name, a board file or a dict; default :meth:`Board.seed`). The sample rate, the
+        sensing tone, the network, the supply network and both channels' chains of the
+        plant's sensing and of the loop's pipeline are all this board's; ``fs`` and ``f``
+        are read from it.
+    window_length : int, optional
+        Demodulation window, samples (default: 12 sensing cycles, ``round(12 fs / f)``).
+    hop : int, optional
+        Samples per loop period (the loop runs at ``fs / hop``; default
+        ``round(fs / 90)``, the seed's 90 Hz loop).
     window : str
         Window function of the detector.
     filter_cutoff : float
@@ -293,17 +323,16 @@ class LoopConfig:
     noise_codes : float
         ADC noise, codes rms.
     plant : {"circuit", "quasi-static"}
-        How the ADC streams are made: ``"circuit"`` (default) or ``"quasi-static"``
-        (:class:`SensingSource`: the exact steady-state network per sample) or the full
-        time-domain simulator :mod:`selfsense.sim`: charge-form transducer, Zener clamp,
+        How the ADC streams are made: ``"circuit"`` (default: the full time-domain
+        simulator :mod:`selfsense.sim` on the board: charge-form transducer, Zener clamp,
         Trek supply model with its slew and current limits, HV-coupled current, chain
-        low-pass and ADC; the arm sees the simulated HV) for ``"circuit"``.
+        low-pass and ADC; the arm sees the simulated HV) or ``"quasi-static"``
+        (:class:`SensingSource`: the exact steady-state network per sample).
     """
 
-    fs: float = 40e3
-    f: float = 1e3
-    window_length: int = 480
-    hop: int = 444
+    board: Any = None
+    window_length: int | None = None
+    hop: int | None = None
     window: str = "hann"
     filter_cutoff: float = 5.0
     gains: dict[str, float] = field(default_factory=lambda: dict(SEED_GAINS))
@@ -312,23 +341,52 @@ class LoopConfig:
     noise_codes: float = 0.5
     plant: str = "circuit"
 
+    def __post_init__(self) -> None:
+        from selfsense.board import resolve
+
+        self.board = resolve(self.board)
+        if self.window_length is None:
+            self.window_length = max(2, round(WINDOW_CYCLES * self.fs / self.f))
+        if self.hop is None:
+            self.hop = max(1, round(self.fs / LOOP_RATE))
+
     @classmethod
-    def upgrade(cls) -> LoopConfig:
-        """The seed's proposed upgrade: 1 MHz ADC, 10 kHz sine, 1 kHz loop and updates, with
-        the sensed displacement low-passed at 50 Hz instead of 5 Hz (the faster updates
-        carry less noise per unit bandwidth, so the filter can open up). The plant is the
+    def upgrade(cls, **changes: Any) -> LoopConfig:
+        """The seed's proposed upgrade: the upgrade board (:meth:`Board.upgrade`: 1 MHz ADC,
+        10 kHz sine, 16-bit converters), 1 kHz loop and updates, with the sensed
+        displacement low-passed at 50 Hz instead of 5 Hz (the faster updates carry less
+        noise per unit bandwidth, so the filter can open up). The plant is the
         quasi-static one: at a 10 kHz tone the simulated Trek amplifier's 20 kHz output
         bandwidth makes the supply differ from the solver's Supply model, which biases the
-        circuit plant by 3-8 % (``docs/closed-loop.md``); pass ``plant="circuit"`` to see it."""
-        return cls(
-            fs=1e6,
-            f=10e3,
+        circuit plant by 3-8 % (``docs/closed-loop.md``); pass ``plant="circuit"`` to see it.
+
+        Parameters
+        ----------
+        **changes
+            Fields to change (e.g. ``board=`` a variant of the upgrade board, ``plant=``).
+        """
+        from selfsense.board import Board
+
+        kw: dict[str, Any] = dict(
+            board=Board.upgrade(),
             window_length=1000,
             hop=1000,
             window="rect",
             filter_cutoff=50.0,
             plant="quasi-static",
         )
+        kw.update(changes)
+        return cls(**kw)
+
+    @property
+    def fs(self) -> float:
+        """ADC sample rate, Hz (``board.fs``; read-only)."""
+        return float(self.board.fs)
+
+    @property
+    def f(self) -> float:
+        """Sensing frequency, Hz (``board.f``; read-only)."""
+        return float(self.board.f)
 
     @property
     def dt(self) -> float:
@@ -373,18 +431,25 @@ class LoopResult:
 class ClosedLoop:
     """The arm, amplifier and sensing path, closed by a :class:`~selfsense.pipeline.Pipeline`.
 
+    The plant's sensing (simulator or :class:`SensingSource`) and the loop's pipeline are
+    built from one board, ``self.config.board``.
+
     Parameters
     ----------
     config : LoopConfig
-        Rates and controller.
+        The board, rates and controller.
     arm : HaselArm, optional
         The plant (default: the seed's two-Peano-HASEL arm).
     circuit, supply : Circuit, Supply, optional
-        Sensing network (default: the authors' board and a Trek 50/12 estimate).
+        Change the board's network or supply network (both the plant's and the
+        pipeline's); ``self.config`` is then a copy of ``config`` with that board.
     calibration : Calibration, optional
         Ca → displacement map; fitted with :meth:`calibrate` when not given.
     amplifier : Amplifier, optional
-        HV amplifier model.
+        HV amplifier model (quasi-static plant).
+    board : Board, str, path-like or mapping, optional
+        The set-up, instead of ``config.board`` (``self.config`` is then a copy of
+        ``config`` with this board).
     """
 
     def __init__(
@@ -395,13 +460,38 @@ class ClosedLoop:
         supply: Supply | None = None,
         calibration: Any = None,
         amplifier: Amplifier | None = None,
+        board: Any = None,
     ):
-        self.config = config or LoopConfig()
+        import dataclasses
+
+        from selfsense.board import resolve
+
+        config = config or LoopConfig(board=board)
+        b = resolve(board) if board is not None else config.board
+        changes = {k: v for k, v in (("circuit", circuit), ("supply", supply)) if v is not None}
+        if changes:
+            b = b.replace(**changes)
+        if b is not config.board:
+            config = dataclasses.replace(config, board=b)
+        self.config = config
         self.arm = arm or HaselArm()
-        self.circuit = circuit or Circuit.authors_board()
-        self.supply = supply or Supply.trek_50_12()
         self.amplifier = amplifier or Amplifier()
         self.calibration = calibration
+
+    @property
+    def board(self) -> Any:
+        """The set-up of the plant and the pipeline (``config.board``)."""
+        return self.config.board
+
+    @property
+    def circuit(self) -> Circuit:
+        """The board's network."""
+        return self.config.board.circuit
+
+    @property
+    def supply(self) -> Supply:
+        """The board's supply network."""
+        return self.config.board.supply
 
     def _plant(self, seed: int = 0):
         if self.config.plant == "circuit":
@@ -410,11 +500,22 @@ class ClosedLoop:
             raise ValueError(
                 f"plant must be 'quasi-static' or 'circuit', got {self.config.plant!r}"
             )
-        return QuasiStaticPlant(
-            self.config, self.arm, self.circuit, self.supply, self.amplifier, seed
-        )
+        return QuasiStaticPlant(self.config, self.arm, self.amplifier, seed)
 
-    def _pipeline(self, plant, with_pid: bool, with_filter: bool | None = None):
+    def pipeline(self, with_pid: bool = True, with_filter: bool | None = None):
+        """The loop's fused pipeline on the board (``build_pipeline(board=...)``).
+
+        Parameters
+        ----------
+        with_pid : bool
+            Include the PID (gains, ``0 <= command <= hv_max``).
+        with_filter : bool, optional
+            Include the calibration and the low-pass (default: with the PID).
+
+        Returns
+        -------
+        selfsense._core.Pipeline
+        """
         from selfsense.pipeline import build_pipeline
 
         c = self.config
@@ -423,15 +524,10 @@ class ClosedLoop:
             pid = dict(c.gains, out_min=0.0, out_max=c.hv_max, int_min=0.0, int_max=c.hv_max)
         filt = with_pid if with_filter is None else with_filter
         return build_pipeline(
-            c.f,
-            c.fs,
-            c.window_length,
-            c.hop,
-            circuit=plant.circuit,
-            supply=plant.supply,
-            chain_vnet=plant.chain_vnet,
-            chain_vm=plant.chain_vm,
-            calibration=self.calibration if (with_pid or with_filter) else None,
+            board=c.board,
+            window_length=c.window_length,
+            hop=c.hop,
+            calibration=self.calibration if (with_pid or filt) else None,
             filter_cutoff=c.filter_cutoff if filt else None,
             pid=pid,
             window=c.window,
@@ -461,7 +557,7 @@ class ClosedLoop:
 
         c = self.config
         plant = self._plant(seed)
-        pipe = self._pipeline(plant, with_pid=False)
+        pipe = self.pipeline(with_pid=False)
         periods = int(duration / c.dt)
         t = np.arange(periods) * c.dt
         hv_cmd = (
@@ -525,7 +621,7 @@ class ClosedLoop:
         c = self.config
         plant = self._plant(seed)
         # sensing, calibration and the loop's filter; the relay replaces the PID
-        pipe = self._pipeline(plant, with_pid=False, with_filter=True)
+        pipe = self.pipeline(with_pid=False, with_filter=True)
         vb = float(self.arm.voltage_for_displacement(level, c.load))
         state = self.arm.initial_state(vb, c.load)
         plant.start(state, vb)
@@ -599,7 +695,7 @@ class ClosedLoop:
             r = np.asarray(reference, float)
             periods = len(r)
         plant = self._plant(seed)
-        pipe = self._pipeline(plant, with_pid=True)
+        pipe = self.pipeline(with_pid=True)
         x0 = float(r[0])
         v0 = float(self.arm.voltage_for_displacement(x0, c.load))
         state = self.arm.initial_state(v0, c.load)
