@@ -1,10 +1,13 @@
 """Closed-loop run of the simulated HASEL arm through self-sensing on a chosen reference:
 the seed's steps, ramp or sine, or an arbitrary waveform from a CSV (t in s, reference in
-m); prints the metrics and writes a plot."""
+m); prints the metrics and writes a plot. The set-up is ``--board`` (a preset or a board
+file; default the seed board): the plant's sensing (the circuit simulator or the
+quasi-static source) and the loop's pipeline both use it."""
 
 from __future__ import annotations
 
 import argparse
+import re
 from collections.abc import Callable
 from typing import Any
 
@@ -14,6 +17,25 @@ from selfsense.cli._output import emit, table
 
 HELP = "closed-loop run with a reference waveform -> metrics and plot"
 
+#: ``--board`` help, shared by the commands that close the loop.
+BOARD_HELP = (
+    "the set-up: a preset (seed, upgrade, firmware_v4_collect, firmware_v4, firmware_v5) "
+    "or a board file (.toml/.json); default seed"
+)
+
+
+def board_preset(board: Any) -> str | None:
+    """The preset's name when ``board`` is one (``repr`` is ``Board.preset("name")``)."""
+    m = re.fullmatch(r'Board\.preset\("([^"]+)"\)', repr(board))
+    return m.group(1) if m else None
+
+
+def board_json(board: Any) -> dict[str, Any]:
+    """What ``--json`` says of the board used: its preset name (or None) and every field."""
+    from selfsense.board import as_json
+
+    return {"preset": board_preset(board), **as_json(board)}
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
@@ -22,7 +44,25 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="'steps', 'ramp', 'sine' or a CSV file of (t, reference in m)",
     )
     p.add_argument("--duration", type=float, help="s (default: the reference's own length)")
-    p.add_argument("--upgrade", action="store_true", help="1 MHz ADC, 10 kHz sine, 1 kHz loop")
+    p.add_argument("--board", default=None, metavar="NAME|FILE", help=BOARD_HELP)
+    p.add_argument(
+        "--upgrade",
+        action="store_true",
+        help="the upgrade's loop: 1 kHz on 1000-sample rect windows, 50 Hz filter, "
+        "quasi-static plant, on --board (default: the upgrade board, 1 MHz ADC, 10 kHz sine)",
+    )
+    p.add_argument(
+        "--plant",
+        choices=["circuit", "quasi-static"],
+        help="circuit simulator or quasi-static sensing (default circuit; quasi-static "
+        "with --upgrade)",
+    )
+    p.add_argument(
+        "--calibration-duration",
+        type=float,
+        default=40.0,
+        help="length of the open-loop characterisation run, s (default 40)",
+    )
     p.add_argument("--tune", action="store_true", help="relay auto-tune the gains first")
     p.add_argument(
         "--calibration", default="monotone", help="calibration form fitted first (default monotone)"
@@ -33,16 +73,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
+    from selfsense.board import resolve
     from selfsense.control import ClosedLoop, LoopConfig, sine, steps
     from selfsense.control.experiment import step_metrics, triangle
     from selfsense.control.metrics import sine_lag, tracking_error
 
-    cfg = LoopConfig.upgrade() if args.upgrade else LoopConfig()
+    kw: dict[str, Any] = {}
+    if args.board:
+        kw["board"] = resolve(args.board)
+    if args.plant:
+        kw["plant"] = args.plant
+    cfg = LoopConfig.upgrade(**kw) if args.upgrade else LoopConfig(**kw)
     loop = ClosedLoop(cfg)
     with Console(stderr=True, quiet=args.quiet).status(
         "calibrating (open-loop characterisation) ..."
     ):
-        loop.calibrate(form=args.calibration)
+        loop.calibrate(duration=args.calibration_duration, form=args.calibration)
     if args.tune:
         with Console(stderr=True, quiet=args.quiet).status("relay auto-tuning ..."):
             g = loop.relay_tune()
@@ -62,8 +108,10 @@ def run(args: argparse.Namespace) -> int:
         dur = args.duration or float(t_ref[-1])
         res = loop.run(lambda t: np.interp(t, t_ref, r_ref), duration=dur)
     err = res.displacement - res.reference
+    preset = board_preset(cfg.board)
     rows = [
-        ["loop", f"{cfg.fs / cfg.hop:.0f} Hz"],
+        ["board", preset or "(custom)"],
+        ["loop", f"{cfg.fs / cfg.hop:.0f} Hz ({cfg.plant} plant)"],
         [
             "gains kp / ki / kd",
             " / ".join(f"{loop.config.gains[k]:.3g}" for k in ("kp", "ki", "kd")),
@@ -75,6 +123,9 @@ def run(args: argparse.Namespace) -> int:
         ["simulated", f"{dur:.1f} s in {res.wall_time:.2f} s"],
     ]
     data: dict[str, Any] = {
+        "board": board_json(cfg.board),
+        "loop_rate_hz": cfg.fs / cfg.hop,
+        "plant": cfg.plant,
         "rms_error_m": float(np.sqrt(np.mean(err**2))),
         "wall_time_s": res.wall_time,
     }

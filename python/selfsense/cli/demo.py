@@ -3,7 +3,8 @@ two-Peano-HASEL arm lifting 20 g, driven by a Trek-like amplifier, with its disp
 self-sensed from the two ADC channels (detector → de-embedding → phasor solve →
 calibration → 5 Hz low-pass → PID, all in the fused Rust pipeline) and controlled through
 the seed's Fig. 7d references. Prints the metric table beside the paper's and writes the
-figure."""
+figure. ``--board`` chooses the set-up (default the seed board) the plant and the pipeline
+share."""
 
 from __future__ import annotations
 
@@ -21,10 +22,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default="selfsense-demo.png",
         help="where to write the figure (default selfsense-demo.png)",
     )
+    from selfsense.cli.control import BOARD_HELP
+
+    p.add_argument("--board", default=None, metavar="NAME|FILE", help=BOARD_HELP)
     p.add_argument(
         "--upgrade",
         action="store_true",
-        help="run the 1 MHz / 10 kHz / 1 kHz-loop configuration instead",
+        help="the upgrade's 1 kHz loop (quasi-static plant) on --board (default: the "
+        "upgrade board, 1 MHz ADC, 10 kHz sine) instead",
     )
     p.add_argument(
         "--calibration",
@@ -37,10 +42,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from rich.progress import Progress
 
+    from selfsense.board import resolve
+    from selfsense.cli.control import board_json, board_preset
     from selfsense.control import LoopConfig
     from selfsense.control.experiment import plot_fig7d, run_fig7d
 
-    cfg = LoopConfig.upgrade() if args.upgrade else LoopConfig()
+    kw = {"board": resolve(args.board)} if args.board else {}
+    cfg = LoopConfig.upgrade(**kw) if args.upgrade else LoopConfig(**kw)
     t0 = time.perf_counter()
     with Progress(disable=args.quiet, transient=True) as prog:
         task = prog.add_task("calibration, steps, ramp, sine", total=4)
@@ -55,13 +63,18 @@ def run(args: argparse.Namespace) -> int:
         plot_fig7d(res, args.figure)
     head = (
         f"closed loop through self-sensing: arm of two Peano-HASELs lifting 20 g, "
-        f"{cfg.fs / 1e3:g} kHz ADC, {cfg.f / 1e3:g} kHz sensing sine, {cfg.fs / cfg.hop:.0f} Hz loop; "
+        f"board {board_preset(cfg.board) or '(custom)'}, {cfg.fs / 1e3:g} kHz ADC, {cfg.f / 1e3:g} kHz sensing sine, {cfg.fs / cfg.hop:.0f} Hz loop; "
         f"{res.steps.t[-1] + res.ramp.t[-1] + res.sine.t[-1]:.0f} s of plant time simulated in {wall:.1f} s\n"
     )
     tail = f"\nfigure: {args.figure}" if args.figure else ""
     emit(
         args,
         head + res.table() + tail,
-        {"metrics": res.metrics, "reasons": res.reasons, "wall_time_s": wall},
+        {
+            "board": board_json(cfg.board),
+            "metrics": res.metrics,
+            "reasons": res.reasons,
+            "wall_time_s": wall,
+        },
     )
     return 0

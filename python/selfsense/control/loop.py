@@ -306,10 +306,11 @@ class LoopConfig:
         plant's sensing and of the loop's pipeline are all this board's; ``fs`` and ``f``
         are read from it.
     window_length : int, optional
-        Demodulation window, samples (default: 12 sensing cycles, ``round(12 fs / f)``).
+        Demodulation window, samples (default: whole sensing cycles, at least 12 and at
+        least the hop: 480 on the seed board).
     hop : int, optional
         Samples per loop period (the loop runs at ``fs / hop``; default
-        ``round(fs / 90)``, the seed's 90 Hz loop).
+        ``round(fs / 90)``, the seed's 90 Hz loop, at most ``window_length``).
     window : str
         Window function of the detector.
     filter_cutoff : float
@@ -345,10 +346,16 @@ class LoopConfig:
         from selfsense.board import resolve
 
         self.board = resolve(self.board)
-        if self.window_length is None:
-            self.window_length = max(2, round(WINDOW_CYCLES * self.fs / self.f))
+        per_cycle = self.fs / self.f
         if self.hop is None:
             self.hop = max(1, round(self.fs / LOOP_RATE))
+            if self.window_length is not None:
+                self.hop = min(self.hop, int(self.window_length))
+        if self.window_length is None:
+            # whole sensing cycles, at least 12, spanning the hop (the pipeline needs
+            # hop <= window_length)
+            cycles = max(WINDOW_CYCLES, math.ceil(self.hop / per_cycle))
+            self.window_length = max(2, int(self.hop), round(cycles * per_cycle))
 
     @classmethod
     def upgrade(cls, **changes: Any) -> LoopConfig:

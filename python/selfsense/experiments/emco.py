@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from selfsense.board import Board
 from selfsense.experiments.executor import Trial, run_trials, trial_seed
 from selfsense.sim import waveforms
 
@@ -65,8 +66,10 @@ BLOCK_TIME = 5e-3  # s per simulator / actuator block
 #: Bins of |HV| (V) in which the capacitance error is reported: below and above the onset.
 BELOW = (1500.0, 3200.0)
 ABOVE = (3400.0, 3800.0)
-#: Rates per configuration: (fs, f, window).
-RATES = {"seed": (40e3, 1e3, 400), "upgrade": (1e6, 10e3, 1000)}
+#: Demodulation window per configuration (the board preset of the same name), samples.
+WINDOWS = {"seed": 400, "upgrade": 1000}
+#: Rates per configuration: (fs, f, window), fs and f from the board preset.
+RATES = {k: (float(Board.preset(k).fs), float(Board.preset(k).f), n) for k, n in WINDOWS.items()}
 #: A run whose solve fails on more than this fraction of its windows is not scored.
 MAX_FAILED = 0.1
 
@@ -158,7 +161,8 @@ def emco_run(
     duration : float
         Driven time, s (after the 1 s lead-in).
     config : {"seed", "upgrade"}
-        40 kHz / 1 kHz / 400-sample windows, or 1 MHz / 10 kHz / 1000.
+        The board preset (:meth:`Board.seed`: 40 kHz / 1 kHz, 400-sample windows, or
+        :meth:`Board.upgrade`: 1 MHz / 10 kHz, 1000), with ``amplitude`` and ``zener_v``.
     seed : int
         Noise seed.
     amplitude : float
@@ -184,7 +188,7 @@ def emco_run(
     """
     from selfsense._core import Simulator
     from selfsense.pipeline import build_pipeline, records
-    from selfsense.sim import Tone, presets
+    from selfsense.sim import SimulationConfig, Tone, presets
     from selfsense.transducers import PeanoHasel, weight
 
     if config not in RATES:
@@ -209,9 +213,8 @@ def emco_run(
         noise = presets.emco_c80_noise(seed)
     if not supply_noise:
         noise.lf = ()
-    build = presets.seed_board if config == "seed" else presets.upgrade_board
-    cfg = build(fs, f, amplitude, supply=presets.emco(), noise=noise)
-    cfg.board = cfg.board.replace(clamp={"v": zener_v})
+    board = Board.preset(config).replace(amplitude=float(amplitude), clamp={"v": zener_v})
+    cfg = SimulationConfig(board=board, supply=presets.emco(), noise=noise)
     dev = PeanoHasel()
     load = weight(LOAD)
     # the sensing tone against the oscillation at the capacitance the actuator has at the onset

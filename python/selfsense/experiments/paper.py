@@ -71,22 +71,20 @@ LOADS = {"peano": 0.200, "folded": 0.150}  # kg
 
 @dataclass(frozen=True)
 class SensingConfig:
-    """Rates and noise of the sensing path.
+    """The board, windows and noise of the sensing path.
 
     Attributes
     ----------
     name : str
         Label.
-    fs : float
-        ADC sample rate, Hz.
-    f : float
-        Sensing sine frequency, Hz.
+    board : Board
+        The set-up (given as anything :func:`selfsense.board.resolve` takes; default
+        :meth:`Board.seed`): the sample rate, the sensing tone, the network, the supply
+        network and both channels' chains of the sensing source and of the pipeline.
     window_length : int
         Demodulation window, samples.
     hop : int
         Samples per update.
-    upgrade_chain : bool
-        Use :meth:`selfsense.Chain.upgrade_1mhz` instead of the seed board's chain.
     noise_codes : float
         ADC noise, codes rms.
     window : str
@@ -96,55 +94,86 @@ class SensingConfig:
     """
 
     name: str = "seed"
-    fs: float = 40e3
-    f: float = 1e3
+    board: Any = None
     window_length: int = 400
     hop: int = 400
-    upgrade_chain: bool = False
     noise_codes: float = 0.5
     window: str = "rect"
     dac_rate: float = 1000.0
 
+    def __post_init__(self) -> None:
+        from selfsense.board import resolve
+
+        object.__setattr__(self, "board", resolve(self.board))
+
+    @property
+    def fs(self) -> float:
+        """ADC sample rate, Hz (``board.fs``)."""
+        return float(self.board.fs)
+
+    @property
+    def f(self) -> float:
+        """Sensing sine frequency, Hz (``board.f``)."""
+        return float(self.board.f)
+
     @classmethod
     def seed(cls, noise_codes: float = 0.5) -> SensingConfig:
-        """The seed's rates: 40 kHz ADC, 1 kHz sine, 400-sample windows (100 Hz updates).
+        """The seed board (:meth:`Board.seed`: 40 kHz ADC, 1 kHz sine), 400-sample windows
+        (100 Hz updates).
 
         Parameters
         ----------
         noise_codes : float
             ADC noise, codes rms.
         """
-        return cls("seed", 40e3, 1e3, 400, 400, False, noise_codes)
+        from selfsense.board import Board
+
+        return cls("seed", Board.seed(), 400, 400, noise_codes)
 
     @classmethod
     def upgrade(cls, noise_codes: float = 0.5) -> SensingConfig:
-        """The proposed upgrade: 1 MHz ADC, 10 kHz sine, 1000-sample windows (1 kHz updates).
+        """The proposed upgrade (:meth:`Board.upgrade`: 1 MHz ADC, 10 kHz sine, 16-bit
+        converters), 1000-sample windows (1 kHz updates).
 
         Parameters
         ----------
         noise_codes : float
             ADC noise, codes rms (the same noise as the seed by default).
         """
-        return cls("upgrade", 1e6, 10e3, 1000, 1000, True, noise_codes)
+        from selfsense.board import Board
+
+        return cls("upgrade", Board.upgrade(), 1000, 1000, noise_codes)
 
     @classmethod
     def named(cls, name: str, noise_codes: float = 0.5) -> SensingConfig:
-        """``"seed"`` or ``"upgrade"``.
+        """``"seed"`` or ``"upgrade"`` (their windows, above), or any other board preset
+        or board file with 10-cycle windows.
 
         Parameters
         ----------
         name : str
-            Configuration name.
+            Configuration name, board preset or board file (.toml/.json).
         noise_codes : float
             ADC noise, codes rms.
         """
+        from selfsense.board import Board, resolve
+
         if name == "seed":
             return cls.seed(noise_codes)
         if name == "upgrade":
             return cls.upgrade(noise_codes)
-        raise UnknownNameError(
-            f"config must be 'seed' or 'upgrade', got {name!r}", parameter="config", value=name
-        )
+        if not isinstance(name, str) or not (
+            name in Board.presets() or name.lower().endswith((".toml", ".json"))
+        ):
+            raise UnknownNameError(
+                f"config must be 'seed', 'upgrade', a board preset {tuple(Board.presets())} "
+                f"or a board file, got {name!r}",
+                parameter="config",
+                value=name,
+            )
+        b = resolve(name)
+        n = max(2, round(10 * b.fs / b.f))
+        return cls(name, b, n, n, noise_codes)
 
     @property
     def update_period(self) -> float:
@@ -235,33 +264,15 @@ def sense(
     -------
     SensedRun
     """
-    from selfsense.chain import Chain
-    from selfsense.circuit import Circuit, Supply
     from selfsense.control.loop import Amplifier, SensingSource
     from selfsense.pipeline import build_pipeline, records
 
     c = config
-    chain = Chain.upgrade_1mhz() if c.upgrade_chain else Chain.seed_board()
-    circuit, supply = Circuit.authors_board(), Supply.trek_50_12()
-    src = SensingSource(
-        circuit,
-        supply,
-        c.f,
-        c.fs,
-        chain_vnet=chain,
-        chain_vm=chain,
-        noise_codes=c.noise_codes,
-        seed=int(seed) % (2**63),
-    )
+    src = SensingSource(c.board, noise_codes=c.noise_codes, seed=int(seed) % (2**63))
     pipe = build_pipeline(
-        c.f,
-        c.fs,
-        c.window_length,
-        c.hop,
-        circuit=circuit,
-        supply=supply,
-        chain_vnet=chain,
-        chain_vm=chain,
+        board=c.board,
+        window_length=c.window_length,
+        hop=c.hop,
         window=c.window,
         calibration=calibration,
     )
