@@ -280,14 +280,22 @@ def _channel_sigma(
     return math.sqrt(s2), 1.0 / abs(chain.response(float(f)))
 
 
+def _need(func: str, **args: Any) -> None:
+    for name, v in args.items():
+        if v is None:
+            from selfsense.errors import ParameterError
+
+            raise ParameterError(f"{func}: {name} is needed (or a board)", parameter=name)
+
+
 def noise_bound(
     ca: Any,
-    circuit: Circuit,
-    supply: Supply,
-    f: float,
-    vnet: complex,
+    circuit: Circuit | None = None,
+    supply: Supply | None = None,
+    f: float | None = None,
+    vnet: complex | None = None,
     *,
-    window_length: int,
+    window_length: int | None = None,
     noise_rms: float = 0.0,
     window: Any = "rect",
     chain_vm: Chain | None = None,
@@ -296,6 +304,7 @@ def noise_bound(
     quantization: bool = True,
     fs: float | None = None,
     method: str = "phasor",
+    board: Any = None,
 ) -> NoiseBound:
     """Cramer-Rao bound on the capacitance estimate's standard deviation.
 
@@ -312,28 +321,33 @@ def noise_bound(
     ----------
     ca : array_like of float
         Transducer capacitance(s), F.
-    circuit, supply : Circuit, Supply
-        Network (``circuit.rs``/``rp`` enter the forward model).
-    f : float
-        Sensing frequency, Hz.
-    vnet : complex
-        Sensing amplitude (phasor of the sine generator), V.
-    window_length : int
-        ``N``, samples per estimate.
+    circuit, supply : Circuit, Supply, optional
+        Network (``circuit.rs``/``rp`` enter the forward model); default the board's.
+    f : float, optional
+        Sensing frequency, Hz; default ``board.f``.
+    vnet : complex, optional
+        Sensing amplitude (phasor of the sine generator), V; default ``board.amplitude``.
+    window_length : int, optional
+        ``N``, samples per estimate; default (with a board) ten sensing cycles,
+        ``round(10 fs / f)``.
     noise_rms : float, default 0
         White noise per sample, V rms (at the ADC pin with a chain).
     window : str, tuple or array_like, default "rect"
         Detector window.
     chain_vm, chain_vnet : Chain, optional
-        Chains of the two channels (``chain_vnet`` defaults to ``chain_vm``).
+        Chains of the two channels (default: the board's ``vm`` and ``vnet``; without a
+        board ``chain_vnet`` defaults to ``chain_vm``).
     vnet_measured : bool, default True
         ``False`` when ``Vnet`` is known exactly (not sampled): its term is dropped.
     quantization : bool, default True
         Add ``LSB/sqrt(12)`` (only with a chain).
     fs : float, optional
-        Sample rate, Hz (for ``update_rate``; e.g. :attr:`selfsense.Board.fs`).
+        Sample rate, Hz (for ``update_rate``); default ``board.fs``.
     method : str, default "phasor"
         Solver whose Jacobian is used.
+    board : Board, str, path-like or mapping, optional
+        The set-up (:func:`selfsense.board.resolve`): its circuit, supply, tone, chains
+        and sample rate are the defaults of the arguments above; explicit ones override.
 
     Returns
     -------
@@ -342,8 +356,25 @@ def noise_bound(
     Raises
     ------
     ValueError
-        ``window_length < 2`` or negative ``noise_rms``.
+        ``window_length < 2`` or negative ``noise_rms``;
+        :class:`~selfsense.errors.ParameterError` when a needed argument is missing and
+        there is no board.
     """
+    if board is not None:
+        from selfsense.board import resolve
+
+        b = resolve(board)
+        circuit = b.circuit if circuit is None else circuit
+        supply = b.supply if supply is None else supply
+        f = b.f if f is None else f
+        vnet = b.amplitude if vnet is None else vnet
+        fs = b.fs if fs is None else fs
+        chain_vm = b.vm if chain_vm is None else chain_vm
+        chain_vnet = b.vnet if chain_vnet is None else chain_vnet
+        if window_length is None:
+            window_length = max(2, round(10 * float(fs) / float(f)))
+    _need("noise_bound", circuit=circuit, supply=supply, f=f, vnet=vnet)
+    _need("noise_bound", window_length=window_length)
     n = int(window_length)
     if n < 2:
         raise ValueError(f"window_length = {n} is out of range: requires window_length >= 2")
@@ -409,6 +440,9 @@ class Design:
         Amplifier gain that would make the largest Vm swing use 80 % of the ADC span.
     warnings : list of str
         Findings that need the designer's attention.
+    update_rate : float or None
+        Estimates per second, ``fs / window_length`` (when ``fs`` is known, e.g. from the
+        board).
     """
 
     rm: float
@@ -424,17 +458,18 @@ class Design:
     range_used: float | None
     suggested_gain: float | None
     warnings: list = field(default_factory=list)
+    update_rate: float | None = None
 
 
 def design(
     ca_range: tuple[float, float],
-    supply: Supply,
+    supply: Supply | None = None,
     *,
-    f: float,
-    vnet: float,
-    window_length: int,
-    ct: float = 220e-12,
-    rs: float = 0.0,
+    f: float | None = None,
+    vnet: float | None = None,
+    window_length: int | None = None,
+    ct: float | None = None,
+    rs: float | None = None,
     noise_rms: float = 1e-3,
     window: Any = "rect",
     chain: Chain | None = None,
@@ -442,6 +477,9 @@ def design(
     criterion: str = "bound",
     n_ca: int = 9,
     clip_margin: float = 0.05,
+    chain_vnet: Chain | None = None,
+    fs: float | None = None,
+    board: Any = None,
 ) -> Design:
     """Recommend Rm for a transducer's capacitance range and check Ct and the ADC range.
 
@@ -461,24 +499,25 @@ def design(
     ----------
     ca_range : (float, float)
         Smallest and largest transducer capacitance, F.
-    supply : Supply
-        HV supply model.
-    f : float
-        Sensing frequency, Hz.
-    vnet : float
-        Sensing amplitude, V.
-    window_length : int
-        Samples per estimate.
-    ct : float, default 220 pF
-        Transient-suppression capacitor, F.
-    rs : float, default 0
-        Electrode resistance, ohm.
+    supply : Supply, optional
+        HV supply model (default ``board.supply``; needed without a board).
+    f : float, optional
+        Sensing frequency, Hz (default ``board.f``).
+    vnet : float, optional
+        Sensing amplitude, V (default ``board.amplitude``).
+    window_length : int, optional
+        Samples per estimate (default, with a board: ten sensing cycles).
+    ct : float, optional
+        Transient-suppression capacitor, F (default ``board.circuit.ct``, else 220 pF).
+    rs : float, optional
+        Electrode resistance, ohm (default ``board.circuit.rs``, else 0).
     noise_rms : float, default 1 mV
         White noise per sample (at the ADC pin with a chain), V rms.
     window : str, default "rect"
         Detector window.
     chain : Chain, optional
-        Measurement chain of both channels (enables quantisation and the ADC checks).
+        Measurement chain of the Vm channel (enables quantisation and the ADC checks), and
+        of the Vnet channel unless ``chain_vnet`` is given (default ``board.vm``).
     rm_candidates : array_like, optional
         Rm values to try, ohm (default: E12 over 1 kohm ... 10 Mohm).
     criterion : {"bound", "sensitivity"}
@@ -487,6 +526,14 @@ def design(
         Capacitances evaluated across the range.
     clip_margin : float, default 0.05
         Required distance from the ADC limits, fraction of the span.
+    chain_vnet : Chain, optional
+        Measurement chain of the Vnet channel (default ``board.vnet``, else ``chain``).
+    fs : float, optional
+        Sample rate, Hz, for ``update_rate`` (default ``board.fs``).
+    board : Board, str, path-like or mapping, optional
+        The set-up (:func:`selfsense.board.resolve`): its supply, tone, Ct, Rs, chains and
+        sample rate are the defaults of the arguments above; explicit ones override. Rm is
+        what is chosen, so the board's is not used.
 
     Returns
     -------
@@ -495,8 +542,27 @@ def design(
     Raises
     ------
     ValueError
-        An empty or non-positive range, or an unknown criterion.
+        An empty or non-positive range, or an unknown criterion;
+        :class:`~selfsense.errors.ParameterError` when a needed argument is missing and
+        there is no board.
     """
+    if board is not None:
+        from selfsense.board import resolve
+
+        bd = resolve(board)
+        supply = bd.supply if supply is None else supply
+        f = bd.f if f is None else f
+        vnet = bd.amplitude if vnet is None else vnet
+        ct = bd.circuit.ct if ct is None else ct
+        rs = bd.circuit.rs if rs is None else rs
+        fs = bd.fs if fs is None else fs
+        chain = bd.vm if chain is None else chain
+        chain_vnet = bd.vnet if chain_vnet is None else chain_vnet
+        if window_length is None:
+            window_length = max(2, round(10 * float(fs) / float(f)))
+    _need("design", supply=supply, f=f, vnet=vnet, window_length=window_length)
+    ct = 220e-12 if ct is None else float(ct)
+    rs = 0.0 if rs is None else float(rs)
     lo, hi = float(ca_range[0]), float(ca_range[1])
     if not (0 < lo <= hi < math.inf):
         raise ValueError(f"ca_range = {ca_range} is out of range: requires 0 < min <= max < inf")
@@ -518,6 +584,7 @@ def design(
             noise_rms=noise_rms,
             window=window,
             chain_vm=chain,
+            chain_vnet=chain_vnet,
         )
 
     for i, rm in enumerate(cands):
@@ -579,4 +646,5 @@ def design(
         used,
         gain,
         warnings,
+        None if fs is None else float(fs) / int(window_length),
     )

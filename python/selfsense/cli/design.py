@@ -1,9 +1,14 @@
 """Recommend the measuring resistor Rm for a transducer's capacitance range and supply,
-check Ct and the ADC range, and print the Cramér-Rao noise bound on Ca over the range."""
+check Ct and the ADC range, and print the Cramér-Rao noise bound on Ca over the range.
+
+The set-up is ``--board`` (a preset or a board file; default the seed board): its supply,
+sensing tone, Ct, Rs, both channels' chains and sample rate are the defaults; ``--supply``,
+``--f``, ``--vnet``, ``--window-length`` and ``--chain`` override them."""
 
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 import numpy as np
 
@@ -26,15 +31,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=1259e-12,
         help="largest transducer capacitance, F (default 1259 pF)",
     )
+    from selfsense.cli.control import BOARD_HELP
+
+    p.add_argument("--board", default=None, metavar="NAME|FILE", help=BOARD_HELP)
     p.add_argument(
         "--supply",
-        default="authors_firmware",
-        help="'authors_firmware', 'trek_50_12' or 'emco_c80'",
+        default=None,
+        help="a Supply preset ('authors_matlab', 'authors_firmware', 'firmware_v4_collect', "
+        "'firmware_v4', 'firmware_v5', 'trek_50_12', 'emco_c80'); default the board's",
     )
-    p.add_argument("--f", type=float, default=1e3, help="sensing frequency, Hz (default 1e3)")
-    p.add_argument("--vnet", type=float, default=12.0, help="sensing amplitude, V (default 12)")
+    p.add_argument("--f", type=float, help="sensing frequency, Hz (default the board's)")
+    p.add_argument("--vnet", type=float, help="sensing amplitude, V (default the board's)")
     p.add_argument(
-        "--window-length", type=int, default=400, help="samples per estimate (default 400)"
+        "--window-length",
+        type=int,
+        help="samples per estimate (default ten sensing cycles: 400 on the seed board)",
     )
     p.add_argument(
         "--noise",
@@ -42,29 +53,58 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=1e-3,
         help="white noise per sample at the ADC pin, V rms (default 1e-3)",
     )
-    p.add_argument("--chain", default="seed_board", help="'seed_board', 'upgrade_1mhz' or 'none'")
+    p.add_argument(
+        "--chain",
+        default=None,
+        help="both channels' chain: 'seed_board', 'upgrade_1mhz' or 'none' (default: the "
+        "board's vnet and vm chains)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
+    from selfsense.board import resolve
     from selfsense.chain import Chain
     from selfsense.circuit import Supply
+    from selfsense.cli.control import board_json
     from selfsense.design import design
 
-    supply = getattr(Supply, args.supply, None)
-    if supply is None:
-        raise UnknownNameError(
-            f"unknown supply preset {args.supply!r}", parameter="supply", value=args.supply
+    board = resolve(args.board)
+    changes: dict[str, Any] = {}
+    if args.supply:
+        supply = getattr(Supply, args.supply, None)
+        if supply is None or args.supply.startswith("_"):
+            raise UnknownNameError(
+                f"unknown supply preset {args.supply!r}", parameter="supply", value=args.supply
+            )
+        changes["supply"] = supply()
+    if args.f:
+        changes["f"] = float(args.f)
+    if args.vnet:
+        changes["amplitude"] = float(args.vnet)
+    if args.chain not in (None, "none"):
+        factory = getattr(Chain, args.chain, None)
+        if factory is None or args.chain.startswith("_"):
+            raise UnknownNameError(
+                f"unknown chain preset {args.chain!r}", parameter="chain", value=args.chain
+            )
+        changes["vnet"] = changes["vm"] = factory()
+    if changes:
+        board = board.replace(**changes)
+    if args.chain == "none":
+        # no chain: noise at the network, no quantisation or ADC checks; the board's other
+        # parts as they are
+        parts: dict[str, Any] = dict(
+            supply=board.supply,
+            f=board.f,
+            vnet=board.amplitude,
+            ct=board.circuit.ct,
+            rs=board.circuit.rs,
+            fs=board.fs,
+            window_length=args.window_length or max(2, round(10 * board.fs / board.f)),
         )
-    chain = None if args.chain == "none" else getattr(Chain, args.chain)()
-    d = design(
-        (args.ca_min, args.ca_max),
-        supply(),
-        f=args.f,
-        vnet=args.vnet,
-        window_length=args.window_length,
-        noise_rms=args.noise,
-        chain=chain,
-    )
+    else:
+        parts = dict(board=board, window_length=args.window_length)
+    d = design((args.ca_min, args.ca_max), noise_rms=args.noise, **parts)
     rows = [["recommended Rm", f"{d.rm / 1e3:.1f} kΩ"]]
     rows += [
         [f"std(Ca)/Ca at {c * 1e12:.0f} pF", f"{s * 100:.4f} %"]
@@ -85,6 +125,8 @@ def run(args: argparse.Namespace) -> int:
             "ca_grid": np.asarray(d.ca_grid).tolist(),
             "relative_std": np.asarray(d.relative_std).tolist(),
             "warnings": warnings,
+            "update_rate_hz": d.update_rate,
+            "board": board_json(board),
         },
     )
     return 0

@@ -69,6 +69,25 @@ OFFSET = 3500.0
 LOADS = {"peano": 0.200, "folded": 0.150}  # kg
 
 
+def trek_board(name: str = "seed") -> Any:
+    """A board preset with the Trek 50/12's output network (:meth:`Supply.trek_50_12`) as
+    its supply: the paper's Figs. 2-5 drive their devices with the Trek amplifier.
+
+    Parameters
+    ----------
+    name : str
+        Board preset.
+
+    Returns
+    -------
+    Board
+    """
+    from selfsense.board import Board
+    from selfsense.circuit import Supply
+
+    return Board.preset(name).replace(supply=Supply.trek_50_12())
+
+
 @dataclass(frozen=True)
 class SensingConfig:
     """The board, windows and noise of the sensing path.
@@ -118,31 +137,28 @@ class SensingConfig:
 
     @classmethod
     def seed(cls, noise_codes: float = 0.5) -> SensingConfig:
-        """The seed board (:meth:`Board.seed`: 40 kHz ADC, 1 kHz sine), 400-sample windows
-        (100 Hz updates).
+        """The seed board driven by the Trek (:func:`trek_board` of :meth:`Board.seed`:
+        40 kHz ADC, 1 kHz sine), 400-sample windows (100 Hz updates).
 
         Parameters
         ----------
         noise_codes : float
             ADC noise, codes rms.
         """
-        from selfsense.board import Board
-
-        return cls("seed", Board.seed(), 400, 400, noise_codes)
+        return cls("seed", trek_board("seed"), 400, 400, noise_codes)
 
     @classmethod
     def upgrade(cls, noise_codes: float = 0.5) -> SensingConfig:
-        """The proposed upgrade (:meth:`Board.upgrade`: 1 MHz ADC, 10 kHz sine, 16-bit
-        converters), 1000-sample windows (1 kHz updates).
+        """The proposed upgrade driven by the Trek (:func:`trek_board` of
+        :meth:`Board.upgrade`: 1 MHz ADC, 10 kHz sine, 16-bit converters), 1000-sample
+        windows (1 kHz updates).
 
         Parameters
         ----------
         noise_codes : float
             ADC noise, codes rms (the same noise as the seed by default).
         """
-        from selfsense.board import Board
-
-        return cls("upgrade", Board.upgrade(), 1000, 1000, noise_codes)
+        return cls("upgrade", trek_board("upgrade"), 1000, 1000, noise_codes)
 
     @classmethod
     def named(cls, name: str, noise_codes: float = 0.5) -> SensingConfig:
