@@ -19,8 +19,8 @@ Tolerances
 * The loop (circuit plant, the board's simulator with the Trek model; a 4 -> 12 mm step at
   50 ms, 0.4 s): starts at 4 mm (within 0.1 mm), covers at least 75 % of the step by the
   end (measured 101-103 %), the self-sensed estimate the PID sees ends within 0.5 mm of the
-  setpoint (measured 0.07-0.12 mm) and the true displacement within 0.6 mm (measured
-  0.05-0.25 mm, still settling from a small overshoot), and the HV stays in [0, hv_max].
+  setpoint (measured 0.10-0.12 mm) and the true displacement within 0.6 mm (measured
+  0.22-0.25 mm, still settling from a small overshoot), and the HV stays in [0, hv_max].
 """
 
 from __future__ import annotations

@@ -233,6 +233,31 @@ def test_design_recommends_rm(capsys):
     res = json.loads(capsys.readouterr().out)
     assert 1e3 <= res["rm"] <= 10e6
     assert all(0 < s < 0.01 for s in res["relative_std"])
+    assert res["board"]["preset"] == "seed" and res["update_rate_hz"] == 100.0
+
+
+def test_design_takes_a_board_and_flags_override_it(tmp_path, capsys):
+    import json
+
+    from selfsense.board import Board, save
+
+    def run(*args):
+        assert main(["design", "--json", "-", "--quiet", *args]) == 0
+        return json.loads(capsys.readouterr().out)
+
+    up = run("--board", "upgrade")
+    assert up["board"]["preset"] == "upgrade" and up["update_rate_hz"] == 1000.0
+    assert up["board"]["vm"]["adc"]["bits"] == 16
+    over = run("--board", "upgrade", "--f", "20000", "--supply", "trek_50_12")
+    assert over["board"]["preset"] is None and over["board"]["f"] == 20000.0
+    assert over["board"]["supply"]["rps"] == 1000.0
+    path = tmp_path / "b.toml"
+    save(Board.preset("firmware_v5"), path)
+    from_file = run("--board", str(path))
+    assert from_file["board"]["preset"] == "firmware_v5" and from_file == run(
+        "--board", "firmware_v5"
+    )
+    assert main(["design", "--board", "nope", "--quiet"]) == 2
 
 
 def test_simulate_then_estimate_recovers_the_capacitance(tmp_path, capsys):

@@ -217,3 +217,49 @@ def test_design_recommends_rm_and_checks_ct_and_the_adc():
     assert s.rm == s.candidates[int(np.argmax(s.worst_sensitivity))]
     with pytest.raises(ValueError, match="ca_range"):
         design((0.0, 1e-9), SUPPLY, f=1e3, vnet=1.0, window_length=400)
+
+
+def test_a_board_gives_the_defaults_and_explicit_arguments_override():
+    from selfsense import Board
+    from selfsense.errors import ParameterError
+
+    b = Board.preset("firmware_v5")
+    grid = np.geomspace(96e-12, 1259e-12, 5)
+    by_board = noise_bound(grid, board=b, noise_rms=1e-3)
+    explicit = noise_bound(
+        grid,
+        b.circuit,
+        b.supply,
+        b.f,
+        b.amplitude,
+        window_length=400,  # ten cycles of the board's tone
+        noise_rms=1e-3,
+        chain_vm=b.vm,
+        chain_vnet=b.vnet,
+        fs=b.fs,
+    )
+    np.testing.assert_array_equal(by_board.std_ca, explicit.std_ca)
+    assert by_board.update_rate == 100.0
+    louder = noise_bound(grid, board=b, vnet=24.0, noise_rms=1e-3)
+    assert np.all(louder.std_ca < by_board.std_ca)  # vnet overrides the board's amplitude
+    d = design((96e-12, 1259e-12), board=b)
+    same = design(
+        (96e-12, 1259e-12),
+        b.supply,
+        f=b.f,
+        vnet=b.amplitude,
+        window_length=400,
+        ct=b.circuit.ct,
+        rs=b.circuit.rs,
+        chain=b.vm,
+        chain_vnet=b.vnet,
+        fs=b.fs,
+    )
+    assert d.rm == same.rm and d.update_rate == same.update_rate == 100.0
+    np.testing.assert_array_equal(d.relative_std, same.relative_std)
+    fast = design((96e-12, 1259e-12), board=b, f=2e3)
+    assert fast.update_rate == 200.0  # ten cycles of the 2 kHz tone: 200 samples
+    with pytest.raises(ParameterError, match="supply is needed"):
+        design((96e-12, 1259e-12), f=1e3, vnet=12.0, window_length=400)
+    with pytest.raises(ParameterError, match="circuit is needed"):
+        noise_bound(470e-12, window_length=400)
