@@ -24,6 +24,7 @@ from selfsense.experiments.paper import (
     fig5,
     sense,
     sense_trial,
+    trek_board,
     write_figures,
 )
 from selfsense.experiments.realtime import PAPER_FIG4, fig4
@@ -47,6 +48,7 @@ __all__ = [
     "sense",
     "sense_trial",
     "trial_seed",
+    "trek_board",
     "trials",
     "write_figures",
 ]

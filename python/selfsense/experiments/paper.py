@@ -41,6 +41,7 @@ __all__ = [
     "PAPER",
     "SensingConfig",
     "SensedRun",
+    "trek_board",
     "sense",
     "sense_trial",
     "fig2b",
@@ -162,8 +163,9 @@ class SensingConfig:
 
     @classmethod
     def named(cls, name: str, noise_codes: float = 0.5) -> SensingConfig:
-        """``"seed"`` or ``"upgrade"`` (their windows, above), or any other board preset
-        or board file with 10-cycle windows.
+        """``"seed"`` or ``"upgrade"`` (above: the Trek's output network on the preset),
+        or any other board preset or board file as it is (its own supply network), with
+        10-cycle windows.
 
         Parameters
         ----------
@@ -534,8 +536,9 @@ def fig2b(
 
     Parameters
     ----------
-    config : {"seed", "upgrade"}
-        Sensing rates.
+    config : str
+        :meth:`~selfsense.experiments.paper.SensingConfig.named`: ``"seed"``, ``"upgrade"``
+        or another board preset or board file.
     seed : int
         Base seed.
     noise : bool
@@ -601,8 +604,9 @@ def fig2d(
 
     Parameters
     ----------
-    config : {"seed", "upgrade"}
-        Sensing rates.
+    config : str
+        :meth:`~selfsense.experiments.paper.SensingConfig.named`: ``"seed"``, ``"upgrade"``
+        or another board preset or board file.
     seed : int
         Base seed (noise; the stretch pattern is fixed).
     noise : bool
@@ -677,8 +681,9 @@ def fig3(
 
     Parameters
     ----------
-    config : {"seed", "upgrade"}
-        Sensing rates.
+    config : str
+        :meth:`~selfsense.experiments.paper.SensingConfig.named`: ``"seed"``, ``"upgrade"``
+        or another board preset or board file.
     n_trials : int
         Trials per condition.
     devices : tuple of str
@@ -867,8 +872,9 @@ def fig5(
 
     Parameters
     ----------
-    config : {"seed", "upgrade"}
-        Sensing rates.
+    config : str
+        :meth:`~selfsense.experiments.paper.SensingConfig.named`: ``"seed"``, ``"upgrade"``
+        or another board preset or board file.
     seed : int
         Base seed.
     cycles : int

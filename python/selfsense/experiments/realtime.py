@@ -95,8 +95,8 @@ def fig4_trial(task: Trial) -> dict[str, Any]:
     Parameters
     ----------
     task : Trial
-        ``params``: ``device``, ``case``, ``duration`` (s), ``config`` (``"seed"`` or
-        ``"upgrade"``), ``calibration`` (a :class:`selfsense.calibration.Calibration`),
+        ``params``: ``device``, ``case``, ``duration`` (s), ``config`` (a
+        :meth:`~selfsense.experiments.paper.SensingConfig.named` name), ``calibration`` (a :class:`selfsense.calibration.Calibration`),
         ``noise_codes`` and ``chunk`` (samples per pipeline call).
 
     Returns
@@ -140,8 +140,9 @@ def characterise(
 
     Parameters
     ----------
-    config : {"seed", "upgrade"}
-        Sensing rates.
+    config : str
+        :meth:`~selfsense.experiments.paper.SensingConfig.named`: ``"seed"``, ``"upgrade"``
+        or another board preset or board file.
     devices : tuple of str
         ``"peano"`` and/or ``"folded"``.
     seed : int
@@ -194,8 +195,10 @@ def fig4(
 
     Parameters
     ----------
-    config : {"seed", "upgrade"}
-        Sensing rates (the calibration must come from the same configuration).
+    config : str
+        :meth:`~selfsense.experiments.paper.SensingConfig.named`: ``"seed"``, ``"upgrade"``
+        or another board preset or board file (the calibration must come from the same
+        configuration).
     n_trials : int
         Seeded trials per (device, case).
     calibrations : dict, optional
