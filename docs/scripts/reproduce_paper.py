@@ -483,8 +483,8 @@ estimate carries the window's latency ({lat_s:.1f} ms seed, {lat_u:.1f} ms upgra
 
 | configuration | ADC | sensing sine | window | update |
 | --- | --- | --- | --- | --- |
-| seed | {S.fs / 1e3:g} kHz, `Chain.seed_board()` | {S.f / 1e3:g} kHz | {S.window_length} samples | {1 / S.update_period:g} Hz |
-| upgrade | {U.fs / 1e6:g} MHz, `Chain.upgrade_1mhz()` | {U.f / 1e3:g} kHz | {U.window_length} samples | {1 / U.update_period:g} Hz |
+| seed | {S.fs / 1e3:g} kHz, `trek_board("seed")` (`Board.seed()`, Trek network) | {S.f / 1e3:g} kHz | {S.window_length} samples | {1 / S.update_period:g} Hz |
+| upgrade | {U.fs / 1e6:g} MHz, `trek_board("upgrade")` (`Board.upgrade()`, Trek network) | {U.f / 1e3:g} kHz | {U.window_length} samples | {1 / U.update_period:g} Hz |
 
 ## What is simulated, and what is not
 
