@@ -48,10 +48,14 @@ def test_installed_entry_point_runs():
 
 def test_demo_prints_the_table_and_writes_the_figure(tmp_path, capsys):
     fig = tmp_path / "demo.png"
-    assert main(["demo", "--figure", str(fig)]) == 0
+    assert main(["demo", "--figure", str(fig), "--board", "seed", "--json", "-"]) == 0
     out = capsys.readouterr().out
-    assert "rise 4→16 mm (ms)" in out and "seed paper" in out
+    assert "rise 4→16 mm (ms)" in out and "seed paper" in out and "board seed" in out
     assert fig.stat().st_size > 10_000
+    import json
+
+    res = json.loads(out[out.index("{\n") :])
+    assert res["board"]["preset"] == "seed" and res["board"]["fs"] == 40e3
 
 
 def test_estimate_a_recording(tmp_path, capsys):
@@ -224,6 +228,7 @@ def test_control_runs_a_reference_from_csv(tmp_path, capsys):
 
     res = json.loads(out[out.index("{") :])
     assert res["rms_error_m"] < 0.0015  # includes the step transient
+    assert res["board"]["preset"] == "seed" and res["plant"] == "circuit"
 
 
 def test_design_recommends_rm(capsys):
