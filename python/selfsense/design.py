@@ -375,6 +375,8 @@ def noise_bound(
             window_length = max(2, round(10 * float(fs) / float(f)))
     _need("noise_bound", circuit=circuit, supply=supply, f=f, vnet=vnet)
     _need("noise_bound", window_length=window_length)
+    assert circuit is not None and supply is not None and f is not None and vnet is not None
+    assert window_length is not None  # (for the type checker: _need raised otherwise)
     n = int(window_length)
     if n < 2:
         raise ValueError(f"window_length = {n} is out of range: requires window_length >= 2")
@@ -561,6 +563,8 @@ def design(
         if window_length is None:
             window_length = max(2, round(10 * float(fs) / float(f)))
     _need("design", supply=supply, f=f, vnet=vnet, window_length=window_length)
+    assert supply is not None and f is not None and vnet is not None
+    assert window_length is not None  # (for the type checker: _need raised otherwise)
     ct = 220e-12 if ct is None else float(ct)
     rs = 0.0 if rs is None else float(rs)
     lo, hi = float(ca_range[0]), float(ca_range[1])

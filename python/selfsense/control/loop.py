@@ -264,7 +264,7 @@ class CircuitPlant:
         self.sim = Simulator(self.sim_config.to_dict())
         self.config, self.arm = config, arm
         self.board = config.board
-        self._ca = None
+        self._ca: Any = None
 
     def start(self, state, hv: float) -> None:
         """Settle the network at the arm's state and the given HV, V."""
@@ -332,8 +332,8 @@ class LoopConfig:
     """
 
     board: Any = None
-    window_length: int | None = None
-    hop: int | None = None
+    window_length: int = None  # type: ignore[assignment]  # None: from the board's rates
+    hop: int = None  # type: ignore[assignment]  # None: from the board's rates
     window: str = "hann"
     filter_cutoff: float = 5.0
     gains: dict[str, float] = field(default_factory=lambda: dict(SEED_GAINS))
