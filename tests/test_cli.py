@@ -48,10 +48,14 @@ def test_installed_entry_point_runs():
 
 def test_demo_prints_the_table_and_writes_the_figure(tmp_path, capsys):
     fig = tmp_path / "demo.png"
-    assert main(["demo", "--figure", str(fig)]) == 0
+    assert main(["demo", "--figure", str(fig), "--board", "seed", "--json", "-"]) == 0
     out = capsys.readouterr().out
-    assert "rise 4→16 mm (ms)" in out and "seed paper" in out
+    assert "rise 4→16 mm (ms)" in out and "seed paper" in out and "board seed" in out
     assert fig.stat().st_size > 10_000
+    import json
+
+    res = json.loads(out[out.index("{\n") :])
+    assert res["board"]["preset"] == "seed" and res["board"]["fs"] == 40e3
 
 
 def test_estimate_a_recording(tmp_path, capsys):
@@ -224,6 +228,7 @@ def test_control_runs_a_reference_from_csv(tmp_path, capsys):
 
     res = json.loads(out[out.index("{") :])
     assert res["rms_error_m"] < 0.0015  # includes the step transient
+    assert res["board"]["preset"] == "seed" and res["plant"] == "circuit"
 
 
 def test_design_recommends_rm(capsys):
@@ -233,6 +238,31 @@ def test_design_recommends_rm(capsys):
     res = json.loads(capsys.readouterr().out)
     assert 1e3 <= res["rm"] <= 10e6
     assert all(0 < s < 0.01 for s in res["relative_std"])
+    assert res["board"]["preset"] == "seed" and res["update_rate_hz"] == 100.0
+
+
+def test_design_takes_a_board_and_flags_override_it(tmp_path, capsys):
+    import json
+
+    from selfsense.board import Board, save
+
+    def run(*args):
+        assert main(["design", "--json", "-", "--quiet", *args]) == 0
+        return json.loads(capsys.readouterr().out)
+
+    up = run("--board", "upgrade")
+    assert up["board"]["preset"] == "upgrade" and up["update_rate_hz"] == 1000.0
+    assert up["board"]["vm"]["adc"]["bits"] == 16
+    over = run("--board", "upgrade", "--f", "20000", "--supply", "trek_50_12")
+    assert over["board"]["preset"] is None and over["board"]["f"] == 20000.0
+    assert over["board"]["supply"]["rps"] == 1000.0
+    path = tmp_path / "b.toml"
+    save(Board.preset("firmware_v5"), path)
+    from_file = run("--board", str(path))
+    assert from_file["board"]["preset"] == "firmware_v5" and from_file == run(
+        "--board", "firmware_v5"
+    )
+    assert main(["design", "--board", "nope", "--quiet"]) == 2
 
 
 def test_simulate_then_estimate_recovers_the_capacitance(tmp_path, capsys):

@@ -41,6 +41,7 @@ __all__ = [
     "PAPER",
     "SensingConfig",
     "SensedRun",
+    "trek_board",
     "sense",
     "sense_trial",
     "fig2b",
@@ -69,24 +70,41 @@ OFFSET = 3500.0
 LOADS = {"peano": 0.200, "folded": 0.150}  # kg
 
 
+def trek_board(name: str = "seed") -> Any:
+    """A board preset with the Trek 50/12's output network (:meth:`Supply.trek_50_12`) as
+    its supply: the paper's Figs. 2-5 drive their devices with the Trek amplifier.
+
+    Parameters
+    ----------
+    name : str
+        Board preset.
+
+    Returns
+    -------
+    Board
+    """
+    from selfsense.board import Board
+    from selfsense.circuit import Supply
+
+    return Board.preset(name).replace(supply=Supply.trek_50_12())
+
+
 @dataclass(frozen=True)
 class SensingConfig:
-    """Rates and noise of the sensing path.
+    """The board, windows and noise of the sensing path.
 
     Attributes
     ----------
     name : str
         Label.
-    fs : float
-        ADC sample rate, Hz.
-    f : float
-        Sensing sine frequency, Hz.
+    board : Board
+        The set-up (given as anything :func:`selfsense.board.resolve` takes; default
+        :meth:`Board.seed`): the sample rate, the sensing tone, the network, the supply
+        network and both channels' chains of the sensing source and of the pipeline.
     window_length : int
         Demodulation window, samples.
     hop : int
         Samples per update.
-    upgrade_chain : bool
-        Use :meth:`selfsense.Chain.upgrade_1mhz` instead of the seed board's chain.
     noise_codes : float
         ADC noise, codes rms.
     window : str
@@ -96,55 +114,84 @@ class SensingConfig:
     """
 
     name: str = "seed"
-    fs: float = 40e3
-    f: float = 1e3
+    board: Any = None
     window_length: int = 400
     hop: int = 400
-    upgrade_chain: bool = False
     noise_codes: float = 0.5
     window: str = "rect"
     dac_rate: float = 1000.0
 
+    def __post_init__(self) -> None:
+        from selfsense.board import resolve
+
+        object.__setattr__(self, "board", resolve(self.board))
+
+    @property
+    def fs(self) -> float:
+        """ADC sample rate, Hz (``board.fs``)."""
+        return float(self.board.fs)
+
+    @property
+    def f(self) -> float:
+        """Sensing sine frequency, Hz (``board.f``)."""
+        return float(self.board.f)
+
     @classmethod
     def seed(cls, noise_codes: float = 0.5) -> SensingConfig:
-        """The seed's rates: 40 kHz ADC, 1 kHz sine, 400-sample windows (100 Hz updates).
+        """The seed board driven by the Trek (:func:`trek_board` of :meth:`Board.seed`:
+        40 kHz ADC, 1 kHz sine), 400-sample windows (100 Hz updates).
 
         Parameters
         ----------
         noise_codes : float
             ADC noise, codes rms.
         """
-        return cls("seed", 40e3, 1e3, 400, 400, False, noise_codes)
+        return cls("seed", trek_board("seed"), 400, 400, noise_codes)
 
     @classmethod
     def upgrade(cls, noise_codes: float = 0.5) -> SensingConfig:
-        """The proposed upgrade: 1 MHz ADC, 10 kHz sine, 1000-sample windows (1 kHz updates).
+        """The proposed upgrade driven by the Trek (:func:`trek_board` of
+        :meth:`Board.upgrade`: 1 MHz ADC, 10 kHz sine, 16-bit converters), 1000-sample
+        windows (1 kHz updates).
 
         Parameters
         ----------
         noise_codes : float
             ADC noise, codes rms (the same noise as the seed by default).
         """
-        return cls("upgrade", 1e6, 10e3, 1000, 1000, True, noise_codes)
+        return cls("upgrade", trek_board("upgrade"), 1000, 1000, noise_codes)
 
     @classmethod
     def named(cls, name: str, noise_codes: float = 0.5) -> SensingConfig:
-        """``"seed"`` or ``"upgrade"``.
+        """``"seed"`` or ``"upgrade"`` (above: the Trek's output network on the preset),
+        or any other board preset or board file as it is (its own supply network), with
+        10-cycle windows.
 
         Parameters
         ----------
         name : str
-            Configuration name.
+            Configuration name, board preset or board file (.toml/.json).
         noise_codes : float
             ADC noise, codes rms.
         """
+        from selfsense.board import Board, resolve
+
         if name == "seed":
             return cls.seed(noise_codes)
         if name == "upgrade":
             return cls.upgrade(noise_codes)
-        raise UnknownNameError(
-            f"config must be 'seed' or 'upgrade', got {name!r}", parameter="config", value=name
-        )
+        if not isinstance(name, str) or not (
+            name in Board.presets() or name.lower().endswith((".toml", ".json"))
+        ):
+            raise UnknownNameError(
+                f"config must be 'seed', 'upgrade', a board preset {tuple(Board.presets())} "
+                f"or a board file, got {name!r}",
+                parameter="config",
+                value=name,
+            )
+        b = resolve(name)
+        n = max(2, round(10 * b.fs / b.f))
+        return cls(name, b, n, n, noise_codes)
 
     @property
     def update_period(self) -> float:
@@ -235,33 +282,15 @@ def sense(
     -------
     SensedRun
     """
-    from selfsense.chain import Chain
-    from selfsense.circuit import Circuit, Supply
     from selfsense.control.loop import Amplifier, SensingSource
     from selfsense.pipeline import build_pipeline, records
 
     c = config
-    chain = Chain.upgrade_1mhz() if c.upgrade_chain else Chain.seed_board()
-    circuit, supply = Circuit.authors_board(), Supply.trek_50_12()
-    src = SensingSource(
-        circuit,
-        supply,
-        c.f,
-        c.fs,
-        chain_vnet=chain,
-        chain_vm=chain,
-        noise_codes=c.noise_codes,
-        seed=int(seed) % (2**63),
-    )
+    src = SensingSource(c.board, noise_codes=c.noise_codes, seed=int(seed) % (2**63))
     pipe = build_pipeline(
-        c.f,
-        c.fs,
-        c.window_length,
-        c.hop,
-        circuit=circuit,
-        supply=supply,
-        chain_vnet=chain,
-        chain_vm=chain,
+        board=c.board,
+        window_length=c.window_length,
+        hop=c.hop,
         window=c.window,
         calibration=calibration,
     )
@@ -507,8 +536,9 @@ def fig2b(
 
     Parameters
     ----------
-    config : {"seed", "upgrade"}
-        Sensing rates.
+    config : str
+        :meth:`~selfsense.experiments.paper.SensingConfig.named`: ``"seed"``, ``"upgrade"``
+        or another board preset or board file.
     seed : int
         Base seed.
     noise : bool
@@ -574,8 +604,9 @@ def fig2d(
 
     Parameters
     ----------
-    config : {"seed", "upgrade"}
-        Sensing rates.
+    config : str
+        :meth:`~selfsense.experiments.paper.SensingConfig.named`: ``"seed"``, ``"upgrade"``
+        or another board preset or board file.
     seed : int
         Base seed (noise; the stretch pattern is fixed).
     noise : bool
@@ -650,8 +681,9 @@ def fig3(
 
     Parameters
     ----------
-    config : {"seed", "upgrade"}
-        Sensing rates.
+    config : str
+        :meth:`~selfsense.experiments.paper.SensingConfig.named`: ``"seed"``, ``"upgrade"``
+        or another board preset or board file.
     n_trials : int
         Trials per condition.
     devices : tuple of str
@@ -840,8 +872,9 @@ def fig5(
 
     Parameters
     ----------
-    config : {"seed", "upgrade"}
-        Sensing rates.
+    config : str
+        :meth:`~selfsense.experiments.paper.SensingConfig.named`: ``"seed"``, ``"upgrade"``
+        or another board preset or board file.
     seed : int
         Base seed.
     cycles : int
