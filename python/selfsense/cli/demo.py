@@ -47,8 +47,11 @@ def run(args: argparse.Namespace) -> int:
     from selfsense.control import LoopConfig
     from selfsense.control.experiment import plot_fig7d, run_fig7d
 
-    kw = {"board": resolve(args.board)} if args.board else {}
-    cfg = LoopConfig.upgrade(**kw) if args.upgrade else LoopConfig(**kw)
+    if args.board:
+        board = resolve(args.board)
+        cfg = LoopConfig.upgrade(board=board) if args.upgrade else LoopConfig(board=board)
+    else:
+        cfg = LoopConfig.upgrade() if args.upgrade else LoopConfig()
     t0 = time.perf_counter()
     with Progress(disable=args.quiet, transient=True) as prog:
         task = prog.add_task("calibration, steps, ramp, sine", total=4)

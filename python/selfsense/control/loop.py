@@ -579,8 +579,7 @@ class ClosedLoop:
             if len(r["ca"]) and np.isfinite(r["ca"][-1]):
                 ca_hat.append(r["ca"][-1])
                 x_true.append(float(x[-1]))
-        ca_hat, x_true = np.asarray(ca_hat), np.asarray(x_true)
-        self.calibration = fit(ca_hat, x_true, form)
+        self.calibration = fit(np.asarray(ca_hat), np.asarray(x_true), form)
         return self.calibration
 
     def relay_tune(

@@ -245,9 +245,14 @@ def emco_run(
         ca_in, x_in = np.asarray(C, float), np.asarray(X, float)
     ca = np.concatenate(est)
     ends = np.arange(n_win - 1, n, n_win)[: ca.size]
-    ct, xt, hvt = (np.concatenate(a)[ends] for a in (ct, xt, hvt))
+    c_true, x_true, hv_at = (np.concatenate(a)[ends] for a in (ct, xt, hvt))
     return dict(
-        t=(ends + 1) / fs, ca=ca[: ends.size], c_true=ct, x_true=xt, hv=hvt, tone_phase=phase
+        t=(ends + 1) / fs,
+        ca=ca[: ends.size],
+        c_true=c_true,
+        x_true=x_true,
+        hv=hv_at,
+        tone_phase=phase,
     )
 
 
