@@ -175,7 +175,7 @@ def test_two_threads_run_concurrently() -> None:
     two-thread run is below 1.7x the best single-thread run, or used > 1.3 CPU-seconds per
     wall-second (impossible for one thread at a time). If never seen and the machine is
     saturated (load average >= cores), the measurement is meaningless: skip, saying so."""
-    xs = [blocks(s, "float64", 3 * FRAMES // 2) for s in (5, 6)]
+    xs = [blocks(s, "float64", 3 * FRAMES) for s in (5, 6)]
 
     def one() -> float:
         det = selfsense.PhaseDetector(10_000.0, 1e6, 1000, 1000, 2, "goertzel")
