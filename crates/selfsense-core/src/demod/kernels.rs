@@ -36,25 +36,13 @@ pub(crate) fn iq_interleaved<S: Sample, const C: usize, const L: usize>(
             ai[l] += ti[l] * v;
         }
     }
-    finish_lanes::<S, C, L>(ar, ai, &tre[full..n], &tim[full..n], &x[full..n], acc);
-}
-
-/// The end of an interleaved I/Q kernel: the last frames (`tre`, `tim`, `x`: fewer than
-/// `L` elements past the whole lane groups) into the lane sums `ar`/`ai`, then each
-/// channel's lanes (lane `l` is channel `l % C`) added to `acc[c]`, in lane order.
-#[inline(always)]
-fn finish_lanes<S: Sample, const C: usize, const L: usize>(
-    mut ar: [f64; L],
-    mut ai: [f64; L],
-    tre: &[f64],
-    tim: &[f64],
-    x: &[S],
-    acc: &mut [[f64; 2]],
-) {
-    for (l, ((&tr, &ti), &v)) in tre.iter().zip(tim).zip(x).enumerate() {
-        let v = v.to_f64();
-        ar[l] += tr * v;
-        ai[l] += ti * v;
+    // the tail and the reduction are written out here and in the AVX-512 kernel, not
+    // shared: a helper taking the lane arrays cost half the kernel's speed (they left
+    // registers), measured with the criterion pipeline bench
+    for l in 0..n - full {
+        let v = x[full + l].to_f64();
+        ar[l] += tre[full + l] * v;
+        ai[l] += tim[full + l] * v;
     }
     for (c, a) in acc[..C].iter_mut().enumerate() {
         let (mut sr, mut si) = (0.0, 0.0);
@@ -221,7 +209,20 @@ pub(crate) unsafe fn iq_i16_avx512<const C: usize>(
         _mm512_storeu_pd(ai.as_mut_ptr(), i0);
         _mm512_storeu_pd(ai.as_mut_ptr().add(8), i1);
     }
-    finish_lanes::<i16, C, L>(ar, ai, &tre[full..n], &tim[full..n], &x[full..n], acc);
+    for l in 0..n - full {
+        let v = x[full + l] as f64;
+        ar[l] += tre[full + l] * v;
+        ai[l] += tim[full + l] * v;
+    }
+    for (c, a) in acc[..C].iter_mut().enumerate() {
+        let (mut sr, mut si) = (0.0, 0.0);
+        for l in (c..L).step_by(C) {
+            sr += ar[l];
+            si += ai[l];
+        }
+        a[0] += sr;
+        a[1] += si;
+    }
 }
 
 #[cfg(all(test, feature = "std", target_arch = "x86_64"))]
