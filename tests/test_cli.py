@@ -49,12 +49,13 @@ def test_installed_entry_point_runs():
 def test_demo_prints_the_table_and_writes_the_figure(tmp_path, capsys):
     fig = tmp_path / "demo.png"
     assert main(["demo", "--figure", str(fig), "--board", "seed", "--json", "-"]) == 0
-    out = capsys.readouterr().out
-    assert "rise 4→16 mm (ms)" in out and "seed paper" in out and "board seed" in out
+    cap = capsys.readouterr()
+    # with --json - the table goes to stderr and stdout holds the JSON alone
+    assert "rise 4→16 mm (ms)" in cap.err and "seed paper" in cap.err and "board seed" in cap.err
     assert fig.stat().st_size > 10_000
     import json
 
-    res = json.loads(out[out.index("{\n") :])
+    res = json.loads(cap.out)
     assert res["board"]["preset"] == "seed" and res["board"]["fs"] == 40e3
 
 
@@ -84,7 +85,12 @@ def test_estimate_a_recording(tmp_path, capsys):
     assert got.units["ca"] == "F" and len(got) == 30
     np.testing.assert_allclose(got["ca"], ca, rtol=2e-3)
     np.testing.assert_allclose(np.diff(got["t"]), 0.01)
-    assert '"solved": 30' in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert '"solved": 30' in out
+    import json
+
+    assert json.loads(out)["board"] == {"preset": None, **as_json(MV_BOARD)}  # the stored one
+    assert load(tmp_path / "ca.csv").meta["board"] == as_json(MV_BOARD)
 
 
 def test_estimate_errors_are_one_line_with_exit_code_2(tmp_path, capsys):

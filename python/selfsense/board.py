@@ -48,7 +48,17 @@ import tomli_w
 from selfsense._core import Board, Clamp
 from selfsense.errors import ParameterError, ParameterTypeError
 
-__all__ = ["Board", "Clamp", "as_json", "dumps", "load", "resolve", "save"]
+__all__ = [
+    "Board",
+    "Clamp",
+    "as_json",
+    "describe",
+    "dumps",
+    "load",
+    "preset_name",
+    "resolve",
+    "save",
+]
 
 
 def _json_safe(v: Any) -> Any:
@@ -64,6 +74,17 @@ def as_json(board: Board) -> dict[str, Any]:
     """:meth:`Board.to_dict` with infinite floats as the strings ``"inf"``/``"-inf"``, for
     JSON (a recording's metadata); :meth:`Board.from_dict` reads it back."""
     return _json_safe(board.to_dict())
+
+
+def preset_name(board: Board) -> str | None:
+    """The name of the preset ``board`` equals, or ``None`` when it is none of them."""
+    return next((n for n in Board.presets() if Board.preset(n) == board), None)
+
+
+def describe(board: Board) -> dict[str, Any]:
+    """What a command's ``--json`` output says of the board it used: ``preset`` (its name
+    or ``None``) and every field (:func:`as_json`)."""
+    return {"preset": preset_name(board), **as_json(board)}
 
 
 def _format(path: Path, fmt: str | None) -> str:

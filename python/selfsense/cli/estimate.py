@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from selfsense.board import as_json, describe
 from selfsense.cli._output import emit, table
 
 HELP = "recording (or serial board) of ADC codes -> capacitance recording"
@@ -135,10 +136,9 @@ def resolve_board(args: argparse.Namespace, meta: dict) -> Any:
     return b.replace(**changes) if changes else b
 
 
-def _pipeline(args, meta, volts: bool = False):
+def _pipeline(args, board, volts: bool = False):
     from selfsense.pipeline import build_pipeline
 
-    board = resolve_board(args, meta)
     fs, f = board.fs, board.f
     n = args.window_length or int(round(10 * fs / f))
     cal = None
@@ -189,8 +189,9 @@ def run(args: argparse.Namespace) -> int:
     head = load(path) if path.suffix.lower() == ".csv" else None
     meta = head.meta if head else _npz_meta(path)
     first = head.columns if head else next(iter(iter_chunks(path)), {})
-    pipe, fs, n, hop, calibrated = _pipeline(args, meta, volts="codes" not in first)
-    order = list(resolve_board(args, meta).columns)
+    board = resolve_board(args, meta)
+    pipe, fs, n, hop, calibrated = _pipeline(args, board, volts="codes" not in first)
+    order = list(board.columns)
     from rich.progress import track
 
     blocks = [head.columns] if head else iter_chunks(path)
@@ -219,7 +220,15 @@ def run(args: argparse.Namespace) -> int:
     if args.output:
         spec = {c: (v.dtype, v.shape[1:], units[c]) for c, v in cols.items()}
         with RecordingWriter(
-            args.output, spec, meta={"source": str(path), "fs": fs, "window_length": n, "hop": hop}
+            args.output,
+            spec,
+            meta={
+                "source": str(path),
+                "fs": fs,
+                "window_length": n,
+                "hop": hop,
+                "board": as_json(board),
+            },
         ) as w:
             w.write(cols)
     if args.plot:
@@ -230,6 +239,7 @@ def run(args: argparse.Namespace) -> int:
         "solved": int(ok.sum()),
         "ca_mean_pF": float(ca.mean() * 1e12) if len(ca) else math.nan,
         "ca_std_pF": float(ca.std() * 1e12) if len(ca) else math.nan,
+        "board": describe(board),
     }
     emit(
         args,
@@ -298,8 +308,9 @@ def _live(args) -> int:
     from selfsense.pipeline import records
 
     meta: dict = {}
-    pipe, fs, n, hop, _ = _pipeline(args, meta)
-    order = list(resolve_board(args, meta).columns)  # the board's (Vnet, Vm) columns
+    board = resolve_board(args, meta)
+    pipe, fs, n, hop, _ = _pipeline(args, board)
+    order = list(board.columns)  # the board's (Vnet, Vm) columns
     port = open_port(args.serial, args.baud)
     reader = FrameReader()
     t0 = time.monotonic()
@@ -334,6 +345,7 @@ def _live(args) -> int:
             "frames": reader.stats.frames,
             "crc_errors": reader.stats.crc_errors,
             "frames_lost": reader.stats.frames_lost,
+            "board": describe(board),
         },
     )
     return 0 if windows else 1
