@@ -121,3 +121,15 @@ def test_a_simulate_recording_is_vnet_then_vm(tmp_path):
     assert np.max(np.abs(r["ca"] / ca_true - 1)) < CA_TOL
     with zipfile.ZipFile(out) as z:
         assert json.loads(z.read("meta.json"))["meta"]["channels"] == ["vnet", "vm"]
+
+
+def test_adc_noise_is_given_in_the_codes_order():
+    # adc_rms = (Vnet, Vm): noise on one channel only shows in that column of the codes
+    quiet = sim.simulate(sim.seed_board(), 0.01, ca=470e-12).codes.astype(float)
+    for col, rms in ((0, (5e-3, 0.0)), (1, (0.0, 5e-3))):
+        cfg = sim.seed_board(noise=sim.NoiseConfig(seed=3, adc_rms=rms))
+        noisy = sim.simulate(cfg, 0.01, ca=470e-12).codes.astype(float)
+        d = noisy - quiet
+        lsb = 2.5 / 4096
+        assert np.std(d[:, col]) * lsb == pytest.approx(5e-3, rel=0.1)  # 400 samples
+        assert np.all(d[:, 1 - col] == 0.0)

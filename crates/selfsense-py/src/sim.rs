@@ -220,10 +220,7 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
                     (x, x)
                 } else {
                     v.extract().map_err(|_| {
-                        type_err(
-                            "adc_rms",
-                            "adc_rms must be a number or a (signal, reference) pair",
-                        )
+                        type_err("adc_rms", "adc_rms must be a number or a (vnet, vm) pair")
                     })?
                 }
             }

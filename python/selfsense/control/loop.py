@@ -226,8 +226,7 @@ def loop_noise(board: Any, noise_codes: float, seed: int = 0) -> Any:
     from selfsense.sim import presets
 
     n = presets.board_noise(seed=seed)
-    # NoiseConfig.adc_rms is (signal, reference): (Vm, Vnet) by chain
-    n.adc_rms = (noise_codes * board.vm.adc.lsb, noise_codes * board.vnet.adc.lsb)
+    n.adc_rms = (noise_codes * board.vnet.adc.lsb, noise_codes * board.vm.adc.lsb)  # (Vnet, Vm)
     return n
 
 

@@ -202,8 +202,8 @@ class NoiseConfig:
     seed : int
         Seed of the xoshiro256++ generator (runs are reproducible).
     adc_rms : float or (float, float)
-        ADC noise at the ADC pins, V rms: one for both, or (signal, reference), i.e. (Vm, Vnet)
-        by chain (not the codes' column order).
+        ADC noise at the ADC pins, V rms: one for both, or a pair in the codes' order
+        (Vnet, Vm).
     amp_density : float
         Amplifier input-referred noise density, V/√Hz (shaped by the chain low-pass).
     ripple_frequency : float

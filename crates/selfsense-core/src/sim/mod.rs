@@ -702,11 +702,12 @@ impl Simulator {
         self.prev_gp = gp;
         let mut ysig = self.sig.output();
         let mut yref = self.refc.output();
-        if self.cfg.noise.adc_rms[0] > 0.0 {
-            ysig += self.cfg.noise.adc_rms[0] * self.rng.normal();
-        }
+        // drawn Vm first, then Vnet (the generator's order; adc_rms is (Vnet, Vm))
         if self.cfg.noise.adc_rms[1] > 0.0 {
-            yref += self.cfg.noise.adc_rms[1] * self.rng.normal();
+            ysig += self.cfg.noise.adc_rms[1] * self.rng.normal();
+        }
+        if self.cfg.noise.adc_rms[0] > 0.0 {
+            yref += self.cfg.noise.adc_rms[0] * self.rng.normal();
         }
         codes[1] = self.sig.quantize(ysig);
         codes[0] = self.refc.quantize(yref);

@@ -263,7 +263,7 @@ impl Lut {
 pub struct Noise {
     /// Seed of the generator.
     pub seed: u64,
-    /// ADC noise, V rms at each ADC pin (signal, reference), white per sample.
+    /// ADC noise, V rms at each ADC pin, in the codes' order (Vnet, Vm), white per sample.
     pub adc_rms: [f64; 2],
     /// Amplifier input-referred noise density, V/√Hz (white up to the integrator's
     /// Nyquist frequency, then shaped by the chain's low-pass).

@@ -369,15 +369,16 @@ impl Simulator {
                 refc.step(vg0, p.vgg[q], p.vg1[q]);
                 vg0 = p.vg1[q];
             }
-            // the ADC noises of this sample's instant
+            // the ADC noises of this sample's instant: Vm drawn first, then Vnet (adc_rms
+            // is in the codes' order, (Vnet, Vm))
             let nz = &self.cfg.noise;
-            self.plan.nsig[k] = if nz.adc_rms[0] > 0.0 {
-                nz.adc_rms[0] * self.rng.normal()
+            self.plan.nsig[k] = if nz.adc_rms[1] > 0.0 {
+                nz.adc_rms[1] * self.rng.normal()
             } else {
                 0.0
             };
-            let nref = if nz.adc_rms[1] > 0.0 {
-                nz.adc_rms[1] * self.rng.normal()
+            let nref = if nz.adc_rms[0] > 0.0 {
+                nz.adc_rms[0] * self.rng.normal()
             } else {
                 0.0
             };
