@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from selfsense._rates import BoardRates
 from selfsense.circuit import Circuit, Supply
 from selfsense.solve import forward
 from selfsense.transducers import HaselArm, weight
@@ -290,7 +291,7 @@ WINDOW_CYCLES = 12
 
 
 @dataclass
-class LoopConfig:
+class LoopConfig(BoardRates):
     """The board, loop rates and controller settings of the loop (SI units).
 
     The defaults are the seed's: the seed board (:meth:`Board.seed`: 40 kHz ADC, 1 kHz
@@ -384,16 +385,6 @@ class LoopConfig:
         )
         kw.update(changes)
         return cls(**kw)
-
-    @property
-    def fs(self) -> float:
-        """ADC sample rate, Hz (``board.fs``; read-only)."""
-        return float(self.board.fs)
-
-    @property
-    def f(self) -> float:
-        """Sensing frequency, Hz (``board.f``; read-only)."""
-        return float(self.board.f)
 
     @property
     def dt(self) -> float:

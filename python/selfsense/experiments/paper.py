@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from selfsense._rates import BoardRates
 from selfsense.errors import ParameterError, UnknownNameError
 from selfsense.experiments.executor import Trial, run_trials, trial_seed, trials
 
@@ -90,7 +91,7 @@ def trek_board(name: str = "seed") -> Any:
 
 
 @dataclass(frozen=True)
-class SensingConfig:
+class SensingConfig(BoardRates):
     """The board, windows and noise of the sensing path.
 
     Attributes
@@ -125,16 +126,6 @@ class SensingConfig:
         from selfsense.board import resolve
 
         object.__setattr__(self, "board", resolve(self.board))
-
-    @property
-    def fs(self) -> float:
-        """ADC sample rate, Hz (``board.fs``)."""
-        return float(self.board.fs)
-
-    @property
-    def f(self) -> float:
-        """Sensing sine frequency, Hz (``board.f``)."""
-        return float(self.board.f)
 
     @classmethod
     def seed(cls, noise_codes: float = 0.5) -> SensingConfig:
@@ -505,6 +496,17 @@ def sense_trial(task: Trial) -> dict[str, Any]:
 # Fig. 2b and 2d
 
 
+def _relative_change(r: dict, c0_model: float) -> tuple[float, np.ndarray, np.ndarray]:
+    """ΔC/C0 sensed (C0: the sensed mean over the first 0.5 s, its first window left out)
+    and modelled (C0: ``c0_model``), and the rmse between them after the first 0.5 s."""
+    pre = r["t"] <= 0.5
+    c0_s = float(np.nanmean(r["ca"][pre][1:])) if pre.sum() > 1 else float(r["ca"][0])
+    dc_s = r["ca"] / c0_s - 1
+    dc_m = r["c_true"] / c0_model - 1
+    d = ~pre & np.isfinite(dc_s)
+    return float(np.sqrt(np.mean((dc_s[d] - dc_m[d]) ** 2))), dc_s, dc_m
+
+
 def _run(tasks, executor, workers, progress, scheduler, desc):
     t0 = time.perf_counter()
     res = run_trials(
@@ -569,14 +571,9 @@ def fig2b(
         scheduler,
         "Fig. 2b",
     )
-    pre = r["t"] <= 0.5
-    c0_s = float(np.nanmean(r["ca"][pre][1:])) if pre.sum() > 1 else float(r["ca"][0])
-    c0_m = float(_device("dea").quasi_static(0.0).capacitance)
-    dc_s = r["ca"] / c0_s - 1
-    dc_m = r["c_true"] / c0_m - 1
-    d = ~pre & np.isfinite(dc_s)
+    rmse, dc_s, dc_m = _relative_change(r, float(_device("dea").quasi_static(0.0).capacitance))
     return dict(
-        rmse=float(np.sqrt(np.mean((dc_s[d] - dc_m[d]) ** 2))),
+        rmse=rmse,
         peak_model=float(dc_m.max()),
         peak_sensed=float(np.nanmax(dc_s)),
         t=r["t"],
@@ -633,14 +630,10 @@ def fig2d(
         scheduler,
         "Fig. 2d",
     )
-    pre = r["t"] <= 0.5
-    c0_s = float(np.nanmean(r["ca"][pre][1:])) if pre.sum() > 1 else float(r["ca"][0])
     c0_m = float(_device("stretch").quasi_static(0.0, 0.0).capacitance)
-    dc_s = r["ca"] / c0_s - 1
-    dc_m = r["c_true"] / c0_m - 1
-    d = ~pre & np.isfinite(dc_s)
+    rmse, dc_s, dc_m = _relative_change(r, c0_m)
     return dict(
-        rmse=float(np.sqrt(np.mean((dc_s[d] - dc_m[d]) ** 2))),
+        rmse=rmse,
         range=float(np.ptp(dc_m)),
         t=r["t"],
         dc_sensed=dc_s,
