@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -57,6 +57,24 @@ def _to_x(name: str, v: float) -> float:
 
 def _from_x(name: str, x: Any) -> Any:
     return np.exp(x) if name in _LOG else x
+
+
+def _to_json(obj: Any, fmt: str) -> str:
+    """JSON text of a calibration dataclass: ``format`` then its fields in order."""
+    d = {"format": fmt, **{f.name: getattr(obj, f.name) for f in fields(obj)}}
+    return json.dumps(d, indent=2, allow_nan=True)
+
+
+def _from_json(cls: Any, text: str, fmt: str, kind: str) -> Any:
+    """The ``cls`` instance :func:`_to_json` wrote as ``text`` (its format must be ``fmt``)."""
+    d = json.loads(text)
+    if d.get("format") != fmt:
+        raise ParameterError(
+            f"not a selfsense {kind} calibration (format = {d.get('format')!r})",
+            parameter="text",
+            value=d.get("format"),
+        )
+    return cls(**{f.name: d[f.name] for f in fields(cls)})
 
 
 @dataclass
@@ -149,39 +167,12 @@ class FixtureCalibration:
 
     def to_json(self) -> str:
         """JSON text of the calibration (all values SI, ``phase`` in rad)."""
-        d = {
-            "format": "selfsense.FixtureCalibration/1",
-            "rm": self.rm,
-            "rpp": self.rpp,
-            "f": self.f,
-            "shared": self.shared,
-            "hv": self.hv,
-            "per_level": self.per_level,
-            "rms_residual": self.rms_residual,
-            "std": self.std,
-        }
-        return json.dumps(d, indent=2, allow_nan=True)
+        return _to_json(self, "selfsense.FixtureCalibration/1")
 
     @classmethod
     def from_json(cls, text: str) -> FixtureCalibration:
         """Inverse of :meth:`to_json`."""
-        d = json.loads(text)
-        if d.get("format") != "selfsense.FixtureCalibration/1":
-            raise ParameterError(
-                f"not a selfsense fixture calibration (format = {d.get('format')!r})",
-                parameter="text",
-                value=d.get("format"),
-            )
-        return cls(
-            rm=d["rm"],
-            rpp=d["rpp"],
-            f=d["f"],
-            shared=d["shared"],
-            hv=d["hv"],
-            per_level=d["per_level"],
-            rms_residual=d["rms_residual"],
-            std=d["std"],
-        )
+        return _from_json(cls, text, "selfsense.FixtureCalibration/1", "fixture")
 
     def save(self, path: str | Path) -> None:
         """Write :meth:`to_json` to ``path``."""
@@ -420,37 +411,12 @@ class BilinearCalibration:
 
     def to_json(self) -> str:
         """JSON text of the calibration."""
-        return json.dumps(
-            {
-                "format": "selfsense.BilinearCalibration/1",
-                "circuit": self.circuit,
-                "supply": self.supply,
-                "f": self.f,
-                "hv": self.hv,
-                "coef": self.coef,
-                "rms_residual": self.rms_residual,
-            },
-            indent=2,
-        )
+        return _to_json(self, "selfsense.BilinearCalibration/1")
 
     @classmethod
     def from_json(cls, text: str) -> BilinearCalibration:
         """Inverse of :meth:`to_json`."""
-        d = json.loads(text)
-        if d.get("format") != "selfsense.BilinearCalibration/1":
-            raise ParameterError(
-                f"not a selfsense bilinear calibration (format = {d.get('format')!r})",
-                parameter="text",
-                value=d.get("format"),
-            )
-        return cls(
-            circuit=d["circuit"],
-            supply=d["supply"],
-            f=d["f"],
-            hv=d["hv"],
-            coef=d["coef"],
-            rms_residual=d["rms_residual"],
-        )
+        return _from_json(cls, text, "selfsense.BilinearCalibration/1", "bilinear")
 
 
 def fit_bilinear(
