@@ -302,9 +302,5 @@ def upgrade_board(
     substeps : int, optional
         Default: automatic.
     """
-    return SimulationConfig(
-        board=_board(Board.upgrade(), board, fs, f, amplitude),
-        substeps=substeps,
-        supply=supply if supply is not None else IdealSupply(),
-        noise=noise if noise is not None else NoiseConfig(),
-    )
+    board = Board.upgrade() if board is None else board
+    return seed_board(fs, f, amplitude, board=board, supply=supply, noise=noise, substeps=substeps)
