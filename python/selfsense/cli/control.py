@@ -7,34 +7,15 @@ quasi-static source) and the loop's pipeline both use it."""
 from __future__ import annotations
 
 import argparse
-import re
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
+from selfsense.cli._args import add_board, board_json, board_preset, loop_config
 from selfsense.cli._output import emit, table
 
 HELP = "closed-loop run with a reference waveform -> metrics and plot"
-
-#: ``--board`` help, shared by the commands that close the loop.
-BOARD_HELP = (
-    "the set-up: a preset (seed, upgrade, firmware_v4_collect, firmware_v4, firmware_v5) "
-    "or a board file (.toml/.json); default seed"
-)
-
-
-def board_preset(board: Any) -> str | None:
-    """The preset's name when ``board`` is one (``repr`` is ``Board.preset("name")``)."""
-    m = re.fullmatch(r'Board\.preset\("([^"]+)"\)', repr(board))
-    return m.group(1) if m else None
-
-
-def board_json(board: Any) -> dict[str, Any]:
-    """What ``--json`` says of the board used: its preset name (or None) and every field."""
-    from selfsense.board import as_json
-
-    return {"preset": board_preset(board), **as_json(board)}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -44,11 +25,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="'steps', 'ramp', 'sine' or a CSV file of (t, reference in m)",
     )
     p.add_argument("--duration", type=float, help="s (default: the reference's own length)")
-    p.add_argument("--board", default=None, metavar="NAME|FILE", help=BOARD_HELP)
-    p.add_argument(
-        "--upgrade",
-        action="store_true",
-        help="the upgrade's loop: 1 kHz on 1000-sample rect windows, 50 Hz filter, "
+    add_board(
+        p,
+        upgrade="the upgrade's loop: 1 kHz on 1000-sample rect windows, 50 Hz filter, "
         "quasi-static plant, on --board (default: the upgrade board, 1 MHz ADC, 10 kHz sine)",
     )
     p.add_argument(
@@ -73,17 +52,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    from selfsense.board import resolve
-    from selfsense.control import ClosedLoop, LoopConfig, sine, steps
+    from selfsense.control import ClosedLoop, sine, steps
     from selfsense.control.experiment import step_metrics, triangle
     from selfsense.control.metrics import sine_lag, tracking_error
 
-    kw: dict[str, Any] = {}
-    if args.board:
-        kw["board"] = resolve(args.board)
-    if args.plant:
-        kw["plant"] = args.plant
-    cfg = LoopConfig.upgrade(**kw) if args.upgrade else LoopConfig(**kw)
+    cfg = loop_config(args, **({"plant": args.plant} if args.plant else {}))
     loop = ClosedLoop(cfg)
     with Console(stderr=True, quiet=args.quiet).status(
         "calibrating (open-loop characterisation) ..."

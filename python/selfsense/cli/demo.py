@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from selfsense.cli._args import add_board, board_json, board_preset, loop_config
 from selfsense.cli._output import emit
 
 HELP = "run the closed-loop actuator demonstration (no hardware needed)"
@@ -22,13 +23,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default="selfsense-demo.png",
         help="where to write the figure (default selfsense-demo.png)",
     )
-    from selfsense.cli.control import BOARD_HELP
-
-    p.add_argument("--board", default=None, metavar="NAME|FILE", help=BOARD_HELP)
-    p.add_argument(
-        "--upgrade",
-        action="store_true",
-        help="the upgrade's 1 kHz loop (quasi-static plant) on --board (default: the "
+    add_board(
+        p,
+        upgrade="the upgrade's 1 kHz loop (quasi-static plant) on --board (default: the "
         "upgrade board, 1 MHz ADC, 10 kHz sine) instead",
     )
     p.add_argument(
@@ -42,16 +39,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from rich.progress import Progress
 
-    from selfsense.board import resolve
-    from selfsense.cli.control import board_json, board_preset
-    from selfsense.control import LoopConfig
     from selfsense.control.experiment import plot_fig7d, run_fig7d
 
-    if args.board:
-        board = resolve(args.board)
-        cfg = LoopConfig.upgrade(board=board) if args.upgrade else LoopConfig(board=board)
-    else:
-        cfg = LoopConfig.upgrade() if args.upgrade else LoopConfig()
+    cfg = loop_config(args)
     t0 = time.perf_counter()
     with Progress(disable=args.quiet, transient=True) as prog:
         task = prog.add_task("calibration, steps, ramp, sine", total=4)

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from selfsense.cli._args import add_board, board_json
 from selfsense.cli._output import emit, table
 from selfsense.errors import UnknownNameError
 
@@ -31,9 +32,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=1259e-12,
         help="largest transducer capacitance, F (default 1259 pF)",
     )
-    from selfsense.cli.control import BOARD_HELP
-
-    p.add_argument("--board", default=None, metavar="NAME|FILE", help=BOARD_HELP)
+    add_board(p)
     p.add_argument(
         "--supply",
         default=None,
@@ -65,7 +64,6 @@ def run(args: argparse.Namespace) -> int:
     from selfsense.board import resolve
     from selfsense.chain import Chain
     from selfsense.circuit import Supply
-    from selfsense.cli.control import board_json
     from selfsense.design import design
 
     board = resolve(args.board)
