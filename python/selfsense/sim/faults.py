@@ -275,16 +275,6 @@ def _drive(n: int, fs: float, level: float, swing: float = 0.0, f: float = 0.5) 
     return level + swing * np.sin(2 * np.pi * f * t)
 
 
-def _stream(
-    name, cfg, n_win, fault, intervals, hv, ca=None, rp=None, parts=None, note="", **kw
-) -> FaultStream:
-    n = len(hv)
-    ca = hasel_ca(hv) if ca is None else ca
-    rp = np.full(n, math.inf) if rp is None else rp
-    codes = _simulate(parts or [(cfg, n)], hv, ca, rp)
-    return FaultStream(name, cfg, n_win, codes, fault, intervals, hv, note=note, **kw)
-
-
 def _switched(n: int, k0: int, k1: int | None, before: float, after: float) -> np.ndarray:
     """``n`` samples of ``before``, ``after`` on samples ``k0`` up to ``k1`` (the end if None)."""
     x = np.full(n, float(before))
@@ -292,11 +282,32 @@ def _switched(n: int, k0: int, k1: int | None, before: float, after: float) -> n
     return x
 
 
-def _setup(board_name: str, seed: int, duration: float, onset: float):
+@dataclass
+class _Setup:
+    """A scenario's set-up: the board's config and window, ``n`` samples, onset ``k0``."""
+
+    cfg: SimulationConfig
+    n_win: int
+    n: int
+    k0: int
+
+    def stream(
+        self, name, fault, hv, intervals=None, ca=None, rp=None, parts=None, note="", **kw
+    ) -> FaultStream:
+        """Simulate the HV ``hv`` (``ca`` default :func:`hasel_ca` of it, ``rp`` default ∞;
+        ``parts`` default one segment) into a :class:`FaultStream` whose fault covers
+        ``intervals`` (default from the onset to the end)."""
+        n = len(hv)
+        ca = hasel_ca(hv) if ca is None else ca
+        rp = np.full(n, math.inf) if rp is None else rp
+        codes = _simulate(parts or [(self.cfg, n)], hv, ca, rp)
+        spans = [(self.k0, self.n)] if intervals is None else intervals
+        return FaultStream(name, self.cfg, self.n_win, codes, fault, spans, hv, note=note, **kw)
+
+
+def _setup(board_name: str, seed: int, duration: float, onset: float) -> _Setup:
     cfg, n_win = board(board_name, seed)
-    n = int(round(duration * cfg.fs))
-    k0 = int(round(onset * cfg.fs))
-    return cfg, n_win, n, k0
+    return _Setup(cfg, n_win, int(round(duration * cfg.fs)), int(round(onset * cfg.fs)))
 
 
 def clean(
@@ -330,13 +341,11 @@ def clean(
     FaultStream
         ``fault = Fault(0)``, no intervals.
     """
-    cfg, n_win, n, _ = _setup(board_name, seed, duration, 0.0)
+    u = _setup(board_name, seed, duration, 0.0)
     if noise is not None:
-        cfg.noise = noise
-    hv = _drive(n, cfg.fs, level, swing, f)
-    return _stream(
-        "clean", cfg, n_win, Fault(0), [], hv, note=f"HV {level:g} ± {swing:g} V at {f:g} Hz"
-    )
+        u.cfg.noise = noise
+    hv = _drive(u.n, u.cfg.fs, level, swing, f)
+    return u.stream("clean", Fault(0), hv, [], note=f"HV {level:g} ± {swing:g} V at {f:g} Hz")
 
 
 def breakdown(
@@ -370,19 +379,11 @@ def breakdown(
     FaultStream
         ``Fault.BREAKDOWN`` over ``[onset, onset + heal)``.
     """
-    cfg, n_win, n, k0 = _setup(board_name, seed, duration, onset)
-    k1 = k0 + int(round(heal * cfg.fs))
-    r = _switched(n, k0, k1, math.inf, rp)
-    return _stream(
-        "breakdown",
-        cfg,
-        n_win,
-        Fault.BREAKDOWN,
-        [(k0, k1)],
-        np.full(n, hv),
-        rp=r,
-        note=f"Rp ∞ → {rp:.3g} Ω for {heal:g} s at {hv:g} V, then healed",
-    )
+    u = _setup(board_name, seed, duration, onset)
+    k1 = u.k0 + int(round(heal * u.cfg.fs))
+    r = _switched(u.n, u.k0, k1, math.inf, rp)
+    note = f"Rp ∞ → {rp:.3g} Ω for {heal:g} s at {hv:g} V, then healed"
+    return u.stream("breakdown", Fault.BREAKDOWN, np.full(u.n, hv), [(u.k0, k1)], rp=r, note=note)
 
 
 def open_circuit(
@@ -413,19 +414,12 @@ def open_circuit(
     FaultStream
         ``Fault.OPEN`` from ``onset`` on.
     """
-    cfg, n_win, n, k0 = _setup(board_name, seed, duration, onset)
-    h = np.full(n, hv)
+    u = _setup(board_name, seed, duration, onset)
+    h = np.full(u.n, hv)
     ca = hasel_ca(h)
-    ca[k0:] = ca_open
-    return _stream(
-        "open circuit",
-        cfg,
-        n_win,
-        Fault.OPEN,
-        [(k0, n)],
-        h,
-        ca=ca,
-        note=f"Ca → {ca_open * 1e12:g} pF at {hv:g} V",
+    ca[u.k0 :] = ca_open
+    return u.stream(
+        "open circuit", Fault.OPEN, h, ca=ca, note=f"Ca → {ca_open * 1e12:g} pF at {hv:g} V"
     )
 
 
@@ -458,18 +452,9 @@ def short(
     FaultStream
         ``Fault.SHORT`` from ``onset`` on.
     """
-    cfg, n_win, n, k0 = _setup(board_name, seed, duration, onset)
-    r = _switched(n, k0, None, math.inf, rp)
-    return _stream(
-        "short",
-        cfg,
-        n_win,
-        Fault.SHORT,
-        [(k0, n)],
-        np.full(n, hv),
-        rp=r,
-        note=f"Rp → {rp:g} Ω at {hv:g} V",
-    )
+    u = _setup(board_name, seed, duration, onset)
+    r = _switched(u.n, u.k0, None, math.inf, rp)
+    return u.stream("short", Fault.SHORT, np.full(u.n, hv), rp=r, note=f"Rp → {rp:g} Ω at {hv:g} V")
 
 
 def clipping(
@@ -498,20 +483,13 @@ def clipping(
     FaultStream
         ``Fault.CLIPPED`` from ``onset`` on.
     """
-    cfg, n_win, n, k0 = _setup(board_name, seed, duration, onset)
-    hv = _drive(n, cfg.fs, 3000.0, 2500.0)
-    broken = replace(
-        cfg, board=cfg.board.replace(vm=cfg.board.vm.with_gain(cfg.board.vm.gain * gain))
-    )
-    return _stream(
-        "ADC clipping",
-        cfg,
-        n_win,
-        Fault.CLIPPED,
-        [(k0, n)],
-        hv,
-        parts=[(cfg, k0), (broken, n - k0)],
-        note=f"Vm amplifier gain ×{gain:g}",
+    u = _setup(board_name, seed, duration, onset)
+    hv = _drive(u.n, u.cfg.fs, 3000.0, 2500.0)
+    vm = u.cfg.board.vm
+    broken = replace(u.cfg, board=u.cfg.board.replace(vm=vm.with_gain(vm.gain * gain)))
+    parts = [(u.cfg, u.k0), (broken, u.n - u.k0)]
+    return u.stream(
+        "ADC clipping", Fault.CLIPPED, hv, parts=parts, note=f"Vm amplifier gain ×{gain:g}"
     )
 
 
@@ -620,19 +598,13 @@ def hv_transient(
     FaultStream
         ``Fault.HV_TRANSIENT`` over the window holding the step (the HV stays on after).
     """
-    cfg, n_win, n, k0 = _setup(board_name, seed, duration, onset)
-    hv = _switched(n, k0, None, 0.0, step)
-    ca = np.full(n, hasel_ca(0.0))  # the actuator has no time to move during the step
-    slew = int(math.ceil(step / presets.trek().slew * cfg.fs)) + 1
-    return _stream(
-        "HV step transient",
-        cfg,
-        n_win,
-        Fault.HV_TRANSIENT,
-        [(k0, k0 + slew)],
-        hv,
-        ca=ca,
-        note=f"0 → {step / 1e3:g} kV at 350 V/µs",
+    u = _setup(board_name, seed, duration, onset)
+    hv = _switched(u.n, u.k0, None, 0.0, step)
+    ca = np.full(u.n, hasel_ca(0.0))  # the actuator has no time to move during the step
+    slew = int(math.ceil(step / presets.trek().slew * u.cfg.fs)) + 1
+    note = f"0 → {step / 1e3:g} kV at 350 V/µs"
+    return u.stream(
+        "HV step transient", Fault.HV_TRANSIENT, hv, [(u.k0, u.k0 + slew)], ca=ca, note=note
     )
 
 
@@ -670,7 +642,8 @@ def electrode_degradation(
     FaultStream
         ``Fault.ELECTRODE`` from the crossing on; ``extra_tones`` set.
     """
-    cfg, n_win, n, k0 = _setup("seed", seed, duration, onset)
+    u = _setup("seed", seed, duration, onset)
+    cfg, n, k0 = u.cfg, u.n, u.k0
     cfg.tones = [Tone(4.0, 1e3), Tone(4.0, 3.1e3), Tone(4.0, 7.3e3)]
     k1 = n
     parts, rs_at = [], []
@@ -681,13 +654,11 @@ def electrode_degradation(
         rs_at.append((a, rs))
         parts.append((replace(cfg, board=cfg.board.replace(circuit={"rs": rs})), m))
     cross = next(a for a, rs in rs_at if rs - 1.0 > rs_fault)
-    return _stream(
+    return u.stream(
         "electrode degradation",
-        cfg,
-        n_win,
         Fault.ELECTRODE,
-        [(cross, n)],
         np.full(n, hv),
+        [(cross, n)],
         parts=parts,
         extra_tones=(3.1e3, 7.3e3),
         note=f"Rs 1 Ω → {rs_end / 1e3:g} kΩ (multi-tone 1/3.1/7.3 kHz)",
@@ -729,17 +700,12 @@ def electrode_single_tone(
     FaultStream
         ``Fault.ELECTRODE`` from ``onset`` on.
     """
-    cfg, n_win, n, k0 = _setup(board_name, seed, duration, onset)
-    broken = replace(cfg, board=cfg.board.replace(circuit={"rs": rs}))
-    return _stream(
-        "electrode (one tone)",
-        cfg,
-        n_win,
-        Fault.ELECTRODE,
-        [(k0, n)],
-        np.full(n, hv),
-        parts=[(cfg, k0), (broken, n - k0)],
-        note=f"Rs 1 Ω → {rs / 1e3:g} kΩ at {hv:g} V, one tone",
+    u = _setup(board_name, seed, duration, onset)
+    broken = replace(u.cfg, board=u.cfg.board.replace(circuit={"rs": rs}))
+    parts = [(u.cfg, u.k0), (broken, u.n - u.k0)]
+    note = f"Rs 1 Ω → {rs / 1e3:g} kΩ at {hv:g} V, one tone"
+    return u.stream(
+        "electrode (one tone)", Fault.ELECTRODE, np.full(u.n, hv), parts=parts, note=note
     )
 
 
@@ -784,20 +750,11 @@ def partial_leak(
     FaultStream
         ``Fault.LEAK`` from ``onset`` on.
     """
-    cfg, n_win, n, k0 = _setup(board_name, seed, duration, onset)
-    r = _switched(n, k0, None, math.inf, rp)
-    h = _drive(n, cfg.fs, hv, swing, f)
+    u = _setup(board_name, seed, duration, onset)
+    r = _switched(u.n, u.k0, None, math.inf, rp)
+    h = _drive(u.n, u.cfg.fs, hv, swing, f)
     drive = f"{hv:g} ± {swing:g} V at {f:g} Hz" if swing else f"{hv:g} V"
-    return _stream(
-        "partial leak",
-        cfg,
-        n_win,
-        Fault.LEAK,
-        [(k0, n)],
-        h,
-        rp=r,
-        note=f"Rp ∞ → {rp / 1e6:g} MΩ at {drive}",
-    )
+    return u.stream("partial leak", Fault.LEAK, h, rp=r, note=f"Rp ∞ → {rp / 1e6:g} MΩ at {drive}")
 
 
 def charge_drift(
@@ -832,21 +789,13 @@ def charge_drift(
         ``Fault.DRIFT`` from ``pulse[1]`` on (the monitor compares Ca with its 0 V
         baseline only after ``HealthConfig.drift_settle`` at 0 V).
     """
-    cfg, n_win, n, k0 = _setup(board_name, seed, duration, pulse[0])
-    k1 = int(round(pulse[1] * cfg.fs))
-    h = _switched(n, k0, k1, 0.0, hv)
+    u = _setup(board_name, seed, duration, pulse[0])
+    k1 = int(round(pulse[1] * u.cfg.fs))
+    h = _switched(u.n, u.k0, k1, 0.0, hv)
     ca = hasel_ca(h)
     ca[k1:] *= 1.0 + offset
-    return _stream(
-        "charge drift",
-        cfg,
-        n_win,
-        Fault.DRIFT,
-        [(k1, n)],
-        h,
-        ca=ca,
-        note=f"Ca(0 V) +{offset:.0%} after a {hv / 1e3:g} kV pulse",
-    )
+    note = f"Ca(0 V) +{offset:.0%} after a {hv / 1e3:g} kV pulse"
+    return u.stream("charge drift", Fault.DRIFT, h, [(k1, u.n)], ca=ca, note=note)
 
 
 #: Every fault scenario by name (each a function returning a :class:`FaultStream`).
