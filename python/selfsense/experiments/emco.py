@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from selfsense.board import Board
-from selfsense.experiments.executor import Trial, run_trials, trial_seed
+from selfsense.experiments.executor import Trial, timed_trials, trial_seed
 from selfsense.sim import waveforms
 
 __all__ = [
@@ -408,17 +408,8 @@ def fig6(
                 )
     # the upgrade's runs are the long ones: first, for packing
     tasks.sort(key=lambda t: t.params.get("config") != "upgrade")
-    t0 = time.perf_counter()
-    res = run_trials(
-        fig6_trial,
-        tasks,
-        executor=executor,
-        workers=workers,
-        progress=progress,
-        scheduler=scheduler,
-        desc=f"Fig. 6 ({len(tasks)} circuit runs)",
-    )
-    wall = time.perf_counter() - t0
+    desc = f"Fig. 6 ({len(tasks)} circuit runs)"
+    res, wall = timed_trials(fig6_trial, tasks, executor, workers, progress, scheduler, desc)
     by = {t.key: r for t, r in zip(tasks, res, strict=True)}
     out: dict[str, Any] = dict(
         paper=PAPER_FIG6,

@@ -25,6 +25,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing as mp
 import os
+import time
 import zlib
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -263,6 +264,29 @@ def run_trials(
     finally:
         bar.close()
     return out
+
+
+def timed_trials(
+    fn: Callable[[Any], Any],
+    tasks: Sequence[Any],
+    executor: str | cf.Executor | None,
+    workers: int | None,
+    progress: bool,
+    scheduler: Any,
+    desc: str,
+) -> tuple[list[Any], float]:
+    """:func:`run_trials` and its wall time, s (for the experiments' ``wall_s``)."""
+    t0 = time.perf_counter()
+    res = run_trials(
+        fn,
+        tasks,
+        executor=executor,
+        workers=workers,
+        progress=progress,
+        scheduler=scheduler,
+        desc=desc,
+    )
+    return res, time.perf_counter() - t0
 
 
 def _drain(pool: cf.Executor, fn: Callable, tasks: list, out: list, bar: _Bar) -> None:

@@ -36,7 +36,7 @@ import numpy as np
 
 from selfsense._rates import BoardRates
 from selfsense.errors import ParameterError, UnknownNameError
-from selfsense.experiments.executor import Trial, run_trials, trial_seed, trials
+from selfsense.experiments.executor import Trial, timed_trials, trial_seed, trials
 
 __all__ = [
     "PAPER",
@@ -508,17 +508,7 @@ def _relative_change(r: dict, c0_model: float) -> tuple[float, np.ndarray, np.nd
 
 
 def _run(tasks, executor, workers, progress, scheduler, desc):
-    t0 = time.perf_counter()
-    res = run_trials(
-        sense_trial,
-        tasks,
-        executor=executor,
-        workers=workers,
-        progress=progress,
-        scheduler=scheduler,
-        desc=desc,
-    )
-    return res, time.perf_counter() - t0
+    return timed_trials(sense_trial, tasks, executor, workers, progress, scheduler, desc)
 
 
 def fig2b(

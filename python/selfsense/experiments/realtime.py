@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from selfsense.errors import UnknownNameError
-from selfsense.experiments.executor import Trial, run_trials, trial_seed
+from selfsense.experiments.executor import Trial, timed_trials, trial_seed
 from selfsense.experiments.paper import LOADS, SensingConfig, _device, sense
 from selfsense.sim import waveforms
 
@@ -262,17 +262,8 @@ def fig4(
                         trial_seed(seed, *key),
                     )
                 )
-    t0 = time.perf_counter()
-    res = run_trials(
-        fig4_trial,
-        tasks,
-        executor=executor,
-        workers=workers,
-        progress=progress,
-        scheduler=scheduler,
-        desc=f"Fig. 4 ({config}, {len(tasks)} runs)",
-    )
-    wall = time.perf_counter() - t0
+    desc = f"Fig. 4 ({config}, {len(tasks)} runs)"
+    res, wall = timed_trials(fig4_trial, tasks, executor, workers, progress, scheduler, desc)
     out: dict[str, Any] = dict(
         config=config,
         n_trials=int(n_trials),
