@@ -280,6 +280,30 @@ def _channel_sigma(
     return math.sqrt(s2), 1.0 / abs(chain.response(float(f)))
 
 
+def _board_defaults(board: Any, **given: Any) -> tuple[Any, ...]:
+    """The arguments ``given`` (in their order), each that is None taken from ``board``
+    (:func:`selfsense.board.resolve`); ``window_length`` (last) defaults to ten cycles."""
+    from selfsense.board import resolve
+
+    b = resolve(board)
+    source: dict[str, Any] = {
+        "circuit": b.circuit,
+        "supply": b.supply,
+        "f": b.f,
+        "vnet": b.amplitude,
+        "ct": b.circuit.ct,
+        "rs": b.circuit.rs,
+        "fs": b.fs,
+        "chain": b.vm,
+        "chain_vm": b.vm,
+        "chain_vnet": b.vnet,
+    }
+    out = {k: source[k] if v is None and k in source else v for k, v in given.items()}
+    if out["window_length"] is None:
+        out["window_length"] = max(2, round(10 * float(out["fs"]) / float(out["f"])))
+    return tuple(out.values())
+
+
 def _need(func: str, **args: Any) -> None:
     for name, v in args.items():
         if v is None:
@@ -361,18 +385,17 @@ def noise_bound(
         there is no board.
     """
     if board is not None:
-        from selfsense.board import resolve
-
-        b = resolve(board)
-        circuit = b.circuit if circuit is None else circuit
-        supply = b.supply if supply is None else supply
-        f = b.f if f is None else f
-        vnet = b.amplitude if vnet is None else vnet
-        fs = b.fs if fs is None else fs
-        chain_vm = b.vm if chain_vm is None else chain_vm
-        chain_vnet = b.vnet if chain_vnet is None else chain_vnet
-        if window_length is None:
-            window_length = max(2, round(10 * float(fs) / float(f)))
+        circuit, supply, f, vnet, fs, chain_vm, chain_vnet, window_length = _board_defaults(
+            board,
+            circuit=circuit,
+            supply=supply,
+            f=f,
+            vnet=vnet,
+            fs=fs,
+            chain_vm=chain_vm,
+            chain_vnet=chain_vnet,
+            window_length=window_length,
+        )
     _need("noise_bound", circuit=circuit, supply=supply, f=f, vnet=vnet)
     _need("noise_bound", window_length=window_length)
     assert circuit is not None and supply is not None and f is not None and vnet is not None
@@ -549,19 +572,18 @@ def design(
         there is no board.
     """
     if board is not None:
-        from selfsense.board import resolve
-
-        bd = resolve(board)
-        supply = bd.supply if supply is None else supply
-        f = bd.f if f is None else f
-        vnet = bd.amplitude if vnet is None else vnet
-        ct = bd.circuit.ct if ct is None else ct
-        rs = bd.circuit.rs if rs is None else rs
-        fs = bd.fs if fs is None else fs
-        chain = bd.vm if chain is None else chain
-        chain_vnet = bd.vnet if chain_vnet is None else chain_vnet
-        if window_length is None:
-            window_length = max(2, round(10 * float(fs) / float(f)))
+        supply, f, vnet, ct, rs, fs, chain, chain_vnet, window_length = _board_defaults(
+            board,
+            supply=supply,
+            f=f,
+            vnet=vnet,
+            ct=ct,
+            rs=rs,
+            fs=fs,
+            chain=chain,
+            chain_vnet=chain_vnet,
+            window_length=window_length,
+        )
     _need("design", supply=supply, f=f, vnet=vnet, window_length=window_length)
     assert supply is not None and f is not None and vnet is not None
     assert window_length is not None  # (for the type checker: _need raised otherwise)
