@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import re
 from typing import Any
 
 #: ``--board`` help, shared by the commands that take a set-up.
@@ -29,16 +28,3 @@ def loop_config(args: argparse.Namespace, **kw: Any) -> Any:
     if args.board:
         kw["board"] = resolve(args.board)
     return LoopConfig.upgrade(**kw) if args.upgrade else LoopConfig(**kw)
-
-
-def board_preset(board: Any) -> str | None:
-    """The preset's name when ``board`` is one (``repr`` is ``Board.preset("name")``)."""
-    m = re.fullmatch(r'Board\.preset\("([^"]+)"\)', repr(board))
-    return m.group(1) if m else None
-
-
-def board_json(board: Any) -> dict[str, Any]:
-    """What ``--json`` says of the board used: its preset name (or None) and every field."""
-    from selfsense.board import as_json
-
-    return {"preset": board_preset(board), **as_json(board)}

@@ -12,7 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from selfsense.cli._args import add_board, board_json, board_preset, loop_config
+from selfsense.board import describe, preset_name
+from selfsense.cli._args import add_board, loop_config
 from selfsense.cli._output import emit, table
 
 HELP = "closed-loop run with a reference waveform -> metrics and plot"
@@ -81,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
         dur = args.duration or float(t_ref[-1])
         res = loop.run(lambda t: np.interp(t, t_ref, r_ref), duration=dur)
     err = res.displacement - res.reference
-    preset = board_preset(cfg.board)
+    preset = preset_name(cfg.board)
     rows = [
         ["board", preset or "(custom)"],
         ["loop", f"{cfg.fs / cfg.hop:.0f} Hz ({cfg.plant} plant)"],
@@ -96,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
         ["simulated", f"{dur:.1f} s in {res.wall_time:.2f} s"],
     ]
     data: dict[str, Any] = {
-        "board": board_json(cfg.board),
+        "board": describe(cfg.board),
         "loop_rate_hz": cfg.fs / cfg.hop,
         "plant": cfg.plant,
         "rms_error_m": float(np.sqrt(np.mean(err**2))),

@@ -11,7 +11,8 @@ from __future__ import annotations
 import argparse
 import time
 
-from selfsense.cli._args import add_board, board_json, board_preset, loop_config
+from selfsense.board import describe, preset_name
+from selfsense.cli._args import add_board, loop_config
 from selfsense.cli._output import emit
 
 HELP = "run the closed-loop actuator demonstration (no hardware needed)"
@@ -56,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
         plot_fig7d(res, args.figure)
     head = (
         f"closed loop through self-sensing: arm of two Peano-HASELs lifting 20 g, "
-        f"board {board_preset(cfg.board) or '(custom)'}, {cfg.fs / 1e3:g} kHz ADC, {cfg.f / 1e3:g} kHz sensing sine, {cfg.fs / cfg.hop:.0f} Hz loop; "
+        f"board {preset_name(cfg.board) or '(custom)'}, {cfg.fs / 1e3:g} kHz ADC, {cfg.f / 1e3:g} kHz sensing sine, {cfg.fs / cfg.hop:.0f} Hz loop; "
         f"{res.steps.t[-1] + res.ramp.t[-1] + res.sine.t[-1]:.0f} s of plant time simulated in {wall:.1f} s\n"
     )
     tail = f"\nfigure: {args.figure}" if args.figure else ""
@@ -64,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
         args,
         head + res.table() + tail,
         {
-            "board": board_json(cfg.board),
+            "board": describe(cfg.board),
             "metrics": res.metrics,
             "reasons": res.reasons,
             "wall_time_s": wall,

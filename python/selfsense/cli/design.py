@@ -12,7 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from selfsense.cli._args import add_board, board_json
+from selfsense.board import describe
+from selfsense.cli._args import add_board
 from selfsense.cli._output import emit, table
 from selfsense.errors import UnknownNameError
 
@@ -124,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
             "relative_std": np.asarray(d.relative_std).tolist(),
             "warnings": warnings,
             "update_rate_hz": d.update_rate,
-            "board": board_json(board),
+            "board": describe(board),
         },
     )
     return 0
