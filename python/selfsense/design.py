@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from selfsense._core import PhaseDetector
+from selfsense._core import Board, PhaseDetector
 from selfsense.chain import Chain
 from selfsense.circuit import Circuit, Supply
 from selfsense.solve import forward, solve_capacitance
@@ -587,7 +587,7 @@ def design(
     _need("design", supply=supply, f=f, vnet=vnet, window_length=window_length)
     assert supply is not None and f is not None and vnet is not None
     assert window_length is not None  # (for the type checker: _need raised otherwise)
-    ct = 220e-12 if ct is None else float(ct)
+    ct = Board.seed().circuit.ct if ct is None else float(ct)  # the seed board's
     rs = 0.0 if rs is None else float(rs)
     lo, hi = float(ca_range[0]), float(ca_range[1])
     if not (0 < lo <= hi < math.inf):

@@ -166,7 +166,7 @@ def run(args: argparse.Namespace) -> int:
         (
             presets.trek_noise(seed=int(sc["seed"]))
             if sc["supply"] == "trek"
-            else presets.board_noise(seed=int(sc["seed"]))
+            else presets.board_noise(seed=int(sc["seed"]), board=board)
         )
         if sc["noise"]
         else None

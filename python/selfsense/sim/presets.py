@@ -71,24 +71,24 @@ def quiet() -> NoiseConfig:
     return NoiseConfig()
 
 
-def board_noise(seed: int = 0, bits: int = 12, v_range: float = 2.5) -> NoiseConfig:
-    """ADC and amplifier noise of the seed board, no supply noise.
+def board_noise(seed: int = 0, board: Board | None = None) -> NoiseConfig:
+    """ADC and amplifier noise of a board, no supply noise.
 
-    ADC: 0.5 LSB rms of a ``bits``-bit, ``v_range`` V converter (assumed: the Teensy's
-    ADC is not specified in the paper); amplifier: 8 nV/√Hz (INA129 at G = 1 is
-    ≈ 10-100 nV/√Hz output-referred; the low value is an assumption).
+    ADC: 0.5 LSB rms of each channel's converter (assumed: the Teensy's ADC is not
+    specified in the paper); amplifier: 8 nV/√Hz (INA129 at G = 1 is ≈ 10-100 nV/√Hz
+    output-referred; the low value is an assumption).
 
     Parameters
     ----------
     seed : int
         Generator seed.
-    bits : int
-        ADC resolution, bits.
-    v_range : float
-        ADC input range, V.
+    board : Board, optional
+        Whose ADCs (default: the seed board's 12-bit 0-2.5 V converters).
     """
-    lsb = v_range / 2**bits
-    return NoiseConfig(seed=seed, adc_rms=0.5 * lsb, amp_density=8e-9)
+    b = Board.seed() if board is None else board
+    return NoiseConfig(
+        seed=seed, adc_rms=(0.5 * b.vnet.adc.lsb, 0.5 * b.vm.adc.lsb), amp_density=8e-9
+    )
 
 
 def emco_noise(seed: int = 0, load_scale: float = 1.0, lf_fraction: float = 1e-3) -> NoiseConfig:
