@@ -7,6 +7,7 @@ import json
 import math
 import pickle
 
+import numpy as np
 import pytest
 from selfsense import Adc, Board, Chain, Circuit, Clamp, Supply
 from selfsense.board import as_json, dumps, load, resolve, save
@@ -188,3 +189,22 @@ def test_parts_are_frozen_and_replace_validates():
     assert Clamp() == b.clamp and repr(b) == 'Board.preset("seed")'
     assert as_json(Board.seed())["circuit"]["rp"] == "inf"
     assert dumps(b, "json") != dumps(b, "toml")
+
+
+@pytest.mark.parametrize("order", ["vnet,vm", "vm,vnet"])
+def test_detector_and_solve_take_the_board(order):
+    from selfsense import sim, solve_capacitance
+    from selfsense.demod import board_phasors
+
+    b = Board.upgrade().replace(order=order)
+    codes = sim.simulate(sim.SimulationConfig(board=b), 0.01, ca=470e-12).codes  # (Vnet, Vm)
+    raw = codes if order == "vnet,vm" else codes[:, ::-1]  # what this board streams
+    vnet, vm = board_phasors(raw, b, window="rect")
+    assert len(vnet) == 10  # ten tone cycles per window: 1 kHz updates at 1 MHz / 10 kHz
+    assert abs(vnet[1:] / 12.0 - 1).max() < 1e-4  # the chain is de-embedded
+    ca = solve_capacitance(vnet, vm, board=b)
+    assert abs(ca[1:] / 470e-12 - 1).max() < 1e-4  # 16-bit codes: quantisation-limited
+    same = solve_capacitance(vnet, vm, b.circuit, b.supply, b.f)
+    assert np.array_equal(ca, same)
+    with pytest.raises(ParameterError, match="^solve_capacitance: circuit is needed"):
+        solve_capacitance(vnet, vm)

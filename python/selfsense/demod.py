@@ -8,7 +8,7 @@ import numpy as np
 
 from selfsense._core import PhaseDetector
 
-__all__ = ["PhaseDetector", "demodulate", "window_times"]
+__all__ = ["PhaseDetector", "board_phasors", "demodulate", "window_times"]
 
 
 def demodulate(
@@ -49,6 +49,67 @@ def demodulate(
     channels = _channel_count(x)
     det = PhaseDetector(f, fs, window_length, hop, channels, algorithm, window)
     return det.process(x)
+
+
+def board_phasors(
+    codes: Any,
+    board: Any,
+    window_length: int | None = None,
+    hop: int | None = None,
+    *,
+    window: Any = "hann",
+    start: int = 0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The detector and de-embedding path of a board: its two ADC channels demodulated at
+    its tone and each channel's chain removed.
+
+    Parameters
+    ----------
+    codes : ndarray, shape (n, 2)
+        ADC codes in the board's raw column order (:attr:`selfsense.Board.order`).
+    board : Board, str or path
+        The set-up (a :class:`selfsense.Board`, a preset name or a board file).
+    window_length : int, optional
+        Window, samples (default: ten cycles of the board's tone).
+    hop : int, optional
+        Samples between windows (default: the window).
+    window : str, tuple or array_like
+        Window function (``"hann"`` rejects the HV-coupled low-frequency current far
+        better than ``"rect"``).
+    start : int
+        Absolute index of ``codes[0]`` (the phase reference is absolute sample 0).
+
+    Returns
+    -------
+    vnet, vm : ndarray of complex128
+        Phasors at the network (chain inputs), V, one per window, referenced to sample 0;
+        pass them with ``board.circuit``, ``board.supply`` and ``board.f`` to
+        :func:`selfsense.solve_capacitance` (or give it ``board=``).
+
+    Examples
+    --------
+    >>> from selfsense import Board, sim, solve_capacitance
+    >>> from selfsense.demod import board_phasors
+    >>> b = Board.seed()
+    >>> codes = sim.simulate(sim.SimulationConfig(board=b), 0.05, ca=470e-12).codes
+    >>> vnet, vm = board_phasors(codes, b, window="rect")
+    >>> ca = solve_capacitance(vnet, vm, board=b)
+    >>> bool(abs(ca[1:] / 470e-12 - 1).max() < 1e-3)
+    True
+    """
+    from selfsense.board import resolve
+
+    b = resolve(board)
+    n = window_length if window_length is not None else max(2, round(10 * b.fs / b.f))
+    cols = list(b.columns)
+    x = np.asarray(codes)
+    if x.ndim == 2 and x.shape[1] == 2 and cols != [0, 1]:
+        x = x[:, cols]
+    det = PhaseDetector(b.f, b.fs, n, hop, 2, "iq", window)
+    z = det.process(np.ascontiguousarray(x))
+    if start:
+        z = z * np.exp(2j * np.pi * b.f * start / b.fs)
+    return b.vnet.deembed(z[:, 0], b.f), b.vm.deembed(z[:, 1], b.f)
 
 
 def window_times(

@@ -32,6 +32,7 @@ import numpy as np
 import selfsense._core as _core
 from selfsense._arrays import as_array, broadcast_shapes
 from selfsense.circuit import Circuit, Supply
+from selfsense.errors import ParameterError
 
 __all__ = [
     "METHODS",
@@ -172,13 +173,14 @@ def forward(
 def solve_capacitance(
     vnet: Any,
     vm: Any,
-    circuit: Circuit,
-    supply: Supply,
-    f: float,
+    circuit: Circuit | None = None,
+    supply: Supply | None = None,
+    f: float | None = None,
     method: str = "phasor",
     full: bool = False,
     *,
     estimate: str = "rs",
+    board: Any = None,
 ) -> Any:
     """Transducer capacitance from the measured sensing phasors.
 
@@ -189,13 +191,13 @@ def solve_capacitance(
     vm : complex or array_like of complex
         Phasor(s) of the voltage across Rm, V, on the same phase reference. ``vnet`` and
         ``vm`` broadcast against each other (a scalar ``vnet`` is typical).
-    circuit : Circuit
+    circuit : Circuit, optional
         Board and transducer; ``rs`` is used by ``"a1"``, ``"a1_printed"`` and by
-        ``"phasor"`` with ``estimate="rp"``.
-    supply : Supply
-        HV supply small-signal model.
-    f : float
-        Sensing frequency, Hz.
+        ``"phasor"`` with ``estimate="rp"``. Default: ``board.circuit``.
+    supply : Supply, optional
+        HV supply small-signal model. Default: ``board.supply``.
+    f : float, optional
+        Sensing frequency, Hz. Default: ``board.f``.
     method : {"phasor", "a1_exact", "a1", "a1_printed"}, default "phasor"
         Solver (see the module docstring and ``docs/solver-errors.md``).
     full : bool, default False
@@ -203,6 +205,9 @@ def solve_capacitance(
     estimate : {"rs", "rp"}, default "rs"
         With ``"phasor"``: ``"rs"`` assumes a lossless dielectric and estimates Rs;
         ``"rp"`` takes ``circuit.rs`` as known and estimates Rp and tan delta.
+    board : Board, str or path, optional
+        The set-up whose circuit, supply and tone fill what is not given (e.g. with
+        :func:`selfsense.demod.board_phasors`).
 
     Returns
     -------
@@ -232,6 +237,16 @@ def solve_capacitance(
     >>> round(solve_capacitance(12.0, complex(vm), c, s, 1e3) * 1e12, 6)
     470.0
     """
+    if board is not None:
+        from selfsense.board import resolve
+
+        bd = resolve(board)
+        circuit = bd.circuit if circuit is None else circuit
+        supply = bd.supply if supply is None else supply
+        f = bd.f if f is None else f
+    if circuit is None or supply is None or f is None:
+        name = "circuit" if circuit is None else "supply" if supply is None else "f"
+        raise ParameterError(f"solve_capacitance: {name} is needed (or a board)", parameter=name)
     args = (circuit, supply, float(f), str(method), str(estimate))
     a = as_array("vnet", vnet, np.complex128)
     b = as_array("vm", vm, np.complex128)

@@ -246,11 +246,12 @@ def phasors_from_codes(
     vm, vnet : ndarray of complex
         Chain-input phasors (V) of Vm and Vnet, one per window, referenced to sample 0.
     """
-    det = PhaseDetector(f, config.fs, window_length, hop, 2, "iq", window)
-    x = det.process(np.ascontiguousarray(codes))
-    if start:
-        x = x * np.exp(2j * np.pi * f * start / config.fs)
-    return _deembed(x, config, f)
+    from selfsense.demod import board_phasors
+
+    # the simulator writes (Vnet, Vm) whatever order the board's own stream has
+    board = config.board.replace(f=float(f), order="vnet,vm")
+    vnet, vm = board_phasors(codes, board, window_length, hop, window=window, start=start)
+    return vm, vnet
 
 
 def _deembed(x: np.ndarray, config: SimulationConfig, f: float) -> tuple[np.ndarray, np.ndarray]:
