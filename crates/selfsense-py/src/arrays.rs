@@ -10,6 +10,36 @@ use selfsense_core::CoreError;
 /// Inputs above this many samples are processed with the GIL released.
 pub const RELEASE_GIL_ABOVE: usize = 1 << 15;
 
+/// `f()`, detached from the interpreter (other Python threads run meanwhile) when the
+/// work, `n` samples, is above `above`; attached for small blocks, where detaching costs
+/// more than it frees.
+pub fn detached_above<T: Send>(
+    py: Python<'_>,
+    n: usize,
+    above: usize,
+    f: impl FnOnce() -> T + Send,
+) -> T {
+    if n > above {
+        py.detach(f)
+    } else {
+        f()
+    }
+}
+
+/// `obj` through `numpy.ascontiguousarray(obj, "float64")`; a failed conversion is
+/// `err(name, "{name}: {what}: {numpy's error}")`.
+pub fn contiguous_f64<'py>(
+    name: &str,
+    obj: &Bound<'py, PyAny>,
+    what: &str,
+    err: impl FnOnce(&str, String) -> PyErr,
+) -> PyResult<Bound<'py, PyAny>> {
+    obj.py()
+        .import("numpy")?
+        .call_method1("ascontiguousarray", (obj, "float64"))
+        .map_err(|e| err(name, format!("{name}: {what}: {e}")))
+}
+
 /// The supported sample dtypes, for messages.
 pub const DTYPES: &str = "int16, uint16, int32, uint32, float32, float64";
 

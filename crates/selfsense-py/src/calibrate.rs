@@ -1,5 +1,5 @@
 //! `CalibrationMap`: the core's calibration maps (polynomial, exponential, monotone cubic).
-use crate::arrays::RELEASE_GIL_ABOVE;
+use crate::arrays::{contiguous_f64, detached_above, RELEASE_GIL_ABOVE};
 use crate::error::IntoPyResult;
 use crate::error::{param_err, shape_err};
 use numpy::{PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
@@ -29,15 +29,9 @@ pub struct PyCalibrationMap {
 }
 
 fn vec_of(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
-    let np = obj.py().import("numpy")?;
-    let arr = np
-        .call_method1("ascontiguousarray", (obj, "float64"))
-        .map_err(|e| {
-            param_err(
-                name,
-                format!("{name}: cannot convert to a float64 array: {e}"),
-            )
-        })?;
+    let arr = contiguous_f64(name, obj, "cannot convert to a float64 array", |n, m| {
+        param_err(n, m)
+    })?;
     let arr = arr
         .call_method0("ravel")?
         .cast_into::<PyArrayDyn<f64>>()
@@ -108,11 +102,7 @@ impl PyCalibrationMap {
                 .as_slice_mut()
                 .map_err(|e| shape_err("x", e.to_string()))?;
             let inner = &self.inner;
-            if n > RELEASE_GIL_ABOVE {
-                py.detach(|| inner.eval_in_place(s)).py()?;
-            } else {
-                inner.eval_in_place(s).py()?;
-            }
+            detached_above(py, n, RELEASE_GIL_ABOVE, || inner.eval_in_place(s)).py()?;
         }
         Ok(arr.into_any())
     }

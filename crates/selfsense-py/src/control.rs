@@ -83,26 +83,16 @@ impl Series<'_> {
     }
 }
 
-fn series<'py>(
-    py: Python<'py>,
-    name: &str,
-    obj: Option<&Bound<'py, PyAny>>,
-    default: f64,
-) -> PyResult<Series<'py>> {
+fn series<'py>(name: &str, obj: Option<&Bound<'py, PyAny>>, default: f64) -> PyResult<Series<'py>> {
     let Some(obj) = obj.filter(|o| !o.is_none()) else {
         return Ok(Series::Scalar(default));
     };
     if let Ok(v) = obj.extract::<f64>() {
         return Ok(Series::Scalar(v));
     }
-    let arr = py
-        .import("numpy")?
-        .call_method1("ascontiguousarray", (obj, "float64"))
-        .map_err(|e| {
-            param_err(
-                name,
-                format!("{name}: cannot convert to a float64 array: {e}"),
-            )
+    let arr =
+        crate::arrays::contiguous_f64(name, obj, "cannot convert to a float64 array", |n, m| {
+            param_err(n, m)
         })?;
     let arr = arr
         .cast_into::<PyArray1<f64>>()
@@ -258,11 +248,11 @@ resumable_pymethods! {
                         .map_err(|_| shape_err("out", "out must be a 1-D float64 array"))
                 })
                 .transpose()?;
-            let y = series(py, "measurement", Some(measurement), f64::NAN)?;
-            let r = series(py, "setpoint", Some(setpoint), f64::NAN)?;
-            let ff = series(py, "feedforward", feedforward, 0.0)?;
+            let y = series("measurement", Some(measurement), f64::NAN)?;
+            let r = series("setpoint", Some(setpoint), f64::NAN)?;
+            let ff = series("feedforward", feedforward, 0.0)?;
             let dt0 = self.inner.lock(py).config().dt; // the configuration never changes
-            let dts = series(py, "dt", dt, dt0)?;
+            let dts = series("dt", dt, dt0)?;
             let n = y.len().ok_or_else(|| {
                 shape_err(
                     "measurement",

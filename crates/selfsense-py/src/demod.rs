@@ -1,5 +1,5 @@
 //! `PhaseDetector`: the streaming single-bin DFT demodulator.
-use crate::arrays::{with_frames, FramesSink, RELEASE_GIL_ABOVE};
+use crate::arrays::{detached_above, with_frames, FramesSink, RELEASE_GIL_ABOVE};
 use crate::error::IntoPyResult;
 use crate::error::{param_err, shape_err, type_err};
 use crate::shared::{resumable_pymethods, Shared};
@@ -474,11 +474,11 @@ impl<'py> FramesSink for Feed<'_, 'py> {
             let det = &mut *guard;
             let c = det.config().channels;
             let mut buf = vec![Complex64::new(0.0, 0.0); det.outputs_for(frames.len()) * c];
-            if frames.len() * c > RELEASE_GIL_ABOVE {
-                self.py.detach(|| det.process(frames, &mut buf)).py()?;
-            } else {
-                det.process(frames, &mut buf).py()?;
-            }
+            let n = frames.len() * c;
+            detached_above(self.py, n, RELEASE_GIL_ABOVE, || {
+                det.process(frames, &mut buf)
+            })
+            .py()?;
             (buf, c)
         };
         let m = buf.len() / c;

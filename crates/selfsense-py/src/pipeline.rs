@@ -1,5 +1,5 @@
 //! `Pipeline` and `PipelineBatch`: the fused real-time path, for one actuator or many.
-use crate::arrays::{with_frames, FramesSink, RELEASE_GIL_ABOVE};
+use crate::arrays::{detached_above, with_frames, FramesSink, RELEASE_GIL_ABOVE};
 use crate::board::{PyChain, PyCircuit, PySupply};
 use crate::calibrate::PyCalibrationMap;
 use crate::control::{parse_aw, pid_kwargs};
@@ -638,11 +638,11 @@ impl<'py> FramesSink for Feed<'_, 'py> {
             let mut guard = self.pipe.lock(self.py);
             let pipe = &mut *guard;
             let mut recs = records::buffer("x", pipe.windows_for(frames.len()))?;
-            if frames.len() * 2 > RELEASE_GIL_ABOVE {
-                self.py.detach(|| pipe.process(frames, &mut recs)).py()?;
-            } else {
-                pipe.process(frames, &mut recs).py()?;
-            }
+            let n = frames.len() * 2;
+            detached_above(self.py, n, RELEASE_GIL_ABOVE, || {
+                pipe.process(frames, &mut recs)
+            })
+            .py()?;
             recs
         };
         records::to_array(self.py, "x", &recs)

@@ -1,5 +1,5 @@
 //! `Simulator`: the time-domain simulator of the self-sensing set-up (conversions only).
-use crate::arrays::RELEASE_GIL_ABOVE;
+use crate::arrays::{contiguous_f64, detached_above, RELEASE_GIL_ABOVE};
 use crate::error::IntoPyResult;
 use crate::error::{param_err, shape_err, type_err, unknown_name};
 use crate::shared::Shared;
@@ -259,15 +259,12 @@ fn arg<'py>(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<Arg<'py>> {
     if let Ok(v) = obj.extract::<f64>() {
         return Ok(Arg::Const(v));
     }
-    let np = obj.py().import("numpy")?;
-    let a = np
-        .call_method1("ascontiguousarray", (obj, "float64"))
-        .map_err(|e| {
-            type_err(
-                name,
-                format!("{name}: expected a number or a 1-D float array: {e}"),
-            )
-        })?;
+    let a = contiguous_f64(
+        name,
+        obj,
+        "expected a number or a 1-D float array",
+        |n, m| type_err(n, m),
+    )?;
     let a = a
         .cast_into::<PyArray1<f64>>()
         .map_err(|_| shape_err(name, format!("{name} must be a number or 1-D")))?;
@@ -390,11 +387,9 @@ impl PySimulator {
                 rec.vg = it.next().map(|v| v.as_mut_slice());
                 rec.q = it.next().map(|v| v.as_mut_slice());
             }
-            if n > RELEASE_GIL_ABOVE / 8 {
-                py.detach(|| inner.process(n, &inputs, &mut codes, &mut rec))
-            } else {
+            detached_above(py, n, RELEASE_GIL_ABOVE / 8, || {
                 inner.process(n, &inputs, &mut codes, &mut rec)
-            }
+            })
         };
         drop(guard);
         result.py()?;
