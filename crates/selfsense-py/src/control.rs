@@ -1,10 +1,10 @@
 //! `Pid`, `LowPass1`, `Biquad`: the loop's controllers, streaming and block-wise.
 use crate::error::IntoPyResult;
 use crate::error::{param_err, shape_err};
-use crate::shared::{resumable_pymethods, Shared};
+use crate::shared::{resumable_pymethods, NewArgs, Shared};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyTuple};
+use pyo3::types::PyDict;
 use selfsense_core::control::{AntiWindup, Biquad, LowPass1, Pid, PidConfig};
 
 /// PID controller (parallel form, derivative on measurement, filtered derivative).
@@ -126,6 +126,17 @@ resumable_pymethods! {
         /// StateError (a SelfsenseError and ValueError)
         ///     Not a checkpoint, corrupted, another version or kind, other parameters, or
         ///     non-finite values; the controller is then left unchanged.
+    },
+    delegate: {
+        /// The integral term (settable, clamped to the integral limits).
+        #[getter]
+        fn integral() -> f64;
+        #[setter]
+        fn set_integral(v: f64);
+        /// Switch to automatic mode (bumpless).
+        fn set_auto();
+        /// Forget the state (integral, derivative, last output).
+        fn reset();
     },
     impl PyPid {
         #[new]
@@ -303,17 +314,6 @@ resumable_pymethods! {
             self.inner.lock(py).last().flags
         }
 
-        /// The integral term (settable, clamped to the integral limits).
-        #[getter]
-        fn get_integral(&self, py: Python<'_>) -> f64 {
-            self.inner.lock(py).integral()
-        }
-
-        #[setter]
-        fn set_integral(&self, py: Python<'_>, v: f64) {
-            self.inner.lock(py).set_integral(v)
-        }
-
         /// Switch to manual mode with output ``u`` (the integral tracks: bumpless return).
         fn set_manual(&self, py: Python<'_>, u: f64) -> PyResult<()> {
             if !u.is_finite() {
@@ -323,27 +323,14 @@ resumable_pymethods! {
             Ok(())
         }
 
-        /// Switch to automatic mode (bumpless).
-        fn set_auto(&self, py: Python<'_>) {
-            self.inner.lock(py).set_auto()
-        }
-
         /// ``True`` in manual mode.
         #[getter]
         fn manual(&self, py: Python<'_>) -> bool {
             self.inner.lock(py).is_manual()
         }
 
-        /// Forget the state (integral, derivative, last output).
-        fn reset(&self, py: Python<'_>) {
-            self.inner.lock(py).reset()
-        }
-
         /// Pickle support: the constructor's arguments.
-        fn __getnewargs_ex__<'py>(
-            &self,
-            py: Python<'py>,
-        ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> NewArgs<'py> {
             let c = *self.inner.lock(py).config();
             let kw = pid_kwargs(py, &c)?;
             Ok(((c.kp, c.ki, c.kd, c.dt).into_pyobject(py)?, kw))
@@ -520,6 +507,24 @@ resumable_pymethods! {
         /// StateError (a SelfsenseError and ValueError)
         ///     The checkpoint is refused (the filter is left unchanged).
     },
+    delegate: {
+        /// Current output (settable: start from a value instead of the first sample).
+        #[getter]
+        fn value() -> f64;
+        #[setter]
+        fn set_value(y: f64);
+        /// Corner frequency, Hz.
+        #[getter]
+        fn cutoff() -> f64;
+        /// Fixed step, s.
+        #[getter]
+        fn dt() -> f64;
+        /// Forget the state.
+        fn reset();
+    },
+    process: {
+        /// Filter a block (float64 array), continuing the state; returns a new array.
+    },
     impl PyLowPass1 {
         #[new]
         fn new(cutoff: f64, dt: f64) -> PyResult<Self> {
@@ -538,51 +543,8 @@ resumable_pymethods! {
             }
         }
 
-        /// Filter a block (float64 array), continuing the state; returns a new array.
-        fn process<'py>(
-            &self,
-            py: Python<'py>,
-            x: &Bound<'py, PyAny>,
-        ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-            // convert first: no Python code runs while the lock is held
-            let mut v = crate::arrays::vector::<f64>("x", x)?.as_array().to_vec();
-            self.inner.lock(py).process(&mut v);
-            Ok(PyArray1::from_vec(py, v))
-        }
-
-        /// Current output (settable: start from a value instead of the first sample).
-        #[getter]
-        fn get_value(&self, py: Python<'_>) -> f64 {
-            self.inner.lock(py).value()
-        }
-
-        #[setter]
-        fn set_value(&self, py: Python<'_>, y: f64) {
-            self.inner.lock(py).set_value(y)
-        }
-
-        /// Corner frequency, Hz.
-        #[getter]
-        fn cutoff(&self, py: Python<'_>) -> f64 {
-            self.inner.lock(py).cutoff()
-        }
-
-        /// Fixed step, s.
-        #[getter]
-        fn dt(&self, py: Python<'_>) -> f64 {
-            self.inner.lock(py).dt()
-        }
-
-        /// Forget the state.
-        fn reset(&self, py: Python<'_>) {
-            self.inner.lock(py).reset()
-        }
-
         /// Pickle support: the constructor's arguments.
-        fn __getnewargs_ex__<'py>(
-            &self,
-            py: Python<'py>,
-        ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> NewArgs<'py> {
             let f = *self.inner.lock(py);
             Ok(((f.cutoff(), f.dt()).into_pyobject(py)?, PyDict::new(py)))
         }
@@ -634,6 +596,18 @@ resumable_pymethods! {
         /// StateError (a SelfsenseError and ValueError)
         ///     The checkpoint is refused (the filter is left unchanged).
     },
+    delegate: {
+        /// ``(b, a)``: ``(b0, b1, b2)`` and ``(a1, a2)``.
+        #[getter]
+        fn coefficients() -> ([f64; 3], [f64; 2]);
+        /// One sample.
+        fn step(x: f64) -> f64;
+        /// Zero the state.
+        fn reset();
+    },
+    process: {
+        /// Filter a block (float64 array), continuing the state; returns a new array.
+    },
     impl PyBiquad {
         #[new]
         fn new(b: [f64; 3], a: [f64; 2]) -> PyResult<Self> {
@@ -674,39 +648,8 @@ resumable_pymethods! {
             })
         }
 
-        /// ``(b, a)``: ``(b0, b1, b2)`` and ``(a1, a2)``.
-        #[getter]
-        fn coefficients(&self, py: Python<'_>) -> ([f64; 3], [f64; 2]) {
-            self.inner.lock(py).coefficients()
-        }
-
-        /// One sample.
-        fn step(&self, py: Python<'_>, x: f64) -> f64 {
-            self.inner.lock(py).step(x)
-        }
-
-        /// Filter a block (float64 array), continuing the state; returns a new array.
-        fn process<'py>(
-            &self,
-            py: Python<'py>,
-            x: &Bound<'py, PyAny>,
-        ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-            // convert first: no Python code runs while the lock is held
-            let mut v = crate::arrays::vector::<f64>("x", x)?.as_array().to_vec();
-            self.inner.lock(py).process(&mut v);
-            Ok(PyArray1::from_vec(py, v))
-        }
-
-        /// Zero the state.
-        fn reset(&self, py: Python<'_>) {
-            self.inner.lock(py).reset()
-        }
-
         /// Pickle support: the constructor's arguments (the normalised coefficients).
-        fn __getnewargs_ex__<'py>(
-            &self,
-            py: Python<'py>,
-        ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> NewArgs<'py> {
             let (b, a) = self.inner.lock(py).coefficients();
             Ok(((b, a).into_pyobject(py)?, PyDict::new(py)))
         }

@@ -2,7 +2,7 @@
 use crate::arrays::{detached_above, with_frames, FramesSink, RELEASE_GIL_ABOVE};
 use crate::error::IntoPyResult;
 use crate::error::{param_err, shape_err, type_err};
-use crate::shared::{resumable_pymethods, Shared};
+use crate::shared::{resumable_pymethods, NewArgs, Shared};
 use numpy::{Complex64, PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString, PyTuple};
@@ -202,6 +202,16 @@ resumable_pymethods! {
         ///     differently configured detector, or inconsistent values; the detector is then
         ///     left unchanged.
     },
+    delegate: {
+        /// Forget the stream: the next sample fed is sample 0 again.
+        fn reset();
+        /// Samples (per channel) fed so far.
+        #[getter]
+        fn samples_seen() -> u64;
+        /// Windows emitted so far.
+        #[getter]
+        fn windows_emitted() -> u64;
+    },
     impl PyPhaseDetector {
         #[new]
         #[pyo3(signature = (f, fs, window_length, hop=None, channels=None, algorithm=None, window=None))]
@@ -357,23 +367,6 @@ resumable_pymethods! {
             })
         }
 
-        /// Forget the stream: the next sample fed is sample 0 again.
-        fn reset(&self, py: Python<'_>) {
-            self.inner.lock(py).reset();
-        }
-
-        /// Samples (per channel) fed so far.
-        #[getter]
-        fn samples_seen(&self, py: Python<'_>) -> u64 {
-            self.inner.lock(py).samples_seen()
-        }
-
-        /// Windows emitted so far.
-        #[getter]
-        fn windows_emitted(&self, py: Python<'_>) -> u64 {
-            self.inner.lock(py).windows_emitted()
-        }
-
         /// Sensing frequency, Hz.
         #[getter]
         fn f(&self, py: Python<'_>) -> f64 {
@@ -417,10 +410,7 @@ resumable_pymethods! {
         }
 
         /// Pickle support: the constructor's arguments.
-        fn __getnewargs_ex__<'py>(
-            &self,
-            py: Python<'py>,
-        ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> NewArgs<'py> {
             let c = self.cfg(py);
             let window = match &self.weights {
                 Some(w) => PyArray1::from_slice(py, w).into_any(),

@@ -8,7 +8,7 @@ use crate::error::refused;
 use crate::error::IntoPyResult;
 use crate::error::{param_err, shape_err, type_err};
 use crate::records::{self, Row};
-use crate::shared::{resumable_pymethods, state_arg, to_bytes, Options, Shared};
+use crate::shared::{resumable_pymethods, state_arg, to_bytes, NewArgs, Options, Shared};
 use crate::solve::parse_method;
 use numpy::{PyArray1, PyArrayDescr, PyArrayDyn, PyArrayMethods, PyReadonlyArray3};
 use pyo3::prelude::*;
@@ -336,6 +336,21 @@ resumable_pymethods! {
         ///     differently configured pipeline, or inconsistent or non-finite component
         ///     states; every component is checked first, so the pipeline is then unchanged.
     },
+    delegate: {
+        /// HV command on the supply, V, for pipelines without a controller (the health
+        /// monitor's 0 V baseline uses it; NaN: unknown).
+        #[getter]
+        fn drive() -> f64;
+        #[setter]
+        fn set_drive(v: f64);
+        /// Windows that feeding ``n`` more samples completes.
+        fn windows_for(n: usize) -> usize;
+        /// Number of sensing tones.
+        #[getter]
+        fn tones() -> usize;
+        /// Forget the stream and the loop state.
+        fn reset();
+    },
     impl PyPipeline {
         #[new]
         #[pyo3(signature = (f, fs, window_length, hop=None, *, circuit, supply, method="phasor", estimate="rs",
@@ -447,18 +462,6 @@ resumable_pymethods! {
                 recs
             };
             records::to_array(py, "n", &recs)
-        }
-
-        /// HV command on the supply, V, for pipelines without a controller (the health
-        /// monitor's 0 V baseline uses it; NaN: unknown).
-        #[getter]
-        fn get_drive(&self, py: Python<'_>) -> f64 {
-            self.inner.lock(py).drive()
-        }
-
-        #[setter]
-        fn set_drive(&self, py: Python<'_>, v: f64) {
-            self.inner.lock(py).set_drive(v)
         }
 
         /// ``True`` while the health monitor holds the loop in its safe state.
@@ -577,33 +580,14 @@ resumable_pymethods! {
             records::to_scalar(py, &rec)
         }
 
-        /// Windows that feeding ``n`` more samples completes.
-        fn windows_for(&self, py: Python<'_>, n: usize) -> usize {
-            self.inner.lock(py).windows_for(n)
-        }
-
-        /// Number of sensing tones.
-        #[getter]
-        fn tones(&self, py: Python<'_>) -> usize {
-            self.inner.lock(py).tones()
-        }
-
         /// Samples fed so far.
         #[getter]
         fn samples_seen(&self, py: Python<'_>) -> u64 {
             self.inner.lock(py).detector().samples_seen()
         }
 
-        /// Forget the stream and the loop state.
-        fn reset(&self, py: Python<'_>) {
-            self.inner.lock(py).reset()
-        }
-
         /// Pickle support: the constructor's arguments.
-        fn __getnewargs_ex__<'py>(
-            &self,
-            py: Python<'py>,
-        ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> NewArgs<'py> {
             self.args.to_python(py)
         }
 

@@ -139,16 +139,63 @@ impl<'py> Options<'py> {
 ///
 /// `"Pid"` names the object in refusals (`"Pid.restore: ..."`); the doc comments become
 /// the docstrings of `checkpoint` and `restore`.
+///
+/// Two optional sections, before `impl`, write out the methods that only take the lock:
+///
+/// ```ignore
+///     delegate: {
+///         /// Corner frequency, Hz.
+///         #[getter]
+///         fn cutoff() -> f64;
+///         #[setter]
+///         fn set_value(y: f64);
+///     },
+///     process: { /// Filter a block ... },
+/// ```
+///
+/// `delegate`: each `fn name(arg: T) -> R;` (argument and result optional, attributes
+/// and docs kept) becomes `fn name(&self, py, arg: T) -> R` returning
+/// `self.inner.lock(py).name(arg)`. `process`: a `process(x)` that filters a float64 copy
+/// of `x` in place with the object's own `process(&mut [f64])` and returns it, with the
+/// docs given.
 macro_rules! resumable_pymethods {
     (
         $what:literal,
         checkpoint: { $(#[$cdoc:meta])* },
         restore: { $(#[$rdoc:meta])* },
+        $(delegate: {
+            $(
+                $(#[$dmeta:meta])*
+                fn $dname:ident($($darg:ident: $daty:ty)?) $(-> $dret:ty)?;
+            )*
+        },)?
+        $(process: { $(#[$pdoc:meta])* },)?
         impl $ty:ident { $($body:tt)* }
     ) => {
         #[pymethods]
         impl $ty {
             $($body)*
+
+            $($(
+                $(#[$dmeta])*
+                fn $dname(&self, py: Python<'_> $(, $darg: $daty)?) $(-> $dret)? {
+                    self.inner.lock(py).$dname($($darg)?)
+                }
+            )*)?
+
+            $(
+                $(#[$pdoc])*
+                fn process<'py>(
+                    &self,
+                    py: Python<'py>,
+                    x: &Bound<'py, PyAny>,
+                ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+                    // convert first: no Python code runs while the lock is held
+                    let mut v = crate::arrays::vector::<f64>("x", x)?.as_array().to_vec();
+                    self.inner.lock(py).process(&mut v);
+                    Ok(numpy::PyArray1::from_vec(py, v))
+                }
+            )?
 
             $(#[$cdoc])*
             fn checkpoint<'py>(&self, py: Python<'py>) -> Bound<'py, pyo3::types::PyBytes> {
@@ -173,3 +220,6 @@ macro_rules! resumable_pymethods {
     };
 }
 pub(crate) use resumable_pymethods;
+
+/// What `__getnewargs_ex__` returns: the constructor's positional and keyword arguments.
+pub type NewArgs<'py> = PyResult<(Bound<'py, pyo3::types::PyTuple>, Bound<'py, PyDict>)>;

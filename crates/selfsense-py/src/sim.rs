@@ -263,7 +263,7 @@ fn arg<'py>(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<Arg<'py>> {
         name,
         obj,
         "expected a number or a 1-D float array",
-        |n, m| type_err(n, m),
+        type_err,
     )?;
     let a = a
         .cast_into::<PyArray1<f64>>()
