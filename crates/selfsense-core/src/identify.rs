@@ -930,27 +930,24 @@ mod tests {
         let mut cov = [0.0; 18];
         let (mut it, mut held, mut st) = ([0u32; 2], [0u8; 2], [0u8; 2]);
         let (mut a, mut b, mut c, mut d) = ([0.0; 2], [0.0; 2], [0.0; 2], [0.0; 2]);
-        let out = FitOutput {
-            rs: &mut a,
-            ca: &mut b,
-            g: &mut c,
-            cov: &mut cov,
-            chi2: &mut d,
-            iterations: &mut it,
-            held: &mut held,
-            status: &mut st,
-        };
+        // the outputs, with `rs` as given (the other slices are the same each time)
+        macro_rules! out {
+            ($rs:expr) => {
+                FitOutput {
+                    rs: $rs,
+                    ca: &mut b,
+                    g: &mut c,
+                    cov: &mut cov,
+                    chi2: &mut d,
+                    iterations: &mut it,
+                    held: &mut held,
+                    status: &mut st,
+                }
+            };
+        }
+        let out = out!(&mut a);
         assert_eq!(id.fit_windows(&z, None, out).unwrap_err().parameter(), "zt");
-        let out = FitOutput {
-            rs: &mut v,
-            ca: &mut b,
-            g: &mut c,
-            cov: &mut cov,
-            chi2: &mut d,
-            iterations: &mut it,
-            held: &mut held,
-            status: &mut st,
-        };
+        let out = out!(&mut v);
         assert_eq!(
             id.fit_windows(&z[..4], Some(&[1.0; 3]), out)
                 .unwrap_err()
