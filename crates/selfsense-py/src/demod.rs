@@ -212,6 +212,23 @@ resumable_pymethods! {
         #[getter]
         fn windows_emitted() -> u64;
     },
+    config: {
+        /// Sensing frequency, Hz.
+        #[getter]
+        fn f() -> f64 = f;
+        /// Sample rate, Hz.
+        #[getter]
+        fn fs() -> f64 = fs;
+        /// Window length, samples.
+        #[getter]
+        fn window_length() -> usize = window_len;
+        /// Hop between window starts, samples.
+        #[getter]
+        fn hop() -> usize = hop;
+        /// Number of channels.
+        #[getter]
+        fn channels() -> usize = channels;
+    },
     impl PyPhaseDetector {
         #[new]
         #[pyo3(signature = (f, fs, window_length, hop=None, channels=None, algorithm=None, window=None))]
@@ -365,36 +382,6 @@ resumable_pymethods! {
                     format!("k = {k} is out of range: k * hop must be below 2^64"),
                 )
             })
-        }
-
-        /// Sensing frequency, Hz.
-        #[getter]
-        fn f(&self, py: Python<'_>) -> f64 {
-            self.cfg(py).f
-        }
-
-        /// Sample rate, Hz.
-        #[getter]
-        fn fs(&self, py: Python<'_>) -> f64 {
-            self.cfg(py).fs
-        }
-
-        /// Window length, samples.
-        #[getter]
-        fn window_length(&self, py: Python<'_>) -> usize {
-            self.cfg(py).window_len
-        }
-
-        /// Hop between window starts, samples.
-        #[getter]
-        fn hop(&self, py: Python<'_>) -> usize {
-            self.cfg(py).hop
-        }
-
-        /// Number of channels.
-        #[getter]
-        fn channels(&self, py: Python<'_>) -> usize {
-            self.cfg(py).channels
         }
 
         /// ``"iq"`` or ``"goertzel"``.

@@ -140,7 +140,7 @@ impl<'py> Options<'py> {
 /// `"Pid"` names the object in refusals (`"Pid.restore: ..."`); the doc comments become
 /// the docstrings of `checkpoint` and `restore`.
 ///
-/// Two optional sections, before `impl`, write out the methods that only take the lock:
+/// Three optional sections, before `impl`, write out the methods that only take the lock:
 ///
 /// ```ignore
 ///     delegate: {
@@ -150,12 +150,19 @@ impl<'py> Options<'py> {
 ///         #[setter]
 ///         fn set_value(y: f64);
 ///     },
+///     config: {
+///         /// Sample rate, Hz.
+///         #[getter]
+///         fn fs() -> f64 = fs;
+///     },
 ///     process: { /// Filter a block ... },
 /// ```
 ///
 /// `delegate`: each `fn name(arg: T) -> R;` (argument and result optional, attributes
 /// and docs kept) becomes `fn name(&self, py, arg: T) -> R` returning
-/// `self.inner.lock(py).name(arg)`. `process`: a `process(x)` that filters a float64 copy
+/// `self.inner.lock(py).name(arg)`. `config`: each `fn name() -> T = field;` becomes
+/// `fn name(&self, py) -> T` returning `self.cfg(py).field` (the class has a `cfg(py)`
+/// giving its configuration). `process`: a `process(x)` that filters a float64 copy
 /// of `x` in place with the object's own `process(&mut [f64])` and returns it, with the
 /// docs given.
 macro_rules! resumable_pymethods {
@@ -169,6 +176,12 @@ macro_rules! resumable_pymethods {
                 fn $dname:ident($($darg:ident: $daty:ty)?) $(-> $dret:ty)?;
             )*
         },)?
+        $(config: {
+            $(
+                $(#[$cmeta:meta])*
+                fn $cname:ident() -> $cty:ty = $cfield:ident;
+            )*
+        },)?
         $(process: { $(#[$pdoc:meta])* },)?
         impl $ty:ident { $($body:tt)* }
     ) => {
@@ -180,6 +193,13 @@ macro_rules! resumable_pymethods {
                 $(#[$dmeta])*
                 fn $dname(&self, py: Python<'_> $(, $darg: $daty)?) $(-> $dret)? {
                     self.inner.lock(py).$dname($($darg)?)
+                }
+            )*)?
+
+            $($(
+                $(#[$cmeta])*
+                fn $cname(&self, py: Python<'_>) -> $cty {
+                    self.cfg(py).$cfield
                 }
             )*)?
 
