@@ -6,18 +6,12 @@ use crate::chain::{Adc, Chain};
 use std::vec;
 use std::vec::Vec;
 
+/// The seed board's chain with a `bits`-bit ADC.
 fn chain(bits: u32) -> Chain {
+    let seed = Chain::seed_board();
     Chain {
-        gain: 1.0,
-        attenuation: 0.1,
-        cutoff: 10e3,
-        q: core::f64::consts::FRAC_1_SQRT_2,
-        offset: 1.25,
-        adc: Adc {
-            bits,
-            v_min: 0.0,
-            v_max: 2.5,
-        },
+        adc: Adc { bits, ..seed.adc },
+        ..seed
     }
 }
 
