@@ -154,7 +154,13 @@ impl Coeffs {
     /// Zener region of `v`: -1, 0 or +1.
     #[inline(always)]
     pub fn region(&self, v: f64) -> f64 {
-        zener_region(v, self.zv)
+        if v > self.zv {
+            1.0
+        } else if v < -self.zv {
+            -1.0
+        } else {
+            0.0
+        }
     }
 
     /// Zener current at `v`.
@@ -351,19 +357,6 @@ impl Coeffs {
         } else {
             None
         }
-    }
-}
-
-/// Region of a Zener clamp with knee `zv` at voltage `v`: +1 above `zv`, -1 below `-zv`,
-/// 0 between.
-#[inline(always)]
-fn zener_region(v: f64, zv: f64) -> f64 {
-    if v > zv {
-        1.0
-    } else if v < -zv {
-        -1.0
-    } else {
-        0.0
     }
 }
 
@@ -588,7 +581,15 @@ impl Stepper {
                 return x;
             }
         }
-        let region = |v: f64| zener_region(v, self.zv);
+        let region = |v: f64| {
+            if v > self.zv {
+                1.0
+            } else if v < -self.zv {
+                -1.0
+            } else {
+                0.0
+            }
+        };
         let mut reg = region(guess);
         let mut x = self.solve_region(c, gp, b, reg, vac);
         for _ in 0..3 {
