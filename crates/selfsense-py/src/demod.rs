@@ -1,8 +1,8 @@
 //! `PhaseDetector`: the streaming single-bin DFT demodulator.
-use crate::arrays::{with_frames, FramesSink, RELEASE_GIL_ABOVE};
+use crate::arrays::{detached_above, with_frames, FramesSink, RELEASE_GIL_ABOVE};
 use crate::error::IntoPyResult;
 use crate::error::{param_err, shape_err, type_err};
-use crate::shared::{resumable_pymethods, Shared};
+use crate::shared::{resumable_pymethods, NewArgs, Shared};
 use numpy::{Complex64, PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString, PyTuple};
@@ -202,6 +202,33 @@ resumable_pymethods! {
         ///     differently configured detector, or inconsistent values; the detector is then
         ///     left unchanged.
     },
+    delegate: {
+        /// Forget the stream: the next sample fed is sample 0 again.
+        fn reset();
+        /// Samples (per channel) fed so far.
+        #[getter]
+        fn samples_seen() -> u64;
+        /// Windows emitted so far.
+        #[getter]
+        fn windows_emitted() -> u64;
+    },
+    config: {
+        /// Sensing frequency, Hz.
+        #[getter]
+        fn f() -> f64 = f;
+        /// Sample rate, Hz.
+        #[getter]
+        fn fs() -> f64 = fs;
+        /// Window length, samples.
+        #[getter]
+        fn window_length() -> usize = window_len;
+        /// Hop between window starts, samples.
+        #[getter]
+        fn hop() -> usize = hop;
+        /// Number of channels.
+        #[getter]
+        fn channels() -> usize = channels;
+    },
     impl PyPhaseDetector {
         #[new]
         #[pyo3(signature = (f, fs, window_length, hop=None, channels=None, algorithm=None, window=None))]
@@ -357,53 +384,6 @@ resumable_pymethods! {
             })
         }
 
-        /// Forget the stream: the next sample fed is sample 0 again.
-        fn reset(&self, py: Python<'_>) {
-            self.inner.lock(py).reset();
-        }
-
-        /// Samples (per channel) fed so far.
-        #[getter]
-        fn samples_seen(&self, py: Python<'_>) -> u64 {
-            self.inner.lock(py).samples_seen()
-        }
-
-        /// Windows emitted so far.
-        #[getter]
-        fn windows_emitted(&self, py: Python<'_>) -> u64 {
-            self.inner.lock(py).windows_emitted()
-        }
-
-        /// Sensing frequency, Hz.
-        #[getter]
-        fn f(&self, py: Python<'_>) -> f64 {
-            self.cfg(py).f
-        }
-
-        /// Sample rate, Hz.
-        #[getter]
-        fn fs(&self, py: Python<'_>) -> f64 {
-            self.cfg(py).fs
-        }
-
-        /// Window length, samples.
-        #[getter]
-        fn window_length(&self, py: Python<'_>) -> usize {
-            self.cfg(py).window_len
-        }
-
-        /// Hop between window starts, samples.
-        #[getter]
-        fn hop(&self, py: Python<'_>) -> usize {
-            self.cfg(py).hop
-        }
-
-        /// Number of channels.
-        #[getter]
-        fn channels(&self, py: Python<'_>) -> usize {
-            self.cfg(py).channels
-        }
-
         /// ``"iq"`` or ``"goertzel"``.
         #[getter]
         fn algorithm(&self, py: Python<'_>) -> &'static str {
@@ -417,10 +397,7 @@ resumable_pymethods! {
         }
 
         /// Pickle support: the constructor's arguments.
-        fn __getnewargs_ex__<'py>(
-            &self,
-            py: Python<'py>,
-        ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> NewArgs<'py> {
             let c = self.cfg(py);
             let window = match &self.weights {
                 Some(w) => PyArray1::from_slice(py, w).into_any(),
@@ -474,11 +451,11 @@ impl<'py> FramesSink for Feed<'_, 'py> {
             let det = &mut *guard;
             let c = det.config().channels;
             let mut buf = vec![Complex64::new(0.0, 0.0); det.outputs_for(frames.len()) * c];
-            if frames.len() * c > RELEASE_GIL_ABOVE {
-                self.py.detach(|| det.process(frames, &mut buf)).py()?;
-            } else {
-                det.process(frames, &mut buf).py()?;
-            }
+            let n = frames.len() * c;
+            detached_above(self.py, n, RELEASE_GIL_ABOVE, || {
+                det.process(frames, &mut buf)
+            })
+            .py()?;
             (buf, c)
         };
         let m = buf.len() / c;
