@@ -29,7 +29,7 @@ TOL_RMS = 5e-3
 
 
 def netlist(
-    net: sim.Network,
+    net: sim.Board,
     f: float,
     amp: float,
     ca_expr: str,
@@ -38,26 +38,29 @@ def netlist(
     t_step: float,
     rp: float,
 ) -> str:
+    c, sp = net.circuit, net.supply
     zener = ""
-    if math.isfinite(net.zener_v):
-        zv, zr = net.zener_v, net.zener_r
+    if math.isfinite(net.clamp.v):
+        zv, zr = net.clamp.v, net.clamp.r
         zener = (
             f"Bz j 0 I = V(j) > {zv} ? (V(j)-{zv})/{zr} : (V(j) < -{zv} ? (V(j)+{zv})/{zr} : 0)\n"
         )
     rp_line = f"Rp a o {rp}\n" if math.isfinite(rp) else ""
+    if math.isfinite(sp.r_source):  # the HV source's own output resistance
+        rp_line += f"Rsrc o h {sp.r_source}\n"
     return f"""* selfsense simulator cross-check
 Vg g 0 SIN(0 {amp} {f} 0 0 90)
-Rm g j {net.rm}
-Ct j 0 {net.ct}
-{zener}Rs j a {net.rs}
+Rm g j {c.rm}
+Ct j 0 {c.ct}
+{zener}Rs j a {c.rs}
 Bq qa 0 V = ({ca_expr}) * (V(a)-V(o))
 Vsense qa qb 0
 C1 qb 0 1
 Fca a o Vsense 1
 {rp_line}{hv_src}
-Rpp o h {net.rpp}
-Rps o c {net.rps}
-Cf c h {net.cf}
+Rpp o h {sp.rpp}
+Rps o c {sp.rps}
+Cf c h {sp.cf}
 .options reltol=1e-6 abstol=1e-15 vntol=1e-9 method=gear
 .control
 set filetype=ascii
@@ -122,7 +125,7 @@ def test_varying_capacitance_under_kilovolts_with_clamp_matches_ngspice(tmp_path
         0, 1000, t_step, t_step + 3e-6
     )
     run = sim.simulate(cfg, 40e-3, ca=ca, rp=rp, command=cmd, record=True, settle=False)
-    assert np.max(np.abs(run.internals["vj"])) > net.zener_v  # the clamp was exercised
+    assert np.max(np.abs(run.internals["vj"])) > net.clamp.v  # the clamp was exercised
     err = compare(t_sp, vm_sp, run, 1e-3)
     # and around the step alone
     win = (run.t >= t_step - 1e-4) & (run.t <= t_step + 2e-4)
