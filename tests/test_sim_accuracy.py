@@ -92,7 +92,7 @@ def test_exact_tones(fs, f, m):
     x = demodulate(run.internals["vm"], f, fs, 20 * per)[0, 0]
     want = sim.ac_solution(cfg.board, f, 470e-12, rp=2e9, vnet=12.0)["vm"]
     assert abs(x / want - 1) < 1e-11
-    vm, _ = sim.phasors_from_codes(run.codes, cfg, f, 10 * per, window="rect")
+    _, vm = sim.phasors_from_codes(run.codes, cfg, f, 10 * per, window="rect")
     err = np.max(np.abs(vm[1:] / want - 1))
     pred = sim.CHAIN_ERROR_CONSTANT * (2 * math.pi * f / (fs * m)) ** 3
     assert 0.3 * pred < err < 3 * pred, (err, pred)
@@ -107,7 +107,7 @@ def test_auto_substeps_meets_its_target():
             per = int(round(fs / f))
             run = sim.simulate(cfg, 20 * per / fs, ca=470e-12, rp=2e9, record=True)
             want = sim.ac_solution(cfg.board, f, 470e-12, rp=2e9, vnet=12.0)["vm"]
-            vm, _ = sim.phasors_from_codes(run.codes, cfg, f, 10 * per, window="rect")
+            _, vm = sim.phasors_from_codes(run.codes, cfg, f, 10 * per, window="rect")
             err = np.max(np.abs(vm[1:] / want - 1))
             assert err < 4e-5, (fs, f, exact, cfg.resolved_substeps, err)
     # with exact tones the paper's and the upgrade's configurations need one substep
@@ -123,7 +123,7 @@ def test_adc_codes_match_chain_response():
     # through the chain (INA, 10:1, 10 kHz Butterworth, +1.25 V, 24-bit ADC) and back
     cfg = hi_res(sim.seed_board(substeps=10))
     run = sim.simulate(cfg, 0.02, ca=200e-12)
-    vm, vnet = sim.phasors_from_codes(run.codes, cfg, 1e3, 400, window="rect")
+    vnet, vm = sim.phasors_from_codes(run.codes, cfg, 1e3, 400, window="rect")
     want = sim.ac_solution(cfg.board, 1e3, 200e-12, vnet=12.0)["vm"]
     assert np.max(np.abs(vm / want - 1)) < 3e-5
     assert np.max(np.abs(vnet / 12.0 - 1)) < 1e-5

@@ -28,7 +28,7 @@ import pytest
 from selfsense import sim
 
 
-def exact_solve(vm, vnet, f, network, rs=None):
+def exact_solve(vnet, vm, f, network, rs=None):
     """Ca from de-embedded phasors, exact complex solve (design notes §2), lossless Ca."""
     w = 2 * np.pi * f
     c = network.circuit

@@ -25,7 +25,7 @@ def errors(
     run = sim.simulate(cfg, 20 * per / fs, ca=ca, rp=rp, record=True)
     want = sim.ac_solution(cfg.board, f, ca, rp=rp, vnet=12.0)["vm"]
     x = demodulate(run.internals["vm"], f, fs, 20 * per)[0, 0]
-    vm, _ = sim.phasors_from_codes(run.codes, cfg, f, 10 * per, window="rect")
+    _, vm = sim.phasors_from_codes(run.codes, cfg, f, 10 * per, window="rect")
     return abs(x / want - 1), float(np.max(np.abs(vm[1:] / want - 1)))
 
 

@@ -38,15 +38,15 @@ def build_pipeline(
     board: Any = None,
     circuit: Any = None,
     supply: Any = None,
-    method: str = "phasor",
-    estimate: str = "rs",
+    method: str | None = None,
+    estimate: str | None = None,
     chain_vnet: Any = None,
     chain_vm: Any = None,
     calibration: Any = None,
     filter_cutoff: float | None = None,
     pid: Mapping[str, Any] | None = None,
-    algorithm: str = "iq",
-    window: str | tuple[str, float] = "rect",
+    algorithm: str | None = None,
+    window: str | tuple[str, float] | None = None,
     extra_tones: tuple[float, ...] = (),
     health: Any = None,
 ) -> Pipeline:
@@ -73,10 +73,10 @@ def build_pipeline(
         a board.
     supply : selfsense.Supply, optional
         The HV supply's output network (ohm, ohm, farad). Required without a board.
-    method : {"phasor", "a1_exact", "a1", "a1_printed"}
-        Capacitance solver.
-    estimate : {"rs", "rp"}
-        Second unknown of the phasor solve.
+    method : {"phasor", "a1_exact", "a1", "a1_printed"}, optional
+        Capacitance solver (the core's default: ``"phasor"``).
+    estimate : {"rs", "rp"}, optional
+        Second unknown of the phasor solve (default ``"rs"``).
     chain_vnet, chain_vm : selfsense.chain.Chain, optional
         Each channel's analogue chain and ADC, de-embedded before the solve (None: the
         samples are volts at the network).
@@ -87,10 +87,10 @@ def build_pipeline(
     pid : mapping, optional
         ``kp``, ``ki``, ``kd`` and any other :class:`selfsense.Pid` keyword (``out_min``,
         ``out_max``, ``tf``, ...); ``dt`` is the update period.
-    algorithm : {"iq", "goertzel"}
-        Demodulator.
-    window : str or tuple
-        Window name or ``("kaiser", beta)``.
+    algorithm : {"iq", "goertzel"}, optional
+        Demodulator (default ``"iq"``).
+    window : str or tuple, optional
+        Window name or ``("kaiser", beta)`` (default rectangular).
     extra_tones : tuple of float
         Further simultaneous sensing tones, Hz: with any, ``Rs``, ``Ca`` and ``Rp`` are
         identified jointly per window (``selfsense.identify``), exposing electrode
@@ -128,6 +128,17 @@ def build_pipeline(
         health = health.to_dict()  # a selfsense.health.HealthConfig
     if cal is not None and not isinstance(cal, CalibrationMap):
         cal = cal.core  # a selfsense.calibration.Calibration
+    # options left at None take the core's defaults (one place: the binding's signature)
+    options: dict[str, Any] = {
+        k: v
+        for k, v in (
+            ("method", method),
+            ("estimate", estimate),
+            ("algorithm", algorithm),
+            ("window", window),
+        )
+        if v is not None
+    }
     return Pipeline(
         float(f),
         float(fs),
@@ -135,17 +146,14 @@ def build_pipeline(
         hop,
         circuit=circuit,
         supply=supply,
-        method=method,
-        estimate=estimate,
         chain_vnet=chain_vnet,
         chain_vm=chain_vm,
         calibration=cal,
         filter_cutoff=filter_cutoff,
         pid=dict(pid) if pid is not None else None,
-        algorithm=algorithm,
-        window=window,
         extra_tones=[float(f) for f in extra_tones],
         health=dict(health) if health is not None else None,
+        **options,
     )
 
 

@@ -243,33 +243,31 @@ def phasors_from_codes(
 
     Returns
     -------
-    vm, vnet : ndarray of complex
-        Chain-input phasors (V) of Vm and Vnet, one per window, referenced to sample 0.
+    vnet, vm : ndarray of complex
+        Chain-input phasors (V) of Vnet and Vm, one per window, referenced to sample 0
+        (the library's channel order).
     """
     from selfsense.demod import board_phasors
 
     # the simulator writes (Vnet, Vm) whatever order the board's own stream has
     board = config.board.replace(f=float(f), order="vnet,vm")
-    vnet, vm = board_phasors(codes, board, window_length, hop, window=window, start=start)
-    return vm, vnet
+    return board_phasors(codes, board, window_length, hop, window=window, start=start)
 
 
 def _deembed(x: np.ndarray, config: SimulationConfig, f: float) -> tuple[np.ndarray, np.ndarray]:
-    """(Vm, Vnet) chain-input phasors behind detector outputs ``x`` (codes, columns
+    """(Vnet, Vm) chain-input phasors behind detector outputs ``x`` (codes, columns
     (Vnet, Vm)): :meth:`selfsense.Chain.deembed` of each channel's chain."""
-    vnet = config.board.vnet.deembed(x[:, 0], f)
-    vm = config.board.vm.deembed(x[:, 1], f)
-    return vm, vnet
+    return config.board.vnet.deembed(x[:, 0], f), config.board.vm.deembed(x[:, 1], f)
 
 
-def project_solve(vm, vnet, f, network, method: str = "phasor"):
+def project_solve(vnet, vm, f, network, method: str = "phasor"):
     """Ca from de-embedded phasors with the project's solver,
     :func:`selfsense.solve_capacitance` (lossless dielectric, Rs estimated).
 
     Parameters
     ----------
-    vm, vnet : ndarray of complex
-        De-embedded Vm and Vnet phasors, V.
+    vnet, vm : ndarray of complex
+        De-embedded Vnet and Vm phasors, V.
     f : float
         Sensing frequency, Hz.
     network : Board
@@ -299,15 +297,15 @@ class RoundTrip:
         True Ca at the window centres, F.
     ca_est : ndarray
         Estimated Ca, F.
-    vm, vnet : ndarray of complex
+    vnet, vm : ndarray of complex
         De-embedded phasors, V.
     """
 
     t: np.ndarray
     ca_true: np.ndarray
     ca_est: np.ndarray
-    vm: np.ndarray
     vnet: np.ndarray
+    vm: np.ndarray
 
     @property
     def relative_error(self) -> np.ndarray:
@@ -340,7 +338,7 @@ def round_trip(
     window_length : int
         Detector window (and hop), samples.
     solve : callable, optional
-        ``solve(vm, vnet, f, network) -> ca`` on arrays of phasors. Default:
+        ``solve(vnet, vm, f, board) -> ca`` on arrays of phasors. Default:
         :func:`project_solve` (``selfsense.solve_capacitance``, exact phasor method).
     window : str
         Detector window.
@@ -358,9 +356,9 @@ def round_trip(
     det = PhaseDetector(f, config.fs, window_length, None, 2, "iq", window)
     blocks = stream(config, n, ca=ca, rp=rp, command=command, block=block)
     x = np.concatenate([det.process(b.codes) for b in blocks])
-    x0, x1 = _deembed(x, config, f)
-    k = np.arange(x0.size)
+    vnet, vm = _deembed(x, config, f)
+    k = np.arange(vm.size)
     t = (k * window_length + (window_length - 1) / 2) / config.fs
     ca_true = np.asarray(ca(t), float) if callable(ca) else np.full(t.shape, float(ca))
-    est = np.asarray(solve(x0, x1, f, config.board), float)
-    return RoundTrip(t, ca_true, est, x0, x1)
+    est = np.asarray(solve(vnet, vm, f, config.board), float)
+    return RoundTrip(t, ca_true, est, vnet, vm)
