@@ -208,3 +208,26 @@ def test_detector_and_solve_take_the_board(order):
     assert np.array_equal(ca, same)
     with pytest.raises(ParameterError, match="^solve_capacitance: circuit is needed"):
         solve_capacitance(vnet, vm)
+
+
+def test_the_hv_side_transfer_is_the_simulators():
+    # the core's forward model carries the HV side's transfer into the network (vm_hv);
+    # checked against the time-domain simulator on a supply whose Rpp and source
+    # resistance are comparable to its Rps + 1/(jωCf), where where they hang matters
+    from selfsense import Supply, forward, sim
+
+    b = Board.upgrade().replace(supply=Supply.firmware_v5().replace(r_source=2e6))
+    f_hv, ca = 7e3, 470e-12
+    cfg = sim.SimulationConfig(board=b, tones=[], substeps=4)
+    n = 20_000  # 20 ms at 1 MHz: 140 cycles
+    t = np.arange(n) / b.fs
+    run = sim.simulate(
+        cfg, n / b.fs, ca=ca, command=lambda tt: 1.0 * np.cos(2 * np.pi * f_hv * tt), record=True
+    )
+    vm = run.internals["vm"][n // 2 :]  # after the start transient (τ well below 10 ms)
+    z = 2 * np.mean(vm * np.exp(-2j * np.pi * f_hv * t[n // 2 :]))
+    want = complex(forward(ca, b.circuit, b.supply, f_hv, 12.0).vm_hv)
+    # measured 1.4e-4 (the integrated HV path at 4 substeps and the mean over 70 cycles);
+    # the HV source behind Zs = Rps + 1/(jωCf) alone would be 1.2e-2 off on this board
+    assert z == pytest.approx(want, rel=5e-4)
+    assert abs(want) > 1e-3  # a transfer that matters here

@@ -102,16 +102,20 @@ def test_fig4_reports_rmse_and_percent(peano_cal):
 
 def _nodal_transfers(network, f, ca):
     """Oracle: Vm/Vg and Vm/Vhv by nodal analysis of seed Fig. S1 (Zener off), independent
-    of the core's forward model that :func:`vm_transfers` uses."""
+    of the core's forward model that :func:`vm_transfers` uses. The supply's output network
+    (Rpp and Rps + Cf, and any source resistance) hangs between the supply node and the HV
+    source, as in the simulator."""
     w = 2 * math.pi * f
     c, s = network.circuit, network.supply
     y_rm, y_ct = 1 / c.rm, 1j * w * c.ct
     y_a = 1 / (c.rs + 1 / (1j * w * ca))
     y_pp = 0.0 if math.isinf(s.rpp) else 1 / s.rpp
+    y_src = 0.0 if math.isinf(s.r_source) else 1 / s.r_source
     y_s = 1 / (s.rps + 1 / (1j * w * s.cf))
-    a = np.array([[y_rm + y_ct + y_a, -y_a], [-y_a, y_a + y_pp + y_s]])
+    y_sup = y_pp + y_src + y_s
+    a = np.array([[y_rm + y_ct + y_a, -y_a], [-y_a, y_a + y_sup]])
     from_gen = np.linalg.solve(a, [y_rm, 0.0])
-    from_hv = np.linalg.solve(a, [0.0, y_s])
+    from_hv = np.linalg.solve(a, [0.0, y_sup])
     return complex(1 - from_gen[0]), complex(-from_hv[0])
 
 

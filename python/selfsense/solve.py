@@ -109,6 +109,10 @@ class ForwardResult:
         Voltage across the transducer, V.
     vo : ndarray
         Sensing-frequency voltage at the supply output, V.
+    vm_hv : ndarray
+        The HV side's transfer into the network: Vm per volt of the HV source at ``f``
+        (V/V; the source in series with the supply's output network, as the simulator
+        models it), independent of ``vnet``.
     """
 
     vm: np.ndarray
@@ -118,6 +122,7 @@ class ForwardResult:
     ia: np.ndarray
     va: np.ndarray
     vo: np.ndarray
+    vm_hv: np.ndarray
 
 
 def forward(

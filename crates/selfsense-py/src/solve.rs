@@ -45,9 +45,10 @@ fn solve_status_names() -> Vec<&'static str> {
     Status::ALL.iter().map(|s| s.name()).collect()
 }
 
-type Seven<'py> = [Bound<'py, PyArray1<Complex64>>; 7];
+type Eight<'py> = [Bound<'py, PyArray1<Complex64>>; 8];
 
-/// Exact forward model: ``(vm, vj, im, it, ia, va, vo)`` phasors (V, A) for each ``ca`` (F);
+/// Exact forward model: ``(vm, vj, im, it, ia, va, vo, vm_hv)`` phasors (V, A, V/V) for each
+/// ``ca`` (F);
 /// ``vnet`` is ``(re, im)`` of the sine generator's phasor, V.
 #[pyfunction]
 #[pyo3(signature = (ca, circuit, supply, f, vnet))]
@@ -58,12 +59,12 @@ fn forward<'py>(
     supply: PySupply,
     f: f64,
     vnet: (f64, f64),
-) -> PyResult<Seven<'py>> {
+) -> PyResult<Eight<'py>> {
     let vnet = Complex64::new(vnet.0, vnet.1);
     let net = Network::new(&circuit.0, &supply.0, f, vnet).py()?;
     let ca = slice("ca", &ca)?;
     let n = ca.len();
-    let outs: Seven<'py> = core::array::from_fn(|_| PyArray1::<Complex64>::zeros(py, n, false));
+    let outs: Eight<'py> = core::array::from_fn(|_| PyArray1::<Complex64>::zeros(py, n, false));
     let mut rws: Vec<_> = outs.iter().map(|a| a.readwrite()).collect();
     let mut it = rws.iter_mut();
     let mut next = || -> PyResult<&mut [Complex64]> {
@@ -80,6 +81,7 @@ fn forward<'py>(
         ia: next()?,
         va: next()?,
         vo: next()?,
+        vm_hv: next()?,
     };
     if n > RELEASE_GIL_ABOVE {
         py.detach(|| net.forward_into(ca, out)).py()?;

@@ -78,10 +78,9 @@ def vm_transfers(network: Any, f: float, ca: float) -> tuple[complex, complex]:
     """Small-signal transfers to Vm at ``f`` from the generator and from the HV source.
 
     Both come from the core's forward model, :func:`selfsense.forward` (seed Fig. S1,
-    Zener off), driven from the generator: ``Vm / Vg`` is its ``vm``; the network between
-    the generator (behind Rm) and the HV source (behind ``Zs = Rps + 1/(jωCf)``) is
-    reciprocal, so the junction's response to the HV source is the supply node's response
-    to the generator scaled by ``Rm / Zs``: ``Vm / Vhv = −(vo / Vg) · Rm / Zs``.
+    Zener off): ``Vm / Vg`` is its ``vm`` for a 1 V generator, ``Vm / Vhv`` its ``vm_hv``
+    (the HV source in series with the supply's output network, as the simulator models
+    it).
 
     Parameters
     ----------
@@ -102,9 +101,7 @@ def vm_transfers(network: Any, f: float, ca: float) -> tuple[complex, complex]:
     if not (f > 0 and ca > 0):
         raise ValueError(f"vm_transfers: need f > 0 Hz and ca > 0 F, got {f}, {ca}")
     r = forward(float(ca), network.circuit, network.supply, f, 1.0)
-    s = network.supply
-    zs = complex(s.rps, -1 / (2 * math.pi * f * s.cf))
-    return complex(r.vm), complex(-r.vo * network.circuit.rm / zs)
+    return complex(r.vm), complex(r.vm_hv)
 
 
 def opposing_tone_phase(network: Any, f: float, ca: float) -> float:

@@ -22,6 +22,11 @@ pub struct Phasors {
     pub va: Complex64,
     /// Sensing-frequency voltage at the supply output, `Ia·Zsup`.
     pub vo: Complex64,
+    /// The HV side's transfer into the network: Vm per volt of the HV source at this
+    /// frequency (V/V), the source in series with the supply's output network `Zsup` at the
+    /// transducer's far end (the simulator's model). By reciprocity `−Rm·Ia/Vnet`, i.e.
+    /// `−Rm / ((1 + Rm·Yj)·(Za + Zsup))`; independent of `vnet`.
+    pub vm_hv: Complex64,
 }
 
 /// The network at one frequency and drive: everything the forward model needs per element.
@@ -54,6 +59,8 @@ pub struct ForwardOutput<'a> {
     pub va: &'a mut [Complex64],
     /// See [`Phasors::vo`].
     pub vo: &'a mut [Complex64],
+    /// See [`Phasors::vm_hv`].
+    pub vm_hv: &'a mut [Complex64],
 }
 
 impl Network {
@@ -125,6 +132,7 @@ impl Network {
             ia: ia.get(),
             va: ia.mul(za).get(),
             vo: ia.mul(self.zsup).get(),
+            vm_hv: self.rm.div(d.mul(zb)).mul(XComplex::real(-1.0)).get(),
         }
     }
 
@@ -144,6 +152,7 @@ impl Network {
             ("ia", out.ia.len()),
             ("va", out.va.len()),
             ("vo", out.vo.len()),
+            ("vm_hv", out.vm_hv.len()),
         ] {
             if len != n {
                 return Err(CoreError::Shape {
@@ -180,6 +189,7 @@ impl Network {
             out.ia[i] = p.ia;
             out.va[i] = p.va;
             out.vo[i] = p.vo;
+            out.vm_hv[i] = p.vm_hv;
         }
         Ok(())
     }
@@ -188,6 +198,29 @@ impl Network {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn hv_transfer_is_the_source_behind_the_supply_network() {
+        // the HV source in series with Zsup drives a current through Zsup + Za into the
+        // junction, which Rm ∥ Ct carries to ground: Vm = −Vj = −I·(Rm ∥ Zct)
+        let c = Circuit::new(31.1e3, 220e-12, 50.0, 1e9).unwrap();
+        let s = Supply::with_source(2650.0, 987.6e3, 3113e-12, 4e6).unwrap();
+        for f in [1e3, 1.5e3, 10e3] {
+            let w = core::f64::consts::TAU * f;
+            let net = Network::new(&c, &s, f, Complex64::new(3.0, 1.0)).unwrap();
+            for ca in [100e-12, 470e-12, 2e-9] {
+                let za = c.rs + 1.0 / Complex64::new(1.0 / c.rp, w * ca);
+                let zct = 1.0 / Complex64::new(0.0, w * c.ct);
+                let zrm = zct * c.rm / (zct + c.rm);
+                let want = -zrm / (s.z(w) + za + zrm);
+                let got = net.phasors(ca).vm_hv;
+                assert!(
+                    (got - want).norm() <= 1e-13 * want.norm(),
+                    "{f} {ca}: {got} {want}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn kirchhoff_holds() {
@@ -213,13 +246,14 @@ mod tests {
         let c = Circuit::new(31.1e3, 220e-12, 1.0, f64::INFINITY).unwrap();
         let s = Supply::new(70.7, 6.4e9, 3e-9).unwrap();
         let net = Network::new(&c, &s, 1e3, Complex64::new(12.0, 0.0)).unwrap();
-        let mut b = [Complex64::new(0.0, 0.0); 7 * 2];
+        let mut b = [Complex64::new(0.0, 0.0); 8 * 2];
         let (vm, r) = b.split_at_mut(2);
         let (vj, r) = r.split_at_mut(2);
         let (im, r) = r.split_at_mut(2);
         let (it, r) = r.split_at_mut(2);
         let (ia, r) = r.split_at_mut(2);
-        let (va, vo) = r.split_at_mut(2);
+        let (va, r) = r.split_at_mut(2);
+        let (vo, vm_hv) = r.split_at_mut(2);
         let e = net
             .forward_into(
                 &[1e-9, -1e-9],
@@ -231,6 +265,7 @@ mod tests {
                     ia,
                     va,
                     vo,
+                    vm_hv,
                 },
             )
             .unwrap_err();
