@@ -17,8 +17,8 @@ use selfsense_core::board::{Board, Clamp};
 use selfsense_core::chain::Chain;
 use selfsense_core::circuit::{Circuit, Supply as CircuitSupply};
 use selfsense_core::sim::{
-    Dds, Emco, Generator, Input, Inputs, Noise, Record, SimConfig, Simulator, Supply, Table, Tone,
-    Trek,
+    Amplifier, Dds, Emco, Generator, Input, Inputs, Noise, Record, SimConfig, Simulator, Table,
+    Tone, Trek,
 };
 use selfsense_fuzz::{any_f64, assert_named, chunks, finite_f64, int_in, log_uniform, physical};
 
@@ -272,17 +272,17 @@ fn config(u: &mut arbitrary::Unstructured<'_>) -> SimConfig {
         dac_bits: int_in(u, 0, 20) as u32,
     });
     let supply = match int_in(u, 0, 2) {
-        0 => Supply::Ideal {
+        0 => Amplifier::Ideal {
             gain: value(u, 1e4),
         },
-        1 => Supply::Trek(Trek {
+        1 => Amplifier::Trek(Trek {
             gain: physical(u, 1.0, 1e4),
             slew: physical(u, 1e3, 1e9),
             bandwidth: physical(u, 1.0, 1e6),
             i_limit: physical(u, 1e-6, 1.0),
             v_max: physical(u, 1.0, 2e4),
         }),
-        _ => Supply::Emco(Emco {
+        _ => Amplifier::Emco(Emco {
             gain: physical(u, 1.0, 1e4),
             dead_time: physical(u, 1e-4, 0.3),
             tau_rise: physical(u, 1e-4, 1.0),
@@ -335,7 +335,7 @@ fn config(u: &mut arbitrary::Unstructured<'_>) -> SimConfig {
             offset: value(u, 5.0),
             dds,
         },
-        supply,
+        amplifier: supply,
         noise: Noise {
             seed: u.arbitrary().unwrap_or(0),
             adc_rms: [physical(u, 1e-6, 1e-2), physical(u, 1e-6, 1e-2)],

@@ -49,6 +49,7 @@ __all__ = [
     "Supply",
     "UnknownNameError",
     "__version__",
+    "amplifier_defaults",
     "fit_status_names",
     "forward",
     "health_defaults",
@@ -589,3 +590,4 @@ FAULT_BITS: tuple[tuple[str, int], ...]
 PID_FLAGS: tuple[tuple[str, int], ...]
 
 def health_defaults() -> dict[str, Any]: ...
+def amplifier_defaults() -> dict[str, dict[str, float]]: ...

@@ -7,10 +7,13 @@
 //!   (`selfsense_core::control::flags::NAMES`).
 //! * `health_defaults()`: `HealthConfig::default()` as the dict `Pipeline(health=...)`
 //!   reads, keyed by the core's field names (the masks as plain integers).
+//! * `amplifier_defaults()`: the simulator's HV amplifier models' defaults
+//!   (`Trek::DEFAULT`, `Emco::DEFAULT`), by model and field name.
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 use selfsense_core::control::flags;
 use selfsense_core::health::{faults, HealthConfig};
+use selfsense_core::sim::{Emco, Trek};
 
 /// A `(name, bit)` tuple per entry of a core table of `(bit, name)`.
 fn bit_table<'py, T: IntoPyObject<'py> + Copy>(
@@ -71,10 +74,60 @@ fn health_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     Ok(d)
 }
 
+/// The defaults of the simulator's HV amplifier models (``Trek::DEFAULT``,
+/// ``Emco::DEFAULT`` of the core), by model and field name.
+///
+/// Returns
+/// -------
+/// dict
+///     ``{"trek": {...}, "emco": {...}}``: field name → default, SI units.
+#[pyfunction]
+fn amplifier_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let Trek {
+        gain,
+        slew,
+        bandwidth,
+        i_limit,
+        v_max,
+    } = Trek::DEFAULT;
+    let trek = PyDict::new(py);
+    for (k, v) in [
+        ("gain", gain),
+        ("slew", slew),
+        ("bandwidth", bandwidth),
+        ("i_limit", i_limit),
+        ("v_max", v_max),
+    ] {
+        trek.set_item(k, v)?;
+    }
+    let Emco {
+        gain,
+        dead_time,
+        tau_rise,
+        tau_fall,
+        v_max,
+    } = Emco::DEFAULT;
+    let emco = PyDict::new(py);
+    for (k, v) in [
+        ("gain", gain),
+        ("dead_time", dead_time),
+        ("tau_rise", tau_rise),
+        ("tau_fall", tau_fall),
+        ("v_max", v_max),
+    ] {
+        emco.set_item(k, v)?;
+    }
+    let d = PyDict::new(py);
+    d.set_item("trek", trek)?;
+    d.set_item("emco", emco)?;
+    Ok(d)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("FAULT_BITS", bit_table(py, &faults::NAMES)?)?;
     m.add("PID_FLAGS", bit_table(py, &flags::NAMES)?)?;
     m.add_function(wrap_pyfunction!(health_defaults, m)?)?;
+    m.add_function(wrap_pyfunction!(amplifier_defaults, m)?)?;
     Ok(())
 }

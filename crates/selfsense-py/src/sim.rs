@@ -7,8 +7,8 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use selfsense_core::sim::{
-    Dds, Emco, Generator, Input, Inputs, Noise, Record, SimConfig, Simulator, Supply, Table, Tone,
-    Trek, MAX_TONES,
+    Amplifier, Dds, Emco, Generator, Input, Inputs, Noise, Record, SimConfig, Simulator, Table,
+    Tone, Trek, MAX_TONES,
 };
 
 fn check_keys(d: &Bound<'_, PyDict>, what: &str, allowed: &[&str]) -> PyResult<()> {
@@ -145,7 +145,7 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
         });
     }
     let supply = match get_dict(d, "supply")? {
-        None => Supply::Ideal { gain: 1.0 },
+        None => Amplifier::Ideal { gain: 1.0 },
         Some(s) => {
             let kind: String = s
                 .get_item("kind")?
@@ -155,7 +155,7 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
             match kind.as_str() {
                 "ideal" => {
                     check_keys(&s, "supply", &["kind", "gain"])?;
-                    Supply::Ideal {
+                    Amplifier::Ideal {
                         gain: get_f(&s, "gain", 1.0)?,
                     }
                 }
@@ -166,7 +166,7 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
                         &["kind", "gain", "slew", "bandwidth", "i_limit", "v_max"],
                     )?;
                     let t = Trek::DEFAULT;
-                    Supply::Trek(Trek {
+                    Amplifier::Trek(Trek {
                         gain: get_f(&s, "gain", t.gain)?,
                         slew: get_f(&s, "slew", t.slew)?,
                         bandwidth: get_f(&s, "bandwidth", t.bandwidth)?,
@@ -181,7 +181,7 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
                         &["kind", "gain", "dead_time", "tau_rise", "tau_fall", "v_max"],
                     )?;
                     let e = Emco::DEFAULT;
-                    Supply::Emco(Emco {
+                    Amplifier::Emco(Emco {
                         gain: get_f(&s, "gain", e.gain)?,
                         dead_time: get_f(&s, "dead_time", e.dead_time)?,
                         tau_rise: get_f(&s, "tau_rise", e.tau_rise)?,
@@ -241,7 +241,7 @@ fn config(d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
         board,
         substeps,
         generator,
-        supply,
+        amplifier: supply,
         noise,
         exact_tones,
     })
@@ -329,7 +329,7 @@ impl PySimulator {
     /// n : int
     ///     Number of samples.
     /// command, ca, rp : float or ndarray of float64, shape (n,)
-    ///     Supply command (V at the amplifier input; volts at the output for the ideal
+    ///     Amplifier command (V at the amplifier input; volts at the output for the ideal
     ///     supply with gain 1), transducer capacitance (F) and parallel resistance (Ω, may
     ///     be ``inf``) at each sample instant; linear in between.
     /// record : bool

@@ -36,10 +36,16 @@ import numpy as np
 
 from selfsense._rates import BoardRates
 from selfsense.circuit import Circuit, Supply
+from selfsense.sim.config import TrekSupply
 from selfsense.solve import forward
 from selfsense.transducers import HaselArm, weight
 
 SEED_GAINS = dict(kp=4.5e4, ki=9e5, kd=1e3)  # the seed's 0.045 / 0.9 / 0.001 in SI (see above)
+
+
+#: The simulator's Trek model's defaults: the quasi-static amplifier shares its gain, range,
+#: bandwidth and current limit.
+_TREK = TrekSupply()
 
 
 @dataclass
@@ -64,10 +70,10 @@ class Amplifier:
         Output current limit, A: limits dV/dt to ``current_limit / C`` into the load.
     """
 
-    gain: float = 5000.0
-    v_max: float = 10_000.0
-    bandwidth: float = 20e3
-    current_limit: float = 12e-3
+    gain: float = _TREK.gain
+    v_max: float = _TREK.v_max
+    bandwidth: float = _TREK.bandwidth
+    current_limit: float = _TREK.i_limit
 
     def block(self, v0: float, dac: float, n: int, dt: float, load_c: float) -> np.ndarray:
         """HV over ``n`` samples after the DAC steps to ``dac`` volts from HV ``v0``.

@@ -13,6 +13,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
+import selfsense._core as _core
 from selfsense.board import Board
 
 __all__ = [
@@ -138,6 +139,11 @@ class IdealSupply:
     kind: str = field(default="ideal", init=False)
 
 
+#: The core's defaults of the amplifier models (``Trek::DEFAULT``, ``Emco::DEFAULT``): the
+#: dataclasses below take their field defaults from it.
+_AMPLIFIERS = _core.amplifier_defaults()
+
+
 @dataclass
 class TrekSupply:
     """Trek 50/12-like HV amplifier.
@@ -156,11 +162,11 @@ class TrekSupply:
         Output range, V.
     """
 
-    gain: float = 5000.0
-    slew: float = 350e6
-    bandwidth: float = 20e3
-    i_limit: float = 12e-3
-    v_max: float = 10e3
+    gain: float = _AMPLIFIERS["trek"]["gain"]
+    slew: float = _AMPLIFIERS["trek"]["slew"]
+    bandwidth: float = _AMPLIFIERS["trek"]["bandwidth"]
+    i_limit: float = _AMPLIFIERS["trek"]["i_limit"]
+    v_max: float = _AMPLIFIERS["trek"]["v_max"]
     kind: str = field(default="trek", init=False)
 
 
@@ -182,15 +188,17 @@ class EmcoSupply:
         Largest output, V.
     """
 
-    gain: float = 1600.0
-    dead_time: float = 40e-3
-    tau_rise: float = 40e-3
-    tau_fall: float = 0.35
-    v_max: float = 8e3
+    gain: float = _AMPLIFIERS["emco"]["gain"]
+    dead_time: float = _AMPLIFIERS["emco"]["dead_time"]
+    tau_rise: float = _AMPLIFIERS["emco"]["tau_rise"]
+    tau_fall: float = _AMPLIFIERS["emco"]["tau_fall"]
+    v_max: float = _AMPLIFIERS["emco"]["v_max"]
     kind: str = field(default="emco", init=False)
 
 
-Supply = IdealSupply | TrekSupply | EmcoSupply
+#: The simulator's HV amplifier models (their small-signal output network is the board's
+#: :class:`selfsense.Supply`).
+Amplifier = IdealSupply | TrekSupply | EmcoSupply
 
 
 @dataclass
@@ -265,7 +273,7 @@ class SimulationConfig:
     substeps: int | None = None
     offset: float = 0.0
     dds: DDS | None = None
-    supply: Supply = field(default_factory=IdealSupply)
+    supply: Amplifier = field(default_factory=IdealSupply)
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     exact_tones: bool = True
 

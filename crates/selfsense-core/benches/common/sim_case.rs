@@ -6,7 +6,7 @@
 //! the Python layer with a Trek supply).
 use selfsense_core::board::Board;
 use selfsense_core::sim::{
-    Generator, Input, Inputs, Noise, Record, SimConfig, Simulator, Supply, Table, Trek,
+    Amplifier, Generator, Input, Inputs, Noise, Record, SimConfig, Simulator, Table, Trek,
 };
 
 /// Sample rate, Hz (the upgrade board's).
@@ -40,7 +40,7 @@ pub fn config(substeps: usize, noise: bool, exact_tones: bool) -> SimConfig {
         board: Board::UPGRADE,
         substeps,
         generator: Generator::sine(12.0, 10e3),
-        supply: Supply::Trek(Trek::DEFAULT),
+        amplifier: Amplifier::Trek(Trek::DEFAULT),
         noise: nz,
         exact_tones,
     }

@@ -38,12 +38,12 @@
 //! network, Ca = 200 pF): ≈ 0.032·(2πf·h)²: 1.3e-4 / 3.1e-5 / 7.8e-6 at 1 MHz, 10 kHz with
 //! 1 / 2 / 4 substeps; 1.1e-3 / 6.4e-5 / 1.0e-5 at 40 kHz, 1 kHz with 1 / 4 / 10.
 pub(crate) mod adc_chain;
+pub mod amplifier;
 pub mod network;
 pub mod noise;
 mod plan;
 pub mod source;
 mod split;
-pub mod supply;
 #[cfg(test)]
 mod tests;
 
@@ -51,6 +51,8 @@ use crate::board::Board;
 use crate::error::{CoreError, Result};
 use crate::phase::unit_phasor;
 use adc_chain::ChainState;
+use amplifier::AmplifierState;
+pub use amplifier::{Amplifier, Emco, Trek};
 pub use network::Network;
 use network::{matvec, Coeffs, Stepper};
 use noise::Lut;
@@ -60,8 +62,6 @@ use plan::{affine_at, Plan, BLOCK};
 pub use source::{Dds, Generator, Tone, MAX_TONES};
 use source::{GenState, Osc, MAX_SUBSTEPS, POINTS};
 use split::{re3, ToneResponse};
-use supply::SupplyState;
-pub use supply::{Emco, Supply, Trek};
 
 /// γ of TR-BDF2.
 pub const GAMMA: f64 = 2.0 - core::f64::consts::SQRT_2;
@@ -83,7 +83,7 @@ pub struct SimConfig {
     /// The sine generator (Vnet).
     pub generator: Generator,
     /// The HV amplifier (command to HV output; its output network is `board.supply`).
-    pub supply: Supply,
+    pub amplifier: Amplifier,
     /// Noise settings.
     pub noise: Noise,
     /// Integrate the sensing tones' response exactly (the state split of [`split`]:
@@ -107,7 +107,7 @@ impl SimConfig {
         }
         self.network().validate()?;
         self.generator.validate(self.board.fs)?;
-        self.supply.validate()?;
+        self.amplifier.validate()?;
         self.noise.validate(self.board.fs * self.substeps as f64)
     }
 
@@ -176,7 +176,7 @@ impl Input<'_> {
 /// The inputs of one block.
 #[derive(Debug, Clone, Copy)]
 pub struct Inputs<'a> {
-    /// Supply command (volts for [`Supply::Ideal`] with gain 1; the amplifier's input
+    /// Amplifier command (volts for [`Amplifier::Ideal`] with gain 1; the amplifier's input
     /// volts for Trek and EMCO).
     pub command: Input<'a>,
     /// Transducer capacitance Ca, F (> 0).
@@ -191,7 +191,7 @@ pub struct Inputs<'a> {
 pub struct Record<'a> {
     /// Junction voltage vj, V.
     pub vj: Option<&'a mut [f64]>,
-    /// Supply output node vo, V.
+    /// Amplifier output node vo, V.
     pub vo: Option<&'a mut [f64]>,
     /// Transducer series current ia (j → o), A.
     pub ia: Option<&'a mut [f64]>,
@@ -256,7 +256,7 @@ pub struct Simulator {
     offsets: [f64; MAX_SUBSTEPS * POINTS],
     gen: GenState,
     ripple: Option<Osc>,
-    supply: SupplyState,
+    amplifier: AmplifierState,
     sig: ChainState,
     refc: ChainState,
     rng: Xoshiro256pp,
@@ -356,7 +356,7 @@ impl Simulator {
             offsets,
             gen,
             ripple,
-            supply: SupplyState::new(cfg.supply, h),
+            amplifier: AmplifierState::new(cfg.amplifier, h),
             sig: ChainState::new(&cfg.board.vm, h, GAMMA),
             refc: ChainState::new(&cfg.board.vnet, h, GAMMA),
             rng: Xoshiro256pp::new(cfg.noise.seed),
@@ -466,8 +466,8 @@ impl Simulator {
                 index: 0,
             });
         }
-        self.supply.settle(command);
-        let vhv = self.supply.output();
+        self.amplifier.settle(command);
+        let vhv = self.amplifier.output();
         let (c, gp) = (1.0 / ca, 1.0 / rp);
         let g = &self.cfg.generator;
         let dc = self
@@ -680,7 +680,7 @@ impl Simulator {
         let c = 1.0 / ca;
         let gp = 1.0 / inputs.rp.at(0);
         self.prev_vg = self.gen.eval(self.s, &self.offsets[..0], &mut self.buf);
-        self.prev_vhv = self.supply.output();
+        self.prev_vhv = self.amplifier.output();
         self.prev_smooth = self.prev_vhv;
         for i in 0..self.n_split {
             let xn = self.resp[i].at(c, gp);

@@ -268,9 +268,9 @@ pub struct Noise {
     /// Amplifier input-referred noise density, V/√Hz (white up to the integrator's
     /// Nyquist frequency, then shaped by the chain's low-pass).
     pub amp_density: f64,
-    /// Supply ripple frequency, Hz (≈ 40 kHz).
+    /// Amplifier ripple frequency, Hz (≈ 40 kHz).
     pub ripple_frequency: f64,
-    /// Supply ripple rms against |vhv|.
+    /// Amplifier ripple rms against |vhv|.
     pub ripple: Table,
     /// Low-frequency supply noise rms against |vhv| (white through a one-pole low-pass).
     pub lf: Table,

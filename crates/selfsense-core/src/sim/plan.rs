@@ -308,7 +308,7 @@ impl Simulator {
         let mut vg0 = self.prev_vg;
         if !noisy {
             // (the noise arrays stay zero: nothing writes them without noise)
-            let (p, supply) = (&mut self.plan, &mut self.supply);
+            let (p, supply) = (&mut self.plan, &mut self.amplifier);
             // the supply model's kind decided once for the block
             match supply.trek() {
                 Some(t) => quiet_sources(p, &mut refc, &mut vg0, &mut vh0, el0, m, nk, |c, e| {
@@ -331,7 +331,9 @@ impl Simulator {
             };
             for j in 0..m {
                 let q = j * nk + k;
-                let v_model = self.supply.step(self.plan.cmde[q], el0 + self.plan.ce[q]);
+                let v_model = self
+                    .amplifier
+                    .step(self.plan.cmde[q], el0 + self.plan.ce[q]);
                 // the model and the LF noise are linear inside the substep, the ripple exact
                 let (vhg, vh1, sm1) = if supply_noise {
                     let scale = self.supply_scale;

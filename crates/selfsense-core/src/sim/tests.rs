@@ -30,7 +30,7 @@ fn config(fs: f64, f: f64, substeps: usize) -> SimConfig {
         },
         substeps,
         generator: Generator::sine(12.0, f),
-        supply: Supply::Ideal { gain: 1.0 },
+        amplifier: Amplifier::Ideal { gain: 1.0 },
         noise: Noise::OFF,
         exact_tones: true,
     }
@@ -239,7 +239,7 @@ fn charge_is_conserved_exactly_with_no_dc_path() {
     // invariant, which a Runge-Kutta-type method preserves to rounding whatever Ca does.
     let mut cfg = config(1e6, 10e3, 1);
     cfg.board.supply.rpp = f64::INFINITY;
-    cfg.supply = Supply::Trek(Trek::DEFAULT);
+    cfg.amplifier = Amplifier::Trek(Trek::DEFAULT);
     let mut sim = Simulator::new(cfg).unwrap();
     let n = 20_000;
     let ca: Vec<f64> = (0..n)
@@ -397,7 +397,7 @@ fn chunked_equals_whole_bit_for_bit() {
             frequency: 23e3,
             phase: 0.3,
         };
-        cfg.supply = Supply::Trek(Trek::DEFAULT);
+        cfg.amplifier = Amplifier::Trek(Trek::DEFAULT);
         cfg.board.vm = chain(12);
         cfg.noise = Noise {
             seed: 42,
@@ -470,7 +470,7 @@ fn validation_names_the_parameter() {
     );
     assert_eq!(
         name(SimConfig {
-            supply: Supply::Trek(Trek {
+            amplifier: Amplifier::Trek(Trek {
                 slew: 0.0,
                 ..Trek::DEFAULT
             }),
@@ -480,7 +480,7 @@ fn validation_names_the_parameter() {
     );
     assert_eq!(
         name(SimConfig {
-            supply: Supply::Emco(Emco {
+            amplifier: Amplifier::Emco(Emco {
                 dead_time: 1.0,
                 ..Emco::DEFAULT
             }),
@@ -533,8 +533,8 @@ fn validation_names_the_parameter() {
 fn supplies_follow_their_models() {
     let h = 1e-6;
     // Trek: slew-limited ramp to 5000 × 1 V
-    let mut t = supply::SupplyState::new(
-        Supply::Trek(Trek {
+    let mut t = amplifier::AmplifierState::new(
+        Amplifier::Trek(Trek {
             i_limit: f64::INFINITY,
             bandwidth: f64::INFINITY,
             ..Trek::DEFAULT
@@ -547,7 +547,7 @@ fn supplies_follow_their_models() {
     }
     assert!((v - 3500.0).abs() < 1e-6, "{v}");
     // current limit: 12 mA into 1 nF is 12 V/µs
-    let mut t = supply::SupplyState::new(Supply::Trek(Trek::DEFAULT), h);
+    let mut t = amplifier::AmplifierState::new(Amplifier::Trek(Trek::DEFAULT), h);
     for _ in 0..10 {
         v = t.step(1.0, 1.0 / 1e-9);
     }
@@ -555,7 +555,7 @@ fn supplies_follow_their_models() {
     // EMCO: nothing before the dead time, 10-90 % rise = 2.197 τ, slow passive fall
     let e = Emco::DEFAULT;
     let h = 1e-5;
-    let mut s = supply::SupplyState::new(Supply::Emco(e), h);
+    let mut s = amplifier::AmplifierState::new(Amplifier::Emco(e), h);
     let mut out = Vec::new();
     for k in 0..100_000 {
         out.push(s.step(if k < 50_000 { 2.5 } else { 0.0 }, 1e10));
@@ -582,7 +582,7 @@ fn supplies_follow_their_models() {
 #[ignore]
 fn timing_probe() {
     let mut cfg = config(1e6, 10e3, 1);
-    cfg.supply = Supply::Trek(Trek::DEFAULT);
+    cfg.amplifier = Amplifier::Trek(Trek::DEFAULT);
     cfg.board.vm = chain(12);
     cfg.board.vnet = chain(12);
     let n = 100_000;
@@ -597,7 +597,7 @@ fn timing_probe() {
         .collect();
     let variant = std::env::var("VARIANT").unwrap_or_default();
     if variant.contains("ideal") {
-        cfg.supply = Supply::Ideal { gain: 5000.0 };
+        cfg.amplifier = Amplifier::Ideal { gain: 5000.0 };
     }
     if variant.contains("nozener") {
         cfg.board.clamp.v = f64::INFINITY;
@@ -709,7 +709,7 @@ fn avx2_build_of_the_loop_is_bit_identical() {
         return;
     }
     let mut cfg = config(1e6, 10e3, 2);
-    cfg.supply = Supply::Trek(Trek::DEFAULT);
+    cfg.amplifier = Amplifier::Trek(Trek::DEFAULT);
     cfg.board.vm = chain(16);
     cfg.noise = Noise {
         seed: 5,
@@ -784,13 +784,13 @@ fn exact_tones_agree_with_the_integrated_tones() {
     };
     let sim_of = |m: usize, exact: bool, trek: bool| {
         let cfg = SimConfig {
-            supply: if trek {
-                Supply::Trek(crate::sim::Trek {
+            amplifier: if trek {
+                Amplifier::Trek(crate::sim::Trek {
                     gain: 5000.0,
                     ..crate::sim::Trek::DEFAULT
                 })
             } else {
-                Supply::Ideal { gain: 5000.0 }
+                Amplifier::Ideal { gain: 5000.0 }
             },
             exact_tones: exact,
             ..config(fs, 10e3, m)
@@ -895,7 +895,7 @@ fn overflowing_state_is_an_error_not_garbage_codes() {
         rp: Input::Const(f64::INFINITY),
     };
     let mut cfg = config(1e3, 100.0, 19);
-    cfg.supply = Supply::Ideal { gain: f64::MAX };
+    cfg.amplifier = Amplifier::Ideal { gain: f64::MAX };
     let mut sim = Simulator::new(cfg).unwrap();
     let mut codes = vec![0u32; 2 * n];
     let hot = Inputs {

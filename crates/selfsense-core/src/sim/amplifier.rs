@@ -1,11 +1,12 @@
-//! HV supply models, stepped once per integration substep.
+//! HV amplifier models (command to HV output), stepped once per integration substep; their
+//! small-signal output network is the board's [`crate::circuit::Supply`].
 //!
-//! * [`Supply::Ideal`]: `vhv = gain · command` (a waveform given directly in volts).
-//! * [`Supply::Trek`]: a Trek 50/12-like amplifier: `gain · command` through a first-order
+//! * [`Amplifier::Ideal`]: `vhv = gain · command` (a waveform given directly in volts).
+//! * [`Amplifier::Trek`]: a Trek 50/12-like amplifier: `gain · command` through a first-order
 //!   small-signal bandwidth, a slew-rate limit and an output-current limit. The current
 //!   limit is applied as a slew limit `i_limit / C_load`, with `C_load` the series
 //!   capacitance the source drives (Cf, Ca and Ct in series) at the present Ca.
-//! * [`Supply::Emco`]: an EMCO C80-like DC-DC converter: `gain · control` (clamped to
+//! * [`Amplifier::Emco`]: an EMCO C80-like DC-DC converter: `gain · control` (clamped to
 //!   `[0, v_max]`) after a dead time, an active first-order rise (time constant
 //!   `tau_rise`; 10-90 % rise = 2.197·tau_rise) and a passive first-order fall
 //!   (`tau_fall`): it cannot sink current, so the output decays through its bleeder and load.
@@ -50,7 +51,7 @@ pub struct Emco {
 
 /// The HV source model.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Supply {
+pub enum Amplifier {
     /// `vhv = gain · command`.
     Ideal {
         /// V/V
@@ -91,11 +92,11 @@ impl Emco {
     };
 }
 
-impl Supply {
+impl Amplifier {
     /// Check the fields, naming the first bad one.
     pub fn validate(&self) -> Result<()> {
         match self {
-            Supply::Ideal { gain } => {
+            Amplifier::Ideal { gain } => {
                 if gain.is_finite() {
                     Ok(())
                 } else {
@@ -108,7 +109,7 @@ impl Supply {
                     ))
                 }
             }
-            Supply::Trek(t) => {
+            Amplifier::Trek(t) => {
                 check::positive("gain", t.gain)?;
                 check::positive("slew", t.slew)?;
                 if t.bandwidth.is_nan() || t.bandwidth <= 0.0 {
@@ -131,7 +132,7 @@ impl Supply {
                 }
                 check::positive("v_max", t.v_max)
             }
-            Supply::Emco(e) => {
+            Amplifier::Emco(e) => {
                 check::positive("gain", e.gain)?;
                 let max_dead = DELAY_RESOLUTION * (DELAY_SLOTS - 1) as f64;
                 if !(e.dead_time >= 0.0 && e.dead_time <= max_dead) {
@@ -153,8 +154,8 @@ impl Supply {
 
 /// Runtime state of the supply.
 #[derive(Clone, Debug)]
-pub(crate) struct SupplyState {
-    kind: Supply,
+pub(crate) struct AmplifierState {
+    kind: Amplifier,
     h: f64,
     v: f64,
     // Trek: ramp-invariant first-order pole, y⁺ = y + k_bw·(u0 − y) + w_bw·(u1 − u0)
@@ -172,10 +173,10 @@ pub(crate) struct SupplyState {
     count: u32,
 }
 
-impl SupplyState {
+impl AmplifierState {
     /// `h`: substep, s.
-    pub fn new(kind: Supply, h: f64) -> Self {
-        let mut s = SupplyState {
+    pub fn new(kind: Amplifier, h: f64) -> Self {
+        let mut s = AmplifierState {
             kind,
             h,
             v: 0.0,
@@ -191,7 +192,7 @@ impl SupplyState {
             count: 0,
         };
         match kind {
-            Supply::Trek(t) => {
+            Amplifier::Trek(t) => {
                 // exact for a command linear inside the substep (ramp-invariant), so the
                 // model's output does not depend on the substep count
                 if t.bandwidth.is_finite() {
@@ -200,14 +201,14 @@ impl SupplyState {
                     s.w_bw = 1.0 - s.k_bw / ah;
                 }
             }
-            Supply::Emco(e) => {
+            Amplifier::Emco(e) => {
                 s.every = libm::round(DELAY_RESOLUTION / h).max(1.0) as u32;
                 let slot = s.every as f64 * h;
                 s.delay = (libm::round(e.dead_time / slot) as usize).min(DELAY_SLOTS - 1);
                 s.k_rise = 1.0 - libm::exp(-h / e.tau_rise);
                 s.k_fall = 1.0 - libm::exp(-h / e.tau_fall);
             }
-            Supply::Ideal { .. } => {}
+            Amplifier::Ideal { .. } => {}
         }
         s
     }
@@ -216,7 +217,7 @@ impl SupplyState {
     pub fn settle(&mut self, command: f64) {
         self.v = self.target(command);
         self.u0 = self.v;
-        if let Supply::Emco(_) = self.kind {
+        if let Amplifier::Emco(_) = self.kind {
             self.ring = [command; DELAY_SLOTS];
         }
     }
@@ -224,9 +225,9 @@ impl SupplyState {
     #[inline(always)]
     fn target(&self, command: f64) -> f64 {
         match self.kind {
-            Supply::Ideal { gain } => gain * command,
-            Supply::Trek(t) => t.target(command),
-            Supply::Emco(e) => (e.gain * command).clamp(0.0, e.v_max),
+            Amplifier::Ideal { gain } => gain * command,
+            Amplifier::Trek(t) => t.target(command),
+            Amplifier::Emco(e) => (e.gain * command).clamp(0.0, e.v_max),
         }
     }
 
@@ -242,9 +243,9 @@ impl SupplyState {
     #[inline(always)]
     pub fn step(&mut self, command: f64, elastance: f64) -> f64 {
         match self.kind {
-            Supply::Ideal { gain } => self.v = gain * command,
-            Supply::Trek(t) => self.trek_step(&t, command, elastance),
-            Supply::Emco(_) => {
+            Amplifier::Ideal { gain } => self.v = gain * command,
+            Amplifier::Trek(t) => self.trek_step(&t, command, elastance),
+            Amplifier::Emco(_) => {
                 self.count += 1;
                 if self.count >= self.every {
                     self.count = 0;
@@ -264,7 +265,7 @@ impl SupplyState {
         self.v
     }
 
-    /// The Trek model's substep (see [`SupplyState::step`]).
+    /// The Trek model's substep (see [`AmplifierState::step`]).
     #[inline(always)]
     fn trek_step(&mut self, t: &Trek, command: f64, elastance: f64) {
         let target = t.target(command);
@@ -278,13 +279,13 @@ impl SupplyState {
     #[inline(always)]
     pub fn trek(&self) -> Option<Trek> {
         match self.kind {
-            Supply::Trek(t) => Some(t),
+            Amplifier::Trek(t) => Some(t),
             _ => None,
         }
     }
 
-    /// [`SupplyState::step`] for a Trek model `t` (the model's own parameters, from
-    /// [`SupplyState::trek`]), without the dispatch on the kind.
+    /// [`AmplifierState::step`] for a Trek model `t` (the model's own parameters, from
+    /// [`AmplifierState::trek`]), without the dispatch on the kind.
     #[inline(always)]
     pub fn step_trek(&mut self, t: &Trek, command: f64, elastance: f64) -> f64 {
         self.trek_step(t, command, elastance);
