@@ -231,3 +231,44 @@ def test_the_hv_side_transfer_is_the_simulators():
     # the HV source behind Zs = Rps + 1/(jωCf) alone would be 1.2e-2 off on this board
     assert z == pytest.approx(want, rel=5e-4)
     assert abs(want) > 1e-3  # a transfer that matters here
+
+
+def test_a_twos_complement_adc_reads_as_its_straight_binary_twin():
+    # the same converter reporting codes from -2^(bits-1) (an int16 stream of a bipolar
+    # ADC): the board says so with offset_code, and every reader gives the same numbers
+    from selfsense import sim
+    from selfsense.errors import ParameterError
+    from selfsense.health import Fault, HealthConfig
+    from selfsense.pipeline import build_pipeline
+
+    straight = Board.seed()
+    twos = straight.replace(
+        vnet={"adc": {"offset_code": -2048}}, vm={"adc": {"offset_code": -2048}}
+    )
+    assert twos.vm.adc.code_range == (-2048.0, 2047.0)
+    assert load_roundtrip(twos) == twos
+    codes = sim.simulate(sim.SimulationConfig(board=straight), 0.05, ca=470e-12).codes
+    shifted = (codes.astype(np.int32) - 2048).astype(np.int16)
+    a = build_pipeline(board=straight, window_length=400, health=HealthConfig()).process(codes)
+    b = build_pipeline(board=twos, window_length=400, health=HealthConfig()).process(shifted)
+    # equal to rounding: the shift is a DC step that the window's sum cancels only to an ulp
+    np.testing.assert_allclose(b["ca"], a["ca"], rtol=1e-12, atol=0)
+    np.testing.assert_array_equal(a["faults"], b["faults"])
+    assert not (a["faults"] & Fault.CLIPPED).any()
+    # the rails are the offset code's: a stream pinned at -2048 is clipped, one at 0 is not
+    rail = np.full((400, 2), -2048, np.int16)
+    rail[:, 0] = shifted[:400, 0]
+    r = build_pipeline(board=twos, window_length=400, health=HealthConfig()).process(rail)
+    assert r["faults"][0] & Fault.CLIPPED
+    # the simulator writes unsigned codes: a negative offset is refused by name, a positive
+    # one shifts every code
+    with pytest.raises(ParameterError, match="^offset_code = -2048 is out of range"):
+        sim.simulate(sim.SimulationConfig(board=twos), 0.001, ca=470e-12)
+    up = straight.replace(vm={"adc": {"offset_code": 100}})
+    c2 = sim.simulate(sim.SimulationConfig(board=up), 0.05, ca=470e-12).codes
+    np.testing.assert_array_equal(c2[:, 1], codes[:, 1] + 100)
+    np.testing.assert_array_equal(c2[:, 0], codes[:, 0])
+
+
+def load_roundtrip(board: Board) -> Board:
+    return Board.from_dict(json.loads(dumps(board, "json")))

@@ -46,6 +46,7 @@ fuzz_target!(|data: &[u8]| {
             bits: int_in(&mut u, 0, 34) as u32,
             v_min,
             v_max,
+            offset_code: u.arbitrary::<i64>().unwrap_or(0),
         },
     };
     if let Err(e) = chain.validate() {

@@ -6,7 +6,7 @@
 //! * `Simulator::new` and `settle` succeed or name the bad parameter;
 //! * a rejected `process` or `settle` (bad input, wrong lengths) leaves the simulator as
 //!   it was: afterwards it produces bit for bit what an untouched copy produces;
-//! * every code is inside its ADC's range `[0, 2^bits − 1]`;
+//! * every code is inside its ADC's range `[offset_code, offset_code + 2^bits − 1]`;
 //! * after an accepted block the network state and the recordings are finite (no silent
 //!   NaN behind the integer codes);
 //! * chunking invariance, bit for bit: the same inputs in arbitrary chunks give the codes
@@ -205,10 +205,10 @@ fn check_codes(cfg: &SimConfig, codes: &[u32]) {
         } else {
             &cfg.board.vm
         };
+        let (lo, hi) = chain.adc.code_range();
         assert!(
-            (c as f64) <= chain.adc.max_code(),
-            "code {c} above {}",
-            chain.adc.max_code()
+            (lo..=hi).contains(&(c as f64)),
+            "code {c} outside [{lo}, {hi}]"
         );
     }
 }
@@ -234,6 +234,12 @@ fn chain(u: &mut arbitrary::Unstructured<'_>) -> Chain {
     let mut c = selfsense_fuzz::chain(u);
     // keep the ADC ranges sane here: the chain target covers the rest
     c.adc.bits = int_in(u, 1, 32) as u32;
+    // the simulator writes unsigned codes: a non-negative offset code (or none)
+    c.adc.offset_code = if u.ratio(1, 4).unwrap_or(false) {
+        int_in(u, 0, 4096) as i64
+    } else {
+        0
+    };
     c
 }
 

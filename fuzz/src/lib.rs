@@ -307,6 +307,12 @@ pub fn chain(u: &mut Unstructured<'_>) -> selfsense_core::chain::Chain {
             } else {
                 v_min + physical(u, 0.1, 20.0)
             },
+            // straight binary, usually; otherwise a two's-complement-like offset
+            offset_code: if u.ratio(3, 4).unwrap_or(true) {
+                0
+            } else {
+                -(int_in(u, 0, 1 << 20) as i64)
+            },
         },
     }
 }

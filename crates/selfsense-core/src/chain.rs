@@ -12,20 +12,33 @@ use crate::solve::unit_scale;
 use crate::solve::xrange::XComplex;
 use num_complex::Complex64;
 
-/// An ADC: `bits` of resolution over `[v_min, v_max]` volts.
+/// An ADC: `bits` of resolution over `[v_min, v_max]` volts, its codes counted from
+/// `offset_code` (the code it reports for `v_min`: 0 for straight binary, `−2^(bits−1)`
+/// for two's complement output).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Adc {
     /// Resolution, bits (1-32).
     pub bits: u32,
-    /// Voltage of code 0, V.
+    /// Voltage of the lowest code, V.
     pub v_min: f64,
-    /// Full-scale voltage (code 2^bits), V.
+    /// Full-scale voltage (the lowest code + 2^bits), V.
     pub v_max: f64,
+    /// The code reported for `v_min` (`|offset_code| <= 2^53`).
+    pub offset_code: i64,
 }
 
 impl Adc {
     /// Check the fields, naming the first bad one.
     pub fn validate(&self) -> Result<()> {
+        if self.offset_code.unsigned_abs() > 1 << 53 {
+            return Err(CoreError::range(
+                "offset_code",
+                self.offset_code as f64,
+                "|offset_code| <= 2^53",
+                -9007199254740992.0,
+                9007199254740992.0,
+            ));
+        }
         if !(1..=32).contains(&self.bits) {
             return Err(CoreError::range(
                 "bits",
@@ -66,9 +79,22 @@ impl Adc {
         (self.v_max - self.v_min) / libm::ldexp(1.0, self.bits as i32)
     }
 
-    /// Largest code, `2^bits - 1`.
+    /// Largest count above the lowest code, `2^bits - 1` (the largest code is
+    /// `offset_code + max_code()`).
     pub fn max_code(&self) -> f64 {
         libm::ldexp(1.0, self.bits as i32) - 1.0
+    }
+
+    /// The lowest and the highest code the ADC reports (its rails).
+    pub fn code_range(&self) -> (f64, f64) {
+        let lo = self.offset_code as f64;
+        (lo, lo + self.max_code())
+    }
+
+    /// The voltage a code of 0 would stand for, `v_min − offset_code·lsb`, V: with it a
+    /// code's voltage is `volts_at_zero() + code·lsb`.
+    pub fn volts_at_zero(&self) -> f64 {
+        self.v_min - self.offset_code as f64 * self.lsb()
     }
 
     /// Codes per volt, `2^bits / (v_max − v_min)` (the reciprocal of [`Adc::lsb`]), 1/V.
@@ -77,18 +103,18 @@ impl Adc {
     }
 
     /// The code an ideal ADC returns for input `v` (rounding to nearest, clipped to range):
-    /// `floor((v − v_min)·codes_per_volt + 1/2)` (a multiply, not a division, so that the
-    /// simulator's per-sample quantiser is the same arithmetic).
+    /// `offset_code + floor((v − v_min)·codes_per_volt + 1/2)` (a multiply, not a
+    /// division, so that the simulator's per-sample quantiser is the same arithmetic).
     #[inline]
     pub fn quantize(&self, v: f64) -> f64 {
         let c = libm::floor((v - self.v_min) * self.codes_per_volt() + 0.5);
-        c.clamp(0.0, self.max_code())
+        c.clamp(0.0, self.max_code()) + self.offset_code as f64
     }
 
-    /// Volts at the ADC pin for `code`.
+    /// Volts at the ADC pin for `code`: `v_min + (code − offset_code)·lsb`.
     #[inline]
     pub fn volts(&self, code: f64) -> f64 {
-        self.v_min + code * self.lsb()
+        self.v_min + (code - self.offset_code as f64) * self.lsb()
     }
 }
 
@@ -124,6 +150,7 @@ impl Chain {
                 bits: 12,
                 v_min: 0.0,
                 v_max: 2.5,
+                offset_code: 0,
             },
         }
     }
@@ -271,6 +298,25 @@ mod tests {
         assert_eq!(a.quantize(9.0), 4095.0);
         assert_eq!(a.quantize(1.25), 2048.0);
         assert_eq!(a.volts(2048.0), 1.25);
+        // the same converter reporting two's complement codes
+        let b = Adc {
+            offset_code: -2048,
+            ..a
+        };
+        assert_eq!(b.quantize(-1.0), -2048.0);
+        assert_eq!(b.quantize(9.0), 2047.0);
+        assert_eq!(b.quantize(1.25), 0.0);
+        assert_eq!(b.volts(0.0), 1.25);
+        assert_eq!(b.code_range(), (-2048.0, 2047.0));
+        assert_eq!(b.volts_at_zero(), 1.25);
+        for v in [0.1, 0.7, 1.3, 2.2] {
+            assert_eq!(b.volts(b.quantize(v)), a.volts(a.quantize(v)));
+        }
+        let bad = Adc {
+            offset_code: 1 << 54,
+            ..a
+        };
+        assert_eq!(bad.validate().unwrap_err().parameter(), "offset_code");
     }
 
     /// Fuzz finding (chain target): `Adc { v_min: 0, v_max: 5e-324 }` validated with a
@@ -278,13 +324,21 @@ mod tests {
     #[test]
     fn adc_range_with_unrepresentable_lsb_is_refused() {
         for (bits, v_min, v_max) in [(22, 0.0, 5e-324), (12, -1e308, 1e308), (32, 0.0, 1e-300)] {
-            let e = Adc { bits, v_min, v_max }.validate().unwrap_err();
+            let e = Adc {
+                bits,
+                v_min,
+                v_max,
+                offset_code: 0,
+            }
+            .validate()
+            .unwrap_err();
             assert_eq!(e.parameter(), "v_max");
         }
         let a = Adc {
             bits: 32,
             v_min: -1e300,
             v_max: 1e300,
+            offset_code: 0,
         };
         assert!(a.validate().is_ok() && a.lsb().is_finite() && a.lsb() > 0.0);
     }

@@ -672,6 +672,10 @@ impl Pipeline {
                         c.adc.v_max,
                     ])
                     .u64(c.adc.bits as u64);
+                if c.adc.offset_code != 0 {
+                    // (only when set: the fingerprints of straight-binary chains stay)
+                    h = h.tag("offset_code").u64(c.adc.offset_code as u64);
+                }
             }
         }
         for (s, w) in self.solvers.iter().zip(&self.omegas) {

@@ -81,15 +81,20 @@ impl<'a, 'py> Table<'a, 'py> {
 }
 
 fn adc_from(v: &Bound<'_, PyAny>, path: &str, base: Adc) -> PyResult<Adc> {
-    let t = Table::new(v, path, &["bits", "v_min", "v_max"])?;
+    let t = Table::new(v, path, &["bits", "v_min", "v_max", "offset_code"])?;
     let bits = match t.sub("bits")? {
         Some(b) => bits_of(&format!("{path}.bits"), &b)?,
         None => base.bits,
+    };
+    let offset_code = match t.sub("offset_code")? {
+        Some(o) => int_of(&format!("{path}.offset_code"), &o)?,
+        None => base.offset_code,
     };
     let a = Adc {
         bits,
         v_min: t.f("v_min", base.v_min)?,
         v_max: t.f("v_max", base.v_max)?,
+        offset_code,
     };
     a.validate().py()?;
     Ok(a)
@@ -114,6 +119,17 @@ fn bits_of(path: &str, b: &Bound<'_, PyAny>) -> PyResult<u32> {
             hi: 32.0,
         })
     })
+}
+
+fn int_of(path: &str, b: &Bound<'_, PyAny>) -> PyResult<i64> {
+    if b.is_instance_of::<pyo3::types::PyBool>() || b.is_instance_of::<pyo3::types::PyFloat>() {
+        return Err(error::type_err(
+            path,
+            format!("{path}: expected an integer"),
+        ));
+    }
+    b.extract()
+        .map_err(|_| error::type_err(path, format!("{path}: expected an integer")))
 }
 
 fn chain_from(v: &Bound<'_, PyAny>, path: &str, base: Chain) -> PyResult<Chain> {
@@ -192,6 +208,7 @@ fn adc_dict<'py>(py: Python<'py>, a: &Adc) -> PyResult<Bound<'py, PyDict>> {
     d.set_item("bits", a.bits)?;
     d.set_item("v_min", a.v_min)?;
     d.set_item("v_max", a.v_max)?;
+    d.set_item("offset_code", a.offset_code)?;
     Ok(d)
 }
 
@@ -318,7 +335,11 @@ fn check_f(name: &'static str, f: f64) -> PyResult<()> {
 /// v_min : float
 ///     Voltage of code 0, V.
 /// v_max : float
-///     Full-scale voltage (code ``2**bits``), V (``> v_min``).
+///     Full-scale voltage (``2**bits`` codes above ``v_min``), V (``> v_min``).
+/// offset_code : int, default 0
+///     The code the ADC reports for ``v_min``: 0 for straight binary, ``-2**(bits-1)`` for
+///     two's complement output (``|offset_code| <= 2**53``); the simulator writes unsigned
+///     codes and needs ``offset_code >= 0``.
 ///
 /// Raises
 /// ------
@@ -337,17 +358,21 @@ pub struct PyAdc(pub Adc);
 #[pymethods]
 impl PyAdc {
     #[new]
+    #[pyo3(signature = (bits, v_min, v_max, offset_code = None))]
     fn new(
-        py: Python<'_>,
         bits: &Bound<'_, PyAny>,
         v_min: &Bound<'_, PyAny>,
         v_max: &Bound<'_, PyAny>,
+        offset_code: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let _ = py;
         let a = Adc {
             bits: bits_of("bits", bits)?,
             v_min: float_of("v_min", v_min)?,
             v_max: float_of("v_max", v_max)?,
+            offset_code: offset_code
+                .map(|o| int_of("offset_code", o))
+                .transpose()?
+                .unwrap_or(0),
         };
         a.validate().py()?;
         Ok(PyAdc(a))
@@ -357,10 +382,21 @@ impl PyAdc {
     fn bits(&self) -> u32 {
         self.0.bits
     }
-    /// Voltage of code 0, V.
+    /// Voltage of the lowest code (``offset_code``), V.
     #[getter]
     fn v_min(&self) -> f64 {
         self.0.v_min
+    }
+    /// The code the ADC reports for ``v_min`` (0 for straight binary, ``-2**(bits-1)`` for
+    /// two's complement).
+    #[getter]
+    fn offset_code(&self) -> i64 {
+        self.0.offset_code
+    }
+    /// The lowest and highest codes (the rails).
+    #[getter]
+    fn code_range(&self) -> (f64, f64) {
+        self.0.code_range()
     }
     /// Full-scale voltage, V.
     #[getter]
@@ -397,13 +433,21 @@ impl PyAdc {
     }
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
         let a = slf.get().0;
-        (slf.get_type(), (a.bits, a.v_min, a.v_max)).into_pyobject(slf.py())
+        (slf.get_type(), (a.bits, a.v_min, a.v_max, a.offset_code)).into_pyobject(slf.py())
     }
     fn __repr__(&self) -> String {
-        format!(
-            "Adc(bits={}, v_min={:?}, v_max={:?})",
-            self.0.bits, self.0.v_min, self.0.v_max
-        )
+        let a = &self.0;
+        if a.offset_code == 0 {
+            format!(
+                "Adc(bits={}, v_min={:?}, v_max={:?})",
+                a.bits, a.v_min, a.v_max
+            )
+        } else {
+            format!(
+                "Adc(bits={}, v_min={:?}, v_max={:?}, offset_code={})",
+                a.bits, a.v_min, a.v_max, a.offset_code
+            )
+        }
     }
 }
 

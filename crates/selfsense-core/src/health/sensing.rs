@@ -51,15 +51,15 @@ impl Sensing {
             *d = *s;
         }
         let scale = chains.map(|c| c.map_or(1.0, |c| c.adc.lsb()));
-        let rails = chains.map(|c| c.map(|c| (0.0, c.adc.max_code())));
+        let rails = chains.map(|c| c.map(|c| c.adc.code_range()));
         let one = Complex64::new(1.0, 0.0);
         let deembed = chains.map(|c| c.map_or(one, |c| c.input_phasor(one, f)));
-        // DC: the low-pass passes it at unit gain; the level shift and the ADC's v_min
-        // come off before the gain
+        // DC: the low-pass passes it at unit gain; the level shift and the voltage of code
+        // 0 come off before the gain
         let dc = chains.map(|c| {
             c.map_or((1.0, 0.0), |c| {
                 let k = c.gain * c.attenuation;
-                (c.adc.lsb() / k, (c.adc.v_min - c.offset) / k)
+                (c.adc.lsb() / k, (c.adc.volts_at_zero() - c.offset) / k)
             })
         });
         Sensing {

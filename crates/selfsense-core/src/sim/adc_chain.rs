@@ -83,6 +83,8 @@ pub(crate) struct ChainState {
     /// codes per volt
     cpv: f64,
     max_code: f64,
+    /// the ADC's offset code (the code of v_min)
+    off: u32,
 }
 
 impl ChainState {
@@ -100,6 +102,8 @@ impl ChainState {
             chain: *chain,
             cpv: chain.adc.codes_per_volt(),
             max_code: chain.adc.max_code(),
+            // validated by SimConfig: 0 <= offset_code <= u32::MAX − max_code
+            off: chain.adc.offset_code as u32,
         };
         if s.bypass {
             return s;
@@ -176,6 +180,7 @@ impl ChainState {
             .min(self.max_code);
         // SAFETY: `x` is finite and within [0, 2^bits − 1] (bits ≤ 32): `max` returns
         // 0 for NaN, `min` bounds it above, so the conversion cannot overflow.
-        unsafe { x.to_int_unchecked::<u32>() }
+        // (`off + 2^bits − 1 <= u32::MAX` is checked by `SimConfig::validate`.)
+        unsafe { x.to_int_unchecked::<u32>() }.wrapping_add(self.off)
     }
 }

@@ -106,6 +106,20 @@ impl SimConfig {
             ));
         }
         self.network().validate()?;
+        for c in [&self.board.vnet, &self.board.vm] {
+            // the simulator writes unsigned 32-bit codes
+            let top = u32::MAX as f64 - c.adc.max_code();
+            let off = c.adc.offset_code as f64;
+            if !(0.0..=top).contains(&off) {
+                return Err(CoreError::range(
+                    "offset_code",
+                    off,
+                    "0 <= offset_code <= 2^32 - 2^bits (the simulator writes unsigned 32-bit codes)",
+                    0.0,
+                    top,
+                ));
+            }
+        }
         self.generator.validate(self.board.fs)?;
         self.amplifier.validate()?;
         self.noise.validate(self.board.fs * self.substeps as f64)
