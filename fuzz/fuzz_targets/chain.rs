@@ -58,7 +58,7 @@ fuzz_target!(|data: &[u8]| {
         lsb > 0.0 && lsb.is_finite(),
         "valid ADC {adc:?} has lsb {lsb}"
     );
-    let top = adc.max_code();
+    let (lo, hi) = adc.code_range();
     for _ in 0..int_in(&mut u, 0, 16) {
         let v = if u.ratio(1, 4).unwrap_or(false) {
             finite_f64(&mut u, f64::MAX)
@@ -67,8 +67,8 @@ fuzz_target!(|data: &[u8]| {
         };
         let c = adc.quantize(v);
         assert!(
-            c >= 0.0 && c <= top && c == c.floor(),
-            "quantize({v}) = {c}"
+            c >= lo && c <= hi && c == c.floor(),
+            "quantize({v}) = {c} outside [{lo}, {hi}]"
         );
         if v >= adc.v_min && v <= adc.v_max - lsb {
             let back = adc.volts(c);

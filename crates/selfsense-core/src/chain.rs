@@ -23,20 +23,22 @@ pub struct Adc {
     pub v_min: f64,
     /// Full-scale voltage (the lowest code + 2^bits), V.
     pub v_max: f64,
-    /// The code reported for `v_min` (`|offset_code| <= 2^53`).
+    /// The code reported for `v_min` (`|offset_code| <= 2^52`, so that every code is an
+    /// exact float).
     pub offset_code: i64,
 }
 
 impl Adc {
     /// Check the fields, naming the first bad one.
     pub fn validate(&self) -> Result<()> {
-        if self.offset_code.unsigned_abs() > 1 << 53 {
+        // every code (offset_code .. offset_code + 2^32 - 1 at most) exact in a float
+        if self.offset_code.unsigned_abs() > 1 << 52 {
             return Err(CoreError::range(
                 "offset_code",
                 self.offset_code as f64,
-                "|offset_code| <= 2^53",
-                -9007199254740992.0,
-                9007199254740992.0,
+                "|offset_code| <= 2^52",
+                -4503599627370496.0,
+                4503599627370496.0,
             ));
         }
         if !(1..=32).contains(&self.bits) {
@@ -313,7 +315,7 @@ mod tests {
             assert_eq!(b.volts(b.quantize(v)), a.volts(a.quantize(v)));
         }
         let bad = Adc {
-            offset_code: 1 << 54,
+            offset_code: (1 << 52) + 1,
             ..a
         };
         assert_eq!(bad.validate().unwrap_err().parameter(), "offset_code");

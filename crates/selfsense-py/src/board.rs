@@ -338,7 +338,7 @@ fn check_f(name: &'static str, f: f64) -> PyResult<()> {
 ///     Full-scale voltage (``2**bits`` codes above ``v_min``), V (``> v_min``).
 /// offset_code : int, default 0
 ///     The code the ADC reports for ``v_min``: 0 for straight binary, ``-2**(bits-1)`` for
-///     two's complement output (``|offset_code| <= 2**53``); the simulator writes unsigned
+///     two's complement output (``|offset_code| <= 2**52``); the simulator writes unsigned
 ///     codes and needs ``offset_code >= 0``.
 ///
 /// Raises
