@@ -25,6 +25,10 @@ python -m pip install --quiet --disable-pip-version-check -e ".[test]"
 
 # --- gates: the shape stays because the build says so
 echo "== gates: cargo fmt, clippy (-D warnings), ruff, mypy, stubtest"
+# rustfmt and clippy come with the toolchain's default profile; add them where they do not
+if ! cargo fmt --version >/dev/null 2>&1 || ! cargo clippy --version >/dev/null 2>&1; then
+    rustup component add rustfmt clippy
+fi
 cargo fmt --all --check
 cargo clippy --workspace --all-targets --quiet -- -D warnings
 cargo clippy -p selfsense-core --all-targets --features parallel --quiet -- -D warnings

@@ -35,7 +35,6 @@ True
 from __future__ import annotations
 
 import json
-import math
 import os
 import tempfile
 import tomllib
@@ -46,6 +45,7 @@ from typing import Any
 import tomli_w
 
 from selfsense._core import Board, Clamp
+from selfsense._json import plain
 from selfsense.errors import ParameterError, ParameterTypeError
 
 __all__ = [
@@ -61,19 +61,10 @@ __all__ = [
 ]
 
 
-def _json_safe(v: Any) -> Any:
-    """JSON has no infinity: write infinite floats as the strings ``"inf"``/``"-inf"``."""
-    if isinstance(v, dict):
-        return {k: _json_safe(x) for k, x in v.items()}
-    if isinstance(v, float) and math.isinf(v):
-        return "inf" if v > 0 else "-inf"
-    return v
-
-
 def as_json(board: Board) -> dict[str, Any]:
     """:meth:`Board.to_dict` with infinite floats as the strings ``"inf"``/``"-inf"``, for
     JSON (a recording's metadata); :meth:`Board.from_dict` reads it back."""
-    return _json_safe(board.to_dict())
+    return plain(board.to_dict())
 
 
 def preset_name(board: Board) -> str | None:
@@ -219,3 +210,77 @@ def resolve(board: Board | str | os.PathLike[str] | Mapping[str, Any] | None) ->
         f"got {type(board).__name__}",
         parameter="board",
     )
+
+
+#: What a board gives for each argument name the library's functions use.
+_PARTS: dict[str, Any] = {
+    "circuit": lambda b: b.circuit,
+    "supply": lambda b: b.supply,
+    "f": lambda b: b.f,
+    "fs": lambda b: b.fs,
+    "vnet": lambda b: b.amplitude,
+    "ct": lambda b: b.circuit.ct,
+    "rs": lambda b: b.circuit.rs,
+    "chain": lambda b: b.vm,
+    "chain_vm": lambda b: b.vm,
+    "chain_vnet": lambda b: b.vnet,
+}
+
+
+def default_window(fs: float, f: float) -> int:
+    """The default demodulation window: ten cycles of the tone, ``round(10 fs / f)``
+    samples (at least 2).
+
+    Parameters
+    ----------
+    fs, f : float
+        Sample rate and tone frequency, Hz.
+
+    Returns
+    -------
+    int
+    """
+    return max(2, round(10 * float(fs) / float(f)))
+
+
+def fill(board: Any, **given: Any) -> dict[str, Any]:
+    """The arguments ``given``, each that is ``None`` taken from ``board`` by its name
+    (``circuit``, ``supply``, ``f``, ``fs``, ``vnet`` (the amplitude), ``ct``, ``rs``,
+    ``chain``/``chain_vm``, ``chain_vnet``; ``window_length``: :func:`default_window`).
+    With ``board=None`` they are returned as given.
+
+    Parameters
+    ----------
+    board : Board, str, path-like, mapping or None
+        As :func:`resolve` takes it.
+    **given
+        The arguments as the caller received them.
+
+    Returns
+    -------
+    dict
+        The arguments, in their order.
+    """
+    if board is None:
+        return dict(given)
+    b = resolve(board)
+    out = {k: _PARTS[k](b) if v is None and k in _PARTS else v for k, v in given.items()}
+    if "window_length" in out and out["window_length"] is None:
+        out["window_length"] = default_window(out.get("fs") or b.fs, out.get("f") or b.f)
+    return out
+
+
+def require(func: str, **args: Any) -> None:
+    """Raise :class:`~selfsense.errors.ParameterError` naming the first argument that is
+    ``None`` (``"func: name is needed (or a board)"``).
+
+    Parameters
+    ----------
+    func : str
+        The caller's name, for the message.
+    **args
+        The arguments to check.
+    """
+    for name, v in args.items():
+        if v is None:
+            raise ParameterError(f"{func}: {name} is needed (or a board)", parameter=name)

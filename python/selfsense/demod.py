@@ -97,10 +97,10 @@ def board_phasors(
     >>> bool(abs(ca[1:] / 470e-12 - 1).max() < 1e-3)
     True
     """
-    from selfsense.board import resolve
+    from selfsense.board import default_window, resolve
 
     b = resolve(board)
-    n = window_length if window_length is not None else max(2, round(10 * b.fs / b.f))
+    n = window_length if window_length is not None else default_window(b.fs, b.f)
     cols = list(b.columns)
     x = np.asarray(codes)
     if x.ndim == 2 and x.shape[1] == 2 and cols != [0, 1]:

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from selfsense._core import Board, PhaseDetector
+from selfsense.board import fill, require
 from selfsense.chain import Chain
 from selfsense.circuit import Circuit, Supply
 from selfsense.solve import forward, solve_capacitance
@@ -280,38 +281,6 @@ def _channel_sigma(
     return math.sqrt(s2), 1.0 / abs(chain.response(float(f)))
 
 
-def _board_defaults(board: Any, **given: Any) -> tuple[Any, ...]:
-    """The arguments ``given`` (in their order), each that is None taken from ``board``
-    (:func:`selfsense.board.resolve`); ``window_length`` (last) defaults to ten cycles."""
-    from selfsense.board import resolve
-
-    b = resolve(board)
-    source: dict[str, Any] = {
-        "circuit": b.circuit,
-        "supply": b.supply,
-        "f": b.f,
-        "vnet": b.amplitude,
-        "ct": b.circuit.ct,
-        "rs": b.circuit.rs,
-        "fs": b.fs,
-        "chain": b.vm,
-        "chain_vm": b.vm,
-        "chain_vnet": b.vnet,
-    }
-    out = {k: source[k] if v is None and k in source else v for k, v in given.items()}
-    if out["window_length"] is None:
-        out["window_length"] = max(2, round(10 * float(out["fs"]) / float(out["f"])))
-    return tuple(out.values())
-
-
-def _need(func: str, **args: Any) -> None:
-    for name, v in args.items():
-        if v is None:
-            from selfsense.errors import ParameterError
-
-            raise ParameterError(f"{func}: {name} is needed (or a board)", parameter=name)
-
-
 def noise_bound(
     ca: Any,
     circuit: Circuit | None = None,
@@ -384,22 +353,21 @@ def noise_bound(
         :class:`~selfsense.errors.ParameterError` when a needed argument is missing and
         there is no board.
     """
-    if board is not None:
-        circuit, supply, f, vnet, fs, chain_vm, chain_vnet, window_length = _board_defaults(
-            board,
-            circuit=circuit,
-            supply=supply,
-            f=f,
-            vnet=vnet,
-            fs=fs,
-            chain_vm=chain_vm,
-            chain_vnet=chain_vnet,
-            window_length=window_length,
-        )
-    _need("noise_bound", circuit=circuit, supply=supply, f=f, vnet=vnet)
-    _need("noise_bound", window_length=window_length)
+    circuit, supply, f, vnet, fs, chain_vm, chain_vnet, window_length = fill(
+        board,
+        circuit=circuit,
+        supply=supply,
+        f=f,
+        vnet=vnet,
+        fs=fs,
+        chain_vm=chain_vm,
+        chain_vnet=chain_vnet,
+        window_length=window_length,
+    ).values()
+    require("noise_bound", circuit=circuit, supply=supply, f=f, vnet=vnet)
+    require("noise_bound", window_length=window_length)
     assert circuit is not None and supply is not None and f is not None and vnet is not None
-    assert window_length is not None  # (for the type checker: _need raised otherwise)
+    assert window_length is not None  # (for the type checker: require raised otherwise)
     n = int(window_length)
     if n < 2:
         raise ValueError(f"window_length = {n} is out of range: requires window_length >= 2")
@@ -571,22 +539,21 @@ def design(
         :class:`~selfsense.errors.ParameterError` when a needed argument is missing and
         there is no board.
     """
-    if board is not None:
-        supply, f, vnet, ct, rs, fs, chain, chain_vnet, window_length = _board_defaults(
-            board,
-            supply=supply,
-            f=f,
-            vnet=vnet,
-            ct=ct,
-            rs=rs,
-            fs=fs,
-            chain=chain,
-            chain_vnet=chain_vnet,
-            window_length=window_length,
-        )
-    _need("design", supply=supply, f=f, vnet=vnet, window_length=window_length)
+    supply, f, vnet, ct, rs, fs, chain, chain_vnet, window_length = fill(
+        board,
+        supply=supply,
+        f=f,
+        vnet=vnet,
+        ct=ct,
+        rs=rs,
+        fs=fs,
+        chain=chain,
+        chain_vnet=chain_vnet,
+        window_length=window_length,
+    ).values()
+    require("design", supply=supply, f=f, vnet=vnet, window_length=window_length)
     assert supply is not None and f is not None and vnet is not None
-    assert window_length is not None  # (for the type checker: _need raised otherwise)
+    assert window_length is not None  # (for the type checker: require raised otherwise)
     ct = Board.seed().circuit.ct if ct is None else float(ct)  # the seed board's
     rs = 0.0 if rs is None else float(rs)
     lo, hi = float(ca_range[0]), float(ca_range[1])

@@ -105,24 +105,24 @@ def build_pipeline(
     selfsense._core.Pipeline
         Call ``process(codes)`` per block; set ``setpoint``; read ``command``.
     """
-    if board is not None:
-        from selfsense.board import resolve
+    from selfsense.board import fill, require
 
-        b = resolve(board)
-        f = b.f if f is None else f
-        fs = b.fs if fs is None else fs
-        circuit = b.circuit if circuit is None else circuit
-        supply = b.supply if supply is None else supply
-        chain_vnet = b.vnet if chain_vnet is None else chain_vnet
-        chain_vm = b.vm if chain_vm is None else chain_vm
-    if f is None or fs is None or circuit is None or supply is None:
-        from selfsense.errors import ParameterError
-
-        given = (("f", f), ("fs", fs), ("circuit", circuit), ("supply", supply))
-        name = next(k for k, v in given if v is None)
-        raise ParameterError(f"build_pipeline: {name} is needed (or a board)", parameter=name)
+    f, fs, circuit, supply, chain_vnet, chain_vm, window_length = fill(
+        board,
+        f=f,
+        fs=fs,
+        circuit=circuit,
+        supply=supply,
+        chain_vnet=chain_vnet,
+        chain_vm=chain_vm,
+        window_length=window_length,
+    ).values()
+    require("build_pipeline", f=f, fs=fs, circuit=circuit, supply=supply)
+    assert f is not None and fs is not None  # (for the type checker: require raised otherwise)
     if window_length is None:
-        window_length = max(1, round(10 * float(fs) / float(f)))
+        from selfsense.board import default_window
+
+        window_length = default_window(fs, f)
     cal = calibration
     if health is not None and not isinstance(health, Mapping):
         health = health.to_dict()  # a selfsense.health.HealthConfig

@@ -32,7 +32,6 @@ import numpy as np
 import selfsense._core as _core
 from selfsense._arrays import as_array, broadcast_shapes
 from selfsense.circuit import Circuit, Supply
-from selfsense.errors import ParameterError
 
 __all__ = [
     "METHODS",
@@ -242,16 +241,11 @@ def solve_capacitance(
     >>> round(solve_capacitance(12.0, complex(vm), c, s, 1e3) * 1e12, 6)
     470.0
     """
-    if board is not None:
-        from selfsense.board import resolve
+    from selfsense.board import fill, require
 
-        bd = resolve(board)
-        circuit = bd.circuit if circuit is None else circuit
-        supply = bd.supply if supply is None else supply
-        f = bd.f if f is None else f
-    if circuit is None or supply is None or f is None:
-        name = "circuit" if circuit is None else "supply" if supply is None else "f"
-        raise ParameterError(f"solve_capacitance: {name} is needed (or a board)", parameter=name)
+    circuit, supply, f = fill(board, circuit=circuit, supply=supply, f=f).values()
+    require("solve_capacitance", circuit=circuit, supply=supply, f=f)
+    assert f is not None  # (for the type checker: require raised otherwise)
     args = (circuit, supply, float(f), str(method), str(estimate))
     a = as_array("vnet", vnet, np.complex128)
     b = as_array("vm", vm, np.complex128)

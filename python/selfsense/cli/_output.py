@@ -3,20 +3,10 @@
 from __future__ import annotations
 
 import json
-import math
 import sys
 from typing import Any
 
-
-def _plain(v: Any) -> Any:
-    """``v`` with NaN and infinite floats as ``None``/strings, so the JSON is standard."""
-    if isinstance(v, dict):
-        return {k: _plain(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    if isinstance(v, float) and not math.isfinite(v):
-        return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
-    return v
+from selfsense._json import plain
 
 
 def emit(args: Any, text: str, data: Any = None) -> None:
@@ -29,7 +19,7 @@ def emit(args: Any, text: str, data: Any = None) -> None:
     if not getattr(args, "quiet", False) and text:
         print(text, file=sys.stderr if target == "-" else sys.stdout)
     if target and data is not None:
-        payload = json.dumps(_plain(data), indent=2, default=float, allow_nan=False)
+        payload = json.dumps(plain(data), indent=2, default=float, allow_nan=False)
         if target == "-":
             sys.stdout.write(payload + "\n")
         else:

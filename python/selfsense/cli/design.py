@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from selfsense.board import describe
+from selfsense.board import default_window, describe
 from selfsense.cli._args import add_board
 from selfsense.cli._output import emit, table
 from selfsense.errors import UnknownNameError
@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
             ct=board.circuit.ct,
             rs=board.circuit.rs,
             fs=board.fs,
-            window_length=args.window_length or max(2, round(10 * board.fs / board.f)),
+            window_length=args.window_length or default_window(board.fs, board.f),
         )
     else:
         parts = dict(board=board, window_length=args.window_length)

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from selfsense.board import as_json, describe
+from selfsense.board import as_json, default_window, describe
 from selfsense.cli._output import emit, table
 
 HELP = "recording (or serial board) of ADC codes -> capacitance recording"
@@ -140,7 +140,7 @@ def _pipeline(args, board, volts: bool = False):
     from selfsense.pipeline import build_pipeline
 
     fs, f = board.fs, board.f
-    n = args.window_length or int(round(10 * fs / f))
+    n = args.window_length or default_window(fs, f)
     cal = None
     if args.calibration:
         from selfsense.calibration import Calibration

@@ -165,7 +165,7 @@ class SensingConfig(BoardRates):
         noise_codes : float
             ADC noise, codes rms.
         """
-        from selfsense.board import Board, resolve
+        from selfsense.board import Board, default_window, resolve
 
         if name == "seed":
             return cls.seed(noise_codes)
@@ -181,7 +181,7 @@ class SensingConfig(BoardRates):
                 value=name,
             )
         b = resolve(name)
-        n = max(2, round(10 * b.fs / b.f))
+        n = default_window(b.fs, b.f)
         return cls(name, b, n, n, noise_codes)
 
     @property
