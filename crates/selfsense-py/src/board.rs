@@ -10,8 +10,6 @@ use selfsense_core::chain::{Adc, Chain};
 use selfsense_core::circuit::{Circuit, Supply};
 use selfsense_core::CoreError;
 
-const MODULE: &str = "selfsense._core";
-
 // ------------------------------------------------------------------ dict conversion
 
 /// A float field of a saved set-up: a real number (not a bool), or the strings "inf",
@@ -1410,7 +1408,6 @@ pub fn board_arg(obj: &Bound<'_, PyAny>) -> PyResult<Board> {
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    let _ = MODULE;
     m.add_class::<PyAdc>()?;
     m.add_class::<PyChain>()?;
     m.add_class::<PyCircuit>()?;
