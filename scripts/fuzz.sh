@@ -13,6 +13,12 @@
 # fuzz/artifacts/<target>/. The fuzz build uses its own target directory
 # (FUZZ_TARGET_DIR, default target-fuzz/ in the repository, ignored by git).
 #
+# FUZZ_SEED=<n> fixes libFuzzer's seed and FUZZ_RUNS=<n> bounds each target to n
+# executions (the time limit stays a cap): with both, a run explores the same inputs on
+# every machine, so a finding is reproducible rather than a matter of the machine's speed.
+# scripts/test.sh (and so CI) runs that way; exploratory runs leave them unset (a new
+# random seed each time, as long as the time allows).
+#
 # Reproduce a finding:  cargo +nightly fuzz run -O -a <target> fuzz/artifacts/<target>/<file>
 # Grow the corpus:      FUZZ_SCRATCH=fuzz/corpus-new bash scripts/fuzz.sh 3600 and then
 #                       cargo +nightly fuzz cmin -O -a <target> (see docs/reliability.md).
@@ -53,9 +59,12 @@ printf '%-10s %12s %10s %8s\n' target executions exec/s corpus > "$logs/summary"
 for t in "${targets[@]}"; do
     mkdir -p "$scratch/$t" "fuzz/corpus/$t" "fuzz/artifacts/$t"
     echo "== fuzzing $t for ${seconds} s"
+    budget=()
+    [ -n "${FUZZ_SEED:-}" ] && budget+=(-seed="$FUZZ_SEED")
+    [ -n "${FUZZ_RUNS:-}" ] && budget+=(-runs="$FUZZ_RUNS")
     if cargo "${toolchain[@]}" fuzz run -O -a "$t" "$scratch/$t" "fuzz/corpus/$t" -- \
         -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -max_len=8192 \
-        -print_final_stats=1 >"$logs/$t.log" 2>&1; then
+        "${budget[@]}" -print_final_stats=1 >"$logs/$t.log" 2>&1; then
         :
     else
         failed+=("$t")

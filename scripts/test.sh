@@ -46,12 +46,15 @@ echo "== no_std build of selfsense-core (std and alloc off, then alloc only)"
 cargo build -p selfsense-core --no-default-features --quiet
 cargo build -p selfsense-core --no-default-features --features alloc --quiet
 
-# --- fuzz: a bounded cargo-fuzz run of every core target on its committed
-# corpus; any crash, panic or broken contract fails the run. SELFSENSE_FUZZ_SECONDS per
-# target (default 10; 0 skips); `bash scripts/fuzz.sh 300` runs longer (docs/reliability.md).
-if [ "${SELFSENSE_FUZZ_SECONDS:-10}" != 0 ]; then
-    echo "== fuzz (cargo-fuzz, ${SELFSENSE_FUZZ_SECONDS:-10} s per target)"
-    bash scripts/fuzz.sh "${SELFSENSE_FUZZ_SECONDS:-10}"
+# --- fuzz: a bounded, reproducible cargo-fuzz run of every core target on its
+# committed corpus (fixed seed, at most SELFSENSE_FUZZ_RUNS executions per target, capped
+# at SELFSENSE_FUZZ_SECONDS; 0 seconds skips); any crash, panic or broken contract fails
+# the run. `bash scripts/fuzz.sh 300` explores longer with a random seed
+# (docs/reliability.md).
+if [ "${SELFSENSE_FUZZ_SECONDS:-30}" != 0 ]; then
+    echo "== fuzz (cargo-fuzz, seed 1, ${SELFSENSE_FUZZ_RUNS:-20000} runs per target)"
+    FUZZ_SEED=1 FUZZ_RUNS="${SELFSENSE_FUZZ_RUNS:-20000}" \
+        bash scripts/fuzz.sh "${SELFSENSE_FUZZ_SECONDS:-30}"
 fi
 # --- end fuzz
 

@@ -134,12 +134,14 @@ impl Solver {
         vm: Complex64,
     ) -> (Solution, bool) {
         let (p, d, st, ok) = self.transducer::<SCALED>(vnet, vm);
-        let zd = p / d - self.rs; // impedance of Ca ∥ Rp
-                                  // y = jωCa + 1/Rp (NaN if zd = 0, flagged below); the scaled kernel forms
-                                  // y/ω = 1/(ω·zd) instead, whose parts stay normal where y's may not
-        let (y, ca, ok) = if SCALED {
+        // zd: the impedance of Ca ∥ Rp;
+        // y = jωCa + 1/Rp (NaN if zd = 0, flagged below); the scaled kernel forms
+        // u = y/ω = 1/(ω·zd) instead, whose parts stay normal where y's may not, and takes
+        // tan δ = Re u / Im u from it (y's parts may overflow together: inf/inf is NaN)
+        let zd = p / d - self.rs;
+        let (y, ca, tan_delta, ok) = if SCALED {
             let u = recip(zd * self.omega);
-            (u * self.omega, u.im, ok)
+            (u * self.omega, u.im, u.re / u.im, ok)
         } else {
             // zd.inv() spelled out, so that its |zd|² is the one checked
             let n2 = zd.norm_sqr();
@@ -147,6 +149,7 @@ impl Solver {
             (
                 y,
                 y.im / self.omega,
+                y.re / y.im,
                 ok & in_range(n2) & in_range(libm::fabs(y.im)),
             )
         };
@@ -160,6 +163,6 @@ impl Solver {
         } else {
             1.0 / y.re
         };
-        (Solution::checked(st, ca, self.rs, rp, y.re / y.im), ok)
+        (Solution::checked(st, ca, self.rs, rp, tan_delta), ok)
     }
 }
