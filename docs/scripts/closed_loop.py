@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 from selfsense.control import ClosedLoop, LoopConfig, steps
-from selfsense.control.experiment import PAPER, plot_fig7d, run_fig7d, step_metrics
+from selfsense.control.experiment import PAPER, plot_fig7d, plot_run, run_fig7d, step_metrics
 
 FIG = Path(__file__).resolve().parents[1] / "figures"
 
@@ -60,12 +60,10 @@ def main() -> None:
             m, _ = step_metrics(r)
             rows.append((name, label, loop.config.gains, m))
             if cfg.fs > 1e5 and g:
-                from selfsense.control.experiment import Fig7dResult
-
-                plot_fig7d(
-                    Fig7dResult(r, r, r, m),
+                plot_run(
+                    r,
                     str(FIG / "closed_loop_upgrade.png"),
-                    title="1 kHz loop, relay-tuned gains (steps; the three panels repeat the run)",
+                    title="1 kHz loop, relay-tuned gains: steps",
                 )
         print(f"\nrelay test ({name}): Ku = {gains['ku']:.3g} V/m, Tu = {gains['tu'] * 1e3:.1f} ms")
     print(

@@ -1,6 +1,6 @@
 """Closed-loop run of the simulated HASEL arm through self-sensing on a chosen reference:
 the seed's steps, ramp or sine, or an arbitrary waveform from a CSV (t in s, reference in
-m); prints the metrics and writes a plot. The set-up is ``--board`` (a preset or a board
+m); prints every step's metrics (and the ramp's or the sine's) and, with ``--plot``, a figure. The set-up is ``--board`` (a preset or a board
 file; default the seed board): the plant's sensing (the circuit simulator or the
 quasi-static source) and the loop's pipeline both use it."""
 
@@ -47,15 +47,26 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--calibration", default="monotone", help="calibration form fitted first (default monotone)"
     )
-    p.add_argument("--plot", default="control.png", help="figure path ('' for none)")
+    p.add_argument(
+        "--plot", metavar="PNG", help="write a figure of the run (reference, true and sensed)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
     from selfsense.control import ClosedLoop, sine, steps
-    from selfsense.control.experiment import step_metrics, triangle
-    from selfsense.control.metrics import sine_lag, tracking_error
+    from selfsense.control.experiment import (
+        STEP_HEADER,
+        paper_comparison,
+        ramp_metrics,
+        sine_metrics,
+        step_metrics,
+        step_rows,
+        step_table,
+        triangle,
+    )
+    from selfsense.control.metrics import tracking_error
 
     cfg = loop_config(args, **({"plant": args.plant} if args.plant else {}))
     loop = ClosedLoop(cfg)
@@ -103,20 +114,42 @@ def run(args: argparse.Namespace) -> int:
         "rms_error_m": float(np.sqrt(np.mean(err**2))),
         "wall_time_s": res.wall_time,
     }
+    text = table(["quantity", "value"], rows)
     if args.reference == "steps":
+        infos = step_table(res)
         m, why = step_metrics(res)
-        rows += [[k, f"{v:.2f}" + (f" ({why[k]})" if k in why else "")] for k, v in m.items()]
-        data["metrics"] = m
-    if args.reference == "sine":
-        cyc = (res.t >= 2.0) & (res.t < 7.0)
-        lag = sine_lag(res.t[cyc], res.displacement[cyc], res.reference[cyc], 0.2)
-        rows.append(["sine lag (deg)", f"{lag:.2f}"])
-        data["sine_lag_deg"] = lag
-    if args.plot:
-        from selfsense.control.experiment import Fig7dResult, plot_fig7d
-
-        plot_fig7d(
-            Fig7dResult(res, res, res, {}), args.plot, title=f"closed loop: {args.reference}"
+        text += "\n\nevery step (true displacement):\n\n" + table(STEP_HEADER, step_rows(infos))
+        cmp = paper_comparison(m)
+        text += "\n\nbeside the seed paper:\n\n" + table(
+            ["metric", "selfsense", "paper", "ours worse"],
+            [
+                [
+                    r["metric"],
+                    f"{r['selfsense']:.2f}"
+                    + (f" ({why[r['metric']]})" if r["metric"] in why else ""),
+                    f"{r['paper']:.2f}",
+                    {None: "—", True: "yes", False: ""}[r["worse"]],
+                ]
+                for r in cmp
+                if r["metric"] in m
+            ],
         )
-    emit(args, table(["quantity", "value"], rows), data)
+        data["steps"] = [i.as_dict() for i in infos]
+        data["metrics"] = m
+        data["reasons"] = why
+        data["paper_comparison"] = [r for r in cmp if r["metric"] in m]
+    if args.reference == "ramp":
+        rm = ramp_metrics(res)
+        text += "\n\n" + table(["ramp", "value"], [[k, f"{v:.4g}"] for k, v in rm.items()])
+        data["ramp"] = rm
+    if args.reference == "sine":
+        sm = sine_metrics(res)
+        text += "\n\n" + table(["sine", "value"], [[k, f"{v:.4g}"] for k, v in sm.items()])
+        data["sine"] = sm
+    if args.plot:
+        from selfsense.control.experiment import plot_run
+
+        plot_run(res, args.plot, title=f"closed loop: {args.reference}")
+        text += f"\n\nfigure: {args.plot}"
+    emit(args, text, data)
     return 0

@@ -64,11 +64,6 @@ def run(args: argparse.Namespace) -> int:
     emit(
         args,
         head + res.table() + tail,
-        {
-            "board": describe(cfg.board),
-            "metrics": res.metrics,
-            "reasons": res.reasons,
-            "wall_time_s": wall,
-        },
+        {"board": describe(cfg.board), **res.as_dict(), "wall_time_s": wall},
     )
     return 0

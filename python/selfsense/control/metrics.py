@@ -14,20 +14,31 @@ import numpy as np
 class StepInfo:
     """Metrics of one step of a reference.
 
+    The definitions are python-control's ``step_info`` applied to the response relative
+    to the step's start, ``y - start``, with the final value taken as the target
+    ``end - start``: times are read at the loop's own samples (the first sample at or
+    beyond a threshold), so they are resolved to one loop period, exactly as
+    ``control.step_info(y - start, t - t[0], yfinal=end - start)`` reads them.
+
     Attributes
     ----------
     start, end : float
         Reference before and after the step (units of the response, e.g. m).
     rise_time : float
-        10-90 % of the step, s (``RiseTime``); for a downward step this is the fall time.
+        From the first sample at 10 % of the step to the first at 90 %, s
+        (``RiseTime``); for a downward step this is the fall time.
     overshoot : float
-        Peak beyond the final value, % of the step (``Overshoot``).
+        Largest excursion beyond the target in the step's direction, % of the step
+        (``Overshoot``): for a fall, how far the response goes below the target.
+    undershoot : float
+        Largest excursion against the step's direction (before the start), % of the step
+        (``Undershoot``, non-minimum-phase behaviour).
     settling_time : float
-        Time after the step until the response stays within ``settling`` of the final
-        value (``SettlingTime``), s.
+        Time from the step to the first sample after which the response stays within
+        ``settling`` of the target (``SettlingTime``), s.
     steady_state_error : float
         ``|mean(y) - end| / |end|`` over the last ``tail`` of the hold, % (the seed's
-        definition: error relative to the target).
+        definition: error relative to the target level, not to the step).
     reasons : dict of str to str
         Why a metric is NaN.
     """
@@ -36,9 +47,25 @@ class StepInfo:
     end: float
     rise_time: float = math.nan
     overshoot: float = math.nan
+    undershoot: float = math.nan
     settling_time: float = math.nan
     steady_state_error: float = math.nan
     reasons: dict[str, str] = field(default_factory=dict)
+
+    def as_dict(self, unit: str = "m") -> dict[str, float | dict[str, str]]:
+        """The metrics with their units in the keys (``rise_time_s``, ``overshoot_pct``,
+        ...; NaN where :attr:`reasons` says why); ``unit`` names the response's unit in
+        the keys of ``start``/``end`` (``from_m``, ``to_m``)."""
+        return {
+            f"from_{unit}": self.start,
+            f"to_{unit}": self.end,
+            "rise_time_s": self.rise_time,
+            "overshoot_pct": self.overshoot,
+            "undershoot_pct": self.undershoot,
+            "settling_time_s": self.settling_time,
+            "steady_state_error_pct": self.steady_state_error,
+            "reasons": dict(self.reasons),
+        }
 
 
 def step_info(
@@ -68,34 +95,36 @@ def step_info(
     Returns
     -------
     StepInfo
+        See :class:`StepInfo` for the definitions (python-control's, on ``y - start``
+        with the target as the final value).
     """
     t = np.asarray(t, float)
     y = np.asarray(y, float)
     info = StepInfo(start, end)
     span = end - start
-    if span == 0 or len(t) < 3:
-        info.reasons = {k: "no step" for k in ("rise_time", "overshoot", "settling_time")}
-        return info
-    s = (y - start) / span  # normalised: 0 -> 1
     tail_mask = t >= t[-1] - tail
-    info.steady_state_error = (
-        float(abs(np.mean(y[tail_mask]) - end) / abs(end) * 100) if end else math.nan
-    )
-    if not end:
+    if not len(t):
+        info.reasons["steady_state_error"] = "no samples"
+    elif end:
+        info.steady_state_error = float(abs(np.mean(y[tail_mask]) - end) / abs(end) * 100)
+    else:
         info.reasons["steady_state_error"] = "target is 0"
+    if span == 0 or len(t) < 3:
+        for k in ("rise_time", "overshoot", "undershoot", "settling_time"):
+            info.reasons[k] = "no step"
+        return info
+    s = (y - start) / span  # normalised: 0 -> 1 in the step's direction
     i10 = np.flatnonzero(s >= 0.1)
     i90 = np.flatnonzero(s >= 0.9)
     if len(i10) and len(i90):
-        info.rise_time = float(_cross(t, s, 0.9, i90[0]) - _cross(t, s, 0.1, i10[0]))
+        info.rise_time = float(t[i90[0]] - t[i10[0]])
     else:
         info.reasons["rise_time"] = (
             "the response never reached " + ("10 %" if not len(i10) else "90 %") + " of the step"
         )
-    final = np.mean(s[tail_mask])
-    info.overshoot = float(max(0.0, (s.max() - max(final, 1.0)) * 100)) if len(i90) else math.nan
-    if not len(i90):
-        info.reasons["overshoot"] = "the response never reached 90 % of the step"
-    outside = np.flatnonzero(np.abs(s - 1.0) > settling)
+    info.overshoot = float(max(0.0, s.max() - 1.0) * 100)
+    info.undershoot = float(max(0.0, -s.min()) * 100)
+    outside = np.flatnonzero(np.abs(s - 1.0) >= settling)
     if not len(outside):
         info.settling_time = 0.0
     elif outside[-1] == len(s) - 1:
@@ -105,13 +134,6 @@ def step_info(
     else:
         info.settling_time = float(t[outside[-1] + 1] - t[0])
     return info
-
-
-def _cross(t, s, level, i):
-    if i == 0:
-        return t[0]
-    a, b = s[i - 1], s[i]
-    return t[i - 1] + (level - a) / (b - a) * (t[i] - t[i - 1]) if b != a else t[i]
 
 
 def tracking_error(y: np.ndarray, r: np.ndarray) -> float:
