@@ -11,8 +11,8 @@ from hypothesis import strategies as st
 from scipy.optimize import least_squares
 from selfsense import SelfsenseError
 from selfsense.circuit import Circuit, Supply
-from selfsense.identify import HELD_G, FitStatus, identify, identify_impedance
-from selfsense.reference.identify import fit_window
+from selfsense.identify import HELD_G, FitStatus, ParamStatus, identify, identify_impedance
+from selfsense.reference.identify import fit_window, param_statuses
 from selfsense.solve import forward, solve_capacitance
 
 TAU = 2 * math.pi
@@ -98,7 +98,23 @@ def test_core_matches_reference(rs, log_ca, log_tand, f0, ratio, k, noise, seed)
     ref = fit_window(list(TAU * f), list(z))
     assert core.status[0] == ref[7]
     if ref[7] != FitStatus.OK:
+        assert core.rs_status[0] == core.g_status[0] == ParamStatus.NOT_FITTED
         return
+    # the parameter statuses follow the reference's rule on the reference's estimates
+    # (except where a standard deviation sits on a threshold to rounding)
+    want = param_statuses(ref, list(TAU * f), list(z))
+    scales = (np.abs(z).min(), TAU * f.min() * ref[1])
+    for got, w, v, var, scale in zip(
+        (core.rs_status[0], core.g_status[0]),
+        want,
+        (ref[0], ref[2]),
+        (ref[3][0][0], ref[3][2][2]),
+        scales,
+        strict=True,
+    ):
+        sd = math.sqrt(var)
+        edge = min(abs(sd - 0.01 * scale) / scale, abs(2 * sd - v) / (abs(v) + scale))
+        assert got == w or edge < 1e-6, (got, w, v, sd, scale)
     sc = (abs(ref[0]) + np.abs(z).max(), ref[1], abs(ref[2]) + TAU * f.max() * ref[1])
     # Agreement to 1e-7 of the parameter's scale, or (where the problem is ill-conditioned
     # and both stop on the Mahalanobis criterion) to 1e-3 standard errors.
@@ -362,3 +378,76 @@ def test_low_level_binding_rejects_bad_arrays_with_value_errors():
         _core.identify_impedance(f, np.ones((4, 2), complex), np.ones((1, 3)))
     with pytest.raises(TypeError):
         _core.identify_impedance(f, np.ones((4, 2), np.float32))
+
+
+# ---------------------------------------------------------------- what the data determine
+
+
+def noisy_windows(f, rs, ca, g, rel_noise, n, seed=0):
+    rng = np.random.default_rng(seed)
+    z0 = zt_model(f, rs, ca, g)
+    sigma = rel_noise * np.abs(z0)
+    noise = rng.standard_normal((n, len(f))) + 1j * rng.standard_normal((n, len(f)))
+    return z0 + sigma / math.sqrt(2) * noise, sigma
+
+
+def test_a_small_rs_under_noise_is_undetermined_never_ok_and_negative():
+    """True Rs = 1 ohm beside a 1 nF transducer's tens of kilo-ohms, 3 % phasor noise: the
+    windows' Rs scatter over hundreds of ohms (either sign without the bound) against a
+    1 % resolution of 250 ohms. A negative Rs is never OK; a positive one is OK only three
+    standard deviations above zero (by chance in about 0.13 % of windows, one-sided);
+    Ca keeps its OK and its noise bound."""
+    f = np.array([1e3, 2.5e3, 6e3])
+    z, sigma = noisy_windows(f, 1.0, 1e-9, 0.0, 0.03, 4000, seed=3)
+    for nonneg in (True, False):
+        r = identify_impedance(f, z, sigma, nonnegative=nonneg)
+        assert np.all(r.status == FitStatus.OK)
+        assert np.median(r.std_rs) > 500.0  # ohms, around a 1 ohm truth
+        ok = r.rs_ok
+        assert ok.mean() < 0.005
+        assert np.all(r.rs[ok] >= 3 * r.std_rs[ok])
+        if not nonneg:
+            neg = r.rs < 0
+            assert 0.4 < neg.mean() < 0.6  # about half the windows come out negative
+            assert np.all(r.rs_status[neg] == ParamStatus.NEGATIVE)
+            assert np.all(r.rs_status[~neg & ~ok] == ParamStatus.UNDETERMINED)
+        else:
+            assert np.all(r.rs >= 0)
+            assert np.all(r.rs_status[~ok] == ParamStatus.UNDETERMINED)
+        # Ca is determined: its reported std matches its scatter
+        assert np.std(r.ca) / np.median(r.std_ca) == pytest.approx(1.0, abs=0.12)
+    # at 1 % noise the same Rs is resolved: its std is within 1 % of |Zt| (zero to 260 ohm)
+    z, sigma = noisy_windows(f, 1.0, 1e-9, 0.0, 0.01, 500, seed=3)
+    r = identify_impedance(f, z, sigma)
+    assert np.all(r.rs_ok) and np.all(r.std_rs <= 0.01 * np.abs(z).min(axis=1))
+
+
+def test_a_large_rs_is_determined_with_a_standard_deviation_that_matches_its_scatter():
+    f = np.array([1e3, 2.5e3, 6e3])
+    z, sigma = noisy_windows(f, 20e3, 1e-9, 1 / 5e7, 1e-3, 2000, seed=4)
+    r = identify_impedance(f, z, sigma, nonnegative=False)
+    assert np.all(r.status == FitStatus.OK)
+    assert np.mean(r.rs_ok) > 0.999
+    assert np.std(r.rs) / np.median(r.std_rs) == pytest.approx(1.0, abs=0.08)
+    # G = 2e-8 S against w Ca = 6.3e-6 S: tan delta 3e-3, below the 0.01 resolution
+    # and resolved by it (std within 1 % of w Ca)
+    assert np.mean(r.rp_ok) > 0.999
+
+
+def test_without_given_noise_the_residual_decides_and_noise_free_data_determine_all():
+    f = np.array([1e3, 2.5e3, 6e3])
+    exact = identify_impedance(f, zt_model(f, 1.0, 1e-9, 0.0))
+    assert exact.rs_status[0] == ParamStatus.OK and exact.g_status[0] == ParamStatus.OK
+    z, _ = noisy_windows(f, 1.0, 1e-9, 0.0, 0.05, 500, seed=5)
+    r = identify_impedance(f, z)
+    assert np.mean(r.rs_status == ParamStatus.OK) < 0.05
+
+
+def test_resolution_is_validated_and_moves_the_threshold():
+    f = np.array([1e3, 2.5e3, 6e3])
+    z, sigma = noisy_windows(f, 1.0, 1e-9, 0.0, 1e-3, 300, seed=6)
+    strict = identify_impedance(f, z, sigma, resolution=1e-4)
+    loose = identify_impedance(f, z, sigma, resolution=0.5)
+    assert np.mean(strict.rs_ok) < 0.05 and np.all(loose.rs_ok)
+    with pytest.raises(SelfsenseError, match="resolution"):
+        identify_impedance(f, z, sigma, resolution=0.0)

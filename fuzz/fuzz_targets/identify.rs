@@ -10,7 +10,7 @@
 #![no_main]
 use libfuzzer_sys::fuzz_target;
 use num_complex::Complex64;
-use selfsense_core::identify::{Fit, FitOptions, FitOutput, FitStatus, Identifier};
+use selfsense_core::identify::{Fit, FitOptions, FitOutput, FitStatus, Identifier, ParamStatus};
 use selfsense_fuzz::{
     any_complex, any_f64, assert_named, int_in, log_uniform, physical, same, wide,
 };
@@ -30,6 +30,11 @@ fuzz_target!(|data: &[u8]| {
             any_f64(&mut u)
         } else {
             log_uniform(&mut u, 1e-14, 0.5)
+        },
+        resolution: if u.ratio(1, 8).unwrap_or(false) {
+            any_f64(&mut u)
+        } else {
+            log_uniform(&mut u, 1e-6, 0.5)
         },
     };
     let id = match Identifier::new(&omega, opts) {
@@ -102,6 +107,7 @@ fuzz_target!(|data: &[u8]| {
         (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     let mut cov = vec![0.0; 9 * n];
     let (mut it, mut held, mut st) = (vec![0u32; n], vec![0u8; n], vec![0u8; n]);
+    let (mut rst, mut gst) = (vec![0u8; n], vec![0u8; n]);
     let r = id.fit_windows(
         &zt,
         sigma.as_deref(),
@@ -113,6 +119,8 @@ fuzz_target!(|data: &[u8]| {
             chi2: &mut chi2,
             iterations: &mut it,
             held: &mut held,
+            rs_status: &mut rst,
+            g_status: &mut gst,
             status: &mut st,
         },
     );
@@ -127,6 +135,7 @@ fuzz_target!(|data: &[u8]| {
             (f.iterations, f.held, f.status as u8),
             (it[i], held[i], st[i])
         );
+        assert_eq!((f.rs_status as u8, f.g_status as u8), (rst[i], gst[i]));
     }
     // A zt length that is not a multiple of the tone count is refused.
     if !zt.is_empty() && k > 1 {
@@ -142,6 +151,8 @@ fuzz_target!(|data: &[u8]| {
                     chi2: &mut chi2,
                     iterations: &mut it,
                     held: &mut held,
+                    rs_status: &mut rst,
+                    g_status: &mut gst,
                     status: &mut st,
                 },
             )
@@ -165,11 +176,20 @@ fn check_fit(f: &Fit, nonnegative: bool) {
         if nonnegative {
             assert!(f.rs >= 0.0 && f.g >= 0.0, "bounds violated: {f:?}");
         }
+        // a negative Rs or G is never reported as determined
+        for (v, st) in [(f.rs, f.rs_status), (f.g, f.g_status)] {
+            assert_ne!(st, ParamStatus::NotFitted, "Ok window with {f:?}");
+            assert_eq!(v < 0.0, st == ParamStatus::Negative, "{f:?}");
+        }
     } else {
         assert!(
             f.ca.is_nan() && f.rs.is_nan() && f.g.is_nan(),
             "status {:?} with {f:?}",
             f.status
+        );
+        assert_eq!(
+            (f.rs_status, f.g_status),
+            (ParamStatus::NotFitted, ParamStatus::NotFitted)
         );
     }
 }

@@ -51,6 +51,7 @@ __all__ = [
     "__version__",
     "amplifier_defaults",
     "fit_status_names",
+    "param_status_names",
     "forward",
     "health_defaults",
     "identify_impedance",
@@ -533,6 +534,7 @@ class PipelineBatch:
 
 # --- multi-tone identification (crates/selfsense-py/src/identify.rs); see selfsense.identify
 def fit_status_names() -> list[str]: ...
+def param_status_names() -> list[str]: ...
 def identify_impedance(
     f: npt.ArrayLike,
     zt: npt.ArrayLike,
@@ -540,6 +542,7 @@ def identify_impedance(
     nonnegative: bool = True,
     max_iter: int = 50,
     tol: float = 1e-10,
+    resolution: float = 0.01,
 ) -> Any: ...
 
 # --- time-domain simulator (crates/selfsense-py/src/sim.rs); the public API is selfsense.sim

@@ -35,6 +35,7 @@ __all__ = [
     "HELD_G",
     "HELD_RS",
     "FitStatus",
+    "ParamStatus",
     "Identification",
     "identify",
     "identify_impedance",
@@ -51,6 +52,22 @@ FitStatus.__doc__ = """Per-window outcome of the fit (``Identification.status``)
 or infinite; ``BAD_SIGMA`` a ``sigma`` is not positive; ``SINGULAR`` the tones cannot
 separate the parameters (e.g. ``G >> w Ca``: only ``Rs + Rp`` is visible);
 ``NOT_CAPACITIVE`` no positive ``Ca`` fits; ``NO_CONVERGENCE`` the iteration limit was hit.
+"""
+
+ParamStatus = enum.IntEnum(  # type: ignore[misc]  # members named by the core at import
+    "ParamStatus", {n: i for i, n in enumerate(_core.param_status_names())}
+)
+ParamStatus.__doc__ = """Whether a window's data determine ``Rs`` or ``G``
+(``Identification.rs_status``, ``Identification.g_status``); ``Ca`` is determined wherever
+the window's status is ``OK``.
+
+``OK`` determined: the standard deviation is within the resolution (``resolution`` times
+the smallest ``|Zt_k|`` for ``Rs``, the smallest ``w_k Ca`` for ``G``) or at most a third
+of the estimate (three standard deviations above zero: a parameter whose truth is 0 passes
+by chance in about 0.13 % of noisy windows); ``UNDETERMINED`` the window's noise exceeds both (the tones cannot separate it
+from the rest; estimate and standard deviation are still given); ``NEGATIVE`` the
+estimate is negative (only with ``nonnegative=False``): unphysical; ``NOT_FITTED`` the
+window has no fit.
 """
 
 #: ``Identification.held`` bit: ``Rs`` sits on its bound 0.
@@ -83,6 +100,10 @@ class Identification:
         Levenberg-Marquardt iterations used.
     held : ndarray of uint8, shape (n,)
         Active bounds (:data:`HELD_RS`, :data:`HELD_G` bits).
+    rs_status, g_status : ndarray of uint8, shape (n,)
+        :class:`ParamStatus` codes: whether the window's data determine ``Rs`` and ``G``
+        (``Rp``). ``Ca`` keeps the window's ``status``; use ``rs_ok``/``rp_ok`` before
+        reading ``rs``/``rp`` as measurements.
     status : ndarray of uint8, shape (n,)
         :class:`FitStatus` codes; estimates are NaN wherever ``status != 0``.
     f : ndarray of float64, shape (K,)
@@ -97,8 +118,20 @@ class Identification:
     dof: int
     iterations: np.ndarray
     held: np.ndarray
+    rs_status: np.ndarray
+    g_status: np.ndarray
     status: np.ndarray
     f: np.ndarray
+
+    @property
+    def rs_ok(self) -> np.ndarray:
+        """Windows whose ``Rs`` the data determine (``rs_status == OK``), bool."""
+        return self.rs_status == 0  # ParamStatus.OK
+
+    @property
+    def rp_ok(self) -> np.ndarray:
+        """Windows whose ``G`` (so ``Rp``) the data determine (``g_status == OK``), bool."""
+        return self.g_status == 0  # ParamStatus.OK
 
     @property
     def rp(self) -> np.ndarray:
@@ -208,6 +241,7 @@ def identify_impedance(
     nonnegative: bool = True,
     max_iter: int = 50,
     tol: float = 1e-10,
+    resolution: float = 0.01,
 ) -> Identification:
     """Fit ``Rs``, ``Ca``, ``G`` to transducer impedances measured at ``K >= 2`` tones.
 
@@ -228,6 +262,10 @@ def identify_impedance(
         Iteration limit.
     tol : float, default 1e-10
         Relative step tolerance.
+    resolution : float, default 0.01
+        Below this standard deviation, relative to the parameter's scale (the smallest
+        ``|Zt_k|`` for ``Rs``, the smallest ``w_k Ca`` for ``G``), ``Rs`` and ``G`` count
+        as determined whatever their size (:class:`ParamStatus`); ``0 < resolution < 1``.
 
     Returns
     -------
@@ -268,7 +306,9 @@ def identify_impedance(
                 parameter="sigma",
             )
         s = np.ascontiguousarray(s)
-    out = _core.identify_impedance(fa, z, s, bool(nonnegative), int(max_iter), float(tol))
+    out = _core.identify_impedance(
+        fa, z, s, bool(nonnegative), int(max_iter), float(tol), float(resolution)
+    )
     return Identification(dof=2 * fa.size - 3, f=fa, **out)
 
 
@@ -284,6 +324,7 @@ def identify(
     nonnegative: bool = True,
     max_iter: int = 50,
     tol: float = 1e-10,
+    resolution: float = 0.01,
 ) -> Identification:
     """Estimate ``Rs``, ``Ca``, ``Rp`` per window from multi-tone sensing phasors.
 
@@ -304,7 +345,7 @@ def identify(
         white ADC noise of variance ``s^2`` per sample this is
         ``4 s^2 sum(w^2) / sum(w)^2``, see :mod:`selfsense.design`). Given both, the fit
         is weighted by the propagated ``Zt`` noise and the covariance is absolute.
-    nonnegative, max_iter, tol
+    nonnegative, max_iter, tol, resolution
         As :func:`identify_impedance`.
 
     Returns
@@ -354,4 +395,6 @@ def identify(
                 sig[:, k] = impedance_sigma(
                     a[:, k], b[:, k], circuit, supply, fk, sn[:, k], sm[:, k]
                 )
-    return identify_impedance(fa, zt, sig, nonnegative=nonnegative, max_iter=max_iter, tol=tol)
+    return identify_impedance(
+        fa, zt, sig, nonnegative=nonnegative, max_iter=max_iter, tol=tol, resolution=resolution
+    )

@@ -81,6 +81,62 @@ pub const HELD_RS: u8 = 1;
 /// Bit of [`Fit::held`]: `G` was held at its bound 0 (a lossless dielectric fits best).
 pub const HELD_G: u8 = 2;
 
+/// Whether a window's data determine one fitted parameter ([`Fit::rs_status`],
+/// [`Fit::g_status`]). `Ca` is determined whenever the window's [`FitStatus`] is `Ok`;
+/// `Rs` and `G` need tones that separate them, and noise small against them.
+#[repr(u8)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ParamStatus {
+    /// Determined: its standard deviation is within the resolution
+    /// ([`FitOptions::resolution`] of its scale) or at most a third of the estimate (the
+    /// estimate is at least three standard deviations above zero: a parameter whose truth
+    /// is 0 passes this by chance in about 0.13 % of noisy windows).
+    Ok = 0,
+    /// The window's noise leaves it undetermined: the standard deviation exceeds both the
+    /// resolution and a third of the estimate (e.g. `Rs` of a few ohms under kilo-ohms of
+    /// noise).
+    /// The estimate and its standard deviation are still reported.
+    Undetermined = 1,
+    /// The estimate is negative (possible only without [`FitOptions::nonnegative`]):
+    /// unphysical, whatever its uncertainty.
+    Negative = 2,
+    /// The window was not fitted ([`FitStatus`] other than `Ok`).
+    NotFitted = 3,
+}
+
+impl ParamStatus {
+    /// Every status, in code order.
+    pub const ALL: [ParamStatus; 4] = [
+        ParamStatus::Ok,
+        ParamStatus::Undetermined,
+        ParamStatus::Negative,
+        ParamStatus::NotFitted,
+    ];
+
+    /// Upper snake case name (as Python's `ParamStatus` spells it).
+    pub fn name(self) -> &'static str {
+        match self {
+            ParamStatus::Ok => "OK",
+            ParamStatus::Undetermined => "UNDETERMINED",
+            ParamStatus::Negative => "NEGATIVE",
+            ParamStatus::NotFitted => "NOT_FITTED",
+        }
+    }
+
+    /// The status of an estimate `v` with variance `var` on the scale `scale` (Ω for `Rs`:
+    /// the smallest `|Zt_k|`; S for `G`: the smallest `ω_k Ca`).
+    fn of(v: f64, var: f64, scale: f64, resolution: f64) -> Self {
+        let sd = libm::sqrt(var);
+        if v < 0.0 {
+            ParamStatus::Negative
+        } else if sd <= resolution * scale || 3.0 * sd <= v {
+            ParamStatus::Ok
+        } else {
+            ParamStatus::Undetermined
+        }
+    }
+}
+
 /// Fit settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FitOptions {
@@ -91,6 +147,11 @@ pub struct FitOptions {
     /// Relative step tolerance (`0 < tol < 1`): converged when every step is below
     /// `tol` times the parameter's scale.
     pub tol: f64,
+    /// Resolution below which `Rs` and `G` count as determined whatever their size
+    /// (`0 < resolution < 1`), relative to their scales: the smallest `|Zt_k|` for `Rs`,
+    /// the smallest `ω_k Ca` for `G` (so 0.01 resolves `Rs` to 1 % of the transducer's
+    /// impedance and tan δ to 0.01). See [`ParamStatus`].
+    pub resolution: f64,
 }
 
 impl Default for FitOptions {
@@ -99,6 +160,7 @@ impl Default for FitOptions {
             nonnegative: true,
             max_iter: 50,
             tol: 1e-10,
+            resolution: 0.01,
         }
     }
 }
@@ -120,6 +182,10 @@ pub struct Fit {
     pub iterations: u32,
     /// Bounds active at the solution ([`HELD_RS`], [`HELD_G`]).
     pub held: u8,
+    /// Whether the data determine `Rs` ([`ParamStatus`]).
+    pub rs_status: ParamStatus,
+    /// Whether the data determine `G` (and so `Rp`) ([`ParamStatus`]).
+    pub g_status: ParamStatus,
     /// Outcome.
     pub status: FitStatus,
 }
@@ -135,6 +201,8 @@ impl Fit {
             chi2: n,
             iterations: 0,
             held: 0,
+            rs_status: ParamStatus::NotFitted,
+            g_status: ParamStatus::NotFitted,
             status,
         }
     }
@@ -156,6 +224,10 @@ pub struct FitOutput<'a> {
     pub iterations: &'a mut [u32],
     /// Active bounds (`n`).
     pub held: &'a mut [u8],
+    /// [`ParamStatus`] codes of `Rs` (`n`).
+    pub rs_status: &'a mut [u8],
+    /// [`ParamStatus`] codes of `G` (`n`).
+    pub g_status: &'a mut [u8],
     /// [`FitStatus`] codes (`n`).
     pub status: &'a mut [u8],
 }
@@ -216,6 +288,15 @@ impl<'f> Identifier<'f> {
         }
         if !(opts.tol > 0.0 && opts.tol < 1.0) {
             return Err(CoreError::range("tol", opts.tol, "0 < tol < 1", 0.0, 1.0));
+        }
+        if !(opts.resolution > 0.0 && opts.resolution < 1.0) {
+            return Err(CoreError::range(
+                "resolution",
+                opts.resolution,
+                "0 < resolution < 1",
+                0.0,
+                1.0,
+            ));
         }
         Ok(Identifier { omega, opts })
     }
@@ -381,6 +462,9 @@ impl<'f> Identifier<'f> {
                 ..Fit::failed(status)
             };
         }
+        let zmin = zt.iter().fold(f64::INFINITY, |a, z| a.min(z.norm()));
+        let wmin = self.omega.iter().fold(f64::INFINITY, |a, &b| a.min(b));
+        let res = self.opts.resolution;
         Fit {
             rs: p[0],
             ca: p[1],
@@ -389,6 +473,8 @@ impl<'f> Identifier<'f> {
             chi2: cost,
             iterations,
             held,
+            rs_status: ParamStatus::of(p[0], cov[0][0], zmin, res),
+            g_status: ParamStatus::of(p[2], cov[2][2], wmin * p[1], res),
             status,
         }
     }
@@ -433,6 +519,8 @@ impl<'f> Identifier<'f> {
             ("chi2", out.chi2.len(), 1),
             ("iterations", out.iterations.len(), 1),
             ("held", out.held.len(), 1),
+            ("rs_status", out.rs_status.len(), 1),
+            ("g_status", out.g_status.len(), 1),
             ("status", out.status.len(), 1),
         ] {
             if len != n * per {
@@ -464,6 +552,8 @@ impl<'f> Identifier<'f> {
             out.chi2[i] = f.chi2;
             out.iterations[i] = f.iterations;
             out.held[i] = f.held;
+            out.rs_status[i] = f.rs_status as u8;
+            out.g_status[i] = f.g_status as u8;
             out.status[i] = f.status as u8;
         }
         Ok(())
@@ -903,6 +993,7 @@ mod tests {
                 nonnegative: true,
                 max_iter: 40,
                 tol: 3.4810535851025123e-6,
+                ..FitOptions::default()
             },
         )
         .unwrap();
@@ -929,6 +1020,7 @@ mod tests {
         let mut v = [0.0; 2];
         let mut cov = [0.0; 18];
         let (mut it, mut held, mut st) = ([0u32; 2], [0u8; 2], [0u8; 2]);
+        let (mut rst, mut gst) = ([0u8; 2], [0u8; 2]);
         let (mut a, mut b, mut c, mut d) = ([0.0; 2], [0.0; 2], [0.0; 2], [0.0; 2]);
         // the outputs, with `rs` as given (the other slices are the same each time)
         macro_rules! out {
@@ -941,6 +1033,8 @@ mod tests {
                     chi2: &mut d,
                     iterations: &mut it,
                     held: &mut held,
+                    rs_status: &mut rst,
+                    g_status: &mut gst,
                     status: &mut st,
                 }
             };

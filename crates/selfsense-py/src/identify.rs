@@ -6,7 +6,7 @@ use numpy::{
 };
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use selfsense_core::identify::{FitOptions, FitOutput, FitStatus, Identifier};
+use selfsense_core::identify::{FitOptions, FitOutput, FitStatus, Identifier, ParamStatus};
 
 /// Fit ``Zt = Rs + 1/(G + j*2*pi*f*Ca)`` to the impedances of every window.
 ///
@@ -14,9 +14,11 @@ use selfsense_core::identify::{FitOptions, FitOutput, FitStatus, Identifier};
 /// converts its arguments): ``f`` (K,) float64 Hz, ``zt`` (n, K) complex128 C-contiguous
 /// ohms, ``sigma`` None, (K,) or (n, K) float64 ohms. Returns a dict of arrays ``rs``,
 /// ``ca``, ``g`` (n,), ``cov`` (n, 3, 3), ``chi2`` (n,), ``iterations`` (n,) uint32,
-/// ``held`` (n,) uint8, ``status`` (n,) uint8.
+/// ``held`` (n,) uint8, ``rs_status``, ``g_status`` (n,) uint8 (parameter statuses),
+/// ``status`` (n,) uint8.
 #[pyfunction]
-#[pyo3(signature = (f, zt, sigma=None, nonnegative=true, max_iter=50, tol=1e-10))]
+#[pyo3(signature = (f, zt, sigma=None, nonnegative=true, max_iter=50, tol=1e-10, resolution=0.01))]
+#[allow(clippy::too_many_arguments)] // the core's FitOptions, spelled out as keywords
 fn identify_impedance<'py>(
     py: Python<'py>,
     f: PyReadonlyArray1<'py, f64>,
@@ -25,6 +27,7 @@ fn identify_impedance<'py>(
     nonnegative: bool,
     max_iter: u32,
     tol: f64,
+    resolution: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let omega: Vec<f64> = f
         .as_slice()?
@@ -35,6 +38,7 @@ fn identify_impedance<'py>(
         nonnegative,
         max_iter,
         tol,
+        resolution,
     };
     let id = Identifier::new(&omega, opts).py()?;
     let shape = zt.shape();
@@ -67,6 +71,8 @@ fn identify_impedance<'py>(
     let mut iterations = vec![0u32; n];
     let mut held = vec![0u8; n];
     let mut status = vec![0u8; n];
+    let mut rs_status = vec![0u8; n];
+    let mut g_status = vec![0u8; n];
     let out = FitOutput {
         rs: &mut rs,
         ca: &mut ca,
@@ -75,6 +81,8 @@ fn identify_impedance<'py>(
         chi2: &mut chi2,
         iterations: &mut iterations,
         held: &mut held,
+        rs_status: &mut rs_status,
+        g_status: &mut g_status,
         status: &mut status,
     };
     if n * k > 4096 {
@@ -90,6 +98,8 @@ fn identify_impedance<'py>(
     d.set_item("chi2", PyArray1::from_vec(py, chi2))?;
     d.set_item("iterations", PyArray1::from_vec(py, iterations))?;
     d.set_item("held", PyArray1::from_vec(py, held))?;
+    d.set_item("rs_status", PyArray1::from_vec(py, rs_status))?;
+    d.set_item("g_status", PyArray1::from_vec(py, g_status))?;
     d.set_item("status", PyArray1::from_vec(py, status))?;
     Ok(d)
 }
@@ -100,8 +110,15 @@ fn fit_status_names() -> Vec<&'static str> {
     FitStatus::ALL.iter().map(|s| s.name()).collect()
 }
 
+/// Names of the parameter statuses (``rs_status``, ``g_status``) in code order.
+#[pyfunction]
+fn param_status_names() -> Vec<&'static str> {
+    ParamStatus::ALL.iter().map(|s| s.name()).collect()
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(identify_impedance, m)?)?;
     m.add_function(wrap_pyfunction!(fit_status_names, m)?)?;
+    m.add_function(wrap_pyfunction!(param_status_names, m)?)?;
     Ok(())
 }

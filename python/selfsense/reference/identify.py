@@ -12,7 +12,8 @@ The same algorithm as ``crates/selfsense-core/src/identify.rs``, written with li
 4. covariance ``(J^T W J)^-1`` (times ``S/(2K-3)`` without given noise).
 
 Returns plain tuples ``(rs, ca, g, cov, chi2, iterations, held, status)``; statuses use the
-codes of :class:`selfsense.identify.FitStatus`.
+codes of :class:`selfsense.identify.FitStatus`. :func:`param_statuses` then says whether
+the window determines ``Rs`` and ``G`` (:class:`selfsense.identify.ParamStatus` codes).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-__all__ = ["fit_window"]
+__all__ = ["fit_window", "param_statuses"]
 
 OK, NOT_FINITE, BAD_SIGMA, SINGULAR, NOT_CAPACITIVE, NO_CONVERGENCE = range(6)
 HELD_RS, HELD_G = 1, 2
@@ -237,3 +238,31 @@ def fit_window(
     if not converged:
         return fail(NO_CONVERGENCE, it)
     return p[0], p[1], p[2], cov, c0, it, held, OK
+
+
+P_OK, P_UNDETERMINED, P_NEGATIVE, P_NOT_FITTED = range(4)
+
+
+def param_statuses(
+    fit, omega: Sequence[float], zt: Sequence[complex], resolution: float = 0.01
+) -> tuple[int, int]:
+    """``(rs_status, g_status)`` of a :func:`fit_window` result.
+
+    A parameter is determined (``P_OK``) when its standard deviation is within
+    ``resolution`` of its scale (the smallest ``|Zt_k|`` for ``Rs``, the smallest
+    ``w_k Ca`` for ``G``) or at most a third of the estimate; a negative estimate is
+    ``P_NEGATIVE``; otherwise ``P_UNDETERMINED``. A window without a fit is
+    ``P_NOT_FITTED`` for both.
+    """
+    rs, ca, g, cov, *_, status = fit
+    if status != OK:
+        return P_NOT_FITTED, P_NOT_FITTED
+
+    def one(v: float, var: float, scale: float) -> int:
+        sd = math.sqrt(var)
+        if v < 0:
+            return P_NEGATIVE
+        return P_OK if sd <= resolution * scale or 3 * sd <= v else P_UNDETERMINED
+
+    zmin = min(abs(z) for z in zt)
+    return one(rs, cov[0][0], zmin), one(g, cov[2][2], min(omega) * ca)
