@@ -55,15 +55,18 @@ def test_unclosed_writer_is_reported_as_truncated(tmp_path):
     p = tmp_path / "cut.npz"
     w = RecordingWriter(p, {"x": ("float64", (), "V")})
     w.write({"x": np.ones(10)})
-    w._zip.close()  # the process died before close(): no meta.json
+    w._zip.close()  # the process died before close(): no meta.json, and no final name
+    assert w.partial == tmp_path / "cut.npz.partial" and not p.exists()
     with pytest.raises(RecordingError, match="truncated"):
+        load(w.partial)
+    with pytest.raises(FileNotFoundError, match=r"an unfinished cut\.npz\.partial"):
         load(p)
     c = tmp_path / "cut.csv"
     w = RecordingWriter(c, {"x": ("float64", (), "V")})
     w.write({"x": np.ones(10)})
     w._csv.close()
     with pytest.raises(RecordingError, match="truncated"):
-        load(c)
+        load(w.partial)
 
 
 def test_inconsistent_files_are_rejected_with_the_reason(tmp_path):

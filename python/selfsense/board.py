@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
@@ -134,14 +133,9 @@ def save(board: Board, path: str | os.PathLike[str], format: str | None = None) 
         )
     p = Path(path)
     text = dumps(board, _format(p, format))
-    fd, tmp = tempfile.mkstemp(dir=p.parent if str(p.parent) else ".", prefix=f".{p.name}.")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    from selfsense._files import write_text
+
+    write_text(p, text)
 
 
 def load(path: str | os.PathLike[str], format: str | None = None) -> Board:
