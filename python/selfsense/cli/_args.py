@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import math
+from collections.abc import Callable
 from typing import Any
 
 #: ``--board`` help, shared by the commands that take a set-up.
@@ -28,3 +30,80 @@ def loop_config(args: argparse.Namespace, **kw: Any) -> Any:
     if args.board:
         kw["board"] = resolve(args.board)
     return LoopConfig.upgrade(**kw) if args.upgrade else LoopConfig(**kw)
+
+
+# ------------------------------------------------------------------ checked values
+#
+# argparse ``type=`` callables: a value outside the range is refused by the parser, as a
+# one-line error naming the flag (``argument --fs: ...``), before anything runs. The same
+# checks serve the keys of a scenario file (:func:`check_number`).
+
+
+def check_number(
+    value: Any,
+    name: str,
+    *,
+    minimum: float | None = None,
+    exclusive: bool = True,
+    integer: bool = False,
+    allow_inf: bool = False,
+    maximum: float | None = None,
+) -> Any:
+    """``value`` if it is a number in range, else ``ValueError`` naming ``name``.
+
+    Parameters
+    ----------
+    value : object
+        The value (an ``int``/``float``; ``bool`` is not a number here).
+    name : str
+        What to call it in the message (a flag or a scenario key).
+    minimum : float, optional
+        Lower bound; ``exclusive`` (default) makes it strict.
+    integer : bool
+        Require an integer (``1.7`` is refused, never truncated).
+    allow_inf : bool
+        Accept ``+inf`` (e.g. "no limit").
+    maximum : float, optional
+        Upper bound (inclusive).
+    """
+    kind = "an integer" if integer else "a number"
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"{name} must be {kind}, got {value!r} ({type(value).__name__})")
+    if integer and not isinstance(value, int):
+        raise ValueError(f"{name} must be {kind}, got {value!r}")
+    if value != value or (math.isinf(value) and not (allow_inf and value > 0)):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if minimum is not None and (value <= minimum if exclusive else value < minimum):
+        raise ValueError(f"{name} must be {'>' if exclusive else '>='} {minimum:g}, got {value!r}")
+    if maximum is not None and value > maximum:
+        raise ValueError(f"{name} must be <= {maximum:g}, got {value!r}")
+    return value
+
+
+def _typed(parse: Callable[[str], Any], what: str, **limits: Any) -> Callable[[str], Any]:
+    def convert(text: str) -> Any:
+        try:
+            v = parse(text)
+        except (ValueError, OverflowError):
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        try:
+            return check_number(v, "the value", **limits)
+        except ValueError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+
+    convert.__name__ = what  # argparse names the type in its messages
+    return convert
+
+
+#: A finite number > 0 (a rate, a frequency, a capacitance, a duration).
+positive = _typed(float, "a number", minimum=0.0)
+#: A number > 0 or ``inf`` (a time limit).
+positive_or_inf = _typed(float, "a number", minimum=0.0, allow_inf=True)
+#: A finite number >= 0.
+non_negative = _typed(float, "a number", minimum=0.0, exclusive=False)
+#: A finite number.
+finite = _typed(float, "a number")
+#: An integer >= 1 (a window, a hop, a line rate).
+count = _typed(int, "an integer", minimum=1, exclusive=False, integer=True)
+#: A noise seed: an integer in [0, 2**64).
+seed = _typed(int, "an integer", minimum=0, exclusive=False, integer=True, maximum=2**64 - 1)

@@ -8,14 +8,18 @@ import time
 
 import numpy as np
 
-from selfsense.cli._output import emit, table
+from selfsense.cli import _args
+from selfsense.cli._output import emit, progress, table
 
 HELP = "print the throughput table on this machine"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
-        "--seconds", type=float, default=0.5, help="minimum time per measurement, s (default 0.5)"
+        "--seconds",
+        type=_args.positive,
+        default=0.5,
+        help="minimum time per measurement, s (default 0.5)",
     )
 
 
@@ -50,8 +54,6 @@ def run(args: argparse.Namespace) -> int:
     )
     pid = Pid(0.045, 0.9, 0.001, 1e-3)
     y = rng.normal(size=100_000)
-    from rich.progress import track
-
     s = args.seconds
     cases = [
         (
@@ -97,11 +99,10 @@ def run(args: argparse.Namespace) -> int:
         ),
     ]
     rows = []
-    for name, fn, items, scale, unit, fmt in track(
-        cases, description="measuring", disable=args.quiet, transient=True
-    ):
-        rate = _rate(fn, items, s)
-        value = rate * scale if scale > 0 else -scale / rate
-        rows.append([name, f"{value:{fmt}} {unit}"])
+    with progress(args) as prog:
+        for name, fn, items, scale, unit, fmt in prog.track(cases, description="measuring"):
+            rate = _rate(fn, items, s)
+            value = rate * scale if scale > 0 else -scale / rate
+            rows.append([name, f"{value:{fmt}} {unit}"])
     emit(args, table(["kernel", "measured"], rows), {r[0]: r[1] for r in rows})
     return 0

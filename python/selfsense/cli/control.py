@@ -13,8 +13,9 @@ from typing import Any
 import numpy as np
 
 from selfsense.board import describe, preset_name
+from selfsense.cli import _args
 from selfsense.cli._args import add_board, loop_config
-from selfsense.cli._output import emit, table
+from selfsense.cli._output import FIGURE_SUFFIXES, check_output, emit, table
 
 HELP = "closed-loop run with a reference waveform -> metrics and plot"
 
@@ -25,7 +26,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default="steps",
         help="'steps', 'ramp', 'sine' or a CSV file of (t, reference in m)",
     )
-    p.add_argument("--duration", type=float, help="s (default: the reference's own length)")
+    p.add_argument(
+        "--duration", type=_args.positive, help="s (default: the reference's own length)"
+    )
     add_board(
         p,
         upgrade="the upgrade's loop: 1 kHz on 1000-sample rect windows, 50 Hz filter, "
@@ -39,7 +42,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--calibration-duration",
-        type=float,
+        type=_args.positive,
         default=40.0,
         help="length of the open-loop characterisation run, s (default 40)",
     )
@@ -57,6 +60,14 @@ def run(args: argparse.Namespace) -> int:
     from selfsense.control.experiment import step_metrics, triangle
     from selfsense.control.metrics import sine_lag, tracking_error
 
+    check_output(args.plot, "--plot", FIGURE_SUFFIXES)
+    check_output(args.json, "--json")
+    builtin: dict[str, tuple[Callable[[np.ndarray], np.ndarray], float]] = {
+        "steps": (steps, 25.0),
+        "ramp": (triangle, 19.3),
+        "sine": (sine, 9.0),
+    }
+    table_ref = None if args.reference in builtin else _reference_csv(args.reference)
     cfg = loop_config(args, **({"plant": args.plant} if args.plant else {}))
     loop = ClosedLoop(cfg)
     with Console(stderr=True, quiet=args.quiet).status(
@@ -67,18 +78,12 @@ def run(args: argparse.Namespace) -> int:
         with Console(stderr=True, quiet=args.quiet).status("relay auto-tuning ..."):
             g = loop.relay_tune()
         loop.config.gains = {k: g[k] for k in ("kp", "ki", "kd")}
-    builtin: dict[str, tuple[Callable[[np.ndarray], np.ndarray], float]] = {
-        "steps": (steps, 25.0),
-        "ramp": (triangle, 19.3),
-        "sine": (sine, 9.0),
-    }
-    if args.reference in builtin:
+    if table_ref is None:
         ref, dur = builtin[args.reference]
         dur = args.duration or dur
         res = loop.run(ref, duration=dur)
     else:
-        series = np.loadtxt(args.reference, delimiter=",", ndmin=2)
-        t_ref, r_ref = series[:, 0], series[:, 1]
+        t_ref, r_ref = table_ref
         dur = args.duration or float(t_ref[-1])
         res = loop.run(lambda t: np.interp(t, t_ref, r_ref), duration=dur)
     err = res.displacement - res.reference
@@ -113,10 +118,47 @@ def run(args: argparse.Namespace) -> int:
         rows.append(["sine lag (deg)", f"{lag:.2f}"])
         data["sine_lag_deg"] = lag
     if args.plot:
+        from selfsense._files import replacing
         from selfsense.control.experiment import Fig7dResult, plot_fig7d
 
-        plot_fig7d(
-            Fig7dResult(res, res, res, {}), args.plot, title=f"closed loop: {args.reference}"
-        )
+        with replacing(args.plot) as tmp:
+            plot_fig7d(
+                Fig7dResult(res, res, res, {}), str(tmp), title=f"closed loop: {args.reference}"
+            )
     emit(args, table(["quantity", "value"], rows), data)
     return 0
+
+
+def _reference_csv(path: str) -> tuple[np.ndarray, np.ndarray]:
+    """A reference waveform file: rows of (t in s, reference in m), t increasing from >= 0,
+    all finite; a bad row is named."""
+    rows = []
+    with open(path, encoding="utf-8") as fh:
+        for no, line in enumerate(fh, start=1):
+            text = line.split("#", 1)[0].strip()
+            if not text:
+                continue
+            fields = [v.strip() for v in text.split(",")]
+            if len(fields) != 2:
+                raise ValueError(
+                    f"--reference {path}: line {no} has {len(fields)} fields; expected t, reference"
+                )
+            try:
+                t, r = float(fields[0]), float(fields[1])
+            except ValueError:
+                raise ValueError(
+                    f"--reference {path}: line {no}: {text!r} is not two numbers"
+                ) from None
+            if not (np.isfinite(t) and np.isfinite(r)):
+                raise ValueError(f"--reference {path}: line {no}: {text!r} is not finite")
+            if t < 0 or (rows and t <= rows[-1][0]):
+                raise ValueError(
+                    f"--reference {path}: line {no}: t = {t:g} s; times must increase from >= 0"
+                )
+            rows.append((t, r))
+    if len(rows) < 2:
+        raise ValueError(
+            f"--reference {path}: needs at least 2 rows of (t, reference), got {len(rows)}"
+        )
+    a = np.asarray(rows)
+    return a[:, 0], a[:, 1]

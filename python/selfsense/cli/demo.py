@@ -12,8 +12,9 @@ import argparse
 import time
 
 from selfsense.board import describe, preset_name
+from selfsense.cli import _args
 from selfsense.cli._args import add_board, loop_config
-from selfsense.cli._output import emit
+from selfsense.cli._output import FIGURE_SUFFIXES, check_output, emit, progress
 
 HELP = "run the closed-loop actuator demonstration (no hardware needed)"
 
@@ -34,17 +35,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default="monotone",
         help="calibration form fitted first (default monotone; the seed used poly2)",
     )
-    p.add_argument("--seed", type=int, default=0, help="noise seed")
+    p.add_argument("--seed", type=_args.seed, default=0, help="noise seed (an integer >= 0)")
 
 
 def run(args: argparse.Namespace) -> int:
-    from rich.progress import Progress
-
+    from selfsense._files import replacing
     from selfsense.control.experiment import plot_fig7d, run_fig7d
 
+    check_output(args.figure, "--figure", FIGURE_SUFFIXES)
+    check_output(args.json, "--json")
     cfg = loop_config(args)
     t0 = time.perf_counter()
-    with Progress(disable=args.quiet, transient=True) as prog:
+    with progress(args) as prog:
         task = prog.add_task("calibration, steps, ramp, sine", total=4)
         res = run_fig7d(
             cfg,
@@ -54,7 +56,8 @@ def run(args: argparse.Namespace) -> int:
         )
     wall = time.perf_counter() - t0
     if args.figure:
-        plot_fig7d(res, args.figure)
+        with replacing(args.figure) as tmp:
+            plot_fig7d(res, str(tmp))
     head = (
         f"closed loop through self-sensing: arm of two Peano-HASELs lifting 20 g, "
         f"board {preset_name(cfg.board) or '(custom)'}, {cfg.fs / 1e3:g} kHz ADC, {cfg.f / 1e3:g} kHz sensing sine, {cfg.fs / cfg.hop:.0f} Hz loop; "

@@ -13,8 +13,9 @@ from typing import Any
 import numpy as np
 
 from selfsense.board import default_window, describe
+from selfsense.cli import _args
 from selfsense.cli._args import add_board
-from selfsense.cli._output import emit, table
+from selfsense.cli._output import check_output, emit, table
 from selfsense.errors import UnknownNameError
 
 HELP = "component recommendation and noise bound for a transducer and supply"
@@ -23,13 +24,13 @@ HELP = "component recommendation and noise bound for a transducer and supply"
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--ca-min",
-        type=float,
+        type=_args.positive,
         default=96e-12,
         help="smallest transducer capacitance, F (default 96 pF)",
     )
     p.add_argument(
         "--ca-max",
-        type=float,
+        type=_args.positive,
         default=1259e-12,
         help="largest transducer capacitance, F (default 1259 pF)",
     )
@@ -40,16 +41,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="a Supply preset ('authors_matlab', 'authors_firmware', 'firmware_v4_collect', "
         "'firmware_v4', 'firmware_v5', 'trek_50_12', 'emco_c80'); default the board's",
     )
-    p.add_argument("--f", type=float, help="sensing frequency, Hz (default the board's)")
-    p.add_argument("--vnet", type=float, help="sensing amplitude, V (default the board's)")
+    p.add_argument("--f", type=_args.positive, help="sensing frequency, Hz (default the board's)")
+    p.add_argument("--vnet", type=_args.positive, help="sensing amplitude, V (default the board's)")
     p.add_argument(
         "--window-length",
-        type=int,
+        type=_args.count,
         help="samples per estimate (default ten sensing cycles: 400 on the seed board)",
     )
     p.add_argument(
         "--noise",
-        type=float,
+        type=_args.positive,
         default=1e-3,
         help="white noise per sample at the ADC pin, V rms (default 1e-3)",
     )
@@ -67,6 +68,9 @@ def run(args: argparse.Namespace) -> int:
     from selfsense.circuit import Supply
     from selfsense.design import design
 
+    check_output(args.json, "--json")
+    if args.ca_min > args.ca_max:
+        raise ValueError(f"--ca-min {args.ca_min:g} F is above --ca-max {args.ca_max:g} F")
     board = resolve(args.board)
     changes: dict[str, Any] = {}
     if args.supply:
@@ -76,9 +80,9 @@ def run(args: argparse.Namespace) -> int:
                 f"unknown supply preset {args.supply!r}", parameter="supply", value=args.supply
             )
         changes["supply"] = supply()
-    if args.f:
+    if args.f is not None:
         changes["f"] = float(args.f)
-    if args.vnet:
+    if args.vnet is not None:
         changes["amplitude"] = float(args.vnet)
     if args.chain not in (None, "none"):
         factory = getattr(Chain, args.chain, None)

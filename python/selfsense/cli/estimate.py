@@ -23,7 +23,9 @@ from typing import Any
 import numpy as np
 
 from selfsense.board import as_json, default_window, describe
-from selfsense.cli._output import emit, table
+from selfsense.cli import _args
+from selfsense.cli._args import check_number
+from selfsense.cli._output import FIGURE_SUFFIXES, check_output, emit, save_figure, table
 
 HELP = "recording (or serial board) of ADC codes -> capacitance recording"
 
@@ -35,15 +37,26 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--serial", metavar="PORT", help="read frames live from a board on this serial port"
     )
     p.add_argument(
-        "--baud", type=int, default=2_000_000, help="serial line rate, bit/s (default 2e6)"
+        "--baud", type=_args.count, default=2_000_000, help="serial line rate, bit/s (default 2e6)"
     )
     p.add_argument(
-        "--max-seconds", type=float, default=math.inf, help="stop a live run after this long, s"
+        "--max-seconds",
+        type=_args.positive_or_inf,
+        default=math.inf,
+        help="stop a live run after this long, s (default: until the board stops or Ctrl-C)",
     )
-    p.add_argument("--fs", type=float, help="sample rate, Hz (default: the recording's meta)")
-    p.add_argument("--f", type=float, help="sensing frequency, Hz (default: the recording's meta)")
-    p.add_argument("--window-length", type=int, help="window, samples (default: 10 sensing cycles)")
-    p.add_argument("--hop", type=int, help="samples between estimates (default: the window)")
+    p.add_argument(
+        "--fs", type=_args.positive, help="sample rate, Hz (default: the recording's meta)"
+    )
+    p.add_argument(
+        "--f", type=_args.positive, help="sensing frequency, Hz (default: the recording's meta)"
+    )
+    p.add_argument(
+        "--window-length", type=_args.count, help="window, samples (default: 10 sensing cycles)"
+    )
+    p.add_argument(
+        "--hop", type=_args.count, help="samples between estimates (default: the window)"
+    )
     p.add_argument("--window", default="hann", help="window function (default hann)")
     p.add_argument(
         "--method",
@@ -123,12 +136,13 @@ def resolve_board(args: argparse.Namespace, meta: dict) -> Any:
     stored = _stored_board(meta)
     b = resolve(args.board) if args.board else (stored or Board.seed())
     changes: dict[str, Any] = {}
-    fs = args.fs or (None if args.board else meta.get("fs"))
-    f = args.f or (None if args.board else meta.get("f"))
-    if fs:
-        changes["fs"] = float(fs)
-    if f:
-        changes["f"] = float(f)
+    # only "not given" takes the default: a given value is used (and was checked) as is
+    fs = args.fs if args.fs is not None else (None if args.board else meta.get("fs"))
+    f = args.f if args.f is not None else (None if args.board else meta.get("f"))
+    if fs is not None:
+        changes["fs"] = float(check_number(fs, "--fs" if args.fs is not None else "meta 'fs'"))
+    if f is not None:
+        changes["f"] = float(check_number(f, "--f" if args.f is not None else "meta 'f'"))
     if args.circuit:
         changes["circuit"] = _parse_obj(args.circuit, Circuit)
     if args.supply:
@@ -140,13 +154,17 @@ def _pipeline(args, board, volts: bool = False):
     from selfsense.pipeline import build_pipeline
 
     fs, f = board.fs, board.f
-    n = args.window_length or default_window(fs, f)
+    n = args.window_length if args.window_length is not None else default_window(fs, f)
     cal = None
     if args.calibration:
         from selfsense.calibration import Calibration
 
-        with open(args.calibration) as fh:
-            cal = Calibration.from_json(fh.read())
+        with open(args.calibration, encoding="utf-8") as fh:
+            text = fh.read()
+        try:
+            cal = Calibration.from_json(text)
+        except (ValueError, KeyError, TypeError) as e:
+            raise type(e)(f"--calibration {args.calibration}: {e}") from None
     # volts at the network (columns vnet, vm) are not de-embedded; ADC codes are, through
     # the board's chains
     setup: dict[str, Any] = (
@@ -162,7 +180,7 @@ def _pipeline(args, board, volts: bool = False):
         window=args.window,
         **setup,
     )
-    return pipe, fs, n, (args.hop or n), cal is not None
+    return pipe, fs, n, (args.hop if args.hop is not None else n), cal is not None
 
 
 def _columns(block: dict, order: list[int] | None = None) -> np.ndarray:
@@ -176,34 +194,47 @@ def _columns(block: dict, order: list[int] | None = None) -> np.ndarray:
 
 
 def run(args: argparse.Namespace) -> int:
-    from selfsense.io import RecordingWriter, iter_chunks, load
+    from pathlib import Path
+
+    from selfsense.io import RecordingWriter, load
+    from selfsense.io.recording import _kind, _unsupported
     from selfsense.pipeline import records
 
     if (args.input is None) == (args.serial is None):
         raise ValueError("give an input recording or --serial PORT (one of them)")
+    check_output(args.output, "-o", (".npz", ".csv"))
+    check_output(args.plot, "--plot", FIGURE_SUFFIXES)
+    check_output(args.json, "--json")
     if args.serial:
         return _live(args)
-    from pathlib import Path
 
     path = Path(args.input)
-    head = load(path) if path.suffix.lower() == ".csv" else None
-    meta = head.meta if head else _npz_meta(path)
-    first = head.columns if head else next(iter(iter_chunks(path)), {})
+    if _kind(path) not in (".npz", ".csv"):
+        raise _unsupported(path)
+    head = load(path) if _kind(path) == ".csv" else None
+    meta, total = (head.meta, 1) if head else _npz_head(path)
+    if head:
+        first = head.columns
+    else:
+        gen = _blocks(path)
+        first = next(gen, {})
+        gen.close()
     board = resolve_board(args, meta)
     pipe, fs, n, hop, calibrated = _pipeline(args, board, volts="codes" not in first)
     order = list(board.columns)
+    from rich.console import Console
     from rich.progress import track
 
-    blocks = [head.columns] if head else iter_chunks(path)
-    total = 1 if head else int(_npz_chunks(path))
+    blocks = [head.columns] if head else _blocks(path)
     out: dict[str, list[np.ndarray]] = {"t": [], "ca": [], "rs": [], "x": [], "status": []}
     k = 0
     for block in track(
         blocks,
         total=total,
         description="estimating",
-        disable=args.quiet or total < 4,
+        disable=args.quiet or total < 4 or not sys.stderr.isatty(),
         transient=True,
+        console=Console(stderr=True),
     ):
         r = records(pipe.process(_columns(block, order)))
         m = len(r["ca"])
@@ -215,10 +246,9 @@ def run(args: argparse.Namespace) -> int:
     cols = {c: np.concatenate(v) if v else np.zeros(0) for c, v in out.items()}
     if not calibrated:
         cols.pop("x")
-    units = {"t": "s", "ca": "F", "rs": "ohm", "x": "m", "status": "code"}
     ok = cols["status"] == 0
     if args.output:
-        spec = {c: (v.dtype, v.shape[1:], units[c]) for c, v in cols.items()}
+        spec = {c: (v.dtype, v.shape[1:], _UNITS[c]) for c, v in cols.items()}
         with RecordingWriter(
             args.output,
             spec,
@@ -259,6 +289,10 @@ def run(args: argparse.Namespace) -> int:
     return 0 if ok.any() else 1
 
 
+#: Units of the output columns.
+_UNITS = {"t": "s", "ca": "F", "rs": "ohm", "x": "m", "status": "code"}
+
+
 def _plot(cols: dict, path: str) -> None:
     import matplotlib
 
@@ -276,46 +310,62 @@ def _plot(cols: dict, path: str) -> None:
     for a in axes[:, 0]:
         a.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
-def _npz_chunks(path) -> int:
-    import json
-    import zipfile
+def _npz_head(path) -> tuple[dict, int]:
+    """A recording's metadata and chunk count, checked (the rows are read later)."""
+    from pathlib import Path
 
-    with zipfile.ZipFile(path) as z:
-        return json.loads(z.read("meta.json"))["chunks"]
+    from selfsense.io.recording import _npz_meta, _open_zip
+
+    with _open_zip(Path(path)) as z:
+        m = _npz_meta(z, Path(path))
+    return dict(m["meta"]), int(m["chunks"])
 
 
-def _npz_meta(path) -> dict:
-    import json
-    import zipfile
+def _blocks(path):
+    from selfsense.io import iter_chunks
 
-    from selfsense.io import RecordingError
-
-    try:
-        with zipfile.ZipFile(path) as z:
-            return json.loads(z.read("meta.json"))["meta"]
-    except KeyError:
-        raise RecordingError(
-            f"{path}: truncated recording: no meta.json (was the writer closed?)"
-        ) from None
+    return iter_chunks(path)
 
 
 def _live(args) -> int:
+    """Estimate live from a board; the summary is printed however the run ends (the board
+    stops, ``--max-seconds``, Ctrl-C) and ``-o`` gets every window (written atomically
+    when the run ends)."""
+    from selfsense.io import RecordingWriter
     from selfsense.io.board import FrameReader, open_port
     from selfsense.pipeline import records
 
     meta: dict = {}
     board = resolve_board(args, meta)
-    pipe, fs, n, hop, _ = _pipeline(args, board)
+    pipe, fs, n, hop, calibrated = _pipeline(args, board)
     order = list(board.columns)  # the board's (Vnet, Vm) columns
+    channels = max(order) + 1
     port = open_port(args.serial, args.baud)
     reader = FrameReader()
+    names = ["t", "ca", "rs", *(["x"] if calibrated else []), "status"]
+    writer = None
+    if args.output:
+        spec = {c: ("int64" if c == "status" else "float64", (), _UNITS[c]) for c in names}
+        writer = RecordingWriter(
+            args.output,
+            spec,
+            meta={
+                "source": f"serial {args.serial}",
+                "fs": fs,
+                "window_length": n,
+                "hop": hop,
+                "board": as_json(board),
+            },
+        )
     t0 = time.monotonic()
     windows = 0
     gaps_seen = 0
+    skipped = 0
+    stopped = None
     try:
         while time.monotonic() - t0 < args.max_seconds:
             chunk = port.read(4096)
@@ -329,23 +379,53 @@ def _live(args) -> int:
                         f"gap: {reader.stats.gaps[-1].samples} samples lost, detector restarted",
                         file=sys.stderr,
                     )
+                if frame.data.ndim != 2 or frame.data.shape[1] != channels:
+                    skipped += 1
+                    print(
+                        f"frame {frame.seq}: {frame.data.shape[-1]} channels, the board has "
+                        f"{channels}: skipped",
+                        file=sys.stderr,
+                    )
+                    continue
                 data = frame.data if order == [0, 1] else frame.data[:, order]
                 r = records(pipe.process(np.ascontiguousarray(data)))
+                m = len(r["ca"])
+                if writer is not None and m:
+                    t = ((windows + np.arange(m)) * hop + (n - 1) / 2) / fs
+                    block = {"t": t, "ca": r["ca"], "rs": r["rs"], "status": r["solve_status"]}
+                    if calibrated:
+                        block["x"] = r["x"]
+                    writer.write(block)
                 for ca, st in zip(r["ca"], r["solve_status"], strict=True):
                     windows += 1
                     if not args.quiet:
                         print(f"{windows}\t{ca:.17g}\t{int(st)}", flush=True)
+    except KeyboardInterrupt:
+        stopped = "interrupted"  # Ctrl-C is how a live run is ended: summary as usual
+    except BaseException:
+        if writer is not None:
+            writer.abort("error")
+        raise
     finally:
         port.close()
-    emit(
-        args,
-        "",
-        {
-            "windows": windows,
-            "frames": reader.stats.frames,
-            "crc_errors": reader.stats.crc_errors,
-            "frames_lost": reader.stats.frames_lost,
-            "board": describe(board),
-        },
+    if writer is not None:
+        writer.close()
+    summary = {
+        "windows": windows,
+        "frames": reader.stats.frames,
+        "frames_skipped": skipped,
+        "crc_errors": reader.stats.crc_errors,
+        "frames_lost": reader.stats.frames_lost,
+        "board": describe(board),
+    }
+    if stopped:
+        summary["stopped"] = stopped
+    text = (
+        f"live: {windows} windows from {reader.stats.frames} frames ({skipped} skipped, "
+        f"{reader.stats.crc_errors} CRC errors, {reader.stats.frames_lost} lost)"
+        + (f"; {stopped}" if stopped else "")
     )
+    if not args.quiet:
+        print(text, file=sys.stderr)
+    emit(args, "", summary)
     return 0 if windows else 1

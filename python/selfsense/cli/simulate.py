@@ -25,10 +25,13 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
-from selfsense.cli._output import emit, table
+from selfsense.cli import _args
+from selfsense.cli._args import check_number
+from selfsense.cli._output import FIGURE_SUFFIXES, check_output, emit, progress, save_figure, table
 
 HELP = "a scenario (board, supply, transducer, HV waveform) -> a recording of ADC codes"
 
@@ -48,6 +51,27 @@ DEFAULTS = dict(
 )
 
 
+#: The allowed values of the scenario's option keys.
+CHOICES = {
+    "supply": ["ideal", "trek", "emco"],
+    "transducer": ["peano", "folded", "dea", "arm", "capacitor"],
+    "hv": ["dc", "sine", "trapezoid", "ramp"],
+}
+#: The range of each numeric key (``check_number`` limits).
+NUMBERS: dict[str, dict] = {
+    "load_g": dict(minimum=0.0, exclusive=False),
+    "capacitance": dict(minimum=0.0),
+    "hv_offset": {},
+    "hv_amplitude": {},
+    "hv_frequency": dict(minimum=0.0),
+    "duration": dict(minimum=0.0),
+    "seed": dict(minimum=0, exclusive=False, integer=True, maximum=2**64 - 1),
+}
+#: Bytes per sample of the recording, by format (codes (2 x int32) and ca_true (float64);
+#: a CSV row of 12-bit codes and a 17-digit float is about 30 characters, 48 bounds it).
+BYTES_PER_SAMPLE = {".npz": 16, ".csv": 48}
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "-o", "--output", default="simulation.npz", help="recording to write (.npz or .csv)"
@@ -59,29 +83,38 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="the set-up: a preset (seed: 40 kHz ADC, 1 kHz sine; upgrade: 1 MHz, 10 kHz; "
         "firmware_v4_collect, firmware_v4, firmware_v5) or a board file (.toml/.json)",
     )
+    p.add_argument("--supply", choices=CHOICES["supply"], help="HV supply model (default trek)")
     p.add_argument(
-        "--supply", choices=["ideal", "trek", "emco"], help="HV supply model (default trek)"
+        "--transducer", choices=CHOICES["transducer"], help="transducer model (default peano)"
     )
     p.add_argument(
-        "--transducer",
-        choices=["peano", "folded", "dea", "arm", "capacitor"],
-        help="transducer model (default peano)",
+        "--load-g",
+        dest="load_g",
+        type=_args.non_negative,
+        help="load on the actuator, g (default 200)",
     )
     p.add_argument(
-        "--load-g", dest="load_g", type=float, help="load on the actuator, g (default 200)"
+        "--capacitance",
+        type=_args.positive,
+        help="fixed capacitance for --transducer capacitor, F",
+    )
+    p.add_argument("--hv", choices=CHOICES["hv"], help="HV waveform (default sine)")
+    p.add_argument(
+        "--hv-offset",
+        dest="hv_offset",
+        type=_args.finite,
+        help="HV offset (or DC level, ramp end), V",
+    )
+    p.add_argument("--hv-amplitude", dest="hv_amplitude", type=_args.finite, help="HV amplitude, V")
+    p.add_argument(
+        "--hv-frequency", dest="hv_frequency", type=_args.positive, help="HV frequency, Hz"
     )
     p.add_argument(
-        "--capacitance", type=float, help="fixed capacitance for --transducer capacitor, F"
+        "--duration",
+        type=_args.positive,
+        help="seconds to simulate (default 4); refused when the recording would not fit "
+        "on the output's disk",
     )
-    p.add_argument(
-        "--hv", choices=["dc", "sine", "trapezoid", "ramp"], help="HV waveform (default sine)"
-    )
-    p.add_argument(
-        "--hv-offset", dest="hv_offset", type=float, help="HV offset (or DC level, ramp end), V"
-    )
-    p.add_argument("--hv-amplitude", dest="hv_amplitude", type=float, help="HV amplitude, V")
-    p.add_argument("--hv-frequency", dest="hv_frequency", type=float, help="HV frequency, Hz")
-    p.add_argument("--duration", type=float, help="seconds to simulate (default 4)")
     p.add_argument(
         "--no-noise",
         dest="noise",
@@ -89,28 +122,53 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="switch the noise sources off",
     )
-    p.add_argument("--seed", type=int, help="noise seed")
+    p.add_argument("--seed", type=_args.seed, help="noise seed (an integer >= 0)")
     p.add_argument(
         "--plot", help="write a figure of the first 20 ms of both channels and of Ca(t) to this PNG"
     )
 
 
-def _scenario(args) -> dict:
+def _scenario(args) -> tuple[dict, dict[str, str]]:
+    """The scenario (defaults, then the TOML file, then the flags), each key checked, and
+    where each value came from (a flag or ``FILE: key``, for messages)."""
     sc = dict(DEFAULTS)
+    origin = {k: f"{k} (default)" for k in DEFAULTS}
     if args.scenario:
         import tomllib
 
         with open(args.scenario, "rb") as f:
-            extra = tomllib.load(f)
+            try:
+                extra = tomllib.load(f)
+            except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+                raise ValueError(f"scenario {args.scenario}: not valid TOML: {e}") from None
         unknown = set(extra) - set(DEFAULTS)
         if unknown:
-            raise ValueError(f"scenario: unknown keys {sorted(unknown)}; known: {sorted(DEFAULTS)}")
+            raise ValueError(
+                f"scenario {args.scenario}: unknown keys {sorted(unknown)}; known: {sorted(DEFAULTS)}"
+            )
         sc.update(extra)
+        origin.update({k: f"scenario {args.scenario}: {k}" for k in extra})
     for k in DEFAULTS:
         v = getattr(args, k, None)
         if v is not None:
             sc[k] = v
-    return sc
+            origin[k] = "--no-noise" if k == "noise" else f"--{k.replace('_', '-')}"
+    for k, allowed in CHOICES.items():
+        if sc[k] not in allowed:
+            raise ValueError(
+                f"{origin[k]} = {sc[k]!r}: expected one of {', '.join(map(repr, allowed))}"
+            )
+    for k, limits in NUMBERS.items():
+        check_number(sc[k], origin[k], **limits)
+        if not limits.get("integer"):
+            sc[k] = float(sc[k])
+    if not isinstance(sc["noise"], bool):
+        raise ValueError(f"{origin['noise']} = {sc['noise']!r}: expected true or false")
+    if not isinstance(sc["board"], str) or not sc["board"]:
+        raise ValueError(
+            f"{origin['board']} = {sc['board']!r}: expected a preset name or a board file"
+        )
+    return sc, origin
 
 
 def _hv(sc):
@@ -149,24 +207,28 @@ def _transducer(sc):
 
 
 def run(args: argparse.Namespace) -> int:
+    from selfsense._files import check_disk, check_memory, size_text
+    from selfsense.board import as_json, resolve
     from selfsense.io import RecordingWriter
     from selfsense.sim import presets, stream
     from selfsense.transducers import weight
 
-    sc = _scenario(args)
-    from selfsense.board import as_json, resolve
-
-    board = resolve(sc["board"])  # a preset name or a board file
-    supply = {"ideal": presets.IdealSupply(), "trek": presets.trek(), "emco": presets.emco()}.get(
+    check_output(args.output, "-o", (".npz", ".csv"))
+    check_output(args.plot, "--plot", FIGURE_SUFFIXES)
+    check_output(args.json, "--json")
+    sc, origin = _scenario(args)
+    try:
+        board = resolve(sc["board"])  # a preset name or a board file
+    except (ValueError, KeyError) as e:
+        raise type(e)(f"{origin['board']} = {sc['board']!r}: {e}") from None
+    supply = {"ideal": presets.IdealSupply(), "trek": presets.trek(), "emco": presets.emco()}[
         sc["supply"]
-    )
-    if supply is None:
-        raise ValueError(f"supply must be ideal, trek or emco, got {sc['supply']!r}")
+    ]
     noise = (
         (
-            presets.trek_noise(seed=int(sc["seed"]))
+            presets.trek_noise(seed=sc["seed"])
             if sc["supply"] == "trek"
-            else presets.board_noise(seed=int(sc["seed"]), board=board)
+            else presets.board_noise(seed=sc["seed"], board=board)
         )
         if sc["noise"]
         else None
@@ -175,10 +237,19 @@ def run(args: argparse.Namespace) -> int:
     fs = float(cfg.fs)
     f = float(cfg.board.f)
     duration = float(sc["duration"])
-    n = int(round(duration * fs))
+    ext = Path(args.output).suffix.lower()
+    what = f"{origin['duration']} = {duration:g} s ({duration * fs:.6g} samples at {fs:g} Hz)"
+    n_samples = duration * fs
+    if n_samples < 0.5:
+        raise ValueError(f"{what}: shorter than one sample")
+    check_disk(args.output, n_samples * BYTES_PER_SAMPLE.get(ext, 48), f"{what} as {ext}")
+    n = int(round(n_samples))
+    model = _transducer(sc)
+    if model is not None:
+        # the mechanics run whole at 1 kHz: about 10 float64 arrays of its steps
+        check_memory((duration * 1e3 + 3) * 80, f"{what}: the transducer's mechanics")
     hv = _hv(sc)
     gain = {"trek": 5000.0, "emco": 1600.0}.get(sc["supply"], 1.0)
-    model = _transducer(sc)
     ca_of_t: float | Callable[[np.ndarray], np.ndarray]
     if model is None:
         ca_of_t = float(sc["capacitance"])
@@ -196,26 +267,34 @@ def run(args: argparse.Namespace) -> int:
         "board": as_json(cfg.board),
         "channels": ["vnet", "vm"],
     }
-    spec = {"codes": ("int32", (2,), "code"), "ca_true": ("float64", (), "F")}
-    from rich.progress import Progress
-
-    blocks = 0
+    bits = max(cfg.board.vm.adc.bits, cfg.board.vnet.adc.bits)
+    code_type = np.int32 if bits <= 31 else np.int64  # never wrap a 32-bit code
+    spec = {"codes": (code_type, (2,), "code"), "ca_true": ("float64", (), "F")}
     first = None
-    with (
-        RecordingWriter(args.output, spec, meta=meta) as w,
-        Progress(disable=args.quiet, transient=True) as prog,
-    ):
-        task = prog.add_task("simulating", total=n)
-        for b in stream(cfg, n, ca=ca_of_t, command=command, block=1 << 16):
-            codes = np.asarray(b.codes).astype(np.int32)  # columns (Vnet, Vm)
-            ca = np.broadcast_to(
-                np.asarray(ca_of_t(b.t) if callable(ca_of_t) else ca_of_t, float), (len(b.t),)
-            )
-            w.write({"codes": codes, "ca_true": ca})
-            if first is None:
-                first = (np.asarray(b.t), codes)
-            prog.update(task, advance=len(b.t))
-            blocks += 1
+    w = RecordingWriter(args.output, spec, meta=meta)
+    try:
+        with w, progress(args) as prog:
+            task = prog.add_task(f"simulating {size_text(n * 16)} of samples", total=n)
+            for b in stream(cfg, n, ca=ca_of_t, command=command, block=1 << 16):
+                codes = np.asarray(b.codes).astype(code_type)  # columns (Vnet, Vm)
+                ca = np.broadcast_to(
+                    np.asarray(ca_of_t(b.t) if callable(ca_of_t) else ca_of_t, float),
+                    (len(b.t),),
+                )
+                w.write({"codes": codes, "ca_true": ca})
+                if first is None:
+                    first = (np.asarray(b.t), codes)
+                prog.update(task, advance=len(b.t))
+    except KeyboardInterrupt as e:
+        kept = (
+            f"; the {w.rows} rows so far are in {w.partial} (marked incomplete)"
+            if w.partial.exists() and w.partial != Path(args.output)
+            else ""
+        )
+        raise type(e)(
+            f"{str(e) or 'interrupted'} after {w.rows} of {n} samples: {args.output} not written (an "
+            f"existing file is left as it was){kept}"
+        ) from None
     if args.plot:
         _plot(first, ca_grid, fs, args.plot)
     rows = [
@@ -258,5 +337,5 @@ def _plot(first, ca_grid, fs, path):
     b.set_ylabel("Ca (pF)")
     b.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
