@@ -132,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
 def _reference_csv(path: str) -> tuple[np.ndarray, np.ndarray]:
     """A reference waveform file: rows of (t in s, reference in m), t increasing from >= 0,
     all finite; a bad row is named."""
-    rows = []
+    rows: list[tuple[float, float]] = []
     with open(path, encoding="utf-8") as fh:
         for no, line in enumerate(fh, start=1):
             text = line.split("#", 1)[0].strip()

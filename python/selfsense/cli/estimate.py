@@ -247,6 +247,8 @@ def run(args: argparse.Namespace) -> int:
     if not calibrated:
         cols.pop("x")
     ok = cols["status"] == 0
+    if args.plot:  # before -o: a figure that fails leaves -o as it was
+        _plot(cols, args.plot)
     if args.output:
         spec = {c: (v.dtype, v.shape[1:], _UNITS[c]) for c, v in cols.items()}
         with RecordingWriter(
@@ -261,8 +263,6 @@ def run(args: argparse.Namespace) -> int:
             },
         ) as w:
             w.write(cols)
-    if args.plot:
-        _plot(cols, args.plot)
     ca = cols["ca"][ok]
     summary = {
         "windows": int(len(ok)),

@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -131,7 +132,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def _scenario(args) -> tuple[dict, dict[str, str]]:
     """The scenario (defaults, then the TOML file, then the flags), each key checked, and
     where each value came from (a flag or ``FILE: key``, for messages)."""
-    sc = dict(DEFAULTS)
+    sc: dict[str, Any] = dict(DEFAULTS)
     origin = {k: f"{k} (default)" for k in DEFAULTS}
     if args.scenario:
         import tomllib
@@ -247,7 +248,7 @@ def run(args: argparse.Namespace) -> int:
     model = _transducer(sc)
     if model is not None:
         # the mechanics run whole at 1 kHz: about 10 float64 arrays of its steps
-        check_memory((duration * 1e3 + 3) * 80, f"{what}: the transducer's mechanics")
+        check_memory((duration * 1e3 + 3) * 80, f"{what}: stepping the transducer's mechanics")
     hv = _hv(sc)
     gain = {"trek": 5000.0, "emco": 1600.0}.get(sc["supply"], 1.0)
     ca_of_t: float | Callable[[np.ndarray], np.ndarray]
@@ -285,6 +286,8 @@ def run(args: argparse.Namespace) -> int:
                 if first is None:
                     first = (np.asarray(b.t), codes)
                 prog.update(task, advance=len(b.t))
+            if args.plot:  # before the recording is committed: a failure leaves -o as it was
+                _plot(first, ca_grid, fs, args.plot)
     except KeyboardInterrupt as e:
         kept = (
             f"; the {w.rows} rows so far are in {w.partial} (marked incomplete)"
@@ -295,8 +298,6 @@ def run(args: argparse.Namespace) -> int:
             f"{str(e) or 'interrupted'} after {w.rows} of {n} samples: {args.output} not written (an "
             f"existing file is left as it was){kept}"
         ) from None
-    if args.plot:
-        _plot(first, ca_grid, fs, args.plot)
     rows = [
         ["samples", f"{n} x 2 channels at {fs:g} Hz"],
         ["sensing tone", f"{f:g} Hz"],

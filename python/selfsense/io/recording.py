@@ -533,11 +533,11 @@ def exact_cast(a: np.ndarray, dtype: Any, name: str, rows: Any = None) -> np.nda
         r = int(i[0])
         where = rows[r] if rows is not None else f"row {r}"
         col = f"[{int(i[1])}]" if len(i) > 1 else ""
-        value = a[tuple(i)]
+        value = a[tuple(i)].item()
         raise RecordingError(
-            f"{name}{col}: {where} holds {value!r}, which is not exactly a {dt} value",
+            f"{name}{col}: {where} holds {value!r}, which {dt} cannot hold exactly",
             parameter=name,
-            value=value.item() if hasattr(value, "item") else value,
+            value=value,
             index=r,
         )
     return a.astype(dt)
@@ -726,12 +726,12 @@ def _read_chunk(z: zipfile.ZipFile, path: Path, i: int, k: str, spec: dict[str, 
                     f"{where}: its header claims {tuple(shape)} {dtype} = {size_text(nbytes)}, "
                     f"the archive holds {size_text(max(held, 0))}"
                 )
-            check_memory(nbytes, f"{where} ({tuple(shape)} {dtype})")
+            check_memory(nbytes, f"{where}: reading {tuple(shape)} {dtype}")
             flat = np.empty(count, dtype)
-            view = memoryview(flat.view(np.uint8))
+            view = memoryview(flat.view(np.uint8).data)
             got = 0
             while got < nbytes:
-                r = fh.readinto(view[got:])
+                r = fh.readinto(view[got:])  # type: ignore[attr-defined]
                 if not r:
                     raise RecordingError(f"{where}: {got} of {nbytes} bytes, then the end")
                 got += r
@@ -828,7 +828,7 @@ def load(path: str | Path, partial: bool = False) -> Recording:
                 np.dtype(s["dtype"]).itemsize * math.prod(s["shape"])
                 for s in meta["columns"].values()
             )
-            check_memory(meta["rows"] * row_bytes, f"{path}: {meta['rows']} rows")
+            check_memory(meta["rows"] * row_bytes, f"{path}: reading its {meta['rows']} rows")
             cols = {
                 k: np.empty([meta["rows"], *s["shape"]], dtype=s["dtype"])
                 for k, s in meta["columns"].items()
