@@ -545,3 +545,48 @@ def test_a_live_run_ending_on_a_three_channel_frame_prints_its_summary(tmp_path,
     assert len(got) == 5 and got.units["ca"] == "F"
     np.testing.assert_allclose(got["ca"][1:], 470e-12, rtol=1e-3)
     np.testing.assert_allclose(got["t"], (np.arange(5) * 400 + 199.5) / 40e3)
+
+
+def _with_terminal_stderr(args: list[str]) -> tuple[int, str, str]:
+    """Run ``selfsense`` with stderr on a pseudo-terminal (where progress is shown) and
+    stdout on a pipe: exit code, stdout, what the terminal received."""
+    master, slave = os.openpty()
+    got = bytearray()
+
+    def drain():
+        while True:
+            try:
+                chunk = os.read(master, 65536)
+            except OSError:
+                return
+            if not chunk:
+                return
+            got.extend(chunk)
+
+    reader = threading.Thread(target=drain)
+    reader.start()
+    env = {**os.environ, "PYTHONPATH": PYTHONPATH, "COLUMNS": "120", "TERM": "xterm"}
+    try:
+        p = subprocess.run(
+            [sys.executable, "-m", "selfsense.cli", *args],
+            stdout=subprocess.PIPE,
+            stderr=slave,
+            text=True,
+            env=env,
+            timeout=120,
+        )
+    finally:
+        os.close(slave)
+        reader.join(timeout=10)
+        os.close(master)
+    return p.returncode, p.stdout, got.decode("utf-8", "replace")
+
+
+def test_long_simulations_show_progress_on_stderr_only_and_not_when_quiet(tmp_path):
+    argv = ["simulate", "--transducer", "capacitor", "--duration", "6", "--no-noise"]
+    rc, out, term = _with_terminal_stderr([*argv, "-o", str(tmp_path / "a.npz"), "--json", "-"])
+    assert rc == 0, term
+    assert json.loads(out)["samples"] == 240_000  # stdout holds the JSON alone
+    assert "simulating" in term and "| samples |" in term  # the bar and the table, on stderr
+    rc, out, term = _with_terminal_stderr([*argv, "-o", str(tmp_path / "b.npz"), "--quiet"])
+    assert rc == 0 and out == "" and "simulating" not in term and term.strip() == ""
