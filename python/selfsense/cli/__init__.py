@@ -102,7 +102,15 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt as e:
         print(f"{name}: {_one_line(e) if str(e) else 'interrupted'}", file=sys.stderr)
         return EXIT_TERMINATED if isinstance(e, Terminated) else EXIT_INTERRUPTED
-    except (ValueError, TypeError, OSError, KeyError, MemoryError, ArithmeticError) as e:
+    except (
+        ValueError,
+        TypeError,
+        OSError,
+        KeyError,
+        MemoryError,
+        ArithmeticError,
+        ImportError,
+    ) as e:
         if os.environ.get("SELFSENSE_TRACEBACK"):
             raise
         print(f"{name}: error: {_one_line(e)}", file=sys.stderr)

@@ -59,7 +59,7 @@ def check_output(path: str | None, flag: str, suffixes: tuple[str, ...] | None =
     if not path or path == "-":
         return
     p = Path(path)
-    if suffixes is not None and p.suffix.lower() not in suffixes and not in_place(p):
+    if suffixes is not None and p.suffix.lower() not in suffixes:
         raise ValueError(
             f"{flag} {path}: unsupported extension {p.suffix or '(none)'!r}; use one of "
             + ", ".join(suffixes)

@@ -140,9 +140,11 @@ def resolve_board(args: argparse.Namespace, meta: dict) -> Any:
     fs = args.fs if args.fs is not None else (None if args.board else meta.get("fs"))
     f = args.f if args.f is not None else (None if args.board else meta.get("f"))
     if fs is not None:
-        changes["fs"] = float(check_number(fs, "--fs" if args.fs is not None else "meta 'fs'"))
+        name = "--fs" if args.fs is not None else "the recording's meta 'fs'"
+        changes["fs"] = float(check_number(fs, name, minimum=0.0))
     if f is not None:
-        changes["f"] = float(check_number(f, "--f" if args.f is not None else "meta 'f'"))
+        name = "--f" if args.f is not None else "the recording's meta 'f'"
+        changes["f"] = float(check_number(f, name, minimum=0.0))
     if args.circuit:
         changes["circuit"] = _parse_obj(args.circuit, Circuit)
     if args.supply:
