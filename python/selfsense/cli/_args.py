@@ -48,6 +48,7 @@ def check_number(
     integer: bool = False,
     allow_inf: bool = False,
     maximum: float | None = None,
+    minimum_value: float | None = None,
 ) -> Any:
     """``value`` if it is a number in range, else ``ValueError`` naming ``name``.
 
@@ -64,7 +65,9 @@ def check_number(
     allow_inf : bool
         Accept ``+inf`` (e.g. "no limit").
     maximum : float, optional
-        Upper bound (inclusive).
+        Upper bound (inclusive; ``inf`` passes it where ``allow_inf``).
+    minimum_value : float, optional
+        A further lower bound (inclusive), e.g. the largest negative magnitude.
     """
     kind = "an integer" if integer else "a number"
     if isinstance(value, bool) or not isinstance(value, int | float):
@@ -75,12 +78,23 @@ def check_number(
         raise ValueError(f"{name} must be finite, got {value!r}")
     if minimum is not None and (value <= minimum if exclusive else value < minimum):
         raise ValueError(f"{name} must be {'>' if exclusive else '>='} {minimum:g}, got {value!r}")
-    if maximum is not None and value > maximum:
+    if maximum is not None and value > maximum and not math.isinf(value):
         raise ValueError(f"{name} must be <= {maximum:g}, got {value!r}")
+    if minimum_value is not None and value < minimum_value:
+        raise ValueError(f"{name} must be >= {minimum_value:g}, got {value!r}")
     return value
 
 
+#: Largest magnitude a float flag or scenario value takes (SI units): no quantity here comes
+#: near it, and up to its cube every product stays finite in float64.
+MAGNITUDE = 1e100
+
+
 def _typed(parse: Callable[[str], Any], what: str, **limits: Any) -> Callable[[str], Any]:
+    if parse is float:
+        limits.setdefault("maximum", MAGNITUDE)
+        limits.setdefault("minimum_value", -MAGNITUDE)
+
     def convert(text: str) -> Any:
         try:
             v = parse(text)

@@ -156,7 +156,16 @@ def _pipeline(args, board, volts: bool = False):
     from selfsense.pipeline import build_pipeline
 
     fs, f = board.fs, board.f
-    n = args.window_length if args.window_length is not None else default_window(fs, f)
+    if args.window_length is not None:
+        n = args.window_length
+    else:
+        cycles = 10.0 * fs / f  # the default: ten sensing cycles
+        if cycles > 2**40:
+            raise ValueError(
+                f"fs = {fs:g} Hz over f = {f:g} Hz gives a ten-cycle window of {cycles:.3g} "
+                "samples: check --fs and --f, or give --window-length"
+            )
+        n = default_window(fs, f)
     cal = None
     if args.calibration:
         from selfsense.calibration import Calibration
@@ -346,7 +355,10 @@ def _live(args) -> int:
     pipe, fs, n, hop, calibrated = _pipeline(args, board)
     order = list(board.columns)  # the board's (Vnet, Vm) columns
     channels = max(order) + 1
-    port = open_port(args.serial, args.baud)
+    try:
+        port = open_port(args.serial, args.baud)
+    except (OSError, ImportError) as e:  # pyserial's SerialException is an OSError
+        raise type(e)(f"--serial {args.serial}: {e}") from None
     reader = FrameReader()
     names = ["t", "ca", "rs", *(["x"] if calibrated else []), "status"]
     writer = None

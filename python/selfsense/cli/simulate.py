@@ -58,14 +58,15 @@ CHOICES = {
     "transducer": ["peano", "folded", "dea", "arm", "capacitor"],
     "hv": ["dc", "sine", "trapezoid", "ramp"],
 }
+_M = dict(maximum=_args.MAGNITUDE, minimum_value=-_args.MAGNITUDE)
 #: The range of each numeric key (``check_number`` limits).
 NUMBERS: dict[str, dict] = {
-    "load_g": dict(minimum=0.0, exclusive=False),
-    "capacitance": dict(minimum=0.0),
-    "hv_offset": {},
-    "hv_amplitude": {},
-    "hv_frequency": dict(minimum=0.0),
-    "duration": dict(minimum=0.0),
+    "load_g": dict(minimum=0.0, exclusive=False, **_M),
+    "capacitance": dict(minimum=0.0, **_M),
+    "hv_offset": _M,
+    "hv_amplitude": _M,
+    "hv_frequency": dict(minimum=0.0, **_M),
+    "duration": dict(minimum=0.0, **_M),
     "seed": dict(minimum=0, exclusive=False, integer=True, maximum=2**64 - 1),
 }
 #: Bytes per sample of the recording, by format (codes (2 x int32) and ca_true (float64);
@@ -257,8 +258,20 @@ def run(args: argparse.Namespace) -> int:
         ca_grid = None
     else:
         t_mech = np.arange(0.0, duration + 2e-3, 1e-3)
-        resp = model.simulate(t_mech, hv(t_mech), weight(float(sc["load_g"]) / 1000.0))
+        drive = f"{origin['transducer']} = {sc['transducer']!r} under the HV drive ({sc['hv']})"
+        try:
+            with np.errstate(all="ignore"):
+                resp = model.simulate(t_mech, hv(t_mech), weight(float(sc["load_g"]) / 1000.0))
+        except (ValueError, ArithmeticError) as e:
+            raise ValueError(f"{drive}: the mechanics failed: {e}") from None
         ca_grid = (t_mech, np.asarray(resp.capacitance, float))
+        bad = ~(np.isfinite(ca_grid[1]) & (ca_grid[1] > 0))
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise ValueError(
+                f"{drive}: Ca(t = {t_mech[k]:g} s) = {ca_grid[1][k]!r}; check the HV levels "
+                "and load_g"
+            )
         ca_of_t = lambda t: np.interp(t, *ca_grid)  # noqa: E731
     command = lambda t: hv(t) / gain  # noqa: E731
     meta = {
