@@ -2,7 +2,9 @@
 
 * :mod:`selfsense.io.recording`: the recording format (chunked NPZ or CSV with metadata),
   streaming write and read, MATLAB ``.mat`` import; :class:`Recording` is also the one
-  type of a time-stamped instrument stream (:meth:`Recording.series`).
+  type of a time-stamped instrument stream (:meth:`Recording.series`). Files are written
+  atomically (``<name>.partial``, renamed when complete); a stopped writer's rows stay in
+  the partial file, marked incomplete (``load(..., partial=True)`` reads them).
 * :mod:`selfsense.io.tables`: instrument tables (delimited text) as such streams, and the
   seed paper's EMCO C80 recordings.
 * :mod:`selfsense.io.board`: the binary frame format a microcontroller board streams ADC

@@ -386,7 +386,7 @@ class RecordingWriter:
                 raise ParameterError(
                     f"block[{k!r}]: rows shaped {a.shape[1:]}, expected {tail}", parameter=k
                 )
-            arrays[k] = exact_cast(a, dt, f"block[{k!r}]")
+            arrays[k] = _exact_cast(a, dt, f"block[{k!r}]")
         lengths = {len(a) for a in arrays.values()}
         if len(lengths) != 1:
             raise ParameterError(f"block: columns have unequal lengths {sorted(lengths)}")
@@ -497,7 +497,7 @@ _NUMERIC = "biufc"
 _META_LIMIT = 64 << 20
 
 
-def exact_cast(a: np.ndarray, dtype: Any, name: str, rows: Any = None) -> np.ndarray:
+def _exact_cast(a: np.ndarray, dtype: Any, name: str, rows: Any = None) -> np.ndarray:
     """``a`` as ``dtype`` where the conversion is exact; else a :class:`RecordingError`
     naming ``name`` and the first bad row (``rows[i]`` describes row ``i``: e.g. a line
     number; default the row index)."""
@@ -933,7 +933,7 @@ def _load_csv(path: Path, partial: bool = False) -> Recording:
         block = table[:, j : j + w]
         block = block[:, 0] if names[j] == k else block
         j += w
-        cols[k] = exact_cast(block, dt, f"{path}: column {k!r}", where)
+        cols[k] = _exact_cast(block, dt, f"{path}: column {k!r}", where)
     meta = dict(head["meta"])
     if stopped is not None:
         meta["incomplete"] = stopped
