@@ -595,3 +595,45 @@ def test_long_simulations_show_progress_on_stderr_only_and_not_when_quiet(tmp_pa
     assert "simulating" in term and "| samples |" in term  # the bar and the table, on stderr
     rc, out, term = _with_terminal_stderr([*argv, "-o", str(tmp_path / "b.npz"), "--quiet"])
     assert rc == 0 and out == "" and "simulating" not in term and term.strip() == ""
+
+
+def _small_recording_bytes(ext: str, tmp: Path) -> bytes:
+    rng = np.random.default_rng(2)
+    rec = Recording(
+        {"codes": rng.integers(0, 4096, (60, 2)).astype(np.int16), "ca": rng.random(60)},
+        {"codes": "code", "ca": "F"},
+        {"fs": 40e3},
+    )
+    return rec.save(tmp / f"src{ext}", chunk_rows=25).read_bytes()
+
+
+@pytest.mark.parametrize("ext", [".npz", ".csv"])
+def test_any_damaged_recording_is_read_exactly_or_refused_as_a_recording_error(tmp_path, ext):
+    # NPZ: any truncation and any flipped bytes (the zip CRCs cover the data); CSV (plain
+    # text, no checksum): any truncation
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    good = _small_recording_bytes(ext, tmp_path)
+    original = load(tmp_path / f"src{ext}")
+    target = tmp_path / f"damaged{ext}"
+    flips = st.lists(st.tuples(st.integers(0, len(good) - 1), st.integers(1, 255)), max_size=4)
+
+    @settings(max_examples=200, deadline=None)
+    @given(cut=st.integers(0, len(good)), flips=flips if ext == ".npz" else st.just([]))
+    def check(cut, flips):
+        data = bytearray(good)
+        for at, x in flips:
+            data[at] ^= x
+        target.write_bytes(bytes(data[:cut]))
+        try:
+            back = load(target)
+        except (RecordingError, AllocationError) as e:
+            assert str(target) in str(e)
+            return
+        # read without error: the original rows (the damage hit no data, e.g. a zip
+        # header field the reader does not use, or only the final newline was cut)
+        for k, v in original.columns.items():
+            np.testing.assert_array_equal(back[k], v)
+
+    check()
