@@ -194,6 +194,8 @@ PROBES = [
     # the other commands
     ("bench --seconds -1", ["--seconds", "> 0"]),
     ("bench --seconds nan", ["--seconds", "finite"]),
+    ("bench --json {tmp}/nowhere/b.json", ["--json", "does not exist"]),
+    ("calibrate {tmp}/a.csv {tmp}/b.csv --json {tmp}/nowhere/c.json", ["--json", "nowhere"]),
     ("control --duration -3", ["--duration", "> 0"]),
     ("control --calibration-duration 0", ["--calibration-duration", "> 0"]),
     ("control --reference {tmp}/ref.csv", ["--reference", "ref.csv", "line 2", "finite"]),

@@ -22,6 +22,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from selfsense.cli import bench, calibrate, control, demo, design, estimate, simulate
+from selfsense.cli._output import check_output
 
 COMMANDS = {
     "demo": demo,
@@ -98,6 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     name = f"selfsense {args.command}"
     try:
         with _terminate_as_interrupt():
+            check_output(getattr(args, "json", None), "--json")  # before any work
             return int(args.run(args))
     except KeyboardInterrupt as e:
         print(f"{name}: {_one_line(e) if str(e) else 'interrupted'}", file=sys.stderr)

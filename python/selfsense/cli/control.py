@@ -61,7 +61,6 @@ def run(args: argparse.Namespace) -> int:
     from selfsense.control.metrics import sine_lag, tracking_error
 
     check_output(args.plot, "--plot", FIGURE_SUFFIXES)
-    check_output(args.json, "--json")
     builtin: dict[str, tuple[Callable[[np.ndarray], np.ndarray], float]] = {
         "steps": (steps, 25.0),
         "ramp": (triangle, 19.3),

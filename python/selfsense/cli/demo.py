@@ -43,7 +43,6 @@ def run(args: argparse.Namespace) -> int:
     from selfsense.control.experiment import plot_fig7d, run_fig7d
 
     check_output(args.figure, "--figure", FIGURE_SUFFIXES)
-    check_output(args.json, "--json")
     cfg = loop_config(args)
     t0 = time.perf_counter()
     with progress(args) as prog:

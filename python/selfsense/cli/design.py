@@ -15,7 +15,7 @@ import numpy as np
 from selfsense.board import default_window, describe
 from selfsense.cli import _args
 from selfsense.cli._args import add_board
-from selfsense.cli._output import check_output, emit, table
+from selfsense.cli._output import emit, table
 from selfsense.errors import UnknownNameError
 
 HELP = "component recommendation and noise bound for a transducer and supply"
@@ -68,7 +68,6 @@ def run(args: argparse.Namespace) -> int:
     from selfsense.circuit import Supply
     from selfsense.design import design
 
-    check_output(args.json, "--json")
     if args.ca_min > args.ca_max:
         raise ValueError(f"--ca-min {args.ca_min:g} F is above --ca-max {args.ca_max:g} F")
     board = resolve(args.board)

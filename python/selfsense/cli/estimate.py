@@ -215,7 +215,6 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("give an input recording or --serial PORT (one of them)")
     check_output(args.output, "-o", (".npz", ".csv"))
     check_output(args.plot, "--plot", FIGURE_SUFFIXES)
-    check_output(args.json, "--json")
     if args.serial:
         return _live(args)
 

@@ -217,7 +217,6 @@ def run(args: argparse.Namespace) -> int:
 
     check_output(args.output, "-o", (".npz", ".csv"))
     check_output(args.plot, "--plot", FIGURE_SUFFIXES)
-    check_output(args.json, "--json")
     sc, origin = _scenario(args)
     try:
         board = resolve(sc["board"])  # a preset name or a board file
