@@ -8,7 +8,10 @@ and metadata: the set-up as ``board`` (the dict of :meth:`selfsense.Board.to_dic
 ``supply``, ``chain_vnet`` and ``chain_vm``. ``--board`` (a preset name or a board file)
 replaces the stored set-up; ``--fs``, ``--f``, ``--circuit`` and ``--supply`` change its
 parts. Live from a board (``--serial``) the set-up is ``--board`` (default: the seed
-board), so the codes are de-embedded through the same chains as a file of that board. The output recording has one row per window: ``t``
+board), so the codes are de-embedded through the same chains as a file of that board; a
+live run ends when the board stops sending, after ``--max-seconds`` or on Ctrl-C, and
+prints its summary (and writes ``-o``) in every case; frames with another channel count
+than the board's are skipped and counted. The output recording has one row per window: ``t``
 (s, window centre), ``ca`` (F), ``rs`` (ohm), ``x`` (calibrated variable, when a
 calibration is given) and ``status`` (solver status code)."""
 
