@@ -12,7 +12,15 @@ import time
 from pathlib import Path
 
 from selfsense.control import ClosedLoop, LoopConfig, steps
-from selfsense.control.experiment import PAPER, plot_fig7d, plot_run, run_fig7d, step_metrics
+from selfsense.control.experiment import (
+    PAPER,
+    STEP_HEADER,
+    plot_fig7d,
+    plot_run,
+    run_fig7d,
+    step_metrics,
+    step_rows,
+)
 
 FIG = Path(__file__).resolve().parents[1] / "figures"
 
@@ -35,6 +43,11 @@ def main() -> None:
     print("|---|---:|---:|---:|")
     for k, p in PAPER.items():
         print(f"| {k} | {mono.metrics[k]:.2f} | {poly.metrics[k]:.2f} | {p:.2f} |")
+    print("\nevery step, monotone calibration:\n")
+    print("| " + " | ".join(STEP_HEADER) + " |")
+    print("|---|" + "---:|" * (len(STEP_HEADER) - 1))
+    for row in step_rows(mono.step_table):
+        print("| " + " | ".join(row) + " |")
 
     rows = []
     # the rate comparison on the quasi-static plant (see docs/closed-loop.md for why)
