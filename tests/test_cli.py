@@ -3,6 +3,7 @@ recording and live from a board over a pseudo-terminal, bench."""
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -142,10 +143,12 @@ def test_live_and_file_estimates_of_the_same_frames_agree(tmp_path, capsys, orde
     common = ["--board", str(tmp_path / "board.toml"), "--window-length", "400"]
     common += ["--window", "rect"]
     assert _live(stream, [*common, "--json", "-"]) == 0
-    out = capsys.readouterr().out
-    lines = [ln.split("\t") for ln in out.splitlines() if ln[:1].isdigit() and "\t" in ln]
+    cap = capsys.readouterr()
+    summary = json.loads(cap.out)  # with --json - stdout is the JSON alone
+    assert summary["crc_errors"] == 0 and summary["format"] == "frames"
+    lines = [ln.split("\t") for ln in cap.err.splitlines() if ln[:1].isdigit() and "\t" in ln]
     live = np.array([float(v[1]) for v in lines])
-    assert len(live) == 20 and '"crc_errors": 0' in out
+    assert len(live) == 20
     np.testing.assert_allclose(live, ca, rtol=2e-3)  # 1 mV codes: quantisation-limited
 
     rec = Recording({"codes": raw}, {"codes": "code"}, {})
@@ -169,8 +172,8 @@ def test_live_mode_uses_the_board_chains(capsys):
     stream = b"".join(encode_frame(i, codes[i * 400 : (i + 1) * 400]) for i in range(10))
     argv = ["--board", "seed", "--window-length", "400", "--window", "rect", "--json", "-"]
     assert _live(stream, argv) == 0
-    out = capsys.readouterr().out
-    live = [float(ln.split("\t")[1]) for ln in out.splitlines() if ln[:1].isdigit()]
+    err = capsys.readouterr().err  # the estimates, with --json - on stdout
+    live = [float(ln.split("\t")[1]) for ln in err.splitlines() if ln[:1].isdigit()]
     np.testing.assert_allclose(live[1:], 470e-12, rtol=1e-3)
 
 

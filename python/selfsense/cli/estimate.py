@@ -8,10 +8,12 @@ and metadata: the set-up as ``board`` (the dict of :meth:`selfsense.Board.to_dic
 ``supply``, ``chain_vnet`` and ``chain_vm``. ``--board`` (a preset name or a board file)
 replaces the stored set-up; ``--fs``, ``--f``, ``--circuit`` and ``--supply`` change its
 parts. Live from a board (``--serial``) the set-up is ``--board`` (default: the seed
-board), so the codes are de-embedded through the same chains as a file of that board; a
-live run ends when the board stops sending, after ``--max-seconds`` or on Ctrl-C, and
-prints its summary (and writes ``-o``) in every case; frames with another channel count
-than the board's are skipped and counted. The output recording has one row per window: ``t``
+board), so the codes are de-embedded through the same chains as a file of that board, and
+the authors' firmware's line text is read as well as our binary frames (``--format``,
+detected by default; see :mod:`selfsense.cli.live`); a live run ends when the board stops
+sending, after ``--max-seconds`` or on Ctrl-C, and prints its summary (and writes ``-o``)
+in every case; frames with another channel count than the board's are skipped and
+counted. The output recording has one row per window: ``t``
 (s, window centre), ``ca`` (F), ``rs`` (ohm), ``x`` (calibrated variable, when a
 calibration is given) and ``status`` (solver status code)."""
 
@@ -20,7 +22,6 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-import time
 from typing import Any
 
 import numpy as np
@@ -40,7 +41,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--serial", metavar="PORT", help="read frames live from a board on this serial port"
     )
     p.add_argument(
-        "--baud", type=_args.count, default=2_000_000, help="serial line rate, bit/s (default 2e6)"
+        "--baud",
+        type=_args.count,
+        default=None,
+        help="serial line rate, bit/s (default 115200 for the firmware's text, 2e6 for "
+        "frames; a Teensy's USB serial ignores it)",
     )
     p.add_argument(
         "--max-seconds",
@@ -91,6 +96,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="calibration (selfsense.calibration JSON) to map Ca to displacement",
     )
     p.add_argument("--plot", help="write a figure of Ca (and x) against time to this PNG")
+    from selfsense.cli import live
+
+    live.add_arguments(p)
 
 
 def _parse_obj(spec: str, cls: Any) -> Any:
@@ -312,13 +320,14 @@ def _plot(cols: dict, path: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = 2 if "x" in cols else 1
-    fig, axes = plt.subplots(rows, 1, figsize=(8, 2.6 * rows), sharex=True, squeeze=False)
-    axes[0, 0].plot(cols["t"], cols["ca"] * 1e12, lw=1)
-    axes[0, 0].set_ylabel("Ca (pF)")
-    if rows == 2:
-        axes[1, 0].plot(cols["t"], cols["x"] * 1e3, lw=1)
-        axes[1, 0].set_ylabel("x (mm)")
+    panels = [c for c in ("ca", "x") if c in cols]
+    fig, axes = plt.subplots(
+        len(panels), 1, figsize=(8, 2.6 * len(panels)), sharex=True, squeeze=False
+    )
+    for a, c in zip(axes[:, 0], panels, strict=True):
+        scale, label = (1e12, "Ca (pF)") if c == "ca" else (1e3, "x (mm)")
+        a.plot(cols["t"], cols[c] * scale, lw=1)
+        a.set_ylabel(label)
     axes[-1, 0].set_xlabel("time (s)")
     for a in axes[:, 0]:
         a.grid(alpha=0.3)
@@ -345,103 +354,12 @@ def _blocks(path):
 
 
 def _live(args) -> int:
-    """Estimate live from a board; the summary is printed however the run ends (the board
-    stops, ``--max-seconds``, Ctrl-C) and ``-o`` gets every window (written atomically
-    when the run ends)."""
-    from selfsense.io import RecordingWriter
-    from selfsense.io.board import FrameReader, open_port
-    from selfsense.pipeline import records
+    """Estimate live from a board (:mod:`selfsense.cli.live`)."""
+    from selfsense.cli import live
 
-    meta: dict = {}
-    board = resolve_board(args, meta)
-    pipe, fs, n, hop, calibrated = _pipeline(args, board)
-    order = list(board.columns)  # the board's (Vnet, Vm) columns
-    channels = max(order) + 1
-    try:
-        port = open_port(args.serial, args.baud)
-    except (OSError, ImportError) as e:  # pyserial's SerialException is an OSError
-        raise type(e)(f"--serial {args.serial}: {e}") from None
-    reader = FrameReader()
-    names = ["t", "ca", "rs", *(["x"] if calibrated else []), "status"]
-    writer = None
-    if args.output:
-        spec = {c: ("int64" if c == "status" else "float64", (), _UNITS[c]) for c in names}
-        writer = RecordingWriter(
-            args.output,
-            spec,
-            meta={
-                "source": f"serial {args.serial}",
-                "fs": fs,
-                "window_length": n,
-                "hop": hop,
-                "board": as_json(board),
-            },
-        )
-    t0 = time.monotonic()
-    windows = 0
-    gaps_seen = 0
-    skipped = 0
-    stopped = None
-    try:
-        while time.monotonic() - t0 < args.max_seconds:
-            chunk = port.read(4096)
-            if not chunk:
-                break
-            for frame in reader.feed(chunk):
-                if len(reader.stats.gaps) > gaps_seen:
-                    gaps_seen = len(reader.stats.gaps)
-                    pipe.reset()  # the phase reference is tied to the sample index
-                    print(
-                        f"gap: {reader.stats.gaps[-1].samples} samples lost, detector restarted",
-                        file=sys.stderr,
-                    )
-                if frame.data.ndim != 2 or frame.data.shape[1] != channels:
-                    skipped += 1
-                    print(
-                        f"frame {frame.seq}: {frame.data.shape[-1]} channels, the board has "
-                        f"{channels}: skipped",
-                        file=sys.stderr,
-                    )
-                    continue
-                data = frame.data if order == [0, 1] else frame.data[:, order]
-                r = records(pipe.process(np.ascontiguousarray(data)))
-                m = len(r["ca"])
-                if writer is not None and m:
-                    t = ((windows + np.arange(m)) * hop + (n - 1) / 2) / fs
-                    block = {"t": t, "ca": r["ca"], "rs": r["rs"], "status": r["solve_status"]}
-                    if calibrated:
-                        block["x"] = r["x"]
-                    writer.write(block)
-                for ca, st in zip(r["ca"], r["solve_status"], strict=True):
-                    windows += 1
-                    if not args.quiet:
-                        print(f"{windows}\t{ca:.17g}\t{int(st)}", flush=True)
-    except KeyboardInterrupt:
-        stopped = "interrupted"  # Ctrl-C is how a live run is ended: summary as usual
-    except BaseException:
-        if writer is not None:
-            writer.abort("error")
-        raise
-    finally:
-        port.close()
-    if writer is not None:
-        writer.close()
-    summary = {
-        "windows": windows,
-        "frames": reader.stats.frames,
-        "frames_skipped": skipped,
-        "crc_errors": reader.stats.crc_errors,
-        "frames_lost": reader.stats.frames_lost,
-        "board": describe(board),
-    }
-    if stopped:
-        summary["stopped"] = stopped
-    text = (
-        f"live: {windows} windows from {reader.stats.frames} frames ({skipped} skipped, "
-        f"{reader.stats.crc_errors} CRC errors, {reader.stats.frames_lost} lost)"
-        + (f"; {stopped}" if stopped else "")
-    )
-    if not args.quiet:
-        print(text, file=sys.stderr)
-    emit(args, "", summary)
-    return 0 if windows else 1
+    board = resolve_board(args, {})
+
+    def make_pipeline(b):
+        return _pipeline(args, b)
+
+    return live.run_live(args, board, make_pipeline)

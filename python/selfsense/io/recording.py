@@ -885,9 +885,15 @@ def _load_csv(path: Path, partial: bool = False) -> Recording:
     except UnicodeDecodeError as e:
         raise RecordingError(f"{path}: not a text file ({e})") from None
     if end is None:
-        raise RecordingError(
-            f"{path}: truncated recording: no '# end' line (was the writer closed?)"
-        )
+        if not partial:
+            raise RecordingError(
+                f"{path}: truncated recording: no '# end' line (its writer was killed or "
+                "not closed); load(path, partial=True) reads its complete rows"
+            )
+        if rows and not rows[-1].endswith("\n"):  # a row cut in the middle
+            rows.pop()
+            lines.pop()
+        end, stopped = str(len(rows)), "killed"
     try:
         n_end = int(end)
     except ValueError:

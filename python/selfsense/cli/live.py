@@ -1,0 +1,391 @@
+"""``selfsense estimate --serial``: live from a board, in the board's own format.
+
+Two kinds of stream are read: our binary frames of ADC codes (:mod:`selfsense.io.board`,
+solved here through the board's chains and the pipeline) and the authors' firmware's line
+text (:mod:`selfsense.io.text`: a capacitance per line, a displacement per line, or the
+``theta |V_Rm| |V_Tot|`` phasor columns, solved by the exact phasor solve on ``--board``).
+``--format auto`` (the default) looks at the first bytes and says what it chose.
+
+What a run gives: a header and one time-stamped line per estimate on standard output
+(standard error with ``--json -``, whose standard output is the JSON alone), ``-o``
+streamed as the estimates come (a run killed without its end leaves a ``.partial`` whose
+truncation ``load`` detects), ``--plot`` at the end, and a summary however the run ends
+(the board stops, ``--max-seconds``, Ctrl-C). A board that sends nothing within ``--wait``
+seconds ends the run with a message saying how long it waited.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+#: Formats of ``--format``.
+FORMATS = ("auto", "frames", "capacitance", "displacement", "phasor")
+
+#: Units of the output columns (``ca`` may instead be "arbitrary": the board's numbers).
+UNITS = {"t": "s", "ca": "F", "rs": "ohm", "x": "m", "status": "code"}
+
+_FLUSH_S = 0.5  # -o is written at least this often (and at the end)
+
+
+def add_arguments(p: Any) -> None:
+    """The live-mode flags of ``estimate``."""
+    from selfsense.cli import _args
+    from selfsense.io.text import UNITS as TEXT_UNITS
+
+    p.add_argument(
+        "--format",
+        default="auto",
+        choices=FORMATS,
+        help="what the board sends: our binary frames, or the authors' firmware text "
+        "(a capacitance, a displacement or 'theta |V_Rm| |V_Tot|' per line); "
+        "default auto (detected from the first bytes and printed)",
+    )
+    units = sorted({u for v in TEXT_UNITS.values() for u in v})
+    p.add_argument(
+        "--unit",
+        choices=units,
+        help="unit of a one-value text stream (default: pF for capacitance, mm for "
+        "displacement; 'arbitrary' keeps the board's numbers, e.g. DFT counts)",
+    )
+    p.add_argument(
+        "--wait",
+        type=_args.positive,
+        default=5.0,
+        help="how long a live run waits for the board's first bytes, s (default 5)",
+    )
+
+
+def run_live(args: Any, board: Any, make_pipeline: Any) -> int:
+    """Run a live estimate; returns the exit code (0 if anything was estimated)."""
+    from selfsense.board import as_json, describe
+    from selfsense.cli._output import emit
+    from selfsense.io.board import open_port
+    from selfsense.io.text import DEFAULT_UNIT, LineReader, sniff
+
+    rows_out = sys.stderr if getattr(args, "json", None) == "-" else sys.stdout
+    text_layouts = ("capacitance", "displacement", "phasor")
+    baud = args.baud or (115_200 if args.format in text_layouts else 2_000_000)
+    try:
+        port = open_port(args.serial, baud)
+    except (OSError, ImportError) as e:  # pyserial's SerialException is an OSError
+        raise type(e)(f"--serial {args.serial}: {e}") from None
+    t_start = time.time()
+    t0 = time.monotonic()
+    summary: dict[str, Any] = {"board": describe(board), "port": args.serial}
+    writer = None
+    try:
+        # --- the first bytes: a silent board is said as such, with the time waited
+        first = b""
+        limit = min(args.wait, args.max_seconds)
+        while not first and time.monotonic() - t0 < limit:
+            first = port.read(4096)
+        if not first:
+            waited = time.monotonic() - t0
+            msg = (
+                f"no bytes from {args.serial} in {waited:.1f} s (--wait {args.wait:g}): is the "
+                "board's sketch running and sending, and is this its port?"
+            )
+            print(f"selfsense estimate: {msg}", file=sys.stderr)
+            emit(args, "", {**summary, "windows": 0, "error": msg, "waited_s": waited})
+            return 1
+        fmt = args.format
+        why = "given"
+        if fmt == "auto":
+            # more bytes until the kind is clear (at most 64 kB or 1 s)
+            kind = sniff(first)
+            while kind == "unknown" and len(first) < 65536 and time.monotonic() - t0 < limit + 1:
+                more = port.read(4096)
+                if not more:
+                    break
+                first += more
+                kind = sniff(first)
+            fmt, why = ("frames", "binary sync words") if kind != "text" else ("text", "")
+        if fmt == "frames":
+            src: Any = _Frames(board, make_pipeline)
+        else:
+            reader = LineReader("auto" if fmt == "text" else fmt)
+            src = _Text(reader, args.unit, board, _calibration(args), t_start)
+        # a text stream's layout (so its columns) is known on its first line of numbers
+        early = [src.feed(first, time.time() - t_start)]
+        while not src.decided and time.monotonic() - t0 < limit + 1:
+            more = port.read(4096)
+            if not more:
+                break
+            early.append(src.feed(more, time.time() - t_start))
+        names = src.columns()
+        units = {**UNITS, **src.units(args.unit or DEFAULT_UNIT.get(src.layout, ""))}
+        if args.output:
+            from selfsense.io import RecordingWriter
+
+            spec = {c: ("int64" if c == "status" else "float64", (), units[c]) for c in names}
+            writer = RecordingWriter(
+                args.output,
+                spec,
+                meta={
+                    "source": f"serial {args.serial}",
+                    "format": src.layout,
+                    "t0_unix": t_start,
+                    "board": as_json(board),
+                    **src.meta(),
+                },
+            )
+        cols: dict[str, list[np.ndarray]] = {c: [] for c in names}
+        pending: dict[str, list[np.ndarray]] = {c: [] for c in names}
+        last_flush = time.monotonic()
+        stopped = None
+        if not args.quiet:
+            print(f"# format: {src.describe(why)}", file=sys.stderr)
+            print("# " + "\t".join(f"{c}_{units[c]}" for c in names), file=rows_out)
+
+        def take(block: dict[str, np.ndarray] | None) -> None:
+            if not block:
+                return
+            for c in names:
+                cols[c].append(block[c])
+                pending[c].append(block[c])
+            if not args.quiet:
+                _print_rows(block, names, rows_out)
+
+        for b in early:
+            take(b)
+        try:
+            while True:
+                if writer is not None and (time.monotonic() - last_flush > _FLUSH_S):
+                    _flush(writer, pending)
+                    last_flush = time.monotonic()
+                if time.monotonic() - t0 >= args.max_seconds:
+                    stopped = "max-seconds"
+                    break
+                chunk = port.read(4096)
+                if not chunk:
+                    break
+                take(src.feed(chunk, time.time() - t_start))
+            take(src.finish(time.time() - t_start))
+        except KeyboardInterrupt:
+            stopped = "interrupted"  # Ctrl-C is how a live run is ended: summary as usual
+        if writer is not None:
+            _flush(writer, pending)
+    except BaseException:
+        if writer is not None:
+            writer.abort("error")
+        raise
+    finally:
+        port.close()
+    out = {c: np.concatenate(v) if v else np.zeros(0) for c, v in cols.items()}
+    n = len(out["t"])
+    if args.plot and n:
+        from selfsense.cli.estimate import _plot
+
+        _plot(out, args.plot)
+    if writer is not None:
+        writer.close()
+    summary.update({"format": src.layout, "windows": n, **src.stats()})
+    if stopped:
+        summary["stopped"] = stopped
+    text = (
+        f"live ({src.layout}): {n} estimates; "
+        + src.stats_text()
+        + (f"; {stopped}" if stopped else "")
+    )
+    if not args.quiet:
+        print(text, file=sys.stderr)
+    emit(args, "", summary)
+    return 0 if n else 1
+
+
+def _calibration(args: Any) -> Any:
+    if not args.calibration:
+        return None
+    from selfsense.calibration import Calibration
+
+    with open(args.calibration, encoding="utf-8") as fh:
+        return Calibration.from_json(fh.read())
+
+
+def _print_rows(block: dict, names: list[str], out: Any) -> None:
+    rows = np.column_stack([np.asarray(block[c], dtype=np.float64) for c in names])
+    lines = []
+    for r in rows:
+        lines.append(
+            "\t".join(
+                str(int(v)) if c == "status" and math.isfinite(v) else repr(float(v))
+                for c, v in zip(names, r, strict=True)
+            )
+        )
+    print("\n".join(lines), file=out, flush=True)
+
+
+def _flush(writer: Any, pending: dict[str, list[np.ndarray]]) -> None:
+    if not any(pending.values()):
+        return
+    block = {c: np.concatenate(v) for c, v in pending.items()}
+    writer.write(block)
+    for v in pending.values():
+        v.clear()
+
+
+class _Frames:
+    """Our binary frames of ADC codes, through the board's pipeline."""
+
+    layout = "frames"
+    decided = True
+
+    def __init__(self, board: Any, make_pipeline: Any) -> None:
+        from selfsense.io.board import FrameReader
+
+        self.pipe, self.fs, self.n, self.hop, self.calibrated = make_pipeline(board)
+        self.order = list(board.columns)
+        self.channels = max(self.order) + 1
+        self.reader = FrameReader()
+        self.windows = 0
+        self.skipped = 0
+        self.gaps_seen = 0
+
+    def describe(self, why: str) -> str:
+        return f"binary frames ({why})"
+
+    def columns(self) -> list[str]:
+        return ["t", "ca", "rs", *(["x"] if self.calibrated else []), "status"]
+
+    def units(self, unit: str) -> dict[str, str]:
+        return {}
+
+    def meta(self) -> dict[str, Any]:
+        return {"fs": self.fs, "window_length": self.n, "hop": self.hop}
+
+    def feed(self, chunk: bytes, t_host: float) -> dict[str, np.ndarray] | None:
+        from selfsense.pipeline import records
+
+        parts = []
+        for frame in self.reader.feed(chunk):
+            if len(self.reader.stats.gaps) > self.gaps_seen:
+                self.gaps_seen = len(self.reader.stats.gaps)
+                self.pipe.reset()  # the phase reference is tied to the sample index
+                print(
+                    f"gap: {self.reader.stats.gaps[-1].samples} samples lost, detector restarted",
+                    file=sys.stderr,
+                )
+            if frame.data.ndim != 2 or frame.data.shape[1] != self.channels:
+                self.skipped += 1
+                print(
+                    f"frame {frame.seq}: {frame.data.shape[-1]} channels, the board has "
+                    f"{self.channels}: skipped",
+                    file=sys.stderr,
+                )
+                continue
+            data = frame.data if self.order == [0, 1] else frame.data[:, self.order]
+            r = records(self.pipe.process(np.ascontiguousarray(data)))
+            m = len(r["ca"])
+            if not m:
+                continue
+            t = ((self.windows + np.arange(m)) * self.hop + (self.n - 1) / 2) / self.fs
+            self.windows += m
+            block = {"t": t, "ca": r["ca"], "rs": r["rs"], "status": r["solve_status"]}
+            if self.calibrated:
+                block["x"] = r["x"]
+            parts.append(block)
+        if not parts:
+            return None
+        return {c: np.concatenate([p[c] for p in parts]) for c in parts[0]}
+
+    def finish(self, t_host: float) -> dict[str, np.ndarray] | None:
+        return None
+
+    def stats(self) -> dict[str, Any]:
+        s = self.reader.stats
+        return {
+            "frames": s.frames,
+            "frames_skipped": self.skipped,
+            "crc_errors": s.crc_errors,
+            "frames_lost": s.frames_lost,
+        }
+
+    def stats_text(self) -> str:
+        s = self.reader.stats
+        return (
+            f"{s.frames} frames ({self.skipped} skipped, {s.crc_errors} CRC errors, "
+            f"{s.frames_lost} lost)"
+        )
+
+
+class _Text:
+    """The authors' firmware line text, stamped with the host's clock on receipt."""
+
+    def __init__(self, reader: Any, unit: str | None, board: Any, cal: Any, t0: float) -> None:
+        self.reader = reader
+        self.unit = unit
+        self.board = board
+        self.cal = cal
+
+    @property
+    def decided(self) -> bool:
+        return self.reader.layout is not None
+
+    @property
+    def layout(self) -> str:
+        return self.reader.layout or "text"
+
+    def describe(self, why: str) -> str:
+        how = self.reader.decided_by
+        unit = self.unit or {"capacitance": "pF", "displacement": "mm"}.get(self.reader.layout, "")
+        layout = self.reader.layout + (f" in {unit}" if unit else "")
+        if self.reader.layout == "phasor":
+            layout = "phasor columns theta (deg) |V_Rm| |V_Tot| (V), solved on the board"
+        return f"line text, {layout}" + (f" ({how})" if how and how != "given" else "")
+
+    def columns(self) -> list[str]:
+        # decided lazily: a run that names its layout knows its columns now; 'auto' takes
+        # the capacitance columns (the phasor layout has the same ones)
+        layout = self.reader.layout or "capacitance"
+        if layout == "displacement":
+            return ["t", "x"]
+        return ["t", "ca", *(["x"] if self.cal is not None else []), "status"]
+
+    def units(self, unit: str) -> dict[str, str]:
+        if unit != "arbitrary":
+            return {}
+        return {"x": "arbitrary"} if self.reader.layout == "displacement" else {"ca": "arbitrary"}
+
+    def meta(self) -> dict[str, Any]:
+        return {"unit": self.unit}
+
+    def feed(self, chunk: bytes, t_host: float) -> dict[str, np.ndarray] | None:
+        return self._convert(self.reader.feed(chunk, t=t_host))
+
+    def finish(self, t_host: float) -> dict[str, np.ndarray] | None:
+        return self._convert(self.reader.finish(t=t_host))
+
+    def _convert(self, samples: list) -> dict[str, np.ndarray] | None:
+        from selfsense.io.text import to_si
+
+        if not samples:
+            return None
+        layout = self.reader.layout
+        t = np.array([s.t for s in samples])
+        vals = np.array([s.values for s in samples])
+        si = to_si(layout, vals, unit=self.unit, board=self.board)
+        if layout == "displacement":
+            return {"t": t, "x": si["x"] if "x" in si else si["x_arbitrary"]}
+        ca = si["ca"] if "ca" in si else si["ca_arbitrary"]
+        status = si.get("status")
+        if status is None:  # one value per line: the board's own reading
+            status = np.where(np.isfinite(ca), 0, 1).astype(np.int64)  # 1: NOT_FINITE
+        block = {"t": t, "ca": ca, "status": np.asarray(status, np.int64)}
+        if self.cal is not None:
+            block["x"] = np.asarray(self.cal(ca), dtype=np.float64)
+        return block
+
+    def stats(self) -> dict[str, Any]:
+        return {"layout": self.reader.layout, **self.reader.stats.as_dict()}
+
+    def stats_text(self) -> str:
+        s = self.reader.stats
+        return (
+            f"{s.lines} lines ({s.readings} readings, {s.malformed} malformed, "
+            f"{s.non_finite} not finite)"
+        )

@@ -1,0 +1,194 @@
+"""``selfsense estimate --serial`` on the authors' firmware text, through a pseudo-terminal
+at 115200 baud: each layout detected or named, recorded with -o, plotted with --plot, the
+JSON alone on stdout, a silent board said as such, a killed run leaving a truncated
+partial that load detects."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from selfsense.cli import main
+from selfsense.errors import SelfsenseError
+from selfsense.io import load
+from selfsense.solve import forward
+
+serial = pytest.importorskip("serial")
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _run(stream: bytes, argv: list[str], capsys, delay: float = 0.3, step: int = 64):
+    """``estimate --serial`` on a pty fed with ``stream`` in small writes (a 115200-baud
+    board sends about 11 kB/s): exit code, stdout, stderr."""
+    import tty
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+
+    def send():
+        time.sleep(delay)  # pyserial flushes the input buffer when it opens the port
+        for i in range(0, len(stream), step):
+            os.write(master, stream[i : i + step])
+
+    sender = threading.Thread(target=send)
+    sender.start()
+    try:
+        rc = main(["estimate", "--serial", os.ttyname(slave), "--baud", "115200", *argv])
+    finally:
+        sender.join()
+        os.close(master)
+        os.close(slave)
+    cap = capsys.readouterr()
+    return rc, cap.out, cap.err
+
+
+CA_PF = 200.0 + 30.0 * np.sin(np.linspace(0, 6, 60))
+
+
+def test_capacitance_per_line_is_detected_recorded_and_plotted(tmp_path, capsys):
+    lines = [
+        "Teensy DFT v4 ready",
+        *[f"{v:.3f}" for v in CA_PF[:30]],
+        "x?!",
+        *[f"{v:.3f}" for v in CA_PF[30:]],
+    ]
+    stream = "\r\n".join(lines).encode() + b"\r\n"
+    out, fig = tmp_path / "live.npz", tmp_path / "live.png"
+    rc, stdout, err = _run(stream, ["-o", str(out), "--plot", str(fig), "--json", "-"], capsys)
+    assert rc == 0, err
+    summary = json.loads(stdout)  # the JSON alone
+    assert summary["format"] == "capacitance" and summary["windows"] == 60
+    assert summary["malformed"] == 2 and summary["readings"] == 60
+    assert "Teensy DFT v4 ready" in summary["malformed_examples"][0]
+    assert "# format: line text, capacitance in pF (one number per line)" in err
+    assert "# t_s\tca_F\tstatus_code" in err
+    rec = load(out)
+    assert rec.units["ca"] == "F" and rec.meta["format"] == "capacitance"
+    np.testing.assert_allclose(rec["ca"], np.round(CA_PF, 3) * 1e-12, rtol=1e-12)
+    assert np.all(np.diff(rec["t"]) >= 0) and rec["t"][-1] < 30  # host time stamps, s
+    assert np.all(rec["status"] == 0)
+    assert fig.stat().st_size > 10_000
+
+
+def test_displacement_per_line_in_mm_is_metres(tmp_path, capsys):
+    stream = "".join(f"{v / 20:.4f}\n" for v in CA_PF).encode()
+    out = tmp_path / "x.csv"
+    rc, stdout, err = _run(stream, ["--format", "displacement", "-o", str(out)], capsys)
+    assert rc == 0, err
+    assert stdout.startswith("# t_s\tx_m")
+    rec = load(out)
+    np.testing.assert_allclose(rec["x"], np.round(CA_PF / 20, 4) * 1e-3, rtol=1e-12)
+
+
+def test_phasor_columns_are_solved_on_the_board(tmp_path, capsys):
+    from selfsense.board import resolve
+
+    b = resolve("firmware_v4_collect")
+    cas = 250e-12 + 40e-12 * np.sin(np.linspace(0, 3, 25))
+    rows = []
+    for ca in cas:
+        vm = complex(forward(ca, b.circuit, b.supply, b.f, 3.3).vm)
+        rows.append(f"{math.degrees(np.angle(vm)):.7f}\t{abs(vm):.9f}\t3.300000")
+    stream = ("\n".join(rows) + "\n").encode()
+    out = tmp_path / "p.npz"
+    argv = ["--board", "firmware_v4_collect", "-o", str(out), "--json", "-"]
+    rc, stdout, err = _run(stream, argv, capsys)
+    assert rc == 0, err
+    assert json.loads(stdout)["layout"] == "phasor"
+    assert "phasor columns" in err
+    rec = load(out)
+    assert np.all(rec["status"] == 0)
+    np.testing.assert_allclose(rec["ca"], cas, rtol=1e-5)
+
+
+def test_partial_lines_and_mixed_line_ends_over_the_pty(capsys):
+    body = b"".join(
+        f"{v:.2f}".encode() + [b"\r\n", b"\n", b"\r"][i % 3] for i, v in enumerate(CA_PF)
+    )
+    rc, stdout, err = _run(
+        body + b"233.5", ["--format", "capacitance", "--json", "-"], capsys, step=7
+    )
+    assert rc == 0, err
+    s = json.loads(stdout)
+    assert s["windows"] == 61 and s["malformed"] == 0  # the unterminated last line counts
+
+
+def test_a_silent_board_is_said_with_the_time_waited(capsys):
+    rc, stdout, err = _run(b"", ["--wait", "0.6", "--json", "-"], capsys)
+    assert rc == 1
+    s = json.loads(stdout)
+    assert s["windows"] == 0 and 0.5 < s["waited_s"] < 3.0
+    assert "no bytes from" in err and "(--wait 0.6)" in err
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".npz"])
+def test_a_killed_run_leaves_a_partial_that_load_detects(tmp_path, suffix):
+    """SIGKILL while recording (no chance to clean up): no final file; the .partial is
+    refused by load as truncated. A CSV's rows written so far (flushed every half second)
+    read back with partial=True; a zip archive killed before its directory is written
+    cannot be read, and says so. (Ctrl-C is the normal end of a live run: the recording is
+    then complete.)"""
+    import tty
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    out = tmp_path / f"live{suffix}"
+    env = {
+        **os.environ,
+        "PYTHONPATH": str(ROOT / "python") + os.pathsep + os.environ.get("PYTHONPATH", ""),
+    }
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "selfsense.cli",
+            "estimate",
+            "--serial",
+            os.ttyname(slave),
+            "-o",
+            str(out),
+            "--quiet",
+        ],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        time.sleep(1.5)  # interpreter start, port open
+        deadline = time.monotonic() + 20
+        partial = Path(str(out) + ".partial")
+        i = 0
+        flushed = None
+        while time.monotonic() < deadline:  # keep sending: a quiet board ends the run
+            os.write(master, f"{200 + i % 7}.5\n".encode())
+            i += 1
+            time.sleep(0.005)
+            if flushed is None and i > 400 and partial.exists() and partial.stat().st_size > 2000:
+                flushed = time.monotonic()
+            if flushed is not None and time.monotonic() - flushed > 0.8:  # one more flush
+                break
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert not out.exists()
+    with pytest.raises(SelfsenseError, match="(?i)truncat|incomplete"):
+        load(partial)
+    if suffix == ".npz":
+        with pytest.raises(SelfsenseError, match="truncated zip"):
+            load(partial, partial=True)
+        return
+    got = load(partial, partial=True)
+    assert 0 < len(got) <= i
+    assert set(np.round(got["ca"] * 1e12 - 0.5)) <= {float(200 + k) for k in range(7)}
