@@ -323,3 +323,17 @@ def test_simulate_a_hasel_under_a_sine(tmp_path):
     rec, est = load(sim), load(tmp_path / "c.npz")
     truth = np.interp(est["t"], np.arange(len(rec["ca_true"])) / rec.meta["fs"], rec["ca_true"])
     assert np.median(np.abs(est["ca"] / truth - 1)) < 0.01
+
+
+def test_every_npz_the_cli_writes_is_flat_for_numpy(tmp_path, capsys):
+    """np.load(path)[name] works on the recordings of simulate and estimate."""
+    sim_out, est_out = tmp_path / "sim.npz", tmp_path / "ca.npz"
+    assert main(["simulate", "--duration", "0.02", "-o", str(sim_out), "--quiet"]) == 0
+    assert main(["estimate", str(sim_out), "-o", str(est_out), "--quiet"]) == 0
+    capsys.readouterr()
+    with np.load(sim_out) as z:
+        assert z["codes"].shape == (len(load(sim_out)), 2)
+    with np.load(est_out) as z:
+        ca = z["ca"]
+    np.testing.assert_array_equal(ca, load(est_out)["ca"])
+    assert ca.ndim == 1 and len(ca) == 2  # 20 ms in ten-cycle windows of 1 kHz

@@ -46,9 +46,57 @@ def test_streaming_write_and_read_in_chunks(tmp_path):
     sizes = [len(b["codes"]) for b in iter_chunks(p)]
     assert sizes == [5000] * 20
     assert len(load(p)) == total
-    # plain numpy can open it too
+    # plain numpy reads it as flat arrays
     with np.load(p) as z:
-        assert z["codes/000003"][0, 0] == 3
+        assert z["codes"].shape == (total, 2) and z["codes"][3 * 5000, 0] == 3
+
+
+def test_flat_columns_are_streamed_and_checked(tmp_path, monkeypatch):
+    """Close streams the chunks into flat columns (never a whole column in memory: the
+    blocks are read back one at a time); a flat column that disagrees with meta.json is
+    refused by name."""
+    import zipfile
+
+    import selfsense.io.recording as rec_mod
+
+    p = tmp_path / "flat.npz"
+    spec = {"x": ("float64", (), "V"), "c": ("int16", (2,), "code")}
+    with RecordingWriter(p, spec) as w:
+        for i in range(7):
+            w.write({"x": np.arange(300.0) + 300 * i, "c": np.full((300, 2), i, np.int16)})
+    with np.load(p) as z:
+        np.testing.assert_array_equal(z["x"], np.arange(2100.0))
+        assert z["c"].dtype == np.int16 and z["c"][-1, 1] == 6
+    assert sorted(zipfile.ZipFile(p).namelist()) == ["c.npy", "meta.json", "x.npy"]
+    assert [len(b["x"]) for b in iter_chunks(p)] == [300] * 7
+    # a file without the written block sizes reads in blocks of FLAT_BLOCK_ROWS
+    monkeypatch.setattr(rec_mod, "FLAT_BLOCK_ROWS", 1000)
+    import json
+
+    bare = tmp_path / "bare.npz"
+    with zipfile.ZipFile(p) as zin, zipfile.ZipFile(bare, "w") as zout:
+        for n in zin.namelist():
+            data = zin.read(n)
+            if n == "meta.json":
+                m = json.loads(data)
+                m.pop("chunk_rows")
+                data = json.dumps(m).encode()
+            zout.writestr(n, data)
+    assert [len(b["x"]) for b in iter_chunks(bare)] == [1000, 1000, 100]
+    np.testing.assert_array_equal(load(bare)["x"], np.arange(2100.0))
+    # a column shorter than meta.json says
+    bad = tmp_path / "bad.npz"
+    with zipfile.ZipFile(p) as zin, zipfile.ZipFile(bad, "w") as zout:
+        for n in zin.namelist():
+            data = zin.read(n)
+            if n == "meta.json":
+                m = json.loads(data)
+                m["rows"] = 2200
+                m.pop("chunk_rows")
+                data = json.dumps(m).encode()
+            zout.writestr(n, data)
+    with pytest.raises(RecordingError, match="column 'x'"):
+        load(bad)
 
 
 def test_unclosed_writer_is_reported_as_truncated(tmp_path):
@@ -70,7 +118,7 @@ def test_unclosed_writer_is_reported_as_truncated(tmp_path):
 
 
 def test_inconsistent_files_are_rejected_with_the_reason(tmp_path):
-    p = _example().save(tmp_path / "r.npz", chunk_rows=400)
+    p = _example().save(tmp_path / "r.npz", chunk_rows=400, flat=False)
     bad = tmp_path / "bad.npz"
     with zipfile.ZipFile(p) as src, zipfile.ZipFile(bad, "w") as dst:
         for item in src.namelist():

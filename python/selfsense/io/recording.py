@@ -6,12 +6,15 @@ multi-channel data such as two ADC channels), their units, and a metadata dictio
 
 Two encodings, chosen by the file extension:
 
-``.npz`` (chunked NPZ)
-    A zip archive holding ``meta.json`` and, per column, chunks ``<column>/<index>.npy``
-    in order. Written chunk by chunk, so a long recording never sits whole in memory;
-    ``meta.json`` is written last, on close, with the row count and chunk counts, so a file
-    whose writer never closed is detected as truncated. Readable with plain numpy
-    (``np.load``) as well as with :func:`load` / :func:`iter_chunks`.
+``.npz``
+    A zip archive holding ``meta.json`` and one flat ``<column>.npy`` per column, so that
+    plain numpy reads it: ``np.load(path)["ca"]``. It is written chunk by chunk into
+    ``<name>.partial`` (per column, chunks ``<column>/<index>.npy`` in order, so a long
+    recording never sits whole in memory) and, on close, streamed into the flat layout
+    (one more pass over the data, never a whole column in memory) with ``meta.json``
+    (``"layout": "flat"``); the chunked layout of a partial file (and of older files) is
+    read as well. ``meta.json`` is written last, so a file whose writer never closed is
+    detected as truncated.
 ``.csv``
     ``# selfsense-recording 1`` then ``# meta: <json>``, a header row with the column names
     (``name[i]`` for channel ``i`` of a 2-D column), the rows, and a closing
@@ -230,7 +233,7 @@ class Recording:
             f"~{self.median_rate:.4g} Hz)"
         )
 
-    def save(self, path: str | Path, chunk_rows: int = 1 << 20) -> Path:
+    def save(self, path: str | Path, chunk_rows: int = 1 << 20, *, flat: bool = True) -> Path:
         """Write to ``path`` (``.npz`` or ``.csv``), atomically: an existing file is
         replaced only by the complete new one.
 
@@ -239,7 +242,9 @@ class Recording:
         path : str or Path
             Destination; the extension picks the encoding.
         chunk_rows : int
-            Rows per NPZ chunk.
+            Rows per NPZ chunk (the blocks :func:`iter_chunks` yields).
+        flat : bool, default True
+            As :class:`RecordingWriter`: one flat array per column in an ``.npz``.
 
         Returns
         -------
@@ -255,7 +260,7 @@ class Recording:
                 f"chunk_rows = {chunk_rows} must be >= 1", parameter="chunk_rows", value=chunk_rows
             )
         spec = {k: (v.dtype, v.shape[1:], self.units.get(k, "")) for k, v in self.columns.items()}
-        w = RecordingWriter(path, spec, meta=self.meta)
+        w = RecordingWriter(path, spec, meta=self.meta, flat=flat)
         try:
             for i in range(0, len(self), chunk_rows):
                 w.write({k: v[i : i + chunk_rows] for k, v in self.columns.items()})
@@ -286,6 +291,10 @@ class RecordingWriter:
         dtypes are numeric (bool, integer, float, complex).
     meta : dict, optional
         JSON-serialisable metadata (SI units). ``provenance`` is added if absent.
+    flat : bool, default True
+        For ``.npz``: finish with one flat array per column (``np.load(path)[name]``);
+        ``False`` keeps the chunks (``<column>/<index>.npy``) and saves the pass over the
+        data on close.
 
     Attributes
     ----------
@@ -301,8 +310,11 @@ class RecordingWriter:
         path: str | Path,
         columns: Mapping[str, tuple[Any, tuple[int, ...], str]],
         meta: Mapping[str, Any] | None = None,
+        *,
+        flat: bool = True,
     ):
         self.path = Path(path)
+        self.flat = bool(flat)
         self.kind = self.path.suffix.lower()
         if self.kind not in (".npz", ".csv"):
             raise ParameterError(
@@ -329,6 +341,7 @@ class RecordingWriter:
         json.dumps(self.meta)  # fail early on non-serialisable metadata
         self.rows = 0
         self.chunks = 0
+        self._chunk_rows: list[int] = []
         self._closed = False
         self._in_place = in_place(self.path)
         self.partial = self.path if self._in_place else partial_path(self.path)
@@ -408,6 +421,7 @@ class RecordingWriter:
             )
         self.rows += m
         self.chunks += 1
+        self._chunk_rows.append(m)
 
     def _header(self) -> dict[str, Any]:
         return {
@@ -428,10 +442,17 @@ class RecordingWriter:
         if self._closed:
             return
         self._closed = True
+        flat = None
         try:
             if self.kind == ".npz":
                 self._zip.writestr("meta.json", json.dumps(self._header(), indent=1))
                 self._zip.close()
+                if not self._in_place and self.flat:
+                    flat = partial_path(self.path.with_name(self.path.name + ".flat"))
+                    _flatten(self.partial, flat, {**self._header(), "chunk_rows": self._chunk_rows})
+                    commit(flat, self.path)
+                    self.partial.unlink(missing_ok=True)
+                    return
             else:
                 self._csv.write(f"# end rows={self.rows}\n")
                 self._csv.close()
@@ -441,6 +462,8 @@ class RecordingWriter:
             self._release()
             if not self._in_place:
                 self.partial.unlink(missing_ok=True)
+                if flat is not None:
+                    flat.unlink(missing_ok=True)
             raise
 
     def abort(self, reason: str = "stopped") -> None:
@@ -597,6 +620,122 @@ _ZIP_ERRORS = (
 )
 
 
+#: Rows per block when a flat recording is read block by block (``iter_chunks``).
+FLAT_BLOCK_ROWS = 1 << 20
+
+
+def _flatten(src: Path, dst: Path, header: dict[str, Any]) -> None:
+    """Write the chunked archive ``src`` as ``dst`` with one flat ``<column>.npy`` per
+    column (what ``np.load(path)[column]`` reads), streamed chunk by chunk so that no
+    column is held in memory whole."""
+    cols = header["columns"]
+    with (
+        zipfile.ZipFile(src) as zin,
+        zipfile.ZipFile(dst, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as zout,
+    ):
+        for k, spec in cols.items():
+            dtype = np.dtype(spec["dtype"])
+            shape = (header["rows"], *spec["shape"])
+            with zout.open(f"{k}.npy", "w", force_zip64=True) as out:
+                npformat.write_array_header_2_0(
+                    out,
+                    {
+                        "descr": npformat.dtype_to_descr(dtype),
+                        "fortran_order": False,
+                        "shape": shape,
+                    },
+                )
+                for i in range(header["chunks"]):
+                    with zin.open(f"{k}/{i:06d}.npy") as fh:
+                        version = npformat.read_magic(fh)
+                        read = (
+                            npformat.read_array_header_1_0
+                            if version == (1, 0)
+                            else npformat.read_array_header_2_0
+                        )
+                        read(fh)
+                        while True:
+                            buf = fh.read(1 << 22)
+                            if not buf:
+                                break
+                            out.write(buf)
+        zout.writestr("meta.json", json.dumps({**header, "layout": "flat"}, indent=1))
+
+
+def _flat_entry(z: zipfile.ZipFile, path: Path, k: str, spec: dict[str, Any], rows: int):
+    """An open flat column of a recording, its header checked against meta.json and the
+    archive before anything is read."""
+    where = f"{path}: column {k!r}"
+    try:
+        info = z.getinfo(f"{k}.npy")
+    except KeyError:
+        raise RecordingError(f"{where} is missing") from None
+    try:
+        fh = z.open(info)
+        version = npformat.read_magic(fh)
+        if version == (1, 0):
+            shape, fortran, dtype = npformat.read_array_header_1_0(fh)
+        elif version == (2, 0):
+            shape, fortran, dtype = npformat.read_array_header_2_0(fh)
+        else:
+            raise RecordingError(f"{where}: unsupported .npy version {version}")
+    except RecordingError:
+        raise
+    except _ZIP_ERRORS as e:
+        raise RecordingError(f"{where} is unreadable: {e}") from None
+    if tuple(shape) != (rows, *spec["shape"]) or dtype.str != spec["dtype"] or fortran:
+        fh.close()
+        raise RecordingError(f"{where} is {dtype.str}{tuple(shape)}, meta.json says {spec}")
+    nbytes = math.prod(shape) * dtype.itemsize
+    if info.file_size - fh.tell() != nbytes:
+        fh.close()
+        raise RecordingError(
+            f"{where}: its header claims {size_text(nbytes)}, the archive holds "
+            f"{size_text(max(info.file_size - fh.tell(), 0))}"
+        )
+    return fh, dtype, tuple(spec["shape"])
+
+
+def _flat_blocks(
+    z: zipfile.ZipFile, meta: dict[str, Any], path: Path, block_rows: int | None = None
+) -> Iterator[dict[str, np.ndarray]]:
+    block_rows = block_rows or FLAT_BLOCK_ROWS
+    sizes = meta.get("chunk_rows")
+    if not (
+        isinstance(sizes, list)
+        and all(_is_count(v) and v > 0 for v in sizes)
+        and sum(sizes) == meta["rows"]
+    ):
+        sizes = None  # not the blocks it was written in: blocks of block_rows
+    entries = {k: _flat_entry(z, path, k, s, meta["rows"]) for k, s in meta["columns"].items()}
+    try:
+        at = 0
+        i = 0
+        while at < meta["rows"]:
+            m = sizes[i] if sizes else min(block_rows, meta["rows"] - at)
+            i += 1
+            block = {}
+            for k, (fh, dtype, tail) in entries.items():
+                count = m * math.prod(tail)
+                check_memory(count * dtype.itemsize, f"{path}: reading column {k!r}")
+                a = np.empty(count, dtype)
+                view = memoryview(a.view(np.uint8).data)
+                got = 0
+                while got < len(view):
+                    r = fh.readinto(view[got:])
+                    if not r:
+                        raise RecordingError(f"{path}: column {k!r} ends after {at} rows")
+                    got += r
+                block[k] = a.reshape((m, *tail))
+            at += m
+            yield block
+    except _ZIP_ERRORS as e:
+        raise RecordingError(f"{path}: unreadable: {e}") from None
+    finally:
+        for fh, _, _ in entries.values():
+            fh.close()
+
+
 def _open_zip(path: Path) -> zipfile.ZipFile:
     if not path.exists() and not path.is_symlink():
         raise _missing(path)
@@ -691,6 +830,11 @@ def _npz_meta(z: zipfile.ZipFile, path: Path, partial: bool = False) -> dict[str
         )
     else:
         raise RecordingError(f"{path}: truncated recording: no meta.json (was the writer closed?)")
+    if meta.get("layout") == "flat":
+        for k in meta["columns"]:
+            if f"{k}.npy" not in names:
+                raise RecordingError(f"{path}: column {k!r} is missing ({k}.npy)")
+        return dict(meta)
     for k in meta["columns"]:
         have = sum(1 for n in names if n.startswith(f"{k}/"))
         if have != meta["chunks"]:
@@ -745,6 +889,9 @@ def _read_chunk(z: zipfile.ZipFile, path: Path, i: int, k: str, spec: dict[str, 
 def _chunks(
     z: zipfile.ZipFile, meta: dict[str, Any], path: Path
 ) -> Iterator[dict[str, np.ndarray]]:
+    if meta.get("layout") == "flat":
+        yield from _flat_blocks(z, meta, path)
+        return
     rows = 0
     for i in range(meta["chunks"]):
         block = {k: _read_chunk(z, path, i, k, spec) for k, spec in meta["columns"].items()}
