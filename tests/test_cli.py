@@ -177,9 +177,33 @@ def test_live_mode_uses_the_board_chains(capsys):
     np.testing.assert_allclose(live[1:], 470e-12, rtol=1e-3)
 
 
-def test_bench_runs(capsys):
-    assert main(["bench", "--seconds", "0.01", "--quiet", "--json", "-"]) == 0
-    assert "PhaseDetector" in capsys.readouterr().out
+def test_bench_reports_numbers_with_units_in_the_keys(capsys):
+    assert main(["bench", "--seconds", "0.01", "--json", "-"]) == 0
+    cap = capsys.readouterr()
+    res = json.loads(cap.out)
+    assert "PhaseDetector" in cap.err  # the table goes to stderr with --json -
+    assert res["pipeline_pairs_per_s"] > 1e6 and res["phase_detector_pairs_per_s"] > 1e6
+    assert 0 < res["pid_run_s_per_step"] < 1e-5 and 0 < res["pipeline_chunk_s_per_call"] < 1e-2
+    assert all(isinstance(v, float) for v in res.values())
+
+
+def test_every_commands_json_on_stdout_parses_alone(tmp_path, capsys):
+    """With --json - the standard output is the JSON alone, for every command (the
+    human text goes to standard error)."""
+    rec = tmp_path / "sim.npz"
+    runs = {
+        "simulate": ["simulate", "--duration", "0.02", "-o", str(rec)],
+        "estimate": ["estimate", str(rec)],
+        "design": ["design"],
+        "bench": ["bench", "--seconds", "0.005"],
+        "control": ["control", "--upgrade", "--calibration-duration", "4", "--duration", "1"],
+    }
+    for name, argv in runs.items():
+        assert main([*argv, "--json", "-"]) == 0, name
+        cap = capsys.readouterr()
+        res = json.loads(cap.out)  # nothing else on stdout
+        assert isinstance(res, dict) and res, name
+        assert cap.err.strip(), name  # the human text is still shown, on stderr
 
 
 def test_calibrate_aligns_fits_and_writes_json_and_plot(tmp_path, capsys):

@@ -221,6 +221,17 @@ _PARTS: dict[str, Any] = {
 }
 
 
+#: The demodulation window every entry point defaults to (``build_pipeline``,
+#: ``demod.phasors``, ``demod.board_phasors``, ``selfsense estimate``): Hann. Under HV
+#: actuation the drive couples a large low-frequency current into Vm; the rectangular
+#: window's sidelobes (falling as 1/f) leak it into the tone's bin, Hann's (as 1/f³) do
+#: not, nor the supply's ripple lines off the tone's bins. The price is noise: Hann's
+#: variance factor is 1.5 against the rectangular window's 1 (``docs/noise-bound.md``), so
+#: ``"rect"`` is the better choice for a static transducer with a clean supply (the tone,
+#: its harmonics and the ADC's offset sit on its zeros with the default ten-cycle window).
+DEFAULT_WINDOW = "hann"
+
+
 def default_window(fs: float, f: float) -> int:
     """The default demodulation window: ten cycles of the tone, ``round(10 fs / f)``
     samples (at least 2).

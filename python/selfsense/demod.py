@@ -19,7 +19,7 @@ def demodulate(
     hop: int | None = None,
     *,
     algorithm: Literal["iq", "goertzel"] = "iq",
-    window: Any = "rect",
+    window: Any = None,
 ) -> np.ndarray:
     """Demodulate a whole recording at one frequency.
 
@@ -38,15 +38,19 @@ def demodulate(
         Hop ``H`` between windows, samples, ``1 <= H <= N``; default ``N``.
     algorithm : {"iq", "goertzel"}
         Demodulation algorithm (same result up to rounding).
-    window : str, tuple or array_like
-        Window function, see :class:`PhaseDetector`.
+    window : str, tuple or array_like, optional
+        Window function, see :class:`PhaseDetector` (default
+        :data:`selfsense.board.DEFAULT_WINDOW`, Hann; it says why).
 
     Returns
     -------
     ndarray of complex128, shape (m, C)
         Phasors of the ``m = (n - N) // H + 1`` complete windows (input units, radians).
     """
+    from selfsense.board import DEFAULT_WINDOW
+
     channels = _channel_count(x)
+    window = DEFAULT_WINDOW if window is None else window
     det = PhaseDetector(f, fs, window_length, hop, channels, algorithm, window)
     return det.process(x)
 
@@ -57,7 +61,7 @@ def board_phasors(
     window_length: int | None = None,
     hop: int | None = None,
     *,
-    window: Any = "hann",
+    window: Any = None,
     start: int = 0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The detector and de-embedding path of a board: its two ADC channels demodulated at
@@ -73,9 +77,9 @@ def board_phasors(
         Window, samples (default: ten cycles of the board's tone).
     hop : int, optional
         Samples between windows (default: the window).
-    window : str, tuple or array_like
-        Window function (``"hann"`` rejects the HV-coupled low-frequency current far
-        better than ``"rect"``).
+    window : str, tuple or array_like, optional
+        Window function (default :data:`selfsense.board.DEFAULT_WINDOW`, Hann: it rejects
+        the HV-coupled low-frequency current far better than ``"rect"``).
     start : int
         Absolute index of ``codes[0]`` (the phase reference is absolute sample 0).
 
@@ -97,7 +101,7 @@ def board_phasors(
     >>> bool(abs(ca[1:] / 470e-12 - 1).max() < 1e-3)
     True
     """
-    from selfsense.board import default_window, resolve
+    from selfsense.board import DEFAULT_WINDOW, default_window, resolve
 
     b = resolve(board)
     n = window_length if window_length is not None else default_window(b.fs, b.f)
@@ -105,7 +109,7 @@ def board_phasors(
     x = np.asarray(codes)
     if x.ndim == 2 and x.shape[1] == 2 and cols != [0, 1]:
         x = x[:, cols]
-    det = PhaseDetector(b.f, b.fs, n, hop, 2, "iq", window)
+    det = PhaseDetector(b.f, b.fs, n, hop, 2, "iq", DEFAULT_WINDOW if window is None else window)
     z = det.process(np.ascontiguousarray(x))
     if start:
         z = z * np.exp(2j * np.pi * b.f * start / b.fs)

@@ -90,7 +90,8 @@ def build_pipeline(
     algorithm : {"iq", "goertzel"}, optional
         Demodulator (default ``"iq"``).
     window : str or tuple, optional
-        Window name or ``("kaiser", beta)`` (default rectangular).
+        Window name or ``("kaiser", beta)`` (default :data:`selfsense.board.DEFAULT_WINDOW`,
+        Hann; it says why).
     extra_tones : tuple of float
         Further simultaneous sensing tones, Hz: with any, ``Rs``, ``Ca`` and ``Rp`` are
         identified jointly per window (``selfsense.identify``), exposing electrode
@@ -105,7 +106,7 @@ def build_pipeline(
     selfsense._core.Pipeline
         Call ``process(codes)`` per block; set ``setpoint``; read ``command``.
     """
-    from selfsense.board import fill, require
+    from selfsense.board import DEFAULT_WINDOW, fill, require
 
     f, fs, circuit, supply, chain_vnet, chain_vm, window_length = fill(
         board,
@@ -135,7 +136,7 @@ def build_pipeline(
             ("method", method),
             ("estimate", estimate),
             ("algorithm", algorithm),
-            ("window", window),
+            ("window", DEFAULT_WINDOW if window is None else window),
         )
         if v is not None
     }

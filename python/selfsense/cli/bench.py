@@ -55,8 +55,12 @@ def run(args: argparse.Namespace) -> int:
     pid = Pid(0.045, 0.9, 0.001, 1e-3)
     y = rng.normal(size=100_000)
     s = args.seconds
+    # (JSON key, name, call, items per call, scale, unit, format): the JSON carries the
+    # number under a key with its unit (pairs_per_s, s_per_call, s_per_step), the table the
+    # same number in a readable unit
     cases = [
         (
+            "phase_detector_pairs_per_s",
             "PhaseDetector, int16, 2 ch, N = 1000",
             lambda: det.process(big),
             len(big),
@@ -65,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
             ".0f",
         ),
         (
+            "phase_detector_chunk_s_per_call",
             "PhaseDetector.process, 1000-sample chunk",
             lambda: det.process(chunk),
             1,
@@ -73,6 +78,7 @@ def run(args: argparse.Namespace) -> int:
             ".2f",
         ),
         (
+            "pipeline_pairs_per_s",
             "Pipeline, int16, 1 kHz updates",
             lambda: pipe.process(big),
             len(big),
@@ -81,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
             ".0f",
         ),
         (
+            "pipeline_chunk_s_per_call",
             "Pipeline.process, 1000-sample chunk",
             lambda: pipe.process(chunk),
             1,
@@ -88,8 +95,17 @@ def run(args: argparse.Namespace) -> int:
             "µs/call",
             ".2f",
         ),
-        ("Pid.run (block)", lambda: pid.run(0.5, y), len(y), -1e9, "ns/step", ".1f"),
         (
+            "pid_run_s_per_step",
+            "Pid.run (block)",
+            lambda: pid.run(0.5, y),
+            len(y),
+            -1e9,
+            "ns/step",
+            ".1f",
+        ),
+        (
+            "pid_step_python_s_per_step",
             "Pid.step from Python",
             lambda: [pid.step(0.5, v) for v in y[:10000]],
             10000,
@@ -99,10 +115,12 @@ def run(args: argparse.Namespace) -> int:
         ),
     ]
     rows = []
+    data: dict[str, float] = {"seconds_per_measurement": s}
     with progress(args) as prog:
-        for name, fn, items, scale, unit, fmt in prog.track(cases, description="measuring"):
-            rate = _rate(fn, items, s)
+        for key, name, fn, items, scale, unit, fmt in prog.track(cases, description="measuring"):
+            rate = _rate(fn, items, s)  # items per second
             value = rate * scale if scale > 0 else -scale / rate
             rows.append([name, f"{value:{fmt}} {unit}"])
-    emit(args, table(["kernel", "measured"], rows), {r[0]: r[1] for r in rows})
+            data[key] = rate if key.endswith("_per_s") else 1.0 / rate
+    emit(args, table(["kernel", "measured"], rows), data)
     return 0

@@ -65,7 +65,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--hop", type=_args.count, help="samples between estimates (default: the window)"
     )
-    p.add_argument("--window", default="hann", help="window function (default hann)")
+    p.add_argument(
+        "--window",
+        default=None,
+        help="window function (default hann, as the API: selfsense.board.DEFAULT_WINDOW says why)",
+    )
     p.add_argument(
         "--method",
         default="phasor",
