@@ -1,7 +1,7 @@
 //! `Simulator`: the time-domain simulator of the self-sensing set-up (conversions only).
 use crate::arrays::{contiguous_f64, detached_above, RELEASE_GIL_ABOVE};
 use crate::error::IntoPyResult;
-use crate::error::{param_err, shape_err, type_err, unknown_name};
+use crate::error::{alloc_err, param_err, shape_err, type_err, unknown_name};
 use crate::shared::Shared;
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
@@ -328,10 +328,17 @@ impl PySimulator {
     /// ----------
     /// n : int
     ///     Number of samples.
-    /// command, ca, rp : float or ndarray of float64, shape (n,)
+    /// command : float or ndarray of float64, shape (n,) or (n * substeps,)
     ///     Amplifier command (V at the amplifier input; volts at the output for the ideal
-    ///     supply with gain 1), transducer capacitance (F) and parallel resistance (Ω, may
-    ///     be ``inf``) at each sample instant; linear in between.
+    ///     supply with gain 1): at each sample instant (linear in between), or, with
+    ///     ``n * substeps`` values, at the end of every integration substep (value
+    ///     ``k * substeps + j`` at ``(s_k - 1 + (j + 1) / substeps) / fs`` for the
+    ///     stream's sample ``s_k``; linear inside a substep): a drive with content above
+    ///     the sample rate then reaches the network as it is instead of sampled at the
+    ///     ADC instants (:func:`selfsense.sim.stream` does this for callables).
+    /// ca, rp : float or ndarray of float64, shape (n,)
+    ///     Transducer capacitance (F) and parallel resistance (Ω, may be ``inf``) at each
+    ///     sample instant; linear in between.
     /// record : bool
     ///     Also return the internals (vj, vo, ia, vhv, vm, vg, q).
     ///
@@ -341,6 +348,15 @@ impl PySimulator {
     ///     ADC codes: column 0 the Vnet reference channel, column 1 the Vm channel (the
     ///     pipeline's (Vnet, Vm) order).
     /// internals : dict of ndarray or None
+    ///
+    /// Raises
+    /// ------
+    /// AllocationError
+    ///     When the output of ``n`` samples cannot be allocated (the message names the
+    ///     bytes): simulate in blocks instead (successive calls carry the state).
+    /// KeyboardInterrupt
+    ///     On Ctrl-C (signals are checked between blocks of 2**20 samples); the
+    ///     simulator is then left as it was before the call, as after any error.
     #[pyo3(signature = (n, command, ca, rp=None, record=false))]
     #[allow(clippy::type_complexity)] // (codes, internals): the Python-visible pair
     fn process<'py>(
@@ -358,38 +374,58 @@ impl PySimulator {
             Some(r) if !r.is_none() => arg("rp", r)?,
             _ => Arg::Const(f64::INFINITY),
         };
+        let m = self.inner.lock(py).config().substeps;
         let inputs = Inputs {
-            command: as_input(&cmd)?,
-            ca: as_input(&ca)?,
-            rp: as_input(&rp)?,
+            command: command_input(&cmd, n, m)?,
+            ca: as_input("ca", &ca)?,
+            rp: as_input("rp", &rp)?,
         };
-        let mut codes = vec![0u32; 2 * n];
         let names = ["vj", "vo", "ia", "vhv", "vm", "vg", "q"];
-        let mut recs: Vec<Vec<f64>> = if record {
-            names.iter().map(|_| vec![0.0; n]).collect()
-        } else {
-            Vec::new()
-        };
+        let mut codes = buffer::<u32>(n, 2, record)?;
+        let mut recs: Vec<Vec<f64>> = Vec::new();
+        if record {
+            for _ in names {
+                recs.push(buffer::<f64>(n, 1, record)?);
+            }
+        }
         let mut guard = self.inner.lock(py);
         let inner = &mut *guard;
-        let result = {
-            let mut it = recs.iter_mut();
-            let mut rec = Record::default();
-            if record {
-                rec.vj = it.next().map(|v| v.as_mut_slice());
-                rec.vo = it.next().map(|v| v.as_mut_slice());
-                rec.ia = it.next().map(|v| v.as_mut_slice());
-                rec.vhv = it.next().map(|v| v.as_mut_slice());
-                rec.vm = it.next().map(|v| v.as_mut_slice());
-                rec.vg = it.next().map(|v| v.as_mut_slice());
-                rec.q = it.next().map(|v| v.as_mut_slice());
+        {
+            let rec = record_of(&mut recs, 0, n);
+            inner.check_call(n, &inputs, &codes, &rec).py()?;
+        }
+        // a long call runs in blocks with the signals checked in between; an error or an
+        // interrupt puts the simulator back where the call found it
+        let snapshot = (n > BLOCK).then(|| inner.clone());
+        let mut k = 0;
+        while k < n {
+            let len = BLOCK.min(n - k);
+            let part = Inputs {
+                command: slice_input(&inputs.command, k, len, m),
+                ca: slice_input(&inputs.ca, k, len, 1),
+                rp: slice_input(&inputs.rp, k, len, 1),
+            };
+            let out = &mut codes[2 * k..2 * (k + len)];
+            let mut rec = record_of(&mut recs, k, len);
+            let result = detached_above(py, len, RELEASE_GIL_ABOVE / 8, || {
+                inner.process(len, &part, out, &mut rec)
+            });
+            k += len;
+            let result = result.py().and_then(|()| {
+                if k < n {
+                    py.check_signals()
+                } else {
+                    Ok(())
+                }
+            });
+            if let Err(e) = result {
+                if let Some(s) = snapshot {
+                    *inner = s;
+                }
+                return Err(e);
             }
-            detached_above(py, n, RELEASE_GIL_ABOVE / 8, || {
-                inner.process(n, &inputs, &mut codes, &mut rec)
-            })
-        };
+        }
         drop(guard);
-        result.py()?;
         let arr = PyArray1::from_vec(py, codes).reshape([n, 2])?;
         let out = if record {
             let d = PyDict::new(py);
@@ -416,13 +452,81 @@ impl PySimulator {
     }
 }
 
-fn as_input<'a>(a: &'a Arg<'_>) -> PyResult<Input<'a>> {
+/// Samples per block of a long `process` call (signals are checked between blocks).
+const BLOCK: usize = 1 << 20;
+
+/// A zeroed buffer of `per` values per sample for `n` samples; an `AllocationError` naming
+/// `n` and the bytes of the whole call's output when it cannot be allocated.
+fn buffer<T: Clone + Default>(n: usize, per: usize, record: bool) -> PyResult<Vec<T>> {
+    let refuse = || {
+        // codes (2 × u32) and, when recording, 7 internals (f64) per sample
+        let bytes = n as u128 * (8 + if record { 56 } else { 0 });
+        alloc_err(
+            "n",
+            format!(
+                "n: the output of {n} samples needs {bytes} bytes, which cannot be allocated; \
+                 simulate in blocks instead (successive Simulator.process calls carry the \
+                 state across blocks; selfsense.sim.stream yields them)"
+            ),
+        )
+    };
+    let len = n.checked_mul(per).ok_or_else(refuse)?;
+    let mut v = Vec::new();
+    v.try_reserve_exact(len).map_err(|_| refuse())?;
+    v.resize(len, T::default());
+    Ok(v)
+}
+
+/// The recordings of samples `k .. k + len` of the call (none when `recs` is empty).
+fn record_of(recs: &mut [Vec<f64>], k: usize, len: usize) -> Record<'_> {
+    let mut it = recs.iter_mut().map(|v| &mut v[k..k + len]);
+    Record {
+        vj: it.next(),
+        vo: it.next(),
+        ia: it.next(),
+        vhv: it.next(),
+        vm: it.next(),
+        vg: it.next(),
+        q: it.next(),
+    }
+}
+
+/// Samples `k .. k + len` of an input (`m` values per sample for per-substep values).
+fn slice_input<'a>(a: &Input<'a>, k: usize, len: usize, m: usize) -> Input<'a> {
+    match *a {
+        Input::Const(v) => Input::Const(v),
+        Input::Samples(s) => Input::Samples(&s[k..k + len]),
+        Input::Substeps(s) => Input::Substeps(&s[k * m..(k + len) * m]),
+    }
+}
+
+fn as_input<'a>(name: &str, a: &'a Arg<'_>) -> PyResult<Input<'a>> {
     Ok(match a {
         Arg::Const(v) => Input::Const(*v),
-        Arg::Arr(r) => Input::Samples(
-            r.as_slice()
-                .map_err(|e| shape_err("command", e.to_string()))?,
-        ),
+        Arg::Arr(r) => Input::Samples(r.as_slice().map_err(|e| shape_err(name, e.to_string()))?),
+    })
+}
+
+/// The command: a constant, one value per sample, or (`m > 1`) one per substep.
+fn command_input<'a>(a: &'a Arg<'_>, n: usize, m: usize) -> PyResult<Input<'a>> {
+    let input = as_input("command", a)?;
+    Ok(match input {
+        Input::Samples(s) if s.len() != n => {
+            if m > 1 && Some(s.len()) == n.checked_mul(m) {
+                Input::Substeps(s)
+            } else {
+                return Err(shape_err(
+                    "command",
+                    format!(
+                        "command: expected a number, {n} values (one per sample) or {} (one \
+                         per substep, {m} substeps), got {}",
+                        n as u128 * m as u128,
+                        s.len()
+                    ),
+                ));
+            }
+        }
+        other => other,
     })
 }
 

@@ -131,22 +131,33 @@ impl SimConfig {
     }
 }
 
-/// A per-sample input: one value for the whole block, or one value per sample (the value
-/// at that sample's instant; between instants inputs are interpolated linearly).
+/// A per-sample input: one value for the whole block, one value per sample (the value
+/// at that sample's instant; between instants inputs are interpolated linearly), or, for
+/// the command only, one value per integration substep (the value at each substep's end,
+/// linear inside the substep), so that a drive with content above the sample rate (a
+/// replayed supply recording, a step between two samples) reaches the network as it is
+/// instead of sampled at the ADC instants.
 #[derive(Debug, Clone, Copy)]
 pub enum Input<'a> {
     /// Constant over the block.
     Const(f64),
     /// One value per sample of the block.
     Samples(&'a [f64]),
+    /// `substeps` values per sample of the block: value `k·substeps + j` holds at the end of
+    /// substep `j` of sample `k`, the instant `(s_k − 1 + (j + 1)/substeps)/fs` of sample
+    /// `s_k` (the last of each sample is at the sample's own instant). Accepted for
+    /// [`Inputs::command`] only.
+    Substeps(&'a [f64]),
 }
 
 impl Input<'_> {
+    /// The value at sample `k`'s instant (`m` substeps per sample).
     #[inline(always)]
-    fn at(&self, k: usize) -> f64 {
+    fn at(&self, k: usize, m: usize) -> f64 {
         match *self {
             Input::Const(v) => v,
             Input::Samples(a) => a[k],
+            Input::Substeps(a) => a[k * m + m - 1],
         }
     }
 
@@ -154,6 +165,7 @@ impl Input<'_> {
         &self,
         name: &'static str,
         n: usize,
+        m: usize,
         ok: impl Fn(f64) -> bool,
         rule: &'static str,
     ) -> Result<()> {
@@ -163,12 +175,16 @@ impl Input<'_> {
                     return Err(CoreError::range(name, v, rule, 0.0, f64::INFINITY));
                 }
             }
-            Input::Samples(a) => {
-                if a.len() != n {
+            Input::Samples(a) | Input::Substeps(a) => {
+                let (expected, what) = match self {
+                    Input::Substeps(_) => (n.saturating_mul(m), "values (one per substep)"),
+                    _ => (n, "samples"),
+                };
+                if a.len() != expected {
                     return Err(CoreError::Shape {
                         name,
-                        what: "samples",
-                        expected: n,
+                        what,
+                        expected,
                         got: a.len(),
                     });
                 }
@@ -539,28 +555,39 @@ impl Simulator {
         Ok(())
     }
 
-    /// Simulate `n` samples: `codes[2k]` (Vnet channel) and `codes[2k + 1]` (Vm channel)
-    /// are the ADC codes of sample `k` (the pipeline's (Vnet, Vm) order); `record` optionally receives internals.
-    /// Inputs are validated before any state changes.
-    pub fn process(
-        &mut self,
+    /// Check a [`Simulator::process`] call without running it: the inputs' lengths and
+    /// values, the output and recording lengths (the first bad one named). `process` does
+    /// this itself; a caller that splits a long call into blocks checks the whole call
+    /// first.
+    pub fn check_call(
+        &self,
         n: usize,
         inputs: &Inputs<'_>,
-        codes: &mut [u32],
-        record: &mut Record<'_>,
+        codes: &[u32],
+        record: &Record<'_>,
     ) -> Result<()> {
+        let m = self.m;
         inputs
             .command
-            .check("command", n, |v| v.abs() < f64::INFINITY, "finite")?;
+            .check("command", n, m, |v| v.abs() < f64::INFINITY, "finite")?;
+        for (name, input) in [("ca", &inputs.ca), ("rp", &inputs.rp)] {
+            if let Input::Substeps(_) = input {
+                return Err(CoreError::NonPhysical {
+                    name,
+                    reason: "values per substep are accepted for the command only: give one \
+                             value per sample",
+                });
+            }
+        }
         inputs
             .ca
-            .check("ca", n, |v| (v > 0.0) & (v < f64::INFINITY), "0 < ca < inf")?;
-        inputs.rp.check("rp", n, |v| v > 0.0, "0 < rp <= inf")?;
-        if codes.len() != 2 * n {
+            .check("ca", n, m, |v| (v > 0.0) & (v < f64::INFINITY), "0 < ca < inf")?;
+        inputs.rp.check("rp", n, m, |v| v > 0.0, "0 < rp <= inf")?;
+        if Some(codes.len()) != n.checked_mul(2) {
             return Err(CoreError::Shape {
                 name: "codes",
                 what: "elements (2 per sample)",
-                expected: 2 * n,
+                expected: n.saturating_mul(2),
                 got: codes.len(),
             });
         }
@@ -585,6 +612,20 @@ impl Simulator {
         chk!(vm);
         chk!(vg);
         chk!(q);
+        Ok(())
+    }
+
+    /// Simulate `n` samples: `codes[2k]` (Vnet channel) and `codes[2k + 1]` (Vm channel)
+    /// are the ADC codes of sample `k` (the pipeline's (Vnet, Vm) order); `record` optionally receives internals.
+    /// Inputs are validated before any state changes.
+    pub fn process(
+        &mut self,
+        n: usize,
+        inputs: &Inputs<'_>,
+        codes: &mut [u32],
+        record: &mut Record<'_>,
+    ) -> Result<()> {
+        self.check_call(n, inputs, codes, record)?;
         let recording = record.vj.is_some()
             || record.vo.is_some()
             || record.ia.is_some()
@@ -690,9 +731,9 @@ impl Simulator {
         record: &mut Record<'_>,
     ) {
         self.started = true;
-        let ca = inputs.ca.at(0);
+        let ca = inputs.ca.at(0, 1);
         let c = 1.0 / ca;
-        let gp = 1.0 / inputs.rp.at(0);
+        let gp = 1.0 / inputs.rp.at(0, 1);
         self.prev_vg = self.gen.eval(self.s, &self.offsets[..0], &mut self.buf);
         self.prev_vhv = self.amplifier.output();
         self.prev_smooth = self.prev_vhv;
@@ -711,7 +752,7 @@ impl Simulator {
             self.xp[i] = xn;
             self.ex[i] = z;
         }
-        self.prev_cmd = inputs.command.at(0);
+        self.prev_cmd = inputs.command.at(0, self.m);
         self.prev_c = c;
         self.prev_gp = gp;
         let mut ysig = self.sig.output();

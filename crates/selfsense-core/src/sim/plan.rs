@@ -170,10 +170,17 @@ impl Plan {
     }
 }
 
-/// `out[k] = f(input at k0 + k)` for `k < out.len()`.
+/// `out[k] = f(input at k0 + k)` for `k < out.len()` (the value at the sample's instant;
+/// `m` substeps per sample).
 #[inline(always)]
-fn fill(input: &Input<'_>, k0: usize, out: &mut [f64], f: impl Fn(f64) -> f64) {
+fn fill(input: &Input<'_>, k0: usize, m: usize, out: &mut [f64], f: impl Fn(f64) -> f64) {
     match *input {
+        Input::Substeps(a) => {
+            let n = out.len();
+            for (o, v) in out.iter_mut().zip(a[k0 * m..(k0 + n) * m].chunks_exact(m)) {
+                *o = f(v[m - 1]);
+            }
+        }
         Input::Const(v) => {
             let y = f(v);
             for o in out.iter_mut() {
@@ -208,10 +215,19 @@ impl Simulator {
         p.vh_start = self.prev_vhv;
         p.amp_start = self.prev_amp;
         p.de_start = self.de_end;
-        fill(&inputs.ca, k0, &mut p.c[1..=nk], |v| 1.0 / v);
-        fill(&inputs.rp, k0, &mut p.gp[1..=nk], |v| 1.0 / v);
-        fill(&inputs.command, k0, &mut p.cmd[1..=nk], |v| v);
+        fill(&inputs.ca, k0, m, &mut p.c[1..=nk], |v| 1.0 / v);
+        fill(&inputs.rp, k0, m, &mut p.gp[1..=nk], |v| 1.0 / v);
+        fill(&inputs.command, k0, m, &mut p.cmd[1..=nk], |v| v);
         interpolate::<ONE>(p, &self.offsets, m, nk);
+        if let Input::Substeps(a) = inputs.command {
+            // the command as given at every substep's end (substep j of sample k at
+            // q = j·nk + k)
+            for (k, v) in a[k0 * m..(k0 + nk) * m].chunks_exact(m).enumerate() {
+                for (j, &v) in v.iter().enumerate() {
+                    p.cmde[j * nk + k] = v;
+                }
+            }
+        }
         // the generator at every stage point
         if self.gen.is_pure() {
             for i in 0..self.gen.n_tones() {
