@@ -55,6 +55,7 @@ from selfsense.sim.run import (
     round_trip,
     simulate,
     stream,
+    substeps_for,
 )
 
 __all__ = [
@@ -94,5 +95,6 @@ __all__ = [
     "round_trip",
     "simulate",
     "stream",
+    "substeps_for",
     "waveforms",
 ]

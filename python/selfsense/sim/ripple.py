@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from selfsense.errors import ParameterError
-from selfsense.sim.waveforms import Waveform, from_array
+from selfsense.sim.waveforms import Waveform, from_samples
 
 __all__ = ["read_lvm", "read_psu_ripple", "ripple_replay", "DIVIDER_R1", "DIVIDER_R2"]
 
@@ -108,12 +108,23 @@ def ripple_replay(
     Returns
     -------
     Waveform
-        Interpolated linearly between the recorded samples, repeated with the recording's
-        length (100 ms for the EMCO files; the wrap is a small step).
+        The band-limited replay of the recording (:func:`~selfsense.sim.waveforms.from_samples`:
+        no images of the recording's rate reach the simulator's grid), repeated with the
+        recording's length (100 ms for the EMCO files; the wrap is a small step); its
+        ``bandwidth`` sets the automatic substep count of :func:`~selfsense.sim.stream`.
     """
     t, v = read_psu_ripple(path)
     mean = float(np.mean(v))
     x = v - mean if remove_mean else v
     if hv is not None:
         x = x * (hv / mean)
-    return from_array(t - t[0], scale * x, periodic=True)
+    dt = np.diff(t)
+    step = float(np.median(dt))
+    if not np.allclose(dt, step, rtol=1e-3, atol=0):
+        raise ParameterError(
+            f"{path}: the recording's samples are not evenly spaced (steps {dt.min():g} to "
+            f"{dt.max():g} s): a replay needs a uniform record",
+            parameter="path",
+            value=path,
+        )
+    return from_samples(scale * x, 1.0 / step, periodic=True, name=f"ripple_replay({Path(path).name})")

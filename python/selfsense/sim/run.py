@@ -12,7 +12,9 @@ import numpy as np
 
 from selfsense._core import PhaseDetector, Simulator
 from selfsense.board import Board
-from selfsense.sim.config import SimulationConfig
+from selfsense.errors import AllocationError, ParameterError, ParameterTypeError
+from selfsense.sim.config import SimulationConfig, auto_substeps
+from selfsense.sim.waveforms import Waveform
 
 __all__ = [
     "Block",
@@ -23,9 +25,13 @@ __all__ = [
     "round_trip",
     "RoundTrip",
     "project_solve",
+    "substeps_for",
+    "DRIVE_TOLERANCE",
+    "CLAMP_SUBSTEPS",
 ]
 
 Signal = float | Callable[[np.ndarray], np.ndarray] | np.ndarray
+Progress = bool | Callable[[int, int], object] | None
 
 
 @dataclass
@@ -82,6 +88,7 @@ def stream(
     settle: bool = True,
     supply_scale: Callable[[float], float] | None = None,
     dtype=np.uint32,
+    progress: Progress = None,
 ) -> Iterator[Block]:
     """Simulate ``n`` samples as a generator of blocks (long runs never sit in memory).
 
@@ -112,10 +119,23 @@ def stream(
     dtype : numpy dtype
         dtype of the codes: ``uint32`` (any ADC up to 32 bits) or ``uint16`` / ``int16``
         / ``int32`` when both ADCs fit (int16 is the detector's fastest input).
+    progress : bool or callable, optional
+        ``True``: a progress bar on the terminal (``rich``); a callable:
+        ``progress(done, n)`` after every block; default none.
 
     Yields
     ------
     Block
+
+    Notes
+    -----
+    A callable ``command`` is evaluated at the end of every integration substep (a
+    :class:`~selfsense.sim.waveforms.Waveform` through its ``grid``, band-limited for
+    replays), so a drive with content above the sample rate or a step between two samples
+    reaches the network as it is; arrays are per sample (linear in between). With
+    ``config.substeps`` left ``None`` the count is :func:`substeps_for` the config and the
+    command (its bandwidth and the clamp). Ctrl-C stops the stream between blocks
+    (``KeyboardInterrupt``; inside a block the simulator checks every 2**20 samples).
     """
     if block < 1:
         raise ValueError(f"block must be >= 1, got {block}")
@@ -125,22 +145,123 @@ def stream(
     bits = max(config.board.vm.adc.bits, config.board.vnet.adc.bits)
     if 2**bits - 1 > np.iinfo(dtype).max:
         raise ValueError(f"dtype {dtype} cannot hold {bits}-bit ADC codes")
-    sim = Simulator(config.to_dict())
+    d = config.to_dict()
+    d["substeps"] = substeps_for(config, command)
+    sim = Simulator(d)
     if settle:
         sim.settle(_first(command, "command"), _first(ca, "ca"), _first(rp, "rp"))
     fs = float(config.fs)
-    for start in range(0, n, block):
-        m = min(block, n - start)
-        t = (start + np.arange(m)) / fs
-        if supply_scale is not None:
-            sim.set_supply_scale(float(supply_scale(t[0])))
-        cav = _eval(ca, t, start, "ca")
-        codes, internals = sim.process(
-            m, _eval(command, t, start, "command"), cav, _eval(rp, t, start, "rp"), record
-        )
-        if internals is not None:
-            internals["ca"] = np.broadcast_to(np.asarray(cav, float), (m,)).copy()
-        yield Block(start, t, codes if dtype == np.uint32 else codes.astype(dtype), internals)
+    sub = int(d["substeps"])
+    update, close = _progress(progress, n)
+    try:
+        for start in range(0, n, block):
+            m = min(block, n - start)
+            t = (start + np.arange(m)) / fs
+            if supply_scale is not None:
+                sim.set_supply_scale(float(supply_scale(t[0])))
+            cav = _eval(ca, t, start, "ca")
+            cmd = _command(command, t, start, fs, sub)
+            codes, internals = sim.process(m, cmd, cav, _eval(rp, t, start, "rp"), record)
+            if internals is not None:
+                internals["ca"] = np.broadcast_to(np.asarray(cav, float), (m,)).copy()
+            update(start + m)
+            yield Block(start, t, codes if dtype == np.uint32 else codes.astype(dtype), internals)
+    finally:
+        close()
+
+
+def _command(command: Signal, t: np.ndarray, start: int, fs: float, m: int):
+    """The command of the samples ``t`` (from sample ``start``): a constant, per sample
+    for an array, at the end of every substep for a callable (``m`` per sample: value
+    ``k·m + j`` at ``(start + k − 1 + (j + 1)/m)/fs``; instants before 0 take the value
+    at 0)."""
+    if not callable(command):
+        return _eval(command, t, start, "command")
+    g0 = (start - 1) * m + 1
+    count = t.size * m
+    if isinstance(command, Waveform):
+        v = command.grid(g0, 1.0 / (m * fs), count)
+    else:
+        v = np.asarray(command(np.maximum(g0 + np.arange(count), 0) / (m * fs)), dtype=float)
+        v = np.broadcast_to(v, (count,))
+    v = np.array(v, dtype=float)  # contiguous, writable
+    if g0 < 0:
+        v[: -g0] = v[-g0]
+    return v
+
+
+def _progress(progress: Progress, n: int):
+    """``(update(done), close())`` of a progress argument."""
+    if progress is None or progress is False:
+        return (lambda done: None), (lambda: None)
+    if callable(progress):
+        cb = progress
+        return (lambda done: cb(done, n)), (lambda: None)
+    if progress is True:
+        from rich.progress import Progress as Bar
+
+        bar = Bar(transient=True)
+        task = bar.add_task("simulating", total=n)
+        bar.start()
+        return (lambda done: bar.update(task, completed=done)), bar.stop
+    raise ParameterTypeError(
+        f"progress must be None, a bool or a callable progress(done, n), got {type(progress).__name__}",
+        parameter="progress",
+    )
+
+
+#: Relative error allowed on the response to a drive of known bandwidth (a replayed
+#: recording) when the substep count is automatic.
+DRIVE_TOLERANCE = 1e-3
+
+
+def substeps_for(config: SimulationConfig, command: Signal = 0.0) -> int:
+    """The substep count a run of ``config`` driven by ``command`` uses.
+
+    ``config.substeps`` when set; else the largest of ``config.resolved_substeps`` (the
+    tones and the ripple), the count whose integration error at the command's
+    ``bandwidth`` (a :func:`~selfsense.sim.waveforms.from_samples` replay states it) is
+    below :data:`DRIVE_TOLERANCE`, and, when that drive can push the junction into the
+    Zener clamp, :data:`CLAMP_SUBSTEPS` (the clamp's switching is resolved in micro steps,
+    but its timing only to a substep).
+
+    Parameters
+    ----------
+    config : SimulationConfig
+        The set-up.
+    command : float, callable or ndarray
+        The supply command of the run.
+
+    Returns
+    -------
+    int
+        1-32.
+    """
+    if config.substeps is not None:
+        return int(config.substeps)
+    m = config.resolved_substeps
+    bw = getattr(command, "bandwidth", None)
+    if bw:
+        m = max(m, auto_substeps(config.fs, float(bw), tol=DRIVE_TOLERANCE, exact_tones=False))
+        if _may_clamp(config, command):
+            m = max(m, CLAMP_SUBSTEPS)
+    return m
+
+
+#: Smallest automatic substep count when a replayed drive can reach the Zener clamp.
+CLAMP_SUBSTEPS = 8
+
+
+def _may_clamp(config: SimulationConfig, command) -> bool:
+    """Whether the junction can reach the clamp voltage: the tones' share of vj plus the
+    drive's fluctuation coupled through Ca/(Ca + Ct) at its peak (an upper bound)."""
+    clamp = config.board.clamp.v
+    if not math.isfinite(clamp):
+        return False
+    sample = command.grid(0, 1.0 / (8 * config.fs), int(8 * config.fs * 0.02))
+    swing = float(np.max(sample) - np.min(sample))
+    tones = sum(abs(t.amplitude) for t in config.resolved_tones)
+    return tones + swing > clamp
 
 
 def simulate(config: SimulationConfig, duration: float, **kwargs) -> Block:
@@ -151,30 +272,89 @@ def simulate(config: SimulationConfig, duration: float, **kwargs) -> Block:
     config : SimulationConfig
         The set-up.
     duration : float
-        Seconds to simulate.
+        Seconds to simulate (> 0, finite).
     **kwargs
-        ``ca``, ``rp``, ``command``, ``block``, ``record``, ``settle``, ``supply_scale``
-        as for :func:`stream`.
+        ``ca``, ``rp``, ``command``, ``block``, ``record``, ``settle``, ``supply_scale``,
+        ``dtype``, ``progress`` as for :func:`stream`.
 
     Returns
     -------
     Block
         The whole run as one block.
+
+    Raises
+    ------
+    AllocationError
+        When the whole run's output (codes, times and, when recording, the internals)
+        needs more memory than is available, before anything runs; the message names the
+        bytes. :func:`stream` the run in blocks instead.
     """
-    n = int(round(duration * config.fs))
-    blocks = list(stream(config, n, **kwargs))
-    if not blocks:
-        raise ValueError(f"duration {duration} s gives no samples at fs = {config.fs}")
-    internals = None
-    recorded = [b.internals for b in blocks if b.internals is not None]  # all or none
-    if recorded:
-        internals = {k: np.concatenate([r[k] for r in recorded]) for k in recorded[0]}
-    return Block(
-        0,
-        np.concatenate([b.t for b in blocks]),
-        np.concatenate([b.codes for b in blocks]),
-        internals,
-    )
+    try:
+        d = float(duration)
+    except (TypeError, ValueError):
+        raise ParameterTypeError(
+            f"duration must be a real number of seconds, got {type(duration).__name__}",
+            parameter="duration",
+        ) from None
+    if not (math.isfinite(d) and d > 0):
+        raise ParameterError(
+            f"duration must be > 0 s and finite, got {duration!r}",
+            parameter="duration",
+            value=duration,
+        )
+    n = int(round(d * config.fs))
+    if n < 1:
+        raise ParameterError(
+            f"duration: {duration} s gives no samples at fs = {config.fs}",
+            parameter="duration",
+            value=duration,
+        )
+    record = bool(kwargs.get("record", False))
+    dtype = np.dtype(kwargs.get("dtype", np.uint32))
+    per_sample = 8 + 2 * dtype.itemsize + (8 * 8 if record else 0)
+    need = n * per_sample
+    avail = _available_memory()
+    if avail is not None and need > avail:
+        raise AllocationError(
+            f"duration: {duration} s at fs = {config.fs:g} Hz is {n} samples, whose output "
+            f"needs {need} bytes ({per_sample} per sample), more than the {avail} bytes of "
+            "memory available: use sim.stream(config, n, ...) to process it in blocks",
+            parameter="duration",
+        )
+    try:
+        t = np.empty(n)
+        codes = np.empty((n, 2), dtype)
+        internals = None
+    except MemoryError as e:
+        raise AllocationError(
+            f"duration: the output of {n} samples needs {need} bytes, which cannot be "
+            "allocated: use sim.stream(config, n, ...) to process it in blocks",
+            parameter="duration",
+        ) from e
+    for b in stream(config, n, **kwargs):
+        k = b.start
+        m = b.t.size
+        t[k : k + m] = b.t
+        codes[k : k + m] = b.codes
+        if b.internals is not None:
+            if internals is None:
+                internals = {key: np.empty(n) for key in b.internals}
+            for key, v in b.internals.items():
+                internals[key][k : k + m] = v
+    return Block(0, t, codes, internals)
+
+
+def _available_memory() -> int | None:
+    """Bytes of memory available to a new allocation (Linux ``MemAvailable``), or None
+    where unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None
 
 
 def ac_solution(
@@ -333,8 +513,9 @@ def round_trip(
         The set-up; its first tone is the sensing frequency.
     duration : float
         Seconds to simulate.
-    ca : float or callable
-        True transducer capacitance, F (constant or function of time).
+    ca : float, callable or ndarray
+        True transducer capacitance, F: a constant, a function of time, or an array of
+        the run's samples (as for :func:`stream`).
     window_length : int
         Detector window (and hop), samples.
     solve : callable, optional
@@ -359,6 +540,13 @@ def round_trip(
     vnet, vm = _deembed(x, config, f)
     k = np.arange(vm.size)
     t = (k * window_length + (window_length - 1) / 2) / config.fs
-    ca_true = np.asarray(ca(t), float) if callable(ca) else np.full(t.shape, float(ca))
+    if callable(ca):
+        ca_true = np.asarray(ca(t), float)
+    elif np.ndim(ca) == 0:
+        ca_true = np.full(t.shape, float(ca))
+    else:
+        # per-sample values: their value at each window's centre (linear in between)
+        a = np.asarray(ca, float)
+        ca_true = np.interp(t * config.fs, np.arange(a.size), a)
     est = np.asarray(solve(vnet, vm, f, config.board), float)
     return RoundTrip(t, ca_true, est, vnet, vm)

@@ -2,18 +2,36 @@
 
 Each constructor returns a :class:`Waveform`; waveforms add (``a + b``), scale
 (``2.0 * a``) and shift (``a + 100.0``). They are evaluated per block by
-:func:`selfsense.sim.stream`, so a long run never holds a whole waveform in memory.
+:func:`selfsense.sim.stream`, at the integrator's substep instants, so a long run never
+holds a whole waveform in memory. :func:`from_samples` replays a uniformly sampled
+recording band-limited (no images of its sample rate, no alias when the simulator
+evaluates it on its own grid) and states the recording's bandwidth, from which the
+automatic substep count follows.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from selfsense.errors import ParameterError, ShapeError, UnknownNameError
 
-__all__ = ["Waveform", "dc", "sine", "ramp", "trapezoid", "steps", "chirp", "swept", "from_array"]
+__all__ = [
+    "Waveform",
+    "dc",
+    "sine",
+    "ramp",
+    "trapezoid",
+    "steps",
+    "chirp",
+    "swept",
+    "from_array",
+    "from_samples",
+]
+
+GridFn = Callable[[int, float, int], np.ndarray]
 
 
 class Waveform:
@@ -25,11 +43,26 @@ class Waveform:
         ``fn(t)`` for an ndarray ``t`` of times, s.
     name : str
         Description for ``repr``.
+    grid : callable, optional
+        ``grid(g0, dt, n)``: the values at ``(g0 + k)·dt`` for ``k < n`` (``g0`` an
+        integer), when the waveform has a better way than ``fn`` on those instants (a
+        band-limited replay resamples its recording once); default ``fn`` on the instants.
+    bandwidth : float, optional
+        Highest frequency the waveform carries that matters, Hz (``None``: smooth or not
+        known; then it does not raise the automatic substep count).
     """
 
-    def __init__(self, fn: Callable[[np.ndarray], np.ndarray], name: str = "waveform"):
+    def __init__(
+        self,
+        fn: Callable[[np.ndarray], np.ndarray],
+        name: str = "waveform",
+        grid: GridFn | None = None,
+        bandwidth: float | None = None,
+    ):
         self._fn = fn
+        self._grid = grid
         self.name = name
+        self.bandwidth = bandwidth
 
     def __call__(self, t) -> np.ndarray:
         t = np.asarray(t, dtype=float)
@@ -37,22 +70,70 @@ class Waveform:
             float, copy=False
         )
 
-    def __add__(self, other) -> Waveform:
+    def grid(self, g0: int, dt: float, n: int) -> np.ndarray:
+        """The values at the instants ``(g0 + k)·dt``, ``k < n`` (``g0`` an integer, so
+        the instants of a stream cut into blocks are the same whatever the cut).
+
+        Parameters
+        ----------
+        g0 : int
+            Index of the first instant on the grid.
+        dt : float
+            Grid step, s.
+        n : int
+            Number of instants.
+
+        Returns
+        -------
+        ndarray
+            ``n`` values.
+        """
+        if self._grid is not None:
+            return np.asarray(self._grid(int(g0), float(dt), int(n)), dtype=float)
+        return self((int(g0) + np.arange(int(n))) * float(dt))
+
+    def _combine(self, other, op, name: str, bw) -> Waveform:
         if isinstance(other, Waveform):
-            return Waveform(lambda t: self(t) + other(t), f"({self.name} + {other.name})")
-        return Waveform(lambda t: self(t) + float(other), f"({self.name} + {other})")
+            o = other
+            return Waveform(
+                lambda t: op(self(t), o(t)),
+                name,
+                grid=lambda g0, dt, n: op(self.grid(g0, dt, n), o.grid(g0, dt, n)),
+                bandwidth=bw(self.bandwidth, o.bandwidth),
+            )
+        k = float(other)
+        return Waveform(
+            lambda t: op(self(t), k),
+            name,
+            grid=lambda g0, dt, n: op(self.grid(g0, dt, n), k),
+            bandwidth=self.bandwidth,
+        )
+
+    def __add__(self, other) -> Waveform:
+        other_name = other.name if isinstance(other, Waveform) else other
+        return self._combine(other, np.add, f"({self.name} + {other_name})", _bw_max)
 
     __radd__ = __add__
 
     def __mul__(self, k) -> Waveform:
         if isinstance(k, Waveform):
-            return Waveform(lambda t: self(t) * k(t), f"({self.name} * {k.name})")
-        return Waveform(lambda t: self(t) * float(k), f"({k} * {self.name})")
+            return self._combine(k, np.multiply, f"({self.name} * {k.name})", _bw_sum)
+        return self._combine(k, np.multiply, f"({k} * {self.name})", _bw_max)
 
     __rmul__ = __mul__
 
     def __repr__(self) -> str:
         return f"Waveform({self.name})"
+
+
+def _bw_max(a: float | None, b: float | None) -> float | None:
+    known = [x for x in (a, b) if x is not None]
+    return max(known) if known else None
+
+
+def _bw_sum(a: float | None, b: float | None) -> float | None:
+    known = [x for x in (a, b) if x is not None]
+    return sum(known) if known else None
 
 
 def dc(value: float) -> Waveform:
@@ -290,3 +371,126 @@ def from_array(t: np.ndarray, values: np.ndarray, periodic: bool = False) -> Wav
             f"from_array({t.size}, periodic)",
         )
     return Waveform(lambda x: np.interp(x, t, v), f"from_array({t.size})")
+
+
+#: Half-length of the windowed-sinc interpolator of :func:`from_samples` (taps each side)
+#: and its Kaiser β: images of the recording's rate stay below ≈ −80 dB.
+SINC_HALF_LENGTH = 32
+SINC_BETA = 8.6
+
+
+def _sinc_at(x: np.ndarray, u: np.ndarray, periodic: bool) -> np.ndarray:
+    """Kaiser-windowed sinc interpolation of the samples ``x`` at fractional indices
+    ``u`` (wrapped when ``periodic``, else the end values held outside)."""
+    h = SINC_HALF_LENGTH
+    out = np.empty(u.shape)
+    k = np.arange(-h + 1, h + 1)
+    step = 1 << 14
+    norm = np.i0(SINC_BETA)
+    for a in range(0, u.size, step):
+        uu = u[a : a + step]
+        n0 = np.floor(uu)
+        idx = n0[:, None] + k[None, :]
+        d = uu[:, None] - idx
+        w = np.sinc(d) * np.i0(SINC_BETA * np.sqrt(np.clip(1 - (d / h) ** 2, 0, 1))) / norm
+        ii = idx.astype(np.int64)
+        ii = np.mod(ii, x.size) if periodic else np.clip(ii, 0, x.size - 1)
+        out[a : a + step] = np.sum(w * x[ii], axis=1)
+    if not periodic:
+        # outside the record: its end values
+        out[u <= 0] = x[0]
+        out[u >= x.size - 1] = x[-1]
+    return out
+
+
+def _bandwidth(x: np.ndarray, rate: float, fraction: float) -> float:
+    """The frequency below which the derivative of ``x`` (mean removed) holds all but
+    ``fraction`` of its rms, Hz (0 for a constant)."""
+    spec = np.fft.rfft(x - np.mean(x))
+    f = np.fft.rfftfreq(x.size, 1 / rate)
+    e = np.abs(spec * f) ** 2
+    total = float(np.sum(e))
+    if total == 0:
+        return 0.0
+    above = total - np.cumsum(e)  # energy above f[i]
+    i = int(np.argmax(above <= fraction**2 * total))
+    return float(f[i])
+
+
+#: Share of a replayed recording's derivative rms allowed above its stated bandwidth
+#: (:func:`from_samples`).
+BANDWIDTH_FRACTION = 1e-2
+
+
+def from_samples(
+    values: np.ndarray, rate: float, *, periodic: bool = True, t0: float = 0.0, name: str = ""
+) -> Waveform:
+    """Band-limited replay of a uniformly sampled recording.
+
+    The waveform is the band-limited interpolant of the samples (content up to
+    ``rate / 2``, nothing above): on a grid whose period is a whole number of grid steps
+    (a periodic recording replayed by the simulator on its substep grid) the exact
+    trigonometric interpolation, computed once per grid step by FFT
+    (``scipy.signal.resample``); elsewhere a Kaiser-windowed sinc of
+    ``2·SINC_HALF_LENGTH`` taps. Unlike linear interpolation, this leaves no images of
+    the recording's rate that the simulator's grid would fold into the sensing band.
+
+    Parameters
+    ----------
+    values : ndarray
+        The samples (1-D, at least 2, finite).
+    rate : float
+        Their sample rate, Hz.
+    periodic : bool
+        Repeat the record with period ``len(values) / rate`` (else hold the end values).
+    t0 : float
+        Time of ``values[0]``, s.
+    name : str
+        Description for ``repr``.
+
+    Returns
+    -------
+    Waveform
+        With ``bandwidth`` the frequency below which the recording's derivative holds all
+        but :data:`BANDWIDTH_FRACTION` of its rms.
+    """
+    x = np.ascontiguousarray(values, dtype=float)
+    if x.ndim != 1 or x.size < 2:
+        raise ShapeError(
+            f"values: from_samples needs a 1-D record of at least 2 samples, got shape {x.shape}",
+            parameter="values",
+        )
+    if not np.all(np.isfinite(x)):
+        i = int(np.argmin(np.isfinite(x)))
+        raise ParameterError(
+            f"values: sample {i} is not finite ({x[i]})", parameter="values", value=x[i]
+        )
+    if not (math.isfinite(rate) and rate > 0):
+        raise ParameterError(
+            f"rate must be > 0 Hz and finite, got {rate}", parameter="rate", value=rate
+        )
+    n = x.size
+    period = n / rate
+    cache: dict[int, np.ndarray] = {}
+
+    def fn(t: np.ndarray) -> np.ndarray:
+        u = (np.ravel(np.asarray(t, float)) - t0) * rate
+        return _sinc_at(x, u, periodic).reshape(np.shape(t))
+
+    def grid(g0: int, dt: float, count: int) -> np.ndarray:
+        m = period / dt
+        shift = t0 / dt
+        if periodic and abs(m - round(m)) < 1e-9 * m and abs(shift - round(shift)) < 1e-6:
+            mm = int(round(m))
+            if mm not in cache:
+                from scipy.signal import resample
+
+                cache.clear()  # one grid at a time
+                cache[mm] = resample(x, mm) if mm != n else x
+            y = cache[mm]
+            idx = np.mod(g0 - int(round(shift)) + np.arange(count), mm)
+            return y[idx]
+        return fn((g0 + np.arange(count)) * dt)
+
+    label = name or f"from_samples({n} at {rate:g} Hz{', periodic' if periodic else ''})"
+    return Waveform(fn, label, grid=grid, bandwidth=_bandwidth(x, rate, BANDWIDTH_FRACTION))

@@ -917,3 +917,101 @@ fn overflowing_state_is_an_error_not_garbage_codes() {
         .unwrap_err();
     assert_eq!(e.parameter(), "config");
 }
+
+/// The command given per substep, as the values the per-sample form interpolates
+/// linearly, gives the per-sample form's codes exactly; between samples it then follows
+/// what it is given (a step inside a sample changes the codes); its length and the
+/// inputs that may not take it are checked by name.
+#[test]
+fn command_per_substep_matches_the_per_sample_form_and_is_checked() {
+    let m = 4;
+    let n = 300;
+    let mut cfg = config(1e6, 10e3, m);
+    cfg.amplifier = Amplifier::Trek(Trek::DEFAULT);
+    let cmd: Vec<f64> = (0..n).map(|k| 0.4 + 0.1 * (k as f64 * 0.05).sin()).collect();
+    // the substep ends of sample k lie between the instants of samples k − 1 and k
+    let mut fine = vec![0.0; n * m];
+    for k in 0..n {
+        let prev = if k == 0 { cmd[0] } else { cmd[k - 1] };
+        for j in 0..m {
+            let o = (j + 1) as f64 / m as f64;
+            fine[k * m + j] = if j + 1 == m {
+                cmd[k]
+            } else {
+                prev + o * (cmd[k] - prev)
+            };
+        }
+    }
+    let ca = Input::Const(200e-12);
+    let rp = Input::Const(f64::INFINITY);
+    let mut a = Simulator::new(cfg).unwrap();
+    let mut b = Simulator::new(cfg).unwrap();
+    let ra = run(
+        &mut a,
+        n,
+        &Inputs {
+            command: Input::Samples(&cmd),
+            ca,
+            rp,
+        },
+    );
+    let rb = run(
+        &mut b,
+        n,
+        &Inputs {
+            command: Input::Substeps(&fine),
+            ca,
+            rp,
+        },
+    );
+    assert_eq!(ra.codes, rb.codes);
+    assert_eq!(ra.vm, rb.vm);
+    // a step in the middle of a sample: different from the linear ramp across it
+    let mut stepped = fine.clone();
+    for v in &mut stepped[200 * m + 2..] {
+        *v += 0.2;
+    }
+    let mut c = Simulator::new(cfg).unwrap();
+    let rc = run(
+        &mut c,
+        n,
+        &Inputs {
+            command: Input::Substeps(&stepped),
+            ca,
+            rp,
+        },
+    );
+    assert_eq!(rc.vm[..200], rb.vm[..200]);
+    assert!((rc.vm[205] - rb.vm[205]).abs() > 1e-3);
+    // checks: the length, and per-substep values for ca
+    let mut codes = vec![0u32; 2 * n];
+    let e = c
+        .process(
+            n,
+            &Inputs {
+                command: Input::Substeps(&fine[1..]),
+                ca,
+                rp,
+            },
+            &mut codes,
+            &mut Record::default(),
+        )
+        .unwrap_err();
+    assert!(
+        matches!(e, CoreError::Shape { name: "command", expected, got, .. } if expected == n * m && got == n * m - 1),
+        "{e:?}"
+    );
+    let e = c
+        .process(
+            n,
+            &Inputs {
+                command: Input::Const(0.0),
+                ca: Input::Substeps(&fine),
+                rp,
+            },
+            &mut codes,
+            &mut Record::default(),
+        )
+        .unwrap_err();
+    assert_eq!(e.parameter(), "ca");
+}
