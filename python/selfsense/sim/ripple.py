@@ -118,12 +118,14 @@ def ripple_replay(
     x = v - mean if remove_mean else v
     if hv is not None:
         x = x * (hv / mean)
-    dt = np.diff(t)
-    step = float(np.median(dt))
-    if not np.allclose(dt, step, rtol=1e-3, atol=0):
+    # the time column is printed rounded (e.g. to 1 µs): the step from its ends, and every
+    # sample within half a step of its place on that grid
+    step = float(t[-1] - t[0]) / (t.size - 1)
+    dev = float(np.max(np.abs(t - (t[0] + step * np.arange(t.size))))) if step > 0 else np.inf
+    if not dev < 0.5 * step:
         raise ParameterError(
-            f"{path}: the recording's samples are not evenly spaced (steps {dt.min():g} to "
-            f"{dt.max():g} s): a replay needs a uniform record",
+            f"{path}: the recording's samples are not evenly spaced (up to {dev:g} s off a "
+            f"grid of {step:g} s): a replay needs a uniform record",
             parameter="path",
             value=path,
         )

@@ -253,15 +253,16 @@ CLAMP_SUBSTEPS = 8
 
 
 def _may_clamp(config: SimulationConfig, command) -> bool:
-    """Whether the junction can reach the clamp voltage: the tones' share of vj plus the
-    drive's fluctuation coupled through Ca/(Ca + Ct) at its peak (an upper bound)."""
+    """Whether the junction can reach the clamp voltage: the tones' amplitude plus the
+    drive's peak fluctuation over its first 20 ms (an upper bound of vj: at most all of
+    either reaches the junction)."""
     clamp = config.board.clamp.v
     if not math.isfinite(clamp):
         return False
     sample = command.grid(0, 1.0 / (8 * config.fs), int(8 * config.fs * 0.02))
-    swing = float(np.max(sample) - np.min(sample))
+    peak = 0.5 * float(np.max(sample) - np.min(sample))
     tones = sum(abs(t.amplitude) for t in config.resolved_tones)
-    return tones + swing > clamp
+    return tones + peak > clamp
 
 
 def simulate(config: SimulationConfig, duration: float, **kwargs) -> Block:
