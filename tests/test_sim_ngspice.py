@@ -1,4 +1,4 @@
-"""Cross-check of the simulator against ngspice (issue 4, item 4).
+"""Cross-check of the simulator against ngspice.
 
 The same network is written as a netlist: the transducer capacitance in charge form (an
 auxiliary node carries Q = Ca(t)·(V(a) − V(o)); a 1 F capacitor driven by it gives
@@ -37,6 +37,7 @@ def netlist(
     t_end: float,
     t_step: float,
     rp: float,
+    max_step: float | None = None,
 ) -> str:
     c, sp = net.circuit, net.supply
     zener = ""
@@ -64,7 +65,7 @@ Cf c h {sp.cf}
 .options reltol=1e-6 abstol=1e-15 vntol=1e-9 method=gear
 .control
 set filetype=ascii
-tran {t_step} {t_end} 0 {t_step / 5} uic
+tran {t_step} {t_end} 0 {max_step or t_step / 5} uic
 linearize v(g) v(j)
 wrdata out.txt v(g) v(j)
 quit
@@ -162,3 +163,52 @@ def test_seed_rate_matches_ngspice(tmp_path):
     err = compare(t_sp, vm_sp, run, 1e-3)
     print(f"seed rate: RMS difference {err:.2e}")
     assert err < TOL_RMS
+
+
+def test_replayed_line_above_the_sample_rate_matches_ngspice(tmp_path):
+    # 40 kHz ADC, 1 kHz tone; the supply carries a 70.15 kHz, 5 V line on 1 kV, replayed
+    # from a 400 kS/s record (band-limited onto the substep grid, automatic substeps: 32);
+    # ngspice has the line as an exact sine.
+    cfg = sim.seed_board()
+    cfg.board = cfg.board.replace(clamp={"v": math.inf})
+    line, rate = 70.15e3, 400e3
+    rec = 5 * np.cos(2 * np.pi * line * np.arange(40_000) / rate)
+    cmd = sim.waveforms.from_samples(rec, rate) + 1000.0
+    assert sim.substeps_for(cfg, cmd) == 32
+    t_end = 20e-3
+    text = netlist(
+        cfg.board, 1e3, 12.0, "200p", f"Vhv h 0 SIN(1000 5 {line} 0 0 90)", t_end, 25e-6,
+        math.inf, max_step=0.1e-6,
+    )
+    t_sp, vm_sp = run_ngspice(tmp_path, text)
+    run = sim.simulate(cfg, t_end, ca=200e-12, command=cmd, record=True, settle=False)
+    err = compare(t_sp, vm_sp, run, 1e-3)
+    print(f"replayed 70 kHz line at 40 kHz: RMS difference {err:.2e}")
+    assert err < TOL_RMS
+
+
+def source_resistance_step(tmp_path, substeps: int) -> float:
+    """RMS difference against ngspice of Vm around a +500 V step in 2 µs between two
+    samples, behind a 5 MΩ source resistance (seed board, 40 kHz, clamp off)."""
+    cfg = sim.seed_board(substeps=substeps)
+    cfg.board = cfg.board.replace(clamp={"v": math.inf}, supply={"r_source": 5e6})
+    t1 = 10.0123e-3
+    t_end = 20e-3
+    hv = f"Vhv h 0 PWL(0 1000 {t1} 1000 {t1 + 2e-6} 1500)"
+    text = netlist(cfg.board, 1e3, 12.0, "200p", hv, t_end, 25e-6, math.inf, max_step=0.2e-6)
+    # both start at the 1 kV operating point (ngspice's DC solution, the simulator's
+    # settle), so that what is compared is the step
+    t_sp, vm_sp = run_ngspice(tmp_path, text.replace(" uic", ""))
+    cmd = sim.waveforms.ramp(1000, 1500, t1, t1 + 2e-6)
+    run = sim.simulate(cfg, t_end, ca=200e-12, command=cmd, record=True)
+    return compare(t_sp, vm_sp, run, 5e-3)
+
+
+def test_step_behind_a_source_resistance_matches_ngspice(tmp_path):
+    errs = {m: source_resistance_step(tmp_path, m) for m in (1, 4, 16, 32)}
+    print("step behind 5 MOhm: " + ", ".join(f"{m} substeps {e:.2e}" for m, e in errs.items()))
+    # The step puts a ≈ 240 V spike on the junction (clamp off) that decays in ≈ 13 µs;
+    # the command is taken at the substep ends, so the spike's timing inside the 25 µs
+    # sample, and with it the error, falls with the substep count.
+    assert errs[32] < errs[16] < errs[4] < errs[1]
+    assert errs[16] < TOL_RMS
