@@ -78,7 +78,9 @@ def test_replayed_line_above_the_sample_rate_leaves_no_alias_beside_the_sensing_
     chain = cfg.board.vm
     expected = vm_line * abs(chain.response(LINE))
     aliased = 5 * abs(hv_transfer(cfg.board, alias, 200e-12)) * abs(chain.response(alias))
-    print(f"9.85 kHz: {got:.3e} V, expected {expected:.3e} V, drive sampled at 40 kHz {aliased:.3e} V")
+    print(
+        f"9.85 kHz: {got:.3e} V, expected {expected:.3e} V, drive sampled at 40 kHz {aliased:.3e} V"
+    )
     assert got == pytest.approx(expected, rel=0.05)
     assert got < aliased / 20
 
@@ -109,7 +111,10 @@ def test_round_trip_takes_an_array_ca():
 
 def test_process_refuses_an_output_larger_than_memory_by_size():
     s = sim.Simulator(sim.seed_board().to_dict())
-    with pytest.raises(AllocationError, match=r"n: the output of 3600000000 samples needs 28800000000 bytes.*blocks"):
+    with pytest.raises(
+        AllocationError,
+        match=r"n: the output of 3600000000 samples needs 28800000000 bytes.*blocks",
+    ):
         s.process(3_600_000_000, 0.0, 200e-12)
     assert s.sample_index == 0
     codes, _ = s.process(10, 0.0, 200e-12)  # still usable
@@ -117,7 +122,10 @@ def test_process_refuses_an_output_larger_than_memory_by_size():
 
 
 def test_simulate_refuses_a_duration_whose_output_cannot_be_stored():
-    with pytest.raises(AllocationError, match=r"duration: 1000000000.0 s .* 40000000000000 samples, whose output needs 640000000000000 bytes.*sim.stream"):
+    with pytest.raises(
+        AllocationError,
+        match=r"duration: 1000000000.0 s .* 40000000000000 samples, whose output needs 640000000000000 bytes.*sim.stream",
+    ):
         sim.simulate(sim.seed_board(), 1e9, ca=200e-12)
     for bad in (-1.0, float("nan"), float("inf"), 0.0):
         with pytest.raises(ParameterError, match="duration"):
@@ -126,7 +134,10 @@ def test_simulate_refuses_a_duration_whose_output_cannot_be_stored():
 
 def test_process_command_length_is_checked_by_name():
     s = sim.Simulator(sim.seed_board(substeps=4).to_dict())
-    with pytest.raises(ShapeError, match=r"command: expected a number, 10 values \(one per sample\) or 40 \(one per substep, 4 substeps\), got 7"):
+    with pytest.raises(
+        ShapeError,
+        match=r"command: expected a number, 10 values \(one per sample\) or 40 \(one per substep, 4 substeps\), got 7",
+    ):
         s.process(10, np.zeros(7), 200e-12)
     codes, _ = s.process(10, np.zeros(40), 200e-12)
     assert codes.shape == (10, 2)
@@ -150,7 +161,13 @@ def test_a_long_process_call_is_interrupted_and_leaves_the_simulator_as_it_was()
 def test_stream_calls_the_progress_callback_after_every_block():
     seen = []
     blocks = list(
-        sim.stream(sim.seed_board(), 10_000, ca=200e-12, block=4096, progress=lambda d, n: seen.append((d, n)))
+        sim.stream(
+            sim.seed_board(),
+            10_000,
+            ca=200e-12,
+            block=4096,
+            progress=lambda d, n: seen.append((d, n)),
+        )
     )
     assert len(blocks) == 3
     assert seen == [(4096, 10_000), (8192, 10_000), (10_000, 10_000)]

@@ -177,8 +177,15 @@ def test_replayed_line_above_the_sample_rate_matches_ngspice(tmp_path):
     assert sim.substeps_for(cfg, cmd) == 32
     t_end = 20e-3
     text = netlist(
-        cfg.board, 1e3, 12.0, "200p", f"Vhv h 0 SIN(1000 5 {line} 0 0 90)", t_end, 25e-6,
-        math.inf, max_step=0.1e-6,
+        cfg.board,
+        1e3,
+        12.0,
+        "200p",
+        f"Vhv h 0 SIN(1000 5 {line} 0 0 90)",
+        t_end,
+        25e-6,
+        math.inf,
+        max_step=0.1e-6,
     )
     t_sp, vm_sp = run_ngspice(tmp_path, text)
     run = sim.simulate(cfg, t_end, ca=200e-12, command=cmd, record=True, settle=False)

@@ -411,13 +411,9 @@ impl PySimulator {
                 inner.process(len, &part, out, &mut rec)
             });
             k += len;
-            let result = result.py().and_then(|()| {
-                if k < n {
-                    py.check_signals()
-                } else {
-                    Ok(())
-                }
-            });
+            let result = result
+                .py()
+                .and_then(|()| if k < n { py.check_signals() } else { Ok(()) });
             if let Err(e) = result {
                 if let Some(s) = snapshot {
                     *inner = s;

@@ -129,4 +129,6 @@ def ripple_replay(
             parameter="path",
             value=path,
         )
-    return from_samples(scale * x, 1.0 / step, periodic=True, name=f"ripple_replay({Path(path).name})")
+    return from_samples(
+        scale * x, 1.0 / step, periodic=True, name=f"ripple_replay({Path(path).name})"
+    )

@@ -186,7 +186,7 @@ def _command(command: Signal, t: np.ndarray, start: int, fs: float, m: int):
         v = np.broadcast_to(v, (count,))
     v = np.array(v, dtype=float)  # contiguous, writable
     if g0 < 0:
-        v[: -g0] = v[-g0]
+        v[:-g0] = v[-g0]
     return v
 
 

@@ -17,8 +17,9 @@
 //! and second order, with `substeps` steps per ADC sample. Both stages solve
 //! `(I − (γ/2)·h·A) x = r` in closed form ([`network`]'s `Stepper`: only the column of A
 //! that holds 1/Ca changes with time, so its cofactors are constants); `h·f` at a substep
-//! start is taken from the previous BDF2 stage's equation. Between samples 1/Ca, 1/Rp, the
-//! command and the HV are linear; the generator and the ripple are exact at every stage
+//! start is taken from the previous BDF2 stage's equation. Between samples 1/Ca, 1/Rp and the
+//! HV are linear, the command linear between the instants it is given at (samples or
+//! substep ends, [`Input::Substeps`]); the generator and the ripple are exact at every stage
 //! point. The Zener clamp is piecewise linear and taken implicitly (its region is re-solved
 //! until consistent); a substep whose three points do not share one clamp region is redone
 //! as 16 micro steps of the two-stage L-stable SDIRK of Alexander (γ = 1 − 1/√2, each
@@ -579,9 +580,13 @@ impl Simulator {
                 });
             }
         }
-        inputs
-            .ca
-            .check("ca", n, m, |v| (v > 0.0) & (v < f64::INFINITY), "0 < ca < inf")?;
+        inputs.ca.check(
+            "ca",
+            n,
+            m,
+            |v| (v > 0.0) & (v < f64::INFINITY),
+            "0 < ca < inf",
+        )?;
         inputs.rp.check("rp", n, m, |v| v > 0.0, "0 < rp <= inf")?;
         if Some(codes.len()) != n.checked_mul(2) {
             return Err(CoreError::Shape {

@@ -928,7 +928,9 @@ fn command_per_substep_matches_the_per_sample_form_and_is_checked() {
     let n = 300;
     let mut cfg = config(1e6, 10e3, m);
     cfg.amplifier = Amplifier::Trek(Trek::DEFAULT);
-    let cmd: Vec<f64> = (0..n).map(|k| 0.4 + 0.1 * (k as f64 * 0.05).sin()).collect();
+    let cmd: Vec<f64> = (0..n)
+        .map(|k| 0.4 + 0.1 * (k as f64 * 0.05).sin())
+        .collect();
     // the substep ends of sample k lie between the instants of samples k − 1 and k
     let mut fine = vec![0.0; n * m];
     for k in 0..n {
