@@ -5,13 +5,23 @@ and progress of long runs."""
 from __future__ import annotations
 
 import _thread
+import os
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
 from selfsense import sim
 from selfsense.errors import AllocationError, ParameterError, ShapeError
 
+RIPPLE_DIR = (
+    Path(
+        os.environ.get(
+            "SELFSENSE_DATA", Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+        )
+    )
+    / "psu-ripple"
+)
 FS = 40e3
 LINE = 70.15e3  # a supply line above the sample rate: folds to 9.85 kHz at 40 kHz
 REC_RATE = 400e3
@@ -68,7 +78,7 @@ def test_replayed_line_above_the_sample_rate_leaves_no_alias_beside_the_sensing_
         clamp={"v": float("inf")}, vm={"adc": {"bits": 24}}, vnet={"adc": {"bits": 24}}
     )
     w = line_recording() + 1000.0
-    assert sim.substeps_for(cfg, w) == 32
+    assert sim.substeps_for(cfg, w) == 63  # run as 2 × 32 at 80 kHz, every 2nd sample kept
     run = sim.simulate(cfg, 0.05, ca=200e-12, command=w)
     lsb = 2.5 / 2**24  # V at the ADC per code
     alias = 2 * FS - LINE
@@ -81,7 +91,7 @@ def test_replayed_line_above_the_sample_rate_leaves_no_alias_beside_the_sensing_
     print(
         f"9.85 kHz: {got:.3e} V, expected {expected:.3e} V, drive sampled at 40 kHz {aliased:.3e} V"
     )
-    assert got == pytest.approx(expected, rel=0.05)
+    assert got == pytest.approx(expected, rel=0.02)
     assert got < aliased / 20
 
 
@@ -185,3 +195,36 @@ def test_substeps_follow_a_replayed_drive_and_the_clamp():
     # a slow drive whose swing reaches the clamp: at least CLAMP_SUBSTEPS
     assert sim.substeps_for(cfg, 20.0 * slow) == sim.run.CLAMP_SUBSTEPS
     assert sim.substeps_for(sim.seed_board(substeps=2), slow) == 2  # explicit wins
+
+
+@pytest.mark.skipif(not RIPPLE_DIR.is_dir(), reason=f"ripple recordings not found at {RIPPLE_DIR}")
+def test_automatic_substeps_keep_a_replayed_c80_within_half_a_percent():
+    # The EMCO C80 at 2 kV (its 137 kHz switching line and the record's noise up to
+    # 200 kHz; the junction reaches the clamp): RMS Vm error against a far finer run.
+    # Measured: on the upgrade board (1 MHz) 2.3e-2 with one substep, 4.4e-4 with the
+    # automatic 8; on the seed board (40 kHz) 1.9e-2 with 32, 7.4e-4 with the automatic
+    # 178 (run as 6 × 30 substeps at 240 kHz).
+    cmd = sim.ripple_replay(RIPPLE_DIR / "C80_Ripple_2kV.lvm") + 2000.0
+    for make, auto_expected, coarse, fine in (
+        (sim.upgrade_board, 8, 1, 256),
+        (sim.seed_board, 178, 32, 1024),
+    ):
+        auto = sim.substeps_for(make(), cmd)
+        assert auto == auto_expected
+        runs = {
+            m: sim.simulate(make(substeps=m), 0.01, ca=200e-12, command=cmd, record=True)
+            for m in (coarse, auto, fine)
+        }
+        skip = runs[fine].t.size // 10
+        ref = runs[fine].internals["vm"][skip:]
+        assert np.max(np.abs(runs[fine].internals["vj"])) > 13.0  # the clamp conducts
+
+        def err(m):
+            e = runs[m].internals["vm"][skip:] - ref
+            return float(np.sqrt(np.mean(e**2) / np.mean(ref**2)))
+
+        print(
+            f"{make.__name__}: {coarse} substeps {err(coarse):.2e}, automatic {auto} {err(auto):.2e}"
+        )
+        assert err(auto) < 5e-3
+        assert err(coarse) > 1e-2

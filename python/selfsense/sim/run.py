@@ -12,7 +12,7 @@ import numpy as np
 
 from selfsense._core import PhaseDetector, Simulator
 from selfsense.board import Board
-from selfsense.errors import AllocationError, ParameterError, ParameterTypeError
+from selfsense.errors import AllocationError, ParameterError, ParameterTypeError, ShapeError
 from selfsense.sim.config import SimulationConfig, auto_substeps
 from selfsense.sim.waveforms import Waveform
 
@@ -28,6 +28,7 @@ __all__ = [
     "substeps_for",
     "DRIVE_TOLERANCE",
     "CLAMP_SUBSTEPS",
+    "MAX_AUTO_SUBSTEPS",
 ]
 
 Signal = float | Callable[[np.ndarray], np.ndarray] | np.ndarray
@@ -145,13 +146,20 @@ def stream(
     bits = max(config.board.vm.adc.bits, config.board.vnet.adc.bits)
     if 2**bits - 1 > np.iinfo(dtype).max:
         raise ValueError(f"dtype {dtype} cannot hold {bits}-bit ADC codes")
+    total = substeps_for(config, command)
+    # Beyond the core's 32 substeps per sample the run is simulated at r times the rate
+    # with total/r substeps and every r-th sample kept: the same integration grid, the
+    # same instants of the ADC (inputs given per sample are linear in between either way).
+    r = -(-total // MAX_CORE_SUBSTEPS)
+    sub = -(-total // r)
     d = config.to_dict()
-    d["substeps"] = substeps_for(config, command)
+    d["substeps"] = sub
+    fs = float(config.fs)
+    if r > 1:
+        d["board"] = config.board.replace(fs=fs * r)
     sim = Simulator(d)
     if settle:
         sim.settle(_first(command, "command"), _first(ca, "ca"), _first(rp, "rp"))
-    fs = float(config.fs)
-    sub = int(d["substeps"])
     update, close = _progress(progress, n)
     try:
         for start in range(0, n, block):
@@ -160,14 +168,56 @@ def stream(
             if supply_scale is not None:
                 sim.set_supply_scale(float(supply_scale(t[0])))
             cav = _eval(ca, t, start, "ca")
-            cmd = _command(command, t, start, fs, sub)
-            codes, internals = sim.process(m, cmd, cav, _eval(rp, t, start, "rp"), record)
+            if r == 1:
+                cmd = _command(command, t, start, fs, sub)
+                codes, internals = sim.process(m, cmd, cav, _eval(rp, t, start, "rp"), record)
+            else:
+                # the fine samples of coarse samples start .. start + m − 1: those after
+                # the previous coarse instant up to this block's last one
+                f0 = 0 if start == 0 else (start - 1) * r + 1
+                f1 = (start + m - 1) * r + 1
+                tf = (f0 + np.arange(f1 - f0)) / (fs * r)
+                keep = start * r - f0 + r * np.arange(m)
+                codes, internals = sim.process(
+                    f1 - f0,
+                    _command(command, tf, f0, fs * r, sub),
+                    _fine(ca, tf, f0, r, n, "ca"),
+                    _fine(rp, tf, f0, r, n, "rp"),
+                    record,
+                )
+                codes = np.ascontiguousarray(codes[keep])
+                if internals is not None:
+                    internals = {k: v[keep] for k, v in internals.items()}
             if internals is not None:
                 internals["ca"] = np.broadcast_to(np.asarray(cav, float), (m,)).copy()
             update(start + m)
             yield Block(start, t, codes if dtype == np.uint32 else codes.astype(dtype), internals)
     finally:
         close()
+
+
+#: Largest substep count of the core per sample; :func:`stream` reaches larger counts by
+#: simulating at a multiple of the sample rate.
+MAX_CORE_SUBSTEPS = 32
+#: Largest automatic substep count (:func:`substeps_for`).
+MAX_AUTO_SUBSTEPS = 256
+
+
+def _fine(x: Signal, tf: np.ndarray, f0: int, r: int, n: int, name: str):
+    """An input at the fine samples ``tf`` (from fine sample ``f0``, ``r`` per sample of
+    the run): callables at their instants, arrays of the run's ``n`` samples linear in
+    between."""
+    if callable(x):
+        return np.ascontiguousarray(x(tf), dtype=float)
+    a = np.asarray(x, dtype=float)
+    if a.ndim == 0:
+        return float(a)
+    if a.ndim != 1 or a.size < n:
+        raise ShapeError(
+            f"{name}: an array input must be 1-D and cover the whole run ({n} samples), got shape {a.shape}",
+            parameter=name,
+        )
+    return np.interp((f0 + np.arange(tf.size)) / r, np.arange(a.size), a)
 
 
 def _command(command: Signal, t: np.ndarray, start: int, fs: float, m: int):
@@ -235,14 +285,24 @@ def substeps_for(config: SimulationConfig, command: Signal = 0.0) -> int:
     Returns
     -------
     int
-        1-32.
+        1 to :data:`MAX_AUTO_SUBSTEPS` (an explicit ``config.substeps`` as it is); above
+        32 :func:`stream` simulates at a multiple of the sample rate.
     """
     if config.substeps is not None:
         return int(config.substeps)
     m = config.resolved_substeps
     bw = getattr(command, "bandwidth", None)
     if bw:
-        m = max(m, auto_substeps(config.fs, float(bw), tol=DRIVE_TOLERANCE, exact_tones=False))
+        m = max(
+            m,
+            auto_substeps(
+                config.fs,
+                float(bw),
+                tol=DRIVE_TOLERANCE,
+                limit=MAX_AUTO_SUBSTEPS,
+                exact_tones=False,
+            ),
+        )
         if _may_clamp(config, command):
             m = max(m, CLAMP_SUBSTEPS)
     return m
