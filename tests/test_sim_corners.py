@@ -219,12 +219,37 @@ def test_automatic_substeps_keep_a_replayed_c80_within_half_a_percent():
         ref = runs[fine].internals["vm"][skip:]
         assert np.max(np.abs(runs[fine].internals["vj"])) > 13.0  # the clamp conducts
 
-        def err(m):
-            e = runs[m].internals["vm"][skip:] - ref
-            return float(np.sqrt(np.mean(e**2) / np.mean(ref**2)))
+        err = {
+            m: float(np.sqrt(np.mean((r.internals["vm"][skip:] - ref) ** 2) / np.mean(ref**2)))
+            for m, r in runs.items()
+        }
 
         print(
-            f"{make.__name__}: {coarse} substeps {err(coarse):.2e}, automatic {auto} {err(auto):.2e}"
+            f"{make.__name__}: {coarse} substeps {err[coarse]:.2e}, automatic {auto} {err[auto]:.2e}"
         )
-        assert err(auto) < 5e-3
-        assert err(coarse) > 1e-2
+        assert err[auto] < 5e-3
+        assert err[coarse] > 1e-2
+
+
+def test_more_than_32_substeps_run_at_a_multiple_of_the_rate_with_the_same_inputs():
+    # 64 substeps (2 × 32 at 80 kHz) against 32: per-sample arrays, callables and
+    # constants give the same run within the integrator's error, and the blocks' cut
+    # does not matter.
+    n = 2000
+    k = np.arange(n)
+    ca = 200e-12 * (1 + 0.3 * np.sin(2 * np.pi * k / 800))
+    cmd = 500 + 200 * np.sin(2 * np.pi * k / 400)
+    fn = sim.waveforms.sine(200, FS / 400, offset=500, phase=0.0)
+    runs = {}
+    for m in (32, 64):
+        cfg = sim.seed_board(substeps=m)
+        a = sim.simulate(cfg, n / FS, ca=ca, command=cmd, record=True)
+        b = sim.simulate(cfg, n / FS, ca=ca, command=fn, record=True, block=333)
+        runs[m] = (a, b)
+    for i in (0, 1):
+        v32, v64 = runs[32][i].internals["vm"], runs[64][i].internals["vm"]
+        assert np.sqrt(np.mean((v64 - v32) ** 2) / np.mean(v32**2)) < 1e-5
+        assert np.array_equal(runs[64][i].internals["ca"], ca)
+    # an array and the callable of the same (linear between samples) values agree
+    va, vb = runs[64][0].internals["vhv"], runs[64][1].internals["vhv"]
+    assert np.allclose(va, vb, atol=1e-9 * 700)

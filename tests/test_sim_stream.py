@@ -130,8 +130,9 @@ def test_errors_name_the_parameter():
     cfg = sim.seed_board()
     with pytest.raises(SelfsenseError, match="ca"):
         sim.simulate(cfg, 0.001, ca=-1.0)
-    with pytest.raises(SelfsenseError, match="substeps"):
-        sim.simulate(sim.seed_board(substeps=99), 0.001, ca=1e-10)
+    for bad in (0, 1025, 2.5):
+        with pytest.raises(SelfsenseError, match="substeps"):
+            sim.simulate(sim.seed_board(substeps=bad), 0.001, ca=1e-10)
     with pytest.raises(SelfsenseError, match="rm"):
         cfg.board.replace(circuit={"rm": 0.0})
     s = sim.Simulator(sim.seed_board().to_dict())

@@ -178,9 +178,14 @@ def stream(
                 f1 = (start + m - 1) * r + 1
                 tf = (f0 + np.arange(f1 - f0)) / (fs * r)
                 keep = start * r - f0 + r * np.arange(m)
+                cmd = (
+                    _command(command, tf, f0, fs * r, sub)
+                    if callable(command)
+                    else _fine(command, tf, f0, r, n, "command")
+                )
                 codes, internals = sim.process(
                     f1 - f0,
-                    _command(command, tf, f0, fs * r, sub),
+                    cmd,
                     _fine(ca, tf, f0, r, n, "ca"),
                     _fine(rp, tf, f0, r, n, "rp"),
                     record,
@@ -201,12 +206,14 @@ def stream(
 MAX_CORE_SUBSTEPS = 32
 #: Largest automatic substep count (:func:`substeps_for`).
 MAX_AUTO_SUBSTEPS = 256
+#: Largest substep count :func:`stream` takes from ``config.substeps``.
+MAX_STREAM_SUBSTEPS = 1024
 
 
 def _fine(x: Signal, tf: np.ndarray, f0: int, r: int, n: int, name: str):
     """An input at the fine samples ``tf`` (from fine sample ``f0``, ``r`` per sample of
-    the run): callables at their instants, arrays of the run's ``n`` samples linear in
-    between."""
+    the run): callables at their instants, arrays of the run's ``n`` samples as the core
+    takes them between samples (the command linear, Ca and Rp linear in 1/Ca, 1/Rp)."""
     if callable(x):
         return np.ascontiguousarray(x(tf), dtype=float)
     a = np.asarray(x, dtype=float)
@@ -217,7 +224,12 @@ def _fine(x: Signal, tf: np.ndarray, f0: int, r: int, n: int, name: str):
             f"{name}: an array input must be 1-D and cover the whole run ({n} samples), got shape {a.shape}",
             parameter=name,
         )
-    return np.interp((f0 + np.arange(tf.size)) / r, np.arange(a.size), a)
+    u = (f0 + np.arange(tf.size)) / r
+    if name == "command":
+        return np.interp(u, np.arange(a.size), a)
+    # the core interpolates 1/Ca and 1/Rp linearly between samples: the same here
+    with np.errstate(divide="ignore"):
+        return 1.0 / np.interp(u, np.arange(a.size), 1.0 / a)
 
 
 def _command(command: Signal, t: np.ndarray, start: int, fs: float, m: int):
@@ -285,11 +297,19 @@ def substeps_for(config: SimulationConfig, command: Signal = 0.0) -> int:
     Returns
     -------
     int
-        1 to :data:`MAX_AUTO_SUBSTEPS` (an explicit ``config.substeps`` as it is); above
-        32 :func:`stream` simulates at a multiple of the sample rate.
+        1 to :data:`MAX_AUTO_SUBSTEPS` (an explicit ``config.substeps`` as it is, 1 to
+        :data:`MAX_STREAM_SUBSTEPS`); above 32 :func:`stream` simulates at a multiple of
+        the sample rate.
     """
     if config.substeps is not None:
-        return int(config.substeps)
+        m = config.substeps
+        if not (isinstance(m, (int, np.integer)) and 1 <= m <= MAX_STREAM_SUBSTEPS):
+            raise ParameterError(
+                f"substeps must be an integer, 1 <= substeps <= {MAX_STREAM_SUBSTEPS}, got {m!r}",
+                parameter="substeps",
+                value=m,
+            )
+        return int(m)
     m = config.resolved_substeps
     bw = getattr(command, "bandwidth", None)
     if bw:
