@@ -253,3 +253,21 @@ def test_more_than_32_substeps_run_at_a_multiple_of_the_rate_with_the_same_input
     # an array and the callable of the same (linear between samples) values agree
     va, vb = runs[64][0].internals["vhv"], runs[64][1].internals["vhv"]
     assert np.allclose(va, vb, atol=1e-9 * 700)
+
+
+def test_a_long_stream_is_interrupted_between_blocks_and_closes_its_progress():
+    done = []
+    timer = threading.Timer(0.3, _thread.interrupt_main)
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            for _ in sim.stream(
+                sim.upgrade_board(),
+                10**10,  # ≈ 3 hours at 1 MHz
+                ca=200e-12,
+                progress=lambda d, n: done.append(d),
+            ):
+                pass
+    finally:
+        timer.cancel()
+    assert 0 < len(done) and done[-1] < 10**10
