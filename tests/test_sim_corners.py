@@ -201,8 +201,8 @@ def test_substeps_follow_a_replayed_drive_and_the_clamp():
 def test_automatic_substeps_keep_a_replayed_c80_within_half_a_percent():
     # The EMCO C80 at 2 kV (its 137 kHz switching line and the record's noise up to
     # 200 kHz; the junction reaches the clamp): RMS Vm error against a far finer run.
-    # Measured: on the upgrade board (1 MHz) 2.3e-2 with one substep, 4.4e-4 with the
-    # automatic 8; on the seed board (40 kHz) 1.9e-2 with 32, 7.4e-4 with the automatic
+    # Measured: on the upgrade board (1 MHz) 2.3e-2 with one substep, 4.6e-4 with the
+    # automatic 8; on the seed board (40 kHz) 1.9e-2 with 32, 7.5e-4 with the automatic
     # 178 (run as 6 × 30 substeps at 240 kHz).
     cmd = sim.ripple_replay(RIPPLE_DIR / "C80_Ripple_2kV.lvm") + 2000.0
     for make, auto_expected, coarse, fine in (

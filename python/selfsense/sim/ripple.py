@@ -8,6 +8,7 @@ amplitudes above a few kHz are not reliable.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -113,14 +114,21 @@ def ripple_replay(
         recording's length (100 ms for the EMCO files; the wrap is a small step); its
         ``bandwidth`` sets the automatic substep count of :func:`~selfsense.sim.stream`.
     """
-    t, v = read_psu_ripple(path)
+    t, y, header = read_lvm(path)
+    v = y * (DIVIDER_R1 + DIVIDER_R2) / DIVIDER_R2
     mean = float(np.mean(v))
     x = v - mean if remove_mean else v
     if hv is not None:
         x = x * (hv / mean)
-    # the time column is printed rounded (e.g. to 1 µs): the step from its ends, and every
-    # sample within half a step of its place on that grid
-    step = float(t[-1] - t[0]) / (t.size - 1)
+    # the time column is printed rounded (e.g. to 1 µs): the step from the header's
+    # Delta_X where it has one, else from the column's ends; every sample must lie within
+    # half a step of its place on that grid
+    try:
+        step = float(header.get("Delta_X", "nan"))
+    except ValueError:
+        step = math.nan
+    if not (math.isfinite(step) and step > 0):
+        step = float(t[-1] - t[0]) / (t.size - 1)
     dev = float(np.max(np.abs(t - (t[0] + step * np.arange(t.size))))) if step > 0 else np.inf
     if not dev < 0.5 * step:
         raise ParameterError(

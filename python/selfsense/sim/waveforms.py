@@ -485,7 +485,8 @@ def from_samples(
             if mm not in cache:
                 from scipy.signal import resample
 
-                cache.clear()  # one grid at a time
+                if len(cache) >= 4:  # a few grids at a time
+                    cache.pop(next(iter(cache)))
                 cache[mm] = resample(x, mm) if mm != n else x
             y = cache[mm]
             idx = np.mod(g0 - int(round(shift)) + np.arange(count), mm)
