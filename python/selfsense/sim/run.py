@@ -246,10 +246,11 @@ def _command(command: Signal, t: np.ndarray, start: int, fs: float, m: int):
     else:
         v = np.asarray(command(np.maximum(g0 + np.arange(count), 0) / (m * fs)), dtype=float)
         v = np.broadcast_to(v, (count,))
-    v = np.array(v, dtype=float)  # contiguous, writable
     if g0 < 0:
+        v = np.array(v, dtype=float)  # a writable copy
         v[:-g0] = v[-g0]
-    return v
+        return v
+    return np.ascontiguousarray(v, dtype=float)
 
 
 def _progress(progress: Progress, n: int):
