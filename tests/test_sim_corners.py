@@ -78,7 +78,7 @@ def test_replayed_line_above_the_sample_rate_leaves_no_alias_beside_the_sensing_
         clamp={"v": float("inf")}, vm={"adc": {"bits": 24}}, vnet={"adc": {"bits": 24}}
     )
     w = line_recording() + 1000.0
-    assert sim.substeps_for(cfg, w) == 63  # run as 2 × 32 at 80 kHz, every 2nd sample kept
+    assert sim.substeps_for(cfg, w) == 99  # run as 4 × 25 at 160 kHz, every 4th sample kept
     run = sim.simulate(cfg, 0.05, ca=200e-12, command=w)
     lsb = 2.5 / 2**24  # V at the ADC per code
     alias = 2 * FS - LINE
@@ -190,8 +190,8 @@ def test_substeps_follow_a_replayed_drive_and_the_clamp():
     assert sim.substeps_for(cfg, 0.0) == cfg.resolved_substeps == 1
     assert sim.substeps_for(cfg, sim.waveforms.sine(100, 5)) == 1  # smooth: no bandwidth
     slow = sim.waveforms.from_samples(np.cos(2 * np.pi * 2e3 * np.arange(400) / 400e3), 400e3)
-    assert sim.substeps_for(cfg, slow) == 2
-    assert sim.auto_substeps(FS, 2e3, tol=sim.run.DRIVE_TOLERANCE, exact_tones=False) == 2
+    # ceil(2π·2 kHz/40 kHz·sqrt(DRIVE_ERROR_CONSTANT/DRIVE_TOLERANCE))
+    assert sim.substeps_for(cfg, slow) == 3
     # a slow drive whose swing reaches the clamp: at least CLAMP_SUBSTEPS
     assert sim.substeps_for(cfg, 20.0 * slow) == sim.run.CLAMP_SUBSTEPS
     assert sim.substeps_for(sim.seed_board(substeps=2), slow) == 2  # explicit wins
@@ -201,13 +201,13 @@ def test_substeps_follow_a_replayed_drive_and_the_clamp():
 def test_automatic_substeps_keep_a_replayed_c80_within_half_a_percent():
     # The EMCO C80 at 2 kV (its 137 kHz switching line and the record's noise up to
     # 200 kHz; the junction reaches the clamp): RMS Vm error against a far finer run.
-    # Measured: on the upgrade board (1 MHz) 2.3e-2 with one substep, 4.6e-4 with the
-    # automatic 8; on the seed board (40 kHz) 1.9e-2 with 32, 7.5e-4 with the automatic
-    # 178 (run as 6 × 30 substeps at 240 kHz).
+    # Measured: on the upgrade board (1 MHz) 2.3e-2 with one substep, 2.1e-4 with the
+    # automatic 12; on the seed board (40 kHz) 1.9e-2 with 32, 3.6e-4 with the automatic
+    # 256 (run as 8 × 32 at 320 kHz).
     cmd = sim.ripple_replay(RIPPLE_DIR / "C80_Ripple_2kV.lvm") + 2000.0
     for make, auto_expected, coarse, fine in (
-        (sim.upgrade_board, 8, 1, 256),
-        (sim.seed_board, 178, 32, 1024),
+        (sim.upgrade_board, 12, 1, 256),
+        (sim.seed_board, 256, 32, 1024),
     ):
         auto = sim.substeps_for(make(), cmd)
         assert auto == auto_expected
@@ -271,3 +271,21 @@ def test_a_long_stream_is_interrupted_between_blocks_and_closes_its_progress():
     finally:
         timer.cancel()
     assert 0 < len(done) and done[-1] < 10**10
+
+
+def test_automatic_substeps_keep_a_replayed_line_within_half_a_percent():
+    # a 2 kHz line of 5 V and 20 V replayed at 40 kHz (clamp off): the automatic 3
+    # substeps against 256. Measured: 1.0e-3 and 2.4e-3.
+    cfg = sim.seed_board()
+    cfg.board = cfg.board.replace(clamp={"v": float("inf")})
+    for amp in (5.0, 20.0):
+        x = amp * np.cos(2 * np.pi * 2e3 * np.arange(400) / 400e3)
+        w = sim.waveforms.from_samples(x, 400e3) + 1000.0
+        assert sim.substeps_for(cfg, w) == 3
+        ref = sim.simulate(
+            sim.seed_board(substeps=256, board=cfg.board), 0.02, ca=200e-12, command=w, record=True
+        ).internals["vm"][80:]
+        got = sim.simulate(cfg, 0.02, ca=200e-12, command=w, record=True).internals["vm"][80:]
+        err = float(np.sqrt(np.mean((got - ref) ** 2) / np.mean(ref**2)))
+        print(f"{amp} V line at 2 kHz, automatic substeps: {err:.2e}")
+        assert err < 5e-3

@@ -167,15 +167,15 @@ def test_seed_rate_matches_ngspice(tmp_path):
 
 def test_replayed_line_above_the_sample_rate_matches_ngspice(tmp_path):
     # 40 kHz ADC, 1 kHz tone; the supply carries a 70.15 kHz, 5 V line on 1 kV, replayed
-    # from a 400 kS/s record (band-limited onto the substep grid, automatic substeps: 63,
-    # run as 2 × 32 at 80 kHz);
+    # from a 400 kS/s record (band-limited onto the substep grid, automatic substeps: 99,
+    # run as 4 × 25 at 160 kHz);
     # ngspice has the line as an exact sine.
     cfg = sim.seed_board()
     cfg.board = cfg.board.replace(clamp={"v": math.inf})
     line, rate = 70.15e3, 400e3
     rec = 5 * np.cos(2 * np.pi * line * np.arange(40_000) / rate)
     cmd = sim.waveforms.from_samples(rec, rate) + 1000.0
-    assert sim.substeps_for(cfg, cmd) == 63
+    assert sim.substeps_for(cfg, cmd) == 99
     t_end = 20e-3
     text = netlist(
         cfg.board,

@@ -13,7 +13,7 @@ import numpy as np
 from selfsense._core import PhaseDetector, Simulator
 from selfsense.board import Board
 from selfsense.errors import AllocationError, ParameterError, ParameterTypeError, ShapeError
-from selfsense.sim.config import SimulationConfig, auto_substeps
+from selfsense.sim.config import SimulationConfig
 from selfsense.sim.waveforms import Waveform
 
 __all__ = [
@@ -27,6 +27,7 @@ __all__ = [
     "project_solve",
     "substeps_for",
     "DRIVE_TOLERANCE",
+    "DRIVE_ERROR_CONSTANT",
     "CLAMP_SUBSTEPS",
     "MAX_AUTO_SUBSTEPS",
 ]
@@ -273,18 +274,26 @@ def _progress(progress: Progress, n: int):
     )
 
 
-#: Relative error allowed on the response to a drive of known bandwidth (a replayed
-#: recording) when the substep count is automatic.
-DRIVE_TOLERANCE = 1e-3
+#: Relative RMS error of Vm allowed on the response to a drive of known bandwidth (a
+#: replayed recording) when the substep count is automatic: half of 0.5 %.
+DRIVE_TOLERANCE = 2.5e-3
+
+#: Measured error constant of the response to a supply drive: the RMS Vm error of a
+#: replayed line at ``f`` is ≈ ``DRIVE_ERROR_CONSTANT·(2π f h)²`` (seed network, a 20 V,
+#: 2 kHz line at 40 kHz: 2.0e-2 / 5.3e-3 / 1.4e-3 / 3.4e-4 with 1 / 2 / 4 / 8 substeps).
+#: Larger than the tones' :data:`~selfsense.sim.TRBDF2_ERROR_CONSTANT`: the command is
+#: linear inside a substep, and the current through Ca follows its slope.
+DRIVE_ERROR_CONSTANT = 0.2
 
 
 def substeps_for(config: SimulationConfig, command: Signal = 0.0) -> int:
     """The substep count a run of ``config`` driven by ``command`` uses.
 
     ``config.substeps`` when set; else the largest of ``config.resolved_substeps`` (the
-    tones and the ripple), the count whose integration error at the command's
-    ``bandwidth`` (a :func:`~selfsense.sim.waveforms.from_samples` replay states it) is
-    below :data:`DRIVE_TOLERANCE`, and, when that drive can push the junction into the
+    tones and the ripple), the count whose predicted Vm error at the command's
+    ``bandwidth`` (a :func:`~selfsense.sim.waveforms.from_samples` replay states it),
+    ``DRIVE_ERROR_CONSTANT·(2π·bandwidth·h)²``, is below :data:`DRIVE_TOLERANCE` (at most
+    :data:`MAX_AUTO_SUBSTEPS`), and, when that drive can push the junction into the
     Zener clamp, :data:`CLAMP_SUBSTEPS` (the clamp's switching is resolved in micro steps,
     but its timing only to a substep).
 
@@ -314,16 +323,9 @@ def substeps_for(config: SimulationConfig, command: Signal = 0.0) -> int:
     m = config.resolved_substeps
     bw = getattr(command, "bandwidth", None)
     if bw:
-        m = max(
-            m,
-            auto_substeps(
-                config.fs,
-                float(bw),
-                tol=DRIVE_TOLERANCE,
-                limit=MAX_AUTO_SUBSTEPS,
-                exact_tones=False,
-            ),
-        )
+        wh = 2 * math.pi * float(bw) / config.fs
+        m_drive = math.ceil(wh * math.sqrt(DRIVE_ERROR_CONSTANT / DRIVE_TOLERANCE))
+        m = max(m, min(MAX_AUTO_SUBSTEPS, m_drive))
         if _may_clamp(config, command):
             m = max(m, CLAMP_SUBSTEPS)
     return m
