@@ -8,12 +8,13 @@ amplitudes above a few kHz are not reliable.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 
 from selfsense.errors import ParameterError
-from selfsense.sim.waveforms import Waveform, from_array
+from selfsense.sim.waveforms import Waveform, from_samples
 
 __all__ = ["read_lvm", "read_psu_ripple", "ripple_replay", "DIVIDER_R1", "DIVIDER_R2"]
 
@@ -108,12 +109,34 @@ def ripple_replay(
     Returns
     -------
     Waveform
-        Interpolated linearly between the recorded samples, repeated with the recording's
-        length (100 ms for the EMCO files; the wrap is a small step).
+        The band-limited replay of the recording (:func:`~selfsense.sim.waveforms.from_samples`:
+        no images of the recording's rate reach the simulator's grid), repeated with the
+        recording's length (100 ms for the EMCO files; the wrap is a small step); its
+        ``bandwidth`` sets the automatic substep count of :func:`~selfsense.sim.stream`.
     """
-    t, v = read_psu_ripple(path)
+    t, y, header = read_lvm(path)
+    v = y * (DIVIDER_R1 + DIVIDER_R2) / DIVIDER_R2
     mean = float(np.mean(v))
     x = v - mean if remove_mean else v
     if hv is not None:
         x = x * (hv / mean)
-    return from_array(t - t[0], scale * x, periodic=True)
+    # the time column is printed rounded (e.g. to 1 µs): the step from the header's
+    # Delta_X where it has one, else from the column's ends; every sample must lie within
+    # half a step of its place on that grid
+    try:
+        step = float(header.get("Delta_X", "nan"))
+    except ValueError:
+        step = math.nan
+    if not (math.isfinite(step) and step > 0):
+        step = float(t[-1] - t[0]) / (t.size - 1)
+    dev = float(np.max(np.abs(t - (t[0] + step * np.arange(t.size))))) if step > 0 else np.inf
+    if not dev < 0.5 * step:
+        raise ParameterError(
+            f"{path}: the recording's samples are not evenly spaced (up to {dev:g} s off a "
+            f"grid of {step:g} s): a replay needs a uniform record",
+            parameter="path",
+            value=path,
+        )
+    return from_samples(
+        scale * x, 1.0 / step, periodic=True, name=f"ripple_replay({Path(path).name})"
+    )
