@@ -13,7 +13,14 @@ from selfsense.align import AlignmentError, align, onset_time, pair, refine_lag,
 from selfsense.io import Recording, emco_c80_loads, load_emco_c80, read_csv_recording
 
 REPO = Path(__file__).resolve().parents[1]
-DATA = REPO.parent / "shared" / "data" / "emco-c80"
+DATA = next(
+    (
+        d
+        for d in (REPO.parent / "shared" / "data" / "emco-c80", Path("/work/shared/data/emco-c80"))
+        if d.is_dir()
+    ),
+    REPO.parent / "shared" / "data" / "emco-c80",
+)
 
 
 def _stroke(t, *, t_on=8.0, period=20.0, rest=True, seed=0):

@@ -19,8 +19,15 @@ The drive is usually periodic, so a plain cross-correlation has several near-equ
    direction, of the mid-level of each stream (which must start at rest) gives a lag per
    sign hypothesis, and exactly one candidate must agree with it (within
    ``onset_tolerance``), or beat the other agreeing ones by ``min_ratio``;
-6. if neither settles it, :class:`AlignmentError` is raised (or, with
+6. the onset lag and the correlation lag are compared always: a disagreement beyond
+   ``onset_tolerance`` is a refusal naming both; a caller's window that leaves out a
+   stronger peak is reported (``window_excludes_peak``), and refused when that peak beats
+   the best inside by ``min_ratio``;
+7. if nothing settles it, :class:`AlignmentError` is raised (or, with
    ``on_ambiguous="flag"``, the result comes back with ``ambiguous=True``).
+
+Both streams are clipped to a little beyond their 1-99 % range before correlating, so an
+instrument's out-of-range codes and spikes cannot pull the lag.
 
 Convention: ``lag`` is such that ``t_ref = t_other + lag``; an event at time ``t`` on the
 second instrument's clock happened at ``t + lag`` on the reference's clock. ``sign`` is
@@ -125,7 +132,11 @@ def _prepare(v: np.ndarray, detrend: str | None) -> np.ndarray:
     if ok.sum() < 4:
         raise SelfsenseError("too few valid samples after resampling")
     k = np.flatnonzero(ok)
-    y = v[ok]
+    # outlier-robust: values beyond the bulk (an instrument's out-of-range code, a spike)
+    # are clipped to a quarter of the 1-99 % range beyond it, so they cannot pull the lag
+    q1, q99 = np.percentile(v[ok], [1.0, 99.0])
+    w = q99 - q1
+    y = np.clip(v[ok], q1 - 0.25 * w, q99 + 0.25 * w)
     if detrend == "linear":
         p = np.polyfit(k.astype(float), y, 1)
         y = y - np.polyval(p, k.astype(float))
@@ -170,6 +181,30 @@ def _masked_ncc(x: np.ndarray, mx: np.ndarray, y: np.ndarray, my: np.ndarray, km
         r = cov / np.sqrt(np.maximum(vx, 0) * np.maximum(vy, 0))
     r[~np.isfinite(r)] = np.nan
     return np.clip(r, -1.0, 1.0), cnt
+
+
+def _lobes(xa, ma, xb, mb, base, fs, kmin, kmax, need, signs):
+    """Correlation over lags ``kmin..kmax`` and the extreme of each of its lobes, best first:
+    ``(lag, sign, |r|, index, at_edge)`` (positive lobes: sign +1; negative: -1)."""
+    r, cnt = _masked_ncc(xa, ma, xb, mb, kmin, kmax)
+    r[cnt < need] = np.nan
+    lags = base + np.arange(kmin, kmax + 1) / fs
+    valid = np.isfinite(r)
+    rv = np.where(valid, r, 0.0)
+    cands = []
+    if valid.any():
+        s = np.sign(rv)
+        bounds = np.flatnonzero(np.diff(s) != 0) + 1
+        for seg in np.split(np.arange(r.size), bounds):
+            sg = int(s[seg[0]])
+            if sg == 0 or sg not in signs:
+                continue
+            vals = sg * rv[seg]
+            i = int(seg[np.argmax(vals)])
+            edge = i == 0 or i == r.size - 1 or not valid[i - 1] or not valid[i + 1]
+            cands.append((float(lags[i]), sg, float(sg * rv[i]), i, edge))
+    cands.sort(key=lambda c: -c[2])
+    return r, cnt, lags, valid, rv, cands
 
 
 def onset_time(
@@ -283,6 +318,16 @@ class Alignment:
         ``lag``).
     fit_r2 : float
         R² of the refinement's polynomial fit at ``lag`` (NaN if not refined).
+    onset_tolerance : float
+        Largest disagreement, s, allowed between the correlation and the onset lags.
+    confidence : {"high", "medium", "low", "none"}
+        ``"high"``: the peak stands out (``peak_ratio >= min_ratio``, ``r >= 0.9``) and the
+        onset agrees; ``"medium"``: one of the two; ``"low"``: neither (accepted only because
+        the onset could not be found); ``"none"``: ambiguous.
+    window_excludes_peak : bool
+        A caller's window (``window``/``max_lag``) leaves out a stronger correlation peak.
+    warnings : list of str
+        What the caller should know (a peak outside the window, no onset, ambiguity).
     """
 
     lag: float
@@ -303,6 +348,10 @@ class Alignment:
     candidates: list = field(default_factory=list)
     correlation_lag: float = math.nan
     fit_r2: float = math.nan
+    onset_tolerance: float = math.nan
+    confidence: str = ""
+    window_excludes_peak: bool = False
+    warnings: list = field(default_factory=list)
 
     def __post_init__(self) -> None:
         if math.isnan(self.correlation_lag):
@@ -322,6 +371,8 @@ class Alignment:
         )
         if math.isfinite(self.onset_lag):
             s += f", onset lag {self.onset_lag:+.3f} s"
+        if self.confidence:
+            s += f", confidence {self.confidence}"
         if self.ambiguous:
             s += f" [AMBIGUOUS: {self.reason}]"
         return s
@@ -336,7 +387,7 @@ def align(
     rate: float | None = None,
     detrend: str | None = "linear",
     sign: int | str = "auto",
-    min_ratio: float = 1.1,
+    min_ratio: float = 1.25,
     min_correlation: float = 0.5,
     min_overlap: float = 0.5,
     onset: str | None = "rising",
@@ -364,9 +415,9 @@ def align(
         over each overlap, so offsets never matter; a linear drift does).
     sign : {"auto", 1, -1}, default "auto"
         Sign of ``other`` relative to ``ref``; ``"auto"`` detects it.
-    min_ratio : float, default 1.1
+    min_ratio : float, default 1.25
         The best lobe must beat every other by this factor to be accepted on correlation
-        alone.
+        (and a peak outside a caller's window beating the best inside by it is a refusal).
     min_correlation : float, default 0.5
         Below this peak correlation the streams are not considered to match.
     min_overlap : float, default 0.5
@@ -416,6 +467,7 @@ def align(
     xa, xb = _prepare(va, detrend), _prepare(vb, detrend)
     # lag L = ga[0] - gb[0] + k / fs  (pairing xa[i] with xb[i - k])
     base = ga[0] - gb[0]
+    user_window = window is not None or max_lag is not None
     if window is None:
         m = 0.5 * min(a.duration, b.duration) if max_lag is None else float(max_lag)
         window = (-m, m)
@@ -426,36 +478,35 @@ def align(
     kmax = min(int(math.floor((hi - base) * fs)), xa.size - 1)
     if kmax - kmin < 2:
         raise SelfsenseError(f"lag window ({lo}, {hi}) s does not overlap the recordings")
-    r, cnt = _masked_ncc(xa, ma, xb, mb, kmin, kmax)
-    need = min_overlap * min(ma.sum(), mb.sum())
-    r[cnt < need] = np.nan
-    lags = base + np.arange(kmin, kmax + 1) / fs
     signs = (1, -1) if sign == "auto" else (int(sign),)
-
-    # candidates: the extreme of each lobe of r (positive lobes: sign +1; negative: -1)
-    cands = []  # (lag, sign, value, index, at_edge)
-    valid = np.isfinite(r)
+    need = min_overlap * min(ma.sum(), mb.sum())
+    r, cnt, lags, valid, rv, cands = _lobes(xa, ma, xb, mb, base, fs, kmin, kmax, need, signs)
     if not valid.any():
         raise SelfsenseError(
             "no lag in the window gives enough overlap (lower min_overlap or widen the window)"
         )
-    rv = np.where(valid, r, 0.0)
-    s = np.sign(rv)
-    bounds = np.flatnonzero(np.diff(s) != 0) + 1
-    for seg in np.split(np.arange(r.size), bounds):
-        sg = int(s[seg[0]])
-        if sg == 0 or sg not in signs:
-            continue
-        vals = sg * rv[seg]
-        i = int(seg[np.argmax(vals)])
-        edge = i == 0 or i == r.size - 1 or not valid[i - 1] or not valid[i + 1]
-        cands.append((float(lags[i]), sg, float(sg * rv[i]), i, edge))
     if not cands:
         raise SelfsenseError("the streams do not correlate at any lag in the window")
-    cands.sort(key=lambda c: -c[2])
     best = cands[0]
     second = cands[1] if len(cands) > 1 else (math.nan, 0, 0.0, -1, False)
     ratio = best[2] / second[2] if second[2] > 0 else math.inf
+    warnings: list[str] = []
+
+    # a window given by the caller: is there a stronger peak outside it?
+    outside = (math.nan, 0, 0.0, -1, False)
+    if user_window:
+        full = 0.5 * min(a.duration, b.duration)
+        fk0 = max(int(math.ceil((-full - base) * fs)), -(xb.size - 1))
+        fk1 = min(int(math.floor((full - base) * fs)), xa.size - 1)
+        if fk1 - fk0 >= 2:
+            *_, fc = _lobes(xa, ma, xb, mb, base, fs, fk0, fk1, need, signs)
+            out = [c for c in fc if not (lo <= c[0] <= hi) and not c[4]]
+            if out and out[0][2] > best[2]:
+                outside = out[0]
+                warnings.append(
+                    f"the lag window ({lo:+.3f}, {hi:+.3f}) s excludes the correlation peak at "
+                    f"{outside[0]:+.3f} s (r = {outside[2]:.3f}; best inside r = {best[2]:.3f})"
+                )
 
     # spacing of the candidate peaks (a period, for a periodic drive) for the onset tolerance
     strong = sorted(c[0] for c in cands if c[2] >= 0.5 * best[2] and c[1] == best[1])
@@ -477,6 +528,8 @@ def align(
         reason = f"best correlation {best[2]:.3f} < min_correlation {min_correlation}"
     elif best[4]:
         reason = f"best peak at the edge of the search window ({best[0]:+.3f} s): widen it"
+    elif outside[2] >= min_ratio * best[2]:
+        reason = warnings[-1]
     elif ratio >= min_ratio:
         chosen = best
     else:
@@ -504,6 +557,28 @@ def align(
                 f"peak ratio {ratio:.3f} < min_ratio {min_ratio} and {len(match)} peaks agree with the onset "
                 f"within {tol:.3g} s (r = {match[0][2]:.3f} and {match[1][2]:.3f})"
             )
+    # the onset and the correlation are compared always
+    if chosen is not None and method == "correlation":
+        ol = onset_lags.get(chosen[1], math.nan)
+        if math.isfinite(ol) and abs(chosen[0] - ol) > tol:
+            reason = (
+                f"the correlation lag {chosen[0]:+.3f} s and the onset lag {ol:+.3f} s disagree "
+                f"by {abs(chosen[0] - ol):.3g} s (> {tol:.3g} s)"
+            )
+            chosen = None
+        elif not math.isfinite(ol) and any(math.isfinite(v) for v in onset_lags.values()):
+            other = next(k for k, v in onset_lags.items() if math.isfinite(v))
+            reason = (
+                f"the correlation lag {chosen[0]:+.3f} s (sign {chosen[1]:+d}) and the onset lag "
+                f"{onset_lags[other]:+.3f} s (sign {other:+d}) disagree"
+            )
+            chosen = None
+        elif not math.isfinite(ol):
+            warnings.append(
+                "no start of actuation found in both streams: the lag rests on correlation alone"
+                if onset is not None
+                else "onset check off: the lag rests on correlation alone"
+            )
     pick = chosen if chosen is not None else best
     i = pick[3]
     val = pick[1] * rv
@@ -517,11 +592,22 @@ def align(
     comp = [c for c in cands if c is not pick]
     sec = comp[0] if comp else (math.nan, 0, 0.0, -1, False)
     ol = onset_lags.get(pick[1], math.nan)
+    agree = math.isfinite(ol) and abs(lag - ol) <= tol
+    pr = float(pick[2] / sec[2]) if sec[2] > 0 else math.inf
+    if chosen is None:
+        confidence = "none"
+        warnings.append(f"ambiguous: {reason}")
+    elif agree and pr >= min_ratio and pick[2] >= 0.9:
+        confidence = "high"
+    elif agree or (pr >= min_ratio and pick[2] >= 0.9):
+        confidence = "medium"
+    else:
+        confidence = "low"
     result = Alignment(
         lag=lag,
         sign=int(pick[1]),
         correlation=float(pick[2]),
-        peak_ratio=float(pick[2] / sec[2]) if sec[2] > 0 else math.inf,
+        peak_ratio=pr,
         second_lag=float(sec[0]),
         second_sign=int(sec[1]),
         second_correlation=float(sec[2]),
@@ -534,6 +620,10 @@ def align(
         window=(lo, hi),
         overlap=float(cnt[i] / fs),
         candidates=[(c[0], c[1], c[2]) for c in cands],
+        onset_tolerance=tol,
+        confidence=confidence,
+        window_excludes_peak=math.isfinite(outside[0]),
+        warnings=warnings,
     )
     if result.ambiguous and on_ambiguous == "raise":
         raise AlignmentError(

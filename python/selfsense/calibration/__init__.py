@@ -40,11 +40,13 @@ from selfsense.calibration.fitting import MAX_ORDER as MAX_ORDER
 from selfsense.calibration.fitting import (
     fit,
     fit_exponential,
+    fit_hysteresis,
     fit_monotone,
     fit_polynomial,
 )
+from selfsense.calibration.model import CAPACITANCE_UNITS as CAPACITANCE_UNITS
 from selfsense.calibration.model import FORMS as FORMS
-from selfsense.calibration.model import Calibration
+from selfsense.calibration.model import Calibration, play
 from selfsense.calibration.scores import (
     PhaseLag,
     metrics,
@@ -54,7 +56,8 @@ from selfsense.calibration.scores import (
     r_squared,
     rmse,
 )
-from selfsense.calibration.selection import ModelSelection, select_model
+from selfsense.calibration.selection import DEFAULT_FORMS as DEFAULT_FORMS
+from selfsense.calibration.selection import ModelSelection, heldout_predictions, select_model
 
 __all__ = [
     "Calibration",
@@ -62,12 +65,15 @@ __all__ = [
     "PhaseLag",
     "fit",
     "fit_exponential",
+    "fit_hysteresis",
     "fit_monotone",
     "fit_polynomial",
     "metrics",
     "nrmse",
+    "heldout_predictions",
     "percent_error",
     "phase_lag",
+    "play",
     "r_squared",
     "rmse",
     "select_model",

@@ -1,6 +1,6 @@
-"""Fitting the calibration forms: robust (IRLS) polynomial and exponential fits, the
-monotone fit (isotonic regression on quantile bins, then PCHIP), and :func:`fit`, which
-dispatches on a form name."""
+"""Fitting the calibration forms: robust (IRLS) polynomial, exponential, monotone (knots
+spanning the data, isotonic least squares, PCHIP) and hysteresis (direction-aware) fits,
+and :func:`fit`, which dispatches on a form name."""
 
 from __future__ import annotations
 
@@ -24,7 +24,15 @@ MAX_KNOTS = CALIBRATION_MAX_KNOTS
 _ROBUST = (None, "huber", "soft_l1", "bisquare")
 _OUTLIER_Z = 3.5  # residuals beyond this many robust sigmas are counted as outliers
 
-__all__ = ["MAX_KNOTS", "MAX_ORDER", "fit", "fit_exponential", "fit_monotone", "fit_polynomial"]
+__all__ = [
+    "MAX_KNOTS",
+    "MAX_ORDER",
+    "fit",
+    "fit_exponential",
+    "fit_hysteresis",
+    "fit_monotone",
+    "fit_polynomial",
+]
 
 # robust least squares
 
@@ -320,17 +328,19 @@ def fit_monotone(
     increasing: bool | None = None,
     **names: str,
 ) -> Calibration:
-    """Fit a monotone curve: isotonic regression on quantile bins, then a PCHIP interpolant.
+    """Fit a monotone curve through knots that span the data: isotonic least squares, PCHIP.
 
     Parameters
     ----------
     x, y : array_like
         Sensed input and truth.
     knots : int, default 12
-        Number of quantile bins of ``x`` (2 to 32); each gives one knot at its median ``x``.
+        Number of knots (2 to 32): the end knots at the smallest and the largest ``x`` (no
+        point is extrapolated), the others at quantiles of ``x``.
     robust : {"huber", "soft_l1", "bisquare", None}, default "huber"
-        Any robust loss makes each bin's value its median ``y`` (outliers cannot move it);
-        ``None`` uses the bin mean.
+        Loss, by iteratively reweighted least squares as for :func:`fit_polynomial`: the
+        knot values are the (weighted) least-squares fit of the piecewise-linear curve through
+        the knots, projected onto the monotone ones (pool adjacent violators).
     increasing : bool, optional
         Direction; default the sign of the correlation of ``x`` and ``y``.
     **names : str
@@ -351,36 +361,129 @@ def fit_monotone(
             f"need at least {2 * knots} finite rows for {knots} knots, got {xs.size}"
         )
     _scaling(xs)
-    order = np.argsort(xs, kind="stable")
-    xo, yo = xs[order], ys[order]
     if increasing is None:
-        increasing = bool(np.corrcoef(xo, yo)[0, 1] >= 0) if np.ptp(yo) > 0 else True
-    edges = np.linspace(0, xo.size, knots + 1).round().astype(int)
-    bx: list[float] = []  # per bin: median x, median (robust) or mean y, row count
-    by: list[float] = []
-    bw: list[float] = []
-    for i0, i1 in zip(edges[:-1], edges[1:], strict=True):
-        if i1 <= i0:
-            continue
-        bx.append(float(np.median(xo[i0:i1])))
-        by.append(float(np.median(yo[i0:i1]) if robust else np.mean(yo[i0:i1])))
-        bw.append(float(i1 - i0))
-    kx, ky, kw = np.array(bx), np.array(by), np.array(bw)
-    # equal medians (ties in x): merge
-    ux, inv = np.unique(kx, return_inverse=True)
-    if ux.size < kx.size:
-        ky = np.bincount(inv, ky * kw) / np.bincount(inv, kw)
-        kw = np.bincount(inv, kw)
-        kx = ux
+        increasing = bool(np.corrcoef(xs, ys)[0, 1] >= 0) if np.ptp(ys) > 0 else True
+    kx = np.unique(np.quantile(xs, np.linspace(0.0, 1.0, knots)))
     if kx.size < 2:
-        raise SelfsenseError("x has fewer than 2 distinct bin medians: cannot fit a monotone curve")
+        raise SelfsenseError("x has fewer than 2 distinct quantiles: cannot fit a monotone curve")
+    # hat-function basis of the piecewise-linear interpolant through the knots
+    j = np.clip(np.searchsorted(kx, xs, side="right") - 1, 0, kx.size - 2)
+    fr = (xs - kx[j]) / (kx[j + 1] - kx[j])
+    rows = np.arange(xs.size)
+    basis = np.zeros((xs.size, kx.size))
+    basis[rows, j] = 1.0 - fr
+    basis[rows, j + 1] = fr
+    # a small second-difference penalty keeps knots with little data on the line through
+    # their neighbours
+    nd = max(kx.size - 2, 0)
+    pen = np.zeros((nd, kx.size))
+    for i in range(nd):
+        pen[i, i : i + 3] = [1.0, -2.0, 1.0]
     sgn = 1.0 if increasing else -1.0
-    ky = sgn * _pava(sgn * ky, kw)
+
+    def solve(w):
+        lam = 1e-6 * float(np.sum(w))
+        a = np.vstack([basis * np.sqrt(w)[:, None], math.sqrt(lam) * pen])
+        b = np.concatenate([ys * np.sqrt(w), np.zeros(nd)])
+        ky, *_ = np.linalg.lstsq(a, b, rcond=None)
+        kw = np.maximum(basis.T @ w, 1e-12)
+        ky = sgn * _pava(sgn * ky, kw)
+        return ky, basis @ ky
+
+    ky, _, w, it = _irls(solve, ys, robust)
     cal = Calibration("monotone", {"x": kx.tolist(), "y": ky.tolist()}, metadata={}, **names)
     yhat = cal(xs)
-    cal.metadata = _fit_meta(xs, ys, yhat, np.ones_like(ys), dropped, robust, 0)
+    cal.metadata = _fit_meta(xs, ys, yhat, w, dropped, robust, it)
     cal.metadata["increasing"] = increasing
     return cal
+
+
+def fit_hysteresis(
+    x: npt.ArrayLike,
+    y: npt.ArrayLike,
+    *,
+    order: int = 2,
+    gap_order: int = 1,
+    radius: float | None = None,
+    robust: str | None = "huber",
+    **names: str,
+) -> Calibration:
+    """Fit a direction-aware (hysteresis) map: a rising and a falling branch.
+
+    ``y = P(u) + s * D(u)``: ``P`` (order ``order``) is the mid-line, ``D`` (order
+    ``gap_order``) half the gap between the branches, and ``s = (x - z) / radius`` with
+    ``z`` the play operator's state (:func:`~selfsense.calibration.model.play`): +1 while
+    the input rises, -1 while it falls, in between on a reversal. Causal: the state needs
+    only past inputs, so it runs on a stream.
+
+    Parameters
+    ----------
+    x, y : array_like
+        Sensed input and truth, in time order (the direction comes from the order).
+    order, gap_order : int, default 2, 1
+        Orders of ``P`` and ``D``.
+    radius : float, optional
+        The play, input units; default the best of a grid (0.5 % to 30 % of the input's
+        range) by the weighted residual.
+    robust : {"huber", "soft_l1", "bisquare", None}, default "huber"
+        Loss (see :func:`fit_polynomial`).
+    **names : str
+        Metadata names and units.
+
+    Returns
+    -------
+    Calibration
+        Form ``"hysteresis"``; :meth:`Calibration.predict` evaluates it on a series.
+    """
+    from selfsense.calibration.model import play
+
+    robust = _check_robust(robust)
+    for nm, o in (("order", order), ("gap_order", gap_order)):
+        if not (isinstance(o, (int, np.integer)) and 0 <= o <= MAX_ORDER):
+            raise SelfsenseError(f"{nm} = {o!r} must be an integer in 0..{MAX_ORDER}")
+    xs, ys, dropped = _clean(x, y)
+    if xs.size < 4 * (order + gap_order + 2):
+        raise SelfsenseError(
+            f"need at least {4 * (order + gap_order + 2)} finite rows, got {xs.size}"
+        )
+    centre, scale = _scaling(xs)
+    u = (xs - centre) / scale
+    vp = np.vander(u, order + 1, increasing=True)
+    vd = np.vander(u, gap_order + 1, increasing=True)
+
+    def design(r):
+        s = (xs - play(xs, r)) / r
+        return np.hstack([vp, vd * s[:, None]])
+
+    def lsq(a, w):
+        sw = np.sqrt(w)
+        p, *_ = np.linalg.lstsq(a * sw[:, None], ys * sw, rcond=None)
+        return p, a @ p
+
+    span = 2.0 * scale
+    if radius is None:
+        best = (math.inf, 0.0)
+        for f in (0.005, 0.01, 0.02, 0.04, 0.07, 0.1, 0.15, 0.2, 0.3):
+            a = design(f * span)
+            _, yh = lsq(a, np.ones_like(ys))
+            sse = float(np.sum((ys - yh) ** 2))
+            if sse < best[0]:
+                best = (sse, f * span)
+        radius = best[1]
+    elif not (radius > 0 and math.isfinite(radius)):
+        raise SelfsenseError(f"radius = {radius} must be finite and > 0 (input units)")
+    a = design(float(radius))
+    p, yhat, w, it = _irls(lambda w_: lsq(a, w_), ys, robust)
+    meta = _fit_meta(xs, ys, yhat, w, dropped, robust, it)
+    meta["radius_fraction_of_range"] = float(radius) / span
+    params = {
+        "coeffs": [float(v) for v in p[: order + 1]],
+        "centre": centre,
+        "scale": scale,
+        "dcoeffs": [float(v) for v in p[order + 1 :]],
+        "radius": float(radius),
+    }
+    return Calibration("hysteresis", params, metadata=meta, **names)
 
 
 _FORM_RE = re.compile(r"^(poly|polynomial)(\d+)?$")
@@ -395,9 +498,10 @@ def fit(x: npt.ArrayLike, y: npt.ArrayLike, form: str = "poly2", **kwargs: Any) 
         Sensed input and truth.
     form : str, default "poly2"
         ``"polyN"`` (order N, 0-8; ``"polynomial"`` is order 2), ``"exponential"`` (or
-        ``"exp"``), ``"monotone"``.
+        ``"exp"``), ``"monotone"``, ``"hysteresis"`` (direction-aware).
     **kwargs
-        Passed to :func:`fit_polynomial`, :func:`fit_exponential` or :func:`fit_monotone`.
+        Passed to :func:`fit_polynomial`, :func:`fit_exponential`, :func:`fit_monotone` or
+        :func:`fit_hysteresis`.
 
     Returns
     -------
@@ -411,6 +515,8 @@ def fit(x: npt.ArrayLike, y: npt.ArrayLike, form: str = "poly2", **kwargs: Any) 
         return fit_exponential(x, y, **kwargs)
     if form == "monotone":
         return fit_monotone(x, y, **kwargs)
+    if form == "hysteresis":
+        return fit_hysteresis(x, y, **kwargs)
     raise SelfsenseError(
-        f"unknown form {form!r}: use 'polyN' (N = 0..8), 'exponential' or 'monotone'"
+        f"unknown form {form!r}: use 'polyN' (N = 0..8), 'exponential', 'monotone' or 'hysteresis'"
     )

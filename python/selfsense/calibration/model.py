@@ -18,9 +18,49 @@ from selfsense._core import (
     SelfsenseError,
 )
 
-FORMS = ("polynomial", "exponential", "monotone")
+FORMS = ("polynomial", "exponential", "monotone", "hysteresis")
 
-__all__ = ["FORMS", "Calibration"]
+#: Capacitance units a calibration's input can be in, with their value in farads; any other
+#: unit (``"arbitrary"``, ``"a.u."``, counts) is arbitrary: it cannot be converted.
+CAPACITANCE_UNITS = {"F": 1.0, "nF": 1e-9, "pF": 1e-12, "fF": 1e-15}
+_ARBITRARY = ("arbitrary", "a.u.", "au", "counts", "")
+
+__all__ = ["CAPACITANCE_UNITS", "FORMS", "Calibration", "play"]
+
+
+def play(x: npt.ArrayLike, radius: float, z0: float | None = None) -> np.ndarray:
+    """The play (backlash) operator: ``z[i] = clip(z[i-1], x[i] - radius, x[i] + radius)``.
+
+    Parameters
+    ----------
+    x : array_like
+        The input series, in time order (NaN samples hold the state).
+    radius : float
+        Half-width of the play, input units (> 0).
+    z0 : float, optional
+        Initial state; default the first finite input (no history).
+
+    Returns
+    -------
+    ndarray
+        The state; ``(x - z) / radius`` is +1 after a rise longer than the play, -1 after a
+        fall, in between on a reversal: the direction the hysteresis form uses.
+    """
+    xs = np.asarray(x, dtype=float).ravel()
+    if not (radius > 0 and math.isfinite(radius)):
+        raise SelfsenseError(f"radius = {radius} must be finite and > 0 (input units)")
+    z = np.empty_like(xs)
+    fin = np.flatnonzero(np.isfinite(xs))
+    cur = float(xs[fin[0]]) if z0 is None and fin.size else float(z0 or 0.0)
+    for i, v in enumerate(xs.tolist()):
+        if v == v:  # not NaN
+            if cur < v - radius:
+                cur = v - radius
+            elif cur > v + radius:
+                cur = v + radius
+        z[i] = cur
+    return z
+
 
 # the Calibration object
 
@@ -43,15 +83,20 @@ class Calibration:
 
     Parameters
     ----------
-    form : {"polynomial", "exponential", "monotone"}
+    form : {"polynomial", "exponential", "monotone", "hysteresis"}
         The map's form.
     params : dict
         Its parameters, as :class:`selfsense._core.CalibrationMap` takes them:
         ``coeffs, centre, scale`` (polynomial, increasing powers of
         ``u = (x - centre) / scale``); ``a, b, c, centre, scale`` (exponential,
         ``a + b*exp(c*u)``); ``x, y`` and optionally ``slopes`` (monotone knots).
+        Hysteresis: ``coeffs, centre, scale`` (the mid-line ``P(u)``), ``dcoeffs`` (the
+        half-gap ``D(u)`` between the rising and the falling branch) and ``radius`` (the play,
+        input units): ``y = P(u) + s * D(u)`` with ``s = (x - play(x, radius)) / radius``.
     input_name, input_unit : str, default "capacitance", "F"
-        What the input is, and its unit.
+        What the input is, and its unit: ``"F"``, ``"pF"`` (``"nF"``, ``"fF"``) for a
+        capacitance, anything else (``"arbitrary"`` for a board's DFT output) is arbitrary
+        and cannot be converted (:meth:`for_input_unit`).
     output_name, output_unit : str, default "displacement", "m"
         What the output is, and its unit.
     metadata : dict, optional
@@ -59,9 +104,11 @@ class Calibration:
 
     Notes
     -----
-    Calling the object evaluates in the Rust core. Inputs outside
+    Calling the object evaluates in the Rust core, point by point. Inputs outside
     ``metadata["input_range"]`` are extrapolated (polynomial/exponential by their formula,
-    monotone linearly); check :meth:`in_range` where that matters.
+    monotone linearly); check :meth:`in_range` where that matters. The hysteresis form needs
+    the input's history: :meth:`predict` evaluates it on a series; called point by point (and
+    in the core pipeline) it gives its mid-line ``P(u)``.
     """
 
     form: str
@@ -76,7 +123,17 @@ class Calibration:
         if self.form not in FORMS:
             raise SelfsenseError(f"form must be one of {FORMS}, got {self.form!r}")
         p = dict(self.params)
-        if self.form == "polynomial":
+        extra: dict[str, Any] = {}
+        if self.form == "hysteresis":
+            if not (p.get("radius", 0) > 0 and math.isfinite(p["radius"])):
+                raise SelfsenseError(
+                    f"hysteresis radius = {p.get('radius')} must be finite and > 0"
+                )
+            extra = {"dcoeffs": [float(v) for v in p["dcoeffs"]], "radius": float(p["radius"])}
+            self._dmap = CalibrationMap.polynomial(
+                extra["dcoeffs"], p.get("centre", 0.0), p.get("scale", 1.0)
+            )
+        if self.form in ("polynomial", "hysteresis"):
             self._map = CalibrationMap.polynomial(
                 p["coeffs"], p.get("centre", 0.0), p.get("scale", 1.0)
             )
@@ -91,6 +148,7 @@ class Calibration:
             k: (list(v) if isinstance(v, (list, tuple)) else float(v))
             for k, v in self._map.params.items()
         }
+        self.params.update(extra)
 
     def __reduce__(self):
         # the core map is rebuilt from the parameters (pickling for process pools, Dask)
@@ -104,6 +162,124 @@ class Calibration:
         ``x`` and the element, rather than returning an infinity.
         """
         return self._map(x)
+
+    def predict(self, x: npt.ArrayLike) -> np.ndarray:
+        """Evaluate on a series in time order (the hysteresis form uses its history).
+
+        Parameters
+        ----------
+        x : array_like
+            The input series, in time order, in :attr:`input_unit`.
+
+        Returns
+        -------
+        ndarray
+            The output; for every form but ``"hysteresis"`` the same as calling the object.
+        """
+        xs = np.asarray(x, dtype=float).ravel()
+        y = np.asarray(self._map(xs), dtype=float)
+        if self.form == "hysteresis":
+            r = self.params["radius"]
+            s = (xs - play(xs, r)) / r
+            y = y + s * np.asarray(self._dmap(xs), dtype=float)
+        return y
+
+    @property
+    def is_arbitrary_unit(self) -> bool:
+        """``True`` when the input unit is not a capacitance unit (a board's DFT counts)."""
+        return self.input_unit not in CAPACITANCE_UNITS
+
+    def for_input_unit(self, unit: str) -> Calibration:
+        """The same map taking its input in another capacitance unit (``"F"``, ``"pF"``, ...).
+
+        Parameters
+        ----------
+        unit : str
+            A key of :data:`CAPACITANCE_UNITS`.
+
+        Returns
+        -------
+        Calibration
+            ``self`` if the unit is already ``unit``, else a converted copy (input range and
+            knots rescaled; outputs unchanged).
+
+        Raises
+        ------
+        ParameterError
+            When either unit is arbitrary (``"arbitrary"``, ``"a.u."``): a map fitted on a
+            board's DFT output cannot take a capacitance, and the reverse.
+        """
+        from selfsense.errors import ParameterError
+
+        if unit == self.input_unit:
+            return self
+        if unit not in CAPACITANCE_UNITS or self.is_arbitrary_unit:
+            raise ParameterError(
+                f"calibration input unit {self.input_unit!r} cannot take an input in {unit!r}: "
+                "refit the calibration on the capacitance the pipeline gives (F or pF)",
+                parameter="input_unit",
+                value=self.input_unit,
+            )
+        k = CAPACITANCE_UNITS[self.input_unit] / CAPACITANCE_UNITS[unit]
+        p = dict(self.params)
+        if self.form == "monotone":
+            p["x"] = [v * k for v in p["x"]]
+            p["slopes"] = [v / k for v in p["slopes"]]
+        else:
+            p["centre"], p["scale"] = p["centre"] * k, p["scale"] * k
+            if self.form == "hysteresis":
+                p["radius"] = p["radius"] * k
+        meta = json.loads(json.dumps(_finite_or_none(self.metadata), default=_json_default))
+        if meta.get("input_range"):
+            meta["input_range"] = [v * k if v is not None else v for v in meta["input_range"]]
+        return Calibration(
+            self.form,
+            p,
+            input_name=self.input_name,
+            input_unit=unit,
+            output_name=self.output_name,
+            output_unit=self.output_unit,
+            metadata=meta,
+        )
+
+    def with_output(self, offset: float = 0.0, gain: float = 1.0) -> Calibration:
+        """The map followed by ``offset + gain * y`` (a re-zero, see ``calibration.rezero``).
+
+        Parameters
+        ----------
+        offset : float, default 0
+            Added to the output, output units.
+        gain : float, default 1
+            Multiplies the output first.
+
+        Returns
+        -------
+        Calibration
+            A copy; its metadata records the offset and gain applied (``"rezero"``).
+        """
+        p = dict(self.params)
+        if self.form in ("polynomial", "hysteresis"):
+            p["coeffs"] = [gain * v for v in p["coeffs"]]
+            p["coeffs"][0] += offset
+            if self.form == "hysteresis":
+                p["dcoeffs"] = [gain * v for v in p["dcoeffs"]]
+        elif self.form == "exponential":
+            p["a"], p["b"] = offset + gain * p["a"], gain * p["b"]
+        else:
+            p["y"] = [offset + gain * v for v in p["y"]]
+            p["slopes"] = [gain * v for v in p["slopes"]]
+        meta = json.loads(json.dumps(_finite_or_none(self.metadata), default=_json_default))
+        prev = meta.get("rezero", {"offset": 0.0, "gain": 1.0})
+        meta["rezero"] = {"offset": offset + gain * prev["offset"], "gain": gain * prev["gain"]}
+        return Calibration(
+            self.form,
+            p,
+            input_name=self.input_name,
+            input_unit=self.input_unit,
+            output_name=self.output_name,
+            output_unit=self.output_unit,
+            metadata=meta,
+        )
 
     @property
     def core(self) -> CalibrationMap:
@@ -235,6 +411,11 @@ class Calibration:
         """
         if not _C_IDENT.match(name):
             raise SelfsenseError(f"name = {name!r} is not a C identifier")
+        if self.form == "hysteresis":
+            raise SelfsenseError(
+                "form: a hysteresis calibration needs the input's history (the play state); "
+                "the C export takes point maps (polynomial, exponential, monotone)"
+            )
         if ctype not in ("double", "float"):
             raise SelfsenseError(f"ctype must be 'double' or 'float', got {ctype!r}")
         t = ctype
