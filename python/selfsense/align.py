@@ -430,7 +430,8 @@ def align(
         median spacing of the candidate peaks (a quarter period for a periodic drive).
     min_rest : float, optional
         Rest, s, each stream must show before its onset for the onset to count (see
-        :func:`onset_time`); default a quarter of the same spacing. The onset feature
+        :func:`onset_time`); default a quarter of the same spacing (or 0.15 of it when
+        the onset so found points at the best correlation peak). The onset feature
         assumes both instruments were recording before the drive started.
     on_ambiguous : {"raise", "flag"}, default "raise"
         ``"raise"``: :class:`AlignmentError`; ``"flag"``: return with ``ambiguous=True``.
@@ -514,7 +515,7 @@ def align(
     tol = 0.25 * spacing if onset_tolerance is None else float(onset_tolerance)
     rest = 0.25 * spacing if min_rest is None else float(min_rest)
 
-    def onset_lag_for(sg: int) -> float:
+    def onset_lag_for(sg: int, rest: float) -> float:
         if onset is None:
             return math.nan
         d = 1 if onset == "rising" else -1
@@ -522,7 +523,18 @@ def align(
         tb = onset_time(b.t, b.x, direction=d * sg, min_rest=rest)
         return math.nan if ta is None or tb is None else ta - tb
 
-    onset_lags = {sg: onset_lag_for(sg) for sg in signs}
+    onset_lags = {sg: onset_lag_for(sg, rest) for sg in signs}
+    if min_rest is None and not any(math.isfinite(v) for v in onset_lags.values()):
+        # a shorter rest before the first pulse (an instrument started just before the
+        # drive) counts only where it points at the best correlation peak
+        short = {sg: onset_lag_for(sg, 0.15 * spacing) for sg in signs}
+        v = short.get(best[1], math.nan)
+        if math.isfinite(v) and abs(best[0] - v) <= tol:
+            onset_lags = {sg: (v if sg == best[1] else math.nan) for sg in signs}
+            warnings.append(
+                f"short rest before the start of actuation (under {rest:.3g} s): the onset "
+                "was taken only because it agrees with the best correlation peak"
+            )
     chosen, method, reason = None, "correlation", ""
     if best[2] < min_correlation:
         reason = f"best correlation {best[2]:.3f} < min_correlation {min_correlation}"
