@@ -47,6 +47,18 @@ from selfsense.calibration.fitting import (
 from selfsense.calibration.model import CAPACITANCE_UNITS as CAPACITANCE_UNITS
 from selfsense.calibration.model import FORMS as FORMS
 from selfsense.calibration.model import Calibration, play
+from selfsense.calibration.recordings import (
+    CalibrationRun,
+    Rezero,
+    Verdict,
+    bulk_mask,
+    calibrate_recordings,
+    check_unit,
+    evaluate,
+    noise_ratio,
+    out_of_range,
+    rezero,
+)
 from selfsense.calibration.scores import (
     PhaseLag,
     metrics,
@@ -61,20 +73,30 @@ from selfsense.calibration.selection import ModelSelection, heldout_predictions,
 
 __all__ = [
     "Calibration",
+    "CalibrationRun",
     "ModelSelection",
     "PhaseLag",
+    "Rezero",
+    "Verdict",
+    "bulk_mask",
+    "calibrate_recordings",
+    "check_unit",
+    "evaluate",
     "fit",
     "fit_exponential",
     "fit_hysteresis",
     "fit_monotone",
     "fit_polynomial",
     "metrics",
+    "noise_ratio",
     "nrmse",
+    "out_of_range",
     "heldout_predictions",
     "percent_error",
     "phase_lag",
     "play",
     "r_squared",
+    "rezero",
     "rmse",
     "select_model",
 ]

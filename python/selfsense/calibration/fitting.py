@@ -402,8 +402,8 @@ def fit_hysteresis(
     x: npt.ArrayLike,
     y: npt.ArrayLike,
     *,
-    order: int = 2,
-    gap_order: int = 1,
+    order: int = 4,
+    gap_order: int = 2,
     radius: float | None = None,
     robust: str | None = "huber",
     **names: str,
@@ -420,7 +420,7 @@ def fit_hysteresis(
     ----------
     x, y : array_like
         Sensed input and truth, in time order (the direction comes from the order).
-    order, gap_order : int, default 2, 1
+    order, gap_order : int, default 4, 2
         Orders of ``P`` and ``D``.
     radius : float, optional
         The play, input units; default the best of a grid (0.5 % to 30 % of the input's

@@ -106,7 +106,7 @@ def _n_params(form: str, kwargs: dict) -> int:
     if form in ("exponential", "exp"):
         return 3
     if form == "hysteresis":
-        return kwargs.get("order", 2) + kwargs.get("gap_order", 1) + 3
+        return kwargs.get("order", 4) + kwargs.get("gap_order", 2) + 3
     return int(kwargs.get("knots", 12))
 
 
