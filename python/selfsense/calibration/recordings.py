@@ -21,6 +21,7 @@ from selfsense.errors import ParameterError
 
 __all__ = [
     "CalibrationRun",
+    "apply_to_estimates",
     "Rezero",
     "Verdict",
     "bulk_mask",
@@ -482,4 +483,42 @@ def rezero(
         before=evaluate(calibration, xs, ys),
         after=evaluate(new, xs, ys),
         after_heldout={"r2": mh["r2"], "nrmse": mh["nrmse"], "rmse": mh["rmse"]},
+    )
+
+
+def apply_to_estimates(calibration: Calibration, columns: dict, ca_unit: str = "F") -> str | None:
+    """What ``selfsense estimate`` does with a calibration after the pipeline ran.
+
+    Checks the unit (:func:`check_unit`), flags every window whose Ca lies outside the
+    fitted range (adds a boolean column ``x_out_of_range``) and, for the hysteresis form
+    (which the point-by-point core evaluates as its mid-line), re-evaluates ``x`` on the
+    series with :meth:`Calibration.predict`.
+
+    Parameters
+    ----------
+    calibration : Calibration
+        The map given to the pipeline.
+    columns : dict
+        The estimate's columns (``ca`` in ``ca_unit``, ``x``); changed in place.
+    ca_unit : str, default "F"
+        The unit of ``columns["ca"]``.
+
+    Returns
+    -------
+    str or None
+        A warning naming the count of windows out of range, or ``None``.
+    """
+    cal = check_unit(calibration, ca_unit)
+    ca = np.asarray(columns["ca"], float)
+    flag = out_of_range(cal, ca)
+    columns["x_out_of_range"] = flag
+    if cal.form == "hysteresis" and "x" in columns:
+        columns["x"] = cal.predict(ca)
+    n = int(flag.sum())
+    if not n:
+        return None
+    lo, hi = cal.metadata.get("input_range", [math.nan, math.nan])
+    return (
+        f"{n} of {flag.size} windows have Ca outside the calibration's fitted range "
+        f"[{lo:.6g}, {hi:.6g}] {ca_unit}: their displacement is extrapolated"
     )

@@ -147,6 +147,10 @@ def _pipeline(args, board, volts: bool = False):
 
         with open(args.calibration) as fh:
             cal = Calibration.from_json(fh.read())
+        # the pipeline's Ca is in F: convert a pF map, refuse an arbitrary-unit one
+        from selfsense.calibration import check_unit
+
+        cal = check_unit(cal, "F")
     # volts at the network (columns vnet, vm) are not de-embedded; ADC codes are, through
     # the board's chains
     setup: dict[str, Any] = (
@@ -215,7 +219,14 @@ def run(args: argparse.Namespace) -> int:
     cols = {c: np.concatenate(v) if v else np.zeros(0) for c, v in out.items()}
     if not calibrated:
         cols.pop("x")
-    units = {"t": "s", "ca": "F", "rs": "ohm", "x": "m", "status": "code"}
+    units = {"t": "s", "ca": "F", "rs": "ohm", "x": "m", "status": "code", "x_out_of_range": ""}
+    # calibration: windows whose Ca lies outside the fitted range (selfsense.calibration)
+    if calibrated:
+        from selfsense.calibration import Calibration, apply_to_estimates
+
+        out_warn = apply_to_estimates(Calibration.from_json(args.calibration), cols)
+        if out_warn:
+            print(f"warning: {out_warn}", file=sys.stderr)
     ok = cols["status"] == 0
     if args.output:
         spec = {c: (v.dtype, v.shape[1:], units[c]) for c, v in cols.items()}
@@ -241,6 +252,8 @@ def run(args: argparse.Namespace) -> int:
         "ca_std_pF": float(ca.std() * 1e12) if len(ca) else math.nan,
         "board": describe(board),
     }
+    if "x_out_of_range" in cols:
+        summary["x_out_of_range"] = int(np.count_nonzero(cols["x_out_of_range"]))
     emit(
         args,
         table(
