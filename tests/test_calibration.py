@@ -33,7 +33,14 @@ from selfsense.calibration import (
 from selfsense.reference import calibrate as ref
 
 REPO = Path(__file__).resolve().parents[1]
-DATA = REPO.parent / "shared" / "data" / "emco-c80"
+DATA = next(
+    (
+        d
+        for d in (REPO.parent / "shared" / "data" / "emco-c80", Path("/work/shared/data/emco-c80"))
+        if d.is_dir()
+    ),
+    REPO.parent / "shared" / "data" / "emco-c80",
+)
 
 # capacitances in farads, displacements in metres: the scaling has to cope with both
 C0, C1 = 100e-12, 220e-12
@@ -229,13 +236,20 @@ def test_select_model_prefers_the_true_form():
     d = _quadratic(c) + rng.normal(0, 5e-6, c.size)
     sel = select_model(c, d)
     assert sel.best_form == "poly2", str(sel)
-    assert [r["form"] for r in sel.table] == ["poly1", "poly2", "poly3", "exponential", "monotone"]
+    assert [r["form"] for r in sel.table] == [
+        "poly1",
+        "poly2",
+        "poly3",
+        "exponential",
+        "monotone",
+        "hysteresis",
+    ]
     rows = {r["form"]: r for r in sel.table}
     assert rows["poly1"]["cv_rmse"] > 3 * rows["poly2"]["cv_rmse"]
     assert sel.best.metadata["model_selection"]["folds"] == 5
     # form-specific options go only to the forms that take them; names reach the result
     sel_k = select_model(c, d, knots=8, output_name="stroke")
-    assert sel_k.best.output_name == "stroke" and sel_k.table[-1]["n_params"] == 16
+    assert sel_k.best.output_name == "stroke" and sel_k.row("monotone")["n_params"] == 8
     d_exp = 1e-3 + 2e-5 * np.exp(3.0e10 * c) + rng.normal(0, 2e-6, c.size)
     sel = select_model(c, d_exp, forms=("poly1", "poly2", "exponential"))
     assert sel.best_form == "exponential", str(sel)
@@ -525,7 +539,7 @@ def test_real_recordings_align_and_fit(load, capsys):
     poly2 = fit_polynomial(p.x, p.y, 2, robust=None)  # the paper's naive fit, after our alignment
     sel = select_model(p.x, p.y)
     best = sel.best
-    mb = metrics(p.y, best(p.x))
+    mb = metrics(p.y, best.predict(p.x))
     m2 = metrics(p.y, poly2(p.x))
     with capsys.disabled():
         print(
@@ -539,6 +553,8 @@ def test_real_recordings_align_and_fit(load, capsys):
     assert m2["r2"] >= 0.97  # the naive 2nd-order fit: 0.97-0.99 per the data README
     assert m2["r2"] >= m_corr["r2"] - 1e-9  # refining the lag by the fit never makes it worse
     assert mb["nrmse"] < 0.06
+    # held out (blocked folds, every point): what a new recording of the same set-up would see
+    assert sel.row()["r2_heldout"] >= 0.98 and sel.row()["r2_heldout"] <= mb["r2"] + 1e-3
 
 
 # ---------------------------------------------------------------------------------------

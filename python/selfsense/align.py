@@ -579,10 +579,10 @@ def align(
             )
             chosen = None
         elif not math.isfinite(ol) and any(math.isfinite(v) for v in onset_lags.values()):
-            other = next(k for k, v in onset_lags.items() if math.isfinite(v))
+            osg = next(k for k, v in onset_lags.items() if math.isfinite(v))
             reason = (
                 f"the correlation lag {chosen[0]:+.3f} s (sign {chosen[1]:+d}) and the onset lag "
-                f"{onset_lags[other]:+.3f} s (sign {other:+d}) disagree"
+                f"{onset_lags[osg]:+.3f} s (sign {osg:+d}) disagree"
             )
             chosen = None
         elif not math.isfinite(ol):

@@ -381,11 +381,13 @@ def fit_monotone(
         pen[i, i : i + 3] = [1.0, -2.0, 1.0]
     sgn = 1.0 if increasing else -1.0
 
+    ptp = pen.T @ pen
+
     def solve(w):
+        # normal equations (kx.size unknowns): the basis has two non-zeros per row
         lam = 1e-6 * float(np.sum(w))
-        a = np.vstack([basis * np.sqrt(w)[:, None], math.sqrt(lam) * pen])
-        b = np.concatenate([ys * np.sqrt(w), np.zeros(nd)])
-        ky, *_ = np.linalg.lstsq(a, b, rcond=None)
+        bw = basis * w[:, None]
+        ky = np.linalg.solve(bw.T @ basis + lam * ptp + 1e-12 * np.eye(kx.size), bw.T @ ys)
         kw = np.maximum(basis.T @ w, 1e-12)
         ky = sgn * _pava(sgn * ky, kw)
         return ky, basis @ ky

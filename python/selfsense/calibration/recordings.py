@@ -144,8 +144,21 @@ class Verdict:
 
 
 def bulk_mask(v: npt.ArrayLike, *, q: float = 0.5, widen: float = 1.0) -> np.ndarray:
-    """``True`` for samples within the bulk: the ``q``-``(100 - q)`` % range widened by
-    ``widen`` times its width on each side (an instrument excursion lies far beyond)."""
+    """``True`` for samples within the bulk of a stream (an instrument excursion lies far beyond).
+
+    Parameters
+    ----------
+    v : array_like
+        The samples.
+    q : float, default 0.5
+        The bulk is the ``q`` to ``100 - q`` percentile range...
+    widen : float, default 1
+        ...widened by this many times its width on each side.
+
+    Returns
+    -------
+    ndarray of bool
+    """
     x = np.asarray(v, dtype=float)
     lo, hi = np.percentile(x[np.isfinite(x)], [q, 100.0 - q])
     w = hi - lo
@@ -274,7 +287,7 @@ def calibrate_recordings(
             "(instrument excursions or start-up transients)"
         )
     t, x, y = pr.t[keep], pr.x[keep], pr.y[keep]
-    names = {
+    names: dict[str, Any] = {
         "input_name": input_name,
         "input_unit": input_unit,
         "output_name": output_name,

@@ -344,7 +344,7 @@ def _recognise(m: np.ndarray) -> tuple[str, int, int | None]:
             return ("time,value,volts" if len(numeric) >= 3 else "time,value"), b, a
         if mono_a and mono_b:  # both rise: the time is the evenly spaced one
             cv = [
-                float(np.std(np.diff(m[:, k])) / max(abs(np.mean(np.diff(m[:, k]))), 1e-300))
+                float(np.std(np.diff(m[:, k]))) / max(abs(float(np.mean(np.diff(m[:, k])))), 1e-300)
                 for k in (a, b)
             ]
             if cv[0] < cv[1]:
