@@ -20,6 +20,7 @@ if not data.is_dir():
 cap, las = load_emco_c80(data, "137g")
 al = align(cap, las)  # bounded lag search; refuses when ambiguous
 p = pair(cap, las, al)
-best = select_model(p.x, p.y).best
+# the board's DFT output is in arbitrary units; point maps only (the C export has no state)
+best = select_model(p.x, p.y, ("poly2", "exponential", "monotone"), input_unit="arbitrary").best
 print(f"lag {al.lag:.3f} s, sign {al.sign:+d}, {len(p.x)} points, best form {best.form}")
 print(best.to_c_header("hasel_cal")[:400])

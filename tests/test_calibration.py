@@ -531,13 +531,17 @@ def test_real_recordings_align_and_fit(load, capsys):
     cap, las = load_emco_c80(DATA, load)
     al = align(cap, las)
     m_corr = metrics(
-        *(lambda q: (q.y, fit_polynomial(q.x, q.y, 2, robust=None)(q.x)))(pair(cap, las, al))
+        *(lambda q: (q.y, fit_polynomial(q.x, q.y, 2, robust=None, input_unit="a.u.")(q.x)))(
+            pair(cap, las, al)
+        )
     )
     al = refine_lag(cap, las, al)
     assert abs(al.lag - al.correlation_lag) < 0.3  # a refinement, not a new answer
     p = pair(cap, las, al)
-    poly2 = fit_polynomial(p.x, p.y, 2, robust=None)  # the paper's naive fit, after our alignment
-    sel = select_model(p.x, p.y)
+    poly2 = fit_polynomial(
+        p.x, p.y, 2, robust=None, input_unit="a.u."
+    )  # the paper's naive fit, after our alignment
+    sel = select_model(p.x, p.y, input_unit="a.u.")
     best = sel.best
     mb = metrics(p.y, best.predict(p.x))
     m2 = metrics(p.y, poly2(p.x))

@@ -423,3 +423,28 @@ def test_evaluate_refuses_a_map_of_another_unit(tmp_path, capsys):
         ["calibrate", str(cp), str(lp), "--evaluate", str(m), "--cap-unit", "pF", "--plot", ""]
     )
     assert rc == 2 and "'arbitrary'" in capsys.readouterr().err
+
+
+def test_estimate_refuses_an_arbitrary_unit_map_naming_it(tmp_path, capsys):
+    from selfsense import Board
+    from selfsense.board import as_json
+
+    rec = Recording(
+        {"codes": np.zeros((4000, 2), np.int16)},
+        {"codes": "code"},
+        {"board": as_json(Board.seed())},
+    )
+    src = rec.save(tmp_path / "in.npz")
+    m = tmp_path / "arb.json"
+    c, d = np.linspace(150, 300, 50), np.linspace(0, 3e-3, 50)
+    fit_polynomial(c, d, 1, input_unit="arbitrary").to_json(str(m))
+    assert main(["estimate", str(src), "--calibration", str(m)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "its input unit is 'arbitrary'" in err[0]
+    # DFT counts stored as farads (what an older calibrate wrote) are refused on load
+    with pytest.raises(
+        ParameterError, match=r"input_unit = 'F', but the fitted input range \[150, 300\]"
+    ):
+        fit_polynomial(c, d, 1)
+    with pytest.raises(ParameterError, match="above 1 F"):
+        fit_monotone(c, d, input_unit="F")

@@ -34,8 +34,8 @@ def analyse(data: Path, load: str) -> dict:
     cap, las = load_emco_c80(data, load)
     al = refine_lag(cap, las, align(cap, las))
     p = pair(cap, las, al)
-    naive = fit_polynomial(p.x, p.y, 2, robust=None)
-    sel = select_model(p.x, p.y)
+    naive = fit_polynomial(p.x, p.y, 2, robust=None, input_unit="arbitrary")
+    sel = select_model(p.x, p.y, input_unit="arbitrary")
     best = sel.best
     est = best(p.x)
     m = metrics(p.y, est)

@@ -393,7 +393,12 @@ def fit_monotone(
         return ky, basis @ ky
 
     ky, _, w, it = _irls(solve, ys, robust)
-    cal = Calibration("monotone", {"x": kx.tolist(), "y": ky.tolist()}, metadata={}, **names)
+    cal = Calibration(
+        "monotone",
+        {"x": kx.tolist(), "y": ky.tolist()},
+        metadata={"input_range": [float(xs.min()), float(xs.max())]},
+        **names,
+    )
     yhat = cal(xs)
     cal.metadata = _fit_meta(xs, ys, yhat, w, dropped, robust, it)
     cal.metadata["increasing"] = increasing

@@ -123,6 +123,22 @@ class Calibration:
         if self.form not in FORMS:
             raise SelfsenseError(f"form must be one of {FORMS}, got {self.form!r}")
         p = dict(self.params)
+        rng = self.metadata.get("input_range") if isinstance(self.metadata, dict) else None
+        if (
+            self.input_unit in CAPACITANCE_UNITS
+            and rng
+            and all(v is not None for v in rng)
+            and max(abs(float(v)) for v in rng) * CAPACITANCE_UNITS[self.input_unit] > 1.0
+        ):
+            from selfsense.errors import ParameterError
+
+            raise ParameterError(
+                f"input_unit = {self.input_unit!r}, but the fitted input range "
+                f"[{float(rng[0]):.6g}, {float(rng[1]):.6g}] is above 1 F: not a capacitance in "
+                f"{self.input_unit} (a board's DFT output?); give input_unit='arbitrary' (or 'pF')",
+                parameter="input_unit",
+                value=self.input_unit,
+            )
         extra: dict[str, Any] = {}
         if self.form == "hysteresis":
             if not (p.get("radius", 0) > 0 and math.isfinite(p["radius"])):
