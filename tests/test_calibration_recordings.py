@@ -442,9 +442,7 @@ def test_estimate_refuses_an_arbitrary_unit_map_naming_it(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "its input unit is 'arbitrary'" in err[0]
     # DFT counts stored as farads (what an older calibrate wrote) are refused on load
-    with pytest.raises(
-        ParameterError, match=r"input_unit = 'F', but the fitted input range \[150, 300\]"
-    ):
+    with pytest.raises(ParameterError, match=r"input_unit = 'F', but the input range \[150, 300\]"):
         fit_polynomial(c, d, 1)
     with pytest.raises(ParameterError, match="above 1 F"):
         fit_monotone(c, d, input_unit="F")

@@ -1,9 +1,14 @@
-"""Align and calibrate the seed paper's EMCO C80 recordings; print the table of
-docs/calibration.md and draw docs/figures/calibration_real.png.
+"""Calibrate every real recording as the files are (the EMCO C80 loads and the authors'
+other layouts), print the held-out tables of docs/calibration.md and draw
+docs/figures/calibration_real.png (held-out predictions against the truth) and
+docs/figures/calibration_rezero.png (a map of one load on another, before and after a
+re-zero).
 
-    python docs/scripts/calibrate_real_data.py [--data DIR] [--figure PATH] [--json DIR]
+    python docs/scripts/calibrate_real_data.py [--data DIR] [--figures DIR]
 
-DIR defaults to <repo>/../shared/data/emco-c80. Needs matplotlib for the figure.
+DIR defaults to <repo>/../shared/data (falls back to /work/shared/data). Needs matplotlib.
+The same numbers come from the command line, e.g.
+``selfsense calibrate capacitance_0g.csv laser_0g.csv --json -``.
 """
 
 from __future__ import annotations
@@ -12,85 +17,84 @@ import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
-from selfsense.align import align, pair, refine_lag, resample
-from selfsense.calibration import fit_polynomial, metrics, phase_lag, select_model
-from selfsense.io import emco_c80_loads, load_emco_c80
+from selfsense.align import AlignmentError, align, pair, refine_lag
+from selfsense.calibration import calibrate_recordings, rezero
+from selfsense.io.tables import read_table
 
 REPO = Path(__file__).resolve().parents[2]
 
 
-def drive_frequency(t: np.ndarray, y: np.ndarray, rate: float = 20.0) -> float:
-    """Fundamental of the drive, Hz: the largest FFT peak of the (uniformly resampled) truth."""
-    g, v = resample(t, y, rate)
-    v = np.nan_to_num(v - np.nanmean(v))
-    spec = np.abs(np.fft.rfft(v * np.hanning(v.size)))
-    f = np.fft.rfftfreq(v.size, 1 / rate)
-    spec[f < 0.01] = 0
-    return float(f[int(np.argmax(spec))])
+def recordings(data: Path) -> list[tuple[str, Path, Path, dict]]:
+    """(name, capacitance file, laser file, read options) of every pair found."""
+    out = []
+    emco = data / "emco-c80"
+    for load in ("0g", "137g", "137add20g", "137add50g", "137add100g"):
+        c, las = emco / f"capacitance_{load}.csv", emco / f"laser_{load}.csv"
+        if c.exists() and las.exists():
+            out.append((f"emco-c80 {load}", c, las, {}))
+    lay = data / "authors-layouts"
+    if (lay / "trek_dft_33g.csv").exists():
+        out.append(("trek 33g", lay / "trek_dft_33g.csv", lay / "trek_laser_33g.csv", {}))
+    if (lay / "trek_cap_test1.xlsx").exists():
+        out.append(
+            (
+                "keyence + xlsx",
+                lay / "trek_cap_test1.xlsx",
+                lay / "keyence_laser_test1.csv",
+                {"rate": 100.0},
+            )
+        )
+    return out
 
 
-def analyse(data: Path, load: str) -> dict:
-    cap, las = load_emco_c80(data, load)
-    al = refine_lag(cap, las, align(cap, las))
-    p = pair(cap, las, al)
-    naive = fit_polynomial(p.x, p.y, 2, robust=None, input_unit="arbitrary")
-    sel = select_model(p.x, p.y, input_unit="arbitrary")
-    best = sel.best
-    est = best(p.x)
-    m = metrics(p.y, est)
-    m2 = metrics(p.y, naive(p.x))
-    f = drive_frequency(p.t, p.y)
-    rate = 50.0
-    _, e_u = resample(p.t, est, rate)
-    _, y_u = resample(p.t, p.y, rate)
-    pl = phase_lag(e_u, y_u, 1 / rate, f=f)
-    return {
-        "load": load,
-        "cap": cap,
-        "las": las,
-        "al": al,
-        "pair": p,
-        "best": best,
-        "sel": sel,
-        "naive": naive,
-        "m": m,
-        "m2": m2,
-        "f": f,
-        "pl": pl,
-    }
+def analyse(name: str, cp: Path, lp: Path, opts: dict) -> dict:
+    cap, crep = read_table(cp, name="capacitance", unit="arbitrary")
+    las, lrep = read_table(lp, scale=1e-3, name="displacement", unit="m", **opts)
+    try:
+        run = calibrate_recordings(cap, las, input_unit="arbitrary")
+    except AlignmentError as e:
+        return {"name": name, "refused": str(e), "reads": (crep, lrep)}
+    return {"name": name, "run": run, "reads": (crep, lrep), "cap": cap, "las": las}
 
 
 def table(rows: list[dict]) -> str:
     head = (
-        "| load | lag by correlation (s) | refined lag (s) | method | r | peak ratio | onset agreement (s) | points used (dropped) | "
-        "2nd-order R² | 2nd-order RMSE (mm) | best form (CV) | R² | RMSE (mm) | NRMSE | % error | residual lag (ms / °) |"
+        "| recording | layouts read | lag (s) | alignment | form (why) | points (trimmed) | "
+        "R² in-sample | R² held-out | NRMSE held-out | verdict |"
     )
-    sep = "| " + " | ".join(["---"] * (head.count("|") - 1)) + " |"
-    out = [head, sep]
+    out = [head, "| " + " | ".join(["---"] * 10) + " |"]
     for r in rows:
-        al, m, m2, pl = r["al"], r["m"], r["m2"], r["pl"]
+        lay = " + ".join(rep.layout for rep in r["reads"])
+        if "run" not in r:
+            out.append(f"| {r['name']} | {lay} | – | refused: {r['refused']} | | | | | | refused |")
+            continue
+        s = r["run"].scores
+        why = "lowest" if s["why"].startswith("lowest") else "1-SE rule"
+        verdict = s["verdict"] + (f" ({'; '.join(s['reasons'])})" if s["reasons"] else "")
         out.append(
-            f"| {r['load']} | {al.correlation_lag:+.3f} | {al.lag:+.3f} | {al.method} | {al.correlation:.3f} | {al.peak_ratio:.3f} | "
-            f"{al.onset_agreement:.2f} | {m['n']} ({r['pair'].n_dropped}) | {m2['r2']:.4f} | {m2['rmse'] * 1e3:.4f} | "
-            f"{r['sel'].best_form} | {m['r2']:.4f} | {m['rmse'] * 1e3:.4f} | {m['nrmse']:.4f} | {m['percent_error']:.2f} | "
-            f"{pl.seconds * 1e3:+.0f} / {pl.degrees:+.2f} |"
+            f"| {r['name']} | {lay} | {s['lag_s']:+.3f} | {s['alignment_method']}, "
+            f"{s['alignment_confidence']} | {s['form_name']} ({why}) | {s['points']} ({s['trimmed']}) | "
+            f"{s['r2']:.4f} | {s['r2_heldout']:.4f} | {s['nrmse_heldout']:.4f} | {verdict} |"
         )
     return "\n".join(out)
 
 
-def cv_table(rows: list[dict]) -> str:
-    forms = [t["form"] for t in rows[0]["sel"].table]
+def forms_table(rows: list[dict]) -> str:
+    ok = [r for r in rows if "run" in r]
+    forms = [t["form"] for t in ok[0]["run"].scores["forms"]]
     out = [
-        "| load | " + " | ".join(f"{f}" for f in forms) + " |",
+        "| recording | " + " | ".join(forms) + " |",
         "| " + " | ".join(["---"] * (len(forms) + 1)) + " |",
     ]
-    for r in rows:
-        cells = []
-        for t in r["sel"].table:
-            s = f"{t['cv_rmse'] * 1e3:.4f} ({t['cv_rmse_all'] * 1e3:.4f})"
-            cells.append(f"**{s}**" if t["form"] == r["sel"].best_form else s)
-        out.append(f"| {r['load']} | " + " | ".join(cells) + " |")
+    for r in ok:
+        s = r["run"].scores
+        cells = [
+            f"**{t['r2_heldout']:.4f}**"
+            if t["form"] == s["form_name"]
+            else f"{t['r2_heldout']:.4f}"
+            for t in s["forms"]
+        ]
+        out.append(f"| {r['name']} | " + " | ".join(cells) + " |")
     return "\n".join(out)
 
 
@@ -100,81 +104,130 @@ def figure(rows: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    n = len(rows)
+    ok = [r for r in rows if "run" in r]
     fig, axes = plt.subplots(
-        n, 2, figsize=(13, 2.7 * n), gridspec_kw={"width_ratios": [1, 2.4]}, squeeze=False
+        len(ok),
+        2,
+        figsize=(13, 2.8 * len(ok)),
+        gridspec_kw={"width_ratios": [1, 2.4]},
+        squeeze=False,
     )
-    for ax, r in zip(axes, rows, strict=True):
-        p, best, m = r["pair"], r["best"], r["m"]
-        est = best(p.x) * 1e3
-        y = p.y * 1e3
-        sd = m["residual_std"] * 1e3
+    for ax, r in zip(axes, ok, strict=True):
+        run, s = r["run"], r["run"].scores
+        y, ho = run.y * 1e3, run.heldout * 1e3
+        est = run.calibration.predict(run.x) * 1e3
         a = ax[0]
-        a.plot(y, est, ".", ms=1.0, alpha=0.3, color="C0", rasterized=True)
-        lims = np.array([y.min(), y.max()])
-        a.plot(lims, lims, "k-", lw=0.8)
-        for k, ls in ((1, "--"), (2, ":")):
-            a.plot(lims, lims + k * sd, "r" + ls, lw=0.8)
-            a.plot(lims, lims - k * sd, "r" + ls, lw=0.8, label=f"±{k}σ" if k else None)
-        a.set_xlabel("laser displacement (mm)")
-        a.set_ylabel("estimate (mm)")
-        a.set_title(
-            f"{r['load']}: {r['sel'].best_form}, R² = {m['r2']:.4f}, RMSE = {m['rmse'] * 1e3:.3f} mm",
-            fontsize=9,
-        )
-        h = a.get_lines()
+        a.plot(y, ho, ".", ms=1.0, alpha=0.3, color="C1", rasterized=True, label="held-out")
+        lims = [float(y.min()), float(y.max())]
+        a.plot(lims, lims, "k-", lw=0.8, label="identity")
+        a.set_xlabel("laser (mm)")
+        a.set_ylabel("held-out estimate (mm)")
+        a.set_title(f"{r['name']}: {s['form_name']}, held-out R² {s['r2_heldout']:.4f}", fontsize=9)
         a.legend(
-            [h[0], h[1], h[2], h[4]],
-            ["samples", "y = x", "±1σ residual", "±2σ residual"],
             fontsize=7,
             loc="upper left",
+            bbox_to_anchor=(0.0, -0.22),
+            ncol=2,
             markerscale=6,
+            frameon=False,
         )
         b = ax[1]
-        b.plot(p.t, y, "k-", lw=0.8, label="laser (truth, shifted by the lag)")
-        b.plot(p.t, est, "C1-", lw=0.7, alpha=0.9, label="estimate from the board's DFT output")
+        b.plot(run.t, y, "k-", lw=0.8, label="laser (truth)")
+        b.plot(run.t, est, "C0-", lw=0.6, label="estimate (fitted on all)")
+        b.plot(run.t, ho, "C1-", lw=0.6, alpha=0.8, label="held-out prediction")
         b.set_xlabel("board time (s)")
         b.set_ylabel("displacement (mm)")
-        al = r["al"]
         b.set_title(
-            f"lag {al.lag:+.3f} s ({al.method}), r = {al.correlation:.3f}, points {m['n']}",
+            f"lag {s['lag_s']:+.3f} s ({s['alignment_method']}, confidence {s['alignment_confidence']}), "
+            f"verdict {s['verdict']}",
             fontsize=9,
         )
-        b.legend(fontsize=7, loc="upper right")
+        b.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def transfer(rows: list[dict], src: str, dst: str, path: Path) -> str:
+    """Apply the map of ``src`` to the recording ``dst``; re-zero one offset; figure."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    by = {r["name"]: r for r in rows if "run" in r}
+    if src not in by or dst not in by:
+        return ""
+    cal = by[src]["run"].calibration
+    cap, las = by[dst]["cap"], by[dst]["las"]
+    p = pair(cap, las, refine_lag(cap, las, align(cap, las)), apply_sign=True)
+    rz = rezero(cal, p.x, p.y)
+    y = p.y * 1e3
+    fig, ax = plt.subplots(1, 1, figsize=(7.5, 4))
+    ax.plot(
+        y,
+        cal.predict(p.x) * 1e3,
+        ".",
+        ms=1,
+        alpha=0.3,
+        color="C3",
+        label=f"before (R² {rz.before['r2']:.3f})",
+        rasterized=True,
+    )
+    ax.plot(
+        y,
+        rz.calibration.predict(p.x) * 1e3,
+        ".",
+        ms=1,
+        alpha=0.3,
+        color="C2",
+        label=f"re-zeroed (held-out R² {rz.after_heldout['r2']:.3f})",
+        rasterized=True,
+    )
+    lims = [float(y.min()), float(y.max())]
+    ax.plot(lims, lims, "k-", lw=0.8, label="identity")
+    ax.set_xlabel(f"laser, {dst} (mm)")
+    ax.set_ylabel(f"estimate by the {src} map (mm)")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0), markerscale=8, frameon=False)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
     fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return (
+        f"map of {src} on {dst}: R² {rz.before['r2']:.4f}, mean error {rz.before['offset'] * 1e3:+.3f} mm; "
+        f"re-zeroed (offset {rz.offset * 1e3:+.3f} mm): R² {rz.after['r2']:.4f}, "
+        f"held-out blocks {rz.after_heldout['r2']:.4f}"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", type=Path, default=REPO.parent / "shared" / "data" / "emco-c80")
+    ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    default = REPO.parent / "shared" / "data"
     ap.add_argument(
-        "--figure", type=Path, default=REPO / "docs" / "figures" / "calibration_real.png"
+        "--data", type=Path, default=default if default.is_dir() else Path("/work/shared/data")
     )
-    ap.add_argument(
-        "--json", type=Path, default=None, help="write each load's calibration JSON here"
-    )
+    ap.add_argument("--figures", type=Path, default=REPO / "docs" / "figures")
     args = ap.parse_args(argv)
-    if not args.data.is_dir():
+    found = recordings(args.data)
+    if not found:
         print(f"no recordings at {args.data}", file=sys.stderr)
         return 2
-    rows = [analyse(args.data, load) for load in emco_c80_loads(args.data)]
+    rows = [analyse(*f) for f in found]
     print(table(rows))
     print()
-    print(cv_table(rows))
+    print(forms_table(rows))
     print()
-    freqs = ", ".join(f"{r['load']} {r['f']:.4f} Hz" for r in rows)
-    rates = ", ".join(f"{r['load']} {r['al'].rate:.2f} Hz" for r in rows)
-    print(f"drive frequency (FFT peak of the laser): {freqs}")
-    print(f"rate of the common time base used by align: {rates}")
-    if args.json:
-        args.json.mkdir(parents=True, exist_ok=True)
-        for r in rows:
-            r["best"].input_name, r["best"].input_unit = "DFT output", "a.u."
-            r["best"].to_json(args.json / f"calibration_{r['load']}.json")
-    figure(rows, args.figure)
-    print(f"figure: {args.figure}")
+    for r in rows:
+        print("; ".join(rep.describe() for rep in r["reads"]))
+    figure(rows, args.figures / "calibration_real.png")
+    line = transfer(
+        rows, "emco-c80 137g", "emco-c80 137add20g", args.figures / "calibration_rezero.png"
+    )
+    if line:
+        print()
+        print(line)
+    print(f"figures: {args.figures}/calibration_real.png, calibration_rezero.png")
     return 0
 
 

@@ -25,7 +25,39 @@ FORMS = ("polynomial", "exponential", "monotone", "hysteresis")
 CAPACITANCE_UNITS = {"F": 1.0, "nF": 1e-9, "pF": 1e-12, "fF": 1e-15}
 _ARBITRARY = ("arbitrary", "a.u.", "au", "counts", "")
 
-__all__ = ["CAPACITANCE_UNITS", "FORMS", "Calibration", "play"]
+__all__ = ["CAPACITANCE_UNITS", "FORMS", "Calibration", "check_input_unit", "play"]
+
+
+def check_input_unit(x: npt.ArrayLike, unit: str) -> None:
+    """Refuse inputs that cannot be in ``unit``: a capacitance unit with values above 1 F.
+
+    Parameters
+    ----------
+    x : array_like
+        The inputs (or their range).
+    unit : str
+        Their stated unit.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``input_unit``, the range, and the fix (``input_unit='arbitrary'`` for a
+        board's DFT output).
+    """
+    if unit not in CAPACITANCE_UNITS:
+        return
+    v = np.asarray(x, dtype=float)
+    v = v[np.isfinite(v)]
+    if v.size and float(np.max(np.abs(v))) * CAPACITANCE_UNITS[unit] > 1.0:
+        from selfsense.errors import ParameterError
+
+        raise ParameterError(
+            f"input_unit = {unit!r}, but the input range [{float(v.min()):.6g}, {float(v.max()):.6g}] "
+            f"is above 1 F: not a capacitance in {unit} (a board's DFT output?); give "
+            "input_unit='arbitrary' (or 'pF')",
+            parameter="input_unit",
+            value=unit,
+        )
 
 
 def play(x: npt.ArrayLike, radius: float, z0: float | None = None) -> np.ndarray:
@@ -124,21 +156,8 @@ class Calibration:
             raise SelfsenseError(f"form must be one of {FORMS}, got {self.form!r}")
         p = dict(self.params)
         rng = self.metadata.get("input_range") if isinstance(self.metadata, dict) else None
-        if (
-            self.input_unit in CAPACITANCE_UNITS
-            and rng
-            and all(v is not None for v in rng)
-            and max(abs(float(v)) for v in rng) * CAPACITANCE_UNITS[self.input_unit] > 1.0
-        ):
-            from selfsense.errors import ParameterError
-
-            raise ParameterError(
-                f"input_unit = {self.input_unit!r}, but the fitted input range "
-                f"[{float(rng[0]):.6g}, {float(rng[1]):.6g}] is above 1 F: not a capacitance in "
-                f"{self.input_unit} (a board's DFT output?); give input_unit='arbitrary' (or 'pF')",
-                parameter="input_unit",
-                value=self.input_unit,
-            )
+        if rng and all(v is not None for v in rng):
+            check_input_unit(rng, self.input_unit)
         extra: dict[str, Any] = {}
         if self.form == "hysteresis":
             if not (p.get("radius", 0) > 0 and math.isfinite(p["radius"])):

@@ -237,7 +237,7 @@ def calibrate_recordings(
     max_lag, window : optional
         The lag search (see :func:`selfsense.align.align`).
     refine : bool, default True
-        Refine the lag by :func:`selfsense.align.refine_lag`.
+        Refine the lag by :func:`selfsense.align.refine_lag` (order 4).
     force : bool, default False
         Accept an ambiguous alignment (flagged, with a warning) instead of raising.
     trim : bool, default True
@@ -275,7 +275,9 @@ def calibrate_recordings(
     )
     warnings += list(al.warnings)
     if refine and not al.ambiguous:
-        al = refine_lag(capacitance, displacement, al)
+        # a 4th-order fit scores the lag (the curvature of the real relations needs more than
+        # the paper's 2nd order; the lag is one number fitted on all points)
+        al = refine_lag(capacitance, displacement, al, order=4)
     pr = pair(capacitance, displacement, al, apply_sign=True)
     keep = np.ones(pr.x.size, bool)
     if trim and pr.x.size > 20:

@@ -23,7 +23,7 @@ from selfsense.calibration.fitting import (
     fit_monotone,
     fit_polynomial,
 )
-from selfsense.calibration.model import Calibration
+from selfsense.calibration.model import Calibration, check_input_unit
 from selfsense.calibration.scores import metrics
 from selfsense.errors import ParameterError, SelfsenseError
 
@@ -160,6 +160,7 @@ def heldout_predictions(
     """
     xs = np.asarray(x, float).ravel()
     ys = np.asarray(y, float).ravel()
+    check_input_unit(xs, kwargs.get("input_unit", "F"))
     pred = np.full(xs.size, np.nan)
     errs = []
     for train, test in _folds(xs.size, folds, int(round(gap * xs.size))):
@@ -229,6 +230,7 @@ def select_model(
             value=score,
         )
     xs, ys, _ = _clean(x, y)
+    check_input_unit(xs, kwargs.get("input_unit", "F"))
     if not (isinstance(folds, (int, np.integer)) and folds >= 2) or xs.size < 4 * folds:
         raise ParameterError(
             f"folds = {folds} needs folds >= 2 and at least {4 * folds} finite rows (got {xs.size})",

@@ -285,7 +285,7 @@ def _evaluate(args, cap, dis, reads) -> int:
         on_ambiguous="flag" if args.force else "raise",
     )
     if not args.no_refine and not al.ambiguous:
-        al = refine_lag(cap, dis, al)
+        al = refine_lag(cap, dis, al, order=4)
     pr = pair(cap, dis, al, apply_sign=True)
     before = evaluate(cal, pr.x, pr.y)
     warnings = list(al.warnings)
