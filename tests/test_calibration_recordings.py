@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -318,19 +319,25 @@ def test_sentinels_left_in_do_not_pull_the_lag():
 
 
 def test_a_window_excluding_the_true_lag_is_refused_naming_both_lags():
-    cap, las = _streams()
+    cap, las = _streams()  # true lag +4 s, a 10 s period: a copy of the peak at -6 s
     with pytest.raises(AlignmentError) as ei:
-        align(cap, las, window=(-3.0, 3.0))
+        align(cap, las, window=(-9.0, -3.0))
     msg = str(ei.value)
-    assert "onset lag +4.0" in msg or "window" in msg, msg
-    al = align(cap, las, window=(-3.0, 3.0), on_ambiguous="flag")
-    assert al.ambiguous and al.confidence == "none" and al.warnings
+    assert "the correlation lag -5.98" in msg and "the onset lag +3.7" in msg, msg
+    al = ei.value.alignment
+    assert al is not None and al.window_excludes_peak
+    assert any("excludes the correlation peak at +3.99" in w for w in al.warnings), al.warnings
+    flagged = align(cap, las, window=(-9.0, -3.0), on_ambiguous="flag")
+    assert flagged.ambiguous and flagged.confidence == "none"
+    # the whole range: the onset and the correlation agree
+    ok = align(cap, las)
+    assert ok.lag == pytest.approx(4.0, abs=0.03) and ok.confidence in ("high", "medium")
 
 
 def test_cli_wrong_lag_window_exit_1_and_force_warns(tmp_path, capsys):
     cp, lp, _ = _pair_files(tmp_path)
     out = tmp_path / "c.json"
-    base = ["calibrate", str(cp), str(lp), "-o", str(out), "--plot", "", "--window=-3,3"]
+    base = ["calibrate", str(cp), str(lp), "-o", str(out), "--plot", "", "--window=-9,-3"]
     assert main(base) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("selfsense calibrate: refused:") and not out.exists()
@@ -349,8 +356,7 @@ def test_motionless_recording_is_refused_with_a_reason_and_forced_map_marked(tmp
     base = ["calibrate", str(cp), str(lp), "-o", str(out), "--plot", "", "--max-lag", "10"]
     rc = main(base)
     err = capsys.readouterr().err
-    # either the alignment or the verdict refuses: never a map with exit 0
-    assert rc == 1 and not out.exists() and "refused" in err
+    assert rc == 1 and not out.exists() and "refused: too little motion" in err
     rng = np.random.default_rng(0)
     t = np.arange(0, 60, 0.01)
     # a moving laser, but the capacitance sticks half-way through: held-out R² collapses
@@ -446,3 +452,39 @@ def test_estimate_refuses_an_arbitrary_unit_map_naming_it(tmp_path, capsys):
         fit_polynomial(c, d, 1)
     with pytest.raises(ParameterError, match="above 1 F"):
         fit_monotone(c, d, input_unit="F")
+
+
+# ---------------------------------------------------------------------------------------
+# the authors' files, when present (not in the repository)
+
+LAYOUTS = next(
+    (
+        d
+        for d in (
+            Path(__file__).resolve().parents[2] / "shared" / "data" / "authors-layouts",
+            Path("/work/shared/data/authors-layouts"),
+        )
+        if d.is_dir()
+    ),
+    None,
+)
+
+
+@pytest.mark.skipif(LAYOUTS is None, reason="the authors' layout files are not available")
+def test_authors_layouts_calibrate_as_the_files_are(tmp_path, capsys):
+    assert LAYOUTS is not None
+    out = tmp_path / "t.json"
+    trek = [str(LAYOUTS / "trek_dft_33g.csv"), str(LAYOUTS / "trek_laser_33g.csv")]
+    assert main(["calibrate", *trek, "-o", str(out), "--plot", "", "--json", "-"]) == 0
+    cap = capsys.readouterr()
+    res = _json(cap.out)
+    assert "layout time,value,volts" in cap.err and "1 terminator rows" in cap.err
+    assert res["r2_heldout"] >= 0.99 and 3.0 < res["lag_s"] < 3.4
+    key = [str(LAYOUTS / "trek_cap_test1.xlsx"), str(LAYOUTS / "keyence_laser_test1.csv")]
+    rc = main(["calibrate", *key, "-o", str(out), "--plot", "", "--json", "-"])
+    cap = capsys.readouterr()
+    assert "53 out-of-range codes" in cap.err and "100 Hz assumed" in cap.err
+    res = _json(cap.out)
+    assert -1.6 < res["lag_s"] < -0.9 and np.isfinite(res["r2_heldout"])
+    # one step up and down of a creeping actuator: refused on held-out R², with the reason
+    assert rc == 1 and "held-out R²" in cap.err

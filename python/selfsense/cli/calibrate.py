@@ -211,8 +211,22 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _calibrate(args, cap, dis, reads) -> int:
-    from selfsense.calibration import calibrate_recordings
+    from selfsense.calibration import calibrate_recordings, noise_ratio
 
+    # a motionless recording is refused before any alignment is attempted
+    _, _, r_mo = noise_ratio(dis.x)
+    _, _, r_in = noise_ratio(cap.x)
+    if not args.force and not (r_mo >= 10.0 and r_in >= 10.0):
+        what, which, ratio = (
+            ("too little motion", "displacement", r_mo)
+            if not r_mo >= 10.0
+            else ("too little capacitance change", "capacitance", r_in)
+        )
+        return _refused(
+            args,
+            f"{what}: the {which}'s range is {ratio:.3g} times its noise (< 10); "
+            "nothing to calibrate (--force tries anyway)",
+        )
     run_ = calibrate_recordings(
         cap,
         dis,
