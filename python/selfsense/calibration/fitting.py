@@ -363,7 +363,16 @@ def fit_monotone(
     _scaling(xs)
     if increasing is None:
         increasing = bool(np.corrcoef(xs, ys)[0, 1] >= 0) if np.ptp(ys) > 0 else True
-    kx = np.unique(np.quantile(xs, np.linspace(0.0, 1.0, knots)))
+    q = np.unique(np.quantile(xs, np.linspace(0.0, 1.0, knots)))
+    # knots closer than 0.5 % of the range to the previous one (clustered inputs, e.g. held
+    # levels) merge; the end knots stay at the extremes
+    lo_, hi_ = float(q[0]), float(q[-1])
+    keep_k = [lo_]
+    for v in q[1:-1]:
+        if v - keep_k[-1] >= 5e-3 * (hi_ - lo_) and hi_ - v >= 5e-3 * (hi_ - lo_):
+            keep_k.append(float(v))
+    keep_k.append(hi_)
+    kx = np.unique(np.asarray(keep_k))
     if kx.size < 2:
         raise SelfsenseError("x has fewer than 2 distinct quantiles: cannot fit a monotone curve")
     # hat-function basis of the piecewise-linear interpolant through the knots
@@ -377,16 +386,20 @@ def fit_monotone(
     # their neighbours
     nd = max(kx.size - 2, 0)
     pen = np.zeros((nd, kx.size))
-    for i in range(nd):
-        pen[i, i : i + 3] = [1.0, -2.0, 1.0]
+    hk = np.diff(kx) / (kx[-1] - kx[0])
+    for i in range(nd):  # change of slope at knot i + 1 (unequal spacing)
+        pen[i, i : i + 3] = [1.0 / hk[i], -(1.0 / hk[i] + 1.0 / hk[i + 1]), 1.0 / hk[i + 1]]
+    pen *= float(np.mean(hk)) if hk.size else 1.0
     sgn = 1.0 if increasing else -1.0
 
     ptp = pen.T @ pen
 
     def solve(w):
         # normal equations (kx.size unknowns): the basis has two non-zeros per row
-        lam = 1e-6 * float(np.sum(w))
         bw = basis * w[:, None]
+        # the penalty stays below the data of the least-weighted knot (a down-weighted
+        # cluster keeps its own value)
+        lam = 1e-6 * max(float(np.min(bw.sum(axis=0))), 1e-12 * float(np.sum(w)))
         ky = np.linalg.solve(bw.T @ basis + lam * ptp + 1e-12 * np.eye(kx.size), bw.T @ ys)
         kw = np.maximum(basis.T @ w, 1e-12)
         ky = sgn * _pava(sgn * ky, kw)
