@@ -53,10 +53,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--cap-unit",
-        default="arbitrary",
+        default=None,
         choices=["F", "nF", "pF", "fF", "arbitrary"],
-        help="unit of the capacitance column, carried by the map (default arbitrary: a board's "
-        "DFT output; estimate refuses such a map for its Ca in F)",
+        help="unit of the capacitance column, carried by the map (default: the unit of a "
+        "selfsense recording's column, else arbitrary, a board's DFT output; estimate refuses "
+        "an arbitrary-unit map for its Ca in F)",
     )
     for who, what in (("cap", "capacitance"), ("laser", "displacement")):
         p.add_argument(
@@ -82,7 +83,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="multiplies the displacement column to get metres (default 1e-3: mm)",
     )
     p.add_argument("--max-lag", type=float, help="bound of the lag search, s")
-    p.add_argument("--window", metavar="LO,HI", help="lag search window, s (t_cap = t_laser + lag)")
+    p.add_argument(
+        "--window",
+        metavar="LO,HI",
+        help="lag search window, s (t_cap = t_laser + lag); negative bounds as --window=-10,10",
+    )
     p.add_argument(
         "--no-refine", action="store_true", help="keep the correlation lag (no fit refinement)"
     )
@@ -136,6 +141,7 @@ def _read(path: str, scale: float, name: str, unit: str, columns, layout: str, r
 
         r = load(p)
         col = next(c for c in r.columns if c != "t")
+        unit = unit or r.units.get(col, "")
         rec = Recording.series(r["t"], np.asarray(r[col], float) * scale, name=name, unit=unit)
         return rec, f"{p.name}: selfsense recording, column {col}, {len(rec)} samples"
     if rate is None and (layout == "keyence" or columns is None and layout == "auto"):
@@ -164,7 +170,7 @@ def _inputs(args):
         args.capacitance,
         1.0,
         "capacitance",
-        args.cap_unit,
+        args.cap_unit or "",
         _columns(args.cap_columns, "--cap-columns"),
         args.cap_layout,
         args.cap_rate,
@@ -178,6 +184,11 @@ def _inputs(args):
         args.laser_layout,
         args.laser_rate,
     )
+    from selfsense.calibration import CAPACITANCE_UNITS
+
+    if args.cap_unit is None:
+        args.cap_unit = cap.unit if cap.unit in CAPACITANCE_UNITS else "arbitrary"
+        cap_txt += f"; capacitance unit {args.cap_unit} (--cap-unit to state it)"
     return cap, dis, [cap_txt, dis_txt]
 
 
