@@ -488,3 +488,19 @@ def test_authors_layouts_calibrate_as_the_files_are(tmp_path, capsys):
     assert -1.6 < res["lag_s"] < -0.9 and np.isfinite(res["r2_heldout"])
     # one step up and down of a creeping actuator: refused on held-out R², with the reason
     assert rc == 1 and "held-out R²" in cap.err
+
+
+def test_semicolon_tab_and_decimal_comma_tables_are_read(tmp_path):
+    t = np.arange(0, 2, 0.01)
+    v = np.round(np.cos(t), 4)
+    (tmp_path / "s.csv").write_text(
+        "Zeit;Weg\n"
+        + "".join(f"{a:.2f};{b:.4f}\n".replace(".", ",") for a, b in zip(t, v, strict=True))
+    )
+    rec, rep = read_table(tmp_path / "s.csv")
+    assert rep.layout == "time,value" and rep.header_rows == 1
+    np.testing.assert_allclose(rec.x, v)
+    (tmp_path / "t.txt").write_text("".join(f"{b}\t{a}\n" for a, b in zip(t, v, strict=True)))
+    rec, rep = read_table(tmp_path / "t.txt")
+    assert rep.layout == "value,time"
+    np.testing.assert_allclose(rec.t, t)

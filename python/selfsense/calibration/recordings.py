@@ -64,8 +64,9 @@ def check_unit(calibration: Calibration, ca_unit: str = "F") -> Calibration:
     if calibration.is_arbitrary_unit or ca_unit not in CAPACITANCE_UNITS:
         raise ParameterError(
             f"calibration: its input unit is {calibration.input_unit!r} and the capacitance is in "
-            f"{ca_unit!r}: a map fitted on a board's DFT output (arbitrary units) cannot take a "
-            "capacitance; refit it on Ca in F or pF",
+            f"{ca_unit!r}: no conversion exists between an arbitrary unit (a board's DFT output) "
+            "and a capacitance; refit the map on the input it will be given (F or pF), or state "
+            "the input's unit",
             parameter="calibration",
             value=calibration.input_unit,
         )

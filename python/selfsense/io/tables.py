@@ -247,11 +247,34 @@ class TableReport:
         return asdict(self)
 
 
-def _cells(path: str, delimiter: str) -> list[list[str]]:
+def _sniff(lines: list[str]) -> tuple[str | None, bool]:
+    """(delimiter, decimal comma) of a text table: the separator that splits the most of the
+    last lines into the same number (> 1) of cells; ``None`` for whitespace."""
+    tail = [ln for ln in lines[-50:] if ln.strip()]
+    best: tuple[int, str | None] = (0, ",")
+    for d in ("\t", ";", ",", None):
+        counts = [len(ln.split(d)) for ln in tail]
+        if counts and min(counts) > 1 and len(set(counts)) == 1:
+            score = sum(1 for c in counts if c > 1)
+            if score > best[0]:
+                best = (score, d)
+    d = best[1]
+    comma = d in ("\t", ";", None) and any(re.search(r"\d,\d", ln) for ln in tail)
+    return d, comma
+
+
+def _cells(path: str, delimiter: str | None) -> list[list[str]]:
     if path.lower().endswith((".xlsx", ".xlsm")):
         return _xlsx_cells(path)
     with open(path, encoding="utf-8", errors="replace") as fh:
-        return [line.rstrip("\r\n").split(delimiter) for line in fh]
+        lines = [line.rstrip("\r\n") for line in fh]
+    comma = False
+    if delimiter == "auto":
+        delimiter, comma = _sniff(lines)
+    rows = [ln.split(delimiter) for ln in lines]
+    if comma:  # decimal commas (a European locale's export)
+        rows = [[c.replace(",", ".") for c in r] for r in rows]
+    return rows
 
 
 def _xlsx_cells(path: str) -> list[list[str]]:
@@ -366,7 +389,7 @@ def read_table(
     scale: float = 1.0,
     name: str = "signal",
     unit: str = "",
-    delimiter: str = ",",
+    delimiter: str | None = "auto",
     sentinels: tuple[float, ...] = (),
 ) -> tuple[Recording, TableReport]:
     """Read one instrument's stream from a file as it is (CSV, or the first sheet of .xlsx).
@@ -387,8 +410,10 @@ def read_table(
         Multiplies the values (a unit conversion, e.g. ``1e-3`` for mm to m).
     name, unit : str
         What the values are, in the unit after scaling.
-    delimiter : str, default ","
-        Column separator of a text file.
+    delimiter : str or None, default "auto"
+        Column separator of a text file; ``"auto"`` picks among comma, semicolon, tab and
+        whitespace (``None``) the one that splits the last rows evenly, and reads decimal
+        commas when the separator is not a comma.
     sentinels : tuple of float
         Further out-of-range codes of the instrument, dropped like ``+-999.999``.
 
