@@ -8,7 +8,12 @@ and metadata: the set-up as ``board`` (the dict of :meth:`selfsense.Board.to_dic
 ``supply``, ``chain_vnet`` and ``chain_vm``. ``--board`` (a preset name or a board file)
 replaces the stored set-up; ``--fs``, ``--f``, ``--circuit`` and ``--supply`` change its
 parts. Live from a board (``--serial``) the set-up is ``--board`` (default: the seed
-board), so the codes are de-embedded through the same chains as a file of that board. The output recording has one row per window: ``t``
+board), so the codes are de-embedded through the same chains as a file of that board, and
+the authors' firmware's line text is read as well as our binary frames (``--format``,
+detected by default; see :mod:`selfsense.cli.live`); a live run ends when the board stops
+sending, after ``--max-seconds`` or on Ctrl-C, and prints its summary (and writes ``-o``)
+in every case; frames with another channel count than the board's are skipped and
+counted. The output recording has one row per window: ``t``
 (s, window centre), ``ca`` (F), ``rs`` (ohm), ``x`` (calibrated variable, when a
 calibration is given) and ``status`` (solver status code)."""
 
@@ -17,13 +22,14 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-import time
 from typing import Any
 
 import numpy as np
 
 from selfsense.board import as_json, default_window, describe
-from selfsense.cli._output import emit, table
+from selfsense.cli import _args
+from selfsense.cli._args import check_number
+from selfsense.cli._output import FIGURE_SUFFIXES, check_output, emit, save_figure, table
 
 HELP = "recording (or serial board) of ADC codes -> capacitance recording"
 
@@ -35,15 +41,30 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--serial", metavar="PORT", help="read frames live from a board on this serial port"
     )
     p.add_argument(
-        "--baud", type=int, default=2_000_000, help="serial line rate, bit/s (default 2e6)"
+        "--baud",
+        type=_args.count,
+        default=None,
+        help="serial line rate, bit/s (default 115200 for the firmware's text, 2e6 for "
+        "frames; a Teensy's USB serial ignores it)",
     )
     p.add_argument(
-        "--max-seconds", type=float, default=math.inf, help="stop a live run after this long, s"
+        "--max-seconds",
+        type=_args.positive_or_inf,
+        default=math.inf,
+        help="stop a live run after this long, s (default: until the board stops or Ctrl-C)",
     )
-    p.add_argument("--fs", type=float, help="sample rate, Hz (default: the recording's meta)")
-    p.add_argument("--f", type=float, help="sensing frequency, Hz (default: the recording's meta)")
-    p.add_argument("--window-length", type=int, help="window, samples (default: 10 sensing cycles)")
-    p.add_argument("--hop", type=int, help="samples between estimates (default: the window)")
+    p.add_argument(
+        "--fs", type=_args.positive, help="sample rate, Hz (default: the recording's meta)"
+    )
+    p.add_argument(
+        "--f", type=_args.positive, help="sensing frequency, Hz (default: the recording's meta)"
+    )
+    p.add_argument(
+        "--window-length", type=_args.count, help="window, samples (default: 10 sensing cycles)"
+    )
+    p.add_argument(
+        "--hop", type=_args.count, help="samples between estimates (default: the window)"
+    )
     p.add_argument("--window", default="hann", help="window function (default hann)")
     p.add_argument(
         "--method",
@@ -75,6 +96,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="calibration (selfsense.calibration JSON) to map Ca to displacement",
     )
     p.add_argument("--plot", help="write a figure of Ca (and x) against time to this PNG")
+    from selfsense.cli import live
+
+    live.add_arguments(p)
 
 
 def _parse_obj(spec: str, cls: Any) -> Any:
@@ -123,12 +147,15 @@ def resolve_board(args: argparse.Namespace, meta: dict) -> Any:
     stored = _stored_board(meta)
     b = resolve(args.board) if args.board else (stored or Board.seed())
     changes: dict[str, Any] = {}
-    fs = args.fs or (None if args.board else meta.get("fs"))
-    f = args.f or (None if args.board else meta.get("f"))
-    if fs:
-        changes["fs"] = float(fs)
-    if f:
-        changes["f"] = float(f)
+    # only "not given" takes the default: a given value is used (and was checked) as is
+    fs = args.fs if args.fs is not None else (None if args.board else meta.get("fs"))
+    f = args.f if args.f is not None else (None if args.board else meta.get("f"))
+    if fs is not None:
+        name = "--fs" if args.fs is not None else "the recording's meta 'fs'"
+        changes["fs"] = float(check_number(fs, name, minimum=0.0))
+    if f is not None:
+        name = "--f" if args.f is not None else "the recording's meta 'f'"
+        changes["f"] = float(check_number(f, name, minimum=0.0))
     if args.circuit:
         changes["circuit"] = _parse_obj(args.circuit, Circuit)
     if args.supply:
@@ -140,17 +167,30 @@ def _pipeline(args, board, volts: bool = False):
     from selfsense.pipeline import build_pipeline
 
     fs, f = board.fs, board.f
-    n = args.window_length or default_window(fs, f)
+    if args.window_length is not None:
+        n = args.window_length
+    else:
+        cycles = 10.0 * fs / f  # the default: ten sensing cycles
+        if cycles > 2**40:
+            raise ValueError(
+                f"fs = {fs:g} Hz over f = {f:g} Hz gives a ten-cycle window of {cycles:.3g} "
+                "samples: check --fs and --f, or give --window-length"
+            )
+        n = default_window(fs, f)
     cal = None
     if args.calibration:
         from selfsense.calibration import Calibration
 
-        with open(args.calibration) as fh:
-            cal = Calibration.from_json(fh.read())
-        # the pipeline's Ca is in F: convert a pF map, refuse an arbitrary-unit one
-        from selfsense.calibration import check_unit
+        with open(args.calibration, encoding="utf-8") as fh:
+            text = fh.read()
+        try:
+            cal = Calibration.from_json(text)
+            # the pipeline's Ca is in F: convert a pF map, refuse an arbitrary-unit one
+            from selfsense.calibration import check_unit
 
-        cal = check_unit(cal, "F")
+            cal = check_unit(cal, "F")
+        except (ValueError, KeyError, TypeError) as e:
+            raise type(e)(f"--calibration {args.calibration}: {e}") from None
     # volts at the network (columns vnet, vm) are not de-embedded; ADC codes are, through
     # the board's chains
     setup: dict[str, Any] = (
@@ -166,7 +206,7 @@ def _pipeline(args, board, volts: bool = False):
         window=args.window,
         **setup,
     )
-    return pipe, fs, n, (args.hop or n), cal is not None
+    return pipe, fs, n, (args.hop if args.hop is not None else n), cal is not None
 
 
 def _columns(block: dict, order: list[int] | None = None) -> np.ndarray:
@@ -180,34 +220,46 @@ def _columns(block: dict, order: list[int] | None = None) -> np.ndarray:
 
 
 def run(args: argparse.Namespace) -> int:
-    from selfsense.io import RecordingWriter, iter_chunks, load
+    from pathlib import Path
+
+    from selfsense.io import RecordingWriter, load
+    from selfsense.io.recording import _kind, _unsupported
     from selfsense.pipeline import records
 
     if (args.input is None) == (args.serial is None):
         raise ValueError("give an input recording or --serial PORT (one of them)")
+    check_output(args.output, "-o", (".npz", ".csv"))
+    check_output(args.plot, "--plot", FIGURE_SUFFIXES)
     if args.serial:
         return _live(args)
-    from pathlib import Path
 
     path = Path(args.input)
-    head = load(path) if path.suffix.lower() == ".csv" else None
-    meta = head.meta if head else _npz_meta(path)
-    first = head.columns if head else next(iter(iter_chunks(path)), {})
+    if _kind(path) not in (".npz", ".csv"):
+        raise _unsupported(path)
+    head = load(path) if _kind(path) == ".csv" else None
+    meta, total = (head.meta, 1) if head else _npz_head(path)
+    if head:
+        first = head.columns
+    else:
+        gen = _blocks(path)
+        first = next(gen, {})
+        gen.close()
     board = resolve_board(args, meta)
     pipe, fs, n, hop, calibrated = _pipeline(args, board, volts="codes" not in first)
     order = list(board.columns)
+    from rich.console import Console
     from rich.progress import track
 
-    blocks = [head.columns] if head else iter_chunks(path)
-    total = 1 if head else int(_npz_chunks(path))
+    blocks = [head.columns] if head else _blocks(path)
     out: dict[str, list[np.ndarray]] = {"t": [], "ca": [], "rs": [], "x": [], "status": []}
     k = 0
     for block in track(
         blocks,
         total=total,
         description="estimating",
-        disable=args.quiet or total < 4,
+        disable=args.quiet or total < 4 or not sys.stderr.isatty(),
         transient=True,
+        console=Console(stderr=True),
     ):
         r = records(pipe.process(_columns(block, order)))
         m = len(r["ca"])
@@ -219,17 +271,19 @@ def run(args: argparse.Namespace) -> int:
     cols = {c: np.concatenate(v) if v else np.zeros(0) for c, v in out.items()}
     if not calibrated:
         cols.pop("x")
-    units = {"t": "s", "ca": "F", "rs": "ohm", "x": "m", "status": "code", "x_out_of_range": ""}
     # calibration: windows whose Ca lies outside the fitted range (selfsense.calibration)
     if calibrated:
         from selfsense.calibration import Calibration, apply_to_estimates
 
-        out_warn = apply_to_estimates(Calibration.from_json(args.calibration), cols)
+        with open(args.calibration, encoding="utf-8") as fh:
+            out_warn = apply_to_estimates(Calibration.from_json(fh.read()), cols)
         if out_warn:
             print(f"warning: {out_warn}", file=sys.stderr)
     ok = cols["status"] == 0
+    if args.plot:  # before -o: a figure that fails leaves -o as it was
+        _plot(cols, args.plot)
     if args.output:
-        spec = {c: (v.dtype, v.shape[1:], units[c]) for c, v in cols.items()}
+        spec = {c: (v.dtype, v.shape[1:], _UNITS[c]) for c, v in cols.items()}
         with RecordingWriter(
             args.output,
             spec,
@@ -242,8 +296,6 @@ def run(args: argparse.Namespace) -> int:
             },
         ) as w:
             w.write(cols)
-    if args.plot:
-        _plot(cols, args.plot)
     ca = cols["ca"][ok]
     summary = {
         "windows": int(len(ok)),
@@ -272,93 +324,56 @@ def run(args: argparse.Namespace) -> int:
     return 0 if ok.any() else 1
 
 
+#: Units of the output columns.
+_UNITS = {"t": "s", "ca": "F", "rs": "ohm", "x": "m", "status": "code", "x_out_of_range": ""}
+
+
 def _plot(cols: dict, path: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = 2 if "x" in cols else 1
-    fig, axes = plt.subplots(rows, 1, figsize=(8, 2.6 * rows), sharex=True, squeeze=False)
-    axes[0, 0].plot(cols["t"], cols["ca"] * 1e12, lw=1)
-    axes[0, 0].set_ylabel("Ca (pF)")
-    if rows == 2:
-        axes[1, 0].plot(cols["t"], cols["x"] * 1e3, lw=1)
-        axes[1, 0].set_ylabel("x (mm)")
+    panels = [c for c in ("ca", "x") if c in cols]
+    fig, axes = plt.subplots(
+        len(panels), 1, figsize=(8, 2.6 * len(panels)), sharex=True, squeeze=False
+    )
+    for a, c in zip(axes[:, 0], panels, strict=True):
+        scale, label = (1e12, "Ca (pF)") if c == "ca" else (1e3, "x (mm)")
+        a.plot(cols["t"], cols[c] * scale, lw=1)
+        a.set_ylabel(label)
     axes[-1, 0].set_xlabel("time (s)")
     for a in axes[:, 0]:
         a.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
-def _npz_chunks(path) -> int:
-    import json
-    import zipfile
+def _npz_head(path) -> tuple[dict, int]:
+    """A recording's metadata and chunk count, checked (the rows are read later)."""
+    from pathlib import Path
 
-    with zipfile.ZipFile(path) as z:
-        return json.loads(z.read("meta.json"))["chunks"]
+    from selfsense.io.recording import _npz_meta, _open_zip
+
+    with _open_zip(Path(path)) as z:
+        m = _npz_meta(z, Path(path))
+    return dict(m["meta"]), int(m["chunks"])
 
 
-def _npz_meta(path) -> dict:
-    import json
-    import zipfile
+def _blocks(path):
+    from selfsense.io import iter_chunks
 
-    from selfsense.io import RecordingError
-
-    try:
-        with zipfile.ZipFile(path) as z:
-            return json.loads(z.read("meta.json"))["meta"]
-    except KeyError:
-        raise RecordingError(
-            f"{path}: truncated recording: no meta.json (was the writer closed?)"
-        ) from None
+    return iter_chunks(path)
 
 
 def _live(args) -> int:
-    from selfsense.io.board import FrameReader, open_port
-    from selfsense.pipeline import records
+    """Estimate live from a board (:mod:`selfsense.cli.live`)."""
+    from selfsense.cli import live
 
-    meta: dict = {}
-    board = resolve_board(args, meta)
-    pipe, fs, n, hop, _ = _pipeline(args, board)
-    order = list(board.columns)  # the board's (Vnet, Vm) columns
-    port = open_port(args.serial, args.baud)
-    reader = FrameReader()
-    t0 = time.monotonic()
-    windows = 0
-    gaps_seen = 0
-    try:
-        while time.monotonic() - t0 < args.max_seconds:
-            chunk = port.read(4096)
-            if not chunk:
-                break
-            for frame in reader.feed(chunk):
-                if len(reader.stats.gaps) > gaps_seen:
-                    gaps_seen = len(reader.stats.gaps)
-                    pipe.reset()  # the phase reference is tied to the sample index
-                    print(
-                        f"gap: {reader.stats.gaps[-1].samples} samples lost, detector restarted",
-                        file=sys.stderr,
-                    )
-                data = frame.data if order == [0, 1] else frame.data[:, order]
-                r = records(pipe.process(np.ascontiguousarray(data)))
-                for ca, st in zip(r["ca"], r["solve_status"], strict=True):
-                    windows += 1
-                    if not args.quiet:
-                        print(f"{windows}\t{ca:.17g}\t{int(st)}", flush=True)
-    finally:
-        port.close()
-    emit(
-        args,
-        "",
-        {
-            "windows": windows,
-            "frames": reader.stats.frames,
-            "crc_errors": reader.stats.crc_errors,
-            "frames_lost": reader.stats.frames_lost,
-            "board": describe(board),
-        },
-    )
-    return 0 if windows else 1
+    board = resolve_board(args, {})
+
+    def make_pipeline(b):
+        return _pipeline(args, b)
+
+    return live.run_live(args, board, make_pipeline)
