@@ -189,6 +189,10 @@ def _pipeline(args, board, volts: bool = False):
             text = fh.read()
         try:
             cal = Calibration.from_json(text)
+            # the pipeline's Ca is in F: convert a pF map, refuse an arbitrary-unit one
+            from selfsense.calibration import check_unit
+
+            cal = check_unit(cal, "F")
         except (ValueError, KeyError, TypeError) as e:
             raise type(e)(f"--calibration {args.calibration}: {e}") from None
     # volts at the network (columns vnet, vm) are not de-embedded; ADC codes are, through
@@ -271,6 +275,14 @@ def run(args: argparse.Namespace) -> int:
     cols = {c: np.concatenate(v) if v else np.zeros(0) for c, v in out.items()}
     if not calibrated:
         cols.pop("x")
+    # calibration: windows whose Ca lies outside the fitted range (selfsense.calibration)
+    if calibrated:
+        from selfsense.calibration import Calibration, apply_to_estimates
+
+        with open(args.calibration, encoding="utf-8") as fh:
+            out_warn = apply_to_estimates(Calibration.from_json(fh.read()), cols)
+        if out_warn:
+            print(f"warning: {out_warn}", file=sys.stderr)
     ok = cols["status"] == 0
     if args.plot:  # before -o: a figure that fails leaves -o as it was
         _plot(cols, args.plot)
@@ -296,6 +308,8 @@ def run(args: argparse.Namespace) -> int:
         "ca_std_pF": float(ca.std() * 1e12) if len(ca) else math.nan,
         "board": describe(board),
     }
+    if "x_out_of_range" in cols:
+        summary["x_out_of_range"] = int(np.count_nonzero(cols["x_out_of_range"]))
     emit(
         args,
         table(
@@ -315,7 +329,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 #: Units of the output columns.
-_UNITS = {"t": "s", "ca": "F", "rs": "ohm", "x": "m", "status": "code"}
+_UNITS = {"t": "s", "ca": "F", "rs": "ohm", "x": "m", "status": "code", "x_out_of_range": ""}
 
 
 def _plot(cols: dict, path: str) -> None:
