@@ -241,7 +241,7 @@ def test_calibrate_aligns_fits_and_writes_json_and_plot(tmp_path, capsys):
     assert '"lag"' in text
     import json
 
-    res = json.loads(text[text.index("{") :])
+    res = json.loads(text)  # with --json - stdout is the JSON alone
     assert abs(abs(res["lag"]) - 4.0) < 0.05 and res["r2"] > 0.99
     cal = Calibration.from_json(out.read_text())
     assert abs(float(cal(280.0)) - 0.003) < 2e-4  # full stroke: 3 mm in metres
@@ -259,7 +259,7 @@ def test_control_runs_a_reference_from_csv(tmp_path, capsys):
     out = capsys.readouterr().out
     import json
 
-    res = json.loads(out[out.index("{") :])
+    res = json.loads(out)  # with --json - stdout is the JSON alone
     assert res["rms_error_m"] < 0.0015  # includes the step transient
     assert res["board"]["preset"] == "seed" and res["plant"] == "circuit"
 

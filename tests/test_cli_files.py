@@ -546,7 +546,7 @@ def test_a_live_run_ending_on_a_three_channel_frame_prints_its_summary(tmp_path,
     rc, stdout, err = _live(stream, [*argv, "--json", "-"], capsys)
     assert rc == 0, err
     assert "frame 5: 3 channels, the board has 2: skipped" in err
-    summary = json.loads(stdout[stdout.index("{") :])
+    summary = json.loads(stdout)  # with --json - stdout is the JSON alone
     assert summary["windows"] == 5 and summary["frames"] == 6 and summary["frames_skipped"] == 1
     got = load(out)
     assert len(got) == 5 and got.units["ca"] == "F"

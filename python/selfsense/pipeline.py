@@ -128,7 +128,11 @@ def build_pipeline(
     if health is not None and not isinstance(health, Mapping):
         health = health.to_dict()  # a selfsense.health.HealthConfig
     if cal is not None and not isinstance(cal, CalibrationMap):
-        cal = cal.core  # a selfsense.calibration.Calibration
+        from selfsense.calibration import check_unit
+
+        # a selfsense.calibration.Calibration: its input unit must be (or convert to) the
+        # pipeline's farads
+        cal = check_unit(cal, "F").core
     # options left at None take the core's defaults (one place: the binding's signature)
     options: dict[str, Any] = {
         k: v

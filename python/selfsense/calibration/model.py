@@ -375,7 +375,8 @@ class Calibration:
         Parameters
         ----------
         path : str, optional
-            File to write (UTF-8, with a final newline).
+            File to write (UTF-8, with a final newline), atomically: an existing file is
+            replaced only by the complete new one.
         indent : int, default 2
             JSON indentation.
 
@@ -394,8 +395,9 @@ class Calibration:
             _finite_or_none(self.to_dict()), indent=indent, allow_nan=False, default=_json_default
         )
         if path is not None:
-            with open(path, "w", encoding="utf-8") as fh:
-                fh.write(text + "\n")
+            from selfsense._files import write_text
+
+            write_text(path, text + "\n")  # atomic: the complete map or the old file
         return text
 
     @classmethod

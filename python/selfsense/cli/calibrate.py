@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from selfsense.cli._output import emit, table
+from selfsense.cli._output import FIGURE_SUFFIXES, check_output, emit, save_figure, table
 
 HELP = "capacitance + displacement recordings (aligned automatically) -> calibration JSON, report, plot"
 EXIT_REFUSED = 1
@@ -212,6 +212,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.rezero and not args.evaluate:
         raise ValueError("--rezero needs --evaluate MAP (the map to re-zero)")
+    check_output(args.output, "-o", (".json",))  # before any work
+    check_output(getattr(args, "plot", None), "--plot", FIGURE_SUFFIXES)
     cap, dis, reads = _inputs(args)
     try:
         if args.evaluate:
@@ -401,7 +403,7 @@ def _plot(run_, path: str) -> None:
     b.grid(alpha=0.3)
     b.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, frameon=False, markerscale=4)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -431,5 +433,5 @@ def _plot_evaluate(pr, cal, rz, path: str) -> None:
     b.grid(alpha=0.3)
     b.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, frameon=False, markerscale=4)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)

@@ -320,6 +320,12 @@ class _Text:
         self.reader = reader
         self.unit = unit
         self.board = board
+        if cal is not None:
+            from selfsense.calibration import check_unit
+
+            # the map's input unit must be the stream's (F once converted, or the board's
+            # own arbitrary numbers)
+            cal = check_unit(cal, "arbitrary" if unit == "arbitrary" else "F")
         self.cal = cal
 
     @property
