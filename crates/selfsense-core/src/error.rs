@@ -52,6 +52,18 @@ pub enum CoreError {
         /// Flat index of the first input that overflowed.
         index: usize,
     },
+    /// A finite sample whose magnitude exceeds what the demodulators take
+    /// ([`crate::demod::MAX_SAMPLE`]): its products would overflow float64.
+    SampleTooLarge {
+        /// Parameter name of the input (e.g. `"x"`).
+        name: &'static str,
+        /// Flat index of the first offending element.
+        index: usize,
+        /// Its value.
+        value: f64,
+        /// The largest magnitude allowed.
+        limit: f64,
+    },
     /// A saved state (checkpoint) that cannot be restored: not a checkpoint, corrupted, a
     /// format version this build does not read, another kind of object's state, or the
     /// state of a differently configured object ([`crate::state`]).
@@ -72,6 +84,7 @@ impl CoreError {
             | CoreError::Shape { name, .. }
             | CoreError::NonPhysical { name, .. }
             | CoreError::Overflow { name, .. }
+            | CoreError::SampleTooLarge { name, .. }
             | CoreError::InvalidState { name, .. } => name,
         }
     }
@@ -145,6 +158,17 @@ impl fmt::Display for CoreError {
             CoreError::Overflow { name, index } => write!(
                 f,
                 "{name}: element {index} is finite but its result overflows float64 (beyond ±1.8e308: no finite answer)"
+            ),
+            CoreError::SampleTooLarge {
+                name,
+                index,
+                value,
+                limit,
+            } => write!(
+                f,
+                "{name}: element {index} is {}, beyond the largest magnitude the demodulator takes (|{name}| <= {}): scale the samples down",
+                Num(value),
+                Num(limit)
             ),
             CoreError::InvalidState { name, reason } => {
                 write!(f, "{name}: cannot restore this checkpoint: {reason}")

@@ -160,6 +160,18 @@ pub struct Pipeline {
     /// HV command applied by the user when there is no controller, V (NaN: unknown).
     drive: f64,
     dt: f64,
+    /// The loop state at the start of the current block, put back when it is rejected
+    /// (the detectors keep their own, [`PhaseDetector::save`]).
+    saved: Saved,
+}
+
+/// What [`Pipeline::process`] puts back when it rejects a block.
+#[derive(Debug, Clone, Copy)]
+struct Saved {
+    filter: Option<LowPass1>,
+    pid: Option<Pid>,
+    health: Option<HealthMonitor>,
+    last: WindowRecord,
 }
 
 impl Pipeline {
@@ -281,7 +293,36 @@ impl Pipeline {
             health: None,
             drive: f64::NAN,
             dt,
+            saved: Saved {
+                filter,
+                pid,
+                health: None,
+                last: WindowRecord::default(),
+            },
         })
+    }
+
+    /// Remember the state a rejected block must leave ([`Pipeline::rollback`]).
+    #[inline]
+    fn save(&mut self) {
+        self.dets.iter_mut().for_each(PhaseDetector::save);
+        self.saved.filter = self.filter;
+        self.saved.pid = self.pid;
+        if self.health.is_some() {
+            self.saved.health = self.health;
+        }
+        self.saved.last = self.last;
+    }
+
+    /// Put back what [`Pipeline::save`] remembered.
+    fn rollback(&mut self) {
+        self.dets.iter_mut().for_each(PhaseDetector::rollback);
+        self.filter = self.saved.filter;
+        self.pid = self.saved.pid;
+        if self.health.is_some() {
+            self.health = self.saved.health;
+        }
+        self.last = self.saved.last;
     }
 
     /// Switch the health monitor on (validated; history starts afresh) or off (`None`).
@@ -397,6 +438,13 @@ impl Pipeline {
 
     /// [`Pipeline::process`]; `observe`: the samples are real (not a gap's fill) and go to
     /// the health monitor's statistics.
+    ///
+    /// A rejected block leaves the pipeline where it was: the samples are checked first
+    /// (NaN, infinities, magnitudes beyond [`crate::demod::MAX_SAMPLE`]), the state is
+    /// remembered, and when a window still goes wrong (the caller changed the samples
+    /// while the call ran, or the sums overflowed) every detector, the filter, the
+    /// controller, the health monitor and [`Pipeline::last`] are put back before the
+    /// error returns. `records` may have been written in part.
     fn feed<S: Sample>(
         &mut self,
         x: &Frames<'_, S>,
@@ -411,12 +459,32 @@ impl Pipeline {
                 got: x.channels(),
             });
         }
-        if let Some(i) = x.first_non_finite() {
-            return Err(CoreError::NotFinite {
-                name: "x",
-                index: i,
-            });
+        if let Some(i) = x.first_beyond(crate::demod::MAX_SAMPLE) {
+            return Err(crate::demod::detector::bad_sample(x, i));
         }
+        self.save();
+        match self.feed_checked(x, records, observe) {
+            Ok(m) if self.dets.iter().all(PhaseDetector::accumulators_finite) => Ok(m),
+            r => {
+                self.rollback();
+                Err(match x.first_beyond(crate::demod::MAX_SAMPLE) {
+                    Some(i) => crate::demod::detector::bad_sample(x, i),
+                    None => r.err().unwrap_or(CoreError::Overflow {
+                        name: "x",
+                        index: 0,
+                    }),
+                })
+            }
+        }
+    }
+
+    /// The windows of a checked block ([`Pipeline::feed`]).
+    fn feed_checked<S: Sample>(
+        &mut self,
+        x: &Frames<'_, S>,
+        records: &mut [WindowRecord],
+        observe: bool,
+    ) -> Result<usize> {
         let det0 = &self.dets[0];
         let m = det0.outputs_for(x.len());
         let n_win = det0.config().window_len as u64;
@@ -438,7 +506,7 @@ impl Pipeline {
                 h.observe(&piece, seen);
             }
             for (det, p) in self.dets.iter_mut().zip(ph.iter_mut()) {
-                let got = det.process(&piece, p)?;
+                let got = det.feed(&piece, p)?;
                 debug_assert_eq!(got, 1);
             }
             done = end;
@@ -459,7 +527,7 @@ impl Pipeline {
                 h.observe(&rest, seen);
             }
             for det in self.dets.iter_mut() {
-                let got = det.process(&rest, &mut [])?;
+                let got = det.feed(&rest, &mut [])?;
                 debug_assert_eq!(got, 0);
             }
         }

@@ -1,6 +1,7 @@
 //! The set-up types of the core ([`Board`] and its parts) as Python classes: the Python
 //! types are the core's types, validated by the core, with getters only (frozen: change a
 //! field with `replace`). Array methods convert numpy input and call the core.
+use crate::demod::typed_arg;
 use crate::error::{self, IntoPyResult};
 use numpy::{Complex64, PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
@@ -1195,16 +1196,36 @@ impl PyBoard {
     #[pyo3(signature = (*, circuit = None, supply = None, clamp = None, vnet = None, vm = None, f = None, amplitude = None, fs = None, order = None))]
     #[allow(clippy::too_many_arguments)] // the Python signature: one keyword per field
     fn new(
-        circuit: Option<PyCircuit>,
-        supply: Option<PySupply>,
-        clamp: Option<PyClamp>,
-        vnet: Option<PyChain>,
-        vm: Option<PyChain>,
+        circuit: Option<&Bound<'_, PyAny>>,
+        supply: Option<&Bound<'_, PyAny>>,
+        clamp: Option<&Bound<'_, PyAny>>,
+        vnet: Option<&Bound<'_, PyAny>>,
+        vm: Option<&Bound<'_, PyAny>>,
         f: Option<&Bound<'_, PyAny>>,
         amplitude: Option<&Bound<'_, PyAny>>,
         fs: Option<&Bound<'_, PyAny>>,
         order: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let circuit = circuit
+            .filter(|v| !v.is_none())
+            .map(|v| typed_arg::<PyCircuit>(v, "circuit", "a selfsense.Circuit"))
+            .transpose()?;
+        let supply = supply
+            .filter(|v| !v.is_none())
+            .map(|v| typed_arg::<PySupply>(v, "supply", "a selfsense.Supply"))
+            .transpose()?;
+        let clamp = clamp
+            .filter(|v| !v.is_none())
+            .map(|v| typed_arg::<PyClamp>(v, "clamp", "a selfsense.Clamp"))
+            .transpose()?;
+        let vnet = vnet
+            .filter(|v| !v.is_none())
+            .map(|v| typed_arg::<PyChain>(v, "vnet", "a selfsense.Chain"))
+            .transpose()?;
+        let vm = vm
+            .filter(|v| !v.is_none())
+            .map(|v| typed_arg::<PyChain>(v, "vm", "a selfsense.Chain"))
+            .transpose()?;
         let s = Board::SEED;
         let b = Board {
             circuit: circuit.map_or(s.circuit, |c| c.0),

@@ -1,7 +1,7 @@
 //! `PhaseDetector`: the streaming single-bin DFT demodulator.
 use crate::arrays::{detached_above, with_frames, FramesSink, RELEASE_GIL_ABOVE};
 use crate::error::IntoPyResult;
-use crate::error::{param_err, shape_err, type_err};
+use crate::error::{alloc_err, param_err, shape_err, type_err};
 use crate::shared::{resumable_pymethods, NewArgs, Shared};
 use numpy::{Complex64, PyArray1, PyArray2};
 use pyo3::prelude::*;
@@ -56,7 +56,7 @@ pub struct PyPhaseDetector {
     weights: Option<Vec<f64>>,
 }
 
-fn int_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<usize> {
+pub(crate) fn int_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<usize> {
     if obj.is_instance_of::<pyo3::types::PyBool>() || obj.is_instance_of::<pyo3::types::PyFloat>() {
         return Err(type_err(
             name,
@@ -82,6 +82,26 @@ fn int_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<usize> {
         param_err(
             name,
             format!("{name} = {v} is out of range: must be a non-negative integer"),
+        )
+    })
+}
+
+/// `obj` as the binding class `T`, or a `ParameterTypeError` naming `name`, what it
+/// expects (`what`, e.g. `"a selfsense.Circuit"`) and the type it got.
+pub(crate) fn typed_arg<'py, T>(obj: &Bound<'py, PyAny>, name: &str, what: &str) -> PyResult<T>
+where
+    T: for<'a> pyo3::FromPyObject<'a, 'py>,
+{
+    obj.extract::<T>().map_err(|_| {
+        type_err(
+            name,
+            format!(
+                "{name}: expected {what}, got {}",
+                obj.get_type()
+                    .name()
+                    .map(|n| n.to_string())
+                    .unwrap_or_default()
+            ),
         )
     })
 }
@@ -450,7 +470,7 @@ impl<'py> FramesSink for Feed<'_, 'py> {
             let mut guard = self.det.lock(self.py);
             let det = &mut *guard;
             let c = det.config().channels;
-            let mut buf = vec![Complex64::new(0.0, 0.0); det.outputs_for(frames.len()) * c];
+            let mut buf = phasor_buffer(det.outputs_for(frames.len()), c)?;
             let n = frames.len() * c;
             detached_above(self.py, n, RELEASE_GIL_ABOVE, || {
                 det.process(frames, &mut buf)
@@ -463,6 +483,26 @@ impl<'py> FramesSink for Feed<'_, 'py> {
             .map_err(|e| shape_err("x", e.to_string()))?;
         Ok(PyArray2::from_owned_array(self.py, arr))
     }
+}
+
+/// A zeroed buffer for the phasors of `m` windows of `c` channels; an `AllocationError`
+/// naming `x` and the size in bytes when it cannot be allocated (instead of aborting).
+fn phasor_buffer(m: usize, c: usize) -> PyResult<Vec<Complex64>> {
+    let too_big = || {
+        let bytes = m as u128 * c as u128 * std::mem::size_of::<Complex64>() as u128;
+        alloc_err(
+            "x",
+            format!(
+                "x: the phasors of {m} windows of {c} channels need {bytes} bytes, which cannot \
+                 be allocated; process the stream in blocks"
+            ),
+        )
+    };
+    let len = m.checked_mul(c).ok_or_else(too_big)?;
+    let mut buf = Vec::new();
+    buf.try_reserve_exact(len).map_err(|_| too_big())?;
+    buf.resize(len, Complex64::new(0.0, 0.0));
+    Ok(buf)
 }
 
 /// A window as the constructors take it: a name, or `("kaiser", beta)`.

@@ -76,6 +76,9 @@ fn convert(e: CoreError, prefix: &str) -> PyErr {
         CoreError::Shape { .. } => build::<ShapeError>(msg, p, None, None),
         CoreError::NonPhysical { .. } => build::<NonPhysicalError>(msg, p, None, None),
         CoreError::Overflow { index, .. } => build::<OverflowRangeError>(msg, p, None, Some(index)),
+        CoreError::SampleTooLarge { index, value, .. } => {
+            build::<OverflowRangeError>(msg, p, Some(value), Some(index))
+        }
         CoreError::InvalidState { .. } => build::<StateError>(msg, p, None, None),
     }
 }
@@ -92,7 +95,9 @@ pub fn to_py(e: CoreError) -> PyErr {
 /// `"Pid.restore"`) with parameter `"state"`, whatever the core found wrong in it.
 pub fn refused(what: &str, e: CoreError) -> PyErr {
     let index = match e {
-        CoreError::NotFinite { index, .. } | CoreError::Overflow { index, .. } => Some(index),
+        CoreError::NotFinite { index, .. }
+        | CoreError::Overflow { index, .. }
+        | CoreError::SampleTooLarge { index, .. } => Some(index),
         _ => None,
     };
     build::<StateError>(format!("{what}: {e}"), Some("state"), None, index)

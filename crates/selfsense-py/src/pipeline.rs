@@ -3,7 +3,7 @@ use crate::arrays::{detached_above, with_frames, FramesSink, RELEASE_GIL_ABOVE};
 use crate::board::{PyChain, PyCircuit, PySupply};
 use crate::calibrate::PyCalibrationMap;
 use crate::control::{parse_aw, pid_kwargs};
-use crate::demod::{parse_algorithm, window_kind, window_obj};
+use crate::demod::{int_arg, parse_algorithm, typed_arg, window_kind, window_obj};
 use crate::error::refused;
 use crate::error::IntoPyResult;
 use crate::error::{param_err, shape_err, type_err};
@@ -360,14 +360,14 @@ resumable_pymethods! {
         fn new(
             f: f64,
             fs: f64,
-            window_length: usize,
-            hop: Option<usize>,
-            circuit: PyCircuit,
-            supply: PySupply,
+            window_length: &Bound<'_, PyAny>,
+            hop: Option<&Bound<'_, PyAny>>,
+            circuit: &Bound<'_, PyAny>,
+            supply: &Bound<'_, PyAny>,
             method: &str,
             estimate: &str,
-            chain_vnet: Option<PyChain>,
-            chain_vm: Option<PyChain>,
+            chain_vnet: Option<&Bound<'_, PyAny>>,
+            chain_vm: Option<&Bound<'_, PyAny>>,
             calibration: Option<PyRef<'_, PyCalibrationMap>>,
             filter_cutoff: Option<f64>,
             pid: Option<PidArg>,
@@ -376,7 +376,13 @@ resumable_pymethods! {
             extra_tones: Vec<f64>,
             health: Option<HealthArg>,
         ) -> PyResult<Self> {
-            let hop = hop.unwrap_or(window_length);
+            let window_length = int_arg(window_length, "window_length")?;
+            let hop = match hop {
+                Some(h) if !h.is_none() => int_arg(h, "hop")?,
+                _ => window_length,
+            };
+            let circuit = typed_arg::<PyCircuit>(circuit, "circuit", "a selfsense.Circuit")?;
+            let supply = typed_arg::<PySupply>(supply, "supply", "a selfsense.Supply")?;
             let window = match window {
                 None => WindowKind::Rectangular,
                 Some(w) => window_kind(w)?
@@ -392,7 +398,12 @@ resumable_pymethods! {
                 window,
             };
             let (circuit, supply) = (circuit.0, supply.0);
-            let (chain_vnet, chain_vm) = (chain_vnet.map(|c| c.0), chain_vm.map(|c| c.0));
+            let chain = |c: Option<&Bound<'_, PyAny>>, name: &str| {
+                c.filter(|c| !c.is_none())
+                    .map(|c| typed_arg::<PyChain>(c, name, "a selfsense.Chain").map(|c| c.0))
+                    .transpose()
+            };
+            let (chain_vnet, chain_vm) = (chain(chain_vnet, "chain_vnet")?, chain(chain_vm, "chain_vm")?);
             let pid = pid.map(|p| p.config(hop as f64 / fs));
             let calibration = calibration.map(|c| c.inner);
             let args = PipelineArgs {
@@ -452,7 +463,12 @@ resumable_pymethods! {
         /// ------
         /// AllocationError (a MemoryError)
         ///     The records of the windows ``n`` completes cannot be stored.
-        fn gap<'py>(&self, py: Python<'py>, n: u64) -> PyResult<Bound<'py, PyArray1<Row>>> {
+        fn gap<'py>(
+            &self,
+            py: Python<'py>,
+            n: &Bound<'py, PyAny>,
+        ) -> PyResult<Bound<'py, PyArray1<Row>>> {
+            let n = int_arg(n, "n")? as u64;
             let recs = {
                 let mut guard = self.inner.lock(py);
                 let pipe = &mut *guard;
@@ -641,12 +657,17 @@ impl<'py> FramesSink for Feed<'_, 'py> {
 /// pipelines : sequence of Pipeline
 ///     The actuators' pipelines (copied: the batch owns its state).
 /// threads : int, optional
-///     Worker threads (default: the number of cores; ``RAYON_NUM_THREADS`` is not read).
+///     Worker threads, 1 to 256 (default: the number of cores; ``RAYON_NUM_THREADS`` is
+///     not read). More than 256 raise ``ParameterError`` naming ``threads``.
 ///
 /// Notes
 /// -----
 /// Shareable between threads like :class:`Pipeline` (an internal lock serialises calls).
 /// :meth:`checkpoint` gives one pipeline checkpoint per actuator; pickling keeps the state.
+/// Most worker threads a [`PyPipelineBatch`] starts (a documented bound, so that a typo
+/// cannot spawn OS threads without limit).
+const MAX_THREADS: usize = 256;
+
 #[pyclass(name = "PipelineBatch", module = "selfsense._core", frozen)]
 pub struct PyPipelineBatch {
     pipes: Shared<Vec<Pipeline>>,
@@ -661,18 +682,22 @@ impl PyPipelineBatch {
     fn new(
         py: Python<'_>,
         pipelines: Vec<PyRef<'_, PyPipeline>>,
-        threads: Option<usize>,
+        threads: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let threads = match threads {
+            Some(t) if !t.is_none() => Some(int_arg(t, "threads")?),
+            _ => None,
+        };
         if pipelines.is_empty() {
             return Err(param_err(
                 "pipelines",
                 "pipelines: a batch needs at least one pipeline",
             ));
         }
-        if threads == Some(0) {
+        if let Some(t) = threads.filter(|t| !(1..=MAX_THREADS).contains(t)) {
             return Err(param_err(
                 "threads",
-                "threads = 0 is out of range: requires threads >= 1",
+                format!("threads = {t} is out of range: requires 1 <= threads <= {MAX_THREADS}"),
             ));
         }
         let n = threads.unwrap_or_else(|| {

@@ -156,7 +156,7 @@ pub fn buffer(parameter: &str, m: usize) -> PyResult<Vec<WindowRecord>> {
         return Err(alloc_err(
             parameter,
             format!(
-                "{parameter}: the records of {m} windows need {bytes} bytes, which cannot be allocated"
+                "{parameter}: the records of {m} windows need {bytes} bytes, which cannot be allocated; process the stream in blocks"
             ),
         ));
     }
@@ -176,7 +176,7 @@ pub fn to_array<'py>(
         alloc_err(
             parameter,
             format!(
-                "{parameter}: the records of {} windows need {} bytes, which cannot be allocated",
+                "{parameter}: the records of {} windows need {} bytes, which cannot be allocated; process the stream in blocks",
                 recs.len(),
                 recs.len() as u128 * size_of::<Row>() as u128
             ),

@@ -4,6 +4,7 @@
 //! contiguous complex128 arrays (length 1 or n) here; this module borrows them, releases
 //! the GIL for large inputs, calls the core and converts its errors.
 use crate::board::{PyCircuit, PySupply};
+use crate::demod::typed_arg;
 use crate::error::IntoPyResult;
 use crate::error::{param_err, shape_err};
 use numpy::{Complex64, PyArray1, PyArrayMethods, PyReadonlyArray1};
@@ -55,11 +56,13 @@ type Eight<'py> = [Bound<'py, PyArray1<Complex64>>; 8];
 fn forward<'py>(
     py: Python<'py>,
     ca: PyReadonlyArray1<'py, f64>,
-    circuit: PyCircuit,
-    supply: PySupply,
+    circuit: &Bound<'_, PyAny>,
+    supply: &Bound<'_, PyAny>,
     f: f64,
     vnet: (f64, f64),
 ) -> PyResult<Eight<'py>> {
+    let circuit = typed_arg::<PyCircuit>(circuit, "circuit", "a selfsense.Circuit")?;
+    let supply = typed_arg::<PySupply>(supply, "supply", "a selfsense.Supply")?;
     let vnet = Complex64::new(vnet.0, vnet.1);
     let net = Network::new(&circuit.0, &supply.0, f, vnet).py()?;
     let ca = slice("ca", &ca)?;
@@ -99,12 +102,14 @@ fn forward<'py>(
 fn solve_scalar(
     vnet: (f64, f64),
     vm: (f64, f64),
-    circuit: PyCircuit,
-    supply: PySupply,
+    circuit: &Bound<'_, PyAny>,
+    supply: &Bound<'_, PyAny>,
     f: f64,
     method: &str,
     estimate: &str,
 ) -> PyResult<(f64, f64, f64, f64)> {
+    let circuit = typed_arg::<PyCircuit>(circuit, "circuit", "a selfsense.Circuit")?;
+    let supply = typed_arg::<PySupply>(supply, "supply", "a selfsense.Supply")?;
     let solver = solver(&circuit.0, &supply.0, f, method, estimate)?;
     let s = solver
         .solve_scalar(Complex64::new(vnet.0, vnet.1), Complex64::new(vm.0, vm.1))
@@ -137,13 +142,15 @@ fn solve_array<'py>(
     py: Python<'py>,
     vnet: PyReadonlyArray1<'py, Complex64>,
     vm: PyReadonlyArray1<'py, Complex64>,
-    circuit: PyCircuit,
-    supply: PySupply,
+    circuit: &Bound<'_, PyAny>,
+    supply: &Bound<'_, PyAny>,
     f: f64,
     method: &str,
     estimate: &str,
     full: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
+    let circuit = typed_arg::<PyCircuit>(circuit, "circuit", "a selfsense.Circuit")?;
+    let supply = typed_arg::<PySupply>(supply, "supply", "a selfsense.Supply")?;
     let solver = solver(&circuit.0, &supply.0, f, method, estimate)?;
     let (a, b) = (slice("vnet", &vnet)?, slice("vm", &vm)?);
     let n = if a.len() == 1 { b.len() } else { a.len() };

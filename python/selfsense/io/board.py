@@ -22,6 +22,7 @@ lost), so a caller can restart its detector at the right absolute sample index.
 from __future__ import annotations
 
 import binascii
+import functools
 import struct
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -164,18 +165,85 @@ class ReaderStats:
         return sum(g.frames for g in self.gaps)
 
 
+#: Bytes between two of the reader's prefix-CRC checkpoints.
+_CHECKPOINT = 256
+#: CRC-16/CCITT-FALSE's generator polynomial with its x**16 term.
+_POLY = 0x11021
+#: The CRC routine (a module name, so that a test can count the bytes it hashes).
+_crc_hqx = binascii.crc_hqx
+
+
+def _mulmod(a: int, b: int) -> int:
+    """``a(x) * b(x) mod G(x)`` over GF(2), ``a`` and ``b`` reduced (16 bits)."""
+    p = 0
+    while b:
+        if b & 1:
+            p ^= a
+        a <<= 1
+        if a & 0x10000:
+            a ^= _POLY
+        b >>= 1
+    return p
+
+
+@functools.lru_cache(maxsize=4096)
+def _xpow(nbytes: int) -> int:
+    """``x**(8 * nbytes) mod G(x)``: what a CRC register is multiplied by over ``nbytes``."""
+    result, base, n = 1, 0x100, nbytes  # x**8
+    while n:
+        if n & 1:
+            result = _mulmod(result, base)
+        base = _mulmod(base, base)
+        n >>= 1
+    return result
+
+
 class FrameReader:
     """Incremental, resynchronising decoder of the board's frame stream.
 
     Feed it bytes as they arrive (any split); it returns the complete, CRC-checked frames
     and keeps what is left for the next call. ``stats`` counts CRC and header errors,
     skipped bytes and gaps in the sequence numbers.
+
+    The work is linear in the bytes fed, whatever they hold: the buffer is consumed by
+    an offset (never re-sliced per byte), and a candidate frame's CRC comes from prefix
+    CRCs kept every 256 bytes (the CRC is linear, so the CRC of any byte range is the
+    prefix CRC at its end combined with the one at its start), so a stream of
+    valid-looking headers with bad CRCs costs a bounded amount per candidate instead of a
+    pass over the frame each.
     """
 
     def __init__(self) -> None:
         self._buf = bytearray()
+        self._pos = 0  # first byte of _buf not consumed yet
+        # _ck[j]: the zero-initialised CRC register after _buf[: j * _CHECKPOINT]
+        self._ck: list[int] = [0]
         self._last_seq: int | None = None
         self.stats = ReaderStats()
+
+    def _checkpoint(self) -> None:
+        buf, ck, step = self._buf, self._ck, _CHECKPOINT
+        j = len(ck)
+        while j * step <= len(buf):
+            ck.append(_crc_hqx(buf[(j - 1) * step : j * step], ck[j - 1]))
+            j += 1
+
+    def _prefix(self, k: int) -> int:
+        j = k // _CHECKPOINT
+        return _crc_hqx(self._buf[j * _CHECKPOINT : k], self._ck[j])
+
+    def _crc(self, a: int, b: int) -> int:
+        """CRC-16/CCITT-FALSE of ``_buf[a:b]`` from the prefix CRCs (bounded work)."""
+        return self._prefix(b) ^ _mulmod(self._prefix(a) ^ 0xFFFF, _xpow(b - a))
+
+    def _compact(self) -> None:
+        # drop the consumed bytes once they outnumber the rest: the checkpoints are then
+        # rebuilt over what is left, so the copying stays linear in the bytes fed
+        if self._pos and self._pos >= len(self._buf) - self._pos:
+            del self._buf[: self._pos]
+            self._pos = 0
+            self._ck = [0]
+            self._checkpoint()
 
     def feed(self, chunk: bytes) -> list[Frame]:
         """Add received bytes; return the frames completed by them.
@@ -190,56 +258,60 @@ class FrameReader:
         list of Frame
             Decoded frames in arrival order.
         """
-        self._buf += chunk
-        out: list[Frame] = []
+        if not isinstance(chunk, (bytes, bytearray, memoryview)):
+            raise ParameterTypeError(
+                f"chunk: expected bytes, got {type(chunk).__name__}", parameter="chunk"
+            )
         buf = self._buf
+        buf += chunk
+        self._checkpoint()
+        out: list[Frame] = []
+        pos, stats = self._pos, self.stats
         while True:
-            i = buf.find(SYNC)
+            i = buf.find(SYNC, pos)
             if i < 0:
                 # keep a trailing 0xA5: it may be the first half of a sync word
-                keep = 1 if buf[-1:] == SYNC[:1] else 0
-                self.stats.bytes_skipped += len(buf) - keep
-                del buf[: len(buf) - keep]
+                end = len(buf)
+                keep = 1 if end > pos and buf[end - 1] == SYNC[0] else 0
+                stats.bytes_skipped += end - keep - pos
+                pos = end - keep
                 break
-            if i:
-                self.stats.bytes_skipped += i
-                del buf[:i]
-            if len(buf) < HEADER_SIZE:
+            stats.bytes_skipped += i - pos
+            pos = i
+            if len(buf) - pos < HEADER_SIZE:
                 break
-            _, ver, kind, ch, _res, seq, count = _HEADER.unpack_from(buf)
+            _, ver, kind, ch, _res, seq, count = _HEADER.unpack_from(buf, pos)
             if (
                 ver != VERSION
                 or kind not in KINDS
                 or not 1 <= ch <= MAX_CHANNELS
                 or not 1 <= count <= MAX_COUNT
             ):
-                self.stats.header_errors += 1
-                self.stats.bytes_skipped += 1
-                del buf[:1]
+                stats.header_errors += 1
+                stats.bytes_skipped += 1
+                pos += 1
                 continue
             size = HEADER_SIZE + count * ch * KINDS[kind].itemsize + CRC_SIZE
-            if len(buf) < size:
+            if len(buf) - pos < size:
                 break
-            body = bytes(buf[2 : size - CRC_SIZE])
-            (crc,) = struct.unpack_from("<H", buf, size - CRC_SIZE)
-            if crc != crc16(body):
-                self.stats.crc_errors += 1
-                self.stats.bytes_skipped += 1
-                del buf[:1]
+            (crc,) = struct.unpack_from("<H", buf, pos + size - CRC_SIZE)
+            if crc != self._crc(pos + 2, pos + size - CRC_SIZE):
+                stats.crc_errors += 1
+                stats.bytes_skipped += 1
+                pos += 1
                 continue
-            data = (
-                np.frombuffer(body, dtype=KINDS[kind], offset=HEADER_SIZE - 2)
-                .reshape(count, ch)
-                .copy()
-            )
-            del buf[:size]
+            payload = bytes(buf[pos + HEADER_SIZE : pos + size - CRC_SIZE])
+            data = np.frombuffer(payload, dtype=KINDS[kind]).reshape(count, ch).copy()
+            pos += size
             if self._last_seq is not None:
                 lost = (seq - self._last_seq - 1) & 0xFFFFFFFF
                 if lost:
-                    self.stats.gaps.append(Gap(self._last_seq, lost, lost * count))
+                    stats.gaps.append(Gap(self._last_seq, lost, lost * count))
             self._last_seq = seq
-            self.stats.frames += 1
+            stats.frames += 1
             out.append(Frame(seq, kind, data))
+        self._pos = pos
+        self._compact()
         return out
 
     def read(self, stream, size: int = 4096) -> Iterator[Frame]:

@@ -144,6 +144,32 @@ pub struct PhaseDetector {
     total: u64,
     /// Index of the next window to be emitted.
     next: u64,
+    /// The accumulators and the stream position at the start of the current call
+    /// ([`PhaseDetector::save`]), put back when the call is rejected.
+    backup: Vec<[f64; 2]>,
+    saved: (u64, u64),
+}
+
+/// Largest sample magnitude the detectors take, `|x| <= 1e300`: a window of up to 2^24
+/// samples with weights of at most 1 then sums to at most 1.7e307, inside float64.
+/// Larger finite samples are refused naming the element ([`CoreError::SampleTooLarge`]).
+pub const MAX_SAMPLE: f64 = 1e300;
+
+/// The error for sample `i` of `x`, which [`Frames::first_beyond`] found: NaN or
+/// infinite, or finite and beyond [`MAX_SAMPLE`].
+pub(crate) fn bad_sample<S: Sample>(x: &Frames<'_, S>, i: usize) -> CoreError {
+    match x.get(i) {
+        Some(v) if v.is_finite() => CoreError::SampleTooLarge {
+            name: "x",
+            index: i,
+            value: v,
+            limit: MAX_SAMPLE,
+        },
+        _ => CoreError::NotFinite {
+            name: "x",
+            index: i,
+        },
+    }
 }
 
 impl PhaseDetector {
@@ -251,6 +277,8 @@ impl PhaseDetector {
             slots,
             total: 0,
             next: 0,
+            backup: vec![[0.0; 2]; slots * cfg.channels],
+            saved: (0, 0),
         })
     }
 
@@ -297,13 +325,42 @@ impl PhaseDetector {
     /// row-major `(m, C)`, and return `m`.
     ///
     /// `out` must hold at least `outputs_for(x.len()) * C` values. Float input is checked
-    /// for NaN/inf *before* any state changes, so a rejected block leaves the detector as
-    /// it was.
+    /// for NaN, infinities and magnitudes beyond [`MAX_SAMPLE`] *before* any state
+    /// changes, and every phasor and accumulator is checked after: a rejected block leaves
+    /// the detector exactly as it was, even when the samples change while the call runs
+    /// (another thread writing into the buffer): the state is put back and the call fails,
+    /// naming the element found bad on a second look, or with [`CoreError::Overflow`]
+    /// when none is (the sums overflowed, or the bad value was changed back meanwhile).
+    /// What is *not* guaranteed under concurrent writes is which values a successful call
+    /// read: each sample may be read more than once (overlapping windows), so copy the
+    /// block first for a consistent view.
     pub fn process<S: Sample>(
         &mut self,
         x: &Frames<'_, S>,
         out: &mut [Complex64],
     ) -> Result<usize> {
+        self.check_block(x, out.len())?;
+        if let Some(i) = x.first_beyond(MAX_SAMPLE) {
+            return Err(bad_sample(x, i));
+        }
+        self.save();
+        match self.feed(x, out) {
+            Ok(m) if self.accumulators_finite() => Ok(m),
+            r => {
+                self.rollback();
+                Err(match x.first_beyond(MAX_SAMPLE) {
+                    Some(i) => bad_sample(x, i),
+                    None => r.err().unwrap_or(CoreError::Overflow {
+                        name: "x",
+                        index: 0,
+                    }),
+                })
+            }
+        }
+    }
+
+    /// The checks of [`PhaseDetector::process`] that need no pass over the samples.
+    fn check_block<S: Sample>(&self, x: &Frames<'_, S>, out_len: usize) -> Result<()> {
         let ch = self.cfg.channels;
         if x.channels() != ch {
             return Err(CoreError::Shape {
@@ -314,32 +371,63 @@ impl PhaseDetector {
             });
         }
         let m = self.outputs_for(x.len());
-        if out.len() < m * ch {
+        if out_len < m * ch {
             return Err(CoreError::Shape {
                 name: "out",
                 what: "elements",
                 expected: m * ch,
-                got: out.len(),
+                got: out_len,
             });
         }
-        if let Some(i) = x.first_non_finite() {
-            return Err(CoreError::NotFinite {
-                name: "x",
-                index: i,
-            });
-        }
-        let n_win = self.cfg.window_len as u64;
-        let hop = self.cfg.hop as u64;
-        let t0 = self.total;
-        let Some(t1) = t0.checked_add(x.len() as u64) else {
+        if self.total.checked_add(x.len() as u64).is_none() {
             return Err(CoreError::range(
                 "x",
                 x.len() as f64,
                 "samples_seen + len(x) < 2^64",
                 0.0,
-                (u64::MAX - t0) as f64,
+                (u64::MAX - self.total) as f64,
             ));
-        };
+        }
+        Ok(())
+    }
+
+    /// Remember the accumulators and the stream position ([`PhaseDetector::rollback`]).
+    #[inline]
+    pub(crate) fn save(&mut self) {
+        self.backup.copy_from_slice(&self.state);
+        self.saved = (self.total, self.next);
+    }
+
+    /// Put back what [`PhaseDetector::save`] remembered.
+    #[inline]
+    pub(crate) fn rollback(&mut self) {
+        self.state.copy_from_slice(&self.backup);
+        (self.total, self.next) = self.saved;
+    }
+
+    /// Whether every window accumulator is finite.
+    #[inline]
+    pub(crate) fn accumulators_finite(&self) -> bool {
+        self.state
+            .iter()
+            .all(|s| s[0].is_finite() && s[1].is_finite())
+    }
+
+    /// The work of [`PhaseDetector::process`] without the pass over the samples and
+    /// without the snapshot (the pipeline does both once per block); fails on the first
+    /// non-finite phasor, leaving the state partly advanced for the caller to roll back.
+    pub(crate) fn feed<S: Sample>(
+        &mut self,
+        x: &Frames<'_, S>,
+        out: &mut [Complex64],
+    ) -> Result<usize> {
+        self.check_block(x, out.len())?;
+        let ch = self.cfg.channels;
+        let m = self.outputs_for(x.len());
+        let t0 = self.total;
+        let t1 = t0 + x.len() as u64;
+        let n_win = self.cfg.window_len as u64;
+        let hop = self.cfg.hop as u64;
         let flat = x.as_interleaved();
         let mut emitted = 0usize;
         let mut k = self.next;
@@ -377,6 +465,14 @@ impl PhaseDetector {
                         }
                     };
                     *o = rot * partial;
+                    if !(o.re.is_finite() && o.im.is_finite()) {
+                        // the samples were checked: the input changed during the call,
+                        // or the window's sums overflowed (custom weights, Goertzel)
+                        return Err(CoreError::Overflow {
+                            name: "x",
+                            index: i0 * ch,
+                        });
+                    }
                 }
                 emitted += 1;
                 self.next = k + 1;

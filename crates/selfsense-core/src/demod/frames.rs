@@ -264,6 +264,38 @@ impl<'a, S: Sample> Frames<'a, S> {
         }
     }
 
+    /// Index (flat, in frame-major order) of the first sample that is NaN, infinite or
+    /// larger in magnitude than `limit`, if any (one comparison per sample: `|v| <= limit`
+    /// fails for NaN). Integer samples are never beyond a `limit >= 2^32`.
+    pub fn first_beyond(&self, limit: f64) -> Option<usize> {
+        if !S::IS_FLOAT {
+            return None;
+        }
+        let ok = |v: S| libm::fabs(v.to_f64()) <= limit;
+        if let Some(flat) = self.as_interleaved() {
+            return flat.iter().position(|&v| !ok(v));
+        }
+        let mut first: Option<usize> = None;
+        for c in 0..self.channels {
+            let ch = self.channel(c);
+            if let Some(i) = (0..self.len).position(|i| !ok(ch.data[i * ch.stride])) {
+                let flat = i * self.channels + c;
+                first = Some(first.map_or(flat, |f| f.min(flat)));
+            }
+        }
+        first
+    }
+
+    /// The sample at flat (frame-major) index `i`, as `f64` (`None` past the end).
+    pub fn get(&self, i: usize) -> Option<f64> {
+        let (frame, c) = (i / self.channels, i % self.channels);
+        if frame >= self.len {
+            return None;
+        }
+        let ch = self.channel(c);
+        ch.data.get(frame * ch.stride).map(|v| v.to_f64())
+    }
+
     /// Index (flat, in frame-major order) of the first non-finite sample, if any.
     pub fn first_non_finite(&self) -> Option<usize> {
         if !S::IS_FLOAT {

@@ -18,6 +18,6 @@ pub mod detector;
 
 pub use bin::goertzel_bin;
 #[cfg(feature = "alloc")]
-pub use detector::{Algorithm, DetectorConfig, PhaseDetector};
+pub use detector::{Algorithm, DetectorConfig, PhaseDetector, MAX_SAMPLE};
 pub use frames::{Channel, Frames, Sample};
 pub use window::WindowKind;

@@ -33,7 +33,19 @@ fn checked_asin(s: f64) -> Result<f64, Status> {
 
 impl Solver {
     /// The A1 chain as printed (`printed`) or with A1-3 and A1-7 corrected.
+    ///
+    /// The chain works on magnitudes and one angle, so it loses the sign information
+    /// that tells a capacitive transducer from an impossible one: fed a dead Vm channel
+    /// (a few codes of noise) or a Vm tending to zero it returns a plausible Ca. The
+    /// measurement therefore first passes the gate every method shares, the exact
+    /// inversion's test that some capacitive transducer produces it ([`Solver::phasor_rs`],
+    /// whose status is returned when it fails): every method refuses such a measurement
+    /// with the same status.
     pub(crate) fn a1_chain(&self, vnet: Complex64, vm: Complex64, printed: bool) -> Solution {
+        let gate = self.phasor_rs(vnet, vm).status;
+        if gate != Status::Ok {
+            return Solution::failed(gate);
+        }
         match self.a1_chain_inner(vnet, vm, printed) {
             Ok(ca) => Solution {
                 ca,
