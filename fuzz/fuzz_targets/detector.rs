@@ -8,12 +8,20 @@
 //!   rounding of the accumulation order, `8·N·ε·max|x|`);
 //! * a rejected call (NaN/inf sample, output buffer too small) leaves the detector as it
 //!   was: the stream continues as if the call never happened;
-//! * finite input below 1e250 in magnitude gives finite phasors;
+//! * samples beyond `MAX_SAMPLE` (1e300) in magnitude are refused naming the first one
+//!   (`SampleTooLarge` for a finite one, `NotFinite` otherwise), state unchanged; a call
+//!   whose sums overflow (custom weights, the Goertzel gain) is refused with `Overflow`,
+//!   state unchanged; every accepted call gives finite phasors;
+//! * a constant added to every sample changes no phasor beyond rounding (DC rejection,
+//!   every window);
 //! * `goertzel_bin` on the first window agrees with a rectangular Goertzel detector.
 #![no_main]
 use libfuzzer_sys::fuzz_target;
 use num_complex::Complex64;
-use selfsense_core::demod::{goertzel_bin, Algorithm, Channel, Frames, PhaseDetector, WindowKind};
+use selfsense_core::demod::{
+    goertzel_bin, Algorithm, Channel, Frames, PhaseDetector, WindowKind, MAX_SAMPLE,
+};
+use selfsense_core::CoreError;
 use selfsense_fuzz::sample::FuzzSample;
 use selfsense_fuzz::{assert_named, chunks, close_c, detector_config, int_in};
 
@@ -110,9 +118,19 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>) {
     let nw = cfg.window_len;
     let n = int_in(u, 0, 3 * nw + 64).min(4096);
     let finite_only = u.ratio(3, 4).unwrap_or(true);
-    let x: Vec<S> = (0..n * c).map(|_| S::draw(u, finite_only)).collect();
+    let mut x: Vec<S> = (0..n * c).map(|_| S::draw(u, finite_only)).collect();
+    // huge finite samples (1e300 .. f64::MAX) one run in eight, for f64
+    if S::poison().is_some() && !x.is_empty() && u.ratio(1, 8).unwrap_or(false) {
+        let i = int_in(u, 0, x.len() - 1);
+        let v = selfsense_fuzz::log_uniform(u, 1e300, f64::MAX);
+        x[i] = S::from_f64(if u.arbitrary().unwrap_or(false) {
+            v
+        } else {
+            -v
+        });
+    }
     let maxabs = x.iter().fold(0.0f64, |m, v| m.max(v.to_f64().abs()));
-    let all_finite = x.iter().all(|v| v.is_finite());
+    let all_finite = x.iter().all(|v| v.to_f64().abs() <= MAX_SAMPLE);
     if std::env::var_os("FUZZ_DEBUG").is_some() {
         let xs: Vec<f64> = x.iter().map(|v| v.to_f64()).collect();
         eprintln!("cfg {cfg:?} custom {custom} n {n} x {xs:?}");
@@ -125,8 +143,19 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>) {
     let mut want = vec![Complex64::new(0.0, 0.0); m * c];
     let r = reference.process(&whole, &mut want);
     if !all_finite {
-        let e = r.expect_err("a NaN/inf sample must be rejected");
-        assert_eq!(e.parameter(), "x");
+        let e = r.expect_err("a NaN/inf or huge sample must be rejected");
+        let first = x
+            .iter()
+            .position(|v| !(v.to_f64().abs() <= MAX_SAMPLE))
+            .unwrap();
+        match e {
+            CoreError::SampleTooLarge { name, index, .. } => {
+                assert!(x[index].to_f64().is_finite());
+                assert_eq!((name, index), ("x", first));
+            }
+            CoreError::NotFinite { name, index } => assert_eq!((name, index), ("x", first)),
+            e => panic!("unexpected {e:?}"),
+        }
         assert_eq!(
             reference.samples_seen(),
             0,
@@ -135,13 +164,55 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>) {
         assert_eq!(reference.windows_emitted(), 0);
         return;
     }
-    assert_eq!(r.expect("finite block"), m);
-    assert_eq!(reference.samples_seen(), n as u64);
-    if maxabs * maxw.max(1.0) * nw as f64 <= 1e250 {
-        for z in &want {
+    match r {
+        Ok(k) => assert_eq!(k, m),
+        Err(e) => {
+            // the sums overflowed (custom weights or the Goertzel gain): refused whole
             assert!(
-                z.re.is_finite() && z.im.is_finite(),
-                "finite input gave {z}"
+                matches!(e, CoreError::Overflow { name: "x", .. }),
+                "finite block refused with {e:?}"
+            );
+            assert_eq!(
+                reference.samples_seen(),
+                0,
+                "rejected block changed the state"
+            );
+            return;
+        }
+    }
+    assert_eq!(reference.samples_seen(), n as u64);
+    for z in &want {
+        assert!(
+            z.re.is_finite() && z.im.is_finite(),
+            "an accepted block gave {z}"
+        );
+    }
+    let _ = maxw;
+
+    // DC rejection: a constant added to every sample (f64 only, well inside the range)
+    if S::poison().is_some() && n >= nw && maxabs < 1e6 && !custom {
+        let d = 1e3 * (1.0 + maxabs);
+        let shifted: Vec<f64> = x.iter().map(|v| v.to_f64() + d).collect();
+        let mut fresh = PhaseDetector::new(cfg).expect("same config");
+        let mut o = vec![Complex64::new(0.0, 0.0); fresh.outputs_for(n) * c];
+        fresh
+            .process(&Frames::interleaved(&shifted, c).unwrap(), &mut o)
+            .expect("shifted block");
+        // rounding of the shifted sums: a few ulps of d per sample, times the Goertzel gain
+        let g = if cfg.algorithm == Algorithm::Goertzel {
+            let s = (core::f64::consts::TAU * cfg.f / cfg.fs)
+                .sin()
+                .abs()
+                .max(1e-300);
+            1.0 + nw as f64 / s
+        } else {
+            1.0
+        };
+        let tol = 64.0 * nw as f64 * f64::EPSILON * (d + maxabs) * g;
+        for (a, b) in o.iter().zip(&want) {
+            assert!(
+                close_c(*a, *b, tol),
+                "offset {d} moved {b} to {a} (tol {tol:e})"
             );
         }
     }
@@ -232,7 +303,19 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>) {
             assert_eq!(before, (det.samples_seen(), det.windows_emitted()));
         }
         let mut o = vec![Complex64::new(0.0, 0.0); k * c + int_in(u, 0, 2)];
-        let got_k = det.process(&piece, &mut o).expect("valid chunk");
+        let before = det.state();
+        let got_k = match det.process(&piece, &mut o) {
+            Ok(k) => k,
+            Err(e) => {
+                // another accumulation order may overflow where the whole did not
+                assert!(
+                    matches!(e, CoreError::Overflow { .. }),
+                    "valid chunk: {e:?}"
+                );
+                assert_eq!(det.state(), before, "rejected chunk changed the state");
+                return;
+            }
+        };
         assert_eq!(got_k, k);
         got.extend_from_slice(&o[..k * c]);
         at += len;

@@ -9,8 +9,9 @@
 //!   `x = calibration(ca)`; with a controller the command is never NaN;
 //! * chunking invariance: the phasors of every window are those of the stream fed at once
 //!   (to rounding), the window count is the same;
-//! * a rejected call (NaN/inf sample, wrong channel count) leaves the pipeline as it
-//!   was: it then produces bit for bit what an untouched copy produces;
+//! * a rejected call (NaN/inf sample, a finite one beyond 1e300, wrong channel count, a
+//!   window whose sums overflow) leaves the pipeline as it was: it then produces bit for
+//!   bit what an untouched copy produces;
 //! * `process_batch` on copies gives bit for bit what `process` gives;
 //! * `last()` is the last record;
 //! * all of it with the health monitor on (arbitrary thresholds) on half the runs.
@@ -18,10 +19,12 @@
 use libfuzzer_sys::fuzz_target;
 use num_complex::Complex64;
 use selfsense_core::control::PidConfig;
-use selfsense_core::demod::{Frames, Sample};
+use selfsense_core::demod::{Frames, Sample, MAX_SAMPLE};
 use selfsense_core::health::HealthConfig;
 use selfsense_core::pipeline::{process_batch, Pipeline, PipelineConfig, WindowRecord};
 use selfsense_core::solve::Network;
+use selfsense_core::state::Checkpoint;
+use selfsense_core::CoreError;
 use selfsense_fuzz::sample::FuzzSample;
 use selfsense_fuzz::{
     assert_named, chunks, close_c, finite_f64, int_in, log_uniform, physical, same,
@@ -181,7 +184,18 @@ fn health(u: &mut arbitrary::Unstructured<'_>) -> HealthConfig {
 /// every tone, through the chains, plus noise) or arbitrary values.
 fn stream(u: &mut arbitrary::Unstructured<'_>, cfg: &PipelineConfig, n: usize) -> Vec<f64> {
     if u.ratio(1, 3).unwrap_or(false) {
-        return (0..2 * n).map(|_| f64::draw(u, true)).collect();
+        // arbitrary finite values, kept within the detector's limit on most runs
+        let wild = u.ratio(1, 8).unwrap_or(false);
+        return (0..2 * n)
+            .map(|_| f64::draw(u, true))
+            .map(|v| {
+                if wild {
+                    v
+                } else {
+                    v.clamp(-MAX_SAMPLE, MAX_SAMPLE)
+                }
+            })
+            .collect();
     }
     let ca = log_uniform(u, 1e-12, 1e-8);
     let noise = if u.arbitrary().unwrap_or(false) {
@@ -246,12 +260,41 @@ fn check_record(r: &WindowRecord, cfg: &PipelineConfig, setpoint: f64) {
     }
 }
 
-fn feed<S: Sample>(p: &mut Pipeline, x: &[S]) -> Vec<WindowRecord> {
+/// The records of `x`, or `None` when the block is refused because a window's sums
+/// overflow (then the pipeline must be exactly where it was).
+fn feed<S: Sample>(p: &mut Pipeline, x: &[S]) -> Option<Vec<WindowRecord>> {
     let f = Frames::interleaved(x, 2).expect("two channels");
     let mut rec = vec![WindowRecord::default(); p.windows_for(f.len())];
-    let m = p.process(&f, &mut rec).expect("finite stream");
-    assert_eq!(m, rec.len());
-    rec
+    let before = p.clone();
+    match p.process(&f, &mut rec) {
+        Ok(m) => {
+            assert_eq!(m, rec.len());
+            Some(rec)
+        }
+        Err(e) => {
+            assert!(
+                matches!(e, CoreError::Overflow { name: "x", .. }),
+                "finite stream refused: {e:?}"
+            );
+            assert_same_state(p, &before);
+            None
+        }
+    }
+}
+
+/// `p` and `q` are in the same state: the same stream position and last record, and the
+/// same records for the same next block.
+fn assert_same_state(p: &Pipeline, q: &Pipeline) {
+    assert_eq!(p.detector().samples_seen(), q.detector().samples_seen());
+    assert_eq!(
+        p.last().to_array().map(f64::to_bits),
+        q.last().to_array().map(f64::to_bits),
+        "a rejected call changed the last record"
+    );
+    assert!(
+        p.state().to_bytes() == q.state().to_bytes(),
+        "a rejected call changed the state"
+    );
 }
 
 fn run<S: FuzzSample>(
@@ -263,9 +306,23 @@ fn run<S: FuzzSample>(
 ) {
     let n = x.len() / 2;
     let maxabs = x.iter().fold(0.0f64, |m, v| m.max(v.to_f64().abs()));
+    // samples beyond the detector's limit: refused naming the first, nothing changed
+    if let Some(first) = x.iter().position(|v| !(v.to_f64().abs() <= MAX_SAMPLE)) {
+        let mut p = pipe.clone();
+        let f = Frames::interleaved(x, 2).unwrap();
+        let e = p.process(&f, &mut []).expect_err("a huge sample accepted");
+        assert!(
+            matches!(e, CoreError::SampleTooLarge { name: "x", index, .. } if index == first),
+            "{e:?}, first bad sample {first}"
+        );
+        assert_same_state(&p, &pipe);
+        return;
+    }
     // the whole stream at once
     let mut whole = pipe.clone();
-    let want = feed(&mut whole, x);
+    let Some(want) = feed(&mut whole, x) else {
+        return;
+    };
     for r in &want {
         check_record(r, cfg, sp);
     }
@@ -311,10 +368,15 @@ fn run<S: FuzzSample>(
             assert_eq!(e.parameter(), "x");
             assert_named(&e);
         }
-        let r = feed(&mut p, piece);
+        if let Some(t) = &untouched {
+            assert_same_state(&p, t);
+        }
+        let Some(r) = feed(&mut p, piece) else {
+            return;
+        };
         if let Some(mut t) = untouched {
             // after the rejected call p must behave exactly like the copy taken before it
-            let rt = feed(&mut t, piece);
+            let rt = feed(&mut t, piece).expect("the same block");
             for (a, b) in r.iter().zip(&rt) {
                 assert_eq!(
                     a.to_array().map(f64::to_bits),

@@ -10,11 +10,14 @@
 //! * the forward model on every accepted network (fields drawn over 1e-300..1e300 a
 //!   quarter of the time) gives finite phasors, voltages at most |vnet| and currents at
 //!   most |vnet|/Rm; on a physical circuit they obey Kirchhoff's laws; measurements are
-//!   scaled by 2^-900 … 2^900.
+//!   scaled by 2^-900 … 2^900;
+//! * the low-signal gate: a dead Vm channel (noise 2^-1000 … 2^-10 of |vnet| in any
+//!   direction) is among the draws, and the A1 chains refuse every measurement the exact
+//!   phasor inversion refuses, with its status.
 #![no_main]
 use libfuzzer_sys::fuzz_target;
 use num_complex::Complex64;
-use selfsense_core::solve::{FullOutput, Network, Solver, Status};
+use selfsense_core::solve::{FullOutput, Method, Network, Solver, Status, Unknown};
 use selfsense_fuzz::{any_complex, assert_named, check_solution, int_in, same};
 
 fuzz_target!(|data: &[u8]| {
@@ -53,11 +56,26 @@ fuzz_target!(|data: &[u8]| {
             if physical_network(&circuit, &supply, f) {
                 check_forward(&p, ca);
             }
+        } else if u.ratio(1, 4).unwrap_or(false) {
+            // a dead Vm channel: a few codes of noise, or a Vm tending to zero
+            let g = pow2(-(int_in(&mut u, 10, 1000) as i32));
+            let d = Complex64::new(
+                selfsense_fuzz::finite_f64(&mut u, 1.0),
+                selfsense_fuzz::finite_f64(&mut u, 1.0),
+            );
+            vnet.push(Complex64::new(12.0, 0.0));
+            vm.push(d * 12.0 * g);
         } else {
             vnet.push(any_complex(&mut u));
             vm.push(any_complex(&mut u));
         }
     }
+    let gate = match method {
+        Method::A1 | Method::A1Printed => {
+            Solver::new(&circuit, &supply, f, Method::Phasor(Unknown::Rs)).ok()
+        }
+        _ => None,
+    };
     // Broadcasting: sometimes one of the inputs is a single element.
     let (bn, bm) = match u.arbitrary::<u8>().unwrap_or(0) % 4 {
         1 if n > 0 => (&vnet[..1], &vm[..]),
@@ -88,6 +106,12 @@ fuzz_target!(|data: &[u8]| {
         let (a, b) = (pick(bn, i), pick(bm, i));
         let s = solver.solve_one(a, b);
         check_solution(&s);
+        if let Some(g) = &gate {
+            let gs = g.solve_one(a, b).status;
+            if gs != Status::Ok {
+                assert_eq!(s.status, gs, "the A1 chain passed what the gate refuses");
+            }
+        }
         assert!(
             same(s.ca, ca[i]),
             "solve_ca {} vs solve_one {}",

@@ -9,6 +9,8 @@ pub trait FuzzSample: Sample {
     fn draw(u: &mut Unstructured<'_>, finite: bool) -> Self;
     /// A value the detector must reject (NaN), for float types.
     fn poison() -> Option<Self>;
+    /// `v` converted as `as` converts (saturating for integers, inf beyond f32's range).
+    fn from_f64(v: f64) -> Self;
 }
 
 macro_rules! int_draw {
@@ -19,6 +21,9 @@ macro_rules! int_draw {
             }
             fn poison() -> Option<Self> {
                 None
+            }
+            fn from_f64(v: f64) -> Self {
+                v as $t
             }
         }
     )*};
@@ -37,6 +42,9 @@ impl FuzzSample for f64 {
     fn poison() -> Option<Self> {
         Some(f64::NAN)
     }
+    fn from_f64(v: f64) -> Self {
+        v
+    }
 }
 
 impl FuzzSample for f32 {
@@ -50,5 +58,8 @@ impl FuzzSample for f32 {
     }
     fn poison() -> Option<Self> {
         Some(f32::INFINITY)
+    }
+    fn from_f64(v: f64) -> Self {
+        v as f32
     }
 }

@@ -134,7 +134,11 @@ class Pid:
         tt: float | None = None,
     ) -> Self: ...
     def step(
-        self, setpoint: float, measurement: float, feedforward: float = 0.0, dt: float | None = None
+        self,
+        setpoint: float,
+        measurement: float,
+        feedforward: float | None = None,
+        dt: float | None = None,
     ) -> float: ...
     def run(
         self,

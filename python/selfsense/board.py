@@ -133,6 +133,11 @@ def save(board: Board, path: str | os.PathLike[str], format: str | None = None) 
             f"board: expected a Board, got {type(board).__name__}", parameter="board"
         )
     p = Path(path)
+    if "\0" in str(p):
+        raise ParameterError(
+            f"path: {str(p)!r} contains a NUL byte, which no file name can hold",
+            parameter="path",
+        )
     text = dumps(board, _format(p, format))
     fd, tmp = tempfile.mkstemp(dir=p.parent if str(p.parent) else ".", prefix=f".{p.name}.")
     try:
@@ -170,7 +175,7 @@ def load(path: str | os.PathLike[str], format: str | None = None) -> Board:
     kind = _format(p, format)
     try:
         text = p.read_text(encoding="utf-8")
-    except OSError as e:
+    except (OSError, ValueError) as e:  # ValueError: a NUL byte in the path
         raise ParameterError(f"path: cannot read {str(p)!r}: {e}", parameter="path") from None
     try:
         d = tomllib.loads(text) if kind == "toml" else json.loads(text)

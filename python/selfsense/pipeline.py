@@ -181,7 +181,7 @@ def records(rec: np.ndarray) -> dict[str, np.ndarray]:
         monitor); each of the shape of ``rec``.
     """
     r = np.asarray(rec)
-    if r.dtype.names is None:
+    if r.dtype.names is None or not set(FIELDS) <= set(r.dtype.names):
         raise ParameterTypeError(
             f"rec: expected the structured records of Pipeline.process (dtype "
             f"RECORD_DTYPE), got an array of dtype {r.dtype}",

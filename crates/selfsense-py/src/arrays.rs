@@ -367,3 +367,19 @@ pub fn vector<'py, T: Element>(
         .map_err(|_| type_err(name, format!("{name}: cannot convert to a 1-D array")))?;
     Ok(c.readonly())
 }
+
+/// A `ParameterTypeError` naming `name` when `obj` holds complex numbers (a Python or
+/// numpy complex scalar, or an array of complex dtype), which a conversion to float
+/// would silently cut to their real parts.
+pub fn refuse_complex(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<()> {
+    let kind = || -> PyResult<String> { obj.getattr("dtype")?.getattr("kind")?.extract() };
+    if obj.is_instance_of::<pyo3::types::PyComplex>() || kind().is_ok_and(|k| k == "c") {
+        return Err(type_err(
+            name,
+            format!(
+                "{name}: complex values are not accepted (the imaginary part would be dropped); pass real numbers"
+            ),
+        ));
+    }
+    Ok(())
+}

@@ -1,6 +1,7 @@
 //! `Pid`, `LowPass1`, `Biquad`: the loop's controllers, streaming and block-wise.
+use crate::demod::float_arg;
 use crate::error::IntoPyResult;
-use crate::error::{param_err, shape_err};
+use crate::error::{param_err, shape_err, type_err};
 use crate::shared::{resumable_pymethods, NewArgs, Shared};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
@@ -60,6 +61,43 @@ pub(crate) fn parse_aw(s: &str) -> PyResult<AntiWindup> {
         .map_err(|e| param_err("anti_windup", format!("{e}, got {s:?}")))
 }
 
+/// `K` real coefficients named `name`, or a typed error naming it and the count.
+fn coefficients<const K: usize>(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<[f64; K]> {
+    let v: Vec<Bound<'_, PyAny>> = obj.try_iter().and_then(|it| it.collect()).map_err(|_| {
+        type_err(
+            name,
+            format!("{name}: expected a sequence of {K} real numbers"),
+        )
+    })?;
+    if v.len() != K {
+        return Err(shape_err(
+            name,
+            format!("{name}: expected {K} coefficients, got {}", v.len()),
+        ));
+    }
+    let mut out = [0.0; K];
+    for (o, x) in out.iter_mut().zip(&v) {
+        *o = float_arg(x, name)?;
+    }
+    Ok(out)
+}
+
+/// A step length given to `step`: `None` (the nominal one) or a finite, positive time in
+/// seconds; anything else raises `ParameterError` naming `dt` (the core would ignore it).
+fn step_dt_arg(dt: Option<&Bound<'_, PyAny>>) -> PyResult<Option<f64>> {
+    let Some(dt) = dt.filter(|d| !d.is_none()) else {
+        return Ok(None);
+    };
+    let v = float_arg(dt, "dt")?;
+    if !(v.is_finite() && v > 0.0) {
+        return Err(param_err(
+            "dt",
+            format!("dt = {v} is out of range: requires 0 < dt < inf (seconds)"),
+        ));
+    }
+    Ok(Some(v))
+}
+
 /// A scalar, or an array with one value per step.
 enum Series<'py> {
     Scalar(f64),
@@ -87,6 +125,14 @@ fn series<'py>(name: &str, obj: Option<&Bound<'py, PyAny>>, default: f64) -> PyR
     let Some(obj) = obj.filter(|o| !o.is_none()) else {
         return Ok(Series::Scalar(default));
     };
+    crate::arrays::refuse_complex(name, obj)?;
+    if !obj.hasattr("dtype")? && !obj.is_instance_of::<pyo3::types::PyFloat>() {
+        // a list or another sequence: complex elements make a complex array
+        let a = obj.py().import("numpy")?.call_method1("asarray", (obj,));
+        if let Ok(a) = a {
+            crate::arrays::refuse_complex(name, &a)?;
+        }
+    }
     if let Ok(v) = obj.extract::<f64>() {
         return Ok(Series::Scalar(v));
     }
@@ -128,11 +174,6 @@ resumable_pymethods! {
         ///     non-finite values; the controller is then left unchanged.
     },
     delegate: {
-        /// The integral term (settable, clamped to the integral limits).
-        #[getter]
-        fn integral() -> f64;
-        #[setter]
-        fn set_integral(v: f64);
         /// Switch to automatic mode (bumpless).
         fn set_auto();
         /// Forget the state (integral, derivative, last output).
@@ -197,20 +238,47 @@ resumable_pymethods! {
         /// -------
         /// float
         ///     The command; its parts are in :attr:`terms`.
-        #[pyo3(signature = (setpoint, measurement, feedforward=0.0, dt=None))]
+        #[pyo3(signature = (setpoint, measurement, feedforward=None, dt=None))]
         fn step(
             &self,
             py: Python<'_>,
-            setpoint: f64,
-            measurement: f64,
-            feedforward: f64,
-            dt: Option<f64>,
-        ) -> f64 {
+            setpoint: &Bound<'_, PyAny>,
+            measurement: &Bound<'_, PyAny>,
+            feedforward: Option<&Bound<'_, PyAny>>,
+            dt: Option<&Bound<'_, PyAny>>,
+        ) -> PyResult<f64> {
+            let setpoint = float_arg(setpoint, "setpoint")?;
+            let measurement = float_arg(measurement, "measurement")?;
+            let feedforward = match feedforward {
+                Some(v) if !v.is_none() => float_arg(v, "feedforward")?,
+                _ => 0.0,
+            };
+            let dt = step_dt_arg(dt)?;
             let mut pid = self.inner.lock(py);
-            match dt {
+            Ok(match dt {
                 Some(dt) => pid.step_dt(setpoint, measurement, feedforward, dt).u,
                 None => pid.step(setpoint, measurement, feedforward).u,
+            })
+        }
+
+        /// The integral term (settable, clamped to the integral limits; NaN and
+        /// infinities raise ``ParameterError`` naming ``integral``).
+        #[getter]
+        fn integral(&self, py: Python<'_>) -> f64 {
+            self.inner.lock(py).integral()
+        }
+
+        #[setter]
+        fn set_integral(&self, py: Python<'_>, v: &Bound<'_, PyAny>) -> PyResult<()> {
+            let v = float_arg(v, "integral")?;
+            if !v.is_finite() {
+                return Err(param_err(
+                    "integral",
+                    format!("integral = {v} is out of range: requires a finite value"),
+                ));
             }
+            self.inner.lock(py).set_integral(v);
+            Ok(())
         }
 
         /// Run a block of steps (state carries over from and to streaming steps).
@@ -535,12 +603,19 @@ resumable_pymethods! {
 
         /// One sample; ``dt`` (s) overrides the nominal step.
         #[pyo3(signature = (x, dt=None))]
-        fn step(&self, py: Python<'_>, x: f64, dt: Option<f64>) -> f64 {
+        fn step(
+            &self,
+            py: Python<'_>,
+            x: &Bound<'_, PyAny>,
+            dt: Option<&Bound<'_, PyAny>>,
+        ) -> PyResult<f64> {
+            let x = float_arg(x, "x")?;
+            let dt = step_dt_arg(dt)?;
             let mut f = self.inner.lock(py);
-            match dt {
+            Ok(match dt {
                 Some(dt) => f.step_dt(x, dt),
                 None => f.step(x),
-            }
+            })
         }
 
         /// Pickle support: the constructor's arguments.
@@ -610,7 +685,9 @@ resumable_pymethods! {
     },
     impl PyBiquad {
         #[new]
-        fn new(b: [f64; 3], a: [f64; 2]) -> PyResult<Self> {
+        fn new(b: &Bound<'_, PyAny>, a: &Bound<'_, PyAny>) -> PyResult<Self> {
+            let b: [f64; 3] = coefficients(b, "b")?;
+            let a: [f64; 2] = coefficients(a, "a")?;
             Ok(Self {
                 inner: Shared::new(Biquad::from_coefficients(b, a).py()?),
             })

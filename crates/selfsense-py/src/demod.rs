@@ -106,13 +106,14 @@ where
     })
 }
 
-fn float_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
+pub(crate) fn float_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
     if obj.is_instance_of::<pyo3::types::PyBool>() {
         return Err(type_err(
             name,
             format!("{name} must be a real number, got bool"),
         ));
     }
+    crate::arrays::refuse_complex(name, obj)?;
     obj.extract::<f64>().map_err(|_| {
         type_err(
             name,

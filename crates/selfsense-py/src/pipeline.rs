@@ -577,10 +577,17 @@ resumable_pymethods! {
         }
 
         #[setter]
-        fn set_integral(&self, py: Python<'_>, v: f64) {
+        fn set_integral(&self, py: Python<'_>, v: f64) -> PyResult<()> {
+            if !v.is_finite() {
+                return Err(param_err(
+                    "integral",
+                    format!("integral = {v} is out of range: requires a finite value"),
+                ));
+            }
             if let Some(p) = self.inner.lock(py).pid_mut() {
                 p.set_integral(v);
             }
+            Ok(())
         }
 
         /// The last window's command (NaN before the first window or without a controller).

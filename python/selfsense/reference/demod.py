@@ -20,6 +20,14 @@ With this convention a tone ``A*cos(2*pi*f*m/fs + phi)`` gives ``A*exp(1j*phi)``
 an integer number of cycles per window and a rectangular window; otherwise up to the
 leakage of the tone's negative-frequency image). Amplitudes are in input units (ADC codes
 or volts), phases in radians.
+
+The detector then removes the window's constant part (the ADC's level shift), which
+leaks into the bin through any window without a null at the DC spacing (Kaiser): it
+subtracts the window's weighted mean times the window's own transform at the bin,
+:func:`dc_term`, so that ``X_k`` of ``x + d`` equals ``X_k`` of ``x`` for any constant
+``d``::
+
+    X_k -= (sum_n w[n] x[k*H + n] / sum(w)) * (2 / sum(w)) * sum_n w[n] exp(-2j*pi * frac(r * (k*H + n)))
 """
 
 from __future__ import annotations
@@ -36,6 +44,7 @@ __all__ = [
     "WINDOW_NAMES",
     "ReferencePhaseDetector",
     "bessel_i0",
+    "dc_term",
     "dft_bin",
     "frac_cycles",
     "goertzel_bin",
@@ -350,6 +359,46 @@ def goertzel_bin(
     return (2.0 / math.fsum(w)) * ph.phasor(start) * y
 
 
+def dc_term(
+    x: Sequence[float],
+    f: float,
+    fs: float,
+    start: int = 0,
+    weights: Sequence[float] | None = None,
+) -> complex:
+    """What a window's constant part contributes to its bin, which the detector removes.
+
+    A constant ``d`` in the samples (the ADC's level shift) adds ``d * W`` to
+    :func:`dft_bin`, ``W = (2 / sum(w)) * sum_n w[n] * exp(-2j*pi*frac(r*(start + n)))``
+    being the window's own transform at the bin (zero only for windows with a null at
+    the DC spacing, e.g. rect or Hann over whole cycles; Kaiser windows have none). The
+    detector subtracts the window's weighted mean times ``W``:
+    ``dc_term = (sum_n w[n]*x[n] / sum(w)) * W``, so that any constant cancels exactly,
+    whatever the window.
+
+    Parameters
+    ----------
+    x : sequence of float
+        The ``N`` samples of the window, input units.
+    f : float
+        Sensing frequency, Hz.
+    fs : float
+        Sample rate, Hz.
+    start : int, default 0
+        Absolute index of ``x[0]`` in the stream.
+    weights : sequence of float, optional
+        Window weights; rectangular when omitted.
+
+    Returns
+    -------
+    complex
+        The term, input units (subtract it from :func:`dft_bin` or :func:`goertzel_bin`).
+    """
+    w = [1.0] * len(x) if weights is None else list(weights)
+    mean = math.fsum(wn * float(xn) for wn, xn in zip(w, x, strict=False)) / math.fsum(w)
+    return mean * dft_bin([1.0] * len(w), f, fs, start, w)
+
+
 # --------------------------------------------------------------------------------------
 # Streaming detector
 # --------------------------------------------------------------------------------------
@@ -624,8 +673,10 @@ class ReferencePhaseDetector:
     def _window(self, block: list[list[float]], start: int, c: int) -> complex:
         xs = [fr[c] for fr in block]
         if self._alg == "goertzel":
-            return goertzel_bin(xs, self._f, self._fs, start, self._weights)
-        return dft_bin(xs, self._f, self._fs, start, self._weights)
+            z = goertzel_bin(xs, self._f, self._fs, start, self._weights)
+        else:
+            z = dft_bin(xs, self._f, self._fs, start, self._weights)
+        return z - dc_term(xs, self._f, self._fs, start, self._weights)
 
     def __repr__(self) -> str:
         return (

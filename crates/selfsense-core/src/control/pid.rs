@@ -108,7 +108,16 @@ impl PidConfig {
                 f64::INFINITY,
             ));
         }
-        if self.out_min.is_nan() || self.out_max.is_nan() || self.out_min >= self.out_max {
+        if self.out_min.is_nan() {
+            return Err(CoreError::range(
+                "out_min",
+                self.out_min,
+                "out_min < out_max (not NaN)",
+                f64::NEG_INFINITY,
+                self.out_max,
+            ));
+        }
+        if self.out_max.is_nan() || self.out_min >= self.out_max {
             return Err(CoreError::range(
                 "out_max",
                 self.out_max,
@@ -117,7 +126,16 @@ impl PidConfig {
                 f64::INFINITY,
             ));
         }
-        if self.int_min.is_nan() || self.int_max.is_nan() || self.int_min > self.int_max {
+        if self.int_min.is_nan() {
+            return Err(CoreError::range(
+                "int_min",
+                self.int_min,
+                "int_min <= int_max (not NaN)",
+                f64::NEG_INFINITY,
+                self.int_max,
+            ));
+        }
+        if self.int_max.is_nan() || self.int_min > self.int_max {
             return Err(CoreError::range(
                 "int_max",
                 self.int_max,

@@ -34,7 +34,7 @@ pub fn goertzel_bin<S: Sample>(x: &[S], f: f64, fs: f64, start: u64) -> Result<C
     let r = f / fs;
     let (c1, s1) = unit_phasor(r, 1);
     let mut st = [[0.0f64; 2]; 1];
-    kernels::goertzel_interleaved::<S, 1>(2.0 * c1, &[], x, &mut st);
+    kernels::goertzel_interleaved::<S, 1>(2.0 * c1, &[], x, &mut st, &mut []);
     let n = x.len();
     let (cn, sn) = unit_phasor(r, (n - 1) as u64);
     let partial = Complex64::new(cn, -sn)

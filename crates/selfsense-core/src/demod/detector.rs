@@ -109,8 +109,16 @@ impl DetectorConfig {
 /// first sample ever fed) and is emitted as soon as its last sample arrives. Its phasor is
 ///
 /// ```text
-/// X_k = (2 / Σ w) · Σ_{n=0}^{N-1} w[n] · x[kH + n] · exp(-j·2π·(f/fs)·(kH + n))
+/// X_k = (2 / Σ w) · Σ_{n=0}^{N-1} w[n] · x[kH + n] · (e_n − W / Σ w),
+/// e_n = exp(-j·2π·(f/fs)·(kH + n)),   W = Σ_n w[n] · e_n
 /// ```
+///
+/// i.e. the window's DFT bin minus its weighted mean times the window's own transform at
+/// the bin: a constant in the samples (the ADC's level shift) cancels exactly for every
+/// window, also those without a null at the DC spacing (Kaiser), where it would leak
+/// into the bin (−0.94 % in Ca for Kaiser(8) on the seed board's codes). The correction is
+/// folded into the I/Q table (no cost per sample); Goertzel keeps each window's weighted
+/// sum beside its recursion.
 ///
 /// so a tone `A·cos(2π f m / fs + φ)` gives `A·e^{jφ}` in every window (exactly for an
 /// integer number of cycles per window with a rectangular window; otherwise up to the
@@ -137,7 +145,11 @@ pub struct PhaseDetector {
     expand: usize,
     /// Goertzel window weights (empty for rectangular).
     weights: Vec<f64>,
-    /// `slots × channels` accumulators: `[re, im]` (I/Q) or `[s1, s2]` (Goertzel).
+    /// `W/Σw`, the window's transform at the bin over its sum: the DC correction's factor
+    /// (folded into the I/Q table; applied at the Goertzel finish).
+    dc_gain: Complex64,
+    /// Accumulators per slot: I/Q, `channels` × `[re, im]`; Goertzel, `channels` ×
+    /// `[s1, s2]` then `channels` × `[Σ w·x, 0]` (the window's weighted sum).
     state: Vec<[f64; 2]>,
     slots: usize,
     /// Samples consumed so far (absolute index of the next sample).
@@ -246,15 +258,28 @@ impl PhaseDetector {
         } else {
             1
         };
+        // The window's own transform at the bin, W = Σ w[n]·e^{-jωn}: a constant d in the
+        // samples (the ADC's level shift) adds d·W to the bin. Subtracting the window's
+        // weighted mean times W, i.e. (W/Σw)·Σ w[n]·x[n], removes any constant exactly
+        // whatever the window (d·W − (W/Σw)·d·Σw = 0).
+        let mut wsum = Complex64::new(0.0, 0.0);
+        for i in 0..n {
+            let wi = if w.is_empty() { 1.0 } else { w[i] };
+            let (c, s) = unit_phasor(r, i as u64);
+            wsum += Complex64::new(wi * c, -wi * s);
+        }
+        let dc_gain = wsum / sum;
         let (tre, tim, weights) = match cfg.algorithm {
             Algorithm::TableIq => {
+                // the correction folded into the table, t[n] = w[n]·(e^{-jωn} − W/Σw): it
+                // costs nothing per sample and the table's sum is 0 up to rounding
                 let mut tre = Vec::with_capacity(n * expand);
                 let mut tim = Vec::with_capacity(n * expand);
                 for (i, wi) in w.iter().enumerate() {
                     let (c, s) = unit_phasor(r, i as u64);
                     for _ in 0..expand {
-                        tre.push(wi * c);
-                        tim.push(-wi * s);
+                        tre.push(wi * c - wi * dc_gain.re);
+                        tim.push(-wi * s - wi * dc_gain.im);
                     }
                 }
                 (tre, tim, Vec::new())
@@ -262,6 +287,12 @@ impl PhaseDetector {
             Algorithm::Goertzel => (Vec::new(), Vec::new(), if rect { Vec::new() } else { w }),
         };
         let slots = n.div_ceil(cfg.hop);
+        // Goertzel keeps each window's weighted sum beside its recursion: `per` entries
+        // per channel and slot ([s1, s2] then [Σ w·x, 0])
+        let per = match cfg.algorithm {
+            Algorithm::TableIq => 1,
+            Algorithm::Goertzel => 2,
+        };
         Ok(PhaseDetector {
             cfg,
             r,
@@ -273,11 +304,12 @@ impl PhaseDetector {
             tim,
             expand,
             weights,
-            state: vec![[0.0; 2]; slots * cfg.channels],
+            dc_gain,
+            state: vec![[0.0; 2]; slots * cfg.channels * per],
             slots,
             total: 0,
             next: 0,
-            backup: vec![[0.0; 2]; slots * cfg.channels],
+            backup: vec![[0.0; 2]; slots * cfg.channels * per],
             saved: (0, 0),
         })
     }
@@ -436,7 +468,8 @@ impl PhaseDetector {
             let a = start.max(t0);
             let b = (start + n_win).min(t1);
             let slot = (k % self.slots as u64) as usize;
-            let acc = &mut self.state[slot * ch..(slot + 1) * ch];
+            let per = self.state.len() / (self.slots * ch);
+            let acc = &mut self.state[slot * ch * per..(slot + 1) * ch * per];
             if a == start {
                 acc.iter_mut().for_each(|s| *s = [0.0; 2]);
             }
@@ -457,11 +490,13 @@ impl PhaseDetector {
             if start + n_win <= t1 {
                 let rot = rotation(self.r, self.scale, start);
                 let dst = &mut out[emitted * ch..(emitted + 1) * ch];
-                for (o, s) in dst.iter_mut().zip(acc.iter()) {
+                let (rec, dc) = acc.split_at(ch);
+                for (c, (o, s)) in dst.iter_mut().zip(rec.iter()).enumerate() {
                     let partial = match self.cfg.algorithm {
                         Algorithm::TableIq => Complex64::new(s[0], s[1]),
                         Algorithm::Goertzel => {
                             self.fin_a * (Complex64::new(s[0], 0.0) - self.fin_b * s[1])
+                                - self.dc_gain * dc[c][0]
                         }
                     };
                     *o = rot * partial;
@@ -607,6 +642,8 @@ fn accumulate<S: Sample>(
         &weights[j0..j0 + len]
     };
     let (tre, tim, e) = table;
+    // Goertzel: the recursions, then the weighted sums (empty for I/Q)
+    let (acc, dc) = acc.split_at_mut(c);
     match (flat, alg) {
         (Some(flat), Algorithm::TableIq) if e == c => {
             let xs = &flat[i0 * c..i1 * c];
@@ -621,10 +658,10 @@ fn accumulate<S: Sample>(
         (Some(flat), Algorithm::Goertzel) if c <= MAX_EXPAND => {
             let xs = &flat[i0 * c..i1 * c];
             match c {
-                1 => kernels::goertzel_interleaved::<S, 1>(coef, wsl, xs, acc),
-                2 => kernels::goertzel_interleaved::<S, 2>(coef, wsl, xs, acc),
-                3 => kernels::goertzel_interleaved::<S, 3>(coef, wsl, xs, acc),
-                _ => kernels::goertzel_interleaved::<S, 4>(coef, wsl, xs, acc),
+                1 => kernels::goertzel_interleaved::<S, 1>(coef, wsl, xs, acc, dc),
+                2 => kernels::goertzel_interleaved::<S, 2>(coef, wsl, xs, acc, dc),
+                3 => kernels::goertzel_interleaved::<S, 3>(coef, wsl, xs, acc, dc),
+                _ => kernels::goertzel_interleaved::<S, 4>(coef, wsl, xs, acc, dc),
             }
         }
         _ => {
@@ -644,7 +681,9 @@ fn accumulate<S: Sample>(
                             _ => kernels::iq_strided::<S, 4>(tr, ti, e, ch, len, a),
                         }
                     }
-                    Algorithm::Goertzel => kernels::goertzel_strided(coef, wsl, ch, len, a),
+                    Algorithm::Goertzel => {
+                        kernels::goertzel_strided(coef, wsl, ch, len, a, &mut dc[ci])
+                    }
                 }
             }
         }
@@ -1067,6 +1106,108 @@ mod tests {
             out.iter().all(|z| z.re.is_finite() && z.im.is_finite()),
             "{out:?}"
         );
+    }
+
+    const EVERY_WINDOW: [WindowKind; 8] = [
+        WindowKind::Rectangular,
+        WindowKind::Hann,
+        WindowKind::Hamming,
+        WindowKind::Blackman,
+        WindowKind::BlackmanHarris,
+        WindowKind::FlatTop,
+        WindowKind::Kaiser(8.0),
+        WindowKind::Kaiser(14.0),
+    ];
+
+    #[test]
+    fn a_constant_offset_leaves_every_window_and_algorithm_unbiased() {
+        // the ADC's level shift: 13 times the tone's amplitude; integer and non-integer
+        // cycles per window, overlapping windows
+        let r = 0.025;
+        for alg in [Algorithm::TableIq, Algorithm::Goertzel] {
+            for w in EVERY_WINDOW {
+                for (n, h) in [(400usize, 400usize), (410, 137)] {
+                    let c = cfg(alg, n, h, 2, w);
+                    let plain = tones(3000, 2, r);
+                    let shifted: Vec<f64> = plain.iter().map(|v| v + 13.0).collect();
+                    let a = run(
+                        &mut PhaseDetector::new(c).unwrap(),
+                        &Frames::interleaved(&plain, 2).unwrap(),
+                    );
+                    let b = run(
+                        &mut PhaseDetector::new(c).unwrap(),
+                        &Frames::interleaved(&shifted, 2).unwrap(),
+                    );
+                    for (p, q) in a.iter().zip(&b) {
+                        let rel = (p - q).norm() / p.norm();
+                        assert!(rel <= 1e-9, "{alg:?} {w:?} n={n}: {rel:e}");
+                    }
+                    // a constant alone gives (almost) nothing
+                    let dc = [1.25e3f64; 2 * 500];
+                    let z = run(
+                        &mut PhaseDetector::new(c).unwrap(),
+                        &Frames::interleaved(&dc, 2).unwrap(),
+                    );
+                    assert!(z.iter().all(|z| z.norm() <= 1e-9), "{alg:?} {w:?} {z:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn samples_beyond_the_limit_are_refused_by_index_with_the_state_unchanged() {
+        let c = cfg(Algorithm::TableIq, 400, 400, 2, WindowKind::Hann);
+        let mut d = PhaseDetector::new(c).unwrap();
+        let x = tones(300, 2, 0.025);
+        run(&mut d, &Frames::interleaved(&x, 2).unwrap());
+        let before = d.state();
+        let mut big = tones(200, 2, 0.025);
+        big[7] = 1e305;
+        let mut out = vec![Complex64::new(0.0, 0.0); 2];
+        let e = d
+            .process(&Frames::interleaved(&big, 2).unwrap(), &mut out)
+            .unwrap_err();
+        assert_eq!(
+            e,
+            CoreError::SampleTooLarge {
+                name: "x",
+                index: 7,
+                value: 1e305,
+                limit: MAX_SAMPLE
+            }
+        );
+        assert_eq!(d.state(), before);
+        // at the limit the phasors stay finite
+        big[7] = MAX_SAMPLE;
+        d.process(&Frames::interleaved(&big, 2).unwrap(), &mut out)
+            .unwrap();
+        assert!(out.iter().all(|z| z.re.is_finite() && z.im.is_finite()));
+    }
+
+    #[test]
+    fn a_window_whose_sums_overflow_is_refused_with_the_state_put_back() {
+        // finite custom weights and finite samples whose products overflow: the call
+        // fails and the detector is where it was (the path a concurrent write takes)
+        for alg in [Algorithm::TableIq, Algorithm::Goertzel] {
+            let c = cfg(alg, 4, 2, 1, WindowKind::Rectangular);
+            let mut d = PhaseDetector::with_weights(c, &[1e300, 1e300, 1e300, 1e300]).unwrap();
+            run(
+                &mut d,
+                &Frames::interleaved(&[1.0f64, 2.0, 3.0], 1).unwrap(),
+            );
+            let before = d.state();
+            let x = [1e300f64, 1e300, 1e300, 1e300];
+            let mut out = vec![Complex64::new(0.0, 0.0); 2];
+            let e = d
+                .process(&Frames::interleaved(&x, 1).unwrap(), &mut out)
+                .unwrap_err();
+            assert!(
+                matches!(e, CoreError::Overflow { name: "x", .. }),
+                "{alg:?} {e:?}"
+            );
+            assert_eq!(d.state(), before, "{alg:?}");
+            assert_eq!(d.samples_seen(), 3);
+        }
     }
 
     #[test]

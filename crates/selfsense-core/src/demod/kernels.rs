@@ -98,16 +98,21 @@ pub(crate) const fn strided_lanes(channels: usize) -> usize {
 }
 
 /// Goertzel recursion `s[n] = w[n]·x[n] + 2cos(ω)·s[n-1] − s[n-2]` over `C` interleaved
-/// channels; `state[c] = [s[n-1], s[n-2]]`. `weights` is empty for a rectangular window.
+/// channels; `state[c] = [s1, s2]` (that is `[s[n-1], s[n-2]]`). `weights` is empty for a
+/// rectangular window. With `dc` not empty, `dc[c][0] += Σ w[n]·x[n]` as well (the
+/// window's weighted sum, for the DC correction; the extra add is free beside the
+/// latency-bound recursion).
 #[inline(always)]
 pub(crate) fn goertzel_interleaved<S: Sample, const C: usize>(
     coef: f64,
     weights: &[f64],
     x: &[S],
     state: &mut [[f64; 2]],
+    dc: &mut [[f64; 2]],
 ) {
     let mut s1 = [0.0f64; C];
     let mut s2 = [0.0f64; C];
+    let mut d = [0.0f64; C];
     for c in 0..C {
         s1[c] = state[c][0];
         s2[c] = state[c][1];
@@ -115,7 +120,9 @@ pub(crate) fn goertzel_interleaved<S: Sample, const C: usize>(
     if weights.is_empty() {
         for xs in x.chunks_exact(C) {
             for c in 0..C {
-                let s = (xs[c].to_f64() - s2[c]) + coef * s1[c];
+                let u = xs[c].to_f64();
+                let s = (u - s2[c]) + coef * s1[c];
+                d[c] += u;
                 s2[c] = s1[c];
                 s1[c] = s;
             }
@@ -123,7 +130,9 @@ pub(crate) fn goertzel_interleaved<S: Sample, const C: usize>(
     } else {
         for (xs, &w) in x.chunks_exact(C).zip(weights) {
             for c in 0..C {
-                let s = (w * xs[c].to_f64() - s2[c]) + coef * s1[c];
+                let u = w * xs[c].to_f64();
+                let s = (u - s2[c]) + coef * s1[c];
+                d[c] += u;
                 s2[c] = s1[c];
                 s1[c] = s;
             }
@@ -132,9 +141,13 @@ pub(crate) fn goertzel_interleaved<S: Sample, const C: usize>(
     for c in 0..C {
         state[c] = [s1[c], s2[c]];
     }
+    for (a, dc) in dc.iter_mut().zip(d) {
+        a[0] += dc;
+    }
 }
 
-/// Goertzel recursion over one strided channel of `n` samples.
+/// Goertzel recursion over one strided channel of `n` samples (`dc[0] += Σ w·x`, as in
+/// [`goertzel_interleaved`]).
 #[inline(always)]
 pub(crate) fn goertzel_strided<S: Sample>(
     coef: f64,
@@ -142,15 +155,20 @@ pub(crate) fn goertzel_strided<S: Sample>(
     ch: Channel<'_, S>,
     n: usize,
     state: &mut [f64; 2],
+    dc: &mut [f64; 2],
 ) {
     let [mut s1, mut s2] = *state;
+    let mut d = 0.0;
     for j in 0..n {
         let w = if weights.is_empty() { 1.0 } else { weights[j] };
-        let s = (w * ch.data[j * ch.stride].to_f64() - s2) + coef * s1;
+        let u = w * ch.data[j * ch.stride].to_f64();
+        let s = (u - s2) + coef * s1;
+        d += u;
         s2 = s1;
         s1 = s;
     }
     *state = [s1, s2];
+    dc[0] += d;
 }
 
 /// Explicit AVX-512 form of [`iq_interleaved`] for `i16` samples and `L = 16` lanes
