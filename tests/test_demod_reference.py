@@ -30,6 +30,7 @@ from selfsense.reference.demod import (
     frac_cycles,
     goertzel_bin,
     reference_phasor,
+    remove_dc,
     window_weights,
 )
 
@@ -220,8 +221,11 @@ def test_non_integer_cycle_leakage_matches_dirichlet(r0: float, r: float, n: int
     assert len(out) >= 5
     leak = []
     for k, row in enumerate(out):
-        want = leakage_closed_form(a, phi, r0, r, n, k * hop)
-        assert abs(row[0] - want) <= 1e-12 * a, k
+        # the closed form is the window's plain bin; the detector reports it without the
+        # window's constant part (remove_dc, a fixed linear map of the bin and the sum)
+        seg = x[k * hop : k * hop + n]
+        want = remove_dc(leakage_closed_form(a, phi, r0, r, n, k * hop), seg, r * fs, fs, k * hop)
+        assert abs(row[0] - want) <= 1e-11 * a, k
         leak.append(abs(row[0] - (a * cmath.exp(1j * phi) if r0 == r else 0)))
     # the test exercises real leakage, not a case where it vanishes
     assert max(leak) > 1e-3 * a
@@ -275,12 +279,13 @@ def test_streaming_reference_semantics() -> None:
     assert det.window_start(5) == 20
     whole = det.process(x)
     assert det.samples_seen == 57 and det.windows_emitted == 12
-    # window k is exactly dft_bin over samples [k*hop, k*hop + N) of each channel
+    # window k is exactly dft_bin over samples [k*hop, k*hop + N) of each channel, without
+    # the window's constant part
     w = window_weights("hann", n_win)
     for k, row in enumerate(whole):
         for ch in range(c):
             seg = x[k * hop : k * hop + n_win, ch].tolist()
-            assert row[ch] == dft_bin(seg, 0.13, 1.0, k * hop, w)
+            assert row[ch] == remove_dc(dft_bin(seg, 0.13, 1.0, k * hop, w), seg, 0.13, 1.0, k * hop, w)
     # any chunking (0- and 1-sample chunks included) gives identical outputs
     det.reset()
     assert det.samples_seen == 0

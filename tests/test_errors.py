@@ -183,7 +183,7 @@ def test_allocation_error():
     assert type(e) is AllocationError and isinstance(e, MemoryError)
     assert str(e) == (
         "n: the records of 9223372036854775 windows need 1817004291260390675 bytes, which "
-        "cannot be allocated"
+        "cannot be allocated; process the stream in blocks"
     )
     assert e.parameter == "n"
     # and the pipeline is unchanged

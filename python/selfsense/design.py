@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from selfsense._core import Board, PhaseDetector
+from selfsense._core import Board
 from selfsense.board import fill, require
 from selfsense.chain import Chain
 from selfsense.circuit import Circuit, Supply
@@ -80,16 +80,15 @@ def _variance_factor(window: str | tuple, n: int) -> float:
 
 
 def _window_weights(window: Any, n: int) -> np.ndarray:
-    """The core detector's window weights (up to a common scale), read off its response:
-    an impulse at sample ``n - 1`` falls at offset ``n - 1 - k`` of window ``k`` (hop 1),
-    whose output is ``(2 / sum w) w[n - 1 - k]`` times the impulse's reference phasor,
-    the same in every window."""
-    det = PhaseDetector(0.25, 1.0, n, 1, 1, "iq", window)
-    x = np.zeros(2 * n - 1)
-    x[n - 1] = 1.0
-    z = det.process(x)[::-1, 0]
-    ref = z[np.argmax(np.abs(z))]
-    return (z / ref).real  # the largest weight is 1 (all of them, exactly, for rect)
+    """The detector's window weights (up to a common scale), as the detector builds them
+    (:func:`selfsense.reference.demod.window_weights`, its pure-Python twin; explicit
+    weights as given). The detector's DC removal leaves a pure tone's phasor as it is; it
+    adds a little noise only where the window's transform at the DC spacing is not small
+    (windows of a few cycles), which this factor does not include."""
+    from selfsense.reference.demod import window_weights
+
+    w = np.asarray(window_weights(window, n), dtype=float)
+    return w / np.max(np.abs(w))
 
 
 def phasor_sigma(noise_rms: float, window_length: int, window: Any = "rect") -> float:

@@ -656,6 +656,10 @@ impl<'py> FramesSink for Feed<'_, 'py> {
     }
 }
 
+/// Most worker threads a [`PyPipelineBatch`] starts (a documented bound, so that a typo
+/// cannot spawn OS threads without limit).
+const MAX_THREADS: usize = 256;
+
 /// Many pipelines (an array of actuators, each with its own circuit, calibration and
 /// controller) run in parallel with rayon; results are identical to running each alone.
 ///
@@ -671,10 +675,6 @@ impl<'py> FramesSink for Feed<'_, 'py> {
 /// -----
 /// Shareable between threads like :class:`Pipeline` (an internal lock serialises calls).
 /// :meth:`checkpoint` gives one pipeline checkpoint per actuator; pickling keeps the state.
-/// Most worker threads a [`PyPipelineBatch`] starts (a documented bound, so that a typo
-/// cannot spawn OS threads without limit).
-const MAX_THREADS: usize = 256;
-
 #[pyclass(name = "PipelineBatch", module = "selfsense._core", frozen)]
 pub struct PyPipelineBatch {
     pipes: Shared<Vec<Pipeline>>,

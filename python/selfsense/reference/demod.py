@@ -23,11 +23,9 @@ or volts), phases in radians.
 
 The detector then removes the window's constant part (the ADC's level shift), which
 leaks into the bin through any window without a null at the DC spacing (Kaiser): it
-subtracts the window's weighted mean times the window's own transform at the bin,
-:func:`dc_term`, so that ``X_k`` of ``x + d`` equals ``X_k`` of ``x`` for any constant
-``d``::
-
-    X_k -= (sum_n w[n] x[k*H + n] / sum(w)) * (2 / sum(w)) * sum_n w[n] exp(-2j*pi * frac(r * (k*H + n)))
+estimates the constant jointly with the tone from the bin and the window's weighted sum
+and subtracts its contribution (:func:`remove_dc`), so that ``X_k`` of ``x + d`` equals
+``X_k`` of ``x`` for any constant ``d`` and a pure tone is left exactly as it was.
 """
 
 from __future__ import annotations
@@ -44,11 +42,11 @@ __all__ = [
     "WINDOW_NAMES",
     "ReferencePhaseDetector",
     "bessel_i0",
-    "dc_term",
     "dft_bin",
     "frac_cycles",
     "goertzel_bin",
     "reference_phasor",
+    "remove_dc",
     "window_weights",
 ]
 
@@ -359,27 +357,38 @@ def goertzel_bin(
     return (2.0 / math.fsum(w)) * ph.phasor(start) * y
 
 
-def dc_term(
+def remove_dc(
+    z: complex,
     x: Sequence[float],
     f: float,
     fs: float,
     start: int = 0,
     weights: Sequence[float] | None = None,
 ) -> complex:
-    """What a window's constant part contributes to its bin, which the detector removes.
+    """A window's phasor ``z`` (:func:`dft_bin` or :func:`goertzel_bin`) without the
+    window's constant part, as the detector reports it.
 
-    A constant ``d`` in the samples (the ADC's level shift) adds ``d * W`` to
-    :func:`dft_bin`, ``W = (2 / sum(w)) * sum_n w[n] * exp(-2j*pi*frac(r*(start + n)))``
-    being the window's own transform at the bin (zero only for windows with a null at
-    the DC spacing, e.g. rect or Hann over whole cycles; Kaiser windows have none). The
-    detector subtracts the window's weighted mean times ``W``:
-    ``dc_term = (sum_n w[n]*x[n] / sum(w)) * W``, so that any constant cancels exactly,
-    whatever the window.
+    A constant ``d`` in the samples (the ADC's level shift) adds ``d * W`` to the bin
+    ``P = sum_n w[n] x[n] e_n`` (``e_n = exp(-2j*pi*frac(r*(start + n)))``), ``W = sum_n
+    w[n] e_n`` being the window's own transform at the bin: zero only for windows with a
+    null at the DC spacing (rect or Hann over whole cycles), never for a Kaiser window.
+    With the weighted sum ``S = sum_n w[n] x[n]`` the window holds ``d`` and the tone's
+    phasor ``a`` as ``P = d W + a sum(w)/2`` and ``S = d sum(w) + Re(a conj(W))`` (the
+    tone's image aside, as in ``P`` itself), so::
+
+        d = (S - k Re(P conj(W))) / (sum(w) - k |W|^2),   k = 2 / sum(w)
+
+    and the phasor without the constant is ``k (P - d W)``: any constant cancels and a
+    pure tone is untouched, whatever the window. Below about half a cycle per window
+    (the denominator under ``sum(w) / 4``) the two cannot be told apart and ``z`` is
+    returned as it is.
 
     Parameters
     ----------
+    z : complex
+        The window's phasor, input units.
     x : sequence of float
-        The ``N`` samples of the window, input units.
+        The ``N`` samples of the window.
     f : float
         Sensing frequency, Hz.
     fs : float
@@ -392,11 +401,19 @@ def dc_term(
     Returns
     -------
     complex
-        The term, input units (subtract it from :func:`dft_bin` or :func:`goertzel_bin`).
+        The phasor without the window's constant part, input units.
     """
     w = [1.0] * len(x) if weights is None else list(weights)
-    mean = math.fsum(wn * float(xn) for wn, xn in zip(w, x, strict=False)) / math.fsum(w)
-    return mean * dft_bin([1.0] * len(w), f, fs, start, w)
+    total = math.fsum(w)
+    k = 2.0 / total
+    p = z / k
+    big_w = dft_bin([1.0] * len(w), f, fs, start, w) / k
+    s = math.fsum(wn * float(xn) for wn, xn in zip(w, x, strict=False))
+    den = total - k * abs(big_w) ** 2
+    if den < 0.25 * total:
+        return z
+    d = (s - k * (p * big_w.conjugate()).real) / den
+    return k * (p - d * big_w)
 
 
 # --------------------------------------------------------------------------------------
@@ -676,7 +693,7 @@ class ReferencePhaseDetector:
             z = goertzel_bin(xs, self._f, self._fs, start, self._weights)
         else:
             z = dft_bin(xs, self._f, self._fs, start, self._weights)
-        return z - dc_term(xs, self._f, self._fs, start, self._weights)
+        return remove_dc(z, xs, self._f, self._fs, start, self._weights)
 
     def __repr__(self) -> str:
         return (

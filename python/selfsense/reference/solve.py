@@ -237,9 +237,12 @@ def _a1_chain(
     f: float,
     printed: bool,
 ) -> Solution:
-    st = _screen(vnet, vm)
-    if st != OK:
-        return _bad(st)
+    # The gate every method shares: the chain works on magnitudes and one angle and
+    # would return a plausible Ca for a dead Vm channel, so the measurement must first
+    # pass the exact inversion's test that a capacitive transducer produces it.
+    gate = solve_phasor(vnet, vm, rm, ct, None, rps, rpp, cf, f).status
+    if gate != OK:
+        return _bad(gate)
     Vnet, Vm, theta = _polar(vnet, vm)
     w = 2.0 * math.pi * f
     vj2 = Vnet * Vnet + Vm * Vm - 2.0 * Vnet * Vm * math.cos(theta)  # A1-1

@@ -109,16 +109,19 @@ impl DetectorConfig {
 /// first sample ever fed) and is emitted as soon as its last sample arrives. Its phasor is
 ///
 /// ```text
-/// X_k = (2 / Σ w) · Σ_{n=0}^{N-1} w[n] · x[kH + n] · (e_n − W / Σ w),
-/// e_n = exp(-j·2π·(f/fs)·(kH + n)),   W = Σ_n w[n] · e_n
+/// X_k = (2 / Σ w) · Σ_{n=0}^{N-1} w[n] · x[kH + n] · exp(-j·2π·(f/fs)·(kH + n))
 /// ```
 ///
-/// i.e. the window's DFT bin minus its weighted mean times the window's own transform at
-/// the bin: a constant in the samples (the ADC's level shift) cancels exactly for every
-/// window, also those without a null at the DC spacing (Kaiser), where it would leak
-/// into the bin (−0.94 % in Ca for Kaiser(8) on the seed board's codes). The correction is
-/// folded into the I/Q table (no cost per sample); Goertzel keeps each window's weighted
-/// sum beside its recursion.
+/// minus the window's constant part: a constant `d` in the samples (the ADC's level
+/// shift) adds `d·W` to the bin, `W = Σ w[n]·e^{-jωn}` being the window's own transform
+/// at the bin (zero only for windows with a null at the DC spacing; Kaiser windows have
+/// none: Kaiser(8) read Ca −0.94 % low on the seed board's codes). From the bin `P` and
+/// the weighted sum `S = Σ w[n]·x[n]` the detector estimates the constant jointly with
+/// the tone, `d = (S − (2/Σw)·Re(P·W̄)) / (Σw − (2/Σw)·|W|²)`, and reports `P − d·W`: any
+/// constant cancels and a pure tone is untouched, for every window (left out below about
+/// half a cycle per window, where the two cannot be told apart). The correction is folded
+/// into the I/Q table (no cost per sample); Goertzel keeps each window's weighted sum
+/// beside its recursion.
 ///
 /// so a tone `A·cos(2π f m / fs + φ)` gives `A·e^{jφ}` in every window (exactly for an
 /// integer number of cycles per window with a rectangular window; otherwise up to the
@@ -145,9 +148,11 @@ pub struct PhaseDetector {
     expand: usize,
     /// Goertzel window weights (empty for rectangular).
     weights: Vec<f64>,
-    /// `W/Σw`, the window's transform at the bin over its sum: the DC correction's factor
-    /// (folded into the I/Q table; applied at the Goertzel finish).
-    dc_gain: Complex64,
+    /// The DC correction: `u = W/Σw` (`W` the window's transform at the bin) and
+    /// `1/(1 − 2|u|²)` (0: no correction); folded into the I/Q table, applied at the
+    /// Goertzel finish.
+    dc_u: Complex64,
+    dc_g: f64,
     /// Accumulators per slot: I/Q, `channels` × `[re, im]`; Goertzel, `channels` ×
     /// `[s1, s2]` then `channels` × `[Σ w·x, 0]` (the window's weighted sum).
     state: Vec<[f64; 2]>,
@@ -259,27 +264,38 @@ impl PhaseDetector {
             1
         };
         // The window's own transform at the bin, W = Σ w[n]·e^{-jωn}: a constant d in the
-        // samples (the ADC's level shift) adds d·W to the bin. Subtracting the window's
-        // weighted mean times W, i.e. (W/Σw)·Σ w[n]·x[n], removes any constant exactly
-        // whatever the window (d·W − (W/Σw)·d·Σw = 0).
+        // samples (the ADC's level shift) adds d·W to the bin P = Σ w[n]·x[n]·e^{-jωn}.
+        // With the weighted sum S = Σ w[n]·x[n] the window holds d and the tone's phasor a
+        // as P = d·W + a·Σw/2 and S = d·Σw + Re(a·conj(W)) (the tone's image aside, as
+        // in P itself), which give d = (S − k·Re(P·conj(W))) / (Σw − k·|W|²), k = 2/Σw,
+        // and the bin without the constant, P − d·W: any constant cancels and a pure tone
+        // is untouched, whatever the window. Below about half a cycle per window (the
+        // denominator under Σw/4) the tone and a constant cannot be told apart and the
+        // bin is left as it is.
         let mut wsum = Complex64::new(0.0, 0.0);
         for i in 0..n {
             let wi = if w.is_empty() { 1.0 } else { w[i] };
             let (c, s) = unit_phasor(r, i as u64);
             wsum += Complex64::new(wi * c, -wi * s);
         }
-        let dc_gain = wsum / sum;
+        // in terms of u = W/Σw (|u| <= 1, nothing overflows): d·W = u·(S − 2·Re(P·ū))·g,
+        // g = 1/(1 − 2|u|²)
+        let u = wsum / sum;
+        let den = 1.0 - 2.0 * u.norm_sqr();
+        let dc_g = if den >= 0.25 { 1.0 / den } else { 0.0 };
         let (tre, tim, weights) = match cfg.algorithm {
             Algorithm::TableIq => {
-                // the correction folded into the table, t[n] = w[n]·(e^{-jωn} − W/Σw): it
-                // costs nothing per sample and the table's sum is 0 up to rounding
+                // folded into the table (no cost per sample):
+                // t'[n] = t[n] − u·(w[n] − 2·Re(t[n]·ū))·g, t[n] = w[n]·e^{-jωn}
                 let mut tre = Vec::with_capacity(n * expand);
                 let mut tim = Vec::with_capacity(n * expand);
                 for (i, wi) in w.iter().enumerate() {
                     let (c, s) = unit_phasor(r, i as u64);
+                    let t = Complex64::new(wi * c, -wi * s);
+                    let t = t - u * ((wi - 2.0 * (t * u.conj()).re) * dc_g);
                     for _ in 0..expand {
-                        tre.push(wi * c - wi * dc_gain.re);
-                        tim.push(-wi * s - wi * dc_gain.im);
+                        tre.push(t.re);
+                        tim.push(t.im);
                     }
                 }
                 (tre, tim, Vec::new())
@@ -304,7 +320,8 @@ impl PhaseDetector {
             tim,
             expand,
             weights,
-            dc_gain,
+            dc_u: u,
+            dc_g,
             state: vec![[0.0; 2]; slots * cfg.channels * per],
             slots,
             total: 0,
@@ -495,8 +512,9 @@ impl PhaseDetector {
                     let partial = match self.cfg.algorithm {
                         Algorithm::TableIq => Complex64::new(s[0], s[1]),
                         Algorithm::Goertzel => {
-                            self.fin_a * (Complex64::new(s[0], 0.0) - self.fin_b * s[1])
-                                - self.dc_gain * dc[c][0]
+                            let p = self.fin_a * (Complex64::new(s[0], 0.0) - self.fin_b * s[1]);
+                            let u = self.dc_u;
+                            p - u * ((dc[c][0] - 2.0 * (p * u.conj()).re) * self.dc_g)
                         }
                     };
                     *o = rot * partial;

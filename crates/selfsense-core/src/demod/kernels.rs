@@ -99,7 +99,7 @@ pub(crate) const fn strided_lanes(channels: usize) -> usize {
 
 /// Goertzel recursion `s[n] = w[n]·x[n] + 2cos(ω)·s[n-1] − s[n-2]` over `C` interleaved
 /// channels; `state[c] = [s1, s2]` (that is `[s[n-1], s[n-2]]`). `weights` is empty for a
-/// rectangular window. With `dc` not empty, `dc[c][0] += Σ w[n]·x[n]` as well (the
+/// rectangular window. With `dc` not empty, `dc[c][0]` accumulates `Σ w[n]·x[n]` as well (the
 /// window's weighted sum, for the DC correction; the extra add is free beside the
 /// latency-bound recursion).
 #[inline(always)]
@@ -116,6 +116,10 @@ pub(crate) fn goertzel_interleaved<S: Sample, const C: usize>(
     for c in 0..C {
         s1[c] = state[c][0];
         s2[c] = state[c][1];
+    }
+    // carried in the sum itself (not added per call), so chunking keeps the bits
+    for (d, a) in d.iter_mut().zip(dc.iter()) {
+        *d = a[0];
     }
     if weights.is_empty() {
         for xs in x.chunks_exact(C) {
@@ -142,11 +146,11 @@ pub(crate) fn goertzel_interleaved<S: Sample, const C: usize>(
         state[c] = [s1[c], s2[c]];
     }
     for (a, dc) in dc.iter_mut().zip(d) {
-        a[0] += dc;
+        a[0] = dc;
     }
 }
 
-/// Goertzel recursion over one strided channel of `n` samples (`dc[0] += Σ w·x`, as in
+/// Goertzel recursion over one strided channel of `n` samples (`dc[0]` accumulates `Σ w·x`, as in
 /// [`goertzel_interleaved`]).
 #[inline(always)]
 pub(crate) fn goertzel_strided<S: Sample>(
@@ -158,7 +162,7 @@ pub(crate) fn goertzel_strided<S: Sample>(
     dc: &mut [f64; 2],
 ) {
     let [mut s1, mut s2] = *state;
-    let mut d = 0.0;
+    let mut d = dc[0];
     for j in 0..n {
         let w = if weights.is_empty() { 1.0 } else { weights[j] };
         let u = w * ch.data[j * ch.stride].to_f64();
@@ -168,7 +172,7 @@ pub(crate) fn goertzel_strided<S: Sample>(
         s1 = s;
     }
     *state = [s1, s2];
-    dc[0] += d;
+    dc[0] = d;
 }
 
 /// Explicit AVX-512 form of [`iq_interleaved`] for `i16` samples and `L = 16` lanes
