@@ -285,7 +285,9 @@ def test_streaming_reference_semantics() -> None:
     for k, row in enumerate(whole):
         for ch in range(c):
             seg = x[k * hop : k * hop + n_win, ch].tolist()
-            assert row[ch] == remove_dc(dft_bin(seg, 0.13, 1.0, k * hop, w), seg, 0.13, 1.0, k * hop, w)
+            assert row[ch] == remove_dc(
+                dft_bin(seg, 0.13, 1.0, k * hop, w), seg, 0.13, 1.0, k * hop, w
+            )
     # any chunking (0- and 1-sample chunks included) gives identical outputs
     det.reset()
     assert det.samples_seen == 0

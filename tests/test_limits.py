@@ -122,7 +122,9 @@ def test_frame_reader_work_is_linear_in_valid_looking_headers(monkeypatch):
 
 
 def test_frame_reader_still_decodes_frames_split_anywhere():
-    frames = [framing.encode_frame(s, np.arange(6, dtype=np.int16).reshape(3, 2)) for s in (1, 2, 4)]
+    frames = [
+        framing.encode_frame(s, np.arange(6, dtype=np.int16).reshape(3, 2)) for s in (1, 2, 4)
+    ]
     stream = b"\x00\xa5" + frames[0] + b"\xa5\x5a\x01" + frames[1] + frames[2]
     r = framing.FrameReader()
     got = []
@@ -296,33 +298,143 @@ def _set_integral(obj, v):
 
 
 CASES = [
-    ("window_length=-5", lambda: pipeline_args(window_length=-5), ParameterError, "window_length = -5 is out of range"),
+    (
+        "window_length=-5",
+        lambda: pipeline_args(window_length=-5),
+        ParameterError,
+        "window_length = -5 is out of range",
+    ),
     ("hop=-1", lambda: pipeline_args(hop=-1), ParameterError, "hop = -1 is out of range"),
-    ("window_length=1.5", lambda: pipeline_args(window_length=1.5), ParameterTypeError, "window_length must be an integer"),
+    (
+        "window_length=1.5",
+        lambda: pipeline_args(window_length=1.5),
+        ParameterTypeError,
+        "window_length must be an integer",
+    ),
     ("gap(-1)", lambda: pipeline().gap(-1), ParameterError, "n = -1 is out of range"),
-    ("circuit=None", lambda: core_pipeline(circuit=None), ParameterTypeError, "circuit: expected a selfsense.Circuit, got NoneType"),
-    ("swapped", lambda: core_pipeline(circuit=SUPPLY, supply=CIRCUIT), ParameterTypeError, "circuit: expected a selfsense.Circuit, got Supply"),
-    ("build swapped", lambda: build_pipeline(F, FS, N, circuit=SUPPLY, supply=CIRCUIT), ParameterTypeError, "circuit: expected a selfsense.Circuit"),
-    ("solve supply=None", lambda: solve_capacitance(12.0 + 0j, 0.9 + 0j, CIRCUIT, 3.0, F), ParameterTypeError, "supply: expected a selfsense.Supply, got float"),
-    ("chain_vm wrong", lambda: core_pipeline(chain_vm=CIRCUIT), ParameterTypeError, "chain_vm: expected a selfsense.Chain, got Circuit"),
-    ("Pid out_min=nan", lambda: Pid(1.0, 0.1, 0.0, 0.01, out_min=math.nan), ParameterError, "out_min = NaN is out of range"),
-    ("Pid int_min=nan", lambda: Pid(1.0, 0.1, 0.0, 0.01, int_min=math.nan), ParameterError, "int_min = NaN is out of range"),
-    ("Pid complex measurement", lambda: Pid(1.0, 0.1, 0.0, 0.01).step(1.0, 0.5 + 1j), ParameterTypeError, "measurement: complex values are not accepted"),
-    ("Pid numpy complex setpoint", lambda: Pid(1.0, 0.1, 0.0, 0.01).step(np.complex128(1.0), 0.5), ParameterTypeError, "setpoint: complex values"),
-    ("Pid.run complex array", lambda: Pid(1.0, 0.1, 0.0, 0.01).run(1.0, np.array([0.5 + 1j, 0.2])), ParameterTypeError, "measurement: complex values"),
-    ("Pid.run complex list", lambda: Pid(1.0, 0.1, 0.0, 0.01).run([1.0, 2j], np.zeros(2)), ParameterTypeError, "setpoint: complex values"),
-    ("Pid.step dt=0", lambda: Pid(1.0, 0.1, 0.0, 0.01).step(1.0, 0.5, dt=0.0), ParameterError, "dt = 0 is out of range"),
-    ("Pid.integral=nan", lambda: _set_integral(Pid(1.0, 0.1, 0.0, 0.01), math.nan), ParameterError, "integral = NaN is out of range"),
-    ("Pipeline.integral=inf", lambda: _set_integral(pipeline(pid={"kp": 1.0, "ki": 1.0, "kd": 0.0}), math.inf), ParameterError, "integral = inf is out of range"),
+    (
+        "circuit=None",
+        lambda: core_pipeline(circuit=None),
+        ParameterTypeError,
+        "circuit: expected a selfsense.Circuit, got NoneType",
+    ),
+    (
+        "swapped",
+        lambda: core_pipeline(circuit=SUPPLY, supply=CIRCUIT),
+        ParameterTypeError,
+        "circuit: expected a selfsense.Circuit, got Supply",
+    ),
+    (
+        "build swapped",
+        lambda: build_pipeline(F, FS, N, circuit=SUPPLY, supply=CIRCUIT),
+        ParameterTypeError,
+        "circuit: expected a selfsense.Circuit",
+    ),
+    (
+        "solve supply=None",
+        lambda: solve_capacitance(12.0 + 0j, 0.9 + 0j, CIRCUIT, 3.0, F),
+        ParameterTypeError,
+        "supply: expected a selfsense.Supply, got float",
+    ),
+    (
+        "chain_vm wrong",
+        lambda: core_pipeline(chain_vm=CIRCUIT),
+        ParameterTypeError,
+        "chain_vm: expected a selfsense.Chain, got Circuit",
+    ),
+    (
+        "Pid out_min=nan",
+        lambda: Pid(1.0, 0.1, 0.0, 0.01, out_min=math.nan),
+        ParameterError,
+        "out_min = NaN is out of range",
+    ),
+    (
+        "Pid int_min=nan",
+        lambda: Pid(1.0, 0.1, 0.0, 0.01, int_min=math.nan),
+        ParameterError,
+        "int_min = NaN is out of range",
+    ),
+    (
+        "Pid complex measurement",
+        lambda: Pid(1.0, 0.1, 0.0, 0.01).step(1.0, 0.5 + 1j),
+        ParameterTypeError,
+        "measurement: complex values are not accepted",
+    ),
+    (
+        "Pid numpy complex setpoint",
+        lambda: Pid(1.0, 0.1, 0.0, 0.01).step(np.complex128(1.0), 0.5),
+        ParameterTypeError,
+        "setpoint: complex values",
+    ),
+    (
+        "Pid.run complex array",
+        lambda: Pid(1.0, 0.1, 0.0, 0.01).run(1.0, np.array([0.5 + 1j, 0.2])),
+        ParameterTypeError,
+        "measurement: complex values",
+    ),
+    (
+        "Pid.run complex list",
+        lambda: Pid(1.0, 0.1, 0.0, 0.01).run([1.0, 2j], np.zeros(2)),
+        ParameterTypeError,
+        "setpoint: complex values",
+    ),
+    (
+        "Pid.step dt=0",
+        lambda: Pid(1.0, 0.1, 0.0, 0.01).step(1.0, 0.5, dt=0.0),
+        ParameterError,
+        "dt = 0 is out of range",
+    ),
+    (
+        "Pid.integral=nan",
+        lambda: _set_integral(Pid(1.0, 0.1, 0.0, 0.01), math.nan),
+        ParameterError,
+        "integral = NaN is out of range",
+    ),
+    (
+        "Pipeline.integral=inf",
+        lambda: _set_integral(pipeline(pid={"kp": 1.0, "ki": 1.0, "kd": 0.0}), math.inf),
+        ParameterError,
+        "integral = inf is out of range",
+    ),
     ("LowPass1 dt=0", lambda: _lowpass_step(0.0), ParameterError, "dt = 0 is out of range"),
     ("LowPass1 dt=-1", lambda: _lowpass_step(-1.0), ParameterError, "dt = -1 is out of range"),
-    ("LowPass1 dt=nan", lambda: _lowpass_step(math.nan), ParameterError, "dt = NaN is out of range"),
-    ("LowPass1 complex x", lambda: LowPass1(5.0, 0.01).step(1j), ParameterTypeError, "x: complex values"),
-    ("Biquad a of 1", lambda: Biquad([1.0, 0.0, 0.0], [0.1]), ShapeError, "a: expected 2 coefficients, got 1"),
-    ("Biquad b of 4", lambda: Biquad([1.0, 0.0, 0.0, 0.0], [0.1, 0.0]), ShapeError, "b: expected 3 coefficients, got 4"),
-    ("records wrong fields", lambda: records(np.zeros(3, dtype=[("a", "f8")])), ParameterTypeError, "rec: expected the structured records"),
+    (
+        "LowPass1 dt=nan",
+        lambda: _lowpass_step(math.nan),
+        ParameterError,
+        "dt = NaN is out of range",
+    ),
+    (
+        "LowPass1 complex x",
+        lambda: LowPass1(5.0, 0.01).step(1j),
+        ParameterTypeError,
+        "x: complex values",
+    ),
+    (
+        "Biquad a of 1",
+        lambda: Biquad([1.0, 0.0, 0.0], [0.1]),
+        ShapeError,
+        "a: expected 2 coefficients, got 1",
+    ),
+    (
+        "Biquad b of 4",
+        lambda: Biquad([1.0, 0.0, 0.0, 0.0], [0.1, 0.0]),
+        ShapeError,
+        "b: expected 3 coefficients, got 4",
+    ),
+    (
+        "records wrong fields",
+        lambda: records(np.zeros(3, dtype=[("a", "f8")])),
+        ParameterTypeError,
+        "rec: expected the structured records",
+    ),
     ("board load NUL", lambda: board_mod.load("a\0b.toml"), ParameterError, "path: cannot read"),
-    ("board save NUL", lambda: board_mod.save(board_mod.Board.seed(), "a\0b.toml"), ParameterError, "path: .* contains a NUL byte"),
+    (
+        "board save NUL",
+        lambda: board_mod.save(board_mod.Board.seed(), "a\0b.toml"),
+        ParameterError,
+        "path: .* contains a NUL byte",
+    ),
 ]
 
 
