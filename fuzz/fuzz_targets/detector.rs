@@ -14,7 +14,8 @@
 //!   state unchanged; every accepted call gives finite phasors;
 //! * a constant added to every sample changes no phasor beyond rounding (DC rejection,
 //!   every window);
-//! * `goertzel_bin` on the first window agrees with a rectangular Goertzel detector.
+//! * `goertzel_bin` on the first window, without its constant part, agrees with a
+//!   rectangular Goertzel detector.
 #![no_main]
 use libfuzzer_sys::fuzz_target;
 use num_complex::Complex64;
@@ -190,7 +191,9 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>) {
     let _ = maxw;
 
     // DC rejection: a constant added to every sample (f64 only, well inside the range)
-    if S::poison().is_some() && n >= nw && maxabs < 1e6 && !custom {
+    // (where the window holds under about half a cycle the constant is left in, as
+    // documented: 1 − 2|W/Σw|² < 1/4)
+    if S::poison().is_some() && n >= nw && maxabs < 1e6 && !custom && dc_separable(&cfg) {
         let d = 1e3 * (1.0 + maxabs);
         let shifted: Vec<f64> = x.iter().map(|v| v.to_f64() + d).collect();
         let mut fresh = PhaseDetector::new(cfg).expect("same config");
@@ -217,10 +220,24 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>) {
         }
     }
 
-    // goertzel_bin on the first window of channel 0 (rectangular) is the detector's first
+    // goertzel_bin on the first window of channel 0 (rectangular), without the window's
+    // constant part (the detector's DC removal, written out here), is the detector's first
     // window with a rectangular Goertzel window.
     if c == 1 && n >= nw && cfg.window == WindowKind::Rectangular && !custom {
         if let Ok(z) = goertzel_bin(&x[..nw], cfg.f, cfg.fs, 0) {
+            let r = cfg.f / cfg.fs;
+            let big_w: Complex64 = (0..nw as u64)
+                .map(|i| {
+                    let (c, s) = selfsense_core::phase::unit_phasor(r, i);
+                    Complex64::new(c, -s)
+                })
+                .sum();
+            let u = big_w / nw as f64;
+            let den = 1.0 - 2.0 * u.norm_sqr();
+            let gain = if den >= 0.25 { 1.0 / den } else { 0.0 };
+            let p = z * (nw as f64 / 2.0);
+            let sum: f64 = x[..nw].iter().map(|v| v.to_f64()).sum();
+            let z = (p - u * ((sum - 2.0 * (p * u.conj()).re) * gain)) * (2.0 / nw as f64);
             let mut g = PhaseDetector::new(selfsense_core::demod::DetectorConfig {
                 algorithm: Algorithm::Goertzel,
                 ..cfg
@@ -339,4 +356,21 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>) {
             "chunked output {i} = {a} differs from the one-block {b} (tol {gtol:e})"
         );
     }
+}
+
+/// Whether the detector removes a constant for this configuration: `1 − 2|W/Σw|² >= 1/4`,
+/// `W` the window's transform at the bin.
+fn dc_separable(cfg: &selfsense_core::demod::DetectorConfig) -> bool {
+    let n = cfg.window_len;
+    let r = cfg.f / cfg.fs;
+    let (mut w_sum, mut total) = (Complex64::new(0.0, 0.0), 0.0);
+    for i in 0..n {
+        let w = cfg.window.weight(i, n);
+        let (c, s) = selfsense_core::phase::unit_phasor(r, i as u64);
+        w_sum += Complex64::new(w * c, -w * s);
+        total += w;
+    }
+    let u = w_sum / total;
+    // a margin around the threshold, where rounding may decide either way
+    1.0 - 2.0 * u.norm_sqr() >= 0.25 + 1e-9
 }

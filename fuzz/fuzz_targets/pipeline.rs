@@ -234,7 +234,7 @@ fn stream(u: &mut arbitrary::Unstructured<'_>, cfg: &PipelineConfig, n: usize) -
 }
 
 fn check_record(r: &WindowRecord, cfg: &PipelineConfig, setpoint: f64) {
-    let solve_status = (r.status as u16) & 0xff;
+    let solve_status = (r.status as u32) & 0xff; // (as u16 saturates: bit 16 is CALIBRATION_OVERFLOW)
     if solve_status != 0 {
         assert!(
             r.ca.is_nan()
