@@ -428,6 +428,12 @@ CASES = [
         ParameterTypeError,
         "rec: expected the structured records",
     ),
+    (
+        "forward vnet tuple",
+        lambda: forward(np.array([1e-10]), CIRCUIT, SUPPLY, F, vnet=(1, 2)),
+        ParameterTypeError,
+        "vnet: expected a complex number",
+    ),
     ("board load NUL", lambda: board_mod.load("a\0b.toml"), ParameterError, "path: cannot read"),
     (
         "board save NUL",

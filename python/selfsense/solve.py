@@ -32,6 +32,7 @@ import numpy as np
 import selfsense._core as _core
 from selfsense._arrays import as_array, broadcast_shapes
 from selfsense.circuit import Circuit, Supply
+from selfsense.errors import ParameterTypeError
 
 __all__ = [
     "METHODS",
@@ -169,8 +170,21 @@ def forward(
     """
     a = as_array("ca", ca, np.float64)
     flat = np.ascontiguousarray(a.reshape(-1))
-    v = complex(vnet)
-    outs = _core.forward(flat, circuit, supply, float(f), (v.real, v.imag))
+    try:
+        v = complex(vnet)
+    except (TypeError, ValueError):
+        raise ParameterTypeError(
+            f"vnet: expected a complex number (the generator's phasor, V), got "
+            f"{type(vnet).__name__}",
+            parameter="vnet",
+        ) from None
+    try:
+        fv = float(f)
+    except (TypeError, ValueError):
+        raise ParameterTypeError(
+            f"f: expected a real number (Hz), got {type(f).__name__}", parameter="f"
+        ) from None
+    outs = _core.forward(flat, circuit, supply, fv, (v.real, v.imag))
     return ForwardResult(*(o.reshape(a.shape) for o in outs))
 
 
