@@ -167,12 +167,13 @@ def _race(obj, x: np.ndarray, write) -> tuple[BaseException | None, object]:
         t.join()
 
 
-def test_pipeline_state_survives_nan_written_into_the_input_during_the_call():
+@pytest.mark.parametrize("health", [None, {}])
+def test_pipeline_state_survives_nan_written_into_the_input_during_the_call(health):
     rng = np.random.default_rng(5)
     x = volts(2_000_000)
     rejected = 0
     for _ in range(6):
-        p = pipeline(pid={"kp": 1e9, "ki": 1e11, "kd": 0.0})
+        p = pipeline(pid={"kp": 1e9, "ki": 1e11, "kd": 0.0}, health=health)
         p.setpoint = 2e-10
         p.process(volts(4000))
         before = p.checkpoint()

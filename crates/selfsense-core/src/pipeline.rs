@@ -464,7 +464,15 @@ impl Pipeline {
         }
         self.save();
         match self.feed_checked(x, records, observe) {
-            Ok(m) if self.dets.iter().all(PhaseDetector::accumulators_finite) => Ok(m),
+            Ok(m)
+                if self.dets.iter().all(PhaseDetector::accumulators_finite)
+                    && self
+                        .health
+                        .as_ref()
+                        .is_none_or(|h| h.state().samples_clean()) =>
+            {
+                Ok(m)
+            }
             r => {
                 self.rollback();
                 Err(match x.first_beyond(crate::demod::MAX_SAMPLE) {

@@ -161,3 +161,24 @@ impl HealthState {
         }
     }
 }
+
+impl HealthState {
+    /// No NaN among what the samples feed directly (extremes, sums, runs, the tail fit),
+    /// which holds for any input the pipeline accepts (|x| <= 1e300, so no inf − inf
+    /// from the samples either): a NaN there means a sample changed under the monitor
+    /// while it was read (another thread writing into the caller's buffer).
+    pub(crate) fn samples_clean(&self) -> bool {
+        let ok = |v: &f64| !v.is_nan();
+        self.min.iter().all(ok)
+            && self.max.iter().all(ok)
+            && self.run_lo.iter().all(ok)
+            && self.run_hi.iter().all(ok)
+            && self.sum.iter().all(ok)
+            && self.last_mean.iter().all(ok)
+            && self.tail_gram.iter().all(ok)
+            && self.tail_rhs.iter().flatten().all(ok)
+            && self.tail_sq.iter().all(ok)
+            && ok(&self.dc_head)
+            && ok(&self.dc_prev)
+    }
+}
