@@ -162,6 +162,7 @@ impl HealthState {
     }
 }
 
+#[cfg(feature = "alloc")] // (used by the pipeline)
 impl HealthState {
     /// No NaN among what the samples feed directly (extremes, sums, runs, the tail fit),
     /// which holds for any input the pipeline accepts (|x| <= 1e300, so no inf − inf
