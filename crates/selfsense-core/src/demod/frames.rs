@@ -271,7 +271,10 @@ impl<'a, S: Sample> Frames<'a, S> {
         if !S::IS_FLOAT {
             return None;
         }
-        let ok = |v: S| libm::fabs(v.to_f64()) <= limit;
+        // |v| <= limit as an integer compare of the magnitude bits (NaN's are above
+        // inf's, which are above any finite limit's): as cheap as `is_finite`
+        let lim = limit.to_bits();
+        let ok = |v: S| v.to_f64().to_bits() & !(1u64 << 63) <= lim;
         if let Some(flat) = self.as_interleaved() {
             return flat.iter().position(|&v| !ok(v));
         }
