@@ -497,8 +497,8 @@ impl PyPid {
             return Ok(result);
         }
         let out = result;
-        let mut u = vec![0.0; n];
-        let mut flags = vec![0u8; n];
+        let mut u = crate::records::filled("measurement", n, 0.0)?;
+        let mut flags = crate::records::filled("measurement", n, 0u8)?;
         if !terms {
             if nominal {
                 // the common case: held setpoint, no feed-forward series, the nominal dt
@@ -514,7 +514,12 @@ impl PyPid {
                 }
             }
         } else {
-            let mut cols: [Vec<f64>; 4] = std::array::from_fn(|_| vec![0.0; n]);
+            let mut cols: [Vec<f64>; 4] = [
+                crate::records::filled("measurement", n, 0.0)?,
+                crate::records::filled("measurement", n, 0.0)?,
+                crate::records::filled("measurement", n, 0.0)?,
+                crate::records::filled("measurement", n, 0.0)?,
+            ];
             let [cp, ci, cd, cf] = &mut cols;
             for k in 0..n {
                 let o = pid.step_dt(rs[k * rk], ys[k], fs[k * fk], ds[k * dk]);

@@ -59,14 +59,15 @@ fn identify_impedance<'py>(
         ),
         None => None,
     };
-    let mut rs = vec![0.0; n];
-    let mut ca = vec![0.0; n];
-    let mut g = vec![0.0; n];
-    let mut cov = vec![0.0; n * 9];
-    let mut chi2 = vec![0.0; n];
-    let mut iterations = vec![0u32; n];
-    let mut held = vec![0u8; n];
-    let mut status = vec![0u8; n];
+    use crate::records::filled;
+    let mut rs = filled("zt", n, 0.0)?;
+    let mut ca = filled("zt", n, 0.0)?;
+    let mut g = filled("zt", n, 0.0)?;
+    let mut cov = filled("zt", n.saturating_mul(9), 0.0)?;
+    let mut chi2 = filled("zt", n, 0.0)?;
+    let mut iterations = filled("zt", n, 0u32)?;
+    let mut held = filled("zt", n, 0u8)?;
+    let mut status = filled("zt", n, 0u8)?;
     let out = FitOutput {
         rs: &mut rs,
         ca: &mut ca,

@@ -192,3 +192,20 @@ pub fn to_scalar<'py>(py: Python<'py>, rec: &WindowRecord) -> PyResult<Bound<'py
         .as_any()
         .get_item(0)
 }
+
+/// `n` copies of `v`, or an `AllocationError` naming `parameter` and the size in bytes
+/// when they cannot be allocated (instead of aborting).
+pub fn filled<T: Clone>(parameter: &str, n: usize, v: T) -> PyResult<Vec<T>> {
+    let mut out = Vec::new();
+    if out.try_reserve_exact(n).is_err() {
+        let bytes = n as u128 * size_of::<T>() as u128;
+        return Err(alloc_err(
+            parameter,
+            format!(
+                "{parameter}: the results of {n} elements need {bytes} bytes, which cannot be allocated; process the data in blocks"
+            ),
+        ));
+    }
+    out.resize(n, v);
+    Ok(out)
+}
