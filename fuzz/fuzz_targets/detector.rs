@@ -8,12 +8,21 @@
 //!   rounding of the accumulation order, `8·N·ε·max|x|`);
 //! * a rejected call (NaN/inf sample, output buffer too small) leaves the detector as it
 //!   was: the stream continues as if the call never happened;
-//! * finite input below 1e250 in magnitude gives finite phasors;
-//! * `goertzel_bin` on the first window agrees with a rectangular Goertzel detector.
+//! * samples beyond `MAX_SAMPLE` (1e300) in magnitude are refused naming the first one
+//!   (`SampleTooLarge` for a finite one, `NotFinite` otherwise), state unchanged; a call
+//!   whose sums overflow (custom weights, the Goertzel gain) is refused with `Overflow`,
+//!   state unchanged; every accepted call gives finite phasors;
+//! * a constant added to every sample changes no phasor beyond rounding (DC rejection,
+//!   every window);
+//! * `goertzel_bin` on the first window, without its constant part, agrees with a
+//!   rectangular Goertzel detector.
 #![no_main]
 use libfuzzer_sys::fuzz_target;
 use num_complex::Complex64;
-use selfsense_core::demod::{goertzel_bin, Algorithm, Channel, Frames, PhaseDetector, WindowKind};
+use selfsense_core::demod::{
+    goertzel_bin, Algorithm, Channel, Frames, PhaseDetector, WindowKind, MAX_SAMPLE,
+};
+use selfsense_core::CoreError;
 use selfsense_fuzz::sample::FuzzSample;
 use selfsense_fuzz::{assert_named, chunks, close_c, detector_config, int_in};
 
@@ -110,9 +119,19 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>) {
     let nw = cfg.window_len;
     let n = int_in(u, 0, 3 * nw + 64).min(4096);
     let finite_only = u.ratio(3, 4).unwrap_or(true);
-    let x: Vec<S> = (0..n * c).map(|_| S::draw(u, finite_only)).collect();
+    let mut x: Vec<S> = (0..n * c).map(|_| S::draw(u, finite_only)).collect();
+    // huge finite samples (1e300 .. f64::MAX) one run in eight, for f64
+    if S::poison().is_some() && !x.is_empty() && u.ratio(1, 8).unwrap_or(false) {
+        let i = int_in(u, 0, x.len() - 1);
+        let v = selfsense_fuzz::log_uniform(u, 1e300, f64::MAX);
+        x[i] = S::from_f64(if u.arbitrary().unwrap_or(false) {
+            v
+        } else {
+            -v
+        });
+    }
     let maxabs = x.iter().fold(0.0f64, |m, v| m.max(v.to_f64().abs()));
-    let all_finite = x.iter().all(|v| v.is_finite());
+    let all_finite = x.iter().all(|v| v.to_f64().abs() <= MAX_SAMPLE);
     if std::env::var_os("FUZZ_DEBUG").is_some() {
         let xs: Vec<f64> = x.iter().map(|v| v.to_f64()).collect();
         eprintln!("cfg {cfg:?} custom {custom} n {n} x {xs:?}");
@@ -125,8 +144,19 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>) {
     let mut want = vec![Complex64::new(0.0, 0.0); m * c];
     let r = reference.process(&whole, &mut want);
     if !all_finite {
-        let e = r.expect_err("a NaN/inf sample must be rejected");
-        assert_eq!(e.parameter(), "x");
+        let e = r.expect_err("a NaN/inf or huge sample must be rejected");
+        let first = x
+            .iter()
+            .position(|v| !(v.to_f64().abs() <= MAX_SAMPLE))
+            .unwrap();
+        match e {
+            CoreError::SampleTooLarge { name, index, .. } => {
+                assert!(x[index].to_f64().is_finite());
+                assert_eq!((name, index), ("x", first));
+            }
+            CoreError::NotFinite { name, index } => assert_eq!((name, index), ("x", first)),
+            e => panic!("unexpected {e:?}"),
+        }
         assert_eq!(
             reference.samples_seen(),
             0,
@@ -135,21 +165,79 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>) {
         assert_eq!(reference.windows_emitted(), 0);
         return;
     }
-    assert_eq!(r.expect("finite block"), m);
-    assert_eq!(reference.samples_seen(), n as u64);
-    if maxabs * maxw.max(1.0) * nw as f64 <= 1e250 {
-        for z in &want {
+    match r {
+        Ok(k) => assert_eq!(k, m),
+        Err(e) => {
+            // the sums overflowed (custom weights or the Goertzel gain): refused whole
             assert!(
-                z.re.is_finite() && z.im.is_finite(),
-                "finite input gave {z}"
+                matches!(e, CoreError::Overflow { name: "x", .. }),
+                "finite block refused with {e:?}"
+            );
+            assert_eq!(
+                reference.samples_seen(),
+                0,
+                "rejected block changed the state"
+            );
+            return;
+        }
+    }
+    assert_eq!(reference.samples_seen(), n as u64);
+    for z in &want {
+        assert!(
+            z.re.is_finite() && z.im.is_finite(),
+            "an accepted block gave {z}"
+        );
+    }
+    let _ = maxw;
+
+    // DC rejection: a constant added to every sample (f64 only, well inside the range)
+    // (where the window holds under about half a cycle the constant is left in, as
+    // documented: 1 − 2|W/Σw|² < 1/4)
+    if S::poison().is_some() && n >= nw && maxabs < 1e6 && !custom && dc_separable(&cfg) {
+        let d = 1e3 * (1.0 + maxabs);
+        let shifted: Vec<f64> = x.iter().map(|v| v.to_f64() + d).collect();
+        let mut fresh = PhaseDetector::new(cfg).expect("same config");
+        let mut o = vec![Complex64::new(0.0, 0.0); fresh.outputs_for(n) * c];
+        fresh
+            .process(&Frames::interleaved(&shifted, c).unwrap(), &mut o)
+            .expect("shifted block");
+        // rounding of the shifted sums: a few ulps of d per sample, times the Goertzel gain
+        let g = if cfg.algorithm == Algorithm::Goertzel {
+            let s = (core::f64::consts::TAU * cfg.f / cfg.fs)
+                .sin()
+                .abs()
+                .max(1e-300);
+            1.0 + nw as f64 / s
+        } else {
+            1.0
+        };
+        let tol = 64.0 * nw as f64 * f64::EPSILON * (d + maxabs) * g;
+        for (a, b) in o.iter().zip(&want) {
+            assert!(
+                close_c(*a, *b, tol),
+                "offset {d} moved {b} to {a} (tol {tol:e})"
             );
         }
     }
 
-    // goertzel_bin on the first window of channel 0 (rectangular) is the detector's first
+    // goertzel_bin on the first window of channel 0 (rectangular), without the window's
+    // constant part (the detector's DC removal, written out here), is the detector's first
     // window with a rectangular Goertzel window.
     if c == 1 && n >= nw && cfg.window == WindowKind::Rectangular && !custom {
         if let Ok(z) = goertzel_bin(&x[..nw], cfg.f, cfg.fs, 0) {
+            let r = cfg.f / cfg.fs;
+            let big_w: Complex64 = (0..nw as u64)
+                .map(|i| {
+                    let (c, s) = selfsense_core::phase::unit_phasor(r, i);
+                    Complex64::new(c, -s)
+                })
+                .sum();
+            let u = big_w / nw as f64;
+            let den = 1.0 - 2.0 * u.norm_sqr();
+            let gain = if den >= 0.25 { 1.0 / den } else { 0.0 };
+            let p = z * (nw as f64 / 2.0);
+            let sum: f64 = x[..nw].iter().map(|v| v.to_f64()).sum();
+            let z = (p - u * ((sum - 2.0 * (p * u.conj()).re) * gain)) * (2.0 / nw as f64);
             let mut g = PhaseDetector::new(selfsense_core::demod::DetectorConfig {
                 algorithm: Algorithm::Goertzel,
                 ..cfg
@@ -232,7 +320,19 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>) {
             assert_eq!(before, (det.samples_seen(), det.windows_emitted()));
         }
         let mut o = vec![Complex64::new(0.0, 0.0); k * c + int_in(u, 0, 2)];
-        let got_k = det.process(&piece, &mut o).expect("valid chunk");
+        let before = det.state();
+        let got_k = match det.process(&piece, &mut o) {
+            Ok(k) => k,
+            Err(e) => {
+                // another accumulation order may overflow where the whole did not
+                assert!(
+                    matches!(e, CoreError::Overflow { .. }),
+                    "valid chunk: {e:?}"
+                );
+                assert_eq!(det.state(), before, "rejected chunk changed the state");
+                return;
+            }
+        };
         assert_eq!(got_k, k);
         got.extend_from_slice(&o[..k * c]);
         at += len;
@@ -256,4 +356,21 @@ fn run<S: FuzzSample>(u: &mut arbitrary::Unstructured<'_>) {
             "chunked output {i} = {a} differs from the one-block {b} (tol {gtol:e})"
         );
     }
+}
+
+/// Whether the detector removes a constant for this configuration: `1 − 2|W/Σw|² >= 1/4`,
+/// `W` the window's transform at the bin.
+fn dc_separable(cfg: &selfsense_core::demod::DetectorConfig) -> bool {
+    let n = cfg.window_len;
+    let r = cfg.f / cfg.fs;
+    let (mut w_sum, mut total) = (Complex64::new(0.0, 0.0), 0.0);
+    for i in 0..n {
+        let w = cfg.window.weight(i, n);
+        let (c, s) = selfsense_core::phase::unit_phasor(r, i as u64);
+        w_sum += Complex64::new(w * c, -w * s);
+        total += w;
+    }
+    let u = w_sum / total;
+    // a margin around the threshold, where rounding may decide either way
+    1.0 - 2.0 * u.norm_sqr() >= 0.25 + 1e-9
 }

@@ -156,7 +156,7 @@ pub fn buffer(parameter: &str, m: usize) -> PyResult<Vec<WindowRecord>> {
         return Err(alloc_err(
             parameter,
             format!(
-                "{parameter}: the records of {m} windows need {bytes} bytes, which cannot be allocated"
+                "{parameter}: the records of {m} windows need {bytes} bytes, which cannot be allocated; process the stream in blocks"
             ),
         ));
     }
@@ -176,7 +176,7 @@ pub fn to_array<'py>(
         alloc_err(
             parameter,
             format!(
-                "{parameter}: the records of {} windows need {} bytes, which cannot be allocated",
+                "{parameter}: the records of {} windows need {} bytes, which cannot be allocated; process the stream in blocks",
                 recs.len(),
                 recs.len() as u128 * size_of::<Row>() as u128
             ),
@@ -191,4 +191,21 @@ pub fn to_scalar<'py>(py: Python<'py>, rec: &WindowRecord) -> PyResult<Bound<'py
     to_array(py, "last", std::slice::from_ref(rec))?
         .as_any()
         .get_item(0)
+}
+
+/// `n` copies of `v`, or an `AllocationError` naming `parameter` and the size in bytes
+/// when they cannot be allocated (instead of aborting).
+pub fn filled<T: Clone>(parameter: &str, n: usize, v: T) -> PyResult<Vec<T>> {
+    let mut out = Vec::new();
+    if out.try_reserve_exact(n).is_err() {
+        let bytes = n as u128 * size_of::<T>() as u128;
+        return Err(alloc_err(
+            parameter,
+            format!(
+                "{parameter}: the results of {n} elements need {bytes} bytes, which cannot be allocated; process the data in blocks"
+            ),
+        ));
+    }
+    out.resize(n, v);
+    Ok(out)
 }

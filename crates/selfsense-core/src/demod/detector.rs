@@ -112,6 +112,17 @@ impl DetectorConfig {
 /// X_k = (2 / Σ w) · Σ_{n=0}^{N-1} w[n] · x[kH + n] · exp(-j·2π·(f/fs)·(kH + n))
 /// ```
 ///
+/// minus the window's constant part: a constant `d` in the samples (the ADC's level
+/// shift) adds `d·W` to the bin, `W = Σ w[n]·e^{-jωn}` being the window's own transform
+/// at the bin (zero only for windows with a null at the DC spacing; Kaiser windows have
+/// none: Kaiser(8) read Ca −0.94 % low on the seed board's codes). From the bin `P` and
+/// the weighted sum `S = Σ w[n]·x[n]` the detector estimates the constant jointly with
+/// the tone, `d = (S − (2/Σw)·Re(P·W̄)) / (Σw − (2/Σw)·|W|²)`, and reports `P − d·W`: any
+/// constant cancels and a pure tone is untouched, for every window (left out below about
+/// half a cycle per window, where the two cannot be told apart). The correction is folded
+/// into the I/Q table (no cost per sample); Goertzel keeps each window's weighted sum
+/// beside its recursion.
+///
 /// so a tone `A·cos(2π f m / fs + φ)` gives `A·e^{jφ}` in every window (exactly for an
 /// integer number of cycles per window with a rectangular window; otherwise up to the
 /// leakage of the tone's negative-frequency image, which the window suppresses). The
@@ -137,13 +148,45 @@ pub struct PhaseDetector {
     expand: usize,
     /// Goertzel window weights (empty for rectangular).
     weights: Vec<f64>,
-    /// `slots × channels` accumulators: `[re, im]` (I/Q) or `[s1, s2]` (Goertzel).
+    /// The DC correction: `u = W/Σw` (`W` the window's transform at the bin) and
+    /// `1/(1 − 2|u|²)` (0: no correction); folded into the I/Q table, applied at the
+    /// Goertzel finish.
+    dc_u: Complex64,
+    dc_g: f64,
+    /// Accumulators per slot: I/Q, `channels` × `[re, im]`; Goertzel, `channels` ×
+    /// `[s1, s2]` then `channels` × `[Σ w·x, 0]` (the window's weighted sum).
     state: Vec<[f64; 2]>,
     slots: usize,
     /// Samples consumed so far (absolute index of the next sample).
     total: u64,
     /// Index of the next window to be emitted.
     next: u64,
+    /// The accumulators and the stream position at the start of the current call
+    /// ([`PhaseDetector::save`]), put back when the call is rejected.
+    backup: Vec<[f64; 2]>,
+    saved: (u64, u64),
+}
+
+/// Largest sample magnitude the detectors take, `|x| <= 1e300`: a window of up to 2^24
+/// samples with weights of at most 1 then sums to at most 1.7e307, inside float64.
+/// Larger finite samples are refused naming the element ([`CoreError::SampleTooLarge`]).
+pub const MAX_SAMPLE: f64 = 1e300;
+
+/// The error for sample `i` of `x`, which [`Frames::first_beyond`] found: NaN or
+/// infinite, or finite and beyond [`MAX_SAMPLE`].
+pub(crate) fn bad_sample<S: Sample>(x: &Frames<'_, S>, i: usize) -> CoreError {
+    match x.get(i) {
+        Some(v) if v.is_finite() => CoreError::SampleTooLarge {
+            name: "x",
+            index: i,
+            value: v,
+            limit: MAX_SAMPLE,
+        },
+        _ => CoreError::NotFinite {
+            name: "x",
+            index: i,
+        },
+    }
 }
 
 impl PhaseDetector {
@@ -220,15 +263,39 @@ impl PhaseDetector {
         } else {
             1
         };
+        // The window's own transform at the bin, W = Σ w[n]·e^{-jωn}: a constant d in the
+        // samples (the ADC's level shift) adds d·W to the bin P = Σ w[n]·x[n]·e^{-jωn}.
+        // With the weighted sum S = Σ w[n]·x[n] the window holds d and the tone's phasor a
+        // as P = d·W + a·Σw/2 and S = d·Σw + Re(a·conj(W)) (the tone's image aside, as
+        // in P itself), which give d = (S − k·Re(P·conj(W))) / (Σw − k·|W|²), k = 2/Σw,
+        // and the bin without the constant, P − d·W: any constant cancels and a pure tone
+        // is untouched, whatever the window. Below about half a cycle per window (the
+        // denominator under Σw/4) the tone and a constant cannot be told apart and the
+        // bin is left as it is.
+        let mut wsum = Complex64::new(0.0, 0.0);
+        for i in 0..n {
+            let wi = if w.is_empty() { 1.0 } else { w[i] };
+            let (c, s) = unit_phasor(r, i as u64);
+            wsum += Complex64::new(wi * c, -wi * s);
+        }
+        // in terms of u = W/Σw (|u| <= 1, nothing overflows): d·W = u·(S − 2·Re(P·ū))·g,
+        // g = 1/(1 − 2|u|²)
+        let u = wsum / sum;
+        let den = 1.0 - 2.0 * u.norm_sqr();
+        let dc_g = if den >= 0.25 { 1.0 / den } else { 0.0 };
         let (tre, tim, weights) = match cfg.algorithm {
             Algorithm::TableIq => {
+                // folded into the table (no cost per sample):
+                // t'[n] = t[n] − u·(w[n] − 2·Re(t[n]·ū))·g, t[n] = w[n]·e^{-jωn}
                 let mut tre = Vec::with_capacity(n * expand);
                 let mut tim = Vec::with_capacity(n * expand);
                 for (i, wi) in w.iter().enumerate() {
                     let (c, s) = unit_phasor(r, i as u64);
+                    let t = Complex64::new(wi * c, -wi * s);
+                    let t = t - u * ((wi - 2.0 * (t * u.conj()).re) * dc_g);
                     for _ in 0..expand {
-                        tre.push(wi * c);
-                        tim.push(-wi * s);
+                        tre.push(t.re);
+                        tim.push(t.im);
                     }
                 }
                 (tre, tim, Vec::new())
@@ -236,6 +303,12 @@ impl PhaseDetector {
             Algorithm::Goertzel => (Vec::new(), Vec::new(), if rect { Vec::new() } else { w }),
         };
         let slots = n.div_ceil(cfg.hop);
+        // Goertzel keeps each window's weighted sum beside its recursion: `per` entries
+        // per channel and slot ([s1, s2] then [Σ w·x, 0])
+        let per = match cfg.algorithm {
+            Algorithm::TableIq => 1,
+            Algorithm::Goertzel => 2,
+        };
         Ok(PhaseDetector {
             cfg,
             r,
@@ -247,10 +320,14 @@ impl PhaseDetector {
             tim,
             expand,
             weights,
-            state: vec![[0.0; 2]; slots * cfg.channels],
+            dc_u: u,
+            dc_g,
+            state: vec![[0.0; 2]; slots * cfg.channels * per],
             slots,
             total: 0,
             next: 0,
+            backup: vec![[0.0; 2]; slots * cfg.channels * per],
+            saved: (0, 0),
         })
     }
 
@@ -297,13 +374,42 @@ impl PhaseDetector {
     /// row-major `(m, C)`, and return `m`.
     ///
     /// `out` must hold at least `outputs_for(x.len()) * C` values. Float input is checked
-    /// for NaN/inf *before* any state changes, so a rejected block leaves the detector as
-    /// it was.
+    /// for NaN, infinities and magnitudes beyond [`MAX_SAMPLE`] *before* any state
+    /// changes, and every phasor and accumulator is checked after: a rejected block leaves
+    /// the detector exactly as it was, even when the samples change while the call runs
+    /// (another thread writing into the buffer): the state is put back and the call fails,
+    /// naming the element found bad on a second look, or with [`CoreError::Overflow`]
+    /// when none is (the sums overflowed, or the bad value was changed back meanwhile).
+    /// What is *not* guaranteed under concurrent writes is which values a successful call
+    /// read: each sample may be read more than once (overlapping windows), so copy the
+    /// block first for a consistent view.
     pub fn process<S: Sample>(
         &mut self,
         x: &Frames<'_, S>,
         out: &mut [Complex64],
     ) -> Result<usize> {
+        self.check_block(x, out.len())?;
+        if let Some(i) = x.first_beyond(MAX_SAMPLE) {
+            return Err(bad_sample(x, i));
+        }
+        self.save();
+        match self.feed(x, out) {
+            Ok(m) if self.accumulators_finite() => Ok(m),
+            r => {
+                self.rollback();
+                Err(match x.first_beyond(MAX_SAMPLE) {
+                    Some(i) => bad_sample(x, i),
+                    None => r.err().unwrap_or(CoreError::Overflow {
+                        name: "x",
+                        index: 0,
+                    }),
+                })
+            }
+        }
+    }
+
+    /// The checks of [`PhaseDetector::process`] that need no pass over the samples.
+    fn check_block<S: Sample>(&self, x: &Frames<'_, S>, out_len: usize) -> Result<()> {
         let ch = self.cfg.channels;
         if x.channels() != ch {
             return Err(CoreError::Shape {
@@ -314,32 +420,63 @@ impl PhaseDetector {
             });
         }
         let m = self.outputs_for(x.len());
-        if out.len() < m * ch {
+        if out_len < m * ch {
             return Err(CoreError::Shape {
                 name: "out",
                 what: "elements",
                 expected: m * ch,
-                got: out.len(),
+                got: out_len,
             });
         }
-        if let Some(i) = x.first_non_finite() {
-            return Err(CoreError::NotFinite {
-                name: "x",
-                index: i,
-            });
-        }
-        let n_win = self.cfg.window_len as u64;
-        let hop = self.cfg.hop as u64;
-        let t0 = self.total;
-        let Some(t1) = t0.checked_add(x.len() as u64) else {
+        if self.total.checked_add(x.len() as u64).is_none() {
             return Err(CoreError::range(
                 "x",
                 x.len() as f64,
                 "samples_seen + len(x) < 2^64",
                 0.0,
-                (u64::MAX - t0) as f64,
+                (u64::MAX - self.total) as f64,
             ));
-        };
+        }
+        Ok(())
+    }
+
+    /// Remember the accumulators and the stream position ([`PhaseDetector::rollback`]).
+    #[inline]
+    pub(crate) fn save(&mut self) {
+        self.backup.copy_from_slice(&self.state);
+        self.saved = (self.total, self.next);
+    }
+
+    /// Put back what [`PhaseDetector::save`] remembered.
+    #[inline]
+    pub(crate) fn rollback(&mut self) {
+        self.state.copy_from_slice(&self.backup);
+        (self.total, self.next) = self.saved;
+    }
+
+    /// Whether every window accumulator is finite.
+    #[inline]
+    pub(crate) fn accumulators_finite(&self) -> bool {
+        self.state
+            .iter()
+            .all(|s| s[0].is_finite() && s[1].is_finite())
+    }
+
+    /// The work of [`PhaseDetector::process`] without the pass over the samples and
+    /// without the snapshot (the pipeline does both once per block); fails on the first
+    /// non-finite phasor, leaving the state partly advanced for the caller to roll back.
+    pub(crate) fn feed<S: Sample>(
+        &mut self,
+        x: &Frames<'_, S>,
+        out: &mut [Complex64],
+    ) -> Result<usize> {
+        self.check_block(x, out.len())?;
+        let ch = self.cfg.channels;
+        let m = self.outputs_for(x.len());
+        let t0 = self.total;
+        let t1 = t0 + x.len() as u64;
+        let n_win = self.cfg.window_len as u64;
+        let hop = self.cfg.hop as u64;
         let flat = x.as_interleaved();
         let mut emitted = 0usize;
         let mut k = self.next;
@@ -348,7 +485,8 @@ impl PhaseDetector {
             let a = start.max(t0);
             let b = (start + n_win).min(t1);
             let slot = (k % self.slots as u64) as usize;
-            let acc = &mut self.state[slot * ch..(slot + 1) * ch];
+            let per = self.state.len() / (self.slots * ch);
+            let acc = &mut self.state[slot * ch * per..(slot + 1) * ch * per];
             if a == start {
                 acc.iter_mut().for_each(|s| *s = [0.0; 2]);
             }
@@ -369,14 +507,25 @@ impl PhaseDetector {
             if start + n_win <= t1 {
                 let rot = rotation(self.r, self.scale, start);
                 let dst = &mut out[emitted * ch..(emitted + 1) * ch];
-                for (o, s) in dst.iter_mut().zip(acc.iter()) {
+                let (rec, dc) = acc.split_at(ch);
+                for (c, (o, s)) in dst.iter_mut().zip(rec.iter()).enumerate() {
                     let partial = match self.cfg.algorithm {
                         Algorithm::TableIq => Complex64::new(s[0], s[1]),
                         Algorithm::Goertzel => {
-                            self.fin_a * (Complex64::new(s[0], 0.0) - self.fin_b * s[1])
+                            let p = self.fin_a * (Complex64::new(s[0], 0.0) - self.fin_b * s[1]);
+                            let u = self.dc_u;
+                            p - u * ((dc[c][0] - 2.0 * (p * u.conj()).re) * self.dc_g)
                         }
                     };
                     *o = rot * partial;
+                    if !(o.re.is_finite() && o.im.is_finite()) {
+                        // the samples were checked: the input changed during the call,
+                        // or the window's sums overflowed (custom weights, Goertzel)
+                        return Err(CoreError::Overflow {
+                            name: "x",
+                            index: i0 * ch,
+                        });
+                    }
                 }
                 emitted += 1;
                 self.next = k + 1;
@@ -511,6 +660,8 @@ fn accumulate<S: Sample>(
         &weights[j0..j0 + len]
     };
     let (tre, tim, e) = table;
+    // Goertzel: the recursions, then the weighted sums (empty for I/Q)
+    let (acc, dc) = acc.split_at_mut(c);
     match (flat, alg) {
         (Some(flat), Algorithm::TableIq) if e == c => {
             let xs = &flat[i0 * c..i1 * c];
@@ -525,10 +676,10 @@ fn accumulate<S: Sample>(
         (Some(flat), Algorithm::Goertzel) if c <= MAX_EXPAND => {
             let xs = &flat[i0 * c..i1 * c];
             match c {
-                1 => kernels::goertzel_interleaved::<S, 1>(coef, wsl, xs, acc),
-                2 => kernels::goertzel_interleaved::<S, 2>(coef, wsl, xs, acc),
-                3 => kernels::goertzel_interleaved::<S, 3>(coef, wsl, xs, acc),
-                _ => kernels::goertzel_interleaved::<S, 4>(coef, wsl, xs, acc),
+                1 => kernels::goertzel_interleaved::<S, 1>(coef, wsl, xs, acc, dc),
+                2 => kernels::goertzel_interleaved::<S, 2>(coef, wsl, xs, acc, dc),
+                3 => kernels::goertzel_interleaved::<S, 3>(coef, wsl, xs, acc, dc),
+                _ => kernels::goertzel_interleaved::<S, 4>(coef, wsl, xs, acc, dc),
             }
         }
         _ => {
@@ -548,7 +699,9 @@ fn accumulate<S: Sample>(
                             _ => kernels::iq_strided::<S, 4>(tr, ti, e, ch, len, a),
                         }
                     }
-                    Algorithm::Goertzel => kernels::goertzel_strided(coef, wsl, ch, len, a),
+                    Algorithm::Goertzel => {
+                        kernels::goertzel_strided(coef, wsl, ch, len, a, &mut dc[ci])
+                    }
                 }
             }
         }
@@ -971,6 +1124,108 @@ mod tests {
             out.iter().all(|z| z.re.is_finite() && z.im.is_finite()),
             "{out:?}"
         );
+    }
+
+    const EVERY_WINDOW: [WindowKind; 8] = [
+        WindowKind::Rectangular,
+        WindowKind::Hann,
+        WindowKind::Hamming,
+        WindowKind::Blackman,
+        WindowKind::BlackmanHarris,
+        WindowKind::FlatTop,
+        WindowKind::Kaiser(8.0),
+        WindowKind::Kaiser(14.0),
+    ];
+
+    #[test]
+    fn a_constant_offset_leaves_every_window_and_algorithm_unbiased() {
+        // the ADC's level shift: 13 times the tone's amplitude; integer and non-integer
+        // cycles per window, overlapping windows
+        let r = 0.025;
+        for alg in [Algorithm::TableIq, Algorithm::Goertzel] {
+            for w in EVERY_WINDOW {
+                for (n, h) in [(400usize, 400usize), (410, 137)] {
+                    let c = cfg(alg, n, h, 2, w);
+                    let plain = tones(3000, 2, r);
+                    let shifted: Vec<f64> = plain.iter().map(|v| v + 13.0).collect();
+                    let a = run(
+                        &mut PhaseDetector::new(c).unwrap(),
+                        &Frames::interleaved(&plain, 2).unwrap(),
+                    );
+                    let b = run(
+                        &mut PhaseDetector::new(c).unwrap(),
+                        &Frames::interleaved(&shifted, 2).unwrap(),
+                    );
+                    for (p, q) in a.iter().zip(&b) {
+                        let rel = (p - q).norm() / p.norm();
+                        assert!(rel <= 1e-9, "{alg:?} {w:?} n={n}: {rel:e}");
+                    }
+                    // a constant alone gives (almost) nothing
+                    let dc = [1.25e3f64; 2 * 500];
+                    let z = run(
+                        &mut PhaseDetector::new(c).unwrap(),
+                        &Frames::interleaved(&dc, 2).unwrap(),
+                    );
+                    assert!(z.iter().all(|z| z.norm() <= 1e-9), "{alg:?} {w:?} {z:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn samples_beyond_the_limit_are_refused_by_index_with_the_state_unchanged() {
+        let c = cfg(Algorithm::TableIq, 400, 400, 2, WindowKind::Hann);
+        let mut d = PhaseDetector::new(c).unwrap();
+        let x = tones(300, 2, 0.025);
+        run(&mut d, &Frames::interleaved(&x, 2).unwrap());
+        let before = d.state();
+        let mut big = tones(200, 2, 0.025);
+        big[7] = 1e305;
+        let mut out = vec![Complex64::new(0.0, 0.0); 2];
+        let e = d
+            .process(&Frames::interleaved(&big, 2).unwrap(), &mut out)
+            .unwrap_err();
+        assert_eq!(
+            e,
+            CoreError::SampleTooLarge {
+                name: "x",
+                index: 7,
+                value: 1e305,
+                limit: MAX_SAMPLE
+            }
+        );
+        assert_eq!(d.state(), before);
+        // at the limit the phasors stay finite
+        big[7] = MAX_SAMPLE;
+        d.process(&Frames::interleaved(&big, 2).unwrap(), &mut out)
+            .unwrap();
+        assert!(out.iter().all(|z| z.re.is_finite() && z.im.is_finite()));
+    }
+
+    #[test]
+    fn a_window_whose_sums_overflow_is_refused_with_the_state_put_back() {
+        // finite custom weights and finite samples whose products overflow: the call
+        // fails and the detector is where it was (the path a concurrent write takes)
+        for alg in [Algorithm::TableIq, Algorithm::Goertzel] {
+            let c = cfg(alg, 4, 2, 1, WindowKind::Rectangular);
+            let mut d = PhaseDetector::with_weights(c, &[1e300, 1e300, 1e300, 1e300]).unwrap();
+            run(
+                &mut d,
+                &Frames::interleaved(&[1.0f64, 2.0, 3.0], 1).unwrap(),
+            );
+            let before = d.state();
+            let x = [1e300f64, 1e300, 1e300, 1e300];
+            let mut out = vec![Complex64::new(0.0, 0.0); 2];
+            let e = d
+                .process(&Frames::interleaved(&x, 1).unwrap(), &mut out)
+                .unwrap_err();
+            assert!(
+                matches!(e, CoreError::Overflow { name: "x", .. }),
+                "{alg:?} {e:?}"
+            );
+            assert_eq!(d.state(), before, "{alg:?}");
+            assert_eq!(d.samples_seen(), 3);
+        }
     }
 
     #[test]
