@@ -130,9 +130,11 @@ def build_pipeline(
     if cal is not None and not isinstance(cal, CalibrationMap):
         from selfsense.calibration import check_unit
 
-        # a selfsense.calibration.Calibration: its input unit must be (or convert to) the
-        # pipeline's farads
-        cal = check_unit(cal, "F").core
+        # a selfsense.calibration.Calibration (or an object with its .core): its input
+        # unit must be (or convert to) the pipeline's farads
+        if hasattr(cal, "input_unit"):
+            cal = check_unit(cal, "F")
+        cal = cal.core
     # options left at None take the core's defaults (one place: the binding's signature)
     options: dict[str, Any] = {
         k: v
