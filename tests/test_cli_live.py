@@ -192,3 +192,34 @@ def test_a_killed_run_leaves_a_partial_that_load_detects(tmp_path, suffix):
     got = load(partial, partial=True)
     assert 0 < len(got) <= i
     assert set(np.round(got["ca"] * 1e12 - 0.5)) <= {float(200 + k) for k in range(7)}
+
+
+def test_a_duplicated_frame_and_a_board_reset_are_reported_as_such(capsys):
+    """Over the pty: a frame sent twice is dropped and counted, a board reset (the
+    sequence back to 0) restarts the detector; neither is 2**32 - 1 lost frames."""
+    from selfsense import sim
+    from selfsense.io.board import encode_frame
+
+    codes = np.ascontiguousarray(sim.simulate(sim.seed_board(), 0.08, ca=470e-12).codes)
+    codes = codes.astype(np.int16)
+    blocks = [codes[i * 400 : (i + 1) * 400] for i in range(8)]
+    seqs = [0, 1, 2, 2, 3, 0, 1, 2]  # a duplicate of 2, then a reset
+    frames = [
+        blocks[0],
+        blocks[1],
+        blocks[2],
+        blocks[2],
+        blocks[3],
+        blocks[4],
+        blocks[5],
+        blocks[6],
+    ]
+    stream = b"".join(encode_frame(s, b) for s, b in zip(seqs, frames, strict=True))
+    argv = ["--board", "seed", "--window-length", "400", "--window", "rect", "--json", "-"]
+    rc, stdout, err = _run(stream, argv, capsys, step=512)
+    assert rc == 0, err
+    s = json.loads(stdout)
+    assert s["format"] == "frames" and s["frames"] == 7
+    assert s["duplicates"] == 1 and s["restarts"] == 1 and s["frames_lost"] == 0
+    assert s["windows"] == 7
+    assert "received twice" in err and "sequence restarted: frame 0 after 3" in err

@@ -95,3 +95,21 @@ def test_over_a_pseudo_terminal_with_pyserial():
     os.close(slave)
     assert [f.seq for f in got] == list(range(50))
     np.testing.assert_array_equal(np.concatenate([f.data for f in got]), np.concatenate(blocks))
+
+
+def test_duplicated_rewound_and_reset_sequences_are_not_gaps():
+    blocks, _ = _frames(n=1, count=10)
+    f = lambda seq: encode_frame(seq, blocks[0])  # noqa: E731
+    r = FrameReader()
+    got = r.feed(f(5) + f(6) + f(6) + f(7) + f(9) + f(0) + f(1) + f(3) + f(2))
+    assert [g.seq for g in got] == [5, 6, 7, 9, 0, 1, 3, 2]  # the duplicate dropped
+    s = r.stats
+    assert s.duplicates == 1
+    assert [(g.after_seq, g.frames, g.samples) for g in s.gaps] == [(7, 1, 10), (1, 1, 10)]
+    # the reset to 0 and the step back from 3 to 2 are restarts, nothing lost
+    assert [(x.after_seq, x.seq) for x in s.restarts] == [(9, 0), (3, 2)]
+    assert s.frames_lost == 2
+    # the wrap from 2**32 - 1 to 0 is the normal next frame
+    r = FrameReader()
+    r.feed(f(0xFFFFFFFE) + f(0xFFFFFFFF) + f(0) + f(1))
+    assert r.stats.gaps == [] and r.stats.restarts == [] and r.stats.duplicates == 0

@@ -245,6 +245,8 @@ class _Frames:
         self.windows = 0
         self.skipped = 0
         self.gaps_seen = 0
+        self.restarts_seen = 0
+        self.duplicates_seen = 0
 
     def describe(self, why: str) -> str:
         return f"binary frames ({why})"
@@ -263,11 +265,29 @@ class _Frames:
 
         parts = []
         for frame in self.reader.feed(chunk):
-            if len(self.reader.stats.gaps) > self.gaps_seen:
-                self.gaps_seen = len(self.reader.stats.gaps)
+            st = self.reader.stats
+            if len(st.gaps) > self.gaps_seen:
+                self.gaps_seen = len(st.gaps)
                 self.pipe.reset()  # the phase reference is tied to the sample index
+                g = st.gaps[-1]
                 print(
-                    f"gap: {self.reader.stats.gaps[-1].samples} samples lost, detector restarted",
+                    f"gap: {g.frames} frames ({g.samples} samples) lost after frame "
+                    f"{g.after_seq}, detector restarted",
+                    file=sys.stderr,
+                )
+            if len(st.restarts) > self.restarts_seen:
+                self.restarts_seen = len(st.restarts)
+                self.pipe.reset()
+                r = st.restarts[-1]
+                print(
+                    f"sequence restarted: frame {r.seq} after {r.after_seq} (a board reset or "
+                    "a rewound stream; nothing counted as lost), detector restarted",
+                    file=sys.stderr,
+                )
+            if st.duplicates > self.duplicates_seen:
+                self.duplicates_seen = st.duplicates
+                print(
+                    f"a frame received twice: the copy dropped ({st.duplicates} so far)",
                     file=sys.stderr,
                 )
             if frame.data.ndim != 2 or frame.data.shape[1] != self.channels:
@@ -303,13 +323,15 @@ class _Frames:
             "frames_skipped": self.skipped,
             "crc_errors": s.crc_errors,
             "frames_lost": s.frames_lost,
+            "duplicates": s.duplicates,
+            "restarts": len(s.restarts),
         }
 
     def stats_text(self) -> str:
         s = self.reader.stats
         return (
             f"{s.frames} frames ({self.skipped} skipped, {s.crc_errors} CRC errors, "
-            f"{s.frames_lost} lost)"
+            f"{s.frames_lost} lost, {s.duplicates} duplicated, {len(s.restarts)} restarts)"
         )
 
 

@@ -150,14 +150,40 @@ class Gap:
 
 
 @dataclass
+class Restart:
+    """The sequence numbers started again (a board reset, or the stream rewound).
+
+    Attributes
+    ----------
+    after_seq : int
+        Sequence number of the last frame before the restart.
+    seq : int
+        Sequence number the stream went on with.
+    """
+
+    after_seq: int
+    seq: int
+
+
+@dataclass
 class ReaderStats:
-    """Counters of a :class:`FrameReader`."""
+    """Counters of a :class:`FrameReader`.
+
+    A frame's sequence number against the last one's (modulo 2**32) says what happened:
+    the next number is the normal case; a jump forward (less than 2**31) is a :class:`Gap`
+    of lost frames; the same number again is a duplicate, dropped and counted; a number
+    behind the last one (a jump of 2**31 or more), or 0 after anything but 2**32 - 1, is a
+    :class:`Restart`: the board was reset or the stream rewound, nothing is counted as
+    lost, and the frame is kept (a consumer restarts its detector there, as after a gap).
+    """
 
     frames: int = 0
     crc_errors: int = 0
     header_errors: int = 0
     bytes_skipped: int = 0
+    duplicates: int = 0
     gaps: list[Gap] = field(default_factory=list)
+    restarts: list[Restart] = field(default_factory=list)
 
     @property
     def frames_lost(self) -> int:
@@ -304,9 +330,14 @@ class FrameReader:
             data = np.frombuffer(payload, dtype=KINDS[kind]).reshape(count, ch).copy()
             pos += size
             if self._last_seq is not None:
-                lost = (seq - self._last_seq - 1) & 0xFFFFFFFF
-                if lost:
-                    stats.gaps.append(Gap(self._last_seq, lost, lost * count))
+                step = (seq - self._last_seq) & 0xFFFFFFFF
+                if step == 0:  # the same frame again: dropped
+                    stats.duplicates += 1
+                    continue
+                if step >= 1 << 31 or (seq == 0 and step != 1):
+                    stats.restarts.append(Restart(self._last_seq, seq))
+                elif step > 1:
+                    stats.gaps.append(Gap(self._last_seq, step - 1, (step - 1) * count))
             self._last_seq = seq
             stats.frames += 1
             out.append(Frame(seq, kind, data))
