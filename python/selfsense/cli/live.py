@@ -278,9 +278,9 @@ class _Frames:
             if len(st.restarts) > self.restarts_seen:
                 self.restarts_seen = len(st.restarts)
                 self.pipe.reset()
-                r = st.restarts[-1]
+                rst = st.restarts[-1]
                 print(
-                    f"sequence restarted: frame {r.seq} after {r.after_seq} (a board reset or "
+                    f"sequence restarted: frame {rst.seq} after {rst.after_seq} (a board reset or "
                     "a rewound stream; nothing counted as lost), detector restarted",
                     file=sys.stderr,
                 )
