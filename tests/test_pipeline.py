@@ -218,6 +218,34 @@ def test_multi_tone_pipeline_tracks_breakdown():
         )
 
 
+def test_multi_tone_records_give_rs_only_where_the_window_determines_it():
+    """A 1 ohm electrode beside a 300 pF transducer's 73-530 kilo-ohms: under 0.3 V of
+    noise on 4 V tones (Ca to about 5 %) the joint fit cannot tell Rs from 0 within 1 %
+    of the impedance, so the records' rs is NaN while the window's Ca keeps its OK
+    status; noise-free, the same windows give rs."""
+    fs, n, tones = 40e3, 400, (1e3, 3.1e3, 7.3e3)
+    windows = 40
+    t = np.arange(windows * n)
+    c = Circuit(rm=31.1e3, ct=220e-12, rs=1.0)
+    vm = np.zeros(len(t))
+    vnet = np.zeros(len(t))
+    for f in tones:
+        e = np.exp(2j * np.pi * f * t / fs)
+        vnet += (4.0 * e).real
+        vm += (forward(300e-12, c, SUPPLY, f, 4.0).vm * e).real
+    for noise, determined in ((0.0, True), (0.3, False)):
+        rng = np.random.default_rng(7)
+        x = np.stack([vnet, vm + noise * rng.standard_normal(len(t))], 1)
+        p = build_pipeline(tones[0], fs, n, circuit=CIRCUIT, supply=SUPPLY, extra_tones=tones[1:])
+        r = records(p.process(x))
+        assert np.all(r["solve_status"] == 0)
+        np.testing.assert_allclose(r["ca"], 300e-12, rtol=0.2)
+        if determined:
+            np.testing.assert_allclose(r["rs"], 1.0, atol=1e-3)
+        else:
+            assert np.mean(np.isnan(r["rs"])) > 0.95
+
+
 def test_calibration_overflow_is_flagged_not_a_silent_nan():
     # y = c2·(Ca / 1 pF)²: finite up to Ca = 200 pF, beyond f64's range above it
     c2 = np.finfo(float).max / 200.0**2

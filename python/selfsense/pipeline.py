@@ -95,7 +95,9 @@ def build_pipeline(
     extra_tones : tuple of float
         Further simultaneous sensing tones, Hz: with any, ``Rs``, ``Ca`` and ``Rp`` are
         identified jointly per window (``selfsense.identify``), exposing electrode
-        degradation and dielectric breakdown; ``method`` must be ``"phasor"``.
+        degradation and dielectric breakdown; ``method`` must be ``"phasor"``. A record's
+        ``rs`` (``rp``) is then NaN where the window's data do not determine it
+        (:class:`selfsense.identify.ParamStatus`; its ``ca`` keeps its status).
     health : selfsense.health.HealthConfig or mapping, optional
         Switch the health monitor on with these thresholds: every record then carries a
         fault word (``process(...)["faults"]``, :class:`selfsense.health.Fault`) and,

@@ -28,7 +28,7 @@ use crate::control::{LowPass1, Pid, PidConfig};
 use crate::demod::{DetectorConfig, Frames, PhaseDetector, Sample};
 use crate::error::{CoreError, Result};
 use crate::health::{HealthConfig, HealthMonitor, Sensing, WindowView};
-use crate::identify::{FitOptions, FitStatus, Identifier};
+use crate::identify::{FitOptions, FitStatus, Identifier, ParamStatus};
 use crate::solve::{Method, Solution, Solver, Status, Unknown};
 use alloc::vec::Vec;
 use num_complex::Complex64;
@@ -549,7 +549,7 @@ impl Pipeline {
         let f0 = self.f;
         let vnet = deembed(self.chain_vnet, ph[0][0], f0);
         let vm = deembed(self.chain_vm, ph[0][1], f0);
-        let (s, g, rs_sigma) = self.estimate(ph, vnet, vm);
+        let (s, g, rs_sigma, determined) = self.estimate(ph, vnet, vm);
         let faults = match self.health.as_mut() {
             Some(h) => h.classify(&WindowView {
                 vnet,
@@ -603,8 +603,10 @@ impl Pipeline {
             vnet,
             vm,
             ca: s.ca,
-            rs: s.rs,
-            rp: s.rp,
+            // the record's Rs and Rp only where the window's data determine them (the
+            // health monitor above weighs the estimate by its standard deviation)
+            rs: if determined[0] { s.rs } else { f64::NAN },
+            rp: if determined[1] { s.rp } else { f64::NAN },
             x,
             x_filtered,
             command,
@@ -622,17 +624,19 @@ impl Pipeline {
     }
 
     /// Ca, Rs, Rp of one window: the tone-0 solve, or with several tones the joint fit
-    /// (then also its G, S, and the standard deviation of Rs, Ω; NaN otherwise).
+    /// (then also its G, S, the standard deviation of Rs, Ω (NaN otherwise), and whether
+    /// the window's data determine Rs and G ([`crate::identify::ParamStatus::Ok`]; always
+    /// with one tone, whose Rs is the measurement's own)).
     #[inline]
     fn estimate(
         &self,
         ph: &[[Complex64; 2]],
         vnet: Complex64,
         vm: Complex64,
-    ) -> (Solution, f64, f64) {
+    ) -> (Solution, f64, f64, [bool; 2]) {
         let mut s = self.solvers[0].solve_one(vnet, vm);
         if self.dets.len() == 1 {
-            return (s, f64::NAN, f64::NAN);
+            return (s, f64::NAN, f64::NAN, [true, true]);
         }
         // Zt per tone from its phasor solve, then the joint (Rs, Ca, G) fit
         let mut zt = [Complex64::new(0.0, 0.0); MAX_TONES];
@@ -655,11 +659,23 @@ impl Pipeline {
         }
         let fit = match Identifier::new(&self.omegas, FitOptions::default()) {
             Ok(id) if failed == Status::Ok => id.fit(&zt[..self.dets.len()], None),
-            Ok(_) => return (Solution::failed(failed), f64::NAN, f64::NAN),
-            Err(_) => return (Solution::failed(Status::NotFinite), f64::NAN, f64::NAN),
+            Ok(_) => return (Solution::failed(failed), f64::NAN, f64::NAN, [true, true]),
+            Err(_) => {
+                return (
+                    Solution::failed(Status::NotFinite),
+                    f64::NAN,
+                    f64::NAN,
+                    [true, true],
+                )
+            }
         };
         if fit.status != FitStatus::Ok {
-            return (Solution::failed(Status::NotCapacitive), f64::NAN, f64::NAN);
+            return (
+                Solution::failed(Status::NotCapacitive),
+                f64::NAN,
+                f64::NAN,
+                [true, true],
+            );
         }
         s.ca = fit.ca;
         s.rs = fit.rs;
@@ -668,7 +684,11 @@ impl Pipeline {
         } else {
             f64::INFINITY
         };
-        (s, fit.g, libm::sqrt(fit.cov[0][0]))
+        let determined = [
+            fit.rs_status == ParamStatus::Ok,
+            fit.g_status == ParamStatus::Ok,
+        ];
+        (s, fit.g, libm::sqrt(fit.cov[0][0]), determined)
     }
 }
 

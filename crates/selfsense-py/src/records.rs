@@ -9,8 +9,9 @@
 //! vnet                  complex128   0       Vnet phasor at the chain input, V
 //! vm                    complex128   16      Vm phasor at the chain input, V
 //! ca                    float64      32      transducer capacitance, F (NaN: solve failed)
-//! rs                    float64      40      electrode resistance, ohm
-//! rp                    float64      48      dielectric parallel resistance, ohm
+//! rs                    float64      40      electrode resistance, ohm (several tones: NaN
+//!                                            where the window does not determine it)
+//! rp                    float64      48      dielectric parallel resistance, ohm (idem)
 //! x                     float64      56      calibrated variable (Ca without calibration)
 //! x_filtered            float64      64      after the low-pass
 //! command               float64      72      controller command (NaN without controller)
