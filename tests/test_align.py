@@ -4,23 +4,14 @@ real EMCO C80 recordings."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from _data import DATA_ROOT  # noqa: E402
 from selfsense import SelfsenseError
 from selfsense.align import AlignmentError, align, onset_time, pair, refine_lag, resample
 from selfsense.io import Recording, emco_c80_loads, load_emco_c80, read_csv_recording
 
-REPO = Path(__file__).resolve().parents[1]
-DATA = next(
-    (
-        d
-        for d in (REPO.parent / "shared" / "data" / "emco-c80", Path("/work/shared/data/emco-c80"))
-        if d.is_dir()
-    ),
-    REPO.parent / "shared" / "data" / "emco-c80",
-)
+DATA = DATA_ROOT / "emco-c80"
 
 
 def _stroke(t, *, t_on=8.0, period=20.0, rest=True, seed=0):
@@ -244,7 +235,7 @@ def test_bad_arguments():
 
 @pytest.mark.skipif(
     not DATA.is_dir(),
-    reason=f"real recordings not found at {DATA} (see /work/shared/data/README.md)",
+    reason=f"real recordings not found at {DATA} (set SELFSENSE_DATA to the folder of the shared data)",
 )
 def test_real_recordings_align():
     loads = emco_c80_loads(DATA)

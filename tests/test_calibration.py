@@ -8,10 +8,10 @@ import math
 import os
 import shutil
 import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _data import DATA_ROOT  # noqa: E402
 from hypothesis import given
 from hypothesis import strategies as st
 from selfsense import SelfsenseError
@@ -32,15 +32,7 @@ from selfsense.calibration import (
 )
 from selfsense.reference import calibrate as ref
 
-REPO = Path(__file__).resolve().parents[1]
-DATA = next(
-    (
-        d
-        for d in (REPO.parent / "shared" / "data" / "emco-c80", Path("/work/shared/data/emco-c80"))
-        if d.is_dir()
-    ),
-    REPO.parent / "shared" / "data" / "emco-c80",
-)
+DATA = DATA_ROOT / "emco-c80"
 
 # capacitances in farads, displacements in metres: the scaling has to cope with both
 C0, C1 = 100e-12, 220e-12
@@ -521,7 +513,7 @@ def _real_loads():
 
 @pytest.mark.skipif(
     not DATA.is_dir(),
-    reason=f"real recordings not found at {DATA} (see /work/shared/data/README.md)",
+    reason=f"real recordings not found at {DATA} (set SELFSENSE_DATA to the folder of the shared data)",
 )
 @pytest.mark.parametrize("load", _real_loads() or ["absent"])
 def test_real_recordings_align_and_fit(load, capsys):

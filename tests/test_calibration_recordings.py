@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import json
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _data import DATA_ROOT
 from selfsense.align import AlignmentError, align, pair
 from selfsense.calibration import (
     Calibration,
@@ -457,17 +457,7 @@ def test_estimate_refuses_an_arbitrary_unit_map_naming_it(tmp_path, capsys):
 # ---------------------------------------------------------------------------------------
 # the authors' files, when present (not in the repository)
 
-LAYOUTS = next(
-    (
-        d
-        for d in (
-            Path(__file__).resolve().parents[2] / "shared" / "data" / "authors-layouts",
-            Path("/work/shared/data/authors-layouts"),
-        )
-        if d.is_dir()
-    ),
-    None,
-)
+LAYOUTS = DATA_ROOT / "authors-layouts" if (DATA_ROOT / "authors-layouts").is_dir() else None
 
 
 @pytest.mark.skipif(LAYOUTS is None, reason="the authors' layout files are not available")

@@ -5,23 +5,15 @@ and progress of long runs."""
 from __future__ import annotations
 
 import _thread
-import os
 import threading
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _data import DATA_ROOT
 from selfsense import sim
 from selfsense.errors import AllocationError, ParameterError, ShapeError
 
-RIPPLE_DIR = (
-    Path(
-        os.environ.get(
-            "SELFSENSE_DATA", Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
-        )
-    )
-    / "psu-ripple"
-)
+RIPPLE_DIR = DATA_ROOT / "psu-ripple"
 FS = 40e3
 LINE = 70.15e3  # a supply line above the sample rate: folds to 9.85 kHz at 40 kHz
 REC_RATE = 400e3

@@ -6,7 +6,7 @@ re-zero).
 
     python docs/scripts/calibrate_real_data.py [--data DIR] [--figures DIR]
 
-DIR defaults to <repo>/../shared/data (falls back to /work/shared/data). Needs matplotlib.
+DIR defaults to $SELFSENSE_DATA, else <repo>/../shared/data. Needs matplotlib.
 The same numbers come from the command line, e.g.
 ``selfsense calibrate capacitance_0g.csv laser_0g.csv --json -``.
 """
@@ -14,6 +14,7 @@ The same numbers come from the command line, e.g.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -203,10 +204,8 @@ def transfer(rows: list[dict], src: str, dst: str, path: Path) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
-    default = REPO.parent / "shared" / "data"
-    ap.add_argument(
-        "--data", type=Path, default=default if default.is_dir() else Path("/work/shared/data")
-    )
+    default = Path(os.environ.get("SELFSENSE_DATA", REPO.parent / "shared" / "data"))
+    ap.add_argument("--data", type=Path, default=default)
     ap.add_argument("--figures", type=Path, default=REPO / "docs" / "figures")
     args = ap.parse_args(argv)
     found = recordings(args.data)
