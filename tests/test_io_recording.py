@@ -169,3 +169,25 @@ def test_matlab_import(tmp_path):
     assert rec.meta["fs"] == 40e3
     with pytest.raises(RecordingError, match="no numeric variable"):
         from_mat(p, columns=["nope"])
+
+
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        ((None,), "columns: expected a mapping"),
+        (("codes",), "columns: expected a mapping"),
+        (({"a": np.zeros(3)}, ["V"]), "units: expected a mapping"),
+        (({"a": np.zeros(3)}, {}, "fs=1"), "meta: expected a mapping"),
+        (({1: np.zeros(3)},), "names must be strings"),
+    ],
+)
+def test_a_recording_of_the_wrong_types_names_the_argument(args, match):
+    from selfsense.errors import ParameterTypeError
+
+    with pytest.raises(ParameterTypeError, match=match):
+        Recording(*args)
+
+
+def test_a_recording_takes_none_for_units_and_meta():
+    r = Recording({"a": np.zeros(3)}, None, None)
+    assert r.units == {} and r.meta == {}

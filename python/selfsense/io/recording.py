@@ -88,6 +88,33 @@ class Recording:
     meta: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        from selfsense.errors import ParameterTypeError
+
+        args: tuple[tuple[str, object, bool], ...] = (
+            ("columns", self.columns, False),
+            ("units", self.units, True),
+            ("meta", self.meta, True),
+        )
+        for name, given, optional in args:
+            if not isinstance(given, Mapping) and not (optional and given is None):
+                kind = type(given).__name__
+                raise ParameterTypeError(
+                    f"{name}: expected a mapping of column names, got {kind}"
+                    if name != "meta"
+                    else f"meta: expected a mapping, got {kind}",
+                    parameter=name,
+                )
+        if self.units is None:
+            self.units = {}
+        if self.meta is None:
+            self.meta = {}
+        for k, v in self.columns.items():
+            if not isinstance(k, str):
+                raise ParameterTypeError(
+                    f"columns: names must be strings, got {k!r}", parameter="columns"
+                )
+            if np.ndim(v) == 0:
+                raise RecordingError(f"column {k!r} must be 1-D or 2-D, got a scalar")
         lengths = {k: len(v) for k, v in self.columns.items()}
         if len(set(lengths.values())) > 1:
             raise RecordingError(f"columns must have equal lengths, got {lengths}")
