@@ -27,24 +27,39 @@ serial = pytest.importorskip("serial")
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _run(stream: bytes, argv: list[str], capsys, delay: float = 0.3, step: int = 64):
+def _run(stream: bytes, argv: list[str], capsys, delay: float = 0.05, step: int = 64):
     """``estimate --serial`` on a pty fed with ``stream`` in small writes (a 115200-baud
-    board sends about 11 kB/s): exit code, stdout, stderr."""
+    board sends about 11 kB/s), starting once the command has opened the port (pyserial
+    flushes the input buffer when it opens it): exit code, stdout, stderr."""
     import tty
+    from unittest import mock
+
+    import selfsense.io.board as board_io
 
     master, slave = os.openpty()
     tty.setraw(slave)
+    opened = threading.Event()
+    real_open = board_io.open_port
+
+    def open_and_signal(*a, **kw):
+        port = real_open(*a, **kw)
+        opened.set()
+        return port
 
     def send():
-        time.sleep(delay)  # pyserial flushes the input buffer when it opens the port
+        if not opened.wait(30):
+            return
+        time.sleep(delay)
         for i in range(0, len(stream), step):
             os.write(master, stream[i : i + step])
 
     sender = threading.Thread(target=send)
     sender.start()
     try:
-        rc = main(["estimate", "--serial", os.ttyname(slave), "--baud", "115200", *argv])
+        with mock.patch.object(board_io, "open_port", open_and_signal):
+            rc = main(["estimate", "--serial", os.ttyname(slave), "--baud", "115200", *argv])
     finally:
+        opened.set()
         sender.join()
         os.close(master)
         os.close(slave)
@@ -82,10 +97,12 @@ def test_capacitance_per_line_is_detected_recorded_and_plotted(tmp_path, capsys)
 
 def test_displacement_per_line_in_mm_is_metres(tmp_path, capsys):
     stream = "".join(f"{v / 20:.4f}\n" for v in CA_PF).encode()
-    out = tmp_path / "x.csv"
-    rc, stdout, err = _run(stream, ["--format", "displacement", "-o", str(out)], capsys)
+    out, fig = tmp_path / "x.csv", tmp_path / "x.png"
+    argv = ["--format", "displacement", "-o", str(out), "--plot", str(fig)]
+    rc, stdout, err = _run(stream, argv, capsys)
     assert rc == 0, err
     assert stdout.startswith("# t_s\tx_m")
+    assert fig.stat().st_size > 10_000
     rec = load(out)
     np.testing.assert_allclose(rec["x"], np.round(CA_PF / 20, 4) * 1e-3, rtol=1e-12)
 
@@ -100,10 +117,11 @@ def test_phasor_columns_are_solved_on_the_board(tmp_path, capsys):
         vm = complex(forward(ca, b.circuit, b.supply, b.f, 3.3).vm)
         rows.append(f"{math.degrees(np.angle(vm)):.7f}\t{abs(vm):.9f}\t3.300000")
     stream = ("\n".join(rows) + "\n").encode()
-    out = tmp_path / "p.npz"
-    argv = ["--board", "firmware_v4_collect", "-o", str(out), "--json", "-"]
+    out, fig = tmp_path / "p.npz", tmp_path / "p.png"
+    argv = ["--board", "firmware_v4_collect", "-o", str(out), "--plot", str(fig), "--json", "-"]
     rc, stdout, err = _run(stream, argv, capsys)
     assert rc == 0, err
+    assert fig.stat().st_size > 10_000
     assert json.loads(stdout)["layout"] == "phasor"
     assert "phasor columns" in err
     rec = load(out)
@@ -194,7 +212,7 @@ def test_a_killed_run_leaves_a_partial_that_load_detects(tmp_path, suffix):
     assert set(np.round(got["ca"] * 1e12 - 0.5)) <= {float(200 + k) for k in range(7)}
 
 
-def test_a_duplicated_frame_and_a_board_reset_are_reported_as_such(capsys):
+def test_a_duplicated_frame_and_a_board_reset_are_reported_as_such(tmp_path, capsys):
     """Over the pty: a frame sent twice is dropped and counted, a board reset (the
     sequence back to 0) restarts the detector; neither is 2**32 - 1 lost frames."""
     from selfsense import sim
@@ -215,9 +233,12 @@ def test_a_duplicated_frame_and_a_board_reset_are_reported_as_such(capsys):
         blocks[6],
     ]
     stream = b"".join(encode_frame(s, b) for s, b in zip(seqs, frames, strict=True))
+    out, fig = tmp_path / "f.npz", tmp_path / "f.png"
     argv = ["--board", "seed", "--window-length", "400", "--window", "rect", "--json", "-"]
+    argv += ["-o", str(out), "--plot", str(fig)]
     rc, stdout, err = _run(stream, argv, capsys, step=512)
     assert rc == 0, err
+    assert fig.stat().st_size > 10_000 and len(load(out)) == 7
     s = json.loads(stdout)
     assert s["format"] == "frames" and s["frames"] == 7
     assert s["duplicates"] == 1 and s["restarts"] == 1 and s["frames_lost"] == 0
