@@ -4,14 +4,12 @@ recording and live from a board over a pseudo-terminal, bench."""
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
-import threading
-import time
 
 import numpy as np
 import pytest
+from _pty import run_serial
 from selfsense import Adc, Board, Chain, forward
 from selfsense.board import as_json
 from selfsense.cli import COMMANDS, main
@@ -106,24 +104,7 @@ def test_estimate_errors_are_one_line_with_exit_code_2(tmp_path, capsys):
 
 def _live(stream: bytes, argv: list[str]) -> int:
     """Run ``selfsense estimate --serial`` on a pseudo-terminal fed with ``stream``."""
-    import tty
-
-    master, slave = os.openpty()
-    tty.setraw(slave)
-
-    def send():
-        time.sleep(0.3)  # pyserial flushes the input buffer when it opens the port
-        for i in range(0, len(stream), 512):
-            os.write(master, stream[i : i + 512])
-
-    sender = threading.Thread(target=send)
-    sender.start()
-    try:
-        return main(["estimate", "--serial", os.ttyname(slave), *argv])
-    finally:
-        sender.join()
-        os.close(master)
-        os.close(slave)
+    return run_serial(stream, argv)
 
 
 @pytest.mark.parametrize("order", ["vnet,vm", "vm,vnet"])

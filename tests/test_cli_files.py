@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import selfsense
+from _pty import run_serial
 from selfsense.cli import main
 from selfsense.errors import AllocationError
 from selfsense.io import Recording, RecordingError, RecordingWriter, load
@@ -512,24 +513,9 @@ def test_scenario_values_of_the_right_type_are_taken(tmp_path, capsys):
 
 
 def _live(stream: bytes, argv: list[str], capsys) -> tuple[int, str, str]:
-    import tty
-
-    master, slave = os.openpty()
-    tty.setraw(slave)
-
-    def send():
-        time.sleep(0.3)  # pyserial flushes the input buffer when it opens the port
-        for i in range(0, len(stream), 512):
-            os.write(master, stream[i : i + 512])
-
-    sender = threading.Thread(target=send)
-    sender.start()
-    try:
-        return _cli(["estimate", "--serial", os.ttyname(slave), *argv], capsys)
-    finally:
-        sender.join()
-        os.close(master)
-        os.close(slave)
+    rc = run_serial(stream, argv)
+    cap = capsys.readouterr()
+    return rc, cap.out, cap.err
 
 
 def test_a_live_run_ending_on_a_three_channel_frame_prints_its_summary(tmp_path, capsys):

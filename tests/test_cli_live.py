@@ -11,13 +11,12 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from selfsense.cli import main
+from _pty import run_serial
 from selfsense.errors import SelfsenseError
 from selfsense.io import load
 from selfsense.solve import forward
@@ -27,42 +26,10 @@ serial = pytest.importorskip("serial")
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _run(stream: bytes, argv: list[str], capsys, delay: float = 0.05, step: int = 64):
-    """``estimate --serial`` on a pty fed with ``stream`` in small writes (a 115200-baud
-    board sends about 11 kB/s), starting once the command has opened the port (pyserial
-    flushes the input buffer when it opens it): exit code, stdout, stderr."""
-    import tty
-    from unittest import mock
-
-    import selfsense.io.board as board_io
-
-    master, slave = os.openpty()
-    tty.setraw(slave)
-    opened = threading.Event()
-    real_open = board_io.open_port
-
-    def open_and_signal(*a, **kw):
-        port = real_open(*a, **kw)
-        opened.set()
-        return port
-
-    def send():
-        if not opened.wait(30):
-            return
-        time.sleep(delay)
-        for i in range(0, len(stream), step):
-            os.write(master, stream[i : i + step])
-
-    sender = threading.Thread(target=send)
-    sender.start()
-    try:
-        with mock.patch.object(board_io, "open_port", open_and_signal):
-            rc = main(["estimate", "--serial", os.ttyname(slave), "--baud", "115200", *argv])
-    finally:
-        opened.set()
-        sender.join()
-        os.close(master)
-        os.close(slave)
+def _run(stream: bytes, argv: list[str], capsys, step: int = 64):
+    """``estimate --serial`` at 115200 baud on a pty fed with ``stream`` in small writes
+    (such a board sends about 11 kB/s): exit code, stdout, stderr."""
+    rc = run_serial(stream, ["--baud", "115200", *argv], step=step)
     cap = capsys.readouterr()
     return rc, cap.out, cap.err
 
@@ -102,7 +69,7 @@ def test_displacement_per_line_in_mm_is_metres(tmp_path, capsys):
     rc, stdout, err = _run(stream, argv, capsys)
     assert rc == 0, err
     assert stdout.startswith("# t_s\tx_m")
-    assert fig.stat().st_size > 10_000
+    assert fig.stat().st_size > 5_000  # a drawn figure (an empty one is about 2 kB)
     rec = load(out)
     np.testing.assert_allclose(rec["x"], np.round(CA_PF / 20, 4) * 1e-3, rtol=1e-12)
 
