@@ -49,8 +49,8 @@ cargo build -p selfsense-core --no-default-features --features alloc --quiet
 # --- fuzz: a bounded, reproducible cargo-fuzz run of every core target on its
 # committed corpus (fixed seed, SELFSENSE_FUZZ_RUNS executions per target; the
 # SELFSENSE_FUZZ_SECONDS cap is far above what they take, so every machine runs them all;
-# 0 seconds skips); any crash, panic or broken contract fails the run. `bash scripts/fuzz.sh 300` explores longer with a random seed
-# (docs/reliability.md).
+# 0 seconds skips); any crash, panic or broken contract fails the run.
+# `bash scripts/fuzz.sh 300` explores longer with a random seed (docs/reliability.md).
 if [ "${SELFSENSE_FUZZ_SECONDS:-90}" != 0 ]; then
     echo "== fuzz (cargo-fuzz, seed 1, ${SELFSENSE_FUZZ_RUNS:-20000} runs per target)"
     FUZZ_SEED=1 FUZZ_RUNS="${SELFSENSE_FUZZ_RUNS:-20000}" \
