@@ -66,7 +66,9 @@ def check(vec: str, runs: list[str]) -> int:
     codes, n = _read(vec)
     host = _host(codes, n)
     failed = 0
-    print("| machine | Ca max rel. error vs host f64 | command max abs. error (V) | instructions per ADC pair |")
+    print(
+        "| machine | Ca max rel. error vs host f64 | command max abs. error (V) | instructions per ADC pair |"
+    )
     print("|---|---:|---:|---:|")
     for run in runs:
         ca, cmd, per_tick, ticks, pairs = {}, {}, None, None, None
