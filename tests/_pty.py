@@ -1,14 +1,42 @@
-"""Run ``selfsense estimate --serial`` on a pseudo-terminal fed with a byte stream, the
-way a board would send it: in small writes, starting once the command has opened the
-port (pyserial flushes the input buffer when it opens it, so earlier bytes would be
-lost)."""
+"""A pseudo-terminal fed with a byte stream the way a board sends it, in small writes:
+read through pyserial (:func:`fed_port`) or by ``selfsense estimate --serial``
+(:func:`run_serial`). Writing starts only once the port is open: pyserial flushes the
+input buffer when it opens it, so earlier bytes would be lost."""
 
 from __future__ import annotations
 
 import os
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from unittest import mock
+
+
+def _send(master: int, stream: bytes, step: int) -> None:
+    for i in range(0, len(stream), step):
+        os.write(master, stream[i : i + step])
+
+
+@contextmanager
+def fed_port(stream: bytes, step: int, baudrate: int = 115_200) -> Iterator:
+    """A pyserial port (0.5 s read timeout) on a pty that receives ``stream``."""
+    import tty
+
+    import serial
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    port = serial.Serial(os.ttyname(slave), baudrate=baudrate, timeout=0.5)
+    sender = threading.Thread(target=_send, args=(master, stream, step))
+    sender.start()
+    try:
+        yield port
+    finally:
+        sender.join()
+        port.close()
+        os.close(master)
+        os.close(slave)
 
 
 def run_serial(stream: bytes, argv: list[str], step: int = 512, delay: float = 0.05) -> int:
@@ -29,11 +57,9 @@ def run_serial(stream: bytes, argv: list[str], step: int = 512, delay: float = 0
         return port
 
     def send():
-        if not opened.wait(30):
-            return
-        time.sleep(delay)
-        for i in range(0, len(stream), step):
-            os.write(master, stream[i : i + step])
+        if opened.wait(30):
+            time.sleep(delay)
+            _send(master, stream, step)
 
     sender = threading.Thread(target=send)
     sender.start()

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import os
-import threading
-
 import numpy as np
 import pytest
+from _pty import fed_port
 from selfsense.io.board import FrameReader, crc16, encode_frame
 
 
@@ -73,26 +71,10 @@ def test_float_frames_and_encode_errors():
 
 
 def test_over_a_pseudo_terminal_with_pyserial():
-    serial = pytest.importorskip("serial")
-    import tty
-
+    pytest.importorskip("serial")
     blocks, stream = _frames(n=50, count=200)
-    master, slave = os.openpty()
-    tty.setraw(slave)
-    port = serial.Serial(os.ttyname(slave), timeout=0.5)
-
-    def send():
-        for i in range(0, len(stream), 997):
-            os.write(master, stream[i : i + 997])
-
-    t = threading.Thread(target=send)
-    t.start()
-    r = FrameReader()
-    got = list(r.read(port, 4096))
-    t.join()
-    port.close()
-    os.close(master)
-    os.close(slave)
+    with fed_port(stream, 997, baudrate=9600) as port:
+        got = list(FrameReader().read(port, 4096))
     assert [f.seq for f in got] == list(range(50))
     np.testing.assert_array_equal(np.concatenate([f.data for f in got]), np.concatenate(blocks))
 

@@ -69,32 +69,28 @@ def test_flat_columns_are_streamed_and_checked(tmp_path, monkeypatch):
         assert z["c"].dtype == np.int16 and z["c"][-1, 1] == 6
     assert sorted(zipfile.ZipFile(p).namelist()) == ["c.npy", "meta.json", "x.npy"]
     assert [len(b["x"]) for b in iter_chunks(p)] == [300] * 7
-    # a file without the written block sizes reads in blocks of FLAT_BLOCK_ROWS
-    monkeypatch.setattr(rec_mod, "FLAT_BLOCK_ROWS", 1000)
     import json
 
-    bare = tmp_path / "bare.npz"
-    with zipfile.ZipFile(p) as zin, zipfile.ZipFile(bare, "w") as zout:
-        for n in zin.namelist():
-            data = zin.read(n)
-            if n == "meta.json":
-                m = json.loads(data)
-                m.pop("chunk_rows")
-                data = json.dumps(m).encode()
-            zout.writestr(n, data)
+    def with_meta(name, **changes):
+        """A copy of the recording whose meta.json has ``changes`` and no block sizes."""
+        out = tmp_path / name
+        with zipfile.ZipFile(p) as zin, zipfile.ZipFile(out, "w") as zout:
+            for n in zin.namelist():
+                data = zin.read(n)
+                if n == "meta.json":
+                    m = json.loads(data)
+                    m.pop("chunk_rows")
+                    data = json.dumps({**m, **changes}).encode()
+                zout.writestr(n, data)
+        return out
+
+    # a file without the written block sizes reads in blocks of FLAT_BLOCK_ROWS
+    monkeypatch.setattr(rec_mod, "FLAT_BLOCK_ROWS", 1000)
+    bare = with_meta("bare.npz")
     assert [len(b["x"]) for b in iter_chunks(bare)] == [1000, 1000, 100]
     np.testing.assert_array_equal(load(bare)["x"], np.arange(2100.0))
     # a column shorter than meta.json says
-    bad = tmp_path / "bad.npz"
-    with zipfile.ZipFile(p) as zin, zipfile.ZipFile(bad, "w") as zout:
-        for n in zin.namelist():
-            data = zin.read(n)
-            if n == "meta.json":
-                m = json.loads(data)
-                m["rows"] = 2200
-                m.pop("chunk_rows")
-                data = json.dumps(m).encode()
-            zout.writestr(n, data)
+    bad = with_meta("bad.npz", rows=2200)
     with pytest.raises(RecordingError, match="column 'x'"):
         load(bad)
 

@@ -5,11 +5,10 @@ the stream through a pseudo-terminal at the firmware's 115200 baud."""
 from __future__ import annotations
 
 import math
-import os
-import threading
 
 import numpy as np
 import pytest
+from _pty import fed_port
 from hypothesis import given
 from hypothesis import strategies as st
 from selfsense.errors import ParameterError, UnknownNameError
@@ -131,28 +130,13 @@ def test_sniff_tells_frames_from_text():
 
 
 def test_over_a_pseudo_terminal_at_115200_baud():
-    serial = pytest.importorskip("serial")
-    import tty
-
+    pytest.importorskip("serial")
     lines = [*CA_PF, "garbage line", *CA_PF]
     data = stream_of(lines, [b"\r\n", b"\n"]) + b"999"  # partial last line
-    master, slave = os.openpty()
-    tty.setraw(slave)
-    port = serial.Serial(os.ttyname(slave), baudrate=115200, timeout=0.5)
-
-    def send():
-        for i in range(0, len(data), 37):
-            os.write(master, data[i : i + 37])
-
-    t = threading.Thread(target=send)
-    t.start()
-    r = LineReader()
-    got = list(r.read(port, 256))
-    t.join()
+    with fed_port(data, 37, baudrate=115200) as port:
+        r = LineReader()
+        got = list(r.read(port, 256))
     got += r.finish()
-    port.close()
-    os.close(master)
-    os.close(slave)
     assert r.layout == "capacitance"
     assert [s.values[0] for s in got] == [float(v) for v in [*CA_PF, *CA_PF]] + [999.0]
     assert r.stats.malformed == 1

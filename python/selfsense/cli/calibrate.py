@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from selfsense.cli import _args
 from selfsense.cli._output import FIGURE_SUFFIXES, check_output, emit, save_figure, table
 
 HELP = "capacitance + displacement recordings (aligned automatically) -> calibration JSON, report, plot"
@@ -73,16 +74,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         )
         p.add_argument(
             f"--{who}-rate",
-            type=float,
+            type=_args.positive,
             help=f"sample rate (Hz) of a {what} file without a time column (Keyence: 100 by default)",
         )
     p.add_argument(
         "--displacement-scale",
-        type=float,
+        type=_args.finite,
         default=1e-3,
         help="multiplies the displacement column to get metres (default 1e-3: mm)",
     )
-    p.add_argument("--max-lag", type=float, help="bound of the lag search, s")
+    p.add_argument("--max-lag", type=_args.positive, help="bound of the lag search, s")
     p.add_argument(
         "--window",
         metavar="LO,HI",
@@ -97,7 +98,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="keep paired points far outside the bulk of either stream",
     )
     p.add_argument(
-        "--min-r2", type=float, default=0.9, help="held-out R² below which the recording is refused"
+        "--min-r2",
+        type=_args.finite,
+        default=0.9,
+        help="held-out R² below which the recording is refused",
     )
     p.add_argument(
         "--force",

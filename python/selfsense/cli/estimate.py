@@ -167,6 +167,21 @@ def resolve_board(args: argparse.Namespace, meta: dict) -> Any:
     return b.replace(**changes) if changes else b
 
 
+def load_calibration(path: str | None, ca_unit: str) -> Any:
+    """The ``--calibration`` map for a capacitance in ``ca_unit`` (converted from the map's
+    own unit, or refused naming both); ``None`` without one."""
+    if not path:
+        return None
+    from selfsense.calibration import Calibration, check_unit
+
+    with open(path, encoding="utf-8") as fh:
+        text = fh.read()
+    try:
+        return check_unit(Calibration.from_json(text), ca_unit)
+    except (ValueError, KeyError, TypeError) as e:
+        raise type(e)(f"--calibration {path}: {e}") from None
+
+
 def _pipeline(args, board, volts: bool = False):
     from selfsense.pipeline import build_pipeline
 
@@ -181,20 +196,7 @@ def _pipeline(args, board, volts: bool = False):
                 "samples: check --fs and --f, or give --window-length"
             )
         n = default_window(fs, f)
-    cal = None
-    if args.calibration:
-        from selfsense.calibration import Calibration
-
-        with open(args.calibration, encoding="utf-8") as fh:
-            text = fh.read()
-        try:
-            cal = Calibration.from_json(text)
-            # the pipeline's Ca is in F: convert a pF map, refuse an arbitrary-unit one
-            from selfsense.calibration import check_unit
-
-            cal = check_unit(cal, "F")
-        except (ValueError, KeyError, TypeError) as e:
-            raise type(e)(f"--calibration {args.calibration}: {e}") from None
+    cal = load_calibration(args.calibration, "F")  # the pipeline's Ca is in F
     # volts at the network (columns vnet, vm) are not de-embedded; ADC codes are, through
     # the board's chains
     setup: dict[str, Any] = (
@@ -226,6 +228,7 @@ def _columns(block: dict, order: list[int] | None = None) -> np.ndarray:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from selfsense.demod import window_times
     from selfsense.io import RecordingWriter, load
     from selfsense.io.recording import _kind, _unsupported
     from selfsense.pipeline import records
@@ -267,7 +270,7 @@ def run(args: argparse.Namespace) -> int:
     ):
         r = records(pipe.process(_columns(block, order)))
         m = len(r["ca"])
-        out["t"].append(((k + np.arange(m)) * hop + (n - 1) / 2) / fs)
+        out["t"].append(window_times(m, fs, n, hop, start=k))
         k += m
         for c in ("ca", "rs", "x"):
             out[c].append(r[c])

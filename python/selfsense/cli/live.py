@@ -65,11 +65,10 @@ def run_live(args: Any, board: Any, make_pipeline: Any) -> int:
     from selfsense.board import as_json, describe
     from selfsense.cli._output import emit
     from selfsense.io.board import open_port
-    from selfsense.io.text import DEFAULT_UNIT, LineReader, sniff
+    from selfsense.io.text import LAYOUTS, LineReader, sniff
 
     rows_out = sys.stderr if getattr(args, "json", None) == "-" else sys.stdout
-    text_layouts = ("capacitance", "displacement", "phasor")
-    baud = args.baud or (115_200 if args.format in text_layouts else 2_000_000)
+    baud = args.baud or (115_200 if args.format in LAYOUTS else 2_000_000)
     try:
         port = open_port(args.serial, baud)
     except (OSError, ImportError) as e:  # pyserial's SerialException is an OSError
@@ -108,8 +107,12 @@ def run_live(args: Any, board: Any, make_pipeline: Any) -> int:
         if fmt == "frames":
             src: Any = _Frames(board, make_pipeline)
         else:
+            from selfsense.cli.estimate import load_calibration
+
             reader = LineReader("auto" if fmt == "text" else fmt)
-            src = _Text(reader, args.unit, board, _calibration(args), t_start)
+            # the map's input unit must be the stream's (F, or the board's own numbers)
+            cal_unit = "arbitrary" if args.unit == "arbitrary" else "F"
+            src = _Text(reader, args.unit, board, load_calibration(args.calibration, cal_unit))
         # a text stream's layout (so its columns) is known on its first line of numbers
         early = [src.feed(first, time.time() - t_start)]
         while not src.decided and time.monotonic() - t0 < limit + 1:
@@ -118,7 +121,7 @@ def run_live(args: Any, board: Any, make_pipeline: Any) -> int:
                 break
             early.append(src.feed(more, time.time() - t_start))
         names = src.columns()
-        units = {**UNITS, **src.units(args.unit or DEFAULT_UNIT.get(src.layout, ""))}
+        units = {**UNITS, **src.units()}
         if args.output:
             from selfsense.io import RecordingWriter
 
@@ -198,15 +201,6 @@ def run_live(args: Any, board: Any, make_pipeline: Any) -> int:
     return 0 if n else 1
 
 
-def _calibration(args: Any) -> Any:
-    if not args.calibration:
-        return None
-    from selfsense.calibration import Calibration
-
-    with open(args.calibration, encoding="utf-8") as fh:
-        return Calibration.from_json(fh.read())
-
-
 def _print_rows(block: dict, names: list[str], out: Any) -> None:
     rows = np.column_stack([np.asarray(block[c], dtype=np.float64) for c in names])
     lines = []
@@ -254,13 +248,14 @@ class _Frames:
     def columns(self) -> list[str]:
         return ["t", "ca", "rs", *(["x"] if self.calibrated else []), "status"]
 
-    def units(self, unit: str) -> dict[str, str]:
+    def units(self) -> dict[str, str]:
         return {}
 
     def meta(self) -> dict[str, Any]:
         return {"fs": self.fs, "window_length": self.n, "hop": self.hop}
 
     def feed(self, chunk: bytes, t_host: float) -> dict[str, np.ndarray] | None:
+        from selfsense.demod import window_times
         from selfsense.pipeline import records
 
         parts = []
@@ -303,7 +298,7 @@ class _Frames:
             m = len(r["ca"])
             if not m:
                 continue
-            t = ((self.windows + np.arange(m)) * self.hop + (self.n - 1) / 2) / self.fs
+            t = window_times(m, self.fs, self.n, self.hop, start=self.windows)
             self.windows += m
             block = {"t": t, "ca": r["ca"], "rs": r["rs"], "status": r["solve_status"]}
             if self.calibrated:
@@ -338,16 +333,10 @@ class _Frames:
 class _Text:
     """The authors' firmware line text, stamped with the host's clock on receipt."""
 
-    def __init__(self, reader: Any, unit: str | None, board: Any, cal: Any, t0: float) -> None:
+    def __init__(self, reader: Any, unit: str | None, board: Any, cal: Any) -> None:
         self.reader = reader
-        self.unit = unit
+        self.given_unit = unit
         self.board = board
-        if cal is not None:
-            from selfsense.calibration import check_unit
-
-            # the map's input unit must be the stream's (F once converted, or the board's
-            # own arbitrary numbers)
-            cal = check_unit(cal, "arbitrary" if unit == "arbitrary" else "F")
         self.cal = cal
 
     @property
@@ -358,12 +347,19 @@ class _Text:
     def layout(self) -> str:
         return self.reader.layout or "text"
 
+    @property
+    def unit(self) -> str:
+        """The one-value layout's unit: the given one, else the firmware's (pF, mm)."""
+        from selfsense.io.text import DEFAULT_UNIT
+
+        return self.given_unit or DEFAULT_UNIT.get(self.layout, "")
+
     def describe(self, why: str) -> str:
         how = self.reader.decided_by
-        unit = self.unit or {"capacitance": "pF", "displacement": "mm"}.get(self.reader.layout, "")
-        layout = self.reader.layout + (f" in {unit}" if unit else "")
         if self.reader.layout == "phasor":
             layout = "phasor columns theta (deg) |V_Rm| |V_Tot| (V), solved on the board"
+        else:
+            layout = f"{self.layout} in {self.unit}"
         return f"line text, {layout}" + (f" ({how})" if how and how != "given" else "")
 
     def columns(self) -> list[str]:
@@ -374,13 +370,13 @@ class _Text:
             return ["t", "x"]
         return ["t", "ca", *(["x"] if self.cal is not None else []), "status"]
 
-    def units(self, unit: str) -> dict[str, str]:
-        if unit != "arbitrary":
+    def units(self) -> dict[str, str]:
+        if self.unit != "arbitrary":
             return {}
         return {"x": "arbitrary"} if self.reader.layout == "displacement" else {"ca": "arbitrary"}
 
     def meta(self) -> dict[str, Any]:
-        return {"unit": self.unit}
+        return {"unit": self.unit if self.reader.layout != "phasor" else None}
 
     def feed(self, chunk: bytes, t_host: float) -> dict[str, np.ndarray] | None:
         return self._convert(self.reader.feed(chunk, t=t_host))
@@ -396,7 +392,7 @@ class _Text:
         layout = self.reader.layout
         t = np.array([s.t for s in samples])
         vals = np.array([s.values for s in samples])
-        si = to_si(layout, vals, unit=self.unit, board=self.board)
+        si = to_si(layout, vals, unit=self.given_unit, board=self.board)
         if layout == "displacement":
             return {"t": t, "x": si["x"] if "x" in si else si["x_arbitrary"]}
         ca = si["ca"] if "ca" in si else si["ca_arbitrary"]

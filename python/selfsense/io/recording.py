@@ -38,6 +38,7 @@ import errno
 import io
 import json
 import math
+import shutil
 import struct
 import zipfile
 import zlib
@@ -647,6 +648,27 @@ _ZIP_ERRORS = (
 )
 
 
+def _npy_header(fh: Any, where: str) -> tuple[tuple[int, ...], bool, np.dtype]:
+    """``(shape, fortran_order, dtype)`` of the ``.npy`` header at ``fh``'s position."""
+    version = npformat.read_magic(fh)
+    if version == (1, 0):
+        return npformat.read_array_header_1_0(fh)
+    if version == (2, 0):
+        return npformat.read_array_header_2_0(fh)
+    raise RecordingError(f"{where}: unsupported .npy version {version}")
+
+
+def _read_into(fh: Any, a: np.ndarray, where: str) -> None:
+    """Fill ``a`` (contiguous) with the next bytes of ``fh``; a short read is an error."""
+    view = memoryview(a.view(np.uint8).reshape(-1).data)
+    got = 0
+    while got < len(view):
+        r = fh.readinto(view[got:])
+        if not r:
+            raise RecordingError(f"{where}: {got} of {len(view)} bytes, then the end")
+        got += r
+
+
 #: Rows per block when a flat recording is read block by block (``iter_chunks``).
 FLAT_BLOCK_ROWS = 1 << 20
 
@@ -674,18 +696,8 @@ def _flatten(src: Path, dst: Path, header: dict[str, Any]) -> None:
                 )
                 for i in range(header["chunks"]):
                     with zin.open(f"{k}/{i:06d}.npy") as fh:
-                        version = npformat.read_magic(fh)
-                        read = (
-                            npformat.read_array_header_1_0
-                            if version == (1, 0)
-                            else npformat.read_array_header_2_0
-                        )
-                        read(fh)
-                        while True:
-                            buf = fh.read(1 << 22)
-                            if not buf:
-                                break
-                            out.write(buf)
+                        _npy_header(fh, f"{src}: chunk {i} of column {k!r}")
+                        shutil.copyfileobj(fh, out, 1 << 22)
         zout.writestr("meta.json", json.dumps({**header, "layout": "flat"}, indent=1))
 
 
@@ -699,13 +711,7 @@ def _flat_entry(z: zipfile.ZipFile, path: Path, k: str, spec: dict[str, Any], ro
         raise RecordingError(f"{where} is missing") from None
     try:
         fh = z.open(info)
-        version = npformat.read_magic(fh)
-        if version == (1, 0):
-            shape, fortran, dtype = npformat.read_array_header_1_0(fh)
-        elif version == (2, 0):
-            shape, fortran, dtype = npformat.read_array_header_2_0(fh)
-        else:
-            raise RecordingError(f"{where}: unsupported .npy version {version}")
+        shape, fortran, dtype = _npy_header(fh, where)
     except RecordingError:
         raise
     except _ZIP_ERRORS as e:
@@ -746,13 +752,7 @@ def _flat_blocks(
                 count = m * math.prod(tail)
                 check_memory(count * dtype.itemsize, f"{path}: reading column {k!r}")
                 a = np.empty(count, dtype)
-                view = memoryview(a.view(np.uint8).data)
-                got = 0
-                while got < len(view):
-                    r = fh.readinto(view[got:])
-                    if not r:
-                        raise RecordingError(f"{path}: column {k!r} ends after {at} rows")
-                    got += r
+                _read_into(fh, a, f"{path}: column {k!r} after {at} rows")
                 block[k] = a.reshape((m, *tail))
             at += m
             yield block
@@ -880,13 +880,7 @@ def _read_chunk(z: zipfile.ZipFile, path: Path, i: int, k: str, spec: dict[str, 
         raise RecordingError(f"{where} is missing") from None
     try:
         with z.open(info) as fh:
-            version = npformat.read_magic(fh)
-            if version == (1, 0):
-                shape, fortran, dtype = npformat.read_array_header_1_0(fh)
-            elif version == (2, 0):
-                shape, fortran, dtype = npformat.read_array_header_2_0(fh)
-            else:
-                raise RecordingError(f"{where}: unsupported .npy version {version}")
+            shape, fortran, dtype = _npy_header(fh, where)
             if list(shape[1:]) != spec["shape"] or len(shape) < 1 or dtype.str != spec["dtype"]:
                 raise RecordingError(f"{where} is {dtype.str}{tuple(shape)}, meta.json says {spec}")
             count = math.prod(shape)
@@ -899,13 +893,7 @@ def _read_chunk(z: zipfile.ZipFile, path: Path, i: int, k: str, spec: dict[str, 
                 )
             check_memory(nbytes, f"{where}: reading {tuple(shape)} {dtype}")
             flat = np.empty(count, dtype)
-            view = memoryview(flat.view(np.uint8).data)
-            got = 0
-            while got < nbytes:
-                r = fh.readinto(view[got:])  # type: ignore[attr-defined]
-                if not r:
-                    raise RecordingError(f"{where}: {got} of {nbytes} bytes, then the end")
-                got += r
+            _read_into(fh, flat, where)
     except RecordingError:
         raise
     except _ZIP_ERRORS as e:
