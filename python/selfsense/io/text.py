@@ -51,6 +51,7 @@ UNITS = {
 DEFAULT_UNIT = {"capacitance": "pF", "displacement": "mm"}
 
 _SPLIT = re.compile(rb"[\s,;]+")
+_EOL = re.compile(rb"[\r\n]")
 _EXAMPLES = 5
 
 
@@ -182,19 +183,12 @@ class LineReader:
         self.stats.bytes += len(chunk)
         out: list[TextSample] = []
         start = 0
-        n = len(chunk)
-        while start < n:
-            # the next line end (CR, LF; CRLF gives an empty line, skipped)
-            cr = chunk.find(b"\r", start)
-            lf = chunk.find(b"\n", start)
-            ends = [e for e in (cr, lf) if e >= 0]
-            if not ends:
-                self._append(chunk[start:])
-                break
-            end = min(ends)
-            self._append(chunk[start:end])
+        # every line end in one pass (CR, LF; CRLF gives an empty line, skipped)
+        for m in _EOL.finditer(chunk):
+            self._append(chunk[start : m.start()])
             self._line(now, out)
-            start = end + 1
+            start = m.end()
+        self._append(chunk[start:])
         return out
 
     def read(self, stream, size: int = 4096) -> Iterator[TextSample]:
