@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from selfsense._markdown import table as markdown
 from selfsense.control import ClosedLoop, LoopConfig, steps
 from selfsense.control.experiment import (
     PAPER,
@@ -44,10 +45,7 @@ def main() -> None:
     for k, p in PAPER.items():
         print(f"| {k} | {mono.metrics[k]:.2f} | {poly.metrics[k]:.2f} | {p:.2f} |")
     print("\nevery step, monotone calibration:\n")
-    print("| " + " | ".join(STEP_HEADER) + " |")
-    print("|---|" + "---:|" * (len(STEP_HEADER) - 1))
-    for row in step_rows(mono.step_table):
-        print("| " + " | ".join(row) + " |")
+    print(markdown(STEP_HEADER, step_rows(mono.step_table)))
 
     rows = []
     # the rate comparison on the quasi-static plant (see docs/closed-loop.md for why)

@@ -11,6 +11,7 @@ from typing import Any
 
 from selfsense._files import in_place, open_replacing, replacing
 from selfsense._json import plain
+from selfsense._markdown import table  # noqa: F401  (the commands import it from here)
 
 #: Figure formats ``--plot``/``--figure`` write (matplotlib's, by suffix).
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".eps", ".ps", ".tif", ".tiff")
@@ -33,13 +34,6 @@ def emit(args: Any, text: str, data: Any = None) -> None:
         else:
             with open_replacing(target, "w") as f:
                 f.write(payload + "\n")
-
-
-def table(header: list[str], rows: list[list[Any]]) -> str:
-    """A markdown table."""
-    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
-    return "\n".join(out)
 
 
 def progress(args: Any) -> Any:

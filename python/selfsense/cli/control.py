@@ -60,8 +60,10 @@ def run(args: argparse.Namespace) -> int:
 
     from selfsense.control import ClosedLoop, sine, steps
     from selfsense.control.experiment import (
+        PAPER_HEADER,
         STEP_HEADER,
         paper_comparison,
+        paper_rows,
         ramp_metrics,
         sine_metrics,
         step_metrics,
@@ -123,25 +125,11 @@ def run(args: argparse.Namespace) -> int:
         infos = step_table(res)
         m, why = step_metrics(res)
         text += "\n\nevery step (true displacement):\n\n" + table(STEP_HEADER, step_rows(infos))
-        cmp = paper_comparison(m)
-        text += "\n\nbeside the seed paper:\n\n" + table(
-            ["metric", "selfsense", "paper", "ours worse"],
-            [
-                [
-                    r["metric"],
-                    f"{r['selfsense']:.2f}"
-                    + (f" ({why[r['metric']]})" if r["metric"] in why else ""),
-                    f"{r['paper']:.2f}",
-                    {None: "—", True: "yes", False: ""}[r["worse"]],
-                ]
-                for r in cmp
-                if r["metric"] in m
-            ],
-        )
+        text += "\n\nbeside the seed paper:\n\n" + table(PAPER_HEADER, paper_rows(m, why))
         data["steps"] = [i.as_dict() for i in infos]
         data["metrics"] = m
         data["reasons"] = why
-        data["paper_comparison"] = [r for r in cmp if r["metric"] in m]
+        data["paper_comparison"] = [r for r in paper_comparison(m) if r["metric"] in m]
     if args.reference == "ramp":
         rm = ramp_metrics(res)
         text += "\n\n" + table(["ramp", "value"], [[k, f"{v:.4g}"] for k, v in rm.items()])

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from selfsense._markdown import table as markdown
 from selfsense.control.loop import ClosedLoop, LoopConfig, LoopResult
 from selfsense.control.metrics import StepInfo, sine_lag, step_info, tracking_error
 from selfsense.control.references import sine, steps
@@ -183,6 +184,26 @@ def paper_comparison(metrics: dict[str, float]) -> list[dict]:
     return rows
 
 
+#: Header of :func:`paper_rows`.
+PAPER_HEADER = ["metric", "selfsense (simulated)", "seed paper", "ours worse"]
+
+
+def paper_rows(metrics: dict[str, float], reasons: dict[str, str]) -> list[list[str]]:
+    """Table rows of :func:`paper_comparison` for the metrics given (the reason beside a
+    NaN; ``yes`` where ours is worse, ``—`` where ours is NaN)."""
+    return [
+        [
+            r["metric"],
+            f"{r['selfsense']:.2f}"
+            + (f" ({reasons[r['metric']]})" if r["metric"] in reasons else ""),
+            f"{r['paper']:.2f}",
+            {None: "—", True: "yes", False: ""}[r["worse"]],
+        ]
+        for r in paper_comparison(metrics)
+        if r["metric"] in metrics
+    ]
+
+
 @dataclass
 class Fig7dResult:
     """Runs and metrics of the Fig. 7d experiment.
@@ -213,21 +234,11 @@ class Fig7dResult:
     def table(self) -> str:
         """Markdown tables: ours beside the paper's (with where ours is worse), then every
         step's full metrics, then the ramp and sine errors."""
-        rows = [
-            "| metric | selfsense (simulated) | seed paper | ours worse |",
-            "|---|---:|---:|:---:|",
-        ]
-        for r in paper_comparison(self.metrics):
-            k = r["metric"]
-            why = f" ({self.reasons[k]})" if k in self.reasons else ""
-            mark = {None: "—", True: "yes", False: ""}[r["worse"]]
-            rows.append(f"| {k} | {r['selfsense']:.2f}{why} | {r['paper']:.2f} | {mark} |")
-        out = "\n".join(rows)
+        out = markdown(PAPER_HEADER, paper_rows(self.metrics, self.reasons))
         if self.step_table:
-            head = "| " + " | ".join(STEP_HEADER) + " |"
-            sep = "|---|" + "---:|" * (len(STEP_HEADER) - 1)
-            body = ["| " + " | ".join(r) + " |" for r in step_rows(self.step_table)]
-            out += "\n\nevery step (true displacement):\n\n" + "\n".join([head, sep, *body])
+            out += "\n\nevery step (true displacement):\n\n" + markdown(
+                STEP_HEADER, step_rows(self.step_table)
+            )
         extra = {**self.ramp_metrics, **self.sine_metrics}
         if extra:
             out += "\n\n" + "\n".join(f"{k}: {v:.4g}" for k, v in extra.items())
