@@ -1,23 +1,38 @@
-"""The host's side of the firmware run (``scripts/mcu.sh``): write the test vector, and
+"""The host's side of the firmware run (``scripts/mcu.sh``): write the test vectors, and
 check what the emulated MCU printed against the host pipeline on the same codes.
 
-    python scripts/mcu.py vector OUT.bin             # the ADC codes the firmware embeds
-    python scripts/mcu.py check VECTOR.bin RUN.out...  # compare, print the cost table
+    python scripts/mcu.py vector OUT.bin                      # the ADC codes the firmware embeds
+    python scripts/mcu.py check VECTOR.bin M4.elf M4.out M7.elf M7.out [--serial REC.npz] [--json OUT]
 
-The vector: the seed board's network (forward model) at 40 kHz with a 1 kHz tone, 20
-windows of 400 samples, Ca swept 200 ± 60 pF; codes are 1000 × the network volts (the
-firmware runs without a chain, as the host twin does).
+The vectors: the seed board's network (forward model) at the seed's settings (40 kHz, a
+1 kHz tone, N = 400 and 1600) and the upgrade's (1 MHz, a 10 kHz tone, N = 1000), Ca swept
+200 ± 60 pF; codes are 1000 × the network volts (the firmware's loop,
+``PipelineConfig::seed_loop``, has no chains: the solve takes the channels' ratio).
+
+``check`` compares, for every vector and kernel, the MCU's Ca and commands with the host
+twin (the same kernel in the host build of the core: expected bit-identical) and with the
+host ``f64`` pipeline (the kernel's precision); prints the cost and memory tables; and,
+with ``--serial``, compares the records read from the emulated UART by
+``selfsense estimate --serial`` with the host twin's Ca rounded to float32.
 """
 
 from __future__ import annotations
 
+import json
 import struct
+import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 
-FS, F, N, WINDOWS = 40e3, 1e3, 400, 20
+#: (fs Hz, f Hz, N samples, windows) of the test vectors.
+SETS = [(40e3, 1e3, 400, 20), (40e3, 1e3, 1600, 10), (1e6, 1e4, 1000, 20)]
+KERNELS = ("iq", "iq_f32", "iq_q15")
+#: Precision goal against the host f64 pipeline (relative Ca, noise-free).
+CA_GOAL = 1e-4
+#: Clocks of the boards the cost is read against, Hz.
+CLOCKS = {"Teensy 3.6 (M4F, 180 MHz)": 180e6, "Teensy 4.x (M7, 600 MHz)": 600e6}
 
 
 def vector(path: str) -> None:
@@ -25,80 +40,217 @@ def vector(path: str) -> None:
     from selfsense.solve import forward
 
     b = resolve("seed")
-    cas = 200e-12 + 60e-12 * np.sin(np.linspace(0, 3, WINDOWS))
-    blocks = []
-    for w, ca in enumerate(cas):
-        vm = complex(forward(ca, b.circuit, b.supply, F, 12.0).vm)
-        e = np.exp(2j * np.pi * F / FS * np.arange(w * N, (w + 1) * N))
-        blocks.append(np.stack([np.round(12_000 * e.real), np.round(1000 * (vm * e).real)], 1))
-    codes = np.concatenate(blocks).astype("<i2")
-    Path(path).write_bytes(struct.pack("<ddII", FS, F, N, WINDOWS) + codes.tobytes())
+    out = [struct.pack("<I", len(SETS))]
+    for fs, f, n, windows in SETS:
+        cas = 200e-12 + 60e-12 * np.sin(np.linspace(0, 3, windows))
+        blocks = []
+        for w, ca in enumerate(cas):
+            vm = complex(forward(ca, b.circuit, b.supply, f, 12.0).vm)
+            e = np.exp(2j * np.pi * f / fs * np.arange(w * n, (w + 1) * n))
+            blocks.append(np.stack([np.round(12_000 * e.real), np.round(1000 * (vm * e).real)], 1))
+        codes = np.concatenate(blocks).astype("<i2")
+        out.append(struct.pack("<ddII", fs, f, n, windows) + codes.tobytes())
+    Path(path).write_bytes(b"".join(out))
 
 
-def _read(path: str) -> tuple[np.ndarray, int]:
+def _read(path: str) -> list[tuple[float, float, int, int, np.ndarray]]:
     raw = Path(path).read_bytes()
-    fs, f, n, windows = struct.unpack_from("<ddII", raw)
-    codes = np.frombuffer(raw, dtype="<i2", offset=24).reshape(-1, 2)
-    assert (fs, f, n, windows) == (FS, F, N, WINDOWS) and len(codes) == n * windows
-    return codes, n
+    (count,) = struct.unpack_from("<I", raw)
+    at, sets = 4, []
+    for _ in range(count):
+        fs, f, n, windows = struct.unpack_from("<ddII", raw, at)
+        codes = np.frombuffer(raw, dtype="<i2", count=2 * n * windows, offset=at + 24)
+        sets.append((fs, f, n, windows, codes.reshape(-1, 2)))
+        at += 24 + 4 * n * windows
+    return sets
 
 
-def _host(codes: np.ndarray, n: int) -> np.ndarray:
-    """The host pipeline of the firmware's configuration (f64), records per window."""
+def _parse(run: str) -> dict:
+    """The firmware's output lines, by kind."""
+    out: dict = {"cost": {}, "memory": {}, "record": {}, "set": {}, "errors": []}
+    for line in Path(run).read_text().splitlines():
+        key, *v = line.split()
+        if key == "calibration":
+            out["per_tick"] = int(v[0]) / int(v[1])
+        elif key == "preset":
+            out["preset"] = [float(x) for x in v]
+        elif key == "set":
+            out["set"][int(v[0])] = (float(v[1]), float(v[2]), int(v[3]), int(v[4]))
+        elif key == "cost":
+            out["cost"][(int(v[0]), v[1], v[2])] = int(v[3])
+        elif key == "memory":
+            out["memory"][(int(v[0]), v[1])] = (int(v[2]), int(v[3]))
+        elif key == "record":
+            out["record"].setdefault((int(v[0]), v[1]), {})[int(v[2])] = (
+                float(v[3]),
+                float(v[4]),
+            )
+        elif key == "uart":
+            out["uart"] = (int(v[0]), v[1], int(v[2]))
+        elif key in ("error", "panic"):
+            out["errors"].append(line)
+    return out
+
+
+def _host(fs: float, f: float, n: int, codes: np.ndarray, kernel: str, preset: list) -> dict:
+    """The host twin: the firmware's loop (``PipelineConfig::seed_loop``, as it printed
+    it) with the same kernel, in the host build of the core."""
+    from selfsense import CalibrationMap
     from selfsense.board import resolve
-    from selfsense.pipeline import build_pipeline
+    from selfsense.pipeline import build_pipeline, records
 
+    kp, ki, kd, out_min, out_max, cutoff, c0, c1 = preset
     b = resolve("seed")
     p = build_pipeline(
-        F,
-        FS,
+        f,
+        fs,
         n,
         circuit=b.circuit,
         supply=b.supply,
         window="rect",
-        filter_cutoff=50.0,
-        pid=dict(kp=4.5e4, ki=9e5, kd=1e3, out_min=0.0, out_max=6000.0),
+        algorithm=kernel,
+        calibration=CalibrationMap.polynomial([c0, c1]),
+        filter_cutoff=cutoff,
+        pid=dict(kp=kp, ki=ki, kd=kd, out_min=out_min, out_max=out_max),
     )
-    return p.process(np.ascontiguousarray(codes))
+    p.setpoint = 0.02
+    return records(p.process(np.ascontiguousarray(codes)))
 
 
-def check(vec: str, runs: list[str]) -> int:
-    codes, n = _read(vec)
-    host = _host(codes, n)
-    failed = 0
+def _flash(elf: str) -> dict[str, int]:
+    """Section sizes of the firmware image, bytes (readelf reads any ELF)."""
+    text = subprocess.run(
+        ["readelf", "-S", "-W", elf], check=True, capture_output=True, text=True
+    ).stdout
+    sizes = {}
+    for line in text.splitlines():
+        parts = line.replace("[ ", "[").split()
+        if len(parts) > 6 and parts[0].startswith("[") and parts[1].startswith("."):
+            sizes[parts[1]] = int(parts[5], 16)
+    return sizes
+
+
+def check(vec: str, runs: list[str], serial: str | None, json_out: str | None) -> int:
+    """``runs``: ELF, output, ELF, output... of each machine."""
+    sets = _read(vec)
+    failed: list[str] = []
+    elves = {Path(o).stem: e for e, o in zip(runs[::2], runs[1::2])}
+    parsed = {Path(r).stem: _parse(r) for r in runs[1::2]}
+    for name, p in parsed.items():
+        failed += [f"{name}: {e}" for e in p["errors"]]
+        if "preset" not in p or "per_tick" not in p:
+            failed.append(f"{name}: incomplete output")
+    if failed:
+        print("\n".join(failed))
+        return 1
+    preset = next(iter(parsed.values()))["preset"]
+    host = {
+        (k, kern): _host(fs, f, n, codes, kern, preset)
+        for k, (fs, f, n, _w, codes) in enumerate(sets)
+        for kern in KERNELS
+    }
+    rows, results = [], []
+    for name, p in parsed.items():
+        for k, (fs, f, n, windows, _codes) in enumerate(sets):
+            pairs = n * windows
+            for kern in KERNELS:
+                rec = p["record"].get((k, kern), {})
+                h, ref = host[(k, kern)], host[(k, "iq")]
+                if len(rec) != windows or len(h["ca"]) != windows:
+                    failed.append(f"{name} set {k} {kern}: {len(rec)} of {windows} windows")
+                    continue
+                ca = np.array([rec[i][0] for i in range(windows)])
+                cmd = np.array([rec[i][1] for i in range(windows)])
+                twin = float(np.max(np.abs(ca / h["ca"] - 1)))
+                twin_cmd = float(np.max(np.abs(cmd - h["command"])))
+                prec = float(np.max(np.abs(ca / ref["ca"] - 1)))
+                prec_cmd = float(np.max(np.abs(cmd - ref["command"])))
+                cost = {s: p["cost"][(k, kern, s)] * p["per_tick"] for s in _STAGES}
+                heap, stack = p["memory"][(k, kern)]
+                r = {
+                    "machine": name,
+                    "fs": fs,
+                    "f": f,
+                    "N": n,
+                    "kernel": kern,
+                    "twin_ca_rel": twin,
+                    "twin_command_abs": twin_cmd,
+                    "f64_ca_rel": prec,
+                    "f64_command_abs": prec_cmd,
+                    "per_pair": {s: cost[s] / pairs for s in ("detector", "pipeline")},
+                    "per_window": {s: cost[s] / windows for s in ("solve", "control")},
+                    "heap_bytes": heap,
+                    "stack_bytes": stack,
+                    "cpu": {b: 100 * fs * cost["pipeline"] / pairs / hz for b, hz in CLOCKS.items()},
+                }
+                results.append(r)
+                rows.append(r)
+                # the same kernel and the same IEEE arithmetic (soft f64, the FPU's f32,
+                # exact integers): the host twin's bits
+                if twin != 0.0 or twin_cmd != 0.0:
+                    failed.append(f"{name} set {k} {kern}: differs from the host twin by {twin:.2e}")
+                if prec > CA_GOAL:
+                    failed.append(f"{name} set {k} {kern}: Ca {prec:.2e} from f64 (> {CA_GOAL:g})")
+    _table(rows)
+    flash = {m: _flash(e) for m, e in elves.items()}
+    for m, sec in flash.items():
+        print(
+            f"\n{m} image: .text {sec.get('.text', 0)} B (the pipeline, all three kernels, "
+            f"the test harness), .rodata {sec.get('.rodata', 0)} B (of which the test "
+            f"vectors {Path(vec).stat().st_size} B), .data + .bss "
+            f"{sec.get('.data', 0) + sec.get('.bss', 0)} B (the 1 MiB heap arena included)"
+        )
+    if serial:
+        failed += _check_serial(serial, parsed, host)
+    if json_out:
+        Path(json_out).write_text(json.dumps({"runs": results, "flash": flash}, indent=1))
+    if failed:
+        print("\n".join(failed))
+        return 1
+    return 0
+
+
+_STAGES = ("detector", "solve", "control", "pipeline")
+
+
+def _table(rows: list[dict]) -> None:
     print(
-        "| machine | Ca max rel. error vs host f64 | command max abs. error (V) | instructions per ADC pair |"
+        "| machine | settings | kernel | Ca vs host twin | Ca vs host f64 | "
+        "detector /pair | solve /window | control /window | pipeline /pair | "
+        "CPU at 180 MHz | CPU at 600 MHz | heap B | stack B |"
     )
-    print("|---|---:|---:|---:|")
-    for run in runs:
-        ca, cmd, per_tick, ticks, pairs = {}, {}, None, None, None
-        for line in Path(run).read_text().splitlines():
-            key, *v = line.split()
-            if key == "ca":
-                ca[int(v[0])] = float(v[1])
-            elif key == "command":
-                cmd[int(v[0])] = float(v[1])
-            elif key == "calibration":
-                per_tick = int(v[0]) / int(v[1])
-            elif key == "ticks":
-                pairs, ticks = int(v[0]), int(v[1])
-            elif key in ("error", "panic"):
-                print(f"{run}: {line}")
-                failed += 1
-        m = len(host)
-        if len(ca) != m or per_tick is None or ticks is None or pairs is None:
-            print(f"{run}: incomplete output ({len(ca)} of {m} windows)")
-            failed += 1
-            continue
-        got = np.array([ca[i] for i in range(m)])
-        rel = float(np.max(np.abs(got / host["ca"] - 1)))
-        dcmd = float(np.max(np.abs(np.array([cmd[i] for i in range(m)]) - host["command"])))
-        per_pair = ticks * per_tick / pairs
-        print(f"| {Path(run).stem} | {rel:.2e} | {dcmd:.2e} | {per_pair:.0f} |")
-        if rel > 1e-9:  # the same f64 arithmetic (soft float on the MCU): rounding only
-            print(f"{run}: Ca differs from the host by {rel:.2e} (> 1e-9)")
-            failed += 1
-    return 1 if failed else 0
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for r in rows:
+        cpu = list(r["cpu"].values())
+        print(
+            f"| {r['machine']} | {r['fs'] / 1e3:g} kHz, {r['f'] / 1e3:g} kHz, N = {r['N']} "
+            f"| {r['kernel']} | {r['twin_ca_rel']:.1e} | {r['f64_ca_rel']:.1e} "
+            f"| {r['per_pair']['detector']:.1f} | {r['per_window']['solve']:.0f} "
+            f"| {r['per_window']['control']:.0f} | {r['per_pair']['pipeline']:.1f} "
+            f"| {cpu[0]:.2f} % | {cpu[1]:.2f} % | {r['heap_bytes']} | {r['stack_bytes']} |"
+        )
+
+
+def _check_serial(path: str, parsed: dict, host: dict) -> list[str]:
+    """The records ``selfsense estimate --serial`` read from the emulated UART."""
+    from selfsense.io import load
+
+    got = load(path)
+    p = next(iter(parsed.values()))
+    k, kern, frames = p["uart"]
+    want = np.asarray(host[(k, kern)]["ca"], dtype=np.float32).astype(np.float64)
+    ca = np.asarray(got["ca"])
+    print(
+        f"\nserial: {len(ca)} estimates read by `selfsense estimate --serial` from the "
+        f"emulated UART ({frames} frames sent, vector {k}, {kern})"
+    )
+    if len(ca) != frames or len(ca) != len(want):
+        return [f"serial: {len(ca)} estimates read, {frames} sent"]
+    if not np.array_equal(ca, want):
+        worst = float(np.max(np.abs(ca / want - 1)))
+        return [f"serial: Ca differs from the host twin's float32 by {worst:.2e}"]
+    print("serial: every Ca equals the host twin's, rounded to float32")
+    return []
 
 
 if __name__ == "__main__":
@@ -106,5 +258,13 @@ if __name__ == "__main__":
         vector(sys.argv[2])
         sys.exit(0)
     if sys.argv[1:2] == ["check"]:
-        sys.exit(check(sys.argv[2], sys.argv[3:]))
+        import argparse
+
+        ap = argparse.ArgumentParser(prog="mcu.py check")
+        ap.add_argument("vector")
+        ap.add_argument("runs", nargs="+", help="ELF and output of each machine")
+        ap.add_argument("--serial")
+        ap.add_argument("--json")
+        a = ap.parse_args(sys.argv[2:])
+        sys.exit(check(a.vector, a.runs, a.serial, a.json))
     sys.exit(__doc__)

@@ -40,10 +40,7 @@ fn cfg(alg: Algorithm, channels: usize) -> DetectorConfig {
 }
 
 fn alg_name(a: Algorithm) -> &'static str {
-    match a {
-        Algorithm::TableIq => "iq",
-        Algorithm::Goertzel => "goertzel",
-    }
+    a.name()
 }
 
 /// Deterministic test signal: a tone at f (exact integer phase: f/fs = 1/100) plus a

@@ -14,32 +14,7 @@ const F: f64 = 1e4;
 const N: usize = 1000;
 
 fn config() -> PipelineConfig {
-    PipelineConfig {
-        detector: DetectorConfig {
-            f: F,
-            fs: FS,
-            window_len: N,
-            hop: N,
-            channels: 2,
-            algorithm: Algorithm::TableIq,
-            window: WindowKind::Rectangular,
-        },
-        chain_vnet: None,
-        chain_vm: None,
-        circuit: Circuit::SEED,
-        supply: Supply::SEED,
-        method: Method::Phasor(Unknown::Rs),
-        calibration: Some(CalibrationMap::Polynomial(
-            Polynomial::new(&[0.0, 1e8], 0.0, 1.0).unwrap(),
-        )),
-        filter_cutoff: Some(50.0),
-        pid: Some(PidConfig {
-            out_min: 0.0,
-            out_max: 6000.0,
-            ..PidConfig::new(4.5e4, 9e5, 1e3, N as f64 / FS)
-        }),
-        extra_tones: Vec::new(),
-    }
+    PipelineConfig::seed_loop(F, FS, N, Algorithm::TableIq)
 }
 
 /// int16 codes of `windows` windows (Ca = 200 pF, 1 mV per code).

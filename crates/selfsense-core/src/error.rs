@@ -64,6 +64,14 @@ pub enum CoreError {
         /// The largest magnitude allowed.
         limit: f64,
     },
+    /// Samples of a type the configured algorithm does not take (the integer kernel takes
+    /// int16 codes only).
+    SampleType {
+        /// Parameter name of the input (e.g. `"x"`).
+        name: &'static str,
+        /// What it must hold, in words.
+        expected: &'static str,
+    },
     /// A saved state (checkpoint) that cannot be restored: not a checkpoint, corrupted, a
     /// format version this build does not read, another kind of object's state, or the
     /// state of a differently configured object ([`crate::state`]).
@@ -85,6 +93,7 @@ impl CoreError {
             | CoreError::NonPhysical { name, .. }
             | CoreError::Overflow { name, .. }
             | CoreError::SampleTooLarge { name, .. }
+            | CoreError::SampleType { name, .. }
             | CoreError::InvalidState { name, .. } => name,
         }
     }
@@ -170,6 +179,9 @@ impl fmt::Display for CoreError {
                 Num(value),
                 Num(limit)
             ),
+            CoreError::SampleType { name, expected } => {
+                write!(f, "{name} must hold {expected}")
+            }
             CoreError::InvalidState { name, reason } => {
                 write!(f, "{name}: cannot restore this checkpoint: {reason}")
             }

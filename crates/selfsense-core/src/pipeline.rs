@@ -21,11 +21,11 @@
 //! chain runs on the new phasors before the next piece is fed. Nothing allocates after
 //! construction; every intermediate of every window can be written to a caller's record
 //! buffer or skipped.
-use crate::calibrate::CalibrationMap;
+use crate::calibrate::{CalibrationMap, Polynomial};
 use crate::chain::Chain;
 use crate::circuit::{Circuit, Supply};
 use crate::control::{LowPass1, Pid, PidConfig};
-use crate::demod::{DetectorConfig, Frames, PhaseDetector, Sample};
+use crate::demod::{Algorithm, DetectorConfig, Frames, PhaseDetector, Sample, WindowKind};
 use crate::error::{CoreError, Result};
 use crate::health::{HealthConfig, HealthMonitor, Sensing, WindowView};
 use crate::identify::{FitOptions, FitStatus, Identifier, ParamStatus};
@@ -63,6 +63,46 @@ pub struct PipelineConfig {
     /// With any, `Rs`, `Ca` and `Rp` are identified jointly per window and `method` must be
     /// the phasor solve.
     pub extra_tones: Vec<f64>,
+}
+
+impl PipelineConfig {
+    /// A complete closed loop on the seed board's network, as the benchmarks and the
+    /// firmware (`firmware/`, on an emulated Cortex-M) run it: the tone `f` sampled at
+    /// `fs` in windows of `window_len` samples with one update per window (hop = window),
+    /// a rectangular window (choose `window_len` a whole number of cycles), no chains
+    /// (the samples are the network's volts in any unit common to both channels: the
+    /// solve takes their ratio), the phasor solve for Ca and Rs, the controlled variable
+    /// `x = 1e8 · Ca` (m; 0.02 at 200 pF), a 50 Hz low-pass and a PID of gains 4.5e4,
+    /// 9e5 /s and 1e3 s limited to 0 … 6000 V.
+    pub fn seed_loop(f: f64, fs: f64, window_len: usize, algorithm: Algorithm) -> Self {
+        PipelineConfig {
+            detector: DetectorConfig {
+                f,
+                fs,
+                window_len,
+                hop: window_len,
+                channels: 2,
+                algorithm,
+                window: WindowKind::Rectangular,
+            },
+            chain_vnet: None,
+            chain_vm: None,
+            circuit: Circuit::SEED,
+            supply: Supply::SEED,
+            method: Method::Phasor(Unknown::Rs),
+            // two finite coefficients: the constructor cannot refuse them
+            calibration: Polynomial::new(&[0.0, 1e8], 0.0, 1.0)
+                .ok()
+                .map(CalibrationMap::Polynomial),
+            filter_cutoff: Some(50.0),
+            pid: Some(PidConfig {
+                out_min: 0.0,
+                out_max: 6000.0,
+                ..PidConfig::new(4.5e4, 9e5, 1e3, window_len as f64 / fs)
+            }),
+            extra_tones: Vec::new(),
+        }
+    }
 }
 
 /// Bit of a record's `status` above the solver status and the PID flags: the calibration
@@ -949,8 +989,6 @@ pub fn process_batch<S: Sample>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::calibrate::Polynomial;
-    use crate::demod::{Algorithm, WindowKind};
     use crate::solve::{Network, Unknown};
     use alloc::vec;
     use alloc::vec::Vec;

@@ -79,6 +79,7 @@ fn convert(e: CoreError, prefix: &str) -> PyErr {
         CoreError::SampleTooLarge { index, value, .. } => {
             build::<OverflowRangeError>(msg, p, Some(value), Some(index))
         }
+        CoreError::SampleType { .. } => build::<ParameterError>(msg, p, None, None),
         CoreError::InvalidState { .. } => build::<StateError>(msg, p, None, None),
     }
 }

@@ -1,7 +1,9 @@
 """``selfsense estimate --serial``: live from a board, in the board's own format.
 
-Two kinds of stream are read: our binary frames of ADC codes (:mod:`selfsense.io.board`,
-solved here through the board's chains and the pipeline) and the authors' firmware's line
+Two kinds of stream are read: our binary frames (:mod:`selfsense.io.board`) of ADC codes
+(solved here through the board's chains and the pipeline) or of the board's own
+per-window estimates (float32 frames: Ca, and the command if the board sends it, as a board
+running the pipeline itself does, e.g. ``firmware/``), and the authors' firmware's line
 text (:mod:`selfsense.io.text`: a capacitance per line, a displacement per line, or the
 ``theta |V_Rm| |V_Tot|`` phasor columns, solved by the exact phasor solve on ``--board``).
 ``--format auto`` (the default) looks at the first bytes and says what it chose.
@@ -23,11 +25,13 @@ from typing import Any
 
 import numpy as np
 
+from selfsense.io.board import FLOAT32_KIND
+
 #: Formats of ``--format``.
 FORMATS = ("auto", "frames", "capacitance", "displacement", "phasor")
 
 #: Units of the output columns (``ca`` may instead be "arbitrary": the board's numbers).
-UNITS = {"t": "s", "ca": "F", "rs": "ohm", "x": "m", "status": "code"}
+UNITS = {"t": "s", "ca": "F", "rs": "ohm", "x": "m", "command": "V", "status": "code"}
 
 _FLUSH_S = 0.5  # -o is written at least this often (and at the end)
 
@@ -164,7 +168,11 @@ def run_live(args: Any, board: Any, make_pipeline: Any) -> int:
                 if time.monotonic() - t0 >= args.max_seconds:
                     stopped = "max-seconds"
                     break
-                chunk = port.read(4096)
+                try:
+                    chunk = port.read(4096)
+                except OSError as e:  # a board unplugged, a socket closed by its end
+                    stopped = f"disconnected ({e})"
+                    break
                 if not chunk:
                     break
                 take(src.feed(chunk, time.time() - t_start))
@@ -224,10 +232,10 @@ def _flush(writer: Any, pending: dict[str, list[np.ndarray]]) -> None:
 
 
 class _Frames:
-    """Our binary frames of ADC codes, through the board's pipeline."""
+    """Our binary frames: ADC codes through the board's pipeline, or the board's own
+    estimates (float32 frames: channel 0 Ca in F, channel 1 the command in V)."""
 
     layout = "frames"
-    decided = True
 
     def __init__(self, board: Any, make_pipeline: Any) -> None:
         from selfsense.io.board import FrameReader
@@ -236,16 +244,27 @@ class _Frames:
         self.order = list(board.columns)
         self.channels = max(self.order) + 1
         self.reader = FrameReader()
+        # what the frames carry, from the first one: None (none yet), False ADC codes,
+        # True the board's own estimates (float32 values)
+        self.values: bool | None = None
+        self.value_channels = 0
         self.windows = 0
         self.skipped = 0
         self.gaps_seen = 0
         self.restarts_seen = 0
         self.duplicates_seen = 0
 
+    @property
+    def decided(self) -> bool:
+        return self.values is not None
+
     def describe(self, why: str) -> str:
-        return f"binary frames ({why})"
+        what = "the board's own estimates" if self.values else "ADC codes"
+        return f"binary frames of {what} ({why})"
 
     def columns(self) -> list[str]:
+        if self.values:
+            return ["t", "ca", *(["command"] if self.value_channels > 1 else []), "status"]
         return ["t", "ca", "rs", *(["x"] if self.calibrated else []), "status"]
 
     def units(self) -> dict[str, str]:
@@ -285,6 +304,22 @@ class _Frames:
                     f"a frame received twice: the copy dropped ({st.duplicates} so far)",
                     file=sys.stderr,
                 )
+            values = frame.kind == FLOAT32_KIND
+            if self.values is None:
+                self.values = values
+                self.value_channels = frame.data.shape[1]
+            if values != self.values or (values and frame.data.shape[1] != self.value_channels):
+                self.skipped += 1
+                print(
+                    f"frame {frame.seq}: {'values' if values else 'codes'} of "
+                    f"{frame.data.shape[1]} channels after frames of "
+                    f"{'values' if self.values else 'codes'}: skipped",
+                    file=sys.stderr,
+                )
+                continue
+            if values:
+                parts.append(self._estimates(frame.data))
+                continue
             if frame.data.ndim != 2 or frame.data.shape[1] != self.channels:
                 self.skipped += 1
                 print(
@@ -307,6 +342,20 @@ class _Frames:
         if not parts:
             return None
         return {c: np.concatenate([p[c] for p in parts]) for c in parts[0]}
+
+    def _estimates(self, data: np.ndarray) -> dict[str, np.ndarray]:
+        """The board's own per-window estimates (one row per window)."""
+        from selfsense.demod import window_times
+
+        m = len(data)
+        t = window_times(m, self.fs, self.n, self.hop, start=self.windows)
+        self.windows += m
+        ca = data[:, 0].astype(np.float64)
+        # the solver's codes: 0 solved, 1 not finite (a board marks a failed window NaN)
+        block = {"t": t, "ca": ca, "status": np.where(np.isfinite(ca), 0, 1)}
+        if self.value_channels > 1:
+            block["command"] = data[:, 1].astype(np.float64)
+        return block
 
     def finish(self, t_host: float) -> dict[str, np.ndarray] | None:
         return None

@@ -34,6 +34,9 @@ from selfsense.errors import ParameterTypeError, ShapeError
 SYNC = b"\xa5\x5a"
 VERSION = 1
 KINDS: dict[int, np.dtype] = {1: np.dtype("<i2"), 2: np.dtype("<u2"), 3: np.dtype("<f4")}
+#: The kind of float32 values: a board's own per-window estimates (channel 0 Ca in F,
+#: channel 1 the command in V, as ``firmware/`` sends them).
+FLOAT32_KIND = 3
 MAX_CHANNELS = 8
 MAX_COUNT = 4096
 _HEADER = struct.Struct("<2sBBBBIH")  # sync, version, kind, channels, reserved, seq, count
@@ -374,7 +377,9 @@ def open_port(port: str, baudrate: int = 2_000_000, timeout: float = 0.5):
     Parameters
     ----------
     port : str
-        Device, e.g. ``/dev/ttyACM0`` (a Teensy's USB serial ignores ``baudrate``).
+        Device, e.g. ``/dev/ttyACM0`` (a Teensy's USB serial ignores ``baudrate``), or a
+        pyserial URL such as ``socket://host:port`` (a serial-to-network bridge, or an
+        emulated board's UART: qemu's ``-serial tcp:...``).
     baudrate : int
         Line rate, bit/s.
     timeout : float
@@ -389,4 +394,6 @@ def open_port(port: str, baudrate: int = 2_000_000, timeout: float = 0.5):
         import serial
     except ImportError as e:  # pragma: no cover - depends on the environment
         raise ImportError("reading a board needs pyserial: pip install 'selfsense[serial]'") from e
+    if "://" in port:
+        return serial.serial_for_url(port, baudrate=baudrate, timeout=timeout)
     return serial.Serial(port, baudrate=baudrate, timeout=timeout)

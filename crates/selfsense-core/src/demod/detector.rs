@@ -9,7 +9,8 @@ use alloc::vec;
 use alloc::vec::Vec;
 use num_complex::Complex64;
 
-/// How a window's single DFT bin is computed. Both give the same phasor up to rounding.
+/// How a window's single DFT bin is computed. All give the same phasor up to rounding
+/// (the `f32` and Q15 kernels up to their precision, stated on each).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Algorithm {
     /// Goertzel's second-order recursion with the exact phase finish: needs no table
@@ -19,7 +20,33 @@ pub enum Algorithm {
     /// Table-driven I/Q demodulation: a dot product of the samples with a precomputed
     /// `w[n]·e^{-jωn}` table; vectorised, the fast path.
     TableIq,
+    /// [`Algorithm::TableIq`] with an `f32` table and `f32` sums (two lanes per channel),
+    /// for MCUs with a single-precision FPU (Cortex-M4F): the window's sums are rounded
+    /// to `f32` (about `N · 2^-24` of `Σ|t·x|` at worst, 6e-8 relative for a clean
+    /// window in practice); the phase reference's angle stays exact in `f64`, its cosine
+    /// and sine are `f32` (a common factor of both channels: the solve takes their
+    /// ratio), and everything after the bin is `f64`.
+    TableIqF32,
+    /// Exact integer I/Q for int16 ADC codes: the table quantised to Q15 (scaled so that
+    /// its largest entry is 32767; each entry within half a step of the `f64` table's),
+    /// int16 × int16 products summed exactly in 64-bit integers (one `SMLAL` per
+    /// multiply-accumulate on a Cortex-M4/M7), so every machine and every way of cutting
+    /// the stream gives the same bits. Takes `i16` samples only; windows up to 2^23
+    /// samples. The phase reference as in [`Algorithm::TableIqF32`]; everything after the
+    /// bin is `f64`.
+    TableIqQ15,
 }
+
+impl Algorithm {
+    /// Whether the algorithm is one of the table-driven I/Q kernels.
+    fn is_table(self) -> bool {
+        !matches!(self, Algorithm::Goertzel)
+    }
+}
+
+/// Largest window of the Q15 kernel: its sums (each product below 2^30) stay below 2^53,
+/// where their `f64` accumulators are exact.
+const MAX_Q15_LEN: usize = 1 << 23;
 
 /// Parameters of a [`PhaseDetector`]. SI units.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -76,6 +103,15 @@ impl DetectorConfig {
                 "1 <= hop <= window_length",
                 1.0,
                 self.window_len as f64,
+            ));
+        }
+        if self.algorithm == Algorithm::TableIqQ15 && self.window_len > MAX_Q15_LEN {
+            return Err(CoreError::range(
+                "window_length",
+                self.window_len as f64,
+                "2 <= window_length <= 2^23 for the 'iq_q15' demodulator",
+                2.0,
+                MAX_Q15_LEN as f64,
             ));
         }
         const MAX_CH: usize = 1 << 16;
@@ -146,6 +182,13 @@ pub struct PhaseDetector {
     tre: Vec<f64>,
     tim: Vec<f64>,
     expand: usize,
+    /// [`Algorithm::TableIqF32`]: the same table in `f32`, expanded the same way.
+    tre32: Vec<f32>,
+    tim32: Vec<f32>,
+    /// [`Algorithm::TableIqQ15`]: the table as Q15 integers, `(re, im)` interleaved and
+    /// not expanded; `q` is its scale (`tq ≈ q · t`).
+    tq: Vec<i16>,
+    q: f64,
     /// Goertzel window weights (empty for rectangular).
     weights: Vec<f64>,
     /// The DC correction: `u = W/Σw` (`W` the window's transform at the bin) and
@@ -284,7 +327,7 @@ impl PhaseDetector {
         let den = 1.0 - 2.0 * u.norm_sqr();
         let dc_g = if den >= 0.25 { 1.0 / den } else { 0.0 };
         let (tre, tim, weights) = match cfg.algorithm {
-            Algorithm::TableIq => {
+            Algorithm::TableIq | Algorithm::TableIqF32 | Algorithm::TableIqQ15 => {
                 // folded into the table (no cost per sample):
                 // t'[n] = t[n] − u·(w[n] − 2·Re(t[n]·ū))·g, t[n] = w[n]·e^{-jωn}
                 let mut tre = Vec::with_capacity(n * expand);
@@ -302,13 +345,36 @@ impl PhaseDetector {
             }
             Algorithm::Goertzel => (Vec::new(), Vec::new(), if rect { Vec::new() } else { w }),
         };
+        // the reduced-precision tables, from the f64 one (which they then replace)
+        let (mut tre, mut tim) = (tre, tim);
+        let (mut tre32, mut tim32, mut tq, mut q) = (Vec::new(), Vec::new(), Vec::new(), 1.0);
+        match cfg.algorithm {
+            Algorithm::TableIqF32 => {
+                tre32 = tre.iter().map(|&v| v as f32).collect();
+                tim32 = tim.iter().map(|&v| v as f32).collect();
+                (tre, tim) = (Vec::new(), Vec::new());
+            }
+            Algorithm::TableIqQ15 => {
+                let peak = tre
+                    .iter()
+                    .chain(tim.iter())
+                    .fold(0.0f64, |m, v| m.max(libm::fabs(*v)));
+                // an all-zero table (no tone left after the DC correction) stays zero
+                q = if peak > 0.0 { 32767.0 / peak } else { 1.0 };
+                tq = Vec::with_capacity(2 * n);
+                for j in 0..n {
+                    let k = j * expand;
+                    tq.push(libm::round(tre[k] * q) as i16);
+                    tq.push(libm::round(tim[k] * q) as i16);
+                }
+                (tre, tim) = (Vec::new(), Vec::new());
+            }
+            _ => {}
+        }
         let slots = n.div_ceil(cfg.hop);
         // Goertzel keeps each window's weighted sum beside its recursion: `per` entries
         // per channel and slot ([s1, s2] then [Σ w·x, 0])
-        let per = match cfg.algorithm {
-            Algorithm::TableIq => 1,
-            Algorithm::Goertzel => 2,
-        };
+        let per = if cfg.algorithm.is_table() { 1 } else { 2 };
         Ok(PhaseDetector {
             cfg,
             r,
@@ -319,6 +385,10 @@ impl PhaseDetector {
             tre,
             tim,
             expand,
+            tre32,
+            tim32,
+            tq,
+            q,
             weights,
             dc_u: u,
             dc_g,
@@ -411,6 +481,12 @@ impl PhaseDetector {
     /// The checks of [`PhaseDetector::process`] that need no pass over the samples.
     fn check_block<S: Sample>(&self, x: &Frames<'_, S>, out_len: usize) -> Result<()> {
         let ch = self.cfg.channels;
+        if self.cfg.algorithm == Algorithm::TableIqQ15 && !S::IS_I16 {
+            return Err(CoreError::SampleType {
+                name: "x",
+                expected: "int16 ADC codes (the 'iq_q15' demodulator is integer-only)",
+            });
+        }
         if x.channels() != ch {
             return Err(CoreError::Shape {
                 name: "x",
@@ -495,7 +571,14 @@ impl PhaseDetector {
             accumulate(
                 self.cfg.algorithm,
                 self.coef,
-                (&self.tre, &self.tim, self.expand),
+                Table {
+                    re: &self.tre,
+                    im: &self.tim,
+                    re32: &self.tre32,
+                    im32: &self.tim32,
+                    q15: &self.tq,
+                    expand: self.expand,
+                },
                 &self.weights,
                 x,
                 flat,
@@ -505,12 +588,19 @@ impl PhaseDetector {
                 acc,
             );
             if start + n_win <= t1 {
-                let rot = rotation(self.r, self.scale, start);
+                let rot = match self.cfg.algorithm {
+                    Algorithm::TableIqF32 | Algorithm::TableIqQ15 => {
+                        rotation_f32(self.r, self.scale / self.q, start)
+                    }
+                    _ => rotation(self.r, self.scale, start),
+                };
                 let dst = &mut out[emitted * ch..(emitted + 1) * ch];
                 let (rec, dc) = acc.split_at(ch);
                 for (c, (o, s)) in dst.iter_mut().zip(rec.iter()).enumerate() {
                     let partial = match self.cfg.algorithm {
-                        Algorithm::TableIq => Complex64::new(s[0], s[1]),
+                        Algorithm::TableIq | Algorithm::TableIqF32 | Algorithm::TableIqQ15 => {
+                            Complex64::new(s[0], s[1])
+                        }
                         Algorithm::Goertzel => {
                             let p = self.fin_a * (Complex64::new(s[0], 0.0) - self.fin_b * s[1]);
                             let u = self.dc_u;
@@ -553,14 +643,19 @@ impl PhaseDetector {
             WindowKind::BlackmanHarris => (4, 0.0),
             WindowKind::FlatTop => (5, 0.0),
         };
-        Fingerprint::new()
+        let h = Fingerprint::new()
             .tag("PhaseDetector")
             .f64(c.f)
             .f64(c.fs)
             .u64(c.window_len as u64)
             .u64(c.hop as u64)
             .u64(c.channels as u64)
-            .u64(matches!(c.algorithm, Algorithm::Goertzel) as u64)
+            .u64(match c.algorithm {
+                Algorithm::TableIq => 0,
+                Algorithm::Goertzel => 1,
+                Algorithm::TableIqF32 => 2,
+                Algorithm::TableIqQ15 => 3,
+            })
             .u64(wk)
             .f64(beta)
             .f64(self.scale)
@@ -568,6 +663,18 @@ impl PhaseDetector {
             .f64s(&self.tre)
             .f64s(&self.tim)
             .f64s(&self.weights)
+            .tag("reduced")
+            .f64(self.q)
+            .u64(self.tre32.len() as u64)
+            .u64(self.tq.len() as u64);
+        let h = self
+            .tre32
+            .iter()
+            .chain(self.tim32.iter())
+            .fold(h, |h, &v| h.u64(v.to_bits() as u64));
+        self.tq
+            .iter()
+            .fold(h, |h, &v| h.u64(v as u16 as u64))
             .finish()
     }
 
@@ -630,11 +737,34 @@ fn rotation(r: f64, scale: f64, start: u64) -> Complex64 {
     Complex64::new(scale * libm::cos(theta), -scale * libm::sin(theta))
 }
 
+/// [`rotation`] with the cosine and sine in `f32` (the angle stays exact in `f64`), for
+/// the reduced-precision kernels: on a single-precision FPU the pair costs a tenth of
+/// the `f64` one done in software, and it rounds each phasor by at most 2^-23 relative,
+/// both channels' alike (the solve, which takes their ratio, keeps the kernel's
+/// precision).
+#[inline]
+fn rotation_f32(r: f64, scale: f64, start: u64) -> Complex64 {
+    let theta = (core::f64::consts::TAU * frac_cycles(r, start)) as f32;
+    let (c, s) = (libm::cosf(theta) as f64, libm::sinf(theta) as f64);
+    Complex64::new(scale * c, -scale * s)
+}
+
 /// Channel counts up to this use the expanded-table interleaved I/Q kernel.
 const MAX_EXPAND: usize = 4;
 
-/// The I/Q table: real part, imaginary part, channel expansion.
-type Table<'a> = (&'a [f64], &'a [f64], usize);
+/// The I/Q tables of the configured precision (the others are empty).
+struct Table<'a> {
+    /// `f64` table, real and imaginary parts, each entry repeated `expand` times.
+    re: &'a [f64],
+    im: &'a [f64],
+    /// The `f32` table, expanded the same way.
+    re32: &'a [f32],
+    im32: &'a [f32],
+    /// The Q15 table, `(re, im)` interleaved, not expanded.
+    q15: &'a [i16],
+    /// Channel expansion of the float tables.
+    expand: usize,
+}
 
 /// Accumulate frames `[i0, i1)` of `x` into the window accumulators `acc` (one per
 /// channel), the first of them being sample `j0` of the window.
@@ -659,7 +789,7 @@ fn accumulate<S: Sample>(
     } else {
         &weights[j0..j0 + len]
     };
-    let (tre, tim, e) = table;
+    let (tre, tim, e) = (table.re, table.im, table.expand);
     // Goertzel: the recursions, then the weighted sums (empty for I/Q)
     let (acc, dc) = acc.split_at_mut(c);
     match (flat, alg) {
@@ -671,6 +801,28 @@ fn accumulate<S: Sample>(
                 2 => dispatch::iq::<S, 2, 16>(tr, ti, xs, acc),
                 3 => dispatch::iq::<S, 3, 12>(tr, ti, xs, acc),
                 _ => dispatch::iq::<S, 4, 16>(tr, ti, xs, acc),
+            }
+        }
+        (Some(flat), Algorithm::TableIqF32) if e == c => {
+            let xs = &flat[i0 * c..i1 * c];
+            let r = j0 * c..(j0 + len) * c;
+            let (tr, ti) = (&table.re32[r.clone()], &table.im32[r]);
+            match c {
+                1 => kernels::iq_interleaved::<f32, S, 1, 2>(tr, ti, xs, acc),
+                2 => kernels::iq_interleaved::<f32, S, 2, 4>(tr, ti, xs, acc),
+                3 => kernels::iq_interleaved::<f32, S, 3, 6>(tr, ti, xs, acc),
+                _ => kernels::iq_interleaved::<f32, S, 4, 8>(tr, ti, xs, acc),
+            }
+        }
+        (Some(flat), Algorithm::TableIqQ15) if c <= MAX_EXPAND => {
+            // S is i16 (check_block)
+            let xs = S::as_i16_slice(&flat[i0 * c..i1 * c]).unwrap_or(&[]);
+            let tq = &table.q15[2 * j0..2 * (j0 + len)];
+            match c {
+                1 => kernels::iq_q15_interleaved::<1>(tq, xs, acc),
+                2 => kernels::iq_q15_two(tq, xs, acc),
+                3 => kernels::iq_q15_interleaved::<3>(tq, xs, acc),
+                _ => kernels::iq_q15_interleaved::<4>(tq, xs, acc),
             }
         }
         (Some(flat), Algorithm::Goertzel) if c <= MAX_EXPAND => {
@@ -694,10 +846,20 @@ fn accumulate<S: Sample>(
                     Algorithm::TableIq => {
                         let (tr, ti) = (&tre[j0 * e..], &tim[j0 * e..]);
                         match kernels::strided_lanes(c) {
-                            16 => kernels::iq_strided::<S, 16>(tr, ti, e, ch, len, a),
-                            8 => kernels::iq_strided::<S, 8>(tr, ti, e, ch, len, a),
-                            _ => kernels::iq_strided::<S, 4>(tr, ti, e, ch, len, a),
+                            16 => kernels::iq_strided::<f64, S, 16>(tr, ti, e, ch, len, a),
+                            8 => kernels::iq_strided::<f64, S, 8>(tr, ti, e, ch, len, a),
+                            _ => kernels::iq_strided::<f64, S, 4>(tr, ti, e, ch, len, a),
                         }
+                    }
+                    Algorithm::TableIqF32 => {
+                        let (tr, ti) = (&table.re32[j0 * e..], &table.im32[j0 * e..]);
+                        // two lanes per channel, as the interleaved f32 kernel
+                        kernels::iq_strided::<f32, S, 2>(tr, ti, e, ch, len, a)
+                    }
+                    Algorithm::TableIqQ15 => {
+                        let data = S::as_i16_slice(ch.data).unwrap_or(&[]);
+                        let tq = &table.q15[2 * j0..];
+                        kernels::iq_q15_strided(tq, data, ch.stride, len, a)
                     }
                     Algorithm::Goertzel => {
                         kernels::goertzel_strided(coef, wsl, ch, len, a, &mut dc[ci])
@@ -734,7 +896,7 @@ mod dispatch {
                     1 => unsafe { kernels::iq_i16_avx512::<1>(tre, tim, xi, acc) },
                     2 => unsafe { kernels::iq_i16_avx512::<2>(tre, tim, xi, acc) },
                     4 => unsafe { kernels::iq_i16_avx512::<4>(tre, tim, xi, acc) },
-                    _ => kernels::iq_interleaved::<S, C, L>(tre, tim, x, acc),
+                    _ => kernels::iq_interleaved::<f64, S, C, L>(tre, tim, x, acc),
                 }
                 return;
             }
@@ -749,7 +911,7 @@ mod dispatch {
                 return;
             }
         }
-        kernels::iq_interleaved::<S, C, L>(tre, tim, x, acc)
+        kernels::iq_interleaved::<f64, S, C, L>(tre, tim, x, acc)
     }
 
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
@@ -760,7 +922,7 @@ mod dispatch {
         x: &[S],
         acc: &mut [[f64; 2]],
     ) {
-        kernels::iq_interleaved::<S, C, L>(tre, tim, x, acc)
+        kernels::iq_interleaved::<f64, S, C, L>(tre, tim, x, acc)
     }
 
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
@@ -771,12 +933,12 @@ mod dispatch {
         x: &[S],
         acc: &mut [[f64; 2]],
     ) {
-        kernels::iq_interleaved::<S, C, L>(tre, tim, x, acc)
+        kernels::iq_interleaved::<f64, S, C, L>(tre, tim, x, acc)
     }
 }
 
 /// Parse a demodulator by name (ASCII case ignored): `"iq"` (aliases `"table"`,
-/// `"table_iq"`) or `"goertzel"`.
+/// `"table_iq"`), `"goertzel"`, `"iq_f32"` or `"iq_q15"`.
 impl core::str::FromStr for Algorithm {
     type Err = crate::error::UnknownOption;
 
@@ -786,10 +948,14 @@ impl core::str::FromStr for Algorithm {
             Ok(Algorithm::TableIq)
         } else if is(s, "goertzel") {
             Ok(Algorithm::Goertzel)
+        } else if is(s, "iq_f32") {
+            Ok(Algorithm::TableIqF32)
+        } else if is(s, "iq_q15") {
+            Ok(Algorithm::TableIqQ15)
         } else {
             Err(crate::error::UnknownOption {
                 name: "algorithm",
-                allowed: "'iq' or 'goertzel'",
+                allowed: "'iq', 'goertzel', 'iq_f32' or 'iq_q15'",
             })
         }
     }
@@ -801,6 +967,8 @@ impl Algorithm {
         match self {
             Algorithm::TableIq => "iq",
             Algorithm::Goertzel => "goertzel",
+            Algorithm::TableIqF32 => "iq_f32",
+            Algorithm::TableIqQ15 => "iq_q15",
         }
     }
 }
@@ -1246,5 +1414,164 @@ mod tests {
         assert_eq!(d.outputs_for(2), 1);
         assert_eq!(d.window_start(5), Some(15));
         assert_eq!(d.window_start(u64::MAX), None);
+    }
+
+    /// `C` channels of tones with a little dither as int16 codes near full scale.
+    fn codes(len: usize, c: usize, r: f64) -> Vec<i16> {
+        let full = 32_000.0 / (c as f64 + 0.1);
+        tones(len, c, r)
+            .iter()
+            .map(|v| libm::round(v * full) as i16)
+            .collect()
+    }
+
+    fn run_i16(det: &mut PhaseDetector, x: &Frames<'_, i16>) -> Vec<Complex64> {
+        let mut out = vec![Complex64::new(0.0, 0.0); det.outputs_for(x.len()) * x.channels()];
+        let m = det.process(x, &mut out).unwrap();
+        assert_eq!(out.len(), m * x.channels());
+        out
+    }
+
+    #[test]
+    fn reduced_precision_kernels_stay_within_their_error_bounds() {
+        // against the f64 table kernel on the same codes: the Q15 table is within half a
+        // step (0.5/q) of the f64 one, so each part of a window's bin is off by at most
+        // 0.5/q · Σ|x|; the f32 table and sums by at most (n + 4)·2^-24 · Σ|t||x| (the
+        // standard bound for a sum of n rounded products, two lanes per channel)
+        let r = 1_234.5 / 40_000.0;
+        for c in [1usize, 2, 3, 5] {
+            let x = codes(2000, c, r);
+            let peak = x.iter().map(|v| (*v as f64).abs()).fold(0.0, f64::max);
+            for w in [
+                WindowKind::Rectangular,
+                WindowKind::Hann,
+                WindowKind::Kaiser(8.0),
+            ] {
+                for (n, h) in [(400, 150), (333, 333), (2, 1)] {
+                    let base = DetectorConfig {
+                        f: 1_234.5,
+                        ..cfg(Algorithm::TableIq, n, h, c, w)
+                    };
+                    let fr = Frames::interleaved(&x, c).unwrap();
+                    let want = run_i16(&mut PhaseDetector::new(base).unwrap(), &fr);
+                    for alg in [Algorithm::TableIqF32, Algorithm::TableIqQ15] {
+                        let mut d = PhaseDetector::new(DetectorConfig {
+                            algorithm: alg,
+                            ..base
+                        })
+                        .unwrap();
+                        let tmax = d
+                            .tre32
+                            .iter()
+                            .chain(&d.tim32)
+                            .map(|v| v.abs() as f64)
+                            .chain(d.tq.iter().map(|v| (*v as f64).abs() / d.q))
+                            .fold(0.0, f64::max);
+                        let per_part = match alg {
+                            Algorithm::TableIqQ15 => 0.5 / d.q * n as f64 * peak,
+                            _ => (n + 4) as f64 * f64::powi(2.0, -24) * n as f64 * tmax * peak,
+                        };
+                        // the rotation's own rounding on top (f32 cosine and sine: 2^-23
+                        // of the phasor at most)
+                        let bound = d.scale * per_part * core::f64::consts::SQRT_2 * 1.000_001
+                            + want.iter().map(|z| z.norm()).fold(0.0, f64::max) * 2.4e-7;
+                        let got = run_i16(&mut d, &fr);
+                        assert_eq!(got.len(), want.len());
+                        let worst = got
+                            .iter()
+                            .zip(&want)
+                            .map(|(a, b)| (a - b).norm())
+                            .fold(0.0, f64::max);
+                        assert!(
+                            worst <= bound,
+                            "{alg:?} c={c} {w:?} n={n}: {worst} > {bound}"
+                        );
+                        // and the bounds are not vacuous: a window's bin is of order
+                        // the tone's amplitude (about 30 000 / c codes)
+                        if n > 2 {
+                            assert!(bound < 1e-3 * peak, "{alg:?} n={n}: bound {bound}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn q15_kernel_gives_the_same_bits_for_every_chunking_and_layout() {
+        let r = 1_234.5 / 40_000.0;
+        let x = codes(3000, 2, r);
+        for (n, h) in [(2, 1), (333, 333), (400, 150), (500, 7)] {
+            let c = DetectorConfig {
+                f: 1_234.5,
+                ..cfg(Algorithm::TableIqQ15, n, h, 2, WindowKind::Hann)
+            };
+            let whole = run_i16(
+                &mut PhaseDetector::new(c).unwrap(),
+                &Frames::interleaved(&x, 2).unwrap(),
+            );
+            let mut d = PhaseDetector::new(c).unwrap();
+            let mut got = Vec::new();
+            let sizes = [0usize, 1, 0, 2, 17, 1, 400, 3, 999];
+            let (mut i, mut k) = (0, 0);
+            while i < 3000 {
+                let s = sizes[k % sizes.len()].min(3000 - i);
+                got.extend(run_i16(
+                    &mut d,
+                    &Frames::interleaved(&x[2 * i..2 * (i + s)], 2).unwrap(),
+                ));
+                i += s;
+                k += 1;
+            }
+            assert_eq!(got, whole, "n={n} h={h}: chunked");
+            // the strided (one channel at a time) kernel: the same integers
+            let (a, b): (Vec<i16>, Vec<i16>) = x.chunks(2).map(|p| (p[0], p[1])).unzip();
+            let planes = [
+                Channel {
+                    data: &a[..],
+                    stride: 1,
+                },
+                Channel {
+                    data: &b[..],
+                    stride: 1,
+                },
+            ];
+            let planar = run_i16(
+                &mut PhaseDetector::new(c).unwrap(),
+                &Frames::planar(&planes, a.len()).unwrap(),
+            );
+            assert_eq!(planar, whole, "n={n} h={h}: planar");
+        }
+    }
+
+    #[test]
+    fn q15_kernel_takes_int16_codes_only_and_windows_up_to_2_pow_23() {
+        let c = cfg(Algorithm::TableIqQ15, 400, 400, 2, WindowKind::Rectangular);
+        let mut d = PhaseDetector::new(c).unwrap();
+        let x = tones(800, 2, 0.025);
+        let mut out = vec![Complex64::new(0.0, 0.0); 4];
+        let e = d
+            .process(&Frames::interleaved(&x, 2).unwrap(), &mut out)
+            .unwrap_err();
+        assert!(
+            matches!(e, CoreError::SampleType { name: "x", .. }),
+            "{e:?}"
+        );
+        assert_eq!(d.samples_seen(), 0);
+        let big = DetectorConfig {
+            window_len: (1 << 23) + 1,
+            hop: 1 << 23,
+            ..c
+        };
+        let e = big.validate().unwrap_err();
+        assert_eq!(e.parameter(), "window_length");
+        let f32_ok = DetectorConfig {
+            algorithm: Algorithm::TableIqF32,
+            ..big
+        };
+        assert!(f32_ok.validate().is_ok());
+        for a in [Algorithm::TableIqF32, Algorithm::TableIqQ15] {
+            assert_eq!(a.name().parse::<Algorithm>().unwrap(), a);
+        }
     }
 }

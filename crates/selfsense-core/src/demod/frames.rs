@@ -7,6 +7,17 @@ pub trait Sample: Copy + Send + Sync + 'static {
     const IS_FLOAT: bool;
     /// The value as `f64` (exact for every supported type).
     fn to_f64(self) -> f64;
+    /// The value as `f32` (exact for `i16`/`u16`; rounded otherwise): the `f32` kernels'
+    /// input, converted directly (no detour through `f64`, which a single-precision FPU
+    /// does in software).
+    fn to_f32(self) -> f32;
+    /// `true` for `i16`, the only type the exact integer kernel takes.
+    const IS_I16: bool = false;
+    /// The samples as `i16` when `Self` is `i16` (`None` otherwise).
+    #[inline(always)]
+    fn as_i16_slice(_x: &[Self]) -> Option<&[i16]> {
+        None
+    }
     /// `false` for NaN or infinity.
     fn is_finite(self) -> bool;
 }
@@ -18,17 +29,44 @@ macro_rules! int_sample {
             #[inline(always)]
             fn to_f64(self) -> f64 { self as f64 }
             #[inline(always)]
+            fn to_f32(self) -> f32 { self as f32 }
+            #[inline(always)]
             fn is_finite(self) -> bool { true }
         }
     )*};
 }
-int_sample!(i16, u16, i32, u32);
+int_sample!(u16, i32, u32);
+
+impl Sample for i16 {
+    const IS_FLOAT: bool = false;
+    const IS_I16: bool = true;
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        self as f32
+    }
+    #[inline(always)]
+    fn is_finite(self) -> bool {
+        true
+    }
+    #[inline(always)]
+    fn as_i16_slice(x: &[i16]) -> Option<&[i16]> {
+        Some(x)
+    }
+}
 
 impl Sample for f32 {
     const IS_FLOAT: bool = true;
     #[inline(always)]
     fn to_f64(self) -> f64 {
         self as f64
+    }
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        self
     }
     #[inline(always)]
     fn is_finite(self) -> bool {
@@ -41,6 +79,10 @@ impl Sample for f64 {
     #[inline(always)]
     fn to_f64(self) -> f64 {
         self
+    }
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        self as f32
     }
     #[inline(always)]
     fn is_finite(self) -> bool {

@@ -7,31 +7,70 @@
 #![cfg_attr(not(feature = "alloc"), allow(dead_code))]
 use super::frames::{Channel, Sample};
 
+/// The arithmetic of the floating-point table I/Q kernels: `f64` (the host's, and the
+/// reference precision) or `f32` (for MCUs whose FPU is single precision, such as the
+/// Cortex-M4F). A window's partial sums are added to the caller's `f64` accumulator.
+pub(crate) trait Lane:
+    Copy + core::ops::Add<Output = Self> + core::ops::Mul<Output = Self> + core::ops::AddAssign
+{
+    /// Zero.
+    const ZERO: Self;
+    /// A sample in this precision.
+    fn of<S: Sample>(x: S) -> Self;
+    /// The value as `f64` (exact).
+    fn wide(self) -> f64;
+}
+
+impl Lane for f64 {
+    const ZERO: f64 = 0.0;
+    #[inline(always)]
+    fn of<S: Sample>(x: S) -> f64 {
+        x.to_f64()
+    }
+    #[inline(always)]
+    fn wide(self) -> f64 {
+        self
+    }
+}
+
+impl Lane for f32 {
+    const ZERO: f32 = 0.0;
+    #[inline(always)]
+    fn of<S: Sample>(x: S) -> f32 {
+        x.to_f32()
+    }
+    #[inline(always)]
+    fn wide(self) -> f64 {
+        self as f64
+    }
+}
+
 /// Table-driven I/Q over `C` interleaved channels, as one flat dot product.
 ///
 /// `tre`/`tim` hold the table *expanded* by the channel count (`t[j·C + c] = t_j` for
 /// every channel `c`), so the interleaved samples multiply the table element by element
 /// with no shuffles: `L` lane accumulators (`L` a multiple of `C`) each belong to channel
-/// `lane % C`. Returns via `acc[c] += Σ_j (tre_j, tim_j) · x[j·C + c]`.
+/// `lane % C`. Returns via `acc[c] += Σ_j (tre_j, tim_j) · x[j·C + c]`, summed in the
+/// table's precision `T`.
 #[inline(always)]
-pub(crate) fn iq_interleaved<S: Sample, const C: usize, const L: usize>(
-    tre: &[f64],
-    tim: &[f64],
+pub(crate) fn iq_interleaved<T: Lane, S: Sample, const C: usize, const L: usize>(
+    tre: &[T],
+    tim: &[T],
     x: &[S],
     acc: &mut [[f64; 2]],
 ) {
     debug_assert!(L.is_multiple_of(C));
     let n = tre.len().min(tim.len()).min(x.len());
     let full = n / L * L;
-    let mut ar = [0.0f64; L];
-    let mut ai = [0.0f64; L];
+    let mut ar = [T::ZERO; L];
+    let mut ai = [T::ZERO; L];
     for ((xs, tr), ti) in x[..full]
         .chunks_exact(L)
         .zip(tre[..full].chunks_exact(L))
         .zip(tim[..full].chunks_exact(L))
     {
         for l in 0..L {
-            let v = xs[l].to_f64();
+            let v = T::of(xs[l]);
             ar[l] += tr[l] * v;
             ai[l] += ti[l] * v;
         }
@@ -40,19 +79,153 @@ pub(crate) fn iq_interleaved<S: Sample, const C: usize, const L: usize>(
     // shared: a helper taking the lane arrays cost half the kernel's speed (they left
     // registers), measured with the criterion pipeline bench
     for l in 0..n - full {
-        let v = x[full + l].to_f64();
+        let v = T::of(x[full + l]);
         ar[l] += tre[full + l] * v;
         ai[l] += tim[full + l] * v;
     }
     for (c, a) in acc[..C].iter_mut().enumerate() {
-        let (mut sr, mut si) = (0.0, 0.0);
+        let (mut sr, mut si) = (T::ZERO, T::ZERO);
         for l in (c..L).step_by(C) {
             sr += ar[l];
             si += ai[l];
         }
-        a[0] += sr;
-        a[1] += si;
+        a[0] += sr.wide();
+        a[1] += si.wide();
     }
+}
+
+/// Exact integer I/Q over `C` interleaved channels of int16 ADC codes: `tq` holds the
+/// Q15 table un-expanded and interleaved, `(re_j, im_j)`, and
+/// `acc[c] += (Σ_j re_j·x[j·C + c], Σ_j im_j·x[j·C + c])` is summed exactly in `i64`
+/// (each product is below 2^30 in magnitude) and added as `f64`, which is exact while a
+/// window's sums stay below 2^53 (the detector allows at most 2^23 samples per window
+/// for this kernel). Integer sums do not depend on their order, so the result is the
+/// same bits on every machine and for every way of cutting the stream into blocks. Each
+/// product is a 16 × 16 → 64-bit multiply-accumulate, one `SMLALBB`/`SMLALBT` on a
+/// Cortex-M4 or M7.
+#[inline(always)]
+pub(crate) fn iq_q15_interleaved<const C: usize>(tq: &[i16], x: &[i16], acc: &mut [[f64; 2]]) {
+    let mut ar = [0i64; C];
+    let mut ai = [0i64; C];
+    for (xs, t) in x.chunks_exact(C).zip(tq.chunks_exact(2)) {
+        let (re, im) = (t[0] as i32, t[1] as i32);
+        for c in 0..C {
+            let v = xs[c] as i32;
+            ar[c] += (v * re) as i64;
+            ai[c] += (v * im) as i64;
+        }
+    }
+    for c in 0..C {
+        acc[c][0] += ar[c] as f64;
+        acc[c][1] += ai[c] as f64;
+    }
+}
+
+/// [`iq_q15_interleaved`] for two channels, the fused pipeline's (the same sums). On
+/// Arm cores with the DSP extension (Cortex-M4, M7) the loop is written out
+/// ([`iq_q15_two_dsp`]); elsewhere it is the portable kernel.
+#[inline(always)]
+pub(crate) fn iq_q15_two(tq: &[i16], x: &[i16], acc: &mut [[f64; 2]]) {
+    #[cfg(all(target_arch = "arm", target_feature = "dsp", target_endian = "little"))]
+    {
+        iq_q15_two_dsp(tq, x, acc)
+    }
+    #[cfg(not(all(target_arch = "arm", target_feature = "dsp", target_endian = "little")))]
+    {
+        iq_q15_interleaved::<2>(tq, x, acc)
+    }
+}
+
+/// The Cortex-M4/M7 loop of [`iq_q15_two`]: a frame `(vnet, vm)` and a table entry
+/// `(re, im)` are each one 32-bit word of two int16 halves, and the frame's four products
+/// are one `SMLALBB`, `SMLALBT`, `SMLALTB` and `SMLALTT` each (16 × 16 + 64 bits, one
+/// cycle each on an M4), two frames per iteration with the four 64-bit sums in eight
+/// registers: 15 instructions per two frames. The compiler's own loop spilled the sums
+/// to the stack (35 instructions per frame, measured on the emulated M4).
+#[cfg(all(target_arch = "arm", target_feature = "dsp", target_endian = "little"))]
+#[inline(never)]
+fn iq_q15_two_dsp(tq: &[i16], x: &[i16], acc: &mut [[f64; 2]]) {
+    let n = (x.len() / 2).min(tq.len() / 2);
+    let even = n & !1;
+    let mut s = [[0u32; 2]; 4];
+    if even > 0 {
+        let (mut xp, mut tp) = (x.as_ptr(), tq.as_ptr());
+        // SAFETY: reads the first `even` frames of `x` and entries of `tq` (both in
+        // bounds: `even <= n`), as words of two int16 (unaligned word loads are allowed
+        // on the M4/M7 for normal memory); the end pointer is kept in an 8-byte stack
+        // slot that the block pushes and pops, so the register that brought it in is
+        // free for the frame word.
+        unsafe {
+            let end = xp.add(2 * even);
+            core::arch::asm!(
+                "str {w}, [sp, #-8]!",
+                "2:",
+                "ldr {w}, [{xp}], #4",
+                "ldr {u}, [{tp}], #4",
+                "smlalbb {a0l}, {a0h}, {w}, {u}",
+                "smlalbt {a1l}, {a1h}, {w}, {u}",
+                "smlaltb {a2l}, {a2h}, {w}, {u}",
+                "smlaltt {a3l}, {a3h}, {w}, {u}",
+                "ldr {w}, [{xp}], #4",
+                "ldr {u}, [{tp}], #4",
+                "smlalbb {a0l}, {a0h}, {w}, {u}",
+                "smlalbt {a1l}, {a1h}, {w}, {u}",
+                "smlaltb {a2l}, {a2h}, {w}, {u}",
+                "smlaltt {a3l}, {a3h}, {w}, {u}",
+                "ldr {w}, [sp]",
+                "cmp {xp}, {w}",
+                "bne 2b",
+                "add sp, sp, #8",
+                xp = inout(reg) xp,
+                tp = inout(reg) tp,
+                w = inout(reg) end => _,
+                u = out(reg) _,
+                a0l = inout(reg) s[0][0],
+                a0h = inout(reg) s[0][1],
+                a1l = inout(reg) s[1][0],
+                a1h = inout(reg) s[1][1],
+                a2l = inout(reg) s[2][0],
+                a2h = inout(reg) s[2][1],
+                a3l = inout(reg) s[3][0],
+                a3h = inout(reg) s[3][1],
+                options(readonly),
+            );
+            let _ = (xp, tp);
+        }
+    }
+    let mut sums = s.map(|[lo, hi]| ((hi as u64) << 32 | lo as u64) as i64);
+    // an odd last frame
+    for j in even..n {
+        let (v, m) = (x[2 * j] as i32, x[2 * j + 1] as i32);
+        let (re, im) = (tq[2 * j] as i32, tq[2 * j + 1] as i32);
+        sums[0] += (v * re) as i64;
+        sums[1] += (v * im) as i64;
+        sums[2] += (m * re) as i64;
+        sums[3] += (m * im) as i64;
+    }
+    acc[0][0] += sums[0] as f64;
+    acc[0][1] += sums[1] as f64;
+    acc[1][0] += sums[2] as f64;
+    acc[1][1] += sums[3] as f64;
+}
+
+/// [`iq_q15_interleaved`] over one strided channel of `n` int16 codes.
+#[inline(always)]
+pub(crate) fn iq_q15_strided(
+    tq: &[i16],
+    data: &[i16],
+    stride: usize,
+    n: usize,
+    acc: &mut [f64; 2],
+) {
+    let (mut ar, mut ai) = (0i64, 0i64);
+    for j in 0..n {
+        let v = data[j * stride] as i32;
+        ar += (v * tq[2 * j] as i32) as i64;
+        ai += (v * tq[2 * j + 1] as i32) as i64;
+    }
+    acc[0] += ar as f64;
+    acc[1] += ai as f64;
 }
 
 /// Table-driven I/Q over one strided channel: `acc += Σ_j (tre[j·ts], tim[j·ts]) · x[j·stride]`
@@ -63,28 +236,28 @@ pub(crate) fn iq_interleaved<S: Sample, const C: usize, const L: usize>(
 /// [`strided_lanes`] the strided and the interleaved layouts of the same samples give the
 /// same bits.
 #[inline(always)]
-pub(crate) fn iq_strided<S: Sample, const SUB: usize>(
-    tre: &[f64],
-    tim: &[f64],
+pub(crate) fn iq_strided<T: Lane, S: Sample, const SUB: usize>(
+    tre: &[T],
+    tim: &[T],
     ts: usize,
     ch: Channel<'_, S>,
     n: usize,
     acc: &mut [f64; 2],
 ) {
-    let mut ar = [0.0f64; SUB];
-    let mut ai = [0.0f64; SUB];
+    let mut ar = [T::ZERO; SUB];
+    let mut ai = [T::ZERO; SUB];
     for j in 0..n {
-        let v = ch.data[j * ch.stride].to_f64();
+        let v = T::of(ch.data[j * ch.stride]);
         ar[j % SUB] += tre[j * ts] * v;
         ai[j % SUB] += tim[j * ts] * v;
     }
-    let (mut sr, mut si) = (0.0, 0.0);
+    let (mut sr, mut si) = (T::ZERO, T::ZERO);
     for l in 0..SUB {
         sr += ar[l];
         si += ai[l];
     }
-    acc[0] += sr;
-    acc[1] += si;
+    acc[0] += sr.wide();
+    acc[1] += si.wide();
 }
 
 /// Lanes per channel of the interleaved I/Q kernel the detector runs for `channels`
@@ -279,15 +452,15 @@ mod tests {
             let mut b = a.clone();
             match c {
                 1 => {
-                    iq_interleaved::<i16, 1, 16>(&tre, &tim, &x, &mut a);
+                    iq_interleaved::<f64, i16, 1, 16>(&tre, &tim, &x, &mut a);
                     unsafe { iq_i16_avx512::<1>(&tre, &tim, &x, &mut b) };
                 }
                 2 => {
-                    iq_interleaved::<i16, 2, 16>(&tre, &tim, &x, &mut a);
+                    iq_interleaved::<f64, i16, 2, 16>(&tre, &tim, &x, &mut a);
                     unsafe { iq_i16_avx512::<2>(&tre, &tim, &x, &mut b) };
                 }
                 _ => {
-                    iq_interleaved::<i16, 4, 16>(&tre, &tim, &x, &mut a);
+                    iq_interleaved::<f64, i16, 4, 16>(&tre, &tim, &x, &mut a);
                     unsafe { iq_i16_avx512::<4>(&tre, &tim, &x, &mut b) };
                 }
             }

@@ -39,7 +39,11 @@ fn det_run(d: &mut PhaseDetector, x: &[f64]) -> Vec<Complex64> {
 #[test]
 fn detector_resumes_bit_identically_at_any_split() {
     let x = signal(3000, 1.0);
-    for alg in [Algorithm::TableIq, Algorithm::Goertzel] {
+    for alg in [
+        Algorithm::TableIq,
+        Algorithm::Goertzel,
+        Algorithm::TableIqF32,
+    ] {
         for w in [WindowKind::Rectangular, WindowKind::Hann] {
             for (n, h) in [(400, 150), (333, 333), (500, 7), (2, 1)] {
                 let cfg = DetectorConfig {
