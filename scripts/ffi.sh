@@ -35,8 +35,12 @@ export CARGO_TARGET_DIR="$dir"
 # one object for the whole library: smaller archive, no unused core code left behind
 export CARGO_PROFILE_RELEASE_LTO=fat CARGO_PROFILE_RELEASE_CODEGEN_UNITS=1
 log="$(mktemp)"
+# -Zbuild-std: the rustup nightly cargo if there is one, else the default cargo
+# (RUSTC_BOOTSTRAP=1 lets either take it)
+cargo=(cargo)
+cargo +nightly --version >/dev/null 2>&1 && cargo=(cargo +nightly)
 # the crate declares only its rlib: the staticlib is asked for here
-if ! (cd crates/selfsense-ffi && cargo +nightly rustc --release --lib --crate-type staticlib \
+if ! (cd crates/selfsense-ffi && "${cargo[@]}" rustc --release --lib --crate-type staticlib \
     --target "$target" -Zbuild-std=core,alloc --features runtime) >"$log" 2>&1; then
     echo "ffi: cross build FAILED: $(grep -m1 -E '^error' "$log" || tail -n 1 "$log") (log: $log)"
     exit 1

@@ -31,8 +31,9 @@ SETS = [(40e3, 1e3, 400, 20), (40e3, 1e3, 1600, 10), (1e6, 1e4, 1000, 20)]
 KERNELS = ("iq", "iq_f32", "iq_q15")
 #: Precision goal against the host f64 pipeline (relative Ca, noise-free).
 CA_GOAL = 1e-4
-#: Clocks of the boards the cost is read against, Hz.
-CLOCKS = {"Teensy 3.6 (M4F, 180 MHz)": 180e6, "Teensy 4.x (M7, 600 MHz)": 600e6}
+#: The board each emulated core stands for, and its clock (Hz): the CPU share is read
+#: against it, at one instruction per cycle.
+BOARDS = {"cortex-m4": ("Teensy 3.6", 180e6), "cortex-m7": ("Teensy 4.x", 600e6)}
 
 
 def vector(path: str) -> None:
@@ -181,7 +182,8 @@ def check(vec: str, runs: list[str], serial: str | None, json_out: str | None) -
                     "per_window": {s: cost[s] / windows for s in ("solve", "control")},
                     "heap_bytes": heap,
                     "stack_bytes": stack,
-                    "cpu": {b: 100 * fs * cost["pipeline"] / pairs / hz for b, hz in CLOCKS.items()},
+                    "board": BOARDS[name][0],
+                    "cpu_percent": 100 * fs * cost["pipeline"] / pairs / BOARDS[name][1],
                 }
                 results.append(r)
                 rows.append(r)
@@ -217,17 +219,16 @@ def _table(rows: list[dict]) -> None:
     print(
         "| machine | settings | kernel | Ca vs host twin | Ca vs host f64 | "
         "detector /pair | solve /window | control /window | pipeline /pair | "
-        "CPU at 180 MHz | CPU at 600 MHz | heap B | stack B |"
+        "CPU of the board | heap B | stack B |"
     )
-    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
-        cpu = list(r["cpu"].values())
         print(
             f"| {r['machine']} | {r['fs'] / 1e3:g} kHz, {r['f'] / 1e3:g} kHz, N = {r['N']} "
             f"| {r['kernel']} | {r['twin_ca_rel']:.1e} | {r['f64_ca_rel']:.1e} "
             f"| {r['per_pair']['detector']:.1f} | {r['per_window']['solve']:.0f} "
             f"| {r['per_window']['control']:.0f} | {r['per_pair']['pipeline']:.1f} "
-            f"| {cpu[0]:.2f} % | {cpu[1]:.2f} % | {r['heap_bytes']} | {r['stack_bytes']} |"
+            f"| {r['cpu_percent']:.2f} % ({r['board']}) | {r['heap_bytes']} | {r['stack_bytes']} |"
         )
 
 

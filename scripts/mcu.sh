@@ -19,14 +19,21 @@ for pkg in rustc-web rust-web-src lld qemu-system-arm; do
     dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
 done
 if [ "${#need[@]}" -gt 0 ]; then
-    if [ "${CI:-}" = "true" ]; then
-        echo "== installing ${need[*]}"
-        apt-get install -y -q "${need[@]}" >/dev/null
+    if [ -n "${CI:-}" ]; then
+        echo "== mcu: installing ${need[*]}"
+        sudo=""
+        [ "$(id -u)" = 0 ] || sudo=sudo
+        $sudo apt-get install -y -qq "${need[@]}" >/dev/null 2>&1 \
+            || { $sudo apt-get update -qq && $sudo apt-get install -y -qq "${need[@]}" >/dev/null; }
     else
         echo "== mcu: skipped (missing ${need[*]}: apt-get install ${need[*]})"
         exit 0
     fi
 fi
+# -Zbuild-std is a cargo nightly feature: the rustup nightly cargo if there is one, else
+# the default cargo (RUSTC_BOOTSTRAP=1 lets either take it)
+cargo=(cargo)
+cargo +nightly --version >/dev/null 2>&1 && cargo=(cargo +nightly)
 RUSTC="$(dpkg -L rustc-web | grep 'bin/rustc$' | head -n 1)"
 export RUSTC RUSTC_BOOTSTRAP=1
 export CARGO_TARGET_DIR="${MCU_TARGET_DIR:-$PWD/target-mcu}"
@@ -35,7 +42,7 @@ python scripts/mcu.py vector "$work/vector.bin"
 build() {  # build <dir> [rustflags beyond firmware/.cargo/config.toml's]: one core's firmware
     (cd firmware && SELFSENSE_MCU_VECTOR="$work/vector.bin" CARGO_TARGET_DIR="$1" \
         CARGO_TARGET_THUMBV7EM_NONE_EABIHF_RUSTFLAGS="${2:-}" \
-        cargo +nightly build --release --quiet)
+        "${cargo[@]}" build --release --quiet)
 }
 echo "== building the firmware ($("$RUSTC" --version)): Cortex-M4F, and Cortex-M7 with its double-precision FPU"
 build "$CARGO_TARGET_DIR/m4"
@@ -67,3 +74,5 @@ echo "== running on mps2-an500 (cortex-m7)"
 qemu mps2-an500 cortex-m7 "$m7" -serial null >"$work/cortex-m7.out"
 python scripts/mcu.py check "$work/vector.bin" "$m4" "$work/cortex-m4.out" "$m7" \
     "$work/cortex-m7.out" --serial "$work/serial.npz" --json "${MCU_JSON:-$work/mcu.json}"
+# the C ABI's staticlib for the same target, as a Teensyduino sketch links it (docs/c-abi.md)
+bash scripts/ffi.sh

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Run every test of the project, Rust and Python, from a fresh clone.
 # Installs what it needs itself: ngspice (Debian package, for the simulator cross-check),
-# the package (building the Rust extension with maturin) and the Python test dependencies.
+# the package (building the Rust extension with maturin), the Python test dependencies,
+# and under CI the cross toolchain and qemu of the microcontroller run (scripts/mcu.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -57,6 +58,12 @@ if [ "${SELFSENSE_FUZZ_SECONDS:-90}" != 0 ]; then
         bash scripts/fuzz.sh "${SELFSENSE_FUZZ_SECONDS:-90}"
 fi
 # --- end fuzz
+
+# --- the core on a microcontroller: the firmware built for Cortex-M4F and M7, run on
+# qemu's emulated boards and checked against the host (docs/mcu.md); installs Debian's
+# cross toolchain and qemu under CI, says what is missing and skips elsewhere
+bash scripts/mcu.sh
+# --- end mcu
 
 echo "== pytest"
 python -m pytest -q "$@"

@@ -211,3 +211,74 @@ def test_a_duplicated_frame_and_a_board_reset_are_reported_as_such(tmp_path, cap
     assert s["duplicates"] == 1 and s["restarts"] == 1 and s["frames_lost"] == 0
     assert s["windows"] == 7
     assert "received twice" in err and "sequence restarted: frame 0 after 3" in err
+
+
+def _estimate_frames(n: int) -> tuple[bytes, np.ndarray]:
+    """Frames of a board's own estimates, one window each: (Ca F, command V) float32."""
+    from selfsense.io.board import encode_frame
+
+    values = np.stack([CA_PF[:n] * 1e-12, np.linspace(0, 3000, n)], 1).astype(np.float32)
+    return b"".join(encode_frame(i, values[i : i + 1]) for i in range(n)), values
+
+
+def test_frames_of_a_boards_own_estimates_are_its_ca_and_command(tmp_path, capsys):
+    """float32 frames are what a board running the pipeline itself sends (the firmware):
+    read as its Ca and command, not put through the pipeline as if they were codes; a
+    frame of codes among them is skipped and said."""
+    from selfsense.io.board import encode_frame
+
+    stream, values = _estimate_frames(12)
+    codes = encode_frame(12, np.zeros((400, 2), np.int16))
+    out = tmp_path / "v.npz"
+    argv = ["--board", "seed", "--json", "-", "-o", str(out)]
+    rc, stdout, err = _run(stream + codes, argv, capsys, step=256)
+    assert rc == 0, err
+    rec = load(out)
+    assert list(rec.columns) == ["t", "ca", "command", "status"]
+    np.testing.assert_array_equal(rec["ca"], values[:, 0].astype(np.float64))
+    np.testing.assert_array_equal(rec["command"], values[:, 1].astype(np.float64))
+    assert list(rec["status"]) == [0] * 12
+    # window times of the board's settings (seed: 40 kHz, 400-sample windows)
+    np.testing.assert_allclose(np.diff(rec["t"]), 0.01, rtol=1e-12)
+    s = json.loads(stdout)
+    assert s["format"] == "frames" and s["windows"] == 12
+    assert "frame 12: codes of 2 channels after frames of values: skipped" in err
+    assert "the board's own estimates" in err
+
+
+def test_a_socket_url_is_read_and_the_peer_closing_ends_the_run(tmp_path, capsys):
+    """``--serial socket://host:port`` (a serial-to-network bridge, an emulated board's
+    UART): read like a port, and the other end closing the connection ends the run with
+    its summary and the recording, as a board unplugged does."""
+    import socket
+    import threading
+
+    from selfsense.cli import main
+
+    stream, values = _estimate_frames(8)
+    server = socket.create_server(("127.0.0.1", 0))
+    port = server.getsockname()[1]
+
+    def serve():
+        conn, _ = server.accept()
+        with conn:
+            for i in range(0, len(stream), 100):
+                conn.sendall(stream[i : i + 100])
+                time.sleep(0.01)
+
+    t = threading.Thread(target=serve)
+    t.start()
+    out = tmp_path / "s.npz"
+    try:
+        rc = main(
+            ["estimate", "--serial", f"socket://127.0.0.1:{port}", "--board", "seed"]
+            + ["--json", "-", "-o", str(out), "--max-seconds", "30"]
+        )
+    finally:
+        t.join()
+        server.close()
+    cap = capsys.readouterr()
+    assert rc == 0, cap.err
+    s = json.loads(cap.out)
+    assert s["windows"] == 8 and s["stopped"].startswith("disconnected")
+    np.testing.assert_array_equal(load(out)["ca"], values[:, 0].astype(np.float64))

@@ -81,7 +81,7 @@ class PhaseDetector:
         window_length: int,
         hop: int | None = None,
         channels: int | None = None,
-        algorithm: Literal["iq", "goertzel"] | None = None,
+        algorithm: Literal["iq", "goertzel", "iq_f32", "iq_q15"] | None = None,
         window: _Window | None = None,
     ) -> Self: ...
     def process(

@@ -18,7 +18,7 @@ def demodulate(
     window_length: int,
     hop: int | None = None,
     *,
-    algorithm: Literal["iq", "goertzel"] = "iq",
+    algorithm: Literal["iq", "goertzel", "iq_f32", "iq_q15"] = "iq",
     window: Any = None,
 ) -> np.ndarray:
     """Demodulate a whole recording at one frequency.
@@ -36,8 +36,9 @@ def demodulate(
         Window length ``N``, samples (``>= 2``).
     hop : int, optional
         Hop ``H`` between windows, samples, ``1 <= H <= N``; default ``N``.
-    algorithm : {"iq", "goertzel"}
-        Demodulation algorithm (same result up to rounding).
+    algorithm : {"iq", "goertzel", "iq_f32", "iq_q15"}
+        Demodulation algorithm (the same result up to rounding; ``"iq_f32"`` and
+        ``"iq_q15"`` up to their precision, see :class:`PhaseDetector`).
     window : str, tuple or array_like, optional
         Window function, see :class:`PhaseDetector` (default
         :data:`selfsense.board.DEFAULT_WINDOW`, Hann; it says why).

@@ -87,8 +87,10 @@ def build_pipeline(
     pid : mapping, optional
         ``kp``, ``ki``, ``kd`` and any other :class:`selfsense.Pid` keyword (``out_min``,
         ``out_max``, ``tf``, ...); ``dt`` is the update period.
-    algorithm : {"iq", "goertzel"}, optional
-        Demodulator (default ``"iq"``).
+    algorithm : {"iq", "goertzel", "iq_f32", "iq_q15"}, optional
+        Demodulator (default ``"iq"``); ``"iq_f32"`` and ``"iq_q15"`` are the kernels made
+        for microcontrollers (``f32`` sums; exact integer sums of int16 codes, which must
+        then be the input), see :class:`selfsense.demod.PhaseDetector`.
     window : str or tuple, optional
         Window name or ``("kaiser", beta)`` (default :data:`selfsense.board.DEFAULT_WINDOW`,
         Hann; it says why).

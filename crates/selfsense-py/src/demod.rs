@@ -30,9 +30,14 @@ use selfsense_core::demod::{Algorithm, DetectorConfig, Frames, PhaseDetector, Sa
 ///     Samples between window starts ``H``, ``1 <= H <= N``; default ``N`` (back to back).
 /// channels : int, default 2
 ///     Number of channels ``C`` demodulated in lockstep (the board has two: Vnet and Vm).
-/// algorithm : {"iq", "goertzel"}, optional
+/// algorithm : {"iq", "goertzel", "iq_f32", "iq_q15"}, optional
 ///     ``"iq"`` (default, also for None): table-driven I/Q (vectorised; the fast path). ``"goertzel"``: Goertzel
-///     recursion with the exact phase finish (no table; what a microcontroller runs).
+///     recursion with the exact phase finish (no table). The kernels made for
+///     microcontrollers (``firmware/``, ``docs/mcu.md``): ``"iq_f32"``, the table and its
+///     sums in float32 (within about 1e-5 relative of ``"iq"``); ``"iq_q15"``, exact
+///     integer sums of int16 codes against a Q15 table (within about 1e-6 relative; the
+///     same bits on every machine and for any cutting of the stream; int16 input only,
+///     windows up to 2^23 samples).
 /// window : str, tuple or array_like, default "rect"
 ///     ``"rect"``, ``"hann"``, ``"hamming"``, ``"blackman"``, ``"blackmanharris"``,
 ///     ``"flattop"``, ``("kaiser", beta)`` (periodic forms, as ``scipy.signal.get_window``),
@@ -270,7 +275,7 @@ resumable_pymethods! {
                         return Err(type_err(
                             "algorithm",
                             format!(
-                                "algorithm must be a string, 'iq' or 'goertzel', got {}",
+                                "algorithm must be a string, 'iq', 'goertzel', 'iq_f32' or 'iq_q15', got {}",
                                 a.get_type()
                                     .name()
                                     .map(|n| n.to_string())
@@ -405,7 +410,7 @@ resumable_pymethods! {
             })
         }
 
-        /// ``"iq"`` or ``"goertzel"``.
+        /// ``"iq"``, ``"goertzel"``, ``"iq_f32"`` or ``"iq_q15"``.
         #[getter]
         fn algorithm(&self, py: Python<'_>) -> &'static str {
             self.cfg(py).algorithm.name()

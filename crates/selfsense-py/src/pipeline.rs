@@ -215,8 +215,8 @@ fn health_dict<'py>(py: Python<'py>, c: &HealthConfig) -> PyResult<Bound<'py, Py
 /// pid : dict, optional
 ///     ``kp``, ``ki``, ``kd`` and any other :class:`selfsense.Pid` parameter; its ``dt`` is
 ///     the update period.
-/// algorithm : {"iq", "goertzel"}
-///     Demodulator.
+/// algorithm : {"iq", "goertzel", "iq_f32", "iq_q15"}
+///     Demodulator (see :class:`PhaseDetector`; ``"iq_q15"`` takes int16 codes only).
 /// window : str or tuple
 ///     Window by name, or ``("kaiser", beta)``.
 /// extra_tones : sequence of float

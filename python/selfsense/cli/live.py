@@ -75,18 +75,29 @@ def run_live(args: Any, board: Any, make_pipeline: Any) -> int:
     baud = args.baud or (115_200 if args.format in LAYOUTS else 2_000_000)
     try:
         port = open_port(args.serial, baud)
-    except (OSError, ImportError) as e:  # pyserial's SerialException is an OSError
+    except (OSError, ImportError, ValueError) as e:  # SerialException is an OSError
         raise type(e)(f"--serial {args.serial}: {e}") from None
     t_start = time.time()
     t0 = time.monotonic()
     summary: dict[str, Any] = {"board": describe(board), "port": args.serial}
     writer = None
+    closed: list[str] = []  # why the other end went away (a board unplugged, a socket closed)
+
+    def read() -> bytes:
+        if closed:
+            return b""
+        try:
+            return port.read(4096)
+        except OSError as e:  # pyserial's SerialException
+            closed.append(f"disconnected ({e})")
+            return b""
+
     try:
         # --- the first bytes: a silent board is said as such, with the time waited
         first = b""
         limit = min(args.wait, args.max_seconds)
-        while not first and time.monotonic() - t0 < limit:
-            first = port.read(4096)
+        while not first and not closed and time.monotonic() - t0 < limit:
+            first = read()
         if not first:
             waited = time.monotonic() - t0
             msg = (
@@ -102,7 +113,7 @@ def run_live(args: Any, board: Any, make_pipeline: Any) -> int:
             # more bytes until the kind is clear (at most 64 kB or 1 s)
             kind = sniff(first)
             while kind == "unknown" and len(first) < 65536 and time.monotonic() - t0 < limit + 1:
-                more = port.read(4096)
+                more = read()
                 if not more:
                     break
                 first += more
@@ -120,7 +131,7 @@ def run_live(args: Any, board: Any, make_pipeline: Any) -> int:
         # a text stream's layout (so its columns) is known on its first line of numbers
         early = [src.feed(first, time.time() - t_start)]
         while not src.decided and time.monotonic() - t0 < limit + 1:
-            more = port.read(4096)
+            more = read()
             if not more:
                 break
             early.append(src.feed(more, time.time() - t_start))
@@ -168,15 +179,13 @@ def run_live(args: Any, board: Any, make_pipeline: Any) -> int:
                 if time.monotonic() - t0 >= args.max_seconds:
                     stopped = "max-seconds"
                     break
-                try:
-                    chunk = port.read(4096)
-                except OSError as e:  # a board unplugged, a socket closed by its end
-                    stopped = f"disconnected ({e})"
-                    break
+                chunk = read()
                 if not chunk:
                     break
                 take(src.feed(chunk, time.time() - t_start))
             take(src.finish(time.time() - t_start))
+            if closed:
+                stopped = closed[0]
         except KeyboardInterrupt:
             stopped = "interrupted"  # Ctrl-C is how a live run is ended: summary as usual
         if writer is not None:

@@ -394,6 +394,57 @@ def open_port(port: str, baudrate: int = 2_000_000, timeout: float = 0.5):
         import serial
     except ImportError as e:  # pragma: no cover - depends on the environment
         raise ImportError("reading a board needs pyserial: pip install 'selfsense[serial]'") from e
+    if port.startswith("socket://"):
+        return SocketPort(port, timeout)
     if "://" in port:
         return serial.serial_for_url(port, baudrate=baudrate, timeout=timeout)
     return serial.Serial(port, baudrate=baudrate, timeout=timeout)
+
+
+class SocketPort:
+    """A ``socket://host:port`` stream read like a serial port.
+
+    pyserial's own ``socket://`` port drops the bytes of a read that meets the end of the
+    stream (it raises "socket disconnected" and discards what that read had received), so
+    the last frames an emulated board sends before it exits would be lost; here a read
+    returns what has arrived and only a read of an already ended stream raises.
+
+    Parameters
+    ----------
+    url : str
+        ``socket://host:port``.
+    timeout : float
+        Read timeout, s: a read that sees no byte for this long returns ``b""``.
+    """
+
+    def __init__(self, url: str, timeout: float) -> None:
+        import socket
+
+        host, _, port = url.removeprefix("socket://").rstrip("/").rpartition(":")
+        if not host or not port.isdigit():
+            raise ValueError(f"{url!r} is not socket://host:port")
+        self._sock = socket.create_connection((host.strip("[]"), int(port)), timeout=10.0)
+        self._sock.settimeout(timeout)
+        self.timeout = timeout
+
+    def read(self, size: int = 1) -> bytes:
+        """Up to ``size`` bytes: what arrived within the timeout (``b""`` if none).
+
+        Raises
+        ------
+        ConnectionError
+            The other end closed the connection and every byte it sent has been read.
+        """
+        import socket
+
+        try:
+            data = self._sock.recv(size)
+        except socket.timeout:
+            return b""
+        if not data:
+            raise ConnectionError("the other end closed the connection")
+        return data
+
+    def close(self) -> None:
+        """Close the connection."""
+        self._sock.close()
