@@ -133,9 +133,12 @@ def _flash(elf: str) -> dict[str, int]:
 
 def check(vec: str, runs: list[str], serial: str | None, json_out: str | None) -> int:
     """``runs``: ELF, output, ELF, output... of each machine."""
+    if len(runs) % 2:
+        print("check: give an ELF and an output for each machine")
+        return 2
     sets = _read(vec)
     failed: list[str] = []
-    elves = {Path(o).stem: e for e, o in zip(runs[::2], runs[1::2])}
+    elves = {Path(o).stem: e for e, o in zip(runs[::2], runs[1::2], strict=True)}
     parsed = {Path(r).stem: _parse(r) for r in runs[1::2]}
     for name, p in parsed.items():
         failed += [f"{name}: {e}" for e in p["errors"]]
@@ -190,7 +193,9 @@ def check(vec: str, runs: list[str], serial: str | None, json_out: str | None) -
                 # the same kernel and the same IEEE arithmetic (soft f64, the FPU's f32,
                 # exact integers): the host twin's bits
                 if twin != 0.0 or twin_cmd != 0.0:
-                    failed.append(f"{name} set {k} {kern}: differs from the host twin by {twin:.2e}")
+                    failed.append(
+                        f"{name} set {k} {kern}: differs from the host twin by {twin:.2e}"
+                    )
                 if prec > CA_GOAL:
                     failed.append(f"{name} set {k} {kern}: Ca {prec:.2e} from f64 (> {CA_GOAL:g})")
     _table(rows)

@@ -1,12 +1,9 @@
 //! Fused pipeline throughput: one actuator (in cache, out of cache, 1000-frame streaming
 //! chunks) and batches of actuators across threads. One element = one sample-pair.
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use selfsense_core::calibrate::{CalibrationMap, Polynomial};
-use selfsense_core::circuit::{Circuit, Supply};
-use selfsense_core::control::PidConfig;
-use selfsense_core::demod::{Algorithm, DetectorConfig, Frames, WindowKind};
+use selfsense_core::demod::{Algorithm, Frames};
 use selfsense_core::pipeline::{process_batch, Pipeline, PipelineConfig, WindowRecord};
-use selfsense_core::solve::{Method, Network, Unknown};
+use selfsense_core::solve::Network;
 use selfsense_core::Complex64;
 
 const FS: f64 = 1e6;

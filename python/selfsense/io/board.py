@@ -435,11 +435,9 @@ class SocketPort:
         ConnectionError
             The other end closed the connection and every byte it sent has been read.
         """
-        import socket
-
         try:
             data = self._sock.recv(size)
-        except socket.timeout:
+        except TimeoutError:
             return b""
         if not data:
             raise ConnectionError("the other end closed the connection")
