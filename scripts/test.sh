@@ -41,8 +41,9 @@ python -m mypy
 (cd "$(mktemp -d)" && python -m mypy.stubtest selfsense._core)
 # --- end gates
 
-echo "== cargo test (selfsense-core)"
+echo "== cargo test (selfsense-core, selfsense-ffi)"
 cargo test -p selfsense-core --features parallel --quiet
+cargo test -p selfsense-ffi --quiet
 echo "== no_std build of selfsense-core (std and alloc off, then alloc only)"
 cargo build -p selfsense-core --no-default-features --quiet
 cargo build -p selfsense-core --no-default-features --features alloc --quiet

@@ -214,15 +214,9 @@ def test_bad_calls_return_their_status_and_name_the_parameter(program: Path) -> 
     config("rm_negative", "rm = -1 is out of range")
     config("filter_cutoff_inf", "filter_cutoff = inf is out of range")
     config("out_max_below_out_min", "out_max = 0 is out of range: requires out_min < out_max")
-    # the reduced-precision demodulators: built where the core has them, refused by name
-    # where it does not
+    # the demodulators made for microcontrollers build like the others
     for name in ("iq_f32", "iq_q15"):
-        status, msg = c[f"algorithm_{name}"].split(" ", 1)
-        if int(status) == SS_OK:
-            assert msg == ""
-        else:
-            assert int(status) == SS_ERR_UNSUPPORTED
-            assert msg.startswith(f"algorithm = '{name}' is not in this build"), msg
+        assert c[f"algorithm_{name}"] == f"{SS_OK} ", name
     # a small message buffer: cut to 7 bytes and the NUL
     assert c["truncated"] == f"{SS_ERR_CONFIG} 7 window_"
     # processing: NULL pointers and a too-small buffer, each named, nothing written

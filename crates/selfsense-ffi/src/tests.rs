@@ -226,7 +226,7 @@ fn configuration_errors_name_the_parameter() {
 }
 
 #[test]
-fn every_algorithm_name_maps_to_the_core_or_to_unsupported() {
+fn every_algorithm_builds() {
     for (a, name) in [
         (SS_ALGORITHM_IQ, "iq"),
         (SS_ALGORITHM_GOERTZEL, "goertzel"),
@@ -238,16 +238,10 @@ fn every_algorithm_name_maps_to_the_core_or_to_unsupported() {
             ..SsConfig::defaults(FS, F, N)
         };
         let (st, p, msg) = new(&c);
-        match name.parse::<Algorithm>() {
-            Ok(_) => assert_eq!((st, msg.as_str()), (SS_OK, "")),
-            Err(_) => {
-                assert_eq!(st, SS_ERR_UNSUPPORTED);
-                assert!(msg.starts_with(&format!("algorithm = '{name}'")), "{msg}");
-            }
-        }
+        assert_eq!((st, msg.as_str()), (SS_OK, ""), "{name}");
+        assert!(!p.is_null());
         unsafe { ss_pipeline_free(p) };
     }
-    assert!("iq".parse::<Algorithm>().is_ok() && "goertzel".parse::<Algorithm>().is_ok());
 }
 
 #[test]
