@@ -3,6 +3,7 @@ check what the emulated MCU printed against the host pipeline on the same codes.
 
     python scripts/mcu.py vector OUT.bin                      # the ADC codes the firmware embeds
     python scripts/mcu.py check VECTOR.bin M4.elf M4.out M7.elf M7.out [--serial REC.npz] [--json OUT]
+    python scripts/mcu.py docs RESULTS.json   # the tables of docs/mcu.md from check's JSON
 
 The vectors: the seed board's network (forward model) at the seed's settings (40 kHz, a
 1 kHz tone, N = 400 and 1600) and the upgrade's (1 MHz, a 10 kHz tone, N = 1000), Ca swept
@@ -73,6 +74,8 @@ def _parse(run: str) -> dict:
         key, *v = line.split()
         if key == "calibration":
             out["per_tick"] = int(v[0]) / int(v[1])
+        elif key == "block":
+            out["block"] = int(v[0])
         elif key == "preset":
             out["preset"] = [float(x) for x in v]
         elif key == "set":
@@ -93,9 +96,11 @@ def _parse(run: str) -> dict:
     return out
 
 
-def _host(fs: float, f: float, n: int, codes: np.ndarray, kernel: str, preset: list) -> dict:
+def _host(
+    fs: float, f: float, n: int, codes: np.ndarray, kernel: str, preset: list, block: int
+) -> dict:
     """The host twin: the firmware's loop (``PipelineConfig::seed_loop``, as it printed
-    it) with the same kernel, in the host build of the core."""
+    it) with the same kernel, in the host build of the core, fed in the same blocks."""
     from selfsense import CalibrationMap
     from selfsense.board import resolve
     from selfsense.pipeline import build_pipeline, records
@@ -115,7 +120,10 @@ def _host(fs: float, f: float, n: int, codes: np.ndarray, kernel: str, preset: l
         pid=dict(kp=kp, ki=ki, kd=kd, out_min=out_min, out_max=out_max),
     )
     p.setpoint = 0.02
-    return records(p.process(np.ascontiguousarray(codes)))
+    parts = [
+        p.process(np.ascontiguousarray(codes[i : i + block])) for i in range(0, len(codes), block)
+    ]
+    return records(np.concatenate(parts))
 
 
 def _flash(elf: str) -> dict[str, int]:
@@ -142,14 +150,14 @@ def check(vec: str, runs: list[str], serial: str | None, json_out: str | None) -
     parsed = {Path(r).stem: _parse(r) for r in runs[1::2]}
     for name, p in parsed.items():
         failed += [f"{name}: {e}" for e in p["errors"]]
-        if "preset" not in p or "per_tick" not in p:
+        if "preset" not in p or "per_tick" not in p or "block" not in p:
             failed.append(f"{name}: incomplete output")
     if failed:
         print("\n".join(failed))
         return 1
-    preset = next(iter(parsed.values()))["preset"]
+    preset, block = next(iter(parsed.values()))["preset"], next(iter(parsed.values()))["block"]
     host = {
-        (k, kern): _host(fs, f, n, codes, kern, preset)
+        (k, kern): _host(fs, f, n, codes, kern, preset, block)
         for k, (fs, f, n, _w, codes) in enumerate(sets)
         for kern in KERNELS
     }
@@ -259,9 +267,66 @@ def _check_serial(path: str, parsed: dict, host: dict) -> list[str]:
     return []
 
 
+def docs(path: str) -> None:
+    """The precision, cost and memory tables of ``docs/mcu.md`` from ``check``'s JSON."""
+    d = json.loads(Path(path).read_text())
+    runs = d["runs"]
+    core = {"cortex-m4": "M4", "cortex-m7": "M7"}
+
+    def setting(r: dict) -> str:
+        return f"{r['fs'] / 1e3:g} kHz, N = {r['N']}" if r["fs"] < 1e6 else f"1 MHz, N = {r['N']}"
+
+    print(
+        "| kernel | "
+        + " | ".join(f"N = {n}" if fs < 1e6 else f"1 MHz, N = {n}" for fs, _f, n, _w in SETS)
+        + " | goal |"
+    )
+    print("|---|" + "---:|" * (len(SETS) + 1))
+    for kern in KERNELS[1:]:
+        cells = [
+            next(
+                f"{r['f64_ca_rel']:.1e}"
+                for r in runs
+                if r["kernel"] == kern and r["N"] == n and r["fs"] == fs
+            )
+            for fs, _f, n, _w in SETS
+        ]
+        print(f"| `{kern}` | " + " | ".join(cells) + f" | ≤ {CA_GOAL:.0e} |".replace("e-0", "e-"))
+    print()
+    print(
+        "| core | settings | kernel | detector /pair | solve /window | control /window "
+        "| pipeline /pair | CPU |"
+    )
+    print("|---|---|---|---:|---:|---:|---:|---:|")
+    for r in runs:
+        print(
+            f"| {core[r['machine']]} | {setting(r)} | `{r['kernel']}` "
+            f"| {r['per_pair']['detector']:.1f} | {r['per_window']['solve']:.0f} "
+            f"| {r['per_window']['control']:.0f} | {r['per_pair']['pipeline']:.1f} "
+            f"| {r['cpu_percent']:.2f} % |"
+        )
+    print()
+    print("| settings | " + " | ".join(f"`{k}` heap" for k in KERNELS) + " | stack (M4 / M7) |")
+    print("|---|" + "---:|" * (len(KERNELS) + 1))
+    for fs, _f, n, _w in sorted(SETS, key=lambda s: s[2]):
+        mine = [r for r in runs if r["N"] == n and r["fs"] == fs]
+        heaps = [next(r["heap_bytes"] for r in mine if r["kernel"] == k) for k in KERNELS]
+        st = {m: [r["stack_bytes"] for r in mine if r["machine"] == m] for m in core}
+        stacks = " / ".join(f"{min(v)}-{max(v)} B" for v in st.values())
+        print(f"| N = {n} | " + " | ".join(f"{h} B" for h in heaps) + f" | {stacks} |")
+    print()
+    print("| image | `.text` | `.rodata` |")
+    print("|---|---:|---:|")
+    for m, sec in d["flash"].items():
+        print(f"| {core[m]} firmware | {sec.get('.text', 0)} B | {sec.get('.rodata', 0)} B |")
+
+
 if __name__ == "__main__":
     if sys.argv[1:2] == ["vector"]:
         vector(sys.argv[2])
+        sys.exit(0)
+    if sys.argv[1:2] == ["docs"]:
+        docs(sys.argv[2])
         sys.exit(0)
     if sys.argv[1:2] == ["check"]:
         import argparse

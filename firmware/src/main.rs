@@ -9,11 +9,12 @@
 //!   which gives the instructions per SysTick tick;
 //! - `preset <kp> <ki> <kd> <out_min> <out_max> <cutoff> <c0> <c1>`: the loop's
 //!   configuration ([`PipelineConfig::seed_loop`]), for the host twin;
+//! - `block <frames>`: the frames per `Pipeline::process` call of the fused run;
 //! - `set <k> <fs> <f> <N> <windows>` for every test vector;
 //! - `cost <k> <algorithm> <stage> <ticks>` for the stages `detector` (the phase detector
 //!   alone over the vector), `solve` (the phasor solve of every window), `control`
 //!   (calibration, low-pass and PID of every window) and `pipeline` (the fused pipeline,
-//!   all of it), in SysTick ticks of the core clock (with qemu's `-icount shift=0` every
+//!   all of it, fed in blocks of `block` frames), in SysTick ticks of the core clock (with qemu's `-icount shift=0` every
 //!   instruction takes one virtual nanosecond, so ticks count instructions);
 //! - `memory <k> <algorithm> <heap bytes> <stack bytes>`: the pipeline's allocation and
 //!   the deepest stack of its run;
@@ -56,6 +57,10 @@ const ALGORITHMS: [Algorithm; 3] = [
 
 /// The run whose records go out on UART0 as frames: vector 0 with the Q15 kernel.
 const UART_RUN: (usize, Algorithm) = (0, Algorithm::TableIqQ15);
+
+/// Frames per `Pipeline::process` call: an ADC DMA block (odd, so that the pipeline's
+/// pieces take every length modulo the kernels' unrolling).
+const BLOCK: usize = 1001;
 
 /// Bytes painted below the stack pointer to find the deepest stack of a run.
 const STACK_PAINT: usize = 32 * 1024;
@@ -194,7 +199,16 @@ fn run(k: usize, s: &Set, alg: Algorithm) -> Vec<WindowRecord> {
     pipe.set_setpoint(0.02);
     let mut records = vec![WindowRecord::default(); s.windows];
     let probe = StackProbe::paint();
-    let (done, t) = ticks(|| pipe.process(&frames, &mut records));
+    // fed in ADC-DMA-sized blocks, as a board does: windows cut across blocks, and
+    // pieces of every length modulo the kernels' unrolling
+    let (done, t) = ticks(|| {
+        let mut done = 0;
+        for block in s.codes.chunks(2 * BLOCK) {
+            let fr = Frames::interleaved(block, 2)?;
+            done += pipe.process(&fr, &mut records[done..])?;
+        }
+        Ok::<usize, selfsense_core::error::CoreError>(done)
+    });
     let stack = probe.used();
     let done = done.unwrap_or_else(|e| fail("pipeline", e));
     hprintln!("cost {} {} pipeline {}", k, name, t);
@@ -238,6 +252,7 @@ fn main() -> ! {
         }
     });
     hprintln!("calibration {} {}", 2 * loops, t);
+    hprintln!("block {}", BLOCK);
     let p = PipelineConfig::seed_loop(1e3, 4e4, 400, Algorithm::TableIq);
     if let (Some(pid), Some(cut), Some(selfsense_core::calibrate::CalibrationMap::Polynomial(c))) =
         (p.pid, p.filter_cutoff, p.calibration)

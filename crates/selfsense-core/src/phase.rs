@@ -58,6 +58,59 @@ pub fn unit_phasor(r: f64, s: u64) -> (f64, f64) {
     (libm::cos(theta), libm::sin(theta))
 }
 
+/// The phase step `r = f / fs` as a fraction of a cycle in units of 2^-64:
+/// `round(r · 2^64)`, exact for `2^-12 <= r < 1` (every tone above fs/4096: `r · 2^64` is
+/// then an integer), otherwise within half a unit. The phase at sample `s` is
+/// `step.wrapping_mul(s)` ([`turn_cos_sin_f32`]): exact modular arithmetic, so with an
+/// exact step it is `frac(r · s)` exactly, and otherwise it drifts by at most `s · 2^-65`
+/// cycles (3e-8 cycles after 10^12 samples, 11 days at 1 MHz).
+pub fn phase_step(r: f64) -> u64 {
+    let v = libm::round(r * 18_446_744_073_709_551_616.0); // 2^64
+    if v >= 18_446_744_073_709_551_616.0 {
+        u64::MAX
+    } else if v > 0.0 {
+        v as u64
+    } else {
+        0
+    }
+}
+
+/// `(cos, sin)` of the phase `p · 2^-64` cycles, in `f32` arithmetic: the phase's top
+/// three bits pick the octant, its next 24 bits the angle in the octant (in `[0, π/4)`,
+/// reflected in odd octants), and odd and even Taylor polynomials to `a^11` and `a^10`
+/// give its sine and cosine (truncation below 2e-9). Within 3e-7 of the exact values (the
+/// 24-bit angle and `f32` rounding), in about forty instructions on a single-precision
+/// FPU: what the reduced-precision demodulators use for their phase reference, where
+/// `f64` sine and cosine are thousands of instructions in software.
+pub fn turn_cos_sin_f32(p: u64) -> (f32, f32) {
+    const UNIT: f32 = core::f32::consts::FRAC_PI_4 / 16_777_216.0; // π/4 per 2^24
+    let oct = (p >> 61) as u32;
+    let frac = ((p >> 37) & 0x00FF_FFFF) as u32;
+    let mut a = frac as f32 * UNIT;
+    if oct & 1 == 1 {
+        a = core::f32::consts::FRAC_PI_4 - a;
+    }
+    let a2 = a * a;
+    let sin = a
+        * (1.0
+            + a2 * (-1.0 / 6.0
+                + a2 * (1.0 / 120.0
+                    + a2 * (-1.0 / 5040.0 + a2 * (1.0 / 362_880.0 - a2 / 39_916_800.0)))));
+    let cos = 1.0
+        + a2 * (-0.5
+            + a2 * (1.0 / 24.0 + a2 * (-1.0 / 720.0 + a2 * (1.0 / 40_320.0 - a2 / 3_628_800.0))));
+    match oct {
+        0 => (cos, sin),
+        1 => (sin, cos),
+        2 => (-sin, cos),
+        3 => (-cos, sin),
+        4 => (-cos, -sin),
+        5 => (-sin, -cos),
+        6 => (sin, -cos),
+        _ => (cos, -sin),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -113,5 +166,50 @@ mod tests {
             let d = (got - want).abs().min(1.0 - (got - want).abs());
             assert!(d < 1e-15, "s = {s}: got {got}, want {want}");
         }
+    }
+
+    #[test]
+    fn phase_step_is_exact_above_fs_over_4096_and_wraps_exactly() {
+        for r in [0.025, 0.01, 1.0 / 3.0, 0.4999, 1.0 / 4096.0] {
+            let q = phase_step(r);
+            assert_eq!(q as f64, r * 18_446_744_073_709_551_616.0, "{r}");
+            for s in [0u64, 1, 399, 1_000_000, 123_456_789_012, u64::MAX / 3] {
+                // frac(r·s) from the step, against the error-free product
+                let got = q.wrapping_mul(s) as f64 / 18_446_744_073_709_551_616.0;
+                let want = frac_cycles(r, s);
+                let d = (got - want).abs();
+                assert!(d.min(1.0 - d) < 1e-15, "r={r} s={s}: {got} vs {want}");
+            }
+        }
+        assert_eq!(phase_step(0.0), 0);
+        assert_eq!(phase_step(1.0), u64::MAX);
+        // a step too small to be exact: within half a unit
+        let r = 1e-9;
+        assert!((phase_step(r) as f64 - r * 18_446_744_073_709_551_616.0).abs() <= 0.5);
+    }
+
+    #[test]
+    fn turn_cos_sin_f32_is_within_3e_7_everywhere() {
+        let mut worst = 0.0f64;
+        let mut p = 0x9E37_79B9_7F4A_7C15u64;
+        for k in 0..200_000u64 {
+            // every octant boundary and a scramble of the rest
+            let x = if k < 64 {
+                (k / 8) << 61 | (k % 8).wrapping_sub(4)
+            } else {
+                p
+            };
+            p = p
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let th = core::f64::consts::TAU * (x as f64 / 18_446_744_073_709_551_616.0);
+            let (c, s) = turn_cos_sin_f32(x);
+            let e = (c as f64 - libm::cos(th))
+                .abs()
+                .max((s as f64 - libm::sin(th)).abs());
+            worst = worst.max(e);
+        }
+        assert!(worst < 3e-7, "{worst}");
+        assert!(worst > 1e-8, "{worst}"); // f32, not f64
     }
 }

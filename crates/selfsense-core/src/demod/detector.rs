@@ -23,9 +23,9 @@ pub enum Algorithm {
     /// [`Algorithm::TableIq`] with an `f32` table and `f32` sums (two lanes per channel),
     /// for MCUs with a single-precision FPU (Cortex-M4F): the window's sums are rounded
     /// to `f32` (about `N · 2^-24` of `Σ|t·x|` at worst, 6e-8 relative for a clean
-    /// window in practice); the phase reference's angle stays exact in `f64`, its cosine
-    /// and sine are `f32` (a common factor of both channels: the solve takes their
-    /// ratio), and everything after the bin is `f64`.
+    /// window in practice); the phase reference is an exact integer phase with its cosine
+    /// and sine in `f32` (within 3e-7; a common factor of both channels, which the solve's
+    /// ratio cancels), and everything after the bin is `f64`.
     TableIqF32,
     /// Exact integer I/Q for int16 ADC codes: the table quantised to Q15 (scaled so that
     /// its largest entry is 32767; each entry within half a step of the `f64` table's),
@@ -170,6 +170,9 @@ pub struct PhaseDetector {
     cfg: DetectorConfig,
     /// Normalised frequency f/fs, cycles per sample.
     r: f64,
+    /// The same in units of 2^-64 cycles ([`crate::phase::phase_step`]), for the phase
+    /// reference of the reduced-precision kernels.
+    step: u64,
     /// `2 / Σ w`.
     scale: f64,
     /// Goertzel: 2cos(ω).
@@ -378,6 +381,7 @@ impl PhaseDetector {
         Ok(PhaseDetector {
             cfg,
             r,
+            step: crate::phase::phase_step(r),
             scale: 2.0 / sum,
             coef: 2.0 * c1,
             fin_a: Complex64::new(cn, -sn),
@@ -590,7 +594,7 @@ impl PhaseDetector {
             if start + n_win <= t1 {
                 let rot = match self.cfg.algorithm {
                     Algorithm::TableIqF32 | Algorithm::TableIqQ15 => {
-                        rotation_f32(self.r, self.scale / self.q, start)
+                        rotation_fixed(self.step, self.scale / self.q, start)
                     }
                     _ => rotation(self.r, self.scale, start),
                 };
@@ -737,16 +741,16 @@ fn rotation(r: f64, scale: f64, start: u64) -> Complex64 {
     Complex64::new(scale * libm::cos(theta), -scale * libm::sin(theta))
 }
 
-/// [`rotation`] with the cosine and sine in `f32` (the angle stays exact in `f64`), for
-/// the reduced-precision kernels: on a single-precision FPU the pair costs a tenth of
-/// the `f64` one done in software, and it rounds each phasor by at most 2^-23 relative,
-/// both channels' alike (the solve, which takes their ratio, keeps the kernel's
-/// precision).
+/// [`rotation`] for the reduced-precision kernels: the phase `frac(r · start)` as the
+/// integer `step · start` modulo 2^64 ([`crate::phase::phase_step`]; exact for tones above
+/// fs/4096) and its cosine and sine in `f32` ([`crate::phase::turn_cos_sin_f32`], within
+/// 3e-7): a hundred instructions on a single-precision FPU, where the `f64` phase and its
+/// sine and cosine are some 5500 in software. Both channels are rotated alike, so the
+/// solve, which takes their ratio, keeps the kernel's precision.
 #[inline]
-fn rotation_f32(r: f64, scale: f64, start: u64) -> Complex64 {
-    let theta = (core::f64::consts::TAU * frac_cycles(r, start)) as f32;
-    let (c, s) = (libm::cosf(theta) as f64, libm::sinf(theta) as f64);
-    Complex64::new(scale * c, -scale * s)
+fn rotation_fixed(step: u64, scale: f64, start: u64) -> Complex64 {
+    let (c, s) = crate::phase::turn_cos_sin_f32(step.wrapping_mul(start));
+    Complex64::new(scale * c as f64, -scale * s as f64)
 }
 
 /// Channel counts up to this use the expanded-table interleaved I/Q kernel.
@@ -1471,10 +1475,10 @@ mod tests {
                             Algorithm::TableIqQ15 => 0.5 / d.q * n as f64 * peak,
                             _ => (n + 4) as f64 * f64::powi(2.0, -24) * n as f64 * tmax * peak,
                         };
-                        // the rotation's own rounding on top (f32 cosine and sine: 2^-23
-                        // of the phasor at most)
+                        // the rotation's own error on top (its f32 cosine and sine are
+                        // each within 3e-7: √2 · 3e-7 of the phasor at most)
                         let bound = d.scale * per_part * core::f64::consts::SQRT_2 * 1.000_001
-                            + want.iter().map(|z| z.norm()).fold(0.0, f64::max) * 2.4e-7;
+                            + want.iter().map(|z| z.norm()).fold(0.0, f64::max) * 4.3e-7;
                         let got = run_i16(&mut d, &fr);
                         assert_eq!(got.len(), want.len());
                         let worst = got

@@ -139,27 +139,39 @@ pub(crate) fn iq_q15_two(tq: &[i16], x: &[i16], acc: &mut [[f64; 2]]) {
 /// The Cortex-M4/M7 loop of [`iq_q15_two`]: a frame `(vnet, vm)` and a table entry
 /// `(re, im)` are each one 32-bit word of two int16 halves, and the frame's four products
 /// are one `SMLALBB`, `SMLALBT`, `SMLALTB` and `SMLALTT` each (16 × 16 + 64 bits, one
-/// cycle each on an M4), two frames per iteration with the four 64-bit sums in eight
-/// registers: 15 instructions per two frames. The compiler's own loop spilled the sums
+/// cycle each on an M4), four frames per iteration with the four 64-bit sums in eight
+/// registers: 27 instructions per four frames. The compiler's own loop spilled the sums
 /// to the stack (35 instructions per frame, measured on the emulated M4).
 #[cfg(all(target_arch = "arm", target_feature = "dsp", target_endian = "little"))]
 #[inline(never)]
 fn iq_q15_two_dsp(tq: &[i16], x: &[i16], acc: &mut [[f64; 2]]) {
     let n = (x.len() / 2).min(tq.len() / 2);
-    let even = n & !1;
+    let whole = n & !3; // whole iterations of four frames
     let mut s = [[0u32; 2]; 4];
-    if even > 0 {
+    if whole > 0 {
         let (mut xp, mut tp) = (x.as_ptr(), tq.as_ptr());
-        // SAFETY: reads the first `even` frames of `x` and entries of `tq` (both in
-        // bounds: `even <= n`), as words of two int16 (unaligned word loads are allowed
-        // on the M4/M7 for normal memory); the end pointer is kept in an 8-byte stack
-        // slot that the block pushes and pops, so the register that brought it in is
-        // free for the frame word.
+        // SAFETY: reads the first `whole` frames of `x` and entries of `tq` (in bounds:
+        // `whole <= n`, a multiple of four, the frames of one iteration) as words of two
+        // int16 (unaligned word loads are allowed on the M4/M7 for normal memory); the
+        // end pointer is kept in an 8-byte stack slot that the block pushes and pops, so
+        // the register that brought it in is free for the frame word.
         unsafe {
-            let end = xp.add(2 * even);
+            let end = xp.add(2 * whole);
             core::arch::asm!(
                 "str {w}, [sp, #-8]!",
                 "2:",
+                "ldr {w}, [{xp}], #4",
+                "ldr {u}, [{tp}], #4",
+                "smlalbb {a0l}, {a0h}, {w}, {u}",
+                "smlalbt {a1l}, {a1h}, {w}, {u}",
+                "smlaltb {a2l}, {a2h}, {w}, {u}",
+                "smlaltt {a3l}, {a3h}, {w}, {u}",
+                "ldr {w}, [{xp}], #4",
+                "ldr {u}, [{tp}], #4",
+                "smlalbb {a0l}, {a0h}, {w}, {u}",
+                "smlalbt {a1l}, {a1h}, {w}, {u}",
+                "smlaltb {a2l}, {a2h}, {w}, {u}",
+                "smlaltt {a3l}, {a3h}, {w}, {u}",
                 "ldr {w}, [{xp}], #4",
                 "ldr {u}, [{tp}], #4",
                 "smlalbb {a0l}, {a0h}, {w}, {u}",
@@ -194,8 +206,8 @@ fn iq_q15_two_dsp(tq: &[i16], x: &[i16], acc: &mut [[f64; 2]]) {
         }
     }
     let mut sums = s.map(|[lo, hi]| ((hi as u64) << 32 | lo as u64) as i64);
-    // an odd last frame
-    for j in even..n {
+    // the last frames, fewer than four
+    for j in whole..n {
         let (v, m) = (x[2 * j] as i32, x[2 * j + 1] as i32);
         let (re, im) = (tq[2 * j] as i32, tq[2 * j + 1] as i32);
         sums[0] += (v * re) as i64;
