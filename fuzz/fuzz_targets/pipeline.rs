@@ -55,7 +55,12 @@ fuzz_target!(|data: &[u8]| {
         finite_f64(&mut u, 1.0)
     };
     pipe.set_setpoint(setpoint);
-    let n = int_in(&mut u, 0, 3 * cfg.detector.window_len + 32).min(3000);
+    // at most 64 windows per run: with a hop far below the window every sample feeds
+    // N/H open windows of every tone (a 1322-sample window at hop 2 with six tones took
+    // 30 s an input under the fuzzer's instrumentation, linear in that work, not a hang)
+    let n = int_in(&mut u, 0, 3 * cfg.detector.window_len + 32)
+        .min(3000)
+        .min(cfg.detector.window_len + 64 * cfg.detector.hop.max(1));
     let x = stream(&mut u, &cfg, n);
     if i16_codes {
         let xi: Vec<i16> = x
