@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""Benchmark ``selfsense.PhaseDetector`` against its Python peers, in one run (issue 2, item 8).
+"""Benchmark ``selfsense.PhaseDetector`` against its Python peers, in one run.
 
-Case of the issue-2 target: 2 channels, fs = 1 MHz, f = 10 kHz, N = H = 1000, rectangular
+The target case: 2 channels, fs = 1 MHz, f = 10 kHz, N = H = 1000, rectangular
 window. Every peer computes the same phasors ``X_k = (2/N) sum_n x[kH+n] exp(-2j pi f (kH+n)/fs)``
 from the same int16 data (and its exact float64 copy); their outputs are checked against
 each other inside the run, and the run fails if any disagrees.
@@ -846,7 +846,7 @@ def main() -> int:
     if "stream" in results:
         print_stream(results["stream"])
         results["targets"] = targets(results)
-        print("\n### Issue-2 targets\n")
+        print("\n### Targets\n")
         print("Judged on the medians; best-of figures (least disturbed by other load) alongside.\n")
         print("| target | measured | met? |")
         print("|---|---|---|")

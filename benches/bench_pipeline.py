@@ -1,7 +1,7 @@
 """Fused pipeline throughput: selfsense against the best numpy pipeline and the pure-Python
 reference, in one run, in cache and out of cache, with chunk-size and actuator-count sweeps.
 
-The computation (issue 7 target case): two int16 channels at fs = 1 MHz, a 10 kHz sensing
+The computation (the target case): two int16 channels at fs = 1 MHz, a 10 kHz sensing
 sine, N = H = 1000 (1 kHz updates): demodulate, phasor-solve Ca, calibrate (polynomial),
 first-order low-pass, PID. Every peer's Ca is checked against ours inside the run.
 

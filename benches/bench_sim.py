@@ -1,4 +1,4 @@
-"""Benchmark of the simulator from Python (issue 4, item 3).
+"""Benchmark of the simulator from Python.
 
 Full circuit of seed Fig. 1d at fs = 1 MHz: 12 V / 10 kHz generator, seed network with the
 Zener clamp, Trek 50/12-like supply driven by a 0.5 Hz sine command (3 kV ± 1 kV), Ca(t)

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Drift soak of ``selfsense.PhaseDetector`` (issue 2, item 3: "drift-free over long streams").
+"""Drift soak of ``selfsense.PhaseDetector``: drift-free over long streams.
 
 Feeds ``--samples`` samples per channel (default 1e9) of a stationary two-channel tone at
 f/fs = 1/100 (fs = 1 MHz, f = 10 kHz; N = 1000 holds 10 whole cycles) through one

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Long-run soak of the fused ``selfsense.pipeline.Pipeline`` (issue 9, item 3).
+"""Long-run soak of the fused ``selfsense.pipeline.Pipeline``.
 
 Streams ``--samples`` two-channel int16 frames (default 1e9: 1000 s of a 1 MHz ADC) of a
 simulated actuator through the whole fused pipeline (demodulation, phasor solve,

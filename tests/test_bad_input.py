@@ -1,4 +1,4 @@
-"""Hostile input for the public Python API (issue 9, item 1).
+"""Bad input for the public Python API.
 
 Every public callable of :mod:`selfsense._core` and the main entry points
 (``selfsense.solve``, ``identify``, ``calibration``, ``pipeline``, ``controllers``, ``sim``)
@@ -123,7 +123,7 @@ def use_calibration(m: CalibrationMap, kw: dict) -> None:
     y, err = call(f"CalibrationMap{kw}", m, x)
     if err is not None:
         # huge parameters: a finite input whose value overflows float64 is an error naming
-        # x and the element (issue 9 item 1), never a silent inf or NaN
+        # x and the element, never a silent inf or NaN
         assert re.search(r"x: element [013] is finite but its result overflows", str(err)), (
             f"{kw}: {err}"
         )
@@ -224,7 +224,7 @@ SWEEP_CASES = [(name, p, v) for name, _, base, params, _ in SWEEPS for p in para
 @pytest.mark.parametrize(
     "name, param, value", SWEEP_CASES, ids=[f"{n}-{p}={label(v)}" for n, p, v in SWEEP_CASES]
 )
-def test_hostile_scalar_parameters(name: str, param: str, value: float) -> None:
+def test_bad_scalar_parameters(name: str, param: str, value: float) -> None:
     _, factory, base, params, use = next(s for s in SWEEPS if s[0] == name)
     kw = base | {param: value}
     obj, err = call(f"{name}({param}={value})", factory, **kw)
@@ -240,7 +240,7 @@ CHAIN_OK = (1.0, 0.1, 10e3, 0.7071, 1.25, 12, 0.0, 2.5)
 
 @pytest.mark.parametrize("i", range(len(CHAIN)), ids=CHAIN)
 @pytest.mark.parametrize("value", HOSTILE + [2**40, -3, 0, 33], ids=label)
-def test_hostile_chain_fields(i: int, value: float) -> None:
+def test_bad_chain_fields(i: int, value: float) -> None:
     c = list(CHAIN_OK)
     if CHAIN[i] == "bits":  # an integer field
         if not (math.isfinite(value) and abs(value) < 2**62):
@@ -292,7 +292,7 @@ def sim_config(path: tuple[str, ...], value: Any) -> dict:
 
 @pytest.mark.parametrize("path", SIM_LEAVES, ids=[".".join(p) for p in SIM_LEAVES])
 @pytest.mark.parametrize("value", HOSTILE, ids=label)
-def test_hostile_simulator_configuration(path: tuple[str, ...], value: float) -> None:
+def test_bad_simulator_configuration(path: tuple[str, ...], value: float) -> None:
     what = f"Simulator({'.'.join(path)}={value})"
     if path[-1] in ("substeps", "bits"):
         value = int(value) if math.isfinite(value) and abs(value) < 2**62 else value
@@ -344,7 +344,7 @@ PIPE_PARAMS = ["f", "fs", "filter_cutoff", "kp", "ki", "out_max", "extra_tone"]
 
 @pytest.mark.parametrize("param", PIPE_PARAMS)
 @pytest.mark.parametrize("value", HOSTILE, ids=label)
-def test_hostile_pipeline_parameters(param: str, value: float) -> None:
+def test_bad_pipeline_parameters(param: str, value: float) -> None:
     kw: dict[str, Any] = dict(f=1e3, fs=40e3, filter_cutoff=50.0)
     pid = dict(kp=1.0, ki=10.0, kd=0.0, out_min=0.0, out_max=10.0)
     extra: tuple[float, ...] = ()
@@ -383,7 +383,7 @@ def test_hostile_pipeline_parameters(param: str, value: float) -> None:
 
 
 @pytest.mark.parametrize("setpoint", HOSTILE, ids=label)
-def test_hostile_setpoint_and_integral_keep_the_command_finite(setpoint: float) -> None:
+def test_bad_setpoint_and_integral_keep_the_command_finite(setpoint: float) -> None:
     p = build_pipeline(
         1e3, 40e3, 400, circuit=CIRCUIT, supply=SUPPLY, pid=dict(kp=1.0, ki=10.0, kd=0.0)
     )

@@ -1,4 +1,4 @@
-"""Concurrency (issue 9, item 4): which streaming objects may be shared between Python
+"""Concurrency: which streaming objects may be shared between Python
 threads, and what happens when they are.
 
 * ``PhaseDetector``, ``Pipeline``, ``PipelineBatch``, ``Pid``, ``LowPass1``, ``Biquad``:

@@ -446,7 +446,7 @@ def too_big(n: Any) -> bool:
     algorithm=st.sampled_from(HOSTILE_ALGOS),
     window=st.sampled_from(HOSTILE_WINDOWS),
 )
-def test_hostile_constructor_arguments_never_panic(f, fs, n, h, c, algorithm, window) -> None:
+def test_bad_constructor_arguments_never_panic(f, fs, n, h, c, algorithm, window) -> None:
     if too_big(n):
         return
     e = call_guarded(lambda: PhaseDetector(f, fs, n, h, c, algorithm, window))
@@ -524,7 +524,7 @@ def hostile_blocks() -> list[tuple[str, Any]]:
 
 @pytest.mark.parametrize("channels", [1, 2, 5])
 @pytest.mark.parametrize("algorithm", ["iq", "goertzel"])
-def test_hostile_blocks_never_panic(channels: int, algorithm: str) -> None:
+def test_bad_blocks_never_panic(channels: int, algorithm: str) -> None:
     # (a 2^30 window is valid too, but constructing one materialises 8 GB of weights even
     # for a rectangular Goertzel detector that keeps none: see the report; 2^20 here)
     for window_length, hop in [(2, 1), (10, 3), (10, 10), (64, 64), (2**20, 2**19)]:

@@ -1,4 +1,4 @@
-"""Absurd but valid magnitudes (issue 9, item 1): configurations that validate must not
+"""Absurd but valid magnitudes: configurations that validate must not
 compute garbage.
 
 Every parameter of the network, the supply, the sensing frequency, the measurement chain

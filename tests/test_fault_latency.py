@@ -1,5 +1,5 @@
-"""How fast the health monitor names a fault (issue 9: "detected by the pipeline within one
-output window, with a status flag") and the two faults only the DC balance sees: a partial
+"""How fast the health monitor names a fault (detected by the pipeline within one output
+window, with a status flag) and the two faults only the DC balance sees: a partial
 leak under kV and, with one tone, an Rs rise against a loss. Every stream comes from the
 circuit simulator (`selfsense.sim.faults`)."""
 

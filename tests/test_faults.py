@@ -1,4 +1,4 @@
-"""Faults the field sees (issue 9, item 2): each simulated on the circuit simulator
+"""Faults the field sees: each simulated on the circuit simulator
 (`selfsense.sim.faults`), detected by the pipeline's health monitor within one output window of
 its onset with the right bit, the safe state reached under control, and no alarm on clean
 streams of the seed and upgrade set-ups with noise and HV drive on."""

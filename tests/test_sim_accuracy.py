@@ -1,4 +1,4 @@
-"""Simulated steady-state phasors against the exact AC solution (issue 4, item 1).
+"""Simulated steady-state phasors against the exact AC solution.
 
 ``sim.ac_solution`` is the core's forward model (``selfsense.forward``, from impedances:
 Zsup = Rpp ∥ (Rps + 1/jωCf)), not the simulator's state-space form, and is itself checked

@@ -1,5 +1,5 @@
-"""Round trip: simulated ADC codes → PhaseDetector → chain de-embedding → Ca (issue 4,
-item 5, harness).
+"""Round trip: simulated ADC codes → PhaseDetector → chain de-embedding → Ca (the
+harness).
 
 Each case runs through the project's solver (``selfsense.solve_capacitance``, method
 "phasor", via ``sim.project_solve``, the default of ``sim.round_trip``) and, as an

@@ -1,4 +1,4 @@
-"""The CI-sized soak (issue 9, item 3): 5e7 two-channel int16 frames (50 s of a 1 MHz ADC)
+"""The CI-sized soak: 5e7 two-channel int16 frames (50 s of a 1 MHz ADC)
 through the fused pipeline in odd-sized chunks, with ``benches/soak_pipeline.py``; the
 capacitance error and the resident memory must not drift. The full 1e9-frame run and its
 figures are in ``docs/reliability.md``."""

@@ -25,7 +25,7 @@ def log_uniform(lo, hi):
     return st.floats(math.log(lo), math.log(hi)).map(math.exp)
 
 
-# The ranges: Rm 1 kOhm-10 MOhm, Ca 10 pF-100 nF, Cf 100 pF-1 uF, Rpp 1 MOhm-100 GOhm,
+# The parameter ranges: Rm 1 kOhm-10 MOhm, Ca 10 pF-100 nF, Cf 100 pF-1 uF, Rpp 1 MOhm-100 GOhm,
 # Rs 0-100 kOhm, f 100 Hz-100 kHz; plus Ct 22 pF-2.2 nF, Rps 0-10 kOhm.
 points = st.fixed_dictionaries(
     {

@@ -1,4 +1,4 @@
-"""Checkpoints (issue 9, item 5): every streaming object's state is saved and restored, so a
+"""Checkpoints: every streaming object's state is saved and restored, so a
 stream split anywhere and resumed in a new object (or a new process) gives outputs
 bit-identical to the uninterrupted run; damaged or mismatched state is refused with a
 clear error and changes nothing.

@@ -164,7 +164,7 @@ def main() -> None:
         e2 = solve_capacitance(VNET, vm, c, s, f, method="a1_exact") / ca - 1
         print(f"| {label} | {e1:+.1e} | {e2:+.1e} |")
 
-    # The same comparison over the random ranges, where 1e-9 is reachable (kappa <= 1e5).
+    # The same comparison over the whole random parameter ranges, where 1e-9 is reachable (kappa <= 1e5).
     rng = np.random.default_rng(2026)
     lu = lambda lo, hi: math.exp(rng.uniform(math.log(lo), math.log(hi)))  # noqa: E731
     n_ok = 0
@@ -186,7 +186,7 @@ def main() -> None:
             worst[k] = max(worst[k], e)
             over[k] += e > 1e-9
     print(
-        f"\nOver {n_ok} draws of the issue's ranges with kappa <= 1e5 (seed 2026): the asin chain"
+        f"\nOver {n_ok} draws of the parameter ranges with kappa <= 1e5 (seed 2026): the asin chain"
         f" is more than 1e-9 off in {over['asin']} draws (worst {worst['asin']:.1e}), `a1_exact` in"
         f" {over['a1_exact']} (worst {worst['a1_exact']:.1e})."
     )

@@ -112,7 +112,7 @@ __all__ = [
     "weight",
 ]
 
-# simulator (issue 4)
+# simulator
 from selfsense import sim  # noqa: E402
 from selfsense._core import Simulator  # noqa: E402
 

@@ -13,8 +13,8 @@ Both are the Rust core's types (``selfsense._core``), validated there; they are 
 :class:`selfsense.Board`, the one description of a set-up. All values are SI: ohms,
 farads. An invalid field raises :class:`selfsense.errors.ParameterError` naming the field.
 
-Examples
---------
+For example:
+
 >>> from selfsense.circuit import Circuit, Supply
 >>> c = Circuit.authors_board()
 >>> c.rm, c.ct, c.rs, c.rp

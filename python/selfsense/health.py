@@ -16,8 +16,8 @@ the HV command ramps to zero at :attr:`HealthConfig.ramp_rate` and the PID integ
 frozen; the loop resumes bumplessly once the faults clear (``latch=False``) or after
 ``Pipeline.clear_latch()`` (``latch=True``, the default).
 
-Examples
---------
+For example:
+
 >>> from selfsense.health import Fault
 >>> Fault(64 | 32768)
 <Fault.BREAKDOWN|SAFE_STATE: 32832>
@@ -72,8 +72,8 @@ class Fault(IntFlag):
     LEAK
         A DC leak through the dielectric under HV: the charge that entered the junction
         (mean Vm over Rm) less the change of Ca·V, over the last 1 to ``leak_windows``
-        windows, above (``leak_conductance`` × |V| + ``leak_current``) × their time +
-        ``leak_charge`` × Ca·|V|.
+        windows, above (``leak_conductance`` × ``|V|`` + ``leak_current``) × their time +
+        ``leak_charge`` × Ca·``|V|``.
     SAFE_STATE
         The loop is in its safe state.
     """
@@ -161,11 +161,11 @@ class HealthConfig:
         window the charge that entered the junction (mean Vm from the previous window's
         centre to this one's, over Rm, times the period) less the change of Ca·V (the
         pipeline's Ca, the HV command as V) is what leaked; summed over the last n = 1 to
-        ``leak_windows`` windows it must exceed (``leak_conductance`` × |V| +
-        ``leak_current``) × n·dt + ``leak_charge`` × Ca·|V|. Judged under HV
-        (|V| > ``zero_command``) in windows clean of sample-level faults.
+        ``leak_windows`` windows it must exceed (``leak_conductance`` × ``|V|`` +
+        ``leak_current``) × n·dt + ``leak_charge`` × Ca·``|V|``. Judged under HV
+        (``|V|`` > ``zero_command``) in windows clean of sample-level faults.
     leak_charge : float
-        Charge floor of the leak test as a fraction of the transducer's charge Ca·|V|
+        Charge floor of the leak test as a fraction of the transducer's charge Ca·``|V|``
         (dimensionless): the balance's noise is the per-window Ca noise times V, plus the
         drive's and the supply's own.
     leak_current : float
@@ -177,12 +177,12 @@ class HealthConfig:
     dc_loss_fraction : float
         With one tone, a loss (tan δ above ``max_tan_delta``) that starts in a window whose
         DC balance shows no conduction (one-window leaked charge below the floor
-        ``leak_charge`` × Ca·|V| + ``leak_current`` × dt) although ``dc_loss_fraction``
-        × its AC conductance × |V| × dt would be above it is an Rs rise: ``ELECTRODE``
+        ``leak_charge`` × Ca·``|V|`` + ``leak_current`` × dt) although ``dc_loss_fraction``
+        × its AC conductance × ``|V|`` × dt would be above it is an Rs rise: ``ELECTRODE``
         instead of ``BREAKDOWN`` while the loss lasts (dimensionless, 0 <= value < 1; 0: off). Not separable at 0 V, nor
         when the loss starts with a transient (then ``BREAKDOWN``).
     jump_factor : float
-        Window-to-window |ΔCa| above this × its running mean (plus the floor) flags
+        Window-to-window ``|ΔCa|`` above this × its running mean (plus the floor) flags
         ``BREAKDOWN`` (``inf``: off, the default).
     jump_floor : float
         Floor of the jump threshold, as a fraction of Ca.
@@ -192,7 +192,7 @@ class HealthConfig:
     drift_fraction : float
         Relative offset of Ca at 0 V from its 0 V baseline that flags ``DRIFT``.
     zero_command : float
-        Largest |HV command| that counts as 0 V, V.
+        Largest ``|HV command|`` that counts as 0 V, V.
     drift_settle : float
         Time at 0 V before Ca is compared with the 0 V baseline, s.
     baseline_windows : int

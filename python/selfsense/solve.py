@@ -295,7 +295,7 @@ def solve_condition(ca: Any, circuit: Circuit, supply: Supply, f: float) -> np.n
         kappa = |Vnet|/|Vj| * |Im|/|Ia| * |Vj|/|Va| * |Zt|/|Im Zt|
 
     (Vj = Vnet - Vm, Ia = Im - It, Va = Vj - Vo, and Ca = -1/(w Im Zt)). It is large when
-    Rm dwarfs the load (|Vm| close to |Vnet|), when Ct carries nearly all of Im (Ca's
+    Rm dwarfs the load (``|Vm|`` close to ``|Vnet|``), when Ct carries nearly all of Im (Ca's
     branch carries negligible current), when the supply takes most of the branch voltage
     (Cf small against Ca), or when Rs dwarfs Ca's reactance.
 

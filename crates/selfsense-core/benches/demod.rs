@@ -1,6 +1,6 @@
-//! Criterion benchmarks of the phase-detector kernels (issue 2, item 8).
+//! Criterion benchmarks of the phase-detector kernels.
 //!
-//! Case of the issue-2 target: fs = 1 MHz, f = 10 kHz, N = H = 1000 (rectangular window).
+//! The target case: fs = 1 MHz, f = 10 kHz, N = H = 1000 (rectangular window).
 //!
 //! * `block/<alg>/<dtype>/<C>ch/<size>`: one `process` call over a whole buffer, for both
 //!   algorithms, int16 and f64 input, 1 and 2 channels, in cache (64 000 frames: 256 KB of

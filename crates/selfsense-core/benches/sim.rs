@@ -1,4 +1,4 @@
-//! Criterion benchmark of the simulator kernel (issue 4, item 3).
+//! Criterion benchmark of the simulator kernel.
 //!
 //! The case of `common/sim_case.rs` (full circuit at 1 MHz, time-varying Ca and Rp, Trek
 //! supply), no recording.

@@ -513,7 +513,7 @@ mod tests {
         assert_eq!(e.parameter(), "y");
     }
 
-    /// Issue 9 item 1: maps with huge coefficients (1e300) or a steep exponential
+    /// Maps with huge coefficients (1e300) or a steep exponential
     /// overflowed to ±inf (or inf − inf = NaN) for finite inputs, with nothing to say so.
     /// The value is NaN and the array evaluations name `x` and the first such element.
     #[test]

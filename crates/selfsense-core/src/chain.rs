@@ -366,7 +366,7 @@ mod tests {
         .is_ok());
     }
 
-    /// Issue 9 item 1: where the response under- or overflows (f = 1e200 Hz above a 10 kHz
+    /// Where the response under- or overflows (f = 1e200 Hz above a 10 kHz
     /// corner: |H| ~ 1e-392, which rounds to 0), de-embedding divided by 0 and returned
     /// NaN/inf for a finite phasor. The inverse response multiplies the codes in extended
     /// range: the chain input is finite wherever it is representable.

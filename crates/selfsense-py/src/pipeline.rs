@@ -487,9 +487,9 @@ resumable_pymethods! {
         }
 
         /// The health monitor's DC balance of the last window: ``(conductance, charge)``,
-        /// the dielectric's DC conductance estimate (the leaked charge over dt·|V|), S, and
+        /// the dielectric's DC conductance estimate (the leaked charge over dt·``|V|``), S, and
         /// the charge the last window leaked in the direction of the HV, C (NaN when not
-        /// judged: no monitor, a sample-level fault, |HV| at most ``zero_command``).
+        /// judged: no monitor, a sample-level fault, ``|HV|`` at most ``zero_command``).
         #[getter]
         fn dc_leak(&self, py: Python<'_>) -> (f64, f64) {
             self.inner

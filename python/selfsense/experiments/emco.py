@@ -63,7 +63,7 @@ LOAD = 0.137  # kg
 ONSET = 3300.0  # V, the paper's
 LEAD = 1.0  # s at the offset, discarded
 BLOCK_TIME = 5e-3  # s per simulator / actuator block
-#: Bins of |HV| (V) in which the capacitance error is reported: below and above the onset.
+#: Bins of ``|HV|`` (V) in which the capacitance error is reported: below and above the onset.
 BELOW = (1500.0, 3200.0)
 ABOVE = (3400.0, 3800.0)
 #: Demodulation window per configuration (the board preset of the same name), samples.
@@ -324,7 +324,7 @@ def _noise(r: dict, n: int = 1) -> float:
 
 
 def _bin_error(r: dict, lo: float, hi: float) -> float:
-    """Mean relative capacitance error (%) over windows with |HV| in [lo, hi)."""
+    """Mean relative capacitance error (%) over windows with ``|HV|`` in [lo, hi)."""
     keep = (r["t"] > LEAD) & (r["hv"] >= lo) & (r["hv"] < hi) & np.isfinite(r["ca"])
     return float(np.mean(r["ca"][keep] / r["c_true"][keep] - 1) * 100) if keep.any() else math.nan
 
@@ -379,7 +379,7 @@ def fig6(
         noise of the relative capacitance error, %, from first differences, and after
         averaging the windows to 10 ms),
         ``ca_err_below_pct`` / ``ca_err_above_pct`` (mean relative capacitance error in the
-        |HV| bins :data:`BELOW` and :data:`ABOVE`, %), ``failed_frac`` (windows whose solve
+        ``|HV|`` bins :data:`BELOW` and :data:`ABOVE`, %), ``failed_frac`` (windows whose solve
         failed), ``trace`` (trial 0: ``t``, ``hv``, ``ca``, ``c_true``, ``x_true``,
         ``x_est``); and ``paper``, ``slope``, ``duration``, ``wall_s``, ``cpu_s``.
     """

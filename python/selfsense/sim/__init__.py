@@ -6,8 +6,8 @@ HV waveforms, supply and noise presets, streams long runs block by block
 (:func:`stream`), replays measured supply recordings (:func:`ripple_replay`), and closes
 the loop back through the detector (:func:`phasors_from_codes`, :func:`round_trip`).
 
-Examples
---------
+For example:
+
 >>> from selfsense import sim
 >>> cfg = sim.seed_board()
 >>> run = sim.simulate(cfg, 0.01, ca=200e-12, record=True)

@@ -217,9 +217,9 @@ class NoiseConfig:
     ripple_frequency : float
         Supply ripple frequency, Hz.
     ripple : sequence of (float, float)
-        Supply ripple rms against |vhv|: ``(volts, volts rms)`` points, linear in between.
+        Supply ripple rms against ``|vhv|``: ``(volts, volts rms)`` points, linear in between.
     lf : sequence of (float, float)
-        Low-frequency (0-``lf_cutoff``) supply noise rms against |vhv|, same form.
+        Low-frequency (0-``lf_cutoff``) supply noise rms against ``|vhv|``, same form.
     lf_cutoff : float
         Corner of the low-frequency supply noise (one pole), Hz.
     supply_scale : float

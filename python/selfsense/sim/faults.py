@@ -17,8 +17,8 @@ the HV command). What the simulator has no input for is added here:
 The transducer is a Peano-HASEL-like load whose capacitance follows the HV
 quasi-statically: ``Ca = 150 pF + 1.5 nF · (V / 5.5 kV)²``.
 
-Examples
---------
+For example:
+
 >>> from selfsense.sim import faults
 >>> from selfsense.health import HealthConfig
 >>> from selfsense.pipeline import records

@@ -93,7 +93,7 @@ def board_noise(seed: int = 0, board: Board | None = None) -> NoiseConfig:
 
 def emco_noise(seed: int = 0, load_scale: float = 1.0, lf_fraction: float = 1e-3) -> NoiseConfig:
     """Board noise plus EMCO C80 supply noise: the measured ripple table at 40 kHz and a
-    0-2 kHz supply noise of ``lf_fraction`` × |vhv| rms (assumed: the paper reports
+    0-2 kHz supply noise of ``lf_fraction`` × ``|vhv|`` rms (assumed: the paper reports
     "noise with frequencies from 0 Hz to 2 kHz" without its level), both × ``load_scale``.
 
     Parameters
@@ -103,7 +103,7 @@ def emco_noise(seed: int = 0, load_scale: float = 1.0, lf_fraction: float = 1e-3
     load_scale : float
         Multiplier of the supply noise (load dependence).
     lf_fraction : float
-        0-2 kHz supply noise rms as a fraction of |vhv|.
+        0-2 kHz supply noise rms as a fraction of ``|vhv|``.
     """
     n = board_noise(seed)
     n.ripple = EMCO_RIPPLE_RMS
@@ -143,11 +143,11 @@ def emco_c80_noise(
     interference_frequency : float, optional
         Frequency of the oscillation, Hz (None: no oscillation).
     onset : float
-        |HV| at which it starts, V.
+        ``|HV|`` at which it starts, V.
     slope : float
         Growth above the onset, V rms per V.
     v_top : float
-        |HV| beyond which it stops growing, V.
+        ``|HV|`` beyond which it stops growing, V.
     """
     n = board_noise(seed)
     n.lf = EMCO_LF_RMS
@@ -166,7 +166,7 @@ def trek_noise(
     seed: int = 0, load_scale: float = 1.0, lf_fraction: float = 1e-4, ripple_rms: float = 1.0
 ) -> NoiseConfig:
     """Board noise plus a quiet amplifier's supply noise (assumed levels: the paper gives
-    none for the Trek): 0-2 kHz noise of ``lf_fraction`` × |vhv| rms and a 40 kHz ripple of
+    none for the Trek): 0-2 kHz noise of ``lf_fraction`` × ``|vhv|`` rms and a 40 kHz ripple of
     ``ripple_rms`` V rms, both × ``load_scale``.
 
     Parameters
@@ -176,7 +176,7 @@ def trek_noise(
     load_scale : float
         Multiplier of the supply noise (load dependence).
     lf_fraction : float
-        0-2 kHz supply noise rms as a fraction of |vhv|.
+        0-2 kHz supply noise rms as a fraction of ``|vhv|``.
     ripple_rms : float
         40 kHz ripple, V rms.
     """
@@ -205,7 +205,7 @@ def paper_noise(seed: int = 0, load_g: float = 0.0) -> NoiseConfig:
     5.5 kV and 0 g, 2.11 nF at 5.5 kV and 100 g), a steady 5.5 kV drive, and the paper's
     processing: a 400-sample rectangular DFT (100 Hz updates) and the phasor solve;
     peak-to-peak over 10 s (≈ 1000 estimates). Fitted, in that order: the ADC noise for
-    1 pF p-p without HV; the 0-2 kHz supply noise (proportional to |vhv|) for 100 pF p-p at
+    1 pF p-p without HV; the 0-2 kHz supply noise (proportional to ``|vhv|``) for 100 pF p-p at
     0 g; a load factor for 50 pF at 100 g (the paper attributes the drop to a
     load-dependent supply noise; the smaller Ca at 100 g alone gives 78 pF).
 

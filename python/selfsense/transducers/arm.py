@@ -1,6 +1,6 @@
 """Robotic arm driven by two Peano-HASEL actuators lifting a load (seed Fig. 1c / Fig. 7).
 
-The control issue closes a PID loop around this plant (Trek 50/12 amplifier, self-sensing
+The closed-loop harness closes a PID loop around this plant (Trek 50/12 amplifier, self-sensing
 feedback). Model:
 
 * a rigid arm pivoting at one end, horizontal (angle 0) when the actuators are unzipped;

@@ -24,7 +24,7 @@ along the constant-volume path. Working this out with ``dalpha/dl = -2 g / (l g'
     -dh/dx = 1 - sin(a)/a + 2 g s'/g' = (1 - cos a) / cos a,   s = sin(a)/a
 
 so ``F = eps0 eps_f w_e V² / (4 t) * cos(alpha) / (1 - cos(alpha))`` per pouch (pouches in
-series carry the same force). This is the formula quoted in issue 4, **confirmed**, with
+series carry the same force). This is the force formula usually quoted for HASELs, **confirmed**, with
 ``t`` the thickness of *one* film (the dielectric between the electrodes is ``2 t``),
 ``eps_f`` the film's permittivity and ``w_e`` the electrode width. It diverges as
 ``alpha -> 0``; the finite blocking force is its value at ``alpha0`` (zero strain: the

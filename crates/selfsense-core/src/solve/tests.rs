@@ -226,7 +226,7 @@ fn arrays_broadcast_and_check_lengths() {
 
 #[test]
 fn a1_exact_equals_phasor_over_a_pseudo_random_grid() {
-    // Deterministic LCG over the issue's ranges; well-conditioned draws only (see
+    // Deterministic LCG over the whole parameter ranges; well-conditioned draws only (see
     // docs/a1-derivation.md §6 for the condition number; here: Ca's branch carries a
     // non-negligible share of Im and the transducer dominates the branch voltage).
     let mut state: u64 = 0x2545_F491_4F6C_DD1D;
@@ -322,7 +322,7 @@ fn overflowed_rs_is_not_ok() {
     }
 }
 
-/// Issue 9 item 1 (configurations that validate but computed garbage): with one field of
+/// Configurations that validate must not compute garbage: with one field of
 /// the seed network at an absurd but valid magnitude (Rps = 1e200 Ω, Rpp = 1e-300 Ω,
 /// Cf = 1e-300 F, Ct = 1e300 F, f = 1e-300 Hz, Ca = 1e-300 F, ...) the forward model gave
 /// NaN or infinite phasors without an error. Evaluated in extended range now: every phasor
