@@ -22,7 +22,7 @@ if ! command -v ngspice >/dev/null; then
 fi
 
 export CARGO_TERM_COLOR=never
-python -m pip install --quiet --disable-pip-version-check -e ".[test]"
+python -m pip install --quiet --disable-pip-version-check -e ".[test,docs]"
 
 # --- gates: the shape stays because the build says so
 echo "== gates: cargo fmt, clippy (-D warnings), ruff, mypy, stubtest"
@@ -65,6 +65,9 @@ fi
 # cross toolchain and qemu under CI, says what is missing and skips elsewhere
 bash scripts/mcu.sh
 # --- end mcu
+
+echo "== the manual (Sphinx, warnings as errors)"
+bash scripts/docs.sh
 
 echo "== pytest"
 python -m pytest -q "$@"
