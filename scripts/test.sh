@@ -69,5 +69,5 @@ bash scripts/mcu.sh
 echo "== the manual (Sphinx, warnings as errors)"
 bash scripts/docs.sh
 
-echo "== pytest"
-python -m pytest -q "$@"
+echo "== pytest (all of it: -m \"\" includes the tests marked slow)"
+python -m pytest -q -m "" "$@"

@@ -461,6 +461,7 @@ LAYOUTS = DATA_ROOT / "authors-layouts" if (DATA_ROOT / "authors-layouts").is_di
 
 
 @pytest.mark.skipif(LAYOUTS is None, reason="the authors' layout files are not available")
+@pytest.mark.slow
 def test_authors_layouts_calibrate_as_the_files_are(tmp_path, capsys):
     assert LAYOUTS is not None
     out = tmp_path / "t.json"

@@ -45,6 +45,7 @@ def test_installed_entry_point_runs():
     assert r.returncode == 0 and "estimate" in r.stdout
 
 
+@pytest.mark.slow
 def test_demo_prints_the_table_and_writes_the_figure(tmp_path, capsys):
     fig = tmp_path / "demo.png"
     assert main(["demo", "--figure", str(fig), "--board", "seed", "--json", "-"]) == 0
@@ -168,6 +169,7 @@ def test_bench_reports_numbers_with_units_in_the_keys(capsys):
     assert all(isinstance(v, float) for v in res.values())
 
 
+@pytest.mark.slow
 def test_every_commands_json_on_stdout_parses_alone(tmp_path, capsys):
     """With --json - the standard output is the JSON alone, for every command (the
     human text goes to standard error)."""
@@ -229,6 +231,7 @@ def test_calibrate_aligns_fits_and_writes_json_and_plot(tmp_path, capsys):
     assert (tmp_path / "cal.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_control_runs_a_reference_from_csv(tmp_path, capsys):
     ref = tmp_path / "ref.csv"
     t = np.linspace(0, 6, 61)

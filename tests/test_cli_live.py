@@ -117,6 +117,7 @@ def test_a_silent_board_is_said_with_the_time_waited(capsys):
 
 
 @pytest.mark.parametrize("suffix", [".csv", ".npz"])
+@pytest.mark.slow
 def test_a_killed_run_leaves_a_partial_that_load_detects(tmp_path, suffix):
     """SIGKILL while recording (no chance to clean up): no final file; the .partial is
     refused by load as truncated. A CSV's rows written so far (flushed every half second)

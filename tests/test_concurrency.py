@@ -248,6 +248,7 @@ def test_readers_see_a_call_before_or_after_never_during():
     assert pipe.samples_seen == 1000 + 5 * len(x)
 
 
+@pytest.mark.slow
 def test_a_shared_simulator_serialises_whole_blocks():
     """Threads sharing one Simulator (constant inputs, so the stream does not depend on who
     asks): every block a thread gets is one contiguous piece of the sequential stream, the

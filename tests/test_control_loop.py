@@ -102,6 +102,7 @@ def test_quasi_static_plant_tracks_too():
         ClosedLoop(LoopConfig(plant="magic")).run(lambda t: t, duration=0.1)
 
 
+@pytest.mark.slow
 def test_relay_tuning_makes_the_1khz_loop_faster():
     """The upgrade (1 MHz ADC, 10 kHz sine, 1 kHz loop): relay-tuned gains step faster
     than the seed's gains on the same plant."""

@@ -76,6 +76,7 @@ def test_given_executor_and_progress_bar_match_serial(reference):
     importlib.util.find_spec("distributed") is None,
     reason="dask.distributed not installed (pip install 'selfsense[dask]')",
 )
+@pytest.mark.slow
 def test_dask_local_cluster_matches_serial(reference):
     import warnings
 
@@ -111,6 +112,7 @@ def test_fig2d_stretch_sensor():
     assert 0.1 < r["range"] < 0.3  # 0-12 mm on the 65 mm mount
 
 
+@pytest.mark.slow
 def test_fig3_hasel_calibration_reduced():
     r = fig3(
         n_trials=2,
@@ -131,6 +133,7 @@ def test_fig3_hasel_calibration_reduced():
         assert 1.0 < D["range_mm"] < 30.0
 
 
+@pytest.mark.slow
 def test_fig5_noise_and_detection():
     r = fig5(cycles=1)
     n = r["noise_pp_pF"]

@@ -15,6 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+# builds the staticlib with cargo (about 10 s with the workspace built)
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[1]
 CRATE = ROOT / "crates" / "selfsense-ffi"
 FS, F, N, WINDOWS = 40e3, 1e3, 400, 20

@@ -110,6 +110,7 @@ def _hashed_bytes(monkeypatch, data: bytes) -> tuple[int, int]:
     return count[0], r.stats.crc_errors
 
 
+@pytest.mark.slow
 def test_frame_reader_work_is_linear_in_valid_looking_headers(monkeypatch):
     # every 12 bytes a header claiming 4096 x 8 float32 (131 kB) with a wrong CRC
     head = struct.pack("<2sBBBBIH", framing.SYNC, 1, 3, 8, 0, 7, 4096)

@@ -87,6 +87,7 @@ def staircase():
     return lp.run(lambda t: steps(t, LEVELS, hold), duration=hold * len(LEVELS)), hold
 
 
+@pytest.mark.slow
 def test_every_step_of_a_run_is_reported_and_equals_python_control(staircase):
     res, hold = staircase
     infos = step_table(res, LEVELS, hold)
@@ -143,6 +144,7 @@ def test_ramp_and_sine_metrics_of_known_responses():
     assert sm["sine_amplitude_ratio"] == pytest.approx(0.9, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_control_command_reports_every_step_and_plots_only_when_asked(
     tmp_path, capsys, monkeypatch
 ):

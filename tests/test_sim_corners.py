@@ -145,6 +145,7 @@ def test_process_command_length_is_checked_by_name():
     assert codes.shape == (10, 2)
 
 
+@pytest.mark.slow
 def test_a_long_process_call_is_interrupted_and_leaves_the_simulator_as_it_was():
     s = sim.Simulator(sim.seed_board(substeps=8).to_dict())
     s.settle(0.0, 200e-12)
@@ -190,6 +191,7 @@ def test_substeps_follow_a_replayed_drive_and_the_clamp():
 
 
 @pytest.mark.skipif(not RIPPLE_DIR.is_dir(), reason=f"ripple recordings not found at {RIPPLE_DIR}")
+@pytest.mark.slow
 def test_automatic_substeps_keep_a_replayed_c80_within_half_a_percent():
     # The EMCO C80 at 2 kV (its 137 kHz switching line and the record's noise up to
     # 200 kHz; the junction reaches the clamp): RMS Vm error against a far finer run.

@@ -212,6 +212,7 @@ def source_resistance_step(tmp_path, substeps: int) -> float:
     return compare(t_sp, vm_sp, run, 5e-3)
 
 
+@pytest.mark.slow
 def test_step_behind_a_source_resistance_matches_ngspice(tmp_path):
     errs = {m: source_resistance_step(tmp_path, m) for m in (1, 4, 16, 32)}
     print("step behind 5 MOhm: " + ", ".join(f"{m} substeps {e:.2e}" for m, e in errs.items()))

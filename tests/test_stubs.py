@@ -53,6 +53,7 @@ def test_every_class_member_is_in_the_stub_and_back():
         assert runtime == {m for m in members if not m.startswith("_")}, name
 
 
+@pytest.mark.slow
 def test_stubtest_agrees_with_the_extension():
     """``mypy.stubtest`` checks every signature of the stub against the extension."""
     pytest.importorskip("mypy.stubtest")
