@@ -1,7 +1,9 @@
 """Shared pytest configuration: hypothesis profiles.
 
-``fast`` (the default) keeps the whole suite well under a minute; ``thorough`` runs many
-more examples. Pick one with the environment variable ``SELFSENSE_HYPOTHESIS_PROFILE``::
+``fast`` (the default) keeps the suite short and is derandomized: every run draws the same
+examples, so a CI run is reproducible, as the fuzz step's fixed seed makes it;
+``thorough`` runs many more examples, new ones on every run, to explore. Pick one with the
+environment variable ``SELFSENSE_HYPOTHESIS_PROFILE``::
 
     SELFSENSE_HYPOTHESIS_PROFILE=thorough python -m pytest tests -q
 """
@@ -17,6 +19,7 @@ from hypothesis import HealthCheck, settings
 settings.register_profile(
     "fast",
     max_examples=100,
+    derandomize=True,
     deadline=None,
     print_blob=True,
     suppress_health_check=[HealthCheck.too_slow],
