@@ -8,6 +8,7 @@ fn main() {
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rerun-if-changed=memory.x");
     println!("cargo:rerun-if-env-changed=SELFSENSE_MCU_VECTOR");
+    println!("cargo:rerun-if-env-changed=SELFSENSE_MCU_BLOCK");
     if let Some(v) = env::var_os("SELFSENSE_MCU_VECTOR") {
         println!("cargo:rerun-if-changed={}", PathBuf::from(v).display());
     }

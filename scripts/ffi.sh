@@ -7,25 +7,15 @@
 #   bash scripts/ffi.sh                   # the target's baseline CPU (single-precision FPU)
 #   FFI_CPU=cortex-m7 bash scripts/ffi.sh # Teensy 4.x: double-precision FPU instructions
 #
-# Needs Debian's rustc-web and rust-web-src (-Zbuild-std builds core and alloc from
-# them), lld and the rustup nightly cargo, as scripts/mcu.sh does. Missing ones skip the
-# build (fail under CI=true). Output: $FFI_TARGET_DIR (default target-ffi-mcu/, with
+# Needs Debian's rustc-web, rust-web-src and lld (scripts/cross-env.sh: installed under
+# CI, elsewhere the build says what is missing and skips). Output: $FFI_TARGET_DIR (default target-ffi-mcu/, with
 # -$FFI_CPU appended when set)/thumbv7em-none-eabihf/release/libselfsense_ffi.a.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 target=thumbv7em-none-eabihf
-need=()
-for pkg in rustc-web rust-web-src lld; do
-    dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
-done
-if [ "${#need[@]}" -gt 0 ]; then
-    echo "ffi: skipped (missing ${need[*]}: apt-get install ${need[*]})"
-    [ "${CI:-}" = "true" ] && exit 1
-    exit 0
-fi
-RUSTC="$(dpkg -L rustc-web | grep 'bin/rustc$' | head -n 1)"
-export RUSTC RUSTC_BOOTSTRAP=1
+source scripts/cross-env.sh
+cross_env ffi rustc-web rust-web-src lld || exit 0
 dir="${FFI_TARGET_DIR:-$PWD/target-ffi-mcu}"
 if [ -n "${FFI_CPU:-}" ]; then
     dir="$dir-$FFI_CPU"
@@ -35,10 +25,6 @@ export CARGO_TARGET_DIR="$dir"
 # one object for the whole library: smaller archive, no unused core code left behind
 export CARGO_PROFILE_RELEASE_LTO=fat CARGO_PROFILE_RELEASE_CODEGEN_UNITS=1
 log="$(mktemp)"
-# -Zbuild-std: the rustup nightly cargo if there is one, else the default cargo
-# (RUSTC_BOOTSTRAP=1 lets either take it)
-cargo=(cargo)
-cargo +nightly --version >/dev/null 2>&1 && cargo=(cargo +nightly)
 # the crate declares only its rlib: the staticlib is asked for here
 if ! (cd crates/selfsense-ffi && "${cargo[@]}" rustc --release --lib --crate-type staticlib \
     --target "$target" -Zbuild-std=core,alloc --features runtime) >"$log" 2>&1; then

@@ -39,18 +39,13 @@ BOARDS = {"cortex-m4": ("Teensy 3.6", 180e6), "cortex-m7": ("Teensy 4.x", 600e6)
 
 def vector(path: str) -> None:
     from selfsense.board import resolve
-    from selfsense.solve import forward
+    from selfsense.solve import forward_codes
 
     b = resolve("seed")
     out = [struct.pack("<I", len(SETS))]
     for fs, f, n, windows in SETS:
         cas = 200e-12 + 60e-12 * np.sin(np.linspace(0, 3, windows))
-        blocks = []
-        for w, ca in enumerate(cas):
-            vm = complex(forward(ca, b.circuit, b.supply, f, 12.0).vm)
-            e = np.exp(2j * np.pi * f / fs * np.arange(w * n, (w + 1) * n))
-            blocks.append(np.stack([np.round(12_000 * e.real), np.round(1000 * (vm * e).real)], 1))
-        codes = np.concatenate(blocks).astype("<i2")
+        codes = forward_codes(cas, b.circuit, b.supply, f, fs, n).astype("<i2")
         out.append(struct.pack("<ddII", fs, f, n, windows) + codes.tobytes())
     Path(path).write_bytes(b"".join(out))
 

@@ -5,37 +5,16 @@
 #
 #   bash scripts/mcu.sh
 #
-# Needs Debian's rustc-web, rust-web-src (the compiler and library sources that
-# -Zbuild-std builds core and alloc from), lld and qemu-system-arm, and the rustup
-# nightly cargo. Under CI (CI=true) missing packages are installed; elsewhere the script
-# says what is missing and skips. The build uses its own target directory
+# Needs Debian's rustc-web, rust-web-src, lld and qemu-system-arm (scripts/cross-env.sh:
+# under CI missing packages are installed; elsewhere the script says what is missing and
+# skips). The build uses its own target directory
 # (MCU_TARGET_DIR, default target-mcu/); MCU_JSON names a file for the
-# results as JSON.
+# results as JSON; SELFSENSE_MCU_BLOCK sets the frames per process call (default 1001).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-need=()
-for pkg in rustc-web rust-web-src lld qemu-system-arm; do
-    dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
-done
-if [ "${#need[@]}" -gt 0 ]; then
-    if [ -n "${CI:-}" ]; then
-        echo "== mcu: installing ${need[*]}"
-        sudo=""
-        [ "$(id -u)" = 0 ] || sudo=sudo
-        $sudo apt-get install -y -qq "${need[@]}" >/dev/null 2>&1 \
-            || { $sudo apt-get update -qq && $sudo apt-get install -y -qq "${need[@]}" >/dev/null; }
-    else
-        echo "== mcu: skipped (missing ${need[*]}: apt-get install ${need[*]})"
-        exit 0
-    fi
-fi
-# -Zbuild-std is a cargo nightly feature: the rustup nightly cargo if there is one, else
-# the default cargo (RUSTC_BOOTSTRAP=1 lets either take it)
-cargo=(cargo)
-cargo +nightly --version >/dev/null 2>&1 && cargo=(cargo +nightly)
-RUSTC="$(dpkg -L rustc-web | grep 'bin/rustc$' | head -n 1)"
-export RUSTC RUSTC_BOOTSTRAP=1
+source scripts/cross-env.sh
+cross_env mcu rustc-web rust-web-src lld qemu-system-arm || exit 0
 export CARGO_TARGET_DIR="${MCU_TARGET_DIR:-$PWD/target-mcu}"
 work="$(mktemp -d)"
 python scripts/mcu.py vector "$work/vector.bin"

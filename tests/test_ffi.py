@@ -82,16 +82,11 @@ def _codes() -> np.ndarray:
     (Vnet, Vm) pairs at 1000 codes per volt, a 12 V tone (as ``scripts/mcu.py`` makes its
     vector)."""
     from selfsense.board import resolve
-    from selfsense.solve import forward
+    from selfsense.solve import forward_codes
 
     b = resolve("seed")
     cas = 200e-12 + 60e-12 * np.sin(np.linspace(0, 3, WINDOWS))
-    blocks = []
-    for w, ca in enumerate(cas):
-        vm = complex(forward(ca, b.circuit, b.supply, F, 12.0).vm)
-        e = np.exp(2j * np.pi * F / FS * np.arange(w * N, (w + 1) * N))
-        blocks.append(np.stack([np.round(12_000 * e.real), np.round(1000 * (vm * e).real)], 1))
-    return np.concatenate(blocks).astype("<i2")
+    return forward_codes(cas, b.circuit, b.supply, F, FS, N).astype("<i2")
 
 
 def _python_records(codes: np.ndarray) -> np.ndarray:

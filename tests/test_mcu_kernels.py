@@ -13,7 +13,7 @@ from selfsense import PhaseDetector
 from selfsense.board import resolve
 from selfsense.errors import ParameterError
 from selfsense.pipeline import build_pipeline, records
-from selfsense.solve import forward
+from selfsense.solve import forward_codes
 
 FS, F, N = 40e3, 1e3, 400
 
@@ -21,14 +21,8 @@ FS, F, N = 40e3, 1e3, 400
 def _codes(windows: int = 12, noise: float = 0.0, seed: int = 0) -> np.ndarray:
     """int16 (Vnet, Vm) codes of the seed board's network, Ca swept 200 ± 60 pF."""
     b = resolve("seed")
-    rng = np.random.default_rng(seed)
-    out = []
-    for w, ca in enumerate(200e-12 + 60e-12 * np.sin(np.linspace(0, 3, windows))):
-        vm = complex(forward(ca, b.circuit, b.supply, F, 12.0).vm)
-        e = np.exp(2j * np.pi * F / FS * np.arange(w * N, (w + 1) * N))
-        x = np.stack([12_000 * e.real, 1000 * (vm * e).real], 1)
-        out.append(np.round(x + noise * rng.standard_normal(x.shape)))
-    return np.concatenate(out).astype(np.int16)
+    cas = 200e-12 + 60e-12 * np.sin(np.linspace(0, 3, windows))
+    return forward_codes(cas, b.circuit, b.supply, F, FS, N, noise=noise, seed=seed)
 
 
 def _ca(codes: np.ndarray, algorithm: str) -> np.ndarray:
@@ -85,3 +79,17 @@ def test_unknown_algorithm_lists_the_kernels():
     with pytest.raises(ParameterError, match="iq_f32") as e:
         PhaseDetector(F, FS, N, N, 2, "iq_q31", "rect")
     assert e.value.parameter == "algorithm"
+
+
+def test_forward_codes_read_back_as_their_capacitances():
+    """The test vectors' generator: one window per Ca, the tone's phase continuous, int16;
+    the f64 pipeline reads each window's Ca back to the codes' rounding (half a code of a
+    tone of some 1000 codes, periodic so not averaged away, times the solve's condition:
+    2.4e-4 at worst here)."""
+    b = resolve("seed")
+    cas = np.array([96e-12, 200e-12, 470e-12, 1259e-12])
+    codes = forward_codes(cas, b.circuit, b.supply, F, FS, N)
+    assert codes.dtype == np.int16 and codes.shape == (4 * N, 2)
+    np.testing.assert_allclose(_ca(codes, "iq"), cas, rtol=5e-4)
+    noisy = forward_codes(cas, b.circuit, b.supply, F, FS, N, noise=2.0, seed=1)
+    assert 1.5 < np.std(noisy.astype(float) - codes) < 2.5

@@ -58,9 +58,30 @@ const ALGORITHMS: [Algorithm; 3] = [
 /// The run whose records go out on UART0 as frames: vector 0 with the Q15 kernel.
 const UART_RUN: (usize, Algorithm) = (0, Algorithm::TableIqQ15);
 
-/// Frames per `Pipeline::process` call: an ADC DMA block (odd, so that the pipeline's
-/// pieces take every length modulo the kernels' unrolling).
-const BLOCK: usize = 1001;
+/// Frames per `Pipeline::process` call: an ADC DMA block, 1001 (odd, so that the
+/// pipeline's pieces take every length modulo the kernels' unrolling) unless the build's
+/// `SELFSENSE_MCU_BLOCK` says otherwise (`SELFSENSE_MCU_BLOCK=4096 bash scripts/mcu.sh`).
+const BLOCK: usize = match option_env!("SELFSENSE_MCU_BLOCK") {
+    Some(s) => frames_of(s),
+    None => 1001,
+};
+
+/// A positive decimal number of frames, at compile time.
+const fn frames_of(s: &str) -> usize {
+    let b = s.as_bytes();
+    let (mut i, mut v) = (0, 0usize);
+    assert!(!b.is_empty(), "SELFSENSE_MCU_BLOCK: a number of frames");
+    while i < b.len() {
+        assert!(
+            b[i].is_ascii_digit(),
+            "SELFSENSE_MCU_BLOCK: a number of frames"
+        );
+        v = v * 10 + (b[i] - b'0') as usize;
+        i += 1;
+    }
+    assert!(v > 0, "SELFSENSE_MCU_BLOCK: at least one frame");
+    v
+}
 
 /// Bytes painted below the stack pointer to find the deepest stack of a run.
 const STACK_PAINT: usize = 32 * 1024;

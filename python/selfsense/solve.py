@@ -40,6 +40,7 @@ __all__ = [
     "Solution",
     "ForwardResult",
     "forward",
+    "forward_codes",
     "solve_capacitance",
     "solve_condition",
 ]
@@ -186,6 +187,65 @@ def forward(
         ) from None
     outs = _core.forward(flat, circuit, supply, fv, (v.real, v.imag))
     return ForwardResult(*(o.reshape(a.shape) for o in outs))
+
+
+def forward_codes(
+    ca: Any,
+    circuit: Circuit,
+    supply: Supply,
+    f: float,
+    fs: float,
+    window_length: int,
+    vnet: float = 12.0,
+    codes_per_volt: float = 1000.0,
+    noise: float = 0.0,
+    seed: int = 0,
+) -> np.ndarray:
+    """ADC codes of the network's steady state, one window per capacitance: test vectors
+    whose Ca is known exactly.
+
+    Window ``k`` holds ``window_length`` samples of ``(Vnet, Vm)`` at Ca = ``ca[k]``, from
+    :func:`forward`, with the tone's phase running on across windows (sample index from
+    the start of the vector), times ``codes_per_volt``, plus Gaussian noise of ``noise``
+    codes rms, rounded to int16. There is no chain: the codes are the network's volts
+    (the solve takes the two channels' ratio, so any common scale reads the same Ca).
+
+    Parameters
+    ----------
+    ca : array_like of float
+        Ca of each window, F.
+    circuit, supply : Circuit, Supply
+        The network.
+    f, fs : float
+        Sensing frequency and sample rate, Hz.
+    window_length : int
+        Samples per window.
+    vnet : float, default 12.0
+        Amplitude of the sensing sine, V.
+    codes_per_volt : float, default 1000.0
+        ADC codes per volt, the same on both channels.
+    noise : float, default 0.0
+        Gaussian noise on every code, codes rms.
+    seed : int, default 0
+        Seed of the noise.
+
+    Returns
+    -------
+    numpy.ndarray
+        int16, shape ``(len(ca) * window_length, 2)``.
+    """
+    cas = np.asarray(ca, dtype=np.float64).reshape(-1)
+    rng = np.random.default_rng(seed)
+    n = int(window_length)
+    blocks = []
+    for w, c in enumerate(cas):
+        vm = complex(forward(c, circuit, supply, f, vnet).vm)
+        e = np.exp(2j * np.pi * f / fs * np.arange(w * n, (w + 1) * n))
+        x = np.stack([vnet * codes_per_volt * e.real, codes_per_volt * (vm * e).real], 1)
+        if noise:
+            x = x + noise * rng.standard_normal(x.shape)
+        blocks.append(np.round(x))
+    return np.concatenate(blocks).astype(np.int16)
 
 
 def solve_capacitance(

@@ -79,7 +79,7 @@ pub fn phase_step(r: f64) -> u64 {
 /// three bits pick the octant, its next 24 bits the angle in the octant (in `[0, π/4)`,
 /// reflected in odd octants), and odd and even Taylor polynomials to `a^11` and `a^10`
 /// give its sine and cosine (truncation below 2e-9). Within 3e-7 of the exact values (the
-/// 24-bit angle and `f32` rounding), in about forty instructions on a single-precision
+/// 24-bit angle and `f32` rounding), in a score of `f32` operations on a single-precision
 /// FPU: what the reduced-precision demodulators use for their phase reference, where
 /// `f64` sine and cosine are thousands of instructions in software.
 pub fn turn_cos_sin_f32(p: u64) -> (f32, f32) {

@@ -189,9 +189,11 @@ pub struct PhaseDetector {
     tre32: Vec<f32>,
     tim32: Vec<f32>,
     /// [`Algorithm::TableIqQ15`]: the table as Q15 integers, `(re, im)` interleaved and
-    /// not expanded; `q` is its scale (`tq ≈ q · t`).
+    /// not expanded; `q` is its scale (`tq ≈ q · t`), `q_scale = scale / q` the phasor's
+    /// normalisation of its sums.
     tq: Vec<i16>,
     q: f64,
+    q_scale: f64,
     /// Goertzel window weights (empty for rectangular).
     weights: Vec<f64>,
     /// The DC correction: `u = W/Σw` (`W` the window's transform at the bin) and
@@ -383,6 +385,7 @@ impl PhaseDetector {
             r,
             step: crate::phase::phase_step(r),
             scale: 2.0 / sum,
+            q_scale: 2.0 / sum / q,
             coef: 2.0 * c1,
             fin_a: Complex64::new(cn, -sn),
             fin_b: Complex64::new(c1, -s1),
@@ -485,7 +488,7 @@ impl PhaseDetector {
     /// The checks of [`PhaseDetector::process`] that need no pass over the samples.
     fn check_block<S: Sample>(&self, x: &Frames<'_, S>, out_len: usize) -> Result<()> {
         let ch = self.cfg.channels;
-        if self.cfg.algorithm == Algorithm::TableIqQ15 && !S::IS_I16 {
+        if self.cfg.algorithm == Algorithm::TableIqQ15 && S::as_i16_slice(&[]).is_none() {
             return Err(CoreError::SampleType {
                 name: "x",
                 expected: "int16 ADC codes (the 'iq_q15' demodulator is integer-only)",
@@ -594,7 +597,7 @@ impl PhaseDetector {
             if start + n_win <= t1 {
                 let rot = match self.cfg.algorithm {
                     Algorithm::TableIqF32 | Algorithm::TableIqQ15 => {
-                        rotation_fixed(self.step, self.scale / self.q, start)
+                        rotation_fixed(self.step, self.q_scale, start)
                     }
                     _ => rotation(self.r, self.scale, start),
                 };
@@ -744,9 +747,9 @@ fn rotation(r: f64, scale: f64, start: u64) -> Complex64 {
 /// [`rotation`] for the reduced-precision kernels: the phase `frac(r · start)` as the
 /// integer `step · start` modulo 2^64 ([`crate::phase::phase_step`]; exact for tones above
 /// fs/4096) and its cosine and sine in `f32` ([`crate::phase::turn_cos_sin_f32`], within
-/// 3e-7): a hundred instructions on a single-precision FPU, where the `f64` phase and its
-/// sine and cosine are some 5500 in software. Both channels are rotated alike, so the
-/// solve, which takes their ratio, keeps the kernel's precision.
+/// 3e-7): integer and single-precision work, where the `f64` phase and its sine and
+/// cosine are soft-float routines on a Cortex-M4F. Both channels are rotated alike, so
+/// the solve, which takes their ratio, keeps the kernel's precision.
 #[inline]
 fn rotation_fixed(step: u64, scale: f64, start: u64) -> Complex64 {
     let (c, s) = crate::phase::turn_cos_sin_f32(step.wrapping_mul(start));
@@ -1006,7 +1009,7 @@ mod tests {
         x
     }
 
-    fn run(det: &mut PhaseDetector, x: &Frames<'_, f64>) -> Vec<Complex64> {
+    fn run<S: Sample>(det: &mut PhaseDetector, x: &Frames<'_, S>) -> Vec<Complex64> {
         let mut out = vec![Complex64::new(0.0, 0.0); det.outputs_for(x.len()) * x.channels()];
         let m = det.process(x, &mut out).unwrap();
         assert_eq!(out.len(), m * x.channels());
@@ -1046,6 +1049,24 @@ mod tests {
         }
     }
 
+    /// Two-channel frames fed in pieces of 0, 1, 0, 2, 17, 1, 400, 3, 999, ... frames.
+    fn run_in_pieces<S: Sample>(det: &mut PhaseDetector, x: &[S]) -> Vec<Complex64> {
+        let n = x.len() / 2;
+        let mut got = Vec::new();
+        let sizes = [0usize, 1, 0, 2, 17, 1, 400, 3, 999];
+        let (mut i, mut k) = (0, 0);
+        while i < n {
+            let s = sizes[k % sizes.len()].min(n - i);
+            got.extend(run(
+                det,
+                &Frames::interleaved(&x[2 * i..2 * (i + s)], 2).unwrap(),
+            ));
+            i += s;
+            k += 1;
+        }
+        got
+    }
+
     #[test]
     fn chunked_equals_whole_for_any_chunk_sizes() {
         let r = 1_234.5 / 40_000.0;
@@ -1060,19 +1081,7 @@ mod tests {
                     &mut PhaseDetector::new(c).unwrap(),
                     &Frames::interleaved(&x, 2).unwrap(),
                 );
-                let mut d = PhaseDetector::new(c).unwrap();
-                let mut got = Vec::new();
-                let sizes = [0usize, 1, 0, 2, 17, 1, 400, 3, 999];
-                let (mut i, mut k) = (0, 0);
-                while i < 3000 {
-                    let s = sizes[k % sizes.len()].min(3000 - i);
-                    got.extend(run(
-                        &mut d,
-                        &Frames::interleaved(&x[2 * i..2 * (i + s)], 2).unwrap(),
-                    ));
-                    i += s;
-                    k += 1;
-                }
+                let got = run_in_pieces(&mut PhaseDetector::new(c).unwrap(), &x);
                 assert_eq!(got.len(), whole.len());
                 for (a, b) in got.iter().zip(&whole) {
                     assert!(
@@ -1429,13 +1438,6 @@ mod tests {
             .collect()
     }
 
-    fn run_i16(det: &mut PhaseDetector, x: &Frames<'_, i16>) -> Vec<Complex64> {
-        let mut out = vec![Complex64::new(0.0, 0.0); det.outputs_for(x.len()) * x.channels()];
-        let m = det.process(x, &mut out).unwrap();
-        assert_eq!(out.len(), m * x.channels());
-        out
-    }
-
     #[test]
     fn reduced_precision_kernels_stay_within_their_error_bounds() {
         // against the f64 table kernel on the same codes: the Q15 table is within half a
@@ -1457,7 +1459,7 @@ mod tests {
                         ..cfg(Algorithm::TableIq, n, h, c, w)
                     };
                     let fr = Frames::interleaved(&x, c).unwrap();
-                    let want = run_i16(&mut PhaseDetector::new(base).unwrap(), &fr);
+                    let want = run(&mut PhaseDetector::new(base).unwrap(), &fr);
                     for alg in [Algorithm::TableIqF32, Algorithm::TableIqQ15] {
                         let mut d = PhaseDetector::new(DetectorConfig {
                             algorithm: alg,
@@ -1479,7 +1481,7 @@ mod tests {
                         // each within 3e-7: √2 · 3e-7 of the phasor at most)
                         let bound = d.scale * per_part * core::f64::consts::SQRT_2 * 1.000_001
                             + want.iter().map(|z| z.norm()).fold(0.0, f64::max) * 4.3e-7;
-                        let got = run_i16(&mut d, &fr);
+                        let got = run(&mut d, &fr);
                         assert_eq!(got.len(), want.len());
                         let worst = got
                             .iter()
@@ -1510,23 +1512,11 @@ mod tests {
                 f: 1_234.5,
                 ..cfg(Algorithm::TableIqQ15, n, h, 2, WindowKind::Hann)
             };
-            let whole = run_i16(
+            let whole = run(
                 &mut PhaseDetector::new(c).unwrap(),
                 &Frames::interleaved(&x, 2).unwrap(),
             );
-            let mut d = PhaseDetector::new(c).unwrap();
-            let mut got = Vec::new();
-            let sizes = [0usize, 1, 0, 2, 17, 1, 400, 3, 999];
-            let (mut i, mut k) = (0, 0);
-            while i < 3000 {
-                let s = sizes[k % sizes.len()].min(3000 - i);
-                got.extend(run_i16(
-                    &mut d,
-                    &Frames::interleaved(&x[2 * i..2 * (i + s)], 2).unwrap(),
-                ));
-                i += s;
-                k += 1;
-            }
+            let got = run_in_pieces(&mut PhaseDetector::new(c).unwrap(), &x);
             assert_eq!(got, whole, "n={n} h={h}: chunked");
             // the strided (one channel at a time) kernel: the same integers
             let (a, b): (Vec<i16>, Vec<i16>) = x.chunks(2).map(|p| (p[0], p[1])).unzip();
@@ -1540,7 +1530,7 @@ mod tests {
                     stride: 1,
                 },
             ];
-            let planar = run_i16(
+            let planar = run(
                 &mut PhaseDetector::new(c).unwrap(),
                 &Frames::planar(&planes, a.len()).unwrap(),
             );

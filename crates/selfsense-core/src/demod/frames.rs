@@ -11,9 +11,8 @@ pub trait Sample: Copy + Send + Sync + 'static {
     /// input, converted directly (no detour through `f64`, which a single-precision FPU
     /// does in software).
     fn to_f32(self) -> f32;
-    /// `true` for `i16`, the only type the exact integer kernel takes.
-    const IS_I16: bool = false;
-    /// The samples as `i16` when `Self` is `i16` (`None` otherwise).
+    /// The samples as `i16` when `Self` is `i16`, the only type the exact integer kernel
+    /// takes (`None` otherwise).
     #[inline(always)]
     fn as_i16_slice(_x: &[Self]) -> Option<&[i16]> {
         None
@@ -39,7 +38,6 @@ int_sample!(u16, i32, u32);
 
 impl Sample for i16 {
     const IS_FLOAT: bool = false;
-    const IS_I16: bool = true;
     #[inline(always)]
     fn to_f64(self) -> f64 {
         self as f64

@@ -105,8 +105,17 @@ pub(crate) fn iq_interleaved<T: Lane, S: Sample, const C: usize, const L: usize>
 /// Cortex-M4 or M7.
 #[inline(always)]
 pub(crate) fn iq_q15_interleaved<const C: usize>(tq: &[i16], x: &[i16], acc: &mut [[f64; 2]]) {
-    let mut ar = [0i64; C];
-    let mut ai = [0i64; C];
+    let (mut ar, mut ai) = ([0i64; C], [0i64; C]);
+    q15_sums::<C>(tq, x, &mut ar, &mut ai);
+    for c in 0..C {
+        acc[c][0] += ar[c] as f64;
+        acc[c][1] += ai[c] as f64;
+    }
+}
+
+/// The integer sums of [`iq_q15_interleaved`], added to `ar` (real parts) and `ai`.
+#[inline(always)]
+fn q15_sums<const C: usize>(tq: &[i16], x: &[i16], ar: &mut [i64; C], ai: &mut [i64; C]) {
     for (xs, t) in x.chunks_exact(C).zip(tq.chunks_exact(2)) {
         let (re, im) = (t[0] as i32, t[1] as i32);
         for c in 0..C {
@@ -114,10 +123,6 @@ pub(crate) fn iq_q15_interleaved<const C: usize>(tq: &[i16], x: &[i16], acc: &mu
             ar[c] += (v * re) as i64;
             ai[c] += (v * im) as i64;
         }
-    }
-    for c in 0..C {
-        acc[c][0] += ar[c] as f64;
-        acc[c][1] += ai[c] as f64;
     }
 }
 
@@ -141,7 +146,7 @@ pub(crate) fn iq_q15_two(tq: &[i16], x: &[i16], acc: &mut [[f64; 2]]) {
 /// are one `SMLALBB`, `SMLALBT`, `SMLALTB` and `SMLALTT` each (16 × 16 + 64 bits, one
 /// cycle each on an M4), four frames per iteration with the four 64-bit sums in eight
 /// registers: 27 instructions per four frames. The compiler's own loop spilled the sums
-/// to the stack (35 instructions per frame, measured on the emulated M4).
+/// to the stack, which made it several times slower on the emulated M4.
 #[cfg(all(target_arch = "arm", target_feature = "dsp", target_endian = "little"))]
 #[inline(never)]
 fn iq_q15_two_dsp(tq: &[i16], x: &[i16], acc: &mut [[f64; 2]]) {
@@ -157,33 +162,26 @@ fn iq_q15_two_dsp(tq: &[i16], x: &[i16], acc: &mut [[f64; 2]]) {
         // the register that brought it in is free for the frame word.
         unsafe {
             let end = xp.add(2 * whole);
+            // one frame: its word and its table entry's, and the four products
+            macro_rules! frame {
+                () => {
+                    concat!(
+                        "ldr {w}, [{xp}], #4\n",
+                        "ldr {u}, [{tp}], #4\n",
+                        "smlalbb {a0l}, {a0h}, {w}, {u}\n",
+                        "smlalbt {a1l}, {a1h}, {w}, {u}\n",
+                        "smlaltb {a2l}, {a2h}, {w}, {u}\n",
+                        "smlaltt {a3l}, {a3h}, {w}, {u}",
+                    )
+                };
+            }
             core::arch::asm!(
                 "str {w}, [sp, #-8]!",
                 "2:",
-                "ldr {w}, [{xp}], #4",
-                "ldr {u}, [{tp}], #4",
-                "smlalbb {a0l}, {a0h}, {w}, {u}",
-                "smlalbt {a1l}, {a1h}, {w}, {u}",
-                "smlaltb {a2l}, {a2h}, {w}, {u}",
-                "smlaltt {a3l}, {a3h}, {w}, {u}",
-                "ldr {w}, [{xp}], #4",
-                "ldr {u}, [{tp}], #4",
-                "smlalbb {a0l}, {a0h}, {w}, {u}",
-                "smlalbt {a1l}, {a1h}, {w}, {u}",
-                "smlaltb {a2l}, {a2h}, {w}, {u}",
-                "smlaltt {a3l}, {a3h}, {w}, {u}",
-                "ldr {w}, [{xp}], #4",
-                "ldr {u}, [{tp}], #4",
-                "smlalbb {a0l}, {a0h}, {w}, {u}",
-                "smlalbt {a1l}, {a1h}, {w}, {u}",
-                "smlaltb {a2l}, {a2h}, {w}, {u}",
-                "smlaltt {a3l}, {a3h}, {w}, {u}",
-                "ldr {w}, [{xp}], #4",
-                "ldr {u}, [{tp}], #4",
-                "smlalbb {a0l}, {a0h}, {w}, {u}",
-                "smlalbt {a1l}, {a1h}, {w}, {u}",
-                "smlaltb {a2l}, {a2h}, {w}, {u}",
-                "smlaltt {a3l}, {a3h}, {w}, {u}",
+                frame!(),
+                frame!(),
+                frame!(),
+                frame!(),
                 "ldr {w}, [sp]",
                 "cmp {xp}, {w}",
                 "bne 2b",
@@ -205,20 +203,19 @@ fn iq_q15_two_dsp(tq: &[i16], x: &[i16], acc: &mut [[f64; 2]]) {
             let _ = (xp, tp);
         }
     }
-    let mut sums = s.map(|[lo, hi]| ((hi as u64) << 32 | lo as u64) as i64);
-    // the last frames, fewer than four
-    for j in whole..n {
-        let (v, m) = (x[2 * j] as i32, x[2 * j + 1] as i32);
-        let (re, im) = (tq[2 * j] as i32, tq[2 * j + 1] as i32);
-        sums[0] += (v * re) as i64;
-        sums[1] += (v * im) as i64;
-        sums[2] += (m * re) as i64;
-        sums[3] += (m * im) as i64;
+    let sum = |k: usize| ((s[k][1] as u64) << 32 | s[k][0] as u64) as i64;
+    let (mut ar, mut ai) = ([sum(0), sum(2)], [sum(1), sum(3)]);
+    // the last frames, fewer than four, into the same integer sums
+    q15_sums::<2>(
+        &tq[2 * whole..2 * n],
+        &x[2 * whole..2 * n],
+        &mut ar,
+        &mut ai,
+    );
+    for c in 0..2 {
+        acc[c][0] += ar[c] as f64;
+        acc[c][1] += ai[c] as f64;
     }
-    acc[0][0] += sums[0] as f64;
-    acc[0][1] += sums[1] as f64;
-    acc[1][0] += sums[2] as f64;
-    acc[1][1] += sums[3] as f64;
 }
 
 /// [`iq_q15_interleaved`] over one strided channel of `n` int16 codes.
