@@ -275,6 +275,13 @@ struct Clamped {
     vmg: Option<f64>,
 }
 
+/// The error of a simulated state that overflowed to NaN or inf.
+const OVERFLOW: CoreError = CoreError::NonPhysical {
+    name: "config",
+    reason: "the simulated state overflowed to NaN/inf: fs, the supply or the network is \
+             outside the simulator's numeric range",
+};
+
 /// The block-streaming simulator.
 #[derive(Clone, Debug)]
 pub struct Simulator {
@@ -471,7 +478,8 @@ impl Simulator {
     /// Put network, chains and supply in the periodic steady state for constant
     /// `command`, `ca`, `rp` at the next sample's instant (Zener and noise ignored), so a
     /// run starts without a transient. Errors if the DC operating point is undefined
-    /// (`rp` and `rpp` both infinite).
+    /// (`rp` and `rpp` both infinite), or if the steady state is outside the float64 range
+    /// (`CoreError::NonPhysical` naming `config`); the simulator is then as it was.
     pub fn settle(&mut self, command: f64, ca: f64, rp: f64) -> Result<()> {
         if !(ca.is_finite() && ca > 0.0) {
             return Err(CoreError::range(
@@ -497,6 +505,25 @@ impl Simulator {
                 index: 0,
             });
         }
+        // a network outside the numeric range (Rm = 1e-250 Ω) gives a NaN steady state:
+        // refused with the simulator as it was, as a block that overflows is
+        let saved = self.clone();
+        let r = self.settle_unchecked(command, ca, rp).and_then(|()| {
+            if self.state().iter().all(|v| v.is_finite()) {
+                self.check_finite()
+            } else {
+                Err(OVERFLOW)
+            }
+        });
+        if r.is_err() {
+            *self = saved;
+        }
+        r
+    }
+
+    /// [`Simulator::settle`] once its arguments are checked, without the check of the
+    /// result.
+    fn settle_unchecked(&mut self, command: f64, ca: f64, rp: f64) -> Result<()> {
         self.amplifier.settle(command);
         let vhv = self.amplifier.output();
         let (c, gp) = (1.0 / ca, 1.0 / rp);
@@ -677,11 +704,7 @@ impl Simulator {
         if ok {
             Ok(())
         } else {
-            Err(CoreError::NonPhysical {
-                name: "config",
-                reason: "the simulated state overflowed to NaN/inf: fs, the supply or the \
-                         network is outside the simulator's numeric range",
-            })
+            Err(OVERFLOW)
         }
     }
 

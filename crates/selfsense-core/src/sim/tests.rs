@@ -1017,3 +1017,25 @@ fn command_per_substep_matches_the_per_sample_form_and_is_checked() {
         .unwrap_err();
     assert_eq!(e.parameter(), "ca");
 }
+
+#[test]
+fn a_steady_state_outside_the_numeric_range_is_refused_and_changes_nothing() {
+    // Rm = 1e-250 Ω: the tone's steady state overflows; it was NaN in the state
+    let mut cfg = config(50e3, 5.7, 4);
+    cfg.board.circuit.rm = 1.2e-250;
+    let mut sim = Simulator::new(cfg).unwrap();
+    let before = sim.clone();
+    let e = sim.settle(0.0, 200e-12, f64::INFINITY).unwrap_err();
+    assert!(
+        matches!(e, CoreError::NonPhysical { name: "config", .. }),
+        "{e:?}"
+    );
+    assert_eq!(
+        sim.state().map(f64::to_bits),
+        before.state().map(f64::to_bits)
+    );
+    // a network in range still settles
+    let mut ok = Simulator::new(config(50e3, 5.7, 4)).unwrap();
+    ok.settle(0.0, 200e-12, f64::INFINITY).unwrap();
+    assert!(ok.state().iter().all(|v| v.is_finite()));
+}
