@@ -55,12 +55,16 @@ fuzz_target!(|data: &[u8]| {
         finite_f64(&mut u, 1.0)
     };
     pipe.set_setpoint(setpoint);
-    // at most 64 windows per run: with a hop far below the window every sample feeds
-    // N/H open windows of every tone (a 1322-sample window at hop 2 with six tones took
-    // 30 s an input under the fuzzer's instrumentation, linear in that work, not a hang)
+    // a bounded amount of work per input: every completed window feeds the N/H open
+    // windows of every tone (a 1322-sample window at hop 2 with six tones took 30 s an
+    // input under the fuzzer's instrumentation, linear in that work, not a hang), so the
+    // windows completed are at most 64 and at most 20 000 window-pieces in all
+    let hop = cfg.detector.hop.max(1);
+    let open = cfg.detector.window_len.div_ceil(hop) * (1 + cfg.extra_tones.len());
+    let windows = (20_000 / open.max(1)).clamp(1, 64);
     let n = int_in(&mut u, 0, 3 * cfg.detector.window_len + 32)
         .min(3000)
-        .min(cfg.detector.window_len + 64 * cfg.detector.hop.max(1));
+        .min(cfg.detector.window_len + windows * hop);
     let x = stream(&mut u, &cfg, n);
     if i16_codes {
         let xi: Vec<i16> = x
